@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kinematics import cross
+
 
 def _readonly(a, shape_head: tuple[int, ...]) -> np.ndarray:
     arr = np.array(a, dtype=float)
@@ -120,9 +122,7 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     weight = np.reshape(model.weight_n, (1, -1)) * down_body
     buoyancy = -np.reshape(model.buoyancy_n, (1, -1)) * down_body
     force = weight + buoyancy
-    moment = np.cross(_col(model.cg_m, 3), weight, axis=0) + np.cross(
-        _col(model.cb_m, 3), buoyancy, axis=0
-    )
+    moment = cross(_col(model.cg_m, 3), weight) + cross(_col(model.cb_m, 3), buoyancy)
     return np.concatenate([force, moment])
 
 
@@ -159,8 +159,8 @@ def passive_wrench(
     drag = _col(model.drag, 6)
     m_nu = m * nu
     relative = velocity if flow_body_m_s is None else np.concatenate([nu - flow_body_m_s, omega])
-    force = -np.cross(omega, m_nu, axis=0)
-    moment = -np.cross(omega, j * omega, axis=0) - np.cross(nu, m_nu, axis=0)
+    force = -cross(omega, m_nu)
+    moment = -cross(omega, j * omega) - cross(nu, m_nu)
     return (
         np.concatenate([force, moment])
         - drag * np.abs(relative) * relative

@@ -38,6 +38,17 @@ def skew(w: np.ndarray) -> np.ndarray:
     return np.array([[z, -w[2], w[1]], [w[2], z, -w[0]], [-w[1], w[0], z]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b along the first axis: (3, ...) × (3, ...) → (3, ...), with broadcasting.
+
+    Written out because ``np.cross(..., axis=0)`` moves axes and costs several times more
+    on the small arrays of a compile.
+    """
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def rotation_from_euler(attitude_rad: np.ndarray) -> np.ndarray:
     """R = Rz(ψ) Ry(θ) Rx(φ) from roll, pitch, yaw.
 
@@ -140,6 +151,28 @@ def _exp_coefficients(angle: np.ndarray):
     return a, b, c
 
 
+def se3_exp(twist: np.ndarray):
+    """exp(ξ̂) ∈ SE(3) for body twists ξ = (ν, Ω) given per sample.
+
+    Parameters
+    ----------
+    twist : (6, N)
+
+    Returns
+    -------
+    rotation : (3, 3, N)
+        exp(Ω̂).
+    translation : (3, N)
+        V(Ω) ν with V = I + B Ω̂ + C Ω̂², the translation in the frame at the start.
+    """
+    twist = np.asarray(twist, dtype=float)
+    v, w = twist[:3], twist[3:]
+    _, b, c = _exp_coefficients(np.linalg.norm(w, axis=0))
+    kv = cross(w, v)
+    translation = v + b * kv + c * cross(w, kv)
+    return rotation_exp(w), translation
+
+
 def twist_exp(twist: np.ndarray, s: np.ndarray):
     """Flow of the constant body vector field ξ for parameter s: exp(s ξ̂) ∈ SE(3).
 
@@ -156,18 +189,60 @@ def twist_exp(twist: np.ndarray, s: np.ndarray):
     Returns
     -------
     rotation : (3, 3, N)
-        Relative rotation exp(s Ω̂).
     translation : (3, N)
-        Relative translation V(sΩ) s ν, in the frame at s = 0.
+        See :func:`se3_exp`.
     """
-    twist = np.asarray(twist, dtype=float)
     s = np.atleast_1d(np.asarray(s, dtype=float))
-    w = twist[3:, None] * s
-    v = twist[:3, None] * s
-    angle = np.linalg.norm(w, axis=0)
-    _, b, c = _exp_coefficients(angle)
-    kv = np.cross(w, v, axis=0)
-    kkv = np.cross(w, kv, axis=0)
-    translation = v + b * kv + c * kkv
-    rotation = rotation_exp(w)
-    return rotation, translation
+    return se3_exp(np.asarray(twist, dtype=float)[:, None] * s)
+
+
+def quaternion_to_rotation(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of unit quaternions q = (w, x, y, z), scalar first, body → earth.
+
+    Parameters
+    ----------
+    q : (4,) or (4, N)
+
+    Returns
+    -------
+    (3, 3) or (3, 3, N)
+    """
+    w, x, y, z = np.asarray(q, dtype=float)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w ≥ 0, of a single rotation matrix (Shepperd's method).
+
+    Parameters
+    ----------
+    rotation : (3, 3)
+
+    Returns
+    -------
+    (4,)
+    """
+    r = np.asarray(rotation, dtype=float)
+    t = np.trace(r)
+    cands = np.array([t, r[0, 0], r[1, 1], r[2, 2]])
+    k = int(np.argmax(cands))
+    if k == 0:
+        w = np.sqrt(1.0 + t) / 2.0
+        q = np.array([w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w),
+                      (r[1, 0] - r[0, 1]) / (4 * w)])
+    else:
+        i, j, m = [(0, 1, 2), (1, 2, 0), (2, 0, 1)][k - 1]
+        d = np.sqrt(1.0 + r[i, i] - r[j, j] - r[m, m]) / 2.0
+        vec = np.empty(3)
+        vec[i] = d
+        vec[j] = (r[j, i] + r[i, j]) / (4 * d)
+        vec[m] = (r[m, i] + r[i, m]) / (4 * d)
+        w = (r[m, j] - r[j, m]) / (4 * d)
+        q = np.concatenate([[w], vec])
+    return q if q[0] >= 0 else -q

@@ -1,0 +1,69 @@
+"""Continuous controls along the plan: Eq. 15 by inverse dynamics.
+
+For a leg whose motion is a reparameterised flow of V, Eq. 15 reads
+σ = (τ′)² ∇_V V + τ″ V pulled back through the metric G, plus the drag and restoring
+terms of Eq. 13; in coordinates (spec Section 2) that is
+:func:`odinc.dynamics.inverse_dynamics` evaluated on the planned pose, velocity and
+acceleration. A ``settle`` leg is not an Eq. 15 control: it applies the constant hold
+wrench of its target attitude (the paper's pitch phase of Strategy Two).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import VehicleModel, hold_wrench, inverse_dynamics
+from .planning import PlannedLeg, Plan
+
+
+def leg_control(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray) -> np.ndarray:
+    """Continuous control σ(t) of one leg at mission times inside it.
+
+    Parameters
+    ----------
+    t_s : (N,)
+
+    Returns
+    -------
+    (6, N)
+        Body-frame wrench (X, Y, Z, K, M, N), N and N·m.
+    """
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    if leg.settle_rotation is not None:
+        return np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), t.size, axis=1)
+    rot, _, vel, acc = leg.state(t)
+    return inverse_dynamics(model, rot, vel, acc)
+
+
+def leg_control_and_hold(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray):
+    """σ(t), σ_hold(t) (the restoring compensation at the planned pose) and R(t).
+
+    Returns
+    -------
+    sigma, sigma_hold : (6, N)
+    rotation : (3, 3, N)
+    """
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    rot, _, vel, acc = leg.state(t)
+    hold = hold_wrench(model, rot)
+    if leg.settle_rotation is not None:
+        sigma = np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), t.size, axis=1)
+    else:
+        sigma = inverse_dynamics(model, rot, vel, acc)
+    return sigma, hold, rot
+
+
+def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndarray:
+    """The concatenated continuous control u(t) of the whole plan (Eq. 15), (6, N).
+
+    At a leg boundary the control of the leg that starts there is used; after the last
+    leg the control is that of the last leg's final instant.
+    """
+    t = np.atleast_1d(np.asarray(t_s, dtype=float))
+    out = np.empty((6, t.size))
+    starts = np.array([leg.t0_s for leg in plan.legs])
+    idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(plan.legs) - 1)
+    for k in np.unique(idx):
+        sel = idx == k
+        out[:, sel] = leg_control(model, plan.legs[k], t[sel])
+    return out

@@ -1,0 +1,95 @@
+"""Errors that say what is wrong, where, and what is allowed.
+
+Two families, matching the exit codes of spec Section 6:
+
+* :class:`MissionError` (also a :class:`ValueError`): the input is invalid (unreadable
+  file, malformed YAML, schema violation, a plan that is inconsistent). Exit code 2.
+* :class:`InfeasibleError` (also a :class:`RuntimeError`): the mission is valid but cannot
+  be flown as asked (saturation, a simulation outside a requested tolerance). Exit 1.
+
+A :class:`Problem` names the field path inside the mission (``legs[2].duration_s``);
+the loader attaches the file, line and column of that field so the CLI can print
+``FILE:LINE:COL: FIELD.PATH: message``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+Path = tuple  # a field path: str keys and int list indices
+
+
+def format_path(path: Path) -> str:
+    """``('legs', 2, 'duration_s')`` → ``legs[2].duration_s``; the root is ``(root)``."""
+    out = ""
+    for part in path:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(root)"
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with the input.
+
+    Attributes
+    ----------
+    path : tuple
+        Field path inside the mission; empty for the whole file.
+    message : str
+        What is wrong and what is allowed.
+    file : str, optional
+    line, column : int, optional
+        1-based position of the offending value in ``file``.
+    """
+
+    path: Path
+    message: str
+    file: str | None = None
+    line: int | None = None
+    column: int | None = None
+
+    def located(self, file: str, line: int | None, column: int | None) -> "Problem":
+        return replace(self, file=file, line=line, column=column)
+
+    def __str__(self) -> str:
+        where = self.file or "<mission>"
+        if self.line is not None:
+            where += f":{self.line}:{self.column or 1}"
+        return f"{where}: {format_path(self.path)}: {self.message}"
+
+
+class OdincError(Exception):
+    """Base of every error odinc raises on purpose."""
+
+    exit_code = 1
+
+
+class MissionError(OdincError, ValueError):
+    """Invalid input; carries one :class:`Problem` per thing wrong (exit code 2)."""
+
+    exit_code = 2
+
+    def __init__(self, problems: list[Problem] | Problem | str, path: Path = ()):
+        if isinstance(problems, str):
+            problems = [Problem(path, problems)]
+        elif isinstance(problems, Problem):
+            problems = [problems]
+        self.problems: list[Problem] = list(problems)
+        super().__init__("\n".join(str(p) for p in self.problems))
+
+    def located(self, locate) -> "MissionError":
+        """A copy whose problems carry positions from ``locate(path) -> (file, line, col)``."""
+        return MissionError([p if p.file else p.located(*locate(p.path)) for p in self.problems])
+
+
+class InfeasibleError(OdincError, RuntimeError):
+    """A valid mission that cannot be flown as asked (exit code 1)."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, details: list[str] | None = None):
+        self.details = list(details or [])
+        super().__init__(message)

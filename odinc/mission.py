@@ -1,0 +1,665 @@
+"""The mission file: Pydantic schema and a YAML loader that remembers where things are.
+
+The schema is spec Section 3. Validation happens once, here, strictly: unknown keys are
+errors with a "did you mean", numbers must be finite and inside a physically sensible
+range, booleans and strings are never taken for numbers. Degrees exist only in keys
+ending ``_deg``; the model stage converts them.
+
+The YAML is safe-composed (no object construction is possible) and then turned into
+plain data by :func:`_to_data`, which rejects every tag but the core scalar, list and
+mapping ones, duplicate keys, merge keys, non-string keys and expansions that blow up
+(the "billion laughs"), and records the line and column of every value so that errors
+point at it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Strict,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from .errors import MissionError, Problem
+from .presets import THRUSTER_PRESETS, VEHICLE_PRESETS
+
+# ---------------------------------------------------------------------------------------
+# Limits that keep a hostile or mistaken file from exhausting the machine.
+MAX_FILE_BYTES = 1_000_000
+MAX_NODES = 100_000
+MAX_DEPTH = 64
+
+# Sensible physical ranges (each a bound a real mission of a hull-survey AUV stays inside).
+MAX_DURATION_S = 86_400.0  # one day
+MAX_DISTANCE_M = 10_000.0
+MAX_ANGLE_DEG = 3_600.0  # ten turns
+MAX_DEPTH_M = 11_000.0  # the deepest ocean
+
+Real = Annotated[float, Strict()]
+"""A finite float; ints are accepted, booleans and strings are not."""
+
+
+def _bounded(lo: float | None = None, hi: float | None = None, *, gt: float | None = None):
+    return Annotated[float, Strict(), Field(ge=lo, le=hi, gt=gt)]
+
+
+Vec3 = tuple[Real, Real, Real]
+Duration = _bounded(hi=MAX_DURATION_S, gt=0.0)
+Distance = _bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M)
+AngleDeg = _bounded(-MAX_ANGLE_DEG, MAX_ANGLE_DEG)
+DistanceVec = tuple[Distance, Distance, Distance]
+AngleVec = tuple[AngleDeg, AngleDeg, AngleDeg]
+Profile = Literal["cubic", "quintic"]
+Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+
+
+class _Strict(BaseModel):
+    """Base of every mission model: unknown keys are errors (with a suggestion, see
+    :func:`_allowed_keys`), numbers finite."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+# --- vehicle -----------------------------------------------------------------------------
+class VehicleSpec(_Strict):
+    """spec 3.1: a preset, optionally with fields overridden, or every field given."""
+
+    preset: Literal[tuple(VEHICLE_PRESETS)] | None = None  # type: ignore[valid-type]
+    mass_kg: _bounded(hi=1e5, gt=0.0) | None = None
+    added_mass_kg: tuple[_bounded(0, 1e5), _bounded(0, 1e5), _bounded(0, 1e5)] | None = None
+    inertia_kg_m2: tuple[_bounded(hi=1e5, gt=0), _bounded(hi=1e5, gt=0), _bounded(hi=1e5, gt=0)] | None = None
+    added_inertia_kg_m2: tuple[_bounded(0, 1e5), _bounded(0, 1e5), _bounded(0, 1e5)] | None = None
+    drag: tuple[
+        _bounded(0, 1e6), _bounded(0, 1e6), _bounded(0, 1e6),
+        _bounded(0, 1e6), _bounded(0, 1e6), _bounded(0, 1e6),
+    ] | None = None
+    weight_n: _bounded(hi=1e7, gt=0.0) | None = None
+    buoyancy_n: _bounded(hi=1e7, gt=0.0) | None = None
+    cg_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)] | None = None
+    cb_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)] | None = None
+
+    @model_validator(mode="after")
+    def _complete(self) -> "VehicleSpec":
+        if self.preset is None:
+            missing = [k for k in VEHICLE_FIELDS if getattr(self, k) is None]
+            if missing:
+                raise PydanticCustomError(
+                    "vehicle_incomplete",
+                    "a vehicle without 'preset' must give every field; missing: {missing} "
+                    "(or start from a preset: preset: {presets})",
+                    {"missing": ", ".join(missing), "presets": " | ".join(VEHICLE_PRESETS)},
+                )
+        return self
+
+    def resolved(self) -> dict[str, Any]:
+        """The preset's values with this mapping's overrides, SI units."""
+        base = dict(VEHICLE_PRESETS[self.preset]) if self.preset else {}
+        for key in VEHICLE_FIELDS:
+            value = getattr(self, key)
+            if value is not None:
+                base[key] = value
+        return base
+
+
+VEHICLE_FIELDS = (
+    "mass_kg", "added_mass_kg", "inertia_kg_m2", "added_inertia_kg_m2", "drag",
+    "weight_n", "buoyancy_n", "cg_m", "cb_m",
+)
+
+
+# --- thrusters ---------------------------------------------------------------------------
+class CurveSpec(_Strict):
+    """A piecewise-linear voltage → thrust model (spec 3.2)."""
+
+    voltage_v: list[_bounded(-1000, 1000)] = Field(min_length=2, max_length=64)
+    thrust_n: list[_bounded(-1e5, 1e5)] = Field(min_length=2, max_length=64)
+
+    @model_validator(mode="after")
+    def _shape(self) -> "CurveSpec":
+        v, f = self.voltage_v, self.thrust_n
+        if len(v) != len(f):
+            raise PydanticCustomError(
+                "curve_lengths",
+                "voltage_v has {nv} points but thrust_n has {nf}: give one thrust per voltage",
+                {"nv": len(v), "nf": len(f)},
+            )
+        if any(b <= a for a, b in zip(v, v[1:])):
+            raise PydanticCustomError("curve_order", "voltage_v must be strictly increasing", {})
+        if any(b < a for a, b in zip(f, f[1:])):
+            raise PydanticCustomError(
+                "curve_order", "thrust_n must be non-decreasing (a flat part is a dead band)", {}
+            )
+        if not (f[0] <= 0.0 <= f[-1]):
+            raise PydanticCustomError(
+                "curve_zero",
+                "thrust_n must include zero thrust (range {lo} .. {hi} N does not): "
+                "a thruster must be able to stop",
+                {"lo": f[0], "hi": f[-1]},
+            )
+        return self
+
+
+class ThrusterUnit(_Strict):
+    name: Name
+    position_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)]
+    direction: tuple[_bounded(-1e3, 1e3), _bounded(-1e3, 1e3), _bounded(-1e3, 1e3)]
+    curve: CurveSpec
+    failed: bool = False
+
+    @field_validator("direction")
+    @classmethod
+    def _nonzero(cls, d):
+        norm = math.sqrt(sum(x * x for x in d))
+        if norm < 1e-6:
+            raise PydanticCustomError(
+                "zero_direction", "direction must be a non-zero vector (it is normalised on load)", {}
+            )
+        return tuple(x / norm for x in d)
+
+
+class ThrustersSpec(_Strict):
+    preset: Literal[THRUSTER_PRESETS] | None = None  # type: ignore[valid-type]
+    allocation: Literal["pinv", "bounded"] = "pinv"
+    failed: list[Name] = Field(default_factory=list, max_length=64)
+    units: list[ThrusterUnit] | None = Field(default=None, min_length=1, max_length=64)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "ThrustersSpec":
+        if self.preset is None and self.units is None:
+            raise PydanticCustomError(
+                "thrusters_empty",
+                "give a preset ({presets}) or a list of units",
+                {"presets": " | ".join(THRUSTER_PRESETS)},
+            )
+        if self.units is not None:
+            names = [u.name for u in self.units]
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise PydanticCustomError(
+                    "duplicate_name", "thruster names must be unique; repeated: {dup}",
+                    {"dup": ", ".join(dup)},
+                )
+        return self
+
+
+# --- legs ----------------------------------------------------------------------------------
+class _Leg(_Strict):
+    name: Annotated[str, Field(max_length=64)] | None = None
+
+
+class TranslateLeg(_Leg):
+    kind: Literal["translate"]
+    delta_m: DistanceVec
+    frame: Literal["body", "earth"] = "body"
+    duration_s: Duration
+    profile: Profile | None = None
+
+
+AXES = {"roll": (1.0, 0.0, 0.0), "pitch": (0.0, 1.0, 0.0), "yaw": (0.0, 0.0, 1.0)}
+
+
+class RotateLeg(_Leg):
+    kind: Literal["rotate"]
+    axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
+    angle_deg: AngleDeg
+    duration_s: Duration
+    profile: Profile | None = None
+
+    @field_validator("axis", mode="before")
+    @classmethod
+    def _axis(cls, a):
+        allowed = "roll, pitch, yaw or a non-zero body vector [ax, ay, az]"
+        if isinstance(a, str):
+            if a in AXES:
+                return a
+            close = difflib.get_close_matches(a, list(AXES), n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise PydanticCustomError("bad_axis", "unknown axis {a}: {hint}allowed: {allowed}",
+                                      {"a": repr(a), "hint": hint, "allowed": allowed})
+        ok = (isinstance(a, (list, tuple)) and len(a) == 3
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                      for x in a))
+        norm = math.sqrt(sum(x * x for x in a)) if ok else 0.0
+        if not ok or norm < 1e-9 or norm > 1e6:
+            raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
+                                      {"allowed": allowed, "got": _show(a)})
+        return tuple(x / norm for x in a)
+
+    @property
+    def axis_vector(self) -> tuple[float, float, float]:
+        return AXES[self.axis] if isinstance(self.axis, str) else self.axis
+
+
+class TwistLeg(_Leg):
+    kind: Literal["twist"]
+    linear_m: DistanceVec = (0.0, 0.0, 0.0)
+    angular_deg: AngleVec = (0.0, 0.0, 0.0)
+    duration_s: Duration
+    profile: Profile | None = None
+
+
+class HoldLeg(_Leg):
+    kind: Literal["hold"]
+    duration_s: Duration
+
+
+class SettleLeg(_Leg):
+    kind: Literal["settle"]
+    attitude_deg: tuple[_bounded(-180, 180), _bounded(-89, 89), _bounded(-360, 360)]
+    duration_s: Duration
+    profile: Profile | None = None
+
+
+class ParallelLeg(_Leg):
+    kind: Literal["parallel"]
+    legs: list["Leg"] = Field(min_length=1, max_length=64)
+
+
+class SequenceLeg(_Leg):
+    kind: Literal["sequence"]
+    legs: list["Leg"] = Field(min_length=1, max_length=1000)
+
+
+LEG_KINDS = ("translate", "rotate", "twist", "hold", "settle", "parallel", "sequence")
+
+
+def _leg_kind(data: Any) -> str | None:
+    if isinstance(data, dict):
+        kind = data.get("kind")
+        return kind if isinstance(kind, str) else None
+    return getattr(data, "kind", None)
+
+
+Leg = Annotated[
+    Union[
+        Annotated[TranslateLeg, Tag("translate")],
+        Annotated[RotateLeg, Tag("rotate")],
+        Annotated[TwistLeg, Tag("twist")],
+        Annotated[HoldLeg, Tag("hold")],
+        Annotated[SettleLeg, Tag("settle")],
+        Annotated[ParallelLeg, Tag("parallel")],
+        Annotated[SequenceLeg, Tag("sequence")],
+    ],
+    Discriminator(
+        _leg_kind,
+        custom_error_type="leg_kind",
+        custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
+    ),
+]
+ParallelLeg.model_rebuild()
+SequenceLeg.model_rebuild()
+
+
+# --- the mission ---------------------------------------------------------------------------
+class Start(_Strict):
+    position_m: tuple[Distance, Distance, _bounded(-MAX_DISTANCE_M, MAX_DEPTH_M)] = (0.0, 0.0, 0.0)
+    attitude_deg: tuple[_bounded(-180, 180), _bounded(-89, 89), _bounded(-360, 360)] = (0.0, 0.0, 0.0)
+
+
+class Discretise(_Strict):
+    ramp_s: _bounded(hi=60.0, gt=0.0) = 0.9
+    ramp_mode: Literal["insert", "centred"] = "insert"
+    sample_rate_hz: _bounded(hi=1000.0, gt=0.0) = 10.0
+
+
+class Mission(_Strict):
+    """A whole mission file (spec Section 3)."""
+
+    odinc: Literal[1]
+    name: Name | None = None
+    description: Annotated[str, Field(max_length=10_000)] | None = None
+    vehicle: VehicleSpec
+    thrusters: ThrustersSpec = ThrustersSpec(preset="odin8")
+    start: Start = Start()
+    restoring: Literal["compensate", "ignore"] = "compensate"
+    profile: Profile = "cubic"
+    discretise: Discretise = Discretise()
+    legs: list[Leg] = Field(min_length=1, max_length=1000)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_shorthands(cls, data: Any) -> Any:
+        # `vehicle: odin` and `thrusters: odin8` mean {preset: odin} / {preset: odin8}.
+        if isinstance(data, dict):
+            data = dict(data)
+            for key, presets in (("vehicle", tuple(VEHICLE_PRESETS)), ("thrusters", THRUSTER_PRESETS)):
+                value = data.get(key)
+                if isinstance(value, str):
+                    if value not in presets:
+                        close = difflib.get_close_matches(value, presets, n=1)
+                        hint = f"did you mean '{close[0]}'? " if close else ""
+                        raise PydanticCustomError(
+                            "unknown_preset",
+                            "unknown {key} preset '{value}': {hint}known: {known} "
+                            "(or a mapping of fields)",
+                            {"key": key, "value": value, "hint": hint, "known": ", ".join(presets),
+                             "at": key},
+                        )
+                    data[key] = {"preset": value}
+        return data
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SourceMap:
+    """Where each value of a mission file stands: field path → (line, column), 1-based."""
+
+    file: str
+    values: dict
+    keys: dict
+
+    def locate(self, path: tuple, *, key: bool = False) -> tuple[str, int | None, int | None]:
+        """Position of the value at ``path`` (of its key with ``key``), else of its nearest
+        parent that exists in the file (a missing field points at its parent mapping)."""
+        table = self.keys if key and tuple(path) in self.keys else self.values
+        p = tuple(path)
+        while p and p not in table:
+            p = p[:-1]
+        line, col = table.get(p, (None, None))
+        return self.file, line, col
+
+
+@dataclass(frozen=True)
+class LoadedMission:
+    """A validated mission with its provenance."""
+
+    mission: Mission
+    name: str
+    source: SourceMap
+    sha256: str
+
+
+def _problem_at(source: SourceMap, path: tuple, message: str, *, key: bool = False) -> Problem:
+    return Problem(path, message).located(*source.locate(path, key=key))
+
+
+_CORE_SCALARS = {
+    "tag:yaml.org,2002:str",
+    "tag:yaml.org,2002:int",
+    "tag:yaml.org,2002:float",
+    "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+}
+
+
+def _to_data(root: yaml.Node, file: str) -> tuple[Any, SourceMap]:
+    """Turn a composed YAML node tree into plain data, recording positions."""
+    from yaml.constructor import SafeConstructor
+
+    constructor = SafeConstructor()
+    values: dict = {}
+    keys: dict = {}
+    count = 0
+
+    def fail(node: yaml.Node, path: tuple, message: str):
+        m = node.start_mark
+        raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
+
+    def walk(node: yaml.Node, path: tuple, depth: int):
+        nonlocal count
+        count += 1
+        if count > MAX_NODES:
+            fail(node, path, f"the document expands to more than {MAX_NODES} values "
+                 "(aliases repeated too often?); a mission is far smaller")
+        if depth > MAX_DEPTH:
+            fail(node, path, f"nesting deeper than {MAX_DEPTH} levels (a recursive alias?)")
+        values.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
+        if isinstance(node, yaml.MappingNode):
+            if node.tag != "tag:yaml.org,2002:map":
+                fail(node, path, f"YAML tag '{node.tag}' is not allowed: only plain mappings, "
+                     "lists, strings, numbers, booleans and null")
+            out: dict = {}
+            for k, v in node.value:
+                if k.tag == "tag:yaml.org,2002:merge":
+                    fail(k, path, "merge keys ('<<') are not supported; write the keys out")
+                if not isinstance(k, yaml.ScalarNode) or k.tag != "tag:yaml.org,2002:str":
+                    fail(k, path, f"mapping keys must be plain strings, not {k.tag.rsplit(':', 1)[-1]}"
+                         f" ({getattr(k, 'value', '?')!r})")
+                name = k.value
+                if name in out:
+                    first = keys[path + (name,)]
+                    fail(k, path + (name,), f"duplicate key '{name}' (first given at line {first[0]})")
+                keys[path + (name,)] = (k.start_mark.line + 1, k.start_mark.column + 1)
+                out[name] = walk(v, path + (name,), depth + 1)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            if node.tag != "tag:yaml.org,2002:seq":
+                fail(node, path, f"YAML tag '{node.tag}' is not allowed")
+            return [walk(item, path + (i,), depth + 1) for i, item in enumerate(node.value)]
+        if node.tag not in _CORE_SCALARS:
+            fail(node, path, f"YAML tag '{node.tag}' is not allowed: only plain strings, numbers, "
+                 "booleans and null (quote the value if it is text)")
+        return constructor.construct_object(node)
+
+    data = walk(root, (), 0)
+    return data, SourceMap(file, values, keys)
+
+
+def _read(path: Path) -> tuple[str, bytes]:
+    display = str(path)
+    try:
+        if path.is_dir():
+            raise MissionError(Problem((), "is a directory, not a mission file", display))
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except MissionError:
+        raise
+    except FileNotFoundError:
+        raise MissionError(Problem((), "no such file", display)) from None
+    except OSError as exc:
+        raise MissionError(Problem((), f"cannot read: {exc.strerror or exc}", display)) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
+    return display, raw
+
+
+def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
+    """Validate the bytes of a mission file; see :func:`load_mission`."""
+    sha = hashlib.sha256(raw).hexdigest()
+    if b"\x00" in raw:
+        raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission", display))
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MissionError(Problem((), f"not UTF-8 text (byte {exc.start}): a mission is a YAML text file",
+                                   display)) from None
+    try:
+        nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        what = exc.problem or "malformed YAML"
+        if exc.context:
+            what = f"{exc.context}, {what}"
+        line, col = (mark.line + 1, mark.column + 1) if mark else (None, None)
+        raise MissionError(Problem((), f"malformed YAML: {what}", display, line, col)) from None
+    except yaml.YAMLError as exc:
+        raise MissionError(Problem((), f"malformed YAML: {exc}", display)) from None
+    if len(nodes) != 1 or nodes[0] is None:
+        msg = ("the file is empty" if not nodes or nodes[0] is None
+               else f"holds {len(nodes)} YAML documents; a mission is one")
+        raise MissionError(Problem((), msg + ": a mission is a mapping with 'odinc: 1', "
+                                   "'vehicle' and 'legs'", display, 1, 1))
+    data, source = _to_data(nodes[0], display)
+    if not isinstance(data, dict):
+        raise MissionError(_problem_at(source, (), "a mission is a mapping with 'odinc: 1', "
+                                       f"'vehicle' and 'legs', not a {type(data).__name__}"))
+    if data.get("odinc") != 1 or isinstance(data.get("odinc"), bool):
+        where = ("odinc",) if "odinc" in data else ()
+        got = "missing" if "odinc" not in data else f"{data['odinc']!r}"
+        raise MissionError(_problem_at(source, where, f"format version: 'odinc: 1' is required "
+                                       f"(got {got}); this odinc reads format version 1"))
+    try:
+        mission = Mission.model_validate(data)
+    except ValidationError as exc:
+        raise MissionError(_pydantic_problems(exc, data, source)) from None
+    name = mission.name or stem
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
+        raise MissionError(_problem_at(source, (), f"the file name '{stem}' cannot name the outputs; "
+                                       "set 'name:' (letters, digits, '.', '_', '-')"))
+    return LoadedMission(mission, name, source, sha)
+
+
+def load_mission(path: str | Path) -> LoadedMission:
+    """Read, safe-parse and validate a mission file.
+
+    Raises
+    ------
+    MissionError
+        With one located :class:`~odinc.errors.Problem` per thing wrong.
+    """
+    p = Path(path)
+    display, raw = _read(p)
+    return parse_mission_text(raw, display, p.stem)
+
+
+def _data_path(loc: tuple, data: Any) -> tuple:
+    """Map a Pydantic error location onto the data: drop union tags and model names."""
+    out: list = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, dict) and isinstance(part, str) and part in LEG_KINDS + ("function-after",):
+            continue  # the discriminator's tag: not part of the file
+        elif isinstance(node, dict) and isinstance(part, str) and not part[:1].islower():
+            continue  # a model or union-member name
+        else:
+            out.append(part)
+            node = None
+    return tuple(out)
+
+
+def _pydantic_problems(exc: ValidationError, data: Any, source: SourceMap) -> list[Problem]:
+    problems: list[Problem] = []
+    seen: set = set()
+    errors = exc.errors(include_url=False)
+    lengths: dict = {}  # fixed-length list → its length, from the items Pydantic found missing
+    for err in errors:
+        loc = _data_path(tuple(err["loc"]), data)
+        if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            lengths[loc[:-1]] = max(lengths.get(loc[:-1], 0), loc[-1] + 1)
+    for err in errors:
+        path = _data_path(tuple(err["loc"]), data)
+        ctx = err.get("ctx") or {}
+        msg = _message(err)
+        key = False
+        if err["type"] == "extra_forbidden":
+            parent = path[:-1]
+            allowed = _allowed_keys(parent, _get(data, parent))
+            close = difflib.get_close_matches(str(path[-1]), allowed, n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            msg = f"unknown key '{path[-1]}': {hint}allowed here: {', '.join(allowed)}"
+            key = True
+        elif (err["type"] == "missing" and path and isinstance(path[-1], int)
+              and isinstance(_get(data, path[:-1]), list)):
+            got = len(_get(data, path[:-1]))
+            path = path[:-1]
+            msg = f"has {got} items; expected {lengths[path]}"
+        elif err["type"] == "unknown_preset":
+            path = (ctx["at"],)
+        elif err["type"] == "leg_kind" and isinstance(_get(data, path), dict) and "kind" in _get(data, path):
+            kind = _get(data, path)["kind"]
+            close = difflib.get_close_matches(str(kind), LEG_KINDS, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            path = path + ("kind",)
+            msg = f"unknown leg kind {kind!r}: {hint}allowed: {', '.join(LEG_KINDS)}"
+        ident = (path, msg)
+        if ident in seen:
+            continue
+        seen.add(ident)
+        problems.append(_problem_at(source, path, msg, key=key))
+    return problems
+
+
+_MODEL_BY_KEY = {
+    "vehicle": VehicleSpec, "thrusters": ThrustersSpec, "start": Start,
+    "discretise": Discretise, "curve": CurveSpec,
+}
+_LEG_MODELS = {
+    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
+    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
+}
+
+
+def _allowed_keys(parent_path: tuple, parent: Any) -> list[str]:
+    """The keys the mapping at ``parent_path`` may have, for "did you mean" hints."""
+    model: type[BaseModel] = Mission
+    if parent_path:
+        last = parent_path[-1]
+        if isinstance(parent, dict) and parent.get("kind") in _LEG_MODELS:
+            model = _LEG_MODELS[parent["kind"]]
+        elif isinstance(last, int) and len(parent_path) >= 2 and parent_path[-2] == "units":
+            model = ThrusterUnit
+        else:
+            model = _MODEL_BY_KEY.get(last, model)
+    return [f.alias or name for name, f in model.model_fields.items()]
+
+
+def _get(data: Any, path: tuple) -> Any:
+    for part in path:
+        try:
+            data = data[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return data
+
+
+def _message(err: dict) -> str:
+    """Pydantic's message, rephrased to say what is allowed."""
+    t, ctx, got = err["type"], err.get("ctx") or {}, err.get("input")
+    shown = _show(got)
+    if t == "missing":
+        return "required field is missing"
+    if t in ("float_type", "float_parsing"):
+        return f"must be a number, got {shown}"
+    if t == "finite_number":
+        return f"must be a finite number, got {shown}"
+    if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        lo_hi = {"greater_than": "> {gt}", "greater_than_equal": ">= {ge}",
+                 "less_than": "< {lt}", "less_than_equal": "<= {le}"}[t].format(**ctx)
+        return f"{shown} is out of range: must be {lo_hi}"
+    if t == "literal_error":
+        return f"{shown} is not allowed: expected {ctx.get('expected')}"
+    if t in ("tuple_type", "list_type"):
+        return f"must be a list, got {shown}"
+    if t in ("too_short", "too_long"):
+        return (f"has {ctx.get('actual_length')} items; "
+                f"expected {'at least ' + str(ctx.get('min_length')) if t == 'too_short' else 'at most ' + str(ctx.get('max_length'))}")
+    if t == "model_type" or t == "model_attributes_type" or t == "dict_type":
+        return f"must be a mapping of keys, got {shown}"
+    if t == "string_type":
+        return f"must be a string, got {shown}"
+    if t == "string_pattern_mismatch":
+        return f"{shown} is not a valid name: letters, digits, '.', '_', '-' (at most 64, no spaces)"
+    if t == "bool_type":
+        return f"must be true or false, got {shown}"
+    if t == "string_too_long":
+        return f"is too long: at most {ctx.get('max_length')} characters"
+    return err["msg"]
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, (dict, list)):
+        return "a mapping" if isinstance(value, dict) else f"a list of {len(value)}"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

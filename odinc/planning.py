@@ -1,0 +1,481 @@
+"""Legs → kinematic motions → the planned trajectory (Section 3, Eq. 14).
+
+Every motion leg is a concatenation of *flows*: integral curves of a decoupling vector
+field (for the fully-actuated ODIN every vector field is decoupling), each
+reparameterised by a time law τ with τ′(0) = τ′(T) = 0 so that it starts and ends at
+rest. A flow here is a constant vector field V for unit parameter, followed for
+s = τ(t) ∈ [0, 1]:
+
+* ``body`` flows: a constant body twist ξ = (ν, Ω); the pose is g(t) = g₀ · exp(s ξ̂), the
+  body velocity v = ṡ ξ and its derivative v̇ = s̈ ξ, all in closed form.
+* ``earth`` flows: a straight line Δ in the earth frame (spec's ``frame: earth``); the
+  earth-frame velocity is ṡ Δ, the body velocity Rᵀ ṡ Δ.
+
+A ``parallel`` leg adds the body velocities of its members. When its flows are pure
+translations, or body twists that commute, the pose is still in closed form; otherwise
+(say, a rotation during an earth-frame translation) the kinematics ḃ = R ν, Ṙ = R Ω̂
+are integrated numerically at 1e-12 relative tolerance and the body acceleration is
+still computed analytically from the integrated attitude.
+
+Shapes follow :mod:`odinc.kinematics`; times are mission times in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MissionError, Problem
+from .kinematics import (
+    cross,
+    euler_from_rotation,
+    quaternion_to_rotation,
+    rotation_from_euler,
+    rotation_log,
+    rotation_to_quaternion,
+    se3_exp,
+)
+from .mission import (
+    HoldLeg,
+    Mission,
+    ParallelLeg,
+    RotateLeg,
+    SequenceLeg,
+    SettleLeg,
+    TranslateLeg,
+    TwistLeg,
+)
+
+PROFILES = ("cubic", "quintic")
+
+
+def time_law(profile: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time laws s(u) on u = t/T ∈ [0, 1] and their u-derivatives.
+
+    ``cubic``: s = 3u² − 2u³ (the paper's τ(t) = t²(45 − t)/2700 for L = 5 m, T = 30 s);
+    ``quintic``: s = 10u³ − 15u⁴ + 6u⁵ (also at rest in acceleration at both ends).
+
+    Parameters
+    ----------
+    profile : {"cubic", "quintic"}
+    u : (N,)
+
+    Returns
+    -------
+    s, ds_du, d2s_du2 : (N,) each
+    """
+    u = np.asarray(u, dtype=float)
+    if profile == "cubic":
+        return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u), 6.0 - 12.0 * u
+    if profile == "quintic":
+        u2 = u * u
+        return (
+            u2 * u * (10.0 - 15.0 * u + 6.0 * u2),
+            30.0 * u2 * (1.0 - 2.0 * u + u2),
+            60.0 * u * (1.0 - 3.0 * u + 2.0 * u2),
+        )
+    raise ValueError(f"unknown time law {profile!r}; known: {', '.join(PROFILES)}")
+
+
+@dataclass(frozen=True, eq=False)
+class Flow:
+    """One reparameterised kinematic motion inside a leg.
+
+    Attributes
+    ----------
+    t0_s, duration_s : float
+        Mission time of its start and its length.
+    profile : str
+        Time law.
+    vector : (6,)
+        The vector field for unit parameter: a body twist ξ (``frame == "body"``), or the
+        earth-frame displacement Δ in its first three entries (``frame == "earth"``).
+    frame : {"body", "earth"}
+    path : tuple
+        Where the flow comes from in the mission file.
+    """
+
+    t0_s: float
+    duration_s: float
+    profile: str
+    vector: np.ndarray
+    frame: str
+    path: tuple
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    def parameter(self, t_s: np.ndarray):
+        """s, ṡ, s̈ at mission times; s̈ and ṡ are 0 outside the flow, s is held at 0 or 1.
+
+        Returns
+        -------
+        s, s_dot, s_ddot : (N,) each
+        """
+        u_raw = (np.asarray(t_s, dtype=float) - self.t0_s) / self.duration_s
+        u = np.clip(u_raw, 0.0, 1.0)
+        s, ds, dds = time_law(self.profile, u)
+        inside = (u_raw >= 0.0) & (u_raw <= 1.0)
+        return s, np.where(inside, ds / self.duration_s, 0.0), np.where(
+            inside, dds / self.duration_s**2, 0.0
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedLeg:
+    """A top-level leg with its start pose and flows; evaluates the planned motion.
+
+    Attributes
+    ----------
+    index : int
+        Position in the mission's flattened leg list.
+    path : tuple
+        Field path of the leg in the mission file (``("legs", 2)``).
+    kind : str
+        The mission leg kind (``translate``, ..., ``parallel``).
+    label : str
+        The leg's ``name`` or a description.
+    t0_s, duration_s : float
+    start_rotation : (3, 3)
+    start_position_m : (3,)
+    flows : tuple of Flow
+    settle_rotation : (3, 3) or None
+        Target attitude of a ``settle`` leg: its control is the hold wrench there.
+    """
+
+    index: int
+    path: tuple
+    kind: str
+    label: str
+    t0_s: float
+    duration_s: float
+    start_rotation: np.ndarray
+    start_position_m: np.ndarray
+    flows: tuple
+    settle_rotation: np.ndarray | None = None
+    _numeric: object = field(default=None, repr=False)
+
+    @property
+    def t1_s(self) -> float:
+        return self.t0_s + self.duration_s
+
+    @property
+    def closed_form(self) -> bool:
+        """True when the pose is evaluated in closed form (no numeric integration)."""
+        return self._numeric is None
+
+    def state(self, t_s: np.ndarray):
+        """Planned pose, body velocity and body acceleration at mission times.
+
+        Parameters
+        ----------
+        t_s : (N,)
+            Times inside [t0_s, t1_s] (clipped to it).
+
+        Returns
+        -------
+        rotation : (3, 3, N)
+        position_m : (3, N)
+        velocity : (6, N)
+        acceleration : (6, N)
+        """
+        t = np.clip(np.atleast_1d(np.asarray(t_s, dtype=float)), self.t0_s, self.t1_s)
+        n = t.size
+        if not self.flows:
+            rot = np.repeat(self.start_rotation[:, :, None], n, axis=2)
+            pos = np.repeat(self.start_position_m[:, None], n, axis=1)
+            return rot, pos, np.zeros((6, n)), np.zeros((6, n))
+        params = [f.parameter(t) for f in self.flows]
+        if self._numeric is None:
+            body = np.zeros((6, n))
+            body_vel = np.zeros((6, n))
+            body_acc = np.zeros((6, n))
+            earth = np.zeros((3, n))
+            earth_vel = np.zeros((3, n))
+            earth_acc = np.zeros((3, n))
+            for f, (s, sd, sdd) in zip(self.flows, params):
+                if f.frame == "body":
+                    body += f.vector[:, None] * s
+                    body_vel += f.vector[:, None] * sd
+                    body_acc += f.vector[:, None] * sdd
+                else:
+                    earth += f.vector[:3, None] * s
+                    earth_vel += f.vector[:3, None] * sd
+                    earth_acc += f.vector[:3, None] * sdd
+            # Closed form (see _closed_form): the body flows commute and earth flows only
+            # occur without rotation, so g = g0 · exp(Σ s_k ξ_k) + Σ s_j Δ_j.
+            if np.any(body[3:]):
+                rel_rot, rel_pos = se3_exp(body)
+                rot = np.einsum("ij,jkn->ikn", self.start_rotation, rel_rot)
+            else:  # pure translation: no rotation to evaluate
+                rel_pos = body[:3]
+                rot = np.repeat(self.start_rotation[:, :, None], n, axis=2)
+            pos = self.start_position_m[:, None] + self.start_rotation @ rel_pos + earth
+            r0t = self.start_rotation.T
+            vel = body_vel + np.concatenate([r0t @ earth_vel, np.zeros((3, n))])
+            acc = body_acc + np.concatenate([r0t @ earth_acc, np.zeros((3, n))])
+            return rot, pos, vel, acc
+        y = self._numeric(t)  # (7, N): position, quaternion
+        pos = y[:3]
+        q = y[3:] / np.linalg.norm(y[3:], axis=0)
+        rot = quaternion_to_rotation(q)
+        vel, acc = _velocity_from_flows(self.flows, params, rot, n)
+        return rot, pos, vel, acc
+
+    def end_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rotation (3, 3), position (3,)) at the end of the leg."""
+        rot, pos, _, _ = self.state(np.array([self.t1_s]))
+        return rot[:, :, 0], pos[:, 0]
+
+    def drive_direction(self, flow_index: int, rotation: np.ndarray) -> np.ndarray:
+        """Unit 6-vector V̂ of a flow's body-velocity direction (spec Section 4.2).
+
+        Parameters
+        ----------
+        rotation : (3, 3, N)
+            Planned attitude (used by earth-frame flows, whose body direction turns).
+
+        Returns
+        -------
+        (6, N)
+        """
+        f = self.flows[flow_index]
+        n = rotation.shape[-1]
+        if f.frame == "body":
+            v = np.repeat((f.vector / np.linalg.norm(f.vector))[:, None], n, axis=1)
+            return v
+        d = f.vector[:3] / np.linalg.norm(f.vector[:3])
+        return np.concatenate([np.einsum("jin,j->in", rotation, d), np.zeros((3, n))])
+
+
+def _velocity_from_flows(flows, params, rot: np.ndarray, n: int):
+    """Body velocity and acceleration of summed flows given the attitude, (6, N) each.
+
+    An earth-frame flow has body velocity Rᵀ ṡ Δ and body acceleration
+    Rᵀ s̈ Δ − Ω × (Rᵀ ṡ Δ), since d(Rᵀ)/dt = −Ω̂ Rᵀ.
+    """
+    vel = np.zeros((6, n))
+    acc = np.zeros((6, n))
+    for f, (_, sd, sdd) in zip(flows, params):
+        if f.frame == "body":
+            vel += f.vector[:, None] * sd
+            acc += f.vector[:, None] * sdd
+    omega = vel[3:].copy()
+    for f, (_, sd, sdd) in zip(flows, params):
+        if f.frame == "earth":
+            d_body = np.einsum("jin,j->in", rot, f.vector[:3])
+            vel[:3] += d_body * sd
+            acc[:3] += d_body * sdd - cross(omega, d_body * sd)
+    return vel, acc
+
+
+def _commute(a: np.ndarray, b: np.ndarray) -> bool:
+    """True when the Lie bracket of body twists a, b vanishes (their flows commute)."""
+    wa, va, wb, vb = a[3:], a[:3], b[3:], b[:3]
+    scale = max(np.linalg.norm(a), np.linalg.norm(b), 1.0)
+    tol = 1e-12 * scale * scale
+    return bool(
+        np.linalg.norm(np.cross(wa, wb)) <= tol
+        and np.linalg.norm(np.cross(wa, vb) - np.cross(wb, va)) <= tol
+    )
+
+
+def _closed_form(flows) -> bool:
+    body = [f.vector for f in flows if f.frame == "body"]
+    rotates = any(np.linalg.norm(v[3:]) > 0.0 for v in body)
+    has_earth = any(f.frame == "earth" for f in flows)
+    if has_earth and rotates:
+        return False
+    return all(_commute(a, b) for i, a in enumerate(body) for b in body[i + 1:])
+
+
+def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: float):
+    """Integrate ḃ = R ν, q̇ = ½ q ⊗ (0, Ω) through the flows; returns t → (7, N)."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, y):
+        tt = np.array([t])
+        params = [f.parameter(tt) for f in flows]
+        q = y[3:] / np.linalg.norm(y[3:])
+        rot = quaternion_to_rotation(q)[:, :, None]
+        vel, _ = _velocity_from_flows(flows, params, rot, 1)
+        nu, om = vel[:3, 0], vel[3:, 0]
+        w, x, yq, z = q
+        qdot = 0.5 * np.array(
+            [
+                -x * om[0] - yq * om[1] - z * om[2],
+                w * om[0] + yq * om[2] - z * om[1],
+                w * om[1] + z * om[0] - x * om[2],
+                w * om[2] + x * om[1] - yq * om[0],
+            ]
+        )
+        return np.concatenate([rot[:, :, 0] @ nu, qdot])
+
+    # Restart at every flow boundary: the accelerations jump there.
+    cuts = sorted({t0, t1, *(f.t0_s for f in flows), *(f.t1_s for f in flows)})
+    pieces = []
+    y = np.concatenate([p0, rotation_to_quaternion(r0)])
+    for a, b in zip(cuts, cuts[1:]):
+        if b - a <= 0.0:
+            continue
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+        if not sol.success:
+            raise RuntimeError(f"kinematic integration failed on [{a}, {b}] s: {sol.message}")
+        pieces.append((a, b, sol.sol))
+        y = sol.y[:, -1]
+
+    starts = np.array([p[0] for p in pieces])
+
+    def evaluate(t: np.ndarray) -> np.ndarray:
+        idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
+        out = np.empty((7, t.size))
+        for k in np.unique(idx):
+            sel = idx == k
+            out[:, sel] = pieces[k][2](t[sel])
+        return out
+
+    return evaluate
+
+
+# --- from mission legs to planned legs ------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The planned trajectory: top-level legs in time order.
+
+    Attributes
+    ----------
+    legs : tuple of PlannedLeg
+    duration_s : float
+        Σ T of the legs (without the schedule's ramps).
+    """
+
+    legs: tuple
+    duration_s: float
+
+    def sample(self, t_s: np.ndarray):
+        """Pose η (6, N) with Euler angles in radians, body velocity and acceleration (6, N)."""
+        t = np.asarray(t_s, dtype=float)
+        eta = np.empty((6, t.size))
+        vel = np.empty((6, t.size))
+        acc = np.empty((6, t.size))
+        ends = np.array([leg.t1_s for leg in self.legs])
+        idx = np.minimum(np.searchsorted(ends, t, side="left"), len(self.legs) - 1)
+        for k in np.unique(idx):
+            sel = idx == k
+            rot, pos, v, a = self.legs[k].state(t[sel])
+            eta[:3, sel] = pos
+            eta[3:, sel] = euler_from_rotation(rot)
+            vel[:, sel] = v
+            acc[:, sel] = a
+        return eta, vel, acc
+
+
+def _leg_label(leg, path: tuple) -> str:
+    where = "legs" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path[1:])
+    return f"{leg.name} ({where})" if leg.name else f"{leg.kind} ({where})"
+
+
+def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndarray):
+    """Flows of one leg starting at t0 (for parallel/sequence members); returns (flows, T)."""
+    profile = getattr(leg, "profile", None) or default_profile
+    if isinstance(leg, TranslateLeg):
+        delta = np.array(leg.delta_m, dtype=float)
+        if not np.any(delta):
+            raise MissionError(Problem(path + ("delta_m",), "is zero: a translate must move; "
+                                       "use a 'hold' leg to stay in place"))
+        if leg.frame == "body":
+            vec = np.concatenate([delta, np.zeros(3)])
+            return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
+        vec = np.concatenate([delta, np.zeros(3)])
+        return [Flow(t0, leg.duration_s, profile, vec, "earth", path)], leg.duration_s
+    if isinstance(leg, RotateLeg):
+        if leg.angle_deg == 0.0:
+            raise MissionError(Problem(path + ("angle_deg",), "is zero: a rotate must turn; "
+                                       "use a 'hold' leg to stay in place"))
+        vec = np.concatenate([np.zeros(3), np.array(leg.axis_vector) * math.radians(leg.angle_deg)])
+        return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
+    if isinstance(leg, TwistLeg):
+        vec = np.concatenate([np.array(leg.linear_m, float), np.radians(np.array(leg.angular_deg, float))])
+        if not np.any(vec):
+            raise MissionError(Problem(path, "linear_m and angular_deg are both zero: a twist must "
+                                       "move; use a 'hold' leg to stay in place"))
+        return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
+    if isinstance(leg, HoldLeg):
+        return [], leg.duration_s
+    if isinstance(leg, SettleLeg):
+        raise MissionError(Problem(path, "a 'settle' cannot be a member of a 'parallel': its "
+                                   "control is a constant hold wrench, not a motion to add to "
+                                   "others; put it before or after the parallel"))
+    if isinstance(leg, SequenceLeg):
+        flows, t = [], 0.0
+        for i, member in enumerate(leg.legs):
+            fl, dt = _member_flows(member, path + ("legs", i), t0 + t, default_profile, r0)
+            flows += fl
+            t += dt
+        return flows, t
+    if isinstance(leg, ParallelLeg):
+        flows, t = [], 0.0
+        for i, member in enumerate(leg.legs):
+            fl, dt = _member_flows(member, path + ("legs", i), t0, default_profile, r0)
+            flows += fl
+            t = max(t, dt)
+        return flows, t
+    raise TypeError(f"unknown leg {leg!r}")
+
+
+def plan_mission(mission: Mission) -> Plan:
+    """Plan every leg of a validated mission (Eq. 14: concatenated flows).
+
+    Raises
+    ------
+    MissionError
+        For legs that are valid in isolation but not in sequence (a ``settle`` that would
+        change the yaw, a motion of zero length), naming the leg's field path.
+    """
+    rot = rotation_from_euler(np.radians(np.array(mission.start.attitude_deg, float)))
+    pos = np.array(mission.start.position_m, dtype=float)
+    t = 0.0
+    legs: list[PlannedLeg] = []
+
+    def add(leg, path):
+        nonlocal rot, pos, t
+        if isinstance(leg, SequenceLeg):
+            for i, member in enumerate(leg.legs):
+                add(member, path + ("legs", i))
+            return
+        settle_rot = None
+        if isinstance(leg, SettleLeg):
+            target = np.radians(np.array(leg.attitude_deg, float))
+            current = euler_from_rotation(rot)
+            yaw_gap = (target[2] - current[2] + math.pi) % (2 * math.pi) - math.pi
+            if abs(yaw_gap) > math.radians(1e-6):
+                raise MissionError(Problem(path + ("attitude_deg",),
+                                           f"yaw {leg.attitude_deg[2]:g}° differs from the current "
+                                           f"yaw {math.degrees(current[2]):.6g}°: a settle only "
+                                           "changes roll and pitch; add a 'rotate' about yaw first"))
+            settle_rot = rotation_from_euler(target)
+            rel = rotation_log(rot.T @ settle_rot)
+            profile = leg.profile or mission.profile
+            flows = ([Flow(t, leg.duration_s, profile, np.concatenate([np.zeros(3), rel]), "body",
+                           path)] if np.linalg.norm(rel) > 0.0 else [])
+            duration = leg.duration_s
+        else:
+            flows, duration = _member_flows(leg, path, t, mission.profile, rot)
+        numeric = None if _closed_form(flows) else _integrate_kinematics(flows, rot, pos, t, t + duration)
+        planned = PlannedLeg(
+            index=len(legs), path=path, kind=leg.kind, label=_leg_label(leg, path), t0_s=t,
+            duration_s=duration, start_rotation=rot, start_position_m=pos, flows=tuple(flows),
+            settle_rotation=settle_rot, _numeric=numeric,
+        )
+        legs.append(planned)
+        rot, pos = planned.end_pose()
+        if settle_rot is not None:
+            rot = settle_rot
+        t += duration
+
+    for i, leg in enumerate(mission.legs):
+        add(leg, ("legs", i))
+    return Plan(tuple(legs), t)

@@ -1,0 +1,266 @@
+"""From the continuous control to ODIN's upload schedule (Eq. 18, Table 2; spec Section 4).
+
+1. Each flow of a leg has a *drive* d(t) = (σ(t) − σ_hold(t)) · V̂: the part of the
+   control that pushes along (or brakes) the motion.
+2. Breakpoints: leg start and end, every flow's start and end, and every sign change of
+   a drive strictly inside its flow (root to 1e-9 s or better; a drive that merely
+   touches zero, or changes sign within 1e-6·T of either end of its flow, gives none).
+3. Plateau on each interval = the interval mean of every component of σ (Eq. 18: the
+   impulse ∫σ dt of every component is kept on every interval).
+4. Knots: ``insert`` mode (Table 2) puts a ramp of ``ramp_s`` before every plateau and
+   one to zero at the end; ``centred`` mode centres every ramp on its breakpoint of a
+   timeline shifted by ``ramp_s``/2, which keeps every component's total impulse exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .controls import leg_control_and_hold
+from .dynamics import VehicleModel
+from .errors import MissionError, Problem
+from .planning import Plan, PlannedLeg
+
+#: Gauss–Legendre nodes per interval for the plateau means. σ is smooth inside an
+#: interval (a polynomial in t for translations without restoring, trigonometric in the
+#: attitude otherwise); 48 nodes integrate it to double precision on these time scales.
+QUADRATURE_NODES = 48
+#: Samples per flow to bracket the drive's sign changes before refining them.
+ROOT_SCAN_SAMPLES = 1024
+#: Sign changes closer than this fraction of T to a flow end are rounding, not switches.
+END_GUARD = 1e-6
+#: Absolute precision of a breakpoint (spec: 1e-9 s).
+ROOT_TOL_S = 1e-11
+
+
+@lru_cache(maxsize=4)
+def _gauss_legendre(n: int):
+    x, w = np.polynomial.legendre.leggauss(n)
+    return x, w
+
+
+@dataclass(frozen=True, eq=False)
+class Plateau:
+    """A constant piece of the schedule.
+
+    Attributes
+    ----------
+    t0_s, t1_s : float
+        The interval of the plan (before ramps are inserted).
+    wrench : (6,)
+        Mean of σ over the interval.
+    leg_index : int
+    """
+
+    t0_s: float
+    t1_s: float
+    wrench: np.ndarray
+    leg_index: int
+
+    @property
+    def duration_s(self) -> float:
+        return self.t1_s - self.t0_s
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """ODIN's upload format: knots, linear in between.
+
+    Attributes
+    ----------
+    t_s : (K,)
+        Knot times, non-decreasing, starting at 0.
+    wrench : (6, K)
+    plateaus : tuple of Plateau
+    ramp_s : float
+    mode : {"insert", "centred"}
+    """
+
+    t_s: np.ndarray
+    wrench: np.ndarray
+    plateaus: tuple
+    ramp_s: float
+    mode: str
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def at(self, t_s: np.ndarray) -> np.ndarray:
+        """The wrench the vehicle applies at times t (linear between knots, 0 outside), (6, N)."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        return np.array([np.interp(t, self.t_s, row, left=0.0, right=0.0) for row in self.wrench])
+
+
+def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: int) -> np.ndarray:
+    sigma, hold, rot = leg_control_and_hold(model, leg, t)
+    direction = leg.drive_direction(flow_index, rot)
+    return np.einsum("in,in->n", sigma - hold, direction)
+
+
+def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
+    """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
+
+    The Illinois variant of regula falsi (superlinear, never leaves its bracket); a
+    bisection step replaces any step that would not shrink the bracket, so the worst
+    case is bisection. A bracket is done when it is narrower than :data:`ROOT_TOL_S`,
+    when its iterate moves by less than that, or when the value there is exactly zero.
+    """
+    lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
+    done = np.zeros(lo.size, dtype=bool)
+    root = 0.5 * (lo + hi)
+    last = np.zeros(lo.size, dtype=int)  # -1: lo was replaced last, +1: hi
+    for _ in range(max_iter):
+        done |= (hi - lo) <= ROOT_TOL_S
+        if np.all(done):
+            break
+        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
+        f_c = fun(c)
+        active = ~done
+        moved = np.abs(c - root)
+        root = np.where(active, c, root)
+        done |= active & ((f_c == 0.0) | (moved <= ROOT_TOL_S))
+        active &= ~done
+        to_lo = active & (np.sign(f_c) == np.sign(f_lo))
+        to_hi = active & ~to_lo
+        f_hi = np.where(to_lo & (last == -1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(to_hi & (last == 1), 0.5 * f_lo, f_lo)
+        lo = np.where(to_lo, c, lo)
+        f_lo = np.where(to_lo, f_c, f_lo)
+        hi = np.where(to_hi, c, hi)
+        f_hi = np.where(to_hi, f_c, f_hi)
+        last = np.where(to_lo, -1, np.where(to_hi, 1, last))
+    else:
+        raise RuntimeError("drive root refinement did not converge")
+    return root
+
+
+def drive_roots(model: VehicleModel, leg: PlannedLeg, flow_index: int) -> np.ndarray:
+    """Sign changes of one flow's drive strictly inside the flow, (R,) mission times.
+
+    The drive is scanned at :data:`ROOT_SCAN_SAMPLES` points; samples that are exactly
+    zero are skipped, so a drive that touches zero without changing sign gives no root.
+    Each bracket is refined by :func:`_refine_roots` (vectorised over brackets).
+    """
+    f = leg.flows[flow_index]
+    t = np.linspace(f.t0_s, f.t1_s, ROOT_SCAN_SAMPLES + 1)
+    d = _drives(model, leg, t, flow_index)
+    scale = max(float(np.max(np.abs(d))), 1e-300)
+    # Values within rounding of zero count as zero (touching, not crossing).
+    significant = np.abs(d) > 1e-12 * scale
+    idx = np.flatnonzero(significant)
+    if idx.size < 2:
+        return np.empty(0)
+    signs = np.sign(d[idx])
+    change = np.flatnonzero(signs[1:] != signs[:-1])
+    lo = t[idx[change]].copy()
+    hi = t[idx[change + 1]].copy()
+    if lo.size == 0:
+        return np.empty(0)
+    roots = _refine_roots(lambda x: _drives(model, leg, x, flow_index), lo, hi,
+                          d[idx[change]], d[idx[change + 1]])
+    guard = END_GUARD * f.duration_s
+    keep = (roots - f.t0_s > guard) & (f.t1_s - roots > guard)
+    roots = roots[keep]
+    # Two crossings within the guard of each other are a touch blurred by rounding.
+    if roots.size > 1:
+        close = np.flatnonzero(np.diff(roots) <= guard)
+        drop = np.zeros(roots.size, dtype=bool)
+        drop[close] = True
+        drop[close + 1] = True
+        roots = roots[~drop]
+    return roots
+
+
+def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
+    """Leg start, flow ends, drive sign changes and leg end, sorted and unique, (B,)."""
+    points = [leg.t0_s, leg.t1_s]
+    for k, f in enumerate(leg.flows):
+        points += [f.t0_s, f.t1_s]
+        if leg.settle_rotation is None:
+            points += list(drive_roots(model, leg, k))
+    pts = np.unique(np.array(points))
+    # Merge points closer than the root tolerance (a flow end equal to the leg end
+    # computed through a different sum of durations).
+    keep = np.concatenate([[True], np.diff(pts) > 1e-9])
+    pts = pts[keep]
+    pts[-1] = leg.t1_s
+    return pts
+
+
+def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
+    """Interval means of σ between the leg's breakpoints (Eq. 18)."""
+    bps = leg_breakpoints(model, leg)
+    x, w = _gauss_legendre(QUADRATURE_NODES)
+    a, b = bps[:-1], bps[1:]
+    half = 0.5 * (b - a)
+    nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
+    sigma, _, _ = leg_control_and_hold(model, leg, nodes.ravel())
+    sigma = sigma.reshape(6, a.size, x.size)
+    means = 0.5 * np.einsum("ikn,n->ik", sigma, w)  # ∫ over [a, b] / (b − a)
+    return [Plateau(float(a[k]), float(b[k]), means[:, k].copy(), leg.index) for k in range(a.size)]
+
+
+def discretise(
+    model: VehicleModel, plan: Plan, ramp_s: float, mode: str = "insert"
+) -> Schedule:
+    """The piecewise-constant upload schedule of a plan (spec Section 4).
+
+    Parameters
+    ----------
+    ramp_s : float
+        Length of every linear junction (ODIN: 0.9 s).
+    mode : {"insert", "centred"}
+
+    Raises
+    ------
+    MissionError
+        In ``centred`` mode, when a plateau is shorter than ``ramp_s``.
+    """
+    plateaus: list[Plateau] = []
+    for leg in plan.legs:
+        plateaus += leg_plateaus(model, leg)
+    times = [0.0]
+    values = [np.zeros(6)]
+    if mode == "insert":
+        t = 0.0
+        for p in plateaus:
+            t += ramp_s
+            times.append(t)
+            values.append(p.wrench)
+            t += p.duration_s
+            times.append(t)
+            values.append(p.wrench)
+        times.append(t + ramp_s)
+        values.append(np.zeros(6))
+    elif mode == "centred":
+        for p in plateaus:
+            if p.duration_s < ramp_s - 1e-12:
+                leg = plan.legs[p.leg_index]
+                raise MissionError(Problem(
+                    leg.path,
+                    f"centred ramps need every plateau at least ramp_s = {ramp_s:g} s long; "
+                    f"the plateau {p.t0_s:.3f}–{p.t1_s:.3f} s of {leg.label} lasts "
+                    f"{p.duration_s:.3f} s (use ramp_mode: insert, a shorter ramp_s, or a "
+                    "longer leg)",
+                ))
+        for i, p in enumerate(plateaus):
+            start = p.t0_s + ramp_s if i > 0 else ramp_s
+            times += [start, p.t1_s]
+            values += [p.wrench, p.wrench]
+        times.append(plateaus[-1].t1_s + ramp_s)
+        values.append(np.zeros(6))
+    else:
+        raise ValueError(f"unknown ramp mode {mode!r}")
+    t_arr = np.array(times)
+    w_arr = np.array(values).T
+    # A plateau exactly ramp_s long in centred mode gives two knots at one instant.
+    keep = np.concatenate([[True], np.diff(t_arr) > 1e-12])
+    t_arr, w_arr = t_arr[keep], w_arr[:, keep]
+    t_arr.setflags(write=False)
+    w_arr.setflags(write=False)
+    return Schedule(t_arr, w_arr, tuple(plateaus), float(ramp_s), mode)
