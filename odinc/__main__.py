@@ -1,0 +1,5 @@
+"""``python -m odinc``: the same as the ``odinc`` command."""
+
+from .cli import main
+
+main()

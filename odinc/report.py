@@ -1,0 +1,96 @@
+"""JSON-able views of a compiled mission (plan.json and ``--format json``; spec 6.1–6.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import FORMAT_VERSION, __version__
+from .errors import format_path
+from .kinematics import euler_from_rotation
+from .output import num
+from .pipeline import CompiledMission
+
+
+def _vec(a) -> list[float]:
+    return [num(x) for x in np.asarray(a, dtype=float).ravel()]
+
+
+def pose_json(rotation: np.ndarray, position_m: np.ndarray) -> dict:
+    """``{"position_m": [3], "attitude_deg": [3]}`` of one pose."""
+    return {
+        "position_m": _vec(position_m),
+        "attitude_deg": _vec(np.degrees(euler_from_rotation(rotation))),
+    }
+
+
+def legs_json(compiled: CompiledMission) -> list[dict]:
+    """The expanded legs: timing, start and end pose, flows and breakpoints."""
+    out = []
+    bps = compiled.breakpoints_s
+    for leg in compiled.plan.legs:
+        end_rot, end_pos = leg.end_pose()
+        if leg.settle_rotation is not None:
+            end_rot = leg.settle_rotation
+        inside = bps[(bps >= leg.t0_s - 1e-9) & (bps <= leg.t1_s + 1e-9)]
+        out.append(
+            {
+                "index": leg.index,
+                "field": format_path(leg.path),
+                "kind": leg.kind,
+                "label": leg.label,
+                "t0_s": num(leg.t0_s),
+                "duration_s": num(leg.duration_s),
+                "start": pose_json(leg.start_rotation, leg.start_position_m),
+                "end": pose_json(end_rot, end_pos),
+                "closed_form": leg.closed_form,
+                "flows": [
+                    {
+                        "field": format_path(f.path),
+                        "t0_s": num(f.t0_s),
+                        "duration_s": num(f.duration_s),
+                        "profile": f.profile,
+                        "frame": f.frame,
+                        **(
+                            {"twist": _vec(f.vector[:3]) + _vec(np.degrees(f.vector[3:]))}
+                            if f.frame == "body"
+                            else {"delta_m": _vec(f.vector[:3])}
+                        ),
+                    }
+                    for f in leg.flows
+                ],
+                "breakpoints_s": _vec(inside),
+            }
+        )
+    return out
+
+
+def knots_json(t_s: np.ndarray, wrench: np.ndarray) -> list[dict]:
+    return [{"t_s": num(t_s[k]), "wrench": _vec(wrench[:, k])} for k in range(t_s.size)]
+
+
+def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | None = None) -> dict:
+    """Everything about a compiled mission (spec 6.1 ``NAME.plan.json``)."""
+    sched = compiled.schedule
+    data = {
+        "mission": name,
+        "odinc_version": __version__,
+        "format_version": FORMAT_VERSION,
+        "mission_sha256": sha256,
+        "description": compiled.mission.description,
+        "restoring": compiled.mission.restoring,
+        "duration_s": num(sched.duration_s),
+        "plan_duration_s": num(compiled.plan.duration_s),
+        "ramp_s": num(sched.ramp_s),
+        "ramp_mode": sched.mode,
+        "legs": legs_json(compiled),
+        "breakpoints_s": _vec(compiled.breakpoints_s),
+        "plateaus": [
+            {"t0_s": num(p.t0_s), "t1_s": num(p.t1_s), "leg": p.leg_index, "wrench": _vec(p.wrench)}
+            for p in sched.plateaus
+        ],
+        "knots": knots_json(sched.t_s, sched.wrench),
+        "warnings": list(compiled.warnings),
+    }
+    if extra:
+        data.update(extra)
+    return data
