@@ -1,0 +1,36 @@
+"""Shared test helpers: physical units for tolerances and mission builders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from odinc.mission import Mission, load_mission
+
+# Physical units for tolerances (SI inside odinc).
+M = 1.0
+MM = 1e-3
+NEWTON = 1.0
+SECOND = 1.0
+DEG = 1.0  # tolerances on angles are written in degrees and compared in degrees
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "missions" / "paper"
+
+
+def mission(legs, **top) -> Mission:
+    """A validated Mission from plain data, ODIN by default."""
+    data = {"odinc": 1, "vehicle": "odin", "legs": legs}
+    data.update(top)
+    return Mission.model_validate(data)
+
+
+@pytest.fixture
+def paper():
+    """Load a paper mission by stem: ``paper("example1-surge")``."""
+
+    def load(stem: str):
+        return load_mission(PAPER / f"{stem}.yaml")
+
+    return load
