@@ -73,7 +73,7 @@ class _Strict(BaseModel):
     """Base of every mission model: unknown keys are errors (with a suggestion, see
     :func:`_allowed_keys`), numbers finite."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, defer_build=True)
 
 
 # --- vehicle -----------------------------------------------------------------------------
@@ -302,8 +302,6 @@ Leg = Annotated[
         custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
     ),
 ]
-ParallelLeg.model_rebuild()
-SequenceLeg.model_rebuild()
 
 
 # --- the mission ---------------------------------------------------------------------------
@@ -325,11 +323,11 @@ class Mission(_Strict):
     name: Name | None = None
     description: Annotated[str, Field(max_length=10_000)] | None = None
     vehicle: VehicleSpec
-    thrusters: ThrustersSpec = ThrustersSpec(preset="odin8")
-    start: Start = Start()
+    thrusters: ThrustersSpec = Field(default_factory=lambda: ThrustersSpec(preset="odin8"))
+    start: Start = Field(default_factory=lambda: Start())
     restoring: Literal["compensate", "ignore"] = "compensate"
     profile: Profile = "cubic"
-    discretise: Discretise = Discretise()
+    discretise: Discretise = Field(default_factory=lambda: Discretise())
     legs: list[Leg] = Field(min_length=1, max_length=1000)
 
     @model_validator(mode="before")

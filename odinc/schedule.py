@@ -38,8 +38,12 @@ ROOT_TOL_S = 1e-11
 
 @lru_cache(maxsize=4)
 def _gauss_legendre(n: int):
-    x, w = np.polynomial.legendre.leggauss(n)
-    return x, w
+    """Gauss–Legendre nodes and weights on [−1, 1] by Golub–Welsch (the eigenvalues of the
+    Jacobi matrix); avoids importing numpy.polynomial, which drags numpy.ma into start-up."""
+    k = np.arange(1, n)
+    beta = k / np.sqrt(4.0 * k * k - 1.0)
+    x, vec = np.linalg.eigh(np.diag(beta, 1) + np.diag(beta, -1))
+    return x, 2.0 * vec[0] ** 2
 
 
 @dataclass(frozen=True, eq=False)

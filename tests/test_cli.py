@@ -1,0 +1,81 @@
+"""The command line: outputs, formats and exit codes (spec Section 6)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+from typer.testing import CliRunner
+
+from odinc import __version__
+from odinc.cli import app
+
+from conftest import PAPER
+
+runner = CliRunner()
+EX1 = str(PAPER / "example1-surge.yaml")
+
+
+def test_version():
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and __version__ in r.output
+
+
+def test_table_json_matches_spec_6_2():
+    r = runner.invoke(app, ["table", EX1, "--format", "json"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert set(data) == {"mission", "duration_s", "knots"}
+    assert data["mission"] == "example1-surge" and data["duration_s"] == 32.7
+    assert [round(k["t_s"], 2) for k in data["knots"]] == [0, 0.9, 25.95, 26.85, 31.8, 32.7]
+    assert all(len(k["wrench"]) == 6 for k in data["knots"])
+
+
+def test_table_csv_is_the_upload_format():
+    r = runner.invoke(app, ["table", EX1, "--format", "csv"])
+    rows = list(csv.reader(r.output.splitlines()))
+    assert rows[0] == ["t_s", "X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m"]
+    assert len(rows) == 7 and float(rows[2][1]) == np.float64(9.979464)
+
+
+def test_compile_writes_the_outputs(tmp_path):
+    r = runner.invoke(app, ["compile", str(PAPER / "example1-surge.yaml"),
+                            str(PAPER / "strategy2-top-survey.yaml"), "-o", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["example1-surge.plan.json", "example1-surge.upload.csv",
+                     "strategy2-top-survey.plan.json", "strategy2-top-survey.upload.csv"]
+    plan = json.loads((tmp_path / "strategy2-top-survey.plan.json").read_text())
+    for key in ("mission", "odinc_version", "mission_sha256", "legs", "breakpoints_s", "knots", "warnings"):
+        assert key in plan
+    assert len(plan["knots"]) == 8 and plan["legs"][0]["kind"] == "settle"
+    import hashlib
+
+    assert plan["mission_sha256"] == hashlib.sha256((PAPER / "strategy2-top-survey.yaml").read_bytes()).hexdigest()
+    upload = (tmp_path / "example1-surge.upload.csv").read_text().splitlines()
+    assert upload[0] == "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m" and len(upload) == 7
+
+
+def test_compile_json_summary(tmp_path):
+    r = runner.invoke(app, ["compile", EX1, "-o", str(tmp_path), "--format", "json"])
+    data = json.loads(r.output)
+    assert data["missions"][0]["knots"] == 6
+
+
+def test_check_and_schema():
+    r = runner.invoke(app, ["check", *map(str, sorted(PAPER.glob("*.yaml")))])
+    assert r.exit_code == 0 and r.output.count(": ok: ") == 4
+    r = runner.invoke(app, ["schema"])
+    schema = json.loads(r.output)
+    assert "legs" in schema["properties"] and schema["additionalProperties"] is False
+
+
+def test_python_dash_m_and_bad_option_exit_2(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1, "--format", "xml"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1], capture_output=True, text=True)
+    assert r.returncode == 0 and "25.95" in r.stdout

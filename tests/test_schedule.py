@@ -1,0 +1,115 @@
+"""Discretisation rules of spec Section 4 on small, derivable cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from odinc.errors import MissionError
+from odinc.pipeline import compile_mission
+from odinc.schedule import _refine_roots
+
+from conftest import NEWTON, SECOND, mission
+
+
+def test_insert_knots_formula():
+    """(0, 0); per plateau a ramp then the plateau's full length; a final ramp to zero."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10},
+                                 {"kind": "hold", "duration_s": 4}], discretise={"ramp_s": 0.5}))
+    s = c.schedule
+    p = s.plateaus
+    assert len(p) == 3
+    expected_t = [0.0]
+    t = 0.0
+    for q in p:
+        t += 0.5
+        expected_t.append(t)
+        t += q.duration_s
+        expected_t.append(t)
+    expected_t.append(t + 0.5)
+    np.testing.assert_allclose(s.t_s, expected_t, atol=1e-12)
+    assert s.duration_s == pytest.approx(14 + 4 * 0.5)
+    # hold plateau: restoring compensation at level attitude = (0, 0, W - B... ) -> Z = B - W? no:
+    # sigma_hold = -f_r = -(W - B) e_z = (0, 0, 1.3) N at level for ODIN.
+    np.testing.assert_allclose(p[2].wrench, [0, 0, 1.3, 0, 0, 0], atol=1e-9 * NEWTON)
+
+
+def test_centred_mode_times():
+    """Centred: ramps [b_i, b_i + r] around the shifted breakpoints; lasts sum T + r."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 30}],
+                                restoring="ignore", discretise={"ramp_mode": "centred"}))
+    s = c.schedule
+    b = c.breakpoints_s[1]
+    np.testing.assert_allclose(s.t_s, [0, 0.9, b, b + 0.9, 30, 30.9], atol=1e-12 * SECOND)
+
+
+def test_centred_mode_refuses_short_plateaus():
+    m = mission([{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 2}],
+                discretise={"ramp_mode": "centred", "ramp_s": 0.9})
+    with pytest.raises(MissionError) as exc:
+        compile_mission(m)
+    text = str(exc.value)
+    assert "ramp_s" in text and "legs[0]" in text and "lasts" in text
+
+
+def test_quintic_drive_without_drag_switches_at_half_time():
+    """Without drag and restoring, d = m1 s''; quintic s'' = 60u(1 - 3u + 2u^2)/T^2 vanishes
+    at u = 0, 1/2, 1: one breakpoint at T/2, and the zeros at the ends give none."""
+    m = mission([{"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 10, "profile": "quintic"}],
+                restoring="ignore", vehicle={"preset": "odin", "drag": [0, 0, 0, 0, 0, 0]})
+    bps = compile_mission(m).breakpoints_s
+    np.testing.assert_allclose(bps, [0, 5, 10], atol=1e-9 * SECOND)
+
+
+class _FakeFlow:
+    t0_s, t1_s, duration_s = 0.0, 10.0, 10.0
+
+
+class _FakeLeg:
+    flows = (_FakeFlow(),)
+
+
+@pytest.mark.parametrize(
+    "drive, expected",
+    [
+        (lambda t: t - 5.0, [5.0]),  # a crossing
+        (lambda t: (t - 5.0) ** 2, []),  # touches zero: no breakpoint
+        (lambda t: (t - 5.0) ** 2 - 1e-14, []),  # a touch blurred by rounding into two roots
+        (lambda t: (t - 3.0) * (t - 7.0), [3.0, 7.0]),
+        (lambda t: t - 1e-6, []),  # within 1e-6 T of the start: rounding, not a switch
+        (lambda t: np.cos(t), [np.pi / 2, 3 * np.pi / 2, 5 * np.pi / 2]),
+    ],
+)
+def test_drive_root_rules(monkeypatch, drive, expected):
+    """Spec 4.3: sign changes strictly inside, roots to 1e-9 s; touching zero, or a
+    change within 1e-6 T of either end, gives no breakpoint."""
+    from odinc import schedule
+
+    monkeypatch.setattr(schedule, "_drives", lambda model, leg, t, k: drive(np.asarray(t)))
+    roots = schedule.drive_roots(None, _FakeLeg(), 0)
+    np.testing.assert_allclose(roots, expected, atol=1e-9 * SECOND)
+
+
+def test_root_refinement_converges():
+    roots = _refine_roots(lambda x: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
+                          np.array([-1.0, -29.0]), np.array([6.0, 123.0]))
+    np.testing.assert_allclose(roots, [2 ** (1 / 3)] * 2, atol=1e-10)
+
+
+def test_parallel_members_have_their_own_drives():
+    """Heave + (surge out, surge back): breakpoints at each member's own switch and at
+    the surge reversal; X switches only with the surge drives, Z only with heave."""
+    c = compile_mission(mission([{"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [0, 0, 2.5], "duration_s": 5.3},
+        {"kind": "sequence", "legs": [
+            {"kind": "translate", "delta_m": [-0.5, 0, 0], "duration_s": 2.65},
+            {"kind": "translate", "delta_m": [0.5, 0, 0], "duration_s": 2.65}]}]}],
+        restoring="ignore"))
+    p = c.schedule.plateaus
+    assert len(p) == 5
+    z_signs = np.sign([q.wrench[2] for q in p])
+    assert list(z_signs) == [1, 1, 1, -1, -1]
+    # Example-1-like ratio for the heave root: same root fraction as a lone 2.5 m heave.
+    lone = compile_mission(mission([{"kind": "translate", "delta_m": [0, 0, 2.5], "duration_s": 5.3}],
+                                   restoring="ignore")).breakpoints_s[1]
+    assert np.min(np.abs(c.breakpoints_s - lone)) < 1e-9
