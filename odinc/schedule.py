@@ -99,10 +99,18 @@ class Schedule:
         return np.array([np.interp(t, self.t_s, row, left=0.0, right=0.0) for row in self.wrench])
 
 
-def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: int) -> np.ndarray:
+def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.ndarray) -> np.ndarray:
+    """Drive of flow ``flow_index[n]`` at time ``t[n]``: (σ − σ_hold) · V̂, (N,).
+
+    One evaluation of the leg's state serves every flow (they share σ and the pose).
+    """
     sigma, hold, rot = leg_control_and_hold(model, leg, t)
-    direction = leg.drive_direction(flow_index, rot)
-    return np.einsum("in,in->n", sigma - hold, direction)
+    push = sigma - hold
+    out = np.empty(t.size)
+    for k in np.unique(flow_index):
+        sel = flow_index == k
+        out[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
+    return out
 
 
 def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
@@ -143,50 +151,67 @@ def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
     return root
 
 
-def drive_roots(model: VehicleModel, leg: PlannedLeg, flow_index: int) -> np.ndarray:
-    """Sign changes of one flow's drive strictly inside the flow, (R,) mission times.
+def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
+    """Sign changes of each flow's drive strictly inside that flow, mission times.
 
-    The drive is scanned at :data:`ROOT_SCAN_SAMPLES` points; samples that are exactly
+    Each drive is scanned at :data:`ROOT_SCAN_SAMPLES` points; samples within rounding of
     zero are skipped, so a drive that touches zero without changing sign gives no root.
-    Each bracket is refined by :func:`_refine_roots` (vectorised over brackets).
+    The brackets of all flows are refined together by :func:`_refine_roots`. Roots within
+    ``END_GUARD · T`` of a flow's end, and pairs of roots that close to each other (a touch
+    blurred by rounding), are dropped.
+
+    Returns
+    -------
+    list of (R_k,) arrays, one per flow
     """
-    f = leg.flows[flow_index]
-    t = np.linspace(f.t0_s, f.t1_s, ROOT_SCAN_SAMPLES + 1)
-    d = _drives(model, leg, t, flow_index)
-    scale = max(float(np.max(np.abs(d))), 1e-300)
-    # Values within rounding of zero count as zero (touching, not crossing).
-    significant = np.abs(d) > 1e-12 * scale
-    idx = np.flatnonzero(significant)
-    if idx.size < 2:
-        return np.empty(0)
-    signs = np.sign(d[idx])
-    change = np.flatnonzero(signs[1:] != signs[:-1])
-    lo = t[idx[change]].copy()
-    hi = t[idx[change + 1]].copy()
-    if lo.size == 0:
-        return np.empty(0)
-    roots = _refine_roots(lambda x: _drives(model, leg, x, flow_index), lo, hi,
-                          d[idx[change]], d[idx[change + 1]])
-    guard = END_GUARD * f.duration_s
-    keep = (roots - f.t0_s > guard) & (f.t1_s - roots > guard)
-    roots = roots[keep]
-    # Two crossings within the guard of each other are a touch blurred by rounding.
-    if roots.size > 1:
-        close = np.flatnonzero(np.diff(roots) <= guard)
-        drop = np.zeros(roots.size, dtype=bool)
-        drop[close] = True
-        drop[close + 1] = True
-        roots = roots[~drop]
-    return roots
+    n_flows = len(leg.flows)
+    grids = [np.linspace(f.t0_s, f.t1_s, ROOT_SCAN_SAMPLES + 1) for f in leg.flows]
+    t = np.concatenate(grids)
+    which = np.repeat(np.arange(n_flows), ROOT_SCAN_SAMPLES + 1)
+    d = _drives(model, leg, t, which)
+    lo, hi, f_lo, f_hi, owner = [], [], [], [], []
+    for k in range(n_flows):
+        dk = d[which == k]
+        tk = grids[k]
+        scale = max(float(np.max(np.abs(dk))), 1e-300)
+        idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
+        if idx.size < 2:
+            continue
+        signs = np.sign(dk[idx])
+        change = np.flatnonzero(signs[1:] != signs[:-1])
+        lo.append(tk[idx[change]])
+        hi.append(tk[idx[change + 1]])
+        f_lo.append(dk[idx[change]])
+        f_hi.append(dk[idx[change + 1]])
+        owner.append(np.full(change.size, k))
+    out = [np.empty(0) for _ in range(n_flows)]
+    if not lo or sum(a.size for a in lo) == 0:
+        return out
+    owner_all = np.concatenate(owner)
+    roots = _refine_roots(lambda x: _drives(model, leg, x, owner_all), np.concatenate(lo),
+                          np.concatenate(hi), np.concatenate(f_lo), np.concatenate(f_hi))
+    for k, f in enumerate(leg.flows):
+        r = np.sort(roots[owner_all == k])
+        guard = END_GUARD * f.duration_s
+        r = r[(r - f.t0_s > guard) & (f.t1_s - r > guard)]
+        if r.size > 1:
+            close = np.flatnonzero(np.diff(r) <= guard)
+            drop = np.zeros(r.size, dtype=bool)
+            drop[close] = True
+            drop[close + 1] = True
+            r = r[~drop]
+        out[k] = r
+    return out
 
 
 def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
     """Leg start, flow ends, drive sign changes and leg end, sorted and unique, (B,)."""
     points = [leg.t0_s, leg.t1_s]
-    for k, f in enumerate(leg.flows):
+    for f in leg.flows:
         points += [f.t0_s, f.t1_s]
-        if leg.settle_rotation is None:
-            points += list(drive_roots(model, leg, k))
+    if leg.settle_rotation is None and leg.flows:
+        for r in drive_roots(model, leg):
+            points += list(r)
     pts = np.unique(np.array(points))
     # Merge points closer than the root tolerance (a flow end equal to the leg end
     # computed through a different sum of durations).

@@ -67,6 +67,7 @@ class _FakeFlow:
 
 class _FakeLeg:
     flows = (_FakeFlow(),)
+    settle_rotation = None
 
 
 @pytest.mark.parametrize(
@@ -86,7 +87,7 @@ def test_drive_root_rules(monkeypatch, drive, expected):
     from odinc import schedule
 
     monkeypatch.setattr(schedule, "_drives", lambda model, leg, t, k: drive(np.asarray(t)))
-    roots = schedule.drive_roots(None, _FakeLeg(), 0)
+    (roots,) = schedule.drive_roots(None, _FakeLeg())
     np.testing.assert_allclose(roots, expected, atol=1e-9 * SECOND)
 
 
