@@ -20,14 +20,26 @@ Path = tuple  # a field path: str keys and int list indices
 
 
 def format_path(path: Path) -> str:
-    """``('legs', 2, 'duration_s')`` → ``legs[2].duration_s``; the root is ``(root)``."""
+    """``('legs', 2, 'duration_s')`` → ``legs[2].duration_s``; the root is ``(root)``.
+
+    Whitespace and unprintable characters in a key (a typo, or a control character from
+    a hostile file) are escaped (``\\x1b``), so the path is one token that is safe to
+    print on a terminal; long keys are cut to 40 characters."""
     out = ""
     for part in path:
         if isinstance(part, int):
             out += f"[{part}]"
         else:
-            out += ("." if out else "") + str(part)
+            text = str(part)
+            text = text if len(text) <= 40 else text[:37] + "..."
+            text = "".join(c if c.isprintable() and not c.isspace() else _escape(c) for c in text)
+            out += ("." if out else "") + text
     return out or "(root)"
+
+
+def _escape(char: str) -> str:
+    code = ord(char)
+    return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,11 @@ The YAML is safe-composed (no object construction is possible) and then turned i
 plain data by :func:`_to_data`, which rejects every tag but the core scalar, list and
 mapping ones, duplicate keys, merge keys, non-string keys and expansions that blow up
 (the "billion laughs"), and records the line and column of every value so that errors
-point at it.
+point at it. Plain scalars are read by YAML 1.2's core schema, not PyYAML's YAML 1.1
+one: ``1e9`` is a number, while ``yes``/``off`` are text (not booleans), ``010`` is ten
+(not octal eight) and ``1:30`` is text (not ninety): a mission means what it says.
+Before composing, the event stream is scanned once for nesting depth, size and
+recursive aliases, so that no hostile file can exhaust the stack or the clock.
 """
 
 from __future__ import annotations
@@ -44,12 +48,22 @@ from .presets import THRUSTER_PRESETS, VEHICLE_PRESETS
 MAX_FILE_BYTES = 1_000_000
 MAX_NODES = 100_000
 MAX_DEPTH = 64
+MAX_INT_DIGITS = 30  # a longer integer is no physical quantity (and would be slow to parse)
 
 # Sensible physical ranges (each a bound a real mission of a hull-survey AUV stays inside).
-MAX_DURATION_S = 86_400.0  # one day
+MAX_DURATION_S = 86_400.0  # one day, for a leg and for the whole mission
+# A leg under 10 ms is no motion ODIN can fly (its ramps alone last 0.9 s); one under the
+# schedule's 1e-9 s breakpoint resolution would even vanish from the schedule unnoticed.
+MIN_DURATION_S = 0.01
+MAX_SAMPLES = 1_000_000  # thruster samples of a mission (one day at the default 10 Hz)
 MAX_DISTANCE_M = 10_000.0
 MAX_ANGLE_DEG = 3_600.0  # ten turns
 MAX_DEPTH_M = 11_000.0  # the deepest ocean
+# Mean rates of a leg. ODIN surveys at about 0.2 m/s and no hovering survey AUV reaches
+# 10 m/s or one turn a second; faster legs are typos (a missing decimal point), and
+# would only cost minutes of numerical planning before failing as saturated.
+MAX_SPEED_M_S = 10.0
+MAX_TURN_RATE_DEG_S = 360.0
 
 Real = Annotated[float, Strict()]
 """A finite float; ints are accepted, booleans and strings are not."""
@@ -60,7 +74,7 @@ def _bounded(lo: float | None = None, hi: float | None = None, *, gt: float | No
 
 
 Vec3 = tuple[Real, Real, Real]
-Duration = _bounded(hi=MAX_DURATION_S, gt=0.0)
+Duration = _bounded(MIN_DURATION_S, MAX_DURATION_S)
 Distance = _bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M)
 AngleDeg = _bounded(-MAX_ANGLE_DEG, MAX_ANGLE_DEG)
 DistanceVec = tuple[Distance, Distance, Distance]
@@ -81,9 +95,11 @@ class VehicleSpec(_Strict):
     """spec 3.1: a preset, optionally with fields overridden, or every field given."""
 
     preset: Literal[tuple(VEHICLE_PRESETS)] | None = None  # type: ignore[valid-type]
-    mass_kg: _bounded(hi=1e5, gt=0.0) | None = None
+    # Lower bounds: a 0.1 kg sphere of 5 cm radius has I = 2/5 m r² = 1e-4 kg·m²; anything
+    # lighter is not a vehicle and makes M nearly singular for the simulator.
+    mass_kg: _bounded(0.1, 1e5) | None = None
     added_mass_kg: tuple[_bounded(0, 1e5), _bounded(0, 1e5), _bounded(0, 1e5)] | None = None
-    inertia_kg_m2: tuple[_bounded(hi=1e5, gt=0), _bounded(hi=1e5, gt=0), _bounded(hi=1e5, gt=0)] | None = None
+    inertia_kg_m2: tuple[_bounded(1e-4, 1e5), _bounded(1e-4, 1e5), _bounded(1e-4, 1e5)] | None = None
     added_inertia_kg_m2: tuple[_bounded(0, 1e5), _bounded(0, 1e5), _bounded(0, 1e5)] | None = None
     drag: tuple[
         _bounded(0, 1e6), _bounded(0, 1e6), _bounded(0, 1e6),
@@ -160,7 +176,7 @@ class ThrusterUnit(_Strict):
     position_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)]
     direction: tuple[_bounded(-1e3, 1e3), _bounded(-1e3, 1e3), _bounded(-1e3, 1e3)]
     curve: CurveSpec
-    failed: bool = False
+    failed: Annotated[bool, Strict()] = False
 
     @field_validator("direction")
     @classmethod
@@ -171,6 +187,10 @@ class ThrusterUnit(_Strict):
                 "zero_direction", "direction must be a non-zero vector (it is normalised on load)", {}
             )
         return tuple(x / norm for x in d)
+
+
+#: Unit names of each thruster preset (spec 3.2), for checking ``failed:`` at load.
+PRESET_UNIT_NAMES = {"odin8": ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")}
 
 
 class ThrustersSpec(_Strict):
@@ -195,12 +215,36 @@ class ThrustersSpec(_Strict):
                     "duplicate_name", "thruster names must be unique; repeated: {dup}",
                     {"dup": ", ".join(dup)},
                 )
+        known = ([u.name for u in self.units] if self.units is not None
+                 else list(PRESET_UNIT_NAMES.get(self.preset, ())))
+        for i, name in enumerate(self.failed):
+            if name not in known:
+                close = ([k for k in known if k.casefold() == name.casefold()]
+                         or difflib.get_close_matches(name, known, n=1))
+                hint = f"did you mean '{close[0]}'? " if close else ""
+                raise PydanticCustomError(
+                    "unknown_thruster", "no thruster is named {name}: {hint}known: {known}",
+                    {"name": _show(name), "hint": hint, "known": ", ".join(known), "at": ("failed", i)},
+                )
         return self
 
 
 # --- legs ----------------------------------------------------------------------------------
 class _Leg(_Strict):
     name: Annotated[str, Field(max_length=64)] | None = None
+
+    def _check_rate(self, field: str, amount: float, unit: str, limit: float) -> None:
+        """Refuse a leg whose mean rate ``amount / duration_s`` exceeds ``limit`` unit/s."""
+        rate = amount / self.duration_s
+        if rate > limit:
+            raise PydanticCustomError(
+                "too_fast",
+                "{amount} {unit} in {duration} s is {rate} {unit}/s on average; at most {limit} "
+                "{unit}/s is physically sensible: make duration_s at least {least} s",
+                {"amount": f"{amount:.6g}", "unit": unit, "duration": f"{self.duration_s:g}",
+                 "rate": f"{rate:.6g}", "limit": f"{limit:g}", "least": f"{amount / limit:.6g}",
+                 "at": (field,)},
+            )
 
 
 class TranslateLeg(_Leg):
@@ -209,6 +253,11 @@ class TranslateLeg(_Leg):
     frame: Literal["body", "earth"] = "body"
     duration_s: Duration
     profile: Profile | None = None
+
+    @model_validator(mode="after")
+    def _rate(self) -> "TranslateLeg":
+        self._check_rate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S)
+        return self
 
 
 AXES = {"roll": (1.0, 0.0, 0.0), "pitch": (0.0, 1.0, 0.0), "yaw": (0.0, 0.0, 1.0)}
@@ -231,7 +280,7 @@ class RotateLeg(_Leg):
             close = difflib.get_close_matches(a, list(AXES), n=1)
             hint = f"did you mean '{close[0]}'? " if close else ""
             raise PydanticCustomError("bad_axis", "unknown axis {a}: {hint}allowed: {allowed}",
-                                      {"a": repr(a), "hint": hint, "allowed": allowed})
+                                      {"a": _show(a), "hint": hint, "allowed": allowed})
         ok = (isinstance(a, (list, tuple)) and len(a) == 3
               and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
                       for x in a))
@@ -240,6 +289,11 @@ class RotateLeg(_Leg):
             raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
                                       {"allowed": allowed, "got": _show(a)})
         return tuple(x / norm for x in a)
+
+    @model_validator(mode="after")
+    def _rate(self) -> "RotateLeg":
+        self._check_rate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S)
+        return self
 
     @property
     def axis_vector(self) -> tuple[float, float, float]:
@@ -252,6 +306,13 @@ class TwistLeg(_Leg):
     angular_deg: AngleVec = (0.0, 0.0, 0.0)
     duration_s: Duration
     profile: Profile | None = None
+
+    @model_validator(mode="after")
+    def _rate(self) -> "TwistLeg":
+        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
+        self._check_rate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S)
+        self._check_rate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S)
+        return self
 
 
 class HoldLeg(_Leg):
@@ -344,13 +405,44 @@ class Mission(_Strict):
                         hint = f"did you mean '{close[0]}'? " if close else ""
                         raise PydanticCustomError(
                             "unknown_preset",
-                            "unknown {key} preset '{value}': {hint}known: {known} "
+                            "unknown {key} preset {value}: {hint}known: {known} "
                             "(or a mapping of fields)",
-                            {"key": key, "value": value, "hint": hint, "known": ", ".join(presets),
+                            {"key": key, "value": _show(value), "hint": hint, "known": ", ".join(presets),
                              "at": key},
                         )
                     data[key] = {"preset": value}
         return data
+
+    @model_validator(mode="after")
+    def _size(self) -> "Mission":
+        total = sum(_leg_duration(leg) for leg in self.legs)
+        if total > MAX_DURATION_S:
+            raise PydanticCustomError(
+                "mission_too_long",
+                "the legs last {total} s in all; a mission may last at most {limit} s "
+                "(one day): split it into several missions",
+                {"total": f"{total:g}", "limit": f"{MAX_DURATION_S:g}", "at": ("legs",)},
+            )
+        rate = self.discretise.sample_rate_hz
+        if total * rate > MAX_SAMPLES:
+            raise PydanticCustomError(
+                "too_many_samples",
+                "{rate} Hz over the mission's {total} s is {n} thruster samples; at most "
+                "{limit} are allowed: lower sample_rate_hz to at most {most} Hz",
+                {"rate": f"{rate:g}", "total": f"{total:g}", "n": f"{total * rate:.0f}",
+                 "limit": MAX_SAMPLES, "most": f"{MAX_SAMPLES / total:g}",
+                 "at": ("discretise", "sample_rate_hz")},
+            )
+        return self
+
+
+def _leg_duration(leg) -> float:
+    """Planned duration of a leg, s: a sequence's members add, a parallel lasts its longest."""
+    if isinstance(leg, SequenceLeg):
+        return sum(_leg_duration(m) for m in leg.legs)
+    if isinstance(leg, ParallelLeg):
+        return max(_leg_duration(m) for m in leg.legs)
+    return leg.duration_s
 
 
 # ---------------------------------------------------------------------------------------
@@ -387,20 +479,108 @@ def _problem_at(source: SourceMap, path: tuple, message: str, *, key: bool = Fal
     return Problem(path, message).located(*source.locate(path, key=key))
 
 
-_CORE_SCALARS = {
-    "tag:yaml.org,2002:str",
-    "tag:yaml.org,2002:int",
-    "tag:yaml.org,2002:float",
-    "tag:yaml.org,2002:bool",
-    "tag:yaml.org,2002:null",
-}
+_STR = "tag:yaml.org,2002:str"
+_INT = "tag:yaml.org,2002:int"
+_FLOAT = "tag:yaml.org,2002:float"
+_BOOL = "tag:yaml.org,2002:bool"
+_NULL = "tag:yaml.org,2002:null"
+_CORE_SCALARS = {_STR, _INT, _FLOAT, _BOOL, _NULL}
+_SCALAR_KINDS = {_INT: "a number", _FLOAT: "a number", _BOOL: "a boolean", _NULL: "null"}
+
+# YAML 1.2 core schema (https://yaml.org/spec/1.2.2/#1032-tag-resolution), decimal only.
+_BOOL_RE = re.compile(r"true|True|TRUE|false|False|FALSE")
+_INT_RE = re.compile(r"[-+]?[0-9]+")
+_FLOAT_RE = re.compile(
+    r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)"
+)
+_YAML11_HINTS = (  # text that YAML 1.1 reads as a number: say what to write
+    (re.compile(r"[-+]?0[xob][0-9a-fA-F_]+"), "write numbers in decimal"),
+    (re.compile(r"[-+]?[0-9][0-9_]*_[0-9_]*(\.[0-9_]*)?([eE][-+]?[0-9]+)?"),
+     "write numbers without '_' separators"),
+    (re.compile(r"[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?"),
+     "write numbers in decimal, not as sexagesimal (h:m:s)"),
+)
+
+
+def _core_loader_class():
+    """A safe loader whose implicit scalar types are YAML 1.2 core (see module docstring)."""
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when built: 10x faster
+
+    class Loader(base):  # type: ignore[misc, valid-type]
+        pass
+
+    dropped = {_BOOL, _INT, _FLOAT, "tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:value"}
+    Loader.yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in dropped]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    for tag, rx, first in ((_BOOL, _BOOL_RE, "tTfF"), (_INT, _INT_RE, "-+0123456789"),
+                           (_FLOAT, _FLOAT_RE, "-+0123456789.")):
+        Loader.add_implicit_resolver(tag, re.compile(rf"^(?:{rx.pattern})$"), list(first))
+    return Loader
+
+
+_LOADER = _core_loader_class()
+
+
+def _scan_events(text: str, file: str) -> None:
+    """Reject, before composing, what would exhaust the composer: nesting deeper than
+    :data:`MAX_DEPTH` (the composer recurses), more than :data:`MAX_NODES` nodes, and
+    an alias used inside its own anchor (a recursive structure). Stops at the first,
+    naming its field path."""
+    count = 0
+    # One frame per open collection: [anchor, is_mapping, next index or key, awaiting key]
+    frames: list = []
+
+    def fail(event, message: str):
+        path = tuple(_frame_part(f) for f in frames)
+        if frames and frames[-1][1] and frames[-1][3]:  # the event is a key: name its mapping
+            path = path[:-1]
+        m = event.start_mark
+        raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
+
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.CollectionEndEvent):
+            frames.pop()
+            if frames:
+                _advance(frames[-1], None)
+            continue
+        if not isinstance(event, yaml.NodeEvent):
+            continue
+        count += 1
+        if count > MAX_NODES:
+            fail(event, f"more than {MAX_NODES} YAML values: a mission is far smaller")
+        if isinstance(event, yaml.AliasEvent) and any(f[0] == event.anchor for f in frames):
+            fail(event, f"recursive alias '*{_clip(event.anchor)}': it is used inside the "
+                 "value it names, which would be infinite")
+        if isinstance(event, yaml.CollectionStartEvent):
+            if len(frames) >= MAX_DEPTH:
+                fail(event, f"nesting deeper than {MAX_DEPTH} levels: a mission is far flatter")
+            frames.append([event.anchor, isinstance(event, yaml.MappingStartEvent), 0, True])
+        elif frames:
+            _advance(frames[-1], event.value if isinstance(event, yaml.ScalarEvent) else None)
+
+
+def _frame_part(frame: list):
+    """The path component of the value being read in an open collection (see _scan_events)."""
+    _, is_mapping, where, awaiting_key = frame
+    if not is_mapping:
+        return where
+    return "?" if awaiting_key or where is None else where  # "?": a key that is no string
+
+
+def _advance(frame: list, scalar: str | None) -> None:
+    """A node of ``frame``'s collection is complete: move to the next index or key."""
+    if not frame[1]:
+        frame[2] += 1
+    elif frame[3]:  # that node was a key: its value comes next
+        frame[2], frame[3] = scalar, False
+    else:
+        frame[2], frame[3] = 0, True
 
 
 def _to_data(root: yaml.Node, file: str) -> tuple[Any, SourceMap]:
     """Turn a composed YAML node tree into plain data, recording positions."""
-    from yaml.constructor import SafeConstructor
-
-    constructor = SafeConstructor()
     values: dict = {}
     keys: dict = {}
     count = 0
@@ -409,6 +589,25 @@ def _to_data(root: yaml.Node, file: str) -> tuple[Any, SourceMap]:
         m = node.start_mark
         raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
 
+    def scalar(node: yaml.ScalarNode, path: tuple):
+        text, tag = node.value, node.tag
+        if tag == _STR:
+            return text
+        if tag == _NULL:
+            return None
+        if tag == _BOOL and _BOOL_RE.fullmatch(text):
+            return text.lower() == "true"
+        if tag == _INT and _INT_RE.fullmatch(text):
+            if len(text.lstrip("+-")) > MAX_INT_DIGITS:
+                fail(node, path, f"an integer of {len(text.lstrip('+-'))} digits is out of any "
+                     "physical range")
+            return int(text)
+        if tag == _FLOAT and _FLOAT_RE.fullmatch(text):
+            low = text.lower()
+            return math.nan if low == ".nan" else float(low.replace(".inf", "inf"))
+        allowed = {_BOOL: "true or false", _INT: "a decimal integer"}.get(tag, "a decimal number")
+        fail(node, path, f"{_clip(text)!r} is not a valid {_tag(tag)} value: write {allowed}")
+
     def walk(node: yaml.Node, path: tuple, depth: int):
         nonlocal count
         count += 1
@@ -416,37 +615,47 @@ def _to_data(root: yaml.Node, file: str) -> tuple[Any, SourceMap]:
             fail(node, path, f"the document expands to more than {MAX_NODES} values "
                  "(aliases repeated too often?); a mission is far smaller")
         if depth > MAX_DEPTH:
-            fail(node, path, f"nesting deeper than {MAX_DEPTH} levels (a recursive alias?)")
+            fail(node, path, f"nesting deeper than {MAX_DEPTH} levels (aliases inside aliases?)")
         values.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
         if isinstance(node, yaml.MappingNode):
             if node.tag != "tag:yaml.org,2002:map":
-                fail(node, path, f"YAML tag '{node.tag}' is not allowed: only plain mappings, "
+                fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain mappings, "
                      "lists, strings, numbers, booleans and null")
             out: dict = {}
             for k, v in node.value:
                 if k.tag == "tag:yaml.org,2002:merge":
                     fail(k, path, "merge keys ('<<') are not supported; write the keys out")
-                if not isinstance(k, yaml.ScalarNode) or k.tag != "tag:yaml.org,2002:str":
-                    fail(k, path, f"mapping keys must be plain strings, not {k.tag.rsplit(':', 1)[-1]}"
-                         f" ({getattr(k, 'value', '?')!r})")
+                if not isinstance(k, yaml.ScalarNode) or k.tag != _STR:
+                    what = ("a list" if isinstance(k, yaml.SequenceNode)
+                            else "a mapping" if isinstance(k, yaml.MappingNode)
+                            else f"{_SCALAR_KINDS.get(k.tag, _tag(k.tag))} ({_clip(k.value)!r})")
+                    fail(k, path, f"mapping keys must be plain strings (field names), not {what}")
                 name = k.value
                 if name in out:
                     first = keys[path + (name,)]
-                    fail(k, path + (name,), f"duplicate key '{name}' (first given at line {first[0]})")
+                    fail(k, path + (name,), f"duplicate key {_clip(name)!r} (first given at line "
+                         f"{first[0]}): give each key once")
                 keys[path + (name,)] = (k.start_mark.line + 1, k.start_mark.column + 1)
                 out[name] = walk(v, path + (name,), depth + 1)
             return out
         if isinstance(node, yaml.SequenceNode):
             if node.tag != "tag:yaml.org,2002:seq":
-                fail(node, path, f"YAML tag '{node.tag}' is not allowed")
+                fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain lists, "
+                     "mappings, strings, numbers, booleans and null")
             return [walk(item, path + (i,), depth + 1) for i, item in enumerate(node.value)]
         if node.tag not in _CORE_SCALARS:
-            fail(node, path, f"YAML tag '{node.tag}' is not allowed: only plain strings, numbers, "
-                 "booleans and null (quote the value if it is text)")
-        return constructor.construct_object(node)
+            fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain strings, "
+                 "numbers, booleans and null (quote the value if it is text)")
+        return scalar(node, path)
 
     data = walk(root, (), 0)
     return data, SourceMap(file, values, keys)
+
+
+def _position(raw: bytes, index: int) -> tuple[int, int]:
+    """1-based line and column (in characters) of byte ``index`` of ``raw``."""
+    start = raw.rfind(b"\n", 0, index) + 1
+    return raw.count(b"\n", 0, index) + 1, len(raw[start:index].decode("utf-8", "replace")) + 1
 
 
 def _read(path: Path) -> tuple[str, bytes]:
@@ -462,23 +671,26 @@ def _read(path: Path) -> tuple[str, bytes]:
         raise MissionError(Problem((), "no such file", display)) from None
     except OSError as exc:
         raise MissionError(Problem((), f"cannot read: {exc.strerror or exc}", display)) from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
     return display, raw
 
 
 def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     """Validate the bytes of a mission file; see :func:`load_mission`."""
+    if len(raw) > MAX_FILE_BYTES:
+        raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
     sha = hashlib.sha256(raw).hexdigest()
     if b"\x00" in raw:
-        raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission", display))
+        raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission",
+                                   display, *_position(raw, raw.index(b"\x00"))))
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise MissionError(Problem((), f"not UTF-8 text (byte {exc.start}): a mission is a YAML text file",
-                                   display)) from None
+        raise MissionError(Problem((), f"not UTF-8 text (byte {exc.start}): a mission is a YAML "
+                                   "text file; save it as UTF-8", display,
+                                   *_position(raw, exc.start))) from None
     try:
-        nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+        _scan_events(text, display)
+        nodes = list(yaml.compose_all(text, Loader=_LOADER))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = exc.problem or "malformed YAML"
@@ -491,15 +703,18 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     if len(nodes) != 1 or nodes[0] is None:
         msg = ("the file is empty" if not nodes or nodes[0] is None
                else f"holds {len(nodes)} YAML documents; a mission is one")
+        mark = nodes[1].start_mark if len(nodes) > 1 else None
+        line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
         raise MissionError(Problem((), msg + ": a mission is a mapping with 'odinc: 1', "
-                                   "'vehicle' and 'legs'", display, 1, 1))
+                                   "'vehicle' and 'legs'", display, line, col))
     data, source = _to_data(nodes[0], display)
     if not isinstance(data, dict):
         raise MissionError(_problem_at(source, (), "a mission is a mapping with 'odinc: 1', "
-                                       f"'vehicle' and 'legs', not a {type(data).__name__}"))
-    if data.get("odinc") != 1 or isinstance(data.get("odinc"), bool):
+                                       f"'vehicle' and 'legs', not {_kind_of(data)}"))
+    version = data.get("odinc")
+    if type(version) is not int or version != 1:
         where = ("odinc",) if "odinc" in data else ()
-        got = "missing" if "odinc" not in data else f"{data['odinc']!r}"
+        got = "missing" if "odinc" not in data else _show(version)
         raise MissionError(_problem_at(source, where, f"format version: 'odinc: 1' is required "
                                        f"(got {got}); this odinc reads format version 1"))
     try:
@@ -508,8 +723,8 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
         raise MissionError(_pydantic_problems(exc, data, source)) from None
     name = mission.name or stem
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
-        raise MissionError(_problem_at(source, (), f"the file name '{stem}' cannot name the outputs; "
-                                       "set 'name:' (letters, digits, '.', '_', '-')"))
+        raise MissionError(_problem_at(source, (), f"the file name {_show(stem)} cannot name the "
+                                       "outputs; set 'name:' (letters, digits, '.', '_', '-')"))
     return LoadedMission(mission, name, source, sha)
 
 
@@ -566,21 +781,25 @@ def _pydantic_problems(exc: ValidationError, data: Any, source: SourceMap) -> li
             allowed = _allowed_keys(parent, _get(data, parent))
             close = difflib.get_close_matches(str(path[-1]), allowed, n=1, cutoff=0.6)
             hint = f"did you mean '{close[0]}'? " if close else ""
-            msg = f"unknown key '{path[-1]}': {hint}allowed here: {', '.join(allowed)}"
+            msg = f"unknown key {_show(path[-1])}: {hint}allowed here: {', '.join(allowed)}"
             key = True
         elif (err["type"] == "missing" and path and isinstance(path[-1], int)
               and isinstance(_get(data, path[:-1]), list)):
             got = len(_get(data, path[:-1]))
             path = path[:-1]
             msg = f"has {got} items; expected {lengths[path]}"
-        elif err["type"] == "unknown_preset":
-            path = (ctx["at"],)
-        elif err["type"] == "leg_kind" and isinstance(_get(data, path), dict) and "kind" in _get(data, path):
+        elif "at" in ctx:  # a model validator naming the field it is about
+            at = ctx["at"]
+            path = path + (tuple(at) if isinstance(at, tuple) else (at,))
+        elif err["type"] == "leg_kind" and not isinstance(_get(data, path), dict):
+            msg = (f"a leg is a mapping with 'kind' (one of: {', '.join(LEG_KINDS)}), "
+                   f"got {_show(_get(data, path))}")
+        elif err["type"] == "leg_kind" and "kind" in _get(data, path):
             kind = _get(data, path)["kind"]
             close = difflib.get_close_matches(str(kind), LEG_KINDS, n=1)
             hint = f"did you mean '{close[0]}'? " if close else ""
             path = path + ("kind",)
-            msg = f"unknown leg kind {kind!r}: {hint}allowed: {', '.join(LEG_KINDS)}"
+            msg = f"unknown leg kind {_show(kind)}: {hint}allowed: {', '.join(LEG_KINDS)}"
         ident = (path, msg)
         if ident in seen:
             continue
@@ -629,7 +848,7 @@ def _message(err: dict) -> str:
     if t == "missing":
         return "required field is missing"
     if t in ("float_type", "float_parsing"):
-        return f"must be a number, got {shown}"
+        return f"must be a number, got {shown}" + _yaml11_hint(got)
     if t == "finite_number":
         return f"must be a finite number, got {shown}"
     if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
@@ -637,9 +856,14 @@ def _message(err: dict) -> str:
                  "less_than": "< {lt}", "less_than_equal": "<= {le}"}[t].format(**ctx)
         return f"{shown} is out of range: must be {lo_hi}"
     if t == "literal_error":
-        return f"{shown} is not allowed: expected {ctx.get('expected')}"
+        expected = str(ctx.get("expected"))
+        close = difflib.get_close_matches(str(got), re.findall(r"'([^']*)'", expected), n=1)
+        hint = f"did you mean '{close[0]}'? " if close and isinstance(got, str) else ""
+        return f"{shown} is not allowed: {hint}expected {expected}"
     if t in ("tuple_type", "list_type"):
         return f"must be a list, got {shown}"
+    if t == "too_long" and ctx.get("field_type") == "Tuple":
+        return f"has {ctx.get('actual_length')} items; expected {ctx.get('max_length')}"
     if t in ("too_short", "too_long"):
         return (f"has {ctx.get('actual_length')} items; "
                 f"expected {'at least ' + str(ctx.get('min_length')) if t == 'too_short' else 'at most ' + str(ctx.get('max_length'))}")
@@ -657,7 +881,42 @@ def _message(err: dict) -> str:
 
 
 def _show(value: Any) -> str:
+    """A value for a message: short, and quoted so that no control character reaches a
+    terminal."""
     if isinstance(value, (dict, list)):
         return "a mapping" if isinstance(value, dict) else f"a list of {len(value)}"
+    if value is None or isinstance(value, bool):  # as YAML spells them
+        return {None: "null", True: "true", False: "false"}[value]
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _tag(tag: str) -> str:
+    """A YAML tag as written: ``!!python/object/apply:os.system``, ``!foo``."""
+    short = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+    return repr(_clip(short, 60))
+
+
+def _clip(text: str, limit: int = 40) -> str:
+    """``text`` cut to ``limit`` characters (quote it with ``!r`` when showing it)."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _kind_of(value: Any) -> str:
+    """What a YAML value is, for a message: ``a list``, ``the text 'abc'``, ..."""
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, str):
+        return f"the text {_show(value)}"
+    if value is None or isinstance(value, bool):
+        return f"the value {_show(value)}"
+    return f"the number {_show(value)}"
+
+
+def _yaml11_hint(value: Any) -> str:
+    """`` (write ...)`` when ``value`` is text that YAML 1.1 would read as a number."""
+    if isinstance(value, str):
+        for rx, hint in _YAML11_HINTS:
+            if rx.fullmatch(value):
+                return f" ({hint})"
+    return ""
