@@ -183,9 +183,10 @@ def compile_(
                 results.append(_load_and_compile(path))
             except MissionError as exc:
                 problems += exc.problems
-        names = [loaded.name for loaded, _ in results]
+        # Case-insensitive: `Probe` and `probe` are one file on macOS and Windows.
+        names = [loaded.name.casefold() for loaded, _ in results]
         for loaded, _ in results:
-            if names.count(loaded.name) > 1:
+            if names.count(loaded.name.casefold()) > 1:
                 problems.append(Problem(
                     ("name",), f"'{loaded.name}' names more than one mission of this command; "
                     "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
@@ -206,7 +207,20 @@ def compile_(
                 "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in ("upload.csv", "plan.json")],
                 "warnings": list(compiled.warnings),
             })
-        write_atomically(files)
+        inputs = {p.resolve() for p in missions}
+        for loaded, _ in results:
+            for path in files:
+                if path.resolve() in inputs and path.name.startswith(loaded.name + "."):
+                    problems.append(Problem(
+                        ("name",), f"output {path} would overwrite a mission file of this command; "
+                        "set another 'name:' or -o DIR").located(*loaded.source.locate(("name",))))
+        if problems:
+            raise MissionError(problems)
+        try:
+            write_atomically(files)
+        except OSError as exc:
+            typer.echo(f"{out_dir}: -o: cannot write the outputs there: {exc.strerror or exc}", err=True)
+            raise typer.Exit(2) from None
         if format is ReportFormat.json:
             typer.echo(to_json({"missions": summaries}), nl=False)
         else:

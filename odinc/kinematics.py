@@ -125,14 +125,17 @@ def rotation_log(rotation: np.ndarray) -> np.ndarray:
     """
     r = np.asarray(rotation, dtype=float)
     cos_angle = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
-    angle = float(np.arccos(cos_angle))
     vee = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    # atan2 keeps full precision at both ends, where arccos loses half the digits.
+    angle = float(np.arctan2(np.linalg.norm(vee) / 2.0, cos_angle))
     if angle < _SMALL_ANGLE_RAD:
         return vee / 2.0 * (1.0 + angle**2 / 6.0)
-    if np.pi - angle < 1e-6:
-        # Near a half turn the antisymmetric part vanishes; take the axis from R + I.
-        m = (r + np.eye(3)) / 2.0
-        axis = m[:, int(np.argmax(np.diag(m)))]
+    if angle > np.pi / 2:
+        # sin θ loses relative precision towards a half turn; take the axis from the
+        # symmetric part instead: (R + Rᵀ)/2 − cos θ I = (1 − cos θ) a aᵀ, 1 − cos θ ≥ 1.
+        b = (r + r.T) / 2.0 - cos_angle * np.eye(3)
+        k = int(np.argmax(np.diag(b)))
+        axis = b[:, k] / np.sqrt(b[k, k] * (1.0 - cos_angle))
         axis = axis / np.linalg.norm(axis)
         if np.dot(axis, vee) < 0.0:
             axis = -axis

@@ -41,7 +41,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from .errors import MissionError, Problem
-from .presets import THRUSTER_PRESETS, VEHICLE_PRESETS
+from .presets import PRESET_UNIT_NAMES, THRUSTER_PRESETS, VEHICLE_PRESETS
 
 # ---------------------------------------------------------------------------------------
 # Limits that keep a hostile or mistaken file from exhausting the machine.
@@ -187,10 +187,6 @@ class ThrusterUnit(_Strict):
                 "zero_direction", "direction must be a non-zero vector (it is normalised on load)", {}
             )
         return tuple(x / norm for x in d)
-
-
-#: Unit names of each thruster preset (spec 3.2), for checking ``failed:`` at load.
-PRESET_UNIT_NAMES = {"odin8": ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")}
 
 
 class ThrustersSpec(_Strict):

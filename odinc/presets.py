@@ -39,3 +39,6 @@ VEHICLE_PRESETS = MappingProxyType({"odin": ODIN})
 
 #: Thruster layouts by name; the layouts themselves are built in :mod:`odinc.thrusters`.
 THRUSTER_PRESETS = ("odin8",)
+
+#: Unit names of each thruster preset (spec 3.2), for checking ``failed:`` at load.
+PRESET_UNIT_NAMES = MappingProxyType({"odin8": ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")})

@@ -10,8 +10,7 @@ units, YAML 1.1 surprises, durations of zero, missing pieces).
 
 Most cases run in-process (``parse_mission_text`` / ``load_mission`` and Typer's
 ``CliRunner``); six bad files also go through ``python -m odinc`` end to end, in two
-processes started at once. Tests marked xfail(strict) are known bugs in files outside
-mission.py/errors.py: they start passing (and then fail as XPASS) once fixed.
+processes started at once.
 """
 
 from __future__ import annotations
@@ -528,8 +527,6 @@ def test_bad_options_exit_2(tmp_path, args, allowed):
     assert _files(tmp_path) == {"m.yaml"}
 
 
-@pytest.mark.xfail(strict=True, reason="cli.compile_: an -o DIR that cannot be created is an internal "
-                   "error (exit 1), not a located bad-option error (exit 2); see the report")
 @pytest.mark.parametrize("out", ["afile", "afile/sub"])
 def test_compile_out_dir_that_is_a_file(tmp_path, out):
     _write(tmp_path, "m.yaml", GOOD)
@@ -539,8 +536,6 @@ def test_compile_out_dir_that_is_a_file(tmp_path, out):
     assert (tmp_path / "afile").read_text() == "not a directory\n"
 
 
-@pytest.mark.xfail(strict=True, reason="cli.compile_ overwrites its own input when NAME.plan.json is "
-                   "the mission file (YAML is a superset of JSON); see the report")
 def test_compile_never_overwrites_its_input(tmp_path):
     text = GOOD.replace("name: probe", "name: m")
     _write(tmp_path, "m.plan.json", text)
