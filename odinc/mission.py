@@ -36,6 +36,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from .bulb import BULB_PRESETS, Bulb, Camera
 from .errors import MissionError, Problem
 from .presets import THRUSTER_PRESETS, VEHICLE_PRESETS
 
@@ -276,7 +277,118 @@ class SequenceLeg(_Leg):
     legs: list["Leg"] = Field(min_length=1, max_length=1000)
 
 
-LEG_KINDS = ("translate", "rotate", "twist", "hold", "settle", "parallel", "sequence")
+# --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
+# The schema of the geometric legs; odinc.survey expands them into the legs above. Every
+# length is a gap or a distance in metres, every angle in degrees; defaults come from the
+# paper's pool experiments (Section 4) and are explained in odinc/survey.py.
+def _number_or(word: str, lo: float, hi: float):
+    """A before-validator accepting ``word`` or a finite number in [lo, hi] (one clear error)."""
+
+    def check(value):
+        if value == word and isinstance(value, str):
+            return value
+        if (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and math.isfinite(value) and lo <= value <= hi):
+            return value
+        raise PydanticCustomError(
+            "number_or_word", "must be '{word}' or a number in [{lo}, {hi}], got {got}",
+            {"word": word, "lo": lo, "hi": hi, "got": _show(value)},
+        )
+
+    return check
+
+
+class _SurveyLeg(_Leg):
+    """Keys shared by the geometric legs: how fast their primitive legs are flown."""
+
+    speed_m_s: _bounded(hi=2.0, gt=0.0) = 0.25
+    turn_s: _bounded(hi=600.0, gt=0.0) = 5.0
+    turn_rate_deg_s: _bounded(hi=90.0, gt=0.0) = 10.0
+    profile: Profile | None = None
+
+
+class FrontArcLeg(_SurveyLeg):
+    """Fig. 5, Strategy One: down (or up) the front of the nose, surging out and back."""
+
+    kind: Literal["front-arc"]
+    standoff_m: _bounded(hi=100.0, gt=0.0) = 0.43
+    ahead_m: _bounded(0.0, 100.0) = 0.5
+    surge_m: _bounded(0.0, 100.0) = 0.5
+    direction: Literal["down", "up"] = "down"
+    pitch_deg: _bounded(-60.0, 60.0) | Literal["keep"] = "keep"
+    duration_s: Duration | None = None
+
+    _pitch = field_validator("pitch_deg", mode="before")(_number_or("keep", -60.0, 60.0))
+
+
+class _PassLeg(_SurveyLeg):
+    """Fig. 7, Strategy Two: parallel to the free surface along the bulb, camera tilted at it."""
+
+    standoff_m: _bounded(hi=100.0, gt=0.0) = 0.43
+    azimuth_deg: _bounded(-90.0, 90.0) = 0.0
+    tilt_deg: _bounded(0.0, 60.0) | Literal["auto"] = 20.0
+    from_m: _bounded(-100.0, 1000.0) | None = None
+    to_m: _bounded(-100.0, 1000.0) | None = None
+    duration_s: Duration | None = None
+
+    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
+
+    @model_validator(mode="after")
+    def _span(self):
+        if self.from_m is not None and self.to_m is not None and abs(self.from_m - self.to_m) < 0.01:
+            raise PydanticCustomError(
+                "pass_span", "from_m = {a} and to_m = {b} are the same station: a pass must "
+                "move at least 0.01 m along the bulb", {"a": self.from_m, "b": self.to_m})
+        return self
+
+
+class TopPassLeg(_PassLeg):
+    kind: Literal["top-pass"]
+
+
+class BottomPassLeg(_PassLeg):
+    kind: Literal["bottom-pass"]
+
+
+class SideTransectsLeg(_SurveyLeg):
+    """Fig. 6: up-and-down transects beside the bulb at stations along it."""
+
+    kind: Literal["side-transects"]
+    standoff_m: _bounded(hi=100.0, gt=0.0) = 1.0
+    sides: Literal["both", "starboard", "port"] = "both"
+    stations_m: list[_bounded(0.0, 1000.0)] | None = Field(default=None, min_length=1, max_length=200)
+    spacing_m: _bounded(hi=100.0, gt=0.0) | None = None
+    first: Literal["down", "up"] = "down"
+    pitch_deg: _bounded(-60.0, 60.0) = 0.0
+    transect_s: Duration | None = None
+
+    @model_validator(mode="after")
+    def _stations_or_spacing(self):
+        if self.stations_m is not None and self.spacing_m is not None:
+            raise PydanticCustomError(
+                "stations_or_spacing", "give stations_m or spacing_m, not both: spacing_m "
+                "places stations automatically", {})
+        return self
+
+
+class BulbSurveyLeg(_SurveyLeg):
+    """Fig. 8: a complete survey built from the legs above."""
+
+    kind: Literal["bulb-survey"]
+    standoff_m: _bounded(hi=100.0, gt=0.0) = 0.43
+    side_standoff_m: _bounded(hi=100.0, gt=0.0) = 1.0
+    tilt_deg: _bounded(0.0, 60.0) | Literal["auto"] = 20.0
+    ahead_m: _bounded(0.0, 100.0) = 0.5
+    surge_m: _bounded(0.0, 100.0) = 0.5
+    spacing_m: _bounded(hi=100.0, gt=0.0) | None = None
+
+    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
+
+
+SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
+
+
+LEG_KINDS = ("translate", "rotate", "twist", "hold", "settle", "parallel", "sequence") + SURVEY_LEG_KINDS
 
 
 def _leg_kind(data: Any) -> str | None:
@@ -295,6 +407,11 @@ Leg = Annotated[
         Annotated[SettleLeg, Tag("settle")],
         Annotated[ParallelLeg, Tag("parallel")],
         Annotated[SequenceLeg, Tag("sequence")],
+        Annotated[FrontArcLeg, Tag("front-arc")],
+        Annotated[TopPassLeg, Tag("top-pass")],
+        Annotated[BottomPassLeg, Tag("bottom-pass")],
+        Annotated[SideTransectsLeg, Tag("side-transects")],
+        Annotated[BulbSurveyLeg, Tag("bulb-survey")],
     ],
     Discriminator(
         _leg_kind,
@@ -302,6 +419,130 @@ Leg = Annotated[
         custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
     ),
 ]
+
+
+# --- the bulb and the camera (issue #5) ------------------------------------------------------
+def _preset_shorthand(value: Any, presets, key: str) -> Any:
+    """``key: NAME`` means ``key: {preset: NAME}``; an unknown NAME gets a "did you mean"."""
+    if not isinstance(value, str):
+        return value
+    if value not in presets:
+        close = difflib.get_close_matches(value, list(presets), n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise PydanticCustomError(
+            "unknown_preset", "unknown {key} preset '{value}': {hint}known: {known} (or a mapping of fields)",
+            {"key": key, "value": value, "hint": hint, "known": ", ".join(presets), "at": key},
+        )
+    return {"preset": value}
+
+
+BULB_FIELDS = ("radius_m", "length_m", "nose_m", "heading_deg")
+
+# At most this many surface samples for coverage (a compile stays within seconds).
+MAX_SURFACE_SAMPLES = 200_000
+
+
+class BulbSpec(_Strict):
+    """The bulbous bow to survey: a preset (Fig. 4 full size, Section 4 pool scale) with
+    overrides, or every geometric field given. See :class:`odinc.bulb.Bulb`."""
+
+    preset: Literal[tuple(BULB_PRESETS)] | None = None  # type: ignore[valid-type]
+    radius_m: _bounded(hi=50.0, gt=0.0) | None = None
+    length_m: _bounded(0.0, 500.0) | None = None
+    nose_m: tuple[Distance, Distance, _bounded(0.0, MAX_DEPTH_M)] | None = None
+    heading_deg: _bounded(-360.0, 360.0) | None = None
+    clearance_margin_m: _bounded(0.0, 10.0) = 0.1
+    min_depth_m: _bounded(0.0, MAX_DEPTH_M) | None = None
+    sample_spacing_m: _bounded(hi=10.0, gt=0.0) | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        return _preset_shorthand(data, tuple(BULB_PRESETS), "bulb")
+
+    @model_validator(mode="after")
+    def _complete(self) -> "BulbSpec":
+        if self.preset is None:
+            missing = [k for k in BULB_FIELDS if getattr(self, k) is None]
+            if missing:
+                raise PydanticCustomError(
+                    "bulb_incomplete",
+                    "a bulb without 'preset' must give every field; missing: {missing} "
+                    "(or start from a preset: preset: {presets})",
+                    {"missing": ", ".join(missing), "presets": " | ".join(BULB_PRESETS)},
+                )
+        bulb = self.resolved()
+        if bulb.nose_m[2] < bulb.radius_m:
+            raise PydanticCustomError(
+                "bulb_above_surface",
+                "the bulb's top would be {top} m above the free surface (nose_m depth {z} m < "
+                "radius_m {r} m): the bulb to survey must be under water",
+                {"top": round(bulb.radius_m - bulb.nose_m[2], 9), "z": bulb.nose_m[2], "r": bulb.radius_m},
+            )
+        spacing = self.spacing_or_default(bulb)
+        count = bulb.surface_area_m2 / spacing**2
+        if count > MAX_SURFACE_SAMPLES:
+            raise PydanticCustomError(
+                "too_many_samples",
+                "sample_spacing_m = {s} m gives about {n} surface samples on this bulb's "
+                "{a} m²: at most {limit}; use sample_spacing_m >= {least} m",
+                {"s": spacing, "n": f"{count:.3g}", "a": f"{bulb.surface_area_m2:.4g}",
+                 "limit": MAX_SURFACE_SAMPLES,
+                 "least": f"{math.sqrt(bulb.surface_area_m2 / MAX_SURFACE_SAMPLES):.3g}"},
+            )
+        return self
+
+    def spacing_or_default(self, bulb) -> float:
+        """Surface sample size, m: ``sample_spacing_m`` or a tenth of the radius."""
+        return self.sample_spacing_m if self.sample_spacing_m is not None else bulb.radius_m / 10.0
+
+    def resolved(self):
+        """The :class:`odinc.bulb.Bulb` this section describes (SI, radians)."""
+        base = BULB_PRESETS[self.preset]() if self.preset else None
+        return Bulb(
+            radius_m=self.radius_m if self.radius_m is not None else base.radius_m,
+            length_m=self.length_m if self.length_m is not None else base.length_m,
+            nose_m=self.nose_m if self.nose_m is not None else base.nose_m,
+            heading_rad=(math.radians(self.heading_deg) if self.heading_deg is not None
+                         else base.heading_rad),
+        )
+
+
+class CameraSpec(_Strict):
+    """The survey camera, fixed to the body (defaults: :class:`odinc.bulb.Camera`)."""
+
+    position_m: tuple[_bounded(-5.0, 5.0), _bounded(-5.0, 5.0), _bounded(-5.0, 5.0)] | None = None
+    direction: tuple[_bounded(-1e3, 1e3), _bounded(-1e3, 1e3), _bounded(-1e3, 1e3)] | None = None
+    fov_deg: tuple[_bounded(hi=179.0, gt=0.0), _bounded(hi=179.0, gt=0.0)] | None = None
+    range_m: tuple[_bounded(0.0, 1000.0), _bounded(hi=1000.0, gt=0.0)] | None = None
+
+    @field_validator("direction")
+    @classmethod
+    def _nonzero(cls, d):
+        if d is not None and math.sqrt(sum(x * x for x in d)) < 1e-6:
+            raise PydanticCustomError(
+                "zero_direction", "direction must be a non-zero vector (it is normalised on load)", {})
+        return d
+
+    @field_validator("range_m")
+    @classmethod
+    def _ordered(cls, r):
+        if r is not None and not r[0] < r[1]:
+            raise PydanticCustomError(
+                "range_order", "range_m = [{lo}, {hi}]: the minimum must be below the maximum",
+                {"lo": r[0], "hi": r[1]})
+        return r
+
+    def resolved(self):
+        """The :class:`odinc.bulb.Camera` this section describes (SI, radians)."""
+        default = Camera()
+        return Camera(
+            position_body_m=self.position_m if self.position_m is not None else default.position_body_m,
+            direction_body=self.direction if self.direction is not None else default.direction_body,
+            fov_rad=(tuple(math.radians(a) for a in self.fov_deg) if self.fov_deg is not None
+                     else default.fov_rad),
+            range_m=self.range_m if self.range_m is not None else default.range_m,
+        )
 
 
 # --- the mission ---------------------------------------------------------------------------
@@ -329,6 +570,8 @@ class Mission(_Strict):
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise())
     legs: list[Leg] = Field(min_length=1, max_length=1000)
+    bulb: BulbSpec | None = None
+    camera: CameraSpec | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -597,6 +840,11 @@ _LEG_MODELS = {
     "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
     "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
 }
+_MODEL_BY_KEY.update({"bulb": BulbSpec, "camera": CameraSpec})
+_LEG_MODELS.update({
+    "front-arc": FrontArcLeg, "top-pass": TopPassLeg, "bottom-pass": BottomPassLeg,
+    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
+})
 
 
 def _allowed_keys(parent_path: tuple, parent: Any) -> list[str]:
