@@ -82,11 +82,12 @@ def to_json(data) -> str:
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
-def write_atomically(files: dict[Path, str]) -> None:
+def write_atomically(files: dict[Path, str | bytes]) -> None:
     """Write every ``path → text`` or none of them.
 
-    Each text goes to a temporary file in its target directory (created if needed), is
-    flushed and fsynced, and only then are all renamed into place.
+    Each text (or ``bytes``, written as is: a PNG) goes to a temporary file in its target
+    directory (created if needed), is flushed and fsynced, and only then are all renamed
+    into place.
     """
     staged: list[tuple[str, Path]] = []
     try:
@@ -94,7 +95,9 @@ def write_atomically(files: dict[Path, str]) -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             staged.append((tmp, path))
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            binary = isinstance(text, bytes)
+            with (os.fdopen(fd, "wb") if binary
+                  else os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as fh:
                 fh.write(text)
                 fh.flush()
                 os.fsync(fh.fileno())

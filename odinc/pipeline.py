@@ -14,6 +14,7 @@ from .dynamics import VehicleModel
 from .mission import Mission
 from .planning import Plan, plan_mission
 from .schedule import Schedule, discretise
+from .survey import SurveyReport, survey_report
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -61,6 +62,8 @@ class CompiledMission:
     plan : Plan
     schedule : Schedule
     warnings : tuple of str
+    survey : odinc.survey.SurveyReport or None
+        Clearance and camera coverage around the mission's ``bulb:`` (None without one).
     """
 
     mission: Mission
@@ -68,6 +71,7 @@ class CompiledMission:
     plan: Plan
     schedule: Schedule
     warnings: tuple
+    survey: SurveyReport | None = None
 
     @property
     def breakpoints_s(self) -> np.ndarray:
@@ -82,9 +86,12 @@ def compile_mission(mission: Mission) -> CompiledMission:
     Raises
     ------
     odinc.errors.MissionError
-        When the legs are inconsistent in sequence (with the field path of the leg).
+        When the legs are inconsistent in sequence (with the field path of the leg), or
+        the planned path comes closer to the mission's bulb than its clearance margin.
     """
     model = vehicle_model(mission)
     plan = plan_mission(mission)
+    survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
     schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
-    return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)))
+    return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
+                           survey=survey)

@@ -45,6 +45,7 @@ from .mission import (
     SequenceLeg,
     SettleLeg,
     TranslateLeg,
+    SURVEY_LEG_KINDS,
     TwistLeg,
 )
 
@@ -405,6 +406,10 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
         return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
     if isinstance(leg, HoldLeg):
         return [], leg.duration_s
+    if leg.kind in SURVEY_LEG_KINDS:
+        raise MissionError(Problem(path + ("kind",), f"a '{leg.kind}' cannot be a member of a "
+                                   "'parallel': it expands into legs of its own that start from "
+                                   "where the vehicle is; put it before or after the parallel"))
     if isinstance(leg, SettleLeg):
         raise MissionError(Problem(path, "a 'settle' cannot be a member of a 'parallel': its "
                                    "control is a constant hold wrench, not a motion to add to "
@@ -426,6 +431,21 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
     raise TypeError(f"unknown leg {leg!r}")
 
 
+def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
+    """Primitive legs of a geometric leg starting at (rot, pos); ``survey`` caches the setup."""
+    from .survey import expand_survey_leg, survey_setup
+
+    if not survey:
+        setup = survey_setup(mission)
+        if setup is None:
+            raise MissionError(Problem(path + ("kind",), (
+                f"a '{leg.kind}' leg is defined from the bulb, and the mission has no 'bulb:' "
+                "section: add one (a preset: full_scale | pool_scale, or a mapping with radius_m, "
+                "length_m, nose_m, heading_deg)")))
+        survey.append(setup)
+    return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
+
+
 def plan_mission(mission: Mission) -> Plan:
     """Plan every leg of a validated mission (Eq. 14: concatenated flows).
 
@@ -439,12 +459,19 @@ def plan_mission(mission: Mission) -> Plan:
     pos = np.array(mission.start.position_m, dtype=float)
     t = 0.0
     legs: list[PlannedLeg] = []
+    survey = []  # the mission's SurveySetup, resolved at the first geometric leg
 
     def add(leg, path):
         nonlocal rot, pos, t
         if isinstance(leg, SequenceLeg):
             for i, member in enumerate(leg.legs):
                 add(member, path + ("legs", i))
+            return
+        if leg.kind in SURVEY_LEG_KINDS:
+            # A geometric leg (odinc.survey): expanded from the pose reached so far; every
+            # child keeps the geometric leg's path, so messages point at its line.
+            for child in _expand_geometric(mission, survey, leg, path, rot, pos):
+                add(child, path)
             return
         settle_rot = None
         if isinstance(leg, SettleLeg):

@@ -91,6 +91,57 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "knots": knots_json(sched.t_s, sched.wrench),
         "warnings": list(compiled.warnings),
     }
+    if compiled.survey is not None:  # the bulb survey (odinc.survey): coverage and clearance
+        from .survey import survey_json
+
+        data.update(survey_json(compiled.survey, compiled.plan))
     if extra:
         data.update(extra)
     return data
+
+
+# --- `odinc plan`: the expanded legs (issue #5) -------------------------------------------
+def plan_view_json(compiled: CompiledMission, name: str) -> dict:
+    """What ``odinc plan --format json`` prints: each expanded leg (as in plan.json, with
+    ``"origin"``, the kind of the mission leg it comes from: a geometric leg's kind for its
+    children), and the survey's coverage and clearance when the mission has a bulb."""
+    from .survey import origin_kind, survey_json
+
+    legs = legs_json(compiled)
+    for leg, planned in zip(legs, compiled.plan.legs):
+        leg["origin"] = origin_kind(compiled.mission, planned.path)
+    data = {
+        "mission": name,
+        "plan_duration_s": num(compiled.plan.duration_s),
+        "duration_s": num(compiled.schedule.duration_s),
+        "legs": legs,
+    }
+    if compiled.survey is not None:
+        data.update(survey_json(compiled.survey, compiled.plan))
+    return data
+
+
+def _pose_text(pose: dict) -> str:
+    x, y, z = pose["position_m"]
+    r, p, w = pose["attitude_deg"]
+    return f"({x:8.3f} {y:8.3f} {z:7.3f}) ({r:6.1f} {p:6.1f} {w:6.1f})"
+
+
+def plan_view_text(view: dict, summary: str | None) -> str:
+    """The table ``odinc plan`` prints: one row per expanded leg, start and end poses as
+    (x y z) in m and (roll pitch yaw) in degrees; then the survey's one-line summary."""
+    legs = view["legs"]
+    fw = max([5] + [len(leg["field"]) for leg in legs])
+    ow = max([6] + [len(leg["origin"]) for leg in legs])
+    lines = [f"{view['mission']}: {len(legs)} legs, plan {view['plan_duration_s']:g} s "
+             f"(schedule {view['duration_s']:g} s)"]
+    pose_head = "x y z (m) | roll pitch yaw (deg)"
+    lines.append(f"{'#':>4}  {'field':<{fw}}  {'origin':<{ow}}  {'kind':<9}  {'t0_s':>8}  {'dur_s':>7}  "
+                 f"{'start: ' + pose_head:<45}  {'end: ' + pose_head:<45}  name")
+    for leg in legs:
+        lines.append(f"{leg['index']:>4}  {leg['field']:<{fw}}  {leg['origin']:<{ow}}  {leg['kind']:<9}  "
+                     f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
+                     f"{_pose_text(leg['end']):<45}  {leg['label']}")
+    if summary:
+        lines.append(summary)
+    return "\n".join(lines) + "\n"
