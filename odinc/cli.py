@@ -170,6 +170,7 @@ def compile_(
     missions: MissionsArg,
     out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Directory for the outputs.")] = Path("build"),
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
+    coverage_plot: CoveragePlotOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv and NAME.plan.json per mission."""
 
@@ -191,7 +192,7 @@ def compile_(
                     "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
         if problems:
             raise MissionError(problems)
-        files: dict[Path, str] = {}
+        files: dict[Path, str | bytes] = _coverage_plot_file(coverage_plot, results)
         summaries = []
         for loaded, compiled in results:
             sched = compiled.schedule
@@ -205,6 +206,7 @@ def compile_(
                 "plateaus": len(sched.plateaus),
                 "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in ("upload.csv", "plan.json")],
                 "warnings": list(compiled.warnings),
+                **_survey_summary(compiled),
             })
         write_atomically(files)
         if format is ReportFormat.json:
@@ -213,8 +215,72 @@ def compile_(
             for s in summaries:
                 typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {s['knots']} knots, "
                            f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
+                if "coverage_text" in s:
+                    typer.echo(f"{s['mission']}: {s['coverage_text']}")
                 for w in s["warnings"]:
                     typer.echo(f"{s['mission']}: warning: {w}", err=True)
+
+    _run(body)
+
+
+# --- the bulb survey (issue #5): `odinc plan`, --coverage-plot --------------------------------
+CoveragePlotOpt = Annotated[
+    Optional[Path],
+    typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
+                 "with the planned path (one mission with a 'bulb:').", show_default=False),
+]
+
+
+def _coverage_plot_file(plot: Optional[Path], results: list) -> dict:
+    """``{plot: PNG bytes}`` for the one compiled mission, or {} without ``--coverage-plot``."""
+    if plot is None:
+        return {}
+    if len(results) != 1:
+        typer.echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(results)}", err=True)
+        raise typer.Exit(2)
+    loaded, compiled = results[0]
+    if compiled.survey is None:
+        raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
+                                   "there is no coverage to plot").located(*loaded.source.locate(())))
+    from .survey import coverage_plot_png
+
+    return {plot: coverage_plot_png(compiled.survey, loaded.name)}
+
+
+def _survey_summary(compiled) -> dict:
+    """Coverage and clearance for the compile summary (empty without a bulb)."""
+    if compiled.survey is None:
+        return {}
+    from .survey import survey_json, survey_summary_text
+
+    data = survey_json(compiled.survey, compiled.plan)
+    return {"coverage": data["coverage"], "clearance_min_m": data["clearance_min_m"],
+            "clearance": data["clearance"],
+            "coverage_text": survey_summary_text(compiled.survey, compiled.plan)}
+
+
+@app.command("plan")
+def plan_(
+    mission: MissionArg,
+    format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")] = ReportFormat.text,
+    coverage_plot: CoveragePlotOpt = None,
+) -> None:
+    """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance."""
+
+    def body():
+        from .output import to_json, write_atomically
+        from .report import plan_view_json, plan_view_text
+        from .survey import survey_summary_text
+
+        loaded, compiled = _load_and_compile(mission)
+        write_atomically(_coverage_plot_file(coverage_plot, [(loaded, compiled)]))
+        view = plan_view_json(compiled, loaded.name)
+        if format is ReportFormat.json:
+            typer.echo(to_json(view), nl=False)
+        else:
+            summary = (survey_summary_text(compiled.survey, compiled.plan)
+                       if compiled.survey is not None else None)
+            typer.echo(plan_view_text(view, summary), nl=False)
 
     _run(body)
 
