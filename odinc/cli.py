@@ -215,8 +215,8 @@ def compile_(
             for s in summaries:
                 typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {s['knots']} knots, "
                            f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
-                if "coverage_text" in s:
-                    typer.echo(f"{s['mission']}: {s['coverage_text']}")
+                if "coverage" in s:
+                    typer.echo(f"{s['mission']}: {_coverage_line(s)}")
                 for w in s["warnings"]:
                     typer.echo(f"{s['mission']}: warning: {w}", err=True)
 
@@ -251,12 +251,15 @@ def _survey_summary(compiled) -> dict:
     """Coverage and clearance for the compile summary (empty without a bulb)."""
     if compiled.survey is None:
         return {}
-    from .survey import survey_json, survey_summary_text
+    from .survey import survey_json
 
-    data = survey_json(compiled.survey, compiled.plan)
-    return {"coverage": data["coverage"], "clearance_min_m": data["clearance_min_m"],
-            "clearance": data["clearance"],
-            "coverage_text": survey_summary_text(compiled.survey, compiled.plan)}
+    return survey_json(compiled.survey, compiled.plan)
+
+
+def _coverage_line(summary: dict) -> str:
+    from .survey import coverage_line
+
+    return coverage_line(summary)
 
 
 @app.command("plan")

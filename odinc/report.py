@@ -122,8 +122,9 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
 
 
 def _pose_text(pose: dict) -> str:
-    x, y, z = pose["position_m"]
-    r, p, w = pose["attitude_deg"]
+    # Rounded first, + 0.0: no "-0.0" from a yaw of -1e-15 degrees.
+    x, y, z = (round(v, 3) + 0.0 for v in pose["position_m"])
+    r, p, w = (round(v, 1) + 0.0 for v in pose["attitude_deg"])
     return f"({x:8.3f} {y:8.3f} {z:7.3f}) ({r:6.1f} {p:6.1f} {w:6.1f})"
 
 

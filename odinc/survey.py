@@ -384,7 +384,7 @@ def _auto_tilt(f: _Frame, path: tuple, radial: np.ndarray, rho: float) -> float:
             f"auto: no tilt in [0.5°, 60°] points the optical axis at the bulb {target:g} m away "
             f"(the middle of camera.range_m); at 0.5° it meets the bulb at {d_lo:.3g} m, at 60° at "
             f"{d_hi:.3g} m: change standoff_m or give tilt_deg")))
-    for _ in range(60):
+    for _ in range(40):  # 60° / 2⁴⁰: far below any angle that matters
         mid = 0.5 * (lo + hi)
         if distance(mid) > target:
             lo = mid
@@ -728,6 +728,12 @@ class ClearanceMinimum:
     position_m: np.ndarray
 
 
+def _leg_name(leg) -> str:
+    """A planned leg's label without the field path the message already starts with."""
+    suffix = f" ({format_path(leg.path)})"
+    return leg.label[: -len(suffix)] if leg.label.endswith(suffix) else leg.label
+
+
 def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     """Gap between ODIN's hull and the bulb along the plan; raises on a violation.
 
@@ -756,10 +762,12 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
             centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
             what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
                     else f"ODIN's hull comes within {gap[k]:.3f} m of the bulb")
+            depth = gap[k] + radius
+            inside = (f"{depth:.3f} m from the surface" if depth >= 0.0
+                      else f"{-depth:.3f} m inside the bulb")
             problems.append(Problem(leg.path, (
-                f"{leg.label}: at t = {t[k]:.2f} s {what} (centre at ({centre}) m, "
-                f"{gap[k] + radius:.3f} m from the surface); allowed: a gap of at least "
-                f"bulb.clearance_margin_m = {margin:g} m")))
+                f"{_leg_name(leg)}: at plan time t = {t[k]:.2f} s {what} (its centre at ({centre}) m, "
+                f"{inside}); allowed: a gap of at least bulb.clearance_margin_m = {margin:g} m")))
     if problems:
         raise MissionError(problems)
     return best
@@ -836,12 +844,16 @@ def survey_json(report: SurveyReport, plan) -> dict:
 
 def survey_summary_text(report: SurveyReport, plan) -> str:
     """One line: coverage and clearance."""
-    leg = plan.legs[report.clearance_leg]
-    return (f"coverage {100.0 * report.coverage.fraction:.1f} % of {report.setup.bulb.surface_area_m2:.4g} m² "
-            f"({report.samples.count} samples at {report.setup.sample_spacing_m:g} m, "
-            f"{report.t_s.size} poses); clearance min {report.clearance_min_m:.3f} m at "
-            f"t = {report.clearance_t_s:.2f} s in {leg.label} "
-            f"(margin {report.setup.clearance_margin_m:g} m)")
+    return coverage_line(survey_json(report, plan))
+
+
+def coverage_line(data: dict) -> str:
+    """The one-line summary of :func:`survey_json`'s output."""
+    cov, gap = data["coverage"], data["clearance"]
+    return (f"coverage {100.0 * cov['fraction']:.1f} % of {cov['surface_area_m2']:.4g} m² "
+            f"({cov['sampled_points']} samples at {cov['spacing_m']:g} m, {cov['poses']} poses); "
+            f"clearance min {gap['min_m']:.3f} m at t = {gap['t_s']:.2f} s in {gap['label']} "
+            f"(margin {gap['margin_m']:g} m)")
 
 
 def origin_kind(mission: Mission, path: tuple) -> str:
