@@ -36,7 +36,6 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from .bulb import BULB_PRESETS, Bulb, Camera
 from .errors import MissionError, Problem
 from .presets import THRUSTER_PRESETS, VEHICLE_PRESETS
 
@@ -321,9 +320,11 @@ class FrontArcLeg(_SurveyLeg):
     _pitch = field_validator("pitch_deg", mode="before")(_number_or("keep", -60.0, 60.0))
 
 
-class _PassLeg(_SurveyLeg):
-    """Fig. 7, Strategy Two: parallel to the free surface along the bulb, camera tilted at it."""
+class PassLeg(_SurveyLeg):
+    """Fig. 7, Strategy Two: parallel to the free surface along the bulb's top or bottom,
+    camera tilted at it (``top-pass`` and ``bottom-pass`` share every key)."""
 
+    kind: Literal["top-pass", "bottom-pass"]
     standoff_m: _bounded(hi=100.0, gt=0.0) = 0.43
     azimuth_deg: _bounded(-90.0, 90.0) = 0.0
     tilt_deg: _bounded(0.0, 60.0) | Literal["auto"] = 20.0
@@ -340,14 +341,6 @@ class _PassLeg(_SurveyLeg):
                 "pass_span", "from_m = {a} and to_m = {b} are the same station: a pass must "
                 "move at least 0.01 m along the bulb", {"a": self.from_m, "b": self.to_m})
         return self
-
-
-class TopPassLeg(_PassLeg):
-    kind: Literal["top-pass"]
-
-
-class BottomPassLeg(_PassLeg):
-    kind: Literal["bottom-pass"]
 
 
 class SideTransectsLeg(_SurveyLeg):
@@ -408,8 +401,8 @@ Leg = Annotated[
         Annotated[ParallelLeg, Tag("parallel")],
         Annotated[SequenceLeg, Tag("sequence")],
         Annotated[FrontArcLeg, Tag("front-arc")],
-        Annotated[TopPassLeg, Tag("top-pass")],
-        Annotated[BottomPassLeg, Tag("bottom-pass")],
+        Annotated[PassLeg, Tag("top-pass")],
+        Annotated[PassLeg, Tag("bottom-pass")],
         Annotated[SideTransectsLeg, Tag("side-transects")],
         Annotated[BulbSurveyLeg, Tag("bulb-survey")],
     ],
@@ -438,6 +431,10 @@ def _preset_shorthand(value: Any, presets, key: str) -> Any:
 
 BULB_FIELDS = ("radius_m", "length_m", "nose_m", "heading_deg")
 
+#: The names of odinc.bulb.BULB_PRESETS, spelled out so that reading a mission without a
+#: bulb does not import the geometry kernel (tests check that the two agree).
+BULB_PRESET_NAMES = ("full_scale", "pool_scale")
+
 # At most this many surface samples for coverage (a compile stays within seconds).
 MAX_SURFACE_SAMPLES = 200_000
 
@@ -446,7 +443,7 @@ class BulbSpec(_Strict):
     """The bulbous bow to survey: a preset (Fig. 4 full size, Section 4 pool scale) with
     overrides, or every geometric field given. See :class:`odinc.bulb.Bulb`."""
 
-    preset: Literal[tuple(BULB_PRESETS)] | None = None  # type: ignore[valid-type]
+    preset: Literal[BULB_PRESET_NAMES] | None = None  # type: ignore[valid-type]
     radius_m: _bounded(hi=50.0, gt=0.0) | None = None
     length_m: _bounded(0.0, 500.0) | None = None
     nose_m: tuple[Distance, Distance, _bounded(0.0, MAX_DEPTH_M)] | None = None
@@ -458,7 +455,7 @@ class BulbSpec(_Strict):
     @model_validator(mode="before")
     @classmethod
     def _shorthand(cls, data: Any) -> Any:
-        return _preset_shorthand(data, tuple(BULB_PRESETS), "bulb")
+        return _preset_shorthand(data, BULB_PRESET_NAMES, "bulb")
 
     @model_validator(mode="after")
     def _complete(self) -> "BulbSpec":
@@ -469,7 +466,7 @@ class BulbSpec(_Strict):
                     "bulb_incomplete",
                     "a bulb without 'preset' must give every field; missing: {missing} "
                     "(or start from a preset: preset: {presets})",
-                    {"missing": ", ".join(missing), "presets": " | ".join(BULB_PRESETS)},
+                    {"missing": ", ".join(missing), "presets": " | ".join(BULB_PRESET_NAMES)},
                 )
         bulb = self.resolved()
         if bulb.nose_m[2] < bulb.radius_m:
@@ -498,6 +495,8 @@ class BulbSpec(_Strict):
 
     def resolved(self):
         """The :class:`odinc.bulb.Bulb` this section describes (SI, radians)."""
+        from .bulb import BULB_PRESETS, Bulb
+
         base = BULB_PRESETS[self.preset]() if self.preset else None
         return Bulb(
             radius_m=self.radius_m if self.radius_m is not None else base.radius_m,
@@ -535,6 +534,8 @@ class CameraSpec(_Strict):
 
     def resolved(self):
         """The :class:`odinc.bulb.Camera` this section describes (SI, radians)."""
+        from .bulb import Camera
+
         default = Camera()
         return Camera(
             position_body_m=self.position_m if self.position_m is not None else default.position_body_m,
@@ -842,7 +843,7 @@ _LEG_MODELS = {
 }
 _MODEL_BY_KEY.update({"bulb": BulbSpec, "camera": CameraSpec})
 _LEG_MODELS.update({
-    "front-arc": FrontArcLeg, "top-pass": TopPassLeg, "bottom-pass": BottomPassLeg,
+    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
     "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
 })
 

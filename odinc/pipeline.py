@@ -7,6 +7,7 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,7 +15,9 @@ from .dynamics import VehicleModel
 from .mission import Mission
 from .planning import Plan, plan_mission
 from .schedule import Schedule, discretise
-from .survey import SurveyReport, survey_report
+
+if TYPE_CHECKING:
+    from .survey import SurveyReport
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -91,7 +94,11 @@ def compile_mission(mission: Mission) -> CompiledMission:
     """
     model = vehicle_model(mission)
     plan = plan_mission(mission)
-    survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
+    survey = None
+    if mission.bulb is not None or mission.camera is not None:
+        from .survey import survey_report  # only surveys need the geometry kernel
+
+        survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
     schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
                            survey=survey)

@@ -55,16 +55,15 @@ from .bulb import Bulb, Camera, Coverage, SurfaceSamples, coverage, sample_surfa
 from .errors import MissionError, Problem, format_path
 from .kinematics import euler_from_rotation, rotation_from_euler
 from .mission import (
-    BottomPassLeg,
     BulbSurveyLeg,
     FrontArcLeg,
     Mission,
     ParallelLeg,
+    PassLeg,
     RotateLeg,
     SequenceLeg,
     SettleLeg,
     SideTransectsLeg,
-    TopPassLeg,
     TranslateLeg,
 )
 from .presets import ODIN_RADIUS_M
@@ -578,7 +577,7 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
 
     Parameters
     ----------
-    leg : FrontArcLeg | TopPassLeg | BottomPassLeg | SideTransectsLeg | BulbSurveyLeg
+    leg : FrontArcLeg | PassLeg | SideTransectsLeg | BulbSurveyLeg
     path : tuple
         The leg's field path; the caller plans every child under it, so messages and
         plan output point at the geometric leg's line in the file.
@@ -606,8 +605,8 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
     if isinstance(leg, FrontArcLeg):
         _front_arc(b, f, path, standoff_m=leg.standoff_m, ahead_m=leg.ahead_m, surge_m=leg.surge_m,
                    direction=leg.direction, pitch_deg=leg.pitch_deg, duration_s=leg.duration_s)
-    elif isinstance(leg, (TopPassLeg, BottomPassLeg)):
-        top = isinstance(leg, TopPassLeg)
+    elif isinstance(leg, PassLeg):
+        top = leg.kind == "top-pass"
         near, far = -DEFAULT_AHEAD_M, f.s_max
         from_m = leg.from_m if leg.from_m is not None else (far if top else near)
         to_m = leg.to_m if leg.to_m is not None else (near if top else far)

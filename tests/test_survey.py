@@ -375,3 +375,10 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
     a, b = m.bulb.resolved(), pool_scale_bulb()
     assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad)
     np.testing.assert_array_equal(a.nose_m, b.nose_m)
+
+
+def test_bulb_preset_names_match_the_kernel():
+    from odinc.bulb import BULB_PRESETS
+    from odinc.mission import BULB_PRESET_NAMES
+
+    assert BULB_PRESET_NAMES == tuple(BULB_PRESETS)
