@@ -500,6 +500,9 @@ def test_visibility_matches_brute_force_sight_lines(bulb, offset):
     sight lines to the side of a short cylinder cross the junction disk in slivers thinner
     than the marching step.
     """
+    # As in test_sampling_weights_and_points: a cylinder shorter than rounding (Hypothesis
+    # found 1.1e-304 m) is a junction disk no marching step can resolve; 0 or >= 1 mm.
+    assume(bulb.length_m == 0.0 or bulb.length_m >= 1e-3)
     axis = _frame(bulb)[0]
     span = 1.2 * (bulb.length_m + 2 * bulb.radius_m)
     eye = bulb.nose_m - 0.5 * bulb.length_m * axis + span * np.array(offset)
