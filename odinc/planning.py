@@ -38,6 +38,7 @@ from .kinematics import (
     se3_exp,
 )
 from .mission import (
+    SURVEY_LEG_KINDS,
     HoldLeg,
     Mission,
     ParallelLeg,
@@ -45,7 +46,6 @@ from .mission import (
     SequenceLeg,
     SettleLeg,
     TranslateLeg,
-    SURVEY_LEG_KINDS,
     TwistLeg,
 )
 

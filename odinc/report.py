@@ -134,8 +134,8 @@ def plan_view_text(view: dict, summary: str | None) -> str:
     legs = view["legs"]
     fw = max([5] + [len(leg["field"]) for leg in legs])
     ow = max([6] + [len(leg["origin"]) for leg in legs])
-    lines = [f"{view['mission']}: {len(legs)} legs, plan {view['plan_duration_s']:g} s "
-             f"(schedule {view['duration_s']:g} s)"]
+    lines = [(f"{view['mission']}: {len(legs)} legs, plan {view['plan_duration_s']:g} s "
+              f"(schedule {view['duration_s']:g} s)")]
     pose_head = "x y z (m) | roll pitch yaw (deg)"
     lines.append(f"{'#':>4}  {'field':<{fw}}  {'origin':<{ow}}  {'kind':<9}  {'t0_s':>8}  {'dur_s':>7}  "
                  f"{'start: ' + pose_head:<45}  {'end: ' + pose_head:<45}  name")

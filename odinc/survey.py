@@ -167,7 +167,7 @@ class _Frame:
         return self.bulb.radius_m
 
     @property
-    def R(self) -> float:  # noqa: N802 (the textbook symbol of ODIN's radius)
+    def R(self) -> float:  # ODIN's radius: the textbook symbol
         return self.setup.vehicle_radius_m
 
     @property
@@ -450,7 +450,7 @@ def _auto_stations(f: _Frame, path: tuple, standoff_m: float, spacing_m: float |
         FOOTPRINT_OVERLAP * 2.0 * standoff_m * math.tan(float(f.setup.camera.fov_rad[0]) / 2.0))
     last = _station_arc_length(f, f.s_max)
     first = min(0.5 * width, last)
-    count = int(math.ceil((last - first) / width - 1e-9)) + 1 if last > first else 1
+    count = math.ceil((last - first) / width - 1e-9) + 1 if last > first else 1
     out = []
     for ell in np.linspace(first, last, count):
         out.append(f.r * (1.0 - math.cos(ell / f.r)) if ell < 0.5 * math.pi * f.r
@@ -508,7 +508,7 @@ def _side_transects(b: _Builder, f: _Frame, path: tuple, leg: SideTransectsLeg) 
     else:
         stations = _auto_stations(f, path, leg.standoff_m, leg.spacing_m)
     pitch = math.radians(leg.pitch_deg)
-    kw = dict(standoff_m=leg.standoff_m, pitch=pitch, transect_s=leg.transect_s)
+    kw = {"standoff_m": leg.standoff_m, "pitch": pitch, "transect_s": leg.transect_s}
     down = leg.first == "down"
     if leg.sides == "both":
         down = _side_group(b, f, path, sign=1.0, stations=stations[::-1], down_first=down,
@@ -547,12 +547,12 @@ def _bulb_survey(b: _Builder, f: _Frame, path: tuple, leg: BulbSurveyLeg) -> Non
     else:
         raise MissionError(Problem(path, f"the bulb's nose centre is above bulb.min_depth_m = "
                                    f"{f.setup.min_depth_m:g} m: no pass over the top is possible"))
-    pass_kw = dict(standoff_m=leg.standoff_m, tilt_deg=leg.tilt_deg, duration_s=None)
+    pass_kw = {"standoff_m": leg.standoff_m, "tilt_deg": leg.tilt_deg, "duration_s": None}
     inner = b.prefix
     b.prefix = f"{inner}/top"
     _pass(b, f, path, top=True, azimuth_deg=shoulders[0], from_m=-leg.ahead_m, to_m=f.s_max, **pass_kw)
     stations = _auto_stations(f, path, leg.side_standoff_m, leg.spacing_m)
-    side_kw = dict(standoff_m=leg.side_standoff_m, pitch=0.0, transect_s=None)
+    side_kw = {"standoff_m": leg.side_standoff_m, "pitch": 0.0, "transect_s": None}
     b.prefix = f"{inner}/sides"
     _side_group(b, f, path, sign=1.0, stations=stations[::-1], down_first=True, label="starboard",
                 **side_kw)
@@ -629,7 +629,7 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
 
 # --- clearance and coverage along the plan --------------------------------------------------
 def _leg_times(leg, step_s: float) -> np.ndarray:
-    n = max(1, int(math.ceil(leg.duration_s / step_s - 1e-9)))
+    n = max(1, math.ceil(leg.duration_s / step_s - 1e-9))
     return leg.t0_s + leg.duration_s * np.arange(n + 1) / n
 
 
@@ -729,8 +729,7 @@ class ClearanceMinimum:
 
 def _leg_name(leg) -> str:
     """A planned leg's label without the field path the message already starts with."""
-    suffix = f" ({format_path(leg.path)})"
-    return leg.label[: -len(suffix)] if leg.label.endswith(suffix) else leg.label
+    return leg.label.removesuffix(f" ({format_path(leg.path)})")
 
 
 def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
@@ -921,8 +920,8 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
     # where the rings are short) stay blank.
     spacing = 2.0 * setup.sample_spacing_m
     x_edges = np.linspace(0.0, float(outline.max()) + 1e-9,
-                          max(2, int(math.ceil(outline.max() / spacing))) + 1)
-    y_edges = np.linspace(-180.0, 180.0, max(4, int(math.ceil(2.0 * math.pi * f.r / spacing))) + 1)
+                          max(2, math.ceil(outline.max() / spacing)) + 1)
+    y_edges = np.linspace(-180.0, 180.0, max(4, math.ceil(2.0 * math.pi * f.r / spacing)) + 1)
     area, _, _ = np.histogram2d(outline, azimuth, [x_edges, y_edges], weights=samples.area_m2)
     seen_area, _, _ = np.histogram2d(outline[seen], azimuth[seen], [x_edges, y_edges],
                                      weights=samples.area_m2[seen])
