@@ -7,13 +7,18 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .dynamics import VehicleModel
-from .mission import Mission
+from .errors import MissionError, Problem
+from .mission import MAX_DURATION_S, Mission
 from .planning import Plan, plan_mission
 from .schedule import Schedule, discretise
+
+if TYPE_CHECKING:
+    from .survey import SurveyReport
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -61,6 +66,8 @@ class CompiledMission:
     plan : Plan
     schedule : Schedule
     warnings : tuple of str
+    survey : odinc.survey.SurveyReport or None
+        Clearance and camera coverage around the mission's ``bulb:`` (None without one).
     """
 
     mission: Mission
@@ -68,6 +75,7 @@ class CompiledMission:
     plan: Plan
     schedule: Schedule
     warnings: tuple
+    survey: SurveyReport | None = None
 
     @property
     def breakpoints_s(self) -> np.ndarray:
@@ -82,9 +90,20 @@ def compile_mission(mission: Mission) -> CompiledMission:
     Raises
     ------
     odinc.errors.MissionError
-        When the legs are inconsistent in sequence (with the field path of the leg).
+        When the legs are inconsistent in sequence (with the field path of the leg), or
+        the planned path comes closer to the mission's bulb than its clearance margin.
     """
     model = vehicle_model(mission)
     plan = plan_mission(mission)
+    if plan.duration_s > MAX_DURATION_S:  # geometric legs are only sized once expanded
+        raise MissionError(Problem(("legs",), f"the expanded legs last {plan.duration_s:g} s in all; "
+                                   f"a mission may last at most {MAX_DURATION_S:g} s (one day): "
+                                   "split it into several missions"))
+    survey = None
+    if mission.bulb is not None or mission.camera is not None:
+        from .survey import survey_report  # only surveys need the geometry kernel
+
+        survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
     schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
-    return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)))
+    return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
+                           survey=survey)
