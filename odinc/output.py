@@ -90,6 +90,9 @@ def write_atomically(files: dict[Path, str | bytes]) -> None:
     into place.
     """
     staged: list[tuple[str, Path]] = []
+    # mkstemp creates 0600 files; give the outputs the mode a plain open() would (0666 & ~umask).
+    umask = os.umask(0)
+    os.umask(umask)
     try:
         for path, text in files.items():
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,6 +104,7 @@ def write_atomically(files: dict[Path, str | bytes]) -> None:
                 fh.write(text)
                 fh.flush()
                 os.fsync(fh.fileno())
+            os.chmod(tmp, 0o666 & ~umask)
         for tmp, path in staged:
             os.replace(tmp, path)
         staged = []

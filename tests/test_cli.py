@@ -79,3 +79,14 @@ def test_python_dash_m_and_bad_option_exit_2(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1], capture_output=True, text=True)
     assert r.returncode == 0 and "25.95" in r.stdout
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    """Atomic writes go through mkstemp (0600); the outputs must end up 0666 & ~umask."""
+    import os
+
+    runner.invoke(app, ["compile", EX1, "-o", str(tmp_path)])
+    umask = os.umask(0)
+    os.umask(umask)
+    for p in tmp_path.iterdir():
+        assert p.stat().st_mode & 0o777 == 0o666 & ~umask
