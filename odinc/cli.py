@@ -302,6 +302,326 @@ def plan_(
     _run(body)
 
 
+# --- the simulator (issue #4): `odinc simulate` ---------------------------------------------
+class ControlKind(str, enum.Enum):
+    continuous = "continuous"
+    pwc = "pwc"
+
+
+class _OptionError(Exception):
+    """A bad option value: printed as ``odinc: --option: message``, exit code 2."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"{option}: {message}")
+
+
+def _numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list[float]:
+    """Strictly parse ``"a,b,c"`` into finite floats; the count must be one of ``counts``."""
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(map(_finite, values)):
+        n = " or ".join(str(c) for c in counts)
+        raise _OptionError(option, f"expected {n} finite number{'s' if counts != (1,) else ''} "
+                           f"{what} separated by commas, got {text!r}")
+    return values
+
+
+def _finite(x: float) -> bool:
+    return x == x and abs(x) != float("inf")
+
+
+def _check_range(option: str, value: float, lo: float, hi: float, unit: str = "", *, lo_open=False) -> float:
+    ok = _finite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise _OptionError(option, f"expected a finite value in {bracket}{lo:g}, {hi:g}]{unit}, got {value:g}")
+    return value
+
+
+def _simulation_options(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd):
+    from .simulation import MAX_CURRENT_M_S, MAX_GAIN, MAX_SCALE, Perturbation
+
+    drag = _numbers(drag_scale, "--drag-scale", (1, 6), "(factors on D1..D6)")
+    added = _numbers(added_mass_scale, "--added-mass-scale", (1, 6), "(factors on Mf_u,v,w and Jf_p,q,r)")
+    for option, values in (("--drag-scale", drag), ("--added-mass-scale", added)):
+        for v in values:
+            _check_range(option, v, 0.0, MAX_SCALE)
+    _check_range("--yaw-offset-deg", yaw_offset_deg, -180.0, 180.0, " deg")
+    current = [0.0, 0.0, 0.0]
+    if current_m_s is not None:
+        current = _numbers(current_m_s, "--current-m-s", (3,), "X,Y,Z (m/s, earth frame, z down)")
+        for v in current:
+            _check_range("--current-m-s", v, -MAX_CURRENT_M_S, MAX_CURRENT_M_S, " m/s per component")
+    gains = None
+    if yaw_pd is not None:
+        gains = _numbers(yaw_pd, "--yaw-pd", (2,), "KP,KD (N m/rad, N m s/rad)")
+        for v in gains:
+            _check_range("--yaw-pd", v, 0.0, MAX_GAIN)
+    import math
+
+    return Perturbation(
+        drag_scale=drag[0] if len(drag) == 1 else drag,
+        added_mass_scale=added[0] if len(added) == 1 else added,
+        yaw_offset_rad=math.radians(yaw_offset_deg),
+        current_earth_m_s=current,
+        yaw_pd=None if gains is None else tuple(gains),
+    )
+
+
+def _progress_bar(label: str):
+    """A one-line progress bar on stderr when it is a terminal, else None."""
+    if not sys.stderr.isatty():
+        return None
+    shown = [-1]
+
+    def update(fraction: float) -> None:
+        pct = int(100 * min(max(fraction, 0.0), 1.0))
+        if pct != shown[0]:
+            shown[0] = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r{label} [{bar:<25}] {pct:3d} %")
+            sys.stderr.flush()
+
+    return update
+
+
+def _clear_progress(label: str) -> None:
+    if sys.stderr.isatty():
+        sys.stderr.write("\r" + " " * (len(label) + 34) + "\r")
+        sys.stderr.flush()
+
+
+_MC_HELP = (
+    "Fly N randomly perturbed vehicles (one vectorised batch) and report the 5/50/95 % "
+    "percentiles of the final (and maximum) position and attitude errors. Per run, "
+    "independently: each drag coefficient x lognormal (median --drag-scale, sd of the log "
+    "--mc-drag-sd); each added mass and inertia x normal (mean --added-mass-scale, sd "
+    "--mc-added-mass-sd, clipped at 0); initial yaw offset normal (mean --yaw-offset-deg, sd "
+    "--mc-yaw-sd-deg); current x and y each normal (mean --current-m-s, sd --mc-current-sd-m-s), "
+    "z as given. The summary's planned/simulated final pose is the nominal run's."
+)
+
+
+@app.command("simulate")
+def simulate_(
+    mission: MissionArg,
+    control: Annotated[ControlKind, typer.Option(
+        "--control", "-c", help="continuous: the Eq. 15 control over the plan; pwc: the upload "
+        "schedule (knots, linear in between).")] = ControlKind.pwc,
+    format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")] = ReportFormat.text,
+    plot: Annotated[Optional[Path], typer.Option(
+        "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
+        "the 5-95 % envelope).", show_default=False)] = None,
+    plot_controls: Annotated[Optional[str], typer.Option(
+        "--plot-controls", help="Control components for the plot's first column, e.g. X,Z,M "
+        "(default: the three with the largest peak).", show_default=False)] = None,
+    csv_file: Annotated[Optional[Path], typer.Option(
+        "--csv", help="Write the planned and simulated time series (10 Hz, knots, leg ends) "
+        "and the applied control.", show_default=False)] = None,
+    tolerance_m: Annotated[Optional[float], typer.Option(
+        "--tolerance-m", help="Exit 1 when the final position error exceeds this (with "
+        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
+    tolerance_deg: Annotated[Optional[float], typer.Option(
+        "--tolerance-deg", help="Exit 1 when the final attitude error exceeds this (with "
+        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
+    drag_scale: Annotated[str, typer.Option(
+        "--drag-scale", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
+    added_mass_scale: Annotated[str, typer.Option(
+        "--added-mass-scale", help="Factor on the added masses and inertias: one, or six "
+        "(Mf_u,v,w, Jf_p,q,r).")] = "1",
+    yaw_offset_deg: Annotated[float, typer.Option(
+        "--yaw-offset-deg", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
+    current_m_s: Annotated[Optional[str], typer.Option(
+        "--current-m-s", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
+        "the velocity relative to the water.", show_default=False)] = None,
+    yaw_pd: Annotated[Optional[str], typer.Option(
+        "--yaw-pd", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
+        show_default=False)] = None,
+    monte_carlo: Annotated[Optional[int], typer.Option(
+        "--monte-carlo", help=_MC_HELP, show_default=False)] = None,
+    seed: Annotated[Optional[int], typer.Option(
+        "--seed", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
+        show_default=False)] = None,
+    mc_drag_sd: Annotated[float, typer.Option("--mc-drag-sd", help="Sd of the log of each drag factor.")] = 0.2,
+    mc_added_mass_sd: Annotated[float, typer.Option(
+        "--mc-added-mass-sd", help="Sd of each added-mass factor.")] = 0.1,
+    mc_yaw_sd_deg: Annotated[float, typer.Option("--mc-yaw-sd-deg", help="Sd of the initial yaw, deg.")] = 3.0,
+    mc_current_sd_m_s: Annotated[float, typer.Option(
+        "--mc-current-sd-m-s", help="Sd of each horizontal current component, m/s.")] = 0.05,
+    mc_csv: Annotated[Optional[Path], typer.Option(
+        "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
+    workers: Annotated[int, typer.Option(
+        "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
+) -> None:
+    """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
+
+    def body():
+        import math
+
+        try:
+            perturbation = _simulation_options(drag_scale, added_mass_scale, yaw_offset_deg,
+                                               current_m_s, yaw_pd)
+            chosen = None
+            if plot_controls is not None:
+                from .simreport import parse_control_names
+
+                try:
+                    chosen = parse_control_names(plot_controls)
+                except ValueError as exc:
+                    raise _OptionError("--plot-controls", str(exc)) from None
+                if plot is None:
+                    raise _OptionError("--plot-controls", "only with --plot")
+            for option, value, unit in (("--tolerance-m", tolerance_m, " m"),
+                                        ("--tolerance-deg", tolerance_deg, " deg")):
+                if value is not None:
+                    _check_range(option, value, 0.0, 1e6, unit)
+            mc_options = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None}
+            mc_spreads = {"--mc-drag-sd": (mc_drag_sd, 0.2, 2.0), "--mc-added-mass-sd": (mc_added_mass_sd, 0.1, 1.0),
+                          "--mc-yaw-sd-deg": (mc_yaw_sd_deg, 3.0, 90.0),
+                          "--mc-current-sd-m-s": (mc_current_sd_m_s, 0.05, 1.0)}
+            spread = None
+            if monte_carlo is None:
+                for option, value in mc_options.items():
+                    if value is not None:
+                        raise _OptionError(option, "only with --monte-carlo N")
+                for option, (value, default, _) in mc_spreads.items():
+                    if value != default:
+                        raise _OptionError(option, "only with --monte-carlo N")
+            else:
+                from .simulation import MAX_MONTE_CARLO_RUNS, MonteCarloSpread
+
+                if not 1 <= monte_carlo <= MAX_MONTE_CARLO_RUNS:
+                    raise _OptionError("--monte-carlo", f"expected a number of runs in [1, "
+                                       f"{MAX_MONTE_CARLO_RUNS}], got {monte_carlo}")
+                if seed is not None and not 0 <= seed < 2**63:
+                    raise _OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
+                if not 1 <= workers <= 64:
+                    raise _OptionError("--workers", f"expected a number of processes in [1, 64], got {workers}")
+                for option, (value, _, hi) in mc_spreads.items():
+                    _check_range(option, value, 0.0, hi)
+                spread = MonteCarloSpread(drag_log_sd=mc_drag_sd, added_mass_sd=mc_added_mass_sd,
+                                          yaw_sd_rad=math.radians(mc_yaw_sd_deg),
+                                          current_sd_m_s=mc_current_sd_m_s)
+            outputs = [(o, p) for o, p in (("--plot", plot), ("--csv", csv_file), ("--mc-csv", mc_csv))
+                       if p is not None]
+            if plot is not None and plot.suffix.lower() != ".png":
+                raise _OptionError("--plot", f"expected a file name ending in .png, got {str(plot)!r}")
+            seen: dict = {}
+            for option, path in outputs:
+                key = path.resolve()
+                if key == mission.resolve():
+                    raise _OptionError(option, f"{path} is the mission file; choose another name")
+                if key in seen:
+                    raise _OptionError(option, f"{path} is also given to {seen[key]}")
+                if path.is_dir():
+                    raise _OptionError(option, f"{path} is a directory; give a file name")
+                seen[key] = option
+        except _OptionError as exc:
+            typer.echo(f"odinc: {exc}", err=True)
+            raise typer.Exit(2) from None
+
+        from .output import to_json, write_atomically
+        from .simreport import flight_csv, flight_json, flight_text
+        from .simulation import fly, fly_monte_carlo
+
+        loaded, compiled = _load_and_compile(mission)
+        name = loaded.name
+        kind = control.value
+        files: dict[Path, str | bytes] = {}
+        if monte_carlo is None:
+            result = fly(compiled, kind, perturbation)
+            flight = result
+        else:
+            run_seed = seed if seed is not None else int(__import__("secrets").randbits(32))
+            label = f"{name}: {monte_carlo} runs"
+            try:
+                result = fly_monte_carlo(compiled, kind, perturbation, runs=monte_carlo, seed=run_seed,
+                                         spread=spread, workers=workers, progress=_progress_bar(label))
+            except ValueError as exc:
+                if "picklable" not in str(exc):
+                    raise
+                typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
+                           "worker processes; use --workers 1", err=True)
+                raise typer.Exit(2) from None
+            finally:
+                _clear_progress(label)
+            flight = result.nominal
+        if csv_file is not None:
+            files[csv_file] = flight_csv(flight)
+        if plot is not None:
+            from .simreport import envelope_plot_png, flight_plot_png
+
+            files[plot] = (flight_plot_png(flight, name, chosen) if monte_carlo is None
+                           else envelope_plot_png(result, name, chosen))
+        if mc_csv is not None:
+            from .simreport import monte_carlo_csv
+
+            files[mc_csv] = monte_carlo_csv(result)
+        try:
+            write_atomically(files)
+        except OSError as exc:
+            typer.echo(f"odinc: cannot write the outputs: {exc.strerror or exc}: "
+                       f"{exc.filename or ''}", err=True)
+            raise typer.Exit(2) from None
+
+        from .simulate import DEFAULT_TOLERANCE
+
+        data = flight_json(flight, name, DEFAULT_TOLERANCE)
+        if monte_carlo is not None:
+            from .simreport import monte_carlo_json
+
+            data["monte_carlo"] = monte_carlo_json(result)
+        failures = _tolerance_failures(flight, result if monte_carlo is not None else None,
+                                       tolerance_m, tolerance_deg)
+        if tolerance_m is not None or tolerance_deg is not None:
+            data["tolerance"] = {"position_m": tolerance_m, "attitude_deg": tolerance_deg,
+                                 "applies_to": "final error" if monte_carlo is None
+                                 else "95th percentile of the final error",
+                                 "passed": not failures}
+        if format is ReportFormat.json:
+            typer.echo(to_json(data), nl=False)
+        else:
+            typer.echo(flight_text(flight, name), nl=False)
+            if monte_carlo is not None:
+                from .simreport import monte_carlo_text
+
+                typer.echo(monte_carlo_text(result), nl=False)
+            for path in files:
+                typer.echo(f"  wrote {path}")
+        for w in compiled.warnings:
+            typer.echo(f"{name}: warning: {w}", err=True)
+        if failures:
+            for line in failures:
+                typer.echo(f"{name}: {line}", err=True)
+            raise typer.Exit(1)
+
+    _run(body)
+
+
+def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
+    """One line per exceeded ``--tolerance-*`` (final error; with a Monte Carlo, its 95th
+    percentile)."""
+    import math
+
+    from .simulation import percentiles
+
+    if mc is None:
+        pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"
+    else:
+        pos = float(percentiles(mc.final_position_error_m)[2])
+        att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
+        what = "95th percentile of the final"
+    out = []
+    if tolerance_m is not None and pos > tolerance_m:
+        out.append(f"{what} position error {pos:.6g} m exceeds --tolerance-m {tolerance_m:g}")
+    if tolerance_deg is not None and att > tolerance_deg:
+        out.append(f"{what} attitude error {att:.6g} deg exceeds --tolerance-deg {tolerance_deg:g}")
+    return out
+
+
 def main() -> None:
     """Console-script entry point."""
     try:

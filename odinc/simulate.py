@@ -675,7 +675,8 @@ def _stage(k2: np.ndarray, s: int, h: float, y: np.ndarray, buffer: np.ndarray) 
     return buffer.reshape(y.shape)
 
 
-def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_steps):
+def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_steps,
+               progress=None):
     """Integrate from 0 to t_end; return the states at ``samples`` (13, S, K), the final
     state (13, K) and the work statistics."""
     runs = y0.shape[1]
@@ -783,6 +784,8 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             f = k[_N_STAGES].copy()
             f[_Q] /= norm_q
             y, t = y_new, t_new
+            if progress is not None:
+                progress(t / t_end_s)
         prev_sigma_end = sig(np.array([hi]))
     if si < samples.size:
         out[:, si:] = y[:, None, :]
@@ -840,6 +843,7 @@ def _run(
     atol,
     max_step_s,
     max_steps,
+    progress=None,
 ):
     t_end_s = float(t_end_s)
     if not np.isfinite(t_end_s) or t_end_s <= 0.0:
@@ -873,7 +877,7 @@ def _run(
     )
     rhs = _RightHandSide(model, flow, yaw_pd, runs)
     states, final, stats = _integrate(
-        rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, int(max_steps)
+        rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, int(max_steps), progress
     )
 
     # Outputs: unit quaternions, Euler angles, the control actually applied.
@@ -995,6 +999,7 @@ def simulate_batch(
     max_step_s: float = DEFAULT_MAX_STEP_S,
     max_steps: int = 100_000,
     workers: int = 1,
+    progress: Callable[[float], None] | None = None,
 ) -> BatchSimResult:
     """Integrate K runs together (Monte Carlo), vectorised across the runs.
 
@@ -1016,6 +1021,9 @@ def simulate_batch(
         contiguous chunks, each integrated as its own batch (its own steps) in a worker
         process; the control must then be picklable (a module-level function for a
         :class:`SampledControl`).
+    progress : callable, optional
+        Called with the fraction of [0, t_end_s] done after every accepted step (with
+        workers: after each worker's batch, with the fraction of batches done).
 
     Other parameters are those of :func:`simulate`.
 
@@ -1038,9 +1046,10 @@ def simulate_batch(
         "max_steps": max_steps,
     }
     if workers > 1:
-        return _batch_in_workers(int(workers), args, options)
+        return _batch_in_workers(int(workers), args, options, progress)
     t, p, att, q, v, u, final, final_rotation, stats = _run(
-        *args, start_velocity, current_earth_m_s, yaw_pd, rtol, atol, max_step_s, max_steps
+        *args, start_velocity, current_earth_m_s, yaw_pd, rtol, atol, max_step_s, max_steps,
+        progress,
     )
     return BatchSimResult(
         t_s=_frozen(t),
@@ -1070,7 +1079,7 @@ _MODEL_FIELD_RANKS = (
 )
 
 
-def _batch_in_workers(workers: int, args, options) -> BatchSimResult:
+def _batch_in_workers(workers: int, args, options, progress=None) -> BatchSimResult:
     """Split the runs into contiguous chunks, one batch per worker process."""
     import dataclasses
     import pickle
@@ -1124,6 +1133,11 @@ def _batch_in_workers(workers: int, args, options) -> BatchSimResult:
         jobs.append((chunk_args, chunk_options))
     with ProcessPoolExecutor(max_workers=len(jobs)) as pool:
         futures = [pool.submit(simulate_batch, *a, **o) for a, o in jobs]
+        if progress is not None:
+            from concurrent.futures import as_completed
+
+            for done, _ in enumerate(as_completed(futures), start=1):
+                progress(done / len(futures))
         parts = [fut.result() for fut in futures]
 
     def joined(name):

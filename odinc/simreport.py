@@ -1,0 +1,387 @@
+"""Views of a simulated flight: text summary, JSON (spec 6.2), CSV and the plots of Figs. 9–11.
+
+Pure formatting: every function returns text or PNG bytes; the CLI writes them.
+matplotlib is imported inside the plotting functions only (Agg canvas, no pyplot state).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .output import WRENCH_COLUMNS, num
+from .simulation import PERCENTILES, Flight, MonteCarloFlight, percentiles
+
+CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
+CONTROL_UNITS = ("N", "N", "N", "N m", "N m", "N m")
+POSE_NAMES = ("x", "y", "z", "phi", "theta", "psi")
+_POSE_LABELS = ("x (m)", "y (m)", "z (m, down)", "φ (deg)", "θ (deg)", "ψ (deg)")
+# Smallest y-range of a panel, so that a flat line (or integrator noise) is drawn flat:
+# 1 cm, 0.1 deg, 0.1 N or N m.
+_MIN_SPAN = (0.01, 0.1, 0.1)
+_AXIS_NAMES = ("roll", "pitch", "yaw")
+
+
+def _vec(a, digits: int = 9) -> list[float]:
+    return [num(x, digits) for x in np.asarray(a, dtype=float).ravel()]
+
+
+def _pose(eta: np.ndarray) -> dict:
+    return {"position_m": _vec(eta[:3]), "attitude_deg": _vec(np.degrees(eta[3:]))}
+
+
+def perturbation_json(flight: Flight) -> dict:
+    p = flight.perturbation
+    return {
+        "drag_scale": _vec(p.drag_scale),
+        "added_mass_scale": _vec(p.added_mass_scale),
+        "yaw_offset_deg": num(math.degrees(p.yaw_offset_rad)),
+        "current_m_s": _vec(p.current_earth_m_s),
+        "yaw_pd": None if p.yaw_pd is None else {"kp_n_m_per_rad": num(p.yaw_pd[0]),
+                                                 "kd_n_m_s_per_rad": num(p.yaw_pd[1])},
+    }
+
+
+def perturbation_text(flight: Flight) -> str:
+    """One line: what differs from the nominal vehicle, or that nothing does."""
+    p = flight.perturbation
+    parts = []
+
+    def factors(values, what):
+        v = np.asarray(values)
+        if np.all(v == 1.0):
+            return
+        parts.append(f"{what} x{v[0]:g}" if np.all(v == v[0]) else
+                     f"{what} x({', '.join(f'{x:g}' for x in v)})")
+
+    factors(p.drag_scale, "drag")
+    factors(p.added_mass_scale, "added mass")
+    if p.yaw_offset_rad:
+        parts.append(f"initial yaw offset {math.degrees(p.yaw_offset_rad):+g} deg")
+    if np.any(p.current_earth_m_s):
+        parts.append("current (" + ", ".join(f"{c:g}" for c in p.current_earth_m_s) + ") m/s")
+    vehicle = "nominal vehicle" if not parts else "vehicle perturbed: " + ", ".join(parts)
+    loop = ("open loop" if p.yaw_pd is None
+            else f"yaw PD on (kp {p.yaw_pd[0]:g} N m/rad, kd {p.yaw_pd[1]:g} N m s/rad)")
+    return f"{vehicle}; {loop}"
+
+
+def flight_json(flight: Flight, name: str, rtol: float | None = None) -> dict:
+    """``odinc simulate --format json`` (spec 6.2), plus the extra keys of the README."""
+    planned, simulated = flight.planned[:, -1], flight.simulated[:, -1]
+    max_pos, t_pos = flight.max_position_error
+    max_att, t_att = flight.max_attitude_error
+    data = {
+        "mission": name,
+        "control": flight.control_kind,
+        "duration_s": num(flight.duration_s),
+        "planned_final": _pose(planned),
+        "simulated_final": {
+            **_pose(simulated),
+            "velocity_m_s": _vec(flight.velocity[:3, -1]),
+            "angular_velocity_deg_s": _vec(np.degrees(flight.velocity[3:, -1])),
+        },
+        "final_error": {"position_m": num(flight.final_position_error_m),
+                        "attitude_deg": num(math.degrees(flight.final_attitude_error_rad))},
+        "max_error": {"position_m": num(max_pos), "attitude_deg": num(math.degrees(max_att))},
+        "max_error_t_s": {"position_m": num(t_pos), "attitude_deg": num(t_att)},
+        "final_error_components": {
+            "position_m": _vec(simulated[:3] - planned[:3]),
+            "attitude_deg": _vec(np.degrees(flight.attitude_error_rad[:, -1])),
+        },
+        "plan_duration_s": num(flight.plan_duration_s),
+        "perturbation": perturbation_json(flight),
+        "integrator": {
+            "method": "DOP853",
+            **({"rtol": num(rtol), "atol": num(rtol)} if rtol is not None else {}),
+            "steps": flight.stats.steps,
+            "rejected_steps": flight.stats.rejected_steps,
+            "rhs_evaluations": flight.stats.rhs_evaluations,
+        },
+        "samples": int(flight.t_s.size),
+        "notes": list(flight.notes),
+    }
+    return data
+
+
+def monte_carlo_json(mc: MonteCarloFlight) -> dict:
+    """The ``"monte_carlo"`` key: draws' distributions and the error percentiles."""
+    p, s = mc.nominal.perturbation, mc.spread
+
+    def pct(values, scale=1.0):
+        return _vec(percentiles(values) * scale)
+
+    deg = math.degrees(1.0)
+    return {
+        "runs": mc.runs,
+        "seed": mc.seed,
+        "distributions": {
+            "drag_scale": {"distribution": "lognormal, each of the six coefficients",
+                           "median": _vec(p.drag_scale), "log_sd": num(s.drag_log_sd)},
+            "added_mass_scale": {"distribution": "normal, each of the six, clipped at 0",
+                                 "mean": _vec(p.added_mass_scale), "sd": num(s.added_mass_sd)},
+            "yaw_offset_deg": {"distribution": "normal", "mean": num(math.degrees(p.yaw_offset_rad)),
+                               "sd": num(math.degrees(s.yaw_sd_rad))},
+            "current_m_s": {"distribution": "normal on x and y; z as given",
+                            "mean": _vec(p.current_earth_m_s), "sd": num(s.current_sd_m_s)},
+        },
+        "percentiles": list(PERCENTILES),
+        "final_error": {"position_m": pct(mc.final_position_error_m),
+                        "attitude_deg": pct(mc.final_attitude_error_rad, deg)},
+        "max_error": {"position_m": pct(mc.max_position_error_m),
+                      "attitude_deg": pct(mc.max_attitude_error_rad, deg)},
+        "integrator": {"steps": mc.stats.steps, "rejected_steps": mc.stats.rejected_steps,
+                       "rhs_evaluations": mc.stats.rhs_evaluations},
+    }
+
+
+def flight_text(flight: Flight, name: str) -> str:
+    """The summary ``odinc simulate`` prints."""
+    planned, simulated = flight.planned[:, -1], flight.simulated[:, -1]
+    head = (f"{name}: {flight.control_kind} control, {flight.duration_s:g} s flown "
+            f"(plan {flight.plan_duration_s:g} s); {perturbation_text(flight)}")
+    cols = ("x (m)", "y (m)", "z (m)", "roll (deg)", "pitch (deg)", "yaw (deg)")
+    widths = [9, 9, 9, 11, 12, 10]
+
+    def row(label, eta):
+        vals = [f"{v + 0.0:.4f}" for v in np.round(eta[:3], 4)]
+        vals += [f"{v + 0.0:.3f}" for v in np.round(np.degrees(eta[3:]), 3)]
+        return f"  {label:<11}" + "".join(f"{v:>{w}}" for v, w in zip(vals, widths))
+
+    max_pos, t_pos = flight.max_position_error
+    max_att, t_att = flight.max_attitude_error
+    final_att = np.abs(flight.attitude_error_rad[:, -1])
+    att_axis = f" ({_AXIS_NAMES[int(np.argmax(final_att))]})" if np.any(final_att > 0.0) else ""
+    st = flight.stats
+    lines = [
+        head,
+        "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
+        row("planned", planned),
+        row("simulated", simulated),
+        f"  final error {_length(flight.final_position_error_m)}, "
+        f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}",
+        f"  max error   {_length(max_pos)} at t = {t_pos:g} s, "
+        f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s",
+        f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
+        f"{st.rhs_evaluations} evaluations of the dynamics",
+    ]
+    lines += [f"  note: {n}" for n in flight.notes]
+    return "\n".join(lines) + "\n"
+
+
+def _length(metres: float) -> str:
+    """A distance readable from metres down to the integrator's nanometres."""
+    if metres >= 0.1:
+        return f"{metres:.3f} m"
+    if metres >= 1e-4:
+        return f"{metres * 1e3:.3f} mm"
+    return f"{metres:.2e} m"
+
+
+def monte_carlo_text(mc: MonteCarloFlight) -> str:
+    s = mc.spread
+    deg = math.degrees(1.0)
+    lines = [
+        f"monte carlo: {mc.runs} runs, seed {mc.seed} (per run: drag x lognormal, log sd "
+        f"{s.drag_log_sd:g}; added mass x normal, sd {s.added_mass_sd:g}; initial yaw normal, "
+        f"sd {math.degrees(s.yaw_sd_rad):g} deg; horizontal current normal, sd "
+        f"{s.current_sd_m_s:g} m/s)",
+        f"  {'':<22}" + "".join(f"{f'{p:g} %':>10}" for p in PERCENTILES),
+    ]
+    for label, values, scale, fmt in (
+        ("final position (m)", mc.final_position_error_m, 1.0, "{:.4f}"),
+        ("final attitude (deg)", mc.final_attitude_error_rad, deg, "{:.3f}"),
+        ("max position (m)", mc.max_position_error_m, 1.0, "{:.4f}"),
+        ("max attitude (deg)", mc.max_attitude_error_rad, deg, "{:.3f}"),
+    ):
+        lines.append(f"  {label:<22}" + "".join(f"{fmt.format(v):>10}" for v in percentiles(values) * scale))
+    return "\n".join(lines) + "\n"
+
+
+def flight_csv(flight: Flight) -> str:
+    """The planned and simulated time series: ``t_s``, planned and simulated x, y, z (m)
+    and φ, θ, ψ (deg), the applied control (N, N·m) and both errors, one row per sample."""
+    header = (["t_s"] + [f"planned_{n}_{'m' if i < 3 else 'deg'}" for i, n in enumerate(POSE_NAMES)]
+              + [f"simulated_{n}_{'m' if i < 3 else 'deg'}" for i, n in enumerate(POSE_NAMES)]
+              + list(WRENCH_COLUMNS) + ["position_error_m", "attitude_error_deg"])
+    def degrees(eta):
+        return np.concatenate([eta[:3], np.degrees(eta[3:])])
+
+    columns = np.vstack([
+        flight.t_s[None, :],
+        degrees(flight.planned),
+        degrees(flight.simulated),
+        flight.control,
+        flight.position_error_m[None, :],
+        np.degrees(flight.attitude_error_max_abs_rad)[None, :],
+    ])
+    lines = [",".join(header)]
+    for k in range(columns.shape[1]):
+        lines.append(",".join(_csv_number(v) for v in columns[:, k]))
+    return "\n".join(lines) + "\n"
+
+
+def monte_carlo_csv(mc: MonteCarloFlight) -> str:
+    """One row per run: its draws and its errors."""
+    header = (["run"] + [f"drag_scale_{i}" for i in range(1, 7)]
+              + [f"added_mass_scale_{n}" for n in ("u", "v", "w", "p", "q", "r")]
+              + ["yaw_offset_deg", "current_x_m_s", "current_y_m_s", "current_z_m_s",
+                 "final_position_error_m", "final_attitude_error_deg",
+                 "max_position_error_m", "max_attitude_error_deg"])
+    columns = np.vstack([
+        mc.drag_factor, mc.added_mass_factor, np.degrees(mc.yaw_offset_rad)[None, :],
+        mc.current_earth_m_s, mc.final_position_error_m[None, :],
+        np.degrees(mc.final_attitude_error_rad)[None, :], mc.max_position_error_m[None, :],
+        np.degrees(mc.max_attitude_error_rad)[None, :],
+    ])
+    lines = [",".join(header)]
+    for k in range(mc.runs):
+        lines.append(",".join([str(k)] + [_csv_number(v) for v in columns[:, k]]))
+    return "\n".join(lines) + "\n"
+
+
+def _csv_number(v: float) -> str:
+    v = float(v)
+    return "0" if v == 0.0 else f"{v:.10g}"
+
+
+# --- plots ----------------------------------------------------------------------------------
+
+
+def parse_control_names(text: str) -> tuple[int, ...]:
+    """``"X,Z,M"`` → component indices (0, 2, 4); raises ValueError with the allowed names."""
+    names = [t.strip().upper() for t in text.split(",")]
+    if not 1 <= len(names) <= 3 or any(n not in CONTROL_NAMES for n in names) or len(set(names)) != len(names):
+        raise ValueError(f"expected 1 to 3 distinct names from {','.join(CONTROL_NAMES)} "
+                         f"separated by commas, got {text!r}")
+    return tuple(CONTROL_NAMES.index(n) for n in names)
+
+
+def relevant_controls(control: np.ndarray, count: int = 3) -> tuple[int, ...]:
+    """The ``count`` components of σ (6, S) with the largest peak magnitude (N or N·m as
+    numbers), in SNAME order; components that stay within 1e-9 of zero only fill up."""
+    peak = np.max(np.abs(control), axis=1)
+    order = sorted(range(6), key=lambda i: (not peak[i] > 1e-9, -float(peak[i]), i))
+    return tuple(sorted(order[:count]))
+
+
+def _figure(rows: int):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(13, 2.6 * rows + 0.9), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 3, sharex=True, squeeze=False)
+    return fig, axes
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _angles_deg(eta: np.ndarray) -> np.ndarray:
+    """φ, θ, ψ (deg) unwrapped along time, so a yaw through ±180° draws as one line."""
+    return np.degrees(np.unwrap(eta[3:], axis=1))
+
+
+def _min_span(ax, span: float) -> None:
+    lo, hi = ax.get_ylim()
+    if hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
+
+
+def _label_axes(axes, controls, rows):
+    for r in range(rows):
+        for c, span in zip(range(3), (_MIN_SPAN[2], _MIN_SPAN[0], _MIN_SPAN[1])):
+            _min_span(axes[r, c], span)
+    for r, i in enumerate(controls):
+        axes[r, 0].set_ylabel(f"{CONTROL_NAMES[i]} ({CONTROL_UNITS[i]})")
+    for r in range(rows):
+        axes[r, 1].set_ylabel(_POSE_LABELS[r])
+        axes[r, 2].set_ylabel(_POSE_LABELS[3 + r])
+        for c in range(3):
+            axes[r, c].grid(True, lw=0.3, alpha=0.6)
+    for c in range(3):
+        axes[rows - 1, c].set_xlabel("Time (s)")
+
+
+def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
+    """The layout of the paper's Figs. 9–11: a column of applied controls, a column of
+    x, y, z and a column of φ, θ, ψ; planned dash-dot red, simulated solid blue.
+
+    Parameters
+    ----------
+    controls : tuple of int, optional
+        One to three components of σ for the first column (0 = X ... 5 = N); by default
+        the three with the largest peak magnitude (:func:`relevant_controls`).
+    """
+    chosen = relevant_controls(flight.control) if controls is None else tuple(controls)
+    rows = 3
+    fig, axes = _figure(rows)
+    t = flight.t_s
+    planned_deg, simulated_deg = _angles_deg(flight.planned), _angles_deg(flight.simulated)
+    # The plan's control is not drawn: ODIN's "applied" control is what the paper plots.
+    for r, i in enumerate(chosen):
+        axes[r, 0].plot(t, flight.control[i], color="tab:blue", lw=1.2)
+    for r in range(3):
+        axes[r, 1].plot(t, flight.planned[r], "r-.", lw=1.2, label="planned")
+        axes[r, 1].plot(t, flight.simulated[r], color="tab:blue", lw=1.2, label="simulated")
+        axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
+        axes[r, 2].plot(t, simulated_deg[r], color="tab:blue", lw=1.2)
+    for r in range(len(chosen), rows):
+        axes[r, 0].set_visible(False)
+    _label_axes(axes, chosen, rows)
+    axes[0, 1].legend(loc="best", fontsize=8)
+    fig.suptitle(
+        f"{name}: {flight.control_kind} control ({perturbation_text(flight)})\n"
+        f"final error {_length(flight.final_position_error_m)}, "
+        f"{math.degrees(flight.final_attitude_error_rad):.3g}°; "
+        "solid blue simulated, dash-dot red planned", fontsize=11)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
+    """The Monte-Carlo envelope in the layout of :func:`flight_plot_png`: the 5–95 %
+    band of the runs shaded, their median solid blue, the plan dash-dot red, and the
+    nominal flight's applied control in the first column."""
+    nominal = mc.nominal
+    chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
+    rows = 3
+    fig, axes = _figure(rows)
+    t = mc.t_s
+    planned = nominal.planned
+    planned_deg = _angles_deg(planned)
+    # Attitudes as the plan plus each run's wrapped deviation: percentiles are then free of
+    # the ±180° cut.
+    deviation = np.remainder(mc.simulated[3:] - planned[3:, :, None] + np.pi, 2 * np.pi) - np.pi
+    angles = planned_deg[:, :, None] + np.degrees(deviation)
+    band_pos = np.percentile(mc.simulated[:3], PERCENTILES, axis=2)  # (3 pct, 3, S)
+    band_att = np.percentile(angles, PERCENTILES, axis=2)
+    for r, i in enumerate(chosen):
+        axes[r, 0].plot(t, nominal.control[i], color="tab:blue", lw=1.2)
+    for r in range(3):
+        for col, band, plan in ((1, band_pos, planned[r]), (2, band_att, planned_deg[r])):
+            ax = axes[r, col]
+            ax.fill_between(t, band[0, r], band[2, r], color="tab:blue", alpha=0.25, lw=0,
+                            label="5–95 %")
+            ax.plot(t, band[1, r], color="tab:blue", lw=1.2, label="median")
+            ax.plot(t, plan, "r-.", lw=1.2, label="planned")
+    for r in range(len(chosen), rows):
+        axes[r, 0].set_visible(False)
+    _label_axes(axes, chosen, rows)
+    axes[0, 1].legend(loc="best", fontsize=8)
+    p50 = percentiles(mc.final_position_error_m)
+    a50 = np.degrees(percentiles(mc.final_attitude_error_rad))
+    fig.suptitle(
+        f"{name}: {nominal.control_kind} control, Monte Carlo of {mc.runs} runs (seed {mc.seed}; "
+        f"{perturbation_text(nominal)})\nfinal error median {_length(p50[1])}, {a50[1]:.3g}°; "
+        f"95 % {_length(p50[2])}, {a50[2]:.3g}°; nominal control in the first column", fontsize=11)
+    fig.tight_layout()
+    return _png(fig)
