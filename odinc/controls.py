@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import sorted_unique
 from .dynamics import VehicleModel, hold_wrench, inverse_dynamics
-from .planning import PlannedLeg, Plan
+from .planning import Plan, PlannedLeg
 
 
 def leg_control(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray) -> np.ndarray:
@@ -63,7 +64,7 @@ def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndar
     out = np.empty((6, t.size))
     starts = np.array([leg.t0_s for leg in plan.legs])
     idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(plan.legs) - 1)
-    for k in np.unique(idx):
+    for k in sorted_unique(idx):
         sel = idx == k
         out[:, sel] = leg_control(model, plan.legs[k], t[sel])
     return out

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arrays import sorted_unique
 from .errors import MissionError, Problem
 from .kinematics import (
     cross,
@@ -333,7 +334,7 @@ def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: 
     def evaluate(t: np.ndarray) -> np.ndarray:
         idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
         out = np.empty((7, t.size))
-        for k in np.unique(idx):
+        for k in sorted_unique(idx):
             sel = idx == k
             out[:, sel] = pieces[k][2](t[sel])
         return out
@@ -364,7 +365,7 @@ class Plan:
         acc = np.empty((6, t.size))
         ends = np.array([leg.t1_s for leg in self.legs])
         idx = np.minimum(np.searchsorted(ends, t, side="left"), len(self.legs) - 1)
-        for k in np.unique(idx):
+        for k in sorted_unique(idx):
             sel = idx == k
             rot, pos, v, a = self.legs[k].state(t[sel])
             eta[:3, sel] = pos

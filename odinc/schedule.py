@@ -19,6 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .arrays import sorted_unique
 from .controls import leg_control_and_hold
 from .dynamics import VehicleModel
 from .errors import MissionError, Problem
@@ -107,7 +108,7 @@ def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.
     sigma, hold, rot = leg_control_and_hold(model, leg, t)
     push = sigma - hold
     out = np.empty(t.size)
-    for k in np.unique(flow_index):
+    for k in sorted_unique(flow_index):
         sel = flow_index == k
         out[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
     return out
@@ -212,7 +213,7 @@ def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
     if leg.settle_rotation is None and leg.flows:
         for r in drive_roots(model, leg):
             points += list(r)
-    pts = np.unique(np.array(points))
+    pts = sorted_unique(np.array(points))
     # Merge points closer than the root tolerance (a flow end equal to the leg end
     # computed through a different sum of durations).
     keep = np.concatenate([[True], np.diff(pts) > 1e-9])
