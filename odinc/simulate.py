@@ -53,6 +53,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .arrays import sorted_unique
 from .dynamics import VehicleModel, forward_dynamics
 from .kinematics import euler_from_rotation, quaternion_to_rotation
 
@@ -350,7 +351,7 @@ class SampledControl:
     def __post_init__(self) -> None:
         if not callable(self.function):
             raise TypeError(f"function: expected a callable σ(t), got {self.function!r}")
-        r = np.unique(_readonly(self.restart_times_s, "restart_times_s", (None,)))
+        r = sorted_unique(_readonly(self.restart_times_s, "restart_times_s", (None,)))
         r.setflags(write=False)
         object.__setattr__(self, "restart_times_s", r)
 
@@ -598,7 +599,7 @@ def _segments(control: Control, t_end_s: float) -> np.ndarray:
     """Integration segment boundaries: 0, every restart time inside (0, t_end), t_end."""
     r = np.asarray(control.restart_times_s, dtype=float)
     r = r[(r > _RESTART_MERGE_S) & (r < t_end_s - _RESTART_MERGE_S)]
-    b = np.unique(np.concatenate([[0.0], r, [t_end_s]]))
+    b = sorted_unique(np.concatenate([[0.0], r, [t_end_s]]))
     keep = np.concatenate([[True], np.diff(b) > _RESTART_MERGE_S])
     b = b[keep]
     b[-1] = t_end_s

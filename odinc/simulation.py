@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import sorted_unique
 from .dynamics import VehicleModel
 from .errors import InfeasibleError
 from .kinematics import euler_from_rotation
@@ -370,7 +371,7 @@ def sample_times(compiled: CompiledMission, duration_s: float, rate_hz: float = 
     grid = np.arange(math.floor(duration_s * rate_hz) + 1) / rate_hz
     extra = [compiled.schedule.t_s, [leg.t0_s for leg in compiled.plan.legs],
              [leg.t1_s for leg in compiled.plan.legs], [duration_s]]
-    t = np.unique(np.concatenate([grid, *map(np.asarray, extra)]))
+    t = sorted_unique(np.concatenate([grid, *map(np.asarray, extra)]))
     t = t[(t >= 0.0) & (t <= duration_s)]
     keep = np.concatenate([[True], np.diff(t) > _SAMPLE_MERGE_S])
     t = t[keep]
