@@ -369,14 +369,16 @@ def sample_times(compiled: CompiledMission, duration_s: float, rate_hz: float = 
     """Comparison samples: ``rate_hz`` on [0, duration], every knot and leg end inside it,
     and the end itself, (S,)."""
     grid = np.arange(math.floor(duration_s * rate_hz) + 1) / rate_hz
-    extra = [compiled.schedule.t_s, [leg.t0_s for leg in compiled.plan.legs],
-             [leg.t1_s for leg in compiled.plan.legs], [duration_s]]
-    t = sorted_unique(np.concatenate([grid, *map(np.asarray, extra)]))
-    t = t[(t >= 0.0) & (t <= duration_s)]
+    events = np.concatenate([compiled.schedule.t_s, [leg.t0_s for leg in compiled.plan.legs],
+                             [leg.t1_s for leg in compiled.plan.legs], [duration_s]])
+    events = sorted_unique(events[(events >= 0.0) & (events <= duration_s)])
+    # A grid time within _SAMPLE_MERGE_S of an event gives way to the event's exact value
+    # (a knot is a restart of the integration, where the state is exact).
+    i = np.clip(np.searchsorted(events, grid), 1, events.size - 1)
+    near = np.minimum(np.abs(grid - events[i - 1]), np.abs(grid - events[i])) <= _SAMPLE_MERGE_S
+    t = sorted_unique(np.concatenate([grid[~near & (grid <= duration_s)], events]))
     keep = np.concatenate([[True], np.diff(t) > _SAMPLE_MERGE_S])
-    t = t[keep]
-    t[-1] = duration_s
-    return t
+    return t[keep]
 
 
 def planned_pose(compiled: CompiledMission, t_s: np.ndarray) -> np.ndarray:

@@ -1,0 +1,420 @@
+"""The simulate stage (odinc.simulation, odinc simulate): flights compared with the plan.
+
+References, each independent of what it checks:
+
+* the plan itself (an Eq. 15 control flown through the same model must reproduce it);
+* a fixed-step classical RK4 written below on the upload schedule's knots;
+* yaw invariance: in still water the dynamics do not depend on the heading, so a flight
+  started 5° off in yaw is the nominal flight rotated by 5° about the vertical through
+  the start;
+* labelled regression snapshots of the physics odinc reports (the settle shortfall, the
+  pwc drift, the sway drift of a yaw offset), so a change of them is seen and explained.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from odinc.cli import app
+from odinc.dynamics import forward_dynamics
+from odinc.kinematics import quaternion_to_rotation, rotation_to_quaternion
+from odinc.mission import load_mission
+from odinc.pipeline import compile_mission
+from odinc.simulation import (
+    MonteCarloSpread,
+    Perturbation,
+    draw_perturbations,
+    fly,
+    fly_monte_carlo,
+    percentiles,
+)
+
+from conftest import DEG, MM, PAPER, ROOT, mission
+from test_oracle import LEGS
+
+runner = CliRunner()
+UM = 1e-6
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def compiled(stem: str, folder=PAPER):
+    return compile_mission(load_mission(folder / f"{stem}.yaml").mission)
+
+
+def errors_deg(flight):
+    return math.degrees(flight.final_attitude_error_rad), math.degrees(flight.max_attitude_error[0])
+
+
+# --- continuous control: the plan, flown ----------------------------------------------------
+
+
+@pytest.mark.parametrize("name", sorted(LEGS))
+def test_continuous_control_flies_every_eq15_leg_kind(name):
+    """Every leg kind whose control is Eq. 15 (all but settle), from a tilted start pose:
+    the flight ends within 1 mm and 0.01° of the plan and never strays further."""
+    m = mission(LEGS[name], start={"position_m": [0, 0, 3], "attitude_deg": [5, -12, 30]})
+    f = fly(compile_mission(m), "continuous")
+    final_deg, max_deg = errors_deg(f)
+    assert f.final_position_error_m < 1 * MM and final_deg < 0.01 * DEG
+    assert f.max_position_error[0] < 1 * MM and max_deg < 0.01 * DEG
+    assert f.duration_s == pytest.approx(f.plan_duration_s)
+
+
+@pytest.mark.parametrize("path", [PAPER / "example1-surge.yaml", PAPER / "strategy1-semicircle.yaml",
+                                  ROOT / "missions" / "bulb" / "strategy1-front-arc.yaml"])
+def test_continuous_control_flies_the_paper_missions_without_settle(path):
+    f = fly(compile_mission(load_mission(path).mission), "continuous")
+    final_deg, max_deg = errors_deg(f)
+    assert f.final_position_error_m < 1 * MM and final_deg < 0.01 * DEG
+    assert f.max_position_error[0] < 1 * MM and max_deg < 0.01 * DEG
+
+
+@pytest.mark.parametrize("stem, position_m, pitch_deg", [
+    # Regression snapshot (odinc 0.x, DOP853 at its default tolerance): the open-loop settle
+    # pitches ODIN under the constant hold moment of -20 deg; with the small righting arm
+    # and little rotational drag it swings to about -36 deg and keeps oscillating, so the
+    # translation starts neither at -20 deg nor at rest. README "Simulating a mission".
+    ("strategy2-top-survey", 0.0695, 1.909),
+    ("strategy3-concatenated", 0.0860, 2.460),
+])
+def test_settle_falls_short_open_loop(stem, position_m, pitch_deg):
+    c = compiled(stem)
+    f = fly(c, "continuous")
+    assert f.final_position_error_m == pytest.approx(position_m, abs=0.5 * MM)
+    assert math.degrees(f.final_attitude_error_rad) == pytest.approx(pitch_deg, abs=0.005)
+    assert abs(f.attitude_error_rad[1, -1]) == pytest.approx(f.final_attitude_error_rad)  # it is pitch
+    settle_end = c.plan.legs[0].t1_s
+    k = int(np.argmin(np.abs(f.t_s - settle_end)))
+    assert f.t_s[k] == settle_end
+    # At the settle's end the vehicle is about 13 deg short of -20 deg, swinging back.
+    assert math.degrees(f.simulated[4, k]) == pytest.approx(-7.1, abs=0.2)
+    assert math.degrees(f.max_attitude_error[0]) > 20.0
+    assert any("settle" in n for n in f.notes)
+
+
+# --- pwc: the upload schedule, against an RK4 written here ----------------------------------
+
+
+def rk4_on_knots(c, step_s: float) -> np.ndarray:
+    """Classical fixed-step RK4 on the upload schedule (σ linear between knots), restarted
+    at every knot with equal steps of at most ``step_s``; state (position, unit quaternion,
+    body twist), the same forward_dynamics as right-hand side. Returns the final state (13,)."""
+    model, s = c.model, c.schedule
+
+    def rhs(y, sigma):
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        rot = quaternion_to_rotation(q)
+        v = y[7:]
+        w, x, yq, z = q
+        p, qq, r = v[3:]
+        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
+                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
+        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
+        return np.concatenate([rot @ v[:3], qdot, vdot])
+
+    first = c.plan.legs[0]
+    y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation), np.zeros(6)])
+    for a, b, wa, wb in zip(s.t_s[:-1], s.t_s[1:], s.wrench.T[:-1], s.wrench.T[1:]):
+        n = math.ceil((b - a) / step_s - 1e-9)
+        h = (b - a) / n
+
+        def sigma(t, a=a, b=b, wa=wa, wb=wb):
+            return wa + (wb - wa) * ((t - a) / (b - a))
+
+        for i in range(n):
+            t = a + i * h
+            k1 = rhs(y, sigma(t))
+            k2 = rhs(y + 0.5 * h * k1, sigma(t + 0.5 * h))
+            k3 = rhs(y + 0.5 * h * k2, sigma(t + 0.5 * h))
+            k4 = rhs(y + h * k3, sigma(t + h))
+            y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return y
+
+
+def test_pwc_example1_drift_and_an_independent_rk4_agree():
+    """Example 1 flown on its Table 2 knots: the discretisation drifts (the inserted ramps add
+    impulse, so ODIN overshoots the 5 m), and a 2 ms RK4 on the same knots lands within 1 µm
+    of the simulator (the integrator's own error, not the model, is under test)."""
+    c = compiled("example1-surge")
+    f = fly(c, "pwc")
+    assert f.duration_s == pytest.approx(32.7)
+    # Regression snapshot: 0.353 m past the planned 5 m at the schedule's end, still moving.
+    assert f.final_position_error_m == pytest.approx(0.3528, abs=0.5 * MM)
+    assert f.simulated[0, -1] == pytest.approx(5.3528, abs=0.5 * MM)
+    assert f.velocity[0, -1] > 0.01
+    y = rk4_on_knots(c, 0.002)
+    assert np.linalg.norm(y[:3] - f.simulated[:3, -1]) < 1 * UM
+    assert np.abs(y[7:] - f.velocity[:, -1]).max() < 1e-7
+
+
+def test_pwc_flight_follows_the_schedule_it_was_given():
+    c = compiled("strategy2-top-survey")
+    f = fly(c, "pwc")
+    assert f.duration_s == pytest.approx(c.schedule.duration_s)
+    assert np.all(np.isin(c.schedule.t_s, f.t_s))
+    np.testing.assert_allclose(f.control, c.schedule.at(f.t_s), atol=1e-12)
+    # After the plan the comparison holds the plan's final pose.
+    after = f.t_s > c.plan.duration_s
+    assert after.any()
+    np.testing.assert_allclose(f.planned[:, after], f.planned[:, -1:].repeat(after.sum(), 1))
+
+
+# --- perturbations ------------------------------------------------------------------------
+
+
+def test_yaw_offset_rotates_the_whole_flight_about_the_vertical():
+    """In still water nothing in the model depends on the heading: a 5° initial yaw error
+    turns the whole open-loop flight by 5° about the vertical through the start, and the
+    sway drift is the surge distance × sin 5°. ODIN's yaw PD, holding the initial yaw,
+    changes nothing then: it keeps the 5° (the paper, Sec. 4.2: the yaw loop alone does not
+    remove a sway deviation caused by an initialization error)."""
+    c = compiled("strategy2-top-survey")
+    nominal = fly(c, "pwc")
+    offset = fly(c, "pwc", Perturbation(yaw_offset_rad=math.radians(5.0)))
+    held = fly(c, "pwc", Perturbation(yaw_offset_rad=math.radians(5.0), yaw_pd=(20.0, 20.0)))
+    a = math.radians(5.0)
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    start = nominal.simulated[:3, :1]
+    np.testing.assert_allclose(offset.simulated[:3], start + rz @ (nominal.simulated[:3] - start), atol=1 * UM)
+    np.testing.assert_allclose(offset.simulated[5], a, atol=1e-9)
+    # Regression snapshot of the sway drift (README): -0.457 m over the 5.2 m pass.
+    assert offset.simulated[1, -1] == pytest.approx(-0.4572, abs=0.5 * MM)
+    assert held.simulated[1, -1] == pytest.approx(offset.simulated[1, -1], abs=1 * UM)
+    assert math.degrees(held.final_attitude_error_rad) == pytest.approx(5.0, abs=1e-6)
+
+
+def test_yaw_pd_holds_the_yaw_against_a_munk_moment():
+    """A cross current (0.05 m/s) on a vehicle whose sway added mass exceeds its surge added
+    mass (±10 %) gives a yaw moment u v (M_v − M_u) that turns the open-loop vehicle far off
+    its heading; the yaw PD holds the initial yaw (to within 0.5°) and with it the pass."""
+    c = compiled("strategy2-top-survey")
+    disturbed = dict(yaw_offset_rad=math.radians(5.0), current_earth_m_s=(0, 0.05, 0),
+                     added_mass_scale=(0.9, 1.1, 1.0, 1.0, 1.0, 1.0))
+    free = fly(c, "pwc", Perturbation(**disturbed))
+    held = fly(c, "pwc", Perturbation(**disturbed, yaw_pd=(20.0, 20.0)))
+    yaw_free = math.degrees(abs(free.attitude_error_rad[2]).max())
+    yaw_held = math.degrees(abs(held.attitude_error_rad[2]).max())
+    assert yaw_free > 30.0
+    assert yaw_held == pytest.approx(5.0, abs=0.5)
+    assert held.final_position_error_m < 0.5 * free.final_position_error_m
+    assert np.abs(held.control[5]).max() > 0.0 and np.all(free.control[5] == 0.0)
+
+
+def test_drag_and_added_mass_scales_change_the_flown_vehicle_only():
+    c = compiled("example1-surge")
+    nominal = fly(c, "continuous")
+    draggy = fly(c, "continuous", Perturbation(drag_scale=1.2))
+    heavy = fly(c, "continuous", Perturbation(added_mass_scale=1.1))
+    # The control is still the nominal Eq. 15 control; more drag falls short, more mass too
+    # at first (and overshoots later, when the control brakes).
+    np.testing.assert_allclose(draggy.control, nominal.control)
+    assert draggy.simulated[0, -1] < nominal.simulated[0, -1] - 1 * MM
+    assert heavy.final_position_error_m > 1 * MM
+
+
+def test_current_carries_the_vehicle():
+    c = compiled("example1-surge")
+    f = fly(c, "pwc", Perturbation(current_earth_m_s=(0.0, 0.02, 0.0)))
+    # Sway from rest under drag only approaches the current; it drifts less than 0.02 m/s · T.
+    assert 0.1 < f.simulated[1, -1] < 0.02 * f.duration_s
+
+
+def test_perturbation_ranges_are_checked():
+    with pytest.raises(ValueError, match="drag_scale"):
+        Perturbation(drag_scale=-1.0)
+    with pytest.raises(ValueError, match="one factor or six"):
+        Perturbation(added_mass_scale=(1.0, 2.0))
+    with pytest.raises(ValueError, match="current"):
+        Perturbation(current_earth_m_s=(0.0, 9.0, 0.0))
+    with pytest.raises(ValueError, match="yaw_pd"):
+        Perturbation(yaw_pd=(1.0, float("nan")))
+    with pytest.raises(ValueError, match="yaw_offset"):
+        Perturbation(yaw_offset_rad=4.0)
+
+
+# --- Monte Carlo ------------------------------------------------------------------------
+
+
+def test_monte_carlo_is_reproducible_ordered_and_routes_each_draw_to_its_run():
+    c = compiled("strategy1-semicircle")
+    a = fly_monte_carlo(c, "pwc", runs=6, seed=11)
+    b = fly_monte_carlo(c, "pwc", runs=6, seed=11)
+    other = fly_monte_carlo(c, "pwc", runs=6, seed=12)
+    np.testing.assert_array_equal(a.final_position_error_m, b.final_position_error_m)
+    assert not np.allclose(a.final_position_error_m, other.final_position_error_m)
+    for values in (a.final_position_error_m, a.final_attitude_error_rad, a.max_position_error_m):
+        p = percentiles(values)
+        assert p[0] <= p[1] <= p[2]
+    assert np.all(a.max_position_error_m >= a.final_position_error_m - 1e-12)
+    # Run 3 flown alone with its own draws lands where the batch put it.
+    k = 3
+    alone = fly(c, "pwc", Perturbation(
+        drag_scale=a.drag_factor[:, k], added_mass_scale=a.added_mass_factor[:, k],
+        yaw_offset_rad=float(a.yaw_offset_rad[k]), current_earth_m_s=a.current_earth_m_s[:, k]))
+    np.testing.assert_allclose(a.simulated[:, -1, k], alone.simulated[:, -1], atol=1e-5)
+
+
+def test_monte_carlo_draws_follow_the_documented_distributions():
+    spread = MonteCarloSpread(drag_log_sd=0.3, added_mass_sd=0.05, yaw_sd_rad=math.radians(2.0),
+                              current_sd_m_s=0.1)
+    centre = Perturbation(drag_scale=2.0, yaw_offset_rad=math.radians(4.0), current_earth_m_s=(0, 0, 0.01))
+    d = draw_perturbations(centre, spread, 20000, seed=5)
+    log_drag = np.log(d["drag_factor"] / 2.0)  # lognormal, median 2
+    assert abs(log_drag.mean()) < 0.01 and log_drag.std() == pytest.approx(0.3, rel=0.02)
+    assert d["added_mass_factor"].mean() == pytest.approx(1.0, abs=0.002)
+    assert d["added_mass_factor"].std() == pytest.approx(0.05, rel=0.02)
+    assert np.degrees(d["yaw_offset_rad"]).mean() == pytest.approx(4.0, abs=0.05)
+    assert np.degrees(d["yaw_offset_rad"]).std() == pytest.approx(2.0, rel=0.02)
+    assert d["current_earth_m_s"][:2].std() == pytest.approx(0.1, rel=0.02)
+    np.testing.assert_array_equal(d["current_earth_m_s"][2], 0.01)
+    # Independent per coefficient: no correlation between D1 and D2 draws.
+    assert abs(np.corrcoef(log_drag[0], log_drag[1])[0, 1]) < 0.03
+    again = draw_perturbations(centre, spread, 20000, seed=5)
+    np.testing.assert_array_equal(again["drag_factor"], d["drag_factor"])
+
+
+def test_yaw_pd_narrows_the_monte_carlo_yaw():
+    """Random anisotropic added mass and cross currents turn the open-loop vehicles (the
+    paper's "issues with yaw stabilization"); the yaw PD keeps every run near its initial
+    yaw, so the 95th percentile of the final attitude error drops several-fold."""
+    c = compiled("strategy2-top-survey")
+    spread = MonteCarloSpread(yaw_sd_rad=0.0)
+    free = fly_monte_carlo(c, "pwc", runs=40, seed=2, spread=spread)
+    held = fly_monte_carlo(c, "pwc", Perturbation(yaw_pd=(20.0, 20.0)), runs=40, seed=2, spread=spread)
+    assert percentiles(held.final_attitude_error_rad)[2] < 0.25 * percentiles(free.final_attitude_error_rad)[2]
+
+
+# --- the command line -----------------------------------------------------------------------
+
+EX1 = str(PAPER / "example1-surge.yaml")
+S2 = str(PAPER / "strategy2-top-survey.yaml")
+
+
+def invoke(*args):
+    return runner.invoke(app, ["simulate", *map(str, args)])
+
+
+def test_json_follows_spec_6_2():
+    r = invoke(EX1, "--control", "continuous", "--format", "json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    spec_keys = {"mission", "control", "duration_s", "planned_final", "simulated_final",
+                 "final_error", "max_error"}
+    assert spec_keys <= set(data)
+    assert data["mission"] == "example1-surge" and data["control"] == "continuous"
+    assert data["duration_s"] == 30
+    for key in ("planned_final", "simulated_final"):
+        assert len(data[key]["position_m"]) == 3 and len(data[key]["attitude_deg"]) == 3
+    for key in ("final_error", "max_error"):
+        assert set(data[key]) == {"position_m", "attitude_deg"}
+        assert all(isinstance(v, float | int) for v in data[key].values())
+    assert data["planned_final"]["position_m"] == [5, 0, 0]
+    assert data["final_error"]["position_m"] < 1 * MM
+
+
+def test_json_default_control_is_pwc_and_reports_the_drift():
+    data = json.loads(invoke(EX1, "--format", "json").output)
+    assert data["control"] == "pwc" and data["duration_s"] == 32.7
+    assert data["final_error"]["position_m"] == pytest.approx(0.3528, abs=0.5 * MM)
+
+
+def test_csv_has_planned_and_simulated_series(tmp_path):
+    out = tmp_path / "s2.csv"
+    r = invoke(S2, "--csv", out)
+    assert r.exit_code == 0, r.output
+    rows = list(csv.reader(io.StringIO(out.read_text())))
+    header = rows[0]
+    assert header[:7] == ["t_s", "planned_x_m", "planned_y_m", "planned_z_m", "planned_phi_deg",
+                          "planned_theta_deg", "planned_psi_deg"]
+    assert header[7:13] == ["simulated_x_m", "simulated_y_m", "simulated_z_m", "simulated_phi_deg",
+                            "simulated_theta_deg", "simulated_psi_deg"]
+    assert header[13:19] == ["X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m"]
+    table = np.array(rows[1:], dtype=float)
+    t = table[:, 0]
+    assert t[0] == 0 and t[-1] == pytest.approx(38.6) and np.all(np.diff(t) > 0)
+    assert len(t) >= 387  # 10 Hz, plus knots and leg ends
+    assert table[-1, 1:4] == pytest.approx([-5, 0, 1.5])
+    assert table[-1, 5] == pytest.approx(-20)
+    at_2s = table[np.argmin(np.abs(t - 2.0))]
+    assert at_2s[17] == pytest.approx(-2.9108, abs=1e-4)  # the settle plateau's pitch moment
+
+
+def test_plot_and_envelope_are_pngs(tmp_path):
+    r = invoke(S2, "--plot", tmp_path / "f.png", "--yaw-offset-deg", "5")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "f.png").read_bytes().startswith(PNG_SIGNATURE)
+    r = invoke(S2, "--plot", tmp_path / "e.png", "--monte-carlo", "8", "--seed", "1",
+               "--plot-controls", "X,M", "--mc-csv", tmp_path / "runs.csv")
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "e.png").read_bytes().startswith(PNG_SIGNATURE)
+    runs = list(csv.reader(io.StringIO((tmp_path / "runs.csv").read_text())))
+    assert len(runs) == 9 and runs[0][0] == "run" and "final_position_error_m" in runs[0]
+
+
+def test_monte_carlo_json_percentiles(tmp_path):
+    args = (EX1, "--monte-carlo", "20", "--seed", "7", "--format", "json")
+    a, b = json.loads(invoke(*args).output), json.loads(invoke(*args).output)
+    assert a == b
+    mc = a["monte_carlo"]
+    assert mc["runs"] == 20 and mc["seed"] == 7 and mc["percentiles"] == [5, 50, 95]
+    for key in ("final_error", "max_error"):
+        for values in mc[key].values():
+            assert values == sorted(values)
+    assert mc["distributions"]["drag_scale"]["log_sd"] == 0.2
+    # The spec keys describe the nominal run.
+    assert a["final_error"]["position_m"] == pytest.approx(0.3528, abs=0.5 * MM)
+
+
+def test_tolerance_exit_code_names_what_failed(tmp_path):
+    ok = invoke(EX1, "--control", "continuous", "--tolerance-m", "0.001", "--tolerance-deg", "0.01")
+    assert ok.exit_code == 0, ok.output
+    plot = tmp_path / "drift.png"
+    bad = invoke(EX1, "--tolerance-m", "0.05", "--tolerance-deg", "1", "--plot", plot)
+    assert bad.exit_code == 1
+    assert "final position error 0.35" in bad.output and "--tolerance-m 0.05" in bad.output
+    assert "attitude" not in bad.output.split("exceeds")[-1]
+    assert plot.read_bytes().startswith(PNG_SIGNATURE)  # the evidence is kept
+    data = json.loads(invoke(EX1, "--tolerance-m", "0.05", "--format", "json").stdout)
+    assert data["tolerance"]["passed"] is False
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--current-m-s", "1,2"], "--current-m-s: expected 3 finite numbers"),
+    (["--current-m-s", "a,b,c"], "--current-m-s: expected 3"),
+    (["--current-m-s", "nan,0,0"], "--current-m-s: expected 3"),
+    (["--current-m-s", "0,9,0"], "--current-m-s: expected a finite value in [-5, 5]"),
+    (["--yaw-pd", "20"], "--yaw-pd: expected 2"),
+    (["--yaw-pd", "20,-1"], "--yaw-pd: expected a finite value in [0"),
+    (["--drag-scale", "-1"], "--drag-scale: expected a finite value in [0, 100]"),
+    (["--drag-scale", "1,1"], "--drag-scale: expected 1 or 6"),
+    (["--added-mass-scale", "inf"], "--added-mass-scale"),
+    (["--yaw-offset-deg", "270"], "--yaw-offset-deg: expected a finite value in [-180, 180]"),
+    (["--seed", "3"], "--seed: only with --monte-carlo"),
+    (["--mc-drag-sd", "0.5"], "--mc-drag-sd: only with --monte-carlo"),
+    (["--monte-carlo", "0"], "--monte-carlo: expected a number of runs"),
+    (["--monte-carlo", "5", "--mc-yaw-sd-deg", "-1"], "--mc-yaw-sd-deg"),
+    (["--plot", "out.jpg"], "--plot: expected a file name ending in .png"),
+    (["--plot-controls", "X,Q", "--plot", "p.png"], "--plot-controls: expected 1 to 3"),
+    (["--plot-controls", "X"], "--plot-controls: only with --plot"),
+    (["--tolerance-m", "-1"], "--tolerance-m"),
+    (["--csv", EX1], "--csv: "),
+])
+def test_bad_options_exit_2_and_write_nothing(tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    r = invoke(EX1, *args)
+    assert r.exit_code == 2, r.output
+    assert message in r.output
+    assert "Traceback" not in r.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_control_kind_is_refused():
+    r = invoke(EX1, "--control", "thrust")
+    assert r.exit_code == 2
