@@ -13,15 +13,20 @@ with f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) and m_r = r_G × Rᵀ(0, 0, W) + r_B
 Every parameter array may carry a trailing batch axis (``(6, K)`` instead of ``(6,)``)
 so that Monte-Carlo runs evaluate K perturbed vehicles in one call; it broadcasts
 against the sample axis of the state.
+
+Performance: the simulator calls :func:`forward_dynamics` a few thousand times per
+flight on a single state, where the cost is the number of numpy calls, not arithmetic.
+So the per-model constants (G and its inverse, M, J, D as columns, and the restoring
+terms folded by linearity of the cross product, f_r = (W − B) d and
+m_r = (W r_G − B r_B) × d with d = Rᵀ e_z) are computed once per model, and the three
+cross products of the Coriolis terms are one vectorised call.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-
-from .kinematics import cross
 
 
 def _readonly(a, shape_head: tuple[int, ...]) -> np.ndarray:
@@ -30,6 +35,44 @@ def _readonly(a, shape_head: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"expected an array of shape {shape_head} (+ batch), got {arr.shape}")
     arr.setflags(write=False)
     return arr
+
+
+def _col(a: np.ndarray, rows: int) -> np.ndarray:
+    """Parameter (rows,) → (rows, 1); batched (rows, K) stays, to broadcast over samples."""
+    return np.reshape(a, (rows, -1))
+
+
+@dataclass(frozen=True, eq=False)
+class _Coefficients:
+    """Per-model constants of :func:`passive_wrench` and :func:`forward_dynamics`, each a
+    column (rows, 1) or, for a batched model, (rows, K)."""
+
+    g: np.ndarray  # (6, ·) G = diag(M, J)
+    inv_g: np.ndarray  # (6, ·) 1 / G
+    m: np.ndarray  # (3, ·) M
+    j: np.ndarray  # (3, ·) J
+    drag: np.ndarray  # (6, ·) D
+    net_weight: np.ndarray  # (1, ·) W − B (0 without restoring)
+    moment_arm: np.ndarray  # (3, 3, ·) the cross-product matrix of W r_G − B r_B (0 without)
+
+    @classmethod
+    def of(cls, model: VehicleModel) -> _Coefficients:
+        m = _col(model.mass_kg, 1) + _col(model.added_mass_kg, 3)
+        j = _col(model.inertia_kg_m2, 3) + _col(model.added_inertia_kg_m2, 3)
+        g = np.concatenate(np.broadcast_arrays(m, j))
+        w, b = _col(model.weight_n, 1), _col(model.buoyancy_n, 1)
+        if model.restoring:
+            net = w - b
+            r = w * _col(model.cg_m, 3) - b * _col(model.cb_m, 3)
+            zero = np.zeros_like(r[0])
+            arm = np.array([[zero, -r[2], r[1]], [r[2], zero, -r[0]], [-r[1], r[0], zero]])
+        else:
+            net, arm = np.zeros((1, 1)), np.zeros((3, 3, 1))
+        values = {"g": g, "inv_g": 1.0 / g, "m": m, "j": j, "drag": _col(model.drag, 6),
+                  "net_weight": net, "moment_arm": arm}
+        for v in values.values():
+            v.setflags(write=False)
+        return cls(**values)
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +97,9 @@ class VehicleModel:
     restoring : bool
         False when the mission says ``restoring: ignore``: the model then has no gravity
         or buoyancy at all (as the paper's Eq. 17 neglects them).
+
+    The constants every evaluation needs are derived once, when the model is made (a
+    private, non-init field; :func:`dataclasses.replace` derives them anew).
     """
 
     mass_kg: np.ndarray
@@ -66,6 +112,7 @@ class VehicleModel:
     cg_m: np.ndarray
     cb_m: np.ndarray
     restoring: bool = True
+    _coefficients: _Coefficients = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         for name, head in (
@@ -80,6 +127,7 @@ class VehicleModel:
             ("cb_m", (3,)),
         ):
             object.__setattr__(self, name, _readonly(getattr(self, name), head))
+        object.__setattr__(self, "_coefficients", _Coefficients.of(self))
 
     @property
     def translational_mass_kg(self) -> np.ndarray:
@@ -97,13 +145,12 @@ class VehicleModel:
         return np.concatenate([self.translational_mass_kg, self.rotational_inertia_kg_m2])
 
 
-def _col(a: np.ndarray, rows: int) -> np.ndarray:
-    """Parameter (rows,) → (rows, 1); batched (rows, K) stays, to broadcast over samples."""
-    return np.reshape(a, (rows, -1))
-
-
 def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     """Restoring force and moment (f_r, m_r) in the body frame (spec Section 2).
+
+    f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) = (W − B) d and
+    m_r = r_G × Rᵀ(0, 0, W) + r_B × Rᵀ(0, 0, −B) = (W r_G − B r_B) × d, with d = Rᵀ e_z
+    the earth's "down" in body coordinates.
 
     Parameters
     ----------
@@ -115,20 +162,31 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     (6, N)
         Zero when ``model.restoring`` is False.
     """
-    n = rotation.shape[-1]
     if not model.restoring:
-        return np.zeros((6, n))
-    down_body = rotation[2]  # Rᵀ e_z: the earth's "down" in body coordinates, (3, N)
-    weight = np.reshape(model.weight_n, (1, -1)) * down_body
-    buoyancy = -np.reshape(model.buoyancy_n, (1, -1)) * down_body
-    force = weight + buoyancy
-    moment = cross(_col(model.cg_m, 3), weight) + cross(_col(model.cb_m, 3), buoyancy)
+        return np.zeros((6, rotation.shape[-1]))
+    force, moment = _restoring(model._coefficients, rotation[2])
     return np.concatenate([force, moment])
+
+
+def _restoring(c: _Coefficients, down: np.ndarray):
+    """(f_r, m_r), (3, N) each, for d = Rᵀ e_z (3, N)."""
+    return c.net_weight * down, np.sum(c.moment_arm * down[None], axis=1)
 
 
 def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     """σ_hold = −(f_r, m_r): the control that keeps the vehicle at rest at a pose, (6, N)."""
     return -restoring_wrench(model, rotation)
+
+
+# (a × b)_i = a_{i+1} b_{i+2} − a_{i+2} b_{i+1}: the cyclic successors of each component.
+_NEXT = np.array([1, 2, 0])
+_AFTER_NEXT = np.array([2, 0, 1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Stacks of cross products along axis 1: (n, 3, N) × (n, 3, N) → (n, 3, N)."""
+    return (a.take(_NEXT, axis=1) * b.take(_AFTER_NEXT, axis=1)
+            - a.take(_AFTER_NEXT, axis=1) * b.take(_NEXT, axis=1))
 
 
 def passive_wrench(
@@ -153,19 +211,24 @@ def passive_wrench(
     -------
     (6, N)
     """
+    c = model._coefficients
     nu, omega = velocity[:3], velocity[3:]
-    m = _col(model.translational_mass_kg, 3)
-    j = _col(model.rotational_inertia_kg_m2, 3)
-    drag = _col(model.drag, 6)
-    m_nu = m * nu
+    m_nu = c.m * nu
+    if m_nu.shape != nu.shape:  # a batched model evaluated at one state
+        velocity = np.broadcast_to(velocity, (6, m_nu.shape[1]))
+        nu, omega = velocity[:3], velocity[3:]
+    n = m_nu.shape[1]
+    # −Ω × Mν, −Ω × JΩ and −ν × Mν as three cross products in one call:
+    # Mν × Ω, JΩ × Ω and Mν × ν.
+    a = np.concatenate([m_nu, c.j * omega, m_nu]).reshape(3, 3, n)
+    b = np.concatenate([omega, omega, nu]).reshape(3, 3, n)
+    coriolis = _cross(a, b)
     relative = velocity if flow_body_m_s is None else np.concatenate([nu - flow_body_m_s, omega])
-    force = -cross(omega, m_nu)
-    moment = -cross(omega, j * omega) - cross(nu, m_nu)
-    return (
-        np.concatenate([force, moment])
-        - drag * np.abs(relative) * relative
-        + restoring_wrench(model, rotation)
-    )
+    drag = c.drag * np.abs(relative) * relative
+    if model.restoring:
+        f_r, m_r = _restoring(c, rotation[2])
+        return np.concatenate([coriolis[0] + f_r, coriolis[1] + coriolis[2] + m_r]) - drag
+    return np.concatenate([coriolis[0], coriolis[1] + coriolis[2]]) - drag
 
 
 def inverse_dynamics(
@@ -190,8 +253,7 @@ def inverse_dynamics(
     (6, N)
         σ = (X, Y, Z, K, M, N) in N and N·m.
     """
-    g = _col(model.generalized_mass, 6)
-    return g * acceleration - passive_wrench(model, rotation, velocity)
+    return model._coefficients.g * acceleration - passive_wrench(model, rotation, velocity)
 
 
 def forward_dynamics(
@@ -214,5 +276,4 @@ def forward_dynamics(
     -------
     (6, N)
     """
-    g = _col(model.generalized_mass, 6)
-    return (control + passive_wrench(model, rotation, velocity, flow_body_m_s)) / g
+    return (passive_wrench(model, rotation, velocity, flow_body_m_s) + control) * model._coefficients.inv_g

@@ -482,7 +482,7 @@ def batched_model(model: VehicleModel, runs: int, **fields) -> VehicleModel:
     must carry the axis for the sums of :mod:`odinc.dynamics` to broadcast)."""
     values = {}
     for f in dataclasses.fields(VehicleModel):
-        if f.name == "restoring":
+        if f.name == "restoring" or not f.init:
             continue
         a = fields.get(f.name)
         if a is None:
