@@ -573,7 +573,9 @@ def simulate_(
         if monte_carlo is not None:
             from .simreport import monte_carlo_json
 
-            data["monte_carlo"] = monte_carlo_json(result)
+            from .simulation import MONTE_CARLO_TOLERANCE
+
+            data["monte_carlo"] = monte_carlo_json(result, MONTE_CARLO_TOLERANCE)
         failures = _tolerance_failures(flight, result if monte_carlo is not None else None,
                                        tolerance_m, tolerance_deg)
         if tolerance_m is not None or tolerance_deg is not None:

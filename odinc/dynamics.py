@@ -170,7 +170,7 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
 
 def _restoring(c: _Coefficients, down: np.ndarray):
     """(f_r, m_r), (3, N) each, for d = Rᵀ e_z (3, N)."""
-    return c.net_weight * down, np.sum(c.moment_arm * down[None], axis=1)
+    return c.net_weight * down, np.einsum("ijk,jk->ik", c.moment_arm, down)
 
 
 def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:

@@ -105,7 +105,7 @@ def flight_json(flight: Flight, name: str, rtol: float | None = None) -> dict:
     return data
 
 
-def monte_carlo_json(mc: MonteCarloFlight) -> dict:
+def monte_carlo_json(mc: MonteCarloFlight, rtol: float | None = None) -> dict:
     """The ``"monte_carlo"`` key: draws' distributions and the error percentiles."""
     p, s = mc.nominal.perturbation, mc.spread
 
@@ -131,7 +131,9 @@ def monte_carlo_json(mc: MonteCarloFlight) -> dict:
                         "attitude_deg": pct(mc.final_attitude_error_rad, deg)},
         "max_error": {"position_m": pct(mc.max_position_error_m),
                       "attitude_deg": pct(mc.max_attitude_error_rad, deg)},
-        "integrator": {"steps": mc.stats.steps, "rejected_steps": mc.stats.rejected_steps,
+        "samples": int(mc.t_s.size),
+        "integrator": {**({"rtol": num(rtol), "atol": num(rtol)} if rtol is not None else {}),
+                       "steps": mc.stats.steps, "rejected_steps": mc.stats.rejected_steps,
                        "rhs_evaluations": mc.stats.rhs_evaluations},
     }
 
@@ -356,7 +358,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     rows = 3
     fig, axes = _figure(rows)
     t = mc.t_s
-    planned = nominal.planned
+    planned = mc.planned
     planned_deg = _angles_deg(planned)
     # Attitudes as the plan plus each run's wrapped deviation: percentiles are then free of
     # the ±180° cut.
@@ -365,7 +367,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     band_pos = np.percentile(mc.simulated[:3], PERCENTILES, axis=2)  # (3 pct, 3, S)
     band_att = np.percentile(angles, PERCENTILES, axis=2)
     for r, i in enumerate(chosen):
-        axes[r, 0].plot(t, nominal.control[i], color="tab:blue", lw=1.2)
+        axes[r, 0].plot(nominal.t_s, nominal.control[i], color="tab:blue", lw=1.2)
     for r in range(3):
         for col, band, plan in ((1, band_pos, planned[r]), (2, band_att, planned_deg[r])):
             ax = axes[r, col]

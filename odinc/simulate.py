@@ -642,30 +642,30 @@ def _kink_fraction(rhs, y, y_new, f, f_new, h, run, atol):
         v0, v1 = v0.copy(), v1.copy()
         v0[:3] -= np.einsum("jik,jk->ik", _rotation(y[_Q, run : run + 1]), c)[:, 0]
         v1[:3] -= np.einsum("jik,jk->ik", _rotation(y_new[_Q, run : run + 1]), c)[:, 0]
-    flips = (v0 * v1 < 0.0) & (rhs.drag_per_mass[:, run] > 0.0)
-    if not np.any(flips):
+    flips = np.flatnonzero((v0 * v1 < 0.0) & (rhs.drag_per_mass[:, run] > 0.0))
+    if flips.size == 0:
         return None
-    a, b = v0[flips], v1[flips]
-    da, db = h * f[_V, run][flips], h * f_new[_V, run][flips]
-    lo, hi = np.zeros_like(a), np.ones_like(a)
-    for _ in range(30):
-        x = 0.5 * (lo + hi)
-        x2, x3 = x * x, x * x * x
-        p = (
-            (2 * x3 - 3 * x2 + 1) * a
-            + (x3 - 2 * x2 + x) * da
-            + (3 * x2 - 2 * x3) * b
-            + (x3 - x2) * db
-        )
-        same = p * a > 0.0
-        lo = np.where(same, x, lo)
-        hi = np.where(same, hi, x)
-    slope = np.abs(b - a) / h  # |v̇| at the crossing, to first order
-    delta = np.minimum(hi, 1.0 - hi) * h
-    matters = rhs.drag_per_mass[flips, run] * slope**2 * delta**3 > 0.01 * atol
-    if not np.any(matters):
-        return None
-    return float(np.min(hi[matters]))
+    # At most six components: plain floats beat numpy calls on one-element arrays here.
+    earliest = None
+    for i in flips.tolist():
+        a, b = float(v0[i]), float(v1[i])
+        da, db = h * float(f[7 + i, run]), h * float(f_new[7 + i, run])
+        lo, hi = 0.0, 1.0
+        for _ in range(30):  # bisection on the cubic Hermite interpolant of v_i
+            x = 0.5 * (lo + hi)
+            x2 = x * x
+            x3 = x2 * x
+            p = ((2 * x3 - 3 * x2 + 1) * a + (x3 - 2 * x2 + x) * da
+                 + (3 * x2 - 2 * x3) * b + (x3 - x2) * db)
+            if p * a > 0.0:
+                lo = x
+            else:
+                hi = x
+        slope = abs(b - a) / h  # |v̇| at the crossing, to first order
+        delta = min(hi, 1.0 - hi) * h
+        if float(rhs.drag_per_mass[i, run]) * slope**2 * delta**3 > 0.01 * atol:
+            earliest = hi if earliest is None else min(earliest, hi)
+    return earliest
 
 
 def _stage(k2: np.ndarray, s: int, h: float, y: np.ndarray, buffer: np.ndarray) -> np.ndarray:

@@ -68,6 +68,16 @@ from .simulate import (
 CONTROL_KINDS = ("continuous", "pwc")
 #: Rate of the comparison samples, Hz (knots and leg ends are added).
 SAMPLE_RATE_HZ = 10.0
+#: Rate of a Monte Carlo's samples (its envelope and maximum errors), Hz, plus knots and
+#: leg ends: each integration step with a sample inside costs three more evaluations of
+#: the dynamics for the dense output, so the batch samples more sparsely than one flight.
+MONTE_CARLO_SAMPLE_RATE_HZ = 2.0
+#: The Monte Carlo's integrator tolerance (rtol = atol). A batch shares its steps, so it
+#: is less accurate than one run at the same tolerance (odinc.simulate); at 1e-6 the
+#: final positions of 1000 perturbed Strategy Three runs agree with a 1e-11 batch to
+#: 3e-6 m (median) and 1.1e-4 m (worst), four orders below the spreads reported, in
+#: less than half the steps of the single-run tolerance (benchmarks/bench_simulate.py).
+MONTE_CARLO_TOLERANCE = 1e-6
 #: Sample times closer than this (s) are one sample.
 _SAMPLE_MERGE_S = 1e-9
 
@@ -291,7 +301,9 @@ class MonteCarloFlight:
     yaw_offset_rad : (K,)
     current_earth_m_s : (3, K)
     t_s : (S,)
-        Sample times (those of ``nominal``).
+        Sample times of the batch (:data:`MONTE_CARLO_SAMPLE_RATE_HZ`, knots, leg ends).
+    planned : (6, S)
+        The plan at those times.
     simulated : (6, S, K)
         Every run's pose at the samples.
     final_position_error_m, final_attitude_error_rad : (K,)
@@ -310,6 +322,7 @@ class MonteCarloFlight:
     yaw_offset_rad: np.ndarray
     current_earth_m_s: np.ndarray
     t_s: np.ndarray
+    planned: np.ndarray
     simulated: np.ndarray
     final_position_error_m: np.ndarray
     final_attitude_error_rad: np.ndarray
@@ -514,9 +527,9 @@ def fly_monte_carlo(
     runs: int,
     seed: int,
     spread: MonteCarloSpread | None = None,
-    rate_hz: float = SAMPLE_RATE_HZ,
-    rtol: float = DEFAULT_TOLERANCE,
-    atol: float = DEFAULT_TOLERANCE,
+    rate_hz: float = MONTE_CARLO_SAMPLE_RATE_HZ,
+    rtol: float = MONTE_CARLO_TOLERANCE,
+    atol: float = MONTE_CARLO_TOLERANCE,
     workers: int = 1,
     progress: Callable[[float], None] | None = None,
 ) -> MonteCarloFlight:
@@ -531,12 +544,17 @@ def fly_monte_carlo(
         Seed of numpy's default Generator; the same seed gives the same draws.
     spread : MonteCarloSpread, optional
         The documented defaults when None.
+    rate_hz : float
+        Rate of the batch's samples (:data:`MONTE_CARLO_SAMPLE_RATE_HZ`); the nominal
+        flight samples at :data:`SAMPLE_RATE_HZ`.
+    rtol, atol : float
+        The batch's tolerances (:data:`MONTE_CARLO_TOLERANCE`); the nominal flight uses
+        the single-run default.
     workers : int
-        Processes for the batch (see :func:`odinc.simulate.simulate_batch`).
+        Processes for the batch (see :func:`odinc.simulate.simulate_batch`); the result
+        depends on it at the integrator's accuracy (each process takes its own steps).
     progress : callable, optional
         Called with the fraction done, in [0, 1], as the batch advances.
-
-    Other parameters are those of :func:`fly`.
 
     Returns
     -------
@@ -546,7 +564,7 @@ def fly_monte_carlo(
     s = MonteCarloSpread() if spread is None else spread
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
         raise ValueError(f"runs: expected a whole number in [1, {MAX_MONTE_CARLO_RUNS}], got {runs!r}")
-    nominal = fly(compiled, control_kind, p, rate_hz=rate_hz, rtol=rtol, atol=atol)
+    nominal = fly(compiled, control_kind, p)
     draws = draw_perturbations(p, s, int(runs), int(seed))
     control, duration = mission_controls(compiled, control_kind)
     base = compiled.model
@@ -561,14 +579,14 @@ def fly_monte_carlo(
     attitudes = np.repeat(attitude[:, None], runs, axis=1)
     attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
-    t = nominal.t_s
+    t = sample_times(compiled, duration, rate_hz)
     try:
         batch = simulate_batch(models, control, duration, position, attitudes, t,
                                current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,
                                rtol=rtol, atol=atol, workers=workers, progress=progress)
     except RuntimeError as exc:
         raise _integration_failed(exc, control_kind) from None
-    planned = nominal.planned
+    planned = planned_pose(compiled, t)
     simulated = np.concatenate([batch.position_m, batch.attitude_rad])  # (6, S, K)
     pos_err = np.linalg.norm(simulated[:3] - planned[:3, :, None], axis=0)
     att_err = np.max(np.abs(wrap_angle(simulated[3:] - planned[3:, :, None])), axis=0)
@@ -583,7 +601,8 @@ def fly_monte_carlo(
         added_mass_factor=_frozen(draws["added_mass_factor"]),
         yaw_offset_rad=_frozen(draws["yaw_offset_rad"]),
         current_earth_m_s=_frozen(draws["current_earth_m_s"]),
-        t_s=t,
+        t_s=_frozen(t),
+        planned=_frozen(planned),
         simulated=_frozen(simulated),
         final_position_error_m=_frozen(np.linalg.norm(final[:3] - final_planned[:3], axis=0)),
         final_attitude_error_rad=_frozen(np.max(np.abs(wrap_angle(final[3:] - final_planned[3:])), axis=0)),
