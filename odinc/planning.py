@@ -446,6 +446,57 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
     return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
 
 
+def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
+             position_m: np.ndarray, default_profile: str) -> PlannedLeg:
+    """Plan one primitive leg (not a ``sequence`` nor a geometric leg) from a pose.
+
+    Parameters
+    ----------
+    leg : a primitive mission leg (translate, rotate, twist, hold, settle, parallel)
+    path : tuple
+        Its field path in the mission file.
+    index : int
+        Its position among the plan's legs.
+    t0_s : float
+        Mission time at which it starts.
+    rotation : (3, 3)
+    position_m : (3,)
+        The pose it starts from (earth frame).
+    default_profile : str
+        The mission's time law, for legs that name none.
+
+    Raises
+    ------
+    MissionError
+        For a ``settle`` that would change the yaw, or a motion of zero length.
+    """
+    settle_rot = None
+    if isinstance(leg, SettleLeg):
+        target = np.radians(np.array(leg.attitude_deg, float))
+        current = euler_from_rotation(rotation)
+        yaw_gap = (target[2] - current[2] + math.pi) % (2 * math.pi) - math.pi
+        if abs(yaw_gap) > math.radians(1e-6):
+            raise MissionError(Problem(path + ("attitude_deg",),
+                                       f"yaw {leg.attitude_deg[2]:g}° differs from the current "
+                                       f"yaw {math.degrees(current[2]):.6g}°: a settle only "
+                                       "changes roll and pitch; add a 'rotate' about yaw first"))
+        settle_rot = rotation_from_euler(target)
+        rel = rotation_log(rotation.T @ settle_rot)
+        profile = leg.profile or default_profile
+        flows = ([Flow(t0_s, leg.duration_s, profile, np.concatenate([np.zeros(3), rel]), "body",
+                       path)] if np.linalg.norm(rel) > 0.0 else [])
+        duration = leg.duration_s
+    else:
+        flows, duration = _member_flows(leg, path, t0_s, default_profile, rotation)
+    numeric = (None if _closed_form(flows)
+               else _integrate_kinematics(flows, rotation, position_m, t0_s, t0_s + duration))
+    return PlannedLeg(
+        index=index, path=path, kind=leg.kind, label=_leg_label(leg, path), t0_s=t0_s,
+        duration_s=duration, start_rotation=rotation, start_position_m=position_m,
+        flows=tuple(flows), settle_rotation=settle_rot, _numeric=numeric,
+    )
+
+
 def plan_mission(mission: Mission) -> Plan:
     """Plan every leg of a validated mission (Eq. 14: concatenated flows).
 
@@ -473,35 +524,12 @@ def plan_mission(mission: Mission) -> Plan:
             for child in _expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)
             return
-        settle_rot = None
-        if isinstance(leg, SettleLeg):
-            target = np.radians(np.array(leg.attitude_deg, float))
-            current = euler_from_rotation(rot)
-            yaw_gap = (target[2] - current[2] + math.pi) % (2 * math.pi) - math.pi
-            if abs(yaw_gap) > math.radians(1e-6):
-                raise MissionError(Problem(path + ("attitude_deg",),
-                                           f"yaw {leg.attitude_deg[2]:g}° differs from the current "
-                                           f"yaw {math.degrees(current[2]):.6g}°: a settle only "
-                                           "changes roll and pitch; add a 'rotate' about yaw first"))
-            settle_rot = rotation_from_euler(target)
-            rel = rotation_log(rot.T @ settle_rot)
-            profile = leg.profile or mission.profile
-            flows = ([Flow(t, leg.duration_s, profile, np.concatenate([np.zeros(3), rel]), "body",
-                           path)] if np.linalg.norm(rel) > 0.0 else [])
-            duration = leg.duration_s
-        else:
-            flows, duration = _member_flows(leg, path, t, mission.profile, rot)
-        numeric = None if _closed_form(flows) else _integrate_kinematics(flows, rot, pos, t, t + duration)
-        planned = PlannedLeg(
-            index=len(legs), path=path, kind=leg.kind, label=_leg_label(leg, path), t0_s=t,
-            duration_s=duration, start_rotation=rot, start_position_m=pos, flows=tuple(flows),
-            settle_rotation=settle_rot, _numeric=numeric,
-        )
+        planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
         legs.append(planned)
         rot, pos = planned.end_pose()
-        if settle_rot is not None:
-            rot = settle_rot
-        t += duration
+        if planned.settle_rotation is not None:
+            rot = planned.settle_rotation
+        t += planned.duration_s
 
     for i, leg in enumerate(mission.legs):
         add(leg, ("legs", i))
