@@ -102,6 +102,15 @@ class InfeasibleError(OdincError, RuntimeError):
 
     exit_code = 1
 
-    def __init__(self, message: str, details: list[str] | None = None):
+    def __init__(self, message: str, details: list[str | Problem] | None = None):
+        # A detail is a line of text, or a Problem when it is about a place in the file (a
+        # leg), so that it can be located like a MissionError's problems.
         self.details = list(details or [])
         super().__init__(message)
+
+    def located(self, file: str, locate) -> "InfeasibleError":
+        """A copy whose message starts with ``file`` and whose Problem details carry
+        positions from ``locate(path) -> (file, line, col)``."""
+        details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d
+                   for d in self.details]
+        return InfeasibleError(f"{file}: {self}", details)

@@ -98,6 +98,21 @@ class Schedule:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         return np.array([np.interp(t, self.t_s, row, left=0.0, right=0.0) for row in self.wrench])
 
+    @property
+    def plateau_times_s(self) -> np.ndarray:
+        """(P, 2) schedule times at which each plateau's value is held, start and end.
+
+        The ramp into plateau i ends at its start and begins ``ramp_s`` earlier (the rules
+        of :func:`discretise`): ``insert`` mode shifts plateau i by (i + 1) ramps, ``centred``
+        mode holds it from ramp_s after its breakpoint to its end.
+        """
+        t0 = np.array([p.t0_s for p in self.plateaus])
+        t1 = np.array([p.t1_s for p in self.plateaus])
+        if self.mode == "insert":
+            start = t0 + self.ramp_s * np.arange(1, t0.size + 1)
+            return np.stack([start, start + (t1 - t0)], axis=1)
+        return np.stack([t0 + self.ramp_s, t1], axis=1)
+
 
 def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.ndarray) -> np.ndarray:
     """Drive of flow ``flow_index[n]`` at time ``t[n]``: (σ − σ_hold) · V̂, (N,).
