@@ -24,6 +24,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Annotated, Any, Literal, Union
 
 import yaml
@@ -35,6 +36,8 @@ from pydantic import (
     Strict,
     Tag,
     ValidationError,
+    WithJsonSchema,
+    WrapValidator,
     field_validator,
     model_validator,
 )
@@ -75,6 +78,53 @@ def _bounded(lo: float | None = None, hi: float | None = None, *, gt: float | No
 
 Vec3 = tuple[Real, Real, Real]
 Duration = _bounded(MIN_DURATION_S, MAX_DURATION_S)
+
+#: ``duration_s: auto``: the shortest duration for which no thruster leaves (1 − margin)
+#: of its range (issue #3; resolved by :func:`odinc.allocation.resolve_auto_durations`).
+AUTO = "auto"
+
+
+def _duration_or_auto(value: Any, handler):
+    """A motion leg's ``duration_s``: seconds (validated as :data:`Duration`) or ``auto``.
+
+    The field holds the float, or the string ``"auto"`` until the pipeline replaces it."""
+    if isinstance(value, str):
+        if value == AUTO:
+            return value
+        hint = "did you mean 'auto'? " if value.strip().casefold() == AUTO else ""
+        raise PydanticCustomError(
+            "duration_or_auto", "must be a number of seconds or 'auto', got {got}: {hint}{extra}",
+            {"got": _show(value), "hint": hint,
+             "extra": (_yaml11_hint(value).strip(" ()") or
+                       f"'auto' is the shortest duration that keeps every thruster within "
+                       f"(1 - thrusters.margin) of its range")},
+        )
+    return handler(value)
+
+
+DurationOrAuto = Annotated[
+    Duration,
+    WrapValidator(_duration_or_auto),
+    WithJsonSchema({"anyOf": [
+        {"type": "number", "minimum": MIN_DURATION_S, "maximum": MAX_DURATION_S},
+        {"const": AUTO, "description": "the shortest duration that keeps every thruster within "
+                                       "(1 - thrusters.margin) of its thrust range"},
+    ]}),
+]
+
+
+def _no_auto(kind: str, why: str):
+    """A before-validator refusing ``duration_s: auto`` on a leg whose control does not
+    depend on its duration, saying why."""
+
+    def check(value):
+        if isinstance(value, str) and value == AUTO:
+            raise PydanticCustomError(
+                "auto_not_here", "'auto' is not available for a '{kind}': {why}; give a number "
+                "of seconds", {"kind": kind, "why": why})
+        return value
+
+    return check
 Distance = _bounded(-MAX_DISTANCE_M, MAX_DISTANCE_M)
 AngleDeg = _bounded(-MAX_ANGLE_DEG, MAX_ANGLE_DEG)
 DistanceVec = tuple[Distance, Distance, Distance]
@@ -193,6 +243,9 @@ class ThrustersSpec(_Strict):
     preset: Literal[THRUSTER_PRESETS] | None = None  # type: ignore[valid-type]
     allocation: Literal["pinv", "bounded"] = "pinv"
     failed: list[Name] = Field(default_factory=list, max_length=64)
+    # `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
+    # (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).
+    margin: _bounded(0.0, 0.9) = 0.1
     units: list[ThrusterUnit] | None = Field(default=None, min_length=1, max_length=64)
 
     @model_validator(mode="after")
@@ -229,6 +282,23 @@ class ThrustersSpec(_Strict):
 class _Leg(_Strict):
     name: Annotated[str, Field(max_length=64)] | None = None
 
+    def _rates(self) -> tuple:
+        """``(field, amount, unit, limit)`` of every mean rate this leg kind bounds."""
+        return ()
+
+    def _check_rates(self) -> None:
+        """Refuse a leg whose mean rates exceed their limits (``auto`` is checked when the
+        pipeline chooses it: it starts its search at :meth:`least_duration_s`)."""
+        if getattr(self, "duration_s", None) == AUTO:
+            return
+        for rate in self._rates():
+            self._check_rate(*rate)
+
+    def least_duration_s(self) -> float:
+        """The shortest duration the schema allows this leg, s: :data:`MIN_DURATION_S`, or
+        longer where a mean rate would exceed its physical limit."""
+        return max([MIN_DURATION_S] + [amount / limit for _, amount, _, limit in self._rates()])
+
     def _check_rate(self, field: str, amount: float, unit: str, limit: float) -> None:
         """Refuse a leg whose mean rate ``amount / duration_s`` exceeds ``limit`` unit/s."""
         rate = amount / self.duration_s
@@ -247,12 +317,15 @@ class TranslateLeg(_Leg):
     kind: Literal["translate"]
     delta_m: DistanceVec
     frame: Literal["body", "earth"] = "body"
-    duration_s: Duration
+    duration_s: DurationOrAuto
     profile: Profile | None = None
+
+    def _rates(self) -> tuple:
+        return (("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
 
     @model_validator(mode="after")
     def _rate(self) -> "TranslateLeg":
-        self._check_rate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S)
+        self._check_rates()
         return self
 
 
@@ -263,7 +336,7 @@ class RotateLeg(_Leg):
     kind: Literal["rotate"]
     axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
     angle_deg: AngleDeg
-    duration_s: Duration
+    duration_s: DurationOrAuto
     profile: Profile | None = None
 
     @field_validator("axis", mode="before")
@@ -286,9 +359,12 @@ class RotateLeg(_Leg):
                                       {"allowed": allowed, "got": _show(a)})
         return tuple(x / norm for x in a)
 
+    def _rates(self) -> tuple:
+        return (("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
+
     @model_validator(mode="after")
     def _rate(self) -> "RotateLeg":
-        self._check_rate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S)
+        self._check_rates()
         return self
 
     @property
@@ -300,20 +376,27 @@ class TwistLeg(_Leg):
     kind: Literal["twist"]
     linear_m: DistanceVec = (0.0, 0.0, 0.0)
     angular_deg: AngleVec = (0.0, 0.0, 0.0)
-    duration_s: Duration
+    duration_s: DurationOrAuto
     profile: Profile | None = None
+
+    def _rates(self) -> tuple:
+        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
+        return (("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S),
+                ("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
     @model_validator(mode="after")
     def _rate(self) -> "TwistLeg":
-        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
-        self._check_rate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S)
-        self._check_rate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S)
+        self._check_rates()
         return self
 
 
 class HoldLeg(_Leg):
     kind: Literal["hold"]
     duration_s: Duration
+
+    _auto = field_validator("duration_s", mode="before")(_no_auto(
+        "hold", "its control, the restoring compensation, is the same however long it lasts, "
+        "so no thruster limit fixes its duration"))
 
 
 class SettleLeg(_Leg):
@@ -322,10 +405,26 @@ class SettleLeg(_Leg):
     duration_s: Duration
     profile: Profile | None = None
 
+    _auto = field_validator("duration_s", mode="before")(_no_auto(
+        "settle", "its control is the constant hold wrench of the target attitude whatever its "
+        "duration, so no thruster limit fixes it"))
+
 
 class ParallelLeg(_Leg):
     kind: Literal["parallel"]
     legs: list["Leg"] = Field(min_length=1, max_length=64)
+
+    @model_validator(mode="after")
+    def _no_auto_members(self) -> "ParallelLeg":
+        for path, _ in auto_legs(self.legs, ("legs",)):
+            raise PydanticCustomError(
+                "auto_in_parallel",
+                "'auto' is not available inside a 'parallel': its members start together and "
+                "their durations shape one motion jointly, so each needs a number of seconds "
+                "(an 'auto' leg may come before or after the parallel)",
+                {"at": path + ("duration_s",)},
+            )
+        return self
 
 
 class SequenceLeg(_Leg):
@@ -674,6 +773,17 @@ class Mission(_Strict):
                  "at": ("discretise", "sample_rate_hz")},
             )
         return self
+
+
+def auto_legs(legs, prefix: tuple = ("legs",)) -> Iterator[tuple[tuple, Any]]:
+    """``(field path, leg)`` of every leg with ``duration_s: auto`` among ``legs`` and their
+    members, in file order; ``prefix`` is the field path of the list."""
+    for i, leg in enumerate(legs):
+        path = prefix + (i,)
+        if getattr(leg, "duration_s", None) == AUTO:
+            yield path, leg
+        if isinstance(leg, (SequenceLeg, ParallelLeg)):
+            yield from auto_legs(leg.legs, path + ("legs",))
 
 
 def _leg_duration(leg) -> float:
