@@ -1,4 +1,5 @@
-"""The stages in order, as pure functions: mission → model → plan → controls → schedule.
+"""The stages in order, as pure functions: mission → model → plan → controls → schedule
+→ thrusts.
 
 No I/O here: :func:`compile_mission` takes a validated mission and returns every
 intermediate product in a :class:`CompiledMission`; the CLI writes and prints them.
@@ -11,11 +12,19 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .allocation import (
+    ChosenDuration,
+    ThrustSchedule,
+    check_reachable,
+    resolve_auto_durations,
+    thrust_schedule,
+)
 from .dynamics import VehicleModel
 from .errors import MissionError, Problem
-from .mission import MAX_DURATION_S, Mission
+from .mission import MAX_DURATION_S, MAX_SAMPLES, Mission
 from .planning import Plan, plan_mission
 from .schedule import Schedule, discretise
+from .thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
 
 if TYPE_CHECKING:
     from .survey import SurveyReport
@@ -38,6 +47,42 @@ def vehicle_model(mission: Mission) -> VehicleModel:
         cb_m=v["cb_m"],
         restoring=mission.restoring == "compensate",
     )
+
+
+#: Thruster layouts by preset name (spec 3.2); names as in presets.PRESET_UNIT_NAMES.
+THRUSTER_LAYOUTS = {"odin8": odin8_layout}
+
+
+def thruster_layout(mission: Mission) -> ThrusterLayout:
+    """The mission's thrusters (spec 3.2): the preset's list, or ``units`` in its place,
+    with the thrusters named in ``failed:`` and those with ``failed: true`` failed.
+
+    The allocation method and the ``auto`` margin stay in ``mission.thrusters``.
+
+    Raises
+    ------
+    odinc.errors.MissionError
+        At ``thrusters`` (or ``thrusters.units``) if the kernel refuses the layout; the
+        schema checks what it can first, so this is a last line of defence.
+    """
+    spec = mission.thrusters
+    where = ("thrusters",) if spec.units is None else ("thrusters", "units")
+    try:
+        if spec.units is None:
+            layout = THRUSTER_LAYOUTS[spec.preset]()
+        else:
+            units = spec.units
+            layout = ThrusterLayout(
+                names=tuple(u.name for u in units),
+                position_m=np.array([u.position_m for u in units], dtype=float).T,
+                direction=np.array([u.direction for u in units], dtype=float).T,
+                curves=tuple(ThrusterCurve(np.array(u.curve.voltage_v, dtype=float),
+                                           np.array(u.curve.thrust_n, dtype=float)) for u in units),
+                failed=np.array([u.failed for u in units], dtype=bool),
+            )
+        return layout.with_failed(spec.failed) if spec.failed else layout
+    except ValueError as exc:
+        raise MissionError(Problem(where, str(exc))) from None
 
 
 def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
@@ -68,6 +113,13 @@ class CompiledMission:
     warnings : tuple of str
     survey : odinc.survey.SurveyReport or None
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
+    layout : odinc.thrusters.ThrusterLayout or None
+        The thrusters, failed ones marked (:func:`thruster_layout`).
+    thrusts : odinc.allocation.ThrustSchedule or None
+        Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5).
+    auto_durations : tuple of odinc.allocation.ChosenDuration
+        The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place
+        of ``auto``.
     """
 
     mission: Mission
@@ -76,6 +128,9 @@ class CompiledMission:
     schedule: Schedule
     warnings: tuple
     survey: SurveyReport | None = None
+    layout: ThrusterLayout | None = None
+    thrusts: ThrustSchedule | None = None
+    auto_durations: tuple[ChosenDuration, ...] = ()
 
     @property
     def breakpoints_s(self) -> np.ndarray:
@@ -85,25 +140,44 @@ class CompiledMission:
 
 
 def compile_mission(mission: Mission) -> CompiledMission:
-    """Plan, control and discretise a validated mission (Algorithm 1, steps 2–4).
+    """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
+
+    ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
+    them. Saturation does not raise here: it is in ``thrusts.saturation``, and ``compile``
+    decides (:func:`odinc.allocation.saturation_error`).
 
     Raises
     ------
     odinc.errors.MissionError
         When the legs are inconsistent in sequence (with the field path of the leg), or
         the planned path comes closer to the mission's bulb than its clearance margin.
+    odinc.errors.InfeasibleError
+        When the working thrusters cannot produce a wrench the mission needs (failed
+        thrusters; the lost degrees of freedom and the legs are named), or no duration
+        satisfies an ``auto`` leg.
     """
     model = vehicle_model(mission)
+    layout = thruster_layout(mission)
+    mission, auto_durations = resolve_auto_durations(mission, model, layout)
     plan = plan_mission(mission)
-    if plan.duration_s > MAX_DURATION_S:  # geometric legs are only sized once expanded
+    if plan.duration_s > MAX_DURATION_S:  # geometric and auto legs are only sized once planned
         raise MissionError(Problem(("legs",), f"the expanded legs last {plan.duration_s:g} s in all; "
                                    f"a mission may last at most {MAX_DURATION_S:g} s (one day): "
                                    "split it into several missions"))
+    rate = mission.discretise.sample_rate_hz
+    if plan.duration_s * rate > MAX_SAMPLES:  # the schema's rule, on the planned durations
+        raise MissionError(Problem(("discretise", "sample_rate_hz"), (
+            f"{rate:g} Hz over the planned {plan.duration_s:g} s is {plan.duration_s * rate:.0f} "
+            f"thruster samples; at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at "
+            f"most {MAX_SAMPLES / plan.duration_s:g} Hz")))
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from .survey import survey_report  # only surveys need the geometry kernel
 
         survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
     schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
+    check_reachable(layout, plan, schedule)
+    thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
-                           survey=survey)
+                           survey=survey, layout=layout, thrusts=thrusts,
+                           auto_durations=auto_durations)
