@@ -79,6 +79,8 @@ def _load_and_compile(path: Path):
         compiled = compile_mission(loaded.mission)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
+    except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
+        raise exc.located(str(loaded.source.file), loaded.source.locate) from None
     return loaded, compiled
 
 
@@ -105,28 +107,36 @@ def _run(fn):
 
 
 @app.command()
-def check(missions: MissionsArg) -> None:
-    """Validate missions (schema, presets, leg sequence) without writing anything."""
+def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -> None:
+    """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
+
+    Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
+    saturation unless --allow-saturation), else 0."""
 
     def body():
         problems: list[str] = []
+        infeasible: list[str] = []
         for path in missions:
             try:
                 loaded, compiled = _load_and_compile(path)
             except MissionError as exc:
                 problems += [str(p) for p in exc.problems]
                 continue
+            except InfeasibleError as exc:
+                infeasible += _infeasible_lines(exc)
+                continue
             plan, sched = compiled.plan, compiled.schedule
             typer.echo(
                 f"{path}: ok: {loaded.name}: {len(plan.legs)} legs, plan {plan.duration_s:g} s, "
                 f"schedule {sched.duration_s:g} s in {sched.t_s.size} knots"
             )
+            _check_thrusters(path, loaded, compiled, allow_saturation, infeasible)
             for w in compiled.warnings:
                 typer.echo(f"{path}: warning: {w}", err=True)
-        if problems:
-            for line in problems:
-                typer.echo(line, err=True)
-            raise typer.Exit(2)
+        for line in problems + infeasible:
+            typer.echo(line, err=True)
+        if problems or infeasible:
+            raise typer.Exit(2 if problems else 1)
 
     _run(body)
 
@@ -143,8 +153,10 @@ def schema() -> None:
 def table(
     mission: MissionArg,
     format: Annotated[TableFormat, typer.Option("--format", "-f", help="Output format.")] = TableFormat.text,
+    thrusters: Annotated[bool, typer.Option("--thrusters", help="Per thruster: the thrusts at the knots (N).")] = False,
+    voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
 ) -> None:
-    """Print the piecewise-constant schedule like the paper's Tables 2-5."""
+    """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
 
     def body():
         from .output import num, paper_table, schedule_csv, to_json
@@ -152,7 +164,9 @@ def table(
 
         loaded, compiled = _load_and_compile(mission)
         sched = compiled.schedule
-        if format is TableFormat.text:
+        if thrusters or voltages:
+            _thruster_table(loaded, compiled, format, thrusters, voltages)
+        elif format is TableFormat.text:
             typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
                        f"({sched.mode} ramps of {sched.ramp_s:g} s)")
             typer.echo(paper_table(sched.t_s, sched.wrench, "Applied Thrust (6-dim.)", "N"), nl=False)
@@ -171,19 +185,22 @@ def compile_(
     out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Directory for the outputs.")] = Path("build"),
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
     coverage_plot: CoveragePlotOpt = None,
+    allow_saturation: AllowSaturationOpt = False,
 ) -> None:
-    """Compile missions: write NAME.upload.csv and NAME.plan.json per mission."""
+    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
 
     def body():
         from .output import schedule_csv, to_json, write_atomically
         from .report import plan_json
 
-        results, problems = [], []
+        results, problems, infeasible = [], [], []
         for path in missions:
             try:
                 results.append(_load_and_compile(path))
             except MissionError as exc:
                 problems += exc.problems
+            except InfeasibleError as exc:
+                infeasible += _infeasible_lines(exc)
         # Case-insensitive: `Probe` and `probe` are one file on macOS and Windows.
         names = [loaded.name.casefold() for loaded, _ in results]
         for loaded, _ in results:
@@ -193,11 +210,19 @@ def compile_(
                     "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
         if problems:
             raise MissionError(problems)
+        if not allow_saturation:
+            infeasible += [line for loaded, compiled in results
+                           for line in _saturation_lines(loaded, compiled)]
+        if infeasible:  # nothing is written: every mission of the command or none
+            for line in infeasible:
+                typer.echo(line, err=True)
+            raise typer.Exit(1)
         files: dict[Path, str | bytes] = _coverage_plot_file(coverage_plot, results)
         summaries = []
         for loaded, compiled in results:
             sched = compiled.schedule
             files[out_dir / f"{loaded.name}.upload.csv"] = schedule_csv(sched.t_s, sched.wrench)
+            files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_csv(compiled)
             files[out_dir / f"{loaded.name}.plan.json"] = to_json(plan_json(compiled, loaded.name, loaded.sha256))
             summaries.append({
                 "mission": loaded.name,
@@ -205,9 +230,11 @@ def compile_(
                 "duration_s": sched.duration_s,
                 "knots": int(sched.t_s.size),
                 "plateaus": len(sched.plateaus),
-                "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in ("upload.csv", "plan.json")],
-                "warnings": list(compiled.warnings),
+                "outputs": [str(out_dir / f"{loaded.name}.{ext}")
+                            for ext in ("upload.csv", "thrusters.csv", "plan.json")],
+                "warnings": list(compiled.warnings) + _saturation_warnings(compiled),
                 **_survey_summary(compiled),
+                **_thruster_summary(compiled),
             })
         inputs = {p.resolve() for p in missions}
         for loaded, _ in results:
@@ -231,6 +258,8 @@ def compile_(
                            f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
                 if "coverage" in s:
                     typer.echo(f"{s['mission']}: {_coverage_line(s)}")
+                for line in _thruster_summary_lines(s):
+                    typer.echo(f"{s['mission']}: {line}")
                 for w in s["warnings"]:
                     typer.echo(f"{s['mission']}: warning: {w}", err=True)
 
@@ -300,6 +329,112 @@ def plan_(
             typer.echo(plan_view_text(view, summary), nl=False)
 
     _run(body)
+
+
+# --- thrusters and voltages (issue #3): --allow-saturation, table --thrusters/--voltages ------
+AllowSaturationOpt = Annotated[
+    bool,
+    typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
+                 "thrusters saturate; the saturated samples are marked in plan.json."),
+]
+
+
+def _infeasible_lines(exc: InfeasibleError) -> list[str]:
+    """An InfeasibleError as stderr lines: its message, then its details indented."""
+    return str(exc).splitlines() + [f"  {d}" for d in exc.details]
+
+
+def _saturation_lines(loaded, compiled) -> list[str]:
+    """The saturation error of a compiled mission as stderr lines ([] when none)."""
+    from .allocation import saturation_error
+
+    exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
+    if exc is None:
+        return []
+    return _infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def _saturation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-saturation although it saturates."""
+    th = compiled.thrusts
+    if not len(th.saturation):
+        return []
+    names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
+    return [f"saturation allowed: {int(th.saturated.sum())} of {th.t_s.size} samples saturate "
+            f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)"]
+
+
+def _check_thrusters(path, loaded, compiled, allow_saturation: bool, infeasible: list) -> None:
+    """``odinc check``: the layout line and the auto durations on stdout; saturation (unless
+    allowed) appended to ``infeasible``."""
+    from .allocation import chosen_duration_line, chosen_durations_json
+    from .report import layout_line
+
+    typer.echo(f"{path}: thrusters: {layout_line(compiled)}")
+    for entry in chosen_durations_json(compiled.auto_durations):
+        typer.echo(f"{path}: {chosen_duration_line(entry)}")
+    if allow_saturation:
+        for w in _saturation_warnings(compiled):
+            typer.echo(f"{path}: warning: {w}", err=True)
+    else:
+        infeasible += _saturation_lines(loaded, compiled)
+
+
+def _thrusters_csv(compiled) -> str:
+    from .output import thrusters_csv
+
+    th = compiled.thrusts
+    return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
+
+
+def _thruster_summary(compiled) -> dict:
+    from .report import thruster_summary
+
+    return thruster_summary(compiled)
+
+
+def _thruster_summary_lines(summary: dict) -> list[str]:
+    from .allocation import chosen_duration_line
+    from .report import thruster_summary_text
+
+    return ([chosen_duration_line(e) for e in summary["auto_durations"]]
+            + thruster_summary_text(summary))
+
+
+def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
+    """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
+    from .output import num, paper_table, thrusters_csv, to_json
+    from .report import knots_json
+
+    th, sched = compiled.thrusts, compiled.schedule
+    knot = th.is_knot
+    t = th.t_s[knot]
+    thrust = th.thrust_n[:, knot] if thrusts else None
+    volt = th.voltage_v[:, knot] if volts else None
+    n = len(th.names)
+    if format is TableFormat.text:
+        typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
+                   f"({sched.mode} ramps of {sched.ramp_s:g} s); thrusters {', '.join(th.names)} "
+                   f"({th.method} allocation)")
+        blocks = [(thrust, f"Thrust ({n}-dim.)", "N"), (volt, f"Voltage ({n}-dim.)", "V")]
+        typer.echo("\n".join(paper_table(t, values, title, unit)
+                              for values, title, unit in blocks if values is not None), nl=False)
+    elif format is TableFormat.csv:
+        typer.echo(thrusters_csv(t, thrust, volt), nl=False)
+    else:
+        knots = knots_json(t, th.wrench[:, knot])
+        for k, entry in enumerate(knots):
+            if thrust is not None:
+                entry["thrust_n"] = [num(v) for v in thrust[:, k]]
+            if volt is not None:
+                entry["voltage_v"] = [num(v) for v in volt[:, k]]
+        typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
+                            "thrusters": list(th.names), "knots": knots}), nl=False)
+    saturated = th.saturated[knot]
+    if saturated.any():
+        times = ", ".join(f"{x:g}" for x in t[saturated])
+        typer.echo(f"{loaded.name}: warning: thrusters saturate at the knots t = {times} s "
+                   "(odinc compile refuses it without --allow-saturation)", err=True)
 
 
 def main() -> None:

@@ -52,6 +52,28 @@ def table_csv(header: list[str], rows: np.ndarray) -> str:
     return buf.getvalue()
 
 
+def thruster_columns(n: int, thrust: bool = True, voltage: bool = True) -> list[str]:
+    """Spec 6.1's thruster columns: ``F1_n..Fn_n`` (thrust, N), ``V1_v..Vn_v`` (voltage,
+    V), numbered in the layout's order (``F1`` and ``V1`` are both thruster 1, ``H1``)."""
+    return ([f"F{i}_n" for i in range(1, n + 1)] if thrust else []) + (
+        [f"V{i}_v" for i in range(1, n + 1)] if voltage else [])
+
+
+def thrusters_csv(t_s: np.ndarray, thrust_n: np.ndarray | None, voltage_v: np.ndarray | None) -> str:
+    """``NAME.thrusters.csv`` (spec 6.1): header ``t_s,F1_n..Fn_n,V1_v..Vn_v``, one row per
+    time; either block may be left out (``odinc table --thrusters`` / ``--voltages``).
+
+    Parameters
+    ----------
+    t_s : (S,)
+    thrust_n, voltage_v : (n, S) or None
+    """
+    blocks = [b for b in (thrust_n, voltage_v) if b is not None]
+    n = blocks[0].shape[0]
+    header = ["t_s"] + thruster_columns(n, thrust_n is not None, voltage_v is not None)
+    return table_csv(header, np.vstack([np.asarray(t_s)[None, :], *blocks]))
+
+
 def _fmt(v: float, decimals: int) -> str:
     r = round(float(v), decimals)
     if r == 0.0:

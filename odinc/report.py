@@ -95,6 +95,8 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         from .survey import survey_json
 
         data.update(survey_json(compiled.survey, compiled.plan))
+    if compiled.thrusts is not None:  # thrusters and voltages (issue #3)
+        data.update(thrusters_json(compiled))
     if extra:
         data.update(extra)
     return data
@@ -118,6 +120,10 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     }
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
+    if compiled.auto_durations:  # duration_s: auto (issue #3)
+        from .allocation import chosen_durations_json
+
+        data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
     return data
 
 
@@ -143,6 +149,120 @@ def plan_view_text(view: dict, summary: str | None) -> str:
         lines.append(f"{leg['index']:>4}  {leg['field']:<{fw}}  {leg['origin']:<{ow}}  {leg['kind']:<9}  "
                      f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
                      f"{_pose_text(leg['end']):<45}  {leg['label']}")
+    if view.get("auto_durations"):  # duration_s: auto (issue #3)
+        from .allocation import chosen_duration_line
+
+        lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
     if summary:
         lines.append(summary)
     return "\n".join(lines) + "\n"
+
+
+# --- thrusters and voltages (issue #3; spec 5, 6.1) ------------------------------------------
+def thrusters_json(compiled: CompiledMission) -> dict:
+    """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
+    margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
+    saturated thruster and sample; empty when none) and ``"auto_durations"``."""
+    from .allocation import chosen_durations_json
+    from .thrusters import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, lost_dofs
+
+    layout, th, spec = compiled.layout, compiled.thrusts, compiled.mission.thrusters
+    usage = th.usage
+    rep = th.saturation
+    return {
+        "thrusters": {
+            "preset": spec.preset if spec.units is None else None,
+            "names": list(layout.names),
+            "allocation": th.method,
+            "failed": [n for n, f in zip(layout.names, layout.failed) if f],
+            "margin": num(spec.margin),
+            "thrust_matrix": [_vec(row) for row in layout.thrust_matrix],
+            "rank": layout.rank,
+            "null_space_dim": layout.null_space_dim,
+            "lost_dofs": list(lost_dofs(layout)),
+            "curves": [{"voltage_v": _vec(c.voltage_v), "thrust_n": _vec(c.thrust_n)}
+                       for c in layout.curves],
+            "per_thruster": [
+                {"name": name, "peak_thrust_n": num(usage.peak_thrust_n[i]),
+                 "peak_voltage_v": num(usage.peak_voltage_v[i]),
+                 "voltage_margin_v": num(usage.margin_v[i]),
+                 "voltage_margin_fraction": num(usage.margin_fraction[i]),
+                 "energy_j": num(th.energy_j[i])}
+                for i, name in enumerate(layout.names)
+            ],
+            "energy_total_j": num(th.energy_total_j),
+            "energy_model": {
+                "formula": "E_i = integral of |F_i(t)|^(3/2) / sqrt(2 rho A) dt, A = pi D^2 / 4 "
+                           "(ideal actuator disk at zero advance speed; trapezoid rule over the samples)",
+                "disk_diameter_m": PROVISIONAL_DISK_DIAMETER_M,
+                "water_density_kg_m3": SEAWATER_DENSITY_KG_M3,
+                "provisional": True,
+            },
+            "samples": {
+                "t_s": _vec(th.t_s),
+                "knot": th.is_knot.tolist(),
+                "saturated": th.saturated.tolist(),
+                "thrust_n": [_vec(row) for row in th.thrust_n],
+                "voltage_v": [_vec(row) for row in th.voltage_v],
+            },
+        },
+        "saturation": [
+            {"thruster": rep.thruster_name[e], "t_s": num(th.t_s[rep.sample_index[e]]),
+             "sample": int(rep.sample_index[e]), "requested_n": num(rep.thrust_n[e]),
+             "thrust_min_n": num(rep.thrust_min_n[e]), "thrust_max_n": num(rep.thrust_max_n[e])}
+            for e in range(len(rep))
+        ],
+        "auto_durations": chosen_durations_json(compiled.auto_durations),
+    }
+
+
+def thruster_summary(compiled: CompiledMission) -> dict:
+    """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
+    from .allocation import chosen_durations_json
+
+    layout, th = compiled.layout, compiled.thrusts
+    return {
+        "thrusters": {
+            "names": list(layout.names),
+            "allocation": th.method,
+            "failed": [n for n, f in zip(layout.names, layout.failed) if f],
+            "rank": layout.rank,
+            "null_space_dim": layout.null_space_dim,
+            "samples": int(th.t_s.size),
+            "saturated_samples": int(np.count_nonzero(th.saturated)),
+            "peak_thrust_n": _vec(th.usage.peak_thrust_n),
+            "voltage_margin_v": _vec(th.usage.margin_v),
+            "energy_j": _vec(th.energy_j),
+            "energy_total_j": num(th.energy_total_j),
+        },
+        "auto_durations": chosen_durations_json(compiled.auto_durations),
+    }
+
+
+def layout_line(compiled: CompiledMission) -> str:
+    """``8 thrusters (H1..V4), none failed: rank 6, null space 2; allocation pinv``."""
+    from .thrusters import lost_dofs
+
+    layout = compiled.layout
+    failed = [n for n, f in zip(layout.names, layout.failed) if f]
+    lost = lost_dofs(layout)
+    return (f"{layout.count} thrusters ({', '.join(layout.names)}), "
+            f"{'failed: ' + ', '.join(failed) if failed else 'none failed'}: rank {layout.rank}, "
+            f"null space {layout.null_space_dim}"
+            f"{'; lost: ' + ', '.join(lost) if lost else ''}; allocation {compiled.thrusts.method}")
+
+
+def thruster_summary_text(summary: dict) -> list[str]:
+    """The compile summary's thruster lines: the layout, then peak thrust, voltage margin
+    and energy per thruster in columns, and the total energy."""
+    t = summary["thrusters"]
+    width = max(8, *(len(n) + 1 for n in t["names"]))
+    head = "".join(f"{n:>{width}}" for n in t["names"])
+    lines = [f"thrusters ({t['allocation']}, rank {t['rank']}, null space {t['null_space_dim']}"
+             f"{', failed: ' + ', '.join(t['failed']) if t['failed'] else ''}): energy "
+             f"{t['energy_total_j']:.1f} J in all (actuator-disk proxy)",
+             f"  {'thruster':<10}{head}"]
+    for label, key, fmt in (("peak N", "peak_thrust_n", ".2f"), ("margin V", "voltage_margin_v", ".2f"),
+                            ("energy J", "energy_j", ".1f")):
+        lines.append(f"  {label:<10}" + "".join(f"{v:>{width}{fmt}}" for v in t[key]))
+    return lines
