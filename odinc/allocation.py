@@ -476,6 +476,18 @@ def _round_up(t: float, digits: int = AUTO_DIGITS) -> float:
     return float(f"{math.ceil(t / q) * q:.{digits + 1}g}")
 
 
+def _bisect(fits, lo: float, hi: float) -> tuple[float, float]:
+    """Shrink [lo, hi] (``fits(lo)`` false, ``fits(hi)`` true, fits monotone) on log T
+    until hi ≤ lo·(1 + :data:`AUTO_REL_TOL`); returns the bracket."""
+    while hi > lo * (1.0 + AUTO_REL_TOL):
+        mid = math.sqrt(lo * hi)
+        if fits(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi
+
+
 def resolve_auto_durations(mission: Mission, model: VehicleModel,
                            layout: ThrusterLayout) -> tuple[Mission, tuple[ChosenDuration, ...]]:
     """Replace every ``duration_s: auto`` by the shortest duration the thrusters allow.
@@ -489,8 +501,12 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     for every duration above the shortest one. So the shortest duration is found by
     bisection (on log T, to :data:`AUTO_REL_TOL`) between the leg's
     :meth:`~odinc.mission._Leg.least_duration_s` and one day, and rounded up to
-    :data:`AUTO_DIGITS` significant digits. The ramps into and out of the leg interpolate
-    between its plateaus and its neighbours', so its plateaus decide.
+    :data:`AUTO_DIGITS` significant digits. The bisection runs on a + b/T² fitted to the
+    plateaus at both ends of that range; the bracket it finds is then confirmed on the
+    planned leg (its rounded end fits, its lower end does not), and where it is not (the
+    plateaus do not follow the model) the bisection is repeated on the planned leg. The
+    ramps into and out of the leg interpolate between its plateaus and its neighbours',
+    so its plateaus decide.
 
     The criterion is the mission's allocation: under ``pinv`` the minimum-norm thrusts
     within (1 − margin)·[thrust_min_n, thrust_max_n]; under ``bounded`` thrusts within
@@ -515,64 +531,74 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     autos = list(auto_legs(mission.legs))
     if not autos:
         return mission, ()
-    spec = mission.thrusters
-    margin, method = spec.margin, spec.allocation
     guess = with_durations(mission, {path: leg.least_duration_s() for path, leg in autos})
     starts = {leg.path: leg for leg in plan_mission(guess).legs}
-    box = _shrunk(layout, margin)
-    chosen = []
-    for path, leg in autos:
-        start = starts[path]
+    box = _shrunk(layout, mission.thrusters.margin)
+    chosen = tuple(_shortest_duration(mission, model, layout, box, leg, starts[path])
+                   for path, leg in autos)
+    return with_durations(mission, {c.path: c.duration_s for c in chosen}), chosen
 
-        def plateaus(duration_s: float, leg=leg, path=path, start=start) -> np.ndarray:
-            trial = leg.model_copy(update={"duration_s": float(duration_s)})
-            planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
-                               start.start_position_m, mission.profile)
-            return np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)
 
-        def thrusts(wrench: np.ndarray) -> np.ndarray:
-            return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+def _shortest_duration(mission: Mission, model: VehicleModel, layout: ThrusterLayout,
+                       box: ThrusterLayout, leg, start) -> ChosenDuration:
+    """The ChosenDuration of one ``auto`` leg; ``start`` is its PlannedLeg in a plan of
+    the mission with any durations (only its path, index and start pose are used), ``box``
+    the layout shrunk by the margin (see :func:`resolve_auto_durations`)."""
+    margin, method = mission.thrusters.margin, mission.thrusters.allocation
+    path = start.path
 
-        def fits(duration_s: float) -> bool:
-            wrench = plateaus(duration_s)
-            thrust = thrusts(wrench)
-            if method == "pinv":
-                return _load(layout, thrust)[0] <= 1.0 - margin + 1e-12
-            return not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+    def plateaus(duration_s: float) -> np.ndarray:
+        trial = leg.model_copy(update={"duration_s": float(duration_s)})
+        planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
+                           start.start_position_m, mission.profile)
+        return np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)
 
-        lo, hi = leg.least_duration_s(), MAX_DURATION_S
-        for duration in (lo, hi):
-            wrench = plateaus(duration)
-            if np.any(unrealisable(layout, wrench, REACH_TOLERANCE)):
-                raise InfeasibleError(f"{_lost_headline(layout)}; duration_s: auto cannot help:",
-                                      [Problem(path, f"{start.label}: it needs {_needs(layout, wrench)} "
-                                               f"(at {duration:g} s, and at any duration)")])
-        if fits(lo):
-            duration, limited_by = lo, "speed"
-        elif not fits(hi):
-            load, i = _load(layout, thrusts(plateaus(hi)))
-            raise InfeasibleError(
-                f"duration_s: auto: no duration up to {MAX_DURATION_S:g} s keeps the thrusters "
-                f"within {1 - margin:.0%} of their ranges (thrusters.margin = {margin:g})",
-                [Problem(path + ("duration_s",), (
-                    f"{start.label}: even at {hi:g} s, {layout.names[i]} needs {load:.1%} of its "
-                    "range: the hold wrench at this pose alone is too much; lower "
-                    "thrusters.margin or change the vehicle's trim"))])
-        else:
-            while hi > lo * (1.0 + AUTO_REL_TOL):
-                mid = math.sqrt(lo * hi)
-                if fits(mid):
-                    hi = mid
-                else:
-                    lo = mid
-            duration = _round_up(hi)
-            if not fits(duration):  # rounding below hi by an ulp: keep the bracket's end
-                duration = hi
-            limited_by = "thrusters"
-        load, i = _load(layout, thrusts(plateaus(duration)))
-        chosen.append(ChosenDuration(path, start.label, duration, margin, limited_by,
-                                     layout.names[i], load))
-    return with_durations(mission, {c.path: c.duration_s for c in chosen}), tuple(chosen)
+    def thrusts(wrench: np.ndarray) -> np.ndarray:
+        return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+
+    def fits_wrench(wrench: np.ndarray) -> bool:
+        thrust = thrusts(wrench)
+        if method == "pinv":
+            return _load(layout, thrust)[0] <= 1.0 - margin + 1e-12
+        return not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+
+    def fits(duration_s: float) -> bool:
+        return fits_wrench(plateaus(duration_s))
+
+    lo, hi = leg.least_duration_s(), MAX_DURATION_S
+    ends = {lo: plateaus(lo), hi: plateaus(hi)}
+    for duration, wrench in ends.items():
+        if np.any(unrealisable(layout, wrench, REACH_TOLERANCE)):
+            raise InfeasibleError(f"{_lost_headline(layout)}; duration_s: auto cannot help:",
+                                  [Problem(path, f"{start.label}: it needs {_needs(layout, wrench)} "
+                                           f"(at {duration:g} s, and at any duration)")])
+    if fits_wrench(ends[lo]):
+        duration, limited_by = lo, "speed"
+    elif not fits_wrench(ends[hi]):
+        load, i = _load(layout, thrusts(ends[hi]))
+        raise InfeasibleError(
+            f"duration_s: auto: no duration up to {MAX_DURATION_S:g} s keeps the thrusters "
+            f"within {1 - margin:.0%} of their ranges (thrusters.margin = {margin:g})",
+            [Problem(path + ("duration_s",), (
+                f"{start.label}: even at {hi:g} s, {layout.names[i]} needs {load:.1%} of its "
+                "range: the hold wrench at this pose alone is too much; lower "
+                "thrusters.margin or change the vehicle's trim"))])
+    else:
+        duration, limited_by = None, "thrusters"
+        if ends[lo].shape == ends[hi].shape:
+            # Plateaus are a + b/T² (see resolve_auto_durations): bisect on that model,
+            # an allocation per step instead of a planned leg, then confirm the bracket on
+            # the planned leg itself.
+            b = (ends[lo] - ends[hi]) / (lo**-2 - hi**-2)
+            a = ends[hi] - b / hi**2
+            below, above = _bisect(lambda x: fits_wrench(a + b / x**2), lo, hi)
+            if fits(_round_up(above)) and not fits(below):
+                duration = _round_up(above)
+        if duration is None:  # the model does not hold (a breakpoint came or went)
+            below, above = _bisect(fits, lo, hi)
+            duration = _round_up(above) if fits(_round_up(above)) else above
+    load, i = _load(layout, thrusts(plateaus(duration)))
+    return ChosenDuration(path, start.label, duration, margin, limited_by, layout.names[i], load)
 
 
 def chosen_durations_json(chosen) -> list[dict]:
