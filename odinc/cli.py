@@ -360,8 +360,8 @@ def _saturation_warnings(compiled) -> list[str]:
     if not len(th.saturation):
         return []
     names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
-    return [f"saturation allowed: {int(th.saturated.sum())} of {th.t_s.size} samples saturate "
-            f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)"]
+    return [(f"saturation allowed: {int(th.saturated.sum())} of {th.t_s.size} samples saturate "
+             f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)")]
 
 
 def _check_thrusters(path, loaded, compiled, allow_saturation: bool, infeasible: list) -> None:

@@ -108,7 +108,7 @@ class InfeasibleError(OdincError, RuntimeError):
         self.details = list(details or [])
         super().__init__(message)
 
-    def located(self, file: str, locate) -> "InfeasibleError":
+    def located(self, file: str, locate) -> InfeasibleError:
         """A copy whose message starts with ``file`` and whose Problem details carry
         positions from ``locate(path) -> (file, line, col)``."""
         details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d

@@ -22,9 +22,9 @@ import difflib
 import hashlib
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from collections.abc import Iterator
 from typing import Annotated, Any, Literal, Union
 
 import yaml
@@ -96,8 +96,8 @@ def _duration_or_auto(value: Any, handler):
             "duration_or_auto", "must be a number of seconds or 'auto', got {got}: {hint}{extra}",
             {"got": _show(value), "hint": hint,
              "extra": (_yaml11_hint(value).strip(" ()") or
-                       f"'auto' is the shortest duration that keeps every thruster within "
-                       f"(1 - thrusters.margin) of its range")},
+                       "'auto' is the shortest duration that keeps every thruster within "
+                       "(1 - thrusters.margin) of its range")},
         )
     return handler(value)
 
@@ -415,7 +415,7 @@ class ParallelLeg(_Leg):
     legs: list["Leg"] = Field(min_length=1, max_length=64)
 
     @model_validator(mode="after")
-    def _no_auto_members(self) -> "ParallelLeg":
+    def _no_auto_members(self) -> ParallelLeg:
         for path, _ in auto_legs(self.legs, ("legs",)):
             raise PydanticCustomError(
                 "auto_in_parallel",

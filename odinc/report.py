@@ -258,9 +258,9 @@ def thruster_summary_text(summary: dict) -> list[str]:
     t = summary["thrusters"]
     width = max(8, *(len(n) + 1 for n in t["names"]))
     head = "".join(f"{n:>{width}}" for n in t["names"])
-    lines = [f"thrusters ({t['allocation']}, rank {t['rank']}, null space {t['null_space_dim']}"
-             f"{', failed: ' + ', '.join(t['failed']) if t['failed'] else ''}): energy "
-             f"{t['energy_total_j']:.1f} J in all (actuator-disk proxy)",
+    failed = f", failed: {', '.join(t['failed'])}" if t["failed"] else ""
+    lines = [(f"thrusters ({t['allocation']}, rank {t['rank']}, null space {t['null_space_dim']}"
+              f"{failed}): energy {t['energy_total_j']:.1f} J in all (actuator-disk proxy)"),
              f"  {'thruster':<10}{head}"]
     for label, key, fmt in (("peak N", "peak_thrust_n", ".2f"), ("margin V", "voltage_margin_v", ".2f"),
                             ("energy J", "energy_j", ".1f")):

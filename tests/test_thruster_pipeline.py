@@ -20,6 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import PAPER, ROOT, mission
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -37,8 +38,6 @@ from odinc.thrusters import (
     odin8_layout,
     wrench_residual,
 )
-
-from conftest import PAPER, ROOT, mission
 
 runner = CliRunner()
 WRENCH_TOL = 1e-6  # N, and N·m for the moment rows
@@ -501,8 +500,8 @@ def test_auto_durations_are_held_to_the_mission_limits():
     ("{kind: hold, duration_s: auto}", "legs[0].duration_s", r"'auto' is not available for a 'hold'"),
     ("{kind: settle, attitude_deg: [0, -10, 0], duration_s: auto}", "legs[0].duration_s",
      r"not available for a 'settle': its control is the constant hold wrench"),
-    ("{kind: parallel, legs: [{kind: translate, delta_m: [1, 0, 0], duration_s: 5}, "
-     "{kind: sequence, legs: [{kind: rotate, axis: yaw, angle_deg: 9, duration_s: auto}]}]}",
+    (("{kind: parallel, legs: [{kind: translate, delta_m: [1, 0, 0], duration_s: 5}, "
+      "{kind: sequence, legs: [{kind: rotate, axis: yaw, angle_deg: 9, duration_s: auto}]}]}"),
      "legs[0].legs[1].legs[0].duration_s", r"not available inside a 'parallel'"),
     ("{kind: translate, delta_m: [1, 0, 0], duration_s: Auto}", "legs[0].duration_s",
      r"must be a number of seconds or 'auto', got 'Auto': did you mean 'auto'\?"),
