@@ -1,18 +1,20 @@
-"""Time thruster allocation and voltage conversion for one mission's worth of wrenches.
+"""Time the allocation stage on Strategy Three's real schedule, sampled at 10 Hz.
 
-Strategy Three lasts about 48 s; sampled at 10 Hz plus its knots that is about 500
-wrenches. This script allocates that many synthetic wrenches of realistic size
-(forces uniform in ±40 N, moments in ±3 N·m) with ``pinv`` on the odin8 layout and
-converts the thrusts to voltages, and reports the best of several repeats measured with
-``time.perf_counter`` (target: ≤ 5 ms in process). The bounded allocator is timed too,
-for information (it solves a small constrained problem for every sample whose pinv
-solution leaves a thrust range, so its time depends on the wrenches).
+Issue #3's target: allocation and voltages for Strategy Three sampled at 10 Hz in at most
+5 ms in process. ``missions/paper/strategy3-concatenated.yaml`` is compiled once; then
+:func:`odinc.allocation.thrust_schedule` — the whole stage ``compile`` runs: sample
+times (knots and every 0.1 s), the wrench there, ``pinv`` allocation, voltages through
+the inverse curves, saturation, peaks and margins, the energy proxy — is timed, best of
+several repeats with ``time.perf_counter``. The allocation and voltages alone, and the
+``bounded`` allocator on the same schedule and on a synthetic one that leaves the thrust
+ranges often (its cost grows with every sample whose pinv thrust is outside), are
+printed for information.
 
 Run from the repository root::
 
-    python benchmarks/bench_thrusters.py [--samples 500] [--repeat 200] [--check]
+    python benchmarks/bench_thrusters.py [--repeat 200] [--check]
 
-``--check`` exits with status 1 when the pinv figure misses the target.
+``--check`` exits with status 1 when the stage misses the target.
 """
 
 from __future__ import annotations
@@ -22,16 +24,9 @@ import sys
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 TARGET_MS = 5.0
-
-
-def synthetic_wrenches(samples: int, seed: int = 0):
-    """(6, samples) wrenches: forces uniform in ±40 N, moments uniform in ±3 N·m."""
-    import numpy as np
-
-    rng = np.random.default_rng(seed)
-    scale = np.array([40.0, 40.0, 40.0, 3.0, 3.0, 3.0])[:, None]
-    return scale * rng.uniform(-1.0, 1.0, size=(6, samples))
+MISSION = ROOT / "missions" / "paper" / "strategy3-concatenated.yaml"
 
 
 def best_of(repeats: int, work) -> float:
@@ -46,61 +41,57 @@ def best_of(repeats: int, work) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=500, help="wrenches (default 500)")
     parser.add_argument("--repeat", type=int, default=200, help="repeats (default 200)")
     parser.add_argument("--check", action="store_true", help=f"exit 1 above {TARGET_MS} ms")
     args = parser.parse_args(argv)
 
-    from odinc.thrusters import (
-        allocate_bounded,
-        allocate_pinv,
-        odin8_layout,
-        saturation,
-        voltages,
-    )
+    import numpy as np
 
-    layout = odin8_layout()
-    wrench = synthetic_wrenches(args.samples)
+    from odinc.allocation import sample_times, thrust_schedule
+    from odinc.mission import load_mission
+    from odinc.pipeline import compile_mission, thruster_layout
+    from odinc.thrusters import allocate_bounded, allocate_pinv, saturation, voltages
 
-    def pinv_pipeline():
-        thrust = allocate_pinv(layout, wrench)
-        return voltages(layout, thrust), saturation(layout, thrust)
+    mission = load_mission(MISSION).mission
+    compiled = compile_mission(mission)
+    layout, schedule = thruster_layout(mission), compiled.schedule
+    rate = mission.discretise.sample_rate_hz
+    t, _ = sample_times(schedule, rate)
+    wrench = schedule.at(t)
 
-    def bounded_pipeline(w):
-        thrust = allocate_bounded(layout, w)
-        return voltages(layout, thrust), saturation(layout, thrust)
+    def stage():
+        return thrust_schedule(layout, schedule, rate, "pinv")
 
-    # Four times stronger wrenches leave the thrust ranges often: the bounded solver's cost.
+    def pinv_and_voltages():
+        return voltages(layout, allocate_pinv(layout, wrench))
+
+    # Four times Strategy Three's wrenches leave the thrust ranges often: bounded's cost.
     strong = 4.0 * wrench
-    pinv_pipeline()  # warm up: imports, caches
-    bounded_pipeline(strong)
-    pinv_ms = best_of(args.repeat, pinv_pipeline)
+    stage()  # warm up: imports, caches
+    allocate_bounded(layout, strong)
+    stage_ms = best_of(args.repeat, stage)
+    core_ms = best_of(args.repeat, pinv_and_voltages)
     few = max(1, args.repeat // 20)
-    bounded_ms = best_of(few, lambda: bounded_pipeline(wrench))
-    strong_ms = best_of(few, lambda: bounded_pipeline(strong))
+    bounded_ms = best_of(few, lambda: thrust_schedule(layout, schedule, rate, "bounded"))
+    strong_ms = best_of(few, lambda: voltages(layout, allocate_bounded(layout, strong)))
+    outside = np.unique(saturation(layout, allocate_pinv(layout, strong)).sample_index).size
 
-    def outside(w) -> int:
-        return len(set(saturation(layout, allocate_pinv(layout, w)).sample_index.tolist()))
-
-    print(
-        f"pinv allocation + voltages + saturation, {args.samples} wrenches: "
-        f"{pinv_ms:.3f} ms (best of {args.repeat}; target ≤ {TARGET_MS:g} ms)"
-    )
-    print(
-        f"bounded, same wrenches ({outside(wrench)} samples outside the ranges under pinv): "
-        f"{bounded_ms:.3f} ms (best of {few})"
-    )
-    print(
-        f"bounded, wrenches ×4 ({outside(strong)} samples outside the ranges under pinv): "
-        f"{strong_ms:.3f} ms (best of {few})"
-    )
-    if args.check and pinv_ms > TARGET_MS:
-        print(f"pinv figure {pinv_ms:.3f} ms exceeds the target {TARGET_MS:g} ms", file=sys.stderr)
+    print(f"Strategy Three: {schedule.duration_s:g} s, {schedule.t_s.size} knots, {t.size} times "
+          f"at {rate:g} Hz and the knots")
+    print(f"thrust_schedule (pinv: samples, allocation, voltages, saturation, peaks, energy): "
+          f"{stage_ms:.3f} ms (best of {args.repeat}; target <= {TARGET_MS:g} ms)")
+    print(f"pinv allocation + voltages alone: {core_ms:.3f} ms (best of {args.repeat})")
+    print(f"thrust_schedule with bounded allocation (pinv within range, so bounded = pinv): "
+          f"{bounded_ms:.3f} ms (best of {few})")
+    print(f"bounded allocation + voltages, wrenches x4 ({outside} of {t.size} samples outside the "
+          f"ranges under pinv): {strong_ms:.3f} ms (best of {few})")
+    if args.check and stage_ms > TARGET_MS:
+        print(f"thrust_schedule {stage_ms:.3f} ms exceeds the target {TARGET_MS:g} ms", file=sys.stderr)
         return 1
     return 0
 
 
 if __name__ == "__main__":
     # Benchmark the working tree, not whatever odinc happens to be installed.
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.path.insert(0, str(ROOT))
     sys.exit(main())
