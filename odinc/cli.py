@@ -209,6 +209,8 @@ def compile_(
                     ("name",), f"'{loaded.name}' names more than one mission of this command; "
                     "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
         if problems:
+            for line in infeasible:  # said too; the invalid input decides the exit code (2)
+                typer.echo(line, err=True)
             raise MissionError(problems)
         if not allow_saturation:
             infeasible += [line for loaded, compiled in results

@@ -621,12 +621,13 @@ def test_energy_is_the_actuator_disk_integral():
 
 
 def test_quintic_costs_more_energy_than_cubic_for_example_1():
-    """Same path and duration: the quintic law's peak acceleration is higher (5.77 vs 6
-    L/T²... its plateaus are larger), so its thrust, and the energy proxy, is larger."""
+    """Same path and duration: the quintic law peaks at 1.875 L/T against the cubic's
+    1.5 L/T, so its quadratic drag, its plateaus and the energy proxy are larger (the
+    figures are in the README: 237.9 J against 178.2 J)."""
     m = load_mission(EX1).mission
     cubic = compile_mission(m).thrusts.energy_total_j
     quintic = compile_mission(m.model_copy(update={"profile": "quintic"})).thrusts.energy_total_j
-    assert quintic > cubic > 0.0
+    assert quintic > 1.2 * cubic > 0.0
 
 
 def test_check_prints_rank_and_null_space(tmp_path):
