@@ -67,7 +67,7 @@ SAME_TIME_S = 1e-9
 
 #: ``duration_s: auto`` is searched to this relative precision, then rounded up to
 #: :data:`AUTO_DIGITS` significant digits (so 0.1 % above the shortest duration at most,
-#: and 0.99 of it always saturates).
+#: and 0.99 of it always breaks the margin).
 AUTO_REL_TOL = 1e-4
 AUTO_DIGITS = 4
 
@@ -418,7 +418,10 @@ class ChosenDuration:
     thruster : str
         The thruster nearest its limit at that duration.
     load : float
-        Its thrust as a fraction of its limit in that direction (≤ 1 − margin).
+        Its thrust as a fraction of its limit in that direction (≤ 1 − margin), for the
+        thrusts the criterion uses: pinv's, or under ``bounded`` the least-norm thrusts
+        within the shrunken ranges (the compiled bounded thrusts, least-norm within the
+        full ranges, may use more of the margin).
     """
 
     path: tuple
