@@ -337,6 +337,7 @@ def plan_(
 class ControlKind(str, enum.Enum):
     continuous = "continuous"
     pwc = "pwc"
+    thrusters = "thrusters"
 
 
 class _OptionError(Exception):
@@ -441,7 +442,8 @@ def simulate_(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
         "--control", "-c", help="continuous: the Eq. 15 control over the plan; pwc: the upload "
-        "schedule (knots, linear in between).")] = ControlKind.pwc,
+        "schedule (knots, linear in between); thrusters: the voltage rows of NAME.thrusters.csv "
+        "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")] = ReportFormat.text,
     plot: Annotated[Optional[Path], typer.Option(
         "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "

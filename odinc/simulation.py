@@ -20,6 +20,14 @@ Controls (``control_kind``)
     ODIN's upload schedule (the default): the knots of Eq. 18, linear in between, zero
     after the last knot; restarted at every knot, so each ramp is integrated exactly.
     The schedule lasts longer than the plan (the ramps), so it is flown to its end.
+``thrusters``
+    What the thrusters make of the voltage commands of ``NAME.thrusters.csv`` (spec 5):
+    each thruster's voltage linear between the rows, through its curve
+    (:meth:`odinc.thrusters.ThrusterCurve.thrust_from_voltage`, which holds the end
+    thrust beyond the curve: saturation), failed thrusters zero, σ = T ζ. Between two
+    rows a voltage crossing a breakpoint of its curve (the dead band's edges) bends the
+    thrust, so those instants are restart times too; σ is then exactly linear between
+    restarts (:func:`thruster_control`).
 
 Comparison with the plan
 ------------------------
@@ -65,7 +73,7 @@ from .simulate import (
     simulate_batch,
 )
 
-CONTROL_KINDS = ("continuous", "pwc")
+CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 #: Rate of the comparison samples, Hz (knots and leg ends are added).
 SAMPLE_RATE_HZ = 10.0
 #: Rate of a Monte Carlo's samples (its envelope and maximum errors), Hz, plus knots and
@@ -216,11 +224,11 @@ class Flight:
     Attributes
     ----------
     control_kind : str
-        ``continuous`` or ``pwc``.
+        ``continuous``, ``pwc`` or ``thrusters``.
     perturbation : Perturbation
     duration_s : float
         The flight lasts [0, duration_s]: the plan's duration (``continuous``) or the
-        schedule's (``pwc``).
+        schedule's (``pwc``, ``thrusters``).
     plan_duration_s : float
     t_s : (S,)
         Sample times.
@@ -362,6 +370,49 @@ def restart_times(compiled: CompiledMission) -> np.ndarray:
     return np.array(sorted(times))
 
 
+def thruster_control(compiled: CompiledMission) -> PiecewiseLinearControl:
+    """σ = T ζ(t) produced by the thrusters from the voltage rows of the thrust schedule.
+
+    Each working thruster's voltage is linear between the rows (every knot and sample,
+    ``compiled.thrusts.t_s``) and passes through its curve; failed thrusters produce
+    nothing. The thrust, and so σ, is linear in time between consecutive instants of
+    {rows} ∪ {times a voltage crosses a breakpoint of its curve}; σ is evaluated exactly
+    there. Instants where σ does not bend (inside a plateau, every sample is one) are
+    dropped, so they cost no restart of the integration.
+
+    Returns
+    -------
+    PiecewiseLinearControl
+        Knots at the bends of σ, (6, K) wrench, N and N·m.
+    """
+    layout, th = compiled.layout, compiled.thrusts
+    if layout is None or th is None:
+        raise ValueError("thrusters control: the compiled mission has no thrust schedule")
+    t, volts = th.t_s, th.voltage_v
+    dt = np.diff(t)
+    times = [t]
+    for i, curve in enumerate(layout.curves):
+        if layout.failed[i]:
+            continue
+        va, vb = volts[i, :-1], volts[i, 1:]
+        for corner in curve.voltage_v:
+            crossing = (va - corner) * (vb - corner) < 0.0
+            frac = (corner - va[crossing]) / (vb[crossing] - va[crossing])
+            times.append(t[:-1][crossing] + frac * dt[crossing])
+    tk = sorted_unique(np.concatenate(times))
+    tk = tk[np.concatenate([[True], np.diff(tk) > _SAMPLE_MERGE_S])]
+    thrust = np.zeros((layout.count, tk.size))
+    for i, curve in enumerate(layout.curves):
+        if not layout.failed[i]:
+            thrust[i] = curve.thrust_from_voltage(np.interp(tk, t, volts[i]))
+    wrench = layout.thrust_matrix @ thrust
+    # Keep the ends and every knot where the slope of some component changes.
+    slope = np.diff(wrench, axis=1) / np.diff(tk)
+    bend = np.abs(np.diff(slope, axis=1)) > 1e-9 * (1.0 + np.abs(slope[:, 1:]) + np.abs(slope[:, :-1]))
+    keep = np.concatenate([[True], np.any(bend, axis=0), [True]])
+    return PiecewiseLinearControl(tk[keep], wrench[:, keep])
+
+
 def mission_controls(compiled: CompiledMission, control_kind: str):
     """The open-loop control of a kind and the flight's duration (s).
 
@@ -375,6 +426,8 @@ def mission_controls(compiled: CompiledMission, control_kind: str):
     if control_kind == "pwc":
         sched = compiled.schedule
         return PiecewiseLinearControl(sched.t_s, sched.wrench), sched.duration_s
+    if control_kind == "thrusters":
+        return thruster_control(compiled), compiled.schedule.duration_s
     raise ValueError(f"control_kind: expected one of {', '.join(CONTROL_KINDS)}, got {control_kind!r}")
 
 
@@ -409,8 +462,17 @@ def start_pose(compiled: CompiledMission, perturbation: Perturbation):
     return np.array(first.start_position_m, dtype=float), attitude
 
 
-def _notes(compiled: CompiledMission, perturbation: Perturbation) -> tuple:
+def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: str = "pwc") -> tuple:
     notes = []
+    th, layout = compiled.thrusts, compiled.layout
+    if control_kind == "thrusters" and th is not None and layout is not None:
+        if np.any(layout.failed):
+            failed = ", ".join(n for n, f in zip(layout.names, layout.failed) if f)
+            notes.append(f"failed thrusters produce nothing: {failed}")
+        if len(th.saturation):
+            names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
+            notes.append(f"thrusters saturate at {int(th.saturated.sum())} of {th.t_s.size} "
+                         f"voltage rows ({names}); the flight has the thrust the curves give")
     if perturbation.yaw_pd is not None:
         t = np.linspace(0.0, compiled.plan.duration_s, 201)
         yaw = np.unwrap(planned_pose(compiled, t)[5])
@@ -442,7 +504,7 @@ def fly(
     Parameters
     ----------
     compiled : CompiledMission
-    control_kind : {"continuous", "pwc"}
+    control_kind : {"continuous", "pwc", "thrusters"}
         See the module docstring.
     perturbation : Perturbation, optional
         The nominal vehicle, open loop, in still water by default.
@@ -485,7 +547,7 @@ def fly(
         position_error_m=_frozen(np.linalg.norm(simulated[:3] - planned[:3], axis=0)),
         attitude_error_rad=_frozen(wrap_angle(simulated[3:] - planned[3:])),
         stats=run.stats,
-        notes=_notes(compiled, p),
+        notes=_notes(compiled, p, control_kind),
     )
 
 

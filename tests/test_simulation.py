@@ -418,3 +418,57 @@ def test_bad_options_exit_2_and_write_nothing(tmp_path, monkeypatch, args, messa
 def test_bad_control_kind_is_refused():
     r = invoke(EX1, "--control", "thrust")
     assert r.exit_code == 2
+
+
+# --- thrusters: voltages through the curves -------------------------------------------------
+
+
+def test_thruster_control_reproduces_the_allocated_wrench_at_every_voltage_row():
+    """Without saturation, T ζ(v) at every row of NAME.thrusters.csv is the schedule's
+    wrench (pinv realises it, each curve inverts exactly); between rows the voltage is
+    linear and σ follows the curves, bending where a voltage crosses a curve corner."""
+    from odinc.simulation import thruster_control
+
+    c = compiled("strategy3-concatenated")
+    th, layout = c.thrusts, c.layout
+    assert not len(th.saturation)
+    ctl = thruster_control(c)
+    np.testing.assert_allclose(ctl.wrench(th.t_s), th.wrench, atol=1e-9)
+    # Half-way between rows, independently: interpolate each voltage, apply each curve.
+    mid = 0.5 * (th.t_s[1:] + th.t_s[:-1])
+    thrust = np.array([curve.thrust_from_voltage(np.interp(mid, th.t_s, th.voltage_v[i]))
+                       for i, curve in enumerate(layout.curves)])
+    np.testing.assert_allclose(ctl.wrench(mid), layout.thrust_matrix @ thrust, atol=1e-9)
+    # Far fewer restarts than rows: the samples inside a plateau are no bends.
+    assert ctl.t_s.size < 0.5 * th.t_s.size
+
+
+def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_little():
+    base = [{"kind": "translate", "delta_m": [2, 0, 0.5], "duration_s": 20}]
+    c = compile_mission(mission(base))
+    pwc = fly(c, "pwc")
+    thr = fly(c, "thrusters")
+    # The 10 Hz voltage rows only approximate the ramps (the dead band): millimetres.
+    assert np.linalg.norm(thr.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
+    failed = fly(compile_mission(mission(base, thrusters={"preset": "odin8", "failed": ["V2"]})),
+                 "thrusters")
+    assert np.linalg.norm(failed.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
+    assert any("V2" in n for n in failed.notes)
+
+
+def test_saturated_thrusters_fall_short():
+    """A 5 m surge in 8 s asks more of the horizontal thrusters than their 55 N: the
+    thrusters give what their curves allow and ODIN falls short of the schedule's flight."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 8}]))
+    assert len(c.thrusts.saturation)
+    pwc, thr = fly(c, "pwc"), fly(c, "thrusters")
+    assert thr.simulated[0, -1] < pwc.simulated[0, -1] - 0.1
+    assert np.abs(thr.control[0]).max() < np.abs(pwc.control[0]).max()
+    assert any("saturate" in n for n in thr.notes)
+
+
+def test_cli_thrusters_control():
+    r = invoke(S2, "--control", "thrusters", "--format", "json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["control"] == "thrusters" and data["duration_s"] == pytest.approx(38.6)
