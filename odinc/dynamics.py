@@ -19,7 +19,10 @@ flight on a single state, where the cost is the number of numpy calls, not arith
 So the per-model constants (G and its inverse, M, J, D as columns, and the restoring
 terms folded by linearity of the cross product, f_r = (W − B) d and
 m_r = (W r_G − B r_B) × d with d = Rᵀ e_z) are computed once per model, and the three
-cross products of the Coriolis terms are one vectorised call.
+cross products of the inertial terms are one vectorised call. For one vehicle (no batch
+axis) the inertial terms are moreover read as the constant quadratic form they are,
+derived from that same cross-product code (:func:`_quadratic_form`), and the restoring
+terms as one matrix: two matrix products per evaluation.
 """
 
 from __future__ import annotations
@@ -54,6 +57,10 @@ class _Coefficients:
     drag: np.ndarray  # (6, ·) D
     net_weight: np.ndarray  # (1, ·) W − B (0 without restoring)
     moment_arm: np.ndarray  # (3, 3, ·) the cross-product matrix of W r_G − B r_B (0 without)
+    # One vehicle only (None for a batch): the inertial terms as the constant quadratic
+    # form Q (v ⊗ v), Q (6, 36), and the restoring terms as Rm d, Rm (6, 3).
+    quadratic: np.ndarray | None = None
+    restoring_matrix: np.ndarray | None = None
 
     @classmethod
     def of(cls, model: VehicleModel) -> _Coefficients:
@@ -70,9 +77,48 @@ class _Coefficients:
             net, arm = np.zeros((1, 1)), np.zeros((3, 3, 1))
         values = {"g": g, "inv_g": 1.0 / g, "m": m, "j": j, "drag": _col(model.drag, 6),
                   "net_weight": net, "moment_arm": arm}
+        if g.shape[1] == 1 and arm.shape[2] == 1 and values["drag"].shape[1] == 1:
+            values["quadratic"] = _quadratic_form(m, j)
+            values["restoring_matrix"] = np.concatenate([net * np.eye(3), arm[:, :, 0]])
         for v in values.values():
             v.setflags(write=False)
         return cls(**values)
+
+
+def _inertial(m: np.ndarray, j: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """The inertial terms of F: (−Ω × Mν, −Ω × JΩ − ν × Mν), (6, N) (Eqs. 11–12).
+
+    The three cross products (written Mν × Ω, JΩ × Ω, Mν × ν) are one vectorised call.
+    """
+    nu, omega = velocity[:3], velocity[3:]
+    m_nu = m * nu
+    if m_nu.shape != nu.shape:  # a batched model evaluated at one state
+        velocity = np.broadcast_to(velocity, (6, m_nu.shape[1]))
+        nu, omega = velocity[:3], velocity[3:]
+    n = m_nu.shape[1]
+    a = np.concatenate([m_nu, j * omega, m_nu]).reshape(3, 3, n)
+    b = np.concatenate([omega, omega, nu]).reshape(3, 3, n)
+    c = _cross(a, b)
+    return np.concatenate([c[0], c[1] + c[2]])
+
+
+def _quadratic_form(m: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Q (6, 36) with :func:`_inertial` (v) = Q (v ⊗ v) for every twist v of one vehicle.
+
+    The inertial terms are a quadratic form in v, so Q is read off :func:`_inertial`
+    itself at the basis twists (the model is written once): the coefficient of v_a² is
+    its value at e_a, that of v_a v_b (a < b) its value at e_a + e_b minus those at e_a
+    and e_b. Every product there is of a mass with ±1, so Q is exact.
+    """
+    eye = np.eye(6)
+    pairs = [(a, b) for a in range(6) for b in range(a, 6)]
+    columns = np.array([eye[a] + eye[b] if a != b else eye[a] for a, b in pairs]).T
+    values = _inertial(m, j, columns)
+    single = {a: values[:, k] for k, (a, b) in enumerate(pairs) if a == b}
+    q = np.zeros((6, 6, 6))
+    for k, (a, b) in enumerate(pairs):
+        q[:, a, b] = single[a] if a == b else values[:, k] - single[a] - single[b]
+    return q.reshape(6, 36)
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,23 +258,22 @@ def passive_wrench(
     (6, N)
     """
     c = model._coefficients
-    nu, omega = velocity[:3], velocity[3:]
-    m_nu = c.m * nu
-    if m_nu.shape != nu.shape:  # a batched model evaluated at one state
-        velocity = np.broadcast_to(velocity, (6, m_nu.shape[1]))
-        nu, omega = velocity[:3], velocity[3:]
-    n = m_nu.shape[1]
-    # −Ω × Mν, −Ω × JΩ and −ν × Mν as three cross products in one call:
-    # Mν × Ω, JΩ × Ω and Mν × ν.
-    a = np.concatenate([m_nu, c.j * omega, m_nu]).reshape(3, 3, n)
-    b = np.concatenate([omega, omega, nu]).reshape(3, 3, n)
-    coriolis = _cross(a, b)
-    relative = velocity if flow_body_m_s is None else np.concatenate([nu - flow_body_m_s, omega])
+    if flow_body_m_s is None:
+        relative = velocity
+    else:
+        relative = np.concatenate([velocity[:3] - flow_body_m_s, velocity[3:]])
     drag = c.drag * np.abs(relative) * relative
-    if model.restoring:
-        f_r, m_r = _restoring(c, rotation[2])
-        return np.concatenate([coriolis[0] + f_r, coriolis[1] + coriolis[2] + m_r]) - drag
-    return np.concatenate([coriolis[0], coriolis[1] + coriolis[2]]) - drag
+    if c.quadratic is not None:
+        # One vehicle: the same terms as below, as two constant matrices (fewer numpy
+        # calls, which is what a simulation step costs).
+        n = velocity.shape[1]
+        vv = (velocity[:, None] * velocity[None]).reshape(36, n)
+        return c.quadratic @ vv + c.restoring_matrix @ rotation[2] - drag
+    inertial = _inertial(c.m, c.j, velocity)
+    if not model.restoring:
+        return inertial - drag
+    f_r, m_r = _restoring(c, rotation[2])
+    return inertial + np.concatenate([f_r, m_r]) - drag
 
 
 def inverse_dynamics(

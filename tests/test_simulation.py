@@ -472,3 +472,38 @@ def test_cli_thrusters_control():
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     assert data["control"] == "thrusters" and data["duration_s"] == pytest.approx(38.6)
+
+
+# --- the one model, read two ways -------------------------------------------------------------
+
+
+def test_quadratic_form_of_one_vehicle_equals_the_cross_products_of_a_batch():
+    """forward_dynamics of one vehicle (the inertial terms as the constant quadratic form
+    derived from the cross products) and of a batch of copies of it (the cross products
+    themselves) agree, and both equal Eqs. 11–12 written out here with numpy.cross."""
+    from odinc.dynamics import VehicleModel, forward_dynamics
+    from odinc.kinematics import rotation_from_euler
+    from odinc.simulation import batched_model
+
+    one = VehicleModel(mass_kg=123.8, added_mass_kg=[70, 75, 80], inertia_kg_m2=[5.46, 5.29, 5.72],
+                       added_inertia_kg_m2=[0.3, 0.2, 0.1], drag=[231, 240, 250, 3, 4, 5],
+                       weight_n=1214.5, buoyancy_n=1215.8, cg_m=[0.01, -0.02, 0.0],
+                       cb_m=[0.0, 0.0, -0.007])
+    k = 50
+    rng = np.random.default_rng(4)
+    rot = rotation_from_euler(rng.uniform(-1, 1, (3, k)))
+    v, sigma, flow = rng.normal(size=(6, k)), rng.normal(size=(6, k)), rng.normal(size=(3, k))
+    single = forward_dynamics(one, rot, v, sigma, flow)
+    batch = forward_dynamics(batched_model(one, k), rot, v, sigma, flow)
+    m = np.array([193.8, 198.8, 203.8])[:, None]
+    j = np.array([5.76, 5.49, 5.82])[:, None]
+    d = rot[2]
+    nu, om = v[:3], v[3:]
+    rel = np.concatenate([nu - flow, om])
+    force = -np.cross(om, m * nu, axis=0) + (1214.5 - 1215.8) * d
+    arm = 1214.5 * np.array([0.01, -0.02, 0.0])[:, None] - 1215.8 * np.array([0, 0, -0.007])[:, None]
+    moment = -np.cross(om, j * om, axis=0) - np.cross(nu, m * nu, axis=0) + np.cross(arm, d, axis=0)
+    drag = np.array([231, 240, 250, 3, 4, 5])[:, None] * np.abs(rel) * rel
+    expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
+    np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
