@@ -93,8 +93,8 @@ def test_settle_falls_short_open_loop(stem, position_m, pitch_deg):
     settle_end = c.plan.legs[0].t1_s
     k = int(np.argmin(np.abs(f.t_s - settle_end)))
     assert f.t_s[k] == settle_end
-    # At the settle's end the vehicle is about 13 deg short of -20 deg, swinging back.
-    assert math.degrees(f.simulated[4, k]) == pytest.approx(-7.1, abs=0.2)
+    # At the settle's end the vehicle is 12.8 deg short of -20 deg, swinging back.
+    assert math.degrees(f.simulated[4, k]) == pytest.approx(-7.22, abs=0.02)
     assert math.degrees(f.max_attitude_error[0]) > 20.0
     assert any("settle" in n for n in f.notes)
 
