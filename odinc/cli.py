@@ -65,7 +65,7 @@ def _fail(exc: OdincError) -> None:
         typer.echo(line, err=True)
     if isinstance(exc, InfeasibleError):
         for line in exc.details:
-            typer.echo(f"  {line}", err=True)
+            typer.echo(str(line), err=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -82,6 +82,11 @@ def _load_and_compile(path: Path):
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
         raise exc.located(str(loaded.source.file), loaded.source.locate) from None
     return loaded, compiled
+
+
+#: Exit code of a bug in odinc itself (an extension of spec Section 6, whose 1 and 2 are
+#: about the mission): never 1, which would read as "this mission cannot be flown".
+INTERNAL_ERROR_EXIT = 3
 
 
 def _run(fn):
@@ -103,7 +108,7 @@ def _run(fn):
             "(set ODINC_DEBUG=1 for a traceback, and please report it)",
             err=True,
         )
-        raise typer.Exit(1) from None
+        raise typer.Exit(INTERNAL_ERROR_EXIT) from None
 
 
 @app.command()
@@ -126,11 +131,14 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
                 infeasible += _infeasible_lines(exc)
                 continue
             plan, sched = compiled.plan, compiled.schedule
+            refused = [] if allow_saturation else _saturation_lines(loaded, compiled)
+            infeasible += refused
             typer.echo(
-                f"{path}: ok: {loaded.name}: {len(plan.legs)} legs, plan {plan.duration_s:g} s, "
+                f"{path}: {'cannot be flown' if refused else 'ok'}: {loaded.name}: "
+                f"{len(plan.legs)} legs, plan {plan.duration_s:g} s, "
                 f"schedule {sched.duration_s:g} s in {sched.t_s.size} knots"
             )
-            _check_thrusters(path, loaded, compiled, allow_saturation, infeasible)
+            _check_thrusters(path, compiled, allow_saturation)
             for w in compiled.warnings:
                 typer.echo(f"{path}: warning: {w}", err=True)
         for line in problems + infeasible:
@@ -342,8 +350,8 @@ AllowSaturationOpt = Annotated[
 
 
 def _infeasible_lines(exc: InfeasibleError) -> list[str]:
-    """An InfeasibleError as stderr lines: its message, then its details indented."""
-    return str(exc).splitlines() + [f"  {d}" for d in exc.details]
+    """An InfeasibleError as stderr lines: its message, then one line per detail."""
+    return str(exc).splitlines() + [str(d) for d in exc.details]
 
 
 def _saturation_lines(loaded, compiled) -> list[str]:
@@ -366,9 +374,9 @@ def _saturation_warnings(compiled) -> list[str]:
              f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)")]
 
 
-def _check_thrusters(path, loaded, compiled, allow_saturation: bool, infeasible: list) -> None:
-    """``odinc check``: the layout line and the auto durations on stdout; saturation (unless
-    allowed) appended to ``infeasible``."""
+def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
+    """``odinc check``: the layout line and the auto durations on stdout; with
+    --allow-saturation, a warning for saturation (else the caller refuses it)."""
     from .allocation import chosen_duration_line, chosen_durations_json
     from .report import layout_line
 
@@ -378,8 +386,6 @@ def _check_thrusters(path, loaded, compiled, allow_saturation: bool, infeasible:
     if allow_saturation:
         for w in _saturation_warnings(compiled):
             typer.echo(f"{path}: warning: {w}", err=True)
-    else:
-        infeasible += _saturation_lines(loaded, compiled)
 
 
 def _thrusters_csv(compiled) -> str:

@@ -108,9 +108,11 @@ class InfeasibleError(OdincError, RuntimeError):
         self.details = list(details or [])
         super().__init__(message)
 
-    def located(self, file: str, locate) -> InfeasibleError:
-        """A copy whose message starts with ``file`` and whose Problem details carry
-        positions from ``locate(path) -> (file, line, col)``."""
+    def located(self, file: str, locate, path: tuple = ("legs",)) -> InfeasibleError:
+        """A copy whose message is located at ``path`` in ``file`` (``FILE:LINE:COL: legs:
+        ...``, like every error line) and whose Problem details carry positions from
+        ``locate(path) -> (file, line, col)``."""
         details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d
                    for d in self.details]
-        return InfeasibleError(f"{file}: {self}", details)
+        _, line, col = locate(path)
+        return InfeasibleError(f"{file}:{line or 1}:{col or 1}: {format_path(path)}: {self}", details)

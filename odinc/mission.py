@@ -248,6 +248,15 @@ class ThrustersSpec(_Strict):
     margin: _bounded(0.0, 0.9) = 0.1
     units: list[ThrusterUnit] | None = Field(default=None, min_length=1, max_length=64)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _default_preset(cls, data: Any) -> Any:
+        # spec 3.2: the preset is optional and odin8 is the default layout, so a mapping that
+        # only sets `allocation`, `failed` or `margin` starts from odin8.
+        if isinstance(data, dict) and "preset" not in data and "units" not in data:
+            return {**data, "preset": THRUSTER_PRESETS[0]}
+        return data
+
     @model_validator(mode="after")
     def _consistent(self) -> "ThrustersSpec":
         if self.preset is None and self.units is None:

@@ -444,7 +444,21 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
                 "section: add one (a preset: full_scale | pool_scale, or a mapping with radius_m, "
                 "length_m, nose_m, heading_deg)")))
         survey.append(setup)
-    return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
+    from pydantic import ValidationError
+
+    try:
+        return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
+    except ValidationError as exc:
+        # A primitive leg derived from this one breaks a limit (too fast, too long): say so
+        # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
+        from .mission import _message
+
+        raise MissionError([
+            Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
+                    f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
+                    f"{_message(err)}); change the timing keys of this leg")
+            for err in exc.errors(include_url=False)
+        ]) from None
 
 
 def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,

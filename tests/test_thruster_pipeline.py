@@ -243,8 +243,10 @@ def test_rank_lost_cli_exit_1_located_nothing_written(tmp_path):
     r = runner.invoke(app, ["compile", str(tmp_path / "lost.yaml"), "-o", str(tmp_path / "out")])
     assert r.exit_code == 1
     lines = r.stderr.splitlines()
-    assert lines[0].startswith(f"{tmp_path / 'lost.yaml'}: thrusters: with H1, H3 failed")
-    assert lines[1].startswith(f"  {tmp_path / 'lost.yaml'}:8:5: legs[2]: surge")
+    # Every line is FILE:LINE:COL: FIELD.PATH: message (spec 6); the headline is at `legs`.
+    assert re.match(re.escape(str(tmp_path / "lost.yaml")) + r":\d+:\d+: legs: thrusters: with H1, H3 failed",
+                    lines[0])
+    assert lines[1].startswith(f"{tmp_path / 'lost.yaml'}:8:5: legs[2]: surge")
     assert not (tmp_path / "out").exists()
     r = runner.invoke(app, ["check", str(tmp_path / "lost.yaml")])
     assert r.exit_code == 1 and "cannot produce X (surge), Y (sway)" in r.stderr
@@ -330,11 +332,11 @@ def test_saturating_surge_exits_1_names_thruster_and_time_and_writes_nothing(tmp
     assert r.returncode == 1 and r.stdout == ""
     assert "Traceback" not in r.stderr
     lines = r.stderr.splitlines()
-    assert lines[0].startswith("surge3.yaml: saturation: 4 thrusters (H1, H2, H3, H4) leave their "
-                               "thrust ranges")
+    assert re.match(r"surge3\.yaml:\d+:\d+: legs: saturation: 4 thrusters \(H1, H2, H3, H4\) "
+                    r"leave their thrust ranges", lines[0])
     assert "--allow-saturation" in lines[0]
     first = lines[1]
-    assert first.startswith("  surge3.yaml:5:5: legs[0]: H1 saturates at t = 0.20–")
+    assert first.startswith("surge3.yaml:5:5: legs[0]: H1 saturates at t = 0.20–")
     assert "requested -78.2 N at 0.20 s" in first and "available -40 to 55 N" in first
     assert "peak -352.0 N at 0.90 s" in first
     assert {ln.split(": ")[2].split()[0] for ln in lines[1:]} == {"H1", "H2", "H3", "H4"}
