@@ -23,7 +23,7 @@ Shapes follow :mod:`odinc.kinematics`; times are mission times in seconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -97,6 +97,10 @@ class Flow:
     frame : {"body", "earth"}
     path : tuple
         Where the flow comes from in the mission file.
+    track : int
+        The drive this flow belongs to (spec 4.2: a ``parallel`` member has its own drive):
+        flows of one track follow each other in time and never overlap. A primitive leg
+        has one track; each member of a ``parallel`` its own.
     """
 
     t0_s: float
@@ -105,6 +109,7 @@ class Flow:
     vector: np.ndarray
     frame: str
     path: tuple
+    track: int = 0
 
     @property
     def t1_s(self) -> float:
@@ -423,10 +428,12 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
             t += dt
         return flows, t
     if isinstance(leg, ParallelLeg):
-        flows, t = [], 0.0
+        # Each member is its own drive: renumber the members' tracks so they stay apart
+        # (a member that is itself a parallel keeps its members apart too).
+        flows, t, tracks = [], 0.0, {}
         for i, member in enumerate(leg.legs):
             fl, dt = _member_flows(member, path + ("legs", i), t0, default_profile, r0)
-            flows += fl
+            flows += [replace(f, track=tracks.setdefault((i, f.track), len(tracks))) for f in fl]
             t = max(t, dt)
         return flows, t
     raise TypeError(f"unknown leg {leg!r}")

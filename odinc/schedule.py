@@ -116,16 +116,38 @@ class Schedule:
 
 
 def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.ndarray) -> np.ndarray:
-    """Drive of flow ``flow_index[n]`` at time ``t[n]``: (σ − σ_hold) · V̂, (N,).
+    """Drive of flow ``flow_index[n]`` at time ``t[n]``: (σ − σ_hold) · V̂, (N,); 0 where
+    the index is −1 (no flow of that drive is active then).
 
     One evaluation of the leg's state serves every flow (they share σ and the pose).
     """
     sigma, hold, rot = leg_control_and_hold(model, leg, t)
     push = sigma - hold
-    out = np.empty(t.size)
+    out = np.zeros(t.size)
     for k in sorted_unique(flow_index):
+        if k < 0:
+            continue
         sel = flow_index == k
         out[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
+    return out
+
+
+def _tracks(leg: PlannedLeg) -> list[np.ndarray]:
+    """Flow indices of each drive (track), in time order."""
+    ids = sorted({f.track for f in leg.flows})
+    return [np.array(sorted((k for k, f in enumerate(leg.flows) if f.track == i),
+                            key=lambda k: leg.flows[k].t0_s), dtype=int) for i in ids]
+
+
+def _active_flow(leg: PlannedLeg, members: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Index of the flow of one track active at each time (t0 ≤ t < t1; the track's last
+    flow also at its t1), −1 between and after its flows, (N,)."""
+    out = np.full(t.size, -1)
+    for j, k in enumerate(members):
+        f = leg.flows[k]
+        last = j == members.size - 1
+        inside = (t >= f.t0_s) & ((t <= f.t1_s) if last else (t < f.t1_s))
+        out[inside] = k
     return out
 
 
@@ -168,27 +190,38 @@ def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
 
 
 def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
-    """Sign changes of each flow's drive strictly inside that flow, mission times.
+    """Sign changes of each drive strictly inside the leg, mission times (spec 4.3).
 
-    Each drive is scanned at :data:`ROOT_SCAN_SAMPLES` points; samples within rounding of
-    zero are skipped, so a drive that touches zero without changing sign gives no root.
-    The brackets of all flows are refined together by :func:`_refine_roots`. Roots within
-    ``END_GUARD · T`` of a flow's end, and pairs of roots that close to each other (a touch
-    blurred by rounding), are dropped.
+    A drive belongs to a *track* (:attr:`odinc.planning.Flow.track`): the leg's single flow,
+    or one member of a ``parallel``, whose flows follow each other (a ``sequence``
+    member). Its value is (σ − σ_hold) · V̂ of the flow active at t, and 0 where none is:
+    a member that has ended no longer drives, and its end is no breakpoint unless its
+    drive changes sign there (as between the out and back halves of a sequence, where
+    braking hands over to accelerating). Each drive is scanned at
+    :data:`ROOT_SCAN_SAMPLES` points plus its flow boundaries; samples within rounding of
+    zero are skipped, so a drive that touches zero gives no root. All brackets are
+    refined together by :func:`_refine_roots`; a root at a jump is snapped onto the flow
+    boundary that causes it. Roots within ``END_GUARD · T`` of either end of the leg, and
+    pairs that close to each other (a touch blurred by rounding), are dropped.
 
     Returns
     -------
-    list of (R_k,) arrays, one per flow
+    list of (R_k,) arrays, one per track
     """
-    n_flows = len(leg.flows)
-    grids = [np.linspace(f.t0_s, f.t1_s, ROOT_SCAN_SAMPLES + 1) for f in leg.flows]
-    t = np.concatenate(grids)
-    which = np.repeat(np.arange(n_flows), ROOT_SCAN_SAMPLES + 1)
-    d = _drives(model, leg, t, which)
+    tracks = _tracks(leg)
+    grids, whichs = [], []
+    for members in tracks:
+        bounds = [leg.flows[k].t0_s for k in members] + [leg.flows[k].t1_s for k in members]
+        t = sorted_unique(np.concatenate([np.linspace(leg.t0_s, leg.t1_s, ROOT_SCAN_SAMPLES + 1),
+                                          np.clip(bounds, leg.t0_s, leg.t1_s)]))
+        grids.append(t)
+        whichs.append(_active_flow(leg, members, t))
+    d = _drives(model, leg, np.concatenate(grids), np.concatenate(whichs))
     lo, hi, f_lo, f_hi, owner = [], [], [], [], []
-    for k in range(n_flows):
-        dk = d[which == k]
-        tk = grids[k]
+    start = 0
+    for i, tk in enumerate(grids):
+        dk = d[start:start + tk.size]
+        start += tk.size
         scale = max(float(np.max(np.abs(dk))), 1e-300)
         idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
         if idx.size < 2:
@@ -199,38 +232,54 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
         hi.append(tk[idx[change + 1]])
         f_lo.append(dk[idx[change]])
         f_hi.append(dk[idx[change + 1]])
-        owner.append(np.full(change.size, k))
-    out = [np.empty(0) for _ in range(n_flows)]
+        owner.append(np.full(change.size, i))
+    out = [np.empty(0) for _ in tracks]
     if not lo or sum(a.size for a in lo) == 0:
         return out
     owner_all = np.concatenate(owner)
-    roots = _refine_roots(lambda x: _drives(model, leg, x, owner_all), np.concatenate(lo),
-                          np.concatenate(hi), np.concatenate(f_lo), np.concatenate(f_hi))
-    for k, f in enumerate(leg.flows):
-        r = np.sort(roots[owner_all == k])
-        guard = END_GUARD * f.duration_s
-        r = r[(r - f.t0_s > guard) & (f.t1_s - r > guard)]
+
+    def drive_at(x):
+        which = np.empty(x.size, dtype=int)
+        for i, members in enumerate(tracks):
+            sel = owner_all == i
+            which[sel] = _active_flow(leg, members, x[sel])
+        return _drives(model, leg, x, which)
+
+    lo_all, hi_all = np.concatenate(lo), np.concatenate(hi)
+    roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi))
+    guard = END_GUARD * leg.duration_s
+    for i, members in enumerate(tracks):
+        sel = owner_all == i
+        r, a, b = roots[sel], lo_all[sel], hi_all[sel]
+        # A jump at a flow boundary inside the bracket is the switch: put it there exactly.
+        # Where the drive is zero between flows, the switch is where the earlier flow ended.
+        bounds = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
+        for j in range(r.size):
+            inside = bounds[(bounds >= a[j]) & (bounds <= b[j])]
+            if inside.size:
+                r[j] = inside[np.argmin(np.abs(inside - r[j]))] if np.min(
+                    np.abs(inside - r[j])) <= 1e3 * ROOT_TOL_S else r[j]
+                if _active_flow(leg, members, r[j:j + 1])[0] < 0:
+                    r[j] = inside.min()
+        r = np.sort(r)
+        r = r[(r - leg.t0_s > guard) & (leg.t1_s - r > guard)]
         if r.size > 1:
             close = np.flatnonzero(np.diff(r) <= guard)
             drop = np.zeros(r.size, dtype=bool)
             drop[close] = True
             drop[close + 1] = True
             r = r[~drop]
-        out[k] = r
+        out[i] = r
     return out
 
 
 def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
-    """Leg start, flow ends, drive sign changes and leg end, sorted and unique, (B,)."""
+    """Leg start, drive sign changes strictly inside, and leg end, sorted, (B,) (spec 4.3)."""
     points = [leg.t0_s, leg.t1_s]
-    for f in leg.flows:
-        points += [f.t0_s, f.t1_s]
     if leg.settle_rotation is None and leg.flows:
         for r in drive_roots(model, leg):
             points += list(r)
     pts = sorted_unique(np.array(points))
-    # Merge points closer than the root tolerance (a flow end equal to the leg end
-    # computed through a different sum of durations).
     keep = np.concatenate([[True], np.diff(pts) > 1e-9])
     pts = pts[keep]
     pts[-1] = leg.t1_s
@@ -240,14 +289,24 @@ def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
 def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
     """Interval means of σ between the leg's breakpoints (Eq. 18)."""
     bps = leg_breakpoints(model, leg)
+    # σ jumps where a flow starts or ends (the time law's s̈ does), and a plateau may span
+    # such an instant (a parallel member that ends without its drive changing sign), so the
+    # quadrature runs on the pieces between breakpoints and flow boundaries.
+    cuts = sorted_unique(np.concatenate([bps, [f.t0_s for f in leg.flows], [f.t1_s for f in leg.flows]]))
+    cuts = cuts[(cuts >= bps[0]) & (cuts <= bps[-1])]
+    cuts = cuts[np.concatenate([[True], np.diff(cuts) > 1e-12])]
     x, w = _gauss_legendre(QUADRATURE_NODES)
-    a, b = bps[:-1], bps[1:]
+    a, b = cuts[:-1], cuts[1:]
     half = 0.5 * (b - a)
     nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
     sigma, _, _ = leg_control_and_hold(model, leg, nodes.ravel())
-    sigma = sigma.reshape(6, a.size, x.size)
-    means = 0.5 * np.einsum("ikn,n->ik", sigma, w)  # ∫ over [a, b] / (b − a)
-    return [Plateau(float(a[k]), float(b[k]), means[:, k].copy(), leg.index) for k in range(a.size)]
+    integrals = np.einsum("ikn,n->ik", sigma.reshape(6, a.size, x.size), w) * half  # ∫ over [a, b]
+    owner = np.clip(np.searchsorted(bps, 0.5 * (a + b)) - 1, 0, bps.size - 2)
+    plateaus = []
+    for k in range(bps.size - 1):
+        impulse = integrals[:, owner == k].sum(axis=1)
+        plateaus.append(Plateau(float(bps[k]), float(bps[k + 1]), impulse / (bps[k + 1] - bps[k]), leg.index))
+    return plateaus
 
 
 def discretise(

@@ -62,12 +62,13 @@ def test_quintic_drive_without_drag_switches_at_half_time():
 
 
 class _FakeFlow:
-    t0_s, t1_s, duration_s = 0.0, 10.0, 10.0
+    t0_s, t1_s, duration_s, track = 0.0, 10.0, 10.0, 0
 
 
 class _FakeLeg:
     flows = (_FakeFlow(),)
     settle_rotation = None
+    t0_s, t1_s, duration_s = 0.0, 10.0, 10.0
 
 
 @pytest.mark.parametrize(
@@ -114,3 +115,38 @@ def test_parallel_members_have_their_own_drives():
     lone = compile_mission(mission([{"kind": "translate", "delta_m": [0, 0, 2.5], "duration_s": 5.3}],
                                    restoring="ignore")).breakpoints_s[1]
     assert np.min(np.abs(c.breakpoints_s - lone)) < 1e-9
+
+
+def test_a_parallel_member_that_ends_gives_no_breakpoint():
+    """Spec 4.3: breakpoints are the leg's ends and drive sign changes only. A 30 deg yaw over
+    10 s beside a 5 m surge over 30 s: the yaw drive brakes to rest at 10 s and is zero
+    after (no sign change), so there are three plateaus (surge switch, yaw switch) and the
+    mission lasts 30 + 4 x 0.9 s; the impulse over the plateau that spans 10 s is still
+    kept (quadrature split at the member's end)."""
+    from scipy.integrate import quad
+
+    from odinc.controls import leg_control
+
+    c = compile_mission(mission([{"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 30},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 10}]}]))
+    bps = c.breakpoints_s
+    assert bps.size == 4 and not np.any(np.abs(bps - 10.0) < 1e-6)
+    assert c.schedule.duration_s == pytest.approx(30 + 4 * 0.9)
+    leg = c.plan.legs[0]
+    p = next(q for q in c.schedule.plateaus if q.t0_s < 10.0 < q.t1_s)
+    for k in (0, 5):
+        pieces = [quad(lambda t: leg_control(c.model, leg, np.array([t]))[k, 0], a, b,
+                       epsabs=1e-11, limit=200)[0] for a, b in ((p.t0_s, 10.0), (10.0, p.t1_s))]
+        assert abs(p.wrench[k] * p.duration_s - sum(pieces)) < 1e-7 * NEWTON
+
+
+def test_sequence_inside_parallel_switches_at_the_reversal():
+    """The surge out-and-back member brakes (+X) until 2.65 s and accelerates (+X, now along
+    +x) after: its drive changes sign at the reversal, which is a breakpoint, exactly."""
+    c = compile_mission(mission([{"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [0, 0, 2.5], "duration_s": 5.3},
+        {"kind": "sequence", "legs": [
+            {"kind": "translate", "delta_m": [-0.5, 0, 0], "duration_s": 2.65},
+            {"kind": "translate", "delta_m": [0.5, 0, 0], "duration_s": 2.65}]}]}]))
+    assert np.any(c.breakpoints_s == 2.65)

@@ -8,7 +8,7 @@
 #
 # Where odinc differs from Table 4 and why: the translation's plateaus. odinc keeps the
 # pitch moment M = -2.91 N m (as Table 4 does) and moves along earth x, so the body
-# velocity points along (-cos 20, 0, -sin 20) deg: a surge and a heave part. With Table 1's
+# velocity points along (-cos 20, 0, +sin 20) = (-0.940, 0, 0.342): a surge and a heave part. With Table 1's
 # masses and D = 231 kg/m on both axes odinc gets (-8.53, 0, 2.66, 0, -2.91, 0) then
 # (3.87, 0, -0.39, 0, -2.91, 0) N; Table 4's (-10.7, 0, 7.6, ...) and (4.6, 0, 2.02, ...)
 # come from drag values the paper does not publish. The drive switches at 24.74 s of the
