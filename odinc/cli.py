@@ -69,14 +69,14 @@ def _fail(exc: OdincError) -> None:
     raise typer.Exit(exc.exit_code)
 
 
-def _load_and_compile(path: Path):
+def _load_and_compile(path: Path, *, coverage: bool = True):
     """Load, validate and compile one mission; errors come back located in the file."""
     from .mission import load_mission
     from .pipeline import compile_mission
 
     loaded = load_mission(path)
     try:
-        compiled = compile_mission(loaded.mission)
+        compiled = compile_mission(loaded.mission, coverage=coverage)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
@@ -123,7 +123,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
         infeasible: list[str] = []
         for path in missions:
             try:
-                loaded, compiled = _load_and_compile(path)
+                loaded, compiled = _load_and_compile(path, coverage=False)
             except MissionError as exc:
                 problems += [str(p) for p in exc.problems]
                 continue
@@ -170,7 +170,7 @@ def table(
         from .output import num, paper_table, schedule_csv, to_json
         from .report import knots_json
 
-        loaded, compiled = _load_and_compile(mission)
+        loaded, compiled = _load_and_compile(mission, coverage=False)
         sched = compiled.schedule
         if thrusters or voltages:
             _thruster_table(loaded, compiled, format, thrusters, voltages)

@@ -139,7 +139,7 @@ class CompiledMission:
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
 
 
-def compile_mission(mission: Mission) -> CompiledMission:
+def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -155,6 +155,12 @@ def compile_mission(mission: Mission) -> CompiledMission:
         When the working thrusters cannot produce a wrench the mission needs (failed
         thrusters; the lost degrees of freedom and the legs are named), or no duration
         satisfies an ``auto`` leg.
+
+    Parameters
+    ----------
+    coverage : bool
+        Measure the camera's coverage of the bulb (``survey``); commands that do not report
+        it skip the cost (clearance is checked either way).
     """
     model = vehicle_model(mission)
     layout = thruster_layout(mission)
@@ -172,9 +178,14 @@ def compile_mission(mission: Mission) -> CompiledMission:
             f"most {MAX_SAMPLES / plan.duration_s:g} Hz")))
     survey = None
     if mission.bulb is not None or mission.camera is not None:
-        from .survey import survey_report  # only surveys need the geometry kernel
+        from .survey import check_clearance, survey_report, survey_setup  # surveys only
 
-        survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
+        if coverage:
+            survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
+        else:  # clearance is validation and always runs; coverage only when it is reported
+            setup = survey_setup(mission)
+            if setup is not None:
+                check_clearance(setup, plan)
     schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
     check_reachable(layout, plan, schedule)
     thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)

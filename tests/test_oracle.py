@@ -125,3 +125,24 @@ def test_oracle_detects_a_wrong_model():
     _, y = fly_continuous(c, model_flown=heavier)
     _, final_plan = c.plan.legs[-1].end_pose()
     assert np.linalg.norm(y[:3, -1] - final_plan) > 1 * MM
+
+
+def test_coriolis_in_closed_form_on_a_screw():
+    """An anchor for the physics that the flight oracle cannot see (it shares the model).
+
+    Twist (L, 0, 0 | 0, 0, psi) in T with the cubic law, no restoring: at mid-leg s'' = 0
+    and s' = 1.5/T, so u = 1.5 L/T, r = 1.5 psi/T, and Eq. 15 leaves
+    sigma = (D1 u^2, m1 u r, 0, 0, 0, D6 r^2): the sway force m1 u r is the Coriolis term
+    Omega x M nu = (0, 0, r) x (m1 u, 0, 0) = (0, m1 u r, 0)."""
+    import math
+
+    from odinc.controls import leg_control
+
+    length, psi, duration = 3.0, math.radians(90.0), 20.0
+    c = compile_mission(mission([{"kind": "twist", "linear_m": [length, 0, 0],
+                                  "angular_deg": [0, 0, 90], "duration_s": duration}],
+                                restoring="ignore"))
+    sigma = leg_control(c.model, c.plan.legs[0], np.array([duration / 2]))[:, 0]
+    u, r = 1.5 * length / duration, 1.5 * psi / duration
+    m1 = 123.8 + 70.0
+    np.testing.assert_allclose(sigma, [231 * u * u, m1 * u * r, 0, 0, 0, 3.0 * r * r], atol=1e-9)

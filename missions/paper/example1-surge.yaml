@@ -1,7 +1,7 @@
 # Example 1 of the paper (Section 3, Eqs. 16-19, Table 2): a 5 m pure surge in 30 s.
 #
 # Reproduces Table 2: knots 0, 0.9, 25.95, 26.85, 31.8, 32.7 s with X = 9.98 N, then
-# -3.85 N (Table 2 prints -3.84, the text -3.85; the breakpoint is the root of Eq. 17 at
+# -3.85 N (the paper rounds it to -3.84; the breakpoint is the root of Eq. 17 at
 # 25.05 s).
 #
 # Eq. 17 is computed with m1 = 196 kg and without gravity or buoyancy, so this file
