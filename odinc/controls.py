@@ -29,11 +29,7 @@ def leg_control(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray) -> np.nda
     (6, N)
         Body-frame wrench (X, Y, Z, K, M, N), N and N·m.
     """
-    t = np.atleast_1d(np.asarray(t_s, dtype=float))
-    if leg.settle_rotation is not None:
-        return np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), t.size, axis=1)
-    rot, _, vel, acc = leg.state(t)
-    return inverse_dynamics(model, rot, vel, acc)
+    return leg_control_and_hold(model, leg, t_s)[0]
 
 
 def leg_control_and_hold(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray):

@@ -233,8 +233,11 @@ class PlannedLeg:
         return rot, pos, vel, acc
 
     def end_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """(rotation (3, 3), position (3,)) at the end of the leg."""
+        """(rotation (3, 3), position (3,)) at the end of the leg; a ``settle`` ends exactly
+        at its target attitude (not at the flow's end, which equals it up to rounding)."""
         rot, pos, _, _ = self.state(np.array([self.t1_s]))
+        if self.settle_rotation is not None:
+            return self.settle_rotation, pos[:, 0]
         return rot[:, :, 0], pos[:, 0]
 
     def drive_direction(self, flow_index: int, rotation: np.ndarray) -> np.ndarray:
@@ -549,8 +552,6 @@ def plan_mission(mission: Mission) -> Plan:
         planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
         legs.append(planned)
         rot, pos = planned.end_pose()
-        if planned.settle_rotation is not None:
-            rot = planned.settle_rotation
         t += planned.duration_s
 
     for i, leg in enumerate(mission.legs):

@@ -29,8 +29,6 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     bps = compiled.breakpoints_s
     for leg in compiled.plan.legs:
         end_rot, end_pos = leg.end_pose()
-        if leg.settle_rotation is not None:
-            end_rot = leg.settle_rotation
         inside = bps[(bps >= leg.t0_s - 1e-9) & (bps <= leg.t1_s + 1e-9)]
         out.append(
             {

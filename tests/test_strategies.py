@@ -21,8 +21,6 @@ from conftest import DEG, MM, NEWTON, SECOND
 def _final_pose(compiled):
     leg = compiled.plan.legs[-1]
     rot, pos = leg.end_pose()
-    if leg.settle_rotation is not None:
-        rot = leg.settle_rotation
     return pos, np.degrees(euler_from_rotation(rot))
 
 

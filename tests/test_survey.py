@@ -142,8 +142,6 @@ def test_full_survey_poses_and_transects(full_survey):
     plan = full_survey.plan
     for prev, leg in zip(plan.legs, plan.legs[1:]):
         rot, pos = prev.end_pose()
-        if prev.settle_rotation is not None:
-            rot = prev.settle_rotation
         np.testing.assert_allclose(leg.start_position_m, pos, atol=1e-9 * MM)
         np.testing.assert_allclose(leg.start_rotation, rot, atol=1e-9)
     bulb = full_survey.survey.setup.bulb
