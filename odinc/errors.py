@@ -63,7 +63,7 @@ class Problem:
     line: int | None = None
     column: int | None = None
 
-    def located(self, file: str, line: int | None, column: int | None) -> "Problem":
+    def located(self, file: str, line: int | None, column: int | None) -> Problem:
         return replace(self, file=file, line=line, column=column)
 
     def __str__(self) -> str:
@@ -92,7 +92,7 @@ class MissionError(OdincError, ValueError):
         self.problems: list[Problem] = list(problems)
         super().__init__("\n".join(str(p) for p in self.problems))
 
-    def located(self, locate) -> "MissionError":
+    def located(self, locate) -> MissionError:
         """A copy whose problems carry positions from ``locate(path) -> (file, line, col)``."""
         return MissionError([p if p.file else p.located(*locate(p.path)) for p in self.problems])
 

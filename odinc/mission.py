@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import itertools
 import math
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import (
@@ -161,7 +162,7 @@ class VehicleSpec(_Strict):
     cb_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)] | None = None
 
     @model_validator(mode="after")
-    def _complete(self) -> "VehicleSpec":
+    def _complete(self) -> VehicleSpec:
         if self.preset is None:
             missing = [k for k in VEHICLE_FIELDS if getattr(self, k) is None]
             if missing:
@@ -197,7 +198,7 @@ class CurveSpec(_Strict):
     thrust_n: list[_bounded(-1e5, 1e5)] = Field(min_length=2, max_length=64)
 
     @model_validator(mode="after")
-    def _shape(self) -> "CurveSpec":
+    def _shape(self) -> CurveSpec:
         v, f = self.voltage_v, self.thrust_n
         if len(v) != len(f):
             raise PydanticCustomError(
@@ -205,9 +206,9 @@ class CurveSpec(_Strict):
                 "voltage_v has {nv} points but thrust_n has {nf}: give one thrust per voltage",
                 {"nv": len(v), "nf": len(f)},
             )
-        if any(b <= a for a, b in zip(v, v[1:])):
+        if any(b <= a for a, b in itertools.pairwise(v)):
             raise PydanticCustomError("curve_order", "voltage_v must be strictly increasing", {})
-        if any(b < a for a, b in zip(f, f[1:])):
+        if any(b < a for a, b in itertools.pairwise(f)):
             raise PydanticCustomError(
                 "curve_order", "thrust_n must be non-decreasing (a flat part is a dead band)", {}
             )
@@ -258,7 +259,7 @@ class ThrustersSpec(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _consistent(self) -> "ThrustersSpec":
+    def _consistent(self) -> ThrustersSpec:
         if self.preset is None and self.units is None:
             raise PydanticCustomError(
                 "thrusters_empty",
@@ -333,7 +334,7 @@ class TranslateLeg(_Leg):
         return (("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> "TranslateLeg":
+    def _rate(self) -> TranslateLeg:
         self._check_rates()
         return self
 
@@ -372,7 +373,7 @@ class RotateLeg(_Leg):
         return (("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> "RotateLeg":
+    def _rate(self) -> RotateLeg:
         self._check_rates()
         return self
 
@@ -394,7 +395,7 @@ class TwistLeg(_Leg):
                 ("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
     @model_validator(mode="after")
-    def _rate(self) -> "TwistLeg":
+    def _rate(self) -> TwistLeg:
         self._check_rates()
         return self
 
@@ -421,7 +422,7 @@ class SettleLeg(_Leg):
 
 class ParallelLeg(_Leg):
     kind: Literal["parallel"]
-    legs: list["Leg"] = Field(min_length=1, max_length=64)
+    legs: list[Leg] = Field(min_length=1, max_length=64)
 
     @model_validator(mode="after")
     def _no_auto_members(self) -> ParallelLeg:
@@ -438,7 +439,7 @@ class ParallelLeg(_Leg):
 
 class SequenceLeg(_Leg):
     kind: Literal["sequence"]
-    legs: list["Leg"] = Field(min_length=1, max_length=1000)
+    legs: list[Leg] = Field(min_length=1, max_length=1000)
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
@@ -557,20 +558,7 @@ def _leg_kind(data: Any) -> str | None:
 
 
 Leg = Annotated[
-    Union[
-        Annotated[TranslateLeg, Tag("translate")],
-        Annotated[RotateLeg, Tag("rotate")],
-        Annotated[TwistLeg, Tag("twist")],
-        Annotated[HoldLeg, Tag("hold")],
-        Annotated[SettleLeg, Tag("settle")],
-        Annotated[ParallelLeg, Tag("parallel")],
-        Annotated[SequenceLeg, Tag("sequence")],
-        Annotated[FrontArcLeg, Tag("front-arc")],
-        Annotated[PassLeg, Tag("top-pass")],
-        Annotated[PassLeg, Tag("bottom-pass")],
-        Annotated[SideTransectsLeg, Tag("side-transects")],
-        Annotated[BulbSurveyLeg, Tag("bulb-survey")],
-    ],
+    Annotated[TranslateLeg, Tag("translate")] | Annotated[RotateLeg, Tag("rotate")] | Annotated[TwistLeg, Tag("twist")] | Annotated[HoldLeg, Tag("hold")] | Annotated[SettleLeg, Tag("settle")] | Annotated[ParallelLeg, Tag("parallel")] | Annotated[SequenceLeg, Tag("sequence")] | Annotated[FrontArcLeg, Tag("front-arc")] | Annotated[PassLeg, Tag("top-pass")] | Annotated[PassLeg, Tag("bottom-pass")] | Annotated[SideTransectsLeg, Tag("side-transects")] | Annotated[BulbSurveyLeg, Tag("bulb-survey")],
     Discriminator(
         _leg_kind,
         custom_error_type="leg_kind",
@@ -623,7 +611,7 @@ class BulbSpec(_Strict):
         return _preset_shorthand(data, BULB_PRESET_NAMES, "bulb")
 
     @model_validator(mode="after")
-    def _complete(self) -> "BulbSpec":
+    def _complete(self) -> BulbSpec:
         if self.preset is None:
             missing = [k for k in BULB_FIELDS if getattr(self, k) is None]
             if missing:
@@ -762,7 +750,7 @@ class Mission(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _size(self) -> "Mission":
+    def _size(self) -> Mission:
         total = sum(_leg_duration(leg) for leg in self.legs)
         if total > MAX_DURATION_S:
             raise PydanticCustomError(
@@ -1108,10 +1096,7 @@ def _data_path(loc: tuple, data: Any) -> tuple:
     out: list = []
     node = data
     for part in loc:
-        if isinstance(node, dict) and part in node:
-            out.append(part)
-            node = node[part]
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+        if isinstance(node, dict) and part in node or isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
             out.append(part)
             node = node[part]
         elif isinstance(node, dict) and isinstance(part, str) and part in LEG_KINDS + ("function-after",):

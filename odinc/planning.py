@@ -22,6 +22,7 @@ Shapes follow :mod:`odinc.kinematics`; times are mission times in seconds.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -328,7 +329,7 @@ def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: 
     cuts = sorted({t0, t1, *(f.t0_s for f in flows), *(f.t1_s for f in flows)})
     pieces = []
     y = np.concatenate([p0, rotation_to_quaternion(r0)])
-    for a, b in zip(cuts, cuts[1:]):
+    for a, b in itertools.pairwise(cuts):
         if b - a <= 0.0:
             continue
         sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)

@@ -8,12 +8,11 @@ import subprocess
 import sys
 
 import numpy as np
+from conftest import PAPER
 from typer.testing import CliRunner
 
 from odinc import __version__
 from odinc.cli import app
-
-from conftest import PAPER
 
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
@@ -76,9 +75,9 @@ def test_check_and_schema():
 
 def test_python_dash_m_and_bad_option_exit_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1, "--format", "xml"],
-                       capture_output=True, text=True)
+                       capture_output=True, text=True, check=False)
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "odinc", "table", EX1], capture_output=True, text=True, check=False)
     assert r.returncode == 0 and "25.95" in r.stdout
 
 

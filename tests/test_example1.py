@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import NEWTON, SECOND, mission
 
 from odinc.controls import leg_control
 from odinc.pipeline import compile_mission
-
-from conftest import NEWTON, SECOND, mission
 
 
 def eq17(t):
@@ -18,8 +17,9 @@ def eq17(t):
 
 @pytest.fixture(scope="module")
 def compiled():
-    from odinc.mission import load_mission
     from conftest import PAPER
+
+    from odinc.mission import load_mission
 
     return compile_mission(load_mission(PAPER / "example1-surge.yaml").mission)
 

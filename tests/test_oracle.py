@@ -10,16 +10,17 @@ restoring compensation together.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+from conftest import DEG, MM, mission
 from scipy.integrate import solve_ivp
 
 from odinc.controls import mission_control
 from odinc.dynamics import forward_dynamics
 from odinc.kinematics import quaternion_to_rotation, rotation_to_quaternion
 from odinc.pipeline import compile_mission
-
-from conftest import DEG, MM, mission
 
 
 def _rhs(model, plan, model_flown=None):
@@ -50,7 +51,7 @@ def fly_continuous(compiled, samples_per_piece: int = 40, model_flown=None):
     first = plan.legs[0]
     y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation), np.zeros(6)])
     ts, ys = [], []
-    for a, b in zip(cuts, cuts[1:]):
+    for a, b in itertools.pairwise(cuts):
         if b - a < 1e-12:
             continue
         # Evaluate the control just inside the piece so a jump at `a` is taken from the right.

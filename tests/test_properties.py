@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from conftest import NEWTON, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -21,8 +22,6 @@ from odinc.kinematics import (
 )
 from odinc.pipeline import compile_mission
 from odinc.planning import time_law
-
-from conftest import NEWTON, mission
 
 SLOW = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
@@ -109,7 +108,7 @@ def test_each_plateau_keeps_its_intervals_impulse(legs, pitch):
     for p in c.schedule.plateaus:
         leg = c.plan.legs[p.leg_index]
         for k in range(6):
-            val, _ = quad(lambda t: leg_control(c.model, leg, np.array([t]))[k, 0], p.t0_s, p.t1_s,
+            val, _ = quad(lambda t, k=k, leg=leg: leg_control(c.model, leg, np.array([t]))[k, 0], p.t0_s, p.t1_s,
                           epsabs=1e-10, epsrel=1e-10, limit=200)
             assert abs(p.wrench[k] * p.duration_s - val) < 1e-6 * NEWTON
 

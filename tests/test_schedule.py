@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import NEWTON, SECOND, mission
 
 from odinc.errors import MissionError
 from odinc.pipeline import compile_mission
 from odinc.schedule import _refine_roots
-
-from conftest import NEWTON, SECOND, mission
 
 
 def test_insert_knots_formula():
@@ -136,7 +135,7 @@ def test_a_parallel_member_that_ends_gives_no_breakpoint():
     leg = c.plan.legs[0]
     p = next(q for q in c.schedule.plateaus if q.t0_s < 10.0 < q.t1_s)
     for k in (0, 5):
-        pieces = [quad(lambda t: leg_control(c.model, leg, np.array([t]))[k, 0], a, b,
+        pieces = [quad(lambda t, k=k: leg_control(c.model, leg, np.array([t]))[k, 0], a, b,
                        epsabs=1e-11, limit=200)[0] for a, b in ((p.t0_s, 10.0), (10.0, p.t1_s))]
         assert abs(p.wrench[k] * p.duration_s - sum(pieces)) < 1e-7 * NEWTON
 

@@ -11,11 +11,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DEG, MM, NEWTON, SECOND
 
 from odinc.kinematics import euler_from_rotation
 from odinc.pipeline import compile_mission
-
-from conftest import DEG, MM, NEWTON, SECOND
 
 
 def _final_pose(compiled):

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from conftest import DEG, MM, PAPER, ROOT, SECOND
 from typer.testing import CliRunner
 
 from odinc.bulb import pool_scale_bulb
@@ -22,8 +23,6 @@ from odinc.mission import Mission, load_mission
 from odinc.pipeline import compile_mission
 from odinc.presets import ODIN_RADIUS_M
 from odinc.survey import POSE_STEP_S, sample_poses
-
-from conftest import DEG, MM, PAPER, ROOT, SECOND
 
 BULB = ROOT / "missions" / "bulb"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
