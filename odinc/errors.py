@@ -63,7 +63,7 @@ class Problem:
     line: int | None = None
     column: int | None = None
 
-    def located(self, file: str, line: int | None, column: int | None) -> "Problem":
+    def located(self, file: str, line: int | None, column: int | None) -> Problem:
         return replace(self, file=file, line=line, column=column)
 
     def __str__(self) -> str:
@@ -92,7 +92,7 @@ class MissionError(OdincError, ValueError):
         self.problems: list[Problem] = list(problems)
         super().__init__("\n".join(str(p) for p in self.problems))
 
-    def located(self, locate) -> "MissionError":
+    def located(self, locate) -> MissionError:
         """A copy whose problems carry positions from ``locate(path) -> (file, line, col)``."""
         return MissionError([p if p.file else p.located(*locate(p.path)) for p in self.problems])
 
@@ -108,9 +108,11 @@ class InfeasibleError(OdincError, RuntimeError):
         self.details = list(details or [])
         super().__init__(message)
 
-    def located(self, file: str, locate) -> InfeasibleError:
-        """A copy whose message starts with ``file`` and whose Problem details carry
-        positions from ``locate(path) -> (file, line, col)``."""
+    def located(self, file: str, locate, path: tuple = ("legs",)) -> InfeasibleError:
+        """A copy whose message is located at ``path`` in ``file`` (``FILE:LINE:COL: legs:
+        ...``, like every error line) and whose Problem details carry positions from
+        ``locate(path) -> (file, line, col)``."""
         details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d
                    for d in self.details]
-        return InfeasibleError(f"{file}: {self}", details)
+        _, line, col = locate(path)
+        return InfeasibleError(f"{file}:{line or 1}:{col or 1}: {format_path(path)}: {self}", details)

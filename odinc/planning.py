@@ -22,8 +22,9 @@ Shapes follow :mod:`odinc.kinematics`; times are mission times in seconds.
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -97,6 +98,10 @@ class Flow:
     frame : {"body", "earth"}
     path : tuple
         Where the flow comes from in the mission file.
+    track : int
+        The drive this flow belongs to (spec 4.2: a ``parallel`` member has its own drive):
+        flows of one track follow each other in time and never overlap. A primitive leg
+        has one track; each member of a ``parallel`` its own.
     """
 
     t0_s: float
@@ -105,6 +110,7 @@ class Flow:
     vector: np.ndarray
     frame: str
     path: tuple
+    track: int = 0
 
     @property
     def t1_s(self) -> float:
@@ -228,8 +234,11 @@ class PlannedLeg:
         return rot, pos, vel, acc
 
     def end_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """(rotation (3, 3), position (3,)) at the end of the leg."""
+        """(rotation (3, 3), position (3,)) at the end of the leg; a ``settle`` ends exactly
+        at its target attitude (not at the flow's end, which equals it up to rounding)."""
         rot, pos, _, _ = self.state(np.array([self.t1_s]))
+        if self.settle_rotation is not None:
+            return self.settle_rotation, pos[:, 0]
         return rot[:, :, 0], pos[:, 0]
 
     def drive_direction(self, flow_index: int, rotation: np.ndarray) -> np.ndarray:
@@ -320,7 +329,7 @@ def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: 
     cuts = sorted({t0, t1, *(f.t0_s for f in flows), *(f.t1_s for f in flows)})
     pieces = []
     y = np.concatenate([p0, rotation_to_quaternion(r0)])
-    for a, b in zip(cuts, cuts[1:]):
+    for a, b in itertools.pairwise(cuts):
         if b - a <= 0.0:
             continue
         sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
@@ -423,10 +432,12 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
             t += dt
         return flows, t
     if isinstance(leg, ParallelLeg):
-        flows, t = [], 0.0
+        # Each member is its own drive: renumber the members' tracks so they stay apart
+        # (a member that is itself a parallel keeps its members apart too).
+        flows, t, tracks = [], 0.0, {}
         for i, member in enumerate(leg.legs):
             fl, dt = _member_flows(member, path + ("legs", i), t0, default_profile, r0)
-            flows += fl
+            flows += [replace(f, track=tracks.setdefault((i, f.track), len(tracks))) for f in fl]
             t = max(t, dt)
         return flows, t
     raise TypeError(f"unknown leg {leg!r}")
@@ -444,7 +455,21 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
                 "section: add one (a preset: full_scale | pool_scale, or a mapping with radius_m, "
                 "length_m, nose_m, heading_deg)")))
         survey.append(setup)
-    return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
+    from pydantic import ValidationError
+
+    try:
+        return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
+    except ValidationError as exc:
+        # A primitive leg derived from this one breaks a limit (too fast, too long): say so
+        # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
+        from .mission import _message
+
+        raise MissionError([
+            Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
+                    f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
+                    f"{_message(err)}); change the timing keys of this leg")
+            for err in exc.errors(include_url=False)
+        ]) from None
 
 
 def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
@@ -528,8 +553,6 @@ def plan_mission(mission: Mission) -> Plan:
         planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
         legs.append(planned)
         rot, pos = planned.end_pose()
-        if planned.settle_rotation is not None:
-            rot = planned.settle_rotation
         t += planned.duration_s
 
     for i, leg in enumerate(mission.legs):

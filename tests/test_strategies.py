@@ -11,18 +11,15 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DEG, MM, NEWTON, SECOND
 
 from odinc.kinematics import euler_from_rotation
 from odinc.pipeline import compile_mission
-
-from conftest import DEG, MM, NEWTON, SECOND
 
 
 def _final_pose(compiled):
     leg = compiled.plan.legs[-1]
     rot, pos = leg.end_pose()
-    if leg.settle_rotation is not None:
-        rot = leg.settle_rotation
     return pos, np.degrees(euler_from_rotation(rot))
 
 
