@@ -100,8 +100,8 @@ def in_process(repeat: int) -> None:
     from odinc.mission import load_mission
     from odinc.pipeline import compile_mission
     from odinc.simreport import flight_json, flight_text
-    from odinc.simulation import fly, mission_controls, sample_times, start_pose
     from odinc.simulate import simulate
+    from odinc.simulation import fly, mission_controls, sample_times, start_pose
 
     loaded = load_mission(MISSION)
     compiled = compile_mission(loaded.mission)

@@ -370,7 +370,9 @@ def _numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list
 
 
 def _finite(x: float) -> bool:
-    return x == x and abs(x) != float("inf")
+    import math
+
+    return math.isfinite(x)
 
 
 def _check_range(option: str, value: float, lo: float, hi: float, unit: str = "", *, lo_open=False) -> float:
@@ -453,19 +455,19 @@ def simulate_(
         "schedule (knots, linear in between); thrusters: the voltage rows of NAME.thrusters.csv "
         "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")] = ReportFormat.text,
-    plot: Annotated[Optional[Path], typer.Option(
+    plot: Annotated[Path | None, typer.Option(
         "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
         "the 5-95 % envelope).", show_default=False)] = None,
-    plot_controls: Annotated[Optional[str], typer.Option(
+    plot_controls: Annotated[str | None, typer.Option(
         "--plot-controls", help="Control components for the plot's first column, e.g. X,Z,M "
         "(default: the three with the largest peak).", show_default=False)] = None,
-    csv_file: Annotated[Optional[Path], typer.Option(
+    csv_file: Annotated[Path | None, typer.Option(
         "--csv", help="Write the planned and simulated time series (10 Hz, knots, leg ends) "
         "and the applied control.", show_default=False)] = None,
-    tolerance_m: Annotated[Optional[float], typer.Option(
+    tolerance_m: Annotated[float | None, typer.Option(
         "--tolerance-m", help="Exit 1 when the final position error exceeds this (with "
         "--monte-carlo: its 95th percentile).", show_default=False)] = None,
-    tolerance_deg: Annotated[Optional[float], typer.Option(
+    tolerance_deg: Annotated[float | None, typer.Option(
         "--tolerance-deg", help="Exit 1 when the final attitude error exceeds this (with "
         "--monte-carlo: its 95th percentile).", show_default=False)] = None,
     drag_scale: Annotated[str, typer.Option(
@@ -475,15 +477,15 @@ def simulate_(
         "(Mf_u,v,w, Jf_p,q,r).")] = "1",
     yaw_offset_deg: Annotated[float, typer.Option(
         "--yaw-offset-deg", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
-    current_m_s: Annotated[Optional[str], typer.Option(
+    current_m_s: Annotated[str | None, typer.Option(
         "--current-m-s", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
         "the velocity relative to the water.", show_default=False)] = None,
-    yaw_pd: Annotated[Optional[str], typer.Option(
+    yaw_pd: Annotated[str | None, typer.Option(
         "--yaw-pd", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
         show_default=False)] = None,
-    monte_carlo: Annotated[Optional[int], typer.Option(
+    monte_carlo: Annotated[int | None, typer.Option(
         "--monte-carlo", help=_MC_HELP, show_default=False)] = None,
-    seed: Annotated[Optional[int], typer.Option(
+    seed: Annotated[int | None, typer.Option(
         "--seed", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
         show_default=False)] = None,
     mc_drag_sd: Annotated[float, typer.Option("--mc-drag-sd", help="Sd of the log of each drag factor.")] = 0.2,
@@ -492,7 +494,7 @@ def simulate_(
     mc_yaw_sd_deg: Annotated[float, typer.Option("--mc-yaw-sd-deg", help="Sd of the initial yaw, deg.")] = 3.0,
     mc_current_sd_m_s: Annotated[float, typer.Option(
         "--mc-current-sd-m-s", help="Sd of each horizontal current component, m/s.")] = 0.05,
-    mc_csv: Annotated[Optional[Path], typer.Option(
+    mc_csv: Annotated[Path | None, typer.Option(
         "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
         "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
@@ -613,7 +615,6 @@ def simulate_(
         data = flight_json(flight, name, DEFAULT_TOLERANCE)
         if monte_carlo is not None:
             from .simreport import monte_carlo_json
-
             from .simulation import MONTE_CARLO_TOLERANCE
 
             data["monte_carlo"] = monte_carlo_json(result, MONTE_CARLO_TOLERANCE)

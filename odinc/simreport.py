@@ -161,12 +161,12 @@ def flight_text(flight: Flight, name: str) -> str:
         "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
         row("planned", planned),
         row("simulated", simulated),
-        f"  final error {_length(flight.final_position_error_m)}, "
-        f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}",
-        f"  max error   {_length(max_pos)} at t = {t_pos:g} s, "
-        f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s",
-        f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
-        f"{st.rhs_evaluations} evaluations of the dynamics",
+        (f"  final error {_length(flight.final_position_error_m)}, "
+         f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}"),
+        (f"  max error   {_length(max_pos)} at t = {t_pos:g} s, "
+         f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s"),
+        (f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
+         f"{st.rhs_evaluations} evaluations of the dynamics"),
     ]
     lines += [f"  note: {n}" for n in flight.notes]
     return "\n".join(lines) + "\n"
@@ -185,10 +185,10 @@ def monte_carlo_text(mc: MonteCarloFlight) -> str:
     s = mc.spread
     deg = math.degrees(1.0)
     lines = [
-        f"monte carlo: {mc.runs} runs, seed {mc.seed} (per run: drag x lognormal, log sd "
-        f"{s.drag_log_sd:g}; added mass x normal, sd {s.added_mass_sd:g}; initial yaw normal, "
-        f"sd {math.degrees(s.yaw_sd_rad):g} deg; horizontal current normal, sd "
-        f"{s.current_sd_m_s:g} m/s)",
+        (f"monte carlo: {mc.runs} runs, seed {mc.seed} (per run: drag x lognormal, log sd "
+         f"{s.drag_log_sd:g}; added mass x normal, sd {s.added_mass_sd:g}; initial yaw normal, "
+         f"sd {math.degrees(s.yaw_sd_rad):g} deg; horizontal current normal, sd "
+         f"{s.current_sd_m_s:g} m/s)"),
         f"  {'':<22}" + "".join(f"{f'{p:g} %':>10}" for p in PERCENTILES),
     ]
     for label, values, scale, fmt in (

@@ -20,6 +20,8 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DEG, MM, PAPER, ROOT, mission
+from test_oracle import LEGS
 from typer.testing import CliRunner
 
 from odinc.cli import app
@@ -35,9 +37,6 @@ from odinc.simulation import (
     fly_monte_carlo,
     percentiles,
 )
-
-from conftest import DEG, MM, PAPER, ROOT, mission
-from test_oracle import LEGS
 
 runner = CliRunner()
 UM = 1e-6
@@ -195,8 +194,8 @@ def test_yaw_pd_holds_the_yaw_against_a_munk_moment():
     mass (±10 %) gives a yaw moment u v (M_v − M_u) that turns the open-loop vehicle far off
     its heading; the yaw PD holds the initial yaw (to within 0.5°) and with it the pass."""
     c = compiled("strategy2-top-survey")
-    disturbed = dict(yaw_offset_rad=math.radians(5.0), current_earth_m_s=(0, 0.05, 0),
-                     added_mass_scale=(0.9, 1.1, 1.0, 1.0, 1.0, 1.0))
+    disturbed = {"yaw_offset_rad": math.radians(5.0), "current_earth_m_s": (0, 0.05, 0),
+                 "added_mass_scale": (0.9, 1.1, 1.0, 1.0, 1.0, 1.0)}
     free = fly(c, "pwc", Perturbation(**disturbed))
     held = fly(c, "pwc", Perturbation(**disturbed, yaw_pd=(20.0, 20.0)))
     yaw_free = math.degrees(abs(free.attitude_error_rad[2]).max())
