@@ -94,7 +94,7 @@ _SAMPLE_MERGE_S = 1e-9
 MAX_SCALE = 100.0
 MAX_CURRENT_M_S = 5.0
 MAX_GAIN = 1e5
-MAX_MONTE_CARLO_RUNS = 100_000
+MAX_MONTE_CARLO_RUNS = 10_000  # the batch keeps every run's samples: (13, S, K) floats
 
 
 def _factors(value, name: str) -> np.ndarray:
@@ -601,7 +601,7 @@ def fly_monte_carlo(
     Parameters
     ----------
     runs : int
-        N, 1 to 100 000.
+        N, 1 to 10 000.
     seed : int
         Seed of numpy's default Generator; the same seed gives the same draws.
     spread : MonteCarloSpread, optional

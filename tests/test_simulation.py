@@ -506,3 +506,13 @@ def test_quadratic_form_of_one_vehicle_equals_the_cross_products_of_a_batch():
     expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
     np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
+
+
+def test_monte_carlo_in_worker_processes(tmp_path):
+    r = invoke(EX1, "--monte-carlo", "6", "--seed", "3", "--workers", "2", "--format", "json")
+    assert r.exit_code == 0, r.output
+    one = json.loads(invoke(EX1, "--monte-carlo", "6", "--seed", "3", "--format", "json").output)
+    two = json.loads(r.output)
+    # Each worker integrates its own batch: equal at the Monte Carlo's accuracy.
+    for a, b in zip(one["monte_carlo"]["final_error"]["position_m"], two["monte_carlo"]["final_error"]["position_m"]):
+        assert a == pytest.approx(b, abs=1e-4)
