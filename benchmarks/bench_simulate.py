@@ -59,14 +59,18 @@ def _env() -> dict:
     return env
 
 
-def best_process_time(argv: list[str], repeat: int) -> float:
+def best_process_times(commands: list[list[str]], repeat: int) -> list[float]:
+    """Best wall time of each command over ``repeat`` rounds. The commands alternate within
+    a round, so that a slow spell of a shared machine slows all of them alike."""
     env = _env()
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)  # warm-up
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+    for argv in commands:  # warm-up: .pyc caches, disk cache
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
-        best = min(best, time.perf_counter() - t0)
+    best = [float("inf")] * len(commands)
+    for _ in range(repeat):
+        for i, argv in enumerate(commands):
+            t0 = time.perf_counter()
+            subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
+            best[i] = min(best[i], time.perf_counter() - t0)
     return best
 
 
@@ -82,14 +86,16 @@ def best_of(n: int, fn):
 def whole_process(repeat: int) -> None:
     deps = subprocess.run([sys.executable, "-c", _FIND_DEPENDENCIES, str(MISSION)], check=True,
                           capture_output=True, text=True, cwd=ROOT, env=_env()).stdout.strip()
-    bare = best_process_time([sys.executable, "-c", f"import {deps}"], repeat)
-    cmd = [sys.executable, "-m", "odinc", "simulate", str(MISSION.relative_to(ROOT))]
-    t = best_process_time(cmd, repeat)
-    print(f"1. whole process (best of {repeat})")
+    rel = str(MISSION.relative_to(ROOT))
+    bare, t, table = best_process_times([
+        [sys.executable, "-c", f"import {deps}"],
+        [sys.executable, "-m", "odinc", "simulate", rel],
+        [sys.executable, "-m", "odinc", "table", rel],
+    ], repeat)
+    print(f"1. whole process (best of {repeat}, interleaved)")
     print(f"   bare import of its dependencies ({deps}): {bare * 1e3:7.1f} ms")
     print(f"   python -m odinc simulate {MISSION.name}: {t * 1e3:7.1f} ms   "
           f"ratio {t / bare:4.2f}  (target <= 1.30)")
-    table = best_process_time([sys.executable, "-m", "odinc", "table", str(MISSION.relative_to(ROOT))], repeat)
     print(f"   for comparison, python -m odinc table (no simulation): {table * 1e3:7.1f} ms   "
           f"ratio {table / bare:4.2f}")
 
@@ -107,18 +113,30 @@ def in_process(repeat: int) -> None:
     compiled = compile_mission(loaded.mission)
     fly(compiled, "pwc")
     n = max(repeat, 15)
-    t_fly, flight = best_of(n, lambda: fly(compiled, "pwc"))
+    flight = fly(compiled, "pwc")
     control, duration = mission_controls(compiled, "pwc")
     t = sample_times(compiled, duration)
     p0, a0 = start_pose(compiled, flight.perturbation)
-    t_kernel, run = best_of(n, lambda: simulate(compiled.model, control, duration, p0, a0, t))
-    t_final, run_final = best_of(n, lambda: simulate(compiled.model, control, duration, p0, a0, [duration]))
-    t_compile, _ = best_of(n, lambda: compile_mission(loaded.mission))
-    t_report, _ = best_of(n, lambda: (flight_text(flight, "s3"), flight_json(flight, "s3")))
     x = np.ones((6, 1))
-    tiny = min(timeit.repeat(lambda: x * x, number=20000, repeat=5)) / 20000
+    jobs = {
+        "fly": lambda: fly(compiled, "pwc"),
+        "kernel": lambda: simulate(compiled.model, control, duration, p0, a0, t),
+        "final": lambda: simulate(compiled.model, control, duration, p0, a0, [duration]),
+        "compile": lambda: compile_mission(loaded.mission),
+        "report": lambda: (flight_text(flight, "s3"), flight_json(flight, "s3")),
+        "tiny": lambda: timeit.timeit(lambda: x * x, number=2000) / 2000,
+    }
+    best = dict.fromkeys(jobs, float("inf"))
+    out = {}
+    for _ in range(n):  # interleaved, as above
+        for name, job in jobs.items():
+            dt, out[name] = best_of(1, job)
+            best[name] = min(best[name], out[name] if name == "tiny" else dt)
+    t_fly, t_kernel, t_final = best["fly"], best["kernel"], best["final"]
+    t_compile, t_report, tiny = best["compile"], best["report"], best["tiny"]
+    run, run_final = out["kernel"], out["final"]
     st, sf = run.stats, run_final.stats
-    print(f"\n2. in process, best of {n}")
+    print(f"\n2. in process, best of {n}, interleaved")
     print(f"   fly(strategy3, pwc), 10 Hz samples: {t_fly * 1e3:7.1f} ms   (target <= 10 ms)")
     print(f"     of which the kernel (simulate):   {t_kernel * 1e3:7.1f} ms   {st.steps} steps, "
           f"{st.rejected_steps} rejected/redone, {st.rhs_evaluations} RHS, "
@@ -158,8 +176,14 @@ def monte_carlo(repeat: int) -> None:
     n = max(1, min(repeat, 3))
     print(f"\n4. Monte Carlo of 1000 runs of strategy3 (pwc), best of {n}  (target <= 1 s on 2 cores)")
     ref = fly_monte_carlo(compiled, "pwc", runs=1000, seed=1, rtol=1e-11, atol=1e-11)
-    for workers in (1, 2):
-        t, mc = best_of(n, lambda w=workers: fly_monte_carlo(compiled, "pwc", runs=1000, seed=1, workers=w))
+    best, results = {1: float("inf"), 2: float("inf")}, {}
+    for _ in range(n):
+        for workers in (1, 2):
+            dt, results[workers] = best_of(1, lambda w=workers: fly_monte_carlo(
+                compiled, "pwc", runs=1000, seed=1, workers=w))
+            best[workers] = min(best[workers], dt)
+    for workers, mc in results.items():
+        t = best[workers]
         err = np.linalg.norm(mc.simulated[:3, -1] - ref.simulated[:3, -1], axis=0)
         print(f"   fly_monte_carlo, workers={workers}: {t:6.3f} s   batch {mc.stats.steps} steps, "
               f"{mc.stats.rhs_evaluations} RHS; final position vs a 1e-11 batch: median "

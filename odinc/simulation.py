@@ -473,6 +473,10 @@ def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: 
             names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
             notes.append(f"thrusters saturate at {int(th.saturated.sum())} of {th.t_s.size} "
                          f"voltage rows ({names}); the flight has the thrust the curves give")
+    elif th is not None and len(th.saturation):
+        names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
+        notes.append(f"the schedule saturates thrusters ({names}), which this {control_kind} "
+                     "flight ignores; --control thrusters flies what they can give")
     if perturbation.yaw_pd is not None:
         t = np.linspace(0.0, compiled.plan.duration_s, 201)
         yaw = np.unwrap(planned_pose(compiled, t)[5])

@@ -464,6 +464,7 @@ def test_saturated_thrusters_fall_short():
     assert thr.simulated[0, -1] < pwc.simulated[0, -1] - 0.1
     assert np.abs(thr.control[0]).max() < np.abs(pwc.control[0]).max()
     assert any("saturate" in n for n in thr.notes)
+    assert any("--control thrusters" in n for n in pwc.notes)
 
 
 def test_cli_thrusters_control():
