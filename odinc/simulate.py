@@ -191,10 +191,7 @@ for _row, _terms in enumerate(
 ):
     for _a, _b, _coef in _terms:
         _QDOT_FROM_QW[_row, 3 * _a + _b] = 0.5 * _coef
-_R_FROM_QQ16 = np.zeros((10, 16))
-_R_FROM_QQ16[:, 4 * _QQ_I + _QQ_J] = _R_FROM_QQ
 _R_FROM_QQ.setflags(write=False)
-_R_FROM_QQ16.setflags(write=False)
 _QDOT_FROM_QW.setflags(write=False)
 
 
@@ -223,9 +220,7 @@ def _quaternion_from_euler(attitude_rad: np.ndarray) -> np.ndarray:
 
 def _rotation(q: np.ndarray) -> np.ndarray:
     """R (3, 3, K) of quaternions (4, K), normalised on the way."""
-    # All 16 products q_i q_j by broadcasting (views, no gathering); _R_FROM_QQ16 reads
-    # the 10 with i ≤ j.
-    r = _R_FROM_QQ16 @ (q[:, None] * q[None]).reshape(16, q.shape[1])
+    r = _R_FROM_QQ @ (q.take(_QQ_I, axis=0) * q.take(_QQ_J, axis=0))
     return (r[:9] / r[9]).reshape(3, 3, q.shape[1])
 
 
