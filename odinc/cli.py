@@ -12,7 +12,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -53,7 +53,7 @@ def _version(value: bool) -> None:
 @app.callback()
 def _main(
     version: Annotated[
-        Optional[bool],
+        bool | None,
         typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit."),
     ] = None,
 ) -> None:
@@ -278,13 +278,13 @@ def compile_(
 
 # --- the bulb survey (issue #5): `odinc plan`, --coverage-plot --------------------------------
 CoveragePlotOpt = Annotated[
-    Optional[Path],
+    Path | None,
     typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
                  "with the planned path (one mission with a 'bulb:').", show_default=False),
 ]
 
 
-def _coverage_plot_file(plot: Optional[Path], results: list) -> dict:
+def _coverage_plot_file(plot: Path | None, results: list) -> dict:
     """``{plot: PNG bytes}`` for the one compiled mission, or {} without ``--coverage-plot``."""
     if plot is None:
         return {}
@@ -776,7 +776,7 @@ def main() -> None:
         app()
     except BrokenPipeError:  # `odinc table ... | head`
         try:
-            sys.stdout = open(os.devnull, "w")
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
         except OSError:
             pass
         sys.exit(0)
