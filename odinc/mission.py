@@ -857,7 +857,7 @@ def _core_loader_class():
     base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when built: 10x faster
 
     class Loader(base):  # type: ignore[misc, valid-type]
-        pass
+        """The safe loader, with the implicit resolvers replaced below."""
 
     dropped = {_BOOL, _INT, _FLOAT, "tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:value"}
     Loader.yaml_implicit_resolvers = {
