@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .arrays import readonly
 from .dynamics import VehicleModel
 from .errors import InfeasibleError, Problem, format_path
 from .mission import MAX_DURATION_S, Mission, SequenceLeg, auto_legs
@@ -73,12 +74,6 @@ AUTO_DIGITS = 4
 
 _DOF_NAMES = dict(zip(WRENCH_COMPONENTS, ("surge", "sway", "heave", "roll", "pitch", "yaw")))
 _DOF_UNITS = dict(zip(WRENCH_COMPONENTS, ("N", "N", "N", "N·m", "N·m", "N·m")))
-
-
-def _readonly(a, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 # --------------------------------------------------------------------------------------
@@ -165,7 +160,7 @@ class ThrustSchedule:
         for name, shape, dtype in (("t_s", (s,), float), ("is_knot", (s,), bool),
                                    ("wrench", (6, s), float), ("thrust_n", (n, s), float),
                                    ("voltage_v", (n, s), float), ("energy_j", (n,), float)):
-            arr = _readonly(getattr(self, name), dtype)
+            arr = readonly(getattr(self, name), dtype)
             if arr.shape != shape:
                 raise ValueError(f"thrust schedule: {name} must have shape {shape}, got {arr.shape}")
             object.__setattr__(self, name, arr)

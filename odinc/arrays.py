@@ -23,3 +23,10 @@ def sorted_unique(a) -> np.ndarray:
     if s.size == 0:
         return s
     return s[np.concatenate([[True], s[1:] != s[:-1]])]
+
+
+def readonly(a, dtype=float) -> np.ndarray:
+    """A read-only copy of ``a`` as ``dtype``: the arrays held by frozen stage values."""
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr

@@ -568,16 +568,22 @@ Leg = Annotated[
 
 
 # --- the bulb and the camera (issue #5) ------------------------------------------------------
-def _preset_shorthand(value: Any, presets, key: str) -> Any:
-    """``key: NAME`` means ``key: {preset: NAME}``; an unknown NAME gets a "did you mean"."""
+def _preset_shorthand(value: Any, presets, key: str, *, at: str | None = None) -> Any:
+    """``key: NAME`` means ``key: {preset: NAME}``; an unknown NAME gets a "did you mean".
+
+    ``at`` names the field when the caller validates the enclosing mapping (the error is
+    then located at that field); a validator of the field itself leaves it out."""
     if not isinstance(value, str):
         return value
     if value not in presets:
         close = difflib.get_close_matches(value, list(presets), n=1)
         hint = f"did you mean '{close[0]}'? " if close else ""
+        ctx = {"key": key, "value": _show(value), "hint": hint, "known": ", ".join(presets)}
+        if at is not None:
+            ctx["at"] = at
         raise PydanticCustomError(
-            "unknown_preset", "unknown {key} preset '{value}': {hint}known: {known} (or a mapping of fields)",
-            {"key": key, "value": value, "hint": hint, "known": ", ".join(presets), "at": key},
+            "unknown_preset", "unknown {key} preset {value}: {hint}known: {known} (or a mapping of fields)",
+            ctx,
         )
     return {"preset": value}
 
@@ -734,19 +740,8 @@ class Mission(_Strict):
         if isinstance(data, dict):
             data = dict(data)
             for key, presets in (("vehicle", tuple(VEHICLE_PRESETS)), ("thrusters", THRUSTER_PRESETS)):
-                value = data.get(key)
-                if isinstance(value, str):
-                    if value not in presets:
-                        close = difflib.get_close_matches(value, presets, n=1)
-                        hint = f"did you mean '{close[0]}'? " if close else ""
-                        raise PydanticCustomError(
-                            "unknown_preset",
-                            "unknown {key} preset {value}: {hint}known: {known} "
-                            "(or a mapping of fields)",
-                            {"key": key, "value": _show(value), "hint": hint, "known": ", ".join(presets),
-                             "at": key},
-                        )
-                    data[key] = {"preset": value}
+                if key in data:
+                    data[key] = _preset_shorthand(data[key], presets, key, at=key)
         return data
 
     @model_validator(mode="after")

@@ -27,6 +27,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .arrays import readonly
+
 #: Names of the wrench components, in the order of σ (SNAME).
 WRENCH_COMPONENTS = ("X", "Y", "Z", "K", "M", "N")
 
@@ -46,12 +48,6 @@ _RANGE_TOLERANCE = 1e-9
 
 # A thrust that a solver leaves this far outside its range (N) is rounding, and clipped.
 _CLIP_TOLERANCE_N = 1e-9
-
-
-def _readonly(a, *, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 def _as_columns(a, rows: int, name: str) -> tuple[np.ndarray, bool]:
@@ -101,8 +97,8 @@ class ThrusterCurve:
     thrust_n: np.ndarray
 
     def __post_init__(self) -> None:
-        v = _readonly(self.voltage_v)
-        f = _readonly(self.thrust_n)
+        v = readonly(self.voltage_v)
+        f = readonly(self.thrust_n)
         if v.ndim != 1 or f.ndim != 1 or v.shape != f.shape:
             raise ValueError(
                 "thruster curve: voltage_v and thrust_n must be 1-D of equal length, "
@@ -316,10 +312,10 @@ class ThrusterLayout:
                 f"shape {failed.shape} dtype {failed.dtype}"
             )
         object.__setattr__(self, "names", names)
-        object.__setattr__(self, "position_m", _readonly(position))
-        object.__setattr__(self, "direction", _readonly(direction / length))
+        object.__setattr__(self, "position_m", readonly(position))
+        object.__setattr__(self, "direction", readonly(direction / length))
         object.__setattr__(self, "curves", curves)
-        object.__setattr__(self, "failed", _readonly(failed, dtype=bool))
+        object.__setattr__(self, "failed", readonly(failed, dtype=bool))
 
     @property
     def count(self) -> int:
@@ -747,10 +743,10 @@ class SaturationReport:
     thrust_max_n: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "thruster_index", _readonly(self.thruster_index, dtype=int))
-        object.__setattr__(self, "sample_index", _readonly(self.sample_index, dtype=int))
+        object.__setattr__(self, "thruster_index", readonly(self.thruster_index, dtype=int))
+        object.__setattr__(self, "sample_index", readonly(self.sample_index, dtype=int))
         for name in ("thrust_n", "thrust_min_n", "thrust_max_n"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
         object.__setattr__(self, "thruster_name", tuple(self.thruster_name))
         size = len(self.thruster_name)
         for name in ("thruster_index", "sample_index", "thrust_n", "thrust_min_n", "thrust_max_n"):
@@ -824,7 +820,7 @@ class ThrusterUsage:
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(self.names))
         for name in ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"):
-            arr = _readonly(getattr(self, name))
+            arr = readonly(getattr(self, name))
             if arr.shape != (len(self.names),):
                 raise ValueError(
                     f"thruster usage: {name} must have shape ({len(self.names)},), got {arr.shape}"
