@@ -747,23 +747,10 @@ class Mission(_Strict):
     @model_validator(mode="after")
     def _size(self) -> Mission:
         total = sum(_leg_duration(leg) for leg in self.legs)
-        if total > MAX_DURATION_S:
-            raise PydanticCustomError(
-                "mission_too_long",
-                "the legs last {total} s in all; a mission may last at most {limit} s "
-                "(one day): split it into several missions",
-                {"total": f"{total:g}", "limit": f"{MAX_DURATION_S:g}", "at": ("legs",)},
-            )
-        rate = self.discretise.sample_rate_hz
-        if total * rate > MAX_SAMPLES:
-            raise PydanticCustomError(
-                "too_many_samples",
-                "{rate} Hz over the mission's {total} s is {n} thruster samples; at most "
-                "{limit} are allowed: lower sample_rate_hz to at most {most} Hz",
-                {"rate": f"{rate:g}", "total": f"{total:g}", "n": f"{total * rate:.0f}",
-                 "limit": MAX_SAMPLES, "most": f"{MAX_SAMPLES / total:g}",
-                 "at": ("discretise", "sample_rate_hz")},
-            )
+        problem = size_problem(total, self.discretise.sample_rate_hz)
+        if problem is not None:
+            path, message = problem
+            raise PydanticCustomError("mission_size", "{message}", {"message": message, "at": path})
         return self
 
 
@@ -776,6 +763,26 @@ def auto_legs(legs, prefix: tuple = ("legs",)) -> Iterator[tuple[tuple, Any]]:
             yield path, leg
         if isinstance(leg, (SequenceLeg, ParallelLeg)):
             yield from auto_legs(leg.legs, path + ("legs",))
+
+
+def size_problem(total_s: float, rate_hz: float, *, planned: bool = False) -> tuple[tuple, str] | None:
+    """(field path, message) when a mission lasting ``total_s`` breaks the size limits (one
+    day; :data:`MAX_SAMPLES` thruster samples at ``rate_hz``), else None.
+
+    Checked on the file's legs here and again on the planned legs (``planned``) by
+    :func:`odinc.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
+    durations when planned."""
+    if total_s > MAX_DURATION_S:
+        legs = "the expanded legs" if planned else "the legs"
+        return ("legs",), (f"{legs} last {total_s:g} s in all; a mission may last at most "
+                           f"{MAX_DURATION_S:g} s (one day): split it into several missions")
+    if total_s * rate_hz > MAX_SAMPLES:
+        over = "the planned" if planned else "the mission's"
+        return ("discretise", "sample_rate_hz"), (
+            f"{rate_hz:g} Hz over {over} {total_s:g} s is {total_s * rate_hz:.0f} thruster samples; "
+            f"at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at most "
+            f"{MAX_SAMPLES / total_s:g} Hz")
+    return None
 
 
 def _leg_duration(leg) -> float:

@@ -21,7 +21,7 @@ from .allocation import (
 )
 from .dynamics import VehicleModel
 from .errors import MissionError, Problem
-from .mission import MAX_DURATION_S, MAX_SAMPLES, Mission
+from .mission import Mission, size_problem
 from .planning import Plan, plan_mission
 from .schedule import Schedule, discretise
 from .thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
@@ -166,16 +166,10 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
     layout = thruster_layout(mission)
     mission, auto_durations = resolve_auto_durations(mission, model, layout)
     plan = plan_mission(mission)
-    if plan.duration_s > MAX_DURATION_S:  # geometric and auto legs are only sized once planned
-        raise MissionError(Problem(("legs",), f"the expanded legs last {plan.duration_s:g} s in all; "
-                                   f"a mission may last at most {MAX_DURATION_S:g} s (one day): "
-                                   "split it into several missions"))
     rate = mission.discretise.sample_rate_hz
-    if plan.duration_s * rate > MAX_SAMPLES:  # the schema's rule, on the planned durations
-        raise MissionError(Problem(("discretise", "sample_rate_hz"), (
-            f"{rate:g} Hz over the planned {plan.duration_s:g} s is {plan.duration_s * rate:.0f} "
-            f"thruster samples; at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at "
-            f"most {MAX_SAMPLES / plan.duration_s:g} Hz")))
+    problem = size_problem(plan.duration_s, rate, planned=True)  # geometric and auto legs
+    if problem is not None:
+        raise MissionError(Problem(*problem))
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from .survey import check_clearance, survey_report, survey_setup  # surveys only
