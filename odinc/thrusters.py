@@ -24,6 +24,7 @@ Wrench norms and tolerances mix units: 1 N·m of moment weighs as 1 N of force.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -327,15 +328,17 @@ class ThrusterLayout:
         """(n,) bool: True for the thrusters that have not failed."""
         return ~self.failed
 
-    @property
+    # The layout is immutable, so T and its factorisation are computed once per layout
+    # (cached_property stores in the instance dict, which a frozen dataclass still has).
+    @cached_property
     def thrust_matrix(self) -> np.ndarray:
-        """The thrust control matrix T, (6, n): column i is (d_i, p_i × d_i).
+        """The thrust control matrix T, (6, n), read-only: column i is (d_i, p_i × d_i).
 
         σ = T ζ maps thrusts (N) to the body wrench (N, N·m). Failed thrusters' columns
         are included (it is the geometry); allocation uses only the working ones.
         """
         moment = np.cross(self.position_m, self.direction, axis=0)
-        return np.concatenate([self.direction, moment])
+        return readonly(np.concatenate([self.direction, moment]))
 
     @property
     def thrust_min_n(self) -> np.ndarray:
@@ -347,7 +350,7 @@ class ThrusterLayout:
         """(n,) each curve's largest thrust, N."""
         return np.array([c.thrust_max_n for c in self.curves])
 
-    @property
+    @cached_property
     def rank(self) -> int:
         """Rank of the working thrusters' columns of T: how many independent wrench
         directions they produce (6 means fully actuated)."""
@@ -358,14 +361,14 @@ class ThrusterLayout:
         """Dimension of the working columns' null space: working thrusters − rank."""
         return int(np.sum(self.working)) - self.rank
 
-    @property
+    @cached_property
     def null_space(self) -> np.ndarray:
-        """(n, null_space_dim) orthonormal basis of the thrust changes of the working
-        thrusters that change no wrench; rows of failed thrusters are zero."""
+        """(n, null_space_dim) read-only orthonormal basis of the thrust changes of the
+        working thrusters that change no wrench; rows of failed thrusters are zero."""
         working = self.working
         basis = np.zeros((self.count, self.null_space_dim))
         basis[working] = _factorise(self.thrust_matrix[:, working])[2]
-        return basis
+        return readonly(basis)
 
     def with_failed(self, names) -> ThrusterLayout:
         """A copy of this layout with the named thrusters (also) failed.
