@@ -7,6 +7,7 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import json
 import os
@@ -775,8 +776,6 @@ def main() -> None:
     try:
         app()
     except BrokenPipeError:  # `odinc table ... | head`
-        try:
+        with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
-        except OSError:
-            pass
         sys.exit(0)

@@ -7,6 +7,7 @@ so a failed command leaves nothing behind.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
@@ -132,7 +133,5 @@ def write_atomically(files: dict[Path, str | bytes]) -> None:
         staged = []
     finally:
         for tmp, _ in staged:
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
-            except FileNotFoundError:
-                pass
