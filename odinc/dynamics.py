@@ -2,7 +2,8 @@
 
 This is **the one model** of the package: :func:`inverse_dynamics` (the Eq. 15 control
 along a planned trajectory) and :func:`forward_dynamics` (the simulator) are two
-readings of the same balance, written once in :func:`passive_wrench`::
+readings of the same balance, written once, component by component, in
+:func:`_passive_terms`::
 
     G v̇ = σ + F(R, v),     G = diag(M, J)
     F(R, v) = [ −Ω × Mν − D_ν|ν|ν + f_r(R) ;  −Ω × JΩ − ν × Mν − D_Ω|Ω|Ω + m_r(R) ]
@@ -14,15 +15,13 @@ Every parameter array may carry a trailing batch axis (``(6, K)`` instead of ``(
 so that Monte-Carlo runs evaluate K perturbed vehicles in one call; it broadcasts
 against the sample axis of the state.
 
-Performance: the simulator calls :func:`forward_dynamics` a few thousand times per
-flight on a single state, where the cost is the number of numpy calls, not arithmetic.
-So the per-model constants (G and its inverse, M, J, D as columns, and the restoring
-terms folded by linearity of the cross product, f_r = (W − B) d and
-m_r = (W r_G − B r_B) × d with d = Rᵀ e_z) are computed once per model, and the three
-cross products of the inertial terms are one vectorised call. For one vehicle (no batch
-axis) the inertial terms are moreover read as the constant quadratic form they are,
-derived from that same cross-product code (:func:`_quadratic_form`), and the restoring
-terms as one matrix: two matrix products per evaluation.
+Performance: the per-model constants (G and its inverse, and the restoring terms
+folded by linearity of the cross product, f_r = (W − B) d and m_r = (W r_G − B r_B) × d
+with d = Rᵀ e_z) are computed once per model, as floats for one vehicle. The balance is
+written with scalar arithmetic only, so the same code runs on arrays (planning, Monte
+Carlo) and on plain floats: :func:`body_acceleration` is what the simulator evaluates
+a few thousand times per single flight, where numpy's fixed cost per call on tiny
+arrays would otherwise dominate.
 """
 
 from __future__ import annotations
@@ -47,20 +46,19 @@ def _col(a: np.ndarray, rows: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class _Coefficients:
-    """Per-model constants of :func:`passive_wrench` and :func:`forward_dynamics`, each a
-    column (rows, 1) or, for a batched model, (rows, K)."""
+    """Per-model constants of :func:`_passive_terms`.
 
-    g: np.ndarray  # (6, ·) G = diag(M, J)
-    inv_g: np.ndarray  # (6, ·) 1 / G
-    m: np.ndarray  # (3, ·) M
-    j: np.ndarray  # (3, ·) J
-    drag: np.ndarray  # (6, ·) D
-    net_weight: np.ndarray  # (1, ·) W − B (0 without restoring)
-    moment_arm: np.ndarray  # (3, 3, ·) the cross-product matrix of W r_G − B r_B (0 without)
-    # One vehicle only (None for a batch): the inertial terms as the constant quadratic
-    # form Q (v ⊗ v), Q (6, 36), and the restoring terms as Rm d, Rm (6, 3).
-    quadratic: np.ndarray | None = None
-    restoring_matrix: np.ndarray | None = None
+    ``terms`` holds, in this order, M₁ M₂ M₃, J₁ J₂ J₃, D₁…D₆, W − B and the three
+    components of a = W r_G − B r_B: 16 values, each a float (one vehicle) or a (K,)
+    array (a batch). ``inv_g_terms`` are the six values of G⁻¹ held the same way;
+    ``g`` and ``inv_g`` are G = diag(M, J) and G⁻¹ as columns (6, 1) or (6, K) for the
+    array API.
+    """
+
+    terms: tuple
+    inv_g_terms: tuple
+    g: np.ndarray
+    inv_g: np.ndarray
 
     @classmethod
     def of(cls, model: VehicleModel) -> _Coefficients:
@@ -70,55 +68,68 @@ class _Coefficients:
         w, b = _col(model.weight_n, 1), _col(model.buoyancy_n, 1)
         if model.restoring:
             net = w - b
-            r = w * _col(model.cg_m, 3) - b * _col(model.cb_m, 3)
-            zero = np.zeros_like(r[0])
-            arm = np.array([[zero, -r[2], r[1]], [r[2], zero, -r[0]], [-r[1], r[0], zero]])
+            arm = w * _col(model.cg_m, 3) - b * _col(model.cb_m, 3)
         else:
-            net, arm = np.zeros((1, 1)), np.zeros((3, 3, 1))
-        values = {"g": g, "inv_g": 1.0 / g, "m": m, "j": j, "drag": _col(model.drag, 6),
-                  "net_weight": net, "moment_arm": arm}
-        if g.shape[1] == 1 and arm.shape[2] == 1 and values["drag"].shape[1] == 1:
-            values["quadratic"] = _quadratic_form(m, j)
-            values["restoring_matrix"] = np.concatenate([net * np.eye(3), arm[:, :, 0]])
-        for v in values.values():
-            v.setflags(write=False)
-        return cls(**values)
+            net, arm = np.zeros((1, 1)), np.zeros((3, 1))
+        inv_g = 1.0 / g
+        g.setflags(write=False)
+        inv_g.setflags(write=False)
+        rows = [*m, *j, *_col(model.drag, 6), *net, *arm]
+        return cls(
+            terms=tuple(_scalar_or_run_axis(row) for row in rows),
+            inv_g_terms=tuple(_scalar_or_run_axis(row) for row in inv_g),
+            g=g,
+            inv_g=inv_g,
+        )
 
 
-def _inertial(m: np.ndarray, j: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """The inertial terms of F: (−Ω × Mν, −Ω × JΩ − ν × Mν), (6, N) (Eqs. 11–12).
+def _scalar_or_run_axis(row: np.ndarray):
+    """A parameter row (1,) of one vehicle → a float (plain float arithmetic is what a
+    single simulated run costs); a batch's row (K,) stays a read-only array."""
+    if row.size == 1:
+        return float(row[0])
+    row = row.copy()
+    row.setflags(write=False)
+    return row
 
-    The three cross products (written Mν × Ω, JΩ × Ω, Mν × ν) are one vectorised call.
+
+def _passive_terms(c: tuple, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr):
+    """The six components of F(R, v) (Eqs. 11–12), written out once.
+
+    ``c`` is :attr:`_Coefficients.terms`. The other arguments are floats or arrays of
+    one broadcastable shape: d = Rᵀ e_z = (dx, dy, dz), the body twist
+    (u, v, w, p, q, r), and the translational velocity relative to the water
+    (ur, vr, wr), on which translational drag acts. With G diagonal,
+    Ω × Mν = (M₃ q w − M₂ r v, M₁ r u − M₃ p w, M₂ p v − M₁ q u),
+    Ω × JΩ = ((J₃ − J₂) q r, (J₁ − J₃) r p, (J₂ − J₁) p q),
+    ν × Mν = ((M₃ − M₂) v w, (M₁ − M₃) w u, (M₂ − M₁) u v),
+    and the restoring terms are (W − B) d and a × d.
     """
-    nu, omega = velocity[:3], velocity[3:]
-    m_nu = m * nu
-    if m_nu.shape != nu.shape:  # a batched model evaluated at one state
-        velocity = np.broadcast_to(velocity, (6, m_nu.shape[1]))
-        nu, omega = velocity[:3], velocity[3:]
-    n = m_nu.shape[1]
-    a = np.concatenate([m_nu, j * omega, m_nu]).reshape(3, 3, n)
-    b = np.concatenate([omega, omega, nu]).reshape(3, 3, n)
-    c = _cross(a, b)
-    return np.concatenate([c[0], c[1] + c[2]])
+    m1, m2, m3, j1, j2, j3, d1, d2, d3, d4, d5, d6, net, ax, ay, az = c
+    return (
+        m2 * r * v - m3 * q * w - d1 * abs(ur) * ur + net * dx,
+        m3 * p * w - m1 * r * u - d2 * abs(vr) * vr + net * dy,
+        m1 * q * u - m2 * p * v - d3 * abs(wr) * wr + net * dz,
+        (j2 - j3) * q * r + (m2 - m3) * v * w - d4 * abs(p) * p + ay * dz - az * dy,
+        (j3 - j1) * r * p + (m3 - m1) * w * u - d5 * abs(q) * q + az * dx - ax * dz,
+        (j1 - j2) * p * q + (m1 - m2) * u * v - d6 * abs(r) * r + ax * dy - ay * dx,
+    )
 
 
-def _quadratic_form(m: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Q (6, 36) with :func:`_inertial` (v) = Q (v ⊗ v) for every twist v of one vehicle.
+def body_acceleration(model: VehicleModel, dx, dy, dz, u, v, w, p, q, r,
+                      x, y, z, k, m, n, ur, vr, wr) -> tuple:
+    """v̇ = G⁻¹ (σ + F(R, v)) component by component (Eqs. 11–12).
 
-    The inertial terms are a quadratic form in v, so Q is read off :func:`_inertial`
-    itself at the basis twists (the model is written once): the coefficient of v_a² is
-    its value at e_a, that of v_a v_b (a < b) its value at e_a + e_b minus those at e_a
-    and e_b. Every product there is of a mass with ±1, so Q is exact.
+    The components of :func:`forward_dynamics` for floats (one simulated run, without
+    numpy's cost per call on tiny arrays) or for arrays. σ = (x, y, z, k, m, n); the
+    other arguments are those of :func:`_passive_terms`. Returns the six components of
+    v̇ in the type of the arguments.
     """
-    eye = np.eye(6)
-    pairs = [(a, b) for a in range(6) for b in range(a, 6)]
-    columns = np.array([eye[a] + eye[b] if a != b else eye[a] for a, b in pairs]).T
-    values = _inertial(m, j, columns)
-    single = {a: values[:, k] for k, (a, b) in enumerate(pairs) if a == b}
-    q = np.zeros((6, 6, 6))
-    for k, (a, b) in enumerate(pairs):
-        q[:, a, b] = single[a] if a == b else values[:, k] - single[a] - single[b]
-    return q.reshape(6, 36)
+    c = model._coefficients
+    f1, f2, f3, f4, f5, f6 = _passive_terms(c.terms, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr)
+    i1, i2, i3, i4, i5, i6 = c.inv_g_terms
+    return ((f1 + x) * i1, (f2 + y) * i2, (f3 + z) * i3,
+            (f4 + k) * i4, (f5 + m) * i5, (f6 + n) * i6)
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,12 +202,17 @@ class VehicleModel:
         return np.concatenate([self.translational_mass_kg, self.rotational_inertia_kg_m2])
 
 
+def _stack(components) -> np.ndarray:
+    """Six component arrays of broadcastable shapes → (6, N)."""
+    return np.stack(np.broadcast_arrays(*components))
+
+
 def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     """Restoring force and moment (f_r, m_r) in the body frame (spec Section 2).
 
     f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) = (W − B) d and
     m_r = r_G × Rᵀ(0, 0, W) + r_B × Rᵀ(0, 0, −B) = (W r_G − B r_B) × d, with d = Rᵀ e_z
-    the earth's "down" in body coordinates.
+    the earth's "down" in body coordinates: F(R, 0), read off :func:`_passive_terms`.
 
     Parameters
     ----------
@@ -208,15 +224,9 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     (6, N)
         Zero when ``model.restoring`` is False.
     """
-    if not model.restoring:
-        return np.zeros((6, rotation.shape[-1]))
-    force, moment = _restoring(model._coefficients, rotation[2])
-    return np.concatenate([force, moment])
-
-
-def _restoring(c: _Coefficients, down: np.ndarray):
-    """(f_r, m_r), (3, N) each, for d = Rᵀ e_z (3, N)."""
-    return c.net_weight * down, np.einsum("ijk,jk->ik", c.moment_arm, down)
+    dx, dy, dz = rotation[2]
+    zero = np.zeros_like(dx)
+    return _stack(_passive_terms(model._coefficients.terms, dx, dy, dz, *[zero] * 9))
 
 
 def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
@@ -224,15 +234,11 @@ def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     return -restoring_wrench(model, rotation)
 
 
-# (a × b)_i = a_{i+1} b_{i+2} − a_{i+2} b_{i+1}: the cyclic successors of each component.
-_NEXT = np.array([1, 2, 0])
-_AFTER_NEXT = np.array([2, 0, 1])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Stacks of cross products along axis 1: (n, 3, N) × (n, 3, N) → (n, 3, N)."""
-    return (a.take(_NEXT, axis=1) * b.take(_AFTER_NEXT, axis=1)
-            - a.take(_AFTER_NEXT, axis=1) * b.take(_NEXT, axis=1))
+def _relative(velocity: np.ndarray, flow_body_m_s: np.ndarray | None):
+    """The translational velocity relative to the water, three rows."""
+    if flow_body_m_s is None:
+        return velocity[0], velocity[1], velocity[2]
+    return velocity[0] - flow_body_m_s[0], velocity[1] - flow_body_m_s[1], velocity[2] - flow_body_m_s[2]
 
 
 def passive_wrench(
@@ -257,23 +263,9 @@ def passive_wrench(
     -------
     (6, N)
     """
-    c = model._coefficients
-    if flow_body_m_s is None:
-        relative = velocity
-    else:
-        relative = np.concatenate([velocity[:3] - flow_body_m_s, velocity[3:]])
-    drag = c.drag * np.abs(relative) * relative
-    if c.quadratic is not None:
-        # One vehicle: the same terms as below, as two constant matrices (fewer numpy
-        # calls, which is what a simulation step costs).
-        n = velocity.shape[1]
-        vv = (velocity[:, None] * velocity[None]).reshape(36, n)
-        return c.quadratic @ vv + c.restoring_matrix @ rotation[2] - drag
-    inertial = _inertial(c.m, c.j, velocity)
-    if not model.restoring:
-        return inertial - drag
-    f_r, m_r = _restoring(c, rotation[2])
-    return inertial + np.concatenate([f_r, m_r]) - drag
+    terms = _passive_terms(model._coefficients.terms, *rotation[2], *velocity,
+                           *_relative(velocity, flow_body_m_s))
+    return _stack(terms)
 
 
 def inverse_dynamics(
@@ -308,7 +300,8 @@ def forward_dynamics(
     control: np.ndarray,
     flow_body_m_s: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Body acceleration v̇ = G⁻¹ (σ + F(R, v)) (Eqs. 11–12).
+    """Body acceleration v̇ = G⁻¹ (σ + F(R, v)) (Eqs. 11–12): :func:`body_acceleration`
+    on arrays.
 
     Parameters
     ----------
@@ -321,4 +314,5 @@ def forward_dynamics(
     -------
     (6, N)
     """
-    return (passive_wrench(model, rotation, velocity, flow_body_m_s) + control) * model._coefficients.inv_g
+    return _stack(body_acceleration(model, *rotation[2], *velocity, *control,
+                                    *_relative(velocity, flow_body_m_s)))

@@ -477,10 +477,11 @@ def test_cli_thrusters_control():
 # --- the one model, read two ways -------------------------------------------------------------
 
 
-def test_quadratic_form_of_one_vehicle_equals_the_cross_products_of_a_batch():
-    """forward_dynamics of one vehicle (the inertial terms as the constant quadratic form
-    derived from the cross products) and of a batch of copies of it (the cross products
-    themselves) agree, and both equal Eqs. 11–12 written out here with numpy.cross."""
+def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
+    """forward_dynamics of one vehicle (constants as floats) and of a batch of copies of
+    it (constants as (K,) arrays) agree, and both equal Eqs. 11–12 written out here with
+    numpy.cross; so does body_acceleration on plain floats (what a single simulated run
+    evaluates)."""
     from odinc.dynamics import VehicleModel, forward_dynamics
     from odinc.kinematics import rotation_from_euler
     from odinc.simulation import batched_model
@@ -507,6 +508,14 @@ def test_quadratic_form_of_one_vehicle_equals_the_cross_products_of_a_batch():
     expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
     np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
+    from odinc.dynamics import body_acceleration
+
+    rel = np.concatenate([nu - flow, om])
+    for n in range(3):
+        floats = body_acceleration(one, *d[:, n].tolist(), *v[:, n].tolist(),
+                                   *sigma[:, n].tolist(), *rel[:3, n].tolist())
+        assert all(isinstance(a, float) for a in floats)
+        np.testing.assert_allclose(floats, expected[:, n], rtol=1e-12, atol=1e-12)
 
 
 def test_monte_carlo_in_worker_processes(tmp_path):
