@@ -46,6 +46,7 @@ a batch of 1000 runs costs a few times one run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -54,7 +55,7 @@ from typing import Protocol
 import numpy as np
 
 from .arrays import sorted_unique
-from .dynamics import VehicleModel, forward_dynamics
+from .dynamics import VehicleModel, body_acceleration, forward_dynamics
 from .kinematics import euler_from_rotation, quaternion_to_rotation
 
 # ---------------------------------------------------------------------------------------
@@ -103,6 +104,10 @@ _A_ROWS = (
 )  # fmt: skip
 _A = tuple(np.array((0.0,) if i == 0 else _A_ROWS[i - 1]) for i in range(16))
 _B = _A[_N_STAGES]
+_A_MATRIX = np.zeros((16, 16))  # the same rows, as one lower-triangular matrix
+for _s, _row in enumerate(_A):
+    _A_MATRIX[_s, : _row.size] = _row
+_A_MATRIX.setflags(write=False)
 _E3 = np.array([
     -0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003,
     -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034,
@@ -148,6 +153,10 @@ _SAFETY = 0.9
 _MIN_FACTOR = 0.2
 _MAX_FACTOR = 10.0
 _ERROR_EXPONENT = -1.0 / 8.0
+
+# A drag sign change whose estimated share of a step's local error is below this
+# fraction of atol is not landed on (see _kink_fraction).
+_KINK_NEGLIGIBLE = 0.01
 
 # Restart times closer than this (s) are one restart: the integrator would otherwise
 # take a step of rounding-error length between them.
@@ -544,6 +553,103 @@ class _RightHandSide:
         out[_V] = forward_dynamics(self.model, rotation, v, control, flow)
         return out
 
+    def error_norm(self, k, h, y, y_new, rtol, atol):
+        """The step's error norm and the run where it is largest (:func:`_error_norm`)."""
+        return _error_norm(k, h, y, y_new, rtol, atol)
+
+    def stages(self, k, y, h, sigmas, first, stop, buffer):
+        """Evaluate the stages ``first`` … ``stop − 1`` of a step of size h from y into
+        ``k`` (16, 13, K), the earlier ones being there. Stage 12 is the step's end
+        y + h Σ b_j k_j, which is returned (13, K) when it is among them."""
+        k2 = k.reshape(16, -1)  # a view: stage s is row s
+        y_new = None
+        for s in range(first, stop):
+            if s == _N_STAGES:
+                y_new = y + h * _combine(_B, k2[:_N_STAGES]).reshape(y.shape)
+                self(y_new, sigmas[:, s : s + 1], k[s])
+            else:
+                self(_stage(k2, s, h, y, buffer), sigmas[:, s : s + 1], k[s])
+        return y_new
+
+
+class _SingleRightHandSide(_RightHandSide):
+    """The same ẏ = f(y, σ) for one run (K = 1), in plain floats: the body acceleration
+    is :func:`~odinc.dynamics.body_acceleration`, the components of
+    :func:`~odinc.dynamics.forward_dynamics`, evaluated on floats; R(q) is the same
+    quadratic form in q as :func:`_rotation`, q̇ the same product as ``_QDOT_FROM_QW``.
+    A single flight is a few thousand such evaluations on 13 numbers, where each numpy
+    call would cost more than the arithmetic."""
+
+    def __init__(self, model, current, yaw_pd):
+        super().__init__(model, current, yaw_pd, 1)
+        self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
+
+    def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
+        out.reshape(-1)[:] = self.floats(y.reshape(-1).tolist(), sigma.reshape(-1).tolist())
+        return out
+
+    def stages(self, k, y, h, sigmas, first, stop, buffer):
+        """As :meth:`_RightHandSide.stages`, the combinations Σ a_sj k_j by numpy (one
+        call each), the evaluations in floats."""
+        k2 = k.reshape(16, -1)
+        yv = y.reshape(-1)
+        sig = sigmas.T.tolist()
+        ha = h * _A_MATRIX
+        floats, dot = self.floats, np.dot
+        for s in range(first, stop):
+            dot(ha[s, :s], k2[:s], out=buffer)
+            buffer += yv
+            k2[s] = floats(buffer.tolist(), sig[s])
+        return buffer.reshape(y.shape).copy() if first <= _N_STAGES < stop else None
+
+    def error_norm(self, k, h, y, y_new, rtol, atol):
+        """:func:`_error_norm` for one run: two numpy products, the rest in floats."""
+        k2 = k.reshape(k.shape[0], -1)
+        e5, e3 = (_E5 @ k2).tolist(), (_E3 @ k2).tolist()
+        s5 = s3 = 0.0
+        for a5, a3, y0, y1 in zip(e5, e3, y.reshape(-1).tolist(), y_new.reshape(-1).tolist()):
+            scale = atol + rtol * max(abs(y0), abs(y1))
+            a5, a3 = a5 / scale, a3 / scale
+            s5 += a5 * a5
+            s3 += a3 * a3
+        denom = s5 + 0.01 * s3
+        err = abs(h) * s5 / math.sqrt(denom * _STATE_DIM) if denom > 0.0 else 0.0
+        return (err if math.isfinite(err) else math.inf), 0
+
+    def floats(self, y, sigma) -> tuple:
+        """ẏ (13 floats) for the state y and the open-loop control σ (lists of floats)."""
+        self.evaluations += 1
+        _, _, _, qw, qx, qy, qz, u, v, w, p, q, r = y
+        x, fy, fz, k, m, n = sigma
+        ww, xx, yy, zz = qw * qw, qx * qx, qy * qy, qz * qz
+        s = 1.0 / (ww + xx + yy + zz)
+        t = s + s
+        xy, xz, yz, wx, wy, wz = qx * qy, qx * qz, qy * qz, qw * qx, qw * qy, qw * qz
+        r00, r01, r02 = (ww + xx - yy - zz) * s, (xy - wz) * t, (xz + wy) * t
+        r10, r11, r12 = (xy + wz) * t, (ww - xx + yy - zz) * s, (yz - wx) * t
+        r20, r21, r22 = (xz - wy) * t, (yz + wx) * t, (ww - xx - yy + zz) * s
+        if self.flow_earth is None:
+            ur, vr, wr = u, v, w
+        else:
+            cx, cy, cz = self.flow_earth  # Rᵀ c: the water's velocity in the body frame
+            ur = u - (r00 * cx + r10 * cy + r20 * cz)
+            vr = v - (r01 * cx + r11 * cy + r21 * cz)
+            wr = w - (r02 * cx + r12 * cy + r22 * cz)
+        if self.yaw_pd is not None:
+            n = n + float(self.yaw_pd.moment(math.atan2(r10, r00), r))
+        a = body_acceleration(self.model, r20, r21, r22, u, v, w, p, q, r,
+                              x, fy, fz, k, m, n, ur, vr, wr)
+        return (
+            r00 * u + r01 * v + r02 * w,
+            r10 * u + r11 * v + r12 * w,
+            r20 * u + r21 * v + r22 * w,
+            -0.5 * (qx * p + qy * q + qz * r),
+            0.5 * (qw * p + qy * r - qz * q),
+            0.5 * (qw * q + qz * p - qx * r),
+            0.5 * (qw * r + qx * q - qy * p),
+            *a,
+        )
+
 
 def _combine(coeffs: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None):
     """Σ_j c_j rows_j: (m,) · (m, n) → (n,).
@@ -574,25 +680,78 @@ def _error_norm(k: np.ndarray, h: float, y: np.ndarray, y_new: np.ndarray, rtol,
     return float(per_run[j]), j
 
 
-def _dense(k: np.ndarray, h: float, y_old, y_new, x: np.ndarray) -> np.ndarray:
-    """DOP853's 7th-order interpolant at fractions x (m,) of the step → (13, m, K).
-
-    ``k`` holds all 16 stages (the three extra ones already evaluated)."""
+def _dense_coefficients(k: np.ndarray, h: float, y_old, y_new) -> np.ndarray:
+    """The coefficients c₁ … c₇ (7, 13·K) of DOP853's 7th-order interpolant of a step,
+    y(x) = y_old + x(c₁ + (1−x)(c₂ + x(c₃ + (1−x)(c₄ + x(c₅ + (1−x)(c₆ + x c₇)))))) at
+    the fraction x of the step. ``k`` holds all 16 stages (the three extra ones already
+    evaluated)."""
     flat = k.reshape(16, -1)
-    delta = y_new - y_old
-    f_old, f_new = k[0], k[_N_STAGES]
-    coeffs = [
-        delta,
-        h * f_old - delta,
-        2.0 * delta - h * (f_new + f_old),
-        *(h * np.stack([_combine(d, flat) for d in _D])).reshape((4,) + y_old.shape),
-    ]
-    x = x[None, :, None]
-    acc = np.zeros((y_old.shape[0], x.shape[1], y_old.shape[1]))
-    for i, c in enumerate(reversed(coeffs)):
-        acc += c[:, None, :]
-        acc *= x if i % 2 == 0 else (1.0 - x)
-    return acc + y_old[:, None, :]
+    delta = (y_new - y_old).reshape(-1)
+    f_old, f_new = flat[0], flat[_N_STAGES]
+    c = np.empty((7, flat.shape[1]))
+    c[0] = delta
+    c[1] = h * f_old - delta
+    c[2] = 2.0 * delta - h * (f_new + f_old)
+    np.dot(_D, flat, out=c[3:])
+    c[3:] *= h
+    return c
+
+
+def _dense(c: np.ndarray, y_old, x: np.ndarray) -> np.ndarray:
+    """The interpolant of coefficients ``c`` (:func:`_dense_coefficients`) at fractions
+    x (m,) of the step → (13, m, K), as Σ_i w_i(x) c_i with the weights
+    w = cumprod(x, 1−x, x, 1−x, …): one matrix product for all samples."""
+    weights = np.cumprod(np.where(_DENSE_X_FACTOR[:, None], x, 1.0 - x), axis=0)  # (7, m)
+    values = (weights.T @ c).reshape(x.size, *y_old.shape)  # (m, 13, K)
+    return values.transpose(1, 0, 2) + y_old[:, None, :]
+
+
+#: Which factor of the weights' running product is x (True) or 1 − x (False).
+_DENSE_X_FACTOR = np.array([True, False, True, False, True, False, True])
+
+
+def _dense_float(c: list, y0: float, x: float) -> float:
+    """One component of the interpolant (its 7 coefficients ``c`` and start value) at
+    the fraction x, in floats."""
+    c1, c2, c3, c4, c5, c6, c7 = c
+    u = 1.0 - x
+    return y0 + x * (c1 + u * (c2 + x * (c3 + u * (c4 + x * (c5 + u * (c6 + x * c7))))))
+
+
+def _predicted_crossing(rhs, c: np.ndarray, y_old: np.ndarray, h: float, horizon: float, atol):
+    """The time after the end of an accepted step of one run (s) at which a dragged
+    velocity component will change sign within the next ``horizon`` s, or None.
+
+    The step's 7th-order interpolant, extrapolated a step ahead, locates the next sign
+    change to about the step's local error relative to the motion, so the next step can
+    be sized to end there instead of being tried across it, found to straddle a kink
+    and redone (what :func:`_kink_fraction` does, and still checks). Sign changes that
+    would not matter by the criterion of :func:`_kink_fraction` are left alone."""
+    end = 1.0 + horizon / h
+    earliest = None
+    columns = c[:, _V].T.tolist()  # (6, 7)
+    starts = y_old[_V, 0].tolist()
+    drag_per_mass = rhs.drag_per_mass[:, 0].tolist()
+    for i in range(6):
+        if drag_per_mass[i] <= 0.0:
+            continue
+        a = _dense_float(columns[i], starts[i], 1.0)
+        b = _dense_float(columns[i], starts[i], end)
+        if a * b >= 0.0:
+            continue
+        lo, hi = 1.0, end
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if _dense_float(columns[i], starts[i], mid) * a > 0.0:
+                lo = mid
+            else:
+                hi = mid
+        tau = (hi - 1.0) * h
+        slope = abs(b - a) / horizon
+        delta = min(tau, horizon - tau)
+        if drag_per_mass[i] * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
+            earliest = tau if earliest is None else min(earliest, tau)
+    return earliest
 
 
 def _segments(control: Control, t_end_s: float) -> np.ndarray:
@@ -642,13 +801,15 @@ def _kink_fraction(rhs, y, y_new, f, f_new, h, run, atol):
         v0, v1 = v0.copy(), v1.copy()
         v0[:3] -= np.einsum("jik,jk->ik", _rotation(y[_Q, run : run + 1]), c)[:, 0]
         v1[:3] -= np.einsum("jik,jk->ik", _rotation(y_new[_Q, run : run + 1]), c)[:, 0]
-    flips = np.flatnonzero((v0 * v1 < 0.0) & (rhs.drag_per_mass[:, run] > 0.0))
-    if flips.size == 0:
+    # Six components: plain floats beat numpy calls on one-element arrays here.
+    v0, v1 = v0.tolist(), v1.tolist()
+    drag_per_mass = rhs.drag_per_mass[:, run].tolist()
+    flips = [i for i in range(6) if v0[i] * v1[i] < 0.0 and drag_per_mass[i] > 0.0]
+    if not flips:
         return None
-    # At most six components: plain floats beat numpy calls on one-element arrays here.
     earliest = None
-    for i in flips.tolist():
-        a, b = float(v0[i]), float(v1[i])
+    for i in flips:
+        a, b = v0[i], v1[i]
         da, db = h * float(f[7 + i, run]), h * float(f_new[7 + i, run])
         lo, hi = 0.0, 1.0
         for _ in range(30):  # bisection on the cubic Hermite interpolant of v_i
@@ -663,7 +824,7 @@ def _kink_fraction(rhs, y, y_new, f, f_new, h, run, atol):
                 hi = x
         slope = abs(b - a) / h  # |v̇| at the crossing, to first order
         delta = min(hi, 1.0 - hi) * h
-        if float(rhs.drag_per_mass[i, run]) * slope**2 * delta**3 > 0.01 * atol:
+        if drag_per_mass[i] * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
             earliest = hi if earliest is None else min(earliest, hi)
     return earliest
 
@@ -686,7 +847,6 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
     si = int(np.searchsorted(samples, 0.0, side="right"))
     out[:, :si] = y0[:, None, :]
     k = np.empty((16, _STATE_DIM, runs))
-    k2 = k.reshape(16, -1)  # a view: stage s is row s
     buffer = np.empty(_STATE_DIM * runs)
     y = y0.copy()
     h = None  # the controller's step size
@@ -705,7 +865,8 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             h = _initial_step(rhs, y, f, sigma_lo, hi - lo, rtol, atol)
         h = min(h, max_step_s)
         t = float(lo)
-        landing = None  # a step size ending at a drag sign change, after a rejection
+        landing = None  # a step size ending at a drag sign change
+        predicted = False  # whether that size was predicted (or found by a rejection)
         rejected_here = False
         while t < hi:
             remaining = hi - t
@@ -718,7 +879,10 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
                 h_try, last = 0.5 * remaining, False
             else:
                 h_try, last = h, False
-            was_landing, landing = landing is not None and h_try == landing, None
+            # A landing located on this step's own interpolant after a rejection is exact;
+            # one predicted from the previous step is checked like any other step.
+            lands = landing is not None and h_try == landing
+            exact_landing, landing, predicted = lands and not predicted, None, False
             if h_try <= 1e-12 * max(1.0, abs(t)):
                 raise RuntimeError(
                     f"simulate: step size underflow at t = {t:.9g} s "
@@ -726,11 +890,8 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
                 )
             sigmas = sig(t + _C * h_try)  # (6, 16): the control is open-loop in time
             k[0] = f
-            for s in range(1, _N_STAGES):
-                rhs(_stage(k2, s, h_try, y, buffer), sigmas[:, s : s + 1], k[s])
-            y_new = y + h_try * _combine(_B, k2[:_N_STAGES]).reshape(y.shape)
-            rhs(y_new, sigmas[:, _N_STAGES : _N_STAGES + 1], k[_N_STAGES])
-            err, worst_run = _error_norm(k[: _N_STAGES + 1], h_try, y, y_new, rtol, atol)
+            y_new = rhs.stages(k, y, h_try, sigmas, 1, _N_STAGES + 1, buffer)
+            err, worst_run = rhs.error_norm(k[: _N_STAGES + 1], h_try, y, y_new, rtol, atol)
             # A step across a drag sign change is redone to end there (the controller's
             # size is kept for the step after); a landing that fails shrinks as usual.
             # A single run lands on every sign change that matters. In a batch the runs
@@ -738,7 +899,7 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             # run and crossing: only a rejected step lands, on the worst run's crossing;
             # the error control handles the others (benchmarks: ~1e-6 m error at 3e-8).
             theta = None
-            if not was_landing and (err >= 1.0 or runs == 1):
+            if not exact_landing and (err >= 1.0 or runs == 1):
                 theta = _kink_fraction(rhs, y, y_new, f, k[_N_STAGES], h_try, worst_run, atol)
                 if theta is not None and not 1e-9 * max(1.0, abs(t)) < theta * h_try < 0.99 * h_try:
                     theta = None
@@ -759,26 +920,36 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             factor = np.inf if err == 0.0 else _SAFETY * err**_ERROR_EXPONENT
             # A step cut short by the segment end with a tiny error, or by a landing of a
             # single run (which sees every sign change), says little about the next one:
-            # keep the controller's larger size then. (In a batch a landing follows a
-            # rejection that other runs' kinks may share: the usual caution applies.)
-            landed = was_landing and runs == 1
+            # keep the controller's larger size then (after a landing, no larger than it
+            # was: a short step's tiny error would otherwise grow the next one past what
+            # the error control had found). In a batch a landing follows a rejection that
+            # other runs' kinks may share: the usual caution applies.
+            landed = lands and runs == 1
             cut_short = h_try < h and (landed or factor >= _MAX_FACTOR)
             capped = 1.0 if rejected_here and not landed else np.inf
             h_next = h_try * min(factor, _MAX_FACTOR, capped)
-            h = min(max(h, h_next) if cut_short else h_next, max_step_s)
+            if cut_short:
+                h_next = min(h, h_next) if landed else max(h, h_next)
+            h = min(h_next, max_step_s)
             rejected_here = False
             t_new = float(hi) if last else t + h_try
             # Samples in this step: exact at its end, dense output strictly inside.
             sj = int(np.searchsorted(samples, t_new, side="right"))
+            dense = None
             if sj > si:
                 n_inside = int(np.sum(samples[si:sj] < t_new))
                 if n_inside:
-                    for s in range(_N_STAGES + 1, 16):
-                        rhs(_stage(k2, s, h_try, y, buffer), sigmas[:, s : s + 1], k[s])
+                    rhs.stages(k, y, h_try, sigmas, _N_STAGES + 1, 16, buffer)
+                    dense = _dense_coefficients(k, h_try, y, y_new)
                     x = (samples[si : si + n_inside] - t) / h_try
-                    out[:, si : si + n_inside] = _dense(k, h_try, y, y_new, x)
+                    out[:, si : si + n_inside] = _dense(dense, y, x)
                 out[:, si + n_inside : sj] = y_new[:, None, :]
                 si = sj
+            # One run: where the interpolant is at hand, size the next step to end on the
+            # next drag sign change rather than find it by a rejection.
+            if dense is not None and runs == 1 and rhs.current is None and t_new < hi:
+                landing = _predicted_crossing(rhs, dense, y, h_try, min(h, hi - t_new), atol)
+                predicted = landing is not None
             # Renormalise the quaternion; q̇ is linear in q, so scale its derivative too.
             norm_q = np.sqrt(np.sum(y_new[_Q] ** 2, axis=0))
             y_new[_Q] /= norm_q
@@ -876,7 +1047,8 @@ def _run(
     flow = (
         None if not np.any(current) else np.ascontiguousarray(np.broadcast_to(current, (3, runs)))
     )
-    rhs = _RightHandSide(model, flow, yaw_pd, runs)
+    rhs = (_SingleRightHandSide(model, flow, yaw_pd) if runs == 1
+           else _RightHandSide(model, flow, yaw_pd, runs))
     states, final, stats = _integrate(
         rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, int(max_steps), progress
     )
