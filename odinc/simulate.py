@@ -33,20 +33,28 @@ component (relative to the water, for translation) changes sign. A high-order st
 across such a kink has a large error, which the embedded estimate can under-rate; so a
 step that crosses one is redone to end at the crossing (located on the step's Hermite
 interpolant), unless the kink's share of the local error is negligible. A single run
-lands on every such crossing. In a batch the runs cross at scattered times and landing
-on each would cost a step per run and crossing, so only rejected steps land (on the
-crossing of the run with the largest error) and the error control handles the rest; a
-batch run is then about as accurate as a single run at a tenfold looser tolerance
-(benchmarks/bench_simulate_kernel.py measures both).
+lands on every such crossing, and mostly without that rejection: after each step whose
+dense output was formed (for the samples), the interpolant extrapolated one step ahead
+predicts the next crossing, and the next step is sized to end there. In a batch the
+runs cross at scattered times and landing on each would cost a step per run and
+crossing, so only rejected steps land (on the crossing of the run with the largest
+error) and the error control handles the rest; a batch run is then about as accurate as
+a single run at a tenfold looser tolerance (benchmarks/bench_simulate_kernel.py
+measures both).
 
-Performance: every stage costs one :func:`~odinc.dynamics.forward_dynamics` call,
-whose fixed overhead of numpy calls on tiny arrays (~0.1 ms) dominates a single run;
-a batch of 1000 runs costs a few times one run.
+Performance: a single run is a few thousand evaluations of the right-hand side on 13
+numbers, where numpy's fixed cost per call (~0.4 µs) would dominate the arithmetic. One
+run is therefore evaluated in plain floats (:class:`_SingleRightHandSide`, on
+:func:`~odinc.dynamics.body_acceleration`, the same model code as the arrays use), each
+stage's combination Σ a_sj k_j being one numpy product. A batch evaluates
+:func:`~odinc.dynamics.forward_dynamics` on (13, K) arrays, so 1000 runs cost a few
+times one run.
 """
 
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -517,8 +525,9 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 
 class _RightHandSide:
-    """ẏ = f(y, σ) for the stacked state (13, K); σ (6, 1) comes from the caller, since
-    the open-loop control depends on time only."""
+    """ẏ = f(y, σ) for the stacked state (13, K), and the steps of the integrator on it
+    (:func:`_integrate` drives them; σ comes from the caller, since the open-loop control
+    depends on time only). States and derivatives are (13, K) arrays."""
 
     def __init__(self, model, current, yaw_pd, runs):
         self.model = model
@@ -531,6 +540,8 @@ class _RightHandSide:
             np.reshape(model.drag, (6, -1)) / np.reshape(model.generalized_mass, (6, -1)),
             (6, runs),
         )
+        self.k = np.empty((16, _STATE_DIM, runs))  # the stages of the current step
+        self._buffer = np.empty(_STATE_DIM * runs)
 
     def applied(self, rotation: np.ndarray, velocity: np.ndarray, sigma: np.ndarray):
         """σ plus the yaw PD moment, (6, K) (or σ unchanged without the loop)."""
@@ -542,6 +553,7 @@ class _RightHandSide:
         return total
 
     def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """ẏ (13, K) into ``out`` for the state y (13, K) and σ (6, 1) or (6, K)."""
         self.evaluations += 1
         q, v = y[_Q], y[_V]
         rotation = _rotation(q)
@@ -553,68 +565,174 @@ class _RightHandSide:
         out[_V] = forward_dynamics(self.model, rotation, v, control, flow)
         return out
 
-    def error_norm(self, k, h, y, y_new, rtol, atol):
-        """The step's error norm and the run where it is largest (:func:`_error_norm`)."""
-        return _error_norm(k, h, y, y_new, rtol, atol)
+    # The integrator's steps, on this class's state type. -------------------------------
 
-    def stages(self, k, y, h, sigmas, first, stop, buffer):
-        """Evaluate the stages ``first`` … ``stop − 1`` of a step of size h from y into
-        ``k`` (16, 13, K), the earlier ones being there. Stage 12 is the step's end
-        y + h Σ b_j k_j, which is returned (13, K) when it is among them."""
+    def state(self, y0: np.ndarray):
+        """The integrator's state from a (13, K) array."""
+        return y0.copy()
+
+    def column(self, y) -> np.ndarray:
+        """A state as a (13, K) array."""
+        return y
+
+    def derivative(self, y, sigma: np.ndarray):
+        return self(y, sigma, np.empty_like(y))
+
+    def initial_step(self, y, f, sigma, t_span, rtol, atol) -> float:
+        return _initial_step(self, y, f, sigma, t_span, rtol, atol)
+
+    def attempt(self, y, f, t, h, segment_wrench, rtol, atol):
+        """One DOP853 step of size h from (t, y) with ẏ(t) = f: the new state, the error
+        norm (maximum over the runs) and the run where it is reached."""
+        self._sigmas = sigmas = segment_wrench(t + _C * h)  # (6, 16)
+        k = self.k
+        k[0] = f
         k2 = k.reshape(16, -1)  # a view: stage s is row s
-        y_new = None
-        for s in range(first, stop):
-            if s == _N_STAGES:
-                y_new = y + h * _combine(_B, k2[:_N_STAGES]).reshape(y.shape)
-                self(y_new, sigmas[:, s : s + 1], k[s])
-            else:
-                self(_stage(k2, s, h, y, buffer), sigmas[:, s : s + 1], k[s])
-        return y_new
+        for s in range(1, _N_STAGES):
+            self(_stage(k2, s, h, y, self._buffer), sigmas[:, s : s + 1], k[s])
+        y_new = y + h * _combine(_B, k2[:_N_STAGES]).reshape(y.shape)
+        self(y_new, sigmas[:, _N_STAGES : _N_STAGES + 1], k[_N_STAGES])
+        err, worst = _error_norm(k[: _N_STAGES + 1], h, y, y_new, rtol, atol)
+        return y_new, err, worst
+
+    def kink(self, y, y_new, f, h, run, atol):
+        """:func:`_kink_fraction` of the attempted step for run ``run``."""
+        v0, v1 = y[_V, run], y_new[_V, run]
+        if self.current is not None:
+            c = self.current[:, run : run + 1]
+            v0, v1 = v0.copy(), v1.copy()
+            v0[:3] -= np.einsum("jik,jk->ik", _rotation(y[_Q, run : run + 1]), c)[:, 0]
+            v1[:3] -= np.einsum("jik,jk->ik", _rotation(y_new[_Q, run : run + 1]), c)[:, 0]
+        return _kink_fraction(v0.tolist(), v1.tolist(), f[_V, run].tolist(),
+                              self.k[_N_STAGES][_V, run].tolist(),
+                              self.drag_per_mass[:, run].tolist(), h, atol)
+
+    def dense(self, y, y_new, h, x: np.ndarray) -> np.ndarray:
+        """The accepted step's interpolant at the fractions x (m,) → (13, m, K)."""
+        k2 = self.k.reshape(16, -1)
+        for s in range(_N_STAGES + 1, 16):
+            self(_stage(k2, s, h, y, self._buffer), self._sigmas[:, s : s + 1], self.k[s])
+        return _dense(_dense_coefficients(self.k, h, y, y_new), y, x)
+
+    def predicted_crossing(self, y, h, horizon, atol) -> float | None:
+        """The time after an accepted step at which to land on the next drag sign
+        change, or None: always None for a batch (see the module's docstring)."""
+        del y, h, horizon, atol
+
+    def accept(self, y_new):
+        """The accepted state and its derivative, the quaternion renormalised (q̇ is
+        linear in q, so its derivative is scaled alike)."""
+        norm_q = np.sqrt(np.sum(y_new[_Q] ** 2, axis=0))
+        y_new[_Q] /= norm_q
+        f = self.k[_N_STAGES].copy()
+        f[_Q] /= norm_q
+        return y_new, f
 
 
 class _SingleRightHandSide(_RightHandSide):
-    """The same ẏ = f(y, σ) for one run (K = 1), in plain floats: the body acceleration
-    is :func:`~odinc.dynamics.body_acceleration`, the components of
+    """The same ẏ = f(y, σ) and steps for one run (K = 1), in plain floats: the body
+    acceleration is :func:`~odinc.dynamics.body_acceleration`, the components of
     :func:`~odinc.dynamics.forward_dynamics`, evaluated on floats; R(q) is the same
     quadratic form in q as :func:`_rotation`, q̇ the same product as ``_QDOT_FROM_QW``.
     A single flight is a few thousand such evaluations on 13 numbers, where each numpy
-    call would cost more than the arithmetic."""
+    call would cost more than the arithmetic. The integrator's state is a list of 13
+    floats; each stage's combination Σ a_sj k_j is one numpy product."""
 
     def __init__(self, model, current, yaw_pd):
         super().__init__(model, current, yaw_pd, 1)
         self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
+        self.drag_per_mass_list = self.drag_per_mass[:, 0].tolist()
+        # Stage s is y + Σ_j (h a_sj) k_j: one product of the row (1, h a_s0, …) with the
+        # stack (y, k_0, k_1, …). The views of both are made once.
+        self._stack = np.zeros((17, _STATE_DIM))
+        self._coefficients = np.zeros((16, 17))
+        self._coefficients[:, 0] = 1.0
+        self._stack_rows = [self._stack[: s + 1] for s in range(16)]
+        self._coefficient_rows = [self._coefficients[s, : s + 1] for s in range(16)]
+        self._step_buffer = np.empty(_STATE_DIM)
 
     def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
         out.reshape(-1)[:] = self.floats(y.reshape(-1).tolist(), sigma.reshape(-1).tolist())
         return out
 
-    def stages(self, k, y, h, sigmas, first, stop, buffer):
-        """As :meth:`_RightHandSide.stages`, the combinations Σ a_sj k_j by numpy (one
-        call each), the evaluations in floats."""
-        k2 = k.reshape(16, -1)
-        yv = y.reshape(-1)
-        sig = sigmas.T.tolist()
-        ha = h * _A_MATRIX
-        floats, dot = self.floats, np.dot
-        for s in range(first, stop):
-            dot(ha[s, :s], k2[:s], out=buffer)
-            buffer += yv
-            k2[s] = floats(buffer.tolist(), sig[s])
-        return buffer.reshape(y.shape).copy() if first <= _N_STAGES < stop else None
+    def state(self, y0: np.ndarray):
+        return y0[:, 0].tolist()
 
-    def error_norm(self, k, h, y, y_new, rtol, atol):
-        """:func:`_error_norm` for one run: two numpy products, the rest in floats."""
-        k2 = k.reshape(k.shape[0], -1)
-        e5, e3 = (_E5 @ k2).tolist(), (_E3 @ k2).tolist()
+    def column(self, y) -> np.ndarray:
+        return np.array(y)[:, None]
+
+    def derivative(self, y, sigma: np.ndarray):
+        return list(self.floats(y, sigma.reshape(-1).tolist()))
+
+    def initial_step(self, y, f, sigma, t_span, rtol, atol) -> float:
+        return _initial_step(self, self.column(y), self.column(f), sigma, t_span, rtol, atol)
+
+    def _stages(self, first: int, stop: int):
+        """Stages first … stop − 1 into the stack (its rows 0 … first hold y and the
+        earlier stages); the last stage's state is left in the step buffer and its
+        derivative is returned."""
+        stack, buffer, sigmas = self._stack, self._step_buffer, self._sigmas
+        floats, dot = self.floats, np.dot
+        rows, coefficients = self._stack_rows, self._coefficient_rows
+        row = None
+        for s in range(first, stop):
+            dot(coefficients[s], rows[s], out=buffer)
+            stack[s + 1] = row = floats(buffer.tolist(), sigmas[s])
+        return row
+
+    def attempt(self, y, f, t, h, segment_wrench, rtol, atol):
+        self._sigmas = segment_wrench(t + _C * h).T.tolist()
+        stack = self._stack
+        stack[0] = y
+        stack[1] = f
+        np.multiply(_A_MATRIX, h, out=self._coefficients[:, 1:])
+        self._f_new = self._stages(1, _N_STAGES + 1)
+        y_new = self._step_buffer.tolist()  # stage 12 is the step's end
+        k = stack[1 : _N_STAGES + 2]
         s5 = s3 = 0.0
-        for a5, a3, y0, y1 in zip(e5, e3, y.reshape(-1).tolist(), y_new.reshape(-1).tolist()):
+        for a5, a3, y0, y1 in zip((_E5 @ k).tolist(), (_E3 @ k).tolist(), y, y_new):
             scale = atol + rtol * max(abs(y0), abs(y1))
             a5, a3 = a5 / scale, a3 / scale
             s5 += a5 * a5
             s3 += a3 * a3
         denom = s5 + 0.01 * s3
         err = abs(h) * s5 / math.sqrt(denom * _STATE_DIM) if denom > 0.0 else 0.0
-        return (err if math.isfinite(err) else math.inf), 0
+        return y_new, (err if math.isfinite(err) else math.inf), 0
+
+    def _relative_velocity(self, y) -> list:
+        """The twist relative to the water (translation minus Rᵀ c), 6 floats."""
+        v = y[7:13]
+        if self.flow_earth is None:
+            return v
+        r = _rotation(np.array(y[3:7])[:, None])[:, :, 0]
+        return [a - b for a, b in zip(v[:3], (r.T @ np.array(self.flow_earth)).tolist())] + v[3:]
+
+    def kink(self, y, y_new, f, h, run, atol):
+        return _kink_fraction(self._relative_velocity(y), self._relative_velocity(y_new),
+                              f[7:13], self._f_new[7:13], self.drag_per_mass_list, h, atol)
+
+    def dense(self, y, y_new, h, x: np.ndarray) -> np.ndarray:
+        self._stages(_N_STAGES + 1, 16)
+        stack = self._stack
+        y_old = stack[0][:, None]
+        self._dense_c = _dense_coefficients(stack[1:], h, y_old, np.array(y_new)[:, None])
+        return _dense(self._dense_c, y_old, x)
+
+    def predicted_crossing(self, y, h, horizon, atol):
+        """:func:`_predicted_crossing` after a step whose dense output was formed (the
+        state y is the step's start); None with a current (whose relative velocity the
+        interpolant does not hold)."""
+        if self.flow_earth is not None:
+            return None
+        return _predicted_crossing(self.drag_per_mass_list, self._dense_c, y, h, horizon, atol)
+
+    def accept(self, y_new):
+        qw, qx, qy, qz = y_new[3:7]
+        inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        y_new[3:7] = qw * inv, qx * inv, qy * inv, qz * inv
+        f = list(self._f_new)
+        f[3:7] = f[3] * inv, f[4] * inv, f[5] * inv, f[6] * inv
+        return y_new, f
 
     def floats(self, y, sigma) -> tuple:
         """ẏ (13 floats) for the state y and the open-loop control σ (lists of floats)."""
@@ -710,42 +828,41 @@ def _dense(c: np.ndarray, y_old, x: np.ndarray) -> np.ndarray:
 _DENSE_X_FACTOR = np.array([True, False, True, False, True, False, True])
 
 
-def _dense_float(c: list, y0: float, x: float) -> float:
-    """One component of the interpolant (its 7 coefficients ``c`` and start value) at
-    the fraction x, in floats."""
-    c1, c2, c3, c4, c5, c6, c7 = c
-    u = 1.0 - x
-    return y0 + x * (c1 + u * (c2 + x * (c3 + u * (c4 + x * (c5 + u * (c6 + x * c7))))))
-
-
-def _predicted_crossing(rhs, c: np.ndarray, y_old: np.ndarray, h: float, horizon: float, atol):
+def _predicted_crossing(drag_per_mass: list, c: np.ndarray, y_old: list, h: float,
+                        horizon: float, atol) -> float | None:
     """The time after the end of an accepted step of one run (s) at which a dragged
     velocity component will change sign within the next ``horizon`` s, or None.
 
-    The step's 7th-order interpolant, extrapolated a step ahead, locates the next sign
-    change to about the step's local error relative to the motion, so the next step can
-    be sized to end there instead of being tried across it, found to straddle a kink
-    and redone (what :func:`_kink_fraction` does, and still checks). Sign changes that
-    would not matter by the criterion of :func:`_kink_fraction` are left alone."""
+    ``c`` (7, 13) are the step's interpolant coefficients (:func:`_dense_coefficients`)
+    and ``y_old`` its start. The 7th-order interpolant, extrapolated a step ahead,
+    locates the next sign change to about the step's local error relative to the motion,
+    so the next step can be sized to end there instead of being tried across it, found to
+    straddle a kink and redone (what :func:`_kink_fraction` does, and still checks). Sign
+    changes that would not matter by the criterion of :func:`_kink_fraction` are left
+    alone.
+    """
     end = 1.0 + horizon / h
     earliest = None
-    columns = c[:, _V].T.tolist()  # (6, 7)
-    starts = y_old[_V, 0].tolist()
-    drag_per_mass = rhs.drag_per_mass[:, 0].tolist()
-    for i in range(6):
+    for i, (y0, c1, c2, c3, c4, c5, c6, c7) in enumerate(zip(y_old[7:13], *c[:, _V].tolist())):
         if drag_per_mass[i] <= 0.0:
             continue
-        a = _dense_float(columns[i], starts[i], 1.0)
-        b = _dense_float(columns[i], starts[i], end)
+        a = y0 + c1  # the interpolant at x = 1: the step's end
+        lo, hi, x = 1.0, end, end
+        b = None
+        for _ in range(31):  # the value at the horizon, then bisection to 2⁻³⁰ of it
+            u = 1.0 - x
+            p = y0 + x * (c1 + u * (c2 + x * (c3 + u * (c4 + x * (c5 + u * (c6 + x * c7))))))
+            if b is None:
+                b = p
+                if a * b >= 0.0:
+                    break
+            elif p * a > 0.0:
+                lo = x
+            else:
+                hi = x
+            x = 0.5 * (lo + hi)
         if a * b >= 0.0:
             continue
-        lo, hi = 1.0, end
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if _dense_float(columns[i], starts[i], mid) * a > 0.0:
-                lo = mid
-            else:
-                hi = mid
         tau = (hi - 1.0) * h
         slope = abs(b - a) / horizon
         delta = min(tau, horizon - tau)
@@ -766,7 +883,8 @@ def _segments(control: Control, t_end_s: float) -> np.ndarray:
 
 
 def _initial_step(rhs, y0, f0, sigma0, t_span, rtol, atol) -> float:
-    """Hairer's starting-step heuristic (Solving ODEs I, Sec. II.4), batch-wide."""
+    """Hairer's starting-step heuristic (Solving ODEs I, Sec. II.4), batch-wide, on
+    (13, K) arrays."""
     scale = atol + rtol * np.abs(y0)
     d0 = float(np.sqrt(np.max(np.mean((y0 / scale) ** 2, axis=0))))
     d1 = float(np.sqrt(np.max(np.mean((f0 / scale) ** 2, axis=0))))
@@ -781,36 +899,27 @@ def _initial_step(rhs, y0, f0, sigma0, t_span, rtol, atol) -> float:
     return min(100.0 * h0, h1, t_span)
 
 
-def _kink_fraction(rhs, y, y_new, f, f_new, h, run, atol):
-    """Earliest fraction θ ∈ (0, 1) of a step at which a dragged velocity component of run
-    ``run`` (the velocity relative to the water for translation) changes sign in a way
-    that matters, or None.
+def _kink_fraction(v0: list, v1: list, dv0: list, dv1: list, drag_per_mass: list, h, atol):
+    """Earliest fraction θ ∈ (0, 1) of a step at which a dragged velocity component
+    changes sign in a way that matters, or None. ``v0``, ``v1`` are the six velocity
+    components at the step's ends (relative to the water for translation), ``dv0``,
+    ``dv1`` their derivatives, ``drag_per_mass`` D/G per component: six floats each.
 
     Drag D|v|v has a jump of 4 (D/G) v̇² in its second time derivative there, which an
     8th-order step straddles only at a large error (and one its error estimate can
     under-rate); ending the step at the sign change costs one step. The sign change is
     located as the root of the step's cubic Hermite interpolant, by bisection. A kink at a
     distance δ from either end of the step adds about (D/G) v̇² δ³ to the local error;
-    sign changes where that is below atol/100 are ignored (so are those of rounding noise
-    at rest, and those a previous landing left just past the end of its step). Only the
-    step size depends on this estimate; the error control still decides acceptance.
+    sign changes where that is below a hundredth of atol are ignored (so are those of
+    rounding noise at rest, and those a previous landing left just past the end of its
+    step). Only the step size depends on this estimate; the error control still decides
+    acceptance. Six components: plain floats beat numpy calls on one-element arrays.
     """
-    v0, v1 = y[_V, run], y_new[_V, run]
-    if rhs.current is not None:
-        c = rhs.current[:, run : run + 1]
-        v0, v1 = v0.copy(), v1.copy()
-        v0[:3] -= np.einsum("jik,jk->ik", _rotation(y[_Q, run : run + 1]), c)[:, 0]
-        v1[:3] -= np.einsum("jik,jk->ik", _rotation(y_new[_Q, run : run + 1]), c)[:, 0]
-    # Six components: plain floats beat numpy calls on one-element arrays here.
-    v0, v1 = v0.tolist(), v1.tolist()
-    drag_per_mass = rhs.drag_per_mass[:, run].tolist()
-    flips = [i for i in range(6) if v0[i] * v1[i] < 0.0 and drag_per_mass[i] > 0.0]
-    if not flips:
-        return None
     earliest = None
-    for i in flips:
-        a, b = v0[i], v1[i]
-        da, db = h * float(f[7 + i, run]), h * float(f_new[7 + i, run])
+    for a, b, da, db, dpm in zip(v0, v1, dv0, dv1, drag_per_mass):
+        if a * b >= 0.0 or dpm <= 0.0:
+            continue
+        da, db = h * da, h * db
         lo, hi = 0.0, 1.0
         for _ in range(30):  # bisection on the cubic Hermite interpolant of v_i
             x = 0.5 * (lo + hi)
@@ -824,7 +933,7 @@ def _kink_fraction(rhs, y, y_new, f, f_new, h, run, atol):
                 hi = x
         slope = abs(b - a) / h  # |v̇| at the crossing, to first order
         delta = min(hi, 1.0 - hi) * h
-        if drag_per_mass[i] * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
+        if dpm * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
             earliest = hi if earliest is None else min(earliest, hi)
     return earliest
 
@@ -840,31 +949,33 @@ def _stage(k2: np.ndarray, s: int, h: float, y: np.ndarray, buffer: np.ndarray) 
 def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_steps,
                progress=None):
     """Integrate from 0 to t_end; return the states at ``samples`` (13, S, K), the final
-    state (13, K) and the work statistics."""
+    state (13, K) and the work statistics. ``rhs`` (a :class:`_RightHandSide`) does the
+    arithmetic of each step on its own state type; this loop is the step-size control."""
     runs = y0.shape[1]
     bounds = _segments(control, t_end_s)
     out = np.empty((_STATE_DIM, samples.size, runs))
-    si = int(np.searchsorted(samples, 0.0, side="right"))
+    times = samples.tolist()
+    si = bisect_right(times, 0.0)
     out[:, :si] = y0[:, None, :]
-    k = np.empty((16, _STATE_DIM, runs))
-    buffer = np.empty(_STATE_DIM * runs)
-    y = y0.copy()
+    y = rhs.state(y0)
     h = None  # the controller's step size
     f = None
     prev_sigma_end = None
     steps = rejected = 0
 
-    for lo, hi in pairwise(bounds):
-        sig = control.on_segment(float(lo), float(hi))
+    for lo, hi in pairwise(bounds.tolist()):
+        sig = control.on_segment(lo, hi)
         sigma_lo = sig(np.array([lo]))
         # The derivative carried over from the last step stays valid when σ is continuous
         # at the restart (the knots of a schedule); after a jump it is recomputed.
-        if f is None or not np.allclose(sigma_lo, prev_sigma_end, rtol=1e-13, atol=1e-13):
-            f = rhs(y, sigma_lo, np.empty_like(y))
+        if f is None or np.max(np.abs(sigma_lo - prev_sigma_end)) > 1e-13 * (
+            1.0 + np.max(np.abs(prev_sigma_end))
+        ):
+            f = rhs.derivative(y, sigma_lo)
         if h is None:
-            h = _initial_step(rhs, y, f, sigma_lo, hi - lo, rtol, atol)
+            h = rhs.initial_step(y, f, sigma_lo, hi - lo, rtol, atol)
         h = min(h, max_step_s)
-        t = float(lo)
+        t = lo
         landing = None  # a step size ending at a drag sign change
         predicted = False  # whether that size was predicted (or found by a rejection)
         rejected_here = False
@@ -888,10 +999,7 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
                     f"simulate: step size underflow at t = {t:.9g} s "
                     f"(h = {h_try:.3g} s); the dynamics are stiff or not finite there"
                 )
-            sigmas = sig(t + _C * h_try)  # (6, 16): the control is open-loop in time
-            k[0] = f
-            y_new = rhs.stages(k, y, h_try, sigmas, 1, _N_STAGES + 1, buffer)
-            err, worst_run = rhs.error_norm(k[: _N_STAGES + 1], h_try, y, y_new, rtol, atol)
+            y_new, err, worst_run = rhs.attempt(y, f, t, h_try, sig, rtol, atol)
             # A step across a drag sign change is redone to end there (the controller's
             # size is kept for the step after); a landing that fails shrinks as usual.
             # A single run lands on every sign change that matters. In a batch the runs
@@ -900,7 +1008,7 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             # the error control handles the others (benchmarks: ~1e-6 m error at 3e-8).
             theta = None
             if not exact_landing and (err >= 1.0 or runs == 1):
-                theta = _kink_fraction(rhs, y, y_new, f, k[_N_STAGES], h_try, worst_run, atol)
+                theta = rhs.kink(y, y_new, f, h_try, worst_run, atol)
                 if theta is not None and not 1e-9 * max(1.0, abs(t)) < theta * h_try < 0.99 * h_try:
                     theta = None
             if err >= 1.0 or theta is not None:
@@ -917,7 +1025,7 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
                     f"simulate: more than {max_steps} steps before t = {t:.9g} s of "
                     f"{t_end_s} s; loosen rtol/atol or raise max_steps"
                 )
-            factor = np.inf if err == 0.0 else _SAFETY * err**_ERROR_EXPONENT
+            factor = math.inf if err == 0.0 else _SAFETY * err**_ERROR_EXPONENT
             # A step cut short by the segment end with a tiny error, or by a landing of a
             # single run (which sees every sign change), says little about the next one:
             # keep the controller's larger size then (after a landing, no larger than it
@@ -926,42 +1034,39 @@ def _integrate(rhs, control, y0, t_end_s, samples, rtol, atol, max_step_s, max_s
             # other runs' kinks may share: the usual caution applies.
             landed = lands and runs == 1
             cut_short = h_try < h and (landed or factor >= _MAX_FACTOR)
-            capped = 1.0 if rejected_here and not landed else np.inf
+            capped = 1.0 if rejected_here and not landed else math.inf
             h_next = h_try * min(factor, _MAX_FACTOR, capped)
             if cut_short:
                 h_next = min(h, h_next) if landed else max(h, h_next)
             h = min(h_next, max_step_s)
             rejected_here = False
-            t_new = float(hi) if last else t + h_try
+            t_new = hi if last else t + h_try
             # Samples in this step: exact at its end, dense output strictly inside.
-            sj = int(np.searchsorted(samples, t_new, side="right"))
-            dense = None
+            sj = bisect_right(times, t_new, si)
+            interpolated = False
             if sj > si:
-                n_inside = int(np.sum(samples[si:sj] < t_new))
+                n_inside = bisect_left(times, t_new, si, sj) - si
                 if n_inside:
-                    rhs.stages(k, y, h_try, sigmas, _N_STAGES + 1, 16, buffer)
-                    dense = _dense_coefficients(k, h_try, y, y_new)
                     x = (samples[si : si + n_inside] - t) / h_try
-                    out[:, si : si + n_inside] = _dense(dense, y, x)
-                out[:, si + n_inside : sj] = y_new[:, None, :]
+                    out[:, si : si + n_inside] = rhs.dense(y, y_new, h_try, x)
+                    interpolated = True
+                if sj > si + n_inside:
+                    out[:, si + n_inside : sj] = rhs.column(y_new)[:, None, :]
                 si = sj
             # One run: where the interpolant is at hand, size the next step to end on the
             # next drag sign change rather than find it by a rejection.
-            if dense is not None and runs == 1 and rhs.current is None and t_new < hi:
-                landing = _predicted_crossing(rhs, dense, y, h_try, min(h, hi - t_new), atol)
+            if interpolated and t_new < hi:
+                landing = rhs.predicted_crossing(y, h_try, min(h, hi - t_new), atol)
                 predicted = landing is not None
-            # Renormalise the quaternion; q̇ is linear in q, so scale its derivative too.
-            norm_q = np.sqrt(np.sum(y_new[_Q] ** 2, axis=0))
-            y_new[_Q] /= norm_q
-            f = k[_N_STAGES].copy()
-            f[_Q] /= norm_q
-            y, t = y_new, t_new
+            y, f = rhs.accept(y_new)
+            t = t_new
             if progress is not None:
                 progress(t / t_end_s)
         prev_sigma_end = sig(np.array([hi]))
+    final = rhs.column(y)
     if si < samples.size:
-        out[:, si:] = y[:, None, :]
-    return out, y, IntegrationStats(steps, rejected, rhs.evaluations)
+        out[:, si:] = final[:, None, :]
+    return out, final, IntegrationStats(steps, rejected, rhs.evaluations)
 
 
 def _batch_size(model: VehicleModel) -> int | None:

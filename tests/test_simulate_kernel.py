@@ -178,13 +178,14 @@ KNOT_WRENCH = np.array(
 ).T
 
 
-def _rk4_reference(model, start_attitude, t_end, h):
+def _rk4_reference(model, start_attitude, t_end, h, knots=KNOTS_S, wrench=KNOT_WRENCH):
     """Classical RK4 with step h on y = (p, R as 9 numbers, v), ṗ = R ν, Ṙ = R Ω̂; the
-    schedule interpolated here with np.interp; steps end on every knot. The run ends at
-    the last knot, so the value there is held (i·h may exceed it by an ulp)."""
+    schedule interpolated here with np.interp; steps end on every knot (each knot a
+    multiple of h). The run ends at the last knot, so the value there is held (i·h may
+    exceed it by an ulp)."""
 
     def sigma(t):
-        return np.array([np.interp(t, KNOTS_S, w) for w in KNOT_WRENCH])[:, None]
+        return np.array([np.interp(t, knots, w) for w in wrench])[:, None]
 
     def f(t, y):
         rot = y[3:12].reshape(3, 3)
@@ -221,6 +222,32 @@ def test_piecewise_linear_schedule_matches_fixed_step_rk4():
     assert np.max(np.abs(reference[15:] - result.velocity[3:, -1])) < 1e-6 * RAD_S
     # The schedule moved the vehicle (the comparison is not between two rests).
     assert np.linalg.norm(result.position_m[:, -1] - [0, 0, 1.5]) > 0.05
+
+
+def test_open_loop_oscillation_through_many_drag_sign_changes_matches_fixed_step_rk4():
+    """The hold wrench of a 20° pitched attitude applied to a level vehicle: it swings in
+    pitch about -20° (the righting arm's pendulum, lightly damped), so the pitch rate, and
+    with it the rotational drag's kink, changes sign every half period, while a surge
+    force reverses twice. A single run lands on such sign changes, mostly predicted from
+    the previous step's interpolant; it must still agree with the RK4 reference at
+    h = 2.5 ms (whose error at a kink is ~h³ per step, far below 1 µm)."""
+    model = odin(cg_m=[0.0, 0.0, 0.05])
+    hold = hold_wrench(model, rotation_from_euler(np.radians([0.0, -20.0, 0.0]))[:, :, None])[:, 0]
+    knots = np.array([0.0, 0.9, 6.0, 6.9, 12.0, 12.9, 16.0])
+    wrench = np.repeat(hold[:, None], knots.size, axis=1)
+    wrench[0, :] = [0.0, 15.0, 15.0, -15.0, -15.0, 5.0, 5.0]
+    wrench[:, 0] = 0.0
+    control = PiecewiseLinearControl(knots, wrench)
+    t_end = 16.0
+    reference = _rk4_reference(model, np.zeros(3), t_end, h=2.5e-3, knots=knots, wrench=wrench)
+    t = np.linspace(0.0, t_end, 161)
+    result = simulate(model, control, t_end, [0, 0, 1.5], np.zeros(3), t)
+    pitch_rate = result.velocity[4]
+    assert np.sum(pitch_rate[1:] * pitch_rate[:-1] < 0.0) >= 4  # the kinks are there
+    assert np.linalg.norm(reference[:3] - result.position_m[:, -1]) < 1 * UM
+    rot = quaternion_to_rotation(result.quaternion[:, -1])
+    assert np.max(np.abs(reference[3:12].reshape(3, 3) - rot)) < 1e-6
+    assert np.max(np.abs(reference[12:] - result.velocity[:, -1])) < 1e-6
 
 
 # ---------------------------------------------------------------------------------------
