@@ -26,7 +26,9 @@ arrays would otherwise dominate.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -93,12 +95,13 @@ def _scalar_or_run_axis(row: np.ndarray):
     return row
 
 
-def _passive_terms(c: tuple, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr):
-    """The six components of F(R, v) (Eqs. 11–12), written out once.
+def _balance(c: tuple, inv: tuple, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, n, ur, vr, wr):
+    """G⁻¹ (σ + F(R, v)), the six components (Eqs. 11–12), written out once.
 
-    ``c`` is :attr:`_Coefficients.terms`. The other arguments are floats or arrays of
-    one broadcastable shape: d = Rᵀ e_z = (dx, dy, dz), the body twist
-    (u, v, w, p, q, r), and the translational velocity relative to the water
+    ``c`` is :attr:`_Coefficients.terms` and ``inv`` the six values of G⁻¹ (ones, with
+    σ = 0, for F itself). The other arguments are floats or arrays of one broadcastable
+    shape: d = Rᵀ e_z = (dx, dy, dz), the body twist (u, v, w, p, q, r), the control
+    σ = (x, y, z, k, m, n), and the translational velocity relative to the water
     (ur, vr, wr), on which translational drag acts. With G diagonal,
     Ω × Mν = (M₃ q w − M₂ r v, M₁ r u − M₃ p w, M₂ p v − M₁ q u),
     Ω × JΩ = ((J₃ − J₂) q r, (J₁ − J₃) r p, (J₂ − J₁) p q),
@@ -106,14 +109,24 @@ def _passive_terms(c: tuple, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr):
     and the restoring terms are (W − B) d and a × d.
     """
     m1, m2, m3, j1, j2, j3, d1, d2, d3, d4, d5, d6, net, ax, ay, az = c
+    i1, i2, i3, i4, i5, i6 = inv
     return (
-        m2 * r * v - m3 * q * w - d1 * abs(ur) * ur + net * dx,
-        m3 * p * w - m1 * r * u - d2 * abs(vr) * vr + net * dy,
-        m1 * q * u - m2 * p * v - d3 * abs(wr) * wr + net * dz,
-        (j2 - j3) * q * r + (m2 - m3) * v * w - d4 * abs(p) * p + ay * dz - az * dy,
-        (j3 - j1) * r * p + (m3 - m1) * w * u - d5 * abs(q) * q + az * dx - ax * dz,
-        (j1 - j2) * p * q + (m1 - m2) * u * v - d6 * abs(r) * r + ax * dy - ay * dx,
+        (m2 * r * v - m3 * q * w - d1 * abs(ur) * ur + net * dx + x) * i1,
+        (m3 * p * w - m1 * r * u - d2 * abs(vr) * vr + net * dy + y) * i2,
+        (m1 * q * u - m2 * p * v - d3 * abs(wr) * wr + net * dz + z) * i3,
+        ((j2 - j3) * q * r + (m2 - m3) * v * w - d4 * abs(p) * p + ay * dz - az * dy + k) * i4,
+        ((j3 - j1) * r * p + (m3 - m1) * w * u - d5 * abs(q) * q + az * dx - ax * dz + m) * i5,
+        ((j1 - j2) * p * q + (m1 - m2) * u * v - d6 * abs(r) * r + ax * dy - ay * dx + n) * i6,
     )
+
+
+_UNIT = (1.0,) * 6
+
+
+def _passive_terms(c: tuple, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr):
+    """The six components of F(R, v): :func:`_balance` with σ = 0 and G⁻¹ = 1."""
+    return _balance(c, _UNIT, dx, dy, dz, u, v, w, p, q, r, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                    ur, vr, wr)
 
 
 def body_acceleration(model: VehicleModel, dx, dy, dz, u, v, w, p, q, r,
@@ -121,15 +134,20 @@ def body_acceleration(model: VehicleModel, dx, dy, dz, u, v, w, p, q, r,
     """v̇ = G⁻¹ (σ + F(R, v)) component by component (Eqs. 11–12).
 
     The components of :func:`forward_dynamics` for floats (one simulated run, without
-    numpy's cost per call on tiny arrays) or for arrays. σ = (x, y, z, k, m, n); the
-    other arguments are those of :func:`_passive_terms`. Returns the six components of
-    v̇ in the type of the arguments.
+    numpy's cost per call on tiny arrays) or for arrays; the arguments are those of
+    :func:`_balance`. Returns the six components of v̇ in the type of the arguments.
     """
     c = model._coefficients
-    f1, f2, f3, f4, f5, f6 = _passive_terms(c.terms, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr)
-    i1, i2, i3, i4, i5, i6 = c.inv_g_terms
-    return ((f1 + x) * i1, (f2 + y) * i2, (f3 + z) * i3,
-            (f4 + k) * i4, (f5 + m) * i5, (f6 + n) * i6)
+    return _balance(c.terms, c.inv_g_terms, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, n,
+                    ur, vr, wr)
+
+
+def body_acceleration_function(model: VehicleModel) -> Callable:
+    """:func:`body_acceleration` with this model's constants bound: the same function
+    of (dx, …, wr), called without a Python frame of its own (a simulated run calls it a
+    few thousand times)."""
+    c = model._coefficients
+    return partial(_balance, c.terms, c.inv_g_terms)
 
 
 @dataclass(frozen=True, eq=False)

@@ -63,7 +63,7 @@ from typing import Protocol
 import numpy as np
 
 from .arrays import sorted_unique
-from .dynamics import VehicleModel, body_acceleration, forward_dynamics
+from .dynamics import VehicleModel, body_acceleration_function, forward_dynamics
 from .kinematics import euler_from_rotation, quaternion_to_rotation
 
 # ---------------------------------------------------------------------------------------
@@ -641,6 +641,7 @@ class _SingleRightHandSide(_RightHandSide):
     def __init__(self, model, current, yaw_pd):
         super().__init__(model, current, yaw_pd, 1)
         self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
+        self.acceleration = body_acceleration_function(model)
         self.drag_per_mass_list = self.drag_per_mass[:, 0].tolist()
         # Stage s is y + Σ_j (h a_sj) k_j: one product of the row (1, h a_s0, …) with the
         # stack (y, k_0, k_1, …). The views of both are made once.
@@ -755,8 +756,7 @@ class _SingleRightHandSide(_RightHandSide):
             wr = w - (r02 * cx + r12 * cy + r22 * cz)
         if self.yaw_pd is not None:
             n = n + float(self.yaw_pd.moment(math.atan2(r10, r00), r))
-        a = body_acceleration(self.model, r20, r21, r22, u, v, w, p, q, r,
-                              x, fy, fz, k, m, n, ur, vr, wr)
+        a = self.acceleration(r20, r21, r22, u, v, w, p, q, r, x, fy, fz, k, m, n, ur, vr, wr)
         return (
             r00 * u + r01 * v + r02 * w,
             r10 * u + r11 * v + r12 * w,
