@@ -425,8 +425,15 @@ class YawPD:
 
     def moment(self, yaw_rad: np.ndarray, yaw_rate_rad_s: np.ndarray) -> np.ndarray:
         """N (N·m) for yaw ψ and body yaw rate r, arrays of one shape (…)."""
-        error = np.remainder(yaw_rad - self.yaw_ref_rad + np.pi, 2.0 * np.pi) - np.pi
-        return -self.kp_n_m_per_rad * error - self.kd_n_m_s_per_rad * yaw_rate_rad_s
+        return _yaw_pd_moment(self.kp_n_m_per_rad, self.kd_n_m_s_per_rad, self.yaw_ref_rad,
+                              yaw_rad, yaw_rate_rad_s)
+
+
+def _yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate):
+    """−k_p wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
+    arrays and has the same sign rule on floats: the error lands in [−π, π))."""
+    error = (yaw - yaw_ref + math.pi) % (2.0 * math.pi) - math.pi
+    return -kp * error - kd * yaw_rate
 
 
 # ---------------------------------------------------------------------------------------
@@ -642,6 +649,8 @@ class _SingleRightHandSide(_RightHandSide):
         super().__init__(model, current, yaw_pd, 1)
         self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
         self.acceleration = body_acceleration_function(model)
+        self.yaw_gains = None if yaw_pd is None else (
+            yaw_pd.kp_n_m_per_rad, yaw_pd.kd_n_m_s_per_rad, float(yaw_pd.yaw_ref_rad))
         self.drag_per_mass_list = self.drag_per_mass[:, 0].tolist()
         # Stage s is y + Σ_j (h a_sj) k_j: one product of the row (1, h a_s0, …) with the
         # stack (y, k_0, k_1, …). The views of both are made once.
@@ -754,8 +763,8 @@ class _SingleRightHandSide(_RightHandSide):
             ur = u - (r00 * cx + r10 * cy + r20 * cz)
             vr = v - (r01 * cx + r11 * cy + r21 * cz)
             wr = w - (r02 * cx + r12 * cy + r22 * cz)
-        if self.yaw_pd is not None:
-            n = n + float(self.yaw_pd.moment(math.atan2(r10, r00), r))
+        if self.yaw_gains is not None:
+            n = n + _yaw_pd_moment(*self.yaw_gains, math.atan2(r10, r00), r)
         a = self.acceleration(r20, r21, r22, u, v, w, p, q, r, x, fy, fz, k, m, n, ur, vr, wr)
         return (
             r00 * u + r01 * v + r02 * w,
