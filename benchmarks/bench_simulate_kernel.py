@@ -5,7 +5,9 @@ provisional) and the paper's Table 5 upload schedule (a ~49 s mission, 18 knots)
 prints
 
 * one simulation in process (best of several): with 10 Hz samples and final state only;
-* the floor set by the model: RHS evaluations × the cost of one forward_dynamics call;
+* the floor set by the model: RHS evaluations × the cost of one evaluation of the
+  single run's right-hand side in floats (odinc.dynamics.body_acceleration and the
+  kinematics around it);
 * the integrator's own error: against a run at a much tighter tolerance;
 * a 1000-run Monte Carlo (drag, added mass, yaw offset and current perturbed) in one
   vectorised batch, in one process and with ``workers=2``, and its error.
@@ -29,6 +31,7 @@ from odinc.kinematics import rotation_from_euler
 from odinc.simulate import (
     DEFAULT_TOLERANCE,
     PiecewiseLinearControl,
+    _SingleRightHandSide,
     simulate,
     simulate_batch,
 )
@@ -149,14 +152,19 @@ def main() -> None:
         f"{t_final / run_final.stats.rhs_evaluations * 1e6:.0f} µs per RHS"
     )
 
-    rot = rotation_from_euler(np.zeros(3))[:, :, None]
-    v, sig = np.full((6, 1), 0.1), np.ones((6, 1))
-    t_fd, _ = best_of(5, lambda: [forward_dynamics(model, rot, v, sig) for _ in range(1000)])
+    rhs = _SingleRightHandSide(model, None, None)
+    y = [0.0, 0.0, 1.5, 1.0, 0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1]
+    sig = [1.0] * 6
+    t_fd, _ = best_of(5, lambda: [rhs.floats(y, sig) for _ in range(1000)])
     floor = run_final.stats.rhs_evaluations * t_fd / 1000
     print(
-        f"  forward_dynamics alone:  {t_fd / 1000 * 1e6:8.1f} µs per call (N = 1), so "
-        f"{floor * 1e3:.1f} ms of the final-only run is the model itself"
+        f"  the right-hand side alone: {t_fd / 1000 * 1e6:6.2f} µs per evaluation (one run, "
+        f"floats), so {floor * 1e3:.1f} ms of the final-only run is the model itself"
     )
+    rot = rotation_from_euler(np.zeros(3))[:, :, None]
+    t_arr, _ = best_of(5, lambda: [forward_dynamics(model, rot, np.full((6, 1), 0.1),
+                                                    np.ones((6, 1))) for _ in range(1000)])
+    print(f"  (forward_dynamics on (6, 1) arrays, for comparison: {t_arr / 1000 * 1e6:.1f} µs per call)")
 
     ref = one(samples, rtol=1e-13, atol=1e-13, max_step_s=0.25)
     pos_err = np.linalg.norm(run.position_m - ref.position_m, axis=0)
