@@ -1,7 +1,18 @@
 """Benchmark the compiler core; prints figures, asserts nothing.
 
-1. `odinc table` on each paper mission, whole process, against the bare import time of
-   numpy + pydantic + yaml + typer measured in the same run (target: ratio <= 1.3).
+1. Whole process, best of ``--repeat`` rounds, the commands interleaved within a round (so
+   that a slow spell of a shared machine slows all of them alike), each with its ratio to
+   (a), the issue's yardstick (target: ``odinc table`` <= 1.3 x (a)):
+
+   a. the bare import of numpy + pydantic + yaml + typer;
+   b. a minimal Typer app with one ``Path`` command, run (Typer 0.2x coerces parameters
+      through pydantic, so running any Typer command loads pydantic's model machinery,
+      which ``import pydantic`` alone does not: its imports are lazy);
+   c. the same app, whose command also validates one tiny pydantic ``BaseModel`` (pydantic
+      at its defaults): the floor of any Typer program that validates its input with
+      pydantic, before it does anything of its own;
+   d. ``odinc table`` on each paper mission.
+
 2. Compiling Strategy Three in process (target: <= 20 ms).
 
 Times are the best of several runs (the minimum is the least noisy estimate of the cost
@@ -25,42 +36,69 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = sorted((ROOT / "missions" / "paper").glob("*.yaml"))
 
+BARE = "import numpy, pydantic, yaml, typer"
 
-ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+_TYPER_APP = """\
+import sys, pathlib, numpy, pydantic, yaml, typer
+app = typer.Typer()
+@app.command()
+def table(mission: pathlib.Path):
+{body}
+@app.command()
+def other():
+    pass
+sys.argv = ["x", "table", "m.yaml"]
+app()
+"""
+TYPER_APP = _TYPER_APP.format(body="    print(mission)")
+TYPER_APP_MODEL = _TYPER_APP.format(body="""\
+    class Leg(pydantic.BaseModel):
+        model_config = pydantic.ConfigDict(extra="forbid")
+        kind: str
+        duration_s: float
+    print(mission, Leg.model_validate({"kind": "hold", "duration_s": 1.0}))""")
 
 
-def best_process_time(argv: list[str], repeat: int) -> float:
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=ENV)  # warm-up
-    best = float("inf")
+def _env() -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT)  # this tree's odinc, whatever is installed
+    return env
+
+
+def best_process_times(commands: list[list[str]], repeat: int) -> list[float]:
+    """Best wall time of each command over ``repeat`` rounds. The commands alternate within
+    a round, so that a slow spell of a shared machine slows all of them alike."""
+    env = _env()
+    for argv in commands:  # warm-up: .pyc caches, disk cache
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
+    best = [float("inf")] * len(commands)
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=ENV)
-        best = min(best, time.perf_counter() - t0)
+        for i, argv in enumerate(commands):
+            t0 = time.perf_counter()
+            subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
+            best[i] = min(best[i], time.perf_counter() - t0)
     return best
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=7)
-    args = parser.parse_args()
-
-    bare = best_process_time([sys.executable, "-c", "import numpy, pydantic, yaml, typer"], args.repeat)
-    print(f"bare import numpy+pydantic+yaml+typer: {bare * 1e3:8.1f} ms")
-    # For scale: the smallest Typer program with one Path argument, run (Typer 0.2x coerces
-    # parameters through pydantic, so running any Typer command loads pydantic's models).
-    tiny = ("import sys, pathlib, numpy, pydantic, yaml, typer\n"
-            "app = typer.Typer()\n"
-            "@app.command()\n"
-            "def table(mission: pathlib.Path):\n    print(mission)\n"
-            "@app.command()\n"
-            "def other():\n    pass\n"
-            "sys.argv = ['x', 'table', 'm.yaml']\napp()\n")
-    t = best_process_time([sys.executable, "-c", tiny], args.repeat)
-    print(f"a minimal Typer app (one command, run):  {t * 1e3:8.1f} ms  ratio {t / bare:5.2f}")
+def whole_process(repeat: int) -> None:
+    labels = ["(a) bare import numpy+pydantic+yaml+typer",
+              "(b) minimal Typer app, one Path command",
+              "(c) (b) + validating one tiny BaseModel"]
+    commands = [[sys.executable, "-c", BARE],
+                [sys.executable, "-c", TYPER_APP],
+                [sys.executable, "-c", TYPER_APP_MODEL]]
     for path in PAPER:
-        t = best_process_time([sys.executable, "-m", "odinc", "table", str(path)], args.repeat)
-        print(f"odinc table {path.name:32s} {t * 1e3:8.1f} ms  ratio {t / bare:5.2f}  (target <= 1.30)")
+        labels.append(f"(d) odinc table {path.name}")
+        commands.append([sys.executable, "-m", "odinc", "table", str(path.relative_to(ROOT))])
+    times = best_process_times(commands, repeat)
+    bare = times[0]
+    print(f"whole process, best of {repeat}, interleaved; {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f}; target for (d): ratio <= 1.30")
+    for label, t in zip(labels, times, strict=True):
+        print(f"{label:48s} {t * 1e3:7.1f} ms  ratio {t / bare:5.2f}")
 
+
+def in_process(repeat: int) -> None:
     sys.path.insert(0, str(ROOT))
     from odinc.mission import load_mission
     from odinc.pipeline import compile_mission
@@ -68,11 +106,19 @@ def main() -> None:
     m = load_mission(ROOT / "missions" / "paper" / "strategy3-concatenated.yaml").mission
     compile_mission(m)
     best = float("inf")
-    for _ in range(max(30, args.repeat)):
+    for _ in range(max(30, repeat)):
         t0 = time.perf_counter()
         compile_mission(m)
         best = min(best, time.perf_counter() - t0)
     print(f"compile strategy3-concatenated in process: {best * 1e3:6.2f} ms  (target <= 20 ms)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7)
+    args = parser.parse_args()
+    whole_process(args.repeat)
+    in_process(args.repeat)
 
 
 if __name__ == "__main__":
