@@ -42,7 +42,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
+from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import MissionError, Problem
 from .presets import PRESET_UNIT_NAMES, THRUSTER_PRESETS, VEHICLE_PRESETS
@@ -69,12 +69,32 @@ MAX_DEPTH_M = 11_000.0  # the deepest ocean
 MAX_SPEED_M_S = 10.0
 MAX_TURN_RATE_DEG_S = 360.0
 
-Real = Annotated[float, Strict()]
+class StrictFloat:
+    """Pydantic metadata: a strict float, optionally bounded (``ge``, ``le``, ``gt``).
+
+    ``Annotated[float, StrictFloat(ge=lo, le=hi)]`` is the core schema that
+    ``Annotated[float, Strict(), Field(ge=lo, le=hi)]`` generates (the same checks, error
+    types and JSON Schema; a test compares the two), returned directly. Pydantic's general
+    path passes each piece of annotated-types metadata through a runtime-protocol
+    ``isinstance`` that is slow on Python 3.11; with about 150 numbers in the schema, it made
+    up a quarter of building the mission schema, which every odinc run pays once.
+    """
+
+    __slots__ = ("ge", "gt", "le")
+
+    def __init__(self, ge: float | None = None, le: float | None = None, gt: float | None = None):
+        self.ge, self.le, self.gt = ge, le, gt
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
+        return core_schema.float_schema(strict=True, ge=self.ge, le=self.le, gt=self.gt)
+
+
+Real = Annotated[float, StrictFloat()]
 """A finite float; ints are accepted, booleans and strings are not."""
 
 
 def _bounded(lo: float | None = None, hi: float | None = None, *, gt: float | None = None):
-    return Annotated[float, Strict(), Field(ge=lo, le=hi, gt=gt)]
+    return Annotated[float, StrictFloat(ge=lo, le=hi, gt=gt)]
 
 
 Vec3 = tuple[Real, Real, Real]
