@@ -744,11 +744,14 @@ class Mission(_Strict):
     name: Name | None = None
     description: Annotated[str, Field(max_length=10_000)] | None = None
     vehicle: VehicleSpec
-    thrusters: ThrustersSpec = Field(default_factory=lambda: ThrustersSpec(preset="odin8"))
-    start: Start = Field(default_factory=lambda: Start())
+    # The defaults are constants, built without validation (a test checks that they equal
+    # the validated models): validating one would first build that model's own validator,
+    # a second copy of the part of Mission's schema that describes it.
+    thrusters: ThrustersSpec = Field(default_factory=lambda: ThrustersSpec.model_construct(preset="odin8"))
+    start: Start = Field(default_factory=lambda: Start.model_construct())
     restoring: Literal["compensate", "ignore"] = "compensate"
     profile: Profile = "cubic"
-    discretise: Discretise = Field(default_factory=lambda: Discretise())
+    discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
     legs: list[Leg] = Field(min_length=1, max_length=1000)
     bulb: BulbSpec | None = None
     camera: CameraSpec | None = None

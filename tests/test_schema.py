@@ -11,12 +11,12 @@ from __future__ import annotations
 from typing import Annotated
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, mission
 from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli import app
-from odinc.mission import StrictFloat
+from odinc.mission import Discretise, Start, StrictFloat, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 
@@ -49,3 +49,14 @@ def test_strict_float_is_the_schema_strict_and_field_generate(bounds):
             except ValidationError as exc:
                 errors.append(exc.errors(include_url=False))
         assert errors[0] == errors[1], value
+
+
+def test_section_defaults_equal_the_validated_sections():
+    """Mission's defaults for thrusters, start and discretise are built without validation;
+    they must be what validating the documented defaults gives."""
+    m = mission([{"kind": "hold", "duration_s": 1.0}])
+    expected = {"thrusters": ThrustersSpec(preset="odin8"), "start": Start(), "discretise": Discretise()}
+    for key, validated in expected.items():
+        default = getattr(m, key)
+        assert default == validated and default.model_fields_set == validated.model_fields_set, key
+        assert type(default).model_validate(default.model_dump()) == default, key
