@@ -263,7 +263,9 @@ class ThrusterUnit(_Strict):
 class ThrustersSpec(_Strict):
     preset: Literal[THRUSTER_PRESETS] | None = None  # type: ignore[valid-type]
     allocation: Literal["pinv", "bounded"] = "pinv"
-    failed: list[Name] = Field(default_factory=list, max_length=64)
+    # A Python factory, not the builtin `list`: pydantic inspects the factory's signature,
+    # and a builtin's is parsed from text (compiling tokenize's regex: 2 ms per process).
+    failed: list[Name] = Field(default_factory=lambda: [], max_length=64)  # noqa: PIE807
     # `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
     # (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).
     margin: _bounded(0.0, 0.9) = 0.1
