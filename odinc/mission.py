@@ -18,10 +18,12 @@ recursive aliases, so that no hostile file can exhaust the stack or the clock.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import hashlib
 import itertools
 import math
+import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -1051,6 +1053,29 @@ def _read(path: Path) -> tuple[str, bytes]:
     return display, raw
 
 
+@contextlib.contextmanager
+def _without_pydantic_plugins() -> Iterator[None]:
+    """Build the mission models' validators (on their first use) without pydantic plugins.
+
+    Looking for plugins scans the entry points of every installed distribution, about 5 ms
+    on a modest environment and more on a large one, at the first schema build of the
+    process. The mission models are odinc's own boundary check, not an interface that
+    instrumentation plugins are meant to observe; Typer builds its parameter adapters
+    without plugins for the same reason. Only the process-wide ``PYDANTIC_DISABLE_PLUGINS``
+    switches them off, so, as Typer does, it is set for the duration of the call only and
+    the user's own setting, if any, is put back.
+    """
+    saved = os.environ.get("PYDANTIC_DISABLE_PLUGINS")
+    os.environ["PYDANTIC_DISABLE_PLUGINS"] = "__all__"
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ["PYDANTIC_DISABLE_PLUGINS"]
+        else:
+            os.environ["PYDANTIC_DISABLE_PLUGINS"] = saved
+
+
 def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     """Validate the bytes of a mission file; see :func:`load_mission`."""
     if len(raw) > MAX_FILE_BYTES:
@@ -1095,7 +1120,8 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
         raise MissionError(_problem_at(source, where, f"format version: 'odinc: 1' is required "
                                        f"(got {got}); this odinc reads format version 1"))
     try:
-        mission = Mission.model_validate(data)
+        with _without_pydantic_plugins():
+            mission = Mission.model_validate(data)
     except ValidationError as exc:
         raise MissionError(_pydantic_problems(exc, data, source)) from None
     name = mission.name or stem

@@ -8,6 +8,7 @@ say why in the CHANGELOG.
 
 from __future__ import annotations
 
+import os
 from typing import Annotated
 
 import pytest
@@ -16,7 +17,7 @@ from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli import app
-from odinc.mission import Discretise, Start, StrictFloat, ThrustersSpec
+from odinc.mission import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 
@@ -60,3 +61,18 @@ def test_section_defaults_equal_the_validated_sections():
         default = getattr(m, key)
         assert default == validated and default.model_fields_set == validated.model_fields_set, key
         assert type(default).model_validate(default.model_dump()) == default, key
+
+
+@pytest.mark.parametrize("users", [None, "logfire"])
+def test_plugins_are_off_only_while_loading(monkeypatch, users):
+    """PYDANTIC_DISABLE_PLUGINS is odinc's only while it validates a mission file."""
+    if users is None:
+        monkeypatch.delenv("PYDANTIC_DISABLE_PLUGINS", raising=False)
+    else:
+        monkeypatch.setenv("PYDANTIC_DISABLE_PLUGINS", users)
+    with _without_pydantic_plugins():
+        assert os.environ["PYDANTIC_DISABLE_PLUGINS"] == "__all__"
+    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
+    with pytest.raises(ValueError), _without_pydantic_plugins():
+        raise ValueError
+    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
