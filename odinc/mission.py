@@ -16,8 +16,9 @@ Before composing, the event stream is scanned once for nesting depth, size and
 recursive aliases, so that no hostile file can exhaust the stack or the clock.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` in this module: with it, pydantic compiles and
+# evaluates every field's annotation string when the models are created (about 3 ms of
+# every run). The few forward references are quoted instead.
 import contextlib
 import difflib
 import hashlib
@@ -184,7 +185,7 @@ class VehicleSpec(_Strict):
     cb_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)] | None = None
 
     @model_validator(mode="after")
-    def _complete(self) -> VehicleSpec:
+    def _complete(self) -> "VehicleSpec":
         if self.preset is None:
             missing = [k for k in VEHICLE_FIELDS if getattr(self, k) is None]
             if missing:
@@ -220,7 +221,7 @@ class CurveSpec(_Strict):
     thrust_n: list[_bounded(-1e5, 1e5)] = Field(min_length=2, max_length=64)
 
     @model_validator(mode="after")
-    def _shape(self) -> CurveSpec:
+    def _shape(self) -> "CurveSpec":
         v, f = self.voltage_v, self.thrust_n
         if len(v) != len(f):
             raise PydanticCustomError(
@@ -283,7 +284,7 @@ class ThrustersSpec(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _consistent(self) -> ThrustersSpec:
+    def _consistent(self) -> "ThrustersSpec":
         if self.preset is None and self.units is None:
             raise PydanticCustomError(
                 "thrusters_empty",
@@ -358,7 +359,7 @@ class TranslateLeg(_Leg):
         return (("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> TranslateLeg:
+    def _rate(self) -> "TranslateLeg":
         self._check_rates()
         return self
 
@@ -397,7 +398,7 @@ class RotateLeg(_Leg):
         return (("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> RotateLeg:
+    def _rate(self) -> "RotateLeg":
         self._check_rates()
         return self
 
@@ -419,7 +420,7 @@ class TwistLeg(_Leg):
                 ("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
     @model_validator(mode="after")
-    def _rate(self) -> TwistLeg:
+    def _rate(self) -> "TwistLeg":
         self._check_rates()
         return self
 
@@ -446,10 +447,10 @@ class SettleLeg(_Leg):
 
 class ParallelLeg(_Leg):
     kind: Literal["parallel"]
-    legs: list[Leg] = Field(min_length=1, max_length=64)
+    legs: list["Leg"] = Field(min_length=1, max_length=64)
 
     @model_validator(mode="after")
-    def _no_auto_members(self) -> ParallelLeg:
+    def _no_auto_members(self) -> "ParallelLeg":
         for path, _ in auto_legs(self.legs, ("legs",)):
             raise PydanticCustomError(
                 "auto_in_parallel",
@@ -463,7 +464,7 @@ class ParallelLeg(_Leg):
 
 class SequenceLeg(_Leg):
     kind: Literal["sequence"]
-    legs: list[Leg] = Field(min_length=1, max_length=1000)
+    legs: list["Leg"] = Field(min_length=1, max_length=1000)
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
@@ -641,7 +642,7 @@ class BulbSpec(_Strict):
         return _preset_shorthand(data, BULB_PRESET_NAMES, "bulb")
 
     @model_validator(mode="after")
-    def _complete(self) -> BulbSpec:
+    def _complete(self) -> "BulbSpec":
         if self.preset is None:
             missing = [k for k in BULB_FIELDS if getattr(self, k) is None]
             if missing:
@@ -772,7 +773,7 @@ class Mission(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _size(self) -> Mission:
+    def _size(self) -> "Mission":
         total = sum(_leg_duration(leg) for leg in self.legs)
         problem = size_problem(total, self.discretise.sample_rate_hz)
         if problem is not None:
