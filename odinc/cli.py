@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import enum
-import json
 import os
 import sys
 from pathlib import Path
@@ -153,6 +152,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of the mission format."""
+    import json
+
     from .mission import Mission
 
     typer.echo(json.dumps(Mission.model_json_schema(), indent=2))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import math
 import os
 import tempfile
@@ -102,6 +101,8 @@ def paper_table(t_s: np.ndarray, values: np.ndarray, title: str, unit: str, deci
 
 def to_json(data) -> str:
     """JSON text of plain data, NaN/Inf refused (they are never valid output)."""
+    import json  # here: the text tables (`odinc table`, `check`) need no JSON
+
     return json.dumps(data, indent=2, allow_nan=False) + "\n"
 
 
