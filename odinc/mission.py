@@ -21,13 +21,12 @@ recursive aliases, so that no hostile file can exhaust the stack or the clock.
 # every run). The few forward references are quoted instead.
 import contextlib
 import difflib
-import hashlib
 import itertools
 import math
 import os
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -847,12 +846,21 @@ class SourceMap:
 
 @dataclass(frozen=True)
 class LoadedMission:
-    """A validated mission with its provenance."""
+    """A validated mission with its provenance: where each value stands in the file
+    (``source``) and the file's bytes as read (``raw``)."""
 
     mission: Mission
     name: str
     source: SourceMap
-    sha256: str
+    raw: bytes = field(repr=False)
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the file's bytes, hex (plan.json's ``mission_sha256``). Computed when
+        asked: importing hashlib loads OpenSSL, about 1.5 ms that table and check never need."""
+        import hashlib
+
+        return hashlib.sha256(self.raw).hexdigest()
 
 
 def _problem_at(source: SourceMap, path: tuple, message: str, *, key: bool = False) -> Problem:
@@ -1081,7 +1089,6 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     """Validate the bytes of a mission file; see :func:`load_mission`."""
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
-    sha = hashlib.sha256(raw).hexdigest()
     if b"\x00" in raw:
         raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission",
                                    display, *_position(raw, raw.index(b"\x00"))))
@@ -1129,7 +1136,7 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         raise MissionError(_problem_at(source, (), f"the file name {_show(stem)} cannot name the "
                                        "outputs; set 'name:' (letters, digits, '.', '_', '-')"))
-    return LoadedMission(mission, name, source, sha)
+    return LoadedMission(mission, name, source, raw)
 
 
 def load_mission(path: str | Path) -> LoadedMission:
