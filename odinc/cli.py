@@ -5,8 +5,9 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 ``FILE:LINE:COL: FIELD.PATH: message``, one line per problem, never a traceback.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: Typer reads the commands' annotations on
+# every run, and string annotations would make it evaluate every option of every command
+# (about 10 ms per run). Hence the shared aliases below come before the commands.
 import contextlib
 import enum
 import os
@@ -42,6 +43,18 @@ class ReportFormat(str, enum.Enum):
 
 MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False)]
 MissionsArg = Annotated[list[Path], typer.Argument(help="Mission files (YAML).", show_default=False)]
+# --coverage-plot on plan and compile (issue #5, the bulb survey)
+CoveragePlotOpt = Annotated[
+    Path | None,
+    typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
+                 "with the planned path (one mission with a 'bulb:').", show_default=False),
+]
+# --allow-saturation on check and compile (issue #3, thrusters and voltages)
+AllowSaturationOpt = Annotated[
+    bool,
+    typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
+                 "thrusters saturate; the saturated samples are marked in plan.json."),
+]
 
 
 def _version(value: bool) -> None:
@@ -279,13 +292,6 @@ def compile_(
 
 
 # --- the bulb survey (issue #5): `odinc plan`, --coverage-plot --------------------------------
-CoveragePlotOpt = Annotated[
-    Path | None,
-    typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
-                 "with the planned path (one mission with a 'bulb:').", show_default=False),
-]
-
-
 def _coverage_plot_file(plot: Path | None, results: list) -> dict:
     """``{plot: PNG bytes}`` for the one compiled mission, or {} without ``--coverage-plot``."""
     if plot is None:
@@ -669,13 +675,6 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
 
 
 # --- thrusters and voltages (issue #3): --allow-saturation, table --thrusters/--voltages ------
-AllowSaturationOpt = Annotated[
-    bool,
-    typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
-                 "thrusters saturate; the saturated samples are marked in plan.json."),
-]
-
-
 def _infeasible_lines(exc: InfeasibleError) -> list[str]:
     """An InfeasibleError as stderr lines: its message, then one line per detail."""
     return str(exc).splitlines() + [str(d) for d in exc.details]
