@@ -16,15 +16,17 @@ Before composing, the event stream is scanned once for nesting depth, size and
 recursive aliases, so that no hostile file can exhaust the stack or the clock.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` in this module: with it, pydantic compiles and
+# evaluates every field's annotation string when the models are created (about 3 ms of
+# every run). The few forward references are quoted instead.
+import contextlib
 import difflib
-import hashlib
 import itertools
 import math
+import os
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -42,7 +44,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
+from pydantic_core import PydanticCustomError, core_schema
 
 from .errors import MissionError, Problem
 from .presets import PRESET_UNIT_NAMES, THRUSTER_PRESETS, VEHICLE_PRESETS
@@ -69,12 +71,32 @@ MAX_DEPTH_M = 11_000.0  # the deepest ocean
 MAX_SPEED_M_S = 10.0
 MAX_TURN_RATE_DEG_S = 360.0
 
-Real = Annotated[float, Strict()]
+class StrictFloat:
+    """Pydantic metadata: a strict float, optionally bounded (``ge``, ``le``, ``gt``).
+
+    ``Annotated[float, StrictFloat(ge=lo, le=hi)]`` is the core schema that
+    ``Annotated[float, Strict(), Field(ge=lo, le=hi)]`` generates (the same checks, error
+    types and JSON Schema; a test compares the two), returned directly. Pydantic's general
+    path passes each piece of annotated-types metadata through a runtime-protocol
+    ``isinstance`` that is slow on Python 3.11; with about 150 numbers in the schema, it made
+    up a quarter of building the mission schema, which every odinc run pays once.
+    """
+
+    __slots__ = ("ge", "gt", "le")
+
+    def __init__(self, ge: float | None = None, le: float | None = None, gt: float | None = None):
+        self.ge, self.le, self.gt = ge, le, gt
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
+        return core_schema.float_schema(strict=True, ge=self.ge, le=self.le, gt=self.gt)
+
+
+Real = Annotated[float, StrictFloat()]
 """A finite float; ints are accepted, booleans and strings are not."""
 
 
 def _bounded(lo: float | None = None, hi: float | None = None, *, gt: float | None = None):
-    return Annotated[float, Strict(), Field(ge=lo, le=hi, gt=gt)]
+    return Annotated[float, StrictFloat(ge=lo, le=hi, gt=gt)]
 
 
 Vec3 = tuple[Real, Real, Real]
@@ -162,7 +184,7 @@ class VehicleSpec(_Strict):
     cb_m: tuple[_bounded(-10, 10), _bounded(-10, 10), _bounded(-10, 10)] | None = None
 
     @model_validator(mode="after")
-    def _complete(self) -> VehicleSpec:
+    def _complete(self) -> "VehicleSpec":
         if self.preset is None:
             missing = [k for k in VEHICLE_FIELDS if getattr(self, k) is None]
             if missing:
@@ -198,7 +220,7 @@ class CurveSpec(_Strict):
     thrust_n: list[_bounded(-1e5, 1e5)] = Field(min_length=2, max_length=64)
 
     @model_validator(mode="after")
-    def _shape(self) -> CurveSpec:
+    def _shape(self) -> "CurveSpec":
         v, f = self.voltage_v, self.thrust_n
         if len(v) != len(f):
             raise PydanticCustomError(
@@ -243,7 +265,9 @@ class ThrusterUnit(_Strict):
 class ThrustersSpec(_Strict):
     preset: Literal[THRUSTER_PRESETS] | None = None  # type: ignore[valid-type]
     allocation: Literal["pinv", "bounded"] = "pinv"
-    failed: list[Name] = Field(default_factory=list, max_length=64)
+    # A Python factory, not the builtin `list`: pydantic inspects the factory's signature,
+    # and a builtin's is parsed from text (compiling tokenize's regex: 2 ms per process).
+    failed: list[Name] = Field(default_factory=lambda: [], max_length=64)  # noqa: PIE807
     # `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
     # (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).
     margin: _bounded(0.0, 0.9) = 0.1
@@ -259,7 +283,7 @@ class ThrustersSpec(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _consistent(self) -> ThrustersSpec:
+    def _consistent(self) -> "ThrustersSpec":
         if self.preset is None and self.units is None:
             raise PydanticCustomError(
                 "thrusters_empty",
@@ -334,7 +358,7 @@ class TranslateLeg(_Leg):
         return (("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> TranslateLeg:
+    def _rate(self) -> "TranslateLeg":
         self._check_rates()
         return self
 
@@ -373,7 +397,7 @@ class RotateLeg(_Leg):
         return (("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
 
     @model_validator(mode="after")
-    def _rate(self) -> RotateLeg:
+    def _rate(self) -> "RotateLeg":
         self._check_rates()
         return self
 
@@ -395,7 +419,7 @@ class TwistLeg(_Leg):
                 ("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
     @model_validator(mode="after")
-    def _rate(self) -> TwistLeg:
+    def _rate(self) -> "TwistLeg":
         self._check_rates()
         return self
 
@@ -422,10 +446,10 @@ class SettleLeg(_Leg):
 
 class ParallelLeg(_Leg):
     kind: Literal["parallel"]
-    legs: list[Leg] = Field(min_length=1, max_length=64)
+    legs: list["Leg"] = Field(min_length=1, max_length=64)
 
     @model_validator(mode="after")
-    def _no_auto_members(self) -> ParallelLeg:
+    def _no_auto_members(self) -> "ParallelLeg":
         for path, _ in auto_legs(self.legs, ("legs",)):
             raise PydanticCustomError(
                 "auto_in_parallel",
@@ -439,7 +463,7 @@ class ParallelLeg(_Leg):
 
 class SequenceLeg(_Leg):
     kind: Literal["sequence"]
-    legs: list[Leg] = Field(min_length=1, max_length=1000)
+    legs: list["Leg"] = Field(min_length=1, max_length=1000)
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
@@ -617,7 +641,7 @@ class BulbSpec(_Strict):
         return _preset_shorthand(data, BULB_PRESET_NAMES, "bulb")
 
     @model_validator(mode="after")
-    def _complete(self) -> BulbSpec:
+    def _complete(self) -> "BulbSpec":
         if self.preset is None:
             missing = [k for k in BULB_FIELDS if getattr(self, k) is None]
             if missing:
@@ -724,11 +748,14 @@ class Mission(_Strict):
     name: Name | None = None
     description: Annotated[str, Field(max_length=10_000)] | None = None
     vehicle: VehicleSpec
-    thrusters: ThrustersSpec = Field(default_factory=lambda: ThrustersSpec(preset="odin8"))
-    start: Start = Field(default_factory=lambda: Start())
+    # The defaults are constants, built without validation (a test checks that they equal
+    # the validated models): validating one would first build that model's own validator,
+    # a second copy of the part of Mission's schema that describes it.
+    thrusters: ThrustersSpec = Field(default_factory=lambda: ThrustersSpec.model_construct(preset="odin8"))
+    start: Start = Field(default_factory=lambda: Start.model_construct())
     restoring: Literal["compensate", "ignore"] = "compensate"
     profile: Profile = "cubic"
-    discretise: Discretise = Field(default_factory=lambda: Discretise())
+    discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
     legs: list[Leg] = Field(min_length=1, max_length=1000)
     bulb: BulbSpec | None = None
     camera: CameraSpec | None = None
@@ -745,7 +772,7 @@ class Mission(_Strict):
         return data
 
     @model_validator(mode="after")
-    def _size(self) -> Mission:
+    def _size(self) -> "Mission":
         total = sum(_leg_duration(leg) for leg in self.legs)
         problem = size_problem(total, self.discretise.sample_rate_hz)
         if problem is not None:
@@ -819,12 +846,21 @@ class SourceMap:
 
 @dataclass(frozen=True)
 class LoadedMission:
-    """A validated mission with its provenance."""
+    """A validated mission with its provenance: where each value stands in the file
+    (``source``) and the file's bytes as read (``raw``)."""
 
     mission: Mission
     name: str
     source: SourceMap
-    sha256: str
+    raw: bytes = field(repr=False)
+
+    @property
+    def sha256(self) -> str:
+        """SHA-256 of the file's bytes, hex (plan.json's ``mission_sha256``). Computed when
+        asked: importing hashlib loads OpenSSL, about 1.5 ms that table and check never need."""
+        import hashlib
+
+        return hashlib.sha256(self.raw).hexdigest()
 
 
 def _problem_at(source: SourceMap, path: tuple, message: str, *, key: bool = False) -> Problem:
@@ -1026,11 +1062,33 @@ def _read(path: Path) -> tuple[str, bytes]:
     return display, raw
 
 
+@contextlib.contextmanager
+def _without_pydantic_plugins() -> Iterator[None]:
+    """Build the mission models' validators (on their first use) without pydantic plugins.
+
+    Looking for plugins scans the entry points of every installed distribution, about 5 ms
+    on a modest environment and more on a large one, at the first schema build of the
+    process. The mission models are odinc's own boundary check, not an interface that
+    instrumentation plugins are meant to observe; Typer builds its parameter adapters
+    without plugins for the same reason. Only the process-wide ``PYDANTIC_DISABLE_PLUGINS``
+    switches them off, so, as Typer does, it is set for the duration of the call only and
+    the user's own setting, if any, is put back.
+    """
+    saved = os.environ.get("PYDANTIC_DISABLE_PLUGINS")
+    os.environ["PYDANTIC_DISABLE_PLUGINS"] = "__all__"
+    try:
+        yield
+    finally:
+        if saved is None:
+            del os.environ["PYDANTIC_DISABLE_PLUGINS"]
+        else:
+            os.environ["PYDANTIC_DISABLE_PLUGINS"] = saved
+
+
 def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     """Validate the bytes of a mission file; see :func:`load_mission`."""
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
-    sha = hashlib.sha256(raw).hexdigest()
     if b"\x00" in raw:
         raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission",
                                    display, *_position(raw, raw.index(b"\x00"))))
@@ -1070,14 +1128,15 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
         raise MissionError(_problem_at(source, where, f"format version: 'odinc: 1' is required "
                                        f"(got {got}); this odinc reads format version 1"))
     try:
-        mission = Mission.model_validate(data)
+        with _without_pydantic_plugins():
+            mission = Mission.model_validate(data)
     except ValidationError as exc:
         raise MissionError(_pydantic_problems(exc, data, source)) from None
     name = mission.name or stem
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         raise MissionError(_problem_at(source, (), f"the file name {_show(stem)} cannot name the "
                                        "outputs; set 'name:' (letters, digits, '.', '_', '-')"))
-    return LoadedMission(mission, name, source, sha)
+    return LoadedMission(mission, name, source, raw)
 
 
 def load_mission(path: str | Path) -> LoadedMission:

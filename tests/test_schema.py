@@ -1,0 +1,78 @@
+"""The mission format's JSON Schema (``odinc schema``), pinned.
+
+``tests/snapshots/mission.schema.json`` is a labelled regression snapshot: the output of
+``odinc schema`` at the commit that added it. A change to the schema must be deliberate:
+regenerate it with ``python -m odinc schema > tests/snapshots/mission.schema.json`` and
+say why in the CHANGELOG.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Annotated
+
+import pytest
+from conftest import ROOT, mission
+from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
+from typer.testing import CliRunner
+
+from odinc.cli import app
+from odinc.mission import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
+
+SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
+
+
+def test_schema_command_prints_the_pinned_schema():
+    r = CliRunner().invoke(app, ["schema"])
+    assert r.exit_code == 0
+    assert r.output == SNAPSHOT.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("bounds", [{}, {"ge": 0, "le": 1e5}, {"gt": 0.0, "le": 2.0},
+                                    {"ge": -10, "le": 10}, {"ge": 0.01}, {"gt": 0.0}])
+def test_strict_float_is_the_schema_strict_and_field_generate(bounds):
+    """StrictFloat returns directly what pydantic builds for ``Strict(), Field(**bounds)``:
+    the same core schema, JSON Schema and errors (under the mission models' config)."""
+    config = ConfigDict(allow_inf_nan=False)
+    fast = TypeAdapter(Annotated[float, StrictFloat(**bounds)], config=config)
+    slow = TypeAdapter(Annotated[float, Strict(), Field(**bounds)], config=config)
+
+    def without_metadata(schema):
+        return {k: v for k, v in schema.items() if k != "metadata"}
+
+    assert without_metadata(fast.core_schema) == without_metadata(slow.core_schema)
+    assert fast.json_schema() == slow.json_schema()
+    for value in (1, 0.5, -20.0, 2e5, True, "1", None, float("nan"), float("inf")):
+        errors = []
+        for adapter in (fast, slow):
+            try:
+                errors.append(adapter.validate_python(value))
+            except ValidationError as exc:
+                errors.append(exc.errors(include_url=False))
+        assert errors[0] == errors[1], value
+
+
+def test_section_defaults_equal_the_validated_sections():
+    """Mission's defaults for thrusters, start and discretise are built without validation;
+    they must be what validating the documented defaults gives."""
+    m = mission([{"kind": "hold", "duration_s": 1.0}])
+    expected = {"thrusters": ThrustersSpec(preset="odin8"), "start": Start(), "discretise": Discretise()}
+    for key, validated in expected.items():
+        default = getattr(m, key)
+        assert default == validated and default.model_fields_set == validated.model_fields_set, key
+        assert type(default).model_validate(default.model_dump()) == default, key
+
+
+@pytest.mark.parametrize("users", [None, "logfire"])
+def test_plugins_are_off_only_while_loading(monkeypatch, users):
+    """PYDANTIC_DISABLE_PLUGINS is odinc's only while it validates a mission file."""
+    if users is None:
+        monkeypatch.delenv("PYDANTIC_DISABLE_PLUGINS", raising=False)
+    else:
+        monkeypatch.setenv("PYDANTIC_DISABLE_PLUGINS", users)
+    with _without_pydantic_plugins():
+        assert os.environ["PYDANTIC_DISABLE_PLUGINS"] == "__all__"
+    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
+    with pytest.raises(ValueError), _without_pydantic_plugins():
+        raise ValueError
+    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
