@@ -7,7 +7,7 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 
 # No ``from __future__ import annotations`` here: Typer reads the commands' annotations on
 # every run, and string annotations would make it evaluate every option of every command
-# (about 10 ms per run). Hence the shared aliases below come before the commands.
+# (about 6 ms per run). Hence the shared aliases below come before the commands.
 import contextlib
 import enum
 import os

@@ -71,6 +71,7 @@ MAX_DEPTH_M = 11_000.0  # the deepest ocean
 MAX_SPEED_M_S = 10.0
 MAX_TURN_RATE_DEG_S = 360.0
 
+
 class StrictFloat:
     """Pydantic metadata: a strict float, optionally bounded (``ge``, ``le``, ``gt``).
 
@@ -78,7 +79,7 @@ class StrictFloat:
     ``Annotated[float, Strict(), Field(ge=lo, le=hi)]`` generates (the same checks, error
     types and JSON Schema; a test compares the two), returned directly. Pydantic's general
     path passes each piece of annotated-types metadata through a runtime-protocol
-    ``isinstance`` that is slow on Python 3.11; with about 150 numbers in the schema, it made
+    ``isinstance`` that is slow on Python 3.11; with about 115 numbers in the schema, it made
     up a quarter of building the mission schema, which every odinc run pays once.
     """
 
@@ -1066,9 +1067,9 @@ def _read(path: Path) -> tuple[str, bytes]:
 def _without_pydantic_plugins() -> Iterator[None]:
     """Build the mission models' validators (on their first use) without pydantic plugins.
 
-    Looking for plugins scans the entry points of every installed distribution, about 5 ms
-    on a modest environment and more on a large one, at the first schema build of the
-    process. The mission models are odinc's own boundary check, not an interface that
+    Looking for plugins scans the entry points of every installed distribution at the first
+    schema build of the process: about 5 ms with the 117 distributions of this project's
+    environment, more in a larger one. The mission models are odinc's own boundary check, not an interface that
     instrumentation plugins are meant to observe; Typer builds its parameter adapters
     without plugins for the same reason. Only the process-wide ``PYDANTIC_DISABLE_PLUGINS``
     switches them off, so, as Typer does, it is set for the duration of the call only and
