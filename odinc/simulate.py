@@ -662,6 +662,7 @@ class _SingleRightHandSide(_RightHandSide):
         self._step_buffer = np.empty(_STATE_DIM)
 
     def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
+        self.evaluations += 1
         out.reshape(-1)[:] = self.floats(y.reshape(-1).tolist(), sigma.reshape(-1).tolist())
         return out
 
@@ -672,6 +673,7 @@ class _SingleRightHandSide(_RightHandSide):
         return np.array(y)[:, None]
 
     def derivative(self, y, sigma: np.ndarray):
+        self.evaluations += 1
         return list(self.floats(y, sigma.reshape(-1).tolist()))
 
     def initial_step(self, y, f, sigma, t_span, rtol, atol) -> float:
@@ -688,6 +690,7 @@ class _SingleRightHandSide(_RightHandSide):
         for s in range(first, stop):
             dot(coefficients[s], rows[s], out=buffer)
             stack[s + 1] = row = floats(buffer.tolist(), sigmas[s])
+        self.evaluations += stop - first
         return row
 
     def attempt(self, y, f, t, h, segment_wrench, rtol, atol):
@@ -699,12 +702,9 @@ class _SingleRightHandSide(_RightHandSide):
         self._f_new = self._stages(1, _N_STAGES + 1)
         y_new = self._step_buffer.tolist()  # stage 12 is the step's end
         k = stack[1 : _N_STAGES + 2]
-        s5 = s3 = 0.0
-        for a5, a3, y0, y1 in zip((_E5 @ k).tolist(), (_E3 @ k).tolist(), y, y_new):
-            scale = atol + rtol * max(abs(y0), abs(y1))
-            a5, a3 = a5 / scale, a3 / scale
-            s5 += a5 * a5
-            s3 += a3 * a3
+        scale = atol + rtol * np.maximum(np.abs(stack[0]), np.abs(self._step_buffer))
+        e5, e3 = (_E5 @ k) / scale, (_E3 @ k) / scale
+        s5, s3 = float(e5 @ e5), float(e3 @ e3)
         denom = s5 + 0.01 * s3
         err = abs(h) * s5 / math.sqrt(denom * _STATE_DIM) if denom > 0.0 else 0.0
         return y_new, (err if math.isfinite(err) else math.inf), 0
@@ -745,8 +745,8 @@ class _SingleRightHandSide(_RightHandSide):
         return y_new, f
 
     def floats(self, y, sigma) -> tuple:
-        """ẏ (13 floats) for the state y and the open-loop control σ (lists of floats)."""
-        self.evaluations += 1
+        """ẏ (13 floats) for the state y and the open-loop control σ (lists of floats).
+        (Not counted in ``evaluations``: its callers count.)"""
         _, _, _, qw, qx, qy, qz, u, v, w, p, q, r = y
         x, fy, fz, k, m, n = sigma
         ww, xx, yy, zz = qw * qw, qx * qx, qy * qy, qz * qz
