@@ -28,10 +28,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+from timing import best_process_times
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = sorted((ROOT / "missions" / "paper").glob("*.yaml"))
@@ -59,25 +60,6 @@ TYPER_APP_MODEL = _TYPER_APP.format(body="""\
     print(mission, Leg.model_validate({"kind": "hold", "duration_s": 1.0}))""")
 
 
-def _env() -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env["PYTHONPATH"] = str(ROOT)  # this tree's odinc, whatever is installed
-    return env
-
-
-def best_process_times(commands: list[list[str]], repeat: int) -> list[float]:
-    """Best wall time of each command over ``repeat`` rounds. The commands alternate within
-    a round, so that a slow spell of a shared machine slows all of them alike."""
-    env = _env()
-    for argv in commands:  # warm-up: .pyc caches, disk cache
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
-    best = [float("inf")] * len(commands)
-    for _ in range(repeat):
-        for i, argv in enumerate(commands):
-            t0 = time.perf_counter()
-            subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
 
 
 def whole_process(repeat: int) -> None:

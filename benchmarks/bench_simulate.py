@@ -27,9 +27,10 @@ import argparse
 import os
 import subprocess
 import sys
-import time
 import timeit
 from pathlib import Path
+
+from timing import best_of, best_process_times, subprocess_env
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -53,39 +54,12 @@ print(",".join(t for t in tops if not t.startswith("_") and t != "odinc"))
 """
 
 
-def _env() -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env["PYTHONPATH"] = str(ROOT)  # this tree's odinc, whatever is installed
-    return env
 
-
-def best_process_times(commands: list[list[str]], repeat: int) -> list[float]:
-    """Best wall time of each command over ``repeat`` rounds. The commands alternate within
-    a round, so that a slow spell of a shared machine slows all of them alike."""
-    env = _env()
-    for argv in commands:  # warm-up: .pyc caches, disk cache
-        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
-    best = [float("inf")] * len(commands)
-    for _ in range(repeat):
-        for i, argv in enumerate(commands):
-            t0 = time.perf_counter()
-            subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
-
-
-def best_of(n: int, fn):
-    times, out = [], None
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def whole_process(repeat: int) -> None:
     deps = subprocess.run([sys.executable, "-c", _FIND_DEPENDENCIES, str(MISSION)], check=True,
-                          capture_output=True, text=True, cwd=ROOT, env=_env()).stdout.strip()
+                          capture_output=True, text=True, cwd=ROOT, env=subprocess_env()).stdout.strip()
     rel = str(MISSION.relative_to(ROOT))
     bare, t, table = best_process_times([
         [sys.executable, "-c", f"import {deps}"],

@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import best_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -86,14 +86,6 @@ def table5_schedule() -> PiecewiseLinearControl:
         w.append(w[-1] if wrench is None else wrench)  # "same": a plateau
     return PiecewiseLinearControl(np.array(t), np.array(w, dtype=float).T)
 
-
-def best_of(n, fn):
-    times, out = [], None
-    for _ in range(n):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def perturbed_models(runs: int, rng) -> tuple[VehicleModel, np.ndarray, np.ndarray]:
