@@ -3,7 +3,7 @@
 This is **the one model** of the package: :func:`inverse_dynamics` (the Eq. 15 control
 along a planned trajectory) and :func:`forward_dynamics` (the simulator) are two
 readings of the same balance, written once, component by component, in
-:func:`_passive_terms`::
+:func:`_balance`::
 
     G v̇ = σ + F(R, v),     G = diag(M, J)
     F(R, v) = [ −Ω × Mν − D_ν|ν|ν + f_r(R) ;  −Ω × JΩ − ν × Mν − D_Ω|Ω|Ω + m_r(R) ]
@@ -48,7 +48,7 @@ def _col(a: np.ndarray, rows: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class _Coefficients:
-    """Per-model constants of :func:`_passive_terms`.
+    """Per-model constants of :func:`_balance`.
 
     ``terms`` holds, in this order, M₁ M₂ M₃, J₁ J₂ J₃, D₁…D₆, W − B and the three
     components of a = W r_G − B r_B: 16 values, each a float (one vehicle) or a (K,)
