@@ -9,7 +9,7 @@ Prints, for the paper's Strategy Three (missions/paper/strategy3-concatenated.ya
    The sandbox sets PYTHONDONTWRITEBYTECODE=1; the subprocesses run without it, after
    one warm-up run each, so that the .pyc caches exist (as they do for an installed
    package). Best of ``--repeat`` runs.
-2. In process: one simulation (``odinc.simulation.fly``, pwc control, 10 Hz samples:
+2. In process: one simulation (``odinc.sim.flight.fly``, pwc control, 10 Hz samples:
    what the command computes) and its parts, best of several runs; the work (RHS
    evaluations) and the cost of a single tiny numpy operation on this machine, for scale.
 3. The integrator's own error on every paper mission and control: the largest position
@@ -77,11 +77,11 @@ def whole_process(repeat: int) -> None:
 def in_process(repeat: int) -> None:
     import numpy as np
 
-    from odinc.mission import load_mission
-    from odinc.pipeline import compile_mission
-    from odinc.simreport import flight_json, flight_text
-    from odinc.simulate import simulate
-    from odinc.simulation import fly, mission_controls, sample_times, start_pose
+    from odinc.spec.schema import load_mission
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.report.flight import flight_json, flight_text
+    from odinc.sim.kernel import simulate
+    from odinc.sim.flight import fly, mission_controls, sample_times, start_pose
 
     loaded = load_mission(MISSION)
     compiled = compile_mission(loaded.mission)
@@ -123,9 +123,9 @@ def in_process(repeat: int) -> None:
 def integrator_error() -> None:
     import numpy as np
 
-    from odinc.mission import load_mission
-    from odinc.pipeline import compile_mission
-    from odinc.simulation import fly
+    from odinc.spec.schema import load_mission
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.sim.flight import fly
 
     print("\n3. integrator error at the default tolerance, vs rtol = atol = 1e-12 (max over the samples)")
     for path in PAPER:
@@ -142,9 +142,9 @@ def integrator_error() -> None:
 def monte_carlo(repeat: int) -> None:
     import numpy as np
 
-    from odinc.mission import load_mission
-    from odinc.pipeline import compile_mission
-    from odinc.simulation import fly_monte_carlo
+    from odinc.spec.schema import load_mission
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.sim.flight import fly_monte_carlo
 
     compiled = compile_mission(load_mission(MISSION).mission)
     n = max(1, min(repeat, 3))

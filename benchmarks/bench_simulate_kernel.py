@@ -1,4 +1,4 @@
-"""Benchmark of the forward-simulation kernel (odinc.simulate): speed and accuracy.
+"""Benchmark of the forward-simulation kernel (odinc.sim.kernel): speed and accuracy.
 
 Standalone: builds ODIN's VehicleModel directly (Table 1 of the paper; rotational drag
 provisional) and the paper's Table 5 upload schedule (a ~49 s mission, 18 knots), then
@@ -6,7 +6,7 @@ prints
 
 * one simulation in process (best of several): with 10 Hz samples and final state only;
 * the floor set by the model: RHS evaluations × the cost of one evaluation of the
-  single run's right-hand side in floats (odinc.dynamics.body_acceleration and the
+  single run's right-hand side in floats (odinc.model.dynamics.body_acceleration and the
   kinematics around it);
 * the integrator's own error: against a run at a much tighter tolerance;
 * a 1000-run Monte Carlo (drag, added mass, yaw offset and current perturbed) in one
@@ -26,9 +26,9 @@ from timing import best_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from odinc.dynamics import VehicleModel, forward_dynamics
-from odinc.kinematics import rotation_from_euler
-from odinc.simulate import (
+from odinc.model.dynamics import VehicleModel, forward_dynamics
+from odinc.model.kinematics import rotation_from_euler
+from odinc.sim.kernel import (
     DEFAULT_TOLERANCE,
     PiecewiseLinearControl,
     _SingleRightHandSide,
@@ -120,7 +120,7 @@ def main() -> None:
     model = odin_model()
     samples = np.linspace(0.0, t_end, round(t_end * 10) + 1)
     print(
-        f"odinc.simulate benchmark: ODIN, Table 5 schedule ({control.t_s.size} knots, "
+        f"odinc.sim.kernel benchmark: ODIN, Table 5 schedule ({control.t_s.size} knots, "
         f"{t_end} s); {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}"
     )
     print(f"default tolerance rtol = atol = {DEFAULT_TOLERANCE:g}")

@@ -1,5 +1,5 @@
 """``python -m odinc``: the same as the ``odinc`` command."""
 
-from .cli import main
+from odinc.cli.app import main
 
 main()

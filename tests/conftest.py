@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from odinc.mission import Mission, load_mission
+from odinc.spec.schema import Mission, load_mission
 
 # Physical units for tolerances (SI inside odinc).
 M = 1.0

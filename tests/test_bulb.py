@@ -1,4 +1,4 @@
-"""Bulb geometry, surface sampling, camera coverage and clearance (odinc.bulb).
+"""Bulb geometry, surface sampling, camera coverage and clearance (odinc.model.bulb).
 
 Reference values are closed forms derived in each test's docstring, or independent
 oracles written here without the module's formulas (dense boundary grids, brute-force
@@ -14,7 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from odinc.bulb import (
+from odinc.model.bulb import (
     BULB_PRESETS,
     Bulb,
     Camera,
@@ -24,8 +24,8 @@ from odinc.bulb import (
     pool_scale_bulb,
     sample_surface,
 )
-from odinc.kinematics import rotation_from_euler
-from odinc.presets import ODIN_RADIUS_M
+from odinc.model.kinematics import rotation_from_euler
+from odinc.spec.presets import ODIN_RADIUS_M
 
 M = 1.0
 MM = 1e-3 * M

@@ -12,7 +12,7 @@ from conftest import PAPER
 from typer.testing import CliRunner
 
 from odinc import __version__
-from odinc.cli import app
+from odinc.cli.app import app
 
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import NEWTON, SECOND, mission
 
-from odinc.controls import leg_control
-from odinc.pipeline import compile_mission
+from odinc.compiler.controls import leg_control
+from odinc.compiler.pipeline import compile_mission
 
 
 def eq17(t):
@@ -19,7 +19,7 @@ def eq17(t):
 def compiled():
     from conftest import PAPER
 
-    from odinc.mission import load_mission
+    from odinc.spec.schema import load_mission
 
     return compile_mission(load_mission(PAPER / "example1-surge.yaml").mission)
 

@@ -9,9 +9,9 @@ from conftest import NEWTON, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from odinc.controls import leg_control
-from odinc.dynamics import VehicleModel, passive_wrench
-from odinc.kinematics import (
+from odinc.compiler.controls import leg_control
+from odinc.model.dynamics import VehicleModel, passive_wrench
+from odinc.model.kinematics import (
     euler_from_rotation,
     quaternion_to_rotation,
     rotation_exp,
@@ -20,8 +20,8 @@ from odinc.kinematics import (
     rotation_to_quaternion,
     twist_exp,
 )
-from odinc.pipeline import compile_mission
-from odinc.planning import time_law
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.planning import time_law
 
 SLOW = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)

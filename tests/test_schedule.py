@@ -7,8 +7,8 @@ import pytest
 from conftest import NEWTON, SECOND, mission
 
 from odinc.errors import MissionError
-from odinc.pipeline import compile_mission
-from odinc.schedule import _refine_roots
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.schedule import _refine_roots
 
 
 def test_insert_knots_formula():
@@ -84,7 +84,7 @@ class _FakeLeg:
 def test_drive_root_rules(monkeypatch, drive, expected):
     """Spec 4.3: sign changes strictly inside, roots to 1e-9 s; touching zero, or a
     change within 1e-6 T of either end, gives no breakpoint."""
-    from odinc import schedule
+    from odinc.compiler import schedule
 
     monkeypatch.setattr(schedule, "_drives", lambda model, leg, t, k: drive(np.asarray(t)))
     (roots,) = schedule.drive_roots(None, _FakeLeg())
@@ -124,7 +124,7 @@ def test_a_parallel_member_that_ends_gives_no_breakpoint():
     kept (quadrature split at the member's end)."""
     from scipy.integrate import quad
 
-    from odinc.controls import leg_control
+    from odinc.compiler.controls import leg_control
 
     c = compile_mission(mission([{"kind": "parallel", "legs": [
         {"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 30},

@@ -16,8 +16,8 @@ from conftest import ROOT, mission
 from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
-from odinc.cli import app
-from odinc.mission import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
+from odinc.cli.app import app
+from odinc.spec.schema import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 

@@ -1,4 +1,4 @@
-"""The forward-simulation kernel (odinc.simulate) against closed forms and oracles.
+"""The forward-simulation kernel (odinc.sim.kernel) against closed forms and oracles.
 
 Every reference here is independent of the kernel: a closed form derived in the test's
 docstring, a conservation law, or a fixed-step RK4 written below on a different
@@ -13,14 +13,14 @@ import math
 import numpy as np
 import pytest
 
-from odinc.dynamics import VehicleModel, forward_dynamics, hold_wrench
-from odinc.kinematics import (
+from odinc.model.dynamics import VehicleModel, forward_dynamics, hold_wrench
+from odinc.model.kinematics import (
     quaternion_to_rotation,
     rotation_from_euler,
     rotation_to_quaternion,
     skew,
 )
-from odinc.simulate import (
+from odinc.sim.kernel import (
     PiecewiseLinearControl,
     SampledControl,
     YawPD,
@@ -449,10 +449,10 @@ def test_batch_of_identical_models_equals_single_runs():
 @pytest.mark.parametrize("with_current, with_loop", [(False, False), (True, False), (True, True)])
 def test_single_run_right_hand_side_in_floats_equals_the_array_one(with_current, with_loop):
     """One run's ẏ is evaluated in plain floats (for speed), a batch's with numpy: both
-    read the same model (odinc.dynamics.body_acceleration), but the kinematics (R from an
+    read the same model (odinc.model.dynamics.body_acceleration), but the kinematics (R from an
     unnormalised quaternion, q̇, Rᵀc, the yaw loop) are written twice, so they are
     compared here on random states, to rounding."""
-    from odinc.simulate import _RightHandSide, _SingleRightHandSide
+    from odinc.sim.kernel import _RightHandSide, _SingleRightHandSide
 
     model = odin(cg_m=[0.01, -0.02, 0.03], added_inertia_kg_m2=[0.3, 0.2, 0.1],
                  drag=[231.0, 240.0, 250.0, 3.0, 4.0, 5.0])
@@ -603,7 +603,7 @@ def test_yaw_pd_takes_the_short_way_across_the_wrap():
 
 def test_dop853_tableau_satisfies_the_quadrature_order_conditions():
     """b·c^(k−1) = 1/k for k = 1..8 and Σ_j a_ij = c_i: a mistyped coefficient fails."""
-    from odinc import simulate as sim
+    from odinc.sim import kernel as sim
 
     c = sim._C[: sim._N_STAGES]
     for k in range(1, 9):

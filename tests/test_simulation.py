@@ -1,4 +1,4 @@
-"""The simulate stage (odinc.simulation, odinc simulate): flights compared with the plan.
+"""The simulate stage (odinc.sim.flight, odinc simulate): flights compared with the plan.
 
 References, each independent of what it checks:
 
@@ -24,12 +24,12 @@ from conftest import DEG, MM, PAPER, ROOT, mission
 from test_oracle import LEGS
 from typer.testing import CliRunner
 
-from odinc.cli import app
-from odinc.dynamics import forward_dynamics
-from odinc.kinematics import quaternion_to_rotation, rotation_to_quaternion
-from odinc.mission import load_mission
-from odinc.pipeline import compile_mission
-from odinc.simulation import (
+from odinc.cli.app import app
+from odinc.model.dynamics import forward_dynamics
+from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
+from odinc.spec.schema import load_mission
+from odinc.compiler.pipeline import compile_mission
+from odinc.sim.flight import (
     MonteCarloSpread,
     Perturbation,
     draw_perturbations,
@@ -426,7 +426,7 @@ def test_thruster_control_reproduces_the_allocated_wrench_at_every_voltage_row()
     """Without saturation, T ζ(v) at every row of NAME.thrusters.csv is the schedule's
     wrench (pinv realises it, each curve inverts exactly); between rows the voltage is
     linear and σ follows the curves, bending where a voltage crosses a curve corner."""
-    from odinc.simulation import thruster_control
+    from odinc.sim.flight import thruster_control
 
     c = compiled("strategy3-concatenated")
     th, layout = c.thrusts, c.layout
@@ -482,9 +482,9 @@ def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     it (constants as (K,) arrays) agree, and both equal Eqs. 11–12 written out here with
     numpy.cross; so does body_acceleration on plain floats (what a single simulated run
     evaluates)."""
-    from odinc.dynamics import VehicleModel, forward_dynamics
-    from odinc.kinematics import rotation_from_euler
-    from odinc.simulation import batched_model
+    from odinc.model.dynamics import VehicleModel, forward_dynamics
+    from odinc.model.kinematics import rotation_from_euler
+    from odinc.sim.flight import batched_model
 
     one = VehicleModel(mass_kg=123.8, added_mass_kg=[70, 75, 80], inertia_kg_m2=[5.46, 5.29, 5.72],
                        added_inertia_kg_m2=[0.3, 0.2, 0.1], drag=[231, 240, 250, 3, 4, 5],
@@ -508,7 +508,7 @@ def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
     np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
-    from odinc.dynamics import body_acceleration
+    from odinc.model.dynamics import body_acceleration
 
     rel = np.concatenate([nu - flow, om])
     for n in range(3):

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from conftest import DEG, MM, NEWTON, SECOND
 
-from odinc.kinematics import euler_from_rotation
-from odinc.pipeline import compile_mission
+from odinc.model.kinematics import euler_from_rotation
+from odinc.compiler.pipeline import compile_mission
 
 
 def _final_pose(compiled):

@@ -16,13 +16,13 @@ import yaml
 from conftest import DEG, MM, PAPER, ROOT, SECOND
 from typer.testing import CliRunner
 
-from odinc.bulb import pool_scale_bulb
-from odinc.cli import app
-from odinc.kinematics import euler_from_rotation
-from odinc.mission import Mission, load_mission
-from odinc.pipeline import compile_mission
-from odinc.presets import ODIN_RADIUS_M
-from odinc.survey import POSE_STEP_S, sample_poses
+from odinc.model.bulb import pool_scale_bulb
+from odinc.cli.app import app
+from odinc.model.kinematics import euler_from_rotation
+from odinc.spec.schema import Mission, load_mission
+from odinc.compiler.pipeline import compile_mission
+from odinc.spec.presets import ODIN_RADIUS_M
+from odinc.compiler.survey_legs import POSE_STEP_S, sample_poses
 
 BULB = ROOT / "missions" / "bulb"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -124,7 +124,7 @@ def test_full_survey_sees_95_percent_with_clearance_kept(full_survey):
 def test_full_survey_coverage_holds_on_a_finer_surface_grid(full_survey):
     """Not a sampling artefact: on cells of 0.15 m (2.8x the samples) the same poses still
     see at least 95 %."""
-    from odinc.bulb import coverage, sample_surface
+    from odinc.model.bulb import coverage, sample_surface
 
     s = full_survey.survey
     finer = sample_surface(s.setup.bulb, 0.15)
@@ -368,7 +368,7 @@ def test_coverage_plot_only_when_asked(tmp_path):
 
 
 def test_pool_bulb_preset_is_unchanged_by_the_schema():
-    """``bulb: pool_scale`` resolves to odinc.bulb's preset exactly."""
+    """``bulb: pool_scale`` resolves to odinc.model.bulb's preset exactly."""
     m = Mission.model_validate(_pool([{"kind": "hold", "duration_s": 1}]))
     a, b = m.bulb.resolved(), pool_scale_bulb()
     assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad)
@@ -376,7 +376,7 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
 
 
 def test_bulb_preset_names_match_the_kernel():
-    from odinc.bulb import BULB_PRESETS
-    from odinc.mission import BULB_PRESET_NAMES
+    from odinc.model.bulb import BULB_PRESETS
+    from odinc.spec.schema import BULB_PRESET_NAMES
 
     assert BULB_PRESET_NAMES == tuple(BULB_PRESETS)

@@ -25,12 +25,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from odinc.allocation import reach_constraints, sample_times
-from odinc.cli import app
+from odinc.compiler.allocation import reach_constraints, sample_times
+from odinc.cli.app import app
 from odinc.errors import InfeasibleError, MissionError, format_path
-from odinc.mission import ThrustersSpec, load_mission, parse_mission_text
-from odinc.pipeline import compile_mission, thruster_layout
-from odinc.thrusters import (
+from odinc.spec.schema import ThrustersSpec, load_mission, parse_mission_text
+from odinc.compiler.pipeline import compile_mission, thruster_layout
+from odinc.model.thrusters import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
     ThrusterCurve,
@@ -57,7 +57,7 @@ legs:
 
 
 def spec_matrix() -> np.ndarray:
-    """T of spec 3.2 built here from its words, independently of odinc.thrusters:
+    """T of spec 3.2 built here from its words, independently of odinc.model.thrusters:
     mounts at azimuths 45°, 135°, 225°, 315°, radius 0.40 m, z = 0; H1–H4 push along the
     tangent (−sin a, cos a, 0), V1–V4 along +z; column = (d, p × d)."""
     cols = []

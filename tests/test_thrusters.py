@@ -11,7 +11,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from odinc.thrusters import (
+from odinc.model.thrusters import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
     WRENCH_COMPONENTS,

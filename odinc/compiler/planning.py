@@ -17,7 +17,7 @@ translations, or body twists that commute, the pose is still in closed form; oth
 are integrated numerically at 1e-12 relative tolerance and the body acceleration is
 still computed analytically from the integrated attitude.
 
-Shapes follow :mod:`odinc.kinematics`; times are mission times in seconds.
+Shapes follow :mod:`odinc.model.kinematics`; times are mission times in seconds.
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .arrays import sorted_unique
-from .errors import MissionError, Problem
-from .kinematics import (
+from odinc._numeric import sorted_unique
+from odinc.errors import MissionError, Problem
+from odinc.model.kinematics import (
     cross,
     euler_from_rotation,
     quaternion_to_rotation,
@@ -39,7 +39,7 @@ from .kinematics import (
     rotation_to_quaternion,
     se3_exp,
 )
-from .mission import (
+from odinc.spec.schema import (
     SURVEY_LEG_KINDS,
     HoldLeg,
     Mission,
@@ -445,7 +445,7 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
 
 def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
     """Primitive legs of a geometric leg starting at (rot, pos); ``survey`` caches the setup."""
-    from .survey import expand_survey_leg, survey_setup
+    from odinc.compiler.survey_legs import expand_survey_leg, survey_setup
 
     if not survey:
         setup = survey_setup(mission)
@@ -462,7 +462,7 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
     except ValidationError as exc:
         # A primitive leg derived from this one breaks a limit (too fast, too long): say so
         # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
-        from .mission import _message
+        from odinc.spec.schema import _message
 
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
@@ -545,7 +545,7 @@ def plan_mission(mission: Mission) -> Plan:
                 add(member, path + ("legs", i))
             return
         if leg.kind in SURVEY_LEG_KINDS:
-            # A geometric leg (odinc.survey): expanded from the pose reached so far; every
+            # A geometric leg (odinc.compiler.survey_legs): expanded from the pose reached so far; every
             # child keeps the geometric leg's path, so messages point at its line.
             for child in _expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)

@@ -17,8 +17,8 @@ from typing import Annotated
 
 import typer
 
-from . import __version__
-from .errors import InfeasibleError, MissionError, OdincError, Problem
+from odinc import __version__
+from odinc.errors import InfeasibleError, MissionError, OdincError, Problem
 
 app = typer.Typer(
     name="odinc",
@@ -84,8 +84,8 @@ def _fail(exc: OdincError) -> None:
 
 def _load_and_compile(path: Path, *, coverage: bool = True):
     """Load, validate and compile one mission; errors come back located in the file."""
-    from .mission import load_mission
-    from .pipeline import compile_mission
+    from odinc.spec.schema import load_mission
+    from odinc.compiler.pipeline import compile_mission
 
     loaded = load_mission(path)
     try:
@@ -167,7 +167,7 @@ def schema() -> None:
     """Print the JSON Schema of the mission format."""
     import json
 
-    from .mission import Mission
+    from odinc.spec.schema import Mission
 
     typer.echo(json.dumps(Mission.model_json_schema(), indent=2))
 
@@ -182,8 +182,8 @@ def table(
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
 
     def body():
-        from .output import num, paper_table, schedule_csv, to_json
-        from .report import knots_json
+        from odinc.report.files import num, paper_table, schedule_csv, to_json
+        from odinc.report.plan import knots_json
 
         loaded, compiled = _load_and_compile(mission, coverage=False)
         sched = compiled.schedule
@@ -213,8 +213,8 @@ def compile_(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
 
     def body():
-        from .output import schedule_csv, to_json, write_atomically
-        from .report import plan_json
+        from odinc.report.files import schedule_csv, to_json, write_atomically
+        from odinc.report.plan import plan_json
 
         results, problems, infeasible = [], [], []
         for path in missions:
@@ -303,7 +303,7 @@ def _coverage_plot_file(plot: Path | None, results: list) -> dict:
     if compiled.survey is None:
         raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
                                    "there is no coverage to plot").located(*loaded.source.locate(())))
-    from .survey import coverage_plot_png
+    from odinc.compiler.survey_legs import coverage_plot_png
 
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}
 
@@ -312,13 +312,13 @@ def _survey_summary(compiled) -> dict:
     """Coverage and clearance for the compile summary (empty without a bulb)."""
     if compiled.survey is None:
         return {}
-    from .survey import survey_json
+    from odinc.compiler.survey_legs import survey_json
 
     return survey_json(compiled.survey, compiled.plan)
 
 
 def _coverage_line(summary: dict) -> str:
-    from .survey import coverage_line
+    from odinc.compiler.survey_legs import coverage_line
 
     return coverage_line(summary)
 
@@ -332,9 +332,9 @@ def plan_(
     """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance."""
 
     def body():
-        from .output import to_json, write_atomically
-        from .report import plan_view_json, plan_view_text
-        from .survey import survey_summary_text
+        from odinc.report.files import to_json, write_atomically
+        from odinc.report.plan import plan_view_json, plan_view_text
+        from odinc.compiler.survey_legs import survey_summary_text
 
         loaded, compiled = _load_and_compile(mission)
         write_atomically(_coverage_plot_file(coverage_plot, [(loaded, compiled)]))
@@ -392,7 +392,7 @@ def _check_range(option: str, value: float, lo: float, hi: float, unit: str = ""
 
 
 def _simulation_options(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd):
-    from .simulation import MAX_CURRENT_M_S, MAX_GAIN, MAX_SCALE, Perturbation
+    from odinc.sim.flight import MAX_CURRENT_M_S, MAX_GAIN, MAX_SCALE, Perturbation
 
     drag = _numbers(drag_scale, "--drag-scale", (1, 6), "(factors on D1..D6)")
     added = _numbers(added_mass_scale, "--added-mass-scale", (1, 6), "(factors on Mf_u,v,w and Jf_p,q,r)")
@@ -517,7 +517,7 @@ def simulate_(
                                                current_m_s, yaw_pd)
             chosen = None
             if plot_controls is not None:
-                from .simreport import parse_control_names
+                from odinc.report.flight import parse_control_names
 
                 try:
                     chosen = parse_control_names(plot_controls)
@@ -542,7 +542,7 @@ def simulate_(
                     if value != default:
                         raise _OptionError(option, "only with --monte-carlo N")
             else:
-                from .simulation import MAX_MONTE_CARLO_RUNS, MonteCarloSpread
+                from odinc.sim.flight import MAX_MONTE_CARLO_RUNS, MonteCarloSpread
 
                 if not 1 <= monte_carlo <= MAX_MONTE_CARLO_RUNS:
                     raise _OptionError("--monte-carlo", f"expected a number of runs in [1, "
@@ -574,9 +574,9 @@ def simulate_(
             typer.echo(f"odinc: {exc}", err=True)
             raise typer.Exit(2) from None
 
-        from .output import to_json, write_atomically
-        from .simreport import flight_csv, flight_json, flight_text
-        from .simulation import fly, fly_monte_carlo
+        from odinc.report.files import to_json, write_atomically
+        from odinc.report.flight import flight_csv, flight_json, flight_text
+        from odinc.sim.flight import fly, fly_monte_carlo
 
         loaded, compiled = _load_and_compile(mission)
         name = loaded.name
@@ -603,12 +603,12 @@ def simulate_(
         if csv_file is not None:
             files[csv_file] = flight_csv(flight)
         if plot is not None:
-            from .simreport import envelope_plot_png, flight_plot_png
+            from odinc.report.flight import envelope_plot_png, flight_plot_png
 
             files[plot] = (flight_plot_png(flight, name, chosen) if monte_carlo is None
                            else envelope_plot_png(result, name, chosen))
         if mc_csv is not None:
-            from .simreport import monte_carlo_csv
+            from odinc.report.flight import monte_carlo_csv
 
             files[mc_csv] = monte_carlo_csv(result)
         try:
@@ -618,12 +618,12 @@ def simulate_(
                        f"{exc.filename or ''}", err=True)
             raise typer.Exit(2) from None
 
-        from .simulate import DEFAULT_TOLERANCE
+        from odinc.sim.kernel import DEFAULT_TOLERANCE
 
         data = flight_json(flight, name, DEFAULT_TOLERANCE)
         if monte_carlo is not None:
-            from .simreport import monte_carlo_json
-            from .simulation import MONTE_CARLO_TOLERANCE
+            from odinc.report.flight import monte_carlo_json
+            from odinc.sim.flight import MONTE_CARLO_TOLERANCE
 
             data["monte_carlo"] = monte_carlo_json(result, MONTE_CARLO_TOLERANCE)
         failures = _tolerance_failures(flight, result if monte_carlo is not None else None,
@@ -638,7 +638,7 @@ def simulate_(
         else:
             typer.echo(flight_text(flight, name), nl=False)
             if monte_carlo is not None:
-                from .simreport import monte_carlo_text
+                from odinc.report.flight import monte_carlo_text
 
                 typer.echo(monte_carlo_text(result), nl=False)
             for path in files:
@@ -658,7 +658,7 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
     percentile)."""
     import math
 
-    from .simulation import percentiles
+    from odinc.sim.flight import percentiles
 
     if mc is None:
         pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"
@@ -682,7 +682,7 @@ def _infeasible_lines(exc: InfeasibleError) -> list[str]:
 
 def _saturation_lines(loaded, compiled) -> list[str]:
     """The saturation error of a compiled mission as stderr lines ([] when none)."""
-    from .allocation import saturation_error
+    from odinc.compiler.allocation import saturation_error
 
     exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
     if exc is None:
@@ -703,8 +703,8 @@ def _saturation_warnings(compiled) -> list[str]:
 def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
-    from .allocation import chosen_duration_line, chosen_durations_json
-    from .report import layout_line
+    from odinc.compiler.allocation import chosen_duration_line, chosen_durations_json
+    from odinc.report.plan import layout_line
 
     typer.echo(f"{path}: thrusters: {layout_line(compiled)}")
     for entry in chosen_durations_json(compiled.auto_durations):
@@ -715,21 +715,21 @@ def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
 
 
 def _thrusters_csv(compiled) -> str:
-    from .output import thrusters_csv
+    from odinc.report.files import thrusters_csv
 
     th = compiled.thrusts
     return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
 
 
 def _thruster_summary(compiled) -> dict:
-    from .report import thruster_summary
+    from odinc.report.plan import thruster_summary
 
     return thruster_summary(compiled)
 
 
 def _thruster_summary_lines(summary: dict) -> list[str]:
-    from .allocation import chosen_duration_line
-    from .report import thruster_summary_text
+    from odinc.compiler.allocation import chosen_duration_line
+    from odinc.report.plan import thruster_summary_text
 
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]
             + thruster_summary_text(summary))
@@ -737,8 +737,8 @@ def _thruster_summary_lines(summary: dict) -> list[str]:
 
 def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
     """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
-    from .output import num, paper_table, thrusters_csv, to_json
-    from .report import knots_json
+    from odinc.report.files import num, paper_table, thrusters_csv, to_json
+    from odinc.report.plan import knots_json
 
     th, sched = compiled.thrusts, compiled.schedule
     knot = th.is_knot

@@ -37,7 +37,7 @@ ODIN_RADIUS_M = 0.32
 
 VEHICLE_PRESETS = MappingProxyType({"odin": ODIN})
 
-#: Thruster layouts by name; the layouts themselves are built in :mod:`odinc.thrusters`.
+#: Thruster layouts by name; the layouts themselves are built in :mod:`odinc.model.thrusters`.
 THRUSTER_PRESETS = ("odin8",)
 
 #: Unit names of each thruster preset (spec 3.2), for checking ``failed:`` at load.

@@ -19,11 +19,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from .arrays import sorted_unique
-from .controls import leg_control_and_hold
-from .dynamics import VehicleModel
-from .errors import MissionError, Problem
-from .planning import Plan, PlannedLeg
+from odinc._numeric import sorted_unique
+from odinc.compiler.controls import leg_control_and_hold
+from odinc.model.dynamics import VehicleModel
+from odinc.errors import MissionError, Problem
+from odinc.compiler.planning import Plan, PlannedLeg
 
 #: Gauss–Legendre nodes per interval for the plateau means. σ is smooth inside an
 #: interval (a polynomial in t for translations without restoring, trigonometric in the
@@ -192,7 +192,7 @@ def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
 def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     """Sign changes of each drive strictly inside the leg, mission times (spec 4.3).
 
-    A drive belongs to a *track* (:attr:`odinc.planning.Flow.track`): the leg's single flow,
+    A drive belongs to a *track* (:attr:`odinc.compiler.planning.Flow.track`): the leg's single flow,
     or one member of a ``parallel``, whose flows follow each other (a ``sequence``
     member). Its value is (σ − σ_hold) · V̂ of the flow active at t, and 0 where none is:
     a member that has ended no longer drives, and its end is no breakpoint unless its

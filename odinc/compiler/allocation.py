@@ -2,7 +2,7 @@
 
 Algorithm 1 of the paper, steps 7–8, done at the desk: ODIN turns each 6-dim control into
 eight thrusts and each thrust into a voltage on board; odinc does the same ahead of time
-with the numerical kernel of :mod:`odinc.thrusters`, so that a mission that saturates a
+with the numerical kernel of :mod:`odinc.model.thrusters`, so that a mission that saturates a
 thruster, or that a damaged vehicle cannot fly, is caught before it is uploaded.
 
 * :func:`sample_times` — the knots and every 1/``sample_rate_hz`` (spec 5);
@@ -33,13 +33,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .arrays import readonly
-from .dynamics import VehicleModel
-from .errors import InfeasibleError, Problem, format_path
-from .mission import MAX_DURATION_S, Mission, SequenceLeg, auto_legs
-from .planning import Plan, plan_leg, plan_mission
-from .schedule import Schedule, leg_plateaus
-from .thrusters import (
+from odinc._numeric import readonly
+from odinc.model.dynamics import VehicleModel
+from odinc.errors import InfeasibleError, Problem, format_path
+from odinc.spec.schema import MAX_DURATION_S, Mission, SequenceLeg, auto_legs
+from odinc.compiler.planning import Plan, plan_leg, plan_mission
+from odinc.compiler.schedule import Schedule, leg_plateaus
+from odinc.model.thrusters import (
     WRENCH_COMPONENTS,
     SaturationReport,
     ThrusterCurve,
@@ -133,15 +133,15 @@ class ThrustSchedule:
     voltage_v : (n, S)
         The voltage commands through each curve's inverse, V (the dead band gives 0 V;
         a thrust beyond the range gives the end voltage).
-    saturation : odinc.thrusters.SaturationReport
+    saturation : odinc.model.thrusters.SaturationReport
         Every (thruster, sample) outside its range; ``sample_index`` indexes ``t_s``.
         Under ``bounded``: the samples whose wrench no thrusts within the ranges realise,
         with the minimum-norm (pinv) thrusts they would need.
-    usage : odinc.thrusters.ThrusterUsage
+    usage : odinc.model.thrusters.ThrusterUsage
         Peak thrust, peak voltage and voltage margin of each thruster.
     energy_j : (n,)
         Actuator-disk energy proxy of each thruster over the schedule, J
-        (:func:`odinc.thrusters.actuator_disk_energy_j`).
+        (:func:`odinc.model.thrusters.actuator_disk_energy_j`).
     """
 
     names: tuple
@@ -232,7 +232,7 @@ def reach_constraints(layout: ThrusterLayout) -> list[str]:
     """The linear constraints every wrench of the working thrusters obeys, as text.
 
     The rows of the reduced row echelon form of Bᵀ (B from
-    :func:`odinc.thrusters.unreachable_wrenches`), each solved for its first component:
+    :func:`odinc.model.thrusters.unreachable_wrenches`), each solved for its first component:
     ``["X = Y"]`` for ``odin8`` with H1 and H3 failed, ``["Z = 0", "K = 0", "M = 0"]`` with
     the four vertical thrusters failed. Empty at full rank.
     """
@@ -293,7 +293,7 @@ def check_reachable(layout: ThrusterLayout, plan: Plan, schedule: Schedule) -> N
     """Refuse a schedule some of whose wrenches the working thrusters cannot produce.
 
     A plateau is unreachable when its component outside range(T_w) exceeds
-    :data:`REACH_TOLERANCE` (:func:`odinc.thrusters.unrealisable`); the ramps and samples
+    :data:`REACH_TOLERANCE` (:func:`odinc.model.thrusters.unrealisable`); the ramps and samples
     are convex combinations of plateaus and zero, so the plateaus decide. Thrust ranges are
     not considered here (that is saturation).
 
@@ -498,7 +498,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     1/T² towards the hold's, and "every thruster within (1 − margin) of its range" holds
     for every duration above the shortest one. So the shortest duration is found by
     bisection (on log T, to :data:`AUTO_REL_TOL`) between the leg's
-    :meth:`~odinc.mission._Leg.least_duration_s` and one day, and rounded up to
+    :meth:`~odinc.spec.schema._Leg.least_duration_s` and one day, and rounded up to
     :data:`AUTO_DIGITS` significant digits. The bisection runs on a + b/T² fitted to the
     plateaus at both ends of that range; the bracket it finds is then confirmed on the
     planned leg (its rounded end fits, its lower end does not), and where it is not (the

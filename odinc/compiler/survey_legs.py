@@ -6,16 +6,16 @@ semi-circle in front of the nose (Fig. 5, Strategy One), the pitched pass parall
 free surface along the top (Fig. 7, Strategy Two) and their concatenation (Fig. 8,
 Strategy Three); Fig. 6 adds "repeated transects" along the sides. This module turns those
 designs into **geometric legs** that a mission states in terms of the bulb, and expands
-each into the primitive legs of :mod:`odinc.mission` (``translate`` in the earth frame,
+each into the primitive legs of :mod:`odinc.spec.schema` (``translate`` in the earth frame,
 ``rotate`` about yaw, ``settle``, ``parallel``, ``sequence``), so that planning, controls
 and the schedule see only primitive legs. It then checks the planned path's clearance and
-measures what the camera sees (:mod:`odinc.bulb` is the geometry kernel).
+measures what the camera sees (:mod:`odinc.model.bulb` is the geometry kernel).
 
 Bulb frame and stations
 -----------------------
 c is the nose centre, â the axis (from the hull to the nose), û = earth up (0, 0, −1),
 v̂ = â × û the ship's starboard; r the radius, L the cylinder's length (see
-:class:`odinc.bulb.Bulb`). A **station** s is a distance aft of the nose tip along the axis:
+:class:`odinc.model.bulb.Bulb`). A **station** s is a distance aft of the nose tip along the axis:
 s = 0 at the tip, s = r where the nose joins the cylinder, s = r + L at the hull;
 negative stations are ahead of the tip. A point is c + (r − s) â + h û + y v̂ (height h
 above the axis, y to starboard). ODIN is a sphere of radius R = 0.32 m (Table 1); a
@@ -51,10 +51,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bulb import Bulb, Camera, Coverage, SurfaceSamples, coverage, sample_surface
-from .errors import MissionError, Problem, format_path
-from .kinematics import euler_from_rotation, rotation_from_euler
-from .mission import (
+from odinc.model.bulb import Bulb, Camera, Coverage, SurfaceSamples, coverage, sample_surface
+from odinc.errors import MissionError, Problem, format_path
+from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
+from odinc.spec.schema import (
     BulbSurveyLeg,
     FrontArcLeg,
     Mission,
@@ -66,7 +66,7 @@ from .mission import (
     SideTransectsLeg,
     TranslateLeg,
 )
-from .presets import ODIN_RADIUS_M
+from odinc.spec.presets import ODIN_RADIUS_M
 
 #: Poses for coverage are sampled at most this far apart in time, and at every leg's ends.
 POSE_STEP_S = 0.1
@@ -737,7 +737,7 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
 
     Every planned leg is sampled at most CLEARANCE_STEP_M apart along its path (and at
     least every POSE_STEP_S); the gap is the exact signed distance from the vehicle's
-    centre to the bulb minus R (as :func:`odinc.bulb.clearance`). It must be at least
+    centre to the bulb minus R (as :func:`odinc.model.bulb.clearance`). It must be at least
     ``clearance_margin_m`` everywhere.
 
     Raises
@@ -774,12 +774,12 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
 def survey_report(mission: Mission, plan) -> SurveyReport | None:
     """Check clearance and measure coverage along a planned mission; None without a bulb.
 
-    Coverage: the bulb's surface is sampled by :func:`odinc.bulb.sample_surface`
+    Coverage: the bulb's surface is sampled by :func:`odinc.model.bulb.sample_surface`
     (hemisphere and cylinder side, the part ahead of the hull; cells at most
     ``bulb.sample_spacing_m`` across, default r/10), and a sample counts as seen when the
     camera sees it — inside the field of view and the useful range, and facing it — from
     at least one planned pose, poses taken every POSE_STEP_S and at each leg's ends
-    (:func:`odinc.bulb.coverage`). The fraction is the seen samples' area over the surface's.
+    (:func:`odinc.model.bulb.coverage`). The fraction is the seen samples' area over the surface's.
 
     Raises
     ------
@@ -806,7 +806,7 @@ def survey_report(mission: Mission, plan) -> SurveyReport | None:
 def survey_json(report: SurveyReport, plan) -> dict:
     """``{"coverage": {...}, "clearance_min_m": g, "clearance": {...}}`` for plan.json and
     the summaries."""
-    from .output import num
+    from odinc.report.files import num
 
     cam = report.setup.camera
     leg = plan.legs[report.clearance_leg]

@@ -3,7 +3,7 @@
 For a leg whose motion is a reparameterised flow of V, Eq. 15 reads
 σ = (τ′)² ∇_V V + τ″ V pulled back through the metric G, plus the drag and restoring
 terms of Eq. 13; in coordinates (spec Section 2) that is
-:func:`odinc.dynamics.inverse_dynamics` evaluated on the planned pose, velocity and
+:func:`odinc.model.dynamics.inverse_dynamics` evaluated on the planned pose, velocity and
 acceleration. A ``settle`` leg is not an Eq. 15 control: it applies the constant hold
 wrench of its target attitude (the paper's pitch phase of Strategy Two).
 """
@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arrays import sorted_unique
-from .dynamics import VehicleModel, hold_wrench, inverse_dynamics
-from .planning import Plan, PlannedLeg
+from odinc._numeric import sorted_unique
+from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
+from odinc.compiler.planning import Plan, PlannedLeg
 
 
 def leg_control(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray) -> np.ndarray:

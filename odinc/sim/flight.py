@@ -1,17 +1,17 @@
 """The simulate stage: fly a compiled mission through the one model and compare with the plan.
 
-:func:`fly` integrates the 6-DOF dynamics (:mod:`odinc.simulate`, DOP853 on
-:func:`odinc.dynamics.forward_dynamics`, attitude as a quaternion, restarted at every
+:func:`fly` integrates the 6-DOF dynamics (:mod:`odinc.sim.kernel`, DOP853 on
+:func:`odinc.model.dynamics.forward_dynamics`, attitude as a quaternion, restarted at every
 discontinuity of the control) under one of the mission's controls, on a vehicle that may
 be perturbed the ways the paper explains its pool results (Section 4: drag errors, an
 initial yaw offset, the open loop), and compares the result with the plan.
 :func:`fly_monte_carlo` does the same for N randomly perturbed vehicles at once.
-Everything here is pure: no I/O (:mod:`odinc.simreport` formats and plots).
+Everything here is pure: no I/O (:mod:`odinc.report.flight` formats and plots).
 
 Controls (``control_kind``)
 ---------------------------
 ``continuous``
-    The Eq. 15 control σ(t) of the plan (:func:`odinc.controls.mission_control`), over the
+    The Eq. 15 control σ(t) of the plan (:func:`odinc.compiler.controls.mission_control`), over the
     plan's duration, restarted at every leg and flow boundary (where σ jumps). The
     integration stops at the plan's end: every leg ends at rest, so a hold afterwards
     would add nothing but time. A ``settle`` leg's control is its constant hold wrench,
@@ -23,7 +23,7 @@ Controls (``control_kind``)
 ``thrusters``
     What the thrusters make of the voltage commands of ``NAME.thrusters.csv`` (spec 5):
     each thruster's voltage linear between the rows, through its curve
-    (:meth:`odinc.thrusters.ThrusterCurve.thrust_from_voltage`, which holds the end
+    (:meth:`odinc.model.thrusters.ThrusterCurve.thrust_from_voltage`, which holds the end
     thrust beyond the curve: saturation), failed thrusters zero, σ = T ζ. Between two
     rows a voltage crossing a breakpoint of its curve (the dead band's edges) bends the
     thrust, so those instants are restart times too; σ is then exactly linear between
@@ -32,7 +32,7 @@ Controls (``control_kind``)
 Comparison with the plan
 ------------------------
 Samples at 10 Hz, plus every knot, every leg end and the end of the flight. The planned
-pose at time t is :meth:`odinc.planning.Plan.sample` at the same t — the same clock, as
+pose at time t is :meth:`odinc.compiler.planning.Plan.sample` at the same t — the same clock, as
 the paper's Figs. 9–11 draw them — and, after the plan's end, its final pose held.
 Position error: the Euclidean distance. Attitude error: the largest absolute difference
 of roll, pitch and yaw, each wrapped to ±180° (spec 6.2).
@@ -58,12 +58,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import sorted_unique
-from .dynamics import VehicleModel
-from .errors import InfeasibleError
-from .kinematics import euler_from_rotation
-from .pipeline import CompiledMission
-from .simulate import (
+from odinc._numeric import sorted_unique
+from odinc.model.dynamics import VehicleModel
+from odinc.errors import InfeasibleError
+from odinc.model.kinematics import euler_from_rotation
+from odinc.compiler.pipeline import CompiledMission
+from odinc.sim.kernel import (
     DEFAULT_TOLERANCE,
     IntegrationStats,
     PiecewiseLinearControl,
@@ -81,7 +81,7 @@ SAMPLE_RATE_HZ = 10.0
 #: the dynamics for the dense output, so the batch samples more sparsely than one flight.
 MONTE_CARLO_SAMPLE_RATE_HZ = 2.0
 #: The Monte Carlo's integrator tolerance (rtol = atol). A batch shares its steps, so it
-#: is less accurate than one run at the same tolerance (odinc.simulate); at 1e-6 the
+#: is less accurate than one run at the same tolerance (odinc.sim.kernel); at 1e-6 the
 #: final positions of 1000 perturbed Strategy Three runs agree with a 1e-11 batch to
 #: 3e-6 m (median) and 1.1e-4 m (worst), four orders below the spreads reported, in
 #: less than half the steps of the single-run tolerance (benchmarks/bench_simulate.py).
@@ -419,7 +419,7 @@ def mission_controls(compiled: CompiledMission, control_kind: str):
     The control is always computed on the nominal model (``compiled.model``).
     """
     if control_kind == "continuous":
-        from .controls import mission_control
+        from odinc.compiler.controls import mission_control
 
         function = functools.partial(mission_control, compiled.model, compiled.plan)
         return SampledControl(function, restart_times(compiled)), compiled.plan.duration_s
@@ -515,7 +515,7 @@ def fly(
     rate_hz : float
         Rate of the comparison samples.
     rtol, atol : float
-        The integrator's local tolerances (:data:`odinc.simulate.DEFAULT_TOLERANCE`).
+        The integrator's local tolerances (:data:`odinc.sim.kernel.DEFAULT_TOLERANCE`).
 
     Returns
     -------
@@ -558,7 +558,7 @@ def fly(
 def batched_model(model: VehicleModel, runs: int, **fields) -> VehicleModel:
     """``model`` with a trailing run axis of length K on every parameter: ``fields`` give
     the batched values ((6, K) etc.), the others are repeated K times (every parameter
-    must carry the axis for the sums of :mod:`odinc.dynamics` to broadcast)."""
+    must carry the axis for the sums of :mod:`odinc.model.dynamics` to broadcast)."""
     values = {}
     for f in dataclasses.fields(VehicleModel):
         if f.name == "restoring" or not f.init:
@@ -600,7 +600,7 @@ def fly_monte_carlo(
     progress: Callable[[float], None] | None = None,
 ) -> MonteCarloFlight:
     """N flights with randomly perturbed vehicles (:func:`draw_perturbations`), integrated
-    together (:func:`odinc.simulate.simulate_batch`), plus the nominal flight.
+    together (:func:`odinc.sim.kernel.simulate_batch`), plus the nominal flight.
 
     Parameters
     ----------
@@ -617,7 +617,7 @@ def fly_monte_carlo(
         The batch's tolerances (:data:`MONTE_CARLO_TOLERANCE`); the nominal flight uses
         the single-run default.
     workers : int
-        Processes for the batch (see :func:`odinc.simulate.simulate_batch`); the result
+        Processes for the batch (see :func:`odinc.sim.kernel.simulate_batch`); the result
         depends on it at the integrator's accuracy (each process takes its own steps).
     progress : callable, optional
         Called with the fraction done, in [0, 1], as the batch advances.

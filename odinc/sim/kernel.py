@@ -8,8 +8,8 @@ the outputs) and the body twist ``v = (ν, Ω)`` (6,). It evolves by (Eqs. 1–3
     ṗ = R(q) ν,      q̇ = ½ q ⊗ (0, Ω),      v̇ = forward_dynamics(model, R(q), v, σ(t), Rᵀ c)
 
 where ``c`` is a constant earth-frame water velocity (a current; drag acts on the
-velocity relative to the water, see :func:`odinc.dynamics.passive_wrench`). The
-acceleration is always :func:`odinc.dynamics.forward_dynamics`, never a re-derivation.
+velocity relative to the water, see :func:`odinc.model.dynamics.passive_wrench`). The
+acceleration is always :func:`odinc.model.dynamics.forward_dynamics`, never a re-derivation.
 
 Integrator
 ----------
@@ -25,7 +25,7 @@ they fall on a step end), so they never shorten the steps.
 
 Monte Carlo runs share one integration: every state array carries a trailing run axis
 (``(13, K)``), the model parameters carry the same trailing axis (see
-:mod:`odinc.dynamics`), and the step size is common to the batch (the error norm is
+:mod:`odinc.model.dynamics`), and the step size is common to the batch (the error norm is
 the maximum over the runs). The time loop is a true recurrence and is the only loop.
 
 The quadratic drag ``D|v|v`` has a discontinuous second derivative where a velocity
@@ -45,9 +45,9 @@ measures both).
 Performance: a single run is a few thousand evaluations of the right-hand side on 13
 numbers, where numpy's fixed cost per call (~0.4 µs) would dominate the arithmetic. One
 run is therefore evaluated in plain floats (:class:`_SingleRightHandSide`, on
-:func:`~odinc.dynamics.body_acceleration`, the same model code as the arrays use), each
+:func:`~odinc.model.dynamics.body_acceleration`, the same model code as the arrays use), each
 stage's combination Σ a_sj k_j being one numpy product. A batch evaluates
-:func:`~odinc.dynamics.forward_dynamics` on (13, K) arrays, so 1000 runs cost a few
+:func:`~odinc.model.dynamics.forward_dynamics` on (13, K) arrays, so 1000 runs cost a few
 times one run.
 """
 
@@ -62,9 +62,9 @@ from typing import Protocol
 
 import numpy as np
 
-from .arrays import sorted_unique
-from .dynamics import VehicleModel, body_acceleration_function, forward_dynamics
-from .kinematics import euler_from_rotation, quaternion_to_rotation
+from odinc._numeric import sorted_unique
+from odinc.model.dynamics import VehicleModel, body_acceleration_function, forward_dynamics
+from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
 
 # ---------------------------------------------------------------------------------------
 # DOP853 tableau. Coefficients of Hairer's dop853.f (the same double values as
@@ -213,7 +213,7 @@ _QDOT_FROM_QW.setflags(write=False)
 
 
 # ---------------------------------------------------------------------------------------
-# Quaternions (scalar first, body → earth; odinc.kinematics has the single-value forms).
+# Quaternions (scalar first, body → earth; odinc.model.kinematics has the single-value forms).
 # ---------------------------------------------------------------------------------------
 
 
@@ -452,7 +452,7 @@ class IntegrationStats:
     rejected_steps : int
         Steps rejected by the error control or redone to end on a drag sign change.
     rhs_evaluations : int
-        Calls of the right-hand side, each one :func:`~odinc.dynamics.forward_dynamics`.
+        Calls of the right-hand side, each one :func:`~odinc.model.dynamics.forward_dynamics`.
     """
 
     steps: int
@@ -638,8 +638,8 @@ class _RightHandSide:
 
 class _SingleRightHandSide(_RightHandSide):
     """The same ẏ = f(y, σ) and steps for one run (K = 1), in plain floats: the body
-    acceleration is :func:`~odinc.dynamics.body_acceleration`, the components of
-    :func:`~odinc.dynamics.forward_dynamics`, evaluated on floats; R(q) is the same
+    acceleration is :func:`~odinc.model.dynamics.body_acceleration`, the components of
+    :func:`~odinc.model.dynamics.forward_dynamics`, evaluated on floats; R(q) is the same
     quadratic form in q as :func:`_rotation`, q̇ the same product as ``_QDOT_FROM_QW``.
     A single flight is a few thousand such evaluations on 13 numbers, where each numpy
     call would cost more than the arithmetic. The integrator's state is a list of 13
@@ -1292,7 +1292,7 @@ def simulate_batch(
 
     Every argument may carry a trailing run axis of one common length K, or none (then
     it applies to every run): ``models`` parameters ``(6, K)`` etc. (see
-    :mod:`odinc.dynamics`), ``start_position_m (3, K)``, ``start_attitude_rad (3, K)``,
+    :mod:`odinc.model.dynamics`), ``start_position_m (3, K)``, ``start_attitude_rad (3, K)``,
     ``start_velocity (6, K)``, ``current_earth_m_s (3, K)``, ``yaw_pd.yaw_ref_rad (K,)``.
     The control is common to all runs. So is the step size: the error norm is the
     maximum over the runs. Drag sign changes are landed on only for the worst run of a

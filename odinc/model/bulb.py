@@ -5,7 +5,7 @@ hemisphere" (Figs. 4–8) and surveys it with "a forward facing camera ... mount
 equator of the spherical hull" (Section 2.1). This module is the numerical kernel for such
 surveys: where the bulb is, which part of its surface a camera sees along a planned
 trajectory, and how close the vehicle comes to it. Frames and shapes are those of
-:mod:`odinc.kinematics` (earth z down; rotation stacks ``(3, 3, N)``, positions ``(3, N)``).
+:mod:`odinc.model.kinematics` (earth z down; rotation stacks ``(3, 3, N)``, positions ``(3, N)``).
 
 The solid
 ---------
@@ -39,7 +39,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from odinc.presets import ODIN_RADIUS_M
+from odinc.spec.presets import ODIN_RADIUS_M
 
 # Pairs (pose, sample) per chunk of coverage: 2¹⁵ pairs make 256 kB float64 work arrays,
 # which stay in the L2 cache; measured 5–10× faster than chunks of 2²⁰ pairs.

@@ -46,8 +46,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError, core_schema
 
-from .errors import MissionError, Problem
-from .presets import PRESET_UNIT_NAMES, THRUSTER_PRESETS, VEHICLE_PRESETS
+from odinc.errors import MissionError, Problem
+from odinc.spec.presets import PRESET_UNIT_NAMES, THRUSTER_PRESETS, VEHICLE_PRESETS
 
 # ---------------------------------------------------------------------------------------
 # Limits that keep a hostile or mistaken file from exhausting the machine.
@@ -104,7 +104,7 @@ Vec3 = tuple[Real, Real, Real]
 Duration = _bounded(MIN_DURATION_S, MAX_DURATION_S)
 
 #: ``duration_s: auto``: the shortest duration for which no thruster leaves (1 − margin)
-#: of its range (issue #3; resolved by :func:`odinc.allocation.resolve_auto_durations`).
+#: of its range (issue #3; resolved by :func:`odinc.compiler.allocation.resolve_auto_durations`).
 AUTO = "auto"
 
 
@@ -468,7 +468,7 @@ class SequenceLeg(_Leg):
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
-# The schema of the geometric legs; odinc.survey expands them into the legs above. Every
+# The schema of the geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
 # length is a gap or a distance in metres, every angle in degrees; defaults come from the
 # paper's pool experiments (Section 4) and are explained in odinc/survey.py.
 def _number_or(word: str, lo: float, hi: float):
@@ -615,7 +615,7 @@ def _preset_shorthand(value: Any, presets, key: str, *, at: str | None = None) -
 
 BULB_FIELDS = ("radius_m", "length_m", "nose_m", "heading_deg")
 
-#: The names of odinc.bulb.BULB_PRESETS, spelled out so that reading a mission without a
+#: The names of odinc.model.bulb.BULB_PRESETS, spelled out so that reading a mission without a
 #: bulb does not import the geometry kernel (tests check that the two agree).
 BULB_PRESET_NAMES = ("full_scale", "pool_scale")
 
@@ -678,8 +678,8 @@ class BulbSpec(_Strict):
         return self.sample_spacing_m if self.sample_spacing_m is not None else bulb.radius_m / 10.0
 
     def resolved(self):
-        """The :class:`odinc.bulb.Bulb` this section describes (SI, radians)."""
-        from .bulb import BULB_PRESETS, Bulb
+        """The :class:`odinc.model.bulb.Bulb` this section describes (SI, radians)."""
+        from odinc.model.bulb import BULB_PRESETS, Bulb
 
         base = BULB_PRESETS[self.preset]() if self.preset else None
         return Bulb(
@@ -717,8 +717,8 @@ class CameraSpec(_Strict):
         return r
 
     def resolved(self):
-        """The :class:`odinc.bulb.Camera` this section describes (SI, radians)."""
-        from .bulb import Camera
+        """The :class:`odinc.model.bulb.Camera` this section describes (SI, radians)."""
+        from odinc.model.bulb import Camera
 
         default = Camera()
         return Camera(
@@ -798,7 +798,7 @@ def size_problem(total_s: float, rate_hz: float, *, planned: bool = False) -> tu
     day; :data:`MAX_SAMPLES` thruster samples at ``rate_hz``), else None.
 
     Checked on the file's legs here and again on the planned legs (``planned``) by
-    :func:`odinc.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
+    :func:`odinc.compiler.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
     durations when planned."""
     if total_s > MAX_DURATION_S:
         legs = "the expanded legs" if planned else "the legs"

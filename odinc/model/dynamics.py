@@ -9,7 +9,7 @@ readings of the same balance, written once, component by component, in
     F(R, v) = [ −Ω × Mν − D_ν|ν|ν + f_r(R) ;  −Ω × JΩ − ν × Mν − D_Ω|Ω|Ω + m_r(R) ]
 
 with f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) and m_r = r_G × Rᵀ(0, 0, W) + r_B × Rᵀ(0, 0, −B)
-(spec Section 2). Frames and shapes are those of :mod:`odinc.kinematics`.
+(spec Section 2). Frames and shapes are those of :mod:`odinc.model.kinematics`.
 
 Every parameter array may carry a trailing batch axis (``(6, K)`` instead of ``(6,)``)
 so that Monte-Carlo runs evaluate K perturbed vehicles in one call; it broadcasts

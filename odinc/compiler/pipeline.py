@@ -12,22 +12,22 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .allocation import (
+from odinc.compiler.allocation import (
     ChosenDuration,
     ThrustSchedule,
     check_reachable,
     resolve_auto_durations,
     thrust_schedule,
 )
-from .dynamics import VehicleModel
-from .errors import MissionError, Problem
-from .mission import Mission, size_problem
-from .planning import Plan, plan_mission
-from .schedule import Schedule, discretise
-from .thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
+from odinc.model.dynamics import VehicleModel
+from odinc.errors import MissionError, Problem
+from odinc.spec.schema import Mission, size_problem
+from odinc.compiler.planning import Plan, plan_mission
+from odinc.compiler.schedule import Schedule, discretise
+from odinc.model.thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
 
 if TYPE_CHECKING:
-    from .survey import SurveyReport
+    from odinc.compiler.survey_legs import SurveyReport
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -111,13 +111,13 @@ class CompiledMission:
     plan : Plan
     schedule : Schedule
     warnings : tuple of str
-    survey : odinc.survey.SurveyReport or None
+    survey : odinc.compiler.survey_legs.SurveyReport or None
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
-    layout : odinc.thrusters.ThrusterLayout or None
+    layout : odinc.model.thrusters.ThrusterLayout or None
         The thrusters, failed ones marked (:func:`thruster_layout`).
-    thrusts : odinc.allocation.ThrustSchedule or None
+    thrusts : odinc.compiler.allocation.ThrustSchedule or None
         Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5).
-    auto_durations : tuple of odinc.allocation.ChosenDuration
+    auto_durations : tuple of odinc.compiler.allocation.ChosenDuration
         The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place
         of ``auto``.
     """
@@ -144,7 +144,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
     them. Saturation does not raise here: it is in ``thrusts.saturation``, and ``compile``
-    decides (:func:`odinc.allocation.saturation_error`).
+    decides (:func:`odinc.compiler.allocation.saturation_error`).
 
     Raises
     ------
@@ -172,7 +172,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
         raise MissionError(Problem(*problem))
     survey = None
     if mission.bulb is not None or mission.camera is not None:
-        from .survey import check_clearance, survey_report, survey_setup  # surveys only
+        from odinc.compiler.survey_legs import check_clearance, survey_report, survey_setup  # surveys only
 
         if coverage:
             survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from .output import WRENCH_COLUMNS, num
-from .simulation import PERCENTILES, Flight, MonteCarloFlight, percentiles
+from odinc.report.files import WRENCH_COLUMNS, num
+from odinc.sim.flight import PERCENTILES, Flight, MonteCarloFlight, percentiles
 
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
 CONTROL_UNITS = ("N", "N", "N", "N m", "N m", "N m")

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import FORMAT_VERSION, __version__
-from .errors import format_path
-from .kinematics import euler_from_rotation
-from .output import num
-from .pipeline import CompiledMission
+from odinc import FORMAT_VERSION, __version__
+from odinc.errors import format_path
+from odinc.model.kinematics import euler_from_rotation
+from odinc.report.files import num
+from odinc.compiler.pipeline import CompiledMission
 
 
 def _vec(a) -> list[float]:
@@ -89,8 +89,8 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "knots": knots_json(sched.t_s, sched.wrench),
         "warnings": list(compiled.warnings),
     }
-    if compiled.survey is not None:  # the bulb survey (odinc.survey): coverage and clearance
-        from .survey import survey_json
+    if compiled.survey is not None:  # the bulb survey (odinc.compiler.survey_legs): coverage and clearance
+        from odinc.compiler.survey_legs import survey_json
 
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.thrusts is not None:  # thrusters and voltages (issue #3)
@@ -105,7 +105,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     """What ``odinc plan --format json`` prints: each expanded leg (as in plan.json, with
     ``"origin"``, the kind of the mission leg it comes from: a geometric leg's kind for its
     children), and the survey's coverage and clearance when the mission has a bulb."""
-    from .survey import origin_kind, survey_json
+    from odinc.compiler.survey_legs import origin_kind, survey_json
 
     legs = legs_json(compiled)
     for leg, planned in zip(legs, compiled.plan.legs):
@@ -119,7 +119,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.auto_durations:  # duration_s: auto (issue #3)
-        from .allocation import chosen_durations_json
+        from odinc.compiler.allocation import chosen_durations_json
 
         data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
     return data
@@ -148,7 +148,7 @@ def plan_view_text(view: dict, summary: str | None) -> str:
                      f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
                      f"{_pose_text(leg['end']):<45}  {leg['label']}")
     if view.get("auto_durations"):  # duration_s: auto (issue #3)
-        from .allocation import chosen_duration_line
+        from odinc.compiler.allocation import chosen_duration_line
 
         lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
     if summary:
@@ -161,8 +161,8 @@ def thrusters_json(compiled: CompiledMission) -> dict:
     """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
     margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
     saturated thruster and sample; empty when none) and ``"auto_durations"``."""
-    from .allocation import chosen_durations_json
-    from .thrusters import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, lost_dofs
+    from odinc.compiler.allocation import chosen_durations_json
+    from odinc.model.thrusters import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, lost_dofs
 
     layout, th, spec = compiled.layout, compiled.thrusts, compiled.mission.thrusters
     usage = th.usage
@@ -216,7 +216,7 @@ def thrusters_json(compiled: CompiledMission) -> dict:
 
 def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
-    from .allocation import chosen_durations_json
+    from odinc.compiler.allocation import chosen_durations_json
 
     layout, th = compiled.layout, compiled.thrusts
     return {
@@ -239,7 +239,7 @@ def thruster_summary(compiled: CompiledMission) -> dict:
 
 def layout_line(compiled: CompiledMission) -> str:
     """``8 thrusters (H1..V4), none failed: rank 6, null space 2; allocation pinv``."""
-    from .thrusters import lost_dofs
+    from odinc.model.thrusters import lost_dofs
 
     layout = compiled.layout
     failed = [n for n, f in zip(layout.names, layout.failed) if f]

@@ -14,7 +14,7 @@ thruster's piecewise-linear voltage → thrust curve (:class:`ThrusterCurve`); a
 outside its curve's range is *saturation* and is reported, never silently clipped
 (spec Section 5).
 
-Frames are those of :mod:`odinc.kinematics` (body x fore, y starboard, z down). Shapes:
+Frames are those of :mod:`odinc.model.kinematics` (body x fore, y starboard, z down). Shapes:
 component axis first, sample axis last: wrenches ``(6, K)``, thrusts and voltages
 ``(n, K)`` for n thrusters. Every function that takes a ``(6, K)`` wrench or an
 ``(n, K)`` thrust also accepts a single ``(6,)`` / ``(n,)`` one and returns the same.
@@ -28,7 +28,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .arrays import readonly
+from odinc._numeric import readonly
 
 #: Names of the wrench components, in the order of σ (SNAME).
 WRENCH_COMPONENTS = ("X", "Y", "Z", "K", "M", "N")
