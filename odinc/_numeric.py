@@ -1,15 +1,22 @@
-"""Small array helpers shared by the stages."""
+"""Numerical helpers every stage shares: frozen arrays, angle wrapping, time grids, and the
+one tolerance for "the same instant"."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+#: Two times closer than this (s) are the same instant: knots, restarts, breakpoints and
+#: sample grids are merged at this tolerance everywhere.
+SAME_INSTANT_S = 1e-9
 
 
 def sorted_unique(a) -> np.ndarray:
     """The distinct values of ``a`` in ascending order, as ``np.unique`` gives them.
 
-    Written out because ``np.unique`` imports ``numpy.ma`` on first use (numpy 2.x), about
-    10 ms of start-up for a command such as ``odinc table``.
+    Written out because ``np.unique`` imports ``numpy.ma`` on first use (numpy 2.x), a
+    noticeable part of the start-up of a command such as ``odinc table``.
 
     Parameters
     ----------
@@ -18,6 +25,11 @@ def sorted_unique(a) -> np.ndarray:
     Returns
     -------
     (U,)
+
+    Examples
+    --------
+    >>> sorted_unique([3.0, 1.0, 3.0, 2.0]).tolist()
+    [1.0, 2.0, 3.0]
     """
     s = np.sort(np.asarray(a).ravel())
     if s.size == 0:
@@ -25,8 +37,90 @@ def sorted_unique(a) -> np.ndarray:
     return s[np.concatenate([[True], s[1:] != s[:-1]])]
 
 
-def readonly(a, dtype=float) -> np.ndarray:
-    """A read-only copy of ``a`` as ``dtype``: the arrays held by frozen stage values."""
+def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array",
+           dtype=float, finite: bool = False, batch: bool = False) -> np.ndarray:
+    """A read-only copy of ``a`` as ``dtype``: the arrays held by frozen stage values.
+
+    Parameters
+    ----------
+    a : array_like
+    shape : tuple of int or None, optional
+        The shape ``a`` must have; ``None`` in a place admits any length there.
+    name : str
+        What the array is, for the error message.
+    finite : bool
+        Refuse NaN and infinite values.
+    batch : bool
+        ``shape`` is only the leading part of the shape (trailing batch axes follow).
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape or, with ``finite``, a non-finite value (programming errors: the
+        mission's values are validated at load).
+
+    Examples
+    --------
+    >>> v = frozen([1, 2, 3], (3,))
+    >>> v.dtype, v.flags.writeable
+    (dtype('float64'), False)
+    """
     arr = np.array(a, dtype=dtype)
+    if shape is not None:
+        head = arr.shape[: len(shape)] if batch else arr.shape
+        ok = len(head) == len(shape) and all(s is None or s == n for s, n in zip(shape, head))
+        if not ok:
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            raise ValueError(f"{name}: expected shape {want}{' (+ batch)' if batch else ''}, "
+                             f"got {arr.shape}")
+    if finite and arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: every value must be finite, got {arr.tolist()}")
     arr.setflags(write=False)
     return arr
+
+
+def readonly(a, dtype=float) -> np.ndarray:
+    """A read-only copy of ``a`` as ``dtype`` (:func:`frozen` without checks)."""
+    return frozen(a, dtype=dtype)
+
+
+def wrap_angle(a):
+    """Angles (rad) wrapped to [−π, π); arrays of any shape, element-wise.
+
+    Examples
+    --------
+    >>> float(wrap_angle(3 * np.pi / 2)) == -np.pi / 2
+    True
+    """
+    return np.remainder(np.asarray(a, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+
+
+def wrap_angle_float(angle_rad: float) -> float:
+    """One angle (rad) wrapped to (−π, π] in plain float arithmetic.
+
+    Examples
+    --------
+    >>> wrap_angle_float(-math.pi) == math.pi
+    True
+    """
+    a = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if a == -math.pi else a
+
+
+def merged_times(*grids, tol_s: float = SAME_INSTANT_S) -> np.ndarray:
+    """The union of time grids (s), sorted, with instants closer than ``tol_s`` merged
+    into the earlier one.
+
+    Returns
+    -------
+    (T,)
+
+    Examples
+    --------
+    >>> merged_times([0.0, 1.0], [1.0 + 1e-12, 2.0]).tolist()
+    [0.0, 1.0, 2.0]
+    """
+    t = sorted_unique(np.concatenate([np.asarray(g, dtype=float).ravel() for g in grids]))
+    if t.size == 0:
+        return t
+    return t[np.concatenate([[True], np.diff(t) > tol_s])]
