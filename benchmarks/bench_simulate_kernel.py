@@ -31,10 +31,10 @@ from odinc.model.kinematics import rotation_from_euler
 from odinc.sim.kernel import (
     DEFAULT_TOLERANCE,
     PiecewiseLinearControl,
-    _SingleRightHandSide,
     simulate,
     simulate_batch,
 )
+from odinc.sim.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
 
 START_POSITION_M = (0.0, 0.0, 1.5)  # the paper's η_init
 RUNS = 1000

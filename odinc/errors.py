@@ -116,3 +116,11 @@ class InfeasibleError(OdincError, RuntimeError):
                    for d in self.details]
         _, line, col = locate(path)
         return InfeasibleError(f"{file}:{line or 1}:{col or 1}: {format_path(path)}: {self}", details)
+
+
+class WorkerError(OdincError, ValueError):
+    """Work that cannot be sent to worker processes (a control that does not pickle).
+
+    Exit code 2, like the bad option (``--workers``) that asked for them."""
+
+    exit_code = 2

@@ -24,10 +24,10 @@ from odinc.sim.kernel import (
     PiecewiseLinearControl,
     SampledControl,
     YawPD,
-    _quaternion_from_euler,
     simulate,
     simulate_batch,
 )
+from odinc.sim.vehicle_rhs import quaternion_from_euler as _quaternion_from_euler
 
 # Physical units of the tolerances (SI inside odinc).
 MM = 1e-3
@@ -452,7 +452,8 @@ def test_single_run_right_hand_side_in_floats_equals_the_array_one(with_current,
     read the same model (odinc.model.dynamics.body_acceleration), but the kinematics (R from an
     unnormalised quaternion, q̇, Rᵀc, the yaw loop) are written twice, so they are
     compared here on random states, to rounding."""
-    from odinc.sim.kernel import _RightHandSide, _SingleRightHandSide
+    from odinc.sim.vehicle_rhs import BatchRightHandSide as _RightHandSide
+    from odinc.sim.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
 
     model = odin(cg_m=[0.01, -0.02, 0.03], added_inertia_kg_m2=[0.3, 0.2, 0.1],
                  drag=[231.0, 240.0, 250.0, 3.0, 4.0, 5.0])
@@ -603,14 +604,14 @@ def test_yaw_pd_takes_the_short_way_across_the_wrap():
 
 def test_dop853_tableau_satisfies_the_quadrature_order_conditions():
     """b·c^(k−1) = 1/k for k = 1..8 and Σ_j a_ij = c_i: a mistyped coefficient fails."""
-    from odinc.sim import kernel as sim
+    from odinc.sim import dop853 as sim
 
-    c = sim._C[: sim._N_STAGES]
+    c = sim.C[: sim.N_STAGES]
     for k in range(1, 9):
-        assert abs(np.dot(sim._B, c ** (k - 1)) - 1.0 / k) < 1e-14
+        assert abs(np.dot(sim.B, c ** (k - 1)) - 1.0 / k) < 1e-14
     for i in range(1, 16):
-        assert abs(np.sum(sim._A[i]) - sim._C[i]) < 1e-13
-    assert abs(np.sum(sim._E5)) < 1e-14 and abs(np.sum(sim._E3)) < 1e-14
+        assert abs(np.sum(sim.A[i]) - sim.C[i]) < 1e-13
+    assert abs(np.sum(sim.E5)) < 1e-14 and abs(np.sum(sim.E3)) < 1e-14
 
 
 def test_samples_between_steps_come_from_the_dense_output():

@@ -1,0 +1,198 @@
+"""Open-loop controls σ(t) for the simulator, and ODIN's yaw PD loop (Sec. 4.2).
+
+:class:`PiecewiseLinearControl` is the upload schedule (Eq. 18, spec 6.1),
+:class:`SampledControl` a function such as the continuous Eq. 15 control; both give the
+integrator their restart times and one-sided values on each segment.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from odinc._numeric import frozen, sorted_unique
+
+SegmentWrench = Callable[[np.ndarray], np.ndarray]
+"""σ on one integration segment: times (n,) → wrench (6, n), one-sided at the ends."""
+
+
+class Control(Protocol):
+    """What :func:`odinc.sim.kernel.simulate` needs of an open-loop control σ(t).
+
+    ``restart_times_s`` (J,) lists every instant where σ or its derivative may be
+    discontinuous; ``wrench(t_s)`` gives σ (6, N) at times (N,) (at a discontinuity,
+    the value the control defines there); ``on_segment(lo, hi)`` gives σ on ``[lo, hi]``,
+    an interval containing no restart time in its interior, with the one-sided limits
+    at its ends (what the integrator needs on both sides of a jump).
+    """
+
+    @property
+    def restart_times_s(self) -> np.ndarray: ...
+
+    def wrench(self, t_s: np.ndarray) -> np.ndarray: ...
+
+    def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench: ...
+
+
+@dataclass(frozen=True, eq=False)
+class PiecewiseLinearControl:
+    """ODIN's upload schedule: σ linear between knots, zero before the first and after
+    the last knot (spec Section 6.1).
+
+    Attributes
+    ----------
+    t_s : (K,)
+        Knot times, strictly increasing, s.
+    wrench_n : (6, K)
+        σ = (X, Y, Z, K, M, N) at the knots, N and N·m.
+
+    Every knot is a restart time, so each ramp is integrated as the polynomial it is.
+    """
+
+    t_s: np.ndarray
+    wrench_n: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = frozen(self.t_s, (None,), name="t_s", finite=True)
+        w = frozen(self.wrench_n, (6, t.size), name="wrench_n", finite=True)
+        if t.size < 1:
+            raise ValueError("t_s: a schedule needs at least one knot")
+        gaps = np.diff(t)
+        if np.any(gaps <= 0.0):
+            i = int(np.argmax(gaps <= 0.0))
+            raise ValueError(
+                f"t_s: knot times must increase strictly; knot {i + 1} at {t[i + 1]} s "
+                f"follows knot {i} at {t[i]} s"
+            )
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "wrench_n", w)
+
+    @property
+    def restart_times_s(self) -> np.ndarray:
+        """Every knot, (K,)."""
+        return self.t_s
+
+    def wrench(self, t_s: np.ndarray) -> np.ndarray:
+        """σ(t) at times (N,) → (6, N); the knot value at a knot."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        return np.array([np.interp(t, self.t_s, w, left=0.0, right=0.0) for w in self.wrench_n])
+
+    def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench:
+        """σ on [lo, hi] (inside one knot interval, or outside the schedule) as the
+        exact affine function a + b (t − lo)."""
+        t, w = self.t_s, self.wrench_n
+        mid = 0.5 * (lo_s + hi_s)
+        j = int(np.searchsorted(t, mid, side="right")) - 1
+        if j < 0 or j >= t.size - 1:
+            value, slope = np.zeros(6), np.zeros(6)
+        else:
+            slope = (w[:, j + 1] - w[:, j]) / (t[j + 1] - t[j])
+            value = w[:, j] + slope * (lo_s - t[j])
+        return _AffineWrench(value[:, None], slope[:, None], lo_s)
+
+
+@dataclass(frozen=True, eq=False)
+class _AffineWrench:
+    value: np.ndarray  # (6, 1) at t = lo
+    slope: np.ndarray  # (6, 1)
+    lo_s: float
+
+    def __call__(self, t_s: np.ndarray) -> np.ndarray:
+        return self.value + self.slope * (np.asarray(t_s, dtype=float) - self.lo_s)
+
+
+@dataclass(frozen=True, eq=False)
+class SampledControl:
+    """A control given as a function, sampled wherever the integrator needs it: the
+    continuous Eq. 15 control of a planned trajectory.
+
+    Attributes
+    ----------
+    function : callable
+        σ(t): times (N,) s → wrench (6, N), N and N·m. Smooth between restart times.
+    restart_times_s : (J,)
+        Where σ or its derivative may jump (leg boundaries). Between two restart times
+        the function is evaluated strictly inside (at most 1e-9 of the interval from its
+        ends), so the integrator sees each side's limit whichever side the function
+        assigns to the jump instant itself.
+    """
+
+    function: Callable[[np.ndarray], np.ndarray]
+    restart_times_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        if not callable(self.function):
+            raise TypeError(f"function: expected a callable σ(t), got {self.function!r}")
+        r = sorted_unique(frozen(self.restart_times_s, (None,), name="restart_times_s", finite=True))
+        r.setflags(write=False)
+        object.__setattr__(self, "restart_times_s", r)
+
+    def wrench(self, t_s: np.ndarray) -> np.ndarray:
+        """σ(t) at times (N,) → (6, N)."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        out = np.asarray(self.function(t), dtype=float)
+        if out.shape != (6, t.size):
+            raise ValueError(
+                f"SampledControl.function returned shape {out.shape} for {t.size} times; "
+                f"expected (6, {t.size})"
+            )
+        return out
+
+    def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench:
+        """σ on [lo, hi], evaluated at times nudged 1e-9·(hi − lo) inside the ends."""
+        nudge = 1e-9 * (hi_s - lo_s)
+        a, b = lo_s + nudge, hi_s - nudge
+        return lambda t_s: self.wrench(np.clip(t_s, a, b))
+
+
+@dataclass(frozen=True, eq=False)
+class YawPD:
+    """ODIN's on-board yaw loop "holding the initial yaw" (the paper, Sec. 4.2):
+    a body yaw moment N = −k_p (ψ − ψ_ref) − k_d r added to the open-loop control.
+
+    The derivative term uses the body yaw rate r in place of ψ̇ =
+    (q sin φ + r cos φ)/cos θ (equal at level attitude; ODIN's gyro measures r).
+    The yaw error is wrapped to [−π, π).
+
+    Attributes
+    ----------
+    kp_n_m_per_rad : float
+    kd_n_m_s_per_rad : float
+    yaw_ref_rad : float or (K,)
+        One reference per Monte-Carlo run, or one for all.
+    """
+
+    kp_n_m_per_rad: float
+    kd_n_m_s_per_rad: float
+    yaw_ref_rad: float | np.ndarray = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp_n_m_per_rad", "kd_n_m_s_per_rad"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value) or value < 0.0:
+                raise ValueError(f"YawPD.{name}: expected a finite gain ≥ 0, got {value}")
+            object.__setattr__(self, name, value)
+        ref = np.array(self.yaw_ref_rad, dtype=float)
+        if ref.ndim > 1 or not np.all(np.isfinite(ref)):
+            raise ValueError(f"YawPD.yaw_ref_rad: expected a finite scalar or (K,), got {ref}")
+        ref.setflags(write=False)
+        object.__setattr__(self, "yaw_ref_rad", ref)
+
+    def moment(self, yaw_rad: np.ndarray, yaw_rate_rad_s: np.ndarray) -> np.ndarray:
+        """N (N·m) for yaw ψ and body yaw rate r, arrays of one shape (…)."""
+        return yaw_pd_moment(self.kp_n_m_per_rad, self.kd_n_m_s_per_rad, self.yaw_ref_rad,
+                             yaw_rad, yaw_rate_rad_s)
+
+
+def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate):
+    """−k_p wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
+    arrays and has the same sign rule on floats: the error lands in [−π, π)). Not
+    :func:`odinc._numeric.wrap_angle`, which makes an array of a float: the single-run
+    right-hand side calls this on floats at every evaluation."""
+    error = (yaw - yaw_ref + math.pi) % (2.0 * math.pi) - math.pi
+    return -kp * error - kd * yaw_rate
+

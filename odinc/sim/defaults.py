@@ -1,0 +1,78 @@
+"""The one table of the simulator's defaults and bounds.
+
+Plain numbers, no imports but :mod:`math`: the command line reads its option defaults,
+help texts and range checks from here at start-up, and the simulator its defaults and
+validation (:mod:`odinc.sim.kernel`, :mod:`odinc.sim.flight`, :mod:`odinc.sim.montecarlo`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Default local error tolerance of one run (rtol = atol): the integrator's own position
+#: error on the paper's Table 5 mission (49.3 s, ODIN) is then about 1e-7 m, against a
+#: target of 1e-6 m (benchmarks/bench_simulate_kernel.py measures it).
+DEFAULT_TOLERANCE = 3e-8
+#: Default largest step, s. It keeps the step inside the explicit method's stability
+#: region for ODIN's slowest-damped motion, the roll/pitch pendulum of the righting arm
+#: (period 2π √(J/(B·BG)) ≈ 5 s): at rest nothing limits the step otherwise, and rounding
+#: noise would grow to the tolerance through an unstable step.
+DEFAULT_MAX_STEP_S = 1.0
+#: Default guard against runaway integrations (accepted steps).
+DEFAULT_MAX_STEPS = 100_000
+
+#: Rate of a flight's comparison samples, Hz (knots and leg ends are added).
+SAMPLE_RATE_HZ = 10.0
+#: Rate of a Monte Carlo's samples (its envelope and maximum errors), Hz, plus knots and
+#: leg ends: each integration step with a sample inside costs three more evaluations of
+#: the dynamics for the dense output, so the batch samples more sparsely than one flight.
+MONTE_CARLO_SAMPLE_RATE_HZ = 2.0
+#: The Monte Carlo's integrator tolerance (rtol = atol). A batch shares its steps, so it
+#: is less accurate than one run at the same tolerance (odinc.sim.kernel); at this
+#: tolerance the final positions of perturbed runs agree with a far tighter batch four
+#: orders below the spreads reported, in less than half the steps of the single-run
+#: tolerance (benchmarks/bench_simulate.py measures it).
+MONTE_CARLO_TOLERANCE = 1e-6
+
+# Ranges a perturbation must lie in: physically sensible, and far enough from the
+# degenerate cases (no mass, no drag at all is allowed) to keep the integration meaningful.
+MAX_SCALE = 100.0
+MAX_CURRENT_M_S = 5.0
+MAX_GAIN = 1e5
+MAX_MONTE_CARLO_RUNS = 10_000  # the batch keeps every run's samples: (13, S, K) floats
+
+
+@dataclass(frozen=True)
+class SpreadBound:
+    """Default and largest value of one Monte-Carlo spread, in the unit the user gives it.
+
+    Attributes
+    ----------
+    default, maximum : float
+        In the command line's unit: degrees for an angle (``degrees``), else SI.
+    degrees : bool
+        The spread is an angle, held in radians by
+        :class:`odinc.sim.montecarlo.MonteCarloSpread`.
+    """
+
+    default: float
+    maximum: float
+    degrees: bool = False
+
+    @property
+    def default_si(self) -> float:
+        return math.radians(self.default) if self.degrees else self.default
+
+    @property
+    def maximum_si(self) -> float:
+        return math.radians(self.maximum) if self.degrees else self.maximum
+
+
+#: The spreads of :class:`odinc.sim.montecarlo.MonteCarloSpread`, by field name.
+SPREADS = {
+    "drag_log_sd": SpreadBound(0.2, 2.0),
+    "added_mass_sd": SpreadBound(0.1, 1.0),
+    "yaw_sd_rad": SpreadBound(3.0, 90.0, degrees=True),
+    "current_sd_m_s": SpreadBound(0.05, 1.0),
+}
