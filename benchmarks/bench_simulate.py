@@ -144,7 +144,7 @@ def monte_carlo(repeat: int) -> None:
 
     from odinc.spec.schema import load_mission
     from odinc.compiler.pipeline import compile_mission
-    from odinc.sim.flight import fly_monte_carlo
+    from odinc.sim.montecarlo import fly_monte_carlo
 
     compiled = compile_mission(load_mission(MISSION).mission)
     n = max(1, min(repeat, 3))

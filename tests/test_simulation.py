@@ -29,11 +29,10 @@ from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
 from odinc.spec.schema import load_mission
 from odinc.compiler.pipeline import compile_mission
-from odinc.sim.flight import (
+from odinc.sim.flight import Perturbation, fly
+from odinc.sim.montecarlo import (
     MonteCarloSpread,
-    Perturbation,
     draw_perturbations,
-    fly,
     fly_monte_carlo,
     percentiles,
 )
@@ -484,7 +483,7 @@ def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     evaluates)."""
     from odinc.model.dynamics import VehicleModel, forward_dynamics
     from odinc.model.kinematics import rotation_from_euler
-    from odinc.sim.flight import batched_model
+    from odinc.sim.montecarlo import batched_model
 
     one = VehicleModel(mass_kg=123.8, added_mass_kg=[70, 75, 80], inertia_kg_m2=[5.46, 5.29, 5.72],
                        added_inertia_kg_m2=[0.3, 0.2, 0.1], drag=[231, 240, 250, 3, 4, 5],

@@ -542,7 +542,7 @@ def simulate_(
                     if value != default:
                         raise _OptionError(option, "only with --monte-carlo N")
             else:
-                from odinc.sim.flight import MAX_MONTE_CARLO_RUNS, MonteCarloSpread
+                from odinc.sim.montecarlo import MAX_MONTE_CARLO_RUNS, MonteCarloSpread
 
                 if not 1 <= monte_carlo <= MAX_MONTE_CARLO_RUNS:
                     raise _OptionError("--monte-carlo", f"expected a number of runs in [1, "
@@ -576,7 +576,8 @@ def simulate_(
 
         from odinc.report.files import to_json, write_atomically
         from odinc.report.flight import flight_csv, flight_json, flight_text
-        from odinc.sim.flight import fly, fly_monte_carlo
+        from odinc.sim.flight import fly
+        from odinc.sim.montecarlo import fly_monte_carlo
 
         loaded, compiled = _load_and_compile(mission)
         name = loaded.name
@@ -623,7 +624,7 @@ def simulate_(
         data = flight_json(flight, name, DEFAULT_TOLERANCE)
         if monte_carlo is not None:
             from odinc.report.flight import monte_carlo_json
-            from odinc.sim.flight import MONTE_CARLO_TOLERANCE
+            from odinc.sim.montecarlo import MONTE_CARLO_TOLERANCE
 
             data["monte_carlo"] = monte_carlo_json(result, MONTE_CARLO_TOLERANCE)
         failures = _tolerance_failures(flight, result if monte_carlo is not None else None,
@@ -658,7 +659,7 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
     percentile)."""
     import math
 
-    from odinc.sim.flight import percentiles
+    from odinc.sim.montecarlo import percentiles
 
     if mc is None:
         pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"

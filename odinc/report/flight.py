@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from odinc.report.files import WRENCH_COLUMNS, num
-from odinc.sim.flight import PERCENTILES, Flight, MonteCarloFlight, percentiles
+from odinc.sim.flight import Flight
+from odinc.sim.montecarlo import PERCENTILES, MonteCarloFlight, percentiles
 
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
 CONTROL_UNITS = ("N", "N", "N", "N m", "N m", "N m")
