@@ -199,6 +199,12 @@ class Flight:
 
         return flight_json(self, name, DEFAULT_TOLERANCE)
 
+    def to_csv(self) -> str:
+        """The time series as :func:`odinc.report.flight.flight_csv` writes them (``--csv``)."""
+        from odinc.report.flight import flight_csv
+
+        return flight_csv(self)
+
     def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
         """The flight in the layout of the paper's Figs. 9–11, a PNG
         (:func:`odinc.report.flight.flight_plot_png`)."""

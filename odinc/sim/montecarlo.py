@@ -128,6 +128,12 @@ class MonteCarloFlight:
 
         return monte_carlo_json(self, MONTE_CARLO_TOLERANCE)
 
+    def to_csv(self) -> str:
+        """One row per run, as :func:`odinc.report.flight.monte_carlo_csv` writes it."""
+        from odinc.report.flight import monte_carlo_csv
+
+        return monte_carlo_csv(self)
+
     def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
         """The 5–95 % envelope of the runs, a PNG
         (:func:`odinc.report.flight.envelope_plot_png`)."""

@@ -1,0 +1,138 @@
+"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from odinc.cli.missions import (
+    coverage_plot_file,
+    infeasible_lines,
+    load_and_compile,
+    saturation_lines,
+    saturation_warnings,
+)
+from odinc.cli.options import AllowSaturationOpt, CoveragePlotOpt, MissionsArg, ReportFormat
+from odinc.errors import InfeasibleError, MissionError, Problem
+
+
+def compile_mission(
+    missions: MissionsArg,
+    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Directory for the outputs.")] = Path("build"),
+    format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
+    coverage_plot: CoveragePlotOpt = None,
+    allow_saturation: AllowSaturationOpt = False,
+) -> None:
+    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+    from odinc.report.files import schedule_csv, to_json, write_atomically
+    from odinc.report.plan import plan_json
+
+    results, problems, infeasible = [], [], []
+    for path in missions:
+        try:
+            results.append(load_and_compile(path))
+        except MissionError as exc:
+            problems += exc.problems
+        except InfeasibleError as exc:
+            infeasible += infeasible_lines(exc)
+    # Case-insensitive: `Probe` and `probe` are one file on macOS and Windows.
+    names = [loaded.name.casefold() for loaded, _ in results]
+    for loaded, _ in results:
+        if names.count(loaded.name.casefold()) > 1:
+            problems.append(Problem(
+                ("name",), f"'{loaded.name}' names more than one mission of this command; "
+                "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
+    if problems:
+        for line in infeasible:  # said too; the invalid input decides the exit code (2)
+            typer.echo(line, err=True)
+        raise MissionError(problems)
+    if not allow_saturation:
+        infeasible += [line for loaded, compiled in results
+                       for line in saturation_lines(loaded, compiled)]
+    if infeasible:  # nothing is written: every mission of the command or none
+        for line in infeasible:
+            typer.echo(line, err=True)
+        raise typer.Exit(1)
+    files: dict[Path, str | bytes] = coverage_plot_file(coverage_plot, results)
+    summaries = []
+    for loaded, compiled in results:
+        sched = compiled.schedule
+        files[out_dir / f"{loaded.name}.upload.csv"] = schedule_csv(sched.t_s, sched.wrench)
+        files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_csv(compiled)
+        files[out_dir / f"{loaded.name}.plan.json"] = to_json(plan_json(compiled, loaded.name, loaded.sha256))
+        summaries.append({
+            "mission": loaded.name,
+            "file": str(loaded.source.file),
+            "duration_s": sched.duration_s,
+            "knots": int(sched.t_s.size),
+            "plateaus": len(sched.plateaus),
+            "outputs": [str(out_dir / f"{loaded.name}.{ext}")
+                        for ext in ("upload.csv", "thrusters.csv", "plan.json")],
+            "warnings": list(compiled.warnings) + saturation_warnings(compiled),
+            **_survey_summary(compiled),
+            **_thruster_summary(compiled),
+        })
+    inputs = {p.resolve() for p in missions}
+    for loaded, _ in results:
+        for path in files:
+            if path.resolve() in inputs and path.name.startswith(loaded.name + "."):
+                problems.append(Problem(
+                    ("name",), f"output {path} would overwrite a mission file of this command; "
+                    "set another 'name:' or -o DIR").located(*loaded.source.locate(("name",))))
+    if problems:
+        raise MissionError(problems)
+    try:
+        write_atomically(files)
+    except OSError as exc:
+        typer.echo(f"{out_dir}: -o: cannot write the outputs there: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from None
+    if format is ReportFormat.json:
+        typer.echo(to_json({"missions": summaries}), nl=False)
+    else:
+        for s in summaries:
+            typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {s['knots']} knots, "
+                       f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
+            if "coverage" in s:
+                typer.echo(f"{s['mission']}: {_coverage_line(s)}")
+            for line in _thruster_summary_lines(s):
+                typer.echo(f"{s['mission']}: {line}")
+            for w in s["warnings"]:
+                typer.echo(f"{s['mission']}: warning: {w}", err=True)
+
+
+def _survey_summary(compiled) -> dict:
+    """Coverage and clearance for the compile summary (empty without a bulb)."""
+    if compiled.survey is None:
+        return {}
+    from odinc.compiler.survey_legs import survey_json
+
+    return survey_json(compiled.survey, compiled.plan)
+
+
+def _coverage_line(summary: dict) -> str:
+    from odinc.compiler.survey_legs import coverage_line
+
+    return coverage_line(summary)
+
+
+def _thrusters_csv(compiled) -> str:
+    from odinc.report.files import thrusters_csv
+
+    th = compiled.thrusts
+    return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
+
+
+def _thruster_summary(compiled) -> dict:
+    from odinc.report.plan import thruster_summary
+
+    return thruster_summary(compiled)
+
+
+def _thruster_summary_lines(summary: dict) -> list[str]:
+    from odinc.compiler.allocation import chosen_duration_line
+    from odinc.report.plan import thruster_summary_text
+
+    return ([chosen_duration_line(e) for e in summary["auto_durations"]]
+            + thruster_summary_text(summary))
+

@@ -1,0 +1,66 @@
+"""Loading a mission for a command, and the lines and files several commands share
+(saturation refusals and warnings, the coverage plot)."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from pathlib import Path
+
+import typer
+
+from odinc.errors import InfeasibleError, MissionError, Problem
+
+
+def load_and_compile(path: Path, *, coverage: bool = True):
+    """Load, validate and compile one mission; errors come back located in the file."""
+    from odinc.spec.schema import load_mission
+    from odinc.compiler.pipeline import compile_mission
+
+    loaded = load_mission(path)
+    try:
+        compiled = compile_mission(loaded.mission, coverage=coverage)
+    except MissionError as exc:
+        raise exc.located(loaded.source.locate) from None
+    except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
+        raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+    return loaded, compiled
+
+
+def coverage_plot_file(plot: Path | None, results: list) -> dict:
+    """``{plot: PNG bytes}`` for the one compiled mission, or {} without ``--coverage-plot``."""
+    if plot is None:
+        return {}
+    if len(results) != 1:
+        typer.echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(results)}", err=True)
+        raise typer.Exit(2)
+    loaded, compiled = results[0]
+    if compiled.survey is None:
+        raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
+                                   "there is no coverage to plot").located(*loaded.source.locate(())))
+    from odinc.compiler.survey_legs import coverage_plot_png
+
+    return {plot: coverage_plot_png(compiled.survey, loaded.name)}
+
+
+def infeasible_lines(exc: InfeasibleError) -> list[str]:
+    """An InfeasibleError as stderr lines: its message, then one line per detail."""
+    return str(exc).splitlines() + [str(d) for d in exc.details]
+
+
+def saturation_lines(loaded, compiled) -> list[str]:
+    """The saturation error of a compiled mission as stderr lines ([] when none)."""
+    from odinc.compiler.allocation import saturation_error
+
+    exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
+    if exc is None:
+        return []
+    return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def saturation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-saturation although it saturates."""
+    th = compiled.thrusts
+    if not len(th.saturation):
+        return []
+    names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
+    return [(f"saturation allowed: {int(th.saturated.sum())} of {th.t_s.size} samples saturate "
+             f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)")]
+

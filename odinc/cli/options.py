@@ -1,0 +1,79 @@
+"""The options the commands share (Typer aliases and formats) and the parsing of option
+values: a bad value is an :class:`OptionError`, printed as ``odinc: --option: message``.
+"""
+
+# No ``from __future__ import annotations`` in the cli modules: Typer reads the commands'
+# annotations on every run, and string annotations would make it evaluate every option of
+# every command. Hence these aliases are defined before the commands that use them.
+import enum
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+class TableFormat(str, enum.Enum):
+    text = "text"
+    csv = "csv"
+    json = "json"
+
+
+class ReportFormat(str, enum.Enum):
+    text = "text"
+    json = "json"
+
+
+class ControlKind(str, enum.Enum):
+    continuous = "continuous"
+    pwc = "pwc"
+    thrusters = "thrusters"
+
+
+MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False)]
+MissionsArg = Annotated[list[Path], typer.Argument(help="Mission files (YAML).", show_default=False)]
+# --coverage-plot on plan and compile (issue #5, the bulb survey)
+CoveragePlotOpt = Annotated[
+    Path | None,
+    typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
+                 "with the planned path (one mission with a 'bulb:').", show_default=False),
+]
+# --allow-saturation on check and compile (issue #3, thrusters and voltages)
+AllowSaturationOpt = Annotated[
+    bool,
+    typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
+                 "thrusters saturate; the saturated samples are marked in plan.json."),
+]
+TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Output format.")]
+ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]
+
+
+class OptionError(Exception):
+    """A bad option value: printed as ``odinc: --option: message``, exit code 2."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"{option}: {message}")
+
+
+def numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list[float]:
+    """Strictly parse ``"a,b,c"`` into finite floats; the count must be one of ``counts``."""
+    parts = text.split(",")
+    try:
+        values: list[float] | None = [float(p) for p in parts]
+    except ValueError:
+        values = None
+    if values is None or len(values) not in counts or not all(map(math.isfinite, values)):
+        n = " or ".join(str(c) for c in counts)
+        raise OptionError(option, f"expected {n} finite number{'s' if counts != (1,) else ''} "
+                          f"{what} separated by commas, got {text!r}")
+    return values
+
+
+def check_range(option: str, value: float, lo: float, hi: float, unit: str = "", *,
+                lo_open: bool = False) -> float:
+    """``value`` when finite and in [lo, hi] (or (lo, hi]), else an :class:`OptionError`."""
+    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise OptionError(option, f"expected a finite value in {bracket}{lo:g}, {hi:g}]{unit}, got {value:g}")
+    return value

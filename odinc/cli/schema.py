@@ -1,0 +1,14 @@
+"""``odinc schema``: the JSON Schema of the mission format."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+import typer
+
+
+def schema() -> None:
+    """Print the JSON Schema of the mission format."""
+    import json
+
+    from odinc.spec.schema import Mission
+
+    typer.echo(json.dumps(Mission.model_json_schema(), indent=2))
+

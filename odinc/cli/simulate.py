@@ -1,0 +1,403 @@
+"""``odinc simulate``: fly the mission in the 6-DOF simulation and compare with the plan.
+
+The options become one :class:`SimulateOptions` (:func:`simulate_options`, which refuses bad
+values with the option's name); the flight is :func:`odinc.sim.flight.fly` or
+:func:`odinc.sim.montecarlo.fly_monte_carlo`, its outputs :mod:`odinc.report.flight`'s.
+"""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from odinc.cli.missions import load_and_compile
+from odinc.cli.options import (
+    ControlKind,
+    MissionArg,
+    OptionError,
+    ReportFormat,
+    ReportFormatOpt,
+    check_range,
+    numbers,
+)
+from odinc.errors import WorkerError
+from odinc.sim.defaults import (
+    MAX_CURRENT_M_S,
+    MAX_GAIN,
+    MAX_MONTE_CARLO_RUNS,
+    MAX_SCALE,
+    SAMPLE_RATE_HZ,
+    SPREADS,
+)
+
+if TYPE_CHECKING:
+    from odinc.sim.flight import Flight, Perturbation
+    from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread
+
+#: Largest --workers; and the largest --tolerance-m / --tolerance-deg.
+MAX_WORKERS = 64
+MAX_TOLERANCE = 1e6
+#: The spread options, by the :class:`~odinc.sim.montecarlo.MonteCarloSpread` field they set.
+SPREAD_OPTIONS = {
+    "drag_log_sd": "--mc-drag-sd",
+    "added_mass_sd": "--mc-added-mass-sd",
+    "yaw_sd_rad": "--mc-yaw-sd-deg",
+    "current_sd_m_s": "--mc-current-sd-m-s",
+}
+
+
+@dataclass(frozen=True)
+class SimulateOptions:
+    """The checked options of one ``odinc simulate``.
+
+    Attributes
+    ----------
+    perturbation : Perturbation
+    plot_controls : tuple of int, optional
+        Components for the plot's first column (None: the three with the largest peak).
+    runs : int, optional
+        Monte-Carlo runs; None for one flight.
+    seed : int, optional
+        The Monte Carlo's seed (None: a fresh one).
+    spread : MonteCarloSpread, optional
+        With ``runs`` only.
+    workers : int
+    plot, csv_file, mc_csv : Path, optional
+        The files to write.
+    tolerance_m, tolerance_deg : float, optional
+    """
+
+    perturbation: "Perturbation"
+    plot_controls: tuple[int, ...] | None
+    runs: int | None
+    seed: int | None
+    spread: "MonteCarloSpread | None"
+    workers: int
+    plot: Path | None
+    csv_file: Path | None
+    mc_csv: Path | None
+    tolerance_m: float | None
+    tolerance_deg: float | None
+
+
+def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
+                  current_m_s: str | None, yaw_pd: str | None) -> "Perturbation":
+    from odinc.sim.flight import Perturbation
+
+    drag = numbers(drag_scale, "--drag-scale", (1, 6), "(factors on D1..D6)")
+    added = numbers(added_mass_scale, "--added-mass-scale", (1, 6), "(factors on Mf_u,v,w and Jf_p,q,r)")
+    for option, values in (("--drag-scale", drag), ("--added-mass-scale", added)):
+        for v in values:
+            check_range(option, v, 0.0, MAX_SCALE)
+    check_range("--yaw-offset-deg", yaw_offset_deg, -180.0, 180.0, " deg")
+    current = [0.0, 0.0, 0.0]
+    if current_m_s is not None:
+        current = numbers(current_m_s, "--current-m-s", (3,), "X,Y,Z (m/s, earth frame, z down)")
+        for v in current:
+            check_range("--current-m-s", v, -MAX_CURRENT_M_S, MAX_CURRENT_M_S, " m/s per component")
+    gains = None
+    if yaw_pd is not None:
+        gains = numbers(yaw_pd, "--yaw-pd", (2,), "KP,KD (N m/rad, N m s/rad)")
+        for v in gains:
+            check_range("--yaw-pd", v, 0.0, MAX_GAIN)
+    return Perturbation(
+        drag_scale=drag[0] if len(drag) == 1 else drag,
+        added_mass_scale=added[0] if len(added) == 1 else added,
+        yaw_offset_rad=math.radians(yaw_offset_deg),
+        current_earth_m_s=current,
+        yaw_pd=None if gains is None else (gains[0], gains[1]),
+    )
+
+
+def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_csv: Path | None,
+                         spreads: dict[str, float]) -> "MonteCarloSpread | None":
+    """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked."""
+    if runs is None:
+        alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None}
+        for option, value in alone.items():
+            if value is not None:
+                raise OptionError(option, "only with --monte-carlo N")
+        for name, value in spreads.items():
+            if value != SPREADS[name].default:
+                raise OptionError(SPREAD_OPTIONS[name], "only with --monte-carlo N")
+        return None
+    from odinc.sim.montecarlo import MonteCarloSpread
+
+    if not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
+        raise OptionError("--monte-carlo", f"expected a number of runs in [1, "
+                          f"{MAX_MONTE_CARLO_RUNS}], got {runs}")
+    if seed is not None and not 0 <= seed < 2**63:
+        raise OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
+    if not 1 <= workers <= MAX_WORKERS:
+        raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], got {workers}")
+    for name, value in spreads.items():
+        check_range(SPREAD_OPTIONS[name], value, 0.0, SPREADS[name].maximum)
+    return MonteCarloSpread(**{name: math.radians(value) if SPREADS[name].degrees else value
+                               for name, value in spreads.items()})
+
+
+def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
+    """Refuse output files that are the mission, a directory, or given twice."""
+    plot = outputs["--plot"]
+    if plot is not None and plot.suffix.lower() != ".png":
+        raise OptionError("--plot", f"expected a file name ending in .png, got {str(plot)!r}")
+    seen: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        key = path.resolve()
+        if key == mission.resolve():
+            raise OptionError(option, f"{path} is the mission file; choose another name")
+        if key in seen:
+            raise OptionError(option, f"{path} is also given to {seen[key]}")
+        if path.is_dir():
+            raise OptionError(option, f"{path} is a directory; give a file name")
+        seen[key] = option
+
+
+def simulate_options(
+    mission: Path, *, plot: Path | None, plot_controls: str | None, csv_file: Path | None,
+    tolerance_m: float | None, tolerance_deg: float | None, drag_scale: str,
+    added_mass_scale: str, yaw_offset_deg: float, current_m_s: str | None, yaw_pd: str | None,
+    monte_carlo: int | None, seed: int | None, spreads: dict[str, float], mc_csv: Path | None,
+    workers: int,
+) -> SimulateOptions:
+    """The options of ``odinc simulate``, checked in the order they are reported.
+
+    ``spreads`` are the values of the spread options by :data:`SPREAD_OPTIONS` field (in
+    the command line's units). Raises :class:`~odinc.cli.options.OptionError`.
+    """
+    perturbation = _perturbation(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd)
+    chosen = None
+    if plot_controls is not None:
+        from odinc.report.flight import parse_control_names
+
+        try:
+            chosen = parse_control_names(plot_controls)
+        except ValueError as exc:
+            raise OptionError("--plot-controls", str(exc)) from None
+        if plot is None:
+            raise OptionError("--plot-controls", "only with --plot")
+    for option, value, unit in (("--tolerance-m", tolerance_m, " m"),
+                                ("--tolerance-deg", tolerance_deg, " deg")):
+        if value is not None:
+            check_range(option, value, 0.0, MAX_TOLERANCE, unit)
+    spread = _monte_carlo_options(monte_carlo, seed, workers, mc_csv, spreads)
+    _check_outputs(mission, {"--plot": plot, "--csv": csv_file, "--mc-csv": mc_csv})
+    return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
+                           seed=seed, spread=spread, workers=workers, plot=plot,
+                           csv_file=csv_file, mc_csv=mc_csv, tolerance_m=tolerance_m,
+                           tolerance_deg=tolerance_deg)
+
+
+def _progress_bar(label: str):
+    """A one-line progress bar on stderr when it is a terminal, else None."""
+    if not sys.stderr.isatty():
+        return None
+    shown = [-1]
+
+    def update(fraction: float) -> None:
+        pct = int(100 * min(max(fraction, 0.0), 1.0))
+        if pct != shown[0]:
+            shown[0] = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r{label} [{bar:<25}] {pct:3d} %")
+            sys.stderr.flush()
+
+    return update
+
+
+def _clear_progress(label: str) -> None:
+    if sys.stderr.isatty():
+        sys.stderr.write("\r" + " " * (len(label) + 34) + "\r")
+        sys.stderr.flush()
+
+
+
+_MC_HELP = (
+    "Fly N randomly perturbed vehicles (one vectorised batch) and report the 5/50/95 % "
+    "percentiles of the final (and maximum) position and attitude errors. Per run, "
+    "independently: each drag coefficient x lognormal (median --drag-scale, sd of the log "
+    "--mc-drag-sd); each added mass and inertia x normal (mean --added-mass-scale, sd "
+    "--mc-added-mass-sd, clipped at 0); initial yaw offset normal (mean --yaw-offset-deg, sd "
+    "--mc-yaw-sd-deg); current x and y each normal (mean --current-m-s, sd --mc-current-sd-m-s), "
+    "z as given. The summary's planned/simulated final pose is the nominal run's."
+)
+
+
+
+def simulate(
+    mission: MissionArg,
+    control: Annotated[ControlKind, typer.Option(
+        "--control", "-c", help="continuous: the Eq. 15 control over the plan; pwc: the upload "
+        "schedule (knots, linear in between); thrusters: the voltage rows of NAME.thrusters.csv "
+        "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
+    format: ReportFormatOpt = ReportFormat.text,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
+        "the 5-95 % envelope).", show_default=False)] = None,
+    plot_controls: Annotated[str | None, typer.Option(
+        "--plot-controls", help="Control components for the plot's first column, e.g. X,Z,M "
+        "(default: the three with the largest peak).", show_default=False)] = None,
+    csv_file: Annotated[Path | None, typer.Option(
+        "--csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
+        "and the applied control.", show_default=False)] = None,
+    tolerance_m: Annotated[float | None, typer.Option(
+        "--tolerance-m", help="Exit 1 when the final position error exceeds this (with "
+        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
+    tolerance_deg: Annotated[float | None, typer.Option(
+        "--tolerance-deg", help="Exit 1 when the final attitude error exceeds this (with "
+        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
+    drag_scale: Annotated[str, typer.Option(
+        "--drag-scale", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
+    added_mass_scale: Annotated[str, typer.Option(
+        "--added-mass-scale", help="Factor on the added masses and inertias: one, or six "
+        "(Mf_u,v,w, Jf_p,q,r).")] = "1",
+    yaw_offset_deg: Annotated[float, typer.Option(
+        "--yaw-offset-deg", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
+    current_m_s: Annotated[str | None, typer.Option(
+        "--current-m-s", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
+        "the velocity relative to the water.", show_default=False)] = None,
+    yaw_pd: Annotated[str | None, typer.Option(
+        "--yaw-pd", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
+        show_default=False)] = None,
+    monte_carlo: Annotated[int | None, typer.Option(
+        "--monte-carlo", help=_MC_HELP, show_default=False)] = None,
+    seed: Annotated[int | None, typer.Option(
+        "--seed", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
+        show_default=False)] = None,
+    mc_drag_sd: Annotated[float, typer.Option(
+        "--mc-drag-sd", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
+    mc_added_mass_sd: Annotated[float, typer.Option(
+        "--mc-added-mass-sd", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
+    mc_yaw_sd_deg: Annotated[float, typer.Option(
+        "--mc-yaw-sd-deg", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
+    mc_current_sd_m_s: Annotated[float, typer.Option(
+        "--mc-current-sd-m-s", help="Sd of each horizontal current component, m/s.")] = (
+        SPREADS["current_sd_m_s"].default),
+    mc_csv: Annotated[Path | None, typer.Option(
+        "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
+    workers: Annotated[int, typer.Option(
+        "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
+) -> None:
+    """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
+    try:
+        opts = simulate_options(
+            mission, plot=plot, plot_controls=plot_controls, csv_file=csv_file,
+            tolerance_m=tolerance_m, tolerance_deg=tolerance_deg, drag_scale=drag_scale,
+            added_mass_scale=added_mass_scale, yaw_offset_deg=yaw_offset_deg,
+            current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
+            spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
+                     "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
+            mc_csv=mc_csv, workers=workers,
+        )
+    except OptionError as exc:
+        typer.echo(f"odinc: {exc}", err=True)
+        raise typer.Exit(2) from None
+    from odinc.report.files import to_json
+    from odinc.report.flight import flight_text, monte_carlo_text
+    from odinc.sim.flight import fly
+
+    loaded, compiled = load_and_compile(mission)
+    name = loaded.name
+    mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
+    flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
+    files = _write_outputs(opts, flight, mc, name)
+    failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
+    if format is ReportFormat.json:
+        typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
+    else:
+        typer.echo(flight_text(flight, name), nl=False)
+        if mc is not None:
+            typer.echo(monte_carlo_text(mc), nl=False)
+        for path in files:
+            typer.echo(f"  wrote {path}")
+    for w in compiled.warnings:
+        typer.echo(f"{name}: warning: {w}", err=True)
+    if failures:
+        for line in failures:
+            typer.echo(f"{name}: {line}", err=True)
+        raise typer.Exit(1)
+
+
+def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "MonteCarloFlight":
+    """The Monte Carlo of the options, with a progress bar on a terminal."""
+    import secrets
+
+    from odinc.sim.montecarlo import fly_monte_carlo
+
+    assert opts.runs is not None
+    seed = opts.seed if opts.seed is not None else secrets.randbits(32)
+    label = f"{name}: {opts.runs} runs"
+    try:
+        return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
+                               spread=opts.spread, workers=opts.workers,
+                               progress=_progress_bar(label))
+    except WorkerError:
+        typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
+                   "worker processes; use --workers 1", err=True)
+        raise typer.Exit(2) from None
+    finally:
+        _clear_progress(label)
+
+
+def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
+                   name: str) -> dict[Path, str | bytes]:
+    """Write --csv, --plot and --mc-csv (all or none); the files written."""
+    from odinc.report.files import write_atomically
+
+    files: dict[Path, str | bytes] = {}
+    if opts.csv_file is not None:
+        files[opts.csv_file] = flight.to_csv()
+    if opts.plot is not None:
+        files[opts.plot] = (flight.plot_png(name, opts.plot_controls) if mc is None
+                            else mc.plot_png(name, opts.plot_controls))
+    if opts.mc_csv is not None and mc is not None:
+        files[opts.mc_csv] = mc.to_csv()
+    try:
+        write_atomically(files)
+    except OSError as exc:
+        typer.echo(f"odinc: cannot write the outputs: {exc.strerror or exc}: "
+                   f"{exc.filename or ''}", err=True)
+        raise typer.Exit(2) from None
+    return files
+
+
+def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
+                 name: str, failures: list[str]) -> dict:
+    """The ``--format json`` report: the flight, the Monte Carlo, the tolerance check."""
+    data = flight.to_json(name)
+    if mc is not None:
+        data["monte_carlo"] = mc.to_json()
+    if opts.tolerance_m is not None or opts.tolerance_deg is not None:
+        data["tolerance"] = {"position_m": opts.tolerance_m, "attitude_deg": opts.tolerance_deg,
+                             "applies_to": "final error" if mc is None
+                             else "95th percentile of the final error",
+                             "passed": not failures}
+    return data
+
+
+def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
+    """One line per exceeded ``--tolerance-*`` (final error; with a Monte Carlo, its 95th
+    percentile)."""
+    import math
+
+    from odinc.sim.montecarlo import percentiles
+
+    if mc is None:
+        pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"
+    else:
+        pos = float(percentiles(mc.final_position_error_m)[2])
+        att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
+        what = "95th percentile of the final"
+    out = []
+    if tolerance_m is not None and pos > tolerance_m:
+        out.append(f"{what} position error {pos:.6g} m exceeds --tolerance-m {tolerance_m:g}")
+    if tolerance_deg is not None and att > tolerance_deg:
+        out.append(f"{what} attitude error {att:.6g} deg exceeds --tolerance-deg {tolerance_deg:g}")
+    return out
+

@@ -1,0 +1,71 @@
+"""``odinc table``: the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from typing import Annotated
+
+import typer
+
+from odinc.cli.missions import load_and_compile
+from odinc.cli.options import MissionArg, TableFormat, TableFormatOpt
+
+
+def table(
+    mission: MissionArg,
+    format: TableFormatOpt = TableFormat.text,
+    thrusters: Annotated[bool, typer.Option("--thrusters", help="Per thruster: the thrusts at the knots (N).")] = False,
+    voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
+) -> None:
+    """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
+    from odinc.report.files import num, paper_table, schedule_csv, to_json
+    from odinc.report.plan import knots_json
+
+    loaded, compiled = load_and_compile(mission, coverage=False)
+    sched = compiled.schedule
+    if thrusters or voltages:
+        _thruster_table(loaded, compiled, format, thrusters, voltages)
+    elif format is TableFormat.text:
+        typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
+                   f"({sched.mode} ramps of {sched.ramp_s:g} s)")
+        typer.echo(paper_table(sched.t_s, sched.wrench, "Applied Thrust (6-dim.)", "N"), nl=False)
+    elif format is TableFormat.csv:
+        typer.echo(schedule_csv(sched.t_s, sched.wrench), nl=False)
+    else:
+        typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
+                            "knots": knots_json(sched.t_s, sched.wrench)}), nl=False)
+
+
+def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
+    """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
+    from odinc.report.files import num, paper_table, thrusters_csv, to_json
+    from odinc.report.plan import knots_json
+
+    th, sched = compiled.thrusts, compiled.schedule
+    knot = th.is_knot
+    t = th.t_s[knot]
+    thrust = th.thrust_n[:, knot] if thrusts else None
+    volt = th.voltage_v[:, knot] if volts else None
+    n = len(th.names)
+    if format is TableFormat.text:
+        typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
+                   f"({sched.mode} ramps of {sched.ramp_s:g} s); thrusters {', '.join(th.names)} "
+                   f"({th.method} allocation)")
+        blocks = [(thrust, f"Thrust ({n}-dim.)", "N"), (volt, f"Voltage ({n}-dim.)", "V")]
+        typer.echo("\n".join(paper_table(t, values, title, unit)
+                              for values, title, unit in blocks if values is not None), nl=False)
+    elif format is TableFormat.csv:
+        typer.echo(thrusters_csv(t, thrust, volt), nl=False)
+    else:
+        knots = knots_json(t, th.wrench[:, knot])
+        for k, entry in enumerate(knots):
+            if thrust is not None:
+                entry["thrust_n"] = [num(v) for v in thrust[:, k]]
+            if volt is not None:
+                entry["voltage_v"] = [num(v) for v in volt[:, k]]
+        typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
+                            "thrusters": list(th.names), "knots": knots}), nl=False)
+    saturated = th.saturated[knot]
+    if saturated.any():
+        times = ", ".join(f"{x:g}" for x in t[saturated])
+        typer.echo(f"{loaded.name}: warning: thrusters saturate at the knots t = {times} s "
+                   "(odinc compile refuses it without --allow-saturation)", err=True)
+
