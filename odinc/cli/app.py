@@ -57,8 +57,8 @@ def _fail(exc: OdincError) -> None:
     for line in str(exc).splitlines():
         typer.echo(line, err=True)
     if isinstance(exc, InfeasibleError):
-        for line in exc.details:
-            typer.echo(str(line), err=True)
+        for detail in exc.details:
+            typer.echo(str(detail), err=True)
     raise typer.Exit(exc.exit_code)
 
 

@@ -10,7 +10,7 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -86,6 +86,8 @@ class SimulateOptions:
 
 def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
                   current_m_s: str | None, yaw_pd: str | None) -> "Perturbation":
+    import numpy as np
+
     from odinc.sim.flight import Perturbation
 
     drag = numbers(drag_scale, "--drag-scale", (1, 6), "(factors on D1..D6)")
@@ -105,10 +107,10 @@ def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
         for v in gains:
             check_range("--yaw-pd", v, 0.0, MAX_GAIN)
     return Perturbation(
-        drag_scale=drag[0] if len(drag) == 1 else drag,
-        added_mass_scale=added[0] if len(added) == 1 else added,
+        drag_scale=np.array(drag[0] if len(drag) == 1 else drag),
+        added_mass_scale=np.array(added[0] if len(added) == 1 else added),
         yaw_offset_rad=math.radians(yaw_offset_deg),
-        current_earth_m_s=current,
+        current_earth_m_s=np.array(current),
         yaw_pd=None if gains is None else (gains[0], gains[1]),
     )
 
@@ -118,8 +120,8 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
     """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked."""
     if runs is None:
         alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None}
-        for option, value in alone.items():
-            if value is not None:
+        for option, given in alone.items():
+            if given is not None:
                 raise OptionError(option, "only with --monte-carlo N")
         for name, value in spreads.items():
             if value != SPREADS[name].default:
@@ -230,6 +232,12 @@ _MC_HELP = (
 
 
 
+def _tolerance_option(option: str, what: str) -> Any:
+    """``--tolerance-m`` / ``--tolerance-deg``."""
+    return typer.Option(option, help=f"Exit 1 when the final {what} error exceeds this (with "
+                        "--monte-carlo: its 95th percentile).", show_default=False)
+
+
 def simulate(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
@@ -246,12 +254,8 @@ def simulate(
     csv_file: Annotated[Path | None, typer.Option(
         "--csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
         "and the applied control.", show_default=False)] = None,
-    tolerance_m: Annotated[float | None, typer.Option(
-        "--tolerance-m", help="Exit 1 when the final position error exceeds this (with "
-        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
-    tolerance_deg: Annotated[float | None, typer.Option(
-        "--tolerance-deg", help="Exit 1 when the final attitude error exceeds this (with "
-        "--monte-carlo: its 95th percentile).", show_default=False)] = None,
+    tolerance_m: Annotated[float | None, _tolerance_option("--tolerance-m", "position")] = None,
+    tolerance_deg: Annotated[float | None, _tolerance_option("--tolerance-deg", "attitude")] = None,
     drag_scale: Annotated[str, typer.Option(
         "--drag-scale", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
     added_mass_scale: Annotated[str, typer.Option(

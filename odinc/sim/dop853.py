@@ -329,7 +329,7 @@ def integrate(
     y = rhs.state(y0)
     h: float | None = None  # the controller's step size
     f = None
-    prev_sigma_end = None
+    prev_sigma_end = np.zeros(0)  # σ at the end of the previous segment (none before the first)
     steps = rejected = 0
 
     for lo, hi in pairwise(bounds.tolist()):

@@ -73,10 +73,11 @@ class Perturbation:
         None for the open loop.
     """
 
-    drag_scale: np.ndarray = 1.0
-    added_mass_scale: np.ndarray = 1.0
+    # Given as any array_like (the defaults too); arrays after __post_init__.
+    drag_scale: np.ndarray = 1.0  # type: ignore[assignment]
+    added_mass_scale: np.ndarray = 1.0  # type: ignore[assignment]
     yaw_offset_rad: float = 0.0
-    current_earth_m_s: np.ndarray = (0.0, 0.0, 0.0)
+    current_earth_m_s: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     yaw_pd: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
@@ -242,6 +243,7 @@ def thruster_control(compiled: CompiledMission) -> PiecewiseLinearControl:
     layout, th = compiled.layout, compiled.thrusts
     if layout is None or th is None:
         raise ValueError("thrusters control: the compiled mission has no thrust schedule")
+    assert layout.failed is not None  # ThrusterLayout.__post_init__ fills it
     t, volts = th.t_s, th.voltage_v
     dt = np.diff(t)
     times = [t]
@@ -332,7 +334,7 @@ def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: 
     notes = []
     th, layout = compiled.thrusts, compiled.layout
     if control_kind == "thrusters" and th is not None and layout is not None:
-        if np.any(layout.failed):
+        if layout.failed is not None and np.any(layout.failed):
             failed = ", ".join(n for n, f in zip(layout.names, layout.failed) if f)
             notes.append(f"failed thrusters produce nothing: {failed}")
         if len(th.saturation):

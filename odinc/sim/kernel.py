@@ -140,33 +140,6 @@ class _Batch:
     max_steps: int = DEFAULT_MAX_STEPS
 
 
-@dataclass(frozen=True, eq=False)
-class _Trajectory:
-    """A batch's integration, run axis last (one run: K = 1).
-
-    Attributes
-    ----------
-    t_s : (S,)
-    position_m, attitude_rad : (3, S, K)
-    quaternion : (4, S, K)
-    velocity, control : (6, S, K)
-    final : (13, K)
-        The state at ``t_end_s``.
-    final_rotation : (3, 3, K)
-    stats : IntegrationStats
-    """
-
-    t_s: np.ndarray
-    position_m: np.ndarray
-    attitude_rad: np.ndarray
-    quaternion: np.ndarray
-    velocity: np.ndarray
-    control: np.ndarray
-    final: np.ndarray
-    final_rotation: np.ndarray
-    stats: IntegrationStats
-
-
 def _batch_size(model: VehicleModel) -> int | None:
     sizes = set()
     for name, rank in _MODEL_FIELD_RANKS:
@@ -187,8 +160,8 @@ def _batch_runs(model: VehicleModel, columns: Sequence[np.ndarray],
     model_runs = _batch_size(model)
     if model_runs is not None:
         sizes.add(model_runs)
-    if yaw_pd is not None and yaw_pd.yaw_ref_rad.ndim == 1:
-        sizes.add(yaw_pd.yaw_ref_rad.size)
+    if yaw_pd is not None and np.ndim(yaw_pd.yaw_ref_rad) == 1:
+        sizes.add(np.size(yaw_pd.yaw_ref_rad))
     if len(sizes) > 1:
         raise ValueError(f"batch sizes disagree: {sorted(sizes)} runs")
     return sizes.pop() if sizes else 1
@@ -206,8 +179,9 @@ def _columns(value, name: str, rows: int) -> np.ndarray:
 
 
 
-def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> _Trajectory:
-    """Check the inputs of a batch and integrate it."""
+def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> BatchSimResult:
+    """Check the inputs of a batch and integrate it (in this process; also the job of a
+    worker process)."""
     t_end_s = float(batch.t_end_s)
     if not np.isfinite(t_end_s) or t_end_s <= 0.0:
         raise ValueError(f"t_end_s: expected a finite duration > 0 s, got {t_end_s}")
@@ -256,10 +230,18 @@ def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> _Tra
     if yaw_pd is not None and samples.size:
         yaw = attitude[2]
         applied[5] += yaw_pd.moment(yaw, states[12])
-    return _Trajectory(
-        t_s=samples, position_m=states[_P], attitude_rad=attitude, quaternion=q,
-        velocity=states[_V], control=applied, final=final,
-        final_rotation=quaternion_to_rotation(final[_Q]), stats=done.stats,
+    return BatchSimResult(
+        t_s=readonly(samples),
+        position_m=readonly(states[_P]),
+        attitude_rad=readonly(attitude),
+        quaternion=readonly(q),
+        velocity=readonly(states[_V]),
+        control=readonly(applied),
+        final_position_m=readonly(final[_P]),
+        final_attitude_rad=readonly(euler_from_rotation(quaternion_to_rotation(final[_Q]))),
+        final_quaternion=readonly(final[_Q]),
+        final_velocity=readonly(final[_V]),
+        stats=done.stats,
     )
 
 
@@ -325,7 +307,7 @@ def simulate(
     ):
         if np.shape(value) != (rows,):
             raise ValueError(f"{name}: expected shape ({rows},), got {np.shape(value)}")
-    if yaw_pd is not None and yaw_pd.yaw_ref_rad.ndim != 0:
+    if yaw_pd is not None and np.ndim(yaw_pd.yaw_ref_rad) != 0:
         raise ValueError("simulate: yaw_pd.yaw_ref_rad must be a scalar for one run")
     run = _run(_Batch(
         model, control, t_end_s, start_position_m, start_attitude_rad, sample_times_s,
@@ -402,25 +384,7 @@ def simulate_batch(
     )
     if workers > 1:
         return _batch_in_workers(int(workers), batch, progress)
-    return _batch_result(batch, progress)
-
-
-def _batch_result(batch: _Batch, progress: Callable[[float], None] | None = None) -> BatchSimResult:
-    """One batch integrated in this process (also the job of a worker process)."""
-    run = _run(batch, progress)
-    return BatchSimResult(
-        t_s=readonly(run.t_s),
-        position_m=readonly(run.position_m),
-        attitude_rad=readonly(run.attitude_rad),
-        quaternion=readonly(run.quaternion),
-        velocity=readonly(run.velocity),
-        control=readonly(run.control),
-        final_position_m=readonly(run.final[_P]),
-        final_attitude_rad=readonly(euler_from_rotation(run.final_rotation)),
-        final_quaternion=readonly(run.final[_Q]),
-        final_velocity=readonly(run.final[_V]),
-        stats=run.stats,
-    )
+    return _run(batch, progress)
 
 
 _MODEL_FIELD_RANKS = (
@@ -471,11 +435,15 @@ def _batch_in_workers(workers: int, batch: _Batch,
         )
         chunk = {k: (a[:, lo:hi] if a.shape[1] == runs else a) for k, a in columns.items()}
         pd = yaw_pd
-        if yaw_pd is not None and yaw_pd.yaw_ref_rad.ndim == 1:
-            pd = dataclasses.replace(yaw_pd, yaw_ref_rad=yaw_pd.yaw_ref_rad[lo:hi])
-        jobs.append(dataclasses.replace(batch, model=model, yaw_pd=pd, **chunk))
+        if yaw_pd is not None and np.ndim(yaw_pd.yaw_ref_rad) == 1:
+            pd = dataclasses.replace(yaw_pd, yaw_ref_rad=np.asarray(yaw_pd.yaw_ref_rad)[lo:hi])
+        jobs.append(dataclasses.replace(
+            batch, model=model, yaw_pd=pd, start_position_m=chunk["start_position_m"],
+            start_attitude_rad=chunk["start_attitude_rad"],
+            start_velocity=chunk["start_velocity"], current_earth_m_s=chunk["current_earth_m_s"],
+        ))
     with ProcessPoolExecutor(max_workers=len(jobs)) as pool:
-        futures = [pool.submit(_batch_result, job) for job in jobs]
+        futures = [pool.submit(_run, job) for job in jobs]
         if progress is not None:
             from concurrent.futures import as_completed
 

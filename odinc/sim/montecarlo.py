@@ -9,7 +9,7 @@ import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypedDict
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -163,7 +163,7 @@ def batched_model(model: VehicleModel, runs: int, **fields) -> VehicleModel:
     """``model`` with a trailing run axis of length K on every parameter: ``fields`` give
     the batched values ((6, K) etc.), the others are repeated K times (every parameter
     must carry the axis for the sums of :mod:`odinc.model.dynamics` to broadcast)."""
-    values = {}
+    values: dict[str, Any] = {}
     for f in dataclasses.fields(VehicleModel):
         if f.name == "restoring" or not f.init:
             continue

@@ -55,7 +55,7 @@ for _row, _terms in enumerate(
         _R_FROM_QQ[_row, _col] = _coef
 # q̇ = ½ L · (q ⊗ Ω): q ⊗ (0, Ω) = (−q_v·Ω, q_w Ω + q_v × Ω), linear in q and in Ω.
 _QDOT_FROM_QW = np.zeros((4, 12))
-for _row, _terms in enumerate(
+for _row, _products in enumerate(
     (
         ((1, 0, -1), (2, 1, -1), (3, 2, -1)),  # ẇ = −½(x p + y q + z r)
         ((0, 0, 1), (2, 2, 1), (3, 1, -1)),  # ẋ = ½(w p + y r − z q)
@@ -63,7 +63,7 @@ for _row, _terms in enumerate(
         ((0, 2, 1), (1, 1, 1), (2, 0, -1)),  # ż = ½(w r + x q − y p)
     )
 ):
-    for _a, _b, _coef in _terms:
+    for _a, _b, _coef in _products:
         _QDOT_FROM_QW[_row, 3 * _a + _b] = 0.5 * _coef
 _R_FROM_QQ.setflags(write=False)
 _QDOT_FROM_QW.setflags(write=False)
@@ -193,6 +193,7 @@ class BatchRightHandSide:
         """The time after an accepted step at which to land on the next drag sign
         change, or None: always None for a batch (docs/design/sim.md)."""
         del y, h, horizon, atol
+        return None
 
     def accept(self, y_new):
         """The accepted state and its derivative, the quaternion renormalised (q̇ is
