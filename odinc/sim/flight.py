@@ -13,7 +13,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -424,3 +424,20 @@ def fly(
     )
 
 
+
+
+# The Monte-Carlo names lived here before odinc.sim.montecarlo; resolved lazily (that module
+# imports this one) so that ``from odinc.sim.flight import percentiles`` keeps working.
+_MOVED_TO_MONTECARLO = frozenset({
+    "MAX_MONTE_CARLO_RUNS", "MONTE_CARLO_SAMPLE_RATE_HZ", "MONTE_CARLO_TOLERANCE", "PERCENTILES",
+    "MonteCarloFlight", "MonteCarloSpread", "batched_model", "draw_perturbations",
+    "fly_monte_carlo", "percentiles",
+})
+
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED_TO_MONTECARLO:
+        from odinc.sim import montecarlo
+
+        return getattr(montecarlo, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
