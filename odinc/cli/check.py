@@ -3,7 +3,12 @@
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import typer
 
-from odinc.cli.missions import infeasible_lines, load_and_compile, saturation_lines, saturation_warnings
+from odinc.cli.missions import (
+    infeasible_lines,
+    load_and_compile,
+    saturation_lines,
+    saturation_warnings,
+)
 from odinc.cli.options import AllowSaturationOpt, MissionsArg
 from odinc.errors import InfeasibleError, MissionError
 

@@ -11,8 +11,8 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 def load_and_compile(path: Path, *, coverage: bool = True):
     """Load, validate and compile one mission; errors come back located in the file."""
-    from odinc.spec.schema import load_mission
     from odinc.compiler.pipeline import compile_mission
+    from odinc.spec.schema import load_mission
 
     loaded = load_mission(path)
     try:

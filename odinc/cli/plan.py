@@ -13,9 +13,9 @@ def plan(
     coverage_plot: CoveragePlotOpt = None,
 ) -> None:
     """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance."""
+    from odinc.compiler.survey_legs import survey_summary_text
     from odinc.report.files import to_json, write_atomically
     from odinc.report.plan import plan_view_json, plan_view_text
-    from odinc.compiler.survey_legs import survey_summary_text
 
     loaded, compiled = load_and_compile(mission)
     write_atomically(coverage_plot_file(coverage_plot, [(loaded, compiled)]))

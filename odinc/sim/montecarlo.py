@@ -36,6 +36,7 @@ from odinc.sim.flight import (
 )
 from odinc.sim.kernel import simulate_batch
 
+
 @dataclass(frozen=True, eq=False)
 class MonteCarloSpread:
     """The spreads of the Monte-Carlo draws, each centred on the :class:`Perturbation`.

@@ -21,7 +21,7 @@ import numpy as np
 from odinc.model.dynamics import body_acceleration_function, forward_dynamics
 from odinc.sim import dop853
 from odinc.sim.controls import yaw_pd_moment
-from odinc.sim.dop853 import A_MATRIX, B, C, E3, E5, N_STAGES
+from odinc.sim.dop853 import A_MATRIX, E3, E5, N_STAGES, B, C
 
 STATE_DIM = 13
 _P, _Q, _V = slice(0, 3), slice(3, 7), slice(7, 13)
