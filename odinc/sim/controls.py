@@ -196,3 +196,94 @@ def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate):
     error = (yaw - yaw_ref + math.pi) % (2.0 * math.pi) - math.pi
     return -kp * error - kd * yaw_rate
 
+
+
+@dataclass(frozen=True, eq=False)
+class PerRunPiecewiseLinearControl:
+    """K upload schedules at once, one per run of a batch: run k's σ is linear between its
+    knots ``t_s[k, :n_k]`` and zero outside them (as :class:`PiecewiseLinearControl`).
+
+    Attributes
+    ----------
+    t_s : (K, N)
+        Knot times of each run, strictly increasing over its first n_k entries, s. Runs
+        with fewer knots are padded at the end with ``inf``.
+    wrench_n : (6, K, N)
+        σ at the knots, N and N·m (padding entries are ignored).
+
+    The restart times are the union of every run's knots, so no step of any run straddles
+    a knot of its own schedule.
+    """
+
+    t_s: np.ndarray
+    wrench_n: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.array(self.t_s, dtype=float)
+        w = np.array(self.wrench_n, dtype=float)
+        if t.ndim != 2 or t.shape[1] < 1 or w.shape != (6, *t.shape):
+            raise ValueError(f"t_s (K, N) and wrench_n (6, K, N) expected, got {t.shape}, {w.shape}")
+        finite = np.isfinite(t)
+        if np.any(finite[:, 1:] & ~finite[:, :-1]) or not np.all(finite[:, 0]):
+            raise ValueError("t_s: each run's knots are finite, then only inf padding")
+        with np.errstate(invalid="ignore"):
+            gaps = np.diff(t, axis=1)
+        if np.any((gaps <= 0.0) & finite[:, 1:]):
+            raise ValueError("t_s: each run's knot times must increase strictly")
+        w = np.where(finite[None], w, 0.0)
+        if not np.all(np.isfinite(w)):
+            raise ValueError("wrench_n: every value must be finite")
+        t.setflags(write=False)
+        w.setflags(write=False)
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "wrench_n", w)
+
+    @property
+    def runs(self) -> int:
+        return self.t_s.shape[0]
+
+    @property
+    def restart_times_s(self) -> np.ndarray:
+        """Every knot of every run, sorted, (J,)."""
+        t = self.t_s[np.isfinite(self.t_s)]
+        return sorted_unique(t)
+
+    def wrench(self, t_s: np.ndarray) -> np.ndarray:
+        """σ of every run at times (M,) → (6, M, K)."""
+        t = np.atleast_1d(np.asarray(t_s, dtype=float))
+        out = np.empty((6, t.size, self.runs))
+        for k in range(self.runs):
+            n = int(np.sum(np.isfinite(self.t_s[k])))
+            for i in range(6):
+                out[i, :, k] = np.interp(t, self.t_s[k, :n], self.wrench_n[i, k, :n],
+                                         left=0.0, right=0.0)
+        return out
+
+    def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench:
+        """σ of every run on [lo, hi] (no knot of any run inside) as the affine function
+        a + b (t − lo), (6, M, K) at times (M,)."""
+        t, w = self.t_s, self.wrench_n
+        runs = np.arange(self.runs)
+        j = np.sum(t <= 0.5 * (lo_s + hi_s), axis=1) - 1  # (K,): the knot interval
+        inside = (j >= 0) & (j + 1 < t.shape[1])
+        inside[inside] &= np.isfinite(t[runs[inside], j[inside] + 1])
+        jj = np.clip(j, 0, t.shape[1] - 2) if t.shape[1] > 1 else np.zeros_like(j)
+        value = np.zeros((6, self.runs))
+        slope = np.zeros((6, self.runs))
+        if t.shape[1] > 1 and np.any(inside):
+            r, a = runs[inside], jj[inside]
+            dt = t[r, a + 1] - t[r, a]
+            slope[:, inside] = (w[:, r, a + 1] - w[:, r, a]) / dt
+            value[:, inside] = w[:, r, a] + slope[:, inside] * (lo_s - t[r, a])
+        return _PerRunAffineWrench(value[:, None, :], slope[:, None, :], lo_s)
+
+
+@dataclass(frozen=True, eq=False)
+class _PerRunAffineWrench:
+    value: np.ndarray  # (6, 1, K) at t = lo
+    slope: np.ndarray  # (6, 1, K)
+    lo_s: float
+
+    def __call__(self, t_s: np.ndarray) -> np.ndarray:
+        dt = np.asarray(t_s, dtype=float) - self.lo_s
+        return self.value + self.slope * dt[None, :, None]

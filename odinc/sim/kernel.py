@@ -18,12 +18,19 @@ from odinc.errors import WorkerError
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
 from odinc.sim import dop853
-from odinc.sim.controls import Control, PiecewiseLinearControl, SampledControl, YawPD
+from odinc.sim.controls import (
+    Control,
+    PerRunPiecewiseLinearControl,
+    PiecewiseLinearControl,
+    SampledControl,
+    YawPD,
+)
 from odinc.sim.defaults import DEFAULT_MAX_STEP_S, DEFAULT_MAX_STEPS, DEFAULT_TOLERANCE
 from odinc.sim.dop853 import IntegrationStats
 from odinc.sim.vehicle_rhs import (
     STATE_DIM,
     BatchRightHandSide,
+    PerRunRightHandSide,
     SingleRightHandSide,
     quaternion_from_euler,
 )
@@ -40,6 +47,7 @@ __all__ = [
     "YawPD",
     "simulate",
     "simulate_batch",
+    "simulate_batch_controls",
 ]
 
 _P, _Q, _V = slice(0, 3), slice(3, 7), slice(7, 13)
@@ -464,3 +472,73 @@ def _batch_in_workers(workers: int, batch: _Batch,
         ),
         **{name: joined(name) for name in names},
     )
+
+
+def simulate_batch_controls(
+    model: VehicleModel,
+    control: PerRunPiecewiseLinearControl,
+    t_end_s: float,
+    start_position_m,
+    start_attitude_rad,
+    sample_times_s=None,
+    *,
+    start_velocity=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    rtol: float = DEFAULT_TOLERANCE,
+    atol: float = DEFAULT_TOLERANCE,
+    max_step_s: float = DEFAULT_MAX_STEP_S,
+    max_steps: int = DEFAULT_MAX_STEPS,
+):
+    """Integrate K runs of one unbatched vehicle in still water, each under its own
+    schedule, in one batch (common steps, as :func:`simulate_batch`).
+
+    Parameters
+    ----------
+    model : VehicleModel
+        Unbatched parameters.
+    control : PerRunPiecewiseLinearControl
+        K schedules.
+    t_end_s : float
+        Every run is integrated over [0, t_end_s].
+    start_position_m, start_attitude_rad : (3,) or (3, K)
+    sample_times_s : (S,), optional
+        Times at which to return every run's state (a knot of some run costs nothing:
+        steps end there).
+    start_velocity : (6,) or (6, K)
+    rtol, atol, max_step_s, max_steps
+        As in :func:`simulate`.
+
+    Returns
+    -------
+    states : (13, S, K)
+        (position m, unit quaternion, body twist) at the sample times.
+    final : (13, K)
+        The same at ``t_end_s``.
+    stats : IntegrationStats
+    """
+    if _batch_size(model) is not None:
+        raise ValueError("simulate_batch_controls: the model must be unbatched")
+    t_end_s = float(t_end_s)
+    if not np.isfinite(t_end_s) or t_end_s <= 0.0:
+        raise ValueError(f"t_end_s: expected a finite duration > 0 s, got {t_end_s}")
+    samples = np.zeros(0) if sample_times_s is None else np.atleast_1d(
+        np.asarray(sample_times_s, dtype=float))
+    if np.any(np.diff(samples) < 0.0) or (samples.size and (samples[0] < 0.0
+                                                             or samples[-1] > t_end_s)):
+        raise ValueError(f"sample_times_s: non-decreasing times in [0, {t_end_s}] s expected")
+    runs = control.runs
+    p0 = _columns(start_position_m, "start_position_m", 3)
+    att0 = _columns(start_attitude_rad, "start_attitude_rad", 3)
+    v0 = _columns(start_velocity, "start_velocity", 6)
+    if {a.shape[1] for a in (p0, att0, v0)} - {1, runs}:
+        raise ValueError(f"start states: expected 1 or {runs} columns")
+    y0 = np.empty((STATE_DIM, runs))
+    y0[_P] = p0
+    y0[_Q] = quaternion_from_euler(att0)
+    y0[_V] = v0
+    rhs = PerRunRightHandSide(model, None, None, runs)
+    done = dop853.integrate(rhs, control.on_segment, control.restart_times_s, y0, t_end_s,
+                            samples, rtol=float(rtol), atol=float(atol),
+                            max_step_s=float(max_step_s), max_steps=int(max_steps))
+    states = done.states.copy()
+    states[_Q] /= np.sqrt(np.sum(states[_Q] ** 2, axis=0))
+    return states, done.final, done.stats

@@ -430,3 +430,11 @@ def _kink_fraction(v0: list, v1: list, dv0: list, dv1: list, drag_per_mass: list
             earliest = hi if earliest is None else min(earliest, hi)
     return earliest
 
+
+
+class PerRunRightHandSide(BatchRightHandSide):
+    """:class:`BatchRightHandSide` whose σ carries the run axis: the integrator slices the
+    control's (6, M, K) samples to (6, 1, K), which is σ (6, K) here."""
+
+    def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
+        return super().__call__(y, sigma.reshape(6, self.runs), out)

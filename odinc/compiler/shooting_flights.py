@@ -1,0 +1,184 @@
+"""The flights of the shooting solver: one leg's shooting problem, its end residual, a leg
+flown alone, the batched central-difference Jacobians of many legs, and the release after
+the last leg end."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from odinc._numeric import readonly, sorted_unique, wrap_angle
+from odinc.compiler.planning import Plan
+from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
+from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_log
+from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
+from odinc.sim.defaults import DEFAULT_MAX_STEP_S
+from odinc.sim.kernel import simulate, simulate_batch_controls
+
+#: The batch's largest step, s. The flights' 1 s (odinc.sim.defaults.DEFAULT_MAX_STEP_S) keeps
+#: ODIN's roll/pitch pendulum (ω ≈ 1.3 rad/s) far inside DOP853's stability region, which
+#: reaches |hω| ≈ 5.9 on the imaginary axis; 3 s (|hω| ≈ 3.8) is still inside it, and at
+#: rest, where nothing else limits the step, a Jacobian needs no more.
+JACOBIAN_MAX_STEP_S = 3.0
+
+
+@dataclass(frozen=True, eq=False)
+class ReleaseState:
+    """What the final ramp to zero does after the last leg end (the vehicle is released:
+    the restoring moment acts on a pitched or rolled end, drag on what the ramp starts).
+
+    Attributes
+    ----------
+    duration_s : float
+        The ramp, schedule end minus the last leg end.
+    position_drift_m : (3,)
+        Position at the schedule's end minus the planned end position, earth frame.
+    attitude_change_rad : (3,)
+        Roll, pitch, yaw at the schedule's end minus the planned end's, wrapped.
+    velocity : (6,)
+        Body twist at the schedule's end, m/s and rad/s.
+    """
+
+    duration_s: float
+    position_drift_m: np.ndarray
+    attitude_change_rad: np.ndarray
+    velocity: np.ndarray
+
+
+
+@dataclass(frozen=True, eq=False)
+class ShootingLeg:
+    """One leg's shooting problem (all arrays read-only)."""
+
+    index: int
+    plateaus: np.ndarray  # (P_i,) indices into the layout
+    entry: int  # the plateau whose value is the entry, or −1 (zero)
+    t0_s: float  # schedule time of the entry knot
+    t1_s: float  # schedule time of the leg end
+    start_position_m: np.ndarray
+    start_attitude_rad: np.ndarray
+    end_position_m: np.ndarray
+    end_rotation: np.ndarray
+    path: tuple
+    label: str
+
+
+def shooting_legs(plan: Plan, layout: PlateauLayout) -> list:
+    out = []
+    for leg in plan.legs:
+        idx = np.flatnonzero(layout.leg == leg.index)
+        if idx.size == 0:
+            raise ValueError(f"refine_schedule: {leg.label} has no plateau in the schedule")
+        rot, pos = leg.end_pose()
+        out.append(ShootingLeg(
+            index=leg.index, plateaus=readonly(idx, int), entry=int(idx[0]) - 1,
+            t0_s=float(layout.start_s[idx[0]] - layout.ramp_s), t1_s=float(layout.end_s[idx[-1]]),
+            start_position_m=readonly(leg.start_position_m),
+            start_attitude_rad=readonly(euler_from_rotation(leg.start_rotation)),
+            end_position_m=readonly(pos), end_rotation=readonly(rot), path=leg.path,
+            label=leg.label,
+        ))
+    return out
+
+
+def end_residual(leg: ShootingLeg, y: np.ndarray) -> np.ndarray:
+    """r (12, N) of final states y (13, N): position, attitude, twist errors."""
+    y = y.reshape(13, -1)
+    q = y[3:7] / np.linalg.norm(y[3:7], axis=0)
+    rot = quaternion_to_rotation(q)
+    out = np.empty((12, y.shape[1]))
+    out[0:3] = y[0:3] - leg.end_position_m[:, None]
+    rel = np.einsum("ji,jkn->ikn", leg.end_rotation, rot)
+    for n in range(y.shape[1]):
+        out[3:6, n] = rotation_log(rel[:, :, n])
+    out[6:12] = y[7:13]
+    return out
+
+
+def leg_knots(layout: PlateauLayout, leg: ShootingLeg, values: np.ndarray):
+    entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+    p = leg.plateaus
+    return ramp_knots(layout.start_s[p], layout.end_s[p], values[:, p], entry, leg.t0_s)
+
+
+def fly_leg(model, layout, leg, values, rtol, atol, max_step_s=DEFAULT_MAX_STEP_S):
+    """The residual (12,) of one leg flown alone with the single-run integrator."""
+    t, w = leg_knots(layout, leg, values)
+    duration = leg.t1_s - leg.t0_s
+    run = simulate(model, PiecewiseLinearControl(t, w), duration, leg.start_position_m,
+                   leg.start_attitude_rad, np.array([duration]), rtol=rtol, atol=atol,
+                   max_step_s=max_step_s)
+    y = np.concatenate([run.position_m[:, -1], run.quaternion[:, -1], run.velocity[:, -1]])
+    return end_residual(leg, y)[:, 0]
+
+
+def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol):
+    """Central-difference Jacobians of the legs' residuals, all in one batch.
+
+    Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
+    plateau values, plateau-major), and the number of runs flown.
+    """
+    runs_t, runs_w, starts_p, starts_a, ends, owners = [], [], [], [], [], []
+    for i, leg in enumerate(legs):
+        p = leg.plateaus
+        base = np.concatenate([values[:, leg.entry] if leg.entry >= 0 else np.zeros(6),
+                               values[:, p].T.ravel()])
+        for c in range(base.size):
+            if c < 6 and leg.entry < 0:
+                continue  # the first leg's entry is the schedule's zero start
+            for sign in (1.0, -1.0):
+                z = base.copy()
+                z[c] += sign * perturbation
+                vals = z[6:].reshape(-1, 6).T
+                t, w = ramp_knots(layout.start_s[p], layout.end_s[p], vals, z[:6], leg.t0_s)
+                runs_t.append(t)
+                runs_w.append(w)
+                starts_p.append(leg.start_position_m)
+                starts_a.append(leg.start_attitude_rad)
+                ends.append(leg.t1_s - leg.t0_s)
+                owners.append((i, c))
+    k = len(runs_t)
+    n_max = max(t.size for t in runs_t)
+    tt = np.full((k, n_max), np.inf)
+    ww = np.zeros((6, k, n_max))
+    for j, (t, w) in enumerate(zip(runs_t, runs_w)):
+        tt[j, : t.size] = t
+        ww[:, j, : t.size] = w
+    end_s = np.array(ends)
+    samples = sorted_unique(end_s)
+    states, _, _ = simulate_batch_controls(
+        model, PerRunPiecewiseLinearControl(tt, ww), float(samples[-1]),
+        np.array(starts_p).T, np.array(starts_a).T, samples, rtol=rtol, atol=atol,
+        max_step_s=JACOBIAN_MAX_STEP_S)
+    which = np.searchsorted(samples, end_s)
+    final = states[:, which, np.arange(k)]  # (13, K)
+    out = []
+    j = 0
+    for i, leg in enumerate(legs):
+        n_cols = 6 + 6 * leg.plateaus.size
+        count = 2 * (n_cols - (6 if leg.entry < 0 else 0))
+        r = end_residual(leg, final[:, j : j + count])
+        jac = np.zeros((12, n_cols))
+        cols = [c for (o, c) in owners[j : j + count : 2]]
+        jac[:, cols] = (r[:, 0::2] - r[:, 1::2]) / (2.0 * perturbation)
+        out.append(jac)
+        j += count
+    return out, k
+
+
+def release_state(model, layout, values, plan_end_position, plan_end_rotation, rtol, atol):
+    r = layout.ramp_s
+    start = euler_from_rotation(plan_end_rotation)
+    t = np.array([0.0, r])
+    w = np.stack([values[:, -1], np.zeros(6)], axis=1)
+    run = simulate(model, PiecewiseLinearControl(t, w), r, plan_end_position, start,
+                   np.array([r]), rtol=rtol, atol=atol)
+    d_att = run.attitude_rad[:, -1] - start
+    return ReleaseState(
+        duration_s=float(r),
+        position_drift_m=readonly(run.position_m[:, -1] - plan_end_position),
+        attitude_change_rad=readonly(wrap_angle(d_att)),
+        velocity=readonly(run.velocity[:, -1]),
+    )
+

@@ -1,0 +1,144 @@
+"""The refined schedule's layout: plateaus held on the schedule's clock, their splits, the
+knots of a ramp-and-plateau schedule, and the Gram matrix of the plateaus' trapezoids
+(the minimum-norm metric of :mod:`odinc.compiler.shooting`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from odinc._numeric import SAME_INSTANT_S, readonly
+from odinc.compiler.schedule import Plateau, Schedule
+
+#: Shortest held part of a split plateau, s.
+MIN_SPLIT_HELD_S = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class PlateauLayout:
+    """The plateaus to solve for: held on [start_s[p], end_s[p]] (schedule time), joined
+    by ramps (start_s[p + 1] = end_s[p] + ramp_s), the first after a ramp from zero at 0
+    and the last followed by a ramp to zero."""
+
+    start_s: np.ndarray  # (P,)
+    end_s: np.ndarray  # (P,)
+    value: np.ndarray  # (6, P) Eq. 18 values
+    leg: np.ndarray  # (P,) int
+    source: np.ndarray  # (P,) int: the Eq. 18 plateau it comes from
+    ramp_s: float
+
+
+def split_held(start: float, end: float, pieces: int, ramp_s: float) -> list[tuple[float, float]]:
+    """A held interval cut into ``pieces`` equal held parts with ramps between."""
+    held = (end - start - (pieces - 1) * ramp_s) / pieces
+    out = [(start + k * (held + ramp_s), start + k * (held + ramp_s) + held) for k in range(pieces)]
+    out[-1] = (out[-1][0], end)  # the ends exactly as given (knots of the schedule)
+    return out
+
+
+def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None) -> PlateauLayout:
+    r = schedule.ramp_s
+    # The held times, exactly as knots of the schedule (plateau_times_s recomputes them
+    # and may differ in the last bit).
+    times = schedule.plateau_times_s
+    knots = schedule.t_s
+    near = np.clip(np.searchsorted(knots, times), 1, knots.size - 1)
+    closer = np.where(np.abs(knots[near - 1] - times) <= np.abs(knots[near] - times), near - 1, near)
+    times = np.where(np.abs(knots[closer] - times) <= SAME_INSTANT_S, knots[closer], times)
+    pieces = []  # (start, end, source)
+    for p, (a, b) in enumerate(times):
+        n = 1
+        if max_plateau_s is not None and b - a > max_plateau_s:
+            n = max(1, math.ceil((b - a + r) / (max_plateau_s + r)))
+            while n > 1 and (b - a - (n - 1) * r) / n < MIN_SPLIT_HELD_S:
+                n -= 1
+        pieces += [(s, e, p) for s, e in split_held(float(a), float(b), n, r)]
+    legs = np.array([schedule.plateaus[src].leg_index for _, _, src in pieces])
+    # A leg with one plateau has 6 unknowns for 12 end conditions: split it in two.
+    out = []
+    for leg in range(n_legs):
+        mine = [pc for pc, lg in zip(pieces, legs) if lg == leg]
+        if len(mine) == 1:
+            s, e, src = mine[0]
+            if e - s - r >= 2.0 * MIN_SPLIT_HELD_S:
+                mine = [(a, b, src) for a, b in split_held(s, e, 2, r)]
+        out += mine
+    sources = np.array([p for _, _, p in out], dtype=int)
+    return PlateauLayout(
+        start_s=np.array([a for a, _, _ in out]),
+        end_s=np.array([b for _, b, _ in out]),
+        value=np.stack([schedule.plateaus[p].wrench for p in sources], axis=1),
+        leg=np.array([schedule.plateaus[p].leg_index for p in sources], dtype=int),
+        source=sources,
+        ramp_s=r,
+    )
+
+
+def split_plateau(layout: PlateauLayout, leg_index: int, last: bool = False) -> tuple[PlateauLayout, int] | None:
+    """The layout with the leg's longest held plateau (or its last one) split in two by a
+    centred ramp, and the index of the first piece; None when it is too short (held less
+    than ``ramp_s`` + 2 :data:`MIN_SPLIT_HELD_S`)."""
+    mine = np.flatnonzero(layout.leg == leg_index)
+    held = layout.end_s[mine] - layout.start_s[mine]
+    j = held.size - 1 if last else int(np.argmax(held))
+    k = int(mine[j])
+    if held[j] - layout.ramp_s < 2.0 * MIN_SPLIT_HELD_S:
+        return None
+    (a0, b0), (a1, b1) = split_held(float(layout.start_s[k]), float(layout.end_s[k]), 2, layout.ramp_s)
+
+    def twice(arr, first, second):
+        return np.concatenate([arr[:k], [first, second], arr[k + 1:]])
+
+    return PlateauLayout(
+        start_s=twice(layout.start_s, a0, a1),
+        end_s=twice(layout.end_s, b0, b1),
+        value=doubled(layout.value, k),
+        leg=twice(layout.leg, layout.leg[k], layout.leg[k]),
+        source=twice(layout.source, layout.source[k], layout.source[k]),
+        ramp_s=layout.ramp_s,
+    ), k
+
+
+def doubled(values: np.ndarray, k: int) -> np.ndarray:
+    """(6, P + 1): column k twice."""
+    return np.concatenate([values[:, :k + 1], values[:, k:]], axis=1)
+
+
+def ramp_knots(start_s, end_s, values, entry, t0_s):
+    """Knot times (relative to t0) and values (6, N) of a ramp from ``entry`` at t0 into
+    plateaus held on [start_s, end_s]; a plateau held for no time is one knot."""
+    t, w = [0.0], [entry]
+    for a, b, x in zip(start_s, end_s, values.T):
+        t.append(a - t0_s)
+        w.append(x)
+        if b - a > 1e-12:
+            t.append(b - t0_s)
+            w.append(x)
+    return np.array(t), np.array(w).T
+
+
+def layout_schedule(layout: PlateauLayout, values: np.ndarray, mode: str) -> Schedule:
+    r = layout.ramp_s
+    t, w = ramp_knots(layout.start_s, layout.end_s, values, np.zeros(6), 0.0)
+    t = np.append(t, layout.end_s[-1] + r)
+    w = np.concatenate([w, np.zeros((6, 1))], axis=1)
+    shift = r * np.arange(1, layout.start_s.size + 1) if mode == "insert" else np.full(
+        layout.start_s.size, r)
+    # Plateau intervals as Schedule.plateau_times_s reads them: insert holds plateau i
+    # from t0 + (i + 1) ramp_s for t1 − t0, centred from t0 + ramp_s to t1.
+    t0 = layout.start_s - shift
+    t1 = t0 + (layout.end_s - layout.start_s) if mode == "insert" else layout.end_s.copy()
+    plateaus = tuple(Plateau(float(a), float(b), readonly(values[:, k]), int(layout.leg[k]))
+                     for k, (a, b) in enumerate(zip(t0, t1)))
+    return Schedule(readonly(t), readonly(w), plateaus, float(r), mode)
+
+
+def gram_factor(held_s: np.ndarray, ramp_s: float) -> np.ndarray:
+    """Lower Cholesky factor L (P, P) of the Gram matrix of the plateaus' trapezoids."""
+    g = np.diag(held_s + 2.0 * ramp_s / 3.0)
+    idx = np.arange(held_s.size - 1)
+    g[idx, idx + 1] = g[idx + 1, idx] = ramp_s / 6.0
+    return np.linalg.cholesky(g)
+

@@ -1,0 +1,307 @@
+"""The shooting refinement of the upload schedule (odinc.compiler.shooting, issue 9).
+
+Every refined schedule is flown as a whole by odinc's own pwc flight (``fly``), and every
+leg end — where the leg's last plateau ends — is compared with the plan: position 1 mm,
+attitude 0.05°, speed 1 mm/s, angular speed 0.05°/s (the solver aims at 1e-7). One refined
+schedule is flown again by scipy's DOP853 at 1e-12 on a right-hand side written here from
+``forward_dynamics`` and the quaternion kinematics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+from conftest import DEG, MM, ROOT, mission
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.schedule import discretise
+from odinc.compiler.shooting import REQUIRED, ShootingResult, refine_schedule
+from odinc.errors import InfeasibleError, MissionError
+from odinc.model.dynamics import forward_dynamics
+from odinc.model.kinematics import (
+    quaternion_to_rotation,
+    rotation_from_euler,
+    rotation_log,
+    rotation_to_quaternion,
+)
+from odinc.sim.flight import fly
+from odinc.spec.schema import load_mission
+
+MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/*.yaml"))
+UM = 1e-6
+
+
+@functools.cache
+def refined(path: str, mode: str):
+    """(compiled mission with the refined schedule, the Eq. 18 schedule, result)."""
+    c = compile_mission(load_mission(ROOT / path).mission, coverage=False)
+    schedule = c.schedule
+    if mode != schedule.mode:
+        schedule = discretise(c.model, c.plan, schedule.ramp_s, mode)
+    result = refine_schedule(c.model, c.plan, schedule)
+    return dataclasses.replace(c, schedule=result.schedule), schedule, result
+
+
+def leg_end_times(result: ShootingResult) -> np.ndarray:
+    """Schedule time at which each leg's last plateau ends, (L,)."""
+    held = result.schedule.plateau_times_s
+    legs = result.plateau_leg
+    return np.array([held[np.flatnonzero(legs == i)[-1], 1] for i in range(legs.max() + 1)])
+
+
+def flown_leg_end_errors(compiled, result):
+    """fly(pwc) of the whole refined schedule: per leg end, (position m, attitude deg, speed
+    m/s, angular speed deg/s), each (L,)."""
+    flight = fly(compiled, "pwc")
+    out = []
+    for leg, t in zip(compiled.plan.legs, leg_end_times(result)):
+        k = int(np.argmin(np.abs(flight.t_s - t)))
+        assert abs(flight.t_s[k] - t) < 1e-9  # a knot: sampled exactly
+        rot, pos = leg.end_pose()
+        sim_rot = rotation_from_euler(flight.simulated[3:, k])
+        v = flight.velocity[:, k]
+        out.append((np.linalg.norm(flight.simulated[:3, k] - pos),
+                    math.degrees(np.linalg.norm(rotation_log(rot.T @ sim_rot))),
+                    np.linalg.norm(v[:3]), math.degrees(np.linalg.norm(v[3:]))))
+    return np.array(out).T
+
+
+def assert_meets_targets(errors):
+    position, attitude, speed, rate = errors
+    assert position.max() < 1 * MM
+    assert attitude.max() < 0.05 * DEG
+    assert speed.max() < 1 * MM  # per second
+    assert rate.max() < 0.05 * DEG  # per second
+
+
+def centred_ok(path: str) -> bool:
+    c = compile_mission(load_mission(ROOT / path).mission, coverage=False)
+    try:
+        discretise(c.model, c.plan, c.schedule.ramp_s, "centred")
+    except MissionError:
+        return False
+    return True
+
+
+CASES = [(p, "insert") for p in MISSIONS] + [(p, "centred") for p in MISSIONS if centred_ok(p)]
+
+
+@pytest.mark.parametrize("path, mode", CASES, ids=[f"{p}-{m}" for p, m in CASES])
+def test_refined_schedule_flown_whole_reaches_every_leg_end_at_rest(path, mode):
+    compiled, eq18, result = refined(path, mode)
+    assert result.schedule.mode == mode == eq18.mode
+    assert result.schedule.ramp_s == eq18.ramp_s
+    # Format: the Eq. 18 knots are all kept, the extra ones are two per split plateau.
+    assert np.all(np.isin(eq18.t_s, result.schedule.t_s))
+    assert result.schedule.t_s.size == eq18.t_s.size + result.extra_knots.sum()
+    assert result.schedule.duration_s == pytest.approx(eq18.duration_s, abs=1e-12)
+    # Plateaus, then ramps of ramp_s: every knot interval is a plateau or one ramp.
+    t, w = result.schedule.t_s, result.schedule.wrench
+    flat = np.all(np.abs(np.diff(w, axis=1)) < 1e-12, axis=0)
+    assert np.allclose(np.diff(t)[~flat], eq18.ramp_s)
+    assert_meets_targets(flown_leg_end_errors(compiled, result))
+    # The solver's own account (each leg flown alone from its planned start) agrees.
+    assert result.position_error_m.max() < REQUIRED.position_m
+    assert np.all(result.iterations <= 30)
+
+
+def test_refinement_removes_the_eq18_misses_reported_in_issue_9():
+    """The Eq. 18 schedule flown whole misses by 0.353 m (Example 1); refined, by < 1 µm."""
+    compiled, eq18, result = refined("missions/paper/example1-surge.yaml", "insert")
+    before = fly(dataclasses.replace(compiled, schedule=eq18), "pwc")
+    assert before.final_position_error_m == pytest.approx(0.3528, abs=0.5 * MM)
+    assert result.initial_position_error_m[0] == pytest.approx(0.335, abs=1 * MM)
+    assert result.position_error_m[0] < 1 * UM
+    # One leg of two plateaus: 12 values for 12 end conditions, no extra knots.
+    assert result.extra_knots.tolist() == [0]
+    assert result.iterations[0] <= 10
+    # Only the surge force moves; the release ramp then moves the vehicle on a little.
+    assert np.abs(result.plateau_change[1:]).max() < 1e-9
+    assert result.release.duration_s == pytest.approx(0.9)
+    assert 0.0 < np.linalg.norm(result.release.position_drift_m) < 0.05
+    assert result.release.velocity[0] < 0.0  # the braking plateau ramps out
+
+
+def test_pitched_end_is_judged_before_the_release():
+    """Strategy Two ends pitched at −20°: at rest there, then the release lets the righting
+    moment turn the vehicle back up."""
+    _, _, result = refined("missions/paper/strategy2-top-survey.yaml", "insert")
+    assert result.attitude_error_deg.max() < 1e-4
+    assert math.degrees(result.release.attitude_change_rad[1]) > 1.0  # pitching up
+    assert result.release.velocity[4] > 0.0
+
+
+# --- an independent integration ------------------------------------------------------------
+
+
+def scipy_flight(compiled, times_s: np.ndarray) -> np.ndarray:
+    """Positions (3, N) at ``times_s`` of the compiled schedule, integrated by scipy's DOP853
+    at 1e-12, knot to knot, on ṗ = R ν, q̇ = ½ q ⊗ (0, Ω), v̇ = forward_dynamics."""
+    from scipy.integrate import solve_ivp
+
+    model, s = compiled.model, compiled.schedule
+
+    def rhs(t, y, a, b, wa, wb):
+        sigma = wa + (wb - wa) * ((t - a) / (b - a))
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        w, x, yq, z = q
+        v = y[7:]
+        p, qq, r = v[3:]
+        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
+                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
+        rot = quaternion_to_rotation(q)
+        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
+        return np.concatenate([rot @ v[:3], qdot, vdot])
+
+    first = compiled.plan.legs[0]
+    y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation), np.zeros(6)])
+    out = {}
+    for a, b, wa, wb in zip(s.t_s[:-1], s.t_s[1:], s.wrench.T[:-1], s.wrench.T[1:]):
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, args=(a, b, wa, wb))
+        y = sol.y[:, -1]
+        y[3:7] /= np.linalg.norm(y[3:7])
+        for t in times_s:
+            if abs(t - b) < 1e-9:
+                out[float(t)] = y[:3].copy()
+    return np.stack([out[float(t)] for t in times_s], axis=1)
+
+
+def test_an_independent_dop853_agrees_with_odincs_flight_of_a_refined_schedule():
+    compiled, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
+    ends = leg_end_times(result)
+    theirs = scipy_flight(compiled, ends)
+    flight = fly(compiled, "pwc")
+    ours = np.stack([flight.simulated[:3, int(np.argmin(np.abs(flight.t_s - t)))] for t in ends], axis=1)
+    assert np.abs(theirs - ours).max() < 1 * UM
+    planned = np.stack([leg.end_pose()[1] for leg in compiled.plan.legs], axis=1)
+    assert np.linalg.norm(theirs - planned, axis=0).max() < 1 * MM
+
+
+# --- missions not shipped -------------------------------------------------------------------
+
+UNSEEN = [
+    {"kind": "twist", "linear_m": [1.0, 0.5, 0.3], "angular_deg": [0, 0, 45], "duration_s": 20,
+     "profile": "quintic"},
+    {"kind": "rotate", "axis": "roll", "angle_deg": 15, "duration_s": 8},
+    {"kind": "translate", "delta_m": [0, -1, 0.5], "frame": "earth", "duration_s": 12},
+    {"kind": "hold", "duration_s": 4},
+]
+
+
+@pytest.mark.parametrize("mode", ["insert", "centred"])
+def test_a_hand_made_mission_converges(mode):
+    """Twist, roll, an earth-frame translation while rolled, a hold: a mission file that
+    declares its ramp mode."""
+    m = mission(UNSEEN, start={"position_m": [0, 0, 2]}, discretise={"ramp_mode": mode})
+    c = compile_mission(m)
+    assert c.schedule.mode == mode
+    result = refine_schedule(c.model, c.plan, c.schedule)
+    compiled = dataclasses.replace(c, schedule=result.schedule)
+    assert_meets_targets(flown_leg_end_errors(compiled, result))
+    assert result.extra_knots[3] == 2  # the hold's single plateau is split
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-1, 1)),
+       st.floats(8.0, 25.0), st.floats(-15.0, 15.0), st.sampled_from(["cubic", "quintic"]))
+def test_random_pitched_translations_converge(delta, duration, pitch, profile):
+    if np.linalg.norm(delta) < 0.1:
+        delta = (0.5, 0.0, 0.0)
+    legs = [{"kind": "settle", "attitude_deg": [0, pitch, 0], "duration_s": 6},
+            {"kind": "translate", "delta_m": list(delta), "frame": "earth",
+             "duration_s": duration, "profile": profile}]
+    c = compile_mission(mission(legs, start={"position_m": [0, 0, 3]}))
+    result = refine_schedule(c.model, c.plan, c.schedule)
+    assert_meets_targets(flown_leg_end_errors(dataclasses.replace(c, schedule=result.schedule), result))
+
+
+# --- minimum norm ---------------------------------------------------------------------------
+
+
+def test_a_leg_that_already_arrives_is_left_alone():
+    """A hold without restoring is zero wrench at rest: it arrives, so nothing moves; the
+    translation after it is refined as usual."""
+    legs = [{"kind": "hold", "duration_s": 5},
+            {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 15}]
+    c = compile_mission(mission(legs, restoring="ignore"))
+    result = refine_schedule(c.model, c.plan, c.schedule)
+    assert result.iterations[0] == 0
+    assert np.abs(result.plateau_change[:, result.plateau_leg == 0]).max() == 0.0
+    assert result.iterations[1] > 0
+
+
+def test_refining_a_refined_schedule_changes_nothing():
+    compiled, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
+    again = refine_schedule(compiled.model, compiled.plan, result.schedule)
+    assert again.iterations.max() == 0
+    assert np.abs(again.plateau_change).max() == 0.0
+    assert np.all(np.isin(result.schedule.t_s, again.schedule.t_s))
+
+
+def test_the_change_is_small_where_the_miss_is_small():
+    """Minimum norm: a leg's change is of the size its miss asks for. The Eq. 18 schedule of a
+    slow surge misses by 25 mm; its plateaus move by a few hundredths of a newton."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [0.2, 0, 0], "duration_s": 30}],
+                                restoring="ignore"))
+    result = refine_schedule(c.model, c.plan, c.schedule)
+    assert result.initial_position_error_m[0] < 30 * MM
+    assert np.abs(result.plateau_change).max() < 0.05
+    assert np.abs(result.plateau_change[1:]).max() < 1e-9  # nothing off the surge axis
+
+
+# --- results and failures -------------------------------------------------------------------
+
+
+def test_result_arrays_are_read_only_and_shaped():
+    _, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
+    n_legs = 3
+    for name in ("iterations", "jacobians", "extra_knots", "position_error_m", "attitude_error_deg",
+                 "speed_m_s", "angular_speed_deg_s", "initial_position_error_m"):
+        a = getattr(result, name)
+        assert a.shape == (n_legs,) and not a.flags.writeable
+    assert result.plateau_change.shape == (6, len(result.schedule.plateaus))
+    assert not result.plateau_change.flags.writeable
+    assert not result.schedule.t_s.flags.writeable
+    assert "Broyden" in result.method
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.method = "x"
+
+
+def test_no_convergence_raises_naming_the_legs():
+    c = compile_mission(load_mission(ROOT / "missions/paper/strategy3-concatenated.yaml").mission,
+                        coverage=False)
+    with pytest.raises(InfeasibleError) as info:
+        refine_schedule(c.model, c.plan, c.schedule, max_iterations=1)
+    assert "top-pass" in str(info.value) or "semicircle" in str(info.value)
+    assert all("off by" in str(d) and "steps ran out" in str(d) for d in info.value.details)
+    assert all(d.path[0] == "legs" for d in info.value.details)
+
+
+def test_a_single_plateau_too_short_to_split_cannot_reach_rest():
+    """A 0.5 s hold after a surge: its one plateau (6 values for 12 conditions) is shorter
+    than a ramp, so it cannot be split; the solver says so instead of returning a miss."""
+    legs = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10},
+            {"kind": "hold", "duration_s": 0.5}]
+    c = compile_mission(mission(legs, restoring="ignore"))
+    with pytest.raises(InfeasibleError) as info:
+        refine_schedule(c.model, c.plan, c.schedule)
+    assert [d.path for d in info.value.details] == [("legs", 1)]
+    assert "too short to split" in str(info.value.details[0])
+
+
+def test_max_plateau_splits_long_plateaus_before_solving():
+    c = compile_mission(load_mission(ROOT / "missions/paper/example1-surge.yaml").mission)
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=8.0)
+    held = np.diff(result.schedule.plateau_times_s, axis=1)[:, 0]
+    assert held.max() <= 8.0 + 1e-9
+    # 24.15 s → 3 pieces, 4.05 s → 1: two splits of the first plateau, four extra knots.
+    assert result.extra_knots.tolist() == [4]
+    assert np.all(np.isin(c.schedule.t_s, result.schedule.t_s))
+    compiled = dataclasses.replace(c, schedule=result.schedule)
+    assert_meets_targets(flown_leg_end_errors(compiled, result))
