@@ -1,0 +1,283 @@
+"""How well a flight flies its plan (issue 9): the plan's clock mapped through the schedule,
+every leg end's error and residual motion, the path deviation with no clock, and what the
+release after the last leg end does.
+
+The upload schedule does not run on the plan's clock: in ``insert`` mode the plan pauses
+during every ramp (each plateau is held for its interval's full length, the ramps come
+on top), in ``centred`` mode the schedule runs ``ramp_s``/2 behind the plan. Comparing the
+flight with the plan at the same t mixes that lag into the error; :func:`plan_clock` gives
+the plan time that belongs to each schedule time, so that the comparison measures the
+flight alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
+from odinc.compiler.planning import Plan
+from odinc.compiler.schedule import Schedule
+from odinc.model.kinematics import rotation_from_euler, rotation_log
+
+#: Time step (s) of the planned path that the path deviation measures against; the
+#: deviation is exact to half the longest chord (reported as ``path_resolution_m``).
+PATH_STEP_S = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class LegEnd:
+    """The flown state where a leg of the plan ends.
+
+    Attributes
+    ----------
+    leg : str
+        The leg's label.
+    t_s : float
+        Flight time of the leg end: where the leg's last plateau ends (schedule flights),
+        or the leg's planned end (the continuous control).
+    position_error_m : float
+        |p − p_end|.
+    attitude_error_deg : float
+        The angle of R_endᵀ R.
+    speed_m_s : float
+        |ν|, the linear speed.
+    angular_speed_deg_s : float
+        |Ω|.
+    """
+
+    leg: str
+    t_s: float
+    position_error_m: float
+    attitude_error_deg: float
+    speed_m_s: float
+    angular_speed_deg_s: float
+
+
+@dataclass(frozen=True, eq=False)
+class Tracking:
+    """The flight against the plan along the way.
+
+    Attributes
+    ----------
+    path_deviation_m : float
+        The largest distance from a flown position to the planned path (no clock).
+    path_deviation_t_s : float
+        Flight time of that position.
+    path_resolution_m : float
+        Half the longest chord of the sampled planned path: the deviation is exact to it.
+    mapped_position_error_m, mapped_attitude_error_deg : float
+        The largest |p − p_plan(τ(t))| and max |Δφ|, |Δθ|, |Δψ| (wrapped), with τ the plan's
+        clock mapped through the schedule (:func:`plan_clock`).
+    mapped_position_t_s, mapped_attitude_t_s : float
+        Flight times of those largest errors.
+    """
+
+    path_deviation_m: float
+    path_deviation_t_s: float
+    path_resolution_m: float
+    mapped_position_error_m: float
+    mapped_position_t_s: float
+    mapped_attitude_error_deg: float
+    mapped_attitude_t_s: float
+
+
+@dataclass(frozen=True, eq=False)
+class Release:
+    """The state at the end of the flight relative to the plan's end (the final ramp to
+    zero releases the vehicle: the restoring moment acts on a pitched or rolled end, drag
+    brakes what is left of the motion).
+
+    Attributes
+    ----------
+    t_s : float
+        The last leg end (the release starts here).
+    duration_s : float
+        From the last leg end to the end of the flight.
+    position_drift_m : (3,)
+        Final position minus the planned end position, earth frame, m.
+    attitude_change_deg : (3,)
+        Final roll, pitch, yaw minus the planned end's, wrapped, degrees.
+    velocity : (6,)
+        Final body twist, m/s and rad/s.
+    """
+
+    t_s: float
+    duration_s: float
+    position_drift_m: np.ndarray
+    attitude_change_deg: np.ndarray
+    velocity: np.ndarray
+
+    @property
+    def speed_m_s(self) -> float:
+        return float(np.linalg.norm(self.velocity[:3]))
+
+    @property
+    def angular_speed_deg_s(self) -> float:
+        return math.degrees(float(np.linalg.norm(self.velocity[3:])))
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """A flight against its plan: the leg ends, the tracking and the release."""
+
+    leg_ends: tuple[LegEnd, ...]
+    tracking: Tracking
+    release: Release
+    plan_time_s: np.ndarray  # (S,) τ(t) of every sample
+
+
+def plan_clock(schedule: Schedule | None, plan_duration_s: float, t_s) -> np.ndarray:
+    """The plan time τ (s) that belongs to each flight time t, (S,).
+
+    ``insert`` ramps: τ advances with t while a plateau is held (its plan interval has the
+    held time's length) and stands still on every ramp. ``centred`` ramps: τ = t − ramp_s/2.
+    Without a schedule (the continuous control), τ = t. Clipped to [0, plan duration].
+
+    Parameters
+    ----------
+    schedule : Schedule or None
+        The Eq. 18 schedule (its plateaus carry their plan intervals); a refined schedule
+        keeps its knot times, so the Eq. 18 clock serves it too.
+    plan_duration_s : float
+    t_s : (S,)
+
+    Examples
+    --------
+    Table 2's schedule holds 9.98 N on [0.9, 25.95] s for the plan's [0, 25.05] s:
+
+    >>> from odinc.compiler.schedule import Plateau, Schedule
+    >>> p = (Plateau(0.0, 25.05, np.zeros(6), 0), Plateau(25.05, 30.0, np.zeros(6), 0))
+    >>> s = Schedule(np.zeros(1), np.zeros((6, 1)), p, 0.9, "insert")
+    >>> plan_clock(s, 30.0, [0.5, 10.9, 26.0, 26.85, 32.7]).round(6).tolist()
+    [0.0, 10.0, 25.05, 25.05, 30.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    if schedule is None or not schedule.plateaus:
+        return np.clip(t, 0.0, plan_duration_s)
+    if schedule.mode == "centred":
+        return np.clip(t - 0.5 * schedule.ramp_s, 0.0, plan_duration_s)
+    held = schedule.plateau_times_s  # (P, 2) flight times
+    plan = np.array([(p.t0_s, p.t1_s) for p in schedule.plateaus])  # (P, 2) plan times
+    return np.interp(t, held.ravel(), plan.ravel(), left=0.0, right=plan_duration_s)
+
+
+def leg_end_times(schedule: Schedule | None, plan: Plan) -> np.ndarray:
+    """Flight time (s) of every leg's end, (L,): where its last plateau ends on the
+    schedule's clock, or its planned end without a schedule."""
+    if schedule is None or not schedule.plateaus:
+        return np.array([leg.t1_s for leg in plan.legs])
+    ends = schedule.plateau_times_s[:, 1]
+    owner = np.array([p.leg_index for p in schedule.plateaus])
+    return np.array([ends[owner == leg.index].max() for leg in plan.legs])
+
+
+def _sample_index(t_s: np.ndarray, instant_s: float) -> int:
+    i = int(np.argmin(np.abs(t_s - instant_s)))
+    if abs(t_s[i] - instant_s) > SAME_INSTANT_S * max(1.0, abs(instant_s)):
+        raise ValueError(f"no sample at t = {instant_s} s (nearest {t_s[i]} s)")
+    return i
+
+
+def _angle_deg(r_plan: np.ndarray, attitude_rad: np.ndarray) -> float:
+    rel = r_plan.T @ rotation_from_euler(np.asarray(attitude_rad, dtype=float))
+    return math.degrees(float(np.linalg.norm(rotation_log(rel))))
+
+
+def leg_ends(plan: Plan, end_times_s: np.ndarray, t_s: np.ndarray, simulated: np.ndarray,
+             velocity: np.ndarray) -> tuple[LegEnd, ...]:
+    """Every leg end's error and residual motion, from a flight sampled at ``t_s`` (S,)
+    (which must contain every end time): ``simulated`` (6, S) poses, ``velocity`` (6, S)."""
+    out = []
+    for leg, t_end in zip(plan.legs, end_times_s):
+        i = _sample_index(t_s, float(t_end))
+        rot, pos = leg.end_pose()
+        out.append(LegEnd(
+            leg=leg.label,
+            t_s=float(t_s[i]),
+            position_error_m=float(np.linalg.norm(simulated[:3, i] - pos)),
+            attitude_error_deg=_angle_deg(rot, simulated[3:, i]),
+            speed_m_s=float(np.linalg.norm(velocity[:3, i])),
+            angular_speed_deg_s=math.degrees(float(np.linalg.norm(velocity[3:, i]))),
+        ))
+    return tuple(out)
+
+
+def path_deviation(planned_m: np.ndarray, flown_m: np.ndarray) -> tuple[np.ndarray, float]:
+    """The distance of every flown position to the planned path (a polyline), (S,), and
+    the resolution (half the longest chord, m) to which it is exact.
+
+    Parameters
+    ----------
+    planned_m : (3, N)
+        The planned path, densely sampled (N ≥ 1).
+    flown_m : (3, S)
+
+    Examples
+    --------
+    >>> path = np.array([[0.0, 1.0, 2.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    >>> d, _ = path_deviation(path, np.array([[0.5, 3.0], [0.2, 0.0], [0.0, 0.0]]))
+    >>> d.round(9).tolist()
+    [0.2, 1.0]
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(planned_m, dtype=float).T  # (N, 3)
+    f = np.asarray(flown_m, dtype=float).T  # (S, 3)
+    if p.shape[0] == 1:
+        return np.linalg.norm(f - p[0], axis=1), 0.0
+    a, b = p[:-1], p[1:]  # chords (N − 1, 3)
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    k = min(8, p.shape[0])
+    _, near = cKDTree(p).query(f, k=k)  # (S, k) nearest vertices
+    near = np.atleast_2d(near).reshape(f.shape[0], k)
+    # The chords that touch a near vertex: the closest point of the path lies on one of
+    # them, up to the chord length (a nearer chord would have a nearer vertex).
+    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)  # (S, 2k)
+    ap = f[:, None, :] - a[chords]
+    u = np.einsum("skj,skj->sk", ap, ab[chords]) / np.where(length2[chords] > 0, length2[chords], 1.0)
+    u = np.clip(u, 0.0, 1.0)
+    closest = a[chords] + u[:, :, None] * ab[chords]
+    d = np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
+    return d, 0.5 * float(np.sqrt(length2.max()))
+
+
+def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: np.ndarray,
+            velocity: np.ndarray) -> Comparison:
+    """A flight sampled at ``t_s`` (S,) against the plan (``simulated`` (6, S) poses in m and
+    rad, ``velocity`` (6, S) body twists); ``schedule`` is the Eq. 18 schedule whose clock the
+    flight runs on, or None for a flight of the continuous control."""
+    t = np.asarray(t_s, dtype=float)
+    tau = plan_clock(schedule, plan.duration_s, t)
+    ends = leg_end_times(schedule, plan)
+    legs = leg_ends(plan, ends, t, simulated, velocity)
+
+    eta, _, _ = plan.sample(tau)
+    pos_err = np.linalg.norm(simulated[:3] - eta[:3], axis=0)
+    att_err = np.degrees(np.max(np.abs(wrap_angle(simulated[3:] - eta[3:])), axis=0))
+    n_path = max(2, int(math.ceil(plan.duration_s / PATH_STEP_S)) + 1)
+    path, _, _ = plan.sample(np.linspace(0.0, plan.duration_s, n_path))
+    dev, resolution = path_deviation(path[:3], simulated[:3])
+    i_dev, i_pos, i_att = int(np.argmax(dev)), int(np.argmax(pos_err)), int(np.argmax(att_err))
+    tracking = Tracking(
+        path_deviation_m=float(dev[i_dev]), path_deviation_t_s=float(t[i_dev]),
+        path_resolution_m=resolution,
+        mapped_position_error_m=float(pos_err[i_pos]), mapped_position_t_s=float(t[i_pos]),
+        mapped_attitude_error_deg=float(att_err[i_att]), mapped_attitude_t_s=float(t[i_att]),
+    )
+
+    last = plan.legs[-1]
+    rot, pos = last.end_pose()
+    end_att = np.array([np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1)),
+                        np.arctan2(rot[1, 0], rot[0, 0])])
+    release = Release(
+        t_s=float(ends[-1]),
+        duration_s=float(t[-1] - ends[-1]),
+        position_drift_m=readonly(simulated[:3, -1] - pos),
+        attitude_change_deg=readonly(np.degrees(wrap_angle(simulated[3:, -1] - end_att))),
+        velocity=readonly(velocity[:, -1]),
+    )
+    return Comparison(tuple(legs), tracking, release, readonly(tau))
