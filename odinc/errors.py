@@ -7,19 +7,27 @@ Two families, matching the exit codes of spec Section 6:
 * :class:`InfeasibleError` (also a :class:`RuntimeError`): the mission is valid but cannot
   be flown as asked (saturation, a simulation outside a requested tolerance). Exit 1.
 
-A :class:`Problem` names the field path inside the mission (``legs[2].duration_s``);
+A :class:`Problem` names the :data:`FieldPath` inside the mission (``legs[2].duration_s``);
 the loader attaches the file, line and column of that field so the CLI can print
 ``FILE:LINE:COL: FIELD.PATH: message``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import ClassVar, TypeAlias
 
-Path = tuple  # a field path: str keys and int list indices
+#: A field path inside the mission: str keys and int list indices, outermost first
+#: (``("legs", 2, "duration_s")``); ``()`` is the whole file.
+FieldPath: TypeAlias = tuple[str | int, ...]
+
+#: Where a field path stands: ``locate(path) -> (file, line, column)``, 1-based, ``None``
+#: where unknown (:meth:`odinc.spec.yaml12.SourceMap.locate`).
+Locate: TypeAlias = Callable[[FieldPath], tuple[str, int | None, int | None]]
 
 
-def format_path(path: Path) -> str:
+def format_path(path: FieldPath) -> str:
     """``('legs', 2, 'duration_s')`` → ``legs[2].duration_s``; the root is ``(root)``.
 
     Whitespace and unprintable characters in a key (a typo, or a control character from
@@ -48,7 +56,7 @@ class Problem:
 
     Attributes
     ----------
-    path : tuple
+    path : FieldPath
         Field path inside the mission; empty for the whole file.
     message : str
         What is wrong and what is allowed.
@@ -57,13 +65,14 @@ class Problem:
         1-based position of the offending value in ``file``.
     """
 
-    path: Path
+    path: FieldPath
     message: str
     file: str | None = None
     line: int | None = None
     column: int | None = None
 
     def located(self, file: str, line: int | None, column: int | None) -> Problem:
+        """A copy at ``line``, ``column`` (1-based) of ``file``."""
         return replace(self, file=file, line=line, column=column)
 
     def __str__(self) -> str:
@@ -74,17 +83,19 @@ class Problem:
 
 
 class OdincError(Exception):
-    """Base of every error odinc raises on purpose."""
+    """Base of every error odinc raises on purpose; ``exit_code`` is the CLI's exit status
+    for it (spec Section 6)."""
 
-    exit_code = 1
+    exit_code: ClassVar[int] = 1
 
 
 class MissionError(OdincError, ValueError):
     """Invalid input; carries one :class:`Problem` per thing wrong (exit code 2)."""
 
-    exit_code = 2
+    exit_code: ClassVar[int] = 2
 
-    def __init__(self, problems: list[Problem] | Problem | str, path: Path = ()):
+    def __init__(self, problems: list[Problem] | Problem | str, path: FieldPath = ()):
+        """One problem per thing wrong; a plain message is one problem at ``path``."""
         if isinstance(problems, str):
             problems = [Problem(path, problems)]
         elif isinstance(problems, Problem):
@@ -92,23 +103,26 @@ class MissionError(OdincError, ValueError):
         self.problems: list[Problem] = list(problems)
         super().__init__("\n".join(str(p) for p in self.problems))
 
-    def located(self, locate) -> MissionError:
+    def located(self, locate: Locate) -> MissionError:
         """A copy whose problems carry positions from ``locate(path) -> (file, line, col)``."""
         return MissionError([p if p.file else p.located(*locate(p.path)) for p in self.problems])
 
 
 class InfeasibleError(OdincError, RuntimeError):
-    """A valid mission that cannot be flown as asked (exit code 1)."""
+    """A valid mission that cannot be flown as asked (exit code 1).
 
-    exit_code = 1
+    ``details`` are the lines printed under the message: text, or a :class:`Problem` when a
+    line is about a place in the file (a leg)."""
+
+    exit_code: ClassVar[int] = 1
 
     def __init__(self, message: str, details: list[str | Problem] | None = None):
         # A detail is a line of text, or a Problem when it is about a place in the file (a
         # leg), so that it can be located like a MissionError's problems.
-        self.details = list(details or [])
+        self.details: list[str | Problem] = list(details or [])
         super().__init__(message)
 
-    def located(self, file: str, locate, path: tuple = ("legs",)) -> InfeasibleError:
+    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",)) -> InfeasibleError:
         """A copy whose message is located at ``path`` in ``file`` (``FILE:LINE:COL: legs:
         ...``, like every error line) and whose Problem details carry positions from
         ``locate(path) -> (file, line, col)``."""
