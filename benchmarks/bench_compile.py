@@ -82,7 +82,7 @@ def whole_process(repeat: int) -> None:
 
 def in_process(repeat: int) -> None:
     sys.path.insert(0, str(ROOT))
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
 
     m = load_mission(ROOT / "missions" / "paper" / "strategy3-concatenated.yaml").mission

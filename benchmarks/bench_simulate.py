@@ -77,7 +77,7 @@ def whole_process(repeat: int) -> None:
 def in_process(repeat: int) -> None:
     import numpy as np
 
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.report.flight import flight_json, flight_text
     from odinc.sim.kernel import simulate
@@ -123,7 +123,7 @@ def in_process(repeat: int) -> None:
 def integrator_error() -> None:
     import numpy as np
 
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.sim.flight import fly
 
@@ -142,7 +142,7 @@ def integrator_error() -> None:
 def monte_carlo(repeat: int) -> None:
     import numpy as np
 
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.sim.flight import fly_monte_carlo
 

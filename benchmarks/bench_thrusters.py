@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     from odinc.compiler.allocation import sample_times, thrust_schedule
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission, thruster_layout
     from odinc.model.thrusters import allocate_bounded, allocate_pinv, saturation, voltages
 

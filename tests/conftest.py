@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from odinc.spec.schema import Mission, load_mission
+from odinc.spec.load import load_mission
+from odinc.spec.schema import Mission
 
 # Physical units for tolerances (SI inside odinc).
 M = 1.0

@@ -27,7 +27,7 @@ from typer.testing import CliRunner
 
 from odinc.cli.app import app
 from odinc.errors import MissionError, format_path
-from odinc.spec.schema import MAX_FILE_BYTES, load_mission, parse_mission_text
+from odinc.spec.load import MAX_FILE_BYTES, load_mission, parse_mission_text
 from odinc.compiler.pipeline import compile_mission
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -405,13 +405,13 @@ def test_binary_file(tmp_path):
 
 def test_read_error_is_reported_not_raised(tmp_path, monkeypatch):
     """What chmod 000 does for a user other than root, simulated so that it runs as root."""
-    import odinc.spec.schema
+    import odinc.spec.load
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
     path = _write(tmp_path, "m.yaml", GOOD)
-    monkeypatch.setattr(odinc.spec.schema, "open", refuse, raising=False)
+    monkeypatch.setattr(odinc.spec.load, "open", refuse, raising=False)
     assert _load_problem(path) == f"{path}: (root): cannot read: Permission denied"
 
 

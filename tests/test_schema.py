@@ -17,7 +17,9 @@ from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.spec.schema import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
+from odinc.spec.fields import StrictFloat
+from odinc.spec.load import _without_pydantic_plugins
+from odinc.spec.schema import Discretise, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 

@@ -27,7 +27,7 @@ from typer.testing import CliRunner
 from odinc.cli.app import app
 from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
-from odinc.spec.schema import load_mission
+from odinc.spec.load import load_mission
 from odinc.compiler.pipeline import compile_mission
 from odinc.sim.flight import (
     MonteCarloSpread,

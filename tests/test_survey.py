@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 from odinc.model.bulb import pool_scale_bulb
 from odinc.cli.app import app
 from odinc.model.kinematics import euler_from_rotation
-from odinc.spec.schema import Mission, load_mission
+from odinc.spec.load import load_mission
+from odinc.spec.schema import Mission
 from odinc.compiler.pipeline import compile_mission
 from odinc.spec.presets import ODIN_RADIUS_M
 from odinc.compiler.survey_legs import POSE_STEP_S, sample_poses
@@ -377,6 +378,6 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
 
 def test_bulb_preset_names_match_the_kernel():
     from odinc.model.bulb import BULB_PRESETS
-    from odinc.spec.schema import BULB_PRESET_NAMES
+    from odinc.spec.presets import BULB_PRESETS as SPEC_BULB_PRESETS
 
-    assert BULB_PRESET_NAMES == tuple(BULB_PRESETS)
+    assert tuple(SPEC_BULB_PRESETS) == tuple(BULB_PRESETS)

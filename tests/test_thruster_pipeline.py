@@ -28,7 +28,8 @@ from typer.testing import CliRunner
 from odinc.compiler.allocation import reach_constraints, sample_times
 from odinc.cli.app import app
 from odinc.errors import InfeasibleError, MissionError, format_path
-from odinc.spec.schema import ThrustersSpec, load_mission, parse_mission_text
+from odinc.spec.load import load_mission, parse_mission_text
+from odinc.spec.schema import ThrustersSpec
 from odinc.compiler.pipeline import compile_mission, thruster_layout
 from odinc.model.thrusters import (
     PROVISIONAL_DISK_DIAMETER_M,

@@ -84,7 +84,7 @@ def _fail(exc: OdincError) -> None:
 
 def _load_and_compile(path: Path, *, coverage: bool = True):
     """Load, validate and compile one mission; errors come back located in the file."""
-    from odinc.spec.schema import load_mission
+    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
 
     loaded = load_mission(path)

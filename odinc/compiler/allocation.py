@@ -36,7 +36,9 @@ import numpy as np
 from odinc._numeric import readonly
 from odinc.model.dynamics import VehicleModel
 from odinc.errors import InfeasibleError, Problem, format_path
-from odinc.spec.schema import MAX_DURATION_S, Mission, SequenceLeg, auto_legs
+from odinc.spec.fields import MAX_DURATION_S
+from odinc.spec.legs import SequenceLeg, auto_legs
+from odinc.spec.schema import Mission
 from odinc.compiler.planning import Plan, plan_leg, plan_mission
 from odinc.compiler.schedule import Schedule, leg_plateaus
 from odinc.model.thrusters import (

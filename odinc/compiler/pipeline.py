@@ -24,7 +24,8 @@ from odinc.errors import MissionError, Problem
 from odinc.spec.schema import Mission, size_problem
 from odinc.compiler.planning import Plan, plan_mission
 from odinc.compiler.schedule import Schedule, discretise
-from odinc.model.thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
+from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
+from odinc.spec.presets import THRUSTER_PRESETS
 
 if TYPE_CHECKING:
     from odinc.compiler.survey_legs import SurveyReport
@@ -50,7 +51,7 @@ def vehicle_model(mission: Mission) -> VehicleModel:
 
 
 #: Thruster layouts by preset name (spec 3.2); names as in presets.PRESET_UNIT_NAMES.
-THRUSTER_LAYOUTS = {"odin8": odin8_layout}
+THRUSTER_LAYOUTS = {name: preset.layout for name, preset in THRUSTER_PRESETS.items()}
 
 
 def thruster_layout(mission: Mission) -> ThrusterLayout:

@@ -39,10 +39,9 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
     se3_exp,
 )
-from odinc.spec.schema import (
+from odinc.spec.legs import (
     SURVEY_LEG_KINDS,
     HoldLeg,
-    Mission,
     ParallelLeg,
     RotateLeg,
     SequenceLeg,
@@ -50,6 +49,7 @@ from odinc.spec.schema import (
     TranslateLeg,
     TwistLeg,
 )
+from odinc.spec.schema import Mission
 
 PROFILES = ("cubic", "quintic")
 
@@ -462,7 +462,7 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
     except ValidationError as exc:
         # A primitive leg derived from this one breaks a limit (too fast, too long): say so
         # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
-        from odinc.spec.schema import _message
+        from odinc.spec.messages import error_message as _message
 
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "

@@ -54,10 +54,9 @@ import numpy as np
 from odinc.model.bulb import Bulb, Camera, Coverage, SurfaceSamples, coverage, sample_surface
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
-from odinc.spec.schema import (
+from odinc.spec.legs import (
     BulbSurveyLeg,
     FrontArcLeg,
-    Mission,
     ParallelLeg,
     PassLeg,
     RotateLeg,
@@ -66,6 +65,7 @@ from odinc.spec.schema import (
     SideTransectsLeg,
     TranslateLeg,
 )
+from odinc.spec.schema import Mission
 from odinc.spec.presets import ODIN_RADIUS_M
 
 #: Poses for coverage are sampled at most this far apart in time, and at every leg's ends.

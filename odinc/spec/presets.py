@@ -1,13 +1,23 @@
-"""Vehicle presets as data, each number with its source.
+"""Every preset a mission can name, in one registry: vehicles, thruster layouts, bulbs.
 
-``odin`` is Table 1 of the paper (ODIN, the University of Hawai'i's spherical AUV).
-Values the paper does not publish are marked *provisional* with the reasoning behind
-them; replace them when measurements exist.
+The vehicle presets are data, each number with its source: ``odin`` is Table 1 of the
+paper (ODIN, the University of Hawai'i's spherical AUV); values the paper does not publish
+are marked *provisional* with the reasoning behind them. Thruster layouts and bulbs are
+built by functions of :mod:`odinc.model`, named here and imported only when a mission
+uses them, so that reading a mission does not import the model kernels. A new preset is
+one entry here; the schema and the compiler read these mappings.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from importlib import import_module
 from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from odinc.model.bulb import Bulb
+    from odinc.model.thrusters import ThrusterLayout
 
 #: ODIN, Table 1 of the paper unless marked otherwise. Keys are the mission's keys.
 ODIN = MappingProxyType(
@@ -35,10 +45,68 @@ ODIN = MappingProxyType(
 #: ODIN's hull radius (Table 1: diameter 0.64 m), used for clearance.
 ODIN_RADIUS_M = 0.32
 
+#: Vehicle presets by name (spec 3.1): the values of every ``vehicle`` key, SI units.
 VEHICLE_PRESETS = MappingProxyType({"odin": ODIN})
 
-#: Thruster layouts by name; the layouts themselves are built in :mod:`odinc.model.thrusters`.
-THRUSTER_PRESETS = ("odin8",)
 
-#: Unit names of each thruster preset (spec 3.2), for checking ``failed:`` at load.
-PRESET_UNIT_NAMES = MappingProxyType({"odin8": ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")})
+def _call(target: str) -> Any:
+    """Import ``module:function`` and call it."""
+    module, function = target.split(":")
+    return getattr(import_module(module), function)()
+
+
+@dataclass(frozen=True)
+class ThrusterPreset:
+    """A thruster layout by name (spec 3.2).
+
+    Attributes
+    ----------
+    unit_names : tuple of str
+        The units' names in the layout's order, for checking ``failed:`` at load without
+        building the layout (a test checks that they are the built layout's names).
+    builder : str
+        ``module:function`` returning the :class:`~odinc.model.thrusters.ThrusterLayout`.
+    """
+
+    unit_names: tuple[str, ...]
+    builder: str
+
+    def layout(self) -> ThrusterLayout:
+        """The layout, every thruster working."""
+        layout: ThrusterLayout = _call(self.builder)
+        return layout
+
+
+#: Thruster presets by name; the first is the default layout of a mission.
+THRUSTER_PRESETS = MappingProxyType({
+    "odin8": ThrusterPreset(unit_names=("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4"),
+                            builder="odinc.model.thrusters:odin8_layout"),
+})
+
+#: The layout of a mission that names none (spec 3.2).
+DEFAULT_THRUSTER_PRESET = next(iter(THRUSTER_PRESETS))
+
+
+@dataclass(frozen=True)
+class BulbPreset:
+    """A bulbous bow to survey by name (issue #5).
+
+    Attributes
+    ----------
+    builder : str
+        ``module:function`` returning the :class:`~odinc.model.bulb.Bulb`.
+    """
+
+    builder: str
+
+    def bulb(self) -> Bulb:
+        """The bulb's geometry (SI, radians)."""
+        bulb: Bulb = _call(self.builder)
+        return bulb
+
+
+#: Bulb presets by name: Fig. 4's full-size bow and the pool model of Section 4.
+BULB_PRESETS = MappingProxyType({
+    "full_scale": BulbPreset("odinc.model.bulb:full_scale_bulb"),
+    "pool_scale": BulbPreset("odinc.model.bulb:pool_scale_bulb"),
+})

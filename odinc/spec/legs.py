@@ -1,0 +1,355 @@
+"""The legs of a mission (spec 3.3): motion legs, their groups, and the geometric legs.
+
+Motion legs (``translate``, ``rotate``, ``twist``, ``hold``, ``settle``) are planned as
+they are; ``parallel`` and ``sequence`` group them; the geometric legs of a bulbous-bow
+survey (issue #5) are expanded into motion legs by :mod:`odinc.compiler.survey_legs`.
+:data:`Leg` is the union of them all, told apart by ``kind``.
+"""
+
+# No ``from __future__ import annotations`` (see odinc.spec.fields); forward references
+# are quoted.
+import difflib
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from pydantic import Discriminator, Field, Tag, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from odinc.errors import FieldPath
+from odinc.spec.fields import (
+    AUTO,
+    MAX_SPEED_M_S,
+    MAX_TURN_RATE_DEG_S,
+    MIN_DURATION_S,
+    AngleDeg,
+    AngleVec,
+    AttitudeDeg,
+    DistanceVec,
+    Duration,
+    DurationOrAuto,
+    Profile,
+    Real,
+    StrictFloat,
+    StrictModel,
+    no_auto,
+)
+from odinc.spec.quoting import show
+
+
+@dataclass(frozen=True)
+class _MeanRate:
+    """A mean rate a leg kind bounds: ``amount`` (``unit``) over the leg's duration, at most
+    ``limit`` unit/s; ``field`` is the key that gives the amount."""
+
+    field: str
+    amount: float
+    unit: str
+    limit: float
+
+
+class _Leg(StrictModel):
+    name: Annotated[str, Field(max_length=64)] | None = None
+
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        """Every mean rate this leg kind bounds."""
+        return ()
+
+    @model_validator(mode="after")
+    def _rate(self) -> "_Leg":
+        """Refuse a leg whose mean rates exceed their limits (``auto`` is checked when the
+        pipeline chooses it: it starts its search at :meth:`least_duration_s`)."""
+        duration_s = getattr(self, "duration_s", None)
+        if duration_s is None or duration_s == AUTO:  # a leg without rates, or one not chosen yet
+            return self
+        for rate in self._rates():
+            _check_rate(rate, duration_s)
+        return self
+
+    def least_duration_s(self) -> float:
+        """The shortest duration the schema allows this leg, s: :data:`MIN_DURATION_S`, or
+        longer where a mean rate would exceed its physical limit."""
+        return max([MIN_DURATION_S] + [r.amount / r.limit for r in self._rates()])
+
+
+def _check_rate(rate: _MeanRate, duration_s: float) -> None:
+    """Refuse a mean rate ``amount / duration_s`` over its ``limit`` unit/s."""
+    amount, unit, limit = rate.amount, rate.unit, rate.limit
+    mean = amount / duration_s
+    if mean > limit:
+        raise PydanticCustomError(
+            "too_fast",
+            "{amount} {unit} in {duration} s is {rate} {unit}/s on average; at most {limit} "
+            "{unit}/s is physically sensible: make duration_s at least {least} s",
+            {"amount": f"{amount:.6g}", "unit": unit, "duration": f"{duration_s:g}",
+             "rate": f"{mean:.6g}", "limit": f"{limit:g}", "least": f"{amount / limit:.6g}",
+             "at": (rate.field,)},
+        )
+
+
+class TranslateLeg(_Leg):
+    kind: Literal["translate"]
+    delta_m: DistanceVec
+    frame: Literal["body", "earth"] = "body"
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
+
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        return (_MeanRate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
+
+
+AXES: dict[str, tuple[float, float, float]] = {"roll": (1.0, 0.0, 0.0), "pitch": (0.0, 1.0, 0.0), "yaw": (0.0, 0.0, 1.0)}
+
+
+class RotateLeg(_Leg):
+    kind: Literal["rotate"]
+    axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
+    angle_deg: AngleDeg
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
+
+    @field_validator("axis", mode="before")
+    @classmethod
+    def _axis(cls, a: Any) -> Any:
+        allowed = "roll, pitch, yaw or a non-zero body vector [ax, ay, az]"
+        if isinstance(a, str):
+            if a in AXES:
+                return a
+            close = difflib.get_close_matches(a, list(AXES), n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise PydanticCustomError("bad_axis", "unknown axis {a}: {hint}allowed: {allowed}",
+                                      {"a": show(a), "hint": hint, "allowed": allowed})
+        ok = (isinstance(a, (list, tuple)) and len(a) == 3
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                      for x in a))
+        norm = math.sqrt(sum(x * x for x in a)) if ok else 0.0
+        if not ok or norm < 1e-9 or norm > 1e6:
+            raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
+                                      {"allowed": allowed, "got": show(a)})
+        return tuple(x / norm for x in a)
+
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        return (_MeanRate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
+
+    @property
+    def axis_vector(self) -> tuple[float, float, float]:
+        return AXES[self.axis] if isinstance(self.axis, str) else self.axis
+
+
+class TwistLeg(_Leg):
+    kind: Literal["twist"]
+    linear_m: DistanceVec = (0.0, 0.0, 0.0)
+    angular_deg: AngleVec = (0.0, 0.0, 0.0)
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
+
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
+        return (_MeanRate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S),
+                _MeanRate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
+
+
+class HoldLeg(_Leg):
+    kind: Literal["hold"]
+    duration_s: Duration
+
+    _auto = field_validator("duration_s", mode="before")(no_auto(
+        "hold", "its control, the restoring compensation, is the same however long it lasts, "
+        "so no thruster limit fixes its duration"))
+
+
+class SettleLeg(_Leg):
+    kind: Literal["settle"]
+    attitude_deg: AttitudeDeg
+    duration_s: Duration
+    profile: Profile | None = None
+
+    _auto = field_validator("duration_s", mode="before")(no_auto(
+        "settle", "its control is the constant hold wrench of the target attitude whatever its "
+        "duration, so no thruster limit fixes it"))
+
+
+class ParallelLeg(_Leg):
+    kind: Literal["parallel"]
+    legs: list["Leg"] = Field(min_length=1, max_length=64)
+
+    @model_validator(mode="after")
+    def _no_auto_members(self) -> "ParallelLeg":
+        for path, _ in auto_legs(self.legs, ("legs",)):
+            raise PydanticCustomError(
+                "auto_in_parallel",
+                "'auto' is not available inside a 'parallel': its members start together and "
+                "their durations shape one motion jointly, so each needs a number of seconds "
+                "(an 'auto' leg may come before or after the parallel)",
+                {"at": path + ("duration_s",)},
+            )
+        return self
+
+
+class SequenceLeg(_Leg):
+    kind: Literal["sequence"]
+    legs: list["Leg"] = Field(min_length=1, max_length=1000)
+
+
+# --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
+# The schema of the geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
+# length is a gap or a distance in metres, every angle in degrees; defaults come from the
+# paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
+def _number_or(word: str, lo: float, hi: float) -> Callable[[Any], Any]:
+    """A before-validator accepting ``word`` or a finite number in [lo, hi] (one clear error)."""
+
+    def check(value: Any) -> Any:
+        if value == word and isinstance(value, str):
+            return value
+        if (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and math.isfinite(value) and lo <= value <= hi):
+            return value
+        raise PydanticCustomError(
+            "number_or_word", "must be '{word}' or a number in [{lo}, {hi}], got {got}",
+            {"word": word, "lo": lo, "hi": hi, "got": show(value)},
+        )
+
+    return check
+
+
+class _SurveyLeg(_Leg):
+    """Keys shared by the geometric legs: how fast their primitive legs are flown."""
+
+    speed_m_s: Annotated[float, StrictFloat(le=2.0, gt=0.0)] = 0.25
+    turn_s: Annotated[float, StrictFloat(le=600.0, gt=0.0)] = 5.0
+    turn_rate_deg_s: Annotated[float, StrictFloat(le=90.0, gt=0.0)] = 10.0
+    profile: Profile | None = None
+
+
+class FrontArcLeg(_SurveyLeg):
+    """Fig. 5, Strategy One: down (or up) the front of the nose, surging out and back."""
+
+    kind: Literal["front-arc"]
+    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
+    ahead_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
+    surge_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
+    direction: Literal["down", "up"] = "down"
+    pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] | Literal["keep"] = "keep"
+    duration_s: Duration | None = None
+
+    _pitch = field_validator("pitch_deg", mode="before")(_number_or("keep", -60.0, 60.0))
+
+
+class PassLeg(_SurveyLeg):
+    """Fig. 7, Strategy Two: parallel to the free surface along the bulb's top or bottom,
+    camera tilted at it (``top-pass`` and ``bottom-pass`` share every key)."""
+
+    kind: Literal["top-pass", "bottom-pass"]
+    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
+    azimuth_deg: Annotated[float, StrictFloat(-90.0, 90.0)] = 0.0
+    tilt_deg: Annotated[float, StrictFloat(0.0, 60.0)] | Literal["auto"] = 20.0
+    from_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
+    to_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
+    duration_s: Duration | None = None
+
+    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
+
+    @model_validator(mode="after")
+    def _span(self) -> "PassLeg":
+        if self.from_m is not None and self.to_m is not None and abs(self.from_m - self.to_m) < 0.01:
+            raise PydanticCustomError(
+                "pass_span", "from_m = {a} and to_m = {b} are the same station: a pass must "
+                "move at least 0.01 m along the bulb", {"a": self.from_m, "b": self.to_m})
+        return self
+
+
+class SideTransectsLeg(_SurveyLeg):
+    """Fig. 6: up-and-down transects beside the bulb at stations along it."""
+
+    kind: Literal["side-transects"]
+    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 1.0
+    sides: Literal["both", "starboard", "port"] = "both"
+    stations_m: list[Annotated[float, StrictFloat(0.0, 1000.0)]] | None = Field(default=None, min_length=1, max_length=200)
+    spacing_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] | None = None
+    first: Literal["down", "up"] = "down"
+    pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] = 0.0
+    transect_s: Duration | None = None
+
+    @model_validator(mode="after")
+    def _stations_or_spacing(self) -> "SideTransectsLeg":
+        if self.stations_m is not None and self.spacing_m is not None:
+            raise PydanticCustomError(
+                "stations_or_spacing", "give stations_m or spacing_m, not both: spacing_m "
+                "places stations automatically", {})
+        return self
+
+
+class BulbSurveyLeg(_SurveyLeg):
+    """Fig. 8: a complete survey built from the legs above."""
+
+    kind: Literal["bulb-survey"]
+    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
+    side_standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 1.0
+    tilt_deg: Annotated[float, StrictFloat(0.0, 60.0)] | Literal["auto"] = 20.0
+    ahead_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
+    surge_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
+    spacing_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] | None = None
+
+    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
+
+
+SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
+
+
+LEG_KINDS = ("translate", "rotate", "twist", "hold", "settle", "parallel", "sequence") + SURVEY_LEG_KINDS
+
+
+def _leg_kind(data: Any) -> str | None:
+    if isinstance(data, dict):
+        kind = data.get("kind")
+        return kind if isinstance(kind, str) else None
+    return getattr(data, "kind", None)
+
+
+Leg = Annotated[
+    Annotated[TranslateLeg, Tag("translate")] | Annotated[RotateLeg, Tag("rotate")]
+    | Annotated[TwistLeg, Tag("twist")] | Annotated[HoldLeg, Tag("hold")]
+    | Annotated[SettleLeg, Tag("settle")] | Annotated[ParallelLeg, Tag("parallel")]
+    | Annotated[SequenceLeg, Tag("sequence")] | Annotated[FrontArcLeg, Tag("front-arc")]
+    | Annotated[PassLeg, Tag("top-pass")] | Annotated[PassLeg, Tag("bottom-pass")]
+    | Annotated[SideTransectsLeg, Tag("side-transects")]
+    | Annotated[BulbSurveyLeg, Tag("bulb-survey")],
+    Discriminator(
+        _leg_kind,
+        custom_error_type="leg_kind",
+        custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
+    ),
+]
+
+#: The model of each leg kind (for "did you mean" hints on a leg's keys).
+LEG_MODELS: dict[str, type[_Leg]] = {
+    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
+    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
+    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
+    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
+}
+
+
+def auto_legs(legs: Sequence[_Leg], prefix: FieldPath = ("legs",)) -> Iterator[tuple[FieldPath, _Leg]]:
+    """``(field path, leg)`` of every leg with ``duration_s: auto`` among ``legs`` and their
+    members, in file order; ``prefix`` is the field path of the list."""
+    for i, leg in enumerate(legs):
+        path = prefix + (i,)
+        if getattr(leg, "duration_s", None) == AUTO:
+            yield path, leg
+        if isinstance(leg, (SequenceLeg, ParallelLeg)):
+            yield from auto_legs(leg.legs, path + ("legs",))
+
+
+def leg_duration_s(leg: _Leg) -> float:
+    """Planned duration of a leg, s: a sequence's members add, a parallel lasts its longest."""
+    if isinstance(leg, SequenceLeg):
+        return sum(leg_duration_s(m) for m in leg.legs)
+    if isinstance(leg, ParallelLeg):
+        return max(leg_duration_s(m) for m in leg.legs)
+    # Geometric legs get their durations when they are expanded; the planner checks the
+    # expanded mission against the same limits (pipeline.compile_mission).
+    duration: Any = getattr(leg, "duration_s", 0.0)
+    return duration if isinstance(duration, (int, float)) else 0.0
+

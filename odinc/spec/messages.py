@@ -1,0 +1,159 @@
+"""Pydantic's validation errors as located :class:`~odinc.errors.Problem` s.
+
+Each error's location is mapped onto the mission's data (union tags and model names
+dropped), its message rephrased to say what is allowed, with a "did you mean" for an
+unknown key, leg kind or literal, and placed at the value's line and column.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
+
+from odinc.errors import FieldPath, Problem
+from odinc.spec.legs import LEG_KINDS, LEG_MODELS
+from odinc.spec.quoting import show, yaml11_hint
+from odinc.spec.schema import BulbSpec, CameraSpec, CurveSpec, Discretise, Mission, Start, ThrusterUnit, ThrustersSpec, VehicleSpec
+from odinc.spec.yaml12 import SourceMap
+
+
+def _data_path(loc: tuple[str | int, ...], data: Any) -> FieldPath:
+    """Map a Pydantic error location onto the data: drop union tags and model names."""
+    out: list[str | int] = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, dict) and isinstance(part, str) and part in LEG_KINDS + ("function-after",):
+            continue  # the discriminator's tag: not part of the file
+        elif isinstance(node, dict) and isinstance(part, str) and not part[:1].islower():
+            continue  # a model or union-member name
+        else:
+            out.append(part)
+            node = None
+    return tuple(out)
+
+
+def pydantic_problems(exc: ValidationError, data: Any, source: SourceMap) -> list[Problem]:
+    """One located problem per distinct error of ``exc``, raised validating ``data``."""
+    problems: list[Problem] = []
+    seen: set[tuple[FieldPath, str]] = set()
+    errors = exc.errors(include_url=False)
+    lengths: dict[FieldPath, int] = {}  # fixed-length list → its length, from the items Pydantic found missing
+    for err in errors:
+        loc = _data_path(tuple(err["loc"]), data)
+        if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            lengths[loc[:-1]] = max(lengths.get(loc[:-1], 0), loc[-1] + 1)
+    for err in errors:
+        path = _data_path(tuple(err["loc"]), data)
+        ctx = err.get("ctx") or {}
+        msg = error_message(err)
+        key = False
+        if err["type"] == "extra_forbidden":
+            parent = path[:-1]
+            allowed = allowed_keys(parent, _get(data, parent))
+            close = difflib.get_close_matches(str(path[-1]), allowed, n=1, cutoff=0.6)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            msg = f"unknown key {show(path[-1])}: {hint}allowed here: {', '.join(allowed)}"
+            key = True
+        elif (err["type"] == "missing" and path and isinstance(path[-1], int)
+              and isinstance(_get(data, path[:-1]), list)):
+            got = len(_get(data, path[:-1]))
+            path = path[:-1]
+            msg = f"has {got} items; expected {lengths[path]}"
+        elif "at" in ctx:  # a model validator naming the field it is about
+            at = ctx["at"]
+            path = path + (tuple(at) if isinstance(at, tuple) else (at,))
+        elif err["type"] == "leg_kind" and not isinstance(_get(data, path), dict):
+            msg = (f"a leg is a mapping with 'kind' (one of: {', '.join(LEG_KINDS)}), "
+                   f"got {show(_get(data, path))}")
+        elif err["type"] == "leg_kind" and "kind" in _get(data, path):
+            kind = _get(data, path)["kind"]
+            close = difflib.get_close_matches(str(kind), LEG_KINDS, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            path = path + ("kind",)
+            msg = f"unknown leg kind {show(kind)}: {hint}allowed: {', '.join(LEG_KINDS)}"
+        ident = (path, msg)
+        if ident in seen:
+            continue
+        seen.add(ident)
+        problems.append(source.problem(path, msg, key=key))
+    return problems
+
+
+#: The model of the mapping under each key (for "did you mean" hints on its keys).
+_MODEL_BY_KEY: dict[str | int, type[BaseModel]] = {
+    "vehicle": VehicleSpec, "thrusters": ThrustersSpec, "start": Start,
+    "discretise": Discretise, "curve": CurveSpec, "bulb": BulbSpec, "camera": CameraSpec,
+}
+
+
+def allowed_keys(parent_path: FieldPath, parent: Any) -> list[str]:
+    """The keys the mapping at ``parent_path`` may have, for "did you mean" hints."""
+    model: type[BaseModel] = Mission
+    if parent_path:
+        last = parent_path[-1]
+        if isinstance(parent, dict) and parent.get("kind") in LEG_MODELS:
+            model = LEG_MODELS[parent["kind"]]
+        elif isinstance(last, int) and len(parent_path) >= 2 and parent_path[-2] == "units":
+            model = ThrusterUnit
+        else:
+            model = _MODEL_BY_KEY.get(last, model)
+    return [f.alias or name for name, f in model.model_fields.items()]
+
+
+def _get(data: Any, path: FieldPath) -> Any:
+    for part in path:
+        try:
+            data = data[part]
+        except (KeyError, IndexError, TypeError):
+            return None
+    return data
+
+
+def error_message(err: ErrorDetails) -> str:
+    """Pydantic's message for one error, rephrased to say what is allowed."""
+    t, ctx, got = err["type"], err.get("ctx") or {}, err.get("input")
+    shown = show(got)
+    if t == "missing":
+        return "required field is missing"
+    if t in ("float_type", "float_parsing"):
+        return f"must be a number, got {shown}" + yaml11_hint(got)
+    if t == "finite_number":
+        return f"must be a finite number, got {shown}"
+    if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        lo_hi = {"greater_than": "> {gt}", "greater_than_equal": ">= {ge}",
+                 "less_than": "< {lt}", "less_than_equal": "<= {le}"}[t].format(**ctx)
+        return f"{shown} is out of range: must be {lo_hi}"
+    if t == "literal_error":
+        expected = str(ctx.get("expected"))
+        close = difflib.get_close_matches(str(got), re.findall(r"'([^']*)'", expected), n=1)
+        hint = f"did you mean '{close[0]}'? " if close and isinstance(got, str) else ""
+        return f"{shown} is not allowed: {hint}expected {expected}"
+    if t in ("tuple_type", "list_type"):
+        return f"must be a list, got {shown}"
+    if t == "too_long" and ctx.get("field_type") == "Tuple":
+        return f"has {ctx.get('actual_length')} items; expected {ctx.get('max_length')}"
+    if t in ("too_short", "too_long"):
+        return (f"has {ctx.get('actual_length')} items; "
+                f"expected {'at least ' + str(ctx.get('min_length')) if t == 'too_short' else 'at most ' + str(ctx.get('max_length'))}")
+    if t == "model_type" or t == "model_attributes_type" or t == "dict_type":
+        return f"must be a mapping of keys, got {shown}"
+    if t == "string_type":
+        return f"must be a string, got {shown}"
+    if t == "string_pattern_mismatch":
+        return f"{shown} is not a valid name: letters, digits, '.', '_', '-' (at most 64, no spaces)"
+    if t == "bool_type":
+        return f"must be true or false, got {shown}"
+    if t == "string_too_long":
+        return f"is too long: at most {ctx.get('max_length')} characters"
+    return err["msg"]
+

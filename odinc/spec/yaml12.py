@@ -1,0 +1,280 @@
+"""YAML 1.2 core-schema reading that remembers where every value stands.
+
+The YAML is safe-composed (no object construction is possible) and then turned into
+plain data by :func:`to_data`, which rejects every tag but the core scalar, list and
+mapping ones, duplicate keys, merge keys, non-string keys and expansions that blow up
+(the "billion laughs"), and records the line and column of every value and key
+(:class:`SourceMap`) so that errors point at them. Plain scalars are read by YAML 1.2's
+core schema, not PyYAML's YAML 1.1 one: ``1e9`` is a number, while ``yes``/``off`` are
+text (not booleans), ``010`` is ten (not octal eight) and ``1:30`` is text (not ninety):
+a mission means what it says. Before composing, the event stream is scanned once for
+nesting depth, size and recursive aliases (:func:`compose`), so that no hostile file can
+exhaust the stack or the clock.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, NoReturn
+
+import yaml
+
+from odinc.errors import FieldPath, MissionError, Problem
+from odinc.spec.quoting import clip
+
+# Limits that keep a hostile or mistaken file from exhausting the machine.
+MAX_NODES = 100_000
+MAX_DEPTH = 64
+MAX_INT_DIGITS = 30  # a longer integer is no physical quantity (and would be slow to parse)
+
+#: A 1-based (line, column) in the file.
+Mark = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class SourceMap:
+    """Where each value of a mission file stands: field path → (line, column), 1-based.
+
+    Attributes
+    ----------
+    file : str
+        The file as shown in messages.
+    values, keys : dict
+        Field path → position of the value, and of its key (for mapping entries).
+    """
+
+    file: str
+    values: dict[FieldPath, Mark]
+    keys: dict[FieldPath, Mark]
+
+    def locate(self, path: FieldPath, *, key: bool = False) -> tuple[str, int | None, int | None]:
+        """Position of the value at ``path`` (of its key with ``key``), else of its nearest
+        parent that exists in the file (a missing field points at its parent mapping)."""
+        table = self.keys if key and tuple(path) in self.keys else self.values
+        p = tuple(path)
+        while p and p not in table:
+            p = p[:-1]
+        line, col = table.get(p, (None, None))
+        return self.file, line, col
+
+    def problem(self, path: FieldPath, message: str, *, key: bool = False) -> Problem:
+        """A :class:`~odinc.errors.Problem` at ``path``, located in the file."""
+        return Problem(path, message).located(*self.locate(path, key=key))
+
+
+@dataclass(frozen=True)
+class Document:
+    """A YAML document as plain data (dicts, lists, str, int, float, bool, None) and where
+    each of its values stands."""
+
+    data: Any
+    source: SourceMap
+
+
+_STR = "tag:yaml.org,2002:str"
+_INT = "tag:yaml.org,2002:int"
+_FLOAT = "tag:yaml.org,2002:float"
+_BOOL = "tag:yaml.org,2002:bool"
+_NULL = "tag:yaml.org,2002:null"
+_CORE_SCALARS = {_STR, _INT, _FLOAT, _BOOL, _NULL}
+_SCALAR_KINDS = {_INT: "a number", _FLOAT: "a number", _BOOL: "a boolean", _NULL: "null"}
+
+# YAML 1.2 core schema (https://yaml.org/spec/1.2.2/#1032-tag-resolution), decimal only.
+_BOOL_RE = re.compile(r"true|True|TRUE|false|False|FALSE")
+_INT_RE = re.compile(r"[-+]?[0-9]+")
+_FLOAT_RE = re.compile(
+    r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)"
+)
+
+
+def _core_loader_class() -> type:
+    """A safe loader whose implicit scalar types are YAML 1.2 core (see module docstring)."""
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when built: much faster
+
+    class Loader(base):  # type: ignore[misc, valid-type]
+        """The safe loader, with the implicit resolvers replaced below."""
+
+    dropped = {_BOOL, _INT, _FLOAT, "tag:yaml.org,2002:timestamp", "tag:yaml.org,2002:value"}
+    Loader.yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in dropped]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    for tag, rx, first in ((_BOOL, _BOOL_RE, "tTfF"), (_INT, _INT_RE, "-+0123456789"),
+                           (_FLOAT, _FLOAT_RE, "-+0123456789.")):
+        Loader.add_implicit_resolver(tag, re.compile(rf"^(?:{rx.pattern})$"), list(first))
+    return Loader
+
+
+_LOADER = _core_loader_class()
+
+
+def compose(text: str, file: str) -> list[yaml.Node]:
+    """The documents of ``text`` as YAML node trees (after :func:`_scan_events`).
+
+    Raises
+    ------
+    MissionError
+        On malformed YAML or a hostile structure, at its line and column in ``file``.
+    """
+    try:
+        _scan_events(text, file)
+        return list(yaml.compose_all(text, Loader=_LOADER))
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        what = exc.problem or "malformed YAML"
+        if exc.context:
+            what = f"{exc.context}, {what}"
+        line, col = (mark.line + 1, mark.column + 1) if mark else (None, None)
+        raise MissionError(Problem((), f"malformed YAML: {what}", file, line, col)) from None
+    except yaml.YAMLError as exc:
+        raise MissionError(Problem((), f"malformed YAML: {exc}", file)) from None
+
+
+def _scan_events(text: str, file: str) -> None:
+    """Reject, before composing, what would exhaust the composer: nesting deeper than
+    :data:`MAX_DEPTH` (the composer recurses), more than :data:`MAX_NODES` nodes, and
+    an alias used inside its own anchor (a recursive structure). Stops at the first,
+    naming its field path."""
+    count = 0
+    # One frame per open collection: [anchor, is_mapping, next index or key, awaiting key]
+    frames: list[list[Any]] = []
+
+    def fail(event: yaml.Event, message: str) -> NoReturn:
+        path = tuple(_frame_part(f) for f in frames)
+        if frames and frames[-1][1] and frames[-1][3]:  # the event is a key: name its mapping
+            path = path[:-1]
+        m = event.start_mark
+        raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
+
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.CollectionEndEvent):
+            frames.pop()
+            if frames:
+                _advance(frames[-1], None)
+            continue
+        if not isinstance(event, yaml.NodeEvent):
+            continue
+        count += 1
+        if count > MAX_NODES:
+            fail(event, f"more than {MAX_NODES} YAML values: a mission is far smaller")
+        if isinstance(event, yaml.AliasEvent) and any(f[0] == event.anchor for f in frames):
+            fail(event, f"recursive alias '*{clip(event.anchor)}': it is used inside the "
+                 "value it names, which would be infinite")
+        if isinstance(event, yaml.CollectionStartEvent):
+            if len(frames) >= MAX_DEPTH:
+                fail(event, f"nesting deeper than {MAX_DEPTH} levels: a mission is far flatter")
+            frames.append([event.anchor, isinstance(event, yaml.MappingStartEvent), 0, True])
+        elif frames:
+            _advance(frames[-1], event.value if isinstance(event, yaml.ScalarEvent) else None)
+
+
+def _frame_part(frame: list[Any]) -> str | int:
+    """The path component of the value being read in an open collection (see _scan_events)."""
+    _, is_mapping, where, awaiting_key = frame
+    if not is_mapping:
+        return where
+    return "?" if awaiting_key or where is None else where  # "?": a key that is no string
+
+
+def _advance(frame: list[Any], scalar: str | None) -> None:
+    """A node of ``frame``'s collection is complete: move to the next index or key."""
+    if not frame[1]:
+        frame[2] += 1
+    elif frame[3]:  # that node was a key: its value comes next
+        frame[2], frame[3] = scalar, False
+    else:
+        frame[2], frame[3] = 0, True
+
+
+def to_data(root: yaml.Node, file: str) -> Document:
+    """Turn a composed YAML node tree into plain data, recording positions.
+
+    Raises
+    ------
+    MissionError
+        At the first value that is not plain data (see the module docstring).
+    """
+    values: dict[FieldPath, Mark] = {}
+    keys: dict[FieldPath, Mark] = {}
+    count = 0
+
+    def fail(node: yaml.Node, path: FieldPath, message: str) -> NoReturn:
+        m = node.start_mark
+        raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
+
+    def scalar(node: yaml.ScalarNode, path: FieldPath) -> Any:
+        text, tag = node.value, node.tag
+        if tag == _STR:
+            return text
+        if tag == _NULL:
+            return None
+        if tag == _BOOL and _BOOL_RE.fullmatch(text):
+            return text.lower() == "true"
+        if tag == _INT and _INT_RE.fullmatch(text):
+            if len(text.lstrip("+-")) > MAX_INT_DIGITS:
+                fail(node, path, f"an integer of {len(text.lstrip('+-'))} digits is out of any "
+                     "physical range")
+            return int(text)
+        if tag == _FLOAT and _FLOAT_RE.fullmatch(text):
+            low = text.lower()
+            return math.nan if low == ".nan" else float(low.replace(".inf", "inf"))
+        allowed = {_BOOL: "true or false", _INT: "a decimal integer"}.get(tag, "a decimal number")
+        fail(node, path, f"{clip(text)!r} is not a valid {_tag(tag)} value: write {allowed}")
+
+    def walk(node: yaml.Node, path: FieldPath, depth: int) -> Any:
+        nonlocal count
+        count += 1
+        if count > MAX_NODES:
+            fail(node, path, f"the document expands to more than {MAX_NODES} values "
+                 "(aliases repeated too often?); a mission is far smaller")
+        if depth > MAX_DEPTH:
+            fail(node, path, f"nesting deeper than {MAX_DEPTH} levels (aliases inside aliases?)")
+        values.setdefault(path, (node.start_mark.line + 1, node.start_mark.column + 1))
+        if isinstance(node, yaml.MappingNode):
+            if node.tag != "tag:yaml.org,2002:map":
+                fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain mappings, "
+                     "lists, strings, numbers, booleans and null")
+            out: dict[str, Any] = {}
+            for k, v in node.value:
+                if k.tag == "tag:yaml.org,2002:merge":
+                    fail(k, path, "merge keys ('<<') are not supported; write the keys out")
+                if not isinstance(k, yaml.ScalarNode) or k.tag != _STR:
+                    what = ("a list" if isinstance(k, yaml.SequenceNode)
+                            else "a mapping" if isinstance(k, yaml.MappingNode)
+                            else f"{_SCALAR_KINDS.get(k.tag, _tag(k.tag))} ({clip(k.value)!r})")
+                    fail(k, path, f"mapping keys must be plain strings (field names), not {what}")
+                name = k.value
+                if name in out:
+                    first = keys[path + (name,)]
+                    fail(k, path + (name,), f"duplicate key {clip(name)!r} (first given at line "
+                         f"{first[0]}): give each key once")
+                keys[path + (name,)] = (k.start_mark.line + 1, k.start_mark.column + 1)
+                out[name] = walk(v, path + (name,), depth + 1)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            if node.tag != "tag:yaml.org,2002:seq":
+                fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain lists, "
+                     "mappings, strings, numbers, booleans and null")
+            return [walk(item, path + (i,), depth + 1) for i, item in enumerate(node.value)]
+        if node.tag not in _CORE_SCALARS:
+            fail(node, path, f"YAML tag {_tag(node.tag)} is not allowed: only plain strings, "
+                 "numbers, booleans and null (quote the value if it is text)")
+        return scalar(node, path)
+
+    data = walk(root, (), 0)
+    return Document(data, SourceMap(file, values, keys))
+
+
+def position(raw: bytes, index: int) -> Mark:
+    """1-based line and column (in characters) of byte ``index`` of ``raw``."""
+    start = raw.rfind(b"\n", 0, index) + 1
+    return raw.count(b"\n", 0, index) + 1, len(raw[start:index].decode("utf-8", "replace")) + 1
+
+
+
+def _tag(tag: str) -> str:
+    """A YAML tag as written: ``!!python/object/apply:os.system``, ``!foo``."""
+    short = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+    return repr(clip(short, 60))
