@@ -78,3 +78,26 @@ def test_plugins_are_off_only_while_loading(monkeypatch, users):
     with pytest.raises(ValueError), _without_pydantic_plugins():
         raise ValueError
     assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
+
+
+def test_thruster_presets_name_the_units_of_their_layouts():
+    """``failed:`` is checked at load against the registry's unit names, without building
+    the layout: they must be the built layout's names, in its order."""
+    from odinc.spec.presets import THRUSTER_PRESETS
+
+    for name, preset in THRUSTER_PRESETS.items():
+        assert preset.layout().names == preset.unit_names, name
+
+
+def test_bulb_presets_build_the_kernels_bulbs():
+    """The schema's bulb presets are odinc.model.bulb's, by name and by geometry."""
+    import numpy as np
+
+    from odinc.model.bulb import BULB_PRESETS as KERNEL_BULBS
+    from odinc.spec.presets import BULB_PRESETS
+
+    assert tuple(BULB_PRESETS) == tuple(KERNEL_BULBS)
+    for name, preset in BULB_PRESETS.items():
+        a, b = preset.bulb(), KERNEL_BULBS[name]()
+        assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad), name
+        np.testing.assert_array_equal(a.nose_m, b.nose_m)

@@ -193,9 +193,14 @@ class SequenceLeg(_Leg):
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
-# The schema of the geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
-# length is a gap or a distance in metres, every angle in degrees; defaults come from the
-# paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
+# The geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
+# length is a gap or a distance in metres, every angle in degrees; the defaults come from
+# the paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
+_Gap = Annotated[float, StrictFloat(le=100.0, gt=0.0)]  # a standoff or spacing, m
+_Reach = Annotated[float, StrictFloat(0.0, 100.0)]  # ahead of the nose, or surged, m
+_Tilt = Annotated[float, StrictFloat(0.0, 60.0)]  # the camera's tilt at the bulb, degrees
+
+
 def _number_or(word: str, lo: float, hi: float) -> Callable[[Any], Any]:
     """A before-validator accepting ``word`` or a finite number in [lo, hi] (one clear error)."""
 
@@ -226,9 +231,9 @@ class FrontArcLeg(_SurveyLeg):
     """Fig. 5, Strategy One: down (or up) the front of the nose, surging out and back."""
 
     kind: Literal["front-arc"]
-    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
-    ahead_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
-    surge_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
+    standoff_m: _Gap = 0.43
+    ahead_m: _Reach = 0.5
+    surge_m: _Reach = 0.5
     direction: Literal["down", "up"] = "down"
     pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] | Literal["keep"] = "keep"
     duration_s: Duration | None = None
@@ -241,9 +246,9 @@ class PassLeg(_SurveyLeg):
     camera tilted at it (``top-pass`` and ``bottom-pass`` share every key)."""
 
     kind: Literal["top-pass", "bottom-pass"]
-    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
+    standoff_m: _Gap = 0.43
     azimuth_deg: Annotated[float, StrictFloat(-90.0, 90.0)] = 0.0
-    tilt_deg: Annotated[float, StrictFloat(0.0, 60.0)] | Literal["auto"] = 20.0
+    tilt_deg: _Tilt | Literal["auto"] = 20.0
     from_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
     to_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
     duration_s: Duration | None = None
@@ -263,10 +268,10 @@ class SideTransectsLeg(_SurveyLeg):
     """Fig. 6: up-and-down transects beside the bulb at stations along it."""
 
     kind: Literal["side-transects"]
-    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 1.0
+    standoff_m: _Gap = 1.0
     sides: Literal["both", "starboard", "port"] = "both"
     stations_m: list[Annotated[float, StrictFloat(0.0, 1000.0)]] | None = Field(default=None, min_length=1, max_length=200)
-    spacing_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] | None = None
+    spacing_m: _Gap | None = None
     first: Literal["down", "up"] = "down"
     pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] = 0.0
     transect_s: Duration | None = None
@@ -284,12 +289,12 @@ class BulbSurveyLeg(_SurveyLeg):
     """Fig. 8: a complete survey built from the legs above."""
 
     kind: Literal["bulb-survey"]
-    standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 0.43
-    side_standoff_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] = 1.0
-    tilt_deg: Annotated[float, StrictFloat(0.0, 60.0)] | Literal["auto"] = 20.0
-    ahead_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
-    surge_m: Annotated[float, StrictFloat(0.0, 100.0)] = 0.5
-    spacing_m: Annotated[float, StrictFloat(le=100.0, gt=0.0)] | None = None
+    standoff_m: _Gap = 0.43
+    side_standoff_m: _Gap = 1.0
+    tilt_deg: _Tilt | Literal["auto"] = 20.0
+    ahead_m: _Reach = 0.5
+    surge_m: _Reach = 0.5
+    spacing_m: _Gap | None = None
 
     _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
 

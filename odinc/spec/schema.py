@@ -14,7 +14,7 @@ descriptions are the text of ``odinc schema``.
 import difflib
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, Strict, field_validator, model_validator
@@ -52,6 +52,19 @@ _CameraOffset = Annotated[float, StrictFloat(-5.0, 5.0)]
 _FieldOfView = Annotated[float, StrictFloat(le=179.0, gt=0.0)]
 
 
+def _check_complete(section: StrictModel, key: str, fields: Sequence[str], presets: Iterable[str]) -> None:
+    """Refuse a ``key`` section that names no preset and leaves one of ``fields`` out."""
+    if getattr(section, "preset") is None:
+        missing = [k for k in fields if getattr(section, k) is None]
+        if missing:
+            raise PydanticCustomError(
+                f"{key}_incomplete",
+                "a {key} without 'preset' must give every field; missing: {missing} "
+                "(or start from a preset: preset: {presets})",
+                {"key": key, "missing": ", ".join(missing), "presets": " | ".join(presets)},
+            )
+
+
 # --- vehicle -----------------------------------------------------------------------------
 class VehicleSpec(StrictModel):
     """spec 3.1: a preset, optionally with fields overridden, or every field given."""
@@ -71,15 +84,7 @@ class VehicleSpec(StrictModel):
 
     @model_validator(mode="after")
     def _complete(self) -> "VehicleSpec":
-        if self.preset is None:
-            missing = [k for k in VEHICLE_FIELDS if getattr(self, k) is None]
-            if missing:
-                raise PydanticCustomError(
-                    "vehicle_incomplete",
-                    "a vehicle without 'preset' must give every field; missing: {missing} "
-                    "(or start from a preset: preset: {presets})",
-                    {"missing": ", ".join(missing), "presets": " | ".join(VEHICLE_PRESETS)},
-                )
+        _check_complete(self, "vehicle", VEHICLE_FIELDS, VEHICLE_PRESETS)
         return self
 
     def resolved(self) -> dict[str, Any]:
@@ -246,15 +251,7 @@ class BulbSpec(StrictModel):
 
     @model_validator(mode="after")
     def _complete(self) -> "BulbSpec":
-        if self.preset is None:
-            missing = [k for k in BULB_FIELDS if getattr(self, k) is None]
-            if missing:
-                raise PydanticCustomError(
-                    "bulb_incomplete",
-                    "a bulb without 'preset' must give every field; missing: {missing} "
-                    "(or start from a preset: preset: {presets})",
-                    {"missing": ", ".join(missing), "presets": " | ".join(BULB_PRESETS)},
-                )
+        _check_complete(self, "bulb", BULB_FIELDS, BULB_PRESETS)
         bulb = self.resolved()
         if bulb.nose_m[2] < bulb.radius_m:
             raise PydanticCustomError(
