@@ -17,7 +17,17 @@ from pydantic_core import ErrorDetails
 from odinc.errors import FieldPath, Problem
 from odinc.spec.legs import LEG_KINDS, LEG_MODELS
 from odinc.spec.quoting import show, yaml11_hint
-from odinc.spec.schema import BulbSpec, CameraSpec, CurveSpec, Discretise, Mission, Start, ThrusterUnit, ThrustersSpec, VehicleSpec
+from odinc.spec.schema import (
+    BulbSpec,
+    CameraSpec,
+    CurveSpec,
+    Discretise,
+    Mission,
+    Start,
+    ThrustersSpec,
+    ThrusterUnit,
+    VehicleSpec,
+)
 from odinc.spec.yaml12 import SourceMap
 
 
@@ -26,10 +36,7 @@ def _data_path(loc: tuple[str | int, ...], data: Any) -> FieldPath:
     out: list[str | int] = []
     node = data
     for part in loc:
-        if isinstance(node, dict) and part in node:
-            out.append(part)
-            node = node[part]
-        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+        if _has(node, part):
             out.append(part)
             node = node[part]
         elif isinstance(node, dict) and isinstance(part, str) and part in LEG_KINDS + ("function-after",):
@@ -40,6 +47,12 @@ def _data_path(loc: tuple[str | int, ...], data: Any) -> FieldPath:
             out.append(part)
             node = None
     return tuple(out)
+
+
+def _has(node: Any, part: str | int) -> bool:
+    """Whether ``node`` (a mapping or list of the data) has an item ``part``."""
+    return (isinstance(node, dict) and part in node
+            or isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node))
 
 
 def pydantic_problems(exc: ValidationError, data: Any, source: SourceMap) -> list[Problem]:

@@ -35,7 +35,12 @@ from odinc.spec.fields import (
     StrictModel,
 )
 from odinc.spec.legs import Leg, leg_duration_s
-from odinc.spec.presets import BULB_PRESETS, DEFAULT_THRUSTER_PRESET, THRUSTER_PRESETS, VEHICLE_PRESETS
+from odinc.spec.presets import (
+    BULB_PRESETS,
+    DEFAULT_THRUSTER_PRESET,
+    THRUSTER_PRESETS,
+    VEHICLE_PRESETS,
+)
 from odinc.spec.quoting import show
 
 if TYPE_CHECKING:
@@ -52,9 +57,10 @@ _CameraOffset = Annotated[float, StrictFloat(-5.0, 5.0)]
 _FieldOfView = Annotated[float, StrictFloat(le=179.0, gt=0.0)]
 
 
-def _check_complete(section: StrictModel, key: str, fields: Sequence[str], presets: Iterable[str]) -> None:
+def _check_complete(section: "VehicleSpec | BulbSpec", key: str, fields: Sequence[str],
+                    presets: Iterable[str]) -> None:
     """Refuse a ``key`` section that names no preset and leaves one of ``fields`` out."""
-    if getattr(section, "preset") is None:
+    if section.preset is None:
         missing = [k for k in fields if getattr(section, k) is None]
         if missing:
             raise PydanticCustomError(
