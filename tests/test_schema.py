@@ -101,3 +101,15 @@ def test_bulb_presets_build_the_kernels_bulbs():
         a, b = preset.bulb(), KERNEL_BULBS[name]()
         assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad), name
         np.testing.assert_array_equal(a.nose_m, b.nose_m)
+
+
+def test_the_leg_union_tags_every_leg_kind_with_its_model():
+    """LEG_MODELS (kinds for messages and hints) and the Leg union (what validates) agree."""
+    from typing import get_args
+
+    from odinc.spec.legs import LEG_MODELS, Leg
+
+    union, _discriminator = get_args(Leg)
+    tagged = {get_args(member)[1].tag: get_args(member)[0] for member in get_args(union)}
+    assert tagged == LEG_MODELS
+    assert list(tagged) == list(LEG_MODELS)

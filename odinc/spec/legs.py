@@ -299,10 +299,16 @@ class BulbSurveyLeg(_SurveyLeg):
     _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
 
 
-SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
-
-
-LEG_KINDS = ("translate", "rotate", "twist", "hold", "settle", "parallel", "sequence") + SURVEY_LEG_KINDS
+#: The model of each leg kind, in the order messages list them.
+LEG_MODELS: dict[str, type[_Leg]] = {
+    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
+    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
+    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
+    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
+}
+LEG_KINDS = tuple(LEG_MODELS)
+#: The geometric legs' kinds: expanded into motion legs before planning.
+SURVEY_LEG_KINDS = tuple(kind for kind, model in LEG_MODELS.items() if issubclass(model, _SurveyLeg))
 
 
 def _leg_kind(data: Any) -> str | None:
@@ -326,14 +332,6 @@ Leg = Annotated[
         custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
     ),
 ]
-
-#: The model of each leg kind (for "did you mean" hints on a leg's keys).
-LEG_MODELS: dict[str, type[_Leg]] = {
-    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
-    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
-    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
-    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
-}
 
 
 def auto_legs(legs: Sequence[_Leg], prefix: FieldPath = ("legs",)) -> Iterator[tuple[FieldPath, _Leg]]:
