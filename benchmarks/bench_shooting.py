@@ -28,7 +28,7 @@ from odinc.compiler.shooting import refine_schedule
 from odinc.model.kinematics import rotation_from_euler, rotation_log
 from odinc.sim.flight import Perturbation, fly, start_pose
 from odinc.sim.kernel import PiecewiseLinearControl, simulate
-from odinc.spec.schema import load_mission
+from odinc.spec.load import load_mission
 
 MISSIONS = [
     "missions/paper/example1-surge.yaml",

@@ -17,7 +17,9 @@ from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.spec.schema import Discretise, Start, StrictFloat, ThrustersSpec, _without_pydantic_plugins
+from odinc.spec.fields import StrictFloat
+from odinc.spec.load import _without_pydantic_plugins
+from odinc.spec.schema import Discretise, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 
@@ -76,3 +78,38 @@ def test_plugins_are_off_only_while_loading(monkeypatch, users):
     with pytest.raises(ValueError), _without_pydantic_plugins():
         raise ValueError
     assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
+
+
+def test_thruster_presets_name_the_units_of_their_layouts():
+    """``failed:`` is checked at load against the registry's unit names, without building
+    the layout: they must be the built layout's names, in its order."""
+    from odinc.spec.presets import THRUSTER_PRESETS
+
+    for name, preset in THRUSTER_PRESETS.items():
+        assert preset.layout().names == preset.unit_names, name
+
+
+def test_bulb_presets_build_the_kernels_bulbs():
+    """The schema's bulb presets are odinc.model.bulb's, by name and by geometry."""
+    import numpy as np
+
+    from odinc.model.bulb import BULB_PRESETS as KERNEL_BULBS
+    from odinc.spec.presets import BULB_PRESETS
+
+    assert tuple(BULB_PRESETS) == tuple(KERNEL_BULBS)
+    for name, preset in BULB_PRESETS.items():
+        a, b = preset.bulb(), KERNEL_BULBS[name]()
+        assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad), name
+        np.testing.assert_array_equal(a.nose_m, b.nose_m)
+
+
+def test_the_leg_union_tags_every_leg_kind_with_its_model():
+    """LEG_MODELS (kinds for messages and hints) and the Leg union (what validates) agree."""
+    from typing import get_args
+
+    from odinc.spec.legs import LEG_MODELS, Leg
+
+    union, _discriminator = get_args(Leg)
+    tagged = {get_args(member)[1].tag: get_args(member)[0] for member in get_args(union)}
+    assert tagged == LEG_MODELS
+    assert list(tagged) == list(LEG_MODELS)

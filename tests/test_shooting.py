@@ -31,7 +31,7 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
 )
 from odinc.sim.flight import fly
-from odinc.spec.schema import load_mission
+from odinc.spec.load import load_mission
 
 MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/*.yaml"))
 UM = 1e-6
