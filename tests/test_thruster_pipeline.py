@@ -25,19 +25,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from odinc.compiler.allocation import reach_constraints, sample_times
+from odinc.compiler.allocation import allocate_bounded, wrench_residual
+from odinc.compiler.feasibility import reach_constraints
+from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, sample_times
 from odinc.cli.app import app
 from odinc.errors import InfeasibleError, MissionError, format_path
 from odinc.spec.schema import ThrustersSpec, load_mission, parse_mission_text
 from odinc.compiler.pipeline import compile_mission, thruster_layout
-from odinc.model.thrusters import (
-    PROVISIONAL_DISK_DIAMETER_M,
-    SEAWATER_DENSITY_KG_M3,
-    ThrusterCurve,
-    allocate_bounded,
-    odin8_layout,
-    wrench_residual,
-)
+from odinc.model.thrusters import ThrusterCurve, odin8_layout
 
 runner = CliRunner()
 WRENCH_TOL = 1e-6  # N, and N·m for the moment rows

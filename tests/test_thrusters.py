@@ -11,25 +11,29 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from odinc.model.thrusters import (
-    PROVISIONAL_DISK_DIAMETER_M,
-    SEAWATER_DENSITY_KG_M3,
-    WRENCH_COMPONENTS,
-    ThrusterCurve,
-    ThrusterLayout,
-    actuator_disk_energy_j,
-    actuator_disk_power_w,
+from odinc.compiler.allocation import (
     allocate,
     allocate_bounded,
     allocate_pinv,
+    saturation,
+    unrealisable,
+    wrench_residual,
+)
+from odinc.compiler.thrust_schedule import (
+    PROVISIONAL_DISK_DIAMETER_M,
+    SEAWATER_DENSITY_KG_M3,
+    actuator_disk_energy_j,
+    actuator_disk_power_w,
+    thruster_usage,
+)
+from odinc.model.thrusters import (
+    WRENCH_COMPONENTS,
+    ThrusterCurve,
+    ThrusterLayout,
     lost_dofs,
     odin8_layout,
-    saturation,
-    thruster_usage,
     unreachable_wrenches,
-    unrealisable,
     voltages,
-    wrench_residual,
 )
 
 NEWTON = 1.0

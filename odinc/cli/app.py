@@ -682,7 +682,7 @@ def _infeasible_lines(exc: InfeasibleError) -> list[str]:
 
 def _saturation_lines(loaded, compiled) -> list[str]:
     """The saturation error of a compiled mission as stderr lines ([] when none)."""
-    from odinc.compiler.allocation import saturation_error
+    from odinc.compiler.feasibility import saturation_error
 
     exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
     if exc is None:
@@ -703,7 +703,7 @@ def _saturation_warnings(compiled) -> list[str]:
 def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
-    from odinc.compiler.allocation import chosen_duration_line, chosen_durations_json
+    from odinc.compiler.auto_duration import chosen_duration_line, chosen_durations_json
     from odinc.report.plan import layout_line
 
     typer.echo(f"{path}: thrusters: {layout_line(compiled)}")
@@ -728,7 +728,7 @@ def _thruster_summary(compiled) -> dict:
 
 
 def _thruster_summary_lines(summary: dict) -> list[str]:
-    from odinc.compiler.allocation import chosen_duration_line
+    from odinc.compiler.auto_duration import chosen_duration_line
     from odinc.report.plan import thruster_summary_text
 
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]

@@ -12,13 +12,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from odinc.compiler.allocation import (
-    ChosenDuration,
-    ThrustSchedule,
-    check_reachable,
-    resolve_auto_durations,
-    thrust_schedule,
-)
+from odinc.compiler.auto_duration import ChosenDuration, resolve_auto_durations
+from odinc.compiler.feasibility import check_reachable
+from odinc.compiler.thrust_schedule import ThrustSchedule, thrust_schedule
 from odinc.model.dynamics import VehicleModel
 from odinc.errors import MissionError, Problem
 from odinc.spec.schema import Mission, size_problem

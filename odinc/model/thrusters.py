@@ -1,24 +1,10 @@
-"""Thrusters: the thrust control matrix, allocation, voltage curves and saturation.
+"""Thrusters: the hardware. Voltage → thrust curves, the layout and its thrust control
+matrix T (σ = T ζ, the paper's Section 3.1; column (d, p × d), spec Section 3.2), T's rank
+and null space, the lost degrees of freedom, and the curves' inverse (voltages).
 
-ODIN has eight thrusters and six degrees of freedom, so the map from the thrust vector
-ζ (one entry per thruster, N) to the body wrench σ = (X, Y, Z, K, M, N) is a linear
-map σ = T ζ with a non-trivial null space (the paper, Section 3.1). The column of T for
-a thruster at body position p (m) pushing along the unit direction d is (d, p × d)
-(spec Section 3.2): the force it exerts and that force's moment about the CG.
-
-Allocation is the inverse problem: given the wrenches of a schedule, find thrusts.
-:func:`allocate_pinv` is the minimum-norm solution ζ = T⁺σ that ODIN computes on board;
-:func:`allocate_bounded` is the least-squares solution that stays within every
-thruster's thrust range. Thrusts become voltages through the inverse of each
-thruster's piecewise-linear voltage → thrust curve (:class:`ThrusterCurve`); a thrust
-outside its curve's range is *saturation* and is reported, never silently clipped
-(spec Section 5).
-
-Frames are those of :mod:`odinc.model.kinematics` (body x fore, y starboard, z down). Shapes:
-component axis first, sample axis last: wrenches ``(6, K)``, thrusts and voltages
-``(n, K)`` for n thrusters. Every function that takes a ``(6, K)`` wrench or an
-``(n, K)`` thrust also accepts a single ``(6,)`` / ``(n,)`` one and returns the same.
-Wrench norms and tolerances mix units: 1 N·m of moment weighs as 1 N of force.
+The solvers that turn wrenches into thrusts are in :mod:`odinc.compiler.allocation`.
+Frames are those of :mod:`odinc.model.kinematics`; wrenches ``(6, K)``, thrusts and
+voltages ``(n, K)``, a single ``(6,)`` / ``(n,)`` accepted and returned alike.
 """
 
 from __future__ import annotations
@@ -33,13 +19,6 @@ from odinc._numeric import readonly
 #: Names of the wrench components, in the order of σ (SNAME).
 WRENCH_COMPONENTS = ("X", "Y", "Z", "K", "M", "N")
 
-#: Density of sea water, kg/m³, for the actuator-disk energy proxy.
-SEAWATER_DENSITY_KG_M3 = 1025.0
-
-#: Propeller (actuator-disk) diameter, m. **Provisional**: ODIN's Tecnadyne thrusters'
-#: propeller size is not given by the paper; 0.1 m is a placeholder of the right class.
-PROVISIONAL_DISK_DIAMETER_M = 0.1
-
 #: ODIN's mounts (spec Section 3.2): radius from the CG in the body x-y plane, m.
 ODIN8_MOUNT_RADIUS_M = 0.40
 
@@ -47,11 +26,8 @@ ODIN8_MOUNT_RADIUS_M = 0.40
 # below this (dimensionless: T's entries are O(1) N/N and O(0.1–1) N·m/N).
 _RANGE_TOLERANCE = 1e-9
 
-# A thrust that a solver leaves this far outside its range (N) is rounding, and clipped.
-_CLIP_TOLERANCE_N = 1e-9
 
-
-def _as_columns(a, rows: int, name: str) -> tuple[np.ndarray, bool]:
+def as_columns(a, rows: int, name: str) -> tuple[np.ndarray, bool]:
     """Return ``a`` as a float ``(rows, K)`` array and whether it was a single ``(rows,)``."""
     arr = np.asarray(a, dtype=float)
     if arr.ndim == 1 and arr.shape[0] == rows:
@@ -61,7 +37,8 @@ def _as_columns(a, rows: int, name: str) -> tuple[np.ndarray, bool]:
     raise ValueError(f"{name}: expected shape ({rows},) or ({rows}, K), got {arr.shape}")
 
 
-def _restore(a: np.ndarray, single: bool) -> np.ndarray:
+def restore_columns(a: np.ndarray, single: bool) -> np.ndarray:
+    """Undo :func:`as_columns`: the single column of ``a`` when the input was one."""
     return a[:, 0] if single else a
 
 
@@ -182,8 +159,8 @@ class ThrusterCurve:
         (so the end voltage is commanded: ``voltage_max_v``/``voltage_min_v`` unless the
         curve is flat at its end, in which case the smallest-magnitude voltage giving the
         end thrust). Clipping here is only the voltage to command: whether the thrust
-        was achievable is reported by :meth:`saturated`, and by :func:`saturation` for a
-        whole schedule.
+        was achievable is reported by :meth:`saturated`, and by
+        :func:`odinc.compiler.allocation.saturation` for a whole schedule.
 
         Parameters
         ----------
@@ -235,12 +212,34 @@ class ThrusterCurve:
 # --------------------------------------------------------------------------------------
 
 
-def _factorise(matrix: np.ndarray):
-    """SVD facts of a (6, m) matrix: pseudo-inverse (m, 6), rank, null basis (m, m−r),
-    left-null basis (6, 6−r). The rank uses NumPy's ``matrix_rank`` threshold."""
+
+@dataclass(frozen=True, eq=False)
+class Factorisation:
+    """SVD facts of a (6, m) matrix (:func:`factorise`).
+
+    Attributes
+    ----------
+    pinv : (m, 6)
+        The pseudo-inverse.
+    rank : int
+        NumPy's ``matrix_rank`` threshold.
+    null_basis : (m, m − rank)
+        Orthonormal basis of the null space.
+    left_null_basis : (6, 6 − rank)
+        Orthonormal basis of the wrenches orthogonal to the range.
+    """
+
+    pinv: np.ndarray
+    rank: int
+    null_basis: np.ndarray
+    left_null_basis: np.ndarray
+
+
+def factorise(matrix: np.ndarray) -> Factorisation:
+    """The :class:`Factorisation` of a (6, m) matrix."""
     rows, m = matrix.shape
     if m == 0:
-        return np.zeros((0, rows)), 0, np.zeros((0, 0)), np.eye(rows)
+        return Factorisation(np.zeros((0, rows)), 0, np.zeros((0, 0)), np.eye(rows))
     u, s, vt = np.linalg.svd(matrix, full_matrices=True)
     threshold = s.max() * max(rows, m) * np.finfo(float).eps
     rank = int(np.sum(s > threshold))
@@ -248,7 +247,7 @@ def _factorise(matrix: np.ndarray):
     # Entries this small are the SVD's rounding noise on structural zeros (a vertical
     # thruster's share of a surge); zeroing them gives exactly 0 N instead of ±1e-33 N.
     pinv[np.abs(pinv) < 1e-13 * np.abs(pinv).max(initial=0.0)] = 0.0
-    return pinv, rank, vt[rank:].T, u[:, rank:]
+    return Factorisation(pinv, rank, vt[rank:].T, u[:, rank:])
 
 
 @dataclass(frozen=True, eq=False)
@@ -354,7 +353,7 @@ class ThrusterLayout:
     def rank(self) -> int:
         """Rank of the working thrusters' columns of T: how many independent wrench
         directions they produce (6 means fully actuated)."""
-        return _factorise(self.thrust_matrix[:, self.working])[1]
+        return factorise(self.thrust_matrix[:, self.working]).rank
 
     @property
     def null_space_dim(self) -> int:
@@ -367,7 +366,7 @@ class ThrusterLayout:
         working thrusters that change no wrench; rows of failed thrusters are zero."""
         working = self.working
         basis = np.zeros((self.count, self.null_space_dim))
-        basis[working] = _factorise(self.thrust_matrix[:, working])[2]
+        basis[working] = factorise(self.thrust_matrix[:, working]).null_basis
         return readonly(basis)
 
     def with_failed(self, names) -> ThrusterLayout:
@@ -421,7 +420,7 @@ def unreachable_wrenches(layout: ThrusterLayout) -> np.ndarray:
     (6, 6 − rank)
         Columns orthonormal in (N, N·m) coordinates; ``(6, 0)`` at full rank.
     """
-    return _factorise(layout.thrust_matrix[:, layout.working])[3]
+    return factorise(layout.thrust_matrix[:, layout.working]).left_null_basis
 
 
 def odin8_layout() -> ThrusterLayout:
@@ -468,226 +467,9 @@ def odin8_layout() -> ThrusterLayout:
     )
 
 
-# --------------------------------------------------------------------------------------
-# Allocation: wrench (6, K) → thrust (n, K)
-# --------------------------------------------------------------------------------------
-
-
-def allocate_pinv(layout: ThrusterLayout, wrench) -> np.ndarray:
-    """Minimum-norm allocation ζ = T_w⁺ σ over the working thrusters (spec Section 5).
-
-    T_w is T without the failed thrusters' columns; their thrusts are exactly 0. Where σ
-    is in range(T_w) this is the exact solution of T ζ = σ of least ‖ζ‖ (ζ orthogonal to
-    the null space), as ODIN computes on board; where it is not (a lost DOF), the
-    least-squares one. Thrust ranges are ignored: see :func:`saturation`.
-
-    Parameters
-    ----------
-    wrench : (6, K) or (6,)
-        σ = (X, Y, Z, K, M, N), N and N·m.
-
-    Returns
-    -------
-    (n, K) or (n,)
-        Thrusts, N.
-    """
-    sigma, single = _as_columns(wrench, 6, "wrench")
-    working = layout.working
-    pinv = _factorise(layout.thrust_matrix[:, working])[0]
-    thrust = np.zeros((layout.count, sigma.shape[1]))
-    thrust[working] = pinv @ sigma + 0.0  # + 0.0 turns −0.0 into 0.0 for the CSV files
-    return _restore(thrust, single)
-
-
-def allocate_bounded(layout: ThrusterLayout, wrench) -> np.ndarray:
-    """Least-squares allocation within every thruster's thrust range.
-
-    For each wrench σ this returns the ζ of least ‖ζ‖ among the minimisers of
-    ‖T ζ − σ‖ subject to ``thrust_min_n ≤ ζ ≤ thrust_max_n`` for the working thrusters
-    and ζ = 0 for the failed ones (spec Section 5, ``allocation: bounded``). So:
-
-    * where the pinv solution already lies within the ranges it is returned unchanged
-      (bit for bit): it minimises the residual over all ζ and has the least norm;
-    * where σ is achievable within the ranges, the result realises it exactly and is the
-      least-norm such thrust vector;
-    * otherwise the residual T ζ − σ is the smallest possible (1 N·m weighing as 1 N),
-      and :func:`wrench_residual` tells how much of σ is missing.
-
-    The result never leaves the ranges. Columns whose pinv solution leaves a range are
-    solved one by one (a small constrained least-squares problem each, not
-    vectorisable): a bounded-variable least-squares solve (``scipy.optimize.lsq_linear``,
-    BVLS) gives a minimiser ζ* and so the achievable wrench T ζ*; the least-norm thrust
-    vector with that wrench within the ranges is then a least-distance problem over the
-    null space, solved by Lawson & Hanson's NNLS reduction (*Solving Least Squares
-    Problems*, ch. 23). "Exactly" means to rounding: a solver's answer up to 1e-9 N
-    outside a range is clipped back. In a nearly degenerate layout (singular values of T
-    near 1e-10) NNLS can be less accurate than that; the thrusts then go from ζ* towards
-    its answer only as far as the ranges allow: the same wrench, a norm between the two.
-
-    Parameters
-    ----------
-    wrench : (6, K) or (6,)
-        N and N·m.
-
-    Returns
-    -------
-    (n, K) or (n,)
-        Thrusts, N, each within its curve's range.
-
-    Raises
-    ------
-    RuntimeError
-        If BVLS or NNLS reports failure (it names the sample).
-    """
-    sigma, single = _as_columns(wrench, 6, "wrench")
-    thrust = allocate_pinv(layout, sigma)
-    low, high = layout.thrust_min_n[:, None], layout.thrust_max_n[:, None]
-    outside = np.flatnonzero(np.any((thrust < low) | (thrust > high), axis=0))
-    if outside.size:
-        # A thruster whose range is the single point 0 N is as good as failed.
-        active = layout.working & (layout.thrust_max_n > layout.thrust_min_n)
-        matrix = layout.thrust_matrix[:, active]
-        low_a, high_a = layout.thrust_min_n[active], layout.thrust_max_n[active]
-        null = _factorise(matrix)[2]
-        for k in outside:
-            thrust[:, k] = 0.0
-            if matrix.shape[1]:
-                thrust[active, k] = _bounded_column(
-                    matrix, null, low_a, high_a, sigma[:, k], int(k)
-                )
-    return _restore(thrust, single)
-
-
-def _bounded_column(matrix, null, low, high, sigma, k) -> np.ndarray:
-    """Least-norm minimiser of ‖A ζ − σ‖ over low ≤ ζ ≤ high, for one wrench (m,)."""
-    from scipy.optimize import lsq_linear, nnls
-
-    # BVLS stops after m iterations by default, too few for some active-set paths.
-    result = lsq_linear(
-        matrix, sigma, bounds=(low, high), method="bvls", tol=1e-12, max_iter=100 * len(low)
-    )
-    if result.status <= 0:
-        raise RuntimeError(
-            f"bounded allocation of sample {k}: BVLS did not converge "
-            f"(status {result.status}: {result.message})"
-        )
-    best = np.clip(result.x, low, high)
-    d = null.shape[1]
-    if d == 0:
-        return best + 0.0
-    # All minimisers share the wrench A ζ* (the projection of σ onto the convex set of
-    # achievable wrenches is unique): they are ζ_r + N w, with ζ_r = ζ* − N Nᵀζ* the
-    # row-space part (computed without A⁺, which would amplify rounding by 1/s_min) and
-    # ‖ζ‖² = ‖ζ_r‖² + ‖w‖². So minimise ‖w‖ subject to low ≤ ζ_r + N w ≤ high: a
-    # least-distance problem G w ≥ h, reduced to NNLS (Lawson & Hanson, ch. 23).
-    coords = null.T @ best
-    row_part = best - null @ coords
-    # w = Nᵀζ* is feasible up to rounding; the slack keeps it so.
-    slack = 1e-12 * max(1.0, float(np.max(np.abs(np.concatenate([low, high])))))
-    g = np.concatenate([-null, null])
-    h = np.concatenate([row_part - high, low - row_part]) - slack
-    e = np.vstack([g.T, h[None, :]])
-    target = np.zeros(d + 1)
-    target[d] = 1.0
-    try:
-        u, _ = nnls(e, target, maxiter=50 * e.shape[1])
-    except RuntimeError as error:  # scipy raises when it runs out of iterations
-        raise RuntimeError(
-            f"bounded allocation of sample {k}: NNLS of the least-norm step failed: {error}"
-        ) from error
-    r = e @ u - target
-    if abs(r[d]) < 1e-12:
-        # NNLS finds the ranges infeasible around ζ*: rounding has emptied a feasible
-        # set that is, to rounding, the single point ζ*.
-        return best + 0.0
-    # NNLS's least-norm point: within the ranges up to rounding (clip it; the wrench
-    # moves by ‖A‖·1e-9 N at most), or, in a degenerate layout where NNLS is less
-    # accurate than that, go from ζ* towards it along the null space (the wrench stays
-    # A ζ*) as far as the ranges allow.
-    step = null @ (-r[:d] / r[d] - coords)
-    candidate = best + step
-    if np.all(candidate >= low - _CLIP_TOLERANCE_N) and np.all(
-        candidate <= high + _CLIP_TOLERANCE_N
-    ):
-        return np.clip(candidate, low, high) + 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(
-            step > 0,
-            (high + slack - best) / step,
-            np.where(step < 0, (low - slack - best) / step, 1.0),
-        )
-    t = float(np.clip(np.min(room, initial=1.0), 0.0, 1.0))
-    return np.clip(best + t * step, low, high) + 0.0
-
-
-def allocate(layout: ThrusterLayout, wrench, method: str = "pinv") -> np.ndarray:
-    """Allocate with the mission's method: ``"pinv"`` or ``"bounded"`` (spec 3.2).
-
-    Parameters
-    ----------
-    wrench : (6, K) or (6,)
-    method : {"pinv", "bounded"}
-
-    Returns
-    -------
-    (n, K) or (n,)
-        Thrusts, N.
-    """
-    if method == "pinv":
-        return allocate_pinv(layout, wrench)
-    if method == "bounded":
-        return allocate_bounded(layout, wrench)
-    raise ValueError(f"allocation method must be 'pinv' or 'bounded', got {method!r}")
-
-
-def wrench_residual(layout: ThrusterLayout, thrust_n, wrench) -> np.ndarray:
-    """T ζ − σ: what the thrusts produce minus what was asked, N and N·m.
-
-    Failed thrusters contribute nothing whatever their entry in ``thrust_n``.
-
-    Parameters
-    ----------
-    thrust_n : (n, K) or (n,)
-    wrench : (6, K) or (6,)
-
-    Returns
-    -------
-    (6, K) or (6,)
-    """
-    thrust, single = _as_columns(thrust_n, layout.count, "thrust_n")
-    sigma, _ = _as_columns(wrench, 6, "wrench")
-    produced = layout.thrust_matrix[:, layout.working] @ thrust[layout.working]
-    return _restore(produced - sigma, single)
-
-
-def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> np.ndarray:
-    """True for each wrench the working thrusters cannot produce at any thrust.
-
-    A wrench is unrealisable when its component outside range(T_w) — the residual of the
-    pinv allocation, equivalently its projection on :func:`unreachable_wrenches` —
-    exceeds ``tolerance_n`` in some component. Thrust ranges are not considered here
-    (that is saturation); the caller names the lost components with :func:`lost_dofs`.
-
-    Parameters
-    ----------
-    wrench : (6, K) or (6,)
-        N and N·m.
-    tolerance_n : float
-        Per component: N for X, Y, Z and N·m for K, M, N.
-
-    Returns
-    -------
-    (K,) bool, or a bool for a single wrench
-    """
-    sigma, single = _as_columns(wrench, 6, "wrench")
-    basis = unreachable_wrenches(layout)
-    missing = basis @ (basis.T @ sigma)
-    bad = np.any(np.abs(missing) > tolerance_n, axis=0)
-    return bool(bad[0]) if single else bad
-
 
 # --------------------------------------------------------------------------------------
-# Voltages, saturation, margins
+# Voltages: the curves' inverse
 # --------------------------------------------------------------------------------------
 
 
@@ -695,8 +477,9 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
     """Voltage commands through each thruster's inverse curve (spec Section 5).
 
     See :meth:`ThrusterCurve.voltage_from_thrust`: the dead band maps to 0 V, a thrust
-    beyond the range to the end voltage (report it with :func:`saturation`). A failed
-    thruster's thrust is 0, which gives its idle voltage.
+    beyond the range to the end voltage (report it with
+    :func:`odinc.compiler.allocation.saturation`). A failed thruster's thrust is 0, which
+    gives its idle voltage.
 
     Parameters
     ----------
@@ -708,7 +491,7 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
     (n, K) or (n,)
         V.
     """
-    thrust, single = _as_columns(thrust_n, layout.count, "thrust_n")
+    thrust, single = as_columns(thrust_n, layout.count, "thrust_n")
     out = np.empty_like(thrust)
     # One vectorised call per distinct curve object (odin8 shares one among all eight).
     groups: dict[int, tuple[ThrusterCurve, list[int]]] = {}
@@ -716,252 +499,4 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
         groups.setdefault(id(curve), (curve, []))[1].append(i)
     for curve, rows in groups.values():
         out[rows] = curve.voltage_from_thrust(thrust[rows])
-    return _restore(out, single)
-
-
-@dataclass(frozen=True, eq=False)
-class SaturationReport:
-    """Every (thruster, sample) where a requested thrust is outside its curve's range.
-
-    Entries are in chronological order (by sample, then thruster). All arrays have the
-    same length E (0 when nothing saturates).
-
-    Attributes
-    ----------
-    thruster_index : (E,) int
-    thruster_name : tuple of str, length E
-    sample_index : (E,) int
-        Column of the thrust array (the caller maps it to a time).
-    thrust_n : (E,)
-        Requested thrust, N.
-    thrust_min_n, thrust_max_n : (E,)
-        The range the thruster's curve can produce, N.
-    """
-
-    thruster_index: np.ndarray
-    thruster_name: tuple[str, ...]
-    sample_index: np.ndarray
-    thrust_n: np.ndarray
-    thrust_min_n: np.ndarray
-    thrust_max_n: np.ndarray
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "thruster_index", readonly(self.thruster_index, dtype=int))
-        object.__setattr__(self, "sample_index", readonly(self.sample_index, dtype=int))
-        for name in ("thrust_n", "thrust_min_n", "thrust_max_n"):
-            object.__setattr__(self, name, readonly(getattr(self, name)))
-        object.__setattr__(self, "thruster_name", tuple(self.thruster_name))
-        size = len(self.thruster_name)
-        for name in ("thruster_index", "sample_index", "thrust_n", "thrust_min_n", "thrust_max_n"):
-            if getattr(self, name).shape != (size,):
-                raise ValueError(
-                    f"saturation report: {name} must have shape ({size},), "
-                    f"got {getattr(self, name).shape}"
-                )
-
-    def __len__(self) -> int:
-        return len(self.thruster_name)
-
-
-def saturation(layout: ThrusterLayout, thrust_n) -> SaturationReport:
-    """List every thrust outside its curve's range (spec Section 5).
-
-    Failed thrusters are checked too: an allocation never gives them thrust, so an entry
-    for one means the thrusts did not come from this layout's allocation.
-
-    Parameters
-    ----------
-    thrust_n : (n, K) or (n,)
-        N; a single ``(n,)`` vector is sample 0.
-
-    Returns
-    -------
-    SaturationReport
-    """
-    thrust, _ = _as_columns(thrust_n, layout.count, "thrust_n")
-    low, high = layout.thrust_min_n, layout.thrust_max_n
-    mask = (thrust < low[:, None]) | (thrust > high[:, None])
-    sample, index = np.nonzero(mask.T)  # transposed: chronological order
-    return SaturationReport(
-        thruster_index=index,
-        thruster_name=tuple(layout.names[i] for i in index),
-        sample_index=sample,
-        thrust_n=thrust[index, sample],
-        thrust_min_n=low[index],
-        thrust_max_n=high[index],
-    )
-
-
-@dataclass(frozen=True, eq=False)
-class ThrusterUsage:
-    """How hard each thruster works over a schedule, and its voltage headroom.
-
-    Attributes
-    ----------
-    names : tuple of str, length n
-    peak_thrust_n : (n,)
-        max over samples of |ζ_i|, N (requested, so it may exceed the range).
-    peak_voltage_v : (n,)
-        The commanded voltage farthest from the idle voltage v0 = V(0 N), signed, V.
-    margin_v : (n,)
-        Distance of the commanded voltages from the nearer end of the curve's voltage
-        range, V: min(voltage_max_v − max_k V_ik, min_k V_ik − voltage_min_v) over the
-        branches the curve has (a branch exists when its end voltage differs from v0).
-        0 where a thruster was driven to a limit (saturated or exactly at it).
-    margin_fraction : (n,)
-        The same per branch as a fraction of that branch's range, (voltage_max_v −
-        max_k V_ik)/(voltage_max_v − v0) and (min_k V_ik − voltage_min_v)/(v0 −
-        voltage_min_v), the smaller of the two: 1 for an idle thruster, 0 at a limit.
-    """
-
-    names: tuple[str, ...]
-    peak_thrust_n: np.ndarray
-    peak_voltage_v: np.ndarray
-    margin_v: np.ndarray
-    margin_fraction: np.ndarray
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "names", tuple(self.names))
-        for name in ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"):
-            arr = readonly(getattr(self, name))
-            if arr.shape != (len(self.names),):
-                raise ValueError(
-                    f"thruster usage: {name} must have shape ({len(self.names)},), got {arr.shape}"
-                )
-            object.__setattr__(self, name, arr)
-
-
-def thruster_usage(layout: ThrusterLayout, thrust_n) -> ThrusterUsage:
-    """Peak thrust, peak voltage and voltage margin of every thruster over the samples.
-
-    Parameters
-    ----------
-    thrust_n : (n, K) or (n,)
-        N, K ≥ 1.
-
-    Returns
-    -------
-    ThrusterUsage
-    """
-    thrust, _ = _as_columns(thrust_n, layout.count, "thrust_n")
-    if thrust.shape[1] == 0:
-        raise ValueError("thruster usage: needs at least one sample, got K = 0")
-    volt = voltages(layout, thrust)
-    n = layout.count
-    peak_v = np.empty(n)
-    margin_v = np.empty(n)
-    fraction = np.empty(n)
-    for i, curve in enumerate(layout.curves):
-        idle = float(curve.voltage_from_thrust(0.0))
-        offset = volt[i] - idle
-        peak_v[i] = volt[i, int(np.argmax(np.abs(offset)))]
-        margins, fractions = [], []
-        if curve.voltage_max_v > idle:
-            top = max(float(np.max(volt[i])), idle)
-            margins.append(curve.voltage_max_v - top)
-            fractions.append((curve.voltage_max_v - top) / (curve.voltage_max_v - idle))
-        if curve.voltage_min_v < idle:
-            bottom = min(float(np.min(volt[i])), idle)
-            margins.append(bottom - curve.voltage_min_v)
-            fractions.append((bottom - curve.voltage_min_v) / (idle - curve.voltage_min_v))
-        margin_v[i] = min(margins) if margins else 0.0
-        fraction[i] = min(fractions) if fractions else 0.0
-    return ThrusterUsage(
-        names=layout.names,
-        peak_thrust_n=np.max(np.abs(thrust), axis=1),
-        peak_voltage_v=peak_v,
-        margin_v=margin_v,
-        margin_fraction=fraction,
-    )
-
-
-# --------------------------------------------------------------------------------------
-# Energy proxy
-# --------------------------------------------------------------------------------------
-
-
-def actuator_disk_power_w(
-    thrust_n,
-    disk_diameter_m: float = PROVISIONAL_DISK_DIAMETER_M,
-    water_density_kg_m3: float = SEAWATER_DENSITY_KG_M3,
-) -> np.ndarray:
-    """Ideal actuator-disk power of each thrust: P = |ζ|^{3/2} / √(2 ρ A), W.
-
-    Momentum theory of an ideal propeller at zero advance speed (bollard pull): a disk
-    of area A = π D²/4 producing thrust ζ in water of density ρ accelerates it to the
-    far-wake speed √(2|ζ|/(ρA)) and needs the induced power |ζ|^{3/2}/√(2ρA). It is a
-    lower bound on the shaft power (no blade, swirl or motor losses; the vehicle's own
-    speed ignored), same for forward and reverse thrust. The paper models no electrical
-    energy, so this is a proxy for comparing schedules, not a battery prediction.
-
-    Parameters
-    ----------
-    thrust_n : array_like, any shape
-        N.
-    disk_diameter_m : float
-        Propeller diameter D, m. Default :data:`PROVISIONAL_DISK_DIAMETER_M` (0.1 m,
-        provisional).
-    water_density_kg_m3 : float
-        ρ, default 1025 kg/m³ (sea water).
-
-    Returns
-    -------
-    ndarray, the shape of ``thrust_n``
-        W.
-    """
-    if not disk_diameter_m > 0.0:
-        raise ValueError(f"disk_diameter_m must be > 0 m, got {disk_diameter_m}")
-    if not water_density_kg_m3 > 0.0:
-        raise ValueError(f"water_density_kg_m3 must be > 0 kg/m³, got {water_density_kg_m3}")
-    area_m2 = np.pi * disk_diameter_m**2 / 4.0
-    return np.abs(np.asarray(thrust_n, dtype=float)) ** 1.5 / np.sqrt(
-        2.0 * water_density_kg_m3 * area_m2
-    )
-
-
-def actuator_disk_energy_j(
-    t_s,
-    thrust_n,
-    disk_diameter_m: float = PROVISIONAL_DISK_DIAMETER_M,
-    water_density_kg_m3: float = SEAWATER_DENSITY_KG_M3,
-) -> np.ndarray:
-    """Energy proxy per thruster: E_i = ∫ |ζ_i(t)|^{3/2} / √(2 ρ A) dt, J.
-
-    The integrand is :func:`actuator_disk_power_w` (ideal actuator-disk power at zero
-    advance speed, A = π D²/4); the integral is the trapezoid rule over the given
-    samples, E_i = Σ_k (t_{k+1} − t_k) (P_ik + P_i,k+1)/2. Since P is not linear in t
-    between samples of a linearly interpolated thrust, the estimate is only as good as
-    the sampling (exact for piecewise-constant thrust sampled at both ends of every
-    plateau).
-
-    Parameters
-    ----------
-    t_s : (K,)
-        Sample times, s, non-decreasing (a repeated time is a zero-length interval).
-    thrust_n : (n, K)
-        N.
-    disk_diameter_m, water_density_kg_m3 : float
-        See :func:`actuator_disk_power_w`; the default diameter is provisional.
-
-    Returns
-    -------
-    (n,)
-        J.
-    """
-    t = np.asarray(t_s, dtype=float)
-    thrust = np.asarray(thrust_n, dtype=float)
-    if t.ndim != 1 or thrust.ndim != 2 or thrust.shape[1] != t.shape[0]:
-        raise ValueError(
-            f"energy: expected t_s (K,) and thrust_n (n, K), got {t.shape} and {thrust.shape}"
-        )
-    if not np.all(np.isfinite(t)):
-        raise ValueError("energy: t_s must be finite")
-    dt = np.diff(t)
-    if np.any(dt < 0.0):
-        i = int(np.argmax(dt < 0.0))
-        raise ValueError(
-            f"energy: t_s must be non-decreasing, but t_s[{i}] = {t[i]} s is followed by "
-            f"t_s[{i + 1}] = {t[i + 1]} s"
-        )
-    power = actuator_disk_power_w(thrust, disk_diameter_m, water_density_kg_m3)
-    return np.sum(0.5 * (power[:, 1:] + power[:, :-1]) * dt, axis=1)
+    return restore_columns(out, single)

@@ -119,7 +119,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.auto_durations:  # duration_s: auto (issue #3)
-        from odinc.compiler.allocation import chosen_durations_json
+        from odinc.compiler.auto_duration import chosen_durations_json
 
         data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
     return data
@@ -148,7 +148,7 @@ def plan_view_text(view: dict, summary: str | None) -> str:
                      f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
                      f"{_pose_text(leg['end']):<45}  {leg['label']}")
     if view.get("auto_durations"):  # duration_s: auto (issue #3)
-        from odinc.compiler.allocation import chosen_duration_line
+        from odinc.compiler.auto_duration import chosen_duration_line
 
         lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
     if summary:
@@ -161,8 +161,9 @@ def thrusters_json(compiled: CompiledMission) -> dict:
     """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
     margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
     saturated thruster and sample; empty when none) and ``"auto_durations"``."""
-    from odinc.compiler.allocation import chosen_durations_json
-    from odinc.model.thrusters import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, lost_dofs
+    from odinc.compiler.auto_duration import chosen_durations_json
+    from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3
+    from odinc.model.thrusters import lost_dofs
 
     layout, th, spec = compiled.layout, compiled.thrusts, compiled.mission.thrusters
     usage = th.usage
@@ -216,7 +217,7 @@ def thrusters_json(compiled: CompiledMission) -> dict:
 
 def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
-    from odinc.compiler.allocation import chosen_durations_json
+    from odinc.compiler.auto_duration import chosen_durations_json
 
     layout, th = compiled.layout, compiled.thrusts
     return {

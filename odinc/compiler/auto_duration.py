@@ -1,0 +1,247 @@
+"""``duration_s: auto``: the shortest duration of a leg for which no thruster leaves
+(1 − margin) of its range (the paper's Remark 2), found by bisection on the leg's plateau
+wrenches (Eq. 15–18) and the mission's allocation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from odinc.compiler.allocation import REACH_TOLERANCE, allocate_bounded, allocate_pinv, unrealisable, wrench_residual
+from odinc.compiler.feasibility import lost_headline, lost_needs
+from odinc.compiler.planning import plan_leg, plan_mission
+from odinc.compiler.schedule import leg_plateaus
+from odinc.errors import InfeasibleError, Problem, format_path
+from odinc.model.dynamics import VehicleModel
+from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
+from odinc.spec.schema import MAX_DURATION_S, Mission, SequenceLeg, auto_legs
+
+#: ``duration_s: auto`` is searched to this relative precision, then rounded up to
+#: :data:`AUTO_DIGITS` significant digits (so 0.1 % above the shortest duration at most,
+#: and 0.99 of it always breaks the margin).
+AUTO_REL_TOL = 1e-4
+AUTO_DIGITS = 4
+
+
+@dataclass(frozen=True)
+class ChosenDuration:
+    """The duration chosen for a leg with ``duration_s: auto``.
+
+    Attributes
+    ----------
+    path : tuple
+        Field path of the leg (``("legs", 0)``).
+    label : str
+    duration_s : float
+    margin : float
+        ``thrusters.margin``: no thruster may exceed (1 − margin) of its range.
+    limited_by : {"thrusters", "speed"}
+        ``thrusters``: shorter would exceed the margin (0.99 of the duration does);
+        ``speed``: the leg is already at the fastest the schema allows (its minimum
+        duration, 10 m/s or 360°/s on average), with thrust to spare.
+    thruster : str
+        The thruster nearest its limit at that duration.
+    load : float
+        Its thrust as a fraction of its limit in that direction (≤ 1 − margin), for the
+        thrusts the criterion uses: pinv's, or under ``bounded`` the least-norm thrusts
+        within the shrunken ranges (the compiled bounded thrusts, least-norm within the
+        full ranges, may use more of the margin).
+    """
+
+    path: tuple
+    label: str
+    duration_s: float
+    margin: float
+    limited_by: str
+    thruster: str
+    load: float
+
+
+def with_durations(mission: Mission, durations: dict) -> Mission:
+    """A copy of ``mission`` with ``duration_s`` of the legs at the given field paths
+    replaced (top-level legs and members of ``sequence`` legs; ``auto`` is refused inside
+    ``parallel`` legs by the schema)."""
+
+    def rebuild(legs, prefix):
+        out = []
+        for i, leg in enumerate(legs):
+            path = prefix + (i,)
+            if path in durations:
+                leg = leg.model_copy(update={"duration_s": float(durations[path])})
+            elif isinstance(leg, SequenceLeg):
+                leg = leg.model_copy(update={"legs": rebuild(leg.legs, path + ("legs",))})
+            out.append(leg)
+        return out
+
+    return mission.model_copy(update={"legs": rebuild(mission.legs, ("legs",))})
+
+
+def _load(layout: ThrusterLayout, thrust: np.ndarray) -> tuple[float, int]:
+    """Largest thrust / limit in its direction over (n, P) thrusts, and its thruster."""
+    high = layout.thrust_max_n[:, None]
+    low = layout.thrust_min_n[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(thrust > 0, np.where(high > 0, thrust / high, np.inf), 0.0)
+        down = np.where(thrust < 0, np.where(low < 0, thrust / low, np.inf), 0.0)
+    load = np.maximum(up, down).max(axis=1, initial=0.0)
+    i = int(np.argmax(load))
+    return float(load[i]), i
+
+
+def _shrunk(layout: ThrusterLayout, margin: float) -> ThrusterLayout:
+    """The layout with every curve's thrust scaled by (1 − margin): the ranges ``auto``
+    keeps within."""
+    if margin == 0.0:
+        return layout
+    curves = {id(c): ThrusterCurve(c.voltage_v, c.thrust_n * (1.0 - margin)) for c in layout.curves}
+    return replace(layout, curves=tuple(curves[id(c)] for c in layout.curves))
+
+
+def _round_up(t: float, digits: int = AUTO_DIGITS) -> float:
+    """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413)."""
+    q = 10.0 ** (math.floor(math.log10(t)) - digits + 1)
+    return float(f"{math.ceil(t / q) * q:.{digits + 1}g}")
+
+
+def _bisect(fits, lo: float, hi: float) -> tuple[float, float]:
+    """Shrink [lo, hi] (``fits(lo)`` false, ``fits(hi)`` true, fits monotone) on log T
+    until hi ≤ lo·(1 + :data:`AUTO_REL_TOL`); returns the bracket."""
+    while hi > lo * (1.0 + AUTO_REL_TOL):
+        mid = math.sqrt(lo * hi)
+        if fits(mid):
+            hi = mid
+        else:
+            lo = mid
+    return lo, hi
+
+
+def resolve_auto_durations(mission: Mission, model: VehicleModel,
+                           layout: ThrusterLayout) -> tuple[Mission, tuple[ChosenDuration, ...]]:
+    """Replace every ``duration_s: auto`` by the shortest duration the thrusters allow.
+
+    For a translate, rotate or twist leg of duration T, the pose along it depends only on
+    u = t/T (it follows the flow through s(u)); its body velocity scales as 1/T and its
+    acceleration as 1/T², so every term of Eq. 15 but the restoring one scales as 1/T²:
+    σ(u) = σ_hold(u) + W(u)/T². The drive roots, and so the breakpoints in u, do not
+    depend on T, and each plateau is a + b/T². Its allocated thrusts are then monotone in
+    1/T² towards the hold's, and "every thruster within (1 − margin) of its range" holds
+    for every duration above the shortest one. So the shortest duration is found by
+    bisection (on log T, to :data:`AUTO_REL_TOL`) between the leg's
+    :meth:`~odinc.spec.schema._Leg.least_duration_s` and one day, and rounded up to
+    :data:`AUTO_DIGITS` significant digits. The bisection runs on a + b/T² fitted to the
+    plateaus at both ends of that range; the bracket it finds is then confirmed on the
+    planned leg (its rounded end fits, its lower end does not), and where it is not (the
+    plateaus do not follow the model) the bisection is repeated on the planned leg. The
+    ramps into and out of the leg interpolate between its plateaus and its neighbours',
+    so its plateaus decide.
+
+    The criterion is the mission's allocation: under ``pinv`` the minimum-norm thrusts
+    within (1 − margin)·[thrust_min_n, thrust_max_n]; under ``bounded`` thrusts within
+    those shrunken ranges realising every plateau. The start pose of every leg does not
+    depend on any duration (each leg ends at its flow's end pose), so all ``auto`` legs are
+    resolved from one plan.
+
+    Returns
+    -------
+    mission : Mission
+        The mission with numbers in place of ``auto`` (the same object without any).
+    chosen : tuple of ChosenDuration
+        In file order.
+
+    Raises
+    ------
+    odinc.errors.InfeasibleError
+        When the leg needs a degree of freedom the working thrusters lack, or when even a
+        day's duration needs more than (1 − margin) of a thruster's range (the hold wrench
+        alone does).
+    """
+    autos = list(auto_legs(mission.legs))
+    if not autos:
+        return mission, ()
+    guess = with_durations(mission, {path: leg.least_duration_s() for path, leg in autos})
+    starts = {leg.path: leg for leg in plan_mission(guess).legs}
+    box = _shrunk(layout, mission.thrusters.margin)
+    chosen = tuple(_shortest_duration(mission, model, layout, box, leg, starts[path])
+                   for path, leg in autos)
+    return with_durations(mission, {c.path: c.duration_s for c in chosen}), chosen
+
+
+def _shortest_duration(mission: Mission, model: VehicleModel, layout: ThrusterLayout,
+                       box: ThrusterLayout, leg, start) -> ChosenDuration:
+    """The ChosenDuration of one ``auto`` leg; ``start`` is its PlannedLeg in a plan of
+    the mission with any durations (only its path, index and start pose are used), ``box``
+    the layout shrunk by the margin (see :func:`resolve_auto_durations`)."""
+    margin, method = mission.thrusters.margin, mission.thrusters.allocation
+    path = start.path
+
+    def plateaus(duration_s: float) -> np.ndarray:
+        trial = leg.model_copy(update={"duration_s": float(duration_s)})
+        planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
+                           start.start_position_m, mission.profile)
+        return np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)
+
+    def thrusts(wrench: np.ndarray) -> np.ndarray:
+        return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+
+    def fits_wrench(wrench: np.ndarray) -> bool:
+        thrust = thrusts(wrench)
+        if method == "pinv":
+            return _load(layout, thrust)[0] <= 1.0 - margin + 1e-12
+        return not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+
+    def fits(duration_s: float) -> bool:
+        return fits_wrench(plateaus(duration_s))
+
+    lo, hi = leg.least_duration_s(), MAX_DURATION_S
+    ends = {lo: plateaus(lo), hi: plateaus(hi)}
+    for duration, wrench in ends.items():
+        if np.any(unrealisable(layout, wrench, REACH_TOLERANCE)):
+            raise InfeasibleError(f"{lost_headline(layout)}; duration_s: auto cannot help:",
+                                  [Problem(path, f"{start.label}: it needs {lost_needs(layout, wrench)} "
+                                           f"(at {duration:g} s, and at any duration)")])
+    if fits_wrench(ends[lo]):
+        duration, limited_by = lo, "speed"
+    elif not fits_wrench(ends[hi]):
+        load, i = _load(layout, thrusts(ends[hi]))
+        raise InfeasibleError(
+            f"duration_s: auto: no duration up to {MAX_DURATION_S:g} s keeps the thrusters "
+            f"within {1 - margin:.0%} of their ranges (thrusters.margin = {margin:g})",
+            [Problem(path + ("duration_s",), (
+                f"{start.label}: even at {hi:g} s, {layout.names[i]} needs {load:.1%} of its "
+                "range: the hold wrench at this pose alone is too much; lower "
+                "thrusters.margin or change the vehicle's trim"))])
+    else:
+        duration, limited_by = None, "thrusters"
+        if ends[lo].shape == ends[hi].shape:
+            # Plateaus are a + b/T² (see resolve_auto_durations): bisect on that model,
+            # an allocation per step instead of a planned leg, then confirm the bracket on
+            # the planned leg itself.
+            b = (ends[lo] - ends[hi]) / (lo**-2 - hi**-2)
+            a = ends[hi] - b / hi**2
+            below, above = _bisect(lambda x: fits_wrench(a + b / x**2), lo, hi)
+            if fits(_round_up(above)) and not fits(below):
+                duration = _round_up(above)
+        if duration is None:  # the model does not hold (a breakpoint came or went)
+            below, above = _bisect(fits, lo, hi)
+            duration = _round_up(above) if fits(_round_up(above)) else above
+    load, i = _load(layout, thrusts(plateaus(duration)))
+    return ChosenDuration(path, start.label, duration, margin, limited_by, layout.names[i], load)
+
+
+def chosen_durations_json(chosen) -> list[dict]:
+    """The ``auto`` durations for plan.json, ``odinc plan`` and the compile summary."""
+    return [{"field": format_path(c.path + ("duration_s",)), "label": c.label,
+             "duration_s": c.duration_s, "margin": c.margin, "limited_by": c.limited_by,
+             "thruster": c.thruster, "load": round(c.load, 6)} for c in chosen]
+
+
+def chosen_duration_line(entry: dict) -> str:
+    """One line of :func:`chosen_durations_json`'s output:
+    ``legs[0].duration_s: auto = 9.382 s (surge (legs[0])): H2 at 90.0 % of its range, ...``"""
+    load = f"{entry['thruster']} at {entry['load']:.1%} of its range"
+    why = (f"{load} (thrusters.margin {entry['margin']:g})" if entry["limited_by"] == "thrusters"
+           else f"the fastest the schema allows for this leg; {load}")
+    return f"{entry['field']}: auto = {entry['duration_s']:g} s ({entry['label']}): {why}"

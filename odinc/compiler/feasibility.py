@@ -1,0 +1,188 @@
+"""Feasibility of a compiled schedule on the vehicle's thrusters (spec 5): the wrenches the
+working thrusters cannot produce at all (lost degrees of freedom) and the thrusts that
+leave their ranges (saturation), as errors located at the legs that ask for them.
+
+Two facts make the checks exact on the knots alone. Between knots the wrench is linear
+in time; ``pinv`` thrust is linear in the wrench and the thrust ranges are intervals, so a
+sample between two knots within range is within range; the wrenches ``bounded`` can
+realise form a convex set, so the same holds for it. And the unreachable part of a
+wrench is linear in it, so the plateaus bound it for every sample.
+
+Errors are :class:`~odinc.errors.InfeasibleError` (exit code 1) whose details are Problems
+at the legs' field paths.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from odinc.compiler.allocation import REACH_TOLERANCE, unrealisable
+from odinc.compiler.planning import Plan
+from odinc.compiler.schedule import Schedule
+from odinc.compiler.thrust_schedule import ThrustSchedule
+from odinc.errors import InfeasibleError, Problem
+from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout, lost_dofs, unreachable_wrenches
+
+_DOF_NAMES = dict(zip(WRENCH_COMPONENTS, ("surge", "sway", "heave", "roll", "pitch", "yaw")))
+_DOF_UNITS = dict(zip(WRENCH_COMPONENTS, ("N", "N", "N", "N·m", "N·m", "N·m")))
+
+
+def reach_constraints(layout: ThrusterLayout) -> list[str]:
+    """The linear constraints every wrench of the working thrusters obeys, as text.
+
+    The rows of the reduced row echelon form of Bᵀ (B from
+    :func:`odinc.model.thrusters.unreachable_wrenches`), each solved for its first component:
+    ``["X = Y"]`` for ``odin8`` with H1 and H3 failed, ``["Z = 0", "K = 0", "M = 0"]`` with
+    the four vertical thrusters failed. Empty at full rank.
+    """
+    rows = unreachable_wrenches(layout).T.copy()  # (c, 6)
+    pivot_row = 0
+    pivots = []
+    for col in range(6):
+        if pivot_row == rows.shape[0]:
+            break
+        best = pivot_row + int(np.argmax(np.abs(rows[pivot_row:, col])))
+        if abs(rows[best, col]) < 1e-9:
+            continue
+        rows[[pivot_row, best]] = rows[[best, pivot_row]]
+        rows[pivot_row] /= rows[pivot_row, col]
+        for r in range(rows.shape[0]):
+            if r != pivot_row:
+                rows[r] -= rows[r, col] * rows[pivot_row]
+        pivots.append(col)
+        pivot_row += 1
+    out = []
+    for r, col in enumerate(pivots):
+        terms = []
+        for k in range(6):
+            c = -rows[r, k]
+            if k == col or abs(c) < 1e-9:
+                continue
+            size = "" if abs(abs(c) - 1.0) < 1e-9 else f"{abs(c):.3g} "
+            terms.append(("− " if c < 0 else "+ ") + size + WRENCH_COMPONENTS[k])
+        right = " ".join(terms).removeprefix("+ ") if terms else "0"
+        if right.startswith("− "):
+            right = "−" + right[2:]
+        out.append(f"{WRENCH_COMPONENTS[col]} = {right}")
+    return out
+
+
+def lost_headline(layout: ThrusterLayout) -> str:
+    lost = lost_dofs(layout)
+    failed = [n for n, f in zip(layout.names, layout.failed) if f]
+    who = (f"with {', '.join(failed)} failed, the working thrusters" if failed
+           else "the thrusters")
+    dofs = ", ".join(f"{k} ({_DOF_NAMES[k]})" for k in lost)
+    return (f"thrusters: {who} have rank {layout.rank} of 6 and cannot produce {dofs} on their "
+            f"own: every wrench they make has {', '.join(reach_constraints(layout))}")
+
+
+def lost_needs(layout: ThrusterLayout, wrench: np.ndarray) -> str:
+    """``X up to 9.98 N, Y up to 0.3 N``: the lost components of (6, P) wrenches."""
+    parts = []
+    for k, name in enumerate(WRENCH_COMPONENTS):
+        if name in lost_dofs(layout):
+            peak = float(np.max(np.abs(wrench[k])))
+            if peak > REACH_TOLERANCE:
+                parts.append(f"{name} up to {peak:.3g} {_DOF_UNITS[name]}")
+    return ", ".join(parts)
+
+
+def check_reachable(layout: ThrusterLayout, plan: Plan, schedule: Schedule) -> None:
+    """Refuse a schedule some of whose wrenches the working thrusters cannot produce.
+
+    A plateau is unreachable when its component outside range(T_w) exceeds
+    :data:`REACH_TOLERANCE` (:func:`odinc.compiler.allocation.unrealisable`); the ramps and samples
+    are convex combinations of plateaus and zero, so the plateaus decide. Thrust ranges are
+    not considered here (that is saturation).
+
+    Raises
+    ------
+    odinc.errors.InfeasibleError
+        Naming the lost degrees of freedom, the constraint every producible wrench obeys,
+        and one detail per leg that needs more: its field path, label, the schedule times of
+        its unreachable plateaus and the lost components it needs.
+    """
+    if layout.rank == 6 or not schedule.plateaus:
+        return
+    wrench = np.stack([p.wrench for p in schedule.plateaus], axis=1)
+    bad = unrealisable(layout, wrench, REACH_TOLERANCE)
+    if not np.any(bad):
+        return
+    spans = schedule.plateau_times_s
+    details = []
+    legs = [p.leg_index for p in schedule.plateaus]
+    for index in sorted({legs[i] for i in np.flatnonzero(bad)}):
+        mine = np.flatnonzero(bad & (np.array(legs) == index))
+        leg = plan.legs[index]
+        details.append(Problem(leg.path, (
+            f"{leg.label}: at t = {spans[mine[0], 0]:.2f}–{spans[mine[-1], 1]:.2f} s it needs "
+            f"{lost_needs(layout, wrench[:, mine])}")))
+    count = len(details)
+    raise InfeasibleError(f"{lost_headline(layout)}; {count} leg{'s' if count > 1 else ''} "
+                          f"need{'' if count > 1 else 's'} more:", details)
+
+
+# --------------------------------------------------------------------------------------
+# Saturation
+# --------------------------------------------------------------------------------------
+
+
+def _leg_at(plan: Plan, schedule: Schedule, t_s: np.ndarray) -> np.ndarray:
+    """Index into ``plan.legs`` of the leg commanding each schedule time: the plateau held
+    there or being ramped into (the final ramp belongs to the last plateau), (N,) int."""
+    starts = schedule.plateau_times_s[:, 0] - schedule.ramp_s
+    i = np.clip(np.searchsorted(starts, t_s, side="right") - 1, 0, len(schedule.plateaus) - 1)
+    return np.array([schedule.plateaus[k].leg_index for k in i], dtype=int)
+
+
+def saturation_error(thrusts: ThrustSchedule, plan: Plan, schedule: Schedule) -> InfeasibleError | None:
+    """The error ``compile`` raises when thrusters saturate, or None when none does.
+
+    One detail per thruster and run of consecutive saturated samples: the time span, the
+    number of samples, the first and the peak requested thrust (peak: farthest outside the
+    range) with their times, the range the curve can produce, and the leg(s) commanding
+    those times (the Problem is at the field path of the peak's leg).
+    """
+    report = thrusts.saturation
+    if not len(report):
+        return None
+    t = thrusts.t_s
+    legs = _leg_at(plan, schedule, t)
+    runs = []
+    for i in np.unique(report.thruster_index):
+        sel = np.flatnonzero(report.thruster_index == i)
+        samples = report.sample_index[sel]
+        cuts = np.flatnonzero(np.diff(samples) > 1) + 1
+        for chunk in np.split(np.arange(sel.size), cuts):
+            entries = sel[chunk]
+            runs.append((float(t[report.sample_index[entries[0]]]), int(i), entries))
+    runs.sort(key=lambda r: (r[0], r[1]))
+    details = []
+    for _, i, entries in runs:
+        k = report.sample_index[entries]
+        requested = report.thrust_n[entries]
+        low, high = float(report.thrust_min_n[entries[0]]), float(report.thrust_max_n[entries[0]])
+        excess = np.maximum(requested - high, low - requested)
+        peak = int(np.argmax(excess))
+        where = [plan.legs[j] for j in dict.fromkeys(legs[k].tolist())]
+        leg = plan.legs[legs[k[peak]]]
+        when = (f"t = {t[k[0]]:.2f} s" if k.size == 1
+                else f"t = {t[k[0]]:.2f}–{t[k[-1]]:.2f} s ({k.size} samples)")
+        details.append(Problem(leg.path, (
+            f"{report.thruster_name[entries[0]]} saturates at {when} in "
+            f"{', '.join(x.label for x in where)}: requested {requested[0]:.1f} N at "
+            f"{t[k[0]]:.2f} s, peak {requested[peak]:.1f} N at {t[k[peak]]:.2f} s; "
+            f"available {low:g} to {high:g} N")))
+    names = list(dict.fromkeys(report.thruster_name))
+    samples = np.unique(report.sample_index).size
+    what = ("leave their thrust ranges" if thrusts.method == "pinv"
+            else "cannot realise the wrench within their thrust ranges (requested: the "
+                 "minimum-norm thrusts it needs)")
+    return InfeasibleError(
+        f"saturation: {len(names)} thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) "
+        f"{what} at {samples} of {t.size} samples under '{thrusts.method}' allocation; nothing "
+        "written: make the legs below longer (or give them duration_s: auto), or pass "
+        "--allow-saturation to write the outputs with the saturated samples marked",
+        details,
+    )

@@ -1,0 +1,366 @@
+"""The thrust schedule (spec 5): the upload schedule's wrench at every knot and every
+1/``sample_rate_hz``, allocated to the thrusters (Algorithm 1 steps 7–8, done at the desk),
+with voltages, saturation, peaks, voltage margins and the actuator-disk energy proxy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from odinc._numeric import SAME_INSTANT_S, readonly
+from odinc.compiler.allocation import (
+    REACH_TOLERANCE,
+    SaturationReport,
+    allocate,
+    allocate_pinv,
+    saturation,
+    wrench_residual,
+)
+from odinc.compiler.schedule import Schedule
+from odinc.model.thrusters import ThrusterLayout, as_columns, voltages
+
+#: Density of sea water, kg/m³, for the actuator-disk energy proxy.
+SEAWATER_DENSITY_KG_M3 = 1025.0
+
+#: Propeller (actuator-disk) diameter, m. **Provisional**: ODIN's Tecnadyne thrusters'
+#: propeller size is not given by the paper; 0.1 m is a placeholder of the right class.
+PROVISIONAL_DISK_DIAMETER_M = 0.1
+
+
+def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
+                      tol_s: float = SAME_INSTANT_S) -> np.ndarray:
+    """The times of ``grid_s`` farther than ``tol_s`` from every time of ``events_s``.
+
+    A regular sample that close to an event (a knot, a leg end) is that event: the caller
+    keeps the event's exact time in its place.
+
+    Parameters
+    ----------
+    grid_s : (G,)
+    events_s : (E,)
+        Sorted, E ≥ 2.
+
+    Returns
+    -------
+    (G',)
+    """
+    i = np.clip(np.searchsorted(events_s, grid_s), 1, events_s.size - 1)
+    gap = np.minimum(np.abs(grid_s - events_s[i - 1]), np.abs(events_s[i] - grid_s))
+    return grid_s[gap > tol_s]
+
+
+def sample_times(schedule: Schedule, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """The times at which the thrusters are computed: every knot and every k / rate.
+
+    Spec 5: "at every knot and every sample (1/sample_rate_hz)". The samples are
+    k / ``rate_hz`` for k = 0, 1, … up to the schedule's duration; a sample within
+    :data:`~odinc._numeric.SAME_INSTANT_S` of a knot is that knot (one row, the knot's time).
+
+    Parameters
+    ----------
+    rate_hz : float
+        ``discretise.sample_rate_hz``, > 0.
+
+    Returns
+    -------
+    t_s : (S,)
+        Strictly increasing, from 0 to the schedule's duration.
+    is_knot : (S,) bool
+        True where the time is a knot of the schedule.
+    """
+    knots = np.asarray(schedule.t_s, dtype=float)
+    count = math.floor(schedule.duration_s * rate_hz + 1e-9) + 1
+    samples = off_event_samples(np.arange(count) / rate_hz, knots)
+    t = np.concatenate([knots, samples])
+    is_knot = np.concatenate([np.ones(knots.size, bool), np.zeros(samples.size, bool)])
+    order = np.argsort(t, kind="stable")
+    return t[order], is_knot[order]
+
+
+@dataclass(frozen=True, eq=False)
+class ThrustSchedule:
+    """Thrusts and voltages of every thruster at the knots and samples of a schedule.
+
+    Attributes
+    ----------
+    names : tuple of str, length n
+        Thruster names, in the order of the rows below.
+    method : {"pinv", "bounded"}
+        The allocation used.
+    t_s : (S,)
+        Schedule times, s: the knots and every 1/``sample_rate_hz`` (:func:`sample_times`).
+    is_knot : (S,) bool
+    wrench : (6, S)
+        The schedule's wrench there (linear between knots), N and N·m, body frame.
+    thrust_n : (n, S)
+        The allocated thrusts, N. Under ``pinv`` these are what ODIN commands and may lie
+        outside a curve's range (saturation); under ``bounded`` they never do.
+    voltage_v : (n, S)
+        The voltage commands through each curve's inverse, V (the dead band gives 0 V;
+        a thrust beyond the range gives the end voltage).
+    saturation : odinc.compiler.allocation.SaturationReport
+        Every (thruster, sample) outside its range; ``sample_index`` indexes ``t_s``.
+        Under ``bounded``: the samples whose wrench no thrusts within the ranges realise,
+        with the minimum-norm (pinv) thrusts they would need.
+    usage : ThrusterUsage
+        Peak thrust, peak voltage and voltage margin of each thruster.
+    energy_j : (n,)
+        Actuator-disk energy proxy of each thruster over the schedule, J
+        (:func:`actuator_disk_energy_j`).
+    """
+
+    names: tuple
+    method: str
+    t_s: np.ndarray
+    is_knot: np.ndarray
+    wrench: np.ndarray
+    thrust_n: np.ndarray
+    voltage_v: np.ndarray
+    saturation: SaturationReport
+    usage: ThrusterUsage
+    energy_j: np.ndarray
+
+    def __post_init__(self) -> None:
+        n, s = len(self.names), np.shape(self.t_s)[0]
+        for name, shape, dtype in (("t_s", (s,), float), ("is_knot", (s,), bool),
+                                   ("wrench", (6, s), float), ("thrust_n", (n, s), float),
+                                   ("voltage_v", (n, s), float), ("energy_j", (n,), float)):
+            arr = readonly(getattr(self, name), dtype)
+            if arr.shape != shape:
+                raise ValueError(f"thrust schedule: {name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "names", tuple(self.names))
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """(S,) bool: True at the samples where some thruster saturates."""
+        mask = np.zeros(self.t_s.size, dtype=bool)
+        mask[self.saturation.sample_index] = True
+        return mask
+
+    @property
+    def energy_total_j(self) -> float:
+        """Σ of :attr:`energy_j`, J."""
+        return float(np.sum(self.energy_j))
+
+
+def thrust_schedule(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
+                    method: str = "pinv") -> ThrustSchedule:
+    """Allocate a schedule to the thrusters at its knots and samples (spec 5).
+
+    Pure and vectorised over the samples (``bounded`` solves a small problem per sample
+    whose minimum-norm thrusts leave a range).
+
+    Parameters
+    ----------
+    layout : ThrusterLayout
+        With its failed thrusters (they get exactly 0 N).
+    schedule : Schedule
+    rate_hz : float
+        ``discretise.sample_rate_hz``.
+    method : {"pinv", "bounded"}
+
+    Returns
+    -------
+    ThrustSchedule
+    """
+    t, is_knot = sample_times(schedule, rate_hz)
+    wrench = schedule.at(t)
+    thrust = allocate(layout, wrench, method)
+    if method == "pinv":
+        report = saturation(layout, thrust)
+    else:
+        report = _bounded_shortfall(layout, wrench, thrust)
+    return ThrustSchedule(
+        names=layout.names, method=method, t_s=t, is_knot=is_knot, wrench=wrench,
+        thrust_n=thrust, voltage_v=voltages(layout, thrust), saturation=report,
+        usage=thruster_usage(layout, thrust), energy_j=actuator_disk_energy_j(t, thrust),
+    )
+
+
+def _bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.ndarray):
+    """Saturation under ``bounded``: the samples whose wrench the bounded thrusts miss by
+    more than :data:`REACH_TOLERANCE`, listed with the minimum-norm thrusts that would
+    realise it (at least one of them is outside its range, or bounded would have hit)."""
+    miss = np.abs(wrench_residual(layout, thrust, wrench)) > REACH_TOLERANCE
+    short = np.flatnonzero(np.any(miss, axis=0))
+    requested = saturation(layout, allocate_pinv(layout, wrench[:, short]))
+    return replace(requested, sample_index=short[requested.sample_index])
+
+
+@dataclass(frozen=True, eq=False)
+class ThrusterUsage:
+    """How hard each thruster works over a schedule, and its voltage headroom.
+
+    Attributes
+    ----------
+    names : tuple of str, length n
+    peak_thrust_n : (n,)
+        max over samples of |ζ_i|, N (requested, so it may exceed the range).
+    peak_voltage_v : (n,)
+        The commanded voltage farthest from the idle voltage v0 = V(0 N), signed, V.
+    margin_v : (n,)
+        Distance of the commanded voltages from the nearer end of the curve's voltage
+        range, V: min(voltage_max_v − max_k V_ik, min_k V_ik − voltage_min_v) over the
+        branches the curve has (a branch exists when its end voltage differs from v0).
+        0 where a thruster was driven to a limit (saturated or exactly at it).
+    margin_fraction : (n,)
+        The same per branch as a fraction of that branch's range, (voltage_max_v −
+        max_k V_ik)/(voltage_max_v − v0) and (min_k V_ik − voltage_min_v)/(v0 −
+        voltage_min_v), the smaller of the two: 1 for an idle thruster, 0 at a limit.
+    """
+
+    names: tuple[str, ...]
+    peak_thrust_n: np.ndarray
+    peak_voltage_v: np.ndarray
+    margin_v: np.ndarray
+    margin_fraction: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "names", tuple(self.names))
+        for name in ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"):
+            arr = readonly(getattr(self, name))
+            if arr.shape != (len(self.names),):
+                raise ValueError(
+                    f"thruster usage: {name} must have shape ({len(self.names)},), got {arr.shape}"
+                )
+            object.__setattr__(self, name, arr)
+
+
+def thruster_usage(layout: ThrusterLayout, thrust_n) -> ThrusterUsage:
+    """Peak thrust, peak voltage and voltage margin of every thruster over the samples.
+
+    Parameters
+    ----------
+    thrust_n : (n, K) or (n,)
+        N, K ≥ 1.
+
+    Returns
+    -------
+    ThrusterUsage
+    """
+    thrust, _ = as_columns(thrust_n, layout.count, "thrust_n")
+    if thrust.shape[1] == 0:
+        raise ValueError("thruster usage: needs at least one sample, got K = 0")
+    volt = voltages(layout, thrust)
+    n = layout.count
+    peak_v = np.empty(n)
+    margin_v = np.empty(n)
+    fraction = np.empty(n)
+    for i, curve in enumerate(layout.curves):
+        idle = float(curve.voltage_from_thrust(0.0))
+        offset = volt[i] - idle
+        peak_v[i] = volt[i, int(np.argmax(np.abs(offset)))]
+        margins, fractions = [], []
+        if curve.voltage_max_v > idle:
+            top = max(float(np.max(volt[i])), idle)
+            margins.append(curve.voltage_max_v - top)
+            fractions.append((curve.voltage_max_v - top) / (curve.voltage_max_v - idle))
+        if curve.voltage_min_v < idle:
+            bottom = min(float(np.min(volt[i])), idle)
+            margins.append(bottom - curve.voltage_min_v)
+            fractions.append((bottom - curve.voltage_min_v) / (idle - curve.voltage_min_v))
+        margin_v[i] = min(margins) if margins else 0.0
+        fraction[i] = min(fractions) if fractions else 0.0
+    return ThrusterUsage(
+        names=layout.names,
+        peak_thrust_n=np.max(np.abs(thrust), axis=1),
+        peak_voltage_v=peak_v,
+        margin_v=margin_v,
+        margin_fraction=fraction,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Energy proxy
+# --------------------------------------------------------------------------------------
+
+
+def actuator_disk_power_w(
+    thrust_n,
+    disk_diameter_m: float = PROVISIONAL_DISK_DIAMETER_M,
+    water_density_kg_m3: float = SEAWATER_DENSITY_KG_M3,
+) -> np.ndarray:
+    """Ideal actuator-disk power of each thrust: P = |ζ|^{3/2} / √(2 ρ A), W.
+
+    Momentum theory of an ideal propeller at zero advance speed (bollard pull): a disk
+    of area A = π D²/4 producing thrust ζ in water of density ρ accelerates it to the
+    far-wake speed √(2|ζ|/(ρA)) and needs the induced power |ζ|^{3/2}/√(2ρA). It is a
+    lower bound on the shaft power (no blade, swirl or motor losses; the vehicle's own
+    speed ignored), same for forward and reverse thrust. The paper models no electrical
+    energy, so this is a proxy for comparing schedules, not a battery prediction.
+
+    Parameters
+    ----------
+    thrust_n : array_like, any shape
+        N.
+    disk_diameter_m : float
+        Propeller diameter D, m. Default :data:`PROVISIONAL_DISK_DIAMETER_M` (0.1 m,
+        provisional).
+    water_density_kg_m3 : float
+        ρ, default 1025 kg/m³ (sea water).
+
+    Returns
+    -------
+    ndarray, the shape of ``thrust_n``
+        W.
+    """
+    if not disk_diameter_m > 0.0:
+        raise ValueError(f"disk_diameter_m must be > 0 m, got {disk_diameter_m}")
+    if not water_density_kg_m3 > 0.0:
+        raise ValueError(f"water_density_kg_m3 must be > 0 kg/m³, got {water_density_kg_m3}")
+    area_m2 = np.pi * disk_diameter_m**2 / 4.0
+    return np.abs(np.asarray(thrust_n, dtype=float)) ** 1.5 / np.sqrt(
+        2.0 * water_density_kg_m3 * area_m2
+    )
+
+
+def actuator_disk_energy_j(
+    t_s,
+    thrust_n,
+    disk_diameter_m: float = PROVISIONAL_DISK_DIAMETER_M,
+    water_density_kg_m3: float = SEAWATER_DENSITY_KG_M3,
+) -> np.ndarray:
+    """Energy proxy per thruster: E_i = ∫ |ζ_i(t)|^{3/2} / √(2 ρ A) dt, J.
+
+    The integrand is :func:`actuator_disk_power_w` (ideal actuator-disk power at zero
+    advance speed, A = π D²/4); the integral is the trapezoid rule over the given
+    samples, E_i = Σ_k (t_{k+1} − t_k) (P_ik + P_i,k+1)/2. Since P is not linear in t
+    between samples of a linearly interpolated thrust, the estimate is only as good as
+    the sampling (exact for piecewise-constant thrust sampled at both ends of every
+    plateau).
+
+    Parameters
+    ----------
+    t_s : (K,)
+        Sample times, s, non-decreasing (a repeated time is a zero-length interval).
+    thrust_n : (n, K)
+        N.
+    disk_diameter_m, water_density_kg_m3 : float
+        See :func:`actuator_disk_power_w`; the default diameter is provisional.
+
+    Returns
+    -------
+    (n,)
+        J.
+    """
+    t = np.asarray(t_s, dtype=float)
+    thrust = np.asarray(thrust_n, dtype=float)
+    if t.ndim != 1 or thrust.ndim != 2 or thrust.shape[1] != t.shape[0]:
+        raise ValueError(
+            f"energy: expected t_s (K,) and thrust_n (n, K), got {t.shape} and {thrust.shape}"
+        )
+    if not np.all(np.isfinite(t)):
+        raise ValueError("energy: t_s must be finite")
+    dt = np.diff(t)
+    if np.any(dt < 0.0):
+        i = int(np.argmax(dt < 0.0))
+        raise ValueError(
+            f"energy: t_s must be non-decreasing, but t_s[{i}] = {t[i]} s is followed by "
+            f"t_s[{i + 1}] = {t[i + 1]} s"
+        )
+    power = actuator_disk_power_w(thrust, disk_diameter_m, water_density_kg_m3)
+    return np.sum(0.5 * (power[:, 1:] + power[:, :-1]) * dt, axis=1)
