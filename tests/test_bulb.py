@@ -17,13 +17,12 @@ from hypothesis import strategies as st
 from odinc.model.bulb import (
     BULB_PRESETS,
     Bulb,
-    Camera,
     clearance,
-    coverage,
     full_scale_bulb,
     pool_scale_bulb,
     sample_surface,
 )
+from odinc.model.camera import Camera, coverage
 from odinc.model.kinematics import rotation_from_euler
 from odinc.spec.presets import ODIN_RADIUS_M
 

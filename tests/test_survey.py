@@ -124,7 +124,8 @@ def test_full_survey_sees_95_percent_with_clearance_kept(full_survey):
 def test_full_survey_coverage_holds_on_a_finer_surface_grid(full_survey):
     """Not a sampling artefact: on cells of 0.15 m (2.8x the samples) the same poses still
     see at least 95 %."""
-    from odinc.model.bulb import coverage, sample_surface
+    from odinc.model.bulb import sample_surface
+    from odinc.model.camera import coverage
 
     s = full_survey.survey
     finer = sample_surface(s.setup.bulb, 0.15)

@@ -51,7 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odinc.model.bulb import Bulb, Camera, Coverage, SurfaceSamples, coverage, sample_surface
+from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
+from odinc.model.camera import Camera, Coverage, coverage
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
 from odinc.spec.schema import (

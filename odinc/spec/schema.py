@@ -718,7 +718,7 @@ class CameraSpec(_Strict):
 
     def resolved(self):
         """The :class:`odinc.model.bulb.Camera` this section describes (SI, radians)."""
-        from odinc.model.bulb import Camera
+        from odinc.model.camera import Camera
 
         default = Camera()
         return Camera(
