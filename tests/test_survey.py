@@ -22,7 +22,7 @@ from odinc.model.kinematics import euler_from_rotation
 from odinc.spec.schema import Mission, load_mission
 from odinc.compiler.pipeline import compile_mission
 from odinc.spec.presets import ODIN_RADIUS_M
-from odinc.compiler.survey_legs import POSE_STEP_S, sample_poses
+from odinc.compiler.clearance import POSE_STEP_S, sample_poses
 
 BULB = ROOT / "missions" / "bulb"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

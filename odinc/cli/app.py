@@ -303,7 +303,7 @@ def _coverage_plot_file(plot: Path | None, results: list) -> dict:
     if compiled.survey is None:
         raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
                                    "there is no coverage to plot").located(*loaded.source.locate(())))
-    from odinc.compiler.survey_legs import coverage_plot_png
+    from odinc.report.plots import coverage_plot_png
 
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}
 
@@ -312,13 +312,13 @@ def _survey_summary(compiled) -> dict:
     """Coverage and clearance for the compile summary (empty without a bulb)."""
     if compiled.survey is None:
         return {}
-    from odinc.compiler.survey_legs import survey_json
+    from odinc.report.survey import survey_json
 
     return survey_json(compiled.survey, compiled.plan)
 
 
 def _coverage_line(summary: dict) -> str:
-    from odinc.compiler.survey_legs import coverage_line
+    from odinc.report.survey import coverage_line
 
     return coverage_line(summary)
 
@@ -334,7 +334,7 @@ def plan_(
     def body():
         from odinc.report.files import to_json, write_atomically
         from odinc.report.plan import plan_view_json, plan_view_text
-        from odinc.compiler.survey_legs import survey_summary_text
+        from odinc.report.survey import survey_summary_text
 
         loaded, compiled = _load_and_compile(mission)
         write_atomically(_coverage_plot_file(coverage_plot, [(loaded, compiled)]))
@@ -603,7 +603,7 @@ def simulate_(
         if csv_file is not None:
             files[csv_file] = flight_csv(flight)
         if plot is not None:
-            from odinc.report.flight import envelope_plot_png, flight_plot_png
+            from odinc.report.plots import envelope_plot_png, flight_plot_png
 
             files[plot] = (flight_plot_png(flight, name, chosen) if monte_carlo is None
                            else envelope_plot_png(result, name, chosen))

@@ -23,7 +23,7 @@ from odinc.compiler.schedule import Schedule, discretise
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
 
 if TYPE_CHECKING:
-    from odinc.compiler.survey_legs import SurveyReport
+    from odinc.compiler.clearance import SurveyReport
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -107,7 +107,7 @@ class CompiledMission:
     plan : Plan
     schedule : Schedule
     warnings : tuple of str
-    survey : odinc.compiler.survey_legs.SurveyReport or None
+    survey : odinc.compiler.clearance.SurveyReport or None
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
     layout : odinc.model.thrusters.ThrusterLayout or None
         The thrusters, failed ones marked (:func:`thruster_layout`).
@@ -168,7 +168,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
         raise MissionError(Problem(*problem))
     survey = None
     if mission.bulb is not None or mission.camera is not None:
-        from odinc.compiler.survey_legs import check_clearance, survey_report, survey_setup  # surveys only
+        from odinc.compiler.clearance import check_clearance, survey_report  # surveys only
+        from odinc.compiler.survey_legs import survey_setup
 
         if coverage:
             survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid

@@ -1,47 +1,13 @@
-"""Surveying a bulbous bow: geometric legs, clearance and camera coverage (Section 4).
+"""Surveying a bulbous bow, step one: the geometric legs (Section 4 of the paper).
 
-The paper surveys "a cylindrical solid capped by a hemisphere" (Section 4, Fig. 4) with a
-forward-looking camera at ODIN's equator, using three hand-designed strategies: the
-semi-circle in front of the nose (Fig. 5, Strategy One), the pitched pass parallel to the
-free surface along the top (Fig. 7, Strategy Two) and their concatenation (Fig. 8,
-Strategy Three); Fig. 6 adds "repeated transects" along the sides. This module turns those
-designs into **geometric legs** that a mission states in terms of the bulb, and expands
-each into the primitive legs of :mod:`odinc.spec.schema` (``translate`` in the earth frame,
-``rotate`` about yaw, ``settle``, ``parallel``, ``sequence``), so that planning, controls
-and the schedule see only primitive legs. It then checks the planned path's clearance and
-measures what the camera sees (:mod:`odinc.model.bulb` is the geometry kernel).
-
-Bulb frame and stations
------------------------
-c is the nose centre, â the axis (from the hull to the nose), û = earth up (0, 0, −1),
-v̂ = â × û the ship's starboard; r the radius, L the cylinder's length (see
-:class:`odinc.model.bulb.Bulb`). A **station** s is a distance aft of the nose tip along the axis:
-s = 0 at the tip, s = r where the nose joins the cylinder, s = r + L at the hull;
-negative stations are ahead of the tip. A point is c + (r − s) â + h û + y v̂ (height h
-above the axis, y to starboard). ODIN is a sphere of radius R = 0.32 m (Table 1); a
-**standoff** is a gap between ODIN's hull and the bulb's surface — with the camera at the
-equator (Section 2.1), the camera's distance to the surface straight ahead.
-
-Where a geometric leg starts
-----------------------------
-Each geometric leg has a start station fixed by its keys and the bulb. If the vehicle is
-not there when the leg begins (position within 1 µm, attitude within 1e-9 rad), the leg
-first **transits** there with primitive legs: (1) if the heading must change, it settles
-level (if pitched or rolled) and rotates about yaw; (2) it translates in a straight line in
-the earth frame; (3) it settles to the leg's pitch. Straight transits may pass close to the
-bulb: the clearance check below reports it with the leg, time and distance. So the paper's
-Strategy Three is a ``top-pass`` followed by a ``front-arc`` that starts where the pass
-ended (no transit), while a ``bulb-survey`` moves between its parts by itself.
-
-Geometric legs face the bulb with the vehicle's bow (body x), as the paper's forward
-camera requires; a camera mounted otherwise changes only what is seen. They keep the
-vehicle's centre at least ``bulb.min_depth_m`` below the free surface (default
-R + ``clearance_margin_m``) and its hull ``clearance_margin_m`` ahead of the plane where
-the bulb joins the hull (the hull itself is not otherwise modelled).
-
-Timing: translations last length / ``speed_m_s`` (the mean speed; the cubic law peaks at
-1.5 times it), attitude changes max(``turn_s``, angle / ``turn_rate_deg_s``), every motion
-at least 1 s; a ``duration_s`` given on a leg fixes its main motion instead.
+The paper's hand-designed strategies — the semi-circle in front of the nose (Fig. 5,
+Strategy One), the pitched pass along the top (Fig. 7, Strategy Two), their concatenation
+(Fig. 8, Strategy Three) and the side transects (Fig. 6) — are legs a mission states in
+terms of the bulb; each is expanded here into the primitive legs of
+:mod:`odinc.spec.schema` (``translate``, ``rotate``, ``settle``, ``parallel``,
+``sequence``), so that planning, controls and the schedule see only primitive legs. The
+bulb frame, stations, transits and timing are described in docs/design/compiler.md; the
+clearance and coverage along the plan are measured in :mod:`odinc.compiler.clearance`.
 """
 
 from __future__ import annotations
@@ -51,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
-from odinc.model.camera import Camera, Coverage, coverage
-from odinc.errors import MissionError, Problem, format_path
+from odinc._numeric import wrap_angle_float
+from odinc.model.bulb import Bulb
+from odinc.model.camera import Camera
+from odinc.errors import MissionError, Problem
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
 from odinc.spec.schema import (
     BulbSurveyLeg,
@@ -69,12 +36,6 @@ from odinc.spec.schema import (
 )
 from odinc.spec.presets import ODIN_RADIUS_M
 
-#: Poses for coverage are sampled at most this far apart in time, and at every leg's ends.
-POSE_STEP_S = 0.1
-#: Clearance is evaluated at points at most this far apart along the path (and at least
-#: every POSE_STEP_S): the distance is 1-Lipschitz, so the reported minimum is within half
-#: of it (5 mm) of the exact one.
-CLEARANCE_STEP_M = 0.01
 #: Automatic side-transect stations are this fraction of a camera footprint apart.
 FOOTPRINT_OVERLAP = 0.8
 #: Default distance of the passes' and the front arc's ends ahead of the nose tip, m
@@ -85,7 +46,8 @@ MIN_MOTION_S = 1.0
 
 _AT_STATION_M = 1e-6
 _AT_ATTITUDE_RAD = 1e-9
-_UP = np.array([0.0, 0.0, -1.0])
+#: Earth up, û = (0, 0, −1) (earth z is down).
+EARTH_UP = np.array([0.0, 0.0, -1.0])
 
 
 def _snap(v: np.ndarray, tol: float = 1e-12) -> np.ndarray:
@@ -93,12 +55,6 @@ def _snap(v: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     v = np.array(v, dtype=float)
     v[np.abs(v) < tol] = 0.0
     return v
-
-
-def _wrap(angle_rad: float) -> float:
-    """An angle in (−π, π]."""
-    a = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if a == -math.pi else a
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,8 +110,8 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
 
 # --- geometry of the bulb frame ------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class _Frame:
-    """Stations, heights and limits of one bulb (see the module docstring)."""
+class BulbFrame:
+    """Stations, heights and limits of one bulb (see docs/design/compiler.md)."""
 
     setup: SurveySetup
 
@@ -179,12 +135,12 @@ class _Frame:
     @property
     def side(self) -> np.ndarray:
         """v̂ = â × û, the ship's starboard, (3,)."""
-        return _snap(np.cross(self.bulb.axis, _UP))
+        return _snap(np.cross(self.bulb.axis, EARTH_UP))
 
     @property
     def face_yaw(self) -> float:
         """The yaw at which body x points along −â, at the bulb from ahead of it."""
-        return _wrap(self.bulb.heading_rad + math.pi)
+        return wrap_angle_float(self.bulb.heading_rad + math.pi)
 
     @property
     def s_max(self) -> float:
@@ -198,7 +154,7 @@ class _Frame:
 
     def at(self, station_m: float, height_m: float, starboard_m: float = 0.0) -> np.ndarray:
         """Earth point c + (r − s) â + h û + y v̂, (3,)."""
-        return (self.bulb.nose_m + (self.r - station_m) * self.axis + height_m * _UP
+        return (self.bulb.nose_m + (self.r - station_m) * self.axis + height_m * EARTH_UP
                 + starboard_m * self.side)
 
 
@@ -236,7 +192,7 @@ class _Builder:
 
     def facing(self, yaw: float) -> bool:
         """True when the vehicle is unrolled and at ``yaw``."""
-        return (abs(_wrap(self.attitude[2] - yaw)) <= _AT_ATTITUDE_RAD
+        return (abs(wrap_angle_float(self.attitude[2] - yaw)) <= _AT_ATTITUDE_RAD
                 and abs(self.attitude[0]) <= _AT_ATTITUDE_RAD)
 
     def settle(self, pitch: float, what: str = "settle") -> None:
@@ -246,19 +202,19 @@ class _Builder:
         duration = self._turn_time(max(abs(roll0), abs(pitch - pitch0)))
         self.legs.append(SettleLeg(
             kind="settle", name=self.name(what), duration_s=duration, profile=self.profile,
-            attitude_deg=(0.0, math.degrees(pitch), math.degrees(_wrap(yaw)))))
+            attitude_deg=(0.0, math.degrees(pitch), math.degrees(wrap_angle_float(yaw)))))
         self.attitude = np.array([0.0, pitch, yaw])
 
     def turn_to(self, yaw: float) -> None:
         """Rotate about yaw to ``yaw``, settling level first if needed."""
-        delta = _wrap(yaw - self.attitude[2])
+        delta = wrap_angle_float(yaw - self.attitude[2])
         if abs(delta) <= _AT_ATTITUDE_RAD:
             return
         self.settle(0.0, "level")
         self.legs.append(RotateLeg(
             kind="rotate", name=self.name("turn"), axis="yaw", angle_deg=math.degrees(delta),
             duration_s=self._turn_time(delta), profile=self.profile))
-        self.attitude = np.array([0.0, 0.0, _wrap(self.attitude[2] + delta)])
+        self.attitude = np.array([0.0, 0.0, wrap_angle_float(self.attitude[2] + delta)])
 
     def move(self, target: np.ndarray, what: str, duration_s: float | None = None) -> None:
         delta = _snap(np.asarray(target, dtype=float) - self.position)
@@ -305,7 +261,7 @@ class _Builder:
 
 
 # --- the geometric legs --------------------------------------------------------------------
-def _front_arc(b: _Builder, f: _Frame, path: tuple, *, standoff_m: float, ahead_m: float,
+def _front_arc(b: _Builder, f: BulbFrame, path: tuple, *, standoff_m: float, ahead_m: float,
                surge_m: float, direction: str, pitch_deg, duration_s: float | None) -> None:
     """Fig. 5, Strategy One, generalised: a heave down (or up) the front of the nose while
     surging out by ``surge_m`` and back.
@@ -330,12 +286,12 @@ def _front_arc(b: _Builder, f: _Frame, path: tuple, *, standoff_m: float, ahead_
     else:
         pitch = math.radians(pitch_deg)
     b.goto(f.at(-ahead_m, start_h), pitch, f.face_yaw)
-    heave = (end_h - start_h) * _UP
+    heave = (end_h - start_h) * EARTH_UP
     duration = duration_s if duration_s is not None else max(abs(end_h - start_h) / b.speed, MIN_MOTION_S)
     b.arc(heave, surge_m * f.axis, duration, "arc")
 
 
-def _check_station(f: _Frame, where: tuple, station_m: float) -> None:
+def _check_station(f: BulbFrame, where: tuple, station_m: float) -> None:
     """Raise at field path ``where`` when a station is aft of the last allowed one."""
     if station_m > f.s_max + 1e-12:
         raise MissionError(Problem(where, (
@@ -358,7 +314,7 @@ def _ray_hit_m(bulb: Bulb, origin: np.ndarray, direction: np.ndarray, far_m: flo
     return t
 
 
-def _auto_tilt(f: _Frame, path: tuple, radial: np.ndarray, rho: float) -> float:
+def _auto_tilt(f: BulbFrame, path: tuple, radial: np.ndarray, rho: float) -> float:
     """The tilt at which the camera's optical axis meets the bulb at the middle of the
     camera's useful range (mean of ``range_m``), for a pass at ``rho`` along ``radial``.
 
@@ -393,7 +349,7 @@ def _auto_tilt(f: _Frame, path: tuple, radial: np.ndarray, rho: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def _pass(b: _Builder, f: _Frame, path: tuple, *, top: bool, standoff_m: float, azimuth_deg: float,
+def _pass(b: _Builder, f: BulbFrame, path: tuple, *, top: bool, standoff_m: float, azimuth_deg: float,
           tilt_deg, from_m: float, to_m: float, duration_s: float | None,
           from_key: str = "from_m", to_key: str = "to_m") -> None:
     """Fig. 7, Strategy Two, generalised: parallel to the free surface along the bulb.
@@ -408,7 +364,7 @@ def _pass(b: _Builder, f: _Frame, path: tuple, *, top: bool, standoff_m: float, 
     """
     rho = f.r + f.R + standoff_m
     phi = math.radians(azimuth_deg)
-    vertical = _UP if top else -_UP
+    vertical = EARTH_UP if top else -EARTH_UP
     radial = math.cos(phi) * vertical + math.sin(phi) * f.side
     depth = float(f.bulb.nose_m[2] + rho * radial[2])
     if depth < f.setup.min_depth_m - 1e-12:
@@ -432,14 +388,14 @@ def _pass(b: _Builder, f: _Frame, path: tuple, *, top: bool, standoff_m: float, 
     b.move(end, "pass", duration_s if duration_s is not None else max(length / b.speed, MIN_MOTION_S))
 
 
-def _station_arc_length(f: _Frame, station_m: float) -> float:
+def _station_arc_length(f: BulbFrame, station_m: float) -> float:
     """Arc length from the tip along the bulb's waterline outline to a station, m."""
     if station_m < f.r:
         return f.r * math.acos((f.r - station_m) / f.r)
     return 0.5 * math.pi * f.r + station_m - f.r
 
 
-def _auto_stations(f: _Frame, path: tuple, standoff_m: float, spacing_m: float | None) -> list[float]:
+def _auto_stations(f: BulbFrame, path: tuple, standoff_m: float, spacing_m: float | None) -> list[float]:
     """Stations from half a spacing aft of the tip to the last allowed station, evenly
     spaced along the waterline outline (around the nose, then along the cylinder) at most
     ``spacing_m`` apart; default spacing 0.8 of the camera's footprint 2 D tan(fov_h/2)
@@ -459,7 +415,7 @@ def _auto_stations(f: _Frame, path: tuple, standoff_m: float, spacing_m: float |
     return out
 
 
-def _transect_base(f: _Frame, station_m: float, sign: float, standoff_m: float):
+def _transect_base(f: BulbFrame, station_m: float, sign: float, standoff_m: float):
     """Foot of a side transect at the axis' height and its inward horizontal normal.
 
     On the cylinder the vehicle is beside it, r + R + D from the axis; on the nose
@@ -475,7 +431,7 @@ def _transect_base(f: _Frame, station_m: float, sign: float, standoff_m: float):
     return f.at(station_m, 0.0) + reach * normal, normal
 
 
-def _side_group(b: _Builder, f: _Frame, path: tuple, *, sign: float, stations: list[float],
+def _side_group(b: _Builder, f: BulbFrame, path: tuple, *, sign: float, stations: list[float],
                 standoff_m: float, pitch: float, down_first: bool, transect_s: float | None,
                 label: str) -> bool:
     """Vertical transects at ``stations`` (in the order given) on one side, alternately down
@@ -492,14 +448,14 @@ def _side_group(b: _Builder, f: _Frame, path: tuple, *, sign: float, stations: l
         base, normal = _transect_base(f, station, sign, standoff_m)
         yaw = math.atan2(-normal[1], -normal[0])
         start_h, end_h = (high, low) if down else (low, high)
-        b.goto(base + start_h * _UP, pitch, yaw)
+        b.goto(base + start_h * EARTH_UP, pitch, yaw)
         duration = transect_s if transect_s is not None else max((high - low) / b.speed, MIN_MOTION_S)
-        b.move(base + end_h * _UP, f"{label}-{k + 1}", duration)
+        b.move(base + end_h * EARTH_UP, f"{label}-{k + 1}", duration)
         down = not down
     return down
 
 
-def _side_transects(b: _Builder, f: _Frame, path: tuple, leg: SideTransectsLeg) -> None:
+def _side_transects(b: _Builder, f: BulbFrame, path: tuple, leg: SideTransectsLeg) -> None:
     """Fig. 6: transects at stations along the sides; both sides go starboard from the hull
     to the tip, around the front of the nose, then port from the tip to the hull."""
     if leg.stations_m is not None:
@@ -516,7 +472,7 @@ def _side_transects(b: _Builder, f: _Frame, path: tuple, leg: SideTransectsLeg) 
                            label="starboard", **kw)
         reach = f.r + f.R + leg.standoff_m
         height = min(f.r, f.h_limit) if down else -f.r  # where the last transect ended
-        b.goto(f.bulb.nose_m + reach * f.axis + height * _UP, pitch, f.face_yaw, "around-nose")
+        b.goto(f.bulb.nose_m + reach * f.axis + height * EARTH_UP, pitch, f.face_yaw, "around-nose")
         _side_group(b, f, path, sign=-1.0, stations=stations, down_first=down, label="port", **kw)
     else:
         sign = 1.0 if leg.sides == "starboard" else -1.0
@@ -524,7 +480,7 @@ def _side_transects(b: _Builder, f: _Frame, path: tuple, leg: SideTransectsLeg) 
                     label=leg.sides, **kw)
 
 
-def _bulb_survey(b: _Builder, f: _Frame, path: tuple, leg: BulbSurveyLeg) -> None:
+def _bulb_survey(b: _Builder, f: BulbFrame, path: tuple, leg: BulbSurveyLeg) -> None:
     """Fig. 8, completed: every part of the bulb's surface from these legs, in one loop.
 
     1. Top: a ``top-pass`` from ``ahead_m`` ahead of the tip to the hull; when the top is
@@ -601,7 +557,7 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
         A design the bulb does not allow (a pass above the free surface, a station aft of
         the hull, no tilt for ``tilt_deg: auto``), with the offending key's path.
     """
-    f = _Frame(setup)
+    f = BulbFrame(setup)
     b = _Builder(leg.name or leg.kind, leg, profile, rotation, position_m)
     if isinstance(leg, FrontArcLeg):
         _front_arc(b, f, path, standoff_m=leg.standoff_m, ahead_m=leg.ahead_m, surge_m=leg.surge_m,
@@ -626,319 +582,3 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
         raise MissionError(Problem(path, "expands to no motion: the vehicle is already where the leg "
                                    "would end; remove it or use a 'hold'"))
     return tuple(b.legs)
-
-
-# --- clearance and coverage along the plan --------------------------------------------------
-def _leg_times(leg, step_s: float) -> np.ndarray:
-    n = max(1, math.ceil(leg.duration_s / step_s - 1e-9))
-    return leg.t0_s + leg.duration_s * np.arange(n + 1) / n
-
-
-def sample_poses(plan, step_s: float = POSE_STEP_S):
-    """Planned poses at most ``step_s`` apart and at every leg's ends.
-
-    Returns
-    -------
-    t_s : (K,)
-    rotation : (3, 3, K)
-    position_m : (3, K)
-    leg_index : (K,) int
-        The planned leg each pose belongs to (a leg's end belongs to that leg).
-    """
-    ts, rots, poss, idx = [], [], [], []
-    for k, leg in enumerate(plan.legs):
-        t = _leg_times(leg, step_s)
-        if k:
-            t = t[1:]  # the previous leg's end is this leg's start
-        rot, pos, _, _ = leg.state(t)
-        ts.append(t)
-        rots.append(rot)
-        poss.append(pos)
-        idx.append(np.full(t.size, k))
-    return (np.concatenate(ts), np.concatenate(rots, axis=2), np.concatenate(poss, axis=1),
-            np.concatenate(idx))
-
-
-def _leg_clearance(bulb: Bulb, leg, radius_m: float):
-    """(gap (N,), t (N,), position (3, N)) along one leg at most CLEARANCE_STEP_M apart."""
-    t = _leg_times(leg, POSE_STEP_S)
-    pos = leg.state(t)[1]
-    step = float(np.max(np.linalg.norm(np.diff(pos, axis=1), axis=0))) if t.size > 1 else 0.0
-    if step > CLEARANCE_STEP_M:
-        t = _leg_times(leg, POSE_STEP_S / math.ceil(step / CLEARANCE_STEP_M))
-        pos = leg.state(t)[1]
-    return bulb.signed_distance_m(pos) - radius_m, t, pos
-
-
-@dataclass(frozen=True, eq=False)
-class SurveyReport:
-    """Clearance and coverage of a planned mission around its bulb.
-
-    Attributes
-    ----------
-    setup : SurveySetup
-    samples : SurfaceSamples
-        The bulb's surface (hemisphere and cylinder side) in cells of ``setup.sample_spacing_m``.
-    coverage : Coverage
-        What the camera saw from the sampled poses.
-    t_s : (K,)
-        Times of the sampled poses (≤ POSE_STEP_S apart, every leg's ends).
-    rotation : (3, 3, K)
-    position_m : (3, K)
-    clearance_min_m : float
-        Smallest gap between ODIN's hull and the bulb along the path, m.
-    clearance_t_s : float
-        When it happens (plan time, s).
-    clearance_leg : int
-        Index of the planned leg where it happens.
-    clearance_position_m : (3,)
-        Where the vehicle's centre is then.
-    """
-
-    setup: SurveySetup
-    samples: SurfaceSamples
-    coverage: Coverage
-    t_s: np.ndarray
-    rotation: np.ndarray
-    position_m: np.ndarray
-    clearance_min_m: float
-    clearance_t_s: float
-    clearance_leg: int
-    clearance_position_m: np.ndarray
-
-
-@dataclass(frozen=True, eq=False)
-class ClearanceMinimum:
-    """The smallest gap between ODIN's hull and the bulb along a plan.
-
-    Attributes
-    ----------
-    gap_m : float
-    t_s : float
-        Plan time, s.
-    leg : int
-        Index of the planned leg.
-    position_m : (3,)
-        The vehicle's centre then, earth frame.
-    """
-
-    gap_m: float
-    t_s: float
-    leg: int
-    position_m: np.ndarray
-
-
-def _leg_name(leg) -> str:
-    """A planned leg's label without the field path the message already starts with."""
-    return leg.label.removesuffix(f" ({format_path(leg.path)})")
-
-
-def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
-    """Gap between ODIN's hull and the bulb along the plan; raises on a violation.
-
-    Every planned leg is sampled at most CLEARANCE_STEP_M apart along its path (and at
-    least every POSE_STEP_S); the gap is the exact signed distance from the vehicle's
-    centre to the bulb minus R (as :func:`odinc.model.bulb.clearance`). It must be at least
-    ``clearance_margin_m`` everywhere.
-
-    Raises
-    ------
-    MissionError
-        One problem per planned leg that comes too close, at the leg's field path, naming
-        the leg, the time, the gap and where the vehicle is.
-    """
-    bulb, radius, margin = setup.bulb, setup.vehicle_radius_m, setup.clearance_margin_m
-    problems = []
-    best = None
-    for index, leg in enumerate(plan.legs):
-        gap, t, pos = _leg_clearance(bulb, leg, radius)
-        k = int(np.argmin(gap))
-        if best is None or gap[k] < best.gap_m:
-            where = pos[:, k].copy()
-            where.setflags(write=False)
-            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, where)
-        if gap[k] < margin - 1e-12:
-            centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
-            what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
-                    else f"ODIN's hull comes within {gap[k]:.3f} m of the bulb")
-            depth = gap[k] + radius
-            inside = (f"{depth:.3f} m from the surface" if depth >= 0.0
-                      else f"{-depth:.3f} m inside the bulb")
-            problems.append(Problem(leg.path, (
-                f"{_leg_name(leg)}: at plan time t = {t[k]:.2f} s {what} (its centre at ({centre}) m, "
-                f"{inside}); allowed: a gap of at least bulb.clearance_margin_m = {margin:g} m")))
-    if problems:
-        raise MissionError(problems)
-    return best
-
-
-def survey_report(mission: Mission, plan) -> SurveyReport | None:
-    """Check clearance and measure coverage along a planned mission; None without a bulb.
-
-    Coverage: the bulb's surface is sampled by :func:`odinc.model.bulb.sample_surface`
-    (hemisphere and cylinder side, the part ahead of the hull; cells at most
-    ``bulb.sample_spacing_m`` across, default r/10), and a sample counts as seen when the
-    camera sees it — inside the field of view and the useful range, and facing it — from
-    at least one planned pose, poses taken every POSE_STEP_S and at each leg's ends
-    (:func:`odinc.model.bulb.coverage`). The fraction is the seen samples' area over the surface's.
-
-    Raises
-    ------
-    MissionError
-        A clearance violation (:func:`check_clearance`), or a camera without a bulb.
-    """
-    setup = survey_setup(mission)
-    if setup is None:
-        return None
-    nearest = check_clearance(setup, plan)
-    t_s, rotation, position, _ = sample_poses(plan)
-    samples = sample_surface(setup.bulb, setup.sample_spacing_m)
-    seen = coverage(setup.bulb, setup.camera, samples, rotation, position)
-    for arr in (t_s, rotation, position):
-        arr.setflags(write=False)
-    return SurveyReport(
-        setup=setup, samples=samples, coverage=seen, t_s=t_s, rotation=rotation,
-        position_m=position, clearance_min_m=nearest.gap_m, clearance_t_s=nearest.t_s,
-        clearance_leg=nearest.leg, clearance_position_m=nearest.position_m,
-    )
-
-
-# --- reporting ------------------------------------------------------------------------------
-def survey_json(report: SurveyReport, plan) -> dict:
-    """``{"coverage": {...}, "clearance_min_m": g, "clearance": {...}}`` for plan.json and
-    the summaries."""
-    from odinc.report.files import num
-
-    cam = report.setup.camera
-    leg = plan.legs[report.clearance_leg]
-    return {
-        "coverage": {
-            "fraction": num(report.coverage.fraction),
-            "sampled_points": int(report.samples.count),
-            "spacing_m": num(report.setup.sample_spacing_m),
-            "seen_area_m2": num(report.coverage.seen_area_m2),
-            "surface_area_m2": num(report.setup.bulb.surface_area_m2),
-            "poses": int(report.t_s.size),
-            "pose_step_s": POSE_STEP_S,
-            "camera": {
-                "position_m": [num(x) for x in cam.position_body_m],
-                "direction": [num(x) for x in cam.direction_body],
-                "fov_deg": [num(math.degrees(x)) for x in cam.fov_rad],
-                "range_m": [num(x) for x in cam.range_m],
-            },
-        },
-        "clearance_min_m": num(report.clearance_min_m),
-        "clearance": {
-            "min_m": num(report.clearance_min_m),
-            "t_s": num(report.clearance_t_s),
-            "leg": report.clearance_leg,
-            "field": format_path(leg.path),
-            "label": leg.label,
-            "position_m": [num(x) for x in report.clearance_position_m],
-            "margin_m": num(report.setup.clearance_margin_m),
-            "vehicle_radius_m": num(report.setup.vehicle_radius_m),
-        },
-    }
-
-
-def survey_summary_text(report: SurveyReport, plan) -> str:
-    """One line: coverage and clearance."""
-    return coverage_line(survey_json(report, plan))
-
-
-def coverage_line(data: dict) -> str:
-    """The one-line summary of :func:`survey_json`'s output."""
-    cov, gap = data["coverage"], data["clearance"]
-    return (f"coverage {100.0 * cov['fraction']:.1f} % of {cov['surface_area_m2']:.4g} m² "
-            f"({cov['sampled_points']} samples at {cov['spacing_m']:g} m, {cov['poses']} poses); "
-            f"clearance min {gap['min_m']:.3f} m at t = {gap['t_s']:.2f} s in {gap['label']} "
-            f"(margin {gap['margin_m']:g} m)")
-
-
-def origin_kind(mission: Mission, path: tuple) -> str:
-    """The kind of the mission leg at ``path`` (a geometric leg's kind for its children)."""
-    node = mission
-    for part in path:
-        node = getattr(node, part) if isinstance(part, str) else node[part]
-    return node.kind
-
-
-def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
-    """A PNG: the bulb's samples coloured seen/unseen with the planned path (3-D view), and
-    the surface unrolled (station along the waterline outline × azimuth about the axis).
-
-    matplotlib is imported here only (Agg canvas, no pyplot state).
-    """
-    import io
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    setup, samples, seen = report.setup, report.samples, report.coverage.seen
-    f = _Frame(setup)
-    rel = samples.points_m - setup.bulb.nose_m[:, None]
-    axial = f.axis @ rel
-    azimuth = np.degrees(np.arctan2(f.side @ rel, _UP @ rel))
-    # Station along the outline: on the nose the polar angle from the tip times r.
-    polar = np.arccos(np.clip(axial / f.r, -1.0, 1.0))
-    outline = np.where(samples.on_nose, f.r * polar, 0.5 * math.pi * f.r - axial)
-
-    fig = Figure(figsize=(13, 5.6), dpi=110)
-    FigureCanvasAgg(fig)
-    fig.suptitle(f"{title}: coverage {100 * report.coverage.fraction:.1f} % of "
-                 f"{setup.bulb.surface_area_m2:.3g} m², clearance min {report.clearance_min_m:.2f} m")
-    ax = fig.add_subplot(1, 2, 1, projection="3d")
-    pts, path = samples.points_m, report.position_m
-    # One collection, so that matplotlib sorts the samples by depth (two would overlap).
-    colours = np.where(seen[:, None], [[0.17, 0.63, 0.17, 1.0]], [[0.84, 0.15, 0.16, 1.0]])
-    ax.scatter(pts[0], pts[1], pts[2], s=3, c=colours, depthshade=False)
-    ax.plot(path[0], path[1], path[2], color="tab:blue", lw=1.0)
-    ax.scatter(*path[:, :1], color="black", s=25)
-    everything = np.concatenate([pts, path], axis=1)
-    lo, hi = everything.min(axis=1), everything.max(axis=1)
-    half = 0.5 * float(np.max(hi - lo))
-    mid = 0.5 * (lo + hi)
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] + half, mid[2] - half)  # z down: deeper is lower on the page
-    ax.set_box_aspect((1.0, 1.0, 1.0))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("depth z (m)")
-    ax.view_init(elev=25, azim=-125)
-    from matplotlib.lines import Line2D
-
-    ax.legend(handles=[
-        Line2D([], [], ls="", marker="o", color="tab:green", label="seen"),
-        Line2D([], [], ls="", marker="o", color="tab:red", label="not seen"),
-        Line2D([], [], color="tab:blue", label="planned path"),
-        Line2D([], [], ls="", marker="o", color="black", label="start"),
-    ], loc="upper left", fontsize=8)
-
-    ax2 = fig.add_subplot(1, 2, 2)
-    # The seen fraction (by area) of the samples in cells about two sample spacings wide
-    # (one spacing aliases with the staggered rings); cells without a sample (near the tip,
-    # where the rings are short) stay blank.
-    spacing = 2.0 * setup.sample_spacing_m
-    x_edges = np.linspace(0.0, float(outline.max()) + 1e-9,
-                          max(2, math.ceil(outline.max() / spacing)) + 1)
-    y_edges = np.linspace(-180.0, 180.0, max(4, math.ceil(2.0 * math.pi * f.r / spacing)) + 1)
-    area, _, _ = np.histogram2d(outline, azimuth, [x_edges, y_edges], weights=samples.area_m2)
-    seen_area, _, _ = np.histogram2d(outline[seen], azimuth[seen], [x_edges, y_edges],
-                                     weights=samples.area_m2[seen])
-    fraction = np.ma.masked_where(area <= 0.0, seen_area / np.where(area > 0.0, area, 1.0))
-    mesh = ax2.pcolormesh(x_edges, y_edges, fraction.T, cmap="RdYlGn", vmin=0.0, vmax=1.0)
-    fig.colorbar(mesh, ax=ax2, label="fraction of the cell seen", fraction=0.05, pad=0.02)
-    ax2.axvline(0.5 * math.pi * f.r, color="black", lw=0.8, ls="--")
-    ax2.text(0.5 * math.pi * f.r, 0.98, " nose | cylinder ", fontsize=8, ha="center", va="top",
-             transform=ax2.get_xaxis_transform(),
-             bbox={"facecolor": "white", "edgecolor": "none", "pad": 1.0})
-    ax2.set_xlabel("distance from the nose tip along the surface (m); the hull is at the right")
-    ax2.set_ylabel("azimuth about the bulb's axis (°)")
-    ax2.set_yticks([-180, -90, 0, 90, 180], ["-180 bottom", "-90 port", "0 top", "90 starboard",
-                                             "180 bottom"])
-    ax2.set_title("the surface unrolled", fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()

@@ -1,7 +1,7 @@
-"""Views of a simulated flight: text summary, JSON (spec 6.2), CSV and the plots of Figs. 9–11.
+"""Views of a simulated flight: text summary, JSON (spec 6.2) and CSV.
 
-Pure formatting: every function returns text or PNG bytes; the CLI writes them.
-matplotlib is imported inside the plotting functions only (Agg canvas, no pyplot state).
+Pure formatting: every function returns text; the CLI writes it. The plots of Figs. 9–11
+are in :mod:`odinc.report.plots`.
 """
 
 from __future__ import annotations
@@ -16,10 +16,6 @@ from odinc.sim.flight import PERCENTILES, Flight, MonteCarloFlight, percentiles
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
 CONTROL_UNITS = ("N", "N", "N", "N m", "N m", "N m")
 POSE_NAMES = ("x", "y", "z", "phi", "theta", "psi")
-_POSE_LABELS = ("x (m)", "y (m)", "z (m, down)", "φ (deg)", "θ (deg)", "ψ (deg)")
-# Smallest y-range of a panel, so that a flat line (or integrator noise) is drawn flat:
-# 1 cm, 0.1 deg, 0.1 N or N m.
-_MIN_SPAN = (0.01, 0.1, 0.1)
 _AXIS_NAMES = ("roll", "pitch", "yaw")
 
 
@@ -161,9 +157,9 @@ def flight_text(flight: Flight, name: str) -> str:
         "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
         row("planned", planned),
         row("simulated", simulated),
-        (f"  final error {_length(flight.final_position_error_m)}, "
+        (f"  final error {length_text(flight.final_position_error_m)}, "
          f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}"),
-        (f"  max error   {_length(max_pos)} at t = {t_pos:g} s, "
+        (f"  max error   {length_text(max_pos)} at t = {t_pos:g} s, "
          f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s"),
         (f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
          f"{st.rhs_evaluations} evaluations of the dynamics"),
@@ -172,7 +168,7 @@ def flight_text(flight: Flight, name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _length(metres: float) -> str:
+def length_text(metres: float) -> str:
     """A distance readable from metres down to the integrator's nanometres."""
     if metres >= 0.1:
         return f"{metres:.3f} m"
@@ -266,124 +262,3 @@ def relevant_controls(control: np.ndarray, count: int = 3) -> tuple[int, ...]:
     peak = np.max(np.abs(control), axis=1)
     order = sorted(range(6), key=lambda i: (not peak[i] > 1e-9, -float(peak[i]), i))
     return tuple(sorted(order[:count]))
-
-
-def _figure(rows: int):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(13, 2.6 * rows + 0.9), dpi=100)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 3, sharex=True, squeeze=False)
-    return fig, axes
-
-
-def _png(fig) -> bytes:
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
-
-
-def _angles_deg(eta: np.ndarray) -> np.ndarray:
-    """φ, θ, ψ (deg) unwrapped along time, so a yaw through ±180° draws as one line."""
-    return np.degrees(np.unwrap(eta[3:], axis=1))
-
-
-def _min_span(ax, span: float) -> None:
-    lo, hi = ax.get_ylim()
-    if hi - lo < span:
-        mid = 0.5 * (lo + hi)
-        ax.set_ylim(mid - 0.5 * span, mid + 0.5 * span)
-
-
-def _label_axes(axes, controls, rows):
-    for r in range(rows):
-        for c, span in zip(range(3), (_MIN_SPAN[2], _MIN_SPAN[0], _MIN_SPAN[1])):
-            _min_span(axes[r, c], span)
-    for r, i in enumerate(controls):
-        axes[r, 0].set_ylabel(f"{CONTROL_NAMES[i]} ({CONTROL_UNITS[i]})")
-    for r in range(rows):
-        axes[r, 1].set_ylabel(_POSE_LABELS[r])
-        axes[r, 2].set_ylabel(_POSE_LABELS[3 + r])
-        for c in range(3):
-            axes[r, c].grid(True, lw=0.3, alpha=0.6)
-    for c in range(3):
-        axes[rows - 1, c].set_xlabel("Time (s)")
-
-
-def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
-    """The layout of the paper's Figs. 9–11: a column of applied controls, a column of
-    x, y, z and a column of φ, θ, ψ; planned dash-dot red, simulated solid blue.
-
-    Parameters
-    ----------
-    controls : tuple of int, optional
-        One to three components of σ for the first column (0 = X ... 5 = N); by default
-        the three with the largest peak magnitude (:func:`relevant_controls`).
-    """
-    chosen = relevant_controls(flight.control) if controls is None else tuple(controls)
-    rows = 3
-    fig, axes = _figure(rows)
-    t = flight.t_s
-    planned_deg, simulated_deg = _angles_deg(flight.planned), _angles_deg(flight.simulated)
-    # The plan's control is not drawn: ODIN's "applied" control is what the paper plots.
-    for r, i in enumerate(chosen):
-        axes[r, 0].plot(t, flight.control[i], color="tab:blue", lw=1.2)
-    for r in range(3):
-        axes[r, 1].plot(t, flight.planned[r], "r-.", lw=1.2, label="planned")
-        axes[r, 1].plot(t, flight.simulated[r], color="tab:blue", lw=1.2, label="simulated")
-        axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
-        axes[r, 2].plot(t, simulated_deg[r], color="tab:blue", lw=1.2)
-    for r in range(len(chosen), rows):
-        axes[r, 0].set_visible(False)
-    _label_axes(axes, chosen, rows)
-    axes[0, 1].legend(loc="best", fontsize=8)
-    fig.suptitle(
-        f"{name}: {flight.control_kind} control ({perturbation_text(flight)})\n"
-        f"final error {_length(flight.final_position_error_m)}, "
-        f"{math.degrees(flight.final_attitude_error_rad):.3g}°; "
-        "solid blue simulated, dash-dot red planned", fontsize=11)
-    fig.tight_layout()
-    return _png(fig)
-
-
-def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
-    """The Monte-Carlo envelope in the layout of :func:`flight_plot_png`: the 5–95 %
-    band of the runs shaded, their median solid blue, the plan dash-dot red, and the
-    nominal flight's applied control in the first column."""
-    nominal = mc.nominal
-    chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
-    rows = 3
-    fig, axes = _figure(rows)
-    t = mc.t_s
-    planned = mc.planned
-    planned_deg = _angles_deg(planned)
-    # Attitudes as the plan plus each run's wrapped deviation: percentiles are then free of
-    # the ±180° cut.
-    deviation = np.remainder(mc.simulated[3:] - planned[3:, :, None] + np.pi, 2 * np.pi) - np.pi
-    angles = planned_deg[:, :, None] + np.degrees(deviation)
-    band_pos = np.percentile(mc.simulated[:3], PERCENTILES, axis=2)  # (3 pct, 3, S)
-    band_att = np.percentile(angles, PERCENTILES, axis=2)
-    for r, i in enumerate(chosen):
-        axes[r, 0].plot(nominal.t_s, nominal.control[i], color="tab:blue", lw=1.2)
-    for r in range(3):
-        for col, band, plan in ((1, band_pos, planned[r]), (2, band_att, planned_deg[r])):
-            ax = axes[r, col]
-            ax.fill_between(t, band[0, r], band[2, r], color="tab:blue", alpha=0.25, lw=0,
-                            label="5–95 %")
-            ax.plot(t, band[1, r], color="tab:blue", lw=1.2, label="median")
-            ax.plot(t, plan, "r-.", lw=1.2, label="planned")
-    for r in range(len(chosen), rows):
-        axes[r, 0].set_visible(False)
-    _label_axes(axes, chosen, rows)
-    axes[0, 1].legend(loc="best", fontsize=8)
-    p50 = percentiles(mc.final_position_error_m)
-    a50 = np.degrees(percentiles(mc.final_attitude_error_rad))
-    fig.suptitle(
-        f"{name}: {nominal.control_kind} control, Monte Carlo of {mc.runs} runs (seed {mc.seed}; "
-        f"{perturbation_text(nominal)})\nfinal error median {_length(p50[1])}, {a50[1]:.3g}°; "
-        f"95 % {_length(p50[2])}, {a50[2]:.3g}°; nominal control in the first column", fontsize=11)
-    fig.tight_layout()
-    return _png(fig)

@@ -90,7 +90,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "warnings": list(compiled.warnings),
     }
     if compiled.survey is not None:  # the bulb survey (odinc.compiler.survey_legs): coverage and clearance
-        from odinc.compiler.survey_legs import survey_json
+        from odinc.report.survey import survey_json
 
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.thrusts is not None:  # thrusters and voltages (issue #3)
@@ -105,7 +105,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     """What ``odinc plan --format json`` prints: each expanded leg (as in plan.json, with
     ``"origin"``, the kind of the mission leg it comes from: a geometric leg's kind for its
     children), and the survey's coverage and clearance when the mission has a bulb."""
-    from odinc.compiler.survey_legs import origin_kind, survey_json
+    from odinc.report.survey import origin_kind, survey_json
 
     legs = legs_json(compiled)
     for leg, planned in zip(legs, compiled.plan.legs):

@@ -1,0 +1,233 @@
+"""Surveying a bulbous bow, step two: along the planned path, the clearance between ODIN's
+hull and the bulb (checked against ``bulb.clearance_margin_m``) and what the camera sees of
+the bulb's surface (Section 4 of the paper; the geometry is :mod:`odinc.model.bulb` and
+:mod:`odinc.model.camera`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
+from odinc.errors import MissionError, Problem, format_path
+from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
+from odinc.model.camera import Coverage, coverage
+from odinc.spec.schema import Mission
+
+#: Poses for coverage are sampled at most this far apart in time, and at every leg's ends.
+POSE_STEP_S = 0.1
+#: Clearance is evaluated at points at most this far apart along the path (and at least
+#: every POSE_STEP_S): the distance is 1-Lipschitz, so the reported minimum is within half
+#: of it (5 mm) of the exact one.
+CLEARANCE_STEP_M = 0.01
+
+
+def _leg_times(leg, step_s: float) -> np.ndarray:
+    n = max(1, math.ceil(leg.duration_s / step_s - 1e-9))
+    return leg.t0_s + leg.duration_s * np.arange(n + 1) / n
+
+
+def sample_poses(plan, step_s: float = POSE_STEP_S):
+    """Planned poses at most ``step_s`` apart and at every leg's ends.
+
+    Returns
+    -------
+    t_s : (K,)
+    rotation : (3, 3, K)
+    position_m : (3, K)
+    leg_index : (K,) int
+        The planned leg each pose belongs to (a leg's end belongs to that leg).
+    """
+    ts, rots, poss, idx = [], [], [], []
+    for k, leg in enumerate(plan.legs):
+        t = _leg_times(leg, step_s)
+        if k:
+            t = t[1:]  # the previous leg's end is this leg's start
+        rot, pos, _, _ = leg.state(t)
+        ts.append(t)
+        rots.append(rot)
+        poss.append(pos)
+        idx.append(np.full(t.size, k))
+    return (np.concatenate(ts), np.concatenate(rots, axis=2), np.concatenate(poss, axis=1),
+            np.concatenate(idx))
+
+
+def _leg_clearance(bulb: Bulb, leg, radius_m: float):
+    """(gap (N,), t (N,), position (3, N)) along one leg at most CLEARANCE_STEP_M apart."""
+    t = _leg_times(leg, POSE_STEP_S)
+    pos = leg.state(t)[1]
+    step = float(np.max(np.linalg.norm(np.diff(pos, axis=1), axis=0))) if t.size > 1 else 0.0
+    if step > CLEARANCE_STEP_M:
+        t = _leg_times(leg, POSE_STEP_S / math.ceil(step / CLEARANCE_STEP_M))
+        pos = leg.state(t)[1]
+    return bulb.signed_distance_m(pos) - radius_m, t, pos
+
+
+@dataclass(frozen=True, eq=False)
+class SurveyReport:
+    """Clearance and coverage of a planned mission around its bulb.
+
+    Attributes
+    ----------
+    setup : SurveySetup
+    samples : SurfaceSamples
+        The bulb's surface (hemisphere and cylinder side) in cells of ``setup.sample_spacing_m``.
+    coverage : Coverage
+        What the camera saw from the sampled poses.
+    t_s : (K,)
+        Times of the sampled poses (≤ POSE_STEP_S apart, every leg's ends).
+    rotation : (3, 3, K)
+    position_m : (3, K)
+    clearance_min_m : float
+        Smallest gap between ODIN's hull and the bulb along the path, m.
+    clearance_t_s : float
+        When it happens (plan time, s).
+    clearance_leg : int
+        Index of the planned leg where it happens.
+    clearance_position_m : (3,)
+        Where the vehicle's centre is then.
+    """
+
+    setup: SurveySetup
+    samples: SurfaceSamples
+    coverage: Coverage
+    t_s: np.ndarray
+    rotation: np.ndarray
+    position_m: np.ndarray
+    clearance_min_m: float
+    clearance_t_s: float
+    clearance_leg: int
+    clearance_position_m: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ClearanceMinimum:
+    """The smallest gap between ODIN's hull and the bulb along a plan.
+
+    Attributes
+    ----------
+    gap_m : float
+    t_s : float
+        Plan time, s.
+    leg : int
+        Index of the planned leg.
+    position_m : (3,)
+        The vehicle's centre then, earth frame.
+    """
+
+    gap_m: float
+    t_s: float
+    leg: int
+    position_m: np.ndarray
+
+
+def _leg_name(leg) -> str:
+    """A planned leg's label without the field path the message already starts with."""
+    return leg.label.removesuffix(f" ({format_path(leg.path)})")
+
+
+def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
+    """Gap between ODIN's hull and the bulb along the plan; raises on a violation.
+
+    Every planned leg is sampled at most CLEARANCE_STEP_M apart along its path (and at
+    least every POSE_STEP_S); the gap is the exact signed distance from the vehicle's
+    centre to the bulb minus R (as :func:`odinc.model.bulb.clearance`). It must be at least
+    ``clearance_margin_m`` everywhere.
+
+    Raises
+    ------
+    MissionError
+        One problem per planned leg that comes too close, at the leg's field path, naming
+        the leg, the time, the gap and where the vehicle is.
+    """
+    bulb, radius, margin = setup.bulb, setup.vehicle_radius_m, setup.clearance_margin_m
+    problems = []
+    best = None
+    for index, leg in enumerate(plan.legs):
+        gap, t, pos = _leg_clearance(bulb, leg, radius)
+        k = int(np.argmin(gap))
+        if best is None or gap[k] < best.gap_m:
+            where = pos[:, k].copy()
+            where.setflags(write=False)
+            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, where)
+        if gap[k] < margin - 1e-12:
+            centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
+            what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
+                    else f"ODIN's hull comes within {gap[k]:.3f} m of the bulb")
+            depth = gap[k] + radius
+            inside = (f"{depth:.3f} m from the surface" if depth >= 0.0
+                      else f"{-depth:.3f} m inside the bulb")
+            problems.append(Problem(leg.path, (
+                f"{_leg_name(leg)}: at plan time t = {t[k]:.2f} s {what} (its centre at ({centre}) m, "
+                f"{inside}); allowed: a gap of at least bulb.clearance_margin_m = {margin:g} m")))
+    if problems:
+        raise MissionError(problems)
+    return best
+
+
+def survey_report(mission: Mission, plan) -> SurveyReport | None:
+    """Check clearance and measure coverage along a planned mission; None without a bulb.
+
+    Coverage: the bulb's surface is sampled by :func:`odinc.model.bulb.sample_surface`
+    (hemisphere and cylinder side, the part ahead of the hull; cells at most
+    ``bulb.sample_spacing_m`` across, default r/10), and a sample counts as seen when the
+    camera sees it — inside the field of view and the useful range, and facing it — from
+    at least one planned pose, poses taken every POSE_STEP_S and at each leg's ends
+    (:func:`odinc.model.camera.coverage`). The fraction is the seen samples' area over the surface's.
+
+    Raises
+    ------
+    MissionError
+        A clearance violation (:func:`check_clearance`), or a camera without a bulb.
+    """
+    setup = survey_setup(mission)
+    if setup is None:
+        return None
+    nearest = check_clearance(setup, plan)
+    t_s, rotation, position, _ = sample_poses(plan)
+    samples = sample_surface(setup.bulb, setup.sample_spacing_m)
+    seen = coverage(setup.bulb, setup.camera, samples, rotation, position)
+    for arr in (t_s, rotation, position):
+        arr.setflags(write=False)
+    return SurveyReport(
+        setup=setup, samples=samples, coverage=seen, t_s=t_s, rotation=rotation,
+        position_m=position, clearance_min_m=nearest.gap_m, clearance_t_s=nearest.t_s,
+        clearance_leg=nearest.leg, clearance_position_m=nearest.position_m,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class UnrolledSurface:
+    """The bulb's surface samples on the plane of the coverage plot.
+
+    Attributes
+    ----------
+    outline_m : (M,)
+        Distance from the nose tip along the waterline outline, m: on the nose the polar
+        angle from the tip times r, on the cylinder r·π/2 plus the distance aft.
+    azimuth_deg : (M,)
+        Azimuth about the bulb's axis from the top towards starboard, degrees.
+    nose_join_m : float
+        ``outline_m`` where the nose joins the cylinder, r·π/2.
+    radius_m : float
+    """
+
+    outline_m: np.ndarray
+    azimuth_deg: np.ndarray
+    nose_join_m: float
+    radius_m: float
+
+
+def unrolled_surface(setup: SurveySetup, samples: SurfaceSamples) -> UnrolledSurface:
+    """Each surface sample's station along the outline and azimuth about the axis."""
+    f = BulbFrame(setup)
+    rel = samples.points_m - setup.bulb.nose_m[:, None]
+    axial = f.axis @ rel
+    azimuth = np.degrees(np.arctan2(f.side @ rel, EARTH_UP @ rel))
+    # Station along the outline: on the nose the polar angle from the tip times r.
+    polar = np.arccos(np.clip(axial / f.r, -1.0, 1.0))
+    outline = np.where(samples.on_nose, f.r * polar, 0.5 * math.pi * f.r - axial)
+    return UnrolledSurface(outline, azimuth, 0.5 * math.pi * f.r, f.r)
