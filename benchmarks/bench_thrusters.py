@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     from odinc.compiler.allocation import allocate_bounded, allocate_pinv, saturation
-    from odinc.compiler.pipeline import compile_mission, thruster_layout
+    from odinc.compiler.build import thruster_layout
+    from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.thrust_schedule import sample_times, thrust_schedule
     from odinc.model.thrusters import voltages
     from odinc.spec.schema import load_mission

@@ -31,7 +31,8 @@ from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER
 from odinc.cli.app import app
 from odinc.errors import InfeasibleError, MissionError, format_path
 from odinc.spec.schema import ThrustersSpec, load_mission, parse_mission_text
-from odinc.compiler.pipeline import compile_mission, thruster_layout
+from odinc.compiler.build import thruster_layout
+from odinc.compiler.pipeline import compile_mission
 from odinc.model.thrusters import ThrusterCurve, odin8_layout
 
 runner = CliRunner()

@@ -182,7 +182,8 @@ def table(
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
 
     def body():
-        from odinc.report.files import num, paper_table, schedule_csv, to_json
+        from odinc.report.files import num, to_json
+        from odinc.report.tables import paper_table, schedule_csv
         from odinc.report.plan import knots_json
 
         loaded, compiled = _load_and_compile(mission, coverage=False)
@@ -213,7 +214,8 @@ def compile_(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
 
     def body():
-        from odinc.report.files import schedule_csv, to_json, write_atomically
+        from odinc.report.files import to_json, write_atomically
+        from odinc.report.tables import schedule_csv
         from odinc.report.plan import plan_json
 
         results, problems, infeasible = [], [], []
@@ -715,7 +717,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
 
 
 def _thrusters_csv(compiled) -> str:
-    from odinc.report.files import thrusters_csv
+    from odinc.report.tables import thrusters_csv
 
     th = compiled.thrusts
     return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
@@ -737,7 +739,8 @@ def _thruster_summary_lines(summary: dict) -> list[str]:
 
 def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
     """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
-    from odinc.report.files import num, paper_table, thrusters_csv, to_json
+    from odinc.report.files import num, to_json
+    from odinc.report.tables import paper_table, thrusters_csv
     from odinc.report.plan import knots_json
 
     th, sched = compiled.thrusts, compiled.schedule

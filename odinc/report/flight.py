@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from odinc.report.files import WRENCH_COLUMNS, num
+from odinc.report.files import num
+from odinc.report.tables import WRENCH_COLUMNS
 from odinc.sim.flight import PERCENTILES, Flight, MonteCarloFlight, percentiles
 
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")

@@ -1,0 +1,82 @@
+"""Spec → model: the SI vehicle model (spec 3.1, the paper's Table 1 with overrides), the
+thruster layout (spec 3.2) and plausibility notes on them, built from a validated mission.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from odinc.errors import MissionError, Problem
+from odinc.model.dynamics import VehicleModel
+from odinc.model.thrusters import ThrusterCurve, ThrusterLayout, odin8_layout
+from odinc.spec.schema import Mission
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+def vehicle_model(mission: Mission) -> VehicleModel:
+    """The SI vehicle model of a mission (preset with overrides; spec 3.1)."""
+    v = mission.vehicle.resolved()
+    return VehicleModel(
+        mass_kg=v["mass_kg"],
+        added_mass_kg=v["added_mass_kg"],
+        inertia_kg_m2=v["inertia_kg_m2"],
+        added_inertia_kg_m2=v["added_inertia_kg_m2"],
+        drag=v["drag"],
+        weight_n=v["weight_n"],
+        buoyancy_n=v["buoyancy_n"],
+        cg_m=v["cg_m"],
+        cb_m=v["cb_m"],
+        restoring=mission.restoring == "compensate",
+    )
+
+
+#: Thruster layouts by preset name (spec 3.2); names as in presets.PRESET_UNIT_NAMES.
+THRUSTER_LAYOUTS = {"odin8": odin8_layout}
+
+
+def thruster_layout(mission: Mission) -> ThrusterLayout:
+    """The mission's thrusters (spec 3.2): the preset's list, or ``units`` in its place,
+    with the thrusters named in ``failed:`` and those with ``failed: true`` failed.
+
+    The allocation method and the ``auto`` margin stay in ``mission.thrusters``.
+
+    Raises
+    ------
+    odinc.errors.MissionError
+        At ``thrusters`` (or ``thrusters.units``) if the kernel refuses the layout; the
+        schema checks what it can first, so this is a last line of defence.
+    """
+    spec = mission.thrusters
+    where = ("thrusters",) if spec.units is None else ("thrusters", "units")
+    try:
+        if spec.units is None:
+            layout = THRUSTER_LAYOUTS[spec.preset]()
+        else:
+            units = spec.units
+            layout = ThrusterLayout(
+                names=tuple(u.name for u in units),
+                position_m=np.array([u.position_m for u in units], dtype=float).T,
+                direction=np.array([u.direction for u in units], dtype=float).T,
+                curves=tuple(ThrusterCurve(np.array(u.curve.voltage_v, dtype=float),
+                                           np.array(u.curve.thrust_n, dtype=float)) for u in units),
+                failed=np.array([u.failed for u in units], dtype=bool),
+            )
+        return layout.with_failed(spec.failed) if spec.failed else layout
+    except ValueError as exc:
+        raise MissionError(Problem(where, str(exc))) from None
+
+
+def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
+    """Plausibility notes on a valid model that a user may want to hear about."""
+    notes = []
+    expected = float(model.mass_kg) * STANDARD_GRAVITY_M_S2
+    if abs(float(model.weight_n) - expected) > 0.05 * expected:
+        notes.append(
+            f"vehicle.weight_n = {float(model.weight_n):g} N differs by more than 5 % from "
+            f"mass_kg · g = {expected:.1f} N; override both together"
+        )
+    net = float(model.buoyancy_n - model.weight_n)
+    if abs(net) > 0.05 * float(model.weight_n):
+        notes.append(f"net buoyancy {net:+.1f} N is over 5 % of the weight: check weight_n/buoyancy_n")
+    return notes
