@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from odinc._numeric import readonly
 from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
@@ -150,9 +151,7 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
         gap, t, pos = _leg_clearance(bulb, leg, radius)
         k = int(np.argmin(gap))
         if best is None or gap[k] < best.gap_m:
-            where = pos[:, k].copy()
-            where.setflags(write=False)
-            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, where)
+            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, readonly(pos[:, k]))
         if gap[k] < margin - 1e-12:
             centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
             what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
@@ -190,8 +189,7 @@ def survey_report(mission: Mission, plan) -> SurveyReport | None:
     t_s, rotation, position, _ = sample_poses(plan)
     samples = sample_surface(setup.bulb, setup.sample_spacing_m)
     seen = coverage(setup.bulb, setup.camera, samples, rotation, position)
-    for arr in (t_s, rotation, position):
-        arr.setflags(write=False)
+    t_s, rotation, position = readonly(t_s), readonly(rotation), readonly(position)
     return SurveyReport(
         setup=setup, samples=samples, coverage=seen, t_s=t_s, rotation=rotation,
         position_m=position, clearance_min_m=nearest.gap_m, clearance_t_s=nearest.t_s,

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from odinc._numeric import sorted_unique
+from odinc._numeric import sorted_unique, wrap_angle
 from odinc.errors import MissionError, Problem
 from odinc.model.kinematics import (
     cross,
@@ -500,7 +500,7 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
     if isinstance(leg, SettleLeg):
         target = np.radians(np.array(leg.attitude_deg, float))
         current = euler_from_rotation(rotation)
-        yaw_gap = (target[2] - current[2] + math.pi) % (2 * math.pi) - math.pi
+        yaw_gap = wrap_angle(target[2] - current[2])
         if abs(yaw_gap) > math.radians(1e-6):
             raise MissionError(Problem(path + ("attitude_deg",),
                                        f"yaw {leg.attitude_deg[2]:g}° differs from the current "

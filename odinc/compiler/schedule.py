@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from odinc._numeric import sorted_unique
+from odinc._numeric import merged_times, sorted_unique
 from odinc.compiler.controls import leg_control_and_hold
 from odinc.model.dynamics import VehicleModel
 from odinc.errors import MissionError, Problem
@@ -279,9 +279,7 @@ def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
     if leg.settle_rotation is None and leg.flows:
         for r in drive_roots(model, leg):
             points += list(r)
-    pts = sorted_unique(np.array(points))
-    keep = np.concatenate([[True], np.diff(pts) > 1e-9])
-    pts = pts[keep]
+    pts = np.array(merged_times(points))  # writable: the end is set exactly below
     pts[-1] = leg.t1_s
     return pts
 

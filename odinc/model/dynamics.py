@@ -32,13 +32,7 @@ from functools import partial
 
 import numpy as np
 
-
-def _readonly(a, shape_head: tuple[int, ...]) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    if arr.shape[: len(shape_head)] != shape_head:
-        raise ValueError(f"expected an array of shape {shape_head} (+ batch), got {arr.shape}")
-    arr.setflags(write=False)
-    return arr
+from odinc._numeric import frozen
 
 
 def _col(a: np.ndarray, rows: int) -> np.ndarray:
@@ -201,7 +195,7 @@ class VehicleModel:
             ("cg_m", (3,)),
             ("cb_m", (3,)),
         ):
-            object.__setattr__(self, name, _readonly(getattr(self, name), head))
+            object.__setattr__(self, name, frozen(getattr(self, name), head, name=name, batch=True))
         object.__setattr__(self, "_coefficients", _Coefficients.of(self))
 
     @property

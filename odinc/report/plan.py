@@ -6,6 +6,7 @@ import numpy as np
 
 from odinc import FORMAT_VERSION, __version__
 from odinc.errors import format_path
+from odinc._numeric import SAME_INSTANT_S
 from odinc.model.kinematics import euler_from_rotation
 from odinc.report.files import num
 from odinc.compiler.pipeline import CompiledMission
@@ -29,7 +30,7 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     bps = compiled.breakpoints_s
     for leg in compiled.plan.legs:
         end_rot, end_pos = leg.end_pose()
-        inside = bps[(bps >= leg.t0_s - 1e-9) & (bps <= leg.t1_s + 1e-9)]
+        inside = bps[(bps >= leg.t0_s - SAME_INSTANT_S) & (bps <= leg.t1_s + SAME_INSTANT_S)]
         out.append(
             {
                 "index": leg.index,
