@@ -211,7 +211,7 @@ def wrench_residual(layout: ThrusterLayout, thrust_n, wrench) -> np.ndarray:
     return restore_columns(produced - sigma, single)
 
 
-def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> np.ndarray:
+def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> np.ndarray | bool:
     """True for each wrench the working thrusters cannot produce at any thrust.
 
     A wrench is unrealisable when its component outside range(T_w) — the residual of the

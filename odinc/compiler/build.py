@@ -51,6 +51,8 @@ def thruster_layout(mission: Mission) -> ThrusterLayout:
     where = ("thrusters",) if spec.units is None else ("thrusters", "units")
     try:
         if spec.units is None:
+            if spec.preset is None:  # refused by ThrustersSpec: a preset or units
+                raise ValueError("thrusters: give a preset or a list of units")
             layout = THRUSTER_LAYOUTS[spec.preset]()
         else:
             units = spec.units

@@ -164,6 +164,8 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
                 f"{inside}); allowed: a gap of at least bulb.clearance_margin_m = {margin:g} m")))
     if problems:
         raise MissionError(problems)
+    if best is None:
+        raise ValueError("check_clearance: the plan has no legs")
     return best
 
 

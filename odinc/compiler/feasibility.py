@@ -110,7 +110,7 @@ def check_reachable(layout: ThrusterLayout, plan: Plan, schedule: Schedule) -> N
     if not np.any(bad):
         return
     spans = schedule.plateau_times_s
-    details = []
+    details: list[str | Problem] = []
     legs = [p.leg_index for p in schedule.plateaus]
     for index in sorted({legs[i] for i in np.flatnonzero(bad)}):
         mine = np.flatnonzero(bad & (np.array(legs) == index))
@@ -158,7 +158,7 @@ def saturation_error(thrusts: ThrustSchedule, plan: Plan, schedule: Schedule) ->
             entries = sel[chunk]
             runs.append((float(t[report.sample_index[entries[0]]]), int(i), entries))
     runs.sort(key=lambda r: (r[0], r[1]))
-    details = []
+    details: list[str | Problem] = []
     for _, i, entries in runs:
         k = report.sample_index[entries]
         requested = report.thrust_n[entries]
@@ -175,13 +175,13 @@ def saturation_error(thrusts: ThrustSchedule, plan: Plan, schedule: Schedule) ->
             f"{t[k[0]]:.2f} s, peak {requested[peak]:.1f} N at {t[k[peak]]:.2f} s; "
             f"available {low:g} to {high:g} N")))
     names = list(dict.fromkeys(report.thruster_name))
-    samples = np.unique(report.sample_index).size
+    sample_count = np.unique(report.sample_index).size
     what = ("leave their thrust ranges" if thrusts.method == "pinv"
             else "cannot realise the wrench within their thrust ranges (requested: the "
                  "minimum-norm thrusts it needs)")
     return InfeasibleError(
         f"saturation: {len(names)} thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) "
-        f"{what} at {samples} of {t.size} samples under '{thrusts.method}' allocation; nothing "
+        f"{what} at {sample_count} of {t.size} samples under '{thrusts.method}' allocation; nothing "
         "written: make the legs below longer (or give them duration_s: auto), or pass "
         "--allow-saturation to write the outputs with the saturated samples marked",
         details,

@@ -42,7 +42,7 @@ class CompiledMission:
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
     layout : odinc.model.thrusters.ThrusterLayout or None
         The thrusters, failed ones marked (:func:`thruster_layout`).
-    thrusts : odinc.compiler.allocation.ThrustSchedule or None
+    thrusts : odinc.compiler.thrust_schedule.ThrustSchedule or None
         Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5).
     auto_durations : tuple of odinc.compiler.allocation.ChosenDuration
         The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -164,7 +165,7 @@ class PlannedLeg:
     start_position_m: np.ndarray
     flows: tuple
     settle_rotation: np.ndarray | None = None
-    _numeric: object = field(default=None, repr=False)
+    _numeric: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def t1_s(self) -> float:
@@ -286,7 +287,7 @@ def _velocity_from_flows(flows, params, rot: np.ndarray, n: int):
 def _commute(a: np.ndarray, b: np.ndarray) -> bool:
     """True when the Lie bracket of body twists a, b vanishes (their flows commute)."""
     wa, va, wb, vb = a[3:], a[:3], b[3:], b[:3]
-    scale = max(np.linalg.norm(a), np.linalg.norm(b), 1.0)
+    scale = max(float(np.linalg.norm(a)), float(np.linalg.norm(b)), 1.0)
     tol = 1e-12 * scale * scale
     return bool(
         np.linalg.norm(np.cross(wa, wb)) <= tol
@@ -434,7 +435,8 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
     if isinstance(leg, ParallelLeg):
         # Each member is its own drive: renumber the members' tracks so they stay apart
         # (a member that is itself a parallel keeps its members apart too).
-        flows, t, tracks = [], 0.0, {}
+        flows, t = [], 0.0
+        tracks: dict[tuple[int, int], int] = {}
         for i, member in enumerate(leg.legs):
             fl, dt = _member_flows(member, path + ("legs", i), t0, default_profile, r0)
             flows += [replace(f, track=tracks.setdefault((i, f.track), len(tracks))) for f in fl]
@@ -467,7 +469,7 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
                     f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
-                    f"{_message(err)}); change the timing keys of this leg")
+                    f"{_message(dict(err))}); change the timing keys of this leg")
             for err in exc.errors(include_url=False)
         ]) from None
 
@@ -536,7 +538,7 @@ def plan_mission(mission: Mission) -> Plan:
     pos = np.array(mission.start.position_m, dtype=float)
     t = 0.0
     legs: list[PlannedLeg] = []
-    survey = []  # the mission's SurveySetup, resolved at the first geometric leg
+    survey: list = []  # the mission's SurveySetup, resolved at the first geometric leg
 
     def add(leg, path):
         nonlocal rot, pos, t

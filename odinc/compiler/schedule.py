@@ -253,9 +253,9 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
         r, a, b = roots[sel], lo_all[sel], hi_all[sel]
         # A jump at a flow boundary inside the bracket is the switch: put it there exactly.
         # Where the drive is zero between flows, the switch is where the earlier flow ended.
-        bounds = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
+        ends = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
         for j in range(r.size):
-            inside = bounds[(bounds >= a[j]) & (bounds <= b[j])]
+            inside = ends[(ends >= a[j]) & (ends <= b[j])]
             if inside.size:
                 r[j] = inside[np.argmin(np.abs(inside - r[j]))] if np.min(
                     np.abs(inside - r[j])) <= 1e3 * ROOT_TOL_S else r[j]

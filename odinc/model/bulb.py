@@ -206,7 +206,7 @@ def full_scale_bulb() -> Bulb:
     * heading π and the horizontal origin above the nose centre: a convention, shared with
       :func:`pool_scale_bulb` (the vehicle at yaw 0 faces the ship's bow).
     """
-    return Bulb(radius_m=2.5, length_m=10.0, nose_m=(0.0, 0.0, 3.0), heading_rad=np.pi)
+    return Bulb(radius_m=2.5, length_m=10.0, nose_m=np.array([0.0, 0.0, 3.0]), heading_rad=np.pi)
 
 
 def pool_scale_bulb() -> Bulb:
@@ -234,7 +234,7 @@ def pool_scale_bulb() -> Bulb:
 
     For Strategy One flown alone from η_init, move the nose to (1.0, 0, 2.75).
     """
-    return Bulb(radius_m=0.5, length_m=5.0, nose_m=(-4.0, 0.0, 2.75), heading_rad=np.pi)
+    return Bulb(radius_m=0.5, length_m=5.0, nose_m=np.array([-4.0, 0.0, 2.75]), heading_rad=np.pi)
 
 
 #: Bulb presets by name: constructors of :class:`Bulb`.
@@ -321,10 +321,10 @@ def sample_surface(bulb: Bulb, spacing_m: float) -> SurfaceSamples:
     phis = [np.zeros(1)]
     weights = [np.array([2.0 * np.pi * r * r * (1.0 - np.cos(d_beta / 2.0))])]
     for k in range(1, n_rings + 1):
-        beta = k * d_beta
-        m_k = max(1, int(np.ceil(2.0 * np.pi * r * np.sin(beta) / s)))
-        ring_area = 2.0 * np.pi * r * r * (np.cos(beta - d_beta / 2) - np.cos(beta + d_beta / 2))
-        betas.append(np.full(m_k, beta))
+        beta_k = k * d_beta
+        m_k = max(1, int(np.ceil(2.0 * np.pi * r * np.sin(beta_k) / s)))
+        ring_area = 2.0 * np.pi * r * r * (np.cos(beta_k - d_beta / 2) - np.cos(beta_k + d_beta / 2))
+        betas.append(np.full(m_k, beta_k))
         phis.append(2.0 * np.pi * (np.arange(m_k) + 0.5 * (k % 2)) / m_k)
         weights.append(np.full(m_k, ring_area / m_k))
     beta = np.concatenate(betas)

@@ -273,7 +273,8 @@ class ThrusterLayout:
     position_m: np.ndarray
     direction: np.ndarray
     curves: tuple[ThrusterCurve, ...]
-    failed: np.ndarray | None = None
+    # None means none failed; __post_init__ always stores the (n,) bool array.
+    failed: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         names = tuple(self.names)

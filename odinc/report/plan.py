@@ -10,6 +10,8 @@ from odinc._numeric import SAME_INSTANT_S
 from odinc.model.kinematics import euler_from_rotation
 from odinc.report.files import num
 from odinc.compiler.pipeline import CompiledMission
+from odinc.compiler.thrust_schedule import ThrustSchedule
+from odinc.model.thrusters import ThrusterLayout
 
 
 def _vec(a) -> list[float]:
@@ -158,6 +160,13 @@ def plan_view_text(view: dict, summary: str | None) -> str:
 
 
 # --- thrusters and voltages (issue #3; spec 5, 6.1) ------------------------------------------
+def _allocated(compiled: CompiledMission) -> tuple[ThrusterLayout, ThrustSchedule]:
+    """The compiled mission's layout and thrust schedule (``compile_mission`` builds both)."""
+    if compiled.layout is None or compiled.thrusts is None:
+        raise ValueError("the compiled mission has no thrust schedule: build it with compile_mission")
+    return compiled.layout, compiled.thrusts
+
+
 def thrusters_json(compiled: CompiledMission) -> dict:
     """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
     margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
@@ -166,7 +175,8 @@ def thrusters_json(compiled: CompiledMission) -> dict:
     from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3
     from odinc.model.thrusters import lost_dofs
 
-    layout, th, spec = compiled.layout, compiled.thrusts, compiled.mission.thrusters
+    layout, th = _allocated(compiled)
+    spec = compiled.mission.thrusters
     usage = th.usage
     rep = th.saturation
     return {
@@ -220,7 +230,7 @@ def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
     from odinc.compiler.auto_duration import chosen_durations_json
 
-    layout, th = compiled.layout, compiled.thrusts
+    layout, th = _allocated(compiled)
     return {
         "thrusters": {
             "names": list(layout.names),
@@ -243,13 +253,13 @@ def layout_line(compiled: CompiledMission) -> str:
     """``8 thrusters (H1..V4), none failed: rank 6, null space 2; allocation pinv``."""
     from odinc.model.thrusters import lost_dofs
 
-    layout = compiled.layout
+    layout, th = _allocated(compiled)
     failed = [n for n, f in zip(layout.names, layout.failed) if f]
     lost = lost_dofs(layout)
     return (f"{layout.count} thrusters ({', '.join(layout.names)}), "
             f"{'failed: ' + ', '.join(failed) if failed else 'none failed'}: rank {layout.rank}, "
             f"null space {layout.null_space_dim}"
-            f"{'; lost: ' + ', '.join(lost) if lost else ''}; allocation {compiled.thrusts.method}")
+            f"{'; lost: ' + ', '.join(lost) if lost else ''}; allocation {th.method}")
 
 
 def thruster_summary_text(summary: dict) -> list[str]:

@@ -5,6 +5,7 @@ plan.json's ``survey`` entry and its one-line summary.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from odinc.compiler.clearance import POSE_STEP_S, SurveyReport
 from odinc.errors import format_path
@@ -63,7 +64,7 @@ def coverage_line(data: dict) -> str:
 
 def origin_kind(mission: Mission, path: tuple) -> str:
     """The kind of the mission leg at ``path`` (a geometric leg's kind for its children)."""
-    node = mission
+    node: Any = mission
     for part in path:
         node = getattr(node, part) if isinstance(part, str) else node[part]
     return node.kind
