@@ -205,6 +205,12 @@ def full_scale_bulb() -> Bulb:
       0.5 m below it. An interpretation, not a number from the paper;
     * heading π and the horizontal origin above the nose centre: a convention, shared with
       :func:`pool_scale_bulb` (the vehicle at yaw 0 faces the ship's bow).
+
+    Examples
+    --------
+    >>> bulb = full_scale_bulb()
+    >>> bulb.radius_m, bulb.length_m, round(bulb.surface_area_m2, 2)
+    (2.5, 10.0, 196.35)
     """
     return Bulb(radius_m=2.5, length_m=10.0, nose_m=np.array([0.0, 0.0, 3.0]), heading_rad=np.pi)
 
@@ -233,6 +239,12 @@ def pool_scale_bulb() -> Bulb:
       the nose; the arc sees the front of the nose and that last 0.1 m.
 
     For Strategy One flown alone from η_init, move the nose to (1.0, 0, 2.75).
+
+    Examples
+    --------
+    >>> bulb = pool_scale_bulb()
+    >>> bulb.radius_m, bulb.nose_m.tolist()
+    (0.5, [-4.0, 0.0, 2.75])
     """
     return Bulb(radius_m=0.5, length_m=5.0, nose_m=np.array([-4.0, 0.0, 2.75]), heading_rad=np.pi)
 
@@ -302,6 +314,14 @@ def sample_surface(bulb: Bulb, spacing_m: float) -> SurfaceSamples:
     SurfaceSamples
         Hemisphere samples first (tip, then rings outwards), then the cylinder from the
         nose towards the hull.
+
+    Examples
+    --------
+    The pool bulb in cells of 5 cm: the weights add up to its area 2πr² + 2πrL:
+
+    >>> samples = sample_surface(pool_scale_bulb(), 0.05)
+    >>> samples.count, round(float(samples.area_m2.sum()), 6)
+    (6968, 17.27876)
     """
     s = _finite_float(spacing_m, "spacing_m", 0.0, strict=True)
     r, length = bulb.radius_m, bulb.length_m
@@ -398,6 +418,14 @@ def clearance(
     Returns
     -------
     Clearance
+
+    Examples
+    --------
+    ODIN 1 m ahead of the pool bulb's tip (x = −4.5 m), level with its axis:
+
+    >>> gap = clearance(pool_scale_bulb(), np.array([[-5.5], [0.0], [2.75]]))
+    >>> round(gap.min_m, 6)
+    0.68
     """
     pos = np.asarray(position_m, dtype=float)
     if pos.ndim != 2 or pos.shape[0] != 3 or pos.shape[1] == 0:

@@ -235,6 +235,16 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     -------
     (6, N)
         Zero when ``model.restoring`` is False.
+
+    Examples
+    --------
+    ODIN (Table 1) at rest and level: buoyancy exceeds weight by 1.3 N, so the restoring
+    force pushes up (−z); the CB straight above the CG makes no moment:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin = VehicleModel(**ODIN)
+    >>> print(restoring_wrench(odin, np.eye(3)[:, :, None])[:, 0].round(9) + 0.0)
+    [ 0.   0.  -1.3  0.   0.   0. ]
     """
     dx, dy, dz = rotation[2]
     zero = np.zeros_like(dx)
@@ -274,6 +284,12 @@ def passive_wrench(
     Returns
     -------
     (6, N)
+
+    Examples
+    --------
+    >>> from odinc.spec.presets import ODIN
+    >>> print(hold_wrench(VehicleModel(**ODIN), np.eye(3)[:, :, None])[2].round(9))
+    [1.3]
     """
     terms = _passive_terms(model._coefficients.terms, *rotation[2], *velocity,
                            *_relative(velocity, flow_body_m_s))
@@ -301,6 +317,17 @@ def inverse_dynamics(
     -------
     (6, N)
         σ = (X, Y, Z, K, M, N) in N and N·m.
+
+    Examples
+    --------
+    A steady surge of u = 0.5 m/s, level: the control is the drag D₁ u|u| = 231 kg/m ·
+    0.25 m²/s² = 57.75 N, plus the 1.3 N that holds ODIN's net buoyancy down:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin = VehicleModel(**ODIN)
+    >>> nu = np.array([[0.5], [0.0], [0.0], [0.0], [0.0], [0.0]])
+    >>> print(inverse_dynamics(odin, np.eye(3)[:, :, None], nu, np.zeros((6, 1)))[:, 0].round(9) + 0.0)
+    [57.75  0.    1.3   0.    0.    0.  ]
     """
     return model._coefficients.g * acceleration - passive_wrench(model, rotation, velocity)
 
@@ -325,6 +352,17 @@ def forward_dynamics(
     Returns
     -------
     (6, N)
+
+    Examples
+    --------
+    Applying :func:`inverse_dynamics`' control gives back the acceleration asked for:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin, rot = VehicleModel(**ODIN), np.eye(3)[:, :, None]
+    >>> nu, nu_dot = np.full((6, 1), 0.1), np.full((6, 1), 0.02)
+    >>> sigma = inverse_dynamics(odin, rot, nu, nu_dot)
+    >>> print(forward_dynamics(odin, rot, nu, sigma)[:, 0].round(12))
+    [0.02 0.02 0.02 0.02 0.02 0.02]
     """
     return _stack(body_acceleration(model, *rotation[2], *velocity, *control,
                                     *_relative(velocity, flow_body_m_s)))

@@ -32,6 +32,12 @@ def skew(w: np.ndarray) -> np.ndarray:
     Returns
     -------
     (3, 3) or (3, 3, N)
+
+    Examples
+    --------
+    >>> w, z = np.array([1.0, 2.0, 3.0]), np.array([0.5, -1.0, 2.0])
+    >>> print(skew(w) @ z, np.cross(w, z))
+    [ 7.  -0.5 -2. ] [ 7.  -0.5 -2. ]
     """
     w = np.asarray(w, dtype=float)
     z = np.zeros_like(w[0])
@@ -43,6 +49,11 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
     Written out because ``np.cross(..., axis=0)`` moves axes and costs several times more
     on the small arrays of a compile.
+
+    Examples
+    --------
+    >>> print(cross(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))
+    [0. 0. 1.]
     """
     return np.array(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
@@ -61,6 +72,20 @@ def rotation_from_euler(attitude_rad: np.ndarray) -> np.ndarray:
     -------
     (3, 3) or (3, 3, N)
         Body-to-earth rotation.
+
+    Examples
+    --------
+    A yaw of 90° turns body x (the bow) to earth y:
+
+    >>> r = rotation_from_euler(np.radians([0.0, 0.0, 90.0]))
+    >>> print(np.round(r @ [1.0, 0.0, 0.0], 12) + 0.0)
+    [0. 1. 0.]
+
+    and :func:`euler_from_rotation` reads the angles back:
+
+    >>> attitude = np.radians([10.0, -20.0, 135.0])
+    >>> print(np.degrees(euler_from_rotation(rotation_from_euler(attitude))).round(9))
+    [ 10. -20. 135.]
     """
     phi, theta, psi = np.asarray(attitude_rad, dtype=float)
     cf, sf = np.cos(phi), np.sin(phi)
@@ -85,6 +110,11 @@ def euler_from_rotation(rotation: np.ndarray) -> np.ndarray:
     Returns
     -------
     (3,) or (3, N)
+
+    Examples
+    --------
+    >>> print(np.degrees(euler_from_rotation(np.eye(3))) + 0.0)  # + 0.0: no −0
+    [0. 0. 0.]
     """
     r = np.asarray(rotation, dtype=float)
     theta = -np.arcsin(np.clip(r[2, 0], -1.0, 1.0))
@@ -103,6 +133,15 @@ def rotation_exp(rotation_vector: np.ndarray) -> np.ndarray:
     Returns
     -------
     (3, 3) or (3, 3, N)
+
+    Examples
+    --------
+    A half turn about earth z:
+
+    >>> print(np.round(rotation_exp(np.array([0.0, 0.0, np.pi])), 12) + 0.0)
+    [[-1.  0.  0.]
+     [ 0. -1.  0.]
+     [ 0.  0.  1.]]
     """
     w = np.asarray(rotation_vector, dtype=float)
     a, b, _ = _exp_coefficients(np.linalg.norm(w, axis=0))
@@ -122,6 +161,11 @@ def rotation_log(rotation: np.ndarray) -> np.ndarray:
     Returns
     -------
     (3,)
+
+    Examples
+    --------
+    >>> print(rotation_log(rotation_exp(np.array([0.1, -0.2, 0.3]))).round(12))
+    [ 0.1 -0.2  0.3]
     """
     r = np.asarray(rotation, dtype=float)
     cos_angle = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
@@ -209,6 +253,14 @@ def quaternion_to_rotation(q: np.ndarray) -> np.ndarray:
     Returns
     -------
     (3, 3) or (3, 3, N)
+
+    Examples
+    --------
+    A quarter turn about z, q = (cos 45°, 0, 0, sin 45°):
+
+    >>> q = np.array([np.cos(np.pi / 4), 0.0, 0.0, np.sin(np.pi / 4)])
+    >>> print(np.degrees(euler_from_rotation(quaternion_to_rotation(q))).round(9) + 0.0)
+    [ 0.  0. 90.]
     """
     w, x, y, z = np.asarray(q, dtype=float)
     return np.array(
@@ -230,6 +282,15 @@ def rotation_to_quaternion(rotation: np.ndarray) -> np.ndarray:
     Returns
     -------
     (4,)
+
+    Examples
+    --------
+    The round trip with :func:`quaternion_to_rotation`:
+
+    >>> r = rotation_from_euler(np.radians([30.0, 10.0, -60.0]))
+    >>> q = rotation_to_quaternion(r)
+    >>> print(round(float(np.linalg.norm(q)), 12), np.allclose(quaternion_to_rotation(q), r))
+    1.0 True
     """
     r = np.asarray(rotation, dtype=float)
     t = np.trace(r)

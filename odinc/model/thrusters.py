@@ -142,7 +142,13 @@ class ThrusterCurve:
         -------
         ndarray, the shape of ``voltage_v``
             N.
-        """
+    
+    Examples
+    --------
+    >>> curve = ThrusterCurve(np.array([-5.0, -0.4, 0.4, 5.0]), np.array([-40.0, 0.0, 0.0, 55.0]))
+    >>> print(curve.thrust_from_voltage([-5.0, 0.0, 2.7, 6.0]))
+    [-40.    0.   27.5  55. ]
+    """
         return np.interp(np.asarray(voltage_v, dtype=float), self.voltage_v, self.thrust_n)
 
     def voltage_from_thrust(self, thrust_n) -> np.ndarray:
@@ -171,7 +177,17 @@ class ThrusterCurve:
         -------
         ndarray, the shape of ``thrust_n``
             V.
-        """
+    
+    Examples
+    --------
+    Zero thrust is 0 V in the dead band, and thrust → voltage → thrust is a round trip
+    within the range:
+
+    >>> curve = odin8_layout().curves[0]
+    >>> volts = curve.voltage_from_thrust([-40.0, 0.0, 27.5, 80.0])
+    >>> print(volts, curve.thrust_from_voltage(volts))
+    [-5.   0.   2.7  5. ] [-40.    0.   27.5  55. ]
+    """
         f_in = np.asarray(thrust_n, dtype=float)
         v, t = self.voltage_v, self.thrust_n
         # Clipping keeps both searches below within [0, P − 1].
@@ -403,6 +419,11 @@ def lost_dofs(layout: ThrusterLayout) -> tuple[str, ...]:
     -------
     tuple of str
         In the order of σ; empty when the working thrusters have full rank 6.
+
+    Examples
+    --------
+    >>> lost_dofs(odin8_layout()), lost_dofs(odin8_layout().with_failed(["V1", "V2", "V3", "V4"]))
+    ((), ('Z', 'K', 'M'))
     """
     basis = unreachable_wrenches(layout)
     distance = np.linalg.norm(basis, axis=1)  # ‖projection of e_k onto range(T_w)^⊥‖
@@ -450,6 +471,14 @@ def odin8_layout() -> ThrusterLayout:
     -------
     ThrusterLayout
         Eight thrusters, none failed.
+
+    Examples
+    --------
+    >>> layout = odin8_layout()
+    >>> layout.thrust_matrix.shape, layout.rank, layout.null_space_dim
+    ((6, 8), 6, 2)
+    >>> print(layout.thrust_matrix[:, 0].round(4) + 0.0)  # H1 at azimuth 45°
+    [-0.7071  0.7071  0.      0.      0.      0.4   ]
     """
     azimuth_rad = np.pi / 4.0 * np.array([1.0, 3.0, 5.0, 7.0])
     c, s = np.cos(azimuth_rad), np.sin(azimuth_rad)
@@ -491,6 +520,11 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
     -------
     (n, K) or (n,)
         V.
+
+    Examples
+    --------
+    >>> print(voltages(odin8_layout(), np.array([0.0, 27.5, -20.0, 0.0, 55.0, 0.0, 0.0, 0.0])))
+    [ 0.   2.7 -2.7  0.   5.   0.   0.   0. ]
     """
     thrust, single = as_columns(thrust_n, layout.count, "thrust_n")
     out = np.empty_like(thrust)
