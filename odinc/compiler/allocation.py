@@ -14,7 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import readonly
-from odinc.model.thrusters import ThrusterLayout, as_columns, factorise, restore_columns, unreachable_wrenches
+from odinc.model.thrusters import (
+    ThrusterLayout,
+    as_columns,
+    factorise,
+    restore_columns,
+    unreachable_wrenches,
+)
 
 #: A wrench component (N, or N·m for moments) smaller than this is nothing a thruster
 #: resolves: the tolerance of "the thrusters can produce this wrench".

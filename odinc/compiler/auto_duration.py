@@ -10,7 +10,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from odinc.compiler.allocation import REACH_TOLERANCE, allocate_bounded, allocate_pinv, unrealisable, wrench_residual
+from odinc.compiler.allocation import (
+    REACH_TOLERANCE,
+    allocate_bounded,
+    allocate_pinv,
+    unrealisable,
+    wrench_residual,
+)
 from odinc.compiler.feasibility import lost_headline, lost_needs
 from odinc.compiler.planning import plan_leg, plan_mission
 from odinc.compiler.schedule import leg_plateaus

@@ -326,7 +326,8 @@ def inverse_dynamics(
     >>> from odinc.spec.presets import ODIN
     >>> odin = VehicleModel(**ODIN)
     >>> nu = np.array([[0.5], [0.0], [0.0], [0.0], [0.0], [0.0]])
-    >>> print(inverse_dynamics(odin, np.eye(3)[:, :, None], nu, np.zeros((6, 1)))[:, 0].round(9) + 0.0)
+    >>> sigma = inverse_dynamics(odin, np.eye(3)[:, :, None], nu, np.zeros((6, 1)))
+    >>> print(sigma[:, 0].round(9) + 0.0)
     [57.75  0.    1.3   0.    0.    0.  ]
     """
     return model._coefficients.g * acceleration - passive_wrench(model, rotation, velocity)

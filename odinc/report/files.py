@@ -1,8 +1,9 @@
 """Output files (spec Section 6): numbers for JSON, JSON text, and the atomic writer.
 
-The CSV and text tables are in :mod:`odinc.report.tables`. Every file is written atomically: all of a command's files go to temporary names in the
+Every file is written atomically: all of a command's files go to temporary names in the
 target directory first and are renamed into place only when all of them are complete,
-so a failed command leaves nothing behind.
+so a failed command leaves nothing behind. The CSV and text tables are in
+:mod:`odinc.report.tables`.
 """
 
 from __future__ import annotations
