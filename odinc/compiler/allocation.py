@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odinc._numeric import readonly
+from odinc._numeric import frozen
 from odinc.model.thrusters import (
     ThrusterLayout,
     as_columns,
@@ -270,18 +270,12 @@ class SaturationReport:
     thrust_max_n: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "thruster_index", readonly(self.thruster_index, dtype=int))
-        object.__setattr__(self, "sample_index", readonly(self.sample_index, dtype=int))
-        for name in ("thrust_n", "thrust_min_n", "thrust_max_n"):
-            object.__setattr__(self, name, readonly(getattr(self, name)))
         object.__setattr__(self, "thruster_name", tuple(self.thruster_name))
         size = len(self.thruster_name)
-        for name in ("thruster_index", "sample_index", "thrust_n", "thrust_min_n", "thrust_max_n"):
-            if getattr(self, name).shape != (size,):
-                raise ValueError(
-                    f"saturation report: {name} must have shape ({size},), "
-                    f"got {getattr(self, name).shape}"
-                )
+        for name, dtype in (("thruster_index", int), ("sample_index", int), ("thrust_n", float),
+                            ("thrust_min_n", float), ("thrust_max_n", float)):
+            arr = frozen(getattr(self, name), (size,), name=f"saturation report: {name}", dtype=dtype)
+            object.__setattr__(self, name, arr)
 
     def __len__(self) -> int:
         return len(self.thruster_name)

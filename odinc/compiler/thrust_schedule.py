@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from odinc._numeric import SAME_INSTANT_S, readonly
+from odinc._numeric import SAME_INSTANT_S, frozen
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
@@ -128,9 +128,7 @@ class ThrustSchedule:
         for name, shape, dtype in (("t_s", (s,), float), ("is_knot", (s,), bool),
                                    ("wrench", (6, s), float), ("thrust_n", (n, s), float),
                                    ("voltage_v", (n, s), float), ("energy_j", (n,), float)):
-            arr = readonly(getattr(self, name), dtype)
-            if arr.shape != shape:
-                raise ValueError(f"thrust schedule: {name} must have shape {shape}, got {arr.shape}")
+            arr = frozen(getattr(self, name), shape, name=f"thrust schedule: {name}", dtype=dtype)
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "names", tuple(self.names))
 
@@ -222,11 +220,7 @@ class ThrusterUsage:
     def __post_init__(self) -> None:
         object.__setattr__(self, "names", tuple(self.names))
         for name in ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"):
-            arr = readonly(getattr(self, name))
-            if arr.shape != (len(self.names),):
-                raise ValueError(
-                    f"thruster usage: {name} must have shape ({len(self.names)},), got {arr.shape}"
-                )
+            arr = frozen(getattr(self, name), (len(self.names),), name=f"thruster usage: {name}")
             object.__setattr__(self, name, arr)
 
 
