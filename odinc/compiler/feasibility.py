@@ -1,12 +1,7 @@
 """Feasibility of a compiled schedule on the vehicle's thrusters (spec 5): the wrenches the
 working thrusters cannot produce at all (lost degrees of freedom) and the thrusts that
 leave their ranges (saturation), as errors located at the legs that ask for them.
-
-Two facts make the checks exact on the knots alone. Between knots the wrench is linear
-in time; ``pinv`` thrust is linear in the wrench and the thrust ranges are intervals, so a
-sample between two knots within range is within range; the wrenches ``bounded`` can
-realise form a convex set, so the same holds for it. And the unreachable part of a
-wrench is linear in it, so the plateaus bound it for every sample.
+The checks on the knots and plateaus alone are exact (why: docs/design/compiler.md).
 
 Errors are :class:`~odinc.errors.InfeasibleError` (exit code 1) whose details are Problems
 at the legs' field paths.

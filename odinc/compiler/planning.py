@@ -1,23 +1,10 @@
 """Legs → kinematic motions → the planned trajectory (Section 3, Eq. 14).
 
-Every motion leg is a concatenation of *flows*: integral curves of a decoupling vector
-field (for the fully-actuated ODIN every vector field is decoupling), each
-reparameterised by a time law τ with τ′(0) = τ′(T) = 0 so that it starts and ends at
-rest. A flow here is a constant vector field V for unit parameter, followed for
-s = τ(t) ∈ [0, 1]:
-
-* ``body`` flows: a constant body twist ξ = (ν, Ω); the pose is g(t) = g₀ · exp(s ξ̂), the
-  body velocity v = ṡ ξ and its derivative v̇ = s̈ ξ, all in closed form.
-* ``earth`` flows: a straight line Δ in the earth frame (spec's ``frame: earth``); the
-  earth-frame velocity is ṡ Δ, the body velocity Rᵀ ṡ Δ.
-
-A ``parallel`` leg adds the body velocities of its members. When its flows are pure
-translations, or body twists that commute, the pose is still in closed form; otherwise
-(say, a rotation during an earth-frame translation) the kinematics ḃ = R ν, Ṙ = R Ω̂
-are integrated numerically at 1e-12 relative tolerance and the body acceleration is
-still computed analytically from the integrated attitude.
-
-Shapes follow :mod:`odinc.model.kinematics`; times are mission times in seconds.
+Every motion leg is a concatenation of *flows* of constant vector fields (``body`` twists
+or ``earth`` straight lines), each reparameterised by a rest-to-rest time law; poses and
+velocities are in closed form where the flows commute, integrated otherwise (the design
+is in docs/design/compiler.md). Shapes follow :mod:`odinc.model.kinematics`; times are
+mission times in seconds.
 """
 
 from __future__ import annotations

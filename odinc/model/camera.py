@@ -16,7 +16,7 @@ from odinc.model.bulb import Bulb, SurfaceSamples
 from odinc.spec.presets import ODIN_RADIUS_M
 
 # Pairs (pose, sample) per chunk of coverage: 2¹⁵ pairs make 256 kB float64 work arrays,
-# which stay in the L2 cache (far faster than chunks of 2²⁰ pairs; benchmarks/ measure it).
+# which stay in the L2 cache; much larger chunks spill out of it and run slower.
 _COVERAGE_CHUNK_PAIRS = 1 << 15
 
 # Samples further than this from the bulb's surface are not samples of that bulb.

@@ -13,15 +13,8 @@ with f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) and m_r = r_G × Rᵀ(0, 0, W) + r_B
 
 Every parameter array may carry a trailing batch axis (``(6, K)`` instead of ``(6,)``)
 so that Monte-Carlo runs evaluate K perturbed vehicles in one call; it broadcasts
-against the sample axis of the state.
-
-Performance: the per-model constants (G and its inverse, and the restoring terms
-folded by linearity of the cross product, f_r = (W − B) d and m_r = (W r_G − B r_B) × d
-with d = Rᵀ e_z) are computed once per model, as floats for one vehicle. The balance is
-written with scalar arithmetic only, so the same code runs on arrays (planning, Monte
-Carlo) and on plain floats: :func:`body_acceleration` is what the simulator evaluates
-a few thousand times per single flight, where numpy's fixed cost per call on tiny
-arrays would otherwise dominate.
+against the sample axis of the state. The per-model constants and the
+scalar arithmetic of the balance are explained in docs/design/model.md.
 """
 
 from __future__ import annotations
