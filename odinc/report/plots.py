@@ -6,19 +6,15 @@ Figs. 9–11, and the survey's coverage. Every function returns PNG bytes; the C
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from odinc._numeric import wrap_angle
-from odinc.compiler.clearance import SurveyReport, unrolled_surface
-from odinc.report.flight import (
-    CONTROL_NAMES,
-    CONTROL_UNITS,
-    length_text,
-    perturbation_text,
-    relevant_controls,
-)
-from odinc.sim.flight import PERCENTILES, Flight, MonteCarloFlight, percentiles
+
+if TYPE_CHECKING:  # the flight views load the simulator; a coverage plot needs neither
+    from odinc.compiler.clearance import SurveyReport
+    from odinc.sim.flight import Flight, MonteCarloFlight
 
 _POSE_LABELS = ("x (m)", "y (m)", "z (m, down)", "φ (deg)", "θ (deg)", "ψ (deg)")
 # Smallest y-range of a panel, so that a flat line (or integrator noise) is drawn flat:
@@ -69,6 +65,8 @@ def _min_span(ax, span: float) -> None:
 
 
 def _label_axes(axes, controls, rows):
+    from odinc.report.flight import CONTROL_NAMES, CONTROL_UNITS
+
     for r in range(rows):
         for c, span in zip(range(3), (_MIN_SPAN[2], _MIN_SPAN[0], _MIN_SPAN[1])):
             _min_span(axes[r, c], span)
@@ -93,6 +91,8 @@ def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None 
         One to three components of σ for the first column (0 = X ... 5 = N); by default
         the three with the largest peak magnitude (:func:`relevant_controls`).
     """
+    from odinc.report.flight import length_text, perturbation_text, relevant_controls
+
     chosen = relevant_controls(flight.control) if controls is None else tuple(controls)
     rows = 3
     fig, axes = _figure(rows)
@@ -123,6 +123,9 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     """The Monte-Carlo envelope in the layout of :func:`flight_plot_png`: the 5–95 %
     band of the runs shaded, their median solid blue, the plan dash-dot red, and the
     nominal flight's applied control in the first column."""
+    from odinc.report.flight import length_text, perturbation_text, relevant_controls
+    from odinc.sim.flight import PERCENTILES, percentiles
+
     nominal = mc.nominal
     chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
     rows = 3
@@ -165,6 +168,8 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from odinc.compiler.clearance import unrolled_surface
 
     setup, samples, seen = report.setup, report.samples, report.coverage.seen
     unrolled = unrolled_surface(setup, samples)
