@@ -77,11 +77,11 @@ def whole_process(repeat: int) -> None:
 def in_process(repeat: int) -> None:
     import numpy as np
 
-    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.report.flight import flight_json, flight_text
-    from odinc.sim.kernel import simulate
     from odinc.sim.flight import fly, mission_controls, sample_times, start_pose
+    from odinc.sim.kernel import simulate
+    from odinc.spec.load import load_mission
 
     loaded = load_mission(MISSION)
     compiled = compile_mission(loaded.mission)
@@ -123,9 +123,9 @@ def in_process(repeat: int) -> None:
 def integrator_error() -> None:
     import numpy as np
 
-    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.sim.flight import fly
+    from odinc.spec.load import load_mission
 
     print("\n3. integrator error at the default tolerance, vs rtol = atol = 1e-12 (max over the samples)")
     for path in PAPER:
@@ -142,9 +142,9 @@ def integrator_error() -> None:
 def monte_carlo(repeat: int) -> None:
     import numpy as np
 
-    from odinc.spec.load import load_mission
     from odinc.compiler.pipeline import compile_mission
     from odinc.sim.montecarlo import fly_monte_carlo
+    from odinc.spec.load import load_mission
 
     compiled = compile_mission(load_mission(MISSION).mission)
     n = max(1, min(repeat, 3))

@@ -47,10 +47,12 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
 
-    from odinc.compiler.allocation import sample_times, thrust_schedule
+    from odinc.compiler.allocation import allocate_bounded, allocate_pinv, saturation
+    from odinc.compiler.build import thruster_layout
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.thrust_schedule import sample_times, thrust_schedule
+    from odinc.model.thrusters import voltages
     from odinc.spec.load import load_mission
-    from odinc.compiler.pipeline import compile_mission, thruster_layout
-    from odinc.model.thrusters import allocate_bounded, allocate_pinv, saturation, voltages
 
     mission = load_mission(MISSION).mission
     compiled = compile_mission(mission)

@@ -26,9 +26,9 @@ import pytest
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
+from odinc.compiler.pipeline import compile_mission
 from odinc.errors import MissionError, format_path
 from odinc.spec.load import MAX_FILE_BYTES, load_mission, parse_mission_text
-from odinc.compiler.pipeline import compile_mission
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "missions" / "paper"

@@ -18,9 +18,9 @@ from conftest import DEG, MM, mission
 from scipy.integrate import solve_ivp
 
 from odinc.compiler.controls import mission_control
+from odinc.compiler.pipeline import compile_mission
 from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
-from odinc.compiler.pipeline import compile_mission
 
 
 def _rhs(model, plan, model_flown=None):

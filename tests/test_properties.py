@@ -10,6 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.controls import leg_control
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.planning import time_law
 from odinc.model.dynamics import VehicleModel, passive_wrench
 from odinc.model.kinematics import (
     euler_from_rotation,
@@ -20,8 +22,6 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
     twist_exp,
 )
-from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.planning import time_law
 
 SLOW = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import NEWTON, SECOND, mission
 
-from odinc.errors import MissionError
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.schedule import _refine_roots
+from odinc.errors import MissionError
 
 
 def test_insert_knots_formula():

@@ -25,10 +25,9 @@ from test_oracle import LEGS
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
+from odinc.compiler.pipeline import compile_mission
 from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
-from odinc.spec.load import load_mission
-from odinc.compiler.pipeline import compile_mission
 from odinc.sim.flight import Perturbation, fly
 from odinc.sim.montecarlo import (
     MonteCarloSpread,
@@ -36,6 +35,7 @@ from odinc.sim.montecarlo import (
     fly_monte_carlo,
     percentiles,
 )
+from odinc.spec.load import load_mission
 
 runner = CliRunner()
 UM = 1e-6

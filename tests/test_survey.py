@@ -16,14 +16,14 @@ import yaml
 from conftest import DEG, MM, PAPER, ROOT, SECOND
 from typer.testing import CliRunner
 
-from odinc.model.bulb import pool_scale_bulb
 from odinc.cli.app import app
+from odinc.compiler.clearance import POSE_STEP_S, sample_poses
+from odinc.compiler.pipeline import compile_mission
+from odinc.model.bulb import pool_scale_bulb
 from odinc.model.kinematics import euler_from_rotation
 from odinc.spec.load import load_mission
-from odinc.spec.schema import Mission
-from odinc.compiler.pipeline import compile_mission
 from odinc.spec.presets import ODIN_RADIUS_M
-from odinc.compiler.survey_legs import POSE_STEP_S, sample_poses
+from odinc.spec.schema import Mission
 
 BULB = ROOT / "missions" / "bulb"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -125,7 +125,8 @@ def test_full_survey_sees_95_percent_with_clearance_kept(full_survey):
 def test_full_survey_coverage_holds_on_a_finer_surface_grid(full_survey):
     """Not a sampling artefact: on cells of 0.15 m (2.8x the samples) the same poses still
     see at least 95 %."""
-    from odinc.model.bulb import coverage, sample_surface
+    from odinc.model.bulb import sample_surface
+    from odinc.model.camera import coverage
 
     s = full_survey.survey
     finer = sample_surface(s.setup.bulb, 0.15)

@@ -49,7 +49,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
 def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
-    from odinc.compiler.allocation import chosen_duration_line, chosen_durations_json
+    from odinc.compiler.auto_duration import chosen_duration_line, chosen_durations_json
     from odinc.report.plan import layout_line
 
     typer.echo(f"{path}: thrusters: {layout_line(compiled)}")

@@ -25,8 +25,9 @@ def compile_mission(
     allow_saturation: AllowSaturationOpt = False,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
-    from odinc.report.files import schedule_csv, to_json, write_atomically
+    from odinc.report.files import to_json, write_atomically
     from odinc.report.plan import plan_json
+    from odinc.report.tables import schedule_csv
 
     results, problems, infeasible = [], [], []
     for path in missions:
@@ -105,19 +106,19 @@ def _survey_summary(compiled) -> dict:
     """Coverage and clearance for the compile summary (empty without a bulb)."""
     if compiled.survey is None:
         return {}
-    from odinc.compiler.survey_legs import survey_json
+    from odinc.report.survey import survey_json
 
     return survey_json(compiled.survey, compiled.plan)
 
 
 def _coverage_line(summary: dict) -> str:
-    from odinc.compiler.survey_legs import coverage_line
+    from odinc.report.survey import coverage_line
 
     return coverage_line(summary)
 
 
 def _thrusters_csv(compiled) -> str:
-    from odinc.report.files import thrusters_csv
+    from odinc.report.tables import thrusters_csv
 
     th = compiled.thrusts
     return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
@@ -130,7 +131,7 @@ def _thruster_summary(compiled) -> dict:
 
 
 def _thruster_summary_lines(summary: dict) -> list[str]:
-    from odinc.compiler.allocation import chosen_duration_line
+    from odinc.compiler.auto_duration import chosen_duration_line
     from odinc.report.plan import thruster_summary_text
 
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]

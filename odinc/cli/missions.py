@@ -35,7 +35,7 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
     if compiled.survey is None:
         raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
                                    "there is no coverage to plot").located(*loaded.source.locate(())))
-    from odinc.compiler.survey_legs import coverage_plot_png
+    from odinc.report.plots import coverage_plot_png
 
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}
 
@@ -47,7 +47,7 @@ def infeasible_lines(exc: InfeasibleError) -> list[str]:
 
 def saturation_lines(loaded, compiled) -> list[str]:
     """The saturation error of a compiled mission as stderr lines ([] when none)."""
-    from odinc.compiler.allocation import saturation_error
+    from odinc.compiler.feasibility import saturation_error
 
     exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
     if exc is None:

@@ -16,8 +16,9 @@ def table(
     voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
-    from odinc.report.files import num, paper_table, schedule_csv, to_json
+    from odinc.report.files import num, to_json
     from odinc.report.plan import knots_json
+    from odinc.report.tables import paper_table, schedule_csv
 
     loaded, compiled = load_and_compile(mission, coverage=False)
     sched = compiled.schedule
@@ -36,8 +37,9 @@ def table(
 
 def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
     """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
-    from odinc.report.files import num, paper_table, thrusters_csv, to_json
+    from odinc.report.files import num, to_json
     from odinc.report.plan import knots_json
+    from odinc.report.tables import paper_table, thrusters_csv
 
     th, sched = compiled.thrusts, compiled.schedule
     knot = th.is_knot

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from odinc._numeric import sorted_unique
-from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 from odinc.compiler.planning import Plan, PlannedLeg
+from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 
 
 def leg_control(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray) -> np.ndarray:

@@ -1,34 +1,22 @@
 """Legs → kinematic motions → the planned trajectory (Section 3, Eq. 14).
 
-Every motion leg is a concatenation of *flows*: integral curves of a decoupling vector
-field (for the fully-actuated ODIN every vector field is decoupling), each
-reparameterised by a time law τ with τ′(0) = τ′(T) = 0 so that it starts and ends at
-rest. A flow here is a constant vector field V for unit parameter, followed for
-s = τ(t) ∈ [0, 1]:
-
-* ``body`` flows: a constant body twist ξ = (ν, Ω); the pose is g(t) = g₀ · exp(s ξ̂), the
-  body velocity v = ṡ ξ and its derivative v̇ = s̈ ξ, all in closed form.
-* ``earth`` flows: a straight line Δ in the earth frame (spec's ``frame: earth``); the
-  earth-frame velocity is ṡ Δ, the body velocity Rᵀ ṡ Δ.
-
-A ``parallel`` leg adds the body velocities of its members. When its flows are pure
-translations, or body twists that commute, the pose is still in closed form; otherwise
-(say, a rotation during an earth-frame translation) the kinematics ḃ = R ν, Ṙ = R Ω̂
-are integrated numerically at 1e-12 relative tolerance and the body acceleration is
-still computed analytically from the integrated attitude.
-
-Shapes follow :mod:`odinc.model.kinematics`; times are mission times in seconds.
+Every motion leg is a concatenation of *flows* of constant vector fields (``body`` twists
+or ``earth`` straight lines), each reparameterised by a rest-to-rest time law; poses and
+velocities are in closed form where the flows commute, integrated otherwise (the design
+is in docs/design/compiler.md). Shapes follow :mod:`odinc.model.kinematics`; times are
+mission times in seconds.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from odinc._numeric import sorted_unique
+from odinc._numeric import sorted_unique, wrap_angle
 from odinc.errors import MissionError, Problem
 from odinc.model.kinematics import (
     cross,
@@ -164,7 +152,7 @@ class PlannedLeg:
     start_position_m: np.ndarray
     flows: tuple
     settle_rotation: np.ndarray | None = None
-    _numeric: object = field(default=None, repr=False)
+    _numeric: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def t1_s(self) -> float:
@@ -286,7 +274,7 @@ def _velocity_from_flows(flows, params, rot: np.ndarray, n: int):
 def _commute(a: np.ndarray, b: np.ndarray) -> bool:
     """True when the Lie bracket of body twists a, b vanishes (their flows commute)."""
     wa, va, wb, vb = a[3:], a[:3], b[3:], b[:3]
-    scale = max(np.linalg.norm(a), np.linalg.norm(b), 1.0)
+    scale = max(float(np.linalg.norm(a)), float(np.linalg.norm(b)), 1.0)
     tol = 1e-12 * scale * scale
     return bool(
         np.linalg.norm(np.cross(wa, wb)) <= tol
@@ -434,7 +422,8 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
     if isinstance(leg, ParallelLeg):
         # Each member is its own drive: renumber the members' tracks so they stay apart
         # (a member that is itself a parallel keeps its members apart too).
-        flows, t, tracks = [], 0.0, {}
+        flows, t = [], 0.0
+        tracks: dict[tuple[int, int], int] = {}
         for i, member in enumerate(leg.legs):
             fl, dt = _member_flows(member, path + ("legs", i), t0, default_profile, r0)
             flows += [replace(f, track=tracks.setdefault((i, f.track), len(tracks))) for f in fl]
@@ -467,7 +456,7 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
                     f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
-                    f"{_message(err)}); change the timing keys of this leg")
+                    f"{_message(dict(err))}); change the timing keys of this leg")
             for err in exc.errors(include_url=False)
         ]) from None
 
@@ -500,7 +489,7 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
     if isinstance(leg, SettleLeg):
         target = np.radians(np.array(leg.attitude_deg, float))
         current = euler_from_rotation(rotation)
-        yaw_gap = (target[2] - current[2] + math.pi) % (2 * math.pi) - math.pi
+        yaw_gap = wrap_angle(target[2] - current[2])
         if abs(yaw_gap) > math.radians(1e-6):
             raise MissionError(Problem(path + ("attitude_deg",),
                                        f"yaw {leg.attitude_deg[2]:g}° differs from the current "
@@ -536,7 +525,7 @@ def plan_mission(mission: Mission) -> Plan:
     pos = np.array(mission.start.position_m, dtype=float)
     t = 0.0
     legs: list[PlannedLeg] = []
-    survey = []  # the mission's SurveySetup, resolved at the first geometric leg
+    survey: list = []  # the mission's SurveySetup, resolved at the first geometric leg
 
     def add(leg, path):
         nonlocal rot, pos, t

@@ -19,11 +19,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from odinc._numeric import sorted_unique
+from odinc._numeric import merged_times, sorted_unique
 from odinc.compiler.controls import leg_control_and_hold
-from odinc.model.dynamics import VehicleModel
-from odinc.errors import MissionError, Problem
 from odinc.compiler.planning import Plan, PlannedLeg
+from odinc.errors import MissionError, Problem
+from odinc.model.dynamics import VehicleModel
 
 #: Gauss–Legendre nodes per interval for the plateau means. σ is smooth inside an
 #: interval (a polynomial in t for translations without restoring, trigonometric in the
@@ -253,9 +253,9 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
         r, a, b = roots[sel], lo_all[sel], hi_all[sel]
         # A jump at a flow boundary inside the bracket is the switch: put it there exactly.
         # Where the drive is zero between flows, the switch is where the earlier flow ended.
-        bounds = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
+        ends = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
         for j in range(r.size):
-            inside = bounds[(bounds >= a[j]) & (bounds <= b[j])]
+            inside = ends[(ends >= a[j]) & (ends <= b[j])]
             if inside.size:
                 r[j] = inside[np.argmin(np.abs(inside - r[j]))] if np.min(
                     np.abs(inside - r[j])) <= 1e3 * ROOT_TOL_S else r[j]
@@ -279,9 +279,7 @@ def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
     if leg.settle_rotation is None and leg.flows:
         for r in drive_roots(model, leg):
             points += list(r)
-    pts = sorted_unique(np.array(points))
-    keep = np.concatenate([[True], np.diff(pts) > 1e-9])
-    pts = pts[keep]
+    pts = np.array(merged_times(points))  # writable: the end is set exactly below
     pts[-1] = leg.t1_s
     return pts
 

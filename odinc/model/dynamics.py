@@ -13,15 +13,8 @@ with f_r = Rᵀ(0, 0, W) + Rᵀ(0, 0, −B) and m_r = r_G × Rᵀ(0, 0, W) + r_B
 
 Every parameter array may carry a trailing batch axis (``(6, K)`` instead of ``(6,)``)
 so that Monte-Carlo runs evaluate K perturbed vehicles in one call; it broadcasts
-against the sample axis of the state.
-
-Performance: the per-model constants (G and its inverse, and the restoring terms
-folded by linearity of the cross product, f_r = (W − B) d and m_r = (W r_G − B r_B) × d
-with d = Rᵀ e_z) are computed once per model, as floats for one vehicle. The balance is
-written with scalar arithmetic only, so the same code runs on arrays (planning, Monte
-Carlo) and on plain floats: :func:`body_acceleration` is what the simulator evaluates
-a few thousand times per single flight, where numpy's fixed cost per call on tiny
-arrays would otherwise dominate.
+against the sample axis of the state. The per-model constants and the
+scalar arithmetic of the balance are explained in docs/design/model.md.
 """
 
 from __future__ import annotations
@@ -32,13 +25,7 @@ from functools import partial
 
 import numpy as np
 
-
-def _readonly(a, shape_head: tuple[int, ...]) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    if arr.shape[: len(shape_head)] != shape_head:
-        raise ValueError(f"expected an array of shape {shape_head} (+ batch), got {arr.shape}")
-    arr.setflags(write=False)
-    return arr
+from odinc._numeric import frozen
 
 
 def _col(a: np.ndarray, rows: int) -> np.ndarray:
@@ -201,7 +188,7 @@ class VehicleModel:
             ("cg_m", (3,)),
             ("cb_m", (3,)),
         ):
-            object.__setattr__(self, name, _readonly(getattr(self, name), head))
+            object.__setattr__(self, name, frozen(getattr(self, name), head, name=name, batch=True))
         object.__setattr__(self, "_coefficients", _Coefficients.of(self))
 
     @property
@@ -241,6 +228,16 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     -------
     (6, N)
         Zero when ``model.restoring`` is False.
+
+    Examples
+    --------
+    ODIN (Table 1) at rest and level: buoyancy exceeds weight by 1.3 N, so the restoring
+    force pushes up (−z); the CB straight above the CG makes no moment:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin = VehicleModel(**ODIN)
+    >>> print(restoring_wrench(odin, np.eye(3)[:, :, None])[:, 0].round(9) + 0.0)
+    [ 0.   0.  -1.3  0.   0.   0. ]
     """
     dx, dy, dz = rotation[2]
     zero = np.zeros_like(dx)
@@ -280,6 +277,12 @@ def passive_wrench(
     Returns
     -------
     (6, N)
+
+    Examples
+    --------
+    >>> from odinc.spec.presets import ODIN
+    >>> print(hold_wrench(VehicleModel(**ODIN), np.eye(3)[:, :, None])[2].round(9))
+    [1.3]
     """
     terms = _passive_terms(model._coefficients.terms, *rotation[2], *velocity,
                            *_relative(velocity, flow_body_m_s))
@@ -307,6 +310,18 @@ def inverse_dynamics(
     -------
     (6, N)
         σ = (X, Y, Z, K, M, N) in N and N·m.
+
+    Examples
+    --------
+    A steady surge of u = 0.5 m/s, level: the control is the drag D₁ u|u| = 231 kg/m ·
+    0.25 m²/s² = 57.75 N, plus the 1.3 N that holds ODIN's net buoyancy down:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin = VehicleModel(**ODIN)
+    >>> nu = np.array([[0.5], [0.0], [0.0], [0.0], [0.0], [0.0]])
+    >>> sigma = inverse_dynamics(odin, np.eye(3)[:, :, None], nu, np.zeros((6, 1)))
+    >>> print(sigma[:, 0].round(9) + 0.0)
+    [57.75  0.    1.3   0.    0.    0.  ]
     """
     return model._coefficients.g * acceleration - passive_wrench(model, rotation, velocity)
 
@@ -331,6 +346,17 @@ def forward_dynamics(
     Returns
     -------
     (6, N)
+
+    Examples
+    --------
+    Applying :func:`inverse_dynamics`' control gives back the acceleration asked for:
+
+    >>> from odinc.spec.presets import ODIN
+    >>> odin, rot = VehicleModel(**ODIN), np.eye(3)[:, :, None]
+    >>> nu, nu_dot = np.full((6, 1), 0.1), np.full((6, 1), 0.02)
+    >>> sigma = inverse_dynamics(odin, rot, nu, nu_dot)
+    >>> print(forward_dynamics(odin, rot, nu, sigma)[:, 0].round(12))
+    [0.02 0.02 0.02 0.02 0.02 0.02]
     """
     return _stack(body_acceleration(model, *rotation[2], *velocity, *control,
                                     *_relative(velocity, flow_body_m_s)))

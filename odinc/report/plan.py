@@ -5,10 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from odinc import FORMAT_VERSION, __version__
+from odinc._numeric import SAME_INSTANT_S
+from odinc.compiler.pipeline import CompiledMission
+from odinc.compiler.thrust_schedule import ThrustSchedule
 from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
+from odinc.model.thrusters import ThrusterLayout
 from odinc.report.files import num
-from odinc.compiler.pipeline import CompiledMission
 
 
 def _vec(a) -> list[float]:
@@ -29,7 +32,7 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     bps = compiled.breakpoints_s
     for leg in compiled.plan.legs:
         end_rot, end_pos = leg.end_pose()
-        inside = bps[(bps >= leg.t0_s - 1e-9) & (bps <= leg.t1_s + 1e-9)]
+        inside = bps[(bps >= leg.t0_s - SAME_INSTANT_S) & (bps <= leg.t1_s + SAME_INSTANT_S)]
         out.append(
             {
                 "index": leg.index,
@@ -90,7 +93,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "warnings": list(compiled.warnings),
     }
     if compiled.survey is not None:  # the bulb survey (odinc.compiler.survey_legs): coverage and clearance
-        from odinc.compiler.survey_legs import survey_json
+        from odinc.report.survey import survey_json
 
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.thrusts is not None:  # thrusters and voltages (issue #3)
@@ -105,7 +108,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     """What ``odinc plan --format json`` prints: each expanded leg (as in plan.json, with
     ``"origin"``, the kind of the mission leg it comes from: a geometric leg's kind for its
     children), and the survey's coverage and clearance when the mission has a bulb."""
-    from odinc.compiler.survey_legs import origin_kind, survey_json
+    from odinc.report.survey import origin_kind, survey_json
 
     legs = legs_json(compiled)
     for leg, planned in zip(legs, compiled.plan.legs):
@@ -119,7 +122,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.auto_durations:  # duration_s: auto (issue #3)
-        from odinc.compiler.allocation import chosen_durations_json
+        from odinc.compiler.auto_duration import chosen_durations_json
 
         data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
     return data
@@ -148,7 +151,7 @@ def plan_view_text(view: dict, summary: str | None) -> str:
                      f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
                      f"{_pose_text(leg['end']):<45}  {leg['label']}")
     if view.get("auto_durations"):  # duration_s: auto (issue #3)
-        from odinc.compiler.allocation import chosen_duration_line
+        from odinc.compiler.auto_duration import chosen_duration_line
 
         lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
     if summary:
@@ -157,14 +160,23 @@ def plan_view_text(view: dict, summary: str | None) -> str:
 
 
 # --- thrusters and voltages (issue #3; spec 5, 6.1) ------------------------------------------
+def _allocated(compiled: CompiledMission) -> tuple[ThrusterLayout, ThrustSchedule]:
+    """The compiled mission's layout and thrust schedule (``compile_mission`` builds both)."""
+    if compiled.layout is None or compiled.thrusts is None:
+        raise ValueError("the compiled mission has no thrust schedule: build it with compile_mission")
+    return compiled.layout, compiled.thrusts
+
+
 def thrusters_json(compiled: CompiledMission) -> dict:
     """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
     margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
     saturated thruster and sample; empty when none) and ``"auto_durations"``."""
-    from odinc.compiler.allocation import chosen_durations_json
-    from odinc.model.thrusters import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3, lost_dofs
+    from odinc.compiler.auto_duration import chosen_durations_json
+    from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3
+    from odinc.model.thrusters import lost_dofs
 
-    layout, th, spec = compiled.layout, compiled.thrusts, compiled.mission.thrusters
+    layout, th = _allocated(compiled)
+    spec = compiled.mission.thrusters
     usage = th.usage
     rep = th.saturation
     return {
@@ -216,9 +228,9 @@ def thrusters_json(compiled: CompiledMission) -> dict:
 
 def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
-    from odinc.compiler.allocation import chosen_durations_json
+    from odinc.compiler.auto_duration import chosen_durations_json
 
-    layout, th = compiled.layout, compiled.thrusts
+    layout, th = _allocated(compiled)
     return {
         "thrusters": {
             "names": list(layout.names),
@@ -241,13 +253,13 @@ def layout_line(compiled: CompiledMission) -> str:
     """``8 thrusters (H1..V4), none failed: rank 6, null space 2; allocation pinv``."""
     from odinc.model.thrusters import lost_dofs
 
-    layout = compiled.layout
+    layout, th = _allocated(compiled)
     failed = [n for n, f in zip(layout.names, layout.failed) if f]
     lost = lost_dofs(layout)
     return (f"{layout.count} thrusters ({', '.join(layout.names)}), "
             f"{'failed: ' + ', '.join(failed) if failed else 'none failed'}: rank {layout.rank}, "
             f"null space {layout.null_space_dim}"
-            f"{'; lost: ' + ', '.join(lost) if lost else ''}; allocation {compiled.thrusts.method}")
+            f"{'; lost: ' + ', '.join(lost) if lost else ''}; allocation {th.method}")
 
 
 def thruster_summary_text(summary: dict) -> list[str]:

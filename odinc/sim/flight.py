@@ -209,7 +209,7 @@ class Flight:
     def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
         """The flight in the layout of the paper's Figs. 9–11, a PNG
         (:func:`odinc.report.flight.flight_plot_png`)."""
-        from odinc.report.flight import flight_plot_png
+        from odinc.report.plots import flight_plot_png
 
         return flight_plot_png(self, name, controls)
 

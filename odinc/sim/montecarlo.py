@@ -138,7 +138,7 @@ class MonteCarloFlight:
     def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
         """The 5–95 % envelope of the runs, a PNG
         (:func:`odinc.report.flight.envelope_plot_png`)."""
-        from odinc.report.flight import envelope_plot_png
+        from odinc.report.plots import envelope_plot_png
 
         return envelope_plot_png(self, name, controls)
 

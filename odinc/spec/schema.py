@@ -44,7 +44,8 @@ from odinc.spec.presets import (
 from odinc.spec.quoting import show
 
 if TYPE_CHECKING:
-    from odinc.model.bulb import Bulb, Camera
+    from odinc.model.bulb import Bulb
+    from odinc.model.camera import Camera
 
 # Bounded numbers that several fields share.
 _AddedMass = Annotated[float, StrictFloat(0, 1e5)]
@@ -335,7 +336,7 @@ class CameraSpec(StrictModel):
         """The :class:`odinc.model.bulb.Camera` this section describes (SI, radians)."""
         import numpy as np
 
-        from odinc.model.bulb import Camera
+        from odinc.model.camera import Camera
 
         def given(value: Sequence[float] | None, default: np.ndarray) -> np.ndarray:
             return np.asarray(value, dtype=float) if value is not None else default
