@@ -32,6 +32,7 @@ from odinc.sim.defaults import (
 )
 from odinc.sim.dop853 import IntegrationStats
 from odinc.sim.kernel import simulate
+from odinc.sim.thruster_flight import thruster_control
 
 CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 
@@ -223,49 +224,6 @@ def restart_times(compiled: CompiledMission) -> np.ndarray:
     return np.array(sorted(times))
 
 
-
-
-def thruster_control(compiled: CompiledMission) -> PiecewiseLinearControl:
-    """σ = T ζ(t) produced by the thrusters from the voltage rows of the thrust schedule.
-
-    Each working thruster's voltage is linear between the rows (every knot and sample,
-    ``compiled.thrusts.t_s``) and passes through its curve; failed thrusters produce
-    nothing. The thrust, and so σ, is linear in time between consecutive instants of
-    {rows} ∪ {times a voltage crosses a breakpoint of its curve}; σ is evaluated exactly
-    there. Instants where σ does not bend (inside a plateau, every sample is one) are
-    dropped, so they cost no restart of the integration.
-
-    Returns
-    -------
-    PiecewiseLinearControl
-        Knots at the bends of σ, (6, K) wrench, N and N·m.
-    """
-    layout, th = compiled.layout, compiled.thrusts
-    if layout is None or th is None:
-        raise ValueError("thrusters control: the compiled mission has no thrust schedule")
-    assert layout.failed is not None  # ThrusterLayout.__post_init__ fills it
-    t, volts = th.t_s, th.voltage_v
-    dt = np.diff(t)
-    times = [t]
-    for i, curve in enumerate(layout.curves):
-        if layout.failed[i]:
-            continue
-        va, vb = volts[i, :-1], volts[i, 1:]
-        for corner in curve.voltage_v:
-            crossing = (va - corner) * (vb - corner) < 0.0
-            frac = (corner - va[crossing]) / (vb[crossing] - va[crossing])
-            times.append(t[:-1][crossing] + frac * dt[crossing])
-    tk = merged_times(*times)
-    thrust = np.zeros((layout.count, tk.size))
-    for i, curve in enumerate(layout.curves):
-        if not layout.failed[i]:
-            thrust[i] = curve.thrust_from_voltage(np.interp(tk, t, volts[i]))
-    wrench = layout.thrust_matrix @ thrust
-    # Keep the ends and every knot where the slope of some component changes.
-    slope = np.diff(wrench, axis=1) / np.diff(tk)
-    bend = np.abs(np.diff(slope, axis=1)) > 1e-9 * (1.0 + np.abs(slope[:, 1:]) + np.abs(slope[:, :-1]))
-    keep = np.concatenate([[True], np.any(bend, axis=0), [True]])
-    return PiecewiseLinearControl(tk[keep], wrench[:, keep])
 
 
 class MissionControl(NamedTuple):
