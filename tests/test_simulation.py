@@ -418,27 +418,7 @@ def test_bad_control_kind_is_refused():
     assert r.exit_code == 2
 
 
-# --- thrusters: voltages through the curves -------------------------------------------------
-
-
-def test_thruster_control_reproduces_the_allocated_wrench_at_every_voltage_row():
-    """Without saturation, T ζ(v) at every row of NAME.thrusters.csv is the schedule's
-    wrench (pinv realises it, each curve inverts exactly); between rows the voltage is
-    linear and σ follows the curves, bending where a voltage crosses a curve corner."""
-    from odinc.sim.flight import thruster_control
-
-    c = compiled("strategy3-concatenated")
-    th, layout = c.thrusts, c.layout
-    assert not len(th.saturation)
-    ctl = thruster_control(c)
-    np.testing.assert_allclose(ctl.wrench(th.t_s), th.wrench, atol=1e-9)
-    # Half-way between rows, independently: interpolate each voltage, apply each curve.
-    mid = 0.5 * (th.t_s[1:] + th.t_s[:-1])
-    thrust = np.array([curve.thrust_from_voltage(np.interp(mid, th.t_s, th.voltage_v[i]))
-                       for i, curve in enumerate(layout.curves)])
-    np.testing.assert_allclose(ctl.wrench(mid), layout.thrust_matrix @ thrust, atol=1e-9)
-    # Far fewer restarts than rows: the samples inside a plateau are no bends.
-    assert ctl.t_s.size < 0.5 * th.t_s.size
+# --- thrusters (the on-board model: tests/test_thruster_flight.py) -------------------------
 
 
 def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_little():
@@ -446,7 +426,7 @@ def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_littl
     c = compile_mission(mission(base))
     pwc = fly(c, "pwc")
     thr = fly(c, "thrusters")
-    # The 10 Hz voltage rows only approximate the ramps (the dead band): millimetres.
+    # Unsaturated, the thrusters give the schedule's wrench (tests/test_thruster_flight.py).
     assert np.linalg.norm(thr.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
     failed = fly(compile_mission(mission(base, thrusters={"preset": "odin8", "failed": ["V2"]})),
                  "thrusters")
