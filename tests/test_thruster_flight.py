@@ -18,12 +18,13 @@ import pytest
 from conftest import DEG, MM, NEWTON, ROOT, mission
 
 from odinc._numeric import wrap_angle
+from odinc.compiler.allocation import allocate_bounded, allocate_pinv
 from odinc.compiler.pipeline import compile_mission
-from odinc.model.thrusters import allocate_bounded, allocate_pinv, odin8_layout
+from odinc.model.thrusters import odin8_layout
 from odinc.sim.controls import PiecewiseLinearControl
 from odinc.sim.flight import fly, thruster_control
 from odinc.sim.thruster_flight import onboard_wrench, produced_thrust
-from odinc.spec.schema import load_mission
+from odinc.spec.load import load_mission
 
 MISSIONS = sorted((ROOT / "missions").rglob("*.yaml"))
 SQRT2 = math.sqrt(2.0)
