@@ -124,3 +124,25 @@ def merged_times(*grids, tol_s: float = SAME_INSTANT_S) -> np.ndarray:
     if t.size == 0:
         return t
     return t[np.concatenate([[True], np.diff(t) > tol_s])]
+
+
+def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
+                      tol_s: float = SAME_INSTANT_S) -> np.ndarray:
+    """The times of ``grid_s`` farther than ``tol_s`` from every time of ``events_s``.
+
+    A regular sample that close to an event (a knot, a leg end) is that event: the caller
+    keeps the event's exact time in its place.
+
+    Parameters
+    ----------
+    grid_s : (G,)
+    events_s : (E,)
+        Sorted, E ≥ 2.
+
+    Returns
+    -------
+    (G',)
+    """
+    i = np.clip(np.searchsorted(events_s, grid_s), 1, events_s.size - 1)
+    gap = np.minimum(np.abs(grid_s - events_s[i - 1]), np.abs(events_s[i] - grid_s))
+    return grid_s[gap > tol_s]

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from odinc._numeric import SAME_INSTANT_S, frozen
+from odinc._numeric import frozen, off_event_samples
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
@@ -28,28 +28,6 @@ SEAWATER_DENSITY_KG_M3 = 1025.0
 #: Propeller (actuator-disk) diameter, m. **Provisional**: ODIN's Tecnadyne thrusters'
 #: propeller size is not given by the paper; 0.1 m is a placeholder of the right class.
 PROVISIONAL_DISK_DIAMETER_M = 0.1
-
-
-def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
-                      tol_s: float = SAME_INSTANT_S) -> np.ndarray:
-    """The times of ``grid_s`` farther than ``tol_s`` from every time of ``events_s``.
-
-    A regular sample that close to an event (a knot, a leg end) is that event: the caller
-    keeps the event's exact time in its place.
-
-    Parameters
-    ----------
-    grid_s : (G,)
-    events_s : (E,)
-        Sorted, E ≥ 2.
-
-    Returns
-    -------
-    (G',)
-    """
-    i = np.clip(np.searchsorted(events_s, grid_s), 1, events_s.size - 1)
-    gap = np.minimum(np.abs(grid_s - events_s[i - 1]), np.abs(events_s[i] - grid_s))
-    return grid_s[gap > tol_s]
 
 
 def sample_times(schedule: Schedule, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:

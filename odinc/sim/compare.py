@@ -258,7 +258,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
     eta, _, _ = plan.sample(tau)
     pos_err = np.linalg.norm(simulated[:3] - eta[:3], axis=0)
     att_err = np.degrees(np.max(np.abs(wrap_angle(simulated[3:] - eta[3:])), axis=0))
-    n_path = max(2, int(math.ceil(plan.duration_s / PATH_STEP_S)) + 1)
+    n_path = max(2, math.ceil(plan.duration_s / PATH_STEP_S) + 1)
     path, _, _ = plan.sample(np.linspace(0.0, plan.duration_s, n_path))
     dev, resolution = path_deviation(path[:3], simulated[:3])
     i_dev, i_pos, i_att = int(np.argmax(dev)), int(np.argmax(pos_err)), int(np.argmax(att_err))

@@ -13,11 +13,17 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
-from odinc._numeric import SAME_INSTANT_S, merged_times, readonly, sorted_unique, wrap_angle
+from odinc._numeric import (
+    merged_times,
+    off_event_samples,
+    readonly,
+    sorted_unique,
+    wrap_angle,
+)
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import InfeasibleError
 from odinc.model.dynamics import VehicleModel
@@ -261,9 +267,7 @@ def sample_times(compiled: CompiledMission, duration_s: float, rate_hz: float = 
     events = sorted_unique(events[(events >= 0.0) & (events <= duration_s)])
     # A grid time within SAME_INSTANT_S of an event gives way to the event's exact value
     # (a knot is a restart of the integration, where the state is exact).
-    i = np.clip(np.searchsorted(events, grid), 1, events.size - 1)
-    near = np.minimum(np.abs(grid - events[i - 1]), np.abs(grid - events[i])) <= SAME_INSTANT_S
-    return merged_times(grid[~near & (grid <= duration_s)], events)
+    return merged_times(off_event_samples(grid[grid <= duration_s], events), events)
 
 
 def planned_pose(compiled: CompiledMission, t_s: np.ndarray) -> np.ndarray:
@@ -380,22 +384,3 @@ def fly(
         stats=run.stats,
         notes=_notes(compiled, p, control_kind),
     )
-
-
-
-
-# The Monte-Carlo names lived here before odinc.sim.montecarlo; resolved lazily (that module
-# imports this one) so that ``from odinc.sim.flight import percentiles`` keeps working.
-_MOVED_TO_MONTECARLO = frozenset({
-    "MAX_MONTE_CARLO_RUNS", "MONTE_CARLO_SAMPLE_RATE_HZ", "MONTE_CARLO_TOLERANCE", "PERCENTILES",
-    "MonteCarloFlight", "MonteCarloSpread", "batched_model", "draw_perturbations",
-    "fly_monte_carlo", "percentiles",
-})
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED_TO_MONTECARLO:
-        from odinc.sim import montecarlo
-
-        return getattr(montecarlo, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
