@@ -21,9 +21,15 @@ PAPER = ROOT / "missions" / "paper"
 
 
 def mission(legs, **top) -> Mission:
-    """A validated Mission from plain data, ODIN by default."""
+    """A validated Mission from plain data, ODIN by default.
+
+    The schedule is the Eq. 18 one (``discretise.method: impulse``) unless ``discretise``
+    says otherwise: most tests check that stage's numbers; the shooting tests ask for
+    ``shooting`` (the file format's default) themselves.
+    """
     data = {"odinc": 1, "vehicle": "odin", "legs": legs}
     data.update(top)
+    data["discretise"] = {"method": "impulse", **data.get("discretise", {})}
     return Mission.model_validate(data)
 
 

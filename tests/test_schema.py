@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from odinc.cli.app import app
 from odinc.spec.fields import StrictFloat
 from odinc.spec.load import _without_pydantic_plugins
-from odinc.spec.schema import Discretise, Start, ThrustersSpec
+from odinc.spec.schema import Discretise, Mission, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
 
@@ -57,7 +57,8 @@ def test_strict_float_is_the_schema_strict_and_field_generate(bounds):
 def test_section_defaults_equal_the_validated_sections():
     """Mission's defaults for thrusters, start and discretise are built without validation;
     they must be what validating the documented defaults gives."""
-    m = mission([{"kind": "hold", "duration_s": 1.0}])
+    m = Mission.model_validate({"odinc": 1, "vehicle": "odin",
+                                "legs": [{"kind": "hold", "duration_s": 1.0}]})
     expected = {"thrusters": ThrustersSpec(preset="odin8"), "start": Start(), "discretise": Discretise()}
     for key, validated in expected.items():
         default = getattr(m, key)

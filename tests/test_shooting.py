@@ -37,15 +37,25 @@ MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/
 UM = 1e-6
 
 
+def impulse_compiled(path: str, mode: str | None = None):
+    """A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its
+    own ramp mode or ``mode``."""
+    m = load_mission(ROOT / path).mission
+    update = {"method": "impulse", **({} if mode is None else {"ramp_mode": mode})}
+    d = m.discretise.model_copy(update=update)
+    return compile_mission(m.model_copy(update={"discretise": d}), coverage=False)
+
+
 @functools.cache
 def refined(path: str, mode: str):
     """(compiled mission with the refined schedule, the Eq. 18 schedule, result)."""
-    c = compile_mission(load_mission(ROOT / path).mission, coverage=False)
+    c = impulse_compiled(path)
     schedule = c.schedule
     if mode != schedule.mode:
         schedule = discretise(c.model, c.plan, schedule.ramp_s, mode)
     result = refine_schedule(c.model, c.plan, schedule)
-    return dataclasses.replace(c, schedule=result.schedule), schedule, result
+    return (dataclasses.replace(c, schedule=result.schedule, impulse_schedule=schedule,
+                                shooting=result), schedule, result)
 
 
 def leg_end_times(result: ShootingResult) -> np.ndarray:
@@ -81,7 +91,7 @@ def assert_meets_targets(errors):
 
 
 def centred_ok(path: str) -> bool:
-    c = compile_mission(load_mission(ROOT / path).mission, coverage=False)
+    c = impulse_compiled(path)
     try:
         discretise(c.model, c.plan, c.schedule.ramp_s, "centred")
     except MissionError:

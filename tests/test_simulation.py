@@ -80,7 +80,7 @@ def test_continuous_control_flies_the_paper_missions_without_settle(path):
     # and little rotational drag it swings to about -36 deg and keeps oscillating, so the
     # translation starts neither at -20 deg nor at rest. README "Simulating a mission".
     ("strategy2-top-survey", 0.0695, 1.909),
-    ("strategy3-concatenated", 0.0860, 2.460),
+    ("strategy3-concatenated", 0.0767, 3.707),  # its semi-circle 6.2 s since Table 3 was re-read
 ])
 def test_settle_falls_short_open_loop(stem, position_m, pitch_deg):
     c = compiled(stem)

@@ -57,15 +57,16 @@ def test_strategy_two_final_pose(paper):
 
 
 def test_strategy_one_structure(paper):
-    """Table 3: five plateaus, 10.7 s; ends at eta_f = (0, 0, 4, 0, 0, 0).
+    """Table 3: five plateaus; 6.2 s of motion (read off Table 3, see the mission file) +
+    6 ramps = 11.6 s; ends at eta_f = (0, 0, 4, 0, 0, 0).
 
     The surge-out and surge-back drives switch once each, the heave drive once, and the
-    surge reverses at 2.65 s: breakpoints 0 < b_out < 2.65 < b_heave, b_back < 5.3.
+    surge reverses at 3.1 s: breakpoints 0 < b_out < 3.1 < b_heave, b_back < 6.2.
     """
     c = compile_mission(paper("strategy1-semicircle").mission)
     assert len(c.schedule.plateaus) == 5
-    assert c.schedule.duration_s == pytest.approx(10.7, abs=1e-9)
-    assert 2.65 in np.round(c.breakpoints_s, 9)
+    assert c.schedule.duration_s == pytest.approx(6.2 + 6 * 0.9, abs=1e-9)
+    assert 3.1 in np.round(c.breakpoints_s, 9)
     pos, att = _final_pose(c)
     np.testing.assert_allclose(pos, [0, 0, 4], atol=1e-9 * MM)
     np.testing.assert_allclose(att, [0, 0, 0], atol=1e-9 * DEG)
@@ -75,9 +76,25 @@ def test_strategy_one_structure(paper):
     assert z[0] > 0 and z[-1] < 0 and x[0] < 0 and x[-1] < 0
 
 
+def test_strategy_one_surge_column_is_table_3(paper):
+    """Table 3's surge column: -32.7 N held from 0.9 to 2.8 s, 30.99 N from 3.7 to 4.9 s.
+
+    Read off the table, the surge-out lasts 1.9 s + 1.2 s = 3.1 s of motion, the whole
+    semi-circle 6.2 s (the mission file's header). The impulse means of a cubic 0.5 m surge
+    out in 3.1 s on Table 1's vehicle (m + M_f = 193.8 kg, D = 231 kg/m) then come within
+    1.5 % of the table's forces, and the knots within 0.05 s of its times. The heave column
+    (30.04 / -24.56 N) is not reproducible from Table 1 (the file says why); not tested.
+    """
+    s = compile_mission(paper("strategy1-semicircle").mission).schedule
+    x = [p.wrench[0] for p in s.plateaus]
+    assert x[0] == pytest.approx(-32.7, rel=0.015)
+    assert x[1] == pytest.approx(30.99, rel=0.015)
+    np.testing.assert_allclose(s.t_s[1:5], [0.9, 2.8, 3.7, 4.9], atol=0.05 * SECOND)
+
+
 def test_strategy_three_is_two_then_one(paper):
     """Concatenation through rest: the knots of Strategy Two (without its final ramp to
-    zero) continue with one ramp into the semi-circle; sum T + (P + 1) ramps = 48.4 s."""
+    zero) continue with one ramp into the semi-circle; sum T + (P + 1) ramps = 49.3 s."""
     c3 = compile_mission(paper("strategy3-concatenated").mission)
     c2 = compile_mission(paper("strategy2-top-survey").mission)
     n2 = c2.schedule.t_s.size - 1
@@ -85,7 +102,7 @@ def test_strategy_three_is_two_then_one(paper):
     np.testing.assert_allclose(c3.schedule.wrench[:, :n2], c2.schedule.wrench[:, :n2], atol=1e-12)
     plateaus = len(c3.schedule.plateaus)
     assert plateaus == 8
-    assert c3.schedule.duration_s == pytest.approx(5 + 30 + 5.3 + (plateaus + 1) * 0.9, abs=1e-9)
+    assert c3.schedule.duration_s == pytest.approx(5 + 30 + 6.2 + (plateaus + 1) * 0.9, abs=1e-9)
     pos, att = _final_pose(c3)
     np.testing.assert_allclose(pos, [-5, 0, 4], atol=1e-9 * MM)
     np.testing.assert_allclose(att, [0, -20, 0], atol=1e-9 * DEG)

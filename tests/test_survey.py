@@ -59,7 +59,7 @@ def test_pool_front_arc_expands_to_strategy_one():
     """The pool-scale front arc (nose centre 1.0 m ahead of eta_init at 2.75 m depth) is
     Strategy One: ends 0.5 m ahead of the tip at heights +-(r + R + standoff) =
     +-(0.5 + 0.32 + 0.43) = +-1.25 m about the axis, so a 2.5 m heave from 1.5 m to 4.0 m
-    depth, with a surge out of 0.5 m away from the nose (-x) and back, in 5.3 s."""
+    depth, with a surge out of 0.5 m away from the nose (-x) and back, in 6.2 s."""
     c = compile_mission(load_mission(BULB / "strategy1-front-arc.yaml").mission)
     (leg,) = c.plan.legs
     assert leg.kind == "parallel" and leg.path == ("legs", 0)
@@ -67,9 +67,14 @@ def test_pool_front_arc_expands_to_strategy_one():
     np.testing.assert_allclose(heave.vector[:3], [0, 0, 2.5], atol=1e-12)
     np.testing.assert_allclose(out.vector[:3], [-0.5, 0, 0], atol=1e-12)
     np.testing.assert_allclose(back.vector[:3], [0.5, 0, 0], atol=1e-12)
-    assert (heave.duration_s, out.duration_s, back.duration_s) == (5.3, 2.65, 2.65)
-    assert out.t0_s == 0.0 and back.t0_s == pytest.approx(2.65, abs=1e-12 * SECOND)
+    assert (heave.duration_s, out.duration_s, back.duration_s) == (6.2, 3.1, 3.1)
+    assert out.t0_s == 0.0 and back.t0_s == pytest.approx(3.1, abs=1e-12 * SECOND)
     assert {f.frame for f in leg.flows} == {"earth"}
+
+
+def _impulse(m):
+    """The mission with its Eq. 18 schedule (``discretise.method: impulse``)."""
+    return m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
 
 
 @pytest.mark.parametrize("geometric, paper", [
@@ -80,8 +85,8 @@ def test_pool_front_arc_expands_to_strategy_one():
 def test_strategies_from_the_geometry_are_the_paper_missions(geometric, paper):
     """The geometric missions plan the same trajectory and schedule as the hand-written
     paper missions (body-frame translations at zero attitude are earth-frame ones)."""
-    a = compile_mission(load_mission(BULB / f"{geometric}.yaml").mission)
-    b = compile_mission(load_mission(PAPER / f"{paper}.yaml").mission)
+    a = compile_mission(_impulse(load_mission(BULB / f"{geometric}.yaml").mission))
+    b = compile_mission(load_mission(PAPER / f"{paper}.yaml").mission)  # method: impulse
     t = np.linspace(0.0, b.plan.duration_s, 400)
     np.testing.assert_allclose(a.plan.sample(t)[0], b.plan.sample(t)[0], atol=1e-9 * MM)
     np.testing.assert_allclose(a.schedule.t_s, b.schedule.t_s, atol=1e-9 * SECOND)
@@ -89,12 +94,12 @@ def test_strategies_from_the_geometry_are_the_paper_missions(geometric, paper):
 
 
 def test_strategy_three_sees_a_minority_of_the_bulb():
-    """Honest figure for the README: Strategy Three sees 43.4 % of the pool bulb (regression
+    """Honest figure for the README: Strategy Three sees 43.8 % of the pool bulb (regression
     snapshot, samples 0.05 m, poses every 0.1 s). The top strip is seen, the sides are not:
     on the cylinder, samples whose normal is within 25 deg of horizontal are all unseen."""
     c = compile_mission(load_mission(BULB / "strategy3-concatenated.yaml").mission)
     s = c.survey
-    assert s.coverage.fraction == pytest.approx(0.434, abs=0.002)
+    assert s.coverage.fraction == pytest.approx(0.438, abs=0.002)
     side = ~s.samples.on_nose & (np.abs(s.samples.normals[2]) < math.sin(math.radians(25)))
     assert side.any() and not s.coverage.seen[side].any()
     top = ~s.samples.on_nose & (s.samples.normals[2] < -0.95)
@@ -331,9 +336,9 @@ def test_plan_command_json_and_text():
     r = runner.invoke(app, ["plan", path])
     assert r.exit_code == 0
     lines = r.output.splitlines()
-    assert lines[0].startswith("bulb-strategy3-concatenated: 3 legs, plan 40.3 s")
+    assert lines[0].startswith("bulb-strategy3-concatenated: 3 legs, plan 41.2 s")
     assert "top-pass" in lines[3] and "(  -5.000    0.000   1.500) (   0.0  -20.0    0.0)" in lines[3]
-    assert lines[-1].startswith("coverage 43.4 % of 17.28 m²")
+    assert lines[-1].startswith("coverage 43.8 % of 17.28 m²")
     r = runner.invoke(app, ["plan", str(PAPER / "example1-surge.yaml"), "--format", "json"])
     assert r.exit_code == 0 and "coverage" not in json.loads(r.output)
 

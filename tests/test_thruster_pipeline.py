@@ -54,6 +54,7 @@ legs:
     name: surge
     delta_m: [5, 0, 0]
     duration_s: {duration}
+discretise: {{method: impulse}}  # the Eq. 18 schedule's saturation (last: keeps the lines)
 """
 
 

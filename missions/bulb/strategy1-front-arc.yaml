@@ -8,9 +8,9 @@
 #   ends 0.5 m ahead of the tip (ahead_m), 0.43 m of hull gap above the top and below the
 #   bottom (standoff_m): heights +-(0.5 + 0.32 + 0.43) = +-1.25 m about the axis, i.e. the
 #   2.5 m heave from 1.5 m to 4.0 m depth; surge out 0.5 m (surge_m, away from the nose:
-#   -x) and back. duration_s 5.3 is the paper's 10.7 s minus six 0.9 s ramps.
+#   -x) and back. duration_s 6.2 is read off Table 3 (missions/paper/strategy1-semicircle.yaml).
 # `odinc plan` shows the expansion: one parallel of an earth-frame heave [0, 0, 2.5] and a
-# sequence [-0.5, 0, 0], [0.5, 0, 0] of 2.65 s each - missions/paper/strategy1-semicircle.
+# sequence [-0.5, 0, 0], [0.5, 0, 0] of 3.1 s each - missions/paper/strategy1-semicircle.
 odinc: 1
 name: bulb-strategy1-front-arc
 description: Strategy One - the front arc of the pool-scale bulb, from its geometry
@@ -23,4 +23,4 @@ start:
   attitude_deg: [0, 0, 0]
 legs:
   - kind: front-arc
-    duration_s: 5.3
+    duration_s: 6.2

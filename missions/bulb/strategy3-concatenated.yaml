@@ -6,7 +6,7 @@
 # the pass's -20 deg pitch (pitch_deg: keep, the default), as
 # missions/paper/strategy3-concatenated does where the paper releases the pitch.
 #
-# Coverage, honestly: `odinc plan` reports 43.4 % of the bulb's 17.3 m^2 surface
+# Coverage, honestly: `odinc plan` reports 43.8 % of the bulb's 17.3 m^2 surface
 # (hemisphere and cylinder side). The top pass sees the top strip and the arc the front
 # of the nose and the top and bottom of the cylinder near it; neither sees the sides.
 odinc: 1
@@ -25,4 +25,4 @@ legs:
     duration_s: 30
   - kind: front-arc
     name: front-arc
-    duration_s: 5.3
+    duration_s: 6.2

@@ -21,6 +21,8 @@ start:
   attitude_deg: [0, 0, 0]
 restoring: ignore
 profile: cubic
+discretise:
+  method: impulse       # the Eq. 18 means: reproduces the paper's Tables 2 and 4 (spec 4.7)
 legs:
   - kind: translate
     name: surge-5m

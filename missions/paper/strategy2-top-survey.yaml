@@ -24,6 +24,8 @@ start:
   attitude_deg: [0, 0, 0]
 restoring: compensate
 profile: cubic
+discretise:
+  method: impulse       # the Eq. 18 means: reproduces the paper's Tables 2 and 4 (spec 4.7)
 legs:
   - kind: settle
     name: pitch-down

@@ -8,8 +8,9 @@
 #   (M = -2.91 N m) through the semi-circle, and flies the semi-circle in the earth frame
 #   so that its geometry is still the vertical arc in front of the nose of Fig. 8.
 # - Duration: odinc joins the legs plateau to plateau with one ramp (spec Section 4), so
-#   the mission lasts 40.3 s of motion + 9 ramps = 48.4 s; the paper's Table 5 is
-#   Table 4 and Table 3 pasted together with an extra 0.9 s (49.3 s).
+#   the mission lasts 41.2 s of motion + 9 ramps = 49.3 s; the paper's Table 5 is
+#   Table 4 and Table 3 pasted together with an extra 0.9 s (49.3 s). The semi-circle
+#   lasts 6.2 s, read off Table 3 as in missions/paper/strategy1-semicircle.yaml.
 # - Plateau values differ for the reasons given in the Strategy One and Two files.
 odinc: 1
 name: strategy3-concatenated
@@ -20,6 +21,8 @@ start:
   attitude_deg: [0, 0, 0]
 restoring: compensate
 profile: cubic
+discretise:
+  method: impulse       # the Eq. 18 means: reproduces the paper's Tables 2 and 4 (spec 4.7)
 legs:
   - kind: settle
     name: pitch-down
@@ -33,9 +36,9 @@ legs:
   - kind: parallel
     name: semicircle
     legs:
-      - {kind: translate, name: heave, delta_m: [0, 0, 2.5], frame: earth, duration_s: 5.3}
+      - {kind: translate, name: heave, delta_m: [0, 0, 2.5], frame: earth, duration_s: 6.2}
       - kind: sequence
         name: surge-out-and-back
         legs:
-          - {kind: translate, name: surge-out, delta_m: [-0.5, 0, 0], frame: earth, duration_s: 2.65}
-          - {kind: translate, name: surge-back, delta_m: [0.5, 0, 0], frame: earth, duration_s: 2.65}
+          - {kind: translate, name: surge-out, delta_m: [-0.5, 0, 0], frame: earth, duration_s: 3.1}
+          - {kind: translate, name: surge-back, delta_m: [0.5, 0, 0], frame: earth, duration_s: 3.1}

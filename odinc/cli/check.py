@@ -8,12 +8,14 @@ from odinc.cli.missions import (
     load_and_compile,
     saturation_lines,
     saturation_warnings,
+    schedule_note,
 )
-from odinc.cli.options import AllowSaturationOpt, MissionsArg
+from odinc.cli.options import AllowSaturationOpt, MethodOpt, MissionsArg
 from odinc.errors import InfeasibleError, MissionError
 
 
-def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -> None:
+def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
+          method: MethodOpt = None) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
@@ -22,7 +24,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
     infeasible: list[str] = []
     for path in missions:
         try:
-            loaded, compiled = load_and_compile(path, coverage=False)
+            loaded, compiled = load_and_compile(path, coverage=False, method=method)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
             continue
@@ -35,7 +37,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False) -
         typer.echo(
             f"{path}: {'cannot be flown' if refused else 'ok'}: {loaded.name}: "
             f"{len(plan.legs)} legs, plan {plan.duration_s:g} s, "
-            f"schedule {sched.duration_s:g} s in {sched.t_s.size} knots"
+            f"schedule {sched.duration_s:g} s in {sched.t_s.size} knots{schedule_note(compiled)}"
         )
         _check_thrusters(path, compiled, allow_saturation)
         for w in compiled.warnings:

@@ -13,7 +13,13 @@ from odinc.cli.missions import (
     saturation_lines,
     saturation_warnings,
 )
-from odinc.cli.options import AllowSaturationOpt, CoveragePlotOpt, MissionsArg, ReportFormat
+from odinc.cli.options import (
+    AllowSaturationOpt,
+    CoveragePlotOpt,
+    MethodOpt,
+    MissionsArg,
+    ReportFormat,
+)
 from odinc.errors import InfeasibleError, MissionError, Problem
 
 
@@ -23,6 +29,7 @@ def compile_mission(
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
     coverage_plot: CoveragePlotOpt = None,
     allow_saturation: AllowSaturationOpt = False,
+    method: MethodOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
     from odinc.report.files import to_json, write_atomically
@@ -32,7 +39,7 @@ def compile_mission(
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
-            results.append(load_and_compile(path))
+            results.append(load_and_compile(path, method=method))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:

@@ -9,19 +9,36 @@ import typer
 from odinc.errors import InfeasibleError, MissionError, Problem
 
 
-def load_and_compile(path: Path, *, coverage: bool = True):
-    """Load, validate and compile one mission; errors come back located in the file."""
+def load_and_compile(path: Path, *, coverage: bool = True, method=None):
+    """Load, validate and compile one mission; errors come back located in the file.
+
+    ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
+    ``discretise.method`` (``--method``)."""
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
 
     loaded = load_mission(path)
+    mission = loaded.mission
+    if method is not None:
+        discretise = mission.discretise.model_copy(update={"method": method.value})
+        mission = mission.model_copy(update={"discretise": discretise})
     try:
-        compiled = compile_mission(loaded.mission, coverage=coverage)
+        compiled = compile_mission(mission, coverage=coverage)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
         raise exc.located(str(loaded.source.file), loaded.source.locate) from None
     return loaded, compiled
+
+
+def schedule_note(compiled) -> str:
+    """How the upload schedule was made, for a summary line: "" for the Eq. 18 schedule,
+    "; shooting: leg ends within X m, Y deg" for the shooting fit."""
+    r = compiled.shooting
+    if r is None:
+        return ""
+    return (f"; shooting: leg ends within {float(r.position_error_m.max()):.1e} m, "
+            f"{float(r.attitude_error_deg.max()):.1e} deg")
 
 
 def coverage_plot_file(plot: Path | None, results: list) -> dict:

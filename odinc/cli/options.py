@@ -24,6 +24,11 @@ class ReportFormat(str, enum.Enum):
     json = "json"
 
 
+class Method(str, enum.Enum):
+    impulse = "impulse"
+    shooting = "shooting"
+
+
 class ControlKind(str, enum.Enum):
     continuous = "continuous"
     pwc = "pwc"
@@ -43,6 +48,13 @@ AllowSaturationOpt = Annotated[
     bool,
     typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
                  "thrusters saturate; the saturated samples are marked in plan.json."),
+]
+# --method on compile, table, check, plan and simulate (issue #9, flyable schedules)
+MethodOpt = Annotated[
+    Method | None,
+    typer.Option("--method", help="How the upload schedule is made, in place of the mission's "
+                 "discretise.method: impulse (the Eq. 18 means, the paper's tables) or shooting "
+                 "(fitted to reach every leg end at rest).", show_default=False),
 ]
 TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Output format.")]
 ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]

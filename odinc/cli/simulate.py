@@ -17,6 +17,7 @@ import typer
 from odinc.cli.missions import load_and_compile
 from odinc.cli.options import (
     ControlKind,
+    MethodOpt,
     MissionArg,
     OptionError,
     ReportFormat,
@@ -287,6 +288,10 @@ def simulate(
         "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
         "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
+    method: MethodOpt = None,
+    allow_contact: Annotated[bool, typer.Option(
+        "--allow-contact", help="Write the report although the flown path comes closer to the "
+        "bulb than its clearance_margin_m (exit 1 otherwise).")] = False,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
     try:
@@ -306,10 +311,15 @@ def simulate(
     from odinc.report.flight import flight_text, monte_carlo_text
     from odinc.sim.flight import fly
 
-    loaded, compiled = load_and_compile(mission)
+    loaded, compiled = load_and_compile(mission, method=method)
     name = loaded.name
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
+    contact = _contact_line(flight)
+    if contact is not None and not allow_contact:
+        typer.echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
+                   "report anyway", err=True)
+        raise typer.Exit(1)
     files = _write_outputs(opts, flight, mc, name)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
@@ -322,10 +332,25 @@ def simulate(
             typer.echo(f"  wrote {path}")
     for w in compiled.warnings:
         typer.echo(f"{name}: warning: {w}", err=True)
+    if contact is not None:
+        typer.echo(f"{name}: warning: {contact}", err=True)
     if failures:
         for line in failures:
             typer.echo(f"{name}: {line}", err=True)
         raise typer.Exit(1)
+
+
+def _contact_line(flight: "Flight") -> str | None:
+    """The flown path closer to the bulb than its margin, said with the time and the gap;
+    None when it keeps the margin (or there is no bulb)."""
+    fs = flight.flown_survey
+    if fs is None or not fs.contact:
+        return None
+    what = (f"overlaps the bulb by {-fs.clearance_min_m:.3f} m" if fs.clearance_min_m < 0.0
+            else f"comes within {fs.clearance_min_m:.3f} m of the bulb")
+    centre = ", ".join(f"{x:.3f}" for x in fs.clearance_position_m)
+    return (f"the flown ({flight.control_kind}) path {what} at t = {fs.clearance_t_s:g} s "
+            f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
 
 
 def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "MonteCarloFlight":

@@ -5,8 +5,8 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import load_and_compile
-from odinc.cli.options import MissionArg, TableFormat, TableFormatOpt
+from odinc.cli.missions import load_and_compile, schedule_note
+from odinc.cli.options import MethodOpt, MissionArg, TableFormat, TableFormatOpt
 
 
 def table(
@@ -14,19 +14,20 @@ def table(
     format: TableFormatOpt = TableFormat.text,
     thrusters: Annotated[bool, typer.Option("--thrusters", help="Per thruster: the thrusts at the knots (N).")] = False,
     voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
+    method: MethodOpt = None,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
     from odinc.report.files import num, to_json
     from odinc.report.plan import knots_json
     from odinc.report.tables import paper_table, schedule_csv
 
-    loaded, compiled = load_and_compile(mission, coverage=False)
+    loaded, compiled = load_and_compile(mission, coverage=False, method=method)
     sched = compiled.schedule
     if thrusters or voltages:
         _thruster_table(loaded, compiled, format, thrusters, voltages)
     elif format is TableFormat.text:
         typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
-                   f"({sched.mode} ramps of {sched.ramp_s:g} s)")
+                   f"({sched.mode} ramps of {sched.ramp_s:g} s{schedule_note(compiled)})")
         typer.echo(paper_table(sched.t_s, sched.wrench, "Applied Thrust (6-dim.)", "N"), nl=False)
     elif format is TableFormat.csv:
         typer.echo(schedule_csv(sched.t_s, sched.wrench), nl=False)
@@ -49,7 +50,7 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
     n = len(th.names)
     if format is TableFormat.text:
         typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
-                   f"({sched.mode} ramps of {sched.ramp_s:g} s); thrusters {', '.join(th.names)} "
+                   f"({sched.mode} ramps of {sched.ramp_s:g} s{schedule_note(compiled)}); thrusters {', '.join(th.names)} "
                    f"({th.method} allocation)")
         blocks = [(thrust, f"Thrust ({n}-dim.)", "N"), (volt, f"Voltage ({n}-dim.)", "V")]
         typer.echo("\n".join(paper_table(t, values, title, unit)

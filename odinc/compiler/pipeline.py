@@ -25,6 +25,7 @@ from odinc.spec.schema import Mission, size_problem
 
 if TYPE_CHECKING:
     from odinc.compiler.clearance import SurveyReport
+    from odinc.compiler.shooting import ShootingResult
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +38,8 @@ class CompiledMission:
     model : VehicleModel
     plan : Plan
     schedule : Schedule
+        The upload schedule: the Eq. 18 one (``discretise.method: impulse``) or the
+        shooting fit of it (``shooting``, spec 4.7).
     warnings : tuple of str
     survey : odinc.compiler.clearance.SurveyReport or None
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
@@ -47,6 +50,12 @@ class CompiledMission:
     auto_durations : tuple of odinc.compiler.allocation.ChosenDuration
         The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place
         of ``auto``.
+    impulse_schedule : Schedule or None
+        The Eq. 18 schedule (spec 4.1-4.6) the upload schedule comes from; its plateaus
+        carry the plan intervals, which give the plan's clock (odinc.sim.compare).
+    shooting : odinc.compiler.shooting.ShootingResult or None
+        How the shooting fit went (iterations, leg-end residuals, plateau changes, the
+        release), with ``method: shooting``.
     """
 
     mission: Mission
@@ -58,11 +67,23 @@ class CompiledMission:
     layout: ThrusterLayout | None = None
     thrusts: ThrustSchedule | None = None
     auto_durations: tuple[ChosenDuration, ...] = ()
+    impulse_schedule: Schedule | None = None
+    shooting: ShootingResult | None = None
+
+    @property
+    def method(self) -> str:
+        """``impulse`` or ``shooting``: how the upload schedule was made."""
+        return "impulse" if self.shooting is None else "shooting"
+
+    @property
+    def eq18_schedule(self) -> Schedule:
+        """The Eq. 18 schedule (the upload schedule itself with ``method: impulse``)."""
+        return self.schedule if self.impulse_schedule is None else self.impulse_schedule
 
     @property
     def breakpoints_s(self) -> np.ndarray:
-        """Plan-time breakpoints of the schedule (plateau boundaries), (P + 1,)."""
-        p = self.schedule.plateaus
+        """Plan-time breakpoints of the schedule (plateau boundaries, spec 4.3), (P + 1,)."""
+        p = self.eq18_schedule.plateaus
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
 
 
@@ -80,8 +101,9 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
         the planned path comes closer to the mission's bulb than its clearance margin.
     odinc.errors.InfeasibleError
         When the working thrusters cannot produce a wrench the mission needs (failed
-        thrusters; the lost degrees of freedom and the legs are named), or no duration
-        satisfies an ``auto`` leg.
+        thrusters; the lost degrees of freedom and the legs are named), no duration
+        satisfies an ``auto`` leg, or (``method: shooting``) no schedule of ODIN's format
+        reaches some leg's end at rest (the leg and the reason are named).
 
     Parameters
     ----------
@@ -108,9 +130,19 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
             setup = survey_setup(mission)
             if setup is not None:
                 check_clearance(setup, plan)
-    schedule = discretise(model, plan, mission.discretise.ramp_s, mission.discretise.ramp_mode)
-    check_reachable(layout, plan, schedule)
+    d = mission.discretise
+    impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
+    check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
+    schedule, shooting = impulse, None
+    if d.method == "shooting":
+        from odinc.compiler.shooting import refine_schedule  # flies the model: only here
+
+        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s)
+        schedule = shooting.schedule
+        check_reachable(layout, plan, schedule)  # and what the fit asks of them
     thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,
-                           auto_durations=auto_durations)
+                           auto_durations=auto_durations,
+                           impulse_schedule=None if shooting is None else impulse,
+                           shooting=shooting)

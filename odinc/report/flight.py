@@ -99,8 +99,83 @@ def flight_json(flight: Flight, name: str, rtol: float | None = None) -> dict:
         },
         "samples": int(flight.t_s.size),
         "notes": list(flight.notes),
+        "method": flight.method,
     }
+    data.update(comparison_json(flight))
     return data
+
+
+def comparison_json(flight: Flight) -> dict:
+    """The flight against the plan on the plan's clock (issue 9): ``leg_ends``, ``tracking``,
+    ``release`` and, with a bulb, ``flown_clearance_min_m`` and ``flown_coverage``."""
+    c = flight.comparison
+    if c is None:
+        return {}
+    tr, rel = c.tracking, c.release
+    data: dict = {
+        "leg_ends": [
+            {"leg": e.leg, "t_s": num(e.t_s), "position_error_m": num(e.position_error_m),
+             "attitude_error_deg": num(e.attitude_error_deg), "speed_m_s": num(e.speed_m_s),
+             "angular_speed_deg_s": num(e.angular_speed_deg_s)}
+            for e in c.leg_ends
+        ],
+        "tracking": {
+            "path_deviation_m": num(tr.path_deviation_m),
+            "path_deviation_t_s": num(tr.path_deviation_t_s),
+            "path_resolution_m": num(tr.path_resolution_m),
+            "mapped_error": {"position_m": num(tr.mapped_position_error_m),
+                             "attitude_deg": num(tr.mapped_attitude_error_deg)},
+            "mapped_error_t_s": {"position_m": num(tr.mapped_position_t_s),
+                                 "attitude_deg": num(tr.mapped_attitude_t_s)},
+        },
+        "release": {
+            "t_s": num(rel.t_s),
+            "duration_s": num(rel.duration_s),
+            "position_drift_m": _vec(rel.position_drift_m),
+            "attitude_change_deg": _vec(rel.attitude_change_deg),
+            "speed_m_s": num(rel.speed_m_s),
+            "angular_speed_deg_s": num(rel.angular_speed_deg_s),
+        },
+    }
+    fs = flight.flown_survey
+    if fs is not None:
+        data["flown_clearance_min_m"] = num(fs.clearance_min_m)
+        data["flown_clearance_t_s"] = num(fs.clearance_t_s)
+        data["flown_clearance_position_m"] = _vec(fs.clearance_position_m)
+        data["flown_coverage"] = num(fs.coverage)
+    return data
+
+
+def comparison_text(flight: Flight) -> list[str]:
+    """The summary lines of :func:`comparison_json`: the worst leg end, the tracking, the
+    release and, with a bulb, the flown clearance and coverage."""
+    c = flight.comparison
+    if c is None:
+        return []
+    worst = max(c.leg_ends, key=lambda e: e.position_error_m)
+    tr, rel = c.tracking, c.release
+    count = len(c.leg_ends)
+    lines = [
+        (f"  leg ends    {count} leg{'s' if count != 1 else ''}: worst {length_text(worst.position_error_m)} "
+         f"at {worst.leg} (t = {worst.t_s:g} s); at most "
+         f"{max(e.attitude_error_deg for e in c.leg_ends):.3g} deg, "
+         f"{max(e.speed_m_s for e in c.leg_ends):.3g} m/s, "
+         f"{max(e.angular_speed_deg_s for e in c.leg_ends):.3g} deg/s"),
+        (f"  tracking    path deviation {length_text(tr.path_deviation_m)} at t = "
+         f"{tr.path_deviation_t_s:g} s; on the plan's clock {length_text(tr.mapped_position_error_m)}"
+         f" at t = {tr.mapped_position_t_s:g} s, {tr.mapped_attitude_error_deg:.4g} deg at "
+         f"t = {tr.mapped_attitude_t_s:g} s"),
+        (f"  release     {rel.duration_s:g} s after the last leg end: drifts "
+         f"{length_text(float(np.linalg.norm(rel.position_drift_m)))}, turns "
+         f"{float(np.max(np.abs(rel.attitude_change_deg))):.3g} deg, ends at "
+         f"{rel.speed_m_s:.3g} m/s, {rel.angular_speed_deg_s:.3g} deg/s"),
+    ]
+    fs = flight.flown_survey
+    if fs is not None:
+        lines.append(f"  flown       clearance min {fs.clearance_min_m:.3f} m at t = "
+                     f"{fs.clearance_t_s:g} s (margin {fs.clearance_margin_m:g} m); coverage "
+                     f"{100.0 * fs.coverage:.1f} %")
+    return lines
 
 
 def monte_carlo_json(mc: MonteCarloFlight, rtol: float | None = None) -> dict:
@@ -139,7 +214,8 @@ def monte_carlo_json(mc: MonteCarloFlight, rtol: float | None = None) -> dict:
 def flight_text(flight: Flight, name: str) -> str:
     """The summary ``odinc simulate`` prints."""
     planned, simulated = flight.planned[:, -1], flight.simulated[:, -1]
-    head = (f"{name}: {flight.control_kind} control, {flight.duration_s:g} s flown "
+    flown = ("" if flight.control_kind == "continuous" else f" ({flight.method} schedule)")
+    head = (f"{name}: {flight.control_kind} control{flown}, {flight.duration_s:g} s flown "
             f"(plan {flight.plan_duration_s:g} s); {perturbation_text(flight)}")
     cols = ("x (m)", "y (m)", "z (m)", "roll (deg)", "pitch (deg)", "yaw (deg)")
     widths = [9, 9, 9, 11, 12, 10]
@@ -163,6 +239,7 @@ def flight_text(flight: Flight, name: str) -> str:
          f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}"),
         (f"  max error   {length_text(max_pos)} at t = {t_pos:g} s, "
          f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s"),
+        *comparison_text(flight),
         (f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
          f"{st.rhs_evaluations} evaluations of the dynamics"),
     ]

@@ -69,9 +69,64 @@ def knots_json(t_s: np.ndarray, wrench: np.ndarray) -> list[dict]:
     return [{"t_s": num(t_s[k]), "wrench": _vec(wrench[:, k])} for k in range(t_s.size)]
 
 
+def shooting_json(compiled: CompiledMission) -> dict:
+    """How the upload schedule was made: ``{"method": ...}`` and, with ``shooting``, the
+    fit's record (spec 4.7): iterations, every leg end's residual before and after, how far
+    every plateau moved from its Eq. 18 value, and what the release does."""
+    r = compiled.shooting
+    if r is None:
+        return {"method": "impulse"}
+    legs = compiled.plan.legs
+    held = r.schedule.plateau_times_s
+    rel = r.release
+    return {
+        "method": "shooting",
+        "shooting": {
+            "algorithm": r.method,
+            "max_plateau_s": (None if compiled.mission.discretise.max_plateau_s is None
+                              else num(compiled.mission.discretise.max_plateau_s)),
+            "flights": r.flights,
+            "batch_runs": r.batch_runs,
+            "leg_ends": [
+                {
+                    "leg": leg.label,
+                    "iterations": int(r.iterations[i]),
+                    "jacobians": int(r.jacobians[i]),
+                    "extra_knots": int(r.extra_knots[i]),
+                    "position_error_m": num(r.position_error_m[i]),
+                    "attitude_error_deg": num(r.attitude_error_deg[i]),
+                    "speed_m_s": num(r.speed_m_s[i]),
+                    "angular_speed_deg_s": num(r.angular_speed_deg_s[i]),
+                    "eq18": {
+                        "position_error_m": num(r.initial_position_error_m[i]),
+                        "attitude_error_deg": num(r.initial_attitude_error_deg[i]),
+                        "speed_m_s": num(r.initial_speed_m_s[i]),
+                        "angular_speed_deg_s": num(r.initial_angular_speed_deg_s[i]),
+                    },
+                }
+                for i, leg in enumerate(legs)
+            ],
+            "plateaus": [
+                {"held_s": _vec(held[k]), "leg": int(r.plateau_leg[k]),
+                 "wrench": _vec(p.wrench), "change_from_eq18": _vec(r.plateau_change[:, k])}
+                for k, p in enumerate(r.schedule.plateaus)
+            ],
+            "release": {
+                "duration_s": num(rel.duration_s),
+                "position_drift_m": _vec(rel.position_drift_m),
+                "attitude_change_deg": _vec(np.degrees(rel.attitude_change_rad)),
+                "velocity": _vec(rel.velocity),
+            },
+        },
+    }
+
+
 def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | None = None) -> dict:
-    """Everything about a compiled mission (spec 6.1 ``NAME.plan.json``)."""
+    """Everything about a compiled mission (spec 6.1 ``NAME.plan.json``). ``plateaus`` are
+    the Eq. 18 plateaus on the plan's clock; ``knots`` the upload schedule; with
+    ``method: shooting``, ``shooting`` records the fit (:func:`shooting_json`)."""
     sched = compiled.schedule
+    eq18 = compiled.eq18_schedule
     data = {
         "mission": name,
         "odinc_version": __version__,
@@ -87,8 +142,9 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "breakpoints_s": _vec(compiled.breakpoints_s),
         "plateaus": [
             {"t0_s": num(p.t0_s), "t1_s": num(p.t1_s), "leg": p.leg_index, "wrench": _vec(p.wrench)}
-            for p in sched.plateaus
+            for p in eq18.plateaus
         ],
+        **shooting_json(compiled),
         "knots": knots_json(sched.t_s, sched.wrench),
         "warnings": list(compiled.warnings),
     }

@@ -281,3 +281,60 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
         velocity=readonly(velocity[:, -1]),
     )
     return Comparison(tuple(legs), tracking, release, readonly(tau))
+
+
+#: Largest step (s) between the flown positions at which the flown clearance is measured.
+CLEARANCE_STEP_S = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class FlownSurvey:
+    """The flown path around the mission's bulb, measured with the plan's functions
+    (:func:`odinc.model.bulb.clearance`, :func:`odinc.model.camera.coverage`).
+
+    Attributes
+    ----------
+    clearance_min_m : float
+        Smallest gap between ODIN's hull and the bulb along the flight (sampled at most
+        :data:`CLEARANCE_STEP_S` apart), m; negative: an overlap.
+    clearance_t_s : float
+        Flight time of that gap.
+    clearance_position_m : (3,)
+        Where the vehicle's centre was then.
+    clearance_margin_m : float
+        The mission's ``bulb.clearance_margin_m``.
+    coverage : float
+        Fraction of the bulb's sampled surface the camera saw from the flown poses (the
+        comparison samples).
+    """
+
+    clearance_min_m: float
+    clearance_t_s: float
+    clearance_position_m: np.ndarray
+    clearance_margin_m: float
+    coverage: float
+
+    @property
+    def contact(self) -> bool:
+        """The flown gap falls below the margin."""
+        return self.clearance_min_m < self.clearance_margin_m - 1e-12
+
+
+def flown_survey(report, dense_t_s: np.ndarray, dense_position_m: np.ndarray,
+                 t_s: np.ndarray, simulated: np.ndarray) -> FlownSurvey:
+    """Clearance (from the dense positions (3, D) at ``dense_t_s``) and coverage (from the
+    poses ``simulated`` (6, S) at ``t_s``) of a flight around the bulb of ``report`` (an
+    :class:`odinc.compiler.clearance.SurveyReport`)."""
+    from odinc.model.bulb import clearance
+    from odinc.model.camera import coverage
+
+    setup = report.setup
+    gap = clearance(setup.bulb, dense_position_m, setup.vehicle_radius_m)
+    k = gap.argmin
+    seen = coverage(setup.bulb, setup.camera, report.samples,
+                    rotation_from_euler(simulated[3:]), simulated[:3])
+    return FlownSurvey(
+        clearance_min_m=gap.min_m, clearance_t_s=float(dense_t_s[k]),
+        clearance_position_m=readonly(dense_position_m[:, k]),
+        clearance_margin_m=float(setup.clearance_margin_m), coverage=float(seen.fraction),
+    )

@@ -28,6 +28,13 @@ from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import InfeasibleError
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation
+from odinc.sim.compare import (
+    CLEARANCE_STEP_S,
+    Comparison,
+    FlownSurvey,
+    compare,
+    flown_survey,
+)
 from odinc.sim.controls import Control, PiecewiseLinearControl, SampledControl, YawPD
 from odinc.sim.defaults import (
     DEFAULT_TOLERANCE,
@@ -158,6 +165,12 @@ class Flight:
     notes : tuple of str
         Things a user should know about this flight (e.g. a yaw loop fighting a planned
         turn).
+    method : str
+        How the flown schedule was made (``impulse`` or ``shooting``).
+    comparison : odinc.sim.compare.Comparison or None
+        The flight against the plan on the plan's clock: leg ends, tracking, release.
+    flown_survey : odinc.sim.compare.FlownSurvey or None
+        With a bulb: the flown path's clearance and camera coverage.
     """
 
     control_kind: str
@@ -173,6 +186,9 @@ class Flight:
     attitude_error_rad: np.ndarray
     stats: IntegrationStats
     notes: tuple = ()
+    method: str = "impulse"
+    comparison: Comparison | None = None
+    flown_survey: FlownSurvey | None = None
 
     @property
     def attitude_error_max_abs_rad(self) -> np.ndarray:
@@ -314,7 +330,8 @@ def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: 
         if turn > 0.1:
             notes.append(f"the yaw PD loop holds the initial yaw, but the plan turns by "
                          f"{turn:.1f} deg: the loop fights the planned turn")
-    if compiled.plan.legs and any(leg.settle_rotation is not None for leg in compiled.plan.legs):
+    settles = any(leg.settle_rotation is not None for leg in compiled.plan.legs)
+    if settles and (control_kind == "continuous" or compiled.shooting is None):
         notes.append("a settle leg applies a constant hold wrench: open loop, the vehicle "
                      "only approaches its attitude")
     return tuple(notes)
@@ -360,15 +377,28 @@ def fly(
     p = Perturbation() if perturbation is None else perturbation
     control, duration = mission_controls(compiled, control_kind)
     t = sample_times(compiled, duration, rate_hz)
+    survey = compiled.survey
+    # With a bulb, the flown clearance wants positions closer together than the samples.
+    if survey is None:
+        samples = t
+    else:  # the comparison samples exactly, and a grid off them
+        grid = np.arange(math.floor(duration / CLEARANCE_STEP_S) + 1) * CLEARANCE_STEP_S
+        samples = sorted_unique(np.concatenate([t, off_event_samples(grid[grid <= duration], t)]))
     position, attitude = start_pose(compiled, p)
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=float(attitude[2]))
     try:
-        run = simulate(p.model(compiled.model), control, duration, position, attitude, t,
+        run = simulate(p.model(compiled.model), control, duration, position, attitude, samples,
                        current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol)
     except RuntimeError as exc:
         raise integration_failed(exc, control_kind) from None
+    keep = np.searchsorted(samples, t)  # every comparison sample is one of the samples
     planned = planned_pose(compiled, t)
-    simulated = np.concatenate([run.position_m, run.attitude_rad])
+    simulated = np.concatenate([run.position_m[:, keep], run.attitude_rad[:, keep]])
+    velocity = run.velocity[:, keep]
+    clock = None if control_kind == "continuous" else compiled.eq18_schedule
+    comparison = compare(compiled.plan, clock, t, simulated, velocity)
+    flown = (None if survey is None else
+             flown_survey(survey, samples, run.position_m, t, simulated))
     return Flight(
         control_kind=control_kind,
         perturbation=p,
@@ -377,10 +407,13 @@ def fly(
         t_s=readonly(t),
         planned=readonly(planned),
         simulated=readonly(simulated),
-        velocity=readonly(run.velocity),
-        control=readonly(run.control),
+        velocity=readonly(velocity),
+        control=readonly(run.control[:, keep]),
         position_error_m=readonly(np.linalg.norm(simulated[:3] - planned[:3], axis=0)),
         attitude_error_rad=readonly(wrap_angle(simulated[3:] - planned[3:])),
         stats=run.stats,
         notes=_notes(compiled, p, control_kind),
+        method=compiled.method,
+        comparison=comparison,
+        flown_survey=flown,
     )

@@ -240,7 +240,7 @@ MAX_SURFACE_SAMPLES = 200_000
 
 class BulbSpec(StrictModel):
     """The bulbous bow to survey: a preset (Fig. 4 full size, Section 4 pool scale) with
-    overrides, or every geometric field given. See :class:`odinc.bulb.Bulb`."""
+    overrides, or every geometric field given. See :class:`odinc.model.bulb.Bulb`."""
 
     preset: Literal[tuple(BULB_PRESETS)] | None = None  # type: ignore[valid-type]
     radius_m: Annotated[float, StrictFloat(le=50.0, gt=0.0)] | None = None
@@ -307,7 +307,7 @@ class BulbSpec(StrictModel):
 
 
 class CameraSpec(StrictModel):
-    """The survey camera, fixed to the body (defaults: :class:`odinc.bulb.Camera`)."""
+    """The survey camera, fixed to the body (defaults: :class:`odinc.model.camera.Camera`)."""
 
     position_m: tuple[_CameraOffset, _CameraOffset, _CameraOffset] | None = None
     direction: DirectionVec | None = None
@@ -333,7 +333,7 @@ class CameraSpec(StrictModel):
         return r
 
     def resolved(self) -> "Camera":
-        """The :class:`odinc.model.bulb.Camera` this section describes (SI, radians)."""
+        """The :class:`odinc.model.camera.Camera` this section describes (SI, radians)."""
         import numpy as np
 
         from odinc.model.camera import Camera
@@ -362,6 +362,13 @@ class Discretise(StrictModel):
     ramp_s: Annotated[float, StrictFloat(le=60.0, gt=0.0)] = 0.9
     ramp_mode: Literal["insert", "centred"] = "insert"
     sample_rate_hz: Annotated[float, StrictFloat(le=1000.0, gt=0.0)] = 10.0
+    #: ``impulse``: the Eq. 18 schedule (spec 4.1-4.6, the paper's Tables 2 and 4);
+    #: ``shooting``: its plateau values fitted so that the schedule, flown through the
+    #: model, reaches every leg end at rest (spec 4.7, odinc.compiler.shooting).
+    method: Literal["impulse", "shooting"] = "shooting"
+    #: Shooting only: held plateaus longer than this (s) are split into equal parts joined
+    #: by ramps before the fit. None (the default): only the splits the fit itself needs.
+    max_plateau_s: Annotated[float, StrictFloat(le=86_400.0, gt=0.0)] | None = None
 
 
 class Mission(StrictModel):
