@@ -47,8 +47,19 @@ def impulse_compiled(path: str, mode: str | None = None):
 
 
 @functools.cache
+def shipped(path: str):
+    """A shipped mission compiled as ``--method shooting`` compiles it (coverage too)."""
+    m = load_mission(ROOT / path).mission
+    d = m.discretise.model_copy(update={"method": "shooting"})
+    return compile_mission(m.model_copy(update={"discretise": d}))
+
+
+@functools.cache
 def refined(path: str, mode: str):
     """(compiled mission with the refined schedule, the Eq. 18 schedule, result)."""
+    c = shipped(path)
+    if mode == c.schedule.mode:
+        return c, c.impulse_schedule, c.shooting
     c = impulse_compiled(path)
     schedule = c.schedule
     if mode != schedule.mode:
@@ -315,3 +326,30 @@ def test_max_plateau_splits_long_plateaus_before_solving():
     assert np.all(np.isin(c.schedule.t_s, result.schedule.t_s))
     compiled = dataclasses.replace(c, schedule=result.schedule)
     assert_meets_targets(flown_leg_end_errors(compiled, result))
+
+
+#: The full survey's shooting schedule reaches every leg end, but along the way the flown
+#: hull comes within 0.028 m of the bulb (at t = 1217 s; margin 0.1 m, the plan keeps
+#: 0.369 m): the fit targets the leg ends only, not the path between them (issue 9, open).
+FLOWN_CLEARANCE_GAP = {"missions/bulb/full-survey.yaml"}
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="flown clearance below the margin"))
+    if p in FLOWN_CLEARANCE_GAP else p for p in MISSIONS])
+def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
+    """``odinc simulate --method shooting`` of every shipped mission: simulate's own account
+    of the leg ends (sim.compare, on the plan's clock) meets the targets, and around a bulb
+    the flown hull keeps the mission's clearance margin (the flown path, not the plan)."""
+    c = shipped(path)
+    flight = fly(c, "pwc")
+    ends = flight.comparison.leg_ends
+    assert len(ends) == len(c.plan.legs)
+    assert max(e.position_error_m for e in ends) < 1 * MM
+    assert max(e.attitude_error_deg for e in ends) < 0.05 * DEG
+    assert max(e.speed_m_s for e in ends) < 1 * MM
+    assert max(e.angular_speed_deg_s for e in ends) < 0.05 * DEG
+    if c.survey is not None:
+        fs = flight.flown_survey
+        assert fs.clearance_min_m >= c.survey.setup.clearance_margin_m
+        assert 0.0 < fs.coverage <= 1.0

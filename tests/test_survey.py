@@ -30,7 +30,15 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 runner = CliRunner()
 
 
+def _impulse(m):
+    """The mission with its Eq. 18 schedule (``discretise.method: impulse``)."""
+    return m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
+
+
 def _compile(data: dict):
+    """Compile a survey mission's data; these tests check the geometry, clearance and
+    coverage, so the schedule is the Eq. 18 one (the shooting fit is tested elsewhere)."""
+    data = {**data, "discretise": {"method": "impulse", **data.get("discretise", {})}}
     return compile_mission(Mission.model_validate(data))
 
 
@@ -49,7 +57,7 @@ def _write(tmp_path, name: str, data: dict):
 
 @pytest.fixture(scope="module")
 def full_survey():
-    return compile_mission(load_mission(BULB / "full-survey.yaml").mission)
+    return compile_mission(_impulse(load_mission(BULB / "full-survey.yaml").mission))
 
 
 # --- the paper's strategies from the geometry ---------------------------------------------
@@ -70,11 +78,6 @@ def test_pool_front_arc_expands_to_strategy_one():
     assert (heave.duration_s, out.duration_s, back.duration_s) == (6.2, 3.1, 3.1)
     assert out.t0_s == 0.0 and back.t0_s == pytest.approx(3.1, abs=1e-12 * SECOND)
     assert {f.frame for f in leg.flows} == {"earth"}
-
-
-def _impulse(m):
-    """The mission with its Eq. 18 schedule (``discretise.method: impulse``)."""
-    return m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
 
 
 @pytest.mark.parametrize("geometric, paper", [
