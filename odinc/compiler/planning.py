@@ -456,7 +456,7 @@ def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
                     f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
-                    f"{_message(dict(err))}); change the timing keys of this leg")
+                    f"{_message(err)}); change the timing keys of this leg")
             for err in exc.errors(include_url=False)
         ]) from None
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal, TypedDict
 
 import numpy as np
 
@@ -349,8 +350,22 @@ def _auto_tilt(f: BulbFrame, path: tuple, radial: np.ndarray, rho: float) -> flo
     return 0.5 * (lo + hi)
 
 
+class _PassStyle(TypedDict):
+    """The keywords a bulb survey gives each of its passes (:func:`_pass`)."""
+    standoff_m: float
+    tilt_deg: float | Literal["auto"]
+    duration_s: float | None
+
+
+class _SideStyle(TypedDict):
+    """The keywords a side-transects leg gives each side (:func:`_side_group`)."""
+    standoff_m: float
+    pitch: float
+    transect_s: float | None
+
+
 def _pass(b: _Builder, f: BulbFrame, path: tuple, *, top: bool, standoff_m: float, azimuth_deg: float,
-          tilt_deg, from_m: float, to_m: float, duration_s: float | None,
+          tilt_deg: float | Literal["auto"], from_m: float, to_m: float, duration_s: float | None,
           from_key: str = "from_m", to_key: str = "to_m") -> None:
     """Fig. 7, Strategy Two, generalised: parallel to the free surface along the bulb.
 
@@ -465,7 +480,7 @@ def _side_transects(b: _Builder, f: BulbFrame, path: tuple, leg: SideTransectsLe
     else:
         stations = _auto_stations(f, path, leg.standoff_m, leg.spacing_m)
     pitch = math.radians(leg.pitch_deg)
-    kw = {"standoff_m": leg.standoff_m, "pitch": pitch, "transect_s": leg.transect_s}
+    kw = _SideStyle(standoff_m=leg.standoff_m, pitch=pitch, transect_s=leg.transect_s)
     down = leg.first == "down"
     if leg.sides == "both":
         down = _side_group(b, f, path, sign=1.0, stations=stations[::-1], down_first=down,
@@ -504,12 +519,12 @@ def _bulb_survey(b: _Builder, f: BulbFrame, path: tuple, leg: BulbSurveyLeg) -> 
     else:
         raise MissionError(Problem(path, f"the bulb's nose centre is above bulb.min_depth_m = "
                                    f"{f.setup.min_depth_m:g} m: no pass over the top is possible"))
-    pass_kw = {"standoff_m": leg.standoff_m, "tilt_deg": leg.tilt_deg, "duration_s": None}
+    pass_kw = _PassStyle(standoff_m=leg.standoff_m, tilt_deg=leg.tilt_deg, duration_s=None)
     inner = b.prefix
     b.prefix = f"{inner}/top"
     _pass(b, f, path, top=True, azimuth_deg=shoulders[0], from_m=-leg.ahead_m, to_m=f.s_max, **pass_kw)
     stations = _auto_stations(f, path, leg.side_standoff_m, leg.spacing_m)
-    side_kw = {"standoff_m": leg.side_standoff_m, "pitch": 0.0, "transect_s": None}
+    side_kw = _SideStyle(standoff_m=leg.side_standoff_m, pitch=0.0, transect_s=None)
     b.prefix = f"{inner}/sides"
     _side_group(b, f, path, sign=1.0, stations=stations[::-1], down_first=True, label="starboard",
                 **side_kw)
