@@ -4,6 +4,7 @@ one tolerance for "the same instant"."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -77,6 +78,19 @@ def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array
         raise ValueError(f"{name}: every value must be finite, got {arr.tolist()}")
     arr.setflags(write=False)
     return arr
+
+
+def freeze_named_rows(record, names_field: str, what: str, dtypes: Mapping[str, type]) -> None:
+    """In a frozen dataclass's ``__post_init__``: a tuple of E names and one (E,) array per name.
+
+    ``names_field`` becomes a tuple; each field of ``dtypes`` becomes ``frozen`` as that
+    dtype with shape (E,), its errors named ``"{what}: {field}"``.
+    """
+    names = tuple(getattr(record, names_field))
+    object.__setattr__(record, names_field, names)
+    for field, dtype in dtypes.items():
+        arr = frozen(getattr(record, field), (len(names),), name=f"{what}: {field}", dtype=dtype)
+        object.__setattr__(record, field, arr)
 
 
 def readonly(a, dtype=float) -> np.ndarray:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odinc._numeric import frozen
+from odinc._numeric import freeze_named_rows
 from odinc.model.thrusters import (
     ThrusterLayout,
     as_columns,
@@ -270,12 +270,9 @@ class SaturationReport:
     thrust_max_n: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "thruster_name", tuple(self.thruster_name))
-        size = len(self.thruster_name)
-        for name, dtype in (("thruster_index", int), ("sample_index", int), ("thrust_n", float),
-                            ("thrust_min_n", float), ("thrust_max_n", float)):
-            arr = frozen(getattr(self, name), (size,), name=f"saturation report: {name}", dtype=dtype)
-            object.__setattr__(self, name, arr)
+        freeze_named_rows(self, "thruster_name", "saturation report", {
+            "thruster_index": int, "sample_index": int, "thrust_n": float,
+            "thrust_min_n": float, "thrust_max_n": float})
 
     def __len__(self) -> int:
         return len(self.thruster_name)

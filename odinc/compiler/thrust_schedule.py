@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from odinc._numeric import frozen, off_event_samples
+from odinc._numeric import freeze_named_rows, frozen, off_event_samples
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
@@ -196,10 +196,8 @@ class ThrusterUsage:
     margin_fraction: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "names", tuple(self.names))
-        for name in ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"):
-            arr = frozen(getattr(self, name), (len(self.names),), name=f"thruster usage: {name}")
-            object.__setattr__(self, name, arr)
+        freeze_named_rows(self, "names", "thruster usage", dict.fromkeys(
+            ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"), float))
 
 
 def thruster_usage(layout: ThrusterLayout, thrust_n) -> ThrusterUsage:

@@ -178,13 +178,8 @@ class Bulb:
         hemisphere, −â on the junction disk); off the rim it points from the rim to the
         point.
 
-        Parameters
-        ----------
-        points : (3,) or (3, N)
-
-        Returns
-        -------
-        (3,) or (3, N)
+        Shapes as in :meth:`closest_point`: points (3,) or (3, N), earth frame, give one
+        unit vector each, (3,) or (3, N).
         """
         return self._apply(points, 2)
 

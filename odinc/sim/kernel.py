@@ -56,7 +56,19 @@ _STILL_WATER = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, eq=False)
-class SimResult:
+class _SampledStates:
+    """The states of a simulation at its sample times (the fields the results share)."""
+
+    t_s: np.ndarray
+    position_m: np.ndarray
+    attitude_rad: np.ndarray
+    quaternion: np.ndarray
+    velocity: np.ndarray
+    control: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult(_SampledStates):
     """One simulated run at the requested sample times.
 
     Attributes
@@ -75,17 +87,11 @@ class SimResult:
     stats : IntegrationStats
     """
 
-    t_s: np.ndarray
-    position_m: np.ndarray
-    attitude_rad: np.ndarray
-    quaternion: np.ndarray
-    velocity: np.ndarray
-    control: np.ndarray
     stats: IntegrationStats
 
 
 @dataclass(frozen=True, eq=False)
-class BatchSimResult:
+class BatchSimResult(_SampledStates):
     """K runs integrated together: final states, and the states at sample times.
 
     Attributes
@@ -102,12 +108,6 @@ class BatchSimResult:
     stats : IntegrationStats
     """
 
-    t_s: np.ndarray
-    position_m: np.ndarray
-    attitude_rad: np.ndarray
-    quaternion: np.ndarray
-    velocity: np.ndarray
-    control: np.ndarray
     final_position_m: np.ndarray
     final_attitude_rad: np.ndarray
     final_quaternion: np.ndarray
