@@ -2,4 +2,5 @@
 
 from odinc.cli.app import main
 
-main()
+if __name__ == "__main__":  # importing it (pytest's doctest collection) runs nothing
+    main()

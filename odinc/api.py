@@ -1,0 +1,93 @@
+"""The public way into odinc for a program: load, compile and fly a mission.
+
+Each name is a re-export of the function or result type of the stage that owns it
+(docs/design/layout.md); the stages are imported on first use, so ``import odinc.api`` is
+cheap.
+
+Examples
+--------
+A mission from its text (or :func:`load_mission` from its file), compiled:
+
+>>> from odinc.api import compile_mission, fly, fly_monte_carlo, parse_mission_text
+>>> text = b'''
+... odinc: 1
+... vehicle: {preset: odin, mass_kg: 126.0}
+... restoring: ignore
+... profile: cubic
+... legs:
+...   - {kind: translate, delta_m: [5, 0, 0], duration_s: 30}
+... '''
+>>> loaded = parse_mission_text(text, "surge.yaml", "surge")
+>>> compiled = compile_mission(loaded.mission)
+>>> compiled.schedule.t_s.size, round(float(compiled.schedule.plateaus[0].wrench[0]), 2)
+(6, 9.98)
+
+The knots and the first plateau of the paper's Table 2. Flown on that piecewise-constant
+schedule, the vehicle ends this far from the planned end, mm:
+
+>>> flight = fly(compiled, "pwc")
+>>> round(flight.final_position_error_m * 1000)
+353
+
+With 20 % more drag than the model, and a few randomly perturbed vehicles:
+
+>>> from odinc.api import MonteCarloSpread, Perturbation
+>>> round(fly(compiled, "pwc", Perturbation(drag_scale=1.2)).final_position_error_m * 1000)
+108
+>>> spread = fly_monte_carlo(compiled, "pwc", runs=4, seed=1, spread=MonteCarloSpread())
+>>> spread.final_position_error_m.shape
+(4,)
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from odinc.compiler.pipeline import CompiledMission, compile_mission
+    from odinc.sim.flight import Flight, Perturbation, fly
+    from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
+    from odinc.spec.load import LoadedMission, load_mission, parse_mission_text
+
+__all__ = [
+    "CompiledMission",
+    "Flight",
+    "LoadedMission",
+    "MonteCarloFlight",
+    "MonteCarloSpread",
+    "Perturbation",
+    "compile_mission",
+    "fly",
+    "fly_monte_carlo",
+    "load_mission",
+    "parse_mission_text",
+]
+
+#: Where each name lives: the stage's module, imported when the name is first used.
+_HOME = {
+    "LoadedMission": "odinc.spec.load",
+    "load_mission": "odinc.spec.load",
+    "parse_mission_text": "odinc.spec.load",
+    "CompiledMission": "odinc.compiler.pipeline",
+    "compile_mission": "odinc.compiler.pipeline",
+    "Flight": "odinc.sim.flight",
+    "Perturbation": "odinc.sim.flight",
+    "fly": "odinc.sim.flight",
+    "MonteCarloFlight": "odinc.sim.montecarlo",
+    "MonteCarloSpread": "odinc.sim.montecarlo",
+    "fly_monte_carlo": "odinc.sim.montecarlo",
+}
+
+
+def __getattr__(name: str) -> object:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'odinc.api' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
