@@ -1,8 +1,8 @@
 """The mission format's JSON Schema (``odinc schema``), pinned.
 
-``tests/snapshots/mission.schema.json`` is a labelled regression snapshot: the output of
+``tests/system/snapshots/mission.schema.json`` is a labelled regression snapshot: the output of
 ``odinc schema`` at the commit that added it. A change to the schema must be deliberate:
-regenerate it with ``python -m odinc schema > tests/snapshots/mission.schema.json`` and
+regenerate it with ``python -m odinc schema > tests/system/snapshots/mission.schema.json`` and
 say why in the CHANGELOG.
 """
 
@@ -21,7 +21,7 @@ from odinc.spec.fields import StrictFloat
 from odinc.spec.load import _without_pydantic_plugins
 from odinc.spec.schema import Discretise, Start, ThrustersSpec
 
-SNAPSHOT = ROOT / "tests" / "snapshots" / "mission.schema.json"
+SNAPSHOT = ROOT / "tests" / "system" / "snapshots" / "mission.schema.json"
 
 
 def test_schema_command_prints_the_pinned_schema():

@@ -23,15 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from conftest import PAPER
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.errors import MissionError, format_path
 from odinc.spec.load import MAX_FILE_BYTES, load_mission, parse_mission_text
-
-ROOT = Path(__file__).resolve().parent.parent
-PAPER = ROOT / "missions" / "paper"
 
 #: One stderr line of a located problem (spec Section 6).
 LOCATED = re.compile(r"^[^:]+:\d+:\d+: \S+: .+")
