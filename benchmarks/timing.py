@@ -15,22 +15,25 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def subprocess_env() -> dict:
-    """The environment of a timed subprocess: bytecode caching on, this tree's odinc."""
+def subprocess_env(odinc_root: Path = ROOT) -> dict:
+    """The environment of a timed subprocess: bytecode caching on, the odinc found in
+    ``odinc_root`` (this tree's by default), whatever is installed."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    env["PYTHONPATH"] = str(ROOT)  # this tree's odinc, whatever is installed
+    env["PYTHONPATH"] = str(odinc_root)
     return env
 
 
-def best_process_times(commands: list[list[str]], repeat: int) -> list[float]:
+def best_process_times(commands: list[list[str]], repeat: int,
+                       envs: list[dict] | None = None) -> list[float]:
     """Best wall time of each command over ``repeat`` rounds. The commands alternate within
-    a round, so that a slow spell of a shared machine slows all of them alike."""
-    env = subprocess_env()
-    for argv in commands:  # warm-up: .pyc caches, disk cache
+    a round, so that a slow spell of a shared machine slows all of them alike. ``envs``:
+    one environment per command (default: :func:`subprocess_env` for all)."""
+    envs = envs if envs is not None else [subprocess_env()] * len(commands)
+    for argv, env in zip(commands, envs, strict=True):  # warm-up: .pyc caches, disk cache
         subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
     best = [float("inf")] * len(commands)
     for _ in range(repeat):
-        for i, argv in enumerate(commands):
+        for i, (argv, env) in enumerate(zip(commands, envs, strict=True)):
             t0 = time.perf_counter()
             subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)
             best[i] = min(best[i], time.perf_counter() - t0)
