@@ -66,7 +66,7 @@ def run(tree: Path, args: list[str], python: str) -> dict:
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         env["PYTHONPATH"] = str(tree)
         env["COLUMNS"] = "100"
-        p = subprocess.run([python, "-m", "odinc", *argv], cwd=tree, env=env,
+        p = subprocess.run([python, "-m", "odinc", *argv], check=False, cwd=tree, env=env,
                            capture_output=True, timeout=900)
         files = {}
         for path in sorted(Path(out).rglob("*")):

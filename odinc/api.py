@@ -14,6 +14,7 @@ A mission from its text (or :func:`load_mission` from its file), compiled:
 ... vehicle: {preset: odin, mass_kg: 126.0}
 ... restoring: ignore
 ... profile: cubic
+... discretise: {method: impulse}
 ... legs:
 ...   - {kind: translate, delta_m: [5, 0, 0], duration_s: 30}
 ... '''
@@ -22,14 +23,23 @@ A mission from its text (or :func:`load_mission` from its file), compiled:
 >>> compiled.schedule.t_s.size, round(float(compiled.schedule.plateaus[0].wrench[0]), 2)
 (6, 9.98)
 
-The knots and the first plateau of the paper's Table 2. Flown on that piecewise-constant
-schedule, the vehicle ends this far from the planned end, mm:
+The knots and the first plateau of the paper's Table 2 (the Eq. 18 impulse means). Flown
+on that piecewise-constant schedule, the vehicle ends this far from the planned end, mm:
 
 >>> flight = fly(compiled, "pwc")
 >>> round(flight.final_position_error_m * 1000)
 353
 
-With 20 % more drag than the model, and a few randomly perturbed vehicles:
+The default ``method: shooting`` fits the plateaus so that the flight reaches the leg's
+end at rest (within 1e-6 m here); the final ramp to zero then lets it drift 6.9 mm:
+
+>>> shot = compile_mission(parse_mission_text(text.replace(b"impulse", b"shooting"),
+...                                           "surge.yaml", "surge").mission)
+>>> round(float(shot.schedule.plateaus[0].wrench[0]), 2)
+9.08
+>>> flown = fly(shot, "pwc")
+>>> flown.comparison.leg_ends[0].position_error_m < 1e-6, round(flown.final_position_error_m * 1000, 1)
+(True, 6.9)
 
 >>> from odinc.api import MonteCarloSpread, Perturbation
 >>> round(fly(compiled, "pwc", Perturbation(drag_scale=1.2)).final_position_error_m * 1000)

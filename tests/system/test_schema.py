@@ -12,7 +12,7 @@ import os
 from typing import Annotated
 
 import pytest
-from conftest import ROOT, mission
+from conftest import ROOT
 from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
