@@ -56,7 +56,9 @@ def whole_flight_leg_ends(compiled, schedule, result):
 
 
 def measure(name: str, repeat: int, centred: bool) -> None:
-    compiled = compile_mission(load_mission(ROOT / name).mission, coverage=False)
+    m = load_mission(ROOT / name).mission  # compiled with its Eq. 18 schedule, refined here
+    m = m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
+    compiled = compile_mission(m, coverage=False)
     schedule = compiled.schedule
     if centred and schedule.mode != "centred":
         schedule = discretise(compiled.model, compiled.plan, schedule.ramp_s, "centred")

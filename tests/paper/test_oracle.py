@@ -14,7 +14,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, mission
+from conftest import DEG, LEGS, MM, mission
 from scipy.integrate import solve_ivp
 
 from odinc.compiler.controls import mission_control
@@ -80,32 +80,6 @@ def _errors(compiled):
     return max(out_pos), max(out_ang)
 
 
-LEGS = {
-    "translate-body": [{"kind": "translate", "delta_m": [2, -1, 0.5], "duration_s": 20}],
-    "translate-earth-pitched": [{"kind": "translate", "delta_m": [-3, 1, 0.5], "frame": "earth",
-                                 "duration_s": 20}],
-    "rotate-pitch": [{"kind": "rotate", "axis": "pitch", "angle_deg": 30, "duration_s": 10}],
-    "rotate-axis-quintic": [{"kind": "rotate", "axis": [1, 1, 0.5], "angle_deg": -60,
-                             "duration_s": 12, "profile": "quintic"}],
-    "twist-screw": [{"kind": "twist", "linear_m": [3, 0, 0.5], "angular_deg": [0, 0, 90],
-                     "duration_s": 25}],
-    "hold": [{"kind": "hold", "duration_s": 8}],
-    "parallel-translations": [{"kind": "parallel", "legs": [
-        {"kind": "translate", "delta_m": [0, 0, 2.5], "duration_s": 5.3},
-        {"kind": "sequence", "legs": [
-            {"kind": "translate", "delta_m": [-0.5, 0, 0], "duration_s": 2.65},
-            {"kind": "translate", "delta_m": [0.5, 0, 0], "duration_s": 2.65}]}]}],
-    "parallel-yaw-and-earth-line": [{"kind": "parallel", "legs": [
-        {"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": 15},
-        {"kind": "translate", "delta_m": [2, 1, 0], "frame": "earth", "duration_s": 20}]}],
-    "parallel-roll-and-surge": [{"kind": "parallel", "legs": [
-        {"kind": "rotate", "axis": "roll", "angle_deg": 25, "duration_s": 8, "profile": "quintic"},
-        {"kind": "translate", "delta_m": [1.5, 0, 0], "duration_s": 12}]}],
-    "sequence-mixed": [{"kind": "sequence", "legs": [
-        {"kind": "rotate", "axis": "yaw", "angle_deg": 45, "duration_s": 6},
-        {"kind": "hold", "duration_s": 2},
-        {"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 8}]}],
-}
 
 
 @pytest.mark.parametrize("name", sorted(LEGS))

@@ -20,8 +20,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, PAPER, ROOT, mission
-from test_oracle import LEGS
+from conftest import DEG, LEGS, MM, PAPER, ROOT, mission
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
@@ -505,3 +504,58 @@ def test_monte_carlo_in_worker_processes(tmp_path):
     # Each worker integrates its own batch: equal at the Monte Carlo's accuracy.
     for a, b in zip(one["monte_carlo"]["final_error"]["position_m"], two["monte_carlo"]["final_error"]["position_m"]):
         assert a == pytest.approx(b, abs=1e-4)
+
+
+# --- honest comparisons (issue 9): the plan's clock, leg ends, flown clearance --------------
+
+CONTACT = """odinc: 1
+name: contact
+vehicle: odin
+bulb: {preset: pool_scale, nose_m: [6.0, 0, 2.75]}
+start: {position_m: [0, 0, 2.75]}
+discretise: {method: impulse}
+legs:
+  - {kind: translate, delta_m: [5, 0, 0], duration_s: 30}
+"""
+
+
+def test_flown_contact_with_the_bulb_is_exit_1_unless_allowed(tmp_path):
+    """Example 1's surge aimed at the pool bulb: the plan ends 0.18 m from it (margin
+    0.1 m), but the Eq. 18 schedule, flown, overshoots by 0.35 m (Table 2's drift) and the
+    hull overlaps the bulb. simulate says when and by how much, exit 1, writes nothing;
+    --allow-contact writes the report and warns. The shooting schedule keeps the margin."""
+    path = tmp_path / "c.yaml"
+    path.write_text(CONTACT)
+    csv_file = tmp_path / "flight.csv"
+    bad = invoke(path, "--csv", csv_file)
+    assert bad.exit_code == 1
+    assert "the flown (pwc) path overlaps the bulb by 0.169 m at t = 32.7 s" in bad.stderr
+    assert not csv_file.exists()
+    allowed = invoke(path, "--allow-contact", "--csv", csv_file, "--format", "json")
+    assert allowed.exit_code == 0 and csv_file.exists()
+    data = json.loads(allowed.stdout)
+    assert data["flown_clearance_min_m"] == pytest.approx(-0.169, abs=1 * MM)
+    assert "warning: the flown (pwc) path overlaps" in allowed.stderr
+    shot = json.loads(invoke(path, "--method", "shooting", "--format", "json").stdout)
+    assert shot["method"] == "shooting" and shot["flown_clearance_min_m"] >= 0.1
+    assert 0.0 < shot["flown_coverage"] < 1.0
+
+
+def test_json_reports_leg_ends_tracking_and_release_on_the_plans_clock():
+    """Example 1 (impulse, insert ramps): the leg is judged where its last plateau ends
+    (31.8 s, 0.335 m short of... past its end); on the plan's clock the tracking error is
+    the flight alone, and the path deviation is the overshoot along the line (no clock)."""
+    data = json.loads(invoke(EX1, "--format", "json").stdout)
+    assert data["method"] == "impulse"
+    (end,) = data["leg_ends"]
+    assert end["t_s"] == pytest.approx(31.8, abs=1e-9)
+    assert end["position_error_m"] == pytest.approx(0.335, abs=1 * MM)
+    assert end["attitude_error_deg"] == 0.0
+    tracking = data["tracking"]
+    assert tracking["path_deviation_m"] == pytest.approx(data["final_error"]["position_m"], abs=1e-6)
+    assert tracking["mapped_error"]["position_m"] <= data["max_error"]["position_m"] + 1e-9
+    assert data["release"]["duration_s"] == pytest.approx(0.9, abs=1e-9)
+    shot = json.loads(invoke(EX1, "--method", "shooting", "--format", "json").stdout)
+    assert shot["method"] == "shooting"
+    assert shot["leg_ends"][0]["position_error_m"] < 1e-6
+    assert shot["leg_ends"][0]["speed_m_s"] < 1e-6
