@@ -173,7 +173,9 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
         "mission": name,
         "plan_duration_s": num(compiled.plan.duration_s),
         "duration_s": num(compiled.schedule.duration_s),
+        "knots": int(compiled.schedule.t_s.size),
         "legs": legs,
+        **shooting_json(compiled),
     }
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
@@ -199,6 +201,11 @@ def plan_view_text(view: dict, summary: str | None) -> str:
     ow = max([6] + [len(leg["origin"]) for leg in legs])
     lines = [(f"{view['mission']}: {len(legs)} legs, plan {view['plan_duration_s']:g} s "
               f"(schedule {view['duration_s']:g} s)")]
+    if view.get("method") == "shooting":  # the fitted schedule (issue #9)
+        ends = view["shooting"]["leg_ends"]
+        lines[0] += (f"; shooting schedule of {view['knots']} knots: leg ends within "
+                     f"{max(e['position_error_m'] for e in ends):.1e} m, "
+                     f"{max(e['attitude_error_deg'] for e in ends):.1e} deg")
     pose_head = "x y z (m) | roll pitch yaw (deg)"
     lines.append(f"{'#':>4}  {'field':<{fw}}  {'origin':<{ow}}  {'kind':<9}  {'t0_s':>8}  {'dur_s':>7}  "
                  f"{'start: ' + pose_head:<45}  {'end: ' + pose_head:<45}  name")

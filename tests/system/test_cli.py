@@ -8,7 +8,8 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import PAPER
+import pytest
+from conftest import PAPER, ROOT
 from typer.testing import CliRunner
 
 from odinc import __version__
@@ -90,3 +91,31 @@ def test_outputs_get_the_usual_file_mode(tmp_path):
     os.umask(umask)
     for p in tmp_path.iterdir():
         assert p.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_method_option_overrides_the_mission_on_every_command(tmp_path):
+    """--method shooting on a paper mission (which declares method: impulse): table, check
+    and plan say so, compile records it in plan.json, and the impulse override of a bulb
+    mission (default shooting) gives back the Eq. 18 schedule of its paper twin."""
+    from typer.testing import CliRunner
+
+    from odinc.cli.app import app
+
+    runner = CliRunner()
+    ex1 = str(PAPER / "example1-surge.yaml")
+    r = runner.invoke(app, ["table", ex1, "--method", "shooting"])
+    assert r.exit_code == 0 and "shooting: leg ends within" in r.output.splitlines()[0]
+    assert "(9.08, 0, 0, 0, 0, 0)" in r.output  # the fitted plateau, not Table 2's 9.98
+    assert "shooting: leg ends within" in runner.invoke(app, ["check", ex1, "--method", "shooting"]).output
+    view = json.loads(runner.invoke(app, ["plan", ex1, "--method", "shooting", "-f", "json"]).output)
+    assert view["method"] == "shooting" and view["shooting"]["leg_ends"][0]["position_error_m"] < 1e-6
+    assert runner.invoke(app, ["compile", ex1, "--method", "shooting", "-o", str(tmp_path)]).exit_code == 0
+    plan = json.loads((tmp_path / "example1-surge.plan.json").read_text())
+    assert plan["method"] == "shooting"
+    assert plan["shooting"]["leg_ends"][0]["eq18"]["position_error_m"] > 0.3  # Table 2's miss
+    assert plan["plateaus"][0]["wrench"][0] == pytest.approx(9.98, abs=0.005)  # Eq. 18's
+    bulb = str(ROOT / "missions" / "bulb" / "strategy2-top-pass.yaml")
+    paper = str(PAPER / "strategy2-top-survey.yaml")
+    same = [runner.invoke(app, ["table", m, "-f", "csv", *extra]).output
+            for m, extra in ((bulb, ["--method", "impulse"]), (paper, []))]
+    assert same[0] == same[1]
