@@ -119,3 +119,26 @@ def test_method_option_overrides_the_mission_on_every_command(tmp_path):
     same = [runner.invoke(app, ["table", m, "-f", "csv", *extra]).output
             for m, extra in ((bulb, ["--method", "impulse"]), (paper, []))]
     assert same[0] == same[1]
+
+
+def test_a_leg_end_the_fit_cannot_reach_is_exit_1_located_nothing_written(tmp_path):
+    """A 0.5 s hold at 10 deg pitch: one plateau (6 values) for 12 end conditions, too short
+    to split by another 0.9 s ramp. compile says which leg and why, at the leg's line, exit 1,
+    and writes nothing; --method impulse compiles it (the Eq. 18 hold)."""
+    from typer.testing import CliRunner
+
+    from odinc.cli.app import app
+
+    (tmp_path / "h.yaml").write_text(
+        "odinc: 1\nname: shorthold\nvehicle: odin\n"
+        "start: {position_m: [0, 0, 2], attitude_deg: [0, 10, 0]}\n"
+        "legs:\n  - {kind: hold, duration_s: 0.5}\n")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["compile", str(tmp_path / "h.yaml"), "-o", str(out)])
+    assert r.exit_code == 1
+    assert f"{tmp_path / 'h.yaml'}:6:5: legs[0]: hold (legs[0]): its plateaus are too short" in r.stderr
+    assert "--method impulse" in r.stderr
+    assert not out.exists()
+    ok = CliRunner().invoke(app, ["compile", str(tmp_path / "h.yaml"), "-o", str(out),
+                                  "--method", "impulse"])
+    assert ok.exit_code == 0 and (out / "shorthold.upload.csv").exists()
