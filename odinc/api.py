@@ -30,16 +30,24 @@ on that piecewise-constant schedule, the vehicle ends this far from the planned 
 >>> round(flight.final_position_error_m * 1000)
 353
 
-The default ``method: shooting`` fits the plateaus so that the flight reaches the leg's
-end at rest (within 1e-6 m here); the final ramp to zero then lets it drift 6.9 mm:
+The default ``method: shooting`` splits plateaus longer than ``max_plateau_s`` (2 s), starts
+each part from the mean of σ over its own interval and fits them so that the flight
+reaches the leg's end at rest (within 1e-6 m here); on the plan's clock it stays within
+69 mm of the plan, and the final ramp to zero then lets it drift 7.4 mm:
 
 >>> shot = compile_mission(parse_mission_text(text.replace(b"impulse", b"shooting"),
 ...                                           "surge.yaml", "surge").mission)
->>> round(float(shot.schedule.plateaus[0].wrench[0]), 2)
-9.08
+>>> shot.schedule.t_s.size, round(float(shot.schedule.plateaus[0].wrench[0]), 2)
+(26, 5.62)
 >>> flown = fly(shot, "pwc")
->>> flown.comparison.leg_ends[0].position_error_m < 1e-6, round(flown.final_position_error_m * 1000, 1)
-(True, 6.9)
+>>> flown.comparison.leg_ends[0].position_error_m < 1e-6
+True
+>>> tracking = flown.comparison.tracking
+>>> round(tracking.mapped_position_error_m * 1000), round(flown.final_position_error_m * 1000, 1)
+(69, 7.4)
+
+The Eq. 18 schedule again, with 20 % more drag than the model, and a few randomly perturbed
+vehicles:
 
 >>> from odinc.api import MonteCarloSpread, Perturbation
 >>> round(fly(compiled, "pwc", Perturbation(drag_scale=1.2)).final_position_error_m * 1000)

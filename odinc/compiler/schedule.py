@@ -287,9 +287,18 @@ def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
 def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
     """Interval means of σ between the leg's breakpoints (Eq. 18)."""
     bps = leg_breakpoints(model, leg)
+    means = interval_means(model, leg, bps)
+    return [Plateau(float(bps[k]), float(bps[k + 1]), means[:, k], leg.index)
+            for k in range(bps.size - 1)]
+
+
+def interval_means(model: VehicleModel, leg: PlannedLeg, bps: np.ndarray) -> np.ndarray:
+    """The mean of every component of σ on each interval of the leg's plan times ``bps``
+    (B,), increasing, within the leg: the Eq. 18 values of those intervals, (6, B − 1)."""
     # σ jumps where a flow starts or ends (the time law's s̈ does), and a plateau may span
     # such an instant (a parallel member that ends without its drive changing sign), so the
     # quadrature runs on the pieces between breakpoints and flow boundaries.
+    bps = np.asarray(bps, dtype=float)
     cuts = sorted_unique(np.concatenate([bps, [f.t0_s for f in leg.flows], [f.t1_s for f in leg.flows]]))
     cuts = cuts[(cuts >= bps[0]) & (cuts <= bps[-1])]
     cuts = cuts[np.concatenate([[True], np.diff(cuts) > 1e-12])]
@@ -300,11 +309,10 @@ def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
     sigma, _, _ = leg_control_and_hold(model, leg, nodes.ravel())
     integrals = np.einsum("ikn,n->ik", sigma.reshape(6, a.size, x.size), w) * half  # ∫ over [a, b]
     owner = np.clip(np.searchsorted(bps, 0.5 * (a + b)) - 1, 0, bps.size - 2)
-    plateaus = []
+    out = np.empty((6, bps.size - 1))
     for k in range(bps.size - 1):
-        impulse = integrals[:, owner == k].sum(axis=1)
-        plateaus.append(Plateau(float(bps[k]), float(bps[k + 1]), impulse / (bps[k + 1] - bps[k]), leg.index))
-    return plateaus
+        out[:, k] = integrals[:, owner == k].sum(axis=1) / (bps[k + 1] - bps[k])
+    return out
 
 
 def discretise(

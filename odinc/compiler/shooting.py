@@ -15,7 +15,7 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule
+from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_flights import (
     ReleaseState,
     fly_leg,
@@ -235,7 +235,10 @@ def refine_schedule(
     """
     if not plan.legs or not schedule.plateaus:
         raise ValueError("refine_schedule: the plan has no legs")
-    layout = plateau_layout(schedule, len(plan.legs), max_plateau_s)
+    def means(p: int, cuts: np.ndarray) -> np.ndarray:
+        return interval_means(model, plan.legs[schedule.plateaus[p].leg_index], cuts)
+
+    layout = plateau_layout(schedule, len(plan.legs), max_plateau_s, means)
     legs = shooting_legs(plan, layout)
     n = len(legs)
     metric = (1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(

@@ -5,6 +5,7 @@ knots of a ramp-and-plateau schedule, and the Gram matrix of the plateaus' trape
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +39,16 @@ def split_held(start: float, end: float, pieces: int, ramp_s: float) -> list[tup
     return out
 
 
-def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None) -> PlateauLayout:
+def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None,
+                   means: Callable[[int, np.ndarray], np.ndarray] | None = None) -> PlateauLayout:
+    """The plateaus to fit: the schedule's, those held longer than ``max_plateau_s`` split
+    into equal parts joined by ramps, and a leg's single plateau split in two.
+
+    ``means(p, cuts)`` gives the Eq. 18 values (6, n) of plateau p's plan interval cut at
+    ``cuts`` (n + 1,); with it, the parts of a ``max_plateau_s`` split start from the means
+    of σ over their own plan intervals (the split ramps centred on the cuts, which keeps
+    each part's impulse), without it from the plateau's value.
+    """
     r = schedule.ramp_s
     # The held times, exactly as knots of the schedule (plateau_times_s recomputes them
     # and may differ in the last bit).
@@ -54,22 +64,33 @@ def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None)
             n = max(1, math.ceil((b - a + r) / (max_plateau_s + r)))
             while n > 1 and (b - a - (n - 1) * r) / n < MIN_SPLIT_HELD_S:
                 n -= 1
-        pieces += [(s, e, p) for s, e in split_held(float(a), float(b), n, r)]
-    legs = np.array([schedule.plateaus[src].leg_index for _, _, src in pieces])
+        parts = split_held(float(a), float(b), n, r)
+        if n > 1 and means is not None:
+            plateau = schedule.plateaus[p]
+            # Schedule time -> plan time on the held interval: insert holds the plan's
+            # interval with the same length, centred runs ramp_s/2 behind the plan.
+            shift = (plateau.t0_s - a) if schedule.mode == "insert" else -0.5 * r
+            inner = [0.5 * (parts[k][1] + parts[k + 1][0]) + shift for k in range(n - 1)]
+            cuts = np.array([plateau.t0_s, *inner, plateau.t1_s])
+            values = means(p, cuts)
+            pieces += [(s, e, p, values[:, k]) for k, (s, e) in enumerate(parts)]
+        else:
+            pieces += [(s, e, p, schedule.plateaus[p].wrench) for s, e in parts]
+    legs = np.array([schedule.plateaus[src].leg_index for _, _, src, _ in pieces])
     # A leg with one plateau has 6 unknowns for 12 end conditions: split it in two.
     out = []
     for leg in range(n_legs):
         mine = [pc for pc, lg in zip(pieces, legs) if lg == leg]
         if len(mine) == 1:
-            s, e, src = mine[0]
+            s, e, src, value = mine[0]
             if e - s - r >= 2.0 * MIN_SPLIT_HELD_S:
-                mine = [(a, b, src) for a, b in split_held(s, e, 2, r)]
+                mine = [(a, b, src, value) for a, b in split_held(s, e, 2, r)]
         out += mine
-    sources = np.array([p for _, _, p in out], dtype=int)
+    sources = np.array([p for _, _, p, _ in out], dtype=int)
     return PlateauLayout(
-        start_s=np.array([a for a, _, _ in out]),
-        end_s=np.array([b for _, b, _ in out]),
-        value=np.stack([schedule.plateaus[p].wrench for p in sources], axis=1),
+        start_s=np.array([a for a, _, _, _ in out]),
+        end_s=np.array([b for _, b, _, _ in out]),
+        value=np.stack([v for _, _, _, v in out], axis=1),
         leg=np.array([schedule.plateaus[p].leg_index for p in sources], dtype=int),
         source=sources,
         ramp_s=r,

@@ -367,8 +367,11 @@ class Discretise(StrictModel):
     #: model, reaches every leg end at rest (spec 4.7, odinc.compiler.shooting).
     method: Literal["impulse", "shooting"] = "shooting"
     #: Shooting only: held plateaus longer than this (s) are split into equal parts joined
-    #: by ramps before the fit. None (the default): only the splits the fit itself needs.
-    max_plateau_s: Annotated[float, StrictFloat(le=86_400.0, gt=0.0)] | None = None
+    #: by ramps, each starting from the mean of σ over its own interval, before the fit: the
+    #: fitted schedule then follows the continuous control along long legs, not only at
+    #: their ends. ``null``: only the splits the fit itself needs. Default 2 s (measured in
+    #: docs/mission-format.md: the path deviation of Strategy Two 0.166 -> 0.005 m).
+    max_plateau_s: Annotated[float, StrictFloat(le=86_400.0, gt=0.0)] | None = 2.0
 
 
 class Mission(StrictModel):

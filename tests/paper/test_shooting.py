@@ -35,6 +35,7 @@ from odinc.spec.load import load_mission
 
 MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/*.yaml"))
 UM = 1e-6
+CM = 1e-2
 
 
 def impulse_compiled(path: str, mode: str | None = None):
@@ -48,7 +49,8 @@ def impulse_compiled(path: str, mode: str | None = None):
 
 @functools.cache
 def shipped(path: str):
-    """A shipped mission compiled as ``--method shooting`` compiles it (coverage too)."""
+    """A shipped mission compiled as ``--method shooting`` compiles it (coverage too), with
+    the default ``max_plateau_s``."""
     m = load_mission(ROOT / path).mission
     d = m.discretise.model_copy(update={"method": "shooting"})
     return compile_mission(m.model_copy(update={"discretise": d}))
@@ -56,10 +58,8 @@ def shipped(path: str):
 
 @functools.cache
 def refined(path: str, mode: str):
-    """(compiled mission with the refined schedule, the Eq. 18 schedule, result)."""
-    c = shipped(path)
-    if mode == c.schedule.mode:
-        return c, c.impulse_schedule, c.shooting
+    """(compiled mission with the refined schedule, the Eq. 18 schedule, result): the solver
+    on the Eq. 18 plateaus alone (``max_plateau_s`` None: only the splits it needs)."""
     c = impulse_compiled(path)
     schedule = c.schedule
     if mode != schedule.mode:
@@ -328,15 +328,14 @@ def test_max_plateau_splits_long_plateaus_before_solving():
     assert_meets_targets(flown_leg_end_errors(compiled, result))
 
 
-#: The full survey's shooting schedule reaches every leg end, but along the way the flown
-#: hull comes within 0.028 m of the bulb (at t = 1217 s; margin 0.1 m, the plan keeps
-#: 0.369 m): the fit targets the leg ends only, not the path between them (issue 9, open).
-FLOWN_CLEARANCE_GAP = {"missions/bulb/full-survey.yaml"}
+#: Missions whose flown path keeps within 5 cm of the planned one (issue 9's tracking
+#: target) with the default max_plateau_s; the semi-circle of Strategies One and Three does
+#: not (0.48 and 0.69 m: its plateaus are as short as the ramps; the fit targets leg ends).
+TRACKED = {"missions/paper/example1-surge.yaml", "missions/paper/strategy2-top-survey.yaml",
+           "missions/bulb/strategy2-top-pass.yaml"}
 
 
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="flown clearance below the margin"))
-    if p in FLOWN_CLEARANCE_GAP else p for p in MISSIONS])
+@pytest.mark.parametrize("path", MISSIONS)
 def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
     """``odinc simulate --method shooting`` of every shipped mission: simulate's own account
     of the leg ends (sim.compare, on the plan's clock) meets the targets, and around a bulb
@@ -353,3 +352,5 @@ def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
         fs = flight.flown_survey
         assert fs.clearance_min_m >= c.survey.setup.clearance_margin_m
         assert 0.0 < fs.coverage <= 1.0
+    if path in TRACKED:
+        assert flight.comparison.tracking.path_deviation_m <= 5 * CM

@@ -105,14 +105,15 @@ def test_method_option_overrides_the_mission_on_every_command(tmp_path):
     ex1 = str(PAPER / "example1-surge.yaml")
     r = runner.invoke(app, ["table", ex1, "--method", "shooting"])
     assert r.exit_code == 0 and "shooting: leg ends within" in r.output.splitlines()[0]
-    assert "(9.08, 0, 0, 0, 0, 0)" in r.output  # the fitted plateau, not Table 2's 9.98
+    assert "(9.98, 0, 0, 0, 0, 0)" not in r.output  # the fitted plateaus, not Table 2's
     assert "shooting: leg ends within" in runner.invoke(app, ["check", ex1, "--method", "shooting"]).output
     view = json.loads(runner.invoke(app, ["plan", ex1, "--method", "shooting", "-f", "json"]).output)
     assert view["method"] == "shooting" and view["shooting"]["leg_ends"][0]["position_error_m"] < 1e-6
     assert runner.invoke(app, ["compile", ex1, "--method", "shooting", "-o", str(tmp_path)]).exit_code == 0
     plan = json.loads((tmp_path / "example1-surge.plan.json").read_text())
     assert plan["method"] == "shooting"
-    assert plan["shooting"]["leg_ends"][0]["eq18"]["position_error_m"] > 0.3  # Table 2's miss
+    # Before the fit: the Eq. 18 means of the split plateaus miss by 0.149 m (unsplit: 0.335 m).
+    assert plan["shooting"]["leg_ends"][0]["eq18"]["position_error_m"] > 0.1
     assert plan["plateaus"][0]["wrench"][0] == pytest.approx(9.98, abs=0.005)  # Eq. 18's
     bulb = str(ROOT / "missions" / "bulb" / "strategy2-top-pass.yaml")
     paper = str(PAPER / "strategy2-top-survey.yaml")
