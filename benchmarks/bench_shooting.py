@@ -55,7 +55,7 @@ def whole_flight_leg_ends(compiled, schedule, result):
     return worst_m, worst_deg
 
 
-def measure(name: str, repeat: int, centred: bool) -> None:
+def measure(name: str, repeat: int, centred: bool, split: bool) -> None:
     m = load_mission(ROOT / name).mission  # compiled with its Eq. 18 schedule, refined here
     m = m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
     compiled = compile_mission(m, coverage=False)
@@ -63,6 +63,7 @@ def measure(name: str, repeat: int, centred: bool) -> None:
     if centred and schedule.mode != "centred":
         schedule = discretise(compiled.model, compiled.plan, schedule.ramp_s, "centred")
         compiled = type(compiled)(**{**compiled.__dict__, "schedule": schedule})
+    max_plateau_s = m.discretise.max_plateau_s if split else None
     position, attitude = start_pose(compiled, Perturbation())
     control = PiecewiseLinearControl(schedule.t_s, schedule.wrench)
     end = np.array([schedule.duration_s])
@@ -70,7 +71,8 @@ def measure(name: str, repeat: int, centred: bool) -> None:
         "sim": lambda: simulate(compiled.model, control, schedule.duration_s, position,
                                 attitude, end),
         "fly": lambda: fly(compiled, "pwc"),
-        "refine": lambda: refine_schedule(compiled.model, compiled.plan, schedule),
+        "refine": lambda: refine_schedule(compiled.model, compiled.plan, schedule,
+                                          max_plateau_s=max_plateau_s),
     }
     best = dict.fromkeys(runs, np.inf)
     result = None
@@ -107,14 +109,17 @@ def main() -> None:
     parser.add_argument("missions", nargs="*", default=MISSIONS)
     parser.add_argument("--repeat", type=int, default=3, help="best of N (default 3)")
     parser.add_argument("--centred", action="store_true", help="refine the centred-ramp schedule")
+    parser.add_argument("--no-split", action="store_true",
+                        help="max_plateau_s none (default: the mission's, 2 s unless it says)")
     args = parser.parse_args()
     print("Times: best of the interleaved runs, s. Errors: the whole schedule flown by fly(pwc),")
     print("worst leg end, before (Eq. 18) and after refinement; speeds: the solver's own leg ends.")
+    print("max_plateau_s: " + ("none" if args.no_split else "the mission's (default 2 s)"))
     print(f"{'mission':<24} {'mode':<8} {'refine':>8} {'fly':>7} {'sim':>7} {'/fly':>5} "
           f"{'/sim':>5} {'iters':>8} {'jac':>4} {'+knot':>5} {'Eq18 m':>8} {'deg':>7} "
           f"{'after m':>8} {'deg':>8} {'m/s':>8} {'deg/s':>8}")
     for name in args.missions:
-        measure(name, args.repeat, args.centred)
+        measure(name, args.repeat, args.centred, not args.no_split)
 
 
 if __name__ == "__main__":
