@@ -102,20 +102,38 @@ def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None 
     # The plan's control is not drawn: ODIN's "applied" control is what the paper plots.
     for r, i in enumerate(chosen):
         axes[r, 0].plot(t, flight.control[i], color="tab:blue", lw=1.2)
+    c = flight.comparison
+    mapped = None if c is None or flight.control_kind == "continuous" else c.planned_on_plan_clock
     for r in range(3):
         axes[r, 1].plot(t, flight.planned[r], "r-.", lw=1.2, label="planned")
+        if mapped is not None:  # the plan on its own clock, mapped through the schedule
+            axes[r, 1].plot(t, mapped[r], ":", color="tab:gray", lw=1.2, label="planned, plan's clock")
+            axes[r, 2].plot(t, _angles_deg(mapped)[r], ":", color="tab:gray", lw=1.2)
         axes[r, 1].plot(t, flight.simulated[r], color="tab:blue", lw=1.2, label="simulated")
         axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
         axes[r, 2].plot(t, simulated_deg[r], color="tab:blue", lw=1.2)
+    if c is not None:  # the leg ends, where each leg is judged
+        for end in c.leg_ends:
+            for ax in axes[:, 1:].ravel():
+                ax.axvline(end.t_s, color="0.6", lw=0.6, zorder=0)
     for r in range(len(chosen), rows):
         axes[r, 0].set_visible(False)
     _label_axes(axes, chosen, rows)
     axes[0, 1].legend(loc="best", fontsize=8)
+    judged = "" if c is None else (
+        f"; leg ends within {length_text(max(e.position_error_m for e in c.leg_ends))} "
+        f"(grey lines), path deviation {length_text(c.tracking.path_deviation_m)}")
+    fs = flight.flown_survey
+    if fs is not None:
+        judged += (f"; flown clearance {fs.clearance_min_m:.3f} m (margin "
+                   f"{fs.clearance_margin_m:g} m), coverage {100.0 * fs.coverage:.1f} %")
     fig.suptitle(
-        f"{name}: {flight.control_kind} control ({perturbation_text(flight)})\n"
+        f"{name}: {flight.control_kind} control, {flight.method} schedule "
+        f"({perturbation_text(flight)})\n"
         f"final error {length_text(flight.final_position_error_m)}, "
-        f"{math.degrees(flight.final_attitude_error_rad):.3g}°; "
-        "solid blue simulated, dash-dot red planned", fontsize=11)
+        f"{math.degrees(flight.final_attitude_error_rad):.3g}°{judged}\n"
+        "solid blue simulated, dash-dot red planned at the same t, dotted grey planned on the "
+        "plan's clock", fontsize=10)
     fig.tight_layout()
     return png_bytes(fig, software_metadata=False)
 

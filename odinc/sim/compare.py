@@ -121,12 +121,16 @@ class Release:
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
-    """A flight against its plan: the leg ends, the tracking and the release."""
+    """A flight against its plan: the leg ends, the tracking and the release.
+
+    ``plan_time_s`` (S,) is τ(t) of every sample, ``planned_on_plan_clock`` (6, S) the
+    planned pose there (m, rad)."""
 
     leg_ends: tuple[LegEnd, ...]
     tracking: Tracking
     release: Release
-    plan_time_s: np.ndarray  # (S,) τ(t) of every sample
+    plan_time_s: np.ndarray
+    planned_on_plan_clock: np.ndarray
 
 
 def plan_clock(schedule: Schedule | None, plan_duration_s: float, t_s) -> np.ndarray:
@@ -280,7 +284,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
         attitude_change_deg=readonly(np.degrees(wrap_angle(simulated[3:, -1] - end_att))),
         velocity=readonly(velocity[:, -1]),
     )
-    return Comparison(tuple(legs), tracking, release, readonly(tau))
+    return Comparison(tuple(legs), tracking, release, readonly(tau), readonly(eta))
 
 
 #: Largest step (s) between the flown positions at which the flown clearance is measured.
