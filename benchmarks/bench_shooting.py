@@ -57,7 +57,7 @@ def whole_flight_leg_ends(compiled, schedule, result):
 
 def measure(name: str, repeat: int, centred: bool, split: bool) -> None:
     m = load_mission(ROOT / name).mission  # compiled with its Eq. 18 schedule, refined here
-    m = m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
+    m = m.with_discretise(method="impulse")
     compiled = compile_mission(m, coverage=False)
     schedule = compiled.schedule
     if centred and schedule.mode != "centred":

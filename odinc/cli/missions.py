@@ -20,8 +20,7 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None):
     loaded = load_mission(path)
     mission = loaded.mission
     if method is not None:
-        discretise = mission.discretise.model_copy(update={"method": method.value})
-        mission = mission.model_copy(update={"discretise": discretise})
+        mission = mission.with_discretise(method=method.value)
     try:
         compiled = compile_mission(mission, coverage=coverage)
     except MissionError as exc:

@@ -394,6 +394,11 @@ class Mission(StrictModel):
     bulb: BulbSpec | None = None
     camera: CameraSpec | None = None
 
+    def with_discretise(self, **changes: Any) -> "Mission":
+        """This mission with fields of ``discretise`` replaced, e.g. ``method="impulse"`` as
+        ``--method`` does. Not validated again: the values must be ones the schema admits."""
+        return self.model_copy(update={"discretise": self.discretise.model_copy(update=changes)})
+
     @model_validator(mode="before")
     @classmethod
     def _preset_shorthands(cls, data: Any) -> Any:

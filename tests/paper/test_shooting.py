@@ -43,8 +43,7 @@ def impulse_compiled(path: str, mode: str | None = None):
     own ramp mode or ``mode``."""
     m = load_mission(ROOT / path).mission
     update = {"method": "impulse", **({} if mode is None else {"ramp_mode": mode})}
-    d = m.discretise.model_copy(update=update)
-    return compile_mission(m.model_copy(update={"discretise": d}), coverage=False)
+    return compile_mission(m.with_discretise(**update), coverage=False)
 
 
 @functools.cache
@@ -52,8 +51,7 @@ def shipped(path: str):
     """A shipped mission compiled as ``--method shooting`` compiles it (coverage too), with
     the default ``max_plateau_s``."""
     m = load_mission(ROOT / path).mission
-    d = m.discretise.model_copy(update={"method": "shooting"})
-    return compile_mission(m.model_copy(update={"discretise": d}))
+    return compile_mission(m.with_discretise(method="shooting"))
 
 
 @functools.cache

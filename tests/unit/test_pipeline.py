@@ -148,7 +148,7 @@ def test_sample_rate_of_the_mission_is_used():
 def test_plateau_times_are_knots_holding_the_plateau_value():
     for stem, mode in (("strategy3-concatenated", "insert"), ("strategy2-top-survey", "centred")):
         m = load_mission(PAPER / f"{stem}.yaml").mission
-        m = m.model_copy(update={"discretise": m.discretise.model_copy(update={"ramp_mode": mode})})
+        m = m.with_discretise(ramp_mode=mode)
         s = compile_mission(m).schedule
         for (a, b), p in zip(s.plateau_times_s, s.plateaus):
             for t in (a, b):

@@ -32,7 +32,7 @@ runner = CliRunner()
 
 def _impulse(m):
     """The mission with its Eq. 18 schedule (``discretise.method: impulse``)."""
-    return m.model_copy(update={"discretise": m.discretise.model_copy(update={"method": "impulse"})})
+    return m.with_discretise(method="impulse")
 
 
 def _compile(data: dict):
