@@ -83,8 +83,8 @@ def whole_process(repeat: int, base: Path | None = None) -> None:
         labels.append(f"(d) odinc table {path.name}")
         commands.append(argv)
         envs.append(subprocess_env())
-        if base is not None:
-            commands.append(argv)
+        if base is not None:  # the base reads its own copy of the mission (its format)
+            commands.append([*argv[:-1], str(base / path.relative_to(ROOT))])
             envs.append(subprocess_env(base))
         odinc_rows.append((len(commands) - (2 if base else 1), len(commands) - 1 if base else None))
     times = best_process_times(commands, repeat, envs)
@@ -100,8 +100,9 @@ def whole_process(repeat: int, base: Path | None = None) -> None:
         print(line)
 
 
-def in_process(repeat: int) -> float:
-    """Best time of compiling Strategy Three with the odinc first on ``sys.path``, s."""
+def in_process(repeat: int, root: Path = ROOT) -> float:
+    """Best time of compiling Strategy Three (``root``'s copy) with the odinc first on
+    ``sys.path``, s."""
     from odinc.compiler.pipeline import compile_mission
 
     try:
@@ -109,7 +110,7 @@ def in_process(repeat: int) -> float:
     except ImportError:  # a base revision from before the loader left the schema (8f40516)
         from odinc.spec.schema import load_mission
 
-    m = load_mission(ROOT / "missions" / "paper" / "strategy3-concatenated.yaml").mission
+    m = load_mission(root / "missions" / "paper" / "strategy3-concatenated.yaml").mission
     compile_mission(m)
     best = float("inf")
     for _ in range(max(30, repeat)):
@@ -121,15 +122,16 @@ def in_process(repeat: int) -> float:
 
 def in_process_of(odinc_root: Path, repeat: int) -> float:
     """:func:`in_process` in a subprocess with the odinc of ``odinc_root``, s."""
-    out = subprocess.run([sys.executable, __file__, "--in-process-only", "--repeat", str(repeat)],
+    out = subprocess.run([sys.executable, __file__, "--in-process-only", "--repeat", str(repeat),
+                          "--root", str(odinc_root)],
                          check=True, capture_output=True, text=True, cwd=ROOT,
                          env=subprocess_env(odinc_root)).stdout
     return float(out.strip())
 
 
 def exported(rev: str, into: str) -> Path:
-    """The odinc package of git revision ``rev``, extracted under ``into``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "odinc"], check=True,
+    """The odinc package and missions of git revision ``rev``, extracted under ``into``."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "odinc", "missions"], check=True,
                              capture_output=True).stdout
     subprocess.run(["tar", "-x", "-C", into], input=archive, check=True)
     return Path(into)
@@ -140,9 +142,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--base", metavar="REV", help="also time the odinc of this git revision")
     parser.add_argument("--in-process-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.in_process_only:  # the odinc on PYTHONPATH, for in_process_of
-        print(repr(in_process(args.repeat)))
+        print(repr(in_process(args.repeat, args.root)))
         return
     with tempfile.TemporaryDirectory(prefix="odinc-base-") as tmp:
         base = exported(args.base, tmp) if args.base else None
