@@ -9,8 +9,9 @@
 # its ramps (the Table's last knot). With 6.2 s, odinc's surge column is -32.27 / 30.77 N
 # at knots 0.9 / 2.77 / 3.67 / 4.9 s: within 1.3 % of Table 3's -32.7 / 30.99 N and
 # 0.03 s of its knots (a 6.19 s motion gives -32.37 / 30.87 N at 0.9 / 2.76 / 3.66 /
-# 4.89 s, no closer overall). The earlier reading, 10.7 - 6 x 0.9 = 5.3 s, gives
-# -44.16 / 42.11 N.
+# 4.89 s: closer in the forces, farther in the knots; 6.2 s is what the table's own
+# plateau lengths say). The earlier reading, 10.7 - 6 x 0.9 = 5.3 s, gives -44.16 /
+# 42.11 N.
 #
 # The heave column (30.04 then -24.56 N) cannot be reproduced from Table 1 at either
 # duration: odinc's heave plateaus are 78.8 / 92.4 / 49.7 / -4.3 / -46.4 N at 6.2 s
