@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import pytest
@@ -31,6 +32,21 @@ def mission(legs, **top) -> Mission:
     data.update(top)
     data["discretise"] = {"method": "impulse", **data.get("discretise", {})}
     return Mission.model_validate(data)
+
+
+@functools.cache
+def _compiled_file(path: str, method: str):
+    from odinc.compiler.pipeline import compile_mission
+
+    return compile_mission(load_mission(ROOT / path).mission.with_discretise(method=method))
+
+
+def compiled_shipped(path, method: str | None = None):
+    """A shipped mission (a path under the repository root) compiled with coverage, as its
+    file says or with ``method`` (``--method``); cached for the whole session, since the
+    full survey's shooting fit takes a while and several test modules fly it."""
+    rel = str(Path(path).resolve().relative_to(ROOT))
+    return _compiled_file(rel, method or load_mission(ROOT / rel).mission.discretise.method)
 
 
 @pytest.fixture

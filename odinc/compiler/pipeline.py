@@ -137,7 +137,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
     if d.method == "shooting":
         from odinc.compiler.shooting import refine_schedule  # flies the model: only here
 
-        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s)
+        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                                   track=d.track_path)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)

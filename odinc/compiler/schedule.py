@@ -374,3 +374,37 @@ def discretise(
     t_arr.setflags(write=False)
     w_arr.setflags(write=False)
     return Schedule(t_arr, w_arr, tuple(plateaus), float(ramp_s), mode)
+
+
+def plan_clock(schedule: Schedule | None, plan_duration_s: float, t_s) -> np.ndarray:
+    """The plan time τ (s) that belongs to each flight time t, (S,).
+
+    ``insert`` ramps: τ advances with t while a plateau is held (its plan interval has the
+    held time's length) and stands still on every ramp. ``centred`` ramps: τ = t − ramp_s/2.
+    Without a schedule (the continuous control), τ = t. Clipped to [0, plan duration].
+
+    Parameters
+    ----------
+    schedule : Schedule or None
+        The Eq. 18 schedule (its plateaus carry their plan intervals); a refined schedule
+        keeps its knot times, so the Eq. 18 clock serves it too.
+    plan_duration_s : float
+    t_s : (S,)
+
+    Examples
+    --------
+    Table 2's schedule holds 9.98 N on [0.9, 25.95] s for the plan's [0, 25.05] s:
+
+    >>> p = (Plateau(0.0, 25.05, np.zeros(6), 0), Plateau(25.05, 30.0, np.zeros(6), 0))
+    >>> s = Schedule(np.zeros(1), np.zeros((6, 1)), p, 0.9, "insert")
+    >>> plan_clock(s, 30.0, [0.5, 10.9, 26.0, 26.85, 32.7]).round(6).tolist()
+    [0.0, 10.0, 25.05, 25.05, 30.0]
+    """
+    t = np.asarray(t_s, dtype=float)
+    if schedule is None or not schedule.plateaus:
+        return np.clip(t, 0.0, plan_duration_s)
+    if schedule.mode == "centred":
+        return np.clip(t - 0.5 * schedule.ramp_s, 0.0, plan_duration_s)
+    held = schedule.plateau_times_s  # (P, 2) flight times
+    plan = np.array([(p.t0_s, p.t1_s) for p in schedule.plateaus])  # (P, 2) plan times
+    return np.interp(t, held.ravel(), plan.ravel(), left=0.0, right=plan_duration_s)

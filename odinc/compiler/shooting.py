@@ -15,7 +15,7 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule, interval_means
+from odinc.compiler.schedule import Schedule, interval_means, plan_clock
 from odinc.compiler.shooting_flights import (
     ReleaseState,
     fly_leg,
@@ -182,6 +182,7 @@ def refine_schedule(
     jacobian_tolerance: float = JACOBIAN_TOLERANCE,
     rtol: float = DEFAULT_TOLERANCE,
     atol: float = DEFAULT_TOLERANCE,
+    track: bool = True,
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -221,6 +222,10 @@ def refine_schedule(
     rtol, atol : float
         The integrator's tolerances for the residual flights (those of ``fly`` by
         default).
+    track : bool
+        After a leg's end is reached, move its plateaus towards the plan along the leg with
+        the end conditions held (:mod:`odinc.compiler.shooting_tracking`), then reach the
+        end again; a leg that would not is left as it was.
 
     Returns
     -------
@@ -336,6 +341,14 @@ def refine_schedule(
             jac_count[i] += 1
             entry0 = values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
             residual_i = solved.residual
+        if track and aim.scaled(solved.residual)[0] <= 1.0:
+            tracked = _tracked(model, plan, schedule, layout, lg, values, factors[i], metric,
+                               aim, max_iterations, perturbation, jacobian_tolerance, rtol, atol)
+            if tracked is not None:
+                values[:, lg.plateaus] = tracked.values
+                flights += tracked.flights
+                batch_runs += tracked.batch_runs
+                solved = tracked
         final[:, i] = solved.residual
         if i not in why:
             why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
@@ -372,6 +385,34 @@ def refine_schedule(
         flights=flights,
         batch_runs=batch_runs,
     )
+
+
+def _tracked(model, plan, schedule, layout, leg, values, factor, metric, aim, max_iterations,
+             perturbation, jacobian_tolerance, rtol, atol) -> _Solved | None:
+    """The tracking pass of one reached leg, and its end reached again; None when the pass
+    changes nothing or its end cannot be reached again at the aim."""
+    from odinc.compiler.shooting_tracking import track_leg
+
+    x = track_leg(model, plan, layout, leg, values,
+                  lambda t: plan_clock(schedule, plan.duration_s, t), perturbation,
+                  jacobian_tolerance)
+    if np.array_equal(x, values[:, leg.plateaus]):
+        return None
+    trial = values.copy()
+    trial[:, leg.plateaus] = x
+    entry = trial[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+    try:
+        residual = fly_leg(model, layout, leg, trial, rtol, atol)
+        (jac,), runs = leg_jacobians(model, layout, [leg], trial, perturbation,
+                                     jacobian_tolerance, jacobian_tolerance)
+    except RuntimeError:
+        return None
+    solved = _solve_leg(model, layout, leg, trial, entry, residual, jac, factor, metric, aim,
+                        max_iterations, perturbation, jacobian_tolerance, rtol, atol)
+    if aim.scaled(solved.residual)[0] > 1.0:
+        return None
+    return _Solved(solved.values, solved.residual, solved.iterations, solved.jacobians + 1,
+                   solved.flights + 1, solved.batch_runs + runs, solved.stalled)
 
 
 @dataclass(frozen=True, eq=False)

@@ -372,6 +372,10 @@ class Discretise(StrictModel):
     #: their ends. ``null``: only the splits the fit itself needs. Default 2 s (measured in
     #: docs/mission-format.md: the path deviation of Strategy Two 0.166 -> 0.005 m).
     max_plateau_s: Annotated[float, StrictFloat(le=86_400.0, gt=0.0)] | None = 2.0
+    #: Shooting only: after each leg's end is reached, fit its plateaus to the planned path
+    #: between the leg's ends too (position and attitude at checkpoints, the end held), then
+    #: reach the end again. false: fit the leg ends only (faster; the path may deviate).
+    track_path: Annotated[bool, Strict()] = True
 
 
 class Mission(StrictModel):

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, ROOT, mission
+from conftest import DEG, MM, ROOT, compiled_shipped, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -46,23 +46,22 @@ def impulse_compiled(path: str, mode: str | None = None):
     return compile_mission(m.with_discretise(**update), coverage=False)
 
 
-@functools.cache
 def shipped(path: str):
     """A shipped mission compiled as ``--method shooting`` compiles it (coverage too), with
-    the default ``max_plateau_s``."""
-    m = load_mission(ROOT / path).mission
-    return compile_mission(m.with_discretise(method="shooting"))
+    the default ``max_plateau_s`` and tracking pass."""
+    return compiled_shipped(path, "shooting")
 
 
 @functools.cache
 def refined(path: str, mode: str):
     """(compiled mission with the refined schedule, the Eq. 18 schedule, result): the solver
-    on the Eq. 18 plateaus alone (``max_plateau_s`` None: only the splits it needs)."""
+    on the Eq. 18 plateaus alone (``max_plateau_s`` None: only the splits it needs; the leg
+    ends only, no tracking pass)."""
     c = impulse_compiled(path)
     schedule = c.schedule
     if mode != schedule.mode:
         schedule = discretise(c.model, c.plan, schedule.ramp_s, mode)
-    result = refine_schedule(c.model, c.plan, schedule)
+    result = refine_schedule(c.model, c.plan, schedule, track=False)
     return (dataclasses.replace(c, schedule=result.schedule, impulse_schedule=schedule,
                                 shooting=result), schedule, result)
 
@@ -220,7 +219,7 @@ def test_a_hand_made_mission_converges(mode):
     m = mission(UNSEEN, start={"position_m": [0, 0, 2]}, discretise={"ramp_mode": mode})
     c = compile_mission(m)
     assert c.schedule.mode == mode
-    result = refine_schedule(c.model, c.plan, c.schedule)
+    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
     compiled = dataclasses.replace(c, schedule=result.schedule)
     assert_meets_targets(flown_leg_end_errors(compiled, result))
     assert result.extra_knots[3] == 2  # the hold's single plateau is split
@@ -236,7 +235,7 @@ def test_random_pitched_translations_converge(delta, duration, pitch, profile):
             {"kind": "translate", "delta_m": list(delta), "frame": "earth",
              "duration_s": duration, "profile": profile}]
     c = compile_mission(mission(legs, start={"position_m": [0, 0, 3]}))
-    result = refine_schedule(c.model, c.plan, c.schedule)
+    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
     assert_meets_targets(flown_leg_end_errors(dataclasses.replace(c, schedule=result.schedule), result))
 
 
@@ -249,7 +248,7 @@ def test_a_leg_that_already_arrives_is_left_alone():
     legs = [{"kind": "hold", "duration_s": 5},
             {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 15}]
     c = compile_mission(mission(legs, restoring="ignore"))
-    result = refine_schedule(c.model, c.plan, c.schedule)
+    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
     assert result.iterations[0] == 0
     assert np.abs(result.plateau_change[:, result.plateau_leg == 0]).max() == 0.0
     assert result.iterations[1] > 0
@@ -257,7 +256,7 @@ def test_a_leg_that_already_arrives_is_left_alone():
 
 def test_refining_a_refined_schedule_changes_nothing():
     compiled, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
-    again = refine_schedule(compiled.model, compiled.plan, result.schedule)
+    again = refine_schedule(compiled.model, compiled.plan, result.schedule, track=False)
     assert again.iterations.max() == 0
     assert np.abs(again.plateau_change).max() == 0.0
     assert np.all(np.isin(result.schedule.t_s, again.schedule.t_s))
@@ -268,7 +267,7 @@ def test_the_change_is_small_where_the_miss_is_small():
     slow surge misses by 25 mm; its plateaus move by a few hundredths of a newton."""
     c = compile_mission(mission([{"kind": "translate", "delta_m": [0.2, 0, 0], "duration_s": 30}],
                                 restoring="ignore"))
-    result = refine_schedule(c.model, c.plan, c.schedule)
+    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
     assert result.initial_position_error_m[0] < 30 * MM
     assert np.abs(result.plateau_change).max() < 0.05
     assert np.abs(result.plateau_change[1:]).max() < 1e-9  # nothing off the surge axis
@@ -326,11 +325,10 @@ def test_max_plateau_splits_long_plateaus_before_solving():
     assert_meets_targets(flown_leg_end_errors(compiled, result))
 
 
-#: Missions whose flown path keeps within 5 cm of the planned one (issue 9's tracking
-#: target) with the default max_plateau_s; the semi-circle of Strategies One and Three does
-#: not (0.48 and 0.69 m: its plateaus are as short as the ramps; the fit targets leg ends).
-TRACKED = {"missions/paper/example1-surge.yaml", "missions/paper/strategy2-top-survey.yaml",
-           "missions/bulb/strategy2-top-pass.yaml"}
+#: Issue 9's tracking targets: the flown path within 5 cm of the planned one on the paper's
+#: missions (and their bulb twins), within 10 cm on the full survey.
+def tracking_target_m(path: str) -> float:
+    return 10 * CM if path.endswith("full-survey.yaml") else 5 * CM
 
 
 @pytest.mark.parametrize("path", MISSIONS)
@@ -350,5 +348,4 @@ def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
         fs = flight.flown_survey
         assert fs.clearance_min_m >= c.survey.setup.clearance_margin_m
         assert 0.0 < fs.coverage <= 1.0
-    if path in TRACKED:
-        assert flight.comparison.tracking.path_deviation_m <= 5 * CM
+    assert flight.comparison.tracking.path_deviation_m <= tracking_target_m(path)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, NEWTON, ROOT, mission
+from conftest import DEG, MM, NEWTON, ROOT, compiled_shipped, mission
 
 from odinc._numeric import wrap_angle
 from odinc.compiler.allocation import allocate_bounded, allocate_pinv
@@ -24,14 +24,13 @@ from odinc.model.thrusters import odin8_layout
 from odinc.sim.controls import PiecewiseLinearControl
 from odinc.sim.flight import fly, thruster_control
 from odinc.sim.thruster_flight import onboard_wrench, produced_thrust
-from odinc.spec.load import load_mission
 
 MISSIONS = sorted((ROOT / "missions").rglob("*.yaml"))
 SQRT2 = math.sqrt(2.0)
 
 
 def compiled(path):
-    return compile_mission(load_mission(path).mission)
+    return compiled_shipped(path)
 
 
 def surge(allocation="pinv", **top):
