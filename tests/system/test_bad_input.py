@@ -225,6 +225,8 @@ PARSE_CASES = [
     Bad("max-plateau-nan", GOOD + "discretise: {max_plateau_s: @@.nan}\n", "discretise.max_plateau_s", r"finite"),
     Bad("max-plateau-huge", GOOD + "discretise: {max_plateau_s: @@1e9}\n", "discretise.max_plateau_s", r"must be <= 86400"),
     Bad("max-plateau-text", GOOD + "discretise: {max_plateau_s: @@'5 s'}\n", "discretise.max_plateau_s", r"number"),
+    Bad("track-path-text", GOOD + "discretise: {track_path: @@yes}\n", "discretise.track_path", r"must be true or false"),
+    Bad("track-path-number", GOOD + "discretise: {track_path: @@1}\n", "discretise.track_path", r"must be true or false"),
     Bad("angle-1e6", _leg("kind: rotate, axis: yaw, angle_deg: @@1e6, duration_s: 5"), "legs[0].angle_deg", r"must be <= 3600"),
     Bad("distance-1e9", _leg("kind: translate, delta_m: [@@1e9, 0, 0], duration_s: 5"), "legs[0].delta_m[0]",
         r"must be <= 10000"),
