@@ -139,16 +139,11 @@ def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol):
                 ends.append(leg.t1_s - leg.t0_s)
                 owners.append((i, c))
     k = len(runs_t)
-    n_max = max(t.size for t in runs_t)
-    tt = np.full((k, n_max), np.inf)
-    ww = np.zeros((6, k, n_max))
-    for j, (t, w) in enumerate(zip(runs_t, runs_w)):
-        tt[j, : t.size] = t
-        ww[:, j, : t.size] = w
+    control = PerRunPiecewiseLinearControl.from_knots(list(zip(runs_t, runs_w)))
     end_s = np.array(ends)
     samples = sorted_unique(end_s)
     states, _, _ = simulate_batch_controls(
-        model, PerRunPiecewiseLinearControl(tt, ww), float(samples[-1]),
+        model, control, float(samples[-1]),
         np.array(starts_p).T, np.array(starts_a).T, samples, rtol=rtol, atol=atol,
         max_step_s=JACOBIAN_MAX_STEP_S)
     which = np.searchsorted(samples, end_s)

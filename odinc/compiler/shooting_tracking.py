@@ -85,14 +85,8 @@ def _batch(model: VehicleModel, layout: PlateauLayout, leg: ShootingLeg, values:
     entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
     p = leg.plateaus
     knots = [ramp_knots(layout.start_s[p], layout.end_s[p], v, entry, leg.t0_s) for v in columns]
-    n = max(t.size for t, _ in knots)
-    tt = np.full((len(knots), n), np.inf)
-    ww = np.zeros((6, len(knots), n))
-    for j, (t, w) in enumerate(knots):
-        tt[j, : t.size] = t
-        ww[:, j, : t.size] = w
     states, _, _ = simulate_batch_controls(
-        model, PerRunPiecewiseLinearControl(tt, ww), float(samples_s[-1]),
+        model, PerRunPiecewiseLinearControl.from_knots(knots), float(samples_s[-1]),
         leg.start_position_m, leg.start_attitude_rad, samples_s, rtol=rtol, atol=rtol)
     return states
 

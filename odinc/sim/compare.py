@@ -20,7 +20,7 @@ import numpy as np
 from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, plan_clock
-from odinc.model.kinematics import rotation_from_euler, rotation_log
+from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_log
 
 #: Time step (s) of the planned path that the path deviation measures against; the
 #: deviation is exact to half the longest chord (reported as ``path_resolution_m``).
@@ -240,8 +240,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
 
     last = plan.legs[-1]
     rot, pos = last.end_pose()
-    end_att = np.array([np.arctan2(rot[2, 1], rot[2, 2]), -np.arcsin(np.clip(rot[2, 0], -1, 1)),
-                        np.arctan2(rot[1, 0], rot[0, 0])])
+    end_att = euler_from_rotation(rot)
     release = Release(
         t_s=float(ends[-1]),
         duration_s=float(t[-1] - ends[-1]),

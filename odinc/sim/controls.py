@@ -238,6 +238,17 @@ class PerRunPiecewiseLinearControl:
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "wrench_n", w)
 
+    @classmethod
+    def from_knots(cls, knots) -> PerRunPiecewiseLinearControl:
+        """From one ``(t_s (N_k,), wrench_n (6, N_k))`` schedule per run, padded with inf."""
+        n = max(t.size for t, _ in knots)
+        tt = np.full((len(knots), n), np.inf)
+        ww = np.zeros((6, len(knots), n))
+        for j, (t, w) in enumerate(knots):
+            tt[j, : t.size] = t
+            ww[:, j, : t.size] = w
+        return cls(tt, ww)
+
     @property
     def runs(self) -> int:
         return self.t_s.shape[0]
