@@ -15,7 +15,7 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule, interval_means, plan_clock
+from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_flights import (
     ReleaseState,
     fly_leg,
@@ -292,6 +292,7 @@ def refine_schedule(
     initial = np.stack(residual0, axis=1)
     final = np.empty_like(initial)
     why: dict[int, str] = {}  # why a leg did not get there (read only when it did not)
+    end_jacobians: dict[int, np.ndarray] = {}  # each leg's (12, 6 + 6 P_i) where it ended
     iterations = np.zeros(n, dtype=int)
     jac_count = np.ones(n, dtype=int)
     # Leg by leg, in order: a leg's entry is then final (its predecessor is solved). A leg
@@ -341,20 +342,55 @@ def refine_schedule(
             jac_count[i] += 1
             entry0 = values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
             residual_i = solved.residual
-        if track and aim.scaled(solved.residual)[0] <= 1.0:
-            tracked = _tracked(model, plan, schedule, layout, lg, values, factors[i], metric,
-                               aim, max_iterations, perturbation, jacobian_tolerance, rtol, atol)
-            if tracked is not None:
-                values[:, lg.plateaus] = tracked.values
-                flights += tracked.flights
-                batch_runs += tracked.batch_runs
-                solved = tracked
         final[:, i] = solved.residual
+        end_jacobians[i] = solved.jacobian
         if i not in why:
             why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
                       f"after {int(iterations[i])} steps and {int(np.sum(layout.leg == i))} "
                       f"plateaus)" if solved.stalled else
                       f"the {max_iterations} Gauss–Newton steps ran out")
+    if track:
+        # The tracking pass of every reached leg (their flights share batches), then every
+        # leg end reached again in order: a leg's entry is its predecessor's last plateau.
+        from odinc.compiler.shooting_tracking import track_legs
+
+        reached = [legs[i] for i in range(n) if aim.scaled(final[:, i])[0] <= 1.0]
+        tracked = track_legs(model, plan, layout, reached, values, perturbation,
+                             jacobian_tolerance)
+        solved_values = values.copy()
+        for i, t in tracked.items():
+            values[:, legs[i].plateaus] = t.values
+            batch_runs += t.batch_runs
+        for i in range(n):
+            lg = legs[i]
+            moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
+                                                               solved_values[:, lg.entry])
+            if i not in tracked and not moved_entry:
+                continue
+            entry0 = solved_values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+            jac = end_jacobians[i]
+            # From the tracked values (their end residual from the pass's batch), else, or
+            # when that fails, from the values as solved; either moved to the new entry.
+            starts = [(tracked[i].values, tracked[i].end_residual, np.concatenate(
+                [jac[:, :6], tracked[i].end_jacobian], axis=1))] if i in tracked else []
+            starts.append((solved_values[:, lg.plateaus], final[:, i], jac))
+            for x0, r0, j0 in starts:
+                values[:, lg.plateaus] = x0
+                redo = _solve_leg(model, layout, lg, values, entry0, r0, j0, factors[i],
+                                  metric, aim, max_iterations, perturbation,
+                                  jacobian_tolerance, rtol, atol, predicted=True)
+                flights += redo.flights
+                batch_runs += redo.batch_runs
+                iterations[i] += redo.iterations
+                jac_count[i] += redo.jacobians
+                if aim.scaled(redo.residual)[0] <= 1.0:
+                    break
+            values[:, lg.plateaus] = redo.values
+            final[:, i] = redo.residual
+            if aim.scaled(redo.residual)[0] > 1.0:
+                why[i] = ("after its predecessor's tracking pass, " + (
+                    "the residual stops falling" if redo.stalled else
+                    f"the {max_iterations} Gauss–Newton steps ran out"))
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
                       for i in range(n)]) * 2
 
@@ -387,34 +423,6 @@ def refine_schedule(
     )
 
 
-def _tracked(model, plan, schedule, layout, leg, values, factor, metric, aim, max_iterations,
-             perturbation, jacobian_tolerance, rtol, atol) -> _Solved | None:
-    """The tracking pass of one reached leg, and its end reached again; None when the pass
-    changes nothing or its end cannot be reached again at the aim."""
-    from odinc.compiler.shooting_tracking import track_leg
-
-    x = track_leg(model, plan, layout, leg, values,
-                  lambda t: plan_clock(schedule, plan.duration_s, t), perturbation,
-                  jacobian_tolerance)
-    if np.array_equal(x, values[:, leg.plateaus]):
-        return None
-    trial = values.copy()
-    trial[:, leg.plateaus] = x
-    entry = trial[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-    try:
-        residual = fly_leg(model, layout, leg, trial, rtol, atol)
-        (jac,), runs = leg_jacobians(model, layout, [leg], trial, perturbation,
-                                     jacobian_tolerance, jacobian_tolerance)
-    except RuntimeError:
-        return None
-    solved = _solve_leg(model, layout, leg, trial, entry, residual, jac, factor, metric, aim,
-                        max_iterations, perturbation, jacobian_tolerance, rtol, atol)
-    if aim.scaled(solved.residual)[0] > 1.0:
-        return None
-    return _Solved(solved.values, solved.residual, solved.iterations, solved.jacobians + 1,
-                   solved.flights + 1, solved.batch_runs + runs, solved.stalled)
-
-
 @dataclass(frozen=True, eq=False)
 class _Solved:
     values: np.ndarray  # (6, P_i)
@@ -424,10 +432,12 @@ class _Solved:
     flights: int
     batch_runs: int
     stalled: bool  # no descent found from the returned point
+    jacobian: np.ndarray  # (12, 6 + 6 P_i) where it ends (Broyden-updated)
 
 
 def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, metric, aim,
-               max_iterations, perturbation, jacobian_tolerance, rtol, atol) -> _Solved:
+               max_iterations, perturbation, jacobian_tolerance, rtol, atol,
+               predicted: bool = False) -> _Solved:
     """One leg's shooting problem, its entry (``values[:, leg.entry]``) fixed.
 
     ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
@@ -444,11 +454,15 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
     entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
     jac = jacobian[:, 6:].copy()
     residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
-    known = not np.any(entry != entry0)  # whether ``residual`` was flown
+    # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
+    # nor when the caller says ``residual0`` is itself a prediction.
+    known = not predicted and not np.any(entry != entry0)
     mu = 0.0  # Levenberg–Marquardt parameter, relative to the largest singular value
     iterations = relinearised = flights = batch_runs = 0
     at_linearisation = math.inf  # the merit where the Jacobian was last re-computed
     stalled = False
+    # (L ⊗ W^½)⁻¹ of the minimum-norm steps, the same for all of them.
+    lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(metric))))
 
     def fly(xv, coarse=False):
         vals[:, p] = xv
@@ -469,7 +483,7 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
     while iterations < max_iterations:
         if known and float(aim.scaled(residual)[0]) <= 1.0:
             break
-        dx = _step(jac, factor, metric, weight, residual, mu)
+        dx = _step(jac, lt_inv, weight, residual, mu)
         trial = fly(x + dx, coarse)
         flights += 1
         iterations += 1
@@ -514,29 +528,30 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
     if not known:
         residual = fly(x)
         flights += 1
-    return _Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled)
+    return _Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
+                   np.concatenate([jacobian[:, :6], jac], axis=1))
 
 
-def _step(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray, weight: np.ndarray,
-          residual: np.ndarray, mu: float) -> np.ndarray:
+def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,
+          mu: float) -> np.ndarray:
     """The Gauss–Newton step (6, P) of one leg's plateau values.
 
     With μ = 0, the least change in the norm ‖Δσ‖² = Δxᵀ (G ⊗ W) Δx that the linear model
-    J (12, 6P) says removes the residual r (12,): with G = L Lᵀ (``factor`` = L),
-    W = diag(``metric``) and A = J (L ⊗ W^½)⁻ᵀ, Δx = −(L ⊗ W^½)⁻ᵀ A⁺ r (singular values
-    below :data:`RCOND` of the largest cut). With μ > 0, Levenberg–Marquardt on the
-    residual scaled by ``weight`` (12,): the pseudo-inverse's 1/s becomes s/(s² + (μ s₁)²),
-    which shortens the step and keeps it out of the directions the leg barely controls.
+    J (12, 6P) says removes the residual r (12,): with G = L Lᵀ (L the leg's Gram factor),
+    W = diag(metric), ``lt_inv`` = (L ⊗ W^½)⁻¹ and A = J (L ⊗ W^½)⁻ᵀ,
+    Δx = −(L ⊗ W^½)⁻ᵀ A⁺ r (singular values below :data:`RCOND` of the largest cut). With
+    μ > 0, Levenberg–Marquardt on the residual scaled by ``weight`` (12,): the
+    pseudo-inverse's 1/s becomes s/(s² + (μ s₁)²), which shortens the step and keeps it out
+    of the directions the leg barely controls.
     """
-    lt = np.kron(factor, np.diag(np.sqrt(metric)))
-    a = weight[:, None] * np.linalg.solve(lt, jac.T).T
+    a = weight[:, None] * (jac @ lt_inv.T)
     u_, s, vt = np.linalg.svd(a, full_matrices=False)
     if s.size == 0 or s[0] == 0.0:
         return np.zeros((6, jac.shape[1] // 6))
     keep = s > RCOND * s[0]
     gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
     u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
-    return np.linalg.solve(lt.T, u).reshape(-1, 6).T
+    return (lt_inv.T @ u).reshape(-1, 6).T
 
 
 def _failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:

@@ -11,7 +11,7 @@ import numpy as np
 from odinc._numeric import readonly, sorted_unique, wrap_angle
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
-from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_log
+from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.sim.defaults import DEFAULT_MAX_STEP_S
 from odinc.sim.kernel import simulate, simulate_batch_controls
@@ -21,6 +21,10 @@ from odinc.sim.kernel import simulate, simulate_batch_controls
 #: reaches |hω| ≈ 5.9 on the imaginary axis; 3 s (|hω| ≈ 3.8) is still inside it, and at
 #: rest, where nothing else limits the step, a Jacobian needs no more.
 JACOBIAN_MAX_STEP_S = 3.0
+#: Runs per Jacobian batch at most. A batch's cost per step is nearly flat in its runs up to
+#: a few hundred (the cost per step of the right-hand side is mostly fixed) and then grows
+#: with them, and every run's knots end the batch's steps: a few legs per batch is cheapest.
+BATCH_RUNS = 600
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,9 +93,7 @@ def end_residual(leg: ShootingLeg, y: np.ndarray) -> np.ndarray:
     rot = quaternion_to_rotation(q)
     out = np.empty((12, y.shape[1]))
     out[0:3] = y[0:3] - leg.end_position_m[:, None]
-    rel = np.einsum("ji,jkn->ikn", leg.end_rotation, rot)
-    for n in range(y.shape[1]):
-        out[3:6, n] = rotation_log(rel[:, :, n])
+    out[3:6] = rotation_logs(np.einsum("ji,jkn->ikn", leg.end_rotation, rot))
     out[6:12] = y[7:13]
     return out
 
@@ -114,11 +116,33 @@ def fly_leg(model, layout, leg, values, rtol, atol, max_step_s=DEFAULT_MAX_STEP_
 
 
 def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol):
-    """Central-difference Jacobians of the legs' residuals, all in one batch.
+    """Central-difference Jacobians of the legs' residuals, in batches of consecutive legs
+    of at most :data:`BATCH_RUNS` runs.
 
     Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
     plateau values, plateau-major), and the number of runs flown.
     """
+    out: list[np.ndarray] = []
+    group: list[ShootingLeg] = []
+    runs = group_runs = 0
+    for leg in legs:
+        n = 2 * 6 * (leg.plateaus.size + (leg.entry >= 0))
+        if group and group_runs + n > BATCH_RUNS:
+            jac, k = _jacobian_batch(model, layout, group, values, perturbation, rtol, atol)
+            out += jac
+            runs += k
+            group, group_runs = [], 0
+        group.append(leg)
+        group_runs += n
+    if group:
+        jac, k = _jacobian_batch(model, layout, group, values, perturbation, rtol, atol)
+        out += jac
+        runs += k
+    return out, runs
+
+
+def _jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):
+    """:func:`leg_jacobians` of some legs in one batch."""
     runs_t, runs_w, starts_p, starts_a, ends, owners = [], [], [], [], [], []
     for i, leg in enumerate(legs):
         p = leg.plateaus

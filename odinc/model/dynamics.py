@@ -41,13 +41,15 @@ class _Coefficients:
     components of a = W r_G − B r_B: 16 values, each a float (one vehicle) or a (K,)
     array (a batch). ``inv_g_terms`` are the six values of G⁻¹ held the same way;
     ``g`` and ``inv_g`` are G = diag(M, J) and G⁻¹ as columns (6, 1) or (6, K) for the
-    array API.
+    array API; ``rows`` the same constants as (3, 1) or (3, K) rows for
+    :func:`_accelerations`.
     """
 
     terms: tuple
     inv_g_terms: tuple
     g: np.ndarray
     inv_g: np.ndarray
+    rows: _Rows
 
     @classmethod
     def of(cls, model: VehicleModel) -> _Coefficients:
@@ -64,12 +66,62 @@ class _Coefficients:
         g.setflags(write=False)
         inv_g.setflags(write=False)
         rows = [*m, *j, *_col(model.drag, 6), *net, *arm]
+        drag = _col(model.drag, 6)
         return cls(
             terms=tuple(_scalar_or_run_axis(row) for row in rows),
             inv_g_terms=tuple(_scalar_or_run_axis(row) for row in inv_g),
             g=g,
             inv_g=inv_g,
+            rows=_Rows(
+                m_next=m[_NEXT], m_prev=m[_PREV], j_cross=j[_NEXT] - j[_PREV],
+                m_cross=m[_NEXT] - m[_PREV], drag_lin=drag[:3], drag_ang=drag[3:], net=net,
+                arm_next=arm[_NEXT], arm_prev=arm[_PREV], inv_lin=inv_g[:3], inv_ang=inv_g[3:],
+            ),
         )
+
+
+#: Row permutations of a 3-vector: a[_NEXT] = (a₂, a₃, a₁), a[_PREV] = (a₃, a₁, a₂), so that
+#: (a × b) = a[_NEXT] b[_PREV] − a[_PREV] b[_NEXT].
+_NEXT = np.array([1, 2, 0])
+_PREV = np.array([2, 0, 1])
+
+
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """The constants of :func:`_balance` as rows (3, 1) or (3, K) (see :func:`_accelerations`):
+    M and its permutations, J₍ₙₑₓₜ₎ − J₍ₚᵣₑᵥ₎, M₍ₙₑₓₜ₎ − M₍ₚᵣₑᵥ₎, the drag, W − B (1, ·),
+    the permuted arm a and G⁻¹."""
+
+    m_next: np.ndarray
+    m_prev: np.ndarray
+    j_cross: np.ndarray
+    m_cross: np.ndarray
+    drag_lin: np.ndarray
+    drag_ang: np.ndarray
+    net: np.ndarray
+    arm_next: np.ndarray
+    arm_prev: np.ndarray
+    inv_lin: np.ndarray
+    inv_ang: np.ndarray
+
+
+def _accelerations(c: _Rows, down: np.ndarray, velocity: np.ndarray, control: np.ndarray,
+                   flow_body_m_s: np.ndarray | None) -> np.ndarray:
+    """:func:`_balance` on arrays, three components at a time: v̇ (6, N).
+
+    The same products and sums in the same order as :func:`_balance`, row by row (so the
+    same floats), on (3, N) rows instead of 18 separate (N,) arrays: e.g. the first row
+    of ``c.m_next · Ω[_PREV] · ν[_NEXT]`` is M₂ r v. ``down`` is d = Rᵀ e_z (3, N).
+    """
+    nu, om = velocity[:3], velocity[3:]
+    rel = nu if flow_body_m_s is None else nu - flow_body_m_s
+    out = np.empty(np.broadcast_shapes(velocity.shape, control.shape))
+    out[:3] = (c.m_next * om[_PREV] * nu[_NEXT] - c.m_prev * om[_NEXT] * nu[_PREV]
+               - c.drag_lin * abs(rel) * rel + c.net * down + control[:3]) * c.inv_lin
+    out[3:] = (c.j_cross * om[_NEXT] * om[_PREV] + c.m_cross * nu[_NEXT] * nu[_PREV]
+               - c.drag_ang * abs(om) * om + c.arm_next * down[_PREV] - c.arm_prev * down[_NEXT]
+               + control[3:]) * c.inv_ang
+    return out
 
 
 def _scalar_or_run_axis(row: np.ndarray):
@@ -358,5 +410,5 @@ def forward_dynamics(
     >>> print(forward_dynamics(odin, rot, nu, sigma)[:, 0].round(12))
     [0.02 0.02 0.02 0.02 0.02 0.02]
     """
-    return _stack(body_acceleration(model, *rotation[2], *velocity, *control,
-                                    *_relative(velocity, flow_body_m_s)))
+    return _accelerations(model._coefficients.rows, rotation[2], velocity, control,
+                          flow_body_m_s)

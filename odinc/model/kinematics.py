@@ -187,6 +187,36 @@ def rotation_log(rotation: np.ndarray) -> np.ndarray:
     return vee * angle / (2.0 * np.sin(angle))
 
 
+def rotation_logs(rotations: np.ndarray) -> np.ndarray:
+    """:func:`rotation_log` of many rotations at once, the same branches column by column.
+
+    Parameters
+    ----------
+    rotations : (3, 3, N)
+
+    Returns
+    -------
+    (3, N)
+
+    Examples
+    --------
+    >>> w = np.array([[0.1, 0.0, 3.0], [-0.2, 1e-9, 0.0], [0.3, 0.0, 0.1]])
+    >>> r = np.stack([rotation_exp(w[:, n]) for n in range(3)], axis=2)
+    >>> print(np.abs(rotation_logs(r) - w).max() < 1e-12)
+    True
+    """
+    r = np.asarray(rotations, dtype=float)
+    cos_angle = np.clip((r[0, 0] + r[1, 1] + r[2, 2] - 1.0) / 2.0, -1.0, 1.0)
+    vee = np.stack([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    angle = np.arctan2(np.linalg.norm(vee, axis=0) / 2.0, cos_angle)
+    small = angle < _SMALL_ANGLE_RAD
+    sin = np.sin(np.where(small, 1.0, angle))
+    out = np.where(small, vee / 2.0 * (1.0 + angle**2 / 6.0), vee * angle / (2.0 * sin))
+    for n in np.flatnonzero(angle > np.pi / 2):  # rare: the symmetric-part axis of rotation_log
+        out[:, n] = rotation_log(r[:, :, n])
+    return out
+
+
 def _exp_coefficients(angle: np.ndarray):
     """Coefficients A = sin θ/θ, B = (1 − cos θ)/θ², C = (θ − sin θ)/θ³ of exp on SE(3)."""
     angle = np.asarray(angle, dtype=float)
