@@ -138,3 +138,10 @@ class WorkerError(OdincError, ValueError):
     Exit code 2, like the bad option (``--workers``) that asked for them."""
 
     exit_code = 2
+
+
+class TooLargeError(OdincError, ValueError):
+    """Work whose estimated memory or time would not fit, refused before it is allocated
+    (exit code 2, like the option or the mission that asked for it)."""
+
+    exit_code = 2

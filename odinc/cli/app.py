@@ -12,6 +12,7 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 import contextlib
 import functools
 import os
+import signal
 import sys
 from collections.abc import Callable
 from typing import Annotated, TypeVar
@@ -62,6 +63,43 @@ def _fail(exc: OdincError) -> None:
     raise typer.Exit(exc.exit_code)
 
 
+class Terminated(BaseException):
+    """A termination signal (SIGTERM, SIGHUP) turned into an exception in the main thread,
+    so that the ``finally`` clauses run (the atomic writer removes its temporary files) as
+    they do for SIGINT's KeyboardInterrupt. A BaseException: no ``except Exception`` in
+    the program can swallow it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signals handled like SIGINT: what ``timeout``, a job scheduler and a closed terminal send.
+TERMINATION_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+def handle_termination_signals() -> None:
+    """Raise :class:`Terminated` on SIGTERM and SIGHUP in this process (the command line's
+    entry point calls it; a program using odinc.api keeps its own handlers). A worker
+    process forked from it dies of the signal as if no handler were installed."""
+    main_pid = os.getpid()
+
+    def terminate(signum: int, frame: object) -> None:
+        if os.getpid() != main_pid:  # a forked worker: the default action, at once
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Terminated(signum)
+
+    for signum in TERMINATION_SIGNALS:
+        signal.signal(signum, terminate)
+
+
+def signal_exit_code(signum: int) -> int:
+    """The shell's exit status of a command ended by signal ``signum``: 128 + signum."""
+    return 128 + signum
+
+
 #: Exit code of a bug in odinc itself (an extension of spec Section 6, whose 1 and 2 are
 #: about the mission): never 1, which would read as "this mission cannot be flown".
 INTERNAL_ERROR_EXIT = 3
@@ -82,7 +120,10 @@ def _guarded(command: _Command) -> _Command:
             _fail(exc)
         except KeyboardInterrupt:
             typer.echo("interrupted", err=True)
-            raise typer.Exit(130) from None
+            raise typer.Exit(signal_exit_code(signal.SIGINT)) from None
+        except Terminated as exc:
+            typer.echo(f"odinc: terminated by {signal.Signals(exc.signum).name}", err=True)
+            raise typer.Exit(signal_exit_code(exc.signum)) from None
         except (BrokenPipeError, typer.Exit):
             raise
         except Exception as exc:  # a bug in odinc: say so in one line, unless debugging
@@ -109,8 +150,11 @@ app.command("simulate")(_guarded(simulate))
 
 def main() -> None:
     """Console-script entry point."""
+    handle_termination_signals()
     try:
         app()
+    except Terminated as exc:  # outside a command (while parsing the options)
+        sys.exit(signal_exit_code(exc.signum))
     except BrokenPipeError:  # `odinc table ... | head`
         with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit

@@ -19,7 +19,12 @@ def plan(
     from odinc.report.survey import survey_summary_text
 
     loaded, compiled = load_and_compile(mission, method=method)
-    write_atomically(coverage_plot_file(coverage_plot, [(loaded, compiled)]))
+    try:
+        write_atomically(coverage_plot_file(coverage_plot, [(loaded, compiled)]))
+    except OSError as exc:
+        typer.echo(f"{exc.filename or coverage_plot}: --coverage-plot: cannot write the plot "
+                   f"there: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from None
     view = plan_view_json(compiled, loaded.name)
     if format is ReportFormat.json:
         typer.echo(to_json(view), nl=False)

@@ -156,7 +156,13 @@ class YawPD:
 
     The derivative term uses the body yaw rate r in place of ψ̇ =
     (q sin φ + r cos φ)/cos θ (equal at level attitude; ODIN's gyro measures r).
-    The yaw error is wrapped to [−π, π).
+    The yaw error is wrapped to [−π, π). Beyond :data:`YAW_PD_FULL_PITCH_DEG` of pitch the
+    proportional term fades linearly with the horizontal length |cos θ| of the body x axis,
+    to nothing at ±90°: there the yaw angle is undefined and jumps by π when the vertical is
+    crossed. And within 10° of a half turn the proportional term fades to nothing at ±π,
+    where the wrapped error changes sign: a vehicle sitting there (pitched over the
+    vertical in its plane) made the moment chatter and the integration stiff for minutes
+    (issue #13). Below 60° of pitch and 170° of yaw error the loop is exactly the above.
 
     Attributes
     ----------
@@ -182,18 +188,37 @@ class YawPD:
         ref.setflags(write=False)
         object.__setattr__(self, "yaw_ref_rad", ref)
 
-    def moment(self, yaw_rad: np.ndarray, yaw_rate_rad_s: np.ndarray) -> np.ndarray:
-        """N (N·m) for yaw ψ and body yaw rate r, arrays of one shape (…)."""
+    def moment(self, yaw_rad: np.ndarray, yaw_rate_rad_s: np.ndarray,
+               horizontal: np.ndarray | float = 1.0) -> np.ndarray:
+        """N (N·m) for yaw ψ, body yaw rate r and |cos θ| (``horizontal``), arrays of one
+        shape (…)."""
         return yaw_pd_moment(self.kp_n_m_per_rad, self.kd_n_m_s_per_rad, self.yaw_ref_rad,
-                             yaw_rad, yaw_rate_rad_s)
+                             yaw_rad, yaw_rate_rad_s, horizontal)
 
 
-def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate):
-    """−k_p wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
+#: Pitch up to which the yaw PD pulls with its full proportional gain, degrees (see YawPD).
+YAW_PD_FULL_PITCH_DEG = 60.0
+_FULL_GAIN_HORIZONTAL = math.cos(math.radians(YAW_PD_FULL_PITCH_DEG))
+#: Within this of a half turn the proportional term fades to nothing at ±π (see YawPD), rad.
+_WRAP_FADE_RAD = math.radians(10.0)
+
+
+def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate, horizontal=1.0):
+    """−k_p f wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
     arrays and has the same sign rule on floats: the error lands in [−π, π)). Not
     :func:`odinc._numeric.wrap_angle`, which makes an array of a float: the single-run
-    right-hand side calls this on floats at every evaluation."""
+    right-hand side calls this on floats at every evaluation. f = min(1, |cos θ| / cos 60°)
+    with ``horizontal`` = |cos θ| = the horizontal length of the body x axis (see YawPD)."""
     error = (yaw - yaw_ref + math.pi) % (2.0 * math.pi) - math.pi
+    if isinstance(horizontal, float) and isinstance(error, float):
+        size = abs(error)
+        if size > math.pi - _WRAP_FADE_RAD:
+            error *= (math.pi - size) / _WRAP_FADE_RAD
+        if horizontal < _FULL_GAIN_HORIZONTAL:
+            error *= horizontal / _FULL_GAIN_HORIZONTAL
+    else:
+        error = error * np.minimum(np.minimum(horizontal / _FULL_GAIN_HORIZONTAL, 1.0),
+                                   np.minimum((math.pi - np.abs(error)) / _WRAP_FADE_RAD, 1.0))
     return -kp * error - kd * yaw_rate
 
 

@@ -237,7 +237,7 @@ def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> Batc
     applied = np.repeat(sigma[:, :, None], runs, axis=2)
     if yaw_pd is not None and samples.size:
         yaw = attitude[2]
-        applied[5] += yaw_pd.moment(yaw, states[12])
+        applied[5] += yaw_pd.moment(yaw, states[12], np.cos(attitude[1]))
     return BatchSimResult(
         t_s=readonly(samples),
         position_m=readonly(states[_P]),

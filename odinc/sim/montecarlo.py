@@ -15,6 +15,7 @@ import numpy as np
 
 from odinc._numeric import readonly, wrap_angle
 from odinc.compiler.pipeline import CompiledMission
+from odinc.errors import TooLargeError
 from odinc.model.dynamics import VehicleModel
 from odinc.sim.controls import YawPD
 from odinc.sim.defaults import (
@@ -191,6 +192,33 @@ def draw_perturbations(perturbation: Perturbation, spread: MonteCarloSpread, run
             "yaw_offset_rad": wrap_angle(yaw), "current_earth_m_s": current}
 
 
+#: The most memory a Monte-Carlo batch may be estimated to need, bytes (2 GiB).
+MAX_MONTE_CARLO_BYTES = 2 * 1024**3
+#: Bytes a batch holds per run and comparison sample: the integrator's states and outputs
+#: and the error arrays, measured at about 760 on Strategy Three (ru_maxrss over 1000 runs
+#: of 116 samples; tests/unit/test_hostile.py) and rounded up.
+MONTE_CARLO_BYTES_PER_RUN_SAMPLE = 800
+
+
+def check_monte_carlo_memory(runs: int, samples: int, rate_hz: float) -> None:
+    """Refuse, before anything is allocated, a batch of ``runs`` runs of ``samples``
+    comparison samples each whose estimated memory exceeds :data:`MAX_MONTE_CARLO_BYTES`.
+
+    Raises
+    ------
+    TooLargeError
+        Naming the estimate, the limit and the most runs that fit.
+    """
+    need = runs * samples * MONTE_CARLO_BYTES_PER_RUN_SAMPLE
+    if need > MAX_MONTE_CARLO_BYTES:
+        fit = max(1, MAX_MONTE_CARLO_BYTES // (samples * MONTE_CARLO_BYTES_PER_RUN_SAMPLE))
+        raise TooLargeError(
+            f"odinc: --monte-carlo: {runs} runs of {samples} samples ({rate_hz:g} Hz over the "
+            f"mission) would need about {need / 1024**3:.3g} GiB, more than the "
+            f"{MAX_MONTE_CARLO_BYTES / 1024**3:g} GiB allowed: use at most {fit} runs, or a "
+            "shorter mission")
+
+
 def fly_monte_carlo(
     compiled: CompiledMission,
     control_kind: str = "pwc",
@@ -236,7 +264,6 @@ def fly_monte_carlo(
     s = MonteCarloSpread() if spread is None else spread
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
         raise ValueError(f"runs: expected a whole number in [1, {MAX_MONTE_CARLO_RUNS}], got {runs!r}")
-    nominal = fly(compiled, control_kind, p)
     draws = draw_perturbations(p, s, int(runs), int(seed))
     control, duration = mission_controls(compiled, control_kind)
     base = compiled.model
@@ -252,6 +279,8 @@ def fly_monte_carlo(
     attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
     t = sample_times(compiled, duration, rate_hz)
+    check_monte_carlo_memory(int(runs), t.size, rate_hz)
+    nominal = fly(compiled, control_kind, p)
     try:
         batch = simulate_batch(models, control, duration, position, attitudes, t,
                                current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,

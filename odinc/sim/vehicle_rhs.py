@@ -124,7 +124,7 @@ class BatchRightHandSide:
             return sigma
         yaw = np.arctan2(rotation[1, 0], rotation[0, 0])
         total = np.broadcast_to(sigma, (6, self.runs)).copy()
-        total[5] += self.yaw_pd.moment(yaw, velocity[5])
+        total[5] += self.yaw_pd.moment(yaw, velocity[5], np.hypot(rotation[0, 0], rotation[1, 0]))
         return total
 
     def __call__(self, y: np.ndarray, sigma: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -219,7 +219,9 @@ class SingleRightHandSide(BatchRightHandSide):
         self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
         self.acceleration = body_acceleration_function(model)
         self.yaw_gains = None if yaw_pd is None else (
-            yaw_pd.kp_n_m_per_rad, yaw_pd.kd_n_m_s_per_rad, float(yaw_pd.yaw_ref_rad))
+            # One run: the reference is a float, or the (1,) array of a one-run Monte Carlo.
+            yaw_pd.kp_n_m_per_rad, yaw_pd.kd_n_m_s_per_rad,
+            float(np.asarray(yaw_pd.yaw_ref_rad, dtype=float).reshape(-1)[0]))
         self.drag_per_mass_list = self.drag_per_mass[:, 0].tolist()
         # Stage s is y + Σ_j (h a_sj) k_j: one product of the row (1, h a_s0, …) with the
         # stack (y, k_0, k_1, …). The views of both are made once.
@@ -333,7 +335,7 @@ class SingleRightHandSide(BatchRightHandSide):
             vr = v - (r01 * cx + r11 * cy + r21 * cz)
             wr = w - (r02 * cx + r12 * cy + r22 * cz)
         if self.yaw_gains is not None:
-            n = n + yaw_pd_moment(*self.yaw_gains, math.atan2(r10, r00), r)
+            n = n + yaw_pd_moment(*self.yaw_gains, math.atan2(r10, r00), r, math.hypot(r00, r10))
         a = self.acceleration(r20, r21, r22, u, v, w, p, q, r, x, fy, fz, k, m, n, ur, vr, wr)
         return (
             r00 * u + r01 * v + r02 * w,

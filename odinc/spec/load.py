@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import stat
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +51,14 @@ def _read(path: Path) -> tuple[str, bytes]:
     try:
         if path.is_dir():
             raise MissionError(Problem((), "is a directory, not a mission file", display))
-        with open(path, "rb") as fh:
+        # O_NONBLOCK: opening a FIFO (or a device) must not wait for a writer; the file is
+        # then refused unless it is a regular file (stdin as /dev/stdin is a pipe: refused
+        # too, a mission is a file).
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise MissionError(Problem((), "is not a regular file (a FIFO, a device or a "
+                                           "socket): a mission is a YAML file", display))
             raw = fh.read(MAX_FILE_BYTES + 1)
     except MissionError:
         raise

@@ -24,6 +24,8 @@ def show(value: Any) -> str:
     terminal."""
     if isinstance(value, (dict, list)):
         return "a mapping" if isinstance(value, dict) else f"a list of {len(value)}"
+    if type(value).__module__ == "numpy" and hasattr(value, "item"):  # np.float64(3.0) as 3.0
+        value = value.item()
     if value is None or isinstance(value, bool):  # as YAML spells them
         return {None: "null", True: "true", False: "false"}[value]
     text = repr(value)

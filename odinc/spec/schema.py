@@ -207,6 +207,12 @@ class ThrustersSpec(StrictModel):
                     "unknown_thruster", "no thruster is named {name}: {hint}known: {known}",
                     {"name": show(name), "hint": hint, "known": ", ".join(known), "at": ("failed", i)},
                 )
+            if name in self.failed[:i]:
+                raise PydanticCustomError(
+                    "duplicate_failed", "{name} is listed twice in failed (first at "
+                    "failed[{first}]): give each failed thruster once",
+                    {"name": show(name), "first": self.failed.index(name), "at": ("failed", i)},
+                )
         return self
 
 
@@ -243,13 +249,15 @@ class BulbSpec(StrictModel):
     overrides, or every geometric field given. See :class:`odinc.model.bulb.Bulb`."""
 
     preset: Literal[tuple(BULB_PRESETS)] | None = None  # type: ignore[valid-type]
-    radius_m: Annotated[float, StrictFloat(le=50.0, gt=0.0)] | None = None
+    # Lower bounds: a bulb under 5 cm radius or samples under 1 mm are typos, and 1e-300
+    # would divide by zero in the sample count.
+    radius_m: Annotated[float, StrictFloat(0.05, 50.0)] | None = None
     length_m: Annotated[float, StrictFloat(0.0, 500.0)] | None = None
     nose_m: tuple[Distance, Distance, Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)]] | None = None
     heading_deg: Annotated[float, StrictFloat(-360.0, 360.0)] | None = None
     clearance_margin_m: Annotated[float, StrictFloat(0.0, 10.0)] = 0.1
     min_depth_m: Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)] | None = None
-    sample_spacing_m: Annotated[float, StrictFloat(le=10.0, gt=0.0)] | None = None
+    sample_spacing_m: Annotated[float, StrictFloat(0.001, 10.0)] | None = None
 
     @model_validator(mode="before")
     @classmethod

@@ -126,10 +126,31 @@ def compose(text: str, file: str) -> list[yaml.Node]:
         what = exc.problem or "malformed YAML"
         if exc.context:
             what = f"{exc.context}, {what}"
-        line, col = (mark.line + 1, mark.column + 1) if mark else (None, None)
-        raise MissionError(Problem((), f"malformed YAML: {what}", file, line, col)) from None
+        line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
+        raise MissionError(Problem((), f"malformed YAML: {_one_line(what)}", file, line, col)) from None
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow: no mark, a position
+        char = exc.character if isinstance(exc.character, str) else chr(exc.character)
+        at = exc.position  # a character index (PyYAML), or a byte offset in UTF-8 (libyaml)
+        if not (0 <= at < len(text) and text[at] == char):
+            at = len(text.encode("utf-8")[:at].decode("utf-8", "ignore"))
+        line, col = text_position(text, at)
+        raise MissionError(Problem((), f"character {ascii(char)} (U+{ord(char):04X}) is not allowed "
+                                   "in YAML: control characters other than tab and line breaks "
+                                   "cannot be written, not even quoted (write it as an escape in a "
+                                   "double-quoted string, or remove it)", file, line, col)) from None
     except yaml.YAMLError as exc:
-        raise MissionError(Problem((), f"malformed YAML: {exc}", file)) from None
+        raise MissionError(Problem((), f"malformed YAML: {_one_line(str(exc))}", file, 1, 1)) from None
+
+
+def _one_line(message: str) -> str:
+    """A PyYAML message on one line (its context can span several)."""
+    return " ".join(message.split())
+
+
+def text_position(text: str, index: int) -> Mark:
+    """1-based line and column (in characters) of character ``index`` of ``text``."""
+    index = max(0, min(index, len(text)))
+    return text.count("\n", 0, index) + 1, index - (text.rfind("\n", 0, index) + 1) + 1
 
 
 def _scan_events(text: str, file: str) -> None:
@@ -219,7 +240,11 @@ def to_data(root: yaml.Node, file: str) -> Document:
             return int(text)
         if tag == _FLOAT and _FLOAT_RE.fullmatch(text):
             low = text.lower()
-            return math.nan if low == ".nan" else float(low.replace(".inf", "inf"))
+            value = math.nan if low == ".nan" else float(low.replace(".inf", "inf"))
+            if value == 0.0 and any(c in "123456789" for c in low.split("e")[0]):
+                fail(node, path, f"{clip(text)} is too small to be represented: it would read as 0 "
+                     "(write 0 if 0 is meant)")
+            return value
         allowed = {_BOOL: "true or false", _INT: "a decimal integer"}.get(tag, "a decimal number")
         fail(node, path, f"{clip(text)!r} is not a valid {_tag(tag)} value: write {allowed}")
 
