@@ -21,7 +21,7 @@ from odinc.compiler.thrust_schedule import ThrustSchedule, thrust_schedule
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
-from odinc.spec.schema import Mission, size_problem
+from odinc.spec.schema import Mission, ramps_lower_bound_s, size_problem
 
 if TYPE_CHECKING:
     from odinc.compiler.clearance import SurveyReport
@@ -87,6 +87,14 @@ class CompiledMission:
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
 
 
+def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
+    """The size limits (:func:`odinc.spec.schema.size_problem`) on the planned legs lasting
+    ``plan_s`` and a schedule adding ``ramps_s`` of ramps, before anything is sampled."""
+    problem = size_problem(plan_s, rate_hz, planned=True, ramps_s=ramps_s)
+    if problem is not None:
+        raise MissionError(Problem(*problem))
+
+
 def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
@@ -111,14 +119,17 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
         Measure the camera's coverage of the bulb (``survey``); commands that do not report
         it skip the cost (clearance is checked either way).
     """
+    if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
+        from odinc.compiler.survey_size import check_expansion_size
+
+        check_expansion_size(mission)
     model = vehicle_model(mission)
     layout = thruster_layout(mission)
     mission, auto_durations = resolve_auto_durations(mission, model, layout)
     plan = plan_mission(mission)
     rate = mission.discretise.sample_rate_hz
-    problem = size_problem(plan.duration_s, rate, planned=True)  # geometric and auto legs
-    if problem is not None:
-        raise MissionError(Problem(*problem))
+    d = mission.discretise
+    _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from odinc.compiler.clearance import check_clearance, survey_report  # surveys only
@@ -130,8 +141,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
             setup = survey_setup(mission)
             if setup is not None:
                 check_clearance(setup, plan)
-    d = mission.discretise
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
+    _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
     schedule, shooting = impulse, None
     if d.method == "shooting":
@@ -141,6 +152,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
                                    track=d.track_path)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
+    if schedule is not impulse:  # shooting's splits add ramps
+        _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
     thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from odinc._numeric import sorted_unique, wrap_angle
-from odinc.errors import MissionError, Problem
+from odinc.errors import MissionError, Problem, format_path
 from odinc.model.kinematics import (
     cross,
     euler_from_rotation,
@@ -37,7 +37,8 @@ from odinc.spec.legs import (
     TranslateLeg,
     TwistLeg,
 )
-from odinc.spec.schema import Mission
+from odinc.spec.fields import MAX_DURATION_S
+from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission
 
 PROFILES = ("cubic", "quintic")
 
@@ -543,6 +544,14 @@ def plan_mission(mission: Mission) -> Plan:
         legs.append(planned)
         rot, pos = planned.end_pose()
         t += planned.duration_s
+        if t > MAX_DURATION_S:  # stop expanding at once: what follows only adds
+            raise MissionError(Problem(("legs",), (
+                f"the expanded legs last {t:g} s by {format_path(path)} already; a mission may "
+                f"last at most {MAX_DURATION_S:g} s (one day): split it into several missions")))
+        if len(legs) > MAX_EXPANDED_LEGS:
+            raise MissionError(Problem(path, (
+                f"the legs expand to more than {MAX_EXPANDED_LEGS} legs by this one: a mission "
+                "is far smaller; split it into several")))
 
     for i, leg in enumerate(mission.legs):
         add(leg, ("legs", i))

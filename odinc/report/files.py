@@ -55,7 +55,7 @@ def remove_stale_temporaries(directory: Path, *, now_s: float | None = None) -> 
     :data:`STALE_TEMPORARY_S` in ``directory``; the paths removed. Never follows symlinks,
     never touches anything else; what cannot be removed stays."""
     now_s = time.time() if now_s is None else now_s
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(directory))
     except OSError:

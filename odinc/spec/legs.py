@@ -356,3 +356,12 @@ def leg_duration_s(leg: _Leg) -> float:
     duration: Any = getattr(leg, "duration_s", 0.0)
     return duration if isinstance(duration, (int, float)) else 0.0
 
+
+def serial_leg_count(leg: _Leg) -> int:
+    """The fewest plateaus a leg gives the schedule, one after another: a sequence's members
+    add, a parallel gives as many as its largest member, every other leg at least one."""
+    if isinstance(leg, SequenceLeg):
+        return sum(serial_leg_count(m) for m in leg.legs)
+    if isinstance(leg, ParallelLeg):
+        return max(serial_leg_count(m) for m in leg.legs)
+    return 1

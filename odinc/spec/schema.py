@@ -34,7 +34,7 @@ from odinc.spec.fields import (
     StrictFloat,
     StrictModel,
 )
-from odinc.spec.legs import Leg, leg_duration_s
+from odinc.spec.legs import Leg, leg_duration_s, serial_leg_count
 from odinc.spec.presets import (
     BULB_PRESETS,
     DEFAULT_THRUSTER_PRESET,
@@ -425,30 +425,54 @@ class Mission(StrictModel):
     @model_validator(mode="after")
     def _size(self) -> "Mission":
         total = sum(leg_duration_s(leg) for leg in self.legs)
-        problem = size_problem(total, self.discretise.sample_rate_hz)
+        serial = sum(serial_leg_count(leg) for leg in self.legs)
+        problem = size_problem(total, self.discretise.sample_rate_hz,
+                               ramps_s=ramps_lower_bound_s(serial, self.discretise))
         if problem is not None:
             path, message = problem
             raise PydanticCustomError("mission_size", "{message}", {"message": message, "at": path})
         return self
 
 
+#: At most this many legs after expansion (geometric legs, sequences): planned, controlled
+#: and discretised one by one, each costs time; a mission of more is a mistake (a spacing
+#: of 1 mm) or several missions. The schema's list lengths bound the file; this bounds what
+#: it expands to, checked before the legs are built (odinc.compiler.survey_size) and while
+#: they are planned (odinc.compiler.planning.plan_mission).
+MAX_EXPANDED_LEGS = 20_000
 
-def size_problem(total_s: float, rate_hz: float, *, planned: bool = False) -> tuple[FieldPath, str] | None:
-    """(field path, message) when a mission lasting ``total_s`` breaks the size limits (one
-    day; :data:`MAX_SAMPLES` thruster samples at ``rate_hz``), else None.
+
+def ramps_lower_bound_s(plateaus: int, discretise: Discretise) -> float:
+    """The least time the ramps add to a schedule of at least ``plateaus`` plateaus, s
+    (spec 4.5-4.6): ``insert`` one ramp before each plateau and one to zero after the
+    last; ``centred`` one ramp in all. Shooting's splits only add ramps, so this is a
+    lower bound for either method."""
+    if discretise.ramp_mode == "centred":
+        return discretise.ramp_s
+    return (plateaus + 1) * discretise.ramp_s
+
+
+def size_problem(total_s: float, rate_hz: float, *, planned: bool = False,
+                 ramps_s: float = 0.0) -> tuple[FieldPath, str] | None:
+    """(field path, message) when a mission whose legs last ``total_s`` and whose ramps add
+    at least ``ramps_s`` breaks the size limits (one day; :data:`MAX_SAMPLES` thruster
+    samples at ``rate_hz``, counted over the schedule with its ramps), else None.
 
     Checked on the file's legs here and again on the planned legs (``planned``) by
     :func:`odinc.compiler.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
-    durations when planned."""
-    if total_s > MAX_DURATION_S:
-        legs = "the expanded legs" if planned else "the legs"
-        return ("legs",), (f"{legs} last {total_s:g} s in all; a mission may last at most "
+    durations when planned, and on the schedule itself before its thrusts are computed."""
+    legs = "the expanded legs" if planned else "the legs"
+    schedule_s = total_s + ramps_s
+    with_ramps = f", {schedule_s:g} s with the schedule's ramps" if total_s <= MAX_DURATION_S else ""
+    if schedule_s > MAX_DURATION_S:
+        return ("legs",), (f"{legs} last {total_s:g} s in all{with_ramps}; a mission may last at most "
                            f"{MAX_DURATION_S:g} s (one day): split it into several missions")
-    if total_s * rate_hz > MAX_SAMPLES:
+    if schedule_s * rate_hz > MAX_SAMPLES:
         over = "the planned" if planned else "the mission's"
+        what = f"{over} {total_s:g} s" if ramps_s <= 0.0 else (
+            f"{over} {total_s:g} s and at least {ramps_s:g} s of ramps")
         return ("discretise", "sample_rate_hz"), (
-            f"{rate_hz:g} Hz over {over} {total_s:g} s is {total_s * rate_hz:.0f} thruster samples; "
+            f"{rate_hz:g} Hz over {what} is {schedule_s * rate_hz:.0f} thruster samples; "
             f"at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at most "
-            f"{MAX_SAMPLES / total_s:g} Hz")
+            f"{MAX_SAMPLES / schedule_s:g} Hz")
     return None
-

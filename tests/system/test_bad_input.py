@@ -239,7 +239,8 @@ PARSE_CASES = [
     Bad("mission-longer-than-a-day", HEAD + "legs: @@[{kind: hold, duration_s: 86400}, {kind: hold, duration_s: 1}]\n",
         "legs", r"86401 s in all; a mission may last at most 86400 s"),
     Bad("too-many-samples", HEAD + "discretise: {sample_rate_hz: @@1000}\nlegs: [{kind: hold, duration_s: 2000}]\n",
-        "discretise.sample_rate_hz", r"at most 1000000 are allowed: lower sample_rate_hz to at most 500 Hz"),
+        "discretise.sample_rate_hz", r"over the mission's 2000 s and at least 1.8 s of ramps is 2001800 thruster samples; at most "
+        r"1000000 are allowed: lower sample_rate_hz to at most 499.55 Hz"),
     # --- types and lengths -----------------------------------------------------------------------
     Bad("vector-2-items", _leg("kind: translate, delta_m: @@[1, 0], duration_s: 5"), "legs[0].delta_m",
         r"has 2 items; expected 3"),
