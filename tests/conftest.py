@@ -87,3 +87,19 @@ LEGS = {
         {"kind": "hold", "duration_s": 2},
         {"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 8}]}],
 }
+
+
+#: Mutants per fuzz test in the default run (CI), tests/fuzz: a few hundred in all.
+FUZZ_EXAMPLES = 100
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--fuzz-examples", type=int, default=FUZZ_EXAMPLES, metavar="N",
+                     help=f"mutants per fuzz test in tests/fuzz (default {FUZZ_EXAMPLES}); "
+                     "benchmarks/fuzz_campaign.py runs >= 10 000 with figures")
+
+
+@pytest.fixture(scope="session")
+def fuzz_examples(request: pytest.FixtureRequest) -> int:
+    """``--fuzz-examples N``: how many mutants each fuzz test runs."""
+    return int(request.config.getoption("--fuzz-examples"))

@@ -1,0 +1,236 @@
+"""Hostile and huge input, signals, concurrent and deterministic outputs (issue #13).
+
+Every defect the issue lists (and the fuzz harness found) is a case here: the input, the
+exit code it must give now (1 or 2, never 3) and where its one-line message points. They
+run in this process through the Typer app; only the signal, concurrency and
+``PYTHONHASHSEED`` tests start interpreters.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+from conftest import PAPER, ROOT
+from typer.testing import CliRunner
+
+from odinc.cli.app import Terminated, handle_termination_signals
+from odinc.report.files import STALE_TEMPORARY_S
+
+runner = CliRunner()
+HEAD = "odinc: 1\nname: m\nvehicle: odin\n"
+EX1 = str(PAPER / "example1-surge.yaml")
+LOCATED = re.compile(r"^[^\s:][^:\n]*(?::\d+:\d+)?: \S")
+
+
+def _run(tmp_path, text: str | bytes, *args: str):
+    path = tmp_path / "m.yaml"
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
+    return runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                         [a.replace("MISSION", str(path)) for a in args])
+
+
+def _one_located_line(r, code: int, pattern: str) -> None:
+    assert r.exit_code == code, (r.exit_code, r.stdout, r.stderr)
+    lines = r.stderr.splitlines()
+    assert lines and all(LOCATED.match(line) for line in lines), r.stderr
+    assert re.search(pattern, r.stderr), r.stderr
+    assert "Traceback" not in r.stderr + r.stdout and "internal error" not in r.stderr
+
+
+BULB = "bulb: full_scale\nstart: {position_m: [-6, 0, 1.5]}\n"
+REFUSED = [  # (id, mission text, exit code, pattern of the message)
+    ("ramps-count-toward-the-samples",
+     HEAD + "discretise: {ramp_s: 60, sample_rate_hz: 1000, method: impulse}\nlegs:\n"
+     + "  - {kind: hold, duration_s: 0.01}\n" * 1000,
+     2, r"m.yaml:4:42: discretise.sample_rate_hz: 1000 Hz .* at least 60060 s of ramps"),
+    ("bulb-sample-spacing-1e-300", HEAD + "bulb: {preset: pool_scale, sample_spacing_m: 1e-300}\n"
+     "legs: [{kind: hold, duration_s: 2}]\n", 2, r"m.yaml:4:46: bulb.sample_spacing_m: .* >= 0.001"),
+    ("bulb-radius-1e-300", HEAD + "bulb: {preset: pool_scale, radius_m: 1e-300}\n"
+     "legs: [{kind: hold, duration_s: 2}]\n", 2, r"m.yaml:4:38: bulb.radius_m: .* >= 0.05"),
+    ("side-transects-spacing-1e-9", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 1e-9}]\n",
+     2, r"m.yaml:6:7: legs: the expanded legs would last at least 5.67294e\+11 s in all"),
+    ("side-transects-spacing-1mm", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 0.001}]\n",
+     2, r"m.yaml:6:7: legs: the expanded legs would last at least 567334 s .*\(one day\)"),
+    ("1000-bulb-surveys", HEAD + BULB + "legs:\n" + "  - {kind: bulb-survey}\n" * 1000,
+     2, r"m.yaml:7:3: legs: the expanded legs would last at least 770640 s"),
+    ("failed-listed-twice", HEAD + "thrusters: {failed: [H1, H1]}\nlegs: [{kind: hold, duration_s: 2}]\n",
+     2, r"m.yaml:4:26: thrusters.failed\[1\]: 'H1' is listed twice"),
+    ("1e-400-is-not-0", HEAD + "legs: [{kind: hold, duration_s: 1e-400}]\n",
+     2, r"m.yaml:4:33: legs\[0\].duration_s: 1e-400 is too small to be represented"),
+    ("control-character", HEAD + "description: a\x07b\nlegs: [{kind: hold, duration_s: 2}]\n",
+     2, r"/m.yaml:4:15: \(root\): character '\\x07' \(U\+0007\) is not allowed"),
+    ("control-character-after-multibyte", HEAD + 'description: "é\x1b"\nlegs: [{kind: hold, duration_s: 2}]\n',
+     2, r"/m.yaml:4:16: \(root\): character '\\x1b'"),
+]
+
+
+@pytest.mark.parametrize("case", REFUSED, ids=[c[0] for c in REFUSED])
+def test_each_former_exit_3_is_refused_on_one_located_line(tmp_path, case):
+    _, text, code, pattern = case
+    r = _run(tmp_path, text, "check", "MISSION", "--method", "impulse")
+    _one_located_line(r, code, pattern)
+    assert len(r.stderr.splitlines()) == 1
+
+
+def test_a_fifo_given_as_the_mission_is_refused_at_once(tmp_path):
+    fifo = tmp_path / "m.yaml"
+    os.mkfifo(fifo)
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app, ["check", str(fifo)])
+    _one_located_line(r, 2, r"m.yaml: \(root\): is not a regular file \(a FIFO")
+
+
+def test_an_unwritable_coverage_plot_is_exit_2(tmp_path):
+    """`plan --coverage-plot` into a path whose parent is a file: exit 2, the path named."""
+    (tmp_path / "file").write_text("")
+    r = _run(tmp_path, HEAD + "bulb: {preset: pool_scale, sample_spacing_m: 0.3}\n"
+             "legs: [{kind: hold, duration_s: 2}]\n", "plan", "MISSION", "--method", "impulse",
+             "--coverage-plot", str(tmp_path / "file" / "x.png"))
+    _one_located_line(r, 2, r"file/x.png: --coverage-plot: cannot write the plot there")
+
+
+def test_one_monte_carlo_run_with_the_yaw_pd(tmp_path):
+    """`--monte-carlo 1 --yaw-pd 20,20` raised TypeError (a (1,) reference where the
+    one-run right-hand side wanted a float)."""
+    r = _run(tmp_path, (PAPER / "example1-surge.yaml").read_text(), "simulate", "MISSION",
+             "--monte-carlo", "1", "--seed", "1", "--yaw-pd", "20,20")
+    assert r.exit_code == 0, r.stderr
+    assert "95%" in r.stdout or "percentile" in r.stdout.lower() or "runs" in r.stdout
+
+
+def test_a_monte_carlo_that_would_not_fit_is_refused_before_allocating(tmp_path):
+    """`--monte-carlo 10000` on a one-hour leg raised MemoryError; now the estimate (800
+    bytes per run and sample) refuses it, naming the runs that fit."""
+    text = HEAD + "discretise: {method: impulse}\nlegs: [{kind: translate, delta_m: [10, 0, 0], duration_s: 3600}]\n"
+    r = _run(tmp_path, text, "simulate", "MISSION", "--monte-carlo", "10000", "--seed", "1")
+    _one_located_line(r, 2, r"^odinc: --monte-carlo: 10000 runs of 7211 samples .* 53.7 GiB, "
+                      r"more than the 2 GiB allowed: use at most 372 runs")
+
+
+def test_the_yaw_pd_flies_through_the_vertical(tmp_path):
+    """An 80° pitch `rotate` flown with the yaw PD: the vehicle pitches over the vertical
+    and sits at a yaw error of π, where the loop chattered and the integration took 148 s
+    before giving up. Now it is a normal flight (a few hundred evaluations)."""
+    text = HEAD + "legs: [{kind: rotate, axis: pitch, angle_deg: 80, duration_s: 20}]\n"
+    r = _run(tmp_path, text, "simulate", "MISSION", "--method", "impulse", "--yaw-pd", "20,20",
+             "--format", "json")
+    assert r.exit_code == 0, r.stderr
+    evaluations = int(re.search(r'"rhs_evaluations": (\d+)', r.stdout).group(1))
+    assert evaluations < 5000
+
+
+def test_a_failed_compile_leaves_the_directory_as_it_was(tmp_path):
+    """The issue's case: NAME.plan.json is a directory. Exit 2, no upload.csv or
+    thrusters.csv appear, an older upload.csv keeps its bytes."""
+    out = tmp_path / "A"
+    (out / "example1-surge.plan.json").mkdir(parents=True)
+    (out / "example1-surge.upload.csv").write_text("older\n")
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                      ["compile", EX1, "-o", str(out), "--method", "impulse"])
+    _one_located_line(r, 2, r"cannot write the outputs there: is a directory")
+    assert sorted(p.name for p in out.iterdir()) == ["example1-surge.plan.json", "example1-surge.upload.csv"]
+    assert (out / "example1-surge.upload.csv").read_text() == "older\n"
+
+
+@pytest.mark.parametrize("name", ["../evil", "a/b", "..", "/tmp/x", "a\\\\b"])
+def test_a_name_cannot_write_outside_the_output_directory(tmp_path, name):
+    out = tmp_path / "out" / "deeper"
+    r = _run(tmp_path, f'odinc: 1\nname: "{name}"\nvehicle: odin\nlegs: [{{kind: hold, duration_s: 2}}]\n',
+             "compile", "MISSION", "-o", str(out), "--method", "impulse")
+    _one_located_line(r, 2, r"m.yaml:2:7: name: ")
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["m.yaml"]
+
+
+def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
+    """compile into a directory where NAME.upload.csv is a symlink to a file elsewhere and
+    where a killed run left a temporary file ten minutes ago: the link becomes a regular
+    file, the file it pointed to is unchanged, the stale temporary is gone."""
+    out = tmp_path / "out"
+    out.mkdir()
+    elsewhere = tmp_path / "precious.csv"
+    elsewhere.write_text("precious\n")
+    (out / "example1-surge.upload.csv").symlink_to(elsewhere)
+    stale = out / ".example1-surge.thrusters.csv.k2j4h6g8.tmp"
+    stale.write_text("half of a killed run")
+    old_s = time.time() - STALE_TEMPORARY_S - 300
+    os.utime(stale, (old_s, old_s))
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                      ["compile", EX1, "-o", str(out), "--method", "impulse"])
+    assert r.exit_code == 0, r.stderr
+    assert not (out / "example1-surge.upload.csv").is_symlink()
+    assert (out / "example1-surge.upload.csv").read_text().startswith("t_s,X_n")
+    assert elsewhere.read_text() == "precious\n" and not stale.exists()
+
+
+def test_sighup_is_handled_like_sigterm():
+    """In process: the handlers turn SIGHUP and SIGTERM into Terminated(signum)."""
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        handle_termination_signals()
+        for signum in saved:
+            with pytest.raises(Terminated) as info:
+                os.kill(os.getpid(), signum)
+                time.sleep(1.0)  # the handler runs at the next bytecode; never reached
+            assert info.value.signum == signum
+    finally:
+        for signum, handler in saved.items():
+            signal.signal(signum, handler)
+
+
+_KILLED_WHILE_WRITING = textwrap.dedent("""
+    import os, signal, sys, time
+    import odinc.report.files as files
+    real = files.write_atomically
+    def killed(targets):
+        def stream(fh):
+            fh.write("t_s,partial\\n")
+            os.kill(os.getpid(), signal.SIGTERM)  # as `timeout` sends it, mid-file
+            time.sleep(30)
+        path = next(p for p in targets if p.name.endswith("thrusters.csv"))
+        real({**targets, path: stream})
+    files.write_atomically = killed
+    sys.argv = ["odinc", *sys.argv[1:]]
+    from odinc.cli.app import main
+    main()
+""")
+
+
+def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(tmp_path):
+    """SIGTERM arrives while thrusters.csv is half written (the other files are complete
+    temporaries by then): exit 128 + 15, one stderr line, nothing in -o DIR."""
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-c", _KILLED_WHILE_WRITING, "compile", EX1, "-o", str(out),
+                        "--method", "impulse"], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 128 + signal.SIGTERM, r.stderr
+    assert r.stderr == "odinc: terminated by SIGTERM\n"
+    assert list(out.iterdir()) == []
+
+
+def test_concurrent_compiles_each_leave_a_complete_set_and_outputs_are_deterministic(tmp_path):
+    """Two compiles of the same mission into one directory at once, and a third into
+    another, each under its own PYTHONHASHSEED (shooting, the mission's method): all exit 0;
+    the shared directory holds exactly the complete set, no temporary file, and every file
+    is byte-identical to the third run's."""
+    mission = tmp_path / "surge.yaml"
+    mission.write_text((PAPER / "example1-surge.yaml").read_text().replace("method: impulse", "method: shooting"))
+    shared, alone = tmp_path / "shared", tmp_path / "alone"
+    runs = [(shared, "0"), (shared, "4242"), (alone, "random")]
+    procs = [subprocess.Popen([sys.executable, "-m", "odinc", "compile", str(mission), "-o", str(d)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONHASHSEED": seed})
+             for d, seed in runs]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    names = sorted(p.name for p in alone.iterdir())
+    assert len(names) >= 3 and all(not n.startswith(".") for n in names)
+    assert sorted(p.name for p in shared.iterdir()) == names
+    for n in names:
+        assert (shared / n).read_bytes() == (alone / n).read_bytes(), n
