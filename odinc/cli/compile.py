@@ -92,8 +92,11 @@ def compile_mission(
         raise MissionError(problems)
     try:
         write_atomically(files)
-    except OSError as exc:
-        typer.echo(f"{out_dir}: -o: cannot write the outputs there: {exc.strerror or exc}", err=True)
+    except OSError as exc:  # nothing was written (write_atomically): say which file stopped it
+        option = ("--coverage-plot" if coverage_plot is not None and exc.filename == str(coverage_plot)
+                  else "-o")
+        typer.echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
+                   f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     if format is ReportFormat.json:
         typer.echo(to_json({"missions": summaries}), nl=False)

@@ -119,3 +119,15 @@ def test_stale_temporaries_of_odincs_naming_are_removed_by_the_next_write(tmp_pa
     write_atomically({tmp_path / "m.upload.csv": "t_s\n"})
     assert not stale.exists() and fresh.exists() and all(p.exists() for p in other)
     assert remove_stale_temporaries(tmp_path / "missing") == []
+
+
+def test_each_file_is_fsynced_before_any_rename(tmp_path, monkeypatch):
+    """The order that makes a ``kill -9`` harmless: every temporary file is written in the
+    target's directory and fsynced, and only then is any renamed onto its target."""
+    events = []
+    real_fsync, real_replace = os.fsync, os.replace
+    monkeypatch.setattr(os, "fsync", lambda fd: (events.append("fsync"), real_fsync(fd))[1])
+    monkeypatch.setattr(os, "replace", lambda src, dst: (
+        events.append(("replace", os.path.dirname(src) == os.path.dirname(dst))), real_replace(src, dst))[1])
+    write_atomically({tmp_path / f"f{k}": f"{k}\n" for k in range(3)})
+    assert events == ["fsync"] * 3 + [("replace", True)] * 3
