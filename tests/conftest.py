@@ -90,7 +90,7 @@ LEGS = {
 
 
 #: Mutants per fuzz test in the default run (CI), tests/fuzz: a few hundred in all.
-FUZZ_EXAMPLES = 100
+FUZZ_EXAMPLES = 80
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

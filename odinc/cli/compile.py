@@ -62,7 +62,12 @@ def compile_mission(
         for line in infeasible:
             typer.echo(line, err=True)
         raise typer.Exit(1)
-    files: dict[Path, str | bytes] = coverage_plot_file(coverage_plot, results)
+    try:
+        files: dict[Path, str | bytes] = coverage_plot_file(coverage_plot, results)
+    except OSError as exc:  # its directory cannot be: refused before drawing
+        typer.echo(f"{exc.filename}: --coverage-plot: cannot write the outputs there: "
+                   f"{exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from None
     summaries = []
     for loaded, compiled in results:
         sched = compiled.schedule

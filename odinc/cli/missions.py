@@ -51,6 +51,11 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
     if compiled.survey is None:
         raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
                                    "there is no coverage to plot").located(*loaded.source.locate(())))
+    existing = next(p for p in (plot.parent, *plot.parent.parents) if p.exists())
+    if not existing.is_dir():  # refused before drawing (matplotlib alone takes a second)
+        import errno
+
+        raise NotADirectoryError(errno.ENOTDIR, f"{existing} is not a directory", str(plot))
     from odinc.report.plots import coverage_plot_png
 
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}

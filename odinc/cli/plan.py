@@ -19,7 +19,7 @@ def plan(
     from odinc.report.survey import survey_summary_text
 
     loaded, compiled = load_and_compile(mission, method=method)
-    try:
+    try:  # an OSError from either: nothing is written
         write_atomically(coverage_plot_file(coverage_plot, [(loaded, compiled)]))
     except OSError as exc:
         typer.echo(f"{exc.filename or coverage_plot}: --coverage-plot: cannot write the plot "

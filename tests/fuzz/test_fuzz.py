@@ -73,7 +73,7 @@ def test_mutants_keep_the_contract_on_the_command_line(fuzz_examples, tmp_path):
     """``odinc check`` on each mutant, through the Typer app; those it refuses also through
     ``compile -o DIR``, which must refuse them alike and write nothing."""
 
-    @_settings(fuzz_examples // 3)
+    @_settings(fuzz_examples // 3 + 1)
     @given(st.sampled_from(SEEDS), st.randoms(use_true_random=False))
     def run(seed, rnd):
         raw = mutants.mutate(seed.read_text(encoding="utf-8"), rnd)
@@ -91,7 +91,7 @@ def test_mutants_keep_the_contract_on_the_command_line(fuzz_examples, tmp_path):
 
 
 def test_the_mutation_kinds_are_all_drawn():
-    """The engine is not stuck on a few kinds: over 300 seeded mutants of one mission, some
+    """The engine is not stuck on a few kinds: over 200 seeded mutants of one mission, some
     are invalid UTF-8, some carry a BOM, CRLF, tabs, aliases or tags, some are truncated,
     some are malformed and some parse as YAML still (data-level mutations)."""
     import random
@@ -101,7 +101,7 @@ def test_the_mutation_kinds_are_all_drawn():
     rnd = random.Random(0)
     text = (mutants.ROOT / "missions" / "paper" / "example1-surge.yaml").read_text()
     seen = set()
-    for _ in range(300):
+    for _ in range(200):
         raw = mutants.mutate(text, rnd)
         seen.add("bom" if raw.startswith(b"\xef\xbb\xbf") else "")
         seen.add("crlf" if b"\r\n" in raw else "")

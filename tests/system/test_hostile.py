@@ -92,7 +92,12 @@ def test_an_unwritable_coverage_plot_is_exit_2(tmp_path):
     r = _run(tmp_path, HEAD + "bulb: {preset: pool_scale, sample_spacing_m: 0.3}\n"
              "legs: [{kind: hold, duration_s: 2}]\n", "plan", "MISSION", "--method", "impulse",
              "--coverage-plot", str(tmp_path / "file" / "x.png"))
-    _one_located_line(r, 2, r"file/x.png: --coverage-plot: cannot write the plot there")
+    _one_located_line(r, 2, r"file/x.png: --coverage-plot: cannot write the plot there: .*file is not a directory")
+    r = _run(tmp_path, HEAD + "bulb: {preset: pool_scale, sample_spacing_m: 0.3}\n"
+             "legs: [{kind: hold, duration_s: 2}]\n", "compile", "MISSION", "--method", "impulse",
+             "-o", str(tmp_path / "out"), "--coverage-plot", str(tmp_path / "file" / "x.png"))
+    _one_located_line(r, 2, r"file/x.png: --coverage-plot: cannot write the outputs there")
+    assert not (tmp_path / "out").exists()
 
 
 def test_one_monte_carlo_run_with_the_yaw_pd(tmp_path):
@@ -214,18 +219,20 @@ def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(tmp_path):
 
 
 def test_concurrent_compiles_each_leave_a_complete_set_and_outputs_are_deterministic(tmp_path):
-    """Two compiles of the same mission into one directory at once, and a third into
-    another, each under its own PYTHONHASHSEED (shooting, the mission's method): all exit 0;
-    the shared directory holds exactly the complete set, no temporary file, and every file
-    is byte-identical to the third run's."""
+    """Two compiles of the same mission into one directory at once, each under its own
+    PYTHONHASHSEED (shooting, the mission's method): both exit 0; the directory holds
+    exactly the complete set, no temporary file, and every file is byte-identical to a
+    third compile's, run in this process (its own hash seed) into another directory."""
     mission = tmp_path / "surge.yaml"
     mission.write_text((PAPER / "example1-surge.yaml").read_text().replace("method: impulse", "method: shooting"))
     shared, alone = tmp_path / "shared", tmp_path / "alone"
-    runs = [(shared, "0"), (shared, "4242"), (alone, "random")]
-    procs = [subprocess.Popen([sys.executable, "-m", "odinc", "compile", str(mission), "-o", str(d)],
+    procs = [subprocess.Popen([sys.executable, "-m", "odinc", "compile", str(mission), "-o", str(shared)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env={**os.environ, "PYTHONPATH": str(ROOT), "PYTHONHASHSEED": seed})
-             for d, seed in runs]
+             for seed in ("0", "4242")]
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                      ["compile", str(mission), "-o", str(alone)])
+    assert r.exit_code == 0, r.stderr
     for p in procs:
         _, err = p.communicate(timeout=120)
         assert p.returncode == 0, err
