@@ -120,3 +120,21 @@ def test_the_mutation_kinds_are_all_drawn():
             except Exception:  # noqa: BLE001 -- PyYAML raises ValueError too ('!!int 5.5')
                 seen.add("malformed")
     assert {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed"} <= seen
+
+
+def test_every_shipped_mission_truncated_at_every_line_is_refused_located_or_valid():
+    """Truncation at every line of every shipped mission (the issue's YAML-level kind, done
+    exhaustively rather than drawn): the loader accepts the prefix or refuses it with
+    located one-line problems."""
+    from odinc.errors import MissionError
+    from odinc.spec.load import parse_mission_text
+
+    for seed in mutants.MISSIONS:
+        lines = seed.read_bytes().splitlines(keepends=True)
+        for k in range(len(lines)):
+            raw = b"".join(lines[:k])
+            try:
+                parse_mission_text(raw, "m.yaml", "m")
+            except MissionError as exc:
+                assert all(p.file == "m.yaml" and p.line is not None for p in exc.problems), (seed, k, str(exc))
+                assert not mutants.contract_violations(2, "", str(exc), []), (seed, k, str(exc))
