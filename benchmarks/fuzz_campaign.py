@@ -60,18 +60,21 @@ def run_forked(raw: bytes, work: Path, method: str, bound_s: float) -> dict:
         try:
             signal.alarm(int(bound_s) + 30)  # a hard stop if the timer cannot interrupt
             code, out, err, left = mutants.run_mutant(raw, work / "run", method=method, bound_s=bound_s)
-            result.write_text(json.dumps([code, out[-4000:], err[-20000:], left]))
+            # The contract on the whole output, here: the parent gets the verdict and a tail.
+            broken = mutants.contract_violations(code, out, err, left)
+            result.write_text(json.dumps([code, out[-4000:], err[-20000:], left, broken]))
         except BaseException as exc:  # noqa: BLE001 -- reported, never raised
-            result.write_text(json.dumps([3, "", f"campaign child: {exc!r}", []]))
+            result.write_text(json.dumps([3, "", f"campaign child: {exc!r}", [], ["exit 3"]]))
         os._exit(0)
     _, status, usage = os.wait4(pid, 0)
     wall_s = time.perf_counter() - start
     if os.WIFSIGNALED(status) or not result.exists():
         code, out, err, left = None, "", f"child ended by signal {os.WTERMSIG(status)}", []
+        broken = mutants.contract_violations(code, out, err, left)
     else:
-        code, out, err, left = json.loads(result.read_text())
+        code, out, err, left, broken = json.loads(result.read_text())
     return {"code": code, "out": out, "err": err, "left": left, "wall_s": wall_s,
-            "peak_mb": usage.ru_maxrss / 1024.0}
+            "peak_mb": usage.ru_maxrss / 1024.0, "broken": broken}
 
 
 def main() -> None:
@@ -115,7 +118,7 @@ def main() -> None:
                 slowest = (r["wall_s"], what)
             if r["peak_mb"] > peak[0]:
                 peak = (r["peak_mb"], what)
-            broken = mutants.contract_violations(r["code"], r["out"], r["err"], r["left"])
+            broken = r["broken"]
             for v in broken:
                 kinds[v.split(":")[0]] += 1
             if broken:
