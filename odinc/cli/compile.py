@@ -32,9 +32,9 @@ def compile_mission(
     method: MethodOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
-    from odinc.report.files import to_json, write_atomically
+    from odinc.report.files import FileContent, to_json, write_atomically, write_json
     from odinc.report.plan import plan_json
-    from odinc.report.tables import schedule_csv
+    from odinc.report.tables import schedule_rows
 
     results, problems, infeasible = [], [], []
     for path in missions:
@@ -62,13 +62,16 @@ def compile_mission(
         for line in infeasible:
             typer.echo(line, err=True)
         raise typer.Exit(1)
-    files: dict[Path, str | bytes] = coverage_plot_file(coverage_plot, results)
+    files: dict[Path, FileContent] = dict(coverage_plot_file(coverage_plot, results))
     summaries = []
     for loaded, compiled in results:
         sched = compiled.schedule
-        files[out_dir / f"{loaded.name}.upload.csv"] = schedule_csv(sched.t_s, sched.wrench)
-        files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_csv(compiled)
-        files[out_dir / f"{loaded.name}.plan.json"] = to_json(plan_json(compiled, loaded.name, loaded.sha256))
+        # Streamed into the temporary files (report.files.write_atomically): no whole text
+        # of a long mission is ever held in memory.
+        files[out_dir / f"{loaded.name}.upload.csv"] = schedule_rows(sched.t_s, sched.wrench)
+        files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_rows(compiled)
+        plan = plan_json(compiled, loaded.name, loaded.sha256)
+        files[out_dir / f"{loaded.name}.plan.json"] = lambda fh, plan=plan: write_json(fh, plan)
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),
@@ -124,11 +127,11 @@ def _coverage_line(summary: dict) -> str:
     return coverage_line(summary)
 
 
-def _thrusters_csv(compiled) -> str:
-    from odinc.report.tables import thrusters_csv
+def _thrusters_rows(compiled):
+    from odinc.report.tables import thrusters_rows
 
     th = compiled.thrusts
-    return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
+    return thrusters_rows(th.t_s, th.thrust_n, th.voltage_v)
 
 
 def _thruster_summary(compiled) -> dict:

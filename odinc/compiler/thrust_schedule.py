@@ -150,10 +150,11 @@ def thrust_schedule(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
         report = saturation(layout, thrust)
     else:
         report = _bounded_shortfall(layout, wrench, thrust)
+    volt = voltages(layout, thrust)
     return ThrustSchedule(
         names=layout.names, method=method, t_s=t, is_knot=is_knot, wrench=wrench,
-        thrust_n=thrust, voltage_v=voltages(layout, thrust), saturation=report,
-        usage=thruster_usage(layout, thrust), energy_j=actuator_disk_energy_j(t, thrust),
+        thrust_n=thrust, voltage_v=volt, saturation=report,
+        usage=thruster_usage(layout, thrust, volt), energy_j=actuator_disk_energy_j(t, thrust),
     )
 
 
@@ -200,13 +201,15 @@ class ThrusterUsage:
             ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"), float))
 
 
-def thruster_usage(layout: ThrusterLayout, thrust_n) -> ThrusterUsage:
+def thruster_usage(layout: ThrusterLayout, thrust_n, voltage_v=None) -> ThrusterUsage:
     """Peak thrust, peak voltage and voltage margin of every thruster over the samples.
 
     Parameters
     ----------
     thrust_n : (n, K) or (n,)
         N, K ≥ 1.
+    voltage_v : (n, K), optional
+        ``voltages(layout, thrust_n)`` when the caller has it (not computed again).
 
     Returns
     -------
@@ -215,7 +218,7 @@ def thruster_usage(layout: ThrusterLayout, thrust_n) -> ThrusterUsage:
     thrust, _ = as_columns(thrust_n, layout.count, "thrust_n")
     if thrust.shape[1] == 0:
         raise ValueError("thruster usage: needs at least one sample, got K = 0")
-    volt = voltages(layout, thrust)
+    volt = voltages(layout, thrust) if voltage_v is None else np.asarray(voltage_v).reshape(thrust.shape)
     n = layout.count
     peak_v = np.empty(n)
     margin_v = np.empty(n)
@@ -283,9 +286,10 @@ def actuator_disk_power_w(
     if not water_density_kg_m3 > 0.0:
         raise ValueError(f"water_density_kg_m3 must be > 0 kg/m³, got {water_density_kg_m3}")
     area_m2 = np.pi * disk_diameter_m**2 / 4.0
-    return np.abs(np.asarray(thrust_n, dtype=float)) ** 1.5 / np.sqrt(
-        2.0 * water_density_kg_m3 * area_m2
-    )
+    power = np.abs(np.asarray(thrust_n, dtype=float))  # in place below: one array of the input's size
+    power **= 1.5
+    power /= np.sqrt(2.0 * water_density_kg_m3 * area_m2)
+    return power
 
 
 def actuator_disk_energy_j(
@@ -333,4 +337,9 @@ def actuator_disk_energy_j(
             f"t_s[{i + 1}] = {t[i + 1]} s"
         )
     power = actuator_disk_power_w(thrust, disk_diameter_m, water_density_kg_m3)
-    return np.sum(0.5 * (power[:, 1:] + power[:, :-1]) * dt, axis=1)
+    # 0.5 (P_k + P_k+1) dt_k, in place (the same products, two arrays instead of four).
+    trapezoid = power[:, 1:] + power[:, :-1]
+    del power
+    trapezoid *= 0.5
+    trapezoid *= dt
+    return np.sum(trapezoid, axis=1)

@@ -532,6 +532,16 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
     groups: dict[int, tuple[ThrusterCurve, list[int]]] = {}
     for i, curve in enumerate(layout.curves):
         groups.setdefault(id(curve), (curve, []))[1].append(i)
+    # In blocks of columns: the inverse makes a dozen temporaries of its input's size, so a
+    # one-day leg's 864 000 samples would otherwise need ~0.7 GB (the result is elementwise,
+    # so it is the same).
+    step = max(1, _VOLTAGE_BLOCK_VALUES // max(1, thrust.shape[0]))
     for curve, rows in groups.values():
-        out[rows] = curve.voltage_from_thrust(thrust[rows])
+        for start in range(0, thrust.shape[1], step):
+            cols = slice(start, start + step)
+            out[rows, cols] = curve.voltage_from_thrust(thrust[rows, cols])
     return restore_columns(out, single)
+
+
+#: Thrusts converted per block by :func:`voltages` (bounds its temporaries).
+_VOLTAGE_BLOCK_VALUES = 1 << 18

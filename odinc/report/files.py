@@ -12,7 +12,15 @@ import contextlib
 import math
 import os
 import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+#: Values formatted and written per block by the streaming writers (bounds their memory).
+BLOCK_VALUES = 1 << 18
 
 
 def num(x: float, digits: int = 9) -> float:
@@ -23,19 +31,120 @@ def num(x: float, digits: int = 9) -> float:
     return float(f"{x:.{digits}g}")
 
 
+def json_num(x: float, digits: int = 9) -> str:
+    """The JSON text of :func:`num` (``x``), as ``json.dumps`` writes it; NaN/Inf refused."""
+    v = num(x, digits)
+    if not math.isfinite(v):
+        raise ValueError(f"Out of range float values are not JSON compliant: {v!r}")
+    return repr(v)
+
+
+def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
+    """``fmt`` of every value, the shape of ``values``, dtype object.
+
+    ``fmt`` is called once per distinct value (``np.unique`` of the bit patterns, so −0
+    and 0 stay apart and the text is exactly ``fmt``'s): a schedule's thrusts are constant
+    on its plateaus, so a long leg has few distinct values.
+    """
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    if a.size == 0:
+        return np.empty(a.shape, dtype=object)
+    bits, inverse = np.unique(a.ravel().view(np.uint64), return_inverse=True)
+    texts = np.array([fmt(v) for v in bits.view(np.float64).tolist()] + [""], dtype=object)[:-1]
+    return texts[inverse.reshape(a.shape)]
+
+
+@dataclass(frozen=True, eq=False)
+class JsonNumbers:
+    """A 1-D array that plan.json writes as one compact line of JSON numbers
+    (``[1.5, 2.0, ...]``), in blocks, without a Python list of it ever being built.
+
+    Attributes
+    ----------
+    values : (K,)
+        Floats (each written as :func:`json_num`) or booleans (``true``/``false``).
+    """
+
+    values: np.ndarray
+
+    def to_list(self) -> list:
+        """The plain list ``json.dumps`` would be given (for :func:`to_json`)."""
+        if self.values.dtype == bool:
+            return self.values.tolist()
+        return [num(x) for x in self.values.tolist()]
+
+    def chunks(self) -> Iterator[str]:
+        """The JSON text, ``[`` ... ``]``, in pieces of at most :data:`BLOCK_VALUES` values."""
+        a = np.asarray(self.values)
+        yield "["
+        for start in range(0, a.size, BLOCK_VALUES):
+            block = a[start:start + BLOCK_VALUES]
+            if a.dtype == bool:
+                texts = np.where(block, "true", "false").tolist()
+            else:
+                texts = formatted(block, json_num).tolist()
+            yield (", " if start else "") + ", ".join(texts)
+        yield "]"
+
+
+def _plain(obj):
+    if isinstance(obj, JsonNumbers):
+        return obj.to_list()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
 def to_json(data) -> str:
     """JSON text of plain data, NaN/Inf refused (they are never valid output)."""
     import json  # here: the text tables (`odinc table`, `check`) need no JSON
 
-    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return json.dumps(data, indent=2, allow_nan=False, default=_plain) + "\n"
 
 
-def write_atomically(files: dict[Path, str | bytes]) -> None:
-    """Write every ``path → text`` or none of them.
+def _scalar(x) -> bool:
+    return x is None or isinstance(x, (bool, int, float, str))
 
-    Each text (or ``bytes``, written as is: a PNG) goes to a temporary file in its target
-    directory (created if needed), is flushed and fsynced, and only then are all renamed
-    into place.
+
+def write_json(fh: TextIO, data, indent: int = 0) -> None:
+    """Stream ``data`` as JSON into ``fh``: the text of :func:`to_json` except that every
+    array of numbers and booleans (a list of them, or a :class:`JsonNumbers`) is written
+    on one line, ``[1.5, 2.0, true]`` (the documented whitespace of plan.json); an empty
+    container is ``[]``/``{}`` as before. Ends with a newline at the top level."""
+    import json
+
+    pad = " " * (indent + 2)
+    if isinstance(data, JsonNumbers):
+        for piece in data.chunks():
+            fh.write(piece)
+    elif isinstance(data, dict) and data:
+        fh.write("{")
+        for i, (key, value) in enumerate(data.items()):
+            fh.write(("," if i else "") + "\n" + pad + json.dumps(str(key)) + ": ")
+            write_json(fh, value, indent + 2)
+        fh.write("\n" + " " * indent + "}")
+    elif isinstance(data, (list, tuple)) and data and not all(
+            _scalar(x) and not isinstance(x, str) for x in data):
+        fh.write("[")
+        for i, value in enumerate(data):
+            fh.write(("," if i else "") + "\n" + pad)
+            write_json(fh, value, indent + 2)
+        fh.write("\n" + " " * indent + "]")
+    else:
+        fh.write(json.dumps(data, allow_nan=False))
+    if indent == 0:
+        fh.write("\n")
+
+
+#: What :func:`write_atomically` writes into a file: text, bytes, or a function that
+#: writes the text into the open (temporary) file.
+FileContent = str | bytes | Callable[[TextIO], None]
+
+
+def write_atomically(files: dict[Path, FileContent]) -> None:
+    """Write every ``path → content`` or none of them.
+
+    Each text (or ``bytes``, written as is: a PNG; or a callable, given the open text
+    file to stream into) goes to a temporary file in its target directory (created if
+    needed), is flushed and fsynced, and only then are all renamed into place.
     """
     staged: list[tuple[str, Path]] = []
     # mkstemp creates 0600 files; give the outputs the mode a plain open() would (0666 & ~umask).
@@ -53,7 +162,10 @@ def write_atomically(files: dict[Path, str | bytes]) -> None:
                     os.fsync(raw.fileno())
             else:
                 with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                    fh.write(text)
+                    if callable(text):
+                        text(fh)
+                    else:
+                        fh.write(text)
                     fh.flush()
                     os.fsync(fh.fileno())
             os.chmod(tmp, 0o666 & ~umask)

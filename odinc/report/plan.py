@@ -11,7 +11,7 @@ from odinc.compiler.thrust_schedule import ThrustSchedule
 from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import ThrusterLayout
-from odinc.report.files import num
+from odinc.report.files import JsonNumbers, num
 
 
 def _vec(a) -> list[float]:
@@ -271,12 +271,14 @@ def thrusters_json(compiled: CompiledMission) -> dict:
                 "water_density_kg_m3": SEAWATER_DENSITY_KG_M3,
                 "provisional": True,
             },
+            # Arrays written compactly and in blocks by report.files.write_json (to_json
+            # makes them lists): a one-day leg has 864 000 samples.
             "samples": {
-                "t_s": _vec(th.t_s),
-                "knot": th.is_knot.tolist(),
-                "saturated": th.saturated.tolist(),
-                "thrust_n": [_vec(row) for row in th.thrust_n],
-                "voltage_v": [_vec(row) for row in th.voltage_v],
+                "t_s": JsonNumbers(th.t_s),
+                "knot": JsonNumbers(th.is_knot),
+                "saturated": JsonNumbers(th.saturated),
+                "thrust_n": [JsonNumbers(row) for row in th.thrust_n],
+                "voltage_v": [JsonNumbers(row) for row in th.voltage_v],
             },
         },
         "saturation": [

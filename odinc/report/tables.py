@@ -5,13 +5,68 @@ the text schedules of the paper's Tables 2–5.
 from __future__ import annotations
 
 import io
+from collections.abc import Callable, Sequence
+from typing import TextIO
 
 import numpy as np
 
-from odinc.report.files import num
+from odinc.report.files import BLOCK_VALUES, formatted, num
 
 #: The wrench columns of the CSV files, in the order of σ.
 WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
+
+
+def _csv_num(v: float) -> str:
+    return f"{num(v, 12):.6f}"
+
+
+def _csv_time(v: float) -> str:
+    return f"{v:.6f}"
+
+
+def write_csv(fh: TextIO, header: Sequence[str], rows: np.ndarray,
+              formats: Sequence[Callable[[float], str]] | None = None) -> None:
+    """Stream a CSV of named columns into ``fh``, in blocks of rows.
+
+    Each value is formatted by its column's function (default ``num(v, 12)`` with six
+    decimals), once per distinct value of a block (:func:`odinc.report.files.formatted`).
+
+    Parameters
+    ----------
+    header : sequence of str, length C
+    rows : (C, K)
+        Column-major: ``rows[c]`` is column c.
+    formats : sequence of C callables, optional
+    """
+    data = np.asarray(rows, dtype=float)
+    fmts = list(formats) if formats is not None else [_csv_num] * data.shape[0]
+    if len(fmts) != data.shape[0] or len(header) != data.shape[0]:
+        raise ValueError(f"CSV: {len(header)} names and {len(fmts)} formats for {data.shape[0]} columns")
+    fh.write(",".join(header) + "\n")
+    block = max(1, BLOCK_VALUES // max(1, data.shape[0]))
+    same = all(f is fmts[0] for f in fmts)
+    for start in range(0, data.shape[1], block):
+        part = data[:, start:start + block]
+        if same:
+            texts = formatted(part.T, fmts[0])
+        else:
+            texts = np.empty((part.shape[1], part.shape[0]), dtype=object)
+            for c, f in enumerate(fmts):
+                texts[:, c] = formatted(part[c], f)
+        fh.write("\n".join(map(",".join, texts.tolist())) + "\n")
+
+
+def _text(write: Callable[[TextIO], None]) -> str:
+    buf = io.StringIO()
+    write(buf)
+    return buf.getvalue()
+
+
+def schedule_rows(t_s: np.ndarray, wrench: np.ndarray) -> Callable[[TextIO], None]:
+    """The writer of ODIN's upload file (:func:`schedule_csv`) into an open file."""
+    return lambda fh: write_csv(fh, ["t_s", *WRENCH_COLUMNS],
+                                np.vstack([np.asarray(t_s, dtype=float)[None, :], wrench]),
+                                [_csv_time] + [_csv_num] * len(WRENCH_COLUMNS))
 
 
 def schedule_csv(t_s: np.ndarray, wrench: np.ndarray) -> str:
@@ -22,21 +77,12 @@ def schedule_csv(t_s: np.ndarray, wrench: np.ndarray) -> str:
     t_s : (K,)
     wrench : (6, K)
     """
-    buf = io.StringIO()
-    buf.write("t_s," + ",".join(WRENCH_COLUMNS) + "\n")
-    for k in range(t_s.size):
-        row = [f"{t_s[k]:.6f}"] + [f"{num(v, 12):.6f}" for v in wrench[:, k]]
-        buf.write(",".join(row) + "\n")
-    return buf.getvalue()
+    return _text(schedule_rows(t_s, wrench))
 
 
 def table_csv(header: list[str], rows: np.ndarray) -> str:
     """A CSV of named columns; ``rows`` is (n_columns, K)."""
-    buf = io.StringIO()
-    buf.write(",".join(header) + "\n")
-    for k in range(rows.shape[1]):
-        buf.write(",".join(f"{num(v, 12):.6f}" for v in rows[:, k]) + "\n")
-    return buf.getvalue()
+    return _text(lambda fh: write_csv(fh, header, rows))
 
 
 def thruster_columns(n: int, thrust: bool = True, voltage: bool = True) -> list[str]:
@@ -44,6 +90,15 @@ def thruster_columns(n: int, thrust: bool = True, voltage: bool = True) -> list[
     V), numbered in the layout's order (``F1`` and ``V1`` are both thruster 1, ``H1``)."""
     return ([f"F{i}_n" for i in range(1, n + 1)] if thrust else []) + (
         [f"V{i}_v" for i in range(1, n + 1)] if voltage else [])
+
+
+def thrusters_rows(t_s: np.ndarray, thrust_n: np.ndarray | None,
+                   voltage_v: np.ndarray | None) -> Callable[[TextIO], None]:
+    """The writer of :func:`thrusters_csv` into an open file (streamed in blocks)."""
+    blocks = [b for b in (thrust_n, voltage_v) if b is not None]
+    n = blocks[0].shape[0]
+    header = ["t_s"] + thruster_columns(n, thrust_n is not None, voltage_v is not None)
+    return lambda fh: write_csv(fh, header, np.vstack([np.asarray(t_s)[None, :], *blocks]))
 
 
 def thrusters_csv(t_s: np.ndarray, thrust_n: np.ndarray | None, voltage_v: np.ndarray | None) -> str:
@@ -55,10 +110,7 @@ def thrusters_csv(t_s: np.ndarray, thrust_n: np.ndarray | None, voltage_v: np.nd
     t_s : (S,)
     thrust_n, voltage_v : (n, S) or None
     """
-    blocks = [b for b in (thrust_n, voltage_v) if b is not None]
-    n = blocks[0].shape[0]
-    header = ["t_s"] + thruster_columns(n, thrust_n is not None, voltage_v is not None)
-    return table_csv(header, np.vstack([np.asarray(t_s)[None, :], *blocks]))
+    return _text(thrusters_rows(t_s, thrust_n, voltage_v))
 
 
 def _fmt(v: float, decimals: int) -> str:
