@@ -67,6 +67,8 @@ class SimulateOptions:
     spread : MonteCarloSpread, optional
         With ``runs`` only.
     workers : int
+    executor : str, optional
+        ``tcp://HOST:PORT`` of the Dask scheduler of ``--executor dask://HOST:PORT``.
     plot, csv_file, mc_csv : Path, optional
         The files to write.
     tolerance_m, tolerance_deg : float, optional
@@ -78,6 +80,7 @@ class SimulateOptions:
     seed: int | None
     spread: "MonteCarloSpread | None"
     workers: int
+    executor: str | None
     plot: Path | None
     csv_file: Path | None
     mc_csv: Path | None
@@ -117,10 +120,11 @@ def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
 
 
 def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_csv: Path | None,
-                         spreads: dict[str, float]) -> "MonteCarloSpread | None":
+                         spreads: dict[str, float], executor: str | None = None) -> "MonteCarloSpread | None":
     """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked."""
     if runs is None:
-        alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None}
+        alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None,
+                 "--executor": executor}
         for option, given in alone.items():
             if given is not None:
                 raise OptionError(option, "only with --monte-carlo N")
@@ -167,7 +171,7 @@ def simulate_options(
     tolerance_m: float | None, tolerance_deg: float | None, drag_scale: str,
     added_mass_scale: str, yaw_offset_deg: float, current_m_s: str | None, yaw_pd: str | None,
     monte_carlo: int | None, seed: int | None, spreads: dict[str, float], mc_csv: Path | None,
-    workers: int,
+    workers: int, executor: str | None = None,
 ) -> SimulateOptions:
     """The options of ``odinc simulate``, checked in the order they are reported.
 
@@ -189,10 +193,16 @@ def simulate_options(
                                 ("--tolerance-deg", tolerance_deg, " deg")):
         if value is not None:
             check_range(option, value, 0.0, MAX_TOLERANCE, unit)
-    spread = _monte_carlo_options(monte_carlo, seed, workers, mc_csv, spreads)
+    spread = _monte_carlo_options(monte_carlo, seed, workers, mc_csv, spreads, executor)
+    from odinc.sim.executors import parse_executor
+
+    try:
+        address = parse_executor(executor)
+    except ValueError as exc:
+        raise OptionError("--executor", str(exc)) from None
     _check_outputs(mission, {"--plot": plot, "--csv": csv_file, "--mc-csv": mc_csv})
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
-                           seed=seed, spread=spread, workers=workers, plot=plot,
+                           seed=seed, spread=spread, workers=workers, executor=address, plot=plot,
                            csv_file=csv_file, mc_csv=mc_csv, tolerance_m=tolerance_m,
                            tolerance_deg=tolerance_deg)
 
@@ -222,7 +232,7 @@ def _clear_progress(label: str) -> None:
 
 
 _MC_HELP = (
-    "Fly N randomly perturbed vehicles (one vectorised batch) and report the 5/50/95 % "
+    "Fly N randomly perturbed vehicles (in vectorised chunks of 256 runs) and report the 5/50/95 % "
     "percentiles of the final (and maximum) position and attitude errors. Per run, "
     "independently: each drag coefficient x lognormal (median --drag-scale, sd of the log "
     "--mc-drag-sd); each added mass and inertia x normal (mean --added-mass-scale, sd "
@@ -287,7 +297,11 @@ def simulate(
     mc_csv: Annotated[Path | None, typer.Option(
         "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
-        "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
+        "--workers", help="Local processes for the Monte Carlo's chunks of runs.")] = 1,
+    executor: Annotated[str | None, typer.Option(
+        "--executor", help="Where the Monte Carlo's chunks run: local (default) or "
+        "dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); same results.",
+        show_default=False)] = None,
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
@@ -302,7 +316,7 @@ def simulate(
             current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
             spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
                      "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
-            mc_csv=mc_csv, workers=workers,
+            mc_csv=mc_csv, workers=workers, executor=executor,
         )
     except OptionError as exc:
         typer.echo(f"odinc: {exc}", err=True)
@@ -364,11 +378,18 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     label = f"{name}: {opts.runs} runs"
     try:
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
-                               spread=opts.spread, workers=opts.workers,
+                               spread=opts.spread, workers=opts.workers, executor=opts.executor,
                                progress=_progress_bar(label))
     except WorkerError:
         typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
+        raise typer.Exit(2) from None
+    except ImportError as exc:  # --executor dask:// without the extra
+        typer.echo(f"odinc: {exc}", err=True)
+        raise typer.Exit(2) from None
+    except OSError as exc:  # the Dask scheduler cannot be reached (distributed raises OSError)
+        typer.echo(f"odinc: --executor: cannot reach the Dask scheduler at {opts.executor}: {exc}",
+                   err=True)
         raise typer.Exit(2) from None
     finally:
         _clear_progress(label)

@@ -40,7 +40,16 @@ MONTE_CARLO_TOLERANCE = 1e-6
 MAX_SCALE = 100.0
 MAX_CURRENT_M_S = 5.0
 MAX_GAIN = 1e5
-MAX_MONTE_CARLO_RUNS = 10_000  # the batch keeps every run's samples: (13, S, K) floats
+#: Most Monte-Carlo runs: the runs are flown in chunks and reduced on the fly, so memory
+#: grows only by the ~20 numbers each run keeps (its draws and errors).
+MAX_MONTE_CARLO_RUNS = 1_000_000
+#: Runs integrated together as one batch (one chunk, one job for a worker). Fixed: a batch
+#: shares its steps, so the chunks must not depend on the workers for the results to.
+MONTE_CARLO_CHUNK_RUNS = 256
+#: Runs (the first ones) whose samples the envelope plot's percentile bands are drawn from,
+#: and the most pose values kept for them (6 × samples × runs; 32 MB of floats).
+MONTE_CARLO_ENVELOPE_RUNS = 1000
+MONTE_CARLO_ENVELOPE_VALUES = 1 << 22
 
 
 @dataclass(frozen=True)

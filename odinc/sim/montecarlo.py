@@ -1,6 +1,6 @@
-"""Monte Carlo of a mission's flight: N randomly perturbed vehicles integrated as one batch
-(:func:`odinc.sim.kernel.simulate_batch`), their spreads and draws, and the percentiles the
-report gives.
+"""Monte Carlo of a mission's flight: N randomly perturbed vehicles integrated in chunks of
+runs (:func:`odinc.sim.kernel.simulate_batch`), each reduced as it arrives; their spreads and
+draws, and the percentiles the report gives.
 """
 
 from __future__ import annotations
@@ -19,6 +19,9 @@ from odinc.model.dynamics import VehicleModel
 from odinc.sim.controls import YawPD
 from odinc.sim.defaults import (
     MAX_MONTE_CARLO_RUNS,
+    MONTE_CARLO_CHUNK_RUNS as CHUNK_RUNS,
+    MONTE_CARLO_ENVELOPE_RUNS as ENVELOPE_RUNS,
+    MONTE_CARLO_ENVELOPE_VALUES as ENVELOPE_VALUES,
     MONTE_CARLO_SAMPLE_RATE_HZ,
     MONTE_CARLO_TOLERANCE,
     SPREADS,
@@ -97,13 +100,18 @@ class MonteCarloFlight:
         Sample times of the batch (:data:`MONTE_CARLO_SAMPLE_RATE_HZ`, knots, leg ends).
     planned : (6, S)
         The plan at those times.
-    simulated : (6, S, K)
-        Every run's pose at the samples.
+    simulated : (6, S, R)
+        The pose at the samples of the first R = :func:`envelope_runs` runs (all of them
+        up to :data:`ENVELOPE_RUNS`): the sample the envelope's percentile bands are drawn
+        from (the runs are independent draws, so the first R are a random sample of them;
+        the bands' rank error is about √(p (1 − p) / R), 0.7 percentage points at the 5th
+        and 95th for R = 1000, none when R = N).
     final_position_error_m, final_attitude_error_rad : (K,)
         At the end of the flight; the attitude error is the max-abs over φ, θ, ψ.
     max_position_error_m, max_attitude_error_rad : (K,)
         Largest over the samples.
     stats : IntegrationStats
+        Summed over the chunks.
     """
 
     nominal: Flight
@@ -175,20 +183,105 @@ def batched_model(model: VehicleModel, runs: int, **fields) -> VehicleModel:
     return dataclasses.replace(model, **values)
 
 
+#: Normal deviates each run draws, in this order: 6 drag, 6 added mass, 1 yaw, 2 current.
+DRAWS_PER_RUN = 15
+
+
+def run_rng(seed: int, run: int) -> np.random.Generator:
+    """The generator of run ``run``: numpy's default one on ``SeedSequence(seed,
+    spawn_key=(run,))`` (the run-th child of the seed), so a run's draw depends only on the
+    seed and its index, not on the number of runs, the chunks or where it ran."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(run),)))
+
+
 def draw_perturbations(perturbation: Perturbation, spread: MonteCarloSpread, runs: int,
-                       seed: int) -> Draws:
-    """The random inputs of a Monte Carlo (see :class:`MonteCarloSpread`), reproducible for a
-    seed: ``drag_factor`` (6, K), ``added_mass_factor`` (6, K), ``yaw_offset_rad`` (K,),
-    ``current_earth_m_s`` (3, K)."""
-    rng = np.random.default_rng(seed)
-    drag = perturbation.drag_scale[:, None] * np.exp(rng.normal(0.0, spread.drag_log_sd, (6, runs)))
-    added = np.maximum(0.0, perturbation.added_mass_scale[:, None]
-                       + rng.normal(0.0, spread.added_mass_sd, (6, runs)))
-    yaw = rng.normal(perturbation.yaw_offset_rad, spread.yaw_sd_rad, runs)
+                       seed: int, first: int = 0) -> Draws:
+    """The random inputs of runs ``first`` … ``first + runs − 1`` (see
+    :class:`MonteCarloSpread`; each run's from :func:`run_rng`): ``drag_factor`` (6, K),
+    ``added_mass_factor`` (6, K), ``yaw_offset_rad`` (K,), ``current_earth_m_s`` (3, K)."""
+    z = np.empty((DRAWS_PER_RUN, runs))
+    for k in range(runs):
+        z[:, k] = run_rng(seed, first + k).standard_normal(DRAWS_PER_RUN)
+    drag = perturbation.drag_scale[:, None] * np.exp(spread.drag_log_sd * z[0:6])
+    added = np.maximum(0.0, perturbation.added_mass_scale[:, None] + spread.added_mass_sd * z[6:12])
+    yaw = perturbation.yaw_offset_rad + spread.yaw_sd_rad * z[12]
     current = np.repeat(perturbation.current_earth_m_s[:, None], runs, axis=1)
-    current[:2] += rng.normal(0.0, spread.current_sd_m_s, (2, runs))
+    current[:2] += spread.current_sd_m_s * z[13:15]
     return {"drag_factor": drag, "added_mass_factor": added,
             "yaw_offset_rad": wrap_angle(yaw), "current_earth_m_s": current}
+
+
+@dataclass(frozen=True, eq=False)
+class _Chunk:
+    """One chunk of runs and everything needed to fly it (what goes to a worker)."""
+
+    model: VehicleModel
+    control: Any
+    duration_s: float
+    position_m: np.ndarray
+    attitude_rad: np.ndarray
+    t_s: np.ndarray
+    planned: np.ndarray
+    perturbation: Perturbation
+    spread: MonteCarloSpread
+    seed: int
+    first: int
+    runs: int
+    keep: int  # runs of this chunk whose samples are kept for the envelope
+    rtol: float
+    atol: float
+
+
+@dataclass(frozen=True, eq=False)
+class _ChunkResult:
+    draws: Draws
+    final_position_error_m: np.ndarray
+    final_attitude_error_rad: np.ndarray
+    max_position_error_m: np.ndarray
+    max_attitude_error_rad: np.ndarray
+    kept: np.ndarray  # (6, S, keep)
+    stats: IntegrationStats
+
+
+def _fly_chunk(job: _Chunk) -> _ChunkResult:
+    """Draw and fly one chunk's runs as one batch, reduced to per-run errors (and the
+    samples of its first ``keep`` runs)."""
+    runs, p = job.runs, job.perturbation
+    draws = draw_perturbations(p, job.spread, runs, job.seed, job.first)
+    base = job.model
+    models = batched_model(
+        base, runs,
+        drag=base.drag[:, None] * draws["drag_factor"],
+        added_mass_kg=base.added_mass_kg[:, None] * draws["added_mass_factor"][:3],
+        added_inertia_kg_m2=base.added_inertia_kg_m2[:, None] * draws["added_mass_factor"][3:],
+    )
+    attitudes = np.repeat(job.attitude_rad[:, None], runs, axis=1)
+    attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
+    yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
+    batch = simulate_batch(models, job.control, job.duration_s, job.position_m, attitudes, job.t_s,
+                           current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,
+                           rtol=job.rtol, atol=job.atol)
+    planned = job.planned
+    simulated = np.concatenate([batch.position_m, batch.attitude_rad])  # (6, S, K)
+    pos_err = np.linalg.norm(simulated[:3] - planned[:3, :, None], axis=0)
+    att_err = np.max(np.abs(wrap_angle(simulated[3:] - planned[3:, :, None])), axis=0)
+    final_planned = planned[:, -1:]
+    final = np.concatenate([batch.final_position_m, batch.final_attitude_rad])
+    return _ChunkResult(
+        draws=draws,
+        final_position_error_m=np.linalg.norm(final[:3] - final_planned[:3], axis=0),
+        final_attitude_error_rad=np.max(np.abs(wrap_angle(final[3:] - final_planned[3:])), axis=0),
+        max_position_error_m=np.max(pos_err, axis=0),
+        max_attitude_error_rad=np.max(att_err, axis=0),
+        kept=np.array(simulated[:, :, :job.keep]),
+        stats=batch.stats,
+    )
+
+
+def envelope_runs(runs: int, samples: int) -> int:
+    """How many runs (the first ones) the envelope is drawn from: all up to
+    :data:`ENVELOPE_RUNS`, and no more than :data:`ENVELOPE_VALUES` pose values."""
+    return max(1, min(runs, ENVELOPE_RUNS, ENVELOPE_VALUES // max(1, 6 * samples)))
 
 
 def fly_monte_carlo(
@@ -203,17 +296,26 @@ def fly_monte_carlo(
     rtol: float = MONTE_CARLO_TOLERANCE,
     atol: float = MONTE_CARLO_TOLERANCE,
     workers: int = 1,
+    executor: str | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> MonteCarloFlight:
-    """N flights with randomly perturbed vehicles (:func:`draw_perturbations`), integrated
-    together (:func:`odinc.sim.kernel.simulate_batch`), plus the nominal flight.
+    """N flights with randomly perturbed vehicles (:func:`draw_perturbations`), flown in
+    chunks of :data:`CHUNK_RUNS` runs, plus the nominal flight.
+
+    Chunk j holds runs j·C … (j + 1)·C − 1 and is integrated as one batch
+    (:func:`odinc.sim.kernel.simulate_batch`, its own steps) and reduced at once to each
+    run's final and largest errors (exact) and, for its runs among the first
+    :func:`envelope_runs`, their samples. So memory does not grow with N beyond a few
+    numbers per run, and the result is the same, bit for bit, for any ``workers`` or
+    ``executor``: each run's draw depends only on (``seed``, its index) and each chunk's
+    runs only on N.
 
     Parameters
     ----------
     runs : int
-        N, 1 to 10 000.
+        N, 1 to :data:`MAX_MONTE_CARLO_RUNS`.
     seed : int
-        Seed of numpy's default Generator; the same seed gives the same draws.
+        The seed of every run's generator (:func:`run_rng`).
     spread : MonteCarloSpread, optional
         The documented defaults when None.
     rate_hz : float
@@ -223,50 +325,65 @@ def fly_monte_carlo(
         The batch's tolerances (:data:`MONTE_CARLO_TOLERANCE`); the nominal flight uses
         the single-run default.
     workers : int
-        Processes for the batch (see :func:`odinc.sim.kernel.simulate_batch`); the result
-        depends on it at the integrator's accuracy (each process takes its own steps).
+        Local processes the chunks are spread over (1: in this process).
+    executor : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`odinc.sim.executors.parse_executor`
+        of ``dask://HOST:PORT``): the chunks go to its workers instead.
     progress : callable, optional
-        Called with the fraction done, in [0, 1], as the batch advances.
+        Called with the fraction done, in [0, 1], after each chunk.
 
     Returns
     -------
     MonteCarloFlight
     """
+    from odinc.sim.executors import run_jobs
+
     p = Perturbation() if perturbation is None else perturbation
     s = MonteCarloSpread() if spread is None else spread
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
         raise ValueError(f"runs: expected a whole number in [1, {MAX_MONTE_CARLO_RUNS}], got {runs!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers: expected a whole number of processes ≥ 1, got {workers!r}")
+    runs = int(runs)
     nominal = fly(compiled, control_kind, p)
-    draws = draw_perturbations(p, s, int(runs), int(seed))
     control, duration = mission_controls(compiled, control_kind)
-    base = compiled.model
-    models = batched_model(
-        base,
-        int(runs),
-        drag=base.drag[:, None] * draws["drag_factor"],
-        added_mass_kg=base.added_mass_kg[:, None] * draws["added_mass_factor"][:3],
-        added_inertia_kg_m2=base.added_inertia_kg_m2[:, None] * draws["added_mass_factor"][3:],
-    )
     position, attitude = start_pose(compiled, Perturbation())
-    attitudes = np.repeat(attitude[:, None], runs, axis=1)
-    attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
-    yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
     t = sample_times(compiled, duration, rate_hz)
+    planned = planned_pose(compiled, t)
+    keep = envelope_runs(runs, t.size)
+    jobs = [_Chunk(model=compiled.model, control=control, duration_s=duration,
+                   position_m=position, attitude_rad=attitude, t_s=t, planned=planned,
+                   perturbation=p, spread=s, seed=int(seed), first=first,
+                   runs=min(CHUNK_RUNS, runs - first), keep=max(0, min(CHUNK_RUNS, runs - first, keep - first)),
+                   rtol=rtol, atol=atol)
+            for first in range(0, runs, CHUNK_RUNS)]
+    per_run = {name: np.empty(runs) for name in
+               ("final_position_error_m", "final_attitude_error_rad", "max_position_error_m",
+                "max_attitude_error_rad")}
+    draws: dict[str, np.ndarray] = {"drag_factor": np.empty((6, runs)),
+                                    "added_mass_factor": np.empty((6, runs)),
+                                    "yaw_offset_rad": np.empty(runs),
+                                    "current_earth_m_s": np.empty((3, runs))}
+    kept = np.empty((6, t.size, keep))
+    steps = rejected = evaluations = 0
     try:
-        batch = simulate_batch(models, control, duration, position, attitudes, t,
-                               current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,
-                               rtol=rtol, atol=atol, workers=workers, progress=progress)
+        for job, part in zip(jobs, run_jobs(_fly_chunk, jobs, workers=int(workers), dask_address=executor)):
+            cols = slice(job.first, job.first + job.runs)
+            for name, values in per_run.items():
+                values[cols] = getattr(part, name)
+            for name, values in draws.items():
+                values[..., cols] = part.draws[name]  # type: ignore[literal-required]
+            kept[:, :, job.first:job.first + job.keep] = part.kept
+            steps += part.stats.steps
+            rejected += part.stats.rejected_steps
+            evaluations += part.stats.rhs_evaluations
+            if progress is not None:
+                progress((job.first + job.runs) / runs)
     except RuntimeError as exc:
         raise integration_failed(exc, control_kind) from None
-    planned = planned_pose(compiled, t)
-    simulated = np.concatenate([batch.position_m, batch.attitude_rad])  # (6, S, K)
-    pos_err = np.linalg.norm(simulated[:3] - planned[:3, :, None], axis=0)
-    att_err = np.max(np.abs(wrap_angle(simulated[3:] - planned[3:, :, None])), axis=0)
-    final_planned = planned[:, -1:]
-    final = np.concatenate([batch.final_position_m, batch.final_attitude_rad])
     return MonteCarloFlight(
         nominal=nominal,
-        runs=int(runs),
+        runs=runs,
         seed=int(seed),
         spread=s,
         drag_factor=readonly(draws["drag_factor"]),
@@ -275,10 +392,10 @@ def fly_monte_carlo(
         current_earth_m_s=readonly(draws["current_earth_m_s"]),
         t_s=readonly(t),
         planned=readonly(planned),
-        simulated=readonly(simulated),
-        final_position_error_m=readonly(np.linalg.norm(final[:3] - final_planned[:3], axis=0)),
-        final_attitude_error_rad=readonly(np.max(np.abs(wrap_angle(final[3:] - final_planned[3:])), axis=0)),
-        max_position_error_m=readonly(np.max(pos_err, axis=0)),
-        max_attitude_error_rad=readonly(np.max(att_err, axis=0)),
-        stats=batch.stats,
+        simulated=readonly(kept),
+        final_position_error_m=readonly(per_run["final_position_error_m"]),
+        final_attitude_error_rad=readonly(per_run["final_attitude_error_rad"]),
+        max_position_error_m=readonly(per_run["max_position_error_m"]),
+        max_attitude_error_rad=readonly(per_run["max_attitude_error_rad"]),
+        stats=IntegrationStats(steps=steps, rejected_steps=rejected, rhs_evaluations=evaluations),
     )

@@ -189,7 +189,7 @@ class ParallelLeg(_Leg):
 
 class SequenceLeg(_Leg):
     kind: Literal["sequence"]
-    legs: list["Leg"] = Field(min_length=1, max_length=1000)
+    legs: list["Leg"] = Field(min_length=1)  # no cap: the duration and sample limits bound a mission
 
 
 # --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------

@@ -394,7 +394,7 @@ class Mission(StrictModel):
     restoring: Literal["compensate", "ignore"] = "compensate"
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
-    legs: list[Leg] = Field(min_length=1, max_length=1000)
+    legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)
     bulb: BulbSpec | None = None
     camera: CameraSpec | None = None
 
