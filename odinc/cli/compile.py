@@ -32,7 +32,7 @@ def compile_mission(
     method: MethodOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
-    from odinc.report.files import FileContent, to_json, write_atomically, write_json
+    from odinc.report.files import FileContent, json_writer, to_json, write_atomically
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
 
@@ -70,8 +70,7 @@ def compile_mission(
         # of a long mission is ever held in memory.
         files[out_dir / f"{loaded.name}.upload.csv"] = schedule_rows(sched.t_s, sched.wrench)
         files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_rows(compiled)
-        plan = plan_json(compiled, loaded.name, loaded.sha256)
-        files[out_dir / f"{loaded.name}.plan.json"] = lambda fh, plan=plan: write_json(fh, plan)
+        files[out_dir / f"{loaded.name}.plan.json"] = json_writer(plan_json(compiled, loaded.name, loaded.sha256))
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),

@@ -12,7 +12,7 @@ import contextlib
 import math
 import os
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
@@ -134,12 +134,17 @@ def write_json(fh: TextIO, data, indent: int = 0) -> None:
         fh.write("\n")
 
 
+def json_writer(data) -> Callable[[TextIO], None]:
+    """The writer of ``data`` by :func:`write_json`, for :func:`write_atomically`."""
+    return lambda fh: write_json(fh, data)
+
+
 #: What :func:`write_atomically` writes into a file: text, bytes, or a function that
 #: writes the text into the open (temporary) file.
 FileContent = str | bytes | Callable[[TextIO], None]
 
 
-def write_atomically(files: dict[Path, FileContent]) -> None:
+def write_atomically(files: Mapping[Path, FileContent]) -> None:
     """Write every ``path → content`` or none of them.
 
     Each text (or ``bytes``, written as is: a PNG; or a callable, given the open text

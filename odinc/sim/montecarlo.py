@@ -372,7 +372,7 @@ def fly_monte_carlo(
             for name, values in per_run.items():
                 values[cols] = getattr(part, name)
             for name, values in draws.items():
-                values[..., cols] = part.draws[name]  # type: ignore[literal-required]
+                values[..., cols] = part.draws[name]
             kept[:, :, job.first:job.first + job.keep] = part.kept
             steps += part.stats.steps
             rejected += part.stats.rejected_steps

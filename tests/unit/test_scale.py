@@ -1,0 +1,162 @@
+"""Issue #12: streaming writers, no cap on leg lists, Monte Carlo in chunks (small versions;
+the figures at scale are printed by benchmarks/bench_scale.py)."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import odinc.report.files as files
+import odinc.report.tables as tables
+from odinc.api import compile_mission, load_mission, parse_mission_text
+from odinc.report.files import JsonNumbers, formatted, num, to_json, write_atomically, write_json
+from odinc.report.plan import plan_json
+from odinc.sim.flight import Perturbation
+from odinc.sim.montecarlo import MonteCarloSpread, draw_perturbations, fly_monte_carlo
+
+ROOT = Path(__file__).resolve().parents[2]
+EX1 = ROOT / "missions" / "paper" / "example1-surge.yaml"
+
+#: Values where text formats go wrong: signed zeros, ties, tiny, large, 9-digit rounding.
+AWKWARD = np.array([0.0, -0.0, 1e-300, -1e-7, 2.5e-5, 0.1 + 0.2, 1 / 3, -2 / 3, 123456.789012345,
+                    9.99999999951, 1e9 + 0.5, 1e17, -0.0000005, 5e-7, 2.0, -40.0, 0.5, 1.0000000005])
+
+
+def _old_csv(header, rows):
+    """The CSV as odinc wrote it before issue #12: value by value (the oracle)."""
+    lines = [",".join(header)]
+    for k in range(rows.shape[1]):
+        lines.append(",".join(f"{num(v, 12):.6f}" for v in rows[:, k]))
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("block", [1, 7, 1 << 18])
+def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monkeypatch, block):
+    monkeypatch.setattr(tables, "BLOCK_VALUES", block)
+    rng = np.random.default_rng(3)
+    rows = np.vstack([np.arange(40) / 10.0, rng.choice(AWKWARD, (3, 40)), rng.normal(0, 30, (2, 40))])
+    header = ["t_s", "a", "b", "c", "d", "e"]
+    assert tables.table_csv(header, rows) == _old_csv(header, rows)
+    old_upload = "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m\n" + "".join(
+        ",".join([f"{rows[0, k]:.6f}"] + [f"{num(v, 12):.6f}" for v in rows[:6, k]]) + "\n"
+        for k in range(rows.shape[1]))
+    assert tables.schedule_csv(rows[0], rows[:6]) == old_upload
+
+
+def test_formatted_calls_the_format_once_per_distinct_bit_pattern():
+    calls = []
+
+    def fmt(v):
+        calls.append(v)
+        return f"{v:.6f}"
+
+    out = formatted(np.array([[-0.0, 0.0, 1.5], [1.5, -0.0, 2.0]]), fmt)
+    assert out.tolist() == [["-0.000000", "0.000000", "1.500000"], ["1.500000", "-0.000000", "2.000000"]]
+    assert len(calls) == 4
+
+
+@pytest.mark.parametrize("block", [1, 5, 1 << 18])
+def test_json_numbers_stream_as_json_dumps_of_the_rounded_values(monkeypatch, block):
+    monkeypatch.setattr(files, "BLOCK_VALUES", block)
+    values = np.concatenate([AWKWARD, -AWKWARD])
+    text = "".join(JsonNumbers(values).chunks())
+    assert text == json.dumps([num(v) for v in values])
+    flags = np.array([True, False, False, True, True])
+    assert "".join(JsonNumbers(flags).chunks()) == json.dumps(flags.tolist())
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        "".join(JsonNumbers(np.array([1.0, math.inf])).chunks())
+
+
+def test_plan_json_is_the_old_data_and_differs_only_in_the_documented_whitespace(tmp_path):
+    """json.loads of the streamed file is exactly the old plan.json's data (to_json, indent
+    2); the text is that of write_json: every array of numbers or booleans on one line."""
+    loaded = load_mission(EX1)
+    compiled = compile_mission(loaded.mission)
+    data = plan_json(compiled, "example1-surge", loaded.sha256)
+    buf = io.StringIO()
+    write_json(buf, data)
+    old_text = to_json(data)  # the old writer, arrays expanded to lists
+    assert json.loads(buf.getvalue()) == json.loads(old_text)
+    # The same rule written from plain lists gives the same bytes: only whitespace differs.
+    again = io.StringIO()
+    write_json(again, json.loads(old_text))
+    assert again.getvalue() == buf.getvalue()
+    assert "".join(buf.getvalue().split()) == "".join(old_text.split())
+    samples = data["thrusters"]["samples"]
+    assert f'"t_s": {json.dumps([num(t) for t in compiled.thrusts.t_s])}' in buf.getvalue()
+    assert isinstance(samples["t_s"], JsonNumbers)
+    # The atomic writer streams a callable into the file it renames into place.
+    path = tmp_path / "p.json"
+    write_atomically({path: lambda fh: write_json(fh, data)})
+    assert path.read_text() == buf.getvalue()
+
+
+def test_a_mission_of_more_than_1000_legs_is_valid():
+    legs = "".join("  - {kind: hold, duration_s: 0.5}\n" for _ in range(1500))
+    loaded = parse_mission_text(("odinc: 1\nname: many\nvehicle: odin\nlegs:\n" + legs).encode(), "many.yaml", "many")
+    assert len(loaded.mission.legs) == 1500
+
+
+def test_a_run_draws_the_same_whatever_the_number_of_runs_or_the_first_run():
+    p, s = Perturbation(), MonteCarloSpread()
+    all_ = draw_perturbations(p, s, 10, seed=4)
+    part = draw_perturbations(p, s, 4, seed=4, first=3)
+    for name, values in all_.items():
+        assert np.array_equal(values[..., 3:7], part[name]), name  # type: ignore[literal-required]
+    other = draw_perturbations(p, s, 10, seed=5)
+    assert not np.array_equal(all_["drag_factor"], other["drag_factor"])
+
+
+@pytest.fixture(scope="module")
+def example1():
+    return compile_mission(load_mission(EX1).mission)
+
+
+def _same(a, b):
+    for name in ("final_position_error_m", "final_attitude_error_rad", "max_position_error_m",
+                 "max_attitude_error_rad", "drag_factor", "yaw_offset_rad", "simulated"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_monte_carlo_chunks_are_bit_identical_in_worker_processes(monkeypatch, example1):
+    import odinc.sim.montecarlo as mc
+
+    monkeypatch.setattr(mc, "CHUNK_RUNS", 3)  # 7 runs: chunks of 3, 3 and 1
+    monkeypatch.setattr(mc, "ENVELOPE_RUNS", 4)  # the envelope's runs span two chunks
+    one = fly_monte_carlo(example1, runs=7, seed=9)
+    two = fly_monte_carlo(example1, runs=7, seed=9, workers=2)
+    _same(one, two)
+    assert one.simulated.shape == (6, one.t_s.size, 4)
+    assert one.final_position_error_m.shape == (7,)
+    # The envelope's runs are the first ones: their final samples are the runs' final poses
+    # (the last sample is the end of the flight), so their final errors agree.
+    final = np.linalg.norm(one.simulated[:3, -1, :] - one.planned[:3, -1:], axis=0)
+    assert np.allclose(final, one.final_position_error_m[:4], rtol=0, atol=1e-12)
+
+
+def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeypatch, example1):
+    distributed = pytest.importorskip("distributed")
+    import odinc.sim.montecarlo as mc
+
+    monkeypatch.setattr(mc, "CHUNK_RUNS", 2)
+    local = fly_monte_carlo(example1, runs=5, seed=21)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None, protocol="tcp://", host="127.0.0.1") as cluster:
+        address = cluster.scheduler_address
+        remote = fly_monte_carlo(example1, runs=5, seed=21, executor=address)
+    _same(local, remote)
+
+
+def test_executor_addresses():
+    from odinc.sim.executors import parse_executor
+
+    assert parse_executor(None) is None and parse_executor("local") is None
+    assert parse_executor("dask://10.0.0.2:8786") == "tcp://10.0.0.2:8786"
+    for bad in ("dask://host", "tcp://h:1", "dask://:8786", "dask://h:99999"):
+        with pytest.raises(ValueError, match="dask://HOST:PORT"):
+            parse_executor(bad)
