@@ -50,6 +50,44 @@ def leg_control_and_hold(model: VehicleModel, leg: PlannedLeg, t_s: np.ndarray):
     return sigma, hold, rot
 
 
+def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`leg_control_and_hold` of many legs, each at its own times, with one
+    evaluation of the dynamics (Eq. 15 and the hold wrench) for all of them.
+
+    The planned states are per leg; the dynamics are elementwise in the samples, so each
+    leg's values are those of :func:`leg_control_and_hold`, bit for bit, while the cost
+    per call is paid once for the batch instead of once per leg.
+
+    Parameters
+    ----------
+    legs : sequence of PlannedLeg, length L
+    times : sequence of L arrays (N_l,)
+
+    Returns
+    -------
+    list of L (sigma (6, N_l), sigma_hold (6, N_l), rotation (3, 3, N_l))
+    """
+    if not legs:
+        return []
+    states = [leg.state(np.atleast_1d(np.asarray(t, dtype=float))) for leg, t in zip(legs, times)]
+    rot = np.concatenate([st[0] for st in states], axis=2)
+    hold = hold_wrench(model, rot)
+    sigma = inverse_dynamics(model, rot, np.concatenate([st[2] for st in states], axis=1),
+                             np.concatenate([st[3] for st in states], axis=1))
+    out = []
+    start = 0
+    for leg, st in zip(legs, states):
+        n = st[0].shape[2]
+        cols = slice(start, start + n)
+        start += n
+        if leg.settle_rotation is not None:
+            leg_sigma = np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), n, axis=1)
+        else:
+            leg_sigma = sigma[:, cols]
+        out.append((leg_sigma, hold[:, cols], st[0]))
+    return out
+
+
 def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndarray:
     """The concatenated continuous control u(t) of the whole plan (Eq. 15), (6, N).
 

@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from odinc._numeric import merged_times, sorted_unique
-from odinc.compiler.controls import leg_control_and_hold
+from odinc.compiler.controls import legs_control_and_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
@@ -31,6 +31,9 @@ from odinc.model.dynamics import VehicleModel
 QUADRATURE_NODES = 48
 #: Samples per flow to bracket the drive's sign changes before refining them.
 ROOT_SCAN_SAMPLES = 1024
+#: Scan points of the legs whose drive roots and interval means are computed together
+#: (about 64 legs of one track; bounds the batch's arrays to a few MB each).
+LEG_BATCH_POINTS = 1 << 16
 #: Sign changes closer than this fraction of T to a flow end are rounding, not switches.
 END_GUARD = 1e-6
 #: Absolute precision of a breakpoint (spec: 1e-9 s).
@@ -117,18 +120,27 @@ class Schedule:
 
 def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.ndarray) -> np.ndarray:
     """Drive of flow ``flow_index[n]`` at time ``t[n]``: (σ − σ_hold) · V̂, (N,); 0 where
-    the index is −1 (no flow of that drive is active then).
+    the index is −1 (no flow of that drive is active then)."""
+    return _legs_drives(model, [leg], [t], [flow_index])[0]
 
-    One evaluation of the leg's state serves every flow (they share σ and the pose).
+
+def _legs_drives(model: VehicleModel, legs, times, flow_indices) -> list[np.ndarray]:
+    """:func:`_drives` of many legs, each at its times, with one evaluation of the
+    dynamics for all (:func:`odinc.compiler.controls.legs_control_and_hold`).
+
+    One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
-    sigma, hold, rot = leg_control_and_hold(model, leg, t)
-    push = sigma - hold
-    out = np.zeros(t.size)
-    for k in sorted_unique(flow_index):
-        if k < 0:
-            continue
-        sel = flow_index == k
-        out[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
+    out = []
+    for leg, t, flow_index, (sigma, hold, rot) in zip(
+            legs, times, flow_indices, legs_control_and_hold(model, legs, times)):
+        push = sigma - hold
+        d = np.zeros(t.size)
+        for k in sorted_unique(flow_index):
+            if k < 0:
+                continue
+            sel = flow_index == k
+            d[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
+        out.append(d)
     return out
 
 
@@ -154,6 +166,10 @@ def _active_flow(leg: PlannedLeg, members: np.ndarray, t: np.ndarray) -> np.ndar
 def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
     """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
 
+    ``fun(x, which)`` is the function at the points ``x`` of the brackets ``which`` (a
+    mask of the brackets): only the open ones are evaluated, and each bracket's iterates
+    do not depend on the others, so brackets of many legs may be refined together.
+
     The Illinois variant of regula falsi (superlinear, never leaves its bracket); a
     bisection step replaces any step that would not shrink the bracket, so the worst
     case is bisection. A bracket is done when it is narrower than :data:`ROOT_TOL_S`,
@@ -167,10 +183,12 @@ def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
         done |= (hi - lo) <= ROOT_TOL_S
         if np.all(done):
             break
-        c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        with np.errstate(divide="ignore", invalid="ignore"):  # closed brackets: unused
+            c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
-        f_c = fun(c)
         active = ~done
+        f_c = np.zeros(lo.size)
+        f_c[active] = fun(c[active], active)  # the open brackets only (each on its own)
         moved = np.abs(c - root)
         root = np.where(active, c, root)
         done |= active & ((f_c == 0.0) | (moved <= ROOT_TOL_S))
@@ -208,49 +226,86 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     -------
     list of (R_k,) arrays, one per track
     """
-    tracks = _tracks(leg)
-    grids, whichs = [], []
-    for members in tracks:
-        bounds = [leg.flows[k].t0_s for k in members] + [leg.flows[k].t1_s for k in members]
-        t = sorted_unique(np.concatenate([np.linspace(leg.t0_s, leg.t1_s, ROOT_SCAN_SAMPLES + 1),
-                                          np.clip(bounds, leg.t0_s, leg.t1_s)]))
-        grids.append(t)
-        whichs.append(_active_flow(leg, members, t))
-    d = _drives(model, leg, np.concatenate(grids), np.concatenate(whichs))
-    lo, hi, f_lo, f_hi, owner = [], [], [], [], []
-    start = 0
-    for i, tk in enumerate(grids):
-        dk = d[start:start + tk.size]
-        start += tk.size
-        scale = max(float(np.max(np.abs(dk))), 1e-300)
-        idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
-        if idx.size < 2:
-            continue
-        signs = np.sign(dk[idx])
-        change = np.flatnonzero(signs[1:] != signs[:-1])
-        lo.append(tk[idx[change]])
-        hi.append(tk[idx[change + 1]])
-        f_lo.append(dk[idx[change]])
-        f_hi.append(dk[idx[change + 1]])
-        owner.append(np.full(change.size, i))
-    out = [np.empty(0) for _ in tracks]
+    return legs_drive_roots(model, [leg])[0]
+
+
+def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
+    """:func:`drive_roots` of many legs together: every leg's scan in one evaluation of
+    the dynamics, then the brackets of all legs refined together (one evaluation per
+    iteration), so the cost per call is paid per batch of legs, not per leg. Each leg's
+    roots are those :func:`drive_roots` gives it alone, bit for bit."""
+    legs = list(legs)
+    tracks = [_tracks(leg) for leg in legs]
+    grids: list[list[np.ndarray]] = []
+    scan_t, scan_k = [], []
+    for leg, leg_tracks in zip(legs, tracks):
+        g, w = [], []
+        for members in leg_tracks:
+            bounds = [leg.flows[k].t0_s for k in members] + [leg.flows[k].t1_s for k in members]
+            t = sorted_unique(np.concatenate([np.linspace(leg.t0_s, leg.t1_s, ROOT_SCAN_SAMPLES + 1),
+                                              np.clip(bounds, leg.t0_s, leg.t1_s)]))
+            g.append(t)
+            w.append(_active_flow(leg, members, t))
+        grids.append(g)
+        scan_t.append(np.concatenate(g))
+        scan_k.append(np.concatenate(w))
+    scans = _legs_drives(model, legs, scan_t, scan_k)
+    lo, hi, f_lo, f_hi, owner, owner_leg = [], [], [], [], [], []
+    for j, (g, d) in enumerate(zip(grids, scans)):
+        start = 0
+        for i, tk in enumerate(g):
+            dk = d[start:start + tk.size]
+            start += tk.size
+            scale = max(float(np.max(np.abs(dk))), 1e-300)
+            idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
+            if idx.size < 2:
+                continue
+            signs = np.sign(dk[idx])
+            change = np.flatnonzero(signs[1:] != signs[:-1])
+            lo.append(tk[idx[change]])
+            hi.append(tk[idx[change + 1]])
+            f_lo.append(dk[idx[change]])
+            f_hi.append(dk[idx[change + 1]])
+            owner.append(np.full(change.size, i))
+            owner_leg.append(np.full(change.size, j))
+    out = [[np.empty(0) for _ in leg_tracks] for leg_tracks in tracks]
     if not lo or sum(a.size for a in lo) == 0:
         return out
-    owner_all = np.concatenate(owner)
+    owner_all, leg_all = np.concatenate(owner), np.concatenate(owner_leg)
 
-    def drive_at(x):
-        which = np.empty(x.size, dtype=int)
-        for i, members in enumerate(tracks):
-            sel = owner_all == i
-            which[sel] = _active_flow(leg, members, x[sel])
-        return _drives(model, leg, x, which)
+    def drive_at(x, which):
+        track, leg_of = owner_all[which], leg_all[which]
+        chosen = sorted_unique(leg_of)
+        xs, ks = [], []
+        for j in chosen:
+            on = leg_of == j
+            xj, kj = x[on], np.empty(int(np.count_nonzero(on)), dtype=int)
+            for i, members in enumerate(tracks[j]):
+                sel = track[on] == i
+                kj[sel] = _active_flow(legs[j], members, xj[sel])
+            xs.append(xj)
+            ks.append(kj)
+        values = np.empty(x.size)
+        for j, dj in zip(chosen, _legs_drives(model, [legs[j] for j in chosen], xs, ks)):
+            values[leg_of == j] = dj
+        return values
 
     lo_all, hi_all = np.concatenate(lo), np.concatenate(hi)
     roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi))
+    for j in sorted_unique(leg_all):
+        on = leg_all == j
+        out[j] = _snapped_roots(legs[j], tracks[j], roots[on], lo_all[on], hi_all[on], owner_all[on])
+    return out
+
+
+def _snapped_roots(leg: PlannedLeg, tracks, roots, lo, hi, owner) -> list[np.ndarray]:
+    """One leg's refined roots per track: snapped onto the flow boundary of a jump, the
+    ones within END_GUARD of the ends or of each other dropped (see :func:`drive_roots`)."""
+    out = [np.empty(0) for _ in tracks]
     guard = END_GUARD * leg.duration_s
     for i, members in enumerate(tracks):
-        sel = owner_all == i
-        r, a, b = roots[sel], lo_all[sel], hi_all[sel]
+        sel = owner == i
+        r, a, b = roots[sel], lo[sel], hi[sel]
         # A jump at a flow boundary inside the bracket is the switch: put it there exactly.
         # Where the drive is zero between flows, the switch is where the earlier flow ended.
         ends = np.array([leg.flows[k].t1_s for k in members] + [leg.flows[k].t0_s for k in members])
@@ -275,43 +330,86 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
 
 def leg_breakpoints(model: VehicleModel, leg: PlannedLeg) -> np.ndarray:
     """Leg start, drive sign changes strictly inside, and leg end, sorted, (B,) (spec 4.3)."""
-    points = [leg.t0_s, leg.t1_s]
-    if leg.settle_rotation is None and leg.flows:
-        for r in drive_roots(model, leg):
-            points += list(r)
-    pts = np.array(merged_times(points))  # writable: the end is set exactly below
-    pts[-1] = leg.t1_s
-    return pts
+    return legs_breakpoints(model, [leg])[0]
+
+
+def _driven(leg: PlannedLeg) -> bool:
+    return leg.settle_rotation is None and bool(leg.flows)
+
+
+def legs_breakpoints(model: VehicleModel, legs) -> list[np.ndarray]:
+    """:func:`leg_breakpoints` of many legs, their drive roots found together
+    (:func:`legs_drive_roots`)."""
+    legs = list(legs)
+    driven = [leg for leg in legs if _driven(leg)]
+    roots = iter(legs_drive_roots(model, driven)) if driven else iter(())
+    out = []
+    for leg in legs:
+        points = [leg.t0_s, leg.t1_s]
+        if _driven(leg):
+            for r in next(roots):
+                points += list(r)
+        pts = np.array(merged_times(points))  # writable: the end is set exactly below
+        pts[-1] = leg.t1_s
+        out.append(pts)
+    return out
 
 
 def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
     """Interval means of σ between the leg's breakpoints (Eq. 18)."""
-    bps = leg_breakpoints(model, leg)
-    means = interval_means(model, leg, bps)
-    return [Plateau(float(bps[k]), float(bps[k + 1]), means[:, k], leg.index)
-            for k in range(bps.size - 1)]
+    return legs_plateaus(model, [leg])
+
+
+def legs_plateaus(model: VehicleModel, legs) -> list[Plateau]:
+    """The plateaus of many legs in order (:func:`leg_plateaus`), their breakpoints and
+    interval means each computed for all the legs together, in batches of
+    :data:`LEG_BATCH_POINTS` scan points (so memory stays bounded)."""
+    legs = list(legs)
+    plateaus: list[Plateau] = []
+    per_leg = ROOT_SCAN_SAMPLES + 1
+    step = max(1, LEG_BATCH_POINTS // per_leg)
+    for start in range(0, len(legs), step):
+        batch = legs[start:start + step]
+        bps_all = legs_breakpoints(model, batch)
+        for leg, bps, means in zip(batch, bps_all, legs_interval_means(model, batch, bps_all)):
+            plateaus += [Plateau(float(bps[k]), float(bps[k + 1]), means[:, k], leg.index)
+                         for k in range(bps.size - 1)]
+    return plateaus
 
 
 def interval_means(model: VehicleModel, leg: PlannedLeg, bps: np.ndarray) -> np.ndarray:
     """The mean of every component of σ on each interval of the leg's plan times ``bps``
     (B,), increasing, within the leg: the Eq. 18 values of those intervals, (6, B − 1)."""
+    return legs_interval_means(model, [leg], [bps])[0]
+
+
+def legs_interval_means(model: VehicleModel, legs, bps_list) -> list[np.ndarray]:
+    """:func:`interval_means` of many legs, with one evaluation of σ at every leg's
+    quadrature nodes (Gauss-Legendre, :data:`QUADRATURE_NODES` per piece) and the sums
+    over each plateau's pieces done as one weighted reduction per leg."""
     # σ jumps where a flow starts or ends (the time law's s̈ does), and a plateau may span
     # such an instant (a parallel member that ends without its drive changing sign), so the
     # quadrature runs on the pieces between breakpoints and flow boundaries.
-    bps = np.asarray(bps, dtype=float)
-    cuts = sorted_unique(np.concatenate([bps, [f.t0_s for f in leg.flows], [f.t1_s for f in leg.flows]]))
-    cuts = cuts[(cuts >= bps[0]) & (cuts <= bps[-1])]
-    cuts = cuts[np.concatenate([[True], np.diff(cuts) > 1e-12])]
     x, w = _gauss_legendre(QUADRATURE_NODES)
-    a, b = cuts[:-1], cuts[1:]
-    half = 0.5 * (b - a)
-    nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
-    sigma, _, _ = leg_control_and_hold(model, leg, nodes.ravel())
-    integrals = np.einsum("ikn,n->ik", sigma.reshape(6, a.size, x.size), w) * half  # ∫ over [a, b]
-    owner = np.clip(np.searchsorted(bps, 0.5 * (a + b)) - 1, 0, bps.size - 2)
-    out = np.empty((6, bps.size - 1))
-    for k in range(bps.size - 1):
-        out[:, k] = integrals[:, owner == k].sum(axis=1) / (bps[k + 1] - bps[k])
+    pieces = []
+    for leg, bps in zip(legs, bps_list):
+        bps = np.asarray(bps, dtype=float)
+        cuts = sorted_unique(np.concatenate([bps, [f.t0_s for f in leg.flows], [f.t1_s for f in leg.flows]]))
+        cuts = cuts[(cuts >= bps[0]) & (cuts <= bps[-1])]
+        cuts = cuts[np.concatenate([[True], np.diff(cuts) > 1e-12])]
+        a, b = cuts[:-1], cuts[1:]
+        half = 0.5 * (b - a)
+        nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
+        pieces.append((bps, a, b, half, nodes.ravel()))
+    sigmas = legs_control_and_hold(model, list(legs), [p[4] for p in pieces])
+    out = []
+    for (bps, a, b, half, _), (sigma, _, _) in zip(pieces, sigmas):
+        integrals = np.einsum("ikn,n->ik", sigma.reshape(6, a.size, x.size), w) * half  # ∫ over [a, b]
+        owner = np.clip(np.searchsorted(bps, 0.5 * (a + b)) - 1, 0, bps.size - 2)
+        means = np.empty((6, bps.size - 1))
+        for k in range(bps.size - 1):
+            means[:, k] = integrals[:, owner == k].sum(axis=1) / (bps[k + 1] - bps[k])
+        out.append(means)
     return out
 
 
@@ -331,9 +429,7 @@ def discretise(
     MissionError
         In ``centred`` mode, when a plateau is shorter than ``ramp_s``.
     """
-    plateaus: list[Plateau] = []
-    for leg in plan.legs:
-        plateaus += leg_plateaus(model, leg)
+    plateaus = legs_plateaus(model, plan.legs)
     times = [0.0]
     values = [np.zeros(6)]
     if mode == "insert":

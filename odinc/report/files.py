@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -39,6 +40,37 @@ def json_num(x: float, digits: int = 9) -> str:
     return repr(v)
 
 
+def json_nums(values: list[float]) -> list[str]:
+    """:func:`json_num` of each value, the same text, without its per-value calls.
+
+    ``repr(float(f"{x:.9g}"))`` has the digits of ``f"{x:.9g}"`` (a decimal of at most 9
+    significant digits is the shortest that round-trips its nearest double) and differs
+    only in notation: ``repr`` adds ``.0`` to a whole number and keeps fixed notation up
+    to 1e16; so the text is taken as it is except there (and for subnormals, zeros and
+    non-finite values, which go through :func:`json_num`).
+    """
+    out = []
+    for x in values:
+        s = f"{x:.9g}"
+        if "e" in s or s[-1] in "fn" or x == 0.0:  # exponent, inf/nan, ±0
+            out.append(s if "e-" in s and 1e-300 < abs(x) else json_num(x))
+        elif "." in s:
+            out.append(s)
+        else:
+            out.append(s + ".0")
+    return out
+
+
+def formatted_all(values: np.ndarray, fmt_all: Callable[[list[float]], list[str]]) -> np.ndarray:
+    """Like :func:`formatted`, with a function that formats a list of distinct values."""
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    if a.size == 0:
+        return np.empty(a.shape, dtype=object)
+    bits, inverse = np.unique(a.ravel().view(np.uint64), return_inverse=True)
+    texts = np.array(fmt_all(bits.view(np.float64).tolist()) + [""], dtype=object)[:-1]
+    return texts[inverse.reshape(a.shape)]
+
+
 def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
     """``fmt`` of every value, the shape of ``values``, dtype object.
 
@@ -46,12 +78,7 @@ def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
     and 0 stay apart and the text is exactly ``fmt``'s): a schedule's thrusts are constant
     on its plateaus, so a long leg has few distinct values.
     """
-    a = np.ascontiguousarray(values, dtype=np.float64)
-    if a.size == 0:
-        return np.empty(a.shape, dtype=object)
-    bits, inverse = np.unique(a.ravel().view(np.uint64), return_inverse=True)
-    texts = np.array([fmt(v) for v in bits.view(np.float64).tolist()] + [""], dtype=object)[:-1]
-    return texts[inverse.reshape(a.shape)]
+    return formatted_all(values, lambda distinct: [fmt(v) for v in distinct])
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +109,7 @@ class JsonNumbers:
             if a.dtype == bool:
                 texts = np.where(block, "true", "false").tolist()
             else:
-                texts = formatted(block, json_num).tolist()
+                texts = formatted_all(block, json_nums).tolist()
             yield (", " if start else "") + ", ".join(texts)
         yield "]"
 
@@ -100,38 +127,47 @@ def to_json(data) -> str:
     return json.dumps(data, indent=2, allow_nan=False, default=_plain) + "\n"
 
 
-def _scalar(x) -> bool:
-    return x is None or isinstance(x, (bool, int, float, str))
+#: An array of scalars as ``json.dumps(indent=2)`` writes it: one item a line.
+_SCALAR = r"(?:-?[0-9][0-9.eE+-]*|true|false|null)"
+_SCALAR_ARRAY = re.compile(r"\[\n *(" + _SCALAR + r"(?:,\n *" + _SCALAR + r")*)\n *\]")
+_ITEM_BREAK = re.compile(r",\n *")
 
 
-def write_json(fh: TextIO, data, indent: int = 0) -> None:
+def _one_line(match: re.Match) -> str:
+    return "[" + _ITEM_BREAK.sub(", ", match.group(1)) + "]"
+
+
+def write_json(fh: TextIO, data) -> None:
     """Stream ``data`` as JSON into ``fh``: the text of :func:`to_json` except that every
-    array of numbers and booleans (a list of them, or a :class:`JsonNumbers`) is written
-    on one line, ``[1.5, 2.0, true]`` (the documented whitespace of plan.json); an empty
-    container is ``[]``/``{}`` as before. Ends with a newline at the top level."""
-    import json
+    array of numbers, booleans and nulls (a list of them, or a :class:`JsonNumbers`) is
+    written on one line, ``[1.5, 2.0, true]`` (the documented whitespace of plan.json).
 
-    pad = " " * (indent + 2)
-    if isinstance(data, JsonNumbers):
-        for piece in data.chunks():
+    The structure is written by ``json.dumps(indent=2)`` with a placeholder for each
+    :class:`JsonNumbers`, its scalar arrays then joined onto one line (JSON strings hold
+    no raw newline, so only the structure's line breaks are touched); the arrays are
+    written in blocks where their placeholders stand.
+    """
+    import json
+    import secrets
+
+    token = f"odinc-array-{secrets.token_hex(8)}-"
+    arrays: list[JsonNumbers] = []
+
+    def placeholder(obj):
+        if isinstance(obj, JsonNumbers):
+            arrays.append(obj)
+            return f"{token}{len(arrays) - 1}"
+        raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+    text = _SCALAR_ARRAY.sub(_one_line, json.dumps(data, indent=2, allow_nan=False, default=placeholder))
+    pieces = re.split(f'"{token}([0-9]+)"', text)
+    for i, piece in enumerate(pieces):
+        if i % 2:
+            for chunk in arrays[int(piece)].chunks():
+                fh.write(chunk)
+        else:
             fh.write(piece)
-    elif isinstance(data, dict) and data:
-        fh.write("{")
-        for i, (key, value) in enumerate(data.items()):
-            fh.write(("," if i else "") + "\n" + pad + json.dumps(str(key)) + ": ")
-            write_json(fh, value, indent + 2)
-        fh.write("\n" + " " * indent + "}")
-    elif isinstance(data, (list, tuple)) and data and not all(
-            _scalar(x) and not isinstance(x, str) for x in data):
-        fh.write("[")
-        for i, value in enumerate(data):
-            fh.write(("," if i else "") + "\n" + pad)
-            write_json(fh, value, indent + 2)
-        fh.write("\n" + " " * indent + "]")
-    else:
-        fh.write(json.dumps(data, allow_nan=False))
-    if indent == 0:
-        fh.write("\n")
+    fh.write("\n")
 
 
 def json_writer(data) -> Callable[[TextIO], None]:

@@ -10,7 +10,7 @@ from typing import TextIO
 
 import numpy as np
 
-from odinc.report.files import BLOCK_VALUES, formatted, num
+from odinc.report.files import BLOCK_VALUES, formatted, formatted_all, num
 
 #: The wrench columns of the CSV files, in the order of σ.
 WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
@@ -18,6 +18,11 @@ WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
 
 def _csv_num(v: float) -> str:
     return f"{num(v, 12):.6f}"
+
+
+def _csv_nums(values: list[float]) -> list[str]:
+    """:func:`_csv_num` of each value (``num`` inlined: 0 for ±0, else 12 digits)."""
+    return ["0.000000" if v == 0.0 else f"{float(f'{v:.12g}'):.6f}" for v in values]
 
 
 def _csv_time(v: float) -> str:
@@ -47,7 +52,9 @@ def write_csv(fh: TextIO, header: Sequence[str], rows: np.ndarray,
     same = all(f is fmts[0] for f in fmts)
     for start in range(0, data.shape[1], block):
         part = data[:, start:start + block]
-        if same:
+        if same and fmts[0] is _csv_num:
+            texts = formatted_all(part.T, _csv_nums)
+        elif same:
             texts = formatted(part.T, fmts[0])
         else:
             texts = np.empty((part.shape[1], part.shape[0]), dtype=object)

@@ -160,3 +160,15 @@ def test_executor_addresses():
     for bad in ("dask://host", "tcp://h:1", "dask://:8786", "dask://h:99999"):
         with pytest.raises(ValueError, match="dask://HOST:PORT"):
             parse_executor(bad)
+
+
+def test_the_fast_number_texts_are_json_num_and_the_csv_format_exactly():
+    rng = np.random.default_rng(12)
+    values = np.concatenate([AWKWARD, -AWKWARD, 10.0 ** rng.uniform(-320, 20, 4000) * rng.choice([-1, 1], 4000),
+                             [round(v, int(d)) for v, d in zip(rng.normal(0, 50, 2000), rng.integers(0, 10, 2000))],
+                             [5e-324, 2.2250738585072014e-308, 999999999.7, 1e16, 0.0001, 0.00009999999999]])
+    plain = values.tolist()
+    assert files.json_nums(plain) == [files.json_num(v) for v in plain]
+    assert tables._csv_nums(plain) == [f"{num(v, 12):.6f}" for v in plain]
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        files.json_nums([math.nan])

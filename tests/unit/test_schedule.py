@@ -86,13 +86,14 @@ def test_drive_root_rules(monkeypatch, drive, expected):
     change within 1e-6 T of either end, gives no breakpoint."""
     from odinc.compiler import schedule
 
-    monkeypatch.setattr(schedule, "_drives", lambda model, leg, t, k: drive(np.asarray(t)))
+    monkeypatch.setattr(schedule, "_legs_drives",
+                        lambda model, legs, ts, ks: [drive(np.asarray(t)) for t in ts])
     (roots,) = schedule.drive_roots(None, _FakeLeg())
     np.testing.assert_allclose(roots, expected, atol=1e-9 * SECOND)
 
 
 def test_root_refinement_converges():
-    roots = _refine_roots(lambda x: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
+    roots = _refine_roots(lambda x, _: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
                           np.array([-1.0, -29.0]), np.array([6.0, 123.0]))
     np.testing.assert_allclose(roots, [2 ** (1 / 3)] * 2, atol=1e-10)
 
