@@ -54,9 +54,10 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     """:func:`leg_control_and_hold` of many legs, each at its own times, with one
     evaluation of the dynamics (Eq. 15 and the hold wrench) for all of them.
 
-    The planned states are per leg; the dynamics are elementwise in the samples, so each
-    leg's values are those of :func:`leg_control_and_hold`, bit for bit, while the cost
-    per call is paid once for the batch instead of once per leg.
+    The planned states come from :func:`odinc.compiler.plan_batch.legs_state` (the
+    closed-form legs in one pass); they and the dynamics are elementwise in the samples,
+    so each leg's values are those of :func:`leg_control_and_hold`, bit for bit, while
+    the cost per call is paid once for the batch instead of once per leg.
 
     Parameters
     ----------
@@ -69,7 +70,9 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     """
     if not legs:
         return []
-    states = [leg.state(np.atleast_1d(np.asarray(t, dtype=float))) for leg, t in zip(legs, times)]
+    from odinc.compiler.plan_batch import legs_state
+
+    states = legs_state(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times])
     rot = np.concatenate([st[0] for st in states], axis=2)
     hold = hold_wrench(model, rot)
     sigma = inverse_dynamics(model, rot, np.concatenate([st[2] for st in states], axis=1),

@@ -134,6 +134,10 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices) -> list[np.ndar
     for leg, t, flow_index, (sigma, hold, rot) in zip(
             legs, times, flow_indices, legs_control_and_hold(model, legs, times)):
         push = sigma - hold
+        if flow_index.size and flow_index[0] >= 0 and np.all(flow_index == flow_index[0]):
+            # One flow drives at every point (a primitive leg): the same product, unmasked.
+            out.append(np.einsum("in,in->n", push, leg.drive_direction(int(flow_index[0]), rot)))
+            continue
         d = np.zeros(t.size)
         for k in sorted_unique(flow_index):
             if k < 0:
@@ -163,12 +167,14 @@ def _active_flow(leg: PlannedLeg, members: np.ndarray, t: np.ndarray) -> np.ndar
     return out
 
 
-def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
+def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200, groups=None) -> np.ndarray:
     """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
 
     ``fun(x, which)`` is the function at the points ``x`` of the brackets ``which`` (a
-    mask of the brackets): only the open ones are evaluated, and each bracket's iterates
-    do not depend on the others, so brackets of many legs may be refined together.
+    mask of the brackets). Each bracket's iterates do not depend on the others, so the
+    brackets of many legs may be refined together: with ``groups`` (a group id per
+    bracket, e.g. its leg) every bracket of a group that still has an open one is
+    evaluated, as when the group is refined alone; without, only the open ones.
 
     The Illinois variant of regula falsi (superlinear, never leaves its bracket); a
     bisection step replaces any step that would not shrink the bracket, so the worst
@@ -187,8 +193,9 @@ def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200) -> np.ndarray:
             c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
         active = ~done
+        which = active if groups is None else np.isin(groups, groups[active])
         f_c = np.zeros(lo.size)
-        f_c[active] = fun(c[active], active)  # the open brackets only (each on its own)
+        f_c[which] = fun(c[which], which)
         moved = np.abs(c - root)
         root = np.where(active, c, root)
         done |= active & ((f_c == 0.0) | (moved <= ROOT_TOL_S))
@@ -291,7 +298,8 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
         return values
 
     lo_all, hi_all = np.concatenate(lo), np.concatenate(hi)
-    roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi))
+    roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi),
+                          groups=leg_all)
     for j in sorted_unique(leg_all):
         on = leg_all == j
         out[j] = _snapped_roots(legs[j], tracks[j], roots[on], lo_all[on], hi_all[on], owner_all[on])
