@@ -172,3 +172,40 @@ def test_the_fast_number_texts_are_json_num_and_the_csv_format_exactly():
     assert tables._csv_nums(plain) == [f"{num(v, 12):.6f}" for v in plain]
     with pytest.raises(ValueError, match="not JSON compliant"):
         files.json_nums([math.nan])
+
+
+def _all_leg_kinds():
+    """The paper's missions and the bulb survey: every leg kind (translate in both frames,
+    rotate, twist-like parallels, sequences, settle, hold; closed-form and integrated)."""
+    missions = sorted((ROOT / "missions" / "paper").glob("*.yaml")) + [
+        ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml"]
+    out = []
+    for path in missions:
+        m = load_mission(path).mission.with_discretise(method="impulse")
+        out.append(compile_mission(m))
+    return out
+
+
+def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
+    """Oracle: the per-leg functions (PlannedLeg.state, leg_control_and_hold, the
+    single-leg drive roots and interval means) against the many-leg passes."""
+    from odinc.compiler import schedule
+    from odinc.compiler.controls import leg_control_and_hold, legs_control_and_hold
+    from odinc.compiler.plan_batch import legs_state
+
+    for compiled in _all_leg_kinds():
+        legs = list(compiled.plan.legs)
+        rng = np.random.default_rng(len(legs))
+        times = [np.sort(rng.uniform(leg.t0_s, leg.t1_s, int(rng.integers(1, 40)))) for leg in legs]
+        for leg, t, got in zip(legs, times, legs_state(legs, times)):
+            for a, b in zip(leg.state(t), got):
+                assert np.array_equal(a, b), leg.label
+        for leg, t, got in zip(legs, times, legs_control_and_hold(compiled.model, legs, times)):
+            for a, b in zip(leg_control_and_hold(compiled.model, leg, t), got):
+                assert np.array_equal(a, b), leg.label
+        together = schedule.legs_breakpoints(compiled.model, legs)
+        assert np.array_equal(np.concatenate(together), np.concatenate(
+            [schedule.legs_breakpoints(compiled.model, [leg])[0] for leg in legs]))
+        means = schedule.legs_interval_means(compiled.model, legs, together)
+        for leg, bps, m in zip(legs, together, means):
+            assert np.array_equal(m, schedule.legs_interval_means(compiled.model, [leg], [bps])[0])
