@@ -127,14 +127,39 @@ def to_json(data) -> str:
     return json.dumps(data, indent=2, allow_nan=False, default=_plain) + "\n"
 
 
-#: An array of scalars as ``json.dumps(indent=2)`` writes it: one item a line.
-_SCALAR = r"(?:-?[0-9][0-9.eE+-]*|true|false|null)"
-_SCALAR_ARRAY = re.compile(r"\[\n *(" + _SCALAR + r"(?:,\n *" + _SCALAR + r")*)\n *\]")
-_ITEM_BREAK = re.compile(r",\n *")
+#: The tokens of compact JSON (``separators=(",", ":")``): a string, an array of scalars
+#: (no string, array or object inside; ``[]`` too), ``{}``, one structural character, or a
+#: scalar.
+_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|\[[^\[\]{}"]*\]|\{\}|[\[\]{},:]|[^\[\]{},:"]+')
 
 
-def _one_line(match: re.Match) -> str:
-    return "[" + _ITEM_BREAK.sub(", ", match.group(1)) + "]"
+def _indented(compact: str) -> str:
+    """``compact`` JSON laid out as ``json.dumps(indent=2)`` lays it out, except that
+    arrays of scalars stay on one line with ``", "`` between items.
+
+    ``json.dumps`` with an indent runs its pure-Python encoder (3.11), slow on a plan of
+    a thousand legs; the C encoder writes the compact text and this loop only walks its
+    structural tokens.
+    """
+    out: list[str] = []
+    depth = 0
+    for token in _TOKEN.findall(compact):
+        c = token[0]
+        if c in "{[" and token not in ("{}",) and not (c == "[" and token.endswith("]")):
+            depth += 1
+            out.append(token + "\n" + "  " * depth)
+        elif c in "}]" and len(token) == 1:
+            depth -= 1
+            out.append("\n" + "  " * depth + token)
+        elif token == ",":
+            out.append(",\n" + "  " * depth)
+        elif token == ":":
+            out.append(": ")
+        elif c == "[":  # an array of scalars: the items as json.dumps separates them
+            out.append(token.replace(",", ", "))
+        else:
+            out.append(token)
+    return "".join(out)
 
 
 def write_json(fh: TextIO, data) -> None:
@@ -142,10 +167,9 @@ def write_json(fh: TextIO, data) -> None:
     array of numbers, booleans and nulls (a list of them, or a :class:`JsonNumbers`) is
     written on one line, ``[1.5, 2.0, true]`` (the documented whitespace of plan.json).
 
-    The structure is written by ``json.dumps(indent=2)`` with a placeholder for each
-    :class:`JsonNumbers`, its scalar arrays then joined onto one line (JSON strings hold
-    no raw newline, so only the structure's line breaks are touched); the arrays are
-    written in blocks where their placeholders stand.
+    The structure is written by ``json.dumps`` (compact, its C encoder) with a placeholder
+    string for each :class:`JsonNumbers` and laid out by :func:`_indented`; the arrays
+    are written in blocks where their placeholders stand.
     """
     import json
     import secrets
@@ -159,7 +183,7 @@ def write_json(fh: TextIO, data) -> None:
             return f"{token}{len(arrays) - 1}"
         raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
 
-    text = _SCALAR_ARRAY.sub(_one_line, json.dumps(data, indent=2, allow_nan=False, default=placeholder))
+    text = _indented(json.dumps(data, separators=(",", ":"), allow_nan=False, default=placeholder))
     pieces = re.split(f'"{token}([0-9]+)"', text)
     for i, piece in enumerate(pieces):
         if i % 2:
