@@ -27,6 +27,7 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
     se3_exp,
 )
+from odinc.spec.fields import MAX_DURATION_S
 from odinc.spec.legs import (
     SURVEY_LEG_KINDS,
     HoldLeg,
@@ -37,7 +38,6 @@ from odinc.spec.legs import (
     TranslateLeg,
     TwistLeg,
 )
-from odinc.spec.fields import MAX_DURATION_S
 from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission
 
 PROFILES = ("cubic", "quintic")

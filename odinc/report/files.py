@@ -16,9 +16,15 @@ import re
 import stat
 import tempfile
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
+
+import numpy as np
+
+#: Values formatted and written per block by the streaming writers (bounds their memory).
+BLOCK_VALUES = 1 << 18
 
 
 def num(x: float, digits: int = 9) -> float:
@@ -29,11 +35,99 @@ def num(x: float, digits: int = 9) -> float:
     return float(f"{x:.{digits}g}")
 
 
+def json_num(x: float, digits: int = 9) -> str:
+    """The JSON text of :func:`num` (``x``), as ``json.dumps`` writes it; NaN/Inf refused."""
+    v = num(x, digits)
+    if not math.isfinite(v):
+        raise ValueError(f"Out of range float values are not JSON compliant: {v!r}")
+    return repr(v)
+
+
+def json_nums(values: list[float]) -> list[str]:
+    """:func:`json_num` of each value, the same text, without its per-value calls.
+
+    ``repr(float(f"{x:.9g}"))`` has the digits of ``f"{x:.9g}"`` (a decimal of at most 9
+    significant digits is the shortest that round-trips its nearest double) and differs
+    only in notation: ``repr`` adds ``.0`` to a whole number and keeps fixed notation up
+    to 1e16; so the text is taken as it is except there (and for subnormals, zeros and
+    non-finite values, which go through :func:`json_num`).
+    """
+    out = []
+    for x in values:
+        s = f"{x:.9g}"
+        if "e" in s or s[-1] in "fn" or x == 0.0:  # exponent, inf/nan, ±0
+            out.append(s if "e-" in s and 1e-300 < abs(x) else json_num(x))
+        elif "." in s:
+            out.append(s)
+        else:
+            out.append(s + ".0")
+    return out
+
+
+def formatted_all(values: np.ndarray, fmt_all: Callable[[list[float]], list[str]]) -> np.ndarray:
+    """Like :func:`formatted`, with a function that formats a list of distinct values."""
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    if a.size == 0:
+        return np.empty(a.shape, dtype=object)
+    bits, inverse = np.unique(a.ravel().view(np.uint64), return_inverse=True)
+    texts = np.array(fmt_all(bits.view(np.float64).tolist()) + [""], dtype=object)[:-1]
+    return texts[inverse.reshape(a.shape)]
+
+
+def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
+    """``fmt`` of every value, the shape of ``values``, dtype object.
+
+    ``fmt`` is called once per distinct value (``np.unique`` of the bit patterns, so −0
+    and 0 stay apart and the text is exactly ``fmt``'s): a schedule's thrusts are constant
+    on its plateaus, so a long leg has few distinct values.
+    """
+    return formatted_all(values, lambda distinct: [fmt(v) for v in distinct])
+
+
+@dataclass(frozen=True, eq=False)
+class JsonNumbers:
+    """A 1-D array that plan.json writes as one compact line of JSON numbers
+    (``[1.5, 2.0, ...]``), in blocks, without a Python list of it ever being built.
+
+    Attributes
+    ----------
+    values : (K,)
+        Floats (each written as :func:`json_num`) or booleans (``true``/``false``).
+    """
+
+    values: np.ndarray
+
+    def to_list(self) -> list:
+        """The plain list ``json.dumps`` would be given (for :func:`to_json`)."""
+        if self.values.dtype == bool:
+            return self.values.tolist()
+        return [num(x) for x in self.values.tolist()]
+
+    def chunks(self) -> Iterator[str]:
+        """The JSON text, ``[`` ... ``]``, in pieces of at most :data:`BLOCK_VALUES` values."""
+        a = np.asarray(self.values)
+        yield "["
+        for start in range(0, a.size, BLOCK_VALUES):
+            block = a[start:start + BLOCK_VALUES]
+            if a.dtype == bool:
+                texts = np.where(block, "true", "false").tolist()
+            else:
+                texts = formatted_all(block, json_nums).tolist()
+            yield (", " if start else "") + ", ".join(texts)
+        yield "]"
+
+
+def _plain(obj):
+    if isinstance(obj, JsonNumbers):
+        return obj.to_list()
+    raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+
 def to_json(data) -> str:
     """JSON text of plain data, NaN/Inf refused (they are never valid output)."""
     import json  # here: the text tables (`odinc table`, `check`) need no JSON
 
-    return json.dumps(data, indent=2, allow_nan=False) + "\n"
+    return json.dumps(data, indent=2, allow_nan=False, default=_plain) + "\n"
 
 
 #: What :func:`write_atomically` writes for a path: text, bytes (written as is: a PNG), or a
@@ -86,6 +180,77 @@ def _write_one(fd: int, content: FileContent) -> None:
             content(fh)
         fh.flush()
         os.fsync(fh.fileno())
+
+
+#: The tokens of compact JSON (``separators=(",", ":")``): a string, an array of scalars
+#: (no string, array or object inside; ``[]`` too), ``{}``, one structural character, or a
+#: scalar.
+_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|\[[^\[\]{}"]*\]|\{\}|[\[\]{},:]|[^\[\]{},:"]+')
+
+
+def _indented(compact: str) -> str:
+    """``compact`` JSON laid out as ``json.dumps(indent=2)`` lays it out, except that
+    arrays of scalars stay on one line with ``", "`` between items.
+
+    ``json.dumps`` with an indent runs its pure-Python encoder (3.11), slow on a plan of
+    a thousand legs; the C encoder writes the compact text and this loop only walks its
+    structural tokens.
+    """
+    out: list[str] = []
+    depth = 0
+    for token in _TOKEN.findall(compact):
+        c = token[0]
+        if c in "{[" and token not in ("{}",) and not (c == "[" and token.endswith("]")):
+            depth += 1
+            out.append(token + "\n" + "  " * depth)
+        elif c in "}]" and len(token) == 1:
+            depth -= 1
+            out.append("\n" + "  " * depth + token)
+        elif token == ",":
+            out.append(",\n" + "  " * depth)
+        elif token == ":":
+            out.append(": ")
+        elif c == "[":  # an array of scalars: the items as json.dumps separates them
+            out.append(token.replace(",", ", "))
+        else:
+            out.append(token)
+    return "".join(out)
+
+
+def write_json(fh: TextIO, data) -> None:
+    """Stream ``data`` as JSON into ``fh``: the text of :func:`to_json` except that every
+    array of numbers, booleans and nulls (a list of them, or a :class:`JsonNumbers`) is
+    written on one line, ``[1.5, 2.0, true]`` (the documented whitespace of plan.json).
+
+    The structure is written by ``json.dumps`` (compact, its C encoder) with a placeholder
+    string for each :class:`JsonNumbers` and laid out by :func:`_indented`; the arrays
+    are written in blocks where their placeholders stand.
+    """
+    import json
+    import secrets
+
+    token = f"odinc-array-{secrets.token_hex(8)}-"
+    arrays: list[JsonNumbers] = []
+
+    def placeholder(obj):
+        if isinstance(obj, JsonNumbers):
+            arrays.append(obj)
+            return f"{token}{len(arrays) - 1}"
+        raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+
+    text = _indented(json.dumps(data, separators=(",", ":"), allow_nan=False, default=placeholder))
+    pieces = re.split(f'"{token}([0-9]+)"', text)
+    for i, piece in enumerate(pieces):
+        if i % 2:
+            fh.writelines(arrays[int(piece)].chunks())
+        else:
+            fh.write(piece)
+    fh.write("\n")
+
+
+def json_writer(data) -> Callable[[TextIO], None]:
+    """The writer of ``data`` by :func:`write_json`, for :func:`write_atomically`."""
+    return lambda fh: write_json(fh, data)
 
 
 def write_atomically(files: Mapping[Path, FileContent]) -> None:
@@ -144,7 +309,7 @@ def write_atomically(files: Mapping[Path, FileContent]) -> None:
         staged = []
         replaced = []
     finally:
-        kept = dict((path, keep) for keep, path in backups)
+        kept = {path: keep for keep, path in backups}
         for path in replaced:  # a rename failed: put back what was there
             with contextlib.suppress(OSError):
                 if path in kept:

@@ -134,7 +134,7 @@ def compose(text: str, file: str) -> list[yaml.Node]:
         if not (0 <= at < len(text) and text[at] == char):
             at = len(text.encode("utf-8")[:at].decode("utf-8", "ignore"))
         line, col = text_position(text, at)
-        raise MissionError(Problem((), f"character {ascii(char)} (U+{ord(char):04X}) is not allowed "
+        raise MissionError(Problem((), f"character {char!a} (U+{ord(char):04X}) is not allowed "
                                    "in YAML: control characters other than tab and line breaks "
                                    "cannot be written, not even quoted (write it as an escape in a "
                                    "double-quoted string, or remove it)", file, line, col)) from None

@@ -110,12 +110,15 @@ def test_one_monte_carlo_run_with_the_yaw_pd(tmp_path):
 
 
 def test_a_monte_carlo_that_would_not_fit_is_refused_before_allocating(tmp_path):
-    """`--monte-carlo 10000` on a one-hour leg raised MemoryError; now the estimate (800
-    bytes per run and sample) refuses it, naming the runs that fit."""
-    text = HEAD + "discretise: {method: impulse}\nlegs: [{kind: translate, delta_m: [10, 0, 0], duration_s: 3600}]\n"
+    """`--monte-carlo 10000` on a one-hour leg raised MemoryError. The runs now fly in
+    batches of CHUNK_RUNS (256), so memory is bounded by one batch: the estimate (800 bytes
+    per run and sample) refuses, before anything is allocated, a mission whose one batch
+    would not fit. Three hours at the comparison's 2 Hz are 21 611 samples (with the ramps): 256 × 21 611 ×
+    800 B = 4.12 GiB > 2 GiB, and 2 GiB / (21 611 × 800 B) = 124 runs fit."""
+    text = HEAD + "discretise: {method: impulse}\nlegs: [{kind: translate, delta_m: [10, 0, 0], duration_s: 10800}]\n"
     r = _run(tmp_path, text, "simulate", "MISSION", "--monte-carlo", "10000", "--seed", "1")
-    _one_located_line(r, 2, r"^odinc: --monte-carlo: 10000 runs of 7211 samples .* 53.7 GiB, "
-                      r"more than the 2 GiB allowed: use at most 372 runs")
+    _one_located_line(r, 2, r"^odinc: --monte-carlo: a batch of 256 runs of 2\d{4} samples .* "
+                      r"4\.1\d GiB, more than the 2 GiB allowed: use at most 12\d runs")
 
 
 def test_the_yaw_pd_flies_through_the_vertical(tmp_path):
