@@ -113,8 +113,8 @@ def test_a_monte_carlo_that_would_not_fit_is_refused_before_allocating(tmp_path)
     """`--monte-carlo 10000` on a one-hour leg raised MemoryError. The runs now fly in
     batches of CHUNK_RUNS (256), so memory is bounded by one batch: the estimate (800 bytes
     per run and sample) refuses, before anything is allocated, a mission whose one batch
-    would not fit. Three hours at the comparison's 2 Hz are 21 611 samples (with the ramps): 256 × 21 611 ×
-    800 B = 4.12 GiB > 2 GiB, and 2 GiB / (21 611 × 800 B) = 124 runs fit."""
+    would not fit. Three hours at the comparison's 2 Hz are 21 611 samples (with the
+    ramps): 256 × 21 611 × 800 B = 4.12 GiB > 2 GiB; 2 GiB / (21 611 × 800 B) = 124 runs."""
     text = HEAD + "discretise: {method: impulse}\nlegs: [{kind: translate, delta_m: [10, 0, 0], duration_s: 10800}]\n"
     r = _run(tmp_path, text, "simulate", "MISSION", "--monte-carlo", "10000", "--seed", "1")
     _one_located_line(r, 2, r"^odinc: --monte-carlo: a batch of 256 runs of 2\d{4} samples .* "
