@@ -25,6 +25,7 @@ from odinc.cli.plan import plan
 from odinc.cli.schema import schema
 from odinc.cli.simulate import simulate
 from odinc.cli.table import table
+from odinc.cli.verify import verify
 from odinc.errors import InfeasibleError, OdincError
 
 app = typer.Typer(
@@ -105,6 +106,7 @@ app.command()(_guarded(table))
 app.command("compile")(_guarded(compile_mission))
 app.command("plan")(_guarded(plan))
 app.command("simulate")(_guarded(simulate))
+app.command("verify")(_guarded(verify))
 
 
 def main() -> None:

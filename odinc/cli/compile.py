@@ -1,6 +1,8 @@
-"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
+NAME.manifest.json per mission."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -8,6 +10,8 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
+    plural,
+    wrote_line,
     infeasible_lines,
     load_and_compile,
     saturation_lines,
@@ -31,8 +35,10 @@ def compile_mission(
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
 ) -> None:
-    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
+    NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
     from odinc.report.files import to_json, write_atomically
+    from odinc.report.manifest import manifest_json, resolved_inputs
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_csv
 
@@ -63,12 +69,23 @@ def compile_mission(
             typer.echo(line, err=True)
         raise typer.Exit(1)
     files: dict[Path, str | bytes] = coverage_plot_file(coverage_plot, results)
+    plot_files = list(files)
     summaries = []
     for loaded, compiled in results:
         sched = compiled.schedule
-        files[out_dir / f"{loaded.name}.upload.csv"] = schedule_csv(sched.t_s, sched.wrench)
-        files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_csv(compiled)
-        files[out_dir / f"{loaded.name}.plan.json"] = to_json(plan_json(compiled, loaded.name, loaded.sha256))
+        outputs: dict[Path, str | bytes] = {
+            out_dir / f"{loaded.name}.upload.csv": schedule_csv(sched.t_s, sched.wrench),
+            out_dir / f"{loaded.name}.thrusters.csv": _thrusters_csv(compiled),
+            out_dir / f"{loaded.name}.plan.json": to_json(plan_json(
+                compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
+        }
+        outputs.update(_plot_inside({p: files[p] for p in plot_files}, out_dir))
+        manifest = out_dir / f"{loaded.name}.manifest.json"
+        # The hashes are of the texts handed to write_atomically: the exact bytes written.
+        files.update(outputs)
+        files[manifest] = to_json(manifest_json(
+            compiled, loaded.name, str(loaded.source.file), loaded.sha256,
+            {os.path.relpath(path, out_dir).replace(os.sep, "/"): text for path, text in outputs.items()}))
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),
@@ -76,7 +93,7 @@ def compile_mission(
             "knots": int(sched.t_s.size),
             "plateaus": len(sched.plateaus),
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")
-                        for ext in ("upload.csv", "thrusters.csv", "plan.json")],
+                        for ext in ("upload.csv", "thrusters.csv", "plan.json", "manifest.json")],
             "warnings": list(compiled.warnings) + saturation_warnings(compiled),
             **_survey_summary(compiled),
             **_thruster_summary(compiled),
@@ -99,14 +116,30 @@ def compile_mission(
         typer.echo(to_json({"missions": summaries}), nl=False)
     else:
         for s in summaries:
-            typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {s['knots']} knots, "
-                       f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
+            typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "
+                       f"{plural(s['plateaus'], 'plateau')}")
+            for out in s["outputs"]:
+                typer.echo(wrote_line(out))
             if "coverage" in s:
                 typer.echo(f"{s['mission']}: {_coverage_line(s)}")
             for line in _thruster_summary_lines(s):
                 typer.echo(f"{s['mission']}: {line}")
             for w in s["warnings"]:
                 typer.echo(f"{s['mission']}: warning: {w}", err=True)
+        for path in plot_files:
+            typer.echo(wrote_line(path))
+
+
+def _plot_inside(files: dict, out_dir: Path) -> dict:
+    """The --coverage-plot file when it is inside ``out_dir`` (then the manifest lists it)."""
+    inside = {}
+    for path, content in files.items():
+        try:
+            path.resolve().relative_to(out_dir.resolve())
+        except ValueError:
+            continue
+        inside[path] = content
+    return inside
 
 
 def _survey_summary(compiled) -> dict:
@@ -128,7 +161,7 @@ def _thrusters_csv(compiled) -> str:
     from odinc.report.tables import thrusters_csv
 
     th = compiled.thrusts
-    return thrusters_csv(th.t_s, th.thrust_n, th.voltage_v)
+    return thrusters_csv(th.names, th.t_s, th.is_knot, th.thrust_n, th.voltage_v)
 
 
 def _thruster_summary(compiled) -> dict:

@@ -30,6 +30,16 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None):
     return loaded, compiled
 
 
+def plural(count: int, noun: str, plural_form: str | None = None) -> str:
+    """``"1 leg"``, ``"2 legs"``."""
+    return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
+
+
+def wrote_line(path) -> str:
+    """How every command announces a file it wrote (stdout, text output only)."""
+    return f"  wrote {path}"
+
+
 def schedule_note(compiled) -> str:
     """How the upload schedule was made, for a summary line: "" for the Eq. 18 schedule,
     "; shooting: leg ends within X m, Y deg" for the shooting fit."""

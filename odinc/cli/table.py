@@ -56,7 +56,7 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
         typer.echo("\n".join(paper_table(t, values, title, unit)
                               for values, title, unit in blocks if values is not None), nl=False)
     elif format is TableFormat.csv:
-        typer.echo(thrusters_csv(t, thrust, volt), nl=False)
+        typer.echo(thrusters_csv(th.names, t, knot[knot], thrust, volt), nl=False)
     else:
         knots = knots_json(t, th.wrench[:, knot])
         for k, entry in enumerate(knots):

@@ -39,26 +39,37 @@ def table_csv(header: list[str], rows: np.ndarray) -> str:
     return buf.getvalue()
 
 
-def thruster_columns(n: int, thrust: bool = True, voltage: bool = True) -> list[str]:
-    """Spec 6.1's thruster columns: ``F1_n..Fn_n`` (thrust, N), ``V1_v..Vn_v`` (voltage,
-    V), numbered in the layout's order (``F1`` and ``V1`` are both thruster 1, ``H1``)."""
-    return ([f"F{i}_n" for i in range(1, n + 1)] if thrust else []) + (
-        [f"V{i}_v" for i in range(1, n + 1)] if voltage else [])
+def thruster_columns(names: tuple[str, ...] | list[str], thrust: bool = True,
+                     voltage: bool = True) -> list[str]:
+    """Spec 6.1's header of ``NAME.thrusters.csv``: ``t_s,knot``, then ``<name>_n`` (thrust,
+    N) and ``<name>_v`` (voltage, V) with the layout's own names, in the layout's order
+    (``H1_n … V4_n, H1_v … V4_v`` for odin8); either block may be left out."""
+    return (["t_s", "knot"] + ([f"{name}_n" for name in names] if thrust else [])
+            + ([f"{name}_v" for name in names] if voltage else []))
 
 
-def thrusters_csv(t_s: np.ndarray, thrust_n: np.ndarray | None, voltage_v: np.ndarray | None) -> str:
-    """``NAME.thrusters.csv`` (spec 6.1): header ``t_s,F1_n..Fn_n,V1_v..Vn_v``, one row per
-    time; either block may be left out (``odinc table --thrusters`` / ``--voltages``).
+def thrusters_csv(names: tuple[str, ...] | list[str], t_s: np.ndarray, is_knot: np.ndarray,
+                  thrust_n: np.ndarray | None, voltage_v: np.ndarray | None) -> str:
+    """``NAME.thrusters.csv`` (spec 6.1): header :func:`thruster_columns`, one row per
+    time: the time, ``1`` at a knot of the upload schedule and ``0`` at a sample between
+    knots, then the thrusts and the voltages; either block may be left out (``odinc table
+    --thrusters`` / ``--voltages``).
 
     Parameters
     ----------
-    t_s : (S,)
+    names : length n
+    t_s, is_knot : (S,)
     thrust_n, voltage_v : (n, S) or None
     """
     blocks = [b for b in (thrust_n, voltage_v) if b is not None]
-    n = blocks[0].shape[0]
-    header = ["t_s"] + thruster_columns(n, thrust_n is not None, voltage_v is not None)
-    return table_csv(header, np.vstack([np.asarray(t_s)[None, :], *blocks]))
+    header = thruster_columns(names, thrust_n is not None, voltage_v is not None)
+    rows = np.vstack([np.asarray(t_s)[None, :], *blocks])
+    buf = io.StringIO()
+    buf.write(",".join(header) + "\n")
+    for k in range(rows.shape[1]):
+        values = [f"{num(v, 12):.6f}" for v in rows[:, k]]
+        buf.write(",".join([values[0], "1" if is_knot[k] else "0", *values[1:]]) + "\n")
+    return buf.getvalue()
 
 
 def _fmt(v: float, decimals: int) -> str:

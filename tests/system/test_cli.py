@@ -46,8 +46,9 @@ def test_compile_writes_the_outputs(tmp_path):
                             str(PAPER / "strategy2-top-survey.yaml"), "-o", str(tmp_path)])
     assert r.exit_code == 0, r.output
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["example1-surge.plan.json", "example1-surge.thrusters.csv", "example1-surge.upload.csv",
-                     "strategy2-top-survey.plan.json", "strategy2-top-survey.thrusters.csv",
+    assert names == ["example1-surge.manifest.json", "example1-surge.plan.json",
+                     "example1-surge.thrusters.csv", "example1-surge.upload.csv",
+                     "strategy2-top-survey.manifest.json", "strategy2-top-survey.plan.json", "strategy2-top-survey.thrusters.csv",
                      "strategy2-top-survey.upload.csv"]
     plan = json.loads((tmp_path / "strategy2-top-survey.plan.json").read_text())
     for key in ("mission", "odinc_version", "mission_sha256", "legs", "breakpoints_s", "knots", "warnings"):

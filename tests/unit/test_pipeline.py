@@ -352,11 +352,11 @@ def test_allow_saturation_writes_the_files_and_marks_the_saturated_samples(tmp_p
     assert r.exit_code == 0, r.output
     assert "warning: saturation allowed: 53 of 60 samples saturate (H1, H2, H3, H4)" in r.stderr
     out = tmp_path / "out"
-    assert sorted(p.name for p in out.iterdir()) == ["surge3.plan.json", "surge3.thrusters.csv",
+    assert sorted(p.name for p in out.iterdir()) == ["surge3.manifest.json", "surge3.plan.json", "surge3.thrusters.csv",
                                                       "surge3.upload.csv"]
     rows = list(csv.reader((out / "surge3.thrusters.csv").read_text().splitlines()))
-    assert rows[0] == ["t_s"] + [f"F{i}_n" for i in range(1, 9)] + [f"V{i}_v" for i in range(1, 9)]
-    values = np.array(rows[1:], dtype=float)
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_n" for n in NAMES] + [f"{n}_v" for n in NAMES]
+    values = np.array([r[:1] + r[2:] for r in rows[1:]], dtype=float)  # without the knot flag
     plan = json.loads((out / "surge3.plan.json").read_text())
     samples = plan["thrusters"]["samples"]
     assert len(values) == len(samples["t_s"]) == 60
@@ -570,9 +570,11 @@ def test_table_thrusters_text_and_csv():
     assert lines[3] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
     assert "Time (s)  Voltage (8-dim.) (V)" in lines
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--voltages", "-f", "csv"]).output)))
-    assert rows[0] == ["t_s"] + [f"V{i}_v" for i in range(1, 9)] and len(rows) == 7
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_v" for n in NAMES] and len(rows) == 7
+    assert {r[1] for r in rows[1:]} == {"1"}  # the table is at the knots only
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--thrusters", "-f", "csv"]).output)))
-    assert rows[0] == ["t_s"] + [f"F{i}_n" for i in range(1, 9)] and float(rows[2][1]) == pytest.approx(-3.528273)
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_n" for n in NAMES]
+    assert float(rows[2][2]) == pytest.approx(-3.528273)
 
 
 def test_plan_json_thrusters_section_and_summary(tmp_path):
@@ -586,8 +588,8 @@ def test_plan_json_thrusters_section_and_summary(tmp_path):
     assert (t["rank"], t["null_space_dim"], t["lost_dofs"]) == (6, 2, [])
     assert np.allclose(t["thrust_matrix"], spec_matrix(), atol=1e-9)
     assert plan["saturation"] == [] and not any(t["samples"]["saturated"])
-    rows = np.array(list(csv.reader((tmp_path / "strategy3-concatenated.thrusters.csv")
-                                    .read_text().splitlines()))[1:], dtype=float)
+    rows = np.array([r[:1] + r[2:] for r in csv.reader((tmp_path / "strategy3-concatenated.thrusters.csv")
+                                                       .read_text().splitlines())][1:], dtype=float)
     assert np.allclose(np.array(t["samples"]["thrust_n"]).T, rows[:, 1:9], atol=1e-6)
     assert np.allclose(np.array(t["samples"]["voltage_v"]).T, rows[:, 9:], atol=1e-6)
     peaks = [p["peak_thrust_n"] for p in t["per_thruster"]]

@@ -354,7 +354,8 @@ def test_compile_reports_coverage_in_plan_json_and_summary(tmp_path):
     plan = json.loads((tmp_path / "bulb-strategy2-top-pass.plan.json").read_text())
     assert plan["coverage"] == summary["coverage"] and plan["clearance_min_m"] == summary["clearance_min_m"]
     assert 0.0 < plan["coverage"]["fraction"] < 1.0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["bulb-strategy2-top-pass.plan.json",
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bulb-strategy2-top-pass.manifest.json",
+                                                          "bulb-strategy2-top-pass.plan.json",
                                                           "bulb-strategy2-top-pass.thrusters.csv",
                                                           "bulb-strategy2-top-pass.upload.csv"]
 

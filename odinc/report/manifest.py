@@ -1,0 +1,128 @@
+"""``NAME.manifest.json`` (spec 6.1): what made a compile's outputs and the SHA-256 of each,
+so that an upload file can be tied to its mission and checked before a dive
+(``odinc verify``). The same resolved inputs go into plan.json (``"inputs"``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import numpy as np
+
+from odinc import FORMAT_VERSION, __version__
+from odinc.compiler.pipeline import CompiledMission
+from odinc.report.files import num
+
+#: The manifest's own format (its keys), independent of odinc's version.
+MANIFEST_VERSION = 1
+
+
+def _vec(a) -> list[float]:
+    return [num(x) for x in np.asarray(a, dtype=float).ravel()]
+
+
+def sha256_of(content: str | bytes) -> str:
+    """SHA-256 of the bytes a text or ``bytes`` output is written as (UTF-8, ``\\n``
+    line ends, as :func:`odinc.report.files.write_atomically` writes them)."""
+    data = content.encode("utf-8") if isinstance(content, str) else content
+    return hashlib.sha256(data).hexdigest()
+
+
+def resolved_inputs(compiled: CompiledMission) -> dict:
+    """The vehicle, thrusters, start, bulb and camera and the discretisation that a mission
+    resolved to (presets with overrides applied), in SI units: m, kg, N, s, rad.
+
+    ``bulb`` and ``camera`` are None without a ``bulb:`` section.
+    """
+    mission, model = compiled.mission, compiled.model
+    vehicle = {
+        "mass_kg": num(model.mass_kg),
+        "added_mass_kg": _vec(model.added_mass_kg),
+        "inertia_kg_m2": _vec(model.inertia_kg_m2),
+        "added_inertia_kg_m2": _vec(model.added_inertia_kg_m2),
+        "drag": _vec(model.drag),
+        "weight_n": num(model.weight_n),
+        "buoyancy_n": num(model.buoyancy_n),
+        "cg_m": _vec(model.cg_m),
+        "cb_m": _vec(model.cb_m),
+        "restoring": mission.restoring,
+    }
+    thrusters: dict = {"preset": mission.thrusters.preset if mission.thrusters.units is None else None,
+                       "allocation": mission.thrusters.allocation, "units": []}
+    layout = compiled.layout
+    if layout is not None:
+        thrusters["units"] = [
+            {"name": name, "position_m": _vec(layout.position_m[:, i]),
+             "direction": _vec(layout.direction[:, i]), "failed": bool(layout.failed[i]),
+             "curve": {"voltage_v": _vec(curve.voltage_v), "thrust_n": _vec(curve.thrust_n)}}
+            for i, (name, curve) in enumerate(zip(layout.names, layout.curves))
+        ]
+    start = mission.start
+    d = mission.discretise
+    data = {
+        "vehicle": vehicle,
+        "thrusters": thrusters,
+        "start": {"position_m": _vec(start.position_m),
+                  "attitude_rad": [num(math.radians(a)) for a in start.attitude_deg]},
+        "profile": mission.profile,
+        "discretise": {"method": d.method, "ramp_s": num(d.ramp_s), "ramp_mode": d.ramp_mode,
+                       "sample_rate_hz": num(d.sample_rate_hz),
+                       "max_plateau_s": None if d.max_plateau_s is None else num(d.max_plateau_s),
+                       "track_path": d.track_path},
+        "bulb": None,
+        "camera": None,
+    }
+    if mission.bulb is not None:
+        from odinc.compiler.survey_legs import survey_setup
+
+        setup = survey_setup(mission)
+        if setup is not None:
+            b, cam = setup.bulb, setup.camera
+            data["bulb"] = {"radius_m": num(b.radius_m), "length_m": num(b.length_m),
+                            "nose_m": _vec(b.nose_m), "heading_rad": num(b.heading_rad),
+                            "clearance_margin_m": num(setup.clearance_margin_m),
+                            "min_depth_m": num(setup.min_depth_m),
+                            "sample_spacing_m": num(setup.sample_spacing_m),
+                            "vehicle_radius_m": num(setup.vehicle_radius_m)}
+            data["camera"] = {"position_body_m": _vec(cam.position_body_m),
+                              "direction_body": _vec(cam.direction_body),
+                              "fov_rad": _vec(cam.fov_rad), "range_m": _vec(cam.range_m)}
+    return data
+
+
+def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
+                  outputs: dict[str, str | bytes]) -> dict:
+    """The manifest of one compiled mission: ``outputs`` maps each output's path relative to
+    the manifest's directory to the exact text or bytes written there."""
+    return {
+        "manifest_version": MANIFEST_VERSION,
+        "mission": name,
+        "odinc_version": __version__,
+        "format_version": FORMAT_VERSION,
+        "mission_file": mission_file,
+        "mission_sha256": sha256,
+        "inputs": resolved_inputs(compiled),
+        "outputs": {path: {"sha256": sha256_of(content),
+                           "bytes": len(content.encode("utf-8") if isinstance(content, str) else content)}
+                    for path, content in outputs.items()},
+    }
+
+
+def manifest_outputs(manifest) -> dict[str, str]:
+    """``{relative path: sha256}`` of a manifest read from JSON; ValueError when it is not
+    one odinc writes."""
+    if not isinstance(manifest, dict) or manifest.get("manifest_version") != MANIFEST_VERSION:
+        raise ValueError(f"not an odinc manifest (expected \"manifest_version\": {MANIFEST_VERSION})")
+    outputs = manifest.get("outputs")
+    if not isinstance(outputs, dict) or not outputs:
+        raise ValueError("not an odinc manifest: no \"outputs\"")
+    result = {}
+    for path, entry in outputs.items():
+        digest = entry.get("sha256") if isinstance(entry, dict) else None
+        if not isinstance(digest, str) or len(digest) != 64:
+            raise ValueError(f"outputs.{path}: expected {{\"sha256\": 64 hex digits}}")
+        if path.startswith("/") or ".." in path.split("/"):
+            raise ValueError(f"outputs.{path}: expected a path inside the manifest's directory")
+        result[path] = digest
+    return result
