@@ -79,6 +79,8 @@ class Problem:
         where = self.file or "<mission>"
         if self.line is not None:
             where += f":{self.line}:{self.column or 1}"
+        if not self.path:  # the whole file: no field to name
+            return f"{where}: {self.message}"
         return f"{where}: {format_path(self.path)}: {self.message}"
 
 

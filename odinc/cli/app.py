@@ -25,16 +25,19 @@ from odinc.cli.plan import plan
 from odinc.cli.schema import schema
 from odinc.cli.simulate import simulate
 from odinc.cli.table import table
+from odinc.cli.usage import OdincCommand, OdincGroup
 from odinc.cli.verify import verify
 from odinc.errors import InfeasibleError, OdincError
 
 app = typer.Typer(
     name="odinc",
+    cls=OdincGroup,
     help="Mission compiler for the ODIN AUV: YAML mission -> planned motion, Eq. 15 controls, "
     "ODIN's piecewise-constant upload schedule (Eq. 18).",
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
 )
 
 
@@ -100,13 +103,13 @@ def _guarded(command: _Command) -> _Command:
 
 
 # In the order of `odinc --help`.
-app.command()(_guarded(check))
-app.command()(schema)
-app.command()(_guarded(table))
-app.command("compile")(_guarded(compile_mission))
-app.command("plan")(_guarded(plan))
-app.command("simulate")(_guarded(simulate))
-app.command("verify")(_guarded(verify))
+app.command(cls=OdincCommand)(_guarded(check))
+app.command(cls=OdincCommand)(schema)
+app.command(cls=OdincCommand)(_guarded(table))
+app.command("compile", cls=OdincCommand)(_guarded(compile_mission))
+app.command("plan", cls=OdincCommand)(_guarded(plan))
+app.command("simulate", cls=OdincCommand)(_guarded(simulate))
+app.command("verify", cls=OdincCommand)(_guarded(verify))
 
 
 def main() -> None:

@@ -29,7 +29,7 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 def compile_mission(
     missions: MissionsArg,
-    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Directory for the outputs.")] = Path("build"),
+    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", metavar="DIR", help="Directory for the outputs.")] = Path("build"),
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
     coverage_plot: CoveragePlotOpt = None,
     allow_saturation: AllowSaturationOpt = False,

@@ -35,12 +35,12 @@ class ControlKind(str, enum.Enum):
     thrusters = "thrusters"
 
 
-MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False)]
-MissionsArg = Annotated[list[Path], typer.Argument(help="Mission files (YAML).", show_default=False)]
+MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False, metavar="MISSION")]
+MissionsArg = Annotated[list[Path], typer.Argument(help="Mission files (YAML).", show_default=False, metavar="MISSION...")]
 # --coverage-plot on plan and compile (issue #5, the bulb survey)
 CoveragePlotOpt = Annotated[
     Path | None,
-    typer.Option("--coverage-plot", help="Write a PNG of the bulb coloured by what the camera saw, "
+    typer.Option("--coverage-plot", metavar="FILE.png", help="Write a PNG of the bulb coloured by what the camera saw, "
                  "with the planned path (one mission with a 'bulb:').", show_default=False),
 ]
 # --allow-saturation on check and compile (issue #3, thrusters and voltages)

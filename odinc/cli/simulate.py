@@ -235,7 +235,7 @@ _MC_HELP = (
 
 def _tolerance_option(option: str, what: str) -> Any:
     """``--tolerance-m`` / ``--tolerance-deg``."""
-    return typer.Option(option, help=f"Exit 1 when the final {what} error exceeds this (with "
+    return typer.Option(option, metavar="M" if option.endswith("-m") else "DEG", help=f"Exit 1 when the final {what} error exceeds this (with "
                         "--monte-carlo: its 95th percentile).", show_default=False)
 
 
@@ -247,47 +247,47 @@ def simulate(
         "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
     format: ReportFormatOpt = ReportFormat.text,
     plot: Annotated[Path | None, typer.Option(
-        "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
+        "--plot", metavar="FILE.png", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
         "the 5-95 % envelope).", show_default=False)] = None,
     plot_controls: Annotated[str | None, typer.Option(
-        "--plot-controls", help="Control components for the plot's first column, e.g. X,Z,M "
+        "--plot-controls", metavar="C,C,C", help="Control components for the plot's first column, e.g. X,Z,M "
         "(default: the three with the largest peak).", show_default=False)] = None,
     csv_file: Annotated[Path | None, typer.Option(
-        "--csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
+        "--csv", metavar="FILE.csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
         "and the applied control.", show_default=False)] = None,
     tolerance_m: Annotated[float | None, _tolerance_option("--tolerance-m", "position")] = None,
     tolerance_deg: Annotated[float | None, _tolerance_option("--tolerance-deg", "attitude")] = None,
     drag_scale: Annotated[str, typer.Option(
-        "--drag-scale", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
+        "--drag-scale", metavar="F[,F...]", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
     added_mass_scale: Annotated[str, typer.Option(
-        "--added-mass-scale", help="Factor on the added masses and inertias: one, or six "
+        "--added-mass-scale", metavar="F[,F...]", help="Factor on the added masses and inertias: one, or six "
         "(Mf_u,v,w, Jf_p,q,r).")] = "1",
     yaw_offset_deg: Annotated[float, typer.Option(
-        "--yaw-offset-deg", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
+        "--yaw-offset-deg", metavar="DEG", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
     current_m_s: Annotated[str | None, typer.Option(
-        "--current-m-s", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
+        "--current-m-s", metavar="X,Y,Z", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
         "the velocity relative to the water.", show_default=False)] = None,
     yaw_pd: Annotated[str | None, typer.Option(
-        "--yaw-pd", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
+        "--yaw-pd", metavar="KP,KD", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
         show_default=False)] = None,
     monte_carlo: Annotated[int | None, typer.Option(
-        "--monte-carlo", help=_MC_HELP, show_default=False)] = None,
+        "--monte-carlo", metavar="N", help=_MC_HELP, show_default=False)] = None,
     seed: Annotated[int | None, typer.Option(
-        "--seed", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
+        "--seed", metavar="S", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
         show_default=False)] = None,
     mc_drag_sd: Annotated[float, typer.Option(
-        "--mc-drag-sd", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
+        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
     mc_added_mass_sd: Annotated[float, typer.Option(
-        "--mc-added-mass-sd", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
+        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
     mc_yaw_sd_deg: Annotated[float, typer.Option(
-        "--mc-yaw-sd-deg", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
+        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
     mc_current_sd_m_s: Annotated[float, typer.Option(
-        "--mc-current-sd-m-s", help="Sd of each horizontal current component, m/s.")] = (
+        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, m/s.")] = (
         SPREADS["current_sd_m_s"].default),
     mc_csv: Annotated[Path | None, typer.Option(
-        "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
+        "--mc-csv", metavar="FILE.csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
-        "--workers", help="Processes for the Monte-Carlo batch.")] = 1,
+        "--workers", metavar="N", help="Processes for the Monte-Carlo batch.")] = 1,
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "

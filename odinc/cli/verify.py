@@ -10,7 +10,7 @@ import typer
 
 def verify(
     manifest: Annotated[Path, typer.Argument(help="A NAME.manifest.json written by odinc compile.",
-                                             show_default=False)],
+                                             show_default=False, metavar="MANIFEST")],
 ) -> None:
     """Check the outputs listed in a NAME.manifest.json against their SHA-256.
 

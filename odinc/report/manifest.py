@@ -37,13 +37,13 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
     """
     mission, model = compiled.mission, compiled.model
     vehicle = {
-        "mass_kg": num(model.mass_kg),
+        "mass_kg": num(float(model.mass_kg)),
         "added_mass_kg": _vec(model.added_mass_kg),
         "inertia_kg_m2": _vec(model.inertia_kg_m2),
         "added_inertia_kg_m2": _vec(model.added_inertia_kg_m2),
         "drag": _vec(model.drag),
-        "weight_n": num(model.weight_n),
-        "buoyancy_n": num(model.buoyancy_n),
+        "weight_n": num(float(model.weight_n)),
+        "buoyancy_n": num(float(model.buoyancy_n)),
         "cg_m": _vec(model.cg_m),
         "cb_m": _vec(model.cb_m),
         "restoring": mission.restoring,

@@ -171,7 +171,7 @@ def load_mission(path: str | Path) -> LoadedMission:
     >>> load_mission("no-such-mission.yaml")
     Traceback (most recent call last):
     ...
-    odinc.errors.MissionError: no-such-mission.yaml: (root): no such file
+    odinc.errors.MissionError: no-such-mission.yaml: no such file
     """
     p = Path(path)
     display, raw = _read(p)

@@ -32,9 +32,9 @@ from odinc.errors import MissionError, format_path
 from odinc.spec.load import MAX_FILE_BYTES, load_mission, parse_mission_text
 
 #: One stderr line of a located problem (spec Section 6).
-LOCATED = re.compile(r"^[^:]+:\d+:\d+: \S+: .+")
+LOCATED = re.compile(r"^[^:]+:\d+:\d+: (\S+: )?.+")
 #: One stderr line of a problem without a position (missing file, directory, ...).
-UNLOCATED = re.compile(r"^[^:]+: \S+: .+")
+UNLOCATED = re.compile(r"^[^:]+: (\S+: )?.+")
 
 HEAD = "odinc: 1\nname: probe\nvehicle: odin\n"
 HOLD = "legs: [{kind: hold, duration_s: 1}]\n"
@@ -396,23 +396,23 @@ def _load_problem(path) -> str:
 
 
 def test_missing_file(tmp_path):
-    assert _load_problem(tmp_path / "nope.yaml") == f"{tmp_path / 'nope.yaml'}: (root): no such file"
+    assert _load_problem(tmp_path / "nope.yaml") == f"{tmp_path / 'nope.yaml'}: no such file"
 
 
 def test_directory_instead_of_file(tmp_path):
-    assert _load_problem(tmp_path) == f"{tmp_path}: (root): is a directory, not a mission file"
+    assert _load_problem(tmp_path) == f"{tmp_path}: is a directory, not a mission file"
 
 
 def test_huge_file(tmp_path):
     big = tmp_path / "big.yaml"
     big.write_bytes(GOOD.encode() + b"#" * MAX_FILE_BYTES)
-    assert _load_problem(big).endswith(f"(root): larger than {MAX_FILE_BYTES} bytes: not a mission file")
+    assert _load_problem(big).endswith(f": larger than {MAX_FILE_BYTES} bytes: not a mission file")
 
 
 def test_binary_file(tmp_path):
     exe = tmp_path / "odinc.yaml"
     exe.write_bytes(b"\x7fELF\x02\x01\x01\x00" + bytes(range(256)))
-    assert _load_problem(exe) == f"{exe}:1:8: (root): contains NUL bytes: a binary file, not a YAML mission"
+    assert _load_problem(exe) == f"{exe}:1:8: contains NUL bytes: a binary file, not a YAML mission"
 
 
 def test_read_error_is_reported_not_raised(tmp_path, monkeypatch):
@@ -424,7 +424,7 @@ def test_read_error_is_reported_not_raised(tmp_path, monkeypatch):
 
     path = _write(tmp_path, "m.yaml", GOOD)
     monkeypatch.setattr(odinc.spec.load, "open", refuse, raising=False)
-    assert _load_problem(path) == f"{path}: (root): cannot read: Permission denied"
+    assert _load_problem(path) == f"{path}: cannot read: Permission denied"
 
 
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
@@ -434,7 +434,7 @@ def test_unreadable_file(tmp_path):
     locked.write_text(GOOD)
     locked.chmod(0)
     try:
-        assert _load_problem(locked) == f"{locked}: (root): cannot read: Permission denied"
+        assert _load_problem(locked) == f"{locked}: cannot read: Permission denied"
     finally:
         locked.chmod(0o600)
 
@@ -522,23 +522,43 @@ def test_compile_plan_error_is_located(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "args, allowed",
+    "args, line",
     [
-        (["compile", "m.yaml", "--format", "xml"], r"'xml' is not one of\s+'text', 'json'"),
-        (["table", "m.yaml", "--format", "xml"], r"'xml' is not one of\s+'text', 'csv', 'json'"),
-        (["compile", "m.yaml", "--frobnicate"], r"No such option: --frobnicate"),
-        (["compile", "m.yaml", "--method", "shoot"], r"'shoot' is not one of\s+'impulse', 'shooting'"),
-        (["simulate", "m.yaml", "--method", "Impulse"], r"'Impulse' is not one of\s+'impulse', 'shooting'"),
-        (["table", "m.yaml", "--method"], r"--method.* requires an argument"),
-        (["compile"], r"Missing argument"),
-        (["launch", "m.yaml"], r"No such command 'launch'"),
+        (["compile", "m.yaml", "--format", "xml"], "odinc: --format: 'xml' is not one of text, json"),
+        (["table", "m.yaml", "--format", "xml"], "odinc: --format: 'xml' is not one of text, csv, json"),
+        (["plan", "m.yaml", "--format", "xml"], "odinc: --format: 'xml' is not one of text, json"),
+        (["compile", "m.yaml", "--frobnicate"],
+         "odinc: --frobnicate: no such option (did you mean --format?); see odinc compile --help"),
+        (["simulate", "m.yaml", "--plott", "x.png"],
+         "odinc: --plott: no such option (did you mean --plot or --plot-controls?); see odinc simulate --help"),
+        (["compile", "m.yaml", "--method", "shoot"], "odinc: --method: 'shoot' is not one of impulse, shooting"),
+        (["check", "m.yaml", "--method", "bogus"], "odinc: --method: 'bogus' is not one of impulse, shooting"),
+        (["simulate", "m.yaml", "--method", "Impulse"],
+         "odinc: --method: 'Impulse' is not one of impulse, shooting"),
+        (["simulate", "m.yaml", "--control", "pcw"],
+         "odinc: --control: 'pcw' is not one of continuous, pwc, thrusters"),
+        (["simulate", "m.yaml", "--monte-carlo", "-1"],
+         "odinc: --monte-carlo: expected a number of runs in [1, 10000], got -1"),
+        (["simulate", "m.yaml", "--monte-carlo", "many"], "odinc: --monte-carlo: expected a whole number"),
+        (["simulate", "m.yaml", "--tolerance-m", "x"], "odinc: --tolerance-m: expected a number"),
+        (["table", "m.yaml", "--method"], "odinc: --method: requires an argument"),
+        (["table", "m.yaml", "other.yaml"], "odinc: other.yaml: unexpected extra argument; see odinc table --help"),
+        (["compile"], "odinc: MISSION...: missing argument; see odinc compile --help"),
+        (["simulate"], "odinc: MISSION: missing argument; see odinc simulate --help"),
+        (["verify"], "odinc: MANIFEST: missing argument; see odinc verify --help"),
+        (["launch", "m.yaml"], "odinc: launch: no such command (did you mean plan?); see odinc --help"),
+        (["verifx", "m.yaml"], "odinc: verifx: no such command (did you mean verify?); see odinc --help"),
+        (["--frobnicate"], "odinc: --frobnicate: no such option; see odinc --help"),
     ],
 )
-def test_bad_options_exit_2(tmp_path, args, allowed):
+def test_bad_options_exit_2_in_one_line(tmp_path, args, line):
+    """A bad option or argument: one line on stderr, ``odinc: --option: message``, exit 2,
+    no Rich box, nothing written."""
     _write(tmp_path, "m.yaml", GOOD)
     result = _invoke(args, tmp_path)
     assert result.exit_code == 2
-    assert re.search(allowed, " ".join(result.stderr.replace("│", " ").split())), result.stderr
+    assert result.stderr == line + "\n"
+    assert result.stdout == ""
     assert _files(tmp_path) == {"m.yaml"}
 
 
@@ -600,7 +620,7 @@ def test_end_to_end_check(e2e):
     lines = err.splitlines()
     assert [x.split(":", 1)[0] for x in lines] == ["bad.yaml", "evil.yaml", "laughs.yaml", "nope.yaml"]
     assert all(LOCATED.match(x) for x in lines[:3]), err
-    assert lines[3] == "nope.yaml: (root): no such file"
+    assert lines[3] == "nope.yaml: no such file"
     assert _files(cwd) == files  # no PWNED
 
 

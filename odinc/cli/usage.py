@@ -1,0 +1,138 @@
+"""How the command line speaks about itself: plain ``--help`` (``MISSION...``, not
+``{missions}... <list[Path]>``) and one-line usage errors on stderr,
+``odinc: --control: 'pcw' is not one of continuous, pwc, thrusters``, exit 2, never a box.
+
+:class:`OdincGroup` is the app's group class and :class:`OdincCommand` each command's;
+Typer parses, these only format.
+"""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+import re
+import sys
+from typing import Any
+
+import typer
+from typer.core import TyperCommand, TyperGroup
+
+# Typer vendors click; its exceptions are the ones raised while parsing.
+from typer._click import exceptions as click_exceptions
+
+#: Exit code of a usage error (spec 6: invalid input).
+USAGE_EXIT = 2
+
+
+def _argument_name(param) -> str:
+    """An argument as the usage line and the help show it: ``MISSION``, ``MISSION...``."""
+    name = param.metavar or param.name.upper()
+    if param.nargs != 1 and not name.endswith("..."):
+        name += "..."
+    return name
+
+
+class OdincCommand(TyperCommand):
+    """A command whose help names arguments by their metavar alone, without Typer's type
+    labels (``{mission}``, ``<list[Path]>``)."""
+
+    def collect_usage_pieces(self, ctx: Any) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            if param.param_type_name == "argument":
+                name = _argument_name(param)
+                pieces.append(name if param.required else f"[{name}]")
+        return pieces
+
+    def format_options(self, ctx: Any, formatter: Any) -> None:
+        args, opts = [], []
+        for param in self.get_params(ctx):
+            if param.param_type_name == "argument":
+                args.append((_argument_name(param), getattr(param, "help", None) or ""))
+            elif param.param_type_name == "option":
+                record = param.get_help_record(ctx)
+                if record is not None:
+                    opts.append(record)
+        if args:
+            with formatter.section("Arguments"):
+                formatter.write_dl(args)
+        if opts:
+            with formatter.section("Options"):
+                formatter.write_dl(opts)
+
+
+def _option_name(param) -> str:
+    """The long name of an option (``--control``), or an argument's metavar."""
+    if param.param_type_name == "argument":
+        return _argument_name(param)
+    longs = [o for o in param.opts if o.startswith("--")]
+    return (longs or list(param.opts))[0]
+
+
+def _tidy(message: str) -> str:
+    """A click/Typer message in odinc's style: no "Value error, " prefix, no final full
+    stop, choices without quotes."""
+    message = message.strip()
+    message = re.sub(r"^Value error, ", "", message)
+    message = message.rstrip(".")
+    message = re.sub(r"^Input should be a valid integer.*", "expected a whole number", message)
+    message = re.sub(r"^Input should be a valid number.*", "expected a number", message)
+
+    def unquote(match: re.Match) -> str:
+        return ", ".join(c.strip().strip("'") for c in match.group(1).split(","))
+
+    return re.sub(r"is not one of ((?:'[^']*'(?:, )?)+)", lambda m: "is not one of " + unquote(m), message)
+
+
+def usage_line(exc: Exception, command: str | None) -> str:
+    """One line for a usage error: ``odinc: --option: message``."""
+    ctx = getattr(exc, "ctx", None)
+    cmd = command or (ctx.info_name if ctx is not None and ctx.parent is not None else None)
+    see = f"; see odinc {cmd} --help" if cmd else "; see odinc --help"
+    if isinstance(exc, click_exceptions.MissingParameter) and exc.param is not None:
+        kind = "argument" if exc.param.param_type_name == "argument" else "option"
+        return f"odinc: {_option_name(exc.param)}: missing {kind}{see}"
+    if isinstance(exc, click_exceptions.BadParameter) and exc.param is not None:
+        return f"odinc: {_option_name(exc.param)}: {_tidy(exc.message)}"
+    if isinstance(exc, click_exceptions.NoSuchOption):
+        hint = ""
+        if exc.possibilities:
+            hint = f" (did you mean {' or '.join(sorted(exc.possibilities))}?)"
+        return f"odinc: {exc.option_name}: no such option{hint}{see}"
+    if isinstance(exc, click_exceptions.BadOptionUsage):
+        message = re.sub(r"^Option '[^']*' requires", "requires", _tidy(exc.message))
+        return f"odinc: {exc.option_name}: {message}"
+    message = _tidy(exc.format_message() if hasattr(exc, "format_message") else str(exc))
+    match = re.match(r"No such command '(.*?)'(?:\. Did you mean '(.*)'\?)?$", message)
+    if match:
+        hint = f" (did you mean {match.group(2)}?)" if match.group(2) else ""
+        return f"odinc: {match.group(1)}: no such command{hint}; see odinc --help"
+    match = re.match(r"Got unexpected extra argument\S* \((.*)\)", message)
+    if match:
+        return f"odinc: {match.group(1)}: unexpected extra argument{see}"
+    return f"odinc: {message[:1].lower() + message[1:]}"
+
+
+class OdincGroup(TyperGroup):
+    """The app's group: parses as Typer does, and reports usage errors in one line."""
+
+    def main(self, args: Any = None, prog_name: Any = None, complete_var: Any = None,
+             standalone_mode: bool = True, windows_expand_args: bool = True, **extra: Any) -> Any:
+        try:
+            rv = super().main(args=args, prog_name=prog_name, complete_var=complete_var,
+                              standalone_mode=False, windows_expand_args=windows_expand_args,
+                              **extra)
+        except click_exceptions.NoArgsIsHelpError as exc:  # `odinc`, `odinc table`: the help
+            typer.echo(exc.format_message(), err=True)
+            code = exc.exit_code
+        except click_exceptions.UsageError as exc:
+            typer.echo(usage_line(exc, None), err=True)
+            code = USAGE_EXIT
+        except click_exceptions.ClickException as exc:
+            typer.echo(f"odinc: {_tidy(exc.format_message())}", err=True)
+            code = exc.exit_code
+        except typer.Abort:
+            typer.echo("interrupted", err=True)
+            code = 130
+        else:
+            code = rv if isinstance(rv, int) else 0
+        if not standalone_mode:
+            return code
+        sys.exit(code)
