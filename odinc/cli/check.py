@@ -4,59 +4,103 @@
 import typer
 
 from odinc.cli.missions import (
+    echo,
     infeasible_lines,
     load_and_compile,
+    plural,
     saturation_lines,
     saturation_warnings,
     schedule_note,
 )
-from odinc.cli.options import AllowSaturationOpt, MethodOpt, MissionsArg
+from odinc.cli.options import AllowSaturationOpt, MethodOpt, MissionsArg, ReportFormat, ReportFormatOpt
 from odinc.errors import InfeasibleError, MissionError
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
-          method: MethodOpt = None) -> None:
+          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
-    saturation unless --allow-saturation), else 0."""
+    saturation unless --allow-saturation), else 0. With --format json, stdout is one JSON
+    document ({"missions": [...]}, one entry per file with its "status" and "problems");
+    stderr keeps the error lines."""
     problems: list[str] = []
     infeasible: list[str] = []
+    entries: list[dict] = []
+    text = format is ReportFormat.text
     for path in missions:
         try:
             loaded, compiled = load_and_compile(path, coverage=False, method=method)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
+            entries.append({"file": str(path), "status": "invalid",
+                            "problems": [str(p) for p in exc.problems]})
             continue
         except InfeasibleError as exc:
             infeasible += infeasible_lines(exc)
+            entries.append({"file": str(path), "status": "cannot be flown",
+                            "problems": infeasible_lines(exc)})
             continue
         plan, sched = compiled.plan, compiled.schedule
         refused = [] if allow_saturation else saturation_lines(loaded, compiled)
         infeasible += refused
-        typer.echo(
-            f"{path}: {'cannot be flown' if refused else 'ok'}: {loaded.name}: "
-            f"{len(plan.legs)} legs, plan {plan.duration_s:g} s, "
-            f"schedule {sched.duration_s:g} s in {sched.t_s.size} knots{schedule_note(compiled)}"
-        )
-        _check_thrusters(path, compiled, allow_saturation)
+        status = "cannot be flown" if refused else "ok"
+        if text:
+            # The file and its verdict first (one grep-able line), the facts indented below:
+            # every line fits 100 columns.
+            echo(f"{path}: {status}: {loaded.name}")
+            echo(f"  {plural(len(plan.legs), 'leg')}, plan {plan.duration_s:g} s, "
+                       f"schedule {sched.duration_s:g} s in {plural(sched.t_s.size, 'knot')}")
+            note = schedule_note(compiled).removeprefix("; ")
+            if note:
+                echo(f"  {note}")
+        entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
+        _check_thrusters(path, compiled, allow_saturation, text)
         for w in compiled.warnings:
             typer.echo(f"{path}: warning: {w}", err=True)
+    if not text:
+        from odinc.report.files import to_json
+
+        typer.echo(to_json({"missions": entries}), nl=False)
     for line in problems + infeasible:
         typer.echo(line, err=True)
     if problems or infeasible:
         raise typer.Exit(2 if problems else 1)
 
 
-def _check_thrusters(path, compiled, allow_saturation: bool) -> None:
+def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_saturation: bool) -> dict:
+    """One mission of ``odinc check --format json``."""
+    from odinc.compiler.auto_duration import chosen_durations_json
+    from odinc.report.files import num
+    from odinc.report.plan import layout_line
+
+    plan, sched = compiled.plan, compiled.schedule
+    entry = {"file": str(path), "status": status, "mission": loaded.name,
+             "mission_sha256": loaded.sha256, "legs": len(plan.legs),
+             "plan_duration_s": num(plan.duration_s), "duration_s": num(sched.duration_s),
+             "knots": int(sched.t_s.size), "method": compiled.method,
+             "thrusters": layout_line(compiled),
+             "auto_durations": chosen_durations_json(compiled.auto_durations),
+             "warnings": list(compiled.warnings)
+             + (saturation_warnings(compiled) if allow_saturation else []),
+             "problems": refused}
+    if compiled.shooting is not None:
+        r = compiled.shooting
+        entry["shooting"] = {"position_error_m": num(float(r.position_error_m.max())),
+                             "attitude_error_deg": num(float(r.attitude_error_deg.max()))}
+    return entry
+
+
+def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) -> None:
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
     from odinc.compiler.auto_duration import chosen_duration_line, chosen_durations_json
     from odinc.report.plan import layout_line
 
-    typer.echo(f"{path}: thrusters: {layout_line(compiled)}")
-    for entry in chosen_durations_json(compiled.auto_durations):
-        typer.echo(f"{path}: {chosen_duration_line(entry)}")
+    if text:
+        echo(f"  thrusters: {layout_line(compiled)}")
+        for entry in chosen_durations_json(compiled.auto_durations):
+            echo(f"  {chosen_duration_line(entry)}")
     if allow_saturation:
         for w in saturation_warnings(compiled):
             typer.echo(f"{path}: warning: {w}", err=True)

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from odinc.cli.missions import (
+    echo,
     coverage_plot_file,
     plural,
     wrote_line,
@@ -116,18 +117,18 @@ def compile_mission(
         typer.echo(to_json({"missions": summaries}), nl=False)
     else:
         for s in summaries:
-            typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "
+            echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "
                        f"{plural(s['plateaus'], 'plateau')}")
             for out in s["outputs"]:
-                typer.echo(wrote_line(out))
+                echo(wrote_line(out))
             if "coverage" in s:
-                typer.echo(f"{s['mission']}: {_coverage_line(s)}")
+                echo(f"{s['mission']}: {_coverage_line(s)}")
             for line in _thruster_summary_lines(s):
-                typer.echo(f"{s['mission']}: {line}")
+                echo(f"{s['mission']}: {line}")
             for w in s["warnings"]:
                 typer.echo(f"{s['mission']}: warning: {w}", err=True)
         for path in plot_files:
-            typer.echo(wrote_line(path))
+            echo(wrote_line(path))
 
 
 def _plot_inside(files: dict, out_dir: Path) -> dict:

@@ -35,6 +35,31 @@ def plural(count: int, noun: str, plural_form: str | None = None) -> str:
     return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
 
 
+#: The widest line of human (text) output; longer ones are wrapped with an indent.
+TEXT_WIDTH = 100
+
+
+def fit(text: str, width: int = TEXT_WIDTH) -> str:
+    """Human output with every line at most ``width`` columns: a longer line is broken at
+    spaces, its continuation indented by four more spaces than the line."""
+    import textwrap
+
+    out = []
+    for line in text.split("\n"):
+        if len(line) <= width:
+            out.append(line)
+            continue
+        indent = " " * (len(line) - len(line.lstrip(" ")) + 4)
+        out += textwrap.wrap(line, width, subsequent_indent=indent, break_long_words=False,
+                             break_on_hyphens=False)
+    return "\n".join(out)
+
+
+def echo(text: str = "", *, err: bool = False, nl: bool = True) -> None:
+    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns."""
+    typer.echo(fit(text), err=err, nl=nl)
+
+
 def wrote_line(path) -> str:
     """How every command announces a file it wrote (stdout, text output only)."""
     return f"  wrote {path}"

@@ -3,7 +3,7 @@
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import typer
 
-from odinc.cli.missions import coverage_plot_file, load_and_compile
+from odinc.cli.missions import coverage_plot_file, echo, load_and_compile
 from odinc.cli.options import CoveragePlotOpt, MethodOpt, MissionArg, ReportFormat, ReportFormatOpt
 
 
@@ -26,5 +26,5 @@ def plan(
     else:
         summary = (survey_summary_text(compiled.survey, compiled.plan)
                    if compiled.survey is not None else None)
-        typer.echo(plan_view_text(view, summary), nl=False)
+        echo(plan_view_text(view, summary), nl=False)
 

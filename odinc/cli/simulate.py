@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from odinc.cli.missions import load_and_compile
+from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
     MethodOpt,
@@ -325,11 +325,11 @@ def simulate(
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
     else:
-        typer.echo(flight_text(flight, name), nl=False)
+        echo(flight_text(flight, name), nl=False)
         if mc is not None:
-            typer.echo(monte_carlo_text(mc), nl=False)
+            echo(monte_carlo_text(mc), nl=False)
         for path in files:
-            typer.echo(f"  wrote {path}")
+            echo(wrote_line(path))
     for w in compiled.warnings:
         typer.echo(f"{name}: warning: {w}", err=True)
     if contact is not None:

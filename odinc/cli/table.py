@@ -5,7 +5,7 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import load_and_compile, schedule_note
+from odinc.cli.missions import echo, load_and_compile, schedule_note
 from odinc.cli.options import MethodOpt, MissionArg, TableFormat, TableFormatOpt
 
 
@@ -26,9 +26,9 @@ def table(
     if thrusters or voltages:
         _thruster_table(loaded, compiled, format, thrusters, voltages)
     elif format is TableFormat.text:
-        typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
+        echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
                    f"({sched.mode} ramps of {sched.ramp_s:g} s{schedule_note(compiled)})")
-        typer.echo(paper_table(sched.t_s, sched.wrench, "Applied Thrust (6-dim.)", "N"), nl=False)
+        echo(paper_table(sched.t_s, sched.wrench, "Applied Thrust (6-dim.)", "N"), nl=False)
     elif format is TableFormat.csv:
         typer.echo(schedule_csv(sched.t_s, sched.wrench), nl=False)
     else:
@@ -49,11 +49,11 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
     volt = th.voltage_v[:, knot] if volts else None
     n = len(th.names)
     if format is TableFormat.text:
-        typer.echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
+        echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
                    f"({sched.mode} ramps of {sched.ramp_s:g} s{schedule_note(compiled)}); thrusters {', '.join(th.names)} "
                    f"({th.method} allocation)")
         blocks = [(thrust, f"Thrust ({n}-dim.)", "N"), (volt, f"Voltage ({n}-dim.)", "V")]
-        typer.echo("\n".join(paper_table(t, values, title, unit)
+        echo("\n".join(paper_table(t, values, title, unit)
                               for values, title, unit in blocks if values is not None), nl=False)
     elif format is TableFormat.csv:
         typer.echo(thrusters_csv(th.names, t, knot[knot], thrust, volt), nl=False)

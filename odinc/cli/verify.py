@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from odinc.cli.missions import echo
+
 
 def verify(
     manifest: Annotated[Path, typer.Argument(help="A NAME.manifest.json written by odinc compile.",
@@ -54,5 +56,5 @@ def verify(
             typer.echo(line, err=True)
         raise typer.Exit(1)
     name = data.get("mission", "?")
-    typer.echo(f"{manifest}: ok: {name}: the {len(outputs)} outputs match "
+    echo(f"{manifest}: ok: {name}: the {len(outputs)} outputs match "
                f"(mission SHA-256 {str(data.get('mission_sha256', ''))[:16]}…)")

@@ -130,6 +130,53 @@ def _leg_name(leg) -> str:
     return leg.label.removesuffix(f" ({format_path(leg.path)})")
 
 
+def aft_of_hull_m(bulb: Bulb, points_m: np.ndarray) -> np.ndarray:
+    """How far each point is aft of the hull plane (the plane ⟂ the bulb's axis where the
+    cylinder joins the hull, L behind the nose centre), m; ≤ 0 ahead of it, in the water.
+
+    Parameters
+    ----------
+    points_m : (3, N)
+
+    Returns
+    -------
+    (N,)
+    """
+    return -(bulb.axis @ (points_m - bulb.nose_m[:, None])) - bulb.length_m
+
+
+def _hull_plane_text(bulb: Bulb) -> str:
+    point = bulb.nose_m - bulb.length_m * bulb.axis
+    def text(v: np.ndarray) -> str:
+        return ", ".join(f"{round(float(x), 3) + 0.0:.3f}" for x in v)  # no "-0.000"
+
+    return f"through ({text(point)}) m, facing ({text(bulb.axis)})"
+
+
+def start_problems(setup: SurveySetup, plan) -> list[Problem]:
+    """A start that is physically impossible around the bulb: ODIN's hull inside the bulb
+    or its centre aft of the hull plane (inside the ship). At ``start.position_m``."""
+    if not plan.legs:
+        return []
+    bulb, radius = setup.bulb, setup.vehicle_radius_m
+    start = np.asarray(plan.legs[0].start_position_m, dtype=float)[:, None]
+    shown = ", ".join(f"{x:g}" for x in start[:, 0])
+    aft = float(aft_of_hull_m(bulb, start)[0])
+    where = ("start", "position_m")
+    if aft > 0.0:
+        return [Problem(where, (
+            f"({shown}) m is {aft:.3f} m aft of the hull plane, inside the ship; allowed: a start "
+            f"ahead of the plane where the bulb joins the hull ({_hull_plane_text(bulb)})"))]
+    gap = float(bulb.signed_distance_m(start)[0]) - radius
+    if gap < 0.0:
+        inside = float(bulb.signed_distance_m(start)[0])
+        what = (f"{-inside:.3f} m inside the bulb" if inside < 0.0
+                else f"so close that ODIN's hull (radius {radius:g} m) overlaps the bulb by {-gap:.3f} m")
+        return [Problem(where, f"({shown}) m is {what}; allowed: a start where ODIN's hull is "
+                        "clear of the bulb")]
+    return []
+
+
 def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     """Gap between ODIN's hull and the bulb along the plan; raises on a violation.
 
@@ -138,17 +185,30 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     centre to the bulb minus R (as :func:`odinc.model.bulb.clearance`). It must be at least
     ``clearance_margin_m`` everywhere.
 
+    The start must be in the water (:func:`start_problems`), and every planned pose ahead
+    of the hull plane (:func:`aft_of_hull_m`).
+
     Raises
     ------
     MissionError
-        One problem per planned leg that comes too close, at the leg's field path, naming
-        the leg, the time, the gap and where the vehicle is.
+        A start inside the bulb or the ship, at ``start.position_m``; one problem per
+        planned leg that comes too close or goes aft of the hull plane, at the leg's field
+        path, naming the leg, the time, the gap and where the vehicle is.
     """
     bulb, radius, margin = setup.bulb, setup.vehicle_radius_m, setup.clearance_margin_m
-    problems = []
+    problems = start_problems(setup, plan)
     best = None
     for index, leg in enumerate(plan.legs):
         gap, t, pos = _leg_clearance(bulb, leg, radius)
+        aft = aft_of_hull_m(bulb, pos)
+        j = int(np.argmax(aft))
+        if aft[j] > 0.0:
+            centre = ", ".join(f"{x:.3f}" for x in pos[:, j])
+            problems.append(Problem(leg.path, (
+                f"{_leg_name(leg)}: at plan time t = {t[j]:.2f} s ODIN's centre ({centre}) m is "
+                f"{aft[j]:.3f} m aft of the hull plane, inside the ship; allowed: poses ahead "
+                f"of the plane where the bulb joins the hull ({_hull_plane_text(bulb)})")))
+            continue
         k = int(np.argmin(gap))
         if best is None or gap[k] < best.gap_m:
             best = ClearanceMinimum(float(gap[k]), float(t[k]), index, readonly(pos[:, k]))

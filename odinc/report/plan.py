@@ -194,25 +194,33 @@ def _pose_text(pose: dict) -> str:
 
 
 def plan_view_text(view: dict, summary: str | None) -> str:
-    """The table ``odinc plan`` prints: one row per expanded leg, start and end poses as
-    (x y z) in m and (roll pitch yaw) in degrees; then the survey's one-line summary."""
+    """The table ``odinc plan`` prints, at most 100 columns wide: the start pose, then two
+    rows per expanded leg, the leg (index, field, origin, kind, start time, duration, name)
+    and its end pose as (x y z) in m and (roll pitch yaw) in degrees (the planned legs are
+    continuous: each starts at the previous one's end); then the survey's summary."""
     legs = view["legs"]
     fw = max([5] + [len(leg["field"]) for leg in legs])
     ow = max([6] + [len(leg["origin"]) for leg in legs])
-    lines = [(f"{view['mission']}: {len(legs)} legs, plan {view['plan_duration_s']:g} s "
-              f"(schedule {view['duration_s']:g} s)")]
+    n = len(legs)
+    lines = [(f"{view['mission']}: {n} leg{'' if n == 1 else 's'}, plan "
+              f"{view['plan_duration_s']:g} s (schedule {view['duration_s']:g} s)")]
     if view.get("method") == "shooting":  # the fitted schedule (issue #9)
         ends = view["shooting"]["leg_ends"]
-        lines[0] += (f"; shooting schedule of {view['knots']} knots: leg ends within "
+        lines.append(f"shooting schedule of {view['knots']} knots: leg ends within "
                      f"{max(e['position_error_m'] for e in ends):.1e} m, "
                      f"{max(e['attitude_error_deg'] for e in ends):.1e} deg")
-    pose_head = "x y z (m) | roll pitch yaw (deg)"
-    lines.append(f"{'#':>4}  {'field':<{fw}}  {'origin':<{ow}}  {'kind':<9}  {'t0_s':>8}  {'dur_s':>7}  "
-                 f"{'start: ' + pose_head:<45}  {'end: ' + pose_head:<45}  name")
+    head = f"{'#':>4}  {'field':<{fw}}  {'origin':<{ow}}  {'kind':<9}  {'t0_s':>8}  {'dur_s':>7}  "
+    lines.append(head + "name")
+    lines.append(f"{'':>4}  poses: x y z (m) | roll pitch yaw (deg); each leg starts where the last ended")
+    if legs:
+        lines.append(f"{'':>4}  start {_pose_text(legs[0]['start'])}")
     for leg in legs:
-        lines.append(f"{leg['index']:>4}  {leg['field']:<{fw}}  {leg['origin']:<{ow}}  {leg['kind']:<9}  "
-                     f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  {_pose_text(leg['start']):<45}  "
-                     f"{_pose_text(leg['end']):<45}  {leg['label']}")
+        row = (f"{leg['index']:>4}  {leg['field']:<{fw}}  {leg['origin']:<{ow}}  {leg['kind']:<9}  "
+               f"{leg['t0_s']:8.2f}  {leg['duration_s']:7.2f}  ")
+        label = leg["label"].removesuffix(f" ({leg['field']})")  # the field is in its column
+        room = max(12, 100 - len(row))
+        lines.append(row + (label if len(label) <= room else label[:room - 1] + "…"))
+        lines.append(f"{'':>4}  end   {_pose_text(leg['end'])}")
     if view.get("auto_durations"):  # duration_s: auto (issue #3)
         from odinc.compiler.auto_duration import chosen_duration_line
 

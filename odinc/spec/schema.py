@@ -415,6 +415,21 @@ class Mission(StrictModel):
         return data
 
     @model_validator(mode="after")
+    def _start_in_water(self) -> "Mission":
+        # Restoring forces (Eq. 13) assume ODIN is submerged: buoyancy above the surface is
+        # wrong, so a start there cannot be flown as modelled. `ignore` (the paper's
+        # Example 1) models no water column and accepts any start.
+        z = self.start.position_m[2]
+        if self.restoring == "compensate" and z < 0.0:
+            raise PydanticCustomError(
+                "start_above_surface",
+                "z = {z} m is {h} m above the free surface (z is depth, positive down); with "
+                "restoring: compensate the start must be in the water, z >= 0 (or set "
+                "restoring: ignore, which models no surface)",
+                {"z": z, "h": -z, "at": ("start", "position_m")})
+        return self
+
+    @model_validator(mode="after")
     def _size(self) -> "Mission":
         total = sum(leg_duration_s(leg) for leg in self.legs)
         problem = size_problem(total, self.discretise.sample_rate_hz)

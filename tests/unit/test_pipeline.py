@@ -565,9 +565,10 @@ def test_table_thrusters_text_and_csv():
     r = runner.invoke(app, ["table", EX1, "--thrusters", "--voltages"])
     assert r.exit_code == 0
     lines = r.output.splitlines()
-    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4 (pinv allocation)")
-    assert lines[1] == "Time (s)  Thrust (8-dim.) (N)"
-    assert lines[3] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
+    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4")
+    assert lines[1] == "    (pinv allocation)"  # wrapped at 100 columns
+    assert lines[2] == "Time (s)  Thrust (8-dim.) (N)"
+    assert lines[4] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
     assert "Time (s)  Voltage (8-dim.) (V)" in lines
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--voltages", "-f", "csv"]).output)))
     assert rows[0] == ["t_s", "knot"] + [f"{n}_v" for n in NAMES] and len(rows) == 7
@@ -641,10 +642,11 @@ def test_check_prints_rank_and_null_space(tmp_path):
                                       "legs: [{kind: translate, delta_m: [1, 0, 0], duration_s: 10}]\n")
     r = runner.invoke(app, ["check", EX1, str(tmp_path / "v2.yaml")])
     assert r.exit_code == 0
-    lines = [ln for ln in r.output.splitlines() if ": thrusters: " in ln]
-    assert lines[0] == (f"{EX1}: thrusters: 8 thrusters (H1, H2, H3, H4, V1, V2, V3, V4), none failed: "
-                        "rank 6, null space 2; allocation pinv")
-    assert lines[1].endswith("failed: V2: rank 6, null space 1; allocation pinv")
+    out = " ".join(r.output.split())  # lines over 100 columns are wrapped
+    assert (f"{EX1}: ok: example1-surge 1 leg, plan 30 s, schedule 32.7 s in 6 knots thrusters: 8 thrusters "
+            "(H1, H2, H3, H4, V1, V2, V3, V4), none failed: rank 6, null space 2; allocation pinv") in out
+    assert "failed: V2: rank 6, null space 1; allocation pinv" in out
+    assert max(len(line) for line in r.output.splitlines()) <= 100
 
 
 def test_thruster_layout_from_the_mission():
