@@ -91,6 +91,28 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}
 
 
+def write_files(files: dict, announce: bool) -> None:
+    """Write a command's files atomically; with ``announce`` (text output) say so, one
+    :func:`wrote_line` each. An OS error is exit 2, naming the file."""
+    from odinc.report.files import write_atomically
+
+    try:
+        write_atomically(files)
+    except OSError as exc:
+        where = exc.filename or ", ".join(str(p) for p in files)
+        typer.echo(f"{where}: cannot write it: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from None
+    if announce:
+        for path in files:
+            echo(wrote_line(path))
+
+
+def option_error(exc) -> None:
+    """An :class:`odinc.cli.options.OptionError` as ``odinc: --option: message``, exit 2."""
+    typer.echo(f"odinc: {exc}", err=True)
+    raise typer.Exit(2)
+
+
 def infeasible_lines(exc: InfeasibleError) -> list[str]:
     """An InfeasibleError as stderr lines: its message, then one line per detail."""
     return str(exc).splitlines() + [str(d) for d in exc.details]

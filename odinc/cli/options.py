@@ -43,6 +43,12 @@ CoveragePlotOpt = Annotated[
     typer.Option("--coverage-plot", metavar="FILE.png", help="Write a PNG of the bulb coloured by what the camera saw, "
                  "with the planned path (one mission with a 'bulb:').", show_default=False),
 ]
+# --plot on plan and table (issue #11); simulate has its own
+PlotOpt = Annotated[
+    Path | None,
+    typer.Option("--plot", metavar="FILE.png", help="Write a PNG of it (see docs/images/).",
+                 show_default=False),
+]
 # --allow-saturation on check and compile (issue #3, thrusters and voltages)
 AllowSaturationOpt = Annotated[
     bool,
@@ -65,6 +71,19 @@ class OptionError(Exception):
 
     def __init__(self, option: str, message: str):
         super().__init__(f"{option}: {message}")
+
+
+def png_path(option: str, path: Path | None, mission: Path) -> Path | None:
+    """``path`` when it names a new or existing PNG file that is not the mission."""
+    if path is None:
+        return None
+    if path.suffix.lower() != ".png":
+        raise OptionError(option, f"expected a file name ending in .png, got {str(path)!r}")
+    if path.is_dir():
+        raise OptionError(option, f"{path} is a directory; give a file name")
+    if path.resolve() == mission.resolve():
+        raise OptionError(option, f"{path} is the mission file; choose another name")
+    return path
 
 
 def numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list[float]:

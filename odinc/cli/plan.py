@@ -1,30 +1,70 @@
-"""``odinc plan``: the expanded legs and, with a bulb, coverage and clearance."""
+"""``odinc plan``: the expanded legs and, with a bulb, coverage and clearance; the planned
+path in 3-D with ``--plot``."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import typer
 
-from odinc.cli.missions import coverage_plot_file, echo, load_and_compile
-from odinc.cli.options import CoveragePlotOpt, MethodOpt, MissionArg, ReportFormat, ReportFormatOpt
+from odinc.cli.missions import (
+    coverage_plot_file,
+    echo,
+    load_and_compile,
+    option_error,
+    write_files,
+    wrote_line,
+)
+from odinc.cli.options import (
+    CoveragePlotOpt,
+    MethodOpt,
+    MissionArg,
+    OptionError,
+    PlotOpt,
+    ReportFormat,
+    ReportFormatOpt,
+    png_path,
+)
 
 
 def plan(
     mission: MissionArg,
     format: ReportFormatOpt = ReportFormat.text,
     coverage_plot: CoveragePlotOpt = None,
+    plot: PlotOpt = None,
     method: MethodOpt = None,
 ) -> None:
-    """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance."""
-    from odinc.report.files import to_json, write_atomically
+    """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance.
+
+    --plot draws the planned path in 3-D with the vehicle's attitude every 5 s, the free
+    surface and, with a bulb, the bulb and the hull plane."""
+    from odinc.report.files import to_json
     from odinc.report.plan import plan_view_json, plan_view_text
     from odinc.report.survey import survey_summary_text
 
+    try:
+        plot = png_path("--plot", plot, mission)
+    except OptionError as exc:
+        option_error(exc)
     loaded, compiled = load_and_compile(mission, method=method)
-    write_atomically(coverage_plot_file(coverage_plot, [(loaded, compiled)]))
+    files = coverage_plot_file(coverage_plot, [(loaded, compiled)])
+    if plot is not None:
+        files[plot] = plan_plot(compiled, loaded.name)
     view = plan_view_json(compiled, loaded.name)
-    if format is ReportFormat.json:
+    text = format is ReportFormat.text
+    write_files(files, announce=False)  # before the view: a failed write prints no table
+    if not text:
         typer.echo(to_json(view), nl=False)
-    else:
-        summary = (survey_summary_text(compiled.survey, compiled.plan)
-                   if compiled.survey is not None else None)
-        echo(plan_view_text(view, summary), nl=False)
+        return
+    summary = (survey_summary_text(compiled.survey, compiled.plan)
+               if compiled.survey is not None else None)
+    echo(plan_view_text(view, summary), nl=False)
+    for path in files:
+        echo(wrote_line(path))
 
+
+def plan_plot(compiled, name: str) -> bytes:
+    """The PNG of ``odinc plan --plot``."""
+    from odinc.compiler.clearance import sample_poses
+    from odinc.report.plots import plan_plot_png
+
+    t, rotation, position, _ = sample_poses(compiled.plan)
+    bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
+    return plan_plot_png(t, rotation, position, name, bulb)

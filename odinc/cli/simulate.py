@@ -197,26 +197,43 @@ def simulate_options(
                            tolerance_deg=tolerance_deg)
 
 
-def _progress_bar(label: str):
-    """A one-line progress bar on stderr when it is a terminal, else None."""
-    if not sys.stderr.isatty():
+def progress_bar(label: str, total: int, stream=None, clock=None):
+    """A one-line progress bar with the rate and the time left, redrawn in place on
+    ``stream`` (default stderr) when it is a terminal; None on a pipe or file (nothing is
+    printed there). ``total`` is the number of runs (for the rate in runs/s); ``clock``
+    (default time.monotonic) is for tests."""
+    import time
+
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
         return None
+    now = time.monotonic if clock is None else clock
+    started = now()
     shown = [-1]
 
     def update(fraction: float) -> None:
-        pct = int(100 * min(max(fraction, 0.0), 1.0))
-        if pct != shown[0]:
-            shown[0] = pct
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r{label} [{bar:<25}] {pct:3d} %")
-            sys.stderr.flush()
+        fraction = min(max(fraction, 0.0), 1.0)
+        pct = int(100 * fraction)
+        if pct == shown[0]:
+            return
+        shown[0] = pct
+        elapsed = now() - started
+        if fraction > 0.0 and elapsed > 0.0:
+            rate = f"{total * fraction / elapsed:7.1f} runs/s"
+            left = elapsed * (1.0 - fraction) / fraction
+            eta = f"ETA {int(left // 60):d}:{int(left % 60):02d}"
+        else:
+            rate, eta = "      - runs/s", "ETA -:--"
+        bar = "#" * (pct // 4)
+        stream.write(f"\r{label} [{bar:<25}] {pct:3d} % {rate} {eta}")
+        stream.flush()
 
     return update
 
 
 def _clear_progress(label: str) -> None:
     if sys.stderr.isatty():
-        sys.stderr.write("\r" + " " * (len(label) + 34) + "\r")
+        sys.stderr.write("\r" + " " * (len(label) + 60) + "\r")
         sys.stderr.flush()
 
 
@@ -247,8 +264,9 @@ def simulate(
         "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
     format: ReportFormatOpt = ReportFormat.text,
     plot: Annotated[Path | None, typer.Option(
-        "--plot", metavar="FILE.png", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
-        "the 5-95 % envelope).", show_default=False)] = None,
+        "--plot", metavar="FILE.png", help="Write a PNG in the layout of the paper's Figs. 9-11 "
+        "with the flown path over the plan in 3-D (with --monte-carlo: the 5-95 % envelope).",
+        show_default=False)] = None,
     plot_controls: Annotated[str | None, typer.Option(
         "--plot-controls", metavar="C,C,C", help="Control components for the plot's first column, e.g. X,Z,M "
         "(default: the three with the largest peak).", show_default=False)] = None,
@@ -320,7 +338,8 @@ def simulate(
         typer.echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
         raise typer.Exit(1)
-    files = _write_outputs(opts, flight, mc, name)
+    bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
+    files = _write_outputs(opts, flight, mc, name, bulb)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
@@ -365,7 +384,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     try:
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
                                spread=opts.spread, workers=opts.workers,
-                               progress=_progress_bar(label))
+                               progress=progress_bar(label, opts.runs))
     except WorkerError:
         typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
@@ -375,7 +394,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 
 
 def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
-                   name: str) -> dict[Path, str | bytes]:
+                   name: str, bulb=None) -> dict[Path, str | bytes]:
     """Write --csv, --plot and --mc-csv (all or none); the files written."""
     from odinc.report.files import write_atomically
 
@@ -383,7 +402,7 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
     if opts.csv_file is not None:
         files[opts.csv_file] = flight.to_csv()
     if opts.plot is not None:
-        files[opts.plot] = (flight.plot_png(name, opts.plot_controls) if mc is None
+        files[opts.plot] = (flight.plot_png(name, opts.plot_controls, bulb) if mc is None
                             else mc.plot_png(name, opts.plot_controls))
     if opts.mc_csv is not None and mc is not None:
         files[opts.mc_csv] = mc.to_csv()

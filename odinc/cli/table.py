@@ -5,8 +5,16 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import echo, load_and_compile, schedule_note
-from odinc.cli.options import MethodOpt, MissionArg, TableFormat, TableFormatOpt
+from odinc.cli.missions import echo, load_and_compile, option_error, schedule_note, write_files
+from odinc.cli.options import (
+    MethodOpt,
+    MissionArg,
+    OptionError,
+    PlotOpt,
+    TableFormat,
+    TableFormatOpt,
+    png_path,
+)
 
 
 def table(
@@ -15,14 +23,26 @@ def table(
     thrusters: Annotated[bool, typer.Option("--thrusters", help="Per thruster: the thrusts at the knots (N).")] = False,
     voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
     method: MethodOpt = None,
+    plot: PlotOpt = None,
 ) -> None:
-    """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster."""
+    """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster.
+
+    --plot draws the 6-D schedule; with --thrusters or --voltages, each thruster's thrust
+    and voltage at every sample against its range (failed thrusters marked, saturation
+    shaded)."""
     from odinc.report.files import num, to_json
     from odinc.report.plan import knots_json
     from odinc.report.tables import paper_table, schedule_csv
 
+    try:
+        plot = png_path("--plot", plot, mission)
+    except OptionError as exc:
+        option_error(exc)
     loaded, compiled = load_and_compile(mission, coverage=False, method=method)
     sched = compiled.schedule
+    if plot is not None:  # written first: a failed write prints no table
+        write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},
+                    announce=format is TableFormat.text)
     if thrusters or voltages:
         _thruster_table(loaded, compiled, format, thrusters, voltages)
     elif format is TableFormat.text:
@@ -72,3 +92,20 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
         typer.echo(f"{loaded.name}: warning: thrusters saturate at the knots t = {times} s "
                    "(odinc compile refuses it without --allow-saturation)", err=True)
 
+
+
+def table_plot(compiled, name: str, per_thruster: bool) -> bytes:
+    """The PNG of ``odinc table --plot`` (with ``per_thruster``: ``--thrusters``)."""
+    import numpy as np
+
+    from odinc.report.plots import figure_png, schedule_plot_figure, thrusters_plot_figure
+
+    sched = compiled.schedule
+    if not per_thruster:
+        return figure_png(schedule_plot_figure(sched.t_s, sched.wrench, name,
+                                               f", {compiled.method}"))
+    th, layout = compiled.thrusts, compiled.layout
+    thrust_range = np.array([[c.thrust_min_n, c.thrust_max_n] for c in layout.curves])
+    voltage_range = np.array([[c.voltage_min_v, c.voltage_max_v] for c in layout.curves])
+    return figure_png(thrusters_plot_figure(th.names, th.t_s, th.thrust_n, th.voltage_v,
+                                            thrust_range, voltage_range, layout.failed, name))

@@ -41,14 +41,24 @@ def png_bytes(fig, *, software_metadata: bool) -> bytes:
     return buf.getvalue()
 
 
-def _figure(rows: int):
+def _figure(rows: int, scene: bool = False):
+    """The Figs. 9-11 grid (rows x 3, shared time axis) and, with ``scene``, a 3-D axes to
+    its right spanning every row (else None)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(13, 2.6 * rows + 0.9), dpi=100)
+    fig = Figure(figsize=(13 + (5.5 if scene else 0.0), 2.6 * rows + 0.9), dpi=100)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 3, sharex=True, squeeze=False)
-    return fig, axes
+    if not scene:
+        return fig, fig.subplots(rows, 3, sharex=True, squeeze=False), None
+    grid = fig.add_gridspec(rows, 4, width_ratios=(1, 1, 1, 1.7))
+    axes = np.empty((rows, 3), dtype=object)
+    for r in range(rows):
+        for c in range(3):
+            axes[r, c] = fig.add_subplot(grid[r, c], sharex=axes[0, 0] if r or c else None)
+            if r < rows - 1:
+                axes[r, c].tick_params(labelbottom=False)
+    return fig, axes, fig.add_subplot(grid[:, 3], projection="3d")
 
 
 
@@ -80,11 +90,21 @@ def _label_axes(axes, controls, rows):
             axes[r, c].grid(True, lw=0.3, alpha=0.6)
     for c in range(3):
         axes[rows - 1, c].set_xlabel("Time (s)")
+    axes[2, 1].invert_yaxis()  # depth: down is down
 
 
-def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
+def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None = None,
+                    bulb=None) -> bytes:
+    """:func:`flight_plot_figure` as PNG bytes."""
+    return png_bytes(flight_plot_figure(flight, name, controls, bulb), software_metadata=False)
+
+
+def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | None = None,
+                       bulb=None):
     """The layout of the paper's Figs. 9–11: a column of applied controls, a column of
-    x, y, z and a column of φ, θ, ψ; planned dash-dot red, simulated solid blue.
+    x, y, z (depth down) and a column of φ, θ, ψ; planned dash-dot red, simulated solid
+    blue; and to their right the flown path over the planned one in 3-D (equal aspect,
+    depth down, the free surface and, with ``bulb``, the bulb and the hull plane).
 
     Parameters
     ----------
@@ -96,7 +116,7 @@ def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None 
 
     chosen = relevant_controls(flight.control) if controls is None else tuple(controls)
     rows = 3
-    fig, axes = _figure(rows)
+    fig, axes, ax3 = _figure(rows, scene=True)
     t = flight.t_s
     planned_deg, simulated_deg = _angles_deg(flight.planned), _angles_deg(flight.simulated)
     # The plan's control is not drawn: ODIN's "applied" control is what the paper plots.
@@ -127,15 +147,24 @@ def flight_plot_png(flight: Flight, name: str, controls: tuple[int, ...] | None 
     if fs is not None:
         judged += (f"; flown clearance {fs.clearance_min_m:.3f} m (margin "
                    f"{fs.clearance_margin_m:g} m), coverage {100.0 * fs.coverage:.1f} %")
-    fig.suptitle(
+    fig.suptitle(_wrap_title(
         f"{name}: {flight.control_kind} control, {flight.method} schedule "
         f"({perturbation_text(flight)})\n"
         f"final error {length_text(flight.final_position_error_m)}, "
         f"{math.degrees(flight.final_attitude_error_rad):.3g}°{judged}\n"
         "solid blue simulated, dash-dot red planned at the same t, dotted grey planned on the "
-        "plan's clock", fontsize=10)
+        "plan's clock", 170), fontsize=10)
+    from matplotlib.lines import Line2D
+
+    _scene(ax3, [flight.planned[:3], flight.simulated[:3]], bulb)
+    ax3.plot(*flight.planned[:3], "r-.", lw=1.2)
+    ax3.plot(*flight.simulated[:3], color="tab:blue", lw=1.2)
+    ax3.scatter(*flight.planned[:3, :1], color="black", s=25)
+    _scene_legend(ax3, bulb, [Line2D([], [], color="tab:red", ls="-.", label="planned"),
+                              Line2D([], [], color="tab:blue", label="simulated")])
+    ax3.set_title("flown over planned, 3-D", fontsize=10)
     fig.tight_layout()
-    return png_bytes(fig, software_metadata=False)
+    return fig
 
 
 def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
@@ -148,7 +177,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     nominal = mc.nominal
     chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
     rows = 3
-    fig, axes = _figure(rows)
+    fig, axes, _ = _figure(rows)
     t = mc.t_s
     planned = mc.planned
     planned_deg = _angles_deg(planned)
@@ -173,10 +202,11 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     axes[0, 1].legend(loc="best", fontsize=8)
     p50 = percentiles(mc.final_position_error_m)
     a50 = np.degrees(percentiles(mc.final_attitude_error_rad))
-    fig.suptitle(
+    fig.suptitle(_wrap_title(
         f"{name}: {nominal.control_kind} control, Monte Carlo of {mc.runs} runs (seed {mc.seed}; "
         f"{perturbation_text(nominal)})\nfinal error median {length_text(p50[1])}, {a50[1]:.3g}°; "
-        f"95 % {length_text(p50[2])}, {a50[2]:.3g}°; nominal control in the first column", fontsize=11)
+        f"95 % {length_text(p50[2])}, {a50[2]:.3g}°; nominal control in the first column", 150),
+        fontsize=11)
     fig.tight_layout()
     return png_bytes(fig, software_metadata=False)
 
@@ -196,8 +226,9 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
 
     fig = Figure(figsize=(13, 5.6), dpi=110)
     FigureCanvasAgg(fig)
-    fig.suptitle(f"{title}: coverage {100 * report.coverage.fraction:.1f} % of "
-                 f"{setup.bulb.surface_area_m2:.3g} m², clearance min {report.clearance_min_m:.2f} m")
+    fig.suptitle(_wrap_title(f"{title}: coverage {100 * report.coverage.fraction:.1f} % of "
+                             f"{setup.bulb.surface_area_m2:.3g} m², clearance min "
+                             f"{report.clearance_min_m:.2f} m", 150))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     pts, path = samples.points_m, report.position_m
     # One collection, so that matplotlib sorts the samples by depth (two would overlap).
@@ -205,26 +236,14 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
     ax.scatter(pts[0], pts[1], pts[2], s=3, c=colours, depthshade=False)
     ax.plot(path[0], path[1], path[2], color="tab:blue", lw=1.0)
     ax.scatter(*path[:, :1], color="black", s=25)
-    everything = np.concatenate([pts, path], axis=1)
-    lo, hi = everything.min(axis=1), everything.max(axis=1)
-    half = 0.5 * float(np.max(hi - lo))
-    mid = 0.5 * (lo + hi)
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] + half, mid[2] - half)  # z down: deeper is lower on the page
-    ax.set_box_aspect((1.0, 1.0, 1.0))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("depth z (m)")
-    ax.view_init(elev=25, azim=-125)
+    _scene(ax, [pts, path], setup.bulb, mesh=False)
     from matplotlib.lines import Line2D
 
-    ax.legend(handles=[
+    _scene_legend(ax, setup.bulb, [
         Line2D([], [], ls="", marker="o", color="tab:green", label="seen"),
         Line2D([], [], ls="", marker="o", color="tab:red", label="not seen"),
         Line2D([], [], color="tab:blue", label="planned path"),
-        Line2D([], [], ls="", marker="o", color="black", label="start"),
-    ], loc="upper left", fontsize=8)
+    ])
 
     ax2 = fig.add_subplot(1, 2, 2)
     # The seen fraction (by area) of the samples in cells about two sample spacings wide
@@ -251,3 +270,197 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
     ax2.set_title("the surface unrolled", fontsize=10)
     fig.tight_layout()
     return png_bytes(fig, software_metadata=True)
+
+
+# --- 3-D scenes, the schedule and the thrusters (issue #11) ---------------------------------
+def _wrap_title(text: str, width: int = 120) -> str:
+    """A suptitle whose lines fit the figure: each longer line broken at spaces."""
+    import textwrap
+
+    return "\n".join(part for line in text.split("\n")
+                     for part in (textwrap.wrap(line, width) or [""]))
+
+
+def _bulb_mesh(bulb, n: int = 24):
+    """(x, y, z) grids of the bulb's hemisphere and cylinder side, earth frame (m)."""
+    axis = bulb.axis
+    up = np.array([0.0, 0.0, -1.0])
+    side = np.cross(axis, up)
+    phi = np.linspace(0.0, 2.0 * math.pi, 2 * n)
+    ring = np.cos(phi)[None, :, None] * up + np.sin(phi)[None, :, None] * side  # (1, P, 3)
+    polar = np.linspace(0.0, 0.5 * math.pi, n // 2)[:, None, None]
+    nose = bulb.nose_m + bulb.radius_m * (np.cos(polar) * axis + np.sin(polar) * ring)
+    a = np.linspace(-bulb.length_m, 0.0, 2)[:, None, None]
+    cylinder = bulb.nose_m + a * axis + bulb.radius_m * ring
+    return [tuple(m[..., i] for i in range(3)) for m in (nose, cylinder)]
+
+
+def _scene(ax, paths, bulb=None, mesh: bool = True) -> None:
+    """A 3-D axes with equal aspect, depth down: the free surface (z = 0) and, with a bulb,
+    the bulb (unless not ``mesh``) and the hull plane it joins. ``paths`` are (3, N) arrays
+    that must show."""
+    pts = np.concatenate([np.asarray(p, dtype=float) for p in paths], axis=1)
+    if bulb is not None:
+        for grid in _bulb_mesh(bulb) if mesh else ():
+            ax.plot_surface(*grid, color="0.55", alpha=0.35, linewidth=0, shade=True)
+        ends = bulb.nose_m[:, None] + np.array([[-bulb.length_m, bulb.radius_m]]) * bulb.axis[:, None]
+        pts = np.concatenate([pts, ends, bulb.nose_m[:, None] + bulb.radius_m * np.eye(3),
+                              bulb.nose_m[:, None] - bulb.radius_m * np.eye(3)], axis=1)
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    lo[2], hi[2] = min(lo[2], 0.0), max(hi[2], 0.0)  # the surface is always in view
+    half = 0.5 * max(float(np.max(hi - lo)), 0.5) * 1.1
+    mid = 0.5 * (lo + hi)
+    u = np.linspace(-half, half, 2)
+    gx, gy = np.meshgrid(mid[0] + u, mid[1] + u)
+    ax.plot_surface(gx, gy, np.zeros_like(gx), color="tab:cyan", alpha=0.15, linewidth=0)
+    if bulb is not None:  # the hull plane: vertical, ⟂ the axis, where the cylinder joins the hull
+        base = bulb.nose_m - bulb.length_m * bulb.axis
+        side = np.array([-bulb.axis[1], bulb.axis[0], 0.0])
+        s, z = np.meshgrid(u, np.array([0.0, mid[2] + half]))
+        ax.plot_surface(base[0] + s * side[0], base[1] + s * side[1], z, color="tab:brown",
+                        alpha=0.2, linewidth=0)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] + half, mid[2] - half)  # z down: deeper is lower on the page
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("depth z (m, down)")
+    ax.view_init(elev=22, azim=-125)
+
+
+def _scene_legend(ax, bulb, extra) -> None:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = list(extra) + [Patch(color="tab:cyan", alpha=0.3, label="free surface z = 0")]
+    if bulb is not None:
+        handles += [Patch(color="0.55", alpha=0.5, label="bulb"),
+                    Patch(color="tab:brown", alpha=0.4, label="hull plane")]
+    handles.append(Line2D([], [], ls="", marker="o", color="black", label="start"))
+    ax.legend(handles=handles, loc="upper left", fontsize=8)
+
+
+def plan_plot_figure(t_s: np.ndarray, rotation: np.ndarray, position_m: np.ndarray, name: str,
+                     bulb=None, every_s: float = 5.0):
+    """The planned path in 3-D (equal aspect, depth down) with ODIN's body axes every
+    ``every_s`` seconds (x red, y green, z blue), the free surface and, with a bulb, the
+    bulb and the hull plane. Returns the matplotlib Figure (:func:`plan_plot_png` saves it).
+
+    Parameters
+    ----------
+    t_s : (K,)
+    rotation : (3, 3, K)
+    position_m : (3, K)
+    bulb : odinc.model.bulb.Bulb, optional
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    fig = Figure(figsize=(7.5, 6.5), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    _scene(ax, [position_m], bulb)
+    ax.plot(*position_m, color="tab:blue", lw=1.2)
+    ax.scatter(*position_m[:, :1], color="black", s=25)
+    span = float(np.ptp(position_m, axis=1).max()) if position_m.shape[1] > 1 else 0.0
+    arrow = max(0.3, 0.08 * span)
+    marks = np.unique(np.searchsorted(t_s, np.arange(t_s[0], t_s[-1] + 1e-9, every_s)))
+    marks = marks[marks < t_s.size]
+    for column, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
+        d = rotation[:, column, marks] * arrow
+        ax.quiver(*position_m[:, marks], *d, color=colour, lw=0.9, arrow_length_ratio=0.25)
+    _scene_legend(ax, bulb, [Line2D([], [], color="tab:blue", label="planned path"),
+                             Line2D([], [], color="tab:red", label=f"body x every {every_s:g} s")])
+    ax.set_title(_wrap_title(f"{name}: planned path, {t_s[-1] - t_s[0]:g} s "
+                             f"(body axes x red, y green, z blue)", 70), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plan_plot_png(*args, **kwargs) -> bytes:
+    """:func:`plan_plot_figure` as PNG bytes."""
+    return png_bytes(plan_plot_figure(*args, **kwargs), software_metadata=False)
+
+
+def schedule_plot_figure(t_s: np.ndarray, wrench: np.ndarray, name: str, note: str = ""):
+    """The upload schedule (6-D, ODIN interpolates linearly between knots): one panel per
+    component of σ, the knots marked. Returns the Figure."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from odinc.report.flight import CONTROL_NAMES, CONTROL_UNITS
+
+    fig = Figure(figsize=(11, 6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 3, sharex=True)
+    for i, ax in enumerate(axes.ravel()):
+        ax.plot(t_s, wrench[i], color="tab:blue", lw=1.2, marker="o", ms=2.5)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(f"{CONTROL_NAMES[i]} ({CONTROL_UNITS[i]})")
+        ax.grid(True, lw=0.3, alpha=0.6)
+        _min_span(ax, _MIN_SPAN[2])
+    for ax in axes[1]:
+        ax.set_xlabel("Time (s)")
+    fig.suptitle(_wrap_title(f"{name}: upload schedule, {t_s.size} knots over {t_s[-1]:g} s"
+                             f"{note} (linear between knots)", 110), fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def thrusters_plot_figure(names, t_s: np.ndarray, thrust_n: np.ndarray, voltage_v: np.ndarray,
+                          thrust_range_n: np.ndarray, voltage_range_v: np.ndarray,
+                          failed: np.ndarray, name: str):
+    """Each thruster's thrust and voltage against its range: one row per thruster, the
+    range's ends dashed, the samples outside the thrust range (saturation) shaded red, a
+    failed thruster greyed and labelled FAILED. Returns the Figure.
+
+    Parameters
+    ----------
+    names : length n
+    t_s : (S,)
+    thrust_n, voltage_v : (n, S)
+    thrust_range_n, voltage_range_v : (n, 2)
+        Each curve's ends.
+    failed : (n,) bool
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(names)
+    fig = Figure(figsize=(11, 1.35 * n + 1.0), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n, 2, sharex=True, squeeze=False)
+    for i, label in enumerate(names):
+        lo, hi = thrust_range_n[i]
+        outside = (thrust_n[i] < lo - 1e-9) | (thrust_n[i] > hi + 1e-9)
+        for col, (values, (vlo, vhi), unit) in enumerate(
+                ((thrust_n[i], (lo, hi), "N"), (voltage_v[i], voltage_range_v[i], "V"))):
+            ax = axes[i, col]
+            ax.plot(t_s, values, color="0.6" if failed[i] else "tab:blue", lw=1.0)
+            for bound in (vlo, vhi):
+                ax.axhline(bound, color="tab:red", lw=0.7, ls="--")
+            if outside.any():
+                ax.fill_between(t_s, 0, 1, where=outside, color="tab:red", alpha=0.2, lw=0,
+                                transform=ax.get_xaxis_transform(), step="mid")
+            ax.set_ylabel(f"{label} ({unit})")
+            ax.grid(True, lw=0.3, alpha=0.6)
+            if failed[i]:
+                ax.set_facecolor("0.93")
+                ax.text(0.5, 0.5, "FAILED", transform=ax.transAxes, ha="center", va="center",
+                        color="tab:red", fontsize=12, fontweight="bold")
+    axes[0, 0].set_title("thrust (N); dashed: the curve's range", fontsize=9)
+    axes[0, 1].set_title("voltage (V); red shading: saturated", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("Time (s)")
+    down = [str(x) for x, f in zip(names, failed) if f]
+    fig.suptitle(_wrap_title(f"{name}: thrust and voltage per thruster; failed: "
+                             f"{', '.join(down) if down else 'none'}", 110), fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def figure_png(fig) -> bytes:
+    """A figure of this module as PNG bytes (no matplotlib version in them)."""
+    return png_bytes(fig, software_metadata=False)

@@ -229,12 +229,12 @@ class Flight:
 
         return flight_csv(self)
 
-    def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
-        """The flight in the layout of the paper's Figs. 9–11, a PNG
-        (:func:`odinc.report.flight.flight_plot_png`)."""
+    def plot_png(self, name: str, controls: tuple[int, ...] | None = None, bulb=None) -> bytes:
+        """The flight in the layout of the paper's Figs. 9–11 with the flown path over the
+        plan in 3-D, a PNG (:func:`odinc.report.plots.flight_plot_png`)."""
         from odinc.report.plots import flight_plot_png
 
-        return flight_plot_png(self, name, controls)
+        return flight_plot_png(self, name, controls, bulb)
 
 
 def restart_times(compiled: CompiledMission) -> np.ndarray:
