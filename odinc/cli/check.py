@@ -22,7 +22,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
     saturation unless --allow-saturation), else 0. With --format json, stdout is one JSON
-    document ({"missions": [...]}, one entry per file with its "status" and "problems");
+    document: "missions", one entry per file with its "status" and "problems";
     stderr keeps the error lines."""
     problems: list[str] = []
     infeasible: list[str] = []

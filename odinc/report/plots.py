@@ -23,7 +23,7 @@ _POSE_LABELS = ("x (m)", "y (m)", "z (m, down)", "φ (deg)", "θ (deg)", "ψ (de
 _MIN_SPAN = (0.01, 0.1, 0.1)
 
 
-def png_bytes(fig, *, software_metadata: bool) -> bytes:
+def png_bytes(fig, *, software_metadata: bool, dpi: float | None = None) -> bytes:
     """The figure as PNG bytes.
 
     ``software_metadata`` keeps matplotlib's default PNG ``Software`` text chunk (which
@@ -35,9 +35,9 @@ def png_bytes(fig, *, software_metadata: bool) -> bytes:
 
     buf = io.BytesIO()
     if software_metadata:
-        fig.savefig(buf, format="png")
+        fig.savefig(buf, format="png", dpi=dpi or "figure")
     else:
-        fig.savefig(buf, format="png", metadata={"Software": None})
+        fig.savefig(buf, format="png", metadata={"Software": None}, dpi=dpi or "figure")
     return buf.getvalue()
 
 
@@ -461,6 +461,7 @@ def thrusters_plot_figure(names, t_s: np.ndarray, thrust_n: np.ndarray, voltage_
     return fig
 
 
-def figure_png(fig) -> bytes:
-    """A figure of this module as PNG bytes (no matplotlib version in them)."""
-    return png_bytes(fig, software_metadata=False)
+def figure_png(fig, dpi: float | None = None) -> bytes:
+    """A figure of this module as PNG bytes (no matplotlib version in them), at the
+    figure's resolution or ``dpi`` (the README's images are smaller)."""
+    return png_bytes(fig, software_metadata=False, dpi=dpi)

@@ -1,0 +1,334 @@
+"""Operator-grade outputs (issue #11): thrusters.csv by name, the manifest and `odinc verify`,
+the start's physical sanity, `check --format json`, the help and the usage errors of every
+command, the progress bar, and every plot (Agg, drawn once per session)."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+
+import numpy as np
+import pytest
+from conftest import PAPER, ROOT, compiled_shipped
+from typer.testing import CliRunner
+
+from odinc.cli.app import app
+
+runner = CliRunner()
+EX1 = str(PAPER / "example1-surge.yaml")
+NAMES = ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")
+COMMANDS = ("check", "schema", "table", "compile", "plan", "simulate", "verify")
+#: A small bulb mission: the pool bulb's top pass, Eq. 18 schedule (no shooting fit).
+TOP_PASS = """odinc: 1
+name: {name}
+vehicle: odin
+bulb: pool_scale
+discretise: {{method: impulse}}
+start: {{position_m: {start}}}
+legs:
+  - {{kind: settle, attitude_deg: [0, -20, 0], duration_s: 4}}
+  - {{kind: translate, delta_m: [-4, 0, 0], duration_s: 12}}
+"""
+
+
+def _top_pass(tmp_path, start="[0, 0, 1.5]", name="pass"):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(TOP_PASS.format(name=name, start=start))
+    return path
+
+
+@pytest.fixture(scope="module")
+def compiled_out(tmp_path_factory):
+    """Example 1 and a mission with H2 failed, compiled once into one directory."""
+    out = tmp_path_factory.mktemp("out")
+    failed = out.parent / "failed.yaml"
+    failed.write_text("odinc: 1\nname: h2-failed\nvehicle: odin\nthrusters: {preset: odin8, failed: [H2]}\n"
+                      "discretise: {method: impulse}\n"
+                      "legs: [{kind: translate, delta_m: [0, 0, 1], duration_s: 10}]\n")
+    r = runner.invoke(app, ["compile", EX1, str(failed), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    return out, r
+
+
+# --- thrusters.csv, the manifest, verify ------------------------------------------------------
+@pytest.mark.parametrize("name", ["example1-surge", "h2-failed"])
+def test_thrusters_csv_is_read_by_the_layouts_names(compiled_out, name):
+    out, _ = compiled_out
+    with open(out / f"{name}.thrusters.csv", newline="") as fh:
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+    assert reader.fieldnames == ["t_s", "knot"] + [f"{n}_n" for n in NAMES] + [f"{n}_v" for n in NAMES]
+    plan = json.loads((out / f"{name}.plan.json").read_text())
+    samples = plan["thrusters"]["samples"]
+    assert [float(r["t_s"]) for r in rows] == pytest.approx(samples["t_s"], abs=1e-6)
+    # the knot rows are the upload file's rows, at its times
+    with open(out / f"{name}.upload.csv", newline="") as fh:
+        upload = list(csv.DictReader(fh))
+    knots = [r for r in rows if r["knot"] == "1"]
+    assert {r["knot"] for r in rows} == {"0", "1"}
+    assert [r["t_s"] for r in knots] == [r["t_s"] for r in upload]
+    # H1's voltage is H1's: the column named H1_v holds thruster H1's row of the samples
+    k = plan["thrusters"]["names"].index("H1")
+    assert [float(r["H1_v"]) for r in rows] == pytest.approx(samples["voltage_v"][k], abs=1e-6)
+    if name == "h2-failed":
+        assert {float(r["H2_n"]) for r in rows} == {0.0}
+
+
+def test_manifest_hashes_the_bytes_written_and_the_resolved_inputs(compiled_out):
+    out, result = compiled_out
+    manifest = json.loads((out / "example1-surge.manifest.json").read_text())
+    assert set(manifest["outputs"]) == {"example1-surge.upload.csv", "example1-surge.thrusters.csv",
+                                        "example1-surge.plan.json"}
+    for rel, entry in manifest["outputs"].items():
+        data = (out / rel).read_bytes()
+        assert entry == {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    assert manifest["mission_sha256"] == hashlib.sha256((PAPER / "example1-surge.yaml").read_bytes()).hexdigest()
+    inputs = manifest["inputs"]
+    assert inputs == json.loads((out / "example1-surge.plan.json").read_text())["inputs"]
+    # Example 1's vehicle: Table 1's mass, the file's added mass, no restoring forces
+    assert inputs["vehicle"]["restoring"] == "ignore"
+    assert (inputs["vehicle"]["mass_kg"], inputs["vehicle"]["added_mass_kg"]) == (126.0, [70.0, 70.0, 70.0])
+    assert [u["name"] for u in inputs["thrusters"]["units"]] == list(NAMES)
+    assert inputs["bulb"] is None and inputs["discretise"]["method"] == "impulse"
+    failed = json.loads((out / "h2-failed.manifest.json").read_text())["inputs"]["thrusters"]["units"]
+    assert [u["failed"] for u in failed] == [n == "H2" for n in NAMES]
+    assert f"  wrote {out / 'example1-surge.manifest.json'}" in result.output.splitlines()
+
+
+def test_manifest_lists_the_bulb_in_si(tmp_path):
+    r = runner.invoke(app, ["compile", str(_top_pass(tmp_path)), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    bulb = json.loads((tmp_path / "o" / "pass.manifest.json").read_text())["inputs"]["bulb"]
+    assert bulb["radius_m"] == 0.5 and bulb["nose_m"] == [-4.0, 0.0, 2.75]
+    assert bulb["heading_rad"] == pytest.approx(np.pi) and bulb["vehicle_radius_m"] == 0.32
+
+
+def test_verify_passes_then_names_the_changed_file(tmp_path):
+    out = tmp_path / "o"
+    assert runner.invoke(app, ["compile", EX1, "-o", str(out)]).exit_code == 0
+    manifest = str(out / "example1-surge.manifest.json")
+    r = runner.invoke(app, ["verify", manifest])
+    assert r.exit_code == 0
+    assert " ".join(r.stdout.split()).startswith(f"{manifest}: ok: example1-surge: the 3 outputs match")
+    upload = out / "example1-surge.upload.csv"
+    data = bytearray(upload.read_bytes())
+    data[-3] = ord("9") if data[-3] != ord("9") else ord("8")  # one byte of one output
+    upload.write_bytes(bytes(data))
+    r = runner.invoke(app, ["verify", manifest])
+    assert r.exit_code == 1 and r.stdout == ""
+    assert r.stderr.startswith(f"{upload}: SHA-256 ") and "differs from the manifest's" in r.stderr
+    assert len(r.stderr.splitlines()) == 1  # only the changed file is named
+    (out / "example1-surge.plan.json").unlink()
+    r = runner.invoke(app, ["verify", manifest])
+    assert r.exit_code == 1 and f"{out / 'example1-surge.plan.json'}: missing" in r.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("{not json", "Expecting property name"),
+    ('{"manifest_version": 7}', 'not an odinc manifest (expected "manifest_version": 1)'),
+    ('{"manifest_version": 1, "outputs": {"../x": {"sha256": "' + "0" * 64 + '"}}}',
+     "outputs.../x: expected a path inside the manifest's directory"),
+])
+def test_verify_refuses_what_is_not_a_manifest(tmp_path, text, message):
+    path = tmp_path / "m.manifest.json"
+    path.write_text(text)
+    r = runner.invoke(app, ["verify", str(path)])
+    assert r.exit_code == 2 and r.stderr.startswith(f"{path}: ") and message in r.stderr
+    r = runner.invoke(app, ["verify", str(tmp_path / "nope.json")])
+    assert r.exit_code == 2 and r.stderr == f"{tmp_path / 'nope.json'}: no such file\n"
+    r = runner.invoke(app, ["verify", str(tmp_path)])
+    assert r.exit_code == 2 and "is a directory" in r.stderr
+
+
+# --- the start's physical sanity --------------------------------------------------------------
+@pytest.mark.parametrize("start, message", [
+    ("[3, 0, 1.5]", "(3, 0, 1.5) m is 2.000 m aft of the hull plane, inside the ship"),
+    ("[-3, 0, 2.75]", "(-3, 0, 2.75) m is 0.500 m inside the bulb"),
+    ("[-3, 0, 2.0]", "so close that ODIN's hull (radius 0.32 m) overlaps the bulb by 0.070 m"),
+    ("[0, 0, -2]", "z = -2.0 m is 2.0 m above the free surface"),
+])
+def test_an_impossible_start_is_invalid_at_start(tmp_path, start, message):
+    path = _top_pass(tmp_path, start)
+    r = runner.invoke(app, ["check", str(path)])
+    assert r.exit_code == 2, r.output
+    first = r.stderr.splitlines()[0]
+    assert first.startswith(f"{path}:6:21: start.position_m: ") and message in first, r.stderr
+
+
+def test_a_pose_aft_of_the_hull_plane_is_invalid_at_its_leg(tmp_path):
+    path = tmp_path / "aft.yaml"
+    path.write_text(TOP_PASS.format(name="aft", start="[0, 0, 1.5]").replace("[-4, 0, 0]", "[2, 0, 0]"))
+    r = runner.invoke(app, ["check", str(path)])
+    assert r.exit_code == 2
+    assert r.stderr.startswith(f"{path}:9:5: legs[1]: translate: at plan time t = 16.00 s ODIN's centre "
+                               "(1.879, 0.000, 2.184) m is 0.879 m aft of the hull plane, inside the ship")
+
+
+def test_example1_at_the_origin_with_restoring_ignore_stays_valid(tmp_path):
+    r = runner.invoke(app, ["check", EX1])
+    assert r.exit_code == 0 and r.stdout.startswith(f"{EX1}: ok: example1-surge\n")
+    above = (PAPER / "example1-surge.yaml").read_text()
+    assert "restoring: ignore" in above and "position_m: [0, 0, 0]" in above
+    (tmp_path / "up.yaml").write_text(above.replace("position_m: [0, 0, 0]", "position_m: [0, 0, -1]"))
+    assert runner.invoke(app, ["check", str(tmp_path / "up.yaml")]).exit_code == 0  # no surface modelled
+
+
+# --- check --format json ----------------------------------------------------------------------
+def test_check_json(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("odinc: 1\nvehicle: odin\nlegs: [{kind: hold}]\n")
+    r = runner.invoke(app, ["check", EX1, str(bad), "--format", "json"])
+    assert r.exit_code == 2
+    entries = json.loads(r.stdout)["missions"]
+    assert [e["status"] for e in entries] == ["ok", "invalid"]
+    assert entries[0]["legs"] == 1 and entries[0]["knots"] == 6 and entries[0]["problems"] == []
+    assert entries[1]["problems"][0].startswith(f"{bad}:3:") and entries[1]["problems"][0] in r.stderr
+
+
+# --- help and usage errors ----------------------------------------------------------------------
+@pytest.mark.parametrize("command", ("",) + COMMANDS)
+def test_help_is_plain(command):
+    args = [command, "--help"] if command else ["--help"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0 and r.stderr == ""
+    text = r.stdout
+    for placeholder in ("<bool>", "{", "<list[", "<path>", "<str>", "<int>", "<float>", "│", "╭"):
+        assert placeholder not in text, (placeholder, text)
+    assert max(len(line) for line in text.splitlines()) <= 100
+    usage = text.splitlines()[0]
+    argument = {"": "COMMAND [ARGS]...", "schema": "", "verify": " MANIFEST",
+                "check": " MISSION...", "compile": " MISSION..."}.get(command, " MISSION")
+    assert usage.endswith(f"[OPTIONS]{argument}" if command else "[OPTIONS] COMMAND [ARGS]..."), usage
+
+
+def test_no_arguments_prints_the_help():
+    r = runner.invoke(app, [])
+    assert r.exit_code == 2 and "Commands:" in r.stderr and "verify" in r.stderr
+
+
+@pytest.mark.parametrize("command, extra", [
+    ("plan", ["--plot", "x.txt"]), ("table", ["--plot", "x.jpg"]), ("simulate", ["--plot", "x.pdf"]),
+])
+def test_plot_must_be_a_png(tmp_path, command, extra):
+    r = runner.invoke(app, [command, EX1, *extra])
+    assert r.exit_code == 2 and r.stderr == f"odinc: --plot: expected a file name ending in .png, got '{extra[1]}'\n"
+
+
+def test_progress_bar_has_rate_and_eta_on_a_terminal_only():
+    from odinc.cli.simulate import progress_bar
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    clock = [0.0]
+    term = Terminal()
+    bar = progress_bar("m: 200 runs", 200, term, lambda: clock[0])
+    for f in (0.0, 0.5):
+        clock[0] = 10.0 * f
+        bar(f)
+    last = term.getvalue().split("\r")[-1]
+    assert last == "m: 200 runs [############             ]  50 %    20.0 runs/s ETA 0:05"
+    assert progress_bar("m", 200, io.StringIO()) is None  # a pipe: nothing at all
+
+
+# --- plots ------------------------------------------------------------------------------------
+def _png_facts(png: bytes):
+    import matplotlib.image
+
+    image = matplotlib.image.imread(io.BytesIO(png), format="png")
+    rgb = image[..., :3]
+    return image.shape[1], image.shape[0], float(np.mean(np.any(rgb < 0.9, axis=2)))
+
+
+@pytest.fixture(scope="module")
+def figures(tmp_path_factory):
+    """Every plot kind, drawn once: name -> (Figure, PNG bytes)."""
+    from odinc.compiler.clearance import sample_poses
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.survey_legs import survey_setup
+    from odinc.report import plots
+    from odinc.spec.load import load_mission
+    from odinc.sim.flight import fly
+
+    tmp = tmp_path_factory.mktemp("plots")
+    mission = load_mission(_top_pass(tmp, name="bulbpass")).mission
+    bulb_compiled = compile_mission(mission, coverage=False)  # the plot needs no coverage
+    ex1 = compiled_shipped(ROOT / "missions" / "paper" / "example1-surge.yaml")
+    bulb = survey_setup(mission).bulb
+    out = {}
+    t, rot, pos, _ = sample_poses(bulb_compiled.plan)
+    out["plan-bulb"] = plots.plan_plot_figure(t, rot, pos, "pass", bulb)
+    s = ex1.schedule
+    out["schedule"] = plots.schedule_plot_figure(s.t_s, s.wrench, "example1-surge")
+    th, layout = ex1.thrusts, ex1.layout
+    failed = layout.failed.copy()
+    failed[1] = True
+    thrust = th.thrust_n.copy()
+    thrust[0, 5:9] = 100.0  # beyond H1's 55 N: saturation to shade
+    out["thrusters"] = plots.thrusters_plot_figure(
+        th.names, th.t_s, thrust, th.voltage_v,
+        np.array([[c.thrust_min_n, c.thrust_max_n] for c in layout.curves]),
+        np.array([[c.voltage_min_v, c.voltage_max_v] for c in layout.curves]), failed, "ex1")
+    # Example 1 flown: a scene without a bulb (the plan plot has one)
+    out["flight"] = plots.flight_plot_figure(fly(ex1, "pwc"), "example1-surge")
+    return {k: (fig, plots.figure_png(fig, dpi=50)) for k, fig in out.items()}  # half size: faster
+
+
+def _check_scene(ax, with_bulb: bool) -> None:
+    assert ax.name == "3d" and ax.get_zlabel() == "depth z (m, down)"
+    lo, hi = ax.get_zlim()
+    assert lo > hi  # depth down
+    spans = [abs(np.diff(f())[0]) for f in (ax.get_xlim, ax.get_ylim, ax.get_zlim)]
+    assert spans == pytest.approx([spans[0]] * 3)  # equal aspect
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "free surface z = 0" in labels
+    assert ("bulb" in labels) == with_bulb and ("hull plane" in labels) == with_bulb
+
+
+def test_plan_plot_is_3d_equal_aspect_depth_down(figures):
+    for key in ("plan-bulb",):
+        fig, png = figures[key]
+        (ax,) = fig.axes
+        _check_scene(ax, with_bulb=True)
+        assert len(ax.lines) == 1 and "planned path" in ax.get_title()
+        width, height, ink = _png_facts(png)
+        assert (width, height) == (375, 325) and 0.05 < ink < 0.9
+
+
+def test_schedule_plot(figures):
+    fig, png = figures["schedule"]
+    assert len(fig.axes) == 6
+    assert [ax.get_ylabel() for ax in fig.axes] == ["X (N)", "Y (N)", "Z (N)", "K (N m)", "M (N m)", "N (N m)"]
+    x, y = fig.axes[0].lines[0].get_data()
+    assert len(x) == 6  # the knots
+    assert _png_facts(png)[:2] == (550, 300) and _png_facts(png)[2] > 0.02
+
+
+def test_thrusters_plot_marks_failed_and_shades_saturation(figures):
+    fig, png = figures["thrusters"]
+    assert len(fig.axes) == 16
+    assert [fig.axes[2 * i].get_ylabel() for i in range(8)] == [f"{n} (N)" for n in NAMES]
+    h2 = fig.axes[2]
+    assert any(t.get_text() == "FAILED" for t in h2.texts) and not any(t.get_text() == "FAILED" for t in fig.axes[0].texts)
+    assert len(fig.axes[0].collections) == 1 and len(fig.axes[4].collections) == 0  # H1 shaded, H3 not
+    assert "failed: H2" in fig._suptitle.get_text()
+    width, height, ink = _png_facts(png)
+    assert width == 550 and ink > 0.05
+
+
+def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
+    fig, png = figures["flight"]
+    grid = [ax for ax in fig.axes if ax.name != "3d"]
+    (scene,) = [ax for ax in fig.axes if ax.name == "3d"]
+    assert len(grid) == 9
+    z_panel = [ax for ax in grid if ax.get_ylabel() == "z (m, down)"][0]
+    assert z_panel.yaxis_inverted()
+    assert len(scene.lines) == 2
+    _check_scene(scene, with_bulb=False)
+    title = fig._suptitle.get_text()
+    assert max(len(line) for line in title.splitlines()) <= 170
+    width, height, ink = _png_facts(png)
+    assert (width, height) == (925, 435) and ink > 0.05
