@@ -111,7 +111,7 @@ def compile_mission(
     try:
         write_atomically(files)
     except OSError as exc:
-        typer.echo(f"{out_dir}: -o: cannot write the outputs there: {exc.strerror or exc}", err=True)
+        typer.echo(f"odinc: -o: {_out_dir_problem(out_dir, exc)}", err=True)
         raise typer.Exit(2) from None
     if format is ReportFormat.json:
         typer.echo(to_json({"missions": summaries}), nl=False)
@@ -129,6 +129,15 @@ def compile_mission(
                 typer.echo(f"{s['mission']}: warning: {w}", err=True)
         for path in plot_files:
             echo(wrote_line(path))
+
+
+def _out_dir_problem(out_dir: Path, exc: OSError) -> str:
+    """Why the outputs cannot go to ``out_dir``, in words (not "File exists")."""
+    for part in (out_dir, *out_dir.parents):
+        if part.exists() and not part.is_dir():
+            where = "" if part == out_dir else f" (in the way of {out_dir})"
+            return f"{part} is a file, not a directory{where}; give a directory"
+    return f"cannot write the outputs in {out_dir}: {exc.strerror or exc}"
 
 
 def _plot_inside(files: dict, out_dir: Path) -> dict:

@@ -142,6 +142,17 @@ def test_verify_refuses_what_is_not_a_manifest(tmp_path, text, message):
     assert r.exit_code == 2 and "is a directory" in r.stderr
 
 
+@pytest.mark.parametrize("out, message", [
+    ("afile", "odinc: -o: afile is a file, not a directory; give a directory"),
+    ("afile/sub", "odinc: -o: afile is a file, not a directory (in the way of afile/sub); give a directory"),
+])
+def test_compile_into_a_file_says_so(tmp_path, monkeypatch, out, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("x\n")
+    r = runner.invoke(app, ["compile", EX1, "-o", out])
+    assert r.exit_code == 2 and r.stderr == message + "\n"
+
+
 # --- the start's physical sanity --------------------------------------------------------------
 @pytest.mark.parametrize("start, message", [
     ("[3, 0, 1.5]", "(3, 0, 1.5) m is 2.000 m aft of the hull plane, inside the ship"),
@@ -332,3 +343,12 @@ def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
     assert max(len(line) for line in title.splitlines()) <= 170
     width, height, ink = _png_facts(png)
     assert (width, height) == (925, 435) and ink > 0.05
+
+
+def test_plan_plot_from_the_command_line(tmp_path):
+    """The wiring: the file is written and announced like every other; a bulb-less mission
+    draws its path (with the free surface) too."""
+    png = tmp_path / "p.png"
+    r = runner.invoke(app, ["plan", EX1, "--plot", str(png)])
+    assert r.exit_code == 0 and r.stdout.splitlines()[-1] == f"  wrote {png}"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
