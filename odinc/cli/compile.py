@@ -1,6 +1,8 @@
-"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
+NAME.manifest.json per mission."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -8,10 +10,13 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
+    echo,
     infeasible_lines,
     load_and_compile,
+    plural,
     saturation_lines,
     saturation_warnings,
+    wrote_line,
 )
 from odinc.cli.options import (
     AllowSaturationOpt,
@@ -25,14 +30,16 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 def compile_mission(
     missions: MissionsArg,
-    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", help="Directory for the outputs.")] = Path("build"),
+    out_dir: Annotated[Path, typer.Option("--out-dir", "-o", metavar="DIR", help="Directory for the outputs.")] = Path("build"),
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
     coverage_plot: CoveragePlotOpt = None,
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
 ) -> None:
-    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv and NAME.plan.json per mission."""
+    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
+    NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
     from odinc.report.files import FileContent, json_writer, to_json, write_atomically
+    from odinc.report.manifest import OutputDigest, digesting, manifest_json, resolved_inputs
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
 
@@ -68,14 +75,26 @@ def compile_mission(
         typer.echo(f"{exc.filename}: --coverage-plot: cannot write the outputs there: "
                    f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
+    plot_files = list(files)
     summaries = []
     for loaded, compiled in results:
         sched = compiled.schedule
         # Streamed into the temporary files (report.files.write_atomically): no whole text
-        # of a long mission is ever held in memory.
-        files[out_dir / f"{loaded.name}.upload.csv"] = schedule_rows(sched.t_s, sched.wrench)
-        files[out_dir / f"{loaded.name}.thrusters.csv"] = _thrusters_rows(compiled)
-        files[out_dir / f"{loaded.name}.plan.json"] = json_writer(plan_json(compiled, loaded.name, loaded.sha256))
+        # of a long mission is ever held in memory. Each output is hashed as it is written,
+        # and the manifest, written after them, lists the digests of the exact bytes.
+        outputs: dict[Path, FileContent] = {
+            out_dir / f"{loaded.name}.upload.csv": schedule_rows(sched.t_s, sched.wrench),
+            out_dir / f"{loaded.name}.thrusters.csv": _thrusters_rows(compiled),
+            out_dir / f"{loaded.name}.plan.json": json_writer(plan_json(
+                compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
+        }
+        outputs.update(_plot_inside({p: files[p] for p in plot_files}, out_dir))
+        digests = {os.path.relpath(path, out_dir).replace(os.sep, "/"): OutputDigest()
+                   for path in outputs}
+        for path, digest in zip(outputs, digests.values()):
+            files[path] = digesting(outputs[path], digest)
+        files[out_dir / f"{loaded.name}.manifest.json"] = _manifest_writer(
+            compiled, loaded, digests, manifest_json, to_json)
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),
@@ -83,7 +102,7 @@ def compile_mission(
             "knots": int(sched.t_s.size),
             "plateaus": len(sched.plateaus),
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")
-                        for ext in ("upload.csv", "thrusters.csv", "plan.json")],
+                        for ext in ("upload.csv", "thrusters.csv", "plan.json", "manifest.json")],
             "warnings": list(compiled.warnings) + saturation_warnings(compiled),
             **_survey_summary(compiled),
             **_thruster_summary(compiled),
@@ -102,21 +121,58 @@ def compile_mission(
     except OSError as exc:  # nothing was written (write_atomically): say which file stopped it
         option = ("--coverage-plot" if coverage_plot is not None and exc.filename == str(coverage_plot)
                   else "-o")
-        typer.echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
-                   f"{exc.strerror or exc}", err=True)
+        blocked = _file_in_the_way(out_dir) if option == "-o" else None
+        if blocked is not None:
+            typer.echo(f"odinc: -o: {blocked}", err=True)
+        else:
+            typer.echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
+                       f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     if format is ReportFormat.json:
         typer.echo(to_json({"missions": summaries}), nl=False)
     else:
         for s in summaries:
-            typer.echo(f"{s['mission']}: {s['duration_s']:g} s, {s['knots']} knots, "
-                       f"{s['plateaus']} plateaus -> {', '.join(s['outputs'])}")
+            echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "
+                       f"{plural(s['plateaus'], 'plateau')}")
+            for out in s["outputs"]:
+                echo(wrote_line(out))
             if "coverage" in s:
-                typer.echo(f"{s['mission']}: {_coverage_line(s)}")
+                echo(f"{s['mission']}: {_coverage_line(s)}")
             for line in _thruster_summary_lines(s):
-                typer.echo(f"{s['mission']}: {line}")
+                echo(f"{s['mission']}: {line}")
             for w in s["warnings"]:
                 typer.echo(f"{s['mission']}: warning: {w}", err=True)
+        for path in plot_files:
+            echo(wrote_line(path))
+
+
+def _file_in_the_way(out_dir: Path) -> str | None:
+    """Why the outputs cannot go to ``out_dir`` when a file stands where a directory must
+    (not "File exists"), or None."""
+    for part in (out_dir, *out_dir.parents):
+        if part.exists() and not part.is_dir():
+            where = "" if part == out_dir else f" (in the way of {out_dir})"
+            return f"{part} is a file, not a directory{where}; give a directory"
+    return None
+
+
+def _manifest_writer(compiled, loaded, digests, manifest_json, to_json):
+    """The manifest's content for write_atomically: written after the outputs, whose
+    ``digests`` are complete by then."""
+    return lambda fh: fh.write(to_json(manifest_json(
+        compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests)))
+
+
+def _plot_inside(files: dict, out_dir: Path) -> dict:
+    """The --coverage-plot file when it is inside ``out_dir`` (then the manifest lists it)."""
+    inside = {}
+    for path, content in files.items():
+        try:
+            path.resolve().relative_to(out_dir.resolve())
+        except ValueError:
+            continue
+        inside[path] = content
+    return inside
 
 
 def _survey_summary(compiled) -> dict:
@@ -138,7 +194,7 @@ def _thrusters_rows(compiled):
     from odinc.report.tables import thrusters_rows
 
     th = compiled.thrusts
-    return thrusters_rows(th.t_s, th.thrust_n, th.voltage_v)
+    return thrusters_rows(th.names, th.t_s, th.is_knot, th.thrust_n, th.voltage_v)
 
 
 def _thruster_summary(compiled) -> dict:

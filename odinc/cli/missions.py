@@ -30,6 +30,41 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None):
     return loaded, compiled
 
 
+def plural(count: int, noun: str, plural_form: str | None = None) -> str:
+    """``"1 leg"``, ``"2 legs"``."""
+    return f"{count} {noun if count == 1 else (plural_form or noun + 's')}"
+
+
+#: The widest line of human (text) output; longer ones are wrapped with an indent.
+TEXT_WIDTH = 100
+
+
+def fit(text: str, width: int = TEXT_WIDTH) -> str:
+    """Human output with every line at most ``width`` columns: a longer line is broken at
+    spaces, its continuation indented by four more spaces than the line."""
+    import textwrap
+
+    out = []
+    for line in text.split("\n"):
+        if len(line) <= width:
+            out.append(line)
+            continue
+        indent = " " * (len(line) - len(line.lstrip(" ")) + 4)
+        out += textwrap.wrap(line, width, subsequent_indent=indent, break_long_words=False,
+                             break_on_hyphens=False)
+    return "\n".join(out)
+
+
+def echo(text: str = "", *, err: bool = False, nl: bool = True) -> None:
+    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns."""
+    typer.echo(fit(text), err=err, nl=nl)
+
+
+def wrote_line(path) -> str:
+    """How every command announces a file it wrote (stdout, text output only)."""
+    return f"  wrote {path}"
+
+
 def schedule_note(compiled) -> str:
     """How the upload schedule was made, for a summary line: "" for the Eq. 18 schedule,
     "; shooting: leg ends within X m, Y deg" for the shooting fit."""
@@ -59,6 +94,28 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
     from odinc.report.plots import coverage_plot_png
 
     return {plot: coverage_plot_png(compiled.survey, loaded.name)}
+
+
+def write_files(files: dict, announce: bool) -> None:
+    """Write a command's files atomically; with ``announce`` (text output) say so, one
+    :func:`wrote_line` each. An OS error is exit 2, naming the file."""
+    from odinc.report.files import write_atomically
+
+    try:
+        write_atomically(files)
+    except OSError as exc:
+        where = exc.filename or ", ".join(str(p) for p in files)
+        typer.echo(f"{where}: cannot write it: {exc.strerror or exc}", err=True)
+        raise typer.Exit(2) from None
+    if announce:
+        for path in files:
+            echo(wrote_line(path))
+
+
+def option_error(exc) -> None:
+    """An :class:`odinc.cli.options.OptionError` as ``odinc: --option: message``, exit 2."""
+    typer.echo(f"odinc: {exc}", err=True)
+    raise typer.Exit(2)
 
 
 def infeasible_lines(exc: InfeasibleError) -> list[str]:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from odinc.cli.missions import load_and_compile
+from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
     MethodOpt,
@@ -207,26 +207,43 @@ def simulate_options(
                            tolerance_deg=tolerance_deg)
 
 
-def _progress_bar(label: str):
-    """A one-line progress bar on stderr when it is a terminal, else None."""
-    if not sys.stderr.isatty():
+def progress_bar(label: str, total: int, stream=None, clock=None):
+    """A one-line progress bar with the rate and the time left, redrawn in place on
+    ``stream`` (default stderr) when it is a terminal; None on a pipe or file (nothing is
+    printed there). ``total`` is the number of runs (for the rate in runs/s); ``clock``
+    (default time.monotonic) is for tests."""
+    import time
+
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
         return None
+    now = time.monotonic if clock is None else clock
+    started = now()
     shown = [-1]
 
     def update(fraction: float) -> None:
-        pct = int(100 * min(max(fraction, 0.0), 1.0))
-        if pct != shown[0]:
-            shown[0] = pct
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r{label} [{bar:<25}] {pct:3d} %")
-            sys.stderr.flush()
+        fraction = min(max(fraction, 0.0), 1.0)
+        pct = int(100 * fraction)
+        if pct == shown[0]:
+            return
+        shown[0] = pct
+        elapsed = now() - started
+        if fraction > 0.0 and elapsed > 0.0:
+            rate = f"{total * fraction / elapsed:7.1f} runs/s"
+            left = elapsed * (1.0 - fraction) / fraction
+            eta = f"ETA {int(left // 60):d}:{int(left % 60):02d}"
+        else:
+            rate, eta = "      - runs/s", "ETA -:--"
+        bar = "#" * (pct // 4)
+        stream.write(f"\r{label} [{bar:<25}] {pct:3d} % {rate} {eta}")
+        stream.flush()
 
     return update
 
 
 def _clear_progress(label: str) -> None:
     if sys.stderr.isatty():
-        sys.stderr.write("\r" + " " * (len(label) + 34) + "\r")
+        sys.stderr.write("\r" + " " * (len(label) + 60) + "\r")
         sys.stderr.flush()
 
 
@@ -245,7 +262,7 @@ _MC_HELP = (
 
 def _tolerance_option(option: str, what: str) -> Any:
     """``--tolerance-m`` / ``--tolerance-deg``."""
-    return typer.Option(option, help=f"Exit 1 when the final {what} error exceeds this (with "
+    return typer.Option(option, metavar="M" if option.endswith("-m") else "DEG", help=f"Exit 1 when the final {what} error exceeds this (with "
                         "--monte-carlo: its 95th percentile).", show_default=False)
 
 
@@ -257,51 +274,52 @@ def simulate(
         "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
     format: ReportFormatOpt = ReportFormat.text,
     plot: Annotated[Path | None, typer.Option(
-        "--plot", help="Write a PNG in the layout of the paper's Figs. 9-11 (with --monte-carlo: "
-        "the 5-95 % envelope).", show_default=False)] = None,
+        "--plot", metavar="FILE.png", help="Write a PNG in the layout of the paper's Figs. 9-11 "
+        "with the flown path over the plan in 3-D (with --monte-carlo: the 5-95 % envelope).",
+        show_default=False)] = None,
     plot_controls: Annotated[str | None, typer.Option(
-        "--plot-controls", help="Control components for the plot's first column, e.g. X,Z,M "
+        "--plot-controls", metavar="C,C,C", help="Control components for the plot's first column, e.g. X,Z,M "
         "(default: the three with the largest peak).", show_default=False)] = None,
     csv_file: Annotated[Path | None, typer.Option(
-        "--csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
+        "--csv", metavar="FILE.csv", help=f"Write the planned and simulated time series ({SAMPLE_RATE_HZ:g} Hz, knots, leg ends) "
         "and the applied control.", show_default=False)] = None,
     tolerance_m: Annotated[float | None, _tolerance_option("--tolerance-m", "position")] = None,
     tolerance_deg: Annotated[float | None, _tolerance_option("--tolerance-deg", "attitude")] = None,
     drag_scale: Annotated[str, typer.Option(
-        "--drag-scale", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
+        "--drag-scale", metavar="F[,F...]", help="Factor on the drag of the flown vehicle: one, or six for D1..D6.")] = "1",
     added_mass_scale: Annotated[str, typer.Option(
-        "--added-mass-scale", help="Factor on the added masses and inertias: one, or six "
+        "--added-mass-scale", metavar="F[,F...]", help="Factor on the added masses and inertias: one, or six "
         "(Mf_u,v,w, Jf_p,q,r).")] = "1",
     yaw_offset_deg: Annotated[float, typer.Option(
-        "--yaw-offset-deg", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
+        "--yaw-offset-deg", metavar="DEG", help="Initial yaw error of the flown vehicle, degrees.")] = 0.0,
     current_m_s: Annotated[str | None, typer.Option(
-        "--current-m-s", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
+        "--current-m-s", metavar="X,Y,Z", help="Constant current X,Y,Z in m/s, earth frame (z down); drag acts on "
         "the velocity relative to the water.", show_default=False)] = None,
     yaw_pd: Annotated[str | None, typer.Option(
-        "--yaw-pd", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
+        "--yaw-pd", metavar="KP,KD", help="ODIN's yaw PD loop KP,KD (N m/rad, N m s/rad), holding the initial yaw.",
         show_default=False)] = None,
     monte_carlo: Annotated[int | None, typer.Option(
-        "--monte-carlo", help=_MC_HELP, show_default=False)] = None,
+        "--monte-carlo", metavar="N", help=_MC_HELP, show_default=False)] = None,
     seed: Annotated[int | None, typer.Option(
-        "--seed", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
+        "--seed", metavar="S", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
         show_default=False)] = None,
     mc_drag_sd: Annotated[float, typer.Option(
-        "--mc-drag-sd", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
+        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
     mc_added_mass_sd: Annotated[float, typer.Option(
-        "--mc-added-mass-sd", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
+        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
     mc_yaw_sd_deg: Annotated[float, typer.Option(
-        "--mc-yaw-sd-deg", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
+        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
     mc_current_sd_m_s: Annotated[float, typer.Option(
-        "--mc-current-sd-m-s", help="Sd of each horizontal current component, m/s.")] = (
+        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, m/s.")] = (
         SPREADS["current_sd_m_s"].default),
     mc_csv: Annotated[Path | None, typer.Option(
-        "--mc-csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
+        "--mc-csv", metavar="FILE.csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
-        "--workers", help="Local processes for the Monte Carlo's chunks of runs.")] = 1,
+        "--workers", metavar="N", help="Local processes for the Monte Carlo's chunks of runs.")] = 1,
     executor: Annotated[str | None, typer.Option(
-        "--executor", help="Where the Monte Carlo's chunks run: local (default) or "
-        "dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); same results.",
-        show_default=False)] = None,
+        "--executor", metavar="dask://HOST:PORT", help="Where the Monte Carlo's chunks run: "
+        "local (default) or dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); "
+        "same results.", show_default=False)] = None,
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
@@ -334,16 +352,17 @@ def simulate(
         typer.echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
         raise typer.Exit(1)
-    files = _write_outputs(opts, flight, mc, name)
+    bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
+    files = _write_outputs(opts, flight, mc, name, bulb)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
     else:
-        typer.echo(flight_text(flight, name), nl=False)
+        echo(flight_text(flight, name), nl=False)
         if mc is not None:
-            typer.echo(monte_carlo_text(mc), nl=False)
+            echo(monte_carlo_text(mc), nl=False)
         for path in files:
-            typer.echo(f"  wrote {path}")
+            echo(wrote_line(path))
     for w in compiled.warnings:
         typer.echo(f"{name}: warning: {w}", err=True)
     if contact is not None:
@@ -379,7 +398,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     try:
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
                                spread=opts.spread, workers=opts.workers, executor=opts.executor,
-                               progress=_progress_bar(label))
+                               progress=progress_bar(label, opts.runs))
     except WorkerError:
         typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
@@ -396,7 +415,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 
 
 def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
-                   name: str) -> dict[Path, str | bytes]:
+                   name: str, bulb=None) -> dict[Path, str | bytes]:
     """Write --csv, --plot and --mc-csv (all or none); the files written."""
     from odinc.report.files import write_atomically
 
@@ -404,7 +423,7 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
     if opts.csv_file is not None:
         files[opts.csv_file] = flight.to_csv()
     if opts.plot is not None:
-        files[opts.plot] = (flight.plot_png(name, opts.plot_controls) if mc is None
+        files[opts.plot] = (flight.plot_png(name, opts.plot_controls, bulb) if mc is None
                             else mc.plot_png(name, opts.plot_controls))
     if opts.mc_csv is not None and mc is not None:
         files[opts.mc_csv] = mc.to_csv()

@@ -69,7 +69,7 @@ def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
         u = np.clip(u_raw, 0.0, 1.0)
         s, ds, dds = np.empty(idx.size), np.empty(idx.size), np.empty(idx.size)
         profile = np.repeat([f.profile for f in flows], counts)
-        for name in sorted(set(f.profile for f in flows)):
+        for name in sorted({f.profile for f in flows}):
             sel = profile == name
             s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
         inside = (u_raw >= 0.0) & (u_raw <= 1.0)
@@ -113,7 +113,7 @@ def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
     # Pure translations, stacked by sample count: a stacked matmul is one BLAS product per
     # leg of the shapes PlannedLeg.state multiplies, so the same sums.
     still = [j for j in range(len(legs)) if not rotating[j]]
-    for k in sorted(set(int(sizes[j]) for j in still)):
+    for k in sorted({int(sizes[j]) for j in still}):
         group = [j for j in still if sizes[j] == k]
         idx = starts[group][:, None] + np.arange(k)[None, :]  # (L, k)
 

@@ -352,11 +352,11 @@ def test_allow_saturation_writes_the_files_and_marks_the_saturated_samples(tmp_p
     assert r.exit_code == 0, r.output
     assert "warning: saturation allowed: 53 of 60 samples saturate (H1, H2, H3, H4)" in r.stderr
     out = tmp_path / "out"
-    assert sorted(p.name for p in out.iterdir()) == ["surge3.plan.json", "surge3.thrusters.csv",
+    assert sorted(p.name for p in out.iterdir()) == ["surge3.manifest.json", "surge3.plan.json", "surge3.thrusters.csv",
                                                       "surge3.upload.csv"]
     rows = list(csv.reader((out / "surge3.thrusters.csv").read_text().splitlines()))
-    assert rows[0] == ["t_s"] + [f"F{i}_n" for i in range(1, 9)] + [f"V{i}_v" for i in range(1, 9)]
-    values = np.array(rows[1:], dtype=float)
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_n" for n in NAMES] + [f"{n}_v" for n in NAMES]
+    values = np.array([r[:1] + r[2:] for r in rows[1:]], dtype=float)  # without the knot flag
     plan = json.loads((out / "surge3.plan.json").read_text())
     samples = plan["thrusters"]["samples"]
     assert len(values) == len(samples["t_s"]) == 60
@@ -565,14 +565,17 @@ def test_table_thrusters_text_and_csv():
     r = runner.invoke(app, ["table", EX1, "--thrusters", "--voltages"])
     assert r.exit_code == 0
     lines = r.output.splitlines()
-    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4 (pinv allocation)")
-    assert lines[1] == "Time (s)  Thrust (8-dim.) (N)"
-    assert lines[3] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
+    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4")
+    assert lines[1] == "    (pinv allocation)"  # wrapped at 100 columns
+    assert lines[2] == "Time (s)  Thrust (8-dim.) (N)"
+    assert lines[4] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
     assert "Time (s)  Voltage (8-dim.) (V)" in lines
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--voltages", "-f", "csv"]).output)))
-    assert rows[0] == ["t_s"] + [f"V{i}_v" for i in range(1, 9)] and len(rows) == 7
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_v" for n in NAMES] and len(rows) == 7
+    assert {r[1] for r in rows[1:]} == {"1"}  # the table is at the knots only
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--thrusters", "-f", "csv"]).output)))
-    assert rows[0] == ["t_s"] + [f"F{i}_n" for i in range(1, 9)] and float(rows[2][1]) == pytest.approx(-3.528273)
+    assert rows[0] == ["t_s", "knot"] + [f"{n}_n" for n in NAMES]
+    assert float(rows[2][2]) == pytest.approx(-3.528273)
 
 
 def test_plan_json_thrusters_section_and_summary(tmp_path):
@@ -586,8 +589,8 @@ def test_plan_json_thrusters_section_and_summary(tmp_path):
     assert (t["rank"], t["null_space_dim"], t["lost_dofs"]) == (6, 2, [])
     assert np.allclose(t["thrust_matrix"], spec_matrix(), atol=1e-9)
     assert plan["saturation"] == [] and not any(t["samples"]["saturated"])
-    rows = np.array(list(csv.reader((tmp_path / "strategy3-concatenated.thrusters.csv")
-                                    .read_text().splitlines()))[1:], dtype=float)
+    rows = np.array([r[:1] + r[2:] for r in csv.reader((tmp_path / "strategy3-concatenated.thrusters.csv")
+                                                       .read_text().splitlines())][1:], dtype=float)
     assert np.allclose(np.array(t["samples"]["thrust_n"]).T, rows[:, 1:9], atol=1e-6)
     assert np.allclose(np.array(t["samples"]["voltage_v"]).T, rows[:, 9:], atol=1e-6)
     peaks = [p["peak_thrust_n"] for p in t["per_thruster"]]
@@ -639,10 +642,11 @@ def test_check_prints_rank_and_null_space(tmp_path):
                                       "legs: [{kind: translate, delta_m: [1, 0, 0], duration_s: 10}]\n")
     r = runner.invoke(app, ["check", EX1, str(tmp_path / "v2.yaml")])
     assert r.exit_code == 0
-    lines = [ln for ln in r.output.splitlines() if ": thrusters: " in ln]
-    assert lines[0] == (f"{EX1}: thrusters: 8 thrusters (H1, H2, H3, H4, V1, V2, V3, V4), none failed: "
-                        "rank 6, null space 2; allocation pinv")
-    assert lines[1].endswith("failed: V2: rank 6, null space 1; allocation pinv")
+    out = " ".join(r.output.split())  # lines over 100 columns are wrapped
+    assert (f"{EX1}: ok: example1-surge 1 leg, plan 30 s, schedule 32.7 s in 6 knots thrusters: 8 thrusters "
+            "(H1, H2, H3, H4, V1, V2, V3, V4), none failed: rank 6, null space 2; allocation pinv") in out
+    assert "failed: V2: rank 6, null space 1; allocation pinv" in out
+    assert max(len(line) for line in r.output.splitlines()) <= 100
 
 
 def test_thruster_layout_from_the_mission():
