@@ -539,7 +539,7 @@ def test_compile_plan_error_is_located(tmp_path):
         (["simulate", "m.yaml", "--control", "pcw"],
          "odinc: --control: 'pcw' is not one of continuous, pwc, thrusters"),
         (["simulate", "m.yaml", "--monte-carlo", "-1"],
-         "odinc: --monte-carlo: expected a number of runs in [1, 10000], got -1"),
+         "odinc: --monte-carlo: expected a number of runs in [1, 1000000], got -1"),
         (["simulate", "m.yaml", "--monte-carlo", "many"], "odinc: --monte-carlo: expected a whole number"),
         (["simulate", "m.yaml", "--tolerance-m", "x"], "odinc: --tolerance-m: expected a number"),
         (["table", "m.yaml", "--method"], "odinc: --method: requires an argument"),

@@ -65,9 +65,9 @@ REFUSED = [  # (id, mission text, exit code, pattern of the message)
     ("1e-400-is-not-0", HEAD + "legs: [{kind: hold, duration_s: 1e-400}]\n",
      2, r"m.yaml:4:33: legs\[0\].duration_s: 1e-400 is too small to be represented"),
     ("control-character", HEAD + "description: a\x07b\nlegs: [{kind: hold, duration_s: 2}]\n",
-     2, r"/m.yaml:4:15: \(root\): character '\\x07' \(U\+0007\) is not allowed"),
+     2, r"/m.yaml:4:15: character '\\x07' \(U\+0007\) is not allowed"),
     ("control-character-after-multibyte", HEAD + 'description: "é\x1b"\nlegs: [{kind: hold, duration_s: 2}]\n',
-     2, r"/m.yaml:4:16: \(root\): character '\\x1b'"),
+     2, r"/m.yaml:4:16: character '\\x1b'"),
 ]
 
 
@@ -83,7 +83,7 @@ def test_a_fifo_given_as_the_mission_is_refused_at_once(tmp_path):
     fifo = tmp_path / "m.yaml"
     os.mkfifo(fifo)
     r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app, ["check", str(fifo)])
-    _one_located_line(r, 2, r"m.yaml: \(root\): is not a regular file \(a FIFO")
+    _one_located_line(r, 2, r"m.yaml: is not a regular file \(a FIFO")
 
 
 def test_an_unwritable_coverage_plot_is_exit_2(tmp_path):
