@@ -211,8 +211,8 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     return png_bytes(fig, software_metadata=False)
 
 
-def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
-    """A PNG: the bulb's samples coloured seen/unseen with the planned path (3-D view), and
+def coverage_plot_figure(report: SurveyReport, title: str):
+    """A figure: the bulb's samples coloured seen/unseen with the planned path (3-D view), and
     the surface unrolled (station along the waterline outline × azimuth about the axis).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -247,15 +247,25 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
 
     ax2 = fig.add_subplot(1, 2, 2)
     # The seen fraction (by area) of the samples in cells about two sample spacings wide
-    # (one spacing aliases with the staggered rings); cells without a sample (near the tip,
-    # where the rings are short) stay blank.
+    # (one spacing aliases with the staggered rings). Towards the tip the rings are short:
+    # a column's azimuth is cut into fewer, wider cells there (about four samples each),
+    # drawn across the fine cells they span, so that no cell with surface is left blank.
     spacing = 2.0 * setup.sample_spacing_m
     x_edges = np.linspace(0.0, float(outline.max()) + 1e-9,
                           max(2, math.ceil(outline.max() / spacing)) + 1)
     y_edges = np.linspace(-180.0, 180.0, max(4, math.ceil(2.0 * math.pi * r / spacing)) + 1)
-    area, _, _ = np.histogram2d(outline, azimuth, [x_edges, y_edges], weights=samples.area_m2)
-    seen_area, _, _ = np.histogram2d(outline[seen], azimuth[seen], [x_edges, y_edges],
-                                     weights=samples.area_m2[seen])
+    y_mid = 0.5 * (y_edges[:-1] + y_edges[1:])
+    column = np.clip(np.searchsorted(x_edges, outline, side="right") - 1, 0, x_edges.size - 2)
+    area = np.zeros((x_edges.size - 1, y_edges.size - 1))
+    seen_area = np.zeros_like(area)
+    for c in range(area.shape[0]):
+        here = column == c
+        cells = int(np.clip(np.count_nonzero(here) // 4, 1, y_mid.size))
+        coarse = np.linspace(-180.0, 180.0, cells + 1)
+        a, _ = np.histogram(azimuth[here], coarse, weights=samples.area_m2[here])
+        b, _ = np.histogram(azimuth[here & seen], coarse, weights=samples.area_m2[here & seen])
+        k = np.clip(np.searchsorted(coarse, y_mid, side="right") - 1, 0, cells - 1)
+        area[c], seen_area[c] = a[k], b[k]
     fraction = np.ma.masked_where(area <= 0.0, seen_area / np.where(area > 0.0, area, 1.0))
     mesh = ax2.pcolormesh(x_edges, y_edges, fraction.T, cmap="RdYlGn", vmin=0.0, vmax=1.0)
     fig.colorbar(mesh, ax=ax2, label="fraction of the cell seen", fraction=0.05, pad=0.02)
@@ -269,7 +279,12 @@ def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
                                              "180 bottom"])
     ax2.set_title("the surface unrolled", fontsize=10)
     fig.tight_layout()
-    return png_bytes(fig, software_metadata=True)
+    return fig
+
+
+def coverage_plot_png(report: SurveyReport, title: str) -> bytes:
+    """The PNG of :func:`coverage_plot_figure`."""
+    return png_bytes(coverage_plot_figure(report, title), software_metadata=True)
 
 
 # --- 3-D scenes, the schedule and the thrusters (issue #11) ---------------------------------
