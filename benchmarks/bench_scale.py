@@ -111,7 +111,7 @@ def per_leg(work: Path, repeat: int, shooting_legs: int) -> None:
 
 
 def one_day_leg(work: Path) -> None:
-    print(f"\n== 2. one-day leg (86 400 s, 10 Hz samples, method: impulse) ({load()})")
+    print(f"\n== 2. one-day leg (a 86 400 s schedule, 10 Hz samples, method: impulse) ({load()})")
     path = work / "oneday.yaml"
     path.write_text(one_day())
     out = work / "oneday-out"

@@ -33,6 +33,8 @@ def many_legs(count: int, method: str = "impulse", leg_s: float = 10.0) -> str:
 
 
 def one_day(method: str = "impulse") -> str:
-    """YAML text of a single 86 400 s leg (one day, the longest mission allowed)."""
+    """YAML text of a single leg whose schedule lasts one day (86 400 s, the longest mission
+    allowed): the leg is 86 397.3 s, and the schedule's three 0.9 s ramps make up the rest
+    (the limit counts the schedule with its ramps)."""
     return (_HEAD.format(name="oneday", method=method)
-            + "  - {kind: translate, delta_m: [50, 0, 0], frame: body, duration_s: 86400}\n")
+            + "  - {kind: translate, delta_m: [50, 0, 0], frame: body, duration_s: 86397.3}\n")
