@@ -378,30 +378,39 @@ def _leg_label(leg, path: tuple) -> str:
     return f"{leg.name} ({where})" if leg.name else f"{leg.kind} ({where})"
 
 
+#: A leg's displacement (m) or turn (rad) below this is no motion: its flow's direction
+#: would be a division by (nearly) zero (a delta of 1e-200 m has norm 0: its square
+#: underflows). A nanometre or a nanoradian is far below anything a vehicle can do.
+MIN_MOTION = 1e-9
+
+
 def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndarray):
     """Flows of one leg starting at t0 (for parallel/sequence members); returns (flows, T)."""
     profile = getattr(leg, "profile", None) or default_profile
     if isinstance(leg, TranslateLeg):
         delta = np.array(leg.delta_m, dtype=float)
-        if not np.any(delta):
-            raise MissionError(Problem(path + ("delta_m",), "is zero: a translate must move; "
-                                       "use a 'hold' leg to stay in place"))
+        if not np.linalg.norm(delta) >= MIN_MOTION:
+            raise MissionError(Problem(path + ("delta_m",), f"is zero (shorter than "
+                                       f"{MIN_MOTION:g} m): a translate must move; use a "
+                                       "'hold' leg to stay in place"))
         if leg.frame == "body":
             vec = np.concatenate([delta, np.zeros(3)])
             return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
         vec = np.concatenate([delta, np.zeros(3)])
         return [Flow(t0, leg.duration_s, profile, vec, "earth", path)], leg.duration_s
     if isinstance(leg, RotateLeg):
-        if leg.angle_deg == 0.0:
-            raise MissionError(Problem(path + ("angle_deg",), "is zero: a rotate must turn; "
-                                       "use a 'hold' leg to stay in place"))
+        if not abs(math.radians(leg.angle_deg)) >= MIN_MOTION:
+            raise MissionError(Problem(path + ("angle_deg",), f"is zero (less than "
+                                       f"{MIN_MOTION:g} rad): a rotate must turn; use a 'hold' "
+                                       "leg to stay in place"))
         vec = np.concatenate([np.zeros(3), np.array(leg.axis_vector) * math.radians(leg.angle_deg)])
         return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
     if isinstance(leg, TwistLeg):
         vec = np.concatenate([np.array(leg.linear_m, float), np.radians(np.array(leg.angular_deg, float))])
-        if not np.any(vec):
-            raise MissionError(Problem(path, "linear_m and angular_deg are both zero: a twist must "
-                                       "move; use a 'hold' leg to stay in place"))
+        if not np.linalg.norm(vec) >= MIN_MOTION:
+            raise MissionError(Problem(path, "linear_m and angular_deg are both zero (below "
+                                       f"{MIN_MOTION:g} m and rad): a twist must move; use a "
+                                       "'hold' leg to stay in place"))
         return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
     if isinstance(leg, HoldLeg):
         return [], leg.duration_s

@@ -360,13 +360,21 @@ PLAN_CASES = [
         "  - {kind: settle, attitude_deg: @@[0, -10, 0], duration_s: 2}\n", "legs[1].attitude_deg",
         r"yaw 0° differs from the current yaw 90°"),
     Bad("translate-zero", _leg("kind: translate, delta_m: @@[0, 0, 0], duration_s: 5"), "legs[0].delta_m",
-        r"is zero: a translate must move; use a 'hold' leg"),
+        r"is zero \(shorter than 1e-09 m\): a translate must move; use a 'hold' leg"),
+    # Found by the fuzz campaign: a delta of 5e-324 m (or 1e-200 m) has norm 0, its square
+    # underflowing, and its direction divided by zero (RuntimeWarnings, NaN flows, exit 0).
+    Bad("translate-subnormal", _leg("kind: translate, delta_m: @@[5.0e-324, 0, 0], duration_s: 5"),
+        "legs[0].delta_m", r"is zero \(shorter than 1e-09 m\)"),
+    Bad("translate-underflowing", _leg("kind: translate, delta_m: @@[1.0e-200, 0, 0], duration_s: 5"),
+        "legs[0].delta_m", r"is zero \(shorter than 1e-09 m\)"),
+    Bad("rotate-underflowing", _leg("kind: rotate, axis: yaw, angle_deg: @@1.0e-200, duration_s: 5"),
+        "legs[0].angle_deg", r"is zero \(less than 1e-09 rad\): a rotate must turn"),
     Bad("translate-zero-in-sequence", _leg("kind: sequence, legs: [{kind: hold, duration_s: 1}, "
         "{kind: translate, delta_m: @@[0, 0, 0], duration_s: 5}]"), "legs[0].legs[1].delta_m", r"use a 'hold' leg"),
     Bad("rotate-zero", _leg("kind: rotate, axis: pitch, angle_deg: @@0, duration_s: 5"), "legs[0].angle_deg",
         r"a rotate must turn; use a 'hold' leg"),
     Bad("twist-zero", HEAD + "legs: [@@{kind: twist, duration_s: 5}]\n", "legs[0]",
-        r"both zero: a twist must move; use a 'hold' leg"),
+        r"both zero \(below 1e-09 m and rad\): a twist must move; use a 'hold' leg"),
     Bad("settle-in-parallel", _leg("kind: parallel, legs: [{kind: translate, delta_m: [1, 0, 0], duration_s: 5}, "
         "@@{kind: settle, attitude_deg: [0, -10, 0], duration_s: 2}]"), "legs[0].legs[1]",
         r"cannot be a member of a 'parallel'.*put it before or after the parallel"),
