@@ -39,7 +39,7 @@ def compile_mission(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
     NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
     from odinc.report.files import FileContent, json_writer, to_json, write_atomically
-    from odinc.report.manifest import OutputDigest, digesting, manifest_json, resolved_inputs
+    from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
 
@@ -93,8 +93,8 @@ def compile_mission(
                    for path in outputs}
         for path, digest in zip(outputs, digests.values()):
             files[path] = digesting(outputs[path], digest)
-        files[out_dir / f"{loaded.name}.manifest.json"] = _manifest_writer(
-            compiled, loaded, digests, manifest_json, to_json)
+        files[out_dir / f"{loaded.name}.manifest.json"] = manifest_writer(
+            compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests)
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),
@@ -154,13 +154,6 @@ def _file_in_the_way(out_dir: Path) -> str | None:
             where = "" if part == out_dir else f" (in the way of {out_dir})"
             return f"{part} is a file, not a directory{where}; give a directory"
     return None
-
-
-def _manifest_writer(compiled, loaded, digests, manifest_json, to_json):
-    """The manifest's content for write_atomically: written after the outputs, whose
-    ``digests`` are complete by then."""
-    return lambda fh: fh.write(to_json(manifest_json(
-        compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests)))
 
 
 def _plot_inside(files: dict, out_dir: Path) -> dict:

@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from typing import TextIO, cast
 
 import numpy as np
 
 from odinc import FORMAT_VERSION, __version__
 from odinc.compiler.pipeline import CompiledMission
-from odinc.report.files import FileContent, num
+from odinc.report.files import FileContent, num, to_json
 
 #: The manifest's own format (its keys), independent of odinc's version.
 MANIFEST_VERSION = 1
@@ -145,6 +146,16 @@ def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha25
         "outputs": {path: {"sha256": digest.sha256, "bytes": digest.bytes}
                     for path, digest in outputs.items()},
     }
+
+
+def manifest_writer(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
+                    outputs: dict[str, OutputDigest]) -> Callable[[TextIO], None]:
+    """The manifest as :func:`odinc.report.files.write_atomically` content, to be written
+    after the outputs (``outputs``' digests are complete only once they are written)."""
+    def write(fh: TextIO) -> None:
+        fh.write(to_json(manifest_json(compiled, name, mission_file, sha256, outputs)))
+
+    return write
 
 
 def manifest_outputs(manifest) -> dict[str, str]:
