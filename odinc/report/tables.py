@@ -11,6 +11,7 @@ from typing import TextIO
 import numpy as np
 
 from odinc.report.files import BLOCK_VALUES, formatted, formatted_all, num
+from odinc.report.numtext import csv_block
 
 #: The wrench columns of the CSV files, in the order of σ.
 WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
@@ -49,9 +50,15 @@ def write_csv(fh: TextIO, header: Sequence[str], rows: np.ndarray,
         raise ValueError(f"CSV: {len(header)} names and {len(fmts)} formats for {data.shape[0]} columns")
     fh.write(",".join(header) + "\n")
     block = max(1, BLOCK_VALUES // max(1, data.shape[0]))
+    kinds = [_KINDS.get(f) for f in fmts]
+    fast = all(kind is not None for kind in kinds)
     same = all(f is fmts[0] for f in fmts)
     for start in range(0, data.shape[1], block):
         part = data[:, start:start + block]
+        text = csv_block(part.T, kinds, fmts) if fast else None  # type: ignore[arg-type]
+        if text is not None:  # the integer path: the same bytes (odinc.report.numtext)
+            fh.write(text)
+            continue
         if same and fmts[0] is _csv_num:
             texts = formatted_all(part.T, _csv_nums)
         elif same:
@@ -103,6 +110,11 @@ def thruster_columns(names: tuple[str, ...] | list[str], thrust: bool = True,
 
 def _csv_flag(v: float) -> str:
     return "1" if v else "0"
+
+
+#: The formats :func:`odinc.report.numtext.csv_block` writes from arrays, by kind.
+_KINDS: dict[Callable[[float], str], str] = {_csv_num: "num12", _csv_time: "fixed6",
+                                             _csv_flag: "flag"}
 
 
 def thrusters_rows(names: tuple[str, ...] | list[str], t_s: np.ndarray, is_knot: np.ndarray,

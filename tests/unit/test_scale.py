@@ -48,6 +48,33 @@ def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monke
     assert tables.schedule_csv(rows[0], rows[:6]) == old_upload
 
 
+def test_the_array_csv_text_is_the_per_value_text_byte_for_byte():
+    """Oracle: the per-value formatters (the definition of spec 6.1's text). The values
+    crowd the integer path's hard cases: exact ties at the sixth decimal (m + ½)·10⁻⁶ and
+    their neighbours one ulp away, ties of the 12-digit rounding, signed zeros, tiny
+    values, whole numbers, values just below 10⁵, and flags."""
+    from odinc.report.numtext import LIMIT, csv_block
+
+    rng = np.random.default_rng(7)
+    n = 3000
+    ties = (rng.integers(-10**10, 10**10, n) + 0.5) / 1e6
+    twelve = (rng.integers(10**11, 10**12, n) + 0.5) * 10.0 ** rng.integers(-16, -7, n)
+    values = np.concatenate([
+        ties, np.nextafter(ties, np.inf), np.nextafter(ties, -np.inf), twelve, -twelve,
+        rng.normal(0, 40, n), 10.0 ** rng.uniform(-320, 4.99, n) * rng.choice([-1, 1], n),
+        np.round(rng.normal(0, 100, n), 2), AWKWARD[np.abs(AWKWARD) < LIMIT],
+        [0.0, -0.0, 99999.9999996, -99999.9999994, 5e-324]])
+    values = values[np.abs(values) < LIMIT]
+    cols = [tables._csv_num, tables._csv_time, tables._csv_flag, tables._csv_num]
+    kinds = ["num12", "fixed6", "flag", "num12"]
+    block = rng.permutation(np.resize(values, 4 * (values.size // 4))).reshape(-1, 4)
+    block[:, 2] = rng.integers(0, 2, block.shape[0]) * rng.choice([1.0, -2.5], block.shape[0])
+    expected = "".join(",".join(f(v) for f, v in zip(cols, row)) + "\n" for row in block.tolist())
+    assert csv_block(block, kinds, cols) == expected
+    assert csv_block(np.array([[1.0, LIMIT]]), ["num12", "num12"], cols[:2]) is None  # Python's
+    assert csv_block(np.array([[math.nan]]), ["fixed6"], cols[1:2]) is None
+
+
 def test_formatted_calls_the_format_once_per_distinct_bit_pattern():
     calls = []
 
