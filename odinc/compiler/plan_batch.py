@@ -46,6 +46,14 @@ def legs_state(legs, times) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np
     return out
 
 
+def legs_end_pose(legs) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``[leg.end_pose() for leg in legs]`` (rotation (3, 3), position (3,)), the
+    closed-form legs' states at their ends in one pass (:func:`legs_state`, bit for bit)."""
+    states = legs_state(legs, [np.array([leg.t1_s]) for leg in legs])
+    return [(leg.settle_rotation if leg.settle_rotation is not None else rot[:, :, 0], pos[:, 0])
+            for leg, (rot, pos, _, _) in zip(legs, states)]
+
+
 def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
     ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
     sizes = np.array([t.size for t in ts])

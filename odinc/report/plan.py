@@ -28,11 +28,18 @@ def pose_json(rotation: np.ndarray, position_m: np.ndarray) -> dict:
 
 def legs_json(compiled: CompiledMission) -> list[dict]:
     """The expanded legs: timing, start and end pose, flows and breakpoints."""
+    from odinc.compiler.plan_batch import legs_end_pose
+
     out = []
     bps = compiled.breakpoints_s
-    for leg in compiled.plan.legs:
-        end_rot, end_pos = leg.end_pose()
-        inside = bps[(bps >= leg.t0_s - SAME_INSTANT_S) & (bps <= leg.t1_s + SAME_INSTANT_S)]
+    legs = compiled.plan.legs
+    # Each leg's breakpoints (those within SAME_INSTANT_S of it): a slice of the sorted
+    # breakpoints, found for all legs at once.
+    assert np.all(np.diff(bps) >= 0.0), "the plateaus follow each other in time"
+    first = np.searchsorted(bps, [leg.t0_s - SAME_INSTANT_S for leg in legs], side="left")
+    last = np.searchsorted(bps, [leg.t1_s + SAME_INSTANT_S for leg in legs], side="right")
+    for leg, (end_rot, end_pos), a, b in zip(legs, legs_end_pose(legs), first, last):
+        inside = bps[a:b]
         out.append(
             {
                 "index": leg.index,
