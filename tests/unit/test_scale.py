@@ -218,7 +218,7 @@ def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
     single-leg drive roots and interval means) against the many-leg passes."""
     from odinc.compiler import schedule
     from odinc.compiler.controls import leg_control_and_hold, legs_control_and_hold
-    from odinc.compiler.plan_batch import legs_state
+    from odinc.compiler.plan_batch import legs_end_pose, legs_state
 
     for compiled in _all_leg_kinds():
         legs = list(compiled.plan.legs)
@@ -226,6 +226,9 @@ def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
         times = [np.sort(rng.uniform(leg.t0_s, leg.t1_s, int(rng.integers(1, 40)))) for leg in legs]
         for leg, t, got in zip(legs, times, legs_state(legs, times)):
             for a, b in zip(leg.state(t), got):
+                assert np.array_equal(a, b), leg.label
+        for leg, got in zip(legs, legs_end_pose(legs)):
+            for a, b in zip(leg.end_pose(), got):
                 assert np.array_equal(a, b), leg.label
         for leg, t, got in zip(legs, times, legs_control_and_hold(compiled.model, legs, times)):
             for a, b in zip(leg_control_and_hold(compiled.model, leg, t), got):
