@@ -15,7 +15,7 @@ from odinc.report.files import JsonNumbers, num
 
 
 def _vec(a) -> list[float]:
-    return [num(x) for x in np.asarray(a, dtype=float).ravel()]
+    return [num(x) for x in np.asarray(a, dtype=float).ravel().tolist()]
 
 
 def pose_json(rotation: np.ndarray, position_m: np.ndarray) -> dict:
