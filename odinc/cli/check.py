@@ -36,7 +36,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     text = format is ReportFormat.text
     for path in missions:
         try:
-            loaded, compiled = load_and_compile(path, coverage=False, method=method)
+            # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
+            loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
             entries.append({"file": str(path), "status": "invalid",

@@ -9,11 +9,13 @@ import typer
 from odinc.errors import InfeasibleError, MissionError, Problem
 
 
-def load_and_compile(path: Path, *, coverage: bool = True, method=None):
+def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
-    ``discretise.method`` (``--method``)."""
+    ``discretise.method`` (``--method``); ``coverage`` and ``samples`` are
+    :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
+    summary: ``compiled.thrusts`` is None)."""
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
 
@@ -22,7 +24,7 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None):
     if method is not None:
         mission = mission.with_discretise(method=method.value)
     try:
-        compiled = compile_mission(mission, coverage=coverage)
+        compiled = compile_mission(mission, coverage=coverage, samples=samples)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
@@ -127,7 +129,7 @@ def saturation_lines(loaded, compiled) -> list[str]:
     """The saturation error of a compiled mission as stderr lines ([] when none)."""
     from odinc.compiler.feasibility import saturation_error
 
-    exc = saturation_error(compiled.thrusts, compiled.plan, compiled.schedule)
+    exc = saturation_error(compiled.thrust_summary, compiled.plan, compiled.schedule)
     if exc is None:
         return []
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
@@ -135,10 +137,10 @@ def saturation_lines(loaded, compiled) -> list[str]:
 
 def saturation_warnings(compiled) -> list[str]:
     """A warning for a mission compiled with --allow-saturation although it saturates."""
-    th = compiled.thrusts
+    th = compiled.thrust_summary
     if not len(th.saturation):
         return []
     names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
-    return [(f"saturation allowed: {int(th.saturated.sum())} of {th.t_s.size} samples saturate "
+    return [(f"saturation allowed: {th.saturated_sample_count} of {th.sample_count} samples saturate "
              f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)")]
 

@@ -56,7 +56,7 @@ def allocate_pinv(layout: ThrusterLayout, wrench) -> np.ndarray:
     return restore_columns(thrust, single)
 
 
-def allocate_bounded(layout: ThrusterLayout, wrench) -> np.ndarray:
+def allocate_bounded(layout: ThrusterLayout, wrench, *, first_sample: int = 0) -> np.ndarray:
     """Least-squares allocation within every thruster's thrust range.
 
     For each wrench σ this returns the ζ of least ‖ζ‖ among the minimisers of
@@ -85,6 +85,9 @@ def allocate_bounded(layout: ThrusterLayout, wrench) -> np.ndarray:
     ----------
     wrench : (6, K) or (6,)
         N and N·m.
+    first_sample : int
+        The number of the first column in the whole schedule (the errors name samples
+        by it: :func:`odinc.compiler.thrust_summary.thrust_summary` allocates in blocks).
 
     Returns
     -------
@@ -110,7 +113,7 @@ def allocate_bounded(layout: ThrusterLayout, wrench) -> np.ndarray:
             thrust[:, k] = 0.0
             if matrix.shape[1]:
                 thrust[active, k] = _bounded_column(
-                    matrix, null, low_a, high_a, sigma[:, k], int(k)
+                    matrix, null, low_a, high_a, sigma[:, k], first_sample + int(k)
                 )
     return restore_columns(thrust, single)
 
@@ -177,13 +180,16 @@ def _bounded_column(matrix, null, low, high, sigma, k) -> np.ndarray:
     return np.clip(best + t * step, low, high) + 0.0
 
 
-def allocate(layout: ThrusterLayout, wrench, method: str = "pinv") -> np.ndarray:
+def allocate(layout: ThrusterLayout, wrench, method: str = "pinv", *,
+             first_sample: int = 0) -> np.ndarray:
     """Allocate with the mission's method: ``"pinv"`` or ``"bounded"`` (spec 3.2).
 
     Parameters
     ----------
     wrench : (6, K) or (6,)
     method : {"pinv", "bounded"}
+    first_sample : int
+        See :func:`allocate_bounded`.
 
     Returns
     -------
@@ -193,7 +199,7 @@ def allocate(layout: ThrusterLayout, wrench, method: str = "pinv") -> np.ndarray
     if method == "pinv":
         return allocate_pinv(layout, wrench)
     if method == "bounded":
-        return allocate_bounded(layout, wrench)
+        return allocate_bounded(layout, wrench, first_sample=first_sample)
     raise ValueError(f"allocation method must be 'pinv' or 'bounded', got {method!r}")
 
 

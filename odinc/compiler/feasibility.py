@@ -14,7 +14,7 @@ import numpy as np
 from odinc.compiler.allocation import REACH_TOLERANCE, unrealisable
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule
-from odinc.compiler.thrust_schedule import ThrustSchedule
+from odinc.compiler.thrust_summary import ThrustSummary
 from odinc.errors import InfeasibleError, Problem
 from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout, lost_dofs, unreachable_wrenches
 
@@ -131,19 +131,20 @@ def _leg_at(plan: Plan, schedule: Schedule, t_s: np.ndarray) -> np.ndarray:
     return np.array([schedule.plateaus[k].leg_index for k in i], dtype=int)
 
 
-def saturation_error(thrusts: ThrustSchedule, plan: Plan, schedule: Schedule) -> InfeasibleError | None:
+def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> InfeasibleError | None:
     """The error ``compile`` raises when thrusters saturate, or None when none does.
 
     One detail per thruster and run of consecutive saturated samples: the time span, the
     number of samples, the first and the peak requested thrust (peak: farthest outside the
     range) with their times, the range the curve can produce, and the leg(s) commanding
-    those times (the Problem is at the field path of the peak's leg).
+    those times (the Problem is at the field path of the peak's leg). Needs only the
+    summary (``CompiledMission.thrust_summary``), not the samples.
     """
-    report = thrusts.saturation
+    report = summary.saturation
     if not len(report):
         return None
-    t = thrusts.t_s
-    legs = _leg_at(plan, schedule, t)
+    t_entry = summary.saturation_t_s  # (E,): the time of each entry's sample
+    leg_entry = _leg_at(plan, schedule, t_entry)
     runs = []
     for i in np.unique(report.thruster_index):
         sel = np.flatnonzero(report.thruster_index == i)
@@ -151,32 +152,32 @@ def saturation_error(thrusts: ThrustSchedule, plan: Plan, schedule: Schedule) ->
         cuts = np.flatnonzero(np.diff(samples) > 1) + 1
         for chunk in np.split(np.arange(sel.size), cuts):
             entries = sel[chunk]
-            runs.append((float(t[report.sample_index[entries[0]]]), int(i), entries))
+            runs.append((float(t_entry[entries[0]]), int(i), entries))
     runs.sort(key=lambda r: (r[0], r[1]))
     details: list[str | Problem] = []
     for _, i, entries in runs:
-        k = report.sample_index[entries]
+        t, count = t_entry[entries], entries.size
         requested = report.thrust_n[entries]
         low, high = float(report.thrust_min_n[entries[0]]), float(report.thrust_max_n[entries[0]])
         excess = np.maximum(requested - high, low - requested)
         peak = int(np.argmax(excess))
-        where = [plan.legs[j] for j in dict.fromkeys(legs[k].tolist())]
-        leg = plan.legs[legs[k[peak]]]
-        when = (f"t = {t[k[0]]:.2f} s" if k.size == 1
-                else f"t = {t[k[0]]:.2f}–{t[k[-1]]:.2f} s ({k.size} samples)")
+        where = [plan.legs[j] for j in dict.fromkeys(leg_entry[entries].tolist())]
+        leg = plan.legs[leg_entry[entries[peak]]]
+        when = (f"t = {t[0]:.2f} s" if count == 1
+                else f"t = {t[0]:.2f}–{t[-1]:.2f} s ({count} samples)")
         details.append(Problem(leg.path, (
             f"{report.thruster_name[entries[0]]} saturates at {when} in "
             f"{', '.join(x.label for x in where)}: requested {requested[0]:.1f} N at "
-            f"{t[k[0]]:.2f} s, peak {requested[peak]:.1f} N at {t[k[peak]]:.2f} s; "
+            f"{t[0]:.2f} s, peak {requested[peak]:.1f} N at {t[peak]:.2f} s; "
             f"available {low:g} to {high:g} N")))
     names = list(dict.fromkeys(report.thruster_name))
-    sample_count = np.unique(report.sample_index).size
-    what = ("leave their thrust ranges" if thrusts.method == "pinv"
+    what = ("leave their thrust ranges" if summary.method == "pinv"
             else "cannot realise the wrench within their thrust ranges (requested: the "
                  "minimum-norm thrusts it needs)")
     return InfeasibleError(
         f"saturation: {len(names)} thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) "
-        f"{what} at {sample_count} of {t.size} samples under '{thrusts.method}' allocation; nothing "
+        f"{what} at {summary.saturated_sample_count} of {summary.sample_count} samples under "
+        f"'{summary.method}' allocation; nothing "
         "written: make the legs below longer (or give them duration_s: auto), or pass "
         "--allow-saturation to write the outputs with the saturated samples marked",
         details,

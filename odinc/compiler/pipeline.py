@@ -1,5 +1,5 @@
 """The stages in order, as pure functions: mission → model → plan → controls → schedule
-→ thrusts.
+→ thrusts (or only their summary).
 
 No I/O here: :func:`compile_mission` takes a validated mission and returns every
 intermediate product in a :class:`CompiledMission`; the CLI writes and prints them.
@@ -18,6 +18,7 @@ from odinc.compiler.feasibility import check_reachable
 from odinc.compiler.planning import Plan, plan_mission
 from odinc.compiler.schedule import Schedule, discretise
 from odinc.compiler.thrust_schedule import ThrustSchedule, thrust_schedule
+from odinc.compiler.thrust_summary import ThrustSummary, summary_of, thrust_summary
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
@@ -46,7 +47,8 @@ class CompiledMission:
     layout : odinc.model.thrusters.ThrusterLayout or None
         The thrusters, failed ones marked (:func:`thruster_layout`).
     thrusts : odinc.compiler.thrust_schedule.ThrustSchedule or None
-        Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5).
+        Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5);
+        None from ``compile_mission(..., samples=False)``.
     auto_durations : tuple of odinc.compiler.allocation.ChosenDuration
         The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place
         of ``auto``.
@@ -56,6 +58,10 @@ class CompiledMission:
     shooting : odinc.compiler.shooting.ShootingResult or None
         How the shooting fit went (iterations, leg-end residuals, plateau changes, the
         release), with ``method: shooting``.
+    thrust_summary : odinc.compiler.thrust_summary.ThrustSummary or None
+        Saturation, peaks, margins and energy over the samples: ``thrusts``'s own
+        (:func:`~odinc.compiler.thrust_summary.summary_of`), or reduced block by block
+        without per-sample arrays with ``samples=False``. Always set by compile_mission.
     """
 
     mission: Mission
@@ -69,6 +75,7 @@ class CompiledMission:
     auto_durations: tuple[ChosenDuration, ...] = ()
     impulse_schedule: Schedule | None = None
     shooting: ShootingResult | None = None
+    thrust_summary: ThrustSummary | None = None
 
     @property
     def method(self) -> str:
@@ -95,12 +102,12 @@ def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
         raise MissionError(Problem(*problem))
 
 
-def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMission:
+def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
-    them. Saturation does not raise here: it is in ``thrusts.saturation``, and ``compile``
-    decides (:func:`odinc.compiler.allocation.saturation_error`).
+    them. Saturation does not raise here: it is in ``thrust_summary.saturation``, and
+    ``compile`` decides (:func:`odinc.compiler.feasibility.saturation_error`).
 
     Raises
     ------
@@ -118,6 +125,12 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
     coverage : bool
         Measure the camera's coverage of the bulb (``survey``); commands that do not report
         it skip the cost (clearance is checked either way).
+    samples : bool
+        Keep the thrust schedule's per-sample arrays (``thrusts``: times, wrench, thrusts,
+        voltages at every sample), as the commands that write or fly them need. Without,
+        ``thrusts`` is None and only ``thrust_summary`` is computed, block by block, in
+        memory independent of the schedule's length (``odinc check``; a one-day leg's
+        arrays take over 300 MB while they are built).
     """
     if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey_size import check_expansion_size
@@ -154,9 +167,14 @@ def compile_mission(mission: Mission, *, coverage: bool = True) -> CompiledMissi
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps
         _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
-    thrusts = thrust_schedule(layout, schedule, rate, mission.thrusters.allocation)
+    allocation = mission.thrusters.allocation
+    if samples:
+        thrusts = thrust_schedule(layout, schedule, rate, allocation)
+        summary = summary_of(thrusts)
+    else:
+        thrusts, summary = None, thrust_summary(layout, schedule, rate, allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,
                            impulse_schedule=None if shooting is None else impulse,
-                           shooting=shooting)
+                           shooting=shooting, thrust_summary=summary)

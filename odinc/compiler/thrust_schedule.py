@@ -58,6 +58,40 @@ def sample_times(schedule: Schedule, rate_hz: float) -> tuple[np.ndarray, np.nda
     return t[order], is_knot[order]
 
 
+def sample_blocks(schedule: Schedule, rate_hz: float, block_samples: int):
+    """:func:`sample_times` in consecutive blocks of at most ``block_samples`` regular
+    samples (plus the knots among them), for reductions that never hold all of them.
+
+    Block j covers the samples k / rate for j·B ≤ k < (j + 1)·B and the knots from the
+    first of those times up to the next block's first (the last block: every knot left).
+    Concatenated, the blocks are :func:`sample_times` exactly: its samples are the same
+    quotients k / rate, and a sort of distinct times (a sample that close to a knot is
+    dropped) does not depend on where the array is cut. A block may be empty.
+
+    Yields
+    ------
+    start : int
+        Index in :func:`sample_times`'s arrays of the block's first row.
+    t_s : (B',)
+    is_knot : (B',) bool
+    """
+    if block_samples < 1:
+        raise ValueError(f"block_samples must be >= 1, got {block_samples}")
+    knots = np.asarray(schedule.t_s, dtype=float)
+    count = math.floor(schedule.duration_s * rate_hz + 1e-9) + 1
+    start = low = 0
+    for k0 in range(0, count, block_samples):
+        k1 = min(k0 + block_samples, count)
+        high = knots.size if k1 == count else int(np.searchsorted(knots, k1 / rate_hz, side="left"))
+        samples = off_event_samples(np.arange(k0, k1) / rate_hz, knots)
+        t = np.concatenate([knots[low:high], samples])
+        is_knot = np.concatenate([np.ones(high - low, bool), np.zeros(samples.size, bool)])
+        order = np.argsort(t, kind="stable")
+        yield start, t[order], is_knot[order]
+        start += t.size
+        low = high
+
+
 @dataclass(frozen=True, eq=False)
 class ThrustSchedule:
     """Thrusts and voltages of every thruster at the knots and samples of a schedule.
@@ -149,7 +183,7 @@ def thrust_schedule(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
     if method == "pinv":
         report = saturation(layout, thrust)
     else:
-        report = _bounded_shortfall(layout, wrench, thrust)
+        report = bounded_shortfall(layout, wrench, thrust)
     volt = voltages(layout, thrust)
     return ThrustSchedule(
         names=layout.names, method=method, t_s=t, is_knot=is_knot, wrench=wrench,
@@ -158,7 +192,7 @@ def thrust_schedule(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
     )
 
 
-def _bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.ndarray):
+def bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.ndarray):
     """Saturation under ``bounded``: the samples whose wrench the bounded thrusts miss by
     more than :data:`REACH_TOLERANCE`, listed with the minimum-norm thrusts that would
     realise it (at least one of them is outside its range, or bounded would have hit)."""
@@ -219,29 +253,65 @@ def thruster_usage(layout: ThrusterLayout, thrust_n, voltage_v=None) -> Thruster
     if thrust.shape[1] == 0:
         raise ValueError("thruster usage: needs at least one sample, got K = 0")
     volt = voltages(layout, thrust) if voltage_v is None else np.asarray(voltage_v).reshape(thrust.shape)
+    return usage_from_extremes(layout, usage_extremes(layout, thrust, volt))
+
+
+def usage_extremes(layout: ThrusterLayout, thrust_n: np.ndarray, voltage_v: np.ndarray) -> np.ndarray:
+    """What :class:`ThrusterUsage` needs of some samples, per thruster, (5, n): max |ζ|,
+    max V, min V, the voltage farthest from the idle one (the first such sample) and its
+    distance. Row by row: no temporary of the samples' whole size.
+
+    Parameters
+    ----------
+    thrust_n, voltage_v : (n, K), K ≥ 1
+    """
+    out = np.empty((5, layout.count))
+    for i, curve in enumerate(layout.curves):
+        idle = float(curve.voltage_from_thrust(0.0))
+        offset = np.abs(voltage_v[i] - idle)
+        k = int(np.argmax(offset))
+        out[:, i] = (np.max(np.abs(thrust_n[i])), np.max(voltage_v[i]), np.min(voltage_v[i]),
+                     voltage_v[i, k], offset[k])
+    return out
+
+
+def merge_extremes(first: np.ndarray | None, later: np.ndarray) -> np.ndarray:
+    """:func:`usage_extremes` of two consecutive runs of samples from theirs (exact: maxima,
+    minima, and the earlier sample on a tie of the distance from idle)."""
+    if first is None:
+        return later
+    out = np.empty_like(first)
+    out[0] = np.maximum(first[0], later[0])
+    out[1] = np.maximum(first[1], later[1])
+    out[2] = np.minimum(first[2], later[2])
+    farther = later[4] > first[4]
+    out[3] = np.where(farther, later[3], first[3])
+    out[4] = np.where(farther, later[4], first[4])
+    return out
+
+
+def usage_from_extremes(layout: ThrusterLayout, extremes: np.ndarray) -> ThrusterUsage:
+    """:class:`ThrusterUsage` from :func:`usage_extremes` (5, n) of all the samples."""
     n = layout.count
-    peak_v = np.empty(n)
     margin_v = np.empty(n)
     fraction = np.empty(n)
     for i, curve in enumerate(layout.curves):
         idle = float(curve.voltage_from_thrust(0.0))
-        offset = volt[i] - idle
-        peak_v[i] = volt[i, int(np.argmax(np.abs(offset)))]
         margins, fractions = [], []
         if curve.voltage_max_v > idle:
-            top = max(float(np.max(volt[i])), idle)
+            top = max(float(extremes[1, i]), idle)
             margins.append(curve.voltage_max_v - top)
             fractions.append((curve.voltage_max_v - top) / (curve.voltage_max_v - idle))
         if curve.voltage_min_v < idle:
-            bottom = min(float(np.min(volt[i])), idle)
+            bottom = min(float(extremes[2, i]), idle)
             margins.append(bottom - curve.voltage_min_v)
             fractions.append((bottom - curve.voltage_min_v) / (idle - curve.voltage_min_v))
         margin_v[i] = min(margins) if margins else 0.0
         fraction[i] = min(fractions) if fractions else 0.0
     return ThrusterUsage(
         names=layout.names,
-        peak_thrust_n=np.max(np.abs(thrust), axis=1),
-        peak_voltage_v=peak_v,
+        peak_thrust_n=extremes[0].copy(),
+        peak_voltage_v=extremes[3].copy(),
         margin_v=margin_v,
         margin_fraction=fraction,
     )
@@ -336,10 +406,16 @@ def actuator_disk_energy_j(
             f"energy: t_s must be non-decreasing, but t_s[{i}] = {t[i]} s is followed by "
             f"t_s[{i + 1}] = {t[i + 1]} s"
         )
-    power = actuator_disk_power_w(thrust, disk_diameter_m, water_density_kg_m3)
-    # 0.5 (P_k + P_k+1) dt_k, in place (the same products, two arrays instead of four).
-    trapezoid = power[:, 1:] + power[:, :-1]
-    del power
-    trapezoid *= 0.5
-    trapezoid *= dt
-    return np.sum(trapezoid, axis=1)
+    return np.array([np.sum(trapezoid_terms_j(dt, actuator_disk_power_w(
+        row, disk_diameter_m, water_density_kg_m3))) for row in thrust]).reshape(thrust.shape[0])
+
+
+def trapezoid_terms_j(dt_s: np.ndarray, power_w: np.ndarray) -> np.ndarray:
+    """The trapezoid rule's terms 0.5 (P_k + P_k+1) dt_k, J, of one thruster's power
+    (K,) at samples dt_s (K − 1,) apart, in place (one array of K − 1). Summed per
+    thruster, in :func:`actuator_disk_energy_j` and block by block in
+    :func:`odinc.compiler.thrust_summary.thrust_summary`."""
+    terms = power_w[1:] + power_w[:-1]
+    terms *= 0.5
+    terms *= dt_s
+    return terms

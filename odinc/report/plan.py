@@ -303,7 +303,9 @@ def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
     from odinc.compiler.auto_duration import chosen_durations_json
 
-    layout, th = _allocated(compiled)
+    layout, th = compiled.layout, compiled.thrust_summary  # the summary: no samples needed
+    if layout is None or th is None:
+        raise ValueError("the compiled mission has no thrust summary: build it with compile_mission")
     return {
         "thrusters": {
             "names": list(layout.names),
@@ -311,8 +313,8 @@ def thruster_summary(compiled: CompiledMission) -> dict:
             "failed": [n for n, f in zip(layout.names, layout.failed) if f],
             "rank": layout.rank,
             "null_space_dim": layout.null_space_dim,
-            "samples": int(th.t_s.size),
-            "saturated_samples": int(np.count_nonzero(th.saturated)),
+            "samples": th.sample_count,
+            "saturated_samples": th.saturated_sample_count,
             "peak_thrust_n": _vec(th.usage.peak_thrust_n),
             "voltage_margin_v": _vec(th.usage.margin_v),
             "energy_j": _vec(th.energy_j),
@@ -326,7 +328,9 @@ def layout_line(compiled: CompiledMission) -> str:
     """``8 thrusters (H1..V4), none failed: rank 6, null space 2; allocation pinv``."""
     from odinc.model.thrusters import lost_dofs
 
-    layout, th = _allocated(compiled)
+    layout, th = compiled.layout, compiled.thrust_summary  # no samples needed (odinc check)
+    if layout is None or th is None:
+        raise ValueError("the compiled mission has no thrust summary: build it with compile_mission")
     failed = [n for n, f in zip(layout.names, layout.failed) if f]
     lost = lost_dofs(layout)
     return (f"{layout.count} thrusters ({', '.join(layout.names)}), "
