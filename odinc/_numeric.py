@@ -39,7 +39,8 @@ def sorted_unique(a) -> np.ndarray:
 
 
 def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array",
-           dtype=float, finite: bool = False, batch: bool = False) -> np.ndarray:
+           dtype=float, finite: bool = False, batch: bool = False,
+           reuse_readonly: bool = False) -> np.ndarray:
     """A read-only copy of ``a`` as ``dtype``: the arrays held by frozen stage values.
 
     Parameters
@@ -53,6 +54,11 @@ def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array
         Refuse NaN and infinite values.
     batch : bool
         ``shape`` is only the leading part of the shape (trailing batch axes follow).
+    reuse_readonly : bool
+        Keep ``a`` itself, not a copy, when it is already a read-only array of ``dtype``
+        that owns its memory (no writable view of it can exist): the stage that made it
+        froze it for the value (a one-day leg's thrusts and voltages, 55 MB each, are not
+        copied).
 
     Raises
     ------
@@ -66,7 +72,11 @@ def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array
     >>> v.dtype, v.flags.writeable
     (dtype('float64'), False)
     """
-    arr = np.array(a, dtype=dtype)
+    if (reuse_readonly and isinstance(a, np.ndarray) and a.dtype == np.dtype(dtype)
+            and not a.flags.writeable and a.base is None):
+        arr = a
+    else:
+        arr = np.array(a, dtype=dtype)
     if shape is not None:
         head = arr.shape[: len(shape)] if batch else arr.shape
         ok = len(head) == len(shape) and all(s is None or s == n for s, n in zip(shape, head))

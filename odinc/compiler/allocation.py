@@ -51,8 +51,12 @@ def allocate_pinv(layout: ThrusterLayout, wrench) -> np.ndarray:
     sigma, single = as_columns(wrench, 6, "wrench")
     working = layout.working
     pinv = factorise(layout.thrust_matrix[:, working]).pinv
+    product = pinv @ sigma
+    product += 0.0  # turns −0.0 into 0.0 for the CSV files (in place: no third array)
+    if np.all(working):
+        return restore_columns(product, single)
     thrust = np.zeros((layout.count, sigma.shape[1]))
-    thrust[working] = pinv @ sigma + 0.0  # + 0.0 turns −0.0 into 0.0 for the CSV files
+    thrust[working] = product
     return restore_columns(thrust, single)
 
 

@@ -140,7 +140,8 @@ class ThrustSchedule:
         for name, shape, dtype in (("t_s", (s,), float), ("is_knot", (s,), bool),
                                    ("wrench", (6, s), float), ("thrust_n", (n, s), float),
                                    ("voltage_v", (n, s), float), ("energy_j", (n,), float)):
-            arr = frozen(getattr(self, name), shape, name=f"thrust schedule: {name}", dtype=dtype)
+            arr = frozen(getattr(self, name), shape, name=f"thrust schedule: {name}", dtype=dtype,
+                         reuse_readonly=True)  # thrust_schedule's arrays: frozen, not copied
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "names", tuple(self.names))
 
@@ -185,6 +186,8 @@ def thrust_schedule(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
     else:
         report = bounded_shortfall(layout, wrench, thrust)
     volt = voltages(layout, thrust)
+    for arr in (t, is_knot, wrench, thrust, volt):  # handed to the ThrustSchedule uncopied
+        arr.setflags(write=False)
     return ThrustSchedule(
         names=layout.names, method=method, t_s=t, is_knot=is_knot, wrench=wrench,
         thrust_n=thrust, voltage_v=volt, saturation=report,

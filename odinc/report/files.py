@@ -24,7 +24,7 @@ from typing import TextIO
 import numpy as np
 
 #: Values formatted and written per block by the streaming writers (bounds their memory).
-BLOCK_VALUES = 1 << 18
+BLOCK_VALUES = 1 << 16
 
 
 def num(x: float, digits: int = 9) -> float:

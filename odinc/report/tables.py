@@ -29,7 +29,7 @@ def _csv_time(v: float) -> str:
     return f"{v:.6f}"
 
 
-def write_csv(fh: TextIO, header: Sequence[str], rows: np.ndarray,
+def write_csv(fh: TextIO, header: Sequence[str], rows,
               formats: Sequence[Callable[[float], str]] | None = None) -> None:
     """Stream a CSV of named columns into ``fh``, in blocks of rows.
 
@@ -39,19 +39,25 @@ def write_csv(fh: TextIO, header: Sequence[str], rows: np.ndarray,
     Parameters
     ----------
     header : sequence of str, length C
-    rows : (C, K)
-        Column-major: ``rows[c]`` is column c.
+    rows : (C, K), or a sequence of C arrays (K,)
+        Column-major: ``rows[c]`` is column c. Given as separate arrays, the columns are
+        stacked a block at a time (a one-day leg's thrusters.csv would otherwise copy its
+        18 × 864 001 values, 124 MB, whole).
     formats : sequence of C callables, optional
     """
-    data = np.asarray(rows, dtype=float)
-    fmts = list(formats) if formats is not None else [_csv_num] * data.shape[0]
-    if len(fmts) != data.shape[0] or len(header) != data.shape[0]:
-        raise ValueError(f"CSV: {len(header)} names and {len(fmts)} formats for {data.shape[0]} columns")
+    columns = list(rows) if isinstance(rows, (list, tuple)) else list(np.asarray(rows, dtype=float))
+    sizes = {np.shape(c) for c in columns}
+    if len(sizes) > 1:
+        raise ValueError(f"CSV: columns of different shapes {sorted(sizes)}")
+    count = np.shape(columns[0])[0] if columns else 0
+    fmts = list(formats) if formats is not None else [_csv_num] * len(columns)
+    if len(fmts) != len(columns) or len(header) != len(columns):
+        raise ValueError(f"CSV: {len(header)} names and {len(fmts)} formats for {len(columns)} columns")
     fh.write(",".join(header) + "\n")
-    block = max(1, BLOCK_VALUES // max(1, data.shape[0]))
+    block = max(1, BLOCK_VALUES // max(1, len(columns)))
     same = all(f is fmts[0] for f in fmts)
-    for start in range(0, data.shape[1], block):
-        part = data[:, start:start + block]
+    for start in range(0, count, block):
+        part = np.array([c[start:start + block] for c in columns], dtype=float)
         if same and fmts[0] is _csv_num:
             texts = formatted_all(part.T, _csv_nums)
         elif same:
@@ -111,9 +117,9 @@ def thrusters_rows(names: tuple[str, ...] | list[str], t_s: np.ndarray, is_knot:
     """The writer of :func:`thrusters_csv` into an open file (streamed in blocks)."""
     blocks = [b for b in (thrust_n, voltage_v) if b is not None]
     header = thruster_columns(names, thrust_n is not None, voltage_v is not None)
-    rows = np.vstack([np.asarray(t_s, dtype=float)[None, :],
-                      np.asarray(is_knot, dtype=float)[None, :], *blocks])
-    formats = [_csv_num, _csv_flag] + [_csv_num] * (rows.shape[0] - 2)
+    # The columns as they are (views), stacked a block at a time by write_csv.
+    rows = [np.asarray(t_s), np.asarray(is_knot), *(row for b in blocks for row in b)]
+    formats = [_csv_num, _csv_flag] + [_csv_num] * (len(rows) - 2)
     return lambda fh: write_csv(fh, header, rows, formats)
 
 

@@ -42,6 +42,12 @@ def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monke
     rows = np.vstack([np.arange(40) / 10.0, rng.choice(AWKWARD, (3, 40)), rng.normal(0, 30, (2, 40))])
     header = ["t_s", "a", "b", "c", "d", "e"]
     assert tables.table_csv(header, rows) == _old_csv(header, rows)
+    # the columns given as separate arrays (thrusters_rows: no stacked copy of them all)
+    assert tables.table_csv(header, list(rows)) == _old_csv(header, rows)
+    knot = rng.random(40) < 0.3
+    assert tables.thrusters_csv(("A",), rows[0], knot, rows[1:2], rows[2:3]) == "t_s,knot,A_n,A_v\n" + "".join(
+        f"{rows[0, k]:.6f},{int(knot[k])},{num(rows[1, k], 12):.6f},{num(rows[2, k], 12):.6f}\n"
+        for k in range(40))
     old_upload = "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m\n" + "".join(
         ",".join([f"{rows[0, k]:.6f}"] + [f"{num(v, 12):.6f}" for v in rows[:6, k]]) + "\n"
         for k in range(rows.shape[1]))

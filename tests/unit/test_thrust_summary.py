@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PAPER, mission
+from conftest import PAPER, ROOT, compiled_shipped, mission
 
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.thrust_schedule import sample_blocks, sample_times
@@ -84,6 +84,16 @@ def test_blocked_summary_equals_the_whole_schedules(name):
     for block in (1, 7) if "bounded" in name else (1, 5, 1 << 15):
         _assert_same(thrust_summary(c.layout, c.schedule, rate, c.mission.thrusters.allocation,
                                     block_samples=block), whole)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "missions").glob("*/*.yaml")), ids=lambda p: p.stem)
+def test_blocked_summary_of_each_shipped_mission(path):
+    """As their files say (the session's cached compiles); blocks of 257 samples, so that a
+    few dozen boundaries fall anywhere in the schedule."""
+    c = compiled_shipped(path)
+    _assert_same(thrust_summary(c.layout, c.schedule, c.mission.discretise.sample_rate_hz,
+                                c.mission.thrusters.allocation, block_samples=257),
+                 c.thrust_summary)
 
 
 @pytest.mark.parametrize("name", ["example1", "random-rate", "failed"])
