@@ -39,9 +39,11 @@ from odinc.compiler.thrust_schedule import (
 )
 from odinc.model.thrusters import ThrusterLayout, voltages
 
-#: Regular samples per block of :func:`thrust_summary`: a block's wrench, thrusts,
-#: voltages and their temporaries take a few MB.
-BLOCK_SAMPLES = 1 << 15
+#: Regular samples per block of :func:`thrust_summary`: a block's wrench, thrusts and
+#: voltages (0.5 MB each) stay in the cache. Measured on a one-day leg (CPU s of the
+#: summary; the whole ThrustSchedule 0.55-0.69): 1 << 10: 1.35, 1 << 12: 0.65,
+#: 1 << 13: 0.52-0.95, 1 << 15: 1.6, one block of all: 0.94.
+BLOCK_SAMPLES = 1 << 13
 
 
 @dataclass(frozen=True, eq=False)
