@@ -20,11 +20,11 @@ from odinc.compiler.allocation import (
 from odinc.compiler.feasibility import lost_headline, lost_needs
 from odinc.compiler.planning import plan_leg, plan_mission
 from odinc.compiler.schedule import leg_plateaus
-from odinc.errors import InfeasibleError, Problem, format_path
+from odinc.errors import InfeasibleError, MissionError, Problem, format_path
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
-from odinc.spec.legs import SequenceLeg, auto_legs
-from odinc.spec.schema import MAX_DURATION_S, Mission
+from odinc.spec.legs import SequenceLeg, auto_legs, leg_duration_s, serial_leg_count
+from odinc.spec.schema import MAX_DURATION_S, Mission, ramps_lower_bound_s, size_problem
 
 #: ``duration_s: auto`` is searched to this relative precision, then rounded up to
 #: :data:`AUTO_DIGITS` significant digits (so 0.1 % above the shortest duration at most,
@@ -168,12 +168,33 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     autos = list(auto_legs(mission.legs))
     if not autos:
         return mission, ()
-    guess = with_durations(mission, {path: leg.least_duration_s() for path, leg in autos})
+    least = {path: leg.least_duration_s() for path, leg in autos}
+    guess = with_durations(mission, least)
     starts = {leg.path: leg for leg in plan_mission(guess).legs}
     box = _shrunk(layout, mission.thrusters.margin)
-    chosen = tuple(_shortest_duration(mission, model, layout, box, leg, starts[path])
-                   for path, leg in autos)
-    return with_durations(mission, {c.path: c.duration_s for c in chosen}), chosen
+    # The size limits on the way (issue #13): the legs with every auto leg at its least
+    # duration, each chosen duration added as it is found, so that a mission the auto
+    # durations take over a limit is refused at the leg that does, not after all of them.
+    total_s = sum(leg_duration_s(leg) for leg in guess.legs)
+    ramps_s = ramps_lower_bound_s(sum(serial_leg_count(leg) for leg in guess.legs), mission.discretise)
+    # The same leg from the same attitude gets the same duration (its plateaus depend on
+    # its motion and the start attitude only: restoring on attitude, Eq. 15 on the body
+    # velocities): a list of repeated legs is resolved once per distinct one.
+    known: dict = {}
+    chosen = []
+    for path, leg in autos:
+        start = starts[path]
+        key = (type(leg), repr(leg.model_dump(exclude={"name"}, warnings=False)), start.start_rotation.tobytes())
+        if key not in known:
+            known[key] = _shortest_duration(mission, model, layout, box, leg, start)
+        found = replace(known[key], path=path, label=start.label)
+        chosen.append(found)
+        total_s += found.duration_s - least[path]
+        problem = size_problem(total_s, mission.discretise.sample_rate_hz, planned=True,
+                               ramps_s=ramps_s, least_by=format_path(path + ("duration_s",)))
+        if problem is not None:  # the later auto legs counted at their least
+            raise MissionError(Problem(*problem))
+    return with_durations(mission, {c.path: c.duration_s for c in chosen}), tuple(chosen)
 
 
 def _shortest_duration(mission: Mission, model: VehicleModel, layout: ThrusterLayout,
@@ -184,11 +205,15 @@ def _shortest_duration(mission: Mission, model: VehicleModel, layout: ThrusterLa
     margin, method = mission.thrusters.margin, mission.thrusters.allocation
     path = start.path
 
+    planned_at: dict[float, np.ndarray] = {}  # the confirmed duration is planned once
+
     def plateaus(duration_s: float) -> np.ndarray:
-        trial = leg.model_copy(update={"duration_s": float(duration_s)})
-        planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
-                           start.start_position_m, mission.profile)
-        return np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)
+        if duration_s not in planned_at:
+            trial = leg.model_copy(update={"duration_s": float(duration_s)})
+            planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
+                               start.start_position_m, mission.profile)
+            planned_at[duration_s] = np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)
+        return planned_at[duration_s]
 
     def thrusts(wrench: np.ndarray) -> np.ndarray:
         return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)

@@ -38,7 +38,7 @@ from odinc.spec.legs import (
     TranslateLeg,
     TwistLeg,
 )
-from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission
+from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 PROFILES = ("cubic", "quintic")
 
@@ -536,6 +536,7 @@ def plan_mission(mission: Mission) -> Plan:
     t = 0.0
     legs: list[PlannedLeg] = []
     survey: list = []  # the mission's SurveySetup, resolved at the first geometric leg
+    d, rate_hz = mission.discretise, mission.discretise.sample_rate_hz
 
     def add(leg, path):
         nonlocal rot, pos, t
@@ -557,6 +558,10 @@ def plan_mission(mission: Mission) -> Plan:
             raise MissionError(Problem(("legs",), (
                 f"the expanded legs last {t:g} s by {format_path(path)} already; a mission may "
                 f"last at most {MAX_DURATION_S:g} s (one day): split it into several missions")))
+        over = size_problem(t, rate_hz, planned=True, ramps_s=ramps_lower_bound_s(len(legs), d),
+                            least_by=format_path(path))
+        if over is not None:  # the same with the least ramps so far, and the samples
+            raise MissionError(Problem(*over))
         if len(legs) > MAX_EXPANDED_LEGS:
             raise MissionError(Problem(path, (
                 f"the legs expand to more than {MAX_EXPANDED_LEGS} legs by this one: a mission "

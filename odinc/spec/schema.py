@@ -468,24 +468,26 @@ def ramps_lower_bound_s(plateaus: int, discretise: Discretise) -> float:
 
 
 def size_problem(total_s: float, rate_hz: float, *, planned: bool = False,
-                 ramps_s: float = 0.0) -> tuple[FieldPath, str] | None:
+                 ramps_s: float = 0.0, least_by: str | None = None) -> tuple[FieldPath, str] | None:
     """(field path, message) when a mission whose legs last ``total_s`` and whose ramps add
     at least ``ramps_s`` breaks the size limits (one day; :data:`MAX_SAMPLES` thruster
     samples at ``rate_hz``, counted over the schedule with its ramps), else None.
 
     Checked on the file's legs here and again on the planned legs (``planned``) by
     :func:`odinc.compiler.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
-    durations when planned, and on the schedule itself before its thrusts are computed."""
+    durations when planned, and on the schedule itself before its thrusts are computed.
+    ``least_by`` (a field path) when ``total_s`` is a running sum that stopped there, or a
+    lower bound: the message says "at least ... by" it."""
     legs = "the expanded legs" if planned else "the legs"
     schedule_s = total_s + ramps_s
     with_ramps = f", {schedule_s:g} s with the schedule's ramps" if total_s <= MAX_DURATION_S else ""
+    span = f"{total_s:g} s in all" if least_by is None else f"at least {total_s:g} s by {least_by}"
     if schedule_s > MAX_DURATION_S:
-        return ("legs",), (f"{legs} last {total_s:g} s in all{with_ramps}; a mission may last at most "
+        return ("legs",), (f"{legs} last {span}{with_ramps}; a mission may last at most "
                            f"{MAX_DURATION_S:g} s (one day): split it into several missions")
     if schedule_s * rate_hz > MAX_SAMPLES:
-        over = "the planned" if planned else "the mission's"
-        what = f"{over} {total_s:g} s" if ramps_s <= 0.0 else (
-            f"{over} {total_s:g} s and at least {ramps_s:g} s of ramps")
+        over = ("the planned " if planned else "the mission's ") + f"{total_s:g} s" if least_by is None else span
+        what = over if ramps_s <= 0.0 else f"{over} and at least {ramps_s:g} s of ramps"
         return ("discretise", "sample_rate_hz"), (
             f"{rate_hz:g} Hz over {what} is {schedule_s * rate_hz:.0f} thruster samples; "
             f"at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at most "

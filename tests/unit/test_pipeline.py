@@ -500,6 +500,42 @@ def test_auto_durations_are_held_to_the_mission_limits():
     assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
 
 
+def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(monkeypatch):
+    """900 s of hold and 40 'auto' surges of ±2 m (4.3 s each, 0.2 s at their least): the
+    file passes (945 s with ramps at 1000 Hz); the auto durations, summed as they are
+    found, pass the sample limit at the 14th or so, and the mission is refused there, before
+    the other auto legs are resolved or the mission is planned (was: 13.8 s for 400)."""
+    import odinc.compiler.pipeline as pipeline
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("planning was reached")
+
+    monkeypatch.setattr(pipeline, "plan_mission", refuse)
+    legs = [{"kind": "hold", "duration_s": 900}] + [
+        {"kind": "translate", "delta_m": [2 * (-1) ** i, 0, 0], "duration_s": "auto"} for i in range(40)]
+    with pytest.raises(MissionError, match=r"1000 Hz over at least [\d.]+ s by legs\[(\d+)\]\.duration_s") as info:
+        pipeline.compile_mission(mission(legs, discretise={"sample_rate_hz": 1000}))
+    assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
+    assert 5 < int(re.search(r"by legs\[(\d+)\]", str(info.value)).group(1)) < 30
+
+
+def test_a_repeated_auto_leg_gets_the_duration_it_gets_alone():
+    """Resolved once per distinct leg and start attitude: the copies get the same duration,
+    each with its own path and label."""
+    there = {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": "auto"}
+    back = {"kind": "translate", "name": "back", "delta_m": [-2, 0, 0], "duration_s": "auto"}
+    turn = {"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": "auto"}
+    c = compile_mission(mission([there, back, there, turn, there]))
+    alone = compile_mission(mission([there])).auto_durations[0]
+    turned = compile_mission(mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": 9},
+                                      there])).auto_durations[0]
+    got = c.auto_durations
+    assert [a.path for a in got] == [("legs", i) for i in range(5)]
+    assert got[0].duration_s == got[2].duration_s == alone.duration_s and got[0].load == alone.load
+    assert got[4].duration_s == turned.duration_s  # from the turned attitude: its own
+    assert got[1].label.startswith("back") and got[2].label != got[0].label
+
+
 @pytest.mark.parametrize("leg, path, message", [
     ("{kind: hold, duration_s: auto}", "legs[0].duration_s", r"'auto' is not available for a 'hold'"),
     ("{kind: settle, attitude_deg: [0, -10, 0], duration_s: auto}", "legs[0].duration_s",

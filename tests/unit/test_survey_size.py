@@ -1,65 +1,182 @@
 """odinc/compiler/survey_size.py: what a geometric leg expands to, known before building it.
 
-The oracle is the expansion itself: for each geometric leg (the shipped surveys and
-variants of every kind), the lower bounds are at most the number of primitive legs and
-the duration that plan_mission actually gives, and the station count is exactly the one
-the expansion uses.
+The oracle is the expansion itself: for the shipped missions, variants of every kind and
+random ones, the lower bounds are at most the number of primitive legs and the duration
+that plan_mission actually gives, and (where every attitude is known) equal to them to
+1e-9; the station count is exactly the one the expansion uses. Refusals of missions over
+the limits are taken before planning (plan_mission patched to fail shows it).
 """
 
 from __future__ import annotations
 
 import pytest
-from conftest import ROOT, SECOND
+from conftest import ROOT
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from odinc.compiler import pipeline
 from odinc.compiler.planning import plan_mission
 from odinc.compiler.survey_legs import BulbFrame, _auto_stations, survey_setup
-from odinc.compiler.survey_size import auto_station_count, check_expansion_size, expansion_size
+from odinc.compiler.survey_size import (
+    auto_station_count,
+    check_expansion_size,
+    expansion_bound,
+    expansion_size,
+)
 from odinc.errors import MissionError
 from odinc.spec.load import load_mission
 from odinc.spec.schema import Mission
 
 START = {"position_m": [-6, 0, 1.5]}
 VARIANTS = [
-    {"kind": "bulb-survey"},
-    {"kind": "bulb-survey", "spacing_m": 0.7, "speed_m_s": 0.5},
-    {"kind": "side-transects"},
-    {"kind": "side-transects", "sides": "port", "spacing_m": 2.0, "transect_s": 40},
-    {"kind": "side-transects", "sides": "starboard", "stations_m": [3, 5, 7]},
-    {"kind": "top-pass", "azimuth_deg": 40},
-    {"kind": "bottom-pass", "from_m": -0.5, "to_m": 6},
-    {"kind": "front-arc"},
+    [{"kind": "bulb-survey"}],
+    [{"kind": "bulb-survey"}] * 3,
+    [{"kind": "bulb-survey", "spacing_m": 0.7, "speed_m_s": 0.5, "turn_s": 1, "turn_rate_deg_s": 90}],
+    [{"kind": "side-transects"}, {"kind": "side-transects", "sides": "port", "pitch_deg": -30}],
+    [{"kind": "side-transects", "sides": "port", "spacing_m": 2.0, "transect_s": 40}],
+    [{"kind": "side-transects", "sides": "starboard", "stations_m": [3, 5, 7], "pitch_deg": 20}],
+    [{"kind": "side-transects", "first": "up", "stations_m": [0.3, 1, 5, 7]}, {"kind": "bulb-survey"}],
+    [{"kind": "top-pass", "azimuth_deg": 40}, {"kind": "bottom-pass", "from_m": -0.5, "to_m": 6}],
+    [{"kind": "front-arc"}, {"kind": "front-arc", "direction": "up", "pitch_deg": -10}],
+    [{"kind": "top-pass", "azimuth_deg": 40}, {"kind": "front-arc", "pitch_deg": "keep"}, {"kind": "bottom-pass"}],
+    [{"kind": "bottom-pass", "tilt_deg": 30}, {"kind": "front-arc", "direction": "up"}],
+]
+#: Left loose: the passes' attitudes (tilt_deg: auto), a primitive leg before.
+LOOSE = [
+    [{"kind": "hold", "duration_s": 2}, {"kind": "side-transects", "sides": "port"}],
+    [{"kind": "top-pass", "azimuth_deg": 40, "tilt_deg": "auto"}, {"kind": "front-arc", "pitch_deg": "keep"}],
 ]
 
 
-def _mission(leg) -> Mission:
-    return Mission.model_validate({"odinc": 1, "vehicle": "odin", "bulb": "full_scale",
-                                   "start": START, "legs": [leg]})
+def _mission(legs, bulb="full_scale", **top) -> Mission:
+    return Mission.model_validate({"odinc": 1, "vehicle": "odin", "bulb": bulb,
+                                   "start": START, "legs": legs, **top})
 
 
-@pytest.mark.parametrize("leg", VARIANTS, ids=[str(v) for v in VARIANTS])
-def test_the_bounds_are_at_most_what_the_expansion_gives(leg):
-    mission = _mission(leg)
-    f = BulbFrame(survey_setup(mission))
-    size = expansion_size(mission.legs[0], f)
-    plan = plan_mission(mission)
-    assert 1 <= size.legs <= len(plan.legs)
-    assert 0.0 <= size.duration_s <= plan.duration_s + 1e-9 * SECOND
-    if leg["kind"] in ("bulb-survey", "side-transects") and "stations_m" not in leg:  # not vacuous
-        assert size.duration_s > 0.5 * plan.duration_s
+def _bound_and_plan(mission: Mission):
+    bound, plan = expansion_bound(mission), plan_mission(mission)
+    assert 1 <= bound.legs <= len(plan.legs)
+    assert 0.0 <= bound.duration_s <= plan.duration_s
+    return bound, plan
+
+
+@pytest.mark.parametrize("legs", VARIANTS, ids=[str(v) for v in VARIANTS])
+def test_the_bounds_are_what_the_expansion_gives_where_every_pose_is_known(legs):
+    bound, plan = _bound_and_plan(_mission(legs))
+    assert bound.legs == len(plan.legs)
+    assert bound.duration_s == pytest.approx(plan.duration_s, rel=1e-8)
+
+
+@pytest.mark.parametrize("legs", LOOSE, ids=[str(v) for v in LOOSE])
+def test_the_bounds_are_lower_where_a_pose_is_unknown(legs):
+    bound, plan = _bound_and_plan(_mission(legs))
+    assert bound.duration_s > 0.5 * plan.duration_s  # not vacuous
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "missions").rglob("*.yaml")), ids=lambda p: p.name)
+def test_the_bounds_of_the_shipped_missions_are_at_most_their_plans(path):
+    mission = load_mission(path).mission
+    if mission.bulb is not None:
+        _bound_and_plan(mission)
+
+
+_SURVEY = st.fixed_dictionaries({
+    "kind": st.just("bulb-survey"),
+    "standoff_m": st.floats(0.3, 1.5), "side_standoff_m": st.floats(0.5, 2.0),
+    "spacing_m": st.floats(0.3, 3.0), "speed_m_s": st.floats(0.1, 1.0),
+    "turn_s": st.floats(0.5, 10.0), "turn_rate_deg_s": st.floats(2.0, 90.0),
+    "ahead_m": st.floats(0.0, 2.0), "tilt_deg": st.floats(0.0, 40.0)})
+_SIDES = st.fixed_dictionaries({
+    "kind": st.just("side-transects"), "sides": st.sampled_from(["both", "port", "starboard"]),
+    "standoff_m": st.floats(0.5, 2.0), "spacing_m": st.floats(0.3, 3.0),
+    "first": st.sampled_from(["down", "up"]), "pitch_deg": st.floats(-40.0, 40.0),
+    "speed_m_s": st.floats(0.1, 1.0), "turn_s": st.floats(0.5, 10.0)})
+_PRIMITIVE = st.just({"kind": "translate", "delta_m": [-1, 0.5, 0], "duration_s": 5})
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(legs=st.lists(st.one_of(_SURVEY, _SIDES, _PRIMITIVE), min_size=1, max_size=3),
+       start=st.tuples(st.floats(-8.0, -5.0), st.floats(-2.0, 2.0), st.floats(1.0, 3.0)),
+       yaw=st.floats(-180.0, 180.0), pitch=st.sampled_from([0.0, 15.0]))
+def test_random_missions_are_never_bounded_above_their_plans(legs, start, yaw, pitch):
+    mission = Mission.model_validate({
+        "odinc": 1, "vehicle": "odin", "bulb": "pool_scale", "legs": legs,
+        "start": {"position_m": list(start), "attitude_deg": [0, pitch, yaw]}})
+    try:
+        plan = plan_mission(mission)
+    except MissionError:
+        return  # a design the bulb does not allow: refused by the expansion itself
+    bound = expansion_bound(mission)
+    assert bound.legs <= len(plan.legs)
+    assert bound.duration_s <= plan.duration_s
 
 
 @pytest.mark.parametrize("standoff_m, spacing_m", [(1.0, None), (0.43, None), (1.0, 0.5), (2.0, 3.0), (1.0, 100.0)])
 def test_the_station_count_is_the_expansions(standoff_m, spacing_m):
-    f = BulbFrame(survey_setup(_mission({"kind": "front-arc"})))
+    f = BulbFrame(survey_setup(_mission([{"kind": "front-arc"}])))
     assert auto_station_count(f, standoff_m, spacing_m) == len(_auto_stations(f, (), standoff_m, spacing_m))
+
+
+def test_a_spacing_of_a_nanometre_is_counted_not_placed():
+    f = BulbFrame(survey_setup(_mission([{"kind": "front-arc"}])))
+    leg = _mission([{"kind": "side-transects", "spacing_m": 1e-9}]).legs[0]
+    assert expansion_size(leg, f).legs > 10**9
 
 
 def test_the_shipped_full_survey_passes_and_a_thousand_are_refused_before_expanding():
     """The full survey (89 legs, 1093 s) passes the check; 1000 of them are refused by
-    the bound on their duration (770.6 s each at the least), before any leg is built."""
+    the bounds at the 71st (1093 s, then 1135 s each with the transit back to the top)."""
     full = load_mission(ROOT / "missions" / "bulb" / "full-survey.yaml").mission
     check_expansion_size(full)
     many = full.model_copy(update={"legs": list(full.legs) * 1000})
-    with pytest.raises(MissionError, match=r"would last at least 770640 s in all") as info:
+    with pytest.raises(MissionError, match=r"last at least 80\d\d\d(\.\d)? s by legs\[70\], 87\d+(\.\d)? s "
+                       "with the schedule's ramps") as info:
         check_expansion_size(many)
     assert info.value.problems[0].path == ("legs",)
+
+
+def test_a_pass_of_given_duration_is_counted_once():
+    """The pass's duration_s is its own; the bound once counted it twice (600 s + 600 s at
+    1000 Hz: 1.2 million samples, a valid mission refused)."""
+    mission = _mission([{"kind": "bottom-pass", "from_m": -0.5, "to_m": 6, "duration_s": 600}],
+                       discretise={"sample_rate_hz": 1000})
+    check_expansion_size(mission)
+    _bound_and_plan(mission)
+
+
+def _no_planning(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("planning was reached")
+
+    monkeypatch.setattr(pipeline, "plan_mission", refuse)
+
+
+@pytest.mark.parametrize("legs, top, where, text", [
+    # 72 surveys: 81 714 s planned, 87 546 s with the ramps (impulse); was refused after planning
+    ([{"kind": "bulb-survey"}] * 72, {"discretise": {"method": "impulse"}}, ("legs",),
+     r"last at least \d+(\.\d+)? s by legs\[71\]"),
+    # one survey at 1000 Hz: 1093 s and 81 s of ramps, 1 174 077 samples (was: bound 770 s)
+    ([{"kind": "bulb-survey"}], {"discretise": {"sample_rate_hz": 1000}}, ("discretise", "sample_rate_hz"),
+     r"1000 Hz over at least 1093.08 s by legs\[0\] and at least 81 s of ramps"),
+    # side transects 2 cm apart: 22 000 s, at 50 Hz 1.2 million samples
+    ([{"kind": "side-transects", "spacing_m": 0.02}], {"discretise": {"sample_rate_hz": 50}},
+     ("discretise", "sample_rate_hz"), r"50 Hz over at least"),
+])
+def test_over_the_limits_is_refused_before_planning(monkeypatch, legs, top, where, text):
+    _no_planning(monkeypatch)
+    with pytest.raises(MissionError, match=text) as info:
+        pipeline.compile_mission(_mission(legs, **top))
+    assert info.value.problems[0].path == where
+
+
+def test_between_the_bound_and_the_plan_planning_stops_at_the_leg():
+    """A hold before the survey leaves its first transit unknown (1069 s bounded, 1094 s
+    planned); at 860 Hz the bound passes and planning refuses, naming where it was."""
+    mission = _mission([{"kind": "hold", "duration_s": 1}, {"kind": "bulb-survey"}],
+                       discretise={"sample_rate_hz": 860})
+    check_expansion_size(mission)
+    with pytest.raises(MissionError, match=r"860 Hz over at least [\d.]+ s by legs\[1\]") as info:
+        plan_mission(mission)
+    assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
+    assert expansion_bound(mission).duration_s < plan_mission(mission.model_copy(
+        update={"discretise": mission.discretise.model_copy(update={"sample_rate_hz": 10.0})})).duration_s
