@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -65,6 +65,9 @@ class ExpansionSize:
     legs: int
     duration_s: float
     end: tuple | None = None
+    #: (gap, m; centre (3,); segment from (3,), to (3,)) where a transit or pass surely
+    #: comes closer to the bulb than the clearance margin, else None.
+    collision: tuple | None = None
 
 
 def auto_station_count(f: BulbFrame, standoff_m: float, spacing_m: float | None) -> int:
@@ -108,6 +111,12 @@ class _Tally:
     duration_s: float = 0.0
     at: np.ndarray | None = None
     attitude: tuple[float, float] | None = None
+    segments: list = field(default_factory=list)  # (from (3,), to (3,)) of straight motions
+
+    def straight(self, a: np.ndarray, b: np.ndarray) -> None:
+        """A motion along the segment a → b (an earth-frame translation: its time law
+        is monotone, so the path is the segment)."""
+        self.segments.append((np.asarray(a, dtype=float), np.asarray(b, dtype=float)))
 
     def add(self, duration_s: float) -> None:
         self.legs += 1
@@ -119,6 +128,7 @@ class _Tally:
             length = float(np.linalg.norm(point - self.at))
             if length > _SURE * 1e-6:
                 self.add(max(length / self.leg.speed_m_s, MIN_MOTION_S))
+                self.straight(self.at, point)
         self.at = np.asarray(point, dtype=float)
 
     def goto(self, point: np.ndarray, pitch: float | None, yaw: float | None) -> None:
@@ -213,6 +223,7 @@ def _pass(t: _Tally, f: BulbFrame, rho: float, top: bool, azimuth_deg: float,
     t.goto(f.at(from_m, h, y), pitch, yaw)
     t.add(duration_s if duration_s is not None
           else max(abs(to_m - from_m) / t.leg.speed_m_s, MIN_MOTION_S))
+    t.straight(f.at(from_m, h, y), f.at(to_m, h, y))
     t.at = f.at(to_m, h, y)
 
 
@@ -298,7 +309,49 @@ def expansion_size(leg: Any, f: BulbFrame, start: tuple | None = None) -> Expans
     elif isinstance(leg, FrontArcLeg):
         _front_arc(t, f, leg)
     return ExpansionSize(max(t.legs, 1), t.duration_s * (1.0 - _SLACK),
-                         None if t.at is None else (t.at, t.attitude))
+                         None if t.at is None else (t.at, t.attitude), _collision(f, t.segments))
+
+
+#: A straight motion is sampled this densely for the check before planning, m (at most
+#: _SEGMENT_POINTS points: a longer one more coarsely).
+_SEGMENT_STEP_M = 0.001
+_SEGMENT_POINTS = 20_000
+
+
+def _collision(f: BulbFrame, segments: list) -> tuple | None:
+    """The straight motion that comes closest to the bulb, if it surely breaks the margin.
+
+    The clearance check on the plan samples each leg at most 1 cm apart, and the distance
+    is 1-Lipschitz, so its minimum is within 5 mm of the segment's own; sampled here at
+    ``step`` apart, the minimum found is within step / 2 of it. A gap below the margin by
+    more than both is one the plan's check refuses too (odinc.compiler.clearance).
+    """
+    margin, radius = f.setup.clearance_margin_m, f.R
+    worst = None
+    for a, b in segments:
+        length = float(np.linalg.norm(b - a))
+        n = min(math.ceil(length / _SEGMENT_STEP_M), _SEGMENT_POINTS) + 1
+        points = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, n)
+        gap = f.bulb.signed_distance_m(points) - radius
+        k = int(np.argmin(gap))
+        sure = margin - 0.005 - 0.5 * length / (n - 1) - 1e-6
+        if gap[k] < sure and (worst is None or gap[k] < worst[0]):
+            worst = (float(gap[k]), points[:, k], a, b)
+    return worst
+
+
+def _collision_problem(path: FieldPath, kind: str, f: BulbFrame, collision: tuple) -> Problem:
+    gap, centre, a, b = collision
+
+    def text(v: np.ndarray) -> str:
+        return ", ".join(f"{round(float(x), 3) + 0.0:.3f}" for x in v)
+
+    what = (f"ODIN's hull would overlap the bulb by {-gap:.3f} m" if gap < 0.0
+            else f"ODIN's hull would come within {gap:.3f} m of the bulb")
+    return Problem(path, (
+        f"{kind}: on the straight motion from ({text(a)}) to ({text(b)}) m that this leg "
+        f"expands into, {what} (its centre at ({text(centre)}) m); allowed: a gap of at least "
+        f"bulb.clearance_margin_m = {f.setup.clearance_margin_m:g} m (found before planning)"))
 
 
 def _front_arc(t: _Tally, f: BulbFrame, leg: FrontArcLeg) -> None:
@@ -381,10 +434,13 @@ def expansion_bound(mission: Mission) -> ExpansionSize:
 
 
 def check_expansion_size(mission: Mission) -> None:
-    """Refuse, before any leg is built, a mission whose expansion breaks the size limits.
+    """Refuse, before any leg is built, a mission whose expansion breaks the size limits,
+    or whose transits or passes surely come closer to the bulb than its clearance margin.
 
     The sum stops at the first geometric leg that takes it over a limit (the message says
-    "at least ... by" that leg).
+    "at least ... by" that leg). The clearance is checked again, on the plan, for every
+    motion (odinc.compiler.clearance); here only on the straight motions known before
+    planning, and only where the plan's check is sure to refuse too.
 
     Raises
     ------
@@ -392,13 +448,18 @@ def check_expansion_size(mission: Mission) -> None:
         At the geometric leg that takes the expansion over
         :data:`~odinc.spec.schema.MAX_EXPANDED_LEGS` legs, or at ``legs`` (or
         ``discretise.sample_rate_hz``) when the lower bounds of the duration, with the
-        schedule's ramps, break one day or the thruster samples.
+        schedule's ramps, break one day or the thruster samples; else at each geometric
+        leg with such a motion.
     """
     kinds = {leg.kind for _, leg in _walk(mission.legs, ("legs",))}
     if not kinds & set(SURVEY_LEG_KINDS):
         return  # the schema has checked the primitive legs already
-    d = mission.discretise
+    setup = survey_setup(mission)
+    if setup is None:
+        return  # a geometric leg without a bulb: the planner says so at the leg
+    f, d = BulbFrame(setup), mission.discretise
     too_many: Problem | None = None
+    collisions: list[Problem] = []
     for path, leg, size, total_s, count in _running_bounds(mission):
         if count > MAX_EXPANDED_LEGS and too_many is None:
             too_many = Problem(path, (
@@ -409,5 +470,9 @@ def check_expansion_size(mission: Mission) -> None:
                                ramps_s=ramps_lower_bound_s(count, d))
         if problem is not None:
             raise MissionError(Problem(*problem))  # what follows only adds
+        if size.collision is not None:
+            collisions.append(_collision_problem(path, leg.kind, f, size.collision))
     if too_many is not None:
         raise MissionError(too_many)
+    if collisions:
+        raise MissionError(collisions)

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler import pipeline
+from odinc.compiler.clearance import check_clearance
 from odinc.compiler.planning import plan_mission
 from odinc.compiler.survey_legs import BulbFrame, _auto_stations, survey_setup
 from odinc.compiler.survey_size import (
@@ -109,6 +110,11 @@ def test_random_missions_are_never_bounded_above_their_plans(legs, start, yaw, p
     bound = expansion_bound(mission)
     assert bound.legs <= len(plan.legs)
     assert bound.duration_s <= plan.duration_s
+    try:
+        check_clearance(survey_setup(mission), plan)
+    except MissionError:
+        return
+    check_expansion_size(mission)  # clear on the plan: never refused before it
 
 
 @pytest.mark.parametrize("standoff_m, spacing_m", [(1.0, None), (0.43, None), (1.0, 0.5), (2.0, 3.0), (1.0, 100.0)])
@@ -152,6 +158,12 @@ def _no_planning(monkeypatch):
 
 
 @pytest.mark.parametrize("legs, top, where, text", [
+    # two surveys: the second's first transit, back to the top, runs through the bulb (found
+    # by the clearance check after planning; 3.7 s for 55 of them)
+    ([{"kind": "bulb-survey"}] * 2, {}, ("legs", 1),
+     r"bulb-survey: on the straight motion from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
+     r"0.420\) m .* ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
+     r"0.420\) m\); allowed: a gap of at least bulb.clearance_margin_m = 0.1 m"),
     # 72 surveys: 81 714 s planned, 87 546 s with the ramps (impulse); was refused after planning
     ([{"kind": "bulb-survey"}] * 72, {"discretise": {"method": "impulse"}}, ("legs",),
      r"last at least \d+(\.\d+)? s by legs\[71\]"),
