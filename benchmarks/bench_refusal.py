@@ -7,6 +7,10 @@ this tree's odinc; printed: the wall time, the subprocess's peak memory (``ru_ma
 from ``os.wait4``), the exit code and the head of the first stderr line. Asserts nothing.
 
     python benchmarks/bench_refusal.py [--only SUBSTRING] [--timeout-s 120] [--commands check,compile]
+                                       [--odinc-root DIR]
+
+``--odinc-root``: run another tree's odinc (e.g. ``git archive REV | tar -x -C DIR``) on
+the same cases, for a before/after.
 """
 
 from __future__ import annotations
@@ -76,11 +80,11 @@ def cases() -> dict[str, str]:
     return out
 
 
-def run(argv: list[str], timeout_s: float) -> tuple[float, float, int | None, str]:
+def run(argv: list[str], timeout_s: float, env: dict, cwd: Path) -> tuple[float, float, int | None, str]:
     """(wall s, peak MB, exit code or None past the timeout, first stderr line)."""
     with tempfile.TemporaryFile() as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(argv, cwd=ROOT, env=subprocess_env(), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
                                 stderr=err, start_new_session=True)
         code: int | None = None
         while True:
@@ -105,12 +109,15 @@ def main() -> None:
     ap.add_argument("--only", default="", help="run the cases whose name contains this")
     ap.add_argument("--timeout-s", type=float, default=120.0)
     ap.add_argument("--commands", default="check,compile")
+    ap.add_argument("--odinc-root", type=Path, default=ROOT)
     args = ap.parse_args()
+    root = args.odinc_root.resolve()
+    env = subprocess_env(root)  # and run from there: ``python -m odinc`` looks in the cwd first
     print(f"load average: {os.getloadavg()[0]:.2f}", flush=True)
     worst = (0.0, "")
     with tempfile.TemporaryDirectory(prefix="refuse-bench-") as tmp:
         work = Path(tmp)
-        subprocess.run([sys.executable, "-m", "odinc", "--help"], cwd=ROOT, env=subprocess_env(),
+        subprocess.run([sys.executable, "-m", "odinc", "--help"], cwd=root, env=env,
                        stdout=subprocess.DEVNULL, check=True)  # warm-up: .pyc caches
         for name, text in cases().items():
             if args.only not in name:
@@ -123,7 +130,7 @@ def main() -> None:
                 argv = [sys.executable, "-m", "odinc", command, str(path)]
                 if command == "compile":
                     argv += ["-o", str(out)]
-                wall, peak, code, first = run(argv, args.timeout_s)
+                wall, peak, code, first = run(argv, args.timeout_s, env, root)
                 shown = "timeout" if code is None else code
                 print(f"{name:52s} {command:8s} {wall:7.2f} s {peak:6.0f} MB  exit {shown}  "
                       f"{first.removeprefix(str(path) + ':')[:110]}", flush=True)

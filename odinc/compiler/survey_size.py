@@ -393,6 +393,22 @@ def _start(mission: Mission) -> tuple:
             (float(pitch), float(yaw)) if abs(roll) <= 1e-12 else None)
 
 
+def _after_primitive(leg: Any, at: tuple | None) -> tuple | None:
+    """Where the vehicle is after a primitive leg that began at ``at``, as planning puts it,
+    when that is simple to know: a ``hold`` stays, a ``settle`` takes its attitude, an
+    earth-frame ``translate`` moves by its delta; else None (unknown)."""
+    if at is None:
+        return None
+    if leg.kind == "hold":
+        return at
+    if leg.kind == "settle":
+        roll, pitch, yaw = (math.radians(float(x)) for x in leg.attitude_deg)
+        return (at[0], (pitch, wrap_angle_float(yaw)) if roll == 0.0 and abs(pitch) < 0.5 * math.pi else None)
+    if leg.kind == "translate" and leg.frame == "earth":
+        return (at[0] + np.array(leg.delta_m, dtype=float), at[1])
+    return None
+
+
 def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, ExpansionSize, float, int]]:
     """``(path, leg, its bounds, legs' duration so far, s, legs so far)`` at each
     geometric leg in plan order: the primitive legs all counted from the start, each
@@ -410,7 +426,7 @@ def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, Expansio
         if leg.kind == "sequence":
             continue  # its members follow
         if leg.kind not in SURVEY_LEG_KINDS:
-            at = None
+            at = _after_primitive(leg, at)
             continue
         key = (repr(leg.model_dump(exclude={"name"}, warnings=False)),
                None if at is None else (at[0].tobytes(), at[1]))

@@ -41,10 +41,13 @@ VARIANTS = [
     [{"kind": "front-arc"}, {"kind": "front-arc", "direction": "up", "pitch_deg": -10}],
     [{"kind": "top-pass", "azimuth_deg": 40}, {"kind": "front-arc", "pitch_deg": "keep"}, {"kind": "bottom-pass"}],
     [{"kind": "bottom-pass", "tilt_deg": 30}, {"kind": "front-arc", "direction": "up"}],
+    [{"kind": "hold", "duration_s": 2}, {"kind": "settle", "attitude_deg": [0, 10, 0], "duration_s": 5},
+     {"kind": "side-transects", "sides": "port"},
+     {"kind": "translate", "frame": "earth", "delta_m": [-1, 0, 0.5], "duration_s": 9}, {"kind": "bulb-survey"}],
 ]
-#: Left loose: the passes' attitudes (tilt_deg: auto), a primitive leg before.
+#: Left loose: the passes' attitudes (tilt_deg: auto), a body-frame leg before.
 LOOSE = [
-    [{"kind": "hold", "duration_s": 2}, {"kind": "side-transects", "sides": "port"}],
+    [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 5}, {"kind": "side-transects", "sides": "port"}],
     [{"kind": "top-pass", "azimuth_deg": 40, "tilt_deg": "auto"}, {"kind": "front-arc", "pitch_deg": "keep"}],
 ]
 
@@ -92,7 +95,10 @@ _SIDES = st.fixed_dictionaries({
     "standoff_m": st.floats(0.5, 2.0), "spacing_m": st.floats(0.3, 3.0),
     "first": st.sampled_from(["down", "up"]), "pitch_deg": st.floats(-40.0, 40.0),
     "speed_m_s": st.floats(0.1, 1.0), "turn_s": st.floats(0.5, 10.0)})
-_PRIMITIVE = st.just({"kind": "translate", "delta_m": [-1, 0.5, 0], "duration_s": 5})
+_PRIMITIVE = st.sampled_from([
+    {"kind": "translate", "delta_m": [-1, 0.5, 0], "duration_s": 5},
+    {"kind": "translate", "frame": "earth", "delta_m": [-1, 0.5, 0.2], "duration_s": 5},
+    {"kind": "hold", "duration_s": 3}, {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 4}])
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -182,9 +188,9 @@ def test_over_the_limits_is_refused_before_planning(monkeypatch, legs, top, wher
 
 
 def test_between_the_bound_and_the_plan_planning_stops_at_the_leg():
-    """A hold before the survey leaves its first transit unknown (1069 s bounded, 1094 s
-    planned); at 860 Hz the bound passes and planning refuses, naming where it was."""
-    mission = _mission([{"kind": "hold", "duration_s": 1}, {"kind": "bulb-survey"}],
+    """A body-frame translate before the survey leaves its first transit unknown (bounded
+    lower than planned); at 860 Hz the bound passes and planning refuses, naming where."""
+    mission = _mission([{"kind": "translate", "delta_m": [0.5, 0, 0], "duration_s": 1}, {"kind": "bulb-survey"}],
                        discretise={"sample_rate_hz": 860})
     check_expansion_size(mission)
     with pytest.raises(MissionError, match=r"860 Hz over at least [\d.]+ s by legs\[1\]") as info:
