@@ -290,8 +290,9 @@ def expansion_size(leg: Any, f: BulbFrame, start: tuple | None = None) -> Expans
         stations = (len(given) if given is not None else auto_station_count(
             f, leg.standoff_m if isinstance(leg, SideTransectsLeg) else leg.side_standoff_m,
             leg.spacing_m))
-        if stations > MAX_EXPANDED_LEGS:  # far too many to place: count them only
-            return ExpansionSize(stations, stations * _transect_s(
+        if stations > MAX_EXPANDED_LEGS:  # far too many to place: count their transects only
+            groups = 1 if isinstance(leg, SideTransectsLeg) and leg.sides != "both" else 2
+            return ExpansionSize(stations * groups, stations * groups * _transect_s(
                 f, leg.speed_m_s, leg.transect_s if isinstance(leg, SideTransectsLeg) else None))
     t = _Tally(leg, at=None if start is None else np.asarray(start[0], dtype=float),
                attitude=None if start is None else start[1])

@@ -55,11 +55,12 @@ REFUSED = [  # (id, mission text, exit code, pattern of the message)
     ("bulb-radius-1e-300", HEAD + "bulb: {preset: pool_scale, radius_m: 1e-300}\n"
      "legs: [{kind: hold, duration_s: 2}]\n", 2, r"m.yaml:4:38: bulb.radius_m: .* >= 0.05"),
     ("side-transects-spacing-1e-9", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 1e-9}]\n",
-     2, r"m.yaml:6:7: legs: the expanded legs would last at least 5.67294e\+11 s in all"),
+     2, r"m.yaml:6:7: legs: the expanded legs last at least 5.4028e\+11 s by legs\[0\]"),
     ("side-transects-spacing-1mm", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 0.001}]\n",
-     2, r"m.yaml:6:7: legs: the expanded legs would last at least 567334 s .*\(one day\)"),
+     2, r"m.yaml:6:7: legs: the expanded legs last at least 606689 s by legs\[0\].*\(one day\)"),
     ("1000-bulb-surveys", HEAD + BULB + "legs:\n" + "  - {kind: bulb-survey}\n" * 1000,
-     2, r"m.yaml:7:3: legs: the expanded legs would last at least 770640 s"),
+     2, r"m.yaml:7:3: legs: the expanded legs last at least 80600.3 s by legs\[70\], 87187.4 s with "
+        "the schedule's ramps"),
     ("failed-listed-twice", HEAD + "thrusters: {failed: [H1, H1]}\nlegs: [{kind: hold, duration_s: 2}]\n",
      2, r"m.yaml:4:26: thrusters.failed\[1\]: 'H1' is listed twice"),
     ("1e-400-is-not-0", HEAD + "legs: [{kind: hold, duration_s: 1e-400}]\n",
