@@ -65,7 +65,7 @@ class ExpansionSize:
     legs: int
     duration_s: float
     end: tuple | None = None
-    #: (gap, m; centre (3,); segment from (3,), to (3,)) where a transit or pass surely
+    #: (gap, m; centre (3,); segment from (3,), to (3,)) where a transit surely
     #: comes closer to the bulb than the clearance margin, else None.
     collision: tuple | None = None
 
@@ -111,12 +111,10 @@ class _Tally:
     duration_s: float = 0.0
     at: np.ndarray | None = None
     attitude: tuple[float, float] | None = None
-    segments: list = field(default_factory=list)  # (from (3,), to (3,)) of straight motions
-
-    def straight(self, a: np.ndarray, b: np.ndarray) -> None:
-        """A motion along the segment a → b (an earth-frame translation: its time law
-        is monotone, so the path is the segment)."""
-        self.segments.append((np.asarray(a, dtype=float), np.asarray(b, dtype=float)))
+    #: (from (3,), to (3,)) of the transits: earth-frame translations, whose time laws are
+    #: monotone, so that each path is its segment. (The passes and transects, the designed
+    #: motions, are left to the plan's check, whose message gives the time.)
+    segments: list = field(default_factory=list)
 
     def add(self, duration_s: float) -> None:
         self.legs += 1
@@ -128,7 +126,7 @@ class _Tally:
             length = float(np.linalg.norm(point - self.at))
             if length > _SURE * 1e-6:
                 self.add(max(length / self.leg.speed_m_s, MIN_MOTION_S))
-                self.straight(self.at, point)
+                self.segments.append((self.at, np.asarray(point, dtype=float)))
         self.at = np.asarray(point, dtype=float)
 
     def goto(self, point: np.ndarray, pitch: float | None, yaw: float | None) -> None:
@@ -223,7 +221,6 @@ def _pass(t: _Tally, f: BulbFrame, rho: float, top: bool, azimuth_deg: float,
     t.goto(f.at(from_m, h, y), pitch, yaw)
     t.add(duration_s if duration_s is not None
           else max(abs(to_m - from_m) / t.leg.speed_m_s, MIN_MOTION_S))
-    t.straight(f.at(from_m, h, y), f.at(to_m, h, y))
     t.at = f.at(to_m, h, y)
 
 
@@ -313,14 +310,18 @@ def expansion_size(leg: Any, f: BulbFrame, start: tuple | None = None) -> Expans
                          None if t.at is None else (t.at, t.attitude), _collision(f, t.segments))
 
 
-#: A straight motion is sampled this densely for the check before planning, m (at most
+#: From this many planned legs (at least) on, a transit that surely breaks the clearance
+#: margin is refused before planning (planning and checking 2000 legs takes seconds); a
+#: smaller mission is planned first, and the plan's check names the leg and the time.
+EARLY_CLEARANCE_LEGS = 1000
+#: A transit is sampled this densely for the check before planning, m (at most
 #: _SEGMENT_POINTS points: a longer one more coarsely).
 _SEGMENT_STEP_M = 0.001
 _SEGMENT_POINTS = 20_000
 
 
 def _collision(f: BulbFrame, segments: list) -> tuple | None:
-    """The straight motion that comes closest to the bulb, if it surely breaks the margin.
+    """The transit that comes closest to the bulb, if it surely breaks the margin.
 
     The clearance check on the plan samples each leg at most 1 cm apart, and the distance
     is 1-Lipschitz, so its minimum is within 5 mm of the segment's own; sampled here at
@@ -350,9 +351,9 @@ def _collision_problem(path: FieldPath, kind: str, f: BulbFrame, collision: tupl
     what = (f"ODIN's hull would overlap the bulb by {-gap:.3f} m" if gap < 0.0
             else f"ODIN's hull would come within {gap:.3f} m of the bulb")
     return Problem(path, (
-        f"{kind}: on the straight motion from ({text(a)}) to ({text(b)}) m that this leg "
-        f"expands into, {what} (its centre at ({text(centre)}) m); allowed: a gap of at least "
-        f"bulb.clearance_margin_m = {f.setup.clearance_margin_m:g} m (found before planning)"))
+        f"{kind}: on its straight transit from ({text(a)}) to ({text(b)}) m, {what} (its "
+        f"centre at ({text(centre)}) m); allowed: a gap of at least bulb.clearance_margin_m = "
+        f"{f.setup.clearance_margin_m:g} m (found before planning)"))
 
 
 def _front_arc(t: _Tally, f: BulbFrame, leg: FrontArcLeg) -> None:
@@ -455,9 +456,10 @@ def check_expansion_size(mission: Mission) -> None:
     or whose transits or passes surely come closer to the bulb than its clearance margin.
 
     The sum stops at the first geometric leg that takes it over a limit (the message says
-    "at least ... by" that leg). The clearance is checked again, on the plan, for every
-    motion (odinc.compiler.clearance); here only on the straight motions known before
-    planning, and only where the plan's check is sure to refuse too.
+    "at least ... by" that leg). The clearance is checked on the plan, for every motion
+    (odinc.compiler.clearance); here only on the transits known before planning, where
+    the plan's check is sure to refuse too, and in missions of at least
+    :data:`EARLY_CLEARANCE_LEGS` legs.
 
     Raises
     ------
@@ -477,6 +479,7 @@ def check_expansion_size(mission: Mission) -> None:
     f, d = BulbFrame(setup), mission.discretise
     too_many: Problem | None = None
     collisions: list[Problem] = []
+    count = 0
     for path, leg, size, total_s, count in _running_bounds(mission):
         if count > MAX_EXPANDED_LEGS and too_many is None:
             too_many = Problem(path, (
@@ -491,5 +494,5 @@ def check_expansion_size(mission: Mission) -> None:
             collisions.append(_collision_problem(path, leg.kind, f, size.collision))
     if too_many is not None:
         raise MissionError(too_many)
-    if collisions:
+    if collisions and count >= EARLY_CLEARANCE_LEGS:
         raise MissionError(collisions)

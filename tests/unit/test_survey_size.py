@@ -19,6 +19,7 @@ from odinc.compiler.clearance import check_clearance
 from odinc.compiler.planning import plan_mission
 from odinc.compiler.survey_legs import BulbFrame, _auto_stations, survey_setup
 from odinc.compiler.survey_size import (
+    _running_bounds,
     auto_station_count,
     check_expansion_size,
     expansion_bound,
@@ -120,7 +121,8 @@ def test_random_missions_are_never_bounded_above_their_plans(legs, start, yaw, p
         check_clearance(survey_setup(mission), plan)
     except MissionError:
         return
-    check_expansion_size(mission)  # clear on the plan: never refused before it
+    check_expansion_size(mission)  # clear on the plan: never refused before it,
+    assert all(size.collision is None for _, _, size, _, _ in _running_bounds(mission))  # at any size
 
 
 @pytest.mark.parametrize("standoff_m, spacing_m", [(1.0, None), (0.43, None), (1.0, 0.5), (2.0, 3.0), (1.0, 100.0)])
@@ -164,11 +166,11 @@ def _no_planning(monkeypatch):
 
 
 @pytest.mark.parametrize("legs, top, where, text", [
-    # two surveys: the second's first transit, back to the top, runs through the bulb (found
-    # by the clearance check after planning; 3.7 s for 55 of them)
-    ([{"kind": "bulb-survey"}] * 2, {}, ("legs", 1),
-     r"bulb-survey: on the straight motion from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
-     r"0.420\) m .* ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
+    # twelve surveys (1080 legs): the transit back to the top of each after the first runs
+    # through the bulb (found by the clearance check after planning; 7.2 s for 71 of them)
+    ([{"kind": "bulb-survey"}] * 12, {}, ("legs", 1),
+     r"bulb-survey: on its straight transit from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
+     r"0.420\) m, ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
      r"0.420\) m\); allowed: a gap of at least bulb.clearance_margin_m = 0.1 m"),
     # 72 surveys: 81 714 s planned, 87 546 s with the ramps (impulse); was refused after planning
     ([{"kind": "bulb-survey"}] * 72, {"discretise": {"method": "impulse"}}, ("legs",),
@@ -185,6 +187,15 @@ def test_over_the_limits_is_refused_before_planning(monkeypatch, legs, top, wher
     with pytest.raises(MissionError, match=text) as info:
         pipeline.compile_mission(_mission(legs, **top))
     assert info.value.problems[0].path == where
+
+
+def test_a_small_mission_through_the_bulb_is_left_to_the_plans_check():
+    """Two surveys (179 legs): the plan's clearance check names the transit and its time."""
+    mission = _mission([{"kind": "bulb-survey"}] * 2)
+    check_expansion_size(mission)
+    with pytest.raises(MissionError, match=r"bulb-survey/top/transit: at plan time t = 1129.45 s ODIN's "
+                       "hull overlaps the bulb by 0.240 m"):
+        check_clearance(survey_setup(mission), plan_mission(mission))
 
 
 def test_between_the_bound_and_the_plan_planning_stops_at_the_leg():
