@@ -289,7 +289,12 @@ def _closed_form(flows) -> bool:
     has_earth = any(f.frame == "earth" for f in flows)
     if has_earth and rotates:
         return False
-    return all(_commute(a, b) for i, a in enumerate(body) for b in body[i + 1:])
+    if not rotates:  # translations commute: every bracket is exactly zero
+        return True
+    # Identical twists commute (their bracket is exactly zero): each distinct one once, so
+    # that a parallel of thousands of repeated legs is not checked pair by pair (issue #13).
+    distinct = list({v.tobytes(): v for v in body}.values())
+    return all(_commute(a, b) for i, a in enumerate(distinct) for b in distinct[i + 1:])
 
 
 def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: float):
