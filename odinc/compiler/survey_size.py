@@ -444,10 +444,11 @@ def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, Expansio
 def expansion_bound(mission: Mission) -> ExpansionSize:
     """Lower bounds on the whole mission's planned legs and their duration, s (its
     primitive legs as they are, its geometric ones by :func:`expansion_size`)."""
-    total_s = sum(leg_duration_s(leg) for leg in mission.legs)
-    count = sum(serial_leg_count(leg) for leg in mission.legs)
-    for _, _, _, total_s, count in _running_bounds(mission):
-        pass
+    running = [(total_s, count) for *_, total_s, count in _running_bounds(mission)]
+    if not running:  # no geometric leg (or no bulb): the primitive legs as they are
+        return ExpansionSize(sum(serial_leg_count(leg) for leg in mission.legs),
+                             sum(leg_duration_s(leg) for leg in mission.legs))
+    total_s, count = running[-1]
     return ExpansionSize(count, total_s)
 
 

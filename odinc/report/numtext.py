@@ -35,16 +35,14 @@ _INT_DIGITS = 6  # room for the integer part (5 digits, and 6 after rounding up 
 _WIDTH = 1 + _INT_DIGITS + 1 + 6 + 1  # sign, integer, point, six decimals, separator
 
 
-def _margin(a: np.ndarray, y: np.ndarray, round12: bool) -> np.ndarray:
+def _margin(a: np.ndarray, y: np.ndarray, round12: np.ndarray) -> np.ndarray:
     """How close (in units of 10⁻⁶) to a half-integer ``y = a · 10⁶`` may lie before its
-    six-decimal rounding is left to Python: four units in y's last place, plus, after
-    the 12-significant-digit rounding, 10^(e − 5) (twice that rounding's reach)."""
-    margin = 4.0 * np.spacing(y)
-    if round12:
-        with np.errstate(divide="ignore"):
-            e = np.floor(np.log10(a, where=a > 0.0, out=np.full(a.shape, -400.0)))
-        margin += 10.0 ** (e - 5.0)
-    return margin
+    six-decimal rounding is left to Python: four units in y's last place, plus, where
+    ``round12`` (the 12-significant-digit rounding first), 10^(e − 5) (twice that
+    rounding's reach)."""
+    with np.errstate(divide="ignore"):
+        e = np.floor(np.log10(a, where=a > 0.0, out=np.full(a.shape, -400.0)))
+    return 4.0 * np.spacing(y) + np.where(round12, 10.0 ** (e - 5.0), 0.0)
 
 
 def csv_block(values: np.ndarray, kinds: Sequence[str],
@@ -82,10 +80,7 @@ def csv_block(values: np.ndarray, kinds: Sequence[str],
     # Undecided: within _margin of a half-integer (no margin exceeds 0.11 below LIMIT).
     distance = np.abs(y - np.floor(y) - 0.5)
     near = np.flatnonzero((distance <= 0.11) & ~flag)
-    columns = near % cols
-    undecided = near[distance.flat[near] <= np.where(
-        round12[columns], _margin(a.flat[near], y.flat[near], True),
-        _margin(a.flat[near], y.flat[near], False))]
+    undecided = near[distance.flat[near] <= _margin(a.flat[near], y.flat[near], round12[near % cols])]
     # The sign: num() writes −0 as 0 (num12); f"{x:.6f}" keeps it (fixed6); a flag has none.
     negative = np.where(round12, v < 0.0, np.signbit(v)) & ~flag
     r = r.ravel()
