@@ -54,7 +54,7 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     """:func:`leg_control_and_hold` of many legs, each at its own times, with one
     evaluation of the dynamics (Eq. 15 and the hold wrench) for all of them.
 
-    The planned states come from :func:`odinc.compiler.plan_batch.legs_state` (the
+    The planned motions come from :func:`odinc.compiler.plan_batch.legs_motion` (the
     closed-form legs in one pass); they and the dynamics are elementwise in the samples,
     so each leg's values are those of :func:`leg_control_and_hold`, bit for bit, while
     the cost per call is paid once for the batch instead of once per leg.
@@ -70,25 +70,40 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     """
     if not legs:
         return []
-    from odinc.compiler.plan_batch import legs_state
-
-    states = legs_state(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times])
-    rot = np.concatenate([st[0] for st in states], axis=2)
-    hold = hold_wrench(model, rot)
-    sigma = inverse_dynamics(model, rot, np.concatenate([st[2] for st in states], axis=1),
-                             np.concatenate([st[3] for st in states], axis=1))
+    sigma, hold, rot, sizes = legs_sigma_hold(model, legs, times)
     out = []
     start = 0
-    for leg, st in zip(legs, states):
-        n = st[0].shape[2]
+    for n in sizes.tolist():
         cols = slice(start, start + n)
         start += n
-        if leg.settle_rotation is not None:
-            leg_sigma = np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), n, axis=1)
-        else:
-            leg_sigma = sigma[:, cols]
-        out.append((leg_sigma, hold[:, cols], st[0]))
+        out.append((sigma[:, cols], hold[:, cols], np.ascontiguousarray(rot[:, :, cols])))
     return out
+
+
+def legs_sigma_hold(model: VehicleModel, legs, times):
+    """σ, σ_hold and R of many legs side by side (:func:`legs_control_and_hold` before it
+    splits them per leg): one evaluation of the dynamics on the planned attitudes and
+    body velocities and accelerations of every leg (:func:`odinc.compiler.plan_batch.legs_motion`,
+    bit for bit PlannedLeg.state's).
+
+    Returns
+    -------
+    sigma, sigma_hold : (6, N)
+    rotation : (3, 3, N)
+    sizes : (L,) int
+        Leg l's columns start at ``sizes[:l].sum()``.
+    """
+    from odinc.compiler.plan_batch import legs_motion
+
+    rot, vel, acc, sizes = legs_motion(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times])
+    hold = hold_wrench(model, rot)
+    sigma = inverse_dynamics(model, rot, vel, acc)
+    start = 0
+    for leg, n in zip(legs, sizes.tolist()):
+        if leg.settle_rotation is not None:  # not Eq. 15: the target attitude's hold wrench
+            sigma[:, start:start + n] = np.repeat(hold_wrench(model, leg.settle_rotation[:, :, None]), n, axis=1)
+        start += n
+    return sigma, hold, rot, sizes
 
 
 def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndarray:

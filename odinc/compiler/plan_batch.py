@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from odinc.compiler.planning import PlannedLeg, time_law
-from odinc.model.kinematics import se3_exp
+from odinc.model.kinematics import rotation_exp, se3_exp
 
 
 def legs_state(legs, times) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
@@ -54,7 +54,103 @@ def legs_end_pose(legs) -> list[tuple[np.ndarray, np.ndarray]]:
             for leg, (rot, pos, _, _) in zip(legs, states)]
 
 
-def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
+class _Sums:
+    """The flow sums of a batch of closed-form legs (see :func:`_flow_sums`)."""
+
+    def __init__(self, legs, times):
+        (self.sizes, self.starts, self.ends, self.body, self.body_vel, self.body_acc,
+         self.earth, self.earth_vel, self.earth_acc) = _flow_sums(legs, times)
+        nonzero = np.any(self.body[3:] != 0.0, axis=0)
+        if np.all(self.sizes > 0):
+            self.rotating = np.logical_or.reduceat(nonzero, self.starts).tolist()
+        else:  # reduceat needs no empty segment
+            self.rotating = [bool(np.any(nonzero[a:b])) for a, b in zip(self.starts, self.ends)]
+        self.earthly = [any(f.frame != "body" for f in leg.flows) for leg in legs]
+
+
+def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The attitude, body velocity and body acceleration of many legs, each at its times,
+    side by side in leg order: what the dynamics need, without the positions.
+
+    Bit for bit the ``rotation``, ``velocity`` and ``acceleration`` of
+    :func:`legs_state` (and so of PlannedLeg.state), laid out as their concatenation
+    over the legs.
+
+    Parameters
+    ----------
+    legs : sequence of PlannedLeg, length L
+    times : sequence of L arrays (N_l,)
+
+    Returns
+    -------
+    rotation : (3, 3, N)
+    velocity, acceleration : (6, N)
+        N = Σ N_l.
+    sizes : (L,) int
+        N_l: leg l's columns are ``sizes[:l].sum()`` onwards.
+    """
+    ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
+    sizes = np.array([t.size for t in ts], dtype=int)
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
+    n = int(ends[-1]) if len(ts) else 0
+    batch = [j for j, leg in enumerate(legs) if leg.flows and leg.closed_form]
+    rot = np.empty((3, 3, n))
+    if len(batch) == len(legs) and not any(f.frame != "body" for leg in legs for f in leg.flows):
+        sums = _Sums(list(legs), ts)  # the usual case: the sums are the velocities
+        vel, acc = sums.body_vel, sums.body_acc
+        _rotations(list(legs), sums, rot, starts, ends)
+        return rot, vel, acc, sizes
+    vel, acc = np.empty((6, n)), np.empty((6, n))
+    for j, leg in enumerate(legs):
+        if j not in batch:
+            cols = slice(starts[j], ends[j])
+            rot[:, :, cols], _, vel[:, cols], acc[:, cols] = leg.state(ts[j])
+    if batch:
+        sub = [legs[j] for j in batch]
+        sums = _Sums(sub, [ts[j] for j in batch])
+        for i, j in enumerate(batch):
+            cols, own = slice(starts[j], ends[j]), slice(sums.starts[i], sums.ends[i])
+            if sums.earthly[i]:  # as PlannedLeg.state: the earth flows' velocity turned into the body
+                r0t, k = legs[j].start_rotation.T, int(sizes[j])
+                vel[:, cols] = np.ascontiguousarray(sums.body_vel[:, own]) + np.concatenate(
+                    [r0t @ np.ascontiguousarray(sums.earth_vel[:, own]), np.zeros((3, k))])
+                acc[:, cols] = np.ascontiguousarray(sums.body_acc[:, own]) + np.concatenate(
+                    [r0t @ np.ascontiguousarray(sums.earth_acc[:, own]), np.zeros((3, k))])
+            else:  # + the earth's +0 changes no bit
+                vel[:, cols] = sums.body_vel[:, own]
+                acc[:, cols] = sums.body_acc[:, own]
+        part = np.empty((3, 3, int(sums.ends[-1]) if len(sub) else 0))
+        _rotations(sub, sums, part, sums.starts, sums.ends)
+        for i, j in enumerate(batch):
+            rot[:, :, starts[j]:ends[j]] = part[:, :, sums.starts[i]:sums.ends[i]]
+    return rot, vel, acc, sizes
+
+
+def _rotations(legs, sums: _Sums, out: np.ndarray, starts, ends) -> None:
+    """Each closed-form leg's attitude R0 · exp(Σ s_k Ω̂_k) at its samples into ``out``
+    (3, 3, N): the rotating legs' exponentials evaluated together, the products with R0
+    one leg at a time (einsum's sums as in PlannedLeg.state); a translation keeps R0."""
+    turning = [j for j in range(len(legs)) if sums.rotating[j]]
+    if turning:
+        rel = rotation_exp(sums.body[3:, _ranges(sums.starts[turning], sums.sizes[turning])])
+        at = 0
+        for j in turning:
+            k = int(sums.sizes[j])
+            out[:, :, starts[j]:ends[j]] = np.einsum(
+                "ij,jkn->ikn", legs[j].start_rotation, np.ascontiguousarray(rel[:, :, at:at + k]))
+            at += k
+    for j in range(len(legs)):
+        if not sums.rotating[j]:
+            out[:, :, starts[j]:ends[j]] = legs[j].start_rotation[:, :, None]
+
+
+def _flow_sums(legs: list[PlannedLeg], times: list):
+    """Σ s_k ξ_k of the body flows and Σ s_j Δ_j of the earth flows of every leg at its
+    times, with their first two time derivatives, all legs' samples side by side: sizes,
+    starts, ends (L,); body, body_vel, body_acc (6, N); earth, earth_vel, earth_acc (3, N).
+    Each sum starts from +0 and adds the flows in the leg's order, as PlannedLeg.state does
+    (so no entry is −0)."""
     ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
     sizes = np.array([t.size for t in ts])
     ends = np.cumsum(sizes)
@@ -65,42 +161,56 @@ def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
     body, body_vel, body_acc = np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n))
     earth, earth_vel, earth_acc = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
     # Flow slot m: the m-th flow of every leg that has one, summed in each leg's order.
+    # Where every leg has one (slot 0 always), the slot covers every sample in order and
+    # whole-array operations replace the gathers and scatters: the same values.
     for m in range(max(len(leg.flows) for leg in legs)):
         having = [j for j, leg in enumerate(legs) if len(leg.flows) > m]
         flows = [legs[j].flows[m] for j in having]
         counts = sizes[having]
-        idx = _ranges(starts[having], counts)
+        idx = slice(None) if len(having) == len(legs) else _ranges(starts[having], counts)
         t0 = np.repeat([f.t0_s for f in flows], counts)
         dur = np.repeat([f.duration_s for f in flows], counts)
         dur2 = np.repeat([f.duration_s**2 for f in flows], counts)  # as Flow.parameter squares it
         u_raw = (t[idx] - t0) / dur
         u = np.clip(u_raw, 0.0, 1.0)
-        s, ds, dds = np.empty(idx.size), np.empty(idx.size), np.empty(idx.size)
-        profile = np.repeat([f.profile for f in flows], counts)
-        for name in sorted({f.profile for f in flows}):
-            sel = profile == name
-            s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
+        names = sorted({f.profile for f in flows})
+        if len(names) == 1:
+            s, ds, dds = time_law(names[0], u)
+        else:
+            s, ds, dds = np.empty(u.size), np.empty(u.size), np.empty(u.size)
+            profile = np.repeat([f.profile for f in flows], counts)
+            for name in names:
+                sel = profile == name
+                s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
         inside = (u_raw >= 0.0) & (u_raw <= 1.0)
         sd = np.where(inside, ds / dur, 0.0)
         sdd = np.where(inside, dds / dur2, 0.0)
-        vec = np.repeat(np.array([f.vector for f in flows]).T, counts, axis=1)  # (6, n_m)
-        on_body = np.repeat([f.frame == "body" for f in flows], counts)
-        b, e = idx[on_body], idx[~on_body]
-        if b.size:
-            vb = vec[:, on_body]
-            body[:, b] += vb * s[on_body]
-            body_vel[:, b] += vb * sd[on_body]
-            body_acc[:, b] += vb * sdd[on_body]
-        if e.size:
-            ve = vec[:3, ~on_body]
-            earth[:, e] += ve * s[~on_body]
-            earth_vel[:, e] += ve * sd[~on_body]
-            earth_acc[:, e] += ve * sdd[~on_body]
-    nonzero = np.any(body[3:] != 0.0, axis=0)
-    if np.all(sizes > 0):
-        rotating = np.logical_or.reduceat(nonzero, starts).tolist()
-    else:  # reduceat needs no empty segment
-        rotating = [bool(np.any(nonzero[a:b])) for a, b in zip(starts, ends)]
+        vectors = np.array([f.vector for f in flows]).T  # (6, L_m)
+        frames = [f.frame == "body" for f in flows]
+        if all(frames):  # the usual case: no gather of the body columns
+            # A component no flow of the slot moves adds ±0 to a sum that is never −0: no bit
+            # changes, so only the others are added.
+            rows = np.flatnonzero(np.any(vectors != 0.0, axis=1))
+            vec = np.repeat(vectors[rows], counts, axis=1)
+            _add_to(body, idx, vec, s, sd, sdd, body_vel, body_acc, rows.tolist())
+            continue
+        vec = np.repeat(vectors, counts, axis=1)  # (6, n_m)
+        on_body = np.repeat(frames, counts)
+        at = np.arange(n)[idx]
+        if np.any(on_body):
+            _add_to(body, at[on_body], vec[:, on_body], s[on_body], sd[on_body], sdd[on_body],
+                    body_vel, body_acc)
+        if not np.all(on_body):
+            off = ~on_body
+            _add_to(earth, at[off], vec[:3, off], s[off], sd[off], sdd[off], earth_vel, earth_acc)
+    return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
+
+
+def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
+    sums = _Sums(legs, times)
+    sizes, starts, ends, rotating, earthly = sums.sizes, sums.starts, sums.ends, sums.rotating, sums.earthly
+    body, body_vel, body_acc = sums.body, sums.body_vel, sums.body_acc
+    earth, earth_vel, earth_acc = sums.earth, sums.earth_vel, sums.earth_acc
     turning = [j for j in range(len(legs)) if rotating[j]]
     rel_rot = rel_pos = None
     where = {}
@@ -126,19 +236,33 @@ def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
         idx = starts[group][:, None] + np.arange(k)[None, :]  # (L, k)
 
         def stack(a, rows=3, idx=idx):
-            return np.ascontiguousarray(np.moveaxis(a[:rows][:, idx], 0, 1))  # (L, rows, k)
+            return np.ascontiguousarray(np.moveaxis(np.take(a[:rows], idx, axis=1), 0, 1))  # (L, rows, k)
 
         r0 = np.array([legs[j].start_rotation for j in group])
         p0 = np.array([legs[j].start_position_m for j in group])
-        pos = p0[:, :, None] + r0 @ stack(body) + stack(earth)
-        r0t = np.swapaxes(r0, 1, 2)
-        zeros = np.zeros((len(group), 3, k))
-        vel = stack(body_vel, 6) + np.concatenate([r0t @ stack(earth_vel), zeros], axis=1)
-        acc = stack(body_acc, 6) + np.concatenate([r0t @ stack(earth_acc), zeros], axis=1)
+        if any(earthly[j] for j in group):
+            pos = p0[:, :, None] + r0 @ stack(body) + stack(earth)
+            r0t = np.swapaxes(r0, 1, 2)
+            zeros = np.zeros((len(group), 3, k))
+            vel = stack(body_vel, 6) + np.concatenate([r0t @ stack(earth_vel), zeros], axis=1)
+            acc = stack(body_acc, 6) + np.concatenate([r0t @ stack(earth_acc), zeros], axis=1)
+        else:  # earth's columns are +0: adding them changes no bit of a sum made from +0
+            pos = p0[:, :, None] + r0 @ stack(body) + 0.0
+            vel, acc = stack(body_vel, 6), stack(body_acc, 6)
         rot = np.repeat(r0[:, :, :, None], k, axis=3)
         for i, j in enumerate(group):
             out[j] = (rot[i], pos[i], vel[i], acc[i])
     return out
+
+
+def _add_to(pos, cols, vec, s, sd, sdd, vel, acc, rows=None) -> None:
+    """``pos[rows, cols] += vec · s`` and likewise velocity (ṡ) and acceleration (s̈), in
+    place, one row at a time; ``cols`` a slice or the columns' indices, ``rows`` the rows
+    of ``vec`` (all of ``pos``'s by default)."""
+    for i, r in enumerate(range(pos.shape[0]) if rows is None else rows):
+        pos[r, cols] += vec[i] * s
+        vel[r, cols] += vec[i] * sd
+        acc[r, cols] += vec[i] * sdd
 
 
 def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -230,6 +230,12 @@ class PlannedLeg:
             return self.settle_rotation, pos[:, 0]
         return rot[:, :, 0], pos[:, 0]
 
+    def drive_unit(self, flow_index: int) -> np.ndarray | None:
+        """V̂ (6,) of a body-frame flow, the same at every instant; None for an earth-frame
+        flow, whose body direction turns with the attitude (:meth:`drive_direction`)."""
+        f = self.flows[flow_index]
+        return f.vector / np.linalg.norm(f.vector) if f.frame == "body" else None
+
     def drive_direction(self, flow_index: int, rotation: np.ndarray) -> np.ndarray:
         """Unit 6-vector V̂ of a flow's body-velocity direction (spec Section 4.2).
 
@@ -244,9 +250,9 @@ class PlannedLeg:
         """
         f = self.flows[flow_index]
         n = rotation.shape[-1]
-        if f.frame == "body":
-            v = np.repeat((f.vector / np.linalg.norm(f.vector))[:, None], n, axis=1)
-            return v
+        unit = self.drive_unit(flow_index)
+        if unit is not None:
+            return np.repeat(unit[:, None], n, axis=1)
         d = f.vector[:3] / np.linalg.norm(f.vector[:3])
         return np.concatenate([np.einsum("jin,j->in", rotation, d), np.zeros((3, n))])
 

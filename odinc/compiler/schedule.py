@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from odinc._numeric import merged_times, sorted_unique
-from odinc.compiler.controls import legs_control_and_hold
+from odinc.compiler.controls import legs_control_and_hold, legs_sigma_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
@@ -126,26 +126,50 @@ def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.
 
 def _legs_drives(model: VehicleModel, legs, times, flow_indices) -> list[np.ndarray]:
     """:func:`_drives` of many legs, each at its times, with one evaluation of the
-    dynamics for all (:func:`odinc.compiler.controls.legs_control_and_hold`).
+    dynamics for all (:func:`odinc.compiler.controls.legs_sigma_hold`) and one product
+    with the drive directions: each column's sum over the six components is the same
+    sum in the same order whatever the columns beside it, so each leg's drive is the
+    one it gets alone, bit for bit.
 
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
-    out = []
-    for leg, t, flow_index, (sigma, hold, rot) in zip(
-            legs, times, flow_indices, legs_control_and_hold(model, legs, times)):
-        push = sigma - hold
+    sigma, hold, rot, sizes = legs_sigma_hold(model, legs, times)
+    push = sigma - hold
+    direction = np.zeros(push.shape)
+    ends = np.cumsum(sizes)
+    idle, single = [], []
+    for leg, flow_index, a, b in zip(legs, flow_indices, (ends - sizes).tolist(), ends.tolist()):
         if flow_index.size and flow_index[0] >= 0 and np.all(flow_index == flow_index[0]):
-            # One flow drives at every point (a primitive leg): the same product, unmasked.
-            out.append(np.einsum("in,in->n", push, leg.drive_direction(int(flow_index[0]), rot)))
+            # One flow drives at every point (a primitive leg).
+            direction[:, a:b] = _direction(leg, int(flow_index[0]), rot, a, b)
+            if b - a == 1:
+                single.append(a)
             continue
-        d = np.zeros(t.size)
         for k in sorted_unique(flow_index):
+            cols = a + np.flatnonzero(flow_index == k)
             if k < 0:
+                idle.append(cols)
                 continue
-            sel = flow_index == k
-            d[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(int(k), rot[:, :, sel]))
-        out.append(d)
-    return out
+            direction[:, cols] = leg.drive_direction(int(k), rot[:, :, cols])
+            if cols.size == 1:
+                single.append(int(cols[0]))
+    d = np.einsum("in,in->n", push, direction)
+    for c in single:
+        # einsum sums a single column of six as a dot product, in another order than the
+        # columns of a wider array: the values of one point evaluated alone.
+        d[c] = np.einsum("in,in->n", push[:, c:c + 1].copy(), direction[:, c:c + 1].copy())[0]
+    if idle:
+        d[np.concatenate(idle)] = 0.0  # no flow of that drive is active: no drive
+    return np.split(d, ends[:-1])
+
+
+def _direction(leg: PlannedLeg, k: int, rot: np.ndarray, a: int, b: int) -> np.ndarray:
+    """The drive direction of flow k of a leg on its columns a:b of ``rot``: V̂ (6, 1) of a
+    body-frame flow, or (6, b − a) for an earth-frame one."""
+    unit = leg.drive_unit(k)
+    if unit is not None:
+        return unit[:, None]
+    return leg.drive_direction(k, np.ascontiguousarray(rot[:, :, a:b]))
 
 
 def _tracks(leg: PlannedLeg) -> list[np.ndarray]:
