@@ -14,6 +14,8 @@ import pytest
 import odinc.report.files as files
 import odinc.report.tables as tables
 from odinc.api import compile_mission, load_mission, parse_mission_text
+
+from conftest import mission
 from odinc.report.files import JsonNumbers, formatted, num, to_json, write_atomically, write_json
 from odinc.report.plan import plan_json
 from odinc.sim.flight import Perturbation
@@ -245,6 +247,46 @@ def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
         means = schedule.legs_interval_means(compiled.model, legs, together)
         for leg, bps, m in zip(legs, together, means):
             assert np.array_equal(m, schedule.legs_interval_means(compiled.model, [leg], [bps])[0])
+
+
+def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
+    """Oracle: a leg's drive (σ − σ_hold) · V̂ computed alone from PlannedLeg.state
+    (leg_control_and_hold and drive_direction, one einsum per leg) against the drives of
+    all legs at once, at sample counts of 1 (einsum sums one column as a dot product, in
+    another order than a wider array's columns) to 40, with flows inactive (−1) between."""
+    from odinc.compiler import schedule
+    from odinc.compiler.controls import leg_control_and_hold
+
+    from odinc.compiler.planning import plan_mission
+    from odinc.compiler.pipeline import vehicle_model
+
+    # Oblique directions: a drive of several components, whose sum's order shows.
+    oblique = mission([
+        {"kind": "translate", "delta_m": [0.967, -0.4, -1.26], "frame": "earth", "duration_s": 8.24},
+        {"kind": "twist", "linear_m": [1.306, 1.694, 1.651], "angular_deg": [0, 0, -24.4], "duration_s": 7.94},
+        {"kind": "translate", "delta_m": [-0.644, -1.989, -0.475], "duration_s": 10.25, "profile": "quintic"},
+        {"kind": "parallel", "legs": [
+            {"kind": "translate", "delta_m": [0.3, -0.131, 0.1], "frame": "earth", "duration_s": 6.0},
+            {"kind": "translate", "delta_m": [0.5, 0.7, 0], "duration_s": 9.0}]},
+    ], start={"position_m": [0, 0, 5], "attitude_deg": [0, 0, 130]})
+    cases = [(c.model, c.plan) for c in _all_leg_kinds()] + [(vehicle_model(oblique), plan_mission(oblique))]
+    for model, plan in cases:
+        legs = [leg for leg in plan.legs if leg.flows]
+        rng = np.random.default_rng(len(legs))
+        times = [np.sort(rng.uniform(leg.t0_s, leg.t1_s, int(rng.integers(1, 40)))) for leg in legs]
+        times += [np.array([0.5 * (leg.t0_s + leg.t1_s)]) for leg in legs]  # alone at one point
+        ks = [rng.integers(-1, len(leg.flows), t.size) for leg, t in zip(legs, times)]
+        ks[len(legs):] = [np.zeros(1, dtype=int) for _ in legs]
+        legs = legs + legs
+        together = schedule._legs_drives(model, legs, times, ks)
+        for leg, t, k, got in zip(legs, times, ks, together):
+            sigma, hold, rot = leg_control_and_hold(model, leg, t)
+            push = sigma - hold
+            alone = np.zeros(t.size)
+            for flow in sorted(set(k.tolist()) - {-1}):
+                sel = k == flow
+                alone[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(flow, rot[:, :, sel]))
+            assert got.tobytes() == alone.tobytes(), leg.label
 
 
 def test_a_parallel_of_repeated_legs_checks_each_distinct_twist_pair_once(monkeypatch):
