@@ -124,24 +124,34 @@ def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.
     return _legs_drives(model, [leg], [t], [flow_index])[0]
 
 
-def _legs_drives(model: VehicleModel, legs, times, flow_indices) -> list[np.ndarray]:
+def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | None = None) -> list[np.ndarray]:
     """:func:`_drives` of many legs, each at its times, with one evaluation of the
     dynamics for all (:func:`odinc.compiler.controls.legs_sigma_hold`) and one product
     with the drive directions: each column's sum over the six components is the same
     sum in the same order whatever the columns beside it, so each leg's drive is the
-    one it gets alone, bit for bit.
+    one it gets alone, bit for bit. ``units`` caches the body-frame flows' V̂ across calls
+    on the same legs (keyed by the leg's identity and the flow).
 
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
+    units = {} if units is None else units
     sigma, hold, rot, sizes = legs_sigma_hold(model, legs, times)
     push = sigma - hold
     direction = np.zeros(push.shape)
     ends = np.cumsum(sizes)
     idle, single = [], []
+    steady: list = []  # (first column, count, V̂) of the legs one body-frame flow drives throughout
     for leg, flow_index, a, b in zip(legs, flow_indices, (ends - sizes).tolist(), ends.tolist()):
         if flow_index.size and flow_index[0] >= 0 and np.all(flow_index == flow_index[0]):
             # One flow drives at every point (a primitive leg).
-            direction[:, a:b] = _direction(leg, int(flow_index[0]), rot, a, b)
+            k = int(flow_index[0])
+            key = (id(leg), k)
+            if key not in units:
+                units[key] = leg.drive_unit(k)
+            if units[key] is not None:
+                steady.append((a, b - a, units[key]))
+            else:
+                direction[:, a:b] = leg.drive_direction(k, np.ascontiguousarray(rot[:, :, a:b]))
             if b - a == 1:
                 single.append(a)
             continue
@@ -153,23 +163,26 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices) -> list[np.ndar
             direction[:, cols] = leg.drive_direction(int(k), rot[:, :, cols])
             if cols.size == 1:
                 single.append(int(cols[0]))
+    if steady:
+        first, count, vec = zip(*steady)
+        counts = np.array(count)
+        direction[:, _column_ranges(np.array(first), counts)] = np.repeat(np.array(vec).T, counts, axis=1)
     d = np.einsum("in,in->n", push, direction)
-    for c in single:
-        # einsum sums a single column of six as a dot product, in another order than the
-        # columns of a wider array: the values of one point evaluated alone.
-        d[c] = np.einsum("in,in->n", push[:, c:c + 1].copy(), direction[:, c:c + 1].copy())[0]
+    if single:
+        # einsum sums a lone column of six as a dot product, in another order than the
+        # columns of a wider array; summed along rows ("ni,ni"), every column is summed so:
+        # the values of one point evaluated alone.
+        d[single] = np.einsum("ni,ni->n", np.ascontiguousarray(push[:, single].T),
+                              np.ascontiguousarray(direction[:, single].T))
     if idle:
         d[np.concatenate(idle)] = 0.0  # no flow of that drive is active: no drive
     return np.split(d, ends[:-1])
 
 
-def _direction(leg: PlannedLeg, k: int, rot: np.ndarray, a: int, b: int) -> np.ndarray:
-    """The drive direction of flow k of a leg on its columns a:b of ``rot``: V̂ (6, 1) of a
-    body-frame flow, or (6, b − a) for an earth-frame one."""
-    unit = leg.drive_unit(k)
-    if unit is not None:
-        return unit[:, None]
-    return leg.drive_direction(k, np.ascontiguousarray(rot[:, :, a:b]))
+def _column_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """``concatenate([arange(a, a + c) for a, c in zip(starts, counts)])``, vectorised."""
+    before = np.cumsum(counts) - counts
+    return np.arange(int(np.sum(counts))) + np.repeat(starts - before, counts)
 
 
 def _tracks(leg: PlannedLeg) -> list[np.ndarray]:
@@ -280,7 +293,8 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
         grids.append(g)
         scan_t.append(np.concatenate(g))
         scan_k.append(np.concatenate(w))
-    scans = _legs_drives(model, legs, scan_t, scan_k)
+    units: dict = {}  # the legs' V̂, for the scan and every step of the refinement
+    scans = _legs_drives(model, legs, scan_t, scan_k, units)
     lo, hi, f_lo, f_hi, owner, owner_leg = [], [], [], [], [], []
     for j, (g, d) in enumerate(zip(grids, scans)):
         start = 0
@@ -304,22 +318,25 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
         return out
     owner_all, leg_all = np.concatenate(owner), np.concatenate(owner_leg)
 
+    # The flow a bracket's track runs at x: for a track of one flow (a primitive leg's),
+    # that flow from its start to its end and −1 outside (as _active_flow), for all brackets
+    # at once; a track of several flows is looked up leg by leg.
+    members_of = [tracks[j][i] for j, i in zip(leg_all.tolist(), owner_all.tolist())]
+    alone = np.array([m.size == 1 for m in members_of])
+    only = np.array([m[0] if m.size == 1 else -1 for m in members_of])
+    only_t0 = np.array([legs[j].flows[k].t0_s if k >= 0 else 0.0 for j, k in zip(leg_all.tolist(), only.tolist())])
+    only_t1 = np.array([legs[j].flows[k].t1_s if k >= 0 else 0.0 for j, k in zip(leg_all.tolist(), only.tolist())])
+
     def drive_at(x, which):
-        track, leg_of = owner_all[which], leg_all[which]
-        chosen = sorted_unique(leg_of)
-        xs, ks = [], []
-        for j in chosen:
-            on = leg_of == j
-            xj, kj = x[on], np.empty(int(np.count_nonzero(on)), dtype=int)
-            for i, members in enumerate(tracks[j]):
-                sel = track[on] == i
-                kj[sel] = _active_flow(legs[j], members, xj[sel])
-            xs.append(xj)
-            ks.append(kj)
-        values = np.empty(x.size)
-        for j, dj in zip(chosen, _legs_drives(model, [legs[j] for j in chosen], xs, ks)):
-            values[leg_of == j] = dj
-        return values
+        track, leg_of = owner_all[which], leg_all[which]  # leg_of is sorted: brackets leg by leg
+        k = np.where((x >= only_t0[which]) & (x <= only_t1[which]), only[which], -1)
+        for n in np.flatnonzero(~alone[which]).tolist():
+            j = int(leg_of[n])
+            k[n] = _active_flow(legs[j], tracks[j][int(track[n])], x[n:n + 1])[0]
+        cuts = np.flatnonzero(np.diff(leg_of)) + 1
+        chosen = leg_of[np.concatenate([[0], cuts])].tolist()
+        return np.concatenate(_legs_drives(model, [legs[j] for j in chosen], np.split(x, cuts),
+                                           np.split(k, cuts), units))
 
     lo_all, hi_all = np.concatenate(lo), np.concatenate(hi)
     roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi),
