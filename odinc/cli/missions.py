@@ -16,9 +16,11 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     ``discretise.method`` (``--method``); ``coverage`` and ``samples`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
     summary: ``compiled.thrusts`` is None)."""
+    from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
 
+    tune_allocator()  # before the arrays: glibc's thresholds for batches of a few MB
     loaded = load_mission(path)
     mission = loaded.mission
     if method is not None:
