@@ -103,8 +103,12 @@ def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
         return rot, vel, acc, sizes
     vel, acc = np.empty((6, n)), np.empty((6, n))
     for j, leg in enumerate(legs):
-        if j not in batch:
-            cols = slice(starts[j], ends[j])
+        cols = slice(starts[j], ends[j])
+        if not leg.flows:  # as PlannedLeg.state: at rest at its start
+            rot[:, :, cols] = leg.start_rotation[:, :, None]
+            vel[:, cols] = 0.0
+            acc[:, cols] = 0.0
+        elif not leg.closed_form:
             rot[:, :, cols], _, vel[:, cols], acc[:, cols] = leg.state(ts[j])
     if batch:
         sub = [legs[j] for j in batch]

@@ -225,7 +225,10 @@ class PlannedLeg:
     def end_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(rotation (3, 3), position (3,)) at the end of the leg; a ``settle`` ends exactly
         at its target attitude (not at the flow's end, which equals it up to rounding)."""
-        rot, pos, _, _ = self.state(np.array([self.t1_s]))
+        if not self.flows:  # at rest: the start pose (state's, without evaluating it)
+            rot, pos = self.start_rotation[:, :, None].copy(), self.start_position_m[:, None].copy()
+        else:
+            rot, pos, _, _ = self.state(np.array([self.t1_s]))
         if self.settle_rotation is not None:
             return self.settle_rotation, pos[:, 0]
         return rot[:, :, 0], pos[:, 0]
