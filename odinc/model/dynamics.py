@@ -292,8 +292,10 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     [ 0.   0.  -1.3  0.   0.   0. ]
     """
     dx, dy, dz = rotation[2]
-    zero = np.zeros_like(dx)
-    return _stack(_passive_terms(model._coefficients.terms, dx, dy, dz, *[zero] * 9))
+    # At rest every velocity is +0: its terms are the same signed zeros at every sample,
+    # so they are evaluated once as floats (the same IEEE products and sums) and only the
+    # attitude's terms per sample.
+    return _stack(_passive_terms(model._coefficients.terms, dx, dy, dz, *[0.0] * 9))
 
 
 def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
