@@ -31,9 +31,12 @@ from odinc.model.dynamics import VehicleModel
 QUADRATURE_NODES = 48
 #: Samples per flow to bracket the drive's sign changes before refining them.
 ROOT_SCAN_SAMPLES = 1024
-#: Scan points of the legs whose drive roots and interval means are computed together
-#: (about 64 legs of one track; bounds the batch's arrays to a few MB each).
+#: Samples of the dynamics evaluated together (scan points, quadrature nodes): bounds a
+#: batch's arrays to a few MB each.
 LEG_BATCH_POINTS = 1 << 16
+#: Legs whose breakpoints are found together (their scan grids, 16 KB a leg, are held at
+#: once; the dynamics are evaluated on them in batches of LEG_BATCH_POINTS).
+LEG_BATCH = 512
 #: Sign changes closer than this fraction of T to a flow end are rounding, not switches.
 END_GUARD = 1e-6
 #: Absolute precision of a breakpoint (spec: 1e-9 s).
@@ -278,45 +281,34 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
     the dynamics, then the brackets of all legs refined together (one evaluation per
     iteration), so the cost per call is paid per batch of legs, not per leg. Each leg's
     roots are those :func:`drive_roots` gives it alone, bit for bit."""
+    from odinc.compiler.drive_scan import closed_form_brackets, qualifies
+
     legs = list(legs)
     tracks = [_tracks(leg) for leg in legs]
-    grids: list[list[np.ndarray]] = []
-    scan_t, scan_k = [], []
-    for leg, leg_tracks in zip(legs, tracks):
-        g, w = [], []
-        for members in leg_tracks:
-            bounds = [leg.flows[k].t0_s for k in members] + [leg.flows[k].t1_s for k in members]
-            t = sorted_unique(np.concatenate([np.linspace(leg.t0_s, leg.t1_s, ROOT_SCAN_SAMPLES + 1),
-                                              np.clip(bounds, leg.t0_s, leg.t1_s)]))
-            g.append(t)
-            w.append(_active_flow(leg, members, t))
-        grids.append(g)
-        scan_t.append(np.concatenate(g))
-        scan_k.append(np.concatenate(w))
     units: dict = {}  # the legs' V̂, for the scan and every step of the refinement
-    scans = _legs_drives(model, legs, scan_t, scan_k, units)
-    lo, hi, f_lo, f_hi, owner, owner_leg = [], [], [], [], [], []
-    for j, (g, d) in enumerate(zip(grids, scans)):
-        start = 0
-        for i, tk in enumerate(g):
-            dk = d[start:start + tk.size]
-            start += tk.size
-            scale = max(float(np.max(np.abs(dk))), 1e-300)
-            idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
-            if idx.size < 2:
-                continue
-            signs = np.sign(dk[idx])
-            change = np.flatnonzero(signs[1:] != signs[:-1])
-            lo.append(tk[idx[change]])
-            hi.append(tk[idx[change + 1]])
-            f_lo.append(dk[idx[change]])
-            f_hi.append(dk[idx[change + 1]])
-            owner.append(np.full(change.size, i))
-            owner_leg.append(np.full(change.size, j))
+
+    def evaluate(ls, ts, ks):
+        return _legs_drives(model, ls, ts, ks, units)
+
+    # A primitive leg's drive in closed form decides most samples (drive_scan); the rest,
+    # and every leg of several flows, are scanned through the dynamics.
+    easy = [j for j, leg in enumerate(legs) if qualifies(model, leg)]
+    found = []
+    if easy:
+        lo_e, hi_e, flo_e, fhi_e, row, failed = closed_form_brackets(
+            model, [legs[j] for j in easy], evaluate, ROOT_SCAN_SAMPLES + 1, LEG_BATCH_POINTS)
+        leg_e = np.array(easy, dtype=int)[row]
+        found.append((lo_e, hi_e, flo_e, fhi_e, np.zeros(row.size, dtype=int), leg_e))
+        easy = sorted(set(easy) - {easy[i] for i in failed})
+    scanned = sorted(set(range(len(legs))) - set(easy))
+    found.append(_scanned_brackets(legs, tracks, scanned, evaluate))
+    lo, hi, f_lo, f_hi, owner, owner_leg = (np.concatenate(parts) for parts in zip(*found))
+    order = np.argsort(owner_leg, kind="stable")  # leg by leg, each in its scan's order
+    lo, hi, f_lo, f_hi, owner, owner_leg = (a[order] for a in (lo, hi, f_lo, f_hi, owner, owner_leg))
     out = [[np.empty(0) for _ in leg_tracks] for leg_tracks in tracks]
-    if not lo or sum(a.size for a in lo) == 0:
+    if lo.size == 0:
         return out
-    owner_all, leg_all = np.concatenate(owner), np.concatenate(owner_leg)
+    owner_all, leg_all = owner, owner_leg
 
     # The flow a bracket's track runs at x: for a track of one flow (a primitive leg's),
     # that flow from its start to its end and −1 outside (as _active_flow), for all brackets
@@ -338,13 +330,65 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
         return np.concatenate(_legs_drives(model, [legs[j] for j in chosen], np.split(x, cuts),
                                            np.split(k, cuts), units))
 
-    lo_all, hi_all = np.concatenate(lo), np.concatenate(hi)
-    roots = _refine_roots(drive_at, lo_all, hi_all, np.concatenate(f_lo), np.concatenate(f_hi),
-                          groups=leg_all)
+    lo_all, hi_all = lo, hi
+    roots = _refine_roots(drive_at, lo_all, hi_all, f_lo, f_hi, groups=leg_all)
     for j in sorted_unique(leg_all):
         on = leg_all == j
         out[j] = _snapped_roots(legs[j], tracks[j], roots[on], lo_all[on], hi_all[on], owner_all[on])
     return out
+
+
+def _scanned_brackets(legs, tracks, which: list[int], evaluate):
+    """The sign-change brackets of the drives of legs ``which``, each scanned at
+    :data:`ROOT_SCAN_SAMPLES` points plus its flow boundaries through the dynamics
+    (``evaluate``, in batches of at most :data:`LEG_BATCH_POINTS` samples).
+
+    Returns lo, hi, f_lo, f_hi (B,), track (B,) and leg index (B,), leg by leg."""
+    lo, hi, f_lo, f_hi, owner, owner_leg = [np.empty(0)], [np.empty(0)], [np.empty(0)], [np.empty(0)], \
+        [np.empty(0, dtype=int)], [np.empty(0, dtype=int)]
+    batch: list = []
+    size = 0
+
+    def scan() -> None:
+        if not batch:
+            return
+        values = evaluate([legs[j] for j, _, _ in batch], [np.concatenate(g) for _, g, _ in batch],
+                          [np.concatenate(w) for _, _, w in batch])
+        for (j, g, _), d in zip(batch, values):
+            start = 0
+            for i, tk in enumerate(g):
+                dk = d[start:start + tk.size]
+                start += tk.size
+                scale = max(float(np.max(np.abs(dk))), 1e-300)
+                idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
+                if idx.size < 2:
+                    continue
+                signs = np.sign(dk[idx])
+                change = np.flatnonzero(signs[1:] != signs[:-1])
+                lo.append(tk[idx[change]])
+                hi.append(tk[idx[change + 1]])
+                f_lo.append(dk[idx[change]])
+                f_hi.append(dk[idx[change + 1]])
+                owner.append(np.full(change.size, i))
+                owner_leg.append(np.full(change.size, j))
+        batch.clear()
+
+    for j in which:
+        leg, g, w = legs[j], [], []
+        for members in tracks[j]:
+            bounds = [leg.flows[k].t0_s for k in members] + [leg.flows[k].t1_s for k in members]
+            t = sorted_unique(np.concatenate([np.linspace(leg.t0_s, leg.t1_s, ROOT_SCAN_SAMPLES + 1),
+                                              np.clip(bounds, leg.t0_s, leg.t1_s)]))
+            g.append(t)
+            w.append(_active_flow(leg, members, t))
+        n = sum(t.size for t in g)
+        if batch and size + n > LEG_BATCH_POINTS:
+            scan()
+            size = 0
+        batch.append((j, g, w))
+        size += n
+    scan()
+    return tuple(np.concatenate(a) for a in (lo, hi, f_lo, f_hi, owner, owner_leg))
 
 
 def _snapped_roots(leg: PlannedLeg, tracks, roots, lo, hi, owner) -> list[np.ndarray]:
@@ -411,17 +455,25 @@ def leg_plateaus(model: VehicleModel, leg: PlannedLeg) -> list[Plateau]:
 
 def legs_plateaus(model: VehicleModel, legs) -> list[Plateau]:
     """The plateaus of many legs in order (:func:`leg_plateaus`), their breakpoints and
-    interval means each computed for all the legs together, in batches of
-    :data:`LEG_BATCH_POINTS` scan points (so memory stays bounded)."""
+    interval means each computed for all the legs together, :data:`LEG_BATCH` legs at a
+    time and the dynamics on at most :data:`LEG_BATCH_POINTS` samples at once (so memory
+    stays bounded)."""
     legs = list(legs)
     plateaus: list[Plateau] = []
-    per_leg = ROOT_SCAN_SAMPLES + 1
-    step = max(1, LEG_BATCH_POINTS // per_leg)
-    for start in range(0, len(legs), step):
-        batch = legs[start:start + step]
+    for start in range(0, len(legs), LEG_BATCH):
+        batch = legs[start:start + LEG_BATCH]
         bps_all = legs_breakpoints(model, batch)
-        for leg, bps, means in zip(batch, bps_all, legs_interval_means(model, batch, bps_all)):
-            plateaus += [Plateau(float(bps[k]), float(bps[k + 1]), means[:, k], leg.index)
+        # The means in batches of at most LEG_BATCH_POINTS quadrature nodes (a leg's pieces:
+        # its intervals, cut where a flow starts or ends).
+        means: list[np.ndarray] = []
+        first, nodes = 0, 0
+        for i, (leg, bps) in enumerate(zip(batch, bps_all)):
+            nodes += (bps.size + 2 * len(leg.flows)) * QUADRATURE_NODES
+            if nodes > LEG_BATCH_POINTS or i == len(batch) - 1:
+                means += legs_interval_means(model, batch[first:i + 1], bps_all[first:i + 1])
+                first, nodes = i + 1, 0
+        for leg, bps, m in zip(batch, bps_all, means):
+            plateaus += [Plateau(float(bps[k]), float(bps[k + 1]), m[:, k], leg.index)
                          for k in range(bps.size - 1)]
     return plateaus
 

@@ -67,6 +67,7 @@ class _FakeFlow:
 class _FakeLeg:
     flows = (_FakeFlow(),)
     settle_rotation = None
+    closed_form = False  # scanned through (the patched) dynamics, not drive_scan's closed form
     t0_s, t1_s, duration_s = 0.0, 10.0, 10.0
 
 
@@ -87,7 +88,7 @@ def test_drive_root_rules(monkeypatch, drive, expected):
     from odinc.compiler import schedule
 
     monkeypatch.setattr(schedule, "_legs_drives",
-                        lambda model, legs, ts, ks: [drive(np.asarray(t)) for t in ts])
+                        lambda model, legs, ts, ks, units=None: [drive(np.asarray(t)) for t in ts])
     (roots,) = schedule.drive_roots(None, _FakeLeg())
     np.testing.assert_allclose(roots, expected, atol=1e-9 * SECOND)
 
