@@ -170,3 +170,50 @@ def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
     i = np.clip(np.searchsorted(events_s, grid_s), 1, events_s.size - 1)
     gap = np.minimum(np.abs(grid_s - events_s[i - 1]), np.abs(events_s[i] - grid_s))
     return grid_s[gap > tol_s]
+
+
+def refine_roots(fun, lo, hi, f_lo, f_hi, tol: float, max_iter: int = 200, groups=None) -> np.ndarray:
+    """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
+
+    ``fun(x, which)`` is the function at the points ``x`` of the brackets ``which`` (a
+    mask of the brackets). Each bracket's iterates do not depend on the others, so the
+    brackets of many legs may be refined together: with ``groups`` (a group id per
+    bracket, e.g. its leg) every bracket of a group that still has an open one is
+    evaluated, as when the group is refined alone; without, only the open ones.
+
+    The Illinois variant of regula falsi (superlinear, never leaves its bracket); a
+    bisection step replaces any step that would not shrink the bracket, so the worst
+    case is bisection. A bracket is done when it is narrower than ``tol`` (s),
+    when its iterate moves by less than that, or when the value there is exactly zero.
+    """
+    lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
+    done = np.zeros(lo.size, dtype=bool)
+    root = 0.5 * (lo + hi)
+    last = np.zeros(lo.size, dtype=int)  # -1: lo was replaced last, +1: hi
+    for _ in range(max_iter):
+        done |= (hi - lo) <= tol
+        if np.all(done):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):  # closed brackets: unused
+            c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
+        active = ~done
+        which = active if groups is None else np.isin(groups, groups[active])
+        f_c = np.zeros(lo.size)
+        f_c[which] = fun(c[which], which)
+        moved = np.abs(c - root)
+        root = np.where(active, c, root)
+        done |= active & ((f_c == 0.0) | (moved <= tol))
+        active &= ~done
+        to_lo = active & (np.sign(f_c) == np.sign(f_lo))
+        to_hi = active & ~to_lo
+        f_hi = np.where(to_lo & (last == -1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(to_hi & (last == 1), 0.5 * f_lo, f_lo)
+        lo = np.where(to_lo, c, lo)
+        f_lo = np.where(to_lo, f_c, f_lo)
+        hi = np.where(to_hi, c, hi)
+        f_hi = np.where(to_hi, f_c, f_hi)
+        last = np.where(to_lo, -1, np.where(to_hi, 1, last))
+    else:
+        raise RuntimeError("drive root refinement did not converge")
+    return root

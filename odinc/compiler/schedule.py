@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from odinc._numeric import merged_times, sorted_unique
+from odinc._numeric import merged_times, refine_roots, sorted_unique
 from odinc.compiler.controls import legs_control_and_hold, legs_sigma_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
@@ -207,53 +207,6 @@ def _active_flow(leg: PlannedLeg, members: np.ndarray, t: np.ndarray) -> np.ndar
     return out
 
 
-def _refine_roots(fun, lo, hi, f_lo, f_hi, max_iter: int = 200, groups=None) -> np.ndarray:
-    """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
-
-    ``fun(x, which)`` is the function at the points ``x`` of the brackets ``which`` (a
-    mask of the brackets). Each bracket's iterates do not depend on the others, so the
-    brackets of many legs may be refined together: with ``groups`` (a group id per
-    bracket, e.g. its leg) every bracket of a group that still has an open one is
-    evaluated, as when the group is refined alone; without, only the open ones.
-
-    The Illinois variant of regula falsi (superlinear, never leaves its bracket); a
-    bisection step replaces any step that would not shrink the bracket, so the worst
-    case is bisection. A bracket is done when it is narrower than :data:`ROOT_TOL_S`,
-    when its iterate moves by less than that, or when the value there is exactly zero.
-    """
-    lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
-    done = np.zeros(lo.size, dtype=bool)
-    root = 0.5 * (lo + hi)
-    last = np.zeros(lo.size, dtype=int)  # -1: lo was replaced last, +1: hi
-    for _ in range(max_iter):
-        done |= (hi - lo) <= ROOT_TOL_S
-        if np.all(done):
-            break
-        with np.errstate(divide="ignore", invalid="ignore"):  # closed brackets: unused
-            c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
-        active = ~done
-        which = active if groups is None else np.isin(groups, groups[active])
-        f_c = np.zeros(lo.size)
-        f_c[which] = fun(c[which], which)
-        moved = np.abs(c - root)
-        root = np.where(active, c, root)
-        done |= active & ((f_c == 0.0) | (moved <= ROOT_TOL_S))
-        active &= ~done
-        to_lo = active & (np.sign(f_c) == np.sign(f_lo))
-        to_hi = active & ~to_lo
-        f_hi = np.where(to_lo & (last == -1), 0.5 * f_hi, f_hi)
-        f_lo = np.where(to_hi & (last == 1), 0.5 * f_lo, f_lo)
-        lo = np.where(to_lo, c, lo)
-        f_lo = np.where(to_lo, f_c, f_lo)
-        hi = np.where(to_hi, c, hi)
-        f_hi = np.where(to_hi, f_c, f_hi)
-        last = np.where(to_lo, -1, np.where(to_hi, 1, last))
-    else:
-        raise RuntimeError("drive root refinement did not converge")
-    return root
-
-
 def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     """Sign changes of each drive strictly inside the leg, mission times (spec 4.3).
 
@@ -265,7 +218,7 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     braking hands over to accelerating). Each drive is scanned at
     :data:`ROOT_SCAN_SAMPLES` points plus its flow boundaries; samples within rounding of
     zero are skipped, so a drive that touches zero gives no root. All brackets are
-    refined together by :func:`_refine_roots`; a root at a jump is snapped onto the flow
+    refined together by :func:`odinc._numeric.refine_roots`; a root at a jump is snapped onto the flow
     boundary that causes it. Roots within ``END_GUARD · T`` of either end of the leg, and
     pairs that close to each other (a touch blurred by rounding), are dropped.
 
@@ -331,7 +284,7 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
                                            np.split(k, cuts), units))
 
     lo_all, hi_all = lo, hi
-    roots = _refine_roots(drive_at, lo_all, hi_all, f_lo, f_hi, groups=leg_all)
+    roots = refine_roots(drive_at, lo_all, hi_all, f_lo, f_hi, tol=ROOT_TOL_S, groups=leg_all)
     for j in sorted_unique(leg_all):
         on = leg_all == j
         out[j] = _snapped_roots(legs[j], tracks[j], roots[on], lo_all[on], hi_all[on], owner_all[on])

@@ -7,7 +7,7 @@ import pytest
 from conftest import NEWTON, SECOND, mission
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.schedule import _refine_roots
+from odinc._numeric import refine_roots
 from odinc.errors import MissionError
 
 
@@ -94,8 +94,8 @@ def test_drive_root_rules(monkeypatch, drive, expected):
 
 
 def test_root_refinement_converges():
-    roots = _refine_roots(lambda x, _: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
-                          np.array([-1.0, -29.0]), np.array([6.0, 123.0]))
+    roots = refine_roots(lambda x, _: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
+                         np.array([-1.0, -29.0]), np.array([6.0, 123.0]), tol=1e-11)
     np.testing.assert_allclose(roots, [2 ** (1 / 3)] * 2, atol=1e-10)
 
 
