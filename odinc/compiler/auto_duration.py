@@ -5,6 +5,7 @@ wrenches (Eq. 15–18) and the mission's allocation.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, replace
 
@@ -17,6 +18,7 @@ from odinc.compiler.allocation import (
     unrealisable,
     wrench_residual,
 )
+from odinc.compiler.auto_bound import translate_lower_bound_s
 from odinc.compiler.feasibility import lost_headline, lost_needs
 from odinc.compiler.planning import plan_leg, plan_mission
 from odinc.compiler.schedule import leg_plateaus
@@ -172,27 +174,48 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     guess = with_durations(mission, least)
     starts = {leg.path: leg for leg in plan_mission(guess).legs}
     box = _shrunk(layout, mission.thrusters.margin)
-    # The size limits on the way (issue #13): the legs with every auto leg at its least
-    # duration, each chosen duration added as it is found, so that a mission the auto
-    # durations take over a limit is refused at the leg that does, not after all of them.
+    # The size limits on the way (issue #13): the legs with every auto leg at a lower bound
+    # of its duration (odinc.compiler.auto_bound: closed form for translates, the least
+    # duration for the others), summed first, then each chosen duration in place of its
+    # bound as it is found; so a mission the auto durations take over a limit is refused
+    # at the leg that does, before solving any leg when the bounds suffice.
     total_s = sum(leg_duration_s(leg) for leg in guess.legs)
     ramps_s = ramps_lower_bound_s(sum(serial_leg_count(leg) for leg in guess.legs), mission.discretise)
+    rate_hz = mission.discretise.sample_rate_hz
     # The same leg from the same attitude gets the same duration (its plateaus depend on
     # its motion and the start attitude only: restoring on attitude, Eq. 15 on the body
     # velocities): a list of repeated legs is resolved once per distinct one.
+    keys = {path: (type(leg), repr(leg.model_dump(exclude={"name"}, warnings=False)),
+                   starts[path].start_rotation.tobytes()) for path, leg in autos}
+    bounds: dict = {}
+    excess_s = []  # bound − least of each auto leg, in file order
+    bounded_s = total_s
+    for path, leg in autos:
+        if keys[path] not in bounds:
+            bounds[keys[path]] = translate_lower_bound_s(
+                leg, starts[path].start_rotation, leg.profile or mission.profile, model, layout,
+                box, mission.thrusters.allocation, mission.thrusters.margin)
+        excess_s.append(bounds[keys[path]] - least[path])
+        bounded_s += excess_s[-1]
+        problem = size_problem(bounded_s, rate_hz, planned=True, ramps_s=ramps_s,
+                               least_by=format_path(path + ("duration_s",)))
+        if problem is not None:  # the later auto legs counted at their least
+            raise MissionError(Problem(*problem))
+    # what the auto legs after each one add at their bounds (0 after the last: the final
+    # check sums the chosen durations only)
+    later_s = list(itertools.accumulate(reversed(excess_s), initial=0.0))[::-1][1:]
     known: dict = {}
     chosen = []
-    for path, leg in autos:
+    for k, (path, leg) in enumerate(autos):
         start = starts[path]
-        key = (type(leg), repr(leg.model_dump(exclude={"name"}, warnings=False)), start.start_rotation.tobytes())
-        if key not in known:
-            known[key] = _shortest_duration(mission, model, layout, box, leg, start)
-        found = replace(known[key], path=path, label=start.label)
+        if keys[path] not in known:
+            known[keys[path]] = _shortest_duration(mission, model, layout, box, leg, start)
+        found = replace(known[keys[path]], path=path, label=start.label)
         chosen.append(found)
         total_s += found.duration_s - least[path]
-        problem = size_problem(total_s, mission.discretise.sample_rate_hz, planned=True,
+        problem = size_problem(total_s + later_s[k], rate_hz, planned=True,
                                ramps_s=ramps_s, least_by=format_path(path + ("duration_s",)))
-        if problem is not None:  # the later auto legs counted at their least
+        if problem is not None:  # the later auto legs counted at their bounds
             raise MissionError(Problem(*problem))
     return with_durations(mission, {c.path: c.duration_s for c in chosen}), tuple(chosen)
 

@@ -1,0 +1,181 @@
+"""A lower bound, in closed form, on the duration ``duration_s: auto`` chooses for a
+``translate`` leg (issue #13: a mission that its auto durations take over a size limit is
+refused before any leg is solved).
+
+Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._shortest_duration`'s):
+
+1. *The control is known in closed form.* Along a translate of length L in the body
+   direction e (an earth-frame one: e = R₀ᵀ d, its attitude R₀ constant), the body
+   velocity is e L s′(u)/T and the acceleration e L s″(u)/T², u = t/T, with the profile's
+   s (cubic or quintic). Eq. 15 in coordinates (:func:`odinc.model.dynamics.inverse_dynamics`)
+   with no angular velocity is σ = G v̇ + D|v|v − (ν × Mν) + σ_hold: linear in v̇,
+   homogeneous of degree 2 in v, and the hold wrench σ_hold of R₀. So
+   σ(u) = σ_hold + (L s″(u) A + L² s′(u)² B) / T², with A = σ(0, e) − σ_hold and
+   B = σ(e, 0) − σ_hold (velocity, acceleration) evaluated once.
+2. *Its breakpoints are known.* The drive (σ − σ_hold)·V̂, V̂ = (e, 0), is
+   (L/T²) g(u), g = m_e s″ + L d_e s′², m_e = Σ M_j e_j² > 0, d_e = Σ D_j |e_j|³ ≥ 0. For
+   both profiles g > 0 on (0, ½] and g is strictly decreasing on (½, 1) with g(1⁻) < 0
+   (cubic: g′ = −12 m_e + 72 L d_e u(1−u)(1−2u); quintic: g = 60u(1−u) h(u) with
+   h = m_e(1−2u) + 15 L d_e u³(1−u)³ and h′ < 0 there), so it changes sign exactly once,
+   at u_r, with a non-zero slope. The scan of :func:`odinc.compiler.schedule.drive_roots`
+   (:data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES` steps) brackets that change between
+   samples at most one step either side (a sample within rounding of 0 is skipped: two
+   steps), and the refinement stays in its bracket; so the plan at any T has a breakpoint
+   p in [u_r − δ, u_r + δ], δ = :data:`_WINDOW`. The leg's end is always a breakpoint.
+3. *The allowed wrenches are convex.* Under ``pinv`` a plateau fits when every thrust of
+   the fixed linear map ζ = T_w⁺ w is within (1 − margin + 1e-12) of its range; under
+   ``bounded`` when w = T_w ζ + r with ζ in the shrunken ranges and |r| ≤
+   :data:`~odinc.compiler.allocation.REACH_TOLERANCE`. Both sets S are convex, and the mean
+   of σ over [0, p], [p, 1] or [0, 1] (p a breakpoint) is a mean of plateaus weighted by
+   their lengths: in S whenever the chosen duration fits (it always does: the
+   bisection's upper end and the speed-limited least duration are confirmed on the
+   planned leg).
+4. *So*, for each linear constraint ℓ·w ≤ c of S (pinv: each thrust's two limits; bounded:
+   the support function in a few directions, a relaxation), the mean
+   σ_hold + q(p)/T² must satisfy it: T² ≥ ℓ·q(p) / (c − ℓ·σ_hold) wherever both are > 0.
+   q(p) = L α(p) A + L² β(p) B with α = s′(p)/p, β = I(p)/p on [0, p] (I = ∫₀ᵖ s′²) and
+   α = −s′(p)/(1−p), β = (I(1) − I(p))/(1 − p) on [p, 1]; over the window of p they are
+   enclosed by intervals (s′ is unimodal, I increasing), and the least ℓ·q is taken.
+
+The bound is then lowered by :data:`_SAFETY` (rounding of the plateaus, the pinv map and
+these sums is ~1e-15 of them) and never below the schema's least duration. It is not used
+(the least duration instead) where the hold alone breaks a limit, where it exceeds one day
+(the solver refuses those legs with its own message), or for rotate and twist legs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from odinc.compiler.schedule import ROOT_SCAN_SAMPLES
+from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
+from odinc.model.thrusters import ThrusterLayout, factorise
+from odinc.spec.legs import TranslateLeg
+from odinc.spec.schema import MAX_DURATION_S
+
+#: Half-width of the window in u = t/T where the drive's one sign change is bracketed.
+_WINDOW = 2.0 / ROOT_SCAN_SAMPLES
+#: The bound is lowered by this fraction (far above the rounding it covers).
+_SAFETY = 1e-6
+#: Slack added to every limit, relative to its scale (rounding of ℓ·σ_hold and the limits).
+_SLACK = 1e-9
+
+
+def _profile(profile: str):
+    """(s′(u), I(u) = ∫₀ᵘ s′², I(1)) of a rest-to-rest time law (planning.time_law)."""
+    if profile == "cubic":
+        def ds(u):
+            return 6.0 * u * (1.0 - u)
+
+        def integral(u):
+            return 36.0 * (u**3 / 3.0 - u**4 / 2.0 + u**5 / 5.0)
+        return ds, integral, 1.2
+    if profile == "quintic":
+        def ds(u):
+            return 30.0 * u * u * (1.0 - u) ** 2
+
+        def integral(u):
+            return 900.0 * (u**5 / 5.0 - 2.0 * u**6 / 3.0 + 6.0 * u**7 / 7.0 - u**8 / 2.0 + u**9 / 9.0)
+        return ds, integral, 900.0 / 630.0
+    raise ValueError(f"unknown time law {profile!r}")
+
+
+def _drive_root(profile: str, m_e: float, l_d_e: float) -> float:
+    """The one sign change u_r ∈ [½, 1) of g = m_e s″ + L d_e s′² (see the module)."""
+    def g(u: float) -> float:
+        if profile == "cubic":
+            return m_e * (6.0 - 12.0 * u) + l_d_e * (6.0 * u * (1.0 - u)) ** 2
+        return m_e * 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) + l_d_e * (30.0 * u * u * (1.0 - u) ** 2) ** 2
+
+    lo, hi = 0.5, 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if g(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _constraints(layout: ThrusterLayout, box: ThrusterLayout, method: str, margin: float,
+                 directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Half-spaces ℓ·w ≤ c that every fitting plateau w satisfies: (ℓ (K, 6), c (K,),
+    scale (K,) of each limit for the slack)."""
+    working = layout.working
+    matrix = layout.thrust_matrix[:, working]
+    if method == "pinv":
+        pinv = factorise(matrix).pinv  # the map allocate_pinv applies, (n_w, 6)
+        keep = 1.0 - margin + 1e-12
+        high = keep * np.maximum(layout.thrust_max_n[working], 0.0)
+        low = keep * np.minimum(layout.thrust_min_n[working], 0.0)
+        rows = np.concatenate([pinv, -pinv])
+        limits = np.concatenate([high, -low])
+        return rows, limits, np.abs(limits) + np.abs(rows).sum(axis=1)
+    low, high = box.thrust_min_n[working], box.thrust_max_n[working]
+    g = directions @ matrix  # (K, n_w)
+    support = np.maximum(g * high, g * low).sum(axis=1) + 1e-6 * np.abs(directions).sum(axis=1)
+    return directions, support, np.abs(g).sum(axis=1) * np.maximum(np.abs(high), np.abs(low)).max(initial=0.0)
+
+
+def translate_lower_bound_s(leg, rotation: np.ndarray, profile: str, model: VehicleModel,
+                            layout: ThrusterLayout, box: ThrusterLayout, method: str,
+                            margin: float) -> float:
+    """A duration, s, that the ``auto`` duration of this leg is never below (see the module).
+
+    Parameters
+    ----------
+    leg : TranslateLeg, rotate or twist (these get their least duration)
+    rotation : (3, 3)
+        Its start attitude (body to earth).
+    profile : {"cubic", "quintic"}
+        Its time law (its own or the mission's).
+    box : ThrusterLayout
+        ``layout`` with its ranges shrunk by the margin (the ``bounded`` criterion's).
+    method : {"pinv", "bounded"}
+    """
+    least = leg.least_duration_s()
+    if not isinstance(leg, TranslateLeg):
+        return least
+    delta = np.array(leg.delta_m, dtype=float)
+    length = float(np.linalg.norm(delta))
+    e = delta / length if leg.frame == "body" else rotation.T @ (delta / length)
+    rot = rotation[:, :, None]
+    unit = np.concatenate([e, np.zeros(3)])[:, None]
+    hold = hold_wrench(model, rot)[:, 0]
+    a = inverse_dynamics(model, rot, np.zeros((6, 1)), unit)[:, 0] - hold  # per unit s″ L / T²
+    b = inverse_dynamics(model, rot, unit, np.zeros((6, 1)))[:, 0] - hold  # per unit s′² L² / T²
+    m_e, d_e = float(e @ a[:3]), float(e @ b[:3])
+    if not (m_e > 0.0 and d_e >= 0.0):
+        return least  # not the structure the bound rests on
+    ds, integral, i1 = _profile(profile)
+    u_r = _drive_root(profile, m_e, length * d_e)
+    # (α, β) enclosures of the means: whole leg exactly, [0, p] and [p, 1] over the window
+    means = [((0.0, 0.0), (i1, i1))]
+    lo_p, hi_p = u_r - _WINDOW, u_r + _WINDOW
+    if lo_p > 0.25 and hi_p < 1.0 - 1e-3:
+        ds_min = min(ds(lo_p), ds(hi_p))
+        ds_max = ds(0.5) if lo_p <= 0.5 <= hi_p else max(ds(lo_p), ds(hi_p))
+        i_lo, i_hi = integral(lo_p), integral(hi_p)
+        means.append(((ds_min / hi_p, ds_max / lo_p), (i_lo / hi_p, i_hi / lo_p)))
+        means.append(((-ds_max / (1.0 - hi_p), -ds_min / (1.0 - lo_p)),
+                      ((i1 - i_hi) / (1.0 - lo_p), (i1 - i_lo) / (1.0 - hi_p))))
+    directions = np.concatenate([np.eye(6), -np.eye(6)] + [
+        (s * v / np.linalg.norm(v))[None, :] for v in (a, b, length * a + length**2 * b)
+        if np.linalg.norm(v) > 0.0 for s in (1.0, -1.0)])
+    rows, limits, scale = _constraints(layout, box, method, margin, directions)
+    room = limits + _SLACK * (scale + np.abs(rows) @ np.abs(hold)) - rows @ hold
+    la, lb = length * (rows @ a), length**2 * (rows @ b)
+    need_t2 = 0.0
+    for (alpha_lo, alpha_hi), (beta_lo, beta_hi) in means:
+        push = np.where(la >= 0.0, la * alpha_lo, la * alpha_hi) + np.where(lb >= 0.0, lb * beta_lo, lb * beta_hi)
+        if np.any((room <= 0.0) & (push > 0.0)):
+            return least  # the hold alone breaks a limit: no duration fits (the solver says so)
+        ok = (room > 0.0) & (push > 0.0)
+        if np.any(ok):
+            need_t2 = max(need_t2, float(np.max(push[ok] / room[ok])))
+    bound = math.sqrt(need_t2) * (1.0 - _SAFETY)
+    if not bound <= MAX_DURATION_S:
+        return least  # nothing fits within a day: the solver refuses the leg itself
+    return max(least, bound)
