@@ -18,10 +18,15 @@ Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._s
    (cubic: g′ = −12 m_e + 72 L d_e u(1−u)(1−2u); quintic: g = 60u(1−u) h(u) with
    h = m_e(1−2u) + 15 L d_e u³(1−u)³ and h′ < 0 there), so it changes sign exactly once,
    at u_r, with a non-zero slope. The scan of :func:`odinc.compiler.schedule.drive_roots`
-   (:data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES` steps) brackets that change between
-   samples at most one step either side (a sample within rounding of 0 is skipped: two
-   steps), and the refinement stays in its bracket; so the plan at any T has a breakpoint
-   p in [u_r − δ, u_r + δ], δ = :data:`_WINDOW`. The leg's end is always a breakpoint.
+   samples the drive at u_k = k / :data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES`;
+   where |g(u_k)| is above :data:`_SURE` of its largest value (and, the drive being
+   L g / T² less the hold wrench it subtracts, far above that subtraction's rounding:
+   durations up to ``valid_s``), the plan's drive has the sign of g there. Between the
+   last such sample before u_r and the first after it, with at most one sample in
+   between, the scan sees exactly one sign change, whose refined root stays in its
+   bracket and is neither snapped (no flow boundary inside) nor dropped (no other root
+   within END_GUARD, the window away from the ends): the plan at any such T has a
+   breakpoint p in that window [u_a, u_b]. The leg's end is always a breakpoint.
 3. *The allowed wrenches are convex.* Under ``pinv`` a plateau fits when every thrust of
    the fixed linear map ζ = T_w⁺ w is within (1 − margin + 1e-12) of its range; under
    ``bounded`` when w = T_w ζ + r with ζ in the shrunken ranges and |r| ≤
@@ -36,6 +41,7 @@ Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._s
    q(p) = L α(p) A + L² β(p) B with α = s′(p)/p, β = I(p)/p on [0, p] (I = ∫₀ᵖ s′²) and
    α = −s′(p)/(1−p), β = (I(1) − I(p))/(1 − p) on [p, 1]; over the window of p they are
    enclosed by intervals (s′ is unimodal, I increasing), and the least ℓ·q is taken.
+   A chosen duration above ``valid_s`` is above min(that bound, ``valid_s``) anyway.
 
 The bound is then lowered by :data:`_SAFETY` (rounding of the plateaus, the pinv map and
 these sums is ~1e-15 of them) and never below the schema's least duration. It is not used
@@ -55,8 +61,9 @@ from odinc.model.thrusters import ThrusterLayout, factorise
 from odinc.spec.legs import TranslateLeg
 from odinc.spec.schema import MAX_DURATION_S
 
-#: Half-width of the window in u = t/T where the drive's one sign change is bracketed.
-_WINDOW = 2.0 / ROOT_SCAN_SAMPLES
+#: A scan sample whose |g| is above this fraction of the largest has the sign of g in the
+#: plan's drive too (its rounding is ~1e-15 of the largest; see _valid_s for the hold's).
+_SURE = 1e-6
 #: The bound is lowered by this fraction (far above the rounding it covers).
 _SAFETY = 1e-6
 #: Slack added to every limit, relative to its scale (rounding of ℓ·σ_hold and the limits).
@@ -82,21 +89,36 @@ def _profile(profile: str):
     raise ValueError(f"unknown time law {profile!r}")
 
 
-def _drive_root(profile: str, m_e: float, l_d_e: float) -> float:
-    """The one sign change u_r ∈ [½, 1) of g = m_e s″ + L d_e s′² (see the module)."""
-    def g(u: float) -> float:
-        if profile == "cubic":
-            return m_e * (6.0 - 12.0 * u) + l_d_e * (6.0 * u * (1.0 - u)) ** 2
-        return m_e * 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) + l_d_e * (30.0 * u * u * (1.0 - u) ** 2) ** 2
+def _g(profile: str, m_e: float, l_d_e: float, u):
+    """g(u) = m_e s″(u) + L d_e s′(u)², the drive's shape (see the module); u float or array."""
+    if profile == "cubic":
+        return m_e * (6.0 - 12.0 * u) + l_d_e * (6.0 * u * (1.0 - u)) ** 2
+    return m_e * 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) + l_d_e * (30.0 * u * u * (1.0 - u) ** 2) ** 2
 
+
+def _drive_window(profile: str, m_e: float, l_d_e: float) -> tuple[float, float, float] | None:
+    """(u_a, u_b, |g| at the nearer of them): the scan samples that surely bracket the
+    drive's one sign change u_r ∈ [½, 1) (see the module), or None when that cannot be
+    told (a sample within 1e-6 of the largest |g| on each side of u_r, or more than one
+    between them)."""
     lo, hi = 0.5, 1.0
-    for _ in range(80):
+    for _ in range(80):  # bisection: g(lo) ≥ 0 > g(hi)
         mid = 0.5 * (lo + hi)
-        if g(mid) > 0.0:
+        if _g(profile, m_e, l_d_e, mid) > 0.0:
             lo = mid
         else:
             hi = mid
-    return 0.5 * (lo + hi)
+    u = np.linspace(0.0, 1.0, ROOT_SCAN_SAMPLES + 1)  # the scan's samples, u = t/T
+    g = _g(profile, m_e, l_d_e, u)
+    sure = np.abs(g) > _SURE * np.max(np.abs(g))
+    left = u[sure & (u < lo - 1e-9) & (g > 0.0)]
+    right = u[sure & (u > hi + 1e-9) & (g < 0.0)]
+    if not (left.size and right.size):
+        return None
+    u_a, u_b = float(left.max()), float(right.min())
+    if np.count_nonzero((u > u_a) & (u < u_b)) > 1:
+        return None  # two unsure samples between: the scan might find three changes
+    return u_a, u_b, float(min(abs(_g(profile, m_e, l_d_e, u_a)), abs(_g(profile, m_e, l_d_e, u_b))))
 
 
 def _constraints(layout: ThrusterLayout, box: ThrusterLayout, method: str, margin: float,
@@ -119,7 +141,7 @@ def _constraints(layout: ThrusterLayout, box: ThrusterLayout, method: str, margi
     return directions, support, np.abs(g).sum(axis=1) * np.maximum(np.abs(high), np.abs(low)).max(initial=0.0)
 
 
-def translate_lower_bound_s(leg, rotation: np.ndarray, profile: str, model: VehicleModel,
+def translate_lower_bound_s(leg, rotation: np.ndarray, default_profile: str, model: VehicleModel,
                             layout: ThrusterLayout, box: ThrusterLayout, method: str,
                             margin: float) -> float:
     """A duration, s, that the ``auto`` duration of this leg is never below (see the module).
@@ -129,8 +151,8 @@ def translate_lower_bound_s(leg, rotation: np.ndarray, profile: str, model: Vehi
     leg : TranslateLeg, rotate or twist (these get their least duration)
     rotation : (3, 3)
         Its start attitude (body to earth).
-    profile : {"cubic", "quintic"}
-        Its time law (its own or the mission's).
+    default_profile : {"cubic", "quintic"}
+        The mission's time law, for a leg that names none.
     box : ThrusterLayout
         ``layout`` with its ranges shrunk by the margin (the ``bounded`` criterion's).
     method : {"pinv", "bounded"}
@@ -149,12 +171,19 @@ def translate_lower_bound_s(leg, rotation: np.ndarray, profile: str, model: Vehi
     m_e, d_e = float(e @ a[:3]), float(e @ b[:3])
     if not (m_e > 0.0 and d_e >= 0.0):
         return least  # not the structure the bound rests on
+    profile = leg.profile or default_profile
     ds, integral, i1 = _profile(profile)
-    u_r = _drive_root(profile, m_e, length * d_e)
+    window = _drive_window(profile, m_e, length * d_e)
     # (α, β) enclosures of the means: whole leg exactly, [0, p] and [p, 1] over the window
     means = [((0.0, 0.0), (i1, i1))]
-    lo_p, hi_p = u_r - _WINDOW, u_r + _WINDOW
-    if lo_p > 0.25 and hi_p < 1.0 - 1e-3:
+    valid_s = math.inf  # the window's bound holds for chosen durations up to this
+    if window is not None and 0.25 < window[0] and window[1] < 1.0 - 1e-3:
+        lo_p, hi_p = window[0] - 1e-12, window[1] + 1e-12  # the samples' t/T round
+        # The plan's drive is L g / T² plus rounding of ~1e-16 of the hold wrench it
+        # subtracts: the window's samples keep their sign while L |g| / T² is far above.
+        held = float(np.abs(hold).sum())
+        if held > 0.0:
+            valid_s = math.sqrt(length * window[2] / (1e3 * np.finfo(float).eps * held))
         ds_min = min(ds(lo_p), ds(hi_p))
         ds_max = ds(0.5) if lo_p <= 0.5 <= hi_p else max(ds(lo_p), ds(hi_p))
         i_lo, i_hi = integral(lo_p), integral(hi_p)
@@ -167,15 +196,16 @@ def translate_lower_bound_s(leg, rotation: np.ndarray, profile: str, model: Vehi
     rows, limits, scale = _constraints(layout, box, method, margin, directions)
     room = limits + _SLACK * (scale + np.abs(rows) @ np.abs(hold)) - rows @ hold
     la, lb = length * (rows @ a), length**2 * (rows @ b)
-    need_t2 = 0.0
-    for (alpha_lo, alpha_hi), (beta_lo, beta_hi) in means:
+    need_t2 = [0.0, 0.0]  # from the whole leg, from the window
+    for j, ((alpha_lo, alpha_hi), (beta_lo, beta_hi)) in enumerate(means):
         push = np.where(la >= 0.0, la * alpha_lo, la * alpha_hi) + np.where(lb >= 0.0, lb * beta_lo, lb * beta_hi)
         if np.any((room <= 0.0) & (push > 0.0)):
             return least  # the hold alone breaks a limit: no duration fits (the solver says so)
         ok = (room > 0.0) & (push > 0.0)
         if np.any(ok):
-            need_t2 = max(need_t2, float(np.max(push[ok] / room[ok])))
-    bound = math.sqrt(need_t2) * (1.0 - _SAFETY)
+            need_t2[min(j, 1)] = max(need_t2[min(j, 1)], float(np.max(push[ok] / room[ok])))
+    # a chosen duration above valid_s is above the bound anyway
+    bound = max(math.sqrt(need_t2[0]), min(math.sqrt(need_t2[1]), valid_s)) * (1.0 - _SAFETY)
     if not bound <= MAX_DURATION_S:
         return least  # nothing fits within a day: the solver refuses the leg itself
     return max(least, bound)

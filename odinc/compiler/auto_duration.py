@@ -193,7 +193,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     for path, leg in autos:
         if keys[path] not in bounds:
             bounds[keys[path]] = translate_lower_bound_s(
-                leg, starts[path].start_rotation, leg.profile or mission.profile, model, layout,
+                leg, starts[path].start_rotation, mission.profile, model, layout,
                 box, mission.thrusters.allocation, mission.thrusters.margin)
         excess_s.append(bounds[keys[path]] - least[path])
         bounded_s += excess_s[-1]
