@@ -502,9 +502,10 @@ def test_auto_durations_are_held_to_the_mission_limits():
 
 def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(monkeypatch):
     """900 s of hold and 40 'auto' surges of ±2 m (4.3 s each, 0.2 s at their least): the
-    file passes (945 s with ramps at 1000 Hz); the auto durations, summed as they are
-    found, pass the sample limit at the 14th or so, and the mission is refused there, before
-    the other auto legs are resolved or the mission is planned (was: 13.8 s for 400)."""
+    file passes (945 s with ramps at 1000 Hz); the lower bounds of the auto durations
+    (odinc.compiler.auto_bound), summed in file order, pass the sample limit at the 14th
+    or so, and the mission is refused there, before any auto leg is solved or the mission
+    is planned (was: 13.8 s for 400)."""
     import odinc.compiler.pipeline as pipeline
 
     def refuse(*args, **kwargs):
