@@ -14,7 +14,7 @@ Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._s
    B = σ(e, 0) − σ_hold (velocity, acceleration) evaluated once.
 2. *Its breakpoints are known.* The drive (σ − σ_hold)·V̂, V̂ = (e, 0), is
    (L/T²) g(u), g = m_e s″ + L d_e s′², m_e = Σ M_j e_j² > 0, d_e = Σ D_j |e_j|³ ≥ 0. For
-   both profiles g > 0 on (0, ½] and g is strictly decreasing on (½, 1) with g(1⁻) < 0
+   both profiles g > 0 on (0, ½), g(½) ≥ 0, and g strictly decreases on (½, 1) to g(1⁻) < 0
    (cubic: g′ = −12 m_e + 72 L d_e u(1−u)(1−2u); quintic: g = 60u(1−u) h(u) with
    h = m_e(1−2u) + 15 L d_e u³(1−u)³ and h′ < 0 there), so it changes sign exactly once,
    at u_r, with a non-zero slope. The scan of :func:`odinc.compiler.schedule.drive_roots`
