@@ -14,6 +14,8 @@ are evaluated one by one.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from odinc.compiler.planning import PlannedLeg, time_law
@@ -66,6 +68,42 @@ class _Sums:
         else:  # reduceat needs no empty segment
             self.rotating = [bool(np.any(nonzero[a:b])) for a, b in zip(self.starts, self.ends)]
         self.earthly = [any(f.frame != "body" for f in leg.flows) for leg in legs]
+
+
+class Span(NamedTuple):
+    """What a leg's motion relative to its start depends on: its flows and interval."""
+
+    flows: tuple
+    t0_s: float
+    t1_s: float
+
+
+def end_offsets(spans) -> list[tuple[np.ndarray | None, np.ndarray, np.ndarray]]:
+    """The motion of each closed-form span over its whole interval, relative to its start
+    pose, in one pass: ``(rel_rot, rel_pos, earth)``, with ``rel_rot`` (3, 3, 1) the
+    rotation exp(Σ s_k Ω̂_k) (None for a translation), ``rel_pos`` (3, 1) the translation in
+    the start frame and ``earth`` (3, 1) the earth-frame flows' sum, at ``t1_s``: the
+    values PlannedLeg.state evaluates at its end, bit for bit (so the end pose is
+    R0 · rel_rot, p0 + R0 · rel_pos + earth, with the same products)."""
+    if not spans:
+        return []
+    sums = _Sums(list(spans), [np.array([s.t1_s]) for s in spans])
+    turning = [j for j in range(len(spans)) if sums.rotating[j]]
+    rel_rot = rel_pos = None
+    if turning:
+        rel_rot, rel_pos = se3_exp(sums.body[:, _ranges(sums.starts[turning], sums.sizes[turning])])
+    out: list = []
+    at = 0
+    for j in range(len(spans)):
+        earth = np.ascontiguousarray(sums.earth[:, j:j + 1])
+        if sums.rotating[j]:
+            assert rel_rot is not None and rel_pos is not None
+            out.append((np.ascontiguousarray(rel_rot[:, :, at:at + 1]),
+                        np.ascontiguousarray(rel_pos[:, at:at + 1]), earth))
+            at += 1
+        else:
+            out.append((None, np.ascontiguousarray(sums.body[:3, j:j + 1]), earth))
+    return out
 
 
 def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -552,6 +552,30 @@ def plan_mission(mission: Mission) -> Plan:
     survey: list = []  # the mission's SurveySetup, resolved at the first geometric leg
     d, rate_hz = mission.discretise, mission.discretise.sample_rate_hz
 
+    pending: list[tuple] = []  # closed-form legs whose start pose is not known yet
+
+    def flush() -> None:
+        """Plan the pending legs: their motions relative to their starts in one pass
+        (plan_batch.end_offsets), then their poses one after the other, each end pose
+        by the products of PlannedLeg.end_pose (bit for bit)."""
+        nonlocal rot, pos
+        from odinc.compiler.plan_batch import Span, end_offsets
+
+        moving = [p for p in pending if p[4]]
+        offsets = iter(end_offsets([Span(tuple(p[4]), p[3], p[3] + p[5]) for p in moving]))
+        for leg, path, index, t0, flows, duration in pending:
+            legs.append(PlannedLeg(index=index, path=path, kind=leg.kind, label=_leg_label(leg, path),
+                                   t0_s=t0, duration_s=duration, start_rotation=rot,
+                                   start_position_m=pos, flows=tuple(flows)))
+            if not flows:  # at rest: the start pose (PlannedLeg.end_pose)
+                rot, pos = rot[:, :, None].copy()[:, :, 0], pos[:, None].copy()[:, 0]
+                continue
+            rel_rot, rel_pos, earth = next(offsets)
+            end_rot = (np.repeat(rot[:, :, None], 1, axis=2) if rel_rot is None
+                       else np.einsum("ij,jkn->ikn", rot, rel_rot))
+            rot, pos = end_rot[:, :, 0], (pos[:, None] + rot @ rel_pos + earth)[:, 0]
+        pending.clear()
+
     def add(leg, path):
         nonlocal rot, pos, t
         if isinstance(leg, SequenceLeg):
@@ -561,26 +585,39 @@ def plan_mission(mission: Mission) -> Plan:
         if leg.kind in SURVEY_LEG_KINDS:
             # A geometric leg (odinc.compiler.survey_legs): expanded from the pose reached so far; every
             # child keeps the geometric leg's path, so messages point at its line.
+            flush()
             for child in _expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)
             return
-        planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
-        legs.append(planned)
-        rot, pos = planned.end_pose()
-        t += planned.duration_s
+        if isinstance(leg, SettleLeg):  # its flow starts from the attitude reached
+            flows = None
+        else:
+            flows, duration = _member_flows(leg, path, t, mission.profile, rot)
+        if flows is not None and _closed_form(flows):
+            # Its motion relative to its start does not depend on the start: planned once
+            # the poses before it are known (flush), with the legs around it in one pass.
+            pending.append((leg, path, len(legs) + len(pending), t, flows, duration))
+        else:
+            flush()
+            planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
+            legs.append(planned)
+            rot, pos = planned.end_pose()
+            duration = planned.duration_s
+        t += duration
         if t > MAX_DURATION_S:  # stop expanding at once: what follows only adds
             raise MissionError(Problem(("legs",), (
                 f"the expanded legs last {t:g} s by {format_path(path)} already; a mission may "
                 f"last at most {MAX_DURATION_S:g} s (one day): split it into several missions")))
-        over = size_problem(t, rate_hz, planned=True, ramps_s=ramps_lower_bound_s(len(legs), d),
+        over = size_problem(t, rate_hz, planned=True, ramps_s=ramps_lower_bound_s(len(legs) + len(pending), d),
                             least_by=format_path(path))
         if over is not None:  # the same with the least ramps so far, and the samples
             raise MissionError(Problem(*over))
-        if len(legs) > MAX_EXPANDED_LEGS:
+        if len(legs) + len(pending) > MAX_EXPANDED_LEGS:
             raise MissionError(Problem(path, (
                 f"the legs expand to more than {MAX_EXPANDED_LEGS} legs by this one: a mission "
                 "is far smaller; split it into several")))
 
     for i, leg in enumerate(mission.legs):
         add(leg, ("legs", i))
+    flush()
     return Plan(tuple(legs), t)
