@@ -20,7 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from odinc._numeric import merged_times, refine_roots, sorted_unique
-from odinc.compiler.controls import legs_control_and_hold, legs_sigma_hold
+from odinc.compiler.controls import legs_sigma_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
@@ -455,14 +455,24 @@ def legs_interval_means(model: VehicleModel, legs, bps_list) -> list[np.ndarray]
         half = 0.5 * (b - a)
         nodes = (0.5 * (a + b))[:, None] + half[:, None] * x[None, :]
         pieces.append((bps, a, b, half, nodes.ravel()))
-    sigmas = legs_control_and_hold(model, list(legs), [p[4] for p in pieces])
+    sigma, _, _, _ = legs_sigma_hold(model, list(legs), [p[4] for p in pieces])
+    count = sum(p[1].size for p in pieces)
+    # ∫ over each piece [a, b] (the sum over its nodes: einsum's order whatever the pieces
+    # beside it), all pieces at once.
+    integrals = np.einsum("ikn,n->ik", sigma.reshape(6, count, x.size), w) * np.concatenate(
+        [p[3] for p in pieces]) if count else np.zeros((6, 0))
     out = []
-    for (bps, a, b, half, _), (sigma, _, _) in zip(pieces, sigmas):
-        integrals = np.einsum("ikn,n->ik", sigma.reshape(6, a.size, x.size), w) * half  # ∫ over [a, b]
+    start = 0
+    for bps, a, b, half, _ in pieces:
+        own = integrals[:, start:start + a.size]
+        start += a.size
+        if a.size == bps.size - 1:  # one piece per interval: its sum is 0.0 + the piece
+            out.append((own + 0.0) / np.diff(bps))
+            continue
         owner = np.clip(np.searchsorted(bps, 0.5 * (a + b)) - 1, 0, bps.size - 2)
         means = np.empty((6, bps.size - 1))
         for k in range(bps.size - 1):
-            means[:, k] = integrals[:, owner == k].sum(axis=1) / (bps[k + 1] - bps[k])
+            means[:, k] = own[:, owner == k].sum(axis=1) / (bps[k + 1] - bps[k])
         out.append(means)
     return out
 
