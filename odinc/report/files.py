@@ -69,9 +69,13 @@ def formatted_all(values: np.ndarray, fmt_all: Callable[[list[float]], list[str]
     a = np.ascontiguousarray(values, dtype=np.float64)
     if a.size == 0:
         return np.empty(a.shape, dtype=object)
-    bits, inverse = np.unique(a.ravel().view(np.uint64), return_inverse=True)
+    # A schedule's samples repeat in runs (its plateaus): the distinct values are found
+    # among the first of each run, a fraction of the samples to sort.
+    flat = a.ravel().view(np.uint64)
+    first = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
+    bits, inverse = np.unique(flat[first], return_inverse=True)
     texts = np.array(fmt_all(bits.view(np.float64).tolist()) + [""], dtype=object)[:-1]
-    return texts[inverse.reshape(a.shape)]
+    return np.repeat(texts[inverse], np.diff(np.append(first, flat.size))).reshape(a.shape)
 
 
 def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
