@@ -38,7 +38,16 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     assert np.all(np.diff(bps) >= 0.0), "the plateaus follow each other in time"
     first = np.searchsorted(bps, [leg.t0_s - SAME_INSTANT_S for leg in legs], side="left")
     last = np.searchsorted(bps, [leg.t1_s + SAME_INSTANT_S for leg in legs], side="right")
-    for leg, (end_rot, end_pos), a, b in zip(legs, legs_end_pose(legs), first, last):
+    # The poses of all legs at once: positions and Euler angles (elementwise, so each the
+    # value pose_json gives it), rounded by num in one pass.
+    ends = legs_end_pose(legs)
+    rotations = np.stack([leg.start_rotation for leg in legs] + [rot for rot, _ in ends], axis=2)
+    positions = np.stack([leg.start_position_m for leg in legs] + [pos for _, pos in ends], axis=1)
+    numbers = np.concatenate([positions, np.degrees(euler_from_rotation(rotations))]).T.tolist()
+    poses = [{"position_m": [num(x) for x in row[:3]], "attitude_deg": [num(x) for x in row[3:]]}
+             for row in numbers]
+    n = len(legs)
+    for j, (leg, a, b) in enumerate(zip(legs, first, last)):
         inside = bps[a:b]
         out.append(
             {
@@ -48,8 +57,8 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
                 "label": leg.label,
                 "t0_s": num(leg.t0_s),
                 "duration_s": num(leg.duration_s),
-                "start": pose_json(leg.start_rotation, leg.start_position_m),
-                "end": pose_json(end_rot, end_pos),
+                "start": poses[j],
+                "end": poses[n + j],
                 "closed_form": leg.closed_form,
                 "flows": [
                     {
