@@ -82,7 +82,9 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
 
 
 def knots_json(t_s: np.ndarray, wrench: np.ndarray) -> list[dict]:
-    return [{"t_s": num(t_s[k]), "wrench": _vec(wrench[:, k])} for k in range(t_s.size)]
+    rows = np.asarray(wrench, dtype=float).T.tolist()
+    return [{"t_s": num(t), "wrench": [num(x) for x in row]}
+            for t, row in zip(np.asarray(t_s, dtype=float).tolist(), rows)]
 
 
 def shooting_json(compiled: CompiledMission) -> dict:
@@ -157,7 +159,8 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "legs": legs_json(compiled),
         "breakpoints_s": _vec(compiled.breakpoints_s),
         "plateaus": [
-            {"t0_s": num(p.t0_s), "t1_s": num(p.t1_s), "leg": p.leg_index, "wrench": _vec(p.wrench)}
+            {"t0_s": num(p.t0_s), "t1_s": num(p.t1_s), "leg": p.leg_index,
+             "wrench": [num(x) for x in p.wrench.tolist()]}
             for p in eq18.plateaus
         ],
         **shooting_json(compiled),
