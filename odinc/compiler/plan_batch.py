@@ -106,6 +106,42 @@ def end_offsets(spans) -> list[tuple[np.ndarray | None, np.ndarray, np.ndarray]]
     return out
 
 
+def chain_legs(pending, rotation: np.ndarray, position_m: np.ndarray, out: list):
+    """Plan closed-form legs one after the other from a pose: their motions relative to
+    their starts in one pass (:func:`end_offsets`), then each leg's start pose the end pose
+    of the one before, by the products of PlannedLeg.end_pose (bit for bit).
+
+    Parameters
+    ----------
+    pending : list of (kind, path, index, t0_s, flows, duration_s, label)
+    rotation : (3, 3)
+    position_m : (3,)
+        The pose the first starts from.
+    out : list
+        The PlannedLegs are appended to it.
+
+    Returns
+    -------
+    (rotation (3, 3), position_m (3,))
+        The pose the last ends at.
+    """
+    rot, pos = rotation, position_m
+    moving = [p for p in pending if p[4]]
+    offsets = iter(end_offsets([Span(tuple(p[4]), p[3], p[3] + p[5]) for p in moving]))
+    for kind, path, index, t0, flows, duration, label in pending:
+        out.append(PlannedLeg(index=index, path=path, kind=kind, label=label, t0_s=t0,
+                              duration_s=duration, start_rotation=rot, start_position_m=pos,
+                              flows=tuple(flows)))
+        if not flows:  # at rest: the start pose (PlannedLeg.end_pose)
+            rot, pos = rot[:, :, None].copy()[:, :, 0], pos[:, None].copy()[:, 0]
+            continue
+        rel_rot, rel_pos, earth = next(offsets)
+        end_rot = (np.repeat(rot[:, :, None], 1, axis=2) if rel_rot is None
+                   else np.einsum("ij,jkn->ikn", rot, rel_rot))
+        rot, pos = end_rot[:, :, 0], (pos[:, None] + rot @ rel_pos + earth)[:, 0]
+    return rot, pos
+
+
 def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The attitude, body velocity and body acceleration of many legs, each at its times,
     side by side in leg order: what the dynamics need, without the positions.

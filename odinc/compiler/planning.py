@@ -456,35 +456,6 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
     raise TypeError(f"unknown leg {leg!r}")
 
 
-def _expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
-    """Primitive legs of a geometric leg starting at (rot, pos); ``survey`` caches the setup."""
-    from odinc.compiler.survey_legs import expand_survey_leg, survey_setup
-
-    if not survey:
-        setup = survey_setup(mission)
-        if setup is None:
-            raise MissionError(Problem(path + ("kind",), (
-                f"a '{leg.kind}' leg is defined from the bulb, and the mission has no 'bulb:' "
-                "section: add one (a preset: full_scale | pool_scale, or a mapping with radius_m, "
-                "length_m, nose_m, heading_deg)")))
-        survey.append(setup)
-    from pydantic import ValidationError
-
-    try:
-        return expand_survey_leg(leg, path, survey[0], mission.profile, rot, pos)
-    except ValidationError as exc:
-        # A primitive leg derived from this one breaks a limit (too fast, too long): say so
-        # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
-        from odinc.spec.messages import error_message as _message
-
-        raise MissionError([
-            Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "
-                    f"that is out of bounds ({'.'.join(map(str, err['loc'][1:])) or 'value'}: "
-                    f"{_message(err)}); change the timing keys of this leg")
-            for err in exc.errors(include_url=False)
-        ]) from None
-
-
 def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
              position_m: np.ndarray, default_profile: str) -> PlannedLeg:
     """Plan one primitive leg (not a ``sequence`` nor a geometric leg) from a pose.
@@ -555,25 +526,10 @@ def plan_mission(mission: Mission) -> Plan:
     pending: list[tuple] = []  # closed-form legs whose start pose is not known yet
 
     def flush() -> None:
-        """Plan the pending legs: their motions relative to their starts in one pass
-        (plan_batch.end_offsets), then their poses one after the other, each end pose
-        by the products of PlannedLeg.end_pose (bit for bit)."""
         nonlocal rot, pos
-        from odinc.compiler.plan_batch import Span, end_offsets
+        from odinc.compiler.plan_batch import chain_legs
 
-        moving = [p for p in pending if p[4]]
-        offsets = iter(end_offsets([Span(tuple(p[4]), p[3], p[3] + p[5]) for p in moving]))
-        for leg, path, index, t0, flows, duration in pending:
-            legs.append(PlannedLeg(index=index, path=path, kind=leg.kind, label=_leg_label(leg, path),
-                                   t0_s=t0, duration_s=duration, start_rotation=rot,
-                                   start_position_m=pos, flows=tuple(flows)))
-            if not flows:  # at rest: the start pose (PlannedLeg.end_pose)
-                rot, pos = rot[:, :, None].copy()[:, :, 0], pos[:, None].copy()[:, 0]
-                continue
-            rel_rot, rel_pos, earth = next(offsets)
-            end_rot = (np.repeat(rot[:, :, None], 1, axis=2) if rel_rot is None
-                       else np.einsum("ij,jkn->ikn", rot, rel_rot))
-            rot, pos = end_rot[:, :, 0], (pos[:, None] + rot @ rel_pos + earth)[:, 0]
+        rot, pos = chain_legs(pending, rot, pos, legs)
         pending.clear()
 
     def add(leg, path):
@@ -586,7 +542,9 @@ def plan_mission(mission: Mission) -> Plan:
             # A geometric leg (odinc.compiler.survey_legs): expanded from the pose reached so far; every
             # child keeps the geometric leg's path, so messages point at its line.
             flush()
-            for child in _expand_geometric(mission, survey, leg, path, rot, pos):
+            from odinc.compiler.expansion import expand_geometric
+
+            for child in expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)
             return
         if isinstance(leg, SettleLeg):  # its flow starts from the attitude reached
@@ -596,7 +554,8 @@ def plan_mission(mission: Mission) -> Plan:
         if flows is not None and _closed_form(flows):
             # Its motion relative to its start does not depend on the start: planned once
             # the poses before it are known (flush), with the legs around it in one pass.
-            pending.append((leg, path, len(legs) + len(pending), t, flows, duration))
+            pending.append((leg.kind, path, len(legs) + len(pending), t, flows, duration,
+                            _leg_label(leg, path)))
         else:
             flush()
             planned = plan_leg(leg, path, len(legs), t, rot, pos, mission.profile)
