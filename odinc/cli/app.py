@@ -11,35 +11,22 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 # every command (see odinc/cli/options.py, whose aliases come before the commands).
 import contextlib
 import functools
+import importlib
 import os
 import signal
 import sys
-from collections.abc import Callable
-from typing import Annotated, TypeVar
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Annotated, TypeVar
 
 import typer
 
 from odinc import __version__
-from odinc.cli.check import check
-from odinc.cli.compile import compile_mission
-from odinc.cli.plan import plan
-from odinc.cli.schema import schema
-from odinc.cli.simulate import simulate
-from odinc.cli.table import table
 from odinc.cli.usage import OdincCommand, OdincGroup
-from odinc.cli.verify import verify
 from odinc.errors import InfeasibleError, OdincError
 
-app = typer.Typer(
-    name="odinc",
-    cls=OdincGroup,
-    help="Mission compiler for the ODIN AUV: YAML mission -> planned motion, Eq. 15 controls, "
-    "ODIN's piecewise-constant upload schedule (Eq. 18).",
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,
-)
+if TYPE_CHECKING:
+    #: The app with every command (built on first use: see :func:`__getattr__`).
+    app: typer.Typer
 
 
 def _version(value: bool) -> None:
@@ -48,7 +35,6 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
-@app.callback()
 def _main(
     version: Annotated[
         bool | None,
@@ -143,21 +129,60 @@ def _guarded(command: _Command) -> _Command:
     return run  # type: ignore[return-value]  # same signature, through functools.wraps
 
 
-# In the order of `odinc --help`.
-app.command(cls=OdincCommand)(_guarded(check))
-app.command(cls=OdincCommand)(schema)
-app.command(cls=OdincCommand)(_guarded(table))
-app.command("compile", cls=OdincCommand)(_guarded(compile_mission))
-app.command("plan", cls=OdincCommand)(_guarded(plan))
-app.command("simulate", cls=OdincCommand)(_guarded(simulate))
-app.command("verify", cls=OdincCommand)(_guarded(verify))
+#: The commands in the order of `odinc --help`: name -> (module, function, run inside the
+#: error boundary). Each module is imported only when its command is registered.
+COMMANDS: dict[str, tuple[str, str, bool]] = {
+    "check": ("odinc.cli.check", "check", True),
+    "schema": ("odinc.cli.schema", "schema", False),
+    "table": ("odinc.cli.table", "table", True),
+    "compile": ("odinc.cli.compile", "compile_mission", True),
+    "plan": ("odinc.cli.plan", "plan", True),
+    "simulate": ("odinc.cli.simulate", "simulate", True),
+    "verify": ("odinc.cli.verify", "verify", True),
+}
+
+
+def build_app(commands: Sequence[str] = tuple(COMMANDS)) -> typer.Typer:
+    """The Typer app with the named ``commands`` (default: all, in :data:`COMMANDS` order).
+
+    Typer reads every registered command's signature when the app runs, and importing a
+    command's module imports what it needs (the simulator's options, ...): the command
+    line registers only the command it runs (:func:`main`), ``odinc.cli.app.app`` has
+    them all."""
+    built = typer.Typer(
+        name="odinc",
+        cls=OdincGroup,
+        help="Mission compiler for the ODIN AUV: YAML mission -> planned motion, Eq. 15 controls, "
+        "ODIN's piecewise-constant upload schedule (Eq. 18).",
+        add_completion=False,
+        no_args_is_help=True,
+        pretty_exceptions_enable=False,
+        rich_markup_mode=None,
+    )
+    built.callback()(_main)
+    for name in commands:
+        module, function, guarded = COMMANDS[name]
+        command = getattr(importlib.import_module(module), function)
+        built.command(name, cls=OdincCommand)(_guarded(command) if guarded else command)
+    return built
+
+
+def __getattr__(name: str) -> typer.Typer:
+    """``odinc.cli.app.app``: the app with every command, built on first use (PEP 562)."""
+    if name == "app":
+        built = globals()["app"] = build_app()
+        return built
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point: the app with only the command named first on the
+    command line when there is one (the same parsing, help and messages for it), else
+    with all of them (``odinc --help``, a mistyped command)."""
     handle_termination_signals()
+    argv = sys.argv[1:]
     try:
-        app()
+        build_app((argv[0],) if argv and argv[0] in COMMANDS else tuple(COMMANDS))()
     except Terminated as exc:  # outside a command (while parsing the options)
         sys.exit(signal_exit_code(exc.signum))
     except BrokenPipeError:  # `odinc table ... | head`
