@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from odinc.compiler.auto_duration import ChosenDuration, resolve_auto_durations
 from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
 from odinc.compiler.feasibility import check_reachable
 from odinc.compiler.planning import Plan, plan_mission
@@ -22,9 +21,11 @@ from odinc.compiler.thrust_summary import ThrustSummary, summary_of, thrust_summ
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
+from odinc.spec.legs import auto_legs
 from odinc.spec.schema import Mission, ramps_lower_bound_s, size_problem
 
 if TYPE_CHECKING:
+    from odinc.compiler.auto_duration import ChosenDuration
     from odinc.compiler.clearance import SurveyReport
     from odinc.compiler.shooting import ShootingResult
 
@@ -138,7 +139,11 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         check_expansion_size(mission)
     model = vehicle_model(mission)
     layout = thruster_layout(mission)
-    mission, auto_durations = resolve_auto_durations(mission, model, layout)
+    auto_durations: tuple[ChosenDuration, ...] = ()
+    if any(auto_legs(mission.legs)):  # the search and its module only for `auto` legs
+        from odinc.compiler.auto_duration import resolve_auto_durations
+
+        mission, auto_durations = resolve_auto_durations(mission, model, layout)
     plan = plan_mission(mission)
     rate = mission.discretise.sample_rate_hz
     d = mission.discretise

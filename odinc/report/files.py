@@ -136,7 +136,7 @@ FileContent = str | bytes | Callable[[TextIO], None]
 
 #: A temporary file of :func:`write_atomically`: ``.NAME.XXXXXXXX.tmp`` (``tempfile.mkstemp``'s
 #: eight characters), in the target's directory.
-_TEMPORARY = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
+_TEMPORARY = r"\..+\.[a-z0-9_]{8}\.tmp"  # a pattern: compiled (and cached) by re when first used
 
 #: A temporary file of odinc's naming older than this is left from a killed run (SIGKILL, a
 #: power cut) and removed by the next write into its directory; a live run's own temporary
@@ -155,7 +155,7 @@ def remove_stale_temporaries(directory: Path, *, now_s: float | None = None) -> 
     except OSError:
         return removed
     for entry in entries:
-        if not _TEMPORARY.fullmatch(entry.name):
+        if not re.fullmatch(_TEMPORARY, entry.name):
             continue
         with contextlib.suppress(OSError):
             info = entry.stat(follow_symlinks=False)
@@ -185,7 +185,7 @@ def _write_one(fd: int, content: FileContent) -> None:
 #: The tokens of compact JSON (``separators=(",", ":")``): a string, an array of scalars
 #: (no string, array or object inside; ``[]`` too), ``{}``, one structural character, or a
 #: scalar.
-_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|\[[^\[\]{}"]*\]|\{\}|[\[\]{},:]|[^\[\]{},:"]+')
+_TOKEN = (r'"(?:[^"\\]|\\.)*"|\[[^\[\]{}"]*\]|\{\}|[\[\]{},:]|[^\[\]{},:"]+')  # compiled by re when first used
 
 
 def _indented(compact: str) -> str:
@@ -198,7 +198,7 @@ def _indented(compact: str) -> str:
     """
     out: list[str] = []
     depth = 0
-    for token in _TOKEN.findall(compact):
+    for token in re.findall(_TOKEN, compact):
         c = token[0]
         if c in "{[" and token not in ("{}",) and not (c == "[" and token.endswith("]")):
             depth += 1

@@ -10,11 +10,13 @@ from __future__ import annotations
 import re
 from typing import Any
 
-_YAML11_HINTS = (  # text that YAML 1.1 reads as a number: say what to write
-    (re.compile(r"[-+]?0[xob][0-9a-fA-F_]+"), "write numbers in decimal"),
-    (re.compile(r"[-+]?[0-9][0-9_]*_[0-9_]*(\.[0-9_]*)?([eE][-+]?[0-9]+)?"),
+# Text that YAML 1.1 reads as a number: say what to write. Patterns, not compiled ones:
+# ``re`` compiles (and caches) them at the first hint, which a valid mission never asks.
+_YAML11_HINTS = (
+    (r"[-+]?0[xob][0-9a-fA-F_]+", "write numbers in decimal"),
+    (r"[-+]?[0-9][0-9_]*_[0-9_]*(\.[0-9_]*)?([eE][-+]?[0-9]+)?",
      "write numbers without '_' separators"),
-    (re.compile(r"[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?"),
+    (r"[-+]?[0-9][0-9_]*(:[0-5]?[0-9])+(\.[0-9_]*)?",
      "write numbers in decimal, not as sexagesimal (h:m:s)"),
 )
 
@@ -52,6 +54,6 @@ def yaml11_hint(value: Any) -> str:
     """`` (write ...)`` when ``value`` is text that YAML 1.1 would read as a number."""
     if isinstance(value, str):
         for rx, hint in _YAML11_HINTS:
-            if rx.fullmatch(value):
+            if re.fullmatch(rx, value):
                 return f" ({hint})"
     return ""

@@ -82,10 +82,14 @@ _CORE_SCALARS = {_STR, _INT, _FLOAT, _BOOL, _NULL}
 _SCALAR_KINDS = {_INT: "a number", _FLOAT: "a number", _BOOL: "a boolean", _NULL: "null"}
 
 # YAML 1.2 core schema (https://yaml.org/spec/1.2.2/#1032-tag-resolution), decimal only.
-_BOOL_RE = re.compile(r"true|True|TRUE|false|False|FALSE")
-_INT_RE = re.compile(r"[-+]?[0-9]+")
+# Anchored with \Z, so that ``rx.match(text)`` is ``fullmatch`` of the pattern: the same
+# compiled regexes resolve plain scalars (PyYAML calls ``match``; a plain scalar never
+# ends in a line break, so \Z and PyYAML's usual $ agree) and check tagged ones in
+# to_data (one compilation each, not two: compiling is a visible part of a start-up).
+_BOOL_RE = re.compile(r"(?:true|True|TRUE|false|False|FALSE)\Z")
+_INT_RE = re.compile(r"(?:[-+]?[0-9]+)\Z")
 _FLOAT_RE = re.compile(
-    r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN)"
+    r"(?:[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN))\Z"
 )
 
 
@@ -103,7 +107,7 @@ def _core_loader_class() -> type:
     }
     for tag, rx, first in ((_BOOL, _BOOL_RE, "tTfF"), (_INT, _INT_RE, "-+0123456789"),
                            (_FLOAT, _FLOAT_RE, "-+0123456789.")):
-        Loader.add_implicit_resolver(tag, re.compile(rf"^(?:{rx.pattern})$"), list(first))
+        Loader.add_implicit_resolver(tag, rx, list(first))
     return Loader
 
 
@@ -231,14 +235,14 @@ def to_data(root: yaml.Node, file: str) -> Document:
             return text
         if tag == _NULL:
             return None
-        if tag == _BOOL and _BOOL_RE.fullmatch(text):
+        if tag == _BOOL and _BOOL_RE.match(text):
             return text.lower() == "true"
-        if tag == _INT and _INT_RE.fullmatch(text):
+        if tag == _INT and _INT_RE.match(text):
             if len(text.lstrip("+-")) > MAX_INT_DIGITS:
                 fail(node, path, f"an integer of {len(text.lstrip('+-'))} digits is out of any "
                      "physical range")
             return int(text)
-        if tag == _FLOAT and _FLOAT_RE.fullmatch(text):
+        if tag == _FLOAT and _FLOAT_RE.match(text):
             low = text.lower()
             value = math.nan if low == ".nan" else float(low.replace(".inf", "inf"))
             if value == 0.0 and any(c in "123456789" for c in low.split("e")[0]):
