@@ -18,9 +18,11 @@ less with the load.
 5. Dask: the same Monte Carlo through ``--executor dask://`` to a local 2-worker cluster
    (skipped without ``odinc[dask]``), compared byte for byte with the local run.
 6. Start-up: ``odinc table`` on each paper mission against the minimal Typer + pydantic +
-   numpy + yaml app of ``bench_compile.py`` (c), interleaved in the same run.
+   numpy + yaml app of ``bench_compile.py`` (c), interleaved in the same run; with
+   ``--only startup-instructions`` (not in the default set: valgrind, ~1 min), the same
+   as instructions executed, which a loaded machine hardly changes.
 
-    python benchmarks/bench_scale.py [--only legs,day,mc,workers,dask,startup]
+    python benchmarks/bench_scale.py [--only legs,day,mc,workers,dask,startup,startup-instructions]
         [--mc-runs 10000,100000] [--shooting-legs 100] [--repeat 3]
 """
 
@@ -187,6 +189,35 @@ def startup(repeat: int) -> None:
         print(f"  odinc table {p.name:32s} {t * 1e3:7.1f} ms  ratio to (c) {t / times[0]:5.2f}")
 
 
+def startup_instructions() -> None:
+    """Start-up 6 again as instructions executed (``valgrind --tool=cachegrind``, one run
+    each, OpenBLAS on one thread, PYTHONHASHSEED=0): unlike wall time, the count hardly
+    moves with the load of a shared machine, so it can compare two trees measured hours
+    apart. Each run takes ~10 s under valgrind."""
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        print("\n== 6b. start-up in instructions: skipped (no valgrind)")
+        return
+    paper = sorted((ROOT / "missions" / "paper").glob("*.yaml"))
+    commands = [[sys.executable, "-c", TYPER_APP_MODEL]] + [
+        [sys.executable, "-m", "odinc", "table", str(p.relative_to(ROOT))] for p in paper]
+    env = {**subprocess_env(), "OPENBLAS_NUM_THREADS": "1", "PYTHONHASHSEED": "0"}
+    counts = []
+    for argv in commands:
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, cwd=ROOT, env=env)  # .pyc
+        proc = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no",
+                               "--cachegrind-out-file=/dev/null", *argv], check=True,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              cwd=ROOT, env=env)
+        m = re.search(r"I\s+refs:\s+([\d,]+)", proc.stderr)
+        counts.append(int(m.group(1).replace(",", "")) if m else float("nan"))
+    print(f"\n== 6b. start-up in instructions (cachegrind, one run each; {load()})")
+    print(f"  (c) Typer app + one tiny BaseModel (numpy, pydantic, yaml): {counts[0] / 1e6:7.0f} M")
+    for p, n in zip(paper, counts[1:]):
+        print(f"  odinc table {p.name:32s} {n / 1e6:7.0f} M  ratio to (c) {n / counts[0]:5.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", default="legs,day,mc,workers,dask,startup")
@@ -212,6 +243,8 @@ def main() -> None:
             dask_path(work, args.dask_runs)
         if "startup" in parts:
             startup(args.repeat)
+        if "startup-instructions" in parts:
+            startup_instructions()
 
 
 if __name__ == "__main__":
