@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,9 +34,9 @@ def _col(a: np.ndarray, rows: int) -> np.ndarray:
     return np.reshape(a, (rows, -1))
 
 
-@dataclass(frozen=True, eq=False)
-class _Coefficients:
-    """Per-model constants of :func:`_balance`.
+class _Coefficients(NamedTuple):
+    """Per-model constants of :func:`_balance` (a NamedTuple, not a frozen dataclass: as
+    immutable, and created at import without compiling four methods).
 
     ``terms`` holds, in this order, M₁ M₂ M₃, J₁ J₂ J₃, D₁…D₆, W − B and the three
     components of a = W r_G − B r_B: 16 values, each a float (one vehicle) or a (K,)
@@ -86,8 +87,7 @@ _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
 
-@dataclass(frozen=True, eq=False)
-class _Rows:
+class _Rows(NamedTuple):
     """The constants of :func:`_balance` as rows (3, 1) or (3, K) (see :func:`_accelerations`):
     M and its permutations, J₍ₙₑₓₜ₎ − J₍ₚᵣₑᵥ₎, M₍ₙₑₓₜ₎ − M₍ₚᵣₑᵥ₎, the drag, W − B (1, ·),
     the permuted arm a and G⁻¹."""

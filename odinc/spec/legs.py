@@ -11,8 +11,7 @@ survey (issue #5) are expanded into motion legs by :mod:`odinc.compiler.survey_l
 import difflib
 import math
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, NamedTuple
 
 from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 from pydantic_core import PydanticCustomError
@@ -38,10 +37,10 @@ from odinc.spec.fields import (
 from odinc.spec.quoting import show
 
 
-@dataclass(frozen=True)
-class _MeanRate:
+class _MeanRate(NamedTuple):
     """A mean rate a leg kind bounds: ``amount`` (``unit``) over the leg's duration, at most
-    ``limit`` unit/s; ``field`` is the key that gives the amount."""
+    ``limit`` unit/s; ``field`` is the key that gives the amount. (A NamedTuple: immutable,
+    and cheaper to create at import than a frozen dataclass.)"""
 
     field: str
     amount: float
