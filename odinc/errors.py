@@ -39,8 +39,9 @@ def format_path(path: FieldPath) -> str:
             out += f"[{part}]"
         else:
             text = str(part)
-            text = text if len(text) <= 40 else text[:37] + "..."
-            text = "".join(c if c.isprintable() and not c.isspace() else _escape(c) for c in text)
+            if not (len(text) <= 40 and text.isidentifier()):  # an identifier is kept as it is
+                text = text if len(text) <= 40 else text[:37] + "..."
+                text = "".join(c if c.isprintable() and not c.isspace() else _escape(c) for c in text)
             out += ("." if out else "") + text
     return out or "(root)"
 

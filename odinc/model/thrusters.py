@@ -190,8 +190,9 @@ class ThrusterCurve:
     """
         f_in = np.asarray(thrust_n, dtype=float)
         v, t = self.voltage_v, self.thrust_n
+        finite = bool(np.isfinite(f_in).all())  # the usual case: nothing to replace
         # Clipping keeps both searches below within [0, P − 1].
-        f = np.clip(np.nan_to_num(f_in), t[0], t[-1])
+        f = np.clip(f_in if finite else np.nan_to_num(f_in), t[0], t[-1])
         # v_lo: the first breakpoint with t ≥ f, or interpolation on the rising segment
         # just before it.
         i = np.searchsorted(t, f, side="left")
@@ -205,7 +206,7 @@ class ThrusterCurve:
         j = np.searchsorted(t, f, side="right") - 1
         v_hi = np.where(t[j] == f, v[j], v_lo)
         out = np.clip(0.0, v_lo, v_hi) + 0.0  # no −0.0
-        return np.where(np.isnan(f_in), np.nan, out)
+        return np.asarray(out) if finite else np.where(np.isnan(f_in), np.nan, out)
 
     def saturated(self, thrust_n) -> np.ndarray:
         """True where a thrust lies outside ``[thrust_min_n, thrust_max_n]``.
