@@ -90,13 +90,17 @@ def csv_block(values: np.ndarray, kinds: Sequence[str],
     # separator at 14; a zero byte is no character.
     chars = np.zeros((_WIDTH, n), dtype=np.uint8)
     digits = np.zeros(n, dtype=np.int64)  # integer digits before the units digit
-    for j in range(12):
+    # The six integer and six decimal digits, each half (< 10⁶) in int32, last digit first.
+    high = (r // 1_000_000).astype(np.int32)
+    for half, first in ((high, 1), ((r - high.astype(np.int64) * 1_000_000).astype(np.int32), 8)):
+        for j in range(5, -1, -1):
+            rest = half // np.int32(10)
+            np.add(half - rest * np.int32(10), 48, out=chars[first + j], casting="unsafe")
+            half = rest
+    for j in range(5):  # a leading zero of the integer part is no character
         place = 10 ** (11 - j)
-        row = chars[1 + j + (j >= 6)]
-        np.add((r // place) % 10, 48, out=row, casting="unsafe")  # scalar divisor: fast
-        if j < 5:  # a leading zero of the integer part is no character
-            row[r < place] = 0
-            digits += r >= place
+        chars[1 + j][r < place] = 0
+        digits += r >= place
     chars[7] = ord(".")
     where = np.flatnonzero(negative.ravel())
     chars[_INT_DIGITS - 1 - digits[where], where] = ord("-")  # just before the first digit
