@@ -114,9 +114,9 @@ def closed_form_brackets(model: VehicleModel, legs, evaluate: Evaluate, samples:
     grid = np.linspace(t0, t1, samples, axis=1)  # each row np.linspace(t0, t1, samples)
     model_d = closed_form_drives(model, legs, grid)
     need = _decisive(model_d)
-    picked = [np.flatnonzero(row) for row in need]
-    exact = np.concatenate(_evaluate(evaluate, legs, list(grid), [np.zeros(grid.shape[1], dtype=int)] * len(legs),
-                                     dict(enumerate(picked)), batch_points))
+    picked = [row[np.flatnonzero(mask)] for row, mask in zip(grid, need)]
+    exact = np.concatenate(_evaluate(evaluate, list(legs), picked,
+                                     [np.zeros(t.size, dtype=int) for t in picked], batch_points))
     d = model_d.copy()
     d[need] = exact  # row by row, in order, as the picks were listed
     scale = np.max(np.abs(model_d), axis=1, keepdims=True)
@@ -138,28 +138,16 @@ def closed_form_brackets(model: VehicleModel, legs, evaluate: Evaluate, samples:
     return (grid[row, before], grid[row, col], d[row, before], d[row, col], row, failed.tolist())
 
 
-def _evaluate(evaluate: Evaluate, legs, t_all, k_all, picks: dict, batch_points: int) -> list:
-    """The dynamics' drives of each leg at its picked samples (all of them where none are
-    picked), in batches of at most ``batch_points`` samples."""
-    out: list = [None] * len(legs)
-    batch: list[int] = []
-    size = 0
-
-    def flush() -> None:
-        if batch:
-            values = evaluate([legs[j] for j in batch],
-                              [t_all[j][picks[j]] if j in picks else t_all[j] for j in batch],
-                              [k_all[j][picks[j]] if j in picks else k_all[j] for j in batch])
-            for j, v in zip(batch, values):
-                out[j] = v
-        batch.clear()
-
-    for j in range(len(legs)):
-        n = picks[j].size if j in picks else t_all[j].size
-        if batch and size + n > batch_points:
-            flush()
-            size = 0
-        batch.append(j)
-        size += n
-    flush()
+def _evaluate(evaluate: Evaluate, legs, times: list, flow_indices: list, batch_points: int) -> list:
+    """``evaluate(legs, times, flow_indices)`` in batches of at most ``batch_points``
+    samples (and at least one leg), concatenated back into one list."""
+    out: list = []
+    first, size = 0, 0
+    for j, t in enumerate(times):
+        if j > first and size + t.size > batch_points:
+            out += evaluate(legs[first:j], times[first:j], flow_indices[first:j])
+            first, size = j, 0
+        size += t.size
+    if first < len(legs):
+        out += evaluate(legs[first:], times[first:], flow_indices[first:])
     return out

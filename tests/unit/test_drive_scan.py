@@ -53,6 +53,14 @@ def test_the_closed_form_scan_brackets_as_the_full_scan_bit_for_bit(vehicle, res
     assert lo.size >= len(LEGS) - 1  # every motion accelerates, then brakes
 
 
+def test_the_closed_form_scan_is_the_same_in_small_batches():
+    """The dynamics evaluated a few samples at a time (batches of at most 5) give the same
+    brackets as one batch."""
+    model, legs, evaluate, whole, _ = _brackets({"preset": "odin"}, "compensate")
+    small = drive_scan.closed_form_brackets(model, legs, evaluate, schedule.ROOT_SCAN_SAMPLES + 1, 5)
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(small[:5], whole[:5])) and small[5] == []
+
+
 def test_a_leg_the_closed_form_misdescribes_is_scanned_in_full(monkeypatch):
     """A wrong closed form (1 % off) disagrees with the dynamics where they are evaluated:
     every leg is reported failed and gives no bracket, and the roots of the whole pass are
