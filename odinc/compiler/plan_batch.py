@@ -10,6 +10,11 @@ the one of ``PlannedLeg.state`` on the same values, elementwise, and the per-leg
 get the same (contiguous) arrays, so each leg's state is the same, bit for bit.
 Numerically integrated legs (non-commuting ``parallel`` members) and legs without flows
 are evaluated one by one.
+
+:func:`legs_motion` gives what the dynamics need (attitude, body velocity and
+acceleration, no position) of a batch side by side; :func:`end_offsets` and
+:func:`chain_legs` give planning the closed-form legs' motions relative to their starts in
+one pass and chain their poses, with the products of ``PlannedLeg.end_pose``.
 """
 
 from __future__ import annotations
