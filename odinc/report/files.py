@@ -186,10 +186,10 @@ def _write_one(fd: int, content: FileContent) -> None:
         os.fsync(fh.fileno())
 
 
-#: The tokens of compact JSON (``separators=(",", ":")``): a string, an array of scalars
-#: (no string, array or object inside; ``[]`` too), ``{}``, one structural character, or a
-#: scalar.
-_TOKEN = (r'"(?:[^"\\]|\\.)*"|\[[^\[\]{}"]*\]|\{\}|[\[\]{},:]|[^\[\]{},:"]+')  # compiled by re when first used
+#: The tokens of compact JSON (``separators=(",", ":")``): a string (a key with the colon
+#: after it), an array of scalars (no string, array or object inside; ``[]`` too), ``{}``,
+#: one structural character, or a scalar.
+_TOKEN = (r'"(?:[^"\\]|\\.)*":?|\[[^\[\]{}"]*\]|\{\}|[\[\]{},]|[^\[\]{},:"]+')  # compiled by re when first used
 
 
 def _indented(compact: str) -> str:
@@ -201,23 +201,28 @@ def _indented(compact: str) -> str:
     structural tokens.
     """
     out: list[str] = []
+    append = out.append
+    pads = ["\n"]  # pads[d]: a line break and the indent of depth d
     depth = 0
     for token in re.findall(_TOKEN, compact):
         c = token[0]
-        if c in "{[" and token not in ("{}",) and not (c == "[" and token.endswith("]")):
-            depth += 1
-            out.append(token + "\n" + "  " * depth)
-        elif c in "}]" and len(token) == 1:
-            depth -= 1
-            out.append("\n" + "  " * depth + token)
+        if c == '"':  # a string; a key carries its colon
+            append(token[:-1] + ": " if token[-1] == ":" else token)
         elif token == ",":
-            out.append(",\n" + "  " * depth)
-        elif token == ":":
-            out.append(": ")
-        elif c == "[":  # an array of scalars: the items as json.dumps separates them
-            out.append(token.replace(",", ", "))
+            append("," + pads[depth])
+        elif c == "{" or c == "[":
+            if token == "{}" or token[-1] == "]":  # {} or an array of scalars on one line
+                append(token.replace(",", ", ") if c == "[" else token)
+                continue
+            depth += 1
+            if depth == len(pads):
+                pads.append(pads[-1] + "  ")
+            append(token + pads[depth])
+        elif c == "}" or c == "]":
+            depth -= 1
+            append(pads[depth] + token)
         else:
-            out.append(token)
+            append(token)
     return "".join(out)
 
 
