@@ -115,7 +115,7 @@ def closed_form_brackets(model: VehicleModel, legs, evaluate: Evaluate, samples:
     model_d = closed_form_drives(model, legs, grid)
     need = _decisive(model_d)
     picked = [row[np.flatnonzero(mask)] for row, mask in zip(grid, need)]
-    exact = np.concatenate(_evaluate(evaluate, list(legs), picked,
+    exact = np.concatenate(evaluate_in_batches(evaluate, list(legs), picked,
                                      [np.zeros(t.size, dtype=int) for t in picked], batch_points))
     d = model_d.copy()
     d[need] = exact  # row by row, in order, as the picks were listed
@@ -138,7 +138,7 @@ def closed_form_brackets(model: VehicleModel, legs, evaluate: Evaluate, samples:
     return (grid[row, before], grid[row, col], d[row, before], d[row, col], row, failed.tolist())
 
 
-def _evaluate(evaluate: Evaluate, legs, times: list, flow_indices: list, batch_points: int) -> list:
+def evaluate_in_batches(evaluate: Evaluate, legs, times: list, flow_indices: list, batch_points: int) -> list:
     """``evaluate(legs, times, flow_indices)`` in batches of at most ``batch_points``
     samples (and at least one leg), concatenated back into one list."""
     out: list = []

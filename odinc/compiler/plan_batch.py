@@ -174,11 +174,12 @@ def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     starts = ends - sizes
     n = int(ends[-1]) if len(ts) else 0
     batch = [j for j, leg in enumerate(legs) if leg.flows and leg.closed_form]
+    sub = [legs[j] for j in batch]
+    sums = _Sums(sub, [ts[j] for j in batch]) if batch else None
     rot = np.empty((3, 3, n))
-    if len(batch) == len(legs) and not any(f.frame != "body" for leg in legs for f in leg.flows):
-        sums = _Sums(list(legs), ts)  # the usual case: the sums are the velocities
-        vel, acc = sums.body_vel, sums.body_acc
-        _rotations(list(legs), sums, rot, starts, ends)
+    if sums is not None and len(batch) == len(legs) and not any(sums.earthly):
+        vel, acc = sums.body_vel, sums.body_acc  # the usual case: the sums are the velocities
+        _rotations(sub, sums, rot, starts, ends)
         return rot, vel, acc, sizes
     vel, acc = np.empty((6, n)), np.empty((6, n))
     for j, leg in enumerate(legs):
@@ -189,17 +190,13 @@ def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
             acc[:, cols] = 0.0
         elif not leg.closed_form:
             rot[:, :, cols], _, vel[:, cols], acc[:, cols] = leg.state(ts[j])
-    if batch:
-        sub = [legs[j] for j in batch]
-        sums = _Sums(sub, [ts[j] for j in batch])
+    if sums is not None:
         for i, j in enumerate(batch):
             cols, own = slice(starts[j], ends[j]), slice(sums.starts[i], sums.ends[i])
             if sums.earthly[i]:  # as PlannedLeg.state: the earth flows' velocity turned into the body
-                r0t, k = legs[j].start_rotation.T, int(sizes[j])
-                vel[:, cols] = np.ascontiguousarray(sums.body_vel[:, own]) + np.concatenate(
-                    [r0t @ np.ascontiguousarray(sums.earth_vel[:, own]), np.zeros((3, k))])
-                acc[:, cols] = np.ascontiguousarray(sums.body_acc[:, own]) + np.concatenate(
-                    [r0t @ np.ascontiguousarray(sums.earth_acc[:, own]), np.zeros((3, k))])
+                r0, k = legs[j].start_rotation, int(sizes[j])
+                vel[:, cols] = _in_body(r0, sums.body_vel, sums.earth_vel, own, k)
+                acc[:, cols] = _in_body(r0, sums.body_acc, sums.earth_acc, own, k)
             else:  # + the earth's +0 changes no bit
                 vel[:, cols] = sums.body_vel[:, own]
                 acc[:, cols] = sums.body_acc[:, own]
@@ -360,9 +357,11 @@ def _with_pose(leg: PlannedLeg, rot, rel_pos, cols, earth, body_vel, body_acc, e
     """The rest of PlannedLeg.state's closed form for one leg."""
     r0 = leg.start_rotation
     pos = leg.start_position_m[:, None] + r0 @ rel_pos + np.ascontiguousarray(earth[:, cols])
-    r0t = r0.T
-    vel = np.ascontiguousarray(body_vel[:, cols]) + np.concatenate(
-        [r0t @ np.ascontiguousarray(earth_vel[:, cols]), np.zeros((3, k))])
-    acc = np.ascontiguousarray(body_acc[:, cols]) + np.concatenate(
-        [r0t @ np.ascontiguousarray(earth_acc[:, cols]), np.zeros((3, k))])
-    return rot, pos, vel, acc
+    return rot, pos, _in_body(r0, body_vel, earth_vel, cols, k), _in_body(r0, body_acc, earth_acc, cols, k)
+
+
+def _in_body(r0: np.ndarray, body: np.ndarray, earth: np.ndarray, cols, k: int) -> np.ndarray:
+    """A leg's body rates (6, k) plus its earth-frame rates turned into the start frame,
+    ``body[:, cols] + [R0ᵀ earth[:, cols]; 0]``, with PlannedLeg.state's products."""
+    return np.ascontiguousarray(body[:, cols]) + np.concatenate(
+        [r0.T @ np.ascontiguousarray(earth[:, cols]), np.zeros((3, k))])

@@ -297,35 +297,10 @@ def _scanned_brackets(legs, tracks, which: list[int], evaluate):
     (``evaluate``, in batches of at most :data:`LEG_BATCH_POINTS` samples).
 
     Returns lo, hi, f_lo, f_hi (B,), track (B,) and leg index (B,), leg by leg."""
-    lo, hi, f_lo, f_hi, owner, owner_leg = [np.empty(0)], [np.empty(0)], [np.empty(0)], [np.empty(0)], \
-        [np.empty(0, dtype=int)], [np.empty(0, dtype=int)]
-    batch: list = []
-    size = 0
+    from odinc.compiler.drive_scan import evaluate_in_batches
 
-    def scan() -> None:
-        if not batch:
-            return
-        values = evaluate([legs[j] for j, _, _ in batch], [np.concatenate(g) for _, g, _ in batch],
-                          [np.concatenate(w) for _, _, w in batch])
-        for (j, g, _), d in zip(batch, values):
-            start = 0
-            for i, tk in enumerate(g):
-                dk = d[start:start + tk.size]
-                start += tk.size
-                scale = max(float(np.max(np.abs(dk))), 1e-300)
-                idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
-                if idx.size < 2:
-                    continue
-                signs = np.sign(dk[idx])
-                change = np.flatnonzero(signs[1:] != signs[:-1])
-                lo.append(tk[idx[change]])
-                hi.append(tk[idx[change + 1]])
-                f_lo.append(dk[idx[change]])
-                f_hi.append(dk[idx[change + 1]])
-                owner.append(np.full(change.size, i))
-                owner_leg.append(np.full(change.size, j))
-        batch.clear()
-
+    grids: list[list[np.ndarray]] = []
+    actives: list[list[np.ndarray]] = []
     for j in which:
         leg, g, w = legs[j], [], []
         for members in tracks[j]:
@@ -334,13 +309,29 @@ def _scanned_brackets(legs, tracks, which: list[int], evaluate):
                                               np.clip(bounds, leg.t0_s, leg.t1_s)]))
             g.append(t)
             w.append(_active_flow(leg, members, t))
-        n = sum(t.size for t in g)
-        if batch and size + n > LEG_BATCH_POINTS:
-            scan()
-            size = 0
-        batch.append((j, g, w))
-        size += n
-    scan()
+        grids.append(g)
+        actives.append(w)
+    values = evaluate_in_batches(evaluate, [legs[j] for j in which], [np.concatenate(g) for g in grids],
+                                 [np.concatenate(w) for w in actives], LEG_BATCH_POINTS)
+    lo, hi, f_lo, f_hi = [np.empty(0)], [np.empty(0)], [np.empty(0)], [np.empty(0)]
+    owner, owner_leg = [np.empty(0, dtype=int)], [np.empty(0, dtype=int)]
+    for j, g, d in zip(which, grids, values):
+        start = 0
+        for i, tk in enumerate(g):
+            dk = d[start:start + tk.size]
+            start += tk.size
+            scale = max(float(np.max(np.abs(dk))), 1e-300)
+            idx = np.flatnonzero(np.abs(dk) > 1e-12 * scale)  # rounding-level values count as zero
+            if idx.size < 2:
+                continue
+            signs = np.sign(dk[idx])
+            change = np.flatnonzero(signs[1:] != signs[:-1])
+            lo.append(tk[idx[change]])
+            hi.append(tk[idx[change + 1]])
+            f_lo.append(dk[idx[change]])
+            f_hi.append(dk[idx[change + 1]])
+            owner.append(np.full(change.size, i))
+            owner_leg.append(np.full(change.size, j))
     return tuple(np.concatenate(a) for a in (lo, hi, f_lo, f_hi, owner, owner_leg))
 
 
