@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import ClassVar, TypeAlias
 
+from odinc._record import ValueRecord
+
 #: A field path inside the mission: str keys and int list indices, outermost first
 #: (``("legs", 2, "duration_s")``); ``()`` is the whole file.
 FieldPath: TypeAlias = tuple[str | int, ...]
@@ -51,8 +53,8 @@ def _escape(char: str) -> str:
     return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
 
 
-@dataclass(frozen=True)
-class Problem:
+@dataclass(eq=False, repr=False)
+class Problem(ValueRecord):
     """One thing wrong with the input.
 
     Attributes

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from odinc._record import ValueRecord
 from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
@@ -51,8 +52,8 @@ SPREAD_OPTIONS = {
 }
 
 
-@dataclass(frozen=True)
-class SimulateOptions:
+@dataclass(eq=False, repr=False)
+class SimulateOptions(ValueRecord):
     """The checked options of one ``odinc simulate``.
 
     Attributes

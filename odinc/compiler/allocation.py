@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import freeze_named_rows
+from odinc._record import Record
 from odinc.model.thrusters import (
     ThrusterLayout,
     as_columns,
@@ -253,8 +254,8 @@ def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> n
     return bool(bad[0]) if single else bad
 
 
-@dataclass(frozen=True, eq=False)
-class SaturationReport:
+@dataclass(eq=False, repr=False)
+class SaturationReport(Record):
     """Every (thruster, sample) where a requested thrust is outside its curve's range.
 
     Entries are in chronological order (by sample, then thruster). All arrays have the

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from odinc._record import ValueRecord
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     allocate_bounded,
@@ -35,8 +36,8 @@ AUTO_REL_TOL = 1e-4
 AUTO_DIGITS = 4
 
 
-@dataclass(frozen=True)
-class ChosenDuration:
+@dataclass(eq=False, repr=False)
+class ChosenDuration(ValueRecord):
     """The duration chosen for a leg with ``duration_s: auto``.
 
     Attributes

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import readonly
+from odinc._record import Record
 from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
@@ -67,8 +68,8 @@ def _leg_clearance(bulb: Bulb, leg, radius_m: float):
     return bulb.signed_distance_m(pos) - radius_m, t, pos
 
 
-@dataclass(frozen=True, eq=False)
-class SurveyReport:
+@dataclass(eq=False, repr=False)
+class SurveyReport(Record):
     """Clearance and coverage of a planned mission around its bulb.
 
     Attributes
@@ -104,8 +105,8 @@ class SurveyReport:
     clearance_position_m: np.ndarray
 
 
-@dataclass(frozen=True, eq=False)
-class ClearanceMinimum:
+@dataclass(eq=False, repr=False)
+class ClearanceMinimum(Record):
     """The smallest gap between ODIN's hull and the bulb along a plan.
 
     Attributes
@@ -259,8 +260,8 @@ def survey_report(mission: Mission, plan) -> SurveyReport | None:
     )
 
 
-@dataclass(frozen=True, eq=False)
-class UnrolledSurface:
+@dataclass(eq=False, repr=False)
+class UnrolledSurface(Record):
     """The bulb's surface samples on the plane of the coverage plot.
 
     Attributes

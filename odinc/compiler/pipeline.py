@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from odinc._record import Record
 from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
 from odinc.compiler.feasibility import check_reachable
 from odinc.compiler.planning import Plan, plan_mission
@@ -30,8 +31,8 @@ if TYPE_CHECKING:
     from odinc.compiler.shooting import ShootingResult
 
 
-@dataclass(frozen=True, eq=False)
-class CompiledMission:
+@dataclass(eq=False, repr=False)
+class CompiledMission(Record):
     """Everything odinc derives from a mission.
 
     Attributes

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from odinc._numeric import sorted_unique, wrap_angle
+from odinc._record import Record
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.kinematics import (
     cross,
@@ -71,8 +72,8 @@ def time_law(profile: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     raise ValueError(f"unknown time law {profile!r}; known: {', '.join(PROFILES)}")
 
 
-@dataclass(frozen=True, eq=False)
-class Flow:
+@dataclass(eq=False, repr=False)
+class Flow(Record):
     """One reparameterised kinematic motion inside a leg.
 
     Attributes
@@ -121,8 +122,8 @@ class Flow:
         )
 
 
-@dataclass(frozen=True, eq=False)
-class PlannedLeg:
+@dataclass(eq=False, repr=False)
+class PlannedLeg(Record):
     """A top-level leg with its start pose and flows; evaluates the planned motion.
 
     Attributes
@@ -355,8 +356,8 @@ def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: 
 
 
 # --- from mission legs to planned legs ------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class Plan:
+@dataclass(eq=False, repr=False)
+class Plan(Record):
     """The planned trajectory: top-level legs in time order.
 
     Attributes

@@ -20,6 +20,7 @@ from functools import lru_cache
 import numpy as np
 
 from odinc._numeric import merged_times, refine_roots, sorted_unique
+from odinc._record import Record
 from odinc.compiler.controls import legs_sigma_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
@@ -53,8 +54,8 @@ def _gauss_legendre(n: int):
     return x, 2.0 * vec[0] ** 2
 
 
-@dataclass(frozen=True, eq=False)
-class Plateau:
+@dataclass(eq=False, repr=False)
+class Plateau(Record):
     """A constant piece of the schedule.
 
     Attributes
@@ -76,8 +77,8 @@ class Plateau:
         return self.t1_s - self.t0_s
 
 
-@dataclass(frozen=True, eq=False)
-class Schedule:
+@dataclass(eq=False, repr=False)
+class Schedule(Record):
     """ODIN's upload format: knots, linear in between.
 
     Attributes

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import readonly
+from odinc._record import Record, ValueRecord
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_flights import (
@@ -68,8 +69,8 @@ JACOBIAN_TOLERANCE = 1e-5
 SPLIT_CONDITION = 1e-3
 
 
-@dataclass(frozen=True)
-class Tolerance:
+@dataclass(eq=False, repr=False)
+class Tolerance(ValueRecord):
     """Bounds on a leg end's state error.
 
     Attributes
@@ -106,8 +107,8 @@ AIM = Tolerance(1e-7, 1e-7, 1e-7, 1e-7)
 REQUIRED = Tolerance(1e-3, math.radians(0.05), 1e-3, math.radians(0.05))
 
 
-@dataclass(frozen=True, eq=False)
-class ShootingResult:
+@dataclass(eq=False, repr=False)
+class ShootingResult(Record):
     """A refined schedule and how it was found. Leg arrays have one entry per plan leg.
 
     Attributes
@@ -423,8 +424,8 @@ def refine_schedule(
     )
 
 
-@dataclass(frozen=True, eq=False)
-class _Solved:
+@dataclass(eq=False, repr=False)
+class _Solved(Record):
     values: np.ndarray  # (6, P_i)
     residual: np.ndarray  # (12,)
     iterations: int

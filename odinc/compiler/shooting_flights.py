@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import readonly, sorted_unique, wrap_angle
+from odinc._record import Record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
@@ -27,8 +28,8 @@ JACOBIAN_MAX_STEP_S = 3.0
 BATCH_RUNS = 600
 
 
-@dataclass(frozen=True, eq=False)
-class ReleaseState:
+@dataclass(eq=False, repr=False)
+class ReleaseState(Record):
     """What the final ramp to zero does after the last leg end (the vehicle is released:
     the restoring moment acts on a pitched or rolled end, drag on what the ramp starts).
 
@@ -51,8 +52,8 @@ class ReleaseState:
 
 
 
-@dataclass(frozen=True, eq=False)
-class ShootingLeg:
+@dataclass(eq=False, repr=False)
+class ShootingLeg(Record):
     """One leg's shooting problem (all arrays read-only)."""
 
     index: int

@@ -19,6 +19,7 @@ from typing import Literal, TypedDict
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
+from odinc._record import Record
 from odinc.errors import MissionError, Problem
 from odinc.model.bulb import Bulb
 from odinc.model.camera import Camera
@@ -58,8 +59,8 @@ def _snap(v: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     return v
 
 
-@dataclass(frozen=True, eq=False)
-class SurveySetup:
+@dataclass(eq=False, repr=False)
+class SurveySetup(Record):
     """The resolved ``bulb:`` and ``camera:`` sections of a mission (SI units).
 
     Attributes
@@ -110,8 +111,8 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
 
 
 # --- geometry of the bulb frame ------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class BulbFrame:
+@dataclass(eq=False, repr=False)
+class BulbFrame(Record):
     """Stations, heights and limits of one bulb (see docs/design/compiler.md)."""
 
     setup: SurveySetup

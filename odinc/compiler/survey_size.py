@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
+from odinc._record import Record
 from odinc.compiler.survey_legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
@@ -56,8 +57,8 @@ from odinc.spec.legs import (
 from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 
-@dataclass(frozen=True, eq=False)
-class ExpansionSize:
+@dataclass(eq=False, repr=False)
+class ExpansionSize(Record):
     """Lower bounds on what a leg expands to: primitive legs, and their duration in s;
     ``end`` is where its expansion ends, ``(position (3,), (pitch, yaw) or None)``, when
     that follows from its keys alone."""

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from odinc._numeric import freeze_named_rows, frozen, off_event_samples
+from odinc._record import Record
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
@@ -92,8 +93,8 @@ def sample_blocks(schedule: Schedule, rate_hz: float, block_samples: int):
         low = high
 
 
-@dataclass(frozen=True, eq=False)
-class ThrustSchedule:
+@dataclass(eq=False, repr=False)
+class ThrustSchedule(Record):
     """Thrusts and voltages of every thruster at the knots and samples of a schedule.
 
     Attributes
@@ -205,8 +206,8 @@ def bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.nda
     return replace(requested, sample_index=short[requested.sample_index])
 
 
-@dataclass(frozen=True, eq=False)
-class ThrusterUsage:
+@dataclass(eq=False, repr=False)
+class ThrusterUsage(Record):
     """How hard each thruster works over a schedule, and its voltage headroom.
 
     Attributes

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import frozen
+from odinc._record import Record
 from odinc.compiler.allocation import SaturationReport, allocate, saturation
 from odinc.compiler.schedule import Schedule
 from odinc.compiler.thrust_schedule import (
@@ -46,8 +47,8 @@ from odinc.model.thrusters import ThrusterLayout, voltages
 BLOCK_SAMPLES = 1 << 13
 
 
-@dataclass(frozen=True, eq=False)
-class ThrustSummary:
+@dataclass(eq=False, repr=False)
+class ThrustSummary(Record):
     """What a :class:`~odinc.compiler.thrust_schedule.ThrustSchedule` says about the
     thrusters over the whole schedule, without its per-sample arrays.
 

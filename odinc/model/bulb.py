@@ -16,6 +16,7 @@ from types import MappingProxyType
 import numpy as np
 
 from odinc._numeric import frozen
+from odinc._record import Record
 from odinc.spec.presets import ODIN_RADIUS_M
 
 # Fewer samples than this is always allowed; more would take gigabytes downstream.
@@ -31,8 +32,8 @@ def _finite_float(value, name: str, low: float, *, strict: bool) -> float:
     return x
 
 
-@dataclass(frozen=True, eq=False)
-class Bulb:
+@dataclass(eq=False, repr=False)
+class Bulb(Record):
     """A bulbous bow: a horizontal cylinder capped by a hemisphere (Section 4, Fig. 4).
 
     Attributes
@@ -248,8 +249,8 @@ def pool_scale_bulb() -> Bulb:
 BULB_PRESETS = MappingProxyType({"full_scale": full_scale_bulb, "pool_scale": pool_scale_bulb})
 
 
-@dataclass(frozen=True, eq=False)
-class SurfaceSamples:
+@dataclass(eq=False, repr=False)
+class SurfaceSamples(Record):
     """Points on the surface to survey with outward normals and the area each stands for.
 
     Attributes
@@ -366,8 +367,8 @@ def sample_surface(bulb: Bulb, spacing_m: float) -> SurfaceSamples:
     )
 
 
-@dataclass(frozen=True, eq=False)
-class Clearance:
+@dataclass(eq=False, repr=False)
+class Clearance(Record):
     """Gap between a spherical vehicle and the bulb along a sequence of positions.
 
     Attributes

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from odinc._numeric import frozen
+from odinc._record import Record
 from odinc.model.bulb import Bulb, SurfaceSamples
 from odinc.spec.presets import ODIN_RADIUS_M
 
@@ -31,8 +32,8 @@ def _unit(v, name: str) -> np.ndarray:
     return frozen(v / norm, (3,), name=name, finite=True)
 
 
-@dataclass(frozen=True, eq=False)
-class Camera:
+@dataclass(eq=False, repr=False)
+class Camera(Record):
     """A camera fixed to the vehicle, with a rectangular field of view and a useful range.
 
     Attributes
@@ -91,8 +92,8 @@ class Camera:
         return np.cross(self.direction_body, self.up_body)
 
 
-@dataclass(frozen=True, eq=False)
-class Coverage:
+@dataclass(eq=False, repr=False)
+class Coverage(Record):
     """Which samples a camera sees along a sequence of poses.
 
     Attributes

@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from odinc._numeric import frozen
+from odinc._record import Record
 
 
 def _col(a: np.ndarray, rows: int) -> np.ndarray:
@@ -189,8 +190,8 @@ def body_acceleration_function(model: VehicleModel) -> Callable:
     return partial(_balance, c.terms, c.inv_g_terms)
 
 
-@dataclass(frozen=True, eq=False)
-class VehicleModel:
+@dataclass(eq=False, repr=False)
+class VehicleModel(Record):
     """Rigid-body and hydrodynamic parameters of a vehicle, SI units.
 
     Attributes

@@ -15,6 +15,7 @@ from functools import cached_property
 import numpy as np
 
 from odinc._numeric import readonly
+from odinc._record import Record
 
 #: Names of the wrench components, in the order of σ (SNAME).
 WRENCH_COMPONENTS = ("X", "Y", "Z", "K", "M", "N")
@@ -47,8 +48,8 @@ def restore_columns(a: np.ndarray, single: bool) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
-class ThrusterCurve:
+@dataclass(eq=False, repr=False)
+class ThrusterCurve(Record):
     """A thruster's steady-state thrust as a piecewise-linear function of its voltage.
 
     The paper calls this relation, measured per thruster, the *thruster model*
@@ -230,8 +231,8 @@ class ThrusterCurve:
 
 
 
-@dataclass(frozen=True, eq=False)
-class Factorisation:
+@dataclass(eq=False, repr=False)
+class Factorisation(Record):
     """SVD facts of a (6, m) matrix (:func:`factorise`).
 
     Attributes
@@ -267,8 +268,8 @@ def factorise(matrix: np.ndarray) -> Factorisation:
     return Factorisation(pinv, rank, vt[rank:].T, u[:, rank:])
 
 
-@dataclass(frozen=True, eq=False)
-class ThrusterLayout:
+@dataclass(eq=False, repr=False)
+class ThrusterLayout(Record):
     """Where the thrusters are, where they push, how hard, and which have failed.
 
     Attributes

@@ -23,6 +23,8 @@ from typing import TextIO
 
 import numpy as np
 
+from odinc._record import Record
+
 #: Values formatted and written per block by the streaming writers (bounds their memory).
 BLOCK_VALUES = 1 << 16
 
@@ -88,8 +90,8 @@ def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
     return formatted_all(values, lambda distinct: [fmt(v) for v in distinct])
 
 
-@dataclass(frozen=True, eq=False)
-class JsonNumbers:
+@dataclass(eq=False, repr=False)
+class JsonNumbers(Record):
     """A 1-D array that plan.json writes as one compact line of JSON numbers
     (``[1.5, 2.0, ...]``), in blocks, without a Python list of it ever being built.
 

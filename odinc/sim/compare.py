@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
+from odinc._record import Record
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, plan_clock
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_log
@@ -27,8 +28,8 @@ from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rot
 PATH_STEP_S = 0.01
 
 
-@dataclass(frozen=True, eq=False)
-class LegEnd:
+@dataclass(eq=False, repr=False)
+class LegEnd(Record):
     """The flown state where a leg of the plan ends.
 
     Attributes
@@ -56,8 +57,8 @@ class LegEnd:
     angular_speed_deg_s: float
 
 
-@dataclass(frozen=True, eq=False)
-class Tracking:
+@dataclass(eq=False, repr=False)
+class Tracking(Record):
     """The flight against the plan along the way.
 
     Attributes
@@ -84,8 +85,8 @@ class Tracking:
     mapped_attitude_t_s: float
 
 
-@dataclass(frozen=True, eq=False)
-class Release:
+@dataclass(eq=False, repr=False)
+class Release(Record):
     """The state at the end of the flight relative to the plan's end (the final ramp to
     zero releases the vehicle: the restoring moment acts on a pitched or rolled end, drag
     brakes what is left of the motion).
@@ -119,8 +120,8 @@ class Release:
         return math.degrees(float(np.linalg.norm(self.velocity[3:])))
 
 
-@dataclass(frozen=True, eq=False)
-class Comparison:
+@dataclass(eq=False, repr=False)
+class Comparison(Record):
     """A flight against its plan: the leg ends, the tracking and the release.
 
     ``plan_time_s`` (S,) is τ(t) of every sample, ``planned_on_plan_clock`` (6, S) the
@@ -255,8 +256,8 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
 CLEARANCE_STEP_S = 0.01
 
 
-@dataclass(frozen=True, eq=False)
-class FlownSurvey:
+@dataclass(eq=False, repr=False)
+class FlownSurvey(Record):
     """The flown path around the mission's bulb, measured with the plan's functions
     (:func:`odinc.model.bulb.clearance`, :func:`odinc.model.camera.coverage`).
 

@@ -15,6 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from odinc._numeric import frozen, sorted_unique
+from odinc._record import Record
 
 SegmentWrench = Callable[[np.ndarray], np.ndarray]
 """σ on one integration segment: times (n,) → wrench (6, n), one-sided at the ends."""
@@ -38,8 +39,8 @@ class Control(Protocol):
     def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench: ...
 
 
-@dataclass(frozen=True, eq=False)
-class PiecewiseLinearControl:
+@dataclass(eq=False, repr=False)
+class PiecewiseLinearControl(Record):
     """ODIN's upload schedule: σ linear between knots, zero before the first and after
     the last knot (spec Section 6.1).
 
@@ -95,8 +96,8 @@ class PiecewiseLinearControl:
         return _AffineWrench(value[:, None], slope[:, None], lo_s)
 
 
-@dataclass(frozen=True, eq=False)
-class _AffineWrench:
+@dataclass(eq=False, repr=False)
+class _AffineWrench(Record):
     value: np.ndarray  # (6, 1) at t = lo
     slope: np.ndarray  # (6, 1)
     lo_s: float
@@ -105,8 +106,8 @@ class _AffineWrench:
         return self.value + self.slope * (np.asarray(t_s, dtype=float) - self.lo_s)
 
 
-@dataclass(frozen=True, eq=False)
-class SampledControl:
+@dataclass(eq=False, repr=False)
+class SampledControl(Record):
     """A control given as a function, sampled wherever the integrator needs it: the
     continuous Eq. 15 control of a planned trajectory.
 
@@ -149,8 +150,8 @@ class SampledControl:
         return lambda t_s: self.wrench(np.clip(t_s, a, b))
 
 
-@dataclass(frozen=True, eq=False)
-class YawPD:
+@dataclass(eq=False, repr=False)
+class YawPD(Record):
     """ODIN's on-board yaw loop "holding the initial yaw" (the paper, Sec. 4.2):
     a body yaw moment N = −k_p (ψ − ψ_ref) − k_d r added to the open-loop control.
 
@@ -223,8 +224,8 @@ def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate, horizontal=1.0):
 
 
 
-@dataclass(frozen=True, eq=False)
-class PerRunPiecewiseLinearControl:
+@dataclass(eq=False, repr=False)
+class PerRunPiecewiseLinearControl(Record):
     """K upload schedules at once, one per run of a batch: run k's σ is linear between its
     knots ``t_s[k, :n_k]`` and zero outside them (as :class:`PiecewiseLinearControl`).
 
@@ -314,8 +315,8 @@ class PerRunPiecewiseLinearControl:
         return _PerRunAffineWrench(value[:, None, :], slope[:, None, :], lo_s)
 
 
-@dataclass(frozen=True, eq=False)
-class _PerRunAffineWrench:
+@dataclass(eq=False, repr=False)
+class _PerRunAffineWrench(Record):
     value: np.ndarray  # (6, 1, K) at t = lo
     slope: np.ndarray  # (6, 1, K)
     lo_s: float

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from odinc._record import ValueRecord
+
 #: Default local error tolerance of one run (rtol = atol): the integrator's own position
 #: error on the paper's Table 5 mission (49.3 s, ODIN) is then about 1e-7 m, against a
 #: target of 1e-6 m (benchmarks/bench_simulate_kernel.py measures it).
@@ -52,8 +54,8 @@ MONTE_CARLO_ENVELOPE_RUNS = 1000
 MONTE_CARLO_ENVELOPE_VALUES = 1 << 22
 
 
-@dataclass(frozen=True)
-class SpreadBound:
+@dataclass(eq=False, repr=False)
+class SpreadBound(ValueRecord):
     """Default and largest value of one Monte-Carlo spread, in the unit the user gives it.
 
     Attributes

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, sorted_unique
+from odinc._record import Record
 
 # ---------------------------------------------------------------------------------------
 # The tableau. Coefficients of Hairer's dop853.f (the same double values as
@@ -107,8 +108,8 @@ SegmentFunction = Callable[[np.ndarray], np.ndarray]
 """The forcing on one integration segment: times (n,) → values (m, n), one-sided at the ends."""
 
 
-@dataclass(frozen=True, eq=False)
-class IntegrationStats:
+@dataclass(eq=False, repr=False)
+class IntegrationStats(Record):
     """Work done by one integration (shared by all runs of a batch).
 
     Attributes
@@ -126,8 +127,8 @@ class IntegrationStats:
     rhs_evaluations: int
 
 
-@dataclass(frozen=True, eq=False)
-class Integration:
+@dataclass(eq=False, repr=False)
+class Integration(Record):
     """What :func:`integrate` returns.
 
     Attributes

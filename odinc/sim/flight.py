@@ -24,6 +24,7 @@ from odinc._numeric import (
     sorted_unique,
     wrap_angle,
 )
+from odinc._record import Record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import InfeasibleError
 from odinc.model.dynamics import VehicleModel
@@ -63,8 +64,8 @@ def _factors(value, name: str) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True, eq=False)
-class Perturbation:
+@dataclass(eq=False, repr=False)
+class Perturbation(Record):
     """How the flown vehicle differs from the nominal one (the paper's error sources).
 
     Attributes
@@ -134,8 +135,8 @@ class Perturbation:
 
 
 
-@dataclass(frozen=True, eq=False)
-class Flight:
+@dataclass(eq=False, repr=False)
+class Flight(Record):
     """One simulated flight compared with the plan.
 
     Attributes

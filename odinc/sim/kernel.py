@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from odinc._numeric import readonly
+from odinc._record import Record
 from odinc.errors import WorkerError
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
@@ -55,8 +56,8 @@ _REST = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _STILL_WATER = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, eq=False)
-class _SampledStates:
+@dataclass(eq=False, repr=False)
+class _SampledStates(Record):
     """The states of a simulation at its sample times (the fields the results share)."""
 
     t_s: np.ndarray
@@ -67,7 +68,7 @@ class _SampledStates:
     control: np.ndarray
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, repr=False)
 class SimResult(_SampledStates):
     """One simulated run at the requested sample times.
 
@@ -90,7 +91,7 @@ class SimResult(_SampledStates):
     stats: IntegrationStats
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, repr=False)
 class BatchSimResult(_SampledStates):
     """K runs integrated together: final states, and the states at sample times.
 
@@ -115,8 +116,8 @@ class BatchSimResult(_SampledStates):
     stats: IntegrationStats
 
 
-@dataclass(frozen=True, eq=False)
-class _Batch:
+@dataclass(eq=False, repr=False)
+class _Batch(Record):
     """Every input of one batch's integration (what goes to a worker process).
 
     Attributes

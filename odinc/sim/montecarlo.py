@@ -14,6 +14,7 @@ from typing import Any, TypedDict
 import numpy as np
 
 from odinc._numeric import readonly, wrap_angle
+from odinc._record import Record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
 from odinc.model.dynamics import VehicleModel
@@ -41,8 +42,8 @@ from odinc.sim.flight import (
 from odinc.sim.kernel import simulate_batch
 
 
-@dataclass(frozen=True, eq=False)
-class MonteCarloSpread:
+@dataclass(eq=False, repr=False)
+class MonteCarloSpread(Record):
     """The spreads of the Monte-Carlo draws, each centred on the :class:`Perturbation`.
 
     Per run, independently:
@@ -80,8 +81,8 @@ class MonteCarloSpread:
             object.__setattr__(self, name, value)
 
 
-@dataclass(frozen=True, eq=False)
-class MonteCarloFlight:
+@dataclass(eq=False, repr=False)
+class MonteCarloFlight(Record):
     """N flights of randomly perturbed vehicles, integrated together.
 
     Attributes
@@ -240,8 +241,8 @@ def check_monte_carlo_memory(runs: int, samples: int, rate_hz: float) -> None:
             "shorter mission")
 
 
-@dataclass(frozen=True, eq=False)
-class _Chunk:
+@dataclass(eq=False, repr=False)
+class _Chunk(Record):
     """One chunk of runs and everything needed to fly it (what goes to a worker)."""
 
     model: VehicleModel
@@ -261,8 +262,8 @@ class _Chunk:
     atol: float
 
 
-@dataclass(frozen=True, eq=False)
-class _ChunkResult:
+@dataclass(eq=False, repr=False)
+class _ChunkResult(Record):
     draws: Draws
     final_position_error_m: np.ndarray
     final_attitude_error_rad: np.ndarray

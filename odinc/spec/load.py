@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from odinc._record import ValueRecord
 from odinc.errors import MissionError, Problem
 from odinc.spec.messages import pydantic_problems
 from odinc.spec.quoting import kind_of, show
@@ -26,8 +27,8 @@ from odinc.spec.yaml12 import SourceMap, compose, position, to_data
 MAX_FILE_BYTES = 1_000_000
 
 
-@dataclass(frozen=True)
-class LoadedMission:
+@dataclass(eq=False, repr=False)
+class LoadedMission(ValueRecord):
     """A validated mission with its provenance: where each value stands in the file
     (``source``) and the file's bytes as read (``raw``)."""
 

@@ -15,6 +15,8 @@ from importlib import import_module
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
+from odinc._record import ValueRecord
+
 if TYPE_CHECKING:
     from odinc.model.bulb import Bulb
     from odinc.model.thrusters import ThrusterLayout
@@ -55,8 +57,8 @@ def _call(target: str) -> Any:
     return getattr(import_module(module), function)()
 
 
-@dataclass(frozen=True)
-class ThrusterPreset:
+@dataclass(eq=False, repr=False)
+class ThrusterPreset(ValueRecord):
     """A thruster layout by name (spec 3.2).
 
     Attributes
@@ -87,8 +89,8 @@ THRUSTER_PRESETS = MappingProxyType({
 DEFAULT_THRUSTER_PRESET = next(iter(THRUSTER_PRESETS))
 
 
-@dataclass(frozen=True)
-class BulbPreset:
+@dataclass(eq=False, repr=False)
+class BulbPreset(ValueRecord):
     """A bulbous bow to survey by name (issue #5).
 
     Attributes

@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 
 import yaml
 
+from odinc._record import ValueRecord
 from odinc.errors import FieldPath, MissionError, Problem
 from odinc.spec.quoting import clip
 
@@ -33,8 +34,8 @@ MAX_INT_DIGITS = 30  # a longer integer is no physical quantity (and would be sl
 Mark = tuple[int, int]
 
 
-@dataclass(frozen=True)
-class SourceMap:
+@dataclass(eq=False, repr=False)
+class SourceMap(ValueRecord):
     """Where each value of a mission file stands: field path → (line, column), 1-based.
 
     Attributes
@@ -64,8 +65,8 @@ class SourceMap:
         return Problem(path, message).located(*self.locate(path, key=key))
 
 
-@dataclass(frozen=True)
-class Document:
+@dataclass(eq=False, repr=False)
+class Document(ValueRecord):
     """A YAML document as plain data (dicts, lists, str, int, float, bool, None) and where
     each of its values stands."""
 

@@ -156,7 +156,7 @@ KNOWN_WRONG_WAY = {
 
 def _layer(name: str) -> str:
     parts = name.split(".")
-    if len(parts) == 1 or parts[1] in ("_numeric", "errors"):
+    if len(parts) == 1 or parts[1] in ("_numeric", "_record", "errors"):
         return "base"
     if parts[1] == "sim":
         return "sim-flight" if name in SIM_FLIGHT else "sim-integrator"

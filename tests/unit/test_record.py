@@ -1,0 +1,126 @@
+"""odinc._record: records behave as the frozen dataclasses they replace.
+
+The oracle is the standard library itself: each record class is compared with the same
+fields declared ``@dataclass(frozen=True, eq=False)`` or ``@dataclass(frozen=True)``.
+"""
+
+import copy
+import dataclasses
+import pickle
+from dataclasses import FrozenInstanceError, dataclass, field
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from odinc._record import Record, ValueRecord
+
+
+@dataclass(eq=False, repr=False)
+class Rec(Record):
+    a: float
+    b: tuple = ()
+    hidden: str = field(default="x", repr=False)
+    derived: float = field(init=False, default=0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "derived", 2.0 * self.a)
+
+
+@dataclass(frozen=True, eq=False)
+class Std:
+    a: float
+    b: tuple = ()
+    hidden: str = field(default="x", repr=False)
+    derived: float = field(init=False, default=0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "derived", 2.0 * self.a)
+
+
+@dataclass(eq=False, repr=False)
+class Val(ValueRecord):
+    x: int
+    y: str = "y"
+    ignored: int = field(default=0, compare=False)
+
+
+@dataclass(frozen=True)
+class StdVal:
+    x: int
+    y: str = "y"
+    ignored: int = field(default=0, compare=False)
+
+
+def test_repr_is_the_dataclass_repr():
+    assert repr(Rec(1.5, (1, 2))).replace("Rec(", "") == repr(Std(1.5, (1, 2))).replace("Std(", "")
+    assert repr(Rec(1.5)) == "Rec(a=1.5, b=(), derived=3.0)"
+
+
+@pytest.mark.parametrize("cls", [Rec, Std])
+def test_immutable_like_frozen(cls):
+    r = cls(1.0)
+    for name in ("a", "b", "hidden", "derived"):
+        with pytest.raises(FrozenInstanceError):
+            setattr(r, name, 5)
+        with pytest.raises(FrozenInstanceError):
+            delattr(r, name)
+    if cls is Rec:  # stricter than frozen=True's: no attribute bolted on
+        with pytest.raises(FrozenInstanceError):
+            r.other = 1
+    assert (r.a, r.b, r.hidden, r.derived) == (1.0, (), "x", 2.0)
+
+
+def test_identity_equality_and_hash():
+    a, b = Rec(1.0), Rec(1.0)
+    assert a != b and hash(a) != hash(b) and len({a, a, b}) == 2 and [a].index(a) == 0
+
+
+@given(st.integers(), st.text(max_size=5), st.integers(), st.integers(), st.text(max_size=5),
+       st.integers())
+def test_value_equality_and_hash_are_the_dataclass_ones(x1, y1, i1, x2, y2, i2):
+    ours = Val(x1, y1, i1), Val(x2, y2, i2)
+    std = StdVal(x1, y1, i1), StdVal(x2, y2, i2)
+    assert (ours[0] == ours[1]) == (std[0] == std[1])
+    assert hash(ours[0]) == hash(std[0])  # both hash (x, y)
+    assert ours[0] != std[0] and ours[0].__eq__(1) is NotImplemented
+
+
+def test_dataclass_helpers_pickle_and_copy():
+    r = Rec(1.0, (np.arange(3.0),))
+    assert dataclasses.is_dataclass(r)
+    assert [f.name for f in dataclasses.fields(r)] == ["a", "b", "hidden", "derived"]
+    s = dataclasses.replace(r, a=4.0)
+    assert (s.a, s.derived, r.a) == (4.0, 8.0, 1.0)
+    for c in (pickle.loads(pickle.dumps(r)), copy.copy(r), copy.deepcopy(r)):
+        assert type(c) is Rec and c.a == 1.0 and c.derived == 2.0
+        np.testing.assert_array_equal(c.b[0], r.b[0])
+        with pytest.raises(FrozenInstanceError):
+            c.a = 3.0
+    assert pickle.loads(pickle.dumps(Val(3))) == Val(3)
+
+
+def test_odinc_records_are_records():
+    """Every dataclass of odinc is a Record (or a ValueRecord): none is left ``frozen=True``
+    (each of those costs the start-up ~2 M more instructions), and none is mutable but
+    survey_size's private accumulator."""
+    import importlib
+    import pkgutil
+
+    import odinc
+
+    seen = 0
+    for info in pkgutil.walk_packages(odinc.__path__, "odinc."):
+        if info.name.endswith("__main__") or info.name.startswith("odinc.report.plots"):
+            continue
+        mod = importlib.import_module(info.name)
+        for obj in vars(mod).values():
+            if isinstance(obj, type) and obj.__module__ == info.name and dataclasses.is_dataclass(obj):
+                if obj.__name__ == "_Tally":  # survey_size's accumulator: mutable on purpose
+                    continue
+                seen += 1
+                params = obj.__dataclass_params__  # type: ignore[attr-defined]
+                assert issubclass(obj, Record), obj
+                assert not params.frozen and not params.repr and not params.eq, obj
+    assert seen > 40
