@@ -13,8 +13,8 @@ import math
 from collections.abc import Callable, Iterator, Sequence
 from typing import Annotated, Any, Literal, NamedTuple
 
-from pydantic import Discriminator, Field, Tag, field_validator, model_validator
-from pydantic_core import PydanticCustomError
+from pydantic import Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError, core_schema
 
 from odinc.errors import FieldPath
 from odinc.spec.fields import (
@@ -317,20 +317,60 @@ def _leg_kind(data: Any) -> str | None:
     return getattr(data, "kind", None)
 
 
-Leg = Annotated[
-    Annotated[TranslateLeg, Tag("translate")] | Annotated[RotateLeg, Tag("rotate")]
-    | Annotated[TwistLeg, Tag("twist")] | Annotated[HoldLeg, Tag("hold")]
-    | Annotated[SettleLeg, Tag("settle")] | Annotated[ParallelLeg, Tag("parallel")]
-    | Annotated[SequenceLeg, Tag("sequence")] | Annotated[FrontArcLeg, Tag("front-arc")]
-    | Annotated[PassLeg, Tag("top-pass")] | Annotated[PassLeg, Tag("bottom-pass")]
-    | Annotated[SideTransectsLeg, Tag("side-transects")]
-    | Annotated[BulbSurveyLeg, Tag("bulb-survey")],
-    Discriminator(
-        _leg_kind,
-        custom_error_type="leg_kind",
-        custom_error_message="every leg needs 'kind', one of: " + ", ".join(LEG_KINDS),
-    ),
-]
+_LEG_KIND_ERROR = "every leg needs 'kind', one of: " + ", ".join(LEG_KINDS)
+
+
+def _validate_leg(data: Any) -> "_Leg":
+    """One leg, by the model of its ``kind`` (``leg_kind`` if it has none of
+    :data:`LEG_KINDS`, as the discriminated union's custom error was)."""
+    kind = _leg_kind(data)
+    model = LEG_MODELS.get(kind) if kind is not None else None
+    if model is None:
+        raise PydanticCustomError("leg_kind", _LEG_KIND_ERROR)
+    return model.model_validate(data)  # its errors, located below the leg's
+
+
+class _ByKind:
+    """Pydantic metadata of :data:`Leg`: each leg is validated by the model of its kind,
+    whose core schema pydantic builds the first time a leg of that kind is validated. A
+    discriminated union builds the schemas of all twelve kinds when the mission's schema
+    is built (32 M instructions, a sixth of an ``odinc table`` run's own cost, while a
+    paper mission uses one to three kinds). The errors are the union's (the same types,
+    messages and inputs; the tag is no longer in their locations, which
+    :mod:`odinc.spec.messages` dropped anyway), and so is the JSON Schema."""
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
+        return core_schema.no_info_plain_validator_function(_validate_leg)
+
+    _json_depth = 0  # > 0 while the leg models' JSON Schemas are being written
+
+    def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> Any:
+        # The union's: one of the models (each once: PassLeg has two kinds), by reference.
+        # The outermost legs write the models' definitions; a parallel's or a sequence's
+        # legs, inside them, refer to the definitions (the models' core refs) instead, as
+        # the union's recursion did.
+        models = dict.fromkeys(LEG_MODELS.values())
+        if _ByKind._json_depth:
+            return {"oneOf": [handler(core_schema.definition_reference_schema(_core_ref(m)))
+                              for m in models]}
+        generator = handler.generate_json_schema  # its generate_inner writes definitions
+        _ByKind._json_depth += 1
+        try:
+            return {"oneOf": [generator.generate_inner(m.__pydantic_core_schema__) for m in models]}
+        finally:
+            _ByKind._json_depth -= 1
+
+
+def _core_ref(model: "type[_Leg]") -> str:
+    """The core ref of a model's schema (on the schema or the model schema it wraps)."""
+    node: Any = model.__pydantic_core_schema__
+    while "ref" not in node:
+        node = node["schema"]
+    return node["ref"]
+
+
+#: A leg of any kind (the models of :data:`LEG_MODELS`, told apart by ``kind``).
+Leg = Annotated[_Leg, _ByKind()]
 
 
 def auto_legs(legs: Sequence[_Leg], prefix: FieldPath = ("legs",)) -> Iterator[tuple[FieldPath, _Leg]]:

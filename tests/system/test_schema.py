@@ -104,13 +104,26 @@ def test_bulb_presets_build_the_kernels_bulbs():
         np.testing.assert_array_equal(a.nose_m, b.nose_m)
 
 
-def test_the_leg_union_tags_every_leg_kind_with_its_model():
-    """LEG_MODELS (kinds for messages and hints) and the Leg union (what validates) agree."""
+def test_every_leg_kind_is_validated_by_its_model():
+    """LEG_MODELS (what validates a leg, and the kinds for messages and hints) agrees with
+    the models: each model's ``kind`` literal is exactly the kinds mapped to it, a leg of
+    each kind comes back as its model, and the JSON Schema offers each model once."""
     from typing import get_args
 
     from odinc.spec.legs import LEG_MODELS, Leg
+    from odinc.spec.schema import Mission
 
-    union, _discriminator = get_args(Leg)
-    tagged = {get_args(member)[1].tag: get_args(member)[0] for member in get_args(union)}
-    assert tagged == LEG_MODELS
-    assert list(tagged) == list(LEG_MODELS)
+    for model in set(LEG_MODELS.values()):
+        kinds = {k for k, m in LEG_MODELS.items() if m is model}
+        assert set(get_args(model.model_fields["kind"].annotation)) == kinds, model
+    adapter = TypeAdapter(Leg)
+    for kind, model in LEG_MODELS.items():
+        with pytest.raises(ValidationError) as info:
+            adapter.validate_python({"kind": kind, "no_such_key": 1})
+        assert {e["type"] for e in info.value.errors()} >= {"extra_forbidden"}, kind
+        assert all(e["loc"][0] != kind for e in info.value.errors())  # no tag in the locations
+    hold = adapter.validate_python({"kind": "hold", "duration_s": 1.0})
+    assert type(hold) is LEG_MODELS["hold"] and hold.duration_s == 1.0
+    one_of = Mission.model_json_schema()["properties"]["legs"]["items"]["oneOf"]
+    assert [r["$ref"].rsplit("/", 1)[1] for r in one_of] == [
+        m.__name__ for m in dict.fromkeys(LEG_MODELS.values())]
