@@ -24,17 +24,8 @@ from odinc.errors import MissionError, Problem
 from odinc.model.bulb import Bulb
 from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
-from odinc.spec.legs import (
-    BulbSurveyLeg,
-    FrontArcLeg,
-    ParallelLeg,
-    PassLeg,
-    RotateLeg,
-    SequenceLeg,
-    SettleLeg,
-    SideTransectsLeg,
-    TranslateLeg,
-)
+from odinc.spec.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
+from odinc.spec.legs import ParallelLeg, RotateLeg, SequenceLeg, SettleLeg, TranslateLeg
 from odinc.spec.presets import ODIN_RADIUS_M
 from odinc.spec.schema import Mission
 

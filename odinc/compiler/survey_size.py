@@ -44,16 +44,8 @@ from odinc.compiler.survey_legs import (
 )
 from odinc.errors import FieldPath, MissionError, Problem, format_path
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
-from odinc.spec.legs import (
-    SURVEY_LEG_KINDS,
-    BulbSurveyLeg,
-    FrontArcLeg,
-    PassLeg,
-    SequenceLeg,
-    SideTransectsLeg,
-    leg_duration_s,
-    serial_leg_count,
-)
+from odinc.spec.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
+from odinc.spec.legs import SURVEY_LEG_KINDS, SequenceLeg, leg_duration_s, serial_leg_count
 from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 

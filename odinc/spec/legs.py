@@ -2,15 +2,16 @@
 
 Motion legs (``translate``, ``rotate``, ``twist``, ``hold``, ``settle``) are planned as
 they are; ``parallel`` and ``sequence`` group them; the geometric legs of a bulbous-bow
-survey (issue #5) are expanded into motion legs by :mod:`odinc.compiler.survey_legs`.
-:data:`Leg` is the union of them all, told apart by ``kind``.
+survey (issue #5; their models in :mod:`odinc.spec.geometric`) are expanded into motion
+legs by :mod:`odinc.compiler.survey_legs`. :data:`Leg` is any of them, told apart by
+``kind``.
 """
 
 # No ``from __future__ import annotations`` (see odinc.spec.fields); forward references
 # are quoted.
 import difflib
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Annotated, Any, Literal, NamedTuple
 
 from pydantic import Field, field_validator, model_validator
@@ -30,7 +31,6 @@ from odinc.spec.fields import (
     DurationOrAuto,
     Profile,
     Real,
-    StrictFloat,
     StrictModel,
     no_auto,
 )
@@ -191,123 +191,41 @@ class SequenceLeg(_Leg):
     legs: list["Leg"] = Field(min_length=1)  # no cap: the duration and sample limits bound a mission
 
 
-# --- bulbous-bow surveys (issue #5; spec 3.3 "geometric legs") ------------------------------
-# The geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
-# length is a gap or a distance in metres, every angle in degrees; the defaults come from
-# the paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
-_Gap = Annotated[float, StrictFloat(le=100.0, gt=0.0)]  # a standoff or spacing, m
-_Reach = Annotated[float, StrictFloat(0.0, 100.0)]  # ahead of the nose, or surged, m
-_Tilt = Annotated[float, StrictFloat(0.0, 60.0)]  # the camera's tilt at the bulb, degrees
+class _LegModels(Mapping[str, "type[_Leg]"]):
+    """Leg kind -> model, in the order messages list the kinds. The geometric legs' models
+    (:mod:`odinc.spec.geometric`) are imported the first time one of their kinds is looked
+    up (a mission of motion legs never creates them)."""
 
+    def __init__(self, motion: "dict[str, type[_Leg]]", geometric: dict[str, str]):
+        self._motion, self._geometric = motion, geometric
 
-def _number_or(word: str, lo: float, hi: float) -> Callable[[Any], Any]:
-    """A before-validator accepting ``word`` or a finite number in [lo, hi] (one clear error)."""
+    def __getitem__(self, kind: str) -> "type[_Leg]":
+        if kind in self._motion:
+            return self._motion[kind]
+        name = self._geometric[kind]
+        from odinc.spec import geometric
 
-    def check(value: Any) -> Any:
-        if value == word and isinstance(value, str):
-            return value
-        if (isinstance(value, (int, float)) and not isinstance(value, bool)
-                and math.isfinite(value) and lo <= value <= hi):
-            return value
-        raise PydanticCustomError(
-            "number_or_word", "must be '{word}' or a number in [{lo}, {hi}], got {got}",
-            {"word": word, "lo": lo, "hi": hi, "got": show(value)},
-        )
+        return getattr(geometric, name)
 
-    return check
+    def __iter__(self) -> Iterator[str]:
+        yield from self._motion
+        yield from self._geometric
 
-
-class _SurveyLeg(_Leg):
-    """Keys shared by the geometric legs: how fast their primitive legs are flown."""
-
-    speed_m_s: Annotated[float, StrictFloat(le=2.0, gt=0.0)] = 0.25
-    turn_s: Annotated[float, StrictFloat(le=600.0, gt=0.0)] = 5.0
-    turn_rate_deg_s: Annotated[float, StrictFloat(le=90.0, gt=0.0)] = 10.0
-    profile: Profile | None = None
-
-
-class FrontArcLeg(_SurveyLeg):
-    """Fig. 5, Strategy One: down (or up) the front of the nose, surging out and back."""
-
-    kind: Literal["front-arc"]
-    standoff_m: _Gap = 0.43
-    ahead_m: _Reach = 0.5
-    surge_m: _Reach = 0.5
-    direction: Literal["down", "up"] = "down"
-    pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] | Literal["keep"] = "keep"
-    duration_s: Duration | None = None
-
-    _pitch = field_validator("pitch_deg", mode="before")(_number_or("keep", -60.0, 60.0))
-
-
-class PassLeg(_SurveyLeg):
-    """Fig. 7, Strategy Two: parallel to the free surface along the bulb's top or bottom,
-    camera tilted at it (``top-pass`` and ``bottom-pass`` share every key)."""
-
-    kind: Literal["top-pass", "bottom-pass"]
-    standoff_m: _Gap = 0.43
-    azimuth_deg: Annotated[float, StrictFloat(-90.0, 90.0)] = 0.0
-    tilt_deg: _Tilt | Literal["auto"] = 20.0
-    from_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
-    to_m: Annotated[float, StrictFloat(-100.0, 1000.0)] | None = None
-    duration_s: Duration | None = None
-
-    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
-
-    @model_validator(mode="after")
-    def _span(self) -> "PassLeg":
-        if self.from_m is not None and self.to_m is not None and abs(self.from_m - self.to_m) < 0.01:
-            raise PydanticCustomError(
-                "pass_span", "from_m = {a} and to_m = {b} are the same station: a pass must "
-                "move at least 0.01 m along the bulb", {"a": self.from_m, "b": self.to_m})
-        return self
-
-
-class SideTransectsLeg(_SurveyLeg):
-    """Fig. 6: up-and-down transects beside the bulb at stations along it."""
-
-    kind: Literal["side-transects"]
-    standoff_m: _Gap = 1.0
-    sides: Literal["both", "starboard", "port"] = "both"
-    stations_m: list[Annotated[float, StrictFloat(0.0, 1000.0)]] | None = Field(default=None, min_length=1, max_length=200)
-    spacing_m: _Gap | None = None
-    first: Literal["down", "up"] = "down"
-    pitch_deg: Annotated[float, StrictFloat(-60.0, 60.0)] = 0.0
-    transect_s: Duration | None = None
-
-    @model_validator(mode="after")
-    def _stations_or_spacing(self) -> "SideTransectsLeg":
-        if self.stations_m is not None and self.spacing_m is not None:
-            raise PydanticCustomError(
-                "stations_or_spacing", "give stations_m or spacing_m, not both: spacing_m "
-                "places stations automatically", {})
-        return self
-
-
-class BulbSurveyLeg(_SurveyLeg):
-    """Fig. 8: a complete survey built from the legs above."""
-
-    kind: Literal["bulb-survey"]
-    standoff_m: _Gap = 0.43
-    side_standoff_m: _Gap = 1.0
-    tilt_deg: _Tilt | Literal["auto"] = 20.0
-    ahead_m: _Reach = 0.5
-    surge_m: _Reach = 0.5
-    spacing_m: _Gap | None = None
-
-    _tilt = field_validator("tilt_deg", mode="before")(_number_or("auto", 0.0, 60.0))
+    def __len__(self) -> int:
+        return len(self._motion) + len(self._geometric)
 
 
 #: The model of each leg kind, in the order messages list them.
-LEG_MODELS: dict[str, type[_Leg]] = {
-    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
-    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
-    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
-    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg,
-}
+LEG_MODELS: Mapping[str, "type[_Leg]"] = _LegModels(
+    {"translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
+     "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg},
+    {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
+     "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"},
+)
 LEG_KINDS = tuple(LEG_MODELS)
-#: The geometric legs' kinds: expanded into motion legs before planning.
-SURVEY_LEG_KINDS = tuple(kind for kind, model in LEG_MODELS.items() if issubclass(model, _SurveyLeg))
+#: The geometric legs' kinds (their models in :mod:`odinc.spec.geometric`): expanded into
+#: motion legs before planning.
+SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
 
 
 def _leg_kind(data: Any) -> str | None:

@@ -124,6 +124,26 @@ def test_every_leg_kind_is_validated_by_its_model():
         assert all(e["loc"][0] != kind for e in info.value.errors())  # no tag in the locations
     hold = adapter.validate_python({"kind": "hold", "duration_s": 1.0})
     assert type(hold) is LEG_MODELS["hold"] and hold.duration_s == 1.0
+    from odinc.spec.geometric import _SurveyLeg
+    from odinc.spec.legs import SURVEY_LEG_KINDS
+
+    assert SURVEY_LEG_KINDS == tuple(k for k, m in LEG_MODELS.items() if issubclass(m, _SurveyLeg))
     one_of = Mission.model_json_schema()["properties"]["legs"]["items"]["oneOf"]
     assert [r["$ref"].rsplit("/", 1)[1] for r in one_of] == [
         m.__name__ for m in dict.fromkeys(LEG_MODELS.values())]
+
+
+def test_a_mission_of_motion_legs_creates_no_geometric_model():
+    """The geometric legs' models are created only for a mission that has one (their
+    module, odinc.spec.geometric, is imported on the first lookup of their kind)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from odinc.spec.load import parse_mission_text as p; "
+            "p(b'odinc: 1\\nvehicle: odin\\nlegs:\\n  - {kind: hold, duration_s: 2}\\n', 'm', 'm'); "
+            "print('odinc.spec.geometric' in sys.modules)")
+    looked_up = code.replace("print(", "from odinc.spec.legs import LEG_MODELS; "
+                                        "LEG_MODELS['front-arc']; print(")
+    outs = [subprocess.run([sys.executable, "-c", c], capture_output=True, text=True, cwd=ROOT,
+                           check=True).stdout.strip() for c in (code, looked_up)]
+    assert outs == ["False", "True"]
