@@ -29,7 +29,9 @@ from odinc.spec.fields import (
     AttitudeDeg,
     DirectionVec,
     Distance,
+    MissionJsonSchema,
     Name,
+    OnItsOwn,
     Profile,
     StrictFloat,
     StrictModel,
@@ -396,15 +398,21 @@ class Mission(StrictModel):
     # The defaults are constants, built without validation (a test checks that they equal
     # the validated models): validating one would first build that model's own validator,
     # a second copy of the part of Mission's schema that describes it.
-    thrusters: ThrustersSpec = Field(
+    thrusters: Annotated[ThrustersSpec, OnItsOwn(ThrustersSpec)] = Field(
         default_factory=lambda: ThrustersSpec.model_construct(preset=DEFAULT_THRUSTER_PRESET))
     start: Start = Field(default_factory=lambda: Start.model_construct())
     restoring: Literal["compensate", "ignore"] = "compensate"
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
     legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)
-    bulb: BulbSpec | None = None
-    camera: CameraSpec | None = None
+    bulb: Annotated[BulbSpec | None, OnItsOwn(BulbSpec, optional=True)] = None
+    camera: Annotated[CameraSpec | None, OnItsOwn(CameraSpec, optional=True)] = None
+
+    @classmethod
+    def model_json_schema(cls, *args: Any, **kwargs: Any) -> dict[str, Any]:
+        """pydantic's, written by :class:`odinc.spec.fields.MissionJsonSchema` unless told."""
+        kwargs.setdefault("schema_generator", MissionJsonSchema)
+        return super().model_json_schema(*args, **kwargs)
 
     def with_discretise(self, **changes: Any) -> "Mission":
         """This mission with fields of ``discretise`` replaced, e.g. ``method="impulse"`` as

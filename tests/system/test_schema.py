@@ -147,3 +147,36 @@ def test_a_mission_of_motion_legs_creates_no_geometric_model():
     outs = [subprocess.run([sys.executable, "-c", c], capture_output=True, text=True, cwd=ROOT,
                            check=True).stdout.strip() for c in (code, looked_up)]
     assert outs == ["False", "True"]
+
+
+def test_sections_validated_on_their_own():
+    """thrusters, bulb and camera (OnItsOwn): a mission without them builds none of their
+    schemas; given, they are validated and located as model fields are, and the JSON
+    Schema describes them as model fields (a $ref, no title)."""
+    import subprocess
+    import sys
+
+    code = ("from odinc.spec.load import parse_mission_text as p; "
+            "from odinc.spec.schema import ThrustersSpec, BulbSpec, CameraSpec; "
+            "p(b'odinc: 1\\nvehicle: odin\\nlegs:\\n  - {kind: hold, duration_s: 2}\\n', 'm', 'm'); "
+            "print([m.__pydantic_complete__ for m in (ThrustersSpec, BulbSpec, CameraSpec)])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         check=True).stdout
+    assert out.strip() == "[False, False, False]"
+
+    from odinc.errors import MissionError
+    from odinc.spec.load import parse_mission_text
+    from odinc.spec.schema import Mission, ThrustersSpec
+
+    base = b"odinc: 1\nvehicle: odin\nlegs:\n  - {kind: hold, duration_s: 2}\n"
+    for extra, where in ((b"thrusters: {preset: odin8, margni: 0.1}\n", "5:28: thrusters.margni"),
+                         (b"thrusters: 5\n", "5:12: thrusters"),
+                         (b"camera: {fov_deg: [60]}\n", "5:19: camera.fov_deg")):
+        with pytest.raises(MissionError) as info:
+            parse_mission_text(base + extra, "m.yaml", "m")
+        assert str(info.value).startswith(f"m.yaml:{where}"), str(info.value)
+    loaded = parse_mission_text(base + b"thrusters: {preset: odin8}\n", "m.yaml", "m")
+    assert type(loaded.mission.thrusters) is ThrustersSpec
+    props = Mission.model_json_schema()["properties"]
+    assert props["thrusters"] == {"$ref": "#/$defs/ThrustersSpec"}
+    assert props["bulb"] == {"anyOf": [{"$ref": "#/$defs/BulbSpec"}, {"type": "null"}], "default": None}
