@@ -30,8 +30,6 @@ def table(
     --plot draws the 6-D schedule; with --thrusters or --voltages, each thruster's thrust
     and voltage at every sample against its range (failed thrusters marked, saturation
     shaded)."""
-    from odinc.report.files import num, to_json
-    from odinc.report.plan import knots_json
     from odinc.report.tables import paper_table, schedule_csv
 
     try:
@@ -52,6 +50,9 @@ def table(
     elif format is TableFormat.csv:
         typer.echo(schedule_csv(sched.t_s, sched.wrench), nl=False)
     else:
+        from odinc.report.files import num, to_json
+        from odinc.report.plan import knots_json  # plan.json's writer: only for --format json
+
         typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
                             "knots": knots_json(sched.t_s, sched.wrench)}), nl=False)
 

@@ -80,7 +80,7 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     return out
 
 
-def legs_sigma_hold(model: VehicleModel, legs, times):
+def legs_sigma_hold(model: VehicleModel, legs, times, cache: dict | None = None):
     """σ, σ_hold and R of many legs side by side (:func:`legs_control_and_hold` before it
     splits them per leg): one evaluation of the dynamics on the planned attitudes and
     body velocities and accelerations of every leg (:func:`odinc.compiler.plan_batch.legs_motion`,
@@ -92,10 +92,12 @@ def legs_sigma_hold(model: VehicleModel, legs, times):
     rotation : (3, 3, N)
     sizes : (L,) int
         Leg l's columns start at ``sizes[:l].sum()``.
+
+    ``cache``: see :func:`odinc.compiler.plan_batch.legs_motion`.
     """
     from odinc.compiler.plan_batch import legs_motion
 
-    rot, vel, acc, sizes = legs_motion(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times])
+    rot, vel, acc, sizes = legs_motion(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times], cache)
     hold = hold_wrench(model, rot)
     sigma = inverse_dynamics(model, rot, vel, acc)
     start = 0

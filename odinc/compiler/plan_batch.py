@@ -64,9 +64,9 @@ def legs_end_pose(legs) -> list[tuple[np.ndarray, np.ndarray]]:
 class _Sums:
     """The flow sums of a batch of closed-form legs (see :func:`_flow_sums`)."""
 
-    def __init__(self, legs, times):
+    def __init__(self, legs, times, cache: dict | None = None):
         (self.sizes, self.starts, self.ends, self.body, self.body_vel, self.body_acc,
-         self.earth, self.earth_vel, self.earth_acc) = _flow_sums(legs, times)
+         self.earth, self.earth_vel, self.earth_acc) = _flow_sums(legs, times, cache)
         nonzero = np.any(self.body[3:] != 0.0, axis=0)
         if np.all(self.sizes > 0):
             self.rotating = np.logical_or.reduceat(nonzero, self.starts).tolist()
@@ -147,7 +147,7 @@ def chain_legs(pending, rotation: np.ndarray, position_m: np.ndarray, out: list)
     return rot, pos
 
 
-def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def legs_motion(legs, times, cache: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The attitude, body velocity and body acceleration of many legs, each at its times,
     side by side in leg order: what the dynamics need, without the positions.
 
@@ -167,6 +167,9 @@ def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
         N = Σ N_l.
     sizes : (L,) int
         N_l: leg l's columns are ``sizes[:l].sum()`` onwards.
+
+    ``cache``: a dict living while ``legs`` do, for what depends only on the legs and their
+    sample counts (:func:`_flow_sums`); the drive-root refinement passes one.
     """
     ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
     sizes = np.array([t.size for t in ts], dtype=int)
@@ -175,7 +178,7 @@ def legs_motion(legs, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     n = int(ends[-1]) if len(ts) else 0
     batch = [j for j, leg in enumerate(legs) if leg.flows and leg.closed_form]
     sub = [legs[j] for j in batch]
-    sums = _Sums(sub, [ts[j] for j in batch]) if batch else None
+    sums = _Sums(sub, [ts[j] for j in batch], cache) if batch else None
     rot = np.empty((3, 3, n))
     if sums is not None and len(batch) == len(legs) and not any(sums.earthly):
         vel, acc = sums.body_vel, sums.body_acc  # the usual case: the sums are the velocities
@@ -225,24 +228,71 @@ def _rotations(legs, sums: _Sums, out: np.ndarray, starts, ends) -> None:
             out[:, :, starts[j]:ends[j]] = legs[j].start_rotation[:, :, None]
 
 
-def _flow_sums(legs: list[PlannedLeg], times: list):
+#: Batches of at most this many samples keep their flow-slot plans in the caller's cache
+#: (the refinement's few points, evaluated again and again on the same legs).
+PLAN_CACHE_SAMPLES = 4096
+
+
+def _flow_sums(legs: list[PlannedLeg], times: list, cache: dict | None = None):
     """Σ s_k ξ_k of the body flows and Σ s_j Δ_j of the earth flows of every leg at its
     times, with their first two time derivatives, all legs' samples side by side: sizes,
     starts, ends (L,); body, body_vel, body_acc (6, N); earth, earth_vel, earth_acc (3, N).
     Each sum starts from +0 and adds the flows in the leg's order, as PlannedLeg.state does
-    (so no entry is −0)."""
+    (so no entry is −0).
+
+    ``cache`` (a dict that lives while ``legs`` do) keeps what depends only on the legs and
+    their sample counts (:func:`_slot_plans`) for batches of at most
+    :data:`PLAN_CACHE_SAMPLES` samples: the same arrays, so the same sums."""
     ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
     sizes = np.array([t.size for t in ts])
     ends = np.cumsum(sizes)
     starts = ends - sizes
-    t = np.clip(np.concatenate(ts), np.repeat([leg.t0_s for leg in legs], sizes),
-                np.repeat([leg.t1_s for leg in legs], sizes))
-    n = t.size
+    n = int(ends[-1]) if len(ts) else 0
+    if cache is not None and n <= PLAN_CACHE_SAMPLES:
+        key = ("flow slots", tuple(map(id, legs)), sizes.tobytes())
+        if key not in cache:
+            cache[key] = _slot_plans(legs, sizes, starts, n)
+        lower, upper, plans = cache[key]
+    else:
+        lower, upper, plans = _slot_plans(legs, sizes, starts, n)
+    t = np.clip(np.concatenate(ts), lower, upper)
     body, body_vel, body_acc = np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n))
     earth, earth_vel, earth_acc = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
-    # Flow slot m: the m-th flow of every leg that has one, summed in each leg's order.
-    # Where every leg has one (slot 0 always), the slot covers every sample in order and
-    # whole-array operations replace the gathers and scatters: the same values.
+    for idx, t0, dur, dur2, names, profile, rows, vec, on_body, at in plans:
+        u_raw = (t[idx] - t0) / dur
+        u = np.clip(u_raw, 0.0, 1.0)
+        if profile is None:
+            s, ds, dds = time_law(names[0], u)
+        else:
+            s, ds, dds = np.empty(u.size), np.empty(u.size), np.empty(u.size)
+            for name in names:
+                sel = profile == name
+                s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
+        inside = (u_raw >= 0.0) & (u_raw <= 1.0)
+        sd = np.where(inside, ds / dur, 0.0)
+        sdd = np.where(inside, dds / dur2, 0.0)
+        if on_body is None:  # the usual case: body flows only, no gather of the columns
+            _add_to(body, idx, vec, s, sd, sdd, body_vel, body_acc, rows)
+            continue
+        if np.any(on_body):
+            _add_to(body, at[on_body], vec[:, on_body], s[on_body], sd[on_body], sdd[on_body],
+                    body_vel, body_acc)
+        if not np.all(on_body):
+            off = ~on_body
+            _add_to(earth, at[off], vec[:3, off], s[off], sd[off], sdd[off], earth_vel, earth_acc)
+    return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
+
+
+def _slot_plans(legs: list[PlannedLeg], sizes: np.ndarray, starts: np.ndarray, n: int):
+    """What :func:`_flow_sums` adds, known before the times: each leg's interval per sample
+    (lower, upper (N,)) and, per flow slot (the m-th flow of every leg that has one, added
+    in each leg's order), the columns, the flows' start, duration and its square, profiles
+    and vectors per sample."""
+    lower = np.repeat([leg.t0_s for leg in legs], sizes)
+    upper = np.repeat([leg.t1_s for leg in legs], sizes)
+    plans: list[tuple] = []
+    # Where every leg has a flow in the slot (slot 0 always), the slot covers every sample
+    # in order and whole-array operations replace the gathers and scatters: the same values.
     for m in range(max(len(leg.flows) for leg in legs)):
         having = [j for j, leg in enumerate(legs) if len(leg.flows) > m]
         flows = [legs[j].flows[m] for j in having]
@@ -251,39 +301,21 @@ def _flow_sums(legs: list[PlannedLeg], times: list):
         t0 = np.repeat([f.t0_s for f in flows], counts)
         dur = np.repeat([f.duration_s for f in flows], counts)
         dur2 = np.repeat([f.duration_s**2 for f in flows], counts)  # as Flow.parameter squares it
-        u_raw = (t[idx] - t0) / dur
-        u = np.clip(u_raw, 0.0, 1.0)
         names = sorted({f.profile for f in flows})
-        if len(names) == 1:
-            s, ds, dds = time_law(names[0], u)
-        else:
-            s, ds, dds = np.empty(u.size), np.empty(u.size), np.empty(u.size)
-            profile = np.repeat([f.profile for f in flows], counts)
-            for name in names:
-                sel = profile == name
-                s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
-        inside = (u_raw >= 0.0) & (u_raw <= 1.0)
-        sd = np.where(inside, ds / dur, 0.0)
-        sdd = np.where(inside, dds / dur2, 0.0)
+        profile = None if len(names) == 1 else np.repeat([f.profile for f in flows], counts)
         vectors = np.array([f.vector for f in flows]).T  # (6, L_m)
         frames = [f.frame == "body" for f in flows]
-        if all(frames):  # the usual case: no gather of the body columns
+        if all(frames):
             # A component no flow of the slot moves adds ±0 to a sum that is never −0: no bit
             # changes, so only the others are added.
             rows = np.flatnonzero(np.any(vectors != 0.0, axis=1))
-            vec = np.repeat(vectors[rows], counts, axis=1)
-            _add_to(body, idx, vec, s, sd, sdd, body_vel, body_acc, rows.tolist())
-            continue
-        vec = np.repeat(vectors, counts, axis=1)  # (6, n_m)
-        on_body = np.repeat(frames, counts)
-        at = np.arange(n)[idx]
-        if np.any(on_body):
-            _add_to(body, at[on_body], vec[:, on_body], s[on_body], sd[on_body], sdd[on_body],
-                    body_vel, body_acc)
-        if not np.all(on_body):
-            off = ~on_body
-            _add_to(earth, at[off], vec[:3, off], s[off], sd[off], sdd[off], earth_vel, earth_acc)
-    return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
+            plans.append((idx, t0, dur, dur2, names, profile, rows.tolist(),
+                          np.repeat(vectors[rows], counts, axis=1), None, None))
+        else:
+            plans.append((idx, t0, dur, dur2, names, profile, None,
+                          np.repeat(vectors, counts, axis=1),  # (6, n_m)
+                          np.repeat(frames, counts), np.arange(n)[idx]))
+    return lower, upper, plans
 
 
 def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:

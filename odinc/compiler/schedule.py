@@ -139,7 +139,7 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
     units = {} if units is None else units
-    sigma, hold, rot, sizes = legs_sigma_hold(model, legs, times)
+    sigma, hold, rot, sizes = legs_sigma_hold(model, legs, times, units)
     push = sigma - hold
     direction = np.zeros(push.shape)
     ends = np.cumsum(sizes)

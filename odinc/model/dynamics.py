@@ -22,7 +22,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
-from typing import NamedTuple
 
 import numpy as np
 
@@ -35,9 +34,9 @@ def _col(a: np.ndarray, rows: int) -> np.ndarray:
     return np.reshape(a, (rows, -1))
 
 
-class _Coefficients(NamedTuple):
-    """Per-model constants of :func:`_balance` (a NamedTuple, not a frozen dataclass: as
-    immutable, and created at import without compiling four methods).
+@dataclass(eq=False, repr=False)
+class _Coefficients(Record):
+    """Per-model constants of :func:`_balance`.
 
     ``terms`` holds, in this order, M₁ M₂ M₃, J₁ J₂ J₃, D₁…D₆, W − B and the three
     components of a = W r_G − B r_B: 16 values, each a float (one vehicle) or a (K,)
@@ -88,7 +87,8 @@ _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
 
-class _Rows(NamedTuple):
+@dataclass(eq=False, repr=False)
+class _Rows(Record):
     """The constants of :func:`_balance` as rows (3, 1) or (3, K) (see :func:`_accelerations`):
     M and its permutations, J₍ₙₑₓₜ₎ − J₍ₚᵣₑᵥ₎, M₍ₙₑₓₜ₎ − M₍ₚᵣₑᵥ₎, the drag, W − B (1, ·),
     the permuted arm a and G⁻¹."""
