@@ -91,7 +91,7 @@ def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array
 
 
 def freeze_named_rows(record, names_field: str, what: str, dtypes: Mapping[str, type]) -> None:
-    """In a frozen dataclass's ``__post_init__``: a tuple of E names and one (E,) array per name.
+    """In a record's ``__post_init__``: a tuple of E names and one (E,) array per name.
 
     ``names_field`` becomes a tuple; each field of ``dtypes`` becomes ``frozen`` as that
     dtype with shape (E,), its errors named ``"{what}: {field}"``.

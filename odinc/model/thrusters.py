@@ -347,7 +347,7 @@ class ThrusterLayout(Record):
         return ~self.failed
 
     # The layout is immutable, so T and its factorisation are computed once per layout
-    # (cached_property stores in the instance dict, which a frozen dataclass still has).
+    # (cached_property stores in the instance dict, which a Record still has).
     @cached_property
     def thrust_matrix(self) -> np.ndarray:
         """The thrust control matrix T, (6, n), read-only: column i is (d_i, p_i × d_i).
