@@ -20,13 +20,23 @@ from __future__ import annotations
 from dataclasses import FrozenInstanceError, fields
 from typing import Any
 
+_INIT_FIELDS: dict[type, frozenset[str]] = {}
+
+
+def _init_fields(cls: type) -> frozenset[str]:
+    """The fields a record's generated ``__init__`` assigns (those with ``init=True``)."""
+    names = _INIT_FIELDS.get(cls)
+    if names is None:
+        names = _INIT_FIELDS[cls] = frozenset(f.name for f in fields(cls) if f.init)
+    return names
+
 
 class Record:
     """Base of an immutable record, ``@dataclass(eq=False, repr=False) class R(Record)``.
 
-    Every field is assigned once, by the generated ``__init__`` (``__post_init__`` sets
-    derived fields with ``object.__setattr__``, as in a frozen dataclass); once a field holds
-    a value it cannot be assigned again, no other attribute can be added and none deleted:
+    Every field ``__init__`` takes is assigned once, by the generated ``__init__``
+    (``__post_init__`` sets derived fields with ``object.__setattr__``, as in a frozen
+    dataclass); after that no field can be assigned, no attribute added and none deleted:
     :class:`dataclasses.FrozenInstanceError`, as for ``frozen=True``. Equality is identity
     (``eq=False``): records hold arrays, which compare element by element.
     """
@@ -34,7 +44,8 @@ class Record:
     __slots__ = ()
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name in self.__dict__ or name not in self.__dataclass_fields__:  # type: ignore[attr-defined]
+        # Only __init__'s own assignments pass: a field it takes, not yet set.
+        if name in self.__dict__ or name not in _init_fields(type(self)):
             raise FrozenInstanceError(f"cannot assign to field {name!r}")
         object.__setattr__(self, name, value)
 

@@ -19,7 +19,6 @@ from pydantic import (
     WithJsonSchema,
     WrapValidator,
 )
-from pydantic.json_schema import GenerateJsonSchema
 from pydantic_core import PydanticCustomError, core_schema
 
 from odinc.spec.quoting import show, yaml11_hint
@@ -136,10 +135,6 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, defer_build=True)
 
 
-#: The core schema metadata key marking an :class:`OnItsOwn` field.
-ON_ITS_OWN = "odinc_on_its_own"
-
-
 class OnItsOwn:
     """Pydantic metadata of a section of the mission: ``Annotated[Model, OnItsOwn(Model)]``
     (``optional=True`` for ``Model | None``) is validated by the model's own schema, which
@@ -149,8 +144,9 @@ class OnItsOwn:
     their schemas were built on every run as part of the mission's (11 M instructions of an
     ``odinc table`` run, issue #12). The checks, the errors (types, messages, inputs and
     locations: the section's errors come back below its key) and the JSON Schema are the
-    model field's, written by :class:`MissionJsonSchema` (pydantic's generator titles a
-    field validated by a function, and not one typed by a model).
+    model field's (pydantic titles a field validated by a function, not one typed by a
+    model: :meth:`odinc.spec.schema.Mission.__get_pydantic_json_schema__` drops the title).
+    The validation context is passed on; ``strict`` is not.
     """
 
     __slots__ = ("model", "optional")
@@ -161,26 +157,15 @@ class OnItsOwn:
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
         model, optional = self.model, self.optional
 
-        def validate(value: Any) -> Any:
-            return None if value is None and optional else model.model_validate(value)
+        def validate(value: Any, info: Any) -> Any:
+            if value is None and optional:
+                return None
+            return model.model_validate(value, context=info.context)
 
-        return core_schema.no_info_plain_validator_function(validate, metadata={ON_ITS_OWN: True})
+        return core_schema.with_info_plain_validator_function(validate)
 
     def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> Any:
         inner: Any = self.model.__pydantic_core_schema__
         # The generator's own generate_inner writes the model's definition, as for a field.
         return handler.generate_json_schema.generate_inner(
             core_schema.nullable_schema(inner) if self.optional else inner)
-
-
-class MissionJsonSchema(GenerateJsonSchema):
-    """Pydantic's JSON Schema generator, with :class:`OnItsOwn` fields untitled as the model
-    fields they stand for are (``Mission.model_json_schema`` uses it)."""
-
-    def field_title_should_be_set(self, schema: Any) -> bool:
-        inner = schema
-        while isinstance(inner, dict) and inner.get("type") in ("model-field", "default", "nullable"):
-            inner = inner["schema"]
-        if isinstance(inner, dict) and inner.get("metadata", {}).get(ON_ITS_OWN):
-            return False
-        return super().field_title_should_be_set(schema)

@@ -238,14 +238,15 @@ def _leg_kind(data: Any) -> str | None:
 _LEG_KIND_ERROR = "every leg needs 'kind', one of: " + ", ".join(LEG_KINDS)
 
 
-def _validate_leg(data: Any) -> "_Leg":
+def _validate_leg(data: Any, info: Any) -> "_Leg":
     """One leg, by the model of its ``kind`` (``leg_kind`` if it has none of
-    :data:`LEG_KINDS`, as the discriminated union's custom error was)."""
+    :data:`LEG_KINDS`, as the discriminated union's custom error was). The validation
+    context is passed on; ``strict`` is not (pydantic does not tell a validator)."""
     kind = _leg_kind(data)
-    model = LEG_MODELS.get(kind) if kind is not None else None
+    model = LEG_MODELS.get(kind) if isinstance(kind, str) else None
     if model is None:
         raise PydanticCustomError("leg_kind", _LEG_KIND_ERROR)
-    return model.model_validate(data)  # its errors, located below the leg's
+    return model.model_validate(data, context=info.context)  # its errors, below the leg's
 
 
 class _ByKind:
@@ -258,25 +259,24 @@ class _ByKind:
     :mod:`odinc.spec.messages` dropped anyway), and so is the JSON Schema."""
 
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
-        return core_schema.no_info_plain_validator_function(_validate_leg)
-
-    _json_depth = 0  # > 0 while the leg models' JSON Schemas are being written
+        return core_schema.with_info_plain_validator_function(_validate_leg)
 
     def __get_pydantic_json_schema__(self, schema: Any, handler: Any) -> Any:
         # The union's: one of the models (each once: PassLeg has two kinds), by reference.
         # The outermost legs write the models' definitions; a parallel's or a sequence's
         # legs, inside them, refer to the definitions (the models' core refs) instead, as
         # the union's recursion did.
+        # The depth is kept on the generator (one per schema being written, so per thread).
         models = dict.fromkeys(LEG_MODELS.values())
-        if _ByKind._json_depth:
+        generator = handler.generate_json_schema  # its generate_inner writes definitions
+        if getattr(generator, "_odinc_leg_depth", 0):
             return {"oneOf": [handler(core_schema.definition_reference_schema(_core_ref(m)))
                               for m in models]}
-        generator = handler.generate_json_schema  # its generate_inner writes definitions
-        _ByKind._json_depth += 1
+        generator._odinc_leg_depth = 1
         try:
             return {"oneOf": [generator.generate_inner(m.__pydantic_core_schema__) for m in models]}
         finally:
-            _ByKind._json_depth -= 1
+            generator._odinc_leg_depth = 0
 
 
 def _core_ref(model: "type[_Leg]") -> str:

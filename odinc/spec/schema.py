@@ -29,7 +29,6 @@ from odinc.spec.fields import (
     AttitudeDeg,
     DirectionVec,
     Distance,
-    MissionJsonSchema,
     Name,
     OnItsOwn,
     Profile,
@@ -388,6 +387,10 @@ class Discretise(StrictModel):
     track_path: Annotated[bool, Strict()] = True
 
 
+#: Mission's fields validated on their own (OnItsOwn): untitled in the JSON Schema.
+_ON_THEIR_OWN = ("thrusters", "bulb", "camera")
+
+
 class Mission(StrictModel):
     """A whole mission file (spec Section 3)."""
 
@@ -409,10 +412,14 @@ class Mission(StrictModel):
     camera: Annotated[CameraSpec | None, OnItsOwn(CameraSpec, optional=True)] = None
 
     @classmethod
-    def model_json_schema(cls, *args: Any, **kwargs: Any) -> dict[str, Any]:
-        """pydantic's, written by :class:`odinc.spec.fields.MissionJsonSchema` unless told."""
-        kwargs.setdefault("schema_generator", MissionJsonSchema)
-        return super().model_json_schema(*args, **kwargs)
+    def __get_pydantic_json_schema__(cls, schema: Any, handler: Any) -> Any:
+        """pydantic's, with the sections validated :class:`~odinc.spec.fields.OnItsOwn`
+        untitled, as model fields are (pydantic titles a field validated by a function)."""
+        json_schema = super().__get_pydantic_json_schema__(schema, handler)
+        properties = handler.resolve_ref_schema(json_schema).get("properties", {})
+        for key in _ON_THEIR_OWN:
+            properties.get(key, {}).pop("title", None)
+        return json_schema
 
     def with_discretise(self, **changes: Any) -> "Mission":
         """This mission with fields of ``discretise`` replaced, e.g. ``method="impulse"`` as

@@ -180,3 +180,37 @@ def test_sections_validated_on_their_own():
     props = Mission.model_json_schema()["properties"]
     assert props["thrusters"] == {"$ref": "#/$defs/ThrustersSpec"}
     assert props["bulb"] == {"anyOf": [{"$ref": "#/$defs/BulbSpec"}, {"type": "null"}], "default": None}
+
+
+def test_leg_kind_errors_and_json_schema_through_the_api():
+    """Through the Python API too: a leg object whose ``kind`` is unhashable is a leg_kind
+    error (not a TypeError), and the JSON Schema is the same by TypeAdapter, by
+    model_json_schema, and while another generator is inside the legs (the legs' definitions
+    are written per generator: a shared depth counter failed this)."""
+    from types import SimpleNamespace
+
+    from odinc.spec.legs import Leg
+    from odinc.spec.schema import Mission
+
+    for kind in (["hold"], {"a": 1}, 3, None):
+        with pytest.raises(ValidationError) as info:
+            TypeAdapter(Leg).validate_python(SimpleNamespace(kind=kind))
+        assert [e["type"] for e in info.value.errors()] == ["leg_kind"]
+    expected = Mission.model_json_schema()
+    assert TypeAdapter(Mission).json_schema() == expected
+
+    from pydantic.json_schema import GenerateJsonSchema
+
+    inner: list = []
+
+    class Interrupting(GenerateJsonSchema):
+        """Writes another Mission schema (another generator) while inside the legs' models,
+        as a second thread could."""
+
+        def generate_inner(self, schema):
+            if not inner and schema.get("type") == "model" and schema["cls"].__name__ == "HoldLeg":
+                inner.append(TypeAdapter(Mission).json_schema())
+            return super().generate_inner(schema)
+
+    assert Mission.model_json_schema(schema_generator=Interrupting) == expected
+    assert inner == [expected]

@@ -72,6 +72,24 @@ def test_immutable_like_frozen(cls):
     assert (r.a, r.b, r.hidden, r.derived) == (1.0, (), "x", 2.0)
 
 
+def test_no_field_assigned_after_construction():
+    """Neither a field ``__init__`` does not take (init=False with a class default, never
+    in the instance) nor a ClassVar name can be assigned later, as with frozen=True."""
+    from typing import ClassVar
+
+    @dataclass(eq=False, repr=False)
+    class Lazy(Record):
+        a: float
+        b: int = field(init=False, default=0)
+        C: ClassVar[int] = 1
+
+    r = Lazy(1.0)
+    for name in ("a", "b", "C"):
+        with pytest.raises(FrozenInstanceError):
+            setattr(r, name, 5)
+    assert (r.a, r.b, Lazy.C) == (1.0, 0, 1)
+
+
 def test_identity_equality_and_hash():
     a, b = Rec(1.0), Rec(1.0)
     assert a != b and hash(a) != hash(b) and len({a, a, b}) == 2 and [a].index(a) == 0
