@@ -141,7 +141,7 @@ class OnItsOwn:
     pydantic builds the first time a file gives the section.
 
     Most missions leave ``thrusters``, ``bulb`` and ``camera`` out; as plain model fields,
-    their schemas were built on every run as part of the mission's (11 M instructions of an
+    their schemas were built on every run as part of the mission's (8 M instructions of an
     ``odinc table`` run, issue #12). The checks, the errors (types, messages, inputs and
     locations: the section's errors come back below its key) and the JSON Schema are the
     model field's (pydantic titles a field validated by a function, not one typed by a

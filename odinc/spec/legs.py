@@ -253,8 +253,8 @@ class _ByKind:
     """Pydantic metadata of :data:`Leg`: each leg is validated by the model of its kind,
     whose core schema pydantic builds the first time a leg of that kind is validated. A
     discriminated union builds the schemas of all twelve kinds when the mission's schema
-    is built (32 M instructions, a sixth of an ``odinc table`` run's own cost, while a
-    paper mission uses one to three kinds). The errors are the union's (the same types,
+    is built (25–31 M instructions of an ``odinc table`` run, issue #12, while a paper
+    mission uses one to three kinds). The errors are the union's (the same types,
     messages and inputs; the tag is no longer in their locations, which
     :mod:`odinc.spec.messages` dropped anyway), and so is the JSON Schema."""
 
