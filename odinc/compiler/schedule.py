@@ -134,7 +134,8 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
     with the drive directions: each column's sum over the six components is the same
     sum in the same order whatever the columns beside it, so each leg's drive is the
     one it gets alone, bit for bit. ``units`` caches the body-frame flows' V̂ across calls
-    on the same legs (keyed by the leg's identity and the flow).
+    on the same legs (keyed by the leg's identity and the flow), and the flow-slot plans of
+    :func:`odinc.compiler.plan_batch.legs_motion`.
 
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
@@ -239,7 +240,7 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
 
     legs = list(legs)
     tracks = [_tracks(leg) for leg in legs]
-    units: dict = {}  # the legs' V̂, for the scan and every step of the refinement
+    units: dict = {}  # the legs' V̂ and flow-slot plans, for the scan and every refinement step
 
     def evaluate(ls, ts, ks):
         return _legs_drives(model, ls, ts, ks, units)

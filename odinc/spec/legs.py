@@ -216,23 +216,24 @@ class _LegModels(Mapping[str, "type[_Leg]"]):
 
 
 #: The model of each leg kind, in the order messages list them.
+#: The geometric legs' kinds and their models' names in :mod:`odinc.spec.geometric`.
+_GEOMETRIC = {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
+              "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"}
 LEG_MODELS: Mapping[str, "type[_Leg]"] = _LegModels(
     {"translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
      "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg},
-    {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
-     "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"},
+    _GEOMETRIC,
 )
 LEG_KINDS = tuple(LEG_MODELS)
 #: The geometric legs' kinds (their models in :mod:`odinc.spec.geometric`): expanded into
 #: motion legs before planning.
-SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
+SURVEY_LEG_KINDS = tuple(_GEOMETRIC)
 
 
 def _leg_kind(data: Any) -> str | None:
-    if isinstance(data, dict):
-        kind = data.get("kind")
-        return kind if isinstance(kind, str) else None
-    return getattr(data, "kind", None)
+    """A leg's ``kind`` (a mapping's key or an object's attribute) when it is a string."""
+    kind = data.get("kind") if isinstance(data, dict) else getattr(data, "kind", None)
+    return kind if isinstance(kind, str) else None
 
 
 _LEG_KIND_ERROR = "every leg needs 'kind', one of: " + ", ".join(LEG_KINDS)
@@ -243,7 +244,7 @@ def _validate_leg(data: Any, info: Any) -> "_Leg":
     :data:`LEG_KINDS`, as the discriminated union's custom error was). The validation
     context is passed on; ``strict`` is not (pydantic does not tell a validator)."""
     kind = _leg_kind(data)
-    model = LEG_MODELS.get(kind) if isinstance(kind, str) else None
+    model = LEG_MODELS.get(kind) if kind is not None else None
     if model is None:
         raise PydanticCustomError("leg_kind", _LEG_KIND_ERROR)
     return model.model_validate(data, context=info.context)  # its errors, below the leg's

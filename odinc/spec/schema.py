@@ -387,10 +387,6 @@ class Discretise(StrictModel):
     track_path: Annotated[bool, Strict()] = True
 
 
-#: Mission's fields validated on their own (OnItsOwn): untitled in the JSON Schema.
-_ON_THEIR_OWN = ("thrusters", "bulb", "camera")
-
-
 class Mission(StrictModel):
     """A whole mission file (spec Section 3)."""
 
@@ -417,8 +413,9 @@ class Mission(StrictModel):
         untitled, as model fields are (pydantic titles a field validated by a function)."""
         json_schema = super().__get_pydantic_json_schema__(schema, handler)
         properties = handler.resolve_ref_schema(json_schema).get("properties", {})
-        for key in _ON_THEIR_OWN:
-            properties.get(key, {}).pop("title", None)
+        for key, field in cls.model_fields.items():
+            if any(isinstance(m, OnItsOwn) for m in field.metadata):
+                properties.get(key, {}).pop("title", None)
         return json_schema
 
     def with_discretise(self, **changes: Any) -> "Mission":
