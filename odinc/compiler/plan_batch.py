@@ -258,7 +258,7 @@ def _flow_sums(legs: list[PlannedLeg], times: list, cache: dict | None = None):
     t = np.clip(np.concatenate(ts), lower, upper)
     body, body_vel, body_acc = np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n))
     earth, earth_vel, earth_acc = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
-    for idx, t0, dur, dur2, names, profile, rows, vec, on_body, at in plans:
+    for idx, t0, dur, dur2, names, profile, body_part, earth_part in plans:
         u_raw = (t[idx] - t0) / dur
         u = np.clip(u_raw, 0.0, 1.0)
         if profile is None:
@@ -271,15 +271,15 @@ def _flow_sums(legs: list[PlannedLeg], times: list, cache: dict | None = None):
         inside = (u_raw >= 0.0) & (u_raw <= 1.0)
         sd = np.where(inside, ds / dur, 0.0)
         sdd = np.where(inside, dds / dur2, 0.0)
-        if on_body is None:  # the usual case: body flows only, no gather of the columns
-            _add_to(body, idx, vec, s, sd, sdd, body_vel, body_acc, rows)
-            continue
-        if np.any(on_body):
-            _add_to(body, at[on_body], vec[:, on_body], s[on_body], sd[on_body], sdd[on_body],
-                    body_vel, body_acc)
-        if not np.all(on_body):
-            off = ~on_body
-            _add_to(earth, at[off], vec[:3, off], s[off], sd[off], sdd[off], earth_vel, earth_acc)
+        for part, pos, vel, acc in ((body_part, body, body_vel, body_acc),
+                                    (earth_part, earth, earth_vel, earth_acc)):
+            if part is None:
+                continue
+            pick, cols, rows, vec = part
+            if pick is None:  # every flow of the slot in this frame: no gather of the columns
+                _add_to(pos, idx, vec, s, sd, sdd, vel, acc, rows)
+            else:
+                _add_to(pos, cols, vec, s[pick], sd[pick], sdd[pick], vel, acc, rows)
     return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
 
 
@@ -304,17 +304,22 @@ def _slot_plans(legs: list[PlannedLeg], sizes: np.ndarray, starts: np.ndarray, n
         names = sorted({f.profile for f in flows})
         profile = None if len(names) == 1 else np.repeat([f.profile for f in flows], counts)
         vectors = np.array([f.vector for f in flows]).T  # (6, L_m)
-        frames = [f.frame == "body" for f in flows]
-        if all(frames):
-            # A component no flow of the slot moves adds ±0 to a sum that is never −0: no bit
-            # changes, so only the others are added.
-            rows = np.flatnonzero(np.any(vectors != 0.0, axis=1))
-            plans.append((idx, t0, dur, dur2, names, profile, rows.tolist(),
-                          np.repeat(vectors[rows], counts, axis=1), None, None))
-        else:
-            plans.append((idx, t0, dur, dur2, names, profile, None,
-                          np.repeat(vectors, counts, axis=1),  # (6, n_m)
-                          np.repeat(frames, counts), np.arange(n)[idx]))
+        on_body = np.repeat([f.frame == "body" for f in flows], counts)
+        parts: list[tuple | None] = []
+        for mask, size in ((on_body, 6), (~on_body, 3)):  # the body flows, then the earth ones
+            if not mask.any():
+                parts.append(None)
+                continue
+            vec = np.repeat(vectors[:size], counts, axis=1)  # (size, n_m)
+            pick = cols = None
+            if not mask.all():
+                pick = np.flatnonzero(mask)
+                cols, vec = np.arange(n)[idx][pick], vec[:, pick]
+            # A component no flow of the slot moves adds ±0 to a sum that is never −0: no
+            # bit changes, so only the others are added.
+            rows = np.flatnonzero(np.any(vec != 0.0, axis=1))
+            parts.append((pick, cols, rows.tolist(), vec[rows]))
+        plans.append((idx, t0, dur, dur2, names, profile, *parts))
     return lower, upper, plans
 
 
