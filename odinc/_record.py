@@ -1,53 +1,134 @@
 """Immutable records: the values passed between stages.
 
-A record is a dataclass declared ``@dataclass(eq=False, repr=False)`` on one of the two
-bases here. :class:`Record` makes it immutable once constructed, as ``frozen=True`` would,
-and prints it as a dataclass does; :class:`ValueRecord` adds a dataclass's value equality and
-hash (``@dataclass(frozen=True)``'s), for the few records compared by value.
+A record is a class declared ``@record`` on one of the two bases here: a dataclass (its
+fields, ``dataclasses.fields``, ``replace``, ``is_dataclass``, pickling and copying work as
+for any) whose instances cannot change once constructed. :class:`Record` makes them
+immutable, as ``frozen=True`` would, and prints them as a dataclass does;
+:class:`ValueRecord` adds a dataclass's value equality and hash
+(``@dataclass(frozen=True)``'s), for the few records compared by value.
 
-Why not ``frozen=True``: on Python < 3.13 ``dataclass`` writes the source of every method it
-generates and compiles it when the class is created, so each record cost every odinc run
-~3 M instructions at import, ~60 % of it for ``__setattr__``, ``__delattr__``, ``__repr__``
-(and ``__eq__``, ``__hash__``), which are the same code for every record. Written once here,
-the records on ``odinc table``'s path cost ~45 M instructions fewer per run (issue #12's
-start-up; ``python benchmarks/bench_scale.py --only startup-instructions``). Only
-``__init__``, which differs per record, is still generated. ``dataclasses.fields``,
-``replace``, ``is_dataclass``, pickling and copying work as before.
+Why not ``@dataclass(frozen=True)``: on Python < 3.13 ``dataclass`` writes the source of
+every method it generates and compiles it when the class is created, so each record cost
+every odinc run ~3 M instructions at import: ~60 % for ``__setattr__``, ``__delattr__``,
+``__repr__`` (and ``__eq__``, ``__hash__``), which are the same code for every record and
+are written once here, and most of the rest for ``__init__``, which :func:`record` makes
+from the fields without compiling anything (issue #12's start-up; ``python
+benchmarks/bench_scale.py --only startup-instructions``).
 """
 
 from __future__ import annotations
 
-from dataclasses import FrozenInstanceError, fields
-from typing import Any
+import sys
+from dataclasses import MISSING, FrozenInstanceError, dataclass, field, fields
+from typing import TYPE_CHECKING, Any, TypeVar
 
-_INIT_FIELDS: dict[type, frozenset[str]] = {}
+if TYPE_CHECKING:  # (typing's from Python 3.11; mypy checks for 3.10)
+    from typing_extensions import dataclass_transform
+elif sys.version_info >= (3, 11):
+    from typing import dataclass_transform
+else:  # only type checkers read it
+    def dataclass_transform(**_: Any):
+        return lambda decorator: decorator
+
+_R = TypeVar("_R", bound=type)
 
 
-def _init_fields(cls: type) -> frozenset[str]:
-    """The fields a record's generated ``__init__`` assigns (those with ``init=True``)."""
-    names = _INIT_FIELDS.get(cls)
-    if names is None:
-        names = _INIT_FIELDS[cls] = frozenset(f.name for f in fields(cls) if f.init)
-    return names
+@dataclass_transform(eq_default=False, field_specifiers=(field,))
+def record(cls: _R) -> _R:
+    """The dataclass of ``cls`` (a subclass of :class:`Record`), with the ``__init__``
+    ``@dataclass`` would generate made by :func:`_init_of` instead.
+
+    Like ``@dataclass(eq=False, repr=False)`` for everything else: the fields are the
+    class's annotations, ``field(...)`` and defaults as usual; ``__post_init__`` is called
+    after the fields are set."""
+    if not issubclass(cls, Record):
+        raise TypeError(f"@record: {cls.__qualname__} is not a subclass of odinc._record.Record")
+    dataclass(cls, init=False, eq=False, repr=False)  # adds the fields to cls itself
+    cls.__init__ = _init_of(cls)  # type: ignore[method-assign]
+    return cls
+
+
+def _init_of(cls: type):
+    """``cls.__init__`` as ``@dataclass`` writes it, without compiling source: the fields
+    with ``init=True`` as parameters in order (positional or keyword), their defaults (a
+    ``default_factory`` called per instance), the other fields' factories, then
+    ``__post_init__``; the same TypeErrors for arguments missing, extra or given twice.
+    The values go straight into the instance (as frozen dataclasses' ``object.__setattr__``)."""
+    all_fields = fields(cls)
+    params = [f for f in all_fields if f.init]
+    names = tuple(f.name for f in params)
+    seen_default = None
+    for f in params:
+        if f.default is not MISSING or f.default_factory is not MISSING:
+            seen_default = f.name
+        elif seen_default is not None:
+            raise TypeError(f"non-default argument {f.name!r} follows default argument")
+    defaults = {f.name: f.default for f in params if f.default is not MISSING}
+    factories = {f.name: f.default_factory for f in all_fields
+                 if f.default is MISSING and f.default_factory is not MISSING}
+    required = tuple(f.name for f in params if f.name not in defaults and f.name not in factories)
+    known = frozenset(names)
+    post_init = getattr(cls, "__post_init__", None)
+    qualname = f"{cls.__qualname__}.__init__"
+    arity = len(names)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if len(args) > arity:
+            raise TypeError(_too_many(qualname, arity, len(required), len(args)))
+        values = dict(zip(names, args))
+        if kwargs:
+            for name in kwargs:
+                if name not in known:
+                    raise TypeError(f"{qualname}() got an unexpected keyword argument {name!r}")
+                if name in values:
+                    raise TypeError(f"{qualname}() got multiple values for argument {name!r}")
+            values.update(kwargs)
+        if kwargs or len(values) < arity:  # in the fields' order, the defaults filled in
+            missing = [name for name in required if name not in values]
+            if missing:
+                raise TypeError(_missing(qualname, missing))
+            values = {name: values[name] if name in values else defaults[name] if name in defaults
+                      else factories[name]() for name in names}
+        if factories:  # a field __init__ does not take, made per instance
+            values.update((name, factory()) for name, factory in factories.items() if name not in known)
+        self.__dict__.update(values)
+        if post_init is not None:
+            post_init(self)
+
+    __init__.__qualname__ = qualname
+    __init__.__module__ = cls.__module__
+    return __init__
+
+
+def _too_many(qualname: str, arity: int, required: int, given: int) -> str:
+    takes = f"{arity + 1}" if required == arity else f"from {required + 1} to {arity + 1}"
+    plural = "" if takes == "1" else "s"
+    were = "was" if given + 1 == 1 else "were"
+    return f"{qualname}() takes {takes} positional argument{plural} but {given + 1} {were} given"
+
+
+def _missing(qualname: str, missing: list[str]) -> str:
+    quoted = [repr(name) for name in missing]
+    listed = (quoted[0] if len(quoted) == 1 else f"{quoted[0]} and {quoted[1]}" if len(quoted) == 2
+              else ", ".join(quoted[:-1]) + f", and {quoted[-1]}")
+    plural = "" if len(missing) == 1 else "s"
+    return f"{qualname}() missing {len(missing)} required positional argument{plural}: {listed}"
 
 
 class Record:
-    """Base of an immutable record, ``@dataclass(eq=False, repr=False) class R(Record)``.
+    """Base of an immutable record, ``@record class R(Record)``.
 
-    Every field ``__init__`` takes is assigned once, by the generated ``__init__``
-    (``__post_init__`` sets derived fields with ``object.__setattr__``, as in a frozen
-    dataclass); after that no field can be assigned, no attribute added and none deleted:
-    :class:`dataclasses.FrozenInstanceError`, as for ``frozen=True``. Equality is identity
-    (``eq=False``): records hold arrays, which compare element by element.
+    Every field is set by ``__init__`` (``__post_init__`` sets derived fields with
+    ``object.__setattr__``, as in a frozen dataclass); no field can be assigned after that,
+    no attribute added and none deleted: :class:`dataclasses.FrozenInstanceError`, as for
+    ``frozen=True``. Equality is identity (``eq=False``): records hold arrays, which compare
+    element by element.
     """
 
     __slots__ = ()
 
     def __setattr__(self, name: str, value: Any) -> None:
-        # Only __init__'s own assignments pass: a field it takes, not yet set.
-        if name in self.__dict__ or name not in _init_fields(type(self)):
-            raise FrozenInstanceError(f"cannot assign to field {name!r}")
-        object.__setattr__(self, name, value)
+        raise FrozenInstanceError(f"cannot assign to field {name!r}")
 
     def __delattr__(self, name: str) -> None:
         raise FrozenInstanceError(f"cannot delete field {name!r}")

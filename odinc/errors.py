@@ -15,10 +15,10 @@ the loader attaches the file, line and column of that field so the CLI can print
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import ClassVar, TypeAlias
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 
 #: A field path inside the mission: str keys and int list indices, outermost first
 #: (``("legs", 2, "duration_s")``); ``()`` is the whole file.
@@ -53,7 +53,7 @@ def _escape(char: str) -> str:
     return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Problem(ValueRecord):
     """One thing wrong with the input.
 

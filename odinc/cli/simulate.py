@@ -8,13 +8,12 @@ values with the option's name); the flight is :func:`odinc.sim.flight.fly` or
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import math
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
@@ -52,7 +51,7 @@ SPREAD_OPTIONS = {
 }
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SimulateOptions(ValueRecord):
     """The checked options of one ``odinc simulate``.
 

@@ -9,12 +9,10 @@ clipped. Wrench norms and tolerances mix units: 1 N·m of moment weighs as 1 N o
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from odinc._numeric import freeze_named_rows
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.model.thrusters import (
     ThrusterLayout,
     as_columns,
@@ -254,7 +252,7 @@ def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> n
     return bool(bad[0]) if single else bad
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SaturationReport(Record):
     """Every (thruster, sample) where a requested thrust is outside its curve's range.
 

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     allocate_bounded,
@@ -36,7 +36,7 @@ AUTO_REL_TOL = 1e-4
 AUTO_DIGITS = 4
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ChosenDuration(ValueRecord):
     """The duration chosen for a leg with ``duration_s: auto``.
 

@@ -7,12 +7,11 @@ the bulb's surface (Section 4 of the paper; the geometry is :mod:`odinc.model.bu
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from odinc._numeric import readonly
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
@@ -68,7 +67,7 @@ def _leg_clearance(bulb: Bulb, leg, radius_m: float):
     return bulb.signed_distance_m(pos) - radius_m, t, pos
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SurveyReport(Record):
     """Clearance and coverage of a planned mission around its bulb.
 
@@ -105,7 +104,7 @@ class SurveyReport(Record):
     clearance_position_m: np.ndarray
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ClearanceMinimum(Record):
     """The smallest gap between ODIN's hull and the bulb along a plan.
 
@@ -260,7 +259,7 @@ def survey_report(mission: Mission, plan) -> SurveyReport | None:
     )
 
 
-@dataclass(eq=False, repr=False)
+@record
 class UnrolledSurface(Record):
     """The bulb's surface samples on the plane of the coverage plot.
 

@@ -7,12 +7,11 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
 from odinc.compiler.feasibility import check_reachable
 from odinc.compiler.planning import Plan, plan_mission
@@ -31,7 +30,7 @@ if TYPE_CHECKING:
     from odinc.compiler.shooting import ShootingResult
 
 
-@dataclass(eq=False, repr=False)
+@record
 class CompiledMission(Record):
     """Everything odinc derives from a mission.
 

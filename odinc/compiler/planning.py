@@ -12,12 +12,12 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import field, replace
 
 import numpy as np
 
 from odinc._numeric import sorted_unique, wrap_angle
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.errors import MissionError, Problem, format_path
 from odinc.model.kinematics import (
     cross,
@@ -72,7 +72,7 @@ def time_law(profile: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     raise ValueError(f"unknown time law {profile!r}; known: {', '.join(PROFILES)}")
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Flow(Record):
     """One reparameterised kinematic motion inside a leg.
 
@@ -122,7 +122,7 @@ class Flow(Record):
         )
 
 
-@dataclass(eq=False, repr=False)
+@record
 class PlannedLeg(Record):
     """A top-level leg with its start pose and flows; evaluates the planned motion.
 
@@ -356,7 +356,7 @@ def _integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: 
 
 
 # --- from mission legs to planned legs ------------------------------------------------------
-@dataclass(eq=False, repr=False)
+@record
 class Plan(Record):
     """The planned trajectory: top-level legs in time order.
 

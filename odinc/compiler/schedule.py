@@ -14,13 +14,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
 from odinc._numeric import merged_times, refine_roots, sorted_unique
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.controls import legs_sigma_hold
 from odinc.compiler.planning import Plan, PlannedLeg
 from odinc.errors import MissionError, Problem
@@ -54,7 +53,7 @@ def _gauss_legendre(n: int):
     return x, 2.0 * vec[0] ** 2
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Plateau(Record):
     """A constant piece of the schedule.
 
@@ -77,7 +76,7 @@ class Plateau(Record):
         return self.t1_s - self.t0_s
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Schedule(Record):
     """ODIN's upload format: knots, linear in between.
 

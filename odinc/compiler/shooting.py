@@ -9,12 +9,11 @@ steps, one batched Jacobian, Broyden updates). Design: docs/design/shooting.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from odinc._numeric import readonly
-from odinc._record import Record, ValueRecord
+from odinc._record import Record, ValueRecord, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_flights import (
@@ -69,7 +68,7 @@ JACOBIAN_TOLERANCE = 1e-5
 SPLIT_CONDITION = 1e-3
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Tolerance(ValueRecord):
     """Bounds on a leg end's state error.
 
@@ -107,7 +106,7 @@ AIM = Tolerance(1e-7, 1e-7, 1e-7, 1e-7)
 REQUIRED = Tolerance(1e-3, math.radians(0.05), 1e-3, math.radians(0.05))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ShootingResult(Record):
     """A refined schedule and how it was found. Leg arrays have one entry per plan leg.
 
@@ -424,7 +423,7 @@ def refine_schedule(
     )
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _Solved(Record):
     values: np.ndarray  # (6, P_i)
     residual: np.ndarray  # (12,)

@@ -4,12 +4,10 @@ the last leg end."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from odinc._numeric import readonly, sorted_unique, wrap_angle
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
@@ -28,7 +26,7 @@ JACOBIAN_MAX_STEP_S = 3.0
 BATCH_RUNS = 600
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ReleaseState(Record):
     """What the final ramp to zero does after the last leg end (the vehicle is released:
     the restoring moment acts on a pitched or rolled end, drag on what the ramp starts).
@@ -52,7 +50,7 @@ class ReleaseState(Record):
 
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ShootingLeg(Record):
     """One leg's shooting problem (all arrays read-only)."""
 

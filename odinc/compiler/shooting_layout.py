@@ -6,19 +6,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, readonly
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.schedule import Plateau, Schedule
 
 #: Shortest held part of a split plateau, s.
 MIN_SPLIT_HELD_S = 0.05
 
 
-@dataclass(eq=False, repr=False)
+@record
 class PlateauLayout(Record):
     """The plateaus to solve for: held on [start_s[p], end_s[p]] (schedule time), joined
     by ramps (start_s[p + 1] = end_s[p] + ramp_s), the first after a ramp from zero at 0

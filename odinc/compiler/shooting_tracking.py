@@ -7,12 +7,10 @@ forward differences; the flights of many legs share batches (docs/design/shootin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from odinc._numeric import sorted_unique
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
@@ -80,7 +78,7 @@ def _tracking_cost(path: np.ndarray, path_rot: np.ndarray, states: np.ndarray) -
     return float(np.linalg.norm(np.concatenate([pos, ATTITUDE_WEIGHT_M * att])))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _LegPath(Record):
     """One leg's tracking problem: its checkpoints (samples relative to the entry knot, the
     leg end last) and its planned path (3, M) with the plan's rotations there (3, 3, M)."""
@@ -143,7 +141,7 @@ def _fly_group(model, layout, values, jobs, rtol) -> list:
         out.append(states[:, rows, k:k + len(columns)])
         k += len(columns)
     return out
-@dataclass(eq=False, repr=False)
+@record
 class TrackedLeg(Record):
     """A leg's plateau values moved by the tracking pass.
 

@@ -13,13 +13,12 @@ clearance and coverage along the plan are measured in :mod:`odinc.compiler.clear
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Literal, TypedDict
 
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.errors import MissionError, Problem
 from odinc.model.bulb import Bulb
 from odinc.model.camera import Camera
@@ -50,7 +49,7 @@ def _snap(v: np.ndarray, tol: float = 1e-12) -> np.ndarray:
     return v
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SurveySetup(Record):
     """The resolved ``bulb:`` and ``camera:`` sections of a mission (SI units).
 
@@ -102,7 +101,7 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
 
 
 # --- geometry of the bulb frame ------------------------------------------------------------
-@dataclass(eq=False, repr=False)
+@record
 class BulbFrame(Record):
     """Stations, heights and limits of one bulb (see docs/design/compiler.md)."""
 

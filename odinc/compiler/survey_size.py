@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.survey_legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
@@ -49,7 +49,7 @@ from odinc.spec.legs import SURVEY_LEG_KINDS, SequenceLeg, leg_duration_s, seria
 from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ExpansionSize(Record):
     """Lower bounds on what a leg expands to: primitive legs, and their duration in s;
     ``end`` is where its expansion ends, ``(position (3,), (pitch, yaw) or None)``, when

@@ -6,12 +6,12 @@ with voltages, saturation, peaks, voltage margins and the actuator-disk energy p
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from odinc._numeric import freeze_named_rows, frozen, off_event_samples
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
@@ -93,7 +93,7 @@ def sample_blocks(schedule: Schedule, rate_hz: float, block_samples: int):
         low = high
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrustSchedule(Record):
     """Thrusts and voltages of every thruster at the knots and samples of a schedule.
 
@@ -206,7 +206,7 @@ def bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.nda
     return replace(requested, sample_index=short[requested.sample_index])
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrusterUsage(Record):
     """How hard each thruster works over a schedule, and its voltage headroom.
 

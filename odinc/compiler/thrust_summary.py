@@ -19,12 +19,10 @@ in another order, 1e-12 relative.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from odinc._numeric import frozen
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.allocation import SaturationReport, allocate, saturation
 from odinc.compiler.schedule import Schedule
 from odinc.compiler.thrust_schedule import (
@@ -47,7 +45,7 @@ from odinc.model.thrusters import ThrusterLayout, voltages
 BLOCK_SAMPLES = 1 << 13
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrustSummary(Record):
     """What a :class:`~odinc.compiler.thrust_schedule.ThrustSchedule` says about the
     thrusters over the whole schedule, without its per-sample arrays.

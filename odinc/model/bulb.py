@@ -10,13 +10,12 @@ derivation is in docs/design/model.md). The camera that surveys it is in
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
 from odinc._numeric import frozen
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.spec.presets import ODIN_RADIUS_M
 
 # Fewer samples than this is always allowed; more would take gigabytes downstream.
@@ -32,7 +31,7 @@ def _finite_float(value, name: str, low: float, *, strict: bool) -> float:
     return x
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Bulb(Record):
     """A bulbous bow: a horizontal cylinder capped by a hemisphere (Section 4, Fig. 4).
 
@@ -249,7 +248,7 @@ def pool_scale_bulb() -> Bulb:
 BULB_PRESETS = MappingProxyType({"full_scale": full_scale_bulb, "pool_scale": pool_scale_bulb})
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SurfaceSamples(Record):
     """Points on the surface to survey with outward normals and the area each stands for.
 
@@ -367,7 +366,7 @@ def sample_surface(bulb: Bulb, spacing_m: float) -> SurfaceSamples:
     )
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Clearance(Record):
     """Gap between a spherical vehicle and the bulb along a sequence of positions.
 

@@ -7,12 +7,12 @@ Frames and shapes are those of :mod:`odinc.model.kinematics` (rotation stacks
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 
 import numpy as np
 
 from odinc._numeric import frozen
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.model.bulb import Bulb, SurfaceSamples
 from odinc.spec.presets import ODIN_RADIUS_M
 
@@ -32,7 +32,7 @@ def _unit(v, name: str) -> np.ndarray:
     return frozen(v / norm, (3,), name=name, finite=True)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Camera(Record):
     """A camera fixed to the vehicle, with a rectangular field of view and a useful range.
 
@@ -92,7 +92,7 @@ class Camera(Record):
         return np.cross(self.direction_body, self.up_body)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Coverage(Record):
     """Which samples a camera sees along a sequence of poses.
 

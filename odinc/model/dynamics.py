@@ -20,13 +20,13 @@ scalar arithmetic of the balance are explained in docs/design/model.md.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 from functools import partial
 
 import numpy as np
 
 from odinc._numeric import frozen
-from odinc._record import Record
+from odinc._record import Record, record
 
 
 def _col(a: np.ndarray, rows: int) -> np.ndarray:
@@ -34,7 +34,7 @@ def _col(a: np.ndarray, rows: int) -> np.ndarray:
     return np.reshape(a, (rows, -1))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _Coefficients(Record):
     """Per-model constants of :func:`_balance`.
 
@@ -87,7 +87,7 @@ _NEXT = np.array([1, 2, 0])
 _PREV = np.array([2, 0, 1])
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _Rows(Record):
     """The constants of :func:`_balance` as rows (3, 1) or (3, K) (see :func:`_accelerations`):
     M and its permutations, J₍ₙₑₓₜ₎ − J₍ₚᵣₑᵥ₎, M₍ₙₑₓₜ₎ − M₍ₚᵣₑᵥ₎, the drag, W − B (1, ·),
@@ -190,7 +190,7 @@ def body_acceleration_function(model: VehicleModel) -> Callable:
     return partial(_balance, c.terms, c.inv_g_terms)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class VehicleModel(Record):
     """Rigid-body and hydrodynamic parameters of a vehicle, SI units.
 

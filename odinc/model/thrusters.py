@@ -9,13 +9,13 @@ voltages ``(n, K)``, a single ``(6,)`` / ``(n,)`` accepted and returned alike.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from functools import cached_property
 
 import numpy as np
 
 from odinc._numeric import readonly
-from odinc._record import Record
+from odinc._record import Record, record
 
 #: Names of the wrench components, in the order of σ (SNAME).
 WRENCH_COMPONENTS = ("X", "Y", "Z", "K", "M", "N")
@@ -48,7 +48,7 @@ def restore_columns(a: np.ndarray, single: bool) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrusterCurve(Record):
     """A thruster's steady-state thrust as a piecewise-linear function of its voltage.
 
@@ -231,7 +231,7 @@ class ThrusterCurve(Record):
 
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Factorisation(Record):
     """SVD facts of a (6, m) matrix (:func:`factorise`).
 
@@ -268,7 +268,7 @@ def factorise(matrix: np.ndarray) -> Factorisation:
     return Factorisation(pinv, rank, vt[rank:].T, u[:, rank:])
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrusterLayout(Record):
     """Where the thrusters are, where they push, how hard, and which have failed.
 

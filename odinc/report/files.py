@@ -17,13 +17,12 @@ import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
-from odinc._record import Record
+from odinc._record import Record, record
 
 #: Values formatted and written per block by the streaming writers (bounds their memory).
 BLOCK_VALUES = 1 << 16
@@ -90,7 +89,7 @@ def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
     return formatted_all(values, lambda distinct: [fmt(v) for v in distinct])
 
 
-@dataclass(eq=False, repr=False)
+@record
 class JsonNumbers(Record):
     """A 1-D array that plan.json writes as one compact line of JSON numbers
     (``[1.5, 2.0, ...]``), in blocks, without a Python list of it ever being built.

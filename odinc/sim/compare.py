@@ -13,12 +13,11 @@ flight alone.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, plan_clock
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_log
@@ -28,7 +27,7 @@ from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rot
 PATH_STEP_S = 0.01
 
 
-@dataclass(eq=False, repr=False)
+@record
 class LegEnd(Record):
     """The flown state where a leg of the plan ends.
 
@@ -57,7 +56,7 @@ class LegEnd(Record):
     angular_speed_deg_s: float
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Tracking(Record):
     """The flight against the plan along the way.
 
@@ -85,7 +84,7 @@ class Tracking(Record):
     mapped_attitude_t_s: float
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Release(Record):
     """The state at the end of the flight relative to the plan's end (the final ramp to
     zero releases the vehicle: the restoring moment acts on a pitched or rolled end, drag
@@ -120,7 +119,7 @@ class Release(Record):
         return math.degrees(float(np.linalg.norm(self.velocity[3:])))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Comparison(Record):
     """A flight against its plan: the leg ends, the tracking and the release.
 
@@ -256,7 +255,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
 CLEARANCE_STEP_S = 0.01
 
 
-@dataclass(eq=False, repr=False)
+@record
 class FlownSurvey(Record):
     """The flown path around the mission's bulb, measured with the plan's functions
     (:func:`odinc.model.bulb.clearance`, :func:`odinc.model.camera.coverage`).

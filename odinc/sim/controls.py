@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Protocol
 
 import numpy as np
 
 from odinc._numeric import frozen, sorted_unique
-from odinc._record import Record
+from odinc._record import Record, record
 
 SegmentWrench = Callable[[np.ndarray], np.ndarray]
 """σ on one integration segment: times (n,) → wrench (6, n), one-sided at the ends."""
@@ -39,7 +39,7 @@ class Control(Protocol):
     def on_segment(self, lo_s: float, hi_s: float) -> SegmentWrench: ...
 
 
-@dataclass(eq=False, repr=False)
+@record
 class PiecewiseLinearControl(Record):
     """ODIN's upload schedule: σ linear between knots, zero before the first and after
     the last knot (spec Section 6.1).
@@ -96,7 +96,7 @@ class PiecewiseLinearControl(Record):
         return _AffineWrench(value[:, None], slope[:, None], lo_s)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _AffineWrench(Record):
     value: np.ndarray  # (6, 1) at t = lo
     slope: np.ndarray  # (6, 1)
@@ -106,7 +106,7 @@ class _AffineWrench(Record):
         return self.value + self.slope * (np.asarray(t_s, dtype=float) - self.lo_s)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SampledControl(Record):
     """A control given as a function, sampled wherever the integrator needs it: the
     continuous Eq. 15 control of a planned trajectory.
@@ -150,7 +150,7 @@ class SampledControl(Record):
         return lambda t_s: self.wrench(np.clip(t_s, a, b))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class YawPD(Record):
     """ODIN's on-board yaw loop "holding the initial yaw" (the paper, Sec. 4.2):
     a body yaw moment N = −k_p (ψ − ψ_ref) − k_d r added to the open-loop control.
@@ -224,7 +224,7 @@ def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate, horizontal=1.0):
 
 
 
-@dataclass(eq=False, repr=False)
+@record
 class PerRunPiecewiseLinearControl(Record):
     """K upload schedules at once, one per run of a batch: run k's σ is linear between its
     knots ``t_s[k, :n_k]`` and zero outside them (as :class:`PiecewiseLinearControl`).
@@ -315,7 +315,7 @@ class PerRunPiecewiseLinearControl(Record):
         return _PerRunAffineWrench(value[:, None, :], slope[:, None, :], lo_s)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _PerRunAffineWrench(Record):
     value: np.ndarray  # (6, 1, K) at t = lo
     slope: np.ndarray  # (6, 1, K)

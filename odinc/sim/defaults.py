@@ -8,9 +8,8 @@ validation (:mod:`odinc.sim.kernel`, :mod:`odinc.sim.flight`, :mod:`odinc.sim.mo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 
 #: Default local error tolerance of one run (rtol = atol): the integrator's own position
 #: error on the paper's Table 5 mission (49.3 s, ODIN) is then about 1e-7 m, against a
@@ -54,7 +53,7 @@ MONTE_CARLO_ENVELOPE_RUNS = 1000
 MONTE_CARLO_ENVELOPE_VALUES = 1 << 22
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SpreadBound(ValueRecord):
     """Default and largest value of one Monte-Carlo spread, in the unit the user gives it.
 

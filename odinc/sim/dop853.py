@@ -9,14 +9,13 @@ from __future__ import annotations
 import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Callable
-from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any, Protocol
 
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, sorted_unique
-from odinc._record import Record
+from odinc._record import Record, record
 
 # ---------------------------------------------------------------------------------------
 # The tableau. Coefficients of Hairer's dop853.f (the same double values as
@@ -108,7 +107,7 @@ SegmentFunction = Callable[[np.ndarray], np.ndarray]
 """The forcing on one integration segment: times (n,) → values (m, n), one-sided at the ends."""
 
 
-@dataclass(eq=False, repr=False)
+@record
 class IntegrationStats(Record):
     """Work done by one integration (shared by all runs of a batch).
 
@@ -127,7 +126,7 @@ class IntegrationStats(Record):
     rhs_evaluations: int
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Integration(Record):
     """What :func:`integrate` returns.
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -24,7 +23,7 @@ from odinc._numeric import (
     sorted_unique,
     wrap_angle,
 )
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import InfeasibleError
 from odinc.model.dynamics import VehicleModel
@@ -64,7 +63,7 @@ def _factors(value, name: str) -> np.ndarray:
     return a
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Perturbation(Record):
     """How the flown vehicle differs from the nominal one (the paper's error sources).
 
@@ -135,7 +134,7 @@ class Perturbation(Record):
 
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Flight(Record):
     """One simulated flight compared with the plan.
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from odinc._numeric import readonly
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.errors import WorkerError
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
@@ -56,7 +55,7 @@ _REST = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _STILL_WATER = (0.0, 0.0, 0.0)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _SampledStates(Record):
     """The states of a simulation at its sample times (the fields the results share)."""
 
@@ -68,7 +67,7 @@ class _SampledStates(Record):
     control: np.ndarray
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SimResult(_SampledStates):
     """One simulated run at the requested sample times.
 
@@ -91,7 +90,7 @@ class SimResult(_SampledStates):
     stats: IntegrationStats
 
 
-@dataclass(eq=False, repr=False)
+@record
 class BatchSimResult(_SampledStates):
     """K runs integrated together: final states, and the states at sample times.
 
@@ -116,7 +115,7 @@ class BatchSimResult(_SampledStates):
     stats: IntegrationStats
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _Batch(Record):
     """Every input of one batch's integration (what goes to a worker process).
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, TypedDict
 
 import numpy as np
 
 from odinc._numeric import readonly, wrap_angle
-from odinc._record import Record
+from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
 from odinc.model.dynamics import VehicleModel
@@ -42,7 +41,7 @@ from odinc.sim.flight import (
 from odinc.sim.kernel import simulate_batch
 
 
-@dataclass(eq=False, repr=False)
+@record
 class MonteCarloSpread(Record):
     """The spreads of the Monte-Carlo draws, each centred on the :class:`Perturbation`.
 
@@ -81,7 +80,7 @@ class MonteCarloSpread(Record):
             object.__setattr__(self, name, value)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class MonteCarloFlight(Record):
     """N flights of randomly perturbed vehicles, integrated together.
 
@@ -241,7 +240,7 @@ def check_monte_carlo_memory(runs: int, samples: int, rate_hz: float) -> None:
             "shorter mission")
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _Chunk(Record):
     """One chunk of runs and everything needed to fly it (what goes to a worker)."""
 
@@ -262,7 +261,7 @@ class _Chunk(Record):
     atol: float
 
 
-@dataclass(eq=False, repr=False)
+@record
 class _ChunkResult(Record):
     draws: Draws
     final_position_error_m: np.ndarray

@@ -11,12 +11,12 @@ import os
 import re
 import stat
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 from odinc.errors import MissionError, Problem
 from odinc.spec.messages import pydantic_problems
 from odinc.spec.quoting import kind_of, show
@@ -27,7 +27,7 @@ from odinc.spec.yaml12 import SourceMap, compose, position, to_data
 MAX_FILE_BYTES = 1_000_000
 
 
-@dataclass(eq=False, repr=False)
+@record
 class LoadedMission(ValueRecord):
     """A validated mission with its provenance: where each value stands in the file
     (``source``) and the file's bytes as read (``raw``)."""

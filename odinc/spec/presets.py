@@ -10,12 +10,11 @@ one entry here; the schema and the compiler read these mappings.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from importlib import import_module
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 
 if TYPE_CHECKING:
     from odinc.model.bulb import Bulb
@@ -57,7 +56,7 @@ def _call(target: str) -> Any:
     return getattr(import_module(module), function)()
 
 
-@dataclass(eq=False, repr=False)
+@record
 class ThrusterPreset(ValueRecord):
     """A thruster layout by name (spec 3.2).
 
@@ -89,7 +88,7 @@ THRUSTER_PRESETS = MappingProxyType({
 DEFAULT_THRUSTER_PRESET = next(iter(THRUSTER_PRESETS))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class BulbPreset(ValueRecord):
     """A bulbous bow to survey by name (issue #5).
 

@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 from typing import Any, NoReturn
 
 import yaml
 
-from odinc._record import ValueRecord
+from odinc._record import ValueRecord, record
 from odinc.errors import FieldPath, MissionError, Problem
 from odinc.spec.quoting import clip
 
@@ -34,7 +33,7 @@ MAX_INT_DIGITS = 30  # a longer integer is no physical quantity (and would be sl
 Mark = tuple[int, int]
 
 
-@dataclass(eq=False, repr=False)
+@record
 class SourceMap(ValueRecord):
     """Where each value of a mission file stands: field path → (line, column), 1-based.
 
@@ -65,7 +64,7 @@ class SourceMap(ValueRecord):
         return Problem(path, message).located(*self.locate(path, key=key))
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Document(ValueRecord):
     """A YAML document as plain data (dicts, lists, str, int, float, bool, None) and where
     each of its values stands."""

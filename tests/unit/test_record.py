@@ -14,10 +14,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from odinc._record import Record, ValueRecord
+from odinc._record import Record, ValueRecord, record
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Rec(Record):
     a: float
     b: tuple = ()
@@ -39,7 +39,7 @@ class Std:
         object.__setattr__(self, "derived", 2.0 * self.a)
 
 
-@dataclass(eq=False, repr=False)
+@record
 class Val(ValueRecord):
     x: int
     y: str = "y"
@@ -77,7 +77,7 @@ def test_no_field_assigned_after_construction():
     in the instance) nor a ClassVar name can be assigned later, as with frozen=True."""
     from typing import ClassVar
 
-    @dataclass(eq=False, repr=False)
+    @record
     class Lazy(Record):
         a: float
         b: int = field(init=False, default=0)
@@ -141,4 +141,89 @@ def test_odinc_records_are_records():
                 params = obj.__dataclass_params__  # type: ignore[attr-defined]
                 assert issubclass(obj, Record), obj
                 assert not params.frozen and not params.repr and not params.eq, obj
+                assert not params.init, obj  # @record's __init__, not a compiled one
     assert seen > 40
+
+
+@record
+class Many(Record):
+    a: float
+    b: int
+    c: str = "c"
+    d: list = field(default_factory=list)
+    e: list = field(init=False, default_factory=lambda: [1])
+    f: int = field(init=False, default=7)
+
+
+@dataclass(frozen=True, eq=False)
+class StdMany:
+    a: float
+    b: int
+    c: str = "c"
+    d: list = field(default_factory=list)
+    e: list = field(init=False, default_factory=lambda: [1])
+    f: int = field(init=False, default=7)
+
+
+_CALLS = [((), {}), ((1.0,), {}), ((1.0, 2), {}), ((1.0, 2, "x", [3]), {}),
+          ((1.0, 2, "x", [3], 5), {}), ((), {"b": 2, "a": 1.0}), ((1.0,), {"a": 2.0}),
+          ((1.0,), {"z": 1}), ((), {"c": "x"}), ((1.0, 2), {"e": [2]}), ((), {"d": [1], "b": 2, "a": 0.5}),
+          ((1.0, 2, "x", [3], 5, 6, 7), {})]
+
+
+@pytest.mark.parametrize(("args", "kwargs"), _CALLS)
+def test_init_is_the_dataclass_init(args, kwargs):
+    """@record's __init__ binds arguments as the generated one: the same fields (and their
+    order in ``vars``) for every call that works, the same TypeError message (up to the
+    class's name) for every call that does not."""
+
+    def call(cls):
+        try:
+            return cls(*args, **kwargs), None
+        except TypeError as exc:
+            return None, str(exc).replace(cls.__qualname__, "C")
+
+    ours, ours_error = call(Many)
+    std, std_error = call(StdMany)
+    assert ours_error == std_error
+    if std is not None:
+        assert vars(ours) == vars(std) and list(vars(ours)) == list(vars(std))
+        assert ours.d is not Many(1.0, 2).d  # a factory per instance
+
+
+def test_single_field_and_no_field_records():
+    @record
+    class One(Record):
+        x: int
+
+    @record
+    class Empty(Record):
+        pass
+
+    @dataclass(frozen=True, eq=False)
+    class StdOne:
+        x: int
+
+    for args in ((), (1,), (1, 2)):
+        got = []
+        for cls in (One, StdOne):
+            try:
+                got.append(vars(cls(*args)))
+            except TypeError as exc:
+                got.append(str(exc).replace(cls.__qualname__, "C"))
+        assert got[0] == got[1]
+    assert vars(Empty()) == {}
+    with pytest.raises(TypeError, match=r"takes 1 positional argument but 2 were given"):
+        Empty(1)
+
+
+def test_record_checks_what_dataclass_checks():
+    with pytest.raises(TypeError, match="non-default argument 'b' follows default argument"):
+        @record
+        class Bad(Record):
+            a: int = 0
+            b: int
+    with pytest.raises(TypeError, match="not a subclass"):
+        @record
+        class Plain:
+            a: int
