@@ -43,7 +43,7 @@ class _Coefficients(Record):
     array (a batch). ``inv_g_terms`` are the six values of G⁻¹ held the same way;
     ``g`` and ``inv_g`` are G = diag(M, J) and G⁻¹ as columns (6, 1) or (6, K) for the
     array API; ``rows`` the same constants as (3, 1) or (3, K) rows for
-    :func:`_accelerations`.
+    :func:`_accelerations`; ``one_vehicle``: every term is a float.
     """
 
     terms: tuple
@@ -51,6 +51,7 @@ class _Coefficients(Record):
     g: np.ndarray
     inv_g: np.ndarray
     rows: _Rows
+    one_vehicle: bool
 
     @classmethod
     def of(cls, model: VehicleModel) -> _Coefficients:
@@ -68,8 +69,9 @@ class _Coefficients(Record):
         inv_g.setflags(write=False)
         rows = [*m, *j, *_col(model.drag, 6), *net, *arm]
         drag = _col(model.drag, 6)
+        terms = tuple(_scalar_or_run_axis(row) for row in rows)
         return cls(
-            terms=tuple(_scalar_or_run_axis(row) for row in rows),
+            terms=terms,
             inv_g_terms=tuple(_scalar_or_run_axis(row) for row in inv_g),
             g=g,
             inv_g=inv_g,
@@ -78,6 +80,7 @@ class _Coefficients(Record):
                 m_cross=m[_NEXT] - m[_PREV], drag_lin=drag[:3], drag_ang=drag[3:], net=net,
                 arm_next=arm[_NEXT], arm_prev=arm[_PREV], inv_lin=inv_g[:3], inv_ang=inv_g[3:],
             ),
+            one_vehicle=all(isinstance(term, float) for term in terms),
         )
 
 
@@ -161,12 +164,31 @@ def _balance(c: tuple, inv: tuple, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, 
 
 
 _UNIT = (1.0,) * 6
+_AT_REST = (0.0,) * 9  # the body twist and the velocity relative to the water at rest
 
 
 def _passive_terms(c: tuple, dx, dy, dz, u, v, w, p, q, r, ur, vr, wr):
     """The six components of F(R, v): :func:`_balance` with σ = 0 and G⁻¹ = 1."""
     return _balance(c, _UNIT, dx, dy, dz, u, v, w, p, q, r, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                     ur, vr, wr)
+
+
+#: Up to this many samples of one vehicle, :func:`restoring_wrench` and
+#: :func:`passive_wrench` evaluate the balance sample by sample on floats
+#: (:func:`_pointwise`); the drive-root refinement asks for one to five at a time.
+POINTWISE_SAMPLES = 8
+
+
+def _pointwise(c: tuple, rows: list, constants: tuple = ()) -> np.ndarray:
+    """:func:`_stack` of :func:`_passive_terms` (c, *rows, *constants), one sample at a time.
+
+    ``rows`` are lists of N ≥ 1 floats (the arguments that vary per sample, in order),
+    ``constants`` the floats that follow them. :func:`_balance` is elementwise: each
+    component is the same IEEE products, sums and ``abs`` in the same order whether its
+    arguments are floats or arrays (numpy fuses nothing), so these are the array path's
+    values bit for bit, without numpy's cost per call, which for a few samples is nearly
+    all of it. Returns (6, N), C-contiguous like :func:`_stack`'s."""
+    return np.array(list(zip(*(_passive_terms(c, *sample, *constants) for sample in zip(*rows)))))
 
 
 def body_acceleration(model: VehicleModel, dx, dy, dz, u, v, w, p, q, r,
@@ -292,11 +314,14 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     >>> print(restoring_wrench(odin, np.eye(3)[:, :, None])[:, 0].round(9) + 0.0)
     [ 0.   0.  -1.3  0.   0.   0. ]
     """
-    dx, dy, dz = rotation[2]
+    c = model._coefficients
     # At rest every velocity is +0: its terms are the same signed zeros at every sample,
     # so they are evaluated once as floats (the same IEEE products and sums) and only the
     # attitude's terms per sample.
-    return _stack(_passive_terms(model._coefficients.terms, dx, dy, dz, *[0.0] * 9))
+    if c.one_vehicle and 0 < rotation.shape[-1] <= POINTWISE_SAMPLES:
+        return _pointwise(c.terms, rotation[2].tolist(), _AT_REST)
+    dx, dy, dz = rotation[2]
+    return _stack(_passive_terms(c.terms, dx, dy, dz, *_AT_REST))
 
 
 def hold_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
@@ -339,9 +364,12 @@ def passive_wrench(
     >>> print(hold_wrench(VehicleModel(**ODIN), np.eye(3)[:, :, None])[2].round(9))
     [1.3]
     """
-    terms = _passive_terms(model._coefficients.terms, *rotation[2], *velocity,
-                           *_relative(velocity, flow_body_m_s))
-    return _stack(terms)
+    c = model._coefficients
+    relative = _relative(velocity, flow_body_m_s)
+    if c.one_vehicle and 0 < velocity.shape[-1] <= POINTWISE_SAMPLES and rotation.shape[-1] == velocity.shape[-1]:
+        return _pointwise(c.terms, [*rotation[2].tolist(), *velocity.tolist(),
+                                    *(np.asarray(row).tolist() for row in relative)])
+    return _stack(_passive_terms(c.terms, *rotation[2], *velocity, *relative))
 
 
 def inverse_dynamics(
