@@ -172,6 +172,10 @@ def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
     return grid_s[gap > tol_s]
 
 
+#: Up to this many brackets, :func:`refine_roots` iterates on floats (:func:`_refine_few`).
+FEW_BRACKETS = 32
+
+
 def refine_roots(fun, lo, hi, f_lo, f_hi, tol: float, max_iter: int = 200, groups=None) -> np.ndarray:
     """Roots of ``fun`` in sign-changing brackets [lo, hi], all brackets at once.
 
@@ -187,6 +191,13 @@ def refine_roots(fun, lo, hi, f_lo, f_hi, tol: float, max_iter: int = 200, group
     when its iterate moves by less than that, or when the value there is exactly zero.
     """
     lo, hi, f_lo, f_hi = (np.array(a, dtype=float) for a in (lo, hi, f_lo, f_hi))
+    if lo.size <= FEW_BRACKETS:
+        return _refine_few(fun, lo.tolist(), hi.tolist(), f_lo.tolist(), f_hi.tolist(), tol, max_iter,
+                           None if groups is None else np.asarray(groups).tolist())
+    if groups is not None:  # group ids 0..G-1, so that a group's "still open" is a table lookup
+        _, group = np.unique(groups, return_inverse=True)
+        group = group.reshape(-1)
+        still_open = np.zeros(int(group.max(initial=-1)) + 1, dtype=bool)
     done = np.zeros(lo.size, dtype=bool)
     root = 0.5 * (lo + hi)
     last = np.zeros(lo.size, dtype=int)  # -1: lo was replaced last, +1: hi
@@ -198,7 +209,12 @@ def refine_roots(fun, lo, hi, f_lo, f_hi, tol: float, max_iter: int = 200, group
             c = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         c = np.where((c > lo) & (c < hi), c, 0.5 * (lo + hi))
         active = ~done
-        which = active if groups is None else np.isin(groups, groups[active])
+        if groups is None:
+            which = active
+        else:  # np.isin(groups, groups[active])
+            still_open[:] = False
+            still_open[group[active]] = True
+            which = still_open[group]
         f_c = np.zeros(lo.size)
         f_c[which] = fun(c[which], which)
         moved = np.abs(c - root)
@@ -217,3 +233,59 @@ def refine_roots(fun, lo, hi, f_lo, f_hi, tol: float, max_iter: int = 200, group
     else:
         raise RuntimeError("drive root refinement did not converge")
     return root
+
+
+def _refine_few(fun, lo: list, hi: list, f_lo: list, f_hi: list, tol: float, max_iter: int,
+                groups: list | None) -> np.ndarray:
+    """:func:`refine_roots` on a few brackets, one float at a time: each step is the array
+    version's arithmetic on each bracket (the same IEEE operations, so the same iterates,
+    bit for bit, and the same points passed to ``fun``), without numpy's cost per call."""
+    n = len(lo)
+    done = [False] * n
+    root = [0.5 * (a + b) for a, b in zip(lo, hi)]
+    last = [0] * n  # -1: lo was replaced last, +1: hi
+    for _ in range(max_iter):
+        done = [d or (b - a) <= tol for d, a, b in zip(done, lo, hi)]
+        if all(done):
+            break
+        c = []
+        for a, b, fa, fb in zip(lo, hi, f_lo, f_hi):
+            den = fb - fa
+            x = (a * fb - b * fa) / den if den != 0.0 else math.nan  # numpy: ±inf or nan
+            c.append(x if a < x < b else 0.5 * (a + b))
+        active = [not d for d in done]
+        if groups is None:
+            which = active
+        else:
+            still_open = {g for g, on in zip(groups, active) if on}
+            which = [g in still_open for g in groups]
+        mask = np.array(which, dtype=bool)
+        f_c = [0.0] * n
+        values = fun(np.array([x for x, w in zip(c, which) if w], dtype=float), mask)
+        for i, v in zip(np.flatnonzero(mask).tolist(), np.asarray(values, dtype=float).tolist()):
+            f_c[i] = v
+        for i in range(n):
+            if not active[i]:
+                continue
+            x, fx = c[i], f_c[i]
+            moved = abs(x - root[i])
+            root[i] = x
+            if fx == 0.0 or moved <= tol:
+                done[i] = True
+                continue
+            if _sign(fx) == _sign(f_lo[i]):  # to lo
+                if last[i] == -1:
+                    f_hi[i] = 0.5 * f_hi[i]
+                lo[i], f_lo[i], last[i] = x, fx, -1
+            else:
+                if last[i] == 1:
+                    f_lo[i] = 0.5 * f_lo[i]
+                hi[i], f_hi[i], last[i] = x, fx, 1
+    else:
+        raise RuntimeError("drive root refinement did not converge")
+    return np.array(root, dtype=float)
+
+
+def _sign(x: float) -> float:
+    """np.sign of a float (nan for nan, which equals nothing)."""
+    return 1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0 if x == 0.0 else math.nan

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from conftest import NEWTON, SECOND, mission
 
 from odinc.compiler.pipeline import compile_mission
@@ -97,6 +99,49 @@ def test_root_refinement_converges():
     roots = refine_roots(lambda x, _: x**3 - 2.0, np.array([1.0, -3.0]), np.array([2.0, 5.0]),
                          np.array([-1.0, -29.0]), np.array([6.0, 123.0]), tol=1e-11)
     np.testing.assert_allclose(roots, [2 ** (1 / 3)] * 2, atol=1e-10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(1e-3, 20), st.integers(0, 3),
+                          st.sampled_from(["cubic", "step", "flat", "sin"])), min_size=1, max_size=12),
+       st.booleans())
+def test_few_brackets_refine_as_the_arrays_bit_for_bit(brackets, grouped):
+    """Oracle: the array iteration (forced for every size). On a few brackets refine_roots
+    iterates on floats; its roots, and every point and mask it evaluates, are the arrays'
+    bit for bit, for smooth roots, jumps (where regula falsi stalls and bisects), functions
+    with an exact zero on the bracket and groups refined together."""
+    import odinc._numeric as numeric
+
+    def f(kind, centre):
+        return {"cubic": lambda x: (x - centre) ** 3 + 0.1 * (x - centre),
+                "step": lambda x: np.where(x < centre, -1.0, 2.0),
+                "flat": lambda x: np.where(np.abs(x - centre) < 0.3, 0.0, x - centre),
+                "sin": lambda x: np.sin(x - centre)}[kind]
+
+    lo = np.array([a - w for a, w, _, _ in brackets])
+    hi = np.array([a + 1.7 * w for a, w, _, _ in brackets])
+    funs = [f(kind, a) for a, _, _, kind in brackets]
+    f_lo = np.array([g(np.array([x]))[0] for g, x in zip(funs, lo)])
+    f_hi = np.array([g(np.array([x]))[0] for g, x in zip(funs, hi)])
+    groups = np.array([g for _, _, g, _ in brackets]) if grouped else None
+
+    def run(few):
+        calls = []
+
+        def fun(x, which):
+            calls.append((x.tobytes(), np.asarray(which).tobytes()))
+            idx = np.flatnonzero(which)
+            return np.array([funs[i](np.array([v]))[0] for i, v in zip(idx, x)])
+
+        old = numeric.FEW_BRACKETS
+        numeric.FEW_BRACKETS = few
+        try:
+            roots = refine_roots(fun, lo, hi, f_lo, f_hi, tol=1e-9, groups=groups)
+        finally:
+            numeric.FEW_BRACKETS = old
+        return roots.tobytes(), calls
+
+    assert run(64) == run(-1)
 
 
 def test_parallel_members_have_their_own_drives():
