@@ -5,7 +5,9 @@ where the scan's decisions need them (issue #12).
 :data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES` + 1 points, keeps those above the
 rounding level (1e-12 of the largest), and brackets every sign change between kept
 neighbours. For a leg of one body-frame flow V (translate, rotate or twist in the body
-frame) in closed form, the body velocity is ν = V ṡ and its rate V s̈, so (Eq. 15, spec
+frame) in closed form, the body velocity is ν = V ṡ and its rate V s̈; a leg of one
+earth-frame translation Δ keeps its start attitude R₀, so it is the same with
+V = (R₀ᵀ Δ, 0) (and its V̂ is the drive direction (R₀ᵀ Δ̂, 0)). Then (Eq. 15, spec
 Section 2) σ − σ_hold = G V s̈ − (F(R, V ṡ) − F(R, 0)); F's velocity terms (Coriolis and
 the quadratic drag |ν|ν) are homogeneous of degree two and do not depend on the attitude,
 and ṡ ≥ 0, so the drive is
@@ -41,19 +43,29 @@ Evaluate = Callable[[list, list, list], list]
 
 
 def qualifies(model: VehicleModel, leg: PlannedLeg) -> bool:
-    """A leg the closed form describes: one body-frame flow over the whole leg, in closed
-    form (its scan grid is then the leg's plain ``linspace``)."""
+    """A leg the closed form describes: one flow over the whole leg, in closed form, a
+    body-frame one or an earth-frame translation (its scan grid is then the leg's plain
+    ``linspace``)."""
     if len(leg.flows) != 1 or not leg.closed_form or leg.settle_rotation is not None:
         return False
     f = leg.flows[0]
-    return (f.frame == "body" and bool(np.any(f.vector)) and model._coefficients.g.shape == (6, 1)
+    moves = bool(np.any(f.vector)) if f.frame == "body" else bool(np.any(f.vector[:3]))
+    return (moves and model._coefficients.g.shape == (6, 1)
             and f.t0_s <= leg.t0_s and f.t1_s >= leg.t1_s)
 
 
+def _body_vector(leg: PlannedLeg) -> np.ndarray:
+    """V (6,) of a qualifying leg's flow in the body frame: the body twist ξ, or (R₀ᵀ Δ, 0)."""
+    f = leg.flows[0]
+    if f.frame == "body":
+        return f.vector
+    return np.concatenate([leg.start_rotation.T @ f.vector[:3], np.zeros(3)])
+
+
 def closed_form_drives(model: VehicleModel, legs, grid: np.ndarray) -> np.ndarray:
-    """d = α s̈ + β ṡ² of legs of one body-frame flow (:func:`qualifies`) on their scan
-    grids ``grid`` (L, S), (L, S)."""
-    vectors = np.array([leg.flows[0].vector for leg in legs]).T  # (6, L)
+    """d = α s̈ + β ṡ² of legs of one flow (:func:`qualifies`) on their scan grids
+    ``grid`` (L, S), (L, S)."""
+    vectors = np.array([_body_vector(leg) for leg in legs]).T  # (6, L)
     unit = vectors / np.linalg.norm(vectors, axis=0)
     eye = np.repeat(np.eye(3)[:, :, None], len(legs), axis=2)
     quadratic = passive_wrench(model, eye, vectors) - passive_wrench(model, eye, np.zeros_like(vectors))

@@ -20,6 +20,9 @@ LEGS = [
     {"kind": "translate", "delta_m": [0.001, 0, 0], "duration_s": 3600},  # a drive near the rounding level
     {"kind": "translate", "delta_m": [0, 0, 3], "duration_s": 0.5, "profile": "quintic"},
     {"kind": "twist", "linear_m": [0, 0.5, 0], "angular_deg": [10, -5, 40], "duration_s": 20},
+    # Earth-frame translations from the attitude the legs before left (not level):
+    {"kind": "translate", "delta_m": [1.0, -0.5, 0.3], "frame": "earth", "duration_s": 11},
+    {"kind": "translate", "delta_m": [0, 0, -2], "frame": "earth", "duration_s": 6.5, "profile": "quintic"},
 ]
 VEHICLES = [{"preset": "odin"}, {"preset": "odin", "drag": [0, 0, 0, 0, 0, 0]}]
 
