@@ -196,13 +196,12 @@ def legs_motion(legs, times, cache: dict | None = None) -> tuple[np.ndarray, np.
     if sums is not None:
         for i, j in enumerate(batch):
             cols, own = slice(starts[j], ends[j]), slice(sums.starts[i], sums.ends[i])
+            vel[:, cols] = sums.body_vel[:, own]
+            acc[:, cols] = sums.body_acc[:, own]
             if sums.earthly[i]:  # as PlannedLeg.state: the earth flows' velocity turned into the body
-                r0, k = legs[j].start_rotation, int(sizes[j])
-                vel[:, cols] = _in_body(r0, sums.body_vel, sums.earth_vel, own, k)
-                acc[:, cols] = _in_body(r0, sums.body_acc, sums.earth_acc, own, k)
-            else:  # + the earth's +0 changes no bit
-                vel[:, cols] = sums.body_vel[:, own]
-                acc[:, cols] = sums.body_acc[:, own]
+                _add_earth_rates(legs[j].start_rotation, vel[:, cols], sums.earth_vel[:, own])
+                _add_earth_rates(legs[j].start_rotation, acc[:, cols], sums.earth_acc[:, own])
+            # (else: + the earth's +0 changes no bit)
         part = np.empty((3, 3, int(sums.ends[-1]) if len(sub) else 0))
         _rotations(sub, sums, part, sums.starts, sums.ends)
         for i, j in enumerate(batch):
@@ -258,69 +257,90 @@ def _flow_sums(legs: list[PlannedLeg], times: list, cache: dict | None = None):
     t = np.clip(np.concatenate(ts), lower, upper)
     body, body_vel, body_acc = np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n))
     earth, earth_vel, earth_acc = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
-    for idx, t0, dur, dur2, names, profile, body_part, earth_part in plans:
-        u_raw = (t[idx] - t0) / dur
-        u = np.clip(u_raw, 0.0, 1.0)
-        if profile is None:
-            s, ds, dds = time_law(names[0], u)
-        else:
-            s, ds, dds = np.empty(u.size), np.empty(u.size), np.empty(u.size)
-            for name in names:
-                sel = profile == name
-                s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
-        inside = (u_raw >= 0.0) & (u_raw <= 1.0)
-        sd = np.where(inside, ds / dur, 0.0)
-        sdd = np.where(inside, dds / dur2, 0.0)
+    if not plans:
+        return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
+    # The time laws of every slot in one pass (elementwise: each sample's s, ṡ, s̈ are the
+    # same whichever samples are beside it), then each slot's products added in order.
+    idx, t0, dur, dur2, names, profile, slots = plans
+    u_raw = (t[idx] - t0) / dur
+    u = np.clip(u_raw, 0.0, 1.0)
+    if profile is None:
+        s, ds, dds = time_law(names[0], u)
+    else:
+        s, ds, dds = np.empty(u.size), np.empty(u.size), np.empty(u.size)
+        for name in names:
+            sel = profile == name
+            s[sel], ds[sel], dds[sel] = time_law(name, u[sel])
+    inside = (u_raw >= 0.0) & (u_raw <= 1.0)
+    sd = np.where(inside, ds / dur, 0.0)
+    sdd = np.where(inside, dds / dur2, 0.0)
+    for a, b, cols_m, body_part, earth_part in slots:
+        s_m, sd_m, sdd_m = s[a:b], sd[a:b], sdd[a:b]
         for part, pos, vel, acc in ((body_part, body, body_vel, body_acc),
                                     (earth_part, earth, earth_vel, earth_acc)):
             if part is None:
                 continue
             pick, cols, rows, vec = part
             if pick is None:  # every flow of the slot in this frame: no gather of the columns
-                _add_to(pos, idx, vec, s, sd, sdd, vel, acc, rows)
+                _add_to(pos, cols_m, vec, s_m, sd_m, sdd_m, vel, acc, rows)
             else:
-                _add_to(pos, cols, vec, s[pick], sd[pick], sdd[pick], vel, acc, rows)
+                _add_to(pos, cols, vec, s_m[pick], sd_m[pick], sdd_m[pick], vel, acc, rows)
     return sizes, starts, ends, body, body_vel, body_acc, earth, earth_vel, earth_acc
 
 
 def _slot_plans(legs: list[PlannedLeg], sizes: np.ndarray, starts: np.ndarray, n: int):
     """What :func:`_flow_sums` adds, known before the times: each leg's interval per sample
-    (lower, upper (N,)) and, per flow slot (the m-th flow of every leg that has one, added
-    in each leg's order), the columns, the flows' start, duration and its square, profiles
-    and vectors per sample."""
+    (lower, upper (N,)) and the flow slots (the m-th flow of every leg that has one, added
+    in each leg's order) side by side: the columns of every slot's samples, their flows'
+    start, duration and its square, profiles; and per slot, its range in those, its
+    columns and its vectors per sample, body and earth flows apart (``plans`` is () for
+    legs without flows)."""
     lower = np.repeat([leg.t0_s for leg in legs], sizes)
     upper = np.repeat([leg.t1_s for leg in legs], sizes)
-    plans: list[tuple] = []
+    columns, flows_all, counts_all, slots = [], [], [], []
+    at = 0
     # Where every leg has a flow in the slot (slot 0 always), the slot covers every sample
     # in order and whole-array operations replace the gathers and scatters: the same values.
     for m in range(max(len(leg.flows) for leg in legs)):
         having = [j for j, leg in enumerate(legs) if len(leg.flows) > m]
         flows = [legs[j].flows[m] for j in having]
         counts = sizes[having]
-        idx = slice(None) if len(having) == len(legs) else _ranges(starts[having], counts)
-        t0 = np.repeat([f.t0_s for f in flows], counts)
-        dur = np.repeat([f.duration_s for f in flows], counts)
-        dur2 = np.repeat([f.duration_s**2 for f in flows], counts)  # as Flow.parameter squares it
-        names = sorted({f.profile for f in flows})
-        profile = None if len(names) == 1 else np.repeat([f.profile for f in flows], counts)
+        every = len(having) == len(legs)
+        picked = np.arange(n) if every else _ranges(starts[having], counts)
+        idx: slice | np.ndarray = slice(None) if every else picked
+        size_m = picked.size
+        columns.append(picked)
+        flows_all += flows
+        counts_all.append(counts)
         vectors = np.array([f.vector for f in flows]).T  # (6, L_m)
-        on_body = np.repeat([f.frame == "body" for f in flows], counts)
+        on_body = np.array([f.frame == "body" for f in flows])
         parts: list[tuple | None] = []
         for mask, size in ((on_body, 6), (~on_body, 3)):  # the body flows, then the earth ones
             if not mask.any():
                 parts.append(None)
                 continue
-            vec = np.repeat(vectors[:size], counts, axis=1)  # (size, n_m)
-            pick = cols = None
-            if not mask.all():
-                pick = np.flatnonzero(mask)
-                cols, vec = np.arange(n)[idx][pick], vec[:, pick]
+            own = vectors[:size, mask]  # (size, flows of this frame)
             # A component no flow of the slot moves adds ±0 to a sum that is never −0: no
             # bit changes, so only the others are added.
-            rows = np.flatnonzero(np.any(vec != 0.0, axis=1))
-            parts.append((pick, cols, rows.tolist(), vec[rows]))
-        plans.append((idx, t0, dur, dur2, names, profile, *parts))
-    return lower, upper, plans
+            rows = np.flatnonzero(np.logical_or.reduce(own != 0.0, axis=1))
+            pick = cols = None
+            if not mask.all():
+                pick = np.flatnonzero(np.repeat(mask, counts))
+                cols = np.arange(n)[idx][pick]
+            parts.append((pick, cols, rows.tolist(), np.repeat(own[rows], counts[mask], axis=1)))
+        slots.append((at, at + size_m, idx, *parts))
+        at += size_m
+    if not slots:
+        return lower, upper, ()
+    counts = np.concatenate(counts_all)
+    idx_all: slice | np.ndarray = (slice(None) if len(slots) == 1 and isinstance(slots[0][2], slice)
+                                   else np.concatenate(columns))
+    t0 = np.repeat([f.t0_s for f in flows_all], counts)
+    dur = np.repeat([f.duration_s for f in flows_all], counts)
+    dur2 = np.repeat([f.duration_s**2 for f in flows_all], counts)  # as Flow.parameter squares it
+    names = sorted({f.profile for f in flows_all})
+    profile = None if len(names) == 1 else np.repeat([f.profile for f in flows_all], counts)
+    return lower, upper, (idx_all, t0, dur, dur2, names, profile, slots)
 
 
 def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
@@ -395,6 +415,13 @@ def _with_pose(leg: PlannedLeg, rot, rel_pos, cols, earth, body_vel, body_acc, e
     r0 = leg.start_rotation
     pos = leg.start_position_m[:, None] + r0 @ rel_pos + np.ascontiguousarray(earth[:, cols])
     return rot, pos, _in_body(r0, body_vel, earth_vel, cols, k), _in_body(r0, body_acc, earth_acc, cols, k)
+
+
+def _add_earth_rates(r0: np.ndarray, out: np.ndarray, earth: np.ndarray) -> None:
+    """:func:`_in_body` in place: ``out`` (6, k) holds the leg's body rates, and gets
+    R0ᵀ ``earth`` (3, k) added to its first three rows; its last three keep their values,
+    as adding _in_body's +0 to a sum that is never −0 does."""
+    out[:3] += r0.T @ np.ascontiguousarray(earth)
 
 
 def _in_body(r0: np.ndarray, body: np.ndarray, earth: np.ndarray, cols, k: int) -> np.ndarray:

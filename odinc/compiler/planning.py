@@ -252,13 +252,24 @@ class PlannedLeg(Record):
         -------
         (6, N)
         """
-        f = self.flows[flow_index]
         n = rotation.shape[-1]
         unit = self.drive_unit(flow_index)
         if unit is not None:
             return np.repeat(unit[:, None], n, axis=1)
-        d = f.vector[:3] / np.linalg.norm(f.vector[:3])
-        return np.concatenate([np.einsum("jin,j->in", rotation, d), np.zeros((3, n))])
+        earth_unit = self.earth_unit(flow_index)
+        assert earth_unit is not None
+        return np.concatenate([in_body_frame(rotation, earth_unit), np.zeros((3, n))])
+
+    def earth_unit(self, flow_index: int) -> np.ndarray | None:
+        """Δ̂ (3,), the earth-frame direction of an earth-frame flow (its V̂ at attitude R is
+        (Rᵀ Δ̂, 0), :func:`in_body_frame`); None for a body-frame flow (:meth:`drive_unit`)."""
+        f = self.flows[flow_index]
+        return None if f.frame == "body" else f.vector[:3] / np.linalg.norm(f.vector[:3])
+
+
+def in_body_frame(rotation: np.ndarray, earth_vector: np.ndarray) -> np.ndarray:
+    """Rᵀ a at each attitude: rotation (3, 3, N), earth_vector (3,) → (3, N)."""
+    return np.einsum("jin,j->in", rotation, earth_vector)
 
 
 def _velocity_from_flows(flows, params, rot: np.ndarray, n: int):

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import itertools
 from functools import lru_cache
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from odinc._numeric import merged_times, refine_roots, sorted_unique
 from odinc._record import Record, record
 from odinc.compiler.controls import legs_sigma_hold
-from odinc.compiler.planning import Plan, PlannedLeg
+from odinc.compiler.planning import Plan, PlannedLeg, in_body_frame
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 
@@ -132,9 +133,9 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
     dynamics for all (:func:`odinc.compiler.controls.legs_sigma_hold`) and one product
     with the drive directions: each column's sum over the six components is the same
     sum in the same order whatever the columns beside it, so each leg's drive is the
-    one it gets alone, bit for bit. ``units`` caches the body-frame flows' V̂ across calls
-    on the same legs (keyed by the leg's identity and the flow), and the flow-slot plans of
-    :func:`odinc.compiler.plan_batch.legs_motion`.
+    one it gets alone, bit for bit. ``units`` caches the flows' V̂ (body frame) or Δ̂ (earth
+    frame) across calls on the same legs (:func:`_units`, keyed by the leg's identity and
+    the flow), and the flow-slot plans of :func:`odinc.compiler.plan_batch.legs_motion`.
 
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
@@ -146,25 +147,27 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
     idle, single = [], []
     steady: list = []  # (first column, count, V̂) of the legs one body-frame flow drives throughout
     for leg, flow_index, a, b in zip(legs, flow_indices, (ends - sizes).tolist(), ends.tolist()):
-        if flow_index.size and flow_index[0] >= 0 and np.all(flow_index == flow_index[0]):
+        if flow_index.size and flow_index[0] >= 0 and (flow_index == flow_index[0]).all():
             # One flow drives at every point (a primitive leg).
             k = int(flow_index[0])
-            key = (id(leg), k)
-            if key not in units:
-                units[key] = leg.drive_unit(k)
-            if units[key] is not None:
-                steady.append((a, b - a, units[key]))
-            else:
-                direction[:, a:b] = leg.drive_direction(k, np.ascontiguousarray(rot[:, :, a:b]))
+            body_unit, earth_unit = _units(units, leg, k)
+            if body_unit is not None:
+                steady.append((a, b - a, body_unit))
+            else:  # V̂ = (Rᵀ Δ̂, 0): direction's zeros below (PlannedLeg.drive_direction)
+                direction[:3, a:b] = in_body_frame(np.ascontiguousarray(rot[:, :, a:b]), earth_unit)
             if b - a == 1:
                 single.append(a)
             continue
-        for k in sorted_unique(flow_index):
+        for k in sorted_unique(flow_index).tolist():
             cols = a + np.flatnonzero(flow_index == k)
             if k < 0:
                 idle.append(cols)
                 continue
-            direction[:, cols] = leg.drive_direction(int(k), rot[:, :, cols])
+            body_unit, earth_unit = _units(units, leg, k)
+            if body_unit is not None:
+                direction[:, cols] = body_unit[:, None]  # PlannedLeg.drive_direction's repeat
+            else:
+                direction[:3, cols] = in_body_frame(rot[:, :, cols], earth_unit)
             if cols.size == 1:
                 single.append(int(cols[0]))
     if steady:
@@ -180,7 +183,16 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
                               np.ascontiguousarray(direction[:, single].T))
     if idle:
         d[np.concatenate(idle)] = 0.0  # no flow of that drive is active: no drive
-    return np.split(d, ends[:-1])
+    return [d[a:b] for a, b in zip((ends - sizes).tolist(), ends.tolist())]
+
+
+def _units(units: dict, leg: PlannedLeg, k: int):
+    """(V̂ (6,), None) of a leg's body-frame flow k, or (None, Δ̂ (3,)) of an earth-frame one
+    (:meth:`PlannedLeg.drive_unit`, :meth:`PlannedLeg.earth_unit`), kept in ``units``."""
+    key = (id(leg), k)
+    if key not in units:
+        units[key] = (leg.drive_unit(k), leg.earth_unit(k))
+    return units[key]
 
 
 def _column_ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -239,7 +251,7 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
 
     legs = list(legs)
     tracks = [_tracks(leg) for leg in legs]
-    units: dict = {}  # the legs' V̂ and flow-slot plans, for the scan and every refinement step
+    units: dict = {}  # the flows' V̂ or Δ̂ and flow-slot plans, for the scan and every refinement step
 
     def evaluate(ls, ts, ks):
         return _legs_drives(model, ls, ts, ks, units)
@@ -273,16 +285,27 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
     only_t0 = np.array([legs[j].flows[k].t0_s if k >= 0 else 0.0 for j, k in zip(leg_all.tolist(), only.tolist())])
     only_t1 = np.array([legs[j].flows[k].t1_s if k >= 0 else 0.0 for j, k in zip(leg_all.tolist(), only.tolist())])
 
+    # The flows of a bracket's track of several flows: (index, t0, t1, last) for _active_flow's
+    # rule on one float at a time.
+    spans = [None if m.size == 1 else [(int(k), legs[j].flows[k].t0_s, legs[j].flows[k].t1_s, i == m.size - 1)
+                                       for i, k in enumerate(m.tolist())]
+             for j, m in zip(leg_all.tolist(), members_of)]
+
     def drive_at(x, which):
-        track, leg_of = owner_all[which], leg_all[which]  # leg_of is sorted: brackets leg by leg
+        leg_of = leg_all[which]  # sorted: brackets leg by leg
         k = np.where((x >= only_t0[which]) & (x <= only_t1[which]), only[which], -1)
-        for n in np.flatnonzero(~alone[which]).tolist():
-            j = int(leg_of[n])
-            k[n] = _active_flow(legs[j], tracks[j][int(track[n])], x[n:n + 1])[0]
-        cuts = np.flatnonzero(np.diff(leg_of)) + 1
-        chosen = leg_of[np.concatenate([[0], cuts])].tolist()
-        return np.concatenate(_legs_drives(model, [legs[j] for j in chosen], np.split(x, cuts),
-                                           np.split(k, cuts), units))
+        if not alone.all():
+            rows = np.flatnonzero(which)
+            for n in np.flatnonzero(~alone[which]).tolist():
+                at, flow = float(x[n]), -1
+                for index, t0, t1, last in spans[rows[n]]:  # as _active_flow: the later flow wins
+                    if t0 <= at and (at <= t1 if last else at < t1):
+                        flow = index
+                k[n] = flow
+        bounds = [0, *(np.flatnonzero(leg_of[1:] != leg_of[:-1]) + 1).tolist(), leg_of.size]
+        pieces = list(itertools.pairwise(bounds))  # each leg's brackets
+        return np.concatenate(_legs_drives(model, [legs[j] for j in leg_of[bounds[:-1]].tolist()],
+                                           [x[a:b] for a, b in pieces], [k[a:b] for a, b in pieces], units))
 
     lo_all, hi_all = lo, hi
     roots = refine_roots(drive_at, lo_all, hi_all, f_lo, f_hi, tol=ROOT_TOL_S, groups=leg_all)
