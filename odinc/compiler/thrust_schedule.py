@@ -271,7 +271,7 @@ def usage_extremes(layout: ThrusterLayout, thrust_n: np.ndarray, voltage_v: np.n
     """
     out = np.empty((5, layout.count))
     for i, curve in enumerate(layout.curves):
-        idle = float(curve.voltage_from_thrust(0.0))
+        idle = curve.idle_voltage_v
         offset = np.abs(voltage_v[i] - idle)
         k = int(np.argmax(offset))
         out[:, i] = (np.max(np.abs(thrust_n[i])), np.max(voltage_v[i]), np.min(voltage_v[i]),
@@ -300,7 +300,7 @@ def usage_from_extremes(layout: ThrusterLayout, extremes: np.ndarray) -> Thruste
     margin_v = np.empty(n)
     fraction = np.empty(n)
     for i, curve in enumerate(layout.curves):
-        idle = float(curve.voltage_from_thrust(0.0))
+        idle = curve.idle_voltage_v
         margins, fractions = [], []
         if curve.voltage_max_v > idle:
             top = max(float(extremes[1, i]), idle)

@@ -126,6 +126,12 @@ class ThrusterCurve(Record):
         """Lowest voltage of the curve, V."""
         return float(self.voltage_v[0])
 
+    @cached_property
+    def idle_voltage_v(self) -> float:
+        """The voltage commanded for zero thrust, ``voltage_from_thrust(0.0)``, V (worked
+        out once per curve: the usage figures of every thruster need it)."""
+        return float(self.voltage_from_thrust(0.0))
+
     @property
     def voltage_max_v(self) -> float:
         """Highest voltage of the curve, V."""

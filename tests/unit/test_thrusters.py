@@ -6,6 +6,9 @@ thruster can resolve; voltages are compared to 1 nV.
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -550,6 +553,12 @@ def test_odin8_curve_values():
 def test_zero_thrust_voltage(voltage, thrust, expected):
     curve = ThrusterCurve(voltage_v=voltage, thrust_n=thrust)
     assert curve.voltage_from_thrust(0.0) == pytest.approx(expected, abs=1e-12)
+    # The idle voltage the usage figures use is that value, kept with the curve (which
+    # stays immutable, and copies and pickles as before).
+    assert curve.idle_voltage_v == float(curve.voltage_from_thrust(0.0))
+    assert pickle.loads(pickle.dumps(curve)).idle_voltage_v == curve.idle_voltage_v
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        curve.voltage_v = np.zeros(2)
 
 
 def test_flat_nonzero_segments_take_the_voltage_nearest_zero():
