@@ -67,8 +67,8 @@ class _Sums:
     def __init__(self, legs, times, cache: dict | None = None):
         (self.sizes, self.starts, self.ends, self.body, self.body_vel, self.body_acc,
          self.earth, self.earth_vel, self.earth_acc) = _flow_sums(legs, times, cache)
-        nonzero = np.any(self.body[3:] != 0.0, axis=0)
-        if np.all(self.sizes > 0):
+        nonzero = np.logical_or.reduce(self.body[3:] != 0.0, axis=0)
+        if (self.sizes > 0).all():
             self.rotating = np.logical_or.reduceat(nonzero, self.starts).tolist()
         else:  # reduceat needs no empty segment
             self.rotating = [bool(np.any(nonzero[a:b])) for a, b in zip(self.starts, self.ends)]
@@ -180,8 +180,14 @@ def legs_motion(legs, times, cache: dict | None = None) -> tuple[np.ndarray, np.
     sub = [legs[j] for j in batch]
     sums = _Sums(sub, [ts[j] for j in batch], cache) if batch else None
     rot = np.empty((3, 3, n))
-    if sums is not None and len(batch) == len(legs) and not any(sums.earthly):
-        vel, acc = sums.body_vel, sums.body_acc  # the usual case: the sums are the velocities
+    if sums is not None and len(batch) == len(legs):
+        # The usual case: every leg in closed form, the sums' columns the legs' own, and
+        # the sums (fresh arrays) the velocities, with the earth flows' rates added in place.
+        vel, acc = sums.body_vel, sums.body_acc
+        for j in np.flatnonzero(sums.earthly).tolist():  # as PlannedLeg.state, see below
+            cols = slice(starts[j], ends[j])
+            _add_earth_rates(legs[j].start_rotation, vel[:, cols], sums.earth_vel[:, cols])
+            _add_earth_rates(legs[j].start_rotation, acc[:, cols], sums.earth_acc[:, cols])
         _rotations(sub, sums, rot, starts, ends)
         return rot, vel, acc, sizes
     vel, acc = np.empty((6, n)), np.empty((6, n))

@@ -170,7 +170,10 @@ def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | N
                 direction[:3, cols] = in_body_frame(rot[:, :, cols], earth_unit)
             if cols.size == 1:
                 single.append(int(cols[0]))
-    if steady:
+    if 0 < len(steady) <= 4:  # a few: assigned one by one (np.repeat's values)
+        for a, count, vec in steady:
+            direction[:, a:a + count] = vec[:, None]
+    elif steady:
         first, count, vec = zip(*steady)
         counts = np.array(count)
         direction[:, _column_ranges(np.array(first), counts)] = np.repeat(np.array(vec).T, counts, axis=1)
