@@ -18,6 +18,7 @@ benchmarks/bench_scale.py --only startup-instructions``).
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from dataclasses import MISSING, FrozenInstanceError, dataclass, field, fields
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -44,6 +45,11 @@ def record(cls: _R) -> _R:
     if not issubclass(cls, Record):
         raise TypeError(f"@record: {cls.__qualname__} is not a subclass of odinc._record.Record")
     dataclass(cls, init=False, eq=False, repr=False)  # adds the fields to cls itself
+    unsupported = [f.name for f in cls.__dataclass_fields__.values()  # type: ignore[attr-defined]
+                   if f.kw_only is True or f._field_type is dataclasses._FIELD_INITVAR]  # type: ignore[attr-defined]
+    if unsupported:  # _init_of does not make them; no odinc record has one
+        raise TypeError(f"@record: {cls.__qualname__}: keyword-only and InitVar fields are not "
+                        f"supported ({', '.join(unsupported)})")
     cls.__init__ = _init_of(cls)  # type: ignore[method-assign]
     return cls
 
@@ -53,7 +59,9 @@ def _init_of(cls: type):
     with ``init=True`` as parameters in order (positional or keyword), their defaults (a
     ``default_factory`` called per instance), the other fields' factories, then
     ``__post_init__``; the same TypeErrors for arguments missing, extra or given twice.
-    The values go straight into the instance (as frozen dataclasses' ``object.__setattr__``)."""
+    The values go straight into the instance (as frozen dataclasses' ``object.__setattr__``).
+    Its signature reads ``(*args, **kwargs)`` (``inspect.signature`` would cost every run
+    its parameters' objects); the fields are ``dataclasses.fields(cls)``."""
     all_fields = fields(cls)
     params = [f for f in all_fields if f.init]
     names = tuple(f.name for f in params)
@@ -68,29 +76,31 @@ def _init_of(cls: type):
                  if f.default is MISSING and f.default_factory is not MISSING}
     required = tuple(f.name for f in params if f.name not in defaults and f.name not in factories)
     known = frozenset(names)
+    # What __init__ sets, in the fields' order: its parameters and the factories of the
+    # fields it does not take (dataclass sets those too).
+    order = tuple(f.name for f in all_fields if f.init or f.name in factories)
+    made_only = len(order) > len(names)
     post_init = getattr(cls, "__post_init__", None)
     qualname = f"{cls.__qualname__}.__init__"
     arity = len(names)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
-        if len(args) > arity:
-            raise TypeError(_too_many(qualname, arity, len(required), len(args)))
         values = dict(zip(names, args))
-        if kwargs:
+        if kwargs:  # checked before the positional count, as Python does
             for name in kwargs:
                 if name not in known:
                     raise TypeError(f"{qualname}() got an unexpected keyword argument {name!r}")
                 if name in values:
                     raise TypeError(f"{qualname}() got multiple values for argument {name!r}")
             values.update(kwargs)
-        if kwargs or len(values) < arity:  # in the fields' order, the defaults filled in
+        if len(args) > arity:
+            raise TypeError(_too_many(qualname, arity, len(required), len(args)))
+        if kwargs or len(values) < arity or made_only:  # in the fields' order, defaults filled in
             missing = [name for name in required if name not in values]
             if missing:
                 raise TypeError(_missing(qualname, missing))
             values = {name: values[name] if name in values else defaults[name] if name in defaults
-                      else factories[name]() for name in names}
-        if factories:  # a field __init__ does not take, made per instance
-            values.update((name, factory()) for name, factory in factories.items() if name not in known)
+                      else factories[name]() for name in order}
         self.__dict__.update(values)
         if post_init is not None:
             post_init(self)

@@ -185,9 +185,11 @@ def _pointwise(c: tuple, rows: list, constants: tuple = ()) -> np.ndarray:
     ``rows`` are lists of N ≥ 1 floats (the arguments that vary per sample, in order),
     ``constants`` the floats that follow them. :func:`_balance` is elementwise: each
     component is the same IEEE products, sums and ``abs`` in the same order whether its
-    arguments are floats or arrays (numpy fuses nothing), so these are the array path's
-    values bit for bit, without numpy's cost per call, which for a few samples is nearly
-    all of it. Returns (6, N), C-contiguous like :func:`_stack`'s."""
+    arguments are floats or float64 arrays (numpy fuses nothing), so these are the array
+    path's values bit for bit (signed zeros and infinities included; only a NaN's sign bit
+    may differ, numpy keeping the first operand's NaN and Python the second, and a
+    validated mission has none), without numpy's cost per call, which for a few samples
+    is nearly all of it. Returns (6, N), C-contiguous like :func:`_stack`'s."""
     return np.array(list(zip(*(_passive_terms(c, *sample, *constants) for sample in zip(*rows)))))
 
 
@@ -318,7 +320,8 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     # At rest every velocity is +0: its terms are the same signed zeros at every sample,
     # so they are evaluated once as floats (the same IEEE products and sums) and only the
     # attitude's terms per sample.
-    if c.one_vehicle and 0 < rotation.shape[-1] <= POINTWISE_SAMPLES:
+    if c.one_vehicle and rotation.ndim == 3 and 0 < rotation.shape[2] <= POINTWISE_SAMPLES \
+            and rotation.dtype == np.float64:
         return _pointwise(c.terms, rotation[2].tolist(), _AT_REST)
     dx, dy, dz = rotation[2]
     return _stack(_passive_terms(c.terms, dx, dy, dz, *_AT_REST))
@@ -366,7 +369,11 @@ def passive_wrench(
     """
     c = model._coefficients
     relative = _relative(velocity, flow_body_m_s)
-    if c.one_vehicle and 0 < velocity.shape[-1] <= POINTWISE_SAMPLES and rotation.shape[-1] == velocity.shape[-1]:
+    if (c.one_vehicle and rotation.ndim == 3 and velocity.ndim == 2
+            and 0 < velocity.shape[1] <= POINTWISE_SAMPLES
+            and rotation.shape[2] == velocity.shape[1] and rotation.dtype == velocity.dtype == np.float64
+            and (flow_body_m_s is None or (np.shape(flow_body_m_s) == (3, velocity.shape[1])
+                                           and np.result_type(flow_body_m_s) == np.float64))):
         return _pointwise(c.terms, [*rotation[2].tolist(), *velocity.tolist(),
                                     *(np.asarray(row).tolist() for row in relative)])
     return _stack(_passive_terms(c.terms, *rotation[2], *velocity, *relative))

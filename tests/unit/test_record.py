@@ -153,6 +153,7 @@ class Many(Record):
     d: list = field(default_factory=list)
     e: list = field(init=False, default_factory=lambda: [1])
     f: int = field(init=False, default=7)
+    g: str = "g"  # a parameter after the fields __init__ does not take
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,12 +164,14 @@ class StdMany:
     d: list = field(default_factory=list)
     e: list = field(init=False, default_factory=lambda: [1])
     f: int = field(init=False, default=7)
+    g: str = "g"  # a parameter after the fields __init__ does not take
 
 
 _CALLS = [((), {}), ((1.0,), {}), ((1.0, 2), {}), ((1.0, 2, "x", [3]), {}),
           ((1.0, 2, "x", [3], 5), {}), ((), {"b": 2, "a": 1.0}), ((1.0,), {"a": 2.0}),
           ((1.0,), {"z": 1}), ((), {"c": "x"}), ((1.0, 2), {"e": [2]}), ((), {"d": [1], "b": 2, "a": 0.5}),
-          ((1.0, 2, "x", [3], 5, 6, 7), {})]
+          ((1.0, 2, "x", [3], 5, 6, 7), {}), ((1.0, 2, "x", [3], 5), {"zz": 1}),
+          ((1.0, 2, "x", [3], 5), {"a": 1}), ((1.0, 2, "x", [3], 5), {"d": [1]})]
 
 
 @pytest.mark.parametrize(("args", "kwargs"), _CALLS)
@@ -186,7 +189,7 @@ def test_init_is_the_dataclass_init(args, kwargs):
     ours, ours_error = call(Many)
     std, std_error = call(StdMany)
     assert ours_error == std_error
-    if std is not None:
+    if std is not None:  # the same fields, set in the same order (factories included)
         assert vars(ours) == vars(std) and list(vars(ours)) == list(vars(std))
         assert ours.d is not Many(1.0, 2).d  # a factory per instance
 
@@ -215,6 +218,20 @@ def test_single_field_and_no_field_records():
     assert vars(Empty()) == {}
     with pytest.raises(TypeError, match=r"takes 1 positional argument but 2 were given"):
         Empty(1)
+
+
+def test_record_refuses_what_its_init_does_not_make():
+    from dataclasses import InitVar
+
+    with pytest.raises(TypeError, match="keyword-only and InitVar fields are not supported"):
+        @record
+        class KwOnly(Record):
+            a: int = field(kw_only=True, default=1)
+    with pytest.raises(TypeError, match="keyword-only and InitVar fields are not supported"):
+        @record
+        class WithInitVar(Record):
+            a: int
+            scale: InitVar[float] = 1.0
 
 
 def test_record_checks_what_dataclass_checks():
