@@ -332,7 +332,7 @@ def _slot_plans(legs: list[PlannedLeg], sizes: np.ndarray, starts: np.ndarray, n
             pick = cols = None
             if not mask.all():
                 pick = np.flatnonzero(np.repeat(mask, counts))
-                cols = np.arange(n)[idx][pick]
+                cols = picked[pick]
             parts.append((pick, cols, rows.tolist(), np.repeat(own[rows], counts[mask], axis=1)))
         slots.append((at, at + size_m, idx, *parts))
         at += size_m
@@ -366,11 +366,11 @@ def _closed_form_states(legs: list[PlannedLeg], times: list) -> list:
             at += sizes[j]
     out: list = [None] * len(legs)
     for j in turning:  # the rotations one leg at a time: einsum's sums as in PlannedLeg.state
-        leg, cols, k = legs[j], slice(starts[j], ends[j]), int(sizes[j])
+        leg, cols = legs[j], slice(starts[j], ends[j])
         assert rel_rot is not None and rel_pos is not None
         rot = np.einsum("ij,jkn->ikn", leg.start_rotation, np.ascontiguousarray(rel_rot[:, :, where[j]]))
         out[j] = _with_pose(leg, rot, np.ascontiguousarray(rel_pos[:, where[j]]), cols, earth,
-                            body_vel, body_acc, earth_vel, earth_acc, k)
+                            body_vel, body_acc, earth_vel, earth_acc)
     # Pure translations, stacked by sample count: a stacked matmul is one BLAS product per
     # leg of the shapes PlannedLeg.state multiplies, so the same sums.
     still = [j for j in range(len(legs)) if not rotating[j]]
@@ -415,23 +415,19 @@ def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return np.arange(total) + np.repeat(starts - before, counts)
 
 
-def _with_pose(leg: PlannedLeg, rot, rel_pos, cols, earth, body_vel, body_acc, earth_vel,
-               earth_acc, k: int):
+def _with_pose(leg: PlannedLeg, rot, rel_pos, cols, earth, body_vel, body_acc, earth_vel, earth_acc):
     """The rest of PlannedLeg.state's closed form for one leg."""
     r0 = leg.start_rotation
     pos = leg.start_position_m[:, None] + r0 @ rel_pos + np.ascontiguousarray(earth[:, cols])
-    return rot, pos, _in_body(r0, body_vel, earth_vel, cols, k), _in_body(r0, body_acc, earth_acc, cols, k)
+    vel, acc = body_vel[:, cols].copy(), body_acc[:, cols].copy()
+    _add_earth_rates(r0, vel, earth_vel[:, cols])
+    _add_earth_rates(r0, acc, earth_acc[:, cols])
+    return rot, pos, vel, acc
 
 
 def _add_earth_rates(r0: np.ndarray, out: np.ndarray, earth: np.ndarray) -> None:
-    """:func:`_in_body` in place: ``out`` (6, k) holds the leg's body rates, and gets
-    R0ᵀ ``earth`` (3, k) added to its first three rows; its last three keep their values,
-    as adding _in_body's +0 to a sum that is never −0 does."""
+    """A leg's earth-frame rates turned into its start frame, added in place: ``out``
+    (6, k) holds the leg's body rates and gets R0ᵀ ``earth`` (3, k) added to its first three
+    rows. PlannedLeg.state adds [R0ᵀ earth; 0] (the same products); the last rows keep their
+    values, as adding +0 to a sum that is never −0 does."""
     out[:3] += r0.T @ np.ascontiguousarray(earth)
-
-
-def _in_body(r0: np.ndarray, body: np.ndarray, earth: np.ndarray, cols, k: int) -> np.ndarray:
-    """A leg's body rates (6, k) plus its earth-frame rates turned into the start frame,
-    ``body[:, cols] + [R0ᵀ earth[:, cols]; 0]``, with PlannedLeg.state's products."""
-    return np.ascontiguousarray(body[:, cols]) + np.concatenate(
-        [r0.T @ np.ascontiguousarray(earth[:, cols]), np.zeros((3, k))])
