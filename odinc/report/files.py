@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import math
 import os
 import re
 import stat
@@ -23,60 +22,19 @@ from typing import TextIO
 import numpy as np
 
 from odinc._record import Record, record
+from odinc.report.numtext import distinct, json_text, num
 
 #: Values formatted and written per block by the streaming writers (bounds their memory).
 BLOCK_VALUES = 1 << 16
 
-
-def num(x: float, digits: int = 9) -> float:
-    """A float for JSON: rounded to ``digits`` significant digits, −0 as 0."""
-    x = float(x)
-    if x == 0.0 or not math.isfinite(x):
-        return 0.0 if x == 0.0 else x
-    return float(f"{x:.{digits}g}")
-
-
-def json_num(x: float, digits: int = 9) -> str:
-    """The JSON text of :func:`num` (``x``), as ``json.dumps`` writes it; NaN/Inf refused."""
-    v = num(x, digits)
-    if not math.isfinite(v):
-        raise ValueError(f"Out of range float values are not JSON compliant: {v!r}")
-    return repr(v)
-
-
-def json_nums(values: list[float]) -> list[str]:
-    """:func:`json_num` of each value, the same text, without its per-value calls.
-
-    ``repr(float(f"{x:.9g}"))`` has the digits of ``f"{x:.9g}"`` (a decimal of at most 9
-    significant digits is the shortest that round-trips its nearest double) and differs
-    only in notation: ``repr`` adds ``.0`` to a whole number and keeps fixed notation up
-    to 1e16; so the text is taken as it is except there (and for subnormals, zeros and
-    non-finite values, which go through :func:`json_num`).
-    """
-    out = []
-    for x in values:
-        s = f"{x:.9g}"
-        if "e" in s or s[-1] in "fn" or x == 0.0:  # exponent, inf/nan, ±0
-            out.append(s if "e-" in s and 1e-300 < abs(x) else json_num(x))
-        elif "." in s:
-            out.append(s)
-        else:
-            out.append(s + ".0")
-    return out
-
-
 def formatted_all(values: np.ndarray, fmt_all: Callable[[list[float]], list[str]]) -> np.ndarray:
     """Like :func:`formatted`, with a function that formats a list of distinct values."""
-    a = np.ascontiguousarray(values, dtype=np.float64)
+    a = np.asarray(values, dtype=np.float64)
     if a.size == 0:
         return np.empty(a.shape, dtype=object)
-    # A schedule's samples repeat in runs (its plateaus): the distinct values are found
-    # among the first of each run, a fraction of the samples to sort.
-    flat = a.ravel().view(np.uint64)
-    first = np.flatnonzero(np.concatenate([[True], flat[1:] != flat[:-1]]))
-    bits, inverse = np.unique(flat[first], return_inverse=True)
-    texts = np.array(fmt_all(bits.view(np.float64).tolist()) + [""], dtype=object)[:-1]
-    return np.repeat(texts[inverse], np.diff(np.append(first, flat.size))).reshape(a.shape)
+    d, index = distinct(a)
+    texts = np.array(fmt_all(d.tolist()) + [""], dtype=object)[:-1]
+    return texts[index].reshape(a.shape)
 
 
 def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:
@@ -97,7 +55,7 @@ class JsonNumbers(Record):
     Attributes
     ----------
     values : (K,)
-        Floats (each written as :func:`json_num`) or booleans (``true``/``false``).
+        Floats (each written as :func:`odinc.report.numtext.json_num`) or booleans (``true``/``false``).
     """
 
     values: np.ndarray
@@ -115,10 +73,10 @@ class JsonNumbers(Record):
         for start in range(0, a.size, BLOCK_VALUES):
             block = a[start:start + BLOCK_VALUES]
             if a.dtype == bool:
-                texts = np.where(block, "true", "false").tolist()
+                text = ", ".join(np.where(block, "true", "false").tolist())
             else:
-                texts = formatted_all(block, json_nums).tolist()
-            yield (", " if start else "") + ", ".join(texts)
+                text = json_text(block)
+            yield (", " if start else "") + text
         yield "]"
 
 

@@ -12,10 +12,11 @@ from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import ThrusterLayout
 from odinc.report.files import JsonNumbers, num
+from odinc.report.numtext import nums
 
 
 def _vec(a) -> list[float]:
-    return [num(x) for x in np.asarray(a, dtype=float).ravel().tolist()]
+    return nums(a)
 
 
 def pose_json(rotation: np.ndarray, position_m: np.ndarray) -> dict:
@@ -43,12 +44,18 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     ends = legs_end_pose(legs)
     rotations = np.stack([leg.start_rotation for leg in legs] + [rot for rot, _ in ends], axis=2)
     positions = np.stack([leg.start_position_m for leg in legs] + [pos for _, pos in ends], axis=1)
-    numbers = np.concatenate([positions, np.degrees(euler_from_rotation(rotations))]).T.tolist()
-    poses = [{"position_m": [num(x) for x in row[:3]], "attitude_deg": [num(x) for x in row[3:]]}
-             for row in numbers]
+    numbers = nums(np.concatenate([positions, np.degrees(euler_from_rotation(rotations))]).T)
+    poses = [{"position_m": numbers[k:k + 3], "attitude_deg": numbers[k + 3:k + 6]}
+             for k in range(0, len(numbers), 6)]
     n = len(legs)
+    breakpoints = nums(bps)
+    # The flows' vectors (a body twist with its rates in degrees, or an earth delta), all
+    # rounded in one pass and sliced: vectors[v] is the flow of number v.
+    flows = [f for leg in legs for f in leg.flows]
+    vectors = nums(np.array([np.concatenate([f.vector[:3], np.degrees(f.vector[3:])]) for f in flows]
+                            ).reshape(-1, 6)) if flows else []
+    v = 0
     for j, (leg, a, b) in enumerate(zip(legs, first, last)):
-        inside = bps[a:b]
         out.append(
             {
                 "index": leg.index,
@@ -68,23 +75,36 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
                         "profile": f.profile,
                         "frame": f.frame,
                         **(
-                            {"twist": _vec(f.vector[:3]) + _vec(np.degrees(f.vector[3:]))}
+                            {"twist": vectors[6 * (v + i):6 * (v + i + 1)]}
                             if f.frame == "body"
-                            else {"delta_m": _vec(f.vector[:3])}
+                            else {"delta_m": vectors[6 * (v + i):6 * (v + i) + 3]}
                         ),
                     }
-                    for f in leg.flows
+                    for i, f in enumerate(leg.flows)
                 ],
-                "breakpoints_s": _vec(inside),
+                "breakpoints_s": breakpoints[a:b],
             }
         )
+        v += len(leg.flows)
     return out
 
 
 def knots_json(t_s: np.ndarray, wrench: np.ndarray) -> list[dict]:
-    rows = np.asarray(wrench, dtype=float).T.tolist()
-    return [{"t_s": num(t), "wrench": [num(x) for x in row]}
-            for t, row in zip(np.asarray(t_s, dtype=float).tolist(), rows)]
+    """The upload schedule's knots: ``t_s`` (K,), ``wrench`` (6, K)."""
+    rows = np.vstack([np.asarray(t_s, dtype=float), np.asarray(wrench, dtype=float)])
+    c = rows.shape[0]
+    values = nums(rows.T)  # knot k: t_s[k], then wrench[:, k]
+    return [{"t_s": values[k], "wrench": values[k + 1:k + c]} for k in range(0, len(values), c)]
+
+
+def plateaus_json(plateaus) -> list[dict]:
+    """The Eq. 18 plateaus: start, end, leg and wrench of each."""
+    if not plateaus:
+        return []
+    values = nums(np.array([[p.t0_s, p.t1_s, *p.wrench] for p in plateaus], dtype=float))
+    c = len(values) // len(plateaus)
+    return [{"t0_s": values[k * c], "t1_s": values[k * c + 1], "leg": p.leg_index,
+             "wrench": values[k * c + 2:(k + 1) * c]} for k, p in enumerate(plateaus)]
 
 
 def shooting_json(compiled: CompiledMission) -> dict:
@@ -158,11 +178,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "ramp_mode": sched.mode,
         "legs": legs_json(compiled),
         "breakpoints_s": _vec(compiled.breakpoints_s),
-        "plateaus": [
-            {"t0_s": num(p.t0_s), "t1_s": num(p.t1_s), "leg": p.leg_index,
-             "wrench": [num(x) for x in p.wrench.tolist()]}
-            for p in eq18.plateaus
-        ],
+        "plateaus": plateaus_json(eq18.plateaus),
         **shooting_json(compiled),
         "knots": knots_json(sched.t_s, sched.wrench),
         "warnings": list(compiled.warnings),
