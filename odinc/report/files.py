@@ -32,9 +32,9 @@ def formatted_all(values: np.ndarray, fmt_all: Callable[[list[float]], list[str]
     a = np.asarray(values, dtype=np.float64)
     if a.size == 0:
         return np.empty(a.shape, dtype=object)
-    d, index = distinct(a)
+    d, inverse, counts = distinct(a)
     texts = np.array(fmt_all(d.tolist()) + [""], dtype=object)[:-1]
-    return texts[index].reshape(a.shape)
+    return texts[np.repeat(inverse, counts)].reshape(a.shape)
 
 
 def formatted(values: np.ndarray, fmt: Callable[[float], str]) -> np.ndarray:

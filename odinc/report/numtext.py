@@ -26,6 +26,7 @@ the value goes to Python one by one.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from collections.abc import Callable, Sequence
 
@@ -104,18 +105,25 @@ def _cells(v: np.ndarray, kind: str, slow: Callable[[float], str]) -> np.ndarray
     return cells
 
 
-def csv_block(values: np.ndarray, kinds: Sequence[str],
+#: :func:`csv_block` writes the rows as runs when their columns after the first change at
+#: fewer than one row in this many (a schedule's plateaus: only the time changes).
+ROW_RUNS = 4
+
+
+def csv_block(columns: np.ndarray, kinds: Sequence[str],
               slow: Sequence[Callable[[float], str]]) -> str | None:
-    """The CSV lines of ``values``, one row per line, columns by ``kinds``.
+    """The CSV lines of a block of ``columns``, one row per line, columns by ``kinds``.
 
     Each distinct value of each column kind (:func:`distinct`, along the columns: a
     schedule's thrusts repeat on its plateaus) is formatted once by :func:`_cells`, and
-    the cells are gathered into the rows.
+    the cells are gathered into the rows. Where the columns after the first repeat from
+    row to row (fewer than one change in :data:`ROW_RUNS` rows), the text after the first
+    column is made once per run of equal rows and repeated.
 
     Parameters
     ----------
-    values : (K, C)
-        Row-major block.
+    columns : (C, K)
+        Column-major block: ``columns[c]`` is column c of the K rows.
     kinds : length C
         One of :data:`KINDS` per column.
     slow : length C
@@ -128,13 +136,35 @@ def csv_block(values: np.ndarray, kinds: Sequence[str],
         ``K`` lines, each ending with ``\\n``; None when some value is non-finite or
         |x| ≥ :data:`LIMIT` in a number column (the caller formats that block in Python).
     """
-    v = np.ascontiguousarray(values, dtype=np.float64)
-    k_rows, cols = v.shape
+    v = np.ascontiguousarray(columns, dtype=np.float64)
+    cols, k_rows = v.shape
     if k_rows == 0:
         return ""
+    peak = np.abs(v).max(axis=1)  # NaN where a column has one
     flag = np.array([kind == "flag" for kind in kinds])
-    if not np.all(np.isfinite(v)) or np.any(np.abs(v[:, ~flag]) >= LIMIT):
+    if not (np.all(peak[~flag] < LIMIT) and np.all(np.isfinite(peak[flag]))):
         return None
+    if cols > 1:
+        rest = v[1:].view(np.uint64)  # bit patterns: −0 and 0 may differ in text
+        starts = np.flatnonzero(np.concatenate([[True], np.any(rest[:, 1:] != rest[:, :-1], axis=0)]))
+        if ROW_RUNS * starts.size < k_rows:
+            heads = _text(_cell_rows(v[:1], kinds[:1], slow[:1])).split("\n")
+            tails = _text(_cell_rows(v[1:, starts], kinds[1:], slow[1:])).split("\n")
+            repeated = np.array(["," + t + "\n" for t in tails[:-1]], dtype=object)
+            repeated = repeated.repeat(np.diff(np.append(starts, k_rows))).tolist()
+            return "".join(itertools.chain.from_iterable(zip(heads[:-1], repeated)))
+    return _text(_cell_rows(v, kinds, slow))
+
+
+def _text(cells: np.ndarray) -> str:
+    """The characters of ``cells`` (any shape, uint8), the zero bytes dropped."""
+    return cells.tobytes().translate(None, b"\0").decode("ascii")
+
+
+def _cell_rows(v: np.ndarray, kinds: Sequence[str], slow: Sequence[Callable[[float], str]]) -> np.ndarray:
+    """The cells of the columns ``v`` (C, K), finite and in range: (K, C, :data:`_CELL`)
+    uint8, each cell's last byte its separator (``,``, ``\\n`` after the last column)."""
+    cols, k_rows = v.shape
     # The columns of one kind and formatter share a table of cells; index[c, k] is row k
     # of column c's cell in the tables stacked.
     groups: dict[tuple[str, Callable[[float], str]], list[int]] = {}
@@ -144,14 +174,14 @@ def csv_block(values: np.ndarray, kinds: Sequence[str],
     index = np.empty((cols, k_rows), dtype=np.int64)
     offset = 0
     for (kind, fmt), members in groups.items():
-        d, where = distinct(v[:, members].T)
+        d, inverse, counts = distinct(v[members])
         tables.append(_cells(d, kind, fmt))
-        index[members] = where.reshape(len(members), k_rows) + offset
+        index[members] = np.repeat(inverse, counts).reshape(len(members), k_rows) + offset
         offset += d.size
     cells = np.concatenate(tables)[index.T]  # (K, C, _CELL)
     cells[:, :, -1] = ord(",")
     cells[:, -1, -1] = ord("\n")
-    return cells.tobytes().translate(None, b"\0").decode("ascii")
+    return cells
 
 
 # --- JSON numbers (plan.json) ----------------------------------------------------------
@@ -193,8 +223,8 @@ def json_nums(values: list[float]) -> list[str]:
     return out
 
 
-def distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The distinct values (bit patterns: −0 and 0 stay apart) and where each value is.
+def distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct values (bit patterns: −0 and 0 stay apart) of the runs of equal values.
 
     A schedule's samples repeat in runs (its plateaus): the distinct values are found
     among the first of each run, a fraction of the samples to sort, and increasing values
@@ -207,8 +237,11 @@ def distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     d : (D,) float64
-    index : (N,) int
-        ``d[index]`` is ``values``, flattened, bit for bit.
+    inverse : (R,) int
+        The distinct value of each run: ``d[np.repeat(inverse, counts)]`` is ``values``,
+        flattened, bit for bit.
+    counts : (R,) int
+        The length of each run.
     """
     x = np.ascontiguousarray(values, dtype=np.float64).ravel()
     bits = x.view(np.uint64)
@@ -219,7 +252,8 @@ def distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     else:
         unique, inverse = np.unique(bits[first], return_inverse=True)
         d = unique.view(np.float64)
-    return d, np.repeat(inverse.ravel(), np.diff(np.append(first, x.size)))
+        inverse = inverse.ravel()
+    return d, inverse, np.diff(np.append(first, x.size))
 
 
 #: Exact powers of ten, 10⁰ … 10¹², as floats and as integers (the nine-digit rounding).
@@ -360,9 +394,9 @@ def json_text(values: np.ndarray) -> str:
 
     Each distinct value (:func:`distinct`) is formatted once: one by one
     (:func:`json_nums`) when there are fewer than :data:`JSON_ARRAY_MIN`, else on arrays
-    (:func:`_json_words`). A few distinct values (plateaus) are then gathered from a
-    table of their texts as fixed-width bytes (zero-padded, the zeros dropped), many
-    (times) from their words.
+    (:func:`_json_words`). A few distinct values (plateaus) are then repeated as strings,
+    a run of equal values at once when the runs are long, and joined; many (times) are
+    gathered as bytes from their words.
 
     Parameters
     ----------
@@ -371,14 +405,15 @@ def json_text(values: np.ndarray) -> str:
     x = np.ascontiguousarray(values, dtype=np.float64).ravel()
     if x.size == 0:
         return ""
-    d, index = distinct(x)
-    if 4 * d.size < x.size:  # few distinct values: their texts in a narrow table
-        texts = json_nums(d.tolist()) if d.size < JSON_ARRAY_MIN else _json_strings(d)
-        table = np.array([t.encode("ascii") + b", " for t in texts])  # zero-padded bytes
-        return table[index].tobytes().translate(None, b"\0")[:-2].decode("ascii")
-    if d.size < JSON_ARRAY_MIN:
-        return ", ".join(np.array(json_nums(d.tolist()), dtype=object)[index].tolist())
-    words = _json_words(d)[index]
+    d, inverse, counts = distinct(x)
+    if d.size < JSON_ARRAY_MIN or 4 * d.size < x.size:  # few: their texts repeated, joined
+        texts = np.array(json_nums(d.tolist()) if d.size < JSON_ARRAY_MIN else _json_strings(d),
+                         dtype=object)
+        if ROW_RUNS * counts.size < x.size:  # long runs: each run's text at once
+            runs = (texts + ", ")[inverse].tolist()
+            return "".join([t * c for t, c in zip(runs, counts.tolist())])[:-2]
+        return ", ".join(texts[np.repeat(inverse, counts)].tolist())
+    words = _json_words(d)[np.repeat(inverse, counts)]
     words[-1, 7] = 0  # no separator after the last
     return words.tobytes().translate(None, b"\0").decode("ascii")
 

@@ -63,7 +63,7 @@ def write_csv(fh: TextIO, header: Sequence[str], rows,
     same = all(f is fmts[0] for f in fmts)
     for start in range(0, count, block):
         part = np.array([c[start:start + block] for c in columns], dtype=float)
-        text = csv_block(part.T, kinds, fmts) if fast else None  # type: ignore[arg-type]
+        text = csv_block(part, kinds, fmts) if fast else None  # type: ignore[arg-type]
         if text is not None:  # the integer path: the same bytes (odinc.report.numtext)
             fh.write(text)
             continue

@@ -57,8 +57,9 @@ def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monke
     assert tables.schedule_csv(rows[0], rows[:6]) == old_upload
 
 
+@pytest.mark.parametrize("row_runs", [0, 4, 10**9])  # always, as shipped, never as runs of rows
 @pytest.mark.parametrize("layout", ["mixed", "plateaus"])
-def test_the_array_csv_text_is_the_per_value_text_byte_for_byte(layout):
+def test_the_array_csv_text_is_the_per_value_text_byte_for_byte(monkeypatch, layout, row_runs):
     """Oracle: the per-value formatters (the definition of spec 6.1's text). The values
     crowd the integer path's hard cases: exact ties at the sixth decimal (m + ½)·10⁻⁶ and
     their neighbours one ulp away, ties of the 12-digit rounding, signed zeros, tiny
@@ -66,6 +67,7 @@ def test_the_array_csv_text_is_the_per_value_text_byte_for_byte(layout):
     is repeated down its column and two columns share a kind (one table of cells)."""
     from odinc.report.numtext import LIMIT, csv_block
 
+    monkeypatch.setattr(numtext, "ROW_RUNS", row_runs)
     rng = np.random.default_rng(7)
     n = 3000
     ties = (rng.integers(-10**10, 10**10, n) + 0.5) / 1e6
@@ -84,9 +86,10 @@ def test_the_array_csv_text_is_the_per_value_text_byte_for_byte(layout):
         block[:, 3] = block[::-1, 0]
     block[:, 2] = rng.integers(0, 2, block.shape[0]) * rng.choice([1.0, -2.5], block.shape[0])
     expected = "".join(",".join(f(v) for f, v in zip(cols, row)) + "\n" for row in block.tolist())
-    assert csv_block(block, kinds, cols) == expected
-    assert csv_block(np.array([[1.0, LIMIT]]), ["num12", "num12"], cols[:2]) is None  # Python's
+    assert csv_block(block.T, kinds, cols) == expected
+    assert csv_block(np.array([[1.0], [LIMIT]]), ["num12", "num12"], cols[:2]) is None  # Python's
     assert csv_block(np.array([[math.nan]]), ["fixed6"], cols[1:2]) is None
+    assert csv_block(np.array([[1.0, -1.0], [math.inf, 0.0]]), ["fixed6", "flag"], cols[1:3]) is None
 
 
 def test_formatted_calls_the_format_once_per_distinct_bit_pattern():
@@ -251,13 +254,15 @@ def test_the_nine_digit_rounding_is_the_exact_decimal_rounding():
             assert 10**8 <= mi < 10**9 and Fraction(mi) * Fraction(10) ** (ei - 8) == Fraction(f"{x:.9g}"), x
 
 
+@pytest.mark.parametrize("row_runs", [0, 4, 10**9])  # always, as shipped, never as runs
 @pytest.mark.parametrize("layout", ["mixed", "sorted", "plateaus"])
-def test_json_text_of_arrays_is_json_num_of_each_value(layout):
+def test_json_text_of_arrays_is_json_num_of_each_value(monkeypatch, layout, row_runs):
     """Oracle: ``json_num`` value by value. The array path builds the text from the
     nine-digit rounding m · 10^(e − 8); the cases crowd its hard places (ties, powers of
     ten, the bounds of fixed notation), in both signs; sorted values take the no-sort
     path, plateaus (few distinct values, repeated) the joined strings, and every
     layout crosses JSON_ARRAY_MIN."""
+    monkeypatch.setattr(numtext, "ROW_RUNS", row_runs)
     rng = np.random.default_rng(5)
     hard = _nine_digit_hard_cases(rng, 3000)
     values = np.concatenate([hard, -hard])
