@@ -50,7 +50,7 @@ def legs_json(compiled: CompiledMission) -> list[dict]:
     n = len(legs)
     breakpoints = nums(bps)
     # The flows' vectors (a body twist with its rates in degrees, or an earth delta), all
-    # rounded in one pass and sliced: vectors[v] is the flow of number v.
+    # rounded in one pass: the six numbers of the legs' flow number v are vectors[6v:6v + 6].
     flows = [f for leg in legs for f in leg.flows]
     vectors = nums(np.array([np.concatenate([f.vector[:3], np.degrees(f.vector[3:])]) for f in flows]
                             ).reshape(-1, 6)) if flows else []
