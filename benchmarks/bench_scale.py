@@ -18,9 +18,9 @@ less with the load.
 5. Dask: the same Monte Carlo through ``--executor dask://`` to a local 2-worker cluster
    (skipped without ``odinc[dask]``), compared byte for byte with the local run.
 6. Start-up: ``odinc table`` on each paper mission against the minimal Typer + pydantic +
-   numpy + yaml app of ``bench_compile.py`` (c), interleaved in the same run; with
-   ``--only startup-instructions`` (not in the default set: valgrind, ~1 min), the same
-   as instructions executed, which a loaded machine hardly changes.
+   numpy + yaml app of ``bench_compile.py`` (c), interleaved in the same run; then
+   (``startup-instructions``, ~1 min under valgrind, skipped without it) the same as
+   instructions executed, which a loaded machine hardly changes.
 
     python benchmarks/bench_scale.py [--only legs,day,mc,workers,dask,startup,startup-instructions]
         [--mc-runs 10000,100000] [--shooting-legs 100] [--repeat 3]
@@ -220,7 +220,7 @@ def startup_instructions() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", default="legs,day,mc,workers,dask,startup")
+    ap.add_argument("--only", default="legs,day,mc,workers,dask,startup,startup-instructions")
     ap.add_argument("--mc-runs", default="10000,100000")
     ap.add_argument("--workers-runs", type=int, default=10000)
     ap.add_argument("--dask-runs", type=int, default=2000)
