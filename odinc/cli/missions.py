@@ -9,13 +9,14 @@ import typer
 from odinc.errors import InfeasibleError, MissionError, Problem
 
 
-def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True):
+def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
+                     allocate: bool = True):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
-    ``discretise.method`` (``--method``); ``coverage`` and ``samples`` are
+    ``discretise.method`` (``--method``); ``coverage``, ``samples`` and ``allocate`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
-    summary: ``compiled.thrusts`` is None)."""
+    summary: ``compiled.thrusts`` is None; without ``allocate``, neither)."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
@@ -26,7 +27,7 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     if method is not None:
         mission = mission.with_discretise(method=method.value)
     try:
-        compiled = compile_mission(mission, coverage=coverage, samples=samples)
+        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)

@@ -36,7 +36,9 @@ def table(
         plot = png_path("--plot", plot, mission)
     except OptionError as exc:
         option_error(exc)
-    loaded, compiled = load_and_compile(mission, coverage=False, method=method)
+    # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
+    loaded, compiled = load_and_compile(mission, coverage=False, method=method,
+                                        allocate=thrusters or voltages)
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},

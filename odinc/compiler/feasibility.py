@@ -9,14 +9,18 @@ at the legs' field paths.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from odinc.compiler.allocation import REACH_TOLERANCE, unrealisable
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule
-from odinc.compiler.thrust_summary import ThrustSummary
 from odinc.errors import InfeasibleError, Problem
 from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout, lost_dofs, unreachable_wrenches
+
+if TYPE_CHECKING:
+    from odinc.compiler.thrust_summary import ThrustSummary
 
 _DOF_NAMES = dict(zip(WRENCH_COMPONENTS, ("surge", "sway", "heave", "roll", "pitch", "yaw")))
 _DOF_UNITS = dict(zip(WRENCH_COMPONENTS, ("N", "N", "N", "N·m", "N·m", "N·m")))

@@ -16,8 +16,6 @@ from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
 from odinc.compiler.feasibility import check_reachable
 from odinc.compiler.planning import Plan, plan_mission
 from odinc.compiler.schedule import Schedule, discretise
-from odinc.compiler.thrust_schedule import ThrustSchedule, thrust_schedule
-from odinc.compiler.thrust_summary import ThrustSummary, summary_of, thrust_summary
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
@@ -28,6 +26,8 @@ if TYPE_CHECKING:
     from odinc.compiler.auto_duration import ChosenDuration
     from odinc.compiler.clearance import SurveyReport
     from odinc.compiler.shooting import ShootingResult
+    from odinc.compiler.thrust_schedule import ThrustSchedule
+    from odinc.compiler.thrust_summary import ThrustSummary
 
 
 @record
@@ -103,7 +103,8 @@ def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
         raise MissionError(Problem(*problem))
 
 
-def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True) -> CompiledMission:
+def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
+                    allocate: bool = True) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -132,6 +133,12 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         ``thrusts`` is None and only ``thrust_summary`` is computed, block by block, in
         memory independent of the schedule's length (``odinc check``; a one-day leg's
         arrays take over 300 MB while they are built).
+    allocate : bool
+        Allocate the schedule to the thrusters at every sample (``thrusts`` or
+        ``thrust_summary``). Without, both are None: the six-dimensional schedule alone,
+        for ``odinc table`` without ``--thrusters`` or ``--voltages``, which shows nothing
+        of them. Whether the thrusters can produce what the plan needs is checked either
+        way (``InfeasibleError``).
     """
     if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey_size import check_expansion_size
@@ -173,11 +180,17 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     if schedule is not impulse:  # shooting's splits add ramps
         _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
     allocation = mission.thrusters.allocation
-    if samples:
+    thrusts, summary = None, None
+    if allocate and samples:
+        from odinc.compiler.thrust_schedule import thrust_schedule  # here: `table` needs none
+        from odinc.compiler.thrust_summary import summary_of
+
         thrusts = thrust_schedule(layout, schedule, rate, allocation)
         summary = summary_of(thrusts)
-    else:
-        thrusts, summary = None, thrust_summary(layout, schedule, rate, allocation)
+    elif allocate:
+        from odinc.compiler.thrust_summary import thrust_summary
+
+        summary = thrust_summary(layout, schedule, rate, allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,

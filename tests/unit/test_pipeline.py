@@ -222,6 +222,25 @@ def test_rank_lost_names_the_lost_dofs_and_the_legs_that_need_them():
     assert t0 == pytest.approx(surge_times[0, 0], abs=0.005) and t1 == pytest.approx(surge_times[-1, 1], abs=0.005)
 
 
+def test_without_allocation_the_schedule_is_the_same_and_rank_loss_still_refused():
+    """``allocate=False`` (``odinc table`` without --thrusters/--voltages): the same plan and
+    schedule bit for bit, no thrusts and no summary, and a wrench the thrusters cannot
+    produce refused all the same; ``odinc table`` prints the same table either way."""
+    for path in sorted(PAPER.glob("*.yaml")):
+        m = load_mission(path).mission
+        full, bare = compile_mission(m, coverage=False), compile_mission(m, coverage=False, allocate=False)
+        assert bare.thrusts is None and bare.thrust_summary is None and full.thrusts is not None
+        assert np.array_equal(bare.schedule.t_s, full.schedule.t_s)
+        assert np.array_equal(bare.schedule.wrench, full.schedule.wrench)
+    with pytest.raises(InfeasibleError, match="X = Y"):
+        compile_mission(load_text(LOST).mission, allocate=False)
+    path = str(sorted(PAPER.glob("*.yaml"))[0])
+    plain = runner.invoke(app, ["table", path])
+    per_thruster = runner.invoke(app, ["table", path, "--thrusters"])
+    assert plain.exit_code == per_thruster.exit_code == 0
+    assert "Applied Thrust (6-dim.)" in plain.output and "Thrust (8-dim.)" in per_thruster.output
+
+
 def test_rank_lost_vertical_bank_and_the_constraint_text():
     layout = odin8_layout().with_failed(["V1", "V2", "V3", "V4"])
     assert reach_constraints(layout) == ["Z = 0", "K = 0", "M = 0"]
