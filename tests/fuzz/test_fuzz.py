@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import shutil
 
+import mutants
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-
-import mutants
 
 SEEDS = [p for p in mutants.MISSIONS if p.stem != "full-survey"]
 #: A hang guard, not a performance figure: no mutant of these seeds comes near it.

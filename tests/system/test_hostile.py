@@ -59,8 +59,8 @@ REFUSED = [  # (id, mission text, exit code, pattern of the message)
     ("side-transects-spacing-1mm", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 0.001}]\n",
      2, r"m.yaml:6:7: legs: the expanded legs last at least 606689 s by legs\[0\].*\(one day\)"),
     ("1000-bulb-surveys", HEAD + BULB + "legs:\n" + "  - {kind: bulb-survey}\n" * 1000,
-     2, r"m.yaml:7:3: legs: the expanded legs last at least 80600.3 s by legs\[70\], 87187.4 s with "
-        "the schedule's ramps"),
+     2, (r"m.yaml:7:3: legs: the expanded legs last at least 80600.3 s by legs\[70\], 87187.4 s with "
+         "the schedule's ramps")),
     ("failed-listed-twice", HEAD + "thrusters: {failed: [H1, H1]}\nlegs: [{kind: hold, duration_s: 2}]\n",
      2, r"m.yaml:4:26: thrusters.failed\[1\]: 'H1' is listed twice"),
     ("1e-400-is-not-0", HEAD + "legs: [{kind: hold, duration_s: 1e-400}]\n",
@@ -215,7 +215,7 @@ def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(tmp_path):
     temporaries by then): exit 128 + 15, one stderr line, nothing in -o DIR."""
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-c", _KILLED_WHILE_WRITING, "compile", EX1, "-o", str(out),
-                        "--method", "impulse"], capture_output=True, text=True, timeout=60,
+                        "--method", "impulse"], capture_output=True, text=True, timeout=60, check=False,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 128 + signal.SIGTERM, r.stderr
     assert r.stderr == "odinc: terminated by SIGTERM\n"

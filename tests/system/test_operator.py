@@ -261,8 +261,8 @@ def figures(tmp_path_factory):
     from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.survey_legs import survey_setup
     from odinc.report import plots
-    from odinc.spec.load import load_mission
     from odinc.sim.flight import fly
+    from odinc.spec.load import load_mission
 
     tmp = tmp_path_factory.mktemp("plots")
     mission = load_mission(_top_pass(tmp, name="bulbpass")).mission
@@ -313,7 +313,7 @@ def test_schedule_plot(figures):
     fig, png = figures["schedule"]
     assert len(fig.axes) == 6
     assert [ax.get_ylabel() for ax in fig.axes] == ["X (N)", "Y (N)", "Z (N)", "K (N m)", "M (N m)", "N (N m)"]
-    x, y = fig.axes[0].lines[0].get_data()
+    x, _ = fig.axes[0].lines[0].get_data()
     assert len(x) == 6  # the knots
     assert _png_facts(png)[:2] == (550, 300) and _png_facts(png)[2] > 0.02
 
@@ -326,7 +326,7 @@ def test_thrusters_plot_marks_failed_and_shades_saturation(figures):
     assert any(t.get_text() == "FAILED" for t in h2.texts) and not any(t.get_text() == "FAILED" for t in fig.axes[0].texts)
     assert len(fig.axes[0].collections) == 1 and len(fig.axes[4].collections) == 0  # H1 shaded, H3 not
     assert "failed: H2" in fig._suptitle.get_text()
-    width, height, ink = _png_facts(png)
+    width, _, ink = _png_facts(png)
     assert width == 550 and ink > 0.05
 
 
@@ -335,7 +335,7 @@ def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
     grid = [ax for ax in fig.axes if ax.name != "3d"]
     (scene,) = [ax for ax in fig.axes if ax.name == "3d"]
     assert len(grid) == 9
-    z_panel = [ax for ax in grid if ax.get_ylabel() == "z (m, down)"][0]
+    z_panel = next(ax for ax in grid if ax.get_ylabel() == "z (m, down)")
     assert z_panel.yaxis_inverted()
     assert len(scene.lines) == 2
     _check_scene(scene, with_bulb=False)

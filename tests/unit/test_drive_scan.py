@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
-
 from conftest import mission
+
 from odinc.compiler import drive_scan, schedule
 from odinc.compiler.pipeline import vehicle_model
 from odinc.compiler.planning import plan_mission
@@ -68,7 +67,7 @@ def test_a_leg_the_closed_form_misdescribes_is_scanned_in_full(monkeypatch):
     """A wrong closed form (1 % off) disagrees with the dynamics where they are evaluated:
     every leg is reported failed and gives no bracket, and the roots of the whole pass are
     still the full scan's."""
-    model, legs, evaluate, _, full = _brackets({"preset": "odin"}, "compensate")
+    model, legs, evaluate, _, _ = _brackets({"preset": "odin"}, "compensate")
     right = drive_scan.closed_form_drives
     monkeypatch.setattr(drive_scan, "closed_form_drives", lambda *a: 1.01 * right(*a))
     lo, _, _, _, _, failed = drive_scan.closed_form_brackets(

@@ -12,7 +12,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from odinc.model import dynamics
-from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics, passive_wrench, restoring_wrench
+from odinc.model.dynamics import (
+    VehicleModel,
+    hold_wrench,
+    inverse_dynamics,
+    passive_wrench,
+    restoring_wrench,
+)
 from odinc.spec.presets import ODIN
 
 _VALUES = st.one_of(st.floats(-1e3, 1e3, allow_nan=False), st.sampled_from([0.0, -0.0, 1e-300, -1e-300]),

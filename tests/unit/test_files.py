@@ -24,8 +24,7 @@ def test_text_bytes_and_callables_are_written(tmp_path):
     writes into the open temporary file (the way large CSV and JSON are streamed)."""
 
     def stream(fh: io.TextIOBase) -> None:
-        for k in range(3):
-            fh.write(f"{k},é\n")
+        fh.writelines(f"{k},é\n" for k in range(3))
 
     files = {tmp_path / "a.txt": "x\ny\n", tmp_path / "b.png": b"\x89PNG\r\n\x00",
              tmp_path / "sub" / "c.csv": stream}

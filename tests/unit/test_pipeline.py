@@ -234,7 +234,7 @@ def test_without_allocation_the_schedule_is_the_same_and_rank_loss_still_refused
         assert np.array_equal(bare.schedule.wrench, full.schedule.wrench)
     with pytest.raises(InfeasibleError, match="X = Y"):
         compile_mission(load_text(LOST).mission, allocate=False)
-    path = str(sorted(PAPER.glob("*.yaml"))[0])
+    path = str(min(PAPER.glob("*.yaml")))
     plain = runner.invoke(app, ["table", path])
     per_thruster = runner.invoke(app, ["table", path, "--thrusters"])
     assert plain.exit_code == per_thruster.exit_code == 0
@@ -525,7 +525,7 @@ def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(m
     (odinc.compiler.auto_bound), summed in file order, pass the sample limit at the 14th
     or so, and the mission is refused there, before any auto leg is solved or the mission
     is planned (was: 13.8 s for 400)."""
-    import odinc.compiler.pipeline as pipeline
+    from odinc.compiler import pipeline
 
     def refuse(*args, **kwargs):
         raise AssertionError("planning was reached")

@@ -10,13 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-import odinc.report.files as files
-import odinc.report.numtext as numtext
-import odinc.report.tables as tables
-from odinc.api import compile_mission, load_mission, parse_mission_text
-
 from conftest import mission
+
+from odinc.api import compile_mission, load_mission, parse_mission_text
+from odinc.report import files, numtext, tables
 from odinc.report.files import JsonNumbers, formatted, num, to_json, write_atomically, write_json
 from odinc.report.plan import plan_json
 from odinc.sim.flight import Perturbation
@@ -341,9 +338,8 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
     another order than a wider array's columns) to 40, with flows inactive (−1) between."""
     from odinc.compiler import schedule
     from odinc.compiler.controls import leg_control_and_hold
-
-    from odinc.compiler.planning import plan_mission
     from odinc.compiler.pipeline import vehicle_model
+    from odinc.compiler.planning import plan_mission
 
     # Oblique directions: a drive of several components, whose sum's order shows.
     oblique = mission([

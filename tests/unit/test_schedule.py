@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import NEWTON, SECOND, mission
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from conftest import NEWTON, SECOND, mission
 
-from odinc.compiler.pipeline import compile_mission
 from odinc._numeric import refine_roots
+from odinc.compiler.pipeline import compile_mission
 from odinc.errors import MissionError
 
 

@@ -169,9 +169,9 @@ def _no_planning(monkeypatch):
     # twelve surveys (1080 legs): the transit back to the top of each after the first runs
     # through the bulb (found by the clearance check after planning; 7.2 s for 71 of them)
     ([{"kind": "bulb-survey"}] * 12, {}, ("legs", 1),
-     r"bulb-survey: on its straight transit from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
-     r"0.420\) m, ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
-     r"0.420\) m\); allowed: a gap of at least bulb.clearance_margin_m = 0.1 m"),
+     (r"bulb-survey: on its straight transit from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
+      r"0.420\) m, ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
+      r"0.420\) m\); allowed: a gap of at least bulb.clearance_margin_m = 0.1 m")),
     # 72 surveys: 81 714 s planned, 87 546 s with the ramps (impulse); was refused after planning
     ([{"kind": "bulb-survey"}] * 72, {"discretise": {"method": "impulse"}}, ("legs",),
      r"last at least \d+(\.\d+)? s by legs\[71\]"),
