@@ -157,7 +157,7 @@ def csv_block(columns: np.ndarray, kinds: Sequence[str],
 
 
 def _text(cells: np.ndarray) -> str:
-    """The characters of ``cells`` (any shape, uint8), the zero bytes dropped."""
+    """The characters of ``cells`` (any shape and dtype, as bytes), the zero bytes dropped."""
     return cells.tobytes().translate(None, b"\0").decode("ascii")
 
 
@@ -415,11 +415,11 @@ def json_text(values: np.ndarray) -> str:
         return ", ".join(texts[np.repeat(inverse, counts)].tolist())
     words = _json_words(d)[np.repeat(inverse, counts)]
     words[-1, 7] = 0  # no separator after the last
-    return words.tobytes().translate(None, b"\0").decode("ascii")
+    return _text(words)
 
 
 def _json_strings(d: np.ndarray) -> list[str]:
     """:func:`json_num` of each of ``d`` (D,), from :func:`_json_words`."""
     words = _json_words(d)
     words[:, 7] = _word(b",\0\0\0")
-    return words.tobytes().translate(None, b"\0").decode("ascii").split(",")[:-1]
+    return _text(words).split(",")[:-1]
