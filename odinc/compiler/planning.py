@@ -29,16 +29,7 @@ from odinc.model.kinematics import (
     se3_exp,
 )
 from odinc.spec.fields import MAX_DURATION_S
-from odinc.spec.legs import (
-    SURVEY_LEG_KINDS,
-    HoldLeg,
-    ParallelLeg,
-    RotateLeg,
-    SequenceLeg,
-    SettleLeg,
-    TranslateLeg,
-    TwistLeg,
-)
+from odinc.spec.legs import SURVEY_LEG_KINDS
 from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 PROFILES = ("cubic", "quintic")
@@ -413,7 +404,7 @@ MIN_MOTION = 1e-9
 def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndarray):
     """Flows of one leg starting at t0 (for parallel/sequence members); returns (flows, T)."""
     profile = getattr(leg, "profile", None) or default_profile
-    if isinstance(leg, TranslateLeg):
+    if leg.kind == "translate":
         delta = np.array(leg.delta_m, dtype=float)
         if not np.linalg.norm(delta) >= MIN_MOTION:
             raise MissionError(Problem(path + ("delta_m",), f"is zero (shorter than "
@@ -424,38 +415,38 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
             return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
         vec = np.concatenate([delta, np.zeros(3)])
         return [Flow(t0, leg.duration_s, profile, vec, "earth", path)], leg.duration_s
-    if isinstance(leg, RotateLeg):
+    if leg.kind == "rotate":
         if not abs(math.radians(leg.angle_deg)) >= MIN_MOTION:
             raise MissionError(Problem(path + ("angle_deg",), f"is zero (less than "
                                        f"{MIN_MOTION:g} rad): a rotate must turn; use a 'hold' "
                                        "leg to stay in place"))
         vec = np.concatenate([np.zeros(3), np.array(leg.axis_vector) * math.radians(leg.angle_deg)])
         return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
-    if isinstance(leg, TwistLeg):
+    if leg.kind == "twist":
         vec = np.concatenate([np.array(leg.linear_m, float), np.radians(np.array(leg.angular_deg, float))])
         if not np.linalg.norm(vec) >= MIN_MOTION:
             raise MissionError(Problem(path, "linear_m and angular_deg are both zero (below "
                                        f"{MIN_MOTION:g} m and rad): a twist must move; use a "
                                        "'hold' leg to stay in place"))
         return [Flow(t0, leg.duration_s, profile, vec, "body", path)], leg.duration_s
-    if isinstance(leg, HoldLeg):
+    if leg.kind == "hold":
         return [], leg.duration_s
     if leg.kind in SURVEY_LEG_KINDS:
         raise MissionError(Problem(path + ("kind",), f"a '{leg.kind}' cannot be a member of a "
                                    "'parallel': it expands into legs of its own that start from "
                                    "where the vehicle is; put it before or after the parallel"))
-    if isinstance(leg, SettleLeg):
+    if leg.kind == "settle":
         raise MissionError(Problem(path, "a 'settle' cannot be a member of a 'parallel': its "
                                    "control is a constant hold wrench, not a motion to add to "
                                    "others; put it before or after the parallel"))
-    if isinstance(leg, SequenceLeg):
+    if leg.kind == "sequence":
         flows, t = [], 0.0
         for i, member in enumerate(leg.legs):
             fl, dt = _member_flows(member, path + ("legs", i), t0 + t, default_profile, r0)
             flows += fl
             t += dt
         return flows, t
-    if isinstance(leg, ParallelLeg):
+    if leg.kind == "parallel":
         # Each member is its own drive: renumber the members' tracks so they stay apart
         # (a member that is itself a parallel keeps its members apart too).
         flows, t = [], 0.0
@@ -493,7 +484,7 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
         For a ``settle`` that would change the yaw, or a motion of zero length.
     """
     settle_rot = None
-    if isinstance(leg, SettleLeg):
+    if leg.kind == "settle":
         target = np.radians(np.array(leg.attitude_deg, float))
         current = euler_from_rotation(rotation)
         yaw_gap = wrap_angle(target[2] - current[2])
@@ -546,7 +537,7 @@ def plan_mission(mission: Mission) -> Plan:
 
     def add(leg, path):
         nonlocal rot, pos, t
-        if isinstance(leg, SequenceLeg):
+        if leg.kind == "sequence":
             for i, member in enumerate(leg.legs):
                 add(member, path + ("legs", i))
             return
@@ -559,7 +550,7 @@ def plan_mission(mission: Mission) -> Plan:
             for child in expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)
             return
-        if isinstance(leg, SettleLeg):  # its flow starts from the attitude reached
+        if leg.kind == "settle":  # its flow starts from the attitude reached
             flows = None
         else:
             flows, duration = _member_flows(leg, path, t, mission.profile, rot)
