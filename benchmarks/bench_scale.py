@@ -231,6 +231,12 @@ def main() -> None:
     print(f"bench_scale: {sys.version.split()[0]}, {load()}")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
+        # Start-up first: the Monte Carlo and Dask parts leave worker processes winding down
+        # (one run measured (c) at its usual time and odinc 15 % slower right after Dask).
+        if "startup" in parts:
+            startup(args.repeat)
+        if "startup-instructions" in parts:
+            startup_instructions()
         if "legs" in parts:
             per_leg(work, args.repeat, args.shooting_legs)
         if "day" in parts:
@@ -241,10 +247,6 @@ def main() -> None:
             workers(work, args.workers_runs)
         if "dask" in parts:
             dask_path(work, args.dask_runs)
-        if "startup" in parts:
-            startup(args.repeat)
-        if "startup-instructions" in parts:
-            startup_instructions()
 
 
 if __name__ == "__main__":
