@@ -231,8 +231,9 @@ def main() -> None:
     print(f"bench_scale: {sys.version.split()[0]}, {load()}")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        # Start-up first: the Monte Carlo and Dask parts leave worker processes winding down
-        # (one run measured (c) at its usual time and odinc 15 % slower right after Dask).
+        # Start-up first, on a machine not yet loaded by the Monte Carlo and Dask parts:
+        # measured right after them, one run gave 1.17-1.29 x (c), separate runs of the
+        # same code 1.09-1.16.
         if "startup" in parts:
             startup(args.repeat)
         if "startup-instructions" in parts:
