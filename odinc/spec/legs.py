@@ -11,6 +11,7 @@ legs by :mod:`odinc.compiler.survey_legs`. :data:`Leg` is any of them, told apar
 # are quoted.
 import difflib
 import math
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal, NamedTuple
 
@@ -229,6 +230,9 @@ _MOTION: "dict[str, tuple[str, Callable[[], type[_Leg]]]]" = {
 _KIND_OF_MODEL = {name: kind for kind, (name, _) in _MOTION.items()}
 
 
+_CREATING = threading.Lock()  # one model per kind, even when threads (Dask's) unpickle legs
+
+
 def _motion_model(kind: str) -> "type[_Leg]":
     """The model of a motion leg's ``kind``, created the first time it is needed (pydantic's
     class creation costs ~1.7 M instructions a model, issue #12: a paper mission uses one
@@ -236,7 +240,10 @@ def _motion_model(kind: str) -> "type[_Leg]":
     name, create = _MOTION[kind]
     model = globals().get(name)
     if model is None:
-        model = globals()[name] = create()
+        with _CREATING:
+            model = globals().get(name)
+            if model is None:
+                model = globals()[name] = create()
     return model
 
 
