@@ -129,17 +129,25 @@ def _guarded(command: _Command) -> _Command:
     return run  # type: ignore[return-value]  # same signature, through functools.wraps
 
 
-#: The commands in the order of `odinc --help`: name -> (module, function, run inside the
-#: error boundary). Each module is imported only when its command is registered.
+#: The commands in the order of `odinc --help`, the order of the pipeline (validate, look,
+#: compile, fly, verify before the upload; the format's schema last): name -> (module,
+#: function, run inside the error boundary). Each module is imported only when its command
+#: is registered.
 COMMANDS: dict[str, tuple[str, str, bool]] = {
     "check": ("odinc.cli.check", "check", True),
-    "schema": ("odinc.cli.schema", "schema", False),
     "table": ("odinc.cli.table", "table", True),
-    "compile": ("odinc.cli.compile", "compile_mission", True),
     "plan": ("odinc.cli.plan", "plan", True),
+    "compile": ("odinc.cli.compile", "compile_mission", True),
     "simulate": ("odinc.cli.simulate", "simulate", True),
     "verify": ("odinc.cli.verify", "verify", True),
+    "schema": ("odinc.cli.schema", "schema", False),
 }
+
+#: Click's settings for the app and (inherited) every command: ``-h`` as ``--help``, and
+#: help laid out at the 100 columns of odinc's other output whatever the terminal's width
+#: or COLUMNS says, so that the help is the same everywhere (the docs quote it).
+CONTEXT_SETTINGS = {"help_option_names": ["-h", "--help"], "terminal_width": 100,
+                    "max_content_width": 100}
 
 
 def build_app(commands: Sequence[str] = tuple(COMMANDS)) -> typer.Typer:
@@ -158,6 +166,7 @@ def build_app(commands: Sequence[str] = tuple(COMMANDS)) -> typer.Typer:
         no_args_is_help=True,
         pretty_exceptions_enable=False,
         rich_markup_mode=None,
+        context_settings=CONTEXT_SETTINGS,
     )
     built.callback()(_main)
     for name in commands:

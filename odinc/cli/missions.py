@@ -2,6 +2,7 @@
 (saturation refusals and warnings, the coverage plot)."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
+import re
 from pathlib import Path
 
 import typer
@@ -43,10 +44,26 @@ def plural(count: int, noun: str, plural_form: str | None = None) -> str:
 #: The widest line of human (text) output; longer ones are wrapped with an indent.
 TEXT_WIDTH = 100
 
+#: A line's locatable head: the leading words that end in a colon (``FILE:LINE:COL:``,
+#: ``legs[2].kind:``, ``ok:``) and the word after them. It is never broken, whatever the
+#: width, so that ``grep 'FILE: ok: NAME'`` and an editor's jump to FILE:LINE:COL work.
+_HEAD = re.compile(r"^( *(?:\S*: +)+\S*)")
+
 
 def fit(text: str, width: int = TEXT_WIDTH) -> str:
-    """Human output with every line at most ``width`` columns: a longer line is broken at
-    spaces, its continuation indented by four more spaces than the line."""
+    """Human output with every line at most ``width`` columns where it can be: a longer line
+    is broken at spaces, its continuation lines indented by four more spaces than the line.
+    The line's head (:data:`_HEAD`) stays on its first line, however long the path in it.
+
+    >>> print(fit("f.yaml:3:5: legs[0].kind: " + "word " * 30, 40))
+    f.yaml:3:5: legs[0].kind: word word word
+        word word word word word word word
+        word word word word word word word
+        word word word word word word word
+        word word word word word word
+    >>> fit("/a/very/long/path/" + "x" * 100 + ".yaml: ok: name", 40).count(chr(10))
+    0
+    """
     import textwrap
 
     out = []
@@ -55,13 +72,18 @@ def fit(text: str, width: int = TEXT_WIDTH) -> str:
             out.append(line)
             continue
         indent = " " * (len(line) - len(line.lstrip(" ")) + 4)
-        out += textwrap.wrap(line, width, subsequent_indent=indent, break_long_words=False,
-                             break_on_hyphens=False)
+        head = _HEAD.match(line)
+        glued = line
+        if head:  # the head's spaces made unbreakable for textwrap, restored below
+            glued = head.group(1).replace(" ", "\0") + line[head.end():]
+        out += [part.replace("\0", " ") for part in
+                textwrap.wrap(glued, width, subsequent_indent=indent, break_long_words=False,
+                              break_on_hyphens=False, drop_whitespace=True)]
     return "\n".join(out)
 
 
 def echo(text: str = "", *, err: bool = False, nl: bool = True) -> None:
-    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns."""
+    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns (:func:`fit`)."""
     typer.echo(fit(text), err=err, nl=nl)
 
 

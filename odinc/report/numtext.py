@@ -151,7 +151,11 @@ def csv_block(columns: np.ndarray, kinds: Sequence[str],
             heads = _text(_cell_rows(v[:1], kinds[:1], slow[:1])).split("\n")
             tails = _text(_cell_rows(v[1:, starts], kinds[1:], slow[1:])).split("\n")
             repeated = np.array(["," + t + "\n" for t in tails[:-1]], dtype=object)
-            repeated = repeated.repeat(np.diff(np.append(starts, k_rows))).tolist()
+            # Each run's length: the next run's start (or K) minus its own start.
+            ends = np.empty(starts.size, dtype=np.intp)
+            ends[:-1] = starts[1:]
+            ends[-1] = k_rows
+            repeated = repeated.repeat(ends - starts).tolist()
             return "".join(itertools.chain.from_iterable(zip(heads[:-1], repeated)))
     return _text(_cell_rows(v, kinds, slow))
 
