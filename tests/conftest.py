@@ -103,3 +103,24 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def fuzz_examples(request: pytest.FixtureRequest) -> int:
     """``--fuzz-examples N``: how many mutants each fuzz test runs."""
     return int(request.config.getoption("--fuzz-examples"))
+
+
+def unwrapped(text: str) -> str:
+    """Human output with the continuation lines that ``odinc.cli.missions.fit`` made (indented
+    four or more spaces deeper than the line they continue) joined back with one space:
+    what a test compares, whatever the length of the paths in it (the clone's, pytest's
+    temporary directories). The widths themselves are checked by tests/system/test_docs.py.
+
+    >>> unwrapped("a: b\\n    c\\n  d\\n")
+    'a: b c\\n  d\\n'
+    """
+    out: list[str] = []
+    base = 0
+    for line in text.split("\n"):
+        indent = len(line) - len(line.lstrip(" "))
+        if out and line.strip() and indent >= base + 4:
+            out[-1] += " " + line.strip()
+            continue
+        out.append(line)
+        base = indent
+    return "\n".join(out)

@@ -38,7 +38,7 @@ def compile_mission(
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
     NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
-    from odinc.report.files import FileContent, json_writer, to_json, write_atomically
+    from odinc.report.files import FileContent, json_writer, num, to_json, write_atomically
     from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
@@ -94,11 +94,12 @@ def compile_mission(
         for path, digest in zip(outputs, digests.values()):
             files[path] = digesting(outputs[path], digest)
         files[out_dir / f"{loaded.name}.manifest.json"] = manifest_writer(
-            compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests)
+            compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests,
+            mission_bytes=len(loaded.raw))
         summaries.append({
             "mission": loaded.name,
             "file": str(loaded.source.file),
-            "duration_s": sched.duration_s,
+            "duration_s": num(float(sched.duration_s)),  # 32.7, as the other outputs write it
             "knots": int(sched.t_s.size),
             "plateaus": len(sched.plateaus),
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")

@@ -1,60 +1,148 @@
-"""``odinc verify DIR/NAME.manifest.json``: check a compile's outputs against the SHA-256
-its manifest recorded (spec 6.1), e.g. before an upload file goes to the vehicle."""
+"""``odinc verify DIR/NAME.manifest.json``: check a compile's outputs, the manifest itself and
+the mission file against the SHA-256 the manifest recorded (spec 6.1, 6.3), e.g. before an
+upload file goes to the vehicle.
+
+What it reads, and how: the manifest and the outputs only as regular files inside the
+manifest's directory, looked at before they are opened and opened without following a
+symbolic link and without waiting (``O_NOFOLLOW | O_NONBLOCK``), each at most the size the
+manifest records; a FIFO, a device, a socket or a link is refused in one line, never read
+(:func:`odinc.report.manifest.read_regular`). This is integrity, not authentication: anyone
+who can write the directory can write a consistent new set (README, "verify").
+"""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
-from odinc.cli.missions import echo
+from odinc.cli.missions import echo, plural
 
 
 def verify(
     manifest: Annotated[Path, typer.Argument(help="A NAME.manifest.json written by odinc compile.",
                                              show_default=False, metavar="MANIFEST")],
+    mission: Annotated[Path | None, typer.Option(
+        "--mission", metavar="PATH", show_default=False,
+        help="The mission file to re-hash (a copy kept elsewhere); default: the manifest's "
+        "mission_file.")] = None,
 ) -> None:
-    """Check the outputs listed in a NAME.manifest.json against their SHA-256.
+    """Check the outputs a NAME.manifest.json lists, the manifest itself and the mission file
+    against their SHA-256.
 
-    Exit 0 when every file matches, 1 when one is missing or differs (each named), 2 when
-    the manifest cannot be read."""
+    Exit 0 when all match (the mission file not found is a warning), 1 when an output is
+    missing, differs or is not a regular file, when the manifest was edited, or when the
+    mission differs (each named), 2 when the manifest cannot be read or is not one odinc
+    writes."""
     import hashlib
-    import json
+    import os
 
-    from odinc.report.manifest import manifest_outputs
+    from odinc.report.manifest import (
+        MANIFEST_MAX_BYTES,
+        ManifestError,
+        Refused,
+        parse_manifest,
+        read_regular,
+        shown,
+    )
+    from odinc.spec.load import MAX_FILE_BYTES
+
+    def refuse(message: str) -> NoReturn:
+        typer.echo(f"{manifest}: {message}", err=True)
+        raise typer.Exit(2)
 
     try:
-        data = json.loads(manifest.read_bytes())
-        outputs = manifest_outputs(data)
+        raw = read_regular(str(manifest), max_bytes=MANIFEST_MAX_BYTES)
     except FileNotFoundError:
-        typer.echo(f"{manifest}: no such file", err=True)
-        raise typer.Exit(2) from None
-    except IsADirectoryError:
-        typer.echo(f"{manifest}: is a directory; give DIR/NAME.manifest.json", err=True)
-        raise typer.Exit(2) from None
+        refuse("no such file")
+    except Refused as exc:
+        extra = "; give DIR/NAME.manifest.json" if "directory" in str(exc) else ""
+        refuse(f"{exc}{extra}")
     except OSError as exc:
-        typer.echo(f"{manifest}: cannot read it: {exc.strerror or exc}", err=True)
-        raise typer.Exit(2) from None
-    except (ValueError, UnicodeDecodeError) as exc:  # json.JSONDecodeError is a ValueError
-        typer.echo(f"{manifest}: {exc}", err=True)
-        raise typer.Exit(2) from None
-    bad = []
-    for rel, digest in outputs.items():
-        path = manifest.parent / rel
-        try:
-            actual = hashlib.sha256(path.read_bytes()).hexdigest()
-        except FileNotFoundError:
-            bad.append(f"{path}: missing (listed in {manifest.name})")
-            continue
-        except OSError as exc:
-            bad.append(f"{path}: cannot read it: {exc.strerror or exc}")
-            continue
-        if actual != digest.lower():
-            bad.append(f"{path}: SHA-256 {actual[:16]}… differs from the manifest's {digest[:16]}…")
+        refuse(f"cannot read it: {exc.strerror or exc}")
+    try:
+        m = parse_manifest(raw)
+    except ManifestError as exc:
+        refuse(str(exc))
+    bad: list[str] = []
+    if m.self_sha256 is None:
+        bad.append(f"{manifest}: has no manifest_sha256 (written by odinc before 0.2, or the "
+                   "key was removed): its content cannot be checked; compile again")
+    elif not m.content_matches():
+        bad.append(f"{manifest}: edited after odinc wrote it: its content's SHA-256 differs "
+                   f"from its manifest_sha256 {m.self_sha256[:16]}…")
+    directory = manifest.parent
+    try:
+        dir_fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError as exc:
+        refuse(f"cannot open its directory: {exc.strerror or exc}")
+    try:
+        for name, (digest, size) in m.outputs.items():
+            path = directory / name
+            try:
+                data = read_regular(name, dir_fd=dir_fd, max_bytes=size)
+            except FileNotFoundError:
+                bad.append(f"{directory / shown(name)}: missing (listed in {manifest.name})")
+                continue
+            except Refused as exc:
+                bad.append(f"{directory / shown(name)}: {exc}")
+                continue
+            except OSError as exc:
+                bad.append(f"{path}: cannot read it: {exc.strerror or exc}")
+                continue
+            actual = hashlib.sha256(data).hexdigest()
+            if len(data) != size:
+                bad.append(f"{path}: {len(data)} bytes, the manifest says {size}")
+            elif actual != digest:
+                bad.append(f"{path}: SHA-256 {actual[:16]}… differs from the manifest's "
+                           f"{digest[:16]}…")
+    finally:
+        os.close(dir_fd)
+    warnings, mission_note = _check_mission(m, mission, bad, MAX_FILE_BYTES)
+    mission_note = mission_note or "mission not checked (see the warning)"
     if bad:
         for line in bad:
-            typer.echo(line, err=True)
+            echo(line, err=True)
         raise typer.Exit(1)
-    name = data.get("mission", "?")
-    echo(f"{manifest}: ok: {name}: the {len(outputs)} outputs match "
-               f"(mission SHA-256 {str(data.get('mission_sha256', ''))[:16]}…)")
+    # The verdict on one line a script can grep, the facts indented below it.
+    own = m.self_sha256 or ""  # not None here: a manifest without one is in `bad`
+    echo(f"{manifest}: ok: {shown(m.name)}")
+    echo(f"  {plural(len(m.outputs), 'output')} match their SHA-256; the manifest's own "
+         f"SHA-256 {own[:16]}… matches")
+    echo(f"  {mission_note}")
+    for w in warnings:
+        echo(w, err=True)
+
+
+def _check_mission(m, mission: Path | None, bad: list[str], max_file_bytes: int):
+    """Re-hash the mission file (``--mission`` or the manifest's ``mission_file``): a
+    difference goes to ``bad``; ``(warnings, note for the ok line)``."""
+    import hashlib
+
+    from odinc.report.manifest import Refused, read_regular, shown
+
+    path = mission if mission is not None else Path(m.mission_file)
+    cap = m.mission_bytes if m.mission_bytes is not None else max_file_bytes
+    try:
+        # The mission lives outside the manifest's directory (it is the user's source, a
+        # link to it is followed), but only a regular file is read, at most its size.
+        data = read_regular(str(path), max_bytes=cap, follow_symlinks=True)
+    except FileNotFoundError:
+        if mission is not None:
+            bad.append(f"{mission}: --mission: no such file")
+            return [], ""
+        return [(f"{shown(str(path))}: warning: the mission file is not there, so it was not "
+                 "checked; give a copy with --mission PATH")], ""
+    except Refused as exc:
+        bad.append(f"{shown(str(path))}: mission file {exc}")
+        return [], ""
+    except OSError as exc:
+        bad.append(f"{shown(str(path))}: mission file: cannot read it: {exc.strerror or exc}")
+        return [], ""
+    actual = hashlib.sha256(data).hexdigest()
+    if actual != m.mission_sha256:
+        bad.append(f"{shown(str(path))}: the mission changed since the compile: SHA-256 "
+                   f"{actual[:16]}… differs from the manifest's {m.mission_sha256[:16]}…")
+        return [], ""
+    # The path last, after a colon: the line's head, never broken (missions.fit).
+    return [], f"mission SHA-256 {actual[:16]}… matches the file\n  mission: {shown(str(path))}"

@@ -6,7 +6,6 @@ so that an upload file can be tied to its mission and checked before a dive
 from __future__ import annotations
 
 import hashlib
-import math
 from collections.abc import Callable
 from typing import TextIO, cast
 
@@ -71,7 +70,8 @@ def digesting(content: FileContent, digest: OutputDigest) -> FileContent:
 
 def resolved_inputs(compiled: CompiledMission) -> dict:
     """The vehicle, thrusters, start, bulb and camera and the discretisation that a mission
-    resolved to (presets with overrides applied), in SI units: m, kg, N, s, rad.
+    resolved to (presets with overrides applied), in SI units: m, kg, N, s, rad; the start's
+    attitude in degrees under the mission's key ``attitude_deg``.
 
     ``bulb`` and ``camera`` are None without a ``bulb:`` section.
     """
@@ -103,8 +103,9 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
     data = {
         "vehicle": vehicle,
         "thrusters": thrusters,
+        # The mission's own key and unit (degrees), as the mission file says it.
         "start": {"position_m": _vec(start.position_m),
-                  "attitude_rad": [num(math.radians(a)) for a in start.attitude_deg]},
+                  "attitude_deg": _vec(start.attitude_deg)},
         "profile": mission.profile,
         "discretise": {"method": d.method, "ramp_s": num(d.ramp_s), "ramp_mode": d.ramp_mode,
                        "sample_rate_hz": num(d.sample_rate_hz),
@@ -132,46 +133,256 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
 
 
 def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
-                  outputs: dict[str, OutputDigest]) -> dict:
-    """The manifest of one compiled mission: ``outputs`` maps each output's path relative to
-    the manifest's directory to the digest of the exact bytes written there."""
-    return {
+                  outputs: dict[str, OutputDigest], mission_bytes: int | None = None) -> dict:
+    """The manifest of one compiled mission: ``outputs`` maps each output's name (a file in
+    the manifest's directory) to the digest of the exact bytes written there.
+
+    The last key, ``manifest_sha256``, is the SHA-256 of the manifest's own canonical
+    content (:func:`canonical_sha256`): an edit by hand is found by ``odinc verify``.
+    """
+    sched = compiled.schedule
+    data = {
         "manifest_version": MANIFEST_VERSION,
         "mission": name,
         "odinc_version": __version__,
         "format_version": FORMAT_VERSION,
         "mission_file": mission_file,
         "mission_sha256": sha256,
+        **({} if mission_bytes is None else {"mission_bytes": mission_bytes}),
+        "duration_s": num(float(sched.duration_s)),
+        "knots": int(sched.t_s.size),
         "inputs": resolved_inputs(compiled),
         "outputs": {path: {"sha256": digest.sha256, "bytes": digest.bytes}
                     for path, digest in outputs.items()},
     }
+    import json
+
+    # Hashed as verify will read it: the JSON text parsed back (numbers as written).
+    data["manifest_sha256"] = canonical_sha256(json.loads(to_json(data)))
+    return data
 
 
 def manifest_writer(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
-                    outputs: dict[str, OutputDigest]) -> Callable[[TextIO], None]:
+                    outputs: dict[str, OutputDigest],
+                    mission_bytes: int | None = None) -> Callable[[TextIO], None]:
     """The manifest as :func:`odinc.report.files.write_atomically` content, to be written
     after the outputs (``outputs``' digests are complete only once they are written)."""
     def write(fh: TextIO) -> None:
-        fh.write(to_json(manifest_json(compiled, name, mission_file, sha256, outputs)))
+        fh.write(to_json(manifest_json(compiled, name, mission_file, sha256, outputs,
+                                       mission_bytes)))
 
     return write
 
 
-def manifest_outputs(manifest) -> dict[str, str]:
-    """``{relative path: sha256}`` of a manifest read from JSON; ValueError when it is not
-    one odinc writes."""
-    if not isinstance(manifest, dict) or manifest.get("manifest_version") != MANIFEST_VERSION:
-        raise ValueError(f"not an odinc manifest (expected \"manifest_version\": {MANIFEST_VERSION})")
-    outputs = manifest.get("outputs")
-    if not isinstance(outputs, dict) or not outputs:
-        raise ValueError("not an odinc manifest: no \"outputs\"")
-    result = {}
-    for path, entry in outputs.items():
-        digest = entry.get("sha256") if isinstance(entry, dict) else None
-        if not isinstance(digest, str) or len(digest) != 64:
-            raise ValueError(f"outputs.{path}: expected {{\"sha256\": 64 hex digits}}")
-        if path.startswith("/") or ".." in path.split("/"):
-            raise ValueError(f"outputs.{path}: expected a path inside the manifest's directory")
-        result[path] = digest
-    return result
+# --- reading a manifest back (odinc verify) ----------------------------------------------------
+
+#: The largest manifest ``odinc verify`` reads: the full survey's is about 10 kB.
+MANIFEST_MAX_BYTES = 4 << 20
+
+#: JSON nesting deeper than this is not a manifest odinc writes (it nests four levels).
+MANIFEST_MAX_DEPTH = 16
+
+
+class ManifestError(ValueError):
+    """A manifest that is not one odinc writes: malformed JSON, a wrong type, a name that
+    is not a file of the manifest's directory. ``str()`` is one line, the field path first."""
+
+
+class Manifest:
+    """A manifest read back and checked, field by field, by :func:`read_manifest`.
+
+    Attributes: ``data`` (the parsed JSON), ``name``, ``mission_file``, ``mission_sha256``,
+    ``mission_bytes`` (None in a manifest of odinc before 0.2), ``outputs``
+    (``{file name: (sha256, bytes)}``), ``self_sha256`` (None when the manifest has none).
+    """
+
+    def __init__(self, data: dict, outputs: dict[str, tuple[str, int]]) -> None:
+        self.data = data
+        self.name: str = data["mission"]
+        self.mission_file: str = data["mission_file"]
+        self.mission_sha256: str = data["mission_sha256"]
+        self.mission_bytes: int | None = data.get("mission_bytes")
+        self.outputs = outputs
+        self.self_sha256: str | None = data.get("manifest_sha256")
+
+    def content_matches(self) -> bool:
+        """Whether ``manifest_sha256`` is the SHA-256 of the rest (False without one)."""
+        rest = {k: v for k, v in self.data.items() if k != "manifest_sha256"}
+        return self.self_sha256 is not None and canonical_sha256(rest) == self.self_sha256
+
+
+def canonical_sha256(data: dict) -> str:
+    """SHA-256 (hex) of a manifest's canonical content: the JSON of ``data`` without the key
+    ``manifest_sha256``, keys sorted, no spaces, ASCII (``\\uXXXX`` escapes), UTF-8.
+
+    >>> canonical_sha256({"b": 1, "a": [2.5, "é"]}) == canonical_sha256({"a": [2.5, "é"], "b": 1})
+    True
+    """
+    import json
+
+    body = {k: v for k, v in data.items() if k != "manifest_sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+                      allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def shown(text: str) -> str:
+    """A name from a file, safe on one line of a message: as is when printable, else as a
+    JSON string (a NUL, a line break, an escape sequence made visible)."""
+    import json
+
+    return text if text.isprintable() else json.dumps(text)
+
+
+def _is_hex64(value) -> bool:
+    return (isinstance(value, str) and len(value) == 64
+            and all(c in "0123456789abcdef" for c in value))
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _depth_ok(raw: bytes, limit: int) -> bool:
+    """Whether the brackets of JSON text ``raw`` nest at most ``limit`` deep, counted
+    outside strings: checked before parsing, so that 100 000 nested arrays cost a scan,
+    not a RecursionError."""
+    depth, in_string, escaped = 0, False, False
+    for byte in raw:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif byte == 0x5C:  # backslash
+                escaped = True
+            elif byte == 0x22:
+                in_string = False
+        elif byte == 0x22:
+            in_string = True
+        elif byte in (0x5B, 0x7B):
+            depth += 1
+            if depth > limit:
+                return False
+        elif byte in (0x5D, 0x7D):
+            depth -= 1
+    return True
+
+
+def parse_manifest(raw: bytes) -> Manifest:
+    """The manifest in the bytes ``raw``, checked; :class:`ManifestError` (one line, the
+    field path first) when it is not one odinc writes.
+
+    Refused: text that is not UTF-8 JSON, nesting deeper than :data:`MANIFEST_MAX_DEPTH`,
+    a key given twice, NaN or Infinity, a wrong ``manifest_version``, a field of the wrong
+    type, a SHA-256 that is not 64 lower-case hex digits, and an output name that is not a
+    plain file name of the manifest's directory (``/``, ``..``, NUL, a control character).
+    """
+    import json
+
+    if not _depth_ok(raw, MANIFEST_MAX_DEPTH):
+        raise ManifestError(f"nested deeper than {MANIFEST_MAX_DEPTH} levels: not an odinc manifest")
+
+    def pairs(items):
+        keys = [k for k, _ in items]
+        for k in keys:
+            if keys.count(k) > 1:
+                raise ManifestError(f"{shown(k)}: given twice")
+        return dict(items)
+
+    def constant(name):
+        raise ManifestError(f"{name}: not a number JSON allows")
+
+    try:
+        text = raw.decode("utf-8")
+        data = json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+    except UnicodeDecodeError as exc:
+        raise ManifestError(f"not UTF-8 text (byte {exc.start})") from None
+    except RecursionError:  # not reached after _depth_ok; kept for safety of the parser
+        raise ManifestError("nested too deeply: not an odinc manifest") from None
+    except json.JSONDecodeError as exc:
+        raise ManifestError(f"line {exc.lineno} column {exc.colno}: {exc.msg}") from None
+    if not isinstance(data, dict) or data.get("manifest_version") != MANIFEST_VERSION \
+            or isinstance(data.get("manifest_version"), bool):
+        raise ManifestError(f"not an odinc manifest (expected \"manifest_version\": {MANIFEST_VERSION})")
+    for key in ("mission", "mission_file"):
+        if not isinstance(data.get(key), str) or not data[key] or "\0" in data[key]:
+            raise ManifestError(f"{key}: expected a non-empty string without NUL")
+    if not _is_hex64(data.get("mission_sha256")):
+        raise ManifestError("mission_sha256: expected 64 lower-case hex digits")
+    if "mission_bytes" in data and not _is_count(data["mission_bytes"]):
+        raise ManifestError("mission_bytes: expected a whole number of bytes")
+    if "manifest_sha256" in data and not _is_hex64(data["manifest_sha256"]):
+        raise ManifestError("manifest_sha256: expected 64 lower-case hex digits")
+    raw_outputs = data.get("outputs")
+    if not isinstance(raw_outputs, dict) or not raw_outputs:
+        raise ManifestError("not an odinc manifest: no \"outputs\"")
+    outputs: dict[str, tuple[str, int]] = {}
+    for path, entry in raw_outputs.items():
+        where = f"outputs.{shown(path)}"
+        if (not path or path in (".", "..") or "/" in path or "\\" in path
+                or not path.isprintable()):
+            raise ManifestError(f"{where}: expected a path inside the manifest's directory "
+                                "(a file name: no '/', '..', NUL or control character)")
+        if not isinstance(entry, dict):
+            raise ManifestError(f"{where}: expected {{\"sha256\": 64 hex digits, \"bytes\": N}}")
+        if not _is_hex64(entry.get("sha256")):
+            raise ManifestError(f"{where}.sha256: expected 64 lower-case hex digits")
+        if not _is_count(entry.get("bytes")):
+            raise ManifestError(f"{where}.bytes: expected a whole number of bytes")
+        outputs[path] = (entry["sha256"], entry["bytes"])
+    return Manifest(data, outputs)
+
+
+class Refused(OSError):
+    """A path ``odinc verify`` will not read: not a regular file, a symbolic link, larger
+    than its cap. ``str()`` says what it is."""
+
+
+def _kind(mode: int) -> str:
+    import stat
+
+    for test, name in ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def read_regular(name: str, *, dir_fd: int | None = None, max_bytes: int,
+                 follow_symlinks: bool = False) -> bytes:
+    """The bytes of the regular file ``name`` (relative to ``dir_fd`` when given), at most
+    ``max_bytes`` of them; :class:`Refused` for anything else, never read, never waited on.
+
+    The file is looked at with ``lstat`` before it is opened, so that a FIFO or a device is
+    not even opened (opening a tape rewinds it); then opened with ``O_NOFOLLOW`` (unless
+    ``follow_symlinks``) and ``O_NONBLOCK``, and its ``fstat`` must be the same regular file:
+    one swapped in between is refused too. A file larger than ``max_bytes`` is refused
+    before reading. FileNotFoundError and other OSErrors pass through.
+    """
+    import os
+    import stat
+
+    st = os.stat(name, dir_fd=dir_fd, follow_symlinks=follow_symlinks)
+    if not stat.S_ISREG(st.st_mode):
+        raise Refused(f"is {_kind(st.st_mode)}: refused, not read")
+    if st.st_size > max_bytes:
+        raise Refused(f"is {st.st_size} bytes, more than the {max_bytes} expected: refused, not read")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    if not follow_symlinks:
+        flags |= getattr(os, "O_NOFOLLOW", 0)
+    try:
+        fd = os.open(name, flags, dir_fd=dir_fd)
+    except OSError as exc:
+        import errno
+
+        if exc.errno == errno.ELOOP:  # swapped for a symbolic link since the stat
+            raise Refused("is a symbolic link: refused, not followed") from None
+        raise
+    with open(fd, "rb") as fh:
+        now = os.fstat(fd)
+        if not stat.S_ISREG(now.st_mode) or (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+            raise Refused("changed while it was opened: refused, not read")
+        data = fh.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise Refused(f"grew past the {max_bytes} bytes expected while it was read: refused")
+    return data

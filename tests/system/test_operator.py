@@ -105,41 +105,7 @@ def test_manifest_lists_the_bulb_in_si(tmp_path):
     assert bulb["heading_rad"] == pytest.approx(np.pi) and bulb["vehicle_radius_m"] == 0.32
 
 
-def test_verify_passes_then_names_the_changed_file(tmp_path):
-    out = tmp_path / "o"
-    assert runner.invoke(app, ["compile", EX1, "-o", str(out)]).exit_code == 0
-    manifest = str(out / "example1-surge.manifest.json")
-    r = runner.invoke(app, ["verify", manifest])
-    assert r.exit_code == 0
-    assert " ".join(r.stdout.split()).startswith(f"{manifest}: ok: example1-surge: the 3 outputs match")
-    upload = out / "example1-surge.upload.csv"
-    data = bytearray(upload.read_bytes())
-    data[-3] = ord("9") if data[-3] != ord("9") else ord("8")  # one byte of one output
-    upload.write_bytes(bytes(data))
-    r = runner.invoke(app, ["verify", manifest])
-    assert r.exit_code == 1 and r.stdout == ""
-    assert r.stderr.startswith(f"{upload}: SHA-256 ") and "differs from the manifest's" in r.stderr
-    assert len(r.stderr.splitlines()) == 1  # only the changed file is named
-    (out / "example1-surge.plan.json").unlink()
-    r = runner.invoke(app, ["verify", manifest])
-    assert r.exit_code == 1 and f"{out / 'example1-surge.plan.json'}: missing" in r.stderr
-
-
-@pytest.mark.parametrize("text, message", [
-    ("{not json", "Expecting property name"),
-    ('{"manifest_version": 7}', 'not an odinc manifest (expected "manifest_version": 1)'),
-    ('{"manifest_version": 1, "outputs": {"../x": {"sha256": "' + "0" * 64 + '"}}}',
-     "outputs.../x: expected a path inside the manifest's directory"),
-])
-def test_verify_refuses_what_is_not_a_manifest(tmp_path, text, message):
-    path = tmp_path / "m.manifest.json"
-    path.write_text(text)
-    r = runner.invoke(app, ["verify", str(path)])
-    assert r.exit_code == 2 and r.stderr.startswith(f"{path}: ") and message in r.stderr
-    r = runner.invoke(app, ["verify", str(tmp_path / "nope.json")])
-    assert r.exit_code == 2 and r.stderr == f"{tmp_path / 'nope.json'}: no such file\n"
-    r = runner.invoke(app, ["verify", str(tmp_path)])
-    assert r.exit_code == 2 and "is a directory" in r.stderr
+# verify: tests/system/test_verify.py
 
 
 @pytest.mark.parametrize("out, message", [

@@ -702,7 +702,10 @@ def test_check_prints_rank_and_null_space(tmp_path):
     assert (f"{EX1}: ok: example1-surge 1 leg, plan 30 s, schedule 32.7 s in 6 knots thrusters: 8 thrusters "
             "(H1, H2, H3, H4, V1, V2, V3, V4), none failed: rank 6, null space 2; allocation pinv") in out
     assert "failed: V2: rank 6, null space 1; allocation pinv" in out
-    assert max(len(line) for line in r.output.splitlines()) <= 100
+    # Each file's status line is whole however long the clone's path; the rest fits 100 columns.
+    lines = r.output.splitlines()
+    assert f"{EX1}: ok: example1-surge" in lines and f"{tmp_path / 'v2.yaml'}: ok: v2" in lines
+    assert max(len(line) for line in lines if ": ok: " not in line) <= 100
 
 
 def test_thruster_layout_from_the_mission():
