@@ -97,6 +97,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--fuzz-examples", type=int, default=FUZZ_EXAMPLES, metavar="N",
                      help=f"mutants per fuzz test in tests/fuzz (default {FUZZ_EXAMPLES}); "
                      "benchmarks/fuzz_campaign.py runs >= 10 000 with figures")
+    _add_docs_option(parser)
 
 
 @pytest.fixture(scope="session")
@@ -105,22 +106,85 @@ def fuzz_examples(request: pytest.FixtureRequest) -> int:
     return int(request.config.getoption("--fuzz-examples"))
 
 
-def unwrapped(text: str) -> str:
-    """Human output with the continuation lines that ``odinc.cli.missions.fit`` made (indented
-    four or more spaces deeper than the line they continue) joined back with one space:
-    what a test compares, whatever the length of the paths in it (the clone's, pytest's
-    temporary directories). The widths themselves are checked by tests/system/test_docs.py.
+def unwrapped(text: str, width: int = 100) -> str:
+    """Human output with the continuation lines that ``odinc.cli.missions.fit`` made joined
+    back with one space: what a test compares, whatever the length of the paths in it (the
+    clone's, pytest's temporary directories). The widths themselves are checked by
+    tests/system/test_docs.py.
 
-    >>> unwrapped("a: b\\n    c\\n  d\\n")
-    'a: b c\\n  d\\n'
+    A line continues the one above when it is indented exactly four spaces deeper than the
+    message's first line and its first word would not have fitted on the line above within
+    ``width`` columns (fit breaks greedily): a table's indented rows are left alone.
+
+    >>> unwrapped("a: " + "b" * 96 + "\\n    c\\n  d\\n")  == "a: " + "b" * 96 + " c\\n  d\\n"
+    True
+    >>> unwrapped("Time (s)  Thrust\\n       0  (0, 0)\\n")
+    'Time (s)  Thrust\\n       0  (0, 0)\\n'
     """
     out: list[str] = []
     base = 0
+    previous = ""
     for line in text.split("\n"):
         indent = len(line) - len(line.lstrip(" "))
-        if out and line.strip() and indent >= base + 4:
+        words = line.split()
+        if (out and words and indent == base + 4
+                and len(previous) + 1 + len(words[0]) > width):
             out[-1] += " " + line.strip()
+            previous = line
             continue
         out.append(line)
-        base = indent
+        base, previous = indent, line
     return "\n".join(out)
+
+
+def _add_docs_option(parser: pytest.Parser) -> None:
+    parser.addoption("--docs-slow", action="store_true", default=False,
+                     help="also run the documents' examples marked <!-- slow: ... --> "
+                     "(tests/system/test_docs.py)")
+
+
+class _LogicalResult:
+    """A CliRunner result whose ``output``, ``stdout`` and ``stderr`` are :func:`unwrapped`:
+    the logical lines odinc printed, one per message, as the tests compare them (each
+    file's path in them is as long as the clone's or pytest's directory makes it); every
+    other attribute is the result's own. The physical lines, at most 100 columns, are
+    checked by tests/system/test_docs.py."""
+
+    def __init__(self, result) -> None:
+        self._result = result
+
+    def __getattr__(self, name):
+        return getattr(self._result, name)
+
+    @property
+    def output(self) -> str:
+        return unwrapped(self._result.output)
+
+    @property
+    def stdout(self) -> str:
+        return unwrapped(self._result.stdout)
+
+    @property
+    def stderr(self) -> str:
+        return unwrapped(self._result.stderr)
+
+    @property
+    def physical(self):
+        """The result as printed (the lines as fitted to 100 columns)."""
+        return self._result
+
+
+def _cli_runner_class():
+    from typer.testing import CliRunner
+
+    class OdincRunner(CliRunner):
+        """Typer's CliRunner, its results in logical lines (:class:`_LogicalResult`)."""
+
+        def invoke(self, *args, **kwargs):  # type: ignore[override]
+            return _LogicalResult(super().invoke(*args, **kwargs))
+
+    return OdincRunner
+
+
+#: The runner of the command-line tests: ``from conftest import OdincRunner as CliRunner``.
+OdincRunner = _cli_runner_class()

@@ -45,11 +45,13 @@ def _main(
 
 
 def _fail(exc: OdincError) -> None:
+    from odinc.cli.missions import echo  # each line fitted to 100 columns, its head kept whole
+
     for line in str(exc).splitlines():
-        typer.echo(line, err=True)
+        echo(line, err=True)
     if isinstance(exc, InfeasibleError):
         for detail in exc.details:
-            typer.echo(str(detail), err=True)
+            echo(str(detail), err=True)
     raise typer.Exit(exc.exit_code)
 
 

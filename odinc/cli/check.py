@@ -64,13 +64,13 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
         _check_thrusters(path, compiled, allow_saturation, text)
         for w in compiled.warnings:
-            typer.echo(f"{path}: warning: {w}", err=True)
+            echo(f"{path}: warning: {w}", err=True)
     if not text:
         from odinc.report.files import to_json
 
         typer.echo(to_json({"missions": entries}), nl=False)
     for line in problems + infeasible:
-        typer.echo(line, err=True)
+        echo(line, err=True)
     if problems or infeasible:
         raise typer.Exit(2 if problems else 1)
 
@@ -110,5 +110,5 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
             echo(f"  {chosen_duration_line(entry)}")
     if allow_saturation:
         for w in saturation_warnings(compiled):
-            typer.echo(f"{path}: warning: {w}", err=True)
+            echo(f"{path}: warning: {w}", err=True)
 

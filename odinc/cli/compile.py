@@ -60,19 +60,19 @@ def compile_mission(
                 "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
     if problems:
         for line in infeasible:  # said too; the invalid input decides the exit code (2)
-            typer.echo(line, err=True)
+            echo(line, err=True)
         raise MissionError(problems)
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
                        for line in saturation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
         for line in infeasible:
-            typer.echo(line, err=True)
+            echo(line, err=True)
         raise typer.Exit(1)
     try:
         files: dict[Path, FileContent] = dict(coverage_plot_file(coverage_plot, results))
     except OSError as exc:  # its directory cannot be: refused before drawing
-        typer.echo(f"{exc.filename}: --coverage-plot: cannot write the outputs there: "
+        echo(f"{exc.filename}: --coverage-plot: cannot write the outputs there: "
                    f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     plot_files = list(files)
@@ -124,9 +124,9 @@ def compile_mission(
                   else "-o")
         blocked = _file_in_the_way(out_dir) if option == "-o" else None
         if blocked is not None:
-            typer.echo(f"odinc: -o: {blocked}", err=True)
+            echo(f"odinc: -o: {blocked}", err=True)
         else:
-            typer.echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
+            echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
                        f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     if format is ReportFormat.json:
@@ -139,10 +139,10 @@ def compile_mission(
                 echo(wrote_line(out))
             if "coverage" in s:
                 echo(f"{s['mission']}: {_coverage_line(s)}")
-            for line in _thruster_summary_lines(s):
-                echo(f"{s['mission']}: {line}")
+            for line in _thruster_summary_lines(s):  # a table's rows indented, unprefixed
+                echo(line if line.startswith("  ") else f"{s['mission']}: {line}")
             for w in s["warnings"]:
-                typer.echo(f"{s['mission']}: warning: {w}", err=True)
+                echo(f"{s['mission']}: warning: {w}", err=True)
         for path in plot_files:
             echo(wrote_line(path))
 

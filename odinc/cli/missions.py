@@ -107,7 +107,7 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
     if plot is None:
         return {}
     if len(results) != 1:
-        typer.echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(results)}", err=True)
+        echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(results)}", err=True)
         raise typer.Exit(2)
     loaded, compiled = results[0]
     if compiled.survey is None:
@@ -132,7 +132,7 @@ def write_files(files: dict, announce: bool) -> None:
         write_atomically(files)
     except OSError as exc:
         where = exc.filename or ", ".join(str(p) for p in files)
-        typer.echo(f"{where}: cannot write it: {exc.strerror or exc}", err=True)
+        echo(f"{where}: cannot write it: {exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     if announce:
         for path in files:
@@ -141,7 +141,7 @@ def write_files(files: dict, announce: bool) -> None:
 
 def option_error(exc) -> None:
     """An :class:`odinc.cli.options.OptionError` as ``odinc: --option: message``, exit 2."""
-    typer.echo(f"odinc: {exc}", err=True)
+    echo(f"odinc: {exc}", err=True)
     raise typer.Exit(2)
 
 

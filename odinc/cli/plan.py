@@ -47,7 +47,7 @@ def plan(
     try:  # its directory cannot be: refused before drawing
         files = coverage_plot_file(coverage_plot, [(loaded, compiled)])
     except OSError as exc:
-        typer.echo(f"{exc.filename or coverage_plot}: --coverage-plot: cannot write the plot "
+        echo(f"{exc.filename or coverage_plot}: --coverage-plot: cannot write the plot "
                    f"there: {exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     if plot is not None:

@@ -337,7 +337,7 @@ def simulate(
             mc_csv=mc_csv, workers=workers, executor=executor,
         )
     except OptionError as exc:
-        typer.echo(f"odinc: {exc}", err=True)
+        echo(f"odinc: {exc}", err=True)
         raise typer.Exit(2) from None
     from odinc.report.files import to_json
     from odinc.report.flight import flight_text, monte_carlo_text
@@ -349,7 +349,7 @@ def simulate(
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
     contact = _contact_line(flight)
     if contact is not None and not allow_contact:
-        typer.echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
+        echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
         raise typer.Exit(1)
     bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
@@ -364,12 +364,12 @@ def simulate(
         for path in files:
             echo(wrote_line(path))
     for w in compiled.warnings:
-        typer.echo(f"{name}: warning: {w}", err=True)
+        echo(f"{name}: warning: {w}", err=True)
     if contact is not None:
-        typer.echo(f"{name}: warning: {contact}", err=True)
+        echo(f"{name}: warning: {contact}", err=True)
     if failures:
         for line in failures:
-            typer.echo(f"{name}: {line}", err=True)
+            echo(f"{name}: {line}", err=True)
         raise typer.Exit(1)
 
 
@@ -400,14 +400,14 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
                                spread=opts.spread, workers=opts.workers, executor=opts.executor,
                                progress=progress_bar(label, opts.runs))
     except WorkerError:
-        typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
+        echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
         raise typer.Exit(2) from None
     except ImportError as exc:  # --executor dask:// without the extra
-        typer.echo(f"odinc: {exc}", err=True)
+        echo(f"odinc: {exc}", err=True)
         raise typer.Exit(2) from None
     except OSError as exc:  # the Dask scheduler cannot be reached (distributed raises OSError)
-        typer.echo(f"odinc: --executor: cannot reach the Dask scheduler at {opts.executor}: {exc}",
+        echo(f"odinc: --executor: cannot reach the Dask scheduler at {opts.executor}: {exc}",
                    err=True)
         raise typer.Exit(2) from None
     finally:
@@ -430,7 +430,7 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
     try:
         write_atomically(files)
     except OSError as exc:
-        typer.echo(f"odinc: cannot write the outputs: {exc.strerror or exc}: "
+        echo(f"odinc: cannot write the outputs: {exc.strerror or exc}: "
                    f"{exc.filename or ''}", err=True)
         raise typer.Exit(2) from None
     return files

@@ -5,7 +5,14 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import echo, load_and_compile, option_error, schedule_note, write_files
+from odinc.cli.missions import (
+    echo,
+    load_and_compile,
+    option_error,
+    schedule_note,
+    write_files,
+    wrote_line,
+)
 from odinc.cli.options import (
     MethodOpt,
     MissionArg,
@@ -42,7 +49,7 @@ def table(
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},
-                    announce=format is TableFormat.text)
+                    announce=False)
     if thrusters or voltages:
         _thruster_table(loaded, compiled, format, thrusters, voltages)
     elif format is TableFormat.text:
@@ -57,6 +64,8 @@ def table(
 
         typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
                             "knots": knots_json(sched.t_s, sched.wrench)}), nl=False)
+    if plot is not None and format is TableFormat.text:  # after the table it draws
+        echo(wrote_line(plot))
 
 
 def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
@@ -92,7 +101,7 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
     saturated = th.saturated[knot]
     if saturated.any():
         times = ", ".join(f"{x:g}" for x in t[saturated])
-        typer.echo(f"{loaded.name}: warning: thrusters saturate at the knots t = {times} s "
+        echo(f"{loaded.name}: warning: thrusters saturate at the knots t = {times} s "
                    "(odinc compile refuses it without --allow-saturation)", err=True)
 
 

@@ -48,7 +48,7 @@ def verify(
     from odinc.spec.load import MAX_FILE_BYTES
 
     def refuse(message: str) -> NoReturn:
-        typer.echo(f"{manifest}: {message}", err=True)
+        echo(f"{manifest}: {message}", err=True)
         raise typer.Exit(2)
 
     try:

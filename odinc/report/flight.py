@@ -215,8 +215,9 @@ def flight_text(flight: Flight, name: str) -> str:
     """The summary ``odinc simulate`` prints."""
     planned, simulated = flight.planned[:, -1], flight.simulated[:, -1]
     flown = ("" if flight.control_kind == "continuous" else f" ({flight.method} schedule)")
+    # The head line short (a status line is never wrapped); the vehicle on the next one.
     head = (f"{name}: {flight.control_kind} control{flown}, {flight.duration_s:g} s flown "
-            f"(plan {flight.plan_duration_s:g} s); {perturbation_text(flight)}")
+            f"(plan {flight.plan_duration_s:g} s)")
     cols = ("x (m)", "y (m)", "z (m)", "roll (deg)", "pitch (deg)", "yaw (deg)")
     widths = [9, 9, 9, 11, 12, 10]
 
@@ -232,6 +233,7 @@ def flight_text(flight: Flight, name: str) -> str:
     st = flight.stats
     lines = [
         head,
+        f"  vehicle     {perturbation_text(flight)}",
         "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
         row("planned", planned),
         row("simulated", simulated),

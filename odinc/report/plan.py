@@ -379,12 +379,21 @@ def thruster_summary_text(summary: dict) -> list[str]:
     and energy per thruster in columns, and the total energy."""
     t = summary["thrusters"]
     width = max(8, *(len(n) + 1 for n in t["names"]))
-    head = "".join(f"{n:>{width}}" for n in t["names"])
     failed = f", failed: {', '.join(t['failed'])}" if t["failed"] else ""
     lines = [(f"thrusters ({t['allocation']}, rank {t['rank']}, null space {t['null_space_dim']}"
-              f"{failed}): energy {t['energy_total_j']:.1f} J in all (actuator-disk proxy)"),
-             f"  {'thruster':<10}{head}"]
-    for label, key, fmt in (("peak N", "peak_thrust_n", ".2f"), ("margin V", "voltage_margin_v", ".2f"),
-                            ("energy J", "energy_j", ".1f")):
-        lines.append(f"  {label:<10}" + "".join(f"{v:>{width}{fmt}}" for v in t[key]))
+              f"{failed}): energy {t['energy_total_j']:.1f} J in all (actuator-disk proxy)")]
+    # The table in blocks of as many thrusters as 100 columns hold (eight of odin8 in one),
+    # its lines never prefixed by the mission's name, so that any name and layout fit.
+    per_block = max(1, (TABLE_WIDTH - 12) // width)
+    for first in range(0, len(t["names"]), per_block):
+        cut = slice(first, first + per_block)
+        lines.append(f"  {'thruster':<10}" + "".join(f"{n:>{width}}" for n in t["names"][cut]))
+        for label, key, fmt in (("peak N", "peak_thrust_n", ".2f"),
+                                ("margin V", "voltage_margin_v", ".2f"),
+                                ("energy J", "energy_j", ".1f")):
+            lines.append(f"  {label:<10}" + "".join(f"{v:>{width}{fmt}}" for v in t[key][cut]))
     return lines
+
+
+#: The widest line of a text table (the width of every human output, odinc.cli.missions).
+TABLE_WIDTH = 100

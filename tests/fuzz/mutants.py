@@ -216,6 +216,8 @@ def contract_violations(code: int | None, stdout: str, stderr: str, failed_outpu
         if "np.float64" in text or "np.int64" in text:
             out.append("a numpy repr in a message")
     for line in stderr.splitlines():
+        if line.startswith("    "):
+            continue  # a continuation of the message above it (odinc fits lines to 100 columns)
         if not LOCATED.match(line):
             out.append(f"unlocated stderr line: {line[:120]!r}")
     if code not in (0, None) and failed_outputs:

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
-from typer.testing import CliRunner
+from conftest import PAPER, unwrapped
+from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
@@ -617,7 +617,7 @@ def e2e(tmp_path_factory):
 
 def _finish(proc):
     out, err = proc.communicate(timeout=60)
-    return proc.returncode, out, err
+    return proc.returncode, out, unwrapped(err)  # one logical line per message
 
 
 def test_end_to_end_check(e2e):

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 from conftest import PAPER, ROOT
-from typer.testing import CliRunner
+from conftest import OdincRunner as CliRunner
 
 from odinc import __version__
 from odinc.cli.app import app
@@ -98,7 +98,7 @@ def test_method_option_overrides_the_mission_on_every_command(tmp_path):
     """--method shooting on a paper mission (which declares method: impulse): table, check
     and plan say so, compile records it in plan.json, and the impulse override of a bulb
     mission (default shooting) gives back the Eq. 18 schedule of its paper twin."""
-    from typer.testing import CliRunner
+    from conftest import OdincRunner as CliRunner
 
     from odinc.cli.app import app
 
@@ -127,7 +127,7 @@ def test_a_leg_end_the_fit_cannot_reach_is_exit_1_located_nothing_written(tmp_pa
     """A 0.5 s hold at 10 deg pitch: one plateau (6 values) for 12 end conditions, too short
     to split by another 0.9 s ramp. compile says which leg and why, at the leg's line, exit 1,
     and writes nothing; --method impulse compiles it (the Eq. 18 hold)."""
-    from typer.testing import CliRunner
+    from conftest import OdincRunner as CliRunner
 
     from odinc.cli.app import app
 

@@ -18,7 +18,7 @@ import time
 
 import pytest
 from conftest import PAPER, ROOT
-from typer.testing import CliRunner
+from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import Terminated, handle_termination_signals
 from odinc.report.files import STALE_TEMPORARY_S

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 from conftest import PAPER, ROOT, compiled_shipped
-from typer.testing import CliRunner
+from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 
@@ -173,7 +173,7 @@ def test_help_is_plain(command):
     text = r.stdout
     for placeholder in ("<bool>", "{", "<list[", "<path>", "<str>", "<int>", "<float>", "│", "╭"):
         assert placeholder not in text, (placeholder, text)
-    assert max(len(line) for line in text.splitlines()) <= 100
+    assert max(len(line) for line in r.physical.stdout.splitlines()) <= 100
     usage = text.splitlines()[0]
     argument = {"": "COMMAND [ARGS]...", "schema": "", "verify": " MANIFEST",
                 "check": " MISSION...", "compile": " MISSION..."}.get(command, " MISSION")

@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pytest
 from conftest import DEG, LEGS, MM, PAPER, ROOT, mission
-from typer.testing import CliRunner
+from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission

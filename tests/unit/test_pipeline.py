@@ -20,10 +20,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT, mission
+from conftest import PAPER, ROOT, mission, unwrapped
+from conftest import OdincRunner as CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from typer.testing import CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.allocation import allocate_bounded, wrench_residual
@@ -352,7 +352,7 @@ def test_saturating_surge_exits_1_names_thruster_and_time_and_writes_nothing(tmp
                        cwd=tmp_path, capture_output=True, text=True, check=False, env=env)
     assert r.returncode == 1 and r.stdout == ""
     assert "Traceback" not in r.stderr
-    lines = r.stderr.splitlines()
+    lines = unwrapped(r.stderr).splitlines()
     assert re.match(r"surge3\.yaml:\d+:\d+: legs: saturation: 4 thrusters \(H1, H2, H3, H4\) "
                     r"leave their thrust ranges", lines[0])
     assert "--allow-saturation" in lines[0]
@@ -621,10 +621,9 @@ def test_table_thrusters_text_and_csv():
     r = runner.invoke(app, ["table", EX1, "--thrusters", "--voltages"])
     assert r.exit_code == 0
     lines = r.output.splitlines()
-    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4")
-    assert lines[1] == "    (pinv allocation)"  # wrapped at 100 columns
-    assert lines[2] == "Time (s)  Thrust (8-dim.) (N)"
-    assert lines[4] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
+    assert lines[0].endswith("thrusters H1, H2, H3, H4, V1, V2, V3, V4 (pinv allocation)")
+    assert lines[1] == "Time (s)  Thrust (8-dim.) (N)"
+    assert lines[3] == "     0.9  (-3.53, -3.53, 3.53, 3.53, 0, 0, 0, 0)"
     assert "Time (s)  Voltage (8-dim.) (V)" in lines
     rows = list(csv.reader(io.StringIO(runner.invoke(app, ["table", EX1, "--voltages", "-f", "csv"]).output)))
     assert rows[0] == ["t_s", "knot"] + [f"{n}_v" for n in NAMES] and len(rows) == 7
@@ -703,7 +702,7 @@ def test_check_prints_rank_and_null_space(tmp_path):
             "(H1, H2, H3, H4, V1, V2, V3, V4), none failed: rank 6, null space 2; allocation pinv") in out
     assert "failed: V2: rank 6, null space 1; allocation pinv" in out
     # Each file's status line is whole however long the clone's path; the rest fits 100 columns.
-    lines = r.output.splitlines()
+    lines = r.physical.output.splitlines()
     assert f"{EX1}: ok: example1-surge" in lines and f"{tmp_path / 'v2.yaml'}: ok: v2" in lines
     assert max(len(line) for line in lines if ": ok: " not in line) <= 100
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from conftest import DEG, MM, PAPER, ROOT, SECOND, compiled_shipped
-from typer.testing import CliRunner
+from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.clearance import POSE_STEP_S, sample_poses
