@@ -52,8 +52,9 @@ PlotOpt = Annotated[
 # --allow-saturation on check and compile (issue #3, thrusters and voltages)
 AllowSaturationOpt = Annotated[
     bool,
-    typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
-                 "thrusters saturate; the saturated samples are marked in plan.json."),
+    typer.Option("--allow-saturation", help="Accept a mission although thrusters saturate: "
+                 "check passes it with a warning; compile writes the outputs and marks the "
+                 "saturated samples in plan.json."),
 ]
 # --method on compile, table, check, plan and simulate (issue #9, flyable schedules)
 MethodOpt = Annotated[

@@ -270,8 +270,10 @@ def simulate(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
         "--control", "-c", help="continuous: the Eq. 15 control over the plan; pwc: the upload "
-        "schedule (knots, linear in between); thrusters: the voltage rows of NAME.thrusters.csv "
-        "through each thruster's curve (saturation and failed thrusters included), T zeta.")] = ControlKind.pwc,
+        "schedule (knots, linear in between); thrusters: the upload schedule as ODIN flies "
+        "it, allocated at every instant to thrusts, voltages and back through each "
+        "thruster's curve (saturation and failed thrusters included), T zeta; not the "
+        "10 Hz rows of NAME.thrusters.csv.")] = ControlKind.pwc,
     format: ReportFormatOpt = ReportFormat.text,
     plot: Annotated[Path | None, typer.Option(
         "--plot", metavar="FILE.png", help="Write a PNG in the layout of the paper's Figs. 9-11 "

@@ -233,7 +233,7 @@ def flight_text(flight: Flight, name: str) -> str:
     st = flight.stats
     lines = [
         head,
-        f"  vehicle     {perturbation_text(flight)}",
+        f"  vehicle     {perturbation_text(flight).removeprefix('vehicle ')}",
         "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
         row("planned", planned),
         row("simulated", simulated),
@@ -246,7 +246,71 @@ def flight_text(flight: Flight, name: str) -> str:
          f"{st.rhs_evaluations} evaluations of the dynamics"),
     ]
     lines += [f"  note: {n}" for n in flight.notes]
-    return "\n".join(lines) + "\n"
+    return "\n".join(_aligned(lines)) + "\n"
+
+
+#: The widest line of the summaries (odinc's human output is at most 100 columns).
+_WIDTH = 100
+#: Where a summary line's value starts (``  leg ends    ...``): its continuations align there.
+_VALUE_COLUMN = 14
+
+
+def _split_outside_parentheses(text: str, sep: str) -> list[str]:
+    """``text.split(sep)``, except where ``sep`` is inside parentheses: ``(0, 0.05, 0)``
+    stays whole.
+
+    >>> _split_outside_parentheses("a, current (0, 1) m/s, b", ", ")
+    ['a', 'current (0, 1) m/s', 'b']
+    """
+    parts, depth, start, i = [], 0, 0, 0
+    while i < len(text):
+        c = text[i]
+        depth += (c == "(") - (c == ")")
+        if depth == 0 and text.startswith(sep, i):
+            parts.append(text[start:i])
+            i += len(sep)
+            start = i
+            continue
+        i += 1
+    return parts + [text[start:]]
+
+
+def _aligned(lines: list[str]) -> list[str]:
+    """The summary lines with each longer than :data:`_WIDTH` broken after its ``"; "`` (or
+    else ``", "``) separators, the rest aligned under the value column, so that the
+    command line's generic wrapping (odinc.cli.missions.fit) has nothing left to break.
+    The first line, the head, is left as it is.
+
+    >>> _aligned(["head", "  label       " + "a" * 60 + "; " + "b" * 60])[1:] == [
+    ...     "  label       " + "a" * 60 + ";", " " * 14 + "b" * 60]
+    True
+    """
+    out = lines[:1]
+    indent = " " * _VALUE_COLUMN
+    for line in lines[1:]:
+        if len(line) <= _WIDTH:
+            out.append(line)
+            continue
+        # Pieces ending in their separator: "; " first; a piece too long for a line of its
+        # own is cut again after its ", ".
+        pieces: list[str] = []
+        groups = line.split("; ")
+        for g, group in enumerate(groups):
+            group += ";" if g < len(groups) - 1 else ""
+            if len(indent) + len(group) <= _WIDTH:
+                pieces.append(group)
+                continue
+            parts = _split_outside_parentheses(group, ", ")
+            pieces += [p + ("," if i < len(parts) - 1 else "") for i, p in enumerate(parts)]
+        current = pieces[0]
+        for piece in pieces[1:]:
+            if len(current) + 1 + len(piece) <= _WIDTH:
+                current += " " + piece
+            else:
+                out.append(current)
+                current = indent + piece
+        out.append(current)
+    return out
 
 
 def length_text(metres: float) -> str:
@@ -262,10 +326,10 @@ def monte_carlo_text(mc: MonteCarloFlight) -> str:
     s = mc.spread
     deg = math.degrees(1.0)
     lines = [
-        (f"monte carlo: {mc.runs} runs, seed {mc.seed} (per run: drag x lognormal, log sd "
-         f"{s.drag_log_sd:g}; added mass x normal, sd {s.added_mass_sd:g}; initial yaw normal, "
-         f"sd {math.degrees(s.yaw_sd_rad):g} deg; horizontal current normal, sd "
-         f"{s.current_sd_m_s:g} m/s)"),
+        f"monte carlo: {mc.runs} runs, seed {mc.seed}",
+        (f"  per run: drag x lognormal, log sd {s.drag_log_sd:g}; added mass x normal, sd "
+         f"{s.added_mass_sd:g}; initial yaw normal, sd {math.degrees(s.yaw_sd_rad):g} deg; "
+         f"horizontal current normal, sd {s.current_sd_m_s:g} m/s"),
         f"  {'':<22}" + "".join(f"{f'{p:g} %':>10}" for p in PERCENTILES),
     ]
     for label, values, scale, fmt in (

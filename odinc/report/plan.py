@@ -380,8 +380,8 @@ def thruster_summary_text(summary: dict) -> list[str]:
     t = summary["thrusters"]
     width = max(8, *(len(n) + 1 for n in t["names"]))
     failed = f", failed: {', '.join(t['failed'])}" if t["failed"] else ""
-    lines = [(f"thrusters ({t['allocation']}, rank {t['rank']}, null space {t['null_space_dim']}"
-              f"{failed}): energy {t['energy_total_j']:.1f} J in all (actuator-disk proxy)")]
+    lines = [(f"thrusters ({t['allocation']}, rank {t['rank']}, null space "
+              f"{t['null_space_dim']}{failed}):")]
     # The table in blocks of as many thrusters as 100 columns hold (eight of odin8 in one),
     # its lines never prefixed by the mission's name, so that any name and layout fit.
     per_block = max(1, (TABLE_WIDTH - 12) // width)
@@ -392,6 +392,7 @@ def thruster_summary_text(summary: dict) -> list[str]:
                                 ("margin V", "voltage_margin_v", ".2f"),
                                 ("energy J", "energy_j", ".1f")):
             lines.append(f"  {label:<10}" + "".join(f"{v:>{width}{fmt}}" for v in t[key][cut]))
+    lines.append(f"  energy in all {t['energy_total_j']:.1f} J (actuator-disk proxy)")
     return lines
 
 

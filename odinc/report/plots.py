@@ -63,6 +63,28 @@ def _figure(rows: int, scene: bool = False):
 
 
 
+def _leg_ticks(axes, t_s) -> None:
+    """The leg ends ``t_s`` as short light ticks rising from the time axis of each of
+    ``axes`` (not lines across the data: a full survey has 89 of them)."""
+    for ax in axes:
+        ax.vlines(t_s, 0.0, 0.04, transform=ax.get_xaxis_transform(), color="0.55", lw=0.7,
+                  zorder=0)
+
+
+def _surface_line(ax) -> None:
+    """The free surface, z = 0, in a depth panel (drawn whatever the data's range, so that
+    a path near it shows how near)."""
+    lo, hi = ax.get_ylim()
+    ax.axhline(0.0, color="tab:cyan", lw=1.0, ls="--", label="surface z = 0", zorder=1)
+    ax.set_ylim(max(lo, hi, 0.0) + 0.05 * abs(hi - lo), min(lo, hi, 0.0) - 0.05 * abs(hi - lo))
+
+
+def _legend_above(ax) -> None:
+    """The legend of ``ax`` above its frame, in one row, out of the data."""
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=4, fontsize=7, frameon=False,
+              borderaxespad=0.0, handlelength=1.8, columnspacing=1.0)
+
+
 def _angles_deg(eta: np.ndarray) -> np.ndarray:
     """φ, θ, ψ (deg) unwrapped along time, so a yaw through ±180° draws as one line."""
     return np.degrees(np.unwrap(eta[3:], axis=1))
@@ -132,17 +154,16 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
         axes[r, 1].plot(t, flight.simulated[r], color="tab:blue", lw=1.2, label="simulated")
         axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
         axes[r, 2].plot(t, simulated_deg[r], color="tab:blue", lw=1.2)
-    if c is not None:  # the leg ends, where each leg is judged
-        for end in c.leg_ends:
-            for ax in axes[:, 1:].ravel():
-                ax.axvline(end.t_s, color="0.6", lw=0.6, zorder=0)
+    if c is not None:  # the leg ends, where each leg is judged: light ticks on the time axis
+        _leg_ticks(axes[:, 1:].ravel(), [end.t_s for end in c.leg_ends])
     for r in range(len(chosen), rows):
         axes[r, 0].set_visible(False)
     _label_axes(axes, chosen, rows)
-    axes[0, 1].legend(loc="best", fontsize=8)
+    _surface_line(axes[2, 1])
+    _legend_above(axes[0, 1])
     judged = "" if c is None else (
         f"; leg ends within {length_text(max(e.position_error_m for e in c.leg_ends))} "
-        f"(grey lines), path deviation {length_text(c.tracking.path_deviation_m)}")
+        f"(ticks at the time axis), path deviation {length_text(c.tracking.path_deviation_m)}")
     fs = flight.flown_survey
     if fs is not None:
         judged += (f"; flown clearance {fs.clearance_min_m:.3f} m (margin "
@@ -199,7 +220,8 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     for r in range(len(chosen), rows):
         axes[r, 0].set_visible(False)
     _label_axes(axes, chosen, rows)
-    axes[0, 1].legend(loc="best", fontsize=8)
+    _surface_line(axes[2, 1])
+    _legend_above(axes[0, 1])
     p50 = percentiles(mc.final_position_error_m)
     a50 = np.degrees(percentiles(mc.final_attitude_error_rad))
     fig.suptitle(_wrap_title(
@@ -381,17 +403,41 @@ def plan_plot_figure(t_s: np.ndarray, rotation: np.ndarray, position_m: np.ndarr
     ax.scatter(*position_m[:, :1], color="black", s=25)
     span = float(np.ptp(position_m, axis=1).max()) if position_m.shape[1] > 1 else 0.0
     arrow = max(0.3, 0.08 * span)
-    marks = np.unique(np.searchsorted(t_s, np.arange(t_s[0], t_s[-1] + 1e-9, every_s)))
-    marks = marks[marks < t_s.size]
+    marks, spacing = _triad_marks(t_s, position_m, every_s, arrow)
     for column, colour in enumerate(("tab:red", "tab:green", "tab:blue")):
         d = rotation[:, column, marks] * arrow
         ax.quiver(*position_m[:, marks], *d, color=colour, lw=0.9, arrow_length_ratio=0.25)
     _scene_legend(ax, bulb, [Line2D([], [], color="tab:blue", label="planned path"),
-                             Line2D([], [], color="tab:red", label=f"body x every {every_s:g} s")])
+                             Line2D([], [], color="tab:red", label=f"body x {spacing}")])
     ax.set_title(_wrap_title(f"{name}: planned path, {t_s[-1] - t_s[0]:g} s "
                              f"(body axes x red, y green, z blue)", 70), fontsize=10)
     fig.tight_layout()
     return fig
+
+
+#: At most this many body-axis triads on a plan plot (a full survey had about 220).
+MAX_TRIADS = 30
+
+
+def _triad_marks(t_s: np.ndarray, position_m: np.ndarray, every_s: float, arrow_m: float):
+    """The samples where the plan plot draws body axes, and how they are spaced (for the
+    legend): along the path, at least two arrow lengths apart and at most
+    :data:`MAX_TRIADS` in all, so that a long survey is not a thicket of arrows; a mission
+    that barely moves (rotations in place) gets them every ``every_s`` seconds instead.
+
+    Returns (marks, text): indices into ``t_s`` (increasing, the start included) and e.g.
+    ``"every 1.5 m along the path"``."""
+    steps = np.linalg.norm(np.diff(position_m, axis=1), axis=0)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    length = float(arc[-1])
+    if length < 2.0 * arrow_m:
+        marks = np.unique(np.searchsorted(t_s, np.arange(t_s[0], t_s[-1] + 1e-9, every_s)))
+        marks = marks[marks < t_s.size]
+        stride = max(1, -(-marks.size // MAX_TRIADS))
+        return marks[::stride], f"every {every_s * stride:g} s"
+    spacing = max(2.0 * arrow_m, length / MAX_TRIADS)
+    marks = np.unique(np.searchsorted(arc, np.arange(0.0, length + 1e-9, spacing)))
+    return marks[marks < t_s.size], f"every {spacing:.2g} m along the path"
 
 
 def plan_plot_png(*args, **kwargs) -> bytes:
