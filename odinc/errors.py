@@ -1,11 +1,13 @@
 """Errors that say what is wrong, where, and what is allowed.
 
-Two families, matching the exit codes of spec Section 6:
+Three families, matching the exit codes of spec Section 6:
 
 * :class:`MissionError` (also a :class:`ValueError`): the input is invalid (unreadable
   file, malformed YAML, schema violation, a plan that is inconsistent). Exit code 2.
 * :class:`InfeasibleError` (also a :class:`RuntimeError`): the mission is valid but cannot
   be flown as asked (saturation, a simulation outside a requested tolerance). Exit 1.
+* :class:`EnvironmentFailure`: the machine failed the command (out of memory, disk full, a
+  read-only or unwritable target, a closed pipe other than stdout's). Exit 4.
 
 A :class:`Problem` names the :data:`FieldPath` inside the mission (``legs[2].duration_s``);
 the loader attaches the file, line and column of that field so the CLI can print
@@ -150,3 +152,15 @@ class TooLargeError(OdincError, ValueError):
     (exit code 2, like the option or the mission that asked for it)."""
 
     exit_code = 2
+
+
+#: Exit code of :class:`EnvironmentFailure` (spec Section 6).
+ENVIRONMENT_EXIT = 4
+
+
+class EnvironmentFailure(OdincError):
+    """The environment failed the command, not the input nor odinc: out of memory, disk
+    full, a read-only or unwritable target (exit code 4). The message is one line naming the
+    resource: ``PATH: the environment failed: ...`` or ``odinc: the environment failed: ...``."""
+
+    exit_code = ENVIRONMENT_EXIT

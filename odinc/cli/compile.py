@@ -14,8 +14,10 @@ from odinc.cli.missions import (
     infeasible_lines,
     load_and_compile,
     plural,
+    png_option,
     saturation_lines,
     saturation_warnings,
+    write_failure,
     wrote_line,
 )
 from odinc.cli.options import (
@@ -43,6 +45,7 @@ def compile_mission(
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
 
+    png_option("--coverage-plot", coverage_plot)  # before any work
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
@@ -124,10 +127,8 @@ def compile_mission(
         blocked = _file_in_the_way(out_dir) if option == "-o" else None
         if blocked is not None:
             typer.echo(f"odinc: -o: {blocked}", err=True)
-        else:
-            typer.echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
-                       f"{exc.strerror or exc}", err=True)
-        raise typer.Exit(2) from None
+            raise typer.Exit(2) from None
+        raise write_failure(exc, option, out_dir) from None
     if format is ReportFormat.json:
         typer.echo(to_json({"missions": summaries}), nl=False)
     else:

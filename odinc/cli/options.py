@@ -79,8 +79,11 @@ def png_path(option: str, path: Path | None, mission: Path) -> Path | None:
         return None
     if path.suffix.lower() != ".png":
         raise OptionError(option, f"expected a file name ending in .png, got {str(path)!r}")
-    if path.is_dir():
-        raise OptionError(option, f"{path} is a directory; give a file name")
+    from odinc.report.files import not_regular
+
+    why = not_regular(path)
+    if why is not None:
+        raise OptionError(option, f"{path} {why}")
     if path.resolve() == mission.resolve():
         raise OptionError(option, f"{path} is the mission file; choose another name")
     return path

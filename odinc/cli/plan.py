@@ -6,6 +6,7 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
+    png_option,
     echo,
     load_and_compile,
     option_error,
@@ -43,6 +44,7 @@ def plan(
         plot = png_path("--plot", plot, mission)
     except OptionError as exc:
         option_error(exc)
+    png_option("--coverage-plot", coverage_plot)  # before any work
     loaded, compiled = load_and_compile(mission, method=method)
     try:  # its directory cannot be: refused before drawing
         files = coverage_plot_file(coverage_plot, [(loaded, compiled)])
@@ -54,7 +56,8 @@ def plan(
         files[plot] = plan_plot(compiled, loaded.name)
     view = plan_view_json(compiled, loaded.name)
     text = format is ReportFormat.text
-    write_files(files, announce=False)  # before the view: a failed write prints no table
+    write_files(files, announce=False,  # before the view: a failed write prints no table
+                options={str(coverage_plot): "--coverage-plot"})  #: a failed write prints no table
     if not text:
         typer.echo(to_json(view), nl=False)
         return

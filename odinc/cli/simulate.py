@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from odinc._record import ValueRecord, record
-from odinc.cli.missions import echo, load_and_compile, wrote_line
+from odinc.cli.missions import echo, load_and_compile, write_failure, wrote_line
 from odinc.cli.options import (
     ControlKind,
     MethodOpt,
@@ -148,7 +148,10 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
 
 
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
-    """Refuse output files that are the mission, a directory, or given twice."""
+    """Refuse output files that are the mission, not a regular file (a directory, a device, a
+    FIFO, a socket), or given twice."""
+    from odinc.report.files import not_regular
+
     plot = outputs["--plot"]
     if plot is not None and plot.suffix.lower() != ".png":
         raise OptionError("--plot", f"expected a file name ending in .png, got {str(plot)!r}")
@@ -161,8 +164,9 @@ def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
             raise OptionError(option, f"{path} is the mission file; choose another name")
         if key in seen:
             raise OptionError(option, f"{path} is also given to {seen[key]}")
-        if path.is_dir():
-            raise OptionError(option, f"{path} is a directory; give a file name")
+        why = not_regular(path)
+        if why is not None:
+            raise OptionError(option, f"{path} {why}")
         seen[key] = option
 
 
@@ -427,12 +431,13 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
                             else mc.plot_png(name, opts.plot_controls))
     if opts.mc_csv is not None and mc is not None:
         files[opts.mc_csv] = mc.to_csv()
+    options = {str(path): option for option, path in (
+        ("--csv", opts.csv_file), ("--plot", opts.plot), ("--mc-csv", opts.mc_csv)) if path is not None}
     try:
         write_atomically(files)
     except OSError as exc:
-        typer.echo(f"odinc: cannot write the outputs: {exc.strerror or exc}: "
-                   f"{exc.filename or ''}", err=True)
-        raise typer.Exit(2) from None
+        raise write_failure(exc, options.get(str(exc.filename), "--csv"),
+                            ", ".join(map(str, files))) from None
     return files
 
 

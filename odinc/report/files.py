@@ -12,8 +12,8 @@ import contextlib
 import errno
 import os
 import re
+import signal
 import stat
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -97,20 +97,87 @@ def to_json(data) -> str:
 #: function that writes the text into the open temporary file (large CSV and JSON streamed).
 FileContent = str | bytes | Callable[[TextIO], None]
 
-#: A temporary file of :func:`write_atomically`: ``.NAME.XXXXXXXX.tmp`` (``tempfile.mkstemp``'s
-#: eight characters), in the target's directory.
-_TEMPORARY = r"\..+\.[a-z0-9_]{8}\.tmp"  # a pattern: compiled (and cached) by re when first used
+#: The marker of every temporary file :func:`write_atomically` creates:
+#: ``.NAME.odinc-PID-TOKEN.tmp`` in the target's directory, PID the writing process and TOKEN
+#: 16 random hexadecimal digits. Only odinc writes names of this form, and the PID in it says
+#: whether the process that wrote it still runs; a user's ``.thesis.20240101.tmp`` never matches.
+_TEMPORARY = r"\.(.+)\.odinc-([1-9][0-9]{0,9})-[0-9a-f]{16}\.tmp"  # compiled (and cached) by re when first used
 
-#: A temporary file of odinc's naming older than this is left from a killed run (SIGKILL, a
-#: power cut) and removed by the next write into its directory; a live run's own temporary
-#: files are seconds old, so two concurrent runs never remove each other's.
+#: A temporary file of odinc's marker is removed only when the process named in it no longer
+#: runs on this machine and the file is older than this: a file of a run on another machine
+#: sharing the directory (NFS), whose PID means nothing here, is seconds old while that run
+#: lives, so two concurrent runs never remove each other's.
 STALE_TEMPORARY_S = 300.0
 
 
+class NotRegularFileError(OSError):
+    """An output path that exists and is not a regular file (a device, a FIFO, a socket, a
+    directory): odinc never replaces one (exit 2, spec Section 6). ``filename`` names it."""
+
+
+class DirectoryInTheWayError(NotRegularFileError, IsADirectoryError):
+    """An output path that is a directory."""
+
+
+def _kind_of(mode: int) -> str | None:
+    """What a file of ``mode`` (``st_mode`` of ``lstat``) is, when odinc must not replace it;
+    None for a regular file or a symlink (a symlink is replaced, never followed)."""
+    if stat.S_ISREG(mode) or stat.S_ISLNK(mode):
+        return None
+    for test, kind in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
+def not_regular(path: Path) -> str | None:
+    """Why ``path`` must not be replaced by an output ("is a FIFO, not a regular file"), or
+    None when it does not exist, is a regular file, or is a symlink (replaced, not followed).
+    Never opens ``path``: a FIFO or a device is only ``lstat``-ed."""
+    try:
+        info = os.lstat(path)
+    except OSError:
+        return None
+    kind = _kind_of(info.st_mode)
+    return None if kind is None else f"is {kind}, not a regular file; odinc replaces only regular files"
+
+
+def check_regular(path: Path) -> None:
+    """Raise :class:`NotRegularFileError` naming ``path`` when :func:`not_regular` says why."""
+    why = not_regular(path)
+    if why is not None:
+        if why.startswith("is a directory"):
+            raise DirectoryInTheWayError(errno.EISDIR, why, str(path))
+        raise NotRegularFileError(errno.EEXIST, why, str(path))
+
+
+def temporary_name(target: Path) -> Path:
+    """A new temporary name of odinc's marker for ``target``, in its directory."""
+    import secrets
+
+    return target.parent / f".{target.name}.odinc-{os.getpid()}-{secrets.token_hex(8)}.tmp"
+
+
+def _process_runs(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: it runs, as another user
+        return True
+    return True
+
+
 def remove_stale_temporaries(directory: Path, *, now_s: float | None = None) -> list[Path]:
-    """Remove the temporary files of odinc's naming (``.NAME.XXXXXXXX.tmp``) older than
-    :data:`STALE_TEMPORARY_S` in ``directory``; the paths removed. Never follows symlinks,
-    never touches anything else; what cannot be removed stays."""
+    """Remove the temporary files of odinc's marker (``.NAME.odinc-PID-TOKEN.tmp``) in
+    ``directory`` whose process PID no longer runs and that are older than
+    :data:`STALE_TEMPORARY_S` (a killed run's); the paths removed. Only regular files of
+    that exact form; never follows symlinks, never touches anything else; what cannot be
+    removed stays."""
     now_s = time.time() if now_s is None else now_s
     removed: list[Path] = []
     try:
@@ -118,14 +185,71 @@ def remove_stale_temporaries(directory: Path, *, now_s: float | None = None) -> 
     except OSError:
         return removed
     for entry in entries:
-        if not re.fullmatch(_TEMPORARY, entry.name):
+        m = re.fullmatch(_TEMPORARY, entry.name)
+        if m is None:
             continue
         with contextlib.suppress(OSError):
             info = entry.stat(follow_symlinks=False)
-            if stat.S_ISREG(info.st_mode) and now_s - info.st_mtime > STALE_TEMPORARY_S:
+            if (stat.S_ISREG(info.st_mode) and now_s - info.st_mtime > STALE_TEMPORARY_S
+                    and not _process_runs(int(m.group(2)))):
                 os.unlink(entry.path)
                 removed.append(Path(entry.path))
     return removed
+
+
+def _create(target: Path) -> tuple[int, str]:
+    """A new, empty temporary file of odinc's marker for ``target``: (fd, its path)."""
+    for _ in range(100):
+        tmp = temporary_name(target)
+        try:
+            return os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600), str(tmp)
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no unused temporary name", str(target))
+
+
+@contextlib.contextmanager
+def _directory_locks(directories: list[Path]) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on each directory (sorted: two writers never deadlock),
+    so that two odinc runs writing into one directory write their sets one after the other
+    and each set is renamed into place whole. A file system without locks on directories
+    (some network ones) is written without."""
+    import fcntl
+
+    fds = []
+    try:
+        for directory in sorted(set(directories), key=str):
+            try:
+                fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            except OSError:
+                continue
+            fds.append(fd)
+            with contextlib.suppress(OSError):  # a waiting second run: SIGTERM still ends it
+                fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)  # releases the lock
+
+
+#: The signals the command line turns into exceptions (:mod:`odinc.cli.app`): held back while
+#: a set of files is renamed into place, so that a SIGTERM lands before or after, never between.
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Block SIGINT, SIGTERM and SIGHUP (in this thread) for the block; a signal that came
+    meanwhile is delivered when it ends."""
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    except (AttributeError, OSError, ValueError):  # no pthread_sigmask on this platform
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _write_one(fd: int, content: FileContent) -> None:
@@ -225,56 +349,95 @@ def write_atomically(files: Mapping[Path, FileContent]) -> None:
     """Write every ``path → content`` or none of them.
 
     Each content (text; ``bytes``, written as is: a PNG; or a function writing text into the
-    open file, for large CSV and JSON) goes to a temporary file ``.NAME.XXXXXXXX.tmp`` in
-    its target directory (created if needed), is flushed and fsynced, and only then are all
-    renamed into place. So a ``kill -9`` at any moment leaves each target either as it was
-    or complete, never partial. The renames are all-or-nothing too: a target that is a
-    directory stops the write before any rename, and if a rename still fails, the targets
-    already replaced get their old contents back (kept under a hard link until the end)
-    and the ones that did not exist are removed. An existing target that is a symlink is
-    replaced by the file, never followed. Temporary files of odinc's naming older than
-    :data:`STALE_TEMPORARY_S` in a target directory (a killed run's) are removed first.
+    open file, for large CSV and JSON) goes to a temporary file ``.NAME.odinc-PID-TOKEN.tmp``
+    in its target directory (created if needed), is flushed and fsynced, and only then are
+    all renamed into place. So a ``kill -9`` while the files are written leaves each target
+    as it was, never partial. The renames are all-or-nothing too:
+
+    * a target that exists and is not a regular file (a device, a FIFO, a socket, a
+      directory) stops the write before anything is created (:class:`NotRegularFileError`);
+      an existing symlink is replaced by the file, never followed;
+    * the set is written under an exclusive lock on each target directory, so a second odinc
+      writing into the same directory waits, then writes its whole set: the directory holds
+      one run's set or the other's, never a mix;
+    * SIGINT, SIGTERM and SIGHUP are held back while the files are renamed (microseconds), so
+      a signal leaves the old set or the new one; and if a rename still fails, the targets
+      already replaced get their old contents back (kept under a hard link until the end)
+      and the ones that did not exist are removed.
+
+    Temporary files of odinc's marker left by a killed run (:func:`remove_stale_temporaries`)
+    in a target directory are removed first.
 
     Raises
     ------
+    NotRegularFileError
+        When a target exists and is not a regular file; nothing was written.
     OSError
         When a file cannot be written or renamed (``filename`` names it); nothing is left
         behind and every target is as it was.
     """
+    for path in files:  # before any directory is created or any byte drawn
+        check_regular(path)
+    directories = list(dict.fromkeys(path.parent for path in files))
+    for path in files:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:  # name the target, not a directory above it
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
     staged: list[tuple[str, Path]] = []
     backups: list[tuple[str, Path]] = []
-    replaced: list[Path] = []
-    # mkstemp creates 0600 files; give the outputs the mode a plain open() would (0666 & ~umask).
+    # The temporary files are created 0600; give the outputs the mode a plain open() would
+    # (0666 & ~umask).
     umask = os.umask(0)
     os.umask(umask)
-    try:
-        for directory in dict.fromkeys(path.parent for path in files):
-            remove_stale_temporaries(directory)
-        for path, content in files.items():
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                if path.is_dir() and not path.is_symlink():
-                    raise IsADirectoryError(errno.EISDIR, "is a directory", str(path))
-                fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            except OSError as exc:  # name the target, not a temporary file
-                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-            staged.append((tmp, path))
-            _write_one(fd, content)
-            os.chmod(tmp, 0o666 & ~umask)
-        for _, path in staged:  # keep the old contents until every rename has succeeded
-            if os.path.lexists(path):
-                fd, keep = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-                os.close(fd)
-                os.unlink(keep)
+    with _directory_locks(directories):
+        try:
+            for directory in directories:
+                remove_stale_temporaries(directory)
+            for path, content in files.items():
                 try:
-                    os.link(path, keep, follow_symlinks=False)
-                except OSError:  # no hard links on this file system: no rollback for it
-                    continue
-                backups.append((keep, path))
+                    check_regular(path)  # again, under the lock
+                    fd, tmp = _create(path)
+                except NotRegularFileError:
+                    raise
+                except OSError as exc:  # name the target, not a temporary file
+                    raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+                staged.append((tmp, path))
+                _write_one(fd, content)
+                os.chmod(tmp, 0o666 & ~umask)
+            with _signals_held():
+                _rename_all(staged, backups)
+            staged = []
+        finally:
+            for tmp in [tmp for tmp, _ in staged] + [keep for keep, _ in backups]:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(tmp)
+        for directory in directories:  # the renames on disk before the command says "wrote"
+            with contextlib.suppress(OSError):
+                fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+
+
+def _rename_all(staged: list[tuple[str, Path]], backups: list[tuple[str, Path]]) -> None:
+    """Rename every staged ``(temporary, target)`` into place, or put every target back as it
+    was; ``backups`` gets the hard links that keep the old contents (the caller removes them)."""
+    for _, path in staged:  # keep the old contents until every rename has succeeded
+        check_regular(path)
+        if os.path.lexists(path):
+            keep = str(temporary_name(path))
+            try:
+                os.link(path, keep, follow_symlinks=False)
+            except OSError:  # no hard links on this file system: no rollback for it
+                continue
+            backups.append((keep, path))
+    replaced: list[Path] = []
+    try:
         for tmp, path in staged:
             os.replace(tmp, path)
             replaced.append(path)
-        staged = []
         replaced = []
     finally:
         kept = {path: keep for keep, path in backups}
@@ -284,6 +447,3 @@ def write_atomically(files: Mapping[Path, FileContent]) -> None:
                     os.replace(kept.pop(path), path)
                 else:
                     os.unlink(path)
-        for tmp in [tmp for tmp, _ in staged] + list(kept.values()):
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp)

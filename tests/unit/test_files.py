@@ -1,7 +1,7 @@
 """odinc/report/files.py: the atomic writer (issue #13).
 
 Every outcome is checked on the directory itself: which files exist, their bytes, and that
-no temporary file of odinc's naming (``.NAME.XXXXXXXX.tmp``) is left behind.
+no temporary file of odinc's naming (``.NAME.odinc-PID-TOKEN.tmp``) is left behind.
 """
 
 from __future__ import annotations
@@ -103,20 +103,31 @@ def test_an_existing_symlink_is_replaced_not_followed(tmp_path):
     assert (out / "m.upload.csv").read_text() == "t_s\n" and elsewhere.read_text() == "precious\n"
 
 
-def test_stale_temporaries_of_odincs_naming_are_removed_by_the_next_write(tmp_path):
-    """A killed run's ``.NAME.XXXXXXXX.tmp`` older than STALE_TEMPORARY_S goes at the next
-    write into the directory; a fresh one (a concurrent run's) stays, and so does every
-    file of another naming, old or not."""
+def test_stale_temporaries_of_odincs_marker_are_removed_by_the_next_write(tmp_path):
+    """A killed run's ``.NAME.odinc-PID-TOKEN.tmp`` (its PID no longer runs) older than
+    STALE_TEMPORARY_S goes at the next write into the directory; one of a live process, a
+    fresh one, and every file of another naming, old or not (a user's
+    ``.thesis.20240101.tmp``, odinc's former ``.NAME.odinc-PID-TOKEN.tmp``), stay."""
+    import subprocess
+
+    child = subprocess.Popen(["true"])
+    child.wait()  # a PID that no longer runs
+    dead, live = child.pid, os.getppid()
     old_s = time.time() - STALE_TEMPORARY_S - 60
-    stale = tmp_path / ".m.upload.csv.ab12cd_9.tmp"
-    fresh = tmp_path / ".m.plan.json.zz99zz99.tmp"
-    other = [tmp_path / ".m.upload.csv.tmp", tmp_path / "notes.tmp", tmp_path / ".x.toolong123.tmp"]
-    for p in (stale, fresh, *other):
+    stale = tmp_path / f".m.upload.csv.odinc-{dead}-0123456789abcdef.tmp"
+    fresh = tmp_path / f".m.plan.json.odinc-{dead}-fedcba9876543210.tmp"
+    alive = tmp_path / f".m.plan.json.odinc-{live}-00000000ffffffff.tmp"
+    other = [tmp_path / ".m.upload.csv.tmp", tmp_path / "notes.tmp", tmp_path / ".x.toolong123.tmp",
+             tmp_path / ".thesis.20240101.tmp", tmp_path / ".m.upload.csv.ab12cd_9.tmp",
+             tmp_path / f".m.odinc-{dead}-0123456789abcdeg.tmp",
+             tmp_path / f"m.odinc-{dead}-0123456789abcdef.tmp"]
+    for p in (stale, fresh, alive, *other):
         p.write_text("x")
-    for p in (stale, *other):
+    for p in (stale, alive, *other):
         os.utime(p, (old_s, old_s))
     write_atomically({tmp_path / "m.upload.csv": "t_s\n"})
-    assert not stale.exists() and fresh.exists() and all(p.exists() for p in other)
+    assert not stale.exists() and fresh.exists() and alive.exists()
+    assert all(p.read_text() == "x" for p in other)
     assert remove_stale_temporaries(tmp_path / "missing") == []
 
 
@@ -129,4 +140,5 @@ def test_each_file_is_fsynced_before_any_rename(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "replace", lambda src, dst: (
         events.append(("replace", os.path.dirname(src) == os.path.dirname(dst))), real_replace(src, dst))[1])
     write_atomically({tmp_path / f"f{k}": f"{k}\n" for k in range(3)})
-    assert events == ["fsync"] * 3 + [("replace", True)] * 3
+    # then the directory itself, so that the renames are on disk before "wrote" is printed
+    assert events == ["fsync"] * 3 + [("replace", True)] * 3 + ["fsync"]
