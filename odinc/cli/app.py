@@ -68,11 +68,28 @@ class Terminated(BaseException):
 TERMINATION_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
 
 
+#: False once :func:`handle_termination_signals` installed its handlers, True when SIGINT
+#: came since: a KeyboardInterrupt without it is no user's interrupt (numpy's import raises
+#: one when it cannot start under `ulimit -v`). None where odinc's handlers are not installed.
+_interrupted: bool | None = None
+
+
 def handle_termination_signals() -> None:
     """Raise :class:`Terminated` on SIGTERM and SIGHUP in this process (the command line's
-    entry point calls it; a program using odinc.api keeps its own handlers). A worker
-    process forked from it dies of the signal as if no handler were installed."""
+    entry point calls it; a program using odinc.api keeps its own handlers), and
+    KeyboardInterrupt on SIGINT, noting that it came. A worker process forked from it dies
+    of SIGTERM or SIGHUP as if no handler were installed."""
+    global _interrupted
     main_pid = os.getpid()
+    _interrupted = False
+
+    def interrupt(signum: int, frame: object) -> None:
+        global _interrupted
+        _interrupted = True
+        signal.default_int_handler(signum, frame)
+
+    with contextlib.suppress(ValueError):  # not the main thread
+        signal.signal(signal.SIGINT, interrupt)
 
     def terminate(signum: int, frame: object) -> None:
         if os.getpid() != main_pid:  # a forked worker: the default action, at once
@@ -96,6 +113,74 @@ INTERNAL_ERROR_EXIT = 3
 
 _Command = TypeVar("_Command", bound=Callable[..., None])
 
+#: Exit code of a broken pipe on stdout (the reader, `head`, has what it wanted): the
+#: command ends quietly, with no message, and exit status 0, since nothing failed that the
+#: user asked for; output files are written all or nothing before anything is printed.
+BROKEN_PIPE_EXIT = 0
+
+
+def _internal_error(exc: Exception) -> typer.Exit:
+    """Say in one line that ``exc`` is a bug in odinc; the exit to raise (3). With
+    ODINC_DEBUG set, ``exc`` itself is raised again, for its traceback."""
+    if os.environ.get("ODINC_DEBUG"):
+        raise exc
+    text = " ".join(str(exc).split())  # one line, whatever the message holds
+    typer.echo(f"odinc: internal error: {type(exc).__name__}: {text[:300]} "
+               "(set ODINC_DEBUG=1 for a traceback, and please report it)", err=True)
+    return typer.Exit(INTERNAL_ERROR_EXIT)
+
+
+def _not_a_signal(exc: KeyboardInterrupt) -> bool:
+    """Whether ``exc`` is no user's interrupt: no SIGINT came (:data:`_interrupted` False),
+    or it was raised in a module body (an import) under an address-space limit (numpy's import trips
+    the SIGINT handler itself, through ``PyErr_SetInterrupt``, when its threads cannot start
+    under `ulimit -v`: the handler cannot tell it from a real Ctrl-C)."""
+    if _interrupted is False:
+        return True
+    import resource
+    import traceback
+
+    try:
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (OSError, ValueError):
+        return False
+    if soft == resource.RLIM_INFINITY:
+        return False
+    return any(frame.name == "<module>"
+               for frame in traceback.extract_tb(exc.__traceback__))
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush is quiet."""
+    with contextlib.suppress(OSError):
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
+
+
+def _os_error_resource(exc: OSError) -> str:
+    """What failed, for the one line of an environment failure: the file the error names,
+    else stdout when stdout cannot be flushed (``> /dev/full``), else the error alone."""
+    what = exc.strerror or str(exc)
+    if exc.filename:
+        return f"{exc.filename}: {what}"
+    tb = exc.__traceback__
+    while tb is not None:  # raised by click.echo (typer.echo): it names the stream
+        frame = tb.tb_frame
+        if frame.f_code.co_name == "echo" and str(frame.f_globals.get("__name__")).endswith("click.utils"):
+            stream = frame.f_locals.get("file")
+            return f"cannot write {'stderr' if stream is sys.stderr else 'stdout'}: {what}"
+        tb = tb.tb_next
+    return what
+
+
+def _environment_failed(message: str) -> None:
+    """One line, ``odinc: the environment failed: MESSAGE``, and exit 4 (spec Section 6)."""
+    from odinc.errors import ENVIRONMENT_EXIT
+
+    _quiet_stdout()
+    with contextlib.suppress(OSError):
+        typer.echo(f"odinc: the environment failed: {message}", err=True)
+    raise typer.Exit(ENVIRONMENT_EXIT) from None
+
 
 def _guarded(command: _Command) -> _Command:
     """The command, run inside the error boundary: odinc's errors become messages and exit
@@ -108,23 +193,30 @@ def _guarded(command: _Command) -> _Command:
             command(*args, **kwargs)
         except OdincError as exc:
             _fail(exc)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            if _not_a_signal(exc):  # numpy's import under `ulimit -v`
+                _environment_failed("a library could not start (out of memory or a process "
+                                    "limit: ulimit -v, -u?)")
             typer.echo("interrupted", err=True)
             raise typer.Exit(signal_exit_code(signal.SIGINT)) from None
         except Terminated as exc:
             typer.echo(f"odinc: terminated by {signal.Signals(exc.signum).name}", err=True)
             raise typer.Exit(signal_exit_code(exc.signum)) from None
-        except (BrokenPipeError, typer.Exit):
+        except typer.Exit:
             raise
+        except BrokenPipeError:  # the reader of stdout left (`odinc table ... | head`): quietly
+            _quiet_stdout()
+            raise typer.Exit(BROKEN_PIPE_EXIT) from None
+        except ImportError as exc:  # a library that cannot be mapped (`ulimit -v`), else a bug
+            if "failed to map segment" not in str(exc) and "allocate memory" not in str(exc):
+                raise _internal_error(exc) from None
+            _environment_failed("a library could not be loaded (out of memory or ulimit -v?)")
+        except MemoryError:
+            _environment_failed("out of memory (the machine's, or a limit: ulimit -v?)")
+        except OSError as exc:  # what escapes the commands' own handling: stdout, a thread, ...
+            _environment_failed(_os_error_resource(exc))
         except Exception as exc:  # a bug in odinc: say so in one line, unless debugging
-            if os.environ.get("ODINC_DEBUG"):
-                raise
-            typer.echo(
-                f"odinc: internal error: {type(exc).__name__}: {exc} "
-                "(set ODINC_DEBUG=1 for a traceback, and please report it)",
-                err=True,
-            )
-            raise typer.Exit(INTERNAL_ERROR_EXIT) from None
+            raise _internal_error(exc) from None
 
     return run  # type: ignore[return-value]  # same signature, through functools.wraps
 
@@ -175,17 +267,62 @@ def __getattr__(name: str) -> typer.Typer:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: Address space numpy (one OpenBLAS thread), scipy and odinc take beyond the interpreter's
+#: own before a small mission compiles (measured on Linux x86-64, Python 3.11, numpy 2: a
+#: limit of 156 MB in all compiles missions/paper/, 137 MB fails in OpenBLAS).
+START_ADDRESS_SPACE_B = 135 * 2**20
+
+
+def _fit_address_space_limit() -> None:
+    """Under an address-space limit (`ulimit -v`), start OpenBLAS with one thread (unless
+    OPENBLAS_NUM_THREADS says otherwise): each of its threads reserves a buffer of tens of MB
+    when numpy is imported, and when that fails OpenBLAS ends the process itself (exit 1,
+    "Memory allocation still failed", no chance for odinc to say that the environment failed).
+    Below :data:`START_ADDRESS_SPACE_B` of room, exit 4 at once, one line, rather than let
+    OpenBLAS end the process. Called before numpy is imported."""
+    if "numpy" in sys.modules:
+        return
+    import resource
+
+    try:
+        limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if limit == resource.RLIM_INFINITY:
+            return
+        with open("/proc/self/statm") as fh:
+            used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    if limit - used < START_ADDRESS_SPACE_B:
+        try:
+            _environment_failed(f"ulimit -v leaves {(limit - used) / 2**20:.0f} MB of address "
+                                f"space; odinc needs {START_ADDRESS_SPACE_B / 2**20:.0f} MB to start")
+        except typer.Exit as done:
+            sys.exit(done.exit_code)
+
+
 def main() -> None:
     """Console-script entry point: the app with only the command named first on the
     command line when there is one (the same parsing, help and messages for it), else
     with all of them (``odinc --help``, a mistyped command)."""
     handle_termination_signals()
+    _fit_address_space_limit()
     argv = sys.argv[1:]
     try:
         build_app((argv[0],) if argv and argv[0] in COMMANDS else tuple(COMMANDS))()
     except Terminated as exc:  # outside a command (while parsing the options)
         sys.exit(signal_exit_code(exc.signum))
     except BrokenPipeError:  # `odinc table ... | head`
-        with contextlib.suppress(OSError):
-            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
-        sys.exit(0)
+        _quiet_stdout()
+        sys.exit(BROKEN_PIPE_EXIT)
+    except typer.Exit as exc:  # from _environment_failed outside a command
+        sys.exit(exc.exit_code)
+    except (MemoryError, KeyboardInterrupt, OSError) as exc:  # importing a command's modules
+        if isinstance(exc, KeyboardInterrupt) and not _not_a_signal(exc):
+            typer.echo("interrupted", err=True)
+            sys.exit(signal_exit_code(signal.SIGINT))
+        try:
+            _environment_failed(_os_error_resource(exc) if isinstance(exc, OSError) else
+                                "out of memory or a process limit while starting (ulimit -v, -u?)")
+        except typer.Exit as done:
+            sys.exit(done.exit_code)
