@@ -58,7 +58,7 @@ def cases() -> dict[str, str]:
             [f"{{kind: side-transects, spacing_m: {spacing}}}"])
     out["side-transects spacing 0.05 at 60 Hz"] = (FULL + "discretise: {sample_rate_hz: 60}\n"
                                                    + _legs(["{kind: side-transects, spacing_m: 0.05}"]))
-    out["side-transects spacing 1e-9"] = FULL + _legs(["{kind: side-transects, spacing_m: 1.0e-9}"])
+    out["side-transects spacing 1 mm"] = FULL + _legs(["{kind: side-transects, spacing_m: 0.001}"])
     out["bottom-pass 600 s at 1000 Hz (valid)"] = (
         FULL + "discretise: {sample_rate_hz: 1000, method: impulse}\n"
         + _legs(["{kind: bottom-pass, from_m: -0.5, to_m: 6, duration_s: 600}"]))

@@ -38,6 +38,29 @@ MAX_DEPTH_M = 11_000.0  # the deepest ocean
 MAX_SPEED_M_S = 10.0
 MAX_TURN_RATE_DEG_S = 360.0
 
+# Physical floors (issue #25): every positive length, rate, angle, time and force has one, so
+# that no subnormal or absurdly small number (5e-324, 1e-307, a ramp of 1e-15 s) reaches the
+# arithmetic, where it overflowed a count, divided by zero or merged two knots. Each is far
+# below anything ODIN (0.64 m across, 0.2 m/s, 10 Hz) can resolve or fly, and far above
+# the numerical resolution of the stages (1e-9 s breakpoints, 1e-9 m motions).
+#: A gap, standoff, spacing or range, m: 1 mm (ODIN's navigation resolves centimetres).
+MIN_LENGTH_M = 0.001
+#: A speed along a survey, m/s: 1 mm/s (a 10 m transect would last almost 3 h).
+MIN_SPEED_M_S = 0.001
+#: A turn rate, deg/s: 0.1 deg/s (a half turn in 30 minutes).
+MIN_TURN_RATE_DEG_S = 0.1
+#: A ramp of the schedule, s: 10 ms (one sample at the highest sample rate, 1000 Hz, is 1 ms;
+#: ODIN's thrusters need about a second: the default is 0.9 s).
+MIN_RAMP_S = 0.01
+#: The schedule's sample rate, Hz: 0.1 Hz (a sample every 10 s; ODIN runs at 10 Hz).
+MIN_SAMPLE_RATE_HZ = 0.1
+#: A longest held plateau of the shooting fit, s: 0.1 s (the fit's knots come no closer).
+MIN_MAX_PLATEAU_S = 0.1
+#: A camera's full angle of view, deg: 1 deg (a telephoto lens; ODIN's camera sees 60 x 45).
+MIN_FOV_DEG = 1.0
+#: A weight or buoyancy, N: 0.01 N (the lightest vehicle allowed, 0.1 kg, weighs 0.98 N).
+MIN_FORCE_N = 0.01
+
 
 class StrictFloat:
     """Pydantic metadata: a strict float, optionally bounded (``ge``, ``le``, ``gt``).

@@ -16,14 +16,22 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.spec.fields import Duration, Profile, StrictFloat
+from odinc.spec.fields import (
+    MIN_DURATION_S,
+    MIN_LENGTH_M,
+    MIN_SPEED_M_S,
+    MIN_TURN_RATE_DEG_S,
+    Duration,
+    Profile,
+    StrictFloat,
+)
 from odinc.spec.legs import _Leg
 from odinc.spec.quoting import show
 
 # The geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
 # length is a gap or a distance in metres, every angle in degrees; the defaults come from
 # the paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
-_Gap = Annotated[float, StrictFloat(le=100.0, gt=0.0)]  # a standoff or spacing, m
+_Gap = Annotated[float, StrictFloat(MIN_LENGTH_M, 100.0)]  # a standoff or spacing, m (>= 1 mm)
 _Reach = Annotated[float, StrictFloat(0.0, 100.0)]  # ahead of the nose, or surged, m
 _Tilt = Annotated[float, StrictFloat(0.0, 60.0)]  # the camera's tilt at the bulb, degrees
 
@@ -48,9 +56,9 @@ def _number_or(word: str, lo: float, hi: float) -> Callable[[Any], Any]:
 class _SurveyLeg(_Leg):
     """Keys shared by the geometric legs: how fast their primitive legs are flown."""
 
-    speed_m_s: Annotated[float, StrictFloat(le=2.0, gt=0.0)] = 0.25
-    turn_s: Annotated[float, StrictFloat(le=600.0, gt=0.0)] = 5.0
-    turn_rate_deg_s: Annotated[float, StrictFloat(le=90.0, gt=0.0)] = 10.0
+    speed_m_s: Annotated[float, StrictFloat(MIN_SPEED_M_S, 2.0)] = 0.25
+    turn_s: Annotated[float, StrictFloat(MIN_DURATION_S, 600.0)] = 5.0
+    turn_rate_deg_s: Annotated[float, StrictFloat(MIN_TURN_RATE_DEG_S, 90.0)] = 10.0
     profile: Profile | None = None
 
 

@@ -26,6 +26,12 @@ from odinc.spec.fields import (
     MAX_DISTANCE_M,
     MAX_DURATION_S,
     MAX_SAMPLES,
+    MIN_FORCE_N,
+    MIN_FOV_DEG,
+    MIN_LENGTH_M,
+    MIN_MAX_PLATEAU_S,
+    MIN_RAMP_S,
+    MIN_SAMPLE_RATE_HZ,
     AttitudeDeg,
     DirectionVec,
     Distance,
@@ -52,11 +58,11 @@ if TYPE_CHECKING:
 _AddedMass = Annotated[float, StrictFloat(0, 1e5)]
 _Inertia = Annotated[float, StrictFloat(1e-4, 1e5)]
 _Drag = Annotated[float, StrictFloat(0, 1e6)]
-_Force = Annotated[float, StrictFloat(le=1e7, gt=0.0)]
+_Force = Annotated[float, StrictFloat(MIN_FORCE_N, 1e7)]
 _BodyOffset = Annotated[float, StrictFloat(-10, 10)]
 _BodyPoint = tuple[_BodyOffset, _BodyOffset, _BodyOffset]
 _CameraOffset = Annotated[float, StrictFloat(-5.0, 5.0)]
-_FieldOfView = Annotated[float, StrictFloat(le=179.0, gt=0.0)]
+_FieldOfView = Annotated[float, StrictFloat(MIN_FOV_DEG, 179.0)]
 
 
 def _check_complete(section: "VehicleSpec | BulbSpec", key: str, fields: Sequence[str],
@@ -322,7 +328,7 @@ class CameraSpec(StrictModel):
     direction: DirectionVec | None = None
     fov_deg: tuple[_FieldOfView, _FieldOfView] | None = None
     range_m: tuple[Annotated[float, StrictFloat(0.0, 1000.0)],
-                   Annotated[float, StrictFloat(le=1000.0, gt=0.0)]] | None = None
+                   Annotated[float, StrictFloat(MIN_LENGTH_M, 1000.0)]] | None = None
 
     @field_validator("direction")
     @classmethod
@@ -368,9 +374,9 @@ class Start(StrictModel):
 
 
 class Discretise(StrictModel):
-    ramp_s: Annotated[float, StrictFloat(le=60.0, gt=0.0)] = 0.9
+    ramp_s: Annotated[float, StrictFloat(MIN_RAMP_S, 60.0)] = 0.9
     ramp_mode: Literal["insert", "centred"] = "insert"
-    sample_rate_hz: Annotated[float, StrictFloat(le=1000.0, gt=0.0)] = 10.0
+    sample_rate_hz: Annotated[float, StrictFloat(MIN_SAMPLE_RATE_HZ, 1000.0)] = 10.0
     #: ``impulse``: the Eq. 18 schedule (spec 4.1-4.6, the paper's Tables 2 and 4);
     #: ``shooting``: its plateau values fitted so that the schedule, flown through the
     #: model, reaches every leg end at rest (spec 4.7, odinc.compiler.shooting).
@@ -380,7 +386,7 @@ class Discretise(StrictModel):
     #: fitted schedule then follows the continuous control along long legs, not only at
     #: their ends. ``null``: only the splits the fit itself needs. Default 2 s (measured in
     #: docs/mission-format.md: the path deviation of Strategy Two 0.166 -> 0.005 m).
-    max_plateau_s: Annotated[float, StrictFloat(le=86_400.0, gt=0.0)] | None = 2.0
+    max_plateau_s: Annotated[float, StrictFloat(MIN_MAX_PLATEAU_S, 86_400.0)] | None = 2.0
     #: Shooting only: after each leg's end is reached, fit its plateaus to the planned path
     #: between the leg's ends too (position and attitude at checkpoints, the end held), then
     #: reach the end again. false: fit the leg ends only (faster; the path may deviate).

@@ -55,7 +55,7 @@ REFUSED = [  # (id, mission text, exit code, pattern of the message)
     ("bulb-radius-1e-300", HEAD + "bulb: {preset: pool_scale, radius_m: 1e-300}\n"
      "legs: [{kind: hold, duration_s: 2}]\n", 2, r"m.yaml:4:38: bulb.radius_m: .* >= 0.05"),
     ("side-transects-spacing-1e-9", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 1e-9}]\n",
-     2, r"m.yaml:6:7: legs: the expanded legs last at least 5.4028e\+11 s by legs\[0\]"),
+     2, r"m.yaml:6:42: legs\[0\].spacing_m: 1e-09 is out of range: must be >= 0.001"),
     ("side-transects-spacing-1mm", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 0.001}]\n",
      2, r"m.yaml:6:7: legs: the expanded legs last at least 606689 s by legs\[0\].*\(one day\)"),
     ("1000-bulb-surveys", HEAD + BULB + "legs:\n" + "  - {kind: bulb-survey}\n" * 1000,
@@ -142,7 +142,7 @@ def test_a_failed_compile_leaves_the_directory_as_it_was(tmp_path):
     (out / "example1-surge.upload.csv").write_text("older\n")
     r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
                       ["compile", EX1, "-o", str(out), "--method", "impulse"])
-    _one_located_line(r, 2, r"cannot write the outputs there: is a directory")
+    _one_located_line(r, 2, r"-o: is a directory, not a regular file")
     assert sorted(p.name for p in out.iterdir()) == ["example1-surge.plan.json", "example1-surge.upload.csv"]
     assert (out / "example1-surge.upload.csv").read_text() == "older\n"
 
@@ -165,16 +165,22 @@ def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
     elsewhere = tmp_path / "precious.csv"
     elsewhere.write_text("precious\n")
     (out / "example1-surge.upload.csv").symlink_to(elsewhere)
-    stale = out / ".example1-surge.thrusters.csv.k2j4h6g8.tmp"
+    gone = subprocess.Popen(["true"])
+    gone.wait()  # a killed run's PID, no longer running
+    stale = out / f".example1-surge.thrusters.csv.odinc-{gone.pid}-0123456789abcdef.tmp"
     stale.write_text("half of a killed run")
+    users = out / ".thesis.20240101.tmp"  # a user's file of a similar look: never touched
+    users.write_text("a user's file")
     old_s = time.time() - STALE_TEMPORARY_S - 300
     os.utime(stale, (old_s, old_s))
+    os.utime(users, (old_s, old_s))
     r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
                       ["compile", EX1, "-o", str(out), "--method", "impulse"])
     assert r.exit_code == 0, r.stderr
     assert not (out / "example1-surge.upload.csv").is_symlink()
     assert (out / "example1-surge.upload.csv").read_text().startswith("t_s,X_n")
     assert elsewhere.read_text() == "precious\n" and not stale.exists()
+    assert users.read_text() == "a user's file"
 
 
 def test_sighup_is_handled_like_sigterm():

@@ -131,10 +131,12 @@ def test_the_station_count_is_the_expansions(standoff_m, spacing_m):
     assert auto_station_count(f, standoff_m, spacing_m) == len(_auto_stations(f, (), standoff_m, spacing_m))
 
 
-def test_a_spacing_of_a_nanometre_is_counted_not_placed():
+def test_a_spacing_of_a_millimetre_is_counted_not_placed():
+    """The schema's floor (1 mm, issue #25) gives tens of thousands of transects on the
+    full-scale bulb's sides: counted in closed form, never placed one by one."""
     f = BulbFrame(survey_setup(_mission([{"kind": "front-arc"}])))
-    leg = _mission([{"kind": "side-transects", "spacing_m": 1e-9}]).legs[0]
-    assert expansion_size(leg, f).legs > 10**9
+    leg = _mission([{"kind": "side-transects", "spacing_m": 0.001}]).legs[0]
+    assert expansion_size(leg, f).legs > 10**4
 
 
 def test_the_shipped_full_survey_passes_and_a_thousand_are_refused_before_expanding():
