@@ -122,9 +122,13 @@ def compose(text: str, file: str) -> list[yaml.Node]:
     MissionError
         On malformed YAML or a hostile structure, at its line and column in ``file``.
     """
+    text, restore = _without_yaml11_breaks(text)
     try:
         _scan_events(text, file)
-        return list(yaml.compose_all(text, Loader=_LOADER))
+        nodes = list(yaml.compose_all(text, Loader=_LOADER))
+        if restore:
+            _restore_characters(nodes, restore)
+        return nodes
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = exc.problem or "malformed YAML"
@@ -146,15 +150,64 @@ def compose(text: str, file: str) -> list[yaml.Node]:
         raise MissionError(Problem((), f"malformed YAML: {_one_line(str(exc))}", file, 1, 1)) from None
 
 
+#: Characters YAML 1.1 (PyYAML, libyaml) reads as line breaks and YAML 1.2 does not (1.2
+#: breaks are CR LF, CR and LF only): NEL, LINE SEPARATOR, PARAGRAPH SEPARATOR. Counted as
+#: breaks, they put every later line number past the one an editor shows (issue #25).
+_YAML11_BREAKS = "\x85\u2028\u2029"
+
+
+def _without_yaml11_breaks(text: str) -> tuple[str, dict[str, str]]:
+    """``text`` with each YAML 1.1-only break replaced by a private-use character that
+    ``text`` does not contain (one character for one: every index, line and column stays),
+    and the map back. The parser then sees YAML 1.2's line structure; the characters are
+    put back into the values by :func:`_restore_characters`."""
+    present = [c for c in _YAML11_BREAKS if c in text]
+    if not present:
+        return text, {}
+    restore: dict[str, str] = {}
+    candidate = 0xE000
+    for char in present:
+        while chr(candidate) in text:
+            candidate += 1
+        restore[chr(candidate)] = char
+        text = text.replace(char, chr(candidate))
+        candidate += 1
+    return text, restore
+
+
+def _restore_characters(nodes: list, restore: dict[str, str]) -> None:
+    """Put the characters :func:`_without_yaml11_breaks` replaced back into every scalar
+    (keys too) of the composed ``nodes``; each node once (aliases share nodes)."""
+    table = str.maketrans(restore)
+    seen: set[int] = set()
+    stack = [n for n in nodes if n is not None]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.ScalarNode):
+            node.value = node.value.translate(table)
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend(node.value)
+        elif isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                stack.extend((k, v))
+
+
 def _one_line(message: str) -> str:
     """A PyYAML message on one line (its context can span several)."""
     return " ".join(message.split())
 
 
 def text_position(text: str, index: int) -> Mark:
-    """1-based line and column (in characters) of character ``index`` of ``text``."""
+    """1-based line and column (in characters) of character ``index`` of ``text``, with
+    YAML 1.2's line breaks (CR LF, CR, LF: as editors count lines)."""
     index = max(0, min(index, len(text)))
-    return text.count("\n", 0, index) + 1, index - (text.rfind("\n", 0, index) + 1) + 1
+    head = text[:index]
+    lines = head.count("\n") + head.count("\r") - head.count("\r\n")
+    start = max(head.rfind("\n"), head.rfind("\r")) + 1
+    return lines + 1, index - start + 1
 
 
 def _scan_events(text: str, file: str) -> None:
@@ -297,9 +350,10 @@ def to_data(root: yaml.Node, file: str) -> Document:
 
 
 def position(raw: bytes, index: int) -> Mark:
-    """1-based line and column (in characters) of byte ``index`` of ``raw``."""
-    start = raw.rfind(b"\n", 0, index) + 1
-    return raw.count(b"\n", 0, index) + 1, len(raw[start:index].decode("utf-8", "replace")) + 1
+    """1-based line and column (in characters) of byte ``index`` of ``raw`` (YAML 1.2's line
+    breaks, :func:`text_position`)."""
+    head = raw[:index].decode("utf-8", "replace")
+    return text_position(head, len(head))
 
 
 
