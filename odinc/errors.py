@@ -164,3 +164,17 @@ class EnvironmentFailure(OdincError):
     resource: ``PATH: the environment failed: ...`` or ``odinc: the environment failed: ...``."""
 
     exit_code = ENVIRONMENT_EXIT
+
+
+#: The most lines of one command's error report on stderr: a mission of 5000 bad legs is
+#: told about its first ones and how many more there are, not in 15 000 lines.
+MAX_ERROR_LINES = 50
+
+
+def capped_lines(lines: list[str], limit: int = MAX_ERROR_LINES) -> list[str]:
+    """``lines`` when at most ``limit``, else the first ``limit - 1`` and one line
+    ``odinc: ... and N more lines not shown`` (located like every error line)."""
+    if len(lines) <= limit:
+        return lines
+    rest = len(lines) - (limit - 1)
+    return lines[:limit - 1] + [f"odinc: ... and {rest} more lines not shown (fix the ones above first)"]

@@ -22,7 +22,7 @@ import typer
 
 from odinc import __version__
 from odinc.cli.usage import OdincCommand, OdincGroup
-from odinc.errors import InfeasibleError, OdincError
+from odinc.errors import MAX_ERROR_LINES, InfeasibleError, OdincError
 
 if TYPE_CHECKING:
     #: The app with every command (built on first use: see :func:`__getattr__`).
@@ -45,11 +45,18 @@ def _main(
 
 
 def _fail(exc: OdincError) -> None:
-    for line in str(exc).splitlines():
-        typer.echo(line, err=True)
+    from odinc.errors import MissionError, capped_lines
+
+    if isinstance(exc, MissionError):  # the lines of the first problems only
+        lines = [line for p in exc.problems[:MAX_ERROR_LINES] for line in str(p).splitlines()]
+        lines += [""] * (len(exc.problems) - MAX_ERROR_LINES)  # counted, never formatted
+    else:
+        lines = str(exc).splitlines()
     if isinstance(exc, InfeasibleError):
-        for detail in exc.details:
-            typer.echo(str(detail), err=True)
+        lines += [str(d) for d in exc.details[:MAX_ERROR_LINES]]
+        lines += [""] * (len(exc.details) - MAX_ERROR_LINES)
+    for line in capped_lines(lines):
+        typer.echo(line, err=True)
     raise typer.Exit(exc.exit_code)
 
 

@@ -19,7 +19,7 @@ from odinc.cli.options import (
     ReportFormat,
     ReportFormatOpt,
 )
-from odinc.errors import InfeasibleError, MissionError
+from odinc.errors import InfeasibleError, MissionError, capped_lines
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
@@ -69,7 +69,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         from odinc.report.files import to_json
 
         typer.echo(to_json({"missions": entries}), nl=False)
-    for line in problems + infeasible:
+    for line in capped_lines(problems + infeasible):
         typer.echo(line, err=True)
     if problems or infeasible:
         raise typer.Exit(2 if problems else 1)

@@ -27,7 +27,7 @@ from odinc.cli.options import (
     MissionsArg,
     ReportFormat,
 )
-from odinc.errors import InfeasibleError, MissionError, Problem
+from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem, capped_lines
 
 
 def compile_mission(
@@ -61,15 +61,17 @@ def compile_mission(
             problems.append(Problem(
                 ("name",), f"'{loaded.name}' names more than one mission of this command; "
                 "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
-    if problems:
-        for line in infeasible:  # said too; the invalid input decides the exit code (2)
+    if problems:  # the infeasible said too; the invalid input decides the exit code (2)
+        for line in capped_lines(infeasible + [line for p in problems[:MAX_ERROR_LINES]
+                                               for line in str(p).splitlines()]
+                                 + [""] * max(0, len(problems) - MAX_ERROR_LINES)):
             typer.echo(line, err=True)
-        raise MissionError(problems)
+        raise typer.Exit(2)
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
                        for line in saturation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
-        for line in infeasible:
+        for line in capped_lines(infeasible):
             typer.echo(line, err=True)
         raise typer.Exit(1)
     try:

@@ -135,6 +135,10 @@ def _leg_at(plan: Plan, schedule: Schedule, t_s: np.ndarray) -> np.ndarray:
     return np.array([schedule.plateaus[k].leg_index for k in i], dtype=int)
 
 
+#: The legs a saturation line names at most; the rest are counted ("and 497 more legs").
+MAX_LEGS_NAMED = 3
+
+
 def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> InfeasibleError | None:
     """The error ``compile`` raises when thrusters saturate, or None when none does.
 
@@ -165,13 +169,15 @@ def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> 
         low, high = float(report.thrust_min_n[entries[0]]), float(report.thrust_max_n[entries[0]])
         excess = np.maximum(requested - high, low - requested)
         peak = int(np.argmax(excess))
-        where = [plan.legs[j] for j in dict.fromkeys(leg_entry[entries].tolist())]
+        where = [plan.legs[j].label for j in dict.fromkeys(leg_entry[entries].tolist())]
+        if len(where) > MAX_LEGS_NAMED:  # one line of bounded length, whatever the run spans
+            where = where[:MAX_LEGS_NAMED] + [f"{len(where) - MAX_LEGS_NAMED} more legs"]
         leg = plan.legs[leg_entry[entries[peak]]]
         when = (f"t = {t[0]:.2f} s" if count == 1
                 else f"t = {t[0]:.2f}–{t[-1]:.2f} s ({count} samples)")
         details.append(Problem(leg.path, (
             f"{report.thruster_name[entries[0]]} saturates at {when} in "
-            f"{', '.join(x.label for x in where)}: requested {requested[0]:.1f} N at "
+            f"{', '.join(where)}: requested {requested[0]:.1f} N at "
             f"{t[0]:.2f} s, peak {requested[peak]:.1f} N at {t[peak]:.2f} s; "
             f"available {low:g} to {high:g} N")))
     names = list(dict.fromkeys(report.thruster_name))

@@ -80,8 +80,51 @@ class JsonNumbers(Record):
         yield "]"
 
 
+@record
+class JsonRows(Record):
+    """A list of JSON objects that plan.json writes in blocks of :data:`BLOCK_ROWS`, each
+    block's dicts built only while it is written: ``rows(start, stop)`` returns the plain
+    dicts of rows ``start`` to ``stop`` (a saturated mission has one row per saturated
+    thruster and sample, millions of them; as one list of dicts they took gigabytes).
+
+    Attributes
+    ----------
+    count : int
+        The number of rows.
+    rows : callable
+        ``rows(start, stop) -> list of dict``.
+    """
+
+    count: int
+    rows: Callable[[int, int], list]
+
+    def to_list(self) -> list:
+        """The plain list ``json.dumps`` would be given (for :func:`to_json`)."""
+        return self.rows(0, self.count)
+
+    def chunks(self, depth: int) -> Iterator[str]:
+        """The JSON text, laid out as :func:`write_json` lays out a list of objects whose
+        key stands at indentation ``depth``, block by block."""
+        import json
+
+        if self.count == 0:
+            yield "[]"
+            return
+        pad = "\n" + "  " * depth
+        yield "["
+        for start in range(0, self.count, BLOCK_ROWS):
+            block = self.rows(start, min(start + BLOCK_ROWS, self.count))
+            text = _indented(json.dumps(block, separators=(",", ":"), allow_nan=False))
+            yield ("," if start else "") + text[1:-2].replace("\n", pad)  # without [ and \n]
+        yield pad + "]"
+
+
+#: Rows of a :class:`JsonRows` built and written per block.
+BLOCK_ROWS = 4096
+
+
 def _plain(obj):
-    if isinstance(obj, JsonNumbers):
+    if isinstance(obj, (JsonNumbers, JsonRows)):
         return obj.to_list()
     raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
 
@@ -322,21 +365,25 @@ def write_json(fh: TextIO, data) -> None:
     import secrets
 
     token = f"odinc-array-{secrets.token_hex(8)}-"
-    arrays: list[JsonNumbers] = []
+    arrays: list[JsonNumbers | JsonRows] = []
 
     def placeholder(obj):
-        if isinstance(obj, JsonNumbers):
+        if isinstance(obj, (JsonNumbers, JsonRows)):
             arrays.append(obj)
             return f"{token}{len(arrays) - 1}"
         raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
 
     text = _indented(json.dumps(data, separators=(",", ":"), allow_nan=False, default=placeholder))
     pieces = re.split(f'"{token}([0-9]+)"', text)
+    depth = 0
     for i, piece in enumerate(pieces):
         if i % 2:
-            fh.writelines(arrays[int(piece)].chunks())
+            array = arrays[int(piece)]
+            fh.writelines(array.chunks() if isinstance(array, JsonNumbers) else array.chunks(depth))
         else:
             fh.write(piece)
+            line = piece[piece.rfind("\n") + 1:]
+            depth = (len(line) - len(line.lstrip(" "))) // 2 if "\n" in piece else depth
     fh.write("\n")
 
 

@@ -11,7 +11,7 @@ from odinc.compiler.thrust_schedule import ThrustSchedule
 from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import ThrusterLayout
-from odinc.report.files import JsonNumbers, num
+from odinc.report.files import JsonNumbers, JsonRows, num
 from odinc.report.numtext import nums
 
 
@@ -324,12 +324,13 @@ def thrusters_json(compiled: CompiledMission) -> dict:
                 "voltage_v": [JsonNumbers(row) for row in th.voltage_v],
             },
         },
-        "saturation": [
+        # Streamed in blocks by report.files.write_json: one row per saturated thruster and
+        # sample, millions with --allow-saturation on a long saturating mission.
+        "saturation": JsonRows(len(rep), lambda start, stop: [
             {"thruster": rep.thruster_name[e], "t_s": num(th.t_s[rep.sample_index[e]]),
              "sample": int(rep.sample_index[e]), "requested_n": num(rep.thrust_n[e]),
              "thrust_min_n": num(rep.thrust_min_n[e]), "thrust_max_n": num(rep.thrust_max_n[e])}
-            for e in range(len(rep))
-        ],
+            for e in range(start, stop)]),
         "auto_durations": chosen_durations_json(compiled.auto_durations),
     }
 
