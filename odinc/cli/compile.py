@@ -14,8 +14,10 @@ from odinc.cli.missions import (
     infeasible_lines,
     load_and_compile,
     plural,
+    png_option,
     saturation_lines,
     saturation_warnings,
+    write_failure,
     wrote_line,
 )
 from odinc.cli.options import (
@@ -25,7 +27,7 @@ from odinc.cli.options import (
     MissionsArg,
     ReportFormat,
 )
-from odinc.errors import InfeasibleError, MissionError, Problem
+from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem, capped_lines
 
 
 def compile_mission(
@@ -43,6 +45,7 @@ def compile_mission(
     from odinc.report.plan import plan_json
     from odinc.report.tables import schedule_rows
 
+    png_option("--coverage-plot", coverage_plot)  # before any work
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
@@ -58,15 +61,17 @@ def compile_mission(
             problems.append(Problem(
                 ("name",), f"'{loaded.name}' names more than one mission of this command; "
                 "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
-    if problems:
-        for line in infeasible:  # said too; the invalid input decides the exit code (2)
+    if problems:  # the infeasible said too; the invalid input decides the exit code (2)
+        for line in capped_lines(infeasible + [line for p in problems[:MAX_ERROR_LINES]
+                                               for line in str(p).splitlines()]
+                                 + [""] * max(0, len(problems) - MAX_ERROR_LINES)):
             echo(line, err=True)
-        raise MissionError(problems)
+        raise typer.Exit(2)
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
                        for line in saturation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
-        for line in infeasible:
+        for line in capped_lines(infeasible):
             echo(line, err=True)
         raise typer.Exit(1)
     try:
@@ -125,10 +130,8 @@ def compile_mission(
         blocked = _file_in_the_way(out_dir) if option == "-o" else None
         if blocked is not None:
             echo(f"odinc: -o: {blocked}", err=True)
-        else:
-            echo(f"{exc.filename or out_dir}: {option}: cannot write the outputs there: "
-                       f"{exc.strerror or exc}", err=True)
-        raise typer.Exit(2) from None
+            raise typer.Exit(2) from None
+        raise write_failure(exc, option, out_dir) from None
     if format is ReportFormat.json:
         typer.echo(to_json({"missions": summaries}), nl=False)
     else:
