@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from types import FrameType
 from typing import TYPE_CHECKING, Annotated, TypeVar
 
 import typer
@@ -91,7 +92,7 @@ def handle_termination_signals() -> None:
     main_pid = os.getpid()
     _interrupted = False
 
-    def interrupt(signum: int, frame: object) -> None:
+    def interrupt(signum: int, frame: FrameType | None) -> None:
         global _interrupted
         _interrupted = True
         signal.default_int_handler(signum, frame)
@@ -223,7 +224,7 @@ def _guarded(command: _Command) -> _Command:
             _environment_failed("out of memory (the machine's, or a limit: ulimit -v?)")
         except OSError as exc:  # what escapes the commands' own handling: stdout, a thread, ...
             _environment_failed(_os_error_resource(exc))
-        except Exception as exc:  # a bug in odinc: say so in one line, unless debugging
+        except Exception as exc:  # noqa: BLE001 -- a bug in odinc: say so in one line, unless debugging
             raise _internal_error(exc) from None
 
     return run  # type: ignore[return-value]  # same signature, through functools.wraps
