@@ -120,9 +120,12 @@ def _accelerations(c: _Rows, down: np.ndarray, velocity: np.ndarray, control: np
     nu, om = velocity[:3], velocity[3:]
     rel = nu if flow_body_m_s is None else nu - flow_body_m_s
     out = np.empty(np.broadcast_shapes(velocity.shape, control.shape))
-    out[:3] = (c.m_next * om[_PREV] * nu[_NEXT] - c.m_prev * om[_NEXT] * nu[_PREV]
+    out[:3] = (c.m_next * om[_PREV] * rel[_NEXT] - c.m_prev * om[_NEXT] * rel[_PREV]
                - c.drag_lin * abs(rel) * rel + c.net * down + control[:3]) * c.inv_lin
-    out[3:] = (c.j_cross * om[_NEXT] * om[_PREV] + c.m_cross * nu[_NEXT] * nu[_PREV]
+    if flow_body_m_s is not None:
+        # d(Rᵀc)/dt = −Ω × Rᵀc: the water's velocity turns in the body frame (Sec. 10.3).
+        out[:3] += om[_PREV] * flow_body_m_s[_NEXT] - om[_NEXT] * flow_body_m_s[_PREV]
+    out[3:] = (c.j_cross * om[_NEXT] * om[_PREV] + c.m_cross * rel[_NEXT] * rel[_PREV]
                - c.drag_ang * abs(om) * om + c.arm_next * down[_PREV] - c.arm_prev * down[_NEXT]
                + control[3:]) * c.inv_ang
     return out
@@ -145,22 +148,40 @@ def _balance(c: tuple, inv: tuple, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, 
     σ = 0, for F itself). The other arguments are floats or arrays of one broadcastable
     shape: d = Rᵀ e_z = (dx, dy, dz), the body twist (u, v, w, p, q, r), the control
     σ = (x, y, z, k, m, n), and the translational velocity relative to the water
-    (ur, vr, wr), on which translational drag acts. With G diagonal,
+    (ur, vr, wr), on which every translational term acts (the inertial, Munk and drag
+    terms: the current is a moving frame, spec 2.1; (u, v, w) only enter
+    :func:`_balance_in_current`). With G diagonal,
     Ω × Mν = (M₃ q w − M₂ r v, M₁ r u − M₃ p w, M₂ p v − M₁ q u),
     Ω × JΩ = ((J₃ − J₂) q r, (J₁ − J₃) r p, (J₂ − J₁) p q),
     ν × Mν = ((M₃ − M₂) v w, (M₁ − M₃) w u, (M₂ − M₁) u v),
     and the restoring terms are (W − B) d and a × d.
     """
+    del u, v, w  # over the ground: only the current's transport term needs them
     m1, m2, m3, j1, j2, j3, d1, d2, d3, d4, d5, d6, net, ax, ay, az = c
     i1, i2, i3, i4, i5, i6 = inv
     return (
-        (m2 * r * v - m3 * q * w - d1 * abs(ur) * ur + net * dx + x) * i1,
-        (m3 * p * w - m1 * r * u - d2 * abs(vr) * vr + net * dy + y) * i2,
-        (m1 * q * u - m2 * p * v - d3 * abs(wr) * wr + net * dz + z) * i3,
-        ((j2 - j3) * q * r + (m2 - m3) * v * w - d4 * abs(p) * p + ay * dz - az * dy + k) * i4,
-        ((j3 - j1) * r * p + (m3 - m1) * w * u - d5 * abs(q) * q + az * dx - ax * dz + m) * i5,
-        ((j1 - j2) * p * q + (m1 - m2) * u * v - d6 * abs(r) * r + ax * dy - ay * dx + n) * i6,
+        (m2 * r * vr - m3 * q * wr - d1 * abs(ur) * ur + net * dx + x) * i1,
+        (m3 * p * wr - m1 * r * ur - d2 * abs(vr) * vr + net * dy + y) * i2,
+        (m1 * q * ur - m2 * p * vr - d3 * abs(wr) * wr + net * dz + z) * i3,
+        ((j2 - j3) * q * r + (m2 - m3) * vr * wr - d4 * abs(p) * p + ay * dz - az * dy + k) * i4,
+        ((j3 - j1) * r * p + (m3 - m1) * wr * ur - d5 * abs(q) * q + az * dx - ax * dz + m) * i5,
+        ((j1 - j2) * p * q + (m1 - m2) * ur * vr - d6 * abs(r) * r + ax * dy - ay * dx + n) * i6,
     )
+
+
+def _balance_in_current(c: tuple, inv: tuple, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, n,
+                        ur, vr, wr):
+    """:func:`_balance` in a constant, irrotational current: v̇ over the ground.
+
+    With ν_c = Rᵀc = (u − u_r, v − v_r, w − w_r) and ν̇_c = −Ω × ν_c (c constant in the
+    earth frame), ν̇ = ν̇_r + ν̇_c, where ν̇_r is :func:`_balance` of the relative twist
+    (Fossen 2011, Sec. 10.3: for a constant irrotational current the rigid-body terms on ν
+    equal those on ν_r, so every term acts on ν_r). A vehicle at rest in the water
+    (ν = ν_c, Ω = 0) then has ν̇ = 0 and drifts with it."""
+    a = _balance(c, inv, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, n, ur, vr, wr)
+    cx, cy, cz = u - ur, v - vr, w - wr
+    return (a[0] + (r * cy - q * cz), a[1] + (p * cz - r * cx), a[2] + (q * cx - p * cy),
+            a[3], a[4], a[5])
 
 
 _UNIT = (1.0,) * 6
@@ -202,16 +223,17 @@ def body_acceleration(model: VehicleModel, dx, dy, dz, u, v, w, p, q, r,
     :func:`_balance`. Returns the six components of v̇ in the type of the arguments.
     """
     c = model._coefficients
-    return _balance(c.terms, c.inv_g_terms, dx, dy, dz, u, v, w, p, q, r, x, y, z, k, m, n,
-                    ur, vr, wr)
+    return _balance_in_current(c.terms, c.inv_g_terms, dx, dy, dz, u, v, w, p, q, r,
+                               x, y, z, k, m, n, ur, vr, wr)
 
 
-def body_acceleration_function(model: VehicleModel) -> Callable:
+def body_acceleration_function(model: VehicleModel, in_current: bool = False) -> Callable:
     """:func:`body_acceleration` with this model's constants bound: the same function
     of (dx, …, wr), called without a Python frame of its own (a simulated run calls it a
-    few thousand times)."""
+    few thousand times). ``in_current``: with the current's transport term −Ω × Rᵀc
+    (:func:`_balance_in_current`), for a flight in a current."""
     c = model._coefficients
-    return partial(_balance, c.terms, c.inv_g_terms)
+    return partial(_balance_in_current if in_current else _balance, c.terms, c.inv_g_terms)
 
 
 @record
@@ -353,9 +375,10 @@ def passive_wrench(
     velocity : (6, N)
         Body twist (u, v, w, p, q, r).
     flow_body_m_s : (3, N), optional
-        Velocity of the surrounding water in the body frame (a current). Drag acts on the
-        velocity relative to the water; inertial terms are unchanged (a simple current
-        model, used by the simulator's perturbations).
+        Velocity of the surrounding water in the body frame (a current, Rᵀc). The
+        translational terms (inertial, Munk, drag) act on the velocity relative to the
+        water (spec 2.1); F is the relative-frame balance, without the transport term
+        −Ω × Rᵀc that :func:`forward_dynamics` adds.
 
     Returns
     -------
@@ -431,7 +454,9 @@ def forward_dynamics(
     rotation : (3, 3, N)
     velocity, control : (6, N)
     flow_body_m_s : (3, N), optional
-        See :func:`passive_wrench`.
+        Rᵀc, the water's velocity in the body frame, for a constant irrotational current c:
+        v̇ is then the relative-frame balance plus ν̇_c = −Ω × Rᵀc (Fossen 2011, Sec. 10.3;
+        spec 2.1), the acceleration of the body twist over the ground.
 
     Returns
     -------

@@ -85,6 +85,10 @@ class Perturbation(Record):
     yaw_pd : (2,) or None
         ODIN's yaw PD loop (k_p in N·m/rad, k_d in N·m·s/rad), holding the initial yaw;
         None for the open loop.
+    start_over_ground : bool
+        In a current, start at rest over the ground (held there until released) instead
+        of at rest relative to the water, where a vehicle that has been waiting in it is
+        (the default; spec 2.1).
     """
 
     # Given as any array_like (the defaults too); arrays after __post_init__.
@@ -93,6 +97,7 @@ class Perturbation(Record):
     yaw_offset_rad: float = 0.0
     current_earth_m_s: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     yaw_pd: tuple[float, float] | None = None
+    start_over_ground: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "drag_scale", _factors(self.drag_scale, "drag_scale"))
@@ -308,6 +313,25 @@ def start_pose(compiled: CompiledMission, perturbation: Perturbation) -> StartPo
     return StartPose(np.array(first.start_position_m, dtype=float), attitude)
 
 
+def start_velocity(attitude_rad: np.ndarray, current_earth_m_s: np.ndarray,
+                   over_ground: bool = False) -> np.ndarray:
+    """The body twist the flown vehicle starts with, (6,) or (6, K) for attitudes (3,) or
+    (3, K) and currents (3,) or (3, K): at rest relative to the water, ν = Rᵀc, Ω = 0
+    (spec 2.1), or at rest over the ground with ``over_ground``."""
+    from odinc.model.kinematics import rotation_from_euler
+
+    att = np.asarray(attitude_rad, dtype=float)
+    c = np.asarray(current_earth_m_s, dtype=float)
+    runs = max(att.shape[1] if att.ndim == 2 else 1, c.shape[1] if c.ndim == 2 else 1)
+    out = np.zeros((6, runs))
+    if not over_ground and np.any(c):
+        a = np.broadcast_to(att.reshape(3, -1), (3, runs))
+        cc = np.broadcast_to(c.reshape(3, -1), (3, runs))
+        rot = rotation_from_euler(a)  # (3, 3, K)
+        out[:3] = np.einsum("jik,jk->ik", rot.reshape(3, 3, runs), cc)
+    return out[:, 0] if att.ndim == 1 and c.ndim == 1 else out
+
+
 def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: str = "pwc") -> tuple:
     notes = []
     th, layout = compiled.thrusts, compiled.layout
@@ -388,6 +412,8 @@ def fly(
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=float(attitude[2]))
     try:
         run = simulate(p.model(compiled.model), control, duration, position, attitude, samples,
+                       start_velocity=start_velocity(attitude, p.current_earth_m_s,
+                                                     p.start_over_ground),
                        current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol)
     except RuntimeError as exc:
         raise integration_failed(exc, control_kind) from None

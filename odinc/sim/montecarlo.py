@@ -37,6 +37,7 @@ from odinc.sim.flight import (
     planned_pose,
     sample_times,
     start_pose,
+    start_velocity,
 )
 from odinc.sim.kernel import simulate_batch
 
@@ -288,6 +289,8 @@ def _fly_chunk(job: _Chunk) -> _ChunkResult:
     attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
     batch = simulate_batch(models, job.control, job.duration_s, job.position_m, attitudes, job.t_s,
+                           start_velocity=start_velocity(attitudes, draws["current_earth_m_s"],
+                                                         p.start_over_ground),
                            current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,
                            rtol=job.rtol, atol=job.atol)
     planned = job.planned

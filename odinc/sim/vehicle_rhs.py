@@ -217,7 +217,7 @@ class SingleRightHandSide(BatchRightHandSide):
     def __init__(self, model, current, yaw_pd):
         super().__init__(model, current, yaw_pd, 1)
         self.flow_earth = None if current is None else tuple(current[:, 0].tolist())
-        self.acceleration = body_acceleration_function(model)
+        self.acceleration = body_acceleration_function(model, current is not None)
         self.yaw_gains = None if yaw_pd is None else (
             # One run: the reference is a float, or the (1,) array of a one-run Monte Carlo.
             yaw_pd.kp_n_m_per_rad, yaw_pd.kd_n_m_s_per_rad,

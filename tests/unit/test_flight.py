@@ -187,19 +187,34 @@ def test_yaw_offset_rotates_the_whole_flight_about_the_vertical():
     assert math.degrees(held.final_attitude_error_rad) == pytest.approx(5.0, abs=1e-6)
 
 
-def test_yaw_pd_holds_the_yaw_against_a_munk_moment():
-    """A cross current (0.05 m/s) on a vehicle whose sway added mass exceeds its surge added
-    mass (±10 %) gives a yaw moment u v (M_v − M_u) that turns the open-loop vehicle far off
-    its heading; the yaw PD holds the initial yaw (to within 0.5°) and with it the pass."""
+def test_a_uniform_current_is_a_moving_frame():
+    """Started at rest in the water (the default), the flight in a uniform current is the
+    still-water flight carried along with the water: p(t) = p_still(t) + c t, the same
+    attitude (spec 2.1; Fossen 2011, Sec. 10.3), to the integrator's accuracy."""
     c = compiled("strategy2-top-survey")
-    disturbed = {"yaw_offset_rad": math.radians(5.0), "current_earth_m_s": (0, 0.05, 0),
+    current = np.array([0.0, 0.05, 0.0])
+    still = fly(c, "pwc")
+    moving = fly(c, "pwc", Perturbation(current_earth_m_s=current))
+    carried = still.simulated[:3] + current[:, None] * still.t_s
+    np.testing.assert_allclose(moving.simulated[:3], carried, atol=1 * UM)
+    np.testing.assert_allclose(moving.simulated[3:], still.simulated[3:], atol=1e-6)
+
+
+def test_yaw_pd_holds_the_yaw_against_a_munk_moment():
+    """Started at rest over the ground in a cross current (0.05 m/s), the vehicle has a
+    velocity relative to the water across its surge; with the sway added mass 10 % above
+    the surge's (−10 %) the Munk moment (M₁ − M₂) u_r v_r is destabilising and turns the
+    open-loop vehicle far off its heading; the yaw PD holds the initial yaw (to within
+    0.5°) and with it the pass."""
+    c = compiled("strategy2-top-survey")
+    disturbed = {"current_earth_m_s": (0, 0.05, 0), "start_over_ground": True,
                  "added_mass_scale": (0.9, 1.1, 1.0, 1.0, 1.0, 1.0)}
     free = fly(c, "pwc", Perturbation(**disturbed))
     held = fly(c, "pwc", Perturbation(**disturbed, yaw_pd=(20.0, 20.0)))
     yaw_free = math.degrees(abs(free.attitude_error_rad[2]).max())
     yaw_held = math.degrees(abs(held.attitude_error_rad[2]).max())
     assert yaw_free > 30.0
-    assert yaw_held == pytest.approx(5.0, abs=0.5)
+    assert yaw_held < 0.5
     assert held.final_position_error_m < 0.5 * free.final_position_error_m
     assert np.abs(held.control[5]).max() > 0.0 and np.all(free.control[5] == 0.0)
 
@@ -219,8 +234,11 @@ def test_drag_and_added_mass_scales_change_the_flown_vehicle_only():
 def test_current_carries_the_vehicle():
     c = compiled("example1-surge")
     f = fly(c, "pwc", Perturbation(current_earth_m_s=(0.0, 0.02, 0.0)))
-    # Sway from rest under drag only approaches the current; it drifts less than 0.02 m/s · T.
-    assert 0.1 < f.simulated[1, -1] < 0.02 * f.duration_s
+    # Started at rest in the water, it drifts with it: exactly 0.02 m/s · T of sway.
+    assert f.simulated[1, -1] == pytest.approx(0.02 * f.duration_s, abs=1 * UM)
+    # From rest over the ground, sway under drag only approaches the current: less.
+    g = fly(c, "pwc", Perturbation(current_earth_m_s=(0.0, 0.02, 0.0), start_over_ground=True))
+    assert 0.1 < g.simulated[1, -1] < 0.02 * g.duration_s - 1 * MM
 
 
 def test_perturbation_ranges_are_checked():
@@ -283,8 +301,11 @@ def test_yaw_pd_narrows_the_monte_carlo_yaw():
     yaw, so the 95th percentile of the final attitude error drops several-fold."""
     c = compiled("strategy2-top-survey")
     spread = MonteCarloSpread(yaw_sd_rad=0.0)
-    free = fly_monte_carlo(c, "pwc", runs=40, seed=2, spread=spread)
-    held = fly_monte_carlo(c, "pwc", Perturbation(yaw_pd=(20.0, 20.0)), runs=40, seed=2, spread=spread)
+    # Started at rest over the ground: each run's current flows across it at first.
+    free = fly_monte_carlo(c, "pwc", Perturbation(start_over_ground=True), runs=40, seed=2,
+                           spread=spread)
+    held = fly_monte_carlo(c, "pwc", Perturbation(yaw_pd=(20.0, 20.0), start_over_ground=True),
+                           runs=40, seed=2, spread=spread)
     assert percentiles(held.final_attitude_error_rad)[2] < 0.25 * percentiles(free.final_attitude_error_rad)[2]
 
 
@@ -458,7 +479,9 @@ def test_cli_thrusters_control():
 def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     """forward_dynamics of one vehicle (constants as floats) and of a batch of copies of
     it (constants as (K,) arrays) agree, and both equal Eqs. 11–12 written out here with
-    numpy.cross; so does body_acceleration on plain floats (what a single simulated run
+    numpy.cross in the relative-velocity form of a constant irrotational current (spec 2.1;
+    Fossen 2011, Sec. 10.3): every translational term on ν_r = ν − ν_c, plus the transport
+    ν̇_c = −Ω × ν_c; so does body_acceleration on plain floats (what a single simulated run
     evaluates)."""
     from odinc.model.dynamics import VehicleModel, forward_dynamics
     from odinc.model.kinematics import rotation_from_euler
@@ -479,11 +502,13 @@ def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     d = rot[2]
     nu, om = v[:3], v[3:]
     rel = np.concatenate([nu - flow, om])
-    force = -np.cross(om, m * nu, axis=0) + (1214.5 - 1215.8) * d
+    nu_r = nu - flow
+    force = -np.cross(om, m * nu_r, axis=0) + (1214.5 - 1215.8) * d
     arm = 1214.5 * np.array([0.01, -0.02, 0.0])[:, None] - 1215.8 * np.array([0, 0, -0.007])[:, None]
-    moment = -np.cross(om, j * om, axis=0) - np.cross(nu, m * nu, axis=0) + np.cross(arm, d, axis=0)
+    moment = -np.cross(om, j * om, axis=0) - np.cross(nu_r, m * nu_r, axis=0) + np.cross(arm, d, axis=0)
     drag = np.array([231, 240, 250, 3, 4, 5])[:, None] * np.abs(rel) * rel
     expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
+    expected[:3] -= np.cross(om, flow, axis=0)
     np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
     from odinc.model.dynamics import body_acceleration
