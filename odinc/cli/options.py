@@ -35,6 +35,14 @@ class ControlKind(str, enum.Enum):
     thrusters = "thrusters"
 
 
+class Uncertainty(str, enum.Enum):
+    """``simulate --uncertainty``: the presets of odinc.sim.defaults.UNCERTAINTY_PRESETS."""
+
+    pool = "pool"
+    harbour = "harbour"
+    none = "none"
+
+
 MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False, metavar="MISSION")]
 MissionsArg = Annotated[list[Path], typer.Argument(help="Mission files (YAML).", show_default=False, metavar="MISSION...")]
 # --coverage-plot on plan and compile (issue #5, the bulb survey)

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from odinc._record import ValueRecord, record
+from odinc.cli.loops import feedback_json, feedback_of, parse_loops
 from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
@@ -22,6 +23,7 @@ from odinc.cli.options import (
     OptionError,
     ReportFormat,
     ReportFormatOpt,
+    Uncertainty,
     check_range,
     numbers,
 )
@@ -72,6 +74,9 @@ class SimulateOptions(ValueRecord):
     plot, csv_file, mc_csv : Path, optional
         The files to write.
     tolerance_m, tolerance_deg : float, optional
+    uncertainty : str
+        The ``--uncertainty`` preset.
+    max_contact_probability : float, optional
     """
 
     perturbation: "Perturbation"
@@ -86,10 +91,13 @@ class SimulateOptions(ValueRecord):
     mc_csv: Path | None
     tolerance_m: float | None
     tolerance_deg: float | None
+    uncertainty: str = "pool"
+    max_contact_probability: float | None = None
 
 
 def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
-                  current_m_s: str | None, yaw_pd: str | None) -> "Perturbation":
+                  current_m_s: str | None, yaw_pd: str | None,
+                  start_over_ground: bool = False) -> "Perturbation":
     import numpy as np
 
     from odinc.sim.flight import Perturbation
@@ -116,12 +124,15 @@ def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
         yaw_offset_rad=math.radians(yaw_offset_deg),
         current_earth_m_s=np.array(current),
         yaw_pd=None if gains is None else (gains[0], gains[1]),
+        start_over_ground=start_over_ground,
     )
 
 
 def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_csv: Path | None,
-                         spreads: dict[str, float], executor: str | None = None) -> "MonteCarloSpread | None":
-    """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked."""
+                         spreads: dict[str, float | None], executor: str | None = None,
+                         uncertainty: str = "pool") -> "MonteCarloSpread | None":
+    """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked:
+    the ``--uncertainty`` preset's, each ``--mc-*`` given (not None) overriding its value."""
     if runs is None:
         alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None,
                  "--executor": executor}
@@ -129,7 +140,7 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
             if given is not None:
                 raise OptionError(option, "only with --monte-carlo N")
         for name, value in spreads.items():
-            if value != SPREADS[name].default:
+            if value is not None:
                 raise OptionError(SPREAD_OPTIONS[name], "only with --monte-carlo N")
         return None
     from odinc.sim.montecarlo import MonteCarloSpread
@@ -141,10 +152,17 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
         raise OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
     if not 1 <= workers <= MAX_WORKERS:
         raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], got {workers}")
+    from odinc.sim.defaults import UNCERTAINTY_PRESETS
+
+    preset = UNCERTAINTY_PRESETS[uncertainty]
+    values = {}
     for name, value in spreads.items():
+        if value is None:  # the preset's
+            values[name] = float(getattr(preset, name))
+            continue
         check_range(SPREAD_OPTIONS[name], value, 0.0, SPREADS[name].maximum)
-    return MonteCarloSpread(**{name: math.radians(value) if SPREADS[name].degrees else value
-                               for name, value in spreads.items()})
+        values[name] = math.radians(value) if SPREADS[name].degrees else value
+    return MonteCarloSpread(**values)
 
 
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
@@ -170,15 +188,17 @@ def simulate_options(
     mission: Path, *, plot: Path | None, plot_controls: str | None, csv_file: Path | None,
     tolerance_m: float | None, tolerance_deg: float | None, drag_scale: str,
     added_mass_scale: str, yaw_offset_deg: float, current_m_s: str | None, yaw_pd: str | None,
-    monte_carlo: int | None, seed: int | None, spreads: dict[str, float], mc_csv: Path | None,
-    workers: int, executor: str | None = None,
+    monte_carlo: int | None, seed: int | None, spreads: dict[str, float | None],
+    mc_csv: Path | None, workers: int, executor: str | None = None, uncertainty: str = "pool",
+    start_over_ground: bool = False, max_contact_probability: float | None = None,
 ) -> SimulateOptions:
     """The options of ``odinc simulate``, checked in the order they are reported.
 
     ``spreads`` are the values of the spread options by :data:`SPREAD_OPTIONS` field (in
     the command line's units). Raises :class:`~odinc.cli.options.OptionError`.
     """
-    perturbation = _perturbation(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd)
+    perturbation = _perturbation(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd,
+                                 start_over_ground)
     chosen = None
     if plot_controls is not None:
         from odinc.report.flight import parse_control_names
@@ -193,7 +213,12 @@ def simulate_options(
                                 ("--tolerance-deg", tolerance_deg, " deg")):
         if value is not None:
             check_range(option, value, 0.0, MAX_TOLERANCE, unit)
-    spread = _monte_carlo_options(monte_carlo, seed, workers, mc_csv, spreads, executor)
+    spread = _monte_carlo_options(monte_carlo, seed, workers, mc_csv, spreads, executor,
+                                  uncertainty)
+    if max_contact_probability is not None:
+        check_range("--max-contact-probability", max_contact_probability, 0.0, 1.0)
+        if monte_carlo is None:
+            raise OptionError("--max-contact-probability", "only with --monte-carlo N")
     from odinc.sim.executors import parse_executor
 
     try:
@@ -204,7 +229,8 @@ def simulate_options(
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
                            seed=seed, spread=spread, workers=workers, executor=address, plot=plot,
                            csv_file=csv_file, mc_csv=mc_csv, tolerance_m=tolerance_m,
-                           tolerance_deg=tolerance_deg)
+                           tolerance_deg=tolerance_deg, uncertainty=uncertainty,
+                           max_contact_probability=max_contact_probability)
 
 
 def progress_bar(label: str, total: int, stream=None, clock=None):
@@ -303,15 +329,37 @@ def simulate(
     seed: Annotated[int | None, typer.Option(
         "--seed", metavar="S", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
         show_default=False)] = None,
-    mc_drag_sd: Annotated[float, typer.Option(
-        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor.")] = SPREADS["drag_log_sd"].default,
-    mc_added_mass_sd: Annotated[float, typer.Option(
-        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor.")] = SPREADS["added_mass_sd"].default,
-    mc_yaw_sd_deg: Annotated[float, typer.Option(
-        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg.")] = SPREADS["yaw_sd_rad"].default,
-    mc_current_sd_m_s: Annotated[float, typer.Option(
-        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, m/s.")] = (
-        SPREADS["current_sd_m_s"].default),
+    uncertainty: Annotated[Uncertainty, typer.Option(
+        "--uncertainty", help="Every Monte-Carlo distribution at once: pool (the paper's diving "
+        "well), harbour (a sheltered harbour's tidal current), none; docs/uncertainty.md gives "
+        "each value and its reason. The --mc-* options override one at a time.")] = Uncertainty.pool,
+    mc_drag_sd: Annotated[float | None, typer.Option(
+        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor (default: the "
+        "preset's).", show_default=False)] = None,
+    mc_added_mass_sd: Annotated[float | None, typer.Option(
+        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor (default: the "
+        "preset's).", show_default=False)] = None,
+    mc_yaw_sd_deg: Annotated[float | None, typer.Option(
+        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg (default: the "
+        "preset's).", show_default=False)] = None,
+    mc_current_sd_m_s: Annotated[float | None, typer.Option(
+        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, "
+        "m/s (default: the preset's).", show_default=False)] = None,
+    feedback: Annotated[str | None, typer.Option(
+        "--feedback", metavar="none|LOOP,...", help="ODIN's on-board PD loops tracking the "
+        "reference (the nominal flight): none or a comma list of depth, roll, pitch, yaw, "
+        "position (an added horizontal fix; needs --position-fix-hz or feedback.position.rate_hz). "
+        "Default: the mission's feedback.loops (none).", show_default=False)] = None,
+    position_fix_hz: Annotated[float | None, typer.Option(
+        "--position-fix-hz", metavar="HZ", help="Rate of the position loop's horizontal fix "
+        "(USBL or DVL; ODIN has none).", show_default=False)] = None,
+    start_over_ground: Annotated[bool, typer.Option(
+        "--start-over-ground", help="In a current, start at rest over the ground instead of at "
+        "rest in the water (the default: the vehicle has been waiting in it).")] = False,
+    max_contact_probability: Annotated[float | None, typer.Option(
+        "--max-contact-probability", metavar="P", help="With --monte-carlo and a bulb: accept "
+        "contact runs while the one-sided 95 % Clopper-Pearson bound on the contact probability "
+        "stays at or below P (exit 1 otherwise).", show_default=False)] = None,
     mc_csv: Annotated[Path | None, typer.Option(
         "--mc-csv", metavar="FILE.csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
@@ -334,23 +382,53 @@ def simulate(
             current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
             spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
                      "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
-            mc_csv=mc_csv, workers=workers, executor=executor,
+            mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
+            start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
         )
+        loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
     except OptionError as exc:
         typer.echo(f"odinc: {exc}", err=True)
         raise typer.Exit(2) from None
+    if yaw_pd is not None:
+        typer.echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
+                   "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
+                   err=True)
     from odinc.report.files import to_json
-    from odinc.report.flight import flight_text, monte_carlo_text
+    from odinc.report.flight import flight_text, monte_carlo_text, monte_carlo_verdict
     from odinc.sim.flight import fly
 
     loaded, compiled = load_and_compile(mission, method=method)
     name = loaded.name
+    spec = loaded.mission.feedback
+    try:
+        if feedback is None:
+            loops = parse_loops(None, [] if spec is None else list(spec.loops))
+        on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
+                               compiled.layout, position_fix_hz)
+    except OptionError as exc:
+        typer.echo(f"odinc: {exc}", err=True)
+        raise typer.Exit(2) from None
+    if on_board is not None:
+        import dataclasses
+
+        opts = dataclasses.replace(opts, perturbation=dataclasses.replace(
+            opts.perturbation, feedback=on_board))
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
     contact = _contact_line(flight)
     if contact is not None and not allow_contact:
         typer.echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
+        raise typer.Exit(1)
+    verdict = None if mc is None else monte_carlo_verdict(mc)
+    mc_contact = _monte_carlo_contact(mc, opts.max_contact_probability)
+    if mc_contact is not None and not allow_contact:
+        typer.echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
+                   "report anyway", err=True)
+        if format is ReportFormat.json:
+            typer.echo(to_json(_report_json(opts, flight, mc, name, [])), nl=False)
+        else:
+            echo(monte_carlo_text(mc), nl=False)
         raise typer.Exit(1)
     bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
     files = _write_outputs(opts, flight, mc, name, bulb)
@@ -361,6 +439,8 @@ def simulate(
         echo(flight_text(flight, name), nl=False)
         if mc is not None:
             echo(monte_carlo_text(mc), nl=False)
+        if verdict is not None:
+            echo(verdict + "\n", nl=False)
         for path in files:
             echo(wrote_line(path))
     for w in compiled.warnings:
@@ -386,6 +466,22 @@ def _contact_line(flight: "Flight") -> str | None:
             f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
 
 
+def _monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> str | None:
+    """Why the Monte Carlo's contacts fail the command (None when they do not): any run
+    closer than the margin, unless ``--max-contact-probability`` P bounds them."""
+    if mc is None or not mc.contact_runs:
+        return None
+    bound = mc.contact_probability_upper95
+    assert bound is not None
+    if limit is not None and bound <= limit:
+        return None
+    what = (f"the 95 % upper bound {bound:.4g} on the contact probability exceeds "
+            f"--max-contact-probability {limit:g}" if limit is not None else
+            f"upper 95 % bound on the contact probability {bound:.4g}")
+    return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb than "
+            f"clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
+
+
 def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "MonteCarloFlight":
     """The Monte Carlo of the options, with a progress bar on a terminal."""
     import secrets
@@ -396,9 +492,13 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     seed = opts.seed if opts.seed is not None else secrets.randbits(32)
     label = f"{name}: {opts.runs} runs"
     try:
+        from odinc.sim.defaults import UNCERTAINTY_PRESETS
+
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
                                spread=opts.spread, workers=opts.workers, executor=opts.executor,
-                               progress=progress_bar(label, opts.runs))
+                               progress=progress_bar(label, opts.runs),
+                               sensor_noise=UNCERTAINTY_PRESETS[opts.uncertainty].sensor_noise,
+                               uncertainty=opts.uncertainty)
     except WorkerError:
         typer.echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
@@ -440,8 +540,18 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
                  name: str, failures: list[str]) -> dict:
     """The ``--format json`` report: the flight, the Monte Carlo, the tolerance check."""
     data = flight.to_json(name)
+    p = opts.perturbation
+    data["start"] = ("at rest over the ground" if p.start_over_ground
+                     else "at rest relative to the water")
+    data["feedback"] = feedback_json(p.feedback)
+    if flight.saturated_fraction is not None:
+        data["feedback"]["saturated_fraction"] = flight.saturated_fraction
     if mc is not None:
         data["monte_carlo"] = mc.to_json()
+        data["monte_carlo"]["uncertainty"] = opts.uncertainty
+        data["monte_carlo"]["feedback"] = feedback_json(p.feedback)
+        if opts.max_contact_probability is not None:
+            data["monte_carlo"]["max_contact_probability"] = opts.max_contact_probability
     if opts.tolerance_m is not None or opts.tolerance_deg is not None:
         data["tolerance"] = {"position_m": opts.tolerance_m, "attitude_deg": opts.tolerance_deg,
                              "applies_to": "final error" if mc is None

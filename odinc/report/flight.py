@@ -59,10 +59,16 @@ def perturbation_text(flight: Flight) -> str:
         parts.append(f"initial yaw offset {math.degrees(p.yaw_offset_rad):+g} deg")
     if np.any(p.current_earth_m_s):
         parts.append("current (" + ", ".join(f"{c:g}" for c in p.current_earth_m_s) + ") m/s")
+    if np.any(p.current_earth_m_s):
+        parts.append("started at rest " + ("over the ground" if p.start_over_ground
+                                           else "in the water"))
     vehicle = "nominal vehicle" if not parts else "vehicle perturbed: " + ", ".join(parts)
-    loop = ("open loop" if p.yaw_pd is None
-            else f"yaw PD on (kp {p.yaw_pd[0]:g} N m/rad, kd {p.yaw_pd[1]:g} N m s/rad)")
-    return f"{vehicle}; {loop}"
+    loops = []
+    if p.yaw_pd is not None:
+        loops.append(f"yaw PD on (kp {p.yaw_pd[0]:g} N m/rad, kd {p.yaw_pd[1]:g} N m s/rad)")
+    if p.feedback is not None:
+        loops.append("on-board loops " + ", ".join(p.feedback.names) + " tracking the reference")
+    return f"{vehicle}; {'; '.join(loops) if loops else 'open loop'}"
 
 
 def flight_json(flight: Flight, name: str, rtol: float | None = None) -> dict:
@@ -200,8 +206,15 @@ def monte_carlo_json(mc: MonteCarloFlight, rtol: float | None = None) -> dict:
                             "mean": _vec(p.current_earth_m_s), "sd": num(s.current_sd_m_s)},
         },
         "percentiles": list(PERCENTILES),
+        "final_t_s": num(mc.final_t_s),
         "final_error": {"position_m": pct(mc.final_position_error_m),
-                        "attitude_deg": pct(mc.final_attitude_error_rad, deg)},
+                        "attitude_deg": pct(mc.final_attitude_error_rad, deg),
+                        "depth_m": pct(mc.final_depth_error_m),
+                        "horizontal_m": pct(mc.final_horizontal_error_m)},
+        "path_deviation_m": pct(mc.path_deviation_m),
+        **_bulb_json(mc),
+        **({} if mc.saturated_fraction is None
+           else {"saturated_fraction": pct(mc.saturated_fraction)}),
         "max_error": {"position_m": pct(mc.max_position_error_m),
                       "attitude_deg": pct(mc.max_attitude_error_rad, deg)},
         "samples": int(mc.t_s.size),
@@ -209,6 +222,42 @@ def monte_carlo_json(mc: MonteCarloFlight, rtol: float | None = None) -> dict:
                        "steps": mc.stats.steps, "rejected_steps": mc.stats.rejected_steps,
                        "rhs_evaluations": mc.stats.rhs_evaluations},
     }
+
+
+def _closest_leg(mc: MonteCarloFlight) -> tuple[str, int] | None:
+    """The leg where the closest approach happens most often, and in how many runs."""
+    if mc.clearance_leg is None or not mc.leg_labels:
+        return None
+    counts = np.bincount(mc.clearance_leg.astype(int), minlength=len(mc.leg_labels))
+    i = int(np.argmax(counts))
+    return mc.leg_labels[i], int(counts[i])
+
+
+def _bulb_json(mc: MonteCarloFlight) -> dict:
+    if mc.clearance_min_m is None:
+        return {}
+    leg = _closest_leg(mc)
+    return {"clearance_min_m": _vec(percentiles(mc.clearance_min_m)),
+            "clearance_margin_m": num(mc.clearance_margin_m),
+            "contact_runs": mc.contact_runs,
+            "contact_probability_upper95": num(mc.contact_probability_upper95),
+            "closest_approach_leg": None if leg is None else {"leg": leg[0], "runs": leg[1]}}
+
+
+def monte_carlo_verdict(mc: MonteCarloFlight) -> str:
+    """One line: does the survey keep clear of the bulb, and how close does it get."""
+    dev = percentiles(mc.path_deviation_m)[2]
+    if mc.clearance_min_m is None:
+        return (f"verdict: 95 % of the {mc.runs} runs keep within {dev:.3f} m of the planned path "
+                "(no bulb)")
+    low = percentiles(mc.clearance_min_m)[0]
+    leg = _closest_leg(mc)
+    where = "" if leg is None else f", closest most often on {leg[0]}"
+    n, bound = mc.contact_runs, mc.contact_probability_upper95
+    head = ("CONTACT" if n else "clear") + f": {n} of {mc.runs} runs closer than the "
+    return (f"verdict: {head}{mc.clearance_margin_m:g} m margin (contact probability <= "
+            f"{bound:.3g} at 95 %); 5th-percentile clearance {low:.3f} m{where}; 95th-percentile "
+            f"path deviation {dev:.3f} m")
 
 
 def flight_text(flight: Flight, name: str) -> str:
@@ -264,15 +313,28 @@ def monte_carlo_text(mc: MonteCarloFlight) -> str:
          f"{s.drag_log_sd:g}; added mass x normal, sd {s.added_mass_sd:g}; initial yaw normal, "
          f"sd {math.degrees(s.yaw_sd_rad):g} deg; horizontal current normal, sd "
          f"{s.current_sd_m_s:g} m/s)"),
-        f"  {'':<22}" + "".join(f"{f'{p:g} %':>10}" for p in PERCENTILES),
+        f"  {'':<24}" + "".join(f"{f'{p:g} %':>10}" for p in PERCENTILES),
     ]
-    for label, values, scale, fmt in (
+    rows = [
         ("final position (m)", mc.final_position_error_m, 1.0, "{:.4f}"),
+        ("  depth (m)", mc.final_depth_error_m, 1.0, "{:.4f}"),
+        ("  horizontal (m)", mc.final_horizontal_error_m, 1.0, "{:.4f}"),
         ("final attitude (deg)", mc.final_attitude_error_rad, deg, "{:.3f}"),
-        ("max position (m)", mc.max_position_error_m, 1.0, "{:.4f}"),
-        ("max attitude (deg)", mc.max_attitude_error_rad, deg, "{:.3f}"),
-    ):
-        lines.append(f"  {label:<22}" + "".join(f"{fmt.format(v):>10}" for v in percentiles(values) * scale))
+        ("path deviation (m)", mc.path_deviation_m, 1.0, "{:.4f}"),
+    ]
+    if mc.clearance_min_m is not None:
+        rows.append(("clearance min (m)", mc.clearance_min_m, 1.0, "{:.4f}"))
+    if mc.saturated_fraction is not None:
+        rows.append(("time saturated (%)", mc.saturated_fraction, 100.0, "{:.2f}"))
+    rows += [
+        ("same-clock max pos (m)", mc.max_position_error_m, 1.0, "{:.4f}"),
+        ("same-clock max att (deg)", mc.max_attitude_error_rad, deg, "{:.3f}"),
+    ]
+    lines.insert(1, f"  (final: at the last leg end, t = {mc.final_t_s:g} s; uncertainty "
+                    f"{mc.uncertainty}; same-clock maxima compare with the plan at the same t, "
+                    "secondary)")
+    for label, values, scale, fmt in rows:
+        lines.append(f"  {label:<24}" + "".join(f"{fmt.format(v):>10}" for v in percentiles(values) * scale))
     return "\n".join(lines) + "\n"
 
 

@@ -86,3 +86,51 @@ SPREADS = {
     "yaw_sd_rad": SpreadBound(3.0, 90.0, degrees=True),
     "current_sd_m_s": SpreadBound(0.05, 1.0),
 }
+
+
+@record
+class UncertaintyPreset(ValueRecord):
+    """One ``--uncertainty`` preset: every Monte-Carlo distribution at once (SI; the
+    ``--mc-*`` options override one value at a time). The reasons are in
+    :data:`UNCERTAINTY_REASONS` and docs/uncertainty.md.
+
+    Attributes
+    ----------
+    drag_log_sd, added_mass_sd, yaw_sd_rad, current_sd_m_s : float
+        The spreads of :class:`odinc.sim.montecarlo.MonteCarloSpread`.
+    sensor_noise : bool
+        Whether the loops' sensors carry their noise (``feedback.*.noise``).
+    """
+
+    drag_log_sd: float
+    added_mass_sd: float
+    yaw_sd_rad: float
+    current_sd_m_s: float
+    sensor_noise: bool = True
+
+
+#: The presets of ``--uncertainty`` (default :data:`DEFAULT_UNCERTAINTY`, the paper's
+#: conditions). One readable table; the reasons follow in :data:`UNCERTAINTY_REASONS`.
+UNCERTAINTY_PRESETS = {
+    #             drag log sd, added-mass sd, initial yaw sd,                current sd
+    "pool": UncertaintyPreset(0.2, 0.1, math.atan(0.10 / 5.0) / 2.0, 0.005),
+    "harbour": UncertaintyPreset(0.2, 0.1, math.radians(2.0), 0.10),
+    "none": UncertaintyPreset(0.0, 0.0, 0.0, 0.0, sensor_noise=False),
+}
+DEFAULT_UNCERTAINTY = "pool"
+UNCERTAINTY_REASONS = {
+    "drag_log_sd": "the paper names drag as its main error (Sec. 4.1-4.3: D1 = 231 kg/m is "
+                   "estimated for one surge at 0.17 m/s and used on every axis and speed); "
+                   "+-20 % (1 sd of the log) in both presets",
+    "added_mass_sd": "Table 1's 70 kg on every axis is the sphere's potential-flow value; the "
+                     "mounts and thrusters break the symmetry: +-10 % per axis",
+    "yaw_sd_rad": "pool: the mission frame is the vehicle's start (Sec. 4.2, yaw relative to "
+                  "the start), aligned with the overhead camera's frame, which fixes positions "
+                  "to +-10 cm over the 5 m legs: atan(0.10/5) = 1.15 deg taken as 2 sd (0.57 "
+                  "deg); harbour: the start heading set against a hull from a boat, 2 deg",
+    "current_sd_m_s": "pool: the diving well's residual circulation, 5 mm/s per horizontal "
+                      "axis; harbour: a sheltered harbour's tidal current, 0.1 m/s per axis "
+                      "(about 0.3 kn in all), with --current-m-s as its mean when known",
+    "sensor_noise": "the loops' sensors as declared in feedback: (pressure 1 cm, IMU 0.1 deg, "
+                    "gyro 0.05 deg/s; a fix as given); none: no noise",
+}

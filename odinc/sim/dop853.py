@@ -296,6 +296,7 @@ def integrate(
     max_step_s: float,
     max_steps: int,
     progress: Callable[[float], None] | None = None,
+    loops: Any = None,
 ) -> Integration:
     """Integrate from 0 to t_end, restarted at every restart time.
 
@@ -314,6 +315,10 @@ def integrate(
         they fall on a step's end.
     progress : callable, optional
         Called with the fraction of [0, t_end] done after every accepted step.
+    loops : optional
+        Sampled feedback (:class:`odinc.sim.feedback.LoopController`): at every segment
+        start ``loops.segment(lo, state (n, K), σ)`` gives the segment's forcing (its
+        measurement instants must be restart times).
 
     Returns
     -------
@@ -334,6 +339,8 @@ def integrate(
 
     for lo, hi in pairwise(bounds.tolist()):
         sig = on_segment(lo, hi)
+        if loops is not None:
+            sig = loops.segment(lo, rhs.column(y), sig)
         sigma_lo = sig(np.array([lo]))
         # The derivative carried over from the last step stays valid when σ is continuous
         # at the restart (the knots of a schedule); after a jump it is recomputed.

@@ -44,8 +44,9 @@ from odinc.sim.defaults import (
     SAMPLE_RATE_HZ,
 )
 from odinc.sim.dop853 import IntegrationStats
+from odinc.sim.feedback import Feedback, LoopController, Reference
 from odinc.sim.kernel import simulate
-from odinc.sim.thruster_flight import thruster_control
+from odinc.sim.thruster_flight import OnboardChain, thruster_control
 
 CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 
@@ -89,6 +90,8 @@ class Perturbation(Record):
         In a current, start at rest over the ground (held there until released) instead
         of at rest relative to the water, where a vehicle that has been waiting in it is
         (the default; spec 2.1).
+    feedback : odinc.sim.feedback.Feedback or None
+        ODIN's on-board loops tracking the reference (the nominal flight); None: open loop.
     """
 
     # Given as any array_like (the defaults too); arrays after __post_init__.
@@ -98,6 +101,7 @@ class Perturbation(Record):
     current_earth_m_s: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     yaw_pd: tuple[float, float] | None = None
     start_over_ground: bool = False
+    feedback: Feedback | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "drag_scale", _factors(self.drag_scale, "drag_scale"))
@@ -125,7 +129,7 @@ class Perturbation(Record):
         """True when the vehicle flown is the nominal one, open loop, in still water."""
         return (bool(np.all(self.drag_scale == 1.0)) and bool(np.all(self.added_mass_scale == 1.0))
                 and self.yaw_offset_rad == 0.0 and not np.any(self.current_earth_m_s)
-                and self.yaw_pd is None)
+                and self.yaw_pd is None and self.feedback is None)
 
     def model(self, nominal: VehicleModel) -> VehicleModel:
         """The flown vehicle: ``nominal`` with drag and added mass scaled."""
@@ -176,6 +180,9 @@ class Flight(Record):
         The flight against the plan on the plan's clock: leg ends, tracking, release.
     flown_survey : odinc.sim.compare.FlownSurvey or None
         With a bulb: the flown path's clearance and camera coverage.
+    saturated_fraction : float or None
+        With the on-board loops: the fraction of the flight during which the thrusters
+        clipped the schedule plus the loops' wrench (None: open loop).
     """
 
     control_kind: str
@@ -194,6 +201,7 @@ class Flight(Record):
     method: str = "impulse"
     comparison: Comparison | None = None
     flown_survey: FlownSurvey | None = None
+    saturated_fraction: float | None = None
 
     @property
     def attitude_error_max_abs_rad(self) -> np.ndarray:
@@ -366,6 +374,38 @@ def integration_failed(exc: Exception, control_kind: str) -> InfeasibleError:
     return InfeasibleError(f"simulate: the {control_kind} flight could not be integrated: {exc}")
 
 
+def onboard_chain(compiled: CompiledMission) -> OnboardChain:
+    """The thrusters' chain the loops' wrench goes through (the schedule's allocation)."""
+    method = compiled.thrusts.method if compiled.thrusts is not None else "pinv"
+    return OnboardChain(compiled.layout, method)
+
+
+def nominal_reference(compiled: CompiledMission, control_kind: str, t_s: np.ndarray) -> Reference:
+    """The reference the loops track at times (U,): the nominal vehicle, open loop, in
+    still water, flying the control (for ``pwc``: the uploaded schedule, NAME.reference.csv),
+    at the single-run tolerance."""
+    control, duration = mission_controls(compiled, control_kind)
+    position, attitude = start_pose(compiled, Perturbation())
+    t = np.asarray(t_s, dtype=float)
+    try:
+        run = simulate(compiled.model, control, duration, position, attitude, t)
+    except RuntimeError as exc:
+        raise integration_failed(exc, control_kind) from None
+    from odinc.model.kinematics import quaternion_to_rotation
+
+    rot = quaternion_to_rotation(run.quaternion)
+    return Reference(
+        t_s=readonly(t), position_m=readonly(run.position_m), rotation=readonly(rot),
+        omega_rad_s=readonly(run.velocity[3:]),
+        earth_velocity_m_s=readonly(np.einsum("ijk,jk->ik", rot, run.velocity[:3])),
+    )
+
+
+def schedule_wrench(control: Control):
+    """σ of an open-loop control at one time, (6,): what the loops' wrench adds to."""
+    return lambda t: control.wrench(np.array([t]))[:, 0]
+
+
 def fly(
     compiled: CompiledMission,
     control_kind: str = "pwc",
@@ -410,11 +450,19 @@ def fly(
         samples = sorted_unique(np.concatenate([t, off_event_samples(grid[grid <= duration], t)]))
     position, attitude = start_pose(compiled, p)
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=float(attitude[2]))
+    loops = None
+    if p.feedback is not None:
+        # One flight is the centre of the distributions: the sensors without noise.
+        updates = p.feedback.update_times(duration)
+        loops = LoopController(p.feedback, nominal_reference(compiled, control_kind, updates),
+                               np.array([p.yaw_offset_rad]), onboard_chain(compiled),
+                               schedule_wrench(control), None, duration, record=True)
     try:
         run = simulate(p.model(compiled.model), control, duration, position, attitude, samples,
                        start_velocity=start_velocity(attitude, p.current_earth_m_s,
                                                      p.start_over_ground),
-                       current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol)
+                       current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol,
+                       loops=loops)
     except RuntimeError as exc:
         raise integration_failed(exc, control_kind) from None
     keep = np.searchsorted(samples, t)  # every comparison sample is one of the samples
@@ -442,4 +490,5 @@ def fly(
         method=compiled.method,
         comparison=comparison,
         flown_survey=flown,
+        saturated_fraction=None if loops is None else float(loops.saturated_s[0] / duration),
     )

@@ -131,6 +131,8 @@ class _Batch(Record):
     yaw_pd : YawPD or None
     rtol, atol, max_step_s, max_steps
         As in :func:`simulate`.
+    loops : odinc.sim.feedback.LoopController or None
+        The on-board loops (in this process only: they hold the integration's state).
     """
 
     model: VehicleModel
@@ -146,6 +148,7 @@ class _Batch(Record):
     atol: float = DEFAULT_TOLERANCE
     max_step_s: float = DEFAULT_MAX_STEP_S
     max_steps: int = DEFAULT_MAX_STEPS
+    loops: Any = None
 
 
 def _batch_size(model: VehicleModel) -> int | None:
@@ -221,11 +224,22 @@ def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> Batc
     flow = (
         None if not np.any(current) else np.ascontiguousarray(np.broadcast_to(current, (3, runs)))
     )
-    rhs = (SingleRightHandSide(model, flow, yaw_pd) if runs == 1
-           else BatchRightHandSide(model, flow, yaw_pd, runs))
+    loops = batch.loops
+    restarts = control.restart_times_s
+    if loops is not None:
+        if loops.runs != runs:
+            raise ValueError(f"loops: made for {loops.runs} runs, the batch has {runs}")
+        restarts = np.union1d(restarts, loops.times)
+    if runs == 1:
+        rhs: BatchRightHandSide = SingleRightHandSide(model, flow, yaw_pd)
+    elif loops is not None:  # σ carries the run axis: each run's loops differ
+        rhs = PerRunRightHandSide(model, flow, yaw_pd, runs)
+    else:
+        rhs = BatchRightHandSide(model, flow, yaw_pd, runs)
     done = dop853.integrate(
-        rhs, control.on_segment, control.restart_times_s, y0, t_end_s, samples, rtol=rtol,
+        rhs, control.on_segment, restarts, y0, t_end_s, samples, rtol=rtol,
         atol=atol, max_step_s=max_step_s, max_steps=int(batch.max_steps), progress=progress,
+        loops=loops,
     )
     states, final = done.states, done.final
 
@@ -238,6 +252,8 @@ def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> Batc
     if yaw_pd is not None and samples.size:
         yaw = attitude[2]
         applied[5] += yaw_pd.moment(yaw, states[12], np.cos(attitude[1]))
+    if loops is not None and loops.history is not None and samples.size:
+        applied += loops.applied(samples)
     return BatchSimResult(
         t_s=readonly(samples),
         position_m=readonly(states[_P]),
@@ -268,6 +284,7 @@ def simulate(
     atol: float = DEFAULT_TOLERANCE,
     max_step_s: float = DEFAULT_MAX_STEP_S,
     max_steps: int = DEFAULT_MAX_STEPS,
+    loops: Any = None,
 ) -> SimResult:
     """Integrate the 6-DOF dynamics of one vehicle from rest (or ``start_velocity``).
 
@@ -292,6 +309,8 @@ def simulate(
         Constant water velocity in the earth frame; drag acts on the relative velocity.
     yaw_pd : YawPD, optional
         ODIN's yaw hold loop, added to the control.
+    loops : odinc.sim.feedback.LoopController, optional
+        The sampled on-board loops (for one run), added to the control.
     rtol, atol : float
         Local error tolerances of the adaptive step (per state component: metres,
         quaternion units, m/s, rad/s). The defaults keep the integrator's own position
@@ -320,7 +339,7 @@ def simulate(
     run = _run(_Batch(
         model, control, t_end_s, start_position_m, start_attitude_rad, sample_times_s,
         start_velocity=start_velocity, current_earth_m_s=current_earth_m_s, yaw_pd=yaw_pd,
-        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps,
+        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps, loops=loops,
     ))
     return SimResult(
         t_s=readonly(run.t_s),
@@ -350,6 +369,7 @@ def simulate_batch(
     max_steps: int = DEFAULT_MAX_STEPS,
     workers: int = 1,
     progress: Callable[[float], None] | None = None,
+    loops: Any = None,
 ) -> BatchSimResult:
     """Integrate K runs together (Monte Carlo), vectorised across the runs.
 
@@ -374,6 +394,8 @@ def simulate_batch(
     progress : callable, optional
         Called with the fraction of [0, t_end_s] done after every accepted step (with
         workers: after each worker's batch, with the fraction of batches done).
+    loops : odinc.sim.feedback.LoopController, optional
+        The sampled on-board loops of the K runs (``workers`` = 1 only).
 
     Other parameters are those of :func:`simulate`.
 
@@ -388,8 +410,10 @@ def simulate_batch(
     batch = _Batch(
         models, control, t_end_s, start_position_m, start_attitude_rad, samples,
         start_velocity=start_velocity, current_earth_m_s=current_earth_m_s, yaw_pd=yaw_pd,
-        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps,
+        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps, loops=loops,
     )
+    if workers > 1 and loops is not None:
+        raise ValueError("simulate_batch: loops hold one integration's state; use workers=1")
     if workers > 1:
         return _batch_in_workers(int(workers), batch, progress)
     return _run(batch, progress)

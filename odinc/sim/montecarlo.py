@@ -17,6 +17,7 @@ from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
 from odinc.model.dynamics import VehicleModel
+from odinc.model.kinematics import quaternion_to_rotation
 from odinc.sim.controls import YawPD
 from odinc.sim.defaults import (
     MAX_MONTE_CARLO_RUNS,
@@ -34,11 +35,16 @@ from odinc.sim.flight import (
     fly,
     integration_failed,
     mission_controls,
+    nominal_reference,
+    onboard_chain,
+    schedule_wrench,
     planned_pose,
     sample_times,
     start_pose,
     start_velocity,
 )
+from odinc.sim.compare import PATH_STEP_S, leg_end_times, path_deviation
+from odinc.sim.feedback import Feedback, LoopController, NoiseSource, Reference
 from odinc.sim.kernel import simulate_batch
 
 
@@ -109,7 +115,20 @@ class MonteCarloFlight(Record):
         the bands' rank error is about √(p (1 − p) / R), 0.7 percentage points at the 5th
         and 95th for R = 1000, none when R = N).
     final_position_error_m, final_attitude_error_rad : (K,)
-        At the end of the flight; the attitude error is the max-abs over φ, θ, ψ.
+        Where the last leg ends (on the flight's clock, ``final_t_s``), against the plan's
+        end pose; the attitude error is the angle of R_endᵀ R.
+    final_depth_error_m, final_horizontal_error_m : (K,)
+        |Δz| and the horizontal distance there.
+    path_deviation_m : (K,)
+        The largest distance of each run's samples from the planned path (no clock).
+    clearance_min_m, clearance_leg : (K,) or None
+        With a bulb: each run's smallest gap to it over the samples, and the index of the
+        leg during which it happens; ``clearance_margin_m`` the mission's margin,
+        ``leg_labels`` the legs' labels.
+    saturated_fraction : (K,) or None
+        With the loops: the fraction of each run's flight with a thruster clipped.
+    uncertainty : str
+        The ``--uncertainty`` preset the spreads came from (``custom`` otherwise).
     max_position_error_m, max_attitude_error_rad : (K,)
         Largest over the samples.
     stats : IntegrationStats
@@ -132,6 +151,29 @@ class MonteCarloFlight(Record):
     max_position_error_m: np.ndarray
     max_attitude_error_rad: np.ndarray
     stats: IntegrationStats
+    final_depth_error_m: np.ndarray = None  # type: ignore[assignment]
+    final_horizontal_error_m: np.ndarray = None  # type: ignore[assignment]
+    path_deviation_m: np.ndarray = None  # type: ignore[assignment]
+    clearance_min_m: np.ndarray | None = None
+    clearance_leg: np.ndarray | None = None
+    clearance_margin_m: float | None = None
+    leg_labels: tuple = ()
+    saturated_fraction: np.ndarray | None = None
+    final_t_s: float = math.nan
+    uncertainty: str = "custom"
+
+    @property
+    def contact_runs(self) -> int | None:
+        """Runs whose flown clearance falls below the margin (None without a bulb)."""
+        if self.clearance_min_m is None or self.clearance_margin_m is None:
+            return None
+        return int(np.sum(self.clearance_min_m < self.clearance_margin_m - 1e-12))
+
+    @property
+    def contact_probability_upper95(self) -> float | None:
+        """The one-sided 95 % Clopper–Pearson upper bound on the contact probability."""
+        n = self.contact_runs
+        return None if n is None else clopper_pearson_upper(n, self.runs)
 
     def to_json(self) -> dict:
         """The Monte Carlo as :func:`odinc.report.flight.monte_carlo_json` writes it."""
@@ -260,22 +302,37 @@ class _Chunk(Record):
     keep: int  # runs of this chunk whose samples are kept for the envelope
     rtol: float
     atol: float
+    end_index: int = -1  # the sample of the last leg end (where the final error is taken)
+    end_pose: Any = None  # (position (3,), rotation (3, 3)) of the plan's last leg end
+    path: Any = None  # the planned path (3, P), densely sampled
+    survey: Any = None  # the bulb's SurveyReport, or None
+    leg_ends_s: Any = None  # (L,) flight times of the leg ends
+    feedback: Feedback | None = None
+    reference: Reference | None = None
+    onboard: Any = None
+    schedule: Any = None
+    sensor_noise: bool = True
 
 
 @record
 class _ChunkResult(Record):
     draws: Draws
-    final_position_error_m: np.ndarray
-    final_attitude_error_rad: np.ndarray
-    max_position_error_m: np.ndarray
-    max_attitude_error_rad: np.ndarray
+    per_run: dict  # name → (K,) values (see RUN_RECORDS)
     kept: np.ndarray  # (6, S, keep)
     stats: IntegrationStats
 
 
+#: What each run keeps (a few numbers: memory stays flat in N): errors at the last leg
+#: end, largest errors, path deviation, with a bulb the clearance and its leg, with loops
+#: the fraction of time saturated.
+RUN_RECORDS = ("final_position_error_m", "final_attitude_error_rad", "final_depth_error_m",
+               "final_horizontal_error_m", "max_position_error_m", "max_attitude_error_rad",
+               "path_deviation_m", "clearance_min_m", "clearance_leg", "saturated_fraction")
+
+
 def _fly_chunk(job: _Chunk) -> _ChunkResult:
-    """Draw and fly one chunk's runs as one batch, reduced to per-run errors (and the
-    samples of its first ``keep`` runs)."""
+    """Draw and fly one chunk's runs as one batch, reduced to per-run records
+    (:data:`RUN_RECORDS`) and the samples of its first ``keep`` runs."""
     runs, p = job.runs, job.perturbation
     draws = draw_perturbations(p, job.spread, runs, job.seed, job.first)
     base = job.model
@@ -288,23 +345,55 @@ def _fly_chunk(job: _Chunk) -> _ChunkResult:
     attitudes = np.repeat(job.attitude_rad[:, None], runs, axis=1)
     attitudes[2] = wrap_angle(attitudes[2] + draws["yaw_offset_rad"])
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=attitudes[2])
+    loops = None
+    if job.feedback is not None and job.reference is not None:
+        noise = NoiseSource(job.seed, job.first, runs) if job.sensor_noise else None
+        loops = LoopController(job.feedback, job.reference, draws["yaw_offset_rad"], job.onboard,
+                               job.schedule, noise, job.duration_s)
     batch = simulate_batch(models, job.control, job.duration_s, job.position_m, attitudes, job.t_s,
                            start_velocity=start_velocity(attitudes, draws["current_earth_m_s"],
                                                          p.start_over_ground),
                            current_earth_m_s=draws["current_earth_m_s"], yaw_pd=yaw_pd,
-                           rtol=job.rtol, atol=job.atol)
+                           rtol=job.rtol, atol=job.atol, loops=loops)
     planned = job.planned
     simulated = np.concatenate([batch.position_m, batch.attitude_rad])  # (6, S, K)
     pos_err = np.linalg.norm(simulated[:3] - planned[:3, :, None], axis=0)
     att_err = np.max(np.abs(wrap_angle(simulated[3:] - planned[3:, :, None])), axis=0)
-    final_planned = planned[:, -1:]
-    final = np.concatenate([batch.final_position_m, batch.final_attitude_rad])
+    out = {name: np.full(runs, np.nan) for name in RUN_RECORDS}
+    # The final error where the last leg ends (as one flight's leg ends; the release after
+    # it is the nominal flight's to show).
+    end = job.end_index
+    end_position, end_rotation = job.end_pose
+    delta = batch.position_m[:, end] - np.asarray(end_position)[:, None]
+    out["final_position_error_m"] = np.linalg.norm(delta, axis=0)
+    out["final_depth_error_m"] = np.abs(delta[2])
+    out["final_horizontal_error_m"] = np.hypot(delta[0], delta[1])
+    rot = quaternion_to_rotation(batch.quaternion[:, end])  # (3, 3, K)
+    cos = (np.einsum("ji,jik->k", end_rotation, rot) - 1.0) / 2.0
+    out["final_attitude_error_rad"] = np.arccos(np.clip(cos, -1.0, 1.0))
+    out["max_position_error_m"] = np.max(pos_err, axis=0)
+    out["max_attitude_error_rad"] = np.max(att_err, axis=0)
+    if job.path is not None:
+        flown = batch.position_m.transpose(0, 2, 1).reshape(3, -1)  # (3, K·S)
+        del flown
+        for k in range(runs):  # one run at a time: the search's arrays grow with the points
+            dev, _ = path_deviation(job.path, batch.position_m[:, :, k])
+            out["path_deviation_m"][k] = dev.max()
+    if job.survey is not None:
+        from odinc.model.bulb import clearance
+
+        setup = job.survey.setup
+        for k in range(runs):
+            gap = clearance(setup.bulb, batch.position_m[:, :, k], setup.vehicle_radius_m)
+            out["clearance_min_m"][k] = gap.min_m
+            t_min = job.t_s[gap.argmin]
+            out["clearance_leg"][k] = min(int(np.searchsorted(job.leg_ends_s, t_min - 1e-9)),
+                                          len(job.leg_ends_s) - 1)
+    if loops is not None:
+        out["saturated_fraction"] = loops.saturated_s / job.duration_s
     return _ChunkResult(
         draws=draws,
-        final_position_error_m=np.linalg.norm(final[:3] - final_planned[:3], axis=0),
-        final_attitude_error_rad=np.max(np.abs(wrap_angle(final[3:] - final_planned[3:])), axis=0),
-        max_position_error_m=np.max(pos_err, axis=0),
-        max_attitude_error_rad=np.max(att_err, axis=0),
+        per_run=out,
         kept=np.array(simulated[:, :, :job.keep]),
         stats=batch.stats,
     )
@@ -330,6 +419,8 @@ def fly_monte_carlo(
     workers: int = 1,
     executor: str | None = None,
     progress: Callable[[float], None] | None = None,
+    sensor_noise: bool = True,
+    uncertainty: str = "custom",
 ) -> MonteCarloFlight:
     """N flights with randomly perturbed vehicles (:func:`draw_perturbations`), flown in
     chunks of :data:`CHUNK_RUNS` runs, plus the nominal flight.
@@ -363,6 +454,10 @@ def fly_monte_carlo(
         of ``dask://HOST:PORT``): the chunks go to its workers instead.
     progress : callable, optional
         Called with the fraction done, in [0, 1], after each chunk.
+    sensor_noise : bool
+        Whether the loops' sensors (``perturbation.feedback``) carry their noise.
+    uncertainty : str
+        The name of the preset the spread came from, for the report.
 
     Returns
     -------
@@ -385,15 +480,26 @@ def fly_monte_carlo(
     nominal = fly(compiled, control_kind, p)
     planned = planned_pose(compiled, t)
     keep = envelope_runs(runs, t.size)
+    plan = compiled.plan
+    ends = leg_end_times(None if control_kind == "continuous" else compiled.eq18_schedule, plan)
+    end_index = int(np.argmin(np.abs(t - ends[-1])))
+    end_rotation, end_position = plan.legs[-1].end_pose()
+    n_path = max(2, math.ceil(plan.duration_s / PATH_STEP_S) + 1)
+    path = plan.sample(np.linspace(0.0, plan.duration_s, n_path))[0][:3]
+    reference = None
+    if p.feedback is not None:
+        reference = nominal_reference(compiled, control_kind, p.feedback.update_times(duration))
     jobs = [_Chunk(model=compiled.model, control=control, duration_s=duration,
                    position_m=position, attitude_rad=attitude, t_s=t, planned=planned,
                    perturbation=p, spread=s, seed=int(seed), first=first,
                    runs=min(CHUNK_RUNS, runs - first), keep=max(0, min(CHUNK_RUNS, runs - first, keep - first)),
-                   rtol=rtol, atol=atol)
+                   rtol=rtol, atol=atol, end_index=end_index,
+                   end_pose=(np.asarray(end_position), np.asarray(end_rotation)), path=path,
+                   survey=compiled.survey, leg_ends_s=ends, feedback=p.feedback,
+                   reference=reference, onboard=onboard_chain(compiled),
+                   schedule=schedule_wrench(control), sensor_noise=sensor_noise)
             for first in range(0, runs, CHUNK_RUNS)]
-    per_run = {name: np.empty(runs) for name in
-               ("final_position_error_m", "final_attitude_error_rad", "max_position_error_m",
-                "max_attitude_error_rad")}
+    per_run = {name: np.empty(runs) for name in RUN_RECORDS}
     draws: dict[str, np.ndarray] = {"drag_factor": np.empty((6, runs)),
                                     "added_mass_factor": np.empty((6, runs)),
                                     "yaw_offset_rad": np.empty(runs),
@@ -404,7 +510,7 @@ def fly_monte_carlo(
         for job, part in zip(jobs, run_jobs(_fly_chunk, jobs, workers=int(workers), dask_address=executor)):
             cols = slice(job.first, job.first + job.runs)
             for name, values in per_run.items():
-                values[cols] = getattr(part, name)
+                values[cols] = part.per_run[name]
             for name, values in draws.items():
                 values[..., cols] = part.draws[name]
             kept[:, :, job.first:job.first + job.keep] = part.kept
@@ -432,4 +538,27 @@ def fly_monte_carlo(
         max_position_error_m=readonly(per_run["max_position_error_m"]),
         max_attitude_error_rad=readonly(per_run["max_attitude_error_rad"]),
         stats=IntegrationStats(steps=steps, rejected_steps=rejected, rhs_evaluations=evaluations),
+        final_depth_error_m=readonly(per_run["final_depth_error_m"]),
+        final_horizontal_error_m=readonly(per_run["final_horizontal_error_m"]),
+        path_deviation_m=readonly(per_run["path_deviation_m"]),
+        clearance_min_m=None if compiled.survey is None else readonly(per_run["clearance_min_m"]),
+        clearance_leg=None if compiled.survey is None else readonly(per_run["clearance_leg"]),
+        clearance_margin_m=(None if compiled.survey is None
+                            else float(compiled.survey.setup.clearance_margin_m)),
+        leg_labels=tuple(leg.label for leg in plan.legs),
+        saturated_fraction=None if p.feedback is None else readonly(per_run["saturated_fraction"]),
+        final_t_s=float(t[end_index]),
+        uncertainty=uncertainty,
     )
+
+
+def clopper_pearson_upper(contacts: int, runs: int, confidence: float = 0.95) -> float:
+    """The one-sided Clopper–Pearson upper bound on a probability seen ``contacts`` times in
+    ``runs`` trials: the p at which P(X ≤ contacts) = 1 − confidence, the ``confidence``
+    quantile of Beta(contacts + 1, runs − contacts); 1 when every trial was a contact.
+    For 0 contacts it is 1 − (1 − confidence)^(1/runs) in closed form."""
+    from scipy.stats import beta
+
+    if contacts >= runs:
+        return 1.0
+    return float(beta.ppf(confidence, contacts + 1, runs - contacts))

@@ -12,9 +12,12 @@ evaluated exactly there (no voltage is ever interpolated). See docs/simulator.md
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, merged_times
+from odinc._record import Record, record
 from odinc.sim.controls import PiecewiseLinearControl
 
 #: Under ``bounded``, an interval between two evaluated instants is split in two while the
@@ -60,6 +63,29 @@ def onboard_wrench(layout, wrench: np.ndarray, method: str) -> np.ndarray:
     else:
         raise ValueError(f"allocation method must be 'pinv' or 'bounded', got {method!r}")
     return layout.thrust_matrix @ produced_thrust(layout, thrust)
+
+
+@record
+class OnboardChain(Record):
+    """The thrusters' chain as a function of commanded wrenches: (6, K) → (the produced
+    wrench T ζ_produced (6, K), whether a working thruster was clipped (K,)). With no
+    layout, the wrench unchanged and never saturated."""
+
+    layout: Any
+    method: str = "pinv"
+
+    def __call__(self, wrench: np.ndarray):
+        from odinc.compiler.allocation import allocate_bounded, allocate_pinv
+
+        w = np.asarray(wrench, dtype=float)
+        if self.layout is None:
+            return w, np.zeros(w.shape[1], dtype=bool)
+        thrust = (allocate_pinv(self.layout, w) if self.method == "pinv"
+                  else allocate_bounded(self.layout, w))
+        produced = produced_thrust(self.layout, thrust)
+        working = ~np.asarray(self.layout.failed, dtype=bool)
+        clipped = np.any(np.abs(produced - thrust)[working] > 1e-9, axis=0)
+        return self.layout.thrust_matrix @ produced, clipped
 
 
 def _with_knots(knots: np.ndarray, extra: np.ndarray) -> np.ndarray:

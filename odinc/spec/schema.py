@@ -35,6 +35,7 @@ from odinc.spec.fields import (
     StrictFloat,
     StrictModel,
 )
+from odinc.spec.feedback import FeedbackSpec, feedback_problem
 from odinc.spec.legs import Leg, leg_duration_s, serial_leg_count
 from odinc.spec.presets import (
     BULB_PRESETS,
@@ -406,6 +407,8 @@ class Mission(StrictModel):
     legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)
     bulb: Annotated[BulbSpec | None, OnItsOwn(BulbSpec, optional=True)] = None
     camera: Annotated[CameraSpec | None, OnItsOwn(CameraSpec, optional=True)] = None
+    #: ODIN's on-board loops for ``simulate`` (spec 6.3; odinc.spec.feedback).
+    feedback: Annotated[FeedbackSpec | None, OnItsOwn(FeedbackSpec, optional=True)] = None
 
     @classmethod
     def __get_pydantic_json_schema__(cls, schema: Any, handler: Any) -> Any:
@@ -447,6 +450,16 @@ class Mission(StrictModel):
                 "restoring: compensate the start must be in the water, z >= 0 (or set "
                 "restoring: ignore, which models no surface)",
                 {"z": z, "h": -z, "at": ("start", "position_m")})
+        return self
+
+    @model_validator(mode="after")
+    def _stable_loops(self) -> "Mission":
+        if self.feedback is not None:
+            problem = feedback_problem(self.feedback, self.vehicle.resolved())
+            if problem is not None:
+                path, message = problem
+                raise PydanticCustomError("unstable_loop", "{message}",
+                                          {"message": message, "at": ("feedback", *path)})
         return self
 
     @model_validator(mode="after")

@@ -1,0 +1,94 @@
+"""The on-board loops and the uncertainty of one ``odinc simulate``: ``--feedback``,
+``--position-fix-hz``, the mission's ``feedback:`` section, ``--uncertainty`` and the
+``--mc-*`` overrides, checked and turned into the simulator's records."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+import math
+from typing import TYPE_CHECKING, Any
+
+from odinc.cli.options import OptionError, check_range
+from odinc.spec.feedback import (
+    DEFAULT_NOISE,
+    LOOP_NAMES,
+    MAX_RATE_HZ,
+    MIN_RATE_HZ,
+    gains_of,
+    loop_rate_hz,
+    noise_of,
+    rigid_inertia,
+    stability_problem,
+)
+
+if TYPE_CHECKING:
+    from odinc.sim.feedback import Feedback
+
+
+def parse_loops(text: str | None, mission_loops: list[str]) -> tuple[str, ...]:
+    """The loops that are on: ``--feedback`` (``none`` or a comma list), else the mission's."""
+    if text is None:
+        return tuple(name for name in LOOP_NAMES if name in mission_loops)
+    names = [part.strip() for part in text.split(",")]
+    if names == ["none"]:
+        return ()
+    allowed = ", ".join(LOOP_NAMES)
+    for name in names:
+        if name not in LOOP_NAMES:
+            raise OptionError("--feedback", f"unknown loop {name!r}: expected none or a comma "
+                              f"list of {allowed}")
+    if len(set(names)) != len(names):
+        raise OptionError("--feedback", f"a loop is listed twice in {text!r}")
+    return tuple(name for name in LOOP_NAMES if name in names)
+
+
+def feedback_of(names: tuple[str, ...], spec: Any, vehicle: dict, model: Any, layout: Any,
+                position_fix_hz: float | None) -> "Feedback | None":
+    """The :class:`~odinc.sim.feedback.Feedback` of the loops ``names``: each loop's gains,
+    rate and noise from the mission's ``feedback:`` section ``spec`` (or None), the
+    provisional design where it gives none (:func:`odinc.sim.feedback.design_gains`), and
+    ``--position-fix-hz`` for the position fix's rate. Raises OptionError."""
+    if position_fix_hz is not None:
+        check_range("--position-fix-hz", position_fix_hz, MIN_RATE_HZ, MAX_RATE_HZ, " Hz")
+        if "position" not in names:
+            raise OptionError("--position-fix-hz", "only with the position loop on "
+                              "(--feedback ...,position)")
+    if not names:
+        return None
+    from odinc.sim.feedback import Feedback, Loop, design_gains
+
+    loops = []
+    for name in names:
+        given = None if spec is None else getattr(spec, name)
+        rate = position_fix_hz if name == "position" and position_fix_hz is not None \
+            else loop_rate_hz(spec, name)
+        if rate is None:
+            raise OptionError("--feedback", "the position loop needs its fix's rate: "
+                              "--position-fix-hz HZ or feedback.position.rate_hz in the mission "
+                              "(ODIN has no horizontal fix, so there is no default)")
+        kp, kd = gains_of(given) if given is not None else (None, None)
+        if kp is None or kd is None:
+            kp, kd = design_gains(model, name, rate, layout)
+        problem = stability_problem(kp, kd, rate, rigid_inertia(vehicle, name))
+        if problem is not None:
+            raise OptionError("--position-fix-hz" if name == "position" else "--feedback",
+                              f"{name}: {problem}")
+        noise, rate_noise = noise_of(given, name)
+        default_noise, default_rate_noise = DEFAULT_NOISE[name]
+        loops.append((name, Loop(float(kp), float(kd), float(rate),
+                                 default_noise if noise is None else noise,
+                                 default_rate_noise if rate_noise is None else rate_noise)))
+    return Feedback(tuple(loops))
+
+
+def feedback_json(feedback: "Feedback | None") -> dict:
+    """The loops as used, for the JSON report (SI; attitude noise in degrees)."""
+    if feedback is None:
+        return {"loops": []}
+    out: dict[str, Any] = {"loops": list(feedback.names)}
+    for name, loop in feedback.loops:
+        angular = name in ("roll", "pitch", "yaw")
+        out[name] = ({"kp_n_m_per_rad": loop.kp, "kd_n_m_s_per_rad": loop.kd,
+                      "rate_hz": loop.rate_hz, "noise_deg": math.degrees(loop.noise),
+                      "rate_noise_deg_s": math.degrees(loop.rate_noise)} if angular else
+                     {"kp_n_per_m": loop.kp, "kd_n_s_per_m": loop.kd, "rate_hz": loop.rate_hz,
+                      "noise_m": loop.noise, "rate_noise_m_s": loop.rate_noise})
+    return out
