@@ -1,5 +1,5 @@
-"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
-NAME.manifest.json per mission."""
+"""``odinc compile``: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv,
+NAME.plan.json and NAME.manifest.json per mission."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import os
@@ -36,8 +36,9 @@ def compile_mission(
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
 ) -> None:
-    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
-    NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
+    """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
+    nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
+    SHA-256 of each; odinc verify checks them) per mission."""
     from odinc.report.files import FileContent, json_writer, to_json, write_atomically
     from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
     from odinc.report.plan import plan_json
@@ -85,6 +86,7 @@ def compile_mission(
         outputs: dict[Path, FileContent] = {
             out_dir / f"{loaded.name}.upload.csv": schedule_rows(sched.t_s, sched.wrench),
             out_dir / f"{loaded.name}.thrusters.csv": _thrusters_rows(compiled),
+            out_dir / f"{loaded.name}.reference.csv": _reference_rows(loaded, compiled),
             out_dir / f"{loaded.name}.plan.json": json_writer(plan_json(
                 compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
         }
@@ -102,7 +104,8 @@ def compile_mission(
             "knots": int(sched.t_s.size),
             "plateaus": len(sched.plateaus),
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")
-                        for ext in ("upload.csv", "thrusters.csv", "plan.json", "manifest.json")],
+                        for ext in ("upload.csv", "thrusters.csv", "reference.csv", "plan.json",
+                                    "manifest.json")],
             "warnings": list(compiled.warnings) + saturation_warnings(compiled),
             **_survey_summary(compiled),
             **_thruster_summary(compiled),
@@ -203,3 +206,13 @@ def _thruster_summary_lines(summary: dict) -> list[str]:
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]
             + thruster_summary_text(summary))
 
+
+
+def _reference_rows(loaded, compiled):
+    """The writer of NAME.reference.csv: the nominal flight of the uploaded schedule at the
+    mission's sample rate (odinc.sim.flight.reference_flight)."""
+    from odinc.report.tables import reference_rows
+    from odinc.sim.flight import reference_flight
+
+    t, pose, twist = reference_flight(compiled, loaded.mission.discretise.sample_rate_hz)
+    return reference_rows(t, pose, twist)

@@ -91,6 +91,20 @@ def schedule_rows(t_s: np.ndarray, wrench: np.ndarray) -> Callable[[TextIO], Non
                                 [_csv_time] + [_csv_num] * len(WRENCH_COLUMNS))
 
 
+#: Spec 6.1's header of ``NAME.reference.csv``.
+REFERENCE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg", "u_m_s",
+                     "v_m_s", "w_m_s", "p_deg_s", "q_deg_s", "r_deg_s")
+
+
+def reference_rows(t_s: np.ndarray, pose: np.ndarray, twist: np.ndarray) -> Callable[[TextIO], None]:
+    """The writer of ``NAME.reference.csv`` (spec 6.1): times (S,), poses (6, S) in m and
+    rad, body twists (6, S) in m/s and rad/s; angles and rates written in degrees."""
+    columns = np.vstack([np.asarray(t_s, dtype=float)[None, :], pose[:3], np.degrees(pose[3:]),
+                         twist[:3], np.degrees(twist[3:])])
+    return lambda fh: write_csv(fh, list(REFERENCE_COLUMNS), columns,
+                                [_csv_time] + [_csv_num] * (len(REFERENCE_COLUMNS) - 1))
+
+
 def schedule_csv(t_s: np.ndarray, wrench: np.ndarray) -> str:
     """ODIN's upload file: header ``t_s,X_n,...,N_n_m`` and one row per knot.
 

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from odinc._numeric import (
+    SAME_INSTANT_S,
     merged_times,
     off_event_samples,
     readonly,
@@ -399,6 +400,24 @@ def nominal_reference(compiled: CompiledMission, control_kind: str, t_s: np.ndar
         omega_rad_s=readonly(run.velocity[3:]),
         earth_velocity_m_s=readonly(np.einsum("ijk,jk->ik", rot, run.velocity[:3])),
     )
+
+
+def reference_flight(compiled: CompiledMission, rate_hz: float):
+    """``NAME.reference.csv`` (spec 6.1): the nominal flight of the uploaded schedule (pwc),
+    on its clock, at ``rate_hz`` (k / rate over [0, duration] and the end): times (S,),
+    poses (6, S) in m and rad, body twists (6, S) in m/s and rad/s. Flown at the single-run
+    tolerance from the planned start."""
+    control, duration = mission_controls(compiled, "pwc")
+    t = np.arange(math.floor(duration * rate_hz + 1e-9) + 1) / rate_hz
+    t = t[t <= duration]
+    if duration - t[-1] > SAME_INSTANT_S:
+        t = np.append(t, duration)
+    position, attitude = start_pose(compiled, Perturbation())
+    try:
+        run = simulate(compiled.model, control, duration, position, attitude, t)
+    except RuntimeError as exc:
+        raise integration_failed(exc, "pwc") from None
+    return t, np.concatenate([run.position_m, run.attitude_rad]), run.velocity
 
 
 def schedule_wrench(control: Control):
