@@ -420,9 +420,20 @@ def reference_flight(compiled: CompiledMission, rate_hz: float):
     return t, np.concatenate([run.position_m, run.attitude_rad]), run.velocity
 
 
-def schedule_wrench(control: Control):
-    """σ of an open-loop control at one time, (6,): what the loops' wrench adds to."""
-    return lambda t: control.wrench(np.array([t]))[:, 0]
+@record
+class ScheduleWrench(Record):
+    """σ of an open-loop control at one time, (6,): what the loops' wrench adds to
+    (a record, so that a Monte-Carlo chunk pickles for worker processes)."""
+
+    control: Control
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.control.wrench(np.array([t]))[:, 0]
+
+
+def schedule_wrench(control: Control) -> ScheduleWrench:
+    """:class:`ScheduleWrench` of ``control``."""
+    return ScheduleWrench(control)
 
 
 def fly(
