@@ -431,7 +431,7 @@ def simulate(
             echo(monte_carlo_text(mc), nl=False)
         raise typer.Exit(1)
     bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
-    files = _write_outputs(opts, flight, mc, name, bulb)
+    files = _write_outputs(opts, flight, mc, name, bulb, compiled.survey)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
@@ -515,7 +515,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 
 
 def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
-                   name: str, bulb=None) -> dict[Path, str | bytes]:
+                   name: str, bulb=None, survey=None) -> dict[Path, str | bytes]:
     """Write --csv, --plot and --mc-csv (all or none); the files written."""
     from odinc.report.files import write_atomically
 
@@ -524,7 +524,7 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
         files[opts.csv_file] = flight.to_csv()
     if opts.plot is not None:
         files[opts.plot] = (flight.plot_png(name, opts.plot_controls, bulb) if mc is None
-                            else mc.plot_png(name, opts.plot_controls))
+                            else mc.plot_png(name, opts.plot_controls, survey))
     if opts.mc_csv is not None and mc is not None:
         files[opts.mc_csv] = mc.to_csv()
     try:

@@ -279,19 +279,25 @@ def flight_text(flight: Flight, name: str) -> str:
     final_att = np.abs(flight.attitude_error_rad[:, -1])
     att_axis = f" ({_AXIS_NAMES[int(np.argmax(final_att))]})" if np.any(final_att > 0.0) else ""
     st = flight.stats
+    # The headline is the leg ends and the path deviation on the plan's clock mapped through
+    # the schedule (issue 22): the same-clock error mixes the schedule's ramps into it.
     lines = [
         head,
+        *comparison_text(flight),
         "  " + " " * 11 + "".join(f"{c:>{w}}" for c, w in zip(cols, widths)),
         row("planned", planned),
         row("simulated", simulated),
         (f"  final error {length_text(flight.final_position_error_m)}, "
-         f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis}"),
-        (f"  max error   {length_text(max_pos)} at t = {t_pos:g} s, "
-         f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s"),
-        *comparison_text(flight),
-        (f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
-         f"{st.rhs_evaluations} evaluations of the dynamics"),
+         f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis} (after the release)"),
+        (f"  same clock  {length_text(max_pos)} at t = {t_pos:g} s, "
+         f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s (secondary: against the plan at "
+         "the same t, which the schedule's ramps delay)"),
     ]
+    if flight.saturated_fraction is not None:
+        lines.append(f"  loops       thrusters saturated {100.0 * flight.saturated_fraction:.2f} % "
+                     "of the flight")
+    lines.append(f"  integrator  DOP853, {st.steps} steps ({st.rejected_steps} rejected or redone), "
+                 f"{st.rhs_evaluations} evaluations of the dynamics")
     lines += [f"  note: {n}" for n in flight.notes]
     return "\n".join(lines) + "\n"
 

@@ -124,13 +124,20 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
         axes[r, 0].plot(t, flight.control[i], color="tab:blue", lw=1.2)
     c = flight.comparison
     mapped = None if c is None or flight.control_kind == "continuous" else c.planned_on_plan_clock
+    # The plan is drawn on its own clock mapped through the schedule (where the flight
+    # should be at each t); the plan at the same t (which the ramps delay) only as a
+    # secondary dotted grey curve.
     for r in range(3):
-        axes[r, 1].plot(t, flight.planned[r], "r-.", lw=1.2, label="planned")
-        if mapped is not None:  # the plan on its own clock, mapped through the schedule
-            axes[r, 1].plot(t, mapped[r], ":", color="tab:gray", lw=1.2, label="planned, plan's clock")
-            axes[r, 2].plot(t, _angles_deg(mapped)[r], ":", color="tab:gray", lw=1.2)
+        if mapped is not None:
+            axes[r, 1].plot(t, mapped[r], "r-.", lw=1.2, label="planned (mapped clock)")
+            axes[r, 2].plot(t, _angles_deg(mapped)[r], "r-.", lw=1.2)
+            axes[r, 1].plot(t, flight.planned[r], ":", color="tab:gray", lw=1.0,
+                            label="planned at the same t")
+            axes[r, 2].plot(t, planned_deg[r], ":", color="tab:gray", lw=1.0)
+        else:
+            axes[r, 1].plot(t, flight.planned[r], "r-.", lw=1.2, label="planned")
+            axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
         axes[r, 1].plot(t, flight.simulated[r], color="tab:blue", lw=1.2, label="simulated")
-        axes[r, 2].plot(t, planned_deg[r], "r-.", lw=1.2)
         axes[r, 2].plot(t, simulated_deg[r], color="tab:blue", lw=1.2)
     if c is not None:  # the leg ends, where each leg is judged
         for end in c.leg_ends:
@@ -152,8 +159,8 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
         f"({perturbation_text(flight)})\n"
         f"final error {length_text(flight.final_position_error_m)}, "
         f"{math.degrees(flight.final_attitude_error_rad):.3g}°{judged}\n"
-        "solid blue simulated, dash-dot red planned at the same t, dotted grey planned on the "
-        "plan's clock", 170), fontsize=10)
+        "solid blue simulated, dash-dot red planned on the plan's clock mapped through the "
+        "schedule, dotted grey planned at the same t (secondary)", 170), fontsize=10)
     from matplotlib.lines import Line2D
 
     _scene(ax3, [flight.planned[:3], flight.simulated[:3]], bulb)
@@ -167,15 +174,20 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
     return fig
 
 
-def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None) -> bytes:
+def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None,
+                      survey=None) -> bytes:
     """The Monte-Carlo envelope in the layout of :func:`flight_plot_png`: the 5–95 %
-    band of the runs shaded, their median solid blue, the plan dash-dot red, and the
-    nominal flight's applied control in the first column."""
+    band of the runs shaded, their median solid blue, the plan dash-dot red, the free
+    surface on the depth axes, and the nominal flight's applied control in the first column;
+    with a bulb (``survey``, a SurveyReport) the band of the runs' clearance to it with the
+    margin takes the first column's last row."""
     from odinc.report.flight import length_text, perturbation_text, relevant_controls
     from odinc.sim.montecarlo import PERCENTILES, percentiles
 
     nominal = mc.nominal
     chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
+    if survey is not None:
+        chosen = chosen[:2]
     rows = 3
     fig, axes, _ = _figure(rows)
     t = mc.t_s
@@ -196,9 +208,25 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
                             label="5–95 %")
             ax.plot(t, band[1, r], color="tab:blue", lw=1.2, label="median")
             ax.plot(t, plan, "r-.", lw=1.2, label="planned")
+    axes[2, 1].axhline(0.0, color="tab:cyan", lw=1.0, label="free surface")
     for r in range(len(chosen), rows):
-        axes[r, 0].set_visible(False)
+        axes[r, 0].set_visible(survey is not None and r == 2)
     _label_axes(axes, chosen, rows)
+    if survey is not None:
+        from odinc.model.bulb import clearance
+
+        setup = survey.setup
+        gaps = np.array([clearance(setup.bulb, mc.simulated[:3, :, k], setup.vehicle_radius_m).clearance_m
+                         for k in range(mc.simulated.shape[2])])  # (R, S)
+        band = np.percentile(gaps, PERCENTILES, axis=0)
+        ax = axes[2, 0]
+        ax.fill_between(t, band[0], band[2], color="tab:blue", alpha=0.25, lw=0)
+        ax.plot(t, band[1], color="tab:blue", lw=1.2)
+        ax.axhline(setup.clearance_margin_m, color="tab:red", lw=1.0, ls="--", label="margin")
+        ax.axhline(0.0, color="black", lw=0.8)
+        ax.set_ylabel("Clearance to the bulb (m)")
+        ax.legend(loc="best", fontsize=8)
+    axes[2, 1].legend(loc="best", fontsize=8)
     axes[0, 1].legend(loc="best", fontsize=8)
     p50 = percentiles(mc.final_position_error_m)
     a50 = np.degrees(percentiles(mc.final_attitude_error_rad))

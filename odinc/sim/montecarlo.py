@@ -187,12 +187,12 @@ class MonteCarloFlight(Record):
 
         return monte_carlo_csv(self)
 
-    def plot_png(self, name: str, controls: tuple[int, ...] | None = None) -> bytes:
-        """The 5–95 % envelope of the runs, a PNG
-        (:func:`odinc.report.flight.envelope_plot_png`)."""
+    def plot_png(self, name: str, controls: tuple[int, ...] | None = None, survey=None) -> bytes:
+        """The 5–95 % envelope of the runs, a PNG (:func:`odinc.report.plots.envelope_plot_png`;
+        ``survey``: the bulb's SurveyReport, to draw the clearance)."""
         from odinc.report.plots import envelope_plot_png
 
-        return envelope_plot_png(self, name, controls)
+        return envelope_plot_png(self, name, controls, survey)
 
 
 PERCENTILES = (5.0, 50.0, 95.0)
