@@ -422,7 +422,7 @@ def simulate(
         raise typer.Exit(1)
     verdict = None if mc is None else monte_carlo_verdict(mc)
     mc_contact = _monte_carlo_contact(mc, opts.max_contact_probability)
-    if mc_contact is not None and not allow_contact:
+    if mc is not None and mc_contact is not None and not allow_contact:
         typer.echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
                    "report anyway", err=True)
         if format is ReportFormat.json:

@@ -234,13 +234,14 @@ def _closest_leg(mc: MonteCarloFlight) -> tuple[str, int] | None:
 
 
 def _bulb_json(mc: MonteCarloFlight) -> dict:
-    if mc.clearance_min_m is None:
+    bound = mc.contact_probability_upper95
+    if mc.clearance_min_m is None or mc.clearance_margin_m is None or bound is None:
         return {}
     leg = _closest_leg(mc)
     return {"clearance_min_m": _vec(percentiles(mc.clearance_min_m)),
             "clearance_margin_m": num(mc.clearance_margin_m),
             "contact_runs": mc.contact_runs,
-            "contact_probability_upper95": num(mc.contact_probability_upper95),
+            "contact_probability_upper95": num(bound),
             "closest_approach_leg": None if leg is None else {"leg": leg[0], "runs": leg[1]}}
 
 

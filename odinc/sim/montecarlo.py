@@ -18,6 +18,7 @@ from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation
+from odinc.sim.compare import PATH_STEP_S, leg_end_times, path_deviation
 from odinc.sim.controls import YawPD
 from odinc.sim.defaults import (
     MAX_MONTE_CARLO_RUNS,
@@ -29,6 +30,7 @@ from odinc.sim.defaults import MONTE_CARLO_CHUNK_RUNS as CHUNK_RUNS
 from odinc.sim.defaults import MONTE_CARLO_ENVELOPE_RUNS as ENVELOPE_RUNS
 from odinc.sim.defaults import MONTE_CARLO_ENVELOPE_VALUES as ENVELOPE_VALUES
 from odinc.sim.dop853 import IntegrationStats
+from odinc.sim.feedback import Feedback, LoopController, NoiseSource, Reference
 from odinc.sim.flight import (
     Flight,
     Perturbation,
@@ -37,14 +39,12 @@ from odinc.sim.flight import (
     mission_controls,
     nominal_reference,
     onboard_chain,
-    schedule_wrench,
     planned_pose,
     sample_times,
+    schedule_wrench,
     start_pose,
     start_velocity,
 )
-from odinc.sim.compare import PATH_STEP_S, leg_end_times, path_deviation
-from odinc.sim.feedback import Feedback, LoopController, NoiseSource, Reference
 from odinc.sim.kernel import simulate_batch
 
 

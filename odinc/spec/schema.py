@@ -21,6 +21,7 @@ from pydantic import Field, Strict, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from odinc.errors import FieldPath
+from odinc.spec.feedback import FeedbackSpec, feedback_problem
 from odinc.spec.fields import (
     MAX_DEPTH_M,
     MAX_DISTANCE_M,
@@ -35,7 +36,6 @@ from odinc.spec.fields import (
     StrictFloat,
     StrictModel,
 )
-from odinc.spec.feedback import FeedbackSpec, feedback_problem
 from odinc.spec.legs import Leg, leg_duration_s, serial_leg_count
 from odinc.spec.presets import (
     BULB_PRESETS,

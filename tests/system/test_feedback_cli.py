@@ -30,8 +30,8 @@ def _mission(tmp_path: Path, feedback: str) -> Path:
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--feedback", "depth,heading"], "unknown loop 'heading': expected none or a comma list of "
-                                      "depth, roll, pitch, yaw, position"),
+    (["--feedback", "depth,heading"], ("unknown loop 'heading': expected none or a comma list of "
+                                      "depth, roll, pitch, yaw, position")),
     (["--feedback", "position"], "the position loop needs its fix's rate"),
     (["--feedback", "depth", "--position-fix-hz", "1"], "only with the position loop on"),
     (["--feedback", "position", "--position-fix-hz", "0"], "--position-fix-hz: expected a finite"),

@@ -11,7 +11,7 @@ from conftest import MM, ROOT
 
 from odinc.model.dynamics import VehicleModel
 from odinc.sim.controls import PiecewiseLinearControl
-from odinc.sim.feedback import Feedback, LoopController, Loop, NoiseSource, Reference
+from odinc.sim.feedback import Feedback, Loop, LoopController, NoiseSource, Reference
 from odinc.sim.kernel import simulate
 from odinc.sim.thruster_flight import OnboardChain
 from odinc.spec.feedback import stability_problem
