@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from odinc._numeric import (
+    SAME_INSTANT_S,
     merged_times,
     off_event_samples,
     readonly,
@@ -44,8 +45,9 @@ from odinc.sim.defaults import (
     SAMPLE_RATE_HZ,
 )
 from odinc.sim.dop853 import IntegrationStats
+from odinc.sim.feedback import Feedback, LoopController, Reference
 from odinc.sim.kernel import simulate
-from odinc.sim.thruster_flight import thruster_control
+from odinc.sim.thruster_flight import OnboardChain, thruster_control
 
 CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 
@@ -85,6 +87,12 @@ class Perturbation(Record):
     yaw_pd : (2,) or None
         ODIN's yaw PD loop (k_p in N·m/rad, k_d in N·m·s/rad), holding the initial yaw;
         None for the open loop.
+    start_over_ground : bool
+        In a current, start at rest over the ground (held there until released) instead
+        of at rest relative to the water, where a vehicle that has been waiting in it is
+        (the default; spec 2.1).
+    feedback : odinc.sim.feedback.Feedback or None
+        ODIN's on-board loops tracking the reference (the nominal flight); None: open loop.
     """
 
     # Given as any array_like (the defaults too); arrays after __post_init__.
@@ -93,6 +101,8 @@ class Perturbation(Record):
     yaw_offset_rad: float = 0.0
     current_earth_m_s: np.ndarray = (0.0, 0.0, 0.0)  # type: ignore[assignment]
     yaw_pd: tuple[float, float] | None = None
+    start_over_ground: bool = False
+    feedback: Feedback | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "drag_scale", _factors(self.drag_scale, "drag_scale"))
@@ -120,7 +130,7 @@ class Perturbation(Record):
         """True when the vehicle flown is the nominal one, open loop, in still water."""
         return (bool(np.all(self.drag_scale == 1.0)) and bool(np.all(self.added_mass_scale == 1.0))
                 and self.yaw_offset_rad == 0.0 and not np.any(self.current_earth_m_s)
-                and self.yaw_pd is None)
+                and self.yaw_pd is None and self.feedback is None)
 
     def model(self, nominal: VehicleModel) -> VehicleModel:
         """The flown vehicle: ``nominal`` with drag and added mass scaled."""
@@ -171,6 +181,9 @@ class Flight(Record):
         The flight against the plan on the plan's clock: leg ends, tracking, release.
     flown_survey : odinc.sim.compare.FlownSurvey or None
         With a bulb: the flown path's clearance and camera coverage.
+    saturated_fraction : float or None
+        With the on-board loops: the fraction of the flight during which the thrusters
+        clipped the schedule plus the loops' wrench (None: open loop).
     """
 
     control_kind: str
@@ -189,6 +202,7 @@ class Flight(Record):
     method: str = "impulse"
     comparison: Comparison | None = None
     flown_survey: FlownSurvey | None = None
+    saturated_fraction: float | None = None
 
     @property
     def attitude_error_max_abs_rad(self) -> np.ndarray:
@@ -308,6 +322,25 @@ def start_pose(compiled: CompiledMission, perturbation: Perturbation) -> StartPo
     return StartPose(np.array(first.start_position_m, dtype=float), attitude)
 
 
+def start_velocity(attitude_rad: np.ndarray, current_earth_m_s: np.ndarray,
+                   over_ground: bool = False) -> np.ndarray:
+    """The body twist the flown vehicle starts with, (6,) or (6, K) for attitudes (3,) or
+    (3, K) and currents (3,) or (3, K): at rest relative to the water, ν = Rᵀc, Ω = 0
+    (spec 2.1), or at rest over the ground with ``over_ground``."""
+    from odinc.model.kinematics import rotation_from_euler
+
+    att = np.asarray(attitude_rad, dtype=float)
+    c = np.asarray(current_earth_m_s, dtype=float)
+    runs = max(att.shape[1] if att.ndim == 2 else 1, c.shape[1] if c.ndim == 2 else 1)
+    out = np.zeros((6, runs))
+    if not over_ground and np.any(c):
+        a = np.broadcast_to(att.reshape(3, -1), (3, runs))
+        cc = np.broadcast_to(c.reshape(3, -1), (3, runs))
+        rot = rotation_from_euler(a)  # (3, 3, K)
+        out[:3] = np.einsum("jik,jk->ik", rot.reshape(3, 3, runs), cc)
+    return out[:, 0] if att.ndim == 1 and c.ndim == 1 else out
+
+
 def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: str = "pwc") -> tuple:
     notes = []
     th, layout = compiled.thrusts, compiled.layout
@@ -340,6 +373,67 @@ def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: 
 def integration_failed(exc: Exception, control_kind: str) -> InfeasibleError:
     """The error of a flight whose integration failed (a RuntimeError of the kernel)."""
     return InfeasibleError(f"simulate: the {control_kind} flight could not be integrated: {exc}")
+
+
+def onboard_chain(compiled: CompiledMission) -> OnboardChain:
+    """The thrusters' chain the loops' wrench goes through (the schedule's allocation)."""
+    method = compiled.thrusts.method if compiled.thrusts is not None else "pinv"
+    return OnboardChain(compiled.layout, method)
+
+
+def nominal_reference(compiled: CompiledMission, control_kind: str, t_s: np.ndarray) -> Reference:
+    """The reference the loops track at times (U,): the nominal vehicle, open loop, in
+    still water, flying the control (for ``pwc``: the uploaded schedule, NAME.reference.csv),
+    at the single-run tolerance."""
+    control, duration = mission_controls(compiled, control_kind)
+    position, attitude = start_pose(compiled, Perturbation())
+    t = np.asarray(t_s, dtype=float)
+    try:
+        run = simulate(compiled.model, control, duration, position, attitude, t)
+    except RuntimeError as exc:
+        raise integration_failed(exc, control_kind) from None
+    from odinc.model.kinematics import quaternion_to_rotation
+
+    rot = quaternion_to_rotation(run.quaternion)
+    return Reference(
+        t_s=readonly(t), position_m=readonly(run.position_m), rotation=readonly(rot),
+        omega_rad_s=readonly(run.velocity[3:]),
+        earth_velocity_m_s=readonly(np.einsum("ijk,jk->ik", rot, run.velocity[:3])),
+    )
+
+
+def reference_flight(compiled: CompiledMission, rate_hz: float):
+    """``NAME.reference.csv`` (spec 6.1): the nominal flight of the uploaded schedule (pwc),
+    on its clock, at ``rate_hz`` (k / rate over [0, duration] and the end): times (S,),
+    poses (6, S) in m and rad, body twists (6, S) in m/s and rad/s. Flown at the single-run
+    tolerance from the planned start."""
+    control, duration = mission_controls(compiled, "pwc")
+    t = np.arange(math.floor(duration * rate_hz + 1e-9) + 1) / rate_hz
+    t = t[t <= duration]
+    if duration - t[-1] > SAME_INSTANT_S:
+        t = np.append(t, duration)
+    position, attitude = start_pose(compiled, Perturbation())
+    try:
+        run = simulate(compiled.model, control, duration, position, attitude, t)
+    except RuntimeError as exc:
+        raise integration_failed(exc, "pwc") from None
+    return t, np.concatenate([run.position_m, run.attitude_rad]), run.velocity
+
+
+@record
+class ScheduleWrench(Record):
+    """σ of an open-loop control at one time, (6,): what the loops' wrench adds to
+    (a record, so that a Monte-Carlo chunk pickles for worker processes)."""
+
+    control: Control
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.control.wrench(np.array([t]))[:, 0]
+
+
+def schedule_wrench(control: Control) -> ScheduleWrench:
+    """:class:`ScheduleWrench` of ``control``."""
+    return ScheduleWrench(control)
 
 
 def fly(
@@ -386,9 +480,19 @@ def fly(
         samples = sorted_unique(np.concatenate([t, off_event_samples(grid[grid <= duration], t)]))
     position, attitude = start_pose(compiled, p)
     yaw_pd = None if p.yaw_pd is None else YawPD(*p.yaw_pd, yaw_ref_rad=float(attitude[2]))
+    loops = None
+    if p.feedback is not None:
+        # One flight is the centre of the distributions: the sensors without noise.
+        updates = p.feedback.update_times(duration)
+        loops = LoopController(p.feedback, nominal_reference(compiled, control_kind, updates),
+                               np.array([p.yaw_offset_rad]), onboard_chain(compiled),
+                               schedule_wrench(control), None, duration, record=True)
     try:
         run = simulate(p.model(compiled.model), control, duration, position, attitude, samples,
-                       current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol)
+                       start_velocity=start_velocity(attitude, p.current_earth_m_s,
+                                                     p.start_over_ground),
+                       current_earth_m_s=p.current_earth_m_s, yaw_pd=yaw_pd, rtol=rtol, atol=atol,
+                       loops=loops)
     except RuntimeError as exc:
         raise integration_failed(exc, control_kind) from None
     keep = np.searchsorted(samples, t)  # every comparison sample is one of the samples
@@ -416,4 +520,5 @@ def fly(
         method=compiled.method,
         comparison=comparison,
         flown_survey=flown,
+        saturated_fraction=None if loops is None else float(loops.saturated_s[0] / duration),
     )
