@@ -188,3 +188,11 @@ def _cli_runner_class():
 
 #: The runner of the command-line tests: ``from conftest import OdincRunner as CliRunner``.
 OdincRunner = _cli_runner_class()
+
+
+@pytest.fixture(autouse=True)
+def _no_debug_environment(monkeypatch):
+    """Every test sees odinc's contract, whatever the shell exported: ODINC_DEBUG turns the
+    one-line internal error into a traceback by design, so it is removed (COLUMNS is left
+    as it is: odinc's output must not depend on it, and .ci/run is run with 60 and 250)."""
+    monkeypatch.delenv("ODINC_DEBUG", raising=False)

@@ -288,8 +288,8 @@ def _aligned(lines: list[str]) -> list[str]:
     out = lines[:1]
     indent = " " * _VALUE_COLUMN
     for line in lines[1:]:
-        if len(line) <= _WIDTH:
-            out.append(line)
+        if len(line) <= _WIDTH or line[_VALUE_COLUMN - 2:_VALUE_COLUMN] != "  ":
+            out.append(line)  # short, or no label column (a note): the generic wrapping's
             continue
         # Pieces ending in their separator: "; " first; a piece too long for a line of its
         # own is cut again after its ", ".

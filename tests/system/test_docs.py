@@ -105,3 +105,8 @@ def test_no_line_of_the_bad_input_corpus_is_wider_than_100_columns(tmp_path, mon
         unlocated += [(case.id, s) for s in r.physical.stderr.splitlines()
                       if not s.startswith(("m.yaml:", " "))]
     assert not wide and not unlocated, (wide + unlocated)[:5]
+
+
+def test_the_readme_is_a_guide_of_at_most_25_kb():
+    """Issue #24: the README is the user's guide (≤ 25 KB); narratives go to docs/."""
+    assert (ROOT / "README.md").stat().st_size <= 25_000

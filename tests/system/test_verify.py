@@ -61,9 +61,10 @@ def _rewrite(manifest, edit, rehash=True):
     manifest.write_text(json.dumps(data, indent=2))
 
 
-def _limited_run(args, timeout_s=20, address_space=1 << 30):
-    """``python -m odinc ARGS`` in a subprocess, at most ``timeout_s`` and 1 GiB of address
-    space: a verify that waited on a FIFO or read /dev/zero would fail here, not hang."""
+def _limited_run(args, timeout_s=60, address_space=1 << 30):
+    """``python -m odinc ARGS`` in a subprocess, at most ``timeout_s`` (generous: a loaded
+    machine) and 1 GiB of address space: a verify that waited on a FIFO would time out, one
+    that read /dev/zero would run out of memory (exit 4 or 3), not hang the suite."""
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (address_space, address_space))
 

@@ -658,7 +658,8 @@ def test_plan_json_thrusters_section_and_summary(tmp_path):
         v = rows[:, 9 + i]
         assert p["voltage_margin_v"] == pytest.approx(min(5.0 - max(v.max(), 0), min(v.min(), 0) + 5.0), abs=1e-5)
     text = runner.invoke(app, ["compile", str(PAPER / "strategy3-concatenated.yaml"), "-o", str(tmp_path)]).output
-    assert "thrusters (pinv, rank 6, null space 2): energy" in text and "margin V" in text
+    assert "thrusters (pinv, rank 6, null space 2):" in text and "margin V" in text
+    assert "\n  energy in all 1303.4 J (actuator-disk proxy)\n" in text
 
 
 def test_energy_is_the_actuator_disk_integral():

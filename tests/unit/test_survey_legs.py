@@ -341,8 +341,8 @@ def test_plan_command_json_and_text():
     lines = r.output.splitlines()
     assert lines[0].startswith("bulb-strategy3-concatenated: 3 legs, plan 41.2 s")
     assert "top-pass" in lines[7] and "end   (  -5.000    0.000   1.500) (   0.0  -20.0    0.0)" == lines[8].strip()
-    assert max(len(line) for line in lines) <= 100
-    assert lines[-2].startswith("coverage 43.8 % of 17.28 m²")
+    assert max(len(line) for line in r.physical.output.splitlines()) <= 100
+    assert lines[-1].startswith("coverage 43.8 % of 17.28 m²")
     r = runner.invoke(app, ["plan", str(PAPER / "example1-surge.yaml"), "--format", "json"])
     assert r.exit_code == 0 and "coverage" not in json.loads(r.output)
 
