@@ -18,7 +18,10 @@ How an example is written (an indented code block, or a fenced one)::
       ...                        shows them
     (exit 1)                  <- the exit status, when it is not 0
 
-The examples of one file run in order in one fresh directory holding ``missions/`` (the
+An example agrees with its document when the output is the same line for line, or word for
+word once the numbers below 1e-6 (round-off, whose last digits depend on the machine) are
+levelled (:func:`same`). The examples of one file run in order in one fresh directory
+holding ``missions/`` (the
 shipped missions, read only), so that ``-o build`` and the files ``cat`` shows stay there.
 An HTML comment ``<!-- slow: WHY -->`` before an example marks one that takes too long for
 the default test run: ``python -m pytest --docs-slow`` and this script run it, the default
@@ -201,6 +204,38 @@ def run_document(doc: Path, include_slow: bool = True):
             yield example, run(example, cwd)
 
 
+#: A number in an example's output (``-3.85``, ``1.7e-11``, ``0``).
+NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.])")
+
+#: Below this magnitude a number in an output is round-off (a leg end the shooting fit
+#: reaches to 3e-9 m, an attitude error of 3e-21 deg): its digits depend on the machine's
+#: floating point and libraries, so two such numbers count as the same.
+ROUND_OFF = 1e-6
+
+
+def _levelled(lines: list[str]) -> str:
+    """The lines as one string of words, each number below :data:`ROUND_OFF` in magnitude
+    replaced by ``~0``."""
+    def level(m: re.Match) -> str:
+        return "~0" if abs(float(m.group(0))) < ROUND_OFF else m.group(0)
+
+    return NUMBER.sub(level, " ".join(" ".join(lines).split()))
+
+
+def same(shown: list[str], real: list[str]) -> bool:
+    """Whether an example's real output is what the document shows: line for line, or
+    else word for word with the round-off numbers (:data:`ROUND_OFF`) levelled, so that a
+    machine whose last bits differ still agrees with the document (a line may then break
+    elsewhere).
+
+    >>> same(["worst 3.36e-09 m;", "at most 3.31e-21 deg"], ["worst 4.1e-09 m; at most 0 deg"])
+    True
+    >>> same(["worst 0.335 m"], ["worst 0.336 m"])
+    False
+    """
+    return shown == real or _levelled(shown) == _levelled(real)
+
+
 def rewrite(doc: Path, results: list[tuple[Example, Run]]) -> int:
     """Write each example's real output into ``doc`` in place of the shown one; return how
     many changed. ``cat`` blocks are inputs and stay as they are."""
@@ -227,8 +262,8 @@ def main(argv: list[str]) -> int:
         results = []
         for example, result in run_document(doc):
             total += 1
-            if result.shown() != example.shown + (
-                    [f"(exit {example.exit_code})"] if example.exit_code else []):
+            if not same(example.shown + ([f"(exit {example.exit_code})"] if example.exit_code
+                                         else []), result.shown()):
                 differ += 1
                 print(f"{example.where()}: differs: $ {example.command}")
             results.append((example, result))

@@ -4,7 +4,8 @@ the document shows (issue #24): the functions of docs/regenerate.py find and run
 
 One test per document runs its examples in order in a fresh directory (the files the
 document ``cat``\\ s are written from the document); each example's output must equal the
-shown one line for line, its exit status the shown ``(exit N)``, and no line may be wider
+shown one line for line (or word for word, numbers below 1e-6 being round-off:
+``regenerate.same``), its exit status the shown ``(exit N)``, and no line may be wider
 than 100 columns. An example marked ``<!-- slow: WHY -->`` runs with ``--docs-slow``;
 without it, it is reported as skipped, with WHY, never silently.
 
@@ -51,8 +52,8 @@ def test_the_examples_print_what_the_document_shows(doc, request):
         if wide:
             failures.append(f"{example.where()}: $ {example.command}: {len(wide)} lines over "
                             f"{WIDTH} columns, e.g.\n{wide[0]}")
-        if result.shown() != example.shown + (
-                [f"(exit {example.exit_code})"] if example.exit_code else []):
+        if not regenerate.same(example.shown + (
+                [f"(exit {example.exit_code})"] if example.exit_code else []), result.shown()):
             failures.append(f"{example.where()}: $ {example.command}: the output differs "
                             "(python docs/regenerate.py rewrites it):\n"
                             + _diff(example.shown, result.shown()))
@@ -110,3 +111,14 @@ def test_no_line_of_the_bad_input_corpus_is_wider_than_100_columns(tmp_path, mon
 def test_the_readme_is_a_guide_of_at_most_25_kb():
     """Issue #24: the README is the user's guide (≤ 25 KB); narratives go to docs/."""
     assert (ROOT / "README.md").stat().st_size <= 25_000
+
+
+def test_round_off_numbers_compare_equal_and_real_differences_do_not():
+    """docs/regenerate.py's doctests (docs/ is outside the doctest paths), and more."""
+    import doctest
+
+    assert doctest.testmod(regenerate).failed == 0
+    assert regenerate.same(["a 1e-07", "b"], ["a 2e-09 b"])
+    assert not regenerate.same(["a 1e-05"], ["a 2e-05"])
+    assert not regenerate.same(["legs[0]"], ["legs[1]"])
+    assert not regenerate.same(["x"], ["x", "(exit 1)"])
