@@ -55,7 +55,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         if text:
             # The file and its verdict first (one grep-able line), the facts indented below:
             # every line fits 100 columns.
-            echo(f"{path}: {status}: {loaded.name}")
+            echo(f"{path}: {status}: {loaded.name}", status=True)
             echo(f"  {plural(len(plan.legs), 'leg')}, plan {plan.duration_s:g} s, "
                        f"schedule {sched.duration_s:g} s in {plural(sched.t_s.size, 'knot')}")
             note = schedule_note(compiled).removeprefix("; ")

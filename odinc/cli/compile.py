@@ -134,7 +134,7 @@ def compile_mission(
     else:
         for s in summaries:
             echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "
-                       f"{plural(s['plateaus'], 'plateau')}")
+                 f"{plural(s['plateaus'], 'plateau')}", status=True)
             for out in s["outputs"]:
                 echo(wrote_line(out))
             if "coverage" in s:

@@ -82,8 +82,17 @@ def fit(text: str, width: int = TEXT_WIDTH) -> str:
     return "\n".join(out)
 
 
-def echo(text: str = "", *, err: bool = False, nl: bool = True) -> None:
-    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns (:func:`fit`)."""
+def echo(text: str = "", *, err: bool = False, nl: bool = True, status: bool = False) -> None:
+    """``typer.echo`` of human output, fitted to :data:`TEXT_WIDTH` columns (:func:`fit`).
+
+    With ``status``, the first line is a status line (``FILE: cannot be flown: NAME``,
+    ``NAME: pwc control ...``) that scripts grep: it is printed whole, however long its
+    path or name, and only the lines after it are fitted."""
+    if status:
+        first, _, rest = text.partition("\n")
+        text = first + ("\n" + fit(rest) if rest else "")
+        typer.echo(text, err=err, nl=nl)
+        return
     typer.echo(fit(text), err=err, nl=nl)
 
 

@@ -360,7 +360,7 @@ def simulate(
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
     else:
-        echo(flight_text(flight, name), nl=False)
+        echo(flight_text(flight, name), nl=False, status=True)
         if mc is not None:
             echo(monte_carlo_text(mc), nl=False)
         for path in files:

@@ -106,7 +106,7 @@ def verify(
         raise typer.Exit(1)
     # The verdict on one line a script can grep, the facts indented below it.
     own = m.self_sha256 or ""  # not None here: a manifest without one is in `bad`
-    echo(f"{manifest}: ok: {shown(m.name)}")
+    echo(f"{manifest}: ok: {shown(m.name)}", status=True)
     echo(f"  {plural(len(m.outputs), 'output')} match their SHA-256; the manifest's own "
          f"SHA-256 {own[:16]}… matches")
     echo(f"  {mission_note}")

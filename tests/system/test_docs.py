@@ -122,3 +122,26 @@ def test_round_off_numbers_compare_equal_and_real_differences_do_not():
     assert not regenerate.same(["a 1e-05"], ["a 2e-05"])
     assert not regenerate.same(["legs[0]"], ["legs[1]"])
     assert not regenerate.same(["x"], ["x", "(exit 1)"])
+
+
+def test_status_lines_are_never_broken_however_long_the_path_and_name(tmp_path):
+    """A status line a script greps (check's ``FILE: STATUS: NAME``, compile's and
+    simulate's ``NAME: ...``, verify's ``FILE: ok: NAME``) is printed whole: here 147 to
+    200 columns, the path and the name at their longest; the lines below it fit 100."""
+    name = "n" * 64  # the longest name a mission may have
+    path = tmp_path / ("p" * 120 + ".yaml")
+    path.write_text(f"odinc: 1\nname: {name}\nvehicle: odin\ndiscretise: {{method: impulse}}\n"
+                    "legs: [{kind: translate, delta_m: [5, 0, 0], duration_s: 3}]\n")
+    runner = OdincRunner()
+    check = runner.invoke(app, ["check", str(path)]).physical
+    assert check.exit_code == 1 and check.stdout.splitlines()[0] == f"{path}: cannot be flown: {name}"
+    out = tmp_path / "o"
+    compiled = runner.invoke(app, ["compile", str(path), "-o", str(out), "--allow-saturation"]).physical
+    assert compiled.exit_code == 0, compiled.output
+    assert compiled.stdout.splitlines()[0] == f"{name}: 5.7 s, 6 knots, 2 plateaus"
+    flown = runner.invoke(app, ["simulate", str(path)]).physical
+    head = flown.stdout.splitlines()[0]
+    assert head.startswith(f"{name}: pwc control (impulse schedule), ") and head.endswith(" s)")
+    assert max(len(s) for s in flown.stdout.splitlines()[1:]) <= WIDTH
+    verified = runner.invoke(app, ["verify", str(out / f"{name}.manifest.json")]).physical
+    assert verified.stdout.splitlines()[0] == f"{out / name}.manifest.json: ok: {name}"
