@@ -6,9 +6,14 @@ Each mutant (tests/fuzz/mutants.py, the engine the test suite uses, here on a se
 hang cannot take the campaign down and ``os.wait4`` gives the child's own peak memory
 (``ru_maxrss``; it includes the ~60 MB the interpreter and odinc hold before the mutant).
 The child runs ``compile MUTANT -o DIR --method impulse`` through the Typer app (one
-mutant in ten, among the small ones, with ``--method shooting``), and the parent checks
-the contract (:func:`mutants.contract_violations`): exit 0, 1 or 2, no traceback, every
-stderr line located, nothing written on failure, within the bound.
+mutant in ten, among the small ones, with ``--method shooting``) into a DIR holding what
+odinc must never touch (:func:`mutants.run_mutant_with_hazards`: a FIFO or a device node at
+one of the outputs' names half the time, else beside them, a user's ``.thesis.20240101.tmp``,
+``notes.txt`` and a temporary-looking ``.NAME.plan.json.ab12cd34.tmp``), and checks the
+contract (:func:`mutants.contract_violations`): exit 0, 1 or 2, no traceback, every stderr
+line located, nothing written on failure, within the bound; no planted file touched; a FIFO
+or device at an output's name refused; after exit 0, every manifest's set whole (each output
+has the digest its manifest lists).
 
 Printed: the mutants run, the outcomes by exit code, the slowest refusal and the slowest
 run, the largest peak memory, and every violation (the mutant's bytes are kept under
@@ -50,7 +55,7 @@ def _small(raw: bytes) -> bool:
     return len(m.legs) <= 10 and sum(leg_duration_s(leg) for leg in m.legs) <= 120.0 and m.bulb is None
 
 
-def run_forked(raw: bytes, work: Path, method: str, bound_s: float) -> dict:
+def run_forked(raw: bytes, work: Path, method: str, bound_s: float, hazard_seed: int = 0) -> dict:
     """One mutant in a forked child: exit code (None past the bound), output, files left,
     wall time and the child's peak memory."""
     result = work / "result.json"
@@ -59,9 +64,10 @@ def run_forked(raw: bytes, work: Path, method: str, bound_s: float) -> dict:
     if pid == 0:  # the child: run, write the result, leave without cleanup
         try:
             signal.alarm(int(bound_s) + 30)  # a hard stop if the timer cannot interrupt
-            code, out, err, left = mutants.run_mutant(raw, work / "run", method=method, bound_s=bound_s)
+            code, out, err, left, hazards = mutants.run_mutant_with_hazards(
+                raw, work / "run", random.Random(hazard_seed), method=method, bound_s=bound_s)
             # The contract on the whole output, here: the parent gets the verdict and a tail.
-            broken = mutants.contract_violations(code, out, err, left)
+            broken = mutants.contract_violations(code, out, err, left) + hazards
             result.write_text(json.dumps([code, out[-4000:], err[-20000:], left, broken]))
         except BaseException as exc:  # noqa: BLE001 -- reported, never raised
             result.write_text(json.dumps([3, "", f"campaign child: {exc!r}", [], ["exit 3"]]))
@@ -99,6 +105,7 @@ def main() -> None:
     slowest = (0.0, None)
     peak = (0.0, None)
     methods: collections.Counter = collections.Counter()
+    special_refused = 0
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="odinc-fuzz-") as tmp:
         work = Path(tmp)
@@ -107,9 +114,10 @@ def main() -> None:
             raw = mutants.mutate(seeds[seed], rnd)
             method = "shooting" if rnd.random() < 0.1 and _small(raw) else "impulse"
             methods[method] += 1
-            shutil.rmtree(work / "run", ignore_errors=True)
+            if (work / "run").exists():  # FIFOs and device nodes too
+                shutil.rmtree(work / "run", ignore_errors=True)
             (work / "result.json").unlink(missing_ok=True)
-            r = run_forked(raw, work, method, args.bound_s)
+            r = run_forked(raw, work, method, args.bound_s, hazard_seed=n)
             codes[r["code"]] += 1
             what = f"#{n} {seed.parent.name}/{seed.name} --method {method} -> exit {r['code']}"
             if r["code"] not in (0, None) and r["wall_s"] > slowest_refusal[0]:
@@ -118,6 +126,7 @@ def main() -> None:
                 slowest = (r["wall_s"], what)
             if r["peak_mb"] > peak[0]:
                 peak = (r["peak_mb"], what)
+            special_refused += "not a regular file" in r["err"]
             broken = r["broken"]
             for v in broken:
                 kinds[v.split(":")[0]] += 1
@@ -138,6 +147,7 @@ def main() -> None:
     print(f"slowest refusal:        {slowest_refusal[0]:.2f} s ({slowest_refusal[1]})")
     print(f"slowest run:            {slowest[0]:.2f} s ({slowest[1]})")
     print(f"largest peak memory:    {peak[0]:.0f} MB ru_maxrss of the child ({peak[1]})")
+    print(f"FIFO/device refused:    {special_refused} runs (exit 2, 'not a regular file')")
     print(f"contract violations:    {len(violations)} mutants"
           + ("" if not kinds else " (" + ", ".join(f"{k}: {v}" for k, v in kinds.items()) + ")"))
     for what, broken in violations[:50]:

@@ -10,7 +10,12 @@ the bytes of a mutant. The kinds are those an attacker or a tired user produces:
 * YAML: duplicate keys, aliases and anchors, tags, flow and block style, the file truncated
   at a line;
 * bytes: binary junk, a BOM, CRLF, tabs, control characters, invalid UTF-8, long strings,
-  unicode.
+  unicode;
+* issue #25's: subnormal and absurdly small numbers in every kind of field (existing ones
+  and optional keys added: spacings, turn rates, ramps, fields of view), long holds (1 h to
+  a day), many tiny legs (up to 5000 legs of 0.01 s, saturating ones among them), and
+  (:func:`run_mutant_with_hazards`) outputs that are FIFOs, devices, a user's files and
+  temporary-looking names in ``-o DIR``.
 
 :func:`contract_violations` says what a run of ``odinc`` on a mutant broke: the exit code
 is 0, 1 or 2 (never 3), no traceback, every stderr line located (``FILE:LINE:COL: ...``
@@ -47,6 +52,28 @@ RAW_VALUES = [
     "!!binary aGVsbG8=", "!foo 1", "!!str 5", "!!float 5", "!!int 5.5", "*nowhere", "&a 1",
     "{a: 1, a: 2}", "[1, [2, [3]]]", '"\\x07"', "'\t'", "|\n  text", ">-\n  folded", "[", "{",
     "- -", "? complex\n: key", "<<: {x: 1}", "2001-12-14", "~",
+]
+#: Subnormal and absurdly small numbers (issue #25: 5e-324 spacings overflowed a count).
+TINY_NUMBERS: list[Any] = [5e-324, -5e-324, 1e-323, 2.2250738585072014e-308, 1e-307, 1e-300,
+                           1e-200, 1e-16, 1e-15, 1e-12, 1e-9, -1e-15]
+#: Optional numeric keys to add, by the section they belong to: a subnormal in a key the
+#: seed never sets is where issue #25's crashes hid.
+OPTIONAL_KEYS: dict[str, list[str]] = {
+    "leg": ["spacing_m", "standoff_m", "speed_m_s", "turn_s", "turn_rate_deg_s", "duration_s",
+            "ahead_m", "surge_m", "tilt_deg", "pitch_deg", "azimuth_deg", "from_m", "to_m"],
+    "discretise": ["ramp_s", "sample_rate_hz", "max_plateau_s", "max_path_deviation_m"],
+    "bulb": ["sample_spacing_m", "radius_m", "length_m", "clearance_margin_m", "min_depth_m",
+             "heading_deg"],
+    "camera": ["fov_deg", "range_m"],
+    "vehicle": ["mass_kg", "weight_n", "buoyancy_n", "inertia_kg_m2", "drag"],
+}
+#: Long holds (issue #25: a 1 h hold took 4.3 GB under shooting; a 12 h one never ended).
+LONG_HOLDS_S = [600.0, 3600.0, 14_400.0, 14_401.0, 43_200.0, 86_000.0, 86_400.0]
+#: Tiny legs repeated (issue #25: 5000 legs of 0.01 s; saturating ones at 100 Hz).
+TINY_LEGS: list[dict[str, Any]] = [
+    {"kind": "hold", "duration_s": 0.01},
+    {"kind": "translate", "delta_m": [0.05, 0, 0], "duration_s": 0.01},
+    {"kind": "rotate", "axis": "yaw", "angle_deg": 3, "duration_s": 0.01},
 ]
 JUNK_BYTES = [b"\x00", b"\x07", b"\x1b[31m", b"\xff\xfe", b"\xc3\x28", b"\xed\xa0\x80", b"\x85",
               b"\xe2\x80\xa8", b"\t", b"\r", b"\x7f", b"\xef\xbb\xbf"]
@@ -98,10 +125,64 @@ def _hostile_value(rnd: random.Random, old: Any) -> Any:
     return [old, old] if rnd.random() < 0.5 else {"value": old}
 
 
+def _tiny_number(data: Any, rnd: random.Random, paths: list[tuple]) -> Any:
+    """A subnormal or tiny number in an existing numeric field, or in an optional key added
+    to a leg or a section."""
+    value = rnd.choice(TINY_NUMBERS)
+    numbers = [p for p in paths if isinstance(_get(data, p), (int, float)) and not isinstance(_get(data, p), bool)]
+    if numbers and rnd.random() < 0.5:
+        return _set(data, rnd.choice(numbers), value)
+    if not isinstance(data, dict):
+        return data
+    section = rnd.choice(list(OPTIONAL_KEYS))
+    key = rnd.choice(OPTIONAL_KEYS[section])
+    pair = key in ("fov_deg", "range_m")
+    triple = key in ("inertia_kg_m2",)
+    item: Any = [value, value] if pair else [value] * 3 if triple else [value] * 6 if key == "drag" else value
+    if section == "leg":
+        legs = data.get("legs")
+        if isinstance(legs, list) and legs and isinstance(legs[0], dict):
+            rnd.choice([leg for leg in legs if isinstance(leg, dict)] or [legs[0]])[key] = item
+        return data
+    target = data.get(section)
+    if isinstance(target, str):  # a preset name: the section with it and the key
+        data[section] = {"preset": target, key: item}
+    elif isinstance(target, dict):
+        target[key] = item
+    else:
+        data[section] = {key: item} if section != "bulb" else {"preset": "pool_scale", key: item}
+    return data
+
+
+def _long_hold(data: Any, rnd: random.Random) -> Any:
+    legs = data.get("legs") if isinstance(data, dict) else None
+    if isinstance(legs, list):
+        legs.insert(rnd.randrange(len(legs) + 1), {"kind": "hold", "duration_s": rnd.choice(LONG_HOLDS_S)})
+    return data
+
+
+def _many_tiny_legs(data: Any, rnd: random.Random) -> Any:
+    legs = data.get("legs") if isinstance(data, dict) else None
+    if isinstance(legs, list):
+        leg = rnd.choice(TINY_LEGS)
+        legs.extend(dict(leg) for _ in range(rnd.choice([100, 100, 1000, 1000, 5000])))
+        if rnd.random() < 0.5:
+            discretise = data.get("discretise")
+            data["discretise"] = {**(discretise if isinstance(discretise, dict) else {}),
+                                  "sample_rate_hz": rnd.choice([100, 1000])}
+    return data
+
+
 def _mutate_data(data: Any, rnd: random.Random) -> Any:
     paths = _paths(data)
     path = rnd.choice(paths[1:] or paths)
-    kind = rnd.randrange(6)
+    kind = rnd.randrange(9)
+    if kind == 6:
+        return _tiny_number(data, rnd, paths)
+    if kind == 7:
+        return _long_hold(data, rnd)
+    if kind == 8:
+        return _many_tiny_legs(data, rnd)
     if kind == 0 and path:  # delete a key or an item
         parent = _get(data, path[:-1])
         del parent[path[-1]]
@@ -266,3 +347,105 @@ def run_mutant(raw: bytes, workdir: Path, *, command: str = "compile", method: s
         signal.signal(signal.SIGALRM, previous)
     left = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
     return code, stdout, stderr, left
+
+
+# --- outputs that must never be replaced (issue #25) ----------------------------------------
+def _plant_hazards(out: Path, name: str, rnd: random.Random) -> dict[str, tuple[int, bytes | None]]:
+    """Put into ``out`` what odinc must never replace or remove: a FIFO or a device node (as
+    root; ``c 1 3``, the null device's numbers) at one of the mission's output names, a
+    user's ``.thesis.20240101.tmp`` and ``notes.txt`` (old), and a symlink's target. Returns
+    name → (file type, bytes or None) as planted, for :func:`_hazards_touched`."""
+    import os
+    import stat
+    import time
+
+    out.mkdir(parents=True, exist_ok=True)
+    planted: dict[str, tuple[int, bytes | None]] = {}
+    ext = rnd.choice(["upload.csv", "thrusters.csv", "plan.json", "manifest.json"])
+    # At one of the outputs' names half the time (the compile must be refused), else beside
+    # them (the compile goes on and must leave the node alone).
+    special = out / (f"{name}.{ext}" if rnd.random() < 0.5 else f"unrelated.{ext}")
+    if rnd.random() < 0.5 and os.geteuid() == 0:
+        os.mknod(special, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    else:
+        os.mkfifo(special)
+    planted[special.name] = (stat.S_IFMT(os.lstat(special).st_mode), None)
+    old_s = time.time() - 3600
+    for user in (".thesis.20240101.tmp", "notes.txt", f".{name}.plan.json.ab12cd34.tmp"):
+        (out / user).write_bytes(b"a user's file\n")
+        os.utime(out / user, (old_s, old_s))
+        planted[user] = (stat.S_IFREG, b"a user's file\n")
+    return planted
+
+
+def _hazards_touched(out: Path, planted: dict[str, tuple[int, bytes | None]]) -> list[str]:
+    import os
+    import stat
+
+    touched = []
+    for name, (kind, data) in planted.items():
+        try:
+            mode = os.lstat(out / name).st_mode
+        except OSError:
+            touched.append(f"user file touched: {name} removed")
+            continue
+        if stat.S_IFMT(mode) != kind:
+            touched.append(f"user file touched: {name} replaced")
+        elif data is not None and (out / name).read_bytes() != data:
+            touched.append(f"user file touched: {name} rewritten")
+    return touched
+
+
+def set_violations(out: Path, code: int | None, planted: dict) -> list[str]:
+    """A run that exited 0 left whole sets: every manifest's outputs are there with the
+    digests it lists (a mixed or partial set fails here)."""
+    import hashlib
+    import json
+
+    broken = []
+    if code != 0 or not out.is_dir():
+        return broken
+    for manifest in out.glob("*.manifest.json"):
+        if manifest.name in planted:
+            continue
+        try:
+            listed = json.loads(manifest.read_text(encoding="utf-8"))["outputs"]
+        except (OSError, ValueError, KeyError) as exc:
+            broken.append(f"partial set: {manifest.name} unreadable ({exc})")
+            continue
+        for rel, entry in listed.items():
+            path = out / rel
+            if not path.is_file() or hashlib.sha256(path.read_bytes()).hexdigest() != entry["sha256"]:
+                broken.append(f"partial set: {rel} is not what {manifest.name} lists")
+    return broken
+
+
+def mission_name(raw: bytes, default: str = "m") -> str:
+    """The name a mutant's outputs get (its ``name:``, else the file's stem ``m``), when it
+    loads; ``default`` when it does not (then nothing is written)."""
+    from odinc.errors import MissionError
+    from odinc.spec.load import parse_mission_text
+
+    try:
+        return parse_mission_text(raw, "m.yaml", "m").name
+    except (MissionError, RecursionError):
+        return default
+
+
+def run_mutant_with_hazards(raw: bytes, workdir: Path, rnd: random.Random, *, method: str = "impulse",
+                            bound_s: float = 60.0) -> tuple[int | None, str, str, list[str], list[str]]:
+    """:func:`run_mutant` (compile) into an ``-o DIR`` holding a FIFO or a device at one of
+    the outputs' names and a user's files (:func:`_plant_hazards`): (exit code, stdout,
+    stderr, files left that odinc wrote, broken promises: a planted file touched, a set
+    partial). A device or FIFO where an output goes must be refused, exit 2."""
+    out = workdir / "out"
+    name = mission_name(raw)
+    planted = _plant_hazards(out, name, rnd)
+    code, stdout, stderr, left = run_mutant(raw, workdir, method=method, bound_s=bound_s)
+    import stat
+
+    broken = _hazards_touched(out, planted) + set_violations(out, code, planted)
+    special = [n for n, (kind, _) in planted.items() if kind != stat.S_IFREG]
+    if code == 0 and any(n.startswith(name + ".") for n in special):
+        broken.append("exit 0 with a FIFO or device at an output's name (it must be refused)")
+    return code, stdout, stderr, [n for n in left if n not in planted], broken

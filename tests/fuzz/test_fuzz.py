@@ -92,7 +92,8 @@ def test_mutants_keep_the_contract_on_the_command_line(fuzz_examples, tmp_path):
 def test_the_mutation_kinds_are_all_drawn():
     """The engine is not stuck on a few kinds: over 200 seeded mutants of one mission, some
     are invalid UTF-8, some carry a BOM, CRLF, tabs, aliases or tags, some are truncated,
-    some are malformed and some parse as YAML still (data-level mutations)."""
+    some are malformed and some parse as YAML still (data-level mutations); and issue #25's
+    kinds: subnormal numbers, long holds, hundreds of tiny legs."""
     import random
 
     import yaml
@@ -100,7 +101,7 @@ def test_the_mutation_kinds_are_all_drawn():
     rnd = random.Random(0)
     text = (mutants.ROOT / "missions" / "paper" / "example1-surge.yaml").read_text()
     seen = set()
-    for _ in range(200):
+    for _ in range(400):
         raw = mutants.mutate(text, rnd)
         seen.add("bom" if raw.startswith(b"\xef\xbb\xbf") else "")
         seen.add("crlf" if b"\r\n" in raw else "")
@@ -114,11 +115,21 @@ def test_the_mutation_kinds_are_all_drawn():
             seen.add("not-utf8")
         else:
             try:
-                if isinstance(yaml.load(raw, Loader=mutants._LOADER), dict):
-                    seen.add("yaml")
+                data = yaml.load(raw, Loader=mutants._LOADER)
             except Exception:  # noqa: BLE001 -- PyYAML raises ValueError too ('!!int 5.5')
                 seen.add("malformed")
-    assert {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed"} <= seen
+            else:
+                if isinstance(data, dict):
+                    seen.add("yaml")
+                    numbers = [v for p in mutants._paths(data) for v in [mutants._get(data, p)]
+                               if isinstance(v, float)]
+                    seen.add("subnormal" if any(0 < abs(v) < 1e-300 for v in numbers) else "")
+                    legs = data.get("legs") if isinstance(data.get("legs"), list) else []
+                    seen.add("long hold" if any(isinstance(leg, dict) and leg.get("duration_s") in
+                                                mutants.LONG_HOLDS_S for leg in legs) else "")
+                    seen.add("many tiny legs" if len(legs) >= 100 else "")
+    assert {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed",
+            "subnormal", "long hold", "many tiny legs"} <= seen, seen
 
 
 def test_every_shipped_mission_truncated_at_every_line_is_refused_located_or_valid():
