@@ -80,7 +80,7 @@ def test_manifest_hashes_the_bytes_written_and_the_resolved_inputs(compiled_out)
     out, result = compiled_out
     manifest = json.loads((out / "example1-surge.manifest.json").read_text())
     assert set(manifest["outputs"]) == {"example1-surge.upload.csv", "example1-surge.thrusters.csv",
-                                        "example1-surge.plan.json"}
+                                        "example1-surge.reference.csv", "example1-surge.plan.json"}
     for rel, entry in manifest["outputs"].items():
         data = (out / rel).read_bytes()
         assert entry == {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
@@ -111,7 +111,7 @@ def test_verify_passes_then_names_the_changed_file(tmp_path):
     manifest = str(out / "example1-surge.manifest.json")
     r = runner.invoke(app, ["verify", manifest])
     assert r.exit_code == 0
-    assert " ".join(r.stdout.split()).startswith(f"{manifest}: ok: example1-surge: the 3 outputs match")
+    assert " ".join(r.stdout.split()).startswith(f"{manifest}: ok: example1-surge: the 4 outputs match")
     upload = out / "example1-surge.upload.csv"
     data = bytearray(upload.read_bytes())
     data[-3] = ord("9") if data[-3] != ord("9") else ord("8")  # one byte of one output

@@ -371,7 +371,8 @@ def test_allow_saturation_writes_the_files_and_marks_the_saturated_samples(tmp_p
     assert r.exit_code == 0, r.output
     assert "warning: saturation allowed: 53 of 60 samples saturate (H1, H2, H3, H4)" in r.stderr
     out = tmp_path / "out"
-    assert sorted(p.name for p in out.iterdir()) == ["surge3.manifest.json", "surge3.plan.json", "surge3.thrusters.csv",
+    assert sorted(p.name for p in out.iterdir()) == ["surge3.manifest.json", "surge3.plan.json",
+                                                      "surge3.reference.csv", "surge3.thrusters.csv",
                                                       "surge3.upload.csv"]
     rows = list(csv.reader((out / "surge3.thrusters.csv").read_text().splitlines()))
     assert rows[0] == ["t_s", "knot"] + [f"{n}_n" for n in NAMES] + [f"{n}_v" for n in NAMES]

@@ -174,9 +174,10 @@ def test_monte_carlo_chunks_are_bit_identical_in_worker_processes(monkeypatch, e
     _same(one, two)
     assert one.simulated.shape == (6, one.t_s.size, 4)
     assert one.final_position_error_m.shape == (7,)
-    # The envelope's runs are the first ones: their final samples are the runs' final poses
-    # (the last sample is the end of the flight), so their final errors agree.
-    final = np.linalg.norm(one.simulated[:3, -1, :] - one.planned[:3, -1:], axis=0)
+    # The envelope's runs are the first ones: their samples at the last leg end (where the
+    # final error is taken) against the plan's end position (its final pose) agree.
+    end = int(np.argmin(np.abs(one.t_s - one.final_t_s)))
+    final = np.linalg.norm(one.simulated[:3, end, :] - one.planned[:3, -1:], axis=0)
     assert np.allclose(final, one.final_position_error_m[:4], rtol=0, atol=1e-12)
 
 

@@ -357,6 +357,7 @@ def test_compile_reports_coverage_in_plan_json_and_summary(tmp_path):
     assert 0.0 < plan["coverage"]["fraction"] < 1.0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bulb-strategy2-top-pass.manifest.json",
                                                           "bulb-strategy2-top-pass.plan.json",
+                                                          "bulb-strategy2-top-pass.reference.csv",
                                                           "bulb-strategy2-top-pass.thrusters.csv",
                                                           "bulb-strategy2-top-pass.upload.csv"]
 
