@@ -80,7 +80,7 @@ def test_manifest_hashes_the_bytes_written_and_the_resolved_inputs(compiled_out)
     out, result = compiled_out
     manifest = json.loads((out / "example1-surge.manifest.json").read_text())
     assert set(manifest["outputs"]) == {"example1-surge.upload.csv", "example1-surge.thrusters.csv",
-                                        "example1-surge.plan.json"}
+                                        "example1-surge.reference.csv", "example1-surge.plan.json"}
     for rel, entry in manifest["outputs"].items():
         data = (out / rel).read_bytes()
         assert entry == {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}

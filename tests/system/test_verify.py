@@ -80,7 +80,7 @@ def test_a_fresh_compile_verifies_and_says_what_it_checked(out):
     assert r.exit_code == 0, r.output
     lines = r.stdout.splitlines()
     assert lines[0] == f"{manifest}: ok: {NAME}"  # the verdict, never wrapped
-    assert "3 outputs match their SHA-256" in lines[1]
+    assert "4 outputs match their SHA-256" in lines[1]
     assert "matches the file" in lines[2] and lines[3] == f"  mission: {mission}"
     assert r.stderr == ""
     data = json.loads(manifest.read_text())
