@@ -35,6 +35,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     entries: list[dict] = []
     text = format is ReportFormat.text
     for path in missions:
+        motions = _motions(path)
         try:
             # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
             loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False)
@@ -46,7 +47,10 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         except InfeasibleError as exc:
             infeasible += infeasible_lines(exc)
             entries.append({"file": str(path), "status": "cannot be flown",
-                            "problems": infeasible_lines(exc)})
+                            "problems": infeasible_lines(exc), **_motions_json(motions)})
+            if text and motions is not None:
+                echo(f"{path}: cannot be flown")
+                _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
         refused = [] if allow_saturation else saturation_lines(loaded, compiled)
@@ -62,7 +66,10 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
             if note:
                 echo(f"  {note}")
         entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
+        entries[-1].update(_motions_json(motions))
         _check_thrusters(path, compiled, allow_saturation, text)
+        if text and motions is not None:
+            _echo_motions(motions)
         for w in compiled.warnings:
             typer.echo(f"{path}: warning: {w}", err=True)
     if not text:
@@ -112,3 +119,29 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
         for w in saturation_warnings(compiled):
             typer.echo(f"{path}: warning: {w}", err=True)
 
+
+
+def _motions(path):
+    """The motions analysis of a mission with failed thrusters (issue #27), or None (none
+    failed, or a mission that does not load or plan: its error comes from the compile)."""
+    from odinc.compiler.failures import mission_motions
+    from odinc.errors import OdincError
+    from odinc.spec.load import load_mission
+
+    try:
+        return mission_motions(load_mission(path).mission)
+    except OdincError:
+        return None
+
+
+def _motions_json(motions) -> dict:
+    from odinc.compiler.failures import report_json
+
+    return {} if motions is None else {"motions": report_json(motions)}
+
+
+def _echo_motions(motions) -> None:
+    from odinc.compiler.failures import report_lines
+
+    for line in report_lines(motions):
+        echo(f"  {line}")
