@@ -14,6 +14,7 @@ from odinc.cli.missions import (
 )
 from odinc.cli.options import (
     AllowSaturationOpt,
+    LostDofOpt,
     MethodOpt,
     MissionsArg,
     ReportFormat,
@@ -23,7 +24,8 @@ from odinc.errors import InfeasibleError, MissionError
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
-          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text) -> None:
+          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text,
+          lost_dof: LostDofOpt = None) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
@@ -35,10 +37,11 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     entries: list[dict] = []
     text = format is ReportFormat.text
     for path in missions:
-        motions = _motions(path)
+        motions = _motions(path, lost_dof)
         try:
             # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
-            loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False)
+            loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False,
+                                                lost_dof=lost_dof)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
             entries.append({"file": str(path), "status": "invalid",
@@ -121,7 +124,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
 
 
 
-def _motions(path):
+def _motions(path, lost_dof=None):
     """The motions analysis of a mission with failed thrusters (issue #27), or None (none
     failed, or a mission that does not load or plan: its error comes from the compile)."""
     from odinc.compiler.failures import mission_motions
@@ -129,7 +132,8 @@ def _motions(path):
     from odinc.spec.load import load_mission
 
     try:
-        return mission_motions(load_mission(path).mission)
+        mission = load_mission(path).mission
+        return mission_motions(mission if lost_dof is None else mission.with_lost_dof(lost_dof.value))
     except OdincError:
         return None
 

@@ -21,6 +21,7 @@ from odinc.cli.missions import (
 from odinc.cli.options import (
     AllowSaturationOpt,
     CoveragePlotOpt,
+    LostDofOpt,
     MethodOpt,
     MissionsArg,
     ReportFormat,
@@ -35,6 +36,7 @@ def compile_mission(
     coverage_plot: CoveragePlotOpt = None,
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
     NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
@@ -46,7 +48,7 @@ def compile_mission(
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
-            results.append(load_and_compile(path, method=method))
+            results.append(load_and_compile(path, method=method, lost_dof=lost_dof))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:

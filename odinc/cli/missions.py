@@ -10,11 +10,12 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True):
+                     allocate: bool = True, lost_dof=None):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
-    ``discretise.method`` (``--method``); ``coverage``, ``samples`` and ``allocate`` are
+    ``discretise.method`` (``--method``), ``lost_dof`` (an :class:`odinc.cli.options.LostDof`)
+    the mission's ``lost_dof`` (``--lost-dof``); ``coverage``, ``samples`` and ``allocate`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
     summary: ``compiled.thrusts`` is None; without ``allocate``, neither)."""
     from odinc.cli.allocator import tune_allocator
@@ -26,6 +27,8 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     mission = loaded.mission
     if method is not None:
         mission = mission.with_discretise(method=method.value)
+    if lost_dof is not None:
+        mission = mission.with_lost_dof(lost_dof.value)
     try:
         compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate)
     except MissionError as exc:

@@ -29,6 +29,11 @@ class Method(str, enum.Enum):
     shooting = "shooting"
 
 
+class LostDof(str, enum.Enum):
+    refuse = "refuse"
+    replan = "replan"
+
+
 class ControlKind(str, enum.Enum):
     continuous = "continuous"
     pwc = "pwc"
@@ -61,6 +66,13 @@ MethodOpt = Annotated[
     typer.Option("--method", help="How the upload schedule is made, in place of the mission's "
                  "discretise.method: impulse (the Eq. 18 means, the paper's tables) or shooting "
                  "(fitted to reach every leg end at rest).", show_default=False),
+]
+# --lost-dof on every command that compiles (issue #27, failed thrusters)
+LostDofOpt = Annotated[
+    LostDof | None,
+    typer.Option("--lost-dof", help="In place of the mission's lost_dof: refuse a leg the working "
+                 "thrusters cannot fly, or replan it with the motions that remain "
+                 "(docs/failures.md).", show_default=False),
 ]
 TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Output format.")]
 ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]

@@ -14,6 +14,7 @@ from odinc.cli.missions import (
 )
 from odinc.cli.options import (
     CoveragePlotOpt,
+    LostDofOpt,
     MethodOpt,
     MissionArg,
     OptionError,
@@ -30,6 +31,7 @@ def plan(
     coverage_plot: CoveragePlotOpt = None,
     plot: PlotOpt = None,
     method: MethodOpt = None,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance.
 
@@ -43,7 +45,7 @@ def plan(
         plot = png_path("--plot", plot, mission)
     except OptionError as exc:
         option_error(exc)
-    loaded, compiled = load_and_compile(mission, method=method)
+    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
     try:  # its directory cannot be: refused before drawing
         files = coverage_plot_file(coverage_plot, [(loaded, compiled)])
     except OSError as exc:

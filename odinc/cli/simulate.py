@@ -17,6 +17,7 @@ from odinc._record import ValueRecord, record
 from odinc.cli.missions import echo, load_and_compile, wrote_line
 from odinc.cli.options import (
     ControlKind,
+    LostDofOpt,
     MethodOpt,
     MissionArg,
     OptionError,
@@ -324,6 +325,7 @@ def simulate(
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
         "bulb than its clearance_margin_m (exit 1 otherwise).")] = False,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
     try:
@@ -343,7 +345,7 @@ def simulate(
     from odinc.report.flight import flight_text, monte_carlo_text
     from odinc.sim.flight import fly
 
-    loaded, compiled = load_and_compile(mission, method=method)
+    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
     name = loaded.name
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal

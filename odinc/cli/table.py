@@ -7,6 +7,7 @@ import typer
 
 from odinc.cli.missions import echo, load_and_compile, option_error, schedule_note, write_files
 from odinc.cli.options import (
+    LostDofOpt,
     MethodOpt,
     MissionArg,
     OptionError,
@@ -24,6 +25,7 @@ def table(
     voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
     method: MethodOpt = None,
     plot: PlotOpt = None,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster.
 
@@ -38,7 +40,7 @@ def table(
         option_error(exc)
     # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
     loaded, compiled = load_and_compile(mission, coverage=False, method=method,
-                                        allocate=thrusters or voltages)
+                                        allocate=thrusters or voltages, lost_dof=lost_dof)
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},

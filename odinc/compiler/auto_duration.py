@@ -48,10 +48,12 @@ class ChosenDuration(ValueRecord):
     duration_s : float
     margin : float
         ``thrusters.margin``: no thruster may exceed (1 − margin) of its range.
-    limited_by : {"thrusters", "speed"}
+    limited_by : {"thrusters", "speed", "shooting"}
         ``thrusters``: shorter would exceed the margin (0.99 of the duration does);
         ``speed``: the leg is already at the fastest the schema allows (its minimum
-        duration, 10 m/s or 360°/s on average), with thrust to spare.
+        duration, 10 m/s or 360°/s on average), with thrust to spare; ``shooting``: a
+        piece inserted by ``lost_dof: replan``, lengthened to what the shooting fit needs
+        in the working thrusters' span (:func:`odinc.compiler.replan.fit_floor_s`).
     thruster : str
         The thruster nearest its limit at that duration.
     load : float
@@ -299,5 +301,7 @@ def chosen_duration_line(entry: dict) -> str:
     ``legs[0].duration_s: auto = 9.382 s (surge (legs[0])): H2 at 90.0 % of its range, ...``"""
     load = f"{entry['thruster']} at {entry['load']:.1%} of its range"
     why = (f"{load} (thrusters.margin {entry['margin']:g})" if entry["limited_by"] == "thrusters"
+           else f"long enough for the shooting fit in the working thrusters' span; {load}"
+           if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.replan)
            else f"the fastest the schema allows for this leg; {load}")
     return f"{entry['field']}: auto = {entry['duration_s']:g} s ({entry['label']}): {why}"

@@ -25,6 +25,7 @@ from odinc.spec.schema import Mission, ramps_lower_bound_s, size_problem
 if TYPE_CHECKING:
     from odinc.compiler.auto_duration import ChosenDuration
     from odinc.compiler.clearance import SurveyReport
+    from odinc.compiler.replan import Replan
     from odinc.compiler.shooting import ShootingResult
     from odinc.compiler.thrust_schedule import ThrustSchedule
     from odinc.compiler.thrust_summary import ThrustSummary
@@ -63,6 +64,9 @@ class CompiledMission(Record):
         Saturation, peaks, margins and energy over the samples: ``thrusts``'s own
         (:func:`~odinc.compiler.thrust_summary.summary_of`), or reduced block by block
         without per-sample arrays with ``samples=False``. Always set by compile_mission.
+    replan : odinc.compiler.replan.Replan or None
+        With ``lost_dof: replan`` and a layout of rank < 6: the legs replaced by motions
+        that remain (possibly none); None otherwise.
     """
 
     mission: Mission
@@ -77,6 +81,7 @@ class CompiledMission(Record):
     impulse_schedule: Schedule | None = None
     shooting: ShootingResult | None = None
     thrust_summary: ThrustSummary | None = None
+    replan: Replan | None = None
 
     @property
     def method(self) -> str:
@@ -93,6 +98,13 @@ class CompiledMission(Record):
         """Plan-time breakpoints of the schedule (plateau boundaries, spec 4.3), (P + 1,)."""
         p = self.eq18_schedule.plateaus
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
+
+
+def _span_basis(layout: ThrusterLayout) -> np.ndarray:
+    """(6, rank): orthonormal basis of the wrenches the working thrusters make."""
+    from odinc.compiler.failures import wrench_span
+
+    return wrench_span(layout).basis
 
 
 def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
@@ -147,11 +159,17 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     model = vehicle_model(mission)
     layout = thruster_layout(mission)
     auto_durations: tuple[ChosenDuration, ...] = ()
+    replan, replaced_autos = None, ()
+    if mission.lost_dof == "replan" and layout.rank < 6:  # issue #27: before `auto`
+        from odinc.compiler.replan import replan_mission
+
+        mission, replan, replaced_autos = replan_mission(mission, model, layout)
     if any(auto_legs(mission.legs)):  # the search and its module only for `auto` legs
         from odinc.compiler.auto_duration import resolve_auto_durations
 
         mission, auto_durations = resolve_auto_durations(mission, model, layout)
-    plan = plan_mission(mission)
+    auto_durations += replaced_autos
+    plan = plan_mission(mission, rewrite=replan.rewrite() if replan and replan.replaced else None)
     rate = mission.discretise.sample_rate_hz
     d = mission.discretise
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
@@ -173,8 +191,10 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     if d.method == "shooting":
         from odinc.compiler.shooting import refine_schedule  # flies the model: only here
 
+        # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
+        span = None if layout.rank == 6 else _span_basis(layout)
         shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                   track=d.track_path)
+                                   track=d.track_path, span=span)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps
@@ -195,4 +215,4 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,
                            impulse_schedule=None if shooting is None else impulse,
-                           shooting=shooting, thrust_summary=summary)
+                           shooting=shooting, thrust_summary=summary, replan=replan)

@@ -510,8 +510,13 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
     )
 
 
-def plan_mission(mission: Mission) -> Plan:
+def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
     """Plan every leg of a validated mission (Eq. 14: concatenated flows).
+
+    ``rewrite(k, leg, path)``, when given, sees every motion leg as it is planned (the
+    k-th, counting a sequence's members and a survey leg's children, not the groups):
+    it returns None to plan the leg as it is, or the legs to plan in its place, with the
+    leg's path (``lost_dof: replan``, :mod:`odinc.compiler.replan`).
 
     Raises
     ------
@@ -527,6 +532,7 @@ def plan_mission(mission: Mission) -> Plan:
     d, rate_hz = mission.discretise, mission.discretise.sample_rate_hz
 
     pending: list[tuple] = []  # closed-form legs whose start pose is not known yet
+    counter = itertools.count()  # the motion legs as written, for `rewrite`
 
     def flush() -> None:
         nonlocal rot, pos
@@ -535,11 +541,11 @@ def plan_mission(mission: Mission) -> Plan:
         rot, pos = chain_legs(pending, rot, pos, legs)
         pending.clear()
 
-    def add(leg, path):
+    def add(leg, path, rewritten=False):
         nonlocal rot, pos, t
         if leg.kind == "sequence":
             for i, member in enumerate(leg.legs):
-                add(member, path + ("legs", i))
+                add(member, path + ("legs", i), rewritten)
             return
         if leg.kind in SURVEY_LEG_KINDS:
             # A geometric leg (odinc.compiler.survey_legs): expanded from the pose reached so far; every
@@ -550,6 +556,12 @@ def plan_mission(mission: Mission) -> Plan:
             for child in expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)
             return
+        if rewrite is not None and not rewritten:
+            instead = rewrite(next(counter), leg, path)
+            if instead is not None:
+                for other in instead:
+                    add(other, path, True)
+                return
         if leg.kind == "settle":  # its flow starts from the attitude reached
             flows = None
         else:

@@ -183,6 +183,7 @@ def refine_schedule(
     rtol: float = DEFAULT_TOLERANCE,
     atol: float = DEFAULT_TOLERANCE,
     track: bool = True,
+    span: np.ndarray | None = None,
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -226,6 +227,11 @@ def refine_schedule(
         After a leg's end is reached, move its plateaus towards the plan along the leg with
         the end conditions held (:mod:`odinc.compiler.shooting_tracking`), then reach the
         end again; a leg that would not is left as it was.
+    span : (6, r), optional
+        Orthonormal basis of the wrenches the plateaus may take: with failed thrusters
+        (issue #27) the span of the working ones. The Eq. 18 values lie in it, and every
+        step is restricted to it (the Jacobians act on the span only, each step projected
+        onto it), so the fitted schedule stays producible. None: all of R⁶.
 
     Returns
     -------
@@ -289,6 +295,7 @@ def refine_schedule(
         raise InfeasibleError(f"shooting: the Eq. 18 schedule could not be flown: {exc}") from None
     factors = [gram(layout, lg) for lg in legs]
     values = layout.value.copy()
+    projector = None if span is None else np.asarray(span, float) @ np.asarray(span, float).T
     initial = np.stack(residual0, axis=1)
     final = np.empty_like(initial)
     why: dict[int, str] = {}  # why a leg did not get there (read only when it did not)
@@ -307,7 +314,7 @@ def refine_schedule(
         for attempt in range(MAX_RETRY_SPLITS + 1):
             solved = _solve_leg(model, layout, lg, values, entry0, residual_i, jac_i,
                                 factors[i], metric, aim, budget, perturbation,
-                                jacobian_tolerance, rtol, atol)
+                                jacobian_tolerance, rtol, atol, projector=projector)
             values[:, lg.plateaus] = solved.values
             iterations[i] += solved.iterations
             jac_count[i] += solved.jacobians
@@ -356,7 +363,7 @@ def refine_schedule(
 
         reached = [legs[i] for i in range(n) if aim.scaled(final[:, i])[0] <= 1.0]
         tracked = track_legs(model, plan, layout, reached, values, perturbation,
-                             jacobian_tolerance)
+                             jacobian_tolerance, projector=projector)
         solved_values = values.copy()
         for i, t in tracked.items():
             values[:, legs[i].plateaus] = t.values
@@ -378,7 +385,8 @@ def refine_schedule(
                 values[:, lg.plateaus] = x0
                 redo = _solve_leg(model, layout, lg, values, entry0, r0, j0, factors[i],
                                   metric, aim, max_iterations, perturbation,
-                                  jacobian_tolerance, rtol, atol, predicted=True)
+                                  jacobian_tolerance, rtol, atol, predicted=True,
+                                  projector=projector)
                 flights += redo.flights
                 batch_runs += redo.batch_runs
                 iterations[i] += redo.iterations
@@ -437,14 +445,15 @@ class _Solved(Record):
 
 def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, metric, aim,
                max_iterations, perturbation, jacobian_tolerance, rtol, atol,
-               predicted: bool = False) -> _Solved:
+               predicted: bool = False, projector: np.ndarray | None = None) -> _Solved:
     """One leg's shooting problem, its entry (``values[:, leg.entry]``) fixed.
 
     ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
     the Eq. 18 entry ``entry0``; the first residual is predicted from them for the actual
     entry. Broyden-updated Gauss–Newton with backtracking: a step that does not lower the
     residual is undone and halved (its secant information is kept), and a leg that keeps
-    failing, or progresses too slowly, is re-linearised on its own.
+    failing, or progresses too slowly, is re-linearised on its own. ``projector`` (6, 6):
+    the steps stay in its range (:func:`restricted`).
     """
     weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
                         1.0 / aim.angular_speed_rad_s], 3)
@@ -452,7 +461,7 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
     vals = values.copy()
     x = vals[:, p].copy()
     entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-    jac = jacobian[:, 6:].copy()
+    jac = restricted(jacobian[:, 6:], projector)
     residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
     # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
     # nor when the caller says ``residual0`` is itself a prediction.
@@ -484,6 +493,8 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
         if known and float(aim.scaled(residual)[0]) <= 1.0:
             break
         dx = _step(jac, lt_inv, weight, residual, mu)
+        if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
+            dx = projector @ dx
         trial = fly(x + dx, coarse)
         flights += 1
         iterations += 1
@@ -521,7 +532,7 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
                                            jacobian_tolerance, jacobian_tolerance)
             except RuntimeError:
                 break
-            jac = full[:, 6:]
+            jac = restricted(full[:, 6:], projector)
             relinearised += 1
             batch_runs += runs
             mu = min(mu, MU_START)
@@ -530,6 +541,15 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
         flights += 1
     return _Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
                    np.concatenate([jacobian[:, :6], jac], axis=1))
+
+
+def restricted(jacobian: np.ndarray, projector: np.ndarray | None) -> np.ndarray:
+    """A Jacobian (m, 6P) of plateau values (plateau-major, six components each) acting on
+    the range of ``projector`` (6, 6) only: J (I_P ⊗ Π); a copy of J when None."""
+    if projector is None:
+        return np.array(jacobian, dtype=float)
+    plateaus = jacobian.shape[1] // 6
+    return jacobian @ np.kron(np.eye(plateaus), projector)
 
 
 def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,

@@ -12,6 +12,7 @@ import numpy as np
 from odinc._numeric import sorted_unique
 from odinc._record import Record, record
 from odinc.compiler.planning import Plan
+from odinc.compiler.shooting import restricted
 from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
 from odinc.model.dynamics import VehicleModel
@@ -191,10 +192,11 @@ def _jacobian_columns(x: np.ndarray, perturbation: float) -> list:
     return columns
 
 
-def _step(lp: _LegPath, states: np.ndarray, perturbation: float):
+def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None):
     """From the flights of x and its perturbations (13, S, 1 + n): the end Jacobian
     (12, n) at x, and the tracking step (6, P) or None when x is close enough already
-    (or the end conditions leave no freedom)."""
+    (or the end conditions leave no freedom). ``projector`` (6, 6): the step stays in
+    its range (the working thrusters' span, issue #27)."""
     n = states.shape[2] - 1
     path, path_rot = lp.path, lp.path_rot
     k_near, normal = _nearest(path, states[0:3, :-1, 0])
@@ -206,10 +208,10 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float):
     track = np.concatenate([pos, ATTITUDE_WEIGHT_M * att], axis=0)  # (6, C, K)
     ends = end_residual(lp.leg, states[:, -1, :])  # (12, K)
     r_t, r_e = track[:, :, 0].ravel(), ends[:, 0]
-    j_e = (ends[:, 1:] - ends[:, :1]) / perturbation
+    j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= TRACKING_ENOUGH_M:
         return j_e, None
-    j_t = (track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation
+    j_t = restricted((track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector)
     # Null-space step: the least change that removes the end residual to first order,
     # then, along the directions that keep it, the damped least-squares tracking step.
     _, s, vt = np.linalg.svd(j_e)
@@ -223,11 +225,13 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float):
     sa = np.linalg.svd(a, compute_uv=False)
     lam = TRACKING_DAMPING * (sa[0] ** 2 if sa.size else 1.0)
     z = np.linalg.solve(a.T @ a + lam * np.eye(a.shape[1]), a.T @ b)
-    return j_e, (dx_e + null @ z).reshape(-1, 6).T
+    dx = (dx_e + null @ z).reshape(-1, 6).T
+    return j_e, (dx if projector is None else projector @ dx)
 
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-               values: np.ndarray, perturbation: float, rtol: float) -> dict:
+               values: np.ndarray, perturbation: float, rtol: float,
+               projector: np.ndarray | None = None) -> dict:
     """The plateau values (6, P_i) of each of ``legs`` moved towards the planned path along
     the leg, its end conditions held to first order (the caller restores them exactly
     afterwards), every leg's entry from ``values``. The legs' flights share batches.
@@ -290,7 +294,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 at[i] = (x, at[i][1], r_e)
                 del active[i]
                 continue
-            j_e, dx = _step(lp, states, perturbation)
+            j_e, dx = _step(lp, states, perturbation, projector)
             at[i] = (x, j_e, r_e)
             if dx is None:
                 del active[i]

@@ -189,6 +189,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.thrusts is not None:  # thrusters and voltages (issue #3)
         data.update(thrusters_json(compiled))
+    data.update(replanned_json(compiled))
     if extra:
         data.update(extra)
     return data
@@ -218,7 +219,19 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
         from odinc.compiler.auto_duration import chosen_durations_json
 
         data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
+    data.update(replanned_json(compiled))
     return data
+
+
+def replanned_json(compiled: CompiledMission) -> dict:
+    """``"lost_dof"`` and, when it re-planned (issue #27), ``"replanned"``: which legs were
+    replaced, by what, why (:func:`odinc.compiler.replan.replan_json`)."""
+    out: dict = {"lost_dof": compiled.mission.lost_dof}
+    if compiled.replan is not None:
+        from odinc.compiler.replan import replan_json
+
+        out["replanned"] = replan_json(compiled.replan)
+    return out
 
 
 def _pose_text(pose: dict) -> str:
@@ -260,6 +273,10 @@ def plan_view_text(view: dict, summary: str | None) -> str:
         from odinc.compiler.auto_duration import chosen_duration_line
 
         lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
+    if view.get("replanned") is not None:  # lost_dof: replan (issue #27)
+        from odinc.compiler.replan import replan_view_lines
+
+        lines += replan_view_lines(view["replanned"])
     if summary:
         lines.append(summary)
     return "\n".join(lines) + "\n"
@@ -296,6 +313,7 @@ def thrusters_json(compiled: CompiledMission) -> dict:
             "rank": layout.rank,
             "null_space_dim": layout.null_space_dim,
             "lost_dofs": list(lost_dofs(layout)),
+            **_motions_json(compiled, layout),
             "curves": [{"voltage_v": _vec(c.voltage_v), "thrust_n": _vec(c.thrust_n)}
                        for c in layout.curves],
             "per_thruster": [
@@ -332,6 +350,17 @@ def thrusters_json(compiled: CompiledMission) -> dict:
         ],
         "auto_durations": chosen_durations_json(compiled.auto_durations),
     }
+
+
+def _motions_json(compiled: CompiledMission, layout: ThrusterLayout) -> dict:
+    """``"motions"`` (issue #27) when a thruster has failed: what remains of the wrenches,
+    the decoupling fields and the poses of the plan flown
+    (:func:`odinc.compiler.failures.report_json`)."""
+    if not layout.failed.any():
+        return {}
+    from odinc.compiler.failures import analyse, report_json
+
+    return {"motions": report_json(analyse(compiled.model, layout, compiled.plan))}
 
 
 def thruster_summary(compiled: CompiledMission) -> dict:

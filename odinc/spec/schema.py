@@ -401,6 +401,10 @@ class Mission(StrictModel):
         default_factory=lambda: ThrustersSpec.model_construct(preset=DEFAULT_THRUSTER_PRESET))
     start: Start = Field(default_factory=lambda: Start.model_construct())
     restoring: Literal["compensate", "ignore"] = "compensate"
+    #: What to do with a leg the working thrusters cannot fly (failed thrusters, issue
+    #: #27): ``refuse`` it (exit 1, naming the lost degrees of freedom), or ``replan`` it
+    #: with the motions that remain (odinc.compiler.replan; docs/failures.md).
+    lost_dof: Literal["refuse", "replan"] = "refuse"
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
     legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)
@@ -417,6 +421,12 @@ class Mission(StrictModel):
             if any(isinstance(m, OnItsOwn) for m in field.metadata):
                 properties.get(key, {}).pop("title", None)
         return json_schema
+
+    def with_lost_dof(self, lost_dof: str) -> "Mission":
+        """This mission with ``lost_dof`` replaced (``--lost-dof``): refuse or replan."""
+        if lost_dof not in ("refuse", "replan"):
+            raise ValueError(f"lost_dof must be refuse or replan, got {lost_dof!r}")
+        return self.model_copy(update={"lost_dof": lost_dof})
 
     def with_discretise(self, **changes: Any) -> "Mission":
         """This mission with fields of ``discretise`` replaced, e.g. ``method="impulse"`` as

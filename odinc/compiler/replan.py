@@ -1,0 +1,584 @@
+"""``lost_dof: replan`` (issue #27): each leg the working thrusters cannot fly is replaced by
+a sequence of motions that remain, from the same start pose to the same end pose, at rest
+at every junction; or the mission is refused with the pose, the lost degree of freedom
+and the reason.
+
+Which motions remain is :mod:`odinc.compiler.failures` (the span S of the working
+thrusters; Bullo and Lewis's conditions (i)–(iii) with drag and Coriolis). A leg is
+replaced when its own Eq. 15 wrench leaves S somewhere along it (:func:`leg_needs`).
+The candidates, all of which are planned and judged on their own wrench in turn, are:
+
+* **re-expressed under a rotation** — a leg that only translates (a ``translate``, a
+  ``parallel`` of translations such as Strategy One's semi-circle, a survey pass) flown
+  with the body turned by ψ about a remaining body axis (``yaw`` first): rotate ψ, the same
+  earth-frame path with its body-frame displacements Rot(a, ψ)ᵀδ, rotate −ψ. ψ solves
+  Nᵀ Rot(a, ψ)ᵀ δ_k = 0 for every flow k (N spans the translations whose G V leaves S,
+  condition (i)): for H1 + H3 failed and a surge, ψ = ±45°, ±135° (the diagonal);
+* **split into a translation and a rotation** — the straight translation R₀ᵀ(p₁ − p₀) at
+  the start attitude (itself re-expressed when needed), then the relative rotation
+  Q = R₀ᵀR₁; or the rotation first and the translation R₁ᵀ(p₁ − p₀) after it;
+* **a rotation split into rotations about the axes that remain** — Q about its own axis
+  when that axis remains, else Q = Rot(a, α) Rot(b, β) Rot(a, γ) for remaining axes a ≠ b
+  (z–d–z Euler angles when only the yaw axis and a horizontal diagonal d remain), solved
+  numerically; an angle whose direction is not flyable forwards (quadratic drag with
+  Coriolis: condition (ii) is not odd in V) is taken the long way round, θ ∓ 360°.
+
+Durations: a leg that keeps its motion keeps its duration (``auto`` stays ``auto``, the
+shortest under the thrusters' ranges, :mod:`odinc.compiler.auto_duration`); an inserted
+rotation, or a piece of an ``auto`` leg, gets the ``auto`` duration. Of the candidates
+whose every piece is flyable, the shortest in total planned time is chosen. Junction poses
+are at rest, so each must be held against the restoring wrench (condition (iii), which the
+pieces' wrenches include at their ends). Every planned pose of the mission is checked first:
+one that cannot be held is refused at once (no motion can stop there).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from odinc._record import Record, record
+from odinc.compiler.failures import (
+    MotionFamily,
+    WrenchSpan,
+    hold_need_text,
+    judge_field,
+    leg_needs,
+    motion_family,
+    pose_holds,
+    pose_text,
+    wrench_span,
+)
+from odinc.compiler.planning import PlannedLeg, plan_leg, plan_mission
+from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
+from odinc.model.dynamics import VehicleModel
+from odinc.model.kinematics import euler_from_rotation, rotation_exp, rotation_log
+from odinc.model.thrusters import ThrusterLayout
+from odinc.spec.fields import AUTO
+from odinc.spec.legs import LEG_MODELS, auto_legs
+from odinc.spec.schema import Mission
+
+#: A replacement must end where the leg ends to this (m, and rad on the attitude).
+END_TOL = 1e-9
+#: At most this many rotation angles ψ are tried per re-expression.
+MAX_ANGLES = 4
+
+_DOF = {"X": "surge", "Y": "sway", "Z": "heave", "K": "roll", "M": "pitch", "N": "yaw"}
+
+
+class ReplanError(InfeasibleError):
+    """No motion that remains reaches a pose: one line, located at the leg (exit 1)."""
+
+    def __init__(self, path: FieldPath, message: str):
+        super().__init__(message)
+        self.path = path
+
+    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",)) -> InfeasibleError:
+        return super().located(file, locate, self.path)
+
+
+@record
+class ReplacedLeg(Record):
+    """One leg of the plan the working thrusters could not fly, and what flies instead.
+
+    Attributes
+    ----------
+    path : tuple
+        The leg's field path (a survey leg's children share it).
+    label : str
+    index : int
+        Its index in the plan as written (before any replacement).
+    why : str
+        What it needed that the working thrusters lack.
+    how : str
+        The candidate chosen (``re-expressed under yaw 45°``, ...).
+    legs : tuple
+        The replacement mission legs (translate, rotate, parallel), durations resolved.
+    duration_s : float
+        The replaced leg's planned duration.
+    replacement_s : float
+        The replacement's planned duration.
+    """
+
+    path: tuple
+    label: str
+    index: int
+    why: str
+    how: str
+    legs: tuple
+    duration_s: float
+    replacement_s: float
+
+
+@record
+class Replan(Record):
+    """What ``lost_dof: replan`` did: the legs replaced (in plan order)."""
+
+    replaced: tuple
+
+    def rewrite(self) -> Callable:
+        """The ``rewrite`` of :func:`odinc.compiler.planning.plan_mission` that plans the
+        replacements in place of the legs."""
+        by_index = {r.index: list(r.legs) for r in self.replaced}
+        return lambda k, leg, path: by_index.get(k)
+
+
+def _leg(kind: str, **fields) -> object:
+    return LEG_MODELS[kind].model_validate({"kind": kind, **fields})
+
+
+def _name(base: str | None, kind: str, suffix: str) -> str:
+    stem = (base or kind)[: 63 - len(suffix)]
+    return f"{stem}-{suffix}"
+
+
+def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> object:
+    return _leg("rotate", name=name, axis=tuple(float(x) for x in axis),
+                angle_deg=math.degrees(angle_rad), duration_s=AUTO, profile=profile)
+
+
+def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
+    return rotation_exp(np.asarray(axis, float) * angle)
+
+
+# --------------------------------------------------------------------------------------
+# The axes that remain and the angles that make a translation fly
+# --------------------------------------------------------------------------------------
+
+
+def _axes(model: VehicleModel, span: WrenchSpan, rotations: MotionFamily) -> list[np.ndarray]:
+    """Remaining rotation axes to build rotations from: body z, x, y when they remain
+    (either sense), then the isolated ones the analysis found."""
+    out: list[np.ndarray] = []
+    for e in np.eye(3)[[2, 0, 1]]:
+        for s in (1.0, -1.0):
+            if judge_field(model, span, np.concatenate([np.zeros(3), s * e])).forward:
+                out.append(e)
+                break
+    if not rotations.all_forward:
+        for k in range(rotations.directions.shape[1]):
+            d = rotations.directions[:, k]
+            if all(abs(abs(float(d @ a)) - 1.0) > 1e-9 for a in out):
+                out.append(d)
+    return out
+
+
+def _forward_angle(model, span, axis: np.ndarray, angle: float) -> float | None:
+    """``angle`` about ``axis``, or the same rotation the long way round (angle ∓ 2π),
+    whichever is flyable forwards (condition (ii)); None when neither is."""
+    for a in (angle, angle - math.copysign(2.0 * math.pi, angle)):
+        if judge_field(model, span, np.concatenate([np.zeros(3), axis * math.copysign(1.0, a)])).forward:
+            return a
+    return None
+
+
+def _translation_normals(model: VehicleModel, span: WrenchSpan) -> np.ndarray:
+    """(3, c): body translations ν with Nᵀν ≠ 0 have G(ν, 0) outside S (condition (i))."""
+    m = np.asarray(model.translational_mass_kg, float)
+    rows = span.complement[:3].T * m[None, :]  # (6 − rank, 3)
+    if not np.any(rows):
+        return np.zeros((3, 0))
+    _, s, vt = np.linalg.svd(rows)
+    rank = int(np.sum(s > 1e-9 * s.max()))
+    return vt[:rank].T
+
+
+def _angles(normals: np.ndarray, axis: np.ndarray, body: list, earth: list,
+            rotation: np.ndarray) -> list[float]:
+    """Angles ψ (rad, smallest |ψ| first) with every translation allowed by (i) in the
+    body turned by Rot(axis, ψ): body flows δ → Rot(a, ψ)ᵀδ, earth flows Δ → (R₀Rot)ᵀΔ."""
+    from scipy.optimize import minimize_scalar
+
+    vectors = list(body) + [rotation.T @ d for d in earth]
+    scale = max(float(np.linalg.norm(v)) for v in vectors)
+
+    def residual(psi: float) -> float:
+        r = _rot(axis, psi).T
+        return float(sum(np.sum((normals.T @ (r @ v)) ** 2) for v in vectors)) / scale**2
+
+    grid = np.radians(np.arange(-180.0, 180.0, 0.5))
+    values = np.array([residual(p) for p in grid])
+    found: list[float] = []
+    for i in np.flatnonzero((values <= np.roll(values, 1)) & (values <= np.roll(values, -1))):
+        lo, hi = grid[i] - math.radians(0.5), grid[i] + math.radians(0.5)
+        best = minimize_scalar(residual, bounds=(lo, hi), method="bounded",
+                               options={"xatol": 1e-13})
+        psi = math.remainder(float(best.x), 2.0 * math.pi)
+        if residual(psi) <= 1e-22 and all(abs(math.remainder(psi - f, 2 * math.pi)) > 1e-6 for f in found):
+            found.append(psi)
+    return sorted(found, key=abs)
+
+
+def _decompositions(model, span, axes: list[np.ndarray], q: np.ndarray) -> list[list[tuple]]:
+    """Ways to turn by Q (body frame) with remaining axes, each a list of (axis, angle)."""
+    from scipy.optimize import least_squares
+
+    out: list[list[tuple]] = []
+    log = rotation_log(q)
+    angle = float(np.linalg.norm(log))
+    if angle < 1e-12:
+        return [[]]
+    own = log / angle
+    a = _forward_angle(model, span, own, angle)
+    if a is not None:
+        out.append([(own, a)])
+    for i, u in enumerate(axes):
+        for j, w in enumerate(axes):
+            if i == j:
+                continue
+
+            def residual(x, u=u, w=w):
+                return (_rot(u, x[0]) @ _rot(w, x[1]) @ _rot(u, x[2]) - q).ravel()
+
+            best = None
+            for x0 in ([0.0, angle, 0.0], [0.5, 0.5, -0.5], [-1.0, 1.0, 1.0], [1.5, -1.0, -1.5],
+                       [math.pi / 2, math.pi / 2, -math.pi / 2]):
+                sol = least_squares(residual, x0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+                if np.max(np.abs(sol.fun)) < 1e-11:
+                    x = [math.remainder(v, 2 * math.pi) for v in sol.x]
+                    if best is None or sum(map(abs, x)) < sum(map(abs, best)):
+                        best = x
+            if best is None:
+                continue
+            parts = []
+            for axis, th in ((u, best[0]), (w, best[1]), (u, best[2])):
+                if abs(th) < 1e-12:
+                    continue
+                fa = _forward_angle(model, span, axis, th)
+                if fa is None:
+                    parts = None
+                    break
+                parts.append((axis, fa))
+            if parts is not None:
+                out.append(parts)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Candidates
+# --------------------------------------------------------------------------------------
+
+
+def _rotated_copy(leg, turn: np.ndarray):
+    """A translation-only leg with its body-frame displacements δ → turnᵀδ (earth-frame
+    ones unchanged): the same earth path flown with the body turned by ``turn``."""
+    if leg.kind == "translate":
+        if leg.frame == "earth":
+            return leg
+        delta = turn.T @ np.asarray(leg.delta_m, float)
+        return leg.model_copy(update={"delta_m": tuple(float(x) for x in delta)})
+    if leg.kind in ("parallel", "sequence"):
+        return leg.model_copy(update={"legs": [_rotated_copy(m, turn) for m in leg.legs]})
+    return leg  # hold
+
+
+def _translates_only(leg) -> bool:
+    if leg.kind in ("parallel", "sequence"):
+        return all(_translates_only(m) for m in leg.legs)
+    return leg.kind in ("translate", "hold")
+
+
+class _Context:
+    """What every candidate of one mission needs (model, span, the analysis, the cache of
+    ``auto`` durations)."""
+
+    def __init__(self, mission: Mission, model: VehicleModel, layout: ThrusterLayout):
+        from odinc.compiler.auto_duration import _shrunk
+
+        self.mission, self.model, self.layout = mission, model, layout
+        self.span = wrench_span(layout)
+        self.translations = motion_family(model, self.span, "translate")
+        self.rotations = motion_family(model, self.span, "rotate")
+        self.axes = _axes(model, self.span, self.rotations)
+        self.normals = _translation_normals(model, self.span)
+        self.box = _shrunk(layout, mission.thrusters.margin)
+        self.auto_cache: dict = {}
+        self.floor_s = fit_floor_s(mission, self.span.rank)
+
+    def auto(self, leg, start: PlannedLeg):
+        """``leg`` with its shortest duration under the thrusters' margin."""
+        from odinc.compiler.auto_duration import _shortest_duration
+
+        key = (repr(leg.model_dump(exclude={"name"}, warnings=False)), start.start_rotation.tobytes())
+        if key not in self.auto_cache:
+            self.auto_cache[key] = _shortest_duration(self.mission, self.model, self.layout,
+                                                      self.box, leg, start)
+        return self.auto_cache[key]
+
+
+def _at_floor(ctx: _Context, leg, start: PlannedLeg, found):
+    """``found`` (a ChosenDuration) lengthened to ``ctx.floor_s``, with the load there."""
+    from odinc.compiler.allocation import allocate_bounded, allocate_pinv
+    from odinc.compiler.auto_duration import _load
+    from odinc.compiler.schedule import leg_plateaus
+
+    planned = plan_leg(leg.model_copy(update={"duration_s": ctx.floor_s}), start.path, 0, 0.0,
+                       start.start_rotation, start.start_position_m, ctx.mission.profile)
+    wrench = np.stack([p.wrench for p in leg_plateaus(ctx.model, planned)], axis=1)
+    thrust = (allocate_pinv(ctx.layout, wrench) if ctx.mission.thrusters.allocation == "pinv"
+              else allocate_bounded(ctx.box, wrench))
+    load, i = _load(ctx.layout, thrust)
+    return replace(found, duration_s=ctx.floor_s, limited_by="shooting",
+                   thruster=ctx.layout.names[i], load=load)
+
+
+def fit_floor_s(mission: Mission, rank: int) -> float:
+    """The least duration of an inserted (``auto``) piece, s: the shooting fit (spec 4.7)
+    meets a leg's 12 end conditions with its plateau values, each in the rank-r span, so a
+    piece needs ⌈12 / r⌉ plateaus, i.e. its two Eq. 18 plateaus (a rest-to-rest drive
+    changes sign once) each split by ``max_plateau_s`` (2 s when null) into
+    p = ⌈⌈12 / r⌉ / 2⌉ parts: longer than 2 (p − 1) max_plateau_s, plus the two ramps
+    around it. 0 with ``method: impulse`` (no fit)."""
+    d = mission.discretise
+    if d.method != "shooting" or rank <= 0:
+        return 0.0
+    parts = math.ceil(math.ceil(12 / rank) / 2)
+    plateau_s = d.max_plateau_s if d.max_plateau_s is not None else 2.0
+    return 2.0 * (parts - 1) * plateau_s + 2.0 * d.ramp_s
+
+
+def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos: np.ndarray):
+    """Plan ``pieces`` [(leg, auto?)] from a pose; returns (legs with durations, planned
+    legs, chosen durations) or raises InfeasibleError when an ``auto`` duration cannot be
+    found (a lost degree of freedom, or a hold beyond the margin)."""
+    out, planned, chosen = [], [], []
+    t = 0.0
+    profile = ctx.mission.profile
+    for leg, auto in pieces:
+        if auto:
+            trial = plan_leg(leg.model_copy(update={"duration_s": leg.least_duration_s()}), path,
+                             0, t, rot, pos, profile)
+            found = ctx.auto(leg, trial)
+            if found.duration_s < ctx.floor_s:
+                found = _at_floor(ctx, leg, trial, found)
+            leg = leg.model_copy(update={"duration_s": found.duration_s})
+            chosen.append((leg, found))
+        p = plan_leg(leg, path, 0, t, rot, pos, profile)
+        out.append(leg)
+        planned.append(p)
+        rot, pos = p.end_pose()
+        t += p.duration_s
+    return out, planned, chosen
+
+
+def _candidates(ctx: _Context, leg, planned: PlannedLeg):
+    """(how, pieces, same path?) candidates for one unflyable leg: pieces [(leg, auto?)];
+    those that keep the leg's path (re-expressed under a rotation) first."""
+    r0, p0 = planned.start_rotation, planned.start_position_m
+    r1, p1 = planned.end_pose()
+    auto = getattr(leg, "duration_s", None) == AUTO
+    profile = getattr(leg, "profile", None)
+    name = leg.name
+    out: list[tuple[str, list, bool]] = []
+
+    def reexpress(base, how_prefix: str, rot: np.ndarray, base_auto: bool) -> list[tuple[str, list]]:
+        flows_body = [f.vector[:3] for f in _flows_of(base, rot, p0) if f.frame == "body"]
+        flows_earth = [f.vector[:3] for f in _flows_of(base, rot, p0) if f.frame == "earth"]
+        found = []
+        for axis in ctx.axes:
+            for psi in _angles(ctx.normals, axis, flows_body, flows_earth, rot)[:MAX_ANGLES]:
+                if abs(psi) < 1e-12:
+                    continue
+                into = _forward_angle(ctx.model, ctx.span, axis, psi)
+                back = _forward_angle(ctx.model, ctx.span, axis, -psi)
+                if into is None or back is None:
+                    continue
+                turned = _rotated_copy(base, _rot(axis, psi))
+                pieces = [(_rotation_leg(axis, into, _name(name, leg.kind, "turn-in"), profile), True),
+                          (turned, base_auto),
+                          (_rotation_leg(axis, back, _name(name, leg.kind, "turn-out"), profile), True)]
+                found.append((f"{how_prefix}flown turned {math.degrees(psi):+.4g} deg about "
+                              f"body axis {_axis_text(axis)}", pieces))
+        return found
+
+    no_turn = np.allclose(r0, r1, atol=1e-12)
+    if leg.kind != "settle" and _translates_only(leg) and no_turn:
+        out += [(how, pieces, True) for how, pieces in reexpress(leg, "", r0, auto)]
+    # a straight translation and the relative rotation, in either order
+    delta = p1 - p0
+    q = r0.T @ r1
+    rotations = _decompositions(ctx.model, ctx.span, ctx.axes, q) if not no_turn else [[]]
+    for order in ("translate first", "rotate first"):
+        for parts in rotations[:3]:
+            turns = [(_rotation_leg(a, th, _name(name, leg.kind, f"turn{k + 1}"), profile), True)
+                     for k, (a, th) in enumerate(parts)]
+            how_rot = " then ".join(f"{math.degrees(th):+.4g} deg about {_axis_text(a)}" for a, th in parts)
+            if np.linalg.norm(delta) < 1e-9:
+                if turns:
+                    out.append((f"rotations {how_rot}", turns, False))
+                continue
+            at = r0 if order == "translate first" else r1
+            straight = _leg("translate", name=_name(name, leg.kind, "straight"),
+                            delta_m=tuple(float(x) for x in at.T @ delta), frame="body",
+                            duration_s=AUTO, profile=profile)
+            # the translation keeps the leg's duration (auto stays auto)
+            if not auto:
+                straight = straight.model_copy(update={"duration_s": planned.duration_s})
+            keep = auto
+            moves = [(f"straight {_vec(at.T @ delta)} m", [(straight, keep)])]
+            moves += reexpress(straight, "straight, ", at, keep)
+            for how_move, move in moves:
+                pieces = move + turns if order == "translate first" else turns + move
+                text = how_move if not parts else (
+                    f"{how_move} then rotations {how_rot}" if order == "translate first"
+                    else f"rotations {how_rot} then {how_move}")
+                out.append((text, pieces, False))
+        if no_turn:
+            break
+    return out
+
+
+def _flows_of(leg, rot, pos):
+    return plan_leg(leg if getattr(leg, "duration_s", 1.0) != AUTO
+                    else leg.model_copy(update={"duration_s": leg.least_duration_s()}),
+                    ("legs",), 0, 0.0, rot, pos, "cubic").flows
+
+
+def _axis_text(axis: np.ndarray) -> str:
+    for name, e in (("x", (1, 0, 0)), ("y", (0, 1, 0)), ("z", (0, 0, 1))):
+        if np.allclose(axis, e, atol=1e-12):
+            return name
+    return _vec(axis)
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x + 0.0:.4g}" for x in v) + ")"
+
+
+def _lost_text(span: WrenchSpan) -> str:
+    from odinc.compiler.failures import constraint_text
+
+    lost = ", ".join(f"{k} ({_DOF[k]})" for k in span.lost)
+    return f"lost {lost}: every wrench of the working thrusters has {constraint_text(span.constraints)}"
+
+
+def replan_mission(mission: Mission, model: VehicleModel,
+                   layout: ThrusterLayout) -> tuple[Mission, Replan, tuple]:
+    """Replace every leg the working thrusters cannot fly (module docstring).
+
+    Returns
+    -------
+    mission : Mission
+        The mission with the replaced legs' ``auto`` durations set (so that
+        :func:`odinc.compiler.auto_duration.resolve_auto_durations` leaves them: their
+        replacements have their own).
+    replan : Replan
+    chosen : tuple of ChosenDuration
+        The ``auto`` durations of the replacement pieces (labelled by the pieces).
+
+    Raises
+    ------
+    ReplanError
+        At the first planned pose that cannot be held at rest, or the first leg no
+        candidate replaces (one line: the pose, the lost degree of freedom, the reason).
+    """
+    from odinc.compiler.auto_duration import with_durations
+
+    ctx = _Context(mission, model, layout)
+    span = ctx.span
+    least = {path: leg.least_duration_s() for path, leg in auto_legs(mission.legs)}
+    guess = with_durations(mission, least) if least else mission
+    originals: dict[int, tuple] = {}
+
+    def record_leg(k, leg, path):
+        originals[k] = (leg, path)
+        return None
+
+    plan = plan_mission(guess, rewrite=record_leg)
+    who = ", ".join(span.failed)
+    for pose in pose_holds(model, span, plan):
+        if not pose.held:
+            where = "" if pose.path == ("start",) else f"{pose.where}: "
+            raise ReplanError(pose.path, (
+                f"{where}the pose {pose_text(pose)} cannot be held at rest with {who} "
+                f"failed ({_lost_text(span)}): the restoring wrench there "
+                f"{hold_need_text(span, pose.hold_n)}"))
+    needs = leg_needs(model, span, plan.legs)
+    replaced, chosen_all, auto_paths = [], [], {}
+    for need in needs:
+        if need.flyable:
+            continue
+        leg, path = originals[need.index]
+        # the file's leg (with `auto` if it had it) at the guess's index
+        original = _original_leg(mission, path, leg)
+        planned = plan.legs[need.index]
+        why = ", ".join(f"{c} {need.outside_n[k]:.3g} {'N' if k < 3 else 'N·m'}"
+                        for k, c in enumerate("XYZKMN") if need.outside_n[k] > 1e-6)
+        best, reasons = None, []
+        for how, pieces, same_path in _candidates(ctx, original, planned):
+            if best is not None and best[4] and not same_path:
+                break  # a candidate that keeps the leg's path beats any that changes it
+            try:
+                legs, pieces_planned, chosen = _plan_pieces(ctx, pieces, path, planned.start_rotation,
+                                                            planned.start_position_m)
+            except InfeasibleError as exc:
+                reasons.append(f"{how}: {str(exc).splitlines()[0]}")
+                continue
+            r_end, p_end = pieces_planned[-1].end_pose()
+            r1, p1 = planned.end_pose()
+            if (np.linalg.norm(p_end - p1) > END_TOL + 1e-12 * np.linalg.norm(p1)
+                    or np.linalg.norm(rotation_log(r1.T @ r_end)) > END_TOL):
+                reasons.append(f"{how}: does not end at the leg's end")
+                continue
+            bad = [n for n in leg_needs(model, span, pieces_planned) if not n.flyable]
+            if bad:
+                reasons.append(f"{how}: {bad[0].label} leaves the span")
+                continue
+            total = sum(p.duration_s for p in pieces_planned)
+            if best is None or total < best[0] - 1e-9:
+                best = (total, how, legs, chosen, same_path)
+        if best is None:
+            r1, p1 = planned.end_pose()
+            end = (f"({', '.join(f'{x:.3f}' for x in p1)}) m, "
+                   f"({', '.join(f'{math.degrees(a):.1f}' for a in euler_from_rotation(r1[:, :, None])[:, 0])}) deg")
+            reason = reasons[0] if reasons else "no motion that remains turns or moves it there"
+            raise ReplanError(path, (
+                f"{planned.label}: no motion that remains reaches its end pose {end} with {who} "
+                f"failed ({_lost_text(span)}; it needs {why}): {reason}"))
+        total, how, legs, chosen, _ = best
+        replaced.append(ReplacedLeg(path, planned.label, need.index, f"needs {why} outside the span",
+                                    how, tuple(legs), planned.duration_s, total))
+        chosen_all += chosen
+        if getattr(original, "duration_s", None) == AUTO:
+            auto_paths[path] = least[path]
+    from odinc.compiler.planning import _leg_label
+
+    chosen_out = tuple(replace(found, path=r.path, label=_leg_label(piece, r.path))
+                       for r in replaced for piece, found in chosen_all if piece in r.legs)
+    out = with_durations(mission, auto_paths) if auto_paths else mission
+    return out, Replan(tuple(replaced)), chosen_out
+
+
+def _original_leg(mission: Mission, path: tuple, planned_leg):
+    """The leg at ``path`` in the file when it is a primitive leg there (so an ``auto``
+    duration is seen as ``auto``), else the planned one (a survey leg's child)."""
+    node: object = mission
+    try:
+        for key in path:
+            node = getattr(node, key) if isinstance(key, str) else node[key]  # type: ignore[index]
+    except (AttributeError, IndexError, TypeError):
+        return planned_leg
+    kind = getattr(node, "kind", None)
+    return node if kind == planned_leg.kind else planned_leg
+
+
+def replan_json(replan: Replan) -> list[dict]:
+    """plan.json's ``"replanned"``: the legs replaced, by what, why."""
+    return [{"field": format_path(r.path), "label": r.label, "why": r.why, "how": r.how,
+             "duration_s": r.duration_s, "replacement_duration_s": r.replacement_s,
+             "legs": [leg.model_dump(mode="json", exclude_none=True) for leg in r.legs]}
+            for r in replan.replaced]
+
+
+def replan_view_lines(entries: list[dict]) -> list[str]:
+    """``odinc plan``'s lines about the replaced legs (from :func:`replan_json`)."""
+    if not entries:
+        return ["lost_dof: replan: every leg flies with the working thrusters as planned"]
+    out = [f"lost_dof: replan: {len(entries)} leg{'s' if len(entries) > 1 else ''} replaced"]
+    for e in entries:
+        out.append(f"{e['field']}: {e['label']} ({e['duration_s']:g} s) {e['why']}: "
+                   f"{e['how']}; {len(e['legs'])} legs, {e['replacement_duration_s']:g} s")
+    return out
