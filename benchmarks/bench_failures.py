@@ -22,8 +22,11 @@ paper's Tables), whose Eq. 18 schedule is not meant to reach the leg ends (353 m
 Example 1 with every thruster working); the must-show criterion (≤ 1 mm) is the fitted
 schedule's.
 
-Run: ``nice python benchmarks/bench_failures.py [--missions GLOB] [--sets H1+H3,...]``
-(about 40–60 min for the full matrix on a loaded 2-core machine).
+Run: ``nice python benchmarks/bench_failures.py [--missions GLOB] [--sets H1+H3,...]``.
+The bulb's full survey with each opposite horizontal pair failed (expensive):
+``nice python benchmarks/bench_failures.py --missions missions/bulb/full-survey.yaml
+--sets H1+H3,H2+H4`` (with a bulb, ``ok`` also needs the flown clearance to keep
+``bulb.clearance_margin_m``).
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
         if sat is not None:
             raise sat.located(str(path), loaded.source.locate)
         end_pos, end_att = original_end(loaded.mission)
-        r1, p1 = compiled.plan.legs[-1].end_pose()
+        _, p1 = compiled.plan.legs[-1].end_pose()
         plan_end_m = float(np.linalg.norm(p1 - end_pos))
         flight = fly(compiled, "thrusters")
         js = flight.to_json(path.stem)
@@ -111,6 +114,10 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
             plan_s=compiled.plan.duration_s)
         out["ok"] = (out["end_mm"] <= 1.0 and out["end_deg"] <= 0.05 and out["leg_end_mm"] <= 1.0
                      and out["leg_end_deg"] <= 0.05)
+        if "flown_clearance_min_m" in js:  # a bulb survey: the clearance kept when flown
+            margin = loaded.mission.bulb.clearance_margin_m
+            out["clearance"] = (js["flown_clearance_min_m"], margin)
+            out["ok"] = out["ok"] and js["flown_clearance_min_m"] >= margin
     except InfeasibleError as exc:
         located = exc if str(exc).startswith(str(path)) else exc.located(str(path), loaded.source.locate)
         lines = infeasible_lines(located)
@@ -129,7 +136,9 @@ def row(r: dict) -> str:
         return (head + f" end {r['end_mm']:.4f} mm {r['end_deg']:.5f} deg, legs ≤ "
                 f"{r['leg_end_mm']:.4f} mm {r['leg_end_deg']:.5f} deg "
                 f"{'ok' if r['ok'] else 'NOT MET'}; after the release {r['release_mm']:.1f} mm "
-                f"{r['release_deg']:.3f} deg; plan {r['plan_s']:.1f} s ({r['seconds']:.0f} s)")
+                f"{r['release_deg']:.3f} deg; plan {r['plan_s']:.1f} s"
+                + (f"; flown clearance {r['clearance'][0]:.3f} m (margin {r['clearance'][1]:g} m)"
+                   if "clearance" in r else "") + f" ({r['seconds']:.0f} s)")
     return head + f" {r.get('reason', '')[:400]} [{r.get('reason_lines', 1)} line(s)] ({r['seconds']:.0f} s)"
 
 

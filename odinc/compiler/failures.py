@@ -445,7 +445,7 @@ def _vec(v: np.ndarray, digits: int = 3) -> str:
     return "(" + ", ".join(f"{x:.{digits}g}" if abs(x) > 1e-12 else "0" for x in v) + ")"
 
 
-def _family_text(f: MotionFamily) -> str:
+def family_text(f: MotionFamily) -> str:
     what = "directions" if f.kind == "translate" else "axes"
     if f.subspace.shape[1] == 0:
         return f"{f.kind}: none (no body {what} with G V in the span)"
@@ -511,12 +511,12 @@ def report_lines(report: MotionsReport, label=lambda path: str(path)) -> list[st
     once wrapped by the CLI)."""
     s = report.span
     who = f"with {', '.join(s.failed)} failed" if s.failed else "with every thruster working"
-    lines = [f"motions {who}: rank {s.rank} of 6 (singular values below "
-             f"{RANK_RTOL:g} of the largest are zero)"]
+    lines = [(f"motions {who}: rank {s.rank} of 6 (singular values below "
+              f"{RANK_RTOL:g} of the largest are zero)")]
     lines.append("  wrenches: " + ("all of them" if s.rank == 6 else
                                   f"{constraint_text(s.constraints)} ({s.rank}-dim span)"))
-    lines.append("  " + _family_text(report.translations))
-    lines.append("  " + _family_text(report.rotations))
+    lines.append("  " + family_text(report.translations))
+    lines.append("  " + family_text(report.rotations))
     bad_legs = [n for n in report.legs if not n.flyable]
     lines.append(f"  legs: {len(report.legs) - len(bad_legs)} of {len(report.legs)} flyable as planned")
     for n in bad_legs[:5]:

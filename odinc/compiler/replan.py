@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from odinc._record import Record, record
 from odinc.compiler.failures import (
     MotionFamily,
     WrenchSpan,
+    family_text,
     hold_need_text,
     judge_field,
     leg_needs,
@@ -126,7 +128,7 @@ class Replan(Record):
         return lambda k, leg, path: by_index.get(k)
 
 
-def _leg(kind: str, **fields) -> object:
+def _leg(kind: str, **fields) -> Any:
     return LEG_MODELS[kind].model_validate({"kind": kind, **fields})
 
 
@@ -135,7 +137,7 @@ def _name(base: str | None, kind: str, suffix: str) -> str:
     return f"{stem}-{suffix}"
 
 
-def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> object:
+def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> Any:
     return _leg("rotate", name=name, axis=tuple(float(x) for x in axis),
                 angle_deg=math.degrees(angle_rad), duration_s=AUTO, profile=profile)
 
@@ -243,16 +245,15 @@ def _decompositions(model, span, axes: list[np.ndarray], q: np.ndarray) -> list[
                         best = x
             if best is None:
                 continue
-            parts = []
+            parts: list[tuple] = []
             for axis, th in ((u, best[0]), (w, best[1]), (u, best[2])):
                 if abs(th) < 1e-12:
                     continue
                 fa = _forward_angle(model, span, axis, th)
                 if fa is None:
-                    parts = None
                     break
                 parts.append((axis, fa))
-            if parts is not None:
+            else:
                 out.append(parts)
     return out
 
@@ -309,6 +310,24 @@ class _Context:
         return self.auto_cache[key]
 
 
+class _Rejected(Exception):
+    """A candidate piece that cannot fly: why, in a few words."""
+
+
+def _judge(ctx: _Context, planned: PlannedLeg) -> None:
+    """Reject a piece whose end pose cannot be held at rest or whose wrench leaves S."""
+    from odinc.compiler.planning import Plan
+
+    end = pose_holds(ctx.model, ctx.span, Plan((planned,), planned.duration_s))[-1]
+    if ctx.model.restoring and not end.held:
+        raise _Rejected(f"the pose {pose_text(end)} it passes cannot be held at rest: "
+                        f"the restoring wrench there {hold_need_text(ctx.span, end.hold_n)}")
+    need = leg_needs(ctx.model, ctx.span, [planned])[0]
+    if not need.flyable:
+        what = "the restoring compensation along" if need.restoring_only else "the wrench of"
+        raise _Rejected(f"{what} {planned.label.split(' (')[0]} leaves the span")
+
+
 def _at_floor(ctx: _Context, leg, start: PlannedLeg, found):
     """``found`` (a ChosenDuration) lengthened to ``ctx.floor_s``, with the load there."""
     from odinc.compiler.allocation import allocate_bounded, allocate_pinv
@@ -351,6 +370,7 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
         if auto:
             trial = plan_leg(leg.model_copy(update={"duration_s": leg.least_duration_s()}), path,
                              0, t, rot, pos, profile)
+            _judge(ctx, trial)  # the pose it reaches and its wrench, before any search
             found = ctx.auto(leg, trial)
             if found.duration_s < ctx.floor_s:
                 found = _at_floor(ctx, leg, trial, found)
@@ -390,8 +410,9 @@ def _candidates(ctx: _Context, leg, planned: PlannedLeg):
                 pieces = [(_rotation_leg(axis, into, _name(name, leg.kind, "turn-in"), profile), True),
                           (turned, base_auto),
                           (_rotation_leg(axis, back, _name(name, leg.kind, "turn-out"), profile), True)]
-                found.append((f"{how_prefix}flown turned {math.degrees(psi):+.4g} deg about "
-                              f"body axis {_axis_text(axis)}", pieces))
+                how = (f"{how_prefix}flown turned {math.degrees(psi):+.4g} deg about "
+                       f"body axis {_axis_text(axis)}")
+                found.append((how, pieces))
         return found
 
     no_turn = np.allclose(r0, r1, atol=1e-12)
@@ -485,7 +506,6 @@ def replan_mission(mission: Mission, model: VehicleModel,
 
     def record_leg(k, leg, path):
         originals[k] = (leg, path)
-        return None
 
     plan = plan_mission(guess, rewrite=record_leg)
     who = ", ".join(span.failed)
@@ -514,6 +534,9 @@ def replan_mission(mission: Mission, model: VehicleModel,
             try:
                 legs, pieces_planned, chosen = _plan_pieces(ctx, pieces, path, planned.start_rotation,
                                                             planned.start_position_m)
+            except _Rejected as exc:
+                reasons.append(f"{how}: {exc}")
+                continue
             except InfeasibleError as exc:
                 reasons.append(f"{how}: {str(exc).splitlines()[0]}")
                 continue
@@ -534,10 +557,14 @@ def replan_mission(mission: Mission, model: VehicleModel,
             r1, p1 = planned.end_pose()
             end = (f"({', '.join(f'{x:.3f}' for x in p1)}) m, "
                    f"({', '.join(f'{math.degrees(a):.1f}' for a in euler_from_rotation(r1[:, :, None])[:, 0])}) deg")
-            reason = reasons[0] if reasons else "no motion that remains turns or moves it there"
+            held = [r for r in reasons if "cannot be held" in r]
+            reason = (held or reasons or ["no rotation about the axes that remain turns the "
+                                          "needed motion into one that remains"])[0]
             raise ReplanError(path, (
                 f"{planned.label}: no motion that remains reaches its end pose {end} with {who} "
-                f"failed ({_lost_text(span)}; it needs {why}): {reason}"))
+                f"failed ({_lost_text(span)}; the leg needs {why}); what remains: "
+                f"{family_text(ctx.translations)}; {family_text(ctx.rotations)}; tried "
+                f"{len(reasons)} sequences, e.g. {reason}"))
         total, how, legs, chosen, _ = best
         replaced.append(ReplacedLeg(path, planned.label, need.index, f"needs {why} outside the span",
                                     how, tuple(legs), planned.duration_s, total))
