@@ -192,24 +192,38 @@ def _angles(normals: np.ndarray, axis: np.ndarray, body: list, earth: list,
             rotation: np.ndarray) -> list[float]:
     """Angles ψ (rad, smallest |ψ| first) with every translation allowed by (i) in the
     body turned by Rot(axis, ψ): body flows δ → Rot(a, ψ)ᵀδ, earth flows Δ → (R₀Rot)ᵀΔ."""
-    from scipy.optimize import minimize_scalar
+    from scipy.optimize import brentq
 
-    vectors = list(body) + [rotation.T @ d for d in earth]
+    vectors = [v for v in list(body) + [rotation.T @ d for d in earth] if np.linalg.norm(v) > 0.0]
+    if not vectors or normals.shape[1] == 0:
+        return []
     scale = max(float(np.linalg.norm(v)) for v in vectors)
 
-    def residual(psi: float) -> float:
+    def components(psi: float) -> np.ndarray:
         r = _rot(axis, psi).T
-        return float(sum(np.sum((normals.T @ (r @ v)) ** 2) for v in vectors)) / scale**2
+        return np.concatenate([normals.T @ (r @ v) for v in vectors]) / scale
 
-    grid = np.radians(np.arange(-180.0, 180.0, 0.5))
-    values = np.array([residual(p) for p in grid])
+    # The roots of one component that is not identically zero on the circle (a sinusoid in
+    # ψ, so brentq brackets them on a 0.5° grid), then every component checked there.
+    grid = np.radians(np.arange(-180.0, 180.5, 0.5))
+    values = np.array([components(p) for p in grid])  # (G, C)
     found: list[float] = []
-    for i in np.flatnonzero((values <= np.roll(values, 1)) & (values <= np.roll(values, -1))):
-        lo, hi = grid[i] - math.radians(0.5), grid[i] + math.radians(0.5)
-        best = minimize_scalar(residual, bounds=(lo, hi), method="bounded",
-                               options={"xatol": 1e-13})
-        psi = math.remainder(float(best.x), 2.0 * math.pi)
-        if residual(psi) <= 1e-22 and all(abs(math.remainder(psi - f, 2 * math.pi)) > 1e-6 for f in found):
+    live = np.flatnonzero(np.max(np.abs(values), axis=0) > 1e-12)
+    if live.size == 0:
+        return []
+    c = int(live[0])
+
+    def g(psi: float) -> float:
+        return float(components(psi)[c])
+
+    roots = [float(p) for p, v in zip(grid, values[:, c]) if v == 0.0]
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1, c], values[1:, c]):
+        if fa * fb < 0.0:
+            roots.append(brentq(g, a, b, xtol=1e-15))
+    for root in roots:
+        psi = math.remainder(root, 2.0 * math.pi)
+        if (float(np.max(np.abs(components(psi)))) <= 1e-12
+                and all(abs(math.remainder(psi - f, 2 * math.pi)) > 1e-9 for f in found)):
             found.append(psi)
     return sorted(found, key=abs)
 
@@ -509,17 +523,39 @@ def replan_mission(mission: Mission, model: VehicleModel,
 
     plan = plan_mission(guess, rewrite=record_leg)
     who = ", ".join(span.failed)
-    for pose in pose_holds(model, span, plan):
-        if not pose.held:
+    replaced: list[ReplacedLeg] = []
+    # A survey's tilted pose (a `settle` its expansion chose to point the camera) that
+    # cannot be held is re-expanded level: the settle becomes a hold, so the passes after
+    # it fly at the attitude before it (less coverage, reported by the survey's figures).
+    # Any other pose that cannot be held is refused: the mission names it.
+    drops: dict[int, object] = {}
+    while True:
+        unheld = _first_unheld(model, span, plan)
+        if unheld is None:
+            break
+        index, pose = unheld
+        leg, path = originals[index] if index >= 0 else (None, ("start",))
+        if leg is None or leg.kind != "settle" or not _in_survey(mission, path) or index in drops:
             where = "" if pose.path == ("start",) else f"{pose.where}: "
             raise ReplanError(pose.path, (
                 f"{where}the pose {pose_text(pose)} cannot be held at rest with {who} "
                 f"failed ({_lost_text(span)}): the restoring wrench there "
                 f"{hold_need_text(span, pose.hold_n)}"))
+        hold = _leg("hold", name=leg.name, duration_s=leg.duration_s)
+        drops[index] = hold
+        planned = plan.legs[index]
+        replaced.append(ReplacedLeg(
+            path, planned.label, index,
+            f"its pose {pose_text(pose)} cannot be held at rest: the restoring wrench there "
+            f"{hold_need_text(span, pose.hold_n)}",
+            "survey re-expanded level: a hold in place of the tilt (the passes after it keep "
+            "the attitude before it)", (hold,), planned.duration_s, planned.duration_s))
+        plan = plan_mission(guess, rewrite=lambda k, leg, path: [drops[k]] if k in drops else None)
     needs = leg_needs(model, span, plan.legs)
-    replaced, chosen_all, auto_paths = [], [], {}
+    chosen_all: list = []
+    auto_paths: dict = {}
     for need in needs:
-        if need.flyable:
+        if need.flyable or need.index in drops:
             continue
         leg, path = originals[need.index]
         # the file's leg (with `auto` if it had it) at the guess's index
@@ -558,8 +594,9 @@ def replan_mission(mission: Mission, model: VehicleModel,
             end = (f"({', '.join(f'{x:.3f}' for x in p1)}) m, "
                    f"({', '.join(f'{math.degrees(a):.1f}' for a in euler_from_rotation(r1[:, :, None])[:, 0])}) deg")
             held = [r for r in reasons if "cannot be held" in r]
-            reason = (held or reasons or ["no rotation about the axes that remain turns the "
-                                          "needed motion into one that remains"])[0]
+            fallback = ("no rotation about the axes that remain turns the needed motion into "
+                        "one that remains")
+            reason = (held or reasons or [fallback])[0]
             raise ReplanError(path, (
                 f"{planned.label}: no motion that remains reaches its end pose {end} with {who} "
                 f"failed ({_lost_text(span)}; the leg needs {why}); what remains: "
@@ -573,10 +610,30 @@ def replan_mission(mission: Mission, model: VehicleModel,
             auto_paths[path] = least[path]
     from odinc.compiler.planning import _leg_label
 
+    replaced.sort(key=lambda r: r.index)
     chosen_out = tuple(replace(found, path=r.path, label=_leg_label(piece, r.path))
                        for r in replaced for piece, found in chosen_all if piece in r.legs)
     out = with_durations(mission, auto_paths) if auto_paths else mission
     return out, Replan(tuple(replaced)), chosen_out
+
+
+def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, object] | None:
+    """(index of the leg whose end pose, −1 for the start, PoseHold) of the first planned
+    pose that cannot be held at rest, or None."""
+    for k, pose in enumerate(pose_holds(model, span, plan)):
+        if not pose.held and model.restoring:
+            return k - 1, pose
+    return None
+
+
+def _in_survey(mission: Mission, path: tuple) -> bool:
+    """True when ``path`` is a geometric (survey) leg's: its children share it."""
+    from odinc.spec.legs import SURVEY_LEG_KINDS
+
+    node: Any = mission
+    for key in path:
+        node = getattr(node, key) if isinstance(key, str) else node[key]
+    return getattr(node, "kind", None) in SURVEY_LEG_KINDS
 
 
 def _original_leg(mission: Mission, path: tuple, planned_leg):

@@ -2,6 +2,7 @@
 pose with wrenches the working thrusters make, are flown by an independent integrator to
 that pose, and refusals name a degree of freedom that is truly lost."""
 
+import itertools
 import math
 from pathlib import Path
 
@@ -101,7 +102,7 @@ def test_replanned_legs_flown_by_an_independent_integrator(path, failed):
     from scipy.integrate import solve_ivp
 
     mission = mission_with(path, failed)
-    model, layout, _, replan, plan = replanned(mission)
+    model, layout, _, _, plan = replanned(mission)
     span = wrench_span(layout)
     proj = span.basis @ span.basis.T
     for leg in plan.legs:
@@ -113,7 +114,7 @@ def test_replanned_legs_flown_by_an_independent_integrator(path, failed):
         y0 = np.concatenate([leg.start_position_m, leg.start_rotation.ravel(), np.zeros(6)])
         cuts = sorted({leg.t0_s, leg.t1_s, *(f.t0_s for f in leg.flows), *(f.t1_s for f in leg.flows)})
         y = y0
-        for a, b in zip(cuts[:-1], cuts[1:]):
+        for a, b in itertools.pairwise(cuts):
             if b > a:
                 sol = solve_ivp(_rhs_factory(model, control), (a, b), y, method="DOP853",
                                 rtol=1e-10, atol=1e-12)
