@@ -44,6 +44,7 @@ import numpy as np
 from odinc._record import Record, record
 from odinc.compiler.failures import (
     MotionFamily,
+    PoseHold,
     WrenchSpan,
     family_text,
     hold_need_text,
@@ -617,7 +618,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
     return out, Replan(tuple(replaced)), chosen_out
 
 
-def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, object] | None:
+def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, PoseHold] | None:
     """(index of the leg whose end pose, −1 for the start, PoseHold) of the first planned
     pose that cannot be held at rest, or None."""
     for k, pose in enumerate(pose_holds(model, span, plan)):
