@@ -130,6 +130,54 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
     return out
 
 
+def allows_table() -> list[str]:
+    """What each failure set allows (odinc.compiler.failures on odin8 and ODIN's Table 1
+    model): rank, the constraint on the wrenches, the translations and rotations that
+    remain (conditions (i)–(ii)), whether a level pose and a 20° pitched pose can be held."""
+    import numpy as np
+
+    from odinc.compiler.failures import (
+        RANK_RTOL,
+        constraint_text,
+        motion_family,
+        wrench_span,
+    )
+    from odinc.model.dynamics import VehicleModel, hold_wrench
+    from odinc.model.kinematics import rotation_from_euler
+    from odinc.model.thrusters import odin8_layout
+    from odinc.spec.presets import ODIN
+
+    model = VehicleModel(**ODIN)
+
+    def fam(f) -> str:
+        if f.subspace.shape[1] == 0:
+            return "none"
+        if f.subspace.shape[1] == 3 and f.all_forward:
+            return "all"
+        from odinc.compiler.failures import _canonical, _vec
+
+        base = " + ".join(_vec(c, 2) for c in _canonical(f.subspace).T)
+        if f.all_forward:
+            return base
+        dirs = f.directions
+        return f"{base}: only {dirs.shape[1]} ({', '.join(_vec(dirs[:, k], 2) for k in range(dirs.shape[1]))})"
+
+    level = hold_wrench(model, rotation_from_euler(np.zeros(3))[:, :, None])
+    pitched = hold_wrench(model, rotation_from_euler(np.radians([0.0, -20.0, 0.0]))[:, :, None])
+    lines = [f"rank tolerance: singular values below {RANK_RTOL:g} of the largest",
+             "| failed | rank | every wrench has | translations (body) | rotation axes (body) "
+             "| level held | pitch -20° held |", "|---|---|---|---|---|---|---|"]
+    for failed in failure_sets():
+        span = wrench_span(odin8_layout().with_failed(failed))
+        t = motion_family(model, span, "translate")
+        r = motion_family(model, span, "rotate")
+        lines.append(f"| {'+'.join(failed)} | {span.rank} | "
+                     f"{constraint_text(span.constraints) or 'anything'} | {fam(t)} | {fam(r)} | "
+                     f"{'yes' if span.contains(level)[0] else 'no'} | "
+                     f"{'yes' if span.contains(pitched)[0] else 'no'} |")
+    return lines
+
+
 def row(r: dict) -> str:
     head = f"{r['mission']:<24} {r['failed']:<7} exit {r['code']}  {r['outcome']:<12}"
     if r["code"] == 0:
@@ -146,7 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--missions", default=str(ROOT / "missions" / "paper" / "*.yaml"))
     ap.add_argument("--sets", default=None, help="comma-separated, e.g. H1+H3,V1")
+    ap.add_argument("--table", action="store_true", help="print what each set allows and stop")
     args = ap.parse_args(argv)
+    if args.table:
+        print(f"# bench_failures --table, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+        print("\n".join(allows_table()))
+        return 0
     sets = failure_sets() if args.sets is None else [tuple(s.split("+")) for s in args.sets.split(",")]
     files = sorted(Path(p) for p in glob.glob(args.missions))
     print(f"# bench_failures: {len(sets)} failure sets x {len(files)} missions, "

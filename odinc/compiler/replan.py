@@ -24,8 +24,10 @@ The candidates, all of which are planned and judged on their own wrench in turn,
   Coriolis: condition (ii) is not odd in V) is taken the long way round, θ ∓ 360°.
 
 Durations: a leg that keeps its motion keeps its duration (``auto`` stays ``auto``, the
-shortest under the thrusters' ranges, :mod:`odinc.compiler.auto_duration`); an inserted
-rotation, or a piece of an ``auto`` leg, gets the ``auto`` duration. Of the candidates
+shortest under the thrusters' ranges, :mod:`odinc.compiler.auto_duration`), unless flown
+turned it would leave the thrusters' margin (a translation then gets the ``auto``
+duration); an inserted rotation, or a piece of an ``auto`` leg, gets the ``auto``
+duration, but at least what the shooting fit needs in the span (:func:`fit_floor_s`). Of the candidates
 whose every piece is flyable, the shortest in total planned time is chosen. Junction poses
 are at rest, so each must be held against the restoring wrench (condition (iii), which the
 pieces' wrenches include at their ends). Every planned pose of the mission is checked first:
@@ -391,6 +393,15 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
                 found = _at_floor(ctx, leg, trial, found)
             leg = leg.model_copy(update={"duration_s": found.duration_s})
             chosen.append((leg, found))
+        elif leg.kind == "translate":
+            # The leg's own duration, unless the motion flown turned needs longer to stay
+            # within the thrusters' margin (two horizontal thrusters make every horizontal
+            # force of the diagonal): then the shortest that does (the auto duration).
+            trial = plan_leg(leg, path, 0, t, rot, pos, profile)
+            found = ctx.auto(leg, trial)
+            if found.duration_s > leg.duration_s:
+                leg = leg.model_copy(update={"duration_s": found.duration_s})
+                chosen.append((leg, found))
         p = plan_leg(leg, path, 0, t, rot, pos, profile)
         out.append(leg)
         planned.append(p)
