@@ -14,6 +14,7 @@ from odinc.cli.missions import (
 )
 from odinc.cli.options import (
     AllowSaturationOpt,
+    LostDofOpt,
     MethodOpt,
     MissionsArg,
     ReportFormat,
@@ -23,7 +24,8 @@ from odinc.errors import InfeasibleError, MissionError, capped_lines
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
-          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text) -> None:
+          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text,
+          lost_dof: LostDofOpt = None) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
@@ -35,9 +37,11 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     entries: list[dict] = []
     text = format is ReportFormat.text
     for path in missions:
+        motions = _motions(path, lost_dof)
         try:
             # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
-            loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False)
+            loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False,
+                                                lost_dof=lost_dof)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
             entries.append({"file": str(path), "status": "invalid",
@@ -46,7 +50,10 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         except InfeasibleError as exc:
             infeasible += infeasible_lines(exc)
             entries.append({"file": str(path), "status": "cannot be flown",
-                            "problems": infeasible_lines(exc)})
+                            "problems": infeasible_lines(exc), **_motions_json(motions)})
+            if text and motions is not None:
+                echo(f"{path}: cannot be flown")
+                _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
         refused = [] if allow_saturation else saturation_lines(loaded, compiled)
@@ -62,7 +69,10 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
             if note:
                 echo(f"  {note}")
         entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
+        entries[-1].update(_motions_json(motions))
         _check_thrusters(path, compiled, allow_saturation, text)
+        if text and motions is not None:
+            _echo_motions(motions)
         for w in compiled.warnings:
             echo(f"{path}: warning: {w}", err=True)
     if not text:
@@ -112,3 +122,30 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
         for w in saturation_warnings(compiled):
             echo(f"{path}: warning: {w}", err=True)
 
+
+
+def _motions(path, lost_dof=None):
+    """The motions analysis of a mission with failed thrusters (issue #27), or None (none
+    failed, or a mission that does not load or plan: its error comes from the compile)."""
+    from odinc.compiler.failures import mission_motions
+    from odinc.errors import OdincError
+    from odinc.spec.load import load_mission
+
+    try:
+        mission = load_mission(path).mission
+        return mission_motions(mission if lost_dof is None else mission.with_lost_dof(lost_dof.value))
+    except OdincError:
+        return None
+
+
+def _motions_json(motions) -> dict:
+    from odinc.compiler.failures import report_json
+
+    return {} if motions is None else {"motions": report_json(motions)}
+
+
+def _echo_motions(motions) -> None:
+    from odinc.compiler.failures import report_lines
+
+    for line in report_lines(motions):
+        echo(f"  {line}")

@@ -18,6 +18,7 @@ from odinc.cli.loops import feedback_json, feedback_of, parse_loops
 from odinc.cli.missions import echo, load_and_compile, write_failure, wrote_line
 from odinc.cli.options import (
     ControlKind,
+    LostDofOpt,
     MethodOpt,
     MissionArg,
     OptionError,
@@ -378,6 +379,7 @@ def simulate(
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
         "bulb than its clearance_margin_m (exit 1 otherwise).")] = False,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
     try:
@@ -403,7 +405,7 @@ def simulate(
     from odinc.report.flight import flight_text, monte_carlo_text, monte_carlo_verdict
     from odinc.sim.flight import fly
 
-    loaded, compiled = load_and_compile(mission, method=method)
+    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
     name = loaded.name
     spec = loaded.mission.feedback
     try:

@@ -14,6 +14,7 @@ from odinc.cli.missions import (
     wrote_line,
 )
 from odinc.cli.options import (
+    LostDofOpt,
     MethodOpt,
     MissionArg,
     OptionError,
@@ -31,6 +32,7 @@ def table(
     voltages: Annotated[bool, typer.Option("--voltages", help="Per thruster: the voltages at the knots (V).")] = False,
     method: MethodOpt = None,
     plot: PlotOpt = None,
+    lost_dof: LostDofOpt = None,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster.
 
@@ -45,7 +47,7 @@ def table(
         option_error(exc)
     # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
     loaded, compiled = load_and_compile(mission, coverage=False, method=method,
-                                        allocate=thrusters or voltages)
+                                        allocate=thrusters or voltages, lost_dof=lost_dof)
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},
