@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, unwrapped
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
@@ -44,7 +44,7 @@ def test_bad_options_exit_2_and_write_nothing(tmp_path, args, message):
     csv = tmp_path / "out.csv"
     r = invoke(SURGE, *args, "--csv", csv)
     assert r.exit_code == 2, r.output
-    assert message in r.output
+    assert message in unwrapped(r.output)
     assert "Traceback" not in r.output
     assert not csv.exists()
 
@@ -67,7 +67,7 @@ def test_a_bad_feedback_section_is_located(tmp_path, section, where, message):
     csv = tmp_path / "out.csv"
     r = invoke(path, "--csv", csv)
     assert r.exit_code == 2, r.output
-    line = r.output.strip().splitlines()[0]
+    line = unwrapped(r.output).strip().splitlines()[0]
     assert line.startswith(f"{path}:") and f": {where}: " in line and message in line, line
     assert not csv.exists()
 
