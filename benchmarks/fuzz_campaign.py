@@ -89,6 +89,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--bound-s", type=float, default=60.0)
     ap.add_argument("--keep", type=Path, default=None, help="directory for violating mutants")
+    ap.add_argument("--stop-after-s", type=float, default=None,
+                    help="start no mutant after this many seconds (the figures are of those run)")
     args = ap.parse_args()
 
     import odinc.cli.app  # noqa: F401 -- warm the parent: every child starts from here
@@ -109,7 +111,11 @@ def main() -> None:
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="odinc-fuzz-") as tmp:
         work = Path(tmp)
+        ran = 0
         for n in range(args.mutants):
+            if args.stop_after_s is not None and time.perf_counter() - started > args.stop_after_s:
+                break
+            ran += 1
             seed = rnd.choices(list(seeds), weights)[0]
             raw = mutants.mutate(seeds[seed], rnd)
             method = "shooting" if rnd.random() < 0.1 and _small(raw) else "impulse"
@@ -140,7 +146,7 @@ def main() -> None:
                       f"exits {dict(sorted(codes.items(), key=str))}, violations {len(violations)}",
                       file=sys.stderr, flush=True)
     total_s = time.perf_counter() - started
-    print(f"mutants run:            {args.mutants} (seed {args.seed}; {methods['impulse']} with "
+    print(f"mutants run:            {ran} of {args.mutants} (seed {args.seed}; {methods['impulse']} with "
           f"--method impulse, {methods['shooting']} with shooting) in {total_s:.0f} s")
     print("outcomes by exit code:  " + ", ".join(
         f"{'none (past the bound)' if c is None else c}: {k}" for c, k in sorted(codes.items(), key=str)))

@@ -147,6 +147,22 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
                                for name, value in spreads.items()})
 
 
+def _check_yaw_pd_gains(gains, model) -> None:
+    """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
+    inertia allows (:func:`odinc.sim.controls.yaw_pd_gain_ceilings`: the loop stays slower
+    than the integrator's stable step at ODIN's 10 Hz control period)."""
+    if gains is None:
+        return
+    from odinc.sim.controls import YAW_PD_STEP_S, yaw_pd_gain_ceilings
+
+    inertia = float(model.inertia_kg_m2[2])
+    for gain, ceiling, unit in zip(gains, yaw_pd_gain_ceilings(inertia), ("N m/rad", "N m s/rad")):
+        if gain > ceiling:
+            typer.echo(f"odinc: --yaw-pd: {gain:g} {unit} is over {ceiling:.4g}, the most a yaw "
+                       f"inertia of {inertia:g} kg m2 allows at a {YAW_PD_STEP_S:g} s step", err=True)
+            raise typer.Exit(2)
+
+
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
     """Refuse output files that are the mission, not a regular file (a directory, a device, a
     FIFO, a socket), or given twice."""
@@ -348,6 +364,7 @@ def simulate(
     from odinc.sim.flight import fly
 
     loaded, compiled = load_and_compile(mission, method=method)
+    _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal

@@ -158,9 +158,10 @@ class YawPD(Record):
     The derivative term uses the body yaw rate r in place of ψ̇ =
     (q sin φ + r cos φ)/cos θ (equal at level attitude; ODIN's gyro measures r).
     The yaw error is wrapped to [−π, π). Beyond :data:`YAW_PD_FULL_PITCH_DEG` of pitch the
-    proportional term fades linearly with the horizontal length |cos θ| of the body x axis,
-    to nothing at ±90°: there the yaw angle is undefined and jumps by π when the vertical is
-    crossed. And within 10° of a half turn the proportional term fades to nothing at ±π,
+    proportional term fades smoothly with the horizontal length |cos θ| of the body x axis
+    (:func:`yaw_pd_moment`), to nothing at ±90°: there the yaw angle is undefined and jumps
+    by π when the vertical is crossed. And within 10° of a half turn the proportional term
+    fades smoothly to nothing at ±π,
     where the wrapped error changes sign: a vehicle sitting there (pitched over the
     vertical in its plane) made the moment chatter and the integration stiff for minutes
     (issue #13). Below 60° of pitch and 170° of yaw error the loop is exactly the above.
@@ -203,23 +204,81 @@ _FULL_GAIN_HORIZONTAL = math.cos(math.radians(YAW_PD_FULL_PITCH_DEG))
 #: Within this of a half turn the proportional term fades to nothing at ±π (see YawPD), rad.
 _WRAP_FADE_RAD = math.radians(10.0)
 
+#: The step the yaw PD's gains must leave the integrator free to take, s: ODIN's control
+#: period (the schedules' default 10 Hz). See :func:`yaw_pd_gain_ceilings`.
+YAW_PD_STEP_S = 0.1
+#: |h λ| within which DOP853 (:mod:`odinc.sim.dop853`) is stable for a real or an imaginary
+#: λ: its stability function R(z) = 1 + z bᵀ (I − z A)⁻¹ 1, computed from the tableau,
+#: has |R| ≤ 1 on the negative real axis to z = −6.39 and on the imaginary axis to 5.96i.
+DOP853_STABILITY_LIMIT = 5.9
+
+
+def yaw_pd_gain_ceilings(yaw_inertia_kg_m2: float) -> tuple[float, float]:
+    """The largest yaw PD gains (k_p in N·m/rad, k_d in N·m·s/rad) for a vehicle of yaw
+    inertia J (kg·m²): below them the integration stays stable at the control period.
+
+    Linearised about the reference, the closed yaw loop is J ψ̈ + k_d ψ̇ + k_p ψ = 0 (the
+    PD's own terms; the hull's damping only slows it), with eigenvalues
+    λ = (−k_d ± √(k_d² − 4 J k_p)) / (2 J). When they are real the fast one has
+    |λ| ≤ k_d / J; when they are complex, |λ| = √(k_p / J). An explicit method of step h is
+    stable only while h |λ| stays inside its stability region (|h λ| ≤ ρ =
+    :data:`DOP853_STABILITY_LIMIT` for DOP853, on both axes), so the integrator is stable at
+    the step h = :data:`YAW_PD_STEP_S` (ODIN's 10 Hz control period) when
+
+        k_d ≤ ρ J / h        and        k_p ≤ J (ρ / h)².
+
+    Stiffer gains leave the integrator two choices: steps short enough to follow a loop
+    faster than anything the vehicle's own dynamics need (an adaptive method takes them:
+    one flight of 30 s with k_d = 10⁵ took 89 301 steps, a Monte Carlo at 89° pitch never
+    ended), or instability (an overflow). They are also no loop a controller sampling at
+    10 Hz can realise: its derivative term is stable only while h k_d / J < 2. For ODIN
+    (J = I_zz = 5.72 kg·m², Table 1) the ceilings are k_d ≤ 337 N·m·s/rad and
+    k_p ≤ 19 900 N·m/rad; at that k_p, a 0.2° yaw error already asks for the 66 N·m its
+    horizontal thrusters can give, so no useful gain is refused.
+
+    Parameters
+    ----------
+    yaw_inertia_kg_m2 : float
+        J, the yaw inertia, kg·m² (the rigid body's: added inertia only lowers |λ|).
+    """
+    rate = DOP853_STABILITY_LIMIT / YAW_PD_STEP_S
+    return yaw_inertia_kg_m2 * rate * rate, yaw_inertia_kg_m2 * rate
+
+
+def _smooth_fade(x):
+    """0 at x ≤ 0, 1 at x ≥ 1, the quintic smootherstep 6x⁵ − 15x⁴ + 10x³ between: its first
+    two derivatives vanish at both ends, so a fade by it adds no kink to the right-hand
+    side (a kink costs the adaptive integrator rejected steps each time a run crosses it)."""
+    if isinstance(x, float):
+        x = min(max(x, 0.0), 1.0)
+        return x * x * x * (10.0 + x * (6.0 * x - 15.0))
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * x * (10.0 + x * (6.0 * x - 15.0))
+
 
 def yaw_pd_moment(kp, kd, yaw_ref, yaw, yaw_rate, horizontal=1.0):
-    """−k_p f wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
+    """−k_p f g wrap(ψ − ψ_ref) − k_d r, for floats or arrays (``%`` is numpy's remainder on
     arrays and has the same sign rule on floats: the error lands in [−π, π)). Not
     :func:`odinc._numeric.wrap_angle`, which makes an array of a float: the single-run
-    right-hand side calls this on floats at every evaluation. f = min(1, |cos θ| / cos 60°)
-    with ``horizontal`` = |cos θ| = the horizontal length of the body x axis (see YawPD)."""
+    right-hand side calls this on floats at every evaluation.
+
+    f = S(cos² θ / cos² 60°) with ``horizontal`` = |cos θ| = the horizontal length of the
+    body x axis, and g = S((π − |e|) / 10°), S the smootherstep (:func:`_smooth_fade`): 1
+    below 60° of pitch and 170° of error (see YawPD). f vanishes like cos⁶ θ at the
+    vertical, where ψ itself is undefined (its derivatives grow like 1/cos θ), so that the
+    moment stays smooth through it; a linear fade (f = |cos θ| / cos 60°) left its second
+    derivative unbounded there, and a Monte Carlo at 89° pitch took 15 times the steps of
+    one without the loop (issue #25)."""
     error = (yaw - yaw_ref + math.pi) % (2.0 * math.pi) - math.pi
     if isinstance(horizontal, float) and isinstance(error, float):
         size = abs(error)
         if size > math.pi - _WRAP_FADE_RAD:
-            error *= (math.pi - size) / _WRAP_FADE_RAD
+            error *= _smooth_fade((math.pi - size) / _WRAP_FADE_RAD)
         if horizontal < _FULL_GAIN_HORIZONTAL:
-            error *= horizontal / _FULL_GAIN_HORIZONTAL
+            error *= _smooth_fade((horizontal / _FULL_GAIN_HORIZONTAL) ** 2)
     else:
-        error = error * np.minimum(np.minimum(horizontal / _FULL_GAIN_HORIZONTAL, 1.0),
-                                   np.minimum((math.pi - np.abs(error)) / _WRAP_FADE_RAD, 1.0))
+        error = error * (_smooth_fade((np.asarray(horizontal) / _FULL_GAIN_HORIZONTAL) ** 2)
+                         * _smooth_fade((math.pi - np.abs(error)) / _WRAP_FADE_RAD))
     return -kp * error - kd * yaw_rate
 
 
