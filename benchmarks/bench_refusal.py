@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import ROOT, subprocess_env  # noqa: E402
+from timing import ROOT, subprocess_env
 
 HEAD = "odinc: 1\nvehicle: odin\n"
 FULL = HEAD + "bulb: full_scale\nstart: {position_m: [-6, 0, 1.5]}\n"

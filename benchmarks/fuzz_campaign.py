@@ -40,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests" / "fuzz"))
 sys.path.insert(0, str(ROOT))
 
-import mutants  # noqa: E402
+import mutants
 
 
 def _small(raw: bytes) -> bool:

@@ -15,6 +15,7 @@ import importlib
 import os
 import signal
 import sys
+import types
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Annotated, TypeVar
 
@@ -90,7 +91,7 @@ def handle_termination_signals() -> None:
     main_pid = os.getpid()
     _interrupted = False
 
-    def interrupt(signum: int, frame: object) -> None:
+    def interrupt(signum: int, frame: "types.FrameType | None") -> None:
         global _interrupted
         _interrupted = True
         signal.default_int_handler(signum, frame)
@@ -157,8 +158,14 @@ def _not_a_signal(exc: KeyboardInterrupt) -> bool:
                for frame in traceback.extract_tb(exc.__traceback__))
 
 
+#: The streams :func:`_quiet_stdout` replaced, kept open (a TextIOWrapper closes its buffer
+#: when it is collected: a test runner's buffer among them).
+_REPLACED_STREAMS: list = []
+
+
 def _quiet_stdout() -> None:
     """Point stdout at /dev/null, so that the interpreter's final flush is quiet."""
+    _REPLACED_STREAMS.append(sys.stdout)
     with contextlib.suppress(OSError):
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
 
@@ -180,10 +187,13 @@ def _os_error_resource(exc: OSError) -> str:
 
 
 def _environment_failed(message: str) -> None:
-    """One line, ``odinc: the environment failed: MESSAGE``, and exit 4 (spec Section 6)."""
+    """One line, ``odinc: the environment failed: MESSAGE``, and exit 4 (spec Section 6).
+    When stdout is what failed, it is pointed at /dev/null first (the interpreter's final
+    flush would fail again, with a traceback)."""
     from odinc.errors import ENVIRONMENT_EXIT
 
-    _quiet_stdout()
+    if "stdout" in message:
+        _quiet_stdout()
     with contextlib.suppress(OSError):
         typer.echo(f"odinc: the environment failed: {message}", err=True)
     raise typer.Exit(ENVIRONMENT_EXIT) from None
@@ -222,7 +232,7 @@ def _guarded(command: _Command) -> _Command:
             _environment_failed("out of memory (the machine's, or a limit: ulimit -v?)")
         except OSError as exc:  # what escapes the commands' own handling: stdout, a thread, ...
             _environment_failed(_os_error_resource(exc))
-        except Exception as exc:  # a bug in odinc: say so in one line, unless debugging
+        except Exception as exc:  # noqa: BLE001 -- a bug in odinc: one line, unless debugging
             raise _internal_error(exc) from None
 
     return run  # type: ignore[return-value]  # same signature, through functools.wraps

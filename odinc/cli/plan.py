@@ -6,10 +6,10 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
-    png_option,
     echo,
     load_and_compile,
     option_error,
+    png_option,
     write_files,
     wrote_line,
 )
