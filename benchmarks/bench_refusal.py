@@ -77,6 +77,17 @@ def cases() -> dict[str, str]:
         ["{kind: sequence, legs: [" + ", ".join(
             ["{kind: translate, delta_m: [1, 0, 0], duration_s: 21}",
              "{kind: translate, delta_m: [-1, 0, 0], duration_s: 21}"] * 2000) + "]}"])
+    # Issue #25's: a 12 h hold for the shooting fit (4.1 GB after 110 s), the same added to
+    # the top pass, 5000 invalid survey legs (5.5 s, 15 000 stderr lines), 5000 saturating
+    # legs of 0.01 s at 100 Hz (40 001 stderr lines), subnormal floors.
+    out["hold 12 h, shooting"] = HEAD + _legs(["{kind: hold, duration_s: 43200}",
+                                               "{kind: translate, delta_m: [1, 0, 0], duration_s: 10}"])
+    top = (ROOT / "missions" / "bulb" / "strategy2-top-pass.yaml").read_text()
+    out["strategy2-top-pass + 12 h hold"] = top.replace("legs:\n", "legs:\n  - {kind: hold, duration_s: 43200}\n", 1)
+    out["side-transects x5000 invalid"] = FULL + _legs(["{kind: side-transects, spacing_m: -1}"] * 5000)
+    out["saturating 0.01 s x5000 at 100 Hz"] = (HEAD + "discretise: {method: impulse, sample_rate_hz: 100}\n"
+                                               + _legs(["{kind: translate, delta_m: [0.05, 0, 0], duration_s: 0.01}"] * 5000))
+    out["spacing 5e-324"] = FULL + _legs(["{kind: side-transects, spacing_m: 5e-324}"])
     return out
 
 
