@@ -159,8 +159,14 @@ def _not_a_signal(exc: KeyboardInterrupt) -> bool:
                for frame in traceback.extract_tb(exc.__traceback__))
 
 
+#: The streams :func:`_quiet_stdout` replaced, kept open (a TextIOWrapper closes its buffer
+#: when it is collected: a test runner's buffer among them).
+_REPLACED_STREAMS: list = []
+
+
 def _quiet_stdout() -> None:
     """Point stdout at /dev/null, so that the interpreter's final flush is quiet."""
+    _REPLACED_STREAMS.append(sys.stdout)
     with contextlib.suppress(OSError):
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115 -- kept open: the interpreter flushes it at exit
 
@@ -182,10 +188,13 @@ def _os_error_resource(exc: OSError) -> str:
 
 
 def _environment_failed(message: str) -> None:
-    """One line, ``odinc: the environment failed: MESSAGE``, and exit 4 (spec Section 6)."""
+    """One line, ``odinc: the environment failed: MESSAGE``, and exit 4 (spec Section 6).
+    When stdout is what failed, it is pointed at /dev/null first (the interpreter's final
+    flush would fail again, with a traceback)."""
     from odinc.errors import ENVIRONMENT_EXIT
 
-    _quiet_stdout()
+    if "stdout" in message:
+        _quiet_stdout()
     with contextlib.suppress(OSError):
         typer.echo(f"odinc: the environment failed: {message}", err=True)
     raise typer.Exit(ENVIRONMENT_EXIT) from None
