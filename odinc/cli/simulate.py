@@ -276,12 +276,15 @@ def _clear_progress(label: str) -> None:
 
 _MC_HELP = (
     "Fly N randomly perturbed vehicles (in vectorised chunks of 256 runs) and report the 5/50/95 % "
-    "percentiles of the final (and maximum) position and attitude errors. Per run, "
-    "independently: each drag coefficient x lognormal (median --drag-scale, sd of the log "
-    "--mc-drag-sd); each added mass and inertia x normal (mean --added-mass-scale, sd "
-    "--mc-added-mass-sd, clipped at 0); initial yaw offset normal (mean --yaw-offset-deg, sd "
-    "--mc-yaw-sd-deg); current x and y each normal (mean --current-m-s, sd --mc-current-sd-m-s), "
-    "z as given. The summary's planned/simulated final pose is the nominal run's."
+    "percentiles of the final errors (at the last leg end: position, depth, horizontal, "
+    "attitude), the path deviation and, with a bulb, the clearance, with a one-line verdict; "
+    "with a bulb, exit 1 when a run flies closer than clearance_margin_m. Per run, "
+    "independently, with the --uncertainty preset's sds: each drag coefficient x lognormal "
+    "(median --drag-scale, sd of the log --mc-drag-sd); each added mass and inertia x normal "
+    "(mean --added-mass-scale, sd --mc-added-mass-sd, clipped at 0); initial yaw offset normal "
+    "(mean --yaw-offset-deg, sd --mc-yaw-sd-deg); current x and y each normal (mean "
+    "--current-m-s, sd --mc-current-sd-m-s), z as given; the loops' sensor noise. The "
+    "summary's planned/simulated final pose is the nominal run's."
 )
 
 
