@@ -45,7 +45,8 @@ def _header() -> None:
 def _odinc(args: list[str]) -> tuple[dict, int]:
     argv = [sys.executable, "-m", "odinc", "simulate", *args, "--format", "json",
             "--allow-contact"]
-    done = subprocess.run(argv, cwd=ROOT, env=subprocess_env(), capture_output=True, text=True)
+    done = subprocess.run(argv, cwd=ROOT, env=subprocess_env(), capture_output=True, text=True,
+                          check=False)
     if done.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(argv)}: exit {done.returncode}: {done.stderr}")
     return json.loads(done.stdout), done.returncode
