@@ -73,6 +73,13 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         _check_thrusters(path, compiled, allow_saturation, text)
         if text and motions is not None:
             _echo_motions(motions)
+        if compiled.replan is not None:  # lost_dof: replan (issue #27)
+            from odinc.compiler.replan import replan_json, replan_view_lines
+
+            entries[-1]["replanned"] = replan_json(compiled.replan)
+            if text:
+                for line in replan_view_lines(entries[-1]["replanned"]):
+                    echo(f"  {line}")
         for w in compiled.warnings:
             typer.echo(f"{path}: warning: {w}", err=True)
     if not text:

@@ -27,7 +27,8 @@ Durations: a leg that keeps its motion keeps its duration (``auto`` stays ``auto
 shortest under the thrusters' ranges, :mod:`odinc.compiler.auto_duration`), unless flown
 turned it would leave the thrusters' margin (a translation then gets the ``auto``
 duration); an inserted rotation, or a piece of an ``auto`` leg, gets the ``auto``
-duration, but at least what the shooting fit needs in the span (:func:`fit_floor_s`). Of the candidates
+duration; every piece but a ``parallel`` lasts at least what the shooting fit needs in the
+span (:func:`fit_floor_s`). Of the candidates
 whose every piece is flyable, the shortest in total planned time is chosen. Junction poses
 are at rest, so each must be held against the restoring wrench (condition (iii), which the
 pieces' wrenches include at their ends). Every planned pose of the mission is checked first:
@@ -397,8 +398,11 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
             # The leg's own duration, unless the motion flown turned needs longer to stay
             # within the thrusters' margin (two horizontal thrusters make every horizontal
             # force of the diagonal): then the shortest that does (the auto duration).
+            # And at least what the shooting fit needs in the span, as an inserted piece.
             trial = plan_leg(leg, path, 0, t, rot, pos, profile)
             found = ctx.auto(leg, trial)
+            if found.duration_s < ctx.floor_s:
+                found = _at_floor(ctx, leg, trial, found)
             if found.duration_s > leg.duration_s:
                 leg = leg.model_copy(update={"duration_s": found.duration_s})
                 chosen.append((leg, found))

@@ -1,0 +1,116 @@
+"""Failed thrusters at the command line (issue #27): bad input exits 2 located, the analysis
+block and JSON of ``check``, ``--lost-dof`` overriding the mission, plan.json's record of
+the re-plan, and refusals on one located line."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from typer.testing import CliRunner
+
+from odinc.cli.app import app
+
+runner = CliRunner()
+LOCATED = re.compile(r"^(?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<field>\S+): ")
+
+SURGE = ("odinc: 1\nvehicle: odin\nthrusters: {{preset: odin8, failed: [{failed}]}}\n{extra}"
+         "discretise: {{method: impulse}}\n"
+         "legs:\n  - {{kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}}\n")
+
+
+def _invoke(args):
+    result = runner.invoke(app, [str(a) for a in args])
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.output
+    return result
+
+
+@pytest.mark.parametrize("failed,extra,line,col,field,words", [
+    ("H1, H1", "", 3, 41, "thrusters.failed[1]", "listed twice"),
+    ("H1, H9", "", 3, 41, "thrusters.failed[1]", "no thruster is named 'H9'"),
+    ("H1, H3", "lost_dof: replanned\n", 4, 11, "lost_dof", "expected 'refuse' or 'replan'"),
+])
+def test_bad_failed_thrusters_and_lost_dof_exit_2_located(tmp_path, failed, extra, line, col,
+                                                         field, words):
+    path = tmp_path / "bad.yaml"
+    path.write_text(SURGE.format(failed=failed, extra=extra))
+    r = _invoke(["check", path])
+    assert r.exit_code == 2
+    first = r.stderr.splitlines()[0]
+    m = LOCATED.match(first)
+    assert m and (int(m["line"]), int(m["col"]), m["field"]) == (line, col, field)
+    assert words in first
+
+
+def test_bad_lost_dof_option_exit_2(tmp_path):
+    path = tmp_path / "m.yaml"
+    path.write_text(SURGE.format(failed="H1, H3", extra=""))
+    r = _invoke(["check", "--lost-dof", "maybe", path])
+    assert r.exit_code == 2 and "--lost-dof" in r.stderr
+
+
+def test_refuse_is_the_default_and_the_option_overrides_it(tmp_path):
+    """The mission says nothing: refused (exit 1), the analysis block on stdout; with
+    --lost-dof replan: re-planned, the block and the replaced leg printed; the mission's
+    lost_dof: replan is overridden by --lost-dof refuse."""
+    path = tmp_path / "m.yaml"
+    path.write_text(SURGE.format(failed="H1, H3", extra=""))
+    r = _invoke(["check", path])
+    assert r.exit_code == 1
+    assert "motions with H1, H3 failed: rank 5 of 6" in r.stdout
+    assert "wrenches: X = Y (5-dim span)" in r.stdout
+    assert all(len(line) <= 100 for line in r.stdout.splitlines())
+    ok = _invoke(["check", "--lost-dof", "replan", path])
+    assert ok.exit_code == 0, ok.stderr
+    assert "lost_dof: replan: 1 leg replaced" in ok.stdout
+    assert all(len(line) <= 100 for line in ok.stdout.splitlines())
+    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
+    assert _invoke(["check", path]).exit_code == 0
+    assert _invoke(["check", "--lost-dof", "refuse", path]).exit_code == 1
+
+
+def test_check_json_has_the_motions_and_the_replanned_legs(tmp_path):
+    path = tmp_path / "m.yaml"
+    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
+    r = _invoke(["check", "-f", "json", path])
+    assert r.exit_code == 0
+    entry = json.loads(r.stdout)["missions"][0]
+    motions = entry["motions"]
+    assert motions["rank"] == 5 and motions["constraints"] == ["X = Y"]
+    assert motions["translate"]["all_decoupling"] and motions["legs"][0]["flyable"] is False
+    (replaced,) = entry["replanned"]
+    assert [leg["kind"] for leg in replaced["legs"]] == ["rotate", "translate", "rotate"]
+
+
+def test_compile_records_the_replan_in_plan_json(tmp_path):
+    path = tmp_path / "m.yaml"
+    path.write_text(SURGE.format(failed="H1, H3", extra=""))
+    out = tmp_path / "out"
+    r = _invoke(["compile", "--lost-dof", "replan", path, "-o", out])
+    assert r.exit_code == 0, r.stderr
+    plan = json.loads((out / "m.plan.json").read_text())
+    assert plan["lost_dof"] == "replan"
+    (replaced,) = plan["replanned"]
+    assert replaced["field"] == "legs[0]" and "flown turned" in replaced["how"]
+    assert plan["thrusters"]["motions"]["failed"] == ["H1", "H3"]
+    # the failed thrusters are at exactly 0 N at every sample
+    names = plan["thrusters"]["names"]
+    for name in ("H1", "H3"):
+        assert set(plan["thrusters"]["samples"]["thrust_n"][names.index(name)]) == {0.0}
+    assert len(plan["legs"]) == 3
+
+
+def test_a_pose_that_cannot_be_held_is_one_located_line(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nthrusters: {preset: odin8, failed: [H1, H3]}\n"
+                    "lost_dof: replan\nlegs:\n"
+                    "  - {kind: settle, attitude_deg: [0, -20, 0], duration_s: 5}\n")
+    r = _invoke(["check", path])
+    assert r.exit_code == 1
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1
+    m = LOCATED.match(lines[0])
+    assert m and (m["line"], m["col"], m["field"]) == ("6", "5", "legs[0]")
+    assert "cannot be held at rest" in lines[0] and "X (surge)" in lines[0]
