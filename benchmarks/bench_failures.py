@@ -164,9 +164,10 @@ def allows_table() -> list[str]:
 
     level = hold_wrench(model, rotation_from_euler(np.zeros(3))[:, :, None])
     pitched = hold_wrench(model, rotation_from_euler(np.radians([0.0, -20.0, 0.0]))[:, :, None])
-    lines = [f"rank tolerance: singular values below {RANK_RTOL:g} of the largest",
-             "| failed | rank | every wrench has | translations (body) | rotation axes (body) "
-             "| level held | pitch -20° held |", "|---|---|---|---|---|---|---|"]
+    head = ("| failed | rank | every wrench has | translations (body) | rotation axes (body) "
+            "| level held | pitch -20° held |")
+    lines = [f"rank tolerance: singular values below {RANK_RTOL:g} of the largest", head,
+             "|---|---|---|---|---|---|---|"]
     for failed in failure_sets():
         span = wrench_span(odin8_layout().with_failed(failed))
         t = motion_family(model, span, "translate")
