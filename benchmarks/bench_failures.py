@@ -92,8 +92,11 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
         if sat is not None:
             raise sat.located(str(path), loaded.source.locate)
         end_pos, end_att = original_end(loaded.mission)
-        _, p1 = compiled.plan.legs[-1].end_pose()
+        from odinc.model.kinematics import rotation_from_euler, rotation_log
+
+        r1, p1 = compiled.plan.legs[-1].end_pose()
         plan_end_m = float(np.linalg.norm(p1 - end_pos))
+        plan_end_deg = math.degrees(float(np.linalg.norm(rotation_log(rotation_from_euler(end_att).T @ r1))))
         flight = fly(compiled, "thrusters")
         js = flight.to_json(path.stem)
         last = js["leg_ends"][-1]
@@ -106,7 +109,7 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
                      if compiled.replan is not None and compiled.replan.replaced else "as planned"),
             plan_end_mm=plan_end_m * 1e3,
             end_mm=(plan_end_m + last["position_error_m"]) * 1e3,  # bound: plan end + flight error
-            end_deg=last["attitude_error_deg"],
+            end_deg=plan_end_deg + last["attitude_error_deg"],  # bound, as end_mm
             leg_end_mm=max(e["position_error_m"] for e in js["leg_ends"]) * 1e3,
             leg_end_deg=max(e["attitude_error_deg"] for e in js["leg_ends"]),
             release_mm=float(np.linalg.norm(sim_pos - end_pos)) * 1e3,

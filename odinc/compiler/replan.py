@@ -46,12 +46,10 @@ import numpy as np
 
 from odinc._record import Record, record
 from odinc.compiler.failures import (
-    MotionFamily,
     PoseHold,
     WrenchSpan,
     family_text,
     hold_need_text,
-    judge_field,
     leg_needs,
     motion_family,
     pose_holds,
@@ -59,9 +57,17 @@ from odinc.compiler.failures import (
     wrench_span,
 )
 from odinc.compiler.planning import PlannedLeg, plan_leg, plan_mission
+from odinc.compiler.replan_motions import (
+    angles,
+    axes,
+    axis_rotation,
+    decompositions,
+    forward_angle,
+    translation_normals,
+)
 from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
 from odinc.model.dynamics import VehicleModel
-from odinc.model.kinematics import euler_from_rotation, rotation_exp, rotation_log
+from odinc.model.kinematics import euler_from_rotation, rotation_log
 from odinc.model.thrusters import ThrusterLayout
 from odinc.spec.fields import AUTO
 from odinc.spec.legs import LEG_MODELS, auto_legs
@@ -146,136 +152,6 @@ def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> Any
                 angle_deg=math.degrees(angle_rad), duration_s=AUTO, profile=profile)
 
 
-def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
-    return rotation_exp(np.asarray(axis, float) * angle)
-
-
-# --------------------------------------------------------------------------------------
-# The axes that remain and the angles that make a translation fly
-# --------------------------------------------------------------------------------------
-
-
-def _axes(model: VehicleModel, span: WrenchSpan, rotations: MotionFamily) -> list[np.ndarray]:
-    """Remaining rotation axes to build rotations from: body z, x, y when they remain
-    (either sense), then the isolated ones the analysis found."""
-    out: list[np.ndarray] = []
-    for e in np.eye(3)[[2, 0, 1]]:
-        for s in (1.0, -1.0):
-            if judge_field(model, span, np.concatenate([np.zeros(3), s * e])).forward:
-                out.append(e)
-                break
-    if not rotations.all_forward:
-        for k in range(rotations.directions.shape[1]):
-            d = rotations.directions[:, k]
-            if all(abs(abs(float(d @ a)) - 1.0) > 1e-9 for a in out):
-                out.append(d)
-    return out
-
-
-def _forward_angle(model, span, axis: np.ndarray, angle: float) -> float | None:
-    """``angle`` about ``axis``, or the same rotation the long way round (angle ∓ 2π),
-    whichever is flyable forwards (condition (ii)); None when neither is."""
-    for a in (angle, angle - math.copysign(2.0 * math.pi, angle)):
-        if judge_field(model, span, np.concatenate([np.zeros(3), axis * math.copysign(1.0, a)])).forward:
-            return a
-    return None
-
-
-def _translation_normals(model: VehicleModel, span: WrenchSpan) -> np.ndarray:
-    """(3, c): body translations ν with Nᵀν ≠ 0 have G(ν, 0) outside S (condition (i))."""
-    m = np.asarray(model.translational_mass_kg, float)
-    rows = span.complement[:3].T * m[None, :]  # (6 − rank, 3)
-    if not np.any(rows):
-        return np.zeros((3, 0))
-    _, s, vt = np.linalg.svd(rows)
-    rank = int(np.sum(s > 1e-9 * s.max()))
-    return vt[:rank].T
-
-
-def _angles(normals: np.ndarray, axis: np.ndarray, body: list, earth: list,
-            rotation: np.ndarray) -> list[float]:
-    """Angles ψ (rad, smallest |ψ| first) with every translation allowed by (i) in the
-    body turned by Rot(axis, ψ): body flows δ → Rot(a, ψ)ᵀδ, earth flows Δ → (R₀Rot)ᵀΔ."""
-    from scipy.optimize import brentq
-
-    vectors = [v for v in list(body) + [rotation.T @ d for d in earth] if np.linalg.norm(v) > 0.0]
-    if not vectors or normals.shape[1] == 0:
-        return []
-    scale = max(float(np.linalg.norm(v)) for v in vectors)
-
-    def components(psi: float) -> np.ndarray:
-        r = _rot(axis, psi).T
-        return np.concatenate([normals.T @ (r @ v) for v in vectors]) / scale
-
-    # The roots of one component that is not identically zero on the circle (a sinusoid in
-    # ψ, so brentq brackets them on a 0.5° grid), then every component checked there.
-    grid = np.radians(np.arange(-180.0, 180.5, 0.5))
-    values = np.array([components(p) for p in grid])  # (G, C)
-    found: list[float] = []
-    live = np.flatnonzero(np.max(np.abs(values), axis=0) > 1e-12)
-    if live.size == 0:
-        return []
-    c = int(live[0])
-
-    def g(psi: float) -> float:
-        return float(components(psi)[c])
-
-    roots = [float(p) for p, v in zip(grid, values[:, c]) if v == 0.0]
-    for a, b, fa, fb in zip(grid[:-1], grid[1:], values[:-1, c], values[1:, c]):
-        if fa * fb < 0.0:
-            roots.append(brentq(g, a, b, xtol=1e-15))
-    for root in roots:
-        psi = math.remainder(root, 2.0 * math.pi)
-        if (float(np.max(np.abs(components(psi)))) <= 1e-12
-                and all(abs(math.remainder(psi - f, 2 * math.pi)) > 1e-9 for f in found)):
-            found.append(psi)
-    return sorted(found, key=abs)
-
-
-def _decompositions(model, span, axes: list[np.ndarray], q: np.ndarray) -> list[list[tuple]]:
-    """Ways to turn by Q (body frame) with remaining axes, each a list of (axis, angle)."""
-    from scipy.optimize import least_squares
-
-    out: list[list[tuple]] = []
-    log = rotation_log(q)
-    angle = float(np.linalg.norm(log))
-    if angle < 1e-12:
-        return [[]]
-    own = log / angle
-    a = _forward_angle(model, span, own, angle)
-    if a is not None:
-        out.append([(own, a)])
-    for i, u in enumerate(axes):
-        for j, w in enumerate(axes):
-            if i == j:
-                continue
-
-            def residual(x, u=u, w=w):
-                return (_rot(u, x[0]) @ _rot(w, x[1]) @ _rot(u, x[2]) - q).ravel()
-
-            best = None
-            for x0 in ([0.0, angle, 0.0], [0.5, 0.5, -0.5], [-1.0, 1.0, 1.0], [1.5, -1.0, -1.5],
-                       [math.pi / 2, math.pi / 2, -math.pi / 2]):
-                sol = least_squares(residual, x0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
-                if np.max(np.abs(sol.fun)) < 1e-11:
-                    x = [math.remainder(v, 2 * math.pi) for v in sol.x]
-                    if best is None or sum(map(abs, x)) < sum(map(abs, best)):
-                        best = x
-            if best is None:
-                continue
-            parts: list[tuple] = []
-            for axis, th in ((u, best[0]), (w, best[1]), (u, best[2])):
-                if abs(th) < 1e-12:
-                    continue
-                fa = _forward_angle(model, span, axis, th)
-                if fa is None:
-                    break
-                parts.append((axis, fa))
-            else:
-                out.append(parts)
-    return out
-
-
 # --------------------------------------------------------------------------------------
 # Candidates
 # --------------------------------------------------------------------------------------
@@ -311,8 +187,8 @@ class _Context:
         self.span = wrench_span(layout)
         self.translations = motion_family(model, self.span, "translate")
         self.rotations = motion_family(model, self.span, "rotate")
-        self.axes = _axes(model, self.span, self.rotations)
-        self.normals = _translation_normals(model, self.span)
+        self.axes = axes(model, self.span, self.rotations)
+        self.normals = translation_normals(model, self.span)
         self.box = _shrunk(layout, mission.thrusters.margin)
         self.auto_cache: dict = {}
         self.floor_s = fit_floor_s(mission, self.span.rank)
@@ -429,14 +305,14 @@ def _candidates(ctx: _Context, leg, planned: PlannedLeg):
         flows_earth = [f.vector[:3] for f in _flows_of(base, rot, p0) if f.frame == "earth"]
         found = []
         for axis in ctx.axes:
-            for psi in _angles(ctx.normals, axis, flows_body, flows_earth, rot)[:MAX_ANGLES]:
+            for psi in angles(ctx.normals, axis, flows_body, flows_earth, rot)[:MAX_ANGLES]:
                 if abs(psi) < 1e-12:
                     continue
-                into = _forward_angle(ctx.model, ctx.span, axis, psi)
-                back = _forward_angle(ctx.model, ctx.span, axis, -psi)
+                into = forward_angle(ctx.model, ctx.span, axis, psi)
+                back = forward_angle(ctx.model, ctx.span, axis, -psi)
                 if into is None or back is None:
                     continue
-                turned = _rotated_copy(base, _rot(axis, psi))
+                turned = _rotated_copy(base, axis_rotation(axis, psi))
                 pieces = [(_rotation_leg(axis, into, _name(name, leg.kind, "turn-in"), profile), True),
                           (turned, base_auto),
                           (_rotation_leg(axis, back, _name(name, leg.kind, "turn-out"), profile), True)]
@@ -451,7 +327,7 @@ def _candidates(ctx: _Context, leg, planned: PlannedLeg):
     # a straight translation and the relative rotation, in either order
     delta = p1 - p0
     q = r0.T @ r1
-    rotations = _decompositions(ctx.model, ctx.span, ctx.axes, q) if not no_turn else [[]]
+    rotations = decompositions(ctx.model, ctx.span, ctx.axes, q) if not no_turn else [[]]
     for order in ("translate first", "rotate first"):
         for parts in rotations[:3]:
             turns = [(_rotation_leg(a, th, _name(name, leg.kind, f"turn{k + 1}"), profile), True)
@@ -538,6 +414,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
         originals[k] = (leg, path)
 
     plan = plan_mission(guess, rewrite=record_leg)
+    as_written = plan
     who = ", ".join(span.failed)
     replaced: list[ReplacedLeg] = []
     # A survey's tilted pose (a `settle` its expansion chose to point the camera) that
@@ -627,10 +504,26 @@ def replan_mission(mission: Mission, model: VehicleModel,
     from odinc.compiler.planning import _leg_label
 
     replaced.sort(key=lambda r: r.index)
+    if drops:  # a tilt dropped for good (the survey ends in it): the end attitude changes
+        replaced = _note_end(as_written, plan_mission(guess, rewrite=Replan(tuple(replaced)).rewrite()),
+                             replaced, max(drops))
     chosen_out = tuple(replace(found, path=r.path, label=_leg_label(piece, r.path))
                        for r in replaced for piece, found in chosen_all if piece in r.legs)
     out = with_durations(mission, auto_paths) if auto_paths else mission
     return out, Replan(tuple(replaced)), chosen_out
+
+
+def _note_end(as_written, replanned, replaced: list[ReplacedLeg], last_drop: int) -> list[ReplacedLeg]:
+    """``replaced`` with the last dropped tilt's ``how`` saying so when the mission then
+    ends at another attitude than as written (the position is the same)."""
+    (r0, _), (r1, _) = as_written.legs[-1].end_pose(), replanned.legs[-1].end_pose()
+    if np.linalg.norm(rotation_log(r0.T @ r1)) <= END_TOL:
+        return replaced
+    att = ", ".join(f"{math.degrees(a) + 0.0:.1f}" for a in euler_from_rotation(r0[:, :, None])[:, 0])
+    new = ", ".join(f"{math.degrees(a) + 0.0:.1f}" for a in euler_from_rotation(r1[:, :, None])[:, 0])
+    return [replace(r, how=f"{r.how}; the mission then ends at attitude ({new}) deg, not at the "
+                           f"written ({att}) deg, which cannot be held at rest")
+            if r.index == last_drop else r for r in replaced]
 
 
 def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, PoseHold] | None:
