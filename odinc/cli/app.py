@@ -56,8 +56,9 @@ def _fail(exc: OdincError) -> None:
     if isinstance(exc, InfeasibleError):
         lines += [str(d) for d in exc.details[:MAX_ERROR_LINES]]
         lines += [""] * (len(exc.details) - MAX_ERROR_LINES)
-    for line in capped_lines(lines):
-        typer.echo(line, err=True)
+    with contextlib.suppress(BrokenPipeError):  # stderr's reader left: the exit code stands
+        for line in capped_lines(lines):
+            typer.echo(line, err=True)
     raise typer.Exit(exc.exit_code)
 
 
@@ -212,8 +213,7 @@ def _guarded(command: _Command) -> _Command:
             _fail(exc)
         except KeyboardInterrupt as exc:
             if _not_a_signal(exc):  # numpy's import under `ulimit -v`
-                _environment_failed("a library could not start (out of memory or a process "
-                                    "limit: ulimit -v, -u?)")
+                _environment_failed("a library could not start (out of memory, or ulimit -v or -u)")
             typer.echo("interrupted", err=True)
             raise typer.Exit(signal_exit_code(signal.SIGINT)) from None
         except Terminated as exc:
@@ -340,6 +340,6 @@ def main() -> None:
             sys.exit(signal_exit_code(signal.SIGINT))
         try:
             _environment_failed(_os_error_resource(exc) if isinstance(exc, OSError) else
-                                "out of memory or a process limit while starting (ulimit -v, -u?)")
+                                "out of memory while starting (or ulimit -v or -u)")
         except typer.Exit as done:
             sys.exit(done.exit_code)

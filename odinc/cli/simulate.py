@@ -150,16 +150,17 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
 def _check_yaw_pd_gains(gains, model) -> None:
     """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
     inertia allows (:func:`odinc.sim.controls.yaw_pd_gain_ceilings`: the loop stays slower
-    than the integrator's stable step at ODIN's 10 Hz control period)."""
+    than the integrator's stable step at ODIN's 10 Hz control period, 0.1 s)."""
     if gains is None:
         return
-    from odinc.sim.controls import YAW_PD_STEP_S, yaw_pd_gain_ceilings
+    from odinc.sim.controls import yaw_pd_gain_ceilings
 
     inertia = float(model.inertia_kg_m2[2])
-    for gain, ceiling, unit in zip(gains, yaw_pd_gain_ceilings(inertia), ("N m/rad", "N m s/rad")):
-        if gain > ceiling:
-            typer.echo(f"odinc: --yaw-pd: {gain:g} {unit} is over {ceiling:.4g}, the most a yaw "
-                       f"inertia of {inertia:g} kg m2 allows at a {YAW_PD_STEP_S:g} s step", err=True)
+    for name, gain, ceiling, unit in zip(("kp", "kd"), gains, yaw_pd_gain_ceilings(inertia),
+                                         ("N m/rad", "N m s/rad")):
+        if gain > ceiling:  # at most 100 columns: odinc: --yaw-pd: kd 100000 is over 337.5 ...
+            typer.echo(f"odinc: --yaw-pd: {name} {gain:g} is over {ceiling:.4g} {unit}, the ceiling "
+                       f"for a yaw inertia of {inertia:g} kg m2", err=True)
             raise typer.Exit(2)
 
 

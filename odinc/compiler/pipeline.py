@@ -109,8 +109,8 @@ def _check_shooting_size(plan_s: float) -> None:
     :data:`MAX_SHOOTING_S` (before any solve)."""
     if plan_s > MAX_SHOOTING_S:
         raise MissionError(Problem(("legs",), (
-            f"the legs last {plan_s:g} s; the shooting fit flies at most {MAX_SHOOTING_S:g} s "
-            f"({MAX_SHOOTING_S / 3600:g} h): use --method impulse, or split the mission")))
+            f"the legs last {plan_s:g} s, more than the shooting fit's {MAX_SHOOTING_S:g} s "
+            f"({MAX_SHOOTING_S / 3600:g} h): use --method impulse")))
 
 
 def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:

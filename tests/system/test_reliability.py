@@ -451,10 +451,11 @@ def test_a_stiff_yaw_pd_is_refused_at_the_ceiling_the_inertia_allows(tmp_path):
     k_d 337.5, k_p 19 911."""
     path = tmp_path / "m.yaml"
     path.write_text(EX1.read_text().replace("attitude_deg: [0, 0, 0]", "attitude_deg: [0, -30, 0]"))
-    for gains, pattern in (("0,100000", r"100000 N m s/rad is over 337.5"),
-                           ("100000,10", r"100000 N m/rad is over 1.991e\+04")):
+    for gains, pattern in (("0,100000", r"kd 100000 is over 337.5 N m s/rad"),
+                           ("100000,10", r"kp 100000 is over 1.991e\+04 N m/rad")):
         r = _invoke("simulate", path, "--yaw-pd", gains, "--yaw-offset-deg", "20")
-        _one_located_line(r, 2, rf"^odinc: --yaw-pd: {pattern}, the most a yaw inertia of 5.72 kg m2")
+        _one_located_line(r, 2, rf"^odinc: --yaw-pd: {pattern}, the ceiling for a yaw inertia of 5.72 kg m2$")
+        assert len(r.stderr.rstrip("\n")) <= 100
     r = _invoke("simulate", path, "--yaw-pd", "19000,300", "--yaw-offset-deg", "20", "--format", "json")
     assert r.exit_code == 0 and r.stderr == "", r.stderr  # at the ceiling: no warning, no overflow
 
@@ -487,8 +488,8 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
                     "  - {kind: translate, delta_m: [1, 0, 0], duration_s: 10}\n")
     r = _odinc("compile", path, "-o", tmp_path / "out")
     assert r.exit_code == 2, r.stderr
-    assert re.fullmatch(r".*m.yaml:5:3: legs: the legs last 43210 s; the shooting fit flies at most "
-                        r"14400 s \(4 h\): use --method impulse, or split the mission\n", r.stderr)
+    assert re.fullmatch(r".*m.yaml:5:3: legs: the legs last 43210 s, more than the shooting fit's "
+                        r"14400 s \(4 h\): use --method impulse\n", r.stderr)
     assert not (tmp_path / "out").exists()
     assert r.peak_mb < 200
     _check_shooting_size(3610.0)  # the 1 h hold and its translate: compiled, not refused
