@@ -215,6 +215,26 @@ def judge_field(model: VehicleModel, span: WrenchSpan, field: np.ndarray) -> Fie
                         drag=inside(dv, scale), forward=inside(gv, scale) and inside(cv + dv, scale))
 
 
+def _judge_fields(model: VehicleModel, span: WrenchSpan, fields: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`judge_field` of many fields (6, K) at once: (forward, decoupling), (K,) bool
+    each (the same arithmetic, column by column)."""
+    m = np.asarray(model.translational_mass_kg, float)[:, None]
+    j = np.asarray(model.rotational_inertia_kg_m2, float)[:, None]
+    nu, om = fields[:3], fields[3:]
+    gv = np.concatenate([m * nu, j * om])
+    cv = np.concatenate([np.cross(om, m * nu, axis=0),
+                         np.cross(om, j * om, axis=0) + np.cross(nu, m * nu, axis=0)])
+    dv = np.asarray(model.drag, float)[:, None] * np.abs(fields) * fields
+    ref = np.linalg.norm(np.abs(gv) + np.abs(cv) + np.abs(dv), axis=0)
+    ref = np.where(ref > 0.0, ref, 1.0)
+
+    def inside(w: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(span.complement.T @ w, axis=0) <= FIELD_RTOL * ref
+
+    i, c, dr = inside(gv), inside(cv), inside(dv)
+    return i & inside(cv + dv), i & c & dr
+
+
 def _null(matrix: np.ndarray) -> np.ndarray:
     """Orthonormal basis (k, d) of the null space of a (c, k) matrix (relative 1e-9)."""
     if matrix.shape[0] == 0:
@@ -273,21 +293,16 @@ def motion_family(model: VehicleModel, span: WrenchSpan, kind: str) -> MotionFam
     if d == 0:
         return MotionFamily(kind, np.zeros((3, 0)), np.zeros((3, 0)), False, False)
     dirs = sub @ _scan(d)
-    ok_f, ok_d = [], []
-    for k in range(dirs.shape[1]):
-        v = np.zeros(6)
-        v[rows] = dirs[:, k]
-        verdict = judge_field(model, span, v)
-        ok_f.append(verdict.forward)
-        ok_d.append(verdict.decoupling)
-    keep = np.array(ok_f)
+    fields = np.zeros((6, dirs.shape[1]))
+    fields[rows] = dirs
+    keep, decoupling = _judge_fields(model, span, fields)
     found = dirs[:, keep]
     if d == 2 and span.complement.shape[1] == 1 and not keep.all():
         found = np.concatenate([found, _roots(model, span, sub, rows)], axis=1)
     if found.shape[1]:
         _, first = np.unique(np.round(found, 9).T, axis=0, return_index=True)
         found = found[:, np.sort(first)]
-    return MotionFamily(kind, sub, found, bool(keep.all()), bool(np.all(ok_d)))
+    return MotionFamily(kind, sub, found, bool(keep.all()), bool(np.all(decoupling)))
 
 
 def _roots(model: VehicleModel, span: WrenchSpan, sub: np.ndarray, rows: slice) -> np.ndarray:

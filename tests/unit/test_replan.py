@@ -174,7 +174,7 @@ def legs(draw):
             draw(st.sampled_from([1, -1])), "duration_s": duration}
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(failed=st.sampled_from(FAILURE_SETS), leg=legs(),
        restoring=st.sampled_from(["compensate", "ignore"]))
 def test_replan_reaches_the_end_or_names_a_truly_lost_dof(failed, leg, restoring):
