@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.build import thruster_layout, vehicle_model
@@ -200,6 +200,7 @@ def test_replan_reaches_the_end_or_names_a_truly_lost_dof(failed, leg, restoring
         unflyable = not all(n.flyable for n in leg_needs(model, span, original.legs))
         unheld = not all(p.held for p in pose_holds(model, span, original))
         assert unflyable or unheld
+        event("refused")
         return
     plan = plan_mission(out, rewrite=replan.rewrite())
     assert all(n.flyable for n in leg_needs(model, span, plan.legs))
@@ -207,3 +208,4 @@ def test_replan_reaches_the_end_or_names_a_truly_lost_dof(failed, leg, restoring
     assert np.linalg.norm(p1 - p0) < 1e-6 and np.linalg.norm(rotation_log(r0.T @ r1)) < 1e-6
     if span.rank == 6:
         assert not replan.replaced
+    event("replanned" if replan.replaced else "flown as written")
