@@ -54,7 +54,7 @@ def timed_v(argv: list[str], out: Path | None = None) -> dict:
     """Run ``argv`` under ``/usr/bin/time -v``: wall s, CPU s (user + sys), peak RSS MB."""
     with open(out if out is not None else os.devnull, "wb") as stdout:
         proc = subprocess.run([TIME_V, "-v", *argv], stdout=stdout, stderr=subprocess.PIPE,
-                              cwd=ROOT, env=subprocess_env(), text=True)
+                              cwd=ROOT, env=subprocess_env(), text=True, check=False)
     text = proc.stderr
 
     def field(name: str) -> str:

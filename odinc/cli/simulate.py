@@ -179,7 +179,7 @@ def _check_yaw_pd_gains(gains, model) -> None:
                                          ("N m/rad", "N m s/rad")):
         if gain > ceiling:  # at most 100 columns: odinc: --yaw-pd: kd 100000 is over 337.5 ...
             echo(f"odinc: --yaw-pd: {name} {gain:g} is over {ceiling:.4g} {unit}, the ceiling "
-                       f"for a yaw inertia of {inertia:g} kg m2", err=True)
+                 f"for a yaw inertia of {inertia:g} kg m2", err=True)
             raise typer.Exit(2)
 
 
