@@ -16,6 +16,7 @@ from odinc._numeric import readonly
 from odinc._record import Record, ValueRecord, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, interval_means
+from odinc.compiler.shooting_cost import check_fit_cost
 from odinc.compiler.shooting_flights import (
     ReleaseState,
     fly_leg,
@@ -244,6 +245,8 @@ def refine_schedule(
         return interval_means(model, plan.legs[schedule.plateaus[p].leg_index], cuts)
 
     layout = plateau_layout(schedule, len(plan.legs), max_plateau_s, means)
+    # The fit's size before any flight: over the limits, one located line (issue #25).
+    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label)
     legs = shooting_legs(plan, layout)
     n = len(legs)
     metric = (1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(

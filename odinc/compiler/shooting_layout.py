@@ -4,7 +4,6 @@ knots of a ramp-and-plateau schedule, and the Gram matrix of the plateaus' trape
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -15,6 +14,13 @@ from odinc.compiler.schedule import Plateau, Schedule
 
 #: Shortest held part of a split plateau, s.
 MIN_SPLIT_HELD_S = 0.05
+#: At most this many plateaus in a leg from ``max_plateau_s`` splits (a leg's own Eq. 18
+#: plateaus are never merged; the fit's extra splits come on top, a few at most). A leg's
+#: unknowns are 6 per plateau, its Jacobian batch flies 12 runs per plateau over the whole
+#: leg, each run carrying two knots per plateau: bounded here, the fit's memory is linear
+#: in the leg's length and its time too (a one-hour hold is split into 64 parts of 55 s,
+#: not 1242 of 2 s). 64 parts keep 2 s parts up to a 3 min leg at the default ramp.
+MAX_LEG_PLATEAUS = 64
 
 
 @record
@@ -57,13 +63,10 @@ def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None,
     near = np.clip(np.searchsorted(knots, times), 1, knots.size - 1)
     closer = np.where(np.abs(knots[near - 1] - times) <= np.abs(knots[near] - times), near - 1, near)
     times = np.where(np.abs(knots[closer] - times) <= SAME_INSTANT_S, knots[closer], times)
+    counts = _split_counts(times, [p.leg_index for p in schedule.plateaus], max_plateau_s, r)
     pieces = []  # (start, end, source)
     for p, (a, b) in enumerate(times):
-        n = 1
-        if max_plateau_s is not None and b - a > max_plateau_s:
-            n = max(1, math.ceil((b - a + r) / (max_plateau_s + r)))
-            while n > 1 and (b - a - (n - 1) * r) / n < MIN_SPLIT_HELD_S:
-                n -= 1
+        n = int(counts[p])
         parts = split_held(float(a), float(b), n, r)
         if n > 1 and means is not None:
             plateau = schedule.plateaus[p]
@@ -95,6 +98,50 @@ def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None,
         source=sources,
         ramp_s=r,
     )
+
+
+def _pieces(held_s: np.ndarray, max_plateau_s: float, ramp_s: float) -> np.ndarray:
+    """Parts (P,) int of plateaus held ``held_s`` (P,) split to at most ``max_plateau_s``
+    each (ramps carved out of the held time, no part held less than MIN_SPLIT_HELD_S)."""
+    n = np.where(held_s > max_plateau_s,
+                 np.ceil((held_s + ramp_s) / (max_plateau_s + ramp_s)), 1.0)
+    # The most parts that keep MIN_SPLIT_HELD_S each: held − (n − 1) r ≥ n MIN_SPLIT_HELD_S.
+    most = np.floor((held_s + ramp_s) / (MIN_SPLIT_HELD_S + ramp_s))
+    return np.maximum(1, np.minimum(n, most)).astype(int)
+
+
+def _split_counts(times: np.ndarray, legs: list, max_plateau_s: float | None,
+                  ramp_s: float) -> np.ndarray:
+    """How many parts (P,) each plateau held over ``times`` (P, 2) is split into: equal parts
+    of at most ``max_plateau_s``, and at most :data:`MAX_LEG_PLATEAUS` plateaus in a leg
+    (longer parts where a leg would have more: the fit's unknowns per leg, and with them the
+    size of its Jacobians and the runs that give them, stay bounded, so that the fit's cost
+    and memory grow linearly with a leg's length; issue #25).
+
+    Graded parts (2 s at the leg's ends, one long part between) were tried and fit worse:
+    the long part is the cheapest direction of the minimum-norm step and its effect after
+    an hour is far outside the linear range (a 1 h hold took 15 steps instead of 7, a 4 h one
+    failed)."""
+    held = np.asarray(times[:, 1] - times[:, 0], dtype=float) if len(times) else np.zeros(0)
+    if max_plateau_s is None:
+        return np.ones(held.size, dtype=int)
+    counts = _pieces(held, max_plateau_s, ramp_s)
+    legs_arr = np.asarray(legs, dtype=int)
+    for leg in np.unique(legs_arr):
+        mine = np.flatnonzero(legs_arr == leg)
+        if counts[mine].sum() <= MAX_LEG_PLATEAUS:
+            continue
+        # The least part length that leaves the leg at most MAX_LEG_PLATEAUS plateaus (or
+        # its Eq. 18 plateaus alone, if it has more of those), by bisection.
+        lo, hi = max_plateau_s, float(np.max(held[mine])) + ramp_s
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if _pieces(held[mine], mid, ramp_s).sum() <= MAX_LEG_PLATEAUS:
+                hi = mid
+            else:
+                lo = mid
+        counts[mine] = _pieces(held[mine], hi, ramp_s)
+    return counts
 
 
 def split_plateau(layout: PlateauLayout, leg_index: int, last: bool = False) -> tuple[PlateauLayout, int] | None:

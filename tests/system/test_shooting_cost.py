@@ -1,0 +1,119 @@
+"""The shooting fit's cost is bounded before work and linear in a leg's length (issue #25,
+item 3).
+
+Before the fix a ``hold`` of 3600 s then a 1 m translate (shooting, ``max_plateau_s`` 2)
+reached 4.3 GB and a MemoryError, and 300/600/1200 s holds took 111/277/949 MB: the hold was
+split into 1242 plateaus of 2 s, whose Jacobian batch flew 14 916 runs of 2487 knots each
+(quadratic in the hold). The layout now caps a leg's plateaus
+(:data:`odinc.compiler.shooting_layout.MAX_LEG_PLATEAUS`), and
+:mod:`odinc.compiler.shooting_cost` refuses a fit over its documented limits before any
+flight.
+"""
+
+from __future__ import annotations
+
+import resource
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+from odinc.compiler.build import vehicle_model
+from odinc.compiler.planning import plan_mission
+from odinc.compiler.schedule import discretise
+from odinc.compiler.shooting_cost import MAX_FIT_ESTIMATE_S, fit_cost
+from odinc.compiler.shooting_layout import MAX_LEG_PLATEAUS, plateau_layout
+from odinc.spec.schema import Mission
+
+#: Address-space limit of the subprocess, bytes: the target of issue #25 for a 1 h hold is
+#: 400 MB; the interpreter with numpy and scipy maps about 150 MB of it before any work.
+LIMIT_B = 400 * 1000 * 1000
+
+
+def hold_text(hold_s: float) -> str:
+    return textwrap.dedent(f"""\
+        odinc: 1
+        name: hold
+        vehicle: {{preset: odin}}
+        start: {{position_m: [0, 0, 0], attitude_deg: [0, 0, 0]}}
+        legs:
+          - {{kind: hold, duration_s: {hold_s}}}
+          - {{kind: translate, delta_m: [1, 0, 0], frame: body, duration_s: 20}}
+        """)
+
+
+def _limited() -> None:  # runs in the child before exec
+    resource.setrlimit(resource.RLIMIT_AS, (LIMIT_B, LIMIT_B))
+
+
+def run_limited(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "odinc", *args], cwd=cwd, capture_output=True,
+                          text=True, check=False, preexec_fn=_limited, timeout=600)
+
+
+def _layout(hold_s: float):
+    mission = Mission.model_validate({"odinc": 1, "vehicle": "odin", "legs": [
+        {"kind": "hold", "duration_s": hold_s},
+        {"kind": "translate", "delta_m": [1, 0, 0], "frame": "body", "duration_s": 20}]})
+    plan = plan_mission(mission)
+    d = mission.discretise
+    schedule = discretise(vehicle_model(mission), plan, d.ramp_s, d.ramp_mode)
+    return plateau_layout(schedule, len(plan.legs), d.max_plateau_s), len(plan.legs)
+
+
+def test_a_long_hold_is_split_into_a_bounded_number_of_plateaus():
+    """The hold's plateaus are at most MAX_LEG_PLATEAUS whatever its length (2 s parts up to
+    the cap: a 60 s hold keeps its ceil(60.9 / 2.9) = 21 parts), so the Jacobian and the
+    batch memory of a 12 h hold are those of a 1 h one, and the estimated work grows with
+    the length, not its square."""
+    short, _ = _layout(60.0)
+    assert np.sum(short.leg == 0) == 21
+    costs = {}
+    for hold_s in (600.0, 3600.0, 43200.0):
+        layout, n = _layout(hold_s)
+        assert np.sum(layout.leg == 0) == MAX_LEG_PLATEAUS
+        held = layout.end_s[layout.leg == 0] - layout.start_s[layout.leg == 0]
+        assert np.allclose(held, held[0], rtol=0, atol=1e-9)  # equal parts
+        costs[hold_s] = fit_cost(layout, n)
+    assert costs[600.0].memory_b == costs[43200.0].memory_b
+    assert costs[600.0].jacobian_shape == costs[43200.0].jacobian_shape == (12, 6 * 66)
+
+
+def test_a_1200_s_hold_compiles_in_bounded_memory(tmp_path):
+    """Compiled in a subprocess limited to 400 MB of address space (949 MB of RSS before
+    the fix); the leg ends are met, as for every fit."""
+    (tmp_path / "hold.yaml").write_text(hold_text(1200))
+    r = run_limited(["compile", "hold.yaml", "-o", "out"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "hold.upload.csv").is_file()
+
+
+def test_a_12_h_hold_is_refused_before_work(tmp_path):
+    """Over the fit's documented work limit: exit 2, one located line at
+    discretise.method naming the limit, nothing written, within the subprocess's memory."""
+    (tmp_path / "hold.yaml").write_text(hold_text(43200))
+    r = run_limited(["compile", "hold.yaml", "-o", "out"], tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("hold.yaml:1:1: discretise.method: shooting: ")
+    assert f"at most {MAX_FIT_ESTIMATE_S:g} s are allowed" in lines[0]
+    assert "discretise.method: impulse" in lines[0]
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+    r = run_limited(["compile", "hold.yaml", "-o", "out", "--method", "impulse"], tmp_path)
+    assert r.returncode == 0, r.stderr
+
+
+def test_many_tiny_legs_are_refused_before_work(tmp_path):
+    """5000 holds of 0.01 s (no answer after 110 s before): the estimate counts every leg's
+    fixed cost and refuses them; check says so with one line, exit 2."""
+    legs = "".join("  - {kind: hold, duration_s: 0.01}\n" for _ in range(5000))
+    text = ("odinc: 1\nname: tiny\nvehicle: {preset: odin}\n"
+            "start: {position_m: [0, 0, 0], attitude_deg: [0, 0, 0]}\nlegs:\n" + legs)
+    (tmp_path / "tiny.yaml").write_text(text)
+    r = run_limited(["check", "tiny.yaml"], tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "fitting 5000 legs" in lines[0], r.stderr
