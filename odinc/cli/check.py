@@ -4,6 +4,8 @@
 import typer
 
 from odinc.cli.missions import (
+    deviation_lines,
+    deviation_warnings,
     echo,
     infeasible_lines,
     load_and_compile,
@@ -13,6 +15,7 @@ from odinc.cli.missions import (
     schedule_note,
 )
 from odinc.cli.options import (
+    AllowDeviationOpt,
     AllowSaturationOpt,
     MethodOpt,
     MissionsArg,
@@ -23,11 +26,13 @@ from odinc.errors import InfeasibleError, MissionError
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
-          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text) -> None:
+          method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text,
+          allow_deviation: AllowDeviationOpt = False) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
-    saturation unless --allow-saturation), else 0. With --format json, stdout is one JSON
+    saturation unless --allow-saturation, a shooting fit straying further from the path
+    than discretise.max_path_deviation_m unless --allow-deviation), else 0. With --format json, stdout is one JSON
     document: "missions", one entry per file with its "status" and "problems";
     stderr keeps the error lines."""
     problems: list[str] = []
@@ -50,6 +55,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
             continue
         plan, sched = compiled.plan, compiled.schedule
         refused = [] if allow_saturation else saturation_lines(loaded, compiled)
+        if not allow_deviation:
+            refused += deviation_lines(loaded, compiled)
         infeasible += refused
         status = "cannot be flown" if refused else "ok"
         if text:
@@ -63,7 +70,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
                 echo(f"  {note}")
         entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
         _check_thrusters(path, compiled, allow_saturation, text)
-        for w in compiled.warnings:
+        for w in compiled.warnings + tuple(deviation_warnings(compiled) if allow_deviation else ()):
             typer.echo(f"{path}: warning: {w}", err=True)
     if not text:
         from odinc.report.files import to_json

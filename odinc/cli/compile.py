@@ -10,6 +10,8 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
+    deviation_lines,
+    deviation_warnings,
     echo,
     infeasible_lines,
     load_and_compile,
@@ -19,6 +21,7 @@ from odinc.cli.missions import (
     wrote_line,
 )
 from odinc.cli.options import (
+    AllowDeviationOpt,
     AllowSaturationOpt,
     CoveragePlotOpt,
     MethodOpt,
@@ -35,6 +38,7 @@ def compile_mission(
     coverage_plot: CoveragePlotOpt = None,
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
+    allow_deviation: AllowDeviationOpt = False,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.plan.json and
     NAME.manifest.json (the SHA-256 of each; odinc verify checks them) per mission."""
@@ -65,6 +69,9 @@ def compile_mission(
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
                        for line in saturation_lines(loaded, compiled)]
+    if not allow_deviation:
+        infeasible += [line for loaded, compiled in results
+                       for line in deviation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
         for line in infeasible:
             typer.echo(line, err=True)
@@ -103,7 +110,8 @@ def compile_mission(
             "plateaus": len(sched.plateaus),
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")
                         for ext in ("upload.csv", "thrusters.csv", "plan.json", "manifest.json")],
-            "warnings": list(compiled.warnings) + saturation_warnings(compiled),
+            "warnings": list(compiled.warnings) + saturation_warnings(compiled)
+            + deviation_warnings(compiled),
             **_survey_summary(compiled),
             **_thruster_summary(compiled),
         })

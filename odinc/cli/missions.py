@@ -138,6 +138,33 @@ def saturation_lines(loaded, compiled) -> list[str]:
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
 
 
+def deviation_lines(loaded, compiled) -> list[str]:
+    """The path-deviation error of a shooting fit as stderr lines ([] when every leg is
+    within discretise.max_path_deviation_m, or without a fit)."""
+    if compiled.shooting is None:
+        return []
+    from odinc.compiler.shooting import deviation_error
+
+    exc = deviation_error(compiled.shooting, compiled.plan,
+                          compiled.mission.discretise.max_path_deviation_m)
+    if exc is None:
+        return []
+    return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def deviation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-deviation although it strays."""
+    r = compiled.shooting
+    limit = compiled.mission.discretise.max_path_deviation_m
+    if r is None or not (r.path_deviation_m > limit).any():
+        return []
+    over = int((r.path_deviation_m > limit).sum())
+    return [(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
+            f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
+            f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
+            "(shooting.leg_ends[].path_deviation_m)")]
+
+
 def saturation_warnings(compiled) -> list[str]:
     """A warning for a mission compiled with --allow-saturation although it saturates."""
     th = compiled.thrust_summary

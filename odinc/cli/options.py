@@ -55,6 +55,13 @@ AllowSaturationOpt = Annotated[
     typer.Option("--allow-saturation", help="Write the outputs (or pass the check) although "
                  "thrusters saturate; the saturated samples are marked in plan.json."),
 ]
+# --allow-deviation on check and compile (issue #23, tracking)
+AllowDeviationOpt = Annotated[
+    bool,
+    typer.Option("--allow-deviation", help="Write the outputs (or pass the check) although "
+                 "the fitted schedule strays further from the planned path than "
+                 "discretise.max_path_deviation_m; each leg's deviation is in plan.json."),
+]
 # --method on compile, table, check, plan and simulate (issue #9, flyable schedules)
 MethodOpt = Annotated[
     Method | None,

@@ -135,6 +135,9 @@ class ShootingResult(Record):
     plateau_change : (6, P)
         Refined minus Eq. 18 value of every plateau, N and N·m (a split plateau's pieces
         both start from its Eq. 18 value).
+    path_deviation_m : (L,)
+        Each leg's path deviation: the largest distance from its planned path of the leg
+        flown alone with the refined schedule (:func:`odinc.compiler.shooting_tracking.leg_deviations`).
     release : ReleaseState
     flights : int
         Single-run leg flights.
@@ -159,6 +162,7 @@ class ShootingResult(Record):
     release: ReleaseState
     flights: int
     batch_runs: int
+    path_deviation_m: np.ndarray
 
 
 def _conditioning(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray) -> float:
@@ -403,6 +407,9 @@ def refine_schedule(
     last = plan.legs[-1]
     end_rot, end_pos = last.end_pose()
     release = release_state(model, layout, values, end_pos, end_rot, rtol, atol)
+    from odinc.compiler.shooting_tracking import leg_deviations
+
+    deviation = leg_deviations(model, plan, layout, legs, values, jacobian_tolerance)
     f_ang, i_ang = (np.degrees(np.linalg.norm(x[3:6], axis=0)) for x in (final, initial))
     return ShootingResult(
         schedule=layout_schedule(layout, values, schedule.mode),
@@ -423,6 +430,7 @@ def refine_schedule(
         release=release,
         flights=flights,
         batch_runs=batch_runs,
+        path_deviation_m=readonly(deviation),
     )
 
 
@@ -576,3 +584,25 @@ def _failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
                            f"{names} at rest (within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by "
                            f"default); lengthen the leg, or fly the Eq. 18 schedule with "
                            f"discretise.method: impulse (--method impulse)", details)
+
+
+def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
+    """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
+    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
+    fitted schedule that reaches every leg end but strays from the planned path between
+    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
+    writes it anyway)."""
+    over = np.flatnonzero(result.path_deviation_m > limit_m)
+    if over.size == 0:
+        return None
+    details: list[str | Problem] = [Problem(plan.legs[i].path, (
+        f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
+        f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
+        for i in over]
+    worst = int(over[np.argmax(result.path_deviation_m[over])])
+    return InfeasibleError(
+        f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
+        f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
+        f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
+        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
+        details)

@@ -19,17 +19,21 @@ from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, 
 from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 
 #: Tracking steps per leg at most (each flies 6 P + 1 runs for its Jacobians and
-#: len(BACKTRACK) for its line search).
-TRACKING_STEPS = 2
+#: len(TRUST_DAMPING) for its trust region).
+TRACKING_STEPS = 8
 #: A leg whose checkpoints are all within this of the planned path (m) is left as it is.
 TRACKING_ENOUGH_M = 0.01
 #: A leg whose planned path is shorter than this (m) turns on the spot and is left as it is.
 MIN_PATH_M = 0.05
-#: Fractions of a tracking step tried (in one batch) when the whole step does not lower the
-#: tracking cost; the best that lowers it is taken.
-BACKTRACK = (0.5, 0.25, 0.125)
+#: The trust region of a tracking step that raises the tracking cost: the step again with
+#: these Levenberg–Marquardt dampings (relative to the largest singular value squared of
+#: the reduced Jacobian), all in one batch; each is shorter than the last and turns towards
+#: the cost's steepest descent, and the best that lowers the cost is taken.
+TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
+#: Vertices of a leg's sampled planned path at most (every 0.01 s up to this many).
+PATH_VERTICES = 4000
 #: Metres of path deviation that one radian of attitude error weighs as much as.
-ATTITUDE_WEIGHT_M = 1.0
+ATTITUDE_WEIGHT_M = 0.3
 #: Tikhonov weight of a tracking step, relative to the largest singular value squared.
 TRACKING_DAMPING = 1e-6
 #: Runs per shared batch at most (see odinc.compiler.shooting_flights.BATCH_RUNS).
@@ -44,16 +48,44 @@ def _checkpoints(layout: PlateauLayout, leg: ShootingLeg) -> np.ndarray:
     return np.sort(np.concatenate([mids, layout.end_s[p][:-1]]))
 
 
-def _nearest(path: np.ndarray, points: np.ndarray):
-    """For each point (3, C): the nearest vertex of the path (3, M) and the projection
-    (3, 3, C) onto the plane normal to the path there."""
-    d = np.linalg.norm(path[:, :, None] - points[:, None, :], axis=0)  # (M, C)
-    k = np.argmin(d, axis=0)
-    tangent = path[:, np.minimum(k + 1, path.shape[1] - 1)] - path[:, np.maximum(k - 1, 0)]
-    norm = np.linalg.norm(tangent, axis=0)
-    tangent = np.where(norm > 0, tangent / np.where(norm > 0, norm, 1.0), 0.0)
-    normal = np.eye(3)[:, :, None] - tangent[:, None, :] * tangent[None, :, :]
-    return k, normal
+def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
+    """The matched path vertex (C,) of flown states (13, C): the one nearest in position and
+    attitude together, |p − P_k|² + (w θ_k)², θ_k the angle of R_kᵀ R (w =
+    :data:`ATTITUDE_WEIGHT_M`). Matching on the pose, not on the position alone, keeps the
+    target where the attitude changes along a slow or short stretch of path (a turn while
+    the translation beside it starts), where the position's nearest point slides freely."""
+    q = states[3:7] / np.linalg.norm(states[3:7], axis=0)
+    rot = quaternion_to_rotation(q)  # (3, 3, C)
+    d2 = np.sum((lp.path[:, :, None] - states[0:3, None, :]) ** 2, axis=0)  # (M, C)
+    cos = 0.5 * (np.einsum("ijm,ijc->mc", lp.path_rot, rot) - 1.0)
+    angle = np.arccos(np.clip(cos, -1.0, 1.0))
+    return np.argmin(d2 + (ATTITUDE_WEIGHT_M * angle) ** 2, axis=0)
+
+
+def _residuals(lp: _LegPath, k: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """Pose errors (6, C, K) of flown states (13, C, K) against the path vertices k (C,):
+    position minus the vertex's (m), and w log(R_kᵀ R) (rad weighted to m)."""
+    pos = states[0:3] - lp.path[:, k][:, :, None]
+    att = _attitude_errors(lp.path_rot[:, :, k], states[3:7])
+    return np.concatenate([pos, ATTITUDE_WEIGHT_M * att], axis=0)
+
+
+def _projectors(lp: _LegPath, k: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(6, 6, C): the projections onto the normal space of the weighted pose curve
+    (P(τ), w θ(τ)) at the vertices k: the first-order effect of the target sliding along the
+    path (variable projection: the error's part that moving the matched time cannot
+    remove; its Jacobian in the plateau values is the projected Jacobian of the error to a
+    fixed target). Where the error r (6, C) points off the path's start backwards or past
+    its end, the target cannot slide that way: the whole error counts there (the vehicle
+    overshooting the previous leg's motion behind the start is a deviation too)."""
+    g = lp.tangent[:, k]  # (6, C)
+    norm2 = np.sum(g * g, axis=0)
+    unit = np.where(norm2 > 0, g / np.sqrt(np.where(norm2 > 0, norm2, 1.0)), 0.0)
+    along = np.sum(unit * r, axis=0)
+    last = lp.path.shape[1] - 1
+    stuck = ((k == 0) & (along < 0)) | ((k == last) & (along > 0))
+    unit = np.where(stuck, 0.0, unit)
+    return np.eye(6)[:, :, None] - unit[:, None, :] * unit[None, :, :]
 
 
 def _attitude_errors(planned: np.ndarray, quaternions: np.ndarray) -> np.ndarray:
@@ -70,23 +102,25 @@ def _distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.min(np.linalg.norm(path[:, :, None] - points[:, None, :], axis=0), axis=0)
 
 
-def _tracking_cost(path: np.ndarray, path_rot: np.ndarray, states: np.ndarray) -> float:
-    """The norm of the tracking residual of flown states (13, C) at the checkpoints."""
-    k, normal = _nearest(path, states[0:3])
-    pos = np.einsum("ijc,jc->ic", normal, states[0:3] - path[:, k])
-    att = _attitude_errors(path_rot[:, :, k], states[3:7, :, None])[:, :, 0]
-    return float(np.linalg.norm(np.concatenate([pos, ATTITUDE_WEIGHT_M * att])))
+def _tracking_cost(lp: _LegPath, states: np.ndarray) -> float:
+    """The norm of the projected pose errors of flown states (13, C) at their matched
+    vertices: the tracking pass's cost."""
+    k = _match(lp, states)
+    r = _residuals(lp, k, states[:, :, None])[:, :, 0]
+    return float(np.linalg.norm(np.einsum("ijc,jc->ic", _projectors(lp, k, r), r)))
 
 
 @record
 class _LegPath(Record):
     """One leg's tracking problem: its checkpoints (samples relative to the entry knot, the
-    leg end last) and its planned path (3, M) with the plan's rotations there (3, 3, M)."""
+    leg end last) and its planned path (3, M) with the plan's rotations there (3, 3, M)
+    and the weighted pose curve's tangent (6, M): dP/dτ and w ω (ω the plan's body rate)."""
 
     leg: ShootingLeg
     samples_s: np.ndarray
     path: np.ndarray
     path_rot: np.ndarray
+    tangent: np.ndarray
 
 
 def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
@@ -173,12 +207,25 @@ def _leg_path(plan: Plan, layout: PlateauLayout, leg: ShootingLeg) -> _LegPath |
         return None
     planned = next(lg for lg in plan.legs if lg.index == leg.index)
     t0, t1 = planned.t0_s, planned.t1_s
-    path_eta, _, _ = plan.sample(np.linspace(t0, t1, max(2, int((t1 - t0) / 0.01) + 1)))
-    path = path_eta[:3]  # (3, M): the leg's planned path; the targets are its nearest points
+    path, path_rot, tangent = leg_path(plan, t0, t1)
     if np.sum(np.linalg.norm(np.diff(path, axis=1), axis=0)) < MIN_PATH_M:
         return None
     samples = np.concatenate([checkpoints - leg.t0_s, [leg.t1_s - leg.t0_s]])
-    return _LegPath(leg, samples, path, rotation_from_euler(path_eta[3:]))
+    return _LegPath(leg, samples, path, path_rot, tangent)
+
+
+def leg_path(plan: Plan, t0_s: float, t1_s: float):
+    """The planned path of plan times [t0_s, t1_s]: positions (3, M), rotations (3, 3, M) and
+    the weighted pose curve's tangent (6, M), every 0.01 s (at most :data:`PATH_VERTICES`)."""
+    n = min(PATH_VERTICES, max(2, int((t1_s - t0_s) / 0.01) + 1))
+    tau = np.linspace(t0_s, t1_s, n)
+    eta, _, _ = plan.sample(tau)
+    path, rot = eta[:3], rotation_from_euler(eta[3:])
+    d_tau = tau[1] - tau[0]
+    omega = rotation_logs(np.einsum("jim,jkm->ikm", rot[:, :, :-1], rot[:, :, 1:])) / d_tau
+    omega = np.concatenate([omega, omega[:, -1:]], axis=1)
+    velocity = np.gradient(path, tau, axis=1)
+    return path, rot, np.concatenate([velocity, ATTITUDE_WEIGHT_M * omega], axis=0)
 
 
 def _jacobian_columns(x: np.ndarray, perturbation: float) -> list:
@@ -193,17 +240,17 @@ def _jacobian_columns(x: np.ndarray, perturbation: float) -> list:
 
 def _step(lp: _LegPath, states: np.ndarray, perturbation: float):
     """From the flights of x and its perturbations (13, S, 1 + n): the end Jacobian
-    (12, n) at x, and the tracking step (6, P) or None when x is close enough already
-    (or the end conditions leave no freedom)."""
+    (12, n) at x, and the tracking step as a function of the trust region's damping
+    (relative; (6, P)), or None when x is close enough already (or the end conditions
+    leave no freedom)."""
     n = states.shape[2] - 1
-    path, path_rot = lp.path, lp.path_rot
-    k_near, normal = _nearest(path, states[0:3, :-1, 0])
-    # Distance to the path, not to a point on the clock: the error's part normal to the
-    # path at its nearest point (3, C), and its Jacobian through the same projection;
-    # and the attitude error against the plan's attitude there (rad, weighted).
-    pos = np.einsum("ijc,jck->ick", normal, states[0:3, :-1, :] - path[:, k_near][:, :, None])
-    att = _attitude_errors(path_rot[:, :, k_near], states[3:7, :-1, :])
-    track = np.concatenate([pos, ATTITUDE_WEIGHT_M * att], axis=0)  # (6, C, K)
+    k = _match(lp, states[:, :-1, 0])
+    # The pose error at the matched vertices, projected on the pose curve's normal space
+    # there (the target slides along the path to first order), and its Jacobian through the
+    # same projection: the moving target is in the Jacobian.
+    errors = _residuals(lp, k, states[:, :-1, :])
+    proj = _projectors(lp, k, errors[:, :, 0])
+    track = np.einsum("ijc,jck->ick", proj, errors)  # (6, C, K)
     ends = end_residual(lp.leg, states[:, -1, :])  # (12, K)
     r_t, r_e = track[:, :, 0].ravel(), ends[:, 0]
     j_e = (ends[:, 1:] - ends[:, :1]) / perturbation
@@ -220,10 +267,15 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float):
         return j_e, None
     a = j_t @ null
     b = -(r_t + j_t @ dx_e)
-    sa = np.linalg.svd(a, compute_uv=False)
-    lam = TRACKING_DAMPING * (sa[0] ** 2 if sa.size else 1.0)
-    z = np.linalg.solve(a.T @ a + lam * np.eye(a.shape[1]), a.T @ b)
-    return j_e, (dx_e + null @ z).reshape(-1, 6).T
+    u, sa, wt = np.linalg.svd(a, full_matrices=False)
+    top = sa[0] ** 2 if sa.size and sa[0] > 0 else 1.0
+    ub = u.T @ b
+
+    def step(damping: float) -> np.ndarray:
+        z = wt.T @ (sa * ub / (sa * sa + damping * top))
+        return (dx_e + null @ z).reshape(-1, 6).T
+
+    return j_e, step
 
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
@@ -256,7 +308,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
     # pending step) with the perturbations for its Jacobians. A candidate that lowers the
     # tracking cost is taken, and its Jacobians give the next step; one that does not is
     # backtracked (a batch of the shorter steps) and the leg stops there.
-    pending: dict = {}  # leg → (step (6, P), the cost it must beat)
+    pending: dict = {}  # leg → (step (6, P), the cost it must beat, the step's damping function)
     at: dict = {}  # leg → (values (6, P), end Jacobian there, end residual there)
     for round_ in range(TRACKING_STEPS + 1):
         # The last round only tests the last steps: no Jacobians (the re-solve after the
@@ -272,11 +324,11 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         for i, states in zip(list(active), flown):
             lp, x = active[i]
             runs[i] += states.shape[2]
-            cost = _tracking_cost(lp.path, lp.path_rot, states[:, :-1, 0])
+            cost = _tracking_cost(lp, states[:, :-1, 0])
             if i in pending:
-                dx, before = pending.pop(i)
+                dx, before, steps = pending.pop(i)
                 if not cost < before:
-                    retry[i] = (dx, before)
+                    retry[i] = (steps, before)
                     continue
                 x = x + dx
                 active[i] = (lp, x)
@@ -290,24 +342,85 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 at[i] = (x, at[i][1], r_e)
                 del active[i]
                 continue
-            j_e, dx = _step(lp, states, perturbation)
+            j_e, steps = _step(lp, states, perturbation)
             at[i] = (x, j_e, r_e)
-            if dx is None:
+            if steps is None:
                 del active[i]
             else:
-                pending[i] = (dx, cost)
-        # Backtracking: the step is linear; the flight is not.
-        trials = _fly(model, layout, values,
-                      [(active[i][0], [active[i][1] + a * dx for a in BACKTRACK])
-                       for i, (dx, _) in retry.items()], rtol)
-        for (i, (dx, before)), states in zip(retry.items(), trials):
-            lp, x = active.pop(i)
+                pending[i] = (steps(TRACKING_DAMPING), cost, steps)
+        # The trust region: the step is linear, the flight is not. A step that raised the
+        # cost is shrunk (more damping), not dropped; the best shrunk step that lowers the
+        # cost is taken and the leg goes on from there with a fresh Jacobian.
+        shrunk = {i: [active[i][1] + steps(d) for d in TRUST_DAMPING]
+                  for i, (steps, _) in retry.items()}
+        trials = _fly(model, layout, values, [(active[i][0], shrunk[i]) for i in retry], rtol)
+        for (i, (_, before)), states in zip(retry.items(), trials):
+            lp, x = active[i]
             runs[i] += states.shape[2]
-            after = [_tracking_cost(lp.path, lp.path_rot, states[:, :-1, k])
-                     for k in range(states.shape[2])]
+            after = [_tracking_cost(lp, states[:, :-1, k]) for k in range(states.shape[2])]
             best = int(np.argmin(after))
+            if after[best] < before and not last:
+                # Taken: the next round linearises there (its Jacobians give the next step).
+                active[i] = (lp, shrunk[i][best])
+                at[i] = (shrunk[i][best], at[i][1],
+                         end_residual(lp.leg, states[:, -1, best])[:, 0])
+                continue
+            del active[i]
             if after[best] < before:  # the end Jacobian stays the one at x: close enough
-                at[i] = (x + BACKTRACK[best] * dx, at[i][1],
+                at[i] = (shrunk[i][best], at[i][1],
                          end_residual(lp.leg, states[:, -1, best])[:, 0])
     return {i: TrackedLeg(x, j_e, r_e, runs[i]) for i, (x, j_e, r_e) in at.items()
             if not np.array_equal(x, values[:, legs_by_index[i].plateaus])}
+
+
+#: Sample spacing (s) of the flights that measure each leg's path deviation.
+DEVIATION_STEP_S = 0.05
+#: Vertices of a leg's planned path for its deviation at most (every 0.01 s up to this many,
+#: as odinc.sim.compare samples the plan).
+DEVIATION_VERTICES = 200_000
+
+
+def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance (S,) of points (3, S) to the polyline through ``path`` (3, M): to the
+    nearest point of the chords that touch the nearest few vertices (a nearer chord would
+    have a nearer vertex, up to the chord length)."""
+    from scipy.spatial import cKDTree
+
+    p, f = path.T, points.T
+    if p.shape[0] == 1:
+        return np.linalg.norm(f - p[0], axis=1)
+    a, ab = p[:-1], np.diff(p, axis=0)
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    k = min(6, p.shape[0])
+    _, near = cKDTree(p).query(f, k=k)
+    near = np.asarray(near).reshape(f.shape[0], k)
+    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)
+    u = np.einsum("skj,skj->sk", f[:, None, :] - a[chords], ab[chords]) / np.where(
+        length2[chords] > 0, length2[chords], 1.0)
+    closest = a[chords] + np.clip(u, 0.0, 1.0)[:, :, None] * ab[chords]
+    return np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
+
+
+def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
+                   values: np.ndarray, rtol: float) -> np.ndarray:
+    """Each leg's path deviation (L,), m: the largest distance from its planned path of the
+    leg flown alone from its planned start with ``values`` (from its entry knot to its end,
+    every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
+
+    The measure of ``odinc simulate``'s path deviation (odinc.sim.compare), leg by leg and
+    against the leg's own path: a leg's flight starts where its predecessor's planned end
+    is (the fit's leg ends are within 1 mm of it)."""
+    jobs, paths = [], []
+    for leg in legs:
+        planned = plan.legs[leg.index]
+        tau = np.linspace(planned.t0_s, planned.t1_s,
+                          min(DEVIATION_VERTICES, max(2, int(planned.duration_s / 0.01) + 1)))
+        path = plan.sample(tau)[0][:3]
+        duration = leg.t1_s - leg.t0_s
+        samples = np.append(np.arange(0.0, duration, DEVIATION_STEP_S), duration)
+        lp = _LegPath(leg, samples, path, np.zeros((3, 3, 1)), np.zeros((6, 1)))
+        jobs.append((lp, [values[:, leg.plateaus]]))
+        paths.append(path)
+    flown = _fly(model, layout, values, jobs, rtol)
+    return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
+                     for path, states in zip(paths, flown)])

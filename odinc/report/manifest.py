@@ -109,7 +109,8 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
         "discretise": {"method": d.method, "ramp_s": num(d.ramp_s), "ramp_mode": d.ramp_mode,
                        "sample_rate_hz": num(d.sample_rate_hz),
                        "max_plateau_s": None if d.max_plateau_s is None else num(d.max_plateau_s),
-                       "track_path": d.track_path},
+                       "track_path": d.track_path,
+                       "max_path_deviation_m": num(d.max_path_deviation_m)},
         "bulb": None,
         "camera": None,
     }

@@ -121,6 +121,7 @@ def shooting_json(compiled: CompiledMission) -> dict:
         "method": "shooting",
         "shooting": {
             "algorithm": r.method,
+            "max_path_deviation_m": num(compiled.mission.discretise.max_path_deviation_m),
             "max_plateau_s": (None if compiled.mission.discretise.max_plateau_s is None
                               else num(compiled.mission.discretise.max_plateau_s)),
             "flights": r.flights,
@@ -135,6 +136,7 @@ def shooting_json(compiled: CompiledMission) -> dict:
                     "attitude_error_deg": num(r.attitude_error_deg[i]),
                     "speed_m_s": num(r.speed_m_s[i]),
                     "angular_speed_deg_s": num(r.angular_speed_deg_s[i]),
+                    "path_deviation_m": num(r.path_deviation_m[i]),
                     "eq18": {
                         "position_error_m": num(r.initial_position_error_m[i]),
                         "attitude_error_deg": num(r.initial_attitude_error_deg[i]),

@@ -1,0 +1,244 @@
+"""The shooting fit's tracking pass on leg kinds it used to miss (issue #23), each leg's path
+deviation recorded and bounded by ``discretise.max_path_deviation_m``.
+
+The two missions below were found by a sweep of parallel legs and tilted-start twists
+(unequal added masses (90, 50, 70) kg, an earth-frame move beside a pitch-then-yaw sequence;
+a quintic twist from a 13°/34°/−19° start). On main (f082eba) their fitted schedules stray
+10.5 cm and 7.3 cm (the parallel legs) and 4.6 cm (the twist) from the planned path; the
+tracking pass took no step that lowered its cost. The deviations are checked here against
+an independent flight: scipy's ``solve_ivp`` (DOP853 at 1e-12) of the compiled schedule,
+its positions every 0.05 s measured against the planned path by
+:func:`odinc.sim.compare.path_deviation`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from odinc.compiler.pipeline import compile_mission
+from odinc.model.dynamics import forward_dynamics
+from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
+from odinc.sim.compare import path_deviation
+from odinc.sim.flight import fly
+from tests.conftest import MM, compiled_shipped, mission
+
+#: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
+END_M, END_DEG, END_M_S = 1 * MM, 0.05, 1 * MM
+DEVIATION_M = 0.05
+
+
+def parallel_unequal(pitch_deg: float, yaw_deg: float, delta_m, duration_s: float) -> dict:
+    return {"odinc": 1, "vehicle": {"preset": "odin", "added_mass_kg": [90, 50, 70]},
+            "start": {"position_m": [0, 0, 3], "attitude_deg": [0, 0, 0]},
+            "discretise": {"method": "shooting"},
+            "legs": [{"kind": "parallel", "legs": [
+                {"kind": "translate", "delta_m": list(delta_m), "frame": "earth",
+                 "duration_s": duration_s},
+                {"kind": "sequence", "legs": [
+                    {"kind": "rotate", "axis": "pitch", "angle_deg": pitch_deg,
+                     "duration_s": duration_s / 2},
+                    {"kind": "rotate", "axis": "yaw", "angle_deg": yaw_deg,
+                     "duration_s": duration_s / 2}]}]}]}
+
+
+TILTED_TWIST = {"odinc": 1, "vehicle": "odin",
+                "start": {"position_m": [0, 0, 3], "attitude_deg": [13, 34, -19]},
+                "discretise": {"method": "shooting"},
+                "legs": [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9],
+                          "angular_deg": [23, -24, -87], "duration_s": 13, "profile": "quintic"}]}
+
+#: name → (mission data, deviation on main f082eba, m)
+CASES = {
+    "parallel-pitch45-yaw90": (parallel_unequal(45, 90, (2, 1, 0.5), 10), 0.105),
+    "parallel-pitch20-yaw45": (parallel_unequal(20, 45, (4, 1, 0), 15), 0.073),
+    "twist-tilted-quintic": (TILTED_TWIST, 0.046),
+}
+
+
+def _compiled(data: dict):
+    from odinc.spec.schema import Mission
+
+    return compile_mission(Mission.model_validate(data), coverage=False)
+
+
+def _rhs(model):
+    def rhs(t, y, a, b, wa, wb):
+        sigma = wa + (wb - wa) * ((t - a) / (b - a))
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        w, x, yq, z = q
+        v = y[7:]
+        p, qq, r = v[3:]
+        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
+                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
+        rot = quaternion_to_rotation(q)
+        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
+        return np.concatenate([rot @ v[:3], qdot, vdot])
+    return rhs
+
+
+def scipy_positions(compiled, step_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Times (N,) and positions (3, N) of the compiled schedule flown from the plan's start
+    by scipy's DOP853 at 1e-12, knot to knot (ṗ = R ν, q̇ = ½ q ⊗ (0, Ω), ν̇ =
+    forward_dynamics): odinc's integrator plays no part."""
+    from scipy.integrate import solve_ivp
+
+    s, rhs = compiled.schedule, _rhs(compiled.model)
+    first = compiled.plan.legs[0]
+    y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation),
+                        np.zeros(6)])
+    times, points = [], []
+    for a, b, wa, wb in zip(s.t_s[:-1], s.t_s[1:], s.wrench.T[:-1], s.wrench.T[1:]):
+        grid = np.append(np.arange(math.ceil(a / step_s) * step_s, b, step_s), b)
+        grid = grid[(grid >= a) & (grid <= b)]
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12,
+                        args=(a, b, wa, wb), t_eval=grid)
+        times.append(sol.t)
+        points.append(sol.y[:3])
+        y = sol.y[:, -1] if sol.t.size and sol.t[-1] == b else solve_ivp(
+            rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-12, args=(a, b, wa, wb)).y[:, -1]
+        y[3:7] /= np.linalg.norm(y[3:7])
+    return np.concatenate(times), np.concatenate(points, axis=1)
+
+
+def planned_path(plan) -> np.ndarray:
+    eta, _, _ = plan.sample(np.linspace(0.0, plan.duration_s, int(plan.duration_s / 0.01) + 1))
+    return eta[:3]
+
+
+def assert_leg_ends(compiled) -> None:
+    r = compiled.shooting
+    assert r.position_error_m.max() <= END_M
+    assert r.attitude_error_deg.max() <= END_DEG
+    assert r.speed_m_s.max() <= END_M_S
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_legs_that_strayed_now_track_their_path(name):
+    """Each leg within 5 cm of its planned path and at most half as far as on main (4.6–10.5
+    cm there; the twist was within 5 cm already, by 4 mm), its end within 1 mm,
+    0.05°, 1 mm/s; the recorded deviation is what scipy's independent flight of the whole
+    schedule measures (to 2 mm: the recorded one flies each leg from its planned start)."""
+    data, before = CASES[name]
+    compiled = _compiled(data)
+    assert_leg_ends(compiled)
+    recorded = compiled.shooting.path_deviation_m
+    assert recorded.max() <= min(DEVIATION_M, before / 2)
+    _, flown = scipy_positions(compiled)
+    dev, resolution = path_deviation(planned_path(compiled.plan), flown)
+    assert dev.max() <= DEVIATION_M
+    assert abs(dev.max() - recorded.max()) <= 2 * MM + resolution
+
+
+def test_every_shipped_mission_is_tracked_within_its_limit():
+    """Every leg of every shipped mission, fitted by shooting: ends within 1 mm, 0.05°,
+    1 mm/s and the path within the mission's discretise.max_path_deviation_m (5 cm, except
+    the full survey's 6 cm: its side transects start 51–54 mm off their path, see
+    docs/design/shooting.md, *Tracking*)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    for path in sorted(root.glob("missions/*/*.yaml")):
+        compiled = compiled_shipped(path, "shooting")
+        assert_leg_ends(compiled)
+        limit = compiled.mission.discretise.max_path_deviation_m
+        assert compiled.shooting.path_deviation_m.max() <= limit, path.name
+        assert limit <= 0.06
+
+
+def test_the_recorded_deviation_agrees_with_simulate():
+    """The fit's per-leg deviation (each leg flown alone) against odinc simulate's of the whole
+    flight, on Strategy Three (three legs, the semicircle among them)."""
+    compiled = compiled_shipped("missions/paper/strategy3-concatenated.yaml", "shooting")
+    flight = fly(compiled)
+    assert abs(flight.comparison.tracking.path_deviation_m
+               - compiled.shooting.path_deviation_m.max()) <= 1 * MM
+
+
+@settings(max_examples=4, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(st.floats(-20, 20), st.floats(10, 60), st.sampled_from([-1, 1]),
+       st.tuples(st.floats(0.3, 2), st.floats(-2, 2), st.floats(-0.5, 0.5)),
+       st.floats(10.0, 20.0), st.sampled_from(["cubic", "quintic"]))
+def test_random_missions_are_tracked(pitch, yaw, sign, delta, duration, profile):
+    """Unseen missions: a settle to a pitch, then an earth-frame move beside a yaw turn, then a
+    body-frame translation; every leg within 5 cm and every leg end met."""
+    legs = [{"kind": "settle", "attitude_deg": [0, pitch, 0], "duration_s": 6},
+            {"kind": "parallel", "legs": [
+                {"kind": "translate", "delta_m": list(delta), "frame": "earth",
+                 "duration_s": duration, "profile": profile},
+                {"kind": "rotate", "axis": "yaw", "angle_deg": sign * yaw,
+                 "duration_s": duration}]},
+            {"kind": "translate", "delta_m": [1.0, 0.5, 0.0], "duration_s": 10}]
+    compiled = compile_mission(mission(legs, start={"position_m": [0, 0, 3]},
+                                       discretise={"method": "shooting"}), coverage=False)
+    assert_leg_ends(compiled)
+    assert compiled.shooting.path_deviation_m.max() <= DEVIATION_M
+
+
+# --- the limit on the command line ----------------------------------------------------------
+
+STRAYING = """\
+odinc: 1
+name: straying
+vehicle: {preset: odin, added_mass_kg: [90, 50, 70]}
+start: {position_m: [0, 0, 3], attitude_deg: [0, 0, 0]}
+discretise: {max_path_deviation_m: 0.002}
+legs:
+  - {kind: translate, delta_m: [2, 0, 0], duration_s: 20}
+  - {kind: rotate, axis: yaw, angle_deg: 30, duration_s: 8}
+"""
+
+
+def run(args, cwd):
+    return subprocess.run([sys.executable, "-m", "odinc", *args], cwd=cwd, capture_output=True,
+                          text=True, check=False)
+
+
+def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
+    """A 2 mm limit that neither leg's fit meets (the surge strays a few mm, the turn on the
+    spot drifts 17 mm: nothing to track there): check and compile exit 1 naming each leg
+    and its deviation, nothing written; --allow-deviation passes and writes, with a warning,
+    and plan.json records every leg's deviation and the limit."""
+    (tmp_path / "m.yaml").write_text(STRAYING)
+    for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
+        r = run(cmd, tmp_path)
+        assert r.returncode == 1, r.stderr
+        lines = r.stderr.splitlines()
+        assert lines[0].startswith("m.yaml:7:3: legs: shooting: 2 of 2 legs stray further than "
+                                   "discretise.max_path_deviation_m = 0.002 m"), r.stderr
+        assert lines[1].startswith("m.yaml:7:5: legs[0]: translate (legs[0]): the fitted "
+                                   "schedule strays ")
+        assert lines[2].startswith("m.yaml:8:5: legs[1]: rotate (legs[1]): the fitted ")
+        assert all(line.endswith("discretise.max_path_deviation_m is 0.002 m") for line in lines[1:])
+    assert not (tmp_path / "out").exists()
+    r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "warning: deviation allowed: 2 of 2 legs" in r.stderr
+    doc = json.loads((tmp_path / "out" / "straying.plan.json").read_text())
+    shooting = doc["shooting"]
+    assert shooting["max_path_deviation_m"] == 0.002
+    devs = [leg["path_deviation_m"] for leg in shooting["leg_ends"]]
+    assert len(devs) == 2 and min(devs) > 0.002
+    r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
+    assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("value, message", [
+    ("0", "must be >= 0.001"), ("-1", "must be >= 0.001"),
+    ("100", "must be <= 10"), ("'5 cm'", "must be a number"), (".nan", "finite"),
+])
+def test_the_limit_is_validated(tmp_path, value, message):
+    text = STRAYING.replace("max_path_deviation_m: 0.002", f"max_path_deviation_m: {value}")
+    (tmp_path / "m.yaml").write_text(text)
+    r = run(["check", "m.yaml"], tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.startswith("m.yaml:5:36: discretise.max_path_deviation_m: "), r.stderr
+    assert message in r.stderr
