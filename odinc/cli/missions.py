@@ -10,13 +10,15 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True):
+                     allocate: bool = True, fit: bool = True):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
     ``discretise.method`` (``--method``); ``coverage``, ``samples`` and ``allocate`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
-    summary: ``compiled.thrusts`` is None; without ``allocate``, neither)."""
+    summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
+    mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
+    the fit starts from: ``odinc plan``'s preview)."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
@@ -26,12 +28,21 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     mission = loaded.mission
     if method is not None:
         mission = mission.with_discretise(method=method.value)
+    if not fit and mission.discretise.method == "shooting":
+        mission = mission.with_discretise(method="impulse")
+    from odinc.cli.progress import progress_for
+
+    bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
     try:
-        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate)
+        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
+                                   progress=bar)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
         raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+    finally:
+        if bar is not None:
+            bar.close()
     return loaded, compiled
 
 

@@ -2,6 +2,8 @@
 path in 3-D with ``--plot``."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
+from typing import Annotated
+
 import typer
 
 from odinc.cli.missions import (
@@ -30,11 +32,15 @@ def plan(
     coverage_plot: CoveragePlotOpt = None,
     plot: PlotOpt = None,
     method: MethodOpt = None,
+    fit: Annotated[bool, typer.Option(
+        "--fit", help="Run the shooting fit and show its figures (leg ends, knots); without "
+        "it, plan previews the Eq. 18 schedule, which compile, table and simulate fit.")] = False,
 ) -> None:
     """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance.
 
-    --plot draws the planned path in 3-D with the vehicle's attitude every 5 s, the free
-    surface and, with a bulb, the bulb and the hull plane."""
+    A preview: with method shooting, the schedule is not fitted (one line says so; --fit
+    fits it). --plot draws the planned path in 3-D with the vehicle's attitude every 5 s,
+    the free surface and, with a bulb, the bulb and the hull plane."""
     from odinc.report.files import to_json
     from odinc.report.plan import plan_view_json, plan_view_text
     from odinc.report.survey import survey_summary_text
@@ -43,7 +49,9 @@ def plan(
         plot = png_path("--plot", plot, mission)
     except OptionError as exc:
         option_error(exc)
-    loaded, compiled = load_and_compile(mission, method=method)
+    loaded, compiled = load_and_compile(mission, method=method, fit=fit)
+    declared = method.value if method is not None else loaded.mission.discretise.method
+    unfitted = declared == "shooting" and not fit
     try:  # its directory cannot be: refused before drawing
         files = coverage_plot_file(coverage_plot, [(loaded, compiled)])
     except OSError as exc:
@@ -53,6 +61,9 @@ def plan(
     if plot is not None:
         files[plot] = plan_plot(compiled, loaded.name)
     view = plan_view_json(compiled, loaded.name)
+    if unfitted:  # "method" stays that of the schedule shown (impulse: Eq. 18)
+        view["fitted"] = False
+        view["note"] = PREVIEW_NOTE
     text = format is ReportFormat.text
     write_files(files, announce=False)  # before the view: a failed write prints no table
     if not text:
@@ -60,9 +71,18 @@ def plan(
         return
     summary = (survey_summary_text(compiled.survey, compiled.plan)
                if compiled.survey is not None else None)
-    echo(plan_view_text(view, summary), nl=False)
+    body = plan_view_text(view, summary)
+    if unfitted:
+        head, rest = body.split("\n", 1)
+        body = f"{head}\n{PREVIEW_NOTE}\n{rest}"
+    echo(body, nl=False)
     for path in files:
         echo(wrote_line(path))
+
+
+#: ``odinc plan``'s line for a shooting mission previewed without the fit (issue #23).
+PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and simulate fit it "
+                "(--fit: here)")
 
 
 def plan_plot(compiled, name: str) -> bytes:

@@ -7,6 +7,7 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -104,7 +105,8 @@ def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
 
 
 def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
-                    allocate: bool = True) -> CompiledMission:
+                    allocate: bool = True,
+                    progress: Callable[[float, int, int], None] | None = None) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -139,6 +141,9 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         for ``odinc table`` without ``--thrusters`` or ``--voltages``, which shows nothing
         of them. Whether the thrusters can produce what the plan needs is checked either
         way (``InfeasibleError``).
+    progress : callable, optional
+        ``progress(fraction, legs_done, legs)`` during the shooting fit
+        (:func:`odinc.compiler.shooting.refine_schedule`); not called with ``impulse``.
     """
     if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey_size import check_expansion_size
@@ -174,7 +179,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         from odinc.compiler.shooting import refine_schedule  # flies the model: only here
 
         shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                   track=d.track_path)
+                                   track=d.track_path, progress=progress)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps

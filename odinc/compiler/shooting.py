@@ -9,6 +9,7 @@ steps, one batched Jacobian, Broyden updates). Design: docs/design/shooting.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -188,6 +189,7 @@ def refine_schedule(
     rtol: float = DEFAULT_TOLERANCE,
     atol: float = DEFAULT_TOLERANCE,
     track: bool = True,
+    progress: Callable[[float, int, int], None] | None = None,
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -227,6 +229,9 @@ def refine_schedule(
     rtol, atol : float
         The integrator's tolerances for the residual flights (those of ``fly`` by
         default).
+    progress : callable, optional
+        ``progress(fraction, legs_done, legs)`` as the fit goes: the legs solved, then
+        (with ``track``) the tracking pass and the legs solved again.
     track : bool
         After a leg's end is reached, move its plateaus towards the plan along the leg with
         the end conditions held (:mod:`odinc.compiler.shooting_tracking`), then reach the
@@ -351,6 +356,8 @@ def refine_schedule(
             residual_i = solved.residual
         final[:, i] = solved.residual
         end_jacobians[i] = solved.jacobian
+        if progress is not None:  # the first solve is about half the fit with tracking
+            progress((i + 1) / n * (0.5 if track else 1.0), i + 1, n)
         if i not in why:
             why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
                       f"after {int(iterations[i])} steps and {int(np.sum(layout.leg == i))} "
@@ -364,11 +371,15 @@ def refine_schedule(
         reached = [legs[i] for i in range(n) if aim.scaled(final[:, i])[0] <= 1.0]
         tracked = track_legs(model, plan, layout, reached, values, perturbation,
                              jacobian_tolerance)
+        if progress is not None:
+            progress(0.75, 0, n)
         solved_values = values.copy()
         for i, t in tracked.items():
             values[:, legs[i].plateaus] = t.values
             batch_runs += t.batch_runs
         for i in range(n):
+            if progress is not None:
+                progress(0.75 + 0.25 * i / n, i, n)
             lg = legs[i]
             moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
                                                                solved_values[:, lg.entry])

@@ -108,8 +108,17 @@ def test_method_option_overrides_the_mission_on_every_command(tmp_path):
     assert r.exit_code == 0 and "shooting: leg ends within" in r.output.splitlines()[0]
     assert "(9.98, 0, 0, 0, 0, 0)" not in r.output  # the fitted plateaus, not Table 2's
     assert "shooting: leg ends within" in runner.invoke(app, ["check", ex1, "--method", "shooting"]).output
-    view = json.loads(runner.invoke(app, ["plan", ex1, "--method", "shooting", "-f", "json"]).output)
+    view = json.loads(runner.invoke(app, ["plan", ex1, "--method", "shooting", "--fit", "-f",
+                                          "json"]).output)
     assert view["method"] == "shooting" and view["shooting"]["leg_ends"][0]["position_error_m"] < 1e-6
+    # Without --fit, plan previews the Eq. 18 schedule and says so (issue #23).
+    preview = json.loads(runner.invoke(app, ["plan", ex1, "--method", "shooting", "-f",
+                                             "json"]).output)
+    assert preview["method"] == "impulse" and preview["fitted"] is False
+    assert "compile, table and simulate fit it" in preview["note"]
+    lines = runner.invoke(app, ["plan", ex1, "--method", "shooting"]).output.splitlines()
+    assert lines[1].startswith("not fitted: the Eq. 18 schedule is shown")
+    assert "not fitted" not in runner.invoke(app, ["plan", ex1]).output  # impulse: nothing to fit
     assert runner.invoke(app, ["compile", ex1, "--method", "shooting", "-o", str(tmp_path)]).exit_code == 0
     plan = json.loads((tmp_path / "example1-surge.plan.json").read_text())
     assert plan["method"] == "shooting"

@@ -1,0 +1,60 @@
+"""A progress bar on stderr for long work of the commands: drawn in place on a terminal only,
+after the work has taken about a second, and cleared when it ends; nothing on a pipe or a
+file (issue #23: the shooting fit of the full survey used to leave the terminal blank)."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+import sys
+import time
+from collections.abc import Callable
+
+#: Nothing is drawn before the work has taken this long, s.
+DELAY_S = 1.0
+
+
+class Progress:
+    """``progress(fraction, done, total)`` redraws ``LABEL [####    ]  45 % 12/89 legs 3.1 legs/s
+    ETA 0:12`` on ``stream`` (default stderr) when it is a terminal; :meth:`close` clears
+    the line. ``clock`` (default time.monotonic) is for tests."""
+
+    def __init__(self, label: str, unit: str = "legs", stream=None,
+                 clock: Callable[[], float] | None = None) -> None:
+        self.label, self.unit = label, unit
+        self.stream = sys.stderr if stream is None else stream
+        self.clock = time.monotonic if clock is None else clock
+        self.started = self.clock()
+        self.drawn = False
+        self.shown = -1
+
+    def __call__(self, fraction: float, done: int, total: int) -> None:
+        fraction = min(max(fraction, 0.0), 1.0)
+        elapsed = self.clock() - self.started
+        pct = int(100 * fraction)
+        if elapsed < DELAY_S or pct == self.shown:
+            return
+        self.shown = pct
+        if fraction > 0.0:
+            left = elapsed * (1.0 - fraction) / fraction
+            eta = f"ETA {int(left // 60):d}:{int(left % 60):02d}"
+        else:
+            eta = "ETA -:--"
+        rate = f"{done / elapsed:.1f} {self.unit}/s"
+        bar = "#" * (pct // 4)
+        self.stream.write(f"\r{self.label} [{bar:<25}] {pct:3d} % {done}/{total} "
+                          f"{self.unit} {rate} {eta}\033[K")
+        self.stream.flush()
+        self.drawn = True
+
+    def close(self) -> None:
+        if self.drawn:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self.drawn = False
+
+
+def progress_for(label: str, unit: str = "legs", stream=None,
+                 clock: Callable[[], float] | None = None) -> Progress | None:
+    """A :class:`Progress` on a terminal, None on a pipe or a file (nothing is printed)."""
+    stream = sys.stderr if stream is None else stream
+    if not getattr(stream, "isatty", lambda: False)():
+        return None
+    return Progress(label, unit, stream, clock)
