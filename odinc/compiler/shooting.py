@@ -255,14 +255,16 @@ def refine_schedule(
 
     layout = plateau_layout(schedule, len(plan.legs), max_plateau_s, means)
     # The fit's size before any flight: over the limits, one located line (issue #25).
-    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label)
+    long_s = None if max_plateau_s is None else 2.0 * max_plateau_s
+    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
     legs = shooting_legs(plan, layout)
     n = len(legs)
     metric = (1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(
         wrench_weight, dtype=float)
 
     def gram(lay, lg):
-        return gram_factor(lay.end_s[lg.plateaus] - lay.start_s[lg.plateaus], lay.ramp_s)
+        return gram_factor(lay.end_s[lg.plateaus] - lay.start_s[lg.plateaus], lay.ramp_s,
+                           long_s)
 
     # The Eq. 18 schedule's leg ends, and every leg's Jacobian there, all legs at once.
     flights = n

@@ -23,6 +23,9 @@ from odinc.errors import MissionError, Problem
 #: per leg, so only a leg with this many Eq. 18 plateaus of its own reaches it). A leg's
 #: Jacobian is 12 × 6 (P + 2) and its batch flies 12 (P + 2) runs of 2 P + 5 knots.
 MAX_FIT_LEG_PLATEAUS = 400
+#: A leg fitted by shooting lasts at most this long, s (4 h): every flight of its fit spans
+#: it, and past a few hours at rest the quadratic drag barely damps what the fit changes.
+MAX_FIT_LEG_S = 4 * 3600.0
 #: Estimated peak memory of the fit's largest sensitivity batch at most, bytes (1 GiB).
 MAX_FIT_MEMORY_B = 1 << 30
 #: Estimated fit time at most, in seconds of the reference machine (a 2-core x86-64 of
@@ -65,6 +68,10 @@ class FitCost(ValueRecord):
         The most plateaus in one leg (with the split the first Jacobian batch adds).
     largest_leg : int
         Its index.
+    longest_leg_s : float
+        The longest leg's flight, from its entry knot to its end, s.
+    longest_leg : int
+        Its index.
     jacobian_shape : (int, int)
         That leg's Jacobian, rows × columns.
     batch_runs : int
@@ -80,13 +87,15 @@ class FitCost(ValueRecord):
     knots: int
     largest_leg_plateaus: int
     largest_leg: int
+    longest_leg_s: float
+    longest_leg: int
     jacobian_shape: tuple
     batch_runs: int
     memory_b: int
     estimate_s: float
 
 
-def fit_cost(layout: PlateauLayout, leg_count: int) -> FitCost:
+def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None) -> FitCost:
     """The counts and estimates of fitting ``layout`` (``leg_count`` legs), from its arrays
     alone (O(P) work, no flight).
 
@@ -94,13 +103,17 @@ def fit_cost(layout: PlateauLayout, leg_count: int) -> FitCost:
     each of 2 P_i + 5 knots, over the leg's duration d_i, in steps of at most
     :data:`JACOBIAN_MAX_STEP_S` that also end at every run's knots; consecutive legs share
     batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting_flights.leg_jacobians`
-    groups them).
+    groups them). Plateaus held longer than ``long_s`` (the long middle parts of graded
+    splits, which the fit's metric keeps near their Eq. 18 values) do not count as long
+    plateaus for the steps a leg takes.
     """
     counts = np.bincount(layout.leg, minlength=leg_count)[:leg_count] + 1  # + the trial split
     first = np.searchsorted(layout.leg, np.arange(leg_count))
     last = np.searchsorted(layout.leg, np.arange(leg_count), side="right") - 1
     duration = layout.end_s[last] - layout.start_s[first] + layout.ramp_s
     held = layout.end_s - layout.start_s
+    if long_s is not None:
+        held = np.where(held > long_s, 0.0, held)
     longest = np.zeros(leg_count)
     np.maximum.at(longest, layout.leg, held)
     harder = 1.0 + longest / LONG_PLATEAU_S
@@ -141,6 +154,7 @@ def fit_cost(layout: PlateauLayout, leg_count: int) -> FitCost:
     return FitCost(
         legs=leg_count, plateaus=int(layout.leg.size), knots=int(2 * layout.leg.size + 2),
         largest_leg_plateaus=int(counts[big]), largest_leg=big,
+        longest_leg_s=float(duration.max()), longest_leg=int(np.argmax(duration)),
         jacobian_shape=(12, int(6 * (counts[big] + 1))), batch_runs=int(np.sum(runs)),
         memory_b=int(memory), estimate_s=float(estimate),
     )
@@ -157,6 +171,11 @@ def cost_problem(cost: FitCost, label_of) -> Problem | None:
             f"plateaus to fit (a {cost.jacobian_shape[0]} x {cost.jacobian_shape[1]} "
             f"Jacobian); at most {MAX_FIT_LEG_PLATEAUS} per leg are fitted: split the leg, "
             + advice))
+    if cost.longest_leg_s > MAX_FIT_LEG_S:
+        return Problem(where, (
+            f"shooting: {label_of(cost.longest_leg)} lasts {cost.longest_leg_s:.0f} s with its "
+            f"ramps; a leg fitted by shooting may last at most {MAX_FIT_LEG_S:g} s: split the "
+            "leg, " + advice))
     if cost.memory_b > MAX_FIT_MEMORY_B:
         return Problem(where, (
             f"shooting: the fit's sensitivity batches would need about "
@@ -171,9 +190,10 @@ def cost_problem(cost: FitCost, label_of) -> Problem | None:
     return None
 
 
-def check_fit_cost(layout: PlateauLayout, leg_count: int, label_of) -> FitCost:
+def check_fit_cost(layout: PlateauLayout, leg_count: int, label_of,
+                   long_s: float | None = None) -> FitCost:
     """:func:`fit_cost`, raising :class:`~odinc.errors.MissionError` over the limits."""
-    cost = fit_cost(layout, leg_count)
+    cost = fit_cost(layout, leg_count, long_s)
     problem = cost_problem(cost, label_of)
     if problem is not None:
         raise MissionError(problem)

@@ -19,7 +19,8 @@ MIN_SPLIT_HELD_S = 0.05
 #: unknowns are 6 per plateau, its Jacobian batch flies 12 runs per plateau over the whole
 #: leg, each run carrying two knots per plateau: bounded here, the fit's memory is linear
 #: in the leg's length and its time too (a one-hour hold is split into 64 parts of 55 s,
-#: not 1242 of 2 s). 64 parts keep 2 s parts up to a 3 min leg at the default ramp.
+#: not 1242 of 2 s: 31 parts of 2 s at either end and one long part between). 64 parts keep
+#: 2 s parts throughout up to a 3 min leg at the default ramp.
 MAX_LEG_PLATEAUS = 64
 
 
@@ -67,7 +68,7 @@ def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None,
     pieces = []  # (start, end, source)
     for p, (a, b) in enumerate(times):
         n = int(counts[p])
-        parts = split_held(float(a), float(b), n, r)
+        parts = split_parts(float(a), float(b), n, r, max_plateau_s)
         if n > 1 and means is not None:
             plateau = schedule.plateaus[p]
             # Schedule time -> plan time on the held interval: insert holds the plan's
@@ -110,18 +111,39 @@ def _pieces(held_s: np.ndarray, max_plateau_s: float, ramp_s: float) -> np.ndarr
     return np.maximum(1, np.minimum(n, most)).astype(int)
 
 
+def split_parts(start: float, end: float, pieces: int, ramp_s: float,
+                max_plateau_s: float | None) -> list[tuple[float, float]]:
+    """A held interval cut into ``pieces`` parts with ramps between: equal parts when that
+    keeps them within ``max_plateau_s`` (or without it), else graded: parts of
+    ``max_plateau_s`` at both ends (half of them at each) and one long part between.
+
+    Graded parts keep a long leg's ends as finely controlled as a short leg's (its end
+    conditions answer the last seconds most, the entry ramp's transient the first) while
+    the leg's unknowns stay bounded (:data:`MAX_LEG_PLATEAUS`); the long part keeps its Eq.
+    18 mean, which :func:`gram_factor` makes costly to change."""
+    equal = (end - start - (pieces - 1) * ramp_s) / pieces
+    if pieces <= 2 or max_plateau_s is None or equal <= max_plateau_s:
+        return split_held(start, end, pieces, ramp_s)
+    fine = pieces - 1
+    head = fine // 2
+    step = max_plateau_s + ramp_s
+    out = [(start + k * step, start + k * step + max_plateau_s) for k in range(head)]
+    middle_end = end - (fine - head) * step
+    out.append((start + head * step, middle_end))
+    out += [(middle_end + ramp_s + k * step, middle_end + ramp_s + k * step + max_plateau_s)
+            for k in range(fine - head)]
+    out[-1] = (out[-1][0], end)
+    return out
+
+
 def _split_counts(times: np.ndarray, legs: list, max_plateau_s: float | None,
                   ramp_s: float) -> np.ndarray:
-    """How many parts (P,) each plateau held over ``times`` (P, 2) is split into: equal parts
-    of at most ``max_plateau_s``, and at most :data:`MAX_LEG_PLATEAUS` plateaus in a leg
-    (longer parts where a leg would have more: the fit's unknowns per leg, and with them the
-    size of its Jacobians and the runs that give them, stay bounded, so that the fit's cost
-    and memory grow linearly with a leg's length; issue #25).
-
-    Graded parts (2 s at the leg's ends, one long part between) were tried and fit worse:
-    the long part is the cheapest direction of the minimum-norm step and its effect after
-    an hour is far outside the linear range (a 1 h hold took 15 steps instead of 7, a 4 h one
-    failed)."""
+    """How many parts (P,) each plateau held over ``times`` (P, 2) is split into: parts of at
+    most ``max_plateau_s``, and at most :data:`MAX_LEG_PLATEAUS` plateaus in a leg (where a
+    leg would have more, its long plateaus get graded parts, :func:`split_parts`: the fit's
+    unknowns per leg, and with them the size of its Jacobians and the runs that give them,
+    stay bounded, so that the fit's cost and memory grow linearly with a leg's length;
+    issue #25)."""
     held = np.asarray(times[:, 1] - times[:, 0], dtype=float) if len(times) else np.zeros(0)
     if max_plateau_s is None:
         return np.ones(held.size, dtype=int)
@@ -129,18 +151,14 @@ def _split_counts(times: np.ndarray, legs: list, max_plateau_s: float | None,
     legs_arr = np.asarray(legs, dtype=int)
     for leg in np.unique(legs_arr):
         mine = np.flatnonzero(legs_arr == leg)
-        if counts[mine].sum() <= MAX_LEG_PLATEAUS:
+        extra = counts[mine] - 1
+        room = MAX_LEG_PLATEAUS - mine.size  # parts beyond the leg's own Eq. 18 plateaus
+        if extra.sum() <= room:
             continue
-        # The least part length that leaves the leg at most MAX_LEG_PLATEAUS plateaus (or
-        # its Eq. 18 plateaus alone, if it has more of those), by bisection.
-        lo, hi = max_plateau_s, float(np.max(held[mine])) + ramp_s
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if _pieces(held[mine], mid, ramp_s).sum() <= MAX_LEG_PLATEAUS:
-                hi = mid
-            else:
-                lo = mid
-        counts[mine] = _pieces(held[mine], hi, ramp_s)
+        # Each long plateau keeps its share of the room (none when the leg's Eq. 18
+        # plateaus fill it already).
+        share = np.floor(extra * max(room, 0) / extra.sum()).astype(int)
+        counts[mine] = 1 + np.minimum(extra, share)
     return counts
 
 
@@ -203,9 +221,17 @@ def layout_schedule(layout: PlateauLayout, values: np.ndarray, mode: str) -> Sch
     return Schedule(readonly(t), readonly(w), plateaus, float(r), mode)
 
 
-def gram_factor(held_s: np.ndarray, ramp_s: float) -> np.ndarray:
-    """Lower Cholesky factor L (P, P) of the Gram matrix of the plateaus' trapezoids."""
-    g = np.diag(held_s + 2.0 * ramp_s / 3.0)
+def gram_factor(held_s: np.ndarray, ramp_s: float, long_s: float | None = None) -> np.ndarray:
+    """Lower Cholesky factor L (P, P) of the Gram matrix of the plateaus' trapezoids.
+
+    With ``long_s``, a plateau held longer than it (the long middle part of a graded split)
+    weighs (held / long_s)² times more: at the low speeds of a hold the drag is quadratic
+    and barely damps, so a small change held for an hour drifts the vehicle far (a 0.01 N
+    imbalance settles at about 7 mm/s on ODIN), and the least change in the plain L² norm
+    spread a leg end's correction over it (a 1 h hold strayed 1.1 m). The weight keeps the
+    correction in the fine parts."""
+    weight = np.ones_like(held_s) if long_s is None else np.maximum(1.0, held_s / long_s) ** 2
+    g = np.diag(weight * (held_s + 2.0 * ramp_s / 3.0))
     idx = np.arange(held_s.size - 1)
     g[idx, idx + 1] = g[idx + 1, idx] = ramp_s / 6.0
     return np.linalg.cholesky(g)

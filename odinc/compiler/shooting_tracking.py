@@ -23,8 +23,6 @@ from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearCont
 TRACKING_STEPS = 8
 #: A leg whose checkpoints are all within this of the planned path (m) is left as it is.
 TRACKING_ENOUGH_M = 0.01
-#: A leg whose planned path is shorter than this (m) turns on the spot and is left as it is.
-MIN_PATH_M = 0.05
 #: The trust region of a tracking step that raises the tracking cost: the step again with
 #: these Levenberg–Marquardt dampings (relative to the largest singular value squared of
 #: the reduced Jacobian), all in one batch; each is shorter than the last and turns towards
@@ -32,6 +30,8 @@ MIN_PATH_M = 0.05
 TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
 #: Vertices of a leg's sampled planned path at most (every 0.01 s up to this many).
 PATH_VERTICES = 4000
+#: A leg whose planned path is shorter than this (m) turns on the spot and is left as it is.
+MIN_PATH_M = 0.05
 #: Metres of path deviation that one radian of attitude error weighs as much as.
 ATTITUDE_WEIGHT_M = 0.3
 #: Tikhonov weight of a tracking step, relative to the largest singular value squared.
@@ -201,7 +201,8 @@ class TrackedLeg(Record):
 
 def _leg_path(plan: Plan, layout: PlateauLayout, leg: ShootingLeg) -> _LegPath | None:
     """The leg's tracking problem, or None for a leg with nothing to track (fewer than two
-    plateaus, or a turn on the spot: no path to follow, the leg end holds the attitude)."""
+    plateaus, or a turn on the spot or a hold: no path to follow, the leg end holds the
+    pose; their deviation from the point is measured all the same, leg_deviations)."""
     checkpoints = _checkpoints(layout, leg)
     if checkpoints.size == 0 or leg.plateaus.size < 2:
         return None
@@ -296,9 +297,11 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         if lp is not None:
             active[leg.index] = (lp, values[:, leg.plateaus].copy())
     runs = dict.fromkeys(active, 0)
-    if sum(x.size + 1 for _, x in active.values()) > BATCH_RUNS:
-        # The first Jacobians would take several batches: a round of single flights first
-        # finds the legs along the path already, which then need none.
+    sizes = [x.size + 1 for _, x in active.values()]
+    if sum(sizes) > BATCH_RUNS or max(sizes, default=0) > BATCH_RUNS // 4:
+        # The first Jacobians would take several batches, or a long leg's would be large: a
+        # round of single flights first finds the legs along the path already, which then
+        # need none (the same legs the first round would drop, at one flight each).
         firsts = _fly(model, layout, values, [(lp, [x]) for lp, x in active.values()], rtol)
         for i, states in zip(list(active), firsts):
             runs[i] += 1
