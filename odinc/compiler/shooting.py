@@ -598,24 +598,3 @@ def _failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
                            f"default); lengthen the leg, or fly the Eq. 18 schedule with "
                            f"discretise.method: impulse (--method impulse)", details)
 
-
-def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
-    """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
-    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
-    fitted schedule that reaches every leg end but strays from the planned path between
-    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
-    writes it anyway)."""
-    over = np.flatnonzero(result.path_deviation_m > limit_m)
-    if over.size == 0:
-        return None
-    details: list[str | Problem] = [Problem(plan.legs[i].path, (
-        f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
-        f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
-        for i in over]
-    worst = int(over[np.argmax(result.path_deviation_m[over])])
-    return InfeasibleError(
-        f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
-        f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
-        f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
-        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
-        details)

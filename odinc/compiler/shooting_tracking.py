@@ -7,6 +7,8 @@ forward differences; the flights of many legs share batches (docs/design/shootin
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from odinc._numeric import sorted_unique
@@ -14,9 +16,13 @@ from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
+from odinc.errors import InfeasibleError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
 from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
+
+if TYPE_CHECKING:
+    from odinc.compiler.shooting import ShootingResult
 
 #: Tracking steps per leg at most (each flies 6 P + 1 runs for its Jacobians and
 #: len(TRUST_DAMPING) for its trust region).
@@ -427,3 +433,25 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
     flown = _fly(model, layout, values, jobs, rtol)
     return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
                      for path, states in zip(paths, flown)])
+
+
+def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
+    """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
+    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
+    fitted schedule that reaches every leg end but strays from the planned path between
+    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
+    writes it anyway)."""
+    over = np.flatnonzero(result.path_deviation_m > limit_m)
+    if over.size == 0:
+        return None
+    details: list[str | Problem] = [Problem(plan.legs[i].path, (
+        f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
+        f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
+        for i in over]
+    worst = int(over[np.argmax(result.path_deviation_m[over])])
+    return InfeasibleError(
+        f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
+        f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
+        f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
+        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
+        details)
