@@ -10,6 +10,8 @@ import typer
 
 from odinc.cli.missions import (
     coverage_plot_file,
+    deviation_lines,
+    deviation_warnings,
     echo,
     infeasible_lines,
     load_and_compile,
@@ -21,6 +23,7 @@ from odinc.cli.missions import (
     wrote_line,
 )
 from odinc.cli.options import (
+    AllowDeviationOpt,
     AllowSaturationOpt,
     CoveragePlotOpt,
     LostDofOpt,
@@ -39,6 +42,7 @@ def compile_mission(
     allow_saturation: AllowSaturationOpt = False,
     method: MethodOpt = None,
     lost_dof: LostDofOpt = None,
+    allow_deviation: AllowDeviationOpt = False,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
@@ -73,6 +77,9 @@ def compile_mission(
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
                        for line in saturation_lines(loaded, compiled)]
+    if not allow_deviation:
+        infeasible += [line for loaded, compiled in results
+                       for line in deviation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
         for line in capped_lines(infeasible):
             echo(line, err=True)
@@ -114,7 +121,8 @@ def compile_mission(
             "outputs": [str(out_dir / f"{loaded.name}.{ext}")
                         for ext in ("upload.csv", "thrusters.csv", "reference.csv", "plan.json",
                                     "manifest.json")],
-            "warnings": list(compiled.warnings) + saturation_warnings(compiled),
+            "warnings": list(compiled.warnings) + saturation_warnings(compiled)
+            + deviation_warnings(compiled),
             **_survey_summary(compiled),
             **_thruster_summary(compiled),
         })

@@ -12,14 +12,16 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True, lost_dof=None):
+                     allocate: bool = True, lost_dof=None, fit: bool = True):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
     ``discretise.method`` (``--method``), ``lost_dof`` (an :class:`odinc.cli.options.LostDof`)
     the mission's ``lost_dof`` (``--lost-dof``); ``coverage``, ``samples`` and ``allocate`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
-    summary: ``compiled.thrusts`` is None; without ``allocate``, neither)."""
+    summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
+    mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
+    the fit starts from: ``odinc plan``'s preview)."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.spec.load import load_mission
@@ -31,12 +33,21 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
         mission = mission.with_discretise(method=method.value)
     if lost_dof is not None:
         mission = mission.with_lost_dof(lost_dof.value)
+    if not fit and mission.discretise.method == "shooting":
+        mission = mission.with_discretise(method="impulse")
+    from odinc.cli.progress import progress_for
+
+    bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
     try:
-        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate)
+        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
+                                   progress=bar)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
         raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+    finally:
+        if bar is not None:
+            bar.close()
     return loaded, compiled
 
 
@@ -225,6 +236,33 @@ def saturation_lines(loaded, compiled) -> list[str]:
     if exc is None:
         return []
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def deviation_lines(loaded, compiled) -> list[str]:
+    """The path-deviation error of a shooting fit as stderr lines ([] when every leg is
+    within discretise.max_path_deviation_m, or without a fit)."""
+    if compiled.shooting is None:
+        return []
+    from odinc.compiler.shooting_tracking import deviation_error
+
+    exc = deviation_error(compiled.shooting, compiled.plan,
+                          compiled.mission.discretise.max_path_deviation_m)
+    if exc is None:
+        return []
+    return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def deviation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-deviation although it strays."""
+    r = compiled.shooting
+    limit = compiled.mission.discretise.max_path_deviation_m
+    if r is None or not (r.path_deviation_m > limit).any():
+        return []
+    over = int((r.path_deviation_m > limit).sum())
+    return [(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
+            f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
+            f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
+            "(shooting.leg_ends[].path_deviation_m)")]
 
 
 def saturation_warnings(compiled) -> list[str]:

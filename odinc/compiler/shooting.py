@@ -9,6 +9,7 @@ steps, one batched Jacobian, Broyden updates). Design: docs/design/shooting.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -16,6 +17,7 @@ from odinc._numeric import readonly
 from odinc._record import Record, ValueRecord, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, interval_means
+from odinc.compiler.shooting_cost import check_fit_cost
 from odinc.compiler.shooting_flights import (
     ReleaseState,
     fly_leg,
@@ -134,6 +136,9 @@ class ShootingResult(Record):
     plateau_change : (6, P)
         Refined minus Eq. 18 value of every plateau, N and N·m (a split plateau's pieces
         both start from its Eq. 18 value).
+    path_deviation_m : (L,)
+        Each leg's path deviation: the largest distance from its planned path of the leg
+        flown alone with the refined schedule (:func:`odinc.compiler.shooting_tracking.leg_deviations`).
     release : ReleaseState
     flights : int
         Single-run leg flights.
@@ -158,6 +163,7 @@ class ShootingResult(Record):
     release: ReleaseState
     flights: int
     batch_runs: int
+    path_deviation_m: np.ndarray
 
 
 def _conditioning(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray) -> float:
@@ -184,6 +190,7 @@ def refine_schedule(
     atol: float = DEFAULT_TOLERANCE,
     track: bool = True,
     span: np.ndarray | None = None,
+    progress: Callable[[float, int, int], None] | None = None,
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -223,6 +230,9 @@ def refine_schedule(
     rtol, atol : float
         The integrator's tolerances for the residual flights (those of ``fly`` by
         default).
+    progress : callable, optional
+        ``progress(fraction, legs_done, legs)`` as the fit goes: the legs solved, then
+        (with ``track``) the tracking pass and the legs solved again.
     track : bool
         After a leg's end is reached, move its plateaus towards the plan along the leg with
         the end conditions held (:mod:`odinc.compiler.shooting_tracking`), then reach the
@@ -250,13 +260,17 @@ def refine_schedule(
         return interval_means(model, plan.legs[schedule.plateaus[p].leg_index], cuts)
 
     layout = plateau_layout(schedule, len(plan.legs), max_plateau_s, means)
+    # The fit's size before any flight: over the limits, one located line (issue #25).
+    long_s = None if max_plateau_s is None else 2.0 * max_plateau_s
+    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
     legs = shooting_legs(plan, layout)
     n = len(legs)
     metric = (1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(
         wrench_weight, dtype=float)
 
     def gram(lay, lg):
-        return gram_factor(lay.end_s[lg.plateaus] - lay.start_s[lg.plateaus], lay.ramp_s)
+        return gram_factor(lay.end_s[lg.plateaus] - lay.start_s[lg.plateaus], lay.ramp_s,
+                           long_s)
 
     # The Eq. 18 schedule's leg ends, and every leg's Jacobian there, all legs at once.
     flights = n
@@ -351,6 +365,8 @@ def refine_schedule(
             residual_i = solved.residual
         final[:, i] = solved.residual
         end_jacobians[i] = solved.jacobian
+        if progress is not None:  # the first solve is about half the fit with tracking
+            progress((i + 1) / n * (0.5 if track else 1.0), i + 1, n)
         if i not in why:
             why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
                       f"after {int(iterations[i])} steps and {int(np.sum(layout.leg == i))} "
@@ -364,11 +380,15 @@ def refine_schedule(
         reached = [legs[i] for i in range(n) if aim.scaled(final[:, i])[0] <= 1.0]
         tracked = track_legs(model, plan, layout, reached, values, perturbation,
                              jacobian_tolerance, projector=projector)
+        if progress is not None:
+            progress(0.75, 0, n)
         solved_values = values.copy()
         for i, t in tracked.items():
             values[:, legs[i].plateaus] = t.values
             batch_runs += t.batch_runs
         for i in range(n):
+            if progress is not None:
+                progress(0.75 + 0.25 * i / n, i, n)
             lg = legs[i]
             moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
                                                                solved_values[:, lg.entry])
@@ -408,6 +428,9 @@ def refine_schedule(
     last = plan.legs[-1]
     end_rot, end_pos = last.end_pose()
     release = release_state(model, layout, values, end_pos, end_rot, rtol, atol)
+    from odinc.compiler.shooting_tracking import leg_deviations
+
+    deviation = leg_deviations(model, plan, layout, legs, values, jacobian_tolerance)
     f_ang, i_ang = (np.degrees(np.linalg.norm(x[3:6], axis=0)) for x in (final, initial))
     return ShootingResult(
         schedule=layout_schedule(layout, values, schedule.mode),
@@ -428,6 +451,7 @@ def refine_schedule(
         release=release,
         flights=flights,
         batch_runs=batch_runs,
+        path_deviation_m=readonly(deviation),
     )
 
 
@@ -593,3 +617,4 @@ def _failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
                            f"{names} at rest (within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by "
                            f"default); lengthen the leg, or fly the Eq. 18 schedule with "
                            f"discretise.method: impulse (--method impulse)", details)
+
