@@ -14,19 +14,23 @@ DELAY_S = 1.0
 class Progress:
     """``progress(fraction, done, total)`` redraws ``LABEL [####    ]  45 % 12/89 legs 3.1 legs/s
     ETA 0:12`` on ``stream`` (default stderr) when it is a terminal; :meth:`close` clears
-    the line. ``clock`` (default time.monotonic) is for tests."""
+    the line. With ``total`` given here, ``progress(fraction)`` alone counts ``done`` as
+    that fraction of it (the Monte Carlo's runs). ``clock`` (default time.monotonic) is for
+    tests."""
 
     def __init__(self, label: str, unit: str = "legs", stream=None,
-                 clock: Callable[[], float] | None = None) -> None:
-        self.label, self.unit = label, unit
+                 clock: Callable[[], float] | None = None, total: int | None = None) -> None:
+        self.label, self.unit, self.total = label, unit, total
         self.stream = sys.stderr if stream is None else stream
         self.clock = time.monotonic if clock is None else clock
         self.started = self.clock()
         self.drawn = False
         self.shown = -1
 
-    def __call__(self, fraction: float, done: int, total: int) -> None:
+    def __call__(self, fraction: float, done: int | None = None, total: int | None = None) -> None:
         fraction = min(max(fraction, 0.0), 1.0)
+        total = int(self.total or 0) if total is None else total
+        done = round(fraction * total) if done is None else done
         elapsed = self.clock() - self.started
         pct = int(100 * fraction)
         if elapsed < DELAY_S or pct == self.shown:
@@ -52,9 +56,10 @@ class Progress:
 
 
 def progress_for(label: str, unit: str = "legs", stream=None,
-                 clock: Callable[[], float] | None = None) -> Progress | None:
+                 clock: Callable[[], float] | None = None,
+                 total: int | None = None) -> Progress | None:
     """A :class:`Progress` on a terminal, None on a pipe or a file (nothing is printed)."""
     stream = sys.stderr if stream is None else stream
     if not getattr(stream, "isatty", lambda: False)():
         return None
-    return Progress(label, unit, stream, clock)
+    return Progress(label, unit, stream, clock, total)

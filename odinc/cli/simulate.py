@@ -7,7 +7,6 @@ values with the option's name); the flight is :func:`odinc.sim.flight.fly` or
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import math
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -255,47 +254,6 @@ def simulate_options(
                            max_contact_probability=max_contact_probability)
 
 
-def progress_bar(label: str, total: int, stream=None, clock=None):
-    """A one-line progress bar with the rate and the time left, redrawn in place on
-    ``stream`` (default stderr) when it is a terminal; None on a pipe or file (nothing is
-    printed there). ``total`` is the number of runs (for the rate in runs/s); ``clock``
-    (default time.monotonic) is for tests."""
-    import time
-
-    stream = sys.stderr if stream is None else stream
-    if not stream.isatty():
-        return None
-    now = time.monotonic if clock is None else clock
-    started = now()
-    shown = [-1]
-
-    def update(fraction: float) -> None:
-        fraction = min(max(fraction, 0.0), 1.0)
-        pct = int(100 * fraction)
-        if pct == shown[0]:
-            return
-        shown[0] = pct
-        elapsed = now() - started
-        if fraction > 0.0 and elapsed > 0.0:
-            rate = f"{total * fraction / elapsed:7.1f} runs/s"
-            left = elapsed * (1.0 - fraction) / fraction
-            eta = f"ETA {int(left // 60):d}:{int(left % 60):02d}"
-        else:
-            rate, eta = "      - runs/s", "ETA -:--"
-        bar = "#" * (pct // 4)
-        stream.write(f"\r{label} [{bar:<25}] {pct:3d} % {rate} {eta}")
-        stream.flush()
-
-    return update
-
-
-def _clear_progress(label: str) -> None:
-    if sys.stderr.isatty():
-        sys.stderr.write("\r" + " " * (len(label) + 60) + "\r")
-        sys.stderr.flush()
-
-
-
 _MC_HELP = (
     "Fly N randomly perturbed vehicles (in vectorised chunks of 256 runs) and report the 5/50/95 % "
     "percentiles of the final errors (at the last leg end: position, depth, horizontal, "
@@ -519,13 +477,15 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 
     assert opts.runs is not None
     seed = opts.seed if opts.seed is not None else secrets.randbits(32)
-    label = f"{name}: {opts.runs} runs"
+    from odinc.cli.progress import progress_for
+
+    bar = progress_for(f"{name}: Monte Carlo", "runs", total=opts.runs)
     try:
         from odinc.sim.defaults import UNCERTAINTY_PRESETS
 
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
                                spread=opts.spread, workers=opts.workers, executor=opts.executor,
-                               progress=progress_bar(label, opts.runs),
+                               progress=bar,
                                sensor_noise=UNCERTAINTY_PRESETS[opts.uncertainty].sensor_noise,
                                uncertainty=opts.uncertainty)
     except WorkerError:
@@ -540,7 +500,8 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
                    err=True)
         raise typer.Exit(2) from None
     finally:
-        _clear_progress(label)
+        if bar is not None:
+            bar.close()
 
 
 def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
