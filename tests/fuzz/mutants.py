@@ -80,15 +80,23 @@ JUNK_BYTES = [b"\x00", b"\x07", b"\x1b[31m", b"\xff\xfe", b"\xc3\x28", b"\xed\xa
 
 
 # --- data-level mutations -------------------------------------------------------------------
-def _paths(data: Any, prefix: tuple = ()) -> list[tuple]:
-    """Every path into ``data`` (dict keys, list indices), parents before children."""
-    out = [prefix]
-    if isinstance(data, dict):
-        for k, v in data.items():
-            out += _paths(v, prefix + (k,))
-    elif isinstance(data, list):
-        for i, v in enumerate(data):
-            out += _paths(v, prefix + (i,))
+#: At most this many paths are listed: a mutant of nested aliases (a "billion laughs") is a
+#: small graph whose tree of paths is exponential (walking one of 9 levels of 10 took 20 GB).
+MAX_PATHS = 100_000
+
+
+def _paths(data: Any, prefix: tuple = (), limit: int = MAX_PATHS) -> list[tuple]:
+    """Every path into ``data`` (dict keys, list indices), parents before children; the
+    first ``limit`` of them in that order when there are more."""
+    out: list[tuple] = []
+    stack: list[tuple[tuple, Any]] = [(prefix, data)]
+    while stack and len(out) < limit:
+        path, node = stack.pop()
+        out.append(path)
+        if isinstance(node, dict):
+            stack += [(path + (k,), v) for k, v in reversed(list(node.items()))]
+        elif isinstance(node, list):
+            stack += [(path + (i,), v) for i, v in reversed(list(enumerate(node)))]
     return out
 
 

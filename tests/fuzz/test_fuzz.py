@@ -90,7 +90,7 @@ def test_mutants_keep_the_contract_on_the_command_line(fuzz_examples, tmp_path):
 
 
 def test_the_mutation_kinds_are_all_drawn():
-    """The engine is not stuck on a few kinds: over 200 seeded mutants of one mission, some
+    """The engine is not stuck on a few kinds: over 1000 seeded mutants of one mission, some
     are invalid UTF-8, some carry a BOM, CRLF, tabs, aliases or tags, some are truncated,
     some are malformed and some parse as YAML still (data-level mutations); and issue #25's
     kinds: subnormal numbers, long holds, hundreds of tiny legs."""
@@ -101,7 +101,9 @@ def test_the_mutation_kinds_are_all_drawn():
     rnd = random.Random(0)
     text = (mutants.ROOT / "missions" / "paper" / "example1-surge.yaml").read_text()
     seen = set()
-    for _ in range(400):
+    # 1000: a YAML tag comes only from one of 11 hostile scalars, drawn in 1 of 9 data kinds
+    # (about 1 mutant in 100); 400 drew none on this seed.
+    for _ in range(1000):
         raw = mutants.mutate(text, rnd)
         seen.add("bom" if raw.startswith(b"\xef\xbb\xbf") else "")
         seen.add("crlf" if b"\r\n" in raw else "")
