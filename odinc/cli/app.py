@@ -49,16 +49,17 @@ def _fail(exc: OdincError) -> None:
     from odinc.cli.missions import echo  # each line fitted to 100 columns, its head kept whole
     from odinc.errors import MissionError, capped_lines
 
-    if isinstance(exc, MissionError):  # the lines of the first problems only
+    unshown = 0  # problems and details past the first MAX_ERROR_LINES: counted, never formatted
+    if isinstance(exc, MissionError):
         lines = [line for p in exc.problems[:MAX_ERROR_LINES] for line in str(p).splitlines()]
-        lines += [""] * (len(exc.problems) - MAX_ERROR_LINES)  # counted, never formatted
+        unshown += max(0, len(exc.problems) - MAX_ERROR_LINES)
     else:
         lines = str(exc).splitlines()
     if isinstance(exc, InfeasibleError):
         lines += [str(d) for d in exc.details[:MAX_ERROR_LINES]]
-        lines += [""] * (len(exc.details) - MAX_ERROR_LINES)
+        unshown += max(0, len(exc.details) - MAX_ERROR_LINES)
     with contextlib.suppress(BrokenPipeError):  # stderr's reader left: the exit code stands
-        for line in capped_lines(lines):
+        for line in capped_lines(lines, unshown=unshown):
             echo(line, err=True)
     raise typer.Exit(exc.exit_code)
 

@@ -70,8 +70,8 @@ def compile_mission(
                 "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
     if problems:  # the infeasible said too; the invalid input decides the exit code (2)
         for line in capped_lines(infeasible + [line for p in problems[:MAX_ERROR_LINES]
-                                               for line in str(p).splitlines()]
-                                 + [""] * max(0, len(problems) - MAX_ERROR_LINES)):
+                                               for line in str(p).splitlines()],
+                                 unshown=max(0, len(problems) - MAX_ERROR_LINES)):
             echo(line, err=True)
         raise typer.Exit(2)
     if not allow_saturation:
