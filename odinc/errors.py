@@ -169,19 +169,3 @@ class EnvironmentFailure(OdincError):
 #: The most lines of one command's error report on stderr: a mission of 5000 bad legs is
 #: told about its first ones and how many more there are, not in 15 000 lines.
 MAX_ERROR_LINES = 50
-
-
-def capped_lines(lines: list[str], limit: int = MAX_ERROR_LINES, unshown: int = 0) -> list[str]:
-    """``lines`` when at most ``limit``, else the first ``limit - 1`` and one line
-    ``odinc: ... and N more lines not shown`` (located like every error line). ``unshown``
-    more lines were never formatted (problems past the first ``limit``) and count in N.
-
-    >>> capped_lines(["a", "b", "c"], limit=2)
-    ['a', 'odinc: ... and 2 more lines not shown (fix the ones above first)']
-    >>> capped_lines(["a"], limit=2, unshown=5)
-    ['a', 'odinc: ... and 5 more lines not shown (fix the ones above first)']
-    """
-    if len(lines) + unshown <= limit:
-        return lines
-    rest = len(lines) + unshown - (limit - 1)
-    return lines[:limit - 1] + [f"odinc: ... and {rest} more lines not shown (fix the ones above first)"]

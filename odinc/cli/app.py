@@ -46,8 +46,8 @@ def _main(
 
 
 def _fail(exc: OdincError) -> None:
-    from odinc.cli.missions import echo  # each line fitted to 100 columns, its head kept whole
-    from odinc.errors import MissionError, capped_lines
+    from odinc.cli.missions import echo_errors  # fitted to 100 columns, at most 50 lines
+    from odinc.errors import MissionError
 
     unshown = 0  # problems and details past the first MAX_ERROR_LINES: counted, never formatted
     if isinstance(exc, MissionError):
@@ -59,8 +59,7 @@ def _fail(exc: OdincError) -> None:
         lines += [str(d) for d in exc.details[:MAX_ERROR_LINES]]
         unshown += max(0, len(exc.details) - MAX_ERROR_LINES)
     with contextlib.suppress(BrokenPipeError):  # stderr's reader left: the exit code stands
-        for line in capped_lines(lines, unshown=unshown):
-            echo(line, err=True)
+        echo_errors(lines, unshown)
     raise typer.Exit(exc.exit_code)
 
 

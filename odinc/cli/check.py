@@ -7,6 +7,7 @@ from odinc.cli.missions import (
     deviation_lines,
     deviation_warnings,
     echo,
+    echo_errors,
     infeasible_lines,
     load_and_compile,
     plural,
@@ -23,7 +24,7 @@ from odinc.cli.options import (
     ReportFormat,
     ReportFormatOpt,
 )
-from odinc.errors import InfeasibleError, MissionError, capped_lines
+from odinc.errors import InfeasibleError, MissionError
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
@@ -92,8 +93,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         from odinc.report.files import to_json
 
         typer.echo(to_json({"missions": entries}), nl=False)
-    for line in capped_lines(problems + infeasible):
-        echo(line, err=True)
+    echo_errors(problems + infeasible)
     if problems or infeasible:
         raise typer.Exit(2 if problems else 1)
 

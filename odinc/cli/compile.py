@@ -13,6 +13,7 @@ from odinc.cli.missions import (
     deviation_lines,
     deviation_warnings,
     echo,
+    echo_errors,
     infeasible_lines,
     load_and_compile,
     plural,
@@ -31,7 +32,7 @@ from odinc.cli.options import (
     MissionsArg,
     ReportFormat,
 )
-from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem, capped_lines
+from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
 
 def compile_mission(
@@ -69,10 +70,9 @@ def compile_mission(
                 ("name",), f"'{loaded.name}' names more than one mission of this command; "
                 "their outputs would overwrite each other").located(*loaded.source.locate(("name",))))
     if problems:  # the infeasible said too; the invalid input decides the exit code (2)
-        for line in capped_lines(infeasible + [line for p in problems[:MAX_ERROR_LINES]
-                                               for line in str(p).splitlines()],
-                                 unshown=max(0, len(problems) - MAX_ERROR_LINES)):
-            echo(line, err=True)
+        echo_errors(infeasible + [line for p in problems[:MAX_ERROR_LINES]
+                                  for line in str(p).splitlines()],
+                    unshown=max(0, len(problems) - MAX_ERROR_LINES))
         raise typer.Exit(2)
     if not allow_saturation:
         infeasible += [line for loaded, compiled in results
@@ -81,8 +81,7 @@ def compile_mission(
         infeasible += [line for loaded, compiled in results
                        for line in deviation_lines(loaded, compiled)]
     if infeasible:  # nothing is written: every mission of the command or none
-        for line in capped_lines(infeasible):
-            echo(line, err=True)
+        echo_errors(infeasible)
         raise typer.Exit(1)
     try:
         files: dict[Path, FileContent] = dict(coverage_plot_file(coverage_plot, results))

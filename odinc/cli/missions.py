@@ -111,6 +111,31 @@ def echo(text: str = "", *, err: bool = False, nl: bool = True, status: bool = F
     typer.echo(fit(text), err=err, nl=nl)
 
 
+def echo_errors(lines: list[str], unshown: int = 0) -> None:
+    """Error lines on stderr, each fitted to 100 columns (:func:`fit`), at most
+    :data:`odinc.errors.MAX_ERROR_LINES` lines on the terminal in all (issue #25: a long
+    message continued on indented lines counts each of them): the messages that fit whole,
+    then one ``odinc: ... and N more lines not shown``. ``unshown`` more messages were
+    never formatted (problems past the first MAX_ERROR_LINES) and count in N."""
+    from odinc.errors import MAX_ERROR_LINES
+
+    texts = [fit(line) for line in lines]
+    heights = [t.count("\n") + 1 for t in texts]
+    if unshown == 0 and sum(heights) <= MAX_ERROR_LINES:
+        shown = len(texts)
+    else:
+        shown, used = 0, 0
+        while shown < len(texts) and used + heights[shown] <= MAX_ERROR_LINES - 1:
+            used += heights[shown]
+            shown += 1
+    for text in texts[:shown]:
+        typer.echo(text, err=True)
+    rest = len(texts) - shown + unshown
+    if rest:
+        typer.echo(f"odinc: ... and {rest} more lines not shown (fix the ones above first)",
+                   err=True)
+
+
 def wrote_line(path) -> str:
     """How every command announces a file it wrote (stdout, text output only)."""
     return f"  wrote {path}"

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import PAPER, ROOT
+from conftest import PAPER, ROOT, unwrapped
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
@@ -49,8 +49,9 @@ def _invoke(*args) -> object:
 
 
 def _one_located_line(r, code: int, pattern: str) -> None:
-    """Exit ``code``, exactly one stderr line, located, matching ``pattern``, no traceback."""
-    stderr = r.stderr
+    """Exit ``code``, exactly one stderr line (a long one continued on indented lines, as
+    odinc fits them to 100 columns), located, matching ``pattern``, no traceback."""
+    stderr = unwrapped(r.stderr)
     assert r.exit_code == code, (r.exit_code, r.stdout[-2000:], stderr[-2000:])
     lines = stderr.splitlines()
     assert len(lines) == 1 and LOCATED.match(lines[0]), stderr
@@ -454,10 +455,16 @@ def test_a_stiff_yaw_pd_is_refused_at_the_ceiling_the_inertia_allows(tmp_path):
     for gains, pattern in (("0,100000", r"kd 100000 is over 337.5 N m s/rad"),
                            ("100000,10", r"kp 100000 is over 1.991e\+04 N m/rad")):
         r = _invoke("simulate", path, "--yaw-pd", gains, "--yaw-offset-deg", "20")
-        _one_located_line(r, 2, rf"^odinc: --yaw-pd: {pattern}, the ceiling for a yaw inertia of 5.72 kg m2$")
-        assert len(r.stderr.rstrip("\n")) <= 100
+        notice, *refusal = unwrapped(r.stderr).splitlines()  # the option's deprecation first
+        assert notice.startswith("odinc: --yaw-pd is deprecated"), r.stderr
+        assert r.exit_code == 2 and len(refusal) == 1, r.stderr
+        assert re.fullmatch(rf"odinc: --yaw-pd: {pattern}, the ceiling for a yaw inertia of "
+                            r"5.72 kg m2", refusal[0]), r.stderr
+        assert len(refusal[0]) <= 100 and "Traceback" not in r.stderr
     r = _invoke("simulate", path, "--yaw-pd", "19000,300", "--yaw-offset-deg", "20", "--format", "json")
-    assert r.exit_code == 0 and r.stderr == "", r.stderr  # at the ceiling: no warning, no overflow
+    # At the ceiling: no warning and no overflow, only the option's deprecation notice.
+    assert r.exit_code == 0 and unwrapped(r.stderr).startswith("odinc: --yaw-pd is deprecated"), r.stderr
+    assert len(unwrapped(r.stderr).splitlines()) == 1, r.stderr
 
 
 def test_the_yaw_pd_near_vertical_pitch_costs_a_few_times_the_open_loop(tmp_path):
@@ -489,7 +496,7 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
     r = _odinc("compile", path, "-o", tmp_path / "out")
     assert r.exit_code == 2, r.stderr
     assert re.fullmatch(r".*m.yaml:5:3: legs: the legs last 43210 s, more than the shooting fit's "
-                        r"14400 s \(4 h\): use --method impulse\n", r.stderr)
+                        r"14400 s \(4 h\): use --method impulse\n", unwrapped(r.stderr))
     assert not (tmp_path / "out").exists()
     assert r.peak_mb < 200
     _check_shooting_size(3610.0)  # the 1 h hold and its translate: compiled, not refused
@@ -497,16 +504,20 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
 
 
 def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(tmp_path):
-    """5.5 s and 15 000 stderr lines. Now 49 problems and one '... and N more'."""
+    """5.5 s and 15 000 stderr lines. Now at most 50 lines on the terminal: the first
+    problems (49 of them where each fits on a line; 24 where a long path continues each on a
+    second) and one '... and N more'."""
     legs = "".join("  - {kind: side-transects, spacing_m: -1}\n" for _ in range(5000))
     path = tmp_path / "m.yaml"
     path.write_text(HEAD + "bulb: full_scale\nstart: {position_m: [-6, 0, 1.5]}\nlegs:\n" + legs)
     r = _odinc("check", path)
-    lines = r.stderr.splitlines()
-    assert r.exit_code == 2 and len(lines) == 50, r.stderr[-3000:]
+    assert r.exit_code == 2 and len(r.stderr.splitlines()) <= 50, r.stderr[-3000:]
+    lines = unwrapped(r.stderr).splitlines()  # the messages (a long path continues them)
     assert all(LOCATED.match(line) for line in lines)
     assert lines[0].startswith(f"{path}:7:39: legs[0].spacing_m: -1 is out of range")
-    assert lines[-1] == "odinc: ... and 4951 more lines not shown (fix the ones above first)"
+    shown = len(lines) - 1
+    assert shown >= 24  # each message on at most two lines
+    assert lines[-1] == f"odinc: ... and {5000 - shown} more lines not shown (fix the ones above first)"
     assert r.peak_mb < 300
 
 
@@ -520,8 +531,9 @@ def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(tmp_
     r = _odinc("check", path, cpu_s=60)
     lines = r.stderr.splitlines()
     assert r.exit_code == 1 and 1 < len(lines) <= 50, r.stderr[-3000:]
-    assert all(LOCATED.match(line) and len(line) < 400 for line in lines), r.stderr[-3000:]
-    assert "4997 more legs" in r.stderr
+    assert all(LOCATED.match(line) and len(line) < 400
+               for line in unwrapped(r.stderr).splitlines()), r.stderr[-3000:]
+    assert "4997 more legs" in unwrapped(r.stderr)
     assert r.peak_mb < 800
 
 
