@@ -101,24 +101,6 @@ class CompiledMission(Record):
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
 
 
-#: The longest plan the shooting fit (``discretise.method: shooting``) is given, s: 4 h.
-#: The fit flies the model over the whole mission, and its cost grows at least linearly with
-#: the flown time (issue #25: a 1 h hold must compile within 10 s); a plan longer than this
-#: is refused before any solve, in well under a second, rather than left to run for minutes.
-#: Four times the 1 h the fit is held to; the Eq. 18 schedule (``--method impulse``) has no
-#: such limit (the one day of :data:`odinc.spec.fields.MAX_DURATION_S`).
-MAX_SHOOTING_S = 4 * 3600.0
-
-
-def _check_shooting_size(plan_s: float) -> None:
-    """Refuse a plan of ``plan_s`` seconds for the shooting fit when longer than
-    :data:`MAX_SHOOTING_S` (before any solve)."""
-    if plan_s > MAX_SHOOTING_S:
-        raise MissionError(Problem(("legs",), (
-            f"the legs last {plan_s:g} s, more than the shooting fit's {MAX_SHOOTING_S:g} s "
-            f"({MAX_SHOOTING_S / 3600:g} h): use --method impulse")))
-
-
 def _span_basis(layout: ThrusterLayout) -> np.ndarray:
     """(6, rank): orthonormal basis of the wrenches the working thrusters make."""
     from odinc.compiler.failures import wrench_span
@@ -196,8 +178,6 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     rate = mission.discretise.sample_rate_hz
     d = mission.discretise
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
-    if d.method == "shooting":
-        _check_shooting_size(plan.duration_s)
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from odinc.compiler.clearance import check_clearance, survey_report  # surveys only

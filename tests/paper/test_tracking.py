@@ -28,7 +28,7 @@ from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
 from odinc.sim.compare import path_deviation
 from odinc.sim.flight import fly
-from tests.conftest import MM, compiled_shipped, mission
+from tests.conftest import MM, compiled_shipped, mission, unwrapped
 
 #: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
 END_M, END_DEG, END_M_S = 1 * MM, 0.05, 1 * MM
@@ -211,7 +211,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
         r = run(cmd, tmp_path)
         assert r.returncode == 1, r.stderr
-        lines = r.stderr.splitlines()
+        lines = unwrapped(r.stderr).splitlines()
         assert lines[0].startswith("m.yaml:7:3: legs: shooting: 2 of 2 legs stray further than "
                                    "discretise.max_path_deviation_m = 0.002 m"), r.stderr
         assert lines[1].startswith("m.yaml:7:5: legs[0]: translate (legs[0]): the fitted "
@@ -221,7 +221,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     assert not (tmp_path / "out").exists()
     r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "warning: deviation allowed: 2 of 2 legs" in r.stderr
+    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
     doc = json.loads((tmp_path / "out" / "straying.plan.json").read_text())
     shooting = doc["shooting"]
     assert shooting["max_path_deviation_m"] == 0.002
@@ -240,5 +240,5 @@ def test_the_limit_is_validated(tmp_path, value, message):
     (tmp_path / "m.yaml").write_text(text)
     r = run(["check", "m.yaml"], tmp_path)
     assert r.returncode == 2
-    assert r.stderr.startswith("m.yaml:5:36: discretise.max_path_deviation_m: "), r.stderr
-    assert message in r.stderr
+    assert unwrapped(r.stderr).startswith("m.yaml:5:36: discretise.max_path_deviation_m: "), r.stderr
+    assert message in unwrapped(r.stderr)

@@ -8,6 +8,7 @@ import json
 import re
 
 import pytest
+from conftest import unwrapped
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
@@ -38,7 +39,7 @@ def test_bad_failed_thrusters_and_lost_dof_exit_2_located(tmp_path, failed, extr
     path.write_text(SURGE.format(failed=failed, extra=extra))
     r = _invoke(["check", path])
     assert r.exit_code == 2
-    first = r.stderr.splitlines()[0]
+    first = unwrapped(r.stderr).splitlines()[0]
     m = LOCATED.match(first)
     assert m and (int(m["line"]), int(m["col"]), m["field"]) == (line, col, field)
     assert words in first
@@ -48,7 +49,7 @@ def test_bad_lost_dof_option_exit_2(tmp_path):
     path = tmp_path / "m.yaml"
     path.write_text(SURGE.format(failed="H1, H3", extra=""))
     r = _invoke(["check", "--lost-dof", "maybe", path])
-    assert r.exit_code == 2 and "--lost-dof" in r.stderr
+    assert r.exit_code == 2 and "--lost-dof" in unwrapped(r.stderr)
 
 
 def test_refuse_is_the_default_and_the_option_overrides_it(tmp_path):
@@ -109,7 +110,7 @@ def test_a_pose_that_cannot_be_held_is_one_located_line(tmp_path):
                     "  - {kind: settle, attitude_deg: [0, -20, 0], duration_s: 5}\n")
     r = _invoke(["check", path])
     assert r.exit_code == 1
-    lines = r.stderr.splitlines()
+    lines = unwrapped(r.stderr).splitlines()
     assert len(lines) == 1
     m = LOCATED.match(lines[0])
     assert m and (m["line"], m["col"], m["field"]) == ("6", "5", "legs[0]")

@@ -486,21 +486,24 @@ def test_the_yaw_pd_near_vertical_pitch_costs_a_few_times_the_open_loop(tmp_path
 # --- 5. costs bounded before work ---------------------------------------------------------------
 def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(tmp_path):
     """A 12 h hold with the default shooting fit ran at 4.1 GB after 110 s. Now refused
-    before any solve, one located line, within a second or two of CPU (the subprocess's
-    limits: 20 s of CPU, 1 GiB); a 1 h hold is within the bound."""
-    from odinc.compiler.pipeline import MAX_SHOOTING_S, _check_shooting_size
+    before any flight of the fit, one located line, within a second or two of CPU (the
+    subprocess's limits: 20 s of CPU, 1 GiB): a leg fitted by shooting lasts at most
+    MAX_FIT_LEG_S (4 h; odinc.compiler.shooting_cost). A 1 h hold is within the bound
+    (tests/system/test_shooting_cost.py compiles one within its time and memory)."""
+    from odinc.compiler.shooting_cost import MAX_FIT_LEG_S
 
     path = tmp_path / "m.yaml"
     path.write_text(HEAD + "legs:\n  - {kind: hold, duration_s: 43200}\n"
                     "  - {kind: translate, delta_m: [1, 0, 0], duration_s: 10}\n")
     r = _odinc("compile", path, "-o", tmp_path / "out")
     assert r.exit_code == 2, r.stderr
-    assert re.fullmatch(r".*m.yaml:5:3: legs: the legs last 43210 s, more than the shooting fit's "
-                        r"14400 s \(4 h\): use --method impulse\n", unwrapped(r.stderr))
+    lines = unwrapped(r.stderr).splitlines()
+    assert len(lines) == 1 and LOCATED.match(lines[0]), r.stderr
+    assert re.fullmatch(r".*m.yaml:\d+:\d+: discretise.method: shooting: .*hold \(legs\[0\]\) "
+                        r"lasts 43201 s with its ramps.*", lines[0]), r.stderr
     assert not (tmp_path / "out").exists()
     assert r.peak_mb < 200
-    _check_shooting_size(3610.0)  # the 1 h hold and its translate: compiled, not refused
-    assert MAX_SHOOTING_S >= 3600.0
+    assert 3600.0 < MAX_FIT_LEG_S < 43200.0
 
 
 def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(tmp_path):

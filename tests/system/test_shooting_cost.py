@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import unwrapped
 
 from odinc.compiler.build import vehicle_model
 from odinc.compiler.planning import plan_mission
@@ -45,13 +46,12 @@ def hold_text(hold_s: float) -> str:
         """)
 
 
-def _limited() -> None:  # runs in the child before exec
-    resource.setrlimit(resource.RLIMIT_AS, (LIMIT_B, LIMIT_B))
+def run_limited(args: list[str], cwd: Path, limit_b: int = LIMIT_B) -> subprocess.CompletedProcess:
+    def limited() -> None:  # runs in the child before exec
+        resource.setrlimit(resource.RLIMIT_AS, (limit_b, limit_b))
 
-
-def run_limited(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "odinc", *args], cwd=cwd, capture_output=True,
-                          text=True, check=False, preexec_fn=_limited, timeout=600)
+                          text=True, check=False, preexec_fn=limited, timeout=600)
 
 
 def _layout(hold_s: float):
@@ -102,14 +102,18 @@ def test_a_12_h_hold_is_refused_before_work(tmp_path):
     (tmp_path / "hold.yaml").write_text(hold_text(43200))
     r = run_limited(["compile", "hold.yaml", "-o", "out"], tmp_path)
     assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
+    lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith("hold.yaml:1:1: discretise.method: shooting: ")
     assert "hold (legs[0]) lasts 43201 s with its ramps" in lines[0]
     assert f"may last at most {MAX_FIT_LEG_S:g} s" in lines[0]
     assert "discretise.method: impulse" in lines[0]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
-    r = run_limited(["compile", "hold.yaml", "-o", "out", "--method", "impulse"], tmp_path)
+    # Impulse writes 12 h of samples (180 MB of files, streamed) and flies the schedule for
+    # NAME.reference.csv (12 h at 10 Hz: 41 MB of poses and twists): measured 362 MB of
+    # peak RSS, so 1 GB of address space here, not the fit's 400 MB.
+    r = run_limited(["compile", "hold.yaml", "-o", "out", "--method", "impulse"], tmp_path,
+                    limit_b=1000 * 1000 * 1000)
     assert r.returncode == 0, r.stderr
 
 
@@ -122,6 +126,6 @@ def test_many_tiny_legs_are_refused_before_work(tmp_path):
     (tmp_path / "tiny.yaml").write_text(text)
     r = run_limited(["check", "tiny.yaml"], tmp_path)
     assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
+    lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1 and "fitting 5000 legs" in lines[0], r.stderr
     assert f"at most {MAX_FIT_ESTIMATE_S:g} s are allowed" in lines[0]
