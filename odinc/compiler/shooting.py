@@ -20,6 +20,7 @@ from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_cost import check_fit_cost
 from odinc.compiler.shooting_flights import (
     ReleaseState,
+    fit_failure,
     fly_leg,
     leg_jacobians,
     release_state,
@@ -30,9 +31,10 @@ from odinc.compiler.shooting_layout import (
     gram_factor,
     layout_schedule,
     plateau_layout,
+    restricted,
     split_plateau,
 )
-from odinc.errors import InfeasibleError, Problem
+from odinc.errors import InfeasibleError
 from odinc.model.dynamics import VehicleModel
 from odinc.sim.defaults import DEFAULT_TOLERANCE
 
@@ -424,7 +426,7 @@ def refine_schedule(
 
     bad = [i for i in range(n) if required.scaled(final[:, i])[0] > 1.0]
     if bad:
-        raise _failure(legs, {i: why[i] for i in bad}, {i: final[:, i] for i in bad})
+        raise fit_failure(legs, {i: why[i] for i in bad}, {i: final[:, i] for i in bad})
     last = plan.legs[-1]
     end_rot, end_pos = last.end_pose()
     release = release_state(model, layout, values, end_pos, end_rot, rtol, atol)
@@ -567,15 +569,6 @@ def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, 
                    np.concatenate([jacobian[:, :6], jac], axis=1))
 
 
-def restricted(jacobian: np.ndarray, projector: np.ndarray | None) -> np.ndarray:
-    """A Jacobian (m, 6P) of plateau values (plateau-major, six components each) acting on
-    the range of ``projector`` (6, 6) only: J (I_P ⊗ Π); a copy of J when None."""
-    if projector is None:
-        return np.array(jacobian, dtype=float)
-    plateaus = jacobian.shape[1] // 6
-    return jacobian @ np.kron(np.eye(plateaus), projector)
-
-
 def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,
           mu: float) -> np.ndarray:
     """The Gauss–Newton step (6, P) of one leg's plateau values.
@@ -596,25 +589,3 @@ def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.
     gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
     u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
     return (lt_inv.T @ u).reshape(-1, 6).T
-
-
-def _failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
-    """InfeasibleError naming every leg of ``reasons`` (index → why) with its residual,
-    one Problem per leg (located at the leg's path)."""
-    details: list[str | Problem] = []
-    for i, reason in reasons.items():
-        lg = legs[i]
-        text = f"{lg.label}: {reason}"
-        if i in residuals:
-            r = residuals[i]
-            text += (f"; leg end off by {np.linalg.norm(r[0:3]):.3g} m, "
-                     f"{math.degrees(np.linalg.norm(r[3:6])):.3g} deg, "
-                     f"{np.linalg.norm(r[6:9]):.3g} m/s, "
-                     f"{math.degrees(np.linalg.norm(r[9:12])):.3g} deg/s")
-        details.append(Problem(lg.path, text))
-    names = ", ".join(legs[i].label for i in reasons)
-    return InfeasibleError(f"shooting: the schedule cannot be made to reach the end of "
-                           f"{names} at rest (within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by "
-                           f"default); lengthen the leg, or fly the Eq. 18 schedule with "
-                           f"discretise.method: impulse (--method impulse)", details)
-

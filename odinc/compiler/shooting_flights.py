@@ -4,12 +4,15 @@ the last leg end."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from odinc._numeric import readonly, sorted_unique, wrap_angle
 from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
+from odinc.errors import InfeasibleError, Problem
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.sim.defaults import DEFAULT_MAX_STEP_S
@@ -200,3 +203,23 @@ def release_state(model, layout, values, plan_end_position, plan_end_rotation, r
         velocity=readonly(run.velocity[:, -1]),
     )
 
+
+def fit_failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
+    """InfeasibleError naming every leg of ``reasons`` (index → why) with its residual,
+    one Problem per leg (located at the leg's path)."""
+    details: list[str | Problem] = []
+    for i, reason in reasons.items():
+        lg = legs[i]
+        text = f"{lg.label}: {reason}"
+        if i in residuals:
+            r = residuals[i]
+            text += (f"; leg end off by {np.linalg.norm(r[0:3]):.3g} m, "
+                     f"{math.degrees(np.linalg.norm(r[3:6])):.3g} deg, "
+                     f"{np.linalg.norm(r[6:9]):.3g} m/s, "
+                     f"{math.degrees(np.linalg.norm(r[9:12])):.3g} deg/s")
+        details.append(Problem(lg.path, text))
+    names = ", ".join(legs[i].label for i in reasons)
+    return InfeasibleError(f"shooting: the schedule cannot be made to reach the end of "
+                           f"{names} at rest (within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by "
+                           f"default); lengthen the leg, or fly the Eq. 18 schedule with "
+                           f"discretise.method: impulse (--method impulse)", details)

@@ -236,3 +236,11 @@ def gram_factor(held_s: np.ndarray, ramp_s: float, long_s: float | None = None) 
     g[idx, idx + 1] = g[idx + 1, idx] = ramp_s / 6.0
     return np.linalg.cholesky(g)
 
+
+def restricted(jacobian: np.ndarray, projector: np.ndarray | None) -> np.ndarray:
+    """A Jacobian (m, 6P) of plateau values (plateau-major, six components each) acting on
+    the range of ``projector`` (6, 6) only: J (I_P ⊗ Π); a copy of J when None."""
+    if projector is None:
+        return np.array(jacobian, dtype=float)
+    plateaus = jacobian.shape[1] // 6
+    return jacobian @ np.kron(np.eye(plateaus), projector)

@@ -14,9 +14,8 @@ import numpy as np
 from odinc._numeric import sorted_unique
 from odinc._record import Record, record
 from odinc.compiler.planning import Plan
-from odinc.compiler.shooting import restricted
 from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
-from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
+from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
