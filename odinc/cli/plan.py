@@ -87,7 +87,7 @@ def plan(
 
 #: ``odinc plan``'s line for a shooting mission previewed without the fit (issue #23).
 PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and simulate fit it "
-                "(--fit: here)")
+                "(plan --fit fits it here)")
 
 
 def plan_plot(compiled, name: str) -> bytes:

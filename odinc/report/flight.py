@@ -293,8 +293,7 @@ def flight_text(flight: Flight, name: str) -> str:
         (f"  final error {length_text(flight.final_position_error_m)}, "
          f"{math.degrees(flight.final_attitude_error_rad):.4g} deg{att_axis} (after the release)"),
         (f"  same clock  {length_text(max_pos)} at t = {t_pos:g} s, "
-         f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s (secondary: against the plan at "
-         "the same t, which the schedule's ramps delay)"),
+         f"{math.degrees(max_att):.4g} deg at t = {t_att:g} s (the plan at the same t)"),
     ]
     if flight.saturated_fraction is not None:
         lines.append(f"  loops       thrusters saturated {100.0 * flight.saturated_fraction:.2f} % "
