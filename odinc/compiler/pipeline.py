@@ -116,6 +116,31 @@ def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
         raise MissionError(Problem(*problem))
 
 
+#: The most flow samples a mission's planned legs may have: the sum over the legs of the
+#: leg's flows (a parallel's members and their sequences) times its samples. The control
+#: and the Eq. 18 stages evaluate every flow's time law at every sample of its leg, about
+#: five passes of 100 ns each: 10 million is about 5 s of work. A parallel of 2000
+#: sequential members over 6200 s at 10 Hz (a fuzz mutant of aliased legs) is 124 million
+#: and took minutes.
+MAX_FLOW_SAMPLES = 10_000_000
+
+
+def _check_flow_samples(plan, rate_hz: float) -> None:
+    """Refuse, located at the leg with the most, a plan over :data:`MAX_FLOW_SAMPLES` (after
+    planning, before anything is sampled)."""
+    counts = [(len(lg.flows) * max(1.0, lg.duration_s * rate_hz), lg) for lg in plan.legs]
+    total = sum(c for c, _ in counts)
+    if total <= MAX_FLOW_SAMPLES:
+        return
+    most, leg = max(counts, key=lambda c: c[0])
+    raise MissionError(Problem(leg.path, (
+        f"{leg.label}: {len(leg.flows)} flows (a parallel's members and their sequences) over "
+        f"{leg.duration_s * rate_hz:.0f} samples; the legs come to {total / 1e6:.3g} million flow "
+        f"samples, at most {MAX_FLOW_SAMPLES / 1e6:g} million (every flow's time law is "
+        "evaluated at every sample of its leg): split the parallel into legs, or lower "
+        "discretise.sample_rate_hz")))
+
+
 def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
                     allocate: bool = True,
                     progress: Callable[[float, int, int], None] | None = None) -> CompiledMission:
@@ -178,6 +203,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     rate = mission.discretise.sample_rate_hz
     d = mission.discretise
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
+    _check_flow_samples(plan, rate)
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from odinc.compiler.clearance import check_clearance, survey_report  # surveys only

@@ -238,7 +238,55 @@ def _rotations(legs, sums: _Sums, out: np.ndarray, starts, ends) -> None:
 PLAN_CACHE_SAMPLES = 4096
 
 
+#: The most (flow, sample) pairs one pass of :func:`_flow_sums` evaluates (about 330 bytes
+#: each at its peak): a batch of more, e.g. a parallel of 2000 sequential members over
+#: 60 000 samples, is summed in slices of its samples, which changes no value (each
+#: sample's sums are elementwise) and keeps the memory near 90 MB instead of 24 GB.
+FLOW_SAMPLES_PER_PASS = 1 << 18
+
+
 def _flow_sums(legs: list[PlannedLeg], times: list, cache: dict | None = None):
+    """:func:`_flow_sums_pass` over ``legs`` at ``times``, in slices of the samples of at most
+    :data:`FLOW_SAMPLES_PER_PASS` (flow, sample) pairs each when there are more."""
+    ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
+    flows = [max(1, len(leg.flows)) for leg in legs]
+    if sum(f * t.size for f, t in zip(flows, ts)) <= FLOW_SAMPLES_PER_PASS:
+        return _flow_sums_pass(legs, ts, cache)
+    sizes = np.array([t.size for t in ts])
+    ends = np.cumsum(sizes)
+    starts = ends - sizes
+    n = int(ends[-1])
+    out = [np.zeros((6, n)) for _ in range(3)] + [np.zeros((3, n)) for _ in range(3)]
+    at = 0  # the next sample (of all legs' side by side) to sum
+    pending: list = []  # (leg, its times' slice) of the current pass
+    budget = FLOW_SAMPLES_PER_PASS
+
+    def flush() -> None:
+        nonlocal at, budget
+        if not pending:
+            return
+        part = _flow_sums_pass([leg for leg, _ in pending], [t for _, t in pending])
+        width = int(part[2][-1])
+        for whole, piece in zip(out, part[3:]):
+            whole[:, at:at + width] = piece
+        at += width
+        pending.clear()
+        budget = FLOW_SAMPLES_PER_PASS
+
+    for leg, f, t in zip(legs, flows, ts):
+        i = 0
+        while i < t.size:
+            take = min(t.size - i, max(1, budget // f))
+            pending.append((leg, t[i:i + take]))
+            budget -= take * f
+            i += take
+            if budget < f:
+                flush()
+    flush()
+    return (sizes, starts, ends, *out)
+
+
+def _flow_sums_pass(legs: list[PlannedLeg], times: list, cache: dict | None = None):
     """Σ s_k ξ_k of the body flows and Σ s_j Δ_j of the earth flows of every leg at its
     times, with their first two time derivatives, all legs' samples side by side: sizes,
     starts, ends (L,); body, body_vel, body_acc (6, N); earth, earth_vel, earth_acc (3, N).

@@ -506,6 +506,29 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
     assert 3600.0 < MAX_FIT_LEG_S < 43200.0
 
 
+def test_a_parallel_of_thousands_of_sequential_members_is_refused_before_sampling(tmp_path):
+    """Found by the 10 000-mutant campaign (an alias repeated 2000 times in the sequence of
+    Strategy One's parallel): every flow's time law is evaluated at every sample of its leg,
+    so 2001 flows over 62 000 samples went to 24 GB and the OOM killer. The summing is now
+    sliced (memory bounded) and a plan over MAX_FLOW_SAMPLES flow samples is refused after
+    planning, located at the leg, before anything is sampled."""
+    from odinc.compiler.pipeline import MAX_FLOW_SAMPLES
+
+    members = "".join("      - *out\n      - *back\n" for _ in range(1000))
+    path = tmp_path / "m.yaml"
+    path.write_text(HEAD + "legs:\n  - kind: parallel\n    legs:\n"
+                    "    - {kind: translate, delta_m: [0, 0, 2.5], duration_s: 6.2}\n"
+                    "    - kind: sequence\n      legs:\n"
+                    "      - &out {kind: translate, delta_m: [-0.5, 0, 0], duration_s: 3.1}\n"
+                    "      - &back {kind: translate, delta_m: [0.5, 0, 0], duration_s: 3.1}\n"
+                    + members)
+    r = _odinc("compile", path, "-o", tmp_path / "out")
+    _one_located_line(r, 2, r"m.yaml:5:5: legs\[0\]: .*2003 flows .* at most 10 million")
+    assert not (tmp_path / "out").exists()
+    assert r.peak_mb < 300
+    assert 2003 * 6206 * 10 > MAX_FLOW_SAMPLES
+
+
 def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(tmp_path):
     """5.5 s and 15 000 stderr lines. Now at most 50 lines on the terminal: the first
     problems (49 of them where each fits on a line; 24 where a long path continues each on a
