@@ -132,7 +132,7 @@ def _check_flow_samples(plan, rate_hz: float) -> None:
     total = sum(c for c, _ in counts)
     if total <= MAX_FLOW_SAMPLES:
         return
-    most, leg = max(counts, key=lambda c: c[0])
+    _, leg = max(counts, key=lambda c: c[0])
     raise MissionError(Problem(leg.path, (
         f"{leg.label}: {len(leg.flows)} flows (a parallel's members and their sequences) over "
         f"{leg.duration_s * rate_hz:.0f} samples; the legs come to {total / 1e6:.3g} million flow "
