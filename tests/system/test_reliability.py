@@ -77,13 +77,20 @@ class Ran:
         self.wall_s, self.peak_mb = wall_s, peak_mb
 
 
-#: Python run at the end of every subprocess: its own peak memory (ru_maxrss, KiB) into the
-#: file named by ODINC_TEST_RUSAGE.
+#: Python run at the end of every subprocess: its own peak memory (KiB) into the
+#: file named by ODINC_TEST_RUSAGE. VmHWM of /proc/self/status belongs to the address space
+#: the exec made. ru_maxrss does not: Linux carries the forking process's peak over the exec, so
+#: in a full suite every child "peaked" at pytest's 340 MB.
 _REPORT_PEAK = textwrap.dedent("""
     import atexit, os, resource
     def _peak():
+        try:
+            with open('/proc/self/status') as status:
+                kb = next(int(line.split()[1]) for line in status if line.startswith('VmHWM:'))
+        except (OSError, StopIteration):
+            kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         with open(os.environ['ODINC_TEST_RUSAGE'], 'w') as fh:
-            fh.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+            fh.write(str(kb))
     atexit.register(_peak)
 """)
 
