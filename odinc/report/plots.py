@@ -195,6 +195,24 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
     return fig
 
 
+def _mapped_plan(mc: MonteCarloFlight) -> np.ndarray:
+    """The plan (6, S) at the Monte Carlo's sample times on the plan's clock mapped through
+    the schedule, as the single flight's plot draws it (issue #22: where the vehicle should
+    be at each t; the plan at the same t, which the ramps delay, is not); the plan at the
+    same t for the continuous control (no ramps) or without the nominal's comparison."""
+    nominal = mc.nominal
+    c = nominal.comparison
+    if c is None or nominal.control_kind == "continuous":
+        return mc.planned
+    mapped = np.asarray(c.planned_on_plan_clock, dtype=float)
+    if mc.t_s.shape == nominal.t_s.shape and np.array_equal(mc.t_s, nominal.t_s):
+        return mapped
+    smooth = np.concatenate([mapped[:3], np.unwrap(mapped[3:], axis=1)])  # no ±π jump in between
+    out = np.stack([np.interp(mc.t_s, nominal.t_s, row) for row in smooth])
+    out[3:] = wrap_angle(out[3:])
+    return out
+
+
 def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...] | None = None,
                       survey=None) -> bytes:
     """The Monte-Carlo envelope in the layout of :func:`flight_plot_png`: the 5–95 %
@@ -212,7 +230,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     rows = 3
     fig, axes, _ = _figure(rows)
     t = mc.t_s
-    planned = mc.planned
+    planned = _mapped_plan(mc)
     planned_deg = _angles_deg(planned)
     # Attitudes as the plan plus each run's wrapped deviation: percentiles are then free of
     # the ±180° cut.
@@ -228,7 +246,8 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
             ax.fill_between(t, band[0, r], band[2, r], color="tab:blue", alpha=0.25, lw=0,
                             label="5–95 %")
             ax.plot(t, band[1, r], color="tab:blue", lw=1.2, label="median")
-            ax.plot(t, plan, "r-.", lw=1.2, label="planned")
+            ax.plot(t, plan, "r-.", lw=1.2, label="planned (mapped clock)"
+                    if planned is not mc.planned else "planned")
     for r in range(len(chosen), rows):
         axes[r, 0].set_visible(survey is not None and r == 2)
     _label_axes(axes, chosen, rows)
