@@ -128,6 +128,9 @@ def echo_errors(lines: list[str], unshown: int = 0) -> None:
         while shown < len(texts) and used + heights[shown] <= MAX_ERROR_LINES - 1:
             used += heights[shown]
             shown += 1
+        if shown == 0 and texts:  # one message taller than the report: its head, cut
+            texts[0] = "\n".join(texts[0].split("\n")[:MAX_ERROR_LINES - 1])
+            shown = 1
     for text in texts[:shown]:
         typer.echo(text, err=True)
     rest = len(texts) - shown + unshown
