@@ -399,6 +399,12 @@ def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
     from scipy.spatial import cKDTree
 
     p, f = path.T, points.T
+    # Repeated vertices (a hold's path is one point 200 000 times) add only zero-length
+    # chords, whose nearest point the neighbouring chord has too; left in, they made the
+    # k-d tree degenerate (20 s for a 1 h hold) and filled the nearest k with one vertex.
+    repeated = np.zeros(p.shape[0], dtype=bool)
+    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
+    p = p[~repeated]
     if p.shape[0] == 1:
         return np.linalg.norm(f - p[0], axis=1)
     a, ab = p[:-1], np.diff(p, axis=0)
