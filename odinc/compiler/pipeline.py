@@ -141,6 +141,21 @@ def _check_flow_samples(plan, rate_hz: float) -> None:
         "discretise.sample_rate_hz")))
 
 
+def _check_fit_length(plan) -> None:
+    """The shooting fit's bound on a leg's length (:data:`odinc.compiler.shooting_cost.
+    MAX_FIT_LEG_S`) on the planned legs, before the survey's coverage and the Eq. 18 stage,
+    whose cost grows with the legs too (a 12 h hold after a survey pass was refused only
+    after 13 s of coverage); the fit checks it again with the ramps."""
+    from odinc.compiler.shooting_cost import MAX_FIT_LEG_S
+
+    for leg in plan.legs:
+        if leg.duration_s > MAX_FIT_LEG_S:
+            raise MissionError(Problem(("discretise", "method"), (
+                f"shooting: {leg.label} lasts {leg.duration_s:.0f} s; a leg fitted by shooting "
+                f"may last at most {MAX_FIT_LEG_S:g} s: split the leg, or use discretise.method: "
+                "impulse (--method impulse), which fits nothing")))
+
+
 def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
                     allocate: bool = True,
                     progress: Callable[[float, int, int], None] | None = None) -> CompiledMission:
@@ -204,6 +219,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     d = mission.discretise
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
     _check_flow_samples(plan, rate)
+    if d.method == "shooting":
+        _check_fit_length(plan)
     survey = None
     if mission.bulb is not None or mission.camera is not None:
         from odinc.compiler.clearance import check_clearance, survey_report  # surveys only

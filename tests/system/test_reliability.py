@@ -507,7 +507,7 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
     lines = unwrapped(r.stderr).splitlines()
     assert len(lines) == 1 and LOCATED.match(lines[0]), r.stderr
     assert re.fullmatch(r".*m.yaml:\d+:\d+: discretise.method: shooting: .*hold \(legs\[0\]\) "
-                        r"lasts 43201 s with its ramps.*", lines[0]), r.stderr
+                        r"lasts 43200 s; .*", lines[0]), r.stderr
     assert not (tmp_path / "out").exists()
     assert r.peak_mb < 200
     assert 3600.0 < MAX_FIT_LEG_S < 43200.0

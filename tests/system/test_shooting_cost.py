@@ -105,7 +105,7 @@ def test_a_12_h_hold_is_refused_before_work(tmp_path):
     lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith("hold.yaml:1:1: discretise.method: shooting: ")
-    assert "hold (legs[0]) lasts 43201 s with its ramps" in lines[0]
+    assert "hold (legs[0]) lasts 43200 s;" in lines[0]
     assert f"may last at most {MAX_FIT_LEG_S:g} s" in lines[0]
     assert "discretise.method: impulse" in lines[0]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
