@@ -93,6 +93,30 @@ LEGS = {
 FUZZ_EXAMPLES = 80
 
 
+def independent_rhs(model):
+    """The right-hand side that the independent oracle integrates with scipy's solve_ivp,
+    written out here rather than taken from odinc.sim: y = (p, q, ν) (13,), ṗ = R ν,
+    q̇ = ½ q ⊗ (0, Ω), ν̇ = forward_dynamics (Eqs. 10-13), under the wrench linear from
+    ``wa`` at ``a`` to ``wb`` at ``b`` (one ramp or plateau of the upload schedule)."""
+    import numpy as np
+
+    from odinc.model.dynamics import forward_dynamics
+    from odinc.model.kinematics import quaternion_to_rotation
+
+    def rhs(t, y, a, b, wa, wb):
+        sigma = wa + (wb - wa) * ((t - a) / (b - a))
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        w, x, yq, z = q
+        v = y[7:]
+        p, qq, r = v[3:]
+        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
+                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
+        rot = quaternion_to_rotation(q)
+        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
+        return np.concatenate([rot @ v[:3], qdot, vdot])
+    return rhs
+
+
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--fuzz-examples", type=int, default=FUZZ_EXAMPLES, metavar="N",
                      help=f"mutants per fuzz test in tests/fuzz (default {FUZZ_EXAMPLES}); "

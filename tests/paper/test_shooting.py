@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DEG, MM, ROOT, compiled_shipped, mission
+from conftest import DEG, MM, ROOT, compiled_shipped, independent_rhs, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -23,9 +23,7 @@ from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.schedule import discretise
 from odinc.compiler.shooting import REQUIRED, ShootingResult, refine_schedule
 from odinc.errors import InfeasibleError, MissionError
-from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import (
-    quaternion_to_rotation,
     rotation_from_euler,
     rotation_log,
     rotation_to_quaternion,
@@ -165,17 +163,7 @@ def scipy_flight(compiled, times_s: np.ndarray) -> np.ndarray:
 
     model, s = compiled.model, compiled.schedule
 
-    def rhs(t, y, a, b, wa, wb):
-        sigma = wa + (wb - wa) * ((t - a) / (b - a))
-        q = y[3:7] / np.linalg.norm(y[3:7])
-        w, x, yq, z = q
-        v = y[7:]
-        p, qq, r = v[3:]
-        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
-                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
-        rot = quaternion_to_rotation(q)
-        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
-        return np.concatenate([rot @ v[:3], qdot, vdot])
+    rhs = independent_rhs(model)
 
     first = compiled.plan.legs[0]
     y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation), np.zeros(6)])

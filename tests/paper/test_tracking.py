@@ -24,11 +24,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.model.dynamics import forward_dynamics
-from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
+from odinc.model.kinematics import rotation_to_quaternion
 from odinc.sim.compare import path_deviation
 from odinc.sim.flight import fly
-from tests.conftest import MM, compiled_shipped, mission, unwrapped
+from tests.conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
 
 #: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
 END_M, END_DEG, END_M_S = 1 * MM, 0.05, 1 * MM
@@ -69,28 +68,13 @@ def _compiled(data: dict):
     return compile_mission(Mission.model_validate(data), coverage=False)
 
 
-def _rhs(model):
-    def rhs(t, y, a, b, wa, wb):
-        sigma = wa + (wb - wa) * ((t - a) / (b - a))
-        q = y[3:7] / np.linalg.norm(y[3:7])
-        w, x, yq, z = q
-        v = y[7:]
-        p, qq, r = v[3:]
-        qdot = 0.5 * np.array([-x * p - yq * qq - z * r, w * p + yq * r - z * qq,
-                               w * qq + z * p - x * r, w * r + x * qq - yq * p])
-        rot = quaternion_to_rotation(q)
-        vdot = forward_dynamics(model, rot[:, :, None], v[:, None], sigma[:, None])[:, 0]
-        return np.concatenate([rot @ v[:3], qdot, vdot])
-    return rhs
-
-
 def scipy_positions(compiled, step_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Times (N,) and positions (3, N) of the compiled schedule flown from the plan's start
     by scipy's DOP853 at 1e-12, knot to knot (ṗ = R ν, q̇ = ½ q ⊗ (0, Ω), ν̇ =
     forward_dynamics): odinc's integrator plays no part."""
     from scipy.integrate import solve_ivp
 
-    s, rhs = compiled.schedule, _rhs(compiled.model)
+    s, rhs = compiled.schedule, independent_rhs(compiled.model)
     first = compiled.plan.legs[0]
     y = np.concatenate([first.start_position_m, rotation_to_quaternion(first.start_rotation),
                         np.zeros(6)])
