@@ -103,7 +103,11 @@ def test_the_mutation_kinds_are_all_drawn():
     seen = set()
     # 1000: a YAML tag comes only from one of 11 hostile scalars, drawn in 1 of 9 data kinds
     # (about 1 mutant in 100); 400 drew none on this seed.
+    kinds = {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed",
+             "subnormal", "long hold", "many tiny legs"}
     for _ in range(1000):
+        if kinds <= seen:  # every kind drawn: the rest would show nothing new
+            break
         raw = mutants.mutate(text, rnd)
         seen.add("bom" if raw.startswith(b"\xef\xbb\xbf") else "")
         seen.add("crlf" if b"\r\n" in raw else "")
@@ -130,8 +134,7 @@ def test_the_mutation_kinds_are_all_drawn():
                     seen.add("long hold" if any(isinstance(leg, dict) and leg.get("duration_s") in
                                                 mutants.LONG_HOLDS_S for leg in legs) else "")
                     seen.add("many tiny legs" if len(legs) >= 100 else "")
-    assert {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed",
-            "subnormal", "long hold", "many tiny legs"} <= seen, seen
+    assert kinds <= seen, seen
 
 
 def test_every_shipped_mission_truncated_at_every_line_is_refused_located_or_valid():
