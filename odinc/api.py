@@ -55,6 +55,25 @@ vehicles:
 >>> spread = fly_monte_carlo(compiled, "pwc", runs=4, seed=1, spread=MonteCarloSpread())
 >>> spread.final_position_error_m.shape
 (4,)
+
+What goes wrong is one of odinc's error types: a file that is not a valid mission is a
+:class:`MissionError` whose problems are located in it (the CLI's exit 2); a valid mission
+the vehicle cannot fly is an :class:`InfeasibleError` (exit 1). Both are
+:class:`OdincError`:
+
+>>> from odinc.api import InfeasibleError, MissionError, OdincError
+>>> try:
+...     parse_mission_text(text.replace(b"duration_s: 30", b"duraton_s: 30"), "surge.yaml", "surge")
+... except MissionError as exc:
+...     print(isinstance(exc, OdincError), str(exc.problems[1]).split(": did you")[0])
+True surge.yaml:8:43: legs[0].duraton_s: unknown key 'duraton_s'
+
+The stages' records are exported too: the compiled plan and schedule are a
+:class:`Plan` and a :class:`Schedule`:
+
+>>> from odinc.api import Plan, Schedule
+>>> isinstance(compiled.plan, Plan), isinstance(compiled.schedule, Schedule)
+(True, True)
 """
 
 from __future__ import annotations
@@ -63,7 +82,10 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from odinc.errors import InfeasibleError, MissionError, OdincError
     from odinc.compiler.pipeline import CompiledMission, compile_mission
+    from odinc.compiler.planning import Plan
+    from odinc.compiler.schedule import Schedule
     from odinc.sim.flight import Flight, Perturbation, fly
     from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
     from odinc.spec.load import LoadedMission, load_mission, parse_mission_text
@@ -71,10 +93,15 @@ if TYPE_CHECKING:
 __all__ = [
     "CompiledMission",
     "Flight",
+    "InfeasibleError",
     "LoadedMission",
+    "MissionError",
     "MonteCarloFlight",
     "MonteCarloSpread",
+    "OdincError",
     "Perturbation",
+    "Plan",
+    "Schedule",
     "compile_mission",
     "fly",
     "fly_monte_carlo",
@@ -84,10 +111,15 @@ __all__ = [
 
 #: Where each name lives: the stage's module, imported when the name is first used.
 _HOME = {
+    "OdincError": "odinc.errors",
+    "MissionError": "odinc.errors",
+    "InfeasibleError": "odinc.errors",
     "LoadedMission": "odinc.spec.load",
     "load_mission": "odinc.spec.load",
     "parse_mission_text": "odinc.spec.load",
     "CompiledMission": "odinc.compiler.pipeline",
+    "Plan": "odinc.compiler.planning",
+    "Schedule": "odinc.compiler.schedule",
     "compile_mission": "odinc.compiler.pipeline",
     "Flight": "odinc.sim.flight",
     "Perturbation": "odinc.sim.flight",
