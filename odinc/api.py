@@ -82,10 +82,10 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from odinc.errors import InfeasibleError, MissionError, OdincError
     from odinc.compiler.pipeline import CompiledMission, compile_mission
     from odinc.compiler.planning import Plan
     from odinc.compiler.schedule import Schedule
+    from odinc.errors import InfeasibleError, MissionError, OdincError
     from odinc.sim.flight import Flight, Perturbation, fly
     from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
     from odinc.spec.load import LoadedMission, load_mission, parse_mission_text
