@@ -106,9 +106,9 @@ def in_process(repeat: int, root: Path = ROOT) -> float:
     from odinc.compiler.pipeline import compile_mission
 
     try:
-        from odinc.spec.load import load_mission
+        from odinc.mission.load import load_mission
     except ImportError:  # a base revision from before the loader left the schema (8f40516)
-        from odinc.spec.schema import load_mission
+        from odinc.mission.schema import load_mission
 
     m = load_mission(root / "missions" / "paper" / "strategy3-concatenated.yaml").mission
     compile_mission(m)

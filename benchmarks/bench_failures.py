@@ -62,9 +62,9 @@ def original_end(mission):
     import numpy as np
 
     from odinc.compiler.auto_duration import with_durations
-    from odinc.compiler.planning import plan_mission
+    from odinc.compiler.planner import plan_mission
+    from odinc.mission.legs import auto_legs
     from odinc.model.kinematics import euler_from_rotation
-    from odinc.spec.legs import auto_legs
 
     least = {p: leg.least_duration_s() for p, leg in auto_legs(mission.legs)}
     plan = plan_mission(with_durations(mission, least) if least else mission)
@@ -80,6 +80,8 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
     from odinc.cli.missions import infeasible_lines
     from odinc.compiler.feasibility import saturation_error
     from odinc.errors import InfeasibleError, MissionError
+    from odinc.integrate.defaults import DEFAULT_TOLERANCE
+    from odinc.report.flight import flight_json
 
     text = path.read_text()
     out: dict = {"mission": path.stem, "failed": "+".join(failed)}
@@ -98,7 +100,7 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
         plan_end_m = float(np.linalg.norm(p1 - end_pos))
         plan_end_deg = math.degrees(float(np.linalg.norm(rotation_log(rotation_from_euler(end_att).T @ r1))))
         flight = fly(compiled, "thrusters")
-        js = flight.to_json(path.stem)
+        js = flight_json(flight, path.stem, DEFAULT_TOLERANCE)
         last = js["leg_ends"][-1]
         sim_pos = np.array(js["simulated_final"]["position_m"])
         sim_att = np.radians(js["simulated_final"]["attitude_deg"])
@@ -145,10 +147,10 @@ def allows_table() -> list[str]:
         motion_family,
         wrench_span,
     )
+    from odinc.mission.presets import ODIN
     from odinc.model.dynamics import VehicleModel, hold_wrench
     from odinc.model.kinematics import rotation_from_euler
     from odinc.model.thrusters import odin8_layout
-    from odinc.spec.presets import ODIN
 
     model = VehicleModel(**ODIN)
 

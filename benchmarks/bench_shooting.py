@@ -2,7 +2,7 @@
 
 For each paper mission and the full bulb survey: the best wall time of
 ``refine_schedule`` and of one nominal ``pwc`` flight of the same mission
-(``odinc.sim.flight.fly``, which samples at 10 Hz, and the bare ``simulate`` to the
+(``odinc.flight.fly.fly``, which samples at 10 Hz, and the bare ``simulate`` to the
 schedule's end), interleaved in one process, their ratios, and the solver's figures:
 the leg-end errors of the whole schedule flown before and after, iterations (largest
 per leg / total), Jacobians, extra knots, the release. Figures only, no assertions.
@@ -25,10 +25,10 @@ from timing import ROOT
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.schedule import discretise
 from odinc.compiler.shooting import refine_schedule
+from odinc.flight.fly import Perturbation, fly, start_pose
+from odinc.integrate.kernel import PiecewiseLinearControl, simulate
+from odinc.mission.load import load_mission
 from odinc.model.kinematics import rotation_from_euler, rotation_log
-from odinc.sim.flight import Perturbation, fly, start_pose
-from odinc.sim.kernel import PiecewiseLinearControl, simulate
-from odinc.spec.load import load_mission
 
 MISSIONS = [
     "missions/paper/example1-surge.yaml",

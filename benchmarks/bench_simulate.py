@@ -9,7 +9,7 @@ Prints, for the paper's Strategy Three (missions/paper/strategy3-concatenated.ya
    The sandbox sets PYTHONDONTWRITEBYTECODE=1; the subprocesses run without it, after
    one warm-up run each, so that the .pyc caches exist (as they do for an installed
    package). Best of ``--repeat`` runs.
-2. In process: one simulation (``odinc.sim.flight.fly``, pwc control, 10 Hz samples:
+2. In process: one simulation (``odinc.flight.fly.fly``, pwc control, 10 Hz samples:
    what the command computes) and its parts, best of several runs; the work (RHS
    evaluations) and the cost of a single tiny numpy operation on this machine, for scale.
 3. The integrator's own error on every paper mission and control: the largest position
@@ -78,10 +78,10 @@ def in_process(repeat: int) -> None:
     import numpy as np
 
     from odinc.compiler.pipeline import compile_mission
+    from odinc.flight.fly import fly, mission_controls, sample_times, start_pose
+    from odinc.integrate.kernel import simulate
+    from odinc.mission.load import load_mission
     from odinc.report.flight import flight_json, flight_text
-    from odinc.sim.flight import fly, mission_controls, sample_times, start_pose
-    from odinc.sim.kernel import simulate
-    from odinc.spec.load import load_mission
 
     loaded = load_mission(MISSION)
     compiled = compile_mission(loaded.mission)
@@ -124,8 +124,8 @@ def integrator_error() -> None:
     import numpy as np
 
     from odinc.compiler.pipeline import compile_mission
-    from odinc.sim.flight import fly
-    from odinc.spec.load import load_mission
+    from odinc.flight.fly import fly
+    from odinc.mission.load import load_mission
 
     print("\n3. integrator error at the default tolerance, vs rtol = atol = 1e-12 (max over the samples)")
     for path in PAPER:
@@ -143,8 +143,8 @@ def monte_carlo(repeat: int) -> None:
     import numpy as np
 
     from odinc.compiler.pipeline import compile_mission
-    from odinc.sim.montecarlo import fly_monte_carlo
-    from odinc.spec.load import load_mission
+    from odinc.flight.montecarlo import fly_monte_carlo
+    from odinc.mission.load import load_mission
 
     compiled = compile_mission(load_mission(MISSION).mission)
     n = max(1, min(repeat, 3))

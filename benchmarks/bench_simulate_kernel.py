@@ -1,4 +1,4 @@
-"""Benchmark of the forward-simulation kernel (odinc.sim.kernel): speed and accuracy.
+"""Benchmark of the forward-simulation kernel (odinc.integrate.kernel): speed and accuracy.
 
 Standalone: builds ODIN's VehicleModel directly (Table 1 of the paper; rotational drag
 provisional) and the paper's Table 5 upload schedule (a ~49 s mission, 18 knots), then
@@ -26,15 +26,15 @@ from timing import best_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from odinc.model.dynamics import VehicleModel, forward_dynamics
-from odinc.model.kinematics import rotation_from_euler
-from odinc.sim.kernel import (
+from odinc.integrate.kernel import (
     DEFAULT_TOLERANCE,
     PiecewiseLinearControl,
     simulate,
     simulate_batch,
 )
-from odinc.sim.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
+from odinc.integrate.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
+from odinc.model.dynamics import VehicleModel, forward_dynamics
+from odinc.model.kinematics import rotation_from_euler
 
 START_POSITION_M = (0.0, 0.0, 1.5)  # the paper's η_init
 RUNS = 1000
@@ -120,7 +120,7 @@ def main() -> None:
     model = odin_model()
     samples = np.linspace(0.0, t_end, round(t_end * 10) + 1)
     print(
-        f"odinc.sim.kernel benchmark: ODIN, Table 5 schedule ({control.t_s.size} knots, "
+        f"odinc.integrate.kernel benchmark: ODIN, Table 5 schedule ({control.t_s.size} knots, "
         f"{t_end} s); {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}"
     )
     print(f"default tolerance rtol = atol = {DEFAULT_TOLERANCE:g}")

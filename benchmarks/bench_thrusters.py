@@ -51,8 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     from odinc.compiler.build import thruster_layout
     from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.thrust_schedule import sample_times, thrust_schedule
+    from odinc.mission.load import load_mission
     from odinc.model.thrusters import voltages
-    from odinc.spec.load import load_mission
 
     mission = load_mission(MISSION).mission
     compiled = compile_mission(mission)

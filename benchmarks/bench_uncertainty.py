@@ -75,10 +75,10 @@ _CHILD = """
 import resource, sys, time
 sys.path.insert(0, {root!r})
 from odinc.cli.missions import load_and_compile
-from odinc.sim.montecarlo import fly_monte_carlo, MonteCarloSpread
-from odinc.sim.flight import Perturbation
-from odinc.sim.feedback import Feedback, Loop, design_gains
-from odinc.spec.feedback import DEFAULT_NOISE
+from odinc.flight.montecarlo import fly_monte_carlo, MonteCarloSpread
+from odinc.flight.fly import Perturbation
+from odinc.integrate.feedback import Feedback, Loop, design_gains
+from odinc.mission.feedback import DEFAULT_NOISE
 from pathlib import Path
 _, c = load_and_compile(Path({mission!r}))
 loops = None

@@ -45,8 +45,8 @@ import mutants
 
 def _small(raw: bytes) -> bool:
     from odinc.errors import MissionError
-    from odinc.spec.legs import leg_duration_s
-    from odinc.spec.load import parse_mission_text
+    from odinc.mission.legs import leg_duration_s
+    from odinc.mission.load import parse_mission_text
 
     try:
         m = parse_mission_text(raw, "m.yaml", "m").mission

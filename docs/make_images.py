@@ -23,10 +23,10 @@ def main() -> None:
 
     from odinc.compiler.clearance import sample_poses
     from odinc.compiler.pipeline import compile_mission
+    from odinc.flight.fly import fly
+    from odinc.flight.montecarlo import fly_monte_carlo
+    from odinc.mission.load import load_mission
     from odinc.report import plots
-    from odinc.sim.flight import fly
-    from odinc.sim.montecarlo import fly_monte_carlo
-    from odinc.spec.load import load_mission
 
     OUT.mkdir(parents=True, exist_ok=True)
 
@@ -48,7 +48,7 @@ def main() -> None:
     sched = s1.schedule
     write("table.png", plots.figure_png(plots.schedule_plot_figure(
         sched.t_s, sched.wrench, "strategy1-semicircle", f", {s1.method}"), DPI))
-    from odinc.spec.schema import ThrustersSpec
+    from odinc.mission.schema import ThrustersSpec
 
     failed = load_mission(ROOT / "missions/paper/example1-surge.yaml").mission.model_copy(
         update={"thrusters": ThrustersSpec.model_validate({"preset": "odin8", "failed": ["H2"]})})

@@ -86,9 +86,9 @@ if TYPE_CHECKING:
     from odinc.compiler.planning import Plan
     from odinc.compiler.schedule import Schedule
     from odinc.errors import InfeasibleError, MissionError, OdincError
-    from odinc.sim.flight import Flight, Perturbation, fly
-    from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
-    from odinc.spec.load import LoadedMission, load_mission, parse_mission_text
+    from odinc.flight.fly import Flight, Perturbation, fly
+    from odinc.flight.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
+    from odinc.mission.load import LoadedMission, load_mission, parse_mission_text
 
 __all__ = [
     "CompiledMission",
@@ -114,19 +114,19 @@ _HOME = {
     "OdincError": "odinc.errors",
     "MissionError": "odinc.errors",
     "InfeasibleError": "odinc.errors",
-    "LoadedMission": "odinc.spec.load",
-    "load_mission": "odinc.spec.load",
-    "parse_mission_text": "odinc.spec.load",
+    "LoadedMission": "odinc.mission.load",
+    "load_mission": "odinc.mission.load",
+    "parse_mission_text": "odinc.mission.load",
     "CompiledMission": "odinc.compiler.pipeline",
     "Plan": "odinc.compiler.planning",
     "Schedule": "odinc.compiler.schedule",
     "compile_mission": "odinc.compiler.pipeline",
-    "Flight": "odinc.sim.flight",
-    "Perturbation": "odinc.sim.flight",
-    "fly": "odinc.sim.flight",
-    "MonteCarloFlight": "odinc.sim.montecarlo",
-    "MonteCarloSpread": "odinc.sim.montecarlo",
-    "fly_monte_carlo": "odinc.sim.montecarlo",
+    "Flight": "odinc.flight.fly",
+    "Perturbation": "odinc.flight.fly",
+    "fly": "odinc.flight.fly",
+    "MonteCarloFlight": "odinc.flight.montecarlo",
+    "MonteCarloSpread": "odinc.flight.montecarlo",
+    "fly_monte_carlo": "odinc.flight.montecarlo",
 }
 
 

@@ -27,7 +27,7 @@ from odinc._record import ValueRecord, record
 FieldPath: TypeAlias = tuple[str | int, ...]
 
 #: Where a field path stands: ``locate(path) -> (file, line, column)``, 1-based, ``None``
-#: where unknown (:meth:`odinc.spec.yaml12.SourceMap.locate`).
+#: where unknown (:meth:`odinc.mission.yaml12.SourceMap.locate`).
 Locate: TypeAlias = Callable[[FieldPath], tuple[str, int | None, int | None]]
 
 

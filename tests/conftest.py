@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from odinc.spec.load import load_mission
-from odinc.spec.schema import Mission
+from odinc.mission.load import load_mission
+from odinc.mission.schema import Mission
 
 # Physical units for tolerances (SI inside odinc).
 M = 1.0
@@ -95,7 +95,7 @@ FUZZ_EXAMPLES = 80
 
 def independent_rhs(model):
     """The right-hand side that the independent oracle integrates with scipy's solve_ivp,
-    written out here rather than taken from odinc.sim: y = (p, q, ν) (13,), ṗ = R ν,
+    written out here rather than taken from odinc.integrate: y = (p, q, ν) (13,), ṗ = R ν,
     q̇ = ½ q ⊗ (0, Ω), ν̇ = forward_dynamics (Eqs. 10-13), under the wrench linear from
     ``wa`` at ``a`` to ``wb`` at ``b`` (one ramp or plateau of the upload schedule)."""
     import numpy as np

@@ -142,7 +142,7 @@ def _motions(path, lost_dof=None):
     failed, or a mission that does not load or plan: its error comes from the compile)."""
     from odinc.compiler.failures import mission_motions
     from odinc.errors import OdincError
-    from odinc.spec.load import load_mission
+    from odinc.mission.load import load_mission
 
     try:
         mission = load_mission(path).mission

@@ -223,9 +223,9 @@ def _thruster_summary_lines(summary: dict) -> list[str]:
 
 def _reference_rows(loaded, compiled):
     """The writer of NAME.reference.csv: the nominal flight of the uploaded schedule at the
-    mission's sample rate (odinc.sim.flight.reference_flight)."""
+    mission's sample rate (odinc.flight.fly.reference_flight)."""
+    from odinc.flight.fly import reference_flight
     from odinc.report.tables import reference_rows
-    from odinc.sim.flight import reference_flight
 
     t, pose, twist = reference_flight(compiled, loaded.mission.discretise.sample_rate_hz)
     return reference_rows(t, pose, twist)

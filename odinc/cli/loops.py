@@ -7,7 +7,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 from odinc.cli.options import OptionError, check_range
-from odinc.spec.feedback import (
+from odinc.mission.feedback import (
     DEFAULT_NOISE,
     LOOP_NAMES,
     MAX_RATE_HZ,
@@ -20,7 +20,7 @@ from odinc.spec.feedback import (
 )
 
 if TYPE_CHECKING:
-    from odinc.sim.feedback import Feedback
+    from odinc.integrate.feedback import Feedback
 
 
 def parse_loops(text: str | None, mission_loops: list[str]) -> tuple[str, ...]:
@@ -42,9 +42,9 @@ def parse_loops(text: str | None, mission_loops: list[str]) -> tuple[str, ...]:
 
 def feedback_of(names: tuple[str, ...], spec: Any, vehicle: dict, model: Any, layout: Any,
                 position_fix_hz: float | None) -> "Feedback | None":
-    """The :class:`~odinc.sim.feedback.Feedback` of the loops ``names``: each loop's gains,
+    """The :class:`~odinc.integrate.feedback.Feedback` of the loops ``names``: each loop's gains,
     rate and noise from the mission's ``feedback:`` section ``spec`` (or None), the
-    provisional design where it gives none (:func:`odinc.sim.feedback.design_gains`), and
+    provisional design where it gives none (:func:`odinc.integrate.feedback.design_gains`), and
     ``--position-fix-hz`` for the position fix's rate. Raises OptionError."""
     if position_fix_hz is not None:
         check_range("--position-fix-hz", position_fix_hz, MIN_RATE_HZ, MAX_RATE_HZ, " Hz")
@@ -53,7 +53,7 @@ def feedback_of(names: tuple[str, ...], spec: Any, vehicle: dict, model: Any, la
                               "(--feedback ...,position)")
     if not names:
         return None
-    from odinc.sim.feedback import Feedback, Loop, design_gains
+    from odinc.integrate.feedback import Feedback, Loop, design_gains
 
     loops = []
     for name in names:

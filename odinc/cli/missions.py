@@ -24,7 +24,7 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     the fit starts from: ``odinc plan``'s preview)."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
-    from odinc.spec.load import load_mission
+    from odinc.mission.load import load_mission
 
     tune_allocator()  # before the arrays: glibc's thresholds for batches of a few MB
     loaded = load_mission(path)

@@ -41,7 +41,7 @@ class ControlKind(str, enum.Enum):
 
 
 class Uncertainty(str, enum.Enum):
-    """``simulate --uncertainty``: the presets of odinc.sim.defaults.UNCERTAINTY_PRESETS."""
+    """``simulate --uncertainty``: the presets of odinc.integrate.defaults.UNCERTAINTY_PRESETS."""
 
     pool = "pool"
     harbour = "harbour"

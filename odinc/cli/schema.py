@@ -8,7 +8,7 @@ def schema() -> None:
     """Print the JSON Schema of the mission format."""
     import json
 
-    from odinc.spec.schema import Mission
+    from odinc.mission.schema import Mission
 
     typer.echo(json.dumps(Mission.model_json_schema(), indent=2))
 

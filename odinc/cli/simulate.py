@@ -1,8 +1,8 @@
 """``odinc simulate``: fly the mission in the 6-DOF simulation and compare with the plan.
 
 The options become one :class:`SimulateOptions` (:func:`simulate_options`, which refuses bad
-values with the option's name); the flight is :func:`odinc.sim.flight.fly` or
-:func:`odinc.sim.montecarlo.fly_monte_carlo`, its outputs :mod:`odinc.report.flight`'s.
+values with the option's name); the flight is :func:`odinc.flight.fly.fly` or
+:func:`odinc.flight.montecarlo.fly_monte_carlo`, its outputs :mod:`odinc.report.flight`'s.
 """
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
@@ -28,23 +28,25 @@ from odinc.cli.options import (
     numbers,
 )
 from odinc.errors import WorkerError
-from odinc.sim.defaults import (
+from odinc.integrate.defaults import (
+    DEFAULT_TOLERANCE,
     MAX_CURRENT_M_S,
     MAX_GAIN,
     MAX_MONTE_CARLO_RUNS,
     MAX_SCALE,
+    MONTE_CARLO_TOLERANCE,
     SAMPLE_RATE_HZ,
     SPREADS,
 )
 
 if TYPE_CHECKING:
-    from odinc.sim.flight import Flight, Perturbation
-    from odinc.sim.montecarlo import MonteCarloFlight, MonteCarloSpread
+    from odinc.flight.fly import Flight, Perturbation
+    from odinc.flight.montecarlo import MonteCarloFlight, MonteCarloSpread
 
 #: Largest --workers; and the largest --tolerance-m / --tolerance-deg.
 MAX_WORKERS = 64
 MAX_TOLERANCE = 1e6
-#: The spread options, by the :class:`~odinc.sim.montecarlo.MonteCarloSpread` field they set.
+#: The spread options, by the :class:`~odinc.flight.montecarlo.MonteCarloSpread` field they set.
 SPREAD_OPTIONS = {
     "drag_log_sd": "--mc-drag-sd",
     "added_mass_sd": "--mc-added-mass-sd",
@@ -100,7 +102,7 @@ def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
                   start_over_ground: bool = False) -> "Perturbation":
     import numpy as np
 
-    from odinc.sim.flight import Perturbation
+    from odinc.flight.fly import Perturbation
 
     drag = numbers(drag_scale, "--drag-scale", (1, 6), "(factors on D1..D6)")
     added = numbers(added_mass_scale, "--added-mass-scale", (1, 6), "(factors on Mf_u,v,w and Jf_p,q,r)")
@@ -143,7 +145,7 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
             if value is not None:
                 raise OptionError(SPREAD_OPTIONS[name], "only with --monte-carlo N")
         return None
-    from odinc.sim.montecarlo import MonteCarloSpread
+    from odinc.flight.montecarlo import MonteCarloSpread
 
     if not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
         raise OptionError("--monte-carlo", f"expected a number of runs in [1, "
@@ -152,7 +154,7 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
         raise OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
     if not 1 <= workers <= MAX_WORKERS:
         raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], got {workers}")
-    from odinc.sim.defaults import UNCERTAINTY_PRESETS
+    from odinc.integrate.defaults import UNCERTAINTY_PRESETS
 
     preset = UNCERTAINTY_PRESETS[uncertainty]
     values = {}
@@ -167,11 +169,11 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
 
 def _check_yaw_pd_gains(gains, model) -> None:
     """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
-    inertia allows (:func:`odinc.sim.controls.yaw_pd_gain_ceilings`: the loop stays slower
+    inertia allows (:func:`odinc.integrate.controls.yaw_pd_gain_ceilings`: the loop stays slower
     than the integrator's stable step at ODIN's 10 Hz control period, 0.1 s)."""
     if gains is None:
         return
-    from odinc.sim.controls import yaw_pd_gain_ceilings
+    from odinc.integrate.controls import yaw_pd_gain_ceilings
 
     inertia = float(model.inertia_kg_m2[2])
     for name, gain, ceiling, unit in zip(("kp", "kd"), gains, yaw_pd_gain_ceilings(inertia),
@@ -240,7 +242,7 @@ def simulate_options(
         check_range("--max-contact-probability", max_contact_probability, 0.0, 1.0)
         if monte_carlo is None:
             raise OptionError("--max-contact-probability", "only with --monte-carlo N")
-    from odinc.sim.executors import parse_executor
+    from odinc.flight.executors import parse_executor
 
     try:
         address = parse_executor(executor)
@@ -379,9 +381,9 @@ def simulate(
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
                    "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
                    err=True)
+    from odinc.flight.fly import fly
     from odinc.report.files import to_json
     from odinc.report.flight import flight_text, monte_carlo_text, monte_carlo_verdict
-    from odinc.sim.flight import fly
 
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
@@ -473,7 +475,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     """The Monte Carlo of the options, with a progress bar on a terminal."""
     import secrets
 
-    from odinc.sim.montecarlo import fly_monte_carlo
+    from odinc.flight.montecarlo import fly_monte_carlo
 
     assert opts.runs is not None
     seed = opts.seed if opts.seed is not None else secrets.randbits(32)
@@ -481,7 +483,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 
     bar = progress_for(f"{name}: Monte Carlo", "runs", total=opts.runs)
     try:
-        from odinc.sim.defaults import UNCERTAINTY_PRESETS
+        from odinc.integrate.defaults import UNCERTAINTY_PRESETS
 
         return fly_monte_carlo(compiled, kind, opts.perturbation, runs=opts.runs, seed=seed,
                                spread=opts.spread, workers=opts.workers, executor=opts.executor,
@@ -508,15 +510,18 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
                    name: str, bulb=None, survey=None) -> dict[Path, str | bytes]:
     """Write --csv, --plot and --mc-csv (all or none); the files written."""
     from odinc.report.files import write_atomically
+    from odinc.report.flight import flight_csv, monte_carlo_csv
 
     files: dict[Path, str | bytes] = {}
     if opts.csv_file is not None:
-        files[opts.csv_file] = flight.to_csv()
+        files[opts.csv_file] = flight_csv(flight)
     if opts.plot is not None:
-        files[opts.plot] = (flight.plot_png(name, opts.plot_controls, bulb) if mc is None
-                            else mc.plot_png(name, opts.plot_controls, survey))
+        from odinc.report.plots import envelope_plot_png, flight_plot_png
+
+        files[opts.plot] = (flight_plot_png(flight, name, opts.plot_controls, bulb) if mc is None
+                            else envelope_plot_png(mc, name, opts.plot_controls, survey))
     if opts.mc_csv is not None and mc is not None:
-        files[opts.mc_csv] = mc.to_csv()
+        files[opts.mc_csv] = monte_carlo_csv(mc)
     options = {str(path): option for option, path in (
         ("--csv", opts.csv_file), ("--plot", opts.plot), ("--mc-csv", opts.mc_csv)) if path is not None}
     try:
@@ -530,7 +535,9 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
 def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
                  name: str, failures: list[str]) -> dict:
     """The ``--format json`` report: the flight, the Monte Carlo, the tolerance check."""
-    data = flight.to_json(name)
+    from odinc.report.flight import flight_json, monte_carlo_json
+
+    data = flight_json(flight, name, DEFAULT_TOLERANCE)
     p = opts.perturbation
     data["start"] = ("at rest over the ground" if p.start_over_ground
                      else "at rest relative to the water")
@@ -538,7 +545,7 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
     if flight.saturated_fraction is not None:
         data["feedback"]["saturated_fraction"] = flight.saturated_fraction
     if mc is not None:
-        data["monte_carlo"] = mc.to_json()
+        data["monte_carlo"] = monte_carlo_json(mc, MONTE_CARLO_TOLERANCE)
         data["monte_carlo"]["uncertainty"] = opts.uncertainty
         data["monte_carlo"]["feedback"] = feedback_json(p.feedback)
         if opts.max_contact_probability is not None:
@@ -556,7 +563,7 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
     percentile)."""
     import math
 
-    from odinc.sim.montecarlo import percentiles
+    from odinc.flight.montecarlo import percentiles
 
     if mc is None:
         pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"

@@ -37,6 +37,7 @@ def verify(
     import hashlib
     import os
 
+    from odinc.mission.load import MAX_FILE_BYTES
     from odinc.report.manifest import (
         MANIFEST_MAX_BYTES,
         ManifestError,
@@ -45,7 +46,6 @@ def verify(
         read_regular,
         shown,
     )
-    from odinc.spec.load import MAX_FILE_BYTES
 
     def refuse(message: str) -> NoReturn:
         echo(f"{manifest}: {message}", err=True)

@@ -56,10 +56,10 @@ import math
 import numpy as np
 
 from odinc.compiler.schedule import ROOT_SCAN_SAMPLES
+from odinc.mission.legs import TranslateLeg
+from odinc.mission.schema import MAX_DURATION_S
 from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 from odinc.model.thrusters import ThrusterLayout, factorise
-from odinc.spec.legs import TranslateLeg
-from odinc.spec.schema import MAX_DURATION_S
 
 #: A scan sample whose |g| is above this fraction of the largest has the sign of g in the
 #: plan's drive too (its rounding is ~1e-15 of the largest; see _valid_s for the hold's).

@@ -21,13 +21,13 @@ from odinc.compiler.allocation import (
 )
 from odinc.compiler.auto_bound import translate_lower_bound_s
 from odinc.compiler.feasibility import lost_headline, lost_needs
-from odinc.compiler.planning import plan_leg, plan_mission
+from odinc.compiler.planner import plan_leg, plan_mission
 from odinc.compiler.schedule import leg_plateaus
 from odinc.errors import InfeasibleError, MissionError, Problem, format_path
+from odinc.mission.legs import SequenceLeg, auto_legs, leg_duration_s, serial_leg_count
+from odinc.mission.schema import MAX_DURATION_S, Mission, ramps_lower_bound_s, size_problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
-from odinc.spec.legs import SequenceLeg, auto_legs, leg_duration_s, serial_leg_count
-from odinc.spec.schema import MAX_DURATION_S, Mission, ramps_lower_bound_s, size_problem
 
 #: ``duration_s: auto`` is searched to this relative precision, then rounded up to
 #: :data:`AUTO_DIGITS` significant digits (so 0.1 % above the shortest duration at most,
@@ -142,7 +142,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     1/T² towards the hold's, and "every thruster within (1 − margin) of its range" holds
     for every duration above the shortest one. So the shortest duration is found by
     bisection (on log T, to :data:`AUTO_REL_TOL`) between the leg's
-    :meth:`~odinc.spec.schema._Leg.least_duration_s` and one day, and rounded up to
+    :meth:`~odinc.mission.schema._Leg.least_duration_s` and one day, and rounded up to
     :data:`AUTO_DIGITS` significant digits. The bisection runs on a + b/T² fitted to the
     plateaus at both ends of that range; the bracket it finds is then confirmed on the
     planned leg (its rounded end fits, its lower end does not), and where it is not (the

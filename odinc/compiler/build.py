@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 
 from odinc.errors import MissionError, Problem
+from odinc.mission.presets import THRUSTER_PRESETS
+from odinc.mission.schema import Mission
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
-from odinc.spec.presets import THRUSTER_PRESETS
-from odinc.spec.schema import Mission
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -32,7 +32,7 @@ def vehicle_model(mission: Mission) -> VehicleModel:
     )
 
 
-#: Thruster layouts by preset name (spec 3.2); names and builders in odinc.spec.presets.
+#: Thruster layouts by preset name (spec 3.2); names and builders in odinc.mission.presets.
 THRUSTER_LAYOUTS = {name: preset.layout for name, preset in THRUSTER_PRESETS.items()}
 
 

@@ -14,9 +14,9 @@ from odinc._numeric import readonly
 from odinc._record import Record, record
 from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
 from odinc.errors import MissionError, Problem, format_path
+from odinc.mission.schema import Mission
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
 from odinc.model.camera import Coverage, coverage
-from odinc.spec.schema import Mission
 
 #: Poses for coverage are sampled at most this far apart in time, and at every leg's ends.
 POSE_STEP_S = 0.1

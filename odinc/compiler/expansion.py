@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 from odinc.errors import MissionError, Problem
-from odinc.spec.schema import Mission
+from odinc.mission.schema import Mission
 
 
 def expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
@@ -27,7 +27,7 @@ def expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos)
     except ValidationError as exc:
         # A primitive leg derived from this one breaks a limit (too fast, too long): say so
         # at the geometric leg, whose keys (duration_s, speed_m_s, turn_rate_deg_s, ...) set it.
-        from odinc.spec.messages import error_message as _message
+        from odinc.mission.messages import error_message as _message
 
         raise MissionError([
             Problem(path, f"this {leg.kind} expands to a {err['loc'][0] if err['loc'] else 'leg'} "

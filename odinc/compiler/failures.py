@@ -589,8 +589,8 @@ def mission_motions(mission) -> MotionsReport | None:
     docstring); None when no thruster has failed."""
     from odinc.compiler.auto_duration import with_durations
     from odinc.compiler.build import thruster_layout, vehicle_model
-    from odinc.compiler.planning import plan_mission
-    from odinc.spec.legs import auto_legs
+    from odinc.compiler.planner import plan_mission
+    from odinc.mission.legs import auto_legs
 
     layout = thruster_layout(mission)
     if not np.any(layout.failed):

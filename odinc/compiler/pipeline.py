@@ -15,13 +15,14 @@ import numpy as np
 from odinc._record import Record, record
 from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
 from odinc.compiler.feasibility import check_reachable
-from odinc.compiler.planning import Plan, plan_mission
+from odinc.compiler.planner import plan_mission
+from odinc.compiler.planning import Plan
 from odinc.compiler.schedule import Schedule, discretise
 from odinc.errors import MissionError, Problem
+from odinc.mission.legs import auto_legs
+from odinc.mission.schema import Mission, ramps_lower_bound_s, size_problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
-from odinc.spec.legs import auto_legs
-from odinc.spec.schema import Mission, ramps_lower_bound_s, size_problem
 
 if TYPE_CHECKING:
     from odinc.compiler.auto_duration import ChosenDuration
@@ -57,7 +58,7 @@ class CompiledMission(Record):
         of ``auto``.
     impulse_schedule : Schedule or None
         The Eq. 18 schedule (spec 4.1-4.6) the upload schedule comes from; its plateaus
-        carry the plan intervals, which give the plan's clock (odinc.sim.compare).
+        carry the plan intervals, which give the plan's clock (odinc.flight.compare).
     shooting : odinc.compiler.shooting.ShootingResult or None
         How the shooting fit went (iterations, leg-end residuals, plateau changes, the
         release), with ``method: shooting``.
@@ -109,7 +110,7 @@ def _span_basis(layout: ThrusterLayout) -> np.ndarray:
 
 
 def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
-    """The size limits (:func:`odinc.spec.schema.size_problem`) on the planned legs lasting
+    """The size limits (:func:`odinc.mission.schema.size_problem`) on the planned legs lasting
     ``plan_s`` and a schedule adding ``ramps_s`` of ramps, before anything is sampled."""
     problem = size_problem(plan_s, rate_hz, planned=True, ramps_s=ramps_s)
     if problem is not None:

@@ -56,7 +56,8 @@ from odinc.compiler.failures import (
     pose_text,
     wrench_span,
 )
-from odinc.compiler.planning import PlannedLeg, plan_leg, plan_mission
+from odinc.compiler.planner import plan_leg, plan_mission
+from odinc.compiler.planning import PlannedLeg
 from odinc.compiler.replan_motions import (
     angles,
     axes,
@@ -66,12 +67,12 @@ from odinc.compiler.replan_motions import (
     translation_normals,
 )
 from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
+from odinc.mission.fields import AUTO
+from odinc.mission.legs import LEG_MODELS, auto_legs
+from odinc.mission.schema import Mission
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, rotation_log
 from odinc.model.thrusters import ThrusterLayout
-from odinc.spec.fields import AUTO
-from odinc.spec.legs import LEG_MODELS, auto_legs
-from odinc.spec.schema import Mission
 
 #: A replacement must end where the leg ends to this (m, and rad on the attitude).
 END_TOL = 1e-9
@@ -132,7 +133,7 @@ class Replan(Record):
     replaced: tuple
 
     def rewrite(self) -> Callable:
-        """The ``rewrite`` of :func:`odinc.compiler.planning.plan_mission` that plans the
+        """The ``rewrite`` of :func:`odinc.compiler.planner.plan_mission` that plans the
         replacements in place of the legs."""
         by_index = {r.index: list(r.legs) for r in self.replaced}
         return lambda k, leg, path: by_index.get(k)
@@ -501,13 +502,13 @@ def replan_mission(mission: Mission, model: VehicleModel,
         chosen_all += chosen
         if getattr(original, "duration_s", None) == AUTO:
             auto_paths[path] = least[path]
-    from odinc.compiler.planning import _leg_label
+    from odinc.compiler.planner import leg_label
 
     replaced.sort(key=lambda r: r.index)
     if drops:  # a tilt dropped for good (the survey ends in it): the end attitude changes
         replaced = _note_end(as_written, plan_mission(guess, rewrite=Replan(tuple(replaced)).rewrite()),
                              replaced, max(drops))
-    chosen_out = tuple(replace(found, path=r.path, label=_leg_label(piece, r.path))
+    chosen_out = tuple(replace(found, path=r.path, label=leg_label(piece, r.path))
                        for r in replaced for piece, found in chosen_all if piece in r.legs)
     out = with_durations(mission, auto_paths) if auto_paths else mission
     return out, Replan(tuple(replaced)), chosen_out
@@ -537,7 +538,7 @@ def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, Pos
 
 def _in_survey(mission: Mission, path: tuple) -> bool:
     """True when ``path`` is a geometric (survey) leg's: its children share it."""
-    from odinc.spec.legs import SURVEY_LEG_KINDS
+    from odinc.mission.legs import SURVEY_LEG_KINDS
 
     node: Any = mission
     for key in path:

@@ -35,8 +35,8 @@ from odinc.compiler.shooting_layout import (
     split_plateau,
 )
 from odinc.errors import InfeasibleError
+from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.model.dynamics import VehicleModel
-from odinc.sim.defaults import DEFAULT_TOLERANCE
 
 METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-weighted "
           "L2-minimum-norm steps; batched central-difference Jacobian, then Broyden updates "

@@ -13,12 +13,12 @@ from odinc._record import Record, record
 from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
 from odinc.errors import InfeasibleError, Problem
+from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
+from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
+from odinc.integrate.kernel import simulate, simulate_batch_controls
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
-from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
-from odinc.sim.defaults import DEFAULT_MAX_STEP_S
-from odinc.sim.kernel import simulate, simulate_batch_controls
 
-#: The batch's largest step, s. The flights' 1 s (odinc.sim.defaults.DEFAULT_MAX_STEP_S) keeps
+#: The batch's largest step, s. The flights' 1 s (odinc.integrate.defaults.DEFAULT_MAX_STEP_S) keeps
 #: ODIN's roll/pitch pendulum (ω ≈ 1.3 rad/s) far inside DOP853's stability region, which
 #: reaches |hω| ≈ 5.9 on the imaginary axis; 3 s (|hω| ≈ 3.8) is still inside it, and at
 #: rest, where nothing else limits the step, a Jacobian needs no more.

@@ -17,9 +17,9 @@ from odinc.compiler.planning import Plan
 from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
+from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
-from odinc.sim.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 
 if TYPE_CHECKING:
     from odinc.compiler.shooting import ShootingResult
@@ -147,7 +147,7 @@ def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
 
 
 def _fly_group(model, layout, values, jobs, rtol) -> list:
-    from odinc.sim.kernel import simulate, simulate_batch_controls
+    from odinc.integrate.kernel import simulate, simulate_batch_controls
 
     if len(jobs) == 1 and len(jobs[0][1]) == 1:
         # One run: the single-run integrator (plain floats) costs a fraction of a batch.
@@ -388,7 +388,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
 #: Sample spacing (s) of the flights that measure each leg's path deviation.
 DEVIATION_STEP_S = 0.05
 #: Vertices of a leg's planned path for its deviation at most (every 0.01 s up to this many,
-#: as odinc.sim.compare samples the plan).
+#: as odinc.flight.compare samples the plan).
 DEVIATION_VERTICES = 200_000
 
 
@@ -425,7 +425,7 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
     leg flown alone from its planned start with ``values`` (from its entry knot to its end,
     every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
 
-    The measure of ``odinc simulate``'s path deviation (odinc.sim.compare), leg by leg and
+    The measure of ``odinc simulate``'s path deviation (odinc.flight.compare), leg by leg and
     against the leg's own path: a leg's flight starts where its predecessor's planned end
     is (the fit's leg ends are within 1 mm of it)."""
     jobs, paths = [], []

@@ -4,7 +4,7 @@ The paper's hand-designed strategies — the semi-circle in front of the nose (F
 Strategy One), the pitched pass along the top (Fig. 7, Strategy Two), their concatenation
 (Fig. 8, Strategy Three) and the side transects (Fig. 6) — are legs a mission states in
 terms of the bulb; each is expanded here into the primitive legs of
-:mod:`odinc.spec.schema` (``translate``, ``rotate``, ``settle``, ``parallel``,
+:mod:`odinc.mission.schema` (``translate``, ``rotate``, ``settle``, ``parallel``,
 ``sequence``), so that planning, controls and the schedule see only primitive legs. The
 bulb frame, stations, transits and timing are described in docs/design/compiler.md; the
 clearance and coverage along the plan are measured in :mod:`odinc.compiler.clearance`.
@@ -20,13 +20,12 @@ import numpy as np
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
 from odinc.errors import MissionError, Problem
-from odinc.model.bulb import Bulb
+from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
+from odinc.mission.legs import ParallelLeg, RotateLeg, SequenceLeg, SettleLeg, TranslateLeg
+from odinc.mission.schema import Mission
+from odinc.model.bulb import ODIN_RADIUS_M, Bulb
 from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
-from odinc.spec.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
-from odinc.spec.legs import ParallelLeg, RotateLeg, SequenceLeg, SettleLeg, TranslateLeg
-from odinc.spec.presets import ODIN_RADIUS_M
-from odinc.spec.schema import Mission
 
 #: Automatic side-transect stations are this fraction of a camera footprint apart.
 FOOTPRINT_OVERLAP = 0.8

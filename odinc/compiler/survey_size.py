@@ -14,9 +14,9 @@ what the expansion gives but for that 1e-9.
 
 :func:`check_expansion_size` adds these (and the least time the schedule's ramps add) to
 the primitive legs' durations and refuses, before
-:func:`odinc.compiler.planning.plan_mission` builds anything, a mission whose expansion
-would break the size limits of :mod:`odinc.spec.schema` (one day, the thruster samples,
-:data:`~odinc.spec.schema.MAX_EXPANDED_LEGS`). A refusal costs milliseconds whatever the
+:func:`odinc.compiler.planner.plan_mission` builds anything, a mission whose expansion
+would break the size limits of :mod:`odinc.mission.schema` (one day, the thruster samples,
+:data:`~odinc.mission.schema.MAX_EXPANDED_LEGS`). A refusal costs milliseconds whatever the
 spacing or the number of surveys; a mission that passes is checked again, exactly, as it
 is planned.
 """
@@ -43,10 +43,10 @@ from odinc.compiler.survey_legs import (
     survey_setup,
 )
 from odinc.errors import FieldPath, MissionError, Problem, format_path
+from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
+from odinc.mission.legs import SURVEY_LEG_KINDS, SequenceLeg, leg_duration_s, serial_leg_count
+from odinc.mission.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
-from odinc.spec.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
-from odinc.spec.legs import SURVEY_LEG_KINDS, SequenceLeg, leg_duration_s, serial_leg_count
-from odinc.spec.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
 
 
 @record
@@ -459,7 +459,7 @@ def check_expansion_size(mission: Mission) -> None:
     ------
     MissionError
         At the geometric leg that takes the expansion over
-        :data:`~odinc.spec.schema.MAX_EXPANDED_LEGS` legs, or at ``legs`` (or
+        :data:`~odinc.mission.schema.MAX_EXPANDED_LEGS` legs, or at ``legs`` (or
         ``discretise.sample_rate_hz``) when the lower bounds of the duration, with the
         schedule's ramps, break one day or the thruster samples; else at each geometric
         leg with such a motion.

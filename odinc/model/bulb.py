@@ -16,7 +16,9 @@ import numpy as np
 
 from odinc._numeric import frozen
 from odinc._record import Record, record
-from odinc.spec.presets import ODIN_RADIUS_M
+
+#: ODIN's hull radius (Table 1: diameter 0.64 m), the vehicle's radius in clearance.
+ODIN_RADIUS_M = 0.32
 
 # Fewer samples than this is always allowed; more would take gigabytes downstream.
 _MAX_SAMPLES = 10_000_000

@@ -13,8 +13,7 @@ import numpy as np
 
 from odinc._numeric import frozen
 from odinc._record import Record, record
-from odinc.model.bulb import Bulb, SurfaceSamples
-from odinc.spec.presets import ODIN_RADIUS_M
+from odinc.model.bulb import ODIN_RADIUS_M, Bulb, SurfaceSamples
 
 # Pairs (pose, sample) per chunk of coverage: 2¹⁵ pairs make 256 kB float64 work arrays,
 # which stay in the L2 cache; much larger chunks spill out of it and run slower.

@@ -333,7 +333,7 @@ def restoring_wrench(model: VehicleModel, rotation: np.ndarray) -> np.ndarray:
     ODIN (Table 1) at rest and level: buoyancy exceeds weight by 1.3 N, so the restoring
     force pushes up (−z); the CB straight above the CG makes no moment:
 
-    >>> from odinc.spec.presets import ODIN
+    >>> from odinc.mission.presets import ODIN
     >>> odin = VehicleModel(**ODIN)
     >>> print(restoring_wrench(odin, np.eye(3)[:, :, None])[:, 0].round(9) + 0.0)
     [ 0.   0.  -1.3  0.   0.   0. ]
@@ -386,7 +386,7 @@ def passive_wrench(
 
     Examples
     --------
-    >>> from odinc.spec.presets import ODIN
+    >>> from odinc.mission.presets import ODIN
     >>> print(hold_wrench(VehicleModel(**ODIN), np.eye(3)[:, :, None])[2].round(9))
     [1.3]
     """
@@ -429,7 +429,7 @@ def inverse_dynamics(
     A steady surge of u = 0.5 m/s, level: the control is the drag D₁ u|u| = 231 kg/m ·
     0.25 m²/s² = 57.75 N, plus the 1.3 N that holds ODIN's net buoyancy down:
 
-    >>> from odinc.spec.presets import ODIN
+    >>> from odinc.mission.presets import ODIN
     >>> odin = VehicleModel(**ODIN)
     >>> nu = np.array([[0.5], [0.0], [0.0], [0.0], [0.0], [0.0]])
     >>> sigma = inverse_dynamics(odin, np.eye(3)[:, :, None], nu, np.zeros((6, 1)))
@@ -466,7 +466,7 @@ def forward_dynamics(
     --------
     Applying :func:`inverse_dynamics`' control gives back the acceleration asked for:
 
-    >>> from odinc.spec.presets import ODIN
+    >>> from odinc.mission.presets import ODIN
     >>> odin, rot = VehicleModel(**ODIN), np.eye(3)[:, :, None]
     >>> nu, nu_dot = np.full((6, 1), 0.1), np.full((6, 1), 0.02)
     >>> sigma = inverse_dynamics(odin, rot, nu, nu_dot)

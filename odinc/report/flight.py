@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
+from odinc.flight.fly import Flight
+from odinc.flight.montecarlo import PERCENTILES, MonteCarloFlight, percentiles
 from odinc.report.files import num
 from odinc.report.tables import WRENCH_COLUMNS
-from odinc.sim.flight import Flight
-from odinc.sim.montecarlo import PERCENTILES, MonteCarloFlight, percentiles
 
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
 CONTROL_UNITS = ("N", "N", "N", "N m", "N m", "N m")

@@ -14,8 +14,8 @@ from odinc._numeric import wrap_angle
 
 if TYPE_CHECKING:  # the flight views load the simulator; a coverage plot needs neither
     from odinc.compiler.clearance import SurveyReport
-    from odinc.sim.flight import Flight
-    from odinc.sim.montecarlo import MonteCarloFlight
+    from odinc.flight.fly import Flight
+    from odinc.flight.montecarlo import MonteCarloFlight
 
 _POSE_LABELS = ("x (m)", "y (m)", "z (m, down)", "φ (deg)", "θ (deg)", "ψ (deg)")
 # Smallest y-range of a panel, so that a flat line (or integrator noise) is drawn flat:
@@ -220,8 +220,8 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     surface on the depth axes, and the nominal flight's applied control in the first column;
     with a bulb (``survey``, a SurveyReport) the band of the runs' clearance to it with the
     margin takes the first column's last row."""
+    from odinc.flight.montecarlo import PERCENTILES, percentiles
     from odinc.report.flight import length_text, perturbation_text, relevant_controls
-    from odinc.sim.montecarlo import PERCENTILES, percentiles
 
     nominal = mc.nominal
     chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)

@@ -9,8 +9,8 @@ from typing import Any
 
 from odinc.compiler.clearance import POSE_STEP_S, SurveyReport
 from odinc.errors import format_path
+from odinc.mission.schema import Mission
 from odinc.report.files import num
-from odinc.spec.schema import Mission
 
 
 def survey_json(report: SurveyReport, plan) -> dict:

@@ -434,7 +434,7 @@ def mission_name(raw: bytes, default: str = "m") -> str:
     """The name a mutant's outputs get (its ``name:``, else the file's stem ``m``), when it
     loads; ``default`` when it does not (then nothing is written)."""
     from odinc.errors import MissionError
-    from odinc.spec.load import parse_mission_text
+    from odinc.mission.load import parse_mission_text
 
     try:
         return parse_mission_text(raw, "m.yaml", "m").name

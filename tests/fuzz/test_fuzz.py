@@ -35,8 +35,8 @@ CLI_MAX_LEGS = 40
 
 def _small_or_invalid(raw: bytes) -> bool:
     from odinc.errors import MissionError
-    from odinc.spec.legs import leg_duration_s
-    from odinc.spec.load import parse_mission_text
+    from odinc.mission.legs import leg_duration_s
+    from odinc.mission.load import parse_mission_text
 
     try:
         m = parse_mission_text(raw, "m.yaml", "m").mission
@@ -51,7 +51,7 @@ def test_mutants_are_refused_located_on_load(fuzz_examples):
     accepted, or refused with a MissionError whose problems are all located one-line
     messages; nothing else escapes. Fast, so it runs the most examples."""
     from odinc.errors import MissionError
-    from odinc.spec.load import parse_mission_text
+    from odinc.mission.load import parse_mission_text
 
     @_settings(2 * fuzz_examples)
     @given(st.sampled_from(mutants.MISSIONS), st.randoms(use_true_random=False))
@@ -142,7 +142,7 @@ def test_every_shipped_mission_truncated_at_every_line_is_refused_located_or_val
     exhaustively rather than drawn): the loader accepts the prefix or refuses it with
     located one-line problems."""
     from odinc.errors import MissionError
-    from odinc.spec.load import parse_mission_text
+    from odinc.mission.load import parse_mission_text
 
     for seed in mutants.MISSIONS:
         lines = seed.read_bytes().splitlines(keepends=True)

@@ -19,7 +19,7 @@ def eq17(t):
 def compiled():
     from conftest import PAPER
 
-    from odinc.spec.load import load_mission
+    from odinc.mission.load import load_mission
 
     return compile_mission(load_mission(PAPER / "example1-surge.yaml").mission)
 

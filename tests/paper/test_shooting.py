@@ -23,13 +23,13 @@ from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.schedule import discretise
 from odinc.compiler.shooting import REQUIRED, ShootingResult, refine_schedule
 from odinc.errors import InfeasibleError, MissionError
+from odinc.flight.fly import fly
+from odinc.mission.load import load_mission
 from odinc.model.kinematics import (
     rotation_from_euler,
     rotation_log,
     rotation_to_quaternion,
 )
-from odinc.sim.flight import fly
-from odinc.spec.load import load_mission
 
 MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/*.yaml"))
 UM = 1e-6

@@ -8,7 +8,7 @@ a quintic twist from a 13°/34°/−19° start). On main (f082eba) their fitted 
 tracking pass took no step that lowered its cost. The deviations are checked here against
 an independent flight: scipy's ``solve_ivp`` (DOP853 at 1e-12) of the compiled schedule,
 its positions every 0.05 s measured against the planned path by
-:func:`odinc.sim.compare.path_deviation`.
+:func:`odinc.flight.compare.path_deviation`.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.pipeline import compile_mission
+from odinc.flight.compare import path_deviation
+from odinc.flight.fly import fly
 from odinc.model.kinematics import rotation_to_quaternion
-from odinc.sim.compare import path_deviation
-from odinc.sim.flight import fly
 from tests.conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
 
 #: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
@@ -63,7 +63,7 @@ CASES = {
 
 
 def _compiled(data: dict):
-    from odinc.spec.schema import Mission
+    from odinc.mission.schema import Mission
 
     return compile_mission(Mission.model_validate(data), coverage=False)
 

@@ -29,7 +29,7 @@ from conftest import OdincRunner as CliRunner
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.errors import MissionError, format_path
-from odinc.spec.load import MAX_FILE_BYTES, load_mission, parse_mission_text
+from odinc.mission.load import MAX_FILE_BYTES, load_mission, parse_mission_text
 
 #: One stderr line of a located problem (spec Section 6).
 LOCATED = re.compile(r"^[^:]+:\d+:\d+: (\S+: )?.+")
@@ -426,13 +426,13 @@ def test_binary_file(tmp_path):
 
 def test_read_error_is_reported_not_raised(tmp_path, monkeypatch):
     """What chmod 000 does for a user other than root, simulated so that it runs as root."""
-    import odinc.spec.load
+    import odinc.mission.load
 
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
     path = _write(tmp_path, "m.yaml", GOOD)
-    monkeypatch.setattr(odinc.spec.load, "open", refuse, raising=False)
+    monkeypatch.setattr(odinc.mission.load, "open", refuse, raising=False)
     assert _load_problem(path) == f"{path}: cannot read: Permission denied"
 
 

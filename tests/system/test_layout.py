@@ -1,15 +1,19 @@
 """The package's layout (docs/design/layout.md), checked on the source: import graph, module
 sizes, where scipy and matplotlib are imported, and the type check.
 
-Imports are read with ``ast``, not by importing. "Module level" means the statements a
-module runs when it is imported (``if TYPE_CHECKING:`` blocks excluded); an import inside
-a function runs only when it is called and may point anywhere.
+Imports are read with ``ast``, not by importing. The import graph counts every import a
+module can run: at module level and inside functions and methods, but not the ones under
+``if TYPE_CHECKING:`` (they never run), and the modules a module names by string for
+``importlib.import_module`` (the facade's homes, the CLI's commands, the presets'
+builders). "Module level" (for where scipy and matplotlib may be imported) means the
+statements a module runs when it is imported.
 """
 
 from __future__ import annotations
 
 import ast
 import os
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -52,7 +56,19 @@ def _module_level(stmts: list[ast.stmt]) -> Iterator[ast.stmt]:
             yield from _module_level(s.body)
 
 
-def _imported(node: ast.stmt) -> list[str]:
+def _runnable(node: ast.AST) -> Iterator[ast.AST]:
+    """Every node of ``node`` that can run: all of it (function bodies included) except the
+    bodies of ``if TYPE_CHECKING:``."""
+    yield node
+    if isinstance(node, ast.If) and _is_type_checking(node.test):
+        for s in node.orelse:
+            yield from _runnable(s)
+        return
+    for child in ast.iter_child_nodes(node):
+        yield from _runnable(child)
+
+
+def _imported(node: ast.AST) -> list[str]:
     """The modules an import statement names (``from a import b`` names ``a`` and, when it
     is one, the module ``a.b``)."""
     if isinstance(node, ast.Import):
@@ -62,19 +78,45 @@ def _imported(node: ast.stmt) -> list[str]:
     return []
 
 
+#: A string that names an odinc module for import_module: "odinc.a.b" or "odinc.a.b:function".
+_MODULE_STRING = re.compile(r"(odinc(?:\.\w+)+)(?::\w+)?")
+
+
+def _named_by_string(tree: ast.Module) -> set[str]:
+    """The modules a module that calls ``import_module`` names in its string constants."""
+    if not any(isinstance(n, ast.Attribute | ast.Name) and getattr(n, "attr", getattr(n, "id", None))
+               == "import_module" for n in ast.walk(tree)):
+        return set()
+    found = set()
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Constant) and isinstance(n.value, str):
+            m = _MODULE_STRING.fullmatch(n.value)
+            if m:
+                found.add(m.group(1))
+    return found
+
+
 def _internal_imports(name: str) -> set[str]:
-    """The odinc modules that ``name`` imports at module level."""
-    out = set()
-    for node in _module_level(TREES[name].body):
-        out.update(m for m in _imported(node) if m in MODULES and m != name)
-    return out
+    """The odinc modules that ``name`` may import: anywhere in it but ``if TYPE_CHECKING:``."""
+    out = set(_named_by_string(TREES[name]))
+    for node in _runnable(TREES[name]):
+        out.update(_imported(node))
+    return {m for m in out if m in MODULES and m != name}
 
 
 GRAPH = {name: _internal_imports(name) for name in MODULES}
 
 
+def test_the_graph_counts_imports_inside_functions():
+    """The graph is not only the module-level one: pipeline imports replan inside
+    compile_mission, and the facade names its homes by string."""
+    assert "odinc.compiler.replan" in GRAPH["odinc.compiler.pipeline"]
+    assert "odinc.flight.montecarlo" in GRAPH["odinc.api"]
+    assert "odinc.model.bulb" in GRAPH["odinc.mission.presets"]
+
+
 def test_no_import_cycles():
-    """Depth-first search for a back edge in the module-level import graph."""
+    """Depth-first search for a back edge in the import graph."""
     state: dict[str, int] = {}  # 1 on the path, 2 done
     path: list[str] = []
     cycles = []
@@ -135,32 +177,23 @@ def test_scipy_only_inside_functions():
 
 # --- dependencies point one way ---------------------------------------------------------
 #
-# Layers, lowest first; a module imports, at module level, only modules of a lower layer
-# or of its own. The simulator is two layers: its integrator (dop853, vehicle_rhs, the
-# flown controls, the kernel, the thrusters' on-board chain) works on the model and on
-# arrays, below the compiler, whose shooting refinement flies schedules with it; its
-# flight level (flight, montecarlo, compare) takes a CompiledMission, above the compiler.
-SIM_FLIGHT = {"odinc.sim.flight", "odinc.sim.montecarlo", "odinc.sim.compare"}
-LAYERS = ("base", "spec", "model", "sim-integrator", "compiler", "sim-flight", "report", "cli",
-          "api")
-#: spec, the file boundary, is read only by these layers (and itself).
-SPEC_READERS = {"spec", "compiler", "report", "cli", "api"}
-#: Edges known to break the rule, kept here so that the test fails on a new one and on a
-#: fixed one (remove it from this set then): the model reads the vehicle's radius from the
-#: spec's presets.
-KNOWN_WRONG_WAY = {
-    ("odinc.model.bulb", "odinc.spec.presets"),
-    ("odinc.model.camera", "odinc.spec.presets"),
-}
+# Layers, lowest first; a module imports only modules of a lower layer or of its own, with
+# no exception. "base" is the package's root modules (the version, errors, _numeric,
+# _record); "api" is the facade and ``python -m odinc``. The model knows no file; the
+# mission file is validated against the model's geometry (bulb, camera); the integrator
+# knows the model only; the compiler flies schedules with the integrator; the flight level
+# flies a CompiledMission; the report views results; the command line wires them up.
+LAYERS = ("base", "model", "mission", "integrate", "compiler", "flight", "report", "cli", "api")
+#: What each layer may import besides itself and base, where that is fewer than every lower
+#: layer: the integrator knows the model only, the mission file no stage.
+ONLY = {"integrate": {"model"}, "mission": {"model"}, "model": set()}
 
 
 def _layer(name: str) -> str:
     parts = name.split(".")
     if len(parts) == 1 or parts[1] in ("_numeric", "_record", "errors"):
         return "base"
-    if parts[1] == "sim":
-        return "sim-flight" if name in SIM_FLIGHT else "sim-integrator"
-    if parts[1] == "__main__":
+    if parts[1] in ("__main__", "api"):
         return "api"
     return parts[1]
 
@@ -173,15 +206,59 @@ def test_dependencies_point_one_way():
     wrong = set()
     for m, deps in GRAPH.items():
         for d in deps:
-            lm, ld = LAYERS.index(_layer(m)), LAYERS.index(_layer(d))
-            if ld > lm or (_layer(d) == "spec" and _layer(m) not in SPEC_READERS):
+            lm, ld = _layer(m), _layer(d)
+            allowed = ONLY.get(lm, set(LAYERS)) | {lm, "base"}
+            if LAYERS.index(ld) > LAYERS.index(lm) or ld not in allowed:
                 wrong.add((m, d))
-    assert wrong == KNOWN_WRONG_WAY
+    assert wrong == set()
 
 
-def test_the_spec_imports_no_stage():
-    assert {d for m in MODULES if _layer(m) == "spec" for d in GRAPH[m]
-            if _layer(d) not in ("base", "spec")} == set()
+def test_no_two_subpackages_import_each_other():
+    edges = {(m.split(".")[1], d.split(".")[1]) for m, deps in GRAPH.items() for d in deps
+             if _layer(m) != "base" and _layer(d) != "base"}
+    assert {(a, b) for a, b in edges if a != b and (b, a) in edges} == set()
+
+
+def test_the_integrator_works_without_a_mission():
+    """The integrator level imports no mission, compiler or flight module (it flies arrays),
+    and nothing below the flight level imports the flight level."""
+    assert {d for m in MODULES if _layer(m) == "integrate" for d in GRAPH[m]
+            if _layer(d) not in ("base", "model", "integrate")} == set()
+    assert {(m, d) for m in MODULES for d in GRAPH[m] if _layer(d) == "flight"
+            and LAYERS.index(_layer(m)) < LAYERS.index("flight")} == set()
+
+
+# --- the layout note ---------------------------------------------------------------------
+
+
+def _tree_in_the_layout_note() -> set[str]:
+    """The module files the tree of docs/design/layout.md lists ("## The tree": an indented
+    block, two spaces a level, a name ending in ``/`` or ``.py`` opening each entry)."""
+    text = (ROOT / "docs" / "design" / "layout.md").read_text(encoding="utf-8")
+    block = text.split("## The tree", 1)[1].split("\n## ", 1)[0]
+    stack: list[str] = []
+    files = set()
+    for line in block.splitlines():
+        if not line.startswith("    ") or not line.strip():
+            continue
+        body = line[4:]
+        depth, token = (len(body) - len(body.lstrip(" "))) // 2, body.split()[0]
+        if not token.endswith(("/", ".py")):
+            continue  # a description's second line
+        del stack[depth:]
+        if token.endswith("/"):
+            stack.append(token.rstrip("/"))
+        else:
+            files.add("/".join(stack + [token]))
+    return files
+
+
+def test_the_layout_note_lists_every_module_and_no_other():
+    listed = _tree_in_the_layout_note()
+    actual = {str(p.relative_to(ROOT)) for p in MODULES.values()
+              if p.name != "__init__.py" or p.parent == PACKAGE}
+    assert sorted(actual - listed) == [], "modules missing from docs/design/layout.md"
+    assert sorted(listed - actual) == [], "docs/design/layout.md lists modules that do not exist"
 
 
 # --- the type check ---------------------------------------------------------------------

@@ -234,9 +234,9 @@ def figures(tmp_path_factory):
     from odinc.compiler.clearance import sample_poses
     from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.survey_legs import survey_setup
+    from odinc.flight.fly import fly
+    from odinc.mission.load import load_mission
     from odinc.report import plots
-    from odinc.sim.flight import fly
-    from odinc.spec.load import load_mission
 
     tmp = tmp_path_factory.mktemp("plots")
     mission = load_mission(_top_pass(tmp, name="bulbpass")).mission

@@ -455,7 +455,7 @@ def test_a_weight_below_its_floor_is_exit_2_located(tmp_path):
 def test_a_stiff_yaw_pd_is_refused_at_the_ceiling_the_inertia_allows(tmp_path):
     """`--yaw-pd 0,100000` (inside the accepted range) gave OverflowError and two numpy
     RuntimeWarnings; `100000,100000` at 89° pitch ran 51 s. The ceiling from ODIN's yaw
-    inertia and the integrator's stable step (odinc.sim.controls.yaw_pd_gain_ceilings):
+    inertia and the integrator's stable step (odinc.integrate.controls.yaw_pd_gain_ceilings):
     k_d 337.5, k_p 19 911."""
     path = tmp_path / "m.yaml"
     path.write_text(EX1.read_text().replace("attitude_deg: [0, 0, 0]", "attitude_deg: [0, -30, 0]"))
@@ -599,6 +599,6 @@ def test_yaml_11_line_breaks_are_not_line_breaks(tmp_path, char, quoted):
     r = _invoke("check", path)
     _one_located_line(r, 2, r"m.yaml:5:33: legs\[0\].duration_s: -1 is out of range")
     path.write_text(path.read_text(encoding="utf-8").replace("-1}", "2}"), encoding="utf-8")
-    from odinc.spec.load import load_mission
+    from odinc.mission.load import load_mission
 
     assert load_mission(path).mission.description == text

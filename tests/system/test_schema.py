@@ -17,9 +17,9 @@ from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.spec.fields import StrictFloat
-from odinc.spec.load import _without_pydantic_plugins
-from odinc.spec.schema import Discretise, Mission, Start, ThrustersSpec
+from odinc.mission.fields import StrictFloat
+from odinc.mission.load import _without_pydantic_plugins
+from odinc.mission.schema import Discretise, Mission, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "system" / "snapshots" / "mission.schema.json"
 
@@ -84,7 +84,7 @@ def test_plugins_are_off_only_while_loading(monkeypatch, users):
 def test_thruster_presets_name_the_units_of_their_layouts():
     """``failed:`` is checked at load against the registry's unit names, without building
     the layout: they must be the built layout's names, in its order."""
-    from odinc.spec.presets import THRUSTER_PRESETS
+    from odinc.mission.presets import THRUSTER_PRESETS
 
     for name, preset in THRUSTER_PRESETS.items():
         assert preset.layout().names == preset.unit_names, name
@@ -94,8 +94,8 @@ def test_bulb_presets_build_the_kernels_bulbs():
     """The schema's bulb presets are odinc.model.bulb's, by name and by geometry."""
     import numpy as np
 
+    from odinc.mission.presets import BULB_PRESETS
     from odinc.model.bulb import BULB_PRESETS as KERNEL_BULBS
-    from odinc.spec.presets import BULB_PRESETS
 
     assert tuple(BULB_PRESETS) == tuple(KERNEL_BULBS)
     for name, preset in BULB_PRESETS.items():
@@ -110,8 +110,8 @@ def test_every_leg_kind_is_validated_by_its_model():
     each kind comes back as its model, and the JSON Schema offers each model once."""
     from typing import get_args
 
-    from odinc.spec.legs import LEG_MODELS, Leg
-    from odinc.spec.schema import Mission
+    from odinc.mission.legs import LEG_MODELS, Leg
+    from odinc.mission.schema import Mission
 
     for model in set(LEG_MODELS.values()):
         kinds = {k for k, m in LEG_MODELS.items() if m is model}
@@ -124,8 +124,8 @@ def test_every_leg_kind_is_validated_by_its_model():
         assert all(e["loc"][0] != kind for e in info.value.errors())  # no tag in the locations
     hold = adapter.validate_python({"kind": "hold", "duration_s": 1.0})
     assert type(hold) is LEG_MODELS["hold"] and hold.duration_s == 1.0
-    from odinc.spec.geometric import _SurveyLeg
-    from odinc.spec.legs import SURVEY_LEG_KINDS
+    from odinc.mission.geometric import _SurveyLeg
+    from odinc.mission.legs import SURVEY_LEG_KINDS
 
     assert SURVEY_LEG_KINDS == tuple(k for k, m in LEG_MODELS.items() if issubclass(m, _SurveyLeg))
     one_of = Mission.model_json_schema()["properties"]["legs"]["items"]["oneOf"]
@@ -135,14 +135,14 @@ def test_every_leg_kind_is_validated_by_its_model():
 
 def test_a_mission_of_motion_legs_creates_no_geometric_model():
     """The geometric legs' models are created only for a mission that has one (their
-    module, odinc.spec.geometric, is imported on the first lookup of their kind)."""
+    module, odinc.mission.geometric, is imported on the first lookup of their kind)."""
     import subprocess
     import sys
 
-    code = ("import sys; from odinc.spec.load import parse_mission_text as p; "
+    code = ("import sys; from odinc.mission.load import parse_mission_text as p; "
             "p(b'odinc: 1\\nvehicle: odin\\nlegs:\\n  - {kind: hold, duration_s: 2}\\n', 'm', 'm'); "
-            "print('odinc.spec.geometric' in sys.modules)")
-    looked_up = code.replace("print(", "from odinc.spec.legs import LEG_MODELS; "
+            "print('odinc.mission.geometric' in sys.modules)")
+    looked_up = code.replace("print(", "from odinc.mission.legs import LEG_MODELS; "
                                         "LEG_MODELS['front-arc']; print(")
     outs = [subprocess.run([sys.executable, "-c", c], capture_output=True, text=True, cwd=ROOT,
                            check=True).stdout.strip() for c in (code, looked_up)]
@@ -156,8 +156,8 @@ def test_sections_validated_on_their_own():
     import subprocess
     import sys
 
-    code = ("from odinc.spec.load import parse_mission_text as p; "
-            "from odinc.spec.schema import ThrustersSpec, BulbSpec, CameraSpec; "
+    code = ("from odinc.mission.load import parse_mission_text as p; "
+            "from odinc.mission.schema import ThrustersSpec, BulbSpec, CameraSpec; "
             "p(b'odinc: 1\\nvehicle: odin\\nlegs:\\n  - {kind: hold, duration_s: 2}\\n', 'm', 'm'); "
             "print([m.__pydantic_complete__ for m in (ThrustersSpec, BulbSpec, CameraSpec)])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
@@ -165,8 +165,8 @@ def test_sections_validated_on_their_own():
     assert out.strip() == "[False, False, False]"
 
     from odinc.errors import MissionError
-    from odinc.spec.load import parse_mission_text
-    from odinc.spec.schema import Mission, ThrustersSpec
+    from odinc.mission.load import parse_mission_text
+    from odinc.mission.schema import Mission, ThrustersSpec
 
     base = b"odinc: 1\nvehicle: odin\nlegs:\n  - {kind: hold, duration_s: 2}\n"
     for extra, where in ((b"thrusters: {preset: odin8, margni: 0.1}\n", "5:28: thrusters.margni"),
@@ -189,8 +189,8 @@ def test_leg_kind_errors_and_json_schema_through_the_api():
     are written per generator: a shared depth counter failed this)."""
     from types import SimpleNamespace
 
-    from odinc.spec.legs import Leg
-    from odinc.spec.schema import Mission
+    from odinc.mission.legs import Leg
+    from odinc.mission.schema import Mission
 
     for kind in (["hold"], {"a": 1}, 3, None):
         with pytest.raises(ValidationError) as info:

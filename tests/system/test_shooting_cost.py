@@ -23,11 +23,11 @@ import pytest
 from conftest import unwrapped
 
 from odinc.compiler.build import vehicle_model
-from odinc.compiler.planning import plan_mission
+from odinc.compiler.planner import plan_mission
 from odinc.compiler.schedule import discretise
 from odinc.compiler.shooting_cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S, fit_cost
 from odinc.compiler.shooting_layout import MAX_LEG_PLATEAUS, plateau_layout
-from odinc.spec.schema import Mission
+from odinc.mission.schema import Mission
 
 #: Address-space limit of the subprocess, bytes: the target of issue #25 for a 1 h hold is
 #: 400 MB; the interpreter with numpy and scipy maps about 150 MB of it before any work.

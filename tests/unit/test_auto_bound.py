@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from odinc.compiler import auto_duration
 from odinc.compiler.auto_bound import translate_lower_bound_s
 from odinc.compiler.build import thruster_layout, vehicle_model
-from odinc.compiler.planning import plan_mission
+from odinc.compiler.planner import plan_mission
 from odinc.errors import MissionError
-from odinc.spec.schema import MAX_SAMPLES
+from odinc.mission.schema import MAX_SAMPLES
 
 
 def bounds_and_chosen(m):

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from odinc.model.bulb import (
     BULB_PRESETS,
+    ODIN_RADIUS_M,
     Bulb,
     clearance,
     full_scale_bulb,
@@ -24,7 +25,6 @@ from odinc.model.bulb import (
 )
 from odinc.model.camera import Camera, coverage
 from odinc.model.kinematics import rotation_from_euler
-from odinc.spec.presets import ODIN_RADIUS_M
 
 M = 1.0
 MM = 1e-3 * M

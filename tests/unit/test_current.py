@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import MM
 
+from odinc.flight.montecarlo import batched_model
+from odinc.integrate.controls import PiecewiseLinearControl
+from odinc.integrate.kernel import simulate, simulate_batch
+from odinc.mission.presets import ODIN
 from odinc.model.dynamics import VehicleModel, forward_dynamics, hold_wrench
-from odinc.sim.controls import PiecewiseLinearControl
-from odinc.sim.kernel import simulate, simulate_batch
-from odinc.sim.montecarlo import batched_model
-from odinc.spec.presets import ODIN
 
 CURRENT = np.array([0.1, 0.1, 0.0])
 DEG = math.pi / 180.0

@@ -7,7 +7,7 @@ from conftest import mission
 
 from odinc.compiler import drive_scan, schedule
 from odinc.compiler.pipeline import vehicle_model
-from odinc.compiler.planning import plan_mission
+from odinc.compiler.planner import plan_mission
 
 LEGS = [
     {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 30},

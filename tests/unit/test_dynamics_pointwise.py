@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from odinc.mission.presets import ODIN
 from odinc.model import dynamics
 from odinc.model.dynamics import (
     VehicleModel,
@@ -19,7 +20,6 @@ from odinc.model.dynamics import (
     passive_wrench,
     restoring_wrench,
 )
-from odinc.spec.presets import ODIN
 
 _VALUES = st.one_of(st.floats(-1e3, 1e3, allow_nan=False), st.sampled_from([0.0, -0.0, 1e-300, -1e-300]),
                     st.sampled_from([np.inf, -np.inf]))

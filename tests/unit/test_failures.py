@@ -28,9 +28,9 @@ from odinc.compiler.failures import (
     motion_family,
     wrench_span,
 )
+from odinc.mission.presets import ODIN
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import odin8_layout
-from odinc.spec.presets import ODIN
 
 R2 = math.sqrt(2.0)
 HAND = {
@@ -117,8 +117,8 @@ def test_vertical_opposite_pair_tilt_axis_from_inertia_and_drag():
 def test_pitched_pose_cannot_be_held_with_an_opposite_horizontal_pair():
     """At pitch θ the buoyancy excess (W − B) Rᵀe_z = (W − B)(−sin θ, 0, cos θ) needs a
     hold X = (W − B) sin θ = −1.3 · sin(−20°) = 0.445 N with Y = 0: not X = Y."""
-    from odinc.compiler.planning import plan_mission
-    from odinc.spec.load import load_mission
+    from odinc.compiler.planner import plan_mission
+    from odinc.mission.load import load_mission
 
     mission = load_mission("missions/paper/strategy2-top-survey.yaml").mission
     report = analyse(odin(), odin8_layout().with_failed(["H1", "H3"]), plan_mission(mission))

@@ -1,4 +1,4 @@
-"""ODIN's on-board loops (odinc.sim.feedback): a closed-form step response, the nominal
+"""ODIN's on-board loops (odinc.integrate.feedback): a closed-form step response, the nominal
 flight unchanged, the noise stream, the stability limit, and bad input."""
 
 from __future__ import annotations
@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from conftest import MM, ROOT
 
+from odinc.flight.thruster_chain import OnboardChain
+from odinc.integrate.controls import PiecewiseLinearControl
+from odinc.integrate.feedback import Feedback, Loop, LoopController, NoiseSource, Reference
+from odinc.integrate.kernel import simulate
+from odinc.mission.feedback import stability_problem
+from odinc.mission.presets import ODIN
 from odinc.model.dynamics import VehicleModel
-from odinc.sim.controls import PiecewiseLinearControl
-from odinc.sim.feedback import Feedback, Loop, LoopController, NoiseSource, Reference
-from odinc.sim.kernel import simulate
-from odinc.sim.thruster_flight import OnboardChain
-from odinc.spec.feedback import stability_problem
-from odinc.spec.presets import ODIN
 
 UM = 1e-6
 
@@ -104,9 +104,9 @@ def test_with_no_error_the_loops_add_nothing():
     """The reference is the nominal flight: flown nominally with every loop on, the flight
     is the open-loop one (to the integrator's accuracy), and nothing saturates."""
     from odinc.cli.missions import load_and_compile
-    from odinc.sim.feedback import design_gains
-    from odinc.sim.flight import Perturbation, fly
-    from odinc.spec.feedback import DEFAULT_NOISE
+    from odinc.flight.fly import Perturbation, fly
+    from odinc.integrate.feedback import design_gains
+    from odinc.mission.feedback import DEFAULT_NOISE
 
     _, c = load_and_compile(ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml")
     loops = tuple((n, Loop(*design_gains(c.model, n, 2.0, c.layout), 2.0, *DEFAULT_NOISE[n]))
@@ -120,7 +120,7 @@ def test_with_no_error_the_loops_add_nothing():
 
 def test_clopper_pearson_upper_bound_with_no_contact_is_the_closed_form():
     """With 0 contacts in N runs, P(X = 0) = (1 − p)^N = 0.05 gives p = 1 − 0.05^(1/N)."""
-    from odinc.sim.montecarlo import clopper_pearson_upper
+    from odinc.flight.montecarlo import clopper_pearson_upper
 
     for n in (1, 10, 200, 1000):
         assert clopper_pearson_upper(0, n) == pytest.approx(1.0 - 0.05 ** (1.0 / n), rel=1e-12)

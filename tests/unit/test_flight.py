@@ -1,4 +1,4 @@
-"""The simulate stage (odinc.sim.flight, odinc simulate): flights compared with the plan.
+"""The simulate stage (odinc.flight.fly, odinc simulate): flights compared with the plan.
 
 References, each independent of what it checks:
 
@@ -25,16 +25,16 @@ from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
-from odinc.model.dynamics import forward_dynamics
-from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
-from odinc.sim.flight import Perturbation, fly
-from odinc.sim.montecarlo import (
+from odinc.flight.fly import Perturbation, fly
+from odinc.flight.montecarlo import (
     MonteCarloSpread,
     draw_perturbations,
     fly_monte_carlo,
     percentiles,
 )
-from odinc.spec.load import load_mission
+from odinc.mission.load import load_mission
+from odinc.model.dynamics import forward_dynamics
+from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
 
 runner = CliRunner()
 UM = 1e-6
@@ -483,9 +483,9 @@ def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
     Fossen 2011, Sec. 10.3): every translational term on ν_r = ν − ν_c, plus the transport
     ν̇_c = −Ω × ν_c; so does body_acceleration on plain floats (what a single simulated run
     evaluates)."""
+    from odinc.flight.montecarlo import batched_model
     from odinc.model.dynamics import VehicleModel, forward_dynamics
     from odinc.model.kinematics import rotation_from_euler
-    from odinc.sim.montecarlo import batched_model
 
     one = VehicleModel(mass_kg=123.8, added_mass_kg=[70, 75, 80], inertia_kg_m2=[5.46, 5.29, 5.72],
                        added_inertia_kg_m2=[0.3, 0.2, 0.1], drag=[231, 240, 250, 3, 4, 5],

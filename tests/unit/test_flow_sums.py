@@ -8,8 +8,8 @@ import numpy as np
 from conftest import PAPER
 
 from odinc.compiler import plan_batch
-from odinc.compiler.planning import plan_mission
-from odinc.spec.load import load_mission
+from odinc.compiler.planner import plan_mission
+from odinc.mission.load import load_mission
 
 
 def _legs_and_times():

@@ -1,4 +1,4 @@
-"""The forward-simulation kernel (odinc.sim.kernel) against closed forms and oracles.
+"""The forward-simulation kernel (odinc.integrate.kernel) against closed forms and oracles.
 
 Every reference here is independent of the kernel: a closed form derived in the test's
 docstring, a conservation law, or a fixed-step RK4 written below on a different
@@ -13,6 +13,14 @@ import math
 import numpy as np
 import pytest
 
+from odinc.integrate.kernel import (
+    PiecewiseLinearControl,
+    SampledControl,
+    YawPD,
+    simulate,
+    simulate_batch,
+)
+from odinc.integrate.vehicle_rhs import quaternion_from_euler as _quaternion_from_euler
 from odinc.model.dynamics import VehicleModel, forward_dynamics, hold_wrench
 from odinc.model.kinematics import (
     quaternion_to_rotation,
@@ -20,14 +28,6 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
     skew,
 )
-from odinc.sim.kernel import (
-    PiecewiseLinearControl,
-    SampledControl,
-    YawPD,
-    simulate,
-    simulate_batch,
-)
-from odinc.sim.vehicle_rhs import quaternion_from_euler as _quaternion_from_euler
 
 # Physical units of the tolerances (SI inside odinc).
 MM = 1e-3
@@ -452,8 +452,8 @@ def test_single_run_right_hand_side_in_floats_equals_the_array_one(with_current,
     read the same model (odinc.model.dynamics.body_acceleration), but the kinematics (R from an
     unnormalised quaternion, q̇, Rᵀc, the yaw loop) are written twice, so they are
     compared here on random states, to rounding."""
-    from odinc.sim.vehicle_rhs import BatchRightHandSide as _RightHandSide
-    from odinc.sim.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
+    from odinc.integrate.vehicle_rhs import BatchRightHandSide as _RightHandSide
+    from odinc.integrate.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
 
     model = odin(cg_m=[0.01, -0.02, 0.03], added_inertia_kg_m2=[0.3, 0.2, 0.1],
                  drag=[231.0, 240.0, 250.0, 3.0, 4.0, 5.0])
@@ -604,7 +604,7 @@ def test_yaw_pd_takes_the_short_way_across_the_wrap():
 
 def test_dop853_tableau_satisfies_the_quadrature_order_conditions():
     """b·c^(k−1) = 1/k for k = 1..8 and Σ_j a_ij = c_i: a mistyped coefficient fails."""
-    from odinc.sim import dop853 as sim
+    from odinc.integrate import dop853 as sim
 
     c = sim.C[: sim.N_STAGES]
     for k in range(1, 9):

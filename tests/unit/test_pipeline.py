@@ -36,9 +36,9 @@ from odinc.compiler.thrust_schedule import (
     sample_times,
 )
 from odinc.errors import InfeasibleError, MissionError, format_path
+from odinc.mission.load import load_mission, parse_mission_text
+from odinc.mission.schema import ThrustersSpec
 from odinc.model.thrusters import ThrusterCurve, odin8_layout
-from odinc.spec.load import load_mission, parse_mission_text
-from odinc.spec.schema import ThrustersSpec
 
 runner = CliRunner()
 WRENCH_TOL = 1e-6  # N, and N·m for the moment rows

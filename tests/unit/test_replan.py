@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from odinc.compiler.build import thruster_layout, vehicle_model
 from odinc.compiler.controls import leg_control
 from odinc.compiler.failures import leg_needs, pose_holds, wrench_span
-from odinc.compiler.planning import plan_mission
+from odinc.compiler.planner import plan_mission
 from odinc.compiler.replan import ReplanError, replan_mission
+from odinc.mission.load import parse_mission_text
 from odinc.model.kinematics import rotation_log
-from odinc.spec.load import parse_mission_text
 
 ROOT = Path(__file__).resolve().parents[2]
 MM = 1e-3

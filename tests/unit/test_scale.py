@@ -13,11 +13,11 @@ import pytest
 from conftest import mission
 
 from odinc.api import compile_mission, load_mission, parse_mission_text
+from odinc.flight.fly import Perturbation
+from odinc.flight.montecarlo import MonteCarloSpread, draw_perturbations, fly_monte_carlo
 from odinc.report import files, tables
 from odinc.report.files import JsonNumbers, formatted, num, to_json, write_atomically, write_json
 from odinc.report.plan import plan_json
-from odinc.sim.flight import Perturbation
-from odinc.sim.montecarlo import MonteCarloSpread, draw_perturbations, fly_monte_carlo
 
 ROOT = Path(__file__).resolve().parents[2]
 EX1 = ROOT / "missions" / "paper" / "example1-surge.yaml"
@@ -130,7 +130,7 @@ def _same(a, b):
 
 
 def test_monte_carlo_chunks_are_bit_identical_in_worker_processes(monkeypatch, example1):
-    import odinc.sim.montecarlo as mc
+    import odinc.flight.montecarlo as mc
 
     monkeypatch.setattr(mc, "CHUNK_RUNS", 3)  # 7 runs: chunks of 3, 3 and 1
     monkeypatch.setattr(mc, "ENVELOPE_RUNS", 4)  # the envelope's runs span two chunks
@@ -148,7 +148,7 @@ def test_monte_carlo_chunks_are_bit_identical_in_worker_processes(monkeypatch, e
 
 def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeypatch, example1):
     distributed = pytest.importorskip("distributed")
-    import odinc.sim.montecarlo as mc
+    import odinc.flight.montecarlo as mc
 
     monkeypatch.setattr(mc, "CHUNK_RUNS", 2)
     local = fly_monte_carlo(example1, runs=5, seed=21)
@@ -160,7 +160,7 @@ def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeyp
 
 
 def test_executor_addresses():
-    from odinc.sim.executors import parse_executor
+    from odinc.flight.executors import parse_executor
 
     assert parse_executor(None) is None and parse_executor("local") is None
     assert parse_executor("dask://10.0.0.2:8786") == "tcp://10.0.0.2:8786"
@@ -217,7 +217,7 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
     from odinc.compiler import schedule
     from odinc.compiler.controls import leg_control_and_hold
     from odinc.compiler.pipeline import vehicle_model
-    from odinc.compiler.planning import plan_mission
+    from odinc.compiler.planner import plan_mission
 
     # Oblique directions: a drive of several components, whose sum's order shows.
     oblique = mission([
@@ -265,12 +265,12 @@ def test_a_parallel_of_repeated_legs_checks_each_distinct_twist_pair_once(monkey
         return SimpleNamespace(frame="body", vector=np.array(v, dtype=float))
 
     surge, back = flow(0.5, 0, 0, 0, 0, 0), flow(-0.5, 0, 0, 0, 0, 0)
-    assert planning._closed_form([flow(0, 0, 0, 0.1, 0, 0)] + [surge, back] * 1000)  # roll ∥ surge
+    assert planning.closed_form([flow(0, 0, 0, 0.1, 0, 0)] + [surge, back] * 1000)  # roll ∥ surge
     assert len(calls) == 3
     calls.clear()
-    assert planning._closed_form([flow(0, 0, 2.5, 0, 0, 0)] + [surge, back] * 1000)
+    assert planning.closed_form([flow(0, 0, 2.5, 0, 0, 0)] + [surge, back] * 1000)
     assert calls == []
-    assert not planning._closed_form([flow(0, 0, 0, 0, 0, 0.1), surge])  # yaw and surge do not commute
+    assert not planning.closed_form([flow(0, 0, 0, 0, 0, 0.1), surge])  # yaw and surge do not commute
 
 
 def test_motion_leg_models_are_created_when_first_needed_and_pickle_as_module_classes():
@@ -282,7 +282,7 @@ def test_motion_leg_models_are_created_when_first_needed_and_pickle_as_module_cl
     import sys
 
     code = (
-        "import odinc.spec.legs as L\n"
+        "import odinc.mission.legs as L\n"
         "assert not any(n in vars(L) for n in ('TranslateLeg', 'RotateLeg', 'SequenceLeg'))\n"
         "m = L.LEG_MODELS['rotate']\n"
         "assert m is L.RotateLeg and m.__qualname__ == 'RotateLeg' and m.__module__ == L.__name__\n"
@@ -291,7 +291,7 @@ def test_motion_leg_models_are_created_when_first_needed_and_pickle_as_module_cl
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
     legs = load_mission(ROOT / "missions" / "paper" / "strategy3-concatenated.yaml").mission.legs
     assert pickle.loads(pickle.dumps(legs)) == legs
-    from odinc.spec import legs as module
+    from odinc.mission import legs as module
 
     assert all(type(leg) is getattr(module, type(leg).__name__) for leg in legs)
     with pytest.raises(AttributeError):

@@ -19,11 +19,10 @@ from conftest import OdincRunner as CliRunner
 from odinc.cli.app import app
 from odinc.compiler.clearance import POSE_STEP_S, sample_poses
 from odinc.compiler.pipeline import compile_mission
-from odinc.model.bulb import pool_scale_bulb
+from odinc.mission.load import load_mission
+from odinc.mission.schema import Mission
+from odinc.model.bulb import ODIN_RADIUS_M, pool_scale_bulb
 from odinc.model.kinematics import euler_from_rotation
-from odinc.spec.load import load_mission
-from odinc.spec.presets import ODIN_RADIUS_M
-from odinc.spec.schema import Mission
 
 BULB = ROOT / "missions" / "bulb"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -389,8 +388,8 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
 
 
 def test_bulb_preset_names_match_the_kernel():
+    from odinc.mission.presets import BULB_PRESETS as SPEC_BULB_PRESETS
     from odinc.model.bulb import BULB_PRESETS
-    from odinc.spec.presets import BULB_PRESETS as SPEC_BULB_PRESETS
 
     assert tuple(SPEC_BULB_PRESETS) == tuple(BULB_PRESETS)
 

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from odinc.compiler import pipeline
 from odinc.compiler.clearance import check_clearance
-from odinc.compiler.planning import plan_mission
+from odinc.compiler.planner import plan_mission
 from odinc.compiler.survey_legs import BulbFrame, _auto_stations, survey_setup
 from odinc.compiler.survey_size import (
     _running_bounds,
@@ -26,8 +26,8 @@ from odinc.compiler.survey_size import (
     expansion_size,
 )
 from odinc.errors import MissionError
-from odinc.spec.load import load_mission
-from odinc.spec.schema import Mission
+from odinc.mission.load import load_mission
+from odinc.mission.schema import Mission
 
 START = {"position_m": [-6, 0, 1.5]}
 VARIANTS = [

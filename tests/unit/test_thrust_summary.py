@@ -17,7 +17,7 @@ from conftest import PAPER, ROOT, compiled_shipped, mission
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.thrust_schedule import sample_blocks, sample_times
 from odinc.compiler.thrust_summary import summary_of, thrust_summary
-from odinc.spec.load import load_mission
+from odinc.mission.load import load_mission
 
 REL = 1e-12
 

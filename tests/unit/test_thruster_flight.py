@@ -1,4 +1,4 @@
-"""The thrusters control (odinc.sim.thruster_flight): the on-board chain σ → ζ → V → thrust.
+"""The thrusters control (odinc.flight.thruster_chain): the on-board chain σ → ζ → V → thrust.
 
 References, each independent of the code under test:
 
@@ -20,10 +20,10 @@ from conftest import DEG, MM, NEWTON, ROOT, compiled_shipped, mission
 from odinc._numeric import wrap_angle
 from odinc.compiler.allocation import allocate_bounded, allocate_pinv
 from odinc.compiler.pipeline import compile_mission
+from odinc.flight.fly import fly, thruster_control
+from odinc.flight.thruster_chain import onboard_wrench, produced_thrust
+from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.model.thrusters import odin8_layout
-from odinc.sim.controls import PiecewiseLinearControl
-from odinc.sim.flight import fly, thruster_control
-from odinc.sim.thruster_flight import onboard_wrench, produced_thrust
 
 MISSIONS = sorted((ROOT / "missions").rglob("*.yaml"))
 SQRT2 = math.sqrt(2.0)

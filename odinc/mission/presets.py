@@ -43,9 +43,6 @@ ODIN = MappingProxyType(
     }
 )
 
-#: ODIN's hull radius (Table 1: diameter 0.64 m), used for clearance.
-ODIN_RADIUS_M = 0.32
-
 #: Vehicle presets by name (spec 3.1): the values of every ``vehicle`` key, SI units.
 VEHICLE_PRESETS = MappingProxyType({"odin": ODIN})
 

@@ -5,7 +5,7 @@ spec 6.1). At every instant its computer allocates the current σ(t) to thrusts 
 layout's method, turns each thrust into a voltage through the inverse of its curve, and
 each thruster produces the thrust its curve gives at that voltage; failed thrusters
 produce nothing. :func:`thruster_control` builds that wrench, σ_applied(t) = T ζ_produced(t),
-as a :class:`~odinc.sim.controls.PiecewiseLinearControl` whose knots are where it bends,
+as a :class:`~odinc.integrate.controls.PiecewiseLinearControl` whose knots are where it bends,
 evaluated exactly there (no voltage is ever interpolated). See docs/simulator.md,
 "Thruster-level flight: the on-board model".
 """
@@ -18,7 +18,7 @@ import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, merged_times
 from odinc._record import Record, record
-from odinc.sim.controls import PiecewiseLinearControl
+from odinc.integrate.controls import PiecewiseLinearControl
 
 #: Under ``bounded``, an interval between two evaluated instants is split in two while the
 #: on-board wrench at its midpoint is further than this from the chord (N, N·m).

@@ -316,7 +316,7 @@ def integrate(
     progress : callable, optional
         Called with the fraction of [0, t_end] done after every accepted step.
     loops : optional
-        Sampled feedback (:class:`odinc.sim.feedback.LoopController`): at every segment
+        Sampled feedback (:class:`odinc.integrate.feedback.LoopController`): at every segment
         start ``loops.segment(lo, state (n, K), σ)`` gives the segment's forcing (its
         measurement instants must be restart times).
 

@@ -21,7 +21,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError, core_schema
 
-from odinc.spec.quoting import show, yaml11_hint
+from odinc.mission.quoting import show, yaml11_hint
 
 # Sensible physical ranges (each a bound a real mission of a hull-survey AUV stays inside).
 MAX_DURATION_S = 86_400.0  # one day, for a leg and for the whole mission
@@ -153,7 +153,7 @@ def no_auto(kind: str, why: str) -> Callable[[Any], Any]:
 
 class StrictModel(BaseModel):
     """Base of every mission model: unknown keys are errors (with a suggestion, see
-    :func:`odinc.spec.messages.allowed_keys`), numbers finite."""
+    :func:`odinc.mission.messages.allowed_keys`), numbers finite."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, defer_build=True)
 
@@ -168,7 +168,7 @@ class OnItsOwn:
     ``odinc table`` run, issue #12). The checks, the errors (types, messages, inputs and
     locations: the section's errors come back below its key) and the JSON Schema are the
     model field's (pydantic titles a field validated by a function, not one typed by a
-    model: :meth:`odinc.spec.schema.Mission.__get_pydantic_json_schema__` drops the title).
+    model: :meth:`odinc.mission.schema.Mission.__get_pydantic_json_schema__` drops the title).
     The validation context is passed on; ``strict`` is not.
     """
 

@@ -22,7 +22,7 @@ SegmentWrench = Callable[[np.ndarray], np.ndarray]
 
 
 class Control(Protocol):
-    """What :func:`odinc.sim.kernel.simulate` needs of an open-loop control σ(t).
+    """What :func:`odinc.integrate.kernel.simulate` needs of an open-loop control σ(t).
 
     ``restart_times_s`` (J,) lists every instant where σ or its derivative may be
     discontinuous; ``wrench(t_s)`` gives σ (6, N) at times (N,) (at a discontinuity,
@@ -207,7 +207,7 @@ _WRAP_FADE_RAD = math.radians(10.0)
 #: The step the yaw PD's gains must leave the integrator free to take, s: ODIN's control
 #: period (the schedules' default 10 Hz). See :func:`yaw_pd_gain_ceilings`.
 YAW_PD_STEP_S = 0.1
-#: |h λ| within which DOP853 (:mod:`odinc.sim.dop853`) is stable for a real or an imaginary
+#: |h λ| within which DOP853 (:mod:`odinc.integrate.dop853`) is stable for a real or an imaginary
 #: λ: its stability function R(z) = 1 + z bᵀ (I − z A)⁻¹ 1, computed from the tableau,
 #: has |R| ≤ 1 on the negative real axis to z = −6.39 and on the imaginary axis to 5.96i.
 DOP853_STABILITY_LIMIT = 5.9

@@ -2,7 +2,7 @@
 
 Plain numbers, no imports but :mod:`math`: the command line reads its option defaults,
 help texts and range checks from here at start-up, and the simulator its defaults and
-validation (:mod:`odinc.sim.kernel`, :mod:`odinc.sim.flight`, :mod:`odinc.sim.montecarlo`).
+validation (:mod:`odinc.integrate.kernel`, :mod:`odinc.flight.fly`, :mod:`odinc.flight.montecarlo`).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ SAMPLE_RATE_HZ = 10.0
 #: the dynamics for the dense output, so the batch samples more sparsely than one flight.
 MONTE_CARLO_SAMPLE_RATE_HZ = 2.0
 #: The Monte Carlo's integrator tolerance (rtol = atol). A batch shares its steps, so it
-#: is less accurate than one run at the same tolerance (odinc.sim.kernel); at this
+#: is less accurate than one run at the same tolerance (odinc.integrate.kernel); at this
 #: tolerance the final positions of perturbed runs agree with a far tighter batch four
 #: orders below the spreads reported, in less than half the steps of the single-run
 #: tolerance (benchmarks/bench_simulate.py measures it).
@@ -63,7 +63,7 @@ class SpreadBound(ValueRecord):
         In the command line's unit: degrees for an angle (``degrees``), else SI.
     degrees : bool
         The spread is an angle, held in radians by
-        :class:`odinc.sim.montecarlo.MonteCarloSpread`.
+        :class:`odinc.flight.montecarlo.MonteCarloSpread`.
     """
 
     default: float
@@ -79,7 +79,7 @@ class SpreadBound(ValueRecord):
         return math.radians(self.maximum) if self.degrees else self.maximum
 
 
-#: The spreads of :class:`odinc.sim.montecarlo.MonteCarloSpread`, by field name.
+#: The spreads of :class:`odinc.flight.montecarlo.MonteCarloSpread`, by field name.
 SPREADS = {
     "drag_log_sd": SpreadBound(0.2, 2.0),
     "added_mass_sd": SpreadBound(0.1, 1.0),
@@ -97,7 +97,7 @@ class UncertaintyPreset(ValueRecord):
     Attributes
     ----------
     drag_log_sd, added_mass_sd, yaw_sd_rad, current_sd_m_s : float
-        The spreads of :class:`odinc.sim.montecarlo.MonteCarloSpread`.
+        The spreads of :class:`odinc.flight.montecarlo.MonteCarloSpread`.
     sensor_noise : bool
         Whether the loops' sensors carry their noise (``feedback.*.noise``).
     """

@@ -18,10 +18,10 @@ import math
 
 import numpy as np
 
+from odinc.integrate import dop853
+from odinc.integrate.controls import yaw_pd_moment
+from odinc.integrate.dop853 import A_MATRIX, E3, E5, N_STAGES, B, C
 from odinc.model.dynamics import body_acceleration_function, forward_dynamics
-from odinc.sim import dop853
-from odinc.sim.controls import yaw_pd_moment
-from odinc.sim.dop853 import A_MATRIX, E3, E5, N_STAGES, B, C
 
 STATE_DIM = 13
 _P, _Q, _V = slice(0, 3), slice(3, 7), slice(7, 13)
@@ -101,7 +101,7 @@ def _rotation(q: np.ndarray) -> np.ndarray:
 
 class BatchRightHandSide:
     """ẏ = f(y, σ) for the stacked state (13, K), and the steps of the integrator on it
-    (:func:`odinc.sim.dop853.integrate` drives them; σ comes from the caller, since the open-loop control
+    (:func:`odinc.integrate.dop853.integrate` drives them; σ comes from the caller, since the open-loop control
     depends on time only). States and derivatives are (13, K) arrays."""
 
     def __init__(self, model, current, yaw_pd, runs):
@@ -355,7 +355,7 @@ def _predicted_crossing(drag_per_mass: list, c: np.ndarray, y_old: list, h: floa
     """The time after the end of an accepted step of one run (s) at which a dragged
     velocity component will change sign within the next ``horizon`` s, or None.
 
-    ``c`` (7, 13) are the step's interpolant coefficients (:func:`~odinc.sim.dop853.dense_coefficients`)
+    ``c`` (7, 13) are the step's interpolant coefficients (:func:`~odinc.integrate.dop853.dense_coefficients`)
     and ``y_old`` its start. The 7th-order interpolant, extrapolated a step ahead,
     locates the next sign change to about the step's local error relative to the motion,
     so the next step can be sized to end there instead of being tried across it, found to

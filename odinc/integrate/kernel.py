@@ -1,7 +1,7 @@
 """Forward simulation of the 6-DOF dynamics (Eqs. 1–3, 10–12): :func:`simulate` for one
 run, :func:`simulate_batch` for K runs at once (Monte Carlo, optionally over worker
-processes), and their results. The integrator is :mod:`odinc.sim.dop853`, the right-hand
-side :mod:`odinc.sim.vehicle_rhs`; the design is in docs/design/sim.md.
+processes), and their results. The integrator is :mod:`odinc.integrate.dop853`, the right-hand
+side :mod:`odinc.integrate.vehicle_rhs`; the design is in docs/design/sim.md.
 """
 
 from __future__ import annotations
@@ -15,25 +15,25 @@ import numpy as np
 from odinc._numeric import readonly
 from odinc._record import Record, record
 from odinc.errors import WorkerError
-from odinc.model.dynamics import VehicleModel
-from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
-from odinc.sim import dop853
-from odinc.sim.controls import (
+from odinc.integrate import dop853
+from odinc.integrate.controls import (
     Control,
     PerRunPiecewiseLinearControl,
     PiecewiseLinearControl,
     SampledControl,
     YawPD,
 )
-from odinc.sim.defaults import DEFAULT_MAX_STEP_S, DEFAULT_MAX_STEPS, DEFAULT_TOLERANCE
-from odinc.sim.dop853 import IntegrationStats
-from odinc.sim.vehicle_rhs import (
+from odinc.integrate.defaults import DEFAULT_MAX_STEP_S, DEFAULT_MAX_STEPS, DEFAULT_TOLERANCE
+from odinc.integrate.dop853 import IntegrationStats
+from odinc.integrate.vehicle_rhs import (
     STATE_DIM,
     BatchRightHandSide,
     PerRunRightHandSide,
     SingleRightHandSide,
     quaternion_from_euler,
 )
+from odinc.model.dynamics import VehicleModel
+from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
 
 __all__ = [
     "DEFAULT_MAX_STEP_S",
@@ -131,7 +131,7 @@ class _Batch(Record):
     yaw_pd : YawPD or None
     rtol, atol, max_step_s, max_steps
         As in :func:`simulate`.
-    loops : odinc.sim.feedback.LoopController or None
+    loops : odinc.integrate.feedback.LoopController or None
         The on-board loops (in this process only: they hold the integration's state).
     """
 
@@ -309,7 +309,7 @@ def simulate(
         Constant water velocity in the earth frame; drag acts on the relative velocity.
     yaw_pd : YawPD, optional
         ODIN's yaw hold loop, added to the control.
-    loops : odinc.sim.feedback.LoopController, optional
+    loops : odinc.integrate.feedback.LoopController, optional
         The sampled on-board loops (for one run), added to the control.
     rtol, atol : float
         Local error tolerances of the adaptive step (per state component: metres,
@@ -394,7 +394,7 @@ def simulate_batch(
     progress : callable, optional
         Called with the fraction of [0, t_end_s] done after every accepted step (with
         workers: after each worker's batch, with the fraction of batches done).
-    loops : odinc.sim.feedback.LoopController, optional
+    loops : odinc.integrate.feedback.LoopController, optional
         The sampled on-board loops of the K runs (``workers`` = 1 only).
 
     Other parameters are those of :func:`simulate`.

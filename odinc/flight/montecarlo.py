@@ -1,5 +1,5 @@
 """Monte Carlo of a mission's flight: N randomly perturbed vehicles integrated in chunks of
-runs (:func:`odinc.sim.kernel.simulate_batch`), each reduced as it arrives; their spreads and
+runs (:func:`odinc.integrate.kernel.simulate_batch`), each reduced as it arrives; their spreads and
 draws, and the percentiles the report gives.
 """
 
@@ -16,22 +16,8 @@ from odinc._numeric import readonly, wrap_angle
 from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
-from odinc.model.dynamics import VehicleModel
-from odinc.model.kinematics import quaternion_to_rotation
-from odinc.sim.compare import PATH_STEP_S, leg_end_times, path_deviation
-from odinc.sim.controls import YawPD
-from odinc.sim.defaults import (
-    MAX_MONTE_CARLO_RUNS,
-    MONTE_CARLO_SAMPLE_RATE_HZ,
-    MONTE_CARLO_TOLERANCE,
-    SPREADS,
-)
-from odinc.sim.defaults import MONTE_CARLO_CHUNK_RUNS as CHUNK_RUNS
-from odinc.sim.defaults import MONTE_CARLO_ENVELOPE_RUNS as ENVELOPE_RUNS
-from odinc.sim.defaults import MONTE_CARLO_ENVELOPE_VALUES as ENVELOPE_VALUES
-from odinc.sim.dop853 import IntegrationStats
-from odinc.sim.feedback import Feedback, LoopController, NoiseSource, Reference
-from odinc.sim.flight import (
+from odinc.flight.compare import PATH_STEP_S, leg_end_times, path_deviation
+from odinc.flight.fly import (
     Flight,
     Perturbation,
     fly,
@@ -45,7 +31,21 @@ from odinc.sim.flight import (
     start_pose,
     start_velocity,
 )
-from odinc.sim.kernel import simulate_batch
+from odinc.integrate.controls import YawPD
+from odinc.integrate.defaults import (
+    MAX_MONTE_CARLO_RUNS,
+    MONTE_CARLO_SAMPLE_RATE_HZ,
+    MONTE_CARLO_TOLERANCE,
+    SPREADS,
+)
+from odinc.integrate.defaults import MONTE_CARLO_CHUNK_RUNS as CHUNK_RUNS
+from odinc.integrate.defaults import MONTE_CARLO_ENVELOPE_RUNS as ENVELOPE_RUNS
+from odinc.integrate.defaults import MONTE_CARLO_ENVELOPE_VALUES as ENVELOPE_VALUES
+from odinc.integrate.dop853 import IntegrationStats
+from odinc.integrate.feedback import Feedback, LoopController, NoiseSource, Reference
+from odinc.integrate.kernel import simulate_batch
+from odinc.model.dynamics import VehicleModel
+from odinc.model.kinematics import quaternion_to_rotation
 
 
 @record
@@ -174,25 +174,6 @@ class MonteCarloFlight(Record):
         """The one-sided 95 % Clopper–Pearson upper bound on the contact probability."""
         n = self.contact_runs
         return None if n is None else clopper_pearson_upper(n, self.runs)
-
-    def to_json(self) -> dict:
-        """The Monte Carlo as :func:`odinc.report.flight.monte_carlo_json` writes it."""
-        from odinc.report.flight import monte_carlo_json
-
-        return monte_carlo_json(self, MONTE_CARLO_TOLERANCE)
-
-    def to_csv(self) -> str:
-        """One row per run, as :func:`odinc.report.flight.monte_carlo_csv` writes it."""
-        from odinc.report.flight import monte_carlo_csv
-
-        return monte_carlo_csv(self)
-
-    def plot_png(self, name: str, controls: tuple[int, ...] | None = None, survey=None) -> bytes:
-        """The 5–95 % envelope of the runs, a PNG (:func:`odinc.report.plots.envelope_plot_png`;
-        ``survey``: the bulb's SurveyReport, to draw the clearance)."""
-        from odinc.report.plots import envelope_plot_png
-
-        return envelope_plot_png(self, name, controls, survey)
 
 
 PERCENTILES = (5.0, 50.0, 95.0)
@@ -426,7 +407,7 @@ def fly_monte_carlo(
     chunks of :data:`CHUNK_RUNS` runs, plus the nominal flight.
 
     Chunk j holds runs j·C … (j + 1)·C − 1 and is integrated as one batch
-    (:func:`odinc.sim.kernel.simulate_batch`, its own steps) and reduced at once to each
+    (:func:`odinc.integrate.kernel.simulate_batch`, its own steps) and reduced at once to each
     run's final and largest errors (exact) and, for its runs among the first
     :func:`envelope_runs`, their samples. So memory does not grow with N beyond a few
     numbers per run, and the result is the same, bit for bit, for any ``workers`` or
@@ -450,7 +431,7 @@ def fly_monte_carlo(
     workers : int
         Local processes the chunks are spread over (1: in this process).
     executor : str, optional
-        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`odinc.sim.executors.parse_executor`
+        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`odinc.flight.executors.parse_executor`
         of ``dask://HOST:PORT``): the chunks go to its workers instead.
     progress : callable, optional
         Called with the fraction done, in [0, 1], after each chunk.
@@ -463,7 +444,7 @@ def fly_monte_carlo(
     -------
     MonteCarloFlight
     """
-    from odinc.sim.executors import run_jobs
+    from odinc.flight.executors import run_jobs
 
     p = Perturbation() if perturbation is None else perturbation
     s = MonteCarloSpread() if spread is None else spread

@@ -18,10 +18,10 @@ from pydantic import ValidationError
 
 from odinc._record import ValueRecord, record
 from odinc.errors import MissionError, Problem
-from odinc.spec.messages import pydantic_problems
-from odinc.spec.quoting import kind_of, show
-from odinc.spec.schema import Mission
-from odinc.spec.yaml12 import SourceMap, compose, position, to_data
+from odinc.mission.messages import pydantic_problems
+from odinc.mission.quoting import kind_of, show
+from odinc.mission.schema import Mission
+from odinc.mission.yaml12 import SourceMap, compose, position, to_data
 
 #: A larger file is no mission (and is not read further).
 MAX_FILE_BYTES = 1_000_000

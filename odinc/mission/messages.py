@@ -15,9 +15,9 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from odinc.errors import FieldPath, Problem
-from odinc.spec.legs import LEG_KINDS, LEG_MODELS
-from odinc.spec.quoting import show, yaml11_hint
-from odinc.spec.schema import (
+from odinc.mission.legs import LEG_KINDS, LEG_MODELS
+from odinc.mission.quoting import show, yaml11_hint
+from odinc.mission.schema import (
     BulbSpec,
     CameraSpec,
     CurveSpec,
@@ -28,7 +28,7 @@ from odinc.spec.schema import (
     ThrusterUnit,
     VehicleSpec,
 )
-from odinc.spec.yaml12 import SourceMap
+from odinc.mission.yaml12 import SourceMap
 
 
 def _data_path(loc: tuple[str | int, ...], data: Any) -> FieldPath:

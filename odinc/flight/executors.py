@@ -1,4 +1,4 @@
-"""Where independent jobs run (the Monte Carlo's chunks, :mod:`odinc.sim.montecarlo`): in
+"""Where independent jobs run (the Monte Carlo's chunks, :mod:`odinc.flight.montecarlo`): in
 this process, in local worker processes, or on an existing Dask cluster.
 
 Every executor gives each job's result in the order of the jobs, so a caller that reduces

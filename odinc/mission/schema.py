@@ -1,15 +1,15 @@
 """The mission file's schema (spec Section 3): the mission and its sections.
 
 :class:`Mission` holds the vehicle (a preset with overrides, spec 3.1), the thrusters
-(spec 3.2), the start pose, the legs (:mod:`odinc.spec.legs`, spec 3.3), the
+(spec 3.2), the start pose, the legs (:mod:`odinc.mission.legs`, spec 3.3), the
 discretisation (Eq. 18's ramps and sample rate) and, for a bulbous-bow survey (issue #5),
 the bulb and the camera. Validation happens once, strictly: unknown keys are errors,
-numbers are finite and in range (:mod:`odinc.spec.fields`). Degrees exist only in keys
+numbers are finite and in range (:mod:`odinc.mission.fields`). Degrees exist only in keys
 ending ``_deg``; the model stage converts them. The models' docstrings and field
 descriptions are the text of ``odinc schema``.
 """
 
-# No ``from __future__ import annotations`` (see odinc.spec.fields); forward references
+# No ``from __future__ import annotations`` (see odinc.mission.fields); forward references
 # are quoted.
 import difflib
 import itertools
@@ -21,8 +21,8 @@ from pydantic import Field, Strict, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from odinc.errors import FieldPath
-from odinc.spec.feedback import FeedbackSpec, feedback_problem
-from odinc.spec.fields import (
+from odinc.mission.feedback import FeedbackSpec, feedback_problem
+from odinc.mission.fields import (
     MAX_DEPTH_M,
     MAX_DISTANCE_M,
     MAX_DURATION_S,
@@ -42,14 +42,14 @@ from odinc.spec.fields import (
     StrictFloat,
     StrictModel,
 )
-from odinc.spec.legs import Leg, leg_duration_s, serial_leg_count
-from odinc.spec.presets import (
+from odinc.mission.legs import Leg, leg_duration_s, serial_leg_count
+from odinc.mission.presets import (
     BULB_PRESETS,
     DEFAULT_THRUSTER_PRESET,
     THRUSTER_PRESETS,
     VEHICLE_PRESETS,
 )
-from odinc.spec.quoting import show
+from odinc.mission.quoting import show
 
 if TYPE_CHECKING:
     from odinc.model.bulb import Bulb
@@ -422,12 +422,12 @@ class Mission(StrictModel):
     legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)
     bulb: Annotated[BulbSpec | None, OnItsOwn(BulbSpec, optional=True)] = None
     camera: Annotated[CameraSpec | None, OnItsOwn(CameraSpec, optional=True)] = None
-    #: ODIN's on-board loops for ``simulate`` (spec 6.3; odinc.spec.feedback).
+    #: ODIN's on-board loops for ``simulate`` (spec 6.3; odinc.mission.feedback).
     feedback: Annotated[FeedbackSpec | None, OnItsOwn(FeedbackSpec, optional=True)] = None
 
     @classmethod
     def __get_pydantic_json_schema__(cls, schema: Any, handler: Any) -> Any:
-        """pydantic's, with the sections validated :class:`~odinc.spec.fields.OnItsOwn`
+        """pydantic's, with the sections validated :class:`~odinc.mission.fields.OnItsOwn`
         untitled, as model fields are (pydantic titles a field validated by a function)."""
         json_schema = super().__get_pydantic_json_schema__(schema, handler)
         properties = handler.resolve_ref_schema(json_schema).get("properties", {})
@@ -499,7 +499,7 @@ class Mission(StrictModel):
 #: and discretised one by one, each costs time; a mission of more is a mistake (a spacing
 #: of 1 mm) or several missions. The schema's list lengths bound the file; this bounds what
 #: it expands to, checked before the legs are built (odinc.compiler.survey_size) and while
-#: they are planned (odinc.compiler.planning.plan_mission).
+#: they are planned (odinc.compiler.planner.plan_mission).
 MAX_EXPANDED_LEGS = 20_000
 
 

@@ -1,5 +1,5 @@
 """The mission's ``feedback:`` section (spec 6.3): ODIN's on-board loops, their gains and
-sensors (odinc.sim.feedback flies them; docs/uncertainty.md explains the design).
+sensors (odinc.integrate.feedback flies them; docs/uncertainty.md explains the design).
 
 ```yaml
 feedback:
@@ -9,20 +9,20 @@ feedback:
   position: {rate_hz: 1, noise_m: 0.1}   # a USBL/DVL fix: ODIN has none; rate_hz required
 ```
 
-Gains left out are the provisional design (:func:`odinc.sim.feedback.design_gains`). Every
+Gains left out are the provisional design (:func:`odinc.integrate.feedback.design_gains`). Every
 number is bounded; gains whose sampled loop could be unstable for the vehicle (its rigid
 mass or inertia, without the added mass the Monte Carlo may draw down) are refused with
 the limit (:func:`stability_problem`).
 """
 
-# No ``from __future__ import annotations`` (see odinc.spec.fields).
+# No ``from __future__ import annotations`` (see odinc.mission.fields).
 import math
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.spec.fields import StrictFloat, StrictModel
+from odinc.mission.fields import StrictFloat, StrictModel
 
 LOOP_NAMES = ("depth", "roll", "pitch", "yaw", "position")
 LoopName = Literal["depth", "roll", "pitch", "yaw", "position"]
@@ -118,7 +118,7 @@ def stability_problem(kp: float, kd: float, rate_hz: float, rigid: float) -> str
 
 def rigid_inertia(vehicle: dict[str, Any], name: str) -> float:
     """The rigid mass (depth, position) or inertia (roll, pitch, yaw) of a loop's axis for a
-    resolved vehicle (:meth:`odinc.spec.schema.VehicleSpec.resolved`)."""
+    resolved vehicle (:meth:`odinc.mission.schema.VehicleSpec.resolved`)."""
     if name in ("depth", "position"):
         return float(vehicle["mass_kg"])
     return float(vehicle["inertia_kg_m2"][("roll", "pitch", "yaw").index(name)])

@@ -318,7 +318,7 @@ class NoiseSource:
     """``noise(i)`` → (NOISE_CHANNELS, K) standard normals of update instant i for runs
     ``first`` … ``first + runs − 1``: run r draws blocks of :data:`NOISE_BLOCK` instants
     from numpy's generator on ``SeedSequence(seed, spawn_key=(r, 1))`` (apart from the
-    draws of the model, :func:`odinc.sim.montecarlo.run_rng`), so a run's noise does not
+    draws of the model, :func:`odinc.flight.montecarlo.run_rng`), so a run's noise does not
     depend on the chunks, the workers or the other runs. Instants are asked in order."""
 
     def __init__(self, seed: int, first: int, runs: int):

@@ -22,7 +22,7 @@ import yaml
 
 from odinc._record import ValueRecord, record
 from odinc.errors import FieldPath, MissionError, Problem
-from odinc.spec.quoting import clip
+from odinc.mission.quoting import clip
 
 # Limits that keep a hostile or mistaken file from exhausting the machine.
 MAX_NODES = 100_000

@@ -2,13 +2,13 @@
 ``front-arc``, ``top-pass``, ``bottom-pass``, ``side-transects``, ``bulb-survey``.
 
 :mod:`odinc.compiler.survey_legs` expands them into the motion legs of
-:mod:`odinc.spec.legs`. They are a module of their own so that a mission without them does
+:mod:`odinc.mission.legs`. They are a module of their own so that a mission without them does
 not pay for creating their models (pydantic's class creation, ~14 M instructions of every
-start-up, issue #12): :data:`odinc.spec.legs.LEG_MODELS` imports this module the first time
+start-up, issue #12): :data:`odinc.mission.legs.LEG_MODELS` imports this module the first time
 one of their kinds is looked up.
 """
 
-# No ``from __future__ import annotations`` (see odinc.spec.fields).
+# No ``from __future__ import annotations`` (see odinc.mission.fields).
 import math
 from collections.abc import Callable
 from typing import Annotated, Any, Literal
@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.spec.fields import (
+from odinc.mission.fields import (
     MIN_DURATION_S,
     MIN_LENGTH_M,
     MIN_SPEED_M_S,
@@ -25,8 +25,8 @@ from odinc.spec.fields import (
     Profile,
     StrictFloat,
 )
-from odinc.spec.legs import _Leg
-from odinc.spec.quoting import show
+from odinc.mission.leg_base import _Leg
+from odinc.mission.quoting import show
 
 # The geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
 # length is a gap or a distance in metres, every angle in degrees; the defaults come from

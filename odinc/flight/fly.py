@@ -1,6 +1,6 @@
 """The simulate stage: fly a compiled mission through the one model and compare with the plan.
 
-:func:`fly` integrates the 6-DOF dynamics (:mod:`odinc.sim.kernel`) under one of the
+:func:`fly` integrates the 6-DOF dynamics (:mod:`odinc.integrate.kernel`) under one of the
 mission's controls (``continuous`` Eq. 15, ``pwc`` Eq. 18, ``thrusters`` T ζ) on a vehicle
 perturbed the ways the paper explains its pool results (Section 4), and compares the
 result with the plan (spec 6.2). Pure: no I/O (:mod:`odinc.report.flight` formats and
@@ -27,27 +27,27 @@ from odinc._numeric import (
 from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import InfeasibleError
-from odinc.model.dynamics import VehicleModel
-from odinc.model.kinematics import euler_from_rotation
-from odinc.sim.compare import (
+from odinc.flight.compare import (
     CLEARANCE_STEP_S,
     Comparison,
     FlownSurvey,
     compare,
     flown_survey,
 )
-from odinc.sim.controls import Control, PiecewiseLinearControl, SampledControl, YawPD
-from odinc.sim.defaults import (
+from odinc.flight.thruster_chain import OnboardChain, thruster_control
+from odinc.integrate.controls import Control, PiecewiseLinearControl, SampledControl, YawPD
+from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
     MAX_CURRENT_M_S,
     MAX_GAIN,
     MAX_SCALE,
     SAMPLE_RATE_HZ,
 )
-from odinc.sim.dop853 import IntegrationStats
-from odinc.sim.feedback import Feedback, LoopController, Reference
-from odinc.sim.kernel import simulate
-from odinc.sim.thruster_flight import OnboardChain, thruster_control
+from odinc.integrate.dop853 import IntegrationStats
+from odinc.integrate.feedback import Feedback, LoopController, Reference
+from odinc.integrate.kernel import simulate
+from odinc.model.dynamics import VehicleModel
+from odinc.model.kinematics import euler_from_rotation
 
 CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 
@@ -91,7 +91,7 @@ class Perturbation(Record):
         In a current, start at rest over the ground (held there until released) instead
         of at rest relative to the water, where a vehicle that has been waiting in it is
         (the default; spec 2.1).
-    feedback : odinc.sim.feedback.Feedback or None
+    feedback : odinc.integrate.feedback.Feedback or None
         ODIN's on-board loops tracking the reference (the nominal flight); None: open loop.
     """
 
@@ -177,9 +177,9 @@ class Flight(Record):
         turn).
     method : str
         How the flown schedule was made (``impulse`` or ``shooting``).
-    comparison : odinc.sim.compare.Comparison or None
+    comparison : odinc.flight.compare.Comparison or None
         The flight against the plan on the plan's clock: leg ends, tracking, release.
-    flown_survey : odinc.sim.compare.FlownSurvey or None
+    flown_survey : odinc.flight.compare.FlownSurvey or None
         With a bulb: the flown path's clearance and camera coverage.
     saturated_fraction : float or None
         With the on-board loops: the fraction of the flight during which the thrusters
@@ -229,26 +229,6 @@ class Flight(Record):
         e = self.attitude_error_max_abs_rad
         i = int(np.argmax(e))
         return float(e[i]), float(self.t_s[i])
-
-
-    def to_json(self, name: str) -> dict:
-        """The flight as :func:`odinc.report.flight.flight_json` writes it (``--format json``)."""
-        from odinc.report.flight import flight_json
-
-        return flight_json(self, name, DEFAULT_TOLERANCE)
-
-    def to_csv(self) -> str:
-        """The time series as :func:`odinc.report.flight.flight_csv` writes them (``--csv``)."""
-        from odinc.report.flight import flight_csv
-
-        return flight_csv(self)
-
-    def plot_png(self, name: str, controls: tuple[int, ...] | None = None, bulb=None) -> bytes:
-        """The flight in the layout of the paper's Figs. 9–11 with the flown path over the
-        plan in 3-D, a PNG (:func:`odinc.report.plots.flight_plot_png`)."""
-        from odinc.report.plots import flight_plot_png
-
-        return flight_plot_png(self, name, controls, bulb)
 
 
 def restart_times(compiled: CompiledMission) -> np.ndarray:
@@ -457,7 +437,7 @@ def fly(
     rate_hz : float
         Rate of the comparison samples.
     rtol, atol : float
-        The integrator's local tolerances (:data:`odinc.sim.kernel.DEFAULT_TOLERANCE`).
+        The integrator's local tolerances (:data:`odinc.integrate.kernel.DEFAULT_TOLERANCE`).
 
     Returns
     -------

@@ -2,28 +2,27 @@
 
 Motion legs (``translate``, ``rotate``, ``twist``, ``hold``, ``settle``) are planned as
 they are; ``parallel`` and ``sequence`` group them; the geometric legs of a bulbous-bow
-survey (issue #5; their models in :mod:`odinc.spec.geometric`) are expanded into motion
+survey (issue #5; their models in :mod:`odinc.mission.geometric`) are expanded into motion
 legs by :mod:`odinc.compiler.survey_legs`. :data:`Leg` is any of them, told apart by
 ``kind``.
 """
 
-# No ``from __future__ import annotations`` (see odinc.spec.fields); forward references
+# No ``from __future__ import annotations`` (see odinc.mission.fields); forward references
 # are quoted.
 import difflib
 import math
 import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING, Annotated, Any, Literal, NamedTuple
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError, core_schema
 
 from odinc.errors import FieldPath
-from odinc.spec.fields import (
+from odinc.mission.fields import (
     AUTO,
     MAX_SPEED_M_S,
     MAX_TURN_RATE_DEG_S,
-    MIN_DURATION_S,
     AngleDeg,
     AngleVec,
     AttitudeDeg,
@@ -32,62 +31,10 @@ from odinc.spec.fields import (
     DurationOrAuto,
     Profile,
     Real,
-    StrictModel,
     no_auto,
 )
-from odinc.spec.quoting import show
-
-
-class _MeanRate(NamedTuple):
-    """A mean rate a leg kind bounds: ``amount`` (``unit``) over the leg's duration, at most
-    ``limit`` unit/s; ``field`` is the key that gives the amount. (A NamedTuple: immutable,
-    and cheaper to create at import than a frozen dataclass.)"""
-
-    field: str
-    amount: float
-    unit: str
-    limit: float
-
-
-class _Leg(StrictModel):
-    name: Annotated[str, Field(max_length=64)] | None = None
-    if TYPE_CHECKING:  # every kind's model has its own Literal ``kind`` field
-        kind: str
-
-    def _rates(self) -> tuple[_MeanRate, ...]:
-        """Every mean rate this leg kind bounds."""
-        return ()
-
-    @model_validator(mode="after")
-    def _rate(self) -> "_Leg":
-        """Refuse a leg whose mean rates exceed their limits (``auto`` is checked when the
-        pipeline chooses it: it starts its search at :meth:`least_duration_s`)."""
-        duration_s = getattr(self, "duration_s", None)
-        if duration_s is None or duration_s == AUTO:  # a leg without rates, or one not chosen yet
-            return self
-        for rate in self._rates():
-            _check_rate(rate, duration_s)
-        return self
-
-    def least_duration_s(self) -> float:
-        """The shortest duration the schema allows this leg, s: :data:`MIN_DURATION_S`, or
-        longer where a mean rate would exceed its physical limit."""
-        return max([MIN_DURATION_S] + [r.amount / r.limit for r in self._rates()])
-
-
-def _check_rate(rate: _MeanRate, duration_s: float) -> None:
-    """Refuse a mean rate ``amount / duration_s`` over its ``limit`` unit/s."""
-    amount, unit, limit = rate.amount, rate.unit, rate.limit
-    mean = amount / duration_s
-    if mean > limit:
-        raise PydanticCustomError(
-            "too_fast",
-            "{amount} {unit} in {duration} s is {rate} {unit}/s on average; at most {limit} "
-            "{unit}/s is physically sensible: make duration_s at least {least} s",
-            {"amount": f"{amount:.6g}", "unit": unit, "duration": f"{duration_s:g}",
-             "rate": f"{mean:.6g}", "limit": f"{limit:g}", "least": f"{amount / limit:.6g}",
-             "at": (rate.field,)},
-        )
+from odinc.mission.leg_base import _Leg, _MeanRate
+from odinc.mission.quoting import show
 
 
 def _translate_model() -> "type[_Leg]":
@@ -258,7 +205,7 @@ def __getattr__(name: str) -> Any:
 class _LegModels(Mapping[str, "type[_Leg]"]):
     """Leg kind -> model, in the order messages list the kinds. Each model is created the
     first time its kind is looked up: the motion legs' here (:func:`_motion_model`), the
-    geometric legs' by importing :mod:`odinc.spec.geometric` (a mission of motion legs never
+    geometric legs' by importing :mod:`odinc.mission.geometric` (a mission of motion legs never
     creates them)."""
 
     def __init__(self, motion: "dict[str, tuple[str, Callable[[], type[_Leg]]]]", geometric: dict[str, str]):
@@ -268,7 +215,7 @@ class _LegModels(Mapping[str, "type[_Leg]"]):
         if kind in self._motion:
             return _motion_model(kind)
         name = self._geometric[kind]
-        from odinc.spec import geometric
+        from odinc.mission import geometric
 
         return getattr(geometric, name)
 
@@ -281,12 +228,12 @@ class _LegModels(Mapping[str, "type[_Leg]"]):
 
 
 #: The model of each leg kind, in the order messages list them.
-#: The geometric legs' kinds and their models' names in :mod:`odinc.spec.geometric`.
+#: The geometric legs' kinds and their models' names in :mod:`odinc.mission.geometric`.
 _GEOMETRIC = {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
               "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"}
 LEG_MODELS: Mapping[str, "type[_Leg]"] = _LegModels(_MOTION, _GEOMETRIC)
 LEG_KINDS = tuple(LEG_MODELS)
-#: The geometric legs' kinds (their models in :mod:`odinc.spec.geometric`): expanded into
+#: The geometric legs' kinds (their models in :mod:`odinc.mission.geometric`): expanded into
 #: motion legs before planning.
 SURVEY_LEG_KINDS = tuple(_GEOMETRIC)
 
@@ -318,7 +265,7 @@ class _ByKind:
     is built (25–31 M instructions of an ``odinc table`` run, issue #12, while a paper
     mission uses one to three kinds). The errors are the union's (the same types,
     messages and inputs; the tag is no longer in their locations, which
-    :mod:`odinc.spec.messages` dropped anyway), and so is the JSON Schema."""
+    :mod:`odinc.mission.messages` dropped anyway), and so is the JSON Schema."""
 
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> core_schema.CoreSchema:
         return core_schema.with_info_plain_validator_function(_validate_leg)

@@ -1,0 +1,1 @@
+"""The flight level: a CompiledMission flown (fly, Monte Carlo, compare, executors, the on-board thruster chain)."""
