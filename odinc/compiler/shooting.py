@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -20,6 +21,7 @@ from odinc.compiler.schedule import Schedule, interval_means
 from odinc.compiler.shooting_cost import check_fit_cost
 from odinc.compiler.shooting_flights import (
     ReleaseState,
+    ShootingLeg,
     fit_failure,
     fly_leg,
     leg_jacobians,
@@ -27,13 +29,14 @@ from odinc.compiler.shooting_flights import (
     shooting_legs,
 )
 from odinc.compiler.shooting_layout import (
+    PlateauLayout,
     doubled,
     gram_factor,
     layout_schedule,
     plateau_layout,
-    restricted,
     split_plateau,
 )
+from odinc.compiler.shooting_solve import LegSettings, Solved, solve_leg
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.model.dynamics import VehicleModel
@@ -43,24 +46,6 @@ METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-wei
           "with Levenberg-Marquardt backtracking")
 #: Central-difference perturbation of a plateau value, N or N·m.
 PERTURBATION = 1e-3
-#: Relative cut-off of the singular values in the minimum-norm steps.
-RCOND = 1e-10
-#: A leg whose scaled residual does not fall below this fraction of the last one after a
-#: step is re-linearised.
-PROGRESS = 0.9
-#: Levenberg–Marquardt after a failed step: μ (relative to the largest singular value)
-#: starts at MU_START and grows by MU_FACTOR per failure, shrinks by it per success; past
-#: MU_RELINEARISE the leg is re-linearised (one batch of the leg costs several of its
-#: flights, a failed step one).
-MU_START = 1e-4
-MU_FACTOR = 10.0
-MU_RELINEARISE = 0.05
-#: Trial flights while a leg end is off by more than COARSE_ABOVE (m, or its equivalent in
-#: the other residuals scaled by the aim) use COARSE_TOLERANCE and COARSE_MAX_STEP_S
-#: (their own error is then about 3e-5 m on a 50 s mission: 3 % of the residual at most).
-COARSE_ABOVE = 1e-3
-COARSE_TOLERANCE = 1e-5
-COARSE_MAX_STEP_S = 3.0
 #: Extra splits of a leg that cannot reach its end with the plateaus it has.
 MAX_RETRY_SPLITS = 2
 #: The batch integrator's tolerance for the Jacobians (its runs share their steps, so the
@@ -258,6 +243,75 @@ def refine_schedule(
     """
     if not plan.legs or not schedule.plateaus:
         raise ValueError("refine_schedule: the plan has no legs")
+    settings = LegSettings(
+        model=model,
+        metric=(1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(
+            wrench_weight, dtype=float),
+        aim=aim, perturbation=perturbation, jacobian_tolerance=jacobian_tolerance,
+        rtol=rtol, atol=atol,
+        projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
+    fit, counters, residual0, jacobians = _start(settings, plan, schedule, max_plateau_s)
+    initial = np.stack(residual0, axis=1)
+    _solve_in_order(fit, counters, settings, residual0, jacobians, max_iterations, required,
+                    progress, track)
+    if track:
+        _track_and_solve_again(fit, counters, settings, max_iterations, progress)
+    return _result(fit, counters, settings, schedule, initial, required)
+
+
+@dataclass(eq=False)
+class _Counters:
+    """The fit's tally, shared by its phases (one fit's, so mutable): Gauss–Newton steps
+    and Jacobians per leg, (L,) int each; single-run flights and batch runs in all."""
+
+    iterations: np.ndarray
+    jacobians: np.ndarray
+    flights: int
+    batch_runs: int
+
+    def add(self, i: int, solved: Solved) -> None:
+        """Count leg ``i``'s solve."""
+        self.iterations[i] += solved.iterations
+        self.jacobians[i] += solved.jacobians
+        self.flights += solved.flights
+        self.batch_runs += solved.batch_runs
+
+
+@dataclass(eq=False)
+class _Fit:
+    """The fit as it goes (one fit's, so mutable): the layout (split where legs need it),
+    its legs and their Gram factors, the plateau values; per leg its end residual
+    ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
+    did not)."""
+
+    plan: Plan
+    long_s: float | None
+    layout: PlateauLayout
+    legs: list
+    factors: list
+    values: np.ndarray
+    final: np.ndarray
+    why: dict[int, str] = field(default_factory=dict)
+    end_jacobians: dict[int, np.ndarray] = field(default_factory=dict)
+
+    def relayout(self, layout: PlateauLayout) -> None:
+        """Take ``layout``: its legs and their Gram factors."""
+        self.layout = layout
+        self.legs = shooting_legs(self.plan, layout)
+        self.factors = [_gram(layout, g, self.long_s) for g in self.legs]
+
+
+def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.ndarray:
+    return gram_factor(layout.end_s[leg.plateaus] - layout.start_s[leg.plateaus], layout.ramp_s,
+                       long_s)
+
+
+def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None):
+    """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
+    ends and every leg's Jacobian there, all legs at once (the fit, its counters, the
+    residuals and the Jacobians)."""
+    model = settings.model
+
     def means(p: int, cuts: np.ndarray) -> np.ndarray:
         return interval_means(model, plan.legs[schedule.plateaus[p].leg_index], cuts)
 
@@ -267,17 +321,9 @@ def refine_schedule(
     check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
     legs = shooting_legs(plan, layout)
     n = len(legs)
-    metric = (1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(
-        wrench_weight, dtype=float)
-
-    def gram(lay, lg):
-        return gram_factor(lay.end_s[lg.plateaus] - lay.start_s[lg.plateaus], lay.ramp_s,
-                           long_s)
-
-    # The Eq. 18 schedule's leg ends, and every leg's Jacobian there, all legs at once.
-    flights = n
     try:
-        residual0 = [fly_leg(model, layout, lg, layout.value, rtol, atol) for lg in legs]
+        residual0 = [fly_leg(model, layout, lg, layout.value, settings.rtol, settings.atol)
+                     for lg in legs]
         # The batch flies every leg with its last plateau split in two (equal values
         # either side of the new ramp: the same control). A leg whose end conditions its
         # plateaus barely control unsplit (the lightly damped pitch and roll pendulum
@@ -290,7 +336,8 @@ def refine_schedule(
                 trial_layout, split_at[i] = candidate
         trial_legs = shooting_legs(plan, trial_layout)
         jacobians, batch_runs = leg_jacobians(model, trial_layout, trial_legs, trial_layout.value,
-                                           perturbation, jacobian_tolerance, jacobian_tolerance)
+                                              settings.perturbation, settings.jacobian_tolerance,
+                                              settings.jacobian_tolerance)
         keep = set()
         for i, k in split_at.items():
             local = k - int(trial_legs[i].plateaus[0])  # the first piece, within the leg
@@ -298,7 +345,8 @@ def refine_schedule(
             c = 6 + 6 * local
             merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
                                      jac[:, c + 12:]], axis=1)
-            if _conditioning(merged[:, 6:], gram(layout, legs[i]), metric) < SPLIT_CONDITION:
+            if (_conditioning(merged[:, 6:], _gram(layout, legs[i], long_s), settings.metric)
+                    < SPLIT_CONDITION):
                 keep.add(i)
             else:
                 jacobians[i] = merged
@@ -309,33 +357,32 @@ def refine_schedule(
         legs = shooting_legs(plan, layout)
     except RuntimeError as exc:
         raise InfeasibleError(f"shooting: the Eq. 18 schedule could not be flown: {exc}") from None
-    factors = [gram(layout, lg) for lg in legs]
-    values = layout.value.copy()
-    projector = None if span is None else np.asarray(span, float) @ np.asarray(span, float).T
-    initial = np.stack(residual0, axis=1)
-    final = np.empty_like(initial)
-    why: dict[int, str] = {}  # why a leg did not get there (read only when it did not)
-    end_jacobians: dict[int, np.ndarray] = {}  # each leg's (12, 6 + 6 P_i) where it ended
-    iterations = np.zeros(n, dtype=int)
-    jac_count = np.ones(n, dtype=int)
-    # Leg by leg, in order: a leg's entry is then final (its predecessor is solved). A leg
-    # that cannot get there with its plateaus (a fresh Jacobian finds no descent, or the
-    # steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS times, and
-    # goes on from where it stands with the split layout's Jacobian.
+    fit = _Fit(plan=plan, long_s=long_s, layout=layout, legs=legs,
+               factors=[_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
+               final=np.empty((12, n)))
+    counters = _Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
+                         flights=n, batch_runs=batch_runs)
+    return fit, counters, residual0, jacobians
+
+
+def _solve_in_order(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
+                    jacobians: list, max_iterations: int, required: Tolerance,
+                    progress: Callable[[float, int, int], None] | None, track: bool) -> None:
+    """The second phase: leg by leg, in order (a leg's entry is then final: its predecessor
+    is solved). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
+    descent, or the steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS
+    times, and goes on from where it stands with the split layout's Jacobian."""
+    aim, n = settings.aim, len(fit.legs)
     for i in range(n):
-        lg = legs[i]
-        entry0 = layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+        lg = fit.legs[i]
+        entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
         residual_i, jac_i = residual0[i], jacobians[i]
         budget = max_iterations
         for attempt in range(MAX_RETRY_SPLITS + 1):
-            solved = _solve_leg(model, layout, lg, values, entry0, residual_i, jac_i,
-                                factors[i], metric, aim, budget, perturbation,
-                                jacobian_tolerance, rtol, atol, projector=projector)
-            values[:, lg.plateaus] = solved.values
-            iterations[i] += solved.iterations
-            jac_count[i] += solved.jacobians
-            flights += solved.flights
-            batch_runs += solved.batch_runs
+            solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
+                               fit.factors[i], budget)
+            fit.values[:, lg.plateaus] = solved.values
+            counters.add(i, solved)
             budget -= solved.iterations
             done = aim.scaled(solved.residual)[0] <= 1.0 or (
                 not solved.stalled and required.scaled(solved.residual)[0] <= 1.0)
@@ -344,101 +391,113 @@ def refine_schedule(
             # Freedom near the end: the end state of the lightly damped roll/pitch
             # pendulum answers a moment long before the end barely, and alike for every
             # early plateau; so the last plateau is split (or the longest, if it is short).
-            split = split_plateau(layout, i, last=True) or split_plateau(layout, i)
+            split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
             if split is None or budget <= 0:
-                why[i] = ("its plateaus are too short to split by another ramp of "
-                          f"{layout.ramp_s:g} s" if split is None else
-                          f"the {max_iterations} Gauss–Newton steps ran out")
+                fit.why[i] = ("its plateaus are too short to split by another ramp of "
+                              f"{fit.layout.ramp_s:g} s" if split is None else
+                              f"the {max_iterations} Gauss–Newton steps ran out")
                 break
             layout, k = split
-            values = doubled(values, k)
-            legs = shooting_legs(plan, layout)
-            lg = legs[i]
-            factors = [gram(layout, g) for g in legs]
+            fit.values = doubled(fit.values, k)
+            fit.relayout(layout)
+            lg = fit.legs[i]
             try:
-                (jac_i,), runs = leg_jacobians(model, layout, [lg], values, perturbation,
-                                            jacobian_tolerance, jacobian_tolerance)
+                (jac_i,), runs = leg_jacobians(settings.model, layout, [lg], fit.values,
+                                               settings.perturbation, settings.jacobian_tolerance,
+                                               settings.jacobian_tolerance)
             except RuntimeError as exc:
-                why[i] = f"the sensitivity flights could not be integrated: {exc}"
+                fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
                 break
-            batch_runs += runs
-            jac_count[i] += 1
-            entry0 = values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+            counters.batch_runs += runs
+            counters.jacobians[i] += 1
+            entry0 = fit.values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
             residual_i = solved.residual
-        final[:, i] = solved.residual
-        end_jacobians[i] = solved.jacobian
+        fit.final[:, i] = solved.residual
+        fit.end_jacobians[i] = solved.jacobian
         if progress is not None:  # the first solve is about half the fit with tracking
             progress((i + 1) / n * (0.5 if track else 1.0), i + 1, n)
-        if i not in why:
-            why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
-                      f"after {int(iterations[i])} steps and {int(np.sum(layout.leg == i))} "
-                      f"plateaus)" if solved.stalled else
-                      f"the {max_iterations} Gauss–Newton steps ran out")
-    if track:
-        # The tracking pass of every reached leg (their flights share batches), then every
-        # leg end reached again in order: a leg's entry is its predecessor's last plateau.
-        from odinc.compiler.shooting_tracking import track_legs
+        if i not in fit.why:
+            fit.why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
+                          f"after {int(counters.iterations[i])} steps and "
+                          f"{int(np.sum(fit.layout.leg == i))} plateaus)" if solved.stalled else
+                          f"the {max_iterations} Gauss–Newton steps ran out")
 
-        reached = [legs[i] for i in range(n) if aim.scaled(final[:, i])[0] <= 1.0]
-        tracked = track_legs(model, plan, layout, reached, values, perturbation,
-                             jacobian_tolerance, projector=projector)
+
+def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings,
+                           max_iterations: int,
+                           progress: Callable[[float, int, int], None] | None) -> None:
+    """The third and fourth phases: the tracking pass of every reached leg (their flights
+    share batches), then every leg end reached again in order (a leg's entry is its
+    predecessor's last plateau)."""
+    from odinc.compiler.shooting_tracking import track_legs
+
+    aim, legs, n = settings.aim, fit.legs, len(fit.legs)
+    reached = [legs[i] for i in range(n) if aim.scaled(fit.final[:, i])[0] <= 1.0]
+    tracked = track_legs(settings.model, fit.plan, fit.layout, reached, fit.values,
+                         settings.perturbation, settings.jacobian_tolerance,
+                         projector=settings.projector)
+    if progress is not None:
+        progress(0.75, 0, n)
+    values = fit.values
+    solved_values = values.copy()
+    for i, t in tracked.items():
+        values[:, legs[i].plateaus] = t.values
+        counters.batch_runs += t.batch_runs
+    for i in range(n):
         if progress is not None:
-            progress(0.75, 0, n)
-        solved_values = values.copy()
-        for i, t in tracked.items():
-            values[:, legs[i].plateaus] = t.values
-            batch_runs += t.batch_runs
-        for i in range(n):
-            if progress is not None:
-                progress(0.75 + 0.25 * i / n, i, n)
-            lg = legs[i]
-            moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
-                                                               solved_values[:, lg.entry])
-            if i not in tracked and not moved_entry:
-                continue
-            entry0 = solved_values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-            jac = end_jacobians[i]
-            # From the tracked values (their end residual from the pass's batch), else, or
-            # when that fails, from the values as solved; either moved to the new entry.
-            starts = [(tracked[i].values, tracked[i].end_residual, np.concatenate(
-                [jac[:, :6], tracked[i].end_jacobian], axis=1))] if i in tracked else []
-            starts.append((solved_values[:, lg.plateaus], final[:, i], jac))
-            for x0, r0, j0 in starts:
-                values[:, lg.plateaus] = x0
-                redo = _solve_leg(model, layout, lg, values, entry0, r0, j0, factors[i],
-                                  metric, aim, max_iterations, perturbation,
-                                  jacobian_tolerance, rtol, atol, predicted=True,
-                                  projector=projector)
-                flights += redo.flights
-                batch_runs += redo.batch_runs
-                iterations[i] += redo.iterations
-                jac_count[i] += redo.jacobians
-                if aim.scaled(redo.residual)[0] <= 1.0:
-                    break
-            values[:, lg.plateaus] = redo.values
-            final[:, i] = redo.residual
-            if aim.scaled(redo.residual)[0] > 1.0:
-                why[i] = ("after its predecessor's tracking pass, " + (
-                    "the residual stops falling" if redo.stalled else
-                    f"the {max_iterations} Gauss–Newton steps ran out"))
+            progress(0.75 + 0.25 * i / n, i, n)
+        lg = legs[i]
+        moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
+                                                           solved_values[:, lg.entry])
+        if i not in tracked and not moved_entry:
+            continue
+        entry0 = solved_values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+        jac = fit.end_jacobians[i]
+        # From the tracked values (their end residual from the pass's batch), else, or
+        # when that fails, from the values as solved; either moved to the new entry.
+        starts = [(tracked[i].values, tracked[i].end_residual, np.concatenate(
+            [jac[:, :6], tracked[i].end_jacobian], axis=1))] if i in tracked else []
+        starts.append((solved_values[:, lg.plateaus], fit.final[:, i], jac))
+        for x0, r0, j0 in starts:
+            values[:, lg.plateaus] = x0
+            redo = solve_leg(settings, fit.layout, lg, values, entry0, r0, j0, fit.factors[i],
+                             max_iterations, predicted=True)
+            counters.add(i, redo)
+            if aim.scaled(redo.residual)[0] <= 1.0:
+                break
+        values[:, lg.plateaus] = redo.values
+        fit.final[:, i] = redo.residual
+        if aim.scaled(redo.residual)[0] > 1.0:
+            fit.why[i] = ("after its predecessor's tracking pass, " + (
+                "the residual stops falling" if redo.stalled else
+                f"the {max_iterations} Gauss–Newton steps ran out"))
+
+
+def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
+            initial: np.ndarray, required: Tolerance) -> ShootingResult:
+    """The last phase: every leg end judged against ``required``, the release, the path
+    deviations, the result."""
+    layout, legs, values, final, n = fit.layout, fit.legs, fit.values, fit.final, len(fit.legs)
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
                       for i in range(n)]) * 2
 
     bad = [i for i in range(n) if required.scaled(final[:, i])[0] > 1.0]
     if bad:
-        raise fit_failure(legs, {i: why[i] for i in bad}, {i: final[:, i] for i in bad})
-    last = plan.legs[-1]
+        raise fit_failure(legs, {i: fit.why[i] for i in bad}, {i: final[:, i] for i in bad})
+    last = fit.plan.legs[-1]
     end_rot, end_pos = last.end_pose()
-    release = release_state(model, layout, values, end_pos, end_rot, rtol, atol)
+    release = release_state(settings.model, layout, values, end_pos, end_rot, settings.rtol,
+                            settings.atol)
     from odinc.compiler.shooting_tracking import leg_deviations
 
-    deviation = leg_deviations(model, plan, layout, legs, values, jacobian_tolerance)
+    deviation = leg_deviations(settings.model, fit.plan, layout, legs, values,
+                               settings.jacobian_tolerance)
     f_ang, i_ang = (np.degrees(np.linalg.norm(x[3:6], axis=0)) for x in (final, initial))
     return ShootingResult(
         schedule=layout_schedule(layout, values, schedule.mode),
         method=METHOD,
-        iterations=readonly(iterations, int),
-        jacobians=readonly(jac_count, int),
+        iterations=readonly(counters.iterations, int),
+        jacobians=readonly(counters.jacobians, int),
         extra_knots=readonly(extra, int),
         position_error_m=readonly(np.linalg.norm(final[0:3], axis=0)),
         attitude_error_deg=readonly(f_ang),
@@ -451,141 +510,7 @@ def refine_schedule(
         plateau_leg=readonly(layout.leg, int),
         plateau_change=readonly(values - layout.value),
         release=release,
-        flights=flights,
-        batch_runs=batch_runs,
+        flights=counters.flights,
+        batch_runs=counters.batch_runs,
         path_deviation_m=readonly(deviation),
     )
-
-
-@record
-class _Solved(Record):
-    values: np.ndarray  # (6, P_i)
-    residual: np.ndarray  # (12,)
-    iterations: int
-    jacobians: int  # re-linearisations
-    flights: int
-    batch_runs: int
-    stalled: bool  # no descent found from the returned point
-    jacobian: np.ndarray  # (12, 6 + 6 P_i) where it ends (Broyden-updated)
-
-
-def _solve_leg(model, layout, leg, values, entry0, residual0, jacobian, factor, metric, aim,
-               max_iterations, perturbation, jacobian_tolerance, rtol, atol,
-               predicted: bool = False, projector: np.ndarray | None = None) -> _Solved:
-    """One leg's shooting problem, its entry (``values[:, leg.entry]``) fixed.
-
-    ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
-    the Eq. 18 entry ``entry0``; the first residual is predicted from them for the actual
-    entry. Broyden-updated Gauss–Newton with backtracking: a step that does not lower the
-    residual is undone and halved (its secant information is kept), and a leg that keeps
-    failing, or progresses too slowly, is re-linearised on its own. ``projector`` (6, 6):
-    the steps stay in its range (:func:`restricted`).
-    """
-    weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
-                        1.0 / aim.angular_speed_rad_s], 3)
-    p = leg.plateaus
-    vals = values.copy()
-    x = vals[:, p].copy()
-    entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-    jac = restricted(jacobian[:, 6:], projector)
-    residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
-    # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
-    # nor when the caller says ``residual0`` is itself a prediction.
-    known = not predicted and not np.any(entry != entry0)
-    mu = 0.0  # Levenberg–Marquardt parameter, relative to the largest singular value
-    iterations = relinearised = flights = batch_runs = 0
-    at_linearisation = math.inf  # the merit where the Jacobian was last re-computed
-    stalled = False
-    # (L ⊗ W^½)⁻¹ of the minimum-norm steps, the same for all of them.
-    lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(metric))))
-
-    def fly(xv, coarse=False):
-        vals[:, p] = xv
-        try:
-            if coarse:
-                return fly_leg(model, layout, leg, vals, COARSE_TOLERANCE, COARSE_TOLERANCE,
-                                COARSE_MAX_STEP_S)
-            return fly_leg(model, layout, leg, vals, rtol, atol)
-        except RuntimeError:
-            return np.full(12, np.inf)
-
-    # Far from the end (a residual above COARSE_ABOVE), trial flights are coarse: their
-    # error is a few 1e-5 of the residual. Below it, the point is flown again at the
-    # flights' tolerance and every later flight is.
-    coarse = bool(known and np.isfinite(residual).all()
-                  and float(np.linalg.norm(weight * residual)) > COARSE_ABOVE / aim.position_m)
-
-    while iterations < max_iterations:
-        if known and float(aim.scaled(residual)[0]) <= 1.0:
-            break
-        dx = _step(jac, lt_inv, weight, residual, mu)
-        if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
-            dx = projector @ dx
-        trial = fly(x + dx, coarse)
-        flights += 1
-        iterations += 1
-        dr = trial - residual
-        dz = dx.T.ravel()
-        # Broyden's (good) rank-one secant update; not from a predicted residual, whose
-        # error (that of the entry's effect) is no part of this step.
-        if known and np.all(np.isfinite(dr)):
-            jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
-        before = float(np.linalg.norm(weight * residual))
-        after = float(np.linalg.norm(weight * trial))
-        if after < before:
-            slow = after > PROGRESS * before
-            x, residual, known = x + dx, trial, True
-            mu = mu / MU_FACTOR if mu > MU_START else 0.0
-            if coarse and after <= COARSE_ABOVE / aim.position_m:
-                coarse, slow = False, False
-                residual = fly(x)
-                flights += 1
-        else:
-            slow = False
-            mu = max(MU_START, mu * MU_FACTOR)
-            if not known:  # the prediction was wrong: fly the point itself
-                residual, known = fly(x, coarse), True
-                flights += 1
-        if (slow or mu > MU_RELINEARISE) and iterations < max_iterations:
-            now = float(np.linalg.norm(weight * residual))
-            if now > PROGRESS * at_linearisation:
-                stalled = True  # a fresh Jacobian did not help either
-                break
-            at_linearisation = now
-            vals[:, p] = x
-            try:
-                (full,), runs = leg_jacobians(model, layout, [leg], vals, perturbation,
-                                           jacobian_tolerance, jacobian_tolerance)
-            except RuntimeError:
-                break
-            jac = restricted(full[:, 6:], projector)
-            relinearised += 1
-            batch_runs += runs
-            mu = min(mu, MU_START)
-    if not known:
-        residual = fly(x)
-        flights += 1
-    return _Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
-                   np.concatenate([jacobian[:, :6], jac], axis=1))
-
-
-def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,
-          mu: float) -> np.ndarray:
-    """The Gauss–Newton step (6, P) of one leg's plateau values.
-
-    With μ = 0, the least change in the norm ‖Δσ‖² = Δxᵀ (G ⊗ W) Δx that the linear model
-    J (12, 6P) says removes the residual r (12,): with G = L Lᵀ (L the leg's Gram factor),
-    W = diag(metric), ``lt_inv`` = (L ⊗ W^½)⁻¹ and A = J (L ⊗ W^½)⁻ᵀ,
-    Δx = −(L ⊗ W^½)⁻ᵀ A⁺ r (singular values below :data:`RCOND` of the largest cut). With
-    μ > 0, Levenberg–Marquardt on the residual scaled by ``weight`` (12,): the
-    pseudo-inverse's 1/s becomes s/(s² + (μ s₁)²), which shortens the step and keeps it out
-    of the directions the leg barely controls.
-    """
-    a = weight[:, None] * (jac @ lt_inv.T)
-    u_, s, vt = np.linalg.svd(a, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
-        return np.zeros((6, jac.shape[1] // 6))
-    keep = s > RCOND * s[0]
-    gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
-    u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
-    return (lt_inv.T @ u).reshape(-1, 6).T

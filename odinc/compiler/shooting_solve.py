@@ -1,0 +1,210 @@
+"""One leg's shooting problem (:mod:`odinc.compiler.shooting`): Broyden-updated
+Gauss–Newton with Levenberg–Marquardt backtracking on the leg's plateau values, its entry
+fixed, and the minimum-norm step. The fit's settings that every leg shares are one frozen
+record (:class:`LegSettings`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from odinc._record import Record, record
+from odinc.compiler.shooting_flights import ShootingLeg, fly_leg, leg_jacobians
+from odinc.compiler.shooting_layout import PlateauLayout, restricted
+from odinc.model.dynamics import VehicleModel
+
+if TYPE_CHECKING:
+    from odinc.compiler.shooting import Tolerance
+
+#: Relative cut-off of the singular values in the minimum-norm steps.
+RCOND = 1e-10
+#: A leg whose scaled residual does not fall below this fraction of the last one after a
+#: step is re-linearised.
+PROGRESS = 0.9
+#: Levenberg–Marquardt after a failed step: μ (relative to the largest singular value)
+#: starts at MU_START and grows by MU_FACTOR per failure, shrinks by it per success; past
+#: MU_RELINEARISE the leg is re-linearised (one batch of the leg costs several of its
+#: flights, a failed step one).
+MU_START = 1e-4
+MU_FACTOR = 10.0
+MU_RELINEARISE = 0.05
+#: Trial flights while a leg end is off by more than COARSE_ABOVE (m, or its equivalent in
+#: the other residuals scaled by the aim) use COARSE_TOLERANCE and COARSE_MAX_STEP_S
+#: (their own error is then about 3e-5 m on a 50 s mission: 3 % of the residual at most).
+COARSE_ABOVE = 1e-3
+COARSE_TOLERANCE = 1e-5
+COARSE_MAX_STEP_S = 3.0
+
+
+@record
+class LegSettings(Record):
+    """What every leg's solve of one fit shares.
+
+    Attributes
+    ----------
+    model : VehicleModel
+        The nominal model (unbatched).
+    metric : (6,)
+        W of the minimum-norm steps, 1/N² and 1/(N·m)².
+    aim : Tolerance
+        A leg's iteration stops once its end meets this.
+    perturbation : float
+        Central-difference step of the plateau values, N and N·m.
+    jacobian_tolerance : float
+        rtol = atol of the batch integrations for the Jacobians.
+    rtol, atol : float
+        The integrator's tolerances for the residual flights.
+    projector : (6, 6) or None
+        The steps stay in its range (failed thrusters); None: all of R⁶.
+    """
+    model: VehicleModel
+    metric: np.ndarray
+    aim: Tolerance
+    perturbation: float
+    jacobian_tolerance: float
+    rtol: float
+    atol: float
+    projector: np.ndarray | None
+
+
+@record
+class Solved(Record):
+    """What :func:`solve_leg` found for one leg."""
+
+
+    values: np.ndarray  # (6, P_i)
+    residual: np.ndarray  # (12,)
+    iterations: int
+    jacobians: int  # re-linearisations
+    flights: int
+    batch_runs: int
+    stalled: bool  # no descent found from the returned point
+    jacobian: np.ndarray  # (12, 6 + 6 P_i) where it ends (Broyden-updated)
+
+
+def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, values: np.ndarray,
+              entry0: np.ndarray, residual0: np.ndarray, jacobian: np.ndarray, factor: np.ndarray,
+              max_iterations: int, predicted: bool = False) -> Solved:
+    """One leg's shooting problem, its entry (``values[:, leg.entry]``) fixed.
+
+    ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
+    the Eq. 18 entry ``entry0``; the first residual is predicted from them for the actual
+    entry. Broyden-updated Gauss–Newton with backtracking: a step that does not lower the
+    residual is undone and halved (its secant information is kept), and a leg that keeps
+    failing, or progresses too slowly, is re-linearised on its own. ``settings.projector`` (6, 6):
+    the steps stay in its range (:func:`restricted`); ``factor``: the leg's Gram factor.
+    """
+    model, metric, aim, projector = settings.model, settings.metric, settings.aim, settings.projector
+    perturbation, jacobian_tolerance = settings.perturbation, settings.jacobian_tolerance
+    rtol, atol = settings.rtol, settings.atol
+    weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
+                        1.0 / aim.angular_speed_rad_s], 3)
+    p = leg.plateaus
+    vals = values.copy()
+    x = vals[:, p].copy()
+    entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+    jac = restricted(jacobian[:, 6:], projector)
+    residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
+    # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
+    # nor when the caller says ``residual0`` is itself a prediction.
+    known = not predicted and not np.any(entry != entry0)
+    mu = 0.0  # Levenberg–Marquardt parameter, relative to the largest singular value
+    iterations = relinearised = flights = batch_runs = 0
+    at_linearisation = math.inf  # the merit where the Jacobian was last re-computed
+    stalled = False
+    # (L ⊗ W^½)⁻¹ of the minimum-norm steps, the same for all of them.
+    lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(metric))))
+
+    def fly(xv, coarse=False):
+        vals[:, p] = xv
+        try:
+            if coarse:
+                return fly_leg(model, layout, leg, vals, COARSE_TOLERANCE, COARSE_TOLERANCE,
+                                COARSE_MAX_STEP_S)
+            return fly_leg(model, layout, leg, vals, rtol, atol)
+        except RuntimeError:
+            return np.full(12, np.inf)
+
+    # Far from the end (a residual above COARSE_ABOVE), trial flights are coarse: their
+    # error is a few 1e-5 of the residual. Below it, the point is flown again at the
+    # flights' tolerance and every later flight is.
+    coarse = bool(known and np.isfinite(residual).all()
+                  and float(np.linalg.norm(weight * residual)) > COARSE_ABOVE / aim.position_m)
+
+    while iterations < max_iterations:
+        if known and float(aim.scaled(residual)[0]) <= 1.0:
+            break
+        dx = _step(jac, lt_inv, weight, residual, mu)
+        if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
+            dx = projector @ dx
+        trial = fly(x + dx, coarse)
+        flights += 1
+        iterations += 1
+        dr = trial - residual
+        dz = dx.T.ravel()
+        # Broyden's (good) rank-one secant update; not from a predicted residual, whose
+        # error (that of the entry's effect) is no part of this step.
+        if known and np.all(np.isfinite(dr)):
+            jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
+        before = float(np.linalg.norm(weight * residual))
+        after = float(np.linalg.norm(weight * trial))
+        if after < before:
+            slow = after > PROGRESS * before
+            x, residual, known = x + dx, trial, True
+            mu = mu / MU_FACTOR if mu > MU_START else 0.0
+            if coarse and after <= COARSE_ABOVE / aim.position_m:
+                coarse, slow = False, False
+                residual = fly(x)
+                flights += 1
+        else:
+            slow = False
+            mu = max(MU_START, mu * MU_FACTOR)
+            if not known:  # the prediction was wrong: fly the point itself
+                residual, known = fly(x, coarse), True
+                flights += 1
+        if (slow or mu > MU_RELINEARISE) and iterations < max_iterations:
+            now = float(np.linalg.norm(weight * residual))
+            if now > PROGRESS * at_linearisation:
+                stalled = True  # a fresh Jacobian did not help either
+                break
+            at_linearisation = now
+            vals[:, p] = x
+            try:
+                (full,), runs = leg_jacobians(model, layout, [leg], vals, perturbation,
+                                           jacobian_tolerance, jacobian_tolerance)
+            except RuntimeError:
+                break
+            jac = restricted(full[:, 6:], projector)
+            relinearised += 1
+            batch_runs += runs
+            mu = min(mu, MU_START)
+    if not known:
+        residual = fly(x)
+        flights += 1
+    return Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
+                   np.concatenate([jacobian[:, :6], jac], axis=1))
+
+
+def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,
+          mu: float) -> np.ndarray:
+    """The Gauss–Newton step (6, P) of one leg's plateau values.
+
+    With μ = 0, the least change in the norm ‖Δσ‖² = Δxᵀ (G ⊗ W) Δx that the linear model
+    J (12, 6P) says removes the residual r (12,): with G = L Lᵀ (L the leg's Gram factor),
+    W = diag(metric), ``lt_inv`` = (L ⊗ W^½)⁻¹ and A = J (L ⊗ W^½)⁻ᵀ,
+    Δx = −(L ⊗ W^½)⁻ᵀ A⁺ r (singular values below :data:`RCOND` of the largest cut). With
+    μ > 0, Levenberg–Marquardt on the residual scaled by ``weight`` (12,): the
+    pseudo-inverse's 1/s becomes s/(s² + (μ s₁)²), which shortens the step and keeps it out
+    of the directions the leg barely controls.
+    """
+    a = weight[:, None] * (jac @ lt_inv.T)
+    u_, s, vt = np.linalg.svd(a, full_matrices=False)
+    if s.size == 0 or s[0] == 0.0:
+        return np.zeros((6, jac.shape[1] // 6))
+    keep = s > RCOND * s[0]
+    gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
+    u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
+    return (lt_inv.T @ u).reshape(-1, 6).T
