@@ -48,10 +48,7 @@ def compile_mission(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
     SHA-256 of each; odinc verify checks them) per mission."""
-    from odinc.report.files import FileContent, json_writer, num, to_json, write_atomically
-    from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
-    from odinc.report.plan import plan_json
-    from odinc.report.tables import schedule_rows
+    from odinc.report.files import FileContent, to_json, write_atomically
 
     png_option("--coverage-plot", coverage_plot)  # before any work
     results, problems, infeasible = [], [], []
@@ -90,41 +87,8 @@ def compile_mission(
                    f"{exc.strerror or exc}", err=True)
         raise typer.Exit(2) from None
     plot_files = list(files)
-    summaries = []
-    for loaded, compiled in results:
-        sched = compiled.schedule
-        # Streamed into the temporary files (report.files.write_atomically): no whole text
-        # of a long mission is ever held in memory. Each output is hashed as it is written,
-        # and the manifest, written after them, lists the digests of the exact bytes.
-        outputs: dict[Path, FileContent] = {
-            out_dir / f"{loaded.name}.upload.csv": schedule_rows(sched.t_s, sched.wrench),
-            out_dir / f"{loaded.name}.thrusters.csv": _thrusters_rows(compiled),
-            out_dir / f"{loaded.name}.reference.csv": _reference_rows(loaded, compiled),
-            out_dir / f"{loaded.name}.plan.json": json_writer(plan_json(
-                compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
-        }
-        outputs.update(_plot_inside({p: files[p] for p in plot_files}, out_dir))
-        digests = {os.path.relpath(path, out_dir).replace(os.sep, "/"): OutputDigest()
-                   for path in outputs}
-        for path, digest in zip(outputs, digests.values()):
-            files[path] = digesting(outputs[path], digest)
-        files[out_dir / f"{loaded.name}.manifest.json"] = manifest_writer(
-            compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests,
-            mission_bytes=len(loaded.raw))
-        summaries.append({
-            "mission": loaded.name,
-            "file": str(loaded.source.file),
-            "duration_s": num(float(sched.duration_s)),  # 32.7, as the other outputs write it
-            "knots": int(sched.t_s.size),
-            "plateaus": len(sched.plateaus),
-            "outputs": [str(out_dir / f"{loaded.name}.{ext}")
-                        for ext in ("upload.csv", "thrusters.csv", "reference.csv", "plan.json",
-                                    "manifest.json")],
-            "warnings": list(compiled.warnings) + saturation_warnings(compiled)
-            + deviation_warnings(compiled),
-            **_survey_summary(compiled),
-            **_thruster_summary(compiled),
-        })
+    summaries = [_mission_outputs(loaded, compiled, out_dir, files, plot_files)
+                 for loaded, compiled in results]
     inputs = {p.resolve() for p in missions}
     for loaded, _ in results:
         for path in files:
@@ -160,6 +124,49 @@ def compile_mission(
                 echo(f"{s['mission']}: warning: {w}", err=True)
         for path in plot_files:
             echo(wrote_line(path))
+
+
+def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: list) -> dict:
+    """One mission's outputs added to ``files`` (its plot files copied in when ``-o`` holds
+    them), and its summary."""
+    from odinc.report.files import FileContent, json_writer, num
+    from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
+    from odinc.report.plan import plan_json
+    from odinc.report.tables import schedule_rows
+
+    sched = compiled.schedule
+    # Streamed into the temporary files (report.files.write_atomically): no whole text
+    # of a long mission is ever held in memory. Each output is hashed as it is written,
+    # and the manifest, written after them, lists the digests of the exact bytes.
+    outputs: dict[Path, FileContent] = {
+        out_dir / f"{loaded.name}.upload.csv": schedule_rows(sched.t_s, sched.wrench),
+        out_dir / f"{loaded.name}.thrusters.csv": _thrusters_rows(compiled),
+        out_dir / f"{loaded.name}.reference.csv": _reference_rows(loaded, compiled),
+        out_dir / f"{loaded.name}.plan.json": json_writer(plan_json(
+            compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
+    }
+    outputs.update(_plot_inside({p: files[p] for p in plot_files}, out_dir))
+    digests = {os.path.relpath(path, out_dir).replace(os.sep, "/"): OutputDigest()
+               for path in outputs}
+    for path, digest in zip(outputs, digests.values()):
+        files[path] = digesting(outputs[path], digest)
+    files[out_dir / f"{loaded.name}.manifest.json"] = manifest_writer(
+        compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests,
+        mission_bytes=len(loaded.raw))
+    return {
+        "mission": loaded.name,
+        "file": str(loaded.source.file),
+        "duration_s": num(float(sched.duration_s)),  # 32.7, as the other outputs write it
+        "knots": int(sched.t_s.size),
+        "plateaus": len(sched.plateaus),
+        "outputs": [str(out_dir / f"{loaded.name}.{ext}")
+                    for ext in ("upload.csv", "thrusters.csv", "reference.csv", "plan.json",
+                                "manifest.json")],
+        "warnings": list(compiled.warnings) + saturation_warnings(compiled)
+        + deviation_warnings(compiled),
+        **_survey_summary(compiled),
+        **_thruster_summary(compiled),
+    }
 
 
 def _file_in_the_way(out_dir: Path) -> str | None:

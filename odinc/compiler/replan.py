@@ -383,6 +383,39 @@ def _lost_text(span: WrenchSpan) -> str:
     return f"lost {lost}: every wrench of the working thrusters has {constraint_text(span.constraints)}"
 
 
+def _best_replacement(ctx: _Context, original, planned: PlannedLeg, path: tuple):
+    """The shortest candidate that replaces a leg (the first that keeps its path, when one
+    does): ``(total_s, how, legs, chosen, same_path)`` or None, and why each other failed."""
+    model, span = ctx.model, ctx.span
+    best, reasons = None, []
+    for how, pieces, same_path in _candidates(ctx, original, planned):
+        if best is not None and best[4] and not same_path:
+            break  # a candidate that keeps the leg's path beats any that changes it
+        try:
+            legs, pieces_planned, chosen = _plan_pieces(ctx, pieces, path, planned.start_rotation,
+                                                        planned.start_position_m)
+        except _Rejected as exc:
+            reasons.append(f"{how}: {exc}")
+            continue
+        except InfeasibleError as exc:
+            reasons.append(f"{how}: {str(exc).splitlines()[0]}")
+            continue
+        r_end, p_end = pieces_planned[-1].end_pose()
+        r1, p1 = planned.end_pose()
+        if (np.linalg.norm(p_end - p1) > END_TOL + 1e-12 * np.linalg.norm(p1)
+                or np.linalg.norm(rotation_log(r1.T @ r_end)) > END_TOL):
+            reasons.append(f"{how}: does not end at the leg's end")
+            continue
+        bad = [n for n in leg_needs(model, span, pieces_planned) if not n.flyable]
+        if bad:
+            reasons.append(f"{how}: {bad[0].label} leaves the span")
+            continue
+        total = sum(p.duration_s for p in pieces_planned)
+        if best is None or total < best[0] - 1e-9:
+            best = (total, how, legs, chosen, same_path)
+    return best, reasons
+
+
 def replan_mission(mission: Mission, model: VehicleModel,
                    layout: ThrusterLayout) -> tuple[Mission, Replan, tuple]:
     """Replace every leg the working thrusters cannot fly (module docstring).
@@ -457,32 +490,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
         planned = plan.legs[need.index]
         why = ", ".join(f"{c} {need.outside_n[k]:.3g} {'N' if k < 3 else 'N·m'}"
                         for k, c in enumerate("XYZKMN") if need.outside_n[k] > 1e-6)
-        best, reasons = None, []
-        for how, pieces, same_path in _candidates(ctx, original, planned):
-            if best is not None and best[4] and not same_path:
-                break  # a candidate that keeps the leg's path beats any that changes it
-            try:
-                legs, pieces_planned, chosen = _plan_pieces(ctx, pieces, path, planned.start_rotation,
-                                                            planned.start_position_m)
-            except _Rejected as exc:
-                reasons.append(f"{how}: {exc}")
-                continue
-            except InfeasibleError as exc:
-                reasons.append(f"{how}: {str(exc).splitlines()[0]}")
-                continue
-            r_end, p_end = pieces_planned[-1].end_pose()
-            r1, p1 = planned.end_pose()
-            if (np.linalg.norm(p_end - p1) > END_TOL + 1e-12 * np.linalg.norm(p1)
-                    or np.linalg.norm(rotation_log(r1.T @ r_end)) > END_TOL):
-                reasons.append(f"{how}: does not end at the leg's end")
-                continue
-            bad = [n for n in leg_needs(model, span, pieces_planned) if not n.flyable]
-            if bad:
-                reasons.append(f"{how}: {bad[0].label} leaves the span")
-                continue
-            total = sum(p.duration_s for p in pieces_planned)
-            if best is None or total < best[0] - 1e-9:
-                best = (total, how, legs, chosen, same_path)
+        best, reasons = _best_replacement(ctx, original, planned, path)
         if best is None:
             r1, p1 = planned.end_pose()
             end = (f"({', '.join(f'{x:.3f}' for x in p1)}) m, "

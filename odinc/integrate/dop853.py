@@ -283,6 +283,84 @@ def stage(k2: np.ndarray, s: int, h: float, y: np.ndarray, buffer: np.ndarray) -
 
 
 
+class _StepControl:
+    """The step-size control of one integration (mutable: the time loop is a recurrence).
+
+    ``h`` is the controller's step size (from the initial step's estimate); within a segment,
+    ``landing`` is a step size that ends at a drag sign change, ``predicted`` whether that
+    size was predicted from the previous step's interpolant (else found by a rejection,
+    and then exact), and ``rejected_here`` whether the step being found had a rejection.
+    """
+
+    __slots__ = ("h", "landing", "max_step_s", "predicted", "rejected_here", "runs")
+
+    h: float
+    landing: float | None
+    predicted: bool
+    rejected_here: bool
+
+    def __init__(self, runs: int, max_step_s: float, h: float) -> None:
+        self.runs, self.max_step_s, self.h = runs, max_step_s, h
+
+    def start_segment(self) -> None:
+        """A segment starts: the size no larger than ``max_step_s``, no landing."""
+        self.h = min(self.h, self.max_step_s)
+        self.landing, self.predicted, self.rejected_here = None, False, False
+
+    def trial(self, remaining: float) -> tuple[float, bool, bool, bool]:
+        """The next attempt with ``remaining`` s left in the segment: ``(h_try, last,
+        lands, exact_landing)`` (``lands``: it is the landing; ``exact_landing``: one
+        located on a rejected step's own interpolant, which needs no check)."""
+        h, landing = self.h, self.landing
+        if landing is not None and landing < remaining:
+            h_try, last = landing, False
+        elif h >= remaining:
+            h_try, last = remaining, True
+        elif h > 0.5 * remaining:
+            # Two equal steps rather than one step and a sliver.
+            h_try, last = 0.5 * remaining, False
+        else:
+            h_try, last = h, False
+        # A landing located on this step's own interpolant after a rejection is exact;
+        # one predicted from the previous step is checked like any other step.
+        lands = landing is not None and h_try == landing
+        exact_landing = lands and not self.predicted
+        self.landing, self.predicted = None, False
+        return h_try, last, lands, exact_landing
+
+    def reject(self, h_try: float, err: float, theta: float | None) -> None:
+        """A rejected step: land on the sign change at ``theta`` of it, or shrink."""
+        self.rejected_here = True
+        if theta is not None:
+            self.landing = theta * h_try
+        else:
+            self.h = h_try * max(_MIN_FACTOR, _SAFETY * err**_ERROR_EXPONENT)
+
+    def accept(self, h_try: float, err: float, lands: bool) -> None:
+        """An accepted step of ``h_try`` with error ``err``: the next size."""
+        h = self.h
+        factor = math.inf if err == 0.0 else _SAFETY * err**_ERROR_EXPONENT
+        # A step cut short by the segment end with a tiny error, or by a landing of a
+        # single run (which sees every sign change), says little about the next one:
+        # keep the controller's larger size then (after a landing, no larger than it
+        # was: a short step's tiny error would otherwise grow the next one past what
+        # the error control had found). In a batch a landing follows a rejection that
+        # other runs' kinks may share: the usual caution applies.
+        landed = lands and self.runs == 1
+        cut_short = h_try < h and (landed or factor >= _MAX_FACTOR)
+        capped = 1.0 if self.rejected_here and not landed else math.inf
+        h_next = h_try * min(factor, _MAX_FACTOR, capped)
+        if cut_short:
+            h_next = min(h, h_next) if landed else max(h, h_next)
+        self.h = min(h_next, self.max_step_s)
+        self.rejected_here = False
+
+    def predict(self, landing: float | None) -> None:
+        """The next step's size predicted to end on a sign change (None: none found)."""
+        self.landing = landing
+        self.predicted = landing is not None
+
+
 def integrate(
     stepper: Stepper,
     on_segment: Callable[[float, float], SegmentFunction],
@@ -332,7 +410,7 @@ def integrate(
     si = bisect_right(times, 0.0)
     out[:, :si] = y0[:, None, :]
     y = rhs.state(y0)
-    h: float | None = None  # the controller's step size
+    control: _StepControl | None = None  # from the first segment's initial step
     f = None
     prev_sigma_end = np.zeros(0)  # σ at the end of the previous segment (none before the first)
     steps = rejected = 0
@@ -348,28 +426,13 @@ def integrate(
             1.0 + np.max(np.abs(prev_sigma_end))
         ):
             f = rhs.derivative(y, sigma_lo)
-        if h is None:
-            h = rhs.initial_step(y, f, sigma_lo, hi - lo, rtol, atol)
-        h = min(h, max_step_s)
+        if control is None:
+            control = _StepControl(runs, max_step_s,
+                                   rhs.initial_step(y, f, sigma_lo, hi - lo, rtol, atol))
+        control.start_segment()
         t = lo
-        landing = None  # a step size ending at a drag sign change
-        predicted = False  # whether that size was predicted (or found by a rejection)
-        rejected_here = False
         while t < hi:
-            remaining = hi - t
-            if landing is not None and landing < remaining:
-                h_try, last = landing, False
-            elif h >= remaining:
-                h_try, last = remaining, True
-            elif h > 0.5 * remaining:
-                # Two equal steps rather than one step and a sliver.
-                h_try, last = 0.5 * remaining, False
-            else:
-                h_try, last = h, False
-            # A landing located on this step's own interpolant after a rejection is exact;
-            # one predicted from the previous step is checked like any other step.
-            lands = landing is not None and h_try == landing
-            exact_landing, landing, predicted = lands and not predicted, None, False
+            h_try, last, lands, exact_landing = control.trial(hi - t)
             if h_try <= 1e-12 * max(1.0, abs(t)):
                 raise RuntimeError(
                     f"simulate: step size underflow at t = {t:.9g} s "
@@ -389,11 +452,7 @@ def integrate(
                     theta = None
             if err >= 1.0 or theta is not None:
                 rejected += 1
-                rejected_here = True
-                if theta is not None:
-                    landing = theta * h_try
-                else:
-                    h = h_try * max(_MIN_FACTOR, _SAFETY * err**_ERROR_EXPONENT)
+                control.reject(h_try, err, theta)
                 continue
             steps += 1
             if steps > max_steps:
@@ -401,21 +460,7 @@ def integrate(
                     f"simulate: more than {max_steps} steps before t = {t:.9g} s of "
                     f"{t_end_s} s; loosen rtol/atol or raise max_steps"
                 )
-            factor = math.inf if err == 0.0 else _SAFETY * err**_ERROR_EXPONENT
-            # A step cut short by the segment end with a tiny error, or by a landing of a
-            # single run (which sees every sign change), says little about the next one:
-            # keep the controller's larger size then (after a landing, no larger than it
-            # was: a short step's tiny error would otherwise grow the next one past what
-            # the error control had found). In a batch a landing follows a rejection that
-            # other runs' kinks may share: the usual caution applies.
-            landed = lands and runs == 1
-            cut_short = h_try < h and (landed or factor >= _MAX_FACTOR)
-            capped = 1.0 if rejected_here and not landed else math.inf
-            h_next = h_try * min(factor, _MAX_FACTOR, capped)
-            if cut_short:
-                h_next = min(h, h_next) if landed else max(h, h_next)
-            h = min(h_next, max_step_s)
-            rejected_here = False
+            control.accept(h_try, err, lands)
             t_new = hi if last else t + h_try
             # Samples in this step: exact at its end, dense output strictly inside.
             sj = bisect_right(times, t_new, si)
@@ -432,8 +477,7 @@ def integrate(
             # One run: where the interpolant is at hand, size the next step to end on the
             # next drag sign change rather than find it by a rejection.
             if interpolated and t_new < hi:
-                landing = rhs.predicted_crossing(y, h_try, min(h, hi - t_new), atol)
-                predicted = landing is not None
+                control.predict(rhs.predicted_crossing(y, h_try, min(control.h, hi - t_new), atol))
             y, f = rhs.accept(y_new)
             t = t_new
             if progress is not None:

@@ -143,6 +143,24 @@ def test_no_module_over_600_lines():
     assert {f: n for f, n in sizes.items() if n > MAX_LINES} == {}
 
 
+MAX_FUNCTION_LINES = 100
+
+
+def test_no_function_body_over_100_lines():
+    """A function's body, from its first statement after the docstring to its end, is at
+    most 100 lines (issue #26: a long function runs several phases; split it by phase)."""
+    long = {}
+    for name, tree in TREES.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                body = node.body
+                first = body[1] if len(body) > 1 and ast.get_docstring(node) is not None else body[0]
+                lines = (node.end_lineno or node.lineno) - first.lineno + 1
+                if lines > MAX_FUNCTION_LINES:
+                    long[f"{name}.{node.name}"] = lines
+    assert long == {}
+
+
 def test_init_holds_the_version_only():
     body = TREES["odinc"].body
     imports = [n for n in ast.walk(TREES["odinc"]) if isinstance(n, (ast.Import, ast.ImportFrom))]
