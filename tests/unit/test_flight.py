@@ -438,7 +438,7 @@ def test_bad_control_kind_is_refused():
     assert r.exit_code == 2
 
 
-# --- thrusters (the on-board model: tests/unit/test_thruster_flight.py) -------------------------
+# --- thrusters (the on-board model: tests/unit/test_thruster_chain.py) -------------------------
 
 
 def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_little():
@@ -446,7 +446,7 @@ def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_littl
     c = compile_mission(mission(base))
     pwc = fly(c, "pwc")
     thr = fly(c, "thrusters")
-    # Unsaturated, the thrusters give the schedule's wrench (tests/unit/test_thruster_flight.py).
+    # Unsaturated, the thrusters give the schedule's wrench (tests/unit/test_thruster_chain.py).
     assert np.linalg.norm(thr.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
     failed = fly(compile_mission(mission(base, thrusters={"preset": "odin8", "failed": ["V2"]})),
                  "thrusters")
