@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -259,15 +258,17 @@ def refine_schedule(
     return _result(fit, counters, settings, schedule, initial, required)
 
 
-@dataclass(eq=False)
 class _Counters:
-    """The fit's tally, shared by its phases (one fit's, so mutable): Gauss–Newton steps
-    and Jacobians per leg, (L,) int each; single-run flights and batch runs in all."""
+    """The fit's tally, shared by its phases (one fit's, so mutable, like survey_size's
+    accumulator): Gauss–Newton steps and Jacobians per leg, (L,) int each; single-run
+    flights and batch runs in all."""
 
-    iterations: np.ndarray
-    jacobians: np.ndarray
-    flights: int
-    batch_runs: int
+    __slots__ = ("batch_runs", "flights", "iterations", "jacobians")
+
+    def __init__(self, iterations: np.ndarray, jacobians: np.ndarray, flights: int,
+                 batch_runs: int) -> None:
+        self.iterations, self.jacobians = iterations, jacobians
+        self.flights, self.batch_runs = flights, batch_runs
 
     def add(self, i: int, solved: Solved) -> None:
         """Count leg ``i``'s solve."""
@@ -277,22 +278,21 @@ class _Counters:
         self.batch_runs += solved.batch_runs
 
 
-@dataclass(eq=False)
 class _Fit:
     """The fit as it goes (one fit's, so mutable): the layout (split where legs need it),
     its legs and their Gram factors, the plateau values; per leg its end residual
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    plan: Plan
-    long_s: float | None
-    layout: PlateauLayout
-    legs: list
-    factors: list
-    values: np.ndarray
-    final: np.ndarray
-    why: dict[int, str] = field(default_factory=dict)
-    end_jacobians: dict[int, np.ndarray] = field(default_factory=dict)
+    __slots__ = ("end_jacobians", "factors", "final", "layout", "legs", "long_s", "plan",
+                 "values", "why")
+
+    def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
+                 factors: list, values: np.ndarray, final: np.ndarray) -> None:
+        self.plan, self.long_s, self.layout, self.legs = plan, long_s, layout, legs
+        self.factors, self.values, self.final = factors, values, final
+        self.why: dict[int, str] = {}
+        self.end_jacobians: dict[int, np.ndarray] = {}
 
     def relayout(self, layout: PlateauLayout) -> None:
         """Take ``layout``: its legs and their Gram factors."""
