@@ -18,6 +18,7 @@ from odinc.cli.missions import (
     load_and_compile,
     plural,
     png_option,
+    refuse_not_regular,
     saturation_lines,
     saturation_warnings,
     write_failure,
@@ -33,6 +34,17 @@ from odinc.cli.options import (
     ReportFormat,
 )
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
+
+#: The outputs of one mission, NAME.<each>, in the order compile writes and lists them.
+OUTPUTS = ("upload.csv", "thrusters.csv", "reference.csv", "plan.json", "manifest.json")
+
+
+def _refuse_outputs(out_dir: Path, loaded) -> None:
+    """Exit 2, one line, before the mission is compiled, when one of its outputs in ``-o``
+    exists and is not a regular file (a fuzz mutant's device node was refused only after
+    36 s of compiling); the write checks again (a FIFO made meanwhile)."""
+    for ext in OUTPUTS:
+        refuse_not_regular("-o", out_dir / f"{loaded.name}.{ext}")
 
 
 def compile_mission(
@@ -54,7 +66,8 @@ def compile_mission(
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
-            results.append(load_and_compile(path, method=method, lost_dof=lost_dof))
+            results.append(load_and_compile(path, method=method, lost_dof=lost_dof,
+                                            before=lambda loaded: _refuse_outputs(out_dir, loaded)))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:
@@ -159,9 +172,7 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
         "duration_s": num(float(sched.duration_s)),  # 32.7, as the other outputs write it
         "knots": int(sched.t_s.size),
         "plateaus": len(sched.plateaus),
-        "outputs": [str(out_dir / f"{loaded.name}.{ext}")
-                    for ext in ("upload.csv", "thrusters.csv", "reference.csv", "plan.json",
-                                "manifest.json")],
+        "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in OUTPUTS],
         "warnings": list(compiled.warnings) + saturation_warnings(compiled)
         + deviation_warnings(compiled),
         **_survey_summary(compiled),

@@ -12,7 +12,7 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True, lost_dof=None, fit: bool = True):
+                     allocate: bool = True, lost_dof=None, fit: bool = True, before=None):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
@@ -21,13 +21,16 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
     summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
     mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
-    the fit starts from: ``odinc plan``'s preview)."""
+    the fit starts from: ``odinc plan``'s preview). ``before(loaded)``, when given, runs
+    between the two (compile refuses its outputs that are not regular files there)."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.mission.load import load_mission
 
     tune_allocator()  # before the arrays: glibc's thresholds for batches of a few MB
     loaded = load_mission(path)
+    if before is not None:
+        before(loaded)
     mission = loaded.mission
     if method is not None:
         mission = mission.with_discretise(method=method.value)

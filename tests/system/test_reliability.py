@@ -183,6 +183,21 @@ def test_an_output_set_member_that_is_not_a_regular_file_stops_the_whole_set(tmp
     assert _tree(out) == before
 
 
+@ROOT_ONLY
+def test_an_output_that_is_a_device_is_refused_before_the_compile(tmp_path):
+    """Found by the 10 000-mutant campaign: a device node at one output's name was refused
+    only when the set was written, after 36 s of compiling a mutant. Now it is refused right
+    after the mission is read: the full survey (several seconds of CPU to compile) under a
+    3 s CPU limit, exit 2, one line, the node untouched."""
+    out = tmp_path / "out"
+    out.mkdir()
+    _special(out / "full-survey.plan.json", "device")
+    before = _tree(out)
+    r = _odinc("compile", ROOT / "missions" / "bulb" / "full-survey.yaml", "-o", out, cpu_s=3)
+    _one_located_line(r, 2, r"full-survey.plan.json: -o: is a character device, not a regular file")
+    assert _tree(out) == before
+
+
 def test_a_socket_and_a_directory_are_refused_too(tmp_path):
     import socket
 
