@@ -82,9 +82,12 @@ def plateau_layout(schedule: Schedule, n_legs: int, max_plateau_s: float | None,
             pieces += [(s, e, p, schedule.plateaus[p].wrench) for s, e in parts]
     legs = np.array([schedule.plateaus[src].leg_index for _, _, src, _ in pieces])
     # A leg with one plateau has 6 unknowns for 12 end conditions: split it in two.
+    by_leg: dict[int, list] = {}  # each leg's pieces in order (one pass: 5000 legs took 1.9 s)
+    for pc, lg in zip(pieces, legs.tolist()):
+        by_leg.setdefault(lg, []).append(pc)
     out = []
     for leg in range(n_legs):
-        mine = [pc for pc, lg in zip(pieces, legs) if lg == leg]
+        mine = by_leg.get(leg, [])
         if len(mine) == 1:
             s, e, src, value = mine[0]
             if e - s - r >= 2.0 * MIN_SPLIT_HELD_S:
