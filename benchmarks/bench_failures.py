@@ -61,8 +61,8 @@ def original_end(mission):
     """The end pose of the mission as planned without failures: position (3,), Euler (3,)."""
     import numpy as np
 
-    from odinc.compiler.auto_duration import with_durations
-    from odinc.compiler.planner import plan_mission
+    from odinc.compiler.auto.duration import with_durations
+    from odinc.compiler.plan.planner import plan_mission
     from odinc.mission.legs import auto_legs
     from odinc.model.kinematics import euler_from_rotation
 
@@ -78,7 +78,7 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
 
     from odinc.api import compile_mission, fly, parse_mission_text
     from odinc.cli.missions import infeasible_lines
-    from odinc.compiler.feasibility import saturation_error
+    from odinc.compiler.thrusts.feasibility import saturation_error
     from odinc.errors import InfeasibleError, MissionError
     from odinc.integrate.defaults import DEFAULT_TOLERANCE
     from odinc.report.flight import flight_json
@@ -136,12 +136,12 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
 
 
 def allows_table() -> list[str]:
-    """What each failure set allows (odinc.compiler.failures on odin8 and ODIN's Table 1
+    """What each failure set allows (odinc.compiler.failures.capability on odin8 and ODIN's Table 1
     model): rank, the constraint on the wrenches, the translations and rotations that
     remain (conditions (i)–(ii)), whether a level pose and a 20° pitched pose can be held."""
     import numpy as np
 
-    from odinc.compiler.failures import (
+    from odinc.compiler.failures.capability import (
         RANK_RTOL,
         constraint_text,
         motion_family,
@@ -159,7 +159,7 @@ def allows_table() -> list[str]:
             return "none"
         if f.subspace.shape[1] == 3 and f.all_forward:
             return "all"
-        from odinc.compiler.failures import _canonical, _vec
+        from odinc.compiler.failures.capability import _canonical, _vec
 
         base = " + ".join(_vec(c, 2) for c in _canonical(f.subspace).T)
         if f.all_forward:

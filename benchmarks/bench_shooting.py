@@ -1,4 +1,4 @@
-"""Cost of the shooting refinement (odinc.compiler.shooting) against one nominal flight.
+"""Cost of the shooting refinement (odinc.compiler.shooting.fit) against one nominal flight.
 
 For each paper mission and the full bulb survey: the best wall time of
 ``refine_schedule`` and of one nominal ``pwc`` flight of the same mission
@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from timing import ROOT
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.schedule import discretise
-from odinc.compiler.shooting import refine_schedule
+from odinc.compiler.schedule.plateaus import discretise
+from odinc.compiler.shooting.fit import refine_schedule
 from odinc.flight.fly import Perturbation, fly, start_pose
 from odinc.integrate.kernel import PiecewiseLinearControl, simulate
 from odinc.mission.load import load_mission

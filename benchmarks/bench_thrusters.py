@@ -2,7 +2,7 @@
 
 Issue #3's target: allocation and voltages for Strategy Three sampled at 10 Hz in at most
 5 ms in process. ``missions/paper/strategy3-concatenated.yaml`` is compiled once; then
-:func:`odinc.compiler.allocation.thrust_schedule` — the whole stage ``compile`` runs: sample
+:func:`odinc.compiler.thrusts.allocation.thrust_schedule` — the whole stage ``compile`` runs: sample
 times (knots and every 0.1 s), the wrench there, ``pinv`` allocation, voltages through
 the inverse curves, saturation, peaks and margins, the energy proxy — is timed, best of
 several repeats with ``time.perf_counter``. The allocation and voltages alone, and the
@@ -47,10 +47,10 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
 
-    from odinc.compiler.allocation import allocate_bounded, allocate_pinv, saturation
     from odinc.compiler.build import thruster_layout
     from odinc.compiler.pipeline import compile_mission
-    from odinc.compiler.thrust_schedule import sample_times, thrust_schedule
+    from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv, saturation
+    from odinc.compiler.thrusts.schedule import sample_times, thrust_schedule
     from odinc.mission.load import load_mission
     from odinc.model.thrusters import voltages
 

@@ -83,8 +83,8 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from odinc.compiler.pipeline import CompiledMission, compile_mission
-    from odinc.compiler.planning import Plan
-    from odinc.compiler.schedule import Schedule
+    from odinc.compiler.plan.flows import Plan
+    from odinc.compiler.schedule.plateaus import Schedule
     from odinc.errors import InfeasibleError, MissionError, OdincError
     from odinc.flight.fly import Flight, Perturbation, fly
     from odinc.flight.montecarlo import MonteCarloFlight, MonteCarloSpread, fly_monte_carlo
@@ -118,8 +118,8 @@ _HOME = {
     "load_mission": "odinc.mission.load",
     "parse_mission_text": "odinc.mission.load",
     "CompiledMission": "odinc.compiler.pipeline",
-    "Plan": "odinc.compiler.planning",
-    "Schedule": "odinc.compiler.schedule",
+    "Plan": "odinc.compiler.plan.flows",
+    "Schedule": "odinc.compiler.schedule.plateaus",
     "compile_mission": "odinc.compiler.pipeline",
     "Flight": "odinc.flight.fly",
     "Perturbation": "odinc.flight.fly",

@@ -81,7 +81,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         if text and motions is not None:
             _echo_motions(motions)
         if compiled.replan is not None:  # lost_dof: replan (issue #27)
-            from odinc.compiler.replan import replan_json, replan_view_lines
+            from odinc.compiler.failures.replan import replan_json, replan_view_lines
 
             entries[-1]["replanned"] = replan_json(compiled.replan)
             if text:
@@ -100,7 +100,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
 
 def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_saturation: bool) -> dict:
     """One mission of ``odinc check --format json``."""
-    from odinc.compiler.auto_duration import chosen_durations_json
+    from odinc.compiler.auto.duration import chosen_durations_json
     from odinc.report.files import num
     from odinc.report.plan import layout_line
 
@@ -124,7 +124,7 @@ def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_s
 def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) -> None:
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
-    from odinc.compiler.auto_duration import chosen_duration_line, chosen_durations_json
+    from odinc.compiler.auto.duration import chosen_duration_line, chosen_durations_json
     from odinc.report.plan import layout_line
 
     if text:
@@ -140,7 +140,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
 def _motions(path, lost_dof=None):
     """The motions analysis of a mission with failed thrusters (issue #27), or None (none
     failed, or a mission that does not load or plan: its error comes from the compile)."""
-    from odinc.compiler.failures import mission_motions
+    from odinc.compiler.failures.capability import mission_motions
     from odinc.errors import OdincError
     from odinc.mission.load import load_mission
 
@@ -152,13 +152,13 @@ def _motions(path, lost_dof=None):
 
 
 def _motions_json(motions) -> dict:
-    from odinc.compiler.failures import report_json
+    from odinc.compiler.failures.capability import report_json
 
     return {} if motions is None else {"motions": report_json(motions)}
 
 
 def _echo_motions(motions) -> None:
-    from odinc.compiler.failures import report_lines
+    from odinc.compiler.failures.capability import report_lines
 
     for line in report_lines(motions):
         echo(f"  {line}")

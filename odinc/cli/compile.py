@@ -231,7 +231,7 @@ def _thruster_summary(compiled) -> dict:
 
 
 def _thruster_summary_lines(summary: dict) -> list[str]:
-    from odinc.compiler.auto_duration import chosen_duration_line
+    from odinc.compiler.auto.duration import chosen_duration_line
     from odinc.report.plan import thruster_summary_text
 
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]

@@ -261,7 +261,7 @@ def infeasible_lines(exc: InfeasibleError) -> list[str]:
 
 def saturation_lines(loaded, compiled) -> list[str]:
     """The saturation error of a compiled mission as stderr lines ([] when none)."""
-    from odinc.compiler.feasibility import saturation_error
+    from odinc.compiler.thrusts.feasibility import saturation_error
 
     exc = saturation_error(compiled.thrust_summary, compiled.plan, compiled.schedule)
     if exc is None:
@@ -274,7 +274,7 @@ def deviation_lines(loaded, compiled) -> list[str]:
     within discretise.max_path_deviation_m, or without a fit)."""
     if compiled.shooting is None:
         return []
-    from odinc.compiler.shooting_tracking import deviation_error
+    from odinc.compiler.shooting.tracking import deviation_error
 
     exc = deviation_error(compiled.shooting, compiled.plan,
                           compiled.mission.discretise.max_path_deviation_m)

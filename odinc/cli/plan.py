@@ -92,7 +92,7 @@ PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and si
 
 def plan_plot(compiled, name: str) -> bytes:
     """The PNG of ``odinc plan --plot``."""
-    from odinc.compiler.clearance import sample_poses
+    from odinc.compiler.survey.clearance import sample_poses
     from odinc.report.plots import plan_plot_png
 
     t, rotation, position, _ = sample_poses(compiled.plan)

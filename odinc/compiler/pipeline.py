@@ -14,10 +14,10 @@ import numpy as np
 
 from odinc._record import Record, record
 from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
-from odinc.compiler.feasibility import check_reachable
-from odinc.compiler.planner import plan_mission
-from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule, discretise
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.plan.planner import plan_mission
+from odinc.compiler.schedule.plateaus import Schedule, discretise
+from odinc.compiler.thrusts.feasibility import check_reachable
 from odinc.errors import MissionError, Problem
 from odinc.mission.legs import auto_legs
 from odinc.mission.schema import Mission, ramps_lower_bound_s, size_problem
@@ -25,12 +25,12 @@ from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
 
 if TYPE_CHECKING:
-    from odinc.compiler.auto_duration import ChosenDuration
-    from odinc.compiler.clearance import SurveyReport
-    from odinc.compiler.replan import Replan
-    from odinc.compiler.shooting import ShootingResult
-    from odinc.compiler.thrust_schedule import ThrustSchedule
-    from odinc.compiler.thrust_summary import ThrustSummary
+    from odinc.compiler.auto.duration import ChosenDuration
+    from odinc.compiler.failures.replan import Replan
+    from odinc.compiler.shooting.fit import ShootingResult
+    from odinc.compiler.survey.clearance import SurveyReport
+    from odinc.compiler.thrusts.schedule import ThrustSchedule
+    from odinc.compiler.thrusts.summary import ThrustSummary
 
 
 @record
@@ -104,7 +104,7 @@ class CompiledMission(Record):
 
 def _span_basis(layout: ThrusterLayout) -> np.ndarray:
     """(6, rank): orthonormal basis of the wrenches the working thrusters make."""
-    from odinc.compiler.failures import wrench_span
+    from odinc.compiler.failures.capability import wrench_span
 
     return wrench_span(layout).basis
 
@@ -147,7 +147,7 @@ def _check_fit_length(plan) -> None:
     MAX_FIT_LEG_S`) on the planned legs, before the survey's coverage and the Eq. 18 stage,
     whose cost grows with the legs too (a 12 h hold after a survey pass was refused only
     after 13 s of coverage); the fit checks it again with the ramps."""
-    from odinc.compiler.shooting_cost import MAX_FIT_LEG_S
+    from odinc.compiler.shooting.cost import MAX_FIT_LEG_S
 
     for leg in plan.legs:
         if leg.duration_s > MAX_FIT_LEG_S:
@@ -199,7 +199,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         (:func:`odinc.compiler.shooting.refine_schedule`); not called with ``impulse``.
     """
     if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
-        from odinc.compiler.survey_size import check_expansion_size
+        from odinc.compiler.survey.size import check_expansion_size
 
         check_expansion_size(mission)
     model = vehicle_model(mission)
@@ -207,11 +207,11 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     auto_durations: tuple[ChosenDuration, ...] = ()
     replan, replaced_autos = None, ()
     if mission.lost_dof == "replan" and layout.rank < 6:  # issue #27: before `auto`
-        from odinc.compiler.replan import replan_mission
+        from odinc.compiler.failures.replan import replan_mission
 
         mission, replan, replaced_autos = replan_mission(mission, model, layout)
     if any(auto_legs(mission.legs)):  # the search and its module only for `auto` legs
-        from odinc.compiler.auto_duration import resolve_auto_durations
+        from odinc.compiler.auto.duration import resolve_auto_durations
 
         mission, auto_durations = resolve_auto_durations(mission, model, layout)
     auto_durations += replaced_autos
@@ -224,8 +224,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         _check_fit_length(plan)
     survey = None
     if mission.bulb is not None or mission.camera is not None:
-        from odinc.compiler.clearance import check_clearance, survey_report  # surveys only
-        from odinc.compiler.survey_legs import survey_setup
+        from odinc.compiler.survey.clearance import check_clearance, survey_report  # surveys only
+        from odinc.compiler.survey.legs import survey_setup
 
         if coverage:
             survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
@@ -238,7 +238,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
     schedule, shooting = impulse, None
     if d.method == "shooting":
-        from odinc.compiler.shooting import refine_schedule  # flies the model: only here
+        from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
 
         # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
         span = None if layout.rank == 6 else _span_basis(layout)
@@ -251,13 +251,13 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     allocation = mission.thrusters.allocation
     thrusts, summary = None, None
     if allocate and samples:
-        from odinc.compiler.thrust_schedule import thrust_schedule  # here: `table` needs none
-        from odinc.compiler.thrust_summary import summary_of
+        from odinc.compiler.thrusts.schedule import thrust_schedule  # here: `table` needs none
+        from odinc.compiler.thrusts.summary import summary_of
 
         thrusts = thrust_schedule(layout, schedule, rate, allocation)
         summary = summary_of(thrusts)
     elif allocate:
-        from odinc.compiler.thrust_summary import thrust_summary
+        from odinc.compiler.thrusts.summary import thrust_summary
 
         summary = thrust_summary(layout, schedule, rate, allocation)
     return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),

@@ -18,8 +18,8 @@ import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
 from odinc._record import Record, record
-from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule, plan_clock
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.schedule.plateaus import Schedule, plan_clock
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_log
 
 #: Time step (s) of the planned path that the path deviation measures against; the
@@ -292,7 +292,7 @@ def flown_survey(report, dense_t_s: np.ndarray, dense_position_m: np.ndarray,
                  t_s: np.ndarray, simulated: np.ndarray) -> FlownSurvey:
     """Clearance (from the dense positions (3, D) at ``dense_t_s``) and coverage (from the
     poses ``simulated`` (6, S) at ``t_s``) of a flight around the bulb of ``report`` (an
-    :class:`odinc.compiler.clearance.SurveyReport`)."""
+    :class:`odinc.compiler.survey.clearance.SurveyReport`)."""
     from odinc.model.bulb import clearance
     from odinc.model.camera import coverage
 

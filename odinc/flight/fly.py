@@ -255,7 +255,7 @@ def mission_controls(compiled: CompiledMission, control_kind: str) -> MissionCon
     The control is always computed on the nominal model (``compiled.model``).
     """
     if control_kind == "continuous":
-        from odinc.compiler.controls import mission_control
+        from odinc.compiler.schedule.continuous import mission_control
 
         function = functools.partial(mission_control, compiled.model, compiled.plan)
         return MissionControl(SampledControl(function, restart_times(compiled)),

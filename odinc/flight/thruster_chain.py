@@ -54,7 +54,7 @@ def onboard_wrench(layout, wrench: np.ndarray, method: str) -> np.ndarray:
     """σ_applied = T ζ_produced for commanded wrenches (6, K) → (6, K), N and N·m:
     allocation with ``method``, voltages, curves (:func:`produced_thrust`)."""
     # Imported here, by their present names: the allocation solvers may move modules.
-    from odinc.compiler.allocation import allocate_bounded, allocate_pinv
+    from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 
     if method == "pinv":
         thrust = allocate_pinv(layout, wrench)
@@ -75,7 +75,7 @@ class OnboardChain(Record):
     method: str = "pinv"
 
     def __call__(self, wrench: np.ndarray):
-        from odinc.compiler.allocation import allocate_bounded, allocate_pinv
+        from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 
         w = np.asarray(wrench, dtype=float)
         if self.layout is None:
@@ -196,7 +196,7 @@ def thruster_control(compiled) -> PiecewiseLinearControl:
         raise ValueError("thrusters control: the compiled mission has no thrust schedule")
     knots = np.asarray(schedule.t_s, dtype=float)
     if th.method == "pinv":
-        from odinc.compiler.allocation import allocate_pinv
+        from odinc.compiler.thrusts.allocation import allocate_pinv
 
         crossings = saturation_crossings(layout, knots, allocate_pinv(layout, schedule.wrench))
         t = _with_knots(knots, crossings)

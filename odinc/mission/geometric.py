@@ -1,7 +1,7 @@
 """The geometric legs of a bulbous-bow survey (issue #5; spec 3.3 "geometric legs"):
 ``front-arc``, ``top-pass``, ``bottom-pass``, ``side-transects``, ``bulb-survey``.
 
-:mod:`odinc.compiler.survey_legs` expands them into the motion legs of
+:mod:`odinc.compiler.survey.legs` expands them into the motion legs of
 :mod:`odinc.mission.legs`. They are a module of their own so that a mission without them does
 not pay for creating their models (pydantic's class creation, ~14 M instructions of every
 start-up, issue #12): :data:`odinc.mission.legs.LEG_MODELS` imports this module the first time
@@ -28,9 +28,9 @@ from odinc.mission.fields import (
 from odinc.mission.leg_base import _Leg
 from odinc.mission.quoting import show
 
-# The geometric legs; odinc.compiler.survey_legs expands them into the legs above. Every
+# The geometric legs; odinc.compiler.survey.legs expands them into the legs above. Every
 # length is a gap or a distance in metres, every angle in degrees; the defaults come from
-# the paper's pool experiments (Section 4) and are explained in odinc.compiler.survey_legs.
+# the paper's pool experiments (Section 4) and are explained in odinc.compiler.survey.legs.
 _Gap = Annotated[float, StrictFloat(MIN_LENGTH_M, 100.0)]  # a standoff or spacing, m (>= 1 mm)
 _Reach = Annotated[float, StrictFloat(0.0, 100.0)]  # ahead of the nose, or surged, m
 _Tilt = Annotated[float, StrictFloat(0.0, 60.0)]  # the camera's tilt at the bulb, degrees

@@ -3,7 +3,7 @@
 Motion legs (``translate``, ``rotate``, ``twist``, ``hold``, ``settle``) are planned as
 they are; ``parallel`` and ``sequence`` group them; the geometric legs of a bulbous-bow
 survey (issue #5; their models in :mod:`odinc.mission.geometric`) are expanded into motion
-legs by :mod:`odinc.compiler.survey_legs`. :data:`Leg` is any of them, told apart by
+legs by :mod:`odinc.compiler.survey.legs`. :data:`Leg` is any of them, told apart by
 ``kind``.
 """
 

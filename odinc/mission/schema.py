@@ -380,7 +380,7 @@ class Discretise(StrictModel):
     sample_rate_hz: Annotated[float, StrictFloat(MIN_SAMPLE_RATE_HZ, 1000.0)] = 10.0
     #: ``impulse``: the Eq. 18 schedule (spec 4.1-4.6, the paper's Tables 2 and 4);
     #: ``shooting``: its plateau values fitted so that the schedule, flown through the
-    #: model, reaches every leg end at rest (spec 4.7, odinc.compiler.shooting).
+    #: model, reaches every leg end at rest (spec 4.7, odinc.compiler.shooting.fit).
     method: Literal["impulse", "shooting"] = "shooting"
     #: Shooting only: held plateaus longer than this (s) are split into equal parts joined
     #: by ramps, each starting from the mean of σ over its own interval, before the fit: the
@@ -393,7 +393,7 @@ class Discretise(StrictModel):
     #: reach the end again. false: fit the leg ends only (faster; the path may deviate).
     track_path: Annotated[bool, Strict()] = True
     #: Shooting only: the farthest (m) that any leg's flight may stray from its planned path
-    #: (odinc.compiler.shooting_tracking.leg_deviations); a leg the fit cannot bring within
+    #: (odinc.compiler.shooting.tracking.leg_deviations); a leg the fit cannot bring within
     #: it cannot be flown as asked: check and compile exit 1 naming it (--allow-deviation
     #: writes the outputs anyway). From 1 mm (the leg ends' own tolerance) to 10 m.
     max_path_deviation_m: Annotated[float, StrictFloat(ge=0.001, le=10.0)] = 0.05
@@ -415,7 +415,7 @@ class Mission(StrictModel):
     restoring: Literal["compensate", "ignore"] = "compensate"
     #: What to do with a leg the working thrusters cannot fly (failed thrusters, issue
     #: #27): ``refuse`` it (exit 1, naming the lost degrees of freedom), or ``replan`` it
-    #: with the motions that remain (odinc.compiler.replan; docs/failures.md).
+    #: with the motions that remain (odinc.compiler.failures.replan; docs/failures.md).
     lost_dof: Literal["refuse", "replan"] = "refuse"
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
@@ -498,8 +498,8 @@ class Mission(StrictModel):
 #: At most this many legs after expansion (geometric legs, sequences): planned, controlled
 #: and discretised one by one, each costs time; a mission of more is a mistake (a spacing
 #: of 1 mm) or several missions. The schema's list lengths bound the file; this bounds what
-#: it expands to, checked before the legs are built (odinc.compiler.survey_size) and while
-#: they are planned (odinc.compiler.planner.plan_mission).
+#: it expands to, checked before the legs are built (odinc.compiler.survey.size) and while
+#: they are planned (odinc.compiler.plan.planner.plan_mission).
 MAX_EXPANDED_LEGS = 20_000
 
 

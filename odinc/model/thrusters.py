@@ -2,7 +2,7 @@
 matrix T (σ = T ζ, the paper's Section 3.1; column (d, p × d), spec Section 3.2), T's rank
 and null space, the lost degrees of freedom, and the curves' inverse (voltages).
 
-The solvers that turn wrenches into thrusts are in :mod:`odinc.compiler.allocation`.
+The solvers that turn wrenches into thrusts are in :mod:`odinc.compiler.thrusts.allocation`.
 Frames are those of :mod:`odinc.model.kinematics`; wrenches ``(6, K)``, thrusts and
 voltages ``(n, K)``, a single ``(6,)`` / ``(n,)`` accepted and returned alike.
 """
@@ -173,7 +173,7 @@ class ThrusterCurve(Record):
         curve is flat at its end, in which case the smallest-magnitude voltage giving the
         end thrust). Clipping here is only the voltage to command: whether the thrust
         was achievable is reported by :meth:`saturated`, and by
-        :func:`odinc.compiler.allocation.saturation` for a whole schedule.
+        :func:`odinc.compiler.thrusts.allocation.saturation` for a whole schedule.
 
         Parameters
         ----------
@@ -516,7 +516,7 @@ def voltages(layout: ThrusterLayout, thrust_n) -> np.ndarray:
 
     See :meth:`ThrusterCurve.voltage_from_thrust`: the dead band maps to 0 V, a thrust
     beyond the range to the end voltage (report it with
-    :func:`odinc.compiler.allocation.saturation`). A failed thruster's thrust is 0, which
+    :func:`odinc.compiler.thrusts.allocation.saturation`). A failed thruster's thrust is 0, which
     gives its idle voltage.
 
     Parameters

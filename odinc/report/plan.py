@@ -7,7 +7,7 @@ import numpy as np
 from odinc import FORMAT_VERSION, __version__
 from odinc._numeric import SAME_INSTANT_S
 from odinc.compiler.pipeline import CompiledMission
-from odinc.compiler.thrust_schedule import ThrustSchedule
+from odinc.compiler.thrusts.schedule import ThrustSchedule
 from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import ThrusterLayout
@@ -29,7 +29,7 @@ def pose_json(rotation: np.ndarray, position_m: np.ndarray) -> dict:
 
 def legs_json(compiled: CompiledMission) -> list[dict]:
     """The expanded legs: timing, start and end pose, flows and breakpoints."""
-    from odinc.compiler.plan_batch import legs_end_pose
+    from odinc.compiler.plan.batch import legs_end_pose
 
     out = []
     bps = compiled.breakpoints_s
@@ -185,7 +185,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
         "knots": knots_json(sched.t_s, sched.wrench),
         "warnings": list(compiled.warnings),
     }
-    if compiled.survey is not None:  # the bulb survey (odinc.compiler.survey_legs): coverage and clearance
+    if compiled.survey is not None:  # the bulb survey (odinc.compiler.survey.legs): coverage and clearance
         from odinc.report.survey import survey_json
 
         data.update(survey_json(compiled.survey, compiled.plan))
@@ -218,7 +218,7 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
     if compiled.survey is not None:
         data.update(survey_json(compiled.survey, compiled.plan))
     if compiled.auto_durations:  # duration_s: auto (issue #3)
-        from odinc.compiler.auto_duration import chosen_durations_json
+        from odinc.compiler.auto.duration import chosen_durations_json
 
         data["auto_durations"] = chosen_durations_json(compiled.auto_durations)
     data.update(replanned_json(compiled))
@@ -227,10 +227,10 @@ def plan_view_json(compiled: CompiledMission, name: str) -> dict:
 
 def replanned_json(compiled: CompiledMission) -> dict:
     """``"lost_dof"`` and, when it re-planned (issue #27), ``"replanned"``: which legs were
-    replaced, by what, why (:func:`odinc.compiler.replan.replan_json`)."""
+    replaced, by what, why (:func:`odinc.compiler.failures.replan.replan_json`)."""
     out: dict = {"lost_dof": compiled.mission.lost_dof}
     if compiled.replan is not None:
-        from odinc.compiler.replan import replan_json
+        from odinc.compiler.failures.replan import replan_json
 
         out["replanned"] = replan_json(compiled.replan)
     return out
@@ -272,11 +272,11 @@ def plan_view_text(view: dict, summary: str | None) -> str:
         lines.append(row + (label if len(label) <= room else label[:room - 1] + "…"))
         lines.append(f"{'':>4}  end   {_pose_text(leg['end'])}")
     if view.get("auto_durations"):  # duration_s: auto (issue #3)
-        from odinc.compiler.auto_duration import chosen_duration_line
+        from odinc.compiler.auto.duration import chosen_duration_line
 
         lines += [chosen_duration_line(entry) for entry in view["auto_durations"]]
     if view.get("replanned") is not None:  # lost_dof: replan (issue #27)
-        from odinc.compiler.replan import replan_view_lines
+        from odinc.compiler.failures.replan import replan_view_lines
 
         lines += replan_view_lines(view["replanned"])
     if summary:
@@ -296,8 +296,8 @@ def thrusters_json(compiled: CompiledMission) -> dict:
     """plan.json's ``"thrusters"`` (the layout, its T matrix, rank, per-thruster peaks,
     margins and energy, and every sample's thrusts and voltages), ``"saturation"`` (every
     saturated thruster and sample; empty when none) and ``"auto_durations"``."""
-    from odinc.compiler.auto_duration import chosen_durations_json
-    from odinc.compiler.thrust_schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3
+    from odinc.compiler.auto.duration import chosen_durations_json
+    from odinc.compiler.thrusts.schedule import PROVISIONAL_DISK_DIAMETER_M, SEAWATER_DENSITY_KG_M3
     from odinc.model.thrusters import lost_dofs
 
     layout, th = _allocated(compiled)
@@ -358,17 +358,17 @@ def thrusters_json(compiled: CompiledMission) -> dict:
 def _motions_json(compiled: CompiledMission, layout: ThrusterLayout) -> dict:
     """``"motions"`` (issue #27) when a thruster has failed: what remains of the wrenches,
     the decoupling fields and the poses of the plan flown
-    (:func:`odinc.compiler.failures.report_json`)."""
+    (:func:`odinc.compiler.failures.capability.report_json`)."""
     if not layout.failed.any():
         return {}
-    from odinc.compiler.failures import analyse, report_json
+    from odinc.compiler.failures.capability import analyse, report_json
 
     return {"motions": report_json(analyse(compiled.model, layout, compiled.plan))}
 
 
 def thruster_summary(compiled: CompiledMission) -> dict:
     """The compile summary's ``"thrusters"`` and ``"auto_durations"`` (``--format json``)."""
-    from odinc.compiler.auto_duration import chosen_durations_json
+    from odinc.compiler.auto.duration import chosen_durations_json
 
     layout, th = compiled.layout, compiled.thrust_summary  # the summary: no samples needed
     if layout is None or th is None:

@@ -13,7 +13,7 @@ import numpy as np
 from odinc._numeric import wrap_angle
 
 if TYPE_CHECKING:  # the flight views load the simulator; a coverage plot needs neither
-    from odinc.compiler.clearance import SurveyReport
+    from odinc.compiler.survey.clearance import SurveyReport
     from odinc.flight.fly import Flight
     from odinc.flight.montecarlo import MonteCarloFlight
 
@@ -285,7 +285,7 @@ def coverage_plot_figure(report: SurveyReport, title: str):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from odinc.compiler.clearance import unrolled_surface
+    from odinc.compiler.survey.clearance import unrolled_surface
 
     setup, samples, seen = report.setup, report.samples, report.coverage.seen
     unrolled = unrolled_surface(setup, samples)

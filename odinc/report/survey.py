@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from odinc.compiler.clearance import POSE_STEP_S, SurveyReport
+from odinc.compiler.survey.clearance import POSE_STEP_S, SurveyReport
 from odinc.errors import format_path
 from odinc.mission.schema import Mission
 from odinc.report.files import num

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import NEWTON, SECOND, mission
 
-from odinc.compiler.controls import leg_control
 from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.schedule.continuous import leg_control
 
 
 def eq17(t):

@@ -17,8 +17,8 @@ import pytest
 from conftest import DEG, LEGS, MM, mission
 from scipy.integrate import solve_ivp
 
-from odinc.compiler.controls import mission_control
 from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.schedule.continuous import mission_control
 from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
 
@@ -111,7 +111,7 @@ def test_coriolis_in_closed_form_on_a_screw():
     Omega x M nu = (0, 0, r) x (m1 u, 0, 0) = (0, m1 u r, 0)."""
     import math
 
-    from odinc.compiler.controls import leg_control
+    from odinc.compiler.schedule.continuous import leg_control
 
     length, psi, duration = 3.0, math.radians(90.0), 20.0
     c = compile_mission(mission([{"kind": "twist", "linear_m": [length, 0, 0],

@@ -9,9 +9,9 @@ from conftest import NEWTON, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from odinc.compiler.controls import leg_control
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.planning import time_law
+from odinc.compiler.plan.flows import time_law
+from odinc.compiler.schedule.continuous import leg_control
 from odinc.model.dynamics import VehicleModel, passive_wrench
 from odinc.model.kinematics import (
     euler_from_rotation,

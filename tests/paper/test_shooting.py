@@ -1,4 +1,4 @@
-"""The shooting refinement of the upload schedule (odinc.compiler.shooting, issue 9).
+"""The shooting refinement of the upload schedule (odinc.compiler.shooting.fit, issue 9).
 
 Every refined schedule is flown as a whole by odinc's own pwc flight (``fly``), and every
 leg end — where the leg's last plateau ends — is compared with the plan: position 1 mm,
@@ -20,8 +20,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.schedule import discretise
-from odinc.compiler.shooting import REQUIRED, ShootingResult, refine_schedule
+from odinc.compiler.schedule.plateaus import discretise
+from odinc.compiler.shooting.fit import REQUIRED, ShootingResult, refine_schedule
 from odinc.errors import InfeasibleError, MissionError
 from odinc.flight.fly import fly
 from odinc.mission.load import load_mission

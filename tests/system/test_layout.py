@@ -110,7 +110,7 @@ GRAPH = {name: _internal_imports(name) for name in MODULES}
 def test_the_graph_counts_imports_inside_functions():
     """The graph is not only the module-level one: pipeline imports replan inside
     compile_mission, and the facade names its homes by string."""
-    assert "odinc.compiler.replan" in GRAPH["odinc.compiler.pipeline"]
+    assert "odinc.compiler.failures.replan" in GRAPH["odinc.compiler.pipeline"]
     assert "odinc.flight.montecarlo" in GRAPH["odinc.api"]
     assert "odinc.model.bulb" in GRAPH["odinc.mission.presets"]
 

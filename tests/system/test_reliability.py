@@ -510,9 +510,9 @@ def test_a_12_hour_hold_is_refused_for_shooting_at_once_and_a_1_hour_one_is_not(
     """A 12 h hold with the default shooting fit ran at 4.1 GB after 110 s. Now refused
     before any flight of the fit, one located line, within a second or two of CPU (the
     subprocess's limits: 20 s of CPU, 1 GiB): a leg fitted by shooting lasts at most
-    MAX_FIT_LEG_S (4 h; odinc.compiler.shooting_cost). A 1 h hold is within the bound
+    MAX_FIT_LEG_S (4 h; odinc.compiler.shooting.cost). A 1 h hold is within the bound
     (tests/system/test_shooting_cost.py compiles one within its time and memory)."""
-    from odinc.compiler.shooting_cost import MAX_FIT_LEG_S
+    from odinc.compiler.shooting.cost import MAX_FIT_LEG_S
 
     path = tmp_path / "m.yaml"
     path.write_text(HEAD + "legs:\n  - {kind: hold, duration_s: 43200}\n"

@@ -5,8 +5,8 @@ Before the fix a ``hold`` of 3600 s then a 1 m translate (shooting, ``max_platea
 reached 4.3 GB and a MemoryError, and 300/600/1200 s holds took 111/277/949 MB: the hold was
 split into 1242 plateaus of 2 s, whose Jacobian batch flew 14 916 runs of 2487 knots each
 (quadratic in the hold). The layout now caps a leg's plateaus
-(:data:`odinc.compiler.shooting_layout.MAX_LEG_PLATEAUS`), and
-:mod:`odinc.compiler.shooting_cost` refuses a fit over its documented limits before any
+(:data:`odinc.compiler.shooting.layout.MAX_LEG_PLATEAUS`), and
+:mod:`odinc.compiler.shooting.cost` refuses a fit over its documented limits before any
 flight.
 """
 
@@ -23,10 +23,10 @@ import pytest
 from conftest import unwrapped
 
 from odinc.compiler.build import vehicle_model
-from odinc.compiler.planner import plan_mission
-from odinc.compiler.schedule import discretise
-from odinc.compiler.shooting_cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S, fit_cost
-from odinc.compiler.shooting_layout import MAX_LEG_PLATEAUS, plateau_layout
+from odinc.compiler.plan.planner import plan_mission
+from odinc.compiler.schedule.plateaus import discretise
+from odinc.compiler.shooting.cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S, fit_cost
+from odinc.compiler.shooting.layout import MAX_LEG_PLATEAUS, plateau_layout
 from odinc.mission.schema import Mission
 
 #: Address-space limit of the subprocess, bytes: the target of issue #25 for a 1 h hold is

@@ -1,5 +1,5 @@
 """The closed-form lower bound of an ``auto`` translate's duration (issue #13,
-odinc.compiler.auto_bound): never above the duration the solver chooses, close to it, and
+odinc.compiler.auto.bound): never above the duration the solver chooses, close to it, and
 used to refuse before solving any leg a mission its auto legs take over a size limit."""
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from conftest import mission
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from odinc.compiler import auto_duration
-from odinc.compiler.auto_bound import translate_lower_bound_s
+from odinc.compiler.auto import duration as auto_duration
+from odinc.compiler.auto.bound import translate_lower_bound_s
 from odinc.compiler.build import thruster_layout, vehicle_model
-from odinc.compiler.planner import plan_mission
+from odinc.compiler.plan.planner import plan_mission
 from odinc.errors import MissionError
 from odinc.mission.schema import MAX_SAMPLES
 

@@ -1,13 +1,14 @@
-"""odinc.compiler.drive_scan: the closed-form scan gives the full scan's brackets, bit for bit."""
+"""odinc.compiler.schedule.drive_scan: the closed-form scan gives the full scan's brackets, bit for bit."""
 
 from __future__ import annotations
 
 import pytest
 from conftest import mission
 
-from odinc.compiler import drive_scan, schedule
 from odinc.compiler.pipeline import vehicle_model
-from odinc.compiler.planner import plan_mission
+from odinc.compiler.plan.planner import plan_mission
+from odinc.compiler.schedule import drive_scan
+from odinc.compiler.schedule import plateaus as schedule
 
 LEGS = [
     {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 30},

@@ -1,4 +1,4 @@
-"""The motions that remain with failed thrusters (odinc.compiler.failures, issue #27).
+"""The motions that remain with failed thrusters (odinc.compiler.failures.capability, issue #27).
 
 Hand derivation for ``odin8`` (docs/thrusters.md): H_i at azimuth a_i = 45°, 135°, 225°,
 315° pushes along (−sin a, cos a, 0) with +0.4 N·m of yaw per N, so its column of T is
@@ -22,7 +22,7 @@ import math
 import numpy as np
 import pytest
 
-from odinc.compiler.failures import (
+from odinc.compiler.failures.capability import (
     analyse,
     judge_field,
     motion_family,
@@ -117,7 +117,7 @@ def test_vertical_opposite_pair_tilt_axis_from_inertia_and_drag():
 def test_pitched_pose_cannot_be_held_with_an_opposite_horizontal_pair():
     """At pitch θ the buoyancy excess (W − B) Rᵀe_z = (W − B)(−sin θ, 0, cos θ) needs a
     hold X = (W − B) sin θ = −1.3 · sin(−20°) = 0.445 N with Y = 0: not X = Y."""
-    from odinc.compiler.planner import plan_mission
+    from odinc.compiler.plan.planner import plan_mission
     from odinc.mission.load import load_mission
 
     mission = load_mission("missions/paper/strategy2-top-survey.yaml").mission

@@ -1,4 +1,4 @@
-"""The flow sums of a batch of legs (odinc.compiler.plan_batch._flow_sums) in slices of their
+"""The flow sums of a batch of legs (odinc.compiler.plan.batch._flow_sums) in slices of their
 samples: a parallel of thousands of sequential members over tens of thousands of samples
 took 24 GB in one pass (issue #25's second attack: a fuzz mutant of aliased legs)."""
 
@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from conftest import PAPER
 
-from odinc.compiler import plan_batch
-from odinc.compiler.planner import plan_mission
+from odinc.compiler.plan import batch as plan_batch
+from odinc.compiler.plan.planner import plan_mission
 from odinc.mission.load import load_mission
 
 

@@ -26,11 +26,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from odinc.cli.app import app
-from odinc.compiler.allocation import allocate_bounded, wrench_residual
 from odinc.compiler.build import thruster_layout
-from odinc.compiler.feasibility import reach_constraints
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.thrust_schedule import (
+from odinc.compiler.thrusts.allocation import allocate_bounded, wrench_residual
+from odinc.compiler.thrusts.feasibility import reach_constraints
+from odinc.compiler.thrusts.schedule import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
     sample_times,
@@ -523,7 +523,7 @@ def test_auto_durations_are_held_to_the_mission_limits():
 def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(monkeypatch):
     """900 s of hold and 40 'auto' surges of ±2 m (4.3 s each, 0.2 s at their least): the
     file passes (945 s with ramps at 1000 Hz); the lower bounds of the auto durations
-    (odinc.compiler.auto_bound), summed in file order, pass the sample limit at the 14th
+    (odinc.compiler.auto.bound), summed in file order, pass the sample limit at the 14th
     or so, and the mission is refused there, before any auto leg is solved or the mission
     is planned (was: 13.8 s for 400)."""
     from odinc.compiler import pipeline

@@ -1,4 +1,4 @@
-"""``lost_dof: replan`` (odinc.compiler.replan, issue #27): replaced legs reach the same end
+"""``lost_dof: replan`` (odinc.compiler.failures.replan, issue #27): replaced legs reach the same end
 pose with wrenches the working thrusters make, are flown by an independent integrator to
 that pose, and refusals name a degree of freedom that is truly lost."""
 
@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.build import thruster_layout, vehicle_model
-from odinc.compiler.controls import leg_control
-from odinc.compiler.failures import leg_needs, pose_holds, wrench_span
-from odinc.compiler.planner import plan_mission
-from odinc.compiler.replan import ReplanError, replan_mission
+from odinc.compiler.failures.capability import leg_needs, pose_holds, wrench_span
+from odinc.compiler.failures.replan import ReplanError, replan_mission
+from odinc.compiler.plan.planner import plan_mission
+from odinc.compiler.schedule.continuous import leg_control
 from odinc.mission.load import parse_mission_text
 from odinc.model.kinematics import rotation_log
 

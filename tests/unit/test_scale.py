@@ -184,9 +184,9 @@ def _all_leg_kinds():
 def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
     """Oracle: the per-leg functions (PlannedLeg.state, leg_control_and_hold, the
     single-leg drive roots and interval means) against the many-leg passes."""
-    from odinc.compiler import schedule
-    from odinc.compiler.controls import leg_control_and_hold, legs_control_and_hold
-    from odinc.compiler.plan_batch import legs_end_pose, legs_state
+    from odinc.compiler.plan.batch import legs_end_pose, legs_state
+    from odinc.compiler.schedule import plateaus as schedule
+    from odinc.compiler.schedule.continuous import leg_control_and_hold, legs_control_and_hold
 
     for compiled in _all_leg_kinds():
         legs = list(compiled.plan.legs)
@@ -214,10 +214,10 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
     (leg_control_and_hold and drive_direction, one einsum per leg) against the drives of
     all legs at once, at sample counts of 1 (einsum sums one column as a dot product, in
     another order than a wider array's columns) to 40, with flows inactive (−1) between."""
-    from odinc.compiler import schedule
-    from odinc.compiler.controls import leg_control_and_hold
     from odinc.compiler.pipeline import vehicle_model
-    from odinc.compiler.planner import plan_mission
+    from odinc.compiler.plan.planner import plan_mission
+    from odinc.compiler.schedule import plateaus as schedule
+    from odinc.compiler.schedule.continuous import leg_control_and_hold
 
     # Oblique directions: a drive of several components, whose sum's order shows.
     oblique = mission([
@@ -255,7 +255,7 @@ def test_a_parallel_of_repeated_legs_checks_each_distinct_twist_pair_once(monkey
     the check now visits each distinct pair once (3 here) and none for translations."""
     from types import SimpleNamespace
 
-    from odinc.compiler import planning
+    from odinc.compiler.plan import flows as planning
 
     calls = []
     real = planning._commute

@@ -87,7 +87,7 @@ class _FakeLeg:
 def test_drive_root_rules(monkeypatch, drive, expected):
     """Spec 4.3: sign changes strictly inside, roots to 1e-9 s; touching zero, or a
     change within 1e-6 T of either end, gives no breakpoint."""
-    from odinc.compiler import schedule
+    from odinc.compiler.schedule import plateaus as schedule
 
     monkeypatch.setattr(schedule, "_legs_drives",
                         lambda model, legs, ts, ks, units=None: [drive(np.asarray(t)) for t in ts])
@@ -171,7 +171,7 @@ def test_a_parallel_member_that_ends_gives_no_breakpoint():
     kept (quadrature split at the member's end)."""
     from scipy.integrate import quad
 
-    from odinc.compiler.controls import leg_control
+    from odinc.compiler.schedule.continuous import leg_control
 
     c = compile_mission(mission([{"kind": "parallel", "legs": [
         {"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 30},

@@ -17,8 +17,8 @@ from conftest import DEG, MM, PAPER, ROOT, SECOND, compiled_shipped
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
-from odinc.compiler.clearance import POSE_STEP_S, sample_poses
 from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.survey.clearance import POSE_STEP_S, sample_poses
 from odinc.mission.load import load_mission
 from odinc.mission.schema import Mission
 from odinc.model.bulb import ODIN_RADIUS_M, pool_scale_bulb

@@ -1,4 +1,4 @@
-"""odinc/compiler/survey_size.py: what a geometric leg expands to, known before building it.
+"""odinc/compiler/survey/size.py: what a geometric leg expands to, known before building it.
 
 The oracle is the expansion itself: for the shipped missions, variants of every kind and
 random ones, the lower bounds are at most the number of primitive legs and the duration
@@ -15,10 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler import pipeline
-from odinc.compiler.clearance import check_clearance
-from odinc.compiler.planner import plan_mission
-from odinc.compiler.survey_legs import BulbFrame, _auto_stations, survey_setup
-from odinc.compiler.survey_size import (
+from odinc.compiler.plan.planner import plan_mission
+from odinc.compiler.survey.clearance import check_clearance
+from odinc.compiler.survey.legs import BulbFrame, _auto_stations, survey_setup
+from odinc.compiler.survey.size import (
     _running_bounds,
     auto_station_count,
     check_expansion_size,

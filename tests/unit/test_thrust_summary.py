@@ -15,8 +15,8 @@ import pytest
 from conftest import PAPER, ROOT, compiled_shipped, mission
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.thrust_schedule import sample_blocks, sample_times
-from odinc.compiler.thrust_summary import summary_of, thrust_summary
+from odinc.compiler.thrusts.schedule import sample_blocks, sample_times
+from odinc.compiler.thrusts.summary import summary_of, thrust_summary
 from odinc.mission.load import load_mission
 
 REL = 1e-12

@@ -18,8 +18,8 @@ import pytest
 from conftest import DEG, MM, NEWTON, ROOT, compiled_shipped, mission
 
 from odinc._numeric import wrap_angle
-from odinc.compiler.allocation import allocate_bounded, allocate_pinv
 from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 from odinc.flight.fly import fly, thruster_control
 from odinc.flight.thruster_chain import onboard_wrench, produced_thrust
 from odinc.integrate.controls import PiecewiseLinearControl

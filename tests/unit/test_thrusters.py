@@ -14,7 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from odinc.compiler.allocation import (
+from odinc.compiler.thrusts.allocation import (
     allocate,
     allocate_bounded,
     allocate_pinv,
@@ -22,7 +22,7 @@ from odinc.compiler.allocation import (
     unrealisable,
     wrench_residual,
 )
-from odinc.compiler.thrust_schedule import (
+from odinc.compiler.thrusts.schedule import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
     actuator_disk_energy_j,

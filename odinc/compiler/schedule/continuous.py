@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from odinc._numeric import sorted_unique
-from odinc.compiler.planning import Plan, PlannedLeg
+from odinc.compiler.plan.flows import Plan, PlannedLeg
 from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 
 
@@ -54,7 +54,7 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
     """:func:`leg_control_and_hold` of many legs, each at its own times, with one
     evaluation of the dynamics (Eq. 15 and the hold wrench) for all of them.
 
-    The planned motions come from :func:`odinc.compiler.plan_batch.legs_motion` (the
+    The planned motions come from :func:`odinc.compiler.plan.batch.legs_motion` (the
     closed-form legs in one pass); they and the dynamics are elementwise in the samples,
     so each leg's values are those of :func:`leg_control_and_hold`, bit for bit, while
     the cost per call is paid once for the batch instead of once per leg.
@@ -83,7 +83,7 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
 def legs_sigma_hold(model: VehicleModel, legs, times, cache: dict | None = None):
     """σ, σ_hold and R of many legs side by side (:func:`legs_control_and_hold` before it
     splits them per leg): one evaluation of the dynamics on the planned attitudes and
-    body velocities and accelerations of every leg (:func:`odinc.compiler.plan_batch.legs_motion`,
+    body velocities and accelerations of every leg (:func:`odinc.compiler.plan.batch.legs_motion`,
     bit for bit PlannedLeg.state's).
 
     Returns
@@ -93,9 +93,9 @@ def legs_sigma_hold(model: VehicleModel, legs, times, cache: dict | None = None)
     sizes : (L,) int
         Leg l's columns start at ``sizes[:l].sum()``.
 
-    ``cache``: see :func:`odinc.compiler.plan_batch.legs_motion`.
+    ``cache``: see :func:`odinc.compiler.plan.batch.legs_motion`.
     """
-    from odinc.compiler.plan_batch import legs_motion
+    from odinc.compiler.plan.batch import legs_motion
 
     rot, vel, acc, sizes = legs_motion(legs, [np.atleast_1d(np.asarray(t, dtype=float)) for t in times], cache)
     hold = hold_wrench(model, rot)

@@ -15,10 +15,10 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc._record import Record, ValueRecord, record
-from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule, interval_means
-from odinc.compiler.shooting_cost import check_fit_cost
-from odinc.compiler.shooting_flights import (
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.schedule.plateaus import Schedule, interval_means
+from odinc.compiler.shooting.cost import check_fit_cost
+from odinc.compiler.shooting.flights import (
     ReleaseState,
     ShootingLeg,
     fit_failure,
@@ -27,7 +27,7 @@ from odinc.compiler.shooting_flights import (
     release_state,
     shooting_legs,
 )
-from odinc.compiler.shooting_layout import (
+from odinc.compiler.shooting.layout import (
     PlateauLayout,
     doubled,
     gram_factor,
@@ -35,7 +35,7 @@ from odinc.compiler.shooting_layout import (
     plateau_layout,
     split_plateau,
 )
-from odinc.compiler.shooting_solve import LegSettings, Solved, solve_leg
+from odinc.compiler.shooting.solve import LegSettings, Solved, solve_leg
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.model.dynamics import VehicleModel
@@ -429,7 +429,7 @@ def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings
     """The third and fourth phases: the tracking pass of every reached leg (their flights
     share batches), then every leg end reached again in order (a leg's entry is its
     predecessor's last plateau)."""
-    from odinc.compiler.shooting_tracking import track_legs
+    from odinc.compiler.shooting.tracking import track_legs
 
     aim, legs, n = settings.aim, fit.legs, len(fit.legs)
     reached = [legs[i] for i in range(n) if aim.scaled(fit.final[:, i])[0] <= 1.0]
@@ -488,7 +488,7 @@ def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Sch
     end_rot, end_pos = last.end_pose()
     release = release_state(settings.model, layout, values, end_pos, end_rot, settings.rtol,
                             settings.atol)
-    from odinc.compiler.shooting_tracking import leg_deviations
+    from odinc.compiler.shooting.tracking import leg_deviations
 
     deviation = leg_deviations(settings.model, fit.plan, layout, legs, values,
                                settings.jacobian_tolerance)

@@ -1,7 +1,7 @@
 """A mission's legs planned in order from its start pose (Section 3, Eq. 14): each motion
-leg's flows (:mod:`odinc.compiler.planning`), the closed-form ones chained in one pass
-(:mod:`odinc.compiler.plan_batch`), the geometric ones expanded from the pose reached
-(:mod:`odinc.compiler.expansion`).
+leg's flows (:mod:`odinc.compiler.plan.flows`), the closed-form ones chained in one pass
+(:mod:`odinc.compiler.plan.batch`), the geometric ones expanded from the pose reached
+(:mod:`odinc.compiler.plan.expansion`).
 
 Split from planning.py so that the dependencies point one way: planning (the records and
 time laws) <- plan_batch (many legs at once) <- this module (the planner).
@@ -17,8 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from odinc._numeric import wrap_angle
-from odinc.compiler.plan_batch import chain_legs
-from odinc.compiler.planning import Flow, Plan, PlannedLeg, closed_form, integrate_kinematics
+from odinc.compiler.plan.batch import chain_legs
+from odinc.compiler.plan.flows import Flow, Plan, PlannedLeg, closed_form, integrate_kinematics
 from odinc.errors import MissionError, Problem, format_path
 from odinc.mission.fields import MAX_DURATION_S
 from odinc.mission.legs import SURVEY_LEG_KINDS
@@ -156,7 +156,7 @@ def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
     ``rewrite(k, leg, path)``, when given, sees every motion leg as it is planned (the
     k-th, counting a sequence's members and a survey leg's children, not the groups):
     it returns None to plan the leg as it is, or the legs to plan in its place, with the
-    leg's path (``lost_dof: replan``, :mod:`odinc.compiler.replan`).
+    leg's path (``lost_dof: replan``, :mod:`odinc.compiler.failures.replan`).
 
     Raises
     ------
@@ -186,10 +186,10 @@ def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
                 add(member, path + ("legs", i), rewritten)
             return
         if leg.kind in SURVEY_LEG_KINDS:
-            # A geometric leg (odinc.compiler.survey_legs): expanded from the pose reached so far; every
+            # A geometric leg (odinc.compiler.survey.legs): expanded from the pose reached so far; every
             # child keeps the geometric leg's path, so messages point at its line.
             flush()
-            from odinc.compiler.expansion import expand_geometric
+            from odinc.compiler.plan.expansion import expand_geometric
 
             for child in expand_geometric(mission, survey, leg, path, rot, pos):
                 add(child, path)

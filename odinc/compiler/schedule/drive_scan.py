@@ -1,8 +1,8 @@
 """The drive-root scan of a primitive leg from a closed form, the dynamics evaluated only
 where the scan's decisions need them (issue #12).
 
-:func:`odinc.compiler.schedule.drive_roots` samples each drive at
-:data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES` + 1 points, keeps those above the
+:func:`odinc.compiler.schedule.plateaus.drive_roots` samples each drive at
+:data:`~odinc.compiler.schedule.plateaus.ROOT_SCAN_SAMPLES` + 1 points, keeps those above the
 rounding level (1e-12 of the largest), and brackets every sign change between kept
 neighbours. For a leg of one body-frame flow V (translate, rotate or twist in the body
 frame) in closed form, the body velocity is ν = V ṡ and its rate V s̈; a leg of one
@@ -29,7 +29,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from odinc.compiler.planning import PlannedLeg, time_law
+from odinc.compiler.plan.flows import PlannedLeg, time_law
 from odinc.model.dynamics import VehicleModel, passive_wrench
 
 #: Relative and absolute (N, N·m) width of the band around zero the closed form leaves to

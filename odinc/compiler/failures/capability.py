@@ -81,8 +81,8 @@ import re
 import numpy as np
 
 from odinc._record import Record, record
-from odinc.compiler.controls import legs_sigma_hold
-from odinc.compiler.planning import Plan, PlannedLeg
+from odinc.compiler.plan.flows import Plan, PlannedLeg
+from odinc.compiler.schedule.continuous import legs_sigma_hold
 from odinc.model.dynamics import VehicleModel, hold_wrench
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout
@@ -114,7 +114,7 @@ class WrenchSpan(Record):
         Orthonormal basis of S^⊥: σ ∈ S ⇔ complementᵀ σ = 0.
     singular_values : (min(6, n_w),)
     constraints : tuple of str
-        S as equations (``X = Y``), from :func:`odinc.compiler.feasibility.reach_constraints`.
+        S as equations (``X = Y``), from :func:`odinc.compiler.thrusts.feasibility.reach_constraints`.
     lost : tuple of str
         The components that cannot be commanded alone.
     """
@@ -139,7 +139,7 @@ class WrenchSpan(Record):
 
 def wrench_span(layout: ThrusterLayout) -> WrenchSpan:
     """The :class:`WrenchSpan` of a layout's working thrusters (rank at :data:`RANK_RTOL`)."""
-    from odinc.compiler.feasibility import reach_constraints
+    from odinc.compiler.thrusts.feasibility import reach_constraints
     from odinc.model.thrusters import lost_dofs
 
     tw = layout.thrust_matrix[:, layout.working]
@@ -587,9 +587,9 @@ def mission_motions(mission) -> MotionsReport | None:
     """:func:`analyse` of a validated mission as planned (``auto`` legs at their least
     durations: which motions remain does not depend on a leg's duration, module
     docstring); None when no thruster has failed."""
-    from odinc.compiler.auto_duration import with_durations
+    from odinc.compiler.auto.duration import with_durations
     from odinc.compiler.build import thruster_layout, vehicle_model
-    from odinc.compiler.planner import plan_mission
+    from odinc.compiler.plan.planner import plan_mission
     from odinc.mission.legs import auto_legs
 
     layout = thruster_layout(mission)

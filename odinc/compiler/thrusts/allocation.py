@@ -90,7 +90,7 @@ def allocate_bounded(layout: ThrusterLayout, wrench, *, first_sample: int = 0) -
         N and N·m.
     first_sample : int
         The number of the first column in the whole schedule (the errors name samples
-        by it: :func:`odinc.compiler.thrust_summary.thrust_summary` allocates in blocks).
+        by it: :func:`odinc.compiler.thrusts.summary.thrust_summary` allocates in blocks).
 
     Returns
     -------

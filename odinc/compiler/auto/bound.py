@@ -2,7 +2,7 @@
 ``translate`` leg (issue #13: a mission that its auto durations take over a size limit is
 refused before any leg is solved).
 
-Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._shortest_duration`'s):
+Why it is a lower bound (the criterion is :func:`odinc.compiler.auto.duration._shortest_duration`'s):
 
 1. *The control is known in closed form.* Along a translate of length L in the body
    direction e (an earth-frame one: e = R₀ᵀ d, its attitude R₀ constant), the body
@@ -17,8 +17,8 @@ Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._s
    both profiles g > 0 on (0, ½), g(½) ≥ 0, and g strictly decreases on (½, 1) to g(1⁻) < 0
    (cubic: g′ = −12 m_e + 72 L d_e u(1−u)(1−2u); quintic: g = 60u(1−u) h(u) with
    h = m_e(1−2u) + 15 L d_e u³(1−u)³ and h′ < 0 there), so it changes sign exactly once,
-   at u_r, with a non-zero slope. The scan of :func:`odinc.compiler.schedule.drive_roots`
-   samples the drive at u_k = k / :data:`~odinc.compiler.schedule.ROOT_SCAN_SAMPLES`;
+   at u_r, with a non-zero slope. The scan of :func:`odinc.compiler.schedule.plateaus.drive_roots`
+   samples the drive at u_k = k / :data:`~odinc.compiler.schedule.plateaus.ROOT_SCAN_SAMPLES`;
    where |g(u_k)| is above :data:`_SURE` of its largest value (and, the drive being
    L g / T² less the hold wrench it subtracts, far above that subtraction's rounding:
    durations up to ``valid_s``), the plan's drive has the sign of g there. Between the
@@ -30,7 +30,7 @@ Why it is a lower bound (the criterion is :func:`odinc.compiler.auto_duration._s
 3. *The allowed wrenches are convex.* Under ``pinv`` a plateau fits when every thrust of
    the fixed linear map ζ = T_w⁺ w is within (1 − margin + 1e-12) of its range; under
    ``bounded`` when w = T_w ζ + r with ζ in the shrunken ranges and |r| ≤
-   :data:`~odinc.compiler.allocation.REACH_TOLERANCE`. Both sets S are convex, and the mean
+   :data:`~odinc.compiler.thrusts.allocation.REACH_TOLERANCE`. Both sets S are convex, and the mean
    of σ over [0, p], [p, 1] or [0, 1] (p a breakpoint) is a mean of plateaus weighted by
    their lengths: in S whenever the chosen duration fits (it always does: the
    bisection's upper end and the speed-limited least duration are confirmed on the
@@ -55,7 +55,7 @@ import math
 
 import numpy as np
 
-from odinc.compiler.schedule import ROOT_SCAN_SAMPLES
+from odinc.compiler.schedule.plateaus import ROOT_SCAN_SAMPLES
 from odinc.mission.legs import TranslateLeg
 from odinc.mission.schema import MAX_DURATION_S
 from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics

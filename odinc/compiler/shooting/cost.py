@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from odinc._record import ValueRecord, record
-from odinc.compiler.shooting_flights import BATCH_RUNS, JACOBIAN_MAX_STEP_S
-from odinc.compiler.shooting_layout import PlateauLayout
+from odinc.compiler.shooting.flights import BATCH_RUNS, JACOBIAN_MAX_STEP_S
+from odinc.compiler.shooting.layout import PlateauLayout
 from odinc.errors import MissionError, Problem
 
 #: Plateaus of one leg in the fit at most (its Eq. 18 plateaus and ``max_plateau_s``

@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from odinc.compiler.allocation import REACH_TOLERANCE, unrealisable
-from odinc.compiler.planning import Plan
-from odinc.compiler.schedule import Schedule
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.schedule.plateaus import Schedule
+from odinc.compiler.thrusts.allocation import REACH_TOLERANCE, unrealisable
 from odinc.errors import InfeasibleError, Problem
 from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout, lost_dofs, unreachable_wrenches
 
 if TYPE_CHECKING:
-    from odinc.compiler.thrust_summary import ThrustSummary
+    from odinc.compiler.thrusts.summary import ThrustSummary
 
 _DOF_NAMES = dict(zip(WRENCH_COMPONENTS, ("surge", "sway", "heave", "roll", "pitch", "yaw")))
 _DOF_UNITS = dict(zip(WRENCH_COMPONENTS, ("N", "N", "N", "N·m", "N·m", "N·m")))
@@ -91,7 +91,7 @@ def check_reachable(layout: ThrusterLayout, plan: Plan, schedule: Schedule) -> N
     """Refuse a schedule some of whose wrenches the working thrusters cannot produce.
 
     A plateau is unreachable when its component outside range(T_w) exceeds
-    :data:`REACH_TOLERANCE` (:func:`odinc.compiler.allocation.unrealisable`); the ramps and samples
+    :data:`REACH_TOLERANCE` (:func:`odinc.compiler.thrusts.allocation.unrealisable`); the ramps and samples
     are convex combinations of plateaus and zero, so the plateaus decide. Thrust ranges are
     not considered here (that is saturation).
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc._record import Record, record
-from odinc.compiler.survey_legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
+from odinc.compiler.survey.legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
 from odinc.errors import MissionError, Problem, format_path
 from odinc.mission.schema import Mission
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface

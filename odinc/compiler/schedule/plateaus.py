@@ -21,8 +21,8 @@ import numpy as np
 
 from odinc._numeric import merged_times, refine_roots, sorted_unique
 from odinc._record import Record, record
-from odinc.compiler.controls import legs_sigma_hold
-from odinc.compiler.planning import Plan, PlannedLeg, in_body_frame
+from odinc.compiler.plan.flows import Plan, PlannedLeg, in_body_frame
+from odinc.compiler.schedule.continuous import legs_sigma_hold
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 
@@ -130,12 +130,12 @@ def _drives(model: VehicleModel, leg: PlannedLeg, t: np.ndarray, flow_index: np.
 
 def _legs_drives(model: VehicleModel, legs, times, flow_indices, units: dict | None = None) -> list[np.ndarray]:
     """:func:`_drives` of many legs, each at its times, with one evaluation of the
-    dynamics for all (:func:`odinc.compiler.controls.legs_sigma_hold`) and one product
+    dynamics for all (:func:`odinc.compiler.schedule.continuous.legs_sigma_hold`) and one product
     with the drive directions: each column's sum over the six components is the same
     sum in the same order whatever the columns beside it, so each leg's drive is the
     one it gets alone, bit for bit. ``units`` caches the flows' V̂ (body frame) or Δ̂ (earth
     frame) across calls on the same legs (:func:`_units`, keyed by the leg's identity and
-    the flow), and the flow-slot plans of :func:`odinc.compiler.plan_batch.legs_motion`.
+    the flow), and the flow-slot plans of :func:`odinc.compiler.plan.batch.legs_motion`.
 
     One evaluation of a leg's state serves every flow (they share σ and the pose).
     """
@@ -226,7 +226,7 @@ def _active_flow(leg: PlannedLeg, members: np.ndarray, t: np.ndarray) -> np.ndar
 def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     """Sign changes of each drive strictly inside the leg, mission times (spec 4.3).
 
-    A drive belongs to a *track* (:attr:`odinc.compiler.planning.Flow.track`): the leg's single flow,
+    A drive belongs to a *track* (:attr:`odinc.compiler.plan.flows.Flow.track`): the leg's single flow,
     or one member of a ``parallel``, whose flows follow each other (a ``sequence``
     member). Its value is (σ − σ_hold) · V̂ of the flow active at t, and 0 where none is:
     a member that has ended no longer drives, and its end is no breakpoint unless its
@@ -250,7 +250,7 @@ def legs_drive_roots(model: VehicleModel, legs) -> list[list[np.ndarray]]:
     the dynamics, then the brackets of all legs refined together (one evaluation per
     iteration), so the cost per call is paid per batch of legs, not per leg. Each leg's
     roots are those :func:`drive_roots` gives it alone, bit for bit."""
-    from odinc.compiler.drive_scan import closed_form_brackets, qualifies
+    from odinc.compiler.schedule.drive_scan import closed_form_brackets, qualifies
 
     legs = list(legs)
     tracks = [_tracks(leg) for leg in legs]
@@ -324,7 +324,7 @@ def _scanned_brackets(legs, tracks, which: list[int], evaluate):
     (``evaluate``, in batches of at most :data:`LEG_BATCH_POINTS` samples).
 
     Returns lo, hi, f_lo, f_hi (B,), track (B,) and leg index (B,), leg by leg."""
-    from odinc.compiler.drive_scan import evaluate_in_batches
+    from odinc.compiler.schedule.drive_scan import evaluate_in_batches
 
     grids: list[list[np.ndarray]] = []
     actives: list[list[np.ndarray]] = []

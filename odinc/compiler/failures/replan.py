@@ -3,7 +3,7 @@ a sequence of motions that remain, from the same start pose to the same end pose
 at every junction; or the mission is refused with the pose, the lost degree of freedom
 and the reason.
 
-Which motions remain is :mod:`odinc.compiler.failures` (the span S of the working
+Which motions remain is :mod:`odinc.compiler.failures.capability` (the span S of the working
 thrusters; Bullo and Lewis's conditions (i)–(iii) with drag and Coriolis). A leg is
 replaced when its own Eq. 15 wrench leaves S somewhere along it (:func:`leg_needs`).
 The candidates, all of which are planned and judged on their own wrench in turn, are:
@@ -24,7 +24,7 @@ The candidates, all of which are planned and judged on their own wrench in turn,
   Coriolis: condition (ii) is not odd in V) is taken the long way round, θ ∓ 360°.
 
 Durations: a leg that keeps its motion keeps its duration (``auto`` stays ``auto``, the
-shortest under the thrusters' ranges, :mod:`odinc.compiler.auto_duration`), unless flown
+shortest under the thrusters' ranges, :mod:`odinc.compiler.auto.duration`), unless flown
 turned it would leave the thrusters' margin (a translation then gets the ``auto``
 duration); an inserted rotation, or a piece of an ``auto`` leg, gets the ``auto``
 duration; every piece but a ``parallel`` lasts at least what the shooting fit needs in the
@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from odinc._record import Record, record
-from odinc.compiler.failures import (
+from odinc.compiler.failures.capability import (
     PoseHold,
     WrenchSpan,
     family_text,
@@ -56,9 +56,7 @@ from odinc.compiler.failures import (
     pose_text,
     wrench_span,
 )
-from odinc.compiler.planner import plan_leg, plan_mission
-from odinc.compiler.planning import PlannedLeg
-from odinc.compiler.replan_motions import (
+from odinc.compiler.failures.motions import (
     angles,
     axes,
     axis_rotation,
@@ -66,6 +64,8 @@ from odinc.compiler.replan_motions import (
     forward_angle,
     translation_normals,
 )
+from odinc.compiler.plan.flows import PlannedLeg
+from odinc.compiler.plan.planner import plan_leg, plan_mission
 from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
 from odinc.mission.fields import AUTO
 from odinc.mission.legs import LEG_MODELS, auto_legs
@@ -133,7 +133,7 @@ class Replan(Record):
     replaced: tuple
 
     def rewrite(self) -> Callable:
-        """The ``rewrite`` of :func:`odinc.compiler.planner.plan_mission` that plans the
+        """The ``rewrite`` of :func:`odinc.compiler.plan.planner.plan_mission` that plans the
         replacements in place of the legs."""
         by_index = {r.index: list(r.legs) for r in self.replaced}
         return lambda k, leg, path: by_index.get(k)
@@ -182,7 +182,7 @@ class _Context:
     ``auto`` durations)."""
 
     def __init__(self, mission: Mission, model: VehicleModel, layout: ThrusterLayout):
-        from odinc.compiler.auto_duration import _shrunk
+        from odinc.compiler.auto.duration import _shrunk
 
         self.mission, self.model, self.layout = mission, model, layout
         self.span = wrench_span(layout)
@@ -196,7 +196,7 @@ class _Context:
 
     def auto(self, leg, start: PlannedLeg):
         """``leg`` with its shortest duration under the thrusters' margin."""
-        from odinc.compiler.auto_duration import _shortest_duration
+        from odinc.compiler.auto.duration import _shortest_duration
 
         key = (repr(leg.model_dump(exclude={"name"}, warnings=False)), start.start_rotation.tobytes())
         if key not in self.auto_cache:
@@ -211,7 +211,7 @@ class _Rejected(Exception):
 
 def _judge(ctx: _Context, planned: PlannedLeg) -> None:
     """Reject a piece whose end pose cannot be held at rest or whose wrench leaves S."""
-    from odinc.compiler.planning import Plan
+    from odinc.compiler.plan.flows import Plan
 
     end = pose_holds(ctx.model, ctx.span, Plan((planned,), planned.duration_s))[-1]
     if ctx.model.restoring and not end.held:
@@ -225,9 +225,9 @@ def _judge(ctx: _Context, planned: PlannedLeg) -> None:
 
 def _at_floor(ctx: _Context, leg, start: PlannedLeg, found):
     """``found`` (a ChosenDuration) lengthened to ``ctx.floor_s``, with the load there."""
-    from odinc.compiler.allocation import allocate_bounded, allocate_pinv
-    from odinc.compiler.auto_duration import _load
-    from odinc.compiler.schedule import leg_plateaus
+    from odinc.compiler.auto.duration import _load
+    from odinc.compiler.schedule.plateaus import leg_plateaus
+    from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 
     planned = plan_leg(leg.model_copy(update={"duration_s": ctx.floor_s}), start.path, 0, 0.0,
                        start.start_rotation, start.start_position_m, ctx.mission.profile)
@@ -377,7 +377,7 @@ def _vec(v) -> str:
 
 
 def _lost_text(span: WrenchSpan) -> str:
-    from odinc.compiler.failures import constraint_text
+    from odinc.compiler.failures.capability import constraint_text
 
     lost = ", ".join(f"{k} ({_DOF[k]})" for k in span.lost)
     return f"lost {lost}: every wrench of the working thrusters has {constraint_text(span.constraints)}"
@@ -424,7 +424,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
     -------
     mission : Mission
         The mission with the replaced legs' ``auto`` durations set (so that
-        :func:`odinc.compiler.auto_duration.resolve_auto_durations` leaves them: their
+        :func:`odinc.compiler.auto.duration.resolve_auto_durations` leaves them: their
         replacements have their own).
     replan : Replan
     chosen : tuple of ChosenDuration
@@ -436,7 +436,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
         At the first planned pose that cannot be held at rest, or the first leg no
         candidate replaces (one line: the pose, the lost degree of freedom, the reason).
     """
-    from odinc.compiler.auto_duration import with_durations
+    from odinc.compiler.auto.duration import with_durations
 
     ctx = _Context(mission, model, layout)
     span = ctx.span
@@ -510,7 +510,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
         chosen_all += chosen
         if getattr(original, "duration_s", None) == AUTO:
             auto_paths[path] = least[path]
-    from odinc.compiler.planner import leg_label
+    from odinc.compiler.plan.planner import leg_label
 
     replaced.sort(key=lambda r: r.index)
     if drops:  # a tilt dropped for good (the survey ends in it): the end attitude changes

@@ -2,7 +2,7 @@
 peaks, voltage margins and energy, reduced block by block over the samples.
 
 ``odinc check`` needs only these. A one-day leg has 864 001 samples at 10 Hz, and its
-:class:`~odinc.compiler.thrust_schedule.ThrustSchedule` holds a wrench, thrusts and
+:class:`~odinc.compiler.thrusts.schedule.ThrustSchedule` holds a wrench, thrusts and
 voltages at every one (about 160 MB, over 300 MB with the temporaries); here they exist
 one block of :data:`BLOCK_SAMPLES` at a time. ``compile_mission(..., samples=False)``
 gives a :class:`~odinc.compiler.pipeline.CompiledMission` with this summary and no
@@ -10,7 +10,7 @@ per-sample arrays.
 
 What the blocks give, against the summary of the whole :class:`ThrustSchedule`
 (:func:`summary_of`; tested in tests/unit/test_thrust_summary.py): the same sample times
-(bit for bit, :func:`~odinc.compiler.thrust_schedule.sample_blocks`); the thrusts of a
+(bit for bit, :func:`~odinc.compiler.thrusts.schedule.sample_blocks`); the thrusts of a
 column can differ by rounding (the BLAS product of a block of one column takes another
 kernel: 4e-15 N seen), so the peaks, margins and saturation agree to that (1e-12 relative
 in the tests; identical on the shipped missions); the energy sums the same trapezoid terms
@@ -23,9 +23,9 @@ import numpy as np
 
 from odinc._numeric import frozen
 from odinc._record import Record, record
-from odinc.compiler.allocation import SaturationReport, allocate, saturation
-from odinc.compiler.schedule import Schedule
-from odinc.compiler.thrust_schedule import (
+from odinc.compiler.schedule.plateaus import Schedule
+from odinc.compiler.thrusts.allocation import SaturationReport, allocate, saturation
+from odinc.compiler.thrusts.schedule import (
     ThrusterUsage,
     ThrustSchedule,
     actuator_disk_power_w,
@@ -47,7 +47,7 @@ BLOCK_SAMPLES = 1 << 13
 
 @record
 class ThrustSummary(Record):
-    """What a :class:`~odinc.compiler.thrust_schedule.ThrustSchedule` says about the
+    """What a :class:`~odinc.compiler.thrusts.schedule.ThrustSchedule` says about the
     thrusters over the whole schedule, without its per-sample arrays.
 
     Attributes
@@ -56,15 +56,15 @@ class ThrustSummary(Record):
     method : {"pinv", "bounded"}
     sample_count : int
         S, the rows of the schedule's samples (knots included,
-        :func:`~odinc.compiler.thrust_schedule.sample_times`).
+        :func:`~odinc.compiler.thrusts.schedule.sample_times`).
     knot_count : int
-    saturation : odinc.compiler.allocation.SaturationReport
+    saturation : odinc.compiler.thrusts.allocation.SaturationReport
         As :attr:`ThrustSchedule.saturation`; ``sample_index`` indexes the S samples.
     saturation_t_s : (E,)
         The schedule time of each saturation entry's sample, s.
-    usage : odinc.compiler.thrust_schedule.ThrusterUsage
+    usage : odinc.compiler.thrusts.schedule.ThrusterUsage
     energy_j : (n,)
-        J (:func:`~odinc.compiler.thrust_schedule.actuator_disk_energy_j`).
+        J (:func:`~odinc.compiler.thrusts.schedule.actuator_disk_energy_j`).
     """
 
     names: tuple
@@ -118,7 +118,7 @@ def thrust_summary(layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
     Parameters
     ----------
     layout, schedule, rate_hz, method
-        As :func:`~odinc.compiler.thrust_schedule.thrust_schedule`.
+        As :func:`~odinc.compiler.thrusts.schedule.thrust_schedule`.
     block_samples : int
         ≥ 1.
     """

@@ -1,8 +1,8 @@
-"""The geometry of ``lost_dof: replan`` (:mod:`odinc.compiler.replan`): the rotation axes
+"""The geometry of ``lost_dof: replan`` (:mod:`odinc.compiler.failures.replan`): the rotation axes
 that remain, the angles that turn a translation into the span, and a relative rotation
 split into rotations about remaining axes (z–d–z Euler angles and the like).
 
-Conditions (i) and (ii) are those of :mod:`odinc.compiler.failures`; every candidate
+Conditions (i) and (ii) are those of :mod:`odinc.compiler.failures.capability`; every candidate
 these give is planned and judged on its own wrench by the caller.
 """
 
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from odinc.compiler.failures import MotionFamily, WrenchSpan, judge_field
+from odinc.compiler.failures.capability import MotionFamily, WrenchSpan, judge_field
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import rotation_exp, rotation_log
 

@@ -1,10 +1,10 @@
 """How large a mission's expansion will be, known before any leg is built (issue #13).
 
 A geometric leg expands into primitive legs whose number and durations follow from its keys,
-the bulb and the pose it starts from (:mod:`odinc.compiler.survey_legs`). The functions here
+the bulb and the pose it starts from (:mod:`odinc.compiler.survey.legs`). The functions here
 follow the same steps without building a leg: the transects, passes and arcs with their
 durations, the transits between them (a length over ``speed_m_s``, at least
-:data:`~odinc.compiler.survey_legs.MIN_MOTION_S`), and the turns and settles wherever both
+:data:`~odinc.compiler.survey.legs.MIN_MOTION_S`), and the turns and settles wherever both
 attitudes are known (a pass with ``tilt_deg: auto`` leaves its attitude unknown: finding
 the tilt costs a third of a second). The start pose, and the end of one geometric leg for
 the next, give the first transits too. Lengths and angles the expansion accumulates may
@@ -14,7 +14,7 @@ what the expansion gives but for that 1e-9.
 
 :func:`check_expansion_size` adds these (and the least time the schedule's ramps add) to
 the primitive legs' durations and refuses, before
-:func:`odinc.compiler.planner.plan_mission` builds anything, a mission whose expansion
+:func:`odinc.compiler.plan.planner.plan_mission` builds anything, a mission whose expansion
 would break the size limits of :mod:`odinc.mission.schema` (one day, the thruster samples,
 :data:`~odinc.mission.schema.MAX_EXPANDED_LEGS`). A refusal costs milliseconds whatever the
 spacing or the number of surveys; a mission that passes is checked again, exactly, as it
@@ -32,7 +32,7 @@ import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
-from odinc.compiler.survey_legs import (
+from odinc.compiler.survey.legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
     MIN_MOTION_S,
@@ -65,7 +65,7 @@ class ExpansionSize(Record):
 
 def auto_station_count(f: BulbFrame, standoff_m: float, spacing_m: float | None) -> int:
     """The number of automatic side-transect stations (as
-    :func:`odinc.compiler.survey_legs._auto_stations` places them), without placing them.
+    :func:`odinc.compiler.survey.legs._auto_stations` places them), without placing them.
     0 when the bulb is too short for any (the expansion says why)."""
     if f.s_max < 0.0:
         return 0
@@ -147,7 +147,7 @@ def _turn_s(leg: Any, angle_rad: float) -> float:
 
 
 def _auto_stations_m(f: BulbFrame, standoff_m: float, spacing_m: float | None) -> np.ndarray:
-    """The automatic stations of :func:`odinc.compiler.survey_legs._auto_stations`, (n,)."""
+    """The automatic stations of :func:`odinc.compiler.survey.legs._auto_stations`, (n,)."""
     width = spacing_m if spacing_m is not None else (
         FOOTPRINT_OVERLAP * 2.0 * standoff_m * math.tan(float(f.setup.camera.fov_rad[0]) / 2.0))
     last = _station_arc_length(f, f.s_max)
@@ -319,7 +319,7 @@ def _collision(f: BulbFrame, segments: list) -> tuple | None:
     The clearance check on the plan samples each leg at most 1 cm apart, and the distance
     is 1-Lipschitz, so its minimum is within 5 mm of the segment's own; sampled here at
     ``step`` apart, the minimum found is within step / 2 of it. A gap below the margin by
-    more than both is one the plan's check refuses too (odinc.compiler.clearance).
+    more than both is one the plan's check refuses too (odinc.compiler.survey.clearance).
     """
     margin, radius = f.setup.clearance_margin_m, f.R
     worst = None
@@ -451,7 +451,7 @@ def check_expansion_size(mission: Mission) -> None:
 
     The sum stops at the first geometric leg that takes it over a limit (the message says
     "at least ... by" that leg). The clearance is checked on the plan, for every motion
-    (odinc.compiler.clearance); here only on the transits known before planning, where
+    (odinc.compiler.survey.clearance); here only on the transits known before planning, where
     the plan's check is sure to refuse too, and in missions of at least
     :data:`EARLY_CLEARANCE_LEGS` legs.
 

@@ -7,7 +7,7 @@ terms of the bulb; each is expanded here into the primitive legs of
 :mod:`odinc.mission.schema` (``translate``, ``rotate``, ``settle``, ``parallel``,
 ``sequence``), so that planning, controls and the schedule see only primitive legs. The
 bulb frame, stations, transits and timing are described in docs/design/compiler.md; the
-clearance and coverage along the plan are measured in :mod:`odinc.compiler.clearance`.
+clearance and coverage along the plan are measured in :mod:`odinc.compiler.survey.clearance`.
 """
 
 from __future__ import annotations

@@ -12,17 +12,17 @@ from dataclasses import replace
 import numpy as np
 
 from odinc._record import ValueRecord, record
-from odinc.compiler.allocation import (
+from odinc.compiler.auto.bound import translate_lower_bound_s
+from odinc.compiler.plan.planner import plan_leg, plan_mission
+from odinc.compiler.schedule.plateaus import leg_plateaus
+from odinc.compiler.thrusts.allocation import (
     REACH_TOLERANCE,
     allocate_bounded,
     allocate_pinv,
     unrealisable,
     wrench_residual,
 )
-from odinc.compiler.auto_bound import translate_lower_bound_s
-from odinc.compiler.feasibility import lost_headline, lost_needs
-from odinc.compiler.planner import plan_leg, plan_mission
-from odinc.compiler.schedule import leg_plateaus
+from odinc.compiler.thrusts.feasibility import lost_headline, lost_needs
 from odinc.errors import InfeasibleError, MissionError, Problem, format_path
 from odinc.mission.legs import SequenceLeg, auto_legs, leg_duration_s, serial_leg_count
 from odinc.mission.schema import MAX_DURATION_S, Mission, ramps_lower_bound_s, size_problem
@@ -53,7 +53,7 @@ class ChosenDuration(ValueRecord):
         ``speed``: the leg is already at the fastest the schema allows (its minimum
         duration, 10 m/s or 360°/s on average), with thrust to spare; ``shooting``: a
         piece inserted by ``lost_dof: replan``, lengthened to what the shooting fit needs
-        in the working thrusters' span (:func:`odinc.compiler.replan.fit_floor_s`).
+        in the working thrusters' span (:func:`odinc.compiler.failures.replan.fit_floor_s`).
     thruster : str
         The thruster nearest its limit at that duration.
     load : float
@@ -178,7 +178,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     starts = {leg.path: leg for leg in plan_mission(guess).legs}
     box = _shrunk(layout, mission.thrusters.margin)
     # The size limits on the way (issue #13): the legs with every auto leg at a lower bound
-    # of its duration (odinc.compiler.auto_bound: closed form for translates, the least
+    # of its duration (odinc.compiler.auto.bound: closed form for translates, the least
     # duration for the others), summed first, then each chosen duration in place of its
     # bound as it is found; so a mission the auto durations take over a limit is refused
     # at the leg that does, before solving any leg when the bounds suffice.
@@ -302,6 +302,6 @@ def chosen_duration_line(entry: dict) -> str:
     load = f"{entry['thruster']} at {entry['load']:.1%} of its range"
     why = (f"{load} (thrusters.margin {entry['margin']:g})" if entry["limited_by"] == "thrusters"
            else f"long enough for the shooting fit in the working thrusters' span; {load}"
-           if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.replan)
+           if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.failures.replan)
            else f"the fastest the schema allows for this leg; {load}")
     return f"{entry['field']}: auto = {entry['duration_s']:g} s ({entry['label']}): {why}"

@@ -13,16 +13,16 @@ import numpy as np
 
 from odinc._numeric import sorted_unique
 from odinc._record import Record, record
-from odinc.compiler.planning import Plan
-from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
-from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots, restricted
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.shooting.flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
+from odinc.compiler.shooting.layout import PlateauLayout, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
 
 if TYPE_CHECKING:
-    from odinc.compiler.shooting import ShootingResult
+    from odinc.compiler.shooting.fit import ShootingResult
 
 #: Tracking steps per leg at most (each flies 6 P + 1 runs for its Jacobians and
 #: len(TRUST_DAMPING) for its trust region).

@@ -1,6 +1,6 @@
 """A geometric leg's primitive legs from the pose reached so far (planning's step for
 ``front-arc``, ``pass``, ``side-transects`` and ``bulb-survey``; the geometry is
-:mod:`odinc.compiler.survey_legs`)."""
+:mod:`odinc.compiler.survey.legs`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from odinc.mission.schema import Mission
 
 def expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
     """Primitive legs of a geometric leg starting at (rot, pos); ``survey`` caches the setup."""
-    from odinc.compiler.survey_legs import expand_survey_leg, survey_setup
+    from odinc.compiler.survey.legs import expand_survey_leg, survey_setup
 
     if not survey:
         setup = survey_setup(mission)

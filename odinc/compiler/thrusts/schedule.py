@@ -12,7 +12,8 @@ import numpy as np
 
 from odinc._numeric import freeze_named_rows, frozen, off_event_samples
 from odinc._record import Record, record
-from odinc.compiler.allocation import (
+from odinc.compiler.schedule.plateaus import Schedule
+from odinc.compiler.thrusts.allocation import (
     REACH_TOLERANCE,
     SaturationReport,
     allocate,
@@ -20,7 +21,6 @@ from odinc.compiler.allocation import (
     saturation,
     wrench_residual,
 )
-from odinc.compiler.schedule import Schedule
 from odinc.model.thrusters import ThrusterLayout, as_columns, voltages
 
 #: Density of sea water, kg/m³, for the actuator-disk energy proxy.
@@ -114,7 +114,7 @@ class ThrustSchedule(Record):
     voltage_v : (n, S)
         The voltage commands through each curve's inverse, V (the dead band gives 0 V;
         a thrust beyond the range gives the end voltage).
-    saturation : odinc.compiler.allocation.SaturationReport
+    saturation : odinc.compiler.thrusts.allocation.SaturationReport
         Every (thruster, sample) outside its range; ``sample_index`` indexes ``t_s``.
         Under ``bounded``: the samples whose wrench no thrusts within the ranges realise,
         with the minimum-norm (pinv) thrusts they would need.
@@ -418,7 +418,7 @@ def trapezoid_terms_j(dt_s: np.ndarray, power_w: np.ndarray) -> np.ndarray:
     """The trapezoid rule's terms 0.5 (P_k + P_k+1) dt_k, J, of one thruster's power
     (K,) at samples dt_s (K − 1,) apart, in place (one array of K − 1). Summed per
     thruster, in :func:`actuator_disk_energy_j` and block by block in
-    :func:`odinc.compiler.thrust_summary.thrust_summary`."""
+    :func:`odinc.compiler.thrusts.summary.thrust_summary`."""
     terms = power_w[1:] + power_w[:-1]
     terms *= 0.5
     terms *= dt_s

@@ -10,7 +10,7 @@ import numpy as np
 
 from odinc._numeric import SAME_INSTANT_S, readonly
 from odinc._record import Record, record
-from odinc.compiler.schedule import Plateau, Schedule
+from odinc.compiler.schedule.plateaus import Plateau, Schedule
 
 #: Shortest held part of a split plateau, s.
 MIN_SPLIT_HELD_S = 0.05

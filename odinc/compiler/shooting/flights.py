@@ -10,8 +10,8 @@ import numpy as np
 
 from odinc._numeric import readonly, sorted_unique, wrap_angle
 from odinc._record import Record, record
-from odinc.compiler.planning import Plan
-from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.shooting.layout import PlateauLayout, ramp_knots
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S

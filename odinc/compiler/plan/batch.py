@@ -1,6 +1,6 @@
 """The planned states of many legs in one vectorised pass (issue #12).
 
-:meth:`odinc.compiler.planning.PlannedLeg.state` evaluates one leg; a mission of a thousand
+:meth:`odinc.compiler.plan.flows.PlannedLeg.state` evaluates one leg; a mission of a thousand
 legs asks for a few thousand such calls while its breakpoints are found, each costing more
 in numpy's per-call overhead than in arithmetic. :func:`legs_state` evaluates the
 closed-form legs (Eq. 14's flows that commute: g = g0 · exp(Σ s_k ξ_k) + Σ s_j Δ_j) of a
@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from odinc.compiler.planning import PlannedLeg, time_law
+from odinc.compiler.plan.flows import PlannedLeg, time_law
 from odinc.model.kinematics import rotation_exp, se3_exp
 
 

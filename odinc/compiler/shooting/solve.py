@@ -12,12 +12,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from odinc._record import Record, record
-from odinc.compiler.shooting_flights import ShootingLeg, fly_leg, leg_jacobians
-from odinc.compiler.shooting_layout import PlateauLayout, restricted
+from odinc.compiler.shooting.flights import ShootingLeg, fly_leg, leg_jacobians
+from odinc.compiler.shooting.layout import PlateauLayout, restricted
 from odinc.model.dynamics import VehicleModel
 
 if TYPE_CHECKING:
-    from odinc.compiler.shooting import Tolerance
+    from odinc.compiler.shooting.fit import Tolerance
 
 #: Relative cut-off of the singular values in the minimum-norm steps.
 RCOND = 1e-10
