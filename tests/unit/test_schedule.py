@@ -8,8 +8,8 @@ from conftest import NEWTON, SECOND, mission
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from odinc._numeric import refine_roots
 from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.schedule.roots import refine_roots
 from odinc.errors import MissionError
 
 
@@ -110,7 +110,7 @@ def test_few_brackets_refine_as_the_arrays_bit_for_bit(brackets, grouped):
     iterates on floats; its roots, and every point and mask it evaluates, are the arrays'
     bit for bit, for smooth roots, jumps (where regula falsi stalls and bisects), functions
     with an exact zero on the bracket and groups refined together."""
-    import odinc._numeric as numeric
+    import odinc.compiler.schedule.roots as numeric
 
     def f(kind, centre):
         return {"cubic": lambda x: (x - centre) ** 3 + 0.1 * (x - centre),

@@ -19,10 +19,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from odinc._numeric import merged_times, refine_roots, sorted_unique
+from odinc._numeric import merged_times, sorted_unique
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan, PlannedLeg, in_body_frame
 from odinc.compiler.schedule.continuous import legs_sigma_hold
+from odinc.compiler.schedule.roots import refine_roots
 from odinc.errors import MissionError, Problem
 from odinc.model.dynamics import VehicleModel
 
@@ -234,9 +235,10 @@ def drive_roots(model: VehicleModel, leg: PlannedLeg) -> list[np.ndarray]:
     braking hands over to accelerating). Each drive is scanned at
     :data:`ROOT_SCAN_SAMPLES` points plus its flow boundaries; samples within rounding of
     zero are skipped, so a drive that touches zero gives no root. All brackets are
-    refined together by :func:`odinc._numeric.refine_roots`; a root at a jump is snapped onto the flow
-    boundary that causes it. Roots within ``END_GUARD · T`` of either end of the leg, and
-    pairs that close to each other (a touch blurred by rounding), are dropped.
+    refined together by :func:`~odinc.compiler.schedule.roots.refine_roots`; a root at a
+    jump is snapped onto the flow boundary that causes it. Roots within ``END_GUARD · T`` of
+    either end of the leg, and pairs that close to each other (a touch blurred by rounding),
+    are dropped.
 
     Returns
     -------
