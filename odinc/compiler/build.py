@@ -1,16 +1,25 @@
-"""Spec → model: the SI vehicle model (spec 3.1, the paper's Table 1 with overrides), the
-thruster layout (spec 3.2) and plausibility notes on them, built from a validated mission.
+"""Mission → records: the SI vehicle model (spec 3.1, the paper's Table 1 with overrides),
+the thruster layout (spec 3.2) and plausibility notes on them, and the resolved bulb and
+camera of a survey, built from a validated mission. The compiler's stages get these records,
+not the mission's pydantic models (docs/design/layout.md).
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from odinc.errors import MissionError, Problem
 from odinc.mission.presets import THRUSTER_PRESETS
 from odinc.mission.schema import Mission
+from odinc.model.bulb import ODIN_RADIUS_M
+from odinc.model.camera import Camera
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
+
+if TYPE_CHECKING:
+    from odinc.compiler.survey.legs import SurveySetup
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -83,3 +92,30 @@ def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
     if abs(net) > 0.05 * float(model.weight_n):
         notes.append(f"net buoyancy {net:+.1f} N is over 5 % of the weight: check weight_n/buoyancy_n")
     return notes
+
+
+def survey_setup(mission: Mission) -> SurveySetup | None:
+    """The mission's bulb and camera, or None without a ``bulb:`` section.
+
+    Raises
+    ------
+    MissionError
+        A ``camera:`` without a ``bulb:`` (there would be nothing to see).
+    """
+    from odinc.compiler.survey.legs import SurveySetup  # surveys only: not at start-up
+
+    if mission.bulb is None:
+        if mission.camera is not None:
+            raise MissionError(Problem(("camera",), "a camera is given but no 'bulb:': coverage is "
+                                       "measured on a bulb; add a bulb or remove the camera"))
+        return None
+    spec = mission.bulb
+    bulb = spec.resolved()
+    margin = spec.clearance_margin_m
+    return SurveySetup(
+        bulb=bulb,
+        camera=mission.camera.resolved() if mission.camera is not None else Camera(),
+        clearance_margin_m=margin,
+        min_depth_m=spec.min_depth_m if spec.min_depth_m is not None else ODIN_RADIUS_M + margin,
+        sample_spacing_m=spec.spacing_or_default(bulb),
+    )

@@ -224,11 +224,11 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         _check_fit_length(plan)
     survey = None
     if mission.bulb is not None or mission.camera is not None:
+        from odinc.compiler.build import survey_setup
         from odinc.compiler.survey.clearance import check_clearance, survey_report  # surveys only
-        from odinc.compiler.survey.legs import survey_setup
 
         if coverage:
-            survey = survey_report(mission, plan)  # clearance first: a path through the bulb is invalid
+            survey = survey_report(survey_setup(mission), plan)  # clearance first: a path through the bulb is invalid
         else:  # clearance is validation and always runs; coverage only when it is reported
             setup = survey_setup(mission)
             if setup is not None:

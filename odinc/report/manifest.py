@@ -116,7 +116,7 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
         "camera": None,
     }
     if mission.bulb is not None:
-        from odinc.compiler.survey.legs import survey_setup
+        from odinc.compiler.build import survey_setup
 
         setup = survey_setup(mission)
         if setup is not None:

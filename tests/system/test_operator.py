@@ -231,9 +231,9 @@ def _png_facts(png: bytes):
 @pytest.fixture(scope="module")
 def figures(tmp_path_factory):
     """Every plot kind, drawn once: name -> (Figure, PNG bytes)."""
+    from odinc.compiler.build import survey_setup
     from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.survey.clearance import sample_poses
-    from odinc.compiler.survey.legs import survey_setup
     from odinc.flight.fly import fly
     from odinc.mission.load import load_mission
     from odinc.report import plots

@@ -15,9 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler import pipeline
+from odinc.compiler.build import survey_setup
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.survey.clearance import check_clearance
-from odinc.compiler.survey.legs import BulbFrame, _auto_stations, survey_setup
+from odinc.compiler.survey.legs import BulbFrame, _auto_stations
 from odinc.compiler.survey.size import (
     _running_bounds,
     auto_station_count,

@@ -56,8 +56,7 @@ import math
 import numpy as np
 
 from odinc.compiler.schedule.plateaus import ROOT_SCAN_SAMPLES
-from odinc.mission.legs import TranslateLeg
-from odinc.mission.schema import MAX_DURATION_S
+from odinc.mission.fields import MAX_DURATION_S
 from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 from odinc.model.thrusters import ThrusterLayout, factorise
 
@@ -148,7 +147,7 @@ def translate_lower_bound_s(leg, rotation: np.ndarray, default_profile: str, mod
 
     Parameters
     ----------
-    leg : TranslateLeg, rotate or twist (these get their least duration)
+    leg : a translate leg's model; rotate or twist (these get their least duration)
     rotation : (3, 3)
         Its start attitude (body to earth).
     default_profile : {"cubic", "quintic"}
@@ -158,7 +157,7 @@ def translate_lower_bound_s(leg, rotation: np.ndarray, default_profile: str, mod
     method : {"pinv", "bounded"}
     """
     least = leg.least_duration_s()
-    if not isinstance(leg, TranslateLeg):
+    if leg.kind != "translate":
         return least
     delta = np.array(leg.delta_m, dtype=float)
     length = float(np.linalg.norm(delta))

@@ -10,7 +10,8 @@ from odinc.mission.schema import Mission
 
 def expand_geometric(mission: Mission, survey: list, leg, path: tuple, rot, pos) -> tuple:
     """Primitive legs of a geometric leg starting at (rot, pos); ``survey`` caches the setup."""
-    from odinc.compiler.survey.legs import expand_survey_leg, survey_setup
+    from odinc.compiler.build import survey_setup
+    from odinc.compiler.survey.legs import expand_survey_leg
 
     if not survey:
         setup = survey_setup(mission)

@@ -12,9 +12,8 @@ import numpy as np
 
 from odinc._numeric import readonly
 from odinc._record import Record, record
-from odinc.compiler.survey.legs import EARTH_UP, BulbFrame, SurveySetup, survey_setup
+from odinc.compiler.survey.legs import EARTH_UP, BulbFrame, SurveySetup
 from odinc.errors import MissionError, Problem, format_path
-from odinc.mission.schema import Mission
 from odinc.model.bulb import Bulb, SurfaceSamples, sample_surface
 from odinc.model.camera import Coverage, coverage
 
@@ -229,8 +228,9 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     return best
 
 
-def survey_report(mission: Mission, plan) -> SurveyReport | None:
-    """Check clearance and measure coverage along a planned mission; None without a bulb.
+def survey_report(setup: SurveySetup | None, plan) -> SurveyReport | None:
+    """Check clearance and measure coverage along a planned mission; None without a bulb
+    (``setup``: the mission's bulb and camera, :func:`odinc.compiler.build.survey_setup`).
 
     Coverage: the bulb's surface is sampled by :func:`odinc.model.bulb.sample_surface`
     (hemisphere and cylinder side, the part ahead of the hull; cells at most
@@ -242,9 +242,8 @@ def survey_report(mission: Mission, plan) -> SurveyReport | None:
     Raises
     ------
     MissionError
-        A clearance violation (:func:`check_clearance`), or a camera without a bulb.
+        A clearance violation (:func:`check_clearance`).
     """
-    setup = survey_setup(mission)
     if setup is None:
         return None
     nearest = check_clearance(setup, plan)

@@ -22,7 +22,6 @@ from odinc._record import Record, record
 from odinc.errors import MissionError, Problem
 from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
 from odinc.mission.legs import ParallelLeg, RotateLeg, SequenceLeg, SettleLeg, TranslateLeg
-from odinc.mission.schema import Mission
 from odinc.model.bulb import ODIN_RADIUS_M, Bulb
 from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
@@ -72,31 +71,6 @@ class SurveySetup(Record):
     min_depth_m: float
     sample_spacing_m: float
     vehicle_radius_m: float = ODIN_RADIUS_M
-
-
-def survey_setup(mission: Mission) -> SurveySetup | None:
-    """The mission's bulb and camera, or None without a ``bulb:`` section.
-
-    Raises
-    ------
-    MissionError
-        A ``camera:`` without a ``bulb:`` (there would be nothing to see).
-    """
-    if mission.bulb is None:
-        if mission.camera is not None:
-            raise MissionError(Problem(("camera",), "a camera is given but no 'bulb:': coverage is "
-                                       "measured on a bulb; add a bulb or remove the camera"))
-        return None
-    spec = mission.bulb
-    bulb = spec.resolved()
-    margin = spec.clearance_margin_m
-    return SurveySetup(
-        bulb=bulb,
-        camera=mission.camera.resolved() if mission.camera is not None else Camera(),
-        clearance_margin_m=margin,
-        min_depth_m=spec.min_depth_m if spec.min_depth_m is not None else ODIN_RADIUS_M + margin,
-        sample_spacing_m=spec.spacing_or_default(bulb),
-    )
 
 
 # --- geometry of the bulb frame ------------------------------------------------------------

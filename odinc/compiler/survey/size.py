@@ -32,6 +32,7 @@ import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
+from odinc.compiler.build import survey_setup
 from odinc.compiler.survey.legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
@@ -40,7 +41,6 @@ from odinc.compiler.survey.legs import (
     SurveySetup,
     _attitude_looking,
     _station_arc_length,
-    survey_setup,
 )
 from odinc.errors import FieldPath, MissionError, Problem, format_path
 from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
