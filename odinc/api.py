@@ -74,6 +74,20 @@ The stages' records are exported too: the compiled plan and schedule are a
 >>> from odinc.api import Plan, Schedule
 >>> isinstance(compiled.plan, Plan), isinstance(compiled.schedule, Schedule)
 (True, True)
+
+Every default, limit and tuning constant, with the reason for its value, one table per
+layer (the mission file, the integrator, the compiler's schedule and shooting fit), by
+dotted name as in python-control's ``config.defaults``:
+
+>>> from odinc.api import defaults
+>>> table = defaults()
+>>> table["mission.discretise.ramp_s"].value, table["integrate.defaults.DEFAULT_TOLERANCE"].value
+(0.9, 3e-08)
+>>> print(defaults("compiler.shooting.fit.PERTURBATION"))
+compiler.shooting.fit.PERTURBATION = 0.001
+    Central-difference perturbation of a plateau value, N or N·m.
+>>> len(defaults("mission.")) > 30 and all(d.reason for d in defaults("compiler.").values())
+True
 """
 
 from __future__ import annotations
@@ -82,6 +96,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from odinc._defaults import Defaults
     from odinc.compiler.pipeline import CompiledMission, compile_mission
     from odinc.compiler.plan.flows import Plan
     from odinc.compiler.schedule.plateaus import Schedule
@@ -103,6 +118,7 @@ __all__ = [
     "Plan",
     "Schedule",
     "compile_mission",
+    "defaults",
     "fly",
     "fly_monte_carlo",
     "load_mission",
@@ -128,6 +144,21 @@ _HOME = {
     "MonteCarloSpread": "odinc.flight.montecarlo",
     "fly_monte_carlo": "odinc.flight.montecarlo",
 }
+
+
+def defaults(prefix: str = "") -> Defaults:
+    """The defaults of every layer whose name starts with ``prefix``: the mission file's
+    keys and limits (``mission.``), the integrator's (``integrate.``), the schedule's and the
+    shooting fit's constants (``compiler.``). Each is a :class:`~odinc._defaults.Default`
+    (name, value, reason); ``print`` the result for the readable table. The values are
+    the ones the code uses: each is read from the module that uses it."""
+    from odinc._defaults import Defaults
+    from odinc.compiler.defaults import compiler_defaults
+    from odinc.integrate.defaults import integrate_defaults
+    from odinc.mission.defaults import mission_defaults
+
+    tables = {**mission_defaults(), **integrate_defaults(), **compiler_defaults()}
+    return Defaults(d for name, d in tables.items() if name.startswith(prefix))
 
 
 def __getattr__(name: str) -> object:

@@ -134,3 +134,19 @@ UNCERTAINTY_REASONS = {
     "sensor_noise": "the loops' sensors as declared in feedback: (pressure 1 cm, IMU 0.1 deg, "
                     "gyro 0.05 deg/s; a fix as given); none: no noise",
 }
+
+
+def integrate_defaults() -> dict:
+    """This table as ``integrate.defaults.NAME`` → :class:`odinc._defaults.Default`: each
+    default and bound with the reason its comment above gives (``odinc.api.defaults()``).
+
+    >>> integrate_defaults()["integrate.defaults.DEFAULT_TOLERANCE"].value
+    3e-08
+    """
+    import sys
+
+    from odinc._defaults import constants
+
+    table = constants(sys.modules[__name__], "integrate.defaults")
+    # the presets' reasons are a table of text, not defaults
+    return {k: v for k, v in table.items() if "UNCERTAINTY_REASONS" not in k}

@@ -29,7 +29,7 @@ MAX_DURATION_S = 86_400.0  # one day, for a leg and for the whole mission
 # schedule's 1e-9 s breakpoint resolution would even vanish from the schedule unnoticed.
 MIN_DURATION_S = 0.01
 MAX_SAMPLES = 1_000_000  # thruster samples of a mission (one day at the default 10 Hz)
-MAX_DISTANCE_M = 10_000.0
+MAX_DISTANCE_M = 10_000.0  # a leg's translation or a position: 10 km
 MAX_ANGLE_DEG = 3_600.0  # ten turns
 MAX_DEPTH_M = 11_000.0  # the deepest ocean
 # Mean rates of a leg. ODIN surveys at about 0.2 m/s and no hovering survey AUV reaches

@@ -170,12 +170,14 @@ class ThrusterUnit(StrictModel):
 
 class ThrustersSpec(StrictModel):
     preset: Literal[tuple(THRUSTER_PRESETS)] | None = None  # type: ignore[valid-type]
+    #: How a wrench becomes thrusts: ``pinv``, the minimum-norm pseudo-inverse (the paper's);
+    #: ``bounded``, the least-squares solution within each thruster's range.
     allocation: Literal["pinv", "bounded"] = "pinv"
     # A Python factory, not the builtin `list`: pydantic inspects the factory's signature,
     # and a builtin's is parsed from text (compiling tokenize's regex, in every process).
     failed: list[Name] = Field(default_factory=lambda: [], max_length=64)  # noqa: PIE807
-    # `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
-    # (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).
+    #: `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
+    #: (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).
     margin: Annotated[float, StrictFloat(0.0, 0.9)] = 0.1
     units: list[ThrusterUnit] | None = Field(default=None, min_length=1, max_length=64)
 
@@ -263,6 +265,7 @@ class BulbSpec(StrictModel):
     length_m: Annotated[float, StrictFloat(0.0, 500.0)] | None = None
     nose_m: tuple[Distance, Distance, Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)]] | None = None
     heading_deg: Annotated[float, StrictFloat(-360.0, 360.0)] | None = None
+    #: The smallest allowed gap between ODIN's hull and the bulb, m.
     clearance_margin_m: Annotated[float, StrictFloat(0.0, 10.0)] = 0.1
     min_depth_m: Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)] | None = None
     sample_spacing_m: Annotated[float, StrictFloat(0.001, 10.0)] | None = None
@@ -369,14 +372,21 @@ class CameraSpec(StrictModel):
 
 # --- the mission ---------------------------------------------------------------------------
 class Start(StrictModel):
+    #: Where the mission starts: the vehicle's centre in the earth frame (z down), m.
     position_m: tuple[Distance, Distance,
                       Annotated[float, StrictFloat(-MAX_DISTANCE_M, MAX_DEPTH_M)]] = (0.0, 0.0, 0.0)
+    #: Its attitude there: roll, pitch, yaw, degrees.
     attitude_deg: AttitudeDeg = (0.0, 0.0, 0.0)
 
 
 class Discretise(StrictModel):
+    #: The linear junction between plateaus (Eq. 18), s: ODIN's thrusters need about a
+    #: second to change their thrust.
     ramp_s: Annotated[float, StrictFloat(MIN_RAMP_S, 60.0)] = 0.9
+    #: ``insert`` (the paper's Table 2): each plateau adds ``ramp_s`` to the schedule;
+    #: ``centred``: the ramps are centred on the breakpoints.
     ramp_mode: Literal["insert", "centred"] = "insert"
+    #: The rate of the thruster and voltage samples (thrusters.csv), Hz: ODIN's 10 Hz.
     sample_rate_hz: Annotated[float, StrictFloat(MIN_SAMPLE_RATE_HZ, 1000.0)] = 10.0
     #: ``impulse``: the Eq. 18 schedule (spec 4.1-4.6, the paper's Tables 2 and 4);
     #: ``shooting``: its plateau values fitted so that the schedule, flown through the
@@ -412,11 +422,14 @@ class Mission(StrictModel):
     thrusters: Annotated[ThrustersSpec, OnItsOwn(ThrustersSpec)] = Field(
         default_factory=lambda: ThrustersSpec.model_construct(preset=DEFAULT_THRUSTER_PRESET))
     start: Start = Field(default_factory=lambda: Start.model_construct())
+    #: ``compensate``: the model has gravity and buoyancy and the controls compensate
+    #: them; ``ignore``: no gravity or buoyancy at all.
     restoring: Literal["compensate", "ignore"] = "compensate"
     #: What to do with a leg the working thrusters cannot fly (failed thrusters, issue
     #: #27): ``refuse`` it (exit 1, naming the lost degrees of freedom), or ``replan`` it
     #: with the motions that remain (odinc.compiler.failures.replan; docs/failures.md).
     lost_dof: Literal["refuse", "replan"] = "refuse"
+    #: The default time law of every leg (Eq. 14): ``cubic`` or ``quintic``.
     profile: Profile = "cubic"
     discretise: Discretise = Field(default_factory=lambda: Discretise.model_construct())
     legs: list[Leg] = Field(min_length=1)  # no cap on the count: one day and MAX_SAMPLES bound it (_size)

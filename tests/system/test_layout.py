@@ -197,7 +197,7 @@ def test_scipy_only_inside_functions():
 #
 # Layers, lowest first; a module imports only modules of a lower layer or of its own, with
 # no exception. "base" is the package's root modules (the version, errors, _numeric,
-# _record); "api" is the facade and ``python -m odinc``. The model knows no file; the
+# _record, _defaults); "api" is the facade and ``python -m odinc``. The model knows no file; the
 # mission file is validated against the model's geometry (bulb, camera); the integrator
 # knows the model only; the compiler flies schedules with the integrator; the flight level
 # flies a CompiledMission; the report views results; the command line wires them up.
@@ -209,7 +209,7 @@ ONLY = {"integrate": {"model"}, "mission": {"model"}, "model": set()}
 
 def _layer(name: str) -> str:
     parts = name.split(".")
-    if len(parts) == 1 or parts[1] in ("_numeric", "_record", "errors"):
+    if len(parts) == 1 or parts[1] in ("_defaults", "_numeric", "_record", "errors"):
         return "base"
     if parts[1] in ("__main__", "api"):
         return "api"

@@ -1,0 +1,33 @@
+"""The compiler's table of defaults: the constants of the schedule (Eq. 18) and of the
+shooting fit, each read from the module that uses it, with the reason its comment there
+gives (``odinc.api.defaults()`` shows them). The constants stay beside the code that reads
+them; this table only collects them.
+
+Examples
+--------
+>>> table = compiler_defaults()
+>>> table["compiler.shooting.fit.PERTURBATION"].value
+0.001
+>>> table["compiler.shooting.fit.PERTURBATION"].reason
+'Central-difference perturbation of a plateau value, N or N·m.'
+"""
+
+from __future__ import annotations
+
+#: Upper-case names of those modules that are no default (a description of the method).
+NOT_DEFAULTS = ("METHOD",)
+
+
+def compiler_defaults() -> dict:
+    """``compiler.<package>.<module>.NAME`` → :class:`odinc._defaults.Default`, for the
+    schedule's and the shooting fit's modules, in the order of the pipeline."""
+    from odinc._defaults import constants
+    from odinc.compiler.schedule import plateaus, roots
+    from odinc.compiler.shooting import cost, fit, flights, layout, solve, tracking
+
+    table: dict = {}
+    for module in (plateaus, roots, layout, cost, fit, solve, flights, tracking):
+        prefix = module.__name__.removeprefix("odinc.")
+        table.update({k: v for k, v in constants(module, prefix).items()
+                      if k.rsplit(".", 1)[1] not in NOT_DEFAULTS})
+    return table

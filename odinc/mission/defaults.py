@@ -1,0 +1,86 @@
+"""The mission layer's table of defaults: every key of the mission file that has a default,
+with it, and the physical limits every value is checked against (odinc.mission.fields),
+each with the reason its comment in the source gives (``odinc.api.defaults()`` shows them).
+
+Examples
+--------
+>>> table = mission_defaults()
+>>> table["mission.discretise.max_plateau_s"].value
+2.0
+>>> table["mission.fields.MAX_DURATION_S"].reason
+'one day, for a leg and for the whole mission'
+"""
+
+# No ``from __future__ import annotations``: see odinc.mission.fields.
+import typing
+
+from pydantic import BaseModel
+from pydantic_core import PydanticUndefined
+
+from odinc._defaults import Default, comment_reasons, constants
+
+#: The limits, by module (the other upper-case names there are not limits).
+LIMITS = {
+    "fields": ("MAX_DURATION_S", "MIN_DURATION_S", "MAX_SAMPLES", "MAX_DISTANCE_M",
+                             "MAX_ANGLE_DEG", "MAX_DEPTH_M", "MAX_SPEED_M_S", "MAX_TURN_RATE_DEG_S",
+                             "MIN_LENGTH_M", "MIN_SPEED_M_S", "MIN_TURN_RATE_DEG_S", "MIN_RAMP_S",
+                             "MIN_SAMPLE_RATE_HZ", "MIN_MAX_PLATEAU_S", "MIN_FOV_DEG", "MIN_FORCE_N"),
+    "schema": ("MAX_SURFACE_SAMPLES", "MAX_EXPANDED_LEGS"),
+}
+
+
+def _field_reasons(model: type) -> dict[str, str]:
+    """The comments of a model's fields (the class body's ``#:`` lines)."""
+    import ast
+    import inspect
+    import textwrap
+
+    try:
+        source = textwrap.dedent(inspect.getsource(model))
+    except (OSError, TypeError):
+        return {}
+    node = ast.parse(source).body[0]
+    return comment_reasons(source, node.body if isinstance(node, ast.ClassDef) else [])
+
+
+def _section(annotation: typing.Any) -> type | None:
+    """The model class of a section's annotation (``X``, ``X | None``, ``Annotated[X, ...]``)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    if typing.get_origin(annotation) is list:  # a list of items: no default of one key
+        return None
+    for arg in typing.get_args(annotation):
+        found = _section(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _keys(model: type, prefix: str, depth: int) -> list[Default]:
+    reasons = _field_reasons(model)
+    out = []
+    for key, field in model.model_fields.items():  # type: ignore[attr-defined]
+        section = _section(field.annotation)
+        name = f"{prefix}.{key}"
+        if section is not None and depth > 0 and not field.is_required():
+            out.extend(_keys(section, name, depth - 1))  # a section: its keys' defaults
+            continue
+        if field.is_required() or field.default_factory is not None:
+            continue
+        if field.default is PydanticUndefined or field.default is None or isinstance(
+                field.default, list | dict):
+            continue  # None: derived from other keys (its reason is in the format's text)
+        out.append(Default(name, field.default, reasons.get(key, "")))
+    return out
+
+
+def mission_defaults() -> dict[str, Default]:
+    """The mission file's defaults (``mission.<key path>``) and its limits
+    (``mission.<module>.<NAME>``)."""
+    from odinc.mission import fields, schema
+
+    table = {d.name: d for d in _keys(schema.Mission, "mission", 2)}
+    for module in (fields, schema):
+        name = module.__name__.rsplit(".", 1)[1]
+        table.update(constants(module, f"mission.{name}", LIMITS[name]))
+    return table

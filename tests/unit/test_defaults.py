@@ -1,0 +1,47 @@
+"""The tables of defaults (odinc/_defaults.py, each layer's defaults module, odinc.api.defaults):
+every entry is the value the code uses and says why."""
+
+from odinc._defaults import Default, comment_reasons
+from odinc.api import defaults
+
+
+def test_every_default_has_its_reason():
+    table = defaults()
+    assert len(table) > 90
+    assert [name for name, d in table.items() if not d.reason] == []
+
+
+def test_the_values_are_the_modules_own():
+    from odinc.compiler.shooting import fit
+    from odinc.integrate import defaults as integrate
+    from odinc.mission import fields
+
+    table = defaults()
+    assert table["compiler.shooting.fit.AIM"].value is fit.AIM
+    assert table["integrate.defaults.MONTE_CARLO_TOLERANCE"].value == integrate.MONTE_CARLO_TOLERANCE
+    assert table["mission.fields.MAX_DURATION_S"].value == fields.MAX_DURATION_S
+    assert table["mission.discretise.method"].value == "shooting"
+
+
+def test_a_prefix_selects_and_str_is_the_table():
+    shooting = defaults("compiler.shooting.")
+    assert shooting and all(name.startswith("compiler.shooting.") for name in shooting)
+    text = str(defaults("integrate.defaults.DEFAULT_MAX_STEP_S"))
+    assert text.startswith("integrate.defaults.DEFAULT_MAX_STEP_S = 1.0\n    Default largest step, s.")
+
+
+def test_comment_reasons():
+    source = '''
+#: Documented above.
+A = 1
+B = 2  # beside
+# A section: both below
+C = 3
+D = 4
+
+E = 5
+'''
+    assert comment_reasons(source) == {"A": "Documented above.", "B": "beside",
+                                       "C": "A section: both below", "D": "A section: both below",
+                                       "E": ""}
+    assert str(Default("x.Y", 2, "")) == "x.Y = 2"
