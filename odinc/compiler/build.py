@@ -13,8 +13,6 @@ import numpy as np
 from odinc.errors import MissionError, Problem
 from odinc.mission.presets import THRUSTER_PRESETS
 from odinc.mission.schema import Mission
-from odinc.model.bulb import ODIN_RADIUS_M
-from odinc.model.camera import Camera
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
 
@@ -103,6 +101,8 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
         A ``camera:`` without a ``bulb:`` (there would be nothing to see).
     """
     from odinc.compiler.survey.legs import SurveySetup  # surveys only: not at start-up
+    from odinc.model.bulb import ODIN_RADIUS_M
+    from odinc.model.camera import Camera
 
     if mission.bulb is None:
         if mission.camera is not None:
