@@ -4,8 +4,8 @@
 :mod:`odinc.compiler.survey.legs` expands them into the motion legs of
 :mod:`odinc.mission.legs`. They are a module of their own so that a mission without them does
 not pay for creating their models (pydantic's class creation, ~14 M instructions of every
-start-up, issue #12): :data:`odinc.mission.legs.LEG_MODELS` imports this module the first time
-one of their kinds is looked up.
+start-up, issue #12): :func:`odinc.mission.legs.leg_model` imports this module for the first
+leg of one of their kinds.
 """
 
 # No ``from __future__ import annotations`` (see odinc.mission.fields).

@@ -11,8 +11,7 @@ legs by :mod:`odinc.compiler.survey.legs`. :data:`Leg` is any of them, told apar
 # are quoted.
 import difflib
 import math
-import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -37,205 +36,136 @@ from odinc.mission.leg_base import _Leg, _MeanRate
 from odinc.mission.quoting import show
 
 
-def _translate_model() -> "type[_Leg]":
-    class TranslateLeg(_Leg):
-        __qualname__ = "TranslateLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["translate"]
-        delta_m: DistanceVec
-        frame: Literal["body", "earth"] = "body"
-        duration_s: DurationOrAuto
-        profile: Profile | None = None
+class TranslateLeg(_Leg):
+    kind: Literal["translate"]
+    delta_m: DistanceVec
+    frame: Literal["body", "earth"] = "body"
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
 
-        def _rates(self) -> tuple[_MeanRate, ...]:
-            return (_MeanRate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
-
-    return TranslateLeg
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        return (_MeanRate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
 
 
 AXES: dict[str, tuple[float, float, float]] = {"roll": (1.0, 0.0, 0.0), "pitch": (0.0, 1.0, 0.0), "yaw": (0.0, 0.0, 1.0)}
 
 
-def _rotate_model() -> "type[_Leg]":
-    class RotateLeg(_Leg):
-        __qualname__ = "RotateLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["rotate"]
-        axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
-        angle_deg: AngleDeg
-        duration_s: DurationOrAuto
-        profile: Profile | None = None
+class RotateLeg(_Leg):
+    kind: Literal["rotate"]
+    axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
+    angle_deg: AngleDeg
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
 
-        @field_validator("axis", mode="before")
-        @classmethod
-        def _axis(cls, a: Any) -> Any:
-            allowed = "roll, pitch, yaw or a non-zero body vector [ax, ay, az]"
-            if isinstance(a, str):
-                if a in AXES:
-                    return a
-                close = difflib.get_close_matches(a, list(AXES), n=1)
-                hint = f"did you mean '{close[0]}'? " if close else ""
-                raise PydanticCustomError("bad_axis", "unknown axis {a}: {hint}allowed: {allowed}",
-                                          {"a": show(a), "hint": hint, "allowed": allowed})
-            ok = (isinstance(a, (list, tuple)) and len(a) == 3
-                  and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-                          for x in a))
-            norm = math.sqrt(sum(x * x for x in a)) if ok else 0.0
-            if not ok or norm < 1e-9 or norm > 1e6:
-                raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
-                                          {"allowed": allowed, "got": show(a)})
-            return tuple(x / norm for x in a)
+    @field_validator("axis", mode="before")
+    @classmethod
+    def _axis(cls, a: Any) -> Any:
+        allowed = "roll, pitch, yaw or a non-zero body vector [ax, ay, az]"
+        if isinstance(a, str):
+            if a in AXES:
+                return a
+            close = difflib.get_close_matches(a, list(AXES), n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise PydanticCustomError("bad_axis", "unknown axis {a}: {hint}allowed: {allowed}",
+                                      {"a": show(a), "hint": hint, "allowed": allowed})
+        ok = (isinstance(a, (list, tuple)) and len(a) == 3
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                      for x in a))
+        norm = math.sqrt(sum(x * x for x in a)) if ok else 0.0
+        if not ok or norm < 1e-9 or norm > 1e6:
+            raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
+                                      {"allowed": allowed, "got": show(a)})
+        return tuple(x / norm for x in a)
 
-        def _rates(self) -> tuple[_MeanRate, ...]:
-            return (_MeanRate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        return (_MeanRate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
 
-        @property
-        def axis_vector(self) -> tuple[float, float, float]:
-            return AXES[self.axis] if isinstance(self.axis, str) else self.axis
-
-    return RotateLeg
+    @property
+    def axis_vector(self) -> tuple[float, float, float]:
+        return AXES[self.axis] if isinstance(self.axis, str) else self.axis
 
 
-def _twist_model() -> "type[_Leg]":
-    class TwistLeg(_Leg):
-        __qualname__ = "TwistLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["twist"]
-        linear_m: DistanceVec = (0.0, 0.0, 0.0)
-        angular_deg: AngleVec = (0.0, 0.0, 0.0)
-        duration_s: DurationOrAuto
-        profile: Profile | None = None
+class TwistLeg(_Leg):
+    kind: Literal["twist"]
+    linear_m: DistanceVec = (0.0, 0.0, 0.0)
+    angular_deg: AngleVec = (0.0, 0.0, 0.0)
+    duration_s: DurationOrAuto
+    profile: Profile | None = None
 
-        def _rates(self) -> tuple[_MeanRate, ...]:
-            # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
-            return (_MeanRate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S),
-                    _MeanRate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
-
-    return TwistLeg
+    def _rates(self) -> tuple[_MeanRate, ...]:
+        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
+        return (_MeanRate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S),
+                _MeanRate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
 
-def _hold_model() -> "type[_Leg]":
-    class HoldLeg(_Leg):
-        __qualname__ = "HoldLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["hold"]
-        duration_s: Duration
+class HoldLeg(_Leg):
+    kind: Literal["hold"]
+    duration_s: Duration
 
-        _auto = field_validator("duration_s", mode="before")(no_auto(
-            "hold", "its control, the restoring compensation, is the same however long it lasts, "
-            "so no thruster limit fixes its duration"))
-
-    return HoldLeg
+    _auto = field_validator("duration_s", mode="before")(no_auto(
+        "hold", "its control, the restoring compensation, is the same however long it lasts, "
+        "so no thruster limit fixes its duration"))
 
 
-def _settle_model() -> "type[_Leg]":
-    class SettleLeg(_Leg):
-        __qualname__ = "SettleLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["settle"]
-        attitude_deg: AttitudeDeg
-        duration_s: Duration
-        profile: Profile | None = None
+class SettleLeg(_Leg):
+    kind: Literal["settle"]
+    attitude_deg: AttitudeDeg
+    duration_s: Duration
+    profile: Profile | None = None
 
-        _auto = field_validator("duration_s", mode="before")(no_auto(
-            "settle", "its control is the constant hold wrench of the target attitude whatever its "
-            "duration, so no thruster limit fixes it"))
-
-    return SettleLeg
+    _auto = field_validator("duration_s", mode="before")(no_auto(
+        "settle", "its control is the constant hold wrench of the target attitude whatever its "
+        "duration, so no thruster limit fixes it"))
 
 
-def _parallel_model() -> "type[_Leg]":
-    class ParallelLeg(_Leg):
-        __qualname__ = "ParallelLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["parallel"]
-        legs: list["Leg"] = Field(min_length=1, max_length=64)
+class ParallelLeg(_Leg):
+    kind: Literal["parallel"]
+    legs: list["Leg"] = Field(min_length=1, max_length=64)
 
-        @model_validator(mode="after")
-        def _no_auto_members(self) -> "ParallelLeg":
-            for path, _ in auto_legs(self.legs, ("legs",)):
-                raise PydanticCustomError(
-                    "auto_in_parallel",
-                    "'auto' is not available inside a 'parallel': its members start together and "
-                    "their durations shape one motion jointly, so each needs a number of seconds "
-                    "(an 'auto' leg may come before or after the parallel)",
-                    {"at": path + ("duration_s",)},
-                )
-            return self
-
-    return ParallelLeg
+    @model_validator(mode="after")
+    def _no_auto_members(self) -> "ParallelLeg":
+        for path, _ in auto_legs(self.legs, ("legs",)):
+            raise PydanticCustomError(
+                "auto_in_parallel",
+                "'auto' is not available inside a 'parallel': its members start together and "
+                "their durations shape one motion jointly, so each needs a number of seconds "
+                "(an 'auto' leg may come before or after the parallel)",
+                {"at": path + ("duration_s",)},
+            )
+        return self
 
 
-def _sequence_model() -> "type[_Leg]":
-    class SequenceLeg(_Leg):
-        __qualname__ = "SequenceLeg"  # as if defined at module level (pickling, schemas)
-        kind: Literal["sequence"]
-        legs: list["Leg"] = Field(min_length=1)  # no cap: the duration and sample limits bound a mission
-
-    return SequenceLeg
-
-#: The motion legs' kinds, the names of their models and the functions that create them.
-_MOTION: "dict[str, tuple[str, Callable[[], type[_Leg]]]]" = {
-    "translate": ("TranslateLeg", _translate_model), "rotate": ("RotateLeg", _rotate_model),
-    "twist": ("TwistLeg", _twist_model), "hold": ("HoldLeg", _hold_model),
-    "settle": ("SettleLeg", _settle_model), "parallel": ("ParallelLeg", _parallel_model),
-    "sequence": ("SequenceLeg", _sequence_model)}
-_KIND_OF_MODEL = {name: kind for kind, (name, _) in _MOTION.items()}
+class SequenceLeg(_Leg):
+    kind: Literal["sequence"]
+    legs: list["Leg"] = Field(min_length=1)  # no cap: the duration and sample limits bound a mission
 
 
-_CREATING = threading.Lock()  # one model per kind, even when threads (Dask's) unpickle legs
-
-
-def _motion_model(kind: str) -> "type[_Leg]":
-    """The model of a motion leg's ``kind``, created the first time it is needed (pydantic's
-    class creation costs ~1.7 M instructions a model, issue #12: a paper mission uses one
-    to four of the seven kinds) and kept as a module attribute under its name."""
-    name, create = _MOTION[kind]
-    model = globals().get(name)
-    if model is None:
-        with _CREATING:
-            model = globals().get(name)
-            if model is None:
-                model = globals()[name] = create()
-    return model
-
-
-def __getattr__(name: str) -> Any:
-    """``TranslateLeg`` … ``SequenceLeg``: the motion legs' models, created on first use."""
-    kind = _KIND_OF_MODEL.get(name)
-    if kind is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return _motion_model(kind)
-
-
-class _LegModels(Mapping[str, "type[_Leg]"]):
-    """Leg kind -> model, in the order messages list the kinds. Each model is created the
-    first time its kind is looked up: the motion legs' here (:func:`_motion_model`), the
-    geometric legs' by importing :mod:`odinc.mission.geometric` (a mission of motion legs never
-    creates them)."""
-
-    def __init__(self, motion: "dict[str, tuple[str, Callable[[], type[_Leg]]]]", geometric: dict[str, str]):
-        self._motion, self._geometric = motion, geometric
-
-    def __getitem__(self, kind: str) -> "type[_Leg]":
-        if kind in self._motion:
-            return _motion_model(kind)
-        name = self._geometric[kind]
-        from odinc.mission import geometric
-
-        return getattr(geometric, name)
-
-    def __iter__(self) -> Iterator[str]:
-        yield from self._motion
-        yield from self._geometric
-
-    def __len__(self) -> int:
-        return len(self._motion) + len(self._geometric)
-
-
-#: The model of each leg kind, in the order messages list them.
-#: The geometric legs' kinds and their models' names in :mod:`odinc.mission.geometric`.
+#: The motion legs' models by kind.
+MOTION_LEG_MODELS: "dict[str, type[_Leg]]" = {
+    "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
+    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg}
+#: The geometric legs' kinds (expanded into motion legs before planning) and their models'
+#: names in :mod:`odinc.mission.geometric`, which only a mission with one of them imports:
+#: creating their classes is ~25 M instructions, 2.5 % of the start-up of a Typer and
+#: pydantic program, that a mission of motion legs would pay for nothing.
 _GEOMETRIC = {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
               "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"}
-LEG_MODELS: Mapping[str, "type[_Leg]"] = _LegModels(_MOTION, _GEOMETRIC)
-LEG_KINDS = tuple(LEG_MODELS)
-#: The geometric legs' kinds (their models in :mod:`odinc.mission.geometric`): expanded into
-#: motion legs before planning.
 SURVEY_LEG_KINDS = tuple(_GEOMETRIC)
+#: Every leg kind, in the order messages list them.
+LEG_KINDS = tuple(MOTION_LEG_MODELS) + SURVEY_LEG_KINDS
+
+
+def leg_model(kind: Any) -> "type[_Leg] | None":
+    """The model of a leg ``kind`` (None for no kind of :data:`LEG_KINDS`): the one way the
+    kinds are told apart."""
+    if not isinstance(kind, str):
+        return None
+    model = MOTION_LEG_MODELS.get(kind)
+    if model is None and kind in _GEOMETRIC:
+        from odinc.mission import geometric
+
+        model = getattr(geometric, _GEOMETRIC[kind])
+    return model
 
 
 def _leg_kind(data: Any) -> str | None:
@@ -251,8 +181,7 @@ def _validate_leg(data: Any, info: Any) -> "_Leg":
     """One leg, by the model of its ``kind`` (``leg_kind`` if it has none of
     :data:`LEG_KINDS`, as the discriminated union's custom error was). The validation
     context is passed on; ``strict`` is not (pydantic does not tell a validator)."""
-    kind = _leg_kind(data)
-    model = LEG_MODELS.get(kind) if kind is not None else None
+    model = leg_model(_leg_kind(data))
     if model is None:
         raise PydanticCustomError("leg_kind", _LEG_KIND_ERROR)
     return model.model_validate(data, context=info.context)  # its errors, below the leg's
@@ -276,7 +205,7 @@ class _ByKind:
         # legs, inside them, refer to the definitions (the models' core refs) instead, as
         # the union's recursion did.
         # The depth is kept on the generator (one per schema being written, so per thread).
-        models = dict.fromkeys(LEG_MODELS.values())
+        models = [m for m in dict.fromkeys(map(leg_model, LEG_KINDS)) if m is not None]
         generator = handler.generate_json_schema  # its generate_inner writes definitions
         if getattr(generator, "_odinc_leg_depth", 0):
             return {"oneOf": [handler(core_schema.definition_reference_schema(_core_ref(m)))
@@ -296,7 +225,7 @@ def _core_ref(model: "type[_Leg]") -> str:
     return node["ref"]
 
 
-#: A leg of any kind (the models of :data:`LEG_MODELS`, told apart by ``kind``).
+#: A leg of any kind (the model of each kind, :func:`leg_model`, told apart by ``kind``).
 Leg = Annotated[_Leg, _ByKind()]
 
 #: The kinds whose legs have member legs (``legs``).

@@ -15,7 +15,7 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from odinc.errors import FieldPath, Problem
-from odinc.mission.legs import LEG_KINDS, LEG_MODELS
+from odinc.mission.legs import LEG_KINDS, leg_model
 from odinc.mission.quoting import show, yaml11_hint
 from odinc.mission.schema import (
     BulbSpec,
@@ -114,8 +114,9 @@ def allowed_keys(parent_path: FieldPath, parent: Any) -> list[str]:
     model: type[BaseModel] = Mission
     if parent_path:
         last = parent_path[-1]
-        if isinstance(parent, dict) and parent.get("kind") in LEG_MODELS:
-            model = LEG_MODELS[parent["kind"]]
+        leg = leg_model(parent.get("kind")) if isinstance(parent, dict) else None
+        if leg is not None:
+            model = leg
         elif isinstance(last, int) and len(parent_path) >= 2 and parent_path[-2] == "units":
             model = ThrusterUnit
         else:

@@ -105,13 +105,16 @@ def test_bulb_presets_build_the_kernels_bulbs():
 
 
 def test_every_leg_kind_is_validated_by_its_model():
-    """LEG_MODELS (what validates a leg, and the kinds for messages and hints) agrees with
-    the models: each model's ``kind`` literal is exactly the kinds mapped to it, a leg of
-    each kind comes back as its model, and the JSON Schema offers each model once."""
+    """leg_model (what validates a leg; LEG_KINDS, the kinds for messages and hints) agrees
+    with the models: each model's ``kind`` literal is exactly the kinds mapped to it, a leg
+    of each kind comes back as its model, and the JSON Schema offers each model once."""
     from typing import get_args
 
-    from odinc.mission.legs import LEG_MODELS, Leg
+    from odinc.mission.legs import LEG_KINDS, Leg, leg_model
     from odinc.mission.schema import Mission
+
+    LEG_MODELS = {kind: leg_model(kind) for kind in LEG_KINDS}
+    assert leg_model("no-such-kind") is None and leg_model(["hold"]) is None
 
     for model in set(LEG_MODELS.values()):
         kinds = {k for k, m in LEG_MODELS.items() if m is model}
@@ -135,15 +138,15 @@ def test_every_leg_kind_is_validated_by_its_model():
 
 def test_a_mission_of_motion_legs_creates_no_geometric_model():
     """The geometric legs' models are created only for a mission that has one (their
-    module, odinc.mission.geometric, is imported on the first lookup of their kind)."""
+    module, odinc.mission.geometric, is imported by leg_model for the first of their kinds)."""
     import subprocess
     import sys
 
     code = ("import sys; from odinc.mission.load import parse_mission_text as p; "
             "p(b'odinc: 1\\nvehicle: odin\\nlegs:\\n  - {kind: hold, duration_s: 2}\\n', 'm', 'm'); "
             "print('odinc.mission.geometric' in sys.modules)")
-    looked_up = code.replace("print(", "from odinc.mission.legs import LEG_MODELS; "
-                                        "LEG_MODELS['front-arc']; print(")
+    looked_up = code.replace("print(", "from odinc.mission.legs import leg_model; "
+                                        "leg_model('front-arc'); print(")
     outs = [subprocess.run([sys.executable, "-c", c], capture_output=True, text=True, cwd=ROOT,
                            check=True).stdout.strip() for c in (code, looked_up)]
     assert outs == ["False", "True"]

@@ -273,26 +273,19 @@ def test_a_parallel_of_repeated_legs_checks_each_distinct_twist_pair_once(monkey
     assert not planning.closed_form([flow(0, 0, 0, 0, 0, 0.1), surge])  # yaw and surge do not commute
 
 
-def test_motion_leg_models_are_created_when_first_needed_and_pickle_as_module_classes():
-    """Issue #12's start-up: a leg kind's model is created the first time it is looked up
-    (one per kind, under its module-level name), so a mission of translates never pays
-    for the other six; a leg still pickles by its class's name."""
+def test_leg_models_are_module_classes_looked_up_by_kind():
+    """Each leg kind's model is a class of its module, under its name (a leg pickles by it),
+    and leg_model, by ``kind``, is the one way to tell the kinds apart (issue #26: no models
+    created on first lookup)."""
     import pickle
-    import subprocess
-    import sys
 
-    code = (
-        "import odinc.mission.legs as L\n"
-        "assert not any(n in vars(L) for n in ('TranslateLeg', 'RotateLeg', 'SequenceLeg'))\n"
-        "m = L.LEG_MODELS['rotate']\n"
-        "assert m is L.RotateLeg and m.__qualname__ == 'RotateLeg' and m.__module__ == L.__name__\n"
-        "assert 'TranslateLeg' not in vars(L)\n"
-    )
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
     legs = load_mission(ROOT / "missions" / "paper" / "strategy3-concatenated.yaml").mission.legs
     assert pickle.loads(pickle.dumps(legs)) == legs
     from odinc.mission import legs as module
 
-    assert all(type(leg) is getattr(module, type(leg).__name__) for leg in legs)
+    assert all(type(leg) is getattr(module, type(leg).__name__) is module.leg_model(leg.kind)
+               for leg in legs)
+    for model in map(module.leg_model, module.LEG_KINDS):
+        assert model.__qualname__ == model.__name__ and model.__module__.startswith("odinc.mission.")
     with pytest.raises(AttributeError):
         module.NoSuchLeg  # noqa: B018

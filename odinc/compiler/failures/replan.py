@@ -68,7 +68,7 @@ from odinc.compiler.plan.flows import PlannedLeg
 from odinc.compiler.plan.planner import plan_leg, plan_mission
 from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
 from odinc.mission.fields import AUTO
-from odinc.mission.legs import LEG_MODELS, auto_legs
+from odinc.mission.legs import MOTION_LEG_MODELS, auto_legs
 from odinc.mission.schema import Mission
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, rotation_log
@@ -140,7 +140,7 @@ class Replan(Record):
 
 
 def _leg(kind: str, **fields) -> Any:
-    return LEG_MODELS[kind].model_validate({"kind": kind, **fields})
+    return MOTION_LEG_MODELS[kind].model_validate({"kind": kind, **fields})
 
 
 def _name(base: str | None, kind: str, suffix: str) -> str:
