@@ -77,11 +77,11 @@ def run_case(path: Path, failed: tuple[str, ...]) -> dict:
     import numpy as np
 
     from odinc.api import compile_mission, fly, parse_mission_text
-    from odinc.cli.missions import infeasible_lines
+    from odinc.cli.refusals import infeasible_lines
     from odinc.compiler.thrusts.feasibility import saturation_error
     from odinc.errors import InfeasibleError, MissionError
     from odinc.integrate.defaults import DEFAULT_TOLERANCE
-    from odinc.report.flight import flight_json
+    from odinc.report.flight_views import flight_json
 
     text = path.read_text()
     out: dict = {"mission": path.stem, "failed": "+".join(failed)}

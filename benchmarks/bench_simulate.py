@@ -81,7 +81,7 @@ def in_process(repeat: int) -> None:
     from odinc.flight.fly import fly, mission_controls, sample_times, start_pose
     from odinc.integrate.kernel import simulate
     from odinc.mission.load import load_mission
-    from odinc.report.flight import flight_json, flight_text
+    from odinc.report.flight_views import flight_json, flight_text
 
     loaded = load_mission(MISSION)
     compiled = compile_mission(loaded.mission)

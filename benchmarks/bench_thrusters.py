@@ -2,7 +2,7 @@
 
 Issue #3's target: allocation and voltages for Strategy Three sampled at 10 Hz in at most
 5 ms in process. ``missions/paper/strategy3-concatenated.yaml`` is compiled once; then
-:func:`odinc.compiler.thrusts.allocation.thrust_schedule` — the whole stage ``compile`` runs: sample
+:func:`odinc.compiler.thrusts.schedule.thrust_schedule` — the whole stage ``compile`` runs: sample
 times (knots and every 0.1 s), the wrench there, ``pinv`` allocation, voltages through
 the inverse curves, saturation, peaks and margins, the energy proxy — is timed, best of
 several repeats with ``time.perf_counter``. The allocation and voltages alone, and the

@@ -74,7 +74,7 @@ def table(missions: list[str]) -> None:
 _CHILD = """
 import resource, sys, time
 sys.path.insert(0, {root!r})
-from odinc.cli.missions import load_and_compile
+from odinc.cli.loading import load_and_compile
 from odinc.flight.montecarlo import fly_monte_carlo, MonteCarloSpread
 from odinc.flight.fly import Perturbation
 from odinc.integrate.feedback import Feedback, Loop, design_gains

@@ -21,8 +21,8 @@ DPI = 60
 def main() -> None:
     import numpy as np
 
-    from odinc.compiler.survey.clearance import sample_poses
     from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.survey.clearance import sample_poses
     from odinc.flight.fly import fly
     from odinc.flight.montecarlo import fly_monte_carlo
     from odinc.mission.load import load_mission

@@ -131,7 +131,7 @@ def fuzz_examples(request: pytest.FixtureRequest) -> int:
 
 
 def unwrapped(text: str, width: int = 100) -> str:
-    """Human output with the continuation lines that ``odinc.cli.missions.fit`` made joined
+    """Human output with the continuation lines that ``odinc.cli.text.fit`` made joined
     back with one space: what a test compares, whatever the length of the paths in it (the
     clone's, pytest's temporary directories). The widths themselves are checked by
     tests/system/test_docs.py.

@@ -46,7 +46,7 @@ def _main(
 
 
 def _fail(exc: OdincError) -> None:
-    from odinc.cli.missions import echo_errors  # fitted to 100 columns, at most 50 lines
+    from odinc.cli.text import echo_errors  # fitted to 100 columns, at most 50 lines
     from odinc.errors import MissionError
 
     unshown = 0  # problems and details past the first MAX_ERROR_LINES: counted, never formatted
@@ -247,8 +247,8 @@ COMMANDS: dict[str, tuple[str, str, bool]] = {
     "check": ("odinc.cli.check", "check", True),
     "table": ("odinc.cli.table", "table", True),
     "plan": ("odinc.cli.plan", "plan", True),
-    "compile": ("odinc.cli.compile", "compile_mission", True),
-    "simulate": ("odinc.cli.simulate", "simulate", True),
+    "compile": ("odinc.cli.compile", "compile_command", True),
+    "simulate": ("odinc.cli.simulate", "simulate_command", True),
     "verify": ("odinc.cli.verify", "verify", True),
     "schema": ("odinc.cli.schema", "schema", False),
 }

@@ -3,18 +3,7 @@
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import typer
 
-from odinc.cli.missions import (
-    deviation_lines,
-    deviation_warnings,
-    echo,
-    echo_errors,
-    infeasible_lines,
-    load_and_compile,
-    plural,
-    saturation_lines,
-    saturation_warnings,
-    schedule_note,
-)
+from odinc.cli.loading import load_and_compile
 from odinc.cli.options import (
     AllowDeviationOpt,
     AllowSaturationOpt,
@@ -24,6 +13,14 @@ from odinc.cli.options import (
     ReportFormat,
     ReportFormatOpt,
 )
+from odinc.cli.refusals import (
+    deviation_lines,
+    deviation_warnings,
+    infeasible_lines,
+    saturation_lines,
+    saturation_warnings,
+)
+from odinc.cli.text import echo, echo_errors, plural, schedule_note
 from odinc.errors import InfeasibleError, MissionError
 
 
@@ -90,7 +87,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         for w in compiled.warnings + tuple(deviation_warnings(compiled) if allow_deviation else ()):
             echo(f"{path}: warning: {w}", err=True)
     if not text:
-        from odinc.report.files import to_json
+        from odinc.report.json_output import to_json
 
         typer.echo(to_json({"missions": entries}), nl=False)
     echo_errors(problems + infeasible)
@@ -101,8 +98,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
 def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_saturation: bool) -> dict:
     """One mission of ``odinc check --format json``."""
     from odinc.compiler.auto.duration import chosen_durations_json
-    from odinc.report.files import num
-    from odinc.report.plan import layout_line
+    from odinc.report.numtext import num
+    from odinc.report.plan_views import layout_line
 
     plan, sched = compiled.plan, compiled.schedule
     entry = {"file": str(path), "status": status, "mission": loaded.name,
@@ -125,7 +122,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
     """``odinc check``: the layout line and the auto durations on stdout; with
     --allow-saturation, a warning for saturation (else the caller refuses it)."""
     from odinc.compiler.auto.duration import chosen_duration_line, chosen_durations_json
-    from odinc.report.plan import layout_line
+    from odinc.report.plan_views import layout_line
 
     if text:
         echo(f"  thrusters: {layout_line(compiled)}")

@@ -8,22 +8,7 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import (
-    coverage_plot_file,
-    deviation_lines,
-    deviation_warnings,
-    echo,
-    echo_errors,
-    infeasible_lines,
-    load_and_compile,
-    plural,
-    png_option,
-    refuse_not_regular,
-    saturation_lines,
-    saturation_warnings,
-    write_failure,
-    wrote_line,
-)
+from odinc.cli.loading import load_and_compile
 from odinc.cli.options import (
     AllowDeviationOpt,
     AllowSaturationOpt,
@@ -33,6 +18,15 @@ from odinc.cli.options import (
     MissionsArg,
     ReportFormat,
 )
+from odinc.cli.outputs import coverage_plot_file, png_option, refuse_not_regular, write_failure
+from odinc.cli.refusals import (
+    deviation_lines,
+    deviation_warnings,
+    infeasible_lines,
+    saturation_lines,
+    saturation_warnings,
+)
+from odinc.cli.text import echo, echo_errors, plural, wrote_line
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
 #: The outputs of one mission, NAME.<each>, in the order compile writes and lists them.
@@ -47,7 +41,7 @@ def _refuse_outputs(out_dir: Path, loaded) -> None:
         refuse_not_regular("-o", out_dir / f"{loaded.name}.{ext}")
 
 
-def compile_mission(
+def compile_command(
     missions: MissionsArg,
     out_dir: Annotated[Path, typer.Option("--out-dir", "-o", metavar="DIR", help="Directory for the outputs.")] = Path("build"),
     format: Annotated[ReportFormat, typer.Option("--format", "-f", help="Summary format.")] = ReportFormat.text,
@@ -60,7 +54,8 @@ def compile_mission(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
     SHA-256 of each; odinc verify checks them) per mission."""
-    from odinc.report.files import FileContent, to_json, write_atomically
+    from odinc.report.atomic import FileContent, write_atomically
+    from odinc.report.json_output import to_json
 
     png_option("--coverage-plot", coverage_plot)  # before any work
     results, problems, infeasible = [], [], []
@@ -142,13 +137,15 @@ def compile_mission(
 def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: list) -> dict:
     """One mission's outputs added to ``files`` (its plot files copied in when ``-o`` holds
     them), and its summary."""
-    from odinc.report.files import FileContent, json_writer, num
+    from odinc.report.atomic import FileContent
+    from odinc.report.json_output import json_writer
     from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
-    from odinc.report.plan import plan_json
+    from odinc.report.numtext import num
+    from odinc.report.plan_views import plan_json
     from odinc.report.tables import schedule_rows
 
     sched = compiled.schedule
-    # Streamed into the temporary files (report.files.write_atomically): no whole text
+    # Streamed into the temporary files (report.atomic.write_atomically): no whole text
     # of a long mission is ever held in memory. Each output is hashed as it is written,
     # and the manifest, written after them, lists the digests of the exact bytes.
     outputs: dict[Path, FileContent] = {
@@ -225,14 +222,14 @@ def _thrusters_rows(compiled):
 
 
 def _thruster_summary(compiled) -> dict:
-    from odinc.report.plan import thruster_summary
+    from odinc.report.plan_views import thruster_summary
 
     return thruster_summary(compiled)
 
 
 def _thruster_summary_lines(summary: dict) -> list[str]:
     from odinc.compiler.auto.duration import chosen_duration_line
-    from odinc.report.plan import thruster_summary_text
+    from odinc.report.plan_views import thruster_summary_text
 
     return ([chosen_duration_line(e) for e in summary["auto_durations"]]
             + thruster_summary_text(summary))

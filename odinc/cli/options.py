@@ -107,7 +107,7 @@ def png_path(option: str, path: Path | None, mission: Path) -> Path | None:
         return None
     if path.suffix.lower() != ".png":
         raise OptionError(option, f"expected a file name ending in .png, got {str(path)!r}")
-    from odinc.report.files import not_regular
+    from odinc.report.atomic import not_regular
 
     why = not_regular(path)
     if why is not None:

@@ -6,15 +6,7 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import (
-    coverage_plot_file,
-    echo,
-    load_and_compile,
-    option_error,
-    png_option,
-    write_files,
-    wrote_line,
-)
+from odinc.cli.loading import load_and_compile
 from odinc.cli.options import (
     CoveragePlotOpt,
     LostDofOpt,
@@ -26,6 +18,8 @@ from odinc.cli.options import (
     ReportFormatOpt,
     png_path,
 )
+from odinc.cli.outputs import coverage_plot_file, png_option, write_files
+from odinc.cli.text import echo, option_error, wrote_line
 
 
 def plan(
@@ -44,8 +38,8 @@ def plan(
     A preview: with method shooting, the schedule is not fitted (one line says so; --fit
     fits it). --plot draws the planned path in 3-D with the vehicle's attitude every 5 s,
     the free surface and, with a bulb, the bulb and the hull plane."""
-    from odinc.report.files import to_json
-    from odinc.report.plan import plan_view_json, plan_view_text
+    from odinc.report.json_output import to_json
+    from odinc.report.plan_views import plan_view_json, plan_view_text
     from odinc.report.survey import survey_summary_text
 
     try:

@@ -2,7 +2,7 @@
 
 The options become one :class:`SimulateOptions` (:func:`simulate_options`, which refuses bad
 values with the option's name); the flight is :func:`odinc.flight.fly.fly` or
-:func:`odinc.flight.montecarlo.fly_monte_carlo`, its outputs :mod:`odinc.report.flight`'s.
+:func:`odinc.flight.montecarlo.fly_monte_carlo`, its outputs :mod:`odinc.report.flight_views`'s.
 """
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from odinc._record import ValueRecord, record
+from odinc.cli.loading import load_and_compile
 from odinc.cli.loops import feedback_json, feedback_of, parse_loops
-from odinc.cli.missions import echo, load_and_compile, write_failure, wrote_line
 from odinc.cli.options import (
     ControlKind,
     LostDofOpt,
@@ -27,6 +27,8 @@ from odinc.cli.options import (
     check_range,
     numbers,
 )
+from odinc.cli.outputs import write_failure
+from odinc.cli.text import echo, wrote_line
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
@@ -187,7 +189,7 @@ def _check_yaw_pd_gains(gains, model) -> None:
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
     """Refuse output files that are the mission, not a regular file (a directory, a device, a
     FIFO, a socket), or given twice."""
-    from odinc.report.files import not_regular
+    from odinc.report.atomic import not_regular
 
     plot = outputs["--plot"]
     if plot is not None and plot.suffix.lower() != ".png":
@@ -224,7 +226,7 @@ def simulate_options(
                                  start_over_ground)
     chosen = None
     if plot_controls is not None:
-        from odinc.report.flight import parse_control_names
+        from odinc.report.flight_views import parse_control_names
 
         try:
             chosen = parse_control_names(plot_controls)
@@ -277,7 +279,7 @@ def _tolerance_option(option: str, what: str) -> Any:
                         "--monte-carlo: its 95th percentile).", show_default=False)
 
 
-def simulate(
+def simulate_command(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
         "--control", "-c", help="continuous: the Eq. 15 control over the plan; pwc: the upload "
@@ -382,8 +384,8 @@ def simulate(
                    "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
                    err=True)
     from odinc.flight.fly import fly
-    from odinc.report.files import to_json
-    from odinc.report.flight import flight_text, monte_carlo_text, monte_carlo_verdict
+    from odinc.report.flight_views import flight_text, monte_carlo_text, monte_carlo_verdict
+    from odinc.report.json_output import to_json
 
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
@@ -509,8 +511,8 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
 def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
                    name: str, bulb=None, survey=None) -> dict[Path, str | bytes]:
     """Write --csv, --plot and --mc-csv (all or none); the files written."""
-    from odinc.report.files import write_atomically
-    from odinc.report.flight import flight_csv, monte_carlo_csv
+    from odinc.report.atomic import write_atomically
+    from odinc.report.flight_views import flight_csv, monte_carlo_csv
 
     files: dict[Path, str | bytes] = {}
     if opts.csv_file is not None:
@@ -535,7 +537,7 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
 def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
                  name: str, failures: list[str]) -> dict:
     """The ``--format json`` report: the flight, the Monte Carlo, the tolerance check."""
-    from odinc.report.flight import flight_json, monte_carlo_json
+    from odinc.report.flight_views import flight_json, monte_carlo_json
 
     data = flight_json(flight, name, DEFAULT_TOLERANCE)
     p = opts.perturbation

@@ -5,14 +5,7 @@ from typing import Annotated
 
 import typer
 
-from odinc.cli.missions import (
-    echo,
-    load_and_compile,
-    option_error,
-    schedule_note,
-    write_files,
-    wrote_line,
-)
+from odinc.cli.loading import load_and_compile
 from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
@@ -23,6 +16,8 @@ from odinc.cli.options import (
     TableFormatOpt,
     png_path,
 )
+from odinc.cli.outputs import write_files
+from odinc.cli.text import echo, option_error, schedule_note, wrote_line
 
 
 def table(
@@ -61,8 +56,9 @@ def table(
     elif format is TableFormat.csv:
         typer.echo(schedule_csv(sched.t_s, sched.wrench), nl=False)
     else:
-        from odinc.report.files import num, to_json
-        from odinc.report.plan import knots_json  # plan.json's writer: only for --format json
+        from odinc.report.json_output import to_json
+        from odinc.report.numtext import num
+        from odinc.report.plan_views import knots_json  # plan.json's writer: only for --format json
 
         typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
                             "knots": knots_json(sched.t_s, sched.wrench)}), nl=False)
@@ -72,8 +68,9 @@ def table(
 
 def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
     """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
-    from odinc.report.files import num, to_json
-    from odinc.report.plan import knots_json
+    from odinc.report.json_output import to_json
+    from odinc.report.numtext import num
+    from odinc.report.plan_views import knots_json
     from odinc.report.tables import paper_table, thrusters_csv
 
     th, sched = compiled.thrusts, compiled.schedule

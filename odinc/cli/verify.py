@@ -16,7 +16,7 @@ from typing import Annotated, NoReturn
 
 import typer
 
-from odinc.cli.missions import echo, plural
+from odinc.cli.text import echo, plural
 
 
 def verify(

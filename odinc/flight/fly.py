@@ -3,7 +3,7 @@
 :func:`fly` integrates the 6-DOF dynamics (:mod:`odinc.integrate.kernel`) under one of the
 mission's controls (``continuous`` Eq. 15, ``pwc`` Eq. 18, ``thrusters`` T ζ) on a vehicle
 perturbed the ways the paper explains its pool results (Section 4), and compares the
-result with the plan (spec 6.2). Pure: no I/O (:mod:`odinc.report.flight` formats and
+result with the plan (spec 6.2). Pure: no I/O (:mod:`odinc.report.flight_views` formats and
 plots). The controls, samples and perturbations are described in docs/design/sim.md.
 """
 

@@ -102,7 +102,7 @@ Profile = Literal["cubic", "quintic"]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
 
 #: ``duration_s: auto``: the shortest duration for which no thruster leaves (1 − margin)
-#: of its range (issue #3; resolved by :func:`odinc.compiler.thrusts.allocation.resolve_auto_durations`).
+#: of its range (issue #3; resolved by :func:`odinc.compiler.auto.duration.resolve_auto_durations`).
 AUTO = "auto"
 
 

@@ -13,7 +13,9 @@ import numpy as np
 
 from odinc import FORMAT_VERSION, __version__
 from odinc.compiler.pipeline import CompiledMission
-from odinc.report.files import FileContent, num, to_json
+from odinc.report.atomic import FileContent
+from odinc.report.json_output import to_json
+from odinc.report.numtext import num
 
 #: The manifest's own format (its keys), independent of odinc's version.
 MANIFEST_VERSION = 1
@@ -56,7 +58,7 @@ class _DigestingText:
 
 
 def digesting(content: FileContent, digest: OutputDigest) -> FileContent:
-    """``content`` for :func:`odinc.report.files.write_atomically`, with ``digest`` taking
+    """``content`` for :func:`odinc.report.atomic.write_atomically`, with ``digest`` taking
     the bytes written: at once for text and bytes, as it streams for a writer."""
     if isinstance(content, bytes):
         digest.update(content)
@@ -166,7 +168,7 @@ def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha25
 def manifest_writer(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
                     outputs: dict[str, OutputDigest],
                     mission_bytes: int | None = None) -> Callable[[TextIO], None]:
-    """The manifest as :func:`odinc.report.files.write_atomically` content, to be written
+    """The manifest as :func:`odinc.report.atomic.write_atomically` content, to be written
     after the outputs (``outputs``' digests are complete only once they are written)."""
     def write(fh: TextIO) -> None:
         fh.write(to_json(manifest_json(compiled, name, mission_file, sha256, outputs,

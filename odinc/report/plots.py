@@ -98,7 +98,7 @@ def _min_span(ax, span: float) -> None:
 
 
 def _label_axes(axes, controls, rows):
-    from odinc.report.flight import CONTROL_NAMES, CONTROL_UNITS
+    from odinc.report.flight_views import CONTROL_NAMES, CONTROL_UNITS
 
     for r in range(rows):
         for c, span in zip(range(3), (_MIN_SPAN[2], _MIN_SPAN[0], _MIN_SPAN[1])):
@@ -134,7 +134,7 @@ def flight_plot_figure(flight: Flight, name: str, controls: tuple[int, ...] | No
         One to three components of σ for the first column (0 = X ... 5 = N); by default
         the three with the largest peak magnitude (:func:`relevant_controls`).
     """
-    from odinc.report.flight import length_text, perturbation_text, relevant_controls
+    from odinc.report.flight_views import length_text, perturbation_text, relevant_controls
 
     chosen = relevant_controls(flight.control) if controls is None else tuple(controls)
     rows = 3
@@ -221,7 +221,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     with a bulb (``survey``, a SurveyReport) the band of the runs' clearance to it with the
     margin takes the first column's last row."""
     from odinc.flight.montecarlo import PERCENTILES, percentiles
-    from odinc.report.flight import length_text, perturbation_text, relevant_controls
+    from odinc.report.flight_views import length_text, perturbation_text, relevant_controls
 
     nominal = mc.nominal
     chosen = relevant_controls(nominal.control) if controls is None else tuple(controls)
@@ -496,7 +496,7 @@ def schedule_plot_figure(t_s: np.ndarray, wrench: np.ndarray, name: str, note: s
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from odinc.report.flight import CONTROL_NAMES, CONTROL_UNITS
+    from odinc.report.flight_views import CONTROL_NAMES, CONTROL_UNITS
 
     fig = Figure(figsize=(11, 6), dpi=100)
     FigureCanvasAgg(fig)

@@ -10,7 +10,7 @@ from typing import Any
 from odinc.compiler.survey.clearance import POSE_STEP_S, SurveyReport
 from odinc.errors import format_path
 from odinc.mission.schema import Mission
-from odinc.report.files import num
+from odinc.report.numtext import num
 
 
 def survey_json(report: SurveyReport, plan) -> dict:

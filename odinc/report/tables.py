@@ -10,8 +10,8 @@ from typing import TextIO
 
 import numpy as np
 
-from odinc.report.files import BLOCK_VALUES, formatted, formatted_all, num
-from odinc.report.numtext import csv_block
+from odinc.report.json_output import BLOCK_VALUES, formatted, formatted_all
+from odinc.report.numtext import csv_block, num
 
 #: The wrench columns of the CSV files, in the order of σ.
 WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
@@ -37,7 +37,7 @@ def write_csv(fh: TextIO, header: Sequence[str], rows,
     Each value is formatted by its column's function (default ``num(v, 12)`` with six
     decimals): the CSV formats of this module from arrays, by integer arithmetic
     (:func:`odinc.report.numtext.csv_block`, the same bytes), any other once per distinct
-    value of a block (:func:`odinc.report.files.formatted`).
+    value of a block (:func:`odinc.report.json_output.formatted`).
 
     Parameters
     ----------

@@ -322,7 +322,7 @@ def tracking_target_m(path: str) -> float:
 @pytest.mark.parametrize("path", MISSIONS)
 def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
     """``odinc simulate --method shooting`` of every shipped mission: simulate's own account
-    of the leg ends (sim.compare, on the plan's clock) meets the targets, and around a bulb
+    of the leg ends (flight.compare, on the plan's clock) meets the targets, and around a bulb
     the flown hull keeps the mission's clearance margin (the flown path, not the plan)."""
     c = shipped(path)
     flight = fly(c, "pwc")

@@ -21,7 +21,7 @@ import pytest
 from conftest import ROOT, OdincRunner
 
 from odinc.cli.app import app
-from odinc.cli.missions import _HEAD
+from odinc.cli.text import _HEAD
 
 sys.path.insert(0, str(ROOT / "docs"))
 import regenerate

@@ -21,7 +21,7 @@ from conftest import PAPER, ROOT
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import Terminated, handle_termination_signals
-from odinc.report.files import STALE_TEMPORARY_S
+from odinc.report.atomic import STALE_TEMPORARY_S
 
 runner = CliRunner()
 HEAD = "odinc: 1\nname: m\nvehicle: odin\n"
@@ -200,7 +200,7 @@ def test_sighup_is_handled_like_sigterm():
 
 _KILLED_WHILE_WRITING = textwrap.dedent("""
     import os, signal, sys, time
-    import odinc.report.files as files
+    import odinc.report.atomic as files
     real = files.write_atomically
     def killed(targets):
         def stream(fh):

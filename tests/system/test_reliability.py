@@ -332,7 +332,7 @@ def test_sigterm_while_the_files_are_written_leaves_the_old_set(tmp_path):
     before = _tree(out)
     code = textwrap.dedent("""
         import os, signal
-        import odinc.report.files as files
+        import odinc.report.atomic as files
         _write = files._write_one
         def _killed(fd, content):
             _write(fd, content)
@@ -404,7 +404,7 @@ def test_a_full_or_read_only_target_is_exit_4_naming_the_file(monkeypatch, tmp_p
     the temporary files are created): exit 4, one line naming the file, nothing left."""
     import errno
 
-    from odinc.report import files
+    from odinc.report import atomic as files
 
     out = tmp_path / "out"
     out.mkdir()

@@ -1,9 +1,9 @@
-"""Error reports on the terminal (odinc.cli.missions.echo_errors): at most MAX_ERROR_LINES
+"""Error reports on the terminal (odinc.cli.text.echo_errors): at most MAX_ERROR_LINES
 lines counting the continuation lines that the 100-column fit makes (issue #25)."""
 
 from __future__ import annotations
 
-from odinc.cli.missions import echo_errors
+from odinc.cli.text import echo_errors
 from odinc.errors import MAX_ERROR_LINES
 
 MORE = "odinc: ... and {} more lines not shown (fix the ones above first)"

@@ -103,7 +103,7 @@ def test_the_noise_of_a_run_depends_on_the_seed_and_the_run_only():
 def test_with_no_error_the_loops_add_nothing():
     """The reference is the nominal flight: flown nominally with every loop on, the flight
     is the open-loop one (to the integrator's accuracy), and nothing saturates."""
-    from odinc.cli.missions import load_and_compile
+    from odinc.cli.loading import load_and_compile
     from odinc.flight.fly import Perturbation, fly
     from odinc.integrate.feedback import design_gains
     from odinc.mission.feedback import DEFAULT_NOISE

@@ -1,4 +1,4 @@
-"""odinc/report/files.py: the atomic writer (issue #13).
+"""odinc/report/atomic.py: the atomic writer (issue #13).
 
 Every outcome is checked on the directory itself: which files exist, their bytes, and that
 no temporary file of odinc's naming (``.NAME.odinc-PID-TOKEN.tmp``) is left behind.
@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from odinc.report.files import STALE_TEMPORARY_S, remove_stale_temporaries, write_atomically
+from odinc.report.atomic import STALE_TEMPORARY_S, remove_stale_temporaries, write_atomically
 
 
 def _temporaries(directory):

@@ -11,7 +11,7 @@ import pytest
 from test_scale import AWKWARD
 
 from odinc.report import numtext, tables
-from odinc.report.files import num
+from odinc.report.numtext import num
 
 
 def _nine_digit_hard_cases(rng, n):

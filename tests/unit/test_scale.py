@@ -15,9 +15,12 @@ from conftest import mission
 from odinc.api import compile_mission, load_mission, parse_mission_text
 from odinc.flight.fly import Perturbation
 from odinc.flight.montecarlo import MonteCarloSpread, draw_perturbations, fly_monte_carlo
-from odinc.report import files, tables
-from odinc.report.files import JsonNumbers, formatted, num, to_json, write_atomically, write_json
-from odinc.report.plan import plan_json
+from odinc.report import json_output as files
+from odinc.report import tables
+from odinc.report.atomic import write_atomically
+from odinc.report.json_output import JsonNumbers, formatted, to_json, write_json
+from odinc.report.numtext import num
+from odinc.report.plan_views import plan_json
 
 ROOT = Path(__file__).resolve().parents[2]
 EX1 = ROOT / "missions" / "paper" / "example1-surge.yaml"

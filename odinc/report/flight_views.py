@@ -12,7 +12,7 @@ import numpy as np
 
 from odinc.flight.fly import Flight
 from odinc.flight.montecarlo import PERCENTILES, MonteCarloFlight, percentiles
-from odinc.report.files import num
+from odinc.report.numtext import num
 from odinc.report.tables import WRENCH_COLUMNS
 
 CONTROL_NAMES = ("X", "Y", "Z", "K", "M", "N")
@@ -333,7 +333,7 @@ def _split_outside_parentheses(text: str, sep: str) -> list[str]:
 def _aligned(lines: list[str]) -> list[str]:
     """The summary lines with each longer than :data:`_WIDTH` broken after its ``"; "`` (or
     else ``", "``) separators, the rest aligned under the value column, so that the
-    command line's generic wrapping (odinc.cli.missions.fit) has nothing left to break.
+    command line's generic wrapping (odinc.cli.text.fit) has nothing left to break.
     The first line, the head, is left as it is.
 
     >>> _aligned(["head", "  label       " + "a" * 60 + "; " + "b" * 60])[1:] == [

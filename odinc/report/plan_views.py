@@ -11,8 +11,8 @@ from odinc.compiler.thrusts.schedule import ThrustSchedule
 from odinc.errors import format_path
 from odinc.model.kinematics import euler_from_rotation
 from odinc.model.thrusters import ThrusterLayout
-from odinc.report.files import JsonNumbers, JsonRows, num
-from odinc.report.numtext import nums
+from odinc.report.json_output import JsonNumbers, JsonRows
+from odinc.report.numtext import num, nums
 
 
 def _vec(a) -> list[float]:
@@ -334,7 +334,7 @@ def thrusters_json(compiled: CompiledMission) -> dict:
                 "water_density_kg_m3": SEAWATER_DENSITY_KG_M3,
                 "provisional": True,
             },
-            # Arrays written compactly and in blocks by report.files.write_json (to_json
+            # Arrays written compactly and in blocks by report.json_output.write_json (to_json
             # makes them lists): a one-day leg has 864 000 samples.
             "samples": {
                 "t_s": JsonNumbers(th.t_s),
@@ -344,7 +344,7 @@ def thrusters_json(compiled: CompiledMission) -> dict:
                 "voltage_v": [JsonNumbers(row) for row in th.voltage_v],
             },
         },
-        # Streamed in blocks by report.files.write_json: one row per saturated thruster and
+        # Streamed in blocks by report.json_output.write_json: one row per saturated thruster and
         # sample, millions with --allow-saturation on a long saturating mission.
         "saturation": JsonRows(len(rep), lambda start, stop: [
             {"thruster": rep.thruster_name[e], "t_s": num(th.t_s[rep.sample_index[e]]),
@@ -428,5 +428,5 @@ def thruster_summary_text(summary: dict) -> list[str]:
     return lines
 
 
-#: The widest line of a text table (the width of every human output, odinc.cli.missions).
+#: The widest line of a text table (the width of every human output, odinc.cli.text).
 TABLE_WIDTH = 100

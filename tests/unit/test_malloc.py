@@ -1,4 +1,4 @@
-"""odinc.cli.allocator: glibc's malloc thresholds, set once, never over the user's own."""
+"""odinc.cli.malloc: glibc's malloc thresholds, set once, never over the user's own."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from odinc.cli import allocator
+from odinc.cli import malloc as allocator
 
 
 @pytest.fixture

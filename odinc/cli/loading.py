@@ -1,0 +1,49 @@
+"""Loading and compiling a mission for a command, its errors located in the file."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from pathlib import Path
+
+from odinc.errors import InfeasibleError, MissionError
+
+
+def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
+                     allocate: bool = True, lost_dof=None, fit: bool = True, before=None):
+    """Load, validate and compile one mission; errors come back located in the file.
+
+    ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
+    ``discretise.method`` (``--method``), ``lost_dof`` (an :class:`odinc.cli.options.LostDof`)
+    the mission's ``lost_dof`` (``--lost-dof``); ``coverage``, ``samples`` and ``allocate`` are
+    :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
+    summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
+    mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
+    the fit starts from: ``odinc plan``'s preview). ``before(loaded)``, when given, runs
+    between the two (compile refuses its outputs that are not regular files there)."""
+    from odinc.cli.malloc import tune_allocator
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.mission.load import load_mission
+
+    tune_allocator()  # before the arrays: glibc's thresholds for batches of a few MB
+    loaded = load_mission(path)
+    if before is not None:
+        before(loaded)
+    mission = loaded.mission
+    if method is not None:
+        mission = mission.with_discretise(method=method.value)
+    if lost_dof is not None:
+        mission = mission.with_lost_dof(lost_dof.value)
+    if not fit and mission.discretise.method == "shooting":
+        mission = mission.with_discretise(method="impulse")
+    from odinc.cli.progress import progress_for
+
+    bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
+    try:
+        compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
+                                   progress=bar)
+    except MissionError as exc:
+        raise exc.located(loaded.source.locate) from None
+    except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
+        raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    return loaded, compiled

@@ -1,0 +1,57 @@
+"""A compiled mission refused, or allowed with a warning: saturation and path-deviation
+lines for stderr."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from odinc.errors import InfeasibleError
+
+
+def infeasible_lines(exc: InfeasibleError) -> list[str]:
+    """An InfeasibleError as stderr lines: its message, then one line per detail."""
+    return str(exc).splitlines() + [str(d) for d in exc.details]
+
+
+def saturation_lines(loaded, compiled) -> list[str]:
+    """The saturation error of a compiled mission as stderr lines ([] when none)."""
+    from odinc.compiler.thrusts.feasibility import saturation_error
+
+    exc = saturation_error(compiled.thrust_summary, compiled.plan, compiled.schedule)
+    if exc is None:
+        return []
+    return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def deviation_lines(loaded, compiled) -> list[str]:
+    """The path-deviation error of a shooting fit as stderr lines ([] when every leg is
+    within discretise.max_path_deviation_m, or without a fit)."""
+    if compiled.shooting is None:
+        return []
+    from odinc.compiler.shooting.tracking import deviation_error
+
+    exc = deviation_error(compiled.shooting, compiled.plan,
+                          compiled.mission.discretise.max_path_deviation_m)
+    if exc is None:
+        return []
+    return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
+
+
+def deviation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-deviation although it strays."""
+    r = compiled.shooting
+    limit = compiled.mission.discretise.max_path_deviation_m
+    if r is None or not (r.path_deviation_m > limit).any():
+        return []
+    over = int((r.path_deviation_m > limit).sum())
+    return [(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
+            f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
+            f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
+            "(shooting.leg_ends[].path_deviation_m)")]
+
+
+def saturation_warnings(compiled) -> list[str]:
+    """A warning for a mission compiled with --allow-saturation although it saturates."""
+    th = compiled.thrust_summary
+    if not len(th.saturation):
+        return []
+    names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
+    return [(f"saturation allowed: {th.saturated_sample_count} of {th.sample_count} samples saturate "
+             f"({names}); marked in plan.json (\"saturation\", thrusters.samples.saturated)")]
