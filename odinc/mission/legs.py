@@ -146,7 +146,7 @@ MOTION_LEG_MODELS: "dict[str, type[_Leg]]" = {
     "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg}
 #: The geometric legs' kinds (expanded into motion legs before planning) and their models'
 #: names in :mod:`odinc.mission.geometric`, which only a mission with one of them imports:
-#: creating their classes is ~25 M instructions, 2.5 % of the start-up of a Typer and
+#: creating their classes is ~15 M instructions, 1.5 % of the start-up of a Typer and
 #: pydantic program, that a mission of motion legs would pay for nothing.
 _GEOMETRIC = {"front-arc": "FrontArcLeg", "top-pass": "PassLeg", "bottom-pass": "PassLeg",
               "side-transects": "SideTransectsLeg", "bulb-survey": "BulbSurveyLeg"}
