@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread, before numpy is imported, as the odinc command asks for it
+# (odinc/cli/__init__.py): the in-process tests compute what the command does, bit for bit.
+for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+
 import functools
 from pathlib import Path
 
