@@ -10,6 +10,7 @@ from odinc.cli.missions import (
     echo_errors,
     infeasible_lines,
     load_and_compile,
+    option_error,
     plural,
     saturation_lines,
     saturation_warnings,
@@ -18,18 +19,23 @@ from odinc.cli.missions import (
 from odinc.cli.options import (
     AllowDeviationOpt,
     AllowSaturationOpt,
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionsArg,
+    OptionError,
     ReportFormat,
     ReportFormatOpt,
+    WorkersOpt,
+    parallel_options,
 )
 from odinc.errors import InfeasibleError, MissionError
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
           method: MethodOpt = None, format: ReportFormatOpt = ReportFormat.text,
-          lost_dof: LostDofOpt = None, allow_deviation: AllowDeviationOpt = False) -> None:
+          lost_dof: LostDofOpt = None, allow_deviation: AllowDeviationOpt = False,
+          workers: WorkersOpt = 1, executor: ExecutorOpt = None) -> None:
     """Validate missions (schema, presets, leg sequence, thrusters) without writing anything.
 
     Exit 2 if any is invalid, else 1 if any cannot be flown (lost degrees of freedom,
@@ -41,12 +47,17 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     infeasible: list[str] = []
     entries: list[dict] = []
     text = format is ReportFormat.text
+    try:
+        workers, address = parallel_options(workers, executor)
+    except OptionError as exc:
+        option_error(exc)
     for path in missions:
         motions = _motions(path, lost_dof)
         try:
             # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
             loaded, compiled = load_and_compile(path, coverage=False, method=method, samples=False,
-                                                lost_dof=lost_dof)
+                                                lost_dof=lost_dof, workers=workers,
+                                                dask_address=address)
         except MissionError as exc:
             problems += [str(p) for p in exc.problems]
             entries.append({"file": str(path), "status": "invalid",

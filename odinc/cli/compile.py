@@ -16,6 +16,7 @@ from odinc.cli.missions import (
     echo_errors,
     infeasible_lines,
     load_and_compile,
+    option_error,
     plural,
     png_option,
     refuse_not_regular,
@@ -28,10 +29,14 @@ from odinc.cli.options import (
     AllowDeviationOpt,
     AllowSaturationOpt,
     CoveragePlotOpt,
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionsArg,
+    OptionError,
     ReportFormat,
+    WorkersOpt,
+    parallel_options,
 )
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
@@ -56,6 +61,8 @@ def compile_mission(
     method: MethodOpt = None,
     lost_dof: LostDofOpt = None,
     allow_deviation: AllowDeviationOpt = False,
+    workers: WorkersOpt = 1,
+    executor: ExecutorOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
@@ -63,11 +70,16 @@ def compile_mission(
     from odinc.report.files import FileContent, to_json, write_atomically
 
     png_option("--coverage-plot", coverage_plot)  # before any work
+    try:
+        workers, address = parallel_options(workers, executor)
+    except OptionError as exc:
+        option_error(exc)
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
             results.append(load_and_compile(path, method=method, lost_dof=lost_dof,
-                                            before=lambda loaded: _refuse_outputs(out_dir, loaded)))
+                                            before=lambda loaded: _refuse_outputs(out_dir, loaded),
+                                            workers=workers, dask_address=address))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:

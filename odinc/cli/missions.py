@@ -12,7 +12,8 @@ from odinc.errors import InfeasibleError, MissionError, Problem
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True, lost_dof=None, fit: bool = True, before=None):
+                     allocate: bool = True, lost_dof=None, fit: bool = True, before=None,
+                     workers: int = 1, dask_address: str | None = None):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
@@ -22,7 +23,9 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
     mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
     the fit starts from: ``odinc plan``'s preview). ``before(loaded)``, when given, runs
-    between the two (compile refuses its outputs that are not regular files there)."""
+    between the two (compile refuses its outputs that are not regular files there).
+    ``workers`` and ``dask_address`` (``--workers``, ``--executor``, checked by
+    :func:`odinc.cli.options.parallel_options`) are where the shooting fit's flights go."""
     from odinc.cli.allocator import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.mission.load import load_mission
@@ -43,11 +46,18 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
     try:
         compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
-                                   progress=bar)
+                                   progress=bar, workers=workers, dask_address=dask_address)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
         raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+    except OSError as exc:
+        if dask_address is None:
+            raise
+        from odinc.errors import WorkerError  # distributed raises OSError: exit 2, like simulate
+
+        raise WorkerError(f"odinc: --executor: cannot reach the Dask scheduler at {dask_address}: "
+                          f"{exc}") from None
     finally:
         if bar is not None:
             bar.close()

@@ -90,6 +90,20 @@ LostDofOpt = Annotated[
                  "thrusters cannot fly, or replan it with the motions that remain "
                  "(docs/failures.md).", show_default=False),
 ]
+#: The most --workers.
+MAX_WORKERS = 64
+# --workers and --executor on compile, table, check and simulate (issue #23, legs in parallel)
+WorkersOpt = Annotated[
+    int,
+    typer.Option("--workers", metavar="N", help="Local processes for the shooting fit's "
+                 "flights (and simulate's Monte Carlo); the same results as with 1, bit for bit."),
+]
+ExecutorOpt = Annotated[
+    str | None,
+    typer.Option("--executor", metavar="dask://HOST:PORT", help="Where those flights run: local "
+                 "(default) or dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); "
+                 "the same results.", show_default=False),
+]
 TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Output format.")]
 ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]
 
@@ -99,6 +113,26 @@ class OptionError(Exception):
 
     def __init__(self, option: str, message: str):
         super().__init__(f"{option}: {message}")
+
+
+def parallel_options(workers: int, executor: str | None) -> tuple[int, str | None]:
+    """``--workers`` and ``--executor`` checked: the number of processes and the scheduler's
+    ``tcp://HOST:PORT`` (None: local), or an :class:`OptionError` before any work."""
+    if not 1 <= workers <= MAX_WORKERS:
+        raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], "
+                          f"got {workers}")
+    from odinc.integrate.executors import parse_executor
+
+    try:
+        address = parse_executor(executor)
+    except ValueError as exc:
+        raise OptionError("--executor", str(exc)) from None
+    if address is not None:
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:
+            raise OptionError("--executor", "needs the optional extra: pip install 'odinc[dask]'")
+    return workers, address
 
 
 def png_path(option: str, path: Path | None, mission: Path) -> Path | None:

@@ -26,6 +26,7 @@ from odinc.cli.options import (
     Uncertainty,
     check_range,
     numbers,
+    parallel_options,
 )
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
@@ -43,8 +44,7 @@ if TYPE_CHECKING:
     from odinc.flight.fly import Flight, Perturbation
     from odinc.flight.montecarlo import MonteCarloFlight, MonteCarloSpread
 
-#: Largest --workers; and the largest --tolerance-m / --tolerance-deg.
-MAX_WORKERS = 64
+#: The largest --tolerance-m / --tolerance-deg.
 MAX_TOLERANCE = 1e6
 #: The spread options, by the :class:`~odinc.flight.montecarlo.MonteCarloSpread` field they set.
 SPREAD_OPTIONS = {
@@ -136,8 +136,7 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
     """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked:
     the ``--uncertainty`` preset's, each ``--mc-*`` given (not None) overriding its value."""
     if runs is None:
-        alone = {"--seed": seed, "--mc-csv": mc_csv, "--workers": workers if workers != 1 else None,
-                 "--executor": executor}
+        alone = {"--seed": seed, "--mc-csv": mc_csv}
         for option, given in alone.items():
             if given is not None:
                 raise OptionError(option, "only with --monte-carlo N")
@@ -152,8 +151,6 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
                           f"{MAX_MONTE_CARLO_RUNS}], got {runs}")
     if seed is not None and not 0 <= seed < 2**63:
         raise OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
-    if not 1 <= workers <= MAX_WORKERS:
-        raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], got {workers}")
     from odinc.integrate.defaults import UNCERTAINTY_PRESETS
 
     preset = UNCERTAINTY_PRESETS[uncertainty]
@@ -242,12 +239,7 @@ def simulate_options(
         check_range("--max-contact-probability", max_contact_probability, 0.0, 1.0)
         if monte_carlo is None:
             raise OptionError("--max-contact-probability", "only with --monte-carlo N")
-    from odinc.flight.executors import parse_executor
-
-    try:
-        address = parse_executor(executor)
-    except ValueError as exc:
-        raise OptionError("--executor", str(exc)) from None
+    workers, address = parallel_options(workers, executor)
     _check_outputs(mission, {"--plot": plot, "--csv": csv_file, "--mc-csv": mc_csv})
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
                            seed=seed, spread=spread, workers=workers, executor=address, plot=plot,
@@ -350,11 +342,12 @@ def simulate(
     mc_csv: Annotated[Path | None, typer.Option(
         "--mc-csv", metavar="FILE.csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
-        "--workers", metavar="N", help="Local processes for the Monte Carlo's chunks of runs.")] = 1,
+        "--workers", metavar="N", help="Local processes for the shooting fit's flights and the "
+        "Monte Carlo's chunks of runs; the same results as with 1, bit for bit.")] = 1,
     executor: Annotated[str | None, typer.Option(
-        "--executor", metavar="dask://HOST:PORT", help="Where the Monte Carlo's chunks run: "
-        "local (default) or dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); "
-        "same results.", show_default=False)] = None,
+        "--executor", metavar="dask://HOST:PORT", help="Where those run: local (default) or "
+        "dask://HOST:PORT, an existing Dask scheduler (extra odinc[dask]); the same results.",
+        show_default=False)] = None,
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
@@ -385,7 +378,8 @@ def simulate(
     from odinc.report.files import to_json
     from odinc.report.flight import flight_text, monte_carlo_text, monte_carlo_verdict
 
-    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof)
+    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof,
+                                        workers=opts.workers, dask_address=opts.executor)
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback

@@ -14,6 +14,7 @@ from odinc.cli.missions import (
     wrote_line,
 )
 from odinc.cli.options import (
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionArg,
@@ -21,6 +22,8 @@ from odinc.cli.options import (
     PlotOpt,
     TableFormat,
     TableFormatOpt,
+    WorkersOpt,
+    parallel_options,
     png_path,
 )
 
@@ -33,6 +36,8 @@ def table(
     method: MethodOpt = None,
     plot: PlotOpt = None,
     lost_dof: LostDofOpt = None,
+    workers: WorkersOpt = 1,
+    executor: ExecutorOpt = None,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster.
 
@@ -43,11 +48,13 @@ def table(
 
     try:
         plot = png_path("--plot", plot, mission)
+        workers, address = parallel_options(workers, executor)
     except OptionError as exc:
         option_error(exc)
     # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
     loaded, compiled = load_and_compile(mission, coverage=False, method=method,
-                                        allocate=thrusters or voltages, lost_dof=lost_dof)
+                                        allocate=thrusters or voltages, lost_dof=lost_dof,
+                                        workers=workers, dask_address=address)
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},

@@ -159,7 +159,8 @@ def _check_fit_length(plan) -> None:
 
 def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
                     allocate: bool = True,
-                    progress: Callable[[float, int, int], None] | None = None) -> CompiledMission:
+                    progress: Callable[[float, int, int], None] | None = None,
+                    workers: int = 1, dask_address: str | None = None) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -197,6 +198,11 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     progress : callable, optional
         ``progress(fraction, legs_done, legs)`` during the shooting fit
         (:func:`odinc.compiler.shooting.refine_schedule`); not called with ``impulse``.
+    workers : int
+        Local worker processes for the shooting fit's independent flights (``--workers``).
+    dask_address : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler for them instead (``--executor``). Either
+        way the result is the same, bit for bit (:class:`odinc.integrate.executors.JobPool`).
     """
     if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey_size import check_expansion_size
@@ -239,11 +245,14 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     schedule, shooting = impulse, None
     if d.method == "shooting":
         from odinc.compiler.shooting import refine_schedule  # flies the model: only here
+        from odinc.integrate.executors import JobPool
 
         # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
         span = None if layout.rank == 6 else _span_basis(layout)
-        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                   track=d.track_path, span=span, progress=progress)
+        with JobPool(workers, dask_address) as pool:
+            shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                                       track=d.track_path, span=span, progress=progress,
+                                       pool=pool)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps

@@ -22,7 +22,7 @@ from odinc.compiler.shooting_flights import (
     ReleaseState,
     ShootingLeg,
     fit_failure,
-    fly_leg,
+    fly_legs,
     leg_jacobians,
     release_state,
     shooting_legs,
@@ -38,6 +38,7 @@ from odinc.compiler.shooting_layout import (
 from odinc.compiler.shooting_solve import LegSettings, Solved, solve_leg
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
+from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
 
 METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-weighted "
@@ -177,6 +178,7 @@ def refine_schedule(
     track: bool = True,
     span: np.ndarray | None = None,
     progress: Callable[[float, int, int], None] | None = None,
+    pool: JobPool = IN_PROCESS,
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -228,6 +230,12 @@ def refine_schedule(
         (issue #27) the span of the working ones. The Eq. 18 values lie in it, and every
         step is restricted to it (the Jacobians act on the span only, each step projected
         onto it), so the fitted schedule stays producible. None: all of R⁶.
+    pool : JobPool
+        Where the fit's independent flights go (``--workers``, ``--executor``): every leg's
+        first flight, the Jacobian batches, the tracking pass's batches and the deviation
+        flights. Each batch is the same whoever flies it, so the result is the same, bit for
+        bit, from every pool; the solves leg by leg stay in this process (a leg's entry is
+        its predecessor's last plateau: they run in order).
 
     Returns
     -------
@@ -249,13 +257,13 @@ def refine_schedule(
         aim=aim, perturbation=perturbation, jacobian_tolerance=jacobian_tolerance,
         rtol=rtol, atol=atol,
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
-    fit, counters, residual0, jacobians = _start(settings, plan, schedule, max_plateau_s)
+    fit, counters, residual0, jacobians = _start(settings, plan, schedule, max_plateau_s, pool)
     initial = np.stack(residual0, axis=1)
     _solve_in_order(fit, counters, settings, residual0, jacobians, max_iterations, required,
                     progress, track)
     if track:
-        _track_and_solve_again(fit, counters, settings, max_iterations, progress)
-    return _result(fit, counters, settings, schedule, initial, required)
+        _track_and_solve_again(fit, counters, settings, max_iterations, progress, pool)
+    return _result(fit, counters, settings, schedule, initial, required, pool)
 
 
 class _Counters:
@@ -306,7 +314,8 @@ def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.n
                        long_s)
 
 
-def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None):
+def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
+           pool: JobPool):
     """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
     ends and every leg's Jacobian there, all legs at once (the fit, its counters, the
     residuals and the Jacobians)."""
@@ -322,8 +331,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     legs = shooting_legs(plan, layout)
     n = len(legs)
     try:
-        residual0 = [fly_leg(model, layout, lg, layout.value, settings.rtol, settings.atol)
-                     for lg in legs]
+        residual0 = fly_legs(model, layout, legs, layout.value, settings.rtol, settings.atol, pool)
         # The batch flies every leg with its last plateau split in two (equal values
         # either side of the new ramp: the same control). A leg whose end conditions its
         # plateaus barely control unsplit (the lightly damped pitch and roll pendulum
@@ -337,7 +345,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         trial_legs = shooting_legs(plan, trial_layout)
         jacobians, batch_runs = leg_jacobians(model, trial_layout, trial_legs, trial_layout.value,
                                               settings.perturbation, settings.jacobian_tolerance,
-                                              settings.jacobian_tolerance)
+                                              settings.jacobian_tolerance, pool)
         keep = set()
         for i, k in split_at.items():
             local = k - int(trial_legs[i].plateaus[0])  # the first piece, within the leg
@@ -425,7 +433,8 @@ def _solve_in_order(fit: _Fit, counters: _Counters, settings: LegSettings, resid
 
 def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings,
                            max_iterations: int,
-                           progress: Callable[[float, int, int], None] | None) -> None:
+                           progress: Callable[[float, int, int], None] | None,
+                           pool: JobPool) -> None:
     """The third and fourth phases: the tracking pass of every reached leg (their flights
     share batches), then every leg end reached again in order (a leg's entry is its
     predecessor's last plateau)."""
@@ -435,7 +444,7 @@ def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings
     reached = [legs[i] for i in range(n) if aim.scaled(fit.final[:, i])[0] <= 1.0]
     tracked = track_legs(settings.model, fit.plan, fit.layout, reached, fit.values,
                          settings.perturbation, settings.jacobian_tolerance,
-                         projector=settings.projector)
+                         projector=settings.projector, pool=pool)
     if progress is not None:
         progress(0.75, 0, n)
     values = fit.values
@@ -474,7 +483,7 @@ def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings
 
 
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
-            initial: np.ndarray, required: Tolerance) -> ShootingResult:
+            initial: np.ndarray, required: Tolerance, pool: JobPool) -> ShootingResult:
     """The last phase: every leg end judged against ``required``, the release, the path
     deviations, the result."""
     layout, legs, values, final, n = fit.layout, fit.legs, fit.values, fit.final, len(fit.legs)
@@ -491,7 +500,7 @@ def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Sch
     from odinc.compiler.shooting_tracking import leg_deviations
 
     deviation = leg_deviations(settings.model, fit.plan, layout, legs, values,
-                               settings.jacobian_tolerance)
+                               settings.jacobian_tolerance, pool)
     f_ang, i_ang = (np.degrees(np.linalg.norm(x[3:6], axis=0)) for x in (final, initial))
     return ShootingResult(
         schedule=layout_schedule(layout, values, schedule.mode),

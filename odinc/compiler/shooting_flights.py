@@ -5,6 +5,7 @@ the last leg end."""
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 
@@ -15,6 +16,7 @@ from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
+from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.integrate.kernel import simulate, simulate_batch_controls
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 
@@ -117,30 +119,52 @@ def fly_leg(model, layout, leg, values, rtol, atol, max_step_s=DEFAULT_MAX_STEP_
     return end_residual(leg, y)[:, 0]
 
 
-def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol):
+def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol, pool: JobPool = IN_PROCESS):
     """Central-difference Jacobians of the legs' residuals, in batches of consecutive legs
-    of at most :data:`BATCH_RUNS` runs.
+    of at most :data:`BATCH_RUNS` runs (the batches are the same whatever ``pool`` runs
+    them, so are the bits).
 
     Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
     plateau values, plateau-major), and the number of runs flown.
     """
-    out: list[np.ndarray] = []
-    group: list[ShootingLeg] = []
-    runs = group_runs = 0
+    groups: list[list[ShootingLeg]] = []
+    group_runs = 0
     for leg in legs:
         n = 2 * 6 * (leg.plateaus.size + (leg.entry >= 0))
-        if group and group_runs + n > BATCH_RUNS:
-            jac, k = _jacobian_batch(model, layout, group, values, perturbation, rtol, atol)
-            out += jac
-            runs += k
-            group, group_runs = [], 0
-        group.append(leg)
+        if groups and groups[-1] and group_runs + n > BATCH_RUNS:
+            groups.append([])
+            group_runs = 0
+        if not groups:
+            groups.append([])
+        groups[-1].append(leg)
         group_runs += n
-    if group:
-        jac, k = _jacobian_batch(model, layout, group, values, perturbation, rtol, atol)
+    out: list[np.ndarray] = []
+    runs = 0
+    for jac, k in pool.map(_jacobian_job, [(model, layout, g, values, perturbation, rtol, atol)
+                                           for g in groups]):
         out += jac
         runs += k
     return out, runs
+
+
+def _jacobian_job(job):
+    """:func:`_jacobian_batch` of one job tuple (a module-level function: pickled)."""
+    return _jacobian_batch(*job)
+
+
+def fly_legs(model, layout, legs, values, rtol, atol, pool: JobPool = IN_PROCESS) -> list:
+    """:func:`fly_leg` of every leg, (12,) each, in order; in ``pool``'s processes in
+    chunks of consecutive legs (each flight is alone: the chunks change no bit)."""
+    legs = list(legs)
+    chunks = max(1, min(len(legs), 4 * pool.workers)) if pool.parallel else 1
+    bounds = np.linspace(0, len(legs), chunks + 1).round().astype(int)
+    jobs = [(model, layout, legs[a:b], values, rtol, atol) for a, b in pairwise(bounds)]
+    return [r for chunk in pool.map(_fly_legs_job, jobs) for r in chunk]
+
+
+def _fly_legs_job(job):
+    model, layout, legs, values, rtol, atol = job
+    return [fly_leg(model, layout, lg, values, rtol, atol) for lg in legs]
 
 
 def _jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):

@@ -18,6 +18,7 @@ from odinc.compiler.shooting_flights import JACOBIAN_MAX_STEP_S, ShootingLeg, en
 from odinc.compiler.shooting_layout import PlateauLayout, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
+from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
 
@@ -130,20 +131,28 @@ class _LegPath(Record):
 
 
 def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
-         rtol: float) -> list:
+         rtol: float, pool: JobPool = IN_PROCESS) -> list:
     """Fly every ``(leg_path, columns)`` job (each column a set of the leg's plateau values
     (6, P_i), its entry from ``values``), consecutive jobs sharing batches of at most
-    :data:`BATCH_RUNS` runs: one (13, S_i, K_i) array of states at the leg's samples each."""
-    out: list = []
-    group: list = []
+    :data:`BATCH_RUNS` runs: one (13, S_i, K_i) array of states at the leg's samples each.
+    The batches are the same whatever ``pool`` flies them (so are the bits)."""
+    groups: list[list] = []
+    size = 0
     for job in jobs:
-        if group and sum(len(c) for _, c in group) + len(job[1]) > BATCH_RUNS:
-            out += _fly_group(model, layout, values, group, rtol)
-            group = []
-        group.append(job)
-    if group:
-        out += _fly_group(model, layout, values, group, rtol)
-    return out
+        if groups and size + len(job[1]) > BATCH_RUNS:
+            groups.append([])
+            size = 0
+        if not groups:
+            groups.append([])
+        groups[-1].append(job)
+        size += len(job[1])
+    flown = pool.map(_fly_group_job, [(model, layout, values, g, rtol) for g in groups])
+    return [states for group in flown for states in group]
+
+
+def _fly_group_job(job) -> list:
+    """:func:`_fly_group` of one job tuple (a module-level function: pickled)."""
+    return _fly_group(*job)
 
 
 def _fly_group(model, layout, values, jobs, rtol) -> list:
@@ -289,10 +298,11 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
                values: np.ndarray, perturbation: float, rtol: float,
-               projector: np.ndarray | None = None) -> dict:
+               projector: np.ndarray | None = None, pool: JobPool = IN_PROCESS) -> dict:
     """The plateau values (6, P_i) of each of ``legs`` moved towards the planned path along
     the leg, its end conditions held to first order (the caller restores them exactly
-    afterwards), every leg's entry from ``values``. The legs' flights share batches.
+    afterwards), every leg's entry from ``values``. The legs' flights share batches,
+    flown in ``pool``.
 
     Returns
     -------
@@ -311,7 +321,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         # The first Jacobians would take several batches, or a long leg's would be large: a
         # round of single flights first finds the legs along the path already, which then
         # need none (the same legs the first round would drop, at one flight each).
-        firsts = _fly(model, layout, values, [(lp, [x]) for lp, x in active.values()], rtol)
+        firsts = _fly(model, layout, values, [(lp, [x]) for lp, x in active.values()], rtol, pool)
         for i, states in zip(list(active), firsts):
             runs[i] += 1
             if np.max(_distance(active[i][0].path, states[0:3, :-1, 0])) <= TRACKING_ENOUGH_M:
@@ -331,7 +341,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         flown = _fly(model, layout, values,
                      [(lp, [candidates[i]] if last else
                        _jacobian_columns(candidates[i], perturbation))
-                      for i, (lp, _) in active.items()], rtol)
+                      for i, (lp, _) in active.items()], rtol, pool)
         retry = {}
         for i, states in zip(list(active), flown):
             lp, x = active[i]
@@ -365,7 +375,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         # cost is taken and the leg goes on from there with a fresh Jacobian.
         shrunk = {i: [active[i][1] + steps(d) for d in TRUST_DAMPING]
                   for i, (steps, _) in retry.items()}
-        trials = _fly(model, layout, values, [(active[i][0], shrunk[i]) for i in retry], rtol)
+        trials = _fly(model, layout, values, [(active[i][0], shrunk[i]) for i in retry], rtol, pool)
         for (i, (_, before)), states in zip(retry.items(), trials):
             lp, x = active[i]
             runs[i] += states.shape[2]
@@ -420,7 +430,7 @@ def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-                   values: np.ndarray, rtol: float) -> np.ndarray:
+                   values: np.ndarray, rtol: float, pool: JobPool = IN_PROCESS) -> np.ndarray:
     """Each leg's path deviation (L,), m: the largest distance from its planned path of the
     leg flown alone from its planned start with ``values`` (from its entry knot to its end,
     every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
@@ -439,7 +449,7 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
         lp = _LegPath(leg, samples, path, np.zeros((3, 3, 1)), np.zeros((6, 1)))
         jobs.append((lp, [values[:, leg.plateaus]]))
         paths.append(path)
-    flown = _fly(model, layout, values, jobs, rtol)
+    flown = _fly(model, layout, values, jobs, rtol, pool)
     return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
                      for path, states in zip(paths, flown)])
 

@@ -1,1 +1,1 @@
-"""The flight level: a CompiledMission flown (fly, Monte Carlo, compare, executors, the on-board thruster chain)."""
+"""The flight level: a CompiledMission flown (fly, Monte Carlo, compare, the on-board thruster chain)."""

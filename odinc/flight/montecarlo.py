@@ -431,7 +431,7 @@ def fly_monte_carlo(
     workers : int
         Local processes the chunks are spread over (1: in this process).
     executor : str, optional
-        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`odinc.flight.executors.parse_executor`
+        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`odinc.integrate.executors.parse_executor`
         of ``dask://HOST:PORT``): the chunks go to its workers instead.
     progress : callable, optional
         Called with the fraction done, in [0, 1], after each chunk.
@@ -444,7 +444,7 @@ def fly_monte_carlo(
     -------
     MonteCarloFlight
     """
-    from odinc.flight.executors import run_jobs
+    from odinc.integrate.executors import run_jobs
 
     p = Perturbation() if perturbation is None else perturbation
     s = MonteCarloSpread() if spread is None else spread

@@ -160,7 +160,7 @@ def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeyp
 
 
 def test_executor_addresses():
-    from odinc.flight.executors import parse_executor
+    from odinc.integrate.executors import parse_executor
 
     assert parse_executor(None) is None and parse_executor("local") is None
     assert parse_executor("dask://10.0.0.2:8786") == "tcp://10.0.0.2:8786"

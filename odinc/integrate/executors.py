@@ -1,0 +1,195 @@
+"""Where independent jobs run (the Monte Carlo's chunks, :mod:`odinc.flight.montecarlo`; the
+shooting fit's flights, :mod:`odinc.compiler.shooting`): in this process, in local worker
+processes, or on an existing Dask cluster.
+
+Every executor gives each job's result in the order of the jobs, so a caller that reduces
+them in that order gets the same bits whichever executor ran them (each job is computed
+alone, by the same code, from inputs that do not depend on the executor).
+
+The Dask one needs the optional extra ``odinc[dask]`` (``dask.distributed``); it is
+imported only when asked for.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from odinc.errors import EnvironmentFailure, WorkerError
+
+#: The scheme of a Dask scheduler address: ``dask://HOST:PORT``.
+DASK_SCHEME = "dask://"
+
+
+def parse_executor(text: str | None) -> str | None:
+    """``None`` (local) or the ``tcp://HOST:PORT`` address of ``dask://HOST:PORT``.
+
+    Raises
+    ------
+    ValueError
+        With what is allowed, for any other text.
+    """
+    if text is None or text in ("", "local"):
+        return None
+    if not text.startswith(DASK_SCHEME):
+        raise ValueError(f"expected 'local' or {DASK_SCHEME}HOST:PORT, got {text!r}")
+    host, sep, port = text[len(DASK_SCHEME):].rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"expected {DASK_SCHEME}HOST:PORT with a port in 1..65535, got {text!r}")
+    return f"tcp://{host}:{port}"
+
+
+def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int = 1,
+             dask_address: str | None = None) -> Iterator[Any]:
+    """``fn(job)`` for every job, yielded in the order of ``jobs``.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (it is pickled to go to another process).
+    workers : int
+        1: in this process, one job at a time. More: a pool of that many local processes,
+        at most ``2 * workers`` jobs in flight (so memory does not grow with the jobs).
+    dask_address : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`parse_executor`): the jobs go to
+        its workers, ``workers`` is then ignored.
+
+    Raises
+    ------
+    WorkerError
+        When a job cannot be pickled for another process.
+    ImportError
+        With the extra to install, when Dask is asked for and not installed.
+    """
+    if dask_address is None and workers <= 1:
+        for job in jobs:
+            yield fn(job)
+        return
+    if jobs:
+        try:
+            pickle.dumps(jobs[0])
+        except Exception as exc:  # pickle raises several types; all mean the same here
+            raise WorkerError(f"workers: the job must be picklable to go to another process: {exc}") from exc
+    if dask_address is not None:
+        yield from _dask_jobs(fn, jobs, dask_address)
+    else:
+        yield from _process_jobs(fn, jobs, workers)
+
+
+def _process_jobs(fn, jobs, workers: int) -> Iterator[Any]:
+    from collections import deque
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(workers, max(1, len(jobs)))) as pool:
+        pending: deque = deque()
+        for job in jobs:
+            pending.append(pool.submit(fn, job))
+            if len(pending) >= 2 * workers:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
+def _client(address: str):
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ImportError("--executor dask://: needs the optional extra: pip install 'odinc[dask]'") from exc
+    return Client(address, set_as_default=False)
+
+
+def _dask_jobs(fn, jobs, address: str) -> Iterator[Any]:
+    from collections import deque
+
+    with _client(address) as client:
+        window = max(2, 2 * sum(client.nthreads().values()))
+        pending: deque = deque()
+        for job in jobs:
+            pending.append(client.submit(fn, job, pure=False))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+
+
+class JobPool:
+    """A place for the independent jobs of one computation, kept open while it runs (its
+    worker processes or its Dask client are started once, on the first :meth:`map` that
+    has two jobs or more). A context manager: leaving it shuts the processes down.
+
+    ``map(fn, jobs)`` gives ``[fn(job) for job in jobs]``, in the order of the jobs, whoever
+    computed them: a caller whose jobs do not depend on the pool gets the same bits from
+    every pool (the shooting fit's ``--workers N`` and ``--executor``).
+
+    Parameters
+    ----------
+    workers : int
+        1: every job in this process. More: that many local worker processes.
+    dask_address : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler (:func:`parse_executor`); ``workers`` is
+        then ignored.
+    """
+
+    def __init__(self, workers: int = 1, dask_address: str | None = None) -> None:
+        self.workers, self.dask_address = int(workers), dask_address
+        self._pool: Any = None
+        self._client: Any = None
+
+    @property
+    def parallel(self) -> bool:
+        """Whether jobs leave this process."""
+        return self.dask_address is not None or self.workers > 1
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any]) -> list:
+        """``[fn(job) for job in jobs]``; ``fn`` a module-level function (it is pickled).
+
+        Raises
+        ------
+        WorkerError
+            When a job cannot be pickled (exit 2).
+        EnvironmentFailure
+            When a worker process died (killed, out of memory: exit 4).
+        """
+        jobs = list(jobs)
+        if not self.parallel or len(jobs) < 2:
+            return [fn(job) for job in jobs]
+        try:
+            pickle.dumps(jobs[0])
+        except Exception as exc:  # pickle raises several types; all mean the same here
+            raise WorkerError(f"workers: the job must be picklable to go to another process: {exc}") from exc
+        if self.dask_address is not None:
+            if self._client is None:
+                self._client = _client(self.dask_address)
+            futures = self._client.map(fn, jobs, pure=False)
+            return self._client.gather(futures)
+        from concurrent.futures.process import BrokenProcessPool
+
+        if self._pool is None:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+        try:
+            return list(self._pool.map(fn, jobs))
+        except BrokenProcessPool:  # killed (out of memory, a signal): the environment's doing
+            raise EnvironmentFailure("odinc: the environment failed: a worker process died (killed, "
+                                     "or out of memory); try fewer --workers") from None
+
+    def close(self) -> None:
+        """Shut the worker processes or the Dask client down."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+
+    def __enter__(self) -> JobPool:  # noqa: PYI034 -- typing.Self is 3.11+, odinc runs on 3.10
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+#: The pool of a computation asked for no parallelism: every job in this process.
+IN_PROCESS = JobPool()

@@ -1,0 +1,105 @@
+"""odinc/integrate/executors.py: where independent jobs run, and the shooting fit's
+``--workers`` / ``--executor`` (issue #23, item 3): the same results, bit for bit, from every
+pool, because the fit's batches are made before they are sent (the pool only says where they
+are flown)."""
+
+from __future__ import annotations
+
+import os
+import pickle
+
+import pytest
+from conftest import ROOT
+from conftest import OdincRunner as CliRunner
+
+from odinc.cli.app import app
+from odinc.compiler.pipeline import compile_mission
+from odinc.errors import EnvironmentFailure, WorkerError
+from odinc.integrate.executors import IN_PROCESS, JobPool
+from odinc.mission.load import load_mission
+
+#: Several legs, tracked ones among them; a fit of under a second.
+MISSION = ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml"
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _pid(_: int) -> int:
+    return os.getpid()
+
+
+def _die(_: int) -> int:
+    os._exit(3)
+
+
+def test_a_pool_maps_in_the_order_of_the_jobs():
+    assert IN_PROCESS.map(_square, range(5)) == [0, 1, 4, 9, 16]
+    with JobPool(2) as pool:
+        assert pool.map(_square, range(40)) == [x * x for x in range(40)]
+        assert os.getpid() not in pool.map(_pid, range(4))  # the jobs did leave this process
+        assert pool.map(_square, [7]) == [49]  # one job: no process needed
+
+
+def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
+    with JobPool(2) as pool, pytest.raises(WorkerError, match="picklable"):
+        pool.map(_square, [lambda: 1, lambda: 2])
+    with JobPool(2) as pool, pytest.raises(EnvironmentFailure, match="worker process died"):
+        pool.map(_die, range(4))
+
+
+def _fit(monkeypatch, **where):
+    """The fit of MISSION with small batches (many of them, so several go to each worker)."""
+    import odinc.compiler.shooting_flights as flights
+    import odinc.compiler.shooting_tracking as tracking
+
+    monkeypatch.setattr(flights, "BATCH_RUNS", 60)
+    monkeypatch.setattr(tracking, "BATCH_RUNS", 60)
+    return compile_mission(load_mission(MISSION).mission, **where)
+
+
+def _same(a, b) -> None:
+    assert pickle.dumps(a.schedule) == pickle.dumps(b.schedule)
+    for name in ("plateau_change", "path_deviation_m", "position_error_m", "attitude_error_deg",
+                 "iterations", "jacobians"):
+        assert pickle.dumps(getattr(a.shooting, name)) == pickle.dumps(getattr(b.shooting, name)), name
+    assert a.shooting.batch_runs == b.shooting.batch_runs and a.shooting.flights == b.shooting.flights
+
+
+def test_the_fit_in_two_worker_processes_is_bit_identical(monkeypatch):
+    one = _fit(monkeypatch)
+    assert one.shooting is not None and one.shooting.batch_runs > 3 * 60  # several batches
+    _same(one, _fit(monkeypatch, workers=2))
+
+
+def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    one = _fit(monkeypatch)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None, protocol="tcp://",
+                                  host="127.0.0.1") as cluster:
+        _same(one, _fit(monkeypatch, dask_address=cluster.scheduler_address))
+
+
+def test_compile_with_workers_writes_the_same_bytes(tmp_path):
+    runner = CliRunner()
+    for n in ("1", "2"):
+        r = runner.invoke(app, ["compile", str(MISSION), "-o", str(tmp_path / n), "--workers", n])
+        assert r.exit_code == 0, r.output
+    names = sorted(p.name for p in (tmp_path / "1").iterdir())
+    assert len(names) == 5 and names == sorted(p.name for p in (tmp_path / "2").iterdir())
+    for name in names:
+        assert (tmp_path / "1" / name).read_bytes() == (tmp_path / "2" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("command", ["compile", "table", "check", "simulate"])
+def test_bad_workers_and_executor_are_exit_2_before_any_work(command, tmp_path):
+    runner = CliRunner()
+    extra = ["-o", str(tmp_path / "out")] if command == "compile" else []
+    for option, value, message in (("--workers", "0", "--workers: expected a number of processes"),
+                                   ("--workers", "65", "in [1, 64]"),
+                                   ("--executor", "tcp://h:1", "dask://HOST:PORT")):
+        r = runner.invoke(app, [command, str(MISSION), option, value, *extra])
+        assert r.exit_code == 2 and message in r.output, r.output
+    assert not (tmp_path / "out").exists()
