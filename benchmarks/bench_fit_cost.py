@@ -9,11 +9,13 @@ pairs alternated in one run (A B A B ...), the best of each, their ratios; figur
    ``--legs``, default 1000);
 4. a 1 h hold then a 1 m translate, ``compile --allow-deviation``: wall time and peak RSS
    (issue #25: ≤ 10 s, ≤ 400 MB), and the refusals of a 12 h hold and of 5000 holds of
-   0.01 s (≤ about 1 s after planning).
+   0.01 s (≤ about 1 s after planning);
+5. ``odinc compile missions/bulb/full-survey.yaml --workers 2`` vs ``--workers 1`` (issue #23,
+   item 3: ≤ 0.6×), and whether the two wrote the same bytes; with ``--profile``, where the
+   fit's time goes: the batches that ``--workers`` sends out against the solves leg by leg
+   that stay in order (Amdahl's bound on what two workers can give).
 
-``--workers`` (issue #23, item 3) is not implemented on this branch; nothing is printed for it.
-
-    PYTHONPATH=. python benchmarks/bench_fit_cost.py [--repeat 2] [--legs 1000] [--only 1,2,3,4]
+    PYTHONPATH=. python benchmarks/bench_fit_cost.py [--repeat 2] [--legs 1000] [--only 1,2,3,4,5]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the odinc command (odinc/cli/__init__.py)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from generated import many_legs
 
@@ -61,7 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--legs", type=int, default=1000)
-    ap.add_argument("--only", default="1,2,3,4")
+    ap.add_argument("--only", default="1,2,3,4,5")
     args = ap.parse_args()
     parts = {int(x) for x in args.only.split(",")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,6 +109,53 @@ def main() -> None:
                 wall, rss, code = run(argv, work)
                 print(f"4. {label}: {wall:.1f} s, peak RSS {rss:.0f} MB, exit {code}  "
                       f"[load {load()}]")
+
+        if 5 in parts:
+            one, two = alternated(["compile", SURVEY, "-o", "w1", "--workers", "1"],
+                                  ["compile", SURVEY, "-o", "w2", "--workers", "2"], args.repeat, work)
+            same = all((work / "w1" / f.name).read_bytes() == f.read_bytes()
+                       for f in (work / "w2").iterdir())
+            print(f"5. full survey compile: --workers 2 {two:.1f} s, --workers 1 {one:.1f} s: "
+                  f"ratio {two / one:.2f} (target <= 0.6); outputs identical: {same}  "
+                  f"[load {load()}]")
+            _fit_phases()
+
+
+def _fit_phases() -> None:
+    """The full survey's fit in this process, timed by phase: the parts ``--workers`` sends
+    out (first flights and Jacobians, tracking batches, deviation flights) and the ordered
+    solves; Amdahl's bound for two workers."""
+    import odinc.compiler.shooting as fit
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.mission.load import load_mission
+
+    spent: dict[str, float] = {}
+    for name in ("_start", "_solve_in_order", "_track_and_solve_again", "_result"):
+        def timed(*a, _f=getattr(fit, name), _n=name, **k):
+            t = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                spent[_n] = spent.get(_n, 0.0) + time.perf_counter() - t
+        setattr(fit, name, timed)
+    import odinc.compiler.shooting_tracking as tracking
+
+    track = tracking.track_legs
+
+    def timed_track(*a, **k):
+        t = time.perf_counter()
+        try:
+            return track(*a, **k)
+        finally:
+            spent["track_legs"] = time.perf_counter() - t
+    tracking.track_legs = timed_track  # the fit imports it from there when it runs
+    compile_mission(load_mission(SURVEY).mission)
+    ordered = spent["_solve_in_order"] + spent["_track_and_solve_again"] - spent["track_legs"]
+    batched = spent["_start"] + spent["track_legs"] + spent["_result"]
+    print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
+          f"{spent['_start']:.2f}, tracking {spent['track_legs']:.2f}, deviations "
+          f"{spent['_result']:.2f}), in order {ordered:.2f} s: two workers at best "
+          f"{(ordered + batched / 2) / (ordered + batched):.2f} of the fit")
 
 
 if __name__ == "__main__":

@@ -146,8 +146,19 @@ def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
             groups.append([])
         groups[-1].append(job)
         size += len(job[1])
-    flown = pool.map(_fly_group_job, [(model, layout, values, g, rtol) for g in groups])
+    # Only what a flight needs goes out (a leg's planned path is for the caller's errors).
+    flown = pool.map(_fly_group_job, [(model, layout, values, [(_Flown(lp.leg, lp.samples_s), c)
+                                                               for lp, c in g], rtol)
+                                      for g in groups])
     return [states for group in flown for states in group]
+
+
+@record
+class _Flown(Record):
+    """What :func:`_fly_group` reads of a :class:`_LegPath`: the leg and its samples."""
+
+    leg: ShootingLeg
+    samples_s: np.ndarray
 
 
 def _fly_group_job(job) -> list:
