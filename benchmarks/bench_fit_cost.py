@@ -122,40 +122,38 @@ def main() -> None:
 
 
 def _fit_phases() -> None:
-    """The full survey's fit in this process, timed by phase: the parts ``--workers`` sends
-    out (first flights and Jacobians, tracking batches, deviation flights) and the ordered
-    solves; Amdahl's bound for two workers."""
+    """The full survey's fit in this process, timed by part: what ``--workers`` sends out
+    (the first flights and Jacobians, the tracking of each chunk of legs, the deviation
+    flights) and the solves leg by leg, which stay in order; Amdahl's bound for two workers
+    (the tracking overlaps the solves, the rest waits for its batches)."""
     import odinc.compiler.shooting as fit
+    import odinc.compiler.shooting_order as order
     from odinc.compiler.pipeline import compile_mission
     from odinc.mission.load import load_mission
 
     spent: dict[str, float] = {}
-    for name in ("_start", "_solve_in_order", "_track_and_solve_again", "_result"):
-        def timed(*a, _f=getattr(fit, name), _n=name, **k):
+
+    def timing(module, name: str) -> None:
+        f = getattr(module, name)
+
+        def timed(*a, **k):
             t = time.perf_counter()
             try:
-                return _f(*a, **k)
+                return f(*a, **k)
             finally:
-                spent[_n] = spent.get(_n, 0.0) + time.perf_counter() - t
-        setattr(fit, name, timed)
-    import odinc.compiler.shooting_tracking as tracking
-
-    track = tracking.track_legs
-
-    def timed_track(*a, **k):
-        t = time.perf_counter()
-        try:
-            return track(*a, **k)
-        finally:
-            spent["track_legs"] = time.perf_counter() - t
-    tracking.track_legs = timed_track  # the fit imports it from there when it runs
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - t
+        setattr(module, name, timed)
+    for name in ("_start", "solve_legs", "_result"):
+        timing(fit, name)
+    timing(order, "_track_job")
     compile_mission(load_mission(SURVEY).mission)
-    ordered = spent["_solve_in_order"] + spent["_track_and_solve_again"] - spent["track_legs"]
-    batched = spent["_start"] + spent["track_legs"] + spent["_result"]
+    ordered = spent["solve_legs"] - spent["_track_job"]
+    batched = spent["_start"] + spent["_track_job"] + spent["_result"]
+    two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["_result"]) / 2
     print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
-          f"{spent['_start']:.2f}, tracking {spent['track_legs']:.2f}, deviations "
-          f"{spent['_result']:.2f}), in order {ordered:.2f} s: two workers at best "
-          f"{(ordered + batched / 2) / (ordered + batched):.2f} of the fit")
+          f"{spent['_start']:.2f}, tracking {spent['_track_job']:.2f}, deviations "
+          f"{spent['_result']:.2f}), solves in order {ordered:.2f} s: two workers at best "
+          f"{two / (ordered + batched):.2f} of the fit")
 
 
 if __name__ == "__main__":

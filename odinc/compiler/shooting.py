@@ -35,7 +35,8 @@ from odinc.compiler.shooting_layout import (
     plateau_layout,
     split_plateau,
 )
-from odinc.compiler.shooting_solve import LegSettings, Solved, solve_leg
+from odinc.compiler.shooting_order import solve_legs
+from odinc.compiler.shooting_solve import LegSettings, Solved
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.integrate.executors import IN_PROCESS, JobPool
@@ -46,8 +47,6 @@ METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-wei
           "with Levenberg-Marquardt backtracking")
 #: Central-difference perturbation of a plateau value, N or N·m.
 PERTURBATION = 1e-3
-#: Extra splits of a leg that cannot reach its end with the plateaus it has.
-MAX_RETRY_SPLITS = 2
 #: The batch integrator's tolerance for the Jacobians (its runs share their steps, so the
 #: differences stay smooth; 1e-5 gives them to about 2e-5 relative on the paper missions).
 JACOBIAN_TOLERANCE = 1e-5
@@ -259,10 +258,8 @@ def refine_schedule(
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
     fit, counters, residual0, jacobians = _start(settings, plan, schedule, max_plateau_s, pool)
     initial = np.stack(residual0, axis=1)
-    _solve_in_order(fit, counters, settings, residual0, jacobians, max_iterations, required,
-                    progress, track)
-    if track:
-        _track_and_solve_again(fit, counters, settings, max_iterations, progress, pool)
+    solve_legs(fit, counters, settings, residual0, jacobians, max_iterations, required, progress,
+               track, pool)
     return _result(fit, counters, settings, schedule, initial, required, pool)
 
 
@@ -292,8 +289,8 @@ class _Fit:
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    __slots__ = ("end_jacobians", "factors", "final", "layout", "legs", "long_s", "plan",
-                 "values", "why")
+    __slots__ = ("again", "end_jacobians", "factors", "final", "layout", "legs", "long_s",
+                 "plan", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
@@ -301,6 +298,15 @@ class _Fit:
         self.factors, self.values, self.final = factors, values, final
         self.why: dict[int, str] = {}
         self.end_jacobians: dict[int, np.ndarray] = {}
+        #: The values of the legs solved again after tracking (odinc.compiler.shooting_order).
+        self.again: np.ndarray | None = None
+
+    def split(self, layout: PlateauLayout, k: int) -> None:
+        """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its value)."""
+        self.values = doubled(self.values, k)
+        if self.again is not None:
+            self.again = doubled(self.again, k)
+        self.relayout(layout)
 
     def relayout(self, layout: PlateauLayout) -> None:
         """Take ``layout``: its legs and their Gram factors."""
@@ -371,115 +377,6 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     counters = _Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
                          flights=n, batch_runs=batch_runs)
     return fit, counters, residual0, jacobians
-
-
-def _solve_in_order(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
-                    jacobians: list, max_iterations: int, required: Tolerance,
-                    progress: Callable[[float, int, int], None] | None, track: bool) -> None:
-    """The second phase: leg by leg, in order (a leg's entry is then final: its predecessor
-    is solved). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
-    descent, or the steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS
-    times, and goes on from where it stands with the split layout's Jacobian."""
-    aim, n = settings.aim, len(fit.legs)
-    for i in range(n):
-        lg = fit.legs[i]
-        entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-        residual_i, jac_i = residual0[i], jacobians[i]
-        budget = max_iterations
-        for attempt in range(MAX_RETRY_SPLITS + 1):
-            solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
-                               fit.factors[i], budget)
-            fit.values[:, lg.plateaus] = solved.values
-            counters.add(i, solved)
-            budget -= solved.iterations
-            done = aim.scaled(solved.residual)[0] <= 1.0 or (
-                not solved.stalled and required.scaled(solved.residual)[0] <= 1.0)
-            if done or attempt == MAX_RETRY_SPLITS:
-                break
-            # Freedom near the end: the end state of the lightly damped roll/pitch
-            # pendulum answers a moment long before the end barely, and alike for every
-            # early plateau; so the last plateau is split (or the longest, if it is short).
-            split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
-            if split is None or budget <= 0:
-                fit.why[i] = ("its plateaus are too short to split by another ramp of "
-                              f"{fit.layout.ramp_s:g} s" if split is None else
-                              f"the {max_iterations} Gauss–Newton steps ran out")
-                break
-            layout, k = split
-            fit.values = doubled(fit.values, k)
-            fit.relayout(layout)
-            lg = fit.legs[i]
-            try:
-                (jac_i,), runs = leg_jacobians(settings.model, layout, [lg], fit.values,
-                                               settings.perturbation, settings.jacobian_tolerance,
-                                               settings.jacobian_tolerance)
-            except RuntimeError as exc:
-                fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
-                break
-            counters.batch_runs += runs
-            counters.jacobians[i] += 1
-            entry0 = fit.values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-            residual_i = solved.residual
-        fit.final[:, i] = solved.residual
-        fit.end_jacobians[i] = solved.jacobian
-        if progress is not None:  # the first solve is about half the fit with tracking
-            progress((i + 1) / n * (0.5 if track else 1.0), i + 1, n)
-        if i not in fit.why:
-            fit.why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
-                          f"after {int(counters.iterations[i])} steps and "
-                          f"{int(np.sum(fit.layout.leg == i))} plateaus)" if solved.stalled else
-                          f"the {max_iterations} Gauss–Newton steps ran out")
-
-
-def _track_and_solve_again(fit: _Fit, counters: _Counters, settings: LegSettings,
-                           max_iterations: int,
-                           progress: Callable[[float, int, int], None] | None,
-                           pool: JobPool) -> None:
-    """The third and fourth phases: the tracking pass of every reached leg (their flights
-    share batches), then every leg end reached again in order (a leg's entry is its
-    predecessor's last plateau)."""
-    from odinc.compiler.shooting_tracking import track_legs
-
-    aim, legs, n = settings.aim, fit.legs, len(fit.legs)
-    reached = [legs[i] for i in range(n) if aim.scaled(fit.final[:, i])[0] <= 1.0]
-    tracked = track_legs(settings.model, fit.plan, fit.layout, reached, fit.values,
-                         settings.perturbation, settings.jacobian_tolerance,
-                         projector=settings.projector, pool=pool)
-    if progress is not None:
-        progress(0.75, 0, n)
-    values = fit.values
-    solved_values = values.copy()
-    for i, t in tracked.items():
-        values[:, legs[i].plateaus] = t.values
-        counters.batch_runs += t.batch_runs
-    for i in range(n):
-        if progress is not None:
-            progress(0.75 + 0.25 * i / n, i, n)
-        lg = legs[i]
-        moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry],
-                                                           solved_values[:, lg.entry])
-        if i not in tracked and not moved_entry:
-            continue
-        entry0 = solved_values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-        jac = fit.end_jacobians[i]
-        # From the tracked values (their end residual from the pass's batch), else, or
-        # when that fails, from the values as solved; either moved to the new entry.
-        starts = [(tracked[i].values, tracked[i].end_residual, np.concatenate(
-            [jac[:, :6], tracked[i].end_jacobian], axis=1))] if i in tracked else []
-        starts.append((solved_values[:, lg.plateaus], fit.final[:, i], jac))
-        for x0, r0, j0 in starts:
-            values[:, lg.plateaus] = x0
-            redo = solve_leg(settings, fit.layout, lg, values, entry0, r0, j0, fit.factors[i],
-                             max_iterations, predicted=True)
-            counters.add(i, redo)
-            if aim.scaled(redo.residual)[0] <= 1.0:
-                break
-        values[:, lg.plateaus] = redo.values
-        fit.final[:, i] = redo.residual
-        if aim.scaled(redo.residual)[0] > 1.0:
-            fit.why[i] = ("after its predecessor's tracking pass, " + (
-                "the residual stops falling" if redo.stalled else
-                f"the {max_iterations} Gauss–Newton steps ran out"))
 
 
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,

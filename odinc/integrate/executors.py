@@ -165,15 +165,43 @@ class JobPool:
             return self._client.gather(futures)
         from concurrent.futures.process import BrokenProcessPool
 
+        try:
+            return list(self._processes().map(fn, jobs))
+        except BrokenProcessPool:  # killed (out of memory, a signal): the environment's doing
+            raise _died() from None
+
+    def submit(self, fn: Callable[[Any], Any], job: Any) -> Any:
+        """``fn(job)`` as a future: its ``done()`` says whether it is computed, and
+        :meth:`result` gives it. When nothing is parallel it is computed now, here."""
+        if not self.parallel:
+            return _Done(fn(job))
+        if self.dask_address is not None:
+            if self._client is None:
+                self._client = _client(self.dask_address)
+            return self._client.submit(fn, job, pure=False)
+        return self._processes().submit(fn, job)
+
+    def result(self, future: Any) -> Any:
+        """The result of a :meth:`submit`, waited for.
+
+        Raises
+        ------
+        EnvironmentFailure
+            When the worker process died (killed, out of memory: exit 4).
+        """
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            return future.result()
+        except BrokenProcessPool:
+            raise _died() from None
+
+    def _processes(self) -> Any:
         if self._pool is None:
             from concurrent.futures import ProcessPoolExecutor
 
             self._pool = ProcessPoolExecutor(max_workers=self.workers)
-        try:
-            return list(self._pool.map(fn, jobs))
-        except BrokenProcessPool:  # killed (out of memory, a signal): the environment's doing
-            raise EnvironmentFailure("odinc: the environment failed: a worker process died (killed, "
-                                     "or out of memory); try fewer --workers") from None
+        return self._pool
 
     def close(self) -> None:
         """Shut the worker processes or the Dask client down."""
@@ -189,6 +217,26 @@ class JobPool:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Done:
+    """A future computed already (:meth:`JobPool.submit` without parallelism)."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def done(self) -> bool:
+        return True
+
+    def result(self) -> Any:
+        return self.value
+
+
+def _died() -> EnvironmentFailure:
+    return EnvironmentFailure("odinc: the environment failed: a worker process died (killed, or "
+                              "out of memory); try fewer --workers")
 
 
 #: The pool of a computation asked for no parallelism: every job in this process.

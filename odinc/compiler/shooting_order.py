@@ -1,0 +1,208 @@
+"""The shooting fit's solves leg by leg (:mod:`odinc.compiler.shooting`): every leg end
+reached in order, since a leg's entry is its predecessor's last plateau; with tracking, each
+chunk of consecutive legs tracked (:mod:`odinc.compiler.shooting_tracking`) as soon as its
+legs are solved, and every leg end reached again, in order, from the tracked values.
+
+A chunk's tracking goes to the fit's pool when its last leg is solved, so that with
+``--workers`` it is flown while this process solves the next legs, and the legs of a chunk
+whose tracking is back are solved again in between. Which finished first changes only the
+order of the work, never what a step reads: the first solves read and write the fit's
+values, the second ones their own array, the chunks are fixed before the first solve, and a
+chunk's tracking gets a copy of the values when it is sent; so every pool gives the same
+bits (docs/design/shooting.md, *Workers*).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from odinc.compiler.shooting_flights import leg_jacobians
+from odinc.compiler.shooting_layout import split_plateau
+from odinc.compiler.shooting_solve import LegSettings, solve_leg
+from odinc.integrate.executors import JobPool
+
+if TYPE_CHECKING:
+    from odinc.compiler.shooting import Tolerance, _Counters, _Fit
+
+#: Extra splits of a leg that cannot reach its end with the plateaus it has.
+MAX_RETRY_SPLITS = 2
+
+
+def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
+               jacobians: list, max_iterations: int, required: Tolerance,
+               progress: Callable[[float, int, int], None] | None, track: bool,
+               pool: JobPool) -> None:
+    """Every leg end reached in order from the Eq. 18 values (``residual0``, ``jacobians``:
+    each leg's end residual and Jacobian there); with ``track``, the tracking pass chunk by
+    chunk and the ends reached again. ``fit.values`` holds the result."""
+    n = len(fit.legs)
+    chunks = tracking_chunks(fit) if track else []
+    closing = {chunk[-1]: chunk for chunk in chunks}
+    if track:
+        fit.again = fit.values.copy()
+    pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
+    count = [0, 0]  # legs solved, legs solved again
+
+    def report() -> None:
+        if progress is not None:
+            done = count[0] + count[1]
+            progress(done / (2 * n if track else n), count[1] if track else count[0], n)
+
+    def again(chunk: list, future: Any) -> None:
+        tracked = pool.result(future)
+        for i in chunk:
+            _solve_again(fit, counters, settings, i, tracked, max_iterations)
+            count[1] += 1
+        report()
+
+    for i in range(n):
+        _solve_first(fit, counters, settings, i, residual0[i], jacobians[i], max_iterations,
+                     required)
+        count[0] += 1
+        if track:
+            p = fit.legs[i].plateaus
+            _again(fit)[:, p] = fit.values[:, p]
+            if i in closing:
+                pending.append((closing[i], pool.submit(_track_job, _track_job_of(
+                    fit, settings, closing[i]))))
+            while pending and pending[0][1].done():
+                again(*pending.popleft())
+        report()
+    while pending:
+        again(*pending.popleft())
+    if track:
+        fit.values, fit.again = _again(fit), None
+
+
+def _again(fit: _Fit) -> np.ndarray:
+    """The values of the second solves (a split replaces the array: read it each time)."""
+    if fit.again is None:
+        raise RuntimeError("shooting_order: the second solves' values are not set up")
+    return fit.again
+
+
+def tracking_chunks(fit: _Fit) -> list[list[int]]:
+    """Consecutive legs, each chunk's first tracking round (6 P_i + 1 runs per leg) at most
+    one batch of the pass (:data:`odinc.compiler.shooting_tracking.BATCH_RUNS`), from the
+    layout before any leg is solved (so the chunks do not depend on the solves)."""
+    from odinc.compiler.shooting_tracking import BATCH_RUNS
+
+    chunks: list[list[int]] = []
+    size = 0
+    for i, leg in enumerate(fit.legs):
+        runs = 6 * leg.plateaus.size + 1
+        if not chunks or size + runs > BATCH_RUNS:
+            chunks.append([])
+            size = 0
+        chunks[-1].append(i)
+        size += runs
+    return chunks
+
+
+def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
+    """The tracking of the chunk's legs whose end was reached, with a copy of the values."""
+    aim = settings.aim
+    reached = [fit.legs[i] for i in chunk if aim.scaled(fit.final[:, i])[0] <= 1.0]
+    return (settings.model, fit.plan, fit.layout, reached, fit.values.copy(),
+            settings.perturbation, settings.jacobian_tolerance, settings.projector)
+
+
+def _track_job(job: tuple) -> dict:
+    """:func:`odinc.compiler.shooting_tracking.track_legs` of one job (module level: pickled)."""
+    from odinc.compiler.shooting_tracking import track_legs
+
+    model, plan, layout, legs, values, perturbation, rtol, projector = job
+    return track_legs(model, plan, layout, legs, values, perturbation, rtol, projector=projector)
+
+
+def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
+                 residual_i: np.ndarray, jac_i: np.ndarray, max_iterations: int,
+                 required: Tolerance) -> None:
+    """Leg ``i``'s end reached from the Eq. 18 values (its entry is final: its predecessor
+    is solved). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
+    descent, or the steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS
+    times, and goes on from where it stands with the split layout's Jacobian."""
+    aim = settings.aim
+    lg = fit.legs[i]
+    entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+    budget = max_iterations
+    for attempt in range(MAX_RETRY_SPLITS + 1):
+        solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
+                           fit.factors[i], budget)
+        fit.values[:, lg.plateaus] = solved.values
+        counters.add(i, solved)
+        budget -= solved.iterations
+        done = aim.scaled(solved.residual)[0] <= 1.0 or (
+            not solved.stalled and required.scaled(solved.residual)[0] <= 1.0)
+        if done or attempt == MAX_RETRY_SPLITS:
+            break
+        # Freedom near the end: the end state of the lightly damped roll/pitch pendulum
+        # answers a moment long before the end barely, and alike for every early plateau;
+        # so the last plateau is split (or the longest, if it is short).
+        split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
+        if split is None or budget <= 0:
+            fit.why[i] = ("its plateaus are too short to split by another ramp of "
+                          f"{fit.layout.ramp_s:g} s" if split is None else
+                          f"the {max_iterations} Gauss–Newton steps ran out")
+            break
+        layout, k = split
+        fit.split(layout, k)
+        lg = fit.legs[i]
+        try:
+            (jac_i,), runs = leg_jacobians(settings.model, layout, [lg], fit.values,
+                                           settings.perturbation, settings.jacobian_tolerance,
+                                           settings.jacobian_tolerance)
+        except RuntimeError as exc:
+            fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
+            break
+        counters.batch_runs += runs
+        counters.jacobians[i] += 1
+        entry0 = fit.values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+        residual_i = solved.residual
+    fit.final[:, i] = solved.residual
+    fit.end_jacobians[i] = solved.jacobian
+    if i not in fit.why:
+        fit.why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
+                      f"after {int(counters.iterations[i])} steps and "
+                      f"{int(np.sum(fit.layout.leg == i))} plateaus)" if solved.stalled else
+                      f"the {max_iterations} Gauss–Newton steps ran out")
+
+
+def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, tracked: dict,
+                 max_iterations: int) -> None:
+    """Leg ``i``'s end reached again after the tracking pass, in ``fit.again``: from its
+    tracked values (their end residual from the pass's batch) or, when that fails, from
+    its values as first solved (``fit.values``); either moved to its predecessor's final
+    last plateau (its entry). A leg neither tracked nor with a moved entry keeps its
+    values."""
+    aim, lg = settings.aim, fit.legs[i]
+    values, first = _again(fit), fit.values
+    moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry], first[:, lg.entry])
+    if i not in tracked and not moved_entry:
+        return
+    entry0 = first[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+    jac = fit.end_jacobians[i]
+    starts = []
+    if i in tracked:
+        t = tracked[i]
+        counters.batch_runs += t.batch_runs
+        starts.append((t.values, t.end_residual, np.concatenate([jac[:, :6], t.end_jacobian],
+                                                                axis=1)))
+    starts.append((first[:, lg.plateaus], fit.final[:, i], jac))
+    for x0, r0, j0 in starts:
+        values[:, lg.plateaus] = x0
+        redo = solve_leg(settings, fit.layout, lg, values, entry0, r0, j0, fit.factors[i],
+                         max_iterations, predicted=True)
+        counters.add(i, redo)
+        if aim.scaled(redo.residual)[0] <= 1.0:
+            break
+    values[:, lg.plateaus] = redo.values
+    fit.final[:, i] = redo.residual
+    if aim.scaled(redo.residual)[0] > 1.0:
+        fit.why[i] = ("after its predecessor's tracking pass, " + (
+            "the residual stops falling" if redo.stalled else
+            f"the {max_iterations} Gauss–Newton steps ran out"))
