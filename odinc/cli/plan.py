@@ -17,6 +17,7 @@ from odinc.cli.missions import (
 )
 from odinc.cli.options import (
     CoveragePlotOpt,
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionArg,
@@ -24,6 +25,8 @@ from odinc.cli.options import (
     PlotOpt,
     ReportFormat,
     ReportFormatOpt,
+    WorkersOpt,
+    parallel_options,
     png_path,
 )
 
@@ -38,6 +41,8 @@ def plan(
     fit: Annotated[bool, typer.Option(
         "--fit", help="Run the shooting fit and show its figures (leg ends, knots); without "
         "it, plan previews the Eq. 18 schedule, which compile, table and simulate fit.")] = False,
+    workers: WorkersOpt = 1,
+    executor: ExecutorOpt = None,
 ) -> None:
     """Show the expanded legs (start and end poses) and, with a bulb, coverage and clearance.
 
@@ -50,10 +55,12 @@ def plan(
 
     try:
         plot = png_path("--plot", plot, mission)
+        workers, address = parallel_options(workers, executor)
     except OptionError as exc:
         option_error(exc)
     png_option("--coverage-plot", coverage_plot)  # before any work
-    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof, fit=fit)
+    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof, fit=fit,
+                                        workers=workers, dask_address=address)
     declared = method.value if method is not None else loaded.mission.discretise.method
     unfitted = declared == "shooting" and not fit
     try:  # its directory cannot be: refused before drawing

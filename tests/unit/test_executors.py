@@ -93,7 +93,7 @@ def test_compile_with_workers_writes_the_same_bytes(tmp_path):
         assert (tmp_path / "1" / name).read_bytes() == (tmp_path / "2" / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("command", ["compile", "table", "check", "simulate"])
+@pytest.mark.parametrize("command", ["compile", "table", "check", "plan", "simulate"])
 def test_bad_workers_and_executor_are_exit_2_before_any_work(command, tmp_path):
     runner = CliRunner()
     extra = ["-o", str(tmp_path / "out")] if command == "compile" else []
