@@ -9,11 +9,13 @@ pairs alternated in one run (A B A B ...), the best of each, their ratios; figur
    ``--legs``, default 1000);
 4. a 1 h hold then a 1 m translate, ``compile --allow-deviation``: wall time and peak RSS
    (issue #25: ≤ 10 s, ≤ 400 MB), and the refusals of a 12 h hold and of 5000 holds of
-   0.01 s (≤ about 1 s after planning).
+   0.01 s (≤ about 1 s after planning);
+5. ``odinc compile missions/bulb/full-survey.yaml --workers 2`` vs ``--workers 1`` (issue #23,
+   item 3: ≤ 0.6×), and whether the two wrote the same bytes; with ``--profile``, where the
+   fit's time goes: the batches that ``--workers`` sends out against the solves leg by leg
+   that stay in order (Amdahl's bound on what two workers can give).
 
-``--workers`` (issue #23, item 3) is not implemented on this branch; nothing is printed for it.
-
-    PYTHONPATH=. python benchmarks/bench_fit_cost.py [--repeat 2] [--legs 1000] [--only 1,2,3,4]
+    PYTHONPATH=. python benchmarks/bench_fit_cost.py [--repeat 2] [--legs 1000] [--only 1,2,3,4,5]
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the odinc command (odinc/cli/__init__.py)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from generated import many_legs
 
@@ -61,7 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--legs", type=int, default=1000)
-    ap.add_argument("--only", default="1,2,3,4")
+    ap.add_argument("--only", default="1,2,3,4,5")
     args = ap.parse_args()
     parts = {int(x) for x in args.only.split(",")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,6 +109,50 @@ def main() -> None:
                 wall, rss, code = run(argv, work)
                 print(f"4. {label}: {wall:.1f} s, peak RSS {rss:.0f} MB, exit {code}  "
                       f"[load {load()}]")
+
+        if 5 in parts:
+            one, two = alternated(["compile", SURVEY, "-o", "w1", "--workers", "1"],
+                                  ["compile", SURVEY, "-o", "w2", "--workers", "2"], args.repeat, work)
+            same = all((work / "w1" / f.name).read_bytes() == f.read_bytes()
+                       for f in (work / "w2").iterdir())
+            print(f"5. full survey compile: --workers 2 {two:.1f} s, --workers 1 {one:.1f} s: "
+                  f"ratio {two / one:.2f} (target <= 0.6); outputs identical: {same}  "
+                  f"[load {load()}]")
+            _fit_phases()
+
+
+def _fit_phases() -> None:
+    """The full survey's fit in this process, timed by part: what ``--workers`` sends out
+    (the first flights and Jacobians, the tracking of each chunk of legs, the deviation
+    flights) and the solves leg by leg, which stay in order; Amdahl's bound for two workers
+    (the tracking overlaps the solves, the rest waits for its batches)."""
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting import fit, order
+    from odinc.mission.load import load_mission
+
+    spent: dict[str, float] = {}
+
+    def timing(module, name: str) -> None:
+        f = getattr(module, name)
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.perf_counter() - t
+        setattr(module, name, timed)
+    for name in ("_start", "solve_legs", "_result"):
+        timing(fit, name)
+    timing(order, "_track_job")
+    compile_mission(load_mission(SURVEY).mission)
+    ordered = spent["solve_legs"] - spent["_track_job"]
+    batched = spent["_start"] + spent["_track_job"] + spent["_result"]
+    two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["_result"]) / 2
+    print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
+          f"{spent['_start']:.2f}, tracking {spent['_track_job']:.2f}, deviations "
+          f"{spent['_result']:.2f}), solves in order {ordered:.2f} s: two workers at best "
+          f"{two / (ordered + batched):.2f} of the fit")
 
 
 if __name__ == "__main__":

@@ -13,10 +13,14 @@ from odinc.cli.options import (
     AllowDeviationOpt,
     AllowSaturationOpt,
     CoveragePlotOpt,
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionsArg,
+    OptionError,
     ReportFormat,
+    WorkersOpt,
+    parallel_options,
 )
 from odinc.cli.outputs import coverage_plot_file, png_option, refuse_not_regular, write_failure
 from odinc.cli.refusals import (
@@ -26,7 +30,7 @@ from odinc.cli.refusals import (
     saturation_lines,
     saturation_warnings,
 )
-from odinc.cli.text import echo, echo_errors, plural, wrote_line
+from odinc.cli.text import echo, echo_errors, option_error, plural, wrote_line
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
 #: The outputs of one mission, NAME.<each>, in the order compile writes and lists them.
@@ -50,6 +54,8 @@ def compile_command(
     method: MethodOpt = None,
     lost_dof: LostDofOpt = None,
     allow_deviation: AllowDeviationOpt = False,
+    workers: WorkersOpt = 1,
+    executor: ExecutorOpt = None,
 ) -> None:
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
@@ -58,11 +64,16 @@ def compile_command(
     from odinc.report.json_output import to_json
 
     png_option("--coverage-plot", coverage_plot)  # before any work
+    try:
+        workers, address = parallel_options(workers, executor)
+    except OptionError as exc:
+        option_error(exc)
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
             results.append(load_and_compile(path, method=method, lost_dof=lost_dof,
-                                            before=lambda loaded: _refuse_outputs(out_dir, loaded)))
+                                            before=lambda loaded: _refuse_outputs(out_dir, loaded),
+                                            workers=workers, dask_address=address))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:

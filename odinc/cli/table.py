@@ -7,6 +7,7 @@ import typer
 
 from odinc.cli.loading import load_and_compile
 from odinc.cli.options import (
+    ExecutorOpt,
     LostDofOpt,
     MethodOpt,
     MissionArg,
@@ -14,6 +15,8 @@ from odinc.cli.options import (
     PlotOpt,
     TableFormat,
     TableFormatOpt,
+    WorkersOpt,
+    parallel_options,
     png_path,
 )
 from odinc.cli.outputs import write_files
@@ -28,6 +31,8 @@ def table(
     method: MethodOpt = None,
     plot: PlotOpt = None,
     lost_dof: LostDofOpt = None,
+    workers: WorkersOpt = 1,
+    executor: ExecutorOpt = None,
 ) -> None:
     """Print the piecewise-constant schedule like the paper's Tables 2-5, or per thruster.
 
@@ -38,11 +43,13 @@ def table(
 
     try:
         plot = png_path("--plot", plot, mission)
+        workers, address = parallel_options(workers, executor)
     except OptionError as exc:
         option_error(exc)
     # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
     loaded, compiled = load_and_compile(mission, coverage=False, method=method,
-                                        allocate=thrusters or voltages, lost_dof=lost_dof)
+                                        allocate=thrusters or voltages, lost_dof=lost_dof,
+                                        workers=workers, dask_address=address)
     sched = compiled.schedule
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},

@@ -29,10 +29,10 @@ def compiler_defaults() -> dict:
     schedule's and the shooting fit's modules, in the order of the pipeline."""
     from odinc._defaults import constants
     from odinc.compiler.schedule import plateaus, roots
-    from odinc.compiler.shooting import cost, fit, flights, layout, solve, tracking
+    from odinc.compiler.shooting import cost, fit, flights, layout, order, solve, tracking
 
     table: dict = {}
-    for module in (plateaus, roots, layout, cost, fit, solve, flights, tracking):
+    for module in (plateaus, roots, layout, cost, fit, order, solve, flights, tracking):
         prefix = module.__name__.removeprefix("odinc.")
         table.update({k: v for k, v in constants(module, prefix).items()
                       if k.rsplit(".", 1)[1] not in NOT_DEFAULTS})

@@ -19,7 +19,7 @@ from odinc.compiler.shooting.layout import PlateauLayout
 from odinc.errors import MissionError, Problem
 
 #: Plateaus of one leg in the fit at most (its Eq. 18 plateaus and ``max_plateau_s``
-#: parts; the latter are capped at :data:`odinc.compiler.shooting_layout.MAX_LEG_PLATEAUS`
+#: parts; the latter are capped at :data:`odinc.compiler.shooting.layout.MAX_LEG_PLATEAUS`
 #: per leg, so only a leg with this many Eq. 18 plateaus of its own reaches it). A leg's
 #: Jacobian is 12 × 6 (P + 2) and its batch flies 12 (P + 2) runs of 2 P + 5 knots.
 MAX_FIT_LEG_PLATEAUS = 400
@@ -102,7 +102,7 @@ def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None)
     Each leg's first Jacobian batch flies 12 runs per plateau (plus one split, plus its entry),
     each of 2 P_i + 5 knots, over the leg's duration d_i, in steps of at most
     :data:`JACOBIAN_MAX_STEP_S` that also end at every run's knots; consecutive legs share
-    batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting_flights.leg_jacobians`
+    batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting.flights.leg_jacobians`
     groups them). Plateaus held longer than ``long_s`` (the long middle parts of graded
     splits, which the fit's metric keeps near their Eq. 18 values) do not count as long
     plateaus for the steps a leg takes.
