@@ -11,6 +11,7 @@ Exit codes: 0 success; 1 a valid mission that cannot be flown as asked; 2 invali
 # every command (see odinc/cli/options.py, whose aliases come before the commands).
 import contextlib
 import functools
+import gc
 import importlib
 import os
 import signal
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING, Annotated, TypeVar
 import typer
 
 from odinc import __version__
+from odinc.cli import COMMAND
 from odinc.cli.usage import OdincCommand, OdincGroup
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, OdincError
 
@@ -208,6 +210,9 @@ def _guarded(command: _Command) -> _Command:
 
     @functools.wraps(command)
     def run(*args, **kwargs) -> None:
+        if COMMAND and not gc.isenabled():  # start-up is over (odinc/cli/__init__.py)
+            gc.freeze()
+            gc.enable()
         try:
             command(*args, **kwargs)
         except OdincError as exc:

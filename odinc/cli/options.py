@@ -121,6 +121,8 @@ def parallel_options(workers: int, executor: str | None) -> tuple[int, str | Non
     if not 1 <= workers <= MAX_WORKERS:
         raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], "
                           f"got {workers}")
+    if executor is None:  # the usual case: no import (start-up, docs/performance.md)
+        return workers, None
     from odinc.integrate.executors import parse_executor
 
     try:
