@@ -20,6 +20,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +28,6 @@ from odinc.compiler.pipeline import compile_mission
 from odinc.flight.compare import path_deviation
 from odinc.flight.fly import fly
 from odinc.model.kinematics import rotation_to_quaternion
-from tests.conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
 
 #: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
 END_M, END_DEG, END_M_S = 1 * MM, 0.05, 1 * MM
