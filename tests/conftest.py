@@ -3,11 +3,36 @@
 from __future__ import annotations
 
 import functools
+import os
+import sys
 from pathlib import Path
 
 import pytest
 
-from odinc.mission.load import load_mission
+
+def _numpy_with_one_blas_thread() -> None:
+    """Import numpy for this process with one OpenBLAS thread (unless OPENBLAS_NUM_THREADS is
+    set already), then give the environment back as it was, so that the subprocesses the
+    tests start see the user's environment (odinc chooses its own thread count under
+    ``ulimit -v``, and tests/system/test_reliability.py tests that).
+
+    The suite's matrices are small: on a 2-core machine shared with other work, OpenBLAS's
+    threads spin waiting for each other, and the full survey's shooting fit took about 3
+    times the CPU (and wall) time it takes on one thread. The figures may differ in their
+    last digits (the full survey's thrusts by 1e-6 N), as they do between machines with
+    other numbers of cores; no test depends on those digits."""
+    if "numpy" in sys.modules or "OPENBLAS_NUM_THREADS" in os.environ:
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        import numpy  # noqa: F401 -- OpenBLAS reads the variable when it is loaded
+    finally:
+        del os.environ["OPENBLAS_NUM_THREADS"]
+
+
+_numpy_with_one_blas_thread()
+
+from odinc.mission.load import load_mission  # after numpy, imported above
 from odinc.mission.schema import Mission
 
 # Physical units for tolerances (SI inside odinc).
