@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import os
 import sys
 from pathlib import Path
@@ -147,6 +148,16 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help=f"mutants per fuzz test in tests/fuzz (default {FUZZ_EXAMPLES}); "
                      "benchmarks/fuzz_campaign.py runs >= 10 000 with figures")
     _add_docs_option(parser)
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Move everything collection left alive (odinc, scipy, matplotlib, hypothesis, the test
+    modules and their parameters: some 350 000 objects) out of the cyclic garbage
+    collector's reach: otherwise every full collection during the tests walks them all
+    again, and the tests that make many small objects (the YAML of the fuzz tests' mutants)
+    spent about half their time there."""
+    gc.collect()
+    gc.freeze()
 
 
 @pytest.fixture(scope="session")
