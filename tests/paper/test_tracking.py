@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
+import os
 
 import numpy as np
 import pytest
 from conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from typer.testing import CliRunner
 
+from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.flight.compare import path_deviation
 from odinc.flight.fly import fly
@@ -182,8 +183,17 @@ legs:
 
 
 def run(args, cwd):
-    return subprocess.run([sys.executable, "-m", "odinc", *args], cwd=cwd, capture_output=True,
-                          text=True, check=False)
+    """``odinc ARGS`` run in ``cwd``, in this process through the Typer app: its exit code and
+    its stderr as printed (a subprocess added only the interpreter's start-up). An exception
+    that escaped the app fails here: in a process it would have been another exit code."""
+    previous = os.getcwd()
+    os.chdir(cwd)
+    try:
+        r = CliRunner().invoke(app, args)
+    finally:
+        os.chdir(previous)
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    return r
 
 
 def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
@@ -194,7 +204,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     (tmp_path / "m.yaml").write_text(STRAYING)
     for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
         r = run(cmd, tmp_path)
-        assert r.returncode == 1, r.stderr
+        assert r.exit_code == 1, r.stderr
         lines = unwrapped(r.stderr).splitlines()
         assert lines[0].startswith("m.yaml:7:3: legs: shooting: 2 of 2 legs stray further than "
                                    "discretise.max_path_deviation_m = 0.002 m"), r.stderr
@@ -204,7 +214,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
         assert all(line.endswith("discretise.max_path_deviation_m is 0.002 m") for line in lines[1:])
     assert not (tmp_path / "out").exists()
     r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
-    assert r.returncode == 0, r.stderr
+    assert r.exit_code == 0, r.stderr
     assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
     doc = json.loads((tmp_path / "out" / "straying.plan.json").read_text())
     shooting = doc["shooting"]
@@ -212,7 +222,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     devs = [leg["path_deviation_m"] for leg in shooting["leg_ends"]]
     assert len(devs) == 2 and min(devs) > 0.002
     r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
-    assert r.returncode == 0, r.stderr
+    assert r.exit_code == 0, r.stderr
 
 
 @pytest.mark.parametrize("value, message", [
@@ -223,6 +233,6 @@ def test_the_limit_is_validated(tmp_path, value, message):
     text = STRAYING.replace("max_path_deviation_m: 0.002", f"max_path_deviation_m: {value}")
     (tmp_path / "m.yaml").write_text(text)
     r = run(["check", "m.yaml"], tmp_path)
-    assert r.returncode == 2
+    assert r.exit_code == 2
     assert unwrapped(r.stderr).startswith("m.yaml:5:36: discretise.max_path_deviation_m: "), r.stderr
     assert message in unwrapped(r.stderr)
