@@ -295,10 +295,8 @@ def test_two_compiles_into_one_directory_leave_one_whole_set(tmp_path):
         _, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, err.decode()
     digests = _whole_set(out, "example1-surge")
-    expected = subprocess.run([sys.executable, "-m", "odinc", "compile", str(b), "-o",
-                               str(tmp_path / "b-alone"), "--method", "impulse"], capture_output=True,
-                              check=False)
-    assert expected.returncode == 0
+    expected = _invoke("compile", b, "-o", tmp_path / "b-alone", "--method", "impulse")
+    assert expected.exit_code == 0, expected.stderr
     # B wrote last (it waited for A): the directory holds B's set, byte for byte.
     assert digests == _whole_set(tmp_path / "b-alone", "example1-surge")
     assert not [p for p in out.iterdir() if ".odinc-" in p.name]
@@ -310,9 +308,8 @@ def test_sigterm_at_any_rename_leaves_the_old_set_or_the_new_one(tmp_path, after
     Now the renames run with SIGTERM held back: whenever it comes, the directory holds the
     old set or the new one, whole, and no temporary file."""
     out = tmp_path / "out"
-    old = subprocess.run([sys.executable, "-m", "odinc", "compile", str(_variant(tmp_path, 30)),
-                          "-o", str(out), "--method", "impulse"], capture_output=True, check=False)
-    assert old.returncode == 0
+    old = _invoke("compile", _variant(tmp_path, 30), "-o", out, "--method", "impulse")
+    assert old.exit_code == 0, old.stderr
     old_set = _whole_set(out, "example1-surge")
     proc, ready = _spawn(tmp_path, _variant(tmp_path, 40), out, 0.3, "n")
     _wait_for(ready, proc)
