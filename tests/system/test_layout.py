@@ -14,6 +14,8 @@ from __future__ import annotations
 import ast
 import os
 import re
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -282,9 +284,14 @@ def test_the_layout_note_lists_every_module_and_no_other():
 # --- the type check ---------------------------------------------------------------------
 
 
-def test_mypy_reports_no_error(monkeypatch):
-    """``mypy`` from the repository root, with pyproject.toml's [tool.mypy], is clean."""
-    api = pytest.importorskip("mypy.api")
-    monkeypatch.chdir(ROOT)
-    out, err, status = api.run(["--config-file", os.fspath(ROOT / "pyproject.toml")])
-    assert status == 0, out + err
+def test_mypy_reports_no_error():
+    """``mypy`` from the repository root, with pyproject.toml's [tool.mypy], is clean.
+
+    In its own process: run in this one (``mypy.api.run``), a first run without a cache
+    left some 1.6 million objects alive, which every later full garbage collection of the
+    suite walked (about 1 s each) and which took 5 s more to free when pytest ended."""
+    pytest.importorskip("mypy.api")
+    r = subprocess.run([sys.executable, "-m", "mypy", "--config-file",
+                        os.fspath(ROOT / "pyproject.toml")], cwd=ROOT, capture_output=True,
+                       text=True, check=False)
+    assert r.returncode == 0, r.stdout + r.stderr
