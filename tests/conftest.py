@@ -158,6 +158,47 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     spent about half their time there."""
     gc.collect()
     gc.freeze()
+    if not session.config.option.collectonly and any(
+            "mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
+        _mypy_process()
+
+
+#: The mypy run of :func:`mypy_run`, once started.
+_MYPY: list = []
+
+
+def _mypy_process():
+    """``python -m mypy`` from the repository root with pyproject.toml's [tool.mypy], started
+    once, in the background."""
+    import importlib.util
+    import subprocess
+
+    if not _MYPY and importlib.util.find_spec("mypy") is not None:
+        _MYPY.append(subprocess.Popen(
+            [sys.executable, "-m", "mypy", "--config-file", os.fspath(ROOT / "pyproject.toml")],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    return _MYPY[0] if _MYPY else None
+
+
+@pytest.fixture(scope="session")
+def mypy_run() -> tuple[int, str]:
+    """(exit status, output) of mypy on the package (tests/system/test_layout.py). The
+    process starts when collection ends, when a collected test asks for this fixture: its
+    8 s of a first run without a cache go on beside the other tests rather than after them.
+    Skips when mypy is not installed."""
+    proc = _mypy_process()
+    if proc is None:
+        pytest.skip("mypy is not installed")
+    out, _ = proc.communicate(timeout=600)
+    return proc.returncode, out
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """A mypy run that no test waited for (a run stopped early) ends with the session."""
+    for proc in _MYPY:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.fixture(scope="session")

@@ -12,14 +12,10 @@ statements a module runs when it is imported.
 from __future__ import annotations
 
 import ast
-import os
 import re
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
 from conftest import ROOT
 
 PACKAGE = ROOT / "odinc"
@@ -284,14 +280,12 @@ def test_the_layout_note_lists_every_module_and_no_other():
 # --- the type check ---------------------------------------------------------------------
 
 
-def test_mypy_reports_no_error():
+def test_mypy_reports_no_error(mypy_run):
     """``mypy`` from the repository root, with pyproject.toml's [tool.mypy], is clean.
 
-    In its own process: run in this one (``mypy.api.run``), a first run without a cache
-    left some 1.6 million objects alive, which every later full garbage collection of the
-    suite walked (about 1 s each) and which took 5 s more to free when pytest ended."""
-    pytest.importorskip("mypy.api")
-    r = subprocess.run([sys.executable, "-m", "mypy", "--config-file",
-                        os.fspath(ROOT / "pyproject.toml")], cwd=ROOT, capture_output=True,
-                       text=True, check=False)
-    assert r.returncode == 0, r.stdout + r.stderr
+    In its own process (tests/conftest.py starts it when collection ends): run in this one
+    (``mypy.api.run``), a first run without a cache left some 1.6 million objects alive,
+    which every later full garbage collection of the suite walked (about 1 s each) and
+    which took 5 s more to free when pytest ended."""
+    status, output = mypy_run
+    assert status == 0, output
