@@ -2,19 +2,38 @@
 
 from __future__ import annotations
 
-import os
-
-# One BLAS thread, before numpy is imported, as the odinc command asks for it
-# (odinc/cli/__init__.py): the in-process tests compute what the command does, bit for bit.
-for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
-    os.environ.setdefault(_name, "1")
-
 import functools
+import gc
+import os
+import sys
 from pathlib import Path
 
 import pytest
 
-from odinc.mission.load import load_mission
+
+def _numpy_with_one_blas_thread() -> None:
+    """Import numpy for this process with one OpenBLAS thread (unless OPENBLAS_NUM_THREADS is
+    set already), then give the environment back as it was, so that the subprocesses the
+    tests start see the user's environment (odinc chooses its own thread count under
+    ``ulimit -v``, and tests/system/test_reliability.py tests that).
+
+    The suite's matrices are small: on a 2-core machine shared with other work, OpenBLAS's
+    threads spin waiting for each other, and the full survey's shooting fit took about 3
+    times the CPU (and wall) time it takes on one thread. One thread is also what the odinc
+    command asks for (odinc/cli/__init__.py), so the in-process tests compute the command's
+    figures to the last digit."""
+    if "numpy" in sys.modules or "OPENBLAS_NUM_THREADS" in os.environ:
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        import numpy  # noqa: F401 -- OpenBLAS reads the variable when it is loaded
+    finally:
+        del os.environ["OPENBLAS_NUM_THREADS"]
+
+
+_numpy_with_one_blas_thread()
+
+from odinc.mission.load import load_mission  # after numpy, imported above
 from odinc.mission.schema import Mission
 
 # Physical units for tolerances (SI inside odinc).
@@ -129,6 +148,57 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help=f"mutants per fuzz test in tests/fuzz (default {FUZZ_EXAMPLES}); "
                      "benchmarks/fuzz_campaign.py runs >= 10 000 with figures")
     _add_docs_option(parser)
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Move everything collection left alive (odinc, scipy, matplotlib, hypothesis, the test
+    modules and their parameters: some 350 000 objects) out of the cyclic garbage
+    collector's reach: otherwise every full collection during the tests walks them all
+    again, and the tests that make many small objects (the YAML of the fuzz tests' mutants)
+    spent about half their time there."""
+    gc.collect()
+    gc.freeze()
+    if not session.config.option.collectonly and any(
+            "mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
+        _mypy_process()
+
+
+#: The mypy run of :func:`mypy_run`, once started.
+_MYPY: list = []
+
+
+def _mypy_process():
+    """``python -m mypy`` from the repository root with pyproject.toml's [tool.mypy], started
+    once, in the background."""
+    import importlib.util
+    import subprocess
+
+    if not _MYPY and importlib.util.find_spec("mypy") is not None:
+        _MYPY.append(subprocess.Popen(
+            [sys.executable, "-m", "mypy", "--config-file", os.fspath(ROOT / "pyproject.toml")],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    return _MYPY[0] if _MYPY else None
+
+
+@pytest.fixture(scope="session")
+def mypy_run() -> tuple[int, str]:
+    """(exit status, output) of mypy on the package (tests/system/test_layout.py). The
+    process starts when collection ends, when a collected test asks for this fixture: its
+    8 s of a first run without a cache go on beside the other tests rather than after them.
+    Skips when mypy is not installed."""
+    proc = _mypy_process()
+    if proc is None:
+        pytest.skip("mypy is not installed")
+    out, _ = proc.communicate(timeout=600)
+    return proc.returncode, out
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    """A mypy run that no test waited for (a run stopped early) ends with the session."""
+    for proc in _MYPY:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 @pytest.fixture(scope="session")
