@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 
 #: Extra splits of a leg that cannot reach its end with the plateaus it has.
 MAX_RETRY_SPLITS = 2
+#: Runs of a chunk's first tracking round at most (a chunk is one job of the pool).
+CHUNK_RUNS = 600
 
 
 def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
@@ -89,13 +91,11 @@ def tracking_chunks(fit: _Fit) -> list[list[int]]:
     """Consecutive legs, each chunk's first tracking round (6 P_i + 1 runs per leg) at most
     one batch of the pass (:data:`odinc.compiler.shooting.tracking.BATCH_RUNS`), from the
     layout before any leg is solved (so the chunks do not depend on the solves)."""
-    from odinc.compiler.shooting.tracking import BATCH_RUNS
-
     chunks: list[list[int]] = []
     size = 0
     for i, leg in enumerate(fit.legs):
         runs = 6 * leg.plateaus.size + 1
-        if not chunks or size + runs > BATCH_RUNS:
+        if not chunks or size + runs > CHUNK_RUNS:
             chunks.append([])
             size = 0
         chunks[-1].append(i)
