@@ -150,6 +150,18 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     _add_docs_option(parser)
 
 
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """With PYTHONDONTWRITEBYTECODE set (some CI sandboxes set it), no process writes
+    odinc's bytecode, so every ``python -m odinc`` the tests start (some 300) would compile
+    its hundred modules again: they are compiled once here, into ``__pycache__`` as any
+    import would, and read by every later process. Without the variable Python does this
+    itself on the first import."""
+    if sys.flags.dont_write_bytecode:
+        import compileall
+
+        compileall.compile_dir(os.fspath(ROOT / "odinc"), quiet=1)
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Move everything collection left alive (odinc, scipy, matplotlib, hypothesis, the test
     modules and their parameters: some 350 000 objects) out of the cyclic garbage
