@@ -46,14 +46,14 @@ class CompiledMission(Record):
         The upload schedule: the Eq. 18 one (``discretise.method: impulse``) or the
         shooting fit of it (``shooting``, spec 4.7).
     warnings : tuple of str
-    survey : odinc.compiler.clearance.SurveyReport or None
+    survey : odinc.compiler.survey.clearance.SurveyReport or None
         Clearance and camera coverage around the mission's ``bulb:`` (None without one).
     layout : odinc.model.thrusters.ThrusterLayout or None
         The thrusters, failed ones marked (:func:`thruster_layout`).
-    thrusts : odinc.compiler.thrust_schedule.ThrustSchedule or None
+    thrusts : odinc.compiler.thrusts.schedule.ThrustSchedule or None
         Thrusts and voltages at the knots and samples, saturation, peaks, energy (spec 5);
         None from ``compile_mission(..., samples=False)``.
-    auto_durations : tuple of odinc.compiler.allocation.ChosenDuration
+    auto_durations : tuple of odinc.compiler.auto.duration.ChosenDuration
         The durations chosen for ``duration_s: auto`` legs; ``mission`` holds them in place
         of ``auto``.
     impulse_schedule : Schedule or None
@@ -62,11 +62,11 @@ class CompiledMission(Record):
     shooting : odinc.compiler.shooting.ShootingResult or None
         How the shooting fit went (iterations, leg-end residuals, plateau changes, the
         release), with ``method: shooting``.
-    thrust_summary : odinc.compiler.thrust_summary.ThrustSummary or None
+    thrust_summary : odinc.compiler.thrusts.summary.ThrustSummary or None
         Saturation, peaks, margins and energy over the samples: ``thrusts``'s own
-        (:func:`~odinc.compiler.thrust_summary.summary_of`), or reduced block by block
+        (:func:`~odinc.compiler.thrusts.summary.summary_of`), or reduced block by block
         without per-sample arrays with ``samples=False``. Always set by compile_mission.
-    replan : odinc.compiler.replan.Replan or None
+    replan : odinc.compiler.failures.replan.Replan or None
         With ``lost_dof: replan`` and a layout of rank < 6: the legs replaced by motions
         that remain (possibly none); None otherwise.
     """
@@ -165,7 +165,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
     them. Saturation does not raise here: it is in ``thrust_summary.saturation``, and
-    ``compile`` decides (:func:`odinc.compiler.feasibility.saturation_error`).
+    ``compile`` decides (:func:`odinc.compiler.thrusts.feasibility.saturation_error`).
 
     Raises
     ------

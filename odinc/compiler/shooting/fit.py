@@ -182,7 +182,7 @@ def refine_schedule(
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
     Starts from the Eq. 18 impulse means (``schedule``, from
-    :func:`odinc.compiler.schedule.discretise`) and solves the 12 end conditions of every leg
+    :func:`odinc.compiler.schedule.plateaus.discretise`) and solves the 12 end conditions of every leg
     (planned end position and attitude, zero twist, judged where the leg's last plateau
     ends) leg by leg, by Gauss–Newton with L²-minimum-norm steps, one batched Jacobian
     and Broyden updates (docs/design/shooting.md). The flights are those of the ``pwc``
