@@ -67,14 +67,19 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int = 1,
             yield fn(job)
         return
     if jobs:
-        try:
-            pickle.dumps(jobs[0])
-        except Exception as exc:  # pickle raises several types; all mean the same here
-            raise WorkerError(f"workers: the job must be picklable to go to another process: {exc}") from exc
+        _check_picklable(jobs[0])
     if dask_address is not None:
         yield from _dask_jobs(fn, jobs, dask_address)
     else:
         yield from _process_jobs(fn, jobs, workers)
+
+
+def _check_picklable(job: Any) -> None:
+    """WorkerError, exit 2, when ``job`` cannot go to another process."""
+    try:
+        pickle.dumps(job)
+    except Exception as exc:  # pickle raises several types; all mean the same here
+        raise WorkerError(f"workers: the job must be picklable to go to another process: {exc}") from exc
 
 
 def _process_jobs(fn, jobs, workers: int) -> Iterator[Any]:
@@ -154,15 +159,10 @@ class JobPool:
         jobs = list(jobs)
         if not self.parallel or len(jobs) < 2:
             return [fn(job) for job in jobs]
-        try:
-            pickle.dumps(jobs[0])
-        except Exception as exc:  # pickle raises several types; all mean the same here
-            raise WorkerError(f"workers: the job must be picklable to go to another process: {exc}") from exc
+        _check_picklable(jobs[0])
         if self.dask_address is not None:
-            if self._client is None:
-                self._client = _client(self.dask_address)
-            futures = self._client.map(fn, jobs, pure=False)
-            return self._client.gather(futures)
+            client = self._dask()
+            return client.gather(client.map(fn, jobs, pure=False))
         from concurrent.futures.process import BrokenProcessPool
 
         try:
@@ -176,9 +176,7 @@ class JobPool:
         if not self.parallel:
             return _Done(fn(job))
         if self.dask_address is not None:
-            if self._client is None:
-                self._client = _client(self.dask_address)
-            return self._client.submit(fn, job, pure=False)
+            return self._dask().submit(fn, job, pure=False)
         return self._processes().submit(fn, job)
 
     def result(self, future: Any) -> Any:
@@ -195,6 +193,14 @@ class JobPool:
             return future.result()
         except BrokenProcessPool:
             raise _died() from None
+
+    def _dask(self) -> Any:
+        """The Dask client, connected on first use (only for a pool with ``dask_address``)."""
+        if self._client is None:
+            if self.dask_address is None:
+                raise RuntimeError("JobPool: no Dask scheduler address")
+            self._client = _client(self.dask_address)
+        return self._client
 
     def _processes(self) -> Any:
         if self._pool is None:
