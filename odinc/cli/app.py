@@ -24,7 +24,7 @@ import typer
 
 from odinc import __version__
 from odinc.cli import COMMAND
-from odinc.cli.usage import OdincCommand, OdincGroup
+from odinc.cli.usage import USAGE_EXIT, OdincCommand, OdincGroup, OptionError
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, OdincError
 
 if TYPE_CHECKING:
@@ -63,6 +63,15 @@ def _fail(exc: OdincError) -> None:
     with contextlib.suppress(BrokenPipeError):  # stderr's reader left: the exit code stands
         echo_errors(lines, unshown)
     raise typer.Exit(exc.exit_code)
+
+
+def _bad_option(exc: OptionError) -> None:
+    """A bad option value as ``odinc: --option: message`` on stderr (fitted to 100 columns),
+    exit 2."""
+    from odinc.cli.text import echo
+
+    echo(f"odinc: {exc}", err=True)
+    raise typer.Exit(USAGE_EXIT)
 
 
 class Terminated(BaseException):
@@ -217,6 +226,8 @@ def _guarded(command: _Command) -> _Command:
             command(*args, **kwargs)
         except OdincError as exc:
             _fail(exc)
+        except OptionError as exc:  # a value the command checks itself (odinc.cli.options)
+            _bad_option(exc)
         except KeyboardInterrupt as exc:
             if _not_a_signal(exc):  # numpy's import under `ulimit -v`
                 _environment_failed("a library could not start (out of memory, or ulimit -v or -u)")

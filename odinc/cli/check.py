@@ -11,7 +11,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionsArg,
-    OptionError,
     ReportFormat,
     ReportFormatOpt,
     WorkersOpt,
@@ -24,7 +23,7 @@ from odinc.cli.refusals import (
     saturation_lines,
     saturation_warnings,
 )
-from odinc.cli.text import echo, echo_errors, option_error, plural, schedule_note
+from odinc.cli.text import echo, echo_errors, plural, schedule_note
 from odinc.errors import InfeasibleError, MissionError
 
 
@@ -43,10 +42,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     infeasible: list[str] = []
     entries: list[dict] = []
     text = format is ReportFormat.text
-    try:
-        workers, address = parallel_options(workers, executor)
-    except OptionError as exc:
-        option_error(exc)
+    workers, address = parallel_options(workers, executor)
     for path in missions:
         motions = _motions(path, lost_dof)
         try:

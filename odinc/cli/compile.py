@@ -17,7 +17,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionsArg,
-    OptionError,
     ReportFormat,
     WorkersOpt,
     parallel_options,
@@ -30,7 +29,7 @@ from odinc.cli.refusals import (
     saturation_lines,
     saturation_warnings,
 )
-from odinc.cli.text import echo, echo_errors, option_error, plural, wrote_line
+from odinc.cli.text import echo, echo_errors, plural, wrote_line
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
 #: The outputs of one mission, NAME.<each>, in the order compile writes and lists them.
@@ -64,10 +63,7 @@ def compile_command(
     from odinc.report.json_output import to_json
 
     png_option("--coverage-plot", coverage_plot)  # before any work
-    try:
-        workers, address = parallel_options(workers, executor)
-    except OptionError as exc:
-        option_error(exc)
+    workers, address = parallel_options(workers, executor)
     results, problems, infeasible = [], [], []
     for path in missions:
         try:

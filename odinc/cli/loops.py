@@ -6,7 +6,8 @@
 import math
 from typing import TYPE_CHECKING, Any
 
-from odinc.cli.options import OptionError, check_range
+from odinc.cli.options import check_range
+from odinc.cli.usage import OptionError
 from odinc.mission.feedback import (
     DEFAULT_NOISE,
     LOOP_NAMES,

@@ -1,5 +1,6 @@
 """The options the commands share (Typer aliases and formats) and the parsing of option
-values: a bad value is an :class:`OptionError`, printed as ``odinc: --option: message``.
+values: a bad value is an :class:`~odinc.cli.usage.OptionError`, printed as
+``odinc: --option: message``.
 """
 
 # No ``from __future__ import annotations`` in the cli modules: Typer reads the commands'
@@ -11,6 +12,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from odinc.cli.usage import OptionError
 
 
 class TableFormat(str, enum.Enum):
@@ -108,16 +111,9 @@ TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Out
 ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]
 
 
-class OptionError(Exception):
-    """A bad option value: printed as ``odinc: --option: message``, exit code 2."""
-
-    def __init__(self, option: str, message: str):
-        super().__init__(f"{option}: {message}")
-
-
 def parallel_options(workers: int, executor: str | None) -> tuple[int, str | None]:
     """``--workers`` and ``--executor`` checked: the number of processes and the scheduler's
-    ``tcp://HOST:PORT`` (None: local), or an :class:`OptionError` before any work."""
+    ``tcp://HOST:PORT`` (None: local), or an :class:`~odinc.cli.usage.OptionError` before any work."""
     if not 1 <= workers <= MAX_WORKERS:
         raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], "
                           f"got {workers}")
@@ -169,7 +165,7 @@ def numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list[
 
 def check_range(option: str, value: float, lo: float, hi: float, unit: str = "", *,
                 lo_open: bool = False) -> float:
-    """``value`` when finite and in [lo, hi] (or (lo, hi]), else an :class:`OptionError`."""
+    """``value`` when finite and in [lo, hi] (or (lo, hi]), else an :class:`~odinc.cli.usage.OptionError`."""
     ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
     if not ok:
         bracket = "(" if lo_open else "["

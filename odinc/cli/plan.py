@@ -13,7 +13,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionArg,
-    OptionError,
     PlotOpt,
     ReportFormat,
     ReportFormatOpt,
@@ -22,7 +21,7 @@ from odinc.cli.options import (
     png_path,
 )
 from odinc.cli.outputs import coverage_plot_file, png_option, write_files
-from odinc.cli.text import echo, option_error, wrote_line
+from odinc.cli.text import echo, wrote_line
 
 
 def plan(
@@ -47,11 +46,8 @@ def plan(
     from odinc.report.plan_views import plan_view_json, plan_view_text
     from odinc.report.survey import survey_summary_text
 
-    try:
-        plot = png_path("--plot", plot, mission)
-        workers, address = parallel_options(workers, executor)
-    except OptionError as exc:
-        option_error(exc)
+    plot = png_path("--plot", plot, mission)
+    workers, address = parallel_options(workers, executor)
     png_option("--coverage-plot", coverage_plot)  # before any work
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof, fit=fit,
                                         workers=workers, dask_address=address)

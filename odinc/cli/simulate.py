@@ -20,7 +20,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionArg,
-    OptionError,
     ReportFormat,
     ReportFormatOpt,
     Uncertainty,
@@ -30,6 +29,7 @@ from odinc.cli.options import (
 )
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
+from odinc.cli.usage import OptionError
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
@@ -217,7 +217,7 @@ def simulate_options(
     """The options of ``odinc simulate``, checked in the order they are reported.
 
     ``spreads`` are the values of the spread options by :data:`SPREAD_OPTIONS` field (in
-    the command line's units). Raises :class:`~odinc.cli.options.OptionError`.
+    the command line's units). Raises :class:`~odinc.cli.usage.OptionError`.
     """
     perturbation = _perturbation(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd,
                                  start_over_ground)
@@ -357,21 +357,17 @@ def simulate_command(
     lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
-    try:
-        opts = simulate_options(
-            mission, plot=plot, plot_controls=plot_controls, csv_file=csv_file,
-            tolerance_m=tolerance_m, tolerance_deg=tolerance_deg, drag_scale=drag_scale,
-            added_mass_scale=added_mass_scale, yaw_offset_deg=yaw_offset_deg,
-            current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
-            spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
-                     "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
-            mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
-            start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
-        )
-        loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
-    except OptionError as exc:
-        echo(f"odinc: {exc}", err=True)
-        raise typer.Exit(2) from None
+    opts = simulate_options(
+        mission, plot=plot, plot_controls=plot_controls, csv_file=csv_file,
+        tolerance_m=tolerance_m, tolerance_deg=tolerance_deg, drag_scale=drag_scale,
+        added_mass_scale=added_mass_scale, yaw_offset_deg=yaw_offset_deg,
+        current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
+        spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
+                 "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
+        mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
+        start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
+    )
+    loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
     if yaw_pd is not None:
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
                    "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
@@ -385,14 +381,10 @@ def simulate_command(
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback
-    try:
-        if feedback is None:
-            loops = parse_loops(None, [] if spec is None else list(spec.loops))
-        on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
-                               compiled.layout, position_fix_hz)
-    except OptionError as exc:
-        echo(f"odinc: {exc}", err=True)
-        raise typer.Exit(2) from None
+    if feedback is None:
+        loops = parse_loops(None, [] if spec is None else list(spec.loops))
+    on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
+                           compiled.layout, position_fix_hz)
     if on_board is not None:
         import dataclasses
 

@@ -11,7 +11,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionArg,
-    OptionError,
     PlotOpt,
     TableFormat,
     TableFormatOpt,
@@ -20,7 +19,7 @@ from odinc.cli.options import (
     png_path,
 )
 from odinc.cli.outputs import write_files
-from odinc.cli.text import echo, option_error, schedule_note, wrote_line
+from odinc.cli.text import echo, schedule_note, wrote_line
 
 
 def table(
@@ -41,11 +40,8 @@ def table(
     shaded)."""
     from odinc.report.tables import paper_table, schedule_csv
 
-    try:
-        plot = png_path("--plot", plot, mission)
-        workers, address = parallel_options(workers, executor)
-    except OptionError as exc:
-        option_error(exc)
+    plot = png_path("--plot", plot, mission)
+    workers, address = parallel_options(workers, executor)
     # The thrusters only for --thrusters/--voltages: the 6-D table shows nothing of them.
     loaded, compiled = load_and_compile(mission, coverage=False, method=method,
                                         allocate=thrusters or voltages, lost_dof=lost_dof,

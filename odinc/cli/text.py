@@ -109,9 +109,3 @@ def schedule_note(compiled) -> str:
         return ""
     return (f"; shooting: leg ends within {float(r.position_error_m.max()):.1e} m, "
             f"{float(r.attitude_error_deg.max()):.1e} deg")
-
-
-def option_error(exc) -> None:
-    """An :class:`odinc.cli.options.OptionError` as ``odinc: --option: message``, exit 2."""
-    echo(f"odinc: {exc}", err=True)
-    raise typer.Exit(2)

@@ -1,6 +1,7 @@
 """How the command line speaks about itself: plain ``--help`` (``MISSION...``, not
 ``{missions}... <list[Path]>``) and one-line usage errors on stderr,
-``odinc: --control: 'pcw' is not one of continuous, pwc, thrusters``, exit 2, never a box.
+``odinc: --control: 'pcw' is not one of continuous, pwc, thrusters``, exit 2, never a box;
+:class:`OptionError`, the same for a value only the command can check.
 
 :class:`OdincGroup` is the app's group class and :class:`OdincCommand` each command's;
 Typer parses, these only format.
@@ -19,6 +20,14 @@ from typer.core import TyperCommand, TyperGroup
 
 #: Exit code of a usage error (spec 6: invalid input).
 USAGE_EXIT = 2
+
+
+class OptionError(Exception):
+    """A bad option value, found by a command before any work: printed by the error boundary
+    (:func:`odinc.cli.app._guarded`) as ``odinc: --option: message``, exit 2."""
+
+    def __init__(self, option: str, message: str):
+        super().__init__(f"{option}: {message}")
 
 
 def _argument_name(param) -> str:
