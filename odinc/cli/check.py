@@ -17,10 +17,9 @@ from odinc.cli.options import (
     parallel_options,
 )
 from odinc.cli.refusals import (
-    deviation_lines,
     deviation_warnings,
     infeasible_lines,
-    saturation_lines,
+    refused_lines,
     saturation_warnings,
 )
 from odinc.cli.text import echo, echo_errors, plural, schedule_note
@@ -64,9 +63,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
                 _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
-        refused = [] if allow_saturation else saturation_lines(loaded, compiled)
-        if not allow_deviation:
-            refused += deviation_lines(loaded, compiled)
+        refused = refused_lines([(loaded, compiled)], allow_saturation, allow_deviation)
         infeasible += refused
         status = "cannot be flown" if refused else "ok"
         if text:

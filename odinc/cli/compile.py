@@ -22,13 +22,7 @@ from odinc.cli.options import (
     parallel_options,
 )
 from odinc.cli.outputs import coverage_plot_file, png_option, refuse_not_regular, write_failure
-from odinc.cli.refusals import (
-    deviation_lines,
-    deviation_warnings,
-    infeasible_lines,
-    saturation_lines,
-    saturation_warnings,
-)
+from odinc.cli.refusals import allowed_warnings, infeasible_lines, refused_lines
 from odinc.cli.text import echo, echo_errors, plural, wrote_line
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
 
@@ -86,12 +80,7 @@ def compile_command(
                                   for line in str(p).splitlines()],
                     unshown=max(0, len(problems) - MAX_ERROR_LINES))
         raise typer.Exit(2)
-    if not allow_saturation:
-        infeasible += [line for loaded, compiled in results
-                       for line in saturation_lines(loaded, compiled)]
-    if not allow_deviation:
-        infeasible += [line for loaded, compiled in results
-                       for line in deviation_lines(loaded, compiled)]
+    infeasible += refused_lines(results, allow_saturation, allow_deviation)
     if infeasible:  # nothing is written: every mission of the command or none
         echo_errors(infeasible)
         raise typer.Exit(1)
@@ -177,8 +166,7 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
         "knots": int(sched.t_s.size),
         "plateaus": len(sched.plateaus),
         "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in OUTPUTS],
-        "warnings": list(compiled.warnings) + saturation_warnings(compiled)
-        + deviation_warnings(compiled),
+        "warnings": list(compiled.warnings) + allowed_warnings(compiled),
         **_survey_summary(compiled),
         **_thruster_summary(compiled),
     }

@@ -34,6 +34,24 @@ def deviation_lines(loaded, compiled) -> list[str]:
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
 
 
+def refused_lines(results: list, allow_saturation: bool, allow_deviation: bool) -> list[str]:
+    """The stderr lines refusing compiled missions, ``results`` their ``(loaded, compiled)``
+    pairs: every mission's saturation unless ``allow_saturation`` (--allow-saturation), then
+    every mission's path deviation unless ``allow_deviation`` (--allow-deviation); [] when
+    nothing is refused."""
+    lines = [] if allow_saturation else [line for loaded, compiled in results
+                                         for line in saturation_lines(loaded, compiled)]
+    if not allow_deviation:
+        lines += [line for loaded, compiled in results for line in deviation_lines(loaded, compiled)]
+    return lines
+
+
+def allowed_warnings(compiled) -> list[str]:
+    """The warnings of a mission written although it saturates or strays (it was refused
+    otherwise, :func:`refused_lines`): saturation's, then deviation's."""
+    return saturation_warnings(compiled) + deviation_warnings(compiled)
+
+
 def deviation_warnings(compiled) -> list[str]:
     """A warning for a mission compiled with --allow-deviation although it strays."""
     r = compiled.shooting
