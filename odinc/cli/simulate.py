@@ -271,6 +271,13 @@ def _tolerance_option(option: str, what: str) -> Any:
                         "--monte-carlo: its 95th percentile).", show_default=False)
 
 
+def _spread_option(field: str, metavar: str, what: str) -> Any:
+    """The ``--mc-*`` option that sets the spread ``field`` (its name from
+    :data:`SPREAD_OPTIONS`): the sd of ``what``, the preset's by default."""
+    return typer.Option(SPREAD_OPTIONS[field], metavar=metavar,
+                        help=f"Sd of {what} (default: the preset's).", show_default=False)
+
+
 def simulate_command(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
@@ -314,18 +321,11 @@ def simulate_command(
         "--uncertainty", help="Every Monte-Carlo distribution at once: pool (the paper's diving "
         "well), harbour (a sheltered harbour's tidal current), none; docs/uncertainty.md gives "
         "each value and its reason. The --mc-* options override one at a time.")] = Uncertainty.pool,
-    mc_drag_sd: Annotated[float | None, typer.Option(
-        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_added_mass_sd: Annotated[float | None, typer.Option(
-        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_yaw_sd_deg: Annotated[float | None, typer.Option(
-        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_current_sd_m_s: Annotated[float | None, typer.Option(
-        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, "
-        "m/s (default: the preset's).", show_default=False)] = None,
+    mc_drag_sd: Annotated[float | None, _spread_option("drag_log_sd", "SD", "the log of each drag factor")] = None,
+    mc_added_mass_sd: Annotated[float | None, _spread_option("added_mass_sd", "SD", "each added-mass factor")] = None,
+    mc_yaw_sd_deg: Annotated[float | None, _spread_option("yaw_sd_rad", "DEG", "the initial yaw, deg")] = None,
+    mc_current_sd_m_s: Annotated[float | None, _spread_option(
+        "current_sd_m_s", "M/S", "each horizontal current component, m/s")] = None,
     feedback: Annotated[str | None, typer.Option(
         "--feedback", metavar="none|LOOP,...", help="ODIN's on-board PD loops tracking the "
         "reference (the nominal flight): none or a comma list of depth, roll, pitch, yaw, "
