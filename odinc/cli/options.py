@@ -16,39 +16,49 @@ import typer
 from odinc.cli.usage import OptionError
 
 
-class TableFormat(str, enum.Enum):
-    text = "text"
-    csv = "csv"
-    json = "json"
+class _Choice(str, enum.Enum):
+    """The values of an option that takes one of a few words (Typer lists them in the help
+    and refuses any other): a member declared ``= enum.auto()`` has its name as its value,
+    as in Python 3.11's ``enum.StrEnum`` (odinc runs on 3.10 too)."""
+
+    @staticmethod
+    def _generate_next_value_(name: str, start: int, count: int, last_values: list) -> str:
+        return name
 
 
-class ReportFormat(str, enum.Enum):
-    text = "text"
-    json = "json"
+class TableFormat(_Choice):
+    text = enum.auto()
+    csv = enum.auto()
+    json = enum.auto()
 
 
-class Method(str, enum.Enum):
-    impulse = "impulse"
-    shooting = "shooting"
+class ReportFormat(_Choice):
+    text = enum.auto()
+    json = enum.auto()
 
 
-class LostDof(str, enum.Enum):
-    refuse = "refuse"
-    replan = "replan"
+class Method(_Choice):
+    impulse = enum.auto()
+    shooting = enum.auto()
 
 
-class ControlKind(str, enum.Enum):
-    continuous = "continuous"
-    pwc = "pwc"
-    thrusters = "thrusters"
+class LostDof(_Choice):
+    refuse = enum.auto()
+    replan = enum.auto()
 
 
-class Uncertainty(str, enum.Enum):
+class ControlKind(_Choice):
+    continuous = enum.auto()
+    pwc = enum.auto()
+    thrusters = enum.auto()
+
+
+class Uncertainty(_Choice):
     """``simulate --uncertainty``: the presets of odinc.integrate.defaults.UNCERTAINTY_PRESETS."""
 
-    pool = "pool"
-    harbour = "harbour"
-    none = "none"
+    pool = enum.auto()
+    harbour = enum.auto()
+    none = enum.auto()
 
 
 MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False, metavar="MISSION")]
