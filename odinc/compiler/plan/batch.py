@@ -159,6 +159,9 @@ def legs_motion(legs, times, cache: dict | None = None) -> tuple[np.ndarray, np.
     ----------
     legs : sequence of PlannedLeg, length L
     times : sequence of L arrays (N_l,)
+    cache : dict, optional
+        Living while ``legs`` do, for what depends only on the legs and their sample
+        counts (:func:`_flow_sums`); the drive-root refinement passes one.
 
     Returns
     -------
@@ -167,9 +170,6 @@ def legs_motion(legs, times, cache: dict | None = None) -> tuple[np.ndarray, np.
         N = Σ N_l.
     sizes : (L,) int
         N_l: leg l's columns are ``sizes[:l].sum()`` onwards.
-
-    ``cache``: a dict living while ``legs`` do, for what depends only on the legs and their
-    sample counts (:func:`_flow_sums`); the drive-root refinement passes one.
     """
     ts = [np.atleast_1d(np.asarray(t, dtype=float)) for t in times]
     sizes = np.array([t.size for t in ts], dtype=int)

@@ -61,6 +61,7 @@ def legs_control_and_hold(model: VehicleModel, legs, times) -> list[tuple[np.nda
 
     Parameters
     ----------
+    model : VehicleModel
     legs : sequence of PlannedLeg, length L
     times : sequence of L arrays (N_l,)
 
