@@ -34,7 +34,6 @@ def verify(
     missing, differs or is not a regular file, when the manifest was edited, or when the
     mission differs (each named), 2 when the manifest cannot be read or is not one odinc
     writes."""
-    import hashlib
     import os
 
     from odinc.mission.load import MAX_FILE_BYTES
@@ -78,24 +77,9 @@ def verify(
         refuse(f"cannot open its directory: {exc.strerror or exc}")
     try:
         for name, (digest, size) in m.outputs.items():
-            path = directory / name
-            try:
-                data = read_regular(name, dir_fd=dir_fd, max_bytes=size)
-            except FileNotFoundError:
-                bad.append(f"{directory / shown(name)}: missing (listed in {manifest.name})")
-                continue
-            except Refused as exc:
-                bad.append(f"{directory / shown(name)}: {exc}")
-                continue
-            except OSError as exc:
-                bad.append(f"{path}: cannot read it: {exc.strerror or exc}")
-                continue
-            actual = hashlib.sha256(data).hexdigest()
-            if len(data) != size:
-                bad.append(f"{path}: {len(data)} bytes, the manifest says {size}")
-            elif actual != digest:
-                bad.append(f"{path}: SHA-256 {actual[:16]}… differs from the manifest's "
-                           f"{digest[:16]}…")
+            problem = _output_problem(directory, name, digest, size, dir_fd, manifest.name)
+            if problem is not None:
+                bad.append(problem)
     finally:
         os.close(dir_fd)
     warnings, mission_note = _check_mission(m, mission, bad, MAX_FILE_BYTES)
@@ -112,6 +96,32 @@ def verify(
     echo(f"  {mission_note}")
     for w in warnings:
         echo(w, err=True)
+
+
+def _output_problem(directory: Path, name: str, digest: str, size: int, dir_fd: int,
+                    listed_in: str) -> str | None:
+    """What is wrong with one output the manifest ``listed_in`` records (``name`` in its
+    ``directory``, opened through ``dir_fd``, ``digest`` and ``size`` in bytes as
+    recorded), as its stderr line, or None when the file matches."""
+    import hashlib
+
+    from odinc.report.manifest import Refused, read_regular, shown
+
+    path = directory / name
+    try:
+        data = read_regular(name, dir_fd=dir_fd, max_bytes=size)
+    except FileNotFoundError:
+        return f"{directory / shown(name)}: missing (listed in {listed_in})"
+    except Refused as exc:
+        return f"{directory / shown(name)}: {exc}"
+    except OSError as exc:
+        return f"{path}: cannot read it: {exc.strerror or exc}"
+    actual = hashlib.sha256(data).hexdigest()
+    if len(data) != size:
+        return f"{path}: {len(data)} bytes, the manifest says {size}"
+    if actual != digest:
+        return f"{path}: SHA-256 {actual[:16]}… differs from the manifest's {digest[:16]}…"
+    return None
 
 
 def _check_mission(m, mission: Path | None, bad: list[str], max_file_bytes: int):
