@@ -11,11 +11,11 @@ from typing import TextIO, cast
 
 import numpy as np
 
-from odinc import FORMAT_VERSION, __version__
 from odinc.compiler.pipeline import CompiledMission
 from odinc.report.atomic import FileContent
 from odinc.report.json_output import to_json
 from odinc.report.numtext import num
+from odinc.report.plan_views import written_by
 
 #: The manifest's own format (its keys), independent of odinc's version.
 MANIFEST_VERSION = 1
@@ -146,9 +146,7 @@ def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha25
     sched = compiled.schedule
     data = {
         "manifest_version": MANIFEST_VERSION,
-        "mission": name,
-        "odinc_version": __version__,
-        "format_version": FORMAT_VERSION,
+        **written_by(name),
         "mission_file": mission_file,
         "mission_sha256": sha256,
         **({} if mission_bytes is None else {"mission_bytes": mission_bytes}),

@@ -161,6 +161,12 @@ def shooting_json(compiled: CompiledMission) -> dict:
     }
 
 
+def written_by(name: str) -> dict:
+    """The keys NAME.plan.json and NAME.manifest.json share, in this order: the mission's
+    ``name``, the version of odinc that wrote the file and the version of its format."""
+    return {"mission": name, "odinc_version": __version__, "format_version": FORMAT_VERSION}
+
+
 def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | None = None) -> dict:
     """Everything about a compiled mission (spec 6.1 ``NAME.plan.json``). ``plateaus`` are
     the Eq. 18 plateaus on the plan's clock; ``knots`` the upload schedule; with
@@ -168,9 +174,7 @@ def plan_json(compiled: CompiledMission, name: str, sha256: str, extra: dict | N
     sched = compiled.schedule
     eq18 = compiled.eq18_schedule
     data = {
-        "mission": name,
-        "odinc_version": __version__,
-        "format_version": FORMAT_VERSION,
+        **written_by(name),
         "mission_sha256": sha256,
         "description": compiled.mission.description,
         "restoring": compiled.mission.restoring,
