@@ -3,10 +3,13 @@ one tolerance for "the same instant"."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Mapping
+from typing import ClassVar
 
 import numpy as np
+
+from odinc._record import Record
 
 #: Two times closer than this (s) are the same instant: knots, restarts, breakpoints and
 #: sample grids are merged at this tolerance everywhere.
@@ -90,17 +93,34 @@ def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array
     return arr
 
 
-def freeze_named_rows(record, names_field: str, what: str, dtypes: Mapping[str, type]) -> None:
-    """In a record's ``__post_init__``: a tuple of E names and one (E,) array per name.
+class NamedRows(Record):
+    """Base of a record of E named rows, ``@record class R(NamedRows)``: the field named
+    :attr:`NAMES` holds E names, every other field an (E,) array, of int for the fields
+    in :attr:`INTS`, of float for the rest.
 
-    ``names_field`` becomes a tuple; each field of ``dtypes`` becomes ``frozen`` as that
-    dtype with shape (E,), its errors named ``"{what}: {field}"``.
+    ``__post_init__`` makes the names a tuple and every array :func:`frozen` with its shape
+    checked, in the fields' order, an error naming ``"{WHAT}: {field}"``; ``len(r)`` is E.
     """
-    names = tuple(getattr(record, names_field))
-    object.__setattr__(record, names_field, names)
-    for field, dtype in dtypes.items():
-        arr = frozen(getattr(record, field), (len(names),), name=f"{what}: {field}", dtype=dtype)
-        object.__setattr__(record, field, arr)
+
+    __slots__ = ()
+    #: The field of the names.
+    NAMES: ClassVar[str] = "names"
+    #: What the record is, for the errors.
+    WHAT: ClassVar[str] = "named rows"
+    #: The fields of int arrays.
+    INTS: ClassVar[frozenset[str]] = frozenset()
+
+    def __post_init__(self) -> None:
+        names = tuple(getattr(self, self.NAMES))
+        object.__setattr__(self, self.NAMES, names)
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            if f.name != self.NAMES:
+                arr = frozen(getattr(self, f.name), (len(names),), name=f"{self.WHAT}: {f.name}",
+                             dtype=int if f.name in self.INTS else float)
+                object.__setattr__(self, f.name, arr)
+
+    def __len__(self) -> int:
+        return len(getattr(self, self.NAMES))
 
 
 def readonly(a, dtype=float) -> np.ndarray:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from odinc._numeric import freeze_named_rows
-from odinc._record import Record, record
+from odinc._numeric import NamedRows
+from odinc._record import record
 from odinc.model.thrusters import (
     ThrusterLayout,
     as_columns,
@@ -253,7 +253,7 @@ def unrealisable(layout: ThrusterLayout, wrench, tolerance_n: float = 1e-6) -> n
 
 
 @record
-class SaturationReport(Record):
+class SaturationReport(NamedRows):
     """Every (thruster, sample) where a requested thrust is outside its curve's range.
 
     Entries are in chronological order (by sample, then thruster). All arrays have the
@@ -271,20 +271,16 @@ class SaturationReport(Record):
         The range the thruster's curve can produce, N.
     """
 
+    NAMES = "thruster_name"
+    WHAT = "saturation report"
+    INTS = frozenset({"thruster_index", "sample_index"})
+
     thruster_index: np.ndarray
     thruster_name: tuple[str, ...]
     sample_index: np.ndarray
     thrust_n: np.ndarray
     thrust_min_n: np.ndarray
     thrust_max_n: np.ndarray
-
-    def __post_init__(self) -> None:
-        freeze_named_rows(self, "thruster_name", "saturation report", {
-            "thruster_index": int, "sample_index": int, "thrust_n": float,
-            "thrust_min_n": float, "thrust_max_n": float})
-
-    def __len__(self) -> int:
-        return len(self.thruster_name)
 
 
 def saturation(layout: ThrusterLayout, thrust_n) -> SaturationReport:

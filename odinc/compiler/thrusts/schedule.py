@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from odinc._numeric import freeze_named_rows, frozen, off_event_samples
+from odinc._numeric import NamedRows, frozen, off_event_samples
 from odinc._record import Record, record
 from odinc.compiler.schedule.plateaus import Schedule
 from odinc.compiler.thrusts.allocation import (
@@ -207,7 +207,7 @@ def bounded_shortfall(layout: ThrusterLayout, wrench: np.ndarray, thrust: np.nda
 
 
 @record
-class ThrusterUsage(Record):
+class ThrusterUsage(NamedRows):
     """How hard each thruster works over a schedule, and its voltage headroom.
 
     Attributes
@@ -228,15 +228,13 @@ class ThrusterUsage(Record):
         voltage_min_v), the smaller of the two: 1 for an idle thruster, 0 at a limit.
     """
 
+    WHAT = "thruster usage"
+
     names: tuple[str, ...]
     peak_thrust_n: np.ndarray
     peak_voltage_v: np.ndarray
     margin_v: np.ndarray
     margin_fraction: np.ndarray
-
-    def __post_init__(self) -> None:
-        freeze_named_rows(self, "names", "thruster usage", dict.fromkeys(
-            ("peak_thrust_n", "peak_voltage_v", "margin_v", "margin_fraction"), float))
 
 
 def thruster_usage(layout: ThrusterLayout, thrust_n, voltage_v=None) -> ThrusterUsage:
