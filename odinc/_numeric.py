@@ -1,5 +1,5 @@
-"""Numerical helpers every stage shares: frozen arrays, angle wrapping, time grids, and the
-one tolerance for "the same instant"."""
+"""Numerical helpers every stage shares: frozen arrays, records of named rows, angle
+wrapping, time grids, and the one tolerance for "the same instant"."""
 
 from __future__ import annotations
 
