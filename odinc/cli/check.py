@@ -11,20 +11,18 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionsArg,
-    OptionError,
     ReportFormat,
     ReportFormatOpt,
     WorkersOpt,
     parallel_options,
 )
 from odinc.cli.refusals import (
-    deviation_lines,
     deviation_warnings,
     infeasible_lines,
-    saturation_lines,
+    refused_lines,
     saturation_warnings,
 )
-from odinc.cli.text import echo, echo_errors, option_error, plural, schedule_note
+from odinc.cli.text import echo, echo_errors, plural, schedule_note
 from odinc.errors import InfeasibleError, MissionError
 
 
@@ -43,10 +41,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     infeasible: list[str] = []
     entries: list[dict] = []
     text = format is ReportFormat.text
-    try:
-        workers, address = parallel_options(workers, executor)
-    except OptionError as exc:
-        option_error(exc)
+    workers, address = parallel_options(workers, executor)
     for path in missions:
         motions = _motions(path, lost_dof)
         try:
@@ -68,9 +63,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
                 _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
-        refused = [] if allow_saturation else saturation_lines(loaded, compiled)
-        if not allow_deviation:
-            refused += deviation_lines(loaded, compiled)
+        refused = refused_lines([(loaded, compiled)], allow_saturation, allow_deviation)
         infeasible += refused
         status = "cannot be flown" if refused else "ok"
         if text:

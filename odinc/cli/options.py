@@ -1,5 +1,6 @@
 """The options the commands share (Typer aliases and formats) and the parsing of option
-values: a bad value is an :class:`OptionError`, printed as ``odinc: --option: message``.
+values: a bad value is an :class:`~odinc.cli.usage.OptionError`, printed as
+``odinc: --option: message``.
 """
 
 # No ``from __future__ import annotations`` in the cli modules: Typer reads the commands'
@@ -12,40 +13,52 @@ from typing import Annotated
 
 import typer
 
-
-class TableFormat(str, enum.Enum):
-    text = "text"
-    csv = "csv"
-    json = "json"
+from odinc.cli.usage import OptionError
 
 
-class ReportFormat(str, enum.Enum):
-    text = "text"
-    json = "json"
+class _Choice(str, enum.Enum):
+    """The values of an option that takes one of a few words (Typer lists them in the help
+    and refuses any other): a member declared ``= enum.auto()`` has its name as its value,
+    as in Python 3.11's ``enum.StrEnum`` (odinc runs on 3.10 too)."""
+
+    @staticmethod
+    def _generate_next_value_(name: str, start: int, count: int, last_values: list) -> str:
+        return name
 
 
-class Method(str, enum.Enum):
-    impulse = "impulse"
-    shooting = "shooting"
+class TableFormat(_Choice):
+    text = enum.auto()
+    csv = enum.auto()
+    json = enum.auto()
 
 
-class LostDof(str, enum.Enum):
-    refuse = "refuse"
-    replan = "replan"
+class ReportFormat(_Choice):
+    text = enum.auto()
+    json = enum.auto()
 
 
-class ControlKind(str, enum.Enum):
-    continuous = "continuous"
-    pwc = "pwc"
-    thrusters = "thrusters"
+class Method(_Choice):
+    impulse = enum.auto()
+    shooting = enum.auto()
 
 
-class Uncertainty(str, enum.Enum):
+class LostDof(_Choice):
+    refuse = enum.auto()
+    replan = enum.auto()
+
+
+class ControlKind(_Choice):
+    continuous = enum.auto()
+    pwc = enum.auto()
+    thrusters = enum.auto()
+
+
+class Uncertainty(_Choice):
     """``simulate --uncertainty``: the presets of odinc.integrate.defaults.UNCERTAINTY_PRESETS."""
 
-    pool = "pool"
-    harbour = "harbour"
-    none = "none"
+    pool = enum.auto()
+    harbour = enum.auto()
+    none = enum.auto()
 
 
 MissionArg = Annotated[Path, typer.Argument(help="Mission file (YAML).", show_default=False, metavar="MISSION")]
@@ -108,16 +121,9 @@ TableFormatOpt = Annotated[TableFormat, typer.Option("--format", "-f", help="Out
 ReportFormatOpt = Annotated[ReportFormat, typer.Option("--format", "-f", help="Output format.")]
 
 
-class OptionError(Exception):
-    """A bad option value: printed as ``odinc: --option: message``, exit code 2."""
-
-    def __init__(self, option: str, message: str):
-        super().__init__(f"{option}: {message}")
-
-
 def parallel_options(workers: int, executor: str | None) -> tuple[int, str | None]:
     """``--workers`` and ``--executor`` checked: the number of processes and the scheduler's
-    ``tcp://HOST:PORT`` (None: local), or an :class:`OptionError` before any work."""
+    ``tcp://HOST:PORT`` (None: local), or an :class:`~odinc.cli.usage.OptionError` before any work."""
     if not 1 <= workers <= MAX_WORKERS:
         raise OptionError("--workers", f"expected a number of processes in [1, {MAX_WORKERS}], "
                           f"got {workers}")
@@ -169,7 +175,7 @@ def numbers(text: str, option: str, counts: tuple[int, ...], what: str) -> list[
 
 def check_range(option: str, value: float, lo: float, hi: float, unit: str = "", *,
                 lo_open: bool = False) -> float:
-    """``value`` when finite and in [lo, hi] (or (lo, hi]), else an :class:`OptionError`."""
+    """``value`` when finite and in [lo, hi] (or (lo, hi]), else an :class:`~odinc.cli.usage.OptionError`."""
     ok = math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi
     if not ok:
         bracket = "(" if lo_open else "["

@@ -20,7 +20,6 @@ from odinc.cli.options import (
     LostDofOpt,
     MethodOpt,
     MissionArg,
-    OptionError,
     ReportFormat,
     ReportFormatOpt,
     Uncertainty,
@@ -30,6 +29,7 @@ from odinc.cli.options import (
 )
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
+from odinc.cli.usage import OptionError
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
@@ -217,7 +217,7 @@ def simulate_options(
     """The options of ``odinc simulate``, checked in the order they are reported.
 
     ``spreads`` are the values of the spread options by :data:`SPREAD_OPTIONS` field (in
-    the command line's units). Raises :class:`~odinc.cli.options.OptionError`.
+    the command line's units). Raises :class:`~odinc.cli.usage.OptionError`.
     """
     perturbation = _perturbation(drag_scale, added_mass_scale, yaw_offset_deg, current_m_s, yaw_pd,
                                  start_over_ground)
@@ -271,6 +271,13 @@ def _tolerance_option(option: str, what: str) -> Any:
                         "--monte-carlo: its 95th percentile).", show_default=False)
 
 
+def _spread_option(field: str, metavar: str, what: str) -> Any:
+    """The ``--mc-*`` option that sets the spread ``field`` (its name from
+    :data:`SPREAD_OPTIONS`): the sd of ``what``, the preset's by default."""
+    return typer.Option(SPREAD_OPTIONS[field], metavar=metavar,
+                        help=f"Sd of {what} (default: the preset's).", show_default=False)
+
+
 def simulate_command(
     mission: MissionArg,
     control: Annotated[ControlKind, typer.Option(
@@ -314,18 +321,11 @@ def simulate_command(
         "--uncertainty", help="Every Monte-Carlo distribution at once: pool (the paper's diving "
         "well), harbour (a sheltered harbour's tidal current), none; docs/uncertainty.md gives "
         "each value and its reason. The --mc-* options override one at a time.")] = Uncertainty.pool,
-    mc_drag_sd: Annotated[float | None, typer.Option(
-        "--mc-drag-sd", metavar="SD", help="Sd of the log of each drag factor (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_added_mass_sd: Annotated[float | None, typer.Option(
-        "--mc-added-mass-sd", metavar="SD", help="Sd of each added-mass factor (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_yaw_sd_deg: Annotated[float | None, typer.Option(
-        "--mc-yaw-sd-deg", metavar="DEG", help="Sd of the initial yaw, deg (default: the "
-        "preset's).", show_default=False)] = None,
-    mc_current_sd_m_s: Annotated[float | None, typer.Option(
-        "--mc-current-sd-m-s", metavar="M/S", help="Sd of each horizontal current component, "
-        "m/s (default: the preset's).", show_default=False)] = None,
+    mc_drag_sd: Annotated[float | None, _spread_option("drag_log_sd", "SD", "the log of each drag factor")] = None,
+    mc_added_mass_sd: Annotated[float | None, _spread_option("added_mass_sd", "SD", "each added-mass factor")] = None,
+    mc_yaw_sd_deg: Annotated[float | None, _spread_option("yaw_sd_rad", "DEG", "the initial yaw, deg")] = None,
+    mc_current_sd_m_s: Annotated[float | None, _spread_option(
+        "current_sd_m_s", "M/S", "each horizontal current component, m/s")] = None,
     feedback: Annotated[str | None, typer.Option(
         "--feedback", metavar="none|LOOP,...", help="ODIN's on-board PD loops tracking the "
         "reference (the nominal flight): none or a comma list of depth, roll, pitch, yaw, "
@@ -357,21 +357,17 @@ def simulate_command(
     lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
-    try:
-        opts = simulate_options(
-            mission, plot=plot, plot_controls=plot_controls, csv_file=csv_file,
-            tolerance_m=tolerance_m, tolerance_deg=tolerance_deg, drag_scale=drag_scale,
-            added_mass_scale=added_mass_scale, yaw_offset_deg=yaw_offset_deg,
-            current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
-            spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
-                     "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
-            mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
-            start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
-        )
-        loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
-    except OptionError as exc:
-        echo(f"odinc: {exc}", err=True)
-        raise typer.Exit(2) from None
+    opts = simulate_options(
+        mission, plot=plot, plot_controls=plot_controls, csv_file=csv_file,
+        tolerance_m=tolerance_m, tolerance_deg=tolerance_deg, drag_scale=drag_scale,
+        added_mass_scale=added_mass_scale, yaw_offset_deg=yaw_offset_deg,
+        current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
+        spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
+                 "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
+        mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
+        start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
+    )
+    loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
     if yaw_pd is not None:
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
                    "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
@@ -385,14 +381,10 @@ def simulate_command(
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback
-    try:
-        if feedback is None:
-            loops = parse_loops(None, [] if spec is None else list(spec.loops))
-        on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
-                               compiled.layout, position_fix_hz)
-    except OptionError as exc:
-        echo(f"odinc: {exc}", err=True)
-        raise typer.Exit(2) from None
+    if feedback is None:
+        loops = parse_loops(None, [] if spec is None else list(spec.loops))
+    on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
+                           compiled.layout, position_fix_hz)
     if on_board is not None:
         import dataclasses
 
