@@ -18,13 +18,6 @@ bulb: full_scale
 start:
   position_m: [-6, 0, 1.5]    # 3.5 m ahead of the nose tip
   attitude_deg: [0, 0, 0]     # facing the bulb
-discretise:
-  # The shooting fit keeps every leg within 5 cm of its planned path except the side
-  # transects, which start 51-54 mm off theirs: the ramp from the transit's braking plateau
-  # into each transect pushes the vehicle back along the transit before the transect's own
-  # plateaus act, and the tracking pass, holding the leg's end, does not bring it closer
-  # (docs/design/shooting.md, Tracking). The limit is the measured 54 mm rounded up.
-  max_path_deviation_m: 0.06
 legs:
   - kind: bulb-survey
     name: survey

@@ -313,10 +313,9 @@ def test_max_plateau_splits_long_plateaus_before_solving():
     assert_meets_targets(flown_leg_end_errors(compiled, result))
 
 
-#: Issue 9's tracking targets: the flown path within 5 cm of the planned one on the paper's
-#: missions (and their bulb twins), within 10 cm on the full survey.
-def tracking_target_m(path: str) -> float:
-    return 10 * CM if path.endswith("full-survey.yaml") else 5 * CM
+#: Issue #23's tracking target: the flown path within 5 cm of the planned one on every
+#: shipped mission (the full survey's was 10 cm until its side transects came to 48 mm).
+TRACKING_TARGET_M = 5 * CM
 
 
 @pytest.mark.parametrize("path", MISSIONS)
@@ -336,4 +335,4 @@ def test_simulate_reports_every_leg_end_and_the_flown_clearance(path):
         fs = flight.flown_survey
         assert fs.clearance_min_m >= c.survey.setup.clearance_margin_m
         assert 0.0 < fs.coverage <= 1.0
-    assert flight.comparison.tracking.path_deviation_m <= tracking_target_m(path)
+    assert flight.comparison.tracking.path_deviation_m <= TRACKING_TARGET_M

@@ -26,8 +26,10 @@ if TYPE_CHECKING:
     from odinc.compiler.shooting.fit import ShootingResult
 
 #: Tracking steps per leg at most (each flies 6 P + 1 runs for its Jacobians and
-#: len(TRUST_DAMPING) for its trust region).
-TRACKING_STEPS = 8
+#: len(TRUST_DAMPING) for its trust region). The full survey's largest deviation stops
+#: falling after 4 (48.4 mm); the tilted quintic twist of tests/paper/test_tracking.py needs
+#: 5 to come within half its former 4.6 cm; 6 leave a step for harder legs.
+TRACKING_STEPS = 6
 #: A leg whose checkpoints are all within this of the planned path (m) is left as it is.
 TRACKING_ENOUGH_M = 0.01
 #: The trust region of a tracking step that raises the tracking cost: the step again with
@@ -45,14 +47,26 @@ ATTITUDE_WEIGHT_M = 0.3
 TRACKING_DAMPING = 1e-6
 #: Runs per shared batch at most (see odinc.compiler.shooting.flights.BATCH_RUNS).
 BATCH_RUNS = 600
+#: The power p of the tracking cost's norm over the checkpoints. The limit
+#: (discretise.max_path_deviation_m) is on the largest error, not on their sum of squares:
+#: p = 4 weighs the largest more (each Gauss–Newton step is least squares on the errors
+#: weighted by |e_c|^((p-2)/2) at the linearisation point, iteratively reweighted). On the
+#: full survey (these checkpoints, 8 steps) its largest leg deviation was 50.2 mm with
+#: p = 2, 50.9 mm with p = 3 and 48.2 mm with p = 4; p = 8 needed more steps to gain
+#: anything (50.4 mm in 12 steps).
+TRACKING_NORM = 4.0
 
 
 def _checkpoints(layout: PlateauLayout, leg: ShootingLeg) -> np.ndarray:
-    """Schedule times (C,) of the middles of the leg's held plateaus and the ends of all
-    but the last (which is the leg end)."""
+    """Schedule times (C,) of the middles and ends of the leg's pieces from its entry ramp
+    on (entry ramp, plateau, ramp, ..., plateau), but for the last plateau's end (the leg
+    end, which the end conditions hold). The entry ramp and the first plateau, where the
+    predecessor's last plateau still pushes, are where a leg strays furthest (a transect
+    after a braking transit: docs/design/shooting.md, *Tracking*)."""
     p = leg.plateaus
-    mids = 0.5 * (layout.start_s[p] + layout.end_s[p])
-    return np.sort(np.concatenate([mids, layout.end_s[p][:-1]]))
+    a, b = layout.start_s[p], layout.end_s[p]
+    bounds = np.sort(np.concatenate([[a[0] - layout.ramp_s], a, b]))  # (2 P + 1,)
+    return np.sort(np.concatenate([0.5 * (bounds[:-1] + bounds[1:]), bounds[1:-1]]))
 
 
 def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
@@ -64,9 +78,20 @@ def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
     q = states[3:7] / np.linalg.norm(states[3:7], axis=0)
     rot = quaternion_to_rotation(q)  # (3, 3, C)
     d2 = np.sum((lp.path[:, :, None] - states[0:3, None, :]) ** 2, axis=0)  # (M, C)
-    cos = 0.5 * (np.einsum("ijm,ijc->mc", lp.path_rot, rot) - 1.0)
-    angle = np.arccos(np.clip(cos, -1.0, 1.0))
-    return np.argmin(d2 + (ATTITUDE_WEIGHT_M * angle) ** 2, axis=0)
+
+    def cost(m: np.ndarray, c: np.ndarray) -> np.ndarray:
+        cos = 0.5 * (np.einsum("ijn,ijn->n", lp.path_rot[:, :, m], rot[:, :, c]) - 1.0)
+        return d2[m, c] + (ATTITUDE_WEIGHT_M * np.arccos(np.clip(cos, -1.0, 1.0))) ** 2
+
+    # The attitude term is never negative, so only the vertices no further in position
+    # than the position-nearest vertex's whole cost can match: the attitude is measured
+    # at those alone (most of a long leg's vertices are far; a turn on the spot keeps all).
+    columns = np.arange(d2.shape[1])
+    bound = cost(np.argmin(d2, axis=0), columns)
+    m, c = np.nonzero(d2 <= bound)
+    full = np.full(d2.shape, np.inf)
+    full[m, c] = cost(m, c)
+    return np.argmin(full, axis=0)
 
 
 def _residuals(lp: _LegPath, k: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -110,11 +135,13 @@ def _distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _tracking_cost(lp: _LegPath, states: np.ndarray) -> float:
-    """The norm of the projected pose errors of flown states (13, C) at their matched
-    vertices: the tracking pass's cost."""
+    """The tracking pass's cost of flown states (13, C): the :data:`TRACKING_NORM` norm over
+    the checkpoints of their projected pose errors at the matched vertices,
+    (Σ_c |e_c|^p)^(1/p)."""
     k = _match(lp, states)
     r = _residuals(lp, k, states[:, :, None])[:, :, 0]
-    return float(np.linalg.norm(np.einsum("ijc,jc->ic", _projectors(lp, k, r), r)))
+    e = np.linalg.norm(np.einsum("ijc,jc->ic", _projectors(lp, k, r), r), axis=0)
+    return float(np.sum(e ** TRACKING_NORM) ** (1.0 / TRACKING_NORM))
 
 
 @record
@@ -284,6 +311,11 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
     j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= TRACKING_ENOUGH_M:
         return j_e, None
+    # Iteratively reweighted: each checkpoint's rows by (|e_c| / max |e|)^((p-2)/2), so that
+    # the least-squares step is the Gauss–Newton step of Σ |e_c|^p (TRACKING_NORM).
+    e = np.linalg.norm(track[:, :, 0], axis=0)
+    track = track * ((e / np.max(e)) ** ((TRACKING_NORM - 2.0) / 2.0))[None, :, None]
+    r_t = track[:, :, 0].ravel()
     j_t = restricted((track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector)
     # Null-space step: the least change that removes the end residual to first order,
     # then, along the directions that keep it, the damped least-squares tracking step.

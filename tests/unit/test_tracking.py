@@ -1,0 +1,80 @@
+"""odinc/compiler/shooting/tracking.py: where the tracking pass looks (its checkpoints), how it
+matches a flown pose to the plan (the nearest vertex in position and attitude together), and
+its cost, the L⁴ norm of the checkpoints' errors (issue #23)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from odinc.compiler.shooting import tracking
+from odinc.integrate.vehicle_rhs import quaternion_from_euler
+from odinc.model.kinematics import rotation_from_euler
+
+MM = 1e-3
+
+
+def test_the_checkpoints_are_the_middles_and_ends_of_every_piece_from_the_entry_ramp():
+    """A leg of two plateaus held on [0.9, 2.5] and [3.4, 5.0] s after a 0.9 s ramp: its
+    pieces are the entry ramp [0, 0.9], the plateau [0.9, 2.5], the ramp [2.5, 3.4] and the
+    plateau [3.4, 5.0]; the checkpoints are each piece's middle and end but the last end
+    (5.0 s, the leg end, which the end conditions hold)."""
+    layout = SimpleNamespace(start_s=np.array([0.9, 3.4]), end_s=np.array([2.5, 5.0]),
+                             ramp_s=0.9)
+    leg = SimpleNamespace(plateaus=np.array([0, 1]))
+    expected = [0.45, 0.9, 1.7, 2.5, 2.95, 3.4, 4.2]
+    np.testing.assert_allclose(tracking._checkpoints(layout, leg), expected, atol=1e-12)
+
+
+def _brute_match(path, path_rot, states):
+    """The nearest vertex in |p − P_k|² + (w θ_k)² over every vertex (no pruning)."""
+    q = states[3:7] / np.linalg.norm(states[3:7], axis=0)
+    w, x, y, z = q
+    rot = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    d2 = np.sum((path[:, :, None] - states[0:3, None, :]) ** 2, axis=0)
+    cos = 0.5 * (np.einsum("ijm,ijc->mc", path_rot, rot) - 1.0)
+    angle = np.arccos(np.clip(cos, -1.0, 1.0))
+    return np.argmin(d2 + (tracking.ATTITUDE_WEIGHT_M * angle) ** 2, axis=0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), on_the_spot=st.booleans())
+def test_the_matched_vertex_is_the_nearest_in_pose_over_every_vertex(seed, on_the_spot):
+    """The pruned search (attitude measured only where the position alone does not already
+    lose) finds the vertex a search over every vertex finds: a random curve of poses, or a
+    turn on the spot (every vertex at the same position, so none is pruned), against flown
+    poses near it."""
+    rng = np.random.default_rng(seed)
+    m = 300
+    tau = np.linspace(0.0, 1.0, m)
+    path = (np.zeros((3, m)) if on_the_spot else
+            np.cumsum(rng.normal(0.0, 0.02, (3, m)), axis=1))
+    euler = np.cumsum(rng.normal(0.0, 0.02, (3, m)), axis=1) + tau * rng.normal(0, 1, (3, 1))
+    path_rot = rotation_from_euler(euler)
+    pick = rng.integers(0, m, 12)
+    flown_p = path[:, pick] + rng.normal(0.0, 0.05, (3, 12))
+    flown_q = quaternion_from_euler(euler[:, pick] + rng.normal(0.0, 0.1, (3, 12)))
+    states = np.concatenate([flown_p, flown_q, np.zeros((6, 12))])
+    lp = SimpleNamespace(path=path, path_rot=path_rot)
+    np.testing.assert_array_equal(tracking._match(lp, states),
+                                  _brute_match(path, path_rot, states))
+
+
+def test_the_cost_is_the_l4_norm_of_the_checkpoint_errors():
+    """A straight path along x and flown points beside it, at rest attitude: the projected
+    errors are the sideways offsets (the along-path part slides away), 3, 4 and 0 mm, and the
+    cost is (3⁴ + 4⁴)^(1/4) mm = 4.2859 mm, not their root sum of squares (5 mm)."""
+    m = 101
+    path = np.vstack([np.linspace(0.0, 1.0, m), np.zeros(m), np.zeros(m)])
+    lp = SimpleNamespace(path=path, path_rot=np.repeat(np.eye(3)[:, :, None], m, axis=2),
+                         tangent=np.vstack([np.ones((1, m)), np.zeros((5, m))]))
+    points = np.array([[0.2, 0.5, 0.8], [3 * MM, 0.0, 0.0], [0.0, 4 * MM, 0.0]])
+    states = np.concatenate([points, np.tile([[1.0], [0.0], [0.0], [0.0]], 3),
+                             np.zeros((6, 3))])
+    assert tracking.TRACKING_NORM == 4.0
+    assert abs(tracking._tracking_cost(lp, states) - (3.0**4 + 4.0**4) ** 0.25 * MM) < 1e-9 * MM
