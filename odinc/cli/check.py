@@ -75,7 +75,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
             note = schedule_note(compiled).removeprefix("; ")
             if note:
                 echo(f"  {note}")
-        entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation))
+        entries.append(_check_json(path, loaded, compiled, status, refused, allow_saturation,
+                                   allow_deviation))
         entries[-1].update(_motions_json(motions))
         _check_thrusters(path, compiled, allow_saturation, text)
         if text and motions is not None:
@@ -98,8 +99,9 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         raise typer.Exit(2 if problems else 1)
 
 
-def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_saturation: bool) -> dict:
-    """One mission of ``odinc check --format json``."""
+def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_saturation: bool,
+                allow_deviation: bool) -> dict:
+    """One mission of ``odinc check --format json``: its warnings are those stderr shows."""
     from odinc.compiler.auto.duration import chosen_durations_json
     from odinc.report.numtext import num
     from odinc.report.plan_views import layout_line
@@ -112,7 +114,8 @@ def _check_json(path, loaded, compiled, status: str, refused: list[str], allow_s
              "thrusters": layout_line(compiled),
              "auto_durations": chosen_durations_json(compiled.auto_durations),
              "warnings": list(compiled.warnings)
-             + (saturation_warnings(compiled) if allow_saturation else []),
+             + (saturation_warnings(compiled) if allow_saturation else [])
+             + (deviation_warnings(compiled) if allow_deviation else []),
              "problems": refused}
     if compiled.shooting is not None:
         r = compiled.shooting

@@ -223,6 +223,12 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     assert len(devs) == 2 and min(devs) > 0.002
     r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
+    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
+    # The JSON report lists the warning that stderr shows, as it does saturation's.
+    r = run(["check", "m.yaml", "--allow-deviation", "-f", "json"], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    (entry,) = json.loads(r.stdout)["missions"]
+    assert [w for w in entry["warnings"] if w.startswith("deviation allowed: 2 of 2 legs")]
 
 
 @pytest.mark.parametrize("value, message", [
