@@ -124,9 +124,9 @@ def test_legs_that_strayed_now_track_their_path(name):
 
 def test_every_shipped_mission_is_tracked_within_its_limit():
     """Every leg of every shipped mission, fitted by shooting: ends within 1 mm, 0.05°,
-    1 mm/s and the path within the mission's discretise.max_path_deviation_m (5 cm, except
-    the full survey's 6 cm: its side transects start 51–54 mm off their path, see
-    docs/design/shooting.md, *Tracking*)."""
+    1 mm/s and the path within the mission's discretise.max_path_deviation_m, at most the
+    issue's 5 cm (the full survey's side transects stray most, 48 mm; they strayed 51–54 mm
+    and the file allowed 6 cm before the L⁴ cost, docs/design/shooting.md, *Tracking*)."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
@@ -135,7 +135,7 @@ def test_every_shipped_mission_is_tracked_within_its_limit():
         assert_leg_ends(compiled)
         limit = compiled.mission.discretise.max_path_deviation_m
         assert compiled.shooting.path_deviation_m.max() <= limit, path.name
-        assert limit <= 0.06
+        assert limit <= DEVIATION_M
 
 
 def test_the_recorded_deviation_agrees_with_simulate():
