@@ -105,6 +105,10 @@ def test_the_mutation_kinds_are_all_drawn():
     # (about 1 mutant in 100); 400 drew none on this seed.
     kinds = {"bom", "crlf", "tab", "alias", "tag", "short", "not-utf8", "yaml", "malformed",
              "subnormal", "long hold", "many tiny legs"}
+    #: The kinds seen only by parsing the mutant. Once all are seen the mutants are no longer
+    #: parsed (the last kind to come, a tag, is seen in the bytes, some 480 mutants later):
+    #: the same mutants are drawn (parsing draws nothing) and the same kinds are checked.
+    parsed = {"malformed", "yaml", "subnormal", "long hold", "many tiny legs"}
     for _ in range(1000):
         if kinds <= seen:  # every kind drawn: the rest would show nothing new
             break
@@ -120,6 +124,8 @@ def test_the_mutation_kinds_are_all_drawn():
         except UnicodeDecodeError:
             seen.add("not-utf8")
         else:
+            if parsed <= seen:
+                continue
             try:
                 data = yaml.load(raw, Loader=mutants._LOADER)
             except Exception:  # noqa: BLE001 -- PyYAML raises ValueError too ('!!int 5.5')
