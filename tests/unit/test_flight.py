@@ -137,8 +137,10 @@ def rk4_on_knots(c, step_s: float) -> np.ndarray:
 
 def test_pwc_example1_drift_and_an_independent_rk4_agree():
     """Example 1 flown on its Table 2 knots: the discretisation drifts (the inserted ramps add
-    impulse, so ODIN overshoots the 5 m), and a 2 ms RK4 on the same knots lands within 1 µm
-    of the simulator (the integrator's own error, not the model, is under test)."""
+    impulse, so ODIN overshoots the 5 m), and a 10 ms RK4 on the same knots lands within 1 µm
+    of the simulator (the integrator's own error, not the model, is under test). The RK4's
+    own error is far below that bound: its 10 ms end lies 4e-12 m from its 1 ms one (σ is
+    linear between knots, so it converges at h⁴), the simulator 6e-10 m from either."""
     c = compiled("example1-surge")
     f = fly(c, "pwc")
     assert f.duration_s == pytest.approx(32.7)
@@ -146,7 +148,7 @@ def test_pwc_example1_drift_and_an_independent_rk4_agree():
     assert f.final_position_error_m == pytest.approx(0.3528, abs=0.5 * MM)
     assert f.simulated[0, -1] == pytest.approx(5.3528, abs=0.5 * MM)
     assert f.velocity[0, -1] > 0.01
-    y = rk4_on_knots(c, 0.002)
+    y = rk4_on_knots(c, 0.01)
     assert np.linalg.norm(y[:3] - f.simulated[:3, -1]) < 1 * UM
     assert np.abs(y[7:] - f.velocity[:, -1]).max() < 1e-7
 
