@@ -207,11 +207,12 @@ def _rk4_reference(model, start_attitude, t_end, h, knots=KNOTS_S, wrench=KNOT_W
 
 def test_piecewise_linear_schedule_matches_fixed_step_rk4():
     """All six components ramp and hold; restoring on, a pitched and rolled start. The
-    RK4 reference at h = 2.5 ms (global error ~h⁴, far below 1 µm here) must agree."""
+    RK4 reference at h = 5 ms (global error ~h⁴, far below 1 µm here: its end lies 2e-11 m
+    from a 1.25 ms run's) must agree."""
     model = odin()
     start = np.radians([5.0, -15.0, 40.0])
     t_end = 7.0
-    reference = _rk4_reference(model, start, t_end, h=2.5e-3)
+    reference = _rk4_reference(model, start, t_end, h=5e-3)
     result = simulate(
         model, PiecewiseLinearControl(KNOTS_S, KNOT_WRENCH), t_end, [0, 0, 1.5], start, [t_end]
     )
@@ -230,7 +231,8 @@ def test_open_loop_oscillation_through_many_drag_sign_changes_matches_fixed_step
     with it the rotational drag's kink, changes sign every half period, while a surge
     force reverses twice. A single run lands on such sign changes, mostly predicted from
     the previous step's interpolant; it must still agree with the RK4 reference at
-    h = 2.5 ms (whose error at a kink is ~h³ per step, far below 1 µm)."""
+    h = 5 ms (whose error at a kink is ~h³ per step, far below 1 µm: its end lies 2e-10 m,
+    and 4e-9 in the twist, from a 1.25 ms run's)."""
     model = odin(cg_m=[0.0, 0.0, 0.05])
     hold = hold_wrench(model, rotation_from_euler(np.radians([0.0, -20.0, 0.0]))[:, :, None])[:, 0]
     knots = np.array([0.0, 0.9, 6.0, 6.9, 12.0, 12.9, 16.0])
@@ -239,7 +241,7 @@ def test_open_loop_oscillation_through_many_drag_sign_changes_matches_fixed_step
     wrench[:, 0] = 0.0
     control = PiecewiseLinearControl(knots, wrench)
     t_end = 16.0
-    reference = _rk4_reference(model, np.zeros(3), t_end, h=2.5e-3, knots=knots, wrench=wrench)
+    reference = _rk4_reference(model, np.zeros(3), t_end, h=5e-3, knots=knots, wrench=wrench)
     t = np.linspace(0.0, t_end, 161)
     result = simulate(model, control, t_end, [0, 0, 1.5], np.zeros(3), t)
     pitch_rate = result.velocity[4]
