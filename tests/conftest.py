@@ -173,6 +173,10 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     if not session.config.option.collectonly and any(
             "mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
         _mypy_process()
+    if not session.config.option.collectonly:
+        for item in session.items:
+            for mark in item.iter_markers("beside"):
+                _beside_job(mark.kwargs["job"])
 
 
 #: The mypy run of :func:`mypy_run`, once started.
@@ -205,12 +209,64 @@ def mypy_run() -> tuple[int, str]:
     return proc.returncode, out
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "beside(job=JOB): the test's slow subprocess case, job(directory), runs beside "
+        "the other tests from the end of collection; the test gets its result from the "
+        "fixture beside (tests/conftest.py)")
+
+
+#: The jobs of ``@pytest.mark.beside(job=JOB)``: their futures by job, their directories, the
+#: lane (one thread).
+_BESIDE: dict = {}
+_BESIDE_DIRS: list[Path] = []
+_BESIDE_LANE: list = []
+
+
+def _beside_job(job):
+    """``job(directory)`` submitted to the lane (once), in a new temporary directory.
+
+    The lane is one thread, so the jobs run one at a time, in the order their tests were
+    collected, beside the tests and mypy: at most three processes at once on the two cores
+    the suite is timed on. A job is a subprocess case that needs a process of its own (a
+    memory or CPU limit, a peak measured) and seconds of CPU; the thread only waits for it."""
+    if job not in _BESIDE:
+        import tempfile
+        from concurrent.futures import ThreadPoolExecutor
+
+        if not _BESIDE_LANE:
+            _BESIDE_LANE.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="beside"))
+        directory = Path(tempfile.mkdtemp(prefix="odinc-beside-"))
+        _BESIDE_DIRS.append(directory)
+        _BESIDE[job] = _BESIDE_LANE[0].submit(job, directory)
+    return _BESIDE[job]
+
+
+@pytest.fixture
+def beside(request: pytest.FixtureRequest):
+    """What the test's ``@pytest.mark.beside(job=JOB)`` job returned, waiting for it to end.
+
+    The job was submitted when collection ended, its subprocess then runs while the tests
+    before this one run (the suite's processes use one core each, the machine has two); a
+    job's exception is raised here. The job writes its files into its own temporary
+    directory, removed when the session ends."""
+    return _beside_job(request.node.get_closest_marker("beside").kwargs["job"]).result()
+
+
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    """A mypy run that no test waited for (a run stopped early) ends with the session."""
+    """A mypy run that no test waited for (a run stopped early) ends with the session; so
+    do the lane's jobs not yet started (the running one ends within its own CPU limit), and
+    the jobs' directories are removed."""
     for proc in _MYPY:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    if _BESIDE_LANE:
+        import shutil
+
+        _BESIDE_LANE[0].shutdown(wait=False, cancel_futures=True)
+        for directory in _BESIDE_DIRS:
+            shutil.rmtree(directory, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,9 @@ Every case asserts the exit code, the one located line (``FILE:LINE:COL: ...`` o
 memory bound. The cheap ones run in this process through the Typer app; those that need a
 real process (a resource limit, a signal, a closed pipe, a concurrent writer) run
 ``python -m odinc`` under ``resource.setrlimit`` (CPU seconds and address space) in a
-subprocess. Device nodes need root (``os.mknod``); those cases skip, saying so, otherwise.
+subprocess (the two that take seconds of CPU beside the other tests:
+``@pytest.mark.beside``, tests/conftest.py). Device nodes need root (``os.mknod``); those
+cases skip, saying so, otherwise.
 docs/reliability.md lists which promise each case tests.
 """
 
@@ -566,14 +568,24 @@ def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(tmp_path):
     assert r.peak_mb < 300
 
 
-def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(tmp_path):
+def _saturating_tiny_legs(directory: Path, count: int) -> Path:
+    legs = "".join("  - {kind: translate, delta_m: [0.05, 0, 0], duration_s: 0.01}\n"
+                   for _ in range(count))
+    path = directory / "m.yaml"
+    path.write_text(HEAD + "discretise: {method: impulse, sample_rate_hz: 100}\nlegs:\n" + legs)
+    return path
+
+
+def _check_5000_saturating_tiny_legs(directory: Path) -> Ran:
+    return _odinc("check", _saturating_tiny_legs(directory, 5000), cpu_s=60)
+
+
+@pytest.mark.beside(job=_check_5000_saturating_tiny_legs)  # 4 s of CPU: beside the other tests
+def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(beside):
     """The same `check` printed 40 001 stderr lines, one of them naming all 5000 legs. Its
     memory is linear in the saturated entries (3.66 million here, about 150 bytes each at
     the peak, measured 629 MB): bounded by the sample limit, not constant."""
-    legs = "".join("  - {kind: translate, delta_m: [0.05, 0, 0], duration_s: 0.01}\n" for _ in range(5000))
-    path = tmp_path / "m.yaml"
-    path.write_text(HEAD + "discretise: {method: impulse, sample_rate_hz: 100}\nlegs:\n" + legs)
-    r = _odinc("check", path, cpu_s=60)
+    r = beside
     lines = r.stderr.splitlines()
     assert r.exit_code == 1 and 1 < len(lines) <= 50, r.stderr[-3000:]
     assert all(LOCATED.match(line) and len(line) < 400
@@ -582,19 +594,23 @@ def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(tmp_
     assert r.peak_mb < 800
 
 
-def test_saturating_tiny_legs_with_allow_saturation_compile_in_bounded_memory(tmp_path):
+def _compile_500_saturating_tiny_legs(directory: Path) -> tuple[Ran, Path]:
+    out = directory / "out"
+    return _odinc("compile", _saturating_tiny_legs(directory, 500), "-o", out,
+                  "--allow-saturation", cpu_s=120), out
+
+
+@pytest.mark.beside(job=_compile_500_saturating_tiny_legs)  # 9 s of CPU: beside the other tests
+def test_saturating_tiny_legs_with_allow_saturation_compile_in_bounded_memory(beside):
     """5000 saturating legs of 0.01 s at 100 Hz with --allow-saturation passed 3.3 GB; 500
     took 1.07 GB (plan.json's saturation list, one dict per thruster and sample). The rows
     are streamed now: 500 legs (366 356 saturated entries) under 400 MB of peak."""
-    legs = "".join("  - {kind: translate, delta_m: [0.05, 0, 0], duration_s: 0.01}\n" for _ in range(500))
-    path = tmp_path / "m.yaml"
-    path.write_text(HEAD + "discretise: {method: impulse, sample_rate_hz: 100}\nlegs:\n" + legs)
-    r = _odinc("compile", path, "-o", tmp_path / "out", "--allow-saturation", cpu_s=120)
+    r, out = beside
     assert r.exit_code == 0, r.stderr
     assert r.peak_mb < 400, r.peak_mb
-    plan = json.loads((tmp_path / "out" / "m.plan.json").read_text())
+    plan = json.loads((out / "m.plan.json").read_text())
     assert len(plan["saturation"]) == 366_356
-    _whole_set(tmp_path / "out", "m")
+    _whole_set(out, "m")
 
 
 # --- 6. line numbers as editors show them --------------------------------------------------------

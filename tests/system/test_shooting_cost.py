@@ -84,23 +84,42 @@ def test_a_long_hold_is_split_into_a_bounded_number_of_plateaus():
     assert costs[600.0].jacobian_shape == costs[43200.0].jacobian_shape == (12, 6 * 66)
 
 
-def test_a_1200_s_hold_compiles_in_bounded_memory(tmp_path):
+def _compile_a_1200_s_hold(directory: Path):
+    (directory / "hold.yaml").write_text(hold_text(1200))
+    r = run_limited(["compile", "hold.yaml", "-o", "out", "--allow-deviation"], directory)
+    return r, directory
+
+
+@pytest.mark.beside(job=_compile_a_1200_s_hold)  # 3 s of CPU: beside the other tests
+def test_a_1200_s_hold_compiles_in_bounded_memory(beside):
     """Compiled in a subprocess limited to 400 MB of address space (949 MB of RSS before
     the fix); the leg ends are met, as for every fit. The hold strays more than 5 cm
     from its point mid-leg (the entry ramp's kick, barely damped at rest: holds are not
     tracked), hence --allow-deviation; docs/design/shooting.md says so."""
-    (tmp_path / "hold.yaml").write_text(hold_text(1200))
-    r = run_limited(["compile", "hold.yaml", "-o", "out", "--allow-deviation"], tmp_path)
+    r, directory = beside
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "out" / "hold.upload.csv").is_file()
+    assert (directory / "out" / "hold.upload.csv").is_file()
 
 
-def test_a_12_h_hold_is_refused_before_work(tmp_path):
+def _compile_a_12_h_hold(directory: Path):
+    """The 12 h hold compiled as the file says (shooting) into ``out``, then with
+    ``--method impulse`` into ``impulse``."""
+    (directory / "hold.yaml").write_text(hold_text(43200))
+    refused = run_limited(["compile", "hold.yaml", "-o", "out"], directory)
+    # Impulse writes 12 h of samples (180 MB of files, streamed) and flies the schedule for
+    # NAME.reference.csv (12 h at 10 Hz: 41 MB of poses and twists): measured 362 MB of
+    # peak RSS, so 1 GB of address space here, not the fit's 400 MB.
+    impulse = run_limited(["compile", "hold.yaml", "-o", "impulse", "--method", "impulse"],
+                          directory, limit_b=1000 * 1000 * 1000)
+    return refused, impulse, directory
+
+
+@pytest.mark.beside(job=_compile_a_12_h_hold)  # 6 s of CPU: beside the other tests
+def test_a_12_h_hold_is_refused_before_work(beside):
     """Over the fit's documented limit on a leg's length (4 h): exit 2, one located line at
     discretise.method naming the leg and the limit, nothing written, within the
     subprocess's memory; impulse compiles it."""
-    (tmp_path / "hold.yaml").write_text(hold_text(43200))
-    r = run_limited(["compile", "hold.yaml", "-o", "out"], tmp_path)
+    r, impulse, directory = beside
     assert r.returncode == 2, r.stderr
     lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1, r.stderr
@@ -108,13 +127,9 @@ def test_a_12_h_hold_is_refused_before_work(tmp_path):
     assert "hold (legs[0]) lasts 43200 s;" in lines[0]
     assert f"may last at most {MAX_FIT_LEG_S:g} s" in lines[0]
     assert "discretise.method: impulse" in lines[0]
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
-    # Impulse writes 12 h of samples (180 MB of files, streamed) and flies the schedule for
-    # NAME.reference.csv (12 h at 10 Hz: 41 MB of poses and twists): measured 362 MB of
-    # peak RSS, so 1 GB of address space here, not the fit's 400 MB.
-    r = run_limited(["compile", "hold.yaml", "-o", "out", "--method", "impulse"], tmp_path,
-                    limit_b=1000 * 1000 * 1000)
-    assert r.returncode == 0, r.stderr
+    assert not (directory / "out").exists() or not any((directory / "out").iterdir())
+    assert impulse.returncode == 0, impulse.stderr
+    assert (directory / "impulse" / "hold.upload.csv").is_file()
 
 
 def test_many_tiny_legs_are_refused_before_work(tmp_path):
