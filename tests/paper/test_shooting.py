@@ -36,9 +36,11 @@ UM = 1e-6
 CM = 1e-2
 
 
+@functools.cache
 def impulse_compiled(path: str, mode: str | None = None):
     """A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its
-    own ramp mode or ``mode``."""
+    own ramp mode or ``mode``; once per session (collection asks for every mission's, and
+    each of its refinements again)."""
     m = load_mission(ROOT / path).mission
     update = {"method": "impulse", **({} if mode is None else {"ramp_mode": mode})}
     return compile_mission(m.with_discretise(**update), coverage=False)

@@ -5,7 +5,7 @@ Every case asserts the exit code, the one located line (``FILE:LINE:COL: ...`` o
 memory bound. The cheap ones run in this process through the Typer app; those that need a
 real process (a resource limit, a signal, a closed pipe, a concurrent writer) run
 ``python -m odinc`` under ``resource.setrlimit`` (CPU seconds and address space) in a
-subprocess (the two that take seconds of CPU beside the other tests:
+subprocess (those that take a second or more of CPU beside the other tests:
 ``@pytest.mark.beside``, tests/conftest.py). Device nodes need root (``os.mknod``); those
 cases skip, saying so, otherwise.
 docs/reliability.md lists which promise each case tests.
@@ -550,14 +550,19 @@ def test_a_parallel_of_thousands_of_sequential_members_is_refused_before_samplin
     assert 2003 * 6206 * 10 > MAX_FLOW_SAMPLES
 
 
-def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(tmp_path):
+def _check_5000_invalid_survey_legs(directory: Path) -> tuple[Ran, Path]:
+    legs = "".join("  - {kind: side-transects, spacing_m: -1}\n" for _ in range(5000))
+    path = directory / "m.yaml"
+    path.write_text(HEAD + "bulb: full_scale\nstart: {position_m: [-6, 0, 1.5]}\nlegs:\n" + legs)
+    return _odinc("check", path), path
+
+
+@pytest.mark.beside(job=_check_5000_invalid_survey_legs)  # under 1 s of CPU, beside the tests
+def test_5000_invalid_survey_legs_are_refused_in_at_most_50_lines(beside):
     """5.5 s and 15 000 stderr lines. Now at most 50 lines on the terminal: the first
     problems (49 of them where each fits on a line; 24 where a long path continues each on a
     second) and one '... and N more'."""
-    legs = "".join("  - {kind: side-transects, spacing_m: -1}\n" for _ in range(5000))
-    path = tmp_path / "m.yaml"
-    path.write_text(HEAD + "bulb: full_scale\nstart: {position_m: [-6, 0, 1.5]}\nlegs:\n" + legs)
-    r = _odinc("check", path)
+    r, path = beside
     assert r.exit_code == 2 and len(r.stderr.splitlines()) <= 50, r.stderr[-3000:]
     lines = unwrapped(r.stderr).splitlines()  # the messages (a long path continues them)
     assert all(LOCATED.match(line) for line in lines)

@@ -132,14 +132,19 @@ def test_a_12_h_hold_is_refused_before_work(beside):
     assert (directory / "impulse" / "hold.upload.csv").is_file()
 
 
-def test_many_tiny_legs_are_refused_before_work(tmp_path):
-    """5000 holds of 0.01 s (no answer after 110 s before): the estimate counts every leg's
-    fixed cost and refuses them; check says so with one line, exit 2."""
+def _check_many_tiny_legs(directory: Path):
     legs = "".join("  - {kind: hold, duration_s: 0.01}\n" for _ in range(5000))
     text = ("odinc: 1\nname: tiny\nvehicle: {preset: odin}\n"
             "start: {position_m: [0, 0, 0], attitude_deg: [0, 0, 0]}\nlegs:\n" + legs)
-    (tmp_path / "tiny.yaml").write_text(text)
-    r = run_limited(["check", "tiny.yaml"], tmp_path)
+    (directory / "tiny.yaml").write_text(text)
+    return run_limited(["check", "tiny.yaml"], directory)
+
+
+@pytest.mark.beside(job=_check_many_tiny_legs)  # under 1 s of CPU, beside the other tests
+def test_many_tiny_legs_are_refused_before_work(beside):
+    """5000 holds of 0.01 s (no answer after 110 s before): the estimate counts every leg's
+    fixed cost and refuses them; check says so with one line, exit 2."""
+    r = beside
     assert r.returncode == 2, r.stderr
     lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1 and "fitting 5000 legs" in lines[0], r.stderr
