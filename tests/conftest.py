@@ -167,7 +167,8 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     modules and their parameters: some 350 000 objects) out of the cyclic garbage
     collector's reach: otherwise every full collection during the tests walks them all
     again, and the tests that make many small objects (the YAML of the fuzz tests' mutants)
-    spent about half their time there."""
+    spent about half their time there. Then what runs beside the tests starts, for the
+    collected tests that ask for it: mypy (:func:`mypy_run`) and the lane (:func:`beside`)."""
     gc.collect()
     gc.freeze()
     if not session.config.option.collectonly and any(
@@ -227,9 +228,10 @@ def _beside_job(job):
     """``job(directory)`` submitted to the lane (once), in a new temporary directory.
 
     The lane is one thread, so the jobs run one at a time, in the order their tests were
-    collected, beside the tests and mypy: at most three processes at once on the two cores
-    the suite is timed on. A job is a subprocess case that needs a process of its own (a
-    memory or CPU limit, a peak measured) and seconds of CPU; the thread only waits for it."""
+    collected: beside pytest's process there run mypy and one job at most, on the two
+    cores the suite is timed on. A job is a subprocess case that needs a process of its own
+    (a memory or CPU limit, a peak measured) and takes a second or more of CPU; the thread
+    only starts it and waits."""
     if job not in _BESIDE:
         import tempfile
         from concurrent.futures import ThreadPoolExecutor
@@ -246,17 +248,17 @@ def _beside_job(job):
 def beside(request: pytest.FixtureRequest):
     """What the test's ``@pytest.mark.beside(job=JOB)`` job returned, waiting for it to end.
 
-    The job was submitted when collection ended, its subprocess then runs while the tests
-    before this one run (the suite's processes use one core each, the machine has two); a
-    job's exception is raised here. The job writes its files into its own temporary
-    directory, removed when the session ends."""
+    The job was submitted when collection ended: its subprocess ran on the other core
+    while the tests before this one ran in this process. A job's exception is raised here.
+    The job writes its files into its own temporary directory, removed when the session
+    ends."""
     return _beside_job(request.node.get_closest_marker("beside").kwargs["job"]).result()
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
     """A mypy run that no test waited for (a run stopped early) ends with the session; so
-    do the lane's jobs not yet started (the running one ends within its own CPU limit), and
-    the jobs' directories are removed."""
+    do the lane's jobs not yet started (a running one ends within its own CPU limit: the
+    interpreter waits for it), and the jobs' directories are removed."""
     for proc in _MYPY:
         if proc.poll() is None:
             proc.kill()
