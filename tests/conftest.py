@@ -230,8 +230,8 @@ def _beside_job(job):
     The lane is one thread, so the jobs run one at a time, in the order their tests were
     collected: beside pytest's process there run mypy and one job at most, on the two
     cores the suite is timed on. A job is a subprocess case that needs a process of its own
-    (a memory or CPU limit, a peak measured) and takes a second or more of CPU; the thread
-    only starts it and waits."""
+    (a memory or CPU limit, a peak measured) and takes the better part of a second of CPU
+    or more; the thread only starts it and waits."""
     if job not in _BESIDE:
         import tempfile
         from concurrent.futures import ThreadPoolExecutor

@@ -5,7 +5,7 @@ Every case asserts the exit code, the one located line (``FILE:LINE:COL: ...`` o
 memory bound. The cheap ones run in this process through the Typer app; those that need a
 real process (a resource limit, a signal, a closed pipe, a concurrent writer) run
 ``python -m odinc`` under ``resource.setrlimit`` (CPU seconds and address space) in a
-subprocess (those that take a second or more of CPU beside the other tests:
+subprocess (the slowest of them beside the other tests:
 ``@pytest.mark.beside``, tests/conftest.py). Device nodes need root (``os.mknod``); those
 cases skip, saying so, otherwise.
 docs/reliability.md lists which promise each case tests.
