@@ -1,4 +1,5 @@
-"""odinc/compiler/shooting/tracking.py: where the tracking pass looks (its checkpoints), how it
+"""odinc/compiler/shooting/tracking.py (named apart from tests/paper/test_tracking.py, pytest
+imports test modules by basename): where the tracking pass looks (its checkpoints), how it
 matches a flown pose to the plan (the nearest vertex in position and attitude together), and
 its cost, the L⁴ norm of the checkpoints' errors (issue #23)."""
 
