@@ -62,12 +62,14 @@ def original_end(mission):
     import numpy as np
 
     from odinc.compiler.auto.duration import with_durations
+    from odinc.compiler.build import mission_record
     from odinc.compiler.plan.planner import plan_mission
-    from odinc.mission.legs import auto_legs
+    from odinc.mission.limits import auto_legs
     from odinc.model.kinematics import euler_from_rotation
 
-    least = {p: leg.least_duration_s() for p, leg in auto_legs(mission.legs)}
-    plan = plan_mission(with_durations(mission, least) if least else mission)
+    spec = mission_record(mission)
+    least = {p: leg.least_duration_s() for p, leg in auto_legs(spec.legs)}
+    plan = plan_mission(with_durations(spec, least) if least else spec)
     rot, pos = plan.legs[-1].end_pose()
     return np.asarray(pos), euler_from_rotation(rot[:, :, None])[:, 0]
 

@@ -45,7 +45,7 @@ import mutants
 
 def _small(raw: bytes) -> bool:
     from odinc.errors import MissionError
-    from odinc.mission.legs import leg_duration_s
+    from odinc.mission.limits import leg_duration_s
     from odinc.mission.load import parse_mission_text
 
     try:

@@ -96,7 +96,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from odinc.compiler.defaults import defaults
+    from odinc._defaults import Defaults
     from odinc.compiler.pipeline import CompiledMission, compile_mission
     from odinc.compiler.plan.flows import Plan
     from odinc.compiler.schedule.plateaus import Schedule
@@ -130,7 +130,7 @@ _HOME = {
     "OdincError": "odinc.errors",
     "MissionError": "odinc.errors",
     "InfeasibleError": "odinc.errors",
-    "defaults": "odinc.compiler.defaults",
+    "defaults": "odinc.api",  # every layer's table: defined here
     "LoadedMission": "odinc.mission.load",
     "load_mission": "odinc.mission.load",
     "parse_mission_text": "odinc.mission.load",
@@ -145,6 +145,21 @@ _HOME = {
     "MonteCarloSpread": "odinc.flight.montecarlo",
     "fly_monte_carlo": "odinc.flight.montecarlo",
 }
+
+
+def defaults(prefix: str = "") -> Defaults:
+    """The defaults of every layer whose name starts with ``prefix``: the mission file's
+    keys and limits (``mission.``), the integrator's (``integrate.``), the schedule's and the
+    shooting fit's constants (``compiler.``). Each is a :class:`~odinc._defaults.Default`
+    (name, value, reason); ``print`` the result for the readable table. The values are
+    the ones the code uses: each is read from the module that uses it."""
+    from odinc._defaults import Defaults
+    from odinc.compiler.defaults import compiler_defaults
+    from odinc.integrate.defaults import integrate_defaults
+    from odinc.mission.defaults import mission_defaults
+
+    tables = {**mission_defaults(), **integrate_defaults(), **compiler_defaults()}
+    return Defaults(d for name, d in tables.items() if name.startswith(prefix))
 
 
 def __getattr__(name: str) -> object:

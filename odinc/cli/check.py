@@ -147,7 +147,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
 def _motions(path, lost_dof=None):
     """The motions analysis of a mission with failed thrusters (issue #27), or None (none
     failed, or a mission that does not load or plan: its error comes from the compile)."""
-    from odinc.compiler.failures.capability import mission_motions
+    from odinc.compiler.pipeline import mission_motions
     from odinc.errors import OdincError
     from odinc.mission.load import load_mission
 

@@ -1,22 +1,28 @@
-"""Mission → records: the SI vehicle model (spec 3.1, the paper's Table 1 with overrides),
-the thruster layout (spec 3.2) and plausibility notes on them, and the resolved bulb and
-camera of a survey, built from a validated mission. The compiler's stages get these records,
-not the mission's pydantic models (docs/design/layout.md).
+"""Mission → records, the file boundary of the compiler: the SI vehicle model (spec 3.1, the
+paper's Table 1 with overrides), the thruster layout (spec 3.2) and plausibility notes on
+them, the resolved bulb and camera of a survey, and the mission's legs and keys as
+:mod:`odinc.compiler.legs` records (:func:`mission_record`), built from a validated
+mission. The compiler's stages get these records, not the mission's pydantic models: this is
+the only compiler module that reads them (docs/design/layout.md, "The file boundary").
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from dataclasses import fields
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from odinc.errors import MissionError, Problem
+from odinc.compiler.legs import LEG_RECORDS, Discretisation, MissionRecord
+from odinc.errors import FieldPath, MissionError, Problem
 from odinc.mission.presets import THRUSTER_PRESETS
 from odinc.mission.schema import Mission
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
 
 if TYPE_CHECKING:
+    from odinc.compiler.legs import _Leg
     from odinc.compiler.survey.legs import SurveySetup
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -92,6 +98,11 @@ def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
     return notes
 
 
+#: A ``camera:`` without a ``bulb:``: there would be nothing to see.
+_CAMERA_WITHOUT_BULB = Problem(("camera",), "a camera is given but no 'bulb:': coverage is "
+                               "measured on a bulb; add a bulb or remove the camera")
+
+
 def survey_setup(mission: Mission) -> SurveySetup | None:
     """The mission's bulb and camera, or None without a ``bulb:`` section.
 
@@ -106,8 +117,7 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
 
     if mission.bulb is None:
         if mission.camera is not None:
-            raise MissionError(Problem(("camera",), "a camera is given but no 'bulb:': coverage is "
-                                       "measured on a bulb; add a bulb or remove the camera"))
+            raise MissionError(_CAMERA_WITHOUT_BULB)
         return None
     spec = mission.bulb
     bulb = spec.resolved()
@@ -119,3 +129,95 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
         min_depth_m=spec.min_depth_m if spec.min_depth_m is not None else ODIN_RADIUS_M + margin,
         sample_spacing_m=spec.spacing_or_default(bulb),
     )
+
+
+#: The fields of each leg record, by class, as they are first needed.
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _field_names(cls: type) -> tuple[str, ...]:
+    names = _FIELD_NAMES.get(cls)
+    if names is None:
+        names = _FIELD_NAMES[cls] = tuple(f.name for f in fields(cls))
+    return names
+
+
+def leg_record(leg: Any) -> _Leg:
+    """The compiler's record of a validated leg model (:mod:`odinc.compiler.legs`), its
+    members' too: the model's values (a list as a tuple)."""
+    cls = LEG_RECORDS[leg.kind]
+    values = {}
+    for name in _field_names(cls):
+        value = getattr(leg, name)
+        if name == "legs":
+            value = tuple(leg_record(m) for m in value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        values[name] = value
+    return cls(**values)
+
+
+def mission_record(mission: Mission) -> MissionRecord:
+    """The legs and the keys of a validated mission the compiler's stages read, as records.
+
+    Raises nothing: a ``camera:`` without a ``bulb:`` is kept as ``survey_problem``, raised
+    where the survey is first needed (after the legs before it are planned, as before)."""
+    d = mission.discretise
+    start = mission.start
+    return MissionRecord(
+        start_position_m=start.position_m, start_attitude_deg=start.attitude_deg,
+        legs=tuple(leg_record(leg) for leg in mission.legs), profile=mission.profile,
+        discretise=Discretisation(d.method, d.ramp_s, d.ramp_mode, d.sample_rate_hz,
+                                  d.max_plateau_s, d.track_path),
+        allocation=mission.thrusters.allocation, margin=mission.thrusters.margin,
+        lost_dof=mission.lost_dof,
+        survey=survey_setup(mission) if mission.bulb is not None else None,
+        survey_problem=_CAMERA_WITHOUT_BULB if mission.bulb is None and mission.camera is not None else None,
+        derived_leg_problems=derived_leg_problems)
+
+
+def derived_leg_problems(leg: Any) -> list[tuple[FieldPath, str]]:
+    """The mission format's bounds on a motion leg the compiler derived from a geometric leg
+    (a transit too fast or too long, a delta beyond 10 km): ``(location in the leg,
+    message)`` of each, empty when there is none. A ``parallel``'s or a ``sequence``'s
+    members are checked in order, and the first one out of bounds answers, as when the
+    expansion built the leg models themselves."""
+    if leg.kind in ("parallel", "sequence"):
+        for member in leg.legs:
+            problems = derived_leg_problems(member)
+            if problems:
+                return problems
+        return []
+    from pydantic import ValidationError
+
+    from odinc.mission.legs import leg_model
+    from odinc.mission.messages import error_message
+
+    model = leg_model(leg.kind)
+    if model is None:
+        raise TypeError(f"not a leg kind: {leg.kind!r}")
+    try:
+        model(**{name: getattr(leg, name) for name in _field_names(type(leg))})
+    except ValidationError as exc:
+        return [(tuple(err["loc"]), error_message(err)) for err in exc.errors(include_url=False)]
+    return []
+
+
+def with_durations(mission: Mission, durations: Mapping[FieldPath, float]) -> Mission:
+    """A copy of ``mission`` with ``duration_s`` of the legs at the given field paths
+    replaced (top-level legs and members of ``sequence`` legs; ``auto`` is refused inside
+    ``parallel`` legs by the schema): the mission the compiled result reports, with the
+    durations the compiler chose in place of ``auto``."""
+
+    def rebuild(legs, prefix):
+        out = []
+        for i, leg in enumerate(legs):
+            path = prefix + (i,)
+            if path in durations:
+                leg = leg.model_copy(update={"duration_s": float(durations[path])})
+            elif leg.kind == "sequence":
+                leg = leg.model_copy(update={"legs": rebuild(leg.legs, path + ("legs",))})
+            out.append(leg)
+        return out
+
+    return mission.model_copy(update={"legs": rebuild(mission.legs, ("legs",))})

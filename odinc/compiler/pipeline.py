@@ -13,24 +13,32 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from odinc._record import Record, record
-from odinc.compiler.build import model_warnings, thruster_layout, vehicle_model
+from odinc.compiler.build import (
+    mission_record,
+    model_warnings,
+    thruster_layout,
+    vehicle_model,
+    with_durations,
+)
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule.plateaus import Schedule, discretise
 from odinc.compiler.thrusts.feasibility import check_reachable
 from odinc.errors import MissionError, Problem
-from odinc.mission.legs import auto_legs
-from odinc.mission.schema import Mission, ramps_lower_bound_s, size_problem
+from odinc.mission.limits import auto_legs, ramps_lower_bound_s, size_problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
 
 if TYPE_CHECKING:
     from odinc.compiler.auto.duration import ChosenDuration
+    from odinc.compiler.failures.capability import MotionsReport
     from odinc.compiler.failures.replan import Replan
+    from odinc.compiler.legs import MissionRecord
     from odinc.compiler.shooting.fit import ShootingResult
     from odinc.compiler.survey.clearance import SurveyReport
     from odinc.compiler.thrusts.schedule import ThrustSchedule
     from odinc.compiler.thrusts.summary import ThrustSummary
+    from odinc.mission.schema import Mission
 
 
 @record
@@ -110,7 +118,7 @@ def _span_basis(layout: ThrusterLayout) -> np.ndarray:
 
 
 def _check_size(plan_s: float, rate_hz: float, ramps_s: float) -> None:
-    """The size limits (:func:`odinc.mission.schema.size_problem`) on the planned legs lasting
+    """The size limits (:func:`odinc.mission.limits.size_problem`) on the planned legs lasting
     ``plan_s`` and a schedule adding ``ramps_s`` of ramps, before anything is sampled."""
     problem = size_problem(plan_s, rate_hz, planned=True, ramps_s=ramps_s)
     if problem is not None:
@@ -204,41 +212,42 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         ``tcp://HOST:PORT`` of a Dask scheduler for them instead (``--executor``). Either
         way the result is the same, bit for bit (:class:`odinc.integrate.executors.JobPool`).
     """
-    if mission.bulb is not None:  # geometric legs: their size before any is built (issue #13)
+    spec = mission_record(mission)
+    if spec.survey is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey.size import check_expansion_size
 
-        check_expansion_size(mission)
+        check_expansion_size(spec)
     model = vehicle_model(mission)
     layout = thruster_layout(mission)
     auto_durations: tuple[ChosenDuration, ...] = ()
     replan, replaced_autos = None, ()
-    if mission.lost_dof == "replan" and layout.rank < 6:  # issue #27: before `auto`
+    written = spec
+    if spec.lost_dof == "replan" and layout.rank < 6:  # issue #27: before `auto`
         from odinc.compiler.failures.replan import replan_mission
 
-        mission, replan, replaced_autos = replan_mission(mission, model, layout)
-    if any(auto_legs(mission.legs)):  # the search and its module only for `auto` legs
+        spec, replan, replaced_autos = replan_mission(spec, model, layout)
+    if any(auto_legs(spec.legs)):  # the search and its module only for `auto` legs
         from odinc.compiler.auto.duration import resolve_auto_durations
 
-        mission, auto_durations = resolve_auto_durations(mission, model, layout)
+        spec, auto_durations = resolve_auto_durations(spec, model, layout)
     auto_durations += replaced_autos
-    plan = plan_mission(mission, rewrite=replan.rewrite() if replan and replan.replaced else None)
-    rate = mission.discretise.sample_rate_hz
-    d = mission.discretise
+    plan = plan_mission(spec, rewrite=replan.rewrite() if replan and replan.replaced else None)
+    d = spec.discretise
+    rate = d.sample_rate_hz
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
     _check_flow_samples(plan, rate)
     if d.method == "shooting":
         _check_fit_length(plan)
     survey = None
-    if mission.bulb is not None or mission.camera is not None:
-        from odinc.compiler.build import survey_setup
+    if spec.survey_problem is not None:
+        raise MissionError(spec.survey_problem)
+    if spec.survey is not None:
         from odinc.compiler.survey.clearance import check_clearance, survey_report  # surveys only
 
         if coverage:
-            survey = survey_report(survey_setup(mission), plan)  # clearance first: a path through the bulb is invalid
+            survey = survey_report(spec.survey, plan)  # clearance first: a path through the bulb is invalid
         else:  # clearance is validation and always runs; coverage only when it is reported
-            setup = survey_setup(mission)
-            if setup is not None:
-                check_clearance(setup, plan)
+            check_clearance(spec.survey, plan)
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
     _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
@@ -257,7 +266,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps
         _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
-    allocation = mission.thrusters.allocation
+    allocation = spec.allocation
     thrusts, summary = None, None
     if allocate and samples:
         from odinc.compiler.thrusts.schedule import thrust_schedule  # here: `table` needs none
@@ -269,8 +278,36 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         from odinc.compiler.thrusts.summary import thrust_summary
 
         summary = thrust_summary(layout, schedule, rate, allocation)
-    return CompiledMission(mission, model, plan, schedule, tuple(model_warnings(mission, model)),
+    return CompiledMission(_as_compiled(mission, written, spec), model, plan, schedule,
+                           tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,
                            impulse_schedule=None if shooting is None else impulse,
                            shooting=shooting, thrust_summary=summary, replan=replan)
+
+
+def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionRecord) -> Mission:
+    """``mission`` with the durations the compiler chose (``compiled``'s legs) in place of
+    the ``auto`` of ``written``'s (the same object when it has none)."""
+    paths = [path for path, _ in auto_legs(written.legs)]
+    if not paths:
+        return mission
+    chosen = {}
+    for path in paths:
+        node: object = compiled
+        for key in path:
+            node = getattr(node, key) if isinstance(key, str) else node[key]  # type: ignore[index]
+        chosen[path] = node.duration_s  # type: ignore[attr-defined]
+    return with_durations(mission, chosen)
+
+
+def mission_motions(mission: Mission) -> MotionsReport | None:
+    """What the working thrusters of a validated mission can still do along its legs as
+    planned (:func:`odinc.compiler.failures.capability.legs_motions`, ``odinc check``'s
+    block); None when no thruster has failed."""
+    from odinc.compiler.failures.capability import legs_motions
+
+    layout = thruster_layout(mission)
+    if not np.any(layout.failed):
+        return None
+    return legs_motions(mission_record(mission), vehicle_model(mission), layout)

@@ -1,5 +1,5 @@
 """The mission layer's table of defaults: every key of the mission file that has a default,
-with it, and the physical limits every value is checked against (odinc.mission.fields),
+with it, and the physical limits every value is checked against (odinc.mission.limits),
 each with the reason its comment in the source gives (``odinc.api.defaults()`` shows them).
 
 Examples
@@ -7,7 +7,7 @@ Examples
 >>> table = mission_defaults()
 >>> table["mission.discretise.max_plateau_s"].value
 2.0
->>> table["mission.fields.MAX_DURATION_S"].reason
+>>> table["mission.limits.MAX_DURATION_S"].reason
 'one day, for a leg and for the whole mission'
 """
 
@@ -21,11 +21,12 @@ from odinc._defaults import Default, comment_reasons, constants
 
 #: The limits, by module (the other upper-case names there are not limits).
 LIMITS = {
-    "fields": ("MAX_DURATION_S", "MIN_DURATION_S", "MAX_SAMPLES", "MAX_DISTANCE_M",
-                             "MAX_ANGLE_DEG", "MAX_DEPTH_M", "MAX_SPEED_M_S", "MAX_TURN_RATE_DEG_S",
-                             "MIN_LENGTH_M", "MIN_SPEED_M_S", "MIN_TURN_RATE_DEG_S", "MIN_RAMP_S",
-                             "MIN_SAMPLE_RATE_HZ", "MIN_MAX_PLATEAU_S", "MIN_FOV_DEG", "MIN_FORCE_N"),
-    "schema": ("MAX_SURFACE_SAMPLES", "MAX_EXPANDED_LEGS"),
+    "limits": ("MAX_DURATION_S", "MIN_DURATION_S", "MAX_SAMPLES", "MAX_DISTANCE_M",
+               "MAX_ANGLE_DEG", "MAX_DEPTH_M", "MAX_SPEED_M_S", "MAX_TURN_RATE_DEG_S",
+               "MIN_LENGTH_M", "MIN_SPEED_M_S", "MIN_TURN_RATE_DEG_S", "MIN_RAMP_S",
+               "MIN_SAMPLE_RATE_HZ", "MIN_MAX_PLATEAU_S", "MIN_FOV_DEG", "MIN_FORCE_N",
+               "MAX_EXPANDED_LEGS"),
+    "schema": ("MAX_SURFACE_SAMPLES",),
 }
 
 
@@ -77,10 +78,10 @@ def _keys(model: type, prefix: str, depth: int) -> list[Default]:
 def mission_defaults() -> dict[str, Default]:
     """The mission file's defaults (``mission.<key path>``) and its limits
     (``mission.<module>.<NAME>``)."""
-    from odinc.mission import fields, schema
+    from odinc.mission import limits, schema
 
     table = {d.name: d for d in _keys(schema.Mission, "mission", 2)}
-    for module in (fields, schema):
+    for module in (limits, schema):
         name = module.__name__.rsplit(".", 1)[1]
         table.update(constants(module, f"mission.{name}", LIMITS[name]))
     return table

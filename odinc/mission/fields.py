@@ -21,45 +21,8 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError, core_schema
 
+from odinc.mission.limits import AUTO, MAX_ANGLE_DEG, MAX_DISTANCE_M, MAX_DURATION_S, MIN_DURATION_S
 from odinc.mission.quoting import show, yaml11_hint
-
-# Sensible physical ranges (each a bound a real mission of a hull-survey AUV stays inside).
-MAX_DURATION_S = 86_400.0  # one day, for a leg and for the whole mission
-# A leg under 10 ms is no motion ODIN can fly (its ramps alone last 0.9 s); one under the
-# schedule's 1e-9 s breakpoint resolution would even vanish from the schedule unnoticed.
-MIN_DURATION_S = 0.01
-MAX_SAMPLES = 1_000_000  # thruster samples of a mission (one day at the default 10 Hz)
-MAX_DISTANCE_M = 10_000.0  # a leg's translation or a position: 10 km
-MAX_ANGLE_DEG = 3_600.0  # ten turns
-MAX_DEPTH_M = 11_000.0  # the deepest ocean
-# Mean rates of a leg. ODIN surveys at about 0.2 m/s and no hovering survey AUV reaches
-# 10 m/s or one turn a second; faster legs are typos (a missing decimal point), and
-# would only cost minutes of numerical planning before failing as saturated.
-MAX_SPEED_M_S = 10.0
-MAX_TURN_RATE_DEG_S = 360.0
-
-# Physical floors (issue #25): every positive length, rate, angle, time and force has one, so
-# that no subnormal or absurdly small number (5e-324, 1e-307, a ramp of 1e-15 s) reaches the
-# arithmetic, where it overflowed a count, divided by zero or merged two knots. Each is far
-# below anything ODIN (0.64 m across, 0.2 m/s, 10 Hz) can resolve or fly, and far above
-# the numerical resolution of the stages (1e-9 s breakpoints, 1e-9 m motions).
-#: A gap, standoff, spacing or range, m: 1 mm (ODIN's navigation resolves centimetres).
-MIN_LENGTH_M = 0.001
-#: A speed along a survey, m/s: 1 mm/s (a 10 m transect would last almost 3 h).
-MIN_SPEED_M_S = 0.001
-#: A turn rate, deg/s: 0.1 deg/s (a half turn in 30 minutes).
-MIN_TURN_RATE_DEG_S = 0.1
-#: A ramp of the schedule, s: 10 ms (one sample at the highest sample rate, 1000 Hz, is 1 ms;
-#: ODIN's thrusters need about a second: the default is 0.9 s).
-MIN_RAMP_S = 0.01
-#: The schedule's sample rate, Hz: 0.1 Hz (a sample every 10 s; ODIN runs at 10 Hz).
-MIN_SAMPLE_RATE_HZ = 0.1
-#: A longest held plateau of the shooting fit, s: 0.1 s (the fit's knots come no closer).
-MIN_MAX_PLATEAU_S = 0.1
-#: A camera's full angle of view, deg: 1 deg (a telephoto lens; ODIN's camera sees 60 x 45).
-MIN_FOV_DEG = 1.0
-#: A weight or buoyancy, N: 0.01 N (the lightest vehicle allowed, 0.1 kg, weighs 0.98 N).
-MIN_FORCE_N = 0.01
 
 
 class StrictFloat:
@@ -101,9 +64,6 @@ DirectionVec = tuple[Annotated[float, StrictFloat(ge=-1e3, le=1e3)],
 Profile = Literal["cubic", "quintic"]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
 
-#: ``duration_s: auto``: the shortest duration for which no thruster leaves (1 − margin)
-#: of its range (issue #3; resolved by :func:`odinc.compiler.auto.duration.resolve_auto_durations`).
-AUTO = "auto"
 
 
 def _duration_or_auto(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:

@@ -16,16 +16,9 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.mission.fields import (
-    MIN_DURATION_S,
-    MIN_LENGTH_M,
-    MIN_SPEED_M_S,
-    MIN_TURN_RATE_DEG_S,
-    Duration,
-    Profile,
-    StrictFloat,
-)
+from odinc.mission.fields import Duration, Profile, StrictFloat
 from odinc.mission.leg_base import _Leg
+from odinc.mission.limits import MIN_DURATION_S, MIN_LENGTH_M, MIN_SPEED_M_S, MIN_TURN_RATE_DEG_S
 from odinc.mission.quoting import show
 
 # The geometric legs; odinc.compiler.survey.legs expands them into the legs above. Every

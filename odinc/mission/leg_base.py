@@ -1,5 +1,6 @@
-"""The base of every leg model (:class:`_Leg`): the optional ``name``, the mean rates a
-kind bounds and the shortest duration they allow.
+"""The base of every leg model (:class:`_Leg`): the optional ``name``, the check of the mean
+rates a kind bounds (:func:`odinc.mission.limits.leg_rates`) and the shortest duration they
+allow.
 
 A module of its own so that the motion legs (:mod:`odinc.mission.legs`) and the geometric
 legs (:mod:`odinc.mission.geometric`) both build on it and legs.py, which looks the
@@ -8,33 +9,19 @@ geometric models up, is imported by neither in turn: the imports point one way.
 
 # No ``from __future__ import annotations`` (see odinc.mission.fields); forward references
 # are quoted.
-from typing import TYPE_CHECKING, Annotated, NamedTuple
+from typing import TYPE_CHECKING, Annotated
 
 from pydantic import Field, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.mission.fields import AUTO, MIN_DURATION_S, StrictModel
-
-
-class _MeanRate(NamedTuple):
-    """A mean rate a leg kind bounds: ``amount`` (``unit``) over the leg's duration, at most
-    ``limit`` unit/s; ``field`` is the key that gives the amount. (A NamedTuple: immutable,
-    and cheaper to create at import than a frozen dataclass.)"""
-
-    field: str
-    amount: float
-    unit: str
-    limit: float
+from odinc.mission.fields import StrictModel
+from odinc.mission.limits import AUTO, MeanRate, least_duration_s, leg_rates
 
 
 class _Leg(StrictModel):
     name: Annotated[str, Field(max_length=64)] | None = None
     if TYPE_CHECKING:  # every kind's model has its own Literal ``kind`` field
         kind: str
-
-    def _rates(self) -> tuple[_MeanRate, ...]:
-        """Every mean rate this leg kind bounds."""
-        return ()
 
     @model_validator(mode="after")
     def _rate(self) -> "_Leg":
@@ -43,17 +30,17 @@ class _Leg(StrictModel):
         duration_s = getattr(self, "duration_s", None)
         if duration_s is None or duration_s == AUTO:  # a leg without rates, or one not chosen yet
             return self
-        for rate in self._rates():
+        for rate in leg_rates(self):
             _check_rate(rate, duration_s)
         return self
 
     def least_duration_s(self) -> float:
-        """The shortest duration the schema allows this leg, s: :data:`MIN_DURATION_S`, or
-        longer where a mean rate would exceed its physical limit."""
-        return max([MIN_DURATION_S] + [r.amount / r.limit for r in self._rates()])
+        """The shortest duration the schema allows this leg, s
+        (:func:`odinc.mission.limits.least_duration_s`)."""
+        return least_duration_s(self)
 
 
-def _check_rate(rate: _MeanRate, duration_s: float) -> None:
+def _check_rate(rate: MeanRate, duration_s: float) -> None:
     """Refuse a mean rate ``amount / duration_s`` over its ``limit`` unit/s."""
     amount, unit, limit = rate.amount, rate.unit, rate.limit
     mean = amount / duration_s

@@ -11,17 +11,12 @@ legs by :mod:`odinc.compiler.survey.legs`. :data:`Leg` is any of them, told apar
 # are quoted.
 import difflib
 import math
-from collections.abc import Iterator, Sequence
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError, core_schema
 
-from odinc.errors import FieldPath
 from odinc.mission.fields import (
-    AUTO,
-    MAX_SPEED_M_S,
-    MAX_TURN_RATE_DEG_S,
     AngleDeg,
     AngleVec,
     AttitudeDeg,
@@ -32,7 +27,8 @@ from odinc.mission.fields import (
     Real,
     no_auto,
 )
-from odinc.mission.leg_base import _Leg, _MeanRate
+from odinc.mission.leg_base import _Leg
+from odinc.mission.limits import AXES, auto_legs, unit_axis
 from odinc.mission.quoting import show
 
 
@@ -42,12 +38,6 @@ class TranslateLeg(_Leg):
     frame: Literal["body", "earth"] = "body"
     duration_s: DurationOrAuto
     profile: Profile | None = None
-
-    def _rates(self) -> tuple[_MeanRate, ...]:
-        return (_MeanRate("delta_m", math.hypot(*self.delta_m), "m", MAX_SPEED_M_S),)
-
-
-AXES: dict[str, tuple[float, float, float]] = {"roll": (1.0, 0.0, 0.0), "pitch": (0.0, 1.0, 0.0), "yaw": (0.0, 0.0, 1.0)}
 
 
 class RotateLeg(_Leg):
@@ -75,10 +65,7 @@ class RotateLeg(_Leg):
         if not ok or norm < 1e-9 or norm > 1e6:
             raise PydanticCustomError("bad_axis", "axis must be {allowed}, got {got}",
                                       {"allowed": allowed, "got": show(a)})
-        return tuple(x / norm for x in a)
-
-    def _rates(self) -> tuple[_MeanRate, ...]:
-        return (_MeanRate("angle_deg", abs(self.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
+        return unit_axis(a)
 
     @property
     def axis_vector(self) -> tuple[float, float, float]:
@@ -91,11 +78,6 @@ class TwistLeg(_Leg):
     angular_deg: AngleVec = (0.0, 0.0, 0.0)
     duration_s: DurationOrAuto
     profile: Profile | None = None
-
-    def _rates(self) -> tuple[_MeanRate, ...]:
-        # A twist's body velocity is constant in direction: |linear| / T is its mean speed.
-        return (_MeanRate("linear_m", math.hypot(*self.linear_m), "m", MAX_SPEED_M_S),
-                _MeanRate("angular_deg", math.hypot(*self.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
 
 
 class HoldLeg(_Leg):
@@ -227,44 +209,3 @@ def _core_ref(model: "type[_Leg]") -> str:
 
 #: A leg of any kind (the model of each kind, :func:`leg_model`, told apart by ``kind``).
 Leg = Annotated[_Leg, _ByKind()]
-
-#: The kinds whose legs have member legs (``legs``).
-_GROUPS = ("sequence", "parallel")
-
-
-def members(leg: Any) -> Sequence[_Leg]:
-    """The member legs of a ``sequence`` or a ``parallel`` leg (its ``legs``)."""
-    return leg.legs
-
-
-def auto_legs(legs: Sequence[_Leg], prefix: FieldPath = ("legs",)) -> Iterator[tuple[FieldPath, _Leg]]:
-    """``(field path, leg)`` of every leg with ``duration_s: auto`` among ``legs`` and their
-    members, in file order; ``prefix`` is the field path of the list."""
-    for i, leg in enumerate(legs):
-        path = prefix + (i,)
-        if getattr(leg, "duration_s", None) == AUTO:
-            yield path, leg
-        if leg.kind in _GROUPS:
-            yield from auto_legs(members(leg), path + ("legs",))
-
-
-def leg_duration_s(leg: _Leg) -> float:
-    """Planned duration of a leg, s: a sequence's members add, a parallel lasts its longest."""
-    if leg.kind == "sequence":
-        return sum(leg_duration_s(m) for m in members(leg))
-    if leg.kind == "parallel":
-        return max(leg_duration_s(m) for m in members(leg))
-    # Geometric legs get their durations when they are expanded; the planner checks the
-    # expanded mission against the same limits (pipeline.compile_mission).
-    duration: Any = getattr(leg, "duration_s", 0.0)
-    return duration if isinstance(duration, (int, float)) else 0.0
-
-
-def serial_leg_count(leg: _Leg) -> int:
-    """The fewest plateaus a leg gives the schedule, one after another: a sequence's members
-    add, a parallel gives as many as its largest member, every other leg at least one."""
-    if leg.kind == "sequence":
-        return sum(serial_leg_count(m) for m in members(leg))
-    if leg.kind == "parallel":
-        return max(serial_leg_count(m) for m in members(leg))
-    return 1

@@ -20,19 +20,8 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 from pydantic import Field, Strict, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.errors import FieldPath
 from odinc.mission.feedback import FeedbackSpec, feedback_problem
 from odinc.mission.fields import (
-    MAX_DEPTH_M,
-    MAX_DISTANCE_M,
-    MAX_DURATION_S,
-    MAX_SAMPLES,
-    MIN_FORCE_N,
-    MIN_FOV_DEG,
-    MIN_LENGTH_M,
-    MIN_MAX_PLATEAU_S,
-    MIN_RAMP_S,
-    MIN_SAMPLE_RATE_HZ,
     AttitudeDeg,
     DirectionVec,
     Distance,
@@ -42,7 +31,21 @@ from odinc.mission.fields import (
     StrictFloat,
     StrictModel,
 )
-from odinc.mission.legs import Leg, leg_duration_s, serial_leg_count
+from odinc.mission.legs import Leg
+from odinc.mission.limits import (
+    MAX_DEPTH_M,
+    MAX_DISTANCE_M,
+    MIN_FORCE_N,
+    MIN_FOV_DEG,
+    MIN_LENGTH_M,
+    MIN_MAX_PLATEAU_S,
+    MIN_RAMP_S,
+    MIN_SAMPLE_RATE_HZ,
+    leg_duration_s,
+    ramps_lower_bound_s,
+    serial_leg_count,
+    size_problem,
+)
 from odinc.mission.presets import (
     BULB_PRESETS,
     DEFAULT_THRUSTER_PRESET,
@@ -506,49 +509,3 @@ class Mission(StrictModel):
             path, message = problem
             raise PydanticCustomError("mission_size", "{message}", {"message": message, "at": path})
         return self
-
-
-#: At most this many legs after expansion (geometric legs, sequences): planned, controlled
-#: and discretised one by one, each costs time; a mission of more is a mistake (a spacing
-#: of 1 mm) or several missions. The schema's list lengths bound the file; this bounds what
-#: it expands to, checked before the legs are built (odinc.compiler.survey.size) and while
-#: they are planned (odinc.compiler.plan.planner.plan_mission).
-MAX_EXPANDED_LEGS = 20_000
-
-
-def ramps_lower_bound_s(plateaus: int, discretise: Discretise) -> float:
-    """The least time the ramps add to a schedule of at least ``plateaus`` plateaus, s
-    (spec 4.5-4.6): ``insert`` one ramp before each plateau and one to zero after the
-    last; ``centred`` one ramp in all. Shooting's splits only add ramps, so this is a
-    lower bound for either method."""
-    if discretise.ramp_mode == "centred":
-        return discretise.ramp_s
-    return (plateaus + 1) * discretise.ramp_s
-
-
-def size_problem(total_s: float, rate_hz: float, *, planned: bool = False,
-                 ramps_s: float = 0.0, least_by: str | None = None) -> tuple[FieldPath, str] | None:
-    """(field path, message) when a mission whose legs last ``total_s`` and whose ramps add
-    at least ``ramps_s`` breaks the size limits (one day; :data:`MAX_SAMPLES` thruster
-    samples at ``rate_hz``, counted over the schedule with its ramps), else None.
-
-    Checked on the file's legs here and again on the planned legs (``planned``) by
-    :func:`odinc.compiler.pipeline.compile_mission`, since geometric and ``auto`` legs only get their
-    durations when planned, and on the schedule itself before its thrusts are computed.
-    ``least_by`` (a field path) when ``total_s`` is a running sum that stopped there, or a
-    lower bound: the message says "at least ... by" it."""
-    legs = "the expanded legs" if planned else "the legs"
-    schedule_s = total_s + ramps_s
-    with_ramps = f", {schedule_s:g} s with the schedule's ramps" if total_s <= MAX_DURATION_S else ""
-    span = f"{total_s:g} s in all" if least_by is None else f"at least {total_s:g} s by {least_by}"
-    if schedule_s > MAX_DURATION_S:
-        return ("legs",), (f"{legs} last {span}{with_ramps}; a mission may last at most "
-                           f"{MAX_DURATION_S:g} s (one day): split it into several missions")
-    if schedule_s * rate_hz > MAX_SAMPLES:
-        over = ("the planned " if planned else "the mission's ") + f"{total_s:g} s" if least_by is None else span
-        what = over if ramps_s <= 0.0 else f"{over} and at least {ramps_s:g} s of ramps"
-        return ("discretise", "sample_rate_hz"), (
-            f"{rate_hz:g} Hz over {what} is {schedule_s * rate_hz:.0f} thruster samples; "
-            f"at most {MAX_SAMPLES} are allowed: lower sample_rate_hz to at most "
-            f"{MAX_SAMPLES / schedule_s:g} Hz")
-    return None

@@ -35,7 +35,7 @@ CLI_MAX_LEGS = 40
 
 def _small_or_invalid(raw: bytes) -> bool:
     from odinc.errors import MissionError
-    from odinc.mission.legs import leg_duration_s
+    from odinc.mission.limits import leg_duration_s
     from odinc.mission.load import parse_mission_text
 
     try:

@@ -13,23 +13,24 @@ from hypothesis import strategies as st
 
 from odinc.compiler.auto import duration as auto_duration
 from odinc.compiler.auto.bound import translate_lower_bound_s
-from odinc.compiler.build import thruster_layout, vehicle_model
+from odinc.compiler.build import mission_record, thruster_layout, vehicle_model
 from odinc.compiler.plan.planner import plan_mission
 from odinc.errors import MissionError
-from odinc.mission.schema import MAX_SAMPLES
+from odinc.mission.limits import MAX_SAMPLES
 
 
 def bounds_and_chosen(m):
     """(bound, ChosenDuration) of every auto leg of ``m``, each solved on its own."""
     model, layout = vehicle_model(m), thruster_layout(m)
+    m = mission_record(m)
     autos = list(auto_duration.auto_legs(m.legs))
     least = {path: leg.least_duration_s() for path, leg in autos}
     starts = {leg.path: leg for leg in plan_mission(auto_duration.with_durations(m, least)).legs}
-    box = auto_duration._shrunk(layout, m.thrusters.margin)
+    box = auto_duration._shrunk(layout, m.margin)
     out = []
     for path, leg in autos:
         bound = translate_lower_bound_s(leg, starts[path].start_rotation, m.profile, model, layout, box,
-                                        m.thrusters.allocation, m.thrusters.margin)
+                                        m.allocation, m.margin)
         out.append((bound, auto_duration._shortest_duration(m, model, layout, box, leg, starts[path])))
     return out
 
@@ -89,7 +90,7 @@ def test_distinct_auto_legs_over_the_sample_limit_are_refused_before_any_is_solv
         for i in range(40)]
     m = mission(legs, discretise={"sample_rate_hz": 1000})
     with pytest.raises(MissionError, match=r"1000 Hz over at least [\d.]+ s by legs\[(\d+)\]\.duration_s") as info:
-        auto_duration.resolve_auto_durations(m, vehicle_model(m), thruster_layout(m))
+        auto_duration.resolve_auto_durations(mission_record(m), vehicle_model(m), thruster_layout(m))
     assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
     assert 5 < int(re.search(r"by legs\[(\d+)\]", str(info.value)).group(1)) < 30
 
@@ -101,14 +102,14 @@ def test_a_mission_just_under_the_limit_with_its_auto_durations_is_not_refused()
     moves = [{"kind": "translate", "delta_m": [(-1) ** i * (1 + 0.5 * i), 0.3 * i, 0], "duration_s": "auto"}
              for i in range(3)]
     probe = mission([{"kind": "hold", "duration_s": 1}] + moves, discretise={"sample_rate_hz": 1000})
-    _, chosen = auto_duration.resolve_auto_durations(probe, vehicle_model(probe), thruster_layout(probe))
+    _, chosen = auto_duration.resolve_auto_durations(mission_record(probe), vehicle_model(probe), thruster_layout(probe))
     ramps_s = auto_duration.ramps_lower_bound_s(4, probe.discretise)
     room_s = MAX_SAMPLES / 1000 - ramps_s - sum(c.duration_s for c in chosen)
     for hold_s, refused in ((room_s - 0.01, False), (room_s + 0.01, True)):
         m = mission([{"kind": "hold", "duration_s": hold_s}] + moves, discretise={"sample_rate_hz": 1000})
         if refused:
             with pytest.raises(MissionError, match=r"thruster samples; at most 1000000"):
-                auto_duration.resolve_auto_durations(m, vehicle_model(m), thruster_layout(m))
+                auto_duration.resolve_auto_durations(mission_record(m), vehicle_model(m), thruster_layout(m))
         else:
-            _, again = auto_duration.resolve_auto_durations(m, vehicle_model(m), thruster_layout(m))
+            _, again = auto_duration.resolve_auto_durations(mission_record(m), vehicle_model(m), thruster_layout(m))
             assert [c.duration_s for c in again] == [c.duration_s for c in chosen]

@@ -14,12 +14,12 @@ def test_every_default_has_its_reason():
 def test_the_values_are_the_modules_own():
     from odinc.compiler.shooting import fit
     from odinc.integrate import defaults as integrate
-    from odinc.mission import fields
+    from odinc.mission import limits
 
     table = defaults()
     assert table["compiler.shooting.fit.AIM"].value is fit.AIM
     assert table["integrate.defaults.MONTE_CARLO_TOLERANCE"].value == integrate.MONTE_CARLO_TOLERANCE
-    assert table["mission.fields.MAX_DURATION_S"].value == fields.MAX_DURATION_S
+    assert table["mission.limits.MAX_DURATION_S"].value == limits.MAX_DURATION_S
     assert table["mission.discretise.method"].value == "shooting"
 
 

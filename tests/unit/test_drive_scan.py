@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from conftest import mission
 
+from odinc.compiler.build import mission_record
 from odinc.compiler.pipeline import vehicle_model
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule import drive_scan
@@ -31,7 +32,7 @@ def _brackets(vehicle, restoring):
     """The closed form's and the full scan's brackets of every leg the closed form takes."""
     m = mission(LEGS, vehicle=vehicle, restoring=restoring)
     model = vehicle_model(m)
-    legs = [leg for leg in plan_mission(m).legs if drive_scan.qualifies(model, leg)]
+    legs = [leg for leg in plan_mission(mission_record(m)).legs if drive_scan.qualifies(model, leg)]
     assert len(legs) == len(LEGS) - 1  # all but the hold
 
     def evaluate(ls, ts, ks):

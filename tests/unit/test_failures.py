@@ -117,11 +117,12 @@ def test_vertical_opposite_pair_tilt_axis_from_inertia_and_drag():
 def test_pitched_pose_cannot_be_held_with_an_opposite_horizontal_pair():
     """At pitch θ the buoyancy excess (W − B) Rᵀe_z = (W − B)(−sin θ, 0, cos θ) needs a
     hold X = (W − B) sin θ = −1.3 · sin(−20°) = 0.445 N with Y = 0: not X = Y."""
+    from odinc.compiler.build import mission_record
     from odinc.compiler.plan.planner import plan_mission
     from odinc.mission.load import load_mission
 
     mission = load_mission("missions/paper/strategy2-top-survey.yaml").mission
-    report = analyse(odin(), odin8_layout().with_failed(["H1", "H3"]), plan_mission(mission))
+    report = analyse(odin(), odin8_layout().with_failed(["H1", "H3"]), plan_mission(mission_record(mission)))
     start, pitched, end = report.poses
     assert start.held and not pitched.held and not end.held
     assert pitched.hold_n[0] == pytest.approx(1.3 * math.sin(math.radians(20.0)), abs=1e-9)

@@ -7,13 +7,14 @@ from __future__ import annotations
 import numpy as np
 from conftest import PAPER
 
+from odinc.compiler.build import mission_record
 from odinc.compiler.plan import batch as plan_batch
 from odinc.compiler.plan.planner import plan_mission
 from odinc.mission.load import load_mission
 
 
 def _legs_and_times():
-    plan = plan_mission(load_mission(PAPER / "strategy3-concatenated.yaml").mission)
+    plan = plan_mission(mission_record(load_mission(PAPER / "strategy3-concatenated.yaml").mission))
     rng = np.random.default_rng(5)
     sizes = (997, 0, 1503, 1, 250, 3)
     times = [np.sort(rng.uniform(lg.t0_s - 1.0, lg.t1_s + 1.0, sizes[k % len(sizes)]))

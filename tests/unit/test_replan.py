@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from odinc.compiler.build import thruster_layout, vehicle_model
+from odinc.compiler.build import mission_record, thruster_layout, vehicle_model
 from odinc.compiler.failures.capability import leg_needs, pose_holds, wrench_span
 from odinc.compiler.failures.replan import ReplanError, replan_mission
 from odinc.compiler.plan.planner import plan_mission
@@ -34,7 +34,7 @@ def mission_with(path: str, failed, *, method: str = "impulse"):
 
 def replanned(mission):
     model, layout = vehicle_model(mission), thruster_layout(mission)
-    out, replan, _ = replan_mission(mission, model, layout)
+    out, replan, _ = replan_mission(mission_record(mission), model, layout)
     return model, layout, out, replan, plan_mission(out, rewrite=replan.rewrite())
 
 
@@ -56,7 +56,7 @@ def test_example1_and_strategy_one_replan_with_an_opposite_pair(path, failed):
     turn = r.legs[0]
     assert turn.axis == (0.0, 0.0, 1.0) and abs(abs(turn.angle_deg) - 45.0) < 1e-9
     assert r.legs[2].angle_deg == pytest.approx(-turn.angle_deg, abs=1e-9)
-    original = plan_mission(mission)
+    original = plan_mission(mission_record(mission))
     (r0, p0), (r1, p1) = end_pose(original), end_pose(plan)
     assert np.linalg.norm(p1 - p0) < 1e-9 and np.linalg.norm(rotation_log(r0.T @ r1)) < 1e-9
     span = wrench_span(layout)
@@ -132,7 +132,7 @@ def test_pitched_pose_is_refused_on_one_located_line():
     """Strategy Two with H1 + H3: at −20° pitch the hold needs X = 0.445 N, Y = 0."""
     mission = mission_with("missions/paper/strategy2-top-survey.yaml", ("H1", "H3"))
     with pytest.raises(ReplanError) as info:
-        replan_mission(mission, vehicle_model(mission), thruster_layout(mission))
+        replan_mission(mission_record(mission), vehicle_model(mission), thruster_layout(mission))
     err = info.value
     assert err.path == ("legs", 0) and not err.details and "\n" not in str(err)
     text = str(err)
@@ -149,7 +149,7 @@ def test_only_sway_and_heave_remaining_refuses_a_surge():
             b"  - {kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}\n")
     mission = parse_mission_text(text, "s.yaml", "s").mission
     with pytest.raises(ReplanError) as info:
-        replan_mission(mission, vehicle_model(mission), thruster_layout(mission))
+        replan_mission(mission_record(mission), vehicle_model(mission), thruster_layout(mission))
     msg = str(info.value)
     assert info.value.path == ("legs", 0)
     assert "X (surge), N (yaw)" in msg and "cannot be held at rest" in msg
@@ -191,9 +191,9 @@ def test_replan_reaches_the_end_or_names_a_truly_lost_dof(failed, leg, restoring
     mission = parse_mission_text(text.encode(), "p.yaml", "p").mission
     model, layout = vehicle_model(mission), thruster_layout(mission)
     span = wrench_span(layout)
-    original = plan_mission(mission)
+    original = plan_mission(mission_record(mission))
     try:
-        out, replan, _ = replan_mission(mission, model, layout)
+        out, replan, _ = replan_mission(mission_record(mission), model, layout)
     except ReplanError as exc:
         assert span.rank < 6
         assert any(f"{k} (" in str(exc) for k in span.lost)

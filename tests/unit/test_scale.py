@@ -217,6 +217,7 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
     (leg_control_and_hold and drive_direction, one einsum per leg) against the drives of
     all legs at once, at sample counts of 1 (einsum sums one column as a dot product, in
     another order than a wider array's columns) to 40, with flows inactive (−1) between."""
+    from odinc.compiler.build import mission_record
     from odinc.compiler.pipeline import vehicle_model
     from odinc.compiler.plan.planner import plan_mission
     from odinc.compiler.schedule import plateaus as schedule
@@ -231,7 +232,7 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
             {"kind": "translate", "delta_m": [0.3, -0.131, 0.1], "frame": "earth", "duration_s": 6.0},
             {"kind": "translate", "delta_m": [0.5, 0.7, 0], "duration_s": 9.0}]},
     ], start={"position_m": [0, 0, 5], "attitude_deg": [0, 0, 130]})
-    cases = [(c.model, c.plan) for c in _all_leg_kinds()] + [(vehicle_model(oblique), plan_mission(oblique))]
+    cases = [(c.model, c.plan) for c in _all_leg_kinds()] + [(vehicle_model(oblique), plan_mission(mission_record(oblique)))]
     for model, plan in cases:
         legs = [leg for leg in plan.legs if leg.flows]
         rng = np.random.default_rng(len(legs))

@@ -19,6 +19,7 @@ from conftest import OdincRunner as CliRunner
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.survey.clearance import POSE_STEP_S, sample_poses
+from odinc.errors import MissionError
 from odinc.mission.load import load_mission
 from odinc.mission.schema import Mission
 from odinc.model.bulb import ODIN_RADIUS_M, pool_scale_bulb
@@ -255,6 +256,30 @@ def test_geometric_legs_in_sequences_and_not_in_parallels(tmp_path):
 
 
 # --- errors ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("leg, text", [
+    # the heave (2.5 m) of the arc, the first leg it makes, is too fast: its mean rate
+    ({"kind": "front-arc", "duration_s": 0.01},
+     ("this front-arc expands to a leg that is out of bounds (value: 2.5 m in 0.01 s is 250 m/s "
+     "on average; at most 10 m/s is physically sensible: make duration_s at least 0.25 s); "
+     "change the timing keys of this leg")),
+    # 2 mm/s: the transit to the pass, 200 m after a body-frame translate (which leaves
+    # the start unknown to the size bounds), lasts over a day: a key of the leg it makes
+    ({"kind": "top-pass", "speed_m_s": 0.002, "from_m": 3, "to_m": 1},
+     ("this top-pass expands to a duration_s that is out of bounds (value: 99250.0 is out of "
+     "range: must be <= 86400.0); change the timing keys of this leg")),
+])
+def test_a_primitive_leg_out_of_the_formats_bounds_is_refused_at_the_geometric_leg(leg, text):
+    """The legs a geometric leg expands to are held to the bounds of a leg of the file,
+    checked by the leg's own model as each is made (compiler/build.py's
+    derived_leg_problems): the message is located at the geometric leg and says which."""
+    before = [{"kind": "translate", "delta_m": [-200, 0, 0], "duration_s": 30}]
+    with pytest.raises(MissionError) as info:
+        _compile(_pool(before + [leg]))
+    (problem,) = info.value.problems
+    assert problem.path == ("legs", 1)
+    assert problem.message == text
 
 
 def test_clearance_violation_names_leg_time_and_distance(tmp_path):

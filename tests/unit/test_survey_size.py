@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler import pipeline
-from odinc.compiler.build import survey_setup
+from odinc.compiler.build import leg_record, mission_record, survey_setup
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.survey.clearance import check_clearance
 from odinc.compiler.survey.legs import BulbFrame, _auto_stations
@@ -60,7 +60,7 @@ def _mission(legs, bulb="full_scale", **top) -> Mission:
 
 
 def _bound_and_plan(mission: Mission):
-    bound, plan = expansion_bound(mission), plan_mission(mission)
+    bound, plan = expansion_bound(mission_record(mission)), plan_mission(mission_record(mission))
     assert 1 <= bound.legs <= len(plan.legs)
     assert 0.0 <= bound.duration_s <= plan.duration_s
     return bound, plan
@@ -112,18 +112,18 @@ def test_random_missions_are_never_bounded_above_their_plans(legs, start, yaw, p
         "odinc": 1, "vehicle": "odin", "bulb": "pool_scale", "legs": legs,
         "start": {"position_m": list(start), "attitude_deg": [0, pitch, yaw]}})
     try:
-        plan = plan_mission(mission)
+        plan = plan_mission(mission_record(mission))
     except MissionError:
         return  # a design the bulb does not allow: refused by the expansion itself
-    bound = expansion_bound(mission)
+    bound = expansion_bound(mission_record(mission))
     assert bound.legs <= len(plan.legs)
     assert bound.duration_s <= plan.duration_s
     try:
         check_clearance(survey_setup(mission), plan)
     except MissionError:
         return
-    check_expansion_size(mission)  # clear on the plan: never refused before it,
-    assert all(size.collision is None for _, _, size, _, _ in _running_bounds(mission))  # at any size
+    check_expansion_size(mission_record(mission))  # clear on the plan: never refused before it,
+    assert all(size.collision is None for _, _, size, _, _ in _running_bounds(mission_record(mission)))  # at any size
 
 
 @pytest.mark.parametrize("standoff_m, spacing_m", [(1.0, None), (0.43, None), (1.0, 0.5), (2.0, 3.0), (1.0, 100.0)])
@@ -136,7 +136,7 @@ def test_a_spacing_of_a_millimetre_is_counted_not_placed():
     """The schema's floor (1 mm, issue #25) gives tens of thousands of transects on the
     full-scale bulb's sides: counted in closed form, never placed one by one."""
     f = BulbFrame(survey_setup(_mission([{"kind": "front-arc"}])))
-    leg = _mission([{"kind": "side-transects", "spacing_m": 0.001}]).legs[0]
+    leg = leg_record(_mission([{"kind": "side-transects", "spacing_m": 0.001}]).legs[0])
     assert expansion_size(leg, f).legs > 10**4
 
 
@@ -144,11 +144,11 @@ def test_the_shipped_full_survey_passes_and_a_thousand_are_refused_before_expand
     """The full survey (89 legs, 1093 s) passes the check; 1000 of them are refused by
     the bounds at the 71st (1093 s, then 1135 s each with the transit back to the top)."""
     full = load_mission(ROOT / "missions" / "bulb" / "full-survey.yaml").mission
-    check_expansion_size(full)
+    check_expansion_size(mission_record(full))
     many = full.model_copy(update={"legs": list(full.legs) * 1000})
     with pytest.raises(MissionError, match=r"last at least 80\d\d\d(\.\d)? s by legs\[70\], 87\d+(\.\d)? s "
                        "with the schedule's ramps") as info:
-        check_expansion_size(many)
+        check_expansion_size(mission_record(many))
     assert info.value.problems[0].path == ("legs",)
 
 
@@ -157,7 +157,7 @@ def test_a_pass_of_given_duration_is_counted_once():
     1000 Hz: 1.2 million samples, a valid mission refused)."""
     mission = _mission([{"kind": "bottom-pass", "from_m": -0.5, "to_m": 6, "duration_s": 600}],
                        discretise={"sample_rate_hz": 1000})
-    check_expansion_size(mission)
+    check_expansion_size(mission_record(mission))
     _bound_and_plan(mission)
 
 
@@ -195,10 +195,10 @@ def test_over_the_limits_is_refused_before_planning(monkeypatch, legs, top, wher
 def test_a_small_mission_through_the_bulb_is_left_to_the_plans_check():
     """Two surveys (179 legs): the plan's clearance check names the transit and its time."""
     mission = _mission([{"kind": "bulb-survey"}] * 2)
-    check_expansion_size(mission)
+    check_expansion_size(mission_record(mission))
     with pytest.raises(MissionError, match=r"bulb-survey/top/transit: at plan time t = 1129.45 s ODIN's "
                        "hull overlaps the bulb by 0.240 m"):
-        check_clearance(survey_setup(mission), plan_mission(mission))
+        check_clearance(survey_setup(mission), plan_mission(mission_record(mission)))
 
 
 def test_between_the_bound_and_the_plan_planning_stops_at_the_leg():
@@ -206,9 +206,9 @@ def test_between_the_bound_and_the_plan_planning_stops_at_the_leg():
     lower than planned); at 860 Hz the bound passes and planning refuses, naming where."""
     mission = _mission([{"kind": "translate", "delta_m": [0.5, 0, 0], "duration_s": 1}, {"kind": "bulb-survey"}],
                        discretise={"sample_rate_hz": 860})
-    check_expansion_size(mission)
+    check_expansion_size(mission_record(mission))
     with pytest.raises(MissionError, match=r"860 Hz over at least [\d.]+ s by legs\[1\]") as info:
-        plan_mission(mission)
+        plan_mission(mission_record(mission))
     assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
-    assert expansion_bound(mission).duration_s < plan_mission(mission.model_copy(
-        update={"discretise": mission.discretise.model_copy(update={"sample_rate_hz": 10.0})})).duration_s
+    assert expansion_bound(mission_record(mission)).duration_s < plan_mission(mission_record(mission.model_copy(
+        update={"discretise": mission.discretise.model_copy(update={"sample_rate_hz": 10.0})}))).duration_s

@@ -56,7 +56,7 @@ import math
 import numpy as np
 
 from odinc.compiler.schedule.plateaus import ROOT_SCAN_SAMPLES
-from odinc.mission.fields import MAX_DURATION_S
+from odinc.mission.limits import MAX_DURATION_S
 from odinc.model.dynamics import VehicleModel, hold_wrench, inverse_dynamics
 from odinc.model.thrusters import ThrusterLayout, factorise
 

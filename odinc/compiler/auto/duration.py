@@ -13,6 +13,7 @@ import numpy as np
 
 from odinc._record import ValueRecord, record
 from odinc.compiler.auto.bound import translate_lower_bound_s
+from odinc.compiler.legs import MissionRecord, leg_key
 from odinc.compiler.plan.planner import plan_leg, plan_mission
 from odinc.compiler.schedule.plateaus import leg_plateaus
 from odinc.compiler.thrusts.allocation import (
@@ -24,8 +25,14 @@ from odinc.compiler.thrusts.allocation import (
 )
 from odinc.compiler.thrusts.feasibility import lost_headline, lost_needs
 from odinc.errors import InfeasibleError, MissionError, Problem, format_path
-from odinc.mission.legs import SequenceLeg, auto_legs, leg_duration_s, serial_leg_count
-from odinc.mission.schema import MAX_DURATION_S, Mission, ramps_lower_bound_s, size_problem
+from odinc.mission.limits import (
+    MAX_DURATION_S,
+    auto_legs,
+    leg_duration_s,
+    ramps_lower_bound_s,
+    serial_leg_count,
+    size_problem,
+)
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
 
@@ -72,9 +79,9 @@ class ChosenDuration(ValueRecord):
     load: float
 
 
-def with_durations(mission: Mission, durations: dict) -> Mission:
-    """A copy of ``mission`` with ``duration_s`` of the legs at the given field paths
-    replaced (top-level legs and members of ``sequence`` legs; ``auto`` is refused inside
+def with_durations(mission: MissionRecord, durations: dict) -> MissionRecord:
+    """``mission`` with ``duration_s`` of the legs at the given field paths replaced
+    (top-level legs and members of ``sequence`` legs; ``auto`` is refused inside
     ``parallel`` legs by the schema)."""
 
     def rebuild(legs, prefix):
@@ -82,13 +89,13 @@ def with_durations(mission: Mission, durations: dict) -> Mission:
         for i, leg in enumerate(legs):
             path = prefix + (i,)
             if path in durations:
-                leg = leg.model_copy(update={"duration_s": float(durations[path])})
-            elif isinstance(leg, SequenceLeg):
-                leg = leg.model_copy(update={"legs": rebuild(leg.legs, path + ("legs",))})
+                leg = replace(leg, duration_s=float(durations[path]))
+            elif leg.kind == "sequence":
+                leg = replace(leg, legs=rebuild(leg.legs, path + ("legs",)))
             out.append(leg)
-        return out
+        return tuple(out)
 
-    return mission.model_copy(update={"legs": rebuild(mission.legs, ("legs",))})
+    return replace(mission, legs=rebuild(mission.legs, ("legs",)))
 
 
 def _load(layout: ThrusterLayout, thrust: np.ndarray) -> tuple[float, int]:
@@ -130,8 +137,8 @@ def _bisect(fits, lo: float, hi: float) -> tuple[float, float]:
     return lo, hi
 
 
-def resolve_auto_durations(mission: Mission, model: VehicleModel,
-                           layout: ThrusterLayout) -> tuple[Mission, tuple[ChosenDuration, ...]]:
+def resolve_auto_durations(mission: MissionRecord, model: VehicleModel,
+                           layout: ThrusterLayout) -> tuple[MissionRecord, tuple[ChosenDuration, ...]]:
     """Replace every ``duration_s: auto`` by the shortest duration the thrusters allow.
 
     For a translate, rotate or twist leg of duration T, the pose along it depends only on
@@ -142,7 +149,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     1/T² towards the hold's, and "every thruster within (1 − margin) of its range" holds
     for every duration above the shortest one. So the shortest duration is found by
     bisection (on log T, to :data:`AUTO_REL_TOL`) between the leg's
-    :meth:`~odinc.mission.schema._Leg.least_duration_s` and one day, and rounded up to
+    least duration (:func:`odinc.mission.limits.least_duration_s`) and one day, and rounded up to
     :data:`AUTO_DIGITS` significant digits. The bisection runs on a + b/T² fitted to the
     plateaus at both ends of that range; the bracket it finds is then confirmed on the
     planned leg (its rounded end fits, its lower end does not), and where it is not (the
@@ -158,7 +165,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
 
     Returns
     -------
-    mission : Mission
+    mission : MissionRecord
         The mission with numbers in place of ``auto`` (the same object without any).
     chosen : tuple of ChosenDuration
         In file order.
@@ -176,7 +183,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     least = {path: leg.least_duration_s() for path, leg in autos}
     guess = with_durations(mission, least)
     starts = {leg.path: leg for leg in plan_mission(guess).legs}
-    box = _shrunk(layout, mission.thrusters.margin)
+    box = _shrunk(layout, mission.margin)
     # The size limits on the way (issue #13): the legs with every auto leg at a lower bound
     # of its duration (odinc.compiler.auto.bound: closed form for translates, the least
     # duration for the others), summed first, then each chosen duration in place of its
@@ -188,8 +195,8 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     # The same leg from the same attitude gets the same duration (its plateaus depend on
     # its motion and the start attitude only: restoring on attitude, Eq. 15 on the body
     # velocities): a list of repeated legs is resolved once per distinct one.
-    keys = {path: (type(leg), repr(leg.model_dump(exclude={"name"}, warnings=False)),
-                   starts[path].start_rotation.tobytes()) for path, leg in autos}
+    keys = {path: (type(leg), leg_key(leg), starts[path].start_rotation.tobytes())
+            for path, leg in autos}
     bounds: dict = {}
     excess_s = []  # bound − least of each auto leg, in file order
     bounded_s = total_s
@@ -197,7 +204,7 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
         if keys[path] not in bounds:
             bounds[keys[path]] = translate_lower_bound_s(
                 leg, starts[path].start_rotation, mission.profile, model, layout,
-                box, mission.thrusters.allocation, mission.thrusters.margin)
+                box, mission.allocation, mission.margin)
         excess_s.append(bounds[keys[path]] - least[path])
         bounded_s += excess_s[-1]
         problem = size_problem(bounded_s, rate_hz, planned=True, ramps_s=ramps_s,
@@ -223,19 +230,19 @@ def resolve_auto_durations(mission: Mission, model: VehicleModel,
     return with_durations(mission, {c.path: c.duration_s for c in chosen}), tuple(chosen)
 
 
-def _shortest_duration(mission: Mission, model: VehicleModel, layout: ThrusterLayout,
+def _shortest_duration(mission: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
                        box: ThrusterLayout, leg, start) -> ChosenDuration:
     """The ChosenDuration of one ``auto`` leg; ``start`` is its PlannedLeg in a plan of
     the mission with any durations (only its path, index and start pose are used), ``box``
     the layout shrunk by the margin (see :func:`resolve_auto_durations`)."""
-    margin, method = mission.thrusters.margin, mission.thrusters.allocation
+    margin, method = mission.margin, mission.allocation
     path = start.path
 
     planned_at: dict[float, np.ndarray] = {}  # the confirmed duration is planned once
 
     def plateaus(duration_s: float) -> np.ndarray:
         if duration_s not in planned_at:
-            trial = leg.model_copy(update={"duration_s": float(duration_s)})
+            trial = replace(leg, duration_s=float(duration_s))
             planned = plan_leg(trial, path, start.index, 0.0, start.start_rotation,
                                start.start_position_m, mission.profile)
             planned_at[duration_s] = np.stack([p.wrench for p in leg_plateaus(model, planned)], axis=1)

@@ -81,6 +81,7 @@ import re
 import numpy as np
 
 from odinc._record import Record, record
+from odinc.compiler.legs import MissionRecord
 from odinc.compiler.plan.flows import Plan, PlannedLeg
 from odinc.compiler.schedule.continuous import legs_sigma_hold
 from odinc.model.dynamics import VehicleModel, hold_wrench
@@ -583,18 +584,15 @@ def report_json(report: MotionsReport) -> dict:
     }
 
 
-def mission_motions(mission) -> MotionsReport | None:
-    """:func:`analyse` of a validated mission as planned (``auto`` legs at their least
+def legs_motions(mission: MissionRecord, model: VehicleModel, layout: ThrusterLayout) -> MotionsReport:
+    """:func:`analyse` of a mission's legs as planned (``auto`` legs at their least
     durations: which motions remain does not depend on a leg's duration, module
-    docstring); None when no thruster has failed."""
+    docstring), for the vehicle ``model`` with the thrusters ``layout``
+    (:func:`odinc.compiler.pipeline.mission_motions` reads them from a mission)."""
     from odinc.compiler.auto.duration import with_durations
-    from odinc.compiler.build import thruster_layout, vehicle_model
     from odinc.compiler.plan.planner import plan_mission
-    from odinc.mission.legs import auto_legs
+    from odinc.mission.limits import auto_legs
 
-    layout = thruster_layout(mission)
-    if not np.any(layout.failed):
-        return None
     least = {path: leg.least_duration_s() for path, leg in auto_legs(mission.legs)}
     plan = plan_mission(with_durations(mission, least) if least else mission)
-    return analyse(vehicle_model(mission), layout, plan)
+    return analyse(model, layout, plan)

@@ -64,12 +64,19 @@ from odinc.compiler.failures.motions import (
     forward_angle,
     translation_normals,
 )
+from odinc.compiler.legs import (
+    SURVEY_LEG_KINDS,
+    HoldLeg,
+    MissionRecord,
+    RotateLeg,
+    TranslateLeg,
+    leg_json,
+    leg_key,
+)
 from odinc.compiler.plan.flows import PlannedLeg
 from odinc.compiler.plan.planner import plan_leg, plan_mission
 from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
-from odinc.mission.fields import AUTO
-from odinc.mission.legs import MOTION_LEG_MODELS, auto_legs
-from odinc.mission.schema import Mission
+from odinc.mission.limits import AUTO, auto_legs, unit_axis
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, rotation_log
 from odinc.model.thrusters import ThrusterLayout
@@ -109,7 +116,8 @@ class ReplacedLeg(Record):
     how : str
         The candidate chosen (``re-expressed under yaw 45°``, ...).
     legs : tuple
-        The replacement mission legs (translate, rotate, parallel), durations resolved.
+        The replacement leg records (translate, rotate, parallel; :mod:`odinc.compiler.legs`),
+        durations resolved.
     duration_s : float
         The replaced leg's planned duration.
     replacement_s : float
@@ -139,18 +147,16 @@ class Replan(Record):
         return lambda k, leg, path: by_index.get(k)
 
 
-def _leg(kind: str, **fields) -> Any:
-    return MOTION_LEG_MODELS[kind].model_validate({"kind": kind, **fields})
-
-
 def _name(base: str | None, kind: str, suffix: str) -> str:
     stem = (base or kind)[: 63 - len(suffix)]
     return f"{stem}-{suffix}"
 
 
-def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> Any:
-    return _leg("rotate", name=name, axis=tuple(float(x) for x in axis),
-                angle_deg=math.degrees(angle_rad), duration_s=AUTO, profile=profile)
+def _rotation_leg(axis: np.ndarray, angle_rad: float, name: str, profile) -> RotateLeg:
+    """A rotate about a body ``axis`` (scaled to unit length, as the file's would be) with
+    an ``auto`` duration."""
+    return RotateLeg(kind="rotate", name=name, axis=unit_axis([float(x) for x in axis]),
+                     angle_deg=math.degrees(angle_rad), duration_s=AUTO, profile=profile)
 
 
 # --------------------------------------------------------------------------------------
@@ -165,9 +171,9 @@ def _rotated_copy(leg, turn: np.ndarray):
         if leg.frame == "earth":
             return leg
         delta = turn.T @ np.asarray(leg.delta_m, float)
-        return leg.model_copy(update={"delta_m": tuple(float(x) for x in delta)})
+        return replace(leg, delta_m=tuple(float(x) for x in delta))
     if leg.kind in ("parallel", "sequence"):
-        return leg.model_copy(update={"legs": [_rotated_copy(m, turn) for m in leg.legs]})
+        return replace(leg, legs=tuple(_rotated_copy(m, turn) for m in leg.legs))
     return leg  # hold
 
 
@@ -181,7 +187,7 @@ class _Context:
     """What every candidate of one mission needs (model, span, the analysis, the cache of
     ``auto`` durations)."""
 
-    def __init__(self, mission: Mission, model: VehicleModel, layout: ThrusterLayout):
+    def __init__(self, mission: MissionRecord, model: VehicleModel, layout: ThrusterLayout):
         from odinc.compiler.auto.duration import _shrunk
 
         self.mission, self.model, self.layout = mission, model, layout
@@ -190,7 +196,7 @@ class _Context:
         self.rotations = motion_family(model, self.span, "rotate")
         self.axes = axes(model, self.span, self.rotations)
         self.normals = translation_normals(model, self.span)
-        self.box = _shrunk(layout, mission.thrusters.margin)
+        self.box = _shrunk(layout, mission.margin)
         self.auto_cache: dict = {}
         self.floor_s = fit_floor_s(mission, self.span.rank)
 
@@ -198,7 +204,7 @@ class _Context:
         """``leg`` with its shortest duration under the thrusters' margin."""
         from odinc.compiler.auto.duration import _shortest_duration
 
-        key = (repr(leg.model_dump(exclude={"name"}, warnings=False)), start.start_rotation.tobytes())
+        key = (leg_key(leg), start.start_rotation.tobytes())
         if key not in self.auto_cache:
             self.auto_cache[key] = _shortest_duration(self.mission, self.model, self.layout,
                                                       self.box, leg, start)
@@ -229,17 +235,17 @@ def _at_floor(ctx: _Context, leg, start: PlannedLeg, found):
     from odinc.compiler.schedule.plateaus import leg_plateaus
     from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 
-    planned = plan_leg(leg.model_copy(update={"duration_s": ctx.floor_s}), start.path, 0, 0.0,
+    planned = plan_leg(replace(leg, duration_s=ctx.floor_s), start.path, 0, 0.0,
                        start.start_rotation, start.start_position_m, ctx.mission.profile)
     wrench = np.stack([p.wrench for p in leg_plateaus(ctx.model, planned)], axis=1)
-    thrust = (allocate_pinv(ctx.layout, wrench) if ctx.mission.thrusters.allocation == "pinv"
+    thrust = (allocate_pinv(ctx.layout, wrench) if ctx.mission.allocation == "pinv"
               else allocate_bounded(ctx.box, wrench))
     load, i = _load(ctx.layout, thrust)
     return replace(found, duration_s=ctx.floor_s, limited_by="shooting",
                    thruster=ctx.layout.names[i], load=load)
 
 
-def fit_floor_s(mission: Mission, rank: int) -> float:
+def fit_floor_s(mission: MissionRecord, rank: int) -> float:
     """The least duration of an inserted (``auto``) piece, s: the shooting fit (spec 4.7)
     meets a leg's 12 end conditions with its plateau values, each in the rank-r span, so a
     piece needs ⌈12 / r⌉ plateaus, i.e. its two Eq. 18 plateaus (a rest-to-rest drive
@@ -263,13 +269,13 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
     profile = ctx.mission.profile
     for leg, auto in pieces:
         if auto:
-            trial = plan_leg(leg.model_copy(update={"duration_s": leg.least_duration_s()}), path,
+            trial = plan_leg(replace(leg, duration_s=leg.least_duration_s()), path,
                              0, t, rot, pos, profile)
             _judge(ctx, trial)  # the pose it reaches and its wrench, before any search
             found = ctx.auto(leg, trial)
             if found.duration_s < ctx.floor_s:
                 found = _at_floor(ctx, leg, trial, found)
-            leg = leg.model_copy(update={"duration_s": found.duration_s})
+            leg = replace(leg, duration_s=found.duration_s)
             chosen.append((leg, found))
         elif leg.kind == "translate":
             # The leg's own duration, unless the motion flown turned needs longer to stay
@@ -281,7 +287,7 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
             if found.duration_s < ctx.floor_s:
                 found = _at_floor(ctx, leg, trial, found)
             if found.duration_s > leg.duration_s:
-                leg = leg.model_copy(update={"duration_s": found.duration_s})
+                leg = replace(leg, duration_s=found.duration_s)
                 chosen.append((leg, found))
         p = plan_leg(leg, path, 0, t, rot, pos, profile)
         out.append(leg)
@@ -339,12 +345,12 @@ def _candidates(ctx: _Context, leg, planned: PlannedLeg):
                     out.append((f"rotations {how_rot}", turns, False))
                 continue
             at = r0 if order == "translate first" else r1
-            straight = _leg("translate", name=_name(name, leg.kind, "straight"),
-                            delta_m=tuple(float(x) for x in at.T @ delta), frame="body",
-                            duration_s=AUTO, profile=profile)
+            straight = TranslateLeg(kind="translate", name=_name(name, leg.kind, "straight"),
+                                    delta_m=tuple(float(x) for x in at.T @ delta), frame="body",
+                                    duration_s=AUTO, profile=profile)
             # the translation keeps the leg's duration (auto stays auto)
             if not auto:
-                straight = straight.model_copy(update={"duration_s": planned.duration_s})
+                straight = replace(straight, duration_s=planned.duration_s)
             keep = auto
             moves = [(f"straight {_vec(at.T @ delta)} m", [(straight, keep)])]
             moves += reexpress(straight, "straight, ", at, keep)
@@ -361,7 +367,7 @@ def _candidates(ctx: _Context, leg, planned: PlannedLeg):
 
 def _flows_of(leg, rot, pos):
     return plan_leg(leg if getattr(leg, "duration_s", 1.0) != AUTO
-                    else leg.model_copy(update={"duration_s": leg.least_duration_s()}),
+                    else replace(leg, duration_s=leg.least_duration_s()),
                     ("legs",), 0, 0.0, rot, pos, "cubic").flows
 
 
@@ -416,13 +422,13 @@ def _best_replacement(ctx: _Context, original, planned: PlannedLeg, path: tuple)
     return best, reasons
 
 
-def replan_mission(mission: Mission, model: VehicleModel,
-                   layout: ThrusterLayout) -> tuple[Mission, Replan, tuple]:
+def replan_mission(mission: MissionRecord, model: VehicleModel,
+                   layout: ThrusterLayout) -> tuple[MissionRecord, Replan, tuple]:
     """Replace every leg the working thrusters cannot fly (module docstring).
 
     Returns
     -------
-    mission : Mission
+    mission : MissionRecord
         The mission with the replaced legs' ``auto`` durations set (so that
         :func:`odinc.compiler.auto.duration.resolve_auto_durations` leaves them: their
         replacements have their own).
@@ -468,7 +474,7 @@ def replan_mission(mission: Mission, model: VehicleModel,
                 f"{where}the pose {pose_text(pose)} cannot be held at rest with {who} "
                 f"failed ({_lost_text(span)}): the restoring wrench there "
                 f"{hold_need_text(span, pose.hold_n)}"))
-        hold = _leg("hold", name=leg.name, duration_s=leg.duration_s)
+        hold = HoldLeg(kind="hold", name=leg.name, duration_s=leg.duration_s)
         drops[index] = hold
         planned = plan.legs[index]
         replaced.append(ReplacedLeg(
@@ -544,17 +550,15 @@ def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, Pos
     return None
 
 
-def _in_survey(mission: Mission, path: tuple) -> bool:
+def _in_survey(mission: MissionRecord, path: tuple) -> bool:
     """True when ``path`` is a geometric (survey) leg's: its children share it."""
-    from odinc.mission.legs import SURVEY_LEG_KINDS
-
     node: Any = mission
     for key in path:
         node = getattr(node, key) if isinstance(key, str) else node[key]
     return getattr(node, "kind", None) in SURVEY_LEG_KINDS
 
 
-def _original_leg(mission: Mission, path: tuple, planned_leg):
+def _original_leg(mission: MissionRecord, path: tuple, planned_leg):
     """The leg at ``path`` in the file when it is a primitive leg there (so an ``auto``
     duration is seen as ``auto``), else the planned one (a survey leg's child)."""
     node: object = mission
@@ -571,7 +575,7 @@ def replan_json(replan: Replan) -> list[dict]:
     """plan.json's ``"replanned"``: the legs replaced, by what, why."""
     return [{"field": format_path(r.path), "label": r.label, "why": r.why, "how": r.how,
              "duration_s": r.duration_s, "replacement_duration_s": r.replacement_s,
-             "legs": [leg.model_dump(mode="json", exclude_none=True) for leg in r.legs]}
+             "legs": [leg_json(leg) for leg in r.legs]}
             for r in replan.replaced]
 
 

@@ -17,12 +17,16 @@ from dataclasses import replace
 import numpy as np
 
 from odinc._numeric import wrap_angle
+from odinc.compiler.legs import SURVEY_LEG_KINDS, MissionRecord
 from odinc.compiler.plan.batch import chain_legs
 from odinc.compiler.plan.flows import Flow, Plan, PlannedLeg, closed_form, integrate_kinematics
 from odinc.errors import MissionError, Problem, format_path
-from odinc.mission.fields import MAX_DURATION_S
-from odinc.mission.legs import SURVEY_LEG_KINDS
-from odinc.mission.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
+from odinc.mission.limits import (
+    MAX_DURATION_S,
+    MAX_EXPANDED_LEGS,
+    ramps_lower_bound_s,
+    size_problem,
+)
 from odinc.model.kinematics import (
     euler_from_rotation,
     rotation_from_euler,
@@ -105,7 +109,8 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
 
     Parameters
     ----------
-    leg : a primitive mission leg (translate, rotate, twist, hold, settle, parallel)
+    leg : a primitive leg record (translate, rotate, twist, hold, settle, parallel;
+        :mod:`odinc.compiler.legs`)
     path : tuple
         Its field path in the mission file.
     index : int
@@ -150,8 +155,9 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
     )
 
 
-def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
-    """Plan every leg of a validated mission (Eq. 14: concatenated flows).
+def plan_mission(mission: MissionRecord, rewrite: Callable | None = None) -> Plan:
+    """Plan every leg of a mission (Eq. 14: concatenated flows), from its records
+    (:func:`odinc.compiler.build.mission_record`).
 
     ``rewrite(k, leg, path)``, when given, sees every motion leg as it is planned (the
     k-th, counting a sequence's members and a survey leg's children, not the groups):
@@ -164,11 +170,10 @@ def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
         For legs that are valid in isolation but not in sequence (a ``settle`` that would
         change the yaw, a motion of zero length), naming the leg's field path.
     """
-    rot = rotation_from_euler(np.radians(np.array(mission.start.attitude_deg, float)))
-    pos = np.array(mission.start.position_m, dtype=float)
+    rot = rotation_from_euler(np.radians(np.array(mission.start_attitude_deg, float)))
+    pos = np.array(mission.start_position_m, dtype=float)
     t = 0.0
     legs: list[PlannedLeg] = []
-    survey: list = []  # the mission's SurveySetup, resolved at the first geometric leg
     d, rate_hz = mission.discretise, mission.discretise.sample_rate_hz
 
     pending: list[tuple] = []  # closed-form legs whose start pose is not known yet
@@ -191,7 +196,7 @@ def plan_mission(mission: Mission, rewrite: Callable | None = None) -> Plan:
             flush()
             from odinc.compiler.plan.expansion import expand_geometric
 
-            for child in expand_geometric(mission, survey, leg, path, rot, pos):
+            for child in expand_geometric(mission, leg, path, rot, pos):
                 add(child, path)
             return
         if rewrite is not None and not rewritten:

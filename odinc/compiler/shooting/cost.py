@@ -5,7 +5,7 @@ memory estimate from them; a fit over the documented limits (docs/mission-format
 *discretise*) is refused with one located line before it starts.
 
 The limits are limits of the tool, like the one-day and sample-count limits of
-:func:`odinc.mission.schema.size_problem`: the mission is refused as input (exit 2) at
+:func:`odinc.mission.limits.size_problem`: the mission is refused as input (exit 2) at
 ``discretise.method``, whose other value (``impulse``) compiles it.
 """
 

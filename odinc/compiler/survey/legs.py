@@ -3,9 +3,10 @@
 The paper's hand-designed strategies — the semi-circle in front of the nose (Fig. 5,
 Strategy One), the pitched pass along the top (Fig. 7, Strategy Two), their concatenation
 (Fig. 8, Strategy Three) and the side transects (Fig. 6) — are legs a mission states in
-terms of the bulb; each is expanded here into the primitive legs of
-:mod:`odinc.mission.schema` (``translate``, ``rotate``, ``settle``, ``parallel``,
-``sequence``), so that planning, controls and the schedule see only primitive legs. The
+terms of the bulb; each is expanded here into primitive leg records of
+:mod:`odinc.compiler.legs` (``translate``, ``rotate``, ``settle``, ``parallel``,
+``sequence``), so that planning, controls and the schedule see only primitive legs; each is
+checked against the mission format's bounds as it is made. The
 bulb frame, stations, transits and timing are described in docs/design/compiler.md; the
 clearance and coverage along the plan are measured in :mod:`odinc.compiler.survey.clearance`.
 """
@@ -19,9 +20,20 @@ import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
+from odinc.compiler.legs import (
+    BulbSurveyLeg,
+    Check,
+    FrontArcLeg,
+    OutOfBounds,
+    ParallelLeg,
+    PassLeg,
+    RotateLeg,
+    SequenceLeg,
+    SettleLeg,
+    SideTransectsLeg,
+    TranslateLeg,
+)
 from odinc.errors import MissionError, Problem
-from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
-from odinc.mission.legs import ParallelLeg, RotateLeg, SequenceLeg, SettleLeg, TranslateLeg
 from odinc.model.bulb import ODIN_RADIUS_M, Bulb
 from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
@@ -123,6 +135,11 @@ class BulbFrame(Record):
                 + starboard_m * self.side)
 
 
+def _vector(v: np.ndarray) -> tuple[float, float, float]:
+    """A (3,) array as the three floats of a leg's vector key."""
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
 def _attitude_looking(direction: np.ndarray) -> tuple[float, float]:
     """(pitch, yaw) with zero roll that point body x along a unit earth ``direction``."""
     return -math.asin(max(-1.0, min(1.0, float(direction[2])))), math.atan2(direction[1], direction[0])
@@ -138,8 +155,10 @@ class _Builder:
     because the vehicle is level when it turns).
     """
 
-    def __init__(self, prefix: str, leg, profile: str, rotation: np.ndarray, position: np.ndarray):
+    def __init__(self, prefix: str, leg, profile: str, rotation: np.ndarray, position: np.ndarray,
+                 check: Check):
         self.prefix = prefix
+        self.check = check
         self.speed = leg.speed_m_s
         self.turn_s = leg.turn_s
         self.rate = math.radians(leg.turn_rate_deg_s)
@@ -147,6 +166,14 @@ class _Builder:
         self.legs: list = []
         self.position = np.array(position, dtype=float)
         self.attitude = euler_from_rotation(np.asarray(rotation, dtype=float))
+
+    def add(self, leg) -> None:
+        """Append a primitive leg, refusing one out of the format's bounds (its members in
+        order)."""
+        problems = self.check(leg)
+        if problems:
+            raise OutOfBounds(problems)
+        self.legs.append(leg)
 
     def name(self, what: str) -> str:
         keep = 63 - len(what)
@@ -165,8 +192,8 @@ class _Builder:
         if abs(roll0) <= _AT_ATTITUDE_RAD and abs(pitch - pitch0) <= _AT_ATTITUDE_RAD:
             return
         duration = self._turn_time(max(abs(roll0), abs(pitch - pitch0)))
-        self.legs.append(SettleLeg(
-            kind="settle", name=self.name(what), duration_s=duration, profile=self.profile,
+        self.add(SettleLeg(
+            kind="settle", name=self.name(what), duration_s=float(duration), profile=self.profile,
             attitude_deg=(0.0, math.degrees(pitch), math.degrees(wrap_angle_float(yaw)))))
         self.attitude = np.array([0.0, pitch, yaw])
 
@@ -176,9 +203,9 @@ class _Builder:
         if abs(delta) <= _AT_ATTITUDE_RAD:
             return
         self.settle(0.0, "level")
-        self.legs.append(RotateLeg(
+        self.add(RotateLeg(
             kind="rotate", name=self.name("turn"), axis="yaw", angle_deg=math.degrees(delta),
-            duration_s=self._turn_time(delta), profile=self.profile))
+            duration_s=float(self._turn_time(delta)), profile=self.profile))
         self.attitude = np.array([0.0, 0.0, wrap_angle_float(self.attitude[2] + delta)])
 
     def move(self, target: np.ndarray, what: str, duration_s: float | None = None) -> None:
@@ -187,9 +214,9 @@ class _Builder:
         if length <= _AT_STATION_M:
             return
         duration = duration_s if duration_s is not None else max(length / self.speed, MIN_MOTION_S)
-        self.legs.append(TranslateLeg(
-            kind="translate", name=self.name(what), frame="earth", duration_s=duration,
-            profile=self.profile, delta_m=tuple(float(x) for x in delta)))
+        self.add(TranslateLeg(
+            kind="translate", name=self.name(what), frame="earth", duration_s=float(duration),
+            profile=self.profile, delta_m=_vector(delta)))
         self.position = self.position + delta
 
     def goto(self, target: np.ndarray, pitch: float, yaw: float, what: str = "transit") -> None:
@@ -205,23 +232,22 @@ class _Builder:
         each), as the paper's Table 3 mission; without ``out`` the heave alone.
         """
         heave_leg = TranslateLeg(
-            kind="translate", name=self.name(f"{what}-heave"), frame="earth", duration_s=duration_s,
-            profile=self.profile, delta_m=tuple(float(x) for x in heave))
+            kind="translate", name=self.name(f"{what}-heave"), frame="earth",
+            duration_s=float(duration_s), profile=self.profile, delta_m=_vector(heave))
         if float(np.linalg.norm(out)) <= _AT_STATION_M:
-            self.legs.append(heave_leg)
+            self.add(heave_leg)
         else:
-            half = duration_s / 2.0
-            self.legs.append(ParallelLeg(kind="parallel", name=self.name(what), legs=[
+            half = float(duration_s / 2.0)
+            self.add(ParallelLeg(kind="parallel", name=self.name(what), legs=(
                 heave_leg,
-                SequenceLeg(kind="sequence", name=self.name(f"{what}-surge"), legs=[
+                SequenceLeg(kind="sequence", name=self.name(f"{what}-surge"), legs=(
                     TranslateLeg(kind="translate", name=self.name(f"{what}-out"), frame="earth",
-                                 duration_s=half, profile=self.profile,
-                                 delta_m=tuple(float(x) for x in out)),
+                                 duration_s=half, profile=self.profile, delta_m=_vector(out)),
                     TranslateLeg(kind="translate", name=self.name(f"{what}-back"), frame="earth",
                                  duration_s=half, profile=self.profile,
                                  delta_m=tuple(float(-x) for x in out)),
-                ]),
-            ]))
+                )),
+            )))
         self.position = self.position + np.asarray(heave, dtype=float)
 
 
@@ -508,7 +534,7 @@ def _bulb_survey(b: _Builder, f: BulbFrame, path: tuple, leg: BulbSurveyLeg) -> 
 
 
 def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
-                      rotation: np.ndarray, position_m: np.ndarray) -> tuple:
+                      rotation: np.ndarray, position_m: np.ndarray, check: Check) -> tuple:
     """Expand a geometric leg into primitive legs, given the pose where it begins.
 
     Parameters
@@ -524,10 +550,12 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
         Planned attitude where the leg begins.
     position_m : (3,)
         Planned position there, earth frame.
+    check : callable
+        The mission format's bounds on each primitive leg made (:data:`Check`).
 
     Returns
     -------
-    tuple of primitive leg models (``translate``, ``rotate``, ``settle``, ``parallel``), each
+    tuple of primitive leg records (``translate``, ``rotate``, ``settle``, ``parallel``), each
     named ``NAME/what`` with NAME the leg's ``name`` or kind.
 
     Raises
@@ -535,9 +563,11 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
     MissionError
         A design the bulb does not allow (a pass above the free surface, a station aft of
         the hull, no tilt for ``tilt_deg: auto``), with the offending key's path.
+    OutOfBounds
+        A primitive leg out of the format's bounds (the first made).
     """
     f = BulbFrame(setup)
-    b = _Builder(leg.name or leg.kind, leg, profile, rotation, position_m)
+    b = _Builder(leg.name or leg.kind, leg, profile, rotation, position_m, check)
     if isinstance(leg, FrontArcLeg):
         _front_arc(b, f, path, standoff_m=leg.standoff_m, ahead_m=leg.ahead_m, surge_m=leg.surge_m,
                    direction=leg.direction, pitch_deg=leg.pitch_deg, duration_s=leg.duration_s)

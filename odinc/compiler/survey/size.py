@@ -15,8 +15,8 @@ what the expansion gives but for that 1e-9.
 :func:`check_expansion_size` adds these (and the least time the schedule's ramps add) to
 the primitive legs' durations and refuses, before
 :func:`odinc.compiler.plan.planner.plan_mission` builds anything, a mission whose expansion
-would break the size limits of :mod:`odinc.mission.schema` (one day, the thruster samples,
-:data:`~odinc.mission.schema.MAX_EXPANDED_LEGS`). A refusal costs milliseconds whatever the
+would break the size limits of :mod:`odinc.mission.limits` (one day, the thruster samples,
+:data:`~odinc.mission.limits.MAX_EXPANDED_LEGS`). A refusal costs milliseconds whatever the
 spacing or the number of surveys; a mission that passes is checked again, exactly, as it
 is planned.
 """
@@ -32,7 +32,16 @@ import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
-from odinc.compiler.build import survey_setup
+from odinc.compiler.legs import (
+    SURVEY_LEG_KINDS,
+    BulbSurveyLeg,
+    FrontArcLeg,
+    MissionRecord,
+    PassLeg,
+    SequenceLeg,
+    SideTransectsLeg,
+    leg_key,
+)
 from odinc.compiler.survey.legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
@@ -43,9 +52,13 @@ from odinc.compiler.survey.legs import (
     _station_arc_length,
 )
 from odinc.errors import FieldPath, MissionError, Problem, format_path
-from odinc.mission.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
-from odinc.mission.legs import SURVEY_LEG_KINDS, SequenceLeg, leg_duration_s, serial_leg_count
-from odinc.mission.schema import MAX_EXPANDED_LEGS, Mission, ramps_lower_bound_s, size_problem
+from odinc.mission.limits import (
+    MAX_EXPANDED_LEGS,
+    leg_duration_s,
+    ramps_lower_bound_s,
+    serial_leg_count,
+    size_problem,
+)
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
 
 
@@ -379,12 +392,12 @@ def _walk(legs: Sequence[Any], prefix: FieldPath) -> Iterator[tuple[FieldPath, A
             yield from _walk(leg.legs, path + ("legs",))
 
 
-def _start(mission: Mission) -> tuple:
+def _start(mission: MissionRecord) -> tuple:
     """``(position (3,), (pitch, yaw) or None)`` of the start, as the expansion reads it
     (the attitude only when it is unrolled)."""
     roll, pitch, yaw = euler_from_rotation(rotation_from_euler(np.radians(np.array(
-        mission.start.attitude_deg, dtype=float))))
-    return (np.array(mission.start.position_m, dtype=float),
+        mission.start_attitude_deg, dtype=float))))
+    return (np.array(mission.start_position_m, dtype=float),
             (float(pitch), float(yaw)) if abs(roll) <= 1e-12 else None)
 
 
@@ -404,12 +417,12 @@ def _after_primitive(leg: Any, at: tuple | None) -> tuple | None:
     return None
 
 
-def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, ExpansionSize, float, int]]:
+def _running_bounds(mission: MissionRecord) -> Iterator[tuple[FieldPath, Any, ExpansionSize, float, int]]:
     """``(path, leg, its bounds, legs' duration so far, s, legs so far)`` at each
     geometric leg in plan order: the primitive legs all counted from the start, each
     geometric leg as it comes. A geometric leg that follows another (or the start) begins
     where that one ends, so its first transit counts too."""
-    setup: SurveySetup | None = survey_setup(mission)
+    setup: SurveySetup | None = mission.survey
     if setup is None:
         return  # a geometric leg without a bulb: the planner says so at the leg
     f = BulbFrame(setup)
@@ -423,8 +436,7 @@ def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, Expansio
         if leg.kind not in SURVEY_LEG_KINDS:
             at = _after_primitive(leg, at)
             continue
-        key = (repr(leg.model_dump(exclude={"name"}, warnings=False)),
-               None if at is None else (at[0].tobytes(), at[1]))
+        key = (leg_key(leg), None if at is None else (at[0].tobytes(), at[1]))
         if key not in known:
             known[key] = expansion_size(leg, f, at)
         size = known[key]
@@ -434,7 +446,7 @@ def _running_bounds(mission: Mission) -> Iterator[tuple[FieldPath, Any, Expansio
         yield path, leg, size, total_s, count
 
 
-def expansion_bound(mission: Mission) -> ExpansionSize:
+def expansion_bound(mission: MissionRecord) -> ExpansionSize:
     """Lower bounds on the whole mission's planned legs and their duration, s (its
     primitive legs as they are, its geometric ones by :func:`expansion_size`)."""
     running = [(total_s, count) for *_, total_s, count in _running_bounds(mission)]
@@ -445,7 +457,7 @@ def expansion_bound(mission: Mission) -> ExpansionSize:
     return ExpansionSize(count, total_s)
 
 
-def check_expansion_size(mission: Mission) -> None:
+def check_expansion_size(mission: MissionRecord) -> None:
     """Refuse, before any leg is built, a mission whose expansion breaks the size limits,
     or whose transits or passes surely come closer to the bulb than its clearance margin.
 
@@ -459,7 +471,7 @@ def check_expansion_size(mission: Mission) -> None:
     ------
     MissionError
         At the geometric leg that takes the expansion over
-        :data:`~odinc.mission.schema.MAX_EXPANDED_LEGS` legs, or at ``legs`` (or
+        :data:`~odinc.mission.limits.MAX_EXPANDED_LEGS` legs, or at ``legs`` (or
         ``discretise.sample_rate_hz``) when the lower bounds of the duration, with the
         schedule's ramps, break one day or the thruster samples; else at each geometric
         leg with such a motion.
@@ -467,7 +479,7 @@ def check_expansion_size(mission: Mission) -> None:
     kinds = {leg.kind for _, leg in _walk(mission.legs, ("legs",))}
     if not kinds & set(SURVEY_LEG_KINDS):
         return  # the schema has checked the primitive legs already
-    setup = survey_setup(mission)
+    setup = mission.survey
     if setup is None:
         return  # a geometric leg without a bulb: the planner says so at the leg
     f, d = BulbFrame(setup), mission.discretise
