@@ -235,6 +235,49 @@ def test_no_two_subpackages_import_each_other():
     assert {(a, b) for a, b in edges if a != b and (b, a) in edges} == set()
 
 
+def _imports_pydantic(name: str) -> bool:
+    """Whether a module can run an import of pydantic or pydantic_core itself."""
+    return any(m.split(".")[0] in ("pydantic", "pydantic_core")
+               for node in _runnable(TREES[name]) for m in _imported(node))
+
+
+def _reaching_pydantic() -> set[str]:
+    """The modules that can import pydantic when they run: themselves, or through any
+    odinc module they import (the closure of :data:`GRAPH`)."""
+    reached = {m for m in MODULES if _imports_pydantic(m)}
+    grown = True
+    while grown:
+        more = {m for m, deps in GRAPH.items() if m not in reached and deps & reached}
+        reached |= more
+        grown = bool(more)
+    return reached
+
+
+REACHING_PYDANTIC = _reaching_pydantic()
+#: The file boundary of the compiler (docs/design/layout.md): build.py turns a Mission into
+#: records, and the pipeline, whose compile_mission takes a Mission, hands it to build.py.
+BUILD, PIPELINE = "odinc.compiler.build", "odinc.compiler.pipeline"
+
+
+def test_only_build_reads_the_mission_models():
+    """Every import counts, as in :data:`GRAPH` (functions too; not ``if TYPE_CHECKING:``):
+
+    - of the compiler's modules, only build.py imports a mission module that can import
+      pydantic (its models, their helpers): the others import from ``odinc.mission`` only
+      modules that never import pydantic (``odinc.mission.limits``);
+    - only the pipeline imports build.py;
+    - so no compiler module but those two can reach pydantic at all, through any chain
+      of imports.
+    """
+    compiler = {m for m in MODULES if _layer(m) == "compiler"}
+    assert BUILD in REACHING_PYDANTIC and "odinc.mission.schema" in REACHING_PYDANTIC  # not vacuous
+    assert "odinc.mission.limits" not in REACHING_PYDANTIC
+    assert {(m, d) for m in compiler for d in GRAPH[m]
+            if _layer(d) == "mission" and d in REACHING_PYDANTIC} <= {(BUILD, d) for d in GRAPH[BUILD]}
+    assert {m for m in MODULES if BUILD in GRAPH[m] and _layer(m) == "compiler"} == {PIPELINE}
+    assert sorted(compiler & REACHING_PYDANTIC) == [BUILD, PIPELINE]
+
+
 def test_the_integrator_works_without_a_mission():
     """The integrator level imports no mission, compiler or flight module (it flies arrays),
     and nothing below the flight level imports the flight level."""
