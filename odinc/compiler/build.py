@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from odinc.compiler.legs import LEG_RECORDS, Discretisation, MissionRecord
+from odinc.compiler.legs import MOTION_LEG_RECORDS, Discretisation, MissionRecord
 from odinc.errors import FieldPath, MissionError, Problem
 from odinc.mission.presets import THRUSTER_PRESETS
 from odinc.mission.schema import Mission
@@ -22,7 +22,7 @@ from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterCurve, ThrusterLayout
 
 if TYPE_CHECKING:
-    from odinc.compiler.legs import _Leg
+    from odinc.compiler.legs import LegRecord
     from odinc.compiler.survey.legs import SurveySetup
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -142,10 +142,14 @@ def _field_names(cls: type) -> tuple[str, ...]:
     return names
 
 
-def leg_record(leg: Any) -> _Leg:
+def leg_record(leg: Any) -> LegRecord:
     """The compiler's record of a validated leg model (:mod:`odinc.compiler.legs`), its
     members' too: the model's values (a list as a tuple)."""
-    cls = LEG_RECORDS[leg.kind]
+    cls = MOTION_LEG_RECORDS.get(leg.kind)
+    if cls is None:  # a geometric leg: its records' module only for missions with one
+        from odinc.compiler.survey.geometric import GEOMETRIC_RECORDS
+
+        cls = GEOMETRIC_RECORDS[leg.kind]
     values = {}
     for name in _field_names(cls):
         value = getattr(leg, name)

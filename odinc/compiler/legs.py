@@ -4,7 +4,7 @@ the start, the legs and the keys the stages read, made from a validated mission 
 reads the mission's pydantic models, docs/design/layout.md).
 
 A leg record has its model's keys, with the values the model holds (lists as tuples), and
-``kind``; the planner, the expansion, the ``auto`` search and ``lost_dof: replan`` read
+``kind`` (the geometric legs' records are :mod:`odinc.compiler.survey.geometric`); the planner, the expansion, the ``auto`` search and ``lost_dof: replan`` read
 these and make new ones with :func:`dataclasses.replace` (a chosen duration, a replacement
 leg). Paths are not in the records: every stage walks the legs from the mission's
 ``legs`` and knows the field path of the leg it is at (a geometric leg's children and a
@@ -15,8 +15,9 @@ Leg records compare by value, as the models do (:class:`~odinc._record.ValueReco
 ``replan`` finds the pieces it chose among the legs it made by equality.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations``: with string annotations, dataclass parses
+# every field's to tell ClassVar and InitVar apart, a cost of every start-up; the few
+# forward references are quoted instead.
 from collections.abc import Callable, Sequence
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any
@@ -28,8 +29,14 @@ if TYPE_CHECKING:
     from odinc.compiler.survey.legs import SurveySetup
     from odinc.errors import FieldPath, Problem
 
+    #: ``check(leg)``: the mission format's bounds on a motion leg the compiler derived,
+    #: ``(location in the leg, message)`` of each it breaks, none when it is within them
+    #: (:func:`odinc.compiler.build.derived_leg_problems`). Only for type checkers: the
+    #: alias's forward reference would be compiled at every start-up.
+    Check = Callable[[Any], Sequence[tuple[FieldPath, str]]]
 
-class _Leg(ValueRecord):
+
+class LegRecord(ValueRecord):
     """Base of the leg records: ``kind`` and the optional ``name`` come first in each."""
 
     __slots__ = ()
@@ -43,11 +50,14 @@ class _Leg(ValueRecord):
         return least_duration_s(self)
 
 
-# The motion legs (spec 3.3). A translate's, rotate's or twist's ``duration_s`` is seconds,
+# The motion legs (spec 3.3); every record has a docstring (dataclass otherwise writes one
+# from the signature, at some cost at start-up). A translate's, rotate's or twist's ``duration_s`` is seconds,
 # or the string ``auto`` until odinc.compiler.auto.duration chooses it (every reader of a
 # number checks for AUTO first). Vectors are tuples of 3 floats.
 @record
-class TranslateLeg(_Leg):
+class TranslateLeg(LegRecord):
+    """A ``translate``: ``delta_m`` (m, 3 floats) in the ``body`` or ``earth`` frame."""
+
     kind: str
     name: str | None
     delta_m: tuple[float, ...]
@@ -57,7 +67,9 @@ class TranslateLeg(_Leg):
 
 
 @record
-class RotateLeg(_Leg):
+class RotateLeg(LegRecord):
+    """A ``rotate``: ``angle_deg`` (degrees) about ``axis``, a named body axis or a unit vector."""
+
     kind: str
     name: str | None
     axis: Any  # roll | pitch | yaw, or a unit body vector (3 floats)
@@ -72,7 +84,9 @@ class RotateLeg(_Leg):
 
 
 @record
-class TwistLeg(_Leg):
+class TwistLeg(LegRecord):
+    """A ``twist``: a constant body velocity, ``linear_m`` (m) and ``angular_deg`` (degrees) in all."""
+
     kind: str
     name: str | None
     linear_m: tuple[float, ...]
@@ -82,14 +96,18 @@ class TwistLeg(_Leg):
 
 
 @record
-class HoldLeg(_Leg):
+class HoldLeg(LegRecord):
+    """A ``hold``: the pose kept for ``duration_s`` (s)."""
+
     kind: str
     name: str | None
     duration_s: float
 
 
 @record
-class SettleLeg(_Leg):
+class SettleLeg(LegRecord):
+    """A ``settle``: roll and pitch to ``attitude_deg`` (degrees), the yaw unchanged."""
+
     kind: str
     name: str | None
     attitude_deg: tuple[float, ...]
@@ -98,102 +116,47 @@ class SettleLeg(_Leg):
 
 
 @record
-class ParallelLeg(_Leg):
+class ParallelLeg(LegRecord):
+    """A ``parallel``: its member ``legs`` start together."""
+
     kind: str
     name: str | None
     legs: tuple
 
 
 @record
-class SequenceLeg(_Leg):
+class SequenceLeg(LegRecord):
+    """A ``sequence``: its member ``legs`` one after another."""
+
     kind: str
     name: str | None
     legs: tuple
 
 
-# The geometric legs of a bulb survey (issue #5; expanded by odinc.compiler.survey.legs).
-# Their shared keys (how fast the primitive legs are flown) come first; lengths in m,
-# angles in degrees, as in the file.
-@record
-class _SurveyLeg(_Leg):
-    """The keys every geometric leg has: how fast its primitive legs are flown."""
-
-    kind: str
-    name: str | None
-    speed_m_s: float
-    turn_s: float
-    turn_rate_deg_s: float
-    profile: str | None
-
-
-@record
-class FrontArcLeg(_SurveyLeg):
-    standoff_m: float
-    ahead_m: float
-    surge_m: float
-    direction: str  # down | up
-    pitch_deg: Any  # degrees, or "keep"
-    duration_s: float | None
-
-
-@record
-class PassLeg(_SurveyLeg):
-    """``top-pass`` and ``bottom-pass``."""
-
-    standoff_m: float
-    azimuth_deg: float
-    tilt_deg: Any  # degrees, or "auto"
-    from_m: float | None
-    to_m: float | None
-    duration_s: float | None
-
-
-@record
-class SideTransectsLeg(_SurveyLeg):
-    standoff_m: float
-    sides: str  # both | starboard | port
-    stations_m: tuple[float, ...] | None
-    spacing_m: float | None
-    first: str  # down | up
-    pitch_deg: float
-    transect_s: float | None
-
-
-@record
-class BulbSurveyLeg(_SurveyLeg):
-    standoff_m: float
-    side_standoff_m: float
-    tilt_deg: Any  # degrees, or "auto"
-    ahead_m: float
-    surge_m: float
-    spacing_m: float | None
-
-
-#: The record of each leg kind.
-LEG_RECORDS: dict[str, type[_Leg]] = {
+#: The record of each motion leg kind.
+MOTION_LEG_RECORDS: "dict[str, type[LegRecord]]" = {
     "translate": TranslateLeg, "rotate": RotateLeg, "twist": TwistLeg, "hold": HoldLeg,
-    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg,
-    "front-arc": FrontArcLeg, "top-pass": PassLeg, "bottom-pass": PassLeg,
-    "side-transects": SideTransectsLeg, "bulb-survey": BulbSurveyLeg}
-#: The geometric legs' kinds: expanded into motion legs from the pose reached, not planned.
+    "settle": SettleLeg, "parallel": ParallelLeg, "sequence": SequenceLeg}
+#: The geometric legs' kinds: expanded into motion legs from the pose reached, not planned
+#: (their records: :data:`odinc.compiler.survey.geometric.GEOMETRIC_RECORDS`).
 SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
 
 
-def _dumped(leg: _Leg, skip_name: bool = False) -> tuple:
+def _dumped(leg: LegRecord, skip_name: bool = False) -> tuple:
     """``(key, value)`` of a leg's fields in order, its members' dumped in turn."""
     return tuple((f.name, tuple(_dumped(m) for m in getattr(leg, f.name)) if f.name == "legs"
                   else getattr(leg, f.name))
                  for f in fields(leg) if not (skip_name and f.name == "name"))  # type: ignore[arg-type]
 
 
-def leg_key(leg: _Leg) -> str:
+def leg_key(leg: LegRecord) -> str:
     """A text equal for two legs with the same keys but perhaps their ``name`` (a member's
     name counts): a leg repeated in a mission is bounded, or its ``auto`` duration solved,
     once. Values count by their ``repr`` (0.0 and -0.0 differ)."""
     return repr(_dumped(leg, skip_name=True))
 
 
-def leg_json(leg: _Leg) -> dict:
+def leg_json(leg: LegRecord) -> dict:
     """A leg as the mission file would give it (``name`` and ``kind`` first, keys without
     a value left out, members as lists): plan.json's replacement legs."""
     out: dict = {} if leg.name is None else {"name": leg.name}
@@ -205,17 +168,11 @@ def leg_json(leg: _Leg) -> dict:
     return out
 
 
-#: ``check(leg)``: the mission format's bounds on a motion leg the compiler derived,
-#: ``(location in the leg, message)`` of each it breaks, none when it is within them
-#: (:func:`odinc.compiler.build.derived_leg_problems`).
-Check = Callable[[Any], Sequence[tuple["FieldPath", str]]]
-
-
 class OutOfBounds(Exception):
     """A leg the compiler derived breaks the mission format's bounds: ``problems``,
     ``(location in that leg, message)`` of each (:data:`Check`)."""
 
-    def __init__(self, problems: Sequence[tuple[FieldPath, str]]):
+    def __init__(self, problems: "Sequence[tuple[FieldPath, str]]"):
         super().__init__("; ".join(message for _, message in problems))
         self.problems = tuple(problems)
 
@@ -287,6 +244,6 @@ class MissionRecord(Record):
     allocation: str
     margin: float
     lost_dof: str
-    survey: SurveySetup | None
-    survey_problem: Problem | None
-    derived_leg_problems: Check
+    survey: "SurveySetup | None"
+    survey_problem: "Problem | None"
+    derived_leg_problems: "Check"

@@ -14,29 +14,28 @@ clearance and coverage along the plan are measured in :mod:`odinc.compiler.surve
 from __future__ import annotations
 
 import math
-from typing import Literal, TypedDict
+from typing import TYPE_CHECKING, Literal, TypedDict
 
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
 from odinc.compiler.legs import (
-    BulbSurveyLeg,
-    Check,
-    FrontArcLeg,
     OutOfBounds,
     ParallelLeg,
-    PassLeg,
     RotateLeg,
     SequenceLeg,
     SettleLeg,
-    SideTransectsLeg,
     TranslateLeg,
 )
+from odinc.compiler.survey.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
 from odinc.errors import MissionError, Problem
 from odinc.model.bulb import ODIN_RADIUS_M, Bulb
 from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
+
+if TYPE_CHECKING:
+    from odinc.compiler.legs import Check
 
 #: Automatic side-transect stations are this fraction of a camera footprint apart.
 FOOTPRINT_OVERLAP = 0.8

@@ -32,16 +32,8 @@ import numpy as np
 
 from odinc._numeric import wrap_angle_float
 from odinc._record import Record, record
-from odinc.compiler.legs import (
-    SURVEY_LEG_KINDS,
-    BulbSurveyLeg,
-    FrontArcLeg,
-    MissionRecord,
-    PassLeg,
-    SequenceLeg,
-    SideTransectsLeg,
-    leg_key,
-)
+from odinc.compiler.legs import SURVEY_LEG_KINDS, MissionRecord, SequenceLeg, leg_key
+from odinc.compiler.survey.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
 from odinc.compiler.survey.legs import (
     DEFAULT_AHEAD_M,
     FOOTPRINT_OVERLAP,
