@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from conftest import unwrapped
 
-from odinc.compiler.build import vehicle_model
+from odinc.compiler.build import mission_record, vehicle_model
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule.plateaus import discretise
 from odinc.compiler.shooting.cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S, fit_cost
@@ -58,7 +58,7 @@ def _layout(hold_s: float):
     mission = Mission.model_validate({"odinc": 1, "vehicle": "odin", "legs": [
         {"kind": "hold", "duration_s": hold_s},
         {"kind": "translate", "delta_m": [1, 0, 0], "frame": "body", "duration_s": 20}]})
-    plan = plan_mission(mission)
+    plan = plan_mission(mission_record(mission))
     d = mission.discretise
     schedule = discretise(vehicle_model(mission), plan, d.ramp_s, d.ramp_mode)
     return plateau_layout(schedule, len(plan.legs), d.max_plateau_s), len(plan.legs)
