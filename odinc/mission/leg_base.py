@@ -42,7 +42,7 @@ class _Leg(StrictModel):
 
 def _check_rate(rate: MeanRate, duration_s: float) -> None:
     """Refuse a mean rate ``amount / duration_s`` over its ``limit`` unit/s."""
-    amount, unit, limit = rate.amount, rate.unit, rate.limit
+    field, amount, unit, limit = rate
     mean = amount / duration_s
     if mean > limit:
         raise PydanticCustomError(
@@ -51,5 +51,5 @@ def _check_rate(rate: MeanRate, duration_s: float) -> None:
             "{unit}/s is physically sensible: make duration_s at least {least} s",
             {"amount": f"{amount:.6g}", "unit": unit, "duration": f"{duration_s:g}",
              "rate": f"{mean:.6g}", "limit": f"{limit:g}", "least": f"{amount / limit:.6g}",
-             "at": (rate.field,)},
+             "at": (field,)},
         )

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Sequence
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any
 
 from odinc.errors import FieldPath
 
@@ -78,15 +78,11 @@ def unit_axis(axis: Sequence[float]) -> tuple[float, ...]:
     return tuple(x / norm for x in axis)
 
 
-class MeanRate(NamedTuple):
-    """A mean rate a leg kind bounds: ``amount`` (``unit``) over the leg's duration, at most
-    ``limit`` unit/s; ``field`` is the key that gives the amount. (A NamedTuple: immutable,
-    and cheaper to create at import than a frozen dataclass.)"""
-
-    field: str
-    amount: float
-    unit: str
-    limit: float
+#: A mean rate a leg kind bounds, ``(field, amount, unit, limit)``: ``amount`` (``unit``)
+#: over the leg's duration, at most ``limit`` unit/s; ``field`` is the key that gives the
+#: amount. (A plain tuple: creating a NamedTuple class costs every start-up ~1 M
+#: instructions.)
+MeanRate = tuple[str, float, str, float]
 
 
 def leg_rates(leg: Any) -> tuple[MeanRate, ...]:
@@ -96,19 +92,19 @@ def leg_rates(leg: Any) -> tuple[MeanRate, ...]:
     over the duration is its mean rate); none for the other kinds."""
     kind = leg.kind
     if kind == "translate":
-        return (MeanRate("delta_m", math.hypot(*leg.delta_m), "m", MAX_SPEED_M_S),)
+        return (("delta_m", math.hypot(*leg.delta_m), "m", MAX_SPEED_M_S),)
     if kind == "rotate":
-        return (MeanRate("angle_deg", abs(leg.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
+        return (("angle_deg", abs(leg.angle_deg), "deg", MAX_TURN_RATE_DEG_S),)
     if kind == "twist":
-        return (MeanRate("linear_m", math.hypot(*leg.linear_m), "m", MAX_SPEED_M_S),
-                MeanRate("angular_deg", math.hypot(*leg.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
+        return (("linear_m", math.hypot(*leg.linear_m), "m", MAX_SPEED_M_S),
+                ("angular_deg", math.hypot(*leg.angular_deg), "deg", MAX_TURN_RATE_DEG_S))
     return ()
 
 
 def least_duration_s(leg: Any) -> float:
     """The shortest duration the format allows a leg, s: :data:`MIN_DURATION_S`, or longer
     where one of its mean rates (:func:`leg_rates`) would exceed its physical limit."""
-    return max([MIN_DURATION_S] + [r.amount / r.limit for r in leg_rates(leg)])
+    return max([MIN_DURATION_S] + [amount / limit for _, amount, _, limit in leg_rates(leg)])
 
 
 #: At most this many legs after expansion (geometric legs, sequences): planned, controlled
