@@ -142,6 +142,14 @@ MOTION_LEG_RECORDS: "dict[str, type[LegRecord]]" = {
 SURVEY_LEG_KINDS = ("front-arc", "top-pass", "bottom-pass", "side-transects", "bulb-survey")
 
 
+def leg_at(mission: "MissionRecord", path: "FieldPath") -> Any:
+    """The leg at a field path of a mission's legs (``("legs", 2, "legs", 0)``)."""
+    node: Any = mission
+    for key in path:
+        node = getattr(node, key) if isinstance(key, str) else node[key]
+    return node
+
+
 def _dumped(leg: LegRecord, skip_name: bool = False) -> tuple:
     """``(key, value)`` of a leg's fields in order, its members' dumped in turn."""
     return tuple((f.name, tuple(_dumped(m) for m in getattr(leg, f.name)) if f.name == "legs"

@@ -20,6 +20,7 @@ from odinc.compiler.build import (
     vehicle_model,
     with_durations,
 )
+from odinc.compiler.legs import leg_at
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule.plateaus import Schedule, discretise
@@ -292,13 +293,7 @@ def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionReco
     paths = [path for path, _ in auto_legs(written.legs)]
     if not paths:
         return mission
-    chosen = {}
-    for path in paths:
-        node: object = compiled
-        for key in path:
-            node = getattr(node, key) if isinstance(key, str) else node[key]  # type: ignore[index]
-        chosen[path] = node.duration_s  # type: ignore[attr-defined]
-    return with_durations(mission, chosen)
+    return with_durations(mission, {path: leg_at(compiled, path).duration_s for path in paths})
 
 
 def mission_motions(mission: Mission) -> MotionsReport | None:

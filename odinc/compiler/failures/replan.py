@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 
@@ -70,6 +69,7 @@ from odinc.compiler.legs import (
     MissionRecord,
     RotateLeg,
     TranslateLeg,
+    leg_at,
     leg_json,
     leg_key,
 )
@@ -552,19 +552,14 @@ def _first_unheld(model: VehicleModel, span: WrenchSpan, plan) -> tuple[int, Pos
 
 def _in_survey(mission: MissionRecord, path: tuple) -> bool:
     """True when ``path`` is a geometric (survey) leg's: its children share it."""
-    node: Any = mission
-    for key in path:
-        node = getattr(node, key) if isinstance(key, str) else node[key]
-    return getattr(node, "kind", None) in SURVEY_LEG_KINDS
+    return getattr(leg_at(mission, path), "kind", None) in SURVEY_LEG_KINDS
 
 
 def _original_leg(mission: MissionRecord, path: tuple, planned_leg):
     """The leg at ``path`` in the file when it is a primitive leg there (so an ``auto``
     duration is seen as ``auto``), else the planned one (a survey leg's child)."""
-    node: object = mission
     try:
-        for key in path:
-            node = getattr(node, key) if isinstance(key, str) else node[key]  # type: ignore[index]
+        node = leg_at(mission, path)
     except (AttributeError, IndexError, TypeError):
         return planned_leg
     kind = getattr(node, "kind", None)
