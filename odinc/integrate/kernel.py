@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from odinc.integrate.vehicle_rhs import (
 )
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation
+
+if TYPE_CHECKING:  # (typing's from Python 3.11; mypy checks for 3.10)
+    from typing_extensions import Unpack
 
 __all__ = [
     "DEFAULT_MAX_STEP_S",
@@ -149,6 +152,22 @@ class _Batch(Record):
     max_step_s: float = DEFAULT_MAX_STEP_S
     max_steps: int = DEFAULT_MAX_STEPS
     loops: Any = None
+
+
+class RunOptions(TypedDict, total=False):
+    """The keywords :func:`simulate` and :func:`simulate_batch` share (documented at
+    :func:`simulate`); their defaults are those of the batch they make (``_Batch``):
+    rest, still water, no yaw loop, :data:`DEFAULT_TOLERANCE`, :data:`DEFAULT_MAX_STEP_S`,
+    :data:`DEFAULT_MAX_STEPS`, no on-board loops."""
+
+    start_velocity: Any
+    current_earth_m_s: Any
+    yaw_pd: YawPD | None
+    rtol: float
+    atol: float
+    max_step_s: float
+    max_steps: int
+    loops: Any
 
 
 def _batch_size(model: VehicleModel) -> int | None:
@@ -276,15 +295,7 @@ def simulate(
     start_position_m,
     start_attitude_rad,
     sample_times_s,
-    *,
-    start_velocity=_REST,
-    current_earth_m_s=_STILL_WATER,
-    yaw_pd: YawPD | None = None,
-    rtol: float = DEFAULT_TOLERANCE,
-    atol: float = DEFAULT_TOLERANCE,
-    max_step_s: float = DEFAULT_MAX_STEP_S,
-    max_steps: int = DEFAULT_MAX_STEPS,
-    loops: Any = None,
+    **options: Unpack[RunOptions],
 ) -> SimResult:
     """Integrate the 6-DOF dynamics of one vehicle from rest (or ``start_velocity``).
 
@@ -303,6 +314,11 @@ def simulate(
         Roll, pitch, yaw.
     sample_times_s : (S,)
         Non-decreasing times in [0, t_end_s] at which the state is returned.
+
+    Other Parameters
+    ----------------
+    The keywords of :class:`RunOptions`, shared with :func:`simulate_batch`:
+
     start_velocity : (6,)
         Body twist at t = 0; rest by default.
     current_earth_m_s : (3,)
@@ -326,21 +342,19 @@ def simulate(
     """
     if _batch_size(model) is not None:
         raise ValueError("simulate: the model carries a batch axis; use simulate_batch")
+    batch = _Batch(model, control, t_end_s, start_position_m, start_attitude_rad,
+                   sample_times_s, **options)
     for name, value, rows in (
-        ("start_position_m", start_position_m, 3),
-        ("start_attitude_rad", start_attitude_rad, 3),
-        ("start_velocity", start_velocity, 6),
-        ("current_earth_m_s", current_earth_m_s, 3),
+        ("start_position_m", batch.start_position_m, 3),
+        ("start_attitude_rad", batch.start_attitude_rad, 3),
+        ("start_velocity", batch.start_velocity, 6),
+        ("current_earth_m_s", batch.current_earth_m_s, 3),
     ):
         if np.shape(value) != (rows,):
             raise ValueError(f"{name}: expected shape ({rows},), got {np.shape(value)}")
-    if yaw_pd is not None and np.ndim(yaw_pd.yaw_ref_rad) != 0:
+    if batch.yaw_pd is not None and np.ndim(batch.yaw_pd.yaw_ref_rad) != 0:
         raise ValueError("simulate: yaw_pd.yaw_ref_rad must be a scalar for one run")
-    run = _run(_Batch(
-        model, control, t_end_s, start_position_m, start_attitude_rad, sample_times_s,
-        start_velocity=start_velocity, current_earth_m_s=current_earth_m_s, yaw_pd=yaw_pd,
-        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps, loops=loops,
-    ))
+    run = _run(batch)
     return SimResult(
         t_s=readonly(run.t_s),
         position_m=readonly(run.position_m[:, :, 0]),
@@ -360,16 +374,9 @@ def simulate_batch(
     start_attitude_rad,
     sample_times_s=None,
     *,
-    start_velocity=_REST,
-    current_earth_m_s=_STILL_WATER,
-    yaw_pd: YawPD | None = None,
-    rtol: float = DEFAULT_TOLERANCE,
-    atol: float = DEFAULT_TOLERANCE,
-    max_step_s: float = DEFAULT_MAX_STEP_S,
-    max_steps: int = DEFAULT_MAX_STEPS,
     workers: int = 1,
     progress: Callable[[float], None] | None = None,
-    loops: Any = None,
+    **options: Unpack[RunOptions],
 ) -> BatchSimResult:
     """Integrate K runs together (Monte Carlo), vectorised across the runs.
 
@@ -407,12 +414,9 @@ def simulate_batch(
     samples = np.zeros(0) if sample_times_s is None else sample_times_s
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers: expected a whole number of processes ≥ 1, got {workers!r}")
-    batch = _Batch(
-        models, control, t_end_s, start_position_m, start_attitude_rad, samples,
-        start_velocity=start_velocity, current_earth_m_s=current_earth_m_s, yaw_pd=yaw_pd,
-        rtol=rtol, atol=atol, max_step_s=max_step_s, max_steps=max_steps, loops=loops,
-    )
-    if workers > 1 and loops is not None:
+    batch = _Batch(models, control, t_end_s, start_position_m, start_attitude_rad, samples,
+                   **options)
+    if workers > 1 and batch.loops is not None:
         raise ValueError("simulate_batch: loops hold one integration's state; use workers=1")
     if workers > 1:
         return _batch_in_workers(int(workers), batch, progress)
