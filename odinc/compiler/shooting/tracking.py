@@ -307,7 +307,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
     proj = _projectors(lp, k, errors[:, :, 0])
     track = np.einsum("ijc,jck->ick", proj, errors)  # (6, C, K)
     ends = end_residual(lp.leg, states[:, -1, :])  # (12, K)
-    r_t, r_e = track[:, :, 0].ravel(), ends[:, 0]
+    r_e = ends[:, 0]
     j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= TRACKING_ENOUGH_M:
         return j_e, None
