@@ -396,6 +396,23 @@ def test_bad_plan(case: Bad):
     _check(case, info.value.located(loaded.source.locate).problems)
 
 
+def test_the_current_yaw_a_settle_refusal_prints_can_be_copied_into_the_mission():
+    """The refusal of a settle that changes the yaw prints the current yaw; a user who copies
+    it into the settle must get a mission that plans (the check allows 1e-6°). A twist
+    ends at a yaw that is no round number: printed to six significant digits (-117.603°),
+    the copied value was 3e-4° off and refused again, naming "the current yaw -117.603°"
+    once more."""
+    twist = ("  - {kind: twist, linear_m: [1, 0, 0], angular_deg: [10, -20, 60], duration_s: 14}\n"
+             "  - {kind: settle, attitude_deg: [0, 0, %s], duration_s: 8}\n")
+    text = HEAD + "start: {attitude_deg: [5, -10, 170]}\nlegs:\n" + twist
+    with pytest.raises(MissionError) as info:
+        compile_mission(parse_mission_text((text % "0").encode(), "m.yaml", "m").mission)
+    (problem,) = info.value.problems
+    printed = re.search(r"the current yaw (\S+)°", str(problem)).group(1)
+    assert printed != "-117.603"  # the twist's end yaw, to more digits than before
+    compile_mission(parse_mission_text((text % printed).encode(), "m.yaml", "m").mission)
+
+
 # --- files that are not mission files ---------------------------------------------------------------
 def _load_problem(path) -> str:
     with pytest.raises(MissionError) as info:

@@ -103,6 +103,13 @@ def _member_flows(leg, path: tuple, t0: float, default_profile: str, r0: np.ndar
     raise TypeError(f"unknown leg {leg!r}")
 
 
+def _exact_deg(angle_rad: float) -> str:
+    """``angle_rad`` in degrees to 1e-7° (trailing zeros dropped, no "-0"): fine enough that
+    the printed value, copied into the mission, is within the 1e-6° a settle's yaw may
+    differ from the current one (six significant digits, -117.603°, were not)."""
+    return f"{round(math.degrees(angle_rad), 7) + 0.0:.12g}"
+
+
 def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
              position_m: np.ndarray, default_profile: str) -> PlannedLeg:
     """Plan one primitive leg (not a ``sequence`` nor a geometric leg) from a pose.
@@ -136,7 +143,7 @@ def plan_leg(leg, path: tuple, index: int, t0_s: float, rotation: np.ndarray,
         if abs(yaw_gap) > math.radians(1e-6):
             raise MissionError(Problem(path + ("attitude_deg",),
                                        f"yaw {leg.attitude_deg[2]:g}° differs from the current "
-                                       f"yaw {math.degrees(current[2]):.6g}°: a settle only "
+                                       f"yaw {_exact_deg(current[2])}°: a settle only "
                                        "changes roll and pitch; add a 'rotate' about yaw first"))
         settle_rot = rotation_from_euler(target)
         rel = rotation_log(rotation.T @ settle_rot)
