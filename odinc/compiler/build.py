@@ -172,7 +172,7 @@ def mission_record(mission: Mission) -> MissionRecord:
         start_position_m=start.position_m, start_attitude_deg=start.attitude_deg,
         legs=tuple(leg_record(leg) for leg in mission.legs), profile=mission.profile,
         discretise=Discretisation(d.method, d.ramp_s, d.ramp_mode, d.sample_rate_hz,
-                                  d.max_plateau_s, d.track_path),
+                                  d.max_plateau_s, d.track_path, d.max_path_deviation_m),
         allocation=mission.thrusters.allocation, margin=mission.thrusters.margin,
         lost_dof=mission.lost_dof,
         survey=survey_setup(mission) if mission.bulb is not None else None,

@@ -203,6 +203,9 @@ class Discretisation(Record):
         The shooting fit's longest held plateau, s (None: not split).
     track_path : bool
         The shooting fit's tracking pass.
+    max_path_deviation_m : float
+        The farthest a leg's fitted flight may stray from its planned path, m; the fit's
+        repair pass tracks the legs over it once more.
     """
 
     method: str
@@ -211,6 +214,7 @@ class Discretisation(Record):
     sample_rate_hz: float
     max_plateau_s: float | None
     track_path: bool
+    max_path_deviation_m: float
 
 
 @record

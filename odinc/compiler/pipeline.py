@@ -261,8 +261,9 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         span = None if layout.rank == 6 else _span_basis(layout)
         with JobPool(workers, dask_address) as pool:
             shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                       track=d.track_path, span=span, progress=progress,
-                                       pool=pool)
+                                       track=d.track_path,
+                                       max_path_deviation_m=d.max_path_deviation_m, span=span,
+                                       progress=progress, pool=pool)
         schedule = shooting.schedule
         check_reachable(layout, plan, schedule)  # and what the fit asks of them
     if schedule is not impulse:  # shooting's splits add ramps

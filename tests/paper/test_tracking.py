@@ -170,6 +170,35 @@ def test_random_missions_are_tracked(pitch, yaw, sign, delta, duration, profile)
 
 # --- the limit on the command line ----------------------------------------------------------
 
+def lone_settle(attitude_deg, limit_m: float = DEVIATION_M) -> dict:
+    return {"odinc": 1, "vehicle": "odin",
+            "start": {"position_m": [0, 0, 2], "attitude_deg": list(attitude_deg)},
+            "discretise": {"method": "shooting", "max_path_deviation_m": limit_m},
+            "legs": [{"kind": "settle", "attitude_deg": [0, 0, 0], "duration_s": 15}]}
+
+
+@pytest.mark.parametrize("attitude_deg", [(0, 20, 0), (25, -25, 0)])
+def test_settles_that_strayed_are_brought_within_the_limit_by_the_repair_pass(attitude_deg):
+    """A settle levels the vehicle on the spot. The tracking pass leaves legs without a path
+    alone (their ends hold the pose, and a tracked last plateau pushes the next leg), so a
+    lone 15 s settle from a pitch of 20° strayed 91 mm from its point, from (25°, −25°)
+    131 mm (main 23cdbd0), and was refused. The repair pass tracks the legs over
+    ``discretise.max_path_deviation_m`` once more, settles among them: with the limit at
+    5 cm both are within it, their ends within 1 mm, 0.05°, 1 mm/s, and scipy's independent
+    flight agrees with the recorded deviation. With a limit of 1 m there is nothing to
+    repair: the fit strays more than 5 cm, as before (so the repair is what brings it in)."""
+    unrepaired = _compiled(lone_settle(attitude_deg, limit_m=1.0)).shooting.path_deviation_m
+    assert unrepaired.max() > DEVIATION_M
+    compiled = _compiled(lone_settle(attitude_deg))
+    assert_leg_ends(compiled)
+    recorded = compiled.shooting.path_deviation_m
+    assert recorded.max() <= min(DEVIATION_M, unrepaired.max() / 2)
+    _, flown = scipy_positions(compiled)
+    dev, resolution = path_deviation(planned_path(compiled.plan), flown)
+    assert dev.max() <= DEVIATION_M
+    assert abs(dev.max() - recorded.max()) <= 2 * MM + resolution
+
+
 STRAYING = """\
 odinc: 1
 name: straying

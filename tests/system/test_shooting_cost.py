@@ -95,7 +95,8 @@ def test_a_1200_s_hold_compiles_in_bounded_memory(beside):
     """Compiled in a subprocess limited to 400 MB of address space (949 MB of RSS before
     the fix); the leg ends are met, as for every fit. The hold strays more than 5 cm
     from its point mid-leg (the entry ramp's kick, barely damped at rest: holds are not
-    tracked), hence --allow-deviation; docs/design/shooting.md says so."""
+    tracked, and one of more than 24 plateaus not even by the repair pass), hence
+    --allow-deviation; docs/design/shooting.md says so."""
     r, directory = beside
     assert r.returncode == 0, r.stderr
     assert (directory / "out" / "hold.upload.csv").is_file()

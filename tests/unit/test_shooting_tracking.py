@@ -44,12 +44,16 @@ def _brute_match(path, path_rot, states):
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), on_the_spot=st.booleans())
-def test_the_matched_vertex_is_the_nearest_in_pose_over_every_vertex(seed, on_the_spot):
+@given(seed=st.integers(0, 2**32 - 1), on_the_spot=st.booleans(),
+       block_pairs=st.sampled_from([tracking.MATCH_PAIRS, 1, 299, 1000]))
+def test_the_matched_vertex_is_the_nearest_in_pose_over_every_vertex(seed, on_the_spot,
+                                                                     block_pairs):
     """The pruned search (attitude measured only where the position alone does not already
     lose) finds the vertex a search over every vertex finds: a random curve of poses, or a
     turn on the spot (every vertex at the same position, so none is pruned), against flown
-    poses near it."""
+    poses near it; with the candidates measured in blocks of checkpoints of any size (a
+    hold's 4000 vertices are candidates of each of its checkpoints: all at once, a 20 min
+    hold's pairs ran a 400 MB process out of memory)."""
     rng = np.random.default_rng(seed)
     m = 300
     tau = np.linspace(0.0, 1.0, m)
@@ -62,8 +66,12 @@ def test_the_matched_vertex_is_the_nearest_in_pose_over_every_vertex(seed, on_th
     flown_q = quaternion_from_euler(euler[:, pick] + rng.normal(0.0, 0.1, (3, 12)))
     states = np.concatenate([flown_p, flown_q, np.zeros((6, 12))])
     lp = SimpleNamespace(path=path, path_rot=path_rot)
-    np.testing.assert_array_equal(tracking._match(lp, states),
-                                  _brute_match(path, path_rot, states))
+    default, tracking.MATCH_PAIRS = tracking.MATCH_PAIRS, block_pairs
+    try:
+        matched = tracking._match(lp, states)
+    finally:
+        tracking.MATCH_PAIRS = default
+    np.testing.assert_array_equal(matched, _brute_match(path, path_rot, states))
 
 
 def test_the_cost_is_the_l4_norm_of_the_checkpoint_errors():

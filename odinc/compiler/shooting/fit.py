@@ -35,7 +35,7 @@ from odinc.compiler.shooting.layout import (
     plateau_layout,
     split_plateau,
 )
-from odinc.compiler.shooting.order import solve_legs
+from odinc.compiler.shooting.order import repair_deviations, solve_legs
 from odinc.compiler.shooting.solve import LegSettings, Solved
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
@@ -175,6 +175,7 @@ def refine_schedule(
     rtol: float = DEFAULT_TOLERANCE,
     atol: float = DEFAULT_TOLERANCE,
     track: bool = True,
+    max_path_deviation_m: float | None = None,
     span: np.ndarray | None = None,
     progress: Callable[[float, int, int], None] | None = None,
     pool: JobPool = IN_PROCESS,
@@ -224,6 +225,11 @@ def refine_schedule(
         After a leg's end is reached, move its plateaus towards the plan along the leg with
         the end conditions held (:mod:`odinc.compiler.shooting.tracking`), then reach the
         end again; a leg that would not is left as it was.
+    max_path_deviation_m : float, optional
+        With ``track``: the legs whose path deviation is over this (m) are tracked once
+        more, turns on the spot, holds and settles among them, and the legs from the first
+        of them on reached again (:func:`odinc.compiler.shooting.order.repair_deviations`);
+        kept if it lowers the largest deviation. None: no repair.
     span : (6, r), optional
         Orthonormal basis of the wrenches the plateaus may take: with failed thrusters
         (issue #27) the span of the working ones. The Eq. 18 values lie in it, and every
@@ -260,7 +266,15 @@ def refine_schedule(
     initial = np.stack(residual0, axis=1)
     solve_legs(fit, counters, settings, residual0, jacobians, max_iterations, required, progress,
                track, pool)
-    return _result(fit, counters, settings, schedule, initial, required, pool)
+    _check_ends(fit, required)
+    from odinc.compiler.shooting.tracking import leg_deviations
+
+    deviation = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
+                               settings.jacobian_tolerance, pool)
+    if track and max_path_deviation_m is not None:
+        deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
+                                      max_iterations, required, pool)
+    return _result(fit, counters, settings, schedule, initial, deviation, pool)
 
 
 class _Counters:
@@ -379,25 +393,24 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     return fit, counters, residual0, jacobians
 
 
+def _check_ends(fit: _Fit, required: Tolerance) -> None:
+    """Every leg end judged against ``required``: an InfeasibleError naming those that miss."""
+    bad = [i for i in range(len(fit.legs)) if required.scaled(fit.final[:, i])[0] > 1.0]
+    if bad:
+        raise fit_failure(fit.legs, {i: fit.why[i] for i in bad},
+                          {i: fit.final[:, i] for i in bad})
+
+
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
-            initial: np.ndarray, required: Tolerance, pool: JobPool) -> ShootingResult:
-    """The last phase: every leg end judged against ``required``, the release, the path
-    deviations, the result."""
+            initial: np.ndarray, deviation: np.ndarray, pool: JobPool) -> ShootingResult:
+    """The last phase: the release and the result, with the legs' path deviations."""
     layout, legs, values, final, n = fit.layout, fit.legs, fit.values, fit.final, len(fit.legs)
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
                       for i in range(n)]) * 2
-
-    bad = [i for i in range(n) if required.scaled(final[:, i])[0] > 1.0]
-    if bad:
-        raise fit_failure(legs, {i: fit.why[i] for i in bad}, {i: final[:, i] for i in bad})
     last = fit.plan.legs[-1]
     end_rot, end_pos = last.end_pose()
     release = release_state(settings.model, layout, values, end_pos, end_rot, settings.rtol,
                             settings.atol)
-    from odinc.compiler.shooting.tracking import leg_deviations
-
-    deviation = leg_deviations(settings.model, fit.plan, layout, legs, values,
-                               settings.jacobian_tolerance, pool)
     f_ang, i_ang = (np.degrees(np.linalg.norm(x[3:6], axis=0)) for x in (final, initial))
     return ShootingResult(
         schedule=layout_schedule(layout, values, schedule.mode),

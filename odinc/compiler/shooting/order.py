@@ -32,6 +32,12 @@ if TYPE_CHECKING:
 MAX_RETRY_SPLITS = 2
 #: Runs of a chunk's first tracking round at most (a chunk is one job of the pool).
 CHUNK_RUNS = 600
+#: The repair pass takes a leg over the deviation limit whose tracking Jacobian flies at most
+#: this many runs (6 P + 1: 24 plateaus, legs up to about a minute). Beyond it a round costs
+#: more than a short mission's whole fit, and the long legs over the limit are holds whose
+#: entry ramp kicks them, barely damped at rest: a 20 min hold compiled in 10.7 s instead of
+#: 3.0 s and strayed 118 mm instead of 128 mm.
+REPAIR_RUNS = 150
 
 
 def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
@@ -206,3 +212,44 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
         fit.why[i] = ("after its predecessor's tracking pass, " + (
             "the residual stops falling" if redo.stalled else
             f"the {max_iterations} Gauss–Newton steps ran out"))
+
+
+def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
+                      deviation: np.ndarray, limit_m: float, max_iterations: int,
+                      required: Tolerance, pool: JobPool) -> np.ndarray:
+    """The legs whose path deviation (``deviation`` (L,), m) is over ``limit_m``
+    (``discretise.max_path_deviation_m``) tracked once more, turns on the spot, holds and
+    settles among them (the first pass leaves those alone: their ends hold the pose, and a
+    tracked last plateau pushes the next leg), if their tracking is small
+    (:data:`REPAIR_RUNS`), and every leg from the first of them on reached again in order. Kept only if the largest deviation falls and no leg within the
+    limit goes over it; ``fit.values`` and ``fit.final`` are then the repaired ones.
+    Returns the deviations (L,) of the values kept. A fit whose legs are all within the
+    limit is not touched (no flight)."""
+    from odinc.compiler.shooting.tracking import leg_deviations, track_legs
+
+    over = np.flatnonzero(deviation > limit_m)
+    if over.size == 0:
+        return deviation
+    aim = settings.aim
+    legs = [fit.legs[i] for i in over if aim.scaled(fit.final[:, i])[0] <= 1.0
+            and 6 * fit.legs[i].plateaus.size + 1 <= REPAIR_RUNS]
+    if not legs:
+        return deviation
+    tracked = track_legs(settings.model, fit.plan, fit.layout, legs, fit.values,
+                         settings.perturbation, settings.jacobian_tolerance,
+                         settings.projector, pool, min_path_m=0.0)
+    if not tracked:
+        return deviation
+    before = fit.values, fit.final.copy(), dict(fit.why)
+    fit.again = fit.values.copy()
+    for i in range(int(over[0]), len(fit.legs)):
+        _solve_again(fit, counters, settings, i, tracked, max_iterations)
+    fit.values, fit.again = _again(fit), None
+    repaired = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
+                              settings.jacobian_tolerance, pool)
+    within = deviation <= limit_m
+    reached = all(required.scaled(fit.final[:, i])[0] <= 1.0 for i in range(len(fit.legs)))
+    if reached and repaired.max() < deviation.max() and np.all(repaired[within] <= limit_m):
+        return repaired
+    fit.values, fit.final, fit.why = before[0], before[1], before[2]
+    return deviation

@@ -41,6 +41,8 @@ TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
 PATH_VERTICES = 4000
 #: A leg whose planned path is shorter than this (m) turns on the spot and is left as it is.
 MIN_PATH_M = 0.05
+#: Candidate (vertex, checkpoint) pairs whose attitude :func:`_match` measures at once at most.
+MATCH_PAIRS = 1 << 16
 #: Metres of path deviation that one radian of attitude error weighs as much as.
 ATTITUDE_WEIGHT_M = 0.3
 #: Tikhonov weight of a tracking step, relative to the largest singular value squared.
@@ -87,10 +89,20 @@ def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
     # than the position-nearest vertex's whole cost can match: the attitude is measured
     # at those alone (most of a long leg's vertices are far; a turn on the spot keeps all).
     columns = np.arange(d2.shape[1])
-    bound = cost(np.argmin(d2, axis=0), columns)
-    m, c = np.nonzero(d2 <= bound)
+    near = d2 <= cost(np.argmin(d2, axis=0), columns)
     full = np.full(d2.shape, np.inf)
-    full[m, c] = cost(m, c)
+    # In blocks of consecutive checkpoints of at most MATCH_PAIRS candidate pairs (or one
+    # checkpoint): a hold's path is one point, so all of its vertices are candidates of every
+    # checkpoint (4000 x 133 pairs of rotations, some 300 MB at once, for a 20 min hold).
+    blocks, pairs = [0], 0
+    for c, count in enumerate(np.sum(near, axis=0).tolist()):
+        if pairs and pairs + count > MATCH_PAIRS:
+            blocks.append(c)
+            pairs = 0
+        pairs += count
+    for a, b in zip(blocks, blocks[1:] + [near.shape[1]]):
+        m, c = np.nonzero(near[:, a:b])
+        full[m, c + a] = cost(m, c + a)
     return np.argmin(full, axis=0)
 
 
@@ -252,17 +264,19 @@ class TrackedLeg(Record):
     batch_runs: int
 
 
-def _leg_path(plan: Plan, layout: PlateauLayout, leg: ShootingLeg) -> _LegPath | None:
+def _leg_path(plan: Plan, layout: PlateauLayout, leg: ShootingLeg,
+              min_path_m: float = MIN_PATH_M) -> _LegPath | None:
     """The leg's tracking problem, or None for a leg with nothing to track (fewer than two
-    plateaus, or a turn on the spot or a hold: no path to follow, the leg end holds the
-    pose; their deviation from the point is measured all the same, leg_deviations)."""
+    plateaus, or, with the default ``min_path_m``, a turn on the spot or a hold: no path to
+    follow, the leg end holds the pose; their deviation from the point is measured all the
+    same, leg_deviations, and the repair pass tracks them when it is over the limit)."""
     checkpoints = _checkpoints(layout, leg)
     if checkpoints.size == 0 or leg.plateaus.size < 2:
         return None
     planned = next(lg for lg in plan.legs if lg.index == leg.index)
     t0, t1 = planned.t0_s, planned.t1_s
     path, path_rot, tangent = leg_path(plan, t0, t1)
-    if np.sum(np.linalg.norm(np.diff(path, axis=1), axis=0)) < MIN_PATH_M:
+    if np.sum(np.linalg.norm(np.diff(path, axis=1), axis=0)) < min_path_m:
         return None
     samples = np.concatenate([checkpoints - leg.t0_s, [leg.t1_s - leg.t0_s]])
     return _LegPath(leg, samples, path, path_rot, tangent)
@@ -341,11 +355,13 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
                values: np.ndarray, perturbation: float, rtol: float,
-               projector: np.ndarray | None = None, pool: JobPool = IN_PROCESS) -> dict:
+               projector: np.ndarray | None = None, pool: JobPool = IN_PROCESS,
+               min_path_m: float = MIN_PATH_M) -> dict:
     """The plateau values (6, P_i) of each of ``legs`` moved towards the planned path along
     the leg, its end conditions held to first order (the caller restores them exactly
     afterwards), every leg's entry from ``values``. The legs' flights share batches,
-    flown in ``pool``.
+    flown in ``pool``. Legs whose planned path is shorter than ``min_path_m`` (m) are left
+    alone (turns on the spot, holds, settles: :data:`MIN_PATH_M`; 0 tracks them too).
 
     Returns
     -------
@@ -355,7 +371,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
     active = {}
     legs_by_index = {leg.index: leg for leg in legs}
     for leg in legs:
-        lp = _leg_path(plan, layout, leg)
+        lp = _leg_path(plan, layout, leg, min_path_m)
         if lp is not None:
             active[leg.index] = (lp, values[:, leg.plateaus].copy())
     runs = dict.fromkeys(active, 0)
