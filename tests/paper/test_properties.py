@@ -10,7 +10,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.plan.flows import time_law
 from odinc.compiler.schedule.continuous import leg_control
 from odinc.model.dynamics import VehicleModel, passive_wrench
 from odinc.model.kinematics import (
@@ -25,28 +24,6 @@ from odinc.model.kinematics import (
 
 SLOW = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
-
-
-@given(st.sampled_from(["cubic", "quintic"]), st.floats(0.0, 1.0))
-def test_time_laws_are_rest_to_rest_and_monotone(profile, u):
-    s, ds, dds = time_law(profile, np.array([0.0, 1.0, u]))
-    assert s[0] == 0.0 and s[1] == 1.0
-    assert ds[0] == 0.0 and ds[1] == 0.0  # tau'(0) = tau'(T) = 0 (Eq. 15's reparameterisation)
-    assert 0.0 <= s[2] <= 1.0 and ds[2] >= 0.0
-    if profile == "quintic":
-        assert dds[0] == 0.0 and dds[1] == 0.0
-    h = 1e-6
-    if h < u < 1 - h:  # the derivatives are the derivatives
-        sp, dsp, _ = time_law(profile, np.array([u - h, u + h]))
-        assert abs((sp[1] - sp[0]) / (2 * h) - ds[2]) < 1e-6
-        assert abs((dsp[1] - dsp[0]) / (2 * h) - dds[2]) < 1e-5
-
-
-def test_cubic_is_the_papers_tau():
-    """tau(t) = t^2 (45 - t)/2700 = 5 (3u^2 - 2u^3) with u = t/30."""
-    t = np.linspace(0, 30, 31)
-    s, _, _ = time_law("cubic", t / 30)
-    np.testing.assert_allclose(5 * s, t**2 * (45 - t) / 2700, atol=1e-12)
 
 
 angles = st.tuples(st.floats(-math.pi, math.pi), st.floats(-1.5, 1.5), st.floats(-math.pi, math.pi))

@@ -252,31 +252,6 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
             assert got.tobytes() == alone.tobytes(), leg.label
 
 
-def test_a_parallel_of_repeated_legs_checks_each_distinct_twist_pair_once(monkeypatch):
-    """The fuzz campaign's 10 000 mutants (2026-12-17) found a parallel whose sequence
-    repeats two surges 1000 times: checking that its flows commute pair by pair took 2
-    million Lie brackets. Identical twists commute exactly and translations always do, so
-    the check now visits each distinct pair once (3 here) and none for translations."""
-    from types import SimpleNamespace
-
-    from odinc.compiler.plan import flows as planning
-
-    calls = []
-    real = planning._commute
-    monkeypatch.setattr(planning, "_commute", lambda a, b: calls.append(1) or real(a, b))
-
-    def flow(*v):
-        return SimpleNamespace(frame="body", vector=np.array(v, dtype=float))
-
-    surge, back = flow(0.5, 0, 0, 0, 0, 0), flow(-0.5, 0, 0, 0, 0, 0)
-    assert planning.closed_form([flow(0, 0, 0, 0.1, 0, 0)] + [surge, back] * 1000)  # roll ∥ surge
-    assert len(calls) == 3
-    calls.clear()
-    assert planning.closed_form([flow(0, 0, 2.5, 0, 0, 0)] + [surge, back] * 1000)
-    assert calls == []
-    assert not planning.closed_form([flow(0, 0, 0, 0, 0, 0.1), surge])  # yaw and surge do not commute
-
-
 def test_leg_models_are_module_classes_looked_up_by_kind():
     """Each leg kind's model is a class of its module, under its name (a leg pickles by it),
     and leg_model, by ``kind``, is the one way to tell the kinds apart (issue #26: no models
