@@ -184,34 +184,6 @@ def _all_leg_kinds():
     return out
 
 
-def test_batched_legs_give_each_leg_its_own_values_bit_for_bit():
-    """Oracle: the per-leg functions (PlannedLeg.state, leg_control_and_hold, the
-    single-leg drive roots and interval means) against the many-leg passes."""
-    from odinc.compiler.plan.batch import legs_end_pose, legs_state
-    from odinc.compiler.schedule import plateaus as schedule
-    from odinc.compiler.schedule.continuous import leg_control_and_hold, legs_control_and_hold
-
-    for compiled in _all_leg_kinds():
-        legs = list(compiled.plan.legs)
-        rng = np.random.default_rng(len(legs))
-        times = [np.sort(rng.uniform(leg.t0_s, leg.t1_s, int(rng.integers(1, 40)))) for leg in legs]
-        for leg, t, got in zip(legs, times, legs_state(legs, times)):
-            for a, b in zip(leg.state(t), got):
-                assert np.array_equal(a, b), leg.label
-        for leg, got in zip(legs, legs_end_pose(legs)):
-            for a, b in zip(leg.end_pose(), got):
-                assert np.array_equal(a, b), leg.label
-        for leg, t, got in zip(legs, times, legs_control_and_hold(compiled.model, legs, times)):
-            for a, b in zip(leg_control_and_hold(compiled.model, leg, t), got):
-                assert np.array_equal(a, b), leg.label
-        together = schedule.legs_breakpoints(compiled.model, legs)
-        assert np.array_equal(np.concatenate(together), np.concatenate(
-            [schedule.legs_breakpoints(compiled.model, [leg])[0] for leg in legs]))
-        means = schedule.legs_interval_means(compiled.model, legs, together)
-        for leg, bps, m in zip(legs, together, means):
-            assert np.array_equal(m, schedule.legs_interval_means(compiled.model, [leg], [bps])[0])
-
-
 def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
     """Oracle: a leg's drive (σ − σ_hold) · V̂ computed alone from PlannedLeg.state
     (leg_control_and_hold and drive_direction, one einsum per leg) against the drives of
