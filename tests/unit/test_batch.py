@@ -22,7 +22,8 @@ from odinc.mission.load import load_mission
 
 #: The paper's missions and the bulb survey: every leg kind (translate in both frames,
 #: rotate, twist-like parallels, sequences, settle, hold; closed-form and integrated).
-ALL_LEG_KINDS = [*sorted(PAPER.glob("*.yaml")), ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml"]
+ALL_LEG_KINDS = [*sorted(PAPER.glob("*.yaml")),
+                 ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml"]
 
 
 def _legs_and_times():

@@ -106,7 +106,8 @@ def test_the_body_velocity_and_acceleration_are_the_poses_derivatives(numeric):
     differences, for a body twist (closed form) and for an earth-frame line beside a yaw
     turn (integrated: its body velocity Rᵀ ṡ Δ turns, its acceleration has the −Ω × ν term)."""
     line = Flow(0.0, 8.0, "cubic", np.array([3.0, -1.0, 0.5, 0, 0, 0]), "earth", ("legs", 0))
-    yaw = Flow(1.0, 6.0, "quintic", np.array([0, 0, 0, 0, 0, math.radians(90)]), "body", ("legs", 0))
+    yaw = Flow(1.0, 6.0, "quintic", np.array([0, 0, 0, 0, 0, math.radians(90)]), "body",
+               ("legs", 0))
     leg = (_leg([line, yaw], 8.0, numeric=True) if numeric else _leg([SCREW], 10.0))
     assert leg.closed_form is not numeric
     h = 1e-4
@@ -221,7 +222,8 @@ def test_the_plan_is_sampled_leg_by_leg_with_euler_angles():
     surge = _leg([Flow(0.0, 10.0, "cubic", np.array([2.0, 0, 0, 0, 0, 0]), "body", ("legs", 0))],
                  10.0)
     yaw = PlannedLeg(index=1, path=("legs", 1), kind="rotate", label="yaw", t0_s=10.0,
-                     duration_s=5.0, start_rotation=np.eye(3), start_position_m=np.array([2.0, 0, 0]),
+                     duration_s=5.0, start_rotation=np.eye(3),
+                     start_position_m=np.array([2.0, 0, 0]),
                      flows=(Flow(10.0, 5.0, "cubic", np.array([0, 0, 0, 0, 0, math.pi / 2]), "body",
                                  ("legs", 1)),))
     plan = Plan((surge, yaw), 15.0)
