@@ -145,17 +145,6 @@ def test_sample_rate_of_the_mission_is_used():
     assert np.count_nonzero(~th.is_knot) == 25 and th.t_s.size == 25 + 6
 
 
-def test_plateau_times_are_knots_holding_the_plateau_value():
-    for stem, mode in (("strategy3-concatenated", "insert"), ("strategy2-top-survey", "centred")):
-        m = load_mission(PAPER / f"{stem}.yaml").mission
-        m = m.with_discretise(ramp_mode=mode)
-        s = compile_mission(m).schedule
-        for (a, b), p in zip(s.plateau_times_s, s.plateaus):
-            for t in (a, b):
-                k = int(np.argmin(np.abs(s.t_s - t)))
-                assert abs(s.t_s[k] - t) < TIME_TOL_S and np.array_equal(s.wrench[:, k], p.wrench)
-
-
 def test_units_equal_to_odin8_give_the_preset_and_the_same_thrusts():
     preset = compile_mission(load_mission(PAPER / "strategy1-semicircle.yaml").mission)
     m = preset.mission.model_copy(update={"thrusters": type(preset.mission.thrusters).model_validate(

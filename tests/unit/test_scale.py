@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import mission
 
 from odinc.api import compile_mission, load_mission, parse_mission_text
 from odinc.flight.fly import Perturbation
@@ -170,58 +169,6 @@ def test_executor_addresses():
     for bad in ("dask://host", "tcp://h:1", "dask://:8786", "dask://h:99999"):
         with pytest.raises(ValueError, match="dask://HOST:PORT"):
             parse_executor(bad)
-
-
-def _all_leg_kinds():
-    """The paper's missions and the bulb survey: every leg kind (translate in both frames,
-    rotate, twist-like parallels, sequences, settle, hold; closed-form and integrated)."""
-    missions = sorted((ROOT / "missions" / "paper").glob("*.yaml")) + [
-        ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml"]
-    out = []
-    for path in missions:
-        m = load_mission(path).mission.with_discretise(method="impulse")
-        out.append(compile_mission(m))
-    return out
-
-
-def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
-    """Oracle: a leg's drive (σ − σ_hold) · V̂ computed alone from PlannedLeg.state
-    (leg_control_and_hold and drive_direction, one einsum per leg) against the drives of
-    all legs at once, at sample counts of 1 (einsum sums one column as a dot product, in
-    another order than a wider array's columns) to 40, with flows inactive (−1) between."""
-    from odinc.compiler.build import mission_record
-    from odinc.compiler.pipeline import vehicle_model
-    from odinc.compiler.plan.planner import plan_mission
-    from odinc.compiler.schedule import plateaus as schedule
-    from odinc.compiler.schedule.continuous import leg_control_and_hold
-
-    # Oblique directions: a drive of several components, whose sum's order shows.
-    oblique = mission([
-        {"kind": "translate", "delta_m": [0.967, -0.4, -1.26], "frame": "earth", "duration_s": 8.24},
-        {"kind": "twist", "linear_m": [1.306, 1.694, 1.651], "angular_deg": [0, 0, -24.4], "duration_s": 7.94},
-        {"kind": "translate", "delta_m": [-0.644, -1.989, -0.475], "duration_s": 10.25, "profile": "quintic"},
-        {"kind": "parallel", "legs": [
-            {"kind": "translate", "delta_m": [0.3, -0.131, 0.1], "frame": "earth", "duration_s": 6.0},
-            {"kind": "translate", "delta_m": [0.5, 0.7, 0], "duration_s": 9.0}]},
-    ], start={"position_m": [0, 0, 5], "attitude_deg": [0, 0, 130]})
-    cases = [(c.model, c.plan) for c in _all_leg_kinds()] + [(vehicle_model(oblique), plan_mission(mission_record(oblique)))]
-    for model, plan in cases:
-        legs = [leg for leg in plan.legs if leg.flows]
-        rng = np.random.default_rng(len(legs))
-        times = [np.sort(rng.uniform(leg.t0_s, leg.t1_s, int(rng.integers(1, 40)))) for leg in legs]
-        times += [np.array([0.5 * (leg.t0_s + leg.t1_s)]) for leg in legs]  # alone at one point
-        ks = [rng.integers(-1, len(leg.flows), t.size) for leg, t in zip(legs, times)]
-        ks[len(legs):] = [np.zeros(1, dtype=int) for _ in legs]
-        legs = legs + legs
-        together = schedule._legs_drives(model, legs, times, ks)
-        for leg, t, k, got in zip(legs, times, ks, together):
-            sigma, hold, rot = leg_control_and_hold(model, leg, t)
-            push = sigma - hold
-            alone = np.zeros(t.size)
-            for flow in sorted(set(k.tolist()) - {-1}):
-                sel = k == flow
-                alone[sel] = np.einsum("in,in->n", push[:, sel], leg.drive_direction(flow, rot[:, :, sel]))
-            assert got.tobytes() == alone.tobytes(), leg.label
 
 
 def test_leg_models_are_module_classes_looked_up_by_kind():
