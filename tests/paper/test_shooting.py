@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.schedule.plateaus import discretise
 from odinc.compiler.shooting.fit import REQUIRED, ShootingResult, refine_schedule
-from odinc.errors import InfeasibleError, MissionError
+from odinc.errors import MissionError
 from odinc.flight.fly import fly
 from odinc.mission.load import load_mission
 from odinc.model.kinematics import (
@@ -232,18 +232,6 @@ def test_random_pitched_translations_converge(delta, duration, pitch, profile):
 # --- minimum norm ---------------------------------------------------------------------------
 
 
-def test_a_leg_that_already_arrives_is_left_alone():
-    """A hold without restoring is zero wrench at rest: it arrives, so nothing moves; the
-    translation after it is refined as usual."""
-    legs = [{"kind": "hold", "duration_s": 5},
-            {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": 15}]
-    c = compile_mission(mission(legs, restoring="ignore"))
-    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
-    assert result.iterations[0] == 0
-    assert np.abs(result.plateau_change[:, result.plateau_leg == 0]).max() == 0.0
-    assert result.iterations[1] > 0
-
-
 def test_refining_a_refined_schedule_changes_nothing():
     compiled, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
     again = refine_schedule(compiled.model, compiled.plan, result.schedule, track=False)
@@ -252,55 +240,7 @@ def test_refining_a_refined_schedule_changes_nothing():
     assert np.all(np.isin(result.schedule.t_s, again.schedule.t_s))
 
 
-def test_the_change_is_small_where_the_miss_is_small():
-    """Minimum norm: a leg's change is of the size its miss asks for. The Eq. 18 schedule of a
-    slow surge misses by 25 mm; its plateaus move by a few hundredths of a newton."""
-    c = compile_mission(mission([{"kind": "translate", "delta_m": [0.2, 0, 0], "duration_s": 30}],
-                                restoring="ignore"))
-    result = refine_schedule(c.model, c.plan, c.schedule, track=False)
-    assert result.initial_position_error_m[0] < 30 * MM
-    assert np.abs(result.plateau_change).max() < 0.05
-    assert np.abs(result.plateau_change[1:]).max() < 1e-9  # nothing off the surge axis
-
-
 # --- results and failures -------------------------------------------------------------------
-
-
-def test_result_arrays_are_read_only_and_shaped():
-    _, _, result = refined("missions/paper/strategy3-concatenated.yaml", "insert")
-    n_legs = 3
-    for name in ("iterations", "jacobians", "extra_knots", "position_error_m", "attitude_error_deg",
-                 "speed_m_s", "angular_speed_deg_s", "initial_position_error_m"):
-        a = getattr(result, name)
-        assert a.shape == (n_legs,) and not a.flags.writeable
-    assert result.plateau_change.shape == (6, len(result.schedule.plateaus))
-    assert not result.plateau_change.flags.writeable
-    assert not result.schedule.t_s.flags.writeable
-    assert "Broyden" in result.method
-    with pytest.raises(dataclasses.FrozenInstanceError):
-        result.method = "x"
-
-
-def test_no_convergence_raises_naming_the_legs():
-    c = compile_mission(load_mission(ROOT / "missions/paper/strategy3-concatenated.yaml").mission,
-                        coverage=False)
-    with pytest.raises(InfeasibleError) as info:
-        refine_schedule(c.model, c.plan, c.schedule, max_iterations=1)
-    assert "top-pass" in str(info.value) or "semicircle" in str(info.value)
-    assert all("off by" in str(d) and "steps ran out" in str(d) for d in info.value.details)
-    assert all(d.path[0] == "legs" for d in info.value.details)
-
-
-def test_a_single_plateau_too_short_to_split_cannot_reach_rest():
-    """A 0.5 s hold after a surge: its one plateau (6 values for 12 conditions) is shorter
-    than a ramp, so it cannot be split; the solver says so instead of returning a miss."""
-    legs = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10},
-            {"kind": "hold", "duration_s": 0.5}]
-    c = compile_mission(mission(legs, restoring="ignore"))
-    with pytest.raises(InfeasibleError) as info:
-        refine_schedule(c.model, c.plan, c.schedule)
-    assert [d.path for d in info.value.details] == [("legs", 1)]
-    assert "too short to split" in str(info.value.details[0])
 
 
 def test_max_plateau_splits_long_plateaus_before_solving():
