@@ -1,0 +1,187 @@
+"""odinc/compiler/shooting/flights.py: the shooting fit's flights on a two-leg mission: each
+leg's problem (its plateaus, entry and end), the end residual, a leg flown alone, the batched
+central-difference Jacobians and their batches, the legs flown in a pool's chunks, the
+release after the last leg end, and the refusal naming the legs that miss."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from conftest import DEG, MM, mission
+
+from odinc.compiler.build import vehicle_model
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.shooting import flights
+from odinc.compiler.shooting.fit import PERTURBATION
+from odinc.compiler.shooting.flights import (
+    end_residual,
+    fit_failure,
+    fly_leg,
+    fly_legs,
+    leg_jacobians,
+    release_state,
+    shooting_legs,
+)
+from odinc.compiler.shooting.layout import plateau_layout
+from odinc.integrate.executors import JobPool
+from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_to_quaternion
+
+#: The flights' tolerance where a test compares flights with each other.
+TIGHT = 1e-10
+
+
+@functools.cache
+def surge_then_yaw():
+    """A 1 m surge in 8 s, then a 30° yaw in 8 s: the Eq. 18 compile, its layout (two
+    plateaus a leg) and the legs' shooting problems."""
+    c = compile_mission(mission([
+        {"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 8},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 8}],
+        start={"position_m": [0, 0, 2]}), coverage=False, allocate=False)
+    layout = plateau_layout(c.schedule, len(c.plan.legs), None)
+    return c, layout, shooting_legs(c.plan, layout)
+
+
+def test_each_legs_problem_runs_from_its_entry_knot_to_where_its_last_plateau_ends():
+    """Leg 0 enters from the schedule's zero start (entry −1) at 0 s; leg 1's entry is leg 0's
+    last plateau, its ramp starting where that plateau ends; each leg is judged at the end
+    of its last plateau, against its planned end pose, from its planned start."""
+    c, layout, (surge, yaw) = surge_then_yaw()
+    assert surge.plateaus.tolist() == [0, 1] and yaw.plateaus.tolist() == [2, 3]
+    assert (surge.entry, yaw.entry) == (-1, 1)
+    assert surge.t0_s == 0.0 and yaw.t0_s == layout.end_s[1]
+    assert (surge.t1_s, yaw.t1_s) == (layout.end_s[1], layout.end_s[3])
+    assert yaw.t1_s == pytest.approx(16 + 4 * 0.9)
+    np.testing.assert_allclose(yaw.start_position_m, [1, 0, 2], atol=1e-12 * MM)
+    np.testing.assert_allclose(np.degrees(euler_from_rotation(yaw.end_rotation)), [0, 0, 30],
+                               atol=1e-12 * DEG)
+    assert (yaw.label, yaw.path) == ("rotate (legs[1])", ("legs", 1))
+    assert not surge.plateaus.flags.writeable and not yaw.end_position_m.flags.writeable
+    orphan = dataclasses.replace(layout, leg=np.zeros_like(layout.leg))
+    with pytest.raises(ValueError, match=r"rotate \(legs\[1\]\) has no plateau in the schedule"):
+        shooting_legs(c.plan, orphan)
+
+
+def test_the_end_residual_is_the_position_attitude_and_twist_errors():
+    """From final states y (13, N) = (p, q, ν): p − p_end, log(R_endᵀ R) and the twist itself;
+    the quaternion is normalised first (a state at twice its length is the same pose)."""
+    leg = SimpleNamespace(end_position_m=np.array([1.0, 2.0, 3.0]),
+                          end_rotation=rotation_from_euler(np.radians([0.0, 0.0, 90.0])))
+    at = rotation_to_quaternion(rotation_from_euler(np.radians([0.0, 0.0, 91.0])))
+    y = np.stack([np.concatenate([[1.0, 2.0, 3.0], leg_q, np.zeros(6)])
+                  for leg_q in (rotation_to_quaternion(leg.end_rotation), 2.0 * at)], axis=1)
+    y[0, 1], y[7:13, 1] = 1.003, np.arange(1.0, 7.0)
+    r = end_residual(leg, y)
+    assert r.shape == (12, 2)
+    np.testing.assert_allclose(r[:, 0], 0.0, atol=1e-15)
+    np.testing.assert_allclose(r[0:3, 1], [3 * MM, 0, 0], atol=1e-12 * MM)
+    np.testing.assert_allclose(r[3:6, 1], [0, 0, math.radians(1.0)], atol=1e-12)
+    assert r[6:12, 1].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+
+
+def test_a_leg_at_rest_under_no_wrench_stays_exactly_where_it_is():
+    """A hold without restoring: its Eq. 18 plateaus are zero and the vehicle starts at rest,
+    so the flight never moves and the residual is zero to the last bit."""
+    c = compile_mission(mission([{"kind": "hold", "duration_s": 4}], restoring="ignore"),
+                        coverage=False, allocate=False)
+    layout = plateau_layout(c.schedule, 1, None)
+    (hold,) = shooting_legs(c.plan, layout)
+    assert not layout.value.any()
+    assert not fly_leg(c.model, layout, hold, layout.value, 1e-9, 1e-9).any()
+
+
+def test_the_batched_jacobian_is_the_central_difference_of_single_flights():
+    """Oracle: (fly_leg(x + h e_c) − fly_leg(x − h e_c)) / 2h with the single-run integrator, for
+    columns of the entry (X, N) and of both plateaus (X, N), against the batch's columns
+    (12, 6 + 6 P), both at 1e-10; the first leg's entry columns are zero (its entry is the
+    schedule's zero start, not a value)."""
+    c, layout, legs = surge_then_yaw()
+    h = PERTURBATION
+    (j_surge, j_yaw), runs = leg_jacobians(c.model, layout, legs, layout.value, h, TIGHT, TIGHT)
+    assert runs == 2 * 6 * (2 + 3) and j_surge.shape == (12, 18) and j_yaw.shape == (12, 18)
+    assert not j_surge[:, :6].any()
+    yaw = legs[1]
+    for column in (0, 5, 6, 11, 17):
+        plateau, component = (yaw.entry, column) if column < 6 else (
+            int(yaw.plateaus[column // 6 - 1]), column % 6)
+        flown = []
+        for sign in (1.0, -1.0):
+            values = layout.value.copy()
+            values[component, plateau] += sign * h
+            flown.append(fly_leg(c.model, layout, yaw, values, TIGHT, TIGHT))
+        expected = (flown[0] - flown[1]) / (2 * h)
+        np.testing.assert_allclose(j_yaw[:, column], expected,
+                                   atol=1e-6 * np.abs(j_yaw).max(), err_msg=str(column))
+
+
+class Recording(JobPool):
+    """A pool that runs every job in this process, says it is parallel (``workers``) and
+    records the jobs of each map."""
+
+    def __init__(self, workers: int) -> None:
+        super().__init__(workers)
+        self.maps: list[list] = []
+
+    def map(self, fn, jobs):
+        jobs = list(jobs)
+        self.maps.append(jobs)
+        return [fn(job) for job in jobs]
+
+
+def test_the_jacobians_are_batched_by_runs_and_the_legs_flown_in_chunks(monkeypatch):
+    """Batches of consecutive legs of at most BATCH_RUNS runs: 24 runs (the surge, no entry)
+    and 36 (the yaw) make one batch of 600 or two of 30; the single flights of fly_legs go
+    to a parallel pool in chunks of consecutive legs, giving fly_leg's residuals, in order."""
+    c, layout, legs = surge_then_yaw()
+    pool = Recording(2)
+    leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
+    monkeypatch.setattr(flights, "BATCH_RUNS", 30)
+    _, runs = leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
+    assert [[len(job[2]) for job in jobs] for jobs in pool.maps] == [[2], [1, 1]] and runs == 60
+    residuals = fly_legs(c.model, layout, legs, layout.value, 1e-8, 1e-8, pool)
+    assert [len(job[2]) for job in pool.maps[-1]] == [1, 1]
+    for leg, r in zip(legs, residuals):
+        assert r.tobytes() == fly_leg(c.model, layout, leg, layout.value, 1e-8, 1e-8).tobytes()
+
+
+def test_the_release_ramps_the_last_plateau_out_from_the_planned_end():
+    """Released from rest with X = F, ramped to zero over r = 0.9 s, without drag or
+    restoring: ν = F r / 2m and a drift F r² / 3m along the bow, which a yaw of 90° turns
+    to the earth's y; nothing turns."""
+    m = mission([{"kind": "hold", "duration_s": 1}], restoring="ignore",
+                vehicle={"preset": "odin", "drag": [0, 0, 0, 0, 0, 0]})
+    model = vehicle_model(m)
+    mass, force, ramp = float(model.generalized_mass[0]), 12.0, 0.9
+    values = np.zeros((6, 3))
+    values[0, -1] = force
+    yawed = rotation_from_euler(np.radians([0.0, 0.0, 90.0]))
+    state = release_state(model, SimpleNamespace(ramp_s=ramp), values, np.array([1.0, 2.0, 3.0]),
+                          yawed, TIGHT, TIGHT)
+    assert state.duration_s == ramp
+    np.testing.assert_allclose(state.velocity, [force * ramp / (2 * mass), 0, 0, 0, 0, 0],
+                               atol=1e-9)
+    np.testing.assert_allclose(state.position_drift_m, [0, force * ramp**2 / (3 * mass), 0],
+                               atol=1e-6 * MM)
+    np.testing.assert_allclose(state.attitude_change_rad, 0.0, atol=1e-12)
+
+
+def test_the_refusal_names_each_leg_that_misses_with_its_residual():
+    _, _, legs = surge_then_yaw()
+    r = np.zeros(12)
+    r[0], r[5], r[7], r[9] = 0.002, math.radians(0.5), 0.25, math.radians(3.0)
+    error = fit_failure(legs, {1: "the 30 Gauss–Newton steps ran out"}, {1: r})
+    assert str(error).startswith(
+        "shooting: the schedule cannot be made to reach the end of rotate (legs[1]) at rest "
+        "(within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by default); lengthen the leg, or fly the "
+        "Eq. 18 schedule with discretise.method: impulse (--method impulse)")
+    (detail,) = error.details
+    assert detail.path == ("legs", 1)
+    assert detail.message == ("rotate (legs[1]): the 30 Gauss–Newton steps ran out; leg end off "
+                              "by 0.002 m, 0.5 deg, 0.25 m/s, 3 deg/s")
+    (plain,) = fit_failure(legs, {0: "why"}, {}).details
+    assert plain.message == "translate (legs[0]): why"
