@@ -1,0 +1,204 @@
+"""odinc/compiler/shooting/solve.py: one leg's Gauss–Newton solve on problems whose flights are
+made up here (a linear residual, a residual that never falls), so that its steps can be
+derived: the minimum-norm step and its Levenberg–Marquardt shortening, the entry's predicted
+effect, the steps kept in a span, the re-linearisation and the stall."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from odinc.compiler.shooting import solve
+from odinc.compiler.shooting.fit import AIM
+from odinc.compiler.shooting.layout import gram_factor
+from odinc.compiler.shooting.solve import LegSettings, solve_leg
+
+#: A leg of three plateaus (18 values for 12 end conditions) entered from plateau 0.
+LEG = SimpleNamespace(plateaus=np.array([1, 2, 3]), entry=0)
+FACTOR = gram_factor(np.array([2.0, 3.5, 1.5]), 0.9)
+METRIC = np.array([1.0, 2.0, 0.5, 4.0, 3.0, 1.5])
+WEIGHT = np.repeat([1 / AIM.position_m, 1 / AIM.attitude_rad, 1 / AIM.speed_m_s,
+                    1 / AIM.angular_speed_rad_s], 3)
+
+
+def settings_with(projector=None) -> LegSettings:
+    return LegSettings(model=None, metric=METRIC, aim=AIM, perturbation=1e-3,
+                       jacobian_tolerance=1e-5, rtol=1e-9, atol=1e-9, projector=projector)
+
+
+def linear(monkeypatch, jacobian: np.ndarray, values: np.ndarray, offset: np.ndarray) -> list:
+    """Flights whose end residual is offset + J (z − z0), z the entry's and the leg's values
+    (entry first, then plateau-major) and z0 those of ``values``; the flights are counted."""
+    z0 = np.concatenate([values[:, LEG.entry], values[:, LEG.plateaus].T.ravel()])
+    flown: list = []
+
+    def fly_leg(model, layout, leg, vals, rtol, atol, max_step_s=None):
+        flown.append(vals.copy())
+        z = np.concatenate([vals[:, leg.entry], vals[:, leg.plateaus].T.ravel()])
+        return offset + jacobian @ (z - z0)
+
+    monkeypatch.setattr(solve, "fly_leg", fly_leg)
+    return flown
+
+
+def problem(seed: int):
+    rng = np.random.default_rng(seed)
+    jacobian = rng.normal(size=(12, 24))
+    values = rng.normal(size=(6, 4))
+    return jacobian, values
+
+
+def min_norm_step(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Oracle: the least Δx in Δxᵀ (G ⊗ W) Δx with J Δx = −r (J of full row rank), G = L Lᵀ:
+    Δx = −M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ r with M = G ⊗ W, as (6, P)."""
+    m_inv = np.linalg.inv(np.kron(FACTOR @ FACTOR.T, np.diag(METRIC)))
+    dx = -m_inv @ jacobian.T @ np.linalg.solve(jacobian @ m_inv @ jacobian.T, residual)
+    return dx.reshape(-1, 6).T
+
+
+def test_a_linear_leg_is_solved_in_one_minimum_norm_step(monkeypatch):
+    """With the exact Jacobian of a linear residual the first step removes it; the step is the
+    least change in the leg's Gram norm (the oracle), and Broyden's update leaves the
+    (exact) Jacobian as it was. One flight: the residual is below COARSE_ABOVE."""
+    jacobian, values = problem(1)
+    r0 = 1e-5 * np.arange(1.0, 13.0)
+    flown = linear(monkeypatch, jacobian, values, r0)
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
+    assert (solved.iterations, solved.flights, solved.jacobians, solved.stalled) == (1, 1, 0, False)
+    assert len(flown) == 1 and np.abs(solved.residual).max() < 1e-15
+    np.testing.assert_allclose(solved.values - values[:, 1:], min_norm_step(jacobian[:, 6:], r0),
+                               atol=1e-12)
+    np.testing.assert_allclose(solved.jacobian, jacobian, atol=1e-9)
+    assert np.array_equal(values, problem(1)[1])  # the caller's values are not written
+
+
+def test_broydens_update_meets_the_secant_condition_of_each_step(monkeypatch):
+    """Given a Jacobian 30 % off, the linear leg takes several steps; each rank-one update
+    makes the Jacobian map the step taken to the residual change flown, so the one returned
+    maps the last step to its change exactly (the true J's)."""
+    jacobian, values = problem(7)
+    r0 = 1e-5 * np.arange(1.0, 13.0)
+    flown = linear(monkeypatch, jacobian, values, r0)
+    wrong = jacobian.copy()
+    wrong[:, 6:] *= 1.3
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, wrong, FACTOR, 30)
+    assert solved.iterations > 1 and AIM.scaled(solved.residual)[0] <= 1.0
+    z = [v[:, LEG.plateaus].T.ravel() for v in [values, *flown]]
+    residuals = [np.linalg.norm(WEIGHT * (r0 + jacobian[:, 6:] @ (b - z[0]))) for b in z]
+    assert residuals == sorted(residuals, reverse=True)  # every step taken was accepted
+    dz = z[-1] - z[-2]
+    np.testing.assert_allclose(solved.jacobian[:, 6:] @ dz, jacobian[:, 6:] @ dz, atol=1e-12)
+    assert np.array_equal(solved.jacobian[:, :6], wrong[:, :6])
+
+
+def test_a_moved_entry_is_predicted_from_the_entry_columns(monkeypatch):
+    """The entry (plateau 0) moved since the residual and Jacobian were computed: the first
+    residual is predicted as r0 + J_entry Δentry, not flown, and the step removes it; the
+    residual returned is flown."""
+    jacobian, values = problem(2)
+    r0 = 1e-5 * np.ones(12)
+    entry0 = values[:, 0].copy()
+    moved = values.copy()
+    moved[:, 0] += 0.01
+    linear(monkeypatch, jacobian, values, r0)
+    solved = solve_leg(settings_with(), None, LEG, moved, entry0, r0, jacobian, FACTOR, 30)
+    assert solved.iterations == 1 and np.abs(solved.residual).max() < 1e-15
+    predicted = r0 + jacobian[:, :6] @ (moved[:, 0] - entry0)
+    np.testing.assert_allclose(solved.values - values[:, 1:], min_norm_step(jacobian[:, 6:], predicted),
+                               atol=1e-12)
+
+
+def test_the_steps_stay_in_the_span_of_the_working_thrusters(monkeypatch):
+    """With a projector Π onto four wrench directions (failed thrusters), every change of the
+    leg's values lies in its range, (I − Π) Δx = 0, and the end is still reached: 3 plateaus
+    × 4 directions are the 12 values the 12 conditions need."""
+    jacobian, values = problem(3)
+    basis, _ = np.linalg.qr(np.random.default_rng(4).normal(size=(6, 4)))
+    projector = basis @ basis.T
+    r0 = 1e-5 * np.ones(12)
+    linear(monkeypatch, jacobian, values, r0)
+    solved = solve_leg(settings_with(projector), None, LEG, values, values[:, 0], r0, jacobian,
+                       FACTOR, 30)
+    change = solved.values - values[:, 1:]
+    assert np.abs(change).max() > 1e-9
+    np.testing.assert_allclose((np.eye(6) - projector) @ change, 0.0, atol=1e-15)
+    assert AIM.scaled(solved.residual)[0] <= 1.0
+
+
+def test_a_leg_with_no_descent_is_relinearised_once_then_stalls(monkeypatch):
+    """A residual that no change of the values lowers: the first failed step sets μ to
+    MU_START and each next one multiplies it by MU_FACTOR (10⁻⁴, 10⁻³, 10⁻², 10⁻¹); past
+    MU_RELINEARISE (0.05) the leg is re-linearised, μ back to MU_START, and three more
+    failures (10⁻³, 10⁻², 10⁻¹) pass it again: a fresh Jacobian did not help either, a
+    stall. Seven flights, seven steps, one Jacobian, the values left as they were."""
+    jacobian, values = problem(5)
+    r0 = 1e-5 * np.ones(12)
+    linear(monkeypatch, np.zeros((12, 24)), values, r0)
+    asked = []
+
+    def leg_jacobians(model, layout, legs, vals, perturbation, rtol, atol):
+        asked.append(vals.copy())
+        return [jacobian], 36
+
+    monkeypatch.setattr(solve, "leg_jacobians", leg_jacobians)
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
+    assert (solved.iterations, solved.flights, solved.jacobians, solved.batch_runs) == (7, 7, 1, 36)
+    assert solved.stalled and np.array_equal(solved.values, values[:, 1:])
+    assert len(asked) == 1 and np.array_equal(asked[0], values)
+    assert np.array_equal(solved.residual, r0)
+
+
+def test_no_step_is_taken_where_the_aim_is_met_or_none_is_allowed(monkeypatch):
+    """A flown residual within the aim is returned as it is, with no flight; a predicted
+    residual with no steps allowed is flown once, to be known, and one within the aim is
+    flown before the leg is done."""
+    jacobian, values = problem(6)
+    flown = linear(monkeypatch, jacobian, values, 1e-5 * np.ones(12))
+    done = solve_leg(settings_with(), None, LEG, values, values[:, 0], np.full(12, 1e-8), jacobian,
+                     FACTOR, 30)
+    assert (done.iterations, done.flights, len(flown)) == (0, 0, 0)
+    assert np.array_equal(done.values, values[:, 1:])
+    unknown = solve_leg(settings_with(), None, LEG, values, values[:, 0], np.ones(12), jacobian,
+                        FACTOR, 0, predicted=True)
+    assert (unknown.iterations, unknown.flights) == (0, 1)
+    np.testing.assert_array_equal(unknown.residual, 1e-5 * np.ones(12))
+    # A prediction within the aim is no reason to stop: the flown residual (1e-5) is not.
+    trusted = solve_leg(settings_with(), None, LEG, values, values[:, 0], np.full(12, 1e-8),
+                        jacobian, FACTOR, 30, predicted=True)
+    assert trusted.iterations >= 1 and AIM.scaled(trusted.residual)[0] <= 1.0
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31), st.floats(1e-3, 10.0))
+def test_levenberg_marquardt_shortens_the_step_and_zero_is_the_minimum_norm(seed, mu):
+    """Property: _step with μ = 0 is the oracle's minimum-norm step; with μ > 0 it is the
+    Tikhonov-regularised least squares step, and its Gram norm is smaller, the more so the
+    larger μ."""
+    jacobian, _ = problem(seed)
+    residual = np.random.default_rng(seed + 1).normal(size=12)
+    lt_inv = np.linalg.inv(np.kron(FACTOR, np.diag(np.sqrt(METRIC))))
+    plain = solve._step(jacobian[:, 6:], lt_inv, WEIGHT, residual, 0.0)
+    np.testing.assert_allclose(plain, min_norm_step(jacobian[:, 6:], residual), atol=1e-9)
+    # Tikhonov's form of the same: u = −(AᵀA + (μ s₁)² I)⁻¹ Aᵀ w r, A = w J (L ⊗ W^½)⁻ᵀ,
+    # Δx = (L ⊗ W^½)⁻ᵀ u.
+    a = WEIGHT[:, None] * (jacobian[:, 6:] @ lt_inv.T)
+    s1 = np.linalg.svd(a, compute_uv=False)[0]
+    u = -np.linalg.solve(a.T @ a + (mu * s1) ** 2 * np.eye(18), a.T @ (WEIGHT * residual))
+    np.testing.assert_allclose(solve._step(jacobian[:, 6:], lt_inv, WEIGHT, residual, mu),
+                               (lt_inv.T @ u).reshape(-1, 6).T, atol=1e-9)
+
+    def norm(dx):
+        return float(np.linalg.norm(np.linalg.solve(lt_inv.T, dx.T.ravel())))
+
+    assert norm(solve._step(jacobian[:, 6:], lt_inv, WEIGHT, residual, mu)) < norm(plain)
+    assert (norm(solve._step(jacobian[:, 6:], lt_inv, WEIGHT, residual, 2 * mu))
+            < norm(solve._step(jacobian[:, 6:], lt_inv, WEIGHT, residual, mu)))
+
+
+def test_a_zero_jacobian_gives_no_step():
+    lt_inv = np.linalg.inv(np.kron(FACTOR, np.diag(np.sqrt(METRIC))))
+    step = solve._step(np.zeros((12, 18)), lt_inv, WEIGHT, np.ones(12), 0.0)
+    assert step.shape == (6, 3) and not step.any()
