@@ -1,0 +1,77 @@
+"""odinc/compiler/shooting/order.py: the fit's solves leg by leg, the tracking chunks sent to the
+pool as their last leg is solved, and the legs solved again when a chunk's tracking is back:
+the chunks, and the same bits whenever the tracking comes back."""
+
+from __future__ import annotations
+
+import functools
+import pickle
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from conftest import mission
+
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.shooting import order
+from odinc.compiler.shooting.fit import refine_schedule
+from odinc.integrate.executors import JobPool
+
+
+def test_chunks_are_consecutive_legs_of_at_most_chunk_runs_first_tracking_runs():
+    """A leg of P plateaus costs 6 P + 1 runs: legs of 30, 30, 40, 5 and 120 plateaus cost
+    181, 181, 241, 31 and 721; within 600 runs the first two go together, the third and
+    fourth, and the fifth, over the bound alone, on its own. Six legs of 99 plateaus in all
+    cost 600 runs exactly: one chunk."""
+    def fit(*plateaus):
+        return SimpleNamespace(legs=[SimpleNamespace(plateaus=np.zeros(p)) for p in plateaus])
+
+    assert order.CHUNK_RUNS == 600
+    assert order.tracking_chunks(fit(30, 30, 40, 5, 120)) == [[0, 1], [2, 3], [4]]
+    assert order.tracking_chunks(fit(20, 20, 20, 20, 10, 9)) == [[0, 1, 2, 3, 4, 5]]
+    assert order.tracking_chunks(fit()) == []
+
+
+def test_the_second_solves_values_must_be_set_up_first():
+    with pytest.raises(RuntimeError, match="the second solves' values are not set up"):
+        order._again(SimpleNamespace(again=None))
+
+
+class Late(JobPool):
+    """A pool whose submitted jobs are computed only when their result is asked for: every
+    chunk's tracking comes back after all the legs are solved (a slow worker's order)."""
+
+    def submit(self, fn, job):
+        return SimpleNamespace(done=lambda: False, result=functools.partial(fn, job))
+
+
+#: A twist and then a sway-and-surge, plateaus of 4 s at most: the tracking pass moves both
+#: legs' values (their path deviations fall from 24 and 17 mm to 13 and 11 mm).
+TWO_LEGS = [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9], "angular_deg": [0, 0, -60],
+             "duration_s": 12},
+            {"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
+
+
+def test_the_fit_is_the_same_whenever_a_chunks_tracking_comes_back(monkeypatch):
+    """Each leg its own chunk (CHUNK_RUNS 1): in process, leg 0 is tracked and solved again
+    before leg 1 is solved; with the late pool, both legs are solved first and the tracked
+    legs solved again at the end. The fitted schedule and the tally are the same bits; the
+    progress says which came first."""
+    monkeypatch.setattr(order, "CHUNK_RUNS", 1)
+    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
+                        allocate=False)
+    runs = {}
+    for name, pool in (("now", JobPool()), ("late", Late())):
+        seen: list = []
+        result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, pool=pool,
+                                 progress=lambda *a, seen=seen: seen.append(a))
+        runs[name] = (result, seen)
+    (now, now_seen), (late, late_seen) = runs["now"], runs["late"]
+    assert now_seen == [(0.5, 1, 2), (0.5, 1, 2), (1.0, 2, 2), (1.0, 2, 2)]
+    assert late_seen == [(0.25, 0, 2), (0.5, 0, 2), (0.75, 1, 2), (1.0, 2, 2)]
+    assert pickle.dumps(now.schedule) == pickle.dumps(late.schedule)
+    for field in ("plateau_change", "iterations", "jacobians", "path_deviation_m",
+                  "position_error_m", "flights", "batch_runs"):
+        assert pickle.dumps(getattr(now, field)) == pickle.dumps(getattr(late, field)), field
+    untracked = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
+    assert np.all(now.path_deviation_m < 0.75 * untracked.path_deviation_m)
