@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import mission
+from conftest import MM, mission
 
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.shooting import order
@@ -73,5 +73,5 @@ def test_the_fit_is_the_same_whenever_a_chunks_tracking_comes_back(monkeypatch):
     for field in ("plateau_change", "iterations", "jacobians", "path_deviation_m",
                   "position_error_m", "flights", "batch_runs"):
         assert pickle.dumps(getattr(now, field)) == pickle.dumps(getattr(late, field)), field
-    untracked = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
-    assert np.all(now.path_deviation_m < 0.75 * untracked.path_deviation_m)
+    # The tracking pass did move the legs (with track=False they stray 24.4 and 16.6 mm).
+    assert np.all(now.path_deviation_m < [0.75 * 24.4 * MM, 0.75 * 16.6 * MM])
