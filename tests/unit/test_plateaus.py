@@ -200,7 +200,8 @@ def test_the_batched_drives_are_each_legs_own_drive_bit_for_bit():
             {"kind": "translate", "delta_m": [0.3, -0.131, 0.1], "frame": "earth", "duration_s": 6.0},
             {"kind": "translate", "delta_m": [0.5, 0.7, 0], "duration_s": 9.0}]},
     ], start={"position_m": [0, 0, 5], "attitude_deg": [0, 0, 130]})
-    cases = [(c.model, c.plan) for c in map(shipped, ALL_LEG_KINDS)] + [(vehicle_model(oblique), plan_mission(mission_record(oblique)))]
+    cases = [(c.model, c.plan) for c in map(shipped, ALL_LEG_KINDS)] + [
+        (vehicle_model(oblique), plan_mission(mission_record(oblique)))]
     for model, plan in cases:
         legs = [leg for leg in plan.legs if leg.flows]
         rng = np.random.default_rng(len(legs))

@@ -107,8 +107,8 @@ def test_a_moved_entry_is_predicted_from_the_entry_columns(monkeypatch):
     solved = solve_leg(settings_with(), None, LEG, moved, entry0, r0, jacobian, FACTOR, 30)
     assert solved.iterations == 1 and np.abs(solved.residual).max() < 1e-15
     predicted = r0 + jacobian[:, :6] @ (moved[:, 0] - entry0)
-    np.testing.assert_allclose(solved.values - values[:, 1:], min_norm_step(jacobian[:, 6:], predicted),
-                               atol=1e-12)
+    np.testing.assert_allclose(solved.values - values[:, 1:],
+                               min_norm_step(jacobian[:, 6:], predicted), atol=1e-12)
 
 
 def test_the_steps_stay_in_the_span_of_the_working_thrusters(monkeypatch):
