@@ -16,7 +16,6 @@ import os
 import re
 import subprocess
 import sys
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -28,7 +27,7 @@ from hypothesis import strategies as st
 from odinc.cli.app import app
 from odinc.compiler.build import thruster_layout
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.thrusts.allocation import allocate_bounded, wrench_residual
+from odinc.compiler.thrusts.allocation import wrench_residual
 from odinc.compiler.thrusts.feasibility import reach_constraints
 from odinc.compiler.thrusts.schedule import (
     PROVISIONAL_DISK_DIAMETER_M,
@@ -38,7 +37,7 @@ from odinc.compiler.thrusts.schedule import (
 from odinc.errors import InfeasibleError, MissionError, format_path
 from odinc.mission.load import load_mission, parse_mission_text
 from odinc.mission.schema import ThrustersSpec
-from odinc.model.thrusters import ThrusterCurve, odin8_layout
+from odinc.model.thrusters import odin8_layout
 
 runner = CliRunner()
 WRENCH_TOL = 1e-6  # N, and N·m for the moment rows
@@ -92,14 +91,6 @@ def load_text(text: str):
 def surge(duration, **top):
     return mission([{"kind": "translate", "name": "surge", "delta_m": [5, 0, 0],
                      "duration_s": duration}], **top)
-
-
-def load_fraction(compiled) -> float:
-    """Largest |thrust| / its limit in that direction over every sample, from the outputs."""
-    th, layout = compiled.thrusts, compiled.layout
-    hi, lo = layout.thrust_max_n[:, None], layout.thrust_min_n[:, None]
-    f = th.thrust_n
-    return float(np.max(np.where(f > 0, f / hi, np.where(f < 0, f / lo, 0.0))))
 
 
 # --------------------------------------------------------------------------------------
@@ -408,118 +399,6 @@ def test_check_refuses_saturation_unless_allowed(tmp_path):
 # --------------------------------------------------------------------------------------
 
 
-def test_auto_duration_is_minimal_and_keeps_the_margin():
-    """The chosen T keeps every thruster within 90 % of its range (margin 0.1); 0.99 T
-    does not. Checked on missions compiled with those durations written out."""
-    auto = compile_mission(surge("auto"))
-    (chosen,) = auto.auto_durations
-    t = chosen.duration_s
-    assert chosen.limited_by == "thrusters" and chosen.margin == 0.1
-    assert auto.plan.legs[0].duration_s == t and auto.mission.legs[0].duration_s == t
-    at_t = compile_mission(surge(t))
-    shorter = compile_mission(surge(0.99 * t))
-    assert load_fraction(at_t) <= 0.9 + 1e-12 < load_fraction(shorter)
-    assert load_fraction(at_t) > 0.9 * (1 - 3e-3)  # not far above the minimum either
-    assert np.array_equal(auto.thrusts.thrust_n, at_t.thrusts.thrust_n)
-
-
-def test_auto_duration_closed_form_for_a_pure_surge():
-    """For a body surge σ = X(u)/T² + the hold wrench (Z only for ODIN at level trim), so
-    each X plateau scales as (T₀/T)². pinv gives H1–H4 ∓X/(2√2) each; the reverse limit
-    40 N binds (both signs of X load two thrusters in reverse), so with margin m the
-    shortest T is T₀ · √(max|X_k(T₀)| / (2√2 · (1 − m) · 40 N))."""
-    ref = compile_mission(surge(30))
-    peak_x = max(abs(p.wrench[0]) for p in ref.schedule.plateaus)
-    for margin in (0.0, 0.1, 0.3):
-        expected = 30.0 * math.sqrt(peak_x / (2 * math.sqrt(2) * (1 - margin) * 40.0))
-        c = compile_mission(surge("auto", thrusters={"preset": "odin8", "margin": margin}))
-        got = c.auto_durations[0].duration_s
-        assert expected <= got <= expected * 1.001, (margin, expected, got)
-        assert load_fraction(c) <= 1 - margin + 1e-12
-        assert len(c.thrusts.saturation) == 0
-
-
-def fits_within(compiled, fraction: float) -> bool:
-    """Whether thrusts within ``fraction`` of every range realise the compiled wrench at
-    every sample (bounded allocation on the ranges scaled by ``fraction``)."""
-    layout = compiled.layout
-    box = replace(layout, curves=tuple(ThrusterCurve(c.voltage_v, c.thrust_n * fraction)
-                                       for c in layout.curves))
-    wrench = compiled.thrusts.wrench
-    residual = wrench_residual(box, allocate_bounded(box, wrench), wrench)
-    return bool(np.max(np.abs(residual)) <= WRENCH_TOL)
-
-
-def test_auto_in_a_sequence_with_fixed_legs_and_the_bounded_criterion():
-    """Two auto legs in a sequence. Under ``pinv`` the compiled thrusts keep within 90 %;
-    under ``bounded`` thrusts within 90 % of the ranges exist for every sample (the
-    least-norm bounded allocation compiled may use some of the margin; it never
-    saturates). 0.99 of either duration breaks the criterion."""
-    legs = [{"kind": "hold", "duration_s": 2},
-            {"kind": "sequence", "legs": [
-                {"kind": "rotate", "name": "turn", "axis": "yaw", "angle_deg": 180, "duration_s": "auto"},
-                {"kind": "twist", "name": "screw", "linear_m": [2, 0, 0.5], "angular_deg": [0, 0, 45],
-                 "duration_s": "auto", "profile": "quintic"}]}]
-    for allocation in ("pinv", "bounded"):
-        c = compile_mission(mission(legs, thrusters={"preset": "odin8", "allocation": allocation}))
-        paths = [a.path for a in c.auto_durations]
-        assert paths == [("legs", 1, "legs", 0), ("legs", 1, "legs", 1)]
-        assert [leg.duration_s for leg in c.plan.legs[1:]] == [a.duration_s for a in c.auto_durations]
-        assert len(c.thrusts.saturation) == 0
-        if allocation == "pinv":
-            assert load_fraction(c) <= 0.9 + 1e-9
-        assert fits_within(c, 0.9)
-        for a in c.auto_durations:
-            fixed = [dict(x) for x in legs[1]["legs"]]
-            for member in fixed:
-                member["duration_s"] = a.duration_s * 0.99 if member["name"] in a.label else 100
-            shorter = compile_mission(mission(fixed, thrusters={"preset": "odin8", "margin": 0.1,
-                                                                "allocation": allocation}))
-            if allocation == "pinv":
-                assert load_fraction(shorter) > 0.9
-            else:
-                assert not fits_within(shorter, 0.9)
-    # the end pose does not depend on the duration: the same as with any fixed duration
-    fixed = [legs[0], {"kind": "sequence", "legs": [dict(x, duration_s=50) for x in legs[1]["legs"]]}]
-    a, b = (compile_mission(mission(x)).plan.legs[-1].end_pose() for x in (legs, fixed))
-    assert np.allclose(a[0], b[0], atol=1e-9) and np.allclose(a[1], b[1], atol=1e-9)
-
-
-def test_auto_at_the_speed_limit_and_when_nothing_fits():
-    strong = odin8_units()
-    for u in strong:
-        u["curve"] = {"voltage_v": [-5, 5], "thrust_n": [-1e5, 1e5]}
-    c = compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": "auto"}],
-                                thrusters={"units": strong}))
-    assert c.auto_durations[0].limited_by == "speed" and c.auto_durations[0].duration_s == 0.5
-    weak = odin8_units()
-    for u in weak:
-        u["curve"] = {"voltage_v": [-5, 5], "thrust_n": [-0.2, 0.2]}  # 1.3 N of buoyancy is too much
-    with pytest.raises(InfeasibleError, match=r"no duration up to 86400 s") as info:
-        compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": "auto"}],
-                                thrusters={"units": weak}))
-    assert info.value.details[0].path == ("legs", 0, "duration_s")
-
-
-def test_auto_durations_are_held_to_the_mission_limits():
-    """Slow thrusters (±2 µN) make two 'auto' surges of 10 m last more than half a day
-    each: the planned mission is refused as longer than a day, at ``legs``; one of them at
-    1000 Hz is refused as too many samples."""
-    weak = odin8_units()
-    for u in weak:
-        u["curve"] = {"voltage_v": [-5, 5], "thrust_n": [-2e-6, 2e-6]}
-    leg = {"kind": "translate", "delta_m": [10, 0, 0], "duration_s": "auto"}
-    one = compile_mission(mission([leg], thrusters={"units": weak}, restoring="ignore"))
-    assert 43_200 < one.auto_durations[0].duration_s < 86_400
-    with pytest.raises(MissionError, match=r"the expanded legs last .* at most 86400 s") as info:
-        compile_mission(mission([leg, leg], thrusters={"units": weak}, restoring="ignore"))
-    assert info.value.problems[0].path == ("legs",)
-    with pytest.raises(MissionError, match=r"thruster samples; at most 1000000") as info:
-        compile_mission(mission([leg], thrusters={"units": weak}, restoring="ignore",
-                                discretise={"sample_rate_hz": 1000}))
-    assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
-
-
 def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(monkeypatch):
     """900 s of hold and 40 'auto' surges of ±2 m (4.3 s each, 0.2 s at their least): the
     file passes (945 s with ramps at 1000 Hz); the lower bounds of the auto durations
@@ -538,23 +417,6 @@ def test_auto_durations_over_the_limits_are_refused_at_the_leg_before_planning(m
         pipeline.compile_mission(mission(legs, discretise={"sample_rate_hz": 1000}))
     assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
     assert 5 < int(re.search(r"by legs\[(\d+)\]", str(info.value)).group(1)) < 30
-
-
-def test_a_repeated_auto_leg_gets_the_duration_it_gets_alone():
-    """Resolved once per distinct leg and start attitude: the copies get the same duration,
-    each with its own path and label."""
-    there = {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": "auto"}
-    back = {"kind": "translate", "name": "back", "delta_m": [-2, 0, 0], "duration_s": "auto"}
-    turn = {"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": "auto"}
-    c = compile_mission(mission([there, back, there, turn, there]))
-    alone = compile_mission(mission([there])).auto_durations[0]
-    turned = compile_mission(mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": 9},
-                                      there])).auto_durations[0]
-    got = c.auto_durations
-    assert [a.path for a in got] == [("legs", i) for i in range(5)]
-    assert got[0].duration_s == got[2].duration_s == alone.duration_s and got[0].load == alone.load
-    assert got[4].duration_s == turned.duration_s  # from the turned attitude: its own
-    assert got[1].label.startswith("back") and got[2].label != got[0].label
 
 
 @pytest.mark.parametrize("leg, path, message", [

@@ -1,0 +1,279 @@
+"""odinc.compiler.auto.duration: ``duration_s: auto``, the shortest duration for which no
+thruster leaves (1 − margin) of its range (the paper's Remark 2), found by bisection.
+
+The oracles: missions compiled with the chosen durations written out (and 0.99 of them),
+the closed form of a pure surge, the bisection's own contract, and the texts the user
+reads. Tolerances: durations to the module's 0.1 %, wrenches to 1 µN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import mission
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from odinc.compiler.auto import duration as auto_duration
+from odinc.compiler.build import mission_record, thruster_layout, vehicle_model
+from odinc.compiler.pipeline import compile_mission
+from odinc.compiler.thrusts.allocation import allocate_bounded, wrench_residual
+from odinc.errors import InfeasibleError, MissionError
+from odinc.model.thrusters import ThrusterCurve, odin8_layout
+
+WRENCH_TOL = 1e-6  # N, and N·m for the moment rows
+
+
+def surge(duration, **top):
+    """A 5 m body surge named ``surge`` of the given duration (a number or ``"auto"``)."""
+    return mission([{"kind": "translate", "name": "surge", "delta_m": [5, 0, 0],
+                     "duration_s": duration}], **top)
+
+
+def odin8_units_with(curve: dict) -> list[dict]:
+    """odin8's eight thrusters written out as ``units``, each with the curve ``curve``."""
+    layout = odin8_layout()
+    return [{"name": name, "position_m": layout.position_m[:, i].tolist(),
+             "direction": layout.direction[:, i].tolist(), "curve": curve}
+            for i, name in enumerate(layout.names)]
+
+
+def _resolve(m):
+    """resolve_auto_durations of a validated mission, as the pipeline calls it."""
+    return auto_duration.resolve_auto_durations(mission_record(m), vehicle_model(m), thruster_layout(m))
+
+
+# --------------------------------------------------------------------------------------
+# The chosen durations, on compiled missions
+# --------------------------------------------------------------------------------------
+
+
+def load_fraction(compiled) -> float:
+    """Largest |thrust| / its limit in that direction over every sample, from the outputs."""
+    th, layout = compiled.thrusts, compiled.layout
+    hi, lo = layout.thrust_max_n[:, None], layout.thrust_min_n[:, None]
+    f = th.thrust_n
+    return float(np.max(np.where(f > 0, f / hi, np.where(f < 0, f / lo, 0.0))))
+
+
+def test_auto_duration_is_minimal_and_keeps_the_margin():
+    """The chosen T keeps every thruster within 90 % of its range (margin 0.1); 0.99 T
+    does not. Checked on missions compiled with those durations written out."""
+    auto = compile_mission(surge("auto"))
+    (chosen,) = auto.auto_durations
+    t = chosen.duration_s
+    assert chosen.limited_by == "thrusters" and chosen.margin == 0.1
+    assert auto.plan.legs[0].duration_s == t and auto.mission.legs[0].duration_s == t
+    at_t = compile_mission(surge(t))
+    shorter = compile_mission(surge(0.99 * t))
+    assert load_fraction(at_t) <= 0.9 + 1e-12 < load_fraction(shorter)
+    assert load_fraction(at_t) > 0.9 * (1 - 3e-3)  # not far above the minimum either
+    assert np.array_equal(auto.thrusts.thrust_n, at_t.thrusts.thrust_n)
+
+
+def test_auto_duration_closed_form_for_a_pure_surge():
+    """For a body surge σ = X(u)/T² + the hold wrench (Z only for ODIN at level trim), so
+    each X plateau scales as (T₀/T)². pinv gives H1–H4 ∓X/(2√2) each; the reverse limit
+    40 N binds (both signs of X load two thrusters in reverse), so with margin m the
+    shortest T is T₀ · √(max|X_k(T₀)| / (2√2 · (1 − m) · 40 N))."""
+    ref = compile_mission(surge(30))
+    peak_x = max(abs(p.wrench[0]) for p in ref.schedule.plateaus)
+    for margin in (0.0, 0.1, 0.3):
+        expected = 30.0 * math.sqrt(peak_x / (2 * math.sqrt(2) * (1 - margin) * 40.0))
+        c = compile_mission(surge("auto", thrusters={"preset": "odin8", "margin": margin}))
+        got = c.auto_durations[0].duration_s
+        assert expected <= got <= expected * 1.001, (margin, expected, got)
+        assert load_fraction(c) <= 1 - margin + 1e-12
+        assert len(c.thrusts.saturation) == 0
+
+
+def fits_within(compiled, fraction: float) -> bool:
+    """Whether thrusts within ``fraction`` of every range realise the compiled wrench at
+    every sample (bounded allocation on the ranges scaled by ``fraction``)."""
+    layout = compiled.layout
+    box = replace(layout, curves=tuple(ThrusterCurve(c.voltage_v, c.thrust_n * fraction)
+                                       for c in layout.curves))
+    wrench = compiled.thrusts.wrench
+    residual = wrench_residual(box, allocate_bounded(box, wrench), wrench)
+    return bool(np.max(np.abs(residual)) <= WRENCH_TOL)
+
+
+def test_auto_in_a_sequence_with_fixed_legs_and_the_bounded_criterion():
+    """Two auto legs in a sequence. Under ``pinv`` the compiled thrusts keep within 90 %;
+    under ``bounded`` thrusts within 90 % of the ranges exist for every sample (the
+    least-norm bounded allocation compiled may use some of the margin; it never
+    saturates). 0.99 of either duration breaks the criterion."""
+    legs = [{"kind": "hold", "duration_s": 2},
+            {"kind": "sequence", "legs": [
+                {"kind": "rotate", "name": "turn", "axis": "yaw", "angle_deg": 180, "duration_s": "auto"},
+                {"kind": "twist", "name": "screw", "linear_m": [2, 0, 0.5], "angular_deg": [0, 0, 45],
+                 "duration_s": "auto", "profile": "quintic"}]}]
+    for allocation in ("pinv", "bounded"):
+        c = compile_mission(mission(legs, thrusters={"preset": "odin8", "allocation": allocation}))
+        paths = [a.path for a in c.auto_durations]
+        assert paths == [("legs", 1, "legs", 0), ("legs", 1, "legs", 1)]
+        assert [leg.duration_s for leg in c.plan.legs[1:]] == [a.duration_s for a in c.auto_durations]
+        assert len(c.thrusts.saturation) == 0
+        if allocation == "pinv":
+            assert load_fraction(c) <= 0.9 + 1e-9
+        assert fits_within(c, 0.9)
+        for a in c.auto_durations:
+            fixed = [dict(x) for x in legs[1]["legs"]]
+            for member in fixed:
+                member["duration_s"] = a.duration_s * 0.99 if member["name"] in a.label else 100
+            shorter = compile_mission(mission(fixed, thrusters={"preset": "odin8", "margin": 0.1,
+                                                                "allocation": allocation}))
+            if allocation == "pinv":
+                assert load_fraction(shorter) > 0.9
+            else:
+                assert not fits_within(shorter, 0.9)
+    # the end pose does not depend on the duration: the same as with any fixed duration
+    fixed = [legs[0], {"kind": "sequence", "legs": [dict(x, duration_s=50) for x in legs[1]["legs"]]}]
+    a, b = (compile_mission(mission(x)).plan.legs[-1].end_pose() for x in (legs, fixed))
+    assert np.allclose(a[0], b[0], atol=1e-9) and np.allclose(a[1], b[1], atol=1e-9)
+
+
+def test_auto_at_the_speed_limit_and_when_nothing_fits():
+    strong = odin8_units_with({"voltage_v": [-5, 5], "thrust_n": [-1e5, 1e5]})
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": "auto"}],
+                                thrusters={"units": strong}))
+    assert c.auto_durations[0].limited_by == "speed" and c.auto_durations[0].duration_s == 0.5
+    weak = odin8_units_with({"voltage_v": [-5, 5], "thrust_n": [-0.2, 0.2]})  # 1.3 N of buoyancy is too much
+    with pytest.raises(InfeasibleError, match=r"no duration up to 86400 s") as info:
+        compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": "auto"}],
+                                thrusters={"units": weak}))
+    assert info.value.details[0].path == ("legs", 0, "duration_s")
+
+
+def test_auto_durations_are_held_to_the_mission_limits():
+    """Slow thrusters (±2 µN) make two 'auto' surges of 10 m last more than half a day
+    each: the planned mission is refused as longer than a day, at ``legs``; one of them at
+    1000 Hz is refused as too many samples."""
+    weak = odin8_units_with({"voltage_v": [-5, 5], "thrust_n": [-2e-6, 2e-6]})
+    leg = {"kind": "translate", "delta_m": [10, 0, 0], "duration_s": "auto"}
+    one = compile_mission(mission([leg], thrusters={"units": weak}, restoring="ignore"))
+    assert 43_200 < one.auto_durations[0].duration_s < 86_400
+    with pytest.raises(MissionError, match=r"the expanded legs last .* at most 86400 s") as info:
+        compile_mission(mission([leg, leg], thrusters={"units": weak}, restoring="ignore"))
+    assert info.value.problems[0].path == ("legs",)
+    with pytest.raises(MissionError, match=r"thruster samples; at most 1000000") as info:
+        compile_mission(mission([leg], thrusters={"units": weak}, restoring="ignore",
+                                discretise={"sample_rate_hz": 1000}))
+    assert info.value.problems[0].path == ("discretise", "sample_rate_hz")
+
+
+def test_a_repeated_auto_leg_gets_the_duration_it_gets_alone():
+    """Resolved once per distinct leg and start attitude: the copies get the same duration,
+    each with its own path and label."""
+    there = {"kind": "translate", "delta_m": [2, 0, 0], "duration_s": "auto"}
+    back = {"kind": "translate", "name": "back", "delta_m": [-2, 0, 0], "duration_s": "auto"}
+    turn = {"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": "auto"}
+    c = compile_mission(mission([there, back, there, turn, there]))
+    alone = compile_mission(mission([there])).auto_durations[0]
+    turned = compile_mission(mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": 9},
+                                      there])).auto_durations[0]
+    got = c.auto_durations
+    assert [a.path for a in got] == [("legs", i) for i in range(5)]
+    assert got[0].duration_s == got[2].duration_s == alone.duration_s and got[0].load == alone.load
+    assert got[4].duration_s == turned.duration_s  # from the turned attitude: its own
+    assert got[1].label.startswith("back") and got[2].label != got[0].label
+
+
+# --------------------------------------------------------------------------------------
+# The search's parts and the texts
+# --------------------------------------------------------------------------------------
+
+
+def test_round_up_to_four_significant_digits():
+    """9.41234 → 9.413, 0.000123456 → 0.0001235, 12345.1 → 12350; a number that has four
+    digits already stays."""
+    assert [auto_duration._round_up(t) for t in (9.41234, 9.413, 0.000123456, 12345.1, 1.0)] == [
+        9.413, 9.413, 0.0001235, 12350.0, 1.0]
+
+
+@settings(max_examples=60)
+@given(st.floats(1e-3, 1e5))
+def test_round_up_stays_within_one_unit_of_the_fourth_digit(t):
+    """At most one unit q = 10^(⌊log₁₀ t⌋ − 3) above t, never below it (but for the
+    rounding of t / q, 1e-15 relative), and four significant digits."""
+    r = auto_duration._round_up(t)
+    q = 10.0 ** (math.floor(math.log10(t)) - 3)
+    assert t * (1 - 1e-15) <= r <= t + q * (1 + 1e-9)
+    assert float(f"{r:.4g}") == r
+
+
+def test_bisect_brackets_the_threshold_to_the_stated_precision():
+    """fits(T) ⇔ T ≥ √2 on [1, 2]: the bracket holds √2, hi ≤ lo (1 + AUTO_REL_TOL)."""
+    lo, hi = auto_duration._bisect(lambda t: t >= math.sqrt(2.0), 1.0, 2.0)
+    assert lo < math.sqrt(2.0) <= hi <= lo * (1 + auto_duration.AUTO_REL_TOL)
+
+
+def test_load_is_the_thrust_over_the_limit_in_its_direction():
+    """odin8 ranges −40..55 N: 27.5 N is half of 55, −30 N three quarters of −40; a thrust
+    in a direction whose limit is 0 N (a forward-only thruster asked to reverse, a
+    reverse-only one to push forwards) is an infinite load."""
+    thrust = np.zeros((8, 2))
+    thrust[0] = [27.5, 0.0]
+    thrust[5] = [0.0, -30.0]
+    assert auto_duration._load(odin8_layout(), thrust) == (0.75, 5)
+    assert auto_duration._load(odin8_layout(), thrust[:, :1]) == (0.5, 0)
+    forward = ThrusterCurve(np.array([0.0, 5.0]), np.array([0.0, 55.0]))
+    one_way = replace(odin8_layout(), curves=(forward,) * 8)
+    assert auto_duration._load(one_way, -thrust) == (math.inf, 0)
+    reverse = ThrusterCurve(np.array([-5.0, 0.0]), np.array([-40.0, 0.0]))
+    assert auto_duration._load(replace(odin8_layout(), curves=(reverse,) * 8), thrust) == (math.inf, 0)
+
+
+def test_shrunk_scales_every_range_and_keeps_shared_curves_shared():
+    layout = odin8_layout()
+    assert auto_duration._shrunk(layout, 0.0) is layout
+    box = auto_duration._shrunk(layout, 0.25)
+    np.testing.assert_array_equal(box.thrust_max_n, 0.75 * layout.thrust_max_n)
+    np.testing.assert_array_equal(box.thrust_min_n, 0.75 * layout.thrust_min_n)
+    assert len({id(c) for c in box.curves}) == len({id(c) for c in layout.curves})
+    np.testing.assert_array_equal(box.thrust_matrix, layout.thrust_matrix)
+
+
+def test_with_durations_replaces_top_level_legs_and_sequence_members():
+    legs = [{"kind": "hold", "duration_s": 2},
+            {"kind": "sequence", "legs": [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": "auto"},
+                                          {"kind": "hold", "duration_s": 1}]}]
+    m = mission_record(mission(legs))
+    out = auto_duration.with_durations(m, {("legs", 0): 3, ("legs", 1, "legs", 0): 4.5})
+    assert out.legs[0].duration_s == 3.0 and out.legs[1].legs[0].duration_s == 4.5
+    assert out.legs[1].legs[1] == m.legs[1].legs[1] and m.legs[1].legs[0].duration_s == "auto"
+
+
+def test_without_auto_legs_the_mission_is_returned_as_it_is():
+    m = mission_record(surge(9))
+    assert auto_duration.resolve_auto_durations(m, vehicle_model(surge(9)), odin8_layout()) == (m, ())
+
+
+def test_a_lost_degree_of_freedom_is_refused_at_the_leg_whatever_the_duration():
+    """H1 + H3 failed: a surge needs X ≠ Y at any duration, so no search is made; the detail
+    names what it needs at its least duration, 0.5 s (10 m/s)."""
+    with pytest.raises(InfeasibleError, match=r"X = Y; duration_s: auto cannot help:$") as info:
+        _resolve(surge("auto", thrusters={"preset": "odin8", "failed": ["H1", "H3"]}))
+    (detail,) = info.value.details
+    assert detail.path == ("legs", 0)
+    assert detail.message.startswith("surge (legs[0]): it needs X up to ")
+    assert detail.message.endswith(" N (at 0.5 s, and at any duration)") and "Y up to" not in detail.message
+
+
+def test_the_chosen_durations_as_json_and_as_lines():
+    """One line per limit: the margin's thruster, the schema's fastest, the shooting fit."""
+    _, (chosen,) = _resolve(surge("auto"))
+    (entry,) = auto_duration.chosen_durations_json([chosen])
+    assert entry == {"field": "legs[0].duration_s", "label": "surge (legs[0])",
+                     "duration_s": chosen.duration_s, "margin": 0.1, "limited_by": "thrusters",
+                     "thruster": chosen.thruster, "load": round(chosen.load, 6)}
+    head = f"legs[0].duration_s: auto = {chosen.duration_s:g} s (surge (legs[0])): "
+    load = f"{chosen.thruster} at {chosen.load:.1%} of its range"
+    assert auto_duration.chosen_duration_line(entry) == head + load + " (thrusters.margin 0.1)"
+    assert auto_duration.chosen_duration_line(dict(entry, limited_by="speed")) == (
+        head + "the fastest the schema allows for this leg; " + load)
+    assert auto_duration.chosen_duration_line(dict(entry, limited_by="shooting")) == (
+        head + "long enough for the shooting fit in the working thrusters' span; " + load)
