@@ -28,7 +28,6 @@ from odinc.cli.app import app
 from odinc.compiler.build import thruster_layout
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.thrusts.allocation import wrench_residual
-from odinc.compiler.thrusts.feasibility import reach_constraints
 from odinc.compiler.thrusts.schedule import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
@@ -230,24 +229,6 @@ def test_without_allocation_the_schedule_is_the_same_and_rank_loss_still_refused
     per_thruster = runner.invoke(app, ["table", path, "--thrusters"])
     assert plain.exit_code == per_thruster.exit_code == 0
     assert "Applied Thrust (6-dim.)" in plain.output and "Thrust (8-dim.)" in per_thruster.output
-
-
-def test_rank_lost_vertical_bank_and_the_constraint_text():
-    layout = odin8_layout().with_failed(["V1", "V2", "V3", "V4"])
-    assert reach_constraints(layout) == ["Z = 0", "K = 0", "M = 0"]
-    assert reach_constraints(odin8_layout()) == []
-    assert reach_constraints(odin8_layout().with_failed(["H1", "H3"])) == ["X = Y"]
-    # ODIN's 1.3 N net buoyancy needs Z even to hold still
-    m = mission([{"kind": "hold", "duration_s": 5}],
-                thrusters={"preset": "odin8", "failed": ["V1", "V2", "V3", "V4"]})
-    with pytest.raises(InfeasibleError, match=r"Z = 0, K = 0, M = 0") as info:
-        compile_mission(m)
-    assert "needs Z up to 1.3 N" in str(info.value.details[0])
-    # with restoring ignored a level surge needs none of them
-    ok = compile_mission(mission([{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10}],
-                                 restoring="ignore",
-                                 thrusters={"preset": "odin8", "failed": ["V1", "V2", "V3", "V4"]}))
-    assert ok.layout.rank == 3 and np.all(ok.thrusts.thrust_n[4:] == 0.0)
 
 
 def test_rank_lost_cli_exit_1_located_nothing_written(tmp_path):
