@@ -1,5 +1,5 @@
-"""The thrust summary reduced block by block (odinc check's bounded-memory path, issue #12)
-against the summary of the whole thrust schedule.
+"""odinc.compiler.thrusts.summary: the thrust summary reduced block by block (odinc check's
+bounded-memory path, issue #12) against the summary of the whole thrust schedule.
 
 The blocks' sample times are the whole schedule's bit for bit; the thrusts of a block may
 differ from the whole array's by rounding (another BLAS kernel for a one-column block), so
@@ -9,6 +9,8 @@ everywhere: knots at a block's start, empty blocks, the trapezoid across each bo
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -133,3 +135,20 @@ def test_full_schedule_energy_and_usage_are_the_whole_array_formulas():
     idle = np.array([float(curve.voltage_from_thrust(0.0)) for curve in c.layout.curves])
     far = np.argmax(np.abs(th.voltage_v - idle[:, None]), axis=1)
     np.testing.assert_array_equal(th.usage.peak_voltage_v, th.voltage_v[np.arange(th.voltage_v.shape[0]), far])
+
+
+def test_the_summarys_counts_and_checked_arrays():
+    """The saturated samples are the distinct samples of the entries (the schedule's own
+    per-sample marks); the total energy is the thrusters' sum; the arrays are read-only and
+    one per entry or thruster, checked as the record is made."""
+    c = _compiled("saturating")
+    s = c.thrust_summary
+    assert 0 < s.saturated_sample_count == int(np.count_nonzero(c.thrusts.saturated)) < len(s.saturation)
+    assert s.energy_total_j == pytest.approx(float(np.sum(c.thrusts.energy_j)), rel=REL)
+    with pytest.raises(ValueError):
+        s.energy_j[0] = 0.0
+    with pytest.raises(ValueError, match=r"thrust summary: energy_j: expected shape \(8\), got \(3,\)"):
+        replace(s, energy_j=np.zeros(3))
+    with pytest.raises(ValueError, match=r"thrust summary: saturation_t_s: expected shape"):
+        replace(s, saturation_t_s=s.saturation_t_s[1:])
+    assert replace(s, names=list(s.names)).names == s.names  # a tuple again
