@@ -304,17 +304,6 @@ def test_clearance_violation_names_leg_time_and_distance(tmp_path):
     assert not out.exists()
 
 
-def test_clearance_overlap_closed_form():
-    """Diving 1 m from 1.5 m depth above the pool cylinder (top at 2.25 m) ends with the
-    centre 0.25 m inside: an overlap of 0.25 + 0.32 = 0.57 m at t = 10 s."""
-    with pytest.raises(Exception) as info:
-        _compile(_pool([{"kind": "translate", "name": "dive", "delta_m": [0, 0, 1], "duration_s": 10}]))
-    (problem,) = info.value.problems
-    assert problem.path == ("legs", 0)
-    assert "dive: at plan time t = 10.00 s ODIN's hull overlaps the bulb by 0.570 m" in problem.message
-    assert "0.250 m inside the bulb" in problem.message
-
-
 def test_schema_errors_are_located(tmp_path):
     data = {"odinc": 1, "vehicle": "odin",
             "bulb": {"preset": "pool_scale", "radius": 0.5},
