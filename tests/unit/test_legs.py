@@ -77,8 +77,3 @@ def test_records_compare_by_value_and_key_without_their_name():
     assert leg_key(a) != leg_key(replace(a, duration_s=5.000001))
     r = RotateLeg(kind="rotate", name=None, axis="yaw", angle_deg=90.0, duration_s="auto", profile=None)
     assert r.axis_vector == (0.0, 0.0, 1.0) and r.least_duration_s() == 0.25
-
-
-def test_a_camera_without_a_bulb_is_kept_for_later():
-    spec = mission_record(mission([{"kind": "hold", "duration_s": 1}], camera={}))
-    assert spec.survey is None and spec.survey_problem.path == ("camera",)

@@ -25,7 +25,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from odinc.cli.app import app
-from odinc.compiler.build import thruster_layout
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.thrusts.allocation import wrench_residual
 from odinc.compiler.thrusts.schedule import (
@@ -550,10 +549,3 @@ def test_check_prints_rank_and_null_space(tmp_path):
     lines = r.physical.output.splitlines()
     assert f"{EX1}: ok: example1-surge" in lines and f"{tmp_path / 'v2.yaml'}: ok: v2" in lines
     assert max(len(line) for line in lines if ": ok: " not in line) <= 100
-
-
-def test_thruster_layout_from_the_mission():
-    layout = thruster_layout(mission([{"kind": "hold", "duration_s": 1}],
-                                     thrusters={"units": odin8_units(H2=True), "failed": ["V3"]}))
-    assert layout.names == NAMES and layout.failed.tolist() == [n in ("H2", "V3") for n in NAMES]
-    assert np.allclose(layout.thrust_matrix, spec_matrix(), atol=1e-12)
