@@ -21,7 +21,6 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import mission
 
 from odinc.compiler.failures.capability import (
