@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import mission
+from conftest import PAPER, mission
 
 from odinc.compiler.failures.capability import (
     LEG_SAMPLES,
@@ -132,7 +132,7 @@ def test_pitched_pose_cannot_be_held_with_an_opposite_horizontal_pair():
     from odinc.compiler.plan.planner import plan_mission
     from odinc.mission.load import load_mission
 
-    mission = load_mission("missions/paper/strategy2-top-survey.yaml").mission
+    mission = load_mission(PAPER / "strategy2-top-survey.yaml").mission
     report = analyse(odin(), odin8_layout().with_failed(["H1", "H3"]), plan_mission(mission_record(mission)))
     start, pitched, end = report.poses
     assert start.held and not pitched.held and not end.held

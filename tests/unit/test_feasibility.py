@@ -161,7 +161,7 @@ def test_saturation_error_one_line_per_thruster_and_run():
     assert [d.message.split()[0] for d in error.details] == ["V1", "V2", "V3", "V4"]
     names = ", ".join(f"h{i} (legs[{i}])" for i in range(MAX_LEGS_NAMED))
     for d in error.details:
-        assert f" in {names}, 1 more legs: requested " in d.message
+        assert f" in {names}, 1 more leg: requested " in d.message
         assert "peak 0.3 N" in d.message and d.message.endswith("; available -0.2 to 0.2 N")
         assert d.path in {leg.path for leg in c.plan.legs}
     bounded = compile_mission(mission([{"kind": "hold", "duration_s": 1}],

@@ -171,7 +171,8 @@ def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> 
         peak = int(np.argmax(excess))
         where = [plan.legs[j].label for j in dict.fromkeys(leg_entry[entries].tolist())]
         if len(where) > MAX_LEGS_NAMED:  # one line of bounded length, whatever the run spans
-            where = where[:MAX_LEGS_NAMED] + [f"{len(where) - MAX_LEGS_NAMED} more legs"]
+            more = len(where) - MAX_LEGS_NAMED
+            where = where[:MAX_LEGS_NAMED] + [f"{more} more leg{'s' if more > 1 else ''}"]
         leg = plan.legs[leg_entry[entries[peak]]]
         when = (f"t = {t[0]:.2f} s" if count == 1
                 else f"t = {t[0]:.2f}–{t[-1]:.2f} s ({count} samples)")
