@@ -95,9 +95,9 @@ def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
     # checkpoint): a hold's path is one point, so all of its vertices are candidates of every
     # checkpoint (4000 x 133 pairs of rotations, some 300 MB at once, for a 20 min hold).
     blocks, pairs = [0], 0
-    for c, count in enumerate(np.sum(near, axis=0).tolist()):
+    for column, count in enumerate(np.sum(near, axis=0).tolist()):
         if pairs and pairs + count > MATCH_PAIRS:
-            blocks.append(c)
+            blocks.append(column)
             pairs = 0
         pairs += count
     for a, b in zip(blocks, blocks[1:] + [near.shape[1]]):
