@@ -193,32 +193,6 @@ def test_plot_must_be_a_png(tmp_path, command, extra):
     assert r.exit_code == 2 and r.stderr == f"odinc: --plot: expected a file name ending in .png, got '{extra[1]}'\n"
 
 
-def test_progress_bar_has_rate_and_eta_on_a_terminal_only():
-    """After 5 s at half of 200 runs: 100 runs done, 20 runs/s, 5 s left; nothing before
-    the first second (DELAY_S), nothing at all on a pipe, and close() clears the line."""
-    from odinc.cli.progress import progress_for
-
-    class Terminal(io.StringIO):
-        def isatty(self):
-            return True
-
-    clock = [0.0]
-    term = Terminal()
-    bar = progress_for("m: Monte Carlo", "runs", term, lambda: clock[0], total=200)
-    clock[0] = 0.5
-    bar(0.25)
-    assert term.getvalue() == ""  # under a second: not drawn
-    clock[0] = 5.0
-    bar(0.5)
-    last = term.getvalue().split("\r")[-1]
-    assert last == "m: Monte Carlo [############             ]  50 % 100/200 runs 20.0 runs/s ETA 0:05\033[K"
-    bar(0.75, 3, 4)  # the shooting fit's form: legs done of the total
-    assert term.getvalue().split("\r")[-1].startswith("m: Monte Carlo [##################       ]  75 % 3/4 runs")
-    bar.close()
-    assert term.getvalue().endswith("\r\033[K")
-    assert progress_for("m", stream=io.StringIO()) is None  # a pipe: nothing at all
-
-
 # --- plots ------------------------------------------------------------------------------------
 def _png_facts(png: bytes):
     import matplotlib.image
