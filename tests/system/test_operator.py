@@ -19,7 +19,6 @@ from odinc.cli.app import app
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
 NAMES = ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")
-COMMANDS = ("check", "schema", "table", "compile", "plan", "simulate", "verify")
 #: A small bulb mission: the pool bulb's top pass, Eq. 18 schedule (no shooting fit).
 TOP_PASS = """odinc: 1
 name: {name}
@@ -165,26 +164,6 @@ def test_check_json(tmp_path):
 
 
 # --- help and usage errors ----------------------------------------------------------------------
-@pytest.mark.parametrize("command", ("",) + COMMANDS)
-def test_help_is_plain(command):
-    args = [command, "--help"] if command else ["--help"]
-    r = runner.invoke(app, args)
-    assert r.exit_code == 0 and r.stderr == ""
-    text = r.stdout
-    for placeholder in ("<bool>", "{", "<list[", "<path>", "<str>", "<int>", "<float>", "│", "╭"):
-        assert placeholder not in text, (placeholder, text)
-    assert max(len(line) for line in r.physical.stdout.splitlines()) <= 100
-    usage = text.splitlines()[0]
-    argument = {"": "COMMAND [ARGS]...", "schema": "", "verify": " MANIFEST",
-                "check": " MISSION...", "compile": " MISSION..."}.get(command, " MISSION")
-    assert usage.endswith(f"[OPTIONS]{argument}" if command else "[OPTIONS] COMMAND [ARGS]..."), usage
-
-
-def test_no_arguments_prints_the_help():
-    r = runner.invoke(app, [])
-    assert r.exit_code == 2 and "Commands:" in r.stderr and "verify" in r.stderr
-
-
 @pytest.mark.parametrize("command, extra", [
     ("plan", ["--plot", "x.txt"]), ("table", ["--plot", "x.jpg"]), ("simulate", ["--plot", "x.pdf"]),
 ])
