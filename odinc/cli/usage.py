@@ -109,9 +109,10 @@ def usage_line(exc: Exception, command: str | None) -> str:
         message = re.sub(r"^Option '[^']*' requires", "requires", _tidy(exc.message))
         return f"odinc: {exc.option_name}: {message}"
     message = _tidy(exc.format_message() if hasattr(exc, "format_message") else str(exc))
-    match = re.match(r"No such command '(.*?)'(?:\. Did you mean '(.*)'\?)?$", message)
-    if match:
-        hint = f" (did you mean {match.group(2)}?)" if match.group(2) else ""
+    match = re.match(r"No such command '(.*?)'(?:\. Did you mean (.*)\?)?$", message)
+    if match:  # Typer lists its suggestions quoted: 'check', 'schema'
+        close = re.findall(r"'([^']*)'", match.group(2) or "")
+        hint = f" (did you mean {' or '.join(close)}?)" if close else ""
         return f"odinc: {match.group(1)}: no such command{hint}; see odinc --help"
     match = re.match(r"Got unexpected extra argument\S* \((.*)\)", message)
     if match:

@@ -54,6 +54,7 @@ def test_the_arguments_come_first_by_their_metavar_then_the_options():
     (["table", EX1, "--format", "xml"], "odinc: --format: 'xml' is not one of text, csv, json"),
     (["simulate", EX1, "-c", "pcw"], "odinc: --control: 'pcw' is not one of continuous, pwc, thrusters"),
     (["tabel"], "odinc: tabel: no such command (did you mean table?); see odinc --help"),
+    (["chek"], "odinc: chek: no such command (did you mean check or schema?); see odinc --help"),
     (["xyzzy"], "odinc: xyzzy: no such command; see odinc --help"),
     (["check", EX1, "--allow-saturaton"], ("odinc: --allow-saturaton: no such option (did you "
      "mean --allow-deviation or --allow-saturation?); see odinc check --help")),
