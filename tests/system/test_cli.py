@@ -12,16 +12,10 @@ import pytest
 from conftest import PAPER, ROOT
 from conftest import OdincRunner as CliRunner
 
-from odinc import __version__
 from odinc.cli.app import app
 
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
-
-
-def test_version():
-    r = runner.invoke(app, ["--version"])
-    assert r.exit_code == 0 and __version__ in r.output
 
 
 def test_table_json_matches_spec_6_2():

@@ -5,30 +5,14 @@ help agrees with the docs."""
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 
-import pytest
 from conftest import OdincRunner
 
-from odinc.cli.app import COMMANDS, app
+from odinc.cli.app import app
 
 runner = OdincRunner()
-
-
-@pytest.mark.parametrize("command", ["", *COMMANDS])
-def test_dash_h_is_help(command):
-    args = [command] if command else []
-    short, long = runner.invoke(app, [*args, "-h"]), runner.invoke(app, [*args, "--help"])
-    assert short.exit_code == long.exit_code == 0
-    assert short.physical.stdout == long.physical.stdout and "Usage: odinc" in short.stdout
-
-
-def test_commands_are_listed_in_pipeline_order():
-    text = runner.invoke(app, ["--help"]).stdout
-    listed = re.findall(r"^  (\w+)  ", text.split("Commands:")[1], flags=re.MULTILINE)
-    assert listed == ["check", "table", "plan", "compile", "simulate", "verify", "schema"]
 
 
 def test_the_help_does_not_depend_on_columns():

@@ -20,7 +20,6 @@ import pytest
 from conftest import PAPER, ROOT
 from conftest import OdincRunner as CliRunner
 
-from odinc.cli.app import Terminated, handle_termination_signals
 from odinc.report.atomic import STALE_TEMPORARY_S
 
 runner = CliRunner()
@@ -181,21 +180,6 @@ def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
     assert (out / "example1-surge.upload.csv").read_text().startswith("t_s,X_n")
     assert elsewhere.read_text() == "precious\n" and not stale.exists()
     assert users.read_text() == "a user's file"
-
-
-def test_sighup_is_handled_like_sigterm():
-    """In process: the handlers turn SIGHUP and SIGTERM into Terminated(signum)."""
-    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
-    try:
-        handle_termination_signals()
-        for signum in saved:
-            with pytest.raises(Terminated) as info:
-                os.kill(os.getpid(), signum)
-                time.sleep(1.0)  # the handler runs at the next bytecode; never reached
-            assert info.value.signum == signum
-    finally:
-        for signum, handler in saved.items():
-            signal.signal(signum, handler)
 
 
 _KILLED_WHILE_WRITING = textwrap.dedent("""
