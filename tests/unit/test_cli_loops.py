@@ -1,0 +1,146 @@
+"""odinc.cli.loops: simulate's on-board loops: ``--feedback`` parsed (parse_loops), the
+loops' records built from the mission's ``feedback:`` section, the provisional design and
+``--position-fix-hz`` (feedback_of), and their JSON (feedback_json)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from conftest import PAPER, compiled_shipped
+
+from odinc.cli.loops import feedback_json, feedback_of, parse_loops
+from odinc.cli.usage import OptionError
+from odinc.integrate.feedback import Feedback, Loop, design_gains
+from odinc.mission.feedback import DEFAULT_NOISE, LOOP_NAMES, FeedbackSpec
+from odinc.mission.load import load_mission
+
+EX1 = PAPER / "example1-surge.yaml"
+
+
+@pytest.fixture(scope="module")
+def odin():
+    """Example 1's resolved vehicle, model and thruster layout."""
+    compiled = compiled_shipped(EX1)
+    return load_mission(EX1).mission.vehicle.resolved(), compiled.model, compiled.layout
+
+
+def _refused(call, *args) -> str:
+    with pytest.raises(OptionError) as info:
+        call(*args)
+    return str(info.value)
+
+
+@pytest.mark.parametrize("text, mission, loops", [
+    (None, [], ()),
+    (None, ["yaw", "depth"], ("depth", "yaw")),
+    ("none", ["depth"], ()),
+    ("yaw, depth", [], ("depth", "yaw")),
+    ("position,pitch,roll,depth,yaw", [], LOOP_NAMES),
+    ("depth", ["yaw"], ("depth",)),
+])
+def test_parse_loops_is_the_option_else_the_missions_in_the_canonical_order(text, mission, loops):
+    """``--feedback`` replaces the mission's ``feedback.loops`` (``none``: no loop); either
+    way the loops come in LOOP_NAMES order, spaces around the commas ignored."""
+    assert parse_loops(text, mission) == loops
+
+
+UNKNOWN = ("--feedback: unknown loop {!r}: expected none or a comma list of depth, roll, pitch, "
+           "yaw, position")
+OUT_OF_RANGE = "--position-fix-hz: expected a finite value in [0.0166667, 20] Hz, got {}"
+ONLY_WITH = "--position-fix-hz: only with the position loop on (--feedback ...,position)"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("depth,heading", UNKNOWN.format("heading")), ("none,depth", UNKNOWN.format("none")),
+    ("", UNKNOWN.format("")), ("yaw,depth,yaw", "--feedback: a loop is listed twice in 'yaw,depth,yaw'"),
+])
+def test_parse_loops_refuses_what_is_not_a_set_of_loops(text, message):
+    assert _refused(parse_loops, text, []) == message
+
+
+def test_no_loop_is_no_feedback_and_the_json_says_none():
+    assert feedback_of((), None, {}, None, None, None) is None
+    assert feedback_json(None) == {"loops": []}
+
+
+def test_the_loops_without_gains_get_the_provisional_design_and_default_sensors(odin):
+    """No ``feedback:`` section: each loop at its default rate (2 Hz) with the gains of
+    design_gains for ODIN's model and layout and the default sensor noise."""
+    vehicle, model, layout = odin
+    feedback = feedback_of(("depth", "yaw"), None, vehicle, model, layout, None)
+    assert isinstance(feedback, Feedback) and feedback.names == ("depth", "yaw")
+    for name, loop in feedback.loops:
+        kp, kd = design_gains(model, name, 2.0, layout)
+        assert (loop.kp, loop.kd, loop.rate_hz) == (kp, kd, 2.0)
+        assert (loop.noise, loop.rate_noise) == DEFAULT_NOISE[name]
+
+
+def test_the_sections_gains_rate_and_noise_are_used_as_given(odin):
+    """Yaw's own gains, 4 Hz and 0.5 deg of noise (radians in the record); a depth loop
+    with only kp given is designed whole (a half-given PD is not mixed with the design),
+    its given rate noise kept and its noise the default."""
+    vehicle, model, layout = odin
+    spec = FeedbackSpec.model_validate({"loops": ["depth", "yaw"], "depth": {"kp_n_per_m": 50,
+                                                                        "rate_noise_m_s": 0.05},
+                                        "yaw": {"kp_n_m_per_rad": 4, "kd_n_m_s_per_rad": 6,
+                                                "rate_hz": 4, "noise_deg": 0.5}})
+    feedback = feedback_of(("depth", "yaw"), spec, vehicle, model, layout, None)
+    depth, yaw = (loop for _, loop in feedback.loops)
+    assert (depth.kp, depth.kd) == design_gains(model, "depth", 2.0, layout)
+    assert (depth.noise, depth.rate_noise) == (DEFAULT_NOISE["depth"][0], 0.05)
+    assert (yaw.kp, yaw.kd, yaw.rate_hz) == (4.0, 6.0, 4.0)
+    assert yaw.noise == pytest.approx(math.radians(0.5), rel=1e-15)
+    assert yaw.rate_noise == DEFAULT_NOISE["yaw"][1]
+
+
+def test_the_position_loop_needs_a_fix_rate_from_the_option_or_the_section(odin):
+    """No default for the position fix (ODIN has none): the option's rate or the
+    section's; the option wins over the section."""
+    vehicle, model, layout = odin
+    assert _refused(feedback_of, ("position",), None, vehicle, model, layout, None).startswith(
+        "--feedback: the position loop needs its fix's rate: --position-fix-hz HZ or "
+        "feedback.position.rate_hz in the mission")
+    spec = FeedbackSpec.model_validate({"position": {"rate_hz": 1}})
+    assert feedback_of(("position",), spec, vehicle, model, layout, None).loops[0][1].rate_hz == 1.0
+    loop = feedback_of(("position",), spec, vehicle, model, layout, 0.5).loops[0][1]
+    assert loop.rate_hz == 0.5 and (loop.kp, loop.kd) == design_gains(model, "position", 0.5,
+                                                                          layout)
+
+
+@pytest.mark.parametrize("hz, names, message", [
+    (0.0, ("position",), OUT_OF_RANGE.format(0)), (21.0, ("position",), OUT_OF_RANGE.format(21)),
+    (1.0, ("depth",), ONLY_WITH), (1.0, (), ONLY_WITH),
+])
+def test_the_position_fix_rate_is_checked_first(odin, hz, names, message):
+    vehicle, model, layout = odin
+    assert _refused(feedback_of, names, None, vehicle, model, layout, hz) == message
+
+
+def test_gains_unstable_at_the_rate_flown_are_refused_naming_the_loop(odin):
+    """Stable gains at the section's 1 Hz fix, flown at the option's 1/60 Hz: T = 60 s,
+    kd T = 6000 ≥ 2 m = 2 × 123.8 kg: refused at --position-fix-hz. A depth loop's
+    unstable gains (the mission's own check bypassed here) at --feedback."""
+    vehicle, model, layout = odin
+    spec = FeedbackSpec.model_validate({"position": {"kp_n_per_m": 1, "kd_n_s_per_m": 100,
+                                                     "rate_hz": 1}})
+    assert feedback_of(("position",), spec, vehicle, model, layout, None) is not None
+    assert _refused(feedback_of, ("position",), spec, vehicle, model, layout, 1 / 60).startswith(
+        "--position-fix-hz: position: kd = 100 with a measurement every 60 s makes the sampled "
+        "loop unstable")
+    depth = FeedbackSpec.model_validate({"depth": {"kp_n_per_m": 100, "kd_n_s_per_m": 9000}})
+    assert _refused(feedback_of, ("depth",), depth, vehicle, model, layout, None).startswith(
+        "--feedback: depth: kd = 9000 with a measurement every 0.5 s makes the sampled loop "
+        "unstable")
+
+
+def test_the_json_is_si_with_the_attitude_loops_noise_in_degrees():
+    feedback = Feedback((("depth", Loop(1.0, 2.0, 2.0, 0.01, 0.02)),
+                         ("yaw", Loop(3.0, 4.0, 4.0, math.radians(0.5), math.radians(0.25)))))
+    out = feedback_json(feedback)
+    assert out["loops"] == ["depth", "yaw"]
+    assert out["depth"] == {"kp_n_per_m": 1.0, "kd_n_s_per_m": 2.0, "rate_hz": 2.0,
+                            "noise_m": 0.01, "rate_noise_m_s": 0.02}
+    assert out["yaw"] == pytest.approx({"kp_n_m_per_rad": 3.0, "kd_n_m_s_per_rad": 4.0,
+                                        "rate_hz": 4.0, "noise_deg": 0.5,
+                                        "rate_noise_deg_s": 0.25}, rel=1e-15)
