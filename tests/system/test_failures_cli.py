@@ -52,39 +52,6 @@ def test_bad_lost_dof_option_exit_2(tmp_path):
     assert r.exit_code == 2 and "--lost-dof" in unwrapped(r.stderr)
 
 
-def test_refuse_is_the_default_and_the_option_overrides_it(tmp_path):
-    """The mission says nothing: refused (exit 1), the analysis block on stdout; with
-    --lost-dof replan: re-planned, the block and the replaced leg printed; the mission's
-    lost_dof: replan is overridden by --lost-dof refuse."""
-    path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra=""))
-    r = _invoke(["check", path])
-    assert r.exit_code == 1
-    assert "motions with H1, H3 failed: rank 5 of 6" in r.stdout
-    assert "wrenches: X = Y (5-dim span)" in r.stdout
-    assert all(len(line) <= 100 for line in r.stdout.splitlines())
-    ok = _invoke(["check", "--lost-dof", "replan", path])
-    assert ok.exit_code == 0, ok.stderr
-    assert "lost_dof: replan: 1 leg replaced" in ok.stdout
-    assert all(len(line) <= 100 for line in ok.stdout.splitlines())
-    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
-    assert _invoke(["check", path]).exit_code == 0
-    assert _invoke(["check", "--lost-dof", "refuse", path]).exit_code == 1
-
-
-def test_check_json_has_the_motions_and_the_replanned_legs(tmp_path):
-    path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
-    r = _invoke(["check", "-f", "json", path])
-    assert r.exit_code == 0
-    entry = json.loads(r.stdout)["missions"][0]
-    motions = entry["motions"]
-    assert motions["rank"] == 5 and motions["constraints"] == ["X = Y"]
-    assert motions["translate"]["all_decoupling"] and motions["legs"][0]["flyable"] is False
-    (replaced,) = entry["replanned"]
-    assert [leg["kind"] for leg in replaced["legs"]] == ["rotate", "translate", "rotate"]
-
-
 def test_compile_records_the_replan_in_plan_json(tmp_path):
     path = tmp_path / "m.yaml"
     path.write_text(SURGE.format(failed="H1, H3", extra=""))

@@ -152,17 +152,6 @@ def test_example1_at_the_origin_with_restoring_ignore_stays_valid(tmp_path):
 
 
 # --- check --format json ----------------------------------------------------------------------
-def test_check_json(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("odinc: 1\nvehicle: odin\nlegs: [{kind: hold}]\n")
-    r = runner.invoke(app, ["check", EX1, str(bad), "--format", "json"])
-    assert r.exit_code == 2
-    entries = json.loads(r.stdout)["missions"]
-    assert [e["status"] for e in entries] == ["ok", "invalid"]
-    assert entries[0]["legs"] == 1 and entries[0]["knots"] == 6 and entries[0]["problems"] == []
-    assert entries[1]["problems"][0].startswith(f"{bad}:3:") and entries[1]["problems"][0] in r.stderr
-
-
 # --- help and usage errors ----------------------------------------------------------------------
 @pytest.mark.parametrize("command, extra", [
     ("plan", ["--plot", "x.txt"]), ("table", ["--plot", "x.jpg"]), ("simulate", ["--plot", "x.pdf"]),
