@@ -151,7 +151,6 @@ def test_example1_at_the_origin_with_restoring_ignore_stays_valid(tmp_path):
     assert runner.invoke(app, ["check", str(tmp_path / "up.yaml")]).exit_code == 0  # no surface modelled
 
 
-# --- check --format json ----------------------------------------------------------------------
 # --- help and usage errors ----------------------------------------------------------------------
 @pytest.mark.parametrize("command, extra", [
     ("plan", ["--plot", "x.txt"]), ("table", ["--plot", "x.jpg"]), ("simulate", ["--plot", "x.pdf"]),
