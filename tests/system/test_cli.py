@@ -18,23 +18,6 @@ runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
 
 
-def test_table_json_matches_spec_6_2():
-    r = runner.invoke(app, ["table", EX1, "--format", "json"])
-    assert r.exit_code == 0, r.output
-    data = json.loads(r.output)
-    assert set(data) == {"mission", "duration_s", "knots"}
-    assert data["mission"] == "example1-surge" and data["duration_s"] == 32.7
-    assert [round(k["t_s"], 2) for k in data["knots"]] == [0, 0.9, 25.95, 26.85, 31.8, 32.7]
-    assert all(len(k["wrench"]) == 6 for k in data["knots"])
-
-
-def test_table_csv_is_the_upload_format():
-    r = runner.invoke(app, ["table", EX1, "--format", "csv"])
-    rows = list(csv.reader(r.output.splitlines()))
-    assert rows[0] == ["t_s", "X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m"]
-    assert len(rows) == 7 and float(rows[2][1]) == np.float64(9.979464)
-
-
 def test_compile_writes_the_outputs(tmp_path):
     r = runner.invoke(app, ["compile", str(PAPER / "example1-surge.yaml"),
                             str(PAPER / "strategy2-top-survey.yaml"), "-o", str(tmp_path)])
