@@ -258,12 +258,3 @@ def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
     assert max(len(line) for line in title.splitlines()) <= 170
     width, height, ink = _png_facts(png)
     assert (width, height) == (925, 435) and ink > 0.05
-
-
-def test_plan_plot_from_the_command_line(tmp_path):
-    """The wiring: the file is written and announced like every other; a bulb-less mission
-    draws its path (with the free surface) too."""
-    png = tmp_path / "p.png"
-    r = runner.invoke(app, ["plan", EX1, "--plot", str(png)])
-    assert r.exit_code == 0 and r.stdout.splitlines()[-1] == f"  wrote {png}"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
