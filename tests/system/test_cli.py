@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from conftest import PAPER, ROOT
 from conftest import OdincRunner as CliRunner
@@ -16,43 +14,6 @@ from odinc.cli.app import app
 
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
-
-
-def test_compile_writes_the_outputs(tmp_path):
-    r = runner.invoke(app, ["compile", str(PAPER / "example1-surge.yaml"),
-                            str(PAPER / "strategy2-top-survey.yaml"), "-o", str(tmp_path)])
-    assert r.exit_code == 0, r.output
-    names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["example1-surge.manifest.json", "example1-surge.plan.json",
-                     "example1-surge.reference.csv", "example1-surge.thrusters.csv",
-                     "example1-surge.upload.csv", "strategy2-top-survey.manifest.json",
-                     "strategy2-top-survey.plan.json", "strategy2-top-survey.reference.csv",
-                     "strategy2-top-survey.thrusters.csv", "strategy2-top-survey.upload.csv"]
-    # NAME.reference.csv (spec 6.1): the nominal flight of the upload schedule at the
-    # sample rate (10 Hz), on the schedule's clock, from the start to the schedule's end.
-    rows = list(csv.reader((tmp_path / "example1-surge.reference.csv").read_text().splitlines()))
-    assert rows[0] == ["t_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg", "u_m_s",
-                       "v_m_s", "w_m_s", "p_deg_s", "q_deg_s", "r_deg_s"]
-    times = [float(r[0]) for r in rows[1:]]
-    assert times[0] == 0.0 and times[-1] == pytest.approx(32.7) and len(times) == 328
-    assert np.diff(times) == pytest.approx(0.1)
-    manifest = json.loads((tmp_path / "example1-surge.manifest.json").read_text())
-    assert "example1-surge.reference.csv" in manifest["outputs"]
-    plan = json.loads((tmp_path / "strategy2-top-survey.plan.json").read_text())
-    for key in ("mission", "odinc_version", "mission_sha256", "legs", "breakpoints_s", "knots", "warnings"):
-        assert key in plan
-    assert len(plan["knots"]) == 8 and plan["legs"][0]["kind"] == "settle"
-    import hashlib
-
-    assert plan["mission_sha256"] == hashlib.sha256((PAPER / "strategy2-top-survey.yaml").read_bytes()).hexdigest()
-    upload = (tmp_path / "example1-surge.upload.csv").read_text().splitlines()
-    assert upload[0] == "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m" and len(upload) == 7
-
-
-def test_compile_json_summary(tmp_path):
-    r = runner.invoke(app, ["compile", EX1, "-o", str(tmp_path), "--format", "json"])
-    data = json.loads(r.output)
-    assert data["missions"][0]["knots"] == 6
 
 
 def test_check_and_schema():

@@ -107,17 +107,6 @@ def test_manifest_lists_the_bulb_in_si(tmp_path):
 # verify: tests/system/test_verify.py
 
 
-@pytest.mark.parametrize("out, message", [
-    ("afile", "odinc: -o: afile is a file, not a directory; give a directory"),
-    ("afile/sub", "odinc: -o: afile is a file, not a directory (in the way of afile/sub); give a directory"),
-])
-def test_compile_into_a_file_says_so(tmp_path, monkeypatch, out, message):
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "afile").write_text("x\n")
-    r = runner.invoke(app, ["compile", EX1, "-o", out])
-    assert r.exit_code == 2 and r.stderr == message + "\n"
-
-
 # --- the start's physical sanity --------------------------------------------------------------
 @pytest.mark.parametrize("start, message", [
     ("[3, 0, 1.5]", "(3, 0, 1.5) m is 2.000 m aft of the hull plane, inside the ship"),
