@@ -1,0 +1,319 @@
+"""odinc.cli.simulate: ``odinc simulate``, its options checked into one SimulateOptions
+before any work (simulate_options), the on-board loops and the Monte Carlo's presets as
+the command applies them, the contact verdicts and exit codes, the tolerance check and
+the JSON report."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from conftest import DEG, MM, PAPER, ROOT, unwrapped
+from typer.testing import CliRunner
+
+from odinc.cli.app import app
+from odinc.cli.simulate import (
+    MAX_TOLERANCE,
+    _contact_line,
+    _monte_carlo_contact,
+    _tolerance_failures,
+    simulate_options,
+)
+from odinc.cli.usage import OptionError
+from odinc.integrate.defaults import (
+    MAX_CURRENT_M_S,
+    MAX_MONTE_CARLO_RUNS,
+    MAX_SCALE,
+    SPREADS,
+    UNCERTAINTY_PRESETS,
+)
+
+SURGE = str(ROOT / "missions" / "paper" / "example1-surge.yaml")
+BULB3 = str(ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml")
+EX1 = PAPER / "example1-surge.yaml"
+NO_SPREADS = {"drag_log_sd": None, "added_mass_sd": None, "yaw_sd_rad": None,
+              "current_sd_m_s": None}
+
+
+def invoke(*args):
+    return CliRunner().invoke(app, ["simulate", *map(str, args)])
+
+
+def _mission(tmp_path: Path, feedback: str) -> Path:
+    path = tmp_path / "m.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\ndiscretise: {method: impulse}\n"
+                    f"feedback:\n{feedback}"
+                    "legs:\n  - {kind: translate, delta_m: [1, 0, 0], duration_s: 10}\n")
+    return path
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--feedback", "depth,heading"], ("unknown loop 'heading': expected none or a comma list of "
+                                      "depth, roll, pitch, yaw, position")),
+    (["--feedback", "position"], "the position loop needs its fix's rate"),
+    (["--feedback", "depth", "--position-fix-hz", "1"], "only with the position loop on"),
+    (["--feedback", "position", "--position-fix-hz", "0"], "--position-fix-hz: expected a finite"),
+    (["--feedback", "position", "--position-fix-hz", "nan"], "--position-fix-hz: expected a finite"),
+    (["--uncertainty", "lagoon"], "--uncertainty: 'lagoon' is not one of pool, harbour, none"),
+    (["--max-contact-probability", "0.1"], "only with --monte-carlo N"),
+    (["--monte-carlo", "2", "--max-contact-probability", "1.5"], "--max-contact-probability"),
+])
+def test_bad_options_exit_2_and_write_nothing(tmp_path, args, message):
+    csv = tmp_path / "out.csv"
+    r = invoke(SURGE, *args, "--csv", csv)
+    assert r.exit_code == 2, r.output
+    assert message in unwrapped(r.output)
+    assert "Traceback" not in r.output
+    assert not csv.exists()
+
+
+def test_the_mission_section_turns_its_loops_on_and_the_option_overrides_it(tmp_path):
+    path = _mission(tmp_path, "  loops: [depth, yaw]\n  yaw: {kp_n_m_per_rad: 4, "
+                              "kd_n_m_s_per_rad: 6, rate_hz: 4}\n")
+    on = json.loads(invoke(path, "--format", "json").output)
+    assert on["feedback"]["loops"] == ["depth", "yaw"]
+    assert on["feedback"]["yaw"]["kp_n_m_per_rad"] == 4 and on["feedback"]["yaw"]["rate_hz"] == 4
+    assert on["start"] == "at rest relative to the water"
+    off = json.loads(invoke(path, "--format", "json", "--feedback", "none").output)
+    assert off["feedback"] == {"loops": []}
+    # Nominal: the loops track the nominal flight and add nothing.
+    assert on["final_error"]["position_m"] == pytest.approx(off["final_error"]["position_m"],
+                                                            abs=1e-5)
+
+
+def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed():
+    args = [BULB3, "--monte-carlo", "40", "--seed", "7", "--format", "json"]
+    r = invoke(*args)
+    assert r.exit_code == 1
+    assert "Monte-Carlo runs fly closer to the bulb than clearance_margin_m" in r.output
+    allowed = invoke(*args, "--allow-contact")
+    assert allowed.exit_code == 0, allowed.output
+    mc = json.loads(allowed.output)["monte_carlo"]
+    assert mc["uncertainty"] == "pool" and mc["feedback"] == {"loops": []}
+    assert mc["contact_runs"] > 0
+    assert 0.0 < mc["contact_probability_upper95"] < 1.0
+    assert set(mc["final_error"]) >= {"depth_m", "horizontal_m", "position_m", "attitude_deg"}
+    assert len(mc["path_deviation_m"]) == 3 and len(mc["clearance_min_m"]) == 3
+    assert mc["closest_approach_leg"]["runs"] >= 1
+    bound = mc["contact_probability_upper95"]
+    assert invoke(*args, "--max-contact-probability", str(bound)).exit_code == 0
+    assert invoke(*args, "--max-contact-probability", str(bound * 0.9)).exit_code == 1
+
+
+def test_presets_set_the_spreads_and_options_override_one():
+    base = [SURGE, "--monte-carlo", "3", "--seed", "1", "--format", "json"]
+    pool = json.loads(invoke(*base).output)["monte_carlo"]["distributions"]
+    harbour = json.loads(invoke(*base, "--uncertainty", "harbour",
+                                "--mc-drag-sd", "0.05").output)["monte_carlo"]
+    assert pool["current_m_s"]["sd"] == 0.005 and harbour["uncertainty"] == "harbour"
+    assert harbour["distributions"]["current_m_s"]["sd"] == 0.1
+    assert harbour["distributions"]["drag_scale"]["log_sd"] == 0.05
+    # none: every run is the nominal vehicle (the impulse schedule's own 0.335 m miss).
+    none = json.loads(invoke(*base, "--uncertainty", "none").output)["monte_carlo"]
+    low, _, high = none["final_error"]["position_m"]
+    assert high - low < 1e-6 and high == pytest.approx(0.3352, abs=1e-3)
+
+
+# --- simulate_options: the options checked, no flight ------------------------------------------
+def _options(mission: Path = EX1, **given):
+    """simulate_options with the command's defaults, ``given`` replacing some."""
+    args = {"plot": None, "plot_controls": None, "csv_file": None, "tolerance_m": None,
+            "tolerance_deg": None, "drag_scale": "1", "added_mass_scale": "1",
+            "yaw_offset_deg": 0.0, "current_m_s": None, "yaw_pd": None, "monte_carlo": None,
+            "seed": None, "spreads": dict(NO_SPREADS), "mc_csv": None, "workers": 1}
+    args.update(given)
+    return simulate_options(mission, **args)
+
+
+def _refused(**given) -> str:
+    with pytest.raises(OptionError) as info:
+        _options(**given)
+    return str(info.value)
+
+
+def test_the_defaults_are_the_nominal_vehicle_flown_once():
+    opts = _options()
+    p = opts.perturbation
+    assert p.drag_scale.tolist() == p.added_mass_scale.tolist() == [1.0] * 6
+    assert p.yaw_offset_rad == 0.0
+    assert p.current_earth_m_s.tolist() == [0.0, 0.0, 0.0] and p.yaw_pd is None
+    assert not p.start_over_ground
+    assert (opts.runs, opts.seed, opts.spread, opts.workers, opts.executor) == (None, None, None,
+                                                                                1, None)
+    assert (opts.uncertainty, opts.max_contact_probability, opts.plot_controls) == ("pool", None,
+                                                                                    None)
+
+
+def test_the_perturbation_options_in_si():
+    """Six drag factors as given, one added-mass factor for all six, the yaw offset in radians,
+    the current in the earth frame, the yaw PD's two gains."""
+    p = _options(drag_scale="1,2,3,4,5,6", added_mass_scale="0.5", yaw_offset_deg=-30.0,
+                 current_m_s="0.1, -0.2, 0", yaw_pd="20,5", start_over_ground=True).perturbation
+    assert p.drag_scale.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert p.added_mass_scale.tolist() == [0.5] * 6
+    assert math.degrees(p.yaw_offset_rad) == pytest.approx(-30.0, abs=1e-12 * DEG)
+    assert p.current_earth_m_s.tolist() == [0.1, -0.2, 0.0] and p.yaw_pd == (20.0, 5.0)
+    assert p.start_over_ground
+
+
+@pytest.mark.parametrize("given, message", [
+    ({"drag_scale": "1,2"}, "--drag-scale: expected 1 or 6 finite numbers (factors on D1..D6)"),
+    ({"drag_scale": "-1"}, f"--drag-scale: expected a finite value in [0, {MAX_SCALE:g}], got -1"),
+    ({"added_mass_scale": "1,1,1,1,1,101"},
+     f"--added-mass-scale: expected a finite value in [0, {MAX_SCALE:g}], got 101"),
+    ({"yaw_offset_deg": 180.5}, "--yaw-offset-deg: expected a finite value in [-180, 180] deg"),
+    ({"current_m_s": "0,0"}, "--current-m-s: expected 3 finite numbers X,Y,Z"),
+    ({"current_m_s": f"0,{MAX_CURRENT_M_S * 1.01},0"},
+     f"--current-m-s: expected a finite value in [-{MAX_CURRENT_M_S:g}, {MAX_CURRENT_M_S:g}] m/s"),
+    ({"yaw_pd": "20"}, "--yaw-pd: expected 2 finite numbers KP,KD"),
+    ({"yaw_pd": "20,-1"}, "--yaw-pd: expected a finite value in [0, 100000], got -1"),
+    ({"tolerance_m": -0.1}, f"--tolerance-m: expected a finite value in [0, {MAX_TOLERANCE:g}] m"),
+    ({"tolerance_deg": math.inf}, "--tolerance-deg: expected a finite value in [0, 1e+06] deg"),
+    ({"plot_controls": "X,Z"}, "--plot-controls: only with --plot"),
+    ({"plot_controls": "X,Q", "plot": Path("p.png")},
+     "--plot-controls: expected 1 to 3 distinct names from X,Y,Z,K,M,N"),
+    ({"monte_carlo": 0},
+     f"--monte-carlo: expected a number of runs in [1, {MAX_MONTE_CARLO_RUNS}], got 0"),
+    ({"monte_carlo": 2, "seed": -1}, "--seed: expected a whole number in [0, 2**63), got -1"),
+    ({"monte_carlo": 2, "seed": 2**63}, "--seed: expected a whole number in [0, 2**63)"),
+    ({"seed": 1}, "--seed: only with --monte-carlo N"),
+    ({"mc_csv": Path("mc.csv")}, "--mc-csv: only with --monte-carlo N"),
+    ({"spreads": {**NO_SPREADS, "yaw_sd_rad": 1.0}}, "--mc-yaw-sd-deg: only with --monte-carlo N"),
+    ({"monte_carlo": 2, "spreads": {**NO_SPREADS, "drag_log_sd": 2.5}},
+     "--mc-drag-sd: expected a finite value in [0, 2], got 2.5"),
+    ({"monte_carlo": 2, "max_contact_probability": -0.1},
+     "--max-contact-probability: expected a finite value in [0, 1], got -0.1"),
+    ({"workers": 0}, "--workers: expected a number of processes in [1, 64], got 0"),
+    ({"plot": Path("p.jpg")}, "--plot: expected a file name ending in .png, got 'p.jpg'"),
+])
+def test_each_bad_value_is_refused_naming_its_option(given, message):
+    assert _refused(**given).startswith(message)
+
+
+def test_the_first_bad_option_in_the_order_of_the_checks_is_reported():
+    """The perturbation's first, then the plot's, the tolerances, the Monte Carlo's, the
+    workers, the files."""
+    assert _refused(drag_scale="-1", seed=1, workers=0).startswith("--drag-scale: ")
+    assert _refused(tolerance_m=-1.0, seed=1, workers=0).startswith("--tolerance-m: ")
+    assert _refused(seed=1, workers=0).startswith("--seed: ")
+    assert _refused(workers=0, plot=Path("p.jpg")).startswith("--workers: ")
+
+
+def test_the_spread_is_the_presets_each_option_given_overriding_its_value():
+    """pool: the preset's values (SI); --mc-yaw-sd-deg 2 overrides the yaw sd, in radians;
+    the harbour preset's current; runs and seed kept."""
+    pool = _options(monte_carlo=10, seed=3)
+    preset = UNCERTAINTY_PRESETS["pool"]
+    assert (pool.runs, pool.seed) == (10, 3)
+    assert (pool.spread.drag_log_sd, pool.spread.added_mass_sd, pool.spread.yaw_sd_rad,
+            pool.spread.current_sd_m_s) == (preset.drag_log_sd, preset.added_mass_sd,
+                                            preset.yaw_sd_rad, preset.current_sd_m_s)
+    mixed = _options(monte_carlo=10, uncertainty="harbour",
+                     spreads={**NO_SPREADS, "yaw_sd_rad": 2.0}).spread
+    assert mixed.yaw_sd_rad == pytest.approx(math.radians(2.0), rel=1e-15)
+    assert mixed.current_sd_m_s == UNCERTAINTY_PRESETS["harbour"].current_sd_m_s
+    top = SPREADS["yaw_sd_rad"].maximum
+    assert _options(monte_carlo=2, spreads={**NO_SPREADS, "yaw_sd_rad": top}).spread.yaw_sd_rad \
+        == pytest.approx(math.radians(top), rel=1e-15)
+
+
+def test_output_files_are_refused_when_they_are_the_mission_twice_given_or_not_regular(
+        tmp_path):
+    mission = tmp_path / "m.yaml"
+    mission.write_text(EX1.read_text())
+    csv = tmp_path / "a.csv"
+    assert _refused(mission=mission, csv_file=mission) == (
+        f"--csv: {mission} is the mission file; choose another name")
+    assert _refused(mission=mission, monte_carlo=2, csv_file=csv,
+                    mc_csv=tmp_path / "." / "a.csv") == (
+        f"--mc-csv: {tmp_path / '.' / 'a.csv'} is also given to --csv")
+    (tmp_path / "d.csv").mkdir()
+    assert _refused(mission=mission, csv_file=tmp_path / "d.csv") == (
+        f"--csv: {tmp_path / 'd.csv'} is a directory, not a regular file; odinc replaces only "
+        "regular files")
+    opts = _options(mission=mission, plot=tmp_path / "p.PNG", plot_controls="x,m",
+                    monte_carlo=2, mc_csv=tmp_path / "mc.csv", csv_file=csv)
+    assert (opts.plot, opts.csv_file, opts.mc_csv, opts.plot_controls) == (
+        tmp_path / "p.PNG", csv, tmp_path / "mc.csv", (0, 4))
+
+
+# --- the verdicts: contact, Monte-Carlo contact, tolerances -------------------------------------
+def _flown(**survey):
+    return SimpleNamespace(control_kind="pwc", flown_survey=None if not survey else
+                           SimpleNamespace(**{"contact": True, "clearance_margin_m": 0.1,
+                                              "clearance_t_s": 12.5,
+                                              "clearance_position_m": [-3.0, 0.25, 2.0],
+                                              **survey}))
+
+
+def test_the_contact_line_says_how_close_when_and_where():
+    assert _contact_line(_flown()) is None  # no bulb
+    assert _contact_line(_flown(contact=False, clearance_min_m=0.5)) is None
+    assert _contact_line(_flown(clearance_min_m=-0.05)) == (
+        "the flown (pwc) path overlaps the bulb by 0.050 m at t = 12.5 s (centre at (-3.000, "
+        "0.250, 2.000) m); bulb.clearance_margin_m = 0.1 m")
+    assert _contact_line(_flown(clearance_min_m=0.04)).startswith(
+        "the flown (pwc) path comes within 0.040 m of the bulb at t = 12.5 s")
+
+
+def test_the_monte_carlos_contacts_fail_unless_their_bound_is_within_the_limit():
+    """No Monte Carlo or no contact run: nothing. Contacts: refused, unless the 95 %
+    Clopper-Pearson bound is at or below --max-contact-probability."""
+    mc = SimpleNamespace(contact_runs=3, runs=200, contact_probability_upper95=0.0385,
+                         clearance_margin_m=0.1)
+    assert _monte_carlo_contact(None, 0.5) is None
+    assert _monte_carlo_contact(SimpleNamespace(contact_runs=0), None) is None
+    assert _monte_carlo_contact(mc, 0.0385) is None and _monte_carlo_contact(mc, 0.05) is None
+    assert _monte_carlo_contact(mc, 0.01) == (
+        "3 of 200 Monte-Carlo runs fly closer to the bulb than clearance_margin_m = 0.1 m; the "
+        "95 % upper bound 0.0385 on the contact probability exceeds --max-contact-probability 0.01")
+    assert _monte_carlo_contact(mc, None).endswith(
+        "clearance_margin_m = 0.1 m; upper 95 % bound on the contact probability 0.0385")
+
+
+def test_the_tolerances_apply_to_the_final_error_or_the_monte_carlos_95th_percentile():
+    """One flight: its final errors. A Monte Carlo: the 95th percentile (linear
+    interpolation) of the runs' final errors, here of 0, 0.01, ..., 1 m: 0.95 m."""
+    flight = SimpleNamespace(final_position_error_m=0.4,
+                             final_attitude_error_rad=math.radians(2.0))
+    assert _tolerance_failures(flight, None, None, None) == []
+    assert _tolerance_failures(flight, None, 0.4, 2.5) == []  # at the tolerance: passes
+    assert _tolerance_failures(flight, None, 0.3, 1.0) == [
+        "final position error 0.4 m exceeds --tolerance-m 0.3",
+        "final attitude error 2 deg exceeds --tolerance-deg 1"]
+    runs = np.linspace(0.0, 1.0, 101)
+    mc = SimpleNamespace(final_position_error_m=runs, final_attitude_error_rad=np.radians(runs))
+    (line,) = _tolerance_failures(flight, mc, 0.9, 0.96)
+    assert line == "95th percentile of the final position error 0.95 m exceeds --tolerance-m 0.9"
+
+
+def test_a_tolerance_exceeded_is_exit_1_after_the_report_and_in_the_json(tmp_path):
+    """Example 1's impulse schedule ends 0.353 m from its plan: --tolerance-m 0.1 fails
+    (exit 1, the line on stderr, the report printed first), 1 m passes; the JSON says what
+    was asked and whether it passed; --csv is written and announced."""
+    csv = tmp_path / "s.csv"
+    r = CliRunner().invoke(app, ["simulate", str(EX1), "--tolerance-m", "0.1", "--csv", str(csv)])
+    assert r.exit_code == 1 and csv.exists()
+    assert r.stdout.splitlines()[0].startswith("example1-surge: pwc control (impulse schedule)")
+    assert r.stdout.splitlines()[-1] == f"  wrote {csv}"
+    assert r.stderr == "example1-surge: final position error 0.352837 m exceeds --tolerance-m 0.1\n"
+    data = json.loads(invoke(EX1, "--tolerance-m", "1", "--tolerance-deg", "0", "-f",
+                             "json").stdout)
+    assert data["final_error"]["position_m"] == pytest.approx(0.3528, abs=0.1 * MM)
+    assert data["tolerance"] == {"position_m": 1.0, "attitude_deg": 0.0,
+                                 "applies_to": "final error", "passed": True}
+    failed = invoke(EX1, "--tolerance-m", "0.1", "-f", "json")
+    assert failed.exit_code == 1 and json.loads(failed.stdout)["tolerance"]["passed"] is False
+    assert "monte_carlo" not in data and "tolerance" not in json.loads(
+        invoke(EX1, "-f", "json").stdout)
+
+
+def test_the_deprecated_yaw_pd_says_so_and_still_flies():
+    r = invoke(EX1, "--yaw-pd", "20,20")
+    assert r.exit_code == 0
+    assert unwrapped(r.stderr).startswith("odinc: --yaw-pd is deprecated: it holds the start yaw "
+                                          "continuously; --feedback yaw tracks the reference")
