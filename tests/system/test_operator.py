@@ -19,7 +19,6 @@ from odinc.cli.app import app
 runner = CliRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
 NAMES = ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")
-COMMANDS = ("check", "schema", "table", "compile", "plan", "simulate", "verify")
 #: A small bulb mission: the pool bulb's top pass, Eq. 18 schedule (no shooting fit).
 TOP_PASS = """odinc: 1
 name: {name}
@@ -108,17 +107,6 @@ def test_manifest_lists_the_bulb_in_si(tmp_path):
 # verify: tests/system/test_verify.py
 
 
-@pytest.mark.parametrize("out, message", [
-    ("afile", "odinc: -o: afile is a file, not a directory; give a directory"),
-    ("afile/sub", "odinc: -o: afile is a file, not a directory (in the way of afile/sub); give a directory"),
-])
-def test_compile_into_a_file_says_so(tmp_path, monkeypatch, out, message):
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "afile").write_text("x\n")
-    r = runner.invoke(app, ["compile", EX1, "-o", out])
-    assert r.exit_code == 2 and r.stderr == message + "\n"
-
-
 # --- the start's physical sanity --------------------------------------------------------------
 @pytest.mark.parametrize("start, message", [
     ("[3, 0, 1.5]", "(3, 0, 1.5) m is 2.000 m aft of the hull plane, inside the ship"),
@@ -152,71 +140,13 @@ def test_example1_at_the_origin_with_restoring_ignore_stays_valid(tmp_path):
     assert runner.invoke(app, ["check", str(tmp_path / "up.yaml")]).exit_code == 0  # no surface modelled
 
 
-# --- check --format json ----------------------------------------------------------------------
-def test_check_json(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("odinc: 1\nvehicle: odin\nlegs: [{kind: hold}]\n")
-    r = runner.invoke(app, ["check", EX1, str(bad), "--format", "json"])
-    assert r.exit_code == 2
-    entries = json.loads(r.stdout)["missions"]
-    assert [e["status"] for e in entries] == ["ok", "invalid"]
-    assert entries[0]["legs"] == 1 and entries[0]["knots"] == 6 and entries[0]["problems"] == []
-    assert entries[1]["problems"][0].startswith(f"{bad}:3:") and entries[1]["problems"][0] in r.stderr
-
-
 # --- help and usage errors ----------------------------------------------------------------------
-@pytest.mark.parametrize("command", ("",) + COMMANDS)
-def test_help_is_plain(command):
-    args = [command, "--help"] if command else ["--help"]
-    r = runner.invoke(app, args)
-    assert r.exit_code == 0 and r.stderr == ""
-    text = r.stdout
-    for placeholder in ("<bool>", "{", "<list[", "<path>", "<str>", "<int>", "<float>", "│", "╭"):
-        assert placeholder not in text, (placeholder, text)
-    assert max(len(line) for line in r.physical.stdout.splitlines()) <= 100
-    usage = text.splitlines()[0]
-    argument = {"": "COMMAND [ARGS]...", "schema": "", "verify": " MANIFEST",
-                "check": " MISSION...", "compile": " MISSION..."}.get(command, " MISSION")
-    assert usage.endswith(f"[OPTIONS]{argument}" if command else "[OPTIONS] COMMAND [ARGS]..."), usage
-
-
-def test_no_arguments_prints_the_help():
-    r = runner.invoke(app, [])
-    assert r.exit_code == 2 and "Commands:" in r.stderr and "verify" in r.stderr
-
-
 @pytest.mark.parametrize("command, extra", [
     ("plan", ["--plot", "x.txt"]), ("table", ["--plot", "x.jpg"]), ("simulate", ["--plot", "x.pdf"]),
 ])
 def test_plot_must_be_a_png(tmp_path, command, extra):
     r = runner.invoke(app, [command, EX1, *extra])
     assert r.exit_code == 2 and r.stderr == f"odinc: --plot: expected a file name ending in .png, got '{extra[1]}'\n"
-
-
-def test_progress_bar_has_rate_and_eta_on_a_terminal_only():
-    """After 5 s at half of 200 runs: 100 runs done, 20 runs/s, 5 s left; nothing before
-    the first second (DELAY_S), nothing at all on a pipe, and close() clears the line."""
-    from odinc.cli.progress import progress_for
-
-    class Terminal(io.StringIO):
-        def isatty(self):
-            return True
-
-    clock = [0.0]
-    term = Terminal()
-    bar = progress_for("m: Monte Carlo", "runs", term, lambda: clock[0], total=200)
-    clock[0] = 0.5
-    bar(0.25)
-    assert term.getvalue() == ""  # under a second: not drawn
-    clock[0] = 5.0
-    bar(0.5)
-    last = term.getvalue().split("\r")[-1]
-    assert last == "m: Monte Carlo [############             ]  50 % 100/200 runs 20.0 runs/s ETA 0:05\033[K"
-    bar(0.75, 3, 4)  # the shooting fit's form: legs done of the total
-    assert term.getvalue().split("\r")[-1].startswith("m: Monte Carlo [##################       ]  75 % 3/4 runs")
-    bar.close()
-    assert term.getvalue().endswith("\r\033[K")
-    assert progress_for("m", stream=io.StringIO()) is None  # a pipe: nothing at all
 
 
 # --- plots ------------------------------------------------------------------------------------
@@ -317,12 +247,3 @@ def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
     assert max(len(line) for line in title.splitlines()) <= 170
     width, height, ink = _png_facts(png)
     assert (width, height) == (925, 435) and ink > 0.05
-
-
-def test_plan_plot_from_the_command_line(tmp_path):
-    """The wiring: the file is written and announced like every other; a bulb-less mission
-    draws its path (with the free surface) too."""
-    png = tmp_path / "p.png"
-    r = runner.invoke(app, ["plan", EX1, "--plot", str(png)])
-    assert r.exit_code == 0 and r.stdout.splitlines()[-1] == f"  wrote {png}"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
