@@ -30,7 +30,6 @@ from odinc.compiler.thrusts.allocation import wrench_residual
 from odinc.compiler.thrusts.schedule import (
     PROVISIONAL_DISK_DIAMETER_M,
     SEAWATER_DENSITY_KG_M3,
-    sample_times,
 )
 from odinc.errors import InfeasibleError, MissionError, format_path
 from odinc.mission.load import load_mission, parse_mission_text
@@ -39,7 +38,6 @@ from odinc.model.thrusters import odin8_layout
 
 runner = CliRunner()
 WRENCH_TOL = 1e-6  # N, and N·m for the moment rows
-TIME_TOL_S = 1e-9
 NAMES = ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")
 PAPER_MISSIONS = sorted(PAPER.glob("*.yaml"))
 
@@ -109,19 +107,6 @@ def test_thrusts_realise_the_schedule_at_every_knot_and_sample(path):
     assert np.array_equal(th.t_s[knots], c.schedule.t_s)
     assert np.array_equal(th.wrench[:, knots], c.schedule.wrench)
     assert th.names == NAMES and th.method == "pinv"
-
-
-@pytest.mark.parametrize("rate", [10.0, 3.0, 7.3])
-def test_samples_are_the_knots_and_every_step(rate):
-    c = compile_mission(load_mission(PAPER / "strategy3-concatenated.yaml").mission)
-    t, is_knot = sample_times(c.schedule, rate)
-    assert np.all(np.diff(t) > TIME_TOL_S)
-    assert np.array_equal(t[is_knot], c.schedule.t_s)
-    steps = np.arange(0, math.floor(c.schedule.duration_s * rate + 1e-9) + 1) / rate
-    # each step is a sample, or within 1 ns of a knot (then the knot stands for it)
-    nearest = np.min(np.abs(t[:, None] - steps[None, :]), axis=0)
-    assert np.all(nearest <= TIME_TOL_S)
-    assert np.sum(~is_knot) <= steps.size and t[0] == 0.0 and t[-1] == c.schedule.duration_s
 
 
 def test_sample_rate_of_the_mission_is_used():

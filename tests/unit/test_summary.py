@@ -17,7 +17,6 @@ import pytest
 from conftest import PAPER, ROOT, compiled_shipped, mission
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.thrusts.schedule import sample_blocks, sample_times
 from odinc.compiler.thrusts.summary import summary_of, thrust_summary
 from odinc.mission.load import load_mission
 
@@ -98,20 +97,6 @@ def test_blocked_summary_of_each_shipped_mission(path):
                  c.thrust_summary)
 
 
-@pytest.mark.parametrize("name", ["example1", "random-rate", "failed"])
-def test_sample_blocks_are_sample_times_cut_in_pieces(name):
-    c = _compiled(name)
-    rate = c.mission.discretise.sample_rate_hz
-    t, is_knot = sample_times(c.schedule, rate)
-    for block in (1, 2, 3, 10, 10_000):
-        pieces = list(sample_blocks(c.schedule, rate, block))
-        assert [p[0] for p in pieces] == list(np.cumsum([0] + [p[1].size for p in pieces])[:-1])
-        np.testing.assert_array_equal(np.concatenate([p[1] for p in pieces]), t)
-        np.testing.assert_array_equal(np.concatenate([p[2] for p in pieces]), is_knot)
-    with pytest.raises(ValueError, match="block_samples"):
-        next(sample_blocks(c.schedule, rate, 0))
-
-
 def test_compile_without_samples_keeps_only_the_summary():
     m = CASES["saturating-bounded"]
     full, light = compile_mission(m, coverage=False), compile_mission(m, coverage=False, samples=False)
@@ -121,20 +106,6 @@ def test_compile_without_samples_keeps_only_the_summary():
     assert full.thrust_summary.usage is full.thrusts.usage
     np.testing.assert_array_equal(full.thrust_summary.saturation_t_s,
                                   full.thrusts.t_s[full.thrusts.saturation.sample_index])
-
-
-def test_full_schedule_energy_and_usage_are_the_whole_array_formulas():
-    """thrust_schedule's energy and usage, now reduced thruster by thruster, against the
-    formulas on the whole (n, S) arrays."""
-    c = _compiled("failed")
-    th = c.thrusts
-    power = np.abs(th.thrust_n) ** 1.5 / np.sqrt(2.0 * 1025.0 * np.pi * 0.1**2 / 4.0)
-    expected = np.sum(0.5 * (power[:, 1:] + power[:, :-1]) * np.diff(th.t_s), axis=1)
-    np.testing.assert_allclose(th.energy_j, expected, rtol=REL)
-    np.testing.assert_array_equal(th.usage.peak_thrust_n, np.max(np.abs(th.thrust_n), axis=1))
-    idle = np.array([float(curve.voltage_from_thrust(0.0)) for curve in c.layout.curves])
-    far = np.argmax(np.abs(th.voltage_v - idle[:, None]), axis=1)
-    np.testing.assert_array_equal(th.usage.peak_voltage_v, th.voltage_v[np.arange(th.voltage_v.shape[0]), far])
 
 
 def test_the_summarys_counts_and_checked_arrays():

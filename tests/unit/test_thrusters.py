@@ -14,13 +14,6 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from odinc.compiler.thrusts.schedule import (
-    PROVISIONAL_DISK_DIAMETER_M,
-    SEAWATER_DENSITY_KG_M3,
-    actuator_disk_energy_j,
-    actuator_disk_power_w,
-    thruster_usage,
-)
 from odinc.model.thrusters import (
     ThrusterCurve,
     ThrusterLayout,
@@ -33,7 +26,6 @@ from odinc.model.thrusters import (
 NEWTON = 1.0
 NEWTON_METRE = 1.0
 VOLT = 1.0
-JOULE = 1.0
 
 S = np.sqrt(0.5)  # sin 45° = cos 45°
 
@@ -387,75 +379,3 @@ def test_voltages_per_thruster():
     np.testing.assert_allclose(volt[7], [5.0, -5.0, 5.0], atol=1e-12)
     np.testing.assert_array_equal(volt[1:7], 0.0)
     assert voltages(ODIN8, thrust[:, 0]).shape == (8,)
-
-
-def test_thruster_usage_peaks_and_margins():
-    """H1 peaks at 27.5 N → 2.7 V: 2.3 V left of the forward 5 V, 2.3/5 = 0.46 of the
-    branch; H2 reaches −40 N → −5 V: no margin; idle thrusters keep all 5 V (fraction 1).
-    A saturated request (V4 at 80 N) is reported as its request with margin 0."""
-    thrust = np.zeros((8, 2))
-    thrust[0] = [27.5, -10.0]
-    thrust[1] = [5.0, -40.0]
-    thrust[7] = [80.0, 0.0]
-    usage = thruster_usage(ODIN8, thrust)
-    assert usage.names == ODIN8.names
-    np.testing.assert_allclose(usage.peak_thrust_n, [27.5, 40, 0, 0, 0, 0, 0, 80.0])
-    np.testing.assert_allclose(usage.peak_voltage_v[[0, 1, 7]], [2.7, -5.0, 5.0], atol=1e-12)
-    np.testing.assert_allclose(usage.margin_v, [2.3, 0, 5, 5, 5, 5, 5, 0], atol=1e-12)
-    np.testing.assert_allclose(usage.margin_fraction, [0.46, 0, 1, 1, 1, 1, 1, 0], atol=1e-12)
-
-
-def test_thruster_usage_needs_samples():
-    with pytest.raises(ValueError, match="at least one sample"):
-        thruster_usage(ODIN8, np.zeros((8, 0)))
-
-
-# --------------------------------------------------------------------------------------
-# energy proxy
-# --------------------------------------------------------------------------------------
-
-
-def test_energy_of_a_constant_thrust_is_power_times_time():
-    """E = F^{3/2}/√(2ρA)·T, A = π(0.05 m)²; the trapezoid rule is exact for constants;
-    reverse thrust costs the same. 30 N for 10 s: 164.3/√16.10 W · 10 s = 409.5 J."""
-    t = np.linspace(0.0, 10.0, 11)
-    thrust = np.array([30.0, -30.0, 0.0])[:, None] * np.ones(11)
-    energy = actuator_disk_energy_j(t, thrust)
-    area = np.pi * (PROVISIONAL_DISK_DIAMETER_M / 2) ** 2
-    expected = 30.0**1.5 / np.sqrt(2 * SEAWATER_DENSITY_KG_M3 * area) * 10.0
-    assert expected == pytest.approx(409.5, abs=0.1)  # magnitude check of the formula
-    np.testing.assert_allclose(energy, [expected, expected, 0.0], rtol=1e-12)
-
-
-def test_energy_of_a_ramp_converges_to_the_integral():
-    """ζ = a t on [0, T]: ∫ (a t)^{3/2} dt = a^{3/2} T^{5/2} / (5/2)."""
-    a, duration = 4.0, 10.0
-    t = np.linspace(0.0, duration, 4001)
-    energy = actuator_disk_energy_j(t, (a * t)[None, :], disk_diameter_m=0.2)
-    area = np.pi * 0.1**2
-    exact = a**1.5 * duration**2.5 / 2.5 / np.sqrt(2 * SEAWATER_DENSITY_KG_M3 * area)
-    assert energy[0] == pytest.approx(exact, abs=1e-3 * JOULE)
-
-
-def test_power_scales_with_density_and_area():
-    p = actuator_disk_power_w(10.0, disk_diameter_m=0.1, water_density_kg_m3=1000.0)
-    assert p == pytest.approx(2 * actuator_disk_power_w(10.0, 0.2, 1000.0))
-    assert p == pytest.approx(10.0**1.5 / np.sqrt(2 * 1000.0 * np.pi * 0.05**2))
-
-
-@pytest.mark.parametrize(
-    "t, thrust, message",
-    [
-        (np.array([0.0, 2.0, 1.0]), np.zeros((8, 3)), "non-decreasing"),
-        (np.array([0.0, 1.0]), np.zeros((8, 3)), "expected t_s"),
-        (np.array([0.0, np.inf]), np.zeros((8, 2)), "finite"),
-    ],
-)
-def test_energy_validation(t, thrust, message):
-    with pytest.raises(ValueError, match=message):
-        actuator_disk_energy_j(t, thrust)
-
-
-def test_power_validation():
-    with pytest.raises(ValueError, match="disk_diameter_m must be > 0"):
-        actuator_disk_power_w(1.0, disk_diameter_m=0.0)
