@@ -9,7 +9,8 @@ gives a :class:`~odinc.compiler.pipeline.CompiledMission` with this summary and 
 per-sample arrays.
 
 What the blocks give, against the summary of the whole :class:`ThrustSchedule`
-(:func:`summary_of`; tested in tests/unit/test_summary.py): the same sample times
+(:func:`summary_of`; tested in tests/unit/test_summary.py, the sample times in
+tests/unit/test_thrusts_schedule.py): the same sample times
 (bit for bit, :func:`~odinc.compiler.thrusts.schedule.sample_blocks`); the thrusts of a
 column can differ by rounding (the BLAS product of a block of one column takes another
 kernel: 4e-15 N seen), so the peaks, margins and saturation agree to that (1e-12 relative
