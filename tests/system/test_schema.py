@@ -1,4 +1,5 @@
-"""The mission format's JSON Schema (``odinc schema``), pinned.
+"""The mission format's JSON Schema (``odinc schema``), pinned: odinc/mission/schema.py's models
+as odinc/cli/schema.py prints them.
 
 ``tests/system/snapshots/mission.schema.json`` is a labelled regression snapshot: the output of
 ``odinc schema`` at the commit that added it. A change to the schema must be deliberate:

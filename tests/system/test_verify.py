@@ -1,4 +1,4 @@
-"""``odinc verify`` guards the upload (issues #24 and #25, item 5): the manifest's own
+"""``odinc verify`` (odinc/cli/verify.py) guards the upload (issues #24 and #25, item 5): the manifest's own
 SHA-256, the mission re-hashed, ``--mission``, and the refusals of what is not a regular
 file inside the manifest's directory: one line, exit 1 or 2, never read, never waited on.
 

@@ -1,4 +1,4 @@
-"""Thrusters in the pipeline (issue #3; spec 3.2, 5, 6): from a compiled mission to the
+"""Thrusters in the pipeline, odinc/compiler/pipeline.py (issue #3; spec 3.2, 5, 6): from a compiled mission to the
 eight thrusts and voltages, saturation, lost degrees of freedom, ``duration_s: auto``,
 the outputs and the command line.
 

@@ -1,4 +1,4 @@
-"""Surveying the bulbous bow (issue #5): geometric legs, clearance, coverage, `odinc plan`.
+"""Surveying the bulbous bow (issue #5), odinc/compiler/survey/legs.py: geometric legs, clearance, coverage, `odinc plan`.
 
 Reference values are the paper's motions (Section 4: Strategy One's 2.5 m heave with
 -0.5 m and back in surge; Strategy Two's -20 deg pitch and -5 m pass), closed forms derived

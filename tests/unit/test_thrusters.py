@@ -1,4 +1,6 @@
-"""Thruster kernel: thrust control matrix, allocation, voltage curves, saturation, energy.
+"""The thruster model, odinc/model/thrusters.py: the thrust control matrix, the layouts, the
+voltage curves and their inverse, failed thrusters (allocation, saturation and energy have
+their own files: test_allocation.py, test_feasibility.py, test_thrusts_schedule.py).
 
 Tolerances are physical: a residual wrench of 1 µN (or 1 µN·m) is far below anything a
 thruster can resolve; voltages are compared to 1 nV.
