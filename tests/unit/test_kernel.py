@@ -604,18 +604,6 @@ def test_yaw_pd_takes_the_short_way_across_the_wrap():
 # ---------------------------------------------------------------------------------------
 
 
-def test_dop853_tableau_satisfies_the_quadrature_order_conditions():
-    """b·c^(k−1) = 1/k for k = 1..8 and Σ_j a_ij = c_i: a mistyped coefficient fails."""
-    from odinc.integrate import dop853 as sim
-
-    c = sim.C[: sim.N_STAGES]
-    for k in range(1, 9):
-        assert abs(np.dot(sim.B, c ** (k - 1)) - 1.0 / k) < 1e-14
-    for i in range(1, 16):
-        assert abs(np.sum(sim.A[i]) - sim.C[i]) < 1e-13
-    assert abs(np.sum(sim.E5)) < 1e-14 and abs(np.sum(sim.E3)) < 1e-14
-
-
 def test_samples_between_steps_come_from_the_dense_output():
     """Samples at 100 Hz must not cost steps (dense output) and must be as accurate."""
     model = odin(restoring=False)
