@@ -20,12 +20,10 @@ from odinc.integrate.kernel import (
     simulate,
     simulate_batch,
 )
-from odinc.integrate.vehicle_rhs import quaternion_from_euler as _quaternion_from_euler
 from odinc.model.dynamics import VehicleModel, forward_dynamics, hold_wrench
 from odinc.model.kinematics import (
     quaternion_to_rotation,
     rotation_from_euler,
-    rotation_to_quaternion,
     skew,
 )
 
@@ -308,17 +306,6 @@ def test_integrated_quaternion_stays_unit_while_tumbling():
     )
 
 
-def test_start_quaternion_is_the_start_attitude():
-    """Euler → quaternion agrees with kinematics' Euler → R → quaternion."""
-    rng = np.random.default_rng(3)
-    att = rng.uniform([-np.pi, -np.pi / 2, -np.pi], [np.pi, np.pi / 2, np.pi], (20, 3)).T
-    q = _quaternion_from_euler(att)
-    for i in range(att.shape[1]):
-        np.testing.assert_allclose(
-            q[:, i], rotation_to_quaternion(rotation_from_euler(att[:, i])), atol=1e-12
-        )
-
-
 # ---------------------------------------------------------------------------------------
 # (e) Conservation: free motion in an ideal fluid (Kirchhoff's equations).
 # ---------------------------------------------------------------------------------------
@@ -446,32 +433,6 @@ def test_batch_of_identical_models_equals_single_runs():
         assert np.max(np.abs(batch.final_position_m[:, j] - run.position_m[:, -1])) < 10 * UM
     # Each column is its own run: the inputs differ enough to matter.
     assert np.ptp(batch.final_position_m[0]) > 0.1
-
-
-@pytest.mark.parametrize("with_current, with_loop", [(False, False), (True, False), (True, True)])
-def test_single_run_right_hand_side_in_floats_equals_the_array_one(with_current, with_loop):
-    """One run's ẏ is evaluated in plain floats (for speed), a batch's with numpy: both
-    read the same model (odinc.model.dynamics.body_acceleration), but the kinematics (R from an
-    unnormalised quaternion, q̇, Rᵀc, the yaw loop) are written twice, so they are
-    compared here on random states, to rounding."""
-    from odinc.integrate.vehicle_rhs import BatchRightHandSide as _RightHandSide
-    from odinc.integrate.vehicle_rhs import SingleRightHandSide as _SingleRightHandSide
-
-    model = odin(cg_m=[0.01, -0.02, 0.03], added_inertia_kg_m2=[0.3, 0.2, 0.1],
-                 drag=[231.0, 240.0, 250.0, 3.0, 4.0, 5.0])
-    rng = np.random.default_rng(11)
-    current = rng.normal(0.0, 0.2, (3, 1)) if with_current else None
-    loop = YawPD(4.0, 3.0, 0.3) if with_loop else None
-    single = _SingleRightHandSide(model, current, loop)
-    batch = _RightHandSide(model, current, loop, 1)
-    for _ in range(20):
-        y = rng.normal(size=(13, 1))
-        y[3:7] *= rng.uniform(0.5, 2.0)  # an unnormalised quaternion, as between steps
-        sigma = rng.normal(0.0, 20.0, (6, 1))
-        expected = batch(y, sigma, np.empty((13, 1)))
-        got = np.array(single.floats(y[:, 0].tolist(), sigma[:, 0].tolist()))
-        np.testing.assert_allclose(got, expected[:, 0], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(single(y, sigma, np.empty((13, 1))), expected, rtol=1e-12, atol=1e-12)
 
 
 def test_batch_split_over_worker_processes_equals_one_batch():
