@@ -198,7 +198,8 @@ def combine(coeffs: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None)
 
 def error_norm(k: np.ndarray, h: float, y: np.ndarray, y_new: np.ndarray, rtol, atol):
     """DOP853's blended 5th/3rd order error norm: the maximum over the runs, and the run
-    where it is reached."""
+    where it is reached. A run whose estimate is not finite (a NaN included) has an
+    infinite norm, which rejects the step."""
     scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
     flat = k.reshape(k.shape[0], -1)
     err5 = combine(E5, flat).reshape(scale.shape) / scale
@@ -207,7 +208,9 @@ def error_norm(k: np.ndarray, h: float, y: np.ndarray, y_new: np.ndarray, rtol, 
     e3 = np.sum(err3 * err3, axis=0)
     denom = e5 + 0.01 * e3
     with np.errstate(invalid="ignore", divide="ignore"):
-        per_run = np.where(denom > 0.0, abs(h) * e5 / np.sqrt(denom * scale.shape[0]), 0.0)
+        # Zero only for a zero error. A NaN (a stage that overflowed, times a zero weight
+        # or minus another infinity) is no estimate: it must not pass for a zero error.
+        per_run = np.where(denom == 0.0, 0.0, abs(h) * e5 / np.sqrt(denom * scale.shape[0]))
     per_run = np.where(np.isfinite(per_run), per_run, np.inf)
     j = int(np.argmax(per_run))
     return float(per_run[j]), j

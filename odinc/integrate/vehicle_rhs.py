@@ -277,7 +277,8 @@ class SingleRightHandSide(BatchRightHandSide):
         e5, e3 = (E5 @ k) / scale, (E3 @ k) / scale
         s5, s3 = float(e5 @ e5), float(e3 @ e3)
         denom = s5 + 0.01 * s3
-        err = abs(h) * s5 / math.sqrt(denom * STATE_DIM) if denom > 0.0 else 0.0
+        # As dop853.error_norm: zero only for a zero error, a NaN no estimate (rejected).
+        err = 0.0 if denom == 0.0 else abs(h) * s5 / math.sqrt(denom * STATE_DIM)
         return y_new, (err if math.isfinite(err) else math.inf), 0
 
     def _relative_velocity(self, y) -> list:

@@ -163,7 +163,8 @@ def test_the_error_norm_accepts_and_rejects_where_scipys_does(ratio, accepted):
 
 def test_error_norm_is_the_worst_run_and_infinite_where_not_finite():
     """Over K runs the norm is the largest of each run's own norm (each computed alone,
-    K = 1) and names that run; a run with an infinite stage has an infinite norm."""
+    K = 1) and names that run; a run with a stage that is not finite has an infinite norm,
+    whatever the stage's weights (a NaN norm once passed for a zero one)."""
     rng = np.random.default_rng(5)
     k = rng.normal(size=(13, 4, 3))
     y = rng.normal(size=(4, 3))
@@ -173,9 +174,12 @@ def test_error_norm_is_the_worst_run_and_infinite_where_not_finite():
     err, worst = dop853.error_norm(k, 0.2, y, y_new, 1e-6, 1e-8)
     assert worst == int(np.argmax(alone))
     assert err == pytest.approx(max(alone), rel=1e-14)
-    k[0, 1, 2] = np.inf
-    with np.errstate(invalid="ignore"):
-        assert dop853.error_norm(k, 0.2, y, y_new, 1e-6, 1e-8) == (math.inf, 2)
+    for stage, value in ((0, np.inf), (3, np.inf), (5, np.nan)):
+        # Stage 3 has no weight in either estimate: 0 · ∞ is a NaN, as is a NaN stage.
+        bad = k.copy()
+        bad[stage, 1, 2] = value
+        with np.errstate(invalid="ignore"):
+            assert dop853.error_norm(bad, 0.2, y, y_new, 1e-6, 1e-8) == (math.inf, 2), stage
 
 
 def test_combine_is_the_same_sum_on_either_side_of_the_blas_threshold():
@@ -300,6 +304,18 @@ def test_a_finite_time_blow_up_is_a_step_size_underflow():
     with pytest.raises(RuntimeError, match=message + " or not finite there"):
         dop853.integrate(Generic(_blow_up, 1), lambda lo, hi: cosine, np.zeros(0),
                          np.ones((1, 1)), 2.0, np.array([2.0]), rtol=1e-8, atol=1e-8,
+                         max_step_s=1.0, max_steps=100_000)
+
+
+@pytest.mark.parametrize("power", [2, 3, 5])
+def test_a_blow_up_at_a_loose_tolerance_is_an_error_not_a_nan(power):
+    """ẏ = yᵖ from y(0) = 1 blows up before t = 1. At rtol = atol = 0.1 a step reaches
+    the overflow, whose stages give a NaN error estimate: the step is rejected, as a step
+    with an infinite estimate is, and the integration ends in the underflow error (it
+    used to accept the step and return NaN)."""
+    with np.errstate(all="ignore"), pytest.raises(RuntimeError, match="step size underflow"):
+        dop853.integrate(Generic(lambda y, s: y**power, 1), lambda lo, hi: cosine, np.zeros(0),
+                         np.ones((1, 1)), 2.0, np.array([2.0]), rtol=0.1, atol=0.1,
                          max_step_s=1.0, max_steps=100_000)
 
 

@@ -259,6 +259,22 @@ def test_accept_renormalises_the_quaternion_and_scales_its_derivative_alike(sing
     np.testing.assert_allclose(f[3:7], raw[3:7, 0] / norm, rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.parametrize("single", [False, True])
+def test_a_step_whose_error_estimate_is_not_a_number_is_rejected(single):
+    """A control that is not a number (an overflow upstream) makes every stage NaN: the
+    error norm is infinite, so the step is rejected (it used to be 0: accepted)."""
+    rng = np.random.default_rng(16)
+    y0 = _start(rng)
+    rhs = (SingleRightHandSide(odin(), None, None) if single
+           else BatchRightHandSide(odin(), None, None, 1))
+    start = rhs.state(y0)
+    f0 = rhs.derivative(start, _ramp([0.0]))
+    with np.errstate(invalid="ignore"):
+        _, err, _ = rhs.attempt(start, f0, 0.0, 0.4, lambda t: np.full((6, np.size(t)), np.nan),
+                                1e-8, 1e-8)
+    assert err == math.inf
+
+
 # --- drag sign changes --------------------------------------------------------------------
 
 
