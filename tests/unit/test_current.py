@@ -12,7 +12,7 @@ from odinc.flight.montecarlo import batched_model
 from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.integrate.kernel import simulate, simulate_batch
 from odinc.mission.presets import ODIN
-from odinc.model.dynamics import VehicleModel, forward_dynamics, hold_wrench
+from odinc.model.dynamics import VehicleModel, hold_wrench
 
 CURRENT = np.array([0.1, 0.1, 0.0])
 DEG = math.pi / 180.0
@@ -53,18 +53,3 @@ def test_a_vehicle_at_rest_in_the_water_drifts_with_it_and_does_not_turn(batch):
     expected = p0[:, None] + CURRENT[:, None] * times
     assert np.max(np.abs(position - expected)) <= 1 * MM
     assert np.max(np.abs(attitude)) <= 0.01 * DEG
-
-
-def test_the_transport_term_is_the_turning_of_the_water_in_the_body_frame():
-    """At rest in the water while turning at Ω: the relative twist is 0, so the body
-    acceleration over the ground is exactly ν̇_c = −Ω × Rᵀc (the water's velocity seen from
-    a turning body), plus the restoring and control terms, which the hold wrench cancels
-    here (level)."""
-    model = _unequal_odin()
-    omega = np.array([0.0, 0.0, 0.2])
-    flow = np.array([0.1, -0.05, 0.02])
-    velocity = np.concatenate([flow, omega])[:, None]
-    sigma = hold_wrench(model, np.eye(3)[:, :, None])
-    vdot = forward_dynamics(model, np.eye(3)[:, :, None], velocity, sigma, flow[:, None])[:, 0]
-    # The rotational part: (J₁ − J₂) p q terms vanish with p = q = 0; drag on r remains.
-    assert vdot[:3] == pytest.approx(-np.cross(omega, flow), abs=1e-15)

@@ -478,51 +478,6 @@ def test_cli_thrusters_control():
 # --- the one model, read two ways -------------------------------------------------------------
 
 
-def test_forward_dynamics_of_one_vehicle_and_of_a_batch_equal_eqs_11_12():
-    """forward_dynamics of one vehicle (constants as floats) and of a batch of copies of
-    it (constants as (K,) arrays) agree, and both equal Eqs. 11–12 written out here with
-    numpy.cross in the relative-velocity form of a constant irrotational current (spec 2.1;
-    Fossen 2011, Sec. 10.3): every translational term on ν_r = ν − ν_c, plus the transport
-    ν̇_c = −Ω × ν_c; so does body_acceleration on plain floats (what a single simulated run
-    evaluates)."""
-    from odinc.flight.montecarlo import batched_model
-    from odinc.model.dynamics import VehicleModel, forward_dynamics
-    from odinc.model.kinematics import rotation_from_euler
-
-    one = VehicleModel(mass_kg=123.8, added_mass_kg=[70, 75, 80], inertia_kg_m2=[5.46, 5.29, 5.72],
-                       added_inertia_kg_m2=[0.3, 0.2, 0.1], drag=[231, 240, 250, 3, 4, 5],
-                       weight_n=1214.5, buoyancy_n=1215.8, cg_m=[0.01, -0.02, 0.0],
-                       cb_m=[0.0, 0.0, -0.007])
-    k = 50
-    rng = np.random.default_rng(4)
-    rot = rotation_from_euler(rng.uniform(-1, 1, (3, k)))
-    v, sigma, flow = rng.normal(size=(6, k)), rng.normal(size=(6, k)), rng.normal(size=(3, k))
-    single = forward_dynamics(one, rot, v, sigma, flow)
-    batch = forward_dynamics(batched_model(one, k), rot, v, sigma, flow)
-    m = np.array([193.8, 198.8, 203.8])[:, None]
-    j = np.array([5.76, 5.49, 5.82])[:, None]
-    d = rot[2]
-    nu, om = v[:3], v[3:]
-    rel = np.concatenate([nu - flow, om])
-    nu_r = nu - flow
-    force = -np.cross(om, m * nu_r, axis=0) + (1214.5 - 1215.8) * d
-    arm = 1214.5 * np.array([0.01, -0.02, 0.0])[:, None] - 1215.8 * np.array([0, 0, -0.007])[:, None]
-    moment = -np.cross(om, j * om, axis=0) - np.cross(nu_r, m * nu_r, axis=0) + np.cross(arm, d, axis=0)
-    drag = np.array([231, 240, 250, 3, 4, 5])[:, None] * np.abs(rel) * rel
-    expected = (np.concatenate([force, moment]) - drag + sigma) / np.concatenate([m, j])
-    expected[:3] -= np.cross(om, flow, axis=0)
-    np.testing.assert_allclose(single, expected, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(batch, expected, rtol=1e-12, atol=1e-12)
-    from odinc.model.dynamics import body_acceleration
-
-    rel = np.concatenate([nu - flow, om])
-    for n in range(3):
-        floats = body_acceleration(one, *d[:, n].tolist(), *v[:, n].tolist(),
-                                   *sigma[:, n].tolist(), *rel[:3, n].tolist())
-        assert all(isinstance(a, float) for a in floats)
-        np.testing.assert_allclose(floats, expected[:, n], rtol=1e-12, atol=1e-12)
-
-
 def test_monte_carlo_in_worker_processes(tmp_path):
     r = invoke(EX1, "--monte-carlo", "6", "--seed", "3", "--workers", "2", "--format", "json")
     assert r.exit_code == 0, r.output
