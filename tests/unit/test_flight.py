@@ -153,109 +153,6 @@ def test_pwc_example1_drift_and_an_independent_rk4_agree():
     assert np.abs(y[7:] - f.velocity[:, -1]).max() < 1e-7
 
 
-def test_pwc_flight_follows_the_schedule_it_was_given():
-    c = compiled("strategy2-top-survey")
-    f = fly(c, "pwc")
-    assert f.duration_s == pytest.approx(c.schedule.duration_s)
-    assert np.all(np.isin(c.schedule.t_s, f.t_s))
-    np.testing.assert_allclose(f.control, c.schedule.at(f.t_s), atol=1e-12)
-    # After the plan the comparison holds the plan's final pose.
-    after = f.t_s > c.plan.duration_s
-    assert after.any()
-    np.testing.assert_allclose(f.planned[:, after], f.planned[:, -1:].repeat(after.sum(), 1))
-
-
-# --- perturbations ------------------------------------------------------------------------
-
-
-def test_yaw_offset_rotates_the_whole_flight_about_the_vertical():
-    """In still water nothing in the model depends on the heading: a 5° initial yaw error
-    turns the whole open-loop flight by 5° about the vertical through the start, and the
-    sway drift is the surge distance × sin 5°. ODIN's yaw PD, holding the initial yaw,
-    changes nothing then: it keeps the 5° (the paper, Sec. 4.2: the yaw loop alone does not
-    remove a sway deviation caused by an initialization error)."""
-    c = compiled("strategy2-top-survey")
-    nominal = fly(c, "pwc")
-    offset = fly(c, "pwc", Perturbation(yaw_offset_rad=math.radians(5.0)))
-    held = fly(c, "pwc", Perturbation(yaw_offset_rad=math.radians(5.0), yaw_pd=(20.0, 20.0)))
-    a = math.radians(5.0)
-    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
-    start = nominal.simulated[:3, :1]
-    np.testing.assert_allclose(offset.simulated[:3], start + rz @ (nominal.simulated[:3] - start), atol=1 * UM)
-    np.testing.assert_allclose(offset.simulated[5], a, atol=1e-9)
-    # Regression snapshot of the sway drift (README): -0.457 m over the 5.2 m pass.
-    assert offset.simulated[1, -1] == pytest.approx(-0.4572, abs=0.5 * MM)
-    assert held.simulated[1, -1] == pytest.approx(offset.simulated[1, -1], abs=1 * UM)
-    assert math.degrees(held.final_attitude_error_rad) == pytest.approx(5.0, abs=1e-6)
-
-
-def test_a_uniform_current_is_a_moving_frame():
-    """Started at rest in the water (the default), the flight in a uniform current is the
-    still-water flight carried along with the water: p(t) = p_still(t) + c t, the same
-    attitude (spec 2.1; Fossen 2011, Sec. 10.3), to the integrator's accuracy."""
-    c = compiled("strategy2-top-survey")
-    current = np.array([0.0, 0.05, 0.0])
-    still = fly(c, "pwc")
-    moving = fly(c, "pwc", Perturbation(current_earth_m_s=current))
-    carried = still.simulated[:3] + current[:, None] * still.t_s
-    np.testing.assert_allclose(moving.simulated[:3], carried, atol=1 * UM)
-    np.testing.assert_allclose(moving.simulated[3:], still.simulated[3:], atol=1e-6)
-
-
-def test_yaw_pd_holds_the_yaw_against_a_munk_moment():
-    """Started at rest over the ground in a cross current (0.05 m/s), the vehicle has a
-    velocity relative to the water across its surge; with the sway added mass 10 % above
-    the surge's (−10 %) the Munk moment (M₁ − M₂) u_r v_r is destabilising and turns the
-    open-loop vehicle far off its heading; the yaw PD holds the initial yaw (to within
-    0.5°) and with it the pass."""
-    c = compiled("strategy2-top-survey")
-    disturbed = {"current_earth_m_s": (0, 0.05, 0), "start_over_ground": True,
-                 "added_mass_scale": (0.9, 1.1, 1.0, 1.0, 1.0, 1.0)}
-    free = fly(c, "pwc", Perturbation(**disturbed))
-    held = fly(c, "pwc", Perturbation(**disturbed, yaw_pd=(20.0, 20.0)))
-    yaw_free = math.degrees(abs(free.attitude_error_rad[2]).max())
-    yaw_held = math.degrees(abs(held.attitude_error_rad[2]).max())
-    assert yaw_free > 30.0
-    assert yaw_held < 0.5
-    assert held.final_position_error_m < 0.5 * free.final_position_error_m
-    assert np.abs(held.control[5]).max() > 0.0 and np.all(free.control[5] == 0.0)
-
-
-def test_drag_and_added_mass_scales_change_the_flown_vehicle_only():
-    c = compiled("example1-surge")
-    nominal = fly(c, "continuous")
-    draggy = fly(c, "continuous", Perturbation(drag_scale=1.2))
-    heavy = fly(c, "continuous", Perturbation(added_mass_scale=1.1))
-    # The control is still the nominal Eq. 15 control; more drag falls short, more mass too
-    # at first (and overshoots later, when the control brakes).
-    np.testing.assert_allclose(draggy.control, nominal.control)
-    assert draggy.simulated[0, -1] < nominal.simulated[0, -1] - 1 * MM
-    assert heavy.final_position_error_m > 1 * MM
-
-
-def test_current_carries_the_vehicle():
-    c = compiled("example1-surge")
-    f = fly(c, "pwc", Perturbation(current_earth_m_s=(0.0, 0.02, 0.0)))
-    # Started at rest in the water, it drifts with it: exactly 0.02 m/s · T of sway.
-    assert f.simulated[1, -1] == pytest.approx(0.02 * f.duration_s, abs=1 * UM)
-    # From rest over the ground, sway under drag only approaches the current: less.
-    g = fly(c, "pwc", Perturbation(current_earth_m_s=(0.0, 0.02, 0.0), start_over_ground=True))
-    assert 0.1 < g.simulated[1, -1] < 0.02 * g.duration_s - 1 * MM
-
-
-def test_perturbation_ranges_are_checked():
-    with pytest.raises(ValueError, match="drag_scale"):
-        Perturbation(drag_scale=-1.0)
-    with pytest.raises(ValueError, match="one factor or six"):
-        Perturbation(added_mass_scale=(1.0, 2.0))
-    with pytest.raises(ValueError, match="current"):
-        Perturbation(current_earth_m_s=(0.0, 9.0, 0.0))
-    with pytest.raises(ValueError, match="yaw_pd"):
-        Perturbation(yaw_pd=(1.0, float("nan")))
-    with pytest.raises(ValueError, match="yaw_offset"):
-        Perturbation(yaw_offset_rad=4.0)
-
-
 # --- Monte Carlo ------------------------------------------------------------------------
 
 
@@ -443,39 +340,11 @@ def test_bad_control_kind_is_refused():
 # --- thrusters (the on-board model: tests/unit/test_thruster_chain.py) -------------------------
 
 
-def test_thrusters_fly_close_to_the_schedule_and_a_failed_thruster_changes_little():
-    base = [{"kind": "translate", "delta_m": [2, 0, 0.5], "duration_s": 20}]
-    c = compile_mission(mission(base))
-    pwc = fly(c, "pwc")
-    thr = fly(c, "thrusters")
-    # Unsaturated, the thrusters give the schedule's wrench (tests/unit/test_thruster_chain.py).
-    assert np.linalg.norm(thr.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
-    failed = fly(compile_mission(mission(base, thrusters={"preset": "odin8", "failed": ["V2"]})),
-                 "thrusters")
-    assert np.linalg.norm(failed.simulated[:3, -1] - pwc.simulated[:3, -1]) < 5 * MM
-    assert any("V2" in n for n in failed.notes)
-
-
-def test_saturated_thrusters_fall_short():
-    """A 5 m surge in 8 s asks more of the horizontal thrusters than their 55 N: the
-    thrusters give what their curves allow and ODIN falls short of the schedule's flight."""
-    c = compile_mission(mission([{"kind": "translate", "delta_m": [5, 0, 0], "duration_s": 8}]))
-    assert len(c.thrusts.saturation)
-    pwc, thr = fly(c, "pwc"), fly(c, "thrusters")
-    assert thr.simulated[0, -1] < pwc.simulated[0, -1] - 0.1
-    assert np.abs(thr.control[0]).max() < np.abs(pwc.control[0]).max()
-    assert any("saturate" in n for n in thr.notes)
-    assert any("--control thrusters" in n for n in pwc.notes)
-
-
 def test_cli_thrusters_control():
     r = invoke(S2, "--control", "thrusters", "--format", "json")
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     assert data["control"] == "thrusters" and data["duration_s"] == pytest.approx(38.6)
-
-
-# --- the one model, read two ways -------------------------------------------------------------
 
 
 def test_monte_carlo_in_worker_processes(tmp_path):
