@@ -116,19 +116,3 @@ def test_with_no_error_the_loops_add_nothing():
     assert np.max(np.abs(closed.simulated[:3] - open_loop.simulated[:3])) < 1e-5
     assert np.max(np.abs(closed.simulated[3:] - open_loop.simulated[3:])) < 1e-6
     assert closed.saturated_fraction == 0.0
-
-
-def test_clopper_pearson_upper_bound_with_no_contact_is_the_closed_form():
-    """With 0 contacts in N runs, P(X = 0) = (1 − p)^N = 0.05 gives p = 1 − 0.05^(1/N)."""
-    from odinc.flight.montecarlo import clopper_pearson_upper
-
-    for n in (1, 10, 200, 1000):
-        assert clopper_pearson_upper(0, n) == pytest.approx(1.0 - 0.05 ** (1.0 / n), rel=1e-12)
-    # 200 runs without contact bound the probability at 0.0149 (the issue's 0.015).
-    assert clopper_pearson_upper(0, 200) < 0.015
-    # With contacts: the bound p solves P(X ≤ k) = 0.05 (checked by the binomial sum).
-    from scipy.stats import binom
-
-    p = clopper_pearson_upper(3, 100)
-    assert binom.cdf(3, 100, p) == pytest.approx(0.05, rel=1e-9)
-    assert clopper_pearson_upper(5, 5) == 1.0

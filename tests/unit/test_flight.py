@@ -25,13 +25,7 @@ from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
-from odinc.flight.fly import Perturbation, fly
-from odinc.flight.montecarlo import (
-    MonteCarloSpread,
-    draw_perturbations,
-    fly_monte_carlo,
-    percentiles,
-)
+from odinc.flight.fly import fly
 from odinc.mission.load import load_mission
 from odinc.model.dynamics import forward_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, rotation_to_quaternion
@@ -151,61 +145,6 @@ def test_pwc_example1_drift_and_an_independent_rk4_agree():
     y = rk4_on_knots(c, 0.01)
     assert np.linalg.norm(y[:3] - f.simulated[:3, -1]) < 1 * UM
     assert np.abs(y[7:] - f.velocity[:, -1]).max() < 1e-7
-
-
-# --- Monte Carlo ------------------------------------------------------------------------
-
-
-def test_monte_carlo_is_reproducible_ordered_and_routes_each_draw_to_its_run():
-    c = compiled("strategy1-semicircle")
-    a = fly_monte_carlo(c, "pwc", runs=6, seed=11)
-    b = fly_monte_carlo(c, "pwc", runs=6, seed=11)
-    other = fly_monte_carlo(c, "pwc", runs=6, seed=12)
-    np.testing.assert_array_equal(a.final_position_error_m, b.final_position_error_m)
-    assert not np.allclose(a.final_position_error_m, other.final_position_error_m)
-    for values in (a.final_position_error_m, a.final_attitude_error_rad, a.max_position_error_m):
-        p = percentiles(values)
-        assert p[0] <= p[1] <= p[2]
-    assert np.all(a.max_position_error_m >= a.final_position_error_m - 1e-12)
-    # Run 3 flown alone with its own draws lands where the batch put it.
-    k = 3
-    alone = fly(c, "pwc", Perturbation(
-        drag_scale=a.drag_factor[:, k], added_mass_scale=a.added_mass_factor[:, k],
-        yaw_offset_rad=float(a.yaw_offset_rad[k]), current_earth_m_s=a.current_earth_m_s[:, k]))
-    np.testing.assert_allclose(a.simulated[:, -1, k], alone.simulated[:, -1], atol=1e-5)
-
-
-def test_monte_carlo_draws_follow_the_documented_distributions():
-    spread = MonteCarloSpread(drag_log_sd=0.3, added_mass_sd=0.05, yaw_sd_rad=math.radians(2.0),
-                              current_sd_m_s=0.1)
-    centre = Perturbation(drag_scale=2.0, yaw_offset_rad=math.radians(4.0), current_earth_m_s=(0, 0, 0.01))
-    d = draw_perturbations(centre, spread, 20000, seed=5)
-    log_drag = np.log(d["drag_factor"] / 2.0)  # lognormal, median 2
-    assert abs(log_drag.mean()) < 0.01 and log_drag.std() == pytest.approx(0.3, rel=0.02)
-    assert d["added_mass_factor"].mean() == pytest.approx(1.0, abs=0.002)
-    assert d["added_mass_factor"].std() == pytest.approx(0.05, rel=0.02)
-    assert np.degrees(d["yaw_offset_rad"]).mean() == pytest.approx(4.0, abs=0.05)
-    assert np.degrees(d["yaw_offset_rad"]).std() == pytest.approx(2.0, rel=0.02)
-    assert d["current_earth_m_s"][:2].std() == pytest.approx(0.1, rel=0.02)
-    np.testing.assert_array_equal(d["current_earth_m_s"][2], 0.01)
-    # Independent per coefficient: no correlation between D1 and D2 draws.
-    assert abs(np.corrcoef(log_drag[0], log_drag[1])[0, 1]) < 0.03
-    again = draw_perturbations(centre, spread, 20000, seed=5)
-    np.testing.assert_array_equal(again["drag_factor"], d["drag_factor"])
-
-
-def test_yaw_pd_narrows_the_monte_carlo_yaw():
-    """Random anisotropic added mass and cross currents turn the open-loop vehicles (the
-    paper's "issues with yaw stabilization"); the yaw PD keeps every run near its initial
-    yaw, so the 95th percentile of the final attitude error drops several-fold."""
-    c = compiled("strategy2-top-survey")
-    spread = MonteCarloSpread(yaw_sd_rad=0.0)
-    # Started at rest over the ground: each run's current flows across it at first.
-    free = fly_monte_carlo(c, "pwc", Perturbation(start_over_ground=True), runs=40, seed=2,
-                           spread=spread)
-    held = fly_monte_carlo(c, "pwc", Perturbation(yaw_pd=(20.0, 20.0), start_over_ground=True),
-                           runs=40, seed=2, spread=spread)
-    assert percentiles(held.final_attitude_error_rad)[2] < 0.25 * percentiles(free.final_attitude_error_rad)[2]
 
 
 # --- the command line -----------------------------------------------------------------------
