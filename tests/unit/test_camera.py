@@ -24,22 +24,15 @@ DEG = np.pi / 180.0
 UNIT = 1.0  # direction vectors are dimensionless
 
 
-def _bulb(radius=0.5, length=2.0, nose=(1.0, -2.0, 3.0), heading=0.7) -> Bulb:
-    return Bulb(radius_m=radius, length_m=length, nose_m=nose, heading_rad=heading)
-
-
 def _axis(bulb: Bulb) -> np.ndarray:
     """The bulb's axis (nose direction), built here from the heading."""
     return np.array([np.cos(bulb.heading_rad), np.sin(bulb.heading_rad), 0.0])
 
 
-bulbs = st.builds(
-    _bulb,
-    radius=st.floats(0.2, 1.0),
-    length=st.floats(0.0, 2.0),
-    nose=st.tuples(*(st.floats(-3.0, 3.0),) * 3),
-    heading=st.floats(-np.pi, np.pi),
-)
+#: Bulbs of radius 0.2–1 m and cylinders up to 2 m, anywhere within 3 m, any heading.
+bulbs = st.builds(Bulb, radius_m=st.floats(0.2, 1.0), length_m=st.floats(0.0, 2.0),
+                  nose_m=st.tuples(*(st.floats(-3.0, 3.0),) * 3),
+                  heading_rad=st.floats(-np.pi, np.pi))
 
 
 # --- the camera ---------------------------------------------------------------------------
@@ -332,5 +325,5 @@ def test_poses_of_the_wrong_shape_are_refused():
     samples = sample_surface(bulb, 0.2)
     with pytest.raises(ValueError, match=r"position_m: expected shape \(3, N\), got \(3,\)"):
         coverage(bulb, Camera(), samples, np.eye(3)[:, :, None], np.zeros(3))
-    with pytest.raises(ValueError, match=r"rotation: expected shape \(3, 3, 2\) to match position_m"):
+    with pytest.raises(ValueError, match=r"rotation: expected shape \(3, 3, 2\) to match"):
         coverage(bulb, Camera(), samples, np.eye(3)[:, :, None], np.zeros((3, 2)))

@@ -221,7 +221,8 @@ def test_the_flown_clearance_is_the_gap_ahead_of_the_nose_and_contact_is_below_t
     report = _report()
     dense_t = np.array([0.0, 0.5, 1.0])
     dense = np.array([[-5.5, -4.85, -5.1], [0.0, 0.0, 0.0], [2.75, 2.75, 2.75]])
-    poses = np.array([[-5.5, -5.5], [0.0, 0.0], [2.75, 2.75], [0.0, 0.0], [0.0, 0.0], [0.0, math.pi]])
+    poses = np.array([[-5.5, -5.5], [0.0, 0.0], [2.75, 2.75], [0.0, 0.0], [0.0, 0.0],
+                      [0.0, math.pi]])  # looking at the nose, then away
     got = flown_survey(report, dense_t, dense, np.array([0.0, 1.0]), poses)
     assert got.clearance_min_m == pytest.approx(0.35 - ODIN_RADIUS_M, abs=1e-9 * M)
     assert got.clearance_t_s == 0.5

@@ -110,7 +110,8 @@ def test_restoring_wrench_of_a_rolled_and_pitched_vehicle_in_closed_form():
     phi, theta, psi = math.radians(25.0), math.radians(-40.0), 2.0
     rot = rotation_from_euler(np.array([phi, theta, psi]))[:, :, None]
     w, b = 1214.5, 1215.8
-    d = np.array([-math.sin(theta), math.sin(phi) * math.cos(theta), math.cos(phi) * math.cos(theta)])
+    d = np.array([-math.sin(theta), math.sin(phi) * math.cos(theta),
+                  math.cos(phi) * math.cos(theta)])
     arm = 0.007 * b
     expected = np.concatenate([(w - b) * d, [-arm * d[1], arm * d[0], 0.0]])
     odin = VehicleModel(**ODIN)
@@ -242,7 +243,8 @@ def test_a_batch_of_different_vehicles_gives_each_run_its_own_vehicle():
     rng = np.random.default_rng(31)
     k = 4
     fields = {"mass_kg": rng.uniform(100, 150, k), "added_mass_kg": rng.uniform(50, 90, (3, k)),
-              "inertia_kg_m2": rng.uniform(4, 7, (3, k)), "added_inertia_kg_m2": rng.uniform(0, 1, (3, k)),
+              "inertia_kg_m2": rng.uniform(4, 7, (3, k)),
+              "added_inertia_kg_m2": rng.uniform(0, 1, (3, k)),
               "drag": rng.uniform(1, 300, (6, k)), "weight_n": rng.uniform(1200, 1220, k),
               "buoyancy_n": rng.uniform(1200, 1220, k), "cg_m": rng.normal(0, 0.01, (3, k)),
               "cb_m": rng.normal(0, 0.01, (3, k))}

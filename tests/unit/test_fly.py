@@ -82,13 +82,15 @@ def test_perturbation_ranges_are_checked():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"drag_scale": 101.0}, r"drag_scale: every factor must be finite and in \[0, 100\], got \[101.0"),
+    ({"drag_scale": 101.0},
+     r"drag_scale: every factor must be finite and in \[0, 100\], got \[101.0"),
     ({"added_mass_scale": np.inf}, r"added_mass_scale: every factor must be finite"),
     ({"yaw_offset_rad": math.nan}, r"yaw_offset_rad: expected a finite angle within ±π, got nan"),
     ({"current_earth_m_s": (0.0, 0.0)}, r"current_earth_m_s: expected three finite numbers"),
     ({"current_earth_m_s": (0.0, -5.5, 0.0)},
      r"current_earth_m_s: each component at most 5 m/s in magnitude, got \[0.0, -5.5, 0.0\]"),
-    ({"yaw_pd": (1.0, 2.0, 3.0)}, r"yaw_pd: expected two gains KP, KD in \[0, 100000\], got \(1.0, 2.0, 3.0\)"),
+    ({"yaw_pd": (1.0, 2.0, 3.0)},
+     r"yaw_pd: expected two gains KP, KD in \[0, 100000\], got \(1.0, 2.0, 3.0\)"),
     ({"yaw_pd": (-1.0, 2.0)}, r"yaw_pd: expected two gains"),
 ])
 def test_a_bad_perturbation_says_what_is_wrong(kwargs, message):
@@ -119,8 +121,8 @@ def test_the_flown_vehicle_has_its_drag_and_added_mass_scaled():
 def test_the_start_is_at_rest_in_the_water_or_over_the_ground():
     """ν = Rᵀc, Ω = 0 (spec 2.1): yawed 90°, a current along earth x flows along body −y,
     ν = (0, −c, 0); pitched up 30° (the bow up) a current c_z down has ν = c_z (−sin 30°, 0,
-    cos 30°), the last row of R. Over the ground, or in still water, the start is at rest. One attitude and
-    current give (6,), K of either (6, K)."""
+    cos 30°), the last row of R. Over the ground, or in still water, the start is at rest.
+    One attitude and current give (6,), K of either (6, K)."""
     yawed = np.radians([0.0, 0.0, 90.0])
     np.testing.assert_allclose(start_velocity(yawed, np.array([0.4, 0.0, 0.0])),
                                [0.0, -0.4, 0.0, 0.0, 0.0, 0.0], atol=1e-15 * M_S)

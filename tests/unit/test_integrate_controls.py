@@ -183,7 +183,8 @@ def test_the_yaw_moment_is_the_pd_law_on_the_wrapped_error():
     is an error of −0.3 rad; level and well away from a half turn no fade applies. One
     reference per run, or one for all."""
     pd = YawPD(4.0, 3.0, 0.2)
-    assert pd.moment(0.2 + 2 * math.pi - 0.3, 0.1) == pytest.approx(4.0 * 0.3 - 0.3, abs=1e-12 * N_M)
+    assert pd.moment(0.2 + 2 * math.pi - 0.3, 0.1) == pytest.approx(4.0 * 0.3 - 0.3,
+                                                                   abs=1e-12 * N_M)
     runs = YawPD(4.0, 3.0, np.array([0.0, 1.0]))
     np.testing.assert_allclose(runs.moment(np.array([0.5, 0.5]), np.array([0.0, -0.2])),
                                [-2.0, 4.0 * 0.5 + 0.6], atol=1e-12 * N_M)
@@ -223,11 +224,13 @@ def test_the_float_and_the_array_moments_are_one_law(yaw, ref, rate, horizontal)
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"kp_n_m_per_rad": -1.0, "kd_n_m_s_per_rad": 0.0}, r"YawPD.kp_n_m_per_rad: expected a finite gain ≥ 0"),
+    ({"kp_n_m_per_rad": -1.0, "kd_n_m_s_per_rad": 0.0},
+     r"YawPD.kp_n_m_per_rad: expected a finite gain ≥ 0"),
     ({"kp_n_m_per_rad": 1.0, "kd_n_m_s_per_rad": math.inf}, r"YawPD.kd_n_m_s_per_rad"),
     ({"kp_n_m_per_rad": 1.0, "kd_n_m_s_per_rad": 1.0, "yaw_ref_rad": np.zeros((2, 2))},
      r"YawPD.yaw_ref_rad: expected a finite scalar or \(K,\)"),
-    ({"kp_n_m_per_rad": 1.0, "kd_n_m_s_per_rad": 1.0, "yaw_ref_rad": math.nan}, r"YawPD.yaw_ref_rad"),
+    ({"kp_n_m_per_rad": 1.0, "kd_n_m_s_per_rad": 1.0, "yaw_ref_rad": math.nan},
+     r"YawPD.yaw_ref_rad"),
 ])
 def test_bad_yaw_gains_are_refused_by_name(kwargs, message):
     with pytest.raises(ValueError, match=message):

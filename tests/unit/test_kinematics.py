@@ -115,7 +115,8 @@ def test_euler_angles_lie_in_their_ranges_and_survive_gimbal_lock():
     rotations = rotation_exp(rng.uniform(-3.0, 3.0, (3, 200)))
     phi, theta, psi = euler_from_rotation(rotations)
     assert np.all(np.abs(theta) <= math.pi / 2)
-    assert np.all((phi > -math.pi) & (phi <= math.pi)) and np.all((psi > -math.pi) & (psi <= math.pi))
+    assert np.all((phi > -math.pi) & (phi <= math.pi))
+    assert np.all((psi > -math.pi) & (psi <= math.pi))
     for n in range(0, 200, 20):
         np.testing.assert_allclose(rotation_from_euler(euler_from_rotation(rotations[:, :, n])),
                                    rotations[:, :, n], atol=1e-12)

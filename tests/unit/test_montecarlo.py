@@ -104,7 +104,8 @@ def test_added_mass_factors_are_clipped_at_zero_and_yaw_offsets_wrapped():
 
 def test_a_spread_outside_its_range_is_refused_by_name():
     assert MonteCarloSpread().yaw_sd_rad == pytest.approx(math.radians(3.0))
-    with pytest.raises(ValueError, match=r"drag_log_sd: expected a finite spread in \[0, 2\], got -0.1"):
+    with pytest.raises(ValueError, match=r"drag_log_sd: expected a finite spread in \[0, 2\], "
+                       r"got -0.1"):
         MonteCarloSpread(drag_log_sd=-0.1)
     with pytest.raises(ValueError, match=r"yaw_sd_rad: expected a finite spread in \[0, 1.5708\]"):
         MonteCarloSpread(yaw_sd_rad=2.0)
@@ -120,8 +121,8 @@ def test_a_batched_model_carries_the_run_axis_on_every_parameter():
     batch = batched_model(nominal, 3, drag=drag)
     np.testing.assert_array_equal(batch.drag, drag)
     assert batch.mass_kg.shape == (3,) and batch.cg_m.shape == (3, 3)
-    np.testing.assert_array_equal(batch.added_mass_kg, np.repeat(np.array(ODIN["added_mass_kg"])[:, None],
-                                                                 3, axis=1))
+    repeated = np.repeat(np.array(ODIN["added_mass_kg"])[:, None], 3, axis=1)
+    np.testing.assert_array_equal(batch.added_mass_kg, repeated)
     assert batch.restoring is False
     assert batch.generalized_mass.shape == (6, 3)
 
@@ -182,7 +183,8 @@ def test_the_envelope_is_drawn_from_the_first_runs_within_its_budget():
     ({"runs": 0, "seed": 1}, r"runs: expected a whole number in \[1, "),
     ({"runs": True, "seed": 1}, "runs: expected a whole number"),
     ({"runs": 2.0, "seed": 1}, "runs: expected a whole number"),
-    ({"runs": 2, "seed": 1, "workers": 0}, r"workers: expected a whole number of processes ≥ 1, got 0"),
+    ({"runs": 2, "seed": 1, "workers": 0},
+     r"workers: expected a whole number of processes ≥ 1, got 0"),
 ])
 def test_bad_runs_or_workers_are_refused(small, kwargs, message):
     with pytest.raises(ValueError, match=message):
