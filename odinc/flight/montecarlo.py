@@ -355,8 +355,6 @@ def _fly_chunk(job: _Chunk) -> _ChunkResult:
     out["max_position_error_m"] = np.max(pos_err, axis=0)
     out["max_attitude_error_rad"] = np.max(att_err, axis=0)
     if job.path is not None:
-        flown = batch.position_m.transpose(0, 2, 1).reshape(3, -1)  # (3, K·S)
-        del flown
         for k in range(runs):  # one run at a time: the search's arrays grow with the points
             dev, _ = path_deviation(job.path, batch.position_m[:, :, k])
             out["path_deviation_m"][k] = dev.max()
