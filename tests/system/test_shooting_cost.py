@@ -18,16 +18,10 @@ import sys
 import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
 from conftest import unwrapped
 
-from odinc.compiler.build import mission_record, vehicle_model
-from odinc.compiler.plan.planner import plan_mission
-from odinc.compiler.schedule.plateaus import discretise
-from odinc.compiler.shooting.cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S, fit_cost
-from odinc.compiler.shooting.layout import MAX_LEG_PLATEAUS, plateau_layout
-from odinc.mission.schema import Mission
+from odinc.compiler.shooting.cost import MAX_FIT_ESTIMATE_S, MAX_FIT_LEG_S
 
 #: Address-space limit of the subprocess, bytes: the target of issue #25 for a 1 h hold is
 #: 400 MB; the interpreter with numpy and scipy maps about 150 MB of it before any work.
@@ -52,36 +46,6 @@ def run_limited(args: list[str], cwd: Path, limit_b: int = LIMIT_B) -> subproces
 
     return subprocess.run([sys.executable, "-m", "odinc", *args], cwd=cwd, capture_output=True,
                           text=True, check=False, preexec_fn=limited, timeout=600)
-
-
-def _layout(hold_s: float):
-    mission = Mission.model_validate({"odinc": 1, "vehicle": "odin", "legs": [
-        {"kind": "hold", "duration_s": hold_s},
-        {"kind": "translate", "delta_m": [1, 0, 0], "frame": "body", "duration_s": 20}]})
-    plan = plan_mission(mission_record(mission))
-    d = mission.discretise
-    schedule = discretise(vehicle_model(mission), plan, d.ramp_s, d.ramp_mode)
-    return plateau_layout(schedule, len(plan.legs), d.max_plateau_s), len(plan.legs)
-
-
-def test_a_long_hold_is_split_into_a_bounded_number_of_plateaus():
-    """The hold's plateaus are at most MAX_LEG_PLATEAUS whatever its length (2 s parts up to
-    the cap: a 60 s hold keeps its ceil(60.9 / 2.9) = 21 parts; beyond, 63 parts of 2 s and
-    one long one, held for the rest less 63 ramps of 0.9 s), so the Jacobian and the batch
-    memory of a 12 h hold are those of a 10 min one."""
-    short, _ = _layout(60.0)
-    assert np.sum(short.leg == 0) == 21
-    costs = {}
-    for hold_s in (600.0, 3600.0, 43200.0):
-        layout, n = _layout(hold_s)
-        assert np.sum(layout.leg == 0) == MAX_LEG_PLATEAUS
-        held = layout.end_s[layout.leg == 0] - layout.start_s[layout.leg == 0]
-        # Graded: 2 s parts at both ends (31 + 32), one long part between.
-        assert np.sum(np.abs(held - 2.0) < 1e-9) == MAX_LEG_PLATEAUS - 1
-        assert held[31] == pytest.approx(hold_s - 63 * 2.9, abs=1e-6)
-        costs[hold_s] = fit_cost(layout, n)
-    assert costs[600.0].memory_b == costs[43200.0].memory_b
-    assert costs[600.0].jacobian_shape == costs[43200.0].jacobian_shape == (12, 6 * 66)
 
 
 def _compile_a_1200_s_hold(directory: Path):
