@@ -240,7 +240,7 @@ def draw_perturbations(perturbation: Perturbation, spread: MonteCarloSpread, run
 MAX_MONTE_CARLO_BYTES = 2 * 1024**3
 #: Bytes a batch holds per run and comparison sample: the integrator's states and outputs
 #: and the error arrays, measured at about 760 on Strategy Three (ru_maxrss over 1000 runs
-#: of 116 samples; tests/unit/test_hostile.py) and rounded up.
+#: of 116 samples) and rounded up; tests/unit/test_montecarlo.py tests the refusal.
 MONTE_CARLO_BYTES_PER_RUN_SAMPLE = 800
 
 

@@ -320,6 +320,54 @@ def test_the_layout_note_lists_every_module_and_no_other():
     assert sorted(listed - actual) == [], "docs/design/layout.md lists modules that do not exist"
 
 
+#: Modules without a test file of their own, each with the reason (none carries logic that
+#: its callers' tests would not reach more directly). Empty: every module has one.
+WITHOUT_A_TEST_FILE: dict[str, str] = {}
+
+
+def _test_files() -> dict[str, Path]:
+    return {p.stem: p for p in (ROOT / "tests").rglob("test_*.py")}
+
+
+def _own_test_file(module: Path, tests: dict[str, Path]) -> Path | None:
+    """``tests/**/test_<stem>.py`` (a leading underscore dropped), or, where two modules
+    share a stem, ``test_<package>_<stem>.py``, whose docstring names the module."""
+    stem = module.stem.lstrip("_")
+    for name in (f"test_{module.parent.name}_{stem}", f"test_{stem}"):
+        if name in tests:
+            return tests[name]
+    return None
+
+
+def test_every_module_has_a_test_file_named_after_it():
+    """Issue #26, item 5: a maintainer who changes a module finds its tests in the file named
+    after it (tests/unit/), besides the pipeline's in paper/ and system/. Every module but
+    ``__init__``/``__main__`` (the version, the entry point) has one, or is listed with its
+    reason in :data:`WITHOUT_A_TEST_FILE`; and the file names the module in its docstring
+    (by path, dotted name or file name), so that a file of the same name about something
+    else (tests/system/test_layout.py, this file, for compiler/shooting/layout.py) does not
+    count."""
+    tests = _test_files()
+    missing, unnamed = [], []
+    for module in sorted(PACKAGE.rglob("*.py")):
+        rel = module.relative_to(ROOT).as_posix()
+        if module.name in ("__init__.py", "__main__.py") or rel in WITHOUT_A_TEST_FILE:
+            continue
+        found = _own_test_file(module, tests)
+        if found is None:
+            missing.append(rel)
+        else:
+            dotted = ".".join(module.relative_to(ROOT).with_suffix("").parts)
+            doc = ast.get_docstring(ast.parse(found.read_text(encoding="utf-8"))) or ""
+            if rel not in doc and dotted not in doc and module.name not in doc:
+                unnamed.append(f"{found.relative_to(ROOT)} does not name {rel}")
+    assert missing == [], "modules without a test file named after them"
+    assert unnamed == []
+    stale = [m for m in WITHOUT_A_TEST_FILE if not (ROOT / m).exists()
+             or _own_test_file(ROOT / m, tests) is not None]
+    assert stale == [], "WITHOUT_A_TEST_FILE lists modules that are gone or have a file now"
+
+
 # --- the type check ---------------------------------------------------------------------
 
 
