@@ -127,7 +127,7 @@ def _fit_phases() -> None:
     flights) and the solves leg by leg, which stay in order; Amdahl's bound for two workers
     (the tracking overlaps the solves, the rest waits for its batches)."""
     from odinc.compiler.pipeline import compile_mission
-    from odinc.compiler.shooting import fit, order
+    from odinc.compiler.shooting import fit, order, tracking
     from odinc.mission.load import load_mission
 
     spent: dict[str, float] = {}
@@ -142,16 +142,17 @@ def _fit_phases() -> None:
             finally:
                 spent[name] = spent.get(name, 0.0) + time.perf_counter() - t
         setattr(module, name, timed)
-    for name in ("_start", "solve_legs", "_result"):
+    for name in ("_start", "solve_legs"):
         timing(fit, name)
     timing(order, "_track_job")
+    timing(tracking, "leg_deviations")  # imported where it is called: the patch is seen
     compile_mission(load_mission(SURVEY).mission)
     ordered = spent["solve_legs"] - spent["_track_job"]
-    batched = spent["_start"] + spent["_track_job"] + spent["_result"]
-    two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["_result"]) / 2
+    batched = spent["_start"] + spent["_track_job"] + spent["leg_deviations"]
+    two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["leg_deviations"]) / 2
     print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
           f"{spent['_start']:.2f}, tracking {spent['_track_job']:.2f}, deviations "
-          f"{spent['_result']:.2f}), solves in order {ordered:.2f} s: two workers at best "
+          f"{spent['leg_deviations']:.2f}), solves in order {ordered:.2f} s: two workers at best "
           f"{two / (ordered + batched):.2f} of the fit")
 
 
