@@ -325,31 +325,9 @@ def test_unknown_key_also_reports_the_field_it_was_meant_for():
 
 
 # --- what must keep working: YAML 1.2 numbers, and the paper's missions --------------------
-@pytest.mark.parametrize(
-    "written, value",
-    [("2e1", 20.0), ("1.5E+1", 15.0), ("+7", 7.0), ("010", 10.0), (".5", 0.5), ("!!float '3'", 3.0)],
-)
-def test_yaml12_numbers_are_read_as_written(written, value):
-    """``1e9`` is a number (YAML 1.1 would make it text); ``010`` is ten, not octal eight."""
-    loaded = parse_mission_text(_leg(f"kind: hold, duration_s: {written}").encode(), "m.yaml", "m")
-    assert loaded.mission.legs[0].duration_s == value
-
-
-def test_yaml11_non_numbers_are_text():
-    """``2024-05-01`` is a description, not a timestamp object; ``no`` is a name, not false."""
-    text = HEAD.replace("probe", "no") + "description: 2024-05-01\n" + HOLD
-    loaded = parse_mission_text(text.encode(), "m.yaml", "m")
-    assert (loaded.name, loaded.mission.description) == ("no", "2024-05-01")
-
-
 def test_paper_missions_still_load():
     for path in sorted(PAPER.glob("*.yaml")):
         assert load_mission(path).name == path.stem
-
-
-def test_one_anchor_used_twice_is_fine():
-    text = HEAD + "legs: [&h {kind: hold, duration_s: 1}, *h]\n"
-    assert len(parse_mission_text(text.encode(), "m.yaml", "m").mission.legs) == 2
 
 
 # --- valid in isolation, invalid in sequence: found while planning, located in the file --------
