@@ -91,6 +91,9 @@ _INT_RE = re.compile(r"(?:[-+]?[0-9]+)\Z")
 _FLOAT_RE = re.compile(
     r"(?:[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?|[-+]?\.(inf|Inf|INF)|\.(nan|NaN|NAN))\Z"
 )
+#: The core schema's spellings of null (the empty value too); a scalar tagged ``!!null`` must
+#: be one of them, as a tagged boolean, integer or float must be written as one.
+_NULL_TEXTS = frozenset({"", "~", "null", "Null", "NULL"})
 
 
 def _core_loader_class() -> type:
@@ -286,7 +289,7 @@ def to_data(root: yaml.Node, file: str) -> Document:
         text, tag = node.value, node.tag
         if tag == _STR:
             return text
-        if tag == _NULL:
+        if tag == _NULL and text in _NULL_TEXTS:
             return None
         if tag == _BOOL and _BOOL_RE.match(text):
             return text.lower() == "true"
@@ -302,7 +305,8 @@ def to_data(root: yaml.Node, file: str) -> Document:
                 fail(node, path, f"{clip(text)} is too small to be represented: it would read as 0 "
                      "(write 0 if 0 is meant)")
             return value
-        allowed = {_BOOL: "true or false", _INT: "a decimal integer"}.get(tag, "a decimal number")
+        allowed = {_BOOL: "true or false", _INT: "a decimal integer",
+                   _NULL: "null (or leave the value out)"}.get(tag, "a decimal number")
         fail(node, path, f"{clip(text)!r} is not a valid {_tag(tag)} value: write {allowed}")
 
     def walk(node: yaml.Node, path: FieldPath, depth: int) -> Any:

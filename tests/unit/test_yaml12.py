@@ -127,6 +127,9 @@ def test_a_float_that_underflows_to_zero_is_refused_and_a_written_zero_is_not():
     ("!!int 1.5", "'1.5' is not a valid '!!int' value: write a decimal integer"),
     ("!!int 0x1F", "'0x1F' is not a valid '!!int' value: write a decimal integer"),
     ("!!float x", "'x' is not a valid '!!float' value: write a decimal number"),
+    # Was read as null: the text written after the tag was dropped without a word.
+    ("!!null probe", "'probe' is not a valid '!!null' value: write null (or leave the value out)"),
+    ("!!null 0", "'0' is not a valid '!!null' value: write null (or leave the value out)"),
 ])
 def test_a_tagged_scalar_must_be_written_as_its_tag_says(written, message):
     assert _refusal(f"a: {written}\n") == f"f.yaml:1:4: a: {message}"
@@ -135,7 +138,8 @@ def test_a_tagged_scalar_must_be_written_as_its_tag_says(written, message):
 def test_tagged_scalars_written_correctly_are_read():
     assert _value("!!bool True") is True and _value("!!int -12") == -12
     assert _value("!!float 1") == 1.0 and type(_value("!!float 1")) is float
-    assert _value("!!null ~") is None and _value("!!seq [1]") == [1] and _value("!!map {b: 2}") == {"b": 2}
+    assert _value("!!null ~") is None and _value("!!null NULL") is None and _value("!!null") is None
+    assert _value("!!seq [1]") == [1] and _value("!!map {b: 2}") == {"b": 2}
 
 
 # --- structures that are not plain data --------------------------------------------------------
