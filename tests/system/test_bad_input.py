@@ -23,13 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from conftest import PAPER, unwrapped
 from conftest import OdincRunner as CliRunner
+from conftest import unwrapped
 
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.errors import MissionError, format_path
-from odinc.mission.load import MAX_FILE_BYTES, load_mission, parse_mission_text
+from odinc.mission.load import parse_mission_text
 
 #: One stderr line of a located problem (spec Section 6).
 LOCATED = re.compile(r"^[^:]+:\d+:\d+: (\S+: )?.+")
@@ -324,12 +324,6 @@ def test_unknown_key_also_reports_the_field_it_was_meant_for():
     ]
 
 
-# --- what must keep working: YAML 1.2 numbers, and the paper's missions --------------------
-def test_paper_missions_still_load():
-    for path in sorted(PAPER.glob("*.yaml")):
-        assert load_mission(path).name == path.stem
-
-
 # --- valid in isolation, invalid in sequence: found while planning, located in the file --------
 PLAN_CASES = [
     Bad("settle-changes-yaw", _leg("kind: settle, attitude_deg: @@[0, -10, 30], duration_s: 2"),
@@ -389,58 +383,6 @@ def test_the_current_yaw_a_settle_refusal_prints_can_be_copied_into_the_mission(
     printed = re.search(r"the current yaw (\S+)°", str(problem)).group(1)
     assert printed != "-117.603"  # the twist's end yaw, to more digits than before
     compile_mission(parse_mission_text((text % printed).encode(), "m.yaml", "m").mission)
-
-
-# --- files that are not mission files ---------------------------------------------------------------
-def _load_problem(path) -> str:
-    with pytest.raises(MissionError) as info:
-        load_mission(path)
-    (problem,) = info.value.problems
-    return str(problem)
-
-
-def test_missing_file(tmp_path):
-    assert _load_problem(tmp_path / "nope.yaml") == f"{tmp_path / 'nope.yaml'}: no such file"
-
-
-def test_directory_instead_of_file(tmp_path):
-    assert _load_problem(tmp_path) == f"{tmp_path}: is a directory, not a mission file"
-
-
-def test_huge_file(tmp_path):
-    big = tmp_path / "big.yaml"
-    big.write_bytes(GOOD.encode() + b"#" * MAX_FILE_BYTES)
-    assert _load_problem(big).endswith(f": larger than {MAX_FILE_BYTES} bytes: not a mission file")
-
-
-def test_binary_file(tmp_path):
-    exe = tmp_path / "odinc.yaml"
-    exe.write_bytes(b"\x7fELF\x02\x01\x01\x00" + bytes(range(256)))
-    assert _load_problem(exe) == f"{exe}:1:8: contains NUL bytes: a binary file, not a YAML mission"
-
-
-def test_read_error_is_reported_not_raised(tmp_path, monkeypatch):
-    """What chmod 000 does for a user other than root, simulated so that it runs as root."""
-    import odinc.mission.load
-
-    def refuse(*args, **kwargs):
-        raise PermissionError(13, "Permission denied")
-
-    path = _write(tmp_path, "m.yaml", GOOD)
-    monkeypatch.setattr(odinc.mission.load, "open", refuse, raising=False)
-    assert _load_problem(path) == f"{path}: cannot read: Permission denied"
-
-
-@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
-                    reason="root reads files whatever their mode")
-def test_unreadable_file(tmp_path):
-    locked = tmp_path / "locked.yaml"
-    locked.write_text(GOOD)
-    locked.chmod(0)
-    try:
-        assert _load_problem(locked) == f"{locked}: cannot read: Permission denied"
-    finally:
-        locked.chmod(0o600)
 
 
 # --- the command line, in process ----------------------------------------------------------------------

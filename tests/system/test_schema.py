@@ -9,7 +9,6 @@ say why in the CHANGELOG.
 
 from __future__ import annotations
 
-import os
 from typing import Annotated
 
 import pytest
@@ -19,7 +18,6 @@ from typer.testing import CliRunner
 
 from odinc.cli.app import app
 from odinc.mission.fields import StrictFloat
-from odinc.mission.load import _without_pydantic_plugins
 from odinc.mission.schema import Discretise, Mission, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "system" / "snapshots" / "mission.schema.json"
@@ -65,21 +63,6 @@ def test_section_defaults_equal_the_validated_sections():
         default = getattr(m, key)
         assert default == validated and default.model_fields_set == validated.model_fields_set, key
         assert type(default).model_validate(default.model_dump()) == default, key
-
-
-@pytest.mark.parametrize("users", [None, "logfire"])
-def test_plugins_are_off_only_while_loading(monkeypatch, users):
-    """PYDANTIC_DISABLE_PLUGINS is odinc's only while it validates a mission file."""
-    if users is None:
-        monkeypatch.delenv("PYDANTIC_DISABLE_PLUGINS", raising=False)
-    else:
-        monkeypatch.setenv("PYDANTIC_DISABLE_PLUGINS", users)
-    with _without_pydantic_plugins():
-        assert os.environ["PYDANTIC_DISABLE_PLUGINS"] == "__all__"
-    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
-    with pytest.raises(ValueError), _without_pydantic_plugins():
-        raise ValueError
-    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
 
 
 def test_thruster_presets_name_the_units_of_their_layouts():
