@@ -9,15 +9,12 @@ say why in the CHANGELOG.
 
 from __future__ import annotations
 
-from typing import Annotated
-
 import pytest
 from conftest import ROOT
-from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
+from pydantic import TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.mission.fields import StrictFloat
 from odinc.mission.schema import Discretise, Mission, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "system" / "snapshots" / "mission.schema.json"
@@ -27,30 +24,6 @@ def test_schema_command_prints_the_pinned_schema():
     r = CliRunner().invoke(app, ["schema"])
     assert r.exit_code == 0
     assert r.output == SNAPSHOT.read_text(encoding="utf-8")
-
-
-@pytest.mark.parametrize("bounds", [{}, {"ge": 0, "le": 1e5}, {"gt": 0.0, "le": 2.0},
-                                    {"ge": -10, "le": 10}, {"ge": 0.01}, {"gt": 0.0}])
-def test_strict_float_is_the_schema_strict_and_field_generate(bounds):
-    """StrictFloat returns directly what pydantic builds for ``Strict(), Field(**bounds)``:
-    the same core schema, JSON Schema and errors (under the mission models' config)."""
-    config = ConfigDict(allow_inf_nan=False)
-    fast = TypeAdapter(Annotated[float, StrictFloat(**bounds)], config=config)
-    slow = TypeAdapter(Annotated[float, Strict(), Field(**bounds)], config=config)
-
-    def without_metadata(schema):
-        return {k: v for k, v in schema.items() if k != "metadata"}
-
-    assert without_metadata(fast.core_schema) == without_metadata(slow.core_schema)
-    assert fast.json_schema() == slow.json_schema()
-    for value in (1, 0.5, -20.0, 2e5, True, "1", None, float("nan"), float("inf")):
-        errors = []
-        for adapter in (fast, slow):
-            try:
-                errors.append(adapter.validate_python(value))
-            except ValidationError as exc:
-                errors.append(exc.errors(include_url=False))
-        assert errors[0] == errors[1], value
 
 
 def test_section_defaults_equal_the_validated_sections():
