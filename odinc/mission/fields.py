@@ -74,10 +74,11 @@ def _duration_or_auto(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
         if value == AUTO:
             return value
         hint = "did you mean 'auto'? " if value.strip().casefold() == AUTO else ""
+        written = yaml11_hint(value)  # " (write ...)": its words are the message's end here
         raise PydanticCustomError(
             "duration_or_auto", "must be a number of seconds or 'auto', got {got}: {hint}{extra}",
             {"got": show(value), "hint": hint,
-             "extra": (yaml11_hint(value).strip(" ()") or
+             "extra": (written[2:-1] if written else
                        "'auto' is the shortest duration that keeps every thruster within "
                        "(1 - thrusters.margin) of its range")},
         )

@@ -76,6 +76,10 @@ def test_a_duration_is_seconds_in_range_or_auto():
     ("soon", ("must be a number of seconds or 'auto', got 'soon': 'auto' is the shortest duration that "
              "keeps every thruster within (1 - thrusters.margin) of its range")),
     ("1_000", "must be a number of seconds or 'auto', got '1_000': write numbers without '_' separators"),
+    # The hint's own closing parenthesis was stripped with the ones around it: "(h:m:s".
+    ("1:30", ("must be a number of seconds or 'auto', got '1:30': write numbers in decimal, not as "
+              "sexagesimal (h:m:s)")),
+    ("0x1F", "must be a number of seconds or 'auto', got '0x1F': write numbers in decimal"),
 ])
 def test_a_duration_given_as_other_text_says_what_to_write(text, message):
     (err,) = _errors(DURATION, text)
