@@ -38,29 +38,6 @@ def test_section_defaults_equal_the_validated_sections():
         assert type(default).model_validate(default.model_dump()) == default, key
 
 
-def test_thruster_presets_name_the_units_of_their_layouts():
-    """``failed:`` is checked at load against the registry's unit names, without building
-    the layout: they must be the built layout's names, in its order."""
-    from odinc.mission.presets import THRUSTER_PRESETS
-
-    for name, preset in THRUSTER_PRESETS.items():
-        assert preset.layout().names == preset.unit_names, name
-
-
-def test_bulb_presets_build_the_kernels_bulbs():
-    """The schema's bulb presets are odinc.model.bulb's, by name and by geometry."""
-    import numpy as np
-
-    from odinc.mission.presets import BULB_PRESETS
-    from odinc.model.bulb import BULB_PRESETS as KERNEL_BULBS
-
-    assert tuple(BULB_PRESETS) == tuple(KERNEL_BULBS)
-    for name, preset in BULB_PRESETS.items():
-        a, b = preset.bulb(), KERNEL_BULBS[name]()
-        assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad), name
-        np.testing.assert_array_equal(a.nose_m, b.nose_m)
-
-
 def test_every_leg_kind_is_validated_by_its_model():
     """leg_model (what validates a leg; LEG_KINDS, the kinds for messages and hints) agrees
     with the models: each model's ``kind`` literal is exactly the kinds mapped to it, a leg

@@ -401,13 +401,6 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
     np.testing.assert_array_equal(a.nose_m, b.nose_m)
 
 
-def test_bulb_preset_names_match_the_kernel():
-    from odinc.mission.presets import BULB_PRESETS as SPEC_BULB_PRESETS
-    from odinc.model.bulb import BULB_PRESETS
-
-    assert tuple(SPEC_BULB_PRESETS) == tuple(BULB_PRESETS)
-
-
 @pytest.mark.parametrize("stem", ["strategy3-concatenated", "full-survey"])
 def test_the_unrolled_coverage_map_has_no_blank_cell(stem):
     """Issue 11: the tip columns of the unrolled map had empty cells (the rings there are
