@@ -6,13 +6,30 @@ no temporary file of odinc's naming (``.NAME.odinc-PID-TOKEN.tmp``) is left behi
 
 from __future__ import annotations
 
+import errno
 import io
 import os
+import re
+import signal
+import stat
+import subprocess
+import threading
 import time
+from pathlib import Path
 
 import pytest
 
-from odinc.report.atomic import STALE_TEMPORARY_S, remove_stale_temporaries, write_atomically
+from odinc.report.atomic import (
+    _TEMPORARY,
+    STALE_TEMPORARY_S,
+    DirectoryInTheWayError,
+    NotRegularFileError,
+    check_regular,
+    not_regular,
+    remove_stale_temporaries,
+    temporary_name,
+    write_atomically,
+)
 
 
 def _temporaries(directory):
@@ -142,3 +159,129 @@ def test_each_file_is_fsynced_before_any_rename(tmp_path, monkeypatch):
     write_atomically({tmp_path / f"f{k}": f"{k}\n" for k in range(3)})
     # then the directory itself, so that the renames are on disk before "wrote" is printed
     assert events == ["fsync"] * 3 + [("replace", True)] * 3 + ["fsync"]
+
+
+# --- what may not be replaced, checked before anything is written -----------------------------
+def test_what_is_not_a_regular_file_is_named_and_what_is_replaceable_is_none(tmp_path):
+    """A FIFO, a socket, a character device and a directory are named; a missing path, a
+    regular file and a symlink (even a dangling one: replaced, never followed) are None.
+    The FIFO is only ``lstat``-ed: opening it would wait for a writer."""
+    import socket
+
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "dir").mkdir()
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "link").symlink_to(tmp_path / "nowhere")
+    sock = socket.socket(socket.AF_UNIX)
+    try:
+        sock.bind(str(tmp_path / "sock"))
+        tail = ", not a regular file; odinc replaces only regular files"
+        assert not_regular(tmp_path / "fifo") == "is a FIFO" + tail
+        assert not_regular(tmp_path / "sock") == "is a socket" + tail
+        assert not_regular(tmp_path / "dir") == "is a directory" + tail
+        assert not_regular(Path(os.devnull)) == "is a character device" + tail
+        assert [not_regular(tmp_path / n) for n in ("missing", "file", "link")] == [None, None, None]
+    finally:
+        sock.close()
+
+
+def test_check_regular_raises_the_error_of_its_kind(tmp_path):
+    (tmp_path / "dir").mkdir()
+    os.mkfifo(tmp_path / "fifo")
+    with pytest.raises(DirectoryInTheWayError) as info:
+        check_regular(tmp_path / "dir")
+    assert isinstance(info.value, IsADirectoryError) and info.value.filename == str(tmp_path / "dir")
+    with pytest.raises(NotRegularFileError) as info:
+        check_regular(tmp_path / "fifo")
+    assert not isinstance(info.value, IsADirectoryError) and info.value.errno == errno.EEXIST
+    assert info.value.strerror.startswith("is a FIFO") and info.value.filename == str(tmp_path / "fifo")
+    check_regular(tmp_path / "missing")
+
+
+def test_a_fifo_among_the_targets_stops_the_write_before_any_directory_is_made(tmp_path):
+    os.mkfifo(tmp_path / "m.upload.csv")
+    with pytest.raises(NotRegularFileError):
+        write_atomically({tmp_path / "new" / "m.plan.json": "{}\n", tmp_path / "m.upload.csv": "t_s\n"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.upload.csv"]
+
+
+def test_a_directory_that_cannot_be_made_is_reported_at_the_target(tmp_path):
+    """The parent of ``sub/m.csv`` is a file: the error names the file to be written."""
+    (tmp_path / "sub").write_text("a file")
+    with pytest.raises(OSError) as info:
+        write_atomically({tmp_path / "sub" / "m.csv": "x\n"})
+    assert info.value.filename == str(tmp_path / "sub" / "m.csv")
+    assert (tmp_path / "sub").read_text() == "a file"
+
+
+# --- the files written -------------------------------------------------------------------------
+def test_temporary_names_carry_the_marker_pid_and_a_fresh_token(tmp_path):
+    target = tmp_path / "m.upload.csv"
+    names = {temporary_name(target) for _ in range(20)}
+    assert len(names) == 20 and all(n.parent == tmp_path for n in names)
+    for name in names:
+        marked = re.fullmatch(_TEMPORARY, name.name)
+        assert marked and marked.group(1) == "m.upload.csv" and int(marked.group(2)) == os.getpid()
+
+
+def test_outputs_get_the_mode_a_plain_open_gives_and_text_is_not_translated(tmp_path):
+    """The temporary files are created 0600; an output is 0666 & ~umask, as ``open``
+    would make it. Text is written as given: a ``\\r\\n`` stays two bytes."""
+    old = os.umask(0o027)
+    try:
+        write_atomically({tmp_path / "a.csv": "x\r\ny\n", tmp_path / "b.png": b"\x89PNG"})
+    finally:
+        os.umask(old)
+    for name in ("a.csv", "b.png"):
+        assert stat.S_IMODE(os.stat(tmp_path / name).st_mode) == 0o640, name
+    assert (tmp_path / "a.csv").read_bytes() == b"x\r\ny\n"
+
+
+def test_stale_is_older_than_stale_temporary_s_by_the_clock_given(tmp_path):
+    """``now_s`` is the clock: a dead run's file STALE_TEMPORARY_S + 1 s old goes, one a
+    second short of it stays. A symlink and a directory of the marker's form stay (only
+    regular files are removed, and a link is not followed)."""
+    child = subprocess.Popen(["true"])
+    child.wait()
+    stale = tmp_path / f".m.upload.csv.odinc-{child.pid}-0123456789abcdef.tmp"
+    stale.write_text("x")
+    mtime = os.stat(stale).st_mtime
+    assert remove_stale_temporaries(tmp_path, now_s=mtime + STALE_TEMPORARY_S - 1) == []
+    elsewhere = tmp_path / "precious"
+    elsewhere.write_text("keep")
+    link = tmp_path / f".m.plan.json.odinc-{child.pid}-0123456789abcdef.tmp"
+    link.symlink_to(elsewhere)
+    directory = tmp_path / f".m.x.odinc-{child.pid}-0123456789abcdef.tmp"
+    directory.mkdir()
+    removed = remove_stale_temporaries(tmp_path, now_s=time.time() + STALE_TEMPORARY_S + 1)
+    assert removed == [stale] and not stale.exists()
+    assert link.is_symlink() and directory.is_dir() and elsewhere.read_text() == "keep"
+
+
+def test_a_sigterm_during_the_renames_arrives_after_the_last(tmp_path, monkeypatch):
+    """SIGTERM sent (to the main thread, where odinc's handler runs) while the first file
+    is renamed into place is held until every rename is done: its handler sees the whole
+    new set, never half of it."""
+    seen = []
+    files = {tmp_path / f"f{k}": f"new {k}\n" for k in range(3)}
+
+    def handler(signum, frame):
+        seen.append(sorted(p.read_text() for p in files if p.exists()))
+
+    real = os.replace
+    sent = []
+
+    def replace(src, dst):
+        if not sent:
+            sent.append(dst)
+            signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)
+        return real(src, dst)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        monkeypatch.setattr(os, "replace", replace)
+        write_atomically(files)
+        monkeypatch.setattr(os, "replace", real)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert sent == [tmp_path / "f0"] and seen == [["new 0\n", "new 1\n", "new 2\n"]]
