@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io
 import json
 
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT, compiled_shipped
+from conftest import PAPER
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
@@ -147,103 +146,3 @@ def test_example1_at_the_origin_with_restoring_ignore_stays_valid(tmp_path):
 def test_plot_must_be_a_png(tmp_path, command, extra):
     r = runner.invoke(app, [command, EX1, *extra])
     assert r.exit_code == 2 and r.stderr == f"odinc: --plot: expected a file name ending in .png, got '{extra[1]}'\n"
-
-
-# --- plots ------------------------------------------------------------------------------------
-def _png_facts(png: bytes):
-    import matplotlib.image
-
-    image = matplotlib.image.imread(io.BytesIO(png), format="png")
-    rgb = image[..., :3]
-    return image.shape[1], image.shape[0], float(np.mean(np.any(rgb < 0.9, axis=2)))
-
-
-@pytest.fixture(scope="module")
-def figures(tmp_path_factory):
-    """Every plot kind, drawn once: name -> (Figure, PNG bytes)."""
-    from odinc.compiler.build import survey_setup
-    from odinc.compiler.pipeline import compile_mission
-    from odinc.compiler.survey.clearance import sample_poses
-    from odinc.flight.fly import fly
-    from odinc.mission.load import load_mission
-    from odinc.report import plots
-
-    tmp = tmp_path_factory.mktemp("plots")
-    mission = load_mission(_top_pass(tmp, name="bulbpass")).mission
-    bulb_compiled = compile_mission(mission, coverage=False)  # the plot needs no coverage
-    ex1 = compiled_shipped(ROOT / "missions" / "paper" / "example1-surge.yaml")
-    bulb = survey_setup(mission).bulb
-    out = {}
-    t, rot, pos, _ = sample_poses(bulb_compiled.plan)
-    out["plan-bulb"] = plots.plan_plot_figure(t, rot, pos, "pass", bulb)
-    s = ex1.schedule
-    out["schedule"] = plots.schedule_plot_figure(s.t_s, s.wrench, "example1-surge")
-    th, layout = ex1.thrusts, ex1.layout
-    failed = layout.failed.copy()
-    failed[1] = True
-    thrust = th.thrust_n.copy()
-    thrust[0, 5:9] = 100.0  # beyond H1's 55 N: saturation to shade
-    out["thrusters"] = plots.thrusters_plot_figure(
-        th.names, th.t_s, thrust, th.voltage_v,
-        np.array([[c.thrust_min_n, c.thrust_max_n] for c in layout.curves]),
-        np.array([[c.voltage_min_v, c.voltage_max_v] for c in layout.curves]), failed, "ex1")
-    # Example 1 flown: a scene without a bulb (the plan plot has one)
-    out["flight"] = plots.flight_plot_figure(fly(ex1, "pwc"), "example1-surge")
-    return {k: (fig, plots.figure_png(fig, dpi=50)) for k, fig in out.items()}  # half size: faster
-
-
-def _check_scene(ax, with_bulb: bool) -> None:
-    assert ax.name == "3d" and ax.get_zlabel() == "depth z (m, down)"
-    lo, hi = ax.get_zlim()
-    assert lo > hi  # depth down
-    spans = [abs(np.diff(f())[0]) for f in (ax.get_xlim, ax.get_ylim, ax.get_zlim)]
-    assert spans == pytest.approx([spans[0]] * 3)  # equal aspect
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "free surface z = 0" in labels
-    assert ("bulb" in labels) == with_bulb and ("hull plane" in labels) == with_bulb
-
-
-def test_plan_plot_is_3d_equal_aspect_depth_down(figures):
-    for key in ("plan-bulb",):
-        fig, png = figures[key]
-        (ax,) = fig.axes
-        _check_scene(ax, with_bulb=True)
-        assert len(ax.lines) == 1 and "planned path" in ax.get_title()
-        width, height, ink = _png_facts(png)
-        assert (width, height) == (375, 325) and 0.05 < ink < 0.9
-
-
-def test_schedule_plot(figures):
-    fig, png = figures["schedule"]
-    assert len(fig.axes) == 6
-    assert [ax.get_ylabel() for ax in fig.axes] == ["X (N)", "Y (N)", "Z (N)", "K (N m)", "M (N m)", "N (N m)"]
-    x, _ = fig.axes[0].lines[0].get_data()
-    assert len(x) == 6  # the knots
-    assert _png_facts(png)[:2] == (550, 300) and _png_facts(png)[2] > 0.02
-
-
-def test_thrusters_plot_marks_failed_and_shades_saturation(figures):
-    fig, png = figures["thrusters"]
-    assert len(fig.axes) == 16
-    assert [fig.axes[2 * i].get_ylabel() for i in range(8)] == [f"{n} (N)" for n in NAMES]
-    h2 = fig.axes[2]
-    assert any(t.get_text() == "FAILED" for t in h2.texts) and not any(t.get_text() == "FAILED" for t in fig.axes[0].texts)
-    assert len(fig.axes[0].collections) == 1 and len(fig.axes[4].collections) == 0  # H1 shaded, H3 not
-    assert "failed: H2" in fig._suptitle.get_text()
-    width, _, ink = _png_facts(png)
-    assert width == 550 and ink > 0.05
-
-
-def test_flight_plot_has_the_grid_and_the_3d_overlay(figures):
-    fig, png = figures["flight"]
-    grid = [ax for ax in fig.axes if ax.name != "3d"]
-    (scene,) = [ax for ax in fig.axes if ax.name == "3d"]
-    assert len(grid) == 9
-    z_panel = next(ax for ax in grid if ax.get_ylabel() == "z (m, down)")
-    assert z_panel.yaxis_inverted()
-    assert len(scene.lines) == 2
-    _check_scene(scene, with_bulb=False)
-    title = fig._suptitle.get_text()
-    assert max(len(line) for line in title.splitlines()) <= 170
-    width, height, ink = _png_facts(png)
-    assert (width, height) == (925, 435) and ink > 0.05

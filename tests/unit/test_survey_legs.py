@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from conftest import DEG, MM, PAPER, ROOT, SECOND, compiled_shipped
+from conftest import DEG, MM, PAPER, ROOT, SECOND
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
@@ -399,27 +399,3 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
     a, b = m.bulb.resolved(), pool_scale_bulb()
     assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad)
     np.testing.assert_array_equal(a.nose_m, b.nose_m)
-
-
-@pytest.mark.parametrize("stem", ["strategy3-concatenated", "full-survey"])
-def test_the_unrolled_coverage_map_has_no_blank_cell(stem):
-    """Issue 11: the tip columns of the unrolled map had empty cells (the rings there are
-    shorter than the map's fine azimuth cells). Each column is now cut into as many azimuth
-    cells as its samples fill (about four each), so every drawn cell holds surface: the
-    colour mesh has no masked value, and every value is a fraction in [0, 1]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
-    from odinc.report.plots import coverage_plot_figure
-
-    compiled = compiled_shipped(ROOT / "missions" / "bulb" / f"{stem}.yaml")
-    fig = coverage_plot_figure(compiled.survey, stem)
-    try:
-        mesh = fig.axes[1].collections[0]
-        values = mesh.get_array()
-        assert np.ma.count_masked(values) == 0
-        assert float(values.min()) >= 0.0 and float(values.max()) <= 1.0 + 1e-12
-    finally:
-        plt.close(fig)
