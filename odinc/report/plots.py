@@ -480,7 +480,7 @@ def _triad_marks(t_s: np.ndarray, position_m: np.ndarray, every_s: float, arrow_
         marks = marks[marks < t_s.size]
         stride = max(1, -(-marks.size // MAX_TRIADS))
         return marks[::stride], f"every {every_s * stride:g} s"
-    spacing = max(2.0 * arrow_m, length / MAX_TRIADS)
+    spacing = max(2.0 * arrow_m, length / (MAX_TRIADS - 1))  # the start and the end included
     marks = np.unique(np.searchsorted(arc, np.arange(0.0, length + 1e-9, spacing)))
     return marks[marks < t_s.size], f"every {spacing:.2g} m along the path"
 

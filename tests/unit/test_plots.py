@@ -152,10 +152,19 @@ def _straight(length_m: float, duration_s: float = 20.0, samples: int = 201):
 
 
 def test_body_axes_are_marked_along_the_path_two_arrow_lengths_apart():
-    """10 m in 200 steps of 5 cm with 0.3 m arrows: every max(2 × 0.3, 10 / 30) = 0.6 m,
+    """10 m in 200 steps of 5 cm with 0.3 m arrows: every max(2 × 0.3, 10 / 29) = 0.6 m,
     so at 0, 0.6, ..., 9.6 m: 17 marks, every 12th sample, the start included."""
     marks, text = _triad_marks(*_straight(10.0), every_s=5.0, arrow_m=0.3)
     assert marks.tolist() == list(range(0, 193, 12)) and text == "every 0.6 m along the path"
+
+
+@pytest.mark.parametrize("length_m", [100.0, 37.0, 1234.5])
+def test_a_long_path_gets_at_most_max_triads(length_m):
+    """100 m with 0.3 m arrows: spacing 100 / 29 m, so that the marks at 0 and at the end
+    are 30 = MAX_TRIADS in all (100 / 30 m gave 31: the end counted one too many)."""
+    marks, text = _triad_marks(*_straight(length_m, samples=2001), every_s=5.0, arrow_m=0.3)
+    assert marks.size == MAX_TRIADS and marks[0] == 0 and marks[-1] == 2000
+    assert text == f"every {length_m / (MAX_TRIADS - 1):.2g} m along the path"
 
 
 def test_a_mission_that_barely_moves_is_marked_in_time():
