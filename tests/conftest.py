@@ -33,6 +33,8 @@ def _numpy_with_one_blas_thread() -> None:
 
 _numpy_with_one_blas_thread()
 
+import numpy as np
+
 from odinc.mission.load import load_mission  # after numpy, imported above
 from odinc.mission.schema import Mission
 
@@ -44,6 +46,12 @@ SECOND = 1.0
 DEG = 1.0  # tolerances on angles are written in degrees and compared in degrees
 
 ROOT = Path(__file__).resolve().parent.parent
+
+#: Values where text formats go wrong: signed zeros, ties, tiny, large, 9-digit rounding
+#: (test_numtext.py, test_tables.py, test_json_output.py).
+AWKWARD = np.array([0.0, -0.0, 1e-300, -1e-7, 2.5e-5, 0.1 + 0.2, 1 / 3, -2 / 3, 123456.789012345,
+                    9.99999999951, 1e9 + 0.5, 1e17, -0.0000005, 5e-7, 2.0, -40.0, 0.5,
+                    1.0000000005])
 PAPER = ROOT / "missions" / "paper"
 
 

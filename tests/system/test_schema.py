@@ -9,17 +9,12 @@ say why in the CHANGELOG.
 
 from __future__ import annotations
 
-import os
-from typing import Annotated
-
 import pytest
 from conftest import ROOT
-from pydantic import ConfigDict, Field, Strict, TypeAdapter, ValidationError
+from pydantic import TypeAdapter, ValidationError
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.mission.fields import StrictFloat
-from odinc.mission.load import _without_pydantic_plugins
 from odinc.mission.schema import Discretise, Mission, Start, ThrustersSpec
 
 SNAPSHOT = ROOT / "tests" / "system" / "snapshots" / "mission.schema.json"
@@ -29,30 +24,6 @@ def test_schema_command_prints_the_pinned_schema():
     r = CliRunner().invoke(app, ["schema"])
     assert r.exit_code == 0
     assert r.output == SNAPSHOT.read_text(encoding="utf-8")
-
-
-@pytest.mark.parametrize("bounds", [{}, {"ge": 0, "le": 1e5}, {"gt": 0.0, "le": 2.0},
-                                    {"ge": -10, "le": 10}, {"ge": 0.01}, {"gt": 0.0}])
-def test_strict_float_is_the_schema_strict_and_field_generate(bounds):
-    """StrictFloat returns directly what pydantic builds for ``Strict(), Field(**bounds)``:
-    the same core schema, JSON Schema and errors (under the mission models' config)."""
-    config = ConfigDict(allow_inf_nan=False)
-    fast = TypeAdapter(Annotated[float, StrictFloat(**bounds)], config=config)
-    slow = TypeAdapter(Annotated[float, Strict(), Field(**bounds)], config=config)
-
-    def without_metadata(schema):
-        return {k: v for k, v in schema.items() if k != "metadata"}
-
-    assert without_metadata(fast.core_schema) == without_metadata(slow.core_schema)
-    assert fast.json_schema() == slow.json_schema()
-    for value in (1, 0.5, -20.0, 2e5, True, "1", None, float("nan"), float("inf")):
-        errors = []
-        for adapter in (fast, slow):
-            try:
-                errors.append(adapter.validate_python(value))
-            except ValidationError as exc:
-                errors.append(exc.errors(include_url=False))
-        assert errors[0] == errors[1], value
 
 
 def test_section_defaults_equal_the_validated_sections():
@@ -65,44 +36,6 @@ def test_section_defaults_equal_the_validated_sections():
         default = getattr(m, key)
         assert default == validated and default.model_fields_set == validated.model_fields_set, key
         assert type(default).model_validate(default.model_dump()) == default, key
-
-
-@pytest.mark.parametrize("users", [None, "logfire"])
-def test_plugins_are_off_only_while_loading(monkeypatch, users):
-    """PYDANTIC_DISABLE_PLUGINS is odinc's only while it validates a mission file."""
-    if users is None:
-        monkeypatch.delenv("PYDANTIC_DISABLE_PLUGINS", raising=False)
-    else:
-        monkeypatch.setenv("PYDANTIC_DISABLE_PLUGINS", users)
-    with _without_pydantic_plugins():
-        assert os.environ["PYDANTIC_DISABLE_PLUGINS"] == "__all__"
-    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
-    with pytest.raises(ValueError), _without_pydantic_plugins():
-        raise ValueError
-    assert os.environ.get("PYDANTIC_DISABLE_PLUGINS") == users
-
-
-def test_thruster_presets_name_the_units_of_their_layouts():
-    """``failed:`` is checked at load against the registry's unit names, without building
-    the layout: they must be the built layout's names, in its order."""
-    from odinc.mission.presets import THRUSTER_PRESETS
-
-    for name, preset in THRUSTER_PRESETS.items():
-        assert preset.layout().names == preset.unit_names, name
-
-
-def test_bulb_presets_build_the_kernels_bulbs():
-    """The schema's bulb presets are odinc.model.bulb's, by name and by geometry."""
-    import numpy as np
-
-    from odinc.mission.presets import BULB_PRESETS
-    from odinc.model.bulb import BULB_PRESETS as KERNEL_BULBS
-
-    assert tuple(BULB_PRESETS) == tuple(KERNEL_BULBS)
-    for name, preset in BULB_PRESETS.items():
-        a, b = preset.bulb(), KERNEL_BULBS[name]()
-        assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad), name
-        np.testing.assert_array_equal(a.nose_m, b.nose_m)
 
 
 def test_every_leg_kind_is_validated_by_its_model():

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from test_scale import AWKWARD
+from conftest import AWKWARD
 
 from odinc.report import numtext, tables
 from odinc.report.numtext import num
