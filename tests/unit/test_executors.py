@@ -49,13 +49,17 @@ def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
         pool.map(_die, range(4))
 
 
-def _fit(monkeypatch, **where):
-    """The fit of MISSION with small batches (many of them, so several go to each worker)."""
+def _fit(monkeypatch, limit_m: float | None = None, **where):
+    """The fit of MISSION with small batches (many of them, so several go to each worker),
+    with ``discretise.max_path_deviation_m`` at ``limit_m`` if given."""
     from odinc.compiler.shooting import flights, tracking
 
     monkeypatch.setattr(flights, "BATCH_RUNS", 60)
     monkeypatch.setattr(tracking, "BATCH_RUNS", 60)
-    return compile_mission(load_mission(MISSION).mission, **where)
+    mission = load_mission(MISSION).mission
+    if limit_m is not None:
+        mission = mission.with_discretise(max_path_deviation_m=limit_m)
+    return compile_mission(mission, **where)
 
 
 def _same(a, b) -> None:
@@ -70,6 +74,17 @@ def test_the_fit_in_two_worker_processes_is_bit_identical(monkeypatch):
     one = _fit(monkeypatch)
     assert one.shooting is not None and one.shooting.batch_runs > 3 * 60  # several batches
     _same(one, _fit(monkeypatch, workers=2))
+
+
+def test_the_repair_pass_in_two_worker_processes_is_bit_identical(monkeypatch):
+    """With the limit at 4 mm, two of MISSION's legs (5.4 and 6.6 mm) are over it: the repair
+    pass tracks them again (more batch runs than the fit within the 5 cm default, and a
+    lower largest deviation), its batches in the pool, and the result is the same bits."""
+    one = _fit(monkeypatch, limit_m=0.004)
+    unrepaired = _fit(monkeypatch)
+    assert one.shooting.batch_runs > unrepaired.shooting.batch_runs
+    assert one.shooting.path_deviation_m.max() < unrepaired.shooting.path_deviation_m.max()
+    _same(one, _fit(monkeypatch, limit_m=0.004, workers=2))
 
 
 def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):

@@ -221,11 +221,13 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     (``discretise.max_path_deviation_m``) tracked once more, turns on the spot, holds and
     settles among them (the first pass leaves those alone: their ends hold the pose, and a
     tracked last plateau pushes the next leg), if their tracking is small
-    (:data:`REPAIR_RUNS`), and every leg from the first of them on reached again in order. Kept only if the largest deviation falls and no leg within the
+    (:data:`REPAIR_RUNS`), until they are within half the limit at every checkpoint (or
+    1 cm, the first pass's aim, if that is nearer), and every leg from the first of them on
+    reached again in order. Kept only if the largest deviation falls and no leg within the
     limit goes over it; ``fit.values`` and ``fit.final`` are then the repaired ones.
     Returns the deviations (L,) of the values kept. A fit whose legs are all within the
     limit is not touched (no flight)."""
-    from odinc.compiler.shooting.tracking import leg_deviations, track_legs
+    from odinc.compiler.shooting.tracking import TRACKING_ENOUGH_M, leg_deviations, track_legs
 
     over = np.flatnonzero(deviation > limit_m)
     if over.size == 0:
@@ -237,7 +239,8 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
         return deviation
     tracked = track_legs(settings.model, fit.plan, fit.layout, legs, fit.values,
                          settings.perturbation, settings.jacobian_tolerance,
-                         settings.projector, pool, min_path_m=0.0)
+                         settings.projector, pool, min_path_m=0.0,
+                         enough_m=min(TRACKING_ENOUGH_M, limit_m / 2))
     if not tracked:
         return deviation
     before = fit.values, fit.final.copy(), dict(fit.why)

@@ -306,7 +306,8 @@ def _jacobian_columns(x: np.ndarray, perturbation: float) -> list:
     return columns
 
 
-def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None):
+def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None,
+          enough_m: float = TRACKING_ENOUGH_M):
     """From the flights of x and its perturbations (13, S, 1 + n): the end Jacobian
     (12, n) at x, and the tracking step as a function of the trust region's damping
     (relative; (6, P)), or None when x is close enough already (or the end conditions
@@ -323,7 +324,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
     ends = end_residual(lp.leg, states[:, -1, :])  # (12, K)
     r_e = ends[:, 0]
     j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
-    if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= TRACKING_ENOUGH_M:
+    if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= enough_m:
         return j_e, None
     # Iteratively reweighted: each checkpoint's rows by (|e_c| / max |e|)^((p-2)/2), so that
     # the least-squares step is the Gauss–Newton step of Σ |e_c|^p (TRACKING_NORM).
@@ -356,12 +357,13 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None)
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
                values: np.ndarray, perturbation: float, rtol: float,
                projector: np.ndarray | None = None, pool: JobPool = IN_PROCESS,
-               min_path_m: float = MIN_PATH_M) -> dict:
+               min_path_m: float = MIN_PATH_M, enough_m: float = TRACKING_ENOUGH_M) -> dict:
     """The plateau values (6, P_i) of each of ``legs`` moved towards the planned path along
     the leg, its end conditions held to first order (the caller restores them exactly
     afterwards), every leg's entry from ``values``. The legs' flights share batches,
     flown in ``pool``. Legs whose planned path is shorter than ``min_path_m`` (m) are left
-    alone (turns on the spot, holds, settles: :data:`MIN_PATH_M`; 0 tracks them too).
+    alone (turns on the spot, holds, settles: :data:`MIN_PATH_M`; 0 tracks them too), and so
+    are legs within ``enough_m`` (m) of the path at every checkpoint (:data:`TRACKING_ENOUGH_M`).
 
     Returns
     -------
@@ -383,7 +385,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         firsts = _fly(model, layout, values, [(lp, [x]) for lp, x in active.values()], rtol, pool)
         for i, states in zip(list(active), firsts):
             runs[i] += 1
-            if np.max(_distance(active[i][0].path, states[0:3, :-1, 0])) <= TRACKING_ENOUGH_M:
+            if np.max(_distance(active[i][0].path, states[0:3, :-1, 0])) <= enough_m:
                 del active[i]
     # Rounds of batches: each flies every active leg's candidate (its values plus the
     # pending step) with the perturbations for its Jacobians. A candidate that lowers the
@@ -413,8 +415,8 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                     continue
                 x = x + dx
                 active[i] = (lp, x)
-            elif np.max(_distance(lp.path, states[0:3, :-1, 0])) <= TRACKING_ENOUGH_M:
-                # Along the path already (within TRACKING_ENOUGH_M at every checkpoint): left
+            elif np.max(_distance(lp.path, states[0:3, :-1, 0])) <= enough_m:
+                # Along the path already (within enough_m at every checkpoint): left
                 # as it is, since its end was reached and a step would cost a re-solve.
                 del active[i]
                 continue
@@ -423,7 +425,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 at[i] = (x, at[i][1], r_e)
                 del active[i]
                 continue
-            j_e, steps = _step(lp, states, perturbation, projector)
+            j_e, steps = _step(lp, states, perturbation, projector, enough_m)
             at[i] = (x, j_e, r_e)
             if steps is None:
                 del active[i]
