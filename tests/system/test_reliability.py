@@ -284,18 +284,29 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> No
         time.sleep(0.01)
 
 
-def test_two_compiles_into_one_directory_leave_one_whole_set(tmp_path):
+def _two_compiles(directory: Path):
+    """The subprocesses of the test below (beside the other tests): A's renames slowed, B
+    started while A holds the lock. Their exit codes and stderr, the directory and B's file."""
+    out = directory / "out"
+    a, b = _variant(directory, 30), _variant(directory, 40)
+    slow, ready = _spawn(directory, a, out, 0.5, "a")
+    _wait_for(ready, slow)  # A holds the lock, between its renames
+    fast, _ = _spawn(directory, b, out, 0.0, "b")
+    ran = []
+    for proc in (slow, fast):
+        _, err = proc.communicate(timeout=120)
+        ran.append((proc.returncode, err.decode()))
+    return out, b, ran
+
+
+@pytest.mark.beside(job=_two_compiles)  # two subprocesses, mostly asleep: beside the tests
+def test_two_compiles_into_one_directory_leave_one_whole_set(beside, tmp_path):
     """The issue's strace case: one process's renames slowed (1.5 s each), a second compile
     of the same name into the same -o DIR meanwhile: they left a mixed set and `verify`
     failed. Now the second waits for the first's lock, then writes its own whole set."""
-    out = tmp_path / "out"
-    a, b = _variant(tmp_path, 30), _variant(tmp_path, 40)
-    slow, ready = _spawn(tmp_path, a, out, 0.5, "a")
-    _wait_for(ready, slow)  # A holds the lock, between its renames
-    fast, _ = _spawn(tmp_path, b, out, 0.0, "b")
-    for proc in (slow, fast):
-        _, err = proc.communicate(timeout=120)
-        assert proc.returncode == 0, err.decode()
+    out, b, ran = beside
+    for code, err in ran:
+        assert code == 0, err
     digests = _whole_set(out, "example1-surge")
     expected = _invoke("compile", b, "-o", tmp_path / "b-alone", "--method", "impulse")
     assert expected.exit_code == 0, expected.stderr
@@ -304,24 +315,39 @@ def test_two_compiles_into_one_directory_leave_one_whole_set(tmp_path):
     assert not [p for p in out.iterdir() if ".odinc-" in p.name]
 
 
-@pytest.mark.parametrize("after_renames", [0, 1, 2, 3])
-def test_sigterm_at_any_rename_leaves_the_old_set_or_the_new_one(tmp_path, after_renames):
+def _sigterm_at(after_renames: int):
+    """The subprocesses of a case of the test below: the old set compiled, then a compile of
+    a new one whose renames are slowed, SIGTERM after ``after_renames`` of them. The
+    directory, the old set's digests, the exit code and stderr of the one signalled."""
+    def job(directory: Path):
+        out = directory / "out"
+        old = subprocess.run([sys.executable, "-m", "odinc", "compile", str(_variant(directory, 30)),
+                              "-o", str(out), "--method", "impulse"], capture_output=True,
+                             timeout=120, check=False)
+        assert old.returncode == 0, old.stderr.decode()
+        old_set = _whole_set(out, "example1-surge")
+        proc, ready = _spawn(directory, _variant(directory, 40), out, 0.3, "n")
+        _wait_for(ready, proc)
+        time.sleep(0.3 * after_renames + 0.1)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+        return out, old_set, proc.returncode, err.decode()
+
+    return job
+
+
+@pytest.mark.parametrize("after_renames", [
+    pytest.param(k, marks=pytest.mark.beside(job=_sigterm_at(k))) for k in range(4)])
+def test_sigterm_at_any_rename_leaves_the_old_set_or_the_new_one(beside, after_renames):
     """SIGTERM between two renames left the new thrusters.csv beside the old upload.csv.
     Now the renames run with SIGTERM held back: whenever it comes, the directory holds the
-    old set or the new one, whole, and no temporary file."""
-    out = tmp_path / "out"
-    old = _invoke("compile", _variant(tmp_path, 30), "-o", out, "--method", "impulse")
-    assert old.exit_code == 0, old.stderr
-    old_set = _whole_set(out, "example1-surge")
-    proc, ready = _spawn(tmp_path, _variant(tmp_path, 40), out, 0.3, "n")
-    _wait_for(ready, proc)
-    time.sleep(0.3 * after_renames + 0.1)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode in (0, 128 + signal.SIGTERM), err.decode()
+    old set or the new one, whole, and no temporary file. (The subprocesses, mostly asleep,
+    run beside the other tests.)"""
+    out, old_set, code, err = beside
+    assert code in (0, 128 + signal.SIGTERM), err
     now = _whole_set(out, "example1-surge")
     assert now in (old_set, _whole_set(out, "example1-surge"))
-    assert now != old_set or proc.returncode == 128 + signal.SIGTERM
+    assert now != old_set or code == 128 + signal.SIGTERM
     assert not [p for p in out.iterdir() if ".odinc-" in p.name]
 
 
