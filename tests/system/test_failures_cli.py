@@ -1,6 +1,7 @@
-"""Failed thrusters at the command line (issue #27): bad input exits 2 located, the analysis
-block and JSON of ``check``, ``--lost-dof`` overriding the mission, plan.json's record of
-the re-plan, and refusals on one located line."""
+"""Failed thrusters at the command line (issue #27): bad input exits 2 located, plan.json's
+record of the re-plan, and refusals on one located line. The analysis block and JSON of
+``check`` and ``--lost-dof`` overriding the mission are tested in
+tests/unit/test_cli_check.py."""
 
 from __future__ import annotations
 

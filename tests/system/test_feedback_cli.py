@@ -1,6 +1,7 @@
-"""``simulate`` with the on-board loops and the uncertainty presets: the options and the
-mission's ``feedback:`` section, bad input refused (exit 2, one located line, nothing
-written), and the Monte Carlo's contact verdict and exit code."""
+"""``simulate`` with a bad ``feedback:`` section in the mission: refused, exit 2, one located
+line, nothing written. The options, the uncertainty presets and the Monte Carlo's contact
+verdict are tested in tests/unit/test_cli_simulate.py, the section's models in
+tests/unit/test_mission_feedback.py."""
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
-"""Operator-grade outputs (issue #11): thrusters.csv by name, the manifest and `odinc verify`,
-the start's physical sanity, `check --format json`, the help and the usage errors of every
-command, the progress bar, and every plot (Agg, drawn once per session)."""
+"""Operator-grade outputs (issue #11): thrusters.csv by name, the manifest, the start's physical
+sanity, and `--plot` refused without a .png name. The help, the usage errors, the progress
+bar and `check --format json` are tested in the files of their modules
+(tests/unit/test_cli_*.py), the plots in tests/unit/test_plots.py."""
 
 from __future__ import annotations
 

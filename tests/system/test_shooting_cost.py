@@ -7,7 +7,7 @@ split into 1242 plateaus of 2 s, whose Jacobian batch flew 14 916 runs of 2487 k
 (quadratic in the hold). The layout now caps a leg's plateaus
 (:data:`odinc.compiler.shooting.layout.MAX_LEG_PLATEAUS`), and
 :mod:`odinc.compiler.shooting.cost` refuses a fit over its documented limits before any
-flight.
+flight (the cap itself is tested in tests/unit/test_shooting_layout.py).
 """
 
 from __future__ import annotations

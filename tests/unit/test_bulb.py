@@ -1,4 +1,5 @@
-"""Bulb geometry, surface sampling, camera coverage and clearance (odinc.model.bulb).
+"""Bulb geometry, surface sampling and clearance (odinc/model/bulb.py; the camera coverage is
+tested in test_camera.py).
 
 Reference values are closed forms derived in each test's docstring, or independent
 oracles written here without the module's formulas (dense boundary grids, brute-force

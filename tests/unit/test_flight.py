@@ -4,11 +4,11 @@ References, each independent of what it checks:
 
 * the plan itself (an Eq. 15 control flown through the same model must reproduce it);
 * a fixed-step classical RK4 written below on the upload schedule's knots;
-* yaw invariance: in still water the dynamics do not depend on the heading, so a flight
-  started 5° off in yaw is the nominal flight rotated by 5° about the vertical through
-  the start;
 * labelled regression snapshots of the physics odinc reports (the settle shortfall, the
-  pwc drift, the sway drift of a yaw offset), so a change of them is seen and explained.
+  pwc drift), so a change of them is seen and explained.
+
+The flight's own functions (the yaw offset's invariance, perturbations, the moving frame)
+are tested in test_fly.py, the Monte Carlo in test_montecarlo.py.
 """
 
 from __future__ import annotations
