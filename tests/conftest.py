@@ -55,6 +55,44 @@ AWKWARD = np.array([0.0, -0.0, 1e-300, -1e-7, 2.5e-5, 0.1 + 0.2, 1 / 3, -2 / 3, 
 PAPER = ROOT / "missions" / "paper"
 
 
+#: A 10 s surge of ODIN with thrusters failed, for the command line's tests of failed
+#: thrusters: ``FAILED_SURGE.format(failed="H1", extra="")``.
+FAILED_SURGE = ("odinc: 1\nvehicle: odin\nthrusters: {{preset: odin8, failed: [{failed}]}}\n{extra}"
+                "discretise: {{method: impulse}}\n"
+                "legs:\n  - {{kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}}\n")
+
+
+def invoke_app(args):
+    """``odinc ARGS`` through the Typer app, in this process: no exception escapes but
+    SystemExit, and no traceback is printed."""
+    from typer.testing import CliRunner
+
+    from odinc.cli.app import app
+
+    result = CliRunner().invoke(app, [str(a) for a in args])
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.output
+    return result
+
+
+@functools.cache
+def _leg_adapter():
+    from pydantic import TypeAdapter
+
+    from odinc.mission.legs import Leg
+
+    return TypeAdapter(Leg)
+
+
+def leg_errors(data) -> list[dict]:
+    """pydantic's errors (without URLs) of one leg's data, which must be invalid."""
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError) as info:
+        _leg_adapter().validate_python(data)
+    return info.value.errors(include_url=False)
+
+
 def mission(legs, **top) -> Mission:
     """A validated Mission from plain data, ODIN by default.
 

@@ -9,24 +9,12 @@ import json
 import re
 
 import pytest
-from conftest import unwrapped
-from typer.testing import CliRunner
+from conftest import FAILED_SURGE, invoke_app, unwrapped
 
-from odinc.cli.app import app
-
-runner = CliRunner()
 LOCATED = re.compile(r"^(?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<field>\S+): ")
 
-SURGE = ("odinc: 1\nvehicle: odin\nthrusters: {{preset: odin8, failed: [{failed}]}}\n{extra}"
-         "discretise: {{method: impulse}}\n"
-         "legs:\n  - {{kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}}\n")
 
 
-def _invoke(args):
-    result = runner.invoke(app, [str(a) for a in args])
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    assert "Traceback" not in result.output
-    return result
 
 
 @pytest.mark.parametrize("failed,extra,line,col,field,words", [
@@ -37,8 +25,8 @@ def _invoke(args):
 def test_bad_failed_thrusters_and_lost_dof_exit_2_located(tmp_path, failed, extra, line, col,
                                                          field, words):
     path = tmp_path / "bad.yaml"
-    path.write_text(SURGE.format(failed=failed, extra=extra))
-    r = _invoke(["check", path])
+    path.write_text(FAILED_SURGE.format(failed=failed, extra=extra))
+    r = invoke_app(["check", path])
     assert r.exit_code == 2
     first = unwrapped(r.stderr).splitlines()[0]
     m = LOCATED.match(first)
@@ -48,16 +36,16 @@ def test_bad_failed_thrusters_and_lost_dof_exit_2_located(tmp_path, failed, extr
 
 def test_bad_lost_dof_option_exit_2(tmp_path):
     path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra=""))
-    r = _invoke(["check", "--lost-dof", "maybe", path])
+    path.write_text(FAILED_SURGE.format(failed="H1, H3", extra=""))
+    r = invoke_app(["check", "--lost-dof", "maybe", path])
     assert r.exit_code == 2 and "--lost-dof" in unwrapped(r.stderr)
 
 
 def test_compile_records_the_replan_in_plan_json(tmp_path):
     path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra=""))
+    path.write_text(FAILED_SURGE.format(failed="H1, H3", extra=""))
     out = tmp_path / "out"
-    r = _invoke(["compile", "--lost-dof", "replan", path, "-o", out])
+    r = invoke_app(["compile", "--lost-dof", "replan", path, "-o", out])
     assert r.exit_code == 0, r.stderr
     plan = json.loads((out / "m.plan.json").read_text())
     assert plan["lost_dof"] == "replan"
@@ -76,7 +64,7 @@ def test_a_pose_that_cannot_be_held_is_one_located_line(tmp_path):
     path.write_text("odinc: 1\nvehicle: odin\nthrusters: {preset: odin8, failed: [H1, H3]}\n"
                     "lost_dof: replan\nlegs:\n"
                     "  - {kind: settle, attitude_deg: [0, -20, 0], duration_s: 5}\n")
-    r = _invoke(["check", path])
+    r = invoke_app(["check", path])
     assert r.exit_code == 1
     lines = unwrapped(r.stderr).splitlines()
     assert len(lines) == 1

@@ -6,12 +6,10 @@ from __future__ import annotations
 
 import json
 
-from conftest import PAPER, OdincRunner, unwrapped
-from typer.testing import CliRunner
+from conftest import FAILED_SURGE, PAPER, OdincRunner, invoke_app, unwrapped
 
 from odinc.cli.app import app
 
-runner = CliRunner()
 #: Results in logical lines (tests/conftest.py): a long temporary path's lines unbroken.
 logical = OdincRunner()
 EX1 = str(PAPER / "example1-surge.yaml")
@@ -21,16 +19,8 @@ HEAD = "odinc: 1\nname: {name}\nvehicle: odin\n{method}legs:\n"
 IMPULSE = "discretise: {method: impulse}\n"
 #: 5 m of surge in 3 s: H1-H4 saturate at 53 of the 60 samples.
 FAST = "  - {kind: translate, delta_m: [5, 0, 0], duration_s: 3}\n"
-SURGE = ("odinc: 1\nvehicle: odin\nthrusters: {{preset: odin8, failed: [{failed}]}}\n{extra}"
-         "discretise: {{method: impulse}}\n"
-         "legs:\n  - {{kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}}\n")
 
 
-def _invoke(args):
-    result = runner.invoke(app, [str(a) for a in args])
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.exception
-    assert "Traceback" not in result.output
-    return result
 
 
 def _run(args):
@@ -63,25 +53,25 @@ def test_refuse_is_the_default_and_the_option_overrides_it(tmp_path):
     --lost-dof replan: re-planned, the block and the replaced leg printed; the mission's
     lost_dof: replan is overridden by --lost-dof refuse."""
     path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra=""))
-    r = _invoke(["check", path])
+    path.write_text(FAILED_SURGE.format(failed="H1, H3", extra=""))
+    r = invoke_app(["check", path])
     assert r.exit_code == 1
     assert "motions with H1, H3 failed: rank 5 of 6" in r.stdout
     assert "wrenches: X = Y (5-dim span)" in r.stdout
     assert all(len(line) <= 100 for line in r.stdout.splitlines())
-    ok = _invoke(["check", "--lost-dof", "replan", path])
+    ok = invoke_app(["check", "--lost-dof", "replan", path])
     assert ok.exit_code == 0, ok.stderr
     assert "lost_dof: replan: 1 leg replaced" in ok.stdout
     assert all(len(line) <= 100 for line in ok.stdout.splitlines())
-    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
-    assert _invoke(["check", path]).exit_code == 0
-    assert _invoke(["check", "--lost-dof", "refuse", path]).exit_code == 1
+    path.write_text(FAILED_SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
+    assert invoke_app(["check", path]).exit_code == 0
+    assert invoke_app(["check", "--lost-dof", "refuse", path]).exit_code == 1
 
 
 def test_check_json_has_the_motions_and_the_replanned_legs(tmp_path):
     path = tmp_path / "m.yaml"
-    path.write_text(SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
-    r = _invoke(["check", "-f", "json", path])
+    path.write_text(FAILED_SURGE.format(failed="H1, H3", extra="lost_dof: replan\n"))
+    r = invoke_app(["check", "-f", "json", path])
     assert r.exit_code == 0
     entry = json.loads(r.stdout)["missions"][0]
     motions = entry["motions"]

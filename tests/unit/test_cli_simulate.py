@@ -317,3 +317,28 @@ def test_the_deprecated_yaw_pd_says_so_and_still_flies():
     assert r.exit_code == 0
     assert unwrapped(r.stderr).startswith("odinc: --yaw-pd is deprecated: it holds the start yaw "
                                           "continuously; --feedback yaw tracks the reference")
+
+
+@pytest.mark.parametrize("section, where, message", [
+    ("  loops: [depth]\n  depth: {kp_n_per_m: -1, kd_n_s_per_m: 10}\n",
+     "feedback.depth.kp_n_per_m", "must be >= 0"),
+    ("  loops: [depth]\n  depth: {kp_n_per_m: .nan, kd_n_s_per_m: 10}\n",
+     "feedback.depth.kp_n_per_m", "finite"),
+    ("  loops: [depth]\n  depth: {kp_n_per_m: 100, kd_n_s_per_m: 9000}\n",
+     "feedback.depth", "makes the sampled loop unstable"),
+    ("  loops: [yaw]\n  yaw: {noise_deg: 500}\n", "feedback.yaw.noise_deg", "<= 90"),
+    ("  loops: [yaw]\n  yaw: {rate_hz: 0}\n", "feedback.yaw.rate_hz", ">= 0.0166"),
+    ("  loops: [yaw]\n  yaw: {rate_hz: 1000}\n", "feedback.yaw.rate_hz", "<= 20"),
+    ("  loops: [compass]\n", "feedback.loops[0]", "expected 'depth', 'roll', 'pitch', 'yaw' or"),
+    ("  loops: [position]\n", "feedback.loops", "needs its fix's rate"),
+])
+def test_a_bad_feedback_section_is_located(tmp_path, section, where, message):
+    """A bad ``feedback:`` section in the mission: refused, exit 2, one located line, nothing
+    written (the section's models alone: tests/unit/test_mission_feedback.py)."""
+    path = _mission(tmp_path, section)
+    csv = tmp_path / "out.csv"
+    r = invoke(path, "--csv", csv)
+    assert r.exit_code == 2, r.output
+    line = unwrapped(r.output).strip().splitlines()[0]
+    assert line.startswith(f"{path}:") and f": {where}: " in line and message in line, line
+    assert not csv.exists()

@@ -6,10 +6,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import SECOND
+from conftest import SECOND, leg_errors
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pydantic import TypeAdapter, ValidationError
+from pydantic import TypeAdapter
 from pydantic_core import PydanticCustomError
 
 from odinc.mission.leg_base import _check_rate
@@ -19,10 +19,6 @@ from odinc.mission.limits import MAX_SPEED_M_S, MIN_DURATION_S, least_duration_s
 LEG = TypeAdapter(Leg)
 
 
-def _errors(data) -> list[dict]:
-    with pytest.raises(ValidationError) as info:
-        LEG.validate_python(data)
-    return info.value.errors(include_url=False)
 
 
 def test_a_rate_over_its_limit_says_how_long_the_leg_must_last():
@@ -39,7 +35,7 @@ def test_a_rate_over_its_limit_says_how_long_the_leg_must_last():
 
 def test_every_rate_of_a_leg_is_checked_and_the_first_over_refuses():
     """A twist's linear amount and its angle: 1 m in 1 s is fine, 720 deg in 1 s is not."""
-    (err,) = _errors({"kind": "twist", "linear_m": [1, 0, 0], "angular_deg": [0, 0, 720], "duration_s": 1})
+    (err,) = leg_errors({"kind": "twist", "linear_m": [1, 0, 0], "angular_deg": [0, 0, 720], "duration_s": 1})
     assert err["type"] == "too_fast" and err["ctx"]["at"] == ("angular_deg",)
     assert err["msg"].startswith("720 deg in 1 s is 720 deg/s on average; at most 360 deg/s")
 
@@ -55,7 +51,7 @@ def test_auto_and_legs_without_rates_are_not_checked_here():
 def test_a_leg_may_be_named_in_at_most_64_characters():
     assert LEG.validate_python({"kind": "hold", "duration_s": 1}).name is None
     assert LEG.validate_python({"kind": "hold", "name": "x" * 64, "duration_s": 1}).name == "x" * 64
-    assert [e["type"] for e in _errors({"kind": "hold", "name": "x" * 65, "duration_s": 1})] == ["string_too_long"]
+    assert [e["type"] for e in leg_errors({"kind": "hold", "name": "x" * 65, "duration_s": 1})] == ["string_too_long"]
 
 
 @settings(max_examples=40, deadline=None)
@@ -71,4 +67,4 @@ def test_a_translate_at_its_least_duration_is_valid_and_a_shorter_one_is_not(del
     assert least == pytest.approx(max(MIN_DURATION_S, math.dist(delta, (0, 0, 0)) / MAX_SPEED_M_S),
                                   rel=0, abs=1e-12 * SECOND)
     if least > MIN_DURATION_S / 0.99:
-        assert [e["type"] for e in _errors({**data, "duration_s": 0.99 * least})] == ["too_fast"]
+        assert [e["type"] for e in leg_errors({**data, "duration_s": 0.99 * least})] == ["too_fast"]

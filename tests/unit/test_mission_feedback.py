@@ -4,7 +4,7 @@ loop listed twice), the sampled PD loop's stability limit (stability_problem, ag
 eigenvalues of its recursion), and the helpers that read a section: the axis's rigid mass
 or inertia, the gains, the noise in SI, the measurement rate and the first problem of a
 section for a vehicle (feedback_problem). The mission file's messages, located, are
-tests/system/test_feedback_cli.py's.
+tests/unit/test_cli_simulate.py's.
 
 The made-up vehicle has a rigid mass of 100 kg and inertias of 2, 3 and 4 kg m², so that
 the limits are round: at 2 Hz (T = 0.5 s) a depth loop needs kd < 2 m / T = 400 N s/m

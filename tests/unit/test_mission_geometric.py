@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from pydantic import TypeAdapter, ValidationError
+from conftest import leg_errors
+from pydantic import TypeAdapter
 
 from odinc.mission.geometric import (
     BulbSurveyLeg,
@@ -26,10 +27,6 @@ from odinc.mission.legs import Leg
 LEG = TypeAdapter(Leg)
 
 
-def _errors(data) -> list[dict]:
-    with pytest.raises(ValidationError) as info:
-        LEG.validate_python(data)
-    return info.value.errors(include_url=False)
 
 
 def test_number_or_word_takes_the_word_or_a_finite_number_in_its_range():
@@ -80,7 +77,7 @@ def test_pitch_keep_and_tilt_auto_are_words_or_numbers():
     assert LEG.validate_python({"kind": "front-arc", "pitch_deg": -30}).pitch_deg == -30.0
     assert LEG.validate_python({"kind": "top-pass", "tilt_deg": "auto"}).tilt_deg == "auto"
     assert LEG.validate_python({"kind": "bulb-survey", "tilt_deg": 60}).tilt_deg == 60.0
-    (err,) = _errors({"kind": "bottom-pass", "tilt_deg": -1})
+    (err,) = leg_errors({"kind": "bottom-pass", "tilt_deg": -1})
     assert (err["type"], err["loc"], err["msg"]) == (
         "number_or_word", ("tilt_deg",), "must be 'auto' or a number in [0.0, 60.0], got -1")
 
@@ -88,7 +85,7 @@ def test_pitch_keep_and_tilt_auto_are_words_or_numbers():
 def test_a_pass_must_move_a_centimetre_along_the_bulb():
     """from_m and to_m closer than 0.01 m are one station; 0.01 m apart (in either order)
     is a pass, and so is a pass given one end or none."""
-    (err,) = _errors({"kind": "top-pass", "from_m": 1, "to_m": 1.005})
+    (err,) = leg_errors({"kind": "top-pass", "from_m": 1, "to_m": 1.005})
     assert err["type"] == "pass_span" and err["msg"] == (
         "from_m = 1.0 and to_m = 1.005 are the same station: a pass must move at least 0.01 m along the bulb")
     assert LEG.validate_python({"kind": "top-pass", "from_m": 1.0, "to_m": 1.0 - 0.0101}).to_m == pytest.approx(0.9899)
@@ -96,12 +93,12 @@ def test_a_pass_must_move_a_centimetre_along_the_bulb():
 
 
 def test_side_transects_take_stations_or_a_spacing_not_both():
-    (err,) = _errors({"kind": "side-transects", "stations_m": [1.0], "spacing_m": 0.5})
+    (err,) = leg_errors({"kind": "side-transects", "stations_m": [1.0], "spacing_m": 0.5})
     assert err["type"] == "stations_or_spacing" and err["msg"] == (
         "give stations_m or spacing_m, not both: spacing_m places stations automatically")
     assert LEG.validate_python({"kind": "side-transects", "stations_m": [0, 1.5]}).stations_m == [0.0, 1.5]
-    assert [e["type"] for e in _errors({"kind": "side-transects", "stations_m": []})] == ["too_short"]
-    assert [e["type"] for e in _errors({"kind": "side-transects", "stations_m": [0.0] * 201})] == ["too_long"]
+    assert [e["type"] for e in leg_errors({"kind": "side-transects", "stations_m": []})] == ["too_short"]
+    assert [e["type"] for e in leg_errors({"kind": "side-transects", "stations_m": [0.0] * 201})] == ["too_long"]
 
 
 @pytest.mark.parametrize("key, low, high", [
@@ -114,4 +111,4 @@ def test_the_ranges_of_the_shared_keys(key, low, high):
     assert getattr(LEG.validate_python({"kind": "front-arc", key: low}), key) == low
     assert getattr(LEG.validate_python({"kind": "front-arc", key: high}), key) == high
     for value, kind in ((low - max(low, 1e-3) * 1e-3, "greater_than_equal"), (high * 1.001, "less_than_equal")):
-        assert [e["type"] for e in _errors({"kind": "front-arc", key: value})] == [kind], value
+        assert [e["type"] for e in leg_errors({"kind": "front-arc", key: value})] == [kind], value
