@@ -93,7 +93,7 @@ def _match(lp: _LegPath, states: np.ndarray) -> np.ndarray:
     full = np.full(d2.shape, np.inf)
     # In blocks of consecutive checkpoints of at most MATCH_PAIRS candidate pairs (or one
     # checkpoint): a hold's path is one point, so all of its vertices are candidates of every
-    # checkpoint (4000 x 133 pairs of rotations, some 300 MB at once, for a 20 min hold).
+    # checkpoint (4000 x 259 pairs of rotations, some 300 MB at once, for a 20 min hold).
     blocks, pairs = [0], 0
     for column, count in enumerate(np.sum(near, axis=0).tolist()):
         if pairs and pairs + count > MATCH_PAIRS:
