@@ -274,7 +274,7 @@ def refine_schedule(
     if track and max_path_deviation_m is not None:
         deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
                                       max_iterations, required, pool)
-    return _result(fit, counters, settings, schedule, initial, deviation, pool)
+    return _result(fit, counters, settings, schedule, initial, deviation)
 
 
 class _Counters:
@@ -402,9 +402,9 @@ def _check_ends(fit: _Fit, required: Tolerance) -> None:
 
 
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
-            initial: np.ndarray, deviation: np.ndarray, pool: JobPool) -> ShootingResult:
+            initial: np.ndarray, deviation: np.ndarray) -> ShootingResult:
     """The last phase: the release and the result, with the legs' path deviations."""
-    layout, legs, values, final, n = fit.layout, fit.legs, fit.values, fit.final, len(fit.legs)
+    layout, values, final, n = fit.layout, fit.values, fit.final, len(fit.legs)
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
                       for i in range(n)]) * 2
     last = fit.plan.legs[-1]

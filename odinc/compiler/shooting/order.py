@@ -243,7 +243,7 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
                          enough_m=min(TRACKING_ENOUGH_M, limit_m / 2))
     if not tracked:
         return deviation
-    before = fit.values, fit.final.copy(), dict(fit.why)
+    values, final, why = fit.values, fit.final.copy(), dict(fit.why)
     fit.again = fit.values.copy()
     for i in range(int(over[0]), len(fit.legs)):
         _solve_again(fit, counters, settings, i, tracked, max_iterations)
@@ -254,5 +254,5 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     reached = all(required.scaled(fit.final[:, i])[0] <= 1.0 for i in range(len(fit.legs)))
     if reached and repaired.max() < deviation.max() and np.all(repaired[within] <= limit_m):
         return repaired
-    fit.values, fit.final, fit.why = before[0], before[1], before[2]
+    fit.values, fit.final, fit.why = values, final, why
     return deviation
