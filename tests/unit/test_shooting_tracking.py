@@ -1,7 +1,7 @@
 """odinc/compiler/shooting/tracking.py (named apart from tests/paper/test_tracking.py, pytest
 imports test modules by basename): where the tracking pass looks (its checkpoints), how it
 matches a flown pose to the plan (the nearest vertex in position and attitude together), and
-its cost, the L⁴ norm of the checkpoints' errors (issue #23)."""
+its cost, the L⁴ norm of the checkpoints' errors, and where a leg stops (issue #23)."""
 
 from __future__ import annotations
 
@@ -87,3 +87,27 @@ def test_the_cost_is_the_l4_norm_of_the_checkpoint_errors():
                              np.zeros((6, 3))])
     assert tracking.TRACKING_NORM == 4.0
     assert abs(tracking._tracking_cost(lp, states) - (3.0**4 + 4.0**4) ** 0.25 * MM) < 1e-9 * MM
+
+
+def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypatch):
+    """TRACKING_STALL: a leg whose accepted step lowered its cost by less than 2 % is left
+    there. Without the rule (0) the pass takes more steps on this twist and translation
+    (more batch runs) and gains under 0.2 mm of path deviation with them; the leg ends are
+    reached either way."""
+    from conftest import mission
+
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting.fit import refine_schedule
+
+    legs = [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9], "angular_deg": [0, 0, -60],
+             "duration_s": 12},
+            {"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
+    c = compile_mission(mission(legs, start={"position_m": [0, 0, 3]}), coverage=False,
+                        allocate=False)
+    stalled = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    monkeypatch.setattr(tracking, "TRACKING_STALL", 0.0)
+    every = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    assert stalled.batch_runs < every.batch_runs
+    assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 0.2 * MM)
+    assert np.all(stalled.path_deviation_m < 15 * MM)
+    assert max(stalled.position_error_m.max(), every.position_error_m.max()) < 1e-6

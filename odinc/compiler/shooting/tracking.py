@@ -37,6 +37,11 @@ TRACKING_ENOUGH_M = 0.01
 #: the reduced Jacobian), all in one batch; each is shorter than the last and turns towards
 #: the cost's steepest descent, and the best that lowers the cost is taken.
 TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
+#: A leg whose accepted step lowered its tracking cost by less than this fraction stops
+#: there: it is at the constrained optimum of its layout to within that (the full survey's
+#: side transects gained 0.4 % over their last four steps, the legs beside them nothing
+#: after the first), and each further step flies its Jacobians again.
+TRACKING_STALL = 0.02
 #: Vertices of a leg's sampled planned path at most (every 0.01 s up to this many).
 PATH_VERTICES = 4000
 #: A leg whose planned path is shorter than this (m) turns on the spot and is left as it is.
@@ -408,6 +413,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             lp, x = active[i]
             runs[i] += states.shape[2]
             cost = _tracking_cost(lp, states[:, :-1, 0])
+            stalled = False
             if i in pending:
                 dx, before, steps = pending.pop(i)
                 if not cost < before:
@@ -415,6 +421,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                     continue
                 x = x + dx
                 active[i] = (lp, x)
+                stalled = cost > (1.0 - TRACKING_STALL) * before
             elif np.max(_distance(lp.path, states[0:3, :-1, 0])) <= enough_m:
                 # Along the path already (within enough_m at every checkpoint): left
                 # as it is, since its end was reached and a step would cost a re-solve.
@@ -427,7 +434,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 continue
             j_e, steps = _step(lp, states, perturbation, projector, enough_m)
             at[i] = (x, j_e, r_e)
-            if steps is None:
+            if steps is None or stalled:  # stalled: at the optimum within TRACKING_STALL
                 del active[i]
             else:
                 pending[i] = (steps(TRACKING_DAMPING), cost, steps)
@@ -442,8 +449,10 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             runs[i] += states.shape[2]
             after = [_tracking_cost(lp, states[:, :-1, k]) for k in range(states.shape[2])]
             best = int(np.argmin(after))
-            if after[best] < before and not last:
-                # Taken: the next round linearises there (its Jacobians give the next step).
+            gained = after[best] <= (1.0 - TRACKING_STALL) * before
+            if after[best] < before and not last and gained:
+                # Taken: the next round linearises there (its Jacobians give the next step);
+                # a shrunk step that gained less than TRACKING_STALL ends the leg there.
                 active[i] = (lp, shrunk[i][best])
                 at[i] = (shrunk[i][best], at[i][1],
                          end_residual(lp.leg, states[:, -1, best])[:, 0])
