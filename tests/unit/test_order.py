@@ -75,3 +75,30 @@ def test_the_fit_is_the_same_whenever_a_chunks_tracking_comes_back(monkeypatch):
         assert pickle.dumps(getattr(now, field)) == pickle.dumps(getattr(late, field)), field
     # The tracking pass did move the legs (with track=False they stray 24.4 and 16.6 mm).
     assert np.all(now.path_deviation_m < [0.75 * 24.4 * MM, 0.75 * 16.6 * MM])
+
+
+def test_the_deviations_measured_chunk_by_chunk_are_those_of_the_fitted_schedule(monkeypatch):
+    """solve_legs measures each chunk's path deviations as soon as its legs are solved again
+    (so that they fly beside the next legs' solves); they are the deviations of the legs
+    flown, all at once, with the fitted schedule's final values (leg_deviations), to the
+    batches' tolerance. Each leg its own chunk, so that a chunk's first leg has an entry
+    from the chunk before."""
+    from odinc.compiler.shooting import fit as fit_module
+    from odinc.compiler.shooting.tracking import leg_deviations
+
+    monkeypatch.setattr(order, "CHUNK_RUNS", 1)
+    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
+                        allocate=False)
+    seen = {}
+    solve_legs = order.solve_legs
+
+    def spy(fit, *args, **kwargs):
+        solve_legs(fit, *args, **kwargs)
+        seen["fit"] = fit
+    monkeypatch.setattr(fit_module, "solve_legs", spy)
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    fit = seen["fit"]
+    whole = leg_deviations(c.model, c.plan, fit.layout, fit.legs, fit.values, 1e-5)
+    assert result.path_deviation_m.shape == (2,)
+    np.testing.assert_allclose(result.path_deviation_m, whole, rtol=0, atol=1e-3 * MM)
+    assert np.all(whole > 1 * MM)  # not a pair of zeros

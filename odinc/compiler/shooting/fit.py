@@ -269,8 +269,10 @@ def refine_schedule(
     _check_ends(fit, required)
     from odinc.compiler.shooting.tracking import leg_deviations
 
-    deviation = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
-                               settings.jacobian_tolerance, pool)
+    # With tracking, solve_legs measured them chunk by chunk as the chunks' legs were final.
+    deviation = fit.deviation if fit.deviation is not None else leg_deviations(
+        settings.model, fit.plan, fit.layout, fit.legs, fit.values, settings.jacobian_tolerance,
+        pool)
     if track and max_path_deviation_m is not None:
         deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
                                       max_iterations, required, pool)
@@ -303,8 +305,8 @@ class _Fit:
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    __slots__ = ("again", "end_jacobians", "factors", "final", "layout", "legs", "long_s",
-                 "plan", "values", "why")
+    __slots__ = ("again", "deviation", "end_jacobians", "factors", "final", "layout", "legs",
+                 "long_s", "plan", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
@@ -314,6 +316,8 @@ class _Fit:
         self.end_jacobians: dict[int, np.ndarray] = {}
         #: The values of the legs solved again after tracking (odinc.compiler.shooting.order).
         self.again: np.ndarray | None = None
+        #: Each leg's path deviation (L,), m, once solve_legs measured it (with tracking).
+        self.deviation: np.ndarray | None = None
 
     def split(self, layout: PlateauLayout, k: int) -> None:
         """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its value)."""

@@ -53,6 +53,7 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
     if track:
         fit.again = fit.values.copy()
     pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
+    measured: list = []  # (chunk, future of its legs' path deviations), in the order of the legs
     count = [0, 0]  # legs solved, legs solved again
 
     def report() -> None:
@@ -66,6 +67,11 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
             _solve_again(fit, counters, settings, i, tracked, max_iterations)
             count[1] += 1
         report()
+        # The chunk's legs are final now (so is the entry of its first: the chunk before
+        # was solved again first): their path deviations fly while the next legs are solved.
+        measured.append((chunk, pool.submit(_deviation_job, (
+            settings.model, fit.plan, fit.layout, [fit.legs[i] for i in chunk],
+            _again(fit).copy(), settings.jacobian_tolerance))))
 
     for i in range(n):
         _solve_first(fit, counters, settings, i, residual0[i], jacobians[i], max_iterations,
@@ -84,6 +90,16 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
         again(*pending.popleft())
     if track:
         fit.values, fit.again = _again(fit), None
+        fit.deviation = np.concatenate([pool.result(future) for _, future in measured])
+
+
+def _deviation_job(job: tuple) -> np.ndarray:
+    """:func:`odinc.compiler.shooting.tracking.leg_deviations` of one chunk's legs, (L_c,) m
+    (module level: pickled)."""
+    from odinc.compiler.shooting.tracking import leg_deviations
+
+    model, plan, layout, legs, values, rtol = job
+    return leg_deviations(model, plan, layout, legs, values, rtol)
 
 
 def _again(fit: _Fit) -> np.ndarray:
