@@ -20,6 +20,13 @@ from odinc.errors import EnvironmentFailure, WorkerError
 
 #: The scheme of a Dask scheduler address: ``dask://HOST:PORT``.
 DASK_SCHEME = "dask://"
+#: How much lower than the command's process a :class:`JobPool`'s local workers run
+#: (``os.nice``). The shooting fit's solves leg by leg stay in the command's process, in
+#: order, while the workers fly the tracking of the legs solved before: with as many
+#: workers as cores, three processes shared two cores and the solves, the fit's critical
+#: path, got two thirds of one (the full survey's first solves took 2.08 s for 1.59 s of
+#: CPU). Lower, the workers take what the solves leave.
+WORKER_NICENESS = 10
 
 
 def parse_executor(text: str | None) -> str | None:
@@ -130,7 +137,8 @@ class JobPool:
     Parameters
     ----------
     workers : int
-        1: every job in this process. More: that many local worker processes.
+        1: every job in this process. More: that many local worker processes, at
+        :data:`WORKER_NICENESS` below this process's priority.
     dask_address : str, optional
         ``tcp://HOST:PORT`` of a Dask scheduler (:func:`parse_executor`); ``workers`` is
         then ignored.
@@ -206,7 +214,8 @@ class JobPool:
         if self._pool is None:
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+                                             initializer=_yield_to_caller)
         return self._pool
 
     def close(self) -> None:
@@ -238,6 +247,14 @@ class _Done:
 
     def result(self) -> Any:
         return self.value
+
+
+def _yield_to_caller() -> None:
+    """A worker's initializer: :data:`WORKER_NICENESS` below the command's priority."""
+    import os
+
+    if hasattr(os, "nice"):  # POSIX; elsewhere the workers keep the command's priority
+        os.nice(WORKER_NICENESS)
 
 
 def _died() -> EnvironmentFailure:

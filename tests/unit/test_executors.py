@@ -34,12 +34,27 @@ def _die(_: int) -> int:
     os._exit(3)
 
 
+def _niceness(_: int) -> int:
+    return os.nice(0)
+
+
 def test_a_pool_maps_in_the_order_of_the_jobs():
     assert IN_PROCESS.map(_square, range(5)) == [0, 1, 4, 9, 16]
     with JobPool(2) as pool:
         assert pool.map(_square, range(40)) == [x * x for x in range(40)]
         assert os.getpid() not in pool.map(_pid, range(4))  # the jobs did leave this process
         assert pool.map(_square, [7]) == [49]  # one job: no process needed
+
+
+@pytest.mark.skipif(not hasattr(os, "nice"), reason="os.nice is POSIX")
+def test_the_workers_yield_to_the_command_process():
+    """The workers run WORKER_NICENESS below this process (or at the lowest priority there
+    is, 19): the fit's solves in order, its critical path, stay in this process."""
+    from odinc.integrate.executors import WORKER_NICENESS
+
+    here = os.nice(0)
+    with JobPool(2) as pool:
+        assert set(pool.map(_niceness, range(4))) == {min(19, here + WORKER_NICENESS)}
 
 
 def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
