@@ -110,6 +110,9 @@ def mission(legs, **top) -> Mission:
 def _compiled_file(path: str, method: str):
     from odinc.compiler.pipeline import compile_mission
 
+    found = lane_fit(("compiled", path, method))
+    if found is not None:
+        return found
     return compile_mission(load_mission(ROOT / path).mission.with_discretise(method=method))
 
 
@@ -221,6 +224,8 @@ def pytest_collection_finish(session: pytest.Session) -> None:
             "mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
         _mypy_process()
     if not session.config.option.collectonly:
+        if any(item.get_closest_marker("shipped_fits") for item in session.items):
+            _beside_job(_lane_fits)
         for item in session.items:
             for mark in item.iter_markers("beside"):
                 _beside_job(mark.kwargs["job"])
@@ -258,6 +263,10 @@ def mypy_run() -> tuple[int, str]:
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
+        "markers", "shipped_fits: the test reads the fits of tests/lane_fits.py (the full "
+        "survey's), which are then computed beside the tests from the end of collection "
+        "(tests/conftest.py, lane_fit)")
+    config.addinivalue_line(
         "markers", "beside(job=JOB): the test's slow subprocess case, job(directory), runs beside "
         "the other tests from the end of collection; the test gets its result from the "
         "fixture beside (tests/conftest.py)")
@@ -268,6 +277,59 @@ def pytest_configure(config: pytest.Config) -> None:
 _BESIDE: dict = {}
 _BESIDE_DIRS: list[Path] = []
 _BESIDE_LANE: list = []
+#: The process of :func:`_lane_fits` and its directory, once started.
+_FITS: list = []
+
+
+def _lane_fits(directory: Path) -> int:
+    """The lane's first job when a collected test is marked ``shipped_fits``: the fits of
+    tests/lane_fits.py (the full survey's, some 12 s of CPU) computed in a process of their
+    own, on the other core, each written to ``directory`` as it is done; the tests read
+    them with :func:`lane_fit`. Its exit status."""
+    import subprocess
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")  # as this process's numpy (above)
+    proc = subprocess.Popen([sys.executable, os.fspath(ROOT / "tests" / "lane_fits.py"),
+                             os.fspath(directory)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _FITS.append((proc, directory))
+    _, err = proc.communicate()
+    if proc.returncode not in (0, -9):
+        print(f"tests/lane_fits.py exited {proc.returncode}; the fits are computed in the "
+              f"test process instead:\n{err.decode(errors='replace')}", file=sys.stderr)
+    return proc.returncode
+
+
+def lane_fit(key: tuple):
+    """The fit ``key`` of tests/lane_fits.py as its process beside the tests computed it,
+    waiting for it; None when that process was not started (no collected test is marked
+    ``shipped_fits``), ``key`` is not one of its fits, or it ended without it (the caller
+    then computes the fit itself: the same function, tests/lane_fits.py's ``compute``).
+
+    The tests that read the full survey's fits (test_shooting, test_tracking,
+    test_thruster_chain, ...) are marked, so that its 12 s of CPU run on the other core
+    while the tests before them run here (issue #23, item 6)."""
+    import pickle
+    import time
+
+    from lane_fits import LANE_FITS, file_of
+
+    if key not in LANE_FITS:
+        return None
+    started = _BESIDE.get(_lane_fits)
+    if started is None:
+        return None
+    while not _FITS:  # submitted: the lane thread is starting it
+        if started.done():  # it could not
+            return None
+        time.sleep(0.01)
+    proc, directory = _FITS[0]
+    target = file_of(directory, key)
+    while not target.exists():
+        if proc.poll() is not None and not target.exists():
+            return None
+        time.sleep(0.02)
+    return pickle.loads(target.read_bytes())
 
 
 def _beside_job(job):
@@ -305,7 +367,7 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     """A mypy run that no test waited for (a run stopped early) ends with the session; so
     do the lane's jobs not yet started (a running one ends within its own CPU limit: the
     interpreter waits for it), and the jobs' directories are removed."""
-    for proc in _MYPY:
+    for proc in [*_MYPY, *(p for p, _ in _FITS)]:
         if proc.poll() is None:
             proc.kill()
             proc.wait()

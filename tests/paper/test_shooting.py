@@ -13,9 +13,10 @@ import dataclasses
 import functools
 import math
 
+import lane_fits
 import numpy as np
 import pytest
-from conftest import DEG, MM, ROOT, compiled_shipped, independent_rhs, mission
+from conftest import DEG, MM, ROOT, compiled_shipped, independent_rhs, lane_fit, mission
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -31,6 +32,10 @@ from odinc.model.kinematics import (
     rotation_to_quaternion,
 )
 
+#: The module reads the full survey's shooting fit: it is computed beside the tests
+#: (tests/conftest.py, lane_fit).
+pytestmark = pytest.mark.shipped_fits
+
 MISSIONS = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "missions").glob("*/*.yaml"))
 UM = 1e-6
 CM = 1e-2
@@ -41,9 +46,7 @@ def impulse_compiled(path: str, mode: str | None = None):
     """A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its
     own ramp mode or ``mode``; once per session (collection asks for every mission's, and
     each of its refinements again)."""
-    m = load_mission(ROOT / path).mission
-    update = {"method": "impulse", **({} if mode is None else {"ramp_mode": mode})}
-    return compile_mission(m.with_discretise(**update), coverage=False)
+    return lane_fits.impulse_compiled(path, mode)
 
 
 def shipped(path: str):
@@ -61,7 +64,9 @@ def refined(path: str, mode: str):
     schedule = c.schedule
     if mode != schedule.mode:
         schedule = discretise(c.model, c.plan, schedule.ramp_s, mode)
-    result = refine_schedule(c.model, c.plan, schedule, track=False)
+    # The full survey's come from the process beside the tests (tests/lane_fits.py).
+    key = ("refined", path, mode)
+    result = lane_fit(key) or lane_fits.compute(key, impulse_compiled)
     return (dataclasses.replace(c, schedule=result.schedule, impulse_schedule=schedule,
                                 shooting=result), schedule, result)
 

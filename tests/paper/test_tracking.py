@@ -32,6 +32,10 @@ from odinc.model.kinematics import rotation_to_quaternion
 
 #: What every leg end must meet (issue 9) and what every leg's path must (issue #23).
 END_M, END_DEG, END_M_S = 1 * MM, 0.05, 1 * MM
+#: The module reads the full survey's shooting fit: it is computed beside the tests
+#: (tests/conftest.py, lane_fit).
+pytestmark = pytest.mark.shipped_fits
+
 DEVIATION_M = 0.05
 
 

@@ -17,6 +17,10 @@ from conftest import ROOT, compiled_shipped, mission
 from odinc.report import plots
 from odinc.report.plots import MAX_TRIADS, _triad_marks, _wrap_title
 
+#: The module reads the full survey's shooting fit: it is computed beside the tests
+#: (tests/conftest.py, lane_fit).
+pytestmark = pytest.mark.shipped_fits
+
 NAMES = ("H1", "H2", "H3", "H4", "V1", "V2", "V3", "V4")
 
 

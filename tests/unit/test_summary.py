@@ -20,6 +20,10 @@ from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.thrusts.summary import summary_of, thrust_summary
 from odinc.mission.load import load_mission
 
+#: The module reads the full survey's shooting fit: it is computed beside the tests
+#: (tests/conftest.py, lane_fit).
+pytestmark = pytest.mark.shipped_fits
+
 REL = 1e-12
 
 

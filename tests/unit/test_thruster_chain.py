@@ -25,6 +25,10 @@ from odinc.flight.thruster_chain import onboard_wrench, produced_thrust
 from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.model.thrusters import odin8_layout
 
+#: The module reads the full survey's shooting fit: it is computed beside the tests
+#: (tests/conftest.py, lane_fit).
+pytestmark = pytest.mark.shipped_fits
+
 MISSIONS = sorted((ROOT / "missions").rglob("*.yaml"))
 SQRT2 = math.sqrt(2.0)
 
