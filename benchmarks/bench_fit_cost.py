@@ -145,9 +145,10 @@ def _fit_phases() -> None:
     for name in ("_start", "solve_legs"):
         timing(fit, name)
     timing(order, "_track_job")
+    timing(order, "_deviation_job")  # a chunk's deviations, flown within solve_legs
     timing(tracking, "leg_deviations")  # imported where it is called: the patch is seen
     compile_mission(load_mission(SURVEY).mission)
-    ordered = spent["solve_legs"] - spent["_track_job"]
+    ordered = spent["solve_legs"] - spent["_track_job"] - spent.get("_deviation_job", 0.0)
     batched = spent["_start"] + spent["_track_job"] + spent["leg_deviations"]
     two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["leg_deviations"]) / 2
     print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
