@@ -288,7 +288,13 @@ def _lane_fits(directory: Path) -> int:
     them with :func:`lane_fit`. Its exit status."""
     import subprocess
 
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")  # as this process's numpy (above)
+    import odinc
+
+    # The odinc this process imported (a clone's tree before an installed copy), and numpy
+    # on one OpenBLAS thread as here (above).
+    here = os.path.dirname(os.path.dirname(os.path.abspath(odinc.__file__)))
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=os.pathsep.join(
+        [here, *filter(None, [os.environ.get("PYTHONPATH")])]))
     proc = subprocess.Popen([sys.executable, os.fspath(ROOT / "tests" / "lane_fits.py"),
                              os.fspath(directory)], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
