@@ -98,7 +98,34 @@ def test_the_deviations_measured_chunk_by_chunk_are_those_of_the_fitted_schedule
     monkeypatch.setattr(fit_module, "solve_legs", spy)
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     fit = seen["fit"]
+    assert fit.deviation is not None and fit.chunks == [[0], [1]]
+    assert np.array_equal(result.path_deviation_m, fit.deviation)  # the figures reported
     whole = leg_deviations(c.model, c.plan, fit.layout, fit.legs, fit.values, 1e-5)
     assert result.path_deviation_m.shape == (2,)
     np.testing.assert_allclose(result.path_deviation_m, whole, rtol=0, atol=1e-3 * MM)
     assert np.all(whole > 1 * MM)  # not a pair of zeros
+
+
+def test_a_deviation_flight_that_cannot_be_integrated_is_measured_again_at_the_end(monkeypatch):
+    """A chunk's deviation job whose flight fails returns None rather than raising inside
+    the solves (a leg that missed its end must be named first, by the check of the leg
+    ends); the fit then measures every leg at once after that check, as before the chunks,
+    and the repair pass compares with figures measured the same way."""
+    from odinc.compiler.shooting import tracking
+
+    monkeypatch.setattr(order, "CHUNK_RUNS", 1)
+    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
+                        allocate=False)
+    good = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    real = tracking.leg_deviations
+    calls = []
+
+    def flaky(*args, **kwargs):
+        calls.append(len(args[3]))
+        if len(calls) == 1:
+            raise RuntimeError("the integrator's step size underflowed")
+        return real(*args, **kwargs)
+    monkeypatch.setattr(tracking, "leg_deviations", flaky)
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    assert calls == [1, 1, 2]  # the two chunks, then all legs at once
+    np.testing.assert_allclose(result.path_deviation_m, good.path_deviation_m, atol=1e-3 * MM)

@@ -270,9 +270,11 @@ def refine_schedule(
     from odinc.compiler.shooting.tracking import leg_deviations
 
     # With tracking, solve_legs measured them chunk by chunk as the chunks' legs were final.
-    deviation = fit.deviation if fit.deviation is not None else leg_deviations(
-        settings.model, fit.plan, fit.layout, fit.legs, fit.values, settings.jacobian_tolerance,
-        pool)
+    deviation = fit.deviation
+    if deviation is None:  # all at once (and so does the repair pass)
+        fit.chunks = None
+        deviation = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
+                                   settings.jacobian_tolerance, pool)
     if track and max_path_deviation_m is not None:
         deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
                                       max_iterations, required, pool)
@@ -305,8 +307,8 @@ class _Fit:
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    __slots__ = ("again", "deviation", "end_jacobians", "factors", "final", "layout", "legs",
-                 "long_s", "plan", "values", "why")
+    __slots__ = ("again", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
+                 "legs", "long_s", "plan", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
@@ -316,8 +318,10 @@ class _Fit:
         self.end_jacobians: dict[int, np.ndarray] = {}
         #: The values of the legs solved again after tracking (odinc.compiler.shooting.order).
         self.again: np.ndarray | None = None
-        #: Each leg's path deviation (L,), m, once solve_legs measured it (with tracking).
+        #: Each leg's path deviation (L,), m, once solve_legs measured it (with tracking),
+        #: chunk by chunk (``chunks``: lists of consecutive leg indices).
         self.deviation: np.ndarray | None = None
+        self.chunks: list[list[int]] | None = None
 
     def split(self, layout: PlateauLayout, k: int) -> None:
         """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its value)."""

@@ -69,9 +69,8 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
         report()
         # The chunk's legs are final now (so is the entry of its first: the chunk before
         # was solved again first): their path deviations fly while the next legs are solved.
-        measured.append((chunk, pool.submit(_deviation_job, (
-            settings.model, fit.plan, fit.layout, [fit.legs[i] for i in chunk],
-            _again(fit).copy(), settings.jacobian_tolerance))))
+        measured.append((chunk, pool.submit(_deviation_job, _deviation_job_of(
+            fit, settings, chunk, _again(fit)))))
 
     for i in range(n):
         _solve_first(fit, counters, settings, i, residual0[i], jacobians[i], max_iterations,
@@ -90,16 +89,42 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
         again(*pending.popleft())
     if track:
         fit.values, fit.again = _again(fit), None
-        fit.deviation = np.concatenate([pool.result(future) for _, future in measured])
+        fit.chunks = chunks
+        flown = [pool.result(future) for _, future in measured]
+        # A flight that could not be integrated: measured again after the leg ends are
+        # judged (refine_schedule), so that a leg that missed its end is named first.
+        fit.deviation = None if any(d is None for d in flown) else np.concatenate(flown)
 
 
-def _deviation_job(job: tuple) -> np.ndarray:
-    """:func:`odinc.compiler.shooting.tracking.leg_deviations` of one chunk's legs, (L_c,) m
-    (module level: pickled)."""
+def _deviation_job_of(fit: _Fit, settings: LegSettings, chunk: list, values: np.ndarray) -> tuple:
+    """The path deviation flights of the chunk's legs with ``values`` (copied)."""
+    return (settings.model, fit.plan, fit.layout, [fit.legs[i] for i in chunk], values.copy(),
+            settings.jacobian_tolerance)
+
+
+def _deviation_job(job: tuple) -> np.ndarray | None:
+    """:func:`odinc.compiler.shooting.tracking.leg_deviations` of one chunk's legs, (L_c,) m,
+    or None when a flight could not be integrated (module level: pickled)."""
     from odinc.compiler.shooting.tracking import leg_deviations
 
     model, plan, layout, legs, values, rtol = job
-    return leg_deviations(model, plan, layout, legs, values, rtol)
+    try:
+        return leg_deviations(model, plan, layout, legs, values, rtol)
+    except RuntimeError:
+        return None
+
+
+def chunk_deviations(fit: _Fit, settings: LegSettings, pool: JobPool) -> np.ndarray:
+    """Every leg's path deviation (L,), m, with ``fit.values``, measured chunk by chunk as
+    :func:`solve_legs` measured them (the same batches: figures that are compared must not
+    differ by how their flights were grouped), in ``pool``."""
+    if fit.chunks is None:
+        raise RuntimeError("shooting.order: the fit's chunks are not set up")
+    flown = pool.map(_deviation_job, [_deviation_job_of(fit, settings, chunk, fit.values)
+                                      for chunk in fit.chunks])
+    if any(d is None for d in flown):
+        raise RuntimeError("a path deviation flight could not be integrated")
+    return np.concatenate(flown)
 
 
 def _again(fit: _Fit) -> np.ndarray:
@@ -264,8 +289,11 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     for i in range(int(over[0]), len(fit.legs)):
         _solve_again(fit, counters, settings, i, tracked, max_iterations)
     fit.values, fit.again = _again(fit), None
-    repaired = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
-                              settings.jacobian_tolerance, pool)
+    # Measured as the deviations it is compared with were: by the same function on the
+    # same chunks when solve_legs measured them, otherwise all at once.
+    repaired = (chunk_deviations(fit, settings, pool) if fit.chunks is not None else
+                leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
+                               settings.jacobian_tolerance, pool))
     within = deviation <= limit_m
     reached = all(required.scaled(fit.final[:, i])[0] <= 1.0 for i in range(len(fit.legs)))
     if reached and repaired.max() < deviation.max() and np.all(repaired[within] <= limit_m):
