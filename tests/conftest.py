@@ -277,8 +277,12 @@ def pytest_configure(config: pytest.Config) -> None:
 _BESIDE: dict = {}
 _BESIDE_DIRS: list[Path] = []
 _BESIDE_LANE: list = []
-#: The process of :func:`_lane_fits` and its directory, once started.
+#: The process of :func:`_lane_fits`, its directory and what it printed on stderr (once it
+#: ended), once started.
 _FITS: list = []
+#: How long :func:`lane_fit` waits for one fit at most, s (a hung process must not hang the
+#: session: the fits take some 12 s of CPU, and a loaded machine five times that).
+LANE_WAIT_S = 600.0
 
 
 def _lane_fits(directory: Path) -> int:
@@ -291,32 +295,32 @@ def _lane_fits(directory: Path) -> int:
     import odinc
 
     # The odinc this process imported (a clone's tree before an installed copy), and numpy
-    # on one OpenBLAS thread as here (above).
+    # with the OpenBLAS threads this process has (one unless the user set it: above).
     here = os.path.dirname(os.path.dirname(os.path.abspath(odinc.__file__)))
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONPATH=os.pathsep.join(
-        [here, *filter(None, [os.environ.get("PYTHONPATH")])]))
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
+               PYTHONPATH=os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])]))
     proc = subprocess.Popen([sys.executable, os.fspath(ROOT / "tests" / "lane_fits.py"),
                              os.fspath(directory)], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _FITS.append((proc, directory))
+    _FITS.append([proc, directory, ""])
     _, err = proc.communicate()
-    if proc.returncode not in (0, -9):
-        print(f"tests/lane_fits.py exited {proc.returncode}; the fits are computed in the "
-              f"test process instead:\n{err.decode(errors='replace')}", file=sys.stderr)
+    _FITS[0][2] = err.decode(errors="replace")
     return proc.returncode
 
 
 def lane_fit(key: tuple):
     """The fit ``key`` of tests/lane_fits.py as its process beside the tests computed it,
-    waiting for it; None when that process was not started (no collected test is marked
-    ``shipped_fits``), ``key`` is not one of its fits, or it ended without it (the caller
-    then computes the fit itself: the same function, tests/lane_fits.py's ``compute``).
+    waiting for it (at most :data:`LANE_WAIT_S`); None when that process was not started (no
+    collected test is marked ``shipped_fits``), ``key`` is not one of its fits, or it ended
+    or hung without it (with a warning that says why; the caller then computes the fit
+    itself: the same function, tests/lane_fits.py's ``compute``).
 
     The tests that read the full survey's fits (test_shooting, test_tracking,
     test_thruster_chain, ...) are marked, so that its 12 s of CPU run on the other core
     while the tests before them run here (issue #23, item 6)."""
     import pickle
     import time
+    import warnings
 
     from lane_fits import LANE_FITS, file_of
 
@@ -327,12 +331,23 @@ def lane_fit(key: tuple):
         return None
     while not _FITS:  # submitted: the lane thread is starting it
         if started.done():  # it could not
+            warnings.warn(f"tests/lane_fits.py did not start ({started.exception()}); "
+                          "the fits are computed in the test process", stacklevel=2)
             return None
         time.sleep(0.01)
-    proc, directory = _FITS[0]
+    proc, directory, _ = _FITS[0]
     target = file_of(directory, key)
+    deadline = time.monotonic() + LANE_WAIT_S
     while not target.exists():
         if proc.poll() is not None and not target.exists():
+            started.result()  # the lane thread has read its stderr
+            warnings.warn(f"tests/lane_fits.py exited {proc.returncode} without {key}; it is "
+                          f"computed in the test process:\n{_FITS[0][2]}", stacklevel=2)
+            return None
+        if time.monotonic() > deadline:
+            proc.kill()
+            warnings.warn(f"tests/lane_fits.py wrote no {key} in {LANE_WAIT_S:g} s and was "
+                          "stopped; it is computed in the test process", stacklevel=2)
             return None
         time.sleep(0.02)
     return pickle.loads(target.read_bytes())
@@ -341,9 +356,10 @@ def lane_fit(key: tuple):
 def _beside_job(job):
     """``job(directory)`` submitted to the lane (once), in a new temporary directory.
 
-    The lane is one thread, so the jobs run one at a time, in the order their tests were
-    collected: beside pytest's process there run mypy and one job at most, on the two
-    cores the suite is timed on. A job is a subprocess case that needs a process of its own
+    The lane is one thread, so the jobs run one at a time, in the order they were submitted
+    (:func:`pytest_collection_finish`: the full survey's fits first, then the ``beside``
+    jobs in the order their tests were collected): beside pytest's process there run mypy
+    and one job at most, on the two cores the suite is timed on. A job is a subprocess case that needs a process of its own
     (a memory or CPU limit, a peak measured) and takes the better part of a second of CPU
     or more; the thread only starts it and waits."""
     if job not in _BESIDE:
@@ -370,17 +386,19 @@ def beside(request: pytest.FixtureRequest):
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    """A mypy run that no test waited for (a run stopped early) ends with the session; so
-    do the lane's jobs not yet started (a running one ends within its own CPU limit: the
+    """A mypy run and a fits process (:func:`lane_fit`) that no test waited for (a run
+    stopped early, or a selection that needed only some fits) end with the session; so do
+    the lane's jobs not yet started (a running one ends within its own CPU limit: the
     interpreter waits for it), and the jobs' directories are removed."""
-    for proc in [*_MYPY, *(p for p, _ in _FITS)]:
+    if _BESIDE_LANE:  # first: a job not yet started must not start once the fits end
+        _BESIDE_LANE[0].shutdown(wait=False, cancel_futures=True)
+    for proc in [*_MYPY, *(entry[0] for entry in _FITS)]:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
     if _BESIDE_LANE:
         import shutil
 
-        _BESIDE_LANE[0].shutdown(wait=False, cancel_futures=True)
         for directory in _BESIDE_DIRS:
             shutil.rmtree(directory, ignore_errors=True)
 

@@ -12,6 +12,7 @@ tests/paper/test_shooting.py's ``refined`` checks.
 
 from __future__ import annotations
 
+import functools
 import os
 import pickle
 import sys
@@ -52,9 +53,11 @@ def compute(key: tuple, impulse=None):
     return refine_schedule(c.model, c.plan, schedule, track=False)
 
 
+@functools.cache
 def impulse_compiled(path: str, mode: str | None = None):
     """A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its
-    own ramp mode or ``mode``, without coverage."""
+    own ramp mode or ``mode``, without coverage; once per process (both refined fits start
+    from it)."""
     from odinc.compiler.pipeline import compile_mission
     from odinc.mission.load import load_mission
 

@@ -41,12 +41,10 @@ UM = 1e-6
 CM = 1e-2
 
 
-@functools.cache
-def impulse_compiled(path: str, mode: str | None = None):
-    """A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its
-    own ramp mode or ``mode``; once per session (collection asks for every mission's, and
-    each of its refinements again)."""
-    return lane_fits.impulse_compiled(path, mode)
+#: A shipped mission compiled with its Eq. 18 schedule (``method: impulse``), in its own ramp
+#: mode or ``mode``; once per session (collection asks for every mission's, and each of its
+#: refinements again).
+impulse_compiled = lane_fits.impulse_compiled
 
 
 def shipped(path: str):
