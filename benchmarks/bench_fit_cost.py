@@ -150,7 +150,11 @@ def _fit_phases() -> None:
     compile_mission(load_mission(SURVEY).mission)
     ordered = spent["solve_legs"] - spent["_track_job"] - spent.get("_deviation_job", 0.0)
     batched = spent["_start"] + spent["_track_job"] + spent["leg_deviations"]
-    two = max(ordered, spent["_track_job"] / 2) + (spent["_start"] + spent["leg_deviations"]) / 2
+    # The chunks' deviation jobs overlap the solves as their tracking does; the rest of the
+    # deviations (the repair pass's, or all legs' without tracking) wait for their batches.
+    beside = spent["_track_job"] + spent.get("_deviation_job", 0.0)
+    waited = spent["_start"] + spent["leg_deviations"] - spent.get("_deviation_job", 0.0)
+    two = max(ordered, beside / 2) + waited / 2
     print(f"   the fit in this process: batched {batched:.2f} s (first flights and Jacobians "
           f"{spent['_start']:.2f}, tracking {spent['_track_job']:.2f}, deviations "
           f"{spent['leg_deviations']:.2f}), solves in order {ordered:.2f} s: two workers at best "

@@ -254,7 +254,10 @@ def _yield_to_caller() -> None:
     import os
 
     if hasattr(os, "nice"):  # POSIX; elsewhere the workers keep the command's priority
-        os.nice(WORKER_NICENESS)
+        try:
+            os.nice(WORKER_NICENESS)
+        except OSError:  # a sandbox that refuses it: the workers keep the command's priority
+            pass
 
 
 def _died() -> EnvironmentFailure:

@@ -38,9 +38,9 @@ TRACKING_ENOUGH_M = 0.01
 #: the cost's steepest descent, and the best that lowers the cost is taken.
 TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
 #: A leg whose accepted step lowered its tracking cost by less than this fraction stops
-#: there: it is at the constrained optimum of its layout to within that (the full survey's
-#: side transects gained 0.4 % over their last four steps, the legs beside them nothing
-#: after the first), and each further step flies its Jacobians again.
+#: there (a heuristic, not a bound on what more steps could gain: the full survey's side
+#: transects gained 0.4 mm of their 55 mm, under 1 %, over their last four steps, the legs
+#: beside them nothing after the first), since each further step flies its Jacobians again.
 TRACKING_STALL = 0.02
 #: Vertices of a leg's sampled planned path at most (every 0.01 s up to this many).
 PATH_VERTICES = 4000
