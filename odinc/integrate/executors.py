@@ -251,13 +251,14 @@ class _Done:
 
 def _yield_to_caller() -> None:
     """A worker's initializer: :data:`WORKER_NICENESS` below the command's priority."""
+    import contextlib
     import os
 
-    if hasattr(os, "nice"):  # POSIX; elsewhere the workers keep the command's priority
-        try:
+    # POSIX only; where it is missing or refused (a sandbox), the workers keep the
+    # command's priority.
+    if hasattr(os, "nice"):
+        with contextlib.suppress(OSError):
             os.nice(WORKER_NICENESS)
-        except OSError:  # a sandbox that refuses it: the workers keep the command's priority
-            pass
 
 
 def _died() -> EnvironmentFailure:
