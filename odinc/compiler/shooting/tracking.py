@@ -434,7 +434,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 continue
             j_e, steps = _step(lp, states, perturbation, projector, enough_m)
             at[i] = (x, j_e, r_e)
-            if steps is None or stalled:  # stalled: at the optimum within TRACKING_STALL
+            if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]
             else:
                 pending[i] = (steps(TRACKING_DAMPING), cost, steps)
