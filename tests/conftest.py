@@ -211,54 +211,76 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         compileall.compile_dir(os.fspath(ROOT / "odinc"), quiet=1)
 
 
+def _waits_for_the_lane(item: pytest.Item) -> bool:
+    """Whether the test reads a result of the lane: mypy's (:func:`mypy_run`) or its own
+    subprocess case's (``@pytest.mark.beside``)."""
+    return ("mypy_run" in getattr(item, "fixturenames", ())
+            or item.get_closest_marker("beside") is not None)
+
+
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config,
+                                  items: list[pytest.Item]) -> None:
+    """The tests that read a result of the lane run last, in their collected order: the
+    lane (one process at a time on the other core) has the whole run to compute them, so
+    that no test waits for it and no third process competes with this one. The shooting
+    fits the lane computes first are read from tests/paper on, well after they are done."""
+    items[:] = ([item for item in items if not _waits_for_the_lane(item)]
+                + [item for item in items if _waits_for_the_lane(item)])
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Move everything collection left alive (odinc, scipy, matplotlib, hypothesis, the test
     modules and their parameters: some 350 000 objects) out of the cyclic garbage
     collector's reach: otherwise every full collection during the tests walks them all
     again, and the tests that make many small objects (the YAML of the fuzz tests' mutants)
-    spent about half their time there. Then what runs beside the tests starts, for the
-    collected tests that ask for it: mypy (:func:`mypy_run`) and the lane (:func:`beside`)."""
+    spent about half their time there. Then the lane starts (:func:`_beside_job`, one job
+    at a time on the other core) with what the collected tests ask for, in the order they
+    read it: the full survey's fits (:func:`lane_fit`), mypy (:func:`mypy_run`) and the
+    subprocess cases of ``beside`` (those tests run last:
+    :func:`pytest_collection_modifyitems`)."""
     gc.collect()
     gc.freeze()
-    if not session.config.option.collectonly and any(
-            "mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
-        _mypy_process()
-    if not session.config.option.collectonly:
-        if any(item.get_closest_marker("shipped_fits") for item in session.items):
-            _beside_job(_lane_fits)
-        for item in session.items:
-            for mark in item.iter_markers("beside"):
-                _beside_job(mark.kwargs["job"])
+    if session.config.option.collectonly:
+        return
+    if any(item.get_closest_marker("shipped_fits") for item in session.items):
+        _beside_job(_lane_fits)
+    if any("mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
+        _beside_job(_mypy_job)
+    for item in session.items:
+        for mark in item.iter_markers("beside"):
+            _beside_job(mark.kwargs["job"])
 
 
-#: The mypy run of :func:`mypy_run`, once started.
+#: The mypy process of :func:`_mypy_job`, once started.
 _MYPY: list = []
 
 
-def _mypy_process():
-    """``python -m mypy`` from the repository root with pyproject.toml's [tool.mypy], started
-    once, in the background."""
+def _mypy_job(directory: Path) -> tuple[int, str] | None:
+    """``python -m mypy`` from the repository root with pyproject.toml's [tool.mypy]: (exit
+    status, output), or None when mypy is not installed. A job of the lane."""
     import importlib.util
     import subprocess
 
-    if not _MYPY and importlib.util.find_spec("mypy") is not None:
-        _MYPY.append(subprocess.Popen(
-            [sys.executable, "-m", "mypy", "--config-file", os.fspath(ROOT / "pyproject.toml")],
-            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-    return _MYPY[0] if _MYPY else None
+    if importlib.util.find_spec("mypy") is None:
+        return None
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mypy", "--config-file", os.fspath(ROOT / "pyproject.toml")],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _MYPY.append(proc)
+    out, _ = proc.communicate(timeout=600)
+    return proc.returncode, out
 
 
 @pytest.fixture(scope="session")
 def mypy_run() -> tuple[int, str]:
-    """(exit status, output) of mypy on the package (tests/system/test_layout.py). The
-    process starts when collection ends, when a collected test asks for this fixture: its
-    8 s of a first run without a cache go on beside the other tests rather than after them.
-    Skips when mypy is not installed."""
-    proc = _mypy_process()
-    if proc is None:
+    """(exit status, output) of mypy on the package (tests/system/test_layout.py), run in the
+    lane from the end of collection when a collected test asks for this fixture: its 8 s
+    (20 s without a cache) go on beside the other tests rather than after them. Skips when
+    mypy is not installed."""
+    result = _beside_job(_mypy_job).result()
+    if result is None:
         pytest.skip("mypy is not installed")
-    out, _ = proc.communicate(timeout=600)
-    return proc.returncode, out
+    return result
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -357,9 +379,9 @@ def _beside_job(job):
     """``job(directory)`` submitted to the lane (once), in a new temporary directory.
 
     The lane is one thread, so the jobs run one at a time, in the order they were submitted
-    (:func:`pytest_collection_finish`: the full survey's fits first, then the ``beside``
-    jobs in the order their tests were collected): beside pytest's process there run mypy
-    and one job at most, on the two cores the suite is timed on. A job is a subprocess case that needs a process of its own
+    (:func:`pytest_collection_finish`: the full survey's fits, mypy, then the ``beside``
+    jobs in the order their tests were collected): beside pytest's process there runs one
+    job at most, on the two cores the suite is timed on. A job is a subprocess case that needs a process of its own
     (a memory or CPU limit, a peak measured) and takes the better part of a second of CPU
     or more; the thread only starts it and waits."""
     if job not in _BESIDE:
