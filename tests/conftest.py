@@ -106,6 +106,24 @@ def mission(legs, **top) -> Mission:
     return Mission.model_validate(data)
 
 
+#: A twist and then a sway-and-surge from 3 m down, fitted with plateaus of 4 s at most: the
+#: tracking pass moves both legs' values (their path deviations fall from 24 and 17 mm to
+#: 13 and 11 mm). Small enough for the tests of the fit's order and tracking rules.
+TWO_LEGS = [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9], "angular_deg": [0, 0, -60],
+             "duration_s": 12},
+            {"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
+
+
+@functools.cache
+def two_legs_compiled():
+    """:data:`TWO_LEGS` compiled with its Eq. 18 schedule (no coverage, no allocation), once
+    per session: what refine_schedule starts from."""
+    from odinc.compiler.pipeline import compile_mission
+
+    return compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
+                           allocate=False)
+
+
 @functools.cache
 def _compiled_file(path: str, method: str):
     from odinc.compiler.pipeline import compile_mission

@@ -10,9 +10,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import MM, mission
+from conftest import MM, two_legs_compiled
 
-from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.shooting import order
 from odinc.compiler.shooting.fit import refine_schedule
 from odinc.integrate.executors import JobPool
@@ -45,21 +44,13 @@ class Late(JobPool):
         return SimpleNamespace(done=lambda: False, result=functools.partial(fn, job))
 
 
-#: A twist and then a sway-and-surge, plateaus of 4 s at most: the tracking pass moves both
-#: legs' values (their path deviations fall from 24 and 17 mm to 13 and 11 mm).
-TWO_LEGS = [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9], "angular_deg": [0, 0, -60],
-             "duration_s": 12},
-            {"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
-
-
 def test_the_fit_is_the_same_whenever_a_chunks_tracking_comes_back(monkeypatch):
     """Each leg its own chunk (CHUNK_RUNS 1): in process, leg 0 is tracked and solved again
     before leg 1 is solved; with the late pool, both legs are solved first and the tracked
     legs solved again at the end. The fitted schedule and the tally are the same bits; the
     progress says which came first."""
     monkeypatch.setattr(order, "CHUNK_RUNS", 1)
-    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
-                        allocate=False)
+    c = two_legs_compiled()
     runs = {}
     for name, pool in (("now", JobPool()), ("late", Late())):
         seen: list = []
@@ -87,8 +78,7 @@ def test_the_deviations_measured_chunk_by_chunk_are_those_of_the_fitted_schedule
     from odinc.compiler.shooting.tracking import leg_deviations
 
     monkeypatch.setattr(order, "CHUNK_RUNS", 1)
-    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
-                        allocate=False)
+    c = two_legs_compiled()
     seen = {}
     solve_legs = order.solve_legs
 
@@ -114,8 +104,7 @@ def test_a_deviation_flight_that_cannot_be_integrated_is_measured_again_at_the_e
     from odinc.compiler.shooting import tracking
 
     monkeypatch.setattr(order, "CHUNK_RUNS", 1)
-    c = compile_mission(mission(TWO_LEGS, start={"position_m": [0, 0, 3]}), coverage=False,
-                        allocate=False)
+    c = two_legs_compiled()
     good = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     real = tracking.leg_deviations
     calls = []

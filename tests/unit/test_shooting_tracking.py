@@ -94,16 +94,11 @@ def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypat
     there. Without the rule (0) the pass takes more steps on this twist and translation
     (more batch runs) and gains under 0.2 mm of path deviation with them; the leg ends are
     reached either way."""
-    from conftest import mission
+    from conftest import two_legs_compiled
 
-    from odinc.compiler.pipeline import compile_mission
     from odinc.compiler.shooting.fit import refine_schedule
 
-    legs = [{"kind": "twist", "linear_m": [1.8, -0.2, 0.9], "angular_deg": [0, 0, -60],
-             "duration_s": 12},
-            {"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
-    c = compile_mission(mission(legs, start={"position_m": [0, 0, 3]}), coverage=False,
-                        allocate=False)
+    c = two_legs_compiled()
     stalled = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     monkeypatch.setattr(tracking, "TRACKING_STALL", 0.0)
     every = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
