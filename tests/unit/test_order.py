@@ -21,14 +21,23 @@ def test_chunks_are_consecutive_legs_of_at_most_chunk_runs_first_tracking_runs()
     """A leg of P plateaus costs 6 P + 1 runs: legs of 30, 30, 40, 5 and 120 plateaus cost
     181, 181, 241, 31 and 721; within 600 runs the first two go together, the third and
     fourth, and the fifth, over the bound alone, on its own. Six legs of 99 plateaus in all
-    cost 600 runs exactly: one chunk."""
-    def fit(*plateaus):
-        return SimpleNamespace(legs=[SimpleNamespace(plateaus=np.zeros(p)) for p in plateaus])
+    cost 600 runs exactly: one chunk. Each leg's chunk is known before its solve, with the
+    legs settled only up to the next one (whose size tells whether the chunk closes)."""
+    def chunks(*plateaus):
+        fit = SimpleNamespace(legs=[SimpleNamespace(plateaus=np.zeros(p)) for p in plateaus])
+        settled: list = []
+        laid = order._Chunks(fit, settled.append)
+        closed = []
+        for i in range(len(plateaus)):
+            closed.append(laid.closed_by(i))
+            assert settled == list(range(min(i + 2, len(plateaus))))
+        assert [c for c in closed if c is not None] == laid.chunks
+        return laid.chunks
 
     assert order.CHUNK_RUNS == 600
-    assert order.tracking_chunks(fit(30, 30, 40, 5, 120)) == [[0, 1], [2, 3], [4]]
-    assert order.tracking_chunks(fit(20, 20, 20, 20, 10, 9)) == [[0, 1, 2, 3, 4, 5]]
-    assert order.tracking_chunks(fit()) == []
+    assert chunks(30, 30, 40, 5, 120) == [[0, 1], [2, 3], [4]]
+    assert chunks(20, 20, 20, 20, 10, 9) == [[0, 1, 2, 3, 4, 5]]
+    assert chunks() == []
 
 
 def test_the_second_solves_values_must_be_set_up_first():
@@ -118,3 +127,19 @@ def test_a_deviation_flight_that_cannot_be_integrated_is_measured_again_at_the_e
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert calls == [1, 1, 2]  # the two chunks, then all legs at once
     np.testing.assert_allclose(result.path_deviation_m, good.path_deviation_m, atol=1e-3 * MM)
+
+
+@pytest.mark.parametrize("pool", [JobPool(), Late()], ids=["now", "late"])
+def test_a_start_flight_that_cannot_be_integrated_makes_the_mission_infeasible(monkeypatch, pool):
+    """The Eq. 18 flights go to the pool group by group and are read as the solves reach
+    their legs: one that fails is the same InfeasibleError whether it failed before any
+    solve (in process) or when its leg's turn came (the late pool), not a RuntimeError."""
+    from odinc.compiler.shooting import fit as fit_module
+    from odinc.errors import InfeasibleError
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("step size underflow")
+    monkeypatch.setattr(fit_module, "fly_leg", fail)
+    c = two_legs_compiled()
+    with pytest.raises(InfeasibleError, match="the Eq. 18 schedule could not be flown: step size"):
+        refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, pool=pool)

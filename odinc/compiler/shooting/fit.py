@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -22,8 +23,10 @@ from odinc.compiler.shooting.flights import (
     ReleaseState,
     ShootingLeg,
     fit_failure,
-    fly_legs,
-    leg_jacobians,
+    fly_leg,
+    jacobian_batch,
+    jacobian_groups,
+    relaid_leg,
     release_state,
     shooting_legs,
 )
@@ -262,10 +265,9 @@ def refine_schedule(
         aim=aim, perturbation=perturbation, jacobian_tolerance=jacobian_tolerance,
         rtol=rtol, atol=atol,
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
-    fit, counters, residual0, jacobians = _start(settings, plan, schedule, max_plateau_s, pool)
-    initial = np.stack(residual0, axis=1)
-    solve_legs(fit, counters, settings, residual0, jacobians, max_iterations, required, progress,
-               track, pool)
+    fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool)
+    solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
+    initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
     from odinc.compiler.shooting.tracking import leg_deviations
 
@@ -324,17 +326,16 @@ class _Fit:
         self.chunks: list[list[int]] | None = None
 
     def split(self, layout: PlateauLayout, k: int) -> None:
-        """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its value)."""
+        """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its
+        value): the legs from its leg on relaid (the later ones only shifted), its leg's
+        Gram factor anew."""
         self.values = doubled(self.values, k)
         if self.again is not None:
             self.again = doubled(self.again, k)
-        self.relayout(layout)
-
-    def relayout(self, layout: PlateauLayout) -> None:
-        """Take ``layout``: its legs and their Gram factors."""
+        i = int(layout.leg[k])
         self.layout = layout
-        self.legs = shooting_legs(self.plan, layout)
-        self.factors = [_gram(layout, g, self.long_s) for g in self.legs]
+        self.legs = self.legs[:i] + [relaid_leg(lg, layout) for lg in self.legs[i:]]
+        self.factors[i] = _gram(layout, self.legs[i], self.long_s)
 
 
 def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.ndarray:
@@ -345,8 +346,8 @@ def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.n
 def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
            pool: JobPool):
     """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
-    ends and every leg's Jacobian there, all legs at once (the fit, its counters, the
-    residuals and the Jacobians)."""
+    ends and every leg's Jacobian there, sent to ``pool`` group by group (the fit, its
+    counters, and the :class:`_Starts` that gives them leg by leg)."""
     model = settings.model
 
     def means(p: int, cuts: np.ndarray) -> np.ndarray:
@@ -358,47 +359,102 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
     legs = shooting_legs(plan, layout)
     n = len(legs)
-    try:
-        residual0 = fly_legs(model, layout, legs, layout.value, settings.rtol, settings.atol, pool)
-        # The batch flies every leg with its last plateau split in two (equal values
-        # either side of the new ramp: the same control). A leg whose end conditions its
-        # plateaus barely control unsplit (the lightly damped pitch and roll pendulum
-        # under long plateaus) keeps the split; the others get their unsplit Jacobian by
-        # adding the two pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x).
-        trial_layout, split_at = layout, {}
-        for i in range(n):
-            candidate = split_plateau(trial_layout, i, last=True) or split_plateau(trial_layout, i)
-            if candidate is not None:
-                trial_layout, split_at[i] = candidate
-        trial_legs = shooting_legs(plan, trial_layout)
-        jacobians, batch_runs = leg_jacobians(model, trial_layout, trial_legs, trial_layout.value,
-                                              settings.perturbation, settings.jacobian_tolerance,
-                                              settings.jacobian_tolerance, pool)
-        keep = set()
-        for i, k in split_at.items():
-            local = k - int(trial_legs[i].plateaus[0])  # the first piece, within the leg
-            jac = jacobians[i]
-            c = 6 + 6 * local
-            merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
-                                     jac[:, c + 12:]], axis=1)
-            if (_conditioning(merged[:, 6:], _gram(layout, legs[i], long_s), settings.metric)
-                    < SPLIT_CONDITION):
-                keep.add(i)
-            else:
-                jacobians[i] = merged
-        for i in sorted(keep, reverse=True):  # later legs first: indices before stay valid
-            split = split_plateau(layout, i, last=True) or split_plateau(layout, i)
-            if split is not None:  # always: the trial layout split this leg alike
-                layout = split[0]
-        legs = shooting_legs(plan, layout)
-    except RuntimeError as exc:
-        raise InfeasibleError(f"shooting: the Eq. 18 schedule could not be flown: {exc}") from None
+    # The batch flies every leg with its last plateau split in two (equal values either
+    # side of the new ramp: the same control). A leg whose end conditions its plateaus
+    # barely control unsplit (the lightly damped pitch and roll pendulum under long
+    # plateaus) keeps the split; the others get their unsplit Jacobian by adding the two
+    # pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x): _Starts.settle.
+    trial_layout, split_at = layout, {}
+    for i in range(n):
+        candidate = split_plateau(trial_layout, i, last=True) or split_plateau(trial_layout, i)
+        if candidate is not None:
+            trial_layout, split_at[i] = candidate
+    trial_legs = shooting_legs(plan, trial_layout)
     fit = _Fit(plan=plan, long_s=long_s, layout=layout, legs=legs,
                factors=[_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
                final=np.empty((12, n)))
     counters = _Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
-                         flights=n, batch_runs=batch_runs)
-    return fit, counters, residual0, jacobians
+                         flights=n, batch_runs=0)
+    groups = jacobian_groups(trial_legs)
+    futures = []
+    with _flown_or_infeasible():
+        for g in groups:  # in the order of the legs: the solves need them in that order
+            futures.append(pool.submit(_start_job, (
+                model, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
+                settings.perturbation, settings.rtol, settings.atol,
+                settings.jacobian_tolerance)))
+    pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
+    return fit, counters, _Starts(fit, counters, settings, pool, groups, futures, pieces)
+
+
+def _start_job(job: tuple) -> tuple[list, list, int]:
+    """One group of legs' start (module level: pickled): each leg's end residual (12,) flown
+    alone with the Eq. 18 values, their central-difference Jacobians in one batch on the
+    trial layout (:func:`odinc.compiler.shooting.flights.jacobian_batch`), and its runs."""
+    model, layout, legs, trial_layout, trial_legs, perturbation, rtol, atol, jac_tol = job
+    residuals = [fly_leg(model, layout, lg, layout.value, rtol, atol) for lg in legs]
+    jacobians, runs = jacobian_batch(model, trial_layout, trial_legs, trial_layout.value,
+                                     perturbation, jac_tol, jac_tol)
+    return residuals, jacobians, runs
+
+
+@contextmanager
+def _flown_or_infeasible():
+    """A start flight that cannot be integrated: the mission cannot be fitted (exit 1)."""
+    try:
+        yield
+    except RuntimeError as exc:
+        raise InfeasibleError(f"shooting: the Eq. 18 schedule could not be flown: {exc}") from None
+
+
+class _Starts:
+    """Every leg's Eq. 18 end residual and first Jacobian, as the pool gives them group by
+    group, with the leg's layout settled (its last plateau kept split or not) in the
+    fit's layout in the order of the legs, and its batch runs counted. ``starts(i)``
+    settles the legs up to ``i`` (waiting for their groups) and gives leg ``i``'s
+    residual (12,) and Jacobian (12, 6 + 6 P_i): so the first legs are solved while the
+    later groups fly (one fit's, so mutable)."""
+
+    __slots__ = ("counters", "fit", "futures", "group_of", "jacobians", "pieces", "pool",
+                 "residuals", "settings", "settled")
+
+    def __init__(self, fit: _Fit, counters: _Counters, settings: LegSettings, pool: JobPool,
+                 groups: list[list[int]], futures: list, pieces: dict[int, int]) -> None:
+        self.fit, self.counters, self.settings, self.pool = fit, counters, settings, pool
+        self.futures, self.pieces = futures, pieces
+        self.group_of = [g for g, legs in enumerate(groups) for _ in legs]
+        self.residuals: list[np.ndarray] = []
+        self.jacobians: list[np.ndarray] = []
+        self.settled = 0
+
+    def __call__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        while self.settled <= i:
+            self.settle(self.settled)
+            self.settled += 1
+        return self.residuals[i], self.jacobians[i]
+
+    def settle(self, i: int) -> None:
+        """Leg ``i``'s start taken (legs before it are settled)."""
+        g = self.group_of[i]
+        if len(self.residuals) == i and (i == 0 or self.group_of[i - 1] != g):
+            with _flown_or_infeasible():
+                residuals, jacobians, runs = self.pool.result(self.futures[g])
+            self.futures[g] = None  # its arrays are taken
+            self.residuals += residuals
+            self.jacobians += jacobians
+            self.counters.batch_runs += runs
+        fit = self.fit
+        if i not in self.pieces:
+            return
+        jac, c = self.jacobians[i], 6 + 6 * self.pieces[i]
+        merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
+                                 jac[:, c + 12:]], axis=1)
+        if not _conditioning(merged[:, 6:], fit.factors[i], self.settings.metric) < SPLIT_CONDITION:
+            self.jacobians[i] = merged
+            return
+        split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
+        if split is not None:  # always: the trial layout split this leg alike
+            fit.split(*split)
 
 
 def _check_ends(fit: _Fit, required: Tolerance) -> None:

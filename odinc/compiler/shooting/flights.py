@@ -5,6 +5,7 @@ the last leg end."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from itertools import pairwise
 
 import numpy as np
@@ -73,6 +74,7 @@ class ShootingLeg(Record):
 
 
 def shooting_legs(plan: Plan, layout: PlateauLayout) -> list:
+    """Every plan leg's shooting problem on ``layout``, in the order of the legs."""
     out = []
     for leg in plan.legs:
         idx = np.flatnonzero(layout.leg == leg.index)
@@ -88,6 +90,16 @@ def shooting_legs(plan: Plan, layout: PlateauLayout) -> list:
             label=leg.label,
         ))
     return out
+
+
+def relaid_leg(leg: ShootingLeg, layout: PlateauLayout) -> ShootingLeg:
+    """``leg`` on ``layout``, a layout whose plateaus differ from the leg's own only in
+    their number before it or in it (splits): what :func:`shooting_legs` gives, without the
+    plan's end pose computed again (most of its cost)."""
+    idx = np.flatnonzero(layout.leg == leg.index)
+    return replace(leg, plateaus=readonly(idx, int), entry=int(idx[0]) - 1,
+                   t0_s=float(layout.start_s[idx[0]] - layout.ramp_s),
+                   t1_s=float(layout.end_s[idx[-1]]))
 
 
 def end_residual(leg: ShootingLeg, y: np.ndarray) -> np.ndarray:
@@ -127,29 +139,37 @@ def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol, pool: J
     Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
     plateau values, plateau-major), and the number of runs flown.
     """
-    groups: list[list[ShootingLeg]] = []
+    out: list[np.ndarray] = []
+    runs = 0
+    for jac, k in pool.map(_jacobian_job, [(model, layout, [legs[i] for i in g], values,
+                                            perturbation, rtol, atol)
+                                           for g in jacobian_groups(legs)]):
+        out += jac
+        runs += k
+    return out, runs
+
+
+def jacobian_groups(legs: list) -> list[list[int]]:
+    """The batches of :func:`leg_jacobians`: positions in ``legs`` of consecutive legs whose
+    central differences (two runs per component of a plateau value or of the entry) make at
+    most :data:`BATCH_RUNS` runs (a leg with more is a batch of its own)."""
+    groups: list[list[int]] = []
     group_runs = 0
-    for leg in legs:
+    for i, leg in enumerate(legs):
         n = 2 * 6 * (leg.plateaus.size + (leg.entry >= 0))
         if groups and groups[-1] and group_runs + n > BATCH_RUNS:
             groups.append([])
             group_runs = 0
         if not groups:
             groups.append([])
-        groups[-1].append(leg)
+        groups[-1].append(i)
         group_runs += n
-    out: list[np.ndarray] = []
-    runs = 0
-    for jac, k in pool.map(_jacobian_job, [(model, layout, g, values, perturbation, rtol, atol)
-                                           for g in groups]):
-        out += jac
-        runs += k
-    return out, runs
+    return groups
 
 
 def _jacobian_job(job):
-    """:func:`_jacobian_batch` of one job tuple (a module-level function: pickled)."""
-    return _jacobian_batch(*job)
+    """:func:`jacobian_batch` of one job tuple (a module-level function: pickled)."""
+    return jacobian_batch(*job)
 
 
 def fly_legs(model, layout, legs, values, rtol, atol, pool: JobPool = IN_PROCESS) -> list:
@@ -167,7 +187,7 @@ def _fly_legs_job(job):
     return [fly_leg(model, layout, lg, values, rtol, atol) for lg in legs]
 
 
-def _jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):
+def jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):
     """:func:`leg_jacobians` of some legs in one batch."""
     runs_t, runs_w, starts_p, starts_a, ends, owners = [], [], [], [], [], []
     for i, leg in enumerate(legs):

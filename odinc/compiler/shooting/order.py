@@ -40,16 +40,16 @@ CHUNK_RUNS = 600
 REPAIR_RUNS = 150
 
 
-def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0: list,
-               jacobians: list, max_iterations: int, required: Tolerance,
-               progress: Callable[[float, int, int], None] | None, track: bool,
-               pool: JobPool) -> None:
-    """Every leg end reached in order from the Eq. 18 values (``residual0``, ``jacobians``:
-    each leg's end residual and Jacobian there); with ``track``, the tracking pass chunk by
-    chunk and the ends reached again. ``fit.values`` holds the result."""
+def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
+               starts: Callable[[int], tuple[np.ndarray, np.ndarray]], max_iterations: int,
+               required: Tolerance, progress: Callable[[float, int, int], None] | None,
+               track: bool, pool: JobPool) -> None:
+    """Every leg end reached in order from the Eq. 18 values (``starts(i)``: leg ``i``'s
+    end residual and Jacobian there, its layout settled with those of the legs before);
+    with ``track``, the tracking pass chunk by chunk and the ends reached again.
+    ``fit.values`` holds the result."""
     n = len(fit.legs)
-    chunks = tracking_chunks(fit) if track else []
-    closing = {chunk[-1]: chunk for chunk in chunks}
+    chunks = _Chunks(fit, starts)
     if track:
         fit.again = fit.values.copy()
     pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
@@ -73,15 +73,16 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
             fit, settings, chunk, _again(fit)))))
 
     for i in range(n):
-        _solve_first(fit, counters, settings, i, residual0[i], jacobians[i], max_iterations,
-                     required)
+        residual_i, jac_i = starts(i)
+        closed = chunks.closed_by(i) if track else None  # before leg i's own splits
+        _solve_first(fit, counters, settings, i, residual_i, jac_i, max_iterations, required)
         count[0] += 1
         if track:
             p = fit.legs[i].plateaus
             _again(fit)[:, p] = fit.values[:, p]
-            if i in closing:
-                pending.append((closing[i], pool.submit(_track_job, _track_job_of(
-                    fit, settings, closing[i]))))
+            if closed is not None:
+                pending.append((closed, pool.submit(_track_job, _track_job_of(
+                    fit, settings, closed))))
             while pending and pending[0][1].done():
                 again(*pending.popleft())
         report()
@@ -89,7 +90,7 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings, residual0:
         again(*pending.popleft())
     if track:
         fit.values, fit.again = _again(fit), None
-        fit.chunks = chunks
+        fit.chunks = chunks.chunks
         flown = [pool.result(future) for _, future in measured]
         # A flight that could not be integrated: measured again after the leg ends are
         # judged (refine_schedule), so that a leg that missed its end is named first.
@@ -134,20 +135,35 @@ def _again(fit: _Fit) -> np.ndarray:
     return fit.again
 
 
-def tracking_chunks(fit: _Fit) -> list[list[int]]:
-    """Consecutive legs, each chunk's first tracking round (6 P_i + 1 runs per leg) at most
-    one batch of the pass (:data:`odinc.compiler.shooting.tracking.BATCH_RUNS`), from the
-    layout before any leg is solved (so the chunks do not depend on the solves)."""
-    chunks: list[list[int]] = []
-    size = 0
-    for i, leg in enumerate(fit.legs):
-        runs = 6 * leg.plateaus.size + 1
-        if not chunks or size + runs > CHUNK_RUNS:
-            chunks.append([])
-            size = 0
-        chunks[-1].append(i)
-        size += runs
-    return chunks
+class _Chunks:
+    """The tracking pass's chunks, laid out leg by leg as the legs' layouts are settled
+    (``starts``): consecutive legs, each chunk's first tracking round (6 P_i + 1 runs per
+    leg) at most one batch of the pass (:data:`CHUNK_RUNS`), with the plateaus of each
+    leg's settled layout before any of its own solve's splits (so that the chunks do not
+    depend on the solves). One fit's, so mutable."""
+
+    __slots__ = ("chunks", "fit", "size", "starts")
+
+    def __init__(self, fit: _Fit, starts: Callable[[int], Any]) -> None:
+        self.fit, self.starts = fit, starts
+        self.chunks: list[list[int]] = []
+        self.size = 0
+
+    def closed_by(self, i: int) -> list[int] | None:
+        """The chunk whose last leg is ``i``, or None (leg ``i`` settled already: the
+        next leg is settled to tell)."""
+        n = len(self.fit.legs)
+        for j in range(sum(map(len, self.chunks)), min(i + 2, n)):
+            self.starts(j)
+            runs = 6 * self.fit.legs[j].plateaus.size + 1
+            if not self.chunks or self.size + runs > CHUNK_RUNS:
+                self.chunks.append([])
+                self.size = 0
+            self.chunks[-1].append(j)
+            self.size += runs
+        if i == n - 1 or self.chunks[-1][0] == i + 1:
+            return self.chunks[-1] if i == n - 1 else self.chunks[-2]
+        return None
 
 
 def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
