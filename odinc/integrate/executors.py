@@ -148,6 +148,7 @@ class JobPool:
         self.workers, self.dask_address = int(workers), dask_address
         self._pool: Any = None
         self._client: Any = None
+        self._queue: _Queue | None = None
 
     @property
     def parallel(self) -> bool:
@@ -180,15 +181,22 @@ class JobPool:
 
     def submit(self, fn: Callable[[Any], Any], job: Any) -> Any:
         """``fn(job)`` as a future: its ``done()`` says whether it is computed, and
-        :meth:`result` gives it. When nothing is parallel it is computed now, here."""
+        :meth:`result` gives it. When nothing is parallel it is computed now, here.
+
+        Local workers take the submitted jobs in order, one each at a time; a job that none
+        has taken yet when :meth:`result` asks for it is computed in this process instead
+        (it would otherwise wait while this process waits for it)."""
         if not self.parallel:
             return _Done(fn(job))
         if self.dask_address is not None:
             return self._dask().submit(fn, job, pure=False)
-        return self._processes().submit(fn, job)
+        if self._queue is None:
+            self._queue = _Queue(self._processes(), self.workers)
+        return self._queue.put(fn, job)
 
     def result(self, future: Any) -> Any:
-        """The result of a :meth:`submit`, waited for.
+        """The result of a :meth:`submit`, waited for (computed here if no worker has
+        taken it yet).
 
         Raises
         ------
@@ -198,6 +206,8 @@ class JobPool:
         from concurrent.futures.process import BrokenProcessPool
 
         try:
+            if isinstance(future, _Queued):
+                return future.wait()
             return future.result()
         except BrokenProcessPool:
             raise _died() from None
@@ -219,7 +229,10 @@ class JobPool:
         return self._pool
 
     def close(self) -> None:
-        """Shut the worker processes or the Dask client down."""
+        """Shut the worker processes or the Dask client down (jobs not taken are dropped)."""
+        if self._queue is not None:
+            self._queue.close()
+            self._queue = None
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
@@ -232,6 +245,114 @@ class JobPool:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class _Queued:
+    """A job of :meth:`JobPool.submit` with local workers: waiting in the :class:`_Queue`
+    until a worker is free (``future`` None), then the worker's future; or taken from the
+    queue by :meth:`wait` and computed in the caller's process (``future`` then holds the
+    outcome)."""
+
+    __slots__ = ("fn", "future", "job", "owner")
+
+    def __init__(self, owner: _Queue, fn: Callable[[Any], Any], job: Any) -> None:
+        self.owner, self.job = owner, job
+        self.fn: Callable[[Any], Any] | None = fn
+        self.future: Any = None
+
+    def done(self) -> bool:
+        """Whether it is computed (a job still waiting is not)."""
+        with self.owner.lock:
+            return self.future is not None and self.future.done()
+
+    def wait(self) -> Any:
+        """Its result: the worker's, or computed here if no worker has taken it (it would
+        otherwise wait for a worker while the caller waits for it)."""
+        if self.owner.take(self) and self.fn is not None:
+            from concurrent.futures import Future
+
+            here: Future = Future()
+            try:
+                here.set_result(self.fn(self.job))
+            except Exception as exc:  # noqa: BLE001 -- kept, as a worker's future keeps it
+                here.set_exception(exc)
+            self.fn = self.job = None
+            with self.owner.lock:
+                self.future = here
+        return self.future.result()
+
+
+class _Queue:
+    """The submitted jobs of a :class:`JobPool`'s local processes, in order: a feeder
+    thread hands each to the processes when one of them is free (so at most ``workers``
+    are in their hands at once, and the others can still be computed by the caller)."""
+
+    def __init__(self, executor: Any, workers: int) -> None:
+        import threading
+        from collections import deque
+
+        self.executor, self.workers = executor, workers
+        self.lock = threading.Condition(threading.RLock())
+        self.waiting: deque[_Queued] = deque()
+        self.running = 0
+        self.closing = False
+        self.thread = threading.Thread(target=self._feed, name="odinc-jobs", daemon=True)
+        self.thread.start()
+
+    def put(self, fn: Callable[[Any], Any], job: Any) -> _Queued:
+        queued = _Queued(self, fn, job)
+        with self.lock:
+            self.waiting.append(queued)
+            self.lock.notify_all()
+        return queued
+
+    def take(self, queued: _Queued) -> bool:
+        """Take a job that no worker has yet, for the caller to compute (True); or wait until
+        a worker has it (False: its ``future`` is set). Only the job waited for is taken:
+        computing another while a worker computes this one delayed the fit's solves (the
+        full survey's tracking of its last chunk, 0.86 s) and gained nothing."""
+        with self.lock:
+            while queued.future is None:
+                if queued in self.waiting:
+                    self.waiting.remove(queued)
+                    return True
+                self.lock.wait()  # the feeder is handing it over
+            return False
+
+    def _feed(self) -> None:
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+
+        while True:
+            with self.lock:
+                while not self.closing and not (self.waiting and self.running < self.workers):
+                    self.lock.wait()
+                if self.closing:
+                    return
+                queued = self.waiting.popleft()  # being handed over: take() waits for it
+                self.running += 1
+            # Outside the lock: the executor's own thread calls _finished, which takes it.
+            try:
+                future = self.executor.submit(queued.fn, queued.job)
+            except BrokenProcessPool as exc:  # its result() raises it: exit 4
+                future = Future()
+                future.set_exception(exc)
+            with self.lock:
+                queued.future = future
+                self.lock.notify_all()
+            future.add_done_callback(self._finished)
+
+    def _finished(self, _future: Any) -> None:
+        with self.lock:
+            self.running -= 1
+            self.lock.notify_all()
+
+    def close(self) -> None:
+        with self.lock:
+            self.closing = True
+            self.waiting.clear()
+            self.lock.notify_all()
+        self.thread.join()
 
 
 class _Done:

@@ -57,6 +57,35 @@ def test_the_workers_yield_to_the_command_process():
         assert set(pool.map(_niceness, range(4))) == {min(19, here + WORKER_NICENESS)}
 
 
+def _held(seconds: float) -> int:
+    import time
+
+    time.sleep(seconds)
+    return os.getpid()
+
+
+def _fails(_: int) -> int:
+    raise RuntimeError("no flight")
+
+
+def test_submitted_jobs_go_to_a_free_worker_and_one_none_took_is_computed_here():
+    """The workers take the submitted jobs in order, one each at a time: with both asleep for
+    a second, the third and fourth are still waiting when their results are asked for, so
+    they are computed in this process, not queued behind the sleepers (which this process
+    would wait for; a third job in the workers' hands would come back from one of them).
+    A job computed here that raises raises at every result, like a worker's."""
+    with JobPool(2) as pool:
+        sleepers = [pool.submit(_held, 1.0) for _ in range(2)]
+        third, fourth = pool.submit(_held, 0.0), pool.submit(_fails, 0)
+        assert pool.result(third) == os.getpid()
+        for _ in range(2):
+            with pytest.raises(RuntimeError, match="no flight"):
+                pool.result(fourth)
+        assert fourth.done()
+        assert os.getpid() not in {pool.result(f) for f in sleepers}
+        assert pool.result(pool.submit(_square, 6)) == 36
+
+
 def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
     with JobPool(2) as pool, pytest.raises(WorkerError, match="picklable"):
         pool.map(_square, [lambda: 1, lambda: 2])
