@@ -63,7 +63,8 @@ def compile_command(
         try:
             results.append(load_and_compile(path, method=method, lost_dof=lost_dof,
                                             before=lambda loaded: _refuse_outputs(out_dir, loaded),
-                                            workers=workers, dask_address=address))
+                                            workers=workers, dask_address=address,
+                                            reference=True))
         except MissionError as exc:
             problems += exc.problems
         except InfeasibleError as exc:

@@ -8,7 +8,7 @@ from odinc.errors import InfeasibleError, MissionError
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
                      allocate: bool = True, lost_dof=None, fit: bool = True, before=None,
-                     workers: int = 1, dask_address: str | None = None):
+                     workers: int = 1, dask_address: str | None = None, reference: bool = False):
     """Load, validate and compile one mission; errors come back located in the file.
 
     ``method`` (a :class:`odinc.cli.options.Method`, or None for the mission's own) replaces
@@ -20,7 +20,8 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     the fit starts from: ``odinc plan``'s preview). ``before(loaded)``, when given, runs
     between the two (compile refuses its outputs that are not regular files there).
     ``workers`` and ``dask_address`` (``--workers``, ``--executor``, checked by
-    :func:`odinc.cli.options.parallel_options`) are where the shooting fit's flights go."""
+    :func:`odinc.cli.options.parallel_options`) are where the shooting fit's flights go;
+    ``reference`` flies NAME.reference.csv's nominal flight there too (``compile``)."""
     from odinc.cli.malloc import tune_allocator
     from odinc.compiler.pipeline import compile_mission
     from odinc.mission.load import load_mission
@@ -41,7 +42,8 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
     try:
         compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
-                                   progress=bar, workers=workers, dask_address=dask_address)
+                                   progress=bar, workers=workers, dask_address=dask_address,
+                                   reference=reference)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)

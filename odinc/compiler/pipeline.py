@@ -7,7 +7,9 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from contextlib import nullcontext
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -78,6 +80,10 @@ class CompiledMission(Record):
     replan : odinc.compiler.failures.replan.Replan or None
         With ``lost_dof: replan`` and a layout of rank < 6: the legs replaced by motions
         that remain (possibly none); None otherwise.
+    reference : NominalFlight or None
+        The nominal flight of ``schedule`` at ``discretise.sample_rate_hz``
+        (NAME.reference.csv) when ``compile_mission(reference=True)`` asked for it and it
+        could be integrated; None otherwise.
     """
 
     mission: Mission
@@ -93,6 +99,7 @@ class CompiledMission(Record):
     shooting: ShootingResult | None = None
     thrust_summary: ThrustSummary | None = None
     replan: Replan | None = None
+    reference: NominalFlight | None = None
 
     @property
     def method(self) -> str:
@@ -109,6 +116,64 @@ class CompiledMission(Record):
         """Plan-time breakpoints of the schedule (plateau boundaries, spec 4.3), (P + 1,)."""
         p = self.eq18_schedule.plateaus
         return np.array([p[0].t0_s] + [q.t1_s for q in p])
+
+
+@record
+class NominalFlight(Record):
+    """The nominal flight of an upload schedule (NAME.reference.csv, spec 6.1).
+
+    Attributes
+    ----------
+    rate_hz : float
+    t_s : (S,)
+        k / rate over [0, duration], and the schedule's end.
+    pose : (6, S)
+        Position (m, earth frame) and roll, pitch, yaw (rad).
+    twist : (6, S)
+        Body velocity, m/s and rad/s.
+    """
+
+    rate_hz: float
+    t_s: np.ndarray
+    pose: np.ndarray
+    twist: np.ndarray
+
+
+def nominal_flight(model: VehicleModel, schedule: Schedule, plan: Plan,
+                   rate_hz: float) -> NominalFlight:
+    """``schedule`` (its knots joined linearly, the ``pwc`` control) flown through the
+    nominal model (Eqs. 11–12) from the plan's start at rest, in still water, at the
+    single-run tolerance, sampled at ``rate_hz``.
+
+    Raises
+    ------
+    RuntimeError
+        When the flight cannot be integrated.
+    """
+    from odinc._numeric import SAME_INSTANT_S
+    from odinc.integrate.controls import PiecewiseLinearControl
+    from odinc.integrate.kernel import simulate
+
+    duration = schedule.duration_s
+    t = np.arange(math.floor(duration * rate_hz + 1e-9) + 1) / rate_hz
+    t = t[t <= duration]
+    if duration - t[-1] > SAME_INSTANT_S:
+        t = np.append(t, duration)
+    position, attitude = plan.start_pose()
+    run = simulate(model, PiecewiseLinearControl(schedule.t_s, schedule.wrench), duration,
+                   position, attitude, t)
+    return NominalFlight(float(rate_hz), t, np.concatenate([run.position_m, run.attitude_rad]),
+                         run.velocity)
+
+
+def _nominal_job(job: tuple) -> NominalFlight | None:
+    """:func:`nominal_flight` of one job tuple, or None when it cannot be integrated (the
+    command that writes it flies it again and says why: odinc.flight.fly.reference_flight).
+    Module level: pickled."""
+    try:
+        return nominal_flight(*job)
+    except RuntimeError:
+        return None
 
 
 def _span_basis(layout: ThrusterLayout) -> np.ndarray:
@@ -169,7 +234,8 @@ def _check_fit_length(plan) -> None:
 def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = True,
                     allocate: bool = True,
                     progress: Callable[[float, int, int], None] | None = None,
-                    workers: int = 1, dask_address: str | None = None) -> CompiledMission:
+                    workers: int = 1, dask_address: str | None = None,
+                    reference: bool = False) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -212,6 +278,10 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     dask_address : str, optional
         ``tcp://HOST:PORT`` of a Dask scheduler for them instead (``--executor``). Either
         way the result is the same, bit for bit (:class:`odinc.integrate.executors.JobPool`).
+    reference : bool
+        Fly the final schedule's nominal flight too (``reference``, NAME.reference.csv:
+        ``odinc compile``). With ``--workers`` it flies in a worker while this process
+        measures the coverage.
     """
     spec = mission_record(mission)
     if spec.survey is not None:  # geometric legs: their size before any is built (issue #13)
@@ -239,35 +309,41 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     _check_flow_samples(plan, rate)
     if d.method == "shooting":
         _check_fit_length(plan)
-    survey = None
+    survey, nearest = None, None
     if spec.survey_problem is not None:
         raise MissionError(spec.survey_problem)
-    if spec.survey is not None:
+    if spec.survey is not None:  # clearance is validation: before any flight (coverage after)
         from odinc.compiler.survey.clearance import check_clearance, survey_report  # surveys only
 
-        if coverage:
-            survey = survey_report(spec.survey, plan)  # clearance first: a path through the bulb is invalid
-        else:  # clearance is validation and always runs; coverage only when it is reported
-            check_clearance(spec.survey, plan)
+        nearest = check_clearance(spec.survey, plan)
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
     _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
-    schedule, shooting = impulse, None
-    if d.method == "shooting":
-        from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
-        from odinc.integrate.executors import JobPool
+    schedule, shooting, flown = impulse, None, None
+    from odinc.integrate.executors import IN_PROCESS, JobPool
 
-        # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
-        span = None if layout.rank == 6 else _span_basis(layout)
-        with JobPool(workers, dask_address) as pool:
+    fitted = d.method == "shooting"
+    with JobPool(workers, dask_address) if fitted else nullcontext(IN_PROCESS) as pool:
+        if fitted:
+            from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
+
+            # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
+            span = None if layout.rank == 6 else _span_basis(layout)
             shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
                                        track=d.track_path,
                                        max_path_deviation_m=d.max_path_deviation_m, span=span,
                                        progress=progress, pool=pool)
-        schedule = shooting.schedule
-        check_reachable(layout, plan, schedule)  # and what the fit asks of them
-    if schedule is not impulse:  # shooting's splits add ramps
-        _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
+            schedule = shooting.schedule
+            check_reachable(layout, plan, schedule)  # and what the fit asks of them
+            # shooting's splits add ramps
+            _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
+        # The nominal flight goes to the pool (with --workers, a worker flies it while this
+        # process measures the coverage: 0.29 s and 0.25 s on the full survey).
+        nominal = pool.submit(_nominal_job, (model, schedule, plan, rate)) if reference else None
+        if spec.survey is not None and coverage:
+            survey = survey_report(spec.survey, plan, nearest)
+        if nominal is not None:
+            flown = pool.result(nominal)
     allocation = spec.allocation
     thrusts, summary = None, None
     if allocate and samples:
@@ -285,7 +361,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,
                            impulse_schedule=None if shooting is None else impulse,
-                           shooting=shooting, thrust_summary=summary, replan=replan)
+                           shooting=shooting, thrust_summary=summary, replan=replan,
+                           reference=flown)
 
 
 def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionRecord) -> Mission:

@@ -17,7 +17,6 @@ from typing import NamedTuple
 import numpy as np
 
 from odinc._numeric import (
-    SAME_INSTANT_S,
     merged_times,
     off_event_samples,
     readonly,
@@ -25,7 +24,7 @@ from odinc._numeric import (
     wrap_angle,
 )
 from odinc._record import Record, record
-from odinc.compiler.pipeline import CompiledMission
+from odinc.compiler.pipeline import CompiledMission, nominal_flight
 from odinc.errors import InfeasibleError
 from odinc.flight.compare import (
     CLEARANCE_STEP_S,
@@ -47,7 +46,6 @@ from odinc.integrate.dop853 import IntegrationStats
 from odinc.integrate.feedback import Feedback, LoopController, Reference
 from odinc.integrate.kernel import simulate
 from odinc.model.dynamics import VehicleModel
-from odinc.model.kinematics import euler_from_rotation
 
 CONTROL_KINDS = ("continuous", "pwc", "thrusters")
 
@@ -294,12 +292,9 @@ class StartPose(NamedTuple):
 
 
 def start_pose(compiled: CompiledMission, perturbation: Perturbation) -> StartPose:
-    """The pose the flown vehicle starts from."""
-    first = compiled.plan.legs[0]
-    attitude = euler_from_rotation(first.start_rotation)
-    # A rotation by δ about the earth vertical: Rz(δ) Rz(ψ) Ry(θ) Rx(φ) = Rz(ψ + δ) ...
-    attitude[2] = wrap_angle(attitude[2] + perturbation.yaw_offset_rad)
-    return StartPose(np.array(first.start_position_m, dtype=float), attitude)
+    """The pose the flown vehicle starts from: the plan's start, its yaw turned by the
+    perturbation's offset (:meth:`odinc.compiler.plan.flows.Plan.start_pose`)."""
+    return StartPose(*compiled.plan.start_pose(perturbation.yaw_offset_rad))
 
 
 def start_velocity(attitude_rad: np.ndarray, current_earth_m_s: np.ndarray,
@@ -386,18 +381,15 @@ def reference_flight(compiled: CompiledMission, rate_hz: float):
     """``NAME.reference.csv`` (spec 6.1): the nominal flight of the uploaded schedule (pwc),
     on its clock, at ``rate_hz`` (k / rate over [0, duration] and the end): times (S,),
     poses (6, S) in m and rad, body twists (6, S) in m/s and rad/s. Flown at the single-run
-    tolerance from the planned start."""
-    control, duration = mission_controls(compiled, "pwc")
-    t = np.arange(math.floor(duration * rate_hz + 1e-9) + 1) / rate_hz
-    t = t[t <= duration]
-    if duration - t[-1] > SAME_INSTANT_S:
-        t = np.append(t, duration)
-    position, attitude = start_pose(compiled, Perturbation())
-    try:
-        run = simulate(compiled.model, control, duration, position, attitude, t)
-    except RuntimeError as exc:
-        raise integration_failed(exc, "pwc") from None
-    return t, np.concatenate([run.position_m, run.attitude_rad]), run.velocity
+    tolerance from the planned start (:func:`odinc.compiler.pipeline.nominal_flight`); the
+    one ``compile_mission(reference=True)`` flew already when it is at this rate."""
+    nominal = compiled.reference
+    if nominal is None or nominal.rate_hz != rate_hz:
+        try:
+            nominal = nominal_flight(compiled.model, compiled.schedule, compiled.plan, rate_hz)
+        except RuntimeError as exc:
+            raise integration_failed(exc, "pwc") from None
+    return nominal.t_s, nominal.pose, nominal.twist
 
 
 @record

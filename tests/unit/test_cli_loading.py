@@ -105,12 +105,12 @@ def test_the_hook_runs_after_loading_and_before_compiling(tmp_path, calls):
     path = _file(tmp_path, IMPULSE)
     seen = []
     loaded, compiled = load_and_compile(path, coverage=False, samples=False, workers=3,
-                                        dask_address="tcp://h:1", before=lambda l: seen.append(
-                                            (l.name, len(calls))))
+                                        dask_address="tcp://h:1", reference=True,
+                                        before=lambda l: seen.append((l.name, len(calls))))
     assert seen == [("surge", 0)] and compiled == "compiled" and loaded.name == "surge"
     ((_, kwargs),) = calls
     assert kwargs == {"coverage": False, "samples": False, "allocate": True, "progress": None,
-                      "workers": 3, "dask_address": "tcp://h:1"}
+                      "workers": 3, "dask_address": "tcp://h:1", "reference": True}
 
     def refuse(loaded):
         raise MissionError("no")

@@ -213,6 +213,33 @@ def test_the_reference_flight_is_the_nominal_pwc_flight_at_its_rate(small):
     np.testing.assert_array_equal(poses[:, 0], np.concatenate([[0.0, 0.0, 2.0], np.radians([0, 0, 170])]))
 
 
+def test_compile_flies_the_reference_it_writes_once_and_the_same(small, monkeypatch):
+    """compile_mission(reference=True) flies NAME.reference.csv's flight at the mission's
+    rate (in the fit's pool, beside the coverage); reference_flight gives that one at its
+    rate, bit for bit what it would fly itself, and flies again at any other rate. A
+    flight that cannot be integrated leaves none, and reference_flight says why."""
+    import odinc.compiler.pipeline as pipeline
+
+    legs = mission(LEGS, start={"position_m": [0, 0, 2], "attitude_deg": [0, 0, 170]})
+    compiled = compile_mission(legs, reference=True)
+    rate = legs.discretise.sample_rate_hz
+    assert small.reference is None and compiled.reference.rate_hz == rate
+    flown = reference_flight(compiled, rate)
+    assert flown[0] is compiled.reference.t_s  # not flown again
+    for mine, own in zip(flown, reference_flight(small, rate)):
+        np.testing.assert_array_equal(mine, own)
+    assert reference_flight(compiled, 3.0)[0][-2] == pytest.approx(61 / 3)
+
+    def fails(*args):
+        raise RuntimeError("step size underflow")
+    monkeypatch.setattr(pipeline, "nominal_flight", fails)
+    failed = compile_mission(legs, reference=True)
+    assert failed.reference is None
+    monkeypatch.setattr("odinc.flight.fly.nominal_flight", fails)
+    with pytest.raises(InfeasibleError, match="the pwc flight could not be integrated: step size"):
+        reference_flight(failed, rate)
+
+
 def test_the_loops_reference_is_the_nominal_flight_in_their_terms(small):
     """The attitude as a rotation (R of the pose's Euler angles), the body rate Ω and the
     earth velocity R ν, at the loops' instants."""

@@ -15,7 +15,7 @@ from dataclasses import field
 
 import numpy as np
 
-from odinc._numeric import sorted_unique
+from odinc._numeric import sorted_unique, wrap_angle
 from odinc._record import Record, record
 from odinc.model.kinematics import (
     cross,
@@ -364,6 +364,15 @@ class Plan(Record):
 
     legs: tuple
     duration_s: float
+
+    def start_pose(self, yaw_offset_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Where the plan starts: position (3,) m and roll, pitch, yaw (3,) rad, the yaw
+        turned by ``yaw_offset_rad`` about the earth vertical (Rz(δ) Rz(ψ) Ry(θ) Rx(φ) =
+        Rz(ψ + δ) ...; a Monte Carlo run's start, odinc.flight.fly.start_pose)."""
+        first = self.legs[0]
+        attitude = euler_from_rotation(first.start_rotation)
+        attitude[2] = wrap_angle(attitude[2] + yaw_offset_rad)
+        return np.array(first.start_position_m, dtype=float), attitude
 
     def sample(self, t_s: np.ndarray):
         """Pose η (6, N) with Euler angles in radians, body velocity and acceleration (6, N)."""

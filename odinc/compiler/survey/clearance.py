@@ -228,9 +228,11 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     return best
 
 
-def survey_report(setup: SurveySetup | None, plan) -> SurveyReport | None:
-    """Check clearance and measure coverage along a planned mission; None without a bulb
-    (``setup``: the mission's bulb and camera, :func:`odinc.compiler.build.survey_setup`).
+def survey_report(setup: SurveySetup | None, plan,
+                  nearest: ClearanceMinimum | None = None) -> SurveyReport | None:
+    """Check clearance (unless ``nearest``, :func:`check_clearance`'s result, says it was)
+    and measure coverage along a planned mission; None without a bulb (``setup``: the
+    mission's bulb and camera, :func:`odinc.compiler.build.survey_setup`).
 
     Coverage: the bulb's surface is sampled by :func:`odinc.model.bulb.sample_surface`
     (hemisphere and cylinder side, the part ahead of the hull; cells at most
@@ -246,7 +248,8 @@ def survey_report(setup: SurveySetup | None, plan) -> SurveyReport | None:
     """
     if setup is None:
         return None
-    nearest = check_clearance(setup, plan)
+    if nearest is None:
+        nearest = check_clearance(setup, plan)
     t_s, rotation, position, _ = sample_poses(plan)
     samples = sample_surface(setup.bulb, setup.sample_spacing_m)
     seen = coverage(setup.bulb, setup.camera, samples, rotation, position)
