@@ -265,6 +265,9 @@ def initial_step(rhs, y0, f0, sigma0, t_span, rtol, atol) -> float:
     scale = atol + rtol * np.abs(y0)
     d0 = float(np.sqrt(np.max(np.mean((y0 / scale) ** 2, axis=0))))
     d1 = float(np.sqrt(np.max(np.mean((f0 / scale) ** 2, axis=0))))
+    if not (d0 < math.inf and d1 < math.inf):  # NaN too: no step size follows from them
+        raise RuntimeError("simulate: the state or its rate of change is not finite where "
+                           "the integration starts; the dynamics are not finite there")
     h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
     h0 = min(h0, t_span)
     f1 = rhs(y0 + h0 * f0, sigma0, np.empty_like(y0))

@@ -325,3 +325,15 @@ def test_more_steps_than_allowed_is_an_error_naming_the_limit():
         dop853.integrate(Generic(lambda y, s: np.array([y[1], -y[0]]), 2),
                          lambda lo, hi: cosine, np.zeros(0), np.array([[1.0], [0.0]]), 10.0,
                          np.array([10.0]), rtol=1e-10, atol=1e-10, max_step_s=10.0, max_steps=5)
+
+
+@pytest.mark.parametrize("bad", [math.inf, math.nan])
+def test_a_start_whose_rate_of_change_is_not_finite_is_an_integration_failure(bad):
+    """The starting-step heuristic divides by the derivative's norm: an infinite one made
+    the first trial step 0 and the next division a ZeroDivisionError (odinc's own bug, exit
+    3); a NaN gave a NaN step. Either is a flight that cannot be integrated, the
+    RuntimeError the callers turn into their located errors."""
+    rhs = Generic(lambda y, sigma: np.array([np.full(y.shape[1], bad), y[0]]), 2)
+    y0, f0 = np.array([[1.0], [0.0]]), np.array([[bad], [1.0]])
+    with pytest.raises(RuntimeError, match="rate of change is not finite"):
+        dop853.initial_step(rhs, y0, f0, np.zeros(1), 1.0, 1e-8, 1e-8)
