@@ -149,6 +149,7 @@ class JobPool:
         self._pool: Any = None
         self._client: Any = None
         self._queue: _Queue | None = None
+        self._checked: set = set()
 
     @property
     def parallel(self) -> bool:
@@ -190,6 +191,9 @@ class JobPool:
             return _Done(fn(job))
         if self.dask_address is not None:
             return self._dask().submit(fn, job, pure=False)
+        if fn not in self._checked:  # as map does: a job that cannot leave fails at once,
+            _check_picklable(job)    # not only when a worker, and not this process, takes it
+            self._checked.add(fn)
         if self._queue is None:
             self._queue = _Queue(self._processes(), self.workers)
         return self._queue.put(fn, job)
@@ -226,6 +230,10 @@ class JobPool:
 
             self._pool = ProcessPoolExecutor(max_workers=self.workers,
                                              initializer=_yield_to_caller)
+            # Its processes start on its first job: with fork, from this thread, before the
+            # feeder thread of submit() exists (forking a process with threads can deadlock
+            # the children, CPython issue 90622; Python 3.12 warns). The job is nothing.
+            self._pool.submit(int)
         return self._pool
 
     def close(self) -> None:
@@ -274,7 +282,7 @@ class _Queued:
             here: Future = Future()
             try:
                 here.set_result(self.fn(self.job))
-            except Exception as exc:  # noqa: BLE001 -- kept, as a worker's future keeps it
+            except BaseException as exc:  # noqa: BLE001 -- kept, as a worker's future keeps it
                 here.set_exception(exc)
             self.fn = self.job = None
             with self.owner.lock:
@@ -321,7 +329,6 @@ class _Queue:
 
     def _feed(self) -> None:
         from concurrent.futures import Future
-        from concurrent.futures.process import BrokenProcessPool
 
         while True:
             with self.lock:
@@ -334,11 +341,12 @@ class _Queue:
             # Outside the lock: the executor's own thread calls _finished, which takes it.
             try:
                 future = self.executor.submit(queued.fn, queued.job)
-            except BrokenProcessPool as exc:  # its result() raises it: exit 4
-                future = Future()
+            except BaseException as exc:  # noqa: BLE001 -- the job's: its result() raises it
+                future = Future()         # (BrokenProcessPool: exit 4), the feeder goes on
                 future.set_exception(exc)
             with self.lock:
                 queued.future = future
+                queued.fn = queued.job = None  # the worker has its copy
                 self.lock.notify_all()
             future.add_done_callback(self._finished)
 
@@ -348,8 +356,15 @@ class _Queue:
             self.lock.notify_all()
 
     def close(self) -> None:
+        """Stop the feeder; the jobs still waiting are cancelled (their result() raises
+        CancelledError instead of waiting for ever)."""
+        from concurrent.futures import Future
+
         with self.lock:
             self.closing = True
+            for queued in self.waiting:
+                queued.future = Future()
+                queued.future.cancel()
             self.waiting.clear()
             self.lock.notify_all()
         self.thread.join()

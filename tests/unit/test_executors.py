@@ -68,14 +68,26 @@ def _fails(_: int) -> int:
     raise RuntimeError("no flight")
 
 
+def _handed(*futures) -> None:
+    """Wait until the pool's feeder has handed the jobs to its workers (else result()
+    may compute them here)."""
+    import time
+
+    deadline = time.monotonic() + 10.0
+    while not all(f.future is not None for f in futures) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert all(f.future is not None for f in futures)
+
+
 def test_submitted_jobs_go_to_a_free_worker_and_one_none_took_is_computed_here():
     """The workers take the submitted jobs in order, one each at a time: with both asleep for
-    a second, the third and fourth are still waiting when their results are asked for, so
+    0.3 s, the third and fourth are still waiting when their results are asked for, so
     they are computed in this process, not queued behind the sleepers (which this process
     would wait for; a third job in the workers' hands would come back from one of them).
     A job computed here that raises raises at every result, like a worker's."""
     with JobPool(2) as pool:
-        sleepers = [pool.submit(_held, 1.0) for _ in range(2)]
+        sleepers = [pool.submit(_held, 0.3) for _ in range(2)]
+        _handed(*sleepers)
         third, fourth = pool.submit(_held, 0.0), pool.submit(_fails, 0)
         assert pool.result(third) == os.getpid()
         for _ in range(2):
@@ -84,6 +96,41 @@ def test_submitted_jobs_go_to_a_free_worker_and_one_none_took_is_computed_here()
         assert fourth.done()
         assert os.getpid() not in {pool.result(f) for f in sleepers}
         assert pool.result(pool.submit(_square, 6)) == 36
+
+
+def test_a_submitted_job_that_cannot_go_out_fails_at_once_and_nothing_waits_for_ever(monkeypatch):
+    """A job that does not pickle is refused at submit (whether or not a worker would have
+    taken it); one the processes cannot take (a fork that fails) raises that error at its
+    result instead of leaving the feeder dead and the caller waiting; a killed worker is
+    the environment's failure; the jobs still waiting when the pool closes are
+    cancelled."""
+    from concurrent.futures import CancelledError
+
+    with JobPool(2) as pool, pytest.raises(WorkerError, match="picklable"):
+        pool.submit(_square, lambda: 1)
+    with JobPool(2) as pool:
+        executor = pool._processes()
+
+        def no_fork(*args, **kwargs):
+            raise OSError(12, "Cannot allocate memory")
+        monkeypatch.setattr(executor, "submit", no_fork)
+        job = pool.submit(_square, 3)
+        _handed(job)  # and failed
+        with pytest.raises(OSError, match="Cannot allocate memory"):
+            pool.result(job)
+        monkeypatch.undo()
+        assert pool.result(pool.submit(_square, 4)) == 16  # the feeder goes on
+    with JobPool(2) as pool, pytest.raises(EnvironmentFailure, match="worker process died"):
+        dies = pool.submit(_die, 0)
+        _handed(dies)
+        pool.result(dies)
+    pool = JobPool(2)
+    sleepers = [pool.submit(_held, 0.2) for _ in range(2)]
+    late = pool.submit(_square, 5)
+    _handed(*sleepers)
+    pool.close()
+    with pytest.raises(CancelledError):
+        pool.result(late)
 
 
 def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
