@@ -218,7 +218,7 @@ def test_compile_flies_the_reference_it_writes_once_and_the_same(small, monkeypa
     rate (in the fit's pool, beside the coverage); reference_flight gives that one at its
     rate, bit for bit what it would fly itself, and flies again at any other rate. A
     flight that cannot be integrated leaves none, and reference_flight says why."""
-    import odinc.compiler.pipeline as pipeline
+    from odinc.compiler import pipeline
 
     legs = mission(LEGS, start={"position_m": [0, 0, 2], "attitude_deg": [0, 0, 170]})
     compiled = compile_mission(legs, reference=True)

@@ -143,3 +143,20 @@ def test_a_start_flight_that_cannot_be_integrated_makes_the_mission_infeasible(m
     c = two_legs_compiled()
     with pytest.raises(InfeasibleError, match="the Eq. 18 schedule could not be flown: step size"):
         refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, pool=pool)
+
+
+def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_solved(monkeypatch):
+    """Tracking is optional: a chunk whose tracking flights fail keeps its legs' values as
+    first solved (their ends reached, their deviations measured), the same as a fit without
+    tracking, instead of a RuntimeError out of the fit (exit 3)."""
+    from odinc.compiler.shooting import tracking
+
+    c = two_legs_compiled()
+    untracked = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("step size underflow")
+    monkeypatch.setattr(tracking, "_fly_group", fail)
+    monkeypatch.setattr(tracking, "leg_deviations", lambda *a, **k: np.zeros(2))
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    assert pickle.dumps(result.schedule) == pickle.dumps(untracked.schedule)

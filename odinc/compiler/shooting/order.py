@@ -175,11 +175,18 @@ def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
 
 
 def _track_job(job: tuple) -> dict:
-    """:func:`odinc.compiler.shooting.tracking.track_legs` of one job (module level: pickled)."""
+    """:func:`odinc.compiler.shooting.tracking.track_legs` of one job (module level: pickled);
+    nothing tracked when one of its flights cannot be integrated (a moved candidate: the
+    chunk's legs keep their ends as first solved, and their deviations are judged as
+    always)."""
     from odinc.compiler.shooting.tracking import track_legs
 
     model, plan, layout, legs, values, perturbation, rtol, projector = job
-    return track_legs(model, plan, layout, legs, values, perturbation, rtol, projector=projector)
+    try:
+        return track_legs(model, plan, layout, legs, values, perturbation, rtol,
+                          projector=projector)
+    except RuntimeError:
+        return {}
 
 
 def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
