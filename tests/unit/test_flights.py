@@ -22,7 +22,6 @@ from odinc.compiler.shooting.flights import (
     end_residual,
     fit_failure,
     fly_leg,
-    fly_legs,
     leg_jacobians,
     release_state,
     shooting_legs,
@@ -133,20 +132,18 @@ class Recording(JobPool):
         return [fn(job) for job in jobs]
 
 
-def test_the_jacobians_are_batched_by_runs_and_the_legs_flown_in_chunks(monkeypatch):
+def test_the_jacobians_are_batched_by_runs(monkeypatch):
     """Batches of consecutive legs of at most BATCH_RUNS runs: 24 runs (the surge, no entry)
-    and 36 (the yaw) make one batch of 600 or two of 30; the single flights of fly_legs go
-    to a parallel pool in chunks of consecutive legs, giving fly_leg's residuals, in order."""
+    and 36 (the yaw) make one batch of 600 or two of 30 (jacobian_groups, which the fit's
+    start sends to its pool one by one)."""
     c, layout, legs = surge_then_yaw()
     pool = Recording(2)
     leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
+    assert flights.jacobian_groups(legs) == [[0, 1]]
     monkeypatch.setattr(flights, "BATCH_RUNS", 30)
     _, runs = leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
     assert [[len(job[2]) for job in jobs] for jobs in pool.maps] == [[2], [1, 1]] and runs == 60
-    residuals = fly_legs(c.model, layout, legs, layout.value, 1e-8, 1e-8, pool)
-    assert [len(job[2]) for job in pool.maps[-1]] == [1, 1]
-    for leg, r in zip(legs, residuals):
-        assert r.tobytes() == fly_leg(c.model, layout, leg, layout.value, 1e-8, 1e-8).tobytes()
+    assert flights.jacobian_groups(legs) == [[0], [1]]
 
 
 def test_the_release_ramps_the_last_plateau_out_from_the_planned_end():

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from itertools import pairwise
 
 import numpy as np
 
@@ -170,21 +169,6 @@ def jacobian_groups(legs: list) -> list[list[int]]:
 def _jacobian_job(job):
     """:func:`jacobian_batch` of one job tuple (a module-level function: pickled)."""
     return jacobian_batch(*job)
-
-
-def fly_legs(model, layout, legs, values, rtol, atol, pool: JobPool = IN_PROCESS) -> list:
-    """:func:`fly_leg` of every leg, (12,) each, in order; in ``pool``'s processes in
-    chunks of consecutive legs (each flight is alone: the chunks change no bit)."""
-    legs = list(legs)
-    chunks = max(1, min(len(legs), 4 * pool.workers)) if pool.parallel else 1
-    bounds = np.linspace(0, len(legs), chunks + 1).round().astype(int)
-    jobs = [(model, layout, legs[a:b], values, rtol, atol) for a, b in pairwise(bounds)]
-    return [r for chunk in pool.map(_fly_legs_job, jobs) for r in chunk]
-
-
-def _fly_legs_job(job):
-    model, layout, legs, values, rtol, atol = job
-    return [fly_leg(model, layout, lg, values, rtol, atol) for lg in legs]
 
 
 def jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):
