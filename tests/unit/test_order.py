@@ -32,6 +32,7 @@ def test_chunks_are_consecutive_legs_of_at_most_chunk_runs_first_tracking_runs()
             closed.append(laid.closed_by(i))
             assert settled == list(range(min(i + 2, len(plateaus))))
         assert [c for c in closed if c is not None] == laid.chunks
+        assert [i for i, c in enumerate(closed) if c] == [c[-1] for c in laid.chunks]
         return laid.chunks
 
     assert order.CHUNK_RUNS == 600
