@@ -176,6 +176,23 @@ def _nominal_job(job: tuple) -> NominalFlight | None:
         return None
 
 
+def _allocated(spec: MissionRecord, layout: ThrusterLayout, schedule: Schedule, rate_hz: float,
+               allocate: bool, samples: bool) -> tuple:
+    """The thrust schedule (with ``samples``) and its summary, or their summary alone, or
+    neither (``allocate``; :func:`compile_mission`)."""
+    if allocate and samples:
+        from odinc.compiler.thrusts.schedule import thrust_schedule  # here: `table` needs none
+        from odinc.compiler.thrusts.summary import summary_of
+
+        thrusts = thrust_schedule(layout, schedule, rate_hz, spec.allocation)
+        return thrusts, summary_of(thrusts)
+    if allocate:
+        from odinc.compiler.thrusts.summary import thrust_summary
+
+        return None, thrust_summary(layout, schedule, rate_hz, spec.allocation)
+    return None, None
+
+
 def _span_basis(layout: ThrusterLayout) -> np.ndarray:
     """(6, rank): orthonormal basis of the wrenches the working thrusters make."""
     from odinc.compiler.failures.capability import wrench_span
@@ -337,25 +354,20 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
             check_reachable(layout, plan, schedule)  # and what the fit asks of them
             # shooting's splits add ramps
             _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
+        thrusts, summary = _allocated(spec, layout, schedule, rate, allocate, samples)
         # The nominal flight goes to the pool (with --workers, a worker flies it while this
-        # process measures the coverage: 0.29 s and 0.25 s on the full survey).
-        nominal = pool.submit(_nominal_job, (model, schedule, plan, rate)) if reference else None
+        # process measures the coverage: 0.29 s and 0.25 s on the full survey); not for a
+        # schedule the command refuses unless told (saturation, deviation: exit 1), whose
+        # outputs are seldom written (reference_flight flies it then).
+        refused = (summary is not None and len(summary.saturation) > 0) or (
+            shooting is not None and bool(np.any(shooting.path_deviation_m
+                                                 > d.max_path_deviation_m)))
+        nominal = (pool.submit(_nominal_job, (model, schedule, plan, rate))
+                   if reference and not refused else None)
         if spec.survey is not None and coverage:
             survey = survey_report(spec.survey, plan, nearest)
         if nominal is not None:
             flown = pool.result(nominal)
-    allocation = spec.allocation
-    thrusts, summary = None, None
-    if allocate and samples:
-        from odinc.compiler.thrusts.schedule import thrust_schedule  # here: `table` needs none
-        from odinc.compiler.thrusts.summary import summary_of
-
-        thrusts = thrust_schedule(layout, schedule, rate, allocation)
-        summary = summary_of(thrusts)
-    elif allocate:
-        from odinc.compiler.thrusts.summary import thrust_summary
-
-        summary = thrust_summary(layout, schedule, rate, allocation)
     return CompiledMission(_as_compiled(mission, written, spec), model, plan, schedule,
                            tuple(model_warnings(mission, model)),
                            survey=survey, layout=layout, thrusts=thrusts,

@@ -237,3 +237,22 @@ def test_file_in_the_way_and_plot_inside(tmp_path):
     inside = {tmp_path / "o" / "a.png": b"1", tmp_path / "b.png": b"2",
               tmp_path / "o" / ".." / "c.png": b"3"}
     assert _plot_inside(inside, tmp_path / "o") == {tmp_path / "o" / "a.png": b"1"}
+
+
+def test_the_reference_is_flown_with_the_compile_unless_the_schedule_is_refused(tmp_path):
+    """compile_mission(reference=True) flies NAME.reference.csv's flight for a schedule the
+    command writes; not for one it refuses unless told (saturation here), whose flight
+    --allow-saturation then flies when it writes the file (the same rows as the clean
+    mission's would be: reference_flight)."""
+    from odinc.flight.fly import reference_flight
+    from odinc.mission.load import load_mission
+
+    good, fast = _mission(tmp_path, "good"), _mission(tmp_path, "fast", FAST)
+    clean = pipeline.compile_mission(load_mission(good).mission, reference=True)
+    refused = pipeline.compile_mission(load_mission(fast).mission, reference=True)
+    assert clean.reference is not None and refused.reference is None
+    t, _, _ = reference_flight(refused, refused.mission.discretise.sample_rate_hz)
+    assert t[-1] == pytest.approx(refused.schedule.duration_s, abs=1e-9)
+    out = tmp_path / "out"
+    assert _compile(fast, "-o", out, "--allow-saturation").exit_code == 0
+    assert (out / "fast.reference.csv").read_text().count("\n") == t.size + 1  # and a header
