@@ -256,3 +256,19 @@ def test_the_reference_is_flown_with_the_compile_unless_the_schedule_is_refused(
     out = tmp_path / "out"
     assert _compile(fast, "-o", out, "--allow-saturation").exit_code == 0
     assert (out / "fast.reference.csv").read_text().count("\n") == t.size + 1  # and a header
+
+
+def test_compile_asks_the_pipeline_for_the_reference_it_writes(tmp_path, monkeypatch):
+    """The compile command asks compile_mission for NAME.reference.csv's flight, so that it
+    flies in the fit's pool beside the coverage."""
+    import odinc.cli.compile as command
+
+    seen, compile_for_real = [], command.load_and_compile
+
+    def spy(path, **kwargs):
+        seen.append(kwargs.get("reference"))
+        return compile_for_real(path, **kwargs)
+    monkeypatch.setattr(command, "load_and_compile", spy)
+    out = tmp_path / "out"
+    assert _compile(_mission(tmp_path, "good"), "-o", out).exit_code == 0
+    assert seen == [True]
