@@ -436,7 +436,7 @@ class _Starts:
     def settle(self, i: int) -> None:
         """Leg ``i``'s start taken (legs before it are settled)."""
         g = self.group_of[i]
-        if len(self.residuals) == i and (i == 0 or self.group_of[i - 1] != g):
+        if len(self.residuals) == i:  # its group not taken yet (they come whole, in order)
             with _flown_or_infeasible():
                 residuals, jacobians, runs = self.pool.result(self.futures[g])
             self.futures[g] = None  # its arrays are taken
