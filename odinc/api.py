@@ -83,9 +83,9 @@ dotted name as in python-control's ``config.defaults``:
 >>> table = defaults()
 >>> table["mission.discretise.ramp_s"].value, table["integrate.defaults.DEFAULT_TOLERANCE"].value
 (0.9, 3e-08)
->>> print(defaults("compiler.shooting.fit.PERTURBATION"))
-compiler.shooting.fit.PERTURBATION = 0.001
-    Central-difference perturbation of a plateau value, N or N·m.
+>>> print(defaults("compiler.shooting.tracking.TRACKING_ENOUGH_M"))
+compiler.shooting.tracking.TRACKING_ENOUGH_M = 0.01
+    A leg whose checkpoints are all within this of the planned path (m) is left as it is.
 >>> len(defaults("mission.")) > 30 and all(d.reason for d in defaults("compiler.").values())
 True
 """

@@ -8,10 +8,10 @@ no compiler module but :mod:`odinc.compiler.build` imports).
 Examples
 --------
 >>> table = compiler_defaults()
->>> table["compiler.shooting.fit.PERTURBATION"].value
-0.001
->>> table["compiler.shooting.fit.PERTURBATION"].reason
-'Central-difference perturbation of a plateau value, N or N·m.'
+>>> table["compiler.shooting.sensitivity.NODE_STEP_S"].value
+0.2
+>>> table["compiler.shooting.sensitivity.NODE_STEP_S"].reason.split(" (")[0]
+'Largest spacing'
 """
 
 from __future__ import annotations
@@ -25,10 +25,20 @@ def compiler_defaults() -> dict:
     schedule's and the shooting fit's modules, in the order of the pipeline."""
     from odinc._defaults import constants
     from odinc.compiler.schedule import plateaus, roots
-    from odinc.compiler.shooting import cost, fit, flights, layout, order, solve, tracking
+    from odinc.compiler.shooting import (
+        cost,
+        fit,
+        flights,
+        layout,
+        order,
+        sensitivity,
+        solve,
+        tracking,
+    )
 
     table: dict = {}
-    for module in (plateaus, roots, layout, cost, fit, order, solve, flights, tracking):
+    for module in (plateaus, roots, layout, cost, fit, order, solve, flights, sensitivity,
+                   tracking):
         prefix = module.__name__.removeprefix("odinc.")
         table.update({k: v for k, v in constants(module, prefix).items()
                       if k.rsplit(".", 1)[1] not in NOT_DEFAULTS})

@@ -181,12 +181,14 @@ def lone_settle(attitude_deg, limit_m: float = DEVIATION_M) -> dict:
             "legs": [{"kind": "settle", "attitude_deg": [0, 0, 0], "duration_s": 15}]}
 
 
-@pytest.mark.parametrize("attitude_deg", [(0, 20, 0), (25, -25, 0)])
+@pytest.mark.parametrize("attitude_deg", [(30, 0, 0), (25, -25, 0)])
 def test_settles_that_strayed_are_brought_within_the_limit_by_the_repair_pass(attitude_deg):
     """A settle levels the vehicle on the spot. The tracking pass leaves legs without a path
     alone (their ends hold the pose, and a tracked last plateau pushes the next leg), so a
-    lone 15 s settle from a pitch of 20° strayed 91 mm from its point, from (25°, −25°)
-    131 mm (main 23cdbd0), and was refused. The repair pass tracks the legs over
+    lone 15 s settle from a roll of 30° strays 88 mm from its point, from (25°, −25°) 95 mm,
+    and was refused. (Which settles stray depends on the Gauss–Newton steps' path, the least
+    change being least to first order only: with the secant steps before the solves' Newton
+    steps, a pitch of 20° strayed 91 mm and a roll of 30° 13 mm; now 8 and 88 mm.) The repair pass tracks the legs over
     ``discretise.max_path_deviation_m`` once more, settles among them: with the limit at
     5 cm both are within it, their ends within 1 mm, 0.05°, 1 mm/s, and scipy's independent
     flight agrees with the recorded deviation. With a limit of 1 m there is nothing to

@@ -162,8 +162,26 @@ def _same(a, b) -> None:
 
 
 def test_the_fit_in_two_worker_processes_is_bit_identical(monkeypatch):
-    one = _fit(monkeypatch)
-    assert one.shooting is not None and one.shooting.batch_runs > 3 * 60  # several batches
+    """With jobs of at most 60 Jacobian columns, the fit sends many jobs to the pool (more
+    than the legs), so that several go to each worker; the outputs are the same bits."""
+    jobs = []
+    submit, map_ = JobPool.submit, JobPool.map
+
+    def counted_submit(self, fn, job):
+        jobs.append(fn)
+        return submit(self, fn, job)
+
+    def counted_map(self, fn, many):
+        many = list(many)
+        jobs.extend([fn] * len(many))
+        return map_(self, fn, many)
+
+    monkeypatch.setattr(JobPool, "submit", counted_submit)
+    monkeypatch.setattr(JobPool, "map", counted_map)
+    one = _fit(monkeypatch, workers=1)
+    assert one.shooting is not None and len(jobs) > 2 * len(one.plan.legs)
+    monkeypatch.setattr(JobPool, "submit", submit)
+    monkeypatch.setattr(JobPool, "map", map_)
     _same(one, _fit(monkeypatch, workers=2))
 
 

@@ -1,6 +1,6 @@
 """odinc/compiler/shooting/flights.py: the shooting fit's flights on a two-leg mission: each
-leg's problem (its plateaus, entry and end), the end residual, a leg flown alone, the batched
-central-difference Jacobians and their batches, the legs flown in a pool's chunks, the
+leg's problem (its plateaus, entry and end), the end residual, a leg flown alone, the
+Jacobians from the legs' variational equations and their jobs, the legs flown in a pool's chunks, the
 release after the last leg end, and the refusal naming the legs that miss."""
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from conftest import DEG, MM, mission
 from odinc.compiler.build import vehicle_model
 from odinc.compiler.pipeline import compile_mission
 from odinc.compiler.shooting import flights
-from odinc.compiler.shooting.fit import PERTURBATION
 from odinc.compiler.shooting.flights import (
     end_residual,
     fit_failure,
     fly_leg,
+    fly_leg_linearised,
     leg_jacobians,
     release_state,
     shooting_legs,
@@ -94,28 +94,19 @@ def test_a_leg_at_rest_under_no_wrench_stays_exactly_where_it_is():
     assert not fly_leg(c.model, layout, hold, layout.value, 1e-9, 1e-9).any()
 
 
-def test_the_batched_jacobian_is_the_central_difference_of_single_flights():
-    """Oracle: (fly_leg(x + h e_c) − fly_leg(x − h e_c)) / 2h with the single-run integrator, for
-    columns of the entry (X, N) and of both plateaus (X, N), against the batch's columns
-    (12, 6 + 6 P), both at 1e-10; the first leg's entry columns are zero (its entry is the
-    schedule's zero start, not a value)."""
+def test_the_jacobians_are_those_of_each_legs_flight_with_its_variational_equations():
+    """leg_jacobians gives, for each leg, the Jacobian (12, 6 + 6 P) of fly_leg_linearised at
+    the same tolerance (tests/unit/test_sensitivity.py checks that against central
+    differences of flights), bit for bit, and counts one flight a leg; the first leg's entry
+    columns are zero (its entry is the schedule's zero start, not a value)."""
     c, layout, legs = surge_then_yaw()
-    h = PERTURBATION
-    (j_surge, j_yaw), runs = leg_jacobians(c.model, layout, legs, layout.value, h, TIGHT, TIGHT)
-    assert runs == 2 * 6 * (2 + 3) and j_surge.shape == (12, 18) and j_yaw.shape == (12, 18)
-    assert not j_surge[:, :6].any()
-    yaw = legs[1]
-    for column in (0, 5, 6, 11, 17):
-        plateau, component = (yaw.entry, column) if column < 6 else (
-            int(yaw.plateaus[column // 6 - 1]), column % 6)
-        flown = []
-        for sign in (1.0, -1.0):
-            values = layout.value.copy()
-            values[component, plateau] += sign * h
-            flown.append(fly_leg(c.model, layout, yaw, values, TIGHT, TIGHT))
-        expected = (flown[0] - flown[1]) / (2 * h)
-        np.testing.assert_allclose(j_yaw[:, column], expected,
-                                   atol=1e-6 * np.abs(j_yaw).max(), err_msg=str(column))
+    (j_surge, j_yaw), flown = leg_jacobians(c.model, layout, legs, layout.value, TIGHT)
+    assert flown == 2 and j_surge.shape == (12, 18) and j_yaw.shape == (12, 18)
+    assert not j_surge[:, :6].any() and np.abs(j_yaw[:, :6]).max() > 0
+    for leg, jac in zip(legs, (j_surge, j_yaw)):
+        _, alone = fly_leg_linearised(c.model, layout, leg, layout.value, TIGHT, TIGHT,
+                                      flights.JACOBIAN_MAX_STEP_S)
+        assert np.array_equal(jac, alone)
 
 
 class Recording(JobPool):
@@ -133,16 +124,16 @@ class Recording(JobPool):
 
 
 def test_the_jacobians_are_batched_by_runs(monkeypatch):
-    """Batches of consecutive legs of at most BATCH_RUNS runs: 24 runs (the surge, no entry)
-    and 36 (the yaw) make one batch of 600 or two of 30 (jacobian_groups, which the fit's
-    start sends to its pool one by one)."""
+    """Jobs of consecutive legs of at most BATCH_RUNS Jacobian columns (two per component):
+    24 (the surge, no entry) and 36 (the yaw) make one job of 600 or two of 30
+    (jacobian_groups, which the fit's start sends to its pool one by one)."""
     c, layout, legs = surge_then_yaw()
     pool = Recording(2)
-    leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
+    leg_jacobians(c.model, layout, legs, layout.value, 1e-5, pool)
     assert flights.jacobian_groups(legs) == [[0, 1]]
     monkeypatch.setattr(flights, "BATCH_RUNS", 30)
-    _, runs = leg_jacobians(c.model, layout, legs, layout.value, 1e-3, 1e-5, 1e-5, pool)
-    assert [[len(job[2]) for job in jobs] for jobs in pool.maps] == [[2], [1, 1]] and runs == 60
+    _, flown = leg_jacobians(c.model, layout, legs, layout.value, 1e-5, pool)
+    assert [[len(job[2]) for job in jobs] for jobs in pool.maps] == [[2], [1, 1]] and flown == 2
     assert flights.jacobian_groups(legs) == [[0], [1]]
 
 

@@ -92,8 +92,9 @@ def test_the_cost_is_the_l4_norm_of_the_checkpoint_errors():
 def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypatch):
     """TRACKING_STALL: a leg whose accepted step lowered its cost by less than 2 % is left
     there. Without the rule (0) the pass takes more steps on this twist and translation
-    (more batch runs) and gains under 0.2 mm of path deviation with them; the leg ends are
-    reached either way."""
+    (more runs) and gains 1.2 mm of the first leg's 12.7 mm of path deviation with them
+    (measured with the Jacobians of the variational equations; under 0.2 mm with the former
+    forward differences); the leg ends are reached either way."""
     from conftest import two_legs_compiled
 
     from odinc.compiler.shooting.fit import refine_schedule
@@ -103,6 +104,6 @@ def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypat
     monkeypatch.setattr(tracking, "TRACKING_STALL", 0.0)
     every = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert stalled.batch_runs < every.batch_runs
-    assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 0.2 * MM)
+    assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 1.5 * MM)
     assert np.all(stalled.path_deviation_m < 15 * MM)
     assert max(stalled.position_error_m.max(), every.position_error_m.max()) < 1e-6

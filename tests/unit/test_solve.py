@@ -5,6 +5,7 @@ effect, the steps kept in a span, the re-linearisation and the stall."""
 
 from __future__ import annotations
 
+import itertools
 from types import SimpleNamespace
 
 import numpy as np
@@ -25,22 +26,31 @@ WEIGHT = np.repeat([1 / AIM.position_m, 1 / AIM.attitude_rad, 1 / AIM.speed_m_s,
 
 
 def settings_with(projector=None) -> LegSettings:
-    return LegSettings(model=None, metric=METRIC, aim=AIM, perturbation=1e-3,
-                       jacobian_tolerance=1e-5, rtol=1e-9, atol=1e-9, projector=projector)
+    return LegSettings(model=None, metric=METRIC, aim=AIM, jacobian_tolerance=1e-5, rtol=1e-9,
+                       atol=1e-9, projector=projector)
 
 
-def linear(monkeypatch, jacobian: np.ndarray, values: np.ndarray, offset: np.ndarray) -> list:
-    """Flights whose end residual is offset + J (z − z0), z the entry's and the leg's values
-    (entry first, then plateau-major) and z0 those of ``values``; the flights are counted."""
+def linear(monkeypatch, jacobian: np.ndarray, values: np.ndarray, offset: np.ndarray,
+           curvature: float = 0.0) -> list:
+    """Flights whose end residual is offset + J (z − z0) + curvature |z − z0|² 1, z the entry's
+    and the leg's values (entry first, then plateau-major) and z0 those of ``values``; the
+    flights are counted, and a flight with its variational equations gives the exact
+    Jacobian there too, J + 2 curvature 1 (z − z0)ᵀ."""
     z0 = np.concatenate([values[:, LEG.entry], values[:, LEG.plateaus].T.ravel()])
     flown: list = []
 
     def fly_leg(model, layout, leg, vals, rtol, atol, max_step_s=None):
         flown.append(vals.copy())
-        z = np.concatenate([vals[:, leg.entry], vals[:, leg.plateaus].T.ravel()])
-        return offset + jacobian @ (z - z0)
+        dz = np.concatenate([vals[:, leg.entry], vals[:, leg.plateaus].T.ravel()]) - z0
+        return offset + jacobian @ dz + curvature * (dz @ dz)
+
+    def fly_leg_linearised(model, layout, leg, vals, rtol, atol, max_step_s=None):
+        dz = np.concatenate([vals[:, leg.entry], vals[:, leg.plateaus].T.ravel()]) - z0
+        return (fly_leg(model, layout, leg, vals, rtol, atol),
+                jacobian + 2.0 * curvature * np.outer(np.ones(12), dz))
 
     monkeypatch.setattr(solve, "fly_leg", fly_leg)
+    monkeypatch.setattr(solve, "fly_leg_linearised", fly_leg_linearised)
     return flown
 
 
@@ -94,6 +104,35 @@ def test_broydens_update_meets_the_secant_condition_of_each_step(monkeypatch):
     assert np.array_equal(solved.jacobian[:, :6], wrong[:, :6])
 
 
+def test_far_from_the_end_each_accepted_trial_gives_the_next_step_its_jacobian(monkeypatch):
+    """A residual r(z) = r0 + J Δz + c |Δz|² 1 whose start is 1 m off (far above
+    LINEARISE_ABOVE times the aim): the trials are flown with their variational equations
+    while the residual before them is above LINEARISE_ABOVE (scaled by the aim), and each
+    next step is the minimum-norm Newton step of the exact Jacobian at the accepted trial,
+    J + 2 c 1 Δzᵀ (the oracle, from that trial's own residual and Jacobian). Once the
+    residual is below it, the trials are plain flights (Broyden's updates take over) until
+    the aim is met."""
+    jacobian, values = problem(7)
+    r0 = np.full(12, 1.0)
+    flown = linear(monkeypatch, jacobian, values, r0, curvature=0.05)
+    linearised = solve.fly_leg_linearised
+    trials = []
+
+    def recorded(model, layout, leg, vals, rtol, atol, max_step_s=None):
+        r, j = linearised(model, layout, leg, vals, rtol, atol, max_step_s)
+        trials.append((vals[:, leg.plateaus].copy(), r, j))
+        return r, j
+
+    monkeypatch.setattr(solve, "fly_leg_linearised", recorded)
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
+    assert float(AIM.scaled(solved.residual)[0]) <= 1.0 and not solved.stalled
+    scaled = [float(np.linalg.norm(WEIGHT * r)) for _, r, _ in trials]
+    assert len(trials) >= 2 and len(flown) > len(trials)  # then plain flights
+    assert all(s > solve.LINEARISE_ABOVE for s in scaled[:-1]) and scaled[-1] <= solve.LINEARISE_ABOVE
+    for (x, r, j), (following, _, _) in itertools.pairwise(trials):
+        np.testing.assert_allclose(following, x + min_norm_step(j[:, 6:], r), rtol=1e-9, atol=1e-12)
+
+
 def test_a_moved_entry_is_predicted_from_the_entry_columns(monkeypatch):
     """The entry (plateau 0) moved since the residual and Jacobian were computed: the first
     residual is predicted as r0 + J_entry Δentry, not flown, and the step removes it; the
@@ -139,7 +178,7 @@ def test_a_leg_with_no_descent_is_relinearised_once_then_stalls(monkeypatch):
     linear(monkeypatch, np.zeros((12, 24)), values, r0)
     asked = []
 
-    def leg_jacobians(model, layout, legs, vals, perturbation, rtol, atol):
+    def leg_jacobians(model, layout, legs, vals, rtol):
         asked.append(vals.copy())
         return [jacobian], 36
 

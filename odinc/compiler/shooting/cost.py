@@ -4,6 +4,13 @@ Jacobian sizes, the runs of the sensitivity batches and their integration steps)
 memory estimate from them; a fit over the documented limits (docs/mission-format.md,
 *discretise*) is refused with one located line before it starts.
 
+The model counts the central-difference batches that the fit's first Jacobians flew until
+they came from one flight's variational equations (:mod:`odinc.compiler.shooting.sensitivity`,
+issue #23): 12 runs per plateau value where it now flies one run a leg. It is kept as the
+bound it was (it bounds what the fit flies now from above: on the full survey it estimates
+17.9 s of work for a fit that takes 6–7 s in one process here), so that the limits refuse
+no mission they used to accept.
+
 The limits are limits of the tool, like the one-day and sample-count limits of
 :func:`odinc.mission.limits.size_problem`: the mission is refused as input (exit 2) at
 ``discretise.method``, whose other value (``impulse``) compiles it.

@@ -3,7 +3,7 @@
 whose plateau values are fitted so that, flown through the one model (Eqs. 11–12) from the
 planned start, it reaches every leg's planned end pose at rest. Starts from the Eq. 18
 impulse means and changes them as little as the targets allow (minimum-norm Gauss–Newton
-steps, one batched Jacobian, Broyden updates). Design: docs/design/shooting.md.
+steps, a Jacobian from the variational equations along a flight, Broyden updates). Design: docs/design/shooting.md.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from odinc.compiler.shooting.flights import (
     ShootingLeg,
     fit_failure,
     fly_leg,
-    jacobian_batch,
+    jacobian_group,
     jacobian_groups,
     relaid_leg,
     release_state,
@@ -46,12 +46,13 @@ from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
 
 METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-weighted "
-          "L2-minimum-norm steps; batched central-difference Jacobian, then Broyden updates "
-          "with Levenberg-Marquardt backtracking")
-#: Central-difference perturbation of a plateau value, N or N·m.
-PERTURBATION = 1e-3
-#: The batch integrator's tolerance for the Jacobians (its runs share their steps, so the
-#: differences stay smooth; 1e-5 gives them to about 2e-5 relative on the paper missions).
+          "L2-minimum-norm steps; Jacobian from the variational equations along a flight, "
+          "then Broyden updates with Levenberg-Marquardt backtracking")
+#: The tolerance of the flights whose variational equations give the Jacobians
+#: (odinc.compiler.shooting.sensitivity): a Jacobian is a linear model, and the Broyden
+#: updates and the flown residuals correct what it misses; 1e-5 gives the full survey's
+#: leg-end Jacobians to a median 3e-4 of those from central differences of batches
+#: (tests/unit/test_sensitivity.py pins the agreement on a small mission).
 JACOBIAN_TOLERANCE = 1e-5
 #: A leg whose weighted Jacobian has σ_min/σ_max below this gets its last plateau split:
 #: ODIN's 30–50 s pitched translations are near 1e-5, the other legs of the shipped
@@ -172,7 +173,6 @@ def refine_schedule(
     aim: Tolerance = AIM,
     required: Tolerance = REQUIRED,
     max_iterations: int = 30,
-    perturbation: float = PERTURBATION,
     wrench_weight: np.ndarray | None = None,
     jacobian_tolerance: float = JACOBIAN_TOLERANCE,
     rtol: float = DEFAULT_TOLERANCE,
@@ -188,8 +188,8 @@ def refine_schedule(
     Starts from the Eq. 18 impulse means (``schedule``, from
     :func:`odinc.compiler.schedule.plateaus.discretise`) and solves the 12 end conditions of every leg
     (planned end position and attitude, zero twist, judged where the leg's last plateau
-    ends) leg by leg, by Gauss–Newton with L²-minimum-norm steps, one batched Jacobian
-    and Broyden updates (docs/design/shooting.md). The flights are those of the ``pwc``
+    ends) leg by leg, by Gauss–Newton with L²-minimum-norm steps, a Jacobian from the
+    variational equations along one flight and Broyden updates (docs/design/shooting.md). The flights are those of the ``pwc``
     control: the model of :func:`odinc.model.dynamics.forward_dynamics` (Eqs. 11–12, whose
     inverse is the Eq. 15 control the plateaus average), odinc's DOP853 integrator.
 
@@ -210,14 +210,13 @@ def refine_schedule(
         Every leg end must meet this after ``max_iterations`` steps.
     max_iterations : int
         Gauss–Newton steps per leg at most.
-    perturbation : float
-        Central-difference step of the plateau values, N and N·m.
     wrench_weight : (6,), optional
         Weights W of the minimum-norm steps, ‖Δσ‖² = ∫ Δσᵀ W Δσ dt, in 1/N² and 1/(N·m)²;
         by default G⁻² (the change of the commanded acceleration, see the module
         docstring). E.g. diag((T Tᵀ)⁻¹) of a thruster matrix T weighs thrust instead.
     jacobian_tolerance : float
-        rtol = atol of the batch integrations for the Jacobians.
+        rtol = atol of the flights whose variational equations give the Jacobians
+        (:mod:`odinc.compiler.shooting.sensitivity`).
     rtol, atol : float
         The integrator's tolerances for the residual flights (those of ``fly`` by
         default).
@@ -240,8 +239,7 @@ def refine_schedule(
         onto it), so the fitted schedule stays producible. None: all of R⁶.
     pool : JobPool
         Where the fit's independent flights go (``--workers``, ``--executor``): every leg's
-        first flight, the Jacobian batches, the tracking pass's batches and the deviation
-        flights. Each batch is the same whoever flies it, so the result is the same, bit for
+        first flight and Jacobian, the tracking pass's flights and the deviation flights. Each batch is the same whoever flies it, so the result is the same, bit for
         bit, from every pool; the solves leg by leg stay in this process (a leg's entry is
         its predecessor's last plateau: they run in order).
 
@@ -262,7 +260,7 @@ def refine_schedule(
         model=model,
         metric=(1.0 / model.generalized_mass) ** 2 if wrench_weight is None else np.asarray(
             wrench_weight, dtype=float),
-        aim=aim, perturbation=perturbation, jacobian_tolerance=jacobian_tolerance,
+        aim=aim, jacobian_tolerance=jacobian_tolerance,
         rtol=rtol, atol=atol,
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
     fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool)
@@ -381,21 +379,21 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         for g in groups:  # in the order of the legs: the solves need them in that order
             futures.append(pool.submit(_start_job, (
                 model, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
-                settings.perturbation, settings.rtol, settings.atol,
-                settings.jacobian_tolerance)))
+                settings.rtol, settings.atol, settings.jacobian_tolerance)))
     pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
     return fit, counters, _Starts(fit, counters, settings, pool, groups, futures, pieces)
 
 
 def _start_job(job: tuple) -> tuple[list, list, int]:
     """One group of legs' start (module level: pickled): each leg's end residual (12,) flown
-    alone with the Eq. 18 values, their central-difference Jacobians in one batch on the
-    trial layout (:func:`odinc.compiler.shooting.flights.jacobian_batch`), and its runs."""
-    model, layout, legs, trial_layout, trial_legs, perturbation, rtol, atol, jac_tol = job
+    alone with the Eq. 18 values, their Jacobians on the trial layout from their flights'
+    variational equations (:func:`odinc.compiler.shooting.flights.jacobian_group`), and
+    the number of those flights."""
+    model, layout, legs, trial_layout, trial_legs, rtol, atol, jac_tol = job
     residuals = [fly_leg(model, layout, lg, layout.value, rtol, atol) for lg in legs]
-    jacobians, runs = jacobian_batch(model, trial_layout, trial_legs, trial_layout.value,
-                                     perturbation, jac_tol, jac_tol)
-    return residuals, jacobians, runs
+    jacobians, flown = jacobian_group(model, trial_layout, trial_legs, trial_layout.value,
+                                      jac_tol)
+    return residuals, jacobians, flown
 
 
 @contextmanager

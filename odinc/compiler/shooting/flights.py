@@ -1,6 +1,6 @@
 """The flights of the shooting solver: one leg's shooting problem, its end residual, a leg
-flown alone, the batched central-difference Jacobians of many legs, and the release after
-the last leg end."""
+flown alone, the legs' Jacobians from their flights' variational equations, and the
+release after the last leg end."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from odinc._numeric import readonly, sorted_unique, wrap_angle
+from odinc._numeric import readonly, wrap_angle
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
-from odinc.compiler.shooting.layout import PlateauLayout, ramp_knots
+from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots
 from odinc.errors import InfeasibleError, Problem
-from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
+from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
 from odinc.integrate.executors import IN_PROCESS, JobPool
-from odinc.integrate.kernel import simulate, simulate_batch_controls
+from odinc.integrate.kernel import simulate
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 
 #: The batch's largest step, s. The flights' 1 s (odinc.integrate.defaults.DEFAULT_MAX_STEP_S) keeps
@@ -130,28 +130,48 @@ def fly_leg(model, layout, leg, values, rtol, atol, max_step_s=DEFAULT_MAX_STEP_
     return end_residual(leg, y)[:, 0]
 
 
-def leg_jacobians(model, layout, legs, values, perturbation, rtol, atol, pool: JobPool = IN_PROCESS):
-    """Central-difference Jacobians of the legs' residuals, in batches of consecutive legs
-    of at most :data:`BATCH_RUNS` runs (the batches are the same whatever ``pool`` runs
-    them, so are the bits).
+def fly_leg_linearised(model, layout, leg, values, rtol, atol, max_step_s=DEFAULT_MAX_STEP_S):
+    """:func:`fly_leg` and the Jacobian (12, 6 + 6 P_i) of the residual in the leg's entry
+    and plateau values there, from the same flight's variational equations
+    (:func:`odinc.compiler.shooting.sensitivity.flown_sensitivities`)."""
+    from odinc.compiler.shooting.sensitivity import flown_sensitivities, residual_jacobian
+
+    t, w = leg_knots(layout, leg, values)
+    duration = leg.t1_s - leg.t0_s
+    states, derivatives = flown_sensitivities(
+        model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size, leg.start_position_m,
+        leg.start_attitude_rad, np.array([duration]), rtol, max_step_s, atol)
+    end = states[:, -1]
+    return (end_residual(leg, end)[:, 0],
+            residual_jacobian(lambda y: end_residual(leg, y), end, derivatives[:, -1]))
+
+
+def leg_jacobians(model, layout, legs, values, rtol, pool: JobPool = IN_PROCESS):
+    """The Jacobians of the legs' end residuals in their entry and plateau values, each
+    from one flight of the leg and the variational equations along it
+    (:func:`odinc.compiler.shooting.sensitivity.flown_sensitivities`, at ``rtol``),
+    consecutive legs in one job of ``pool`` (:func:`jacobian_groups`; the jobs are the
+    same whatever ``pool`` runs them, so are the bits).
 
     Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
-    plateau values, plateau-major), and the number of runs flown.
+    plateau values, plateau-major; the first leg's entry columns are zero, its entry is the
+    schedule's zero start) and the number of flights flown.
     """
     out: list[np.ndarray] = []
-    runs = 0
-    for jac, k in pool.map(_jacobian_job, [(model, layout, [legs[i] for i in g], values,
-                                            perturbation, rtol, atol)
+    flown = 0
+    for jac, k in pool.map(_jacobian_job, [(model, layout, [legs[i] for i in g], values, rtol)
                                            for g in jacobian_groups(legs)]):
         out += jac
-        runs += k
-    return out, runs
+        flown += k
+    return out, flown
 
 
 def jacobian_groups(legs: list) -> list[list[int]]:
-    """The batches of :func:`leg_jacobians`: positions in ``legs`` of consecutive legs whose
-    central differences (two runs per component of a plateau value or of the entry) make at
-    most :data:`BATCH_RUNS` runs (a leg with more is a batch of its own)."""
+    """The jobs of :func:`leg_jacobians`: positions in ``legs`` of consecutive legs of at
+    most :data:`BATCH_RUNS` Jacobian columns and rows together, 2 × 6 per plateau value
+    and per entry (a leg with more is a job of its own): a few legs a job, so that the
+    fit's start can solve the first legs while the later jobs fly, and the workers share
+    them."""
     groups: list[list[int]] = []
     group_runs = 0
     for i, leg in enumerate(legs):
@@ -167,53 +187,14 @@ def jacobian_groups(legs: list) -> list[list[int]]:
 
 
 def _jacobian_job(job):
-    """:func:`jacobian_batch` of one job tuple (a module-level function: pickled)."""
-    return jacobian_batch(*job)
+    """:func:`jacobian_group` of one job tuple (a module-level function: pickled)."""
+    return jacobian_group(*job)
 
 
-def jacobian_batch(model, layout, legs, values, perturbation, rtol, atol):
-    """:func:`leg_jacobians` of some legs in one batch."""
-    runs_t, runs_w, starts_p, starts_a, ends, owners = [], [], [], [], [], []
-    for i, leg in enumerate(legs):
-        p = leg.plateaus
-        base = np.concatenate([values[:, leg.entry] if leg.entry >= 0 else np.zeros(6),
-                               values[:, p].T.ravel()])
-        for c in range(base.size):
-            if c < 6 and leg.entry < 0:
-                continue  # the first leg's entry is the schedule's zero start
-            for sign in (1.0, -1.0):
-                z = base.copy()
-                z[c] += sign * perturbation
-                vals = z[6:].reshape(-1, 6).T
-                t, w = ramp_knots(layout.start_s[p], layout.end_s[p], vals, z[:6], leg.t0_s)
-                runs_t.append(t)
-                runs_w.append(w)
-                starts_p.append(leg.start_position_m)
-                starts_a.append(leg.start_attitude_rad)
-                ends.append(leg.t1_s - leg.t0_s)
-                owners.append((i, c))
-    k = len(runs_t)
-    control = PerRunPiecewiseLinearControl.from_knots(list(zip(runs_t, runs_w)))
-    end_s = np.array(ends)
-    samples = sorted_unique(end_s)
-    states, _, _ = simulate_batch_controls(
-        model, control, float(samples[-1]),
-        np.array(starts_p).T, np.array(starts_a).T, samples, rtol=rtol, atol=atol,
-        max_step_s=JACOBIAN_MAX_STEP_S)
-    which = np.searchsorted(samples, end_s)
-    final = states[:, which, np.arange(k)]  # (13, K)
-    out = []
-    j = 0
-    for i, leg in enumerate(legs):
-        n_cols = 6 + 6 * leg.plateaus.size
-        count = 2 * (n_cols - (6 if leg.entry < 0 else 0))
-        r = end_residual(leg, final[:, j : j + count])
-        jac = np.zeros((12, n_cols))
-        cols = [c for (o, c) in owners[j : j + count : 2]]
-        jac[:, cols] = (r[:, 0::2] - r[:, 1::2]) / (2.0 * perturbation)
-        out.append(jac)
-        j += count
-    return out, k
+def jacobian_group(model, layout, legs, values, rtol):
+    """:func:`leg_jacobians` of some legs, one after another."""
+    return [fly_leg_linearised(model, layout, leg, values, rtol, rtol, JACOBIAN_MAX_STEP_S)[1]
+            for leg in legs], len(legs)
 
 
 def release_state(model, layout, values, plan_end_position, plan_end_rotation, rtol, atol):

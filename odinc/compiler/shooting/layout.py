@@ -208,6 +208,17 @@ def ramp_knots(start_s, end_s, values, entry, t0_s):
     return np.array(t), np.array(w).T
 
 
+def knot_owners(layout: PlateauLayout, leg) -> np.ndarray:
+    """The value each knot of :func:`ramp_knots` holds for ``leg`` (a ShootingLeg): 0 for
+    the entry knot (the predecessor's last plateau, −1 for the first leg's zero start),
+    then 1 + k for plateau k of the leg's, once or twice (a plateau held for no time is one
+    knot)."""
+    p = leg.plateaus
+    held = (layout.end_s[p] - layout.start_s[p]) > 1e-12
+    return np.concatenate([[0 if leg.entry >= 0 else -1],
+                           np.repeat(np.arange(1, p.size + 1), np.where(held, 2, 1))])
+
+
 def layout_schedule(layout: PlateauLayout, values: np.ndarray, mode: str) -> Schedule:
     r = layout.ramp_s
     t, w = ramp_knots(layout.start_s, layout.end_s, values, np.zeros(6), 0.0)

@@ -171,7 +171,7 @@ def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
     aim = settings.aim
     reached = [fit.legs[i] for i in chunk if aim.scaled(fit.final[:, i])[0] <= 1.0]
     return (settings.model, fit.plan, fit.layout, reached, fit.values.copy(),
-            settings.perturbation, settings.jacobian_tolerance, settings.projector)
+            settings.jacobian_tolerance, settings.projector)
 
 
 def _track_job(job: tuple) -> dict:
@@ -181,10 +181,9 @@ def _track_job(job: tuple) -> dict:
     always)."""
     from odinc.compiler.shooting.tracking import track_legs
 
-    model, plan, layout, legs, values, perturbation, rtol, projector = job
+    model, plan, layout, legs, values, rtol, projector = job
     try:
-        return track_legs(model, plan, layout, legs, values, perturbation, rtol,
-                          projector=projector)
+        return track_legs(model, plan, layout, legs, values, rtol, projector=projector)
     except RuntimeError:
         return {}
 
@@ -224,7 +223,6 @@ def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
         lg = fit.legs[i]
         try:
             (jac_i,), runs = leg_jacobians(settings.model, layout, [lg], fit.values,
-                                           settings.perturbation, settings.jacobian_tolerance,
                                            settings.jacobian_tolerance)
         except RuntimeError as exc:
             fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
@@ -302,8 +300,7 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     if not legs:
         return deviation
     tracked = track_legs(settings.model, fit.plan, fit.layout, legs, fit.values,
-                         settings.perturbation, settings.jacobian_tolerance,
-                         settings.projector, pool, min_path_m=0.0,
+                         settings.jacobian_tolerance, settings.projector, pool, min_path_m=0.0,
                          enough_m=min(TRACKING_ENOUGH_M, limit_m / 2))
     if not tracked:
         return deviation

@@ -1,6 +1,7 @@
-"""One leg's shooting problem (:mod:`odinc.compiler.shooting`): Broyden-updated
-Gauss–Newton with Levenberg–Marquardt backtracking on the leg's plateau values, its entry
-fixed, and the minimum-norm step. The fit's settings that every leg shares are one frozen
+"""One leg's shooting problem (:mod:`odinc.compiler.shooting`): Gauss–Newton with
+Levenberg–Marquardt backtracking on the leg's plateau values, its entry fixed, and the
+minimum-norm step; Newton steps (each trial's Jacobian from its variational equations)
+while the leg end is far, Broyden's updates near it. The fit's settings that every leg shares are one frozen
 record (:class:`LegSettings`).
 """
 
@@ -12,8 +13,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from odinc._record import Record, record
-from odinc.compiler.shooting.flights import ShootingLeg, fly_leg, leg_jacobians
+from odinc.compiler.shooting.flights import (
+    ShootingLeg,
+    fly_leg,
+    fly_leg_linearised,
+    leg_jacobians,
+)
 from odinc.compiler.shooting.layout import PlateauLayout, restricted
+from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
 from odinc.model.dynamics import VehicleModel
 
 if TYPE_CHECKING:
@@ -26,8 +33,8 @@ RCOND = 1e-10
 PROGRESS = 0.9
 #: Levenberg–Marquardt after a failed step: μ (relative to the largest singular value)
 #: starts at MU_START and grows by MU_FACTOR per failure, shrinks by it per success; past
-#: MU_RELINEARISE the leg is re-linearised (one batch of the leg costs several of its
-#: flights, a failed step one).
+#: MU_RELINEARISE the leg is re-linearised (a flight with its variational equations costs
+#: about two plain flights).
 MU_START = 1e-4
 MU_FACTOR = 10.0
 MU_RELINEARISE = 0.05
@@ -37,6 +44,10 @@ MU_RELINEARISE = 0.05
 COARSE_ABOVE = 1e-3
 COARSE_TOLERANCE = 1e-5
 COARSE_MAX_STEP_S = 3.0
+#: A trial from a leg end whose residual, scaled by the aim, is above this is flown with its
+#: variational equations, and an accepted one gives the next step its Jacobian (Newton);
+#: nearer the end, Broyden's secant updates of that Jacobian take the last steps.
+LINEARISE_ABOVE = 1e5
 
 
 @record
@@ -51,10 +62,8 @@ class LegSettings(Record):
         W of the minimum-norm steps, 1/N² and 1/(N·m)².
     aim : Tolerance
         A leg's iteration stops once its end meets this.
-    perturbation : float
-        Central-difference step of the plateau values, N and N·m.
     jacobian_tolerance : float
-        rtol = atol of the batch integrations for the Jacobians.
+        rtol = atol of the flights whose variational equations give the Jacobians.
     rtol, atol : float
         The integrator's tolerances for the residual flights.
     projector : (6, 6) or None
@@ -63,7 +72,6 @@ class LegSettings(Record):
     model: VehicleModel
     metric: np.ndarray
     aim: Tolerance
-    perturbation: float
     jacobian_tolerance: float
     rtol: float
     atol: float
@@ -92,14 +100,15 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
 
     ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
     the Eq. 18 entry ``entry0``; the first residual is predicted from them for the actual
-    entry. Broyden-updated Gauss–Newton with backtracking: a step that does not lower the
-    residual is undone and halved (its secant information is kept), and a leg that keeps
+    entry. Gauss–Newton with backtracking: while the residual is above
+    :data:`LINEARISE_ABOVE` (scaled by the aim), each trial is flown with its variational
+    equations and an accepted one gives the next step its Jacobian (Newton's method); nearer
+    the end, Broyden's rank-one updates of that Jacobian. A step that does not lower the
+    residual is undone and shortened (its secant information is kept), and a leg that keeps
     failing, or progresses too slowly, is re-linearised on its own. ``settings.projector`` (6, 6):
     the steps stay in its range (:func:`restricted`); ``factor``: the leg's Gram factor.
     """
     model, metric, aim, projector = settings.model, settings.metric, settings.aim, settings.projector
-    perturbation, jacobian_tolerance = settings.perturbation, settings.jacobian_tolerance
-    rtol, atol = settings.rtol, settings.atol
     weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
                         1.0 / aim.angular_speed_rad_s], 3)
     p = leg.plateaus
@@ -118,15 +127,8 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     # (L ⊗ W^½)⁻¹ of the minimum-norm steps, the same for all of them.
     lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(metric))))
 
-    def fly(xv, coarse=False):
-        vals[:, p] = xv
-        try:
-            if coarse:
-                return fly_leg(model, layout, leg, vals, COARSE_TOLERANCE, COARSE_TOLERANCE,
-                                COARSE_MAX_STEP_S)
-            return fly_leg(model, layout, leg, vals, rtol, atol)
-        except RuntimeError:
-            return np.full(12, np.inf)
+    flights_of = _LegFlights(settings, layout, leg, vals)
+    fly, fly_linearised = flights_of.plain, flights_of.linearised
 
     # Far from the end (a residual above COARSE_ABOVE), trial flights are coarse: their
     # error is a few 1e-5 of the residual. Below it, the point is flown again at the
@@ -140,7 +142,11 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         dx = _step(jac, lt_inv, weight, residual, mu)
         if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
             dx = projector @ dx
-        trial = fly(x + dx, coarse)
+        before = float(np.linalg.norm(weight * residual))
+        if before > LINEARISE_ABOVE:
+            trial, trial_jac = fly_linearised(x + dx, coarse)
+        else:
+            trial, trial_jac = fly(x + dx, coarse), None
         flights += 1
         iterations += 1
         dr = trial - residual
@@ -149,11 +155,12 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         # error (that of the entry's effect) is no part of this step.
         if known and np.all(np.isfinite(dr)):
             jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
-        before = float(np.linalg.norm(weight * residual))
         after = float(np.linalg.norm(weight * trial))
         if after < before:
             slow = after > PROGRESS * before
             x, residual, known = x + dx, trial, True
+            if trial_jac is not None:
+                jac = trial_jac
             mu = mu / MU_FACTOR if mu > MU_START else 0.0
             if coarse and after <= COARSE_ABOVE / aim.position_m:
                 coarse, slow = False, False
@@ -173,8 +180,8 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             at_linearisation = now
             vals[:, p] = x
             try:
-                (full,), runs = leg_jacobians(model, layout, [leg], vals, perturbation,
-                                           jacobian_tolerance, jacobian_tolerance)
+                (full,), runs = leg_jacobians(model, layout, [leg], vals,
+                                              settings.jacobian_tolerance)
             except RuntimeError:
                 break
             jac = restricted(full[:, 6:], projector)
@@ -186,6 +193,44 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         flights += 1
     return Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
                    np.concatenate([jacobian[:, :6], jac], axis=1))
+
+
+class _LegFlights:
+    """The trial flights of one leg's solve, its plateaus set in the leg's copy of the
+    values: ``plain(x, coarse)`` the residual (12,), ``linearised(x, coarse)`` the residual
+    and the Jacobian there from the flight's variational equations (12, 6 P_i), restricted
+    to the span; a flight that cannot be integrated is an infinite residual (and no
+    Jacobian), which no step accepts."""
+
+    __slots__ = ("layout", "leg", "settings", "values")
+
+    def __init__(self, settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
+                 values: np.ndarray) -> None:
+        self.settings, self.layout, self.leg, self.values = settings, layout, leg, values
+
+    def _options(self, coarse: bool) -> tuple[float, float, float]:
+        s = self.settings
+        return ((COARSE_TOLERANCE, COARSE_TOLERANCE, COARSE_MAX_STEP_S) if coarse
+                else (s.rtol, s.atol, DEFAULT_MAX_STEP_S))
+
+    def plain(self, x: np.ndarray, coarse: bool = False) -> np.ndarray:
+        self.values[:, self.leg.plateaus] = x
+        try:
+            return fly_leg(self.settings.model, self.layout, self.leg, self.values,
+                           *self._options(coarse))
+        except RuntimeError:
+            return np.full(12, np.inf)
+
+    def linearised(self, x: np.ndarray, coarse: bool = False):
+        # A Newton step from the trial, where Broyden's secants would take several to learn
+        # its Jacobian.
+        self.values[:, self.leg.plateaus] = x
+        try:
+            r, full = fly_leg_linearised(self.settings.model, self.layout, self.leg,
+                                         self.values, *self._options(coarse))
+        except RuntimeError:
+            return np.full(12, np.inf), None
+        return r, restricted(full[:, 6:], self.settings.projector)
 
 
 def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,

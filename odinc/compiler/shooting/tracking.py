@@ -15,7 +15,7 @@ from odinc._numeric import sorted_unique
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.shooting.flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
-from odinc.compiler.shooting.layout import PlateauLayout, ramp_knots, restricted
+from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.integrate.executors import IN_PROCESS, JobPool
@@ -197,6 +197,58 @@ def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
     return [states for group in flown for states in group]
 
 
+#: The step (N, N·m) of the first-order columns :func:`_fly_linearised` gives :func:`_step`:
+#: x̄ + δ ∂x/∂z_j are exact to first order, so δ only has to be small against the error
+#: map's curvature (the logarithm of the attitude error), and large against rounding.
+LINEAR_STEP = 1e-5
+
+
+def _fly_linearised(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
+                    rtol: float, pool: JobPool = IN_PROCESS) -> list:
+    """Fly every ``(leg_path, x)`` job once (x the leg's plateau values (6, P_i), its entry
+    from ``values``) and give, beside its states at the leg's samples, their first-order
+    change for a change of :data:`LINEAR_STEP` in each component of x, from the variational
+    equations along the flight (:mod:`odinc.compiler.shooting.sensitivity`): one
+    (13, S_i, 1 + 6 P_i) array each, laid out as the forward-difference flights of x were
+    (x, then x + δ e_c for each component c, plateau-major). The jobs are grouped as those
+    flights were (at most :data:`BATCH_RUNS` columns a job), whatever ``pool`` runs them."""
+    groups: list[list] = []
+    size = 0
+    for lp, x in jobs:
+        if groups and size + x.size + 1 > BATCH_RUNS:
+            groups.append([])
+            size = 0
+        if not groups:
+            groups.append([])
+        groups[-1].append((_Flown(lp.leg, lp.samples_s), x))
+        size += x.size + 1
+    flown = pool.map(_linearised_group_job, [(model, layout, values, g, rtol) for g in groups])
+    return [states for group in flown for states in group]
+
+
+def _linearised_group_job(job) -> list:
+    """:func:`_linearised_group` of one job tuple (a module-level function: pickled)."""
+    return _linearised_group(*job)
+
+
+def _linearised_group(model, layout, values, jobs, rtol) -> list:
+    from odinc.compiler.shooting.sensitivity import flown_sensitivities
+
+    out = []
+    for lp, x in jobs:
+        leg = lp.leg
+        entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+        p = leg.plateaus
+        t, w = ramp_knots(layout.start_s[p], layout.end_s[p], x, entry, leg.t0_s)
+        owners = knot_owners(layout, leg)
+        states, derivatives = flown_sensitivities(
+            model, t, w, np.where(owners > 0, owners - 1, -1), p.size, leg.start_position_m,
+            leg.start_attitude_rad, lp.samples_s, rtol, JACOBIAN_MAX_STEP_S)
+        out.append(np.concatenate([states[:, :, None],
+                                   states[:, :, None] + LINEAR_STEP * derivatives], axis=2))
+    return out
+
+
 @record
 class _Flown(Record):
     """What :func:`_fly_group` reads of a :class:`_LegPath`: the leg and its samples."""
@@ -213,17 +265,20 @@ def _fly_group_job(job) -> list:
 def _fly_group(model, layout, values, jobs, rtol) -> list:
     from odinc.integrate.kernel import simulate, simulate_batch_controls
 
-    if len(jobs) == 1 and len(jobs[0][1]) == 1:
-        # One run: the single-run integrator (plain floats) costs a fraction of a batch.
-        (lp, (v,)), = jobs
-        leg = lp.leg
-        entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-        p = leg.plateaus
-        t, w = ramp_knots(layout.start_s[p], layout.end_s[p], v, entry, leg.t0_s)
-        run = simulate(model, PiecewiseLinearControl(t, w), float(lp.samples_s[-1]),
-                       leg.start_position_m, leg.start_attitude_rad, lp.samples_s, rtol=rtol,
-                       atol=rtol, max_step_s=JACOBIAN_MAX_STEP_S)
-        return [np.concatenate([run.position_m, run.quaternion, run.velocity])[:, :, None]]
+    if all(len(columns) == 1 for _, columns in jobs):
+        # One run a leg: the single-run integrator (plain floats) flies each leg for about
+        # half of what a batch of them costs, whose steps end at every leg's knots.
+        out = []
+        for lp, (v,) in jobs:
+            leg = lp.leg
+            entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+            p = leg.plateaus
+            t, w = ramp_knots(layout.start_s[p], layout.end_s[p], v, entry, leg.t0_s)
+            run = simulate(model, PiecewiseLinearControl(t, w), float(lp.samples_s[-1]),
+                           leg.start_position_m, leg.start_attitude_rad, lp.samples_s,
+                           rtol=rtol, atol=rtol, max_step_s=JACOBIAN_MAX_STEP_S)
+            out.append(np.concatenate([run.position_m, run.quaternion, run.velocity])[:, :, None])
+        return out
 
     knots, starts_p, starts_a = [], [], []
     for lp, columns in jobs:
@@ -301,16 +356,6 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
     return path, rot, np.concatenate([velocity, ATTITUDE_WEIGHT_M * omega], axis=0)
 
 
-def _jacobian_columns(x: np.ndarray, perturbation: float) -> list:
-    """x (6, P) and its forward-difference perturbations, one per component."""
-    columns = [x]
-    for c in range(x.size):
-        z = x.T.ravel().copy()
-        z[c] += perturbation
-        columns.append(z.reshape(-1, 6).T)
-    return columns
-
-
 def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None,
           enough_m: float = TRACKING_ENOUGH_M):
     """From the flights of x and its perturbations (13, S, 1 + n): the end Jacobian
@@ -360,7 +405,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None,
 
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-               values: np.ndarray, perturbation: float, rtol: float,
+               values: np.ndarray, rtol: float,
                projector: np.ndarray | None = None, pool: JobPool = IN_PROCESS,
                min_path_m: float = MIN_PATH_M, enough_m: float = TRACKING_ENOUGH_M) -> dict:
     """The plateau values (6, P_i) of each of ``legs`` moved towards the planned path along
@@ -404,14 +449,15 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         last = round_ == TRACKING_STEPS
         candidates = {i: x + pending[i][0] if i in pending else x
                       for i, (_, x) in active.items()}
-        flown = _fly(model, layout, values,
-                     [(lp, [candidates[i]] if last else
-                       _jacobian_columns(candidates[i], perturbation))
-                      for i, (lp, _) in active.items()], rtol, pool)
+        jobs = [(lp, candidates[i]) for i, (lp, _) in active.items()]
+        if last:
+            flown = _fly(model, layout, values, [(lp, [x]) for lp, x in jobs], rtol, pool)
+        else:
+            flown = _fly_linearised(model, layout, values, jobs, rtol, pool)
         retry = {}
         for i, states in zip(list(active), flown):
             lp, x = active[i]
-            runs[i] += states.shape[2]
+            runs[i] += 1
             cost = _tracking_cost(lp, states[:, :-1, 0])
             stalled = False
             if i in pending:
@@ -432,7 +478,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 at[i] = (x, at[i][1], r_e)
                 del active[i]
                 continue
-            j_e, steps = _step(lp, states, perturbation, projector, enough_m)
+            j_e, steps = _step(lp, states, LINEAR_STEP, projector, enough_m)
             at[i] = (x, j_e, r_e)
             if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]

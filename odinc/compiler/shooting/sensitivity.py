@@ -1,0 +1,220 @@
+"""A leg's flight and its derivatives in the leg's control values, from one flight: the
+variational equations integrated along it (forward sensitivity; docs/design/shooting.md,
+*Sensitivities*).
+
+Along a flown state x̄(t) = (p̄, R̄, ν̄, Ω̄) under the control σ(t) = Σ_c z_c φ_c(t) (φ_c the
+trapezoid of plateau c, or the entry ramp's fall), the first-order change of the state,
+δx = (δp, δθ, δν, δΩ) with R = R̄ exp(δθ^) (a body-frame turn), obeys
+
+    δṗ = R̄ δν − R̄ ν̄^ δθ,    δθ̇ = −Ω̄^ δθ + δΩ,    δv̇ = ∂f/∂θ δθ + ∂f/∂v δv + G⁻¹ δσ,
+
+f the body acceleration of Eqs. 11–12 (:func:`odinc.model.dynamics.forward_dynamics`,
+which the flight integrates). Its sensitivity S = ∂x/∂z (12, n) solves Ṡ = A(t) S + B Φ(t)
+from S(0) = 0 (the start is fixed), A the matrix above along the flight and Φ the
+trapezoids. The flight's states at the nodes of a grid (every knot and requested sample,
+at most :data:`NODE_STEP_S` apart) and at the middles between them come from the one
+flight's dense output; the classical Runge–Kutta step on each interval (the control is
+linear there, so the trapezoids are exact at its three points) carries S from node to
+node. One flight and a few milliseconds of numpy replace the 2 n (central) or n + 1
+(forward difference) flights of finite differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from odinc._numeric import sorted_unique
+from odinc.integrate.controls import PiecewiseLinearControl
+from odinc.model.dynamics import VehicleModel, forward_dynamics
+from odinc.model.kinematics import quaternion_to_rotation, skew
+
+#: Largest spacing (s) of the nodes the variational equations are stepped on (|h ω| ≈ 0.26
+#: for the roll/pitch pendulum's ω ≈ 1.3 rad/s; the knots and samples are nodes too). On
+#: the full survey's 89 fitted legs the derivatives at every checkpoint are within 4.6·10⁻⁵
+#: (median 2.5·10⁻⁵) of those on nodes 0.02 s apart, and 1·10⁻⁵ at 0.1 s; a Jacobian's
+#: own error (the flight's tolerance, the linearisation) is larger.
+NODE_STEP_S = 0.2
+#: Central-difference step of the dynamics' partial derivatives (its truncation error is
+#: nil: f is quadratic in the twist but for |v|v's second derivative at v = 0).
+PARTIAL_STEP = 1e-6
+#: Intervals whose matrices are built at once at most (each holds some 3 kB of them).
+NODE_BLOCK = 2048
+
+
+def _nodes(knots_s: np.ndarray, samples_s: np.ndarray, duration_s: float) -> np.ndarray:
+    """Every knot and sample in [0, duration_s], with nodes between them at most
+    :data:`NODE_STEP_S` apart (N + 1,)."""
+    marks = sorted_unique(np.clip(np.concatenate([[0.0, duration_s], knots_s, samples_s]),
+                                  0.0, duration_s))
+    counts = np.maximum(1, np.ceil(np.diff(marks) / NODE_STEP_S).astype(int))
+    starts = np.repeat(marks[:-1], counts)
+    widths = np.repeat(np.diff(marks) / counts, counts)
+    steps = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return np.append(starts + steps * widths, marks[-1])
+
+
+def _basis(knots_s: np.ndarray, owners: np.ndarray, columns: int, times_s: np.ndarray):
+    """φ (T, columns) at times (T,): column c is the control's derivative in value c,
+    the piecewise linear function that is 1 at the knots ``owners`` gives to c, 0 at the
+    others."""
+    out = np.empty((times_s.size, columns))
+    for c in range(columns):
+        out[:, c] = np.interp(times_s, knots_s, (owners == c).astype(float), left=0.0,
+                              right=0.0)
+    return out
+
+
+def _system(model: VehicleModel, rotation: np.ndarray, velocity: np.ndarray,
+            control: np.ndarray):
+    """A (M, 12, 12) along states (rotations (3, 3, M), twists (6, M), controls (6, M)), and
+    G⁻¹ = ∂v̇/∂σ (6, 6)."""
+    m = velocity.shape[1]
+    h = PARTIAL_STEP
+    turns = []
+    for k in range(3):
+        axis = np.zeros(3)
+        axis[k] = h
+        for sign in (1.0, -1.0):
+            e = skew(sign * axis)
+            turns.append(np.eye(3) + e + 0.5 * e @ e)  # exp(±h e_k^) to O(h³)
+    rot = np.concatenate([np.einsum("ijm,jk->ikm", rotation, t) for t in turns]
+                         + [rotation] * 12, axis=2)
+    vel = np.concatenate([velocity] * 6 + [velocity + s * h * np.eye(6)[:, k][:, None]
+                                           for k in range(6) for s in (1.0, -1.0)], axis=1)
+    acc = forward_dynamics(model, rot, vel, np.tile(control, 18)).reshape(6, 18, m)
+    diff = (acc[:, 0::2] - acc[:, 1::2]) / (2.0 * h)  # (6, 9, M): θ₁..₃, then v₁..₆
+    a = np.zeros((m, 12, 12))
+    nu, om = velocity[:3], velocity[3:]
+    r = np.moveaxis(rotation, 2, 0)
+    a[:, 0:3, 3:6] = -r @ np.moveaxis(skew(nu), 2, 0)
+    a[:, 0:3, 6:9] = r
+    a[:, 3:6, 3:6] = -np.moveaxis(skew(om), 2, 0)
+    a[:, 3:6, 9:12] = np.eye(3)
+    a[:, 6:12, 3:12] = np.moveaxis(diff, 2, 0)
+    base = forward_dynamics(model, rotation[:, :, :1], np.zeros((6, 1)), np.zeros((6, 1)))
+    unit = forward_dynamics(model, np.repeat(rotation[:, :, :1], 6, axis=2), np.zeros((6, 6)),
+                            np.eye(6))
+    return a, unit - base
+
+
+def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
+    """The classical Runge–Kutta step of Ṡ = A S + [0; B] u on each interval as matrices:
+    with A at the interval's start, middle and end (a[0::2], a[1::2], a[2::2] of
+    (2N + 1, 12, 12)) and u at those points, S' = M S + N₀ u₀ + N_m u_m + N₁ u₁. Returns
+    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6)."""
+    n = h.size
+    a0, am, a1 = a[0:-1:2], a[1::2], a[2::2]
+    # The step's linear dependence on (S, u₀, u_m, u₁), column blocks of 12, 6, 6, 6.
+    ident = np.zeros((n, 12, 30))
+    ident[:, :, :12] = np.eye(12)
+    force = np.zeros((3, 12, 30))
+    for k in range(3):
+        force[k, 6:, 12 + 6 * k:18 + 6 * k] = b
+    half = (0.5 * h)[:, None, None]
+    k1 = a0 @ ident + force[0]
+    k2 = am @ (ident + half * k1) + force[1]
+    k3 = am @ (ident + half * k2) + force[1]
+    k4 = a1 @ (ident + 2.0 * half * k3) + force[2]
+    step = ident + (h / 6.0)[:, None, None] * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return step[:, :, 0:12], step[:, :, 12:18], step[:, :, 18:24], step[:, :, 24:30]
+
+
+def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.ndarray,
+                        owners: np.ndarray, columns: int, start_position_m: np.ndarray,
+                        start_attitude_rad: np.ndarray, samples_s: np.ndarray, rtol: float,
+                        max_step_s: float, atol: float | None = None):
+    """The flight under the piecewise linear control (``knots_s`` (K,), ``wrench_n`` (6, K),
+    from rest at the start pose) and its derivatives in the control's values.
+
+    Parameters
+    ----------
+    owners : (K,) int
+        The value each knot holds (−1: none, held fixed); the values are 6-vectors, so
+        the derivatives have 6 ``columns`` columns, value-major.
+    samples_s : (S,)
+        Non-decreasing times in [0, knots_s[-1]].
+
+    Returns
+    -------
+    states : (13, S)
+        Position, quaternion and twist of the flight at the samples (odinc's single-run
+        integrator at ``rtol`` and ``atol`` (``rtol`` by default), ``max_step_s``).
+    derivatives : (13, S, 6 columns)
+        Their first-order change per unit change of each value's component: positions and
+        twists directly, the quaternion as ½ q ⊗ (0, δθ).
+    """
+    from odinc.integrate.kernel import simulate
+
+    duration = float(samples_s[-1])
+    nodes = _nodes(knots_s, samples_s, duration)
+    h = np.diff(nodes)
+    times = np.empty(2 * nodes.size - 1)
+    times[0::2] = nodes
+    times[1::2] = nodes[:-1] + 0.5 * h
+    run = simulate(model, PiecewiseLinearControl(knots_s, wrench_n), duration,
+                   start_position_m, start_attitude_rad, times, rtol=rtol,
+                   atol=rtol if atol is None else atol, max_step_s=max_step_s)
+    q = run.quaternion / np.linalg.norm(run.quaternion, axis=0)
+    at = np.searchsorted(nodes, samples_s)
+    out = np.zeros((at.size, 12, 6 * columns))
+    # The values past the last one are two zero columns' room for G; a value acts from its
+    # first knot on, so the columns from the last live one on are still zero (not stepped).
+    s = np.zeros((12, 6 * columns + 12))
+    first = 0
+    k_sample = int(np.searchsorted(at, 0, side="right"))
+    # In blocks of at most NODE_BLOCK intervals (a 4 h leg has 72 000): what a block holds
+    # is bounded, whatever the leg's length.
+    for k0 in range(0, h.size, NODE_BLOCK):
+        k1 = min(h.size, k0 + NODE_BLOCK)
+        points = slice(2 * k0, 2 * k1 + 1)
+        rotation = quaternion_to_rotation(q[:, points])
+        control = np.stack([np.interp(times[points], knots_s, w, left=0.0, right=0.0)
+                            for w in wrench_n])
+        a, b = _system(model, rotation, run.velocity[:, points], control)
+        m, n0, nm, n1 = _steps(a, h[k0:k1], b)
+        phi = _basis(knots_s, owners, columns, times[points])  # (2 B + 1, C)
+        # Interval k is acted on by the (at most two, consecutive) values owning the knots
+        # at its ends: the first of them is lo[k], and its forcing G_k (12, 2 × 6) is
+        # Σ over its three points N φ_c (a value past the last one is a zero column).
+        live = (phi[0:-1:2] + phi[1::2] + phi[2::2]) > 0  # (B, C)
+        lo = np.where(live.any(axis=1), np.argmax(live, axis=1), columns)
+        wide = np.concatenate([phi, np.zeros((phi.shape[0], 2))], axis=1)
+        rows = np.arange(k1 - k0)[:, None]
+        pair = lo[:, None] + np.arange(2)[None, :]  # (B, 2)
+        g = (np.einsum("kij,kc->kicj", n0, wide[0:-1:2][rows, pair])
+             + np.einsum("kij,kc->kicj", nm, wide[1::2][rows, pair])
+             + np.einsum("kij,kc->kicj", n1, wide[2::2][rows, pair])).reshape(k1 - k0, 12, 12)
+        for k, (mk, gk, c) in enumerate(zip(m, g, (6 * lo).tolist()), start=k0):
+            top = max(first, c + 12)
+            s[:, :first] = mk @ s[:, :first]
+            s[:, c:c + 12] += gk
+            first = top
+            while k_sample < at.size and at[k_sample] == k + 1:
+                out[k_sample] = s[:, :6 * columns]
+                k_sample += 1
+    sens = np.moveaxis(out, 0, 1)  # (12, S, n)
+    at_node = 2 * at  # the samples' rows of the flight (nodes and middles interleaved)
+    states = np.concatenate([run.position_m[:, at_node], run.quaternion[:, at_node],
+                             run.velocity[:, at_node]])
+    qs = q[:, at_node]
+    turn = sens[3:6]
+    dq = np.empty((4,) + turn.shape[1:])
+    dq[0] = -0.5 * np.einsum("is,isn->sn", qs[1:], turn)
+    dq[1:] = 0.5 * (qs[0][None, :, None] * turn + np.cross(qs[1:].T[:, None, :],
+                                                           np.moveaxis(turn, 0, -1)).transpose(2, 0, 1))
+    return states, np.concatenate([sens[0:3], dq, sens[6:12]])
+
+
+#: The step along the first-order change of a state at which :func:`residual_jacobian`
+#: takes the central difference of a residual: the states x̄ ± δ ∂x/∂z are exact to first
+#: order, so δ only has to be small against the residual's curvature (the logarithm of an
+#: attitude error) and large against rounding.
+RESIDUAL_STEP = 1e-5
+
+
+def residual_jacobian(residual, state: np.ndarray, derivatives: np.ndarray) -> np.ndarray:
+    """∂r/∂z (R, n) of a residual r(y) (a function of states (13, K) giving (R, K)) at the
+    state (13,) whose first-order changes are ``derivatives`` (13, n): the central
+    difference along them (:data:`RESIDUAL_STEP`)."""
+    step = RESIDUAL_STEP * derivatives
+    return (residual(state[:, None] + step) - residual(state[:, None] - step)) / (2.0 * RESIDUAL_STEP)
