@@ -1,9 +1,10 @@
 """The shooting fit's tracking pass: with a leg's end conditions held (to first order),
 the leg's remaining freedom in its plateau values moves the flight towards the planned
 path at checkpoints along the leg (the held plateaus' middles and ends). Gauss–Newton on
-the checkpoint errors in the null space of the end conditions' Jacobian, the Jacobians by
-forward differences; the flights of many legs share batches (docs/design/shooting.md,
-*Tracking*)."""
+the checkpoint errors in the null space of the end conditions' Jacobian, the Jacobians from
+the variational equations along each candidate's flight (one flight a leg and round:
+:mod:`odinc.compiler.shooting.sensitivity`); the trust region's shorter steps of many legs
+share batches (docs/design/shooting.md, *Tracking*)."""
 
 from __future__ import annotations
 
@@ -25,9 +26,9 @@ from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, 
 if TYPE_CHECKING:
     from odinc.compiler.shooting.fit import ShootingResult
 
-#: Tracking steps per leg at most (each flies 6 P + 1 runs for its Jacobians and
-#: len(TRUST_DAMPING) for its trust region). The full survey's largest deviation stops
-#: falling after 4 (48.4 mm); the tilted quintic twist of tests/paper/test_tracking.py needs
+#: Tracking steps per leg at most (each flies one run with its variational equations for
+#: its Jacobians, and len(TRUST_DAMPING) for its trust region). The full survey's largest
+#: deviation stopped falling after 4 (48.4 mm, with the former forward differences); the tilted quintic twist of tests/paper/test_tracking.py needs
 #: 5 to come within half its former 4.6 cm; 6 leave a step for harder legs.
 TRACKING_STEPS = 6
 #: A leg whose checkpoints are all within this of the planned path (m) is left as it is.
@@ -52,7 +53,8 @@ MATCH_PAIRS = 1 << 16
 ATTITUDE_WEIGHT_M = 0.3
 #: Tikhonov weight of a tracking step, relative to the largest singular value squared.
 TRACKING_DAMPING = 1e-6
-#: Runs per shared batch at most (see odinc.compiler.shooting.flights.BATCH_RUNS).
+#: Runs per shared batch at most, and Jacobian columns per job of the linearised flights
+#: (see odinc.compiler.shooting.flights.BATCH_RUNS).
 BATCH_RUNS = 600
 #: The power p of the tracking cost's norm over the checkpoints. The limit
 #: (discretise.max_path_deviation_m) is on the largest error, not on their sum of squares:
@@ -309,10 +311,11 @@ class TrackedLeg(Record):
     values : (6, P_i)
         The moved plateau values.
     end_jacobian : (12, 6 P_i)
-        The forward-difference Jacobian of the leg's end residual in its plateau values
-        (plateau-major) at the last linearisation, for the end re-solve to start from.
+        The Jacobian of the leg's end residual in its plateau values (plateau-major) at the
+        last linearisation (its flight's variational equations), for the end re-solve to
+        start from.
     end_residual : (12,)
-        The leg end's residual at ``values``, from the pass's batch (its tolerance): a
+        The leg end's residual at ``values``, from the pass's flight (its tolerance): a
         prediction for the end re-solve.
     batch_runs : int
         Runs flown for the leg in the pass's batches.
@@ -358,7 +361,8 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
 
 def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None,
           enough_m: float = TRACKING_ENOUGH_M):
-    """From the flights of x and its perturbations (13, S, 1 + n): the end Jacobian
+    """From the states of x and of its perturbations by ``perturbation`` in each component
+    (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the end Jacobian
     (12, n) at x, and the tracking step as a function of the trust region's damping
     (relative; (6, P)), or None when x is close enough already (or the end conditions
     leave no freedom). ``projector`` (6, 6): the step stays in its range (the
@@ -437,8 +441,8 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             runs[i] += 1
             if np.max(_distance(active[i][0].path, states[0:3, :-1, 0])) <= enough_m:
                 del active[i]
-    # Rounds of batches: each flies every active leg's candidate (its values plus the
-    # pending step) with the perturbations for its Jacobians. A candidate that lowers the
+    # Rounds: each flies every active leg's candidate (its values plus the pending step)
+    # with its variational equations for its Jacobians. A candidate that lowers the
     # tracking cost is taken, and its Jacobians give the next step; one that does not is
     # backtracked (a batch of the shorter steps) and the leg stops there.
     pending: dict = {}  # leg → (step (6, P), the cost it must beat, the step's damping function)
