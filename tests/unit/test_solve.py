@@ -241,3 +241,30 @@ def test_a_zero_jacobian_gives_no_step():
     lt_inv = np.linalg.inv(np.kron(FACTOR, np.diag(np.sqrt(METRIC))))
     step = solve._step(np.zeros((12, 18)), lt_inv, WEIGHT, np.ones(12), 0.0)
     assert step.shape == (6, 3) and not step.any()
+
+
+def test_the_first_step_is_the_solves_first_iteration_and_none_within_the_aim(monkeypatch):
+    """first_step (the fit's start takes it in the pool) from a flown residual 1 m off: the
+    minimum-norm step of the given Jacobian (the oracle), flown with its variational
+    equations, taken since it lowers the residual, with the trial's Jacobian; a solve from
+    there goes on to the aim. From a residual within the aim: no step, nothing flown."""
+    jacobian, values = problem(8)
+    r0 = np.full(12, 1.0)
+    flown = linear(monkeypatch, jacobian, values, r0, curvature=0.05)
+    step = solve.first_step(settings_with(), None, LEG, values, r0, jacobian, FACTOR)
+    np.testing.assert_allclose(step.values, values[:, 1:] + min_norm_step(jacobian[:, 6:], r0),
+                               rtol=1e-9, atol=1e-12)
+    dz = np.concatenate([np.zeros(6), (step.values - values[:, 1:]).T.ravel()])
+    np.testing.assert_allclose(step.residual, r0 + jacobian @ dz + 0.05 * (dz @ dz), rtol=1e-12)
+    np.testing.assert_allclose(step.jacobian, jacobian + 0.1 * np.outer(np.ones(12), dz),
+                               rtol=1e-12)
+    assert step.steps == 1 and len(flown) == 1
+    moved = values.copy()
+    moved[:, 1:] = step.values
+    solved = solve_leg(settings_with(), None, LEG, moved, values[:, 0], step.residual,
+                       step.jacobian, FACTOR, 30)
+    assert float(AIM.scaled(solved.residual)[0]) <= 1.0
+    flown.clear()
+    within = solve.first_step(settings_with(), None, LEG, values, np.full(12, 1e-9), jacobian,
+                              FACTOR)
+    assert within.steps == 0 and not flown and np.array_equal(within.values, values[:, 1:])

@@ -39,7 +39,7 @@ from odinc.compiler.shooting.layout import (
     split_plateau,
 )
 from odinc.compiler.shooting.order import repair_deviations, solve_legs
-from odinc.compiler.shooting.solve import LegSettings, Solved
+from odinc.compiler.shooting.solve import FirstStep, LegSettings, Solved, first_step
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.integrate.executors import IN_PROCESS, JobPool
@@ -357,11 +357,11 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
     legs = shooting_legs(plan, layout)
     n = len(legs)
-    # The batch flies every leg with its last plateau split in two (equal values either
-    # side of the new ramp: the same control). A leg whose end conditions its plateaus
-    # barely control unsplit (the lightly damped pitch and roll pendulum under long
+    # The start's Jacobian flights fly every leg with its last plateau split in two (equal
+    # values either side of the new ramp: the same control). A leg whose end conditions its
+    # plateaus barely control unsplit (the lightly damped pitch and roll pendulum under long
     # plateaus) keeps the split; the others get their unsplit Jacobian by adding the two
-    # pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x): _Starts.settle.
+    # pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x): _start_job.
     trial_layout, split_at = layout, {}
     for i in range(n):
         candidate = split_plateau(trial_layout, i, last=True) or split_plateau(trial_layout, i)
@@ -374,26 +374,56 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     counters = _Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
                          flights=n, batch_runs=0)
     groups = jacobian_groups(trial_legs)
+    pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
     futures = []
     with _flown_or_infeasible():
         for g in groups:  # in the order of the legs: the solves need them in that order
             futures.append(pool.submit(_start_job, (
-                model, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
-                settings.rtol, settings.atol, settings.jacobian_tolerance)))
-    pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
-    return fit, counters, _Starts(fit, counters, settings, pool, groups, futures, pieces)
+                settings, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
+                [pieces.get(i) for i in g], long_s)))
+    return fit, counters, _Starts(fit, counters, pool, groups, futures)
 
 
-def _start_job(job: tuple) -> tuple[list, list, int]:
-    """One group of legs' start (module level: pickled): each leg's end residual (12,) flown
-    alone with the Eq. 18 values, their Jacobians on the trial layout from their flights'
-    variational equations (:func:`odinc.compiler.shooting.flights.jacobian_group`), and
-    the number of those flights."""
-    model, layout, legs, trial_layout, trial_legs, rtol, atol, jac_tol = job
+@record
+class _Start(Record):
+    """One leg's start (:func:`_start_job`): its Eq. 18 end residual ``initial`` (12,),
+    whether its last plateau stays split, and its first step (a :class:`FirstStep`) on the
+    layout so settled."""
+
+    initial: np.ndarray
+    split: bool
+    first: FirstStep
+
+
+def _start_job(job: tuple) -> list:
+    """One group of legs' start (module level: pickled), a :class:`_Start` each: the leg
+    flown alone with the Eq. 18 values; its Jacobian on the trial layout from that flight's
+    variational equations (:func:`odinc.compiler.shooting.flights.jacobian_group`); its
+    last plateau kept split if the unsplit one's conditioning is below
+    :data:`SPLIT_CONDITION` (the unsplit Jacobian is the sum of the two pieces' columns:
+    ∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x); and its first step from there
+    (:func:`odinc.compiler.shooting.solve.first_step`, with the Eq. 18 entry), so that the
+    solves in order start one step on. The same whoever computes it."""
+    settings, layout, legs, trial_layout, trial_legs, pieces, long_s = job
+    rtol, atol, model = settings.rtol, settings.atol, settings.model
     residuals = [fly_leg(model, layout, lg, layout.value, rtol, atol) for lg in legs]
-    jacobians, flown = jacobian_group(model, trial_layout, trial_legs, trial_layout.value,
-                                      jac_tol)
-    return residuals, jacobians, flown
+    jacobians, _ = jacobian_group(model, trial_layout, trial_legs, trial_layout.value,
+                                  settings.jacobian_tolerance)
+    out = []
+    for lg, tg, piece, r, jac in zip(legs, trial_legs, pieces, residuals, jacobians):
+        split = False
+        if piece is not None:
+            c = 6 + 6 * piece
+            merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
+                                     jac[:, c + 12:]], axis=1)
+            split = _conditioning(merged[:, 6:], _gram(layout, lg, long_s),
+                                  settings.metric) < SPLIT_CONDITION
+            if not split:
+                jac = merged
+        on, leg = (trial_layout, tg) if split else (layout, lg)
+        first = first_step(settings, on, leg, on.value, r, jac, _gram(on, leg, long_s))
+        out.append(_Start(r, split, first))
+    return out
 
 
 @contextmanager
@@ -406,53 +436,49 @@ def _flown_or_infeasible():
 
 
 class _Starts:
-    """Every leg's Eq. 18 end residual and first Jacobian, as the pool gives them group by
-    group, with the leg's layout settled (its last plateau kept split or not) in the
-    fit's layout in the order of the legs, and its batch runs counted. ``starts(i)``
-    settles the legs up to ``i`` (waiting for their groups) and gives leg ``i``'s
-    residual (12,) and Jacobian (12, 6 + 6 P_i): so the first legs are solved while the
-    later groups fly (one fit's, so mutable)."""
+    """Every leg's start (a :class:`_Start`), as the pool gives them group by group, with
+    the leg's layout settled (its last plateau kept split or not) in the fit's layout in the
+    order of the legs, and its first step counted. ``starts(i)`` settles the legs up to
+    ``i`` (waiting for their groups) and gives leg ``i``'s first step: so the first legs are
+    solved while the later groups fly (one fit's, so mutable)."""
 
-    __slots__ = ("counters", "fit", "futures", "group_of", "jacobians", "pieces", "pool",
-                 "residuals", "settings", "settled")
+    __slots__ = ("counters", "firsts", "fit", "futures", "group_of", "pool", "residuals",
+                 "settled", "taken")
 
-    def __init__(self, fit: _Fit, counters: _Counters, settings: LegSettings, pool: JobPool,
-                 groups: list[list[int]], futures: list, pieces: dict[int, int]) -> None:
-        self.fit, self.counters, self.settings, self.pool = fit, counters, settings, pool
-        self.futures, self.pieces = futures, pieces
+    def __init__(self, fit: _Fit, counters: _Counters, pool: JobPool,
+                 groups: list[list[int]], futures: list) -> None:
+        self.fit, self.counters, self.pool, self.futures = fit, counters, pool, futures
         self.group_of = [g for g, legs in enumerate(groups) for _ in legs]
+        #: Each leg's Eq. 18 end residual (12,), the fit's ``initial`` record.
         self.residuals: list[np.ndarray] = []
-        self.jacobians: list[np.ndarray] = []
+        self.firsts: list[FirstStep] = []
+        self.taken: list[_Start] = []
         self.settled = 0
 
-    def __call__(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, i: int) -> FirstStep:
         while self.settled <= i:
             self.settle(self.settled)
             self.settled += 1
-        return self.residuals[i], self.jacobians[i]
+        return self.firsts[i]
 
     def settle(self, i: int) -> None:
         """Leg ``i``'s start taken (legs before it are settled)."""
         g = self.group_of[i]
-        if len(self.residuals) == i:  # its group not taken yet (they come whole, in order)
+        if len(self.taken) == i:  # its group not taken yet (they come whole, in order)
             with _flown_or_infeasible():
-                residuals, jacobians, runs = self.pool.result(self.futures[g])
+                self.taken += self.pool.result(self.futures[g])
             self.futures[g] = None  # its arrays are taken
-            self.residuals += residuals
-            self.jacobians += jacobians
-            self.counters.batch_runs += runs
-        fit = self.fit
-        if i not in self.pieces:
-            return
-        jac, c = self.jacobians[i], 6 + 6 * self.pieces[i]
-        merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
-                                 jac[:, c + 12:]], axis=1)
-        if not _conditioning(merged[:, 6:], fit.factors[i], self.settings.metric) < SPLIT_CONDITION:
-            self.jacobians[i] = merged
-            return
-        split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
-        if split is not None:  # always: the trial layout split this leg alike
-            fit.split(*split)
+        start = self.taken[i]
+        self.residuals.append(start.initial)
+        self.firsts.append(start.first)
+        # One flight for the Jacobian, and one for the first step's trial if it took one.
+        self.counters.batch_runs += 1
+        self.counters.flights += start.first.steps
+        self.counters.iterations[i] += start.first.steps
+        if start.split:
+            split = split_plateau(self.fit.layout, i, last=True) or split_plateau(self.fit.layout, i)
+            if split is not None:  # always: the trial layout split this leg alike
+                self.fit.split(*split)
 
 
 def _check_ends(fit: _Fit, required: Tolerance) -> None:

@@ -22,7 +22,7 @@ import numpy as np
 
 from odinc.compiler.shooting.flights import leg_jacobians
 from odinc.compiler.shooting.layout import split_plateau
-from odinc.compiler.shooting.solve import LegSettings, solve_leg
+from odinc.compiler.shooting.solve import FirstStep, LegSettings, solve_leg
 from odinc.integrate.executors import JobPool
 
 if TYPE_CHECKING:
@@ -41,11 +41,11 @@ REPAIR_RUNS = 150
 
 
 def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
-               starts: Callable[[int], tuple[np.ndarray, np.ndarray]], max_iterations: int,
+               starts: Callable[[int], FirstStep], max_iterations: int,
                required: Tolerance, progress: Callable[[float, int, int], None] | None,
                track: bool, pool: JobPool) -> None:
     """Every leg end reached in order from the Eq. 18 values (``starts(i)``: leg ``i``'s
-    end residual and Jacobian there, its layout settled with those of the legs before);
+    first step from them, its layout settled with those of the legs before);
     with ``track``, the tracking pass chunk by chunk and the ends reached again.
     ``fit.values`` holds the result."""
     n = len(fit.legs)
@@ -73,9 +73,9 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
             fit, settings, chunk, _again(fit)))))
 
     for i in range(n):
-        residual_i, jac_i = starts(i)
+        first = starts(i)
         closed = chunks.closed_by(i) if track else None  # before leg i's own splits
-        _solve_first(fit, counters, settings, i, residual_i, jac_i, max_iterations, required)
+        _solve_first(fit, counters, settings, i, first, max_iterations, required)
         count[0] += 1
         if track:
             p = fit.legs[i].plateaus
@@ -189,16 +189,18 @@ def _track_job(job: tuple) -> dict:
 
 
 def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
-                 residual_i: np.ndarray, jac_i: np.ndarray, max_iterations: int,
-                 required: Tolerance) -> None:
-    """Leg ``i``'s end reached from the Eq. 18 values (its entry is final: its predecessor
-    is solved). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
+                 first: FirstStep, max_iterations: int, required: Tolerance) -> None:
+    """Leg ``i``'s end reached from its first step from the Eq. 18 values, taken with the
+    Eq. 18 entry (its entry is final now: its predecessor is solved; the entry's effect is
+    predicted from the step's Jacobian). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
     descent, or the steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS
     times, and goes on from where it stands with the split layout's Jacobian."""
     aim = settings.aim
     lg = fit.legs[i]
     entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-    budget = max_iterations
+    fit.values[:, lg.plateaus] = first.values
+    residual_i, jac_i = first.residual, first.jacobian
+    budget = max_iterations - first.steps
     for attempt in range(MAX_RETRY_SPLITS + 1):
         solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
                            fit.factors[i], budget)

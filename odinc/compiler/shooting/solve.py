@@ -195,6 +195,61 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
                    np.concatenate([jacobian[:, :6], jac], axis=1))
 
 
+@record
+class FirstStep(Record):
+    """A leg's first Gauss–Newton step from a flown residual (:func:`first_step`).
+
+    Attributes
+    ----------
+    values : (6, P_i)
+        Where the leg's solve goes on from: the step's values if it lowered the residual,
+        else the values it started from.
+    residual : (12,)
+        The end residual there (flown, with the entry the step was flown with).
+    jacobian : (12, 6 + 6 P_i)
+        The Jacobian there: the trial's own (its variational equations) if taken, else the
+        first one with Broyden's update from the failed trial.
+    steps : int
+        1, or 0 where the residual met the aim already (nothing flown).
+    """
+
+    values: np.ndarray
+    residual: np.ndarray
+    jacobian: np.ndarray
+    steps: int
+
+
+def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
+               values: np.ndarray, residual: np.ndarray, jacobian: np.ndarray,
+               factor: np.ndarray) -> FirstStep:
+    """The first iteration of :func:`solve_leg` from the flown ``residual`` (12,) and
+    ``jacobian`` (12, 6 + 6 P_i) at ``values`` (the leg's entry as in ``values``): the
+    minimum-norm step, its trial flown with its variational equations at the flights'
+    tolerance, taken if it lowers the residual (scaled by the aim); none where the residual
+    meets the aim already, as in :func:`solve_leg`. The fit's start does it
+    for every leg, in the pool, with the Eq. 18 entry; the solve in order then goes on
+    from there with the entry's effect predicted (docs/design/shooting.md, *Workers*)."""
+    aim = settings.aim
+    weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
+                        1.0 / aim.angular_speed_rad_s], 3)
+    p = leg.plateaus
+    x = values[:, p].copy()
+    if float(aim.scaled(residual)[0]) <= 1.0:
+        return FirstStep(x, residual, jacobian, 0)
+    jac = restricted(jacobian[:, 6:], settings.projector)
+    lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(settings.metric))))
+    dx = _step(jac, lt_inv, weight, residual, 0.0)
+    if settings.projector is not None:
+        dx = settings.projector @ dx
+    trial, trial_jac = _LegFlights(settings, layout, leg, values.copy()).linearised_full(x + dx)
+    if float(np.linalg.norm(weight * trial)) < float(np.linalg.norm(weight * residual)):
+        return FirstStep(x + dx, trial, trial_jac, 1)
+    dz, dr = dx.T.ravel(), trial - residual
+    if np.all(np.isfinite(dr)):
+        jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
+    return FirstStep(x, residual, np.concatenate([jacobian[:, :6], jac], axis=1), 1)
+
+
 class _LegFlights:
     """The trial flights of one leg's solve, its plateaus set in the leg's copy of the
     values: ``plain(x, coarse)`` the residual (12,), ``linearised(x, coarse)`` the residual
@@ -224,13 +279,17 @@ class _LegFlights:
     def linearised(self, x: np.ndarray, coarse: bool = False):
         # A Newton step from the trial, where Broyden's secants would take several to learn
         # its Jacobian.
+        r, full = self.linearised_full(x, coarse)
+        return r, None if full is None else restricted(full[:, 6:], self.settings.projector)
+
+    def linearised_full(self, x: np.ndarray, coarse: bool = False):
+        """The residual and the whole Jacobian (12, 6 + 6 P_i), the entry's columns too."""
         self.values[:, self.leg.plateaus] = x
         try:
-            r, full = fly_leg_linearised(self.settings.model, self.layout, self.leg,
-                                         self.values, *self._options(coarse))
+            return fly_leg_linearised(self.settings.model, self.layout, self.leg, self.values,
+                                      *self._options(coarse))
         except RuntimeError:
             return np.full(12, np.inf), None
-        return r, restricted(full[:, 6:], self.settings.projector)
 
 
 def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,
