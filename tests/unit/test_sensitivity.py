@@ -188,3 +188,25 @@ def test_blocks_of_intervals_give_the_derivatives_of_the_whole(monkeypatch):
     blocks = fly_leg_linearised(c.model, layout, leg, layout.value, 1e-9, 1e-9)
     assert np.array_equal(whole[0], blocks[0])
     np.testing.assert_allclose(blocks[1], whole[1], rtol=0, atol=1e-12 * np.abs(whole[1]).max())
+
+
+def test_the_end_alone_comes_backwards_and_agrees_with_the_forward_pass():
+    """Asked for the end alone (the solves' Jacobians), the derivatives come from the
+    adjoint pass backwards (a 12 × 12 matrix whatever the number of values); asked for a
+    sample just before the end as well, from the forward pass: the same end derivatives, to
+    1e-9 of the largest (the extra node changes the steps by rounding)."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8},
+                                 {"kind": "twist", "linear_m": [0, 1, 0], "angular_deg": [0, 15, 20],
+                                  "duration_s": 9}], start={"position_m": [0, 0, 3]}),
+                        coverage=False, allocate=False)
+    layout = plateau_layout(c.schedule, 2, 2.0)
+    leg = shooting_legs(c.plan, layout)[1]
+    t, w = leg_knots(layout, leg, layout.value)
+    duration = leg.t1_s - leg.t0_s
+    args = (c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
+            leg.start_position_m, leg.start_attitude_rad)
+    _, backwards = flown_sensitivities(*args, np.array([duration]), TIGHT, 1.0)
+    _, forwards = flown_sensitivities(*args, np.array([duration - 1e-6, duration]), TIGHT, 1.0)
+    assert np.abs(backwards[:, 0, :6]).max() > 0  # the entry's columns too
+    np.testing.assert_allclose(backwards[:, 0], forwards[:, 1],
+                               atol=1e-9 * np.abs(forwards[:, 1]).max())

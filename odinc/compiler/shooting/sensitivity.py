@@ -15,8 +15,10 @@ trapezoids. The flight's states at the nodes of a grid (every knot and requested
 at most :data:`NODE_STEP_S` apart) and at the middles between them come from the one
 flight's dense output; the classical Runge–Kutta step on each interval (the control is
 linear there, so the trapezoids are exact at its three points) carries S from node to
-node. One flight and a few milliseconds of numpy replace the 2 n (central) or n + 1
-(forward difference) flights of finite differences.
+node; for the end alone (the solves' Jacobians), the adjoint Ψ_k = Ψ_{k+1} M_k (M_k the
+step's matrix) is carried backwards instead, S_N = Σ_k Ψ_{k+1} G_k (G_k the step's forcing),
+a 12 × 12 matrix whatever the number of values. One flight and a few milliseconds of numpy
+replace the 2 n (central) or n + 1 (forward difference) flights of finite differences.
 """
 
 from __future__ import annotations
@@ -101,22 +103,30 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     """The classical Runge–Kutta step of Ṡ = A S + [0; B] u on each interval as matrices:
     with A at the interval's start, middle and end (a[0::2], a[1::2], a[2::2] of
     (2N + 1, 12, 12)) and u at those points, S' = M S + N₀ u₀ + N_m u_m + N₁ u₁. Returns
-    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6)."""
-    n = h.size
+    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6).
+
+    The stages k_j = A_j (S + c_j k_{j−1}) + [0; B] u_j, written out for each part: with
+    F = [0; B] (12, 6), k₁ = (A₀, F, 0, 0) in (S, u₀, u_m, u₁), and so on."""
     a0, am, a1 = a[0:-1:2], a[1::2], a[2::2]
-    # The step's linear dependence on (S, u₀, u_m, u₁), column blocks of 12, 6, 6, 6.
-    ident = np.zeros((n, 12, 30))
-    ident[:, :, :12] = np.eye(12)
-    force = np.zeros((3, 12, 30))
-    for k in range(3):
-        force[k, 6:, 12 + 6 * k:18 + 6 * k] = b
     half = (0.5 * h)[:, None, None]
-    k1 = a0 @ ident + force[0]
-    k2 = am @ (ident + half * k1) + force[1]
-    k3 = am @ (ident + half * k2) + force[1]
-    k4 = a1 @ (ident + 2.0 * half * k3) + force[2]
-    step = ident + (h / 6.0)[:, None, None] * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return step[:, :, 0:12], step[:, :, 12:18], step[:, :, 18:24], step[:, :, 24:30]
+    full = h[:, None, None]
+    force = np.zeros((12, 6))
+    force[6:] = b
+    am_f = am[:, :, 6:] @ b  # A_m F
+    k2s = am + half * (am @ a0)
+    k2u0 = half * am_f
+    k3s = am + half * (am @ k2s)
+    k3u0 = half * (am @ k2u0)
+    k3um = half * am_f + force
+    k4s = a1 + full * (a1 @ k3s)
+    k4u0 = full * (a1 @ k3u0)
+    k4um = full * (a1 @ k3um)
+    sixth = (h / 6.0)[:, None, None]
+    m = np.eye(12) + sixth * (a0 + 2.0 * k2s + 2.0 * k3s + k4s)
+    n0 = sixth * (force + 2.0 * k2u0 + 2.0 * k3u0 + k4u0)
+    nm = sixth * (2.0 * force + 2.0 * k3um + k4um)
+    n1 = sixth * force
+    return m, n0, nm, n1
 
 
 def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.ndarray,
@@ -156,16 +166,12 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                    atol=rtol if atol is None else atol, max_step_s=max_step_s)
     q = run.quaternion / np.linalg.norm(run.quaternion, axis=0)
     at = np.searchsorted(nodes, samples_s)
-    out = np.zeros((at.size, 12, 6 * columns))
-    # The values past the last one are two zero columns' room for G; a value acts from its
-    # first knot on, so the columns from the last live one on are still zero (not stepped).
-    s = np.zeros((12, 6 * columns + 12))
-    first = 0
-    k_sample = int(np.searchsorted(at, 0, side="right"))
-    # In blocks of at most NODE_BLOCK intervals (a 4 h leg has 72 000): what a block holds
-    # is bounded, whatever the leg's length.
-    for k0 in range(0, h.size, NODE_BLOCK):
-        k1 = min(h.size, k0 + NODE_BLOCK)
+
+    def block(k0: int, k1: int):
+        """Intervals k0 … k1 − 1: their step matrices M (B, 12, 12), their forcings
+        G (B, 12, 12) and the first value lo (B,) of the two G acts on. Interval k is acted on
+        by the (at most two, consecutive) values owning the knots at its ends, and
+        G_k = Σ over its three points N φ_c (a value past the last one is a zero column)."""
         points = slice(2 * k0, 2 * k1 + 1)
         rotation = quaternion_to_rotation(q[:, points])
         control = np.stack([np.interp(times[points], knots_s, w, left=0.0, right=0.0)
@@ -173,9 +179,6 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         a, b = _system(model, rotation, run.velocity[:, points], control)
         m, n0, nm, n1 = _steps(a, h[k0:k1], b)
         phi = _basis(knots_s, owners, columns, times[points])  # (2 B + 1, C)
-        # Interval k is acted on by the (at most two, consecutive) values owning the knots
-        # at its ends: the first of them is lo[k], and its forcing G_k (12, 2 × 6) is
-        # Σ over its three points N φ_c (a value past the last one is a zero column).
         live = (phi[0:-1:2] + phi[1::2] + phi[2::2]) > 0  # (B, C)
         lo = np.where(live.any(axis=1), np.argmax(live, axis=1), columns)
         wide = np.concatenate([phi, np.zeros((phi.shape[0], 2))], axis=1)
@@ -184,14 +187,46 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         g = (np.einsum("kij,kc->kicj", n0, wide[0:-1:2][rows, pair])
              + np.einsum("kij,kc->kicj", nm, wide[1::2][rows, pair])
              + np.einsum("kij,kc->kicj", n1, wide[2::2][rows, pair])).reshape(k1 - k0, 12, 12)
-        for k, (mk, gk, c) in enumerate(zip(m, g, (6 * lo).tolist()), start=k0):
-            top = max(first, c + 12)
-            s[:, :first] = mk @ s[:, :first]
-            s[:, c:c + 12] += gk
-            first = top
-            while k_sample < at.size and at[k_sample] == k + 1:
-                out[k_sample] = s[:, :6 * columns]
-                k_sample += 1
+        return m, g, lo
+
+    # In blocks of at most NODE_BLOCK intervals (a 4 h leg has 72 000): what a block holds
+    # is bounded, whatever the leg's length.
+    blocks = [(k0, min(h.size, k0 + NODE_BLOCK)) for k0 in range(0, h.size, NODE_BLOCK)]
+    if at.size == 1 and at[0] == h.size:
+        # The end alone (the solves' and the start's Jacobians): backwards, the adjoint
+        # Ψ_k = Ψ_{k+1} M_k from Ψ_N = I carries a 12 × 12 matrix whatever the number of
+        # values, and S_N = Σ_k Ψ_{k+1} G_k.
+        end = np.zeros((12, columns + 2, 6))
+        psi = np.eye(12)
+        for k0, k1 in reversed(blocks):
+            m, g, lo = block(k0, k1)
+            kept = np.empty((k1 - k0, 12, 12))
+            for k in range(k1 - k0 - 1, -1, -1):
+                kept[k] = psi
+                psi = psi @ m[k]
+            p = kept @ g  # (B, 12, 12): Ψ_{k+1} G_k, the columns of values lo and lo + 1
+            for half in range(2):
+                np.add.at(end, (slice(None), lo + half),
+                          p[:, :, 6 * half:6 * half + 6].transpose(1, 0, 2))
+        out = end[:, :columns].reshape(12, 6 * columns)[None]
+    else:
+        out = np.zeros((at.size, 12, 6 * columns))
+        # The values past the last one are two zero columns' room for G; a value acts from
+        # its first knot on, so the columns from the last live one on are still zero (not
+        # stepped).
+        s = np.zeros((12, 6 * columns + 12))
+        first = 0
+        k_sample = int(np.searchsorted(at, 0, side="right"))
+        for k0, k1 in blocks:
+            m, g, lo = block(k0, k1)
+            for k, (mk, gk, c) in enumerate(zip(m, g, (6 * lo).tolist()), start=k0):
+                top = max(first, c + 12)
+                s[:, :first] = mk @ s[:, :first]
+                s[:, c:c + 12] += gk
+                first = top
+                while k_sample < at.size and at[k_sample] == k + 1:
+                    out[k_sample] = s[:, :6 * columns]
+                    k_sample += 1
     sens = np.moveaxis(out, 0, 1)  # (12, S, n)
     at_node = 2 * at  # the samples' rows of the flight (nodes and middles interleaved)
     states = np.concatenate([run.position_m[:, at_node], run.quaternion[:, at_node],
