@@ -196,7 +196,7 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         # The end alone (the solves' and the start's Jacobians): backwards, the adjoint
         # Ψ_k = Ψ_{k+1} M_k from Ψ_N = I carries a 12 × 12 matrix whatever the number of
         # values, and S_N = Σ_k Ψ_{k+1} G_k.
-        end = np.zeros((12, columns + 2, 6))
+        end = np.zeros((columns + 2, 12, 6))  # value, state, component
         psi = np.eye(12)
         for k0, k1 in reversed(blocks):
             m, g, lo = block(k0, k1)
@@ -206,9 +206,8 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                 psi = psi @ m[k]
             p = kept @ g  # (B, 12, 12): Ψ_{k+1} G_k, the columns of values lo and lo + 1
             for half in range(2):
-                np.add.at(end, (slice(None), lo + half),
-                          p[:, :, 6 * half:6 * half + 6].transpose(1, 0, 2))
-        out = end[:, :columns].reshape(12, 6 * columns)[None]
+                np.add.at(end, lo + half, p[:, :, 6 * half:6 * half + 6])
+        out = end[:columns].transpose(1, 0, 2).reshape(12, 6 * columns)[None]
     else:
         out = np.zeros((at.size, 12, 6 * columns))
         # The values past the last one are two zero columns' room for G; a value acts from
