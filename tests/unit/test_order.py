@@ -140,7 +140,7 @@ def test_a_start_flight_that_cannot_be_integrated_makes_the_mission_infeasible(m
 
     def fail(*args, **kwargs):
         raise RuntimeError("step size underflow")
-    monkeypatch.setattr(fit_module, "fly_leg", fail)
+    monkeypatch.setattr(fit_module, "fly_leg_linearised", fail)
     c = two_legs_compiled()
     with pytest.raises(InfeasibleError, match="the Eq. 18 schedule could not be flown: step size"):
         refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, pool=pool)

@@ -23,8 +23,7 @@ from odinc.compiler.shooting.flights import (
     ReleaseState,
     ShootingLeg,
     fit_failure,
-    fly_leg,
-    jacobian_group,
+    fly_leg_linearised,
     jacobian_groups,
     relaid_leg,
     release_state,
@@ -397,20 +396,20 @@ class _Start(Record):
 
 def _start_job(job: tuple) -> list:
     """One group of legs' start (module level: pickled), a :class:`_Start` each: the leg
-    flown alone with the Eq. 18 values; its Jacobian on the trial layout from that flight's
-    variational equations (:func:`odinc.compiler.shooting.flights.jacobian_group`); its
+    flown alone with the Eq. 18 values on the trial layout (the same control), at the
+    flights' tolerance, and its Jacobian from that flight's variational equations
+    (:func:`odinc.compiler.shooting.flights.fly_leg_linearised`); its
     last plateau kept split if the unsplit one's conditioning is below
     :data:`SPLIT_CONDITION` (the unsplit Jacobian is the sum of the two pieces' columns:
     ∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x); and its first step from there
     (:func:`odinc.compiler.shooting.solve.first_step`, with the Eq. 18 entry), so that the
     solves in order start one step on. The same whoever computes it."""
     settings, layout, legs, trial_layout, trial_legs, pieces, long_s = job
-    rtol, atol, model = settings.rtol, settings.atol, settings.model
-    residuals = [fly_leg(model, layout, lg, layout.value, rtol, atol) for lg in legs]
-    jacobians, _ = jacobian_group(model, trial_layout, trial_legs, trial_layout.value,
-                                  settings.jacobian_tolerance)
     out = []
-    for lg, tg, piece, r, jac in zip(legs, trial_legs, pieces, residuals, jacobians):
+    for lg, tg, piece in zip(legs, trial_legs, pieces):
+        # One flight at the flights' tolerance gives the Eq. 18 residual and the Jacobian.
+        r, jac = fly_leg_linearised(settings.model, trial_layout, tg, trial_layout.value,
+                                    settings.rtol, settings.atol)
         split = False
         if piece is not None:
             c = 6 + 6 * piece
@@ -471,8 +470,8 @@ class _Starts:
         start = self.taken[i]
         self.residuals.append(start.initial)
         self.firsts.append(start.first)
-        # One flight for the Jacobian, and one for the first step's trial if it took one.
-        self.counters.batch_runs += 1
+        # The Eq. 18 flight (counted with the fit's first flights) gave the Jacobian too;
+        # one flight more for the first step's trial if it took one.
         self.counters.flights += start.first.steps
         self.counters.iterations[i] += start.first.steps
         if start.split:
