@@ -106,7 +106,9 @@ def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None)
     """The counts and estimates of fitting ``layout`` (``leg_count`` legs), from its arrays
     alone (O(P) work, no flight).
 
-    Each leg's first Jacobian batch flies 12 runs per plateau (plus one split, plus its entry),
+    The bound's model (the module docstring: what the fit flew until issue #23's variational
+    equations, a bound from above of what it flies now): each leg's first Jacobian batch
+    flies 12 runs per plateau (plus one split, plus its entry),
     each of 2 P_i + 5 knots, over the leg's duration d_i, in steps of at most
     :data:`JACOBIAN_MAX_STEP_S` that also end at every run's knots; consecutive legs share
     batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting.flights.leg_jacobians`

@@ -25,9 +25,11 @@ from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, 
 #: reaches |hω| ≈ 5.9 on the imaginary axis; 3 s (|hω| ≈ 3.8) is still inside it, and at
 #: rest, where nothing else limits the step, a Jacobian needs no more.
 JACOBIAN_MAX_STEP_S = 3.0
-#: Runs per Jacobian batch at most. A batch's cost per step is nearly flat in its runs up to
-#: a few hundred (the cost per step of the right-hand side is mostly fixed) and then grows
-#: with them, and every run's knots end the batch's steps: a few legs per batch is cheapest.
+#: Jacobian columns and rows (two per component, as the central-difference batches flew
+#: runs until issue #23's variational equations) of the consecutive legs that make one job
+#: of the pool at most: a few legs a job, so that the first solves start while the later
+#: jobs fly and the workers share them (the size the batches had, for which a batch's cost
+#: per step was nearly flat in its runs up to a few hundred).
 BATCH_RUNS = 600
 
 
