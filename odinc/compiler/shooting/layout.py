@@ -17,8 +17,8 @@ MIN_SPLIT_HELD_S = 0.05
 #: At most this many plateaus in a leg from ``max_plateau_s`` splits (a leg's own Eq. 18
 #: plateaus are never merged; the fit's extra splits come on top, a few at most). A leg's
 #: unknowns are 6 per plateau, its Jacobian batch flew (until the variational equations of
-#: issue #23) 12 runs per plateau over the whole leg, each run carrying two knots per plateau: bounded here, the fit's memory is linear
-#: in the leg's length and its time too (a one-hour hold is split into 64 parts of 55 s,
+#: issue #23) 12 runs per plateau over the whole leg, each run carrying two knots per
+#: plateau: bounded here, the fit's memory is linear in the leg's length and its time too (a one-hour hold is split into 64 parts of 55 s,
 #: not 1242 of 2 s: 31 parts of 2 s at either end and one long part between). 64 parts keep
 #: 2 s parts throughout up to a 3 min leg at the default ramp.
 MAX_LEG_PLATEAUS = 64
