@@ -135,13 +135,17 @@ def test_the_residual_jacobian_of_a_leg_is_that_of_its_flights():
                                    err_msg=str(column))
 
 
+@pytest.mark.parametrize("scale", [1.0, 1e6])
 @pytest.mark.parametrize("angle_deg", [0.0, 30.0, 179.0])
-def test_the_residual_jacobian_is_the_derivative_along_the_first_order_change(angle_deg):
+def test_the_residual_jacobian_is_the_derivative_along_the_first_order_change(angle_deg, scale):
     """residual_jacobian of end_residual at a state turned by ``angle_deg`` from the end's
     attitude, along the change of a quaternion by a body-frame turn ½ q ⊗ (0, δθ): the
     attitude rows are d log(R_endᵀ R exp(ε δθ^))/dε at 0, the right Jacobian's inverse
     J_r⁻¹(φ) δθ (φ the error's rotation vector), J_r⁻¹ = I + ½ φ^ + (1/θ² − (1 + cos θ) /
-    (2 θ sin θ)) φ^², and the position and twist rows are the change itself."""
+    (2 θ sin θ)) φ^², and the position and twist rows are the change itself; also for a
+    change a million times larger (a 1 h hold's derivatives reach 10⁶ rad per N·m, at rest
+    where the drag has no slope: a step fixed at 10⁻⁵ of the change turned the attitude by
+    10 rad there), to the same relative accuracy."""
     from odinc.model.kinematics import rotation_from_euler, rotation_to_quaternion, skew
 
     angle = np.radians(angle_deg)
@@ -151,8 +155,8 @@ def test_the_residual_jacobian_is_the_derivative_along_the_first_order_change(an
     state = np.concatenate([[1.0, 2.0, 3.0], q, np.zeros(6)])
     turn = np.array([0.3, -0.2, 0.5])
     dq = 0.5 * np.concatenate([[-q[1:] @ turn], q[0] * turn + np.cross(q[1:], turn)])
-    change = np.concatenate([[0.1, 0.0, -0.2], dq, np.arange(1.0, 7.0)])
-    jac = residual_jacobian(lambda y: end_residual(leg, y), state, change[:, None])[:, 0]
+    change = scale * np.concatenate([[0.1, 0.0, -0.2], dq, np.arange(1.0, 7.0)])
+    jac = residual_jacobian(lambda y: end_residual(leg, y), state, change[:, None])[:, 0] / scale
     phi = np.array([0.0, 0.0, angle])
     theta = float(np.linalg.norm(phi))
     inverse = np.eye(3) + 0.5 * skew(phi)

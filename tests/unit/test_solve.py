@@ -106,8 +106,8 @@ def test_broydens_update_meets_the_secant_condition_of_each_step(monkeypatch):
 
 def test_far_from_the_end_each_accepted_trial_gives_the_next_step_its_jacobian(monkeypatch):
     """A residual r(z) = r0 + J Δz + c |Δz|² 1 whose start is 1 m off (far above
-    LINEARISE_ABOVE times the aim): the trials are flown with their variational equations
-    while the residual before them is above LINEARISE_ABOVE (scaled by the aim), and each
+    LINEARISE_ABOVE_M, 1 cm): the trials are flown with their variational equations
+    while the residual before them is above LINEARISE_ABOVE_M (scaled by the aim), and each
     next step is the minimum-norm Newton step of the exact Jacobian at the accepted trial,
     J + 2 c 1 Δzᵀ (the oracle, from that trial's own residual and Jacobian). Once the
     residual is below it, the trials are plain flights (Broyden's updates take over) until
@@ -128,7 +128,8 @@ def test_far_from_the_end_each_accepted_trial_gives_the_next_step_its_jacobian(m
     assert float(AIM.scaled(solved.residual)[0]) <= 1.0 and not solved.stalled
     scaled = [float(np.linalg.norm(WEIGHT * r)) for _, r, _ in trials]
     assert len(trials) >= 2 and len(flown) > len(trials)  # then plain flights
-    assert all(s > solve.LINEARISE_ABOVE for s in scaled[:-1]) and scaled[-1] <= solve.LINEARISE_ABOVE
+    above = solve.LINEARISE_ABOVE_M / AIM.position_m
+    assert all(s > above for s in scaled[:-1]) and scaled[-1] <= above
     for (x, r, j), (following, _, _) in itertools.pairwise(trials):
         np.testing.assert_allclose(following, x + min_norm_step(j[:, 6:], r), rtol=1e-9, atol=1e-12)
 
@@ -268,3 +269,22 @@ def test_the_first_step_is_the_solves_first_iteration_and_none_within_the_aim(mo
     within = solve.first_step(settings_with(), None, LEG, values, np.full(12, 1e-9), jacobian,
                               FACTOR)
     assert within.steps == 0 and not flown and np.array_equal(within.values, values[:, 1:])
+
+
+def test_a_first_step_that_fails_keeps_the_values_and_passes_on_its_secant_and_mu(monkeypatch):
+    """A residual that no change lowers (r = 1 m + |Δz|² 1: every step raises it): the first
+    step is flown and rejected; the values stay, the Jacobian gets Broyden's update from the
+    failed trial (its secant condition: J' Δz = r(z + Δz) − r(z)) and μ is MU_START, as the
+    solve's own first iteration leaves them. With no iteration allowed, no step at all."""
+    jacobian, values = problem(9)
+    r0 = np.full(12, 1.0)
+    jacobian[:, 6:] *= 0.0
+    jacobian[:, 6] = 1.0  # a first column that promises a descent the residual never gives
+    flown = linear(monkeypatch, np.zeros((12, 24)), values, r0, curvature=1.0)
+    step = solve.first_step(settings_with(), None, LEG, values, r0, jacobian, FACTOR)
+    assert step.steps == 1 and step.mu == solve.MU_START and len(flown) == 1
+    assert np.array_equal(step.values, values[:, 1:]) and np.array_equal(step.residual, r0)
+    dz = (flown[0][:, 1:] - values[:, 1:]).T.ravel()
+    np.testing.assert_allclose(step.jacobian[:, 6:] @ dz, np.full(12, dz @ dz), rtol=1e-12)
+    assert solve.first_step(settings_with(), None, LEG, values, r0, jacobian, FACTOR,
+                            max_iterations=0).steps == 0 and len(flown) == 1

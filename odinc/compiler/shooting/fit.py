@@ -112,7 +112,9 @@ class ShootingResult(Record):
     iterations : (L,) int
         Gauss–Newton steps taken per leg.
     jacobians : (L,) int
-        Forward-difference Jacobians per leg (1, plus one per re-linearisation).
+        Jacobians per leg from a flight's variational equations apart from the Newton steps'
+        (1, the start's, plus one per re-linearisation; each trial flown with its
+        variational equations gives one too, counted among the flights).
     extra_knots : (L,) int
     position_error_m, attitude_error_deg, speed_m_s, angular_speed_deg_s : (L,)
         The leg ends' residuals after refinement (single flights of each leg from its
@@ -130,9 +132,11 @@ class ShootingResult(Record):
         flown alone with the refined schedule (:func:`odinc.compiler.shooting.tracking.leg_deviations`).
     release : ReleaseState
     flights : int
-        Single-run leg flights.
+        Single-run leg flights of the start and the solves (with their variational
+        equations or not).
     batch_runs : int
-        Runs flown in batches (all batches).
+        Runs of the re-linearisations and the tracking pass: a flight with its variational
+        equations counts as one run, a batch (the trust region's) as its runs.
     """
     schedule: Schedule
     method: str
@@ -262,7 +266,7 @@ def refine_schedule(
         aim=aim, jacobian_tolerance=jacobian_tolerance,
         rtol=rtol, atol=atol,
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
-    fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool)
+    fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool, max_iterations)
     solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
     initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
@@ -341,7 +345,7 @@ def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.n
 
 
 def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
-           pool: JobPool):
+           pool: JobPool, max_iterations: int):
     """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
     ends and every leg's Jacobian there, sent to ``pool`` group by group (the fit, its
     counters, and the :class:`_Starts` that gives them leg by leg)."""
@@ -379,7 +383,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         for g in groups:  # in the order of the legs: the solves need them in that order
             futures.append(pool.submit(_start_job, (
                 settings, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
-                [pieces.get(i) for i in g], long_s)))
+                [pieces.get(i) for i in g], long_s, max_iterations)))
     return fit, counters, _Starts(fit, counters, pool, groups, futures)
 
 
@@ -404,7 +408,7 @@ def _start_job(job: tuple) -> list:
     ∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x); and its first step from there
     (:func:`odinc.compiler.shooting.solve.first_step`, with the Eq. 18 entry), so that the
     solves in order start one step on. The same whoever computes it."""
-    settings, layout, legs, trial_layout, trial_legs, pieces, long_s = job
+    settings, layout, legs, trial_layout, trial_legs, pieces, long_s, max_iterations = job
     out = []
     for lg, tg, piece in zip(legs, trial_legs, pieces):
         # One flight at the flights' tolerance gives the Eq. 18 residual and the Jacobian.
@@ -420,7 +424,8 @@ def _start_job(job: tuple) -> list:
             if not split:
                 jac = merged
         on, leg = (trial_layout, tg) if split else (layout, lg)
-        first = first_step(settings, on, leg, on.value, r, jac, _gram(on, leg, long_s))
+        first = first_step(settings, on, leg, on.value, r, jac, _gram(on, leg, long_s),
+                           max_iterations)
         out.append(_Start(r, split, first))
     return out
 

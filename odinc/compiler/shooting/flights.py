@@ -20,7 +20,7 @@ from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.integrate.kernel import simulate
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 
-#: The batch's largest step, s. The flights' 1 s (odinc.integrate.defaults.DEFAULT_MAX_STEP_S) keeps
+#: The largest step of the flights for Jacobians and for tracking, s. The flights' 1 s (odinc.integrate.defaults.DEFAULT_MAX_STEP_S) keeps
 #: ODIN's roll/pitch pendulum (ω ≈ 1.3 rad/s) far inside DOP853's stability region, which
 #: reaches |hω| ≈ 5.9 on the imaginary axis; 3 s (|hω| ≈ 3.8) is still inside it, and at
 #: rest, where nothing else limits the step, a Jacobian needs no more.
@@ -169,9 +169,10 @@ def leg_jacobians(model, layout, legs, values, rtol, pool: JobPool = IN_PROCESS)
 
 
 def jacobian_groups(legs: list) -> list[list[int]]:
-    """The jobs of :func:`leg_jacobians`: positions in ``legs`` of consecutive legs of at
-    most :data:`BATCH_RUNS` Jacobian columns and rows together, 2 × 6 per plateau value
-    and per entry (a leg with more is a job of its own): a few legs a job, so that the
+    """The jobs of :func:`leg_jacobians` and of the fit's start: positions in ``legs`` of
+    consecutive legs whose central-difference batches would have flown at most
+    :data:`BATCH_RUNS` runs, 2 × 6 per plateau value and per entry (the size the start's
+    batches had; a leg with more is a job of its own): a few legs a job, so that the
     fit's start can solve the first legs while the later jobs fly, and the workers share
     them."""
     groups: list[list[int]] = []

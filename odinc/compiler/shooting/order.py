@@ -203,7 +203,7 @@ def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
     budget = max_iterations - first.steps
     for attempt in range(MAX_RETRY_SPLITS + 1):
         solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
-                           fit.factors[i], budget)
+                           fit.factors[i], budget, mu=first.mu if attempt == 0 else 0.0)
         fit.values[:, lg.plateaus] = solved.values
         counters.add(i, solved)
         budget -= solved.iterations

@@ -239,16 +239,27 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
     return states, np.concatenate([sens[0:3], dq, sens[6:12]])
 
 
-#: The step along the first-order change of a state at which :func:`residual_jacobian`
-#: takes the central difference of a residual: the states x̄ ± δ ∂x/∂z are exact to first
-#: order, so δ only has to be small against the residual's curvature (the logarithm of an
-#: attitude error) and large against rounding.
+#: How far along a column of first-order changes :func:`residual_jacobian` and
+#: :func:`linear_steps` step a state at most: the states x̄ ± δ ∂x/∂z are exact to first
+#: order, so the change δ ∂x/∂z (its largest component: a quaternion's, a position's in m)
+#: only has to be small against the residual's curvature (the logarithm of an attitude
+#: error) and large against rounding. A column's δ is this over its largest component, when
+#: that is over 1: at rest the quadratic drag has no slope, and a 1 h hold's derivatives
+#: reach 10⁶ rad per N·m (a fixed δ of 10⁻⁵ turned the attitude by 10 rad there).
 RESIDUAL_STEP = 1e-5
+
+
+def linear_steps(derivatives: np.ndarray) -> np.ndarray:
+    """δ (n,) of each column of first-order changes (…, n): :data:`RESIDUAL_STEP` over the
+    column's largest component, or :data:`RESIDUAL_STEP` where that is at most 1."""
+    flat = np.abs(derivatives.reshape(-1, derivatives.shape[-1]))
+    return RESIDUAL_STEP / np.maximum(1.0, flat.max(axis=0, initial=0.0))
 
 
 def residual_jacobian(residual, state: np.ndarray, derivatives: np.ndarray) -> np.ndarray:
     """∂r/∂z (R, n) of a residual r(y) (a function of states (13, K) giving (R, K)) at the
     state (13,) whose first-order changes are ``derivatives`` (13, n): the central
-    difference along them (:data:`RESIDUAL_STEP`)."""
-    step = RESIDUAL_STEP * derivatives
-    return (residual(state[:, None] + step) - residual(state[:, None] - step)) / (2.0 * RESIDUAL_STEP)
+    difference along each column, at its :func:`linear_steps`."""
+    delta = linear_steps(derivatives)
+    step = delta * derivatives
+    return (residual(state[:, None] + step) - residual(state[:, None] - step)) / (2.0 * delta)

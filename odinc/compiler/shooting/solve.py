@@ -1,8 +1,8 @@
 """One leg's shooting problem (:mod:`odinc.compiler.shooting`): Gauss–Newton with
 Levenberg–Marquardt backtracking on the leg's plateau values, its entry fixed, and the
 minimum-norm step; Newton steps (each trial's Jacobian from its variational equations)
-while the leg end is far, Broyden's updates near it. The fit's settings that every leg shares are one frozen
-record (:class:`LegSettings`).
+while the leg end is far, Broyden's updates near it. The fit's settings that every leg
+shares are one frozen record (:class:`LegSettings`).
 """
 
 from __future__ import annotations
@@ -44,10 +44,13 @@ MU_RELINEARISE = 0.05
 COARSE_ABOVE = 1e-3
 COARSE_TOLERANCE = 1e-5
 COARSE_MAX_STEP_S = 3.0
-#: A trial from a leg end whose residual, scaled by the aim, is above this is flown with its
-#: variational equations, and an accepted one gives the next step its Jacobian (Newton);
-#: nearer the end, Broyden's secant updates of that Jacobian take the last steps.
-LINEARISE_ABOVE = 1e5
+#: A trial from a leg end off by more than this (m, or its equivalent in the other residuals
+#: scaled by the aim, as COARSE_ABOVE) is flown with its variational equations (about twice
+#: a plain flight's cost), and an accepted one gives the next step its Jacobian (Newton);
+#: nearer the end, Broyden's secant updates of that Jacobian take the last steps. On the
+#: full survey's fit: 687 flights instead of 989, and 13 % less CPU (31.8 s against 36.4 s
+#: in four alternated pairs); with 1 mm, 675 flights but more CPU than with no Newton steps.
+LINEARISE_ABOVE_M = 1e-2
 
 
 @record
@@ -95,13 +98,13 @@ class Solved(Record):
 
 def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, values: np.ndarray,
               entry0: np.ndarray, residual0: np.ndarray, jacobian: np.ndarray, factor: np.ndarray,
-              max_iterations: int, predicted: bool = False) -> Solved:
+              max_iterations: int, predicted: bool = False, mu: float = 0.0) -> Solved:
     """One leg's shooting problem, its entry (``values[:, leg.entry]``) fixed.
 
     ``residual0`` (12,) and ``jacobian`` (12, 6 + 6 P_i) are those of the Eq. 18 values with
     the Eq. 18 entry ``entry0``; the first residual is predicted from them for the actual
     entry. Gauss–Newton with backtracking: while the residual is above
-    :data:`LINEARISE_ABOVE` (scaled by the aim), each trial is flown with its variational
+    :data:`LINEARISE_ABOVE_M` (scaled by the aim), each trial is flown with its variational
     equations and an accepted one gives the next step its Jacobian (Newton's method); nearer
     the end, Broyden's rank-one updates of that Jacobian. A step that does not lower the
     residual is undone and shortened (its secant information is kept), and a leg that keeps
@@ -120,7 +123,8 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
     # nor when the caller says ``residual0`` is itself a prediction.
     known = not predicted and not np.any(entry != entry0)
-    mu = 0.0  # Levenberg–Marquardt parameter, relative to the largest singular value
+    # ``mu``: the Levenberg–Marquardt parameter, relative to the largest singular value (a
+    # first step taken elsewhere that failed passes on its own: first_step).
     iterations = relinearised = flights = batch_runs = 0
     at_linearisation = math.inf  # the merit where the Jacobian was last re-computed
     stalled = False
@@ -143,7 +147,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
             dx = projector @ dx
         before = float(np.linalg.norm(weight * residual))
-        if before > LINEARISE_ABOVE:
+        if before > LINEARISE_ABOVE_M / aim.position_m:
             trial, trial_jac = fly_linearised(x + dx, coarse)
         else:
             trial, trial_jac = fly(x + dx, coarse), None
@@ -160,7 +164,9 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             slow = after > PROGRESS * before
             x, residual, known = x + dx, trial, True
             if trial_jac is not None:
-                jac = trial_jac
+                # The next step has the exact Jacobian at x: nothing to re-linearise, however
+                # slow this step was.
+                jac, slow, at_linearisation = trial_jac, False, after
             mu = mu / MU_FACTOR if mu > MU_START else 0.0
             if coarse and after <= COARSE_ABOVE / aim.position_m:
                 coarse, slow = False, False
@@ -210,23 +216,30 @@ class FirstStep(Record):
         The Jacobian there: the trial's own (its variational equations) if taken, else the
         first one with Broyden's update from the failed trial.
     steps : int
-        1, or 0 where the residual met the aim already (nothing flown).
+        1, or 0 where the residual met the aim already or no step was allowed (nothing
+        flown).
+    mu : float
+        The Levenberg–Marquardt parameter the solve goes on with: MU_START after a failed
+        step, as in :func:`solve_leg`, else 0.
     """
 
     values: np.ndarray
     residual: np.ndarray
     jacobian: np.ndarray
     steps: int
+    mu: float = 0.0
 
 
 def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
                values: np.ndarray, residual: np.ndarray, jacobian: np.ndarray,
-               factor: np.ndarray) -> FirstStep:
+               factor: np.ndarray, max_iterations: int = 1) -> FirstStep:
     """The first iteration of :func:`solve_leg` from the flown ``residual`` (12,) and
     ``jacobian`` (12, 6 + 6 P_i) at ``values`` (the leg's entry as in ``values``): the
     minimum-norm step, its trial flown with its variational equations at the flights'
     tolerance, taken if it lowers the residual (scaled by the aim); none where the residual
-    meets the aim already, as in :func:`solve_leg`. The fit's start does it
+    meets the aim already, as in :func:`solve_leg`, nor with ``max_iterations`` below 1. A
+    failed step leaves the values, with Broyden's update of the Jacobian from it and μ at
+    :data:`MU_START`, as :func:`solve_leg`'s first iteration would. The fit's start does it
     for every leg, in the pool, with the Eq. 18 entry; the solve in order then goes on
     from there with the entry's effect predicted (docs/design/shooting.md, *Workers*)."""
     aim = settings.aim
@@ -234,7 +247,7 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
                         1.0 / aim.angular_speed_rad_s], 3)
     p = leg.plateaus
     x = values[:, p].copy()
-    if float(aim.scaled(residual)[0]) <= 1.0:
+    if float(aim.scaled(residual)[0]) <= 1.0 or max_iterations < 1:
         return FirstStep(x, residual, jacobian, 0)
     jac = restricted(jacobian[:, 6:], settings.projector)
     lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(settings.metric))))
@@ -247,7 +260,7 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
     dz, dr = dx.T.ravel(), trial - residual
     if np.all(np.isfinite(dr)):
         jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
-    return FirstStep(x, residual, np.concatenate([jacobian[:, :6], jac], axis=1), 1)
+    return FirstStep(x, residual, np.concatenate([jacobian[:, :6], jac], axis=1), 1, MU_START)
 
 
 class _LegFlights:

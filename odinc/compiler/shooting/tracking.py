@@ -199,21 +199,17 @@ def _fly(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
     return [states for group in flown for states in group]
 
 
-#: The step (N, N·m) of the first-order columns :func:`_fly_linearised` gives :func:`_step`:
-#: x̄ + δ ∂x/∂z_j are exact to first order, so δ only has to be small against the error
-#: map's curvature (the logarithm of the attitude error), and large against rounding.
-LINEAR_STEP = 1e-5
-
-
 def _fly_linearised(model: VehicleModel, layout: PlateauLayout, values: np.ndarray, jobs,
                     rtol: float, pool: JobPool = IN_PROCESS) -> list:
     """Fly every ``(leg_path, x)`` job once (x the leg's plateau values (6, P_i), its entry
     from ``values``) and give, beside its states at the leg's samples, their first-order
-    change for a change of :data:`LINEAR_STEP` in each component of x, from the variational
-    equations along the flight (:mod:`odinc.compiler.shooting.sensitivity`): one
-    (13, S_i, 1 + 6 P_i) array each, laid out as the forward-difference flights of x were
-    (x, then x + δ e_c for each component c, plateau-major). The jobs are grouped as those
-    flights were (at most :data:`BATCH_RUNS` columns a job), whatever ``pool`` runs them."""
+    change for a change δ_c of each component c of x, from the variational equations along
+    the flight (:mod:`odinc.compiler.shooting.sensitivity`; δ_c its
+    :func:`~odinc.compiler.shooting.sensitivity.linear_steps`): one pair each, the states
+    (13, S_i, 1 + 6 P_i), laid out as forward-difference flights of x would be (x, then
+    x + δ_c e_c for each component, plateau-major), and δ (6 P_i,). The jobs are grouped as
+    those flights were (at most :data:`BATCH_RUNS` columns a job), whatever ``pool`` runs
+    them."""
     groups: list[list] = []
     size = 0
     for lp, x in jobs:
@@ -234,7 +230,7 @@ def _linearised_group_job(job) -> list:
 
 
 def _linearised_group(model, layout, values, jobs, rtol) -> list:
-    from odinc.compiler.shooting.sensitivity import flown_sensitivities
+    from odinc.compiler.shooting.sensitivity import flown_sensitivities, linear_steps
 
     out = []
     for lp, x in jobs:
@@ -246,8 +242,9 @@ def _linearised_group(model, layout, values, jobs, rtol) -> list:
         states, derivatives = flown_sensitivities(
             model, t, w, np.where(owners > 0, owners - 1, -1), p.size, leg.start_position_m,
             leg.start_attitude_rad, lp.samples_s, rtol, JACOBIAN_MAX_STEP_S)
-        out.append(np.concatenate([states[:, :, None],
-                                   states[:, :, None] + LINEAR_STEP * derivatives], axis=2))
+        delta = linear_steps(derivatives)
+        out.append((np.concatenate([states[:, :, None], states[:, :, None] + delta * derivatives],
+                                   axis=2), delta))
     return out
 
 
@@ -359,10 +356,10 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
     return path, rot, np.concatenate([velocity, ATTITUDE_WEIGHT_M * omega], axis=0)
 
 
-def _step(lp: _LegPath, states: np.ndarray, perturbation: float, projector=None,
+def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=None,
           enough_m: float = TRACKING_ENOUGH_M):
-    """From the states of x and of its perturbations by ``perturbation`` in each component
-    (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the end Jacobian
+    """From the states of x and of its perturbations by ``perturbation`` (n,) in each
+    component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the end Jacobian
     (12, n) at x, and the tracking step as a function of the trust region's damping
     (relative; (6, P)), or None when x is close enough already (or the end conditions
     leave no freedom). ``projector`` (6, 6): the step stays in its range (the
@@ -433,9 +430,10 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
     runs = dict.fromkeys(active, 0)
     sizes = [x.size + 1 for _, x in active.values()]
     if sum(sizes) > BATCH_RUNS or max(sizes, default=0) > BATCH_RUNS // 4:
-        # The first Jacobians would take several batches, or a long leg's would be large: a
-        # round of single flights first finds the legs along the path already, which then
-        # need none (the same legs the first round would drop, at one flight each).
+        # Many legs, or a long one (sizes in forward-difference runs, as when they were
+        # batches): a round of plain flights, half the cost of flights with their
+        # variational equations, first finds the legs along the path already, which then
+        # need none (the same legs the first round would drop).
         firsts = _fly(model, layout, values, [(lp, [x]) for lp, x in active.values()], rtol, pool)
         for i, states in zip(list(active), firsts):
             runs[i] += 1
@@ -455,11 +453,12 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                       for i, (_, x) in active.items()}
         jobs = [(lp, candidates[i]) for i, (lp, _) in active.items()]
         if last:
-            flown = _fly(model, layout, values, [(lp, [x]) for lp, x in jobs], rtol, pool)
+            flown = [(states, None) for states in
+                     _fly(model, layout, values, [(lp, [x]) for lp, x in jobs], rtol, pool)]
         else:
             flown = _fly_linearised(model, layout, values, jobs, rtol, pool)
         retry = {}
-        for i, states in zip(list(active), flown):
+        for i, (states, delta) in zip(list(active), flown):
             lp, x = active[i]
             runs[i] += 1
             cost = _tracking_cost(lp, states[:, :-1, 0])
@@ -482,7 +481,8 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 at[i] = (x, at[i][1], r_e)
                 del active[i]
                 continue
-            j_e, steps = _step(lp, states, LINEAR_STEP, projector, enough_m)
+            assert delta is not None  # flown with its variational equations (not the last round)
+            j_e, steps = _step(lp, states, delta, projector, enough_m)
             at[i] = (x, j_e, r_e)
             if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]
