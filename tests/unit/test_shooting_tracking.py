@@ -107,3 +107,37 @@ def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypat
     assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 1.5 * MM)
     assert np.all(stalled.path_deviation_m < 15 * MM)
     assert max(stalled.position_error_m.max(), every.position_error_m.max()) < 1e-6
+
+
+def test_the_first_order_columns_step_each_value_by_its_own_delta(monkeypatch):
+    """_linearised_group's columns x̄ + δ_c ∂x/∂z_c: with derivatives of 10⁶ (a long hold at
+    rest, where the drag has no slope) a fixed δ would turn the attitude by radians; each
+    column's δ_c keeps its largest change at 1e-5 (sensitivity.linear_steps), and the
+    columns are x̄ + δ_c ∂x/∂z_c exactly (to rounding)."""
+    from conftest import two_legs_compiled
+
+    from odinc.compiler.shooting import sensitivity
+    from odinc.compiler.shooting.flights import shooting_legs
+    from odinc.compiler.shooting.layout import plateau_layout
+
+    c = two_legs_compiled()
+    layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
+    leg = shooting_legs(c.plan, layout)[1]
+    n = 6 * leg.plateaus.size
+    samples = np.array([1.0, leg.t1_s - leg.t0_s])
+    state = np.concatenate([[0.0, 0.0, 3.0], [1.0, 0.0, 0.0, 0.0], np.zeros(6)])
+    derivatives = np.zeros((13, 2, n))
+    derivatives[4, :, :] = 1e6 * np.linspace(0.5, 1.0, n)  # a turn about x: rad per N·m
+    derivatives[0, :, 0] = 3.0
+
+    def fake(*args, **kwargs):
+        return np.repeat(state[:, None], 2, axis=1), derivatives
+
+    monkeypatch.setattr(sensitivity, "flown_sensitivities", fake)
+    flown = tracking._Flown(leg, samples)
+    ((states, delta),) = tracking._linearised_group(c.model, layout, layout.value,
+                                                    [(flown, layout.value[:, leg.plateaus])], 1e-5)
+    change = states[:, :, 1:] - states[:, :, :1]
+    assert np.abs(change).max() <= 1e-5 * (1 + 1e-12)
+    np.testing.assert_allclose(change / delta, derivatives, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(delta, 1e-5 / np.abs(derivatives).max(axis=(0, 1)), rtol=1e-12)

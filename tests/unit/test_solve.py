@@ -288,3 +288,28 @@ def test_a_first_step_that_fails_keeps_the_values_and_passes_on_its_secant_and_m
     np.testing.assert_allclose(step.jacobian[:, 6:] @ dz, np.full(12, dz @ dz), rtol=1e-12)
     assert solve.first_step(settings_with(), None, LEG, values, r0, jacobian, FACTOR,
                             max_iterations=0).steps == 0 and len(flown) == 1
+
+
+def test_newton_steps_that_keep_gaining_little_stall_without_flying_jacobians_again(monkeypatch):
+    """Trials flown with their variational equations (the residual 1 m off, far above
+    LINEARISE_ABOVE_M) whose residual falls by 5 % a step whatever the step: each gives a
+    fresh Jacobian, so a slow step from one is a stall, as a slow step after a
+    re-linearisation is (PROGRESS): the leg stops after its second step (the first from a
+    fresh Jacobian of its own), with no re-linearisation flown, instead of spending every
+    iteration."""
+    jacobian, values = problem(10)
+    r0 = np.full(12, 1.0)
+    flown: list = []
+
+    def fly_leg_linearised(model, layout, leg, vals, rtol, atol, max_step_s=None):
+        flown.append(vals.copy())
+        return r0 * 0.95 ** len(flown), jacobian
+
+    def leg_jacobians(*args, **kwargs):
+        raise AssertionError("no re-linearisation: the trials gave their Jacobians")
+
+    monkeypatch.setattr(solve, "fly_leg_linearised", fly_leg_linearised)
+    monkeypatch.setattr(solve, "leg_jacobians", leg_jacobians)
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
+    assert solved.stalled and solved.iterations == 2 and len(flown) == 2
+    np.testing.assert_allclose(solved.residual, r0 * 0.95 ** 2)

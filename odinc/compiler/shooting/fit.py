@@ -47,8 +47,10 @@ from odinc.model.dynamics import VehicleModel
 METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-weighted "
           "L2-minimum-norm steps; Jacobian from the variational equations along a flight, "
           "then Broyden updates with Levenberg-Marquardt backtracking")
-#: The tolerance of the flights whose variational equations give the Jacobians
-#: (odinc.compiler.shooting.sensitivity): a Jacobian is a linear model, and the Broyden
+#: The tolerance of the flights whose variational equations give the re-linearisations'
+#: and the tracking pass's Jacobians (odinc.compiler.shooting.sensitivity; the start's and
+#: the solves' trials fly at the fit's own tolerance and give theirs): a Jacobian is a
+#: linear model, and the Broyden
 #: updates and the flown residuals correct what it misses; 1e-5 gives the full survey's
 #: leg-end Jacobians to a median 3e-4 of those from central differences of batches
 #: (tests/unit/test_sensitivity.py pins the agreement on a small mission).
@@ -121,7 +123,8 @@ class ShootingResult(Record):
         planned start): |p − p_end|, angle of R_endᵀ R, |ν|, |Ω|.
     initial_position_error_m, initial_attitude_error_deg, initial_speed_m_s,
     initial_angular_speed_deg_s : (L,)
-        The same for the Eq. 18 values on the refined layout (before any step).
+        The same for the Eq. 18 values (before any step; flown on the layout with every
+        leg's last plateau split, the same control).
     plateau_leg : (P,) int
         Leg of each refined plateau.
     plateau_change : (6, P)
@@ -218,8 +221,9 @@ def refine_schedule(
         by default G⁻² (the change of the commanded acceleration, see the module
         docstring). E.g. diag((T Tᵀ)⁻¹) of a thruster matrix T weighs thrust instead.
     jacobian_tolerance : float
-        rtol = atol of the flights whose variational equations give the Jacobians
-        (:mod:`odinc.compiler.shooting.sensitivity`).
+        rtol = atol of the flights whose variational equations give the re-linearisations'
+        and the tracking pass's Jacobians (:mod:`odinc.compiler.shooting.sensitivity`),
+        and of the deviation flights; the start's and the solves' trials fly at ``rtol``.
     rtol, atol : float
         The integrator's tolerances for the residual flights (those of ``fly`` by
         default).

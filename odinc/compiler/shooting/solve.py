@@ -66,7 +66,7 @@ class LegSettings(Record):
     aim : Tolerance
         A leg's iteration stops once its end meets this.
     jacobian_tolerance : float
-        rtol = atol of the flights whose variational equations give the Jacobians.
+        rtol = atol of the re-linearisations' flights (the trials fly at ``rtol``).
     rtol, atol : float
         The integrator's tolerances for the residual flights.
     projector : (6, 6) or None
@@ -164,8 +164,10 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             slow = after > PROGRESS * before
             x, residual, known = x + dx, trial, True
             if trial_jac is not None:
-                # The next step has the exact Jacobian at x: nothing to re-linearise, however
-                # slow this step was.
+                if slow and after > PROGRESS * at_linearisation:
+                    stalled = True  # a step from a fresh Jacobian was slow: no better one
+                    break
+                # The next step has the exact Jacobian at x: nothing to re-linearise.
                 jac, slow, at_linearisation = trial_jac, False, after
             mu = mu / MU_FACTOR if mu > MU_START else 0.0
             if coarse and after <= COARSE_ABOVE / aim.position_m:
