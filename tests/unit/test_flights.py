@@ -1,7 +1,7 @@
 """odinc/compiler/shooting/flights.py: the shooting fit's flights on a two-leg mission: each
 leg's problem (its plateaus, entry and end), the end residual, a leg flown alone, the
-Jacobians from the legs' variational equations and their jobs, the legs flown in a pool's chunks, the
-release after the last leg end, and the refusal naming the legs that miss."""
+Jacobians from the legs' variational equations and the start's jobs, the release after
+the last leg end, and the refusal naming the legs that miss."""
 
 from __future__ import annotations
 
@@ -22,12 +22,11 @@ from odinc.compiler.shooting.flights import (
     fit_failure,
     fly_leg,
     fly_leg_linearised,
-    leg_jacobians,
+    leg_jacobian,
     release_state,
     shooting_legs,
 )
 from odinc.compiler.shooting.layout import plateau_layout
-from odinc.integrate.executors import JobPool
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_to_quaternion
 
 #: The flights' tolerance where a test compares flights with each other.
@@ -94,46 +93,28 @@ def test_a_leg_at_rest_under_no_wrench_stays_exactly_where_it_is():
     assert not fly_leg(c.model, layout, hold, layout.value, 1e-9, 1e-9).any()
 
 
-def test_the_jacobians_are_those_of_each_legs_flight_with_its_variational_equations():
-    """leg_jacobians gives, for each leg, the Jacobian (12, 6 + 6 P) of fly_leg_linearised at
-    the same tolerance (tests/unit/test_sensitivity.py checks that against central
-    differences of flights), bit for bit, and counts one flight a leg; the first leg's entry
-    columns are zero (its entry is the schedule's zero start, not a value)."""
-    c, layout, legs = surge_then_yaw()
-    (j_surge, j_yaw), flown = leg_jacobians(c.model, layout, legs, layout.value, TIGHT)
-    assert flown == 2 and j_surge.shape == (12, 18) and j_yaw.shape == (12, 18)
+def test_a_legs_jacobian_is_its_flights_with_the_variational_equations():
+    """leg_jacobian (a re-linearisation) is fly_leg_linearised's Jacobian (12, 6 + 6 P) at the
+    same tolerance, bit for bit (tests/unit/test_sensitivity.py checks that against central
+    differences of flights); the first leg's entry columns are zero (its entry is the
+    schedule's zero start, not a value), the second's are not."""
+    c, layout, (surge, yaw) = surge_then_yaw()
+    j_surge = leg_jacobian(c.model, layout, surge, layout.value, TIGHT)
+    j_yaw = leg_jacobian(c.model, layout, yaw, layout.value, TIGHT)
+    assert j_surge.shape == (12, 18) and j_yaw.shape == (12, 18)
     assert not j_surge[:, :6].any() and np.abs(j_yaw[:, :6]).max() > 0
-    for leg, jac in zip(legs, (j_surge, j_yaw)):
-        _, alone = fly_leg_linearised(c.model, layout, leg, layout.value, TIGHT, TIGHT,
-                                      flights.JACOBIAN_MAX_STEP_S)
-        assert np.array_equal(jac, alone)
+    _, alone = fly_leg_linearised(c.model, layout, yaw, layout.value, TIGHT, TIGHT,
+                                  flights.JACOBIAN_MAX_STEP_S)
+    assert np.array_equal(j_yaw, alone)
 
 
-class Recording(JobPool):
-    """A pool that runs every job in this process, says it is parallel (``workers``) and
-    records the jobs of each map."""
-
-    def __init__(self, workers: int) -> None:
-        super().__init__(workers)
-        self.maps: list[list] = []
-
-    def map(self, fn, jobs):
-        jobs = list(jobs)
-        self.maps.append(jobs)
-        return [fn(job) for job in jobs]
-
-
-def test_the_jacobians_are_batched_by_runs(monkeypatch):
-    """Jobs of consecutive legs of at most BATCH_RUNS Jacobian columns (two per component):
-    24 (the surge, no entry) and 36 (the yaw) make one job of 600 or two of 30
-    (jacobian_groups, which the fit's start sends to its pool one by one)."""
-    c, layout, legs = surge_then_yaw()
-    pool = Recording(2)
-    leg_jacobians(c.model, layout, legs, layout.value, 1e-5, pool)
+def test_the_start_is_cut_into_jobs_of_legs_by_their_jacobian_columns(monkeypatch):
+    """Jobs of consecutive legs of at most BATCH_RUNS Jacobian columns and rows (two per
+    component): 24 (the surge, no entry) and 36 (the yaw) make one job of 600, or two of
+    30 (jacobian_groups, which the fit's start sends to its pool one by one)."""
+    _, _, legs = surge_then_yaw()
     assert flights.jacobian_groups(legs) == [[0, 1]]
     monkeypatch.setattr(flights, "BATCH_RUNS", 30)
-    _, flown = leg_jacobians(c.model, layout, legs, layout.value, 1e-5, pool)
-    assert [[len(job[2]) for job in jobs] for jobs in pool.maps] == [[2], [1, 1]] and flown == 2
     assert flights.jacobian_groups(legs) == [[0], [1]]
 
 

@@ -173,19 +173,20 @@ def test_a_leg_with_no_descent_is_relinearised_once_then_stalls(monkeypatch):
     MU_START and each next one multiplies it by MU_FACTOR (10⁻⁴, 10⁻³, 10⁻², 10⁻¹); past
     MU_RELINEARISE (0.05) the leg is re-linearised, μ back to MU_START, and three more
     failures (10⁻³, 10⁻², 10⁻¹) pass it again: a fresh Jacobian did not help either, a
-    stall. Seven flights, seven steps, one Jacobian, the values left as they were."""
+    stall. Seven flights, seven steps, one Jacobian (one flight with its variational
+    equations, one run), the values left as they were."""
     jacobian, values = problem(5)
     r0 = 1e-5 * np.ones(12)
     linear(monkeypatch, np.zeros((12, 24)), values, r0)
     asked = []
 
-    def leg_jacobians(model, layout, legs, vals, rtol):
+    def leg_jacobian(model, layout, leg, vals, rtol):
         asked.append(vals.copy())
-        return [jacobian], 36
+        return jacobian
 
-    monkeypatch.setattr(solve, "leg_jacobians", leg_jacobians)
+    monkeypatch.setattr(solve, "leg_jacobian", leg_jacobian)
     solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
-    assert (solved.iterations, solved.flights, solved.jacobians, solved.batch_runs) == (7, 7, 1, 36)
+    assert (solved.iterations, solved.flights, solved.jacobians, solved.batch_runs) == (7, 7, 1, 1)
     assert solved.stalled and np.array_equal(solved.values, values[:, 1:])
     assert len(asked) == 1 and np.array_equal(asked[0], values)
     assert np.array_equal(solved.residual, r0)
@@ -305,11 +306,11 @@ def test_newton_steps_that_keep_gaining_little_stall_without_flying_jacobians_ag
         flown.append(vals.copy())
         return r0 * 0.95 ** len(flown), jacobian
 
-    def leg_jacobians(*args, **kwargs):
+    def leg_jacobian(*args, **kwargs):
         raise AssertionError("no re-linearisation: the trials gave their Jacobians")
 
     monkeypatch.setattr(solve, "fly_leg_linearised", fly_leg_linearised)
-    monkeypatch.setattr(solve, "leg_jacobians", leg_jacobians)
+    monkeypatch.setattr(solve, "leg_jacobian", leg_jacobian)
     solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
     assert solved.stalled and solved.iterations == 2 and len(flown) == 2
     np.testing.assert_allclose(solved.residual, r0 * 0.95 ** 2)

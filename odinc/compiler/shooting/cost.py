@@ -111,7 +111,7 @@ def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None)
     flies 12 runs per plateau (plus one split, plus its entry),
     each of 2 P_i + 5 knots, over the leg's duration d_i, in steps of at most
     :data:`JACOBIAN_MAX_STEP_S` that also end at every run's knots; consecutive legs share
-    batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting.flights.leg_jacobians`
+    batches of about :data:`BATCH_RUNS` runs (as :func:`odinc.compiler.shooting.flights.jacobian_groups`
     groups them). Plateaus held longer than ``long_s`` (the long middle parts of graded
     splits, which the fit's metric keeps near their Eq. 18 values) do not count as long
     plateaus for the steps a leg takes.

@@ -16,7 +16,6 @@ from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knot
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
-from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.integrate.kernel import simulate
 from odinc.model.kinematics import euler_from_rotation, quaternion_to_rotation, rotation_logs
 
@@ -148,28 +147,17 @@ def fly_leg_linearised(model, layout, leg, values, rtol, atol, max_step_s=DEFAUL
             residual_jacobian(lambda y: end_residual(leg, y), end, derivatives[:, -1]))
 
 
-def leg_jacobians(model, layout, legs, values, rtol, pool: JobPool = IN_PROCESS):
-    """The Jacobians of the legs' end residuals in their entry and plateau values, each
-    from one flight of the leg and the variational equations along it
-    (:func:`odinc.compiler.shooting.sensitivity.flown_sensitivities`, at ``rtol``),
-    consecutive legs in one job of ``pool`` (:func:`jacobian_groups`; the jobs are the
-    same whatever ``pool`` runs them, so are the bits).
-
-    Returns a list of (12, 6 + 6 P_i) arrays (columns: entry components, then the leg's
-    plateau values, plateau-major; the first leg's entry columns are zero, its entry is the
-    schedule's zero start) and the number of flights flown.
-    """
-    out: list[np.ndarray] = []
-    flown = 0
-    for jac, k in pool.map(_jacobian_job, [(model, layout, [legs[i] for i in g], values, rtol)
-                                           for g in jacobian_groups(legs)]):
-        out += jac
-        flown += k
-    return out, flown
+def leg_jacobian(model, layout, leg, values, rtol):
+    """The Jacobian (12, 6 + 6 P_i) of the leg's end residual in its entry and plateau values
+    (plateau-major; the first leg's entry columns are zero, its entry is the schedule's zero
+    start), from one flight of the leg at ``rtol`` and the variational equations along it
+    (:func:`fly_leg_linearised`, steps of at most :data:`JACOBIAN_MAX_STEP_S`): a leg's
+    re-linearisation."""
+    return fly_leg_linearised(model, layout, leg, values, rtol, rtol, JACOBIAN_MAX_STEP_S)[1]
 
 
 def jacobian_groups(legs: list) -> list[list[int]]:
-    """The jobs of :func:`leg_jacobians` and of the fit's start: positions in ``legs`` of
+    """The jobs of the fit's start: positions in ``legs`` of
     consecutive legs whose central-difference batches would have flown at most
     :data:`BATCH_RUNS` runs, 2 × 6 per plateau value and per entry (the size the start's
     batches had; a leg with more is a job of its own): a few legs a job, so that the
@@ -187,17 +175,6 @@ def jacobian_groups(legs: list) -> list[list[int]]:
         groups[-1].append(i)
         group_runs += n
     return groups
-
-
-def _jacobian_job(job):
-    """:func:`jacobian_group` of one job tuple (a module-level function: pickled)."""
-    return jacobian_group(*job)
-
-
-def jacobian_group(model, layout, legs, values, rtol):
-    """:func:`leg_jacobians` of some legs, one after another."""
-    return [fly_leg_linearised(model, layout, leg, values, rtol, rtol, JACOBIAN_MAX_STEP_S)[1]
-            for leg in legs], len(legs)
 
 
 def release_state(model, layout, values, plan_end_position, plan_end_rotation, rtol, atol):

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from odinc.compiler.shooting.flights import leg_jacobians
+from odinc.compiler.shooting.flights import leg_jacobian
 from odinc.compiler.shooting.layout import split_plateau
 from odinc.compiler.shooting.solve import FirstStep, LegSettings, solve_leg
 from odinc.integrate.executors import JobPool
@@ -224,12 +224,12 @@ def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
         fit.split(layout, k)
         lg = fit.legs[i]
         try:
-            (jac_i,), runs = leg_jacobians(settings.model, layout, [lg], fit.values,
-                                           settings.jacobian_tolerance)
+            jac_i = leg_jacobian(settings.model, layout, lg, fit.values,
+                                 settings.jacobian_tolerance)
         except RuntimeError as exc:
             fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
             break
-        counters.batch_runs += runs
+        counters.batch_runs += 1
         counters.jacobians[i] += 1
         entry0 = fit.values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
         residual_i = solved.residual

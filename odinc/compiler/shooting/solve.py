@@ -17,7 +17,7 @@ from odinc.compiler.shooting.flights import (
     ShootingLeg,
     fly_leg,
     fly_leg_linearised,
-    leg_jacobians,
+    leg_jacobian,
 )
 from odinc.compiler.shooting.layout import PlateauLayout, restricted
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
@@ -188,13 +188,12 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             at_linearisation = now
             vals[:, p] = x
             try:
-                (full,), runs = leg_jacobians(model, layout, [leg], vals,
-                                              settings.jacobian_tolerance)
+                full = leg_jacobian(model, layout, leg, vals, settings.jacobian_tolerance)
             except RuntimeError:
                 break
             jac = restricted(full[:, 6:], projector)
             relinearised += 1
-            batch_runs += runs
+            batch_runs += 1
             mu = min(mu, MU_START)
     if not known:
         residual = fly(x)
