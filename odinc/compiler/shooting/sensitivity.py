@@ -39,7 +39,8 @@ NODE_STEP_S = 0.2
 #: Central-difference step of the dynamics' partial derivatives (its truncation error is
 #: nil: f is quadratic in the twist but for |v|v's second derivative at v = 0).
 PARTIAL_STEP = 1e-6
-#: Intervals whose matrices are built at once at most (each holds some 3 kB of them).
+#: Intervals whose matrices are built at once at most (some 6 kB of them an interval, and
+#: the 18 evaluations of the dynamics at its points for the partial derivatives).
 NODE_BLOCK = 2048
 
 
