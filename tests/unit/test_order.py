@@ -157,6 +157,8 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
 
     def fail(*args, **kwargs):
         raise RuntimeError("step size underflow")
+    # Every flight of the pass: with their variational equations, and plain.
+    monkeypatch.setattr(tracking, "_linearised_group", fail)
     monkeypatch.setattr(tracking, "_fly_group", fail)
     monkeypatch.setattr(tracking, "leg_deviations", lambda *a, **k: np.zeros(2))
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
