@@ -163,3 +163,33 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     monkeypatch.setattr(tracking, "leg_deviations", lambda *a, **k: np.zeros(2))
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert pickle.dumps(result.schedule) == pickle.dumps(untracked.schedule)
+
+
+def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
+    """A first step that failed in the start's job (solve.first_step: the values kept, μ at
+    MU_START) hands that μ to the leg's solve in order, as a solve's own failed first
+    iteration would leave it; a step taken hands 0."""
+    from odinc.compiler.shooting import fit as fit_module
+    from odinc.compiler.shooting import solve
+
+    real_first, real_solve = fit_module.first_step, order.solve_leg
+    calls = []
+
+    def failed_first(*args, **kwargs):
+        if not hasattr(failed_first, "done"):  # the first leg's: failed, as first_step says
+            failed_first.done = True  # type: ignore[attr-defined]
+            _, _, leg, values, residual, jacobian = args[:6]
+            return solve.FirstStep(values[:, leg.plateaus].copy(), residual, jacobian, 1,
+                                   solve.MU_START)
+        return real_first(*args, **kwargs)
+
+    def recorded(*args, **kwargs):
+        calls.append(kwargs.get("mu", 0.0))
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(fit_module, "first_step", failed_first)
+    monkeypatch.setattr(order, "solve_leg", recorded)
+    c = two_legs_compiled()
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
+    assert calls[:2] == [solve.MU_START, 0.0]
+    assert result.position_error_m.max() < 1e-6
