@@ -112,8 +112,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     the steps stay in its range (:func:`restricted`); ``factor``: the leg's Gram factor.
     """
     model, metric, aim, projector = settings.model, settings.metric, settings.aim, settings.projector
-    weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
-                        1.0 / aim.angular_speed_rad_s], 3)
+    weight = _weight(aim)
     p = leg.plateaus
     vals = values.copy()
     x = vals[:, p].copy()
@@ -244,8 +243,7 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
     for every leg, in the pool, with the Eq. 18 entry; the solve in order then goes on
     from there with the entry's effect predicted (docs/design/shooting.md, *Workers*)."""
     aim = settings.aim
-    weight = np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
-                        1.0 / aim.angular_speed_rad_s], 3)
+    weight = _weight(aim)
     p = leg.plateaus
     x = values[:, p].copy()
     if float(aim.scaled(residual)[0]) <= 1.0 or max_iterations < 1:
@@ -304,6 +302,12 @@ class _LegFlights:
                                       *self._options(coarse))
         except RuntimeError:
             return np.full(12, np.inf), None
+
+
+def _weight(aim: Tolerance) -> np.ndarray:
+    """The residual's scale (12,): 1 over the aim's bound of each component's block."""
+    return np.repeat([1.0 / aim.position_m, 1.0 / aim.attitude_rad, 1.0 / aim.speed_m_s,
+                      1.0 / aim.angular_speed_rad_s], 3)
 
 
 def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.ndarray,

@@ -229,15 +229,22 @@ def _linearised_group_job(job) -> list:
     return _linearised_group(*job)
 
 
+def _knots(layout: PlateauLayout, values: np.ndarray, leg: ShootingLeg, x: np.ndarray):
+    """The leg's knots (times from its entry knot, values (6, K)) with its plateaus at x
+    (6, P_i) and its entry from ``values`` (zero for the first leg)."""
+    entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
+    p = leg.plateaus
+    return ramp_knots(layout.start_s[p], layout.end_s[p], x, entry, leg.t0_s)
+
+
 def _linearised_group(model, layout, values, jobs, rtol) -> list:
     from odinc.compiler.shooting.sensitivity import flown_sensitivities, linear_steps
 
     out = []
     for lp, x in jobs:
         leg = lp.leg
-        entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
         p = leg.plateaus
-        t, w = ramp_knots(layout.start_s[p], layout.end_s[p], x, entry, leg.t0_s)
+        t, w = _knots(layout, values, leg, x)
         owners = knot_owners(layout, leg)
         states, derivatives = flown_sensitivities(
             model, t, w, np.where(owners > 0, owners - 1, -1), p.size, leg.start_position_m,
@@ -270,9 +277,7 @@ def _fly_group(model, layout, values, jobs, rtol) -> list:
         out = []
         for lp, (v,) in jobs:
             leg = lp.leg
-            entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-            p = leg.plateaus
-            t, w = ramp_knots(layout.start_s[p], layout.end_s[p], v, entry, leg.t0_s)
+            t, w = _knots(layout, values, leg, v)
             run = simulate(model, PiecewiseLinearControl(t, w), float(lp.samples_s[-1]),
                            leg.start_position_m, leg.start_attitude_rad, lp.samples_s,
                            rtol=rtol, atol=rtol, max_step_s=JACOBIAN_MAX_STEP_S)
@@ -282,10 +287,8 @@ def _fly_group(model, layout, values, jobs, rtol) -> list:
     knots, starts_p, starts_a = [], [], []
     for lp, columns in jobs:
         leg = lp.leg
-        entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-        p = leg.plateaus
         for v in columns:
-            knots.append(ramp_knots(layout.start_s[p], layout.end_s[p], v, entry, leg.t0_s))
+            knots.append(_knots(layout, values, leg, v))
             starts_p.append(leg.start_position_m)
             starts_a.append(leg.start_attitude_rad)
     samples = sorted_unique(np.concatenate([lp.samples_s for lp, _ in jobs]))
