@@ -10,10 +10,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import MM, two_legs_compiled
+from conftest import MM, NEWTON, mission, two_legs_compiled
 
 from odinc.compiler.shooting import order
-from odinc.compiler.shooting.fit import refine_schedule
+from odinc.compiler.shooting.fit import AIM, refine_schedule
 from odinc.integrate.executors import JobPool
 
 
@@ -148,8 +148,11 @@ def test_a_start_flight_that_cannot_be_integrated_makes_the_mission_infeasible(m
 
 def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_solved(monkeypatch):
     """Tracking is optional: a chunk whose tracking flights fail keeps its legs' values as
-    first solved (their ends reached, their deviations measured), the same as a fit without
-    tracking, instead of a RuntimeError out of the fit (exit 3)."""
+    first solved (their deviations measured), instead of a RuntimeError out of the fit
+    (exit 3); their ends are then reached from there, so the fit is that of a fit without
+    tracking: the same plateaus to within 1 mN (the first solves stop at
+    order.FIRST_AIM_M with tracking, so the last steps are taken elsewhere; the plateaus are
+    about 1.6 N here) and every end at the aim."""
     from odinc.compiler.shooting import tracking
 
     c = two_legs_compiled()
@@ -162,7 +165,11 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     monkeypatch.setattr(tracking, "_fly_group", fail)
     monkeypatch.setattr(tracking, "leg_deviations", lambda *a, **k: np.zeros(2))
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
-    assert pickle.dumps(result.schedule) == pickle.dumps(untracked.schedule)
+    assert result.plateau_change.shape == untracked.plateau_change.shape
+    np.testing.assert_allclose(result.plateau_change, untracked.plateau_change,
+                               rtol=0, atol=1e-3 * NEWTON)
+    assert np.all(result.position_error_m <= AIM.position_m)
+    assert np.all(np.radians(result.attitude_error_deg) <= AIM.attitude_rad)
 
 
 def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
@@ -193,3 +200,65 @@ def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
     assert calls[:2] == [solve.MU_START, 0.0]
     assert result.position_error_m.max() < 1e-6
+
+
+#: A turn on the spot: no path to track (tracking.MIN_PATH_M), no entry to move.
+TURN = [{"kind": "rotate", "axis": "yaw", "angle_deg": 60, "duration_s": 10}]
+
+
+def _turn_compiled():
+    from odinc.compiler.pipeline import compile_mission
+
+    return compile_mission(mission(TURN, start={"position_m": [0, 0, 3]}), coverage=False,
+                           allocate=False)
+
+
+def test_with_tracking_the_first_solves_stop_at_the_first_aim_and_the_second_reach_the_aim(
+        monkeypatch):
+    """With tracking, the first solves aim at order.FIRST_AIM_M only (the tracking pass
+    moves the plateaus by centimetres anyway); a leg the pass leaves alone, its entry
+    unmoved, goes on from where its first solve stopped to the aim. The turn's first solve
+    stops some 9 mm off (its first step, in the start's job, got it within 1 cm): without
+    the second solve the fit would refuse it (1 mm required)."""
+    calls = []
+    real = order.solve_leg
+
+    def spy(settings, *args, **kwargs):
+        out = real(settings, *args, **kwargs)
+        calls.append((settings.aim, float(AIM.scaled(out.residual)[0])))
+        return out
+    monkeypatch.setattr(order, "solve_leg", spy)
+    c = _turn_compiled()
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    first = AIM.times(order.FIRST_AIM_M / AIM.position_m)
+    assert [aim for aim, _ in calls] == [first, AIM]
+    assert 1.0 < calls[0][1] <= 1.0 / AIM.position_m * order.FIRST_AIM_M  # short of the aim
+    assert calls[1][1] <= 1.0
+    assert result.position_error_m[0] <= AIM.position_m
+    assert np.radians(result.attitude_error_deg[0]) <= AIM.attitude_rad
+    assert result.batch_runs == 0  # not tracked: the second solve is the continuation
+
+
+def test_a_leg_that_stalls_in_its_second_solve_is_split_as_in_its_first(monkeypatch):
+    """A leg whose solve after the tracking pass finds no descent short of the aim gets its
+    last plateau split and goes on with the split layout's Jacobian, as in its first solve
+    (order._split_until_reached), instead of missing its end. The stall is injected: the
+    second solve's first call returns at once, stalled, where it started."""
+    from odinc.compiler.shooting.solve import Solved
+
+    c = _turn_compiled()
+    plain = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    stalled = []
+    real = order.solve_leg
+
+    def stall(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs):
+        if settings.aim == AIM and not stalled:
+            stalled.append(leg.index)
+            return Solved(values[:, leg.plateaus].copy(), residual0, 1, 0, 1, 0, True, jacobian)
+        return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
+    monkeypatch.setattr(order, "solve_leg", stall)
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    assert stalled == [0]
+    assert result.extra_knots[0] == plain.extra_knots[0] + 2
+    assert result.position_error_m[0] <= AIM.position_m
+    assert np.radians(result.attitude_error_deg[0]) <= AIM.attitude_rad

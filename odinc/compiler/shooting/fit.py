@@ -81,6 +81,11 @@ class Tolerance(ValueRecord):
     speed_m_s: float
     angular_speed_rad_s: float
 
+    def times(self, factor: float) -> Tolerance:
+        """Every bound multiplied by ``factor``."""
+        return Tolerance(self.position_m * factor, self.attitude_rad * factor,
+                         self.speed_m_s * factor, self.angular_speed_rad_s * factor)
+
     def scaled(self, residual: np.ndarray) -> np.ndarray:
         """max over the four of error / bound for residuals (12, N) → (N,)."""
         r = np.asarray(residual, dtype=float).reshape(12, -1)
@@ -315,13 +320,16 @@ class _Fit:
     did not)."""
 
     __slots__ = ("again", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
-                 "legs", "long_s", "plan", "values", "why")
+                 "legs", "long_s", "plan", "retried", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
         self.plan, self.long_s, self.layout, self.legs = plan, long_s, layout, legs
         self.factors, self.values, self.final = factors, values, final
         self.why: dict[int, str] = {}
+        #: Per leg, the plateaus split because its end could not be reached without
+        #: (odinc.compiler.shooting.order.MAX_RETRY_SPLITS at most, over both passes).
+        self.retried: dict[int, int] = {}
         self.end_jacobians: dict[int, np.ndarray] = {}
         #: The values of the legs solved again after tracking (odinc.compiler.shooting.order).
         self.again: np.ndarray | None = None

@@ -22,7 +22,7 @@ import numpy as np
 
 from odinc.compiler.shooting.flights import leg_jacobian
 from odinc.compiler.shooting.layout import split_plateau
-from odinc.compiler.shooting.solve import FirstStep, LegSettings, solve_leg
+from odinc.compiler.shooting.solve import FirstStep, LegSettings, Solved, solve_leg
 from odinc.integrate.executors import JobPool
 
 if TYPE_CHECKING:
@@ -30,6 +30,14 @@ if TYPE_CHECKING:
 
 #: Extra splits of a leg that cannot reach its end with the plateaus it has.
 MAX_RETRY_SPLITS = 2
+#: With tracking, the first solves stop once a leg end is within this (m, or its
+#: equivalent in the other residuals scaled by the aim, as
+#: :data:`~odinc.compiler.shooting.solve.LINEARISE_ABOVE_M`: where their Newton steps end).
+#: The tracking pass moves a leg's plateaus by centimetres and removes its end residual to
+#: first order with its step, and the solves after the pass reach the aim from there; so
+#: the Broyden steps to the aim are taken once, after the pass, instead of before it too.
+#: On the full survey: 542 leg flights instead of 666, the same largest deviation (49.0 mm).
+FIRST_AIM_M = 1e-2
 #: Runs of a chunk's first tracking round at most (a chunk is one job of the pool).
 CHUNK_RUNS = 600
 #: The repair pass takes a leg over the deviation limit whose tracking Jacobian flies at most
@@ -50,6 +58,9 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
     ``fit.values`` holds the result."""
     n = len(fit.legs)
     chunks = _Chunks(fit, starts)
+    # With tracking, the first solves aim at FIRST_AIM_M only; the second ones at the aim.
+    first_settings = (settings.with_aim(settings.aim.times(FIRST_AIM_M / settings.aim.position_m))
+                      if track else settings)
     if track:
         fit.again = fit.values.copy()
     pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
@@ -64,7 +75,8 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
     def again(chunk: list, future: Any) -> None:
         tracked = pool.result(future)
         for i in chunk:
-            _solve_again(fit, counters, settings, i, tracked, max_iterations)
+            _solve_again(fit, counters, settings, i, tracked, max_iterations,
+                         first_settings.aim, required)
             count[1] += 1
         report()
         # The chunk's legs are final now (so is the entry of its first: the chunk before
@@ -75,14 +87,14 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
     for i in range(n):
         first = starts(i)
         closed = chunks.closed_by(i) if track else None  # before leg i's own splits
-        _solve_first(fit, counters, settings, i, first, max_iterations, required)
+        _solve_first(fit, counters, first_settings, i, first, max_iterations, required)
         count[0] += 1
         if track:
             p = fit.legs[i].plateaus
             _again(fit)[:, p] = fit.values[:, p]
             if closed is not None:
                 pending.append((closed, pool.submit(_track_job, _track_job_of(
-                    fit, settings, closed))))
+                    fit, first_settings, closed))))
             while pending and pending[0][1].done():
                 again(*pending.popleft())
         report()
@@ -167,7 +179,8 @@ class _Chunks:
 
 
 def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
-    """The tracking of the chunk's legs whose end was reached, with a copy of the values."""
+    """The tracking of the chunk's legs whose end was reached (``settings.aim``: that of the
+    first solves), with a copy of the values."""
     aim = settings.aim
     reached = [fit.legs[i] for i in chunk if aim.scaled(fit.final[:, i])[0] <= 1.0]
     return (settings.model, fit.plan, fit.layout, reached, fit.values.copy(),
@@ -190,69 +203,89 @@ def _track_job(job: tuple) -> dict:
 
 def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
                  first: FirstStep, max_iterations: int, required: Tolerance) -> None:
-    """Leg ``i``'s end reached from its first step from the Eq. 18 values, taken with the
-    Eq. 18 entry (its entry is final now: its predecessor is solved; the entry's effect is
-    predicted from the step's Jacobian). A leg that cannot get there with its plateaus (a fresh Jacobian finds no
-    descent, or the steps run out) gets its last plateau split, up to MAX_RETRY_SPLITS
-    times, and goes on from where it stands with the split layout's Jacobian."""
-    aim = settings.aim
+    """Leg ``i``'s end reached (``settings.aim``) from its first step from the Eq. 18
+    values, taken with the Eq. 18 entry (its entry is final now: its predecessor is solved;
+    the entry's effect is predicted from the step's Jacobian); a leg that cannot get there
+    with its plateaus is split (:func:`_split_until_reached`)."""
     lg = fit.legs[i]
     entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
     fit.values[:, lg.plateaus] = first.values
-    residual_i, jac_i = first.residual, first.jacobian
     budget = max_iterations - first.steps
-    for attempt in range(MAX_RETRY_SPLITS + 1):
-        solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, residual_i, jac_i,
-                           fit.factors[i], budget, mu=first.mu if attempt == 0 else 0.0)
-        fit.values[:, lg.plateaus] = solved.values
-        counters.add(i, solved)
-        budget -= solved.iterations
-        done = aim.scaled(solved.residual)[0] <= 1.0 or (
-            not solved.stalled and required.scaled(solved.residual)[0] <= 1.0)
-        if done or attempt == MAX_RETRY_SPLITS:
-            break
+    solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, first.residual,
+                       first.jacobian, fit.factors[i], budget, mu=first.mu)
+    fit.values[:, lg.plateaus] = solved.values
+    counters.add(i, solved)
+    solved, why = _split_until_reached(fit, counters, settings, i, lambda: fit.values, solved,
+                                       budget - solved.iterations, max_iterations, required)
+    fit.final[:, i] = solved.residual
+    fit.end_jacobians[i] = solved.jacobian
+    fit.why[i] = why or (
+        f"the residual stops falling (no descent even with a fresh Jacobian, "
+        f"after {int(counters.iterations[i])} steps and "
+        f"{int(np.sum(fit.layout.leg == i))} plateaus)" if solved.stalled else
+        f"the {max_iterations} Gauss–Newton steps ran out")
+
+
+def _split_until_reached(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
+                         values_of: Callable[[], np.ndarray], solved: Solved, budget: int,
+                         max_iterations: int, required: Tolerance) -> tuple[Solved, str | None]:
+    """Leg ``i`` as ``solved`` (its values in ``values_of()``, the array the solve writes),
+    and, while its end misses ``settings.aim`` (a fresh Jacobian found no descent, or the
+    steps ran out) and is not within ``required`` at a point that still descends, its last
+    plateau split (or the longest, if it is short), up to :data:`MAX_RETRY_SPLITS` times in
+    all for the leg, the solve going on from where it stands with the split layout's
+    Jacobian. Returns the last solve and why it could split no further (None if it did
+    not need to)."""
+    aim = settings.aim
+    while not (aim.scaled(solved.residual)[0] <= 1.0 or (
+            not solved.stalled and required.scaled(solved.residual)[0] <= 1.0)):
+        if fit.retried.get(i, 0) >= MAX_RETRY_SPLITS:
+            return solved, None
         # Freedom near the end: the end state of the lightly damped roll/pitch pendulum
         # answers a moment long before the end barely, and alike for every early plateau;
         # so the last plateau is split (or the longest, if it is short).
         split = split_plateau(fit.layout, i, last=True) or split_plateau(fit.layout, i)
-        if split is None or budget <= 0:
-            fit.why[i] = ("its plateaus are too short to split by another ramp of "
-                          f"{fit.layout.ramp_s:g} s" if split is None else
-                          f"the {max_iterations} Gauss–Newton steps ran out")
-            break
+        if split is None:
+            return solved, ("its plateaus are too short to split by another ramp of "
+                            f"{fit.layout.ramp_s:g} s")
+        if budget <= 0:
+            return solved, f"the {max_iterations} Gauss–Newton steps ran out"
         layout, k = split
         fit.split(layout, k)
-        lg = fit.legs[i]
+        fit.retried[i] = fit.retried.get(i, 0) + 1
+        lg, values = fit.legs[i], values_of()
         try:
-            jac_i = leg_jacobian(settings.model, layout, lg, fit.values,
-                                 settings.jacobian_tolerance)
+            jac = leg_jacobian(settings.model, layout, lg, values, settings.jacobian_tolerance)
         except RuntimeError as exc:
-            fit.why[i] = f"the sensitivity flights could not be integrated: {exc}"
-            break
+            return solved, f"the sensitivity flights could not be integrated: {exc}"
         counters.batch_runs += 1
         counters.jacobians[i] += 1
-        entry0 = fit.values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
-        residual_i = solved.residual
-    fit.final[:, i] = solved.residual
-    fit.end_jacobians[i] = solved.jacobian
-    if i not in fit.why:
-        fit.why[i] = (f"the residual stops falling (no descent even with a fresh Jacobian, "
-                      f"after {int(counters.iterations[i])} steps and "
-                      f"{int(np.sum(fit.layout.leg == i))} plateaus)" if solved.stalled else
-                      f"the {max_iterations} Gauss–Newton steps ran out")
+        entry0 = values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+        solved = solve_leg(settings, layout, lg, values, entry0, solved.residual, jac,
+                           fit.factors[i], budget)
+        values[:, lg.plateaus] = solved.values
+        counters.add(i, solved)
+        budget -= solved.iterations
+    return solved, None
 
 
 def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, tracked: dict,
-                 max_iterations: int) -> None:
+                 max_iterations: int, first_aim: Tolerance | None = None,
+                 required: Tolerance | None = None) -> None:
     """Leg ``i``'s end reached again after the tracking pass, in ``fit.again``: from its
     tracked values (their end residual from the pass's batch) or, when that fails, from
     its values as first solved (``fit.values``); either moved to its predecessor's final
     last plateau (its entry). A leg neither tracked nor with a moved entry keeps its
-    values."""
+    values, unless its first solve stopped at ``first_aim`` (:data:`FIRST_AIM_M`) short of
+    the aim: it goes on from there. With ``required`` (the pass after the first solves, not
+    the repair pass, which may undo its work), a leg that misses the aim is split as in its
+    first solve (:func:`_split_until_reached`)."""
     aim, lg = settings.aim, fit.legs[i]
     values, first = _again(fit), fit.values
     moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry], first[:, lg.entry])
-    if i not in tracked and not moved_entry:
+    short = (first_aim is not None and aim.scaled(fit.final[:, i])[0] > 1.0
+             and first_aim.scaled(fit.final[:, i])[0] <= 1.0)
+    if i not in tracked and not moved_entry and not short:
         return
     entry0 = first[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
     jac = fit.end_jacobians[i]
@@ -271,9 +304,17 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
         if aim.scaled(redo.residual)[0] <= 1.0:
             break
     values[:, lg.plateaus] = redo.values
+    why = None
+    if required is not None:
+        plateaus = lg.plateaus.size
+        redo, why = _split_until_reached(fit, counters, settings, i, lambda: _again(fit), redo,
+                                         max_iterations - redo.iterations, max_iterations,
+                                         required)
+        if fit.legs[i].plateaus.size != plateaus:  # split: the repair pass starts from it
+            fit.end_jacobians[i] = redo.jacobian
     fit.final[:, i] = redo.residual
     if aim.scaled(redo.residual)[0] > 1.0:
-        fit.why[i] = ("after its predecessor's tracking pass, " + (
+        fit.why[i] = why or ("after its predecessor's tracking pass, " + (
             "the residual stops falling" if redo.stalled else
             f"the {max_iterations} Gauss–Newton steps ran out"))
 

@@ -80,6 +80,12 @@ class LegSettings(Record):
     atol: float
     projector: np.ndarray | None
 
+    def with_aim(self, aim: Tolerance) -> LegSettings:
+        """The same settings with another aim."""
+        return LegSettings(model=self.model, metric=self.metric, aim=aim,
+                           jacobian_tolerance=self.jacobian_tolerance, rtol=self.rtol,
+                           atol=self.atol, projector=self.projector)
+
 
 @record
 class Solved(Record):
