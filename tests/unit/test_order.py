@@ -218,8 +218,7 @@ def test_with_tracking_the_first_solves_stop_at_the_first_aim_and_the_second_rea
     """With tracking, the first solves aim at order.FIRST_AIM_M only (the tracking pass
     moves the plateaus by centimetres anyway); a leg the pass leaves alone, its entry
     unmoved, goes on from where its first solve stopped to the aim. The turn's first solve
-    stops some 9 mm off (its first step, in the start's job, got it within 1 cm): without
-    the second solve the fit would refuse it (1 mm required)."""
+    stops some 13 µm off (128 times the aim), its second takes one flight to the aim."""
     calls = []
     real = order.solve_leg
 

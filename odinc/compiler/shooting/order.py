@@ -32,12 +32,14 @@ if TYPE_CHECKING:
 MAX_RETRY_SPLITS = 2
 #: With tracking, the first solves stop once a leg end is within this (m, or its
 #: equivalent in the other residuals scaled by the aim, as
-#: :data:`~odinc.compiler.shooting.solve.LINEARISE_ABOVE_M`: where their Newton steps end).
-#: The tracking pass moves a leg's plateaus by centimetres and removes its end residual to
-#: first order with its step, and the solves after the pass reach the aim from there; so
-#: the Broyden steps to the aim are taken once, after the pass, instead of before it too.
-#: On the full survey: 542 leg flights instead of 666, the same largest deviation (49.0 mm).
-FIRST_AIM_M = 1e-2
+#: :data:`~odinc.compiler.shooting.solve.COARSE_ABOVE`). The tracking pass moves a leg's
+#: plateaus by centimetres and removes its end residual to first order with its step, and
+#: the solves after the pass reach the aim from there; so the last steps to the aim are
+#: taken once, after the pass, instead of before it too. On the full survey: 553 leg
+#: flights instead of 666, the same deviations. Looser was worse: from 3 mm the tracking
+#: starts far enough off that the worst of 25 random missions strayed 23.9 mm instead of
+#: 20.5 mm, and from 1 cm TWO_LEGS's first leg 13.4 mm instead of 12.7 mm.
+FIRST_AIM_M = 1e-3
 #: Runs of a chunk's first tracking round at most (a chunk is one job of the pool).
 CHUNK_RUNS = 600
 #: The repair pass takes a leg over the deviation limit whose tracking Jacobian flies at most
