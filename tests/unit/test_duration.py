@@ -187,6 +187,20 @@ def test_a_repeated_auto_leg_gets_the_duration_it_gets_alone():
 # --------------------------------------------------------------------------------------
 
 
+def test_round_up_never_rounds_below_its_input():
+    """Floats just above a four-digit number whose quotient t / q rounds down to it (the
+    next float after 9.413 among them) go to the next unit, not an ulp below t."""
+    below = []
+    for digits4 in (9.413, 1.001, 0.1235, 2.5, 1234.0, 7.777e-4):
+        t = digits4
+        for _ in range(8):
+            t = math.nextafter(t, math.inf)
+            r = auto_duration._round_up(t)
+            if r < t:
+                below.append((t, r))
+    assert below == []
+
+
 def test_round_up_to_four_significant_digits():
     """9.41234 → 9.413, 0.000123456 → 0.0001235, 12345.1 → 12350; a number that has four
     digits already stays."""
@@ -197,11 +211,11 @@ def test_round_up_to_four_significant_digits():
 @settings(max_examples=60)
 @given(st.floats(1e-3, 1e5))
 def test_round_up_stays_within_one_unit_of_the_fourth_digit(t):
-    """At most one unit q = 10^(⌊log₁₀ t⌋ − 3) above t, never below it (but for the
-    rounding of t / q, 1e-15 relative), and four significant digits."""
+    """At most one unit q = 10^(⌊log₁₀ t⌋ − 3) above t, never below it, and four
+    significant digits."""
     r = auto_duration._round_up(t)
     q = 10.0 ** (math.floor(math.log10(t)) - 3)
-    assert t * (1 - 1e-15) <= r <= t + q * (1 + 1e-9)
+    assert t <= r <= t + q * (1 + 1e-9)
     assert float(f"{r:.4g}") == r
 
 

@@ -120,9 +120,12 @@ def _shrunk(layout: ThrusterLayout, margin: float) -> ThrusterLayout:
 
 
 def _round_up(t: float, digits: int = AUTO_DIGITS) -> float:
-    """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413)."""
+    """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413), never below it:
+    where t / q rounds down to a whole number just under t's quotient, the next unit."""
     q = 10.0 ** (math.floor(math.log10(t)) - digits + 1)
-    return float(f"{math.ceil(t / q) * q:.{digits + 1}g}")
+    units = math.ceil(t / q)
+    rounded = float(f"{units * q:.{digits + 1}g}")
+    return rounded if rounded >= t else float(f"{(units + 1) * q:.{digits + 1}g}")
 
 
 def _bisect(fits, lo: float, hi: float) -> tuple[float, float]:
