@@ -38,7 +38,11 @@ def sorted_unique(a) -> np.ndarray:
     s = np.sort(np.asarray(a).ravel())
     if s.size == 0:
         return s
-    return s[np.concatenate([[True], s[1:] != s[:-1]])]
+    keep = np.concatenate([[True], s[1:] != s[:-1]])
+    if s.dtype.kind in "fc":  # NaNs sort last and are one value, as np.unique has them
+        nan = np.isnan(s)
+        keep[1:] &= ~(nan[1:] & nan[:-1])
+    return s[keep]
 
 
 def frozen(a, shape: tuple[int | None, ...] | None = None, *, name: str = "array",

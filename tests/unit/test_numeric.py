@@ -37,15 +37,17 @@ instants = st.integers(-50, 50).map(lambda k: k * STEP_S)
 
 
 @settings(max_examples=60)
-@given(st.lists(st.one_of(finite, st.sampled_from([0.0, -0.0, 1.0])), max_size=12), st.booleans())
+@given(st.lists(st.one_of(finite, st.sampled_from([0.0, -0.0, 1.0, math.nan, math.inf])),
+                max_size=12), st.booleans())
 def test_sorted_unique_is_np_unique(values, as_matrix):
-    """Any shape is flattened; −0.0 and 0.0 are one value, as for np.unique. (NaN is left
-    out: np.unique merges NaNs, sorted_unique keeps each; odinc's grids are finite.)"""
+    """Any shape is flattened; −0.0 and 0.0 are one value, and so are all NaNs (sorted
+    last), as for np.unique."""
     a = np.array(values, dtype=float)
     if as_matrix and a.size % 2 == 0:
         a = a.reshape(2, -1)
     got = sorted_unique(a)
-    assert got.shape == np.unique(a).shape and np.array_equal(got, np.unique(a))
+    assert got.shape == np.unique(a).shape
+    assert np.array_equal(got, np.unique(a), equal_nan=True)
     assert sorted_unique(np.array([3, 1, 3], dtype=int)).tolist() == [1, 3]
 
 
