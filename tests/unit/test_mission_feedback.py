@@ -52,6 +52,19 @@ def errors(data) -> list[tuple[str, tuple, str]]:
 # --- the section's fields -------------------------------------------------------------------
 
 
+def test_the_file_and_the_integrator_name_the_loops_alike():
+    """The mission file's loop names (and their Literal) and the integrator's, in the order
+    of its noise channels, are one list written in two layers that may not import each
+    other (docs/design/layout.md): kept in step here."""
+    from typing import get_args
+
+    from odinc.integrate import feedback as integrate_feedback
+    from odinc.mission.feedback import LoopName
+
+    assert LOOP_NAMES == integrate_feedback.LOOP_NAMES
+    assert get_args(LoopName) == LOOP_NAMES
+
+
 def test_an_empty_section_has_no_loop_on_and_each_its_own_list():
     spec = FeedbackSpec.model_validate({})
     assert spec.loops == [] and spec.depth is None and spec.position is None
