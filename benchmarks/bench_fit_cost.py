@@ -127,7 +127,7 @@ def _fit_phases() -> None:
     flights) and the solves leg by leg, which stay in order; Amdahl's bound for two workers
     (the tracking overlaps the solves, the rest waits for its batches)."""
     from odinc.compiler.pipeline import compile_mission
-    from odinc.compiler.shooting import fit, order, tracking
+    from odinc.compiler.shooting import deviation, fit, order
     from odinc.mission.load import load_mission
 
     spent: dict[str, float] = {}
@@ -146,7 +146,7 @@ def _fit_phases() -> None:
         timing(fit, name)
     timing(order, "_track_job")
     timing(order, "_deviation_job")  # a chunk's deviations, flown within solve_legs
-    timing(tracking, "leg_deviations")  # imported where it is called: the patch is seen
+    timing(deviation, "leg_deviations")  # imported where it is called: the patch is seen
     compile_mission(load_mission(SURVEY).mission)
     ordered = spent["solve_legs"] - spent["_track_job"] - spent.get("_deviation_job", 0.0)
     batched = spent["_start"] + spent["_track_job"] + spent["leg_deviations"]

@@ -25,7 +25,7 @@ def deviation_lines(loaded, compiled) -> list[str]:
     within discretise.max_path_deviation_m, or without a fit)."""
     if compiled.shooting is None:
         return []
-    from odinc.compiler.shooting.tracking import deviation_error
+    from odinc.compiler.shooting.deviation import deviation_error
 
     exc = deviation_error(compiled.shooting, compiled.plan,
                           compiled.mission.discretise.max_path_deviation_m)

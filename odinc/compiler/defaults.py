@@ -27,6 +27,7 @@ def compiler_defaults() -> dict:
     from odinc.compiler.schedule import plateaus, roots
     from odinc.compiler.shooting import (
         cost,
+        deviation,
         fit,
         flights,
         layout,
@@ -38,7 +39,7 @@ def compiler_defaults() -> dict:
 
     table: dict = {}
     for module in (plateaus, roots, layout, cost, fit, order, solve, flights, sensitivity,
-                   tracking):
+                   tracking, deviation):
         prefix = module.__name__.removeprefix("odinc.")
         table.update({k: v for k, v in constants(module, prefix).items()
                       if k.rsplit(".", 1)[1] not in NOT_DEFAULTS})

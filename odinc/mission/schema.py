@@ -406,7 +406,7 @@ class Discretise(StrictModel):
     #: reach the end again. false: fit the leg ends only (faster; the path may deviate).
     track_path: Annotated[bool, Strict()] = True
     #: Shooting only: the farthest (m) that any leg's flight may stray from its planned path
-    #: (odinc.compiler.shooting.tracking.leg_deviations); a leg the fit cannot bring within
+    #: (odinc.compiler.shooting.deviation.leg_deviations); a leg the fit cannot bring within
     #: it cannot be flown as asked: check and compile exit 1 naming it (--allow-deviation
     #: writes the outputs anyway). From 1 mm (the leg ends' own tolerance) to 10 m.
     max_path_deviation_m: Annotated[float, StrictFloat(ge=0.001, le=10.0)] = 0.05

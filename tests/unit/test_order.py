@@ -85,7 +85,7 @@ def test_the_deviations_measured_chunk_by_chunk_are_those_of_the_fitted_schedule
     batches' tolerance. Each leg its own chunk, so that a chunk's first leg has an entry
     from the chunk before."""
     from odinc.compiler.shooting import fit as fit_module
-    from odinc.compiler.shooting.tracking import leg_deviations
+    from odinc.compiler.shooting.deviation import leg_deviations
 
     monkeypatch.setattr(order, "CHUNK_RUNS", 1)
     c = two_legs_compiled()
@@ -111,12 +111,12 @@ def test_a_deviation_flight_that_cannot_be_integrated_is_measured_again_at_the_e
     the solves (a leg that missed its end must be named first, by the check of the leg
     ends); the fit then measures every leg at once after that check, as before the chunks,
     and the repair pass compares with figures measured the same way."""
-    from odinc.compiler.shooting import tracking
+    from odinc.compiler.shooting import deviation
 
     monkeypatch.setattr(order, "CHUNK_RUNS", 1)
     c = two_legs_compiled()
     good = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
-    real = tracking.leg_deviations
+    real = deviation.leg_deviations
     calls = []
 
     def flaky(*args, **kwargs):
@@ -124,7 +124,7 @@ def test_a_deviation_flight_that_cannot_be_integrated_is_measured_again_at_the_e
         if len(calls) == 1:
             raise RuntimeError("the integrator's step size underflowed")
         return real(*args, **kwargs)
-    monkeypatch.setattr(tracking, "leg_deviations", flaky)
+    monkeypatch.setattr(deviation, "leg_deviations", flaky)
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert calls == [1, 1, 2]  # the two chunks, then all legs at once
     np.testing.assert_allclose(result.path_deviation_m, good.path_deviation_m, atol=1e-3 * MM)
@@ -153,7 +153,7 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     tracking: the same plateaus to within 1 mN (the first solves stop at
     order.FIRST_AIM_M with tracking, so the last steps are taken elsewhere; the plateaus are
     about 1.6 N here) and every end at the aim."""
-    from odinc.compiler.shooting import tracking
+    from odinc.compiler.shooting import deviation, tracking
 
     c = two_legs_compiled()
     untracked = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
@@ -163,7 +163,7 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     # Every flight of the pass: with their variational equations, and plain.
     monkeypatch.setattr(tracking, "_linearised_group", fail)
     monkeypatch.setattr(tracking, "_fly_group", fail)
-    monkeypatch.setattr(tracking, "leg_deviations", lambda *a, **k: np.zeros(2))
+    monkeypatch.setattr(deviation, "leg_deviations", lambda *a, **k: np.zeros(2))
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert result.plateau_change.shape == untracked.plateau_change.shape
     np.testing.assert_allclose(result.plateau_change, untracked.plateau_change,

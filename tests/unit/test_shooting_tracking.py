@@ -126,18 +126,23 @@ def test_the_first_order_columns_step_each_value_by_its_own_delta(monkeypatch):
     n = 6 * leg.plateaus.size
     samples = np.array([1.0, leg.t1_s - leg.t0_s])
     state = np.concatenate([[0.0, 0.0, 3.0], [1.0, 0.0, 0.0, 0.0], np.zeros(6)])
-    derivatives = np.zeros((13, 2, n))
-    derivatives[4, :, :] = 1e6 * np.linspace(0.5, 1.0, n)  # a turn about x: rad per N·m
-    derivatives[0, :, 0] = 3.0
+    derivatives = np.zeros((13, 2, 6 + n))  # the entry's six columns first
+    derivatives[4, :, 6:] = 1e6 * np.linspace(0.5, 1.0, n)  # a turn about x: rad per N·m
+    derivatives[0, :, 6] = 3.0
+    derivatives[0, :, :6] = 7.0  # the entry's: not among the tracking's columns
 
     def fake(*args, **kwargs):
         return np.repeat(state[:, None], 2, axis=1), derivatives
 
     monkeypatch.setattr(sensitivity, "flown_sensitivities", fake)
     flown = tracking._Flown(leg, samples)
-    ((states, delta),) = tracking._linearised_group(c.model, layout, layout.value,
-                                                    [(flown, layout.value[:, leg.plateaus])], 1e-5)
+    ((states, delta, end_jacobian),) = tracking._linearised_group(
+        c.model, layout, layout.value, [(flown, layout.value[:, leg.plateaus])], 1e-5)
     change = states[:, :, 1:] - states[:, :, :1]
     assert np.abs(change).max() <= 1e-5 * (1 + 1e-12)
-    np.testing.assert_allclose(change / delta, derivatives, rtol=1e-9, atol=1e-6)
-    np.testing.assert_allclose(delta, 1e-5 / np.abs(derivatives).max(axis=(0, 1)), rtol=1e-12)
+    np.testing.assert_allclose(change / delta, derivatives[:, :, 6:], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(delta, 1e-5 / np.abs(derivatives[:, :, 6:]).max(axis=(0, 1)),
+                               rtol=1e-12)
+    # The end Jacobian has the entry's columns too: a surge of 7 m per N is 7 in x's row.
+    assert end_jacobian.shape == (12, 6 + n)
+    np.testing.assert_allclose(end_jacobian[0, :6], 7.0, rtol=1e-9)

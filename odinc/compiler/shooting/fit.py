@@ -137,7 +137,7 @@ class ShootingResult(Record):
         both start from its Eq. 18 value).
     path_deviation_m : (L,)
         Each leg's path deviation: the largest distance from its planned path of the leg
-        flown alone with the refined schedule (:func:`odinc.compiler.shooting.tracking.leg_deviations`).
+        flown alone with the refined schedule (:func:`odinc.compiler.shooting.deviation.leg_deviations`).
     release : ReleaseState
     flights : int
         Single-run leg flights of the start and the solves (with their variational
@@ -279,7 +279,7 @@ def refine_schedule(
     solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
     initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
-    from odinc.compiler.shooting.tracking import leg_deviations
+    from odinc.compiler.shooting.deviation import leg_deviations
 
     # With tracking, solve_legs measured them chunk by chunk as the chunks' legs were final.
     deviation = fit.deviation

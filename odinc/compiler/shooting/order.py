@@ -118,9 +118,9 @@ def _deviation_job_of(fit: _Fit, settings: LegSettings, chunk: list, values: np.
 
 
 def _deviation_job(job: tuple) -> np.ndarray | None:
-    """:func:`odinc.compiler.shooting.tracking.leg_deviations` of one chunk's legs, (L_c,) m,
+    """:func:`odinc.compiler.shooting.deviation.leg_deviations` of one chunk's legs, (L_c,) m,
     or None when a flight could not be integrated (module level: pickled)."""
-    from odinc.compiler.shooting.tracking import leg_deviations
+    from odinc.compiler.shooting.deviation import leg_deviations
 
     model, plan, layout, legs, values, rtol = job
     try:
@@ -295,8 +295,7 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
     if i in tracked:
         t = tracked[i]
         counters.batch_runs += t.batch_runs
-        starts.append((t.values, t.end_residual, np.concatenate([jac[:, :6], t.end_jacobian],
-                                                                axis=1)))
+        starts.append((t.values, t.end_residual, t.end_jacobian))
     starts.append((first[:, lg.plateaus], fit.final[:, i], jac))
     for x0, r0, j0 in starts:
         values[:, lg.plateaus] = x0
@@ -334,7 +333,8 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     limit goes over it; ``fit.values`` and ``fit.final`` are then the repaired ones.
     Returns the deviations (L,) of the values kept. A fit whose legs are all within the
     limit is not touched (no flight)."""
-    from odinc.compiler.shooting.tracking import TRACKING_ENOUGH_M, leg_deviations, track_legs
+    from odinc.compiler.shooting.deviation import leg_deviations
+    from odinc.compiler.shooting.tracking import TRACKING_ENOUGH_M, track_legs
 
     over = np.flatnonzero(deviation > limit_m)
     if over.size == 0:

@@ -8,8 +8,6 @@ share batches (docs/design/shooting.md, *Tracking*)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from odinc._numeric import sorted_unique
@@ -17,14 +15,10 @@ from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.shooting.flights import JACOBIAN_MAX_STEP_S, ShootingLeg, end_residual
 from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots, restricted
-from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, rotation_logs
-
-if TYPE_CHECKING:
-    from odinc.compiler.shooting.fit import ShootingResult
 
 #: Tracking steps per leg at most (each flies one run with its variational equations for
 #: its Jacobians, and len(TRUST_DAMPING) for its trust region). The full survey's largest
@@ -205,9 +199,11 @@ def _fly_linearised(model: VehicleModel, layout: PlateauLayout, values: np.ndarr
     from ``values``) and give, beside its states at the leg's samples, their first-order
     change for a change δ_c of each component c of x, from the variational equations along
     the flight (:mod:`odinc.compiler.shooting.sensitivity`; δ_c its
-    :func:`~odinc.compiler.shooting.sensitivity.linear_steps`): one pair each, the states
+    :func:`~odinc.compiler.shooting.sensitivity.linear_steps`): one triple each, the states
     (13, S_i, 1 + 6 P_i), laid out as forward-difference flights of x would be (x, then
-    x + δ_c e_c for each component, plateau-major), and δ (6 P_i,). The jobs are grouped as
+    x + δ_c e_c for each component, plateau-major), δ (6 P_i,), and the Jacobian of the
+    leg's end residual in its entry and plateau values (12, 6 + 6 P_i; central differences
+    along the same flight's first-order changes, as the solves' Jacobians). The jobs are grouped as
     those flights were (at most :data:`BATCH_RUNS` columns a job), whatever ``pool`` runs
     them."""
     groups: list[list] = []
@@ -238,20 +234,28 @@ def _knots(layout: PlateauLayout, values: np.ndarray, leg: ShootingLeg, x: np.nd
 
 
 def _linearised_group(model, layout, values, jobs, rtol) -> list:
-    from odinc.compiler.shooting.sensitivity import flown_sensitivities, linear_steps
+    from odinc.compiler.shooting.sensitivity import (
+        flown_sensitivities,
+        linear_steps,
+        residual_jacobian,
+    )
 
     out = []
     for lp, x in jobs:
         leg = lp.leg
         p = leg.plateaus
         t, w = _knots(layout, values, leg, x)
-        owners = knot_owners(layout, leg)
         states, derivatives = flown_sensitivities(
-            model, t, w, np.where(owners > 0, owners - 1, -1), p.size, leg.start_position_m,
+            model, t, w, knot_owners(layout, leg), 1 + p.size, leg.start_position_m,
             leg.start_attitude_rad, lp.samples_s, rtol, JACOBIAN_MAX_STEP_S)
+        # The entry's columns (the first six) only for the end Jacobian the re-solve after
+        # the pass starts from: the pass moves the entries too.
+        end = residual_jacobian(lambda y, leg=leg: end_residual(leg, y), states[:, -1],
+                                derivatives[:, -1])
+        derivatives = derivatives[:, :, 6:]
         delta = linear_steps(derivatives)
         out.append((np.concatenate([states[:, :, None], states[:, :, None] + delta * derivatives],
-                                   axis=2), delta))
+                                   axis=2), delta, end))
     return out
 
 
@@ -310,10 +314,12 @@ class TrackedLeg(Record):
     ----------
     values : (6, P_i)
         The moved plateau values.
-    end_jacobian : (12, 6 P_i)
-        The Jacobian of the leg's end residual in its plateau values (plateau-major) at the
-        last linearisation (its flight's variational equations), for the end re-solve to
-        start from.
+    end_jacobian : (12, 6 + 6 P_i)
+        The Jacobian of the leg's end residual in its entry and plateau values
+        (plateau-major) at the last linearisation (its flight's variational equations), for
+        the end re-solve to start from: its entry's columns predict the effect of the
+        entry the pass moved (the predecessor's last plateau), a tenth of the error of the
+        first solve's on the full survey's transects (whose entries move by 1.5–2.2 N).
     end_residual : (12,)
         The leg end's residual at ``values``, from the pass's flight (its tolerance): a
         prediction for the end re-solve.
@@ -362,11 +368,10 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
 def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=None,
           enough_m: float = TRACKING_ENOUGH_M):
     """From the states of x and of its perturbations by ``perturbation`` (n,) in each
-    component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the end Jacobian
-    (12, n) at x, and the tracking step as a function of the trust region's damping
-    (relative; (6, P)), or None when x is close enough already (or the end conditions
-    leave no freedom). ``projector`` (6, 6): the step stays in its range (the
-    working thrusters' span, issue #27)."""
+    component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the tracking
+    step as a function of the trust region's damping (relative; (6, P)), or None when x is
+    close enough already (or the end conditions leave no freedom). ``projector`` (6, 6):
+    the step stays in its range (the working thrusters' span, issue #27)."""
     n = states.shape[2] - 1
     k = _match(lp, states[:, :-1, 0])
     # The pose error at the matched vertices, projected on the pose curve's normal space
@@ -379,7 +384,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=
     r_e = ends[:, 0]
     j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= enough_m:
-        return j_e, None
+        return None
     # Iteratively reweighted: each checkpoint's rows by (|e_c| / max |e|)^((p-2)/2), so that
     # the least-squares step is the Gauss–Newton step of Σ |e_c|^p (TRACKING_NORM).
     e = np.linalg.norm(track[:, :, 0], axis=0)
@@ -393,7 +398,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=
     dx_e = -np.linalg.pinv(j_e, rcond=1e-10) @ r_e
     null = vt[rank:].T  # (n, n - rank)
     if null.shape[1] == 0:
-        return j_e, None
+        return None
     a = j_t @ null
     b = -(r_t + j_t @ dx_e)
     u, sa, wt = np.linalg.svd(a, full_matrices=False)
@@ -405,7 +410,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=
         dx = (dx_e + null @ z).reshape(-1, 6).T
         return dx if projector is None else projector @ dx
 
-    return j_e, step
+    return step
 
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
@@ -456,12 +461,12 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                       for i, (_, x) in active.items()}
         jobs = [(lp, candidates[i]) for i, (lp, _) in active.items()]
         if last:
-            flown = [(states, None) for states in
+            flown = [(states, None, None) for states in
                      _fly(model, layout, values, [(lp, [x]) for lp, x in jobs], rtol, pool)]
         else:
             flown = _fly_linearised(model, layout, values, jobs, rtol, pool)
         retry = {}
-        for i, (states, delta) in zip(list(active), flown):
+        for i, (states, delta, end_jacobian) in zip(list(active), flown):
             lp, x = active[i]
             runs[i] += 1
             cost = _tracking_cost(lp, states[:, :-1, 0])
@@ -485,8 +490,8 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 del active[i]
                 continue
             assert delta is not None  # flown with its variational equations (not the last round)
-            j_e, steps = _step(lp, states, delta, projector, enough_m)
-            at[i] = (x, j_e, r_e)
+            steps = _step(lp, states, delta, projector, enough_m)
+            at[i] = (x, end_jacobian, r_e)
             if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]
             else:
@@ -516,84 +521,3 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                          end_residual(lp.leg, states[:, -1, best])[:, 0])
     return {i: TrackedLeg(x, j_e, r_e, runs[i]) for i, (x, j_e, r_e) in at.items()
             if not np.array_equal(x, values[:, legs_by_index[i].plateaus])}
-
-
-#: Sample spacing (s) of the flights that measure each leg's path deviation.
-DEVIATION_STEP_S = 0.05
-#: Vertices of a leg's planned path for its deviation at most (every 0.01 s up to this many,
-#: as odinc.flight.compare samples the plan).
-DEVIATION_VERTICES = 200_000
-
-
-def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance (S,) of points (3, S) to the polyline through ``path`` (3, M): to the
-    nearest point of the chords that touch the nearest few vertices (a nearer chord would
-    have a nearer vertex, up to the chord length)."""
-    from scipy.spatial import cKDTree
-
-    p, f = path.T, points.T
-    # Repeated vertices (a hold's path is one point 200 000 times) add only zero-length
-    # chords, whose nearest point the neighbouring chord has too; left in, they made the
-    # k-d tree degenerate (20 s for a 1 h hold) and filled the nearest k with one vertex.
-    repeated = np.zeros(p.shape[0], dtype=bool)
-    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
-    p = p[~repeated]
-    if p.shape[0] == 1:
-        return np.linalg.norm(f - p[0], axis=1)
-    a, ab = p[:-1], np.diff(p, axis=0)
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    k = min(6, p.shape[0])
-    _, near = cKDTree(p).query(f, k=k)
-    near = np.asarray(near).reshape(f.shape[0], k)
-    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)
-    u = np.einsum("skj,skj->sk", f[:, None, :] - a[chords], ab[chords]) / np.where(
-        length2[chords] > 0, length2[chords], 1.0)
-    closest = a[chords] + np.clip(u, 0.0, 1.0)[:, :, None] * ab[chords]
-    return np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
-
-
-def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-                   values: np.ndarray, rtol: float, pool: JobPool = IN_PROCESS) -> np.ndarray:
-    """Each leg's path deviation (L,), m: the largest distance from its planned path of the
-    leg flown alone from its planned start with ``values`` (from its entry knot to its end,
-    every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
-
-    The measure of ``odinc simulate``'s path deviation (odinc.flight.compare), leg by leg and
-    against the leg's own path: a leg's flight starts where its predecessor's planned end
-    is (the fit's leg ends are within 1 mm of it)."""
-    jobs, paths = [], []
-    for leg in legs:
-        planned = plan.legs[leg.index]
-        tau = np.linspace(planned.t0_s, planned.t1_s,
-                          min(DEVIATION_VERTICES, max(2, int(planned.duration_s / 0.01) + 1)))
-        path = plan.sample(tau)[0][:3]
-        duration = leg.t1_s - leg.t0_s
-        samples = np.append(np.arange(0.0, duration, DEVIATION_STEP_S), duration)
-        lp = _LegPath(leg, samples, path, np.zeros((3, 3, 1)), np.zeros((6, 1)))
-        jobs.append((lp, [values[:, leg.plateaus]]))
-        paths.append(path)
-    flown = _fly(model, layout, values, jobs, rtol, pool)
-    return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
-                     for path, states in zip(paths, flown)])
-
-
-def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
-    """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
-    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
-    fitted schedule that reaches every leg end but strays from the planned path between
-    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
-    writes it anyway)."""
-    over = np.flatnonzero(result.path_deviation_m > limit_m)
-    if over.size == 0:
-        return None
-    details: list[str | Problem] = [Problem(plan.legs[i].path, (
-        f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
-        f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
-        for i in over]
-    worst = int(over[np.argmax(result.path_deviation_m[over])])
-    return InfeasibleError(
-        f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
-        f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
-        f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
-        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
-        details)

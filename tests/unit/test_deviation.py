@@ -1,12 +1,12 @@
-"""The distance of flown points to a planned polyline (the shooting fit's path deviation,
-odinc.compiler.shooting.tracking.polyline_distance) against a brute-force oracle: the
+"""odinc/compiler/shooting/deviation.py: the distance of flown points to a planned polyline
+(the shooting fit's path deviation, polyline_distance) against a brute-force oracle: the
 distance to every chord, min over them (closest point a + clip(u, 0, 1) (b - a))."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from odinc.compiler.shooting.tracking import polyline_distance
+from odinc.compiler.shooting.deviation import polyline_distance
 
 
 def _brute(path: np.ndarray, points: np.ndarray) -> np.ndarray:

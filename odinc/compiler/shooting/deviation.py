@@ -1,0 +1,101 @@
+"""A fitted leg's path deviation (issue #23; ``discretise.max_path_deviation_m``): the
+largest distance from its planned path of the leg flown alone with the fitted schedule,
+the measure of ``odinc simulate``'s path deviation (odinc.flight.compare) leg by leg; and
+the refusal of a fit whose legs stray further than the limit. The flights are those of the
+tracking pass (:mod:`odinc.compiler.shooting.tracking`: one integrator, batched alike)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from odinc.compiler.plan.flows import Plan
+from odinc.compiler.shooting.layout import PlateauLayout
+from odinc.compiler.shooting.tracking import _fly, _LegPath
+from odinc.errors import InfeasibleError, Problem
+from odinc.integrate.executors import IN_PROCESS, JobPool
+from odinc.model.dynamics import VehicleModel
+
+if TYPE_CHECKING:
+    from odinc.compiler.shooting.fit import ShootingResult
+
+#: Sample spacing (s) of the flights that measure each leg's path deviation.
+DEVIATION_STEP_S = 0.05
+#: Vertices of a leg's planned path for its deviation at most (every 0.01 s up to this many,
+#: as odinc.flight.compare samples the plan).
+DEVIATION_VERTICES = 200_000
+
+
+def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance (S,) of points (3, S) to the polyline through ``path`` (3, M): to the
+    nearest point of the chords that touch the nearest few vertices (a nearer chord would
+    have a nearer vertex, up to the chord length)."""
+    from scipy.spatial import cKDTree
+
+    p, f = path.T, points.T
+    # Repeated vertices (a hold's path is one point 200 000 times) add only zero-length
+    # chords, whose nearest point the neighbouring chord has too; left in, they made the
+    # k-d tree degenerate (20 s for a 1 h hold) and filled the nearest k with one vertex.
+    repeated = np.zeros(p.shape[0], dtype=bool)
+    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
+    p = p[~repeated]
+    if p.shape[0] == 1:
+        return np.linalg.norm(f - p[0], axis=1)
+    a, ab = p[:-1], np.diff(p, axis=0)
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    k = min(6, p.shape[0])
+    _, near = cKDTree(p).query(f, k=k)
+    near = np.asarray(near).reshape(f.shape[0], k)
+    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)
+    u = np.einsum("skj,skj->sk", f[:, None, :] - a[chords], ab[chords]) / np.where(
+        length2[chords] > 0, length2[chords], 1.0)
+    closest = a[chords] + np.clip(u, 0.0, 1.0)[:, :, None] * ab[chords]
+    return np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
+
+
+def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
+                   values: np.ndarray, rtol: float, pool: JobPool = IN_PROCESS) -> np.ndarray:
+    """Each leg's path deviation (L,), m: the largest distance from its planned path of the
+    leg flown alone from its planned start with ``values`` (from its entry knot to its end,
+    every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
+
+    The measure of ``odinc simulate``'s path deviation (odinc.flight.compare), leg by leg and
+    against the leg's own path: a leg's flight starts where its predecessor's planned end
+    is (the fit's leg ends are within 1 mm of it)."""
+    jobs, paths = [], []
+    for leg in legs:
+        planned = plan.legs[leg.index]
+        tau = np.linspace(planned.t0_s, planned.t1_s,
+                          min(DEVIATION_VERTICES, max(2, int(planned.duration_s / 0.01) + 1)))
+        path = plan.sample(tau)[0][:3]
+        duration = leg.t1_s - leg.t0_s
+        samples = np.append(np.arange(0.0, duration, DEVIATION_STEP_S), duration)
+        lp = _LegPath(leg, samples, path, np.zeros((3, 3, 1)), np.zeros((6, 1)))
+        jobs.append((lp, [values[:, leg.plateaus]]))
+        paths.append(path)
+    flown = _fly(model, layout, values, jobs, rtol, pool)
+    return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
+                     for path, states in zip(paths, flown)])
+
+
+def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
+    """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
+    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
+    fitted schedule that reaches every leg end but strays from the planned path between
+    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
+    writes it anyway)."""
+    over = np.flatnonzero(result.path_deviation_m > limit_m)
+    if over.size == 0:
+        return None
+    details: list[str | Problem] = [Problem(plan.legs[i].path, (
+        f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
+        f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
+        for i in over]
+    worst = int(over[np.argmax(result.path_deviation_m[over])])
+    return InfeasibleError(
+        f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
+        f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
+        f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
+        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
+        details)
