@@ -13,7 +13,7 @@ import pytest
 from conftest import MM, NEWTON, mission, two_legs_compiled
 
 from odinc.compiler.shooting import order
-from odinc.compiler.shooting.fit import AIM, refine_schedule
+from odinc.compiler.shooting.fit import AIM, REQUIRED, refine_schedule
 from odinc.integrate.executors import JobPool
 
 
@@ -229,7 +229,7 @@ def test_with_tracking_the_first_solves_stop_at_the_first_aim_and_the_second_rea
     monkeypatch.setattr(order, "solve_leg", spy)
     c = _turn_compiled()
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
-    first = AIM.times(order.FIRST_AIM_M / AIM.position_m)
+    first = order._first_aim(AIM, REQUIRED)
     assert [aim for aim, _ in calls] == [first, AIM]
     assert 1.0 < calls[0][1] <= 1.0 / AIM.position_m * order.FIRST_AIM_M  # short of the aim
     assert calls[1][1] <= 1.0
@@ -256,8 +256,131 @@ def test_a_leg_that_stalls_in_its_second_solve_is_split_as_in_its_first(monkeypa
             return Solved(values[:, leg.plateaus].copy(), residual0, 1, 0, 1, 0, True, jacobian)
         return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
     monkeypatch.setattr(order, "solve_leg", stall)
+    fit = _spy_fit(monkeypatch)
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert stalled == [0]
     assert result.extra_knots[0] == plain.extra_knots[0] + 2
     assert result.position_error_m[0] <= AIM.position_m
     assert np.radians(result.attitude_error_deg[0]) <= AIM.attitude_rad
+    # Its end Jacobian is the split layout's (the repair pass starts from it).
+    assert fit["fit"].end_jacobians[0].shape == (12, 6 + 6 * fit["fit"].legs[0].plateaus.size)
+
+
+def test_a_split_whose_jacobian_flight_fails_is_not_made(monkeypatch):
+    """A leg to be split whose split layout's Jacobian flight fails stays as it was, its
+    values and Jacobians of its own width (it was split first, and the repair pass then
+    failed on the Jacobian of the unsplit leg), and says why; here its end is within 1 mm
+    (the stall is injected where the first solve stopped), so the fit goes on."""
+    from odinc.compiler.shooting.solve import Solved
+
+    c = _turn_compiled()
+    plain = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    real = order.solve_leg
+
+    def stall(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs):
+        if settings.aim == AIM:
+            return Solved(values[:, leg.plateaus].copy(), residual0, 1, 0, 1, 0, True, jacobian)
+        return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
+
+    def fail(*args, **kwargs):
+        raise RuntimeError("step size underflow")
+    monkeypatch.setattr(order, "solve_leg", stall)
+    monkeypatch.setattr(order, "leg_jacobian", fail)
+    fit = _spy_fit(monkeypatch)
+    result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    f = fit["fit"]
+    assert result.extra_knots[0] == plain.extra_knots[0]
+    assert f.end_jacobians[0].shape == (12, 6 + 6 * f.legs[0].plateaus.size)
+    assert f.why[0] == "the sensitivity flights could not be integrated: step size underflow"
+    assert result.position_error_m[0] <= 1 * MM
+
+
+def test_a_leg_that_missed_its_first_aim_keeps_the_reason(monkeypatch):
+    """A leg whose first solve fails (here a translate after a turn, every solve of it
+    stalled where it starts) is solved again when its entry moves (the turn's second solve
+    goes on to the aim), and fails again; it is named with the reason its first solve
+    found, not one about a tracking pass that its predecessor never had."""
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting.solve import Solved
+    from odinc.errors import InfeasibleError
+
+    legs = TURN + [{"kind": "translate", "delta_m": [1, 0.5, 0], "duration_s": 8}]
+    c = compile_mission(mission(legs, start={"position_m": [0, 0, 3]}), coverage=False,
+                        allocate=False)
+    real = order.solve_leg
+
+    def stall(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs):
+        if leg.index == 1:
+            entry = values[:, leg.entry]
+            return Solved(values[:, leg.plateaus].copy(),
+                          residual0 + jacobian[:, :6] @ (entry - entry0), 1, 0, 1, 0, True,
+                          jacobian)
+        return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
+    monkeypatch.setattr(order, "solve_leg", stall)
+    with pytest.raises(InfeasibleError) as info:
+        refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    (detail,) = info.value.details
+    assert "the residual stops falling (no descent even with a fresh Jacobian" in str(detail)
+    assert "tracking pass" not in str(detail)
+
+
+def test_the_solve_after_the_pass_predicts_the_moved_entry_with_the_pass_s_own_columns(
+        monkeypatch):
+    """The pass moves a leg's entry (its predecessor's last plateau: up to 2.6 N on the full
+    survey's transects); the re-solve after it starts from the end Jacobian of the pass's
+    last flight of the leg, its entry columns included (TrackedLeg.end_jacobian, 12 × (6 +
+    6 P)), not the first solve's, whose entry columns come from the start's linearisation.
+    Here TWO_LEGS's second leg: tracked, its entry moved."""
+    from odinc.compiler.shooting import tracking
+
+    c = two_legs_compiled()
+    passed, seen = {}, []
+    real_track, real_solve = tracking.track_legs, order.solve_leg
+
+    def track(*args, **kwargs):
+        out = real_track(*args, **kwargs)
+        passed.update(out)
+        return out
+
+    def solve(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs):
+        if settings.aim == AIM:
+            seen.append((leg.index, residual0, jacobian))
+        return real_solve(settings, layout, leg, values, entry0, residual0, jacobian, *args,
+                          **kwargs)
+    monkeypatch.setattr(tracking, "track_legs", track)
+    monkeypatch.setattr(order, "solve_leg", solve)
+    fit = _spy_fit(monkeypatch)
+    refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
+    assert 1 in passed
+    (_, residual0, jacobian), *_ = [s for s in seen if s[0] == 1]
+    assert np.array_equal(residual0, passed[1].end_residual)
+    assert np.array_equal(jacobian, passed[1].end_jacobian)
+    assert jacobian.shape == (12, 6 + 6 * fit["fit"].legs[1].plateaus.size)
+    assert not np.allclose(jacobian[:, :6], fit["fit"].end_jacobians[1][:, :6])
+
+
+def test_the_first_aim_is_no_looser_than_required_nor_tighter_than_the_aim():
+    """order._first_aim: FIRST_AIM_M in every component (1 mm, 1 mrad, 1 mm/s, 1 mrad/s for
+    the aim of 1e-7 in each), but 0.05° and 0.05°/s where REQUIRED is tighter than 1 mrad;
+    an aim looser than that is its own first aim."""
+    from odinc.compiler.shooting.fit import Tolerance
+
+    first = order._first_aim(AIM, REQUIRED)
+    assert first == Tolerance(order.FIRST_AIM_M, REQUIRED.attitude_rad, order.FIRST_AIM_M,
+                              REQUIRED.angular_speed_rad_s)
+    loose = Tolerance(1e-2, 1e-2, 1e-2, 1e-2)
+    assert order._first_aim(loose, REQUIRED) == loose
+
+
+def _spy_fit(monkeypatch) -> dict:
+    """The fit of the next refine_schedule, once solve_legs is done with it."""
+    from odinc.compiler.shooting import fit as fit_module
+
+    seen: dict = {}
+    solve_legs = order.solve_legs
+
+    def spy(fit, *args, **kwargs):
+        seen["fit"] = fit
+        solve_legs(fit, *args, **kwargs)
+    monkeypatch.setattr(fit_module, "solve_legs", spy)
+    return seen

@@ -314,3 +314,32 @@ def test_newton_steps_that_keep_gaining_little_stall_without_flying_jacobians_ag
     solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, jacobian, FACTOR, 30)
     assert solved.stalled and solved.iterations == 2 and len(flown) == 2
     np.testing.assert_allclose(solved.residual, r0 * 0.95 ** 2)
+
+
+def test_a_loose_aim_met_on_a_coarse_flight_is_judged_on_the_point_flown_again(monkeypatch):
+    """With an aim as loose as COARSE_ABOVE (the first solves' with tracking,
+    order.FIRST_AIM_M), a coarse trial can meet it block by block while the whole residual
+    is still over COARSE_ABOVE in the norm by which the coarse flights end (0.9 mm and
+    0.9 mrad: 1.27 mm); the point is then flown again at the flights' tolerance, and that
+    residual is the solve's, not the coarse flight's own error (made up here: 0.9 mm and
+    0.9 mrad on every coarse flight of an otherwise linear leg, solved in one step)."""
+    jacobian, values = problem(3)
+    offset = np.zeros(12)
+    offset[0] = 5e-3  # 5 mm off: the trials are coarse
+    linear(monkeypatch, jacobian, values, offset)
+    exact = solve.fly_leg
+    bias = np.zeros(12)
+    bias[0], bias[3] = 0.9e-3, 0.9e-3
+    tolerances = []
+
+    def fly_leg(model, layout, leg, vals, rtol, atol, max_step_s=None):
+        tolerances.append(rtol)
+        r = exact(model, layout, leg, vals, rtol, atol, max_step_s)
+        return r + bias if rtol == solve.COARSE_TOLERANCE else r
+    monkeypatch.setattr(solve, "fly_leg", fly_leg)
+    loose = settings_with().with_aim(AIM.times(1e4))
+    solved = solve_leg(loose, None, LEG, values, values[:, LEG.entry], offset, jacobian,
+                       FACTOR, 30)
+    assert tolerances == [solve.COARSE_TOLERANCE, loose.rtol]
+    assert np.abs(solved.residual).max() < 1e-9
+    assert solved.flights == 2

@@ -120,12 +120,17 @@ def _shrunk(layout: ThrusterLayout, margin: float) -> ThrusterLayout:
 
 
 def _round_up(t: float, digits: int = AUTO_DIGITS) -> float:
-    """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413), never below it:
-    where t / q rounds down to a whole number just under t's quotient, the next unit."""
+    """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413): the least such
+    number not below t (t / q rounds either way: 0.001 / 1e-6 is a little over 1000, and
+    the quotient of the float just above 9.413 may be 9413.0), so a number of ``digits``
+    digits stays."""
     q = 10.0 ** (math.floor(math.log10(t)) - digits + 1)
     units = math.ceil(t / q)
-    rounded = float(f"{units * q:.{digits + 1}g}")
-    return rounded if rounded >= t else float(f"{(units + 1) * q:.{digits + 1}g}")
+    for u in (units - 1, units):
+        rounded = float(f"{u * q:.{digits + 1}g}")
+        if rounded >= t:
+            return rounded
+    return float(f"{(units + 1) * q:.{digits + 1}g}")
 
 
 def _bisect(fits, lo: float, hi: float) -> tuple[float, float]:

@@ -8,7 +8,9 @@ A chunk's tracking goes to the fit's pool when its last leg is solved, so that w
 whose tracking is back are solved again in between. Which finished first changes only the
 order of the work, never what a step reads: the first solves read and write the fit's
 values, the second ones their own array, the chunks are fixed before the first solve, and a
-chunk's tracking gets a copy of the values when it is sent; so every pool gives the same
+chunk's tracking gets a copy of the values when it is sent; a leg split in either pass
+(its last plateau in two pieces of the same value) changes the layout of its own plateaus
+only, and the later legs' indices, which no pending job reads; so every pool gives the same
 bits (docs/design/shooting.md, *Workers*).
 """
 
@@ -20,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from odinc.compiler.shooting.flights import leg_jacobian
-from odinc.compiler.shooting.layout import split_plateau
+from odinc.compiler.shooting.flights import leg_jacobian, relaid_leg
+from odinc.compiler.shooting.layout import doubled, split_plateau
 from odinc.compiler.shooting.solve import FirstStep, LegSettings, Solved, solve_leg
 from odinc.integrate.executors import JobPool
 
@@ -32,7 +34,8 @@ if TYPE_CHECKING:
 MAX_RETRY_SPLITS = 2
 #: With tracking, the first solves stop once a leg end is within this (m, or its
 #: equivalent in the other residuals scaled by the aim, as
-#: :data:`~odinc.compiler.shooting.solve.COARSE_ABOVE`). The tracking pass moves a leg's
+#: :data:`~odinc.compiler.shooting.solve.COARSE_ABOVE`, but no looser than the required
+#: 0.05° and 0.05°/s: :func:`_first_aim`). The tracking pass moves a leg's
 #: plateaus by centimetres and removes its end residual to first order with its step, and
 #: the solves after the pass reach the aim from there; so the last steps to the aim are
 #: taken once, after the pass, instead of before it too. On the full survey: 553 leg
@@ -61,8 +64,7 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
     n = len(fit.legs)
     chunks = _Chunks(fit, starts)
     # With tracking, the first solves aim at FIRST_AIM_M only; the second ones at the aim.
-    first_settings = (settings.with_aim(settings.aim.times(FIRST_AIM_M / settings.aim.position_m))
-                      if track else settings)
+    first_settings = settings.with_aim(_first_aim(settings.aim, required)) if track else settings
     if track:
         fit.again = fit.values.copy()
     pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
@@ -109,6 +111,18 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
         # A flight that could not be integrated: measured again after the leg ends are
         # judged (refine_schedule), so that a leg that missed its end is named first.
         fit.deviation = None if any(d is None for d in flown) else np.concatenate(flown)
+
+
+def _first_aim(aim: Tolerance, required: Tolerance) -> Tolerance:
+    """The first solves' aim with tracking: :data:`FIRST_AIM_M` (the aim scaled alike in
+    every component), but in each component no looser than ``required`` and no tighter
+    than ``aim``."""
+    loose = aim.times(FIRST_AIM_M / aim.position_m)
+    return type(aim)(*(max(a, min(f, r)) for a, f, r in zip(
+        (aim.position_m, aim.attitude_rad, aim.speed_m_s, aim.angular_speed_rad_s),
+        (loose.position_m, loose.attitude_rad, loose.speed_m_s, loose.angular_speed_rad_s),
+        (required.position_m, required.attitude_rad, required.speed_m_s,
+         required.angular_speed_rad_s))))
 
 
 def _deviation_job_of(fit: _Fit, settings: LegSettings, chunk: list, values: np.ndarray) -> tuple:
@@ -253,13 +267,16 @@ def _split_until_reached(fit: _Fit, counters: _Counters, settings: LegSettings, 
         if budget <= 0:
             return solved, f"the {max_iterations} Gauss–Newton steps ran out"
         layout, k = split
+        # The split layout's Jacobian first: a leg left unsplit when its flight fails keeps
+        # values and Jacobians of its own width.
+        try:
+            jac = leg_jacobian(settings.model, layout, relaid_leg(fit.legs[i], layout),
+                               doubled(values_of(), k), settings.jacobian_tolerance)
+        except RuntimeError as exc:
+            return solved, f"the sensitivity flights could not be integrated: {exc}"
         fit.split(layout, k)
         fit.retried[i] = fit.retried.get(i, 0) + 1
         lg, values = fit.legs[i], values_of()
-        try:
-            jac = leg_jacobian(settings.model, layout, lg, values, settings.jacobian_tolerance)
-        except RuntimeError as exc:
-            return solved, f"the sensitivity flights could not be integrated: {exc}"
         counters.batch_runs += 1
         counters.jacobians[i] += 1
         entry0 = values[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
@@ -285,8 +302,9 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
     aim, lg = settings.aim, fit.legs[i]
     values, first = _again(fit), fit.values
     moved_entry = lg.entry >= 0 and not np.array_equal(values[:, lg.entry], first[:, lg.entry])
-    short = (first_aim is not None and aim.scaled(fit.final[:, i])[0] > 1.0
-             and first_aim.scaled(fit.final[:, i])[0] <= 1.0)
+    # Whether its first solve got where it aimed (a leg that did not keeps why it did not).
+    reached = (first_aim or aim).scaled(fit.final[:, i])[0] <= 1.0
+    short = first_aim is not None and reached and aim.scaled(fit.final[:, i])[0] > 1.0
     if i not in tracked and not moved_entry and not short:
         return
     entry0 = first[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
@@ -314,8 +332,8 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
         if fit.legs[i].plateaus.size != plateaus:  # split: the repair pass starts from it
             fit.end_jacobians[i] = redo.jacobian
     fit.final[:, i] = redo.residual
-    if aim.scaled(redo.residual)[0] > 1.0:
-        fit.why[i] = why or ("after its predecessor's tracking pass, " + (
+    if aim.scaled(redo.residual)[0] > 1.0 and reached:
+        fit.why[i] = why or ("in its solve after the tracking pass, " + (
             "the residual stops falling" if redo.stalled else
             f"the {max_iterations} Gauss–Newton steps ran out"))
 

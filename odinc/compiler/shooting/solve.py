@@ -147,7 +147,14 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
 
     while iterations < max_iterations:
         if known and float(aim.scaled(residual)[0]) <= 1.0:
-            break
+            if not coarse:
+                break
+            # Within an aim as loose as COARSE_ABOVE (the first solves' with tracking) on a
+            # coarse flight: the point flown again at the flights' tolerance decides.
+            coarse = False
+            residual = fly(x)
+            flights += 1
+            continue
         dx = _step(jac, lt_inv, weight, residual, mu)
         if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
             dx = projector @ dx
@@ -200,7 +207,9 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             relinearised += 1
             batch_runs += 1
             mu = min(mu, MU_START)
-    if not known:
+    # The point's residual at the flights' tolerance: a predicted one, or a coarse one that
+    # meets the aim as the iterations ran out.
+    if not known or (coarse and float(aim.scaled(residual)[0]) <= 1.0):
         residual = fly(x)
         flights += 1
     return Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,

@@ -318,8 +318,9 @@ class TrackedLeg(Record):
         The Jacobian of the leg's end residual in its entry and plateau values
         (plateau-major) at the last linearisation (its flight's variational equations), for
         the end re-solve to start from: its entry's columns predict the effect of the
-        entry the pass moved (the predecessor's last plateau), a tenth of the error of the
-        first solve's on the full survey's transects (whose entries move by 1.5–2.2 N).
+        entry the pass moved (the predecessor's last plateau; up to 2.6 N on the full
+        survey), with a tenth of the error of the first solve's (a median 0.034 mm
+        against 0.34 mm).
     end_residual : (12,)
         The leg end's residual at ``values``, from the pass's flight (its tolerance): a
         prediction for the end re-solve.
