@@ -199,6 +199,9 @@ def test_round_up_never_rounds_below_its_input():
             if r < t:
                 below.append((t, r))
     assert below == []
+    # And one that has four digits already stays, whichever way t / q rounds.
+    assert [auto_duration._round_up(t) for t in (0.001, 4.001, 0.1235, 1234.0)] == [
+        0.001, 4.001, 0.1235, 1234.0]
 
 
 def test_round_up_to_four_significant_digits():
@@ -217,6 +220,8 @@ def test_round_up_stays_within_one_unit_of_the_fourth_digit(t):
     q = 10.0 ** (math.floor(math.log10(t)) - 3)
     assert t <= r <= t + q * (1 + 1e-9)
     assert float(f"{r:.4g}") == r
+    four = float(f"{t:.4g}")  # a number of four digits stays
+    assert auto_duration._round_up(four) == four
 
 
 def test_bisect_brackets_the_threshold_to_the_stated_precision():

@@ -121,9 +121,8 @@ def _shrunk(layout: ThrusterLayout, margin: float) -> ThrusterLayout:
 
 def _round_up(t: float, digits: int = AUTO_DIGITS) -> float:
     """``t`` rounded up to ``digits`` significant digits (9.41234 → 9.413): the least such
-    number not below t (t / q rounds either way: 0.001 / 1e-6 is a little over 1000, and
-    the quotient of the float just above 9.413 may be 9413.0), so a number of ``digits``
-    digits stays."""
+    number not below t, whichever way t / q rounds (0.001 / 1e-6 is a little over 1000,
+    the float just above 0.1235 gives 1235.0), so a number of ``digits`` digits stays."""
     q = 10.0 ** (math.floor(math.log10(t)) - digits + 1)
     units = math.ceil(t / q)
     for u in (units - 1, units):
