@@ -147,11 +147,11 @@ def _distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.min(np.linalg.norm(path[:, :, None] - points[:, None, :], axis=0), axis=0)
 
 
-def _tracking_cost(lp: _LegPath, states: np.ndarray) -> float:
+def _tracking_cost(lp: _LegPath, states: np.ndarray, k: np.ndarray | None = None) -> float:
     """The tracking pass's cost of flown states (13, C): the :data:`TRACKING_NORM` norm over
-    the checkpoints of their projected pose errors at the matched vertices,
-    (Σ_c |e_c|^p)^(1/p)."""
-    k = _match(lp, states)
+    the checkpoints of their projected pose errors at the matched vertices k (C,;
+    :func:`_match`'s, computed here if not given), (Σ_c |e_c|^p)^(1/p)."""
+    k = _match(lp, states) if k is None else k
     r = _residuals(lp, k, states[:, :, None])[:, :, 0]
     e = np.linalg.norm(np.einsum("ijc,jc->ic", _projectors(lp, k, r), r), axis=0)
     return float(np.sum(e ** TRACKING_NORM) ** (1.0 / TRACKING_NORM))
@@ -367,14 +367,15 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
 
 
 def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=None,
-          enough_m: float = TRACKING_ENOUGH_M):
+          enough_m: float = TRACKING_ENOUGH_M, k: np.ndarray | None = None):
     """From the states of x and of its perturbations by ``perturbation`` (n,) in each
     component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the tracking
     step as a function of the trust region's damping (relative; (6, P)), or None when x is
     close enough already (or the end conditions leave no freedom). ``projector`` (6, 6):
-    the step stays in its range (the working thrusters' span, issue #27)."""
+    the step stays in its range (the working thrusters' span, issue #27); ``k``: the
+    matched vertices of x's states, if :func:`_match` gave them already."""
     n = states.shape[2] - 1
-    k = _match(lp, states[:, :-1, 0])
+    k = _match(lp, states[:, :-1, 0]) if k is None else k
     # The pose error at the matched vertices, projected on the pose curve's normal space
     # there (the target slides along the path to first order), and its Jacobian through the
     # same projection: the moving target is in the Jacobian.
@@ -470,7 +471,8 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
         for i, (states, delta, end_jacobian) in zip(list(active), flown):
             lp, x = active[i]
             runs[i] += 1
-            cost = _tracking_cost(lp, states[:, :-1, 0])
+            matched = _match(lp, states[:, :-1, 0])  # for the cost and the step alike
+            cost = _tracking_cost(lp, states[:, :-1, 0], matched)
             stalled = False
             if i in pending:
                 dx, before, steps = pending.pop(i)
@@ -491,7 +493,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 del active[i]
                 continue
             assert delta is not None  # flown with its variational equations (not the last round)
-            steps = _step(lp, states, delta, projector, enough_m)
+            steps = _step(lp, states, delta, projector, enough_m, matched)
             at[i] = (x, end_jacobian, r_e)
             if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]
