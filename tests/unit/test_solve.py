@@ -9,6 +9,7 @@ import itertools
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -316,7 +317,9 @@ def test_newton_steps_that_keep_gaining_little_stall_without_flying_jacobians_ag
     np.testing.assert_allclose(solved.residual, r0 * 0.95 ** 2)
 
 
-def test_a_loose_aim_met_on_a_coarse_flight_is_judged_on_the_point_flown_again(monkeypatch):
+@pytest.mark.parametrize("max_iterations", [30, 1], ids=["in-the-loop", "steps-ran-out"])
+def test_a_loose_aim_met_on_a_coarse_flight_is_judged_on_the_point_flown_again(
+        monkeypatch, max_iterations):
     """With an aim as loose as COARSE_ABOVE (the first solves' with tracking,
     order.FIRST_AIM_M), a coarse trial can meet it block by block while the whole residual
     is still over COARSE_ABOVE in the norm by which the coarse flights end (0.9 mm and
@@ -339,7 +342,22 @@ def test_a_loose_aim_met_on_a_coarse_flight_is_judged_on_the_point_flown_again(m
     monkeypatch.setattr(solve, "fly_leg", fly_leg)
     loose = settings_with().with_aim(AIM.times(1e4))
     solved = solve_leg(loose, None, LEG, values, values[:, LEG.entry], offset, jacobian,
-                       FACTOR, 30)
+                       FACTOR, max_iterations)
     assert tolerances == [solve.COARSE_TOLERANCE, loose.rtol]
     assert np.abs(solved.residual).max() < 1e-9
     assert solved.flights == 2
+
+
+def test_a_flown_residual_that_meets_a_loose_aim_needs_no_flight(monkeypatch):
+    """The residual a solve starts from was flown at the flights' tolerance (the start's, a
+    first step's): where it meets the aim already, nothing is flown, even if its whole norm
+    (0.9 mm and 0.9 mrad: 1.27 mm) would have the next trials flown coarse."""
+    jacobian, values = problem(3)
+    offset = np.zeros(12)
+    offset[0], offset[3] = 0.9e-3, 0.9e-3
+    flown = linear(monkeypatch, jacobian, values, offset)
+    loose = settings_with().with_aim(AIM.times(1e4))
+    solved = solve_leg(loose, None, LEG, values, values[:, LEG.entry], offset, jacobian,
+                       FACTOR, 30)
+    assert flown == [] and solved.flights == 0 and solved.iterations == 0
+    np.testing.assert_array_equal(solved.residual, offset)

@@ -145,13 +145,17 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     coarse = bool(known and np.isfinite(residual).all()
                   and float(np.linalg.norm(weight * residual)) > COARSE_ABOVE / aim.position_m)
 
+    # Whether ``residual`` itself came from a coarse flight (``coarse`` says how the next
+    # trials fly; the residual the solve starts from was flown at the flights' tolerance).
+    flown_coarse = False
+
     while iterations < max_iterations:
         if known and float(aim.scaled(residual)[0]) <= 1.0:
-            if not coarse:
+            if not flown_coarse:
                 break
             # Within an aim as loose as COARSE_ABOVE (the first solves' with tracking) on a
             # coarse flight: the point flown again at the flights' tolerance decides.
-            coarse = False
+            coarse = flown_coarse = False
             residual = fly(x)
             flights += 1
             continue
@@ -174,7 +178,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         after = float(np.linalg.norm(weight * trial))
         if after < before:
             slow = after > PROGRESS * before
-            x, residual, known = x + dx, trial, True
+            x, residual, known, flown_coarse = x + dx, trial, True, coarse
             if trial_jac is not None:
                 if slow and after > PROGRESS * at_linearisation:
                     stalled = True  # a step from a fresh Jacobian was slow: no better one
@@ -183,14 +187,14 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
                 jac, slow, at_linearisation = trial_jac, False, after
             mu = mu / MU_FACTOR if mu > MU_START else 0.0
             if coarse and after <= COARSE_ABOVE / aim.position_m:
-                coarse, slow = False, False
+                coarse, slow, flown_coarse = False, False, False
                 residual = fly(x)
                 flights += 1
         else:
             slow = False
             mu = max(MU_START, mu * MU_FACTOR)
             if not known:  # the prediction was wrong: fly the point itself
-                residual, known = fly(x, coarse), True
+                residual, known, flown_coarse = fly(x, coarse), True, coarse
                 flights += 1
         if (slow or mu > MU_RELINEARISE) and iterations < max_iterations:
             now = float(np.linalg.norm(weight * residual))
@@ -207,9 +211,10 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             relinearised += 1
             batch_runs += 1
             mu = min(mu, MU_START)
-    # The point's residual at the flights' tolerance: a predicted one, or a coarse one that
-    # meets the aim as the iterations ran out.
-    if not known or (coarse and float(aim.scaled(residual)[0]) <= 1.0):
+    # The point's residual at the flights' tolerance: a predicted one, or a coarse one where
+    # the steps ran out (it may meet the aim, or be judged against the required bounds; a
+    # stalled leg goes on from it, split, or fails).
+    if not known or (flown_coarse and not stalled):
         residual = fly(x)
         flights += 1
     return Solved(x, residual, iterations, relinearised, flights, batch_runs, stalled,
