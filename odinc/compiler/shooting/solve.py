@@ -145,9 +145,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     coarse = bool(known and np.isfinite(residual).all()
                   and float(np.linalg.norm(weight * residual)) > COARSE_ABOVE / aim.position_m)
 
-    # Whether ``residual`` itself came from a coarse flight (``coarse`` says how the next
-    # trials fly; the residual the solve starts from was flown at the flights' tolerance).
-    flown_coarse = False
+    flown_coarse = False  # whether ``residual`` came from a coarse flight (the start's did not)
 
     while iterations < max_iterations:
         if known and float(aim.scaled(residual)[0]) <= 1.0:
@@ -211,9 +209,8 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             relinearised += 1
             batch_runs += 1
             mu = min(mu, MU_START)
-    # The point's residual at the flights' tolerance: a predicted one, or a coarse one where
-    # the steps ran out (it may meet the aim, or be judged against the required bounds; a
-    # stalled leg goes on from it, split, or fails).
+    # At the flights' tolerance: a predicted residual, or a coarse one where the steps ran
+    # out (it may meet the aim, or be judged against the required bounds).
     if not known or (flown_coarse and not stalled):
         residual = fly(x)
         flights += 1
