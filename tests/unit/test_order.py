@@ -206,7 +206,9 @@ def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
 TURN = [{"kind": "rotate", "axis": "yaw", "angle_deg": 60, "duration_s": 10}]
 
 
+@functools.cache
 def _turn_compiled():
+    """:data:`TURN` compiled with its Eq. 18 schedule, once per session."""
     from odinc.compiler.pipeline import compile_mission
 
     return compile_mission(mission(TURN, start={"position_m": [0, 0, 3]}), coverage=False,
