@@ -117,12 +117,11 @@ def _first_aim(aim: Tolerance, required: Tolerance) -> Tolerance:
     """The first solves' aim with tracking: :data:`FIRST_AIM_M` (the aim scaled alike in
     every component), but in each component no looser than ``required`` and no tighter
     than ``aim``."""
+    from dataclasses import astuple
+
     loose = aim.times(FIRST_AIM_M / aim.position_m)
     return type(aim)(*(max(a, min(f, r)) for a, f, r in zip(
-        (aim.position_m, aim.attitude_rad, aim.speed_m_s, aim.angular_speed_rad_s),
-        (loose.position_m, loose.attitude_rad, loose.speed_m_s, loose.angular_speed_rad_s),
-        (required.position_m, required.attitude_rad, required.speed_m_s,
-         required.angular_speed_rad_s))))
+        astuple(aim), astuple(loose), astuple(required))))
 
 
 def _deviation_job_of(fit: _Fit, settings: LegSettings, chunk: list, values: np.ndarray) -> tuple:

@@ -366,16 +366,15 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
     return path, rot, np.concatenate([velocity, ATTITUDE_WEIGHT_M * omega], axis=0)
 
 
-def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, projector=None,
-          enough_m: float = TRACKING_ENOUGH_M, k: np.ndarray | None = None):
+def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndarray,
+          projector=None, enough_m: float = TRACKING_ENOUGH_M):
     """From the states of x and of its perturbations by ``perturbation`` (n,) in each
     component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the tracking
     step as a function of the trust region's damping (relative; (6, P)), or None when x is
     close enough already (or the end conditions leave no freedom). ``projector`` (6, 6):
-    the step stays in its range (the working thrusters' span, issue #27); ``k``: the
-    matched vertices of x's states, if :func:`_match` gave them already."""
+    the step stays in its range (the working thrusters' span, issue #27); ``k`` (C,): the
+    matched vertices of x's states (:func:`_match`)."""
     n = states.shape[2] - 1
-    k = _match(lp, states[:, :-1, 0]) if k is None else k
     # The pose error at the matched vertices, projected on the pose curve's normal space
     # there (the target slides along the path to first order), and its Jacobian through the
     # same projection: the moving target is in the Jacobian.
@@ -493,7 +492,7 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
                 del active[i]
                 continue
             assert delta is not None  # flown with its variational equations (not the last round)
-            steps = _step(lp, states, delta, projector, enough_m, matched)
+            steps = _step(lp, states, delta, matched, projector, enough_m)
             at[i] = (x, end_jacobian, r_e)
             if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
                 del active[i]
