@@ -56,14 +56,16 @@ def _module_level(stmts: list[ast.stmt]) -> Iterator[ast.stmt]:
 
 def _runnable(node: ast.AST) -> Iterator[ast.AST]:
     """Every node of ``node`` that can run: all of it (function bodies included) except the
-    bodies of ``if TYPE_CHECKING:``."""
-    yield node
-    if isinstance(node, ast.If) and _is_type_checking(node.test):
-        for s in node.orelse:
-            yield from _runnable(s)
-        return
-    for child in ast.iter_child_nodes(node):
-        yield from _runnable(child)
+    bodies of ``if TYPE_CHECKING:``. In source order, walked with a stack of its own (the
+    recursive generator cost a second of the suite's collection)."""
+    stack = [node]
+    while stack:
+        node = stack.pop()
+        yield node
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            stack.extend(reversed(node.orelse))
+        else:
+            stack.extend(reversed(list(ast.iter_child_nodes(node))))
 
 
 def _imported(node: ast.AST) -> list[str]:
@@ -94,11 +96,14 @@ def _named_by_string(tree: ast.Module) -> set[str]:
     return found
 
 
+#: The modules each module's import statements name, anywhere but ``if TYPE_CHECKING:``.
+IMPORTED = {name: {m for node in _runnable(tree) for m in _imported(node)}
+            for name, tree in TREES.items()}
+
+
 def _internal_imports(name: str) -> set[str]:
     """The odinc modules that ``name`` may import: anywhere in it but ``if TYPE_CHECKING:``."""
-    out = set(_named_by_string(TREES[name]))
-    for node in _runnable(TREES[name]):
-        out.update(_imported(node))
+    out = _named_by_string(TREES[name]) | IMPORTED[name]
     return {m for m in out if m in MODULES and m != name}
 
 
@@ -237,8 +242,7 @@ def test_no_two_subpackages_import_each_other():
 
 def _imports_pydantic(name: str) -> bool:
     """Whether a module can run an import of pydantic or pydantic_core itself."""
-    return any(m.split(".")[0] in ("pydantic", "pydantic_core")
-               for node in _runnable(TREES[name]) for m in _imported(node))
+    return any(m.split(".")[0] in ("pydantic", "pydantic_core") for m in IMPORTED[name])
 
 
 def _reaching_pydantic() -> set[str]:
