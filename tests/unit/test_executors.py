@@ -205,10 +205,28 @@ def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):
         _same(one, _fit(monkeypatch, dask_address=cluster.scheduler_address))
 
 
-def test_compile_with_workers_writes_the_same_bytes(tmp_path):
+#: A parallel leg whose states have no closed form (an earth-frame move beside a yaw): its
+#: plan holds the integrated kinematics, which the jobs carry to the workers.
+PARALLEL = """odinc: 1
+name: beside
+vehicle: odin
+legs:
+  - kind: parallel
+    legs:
+      - {kind: translate, delta_m: [1, 0, 0], frame: earth, duration_s: 10}
+      - {kind: rotate, axis: yaw, angle_deg: 10, duration_s: 10}
+"""
+
+
+@pytest.mark.parametrize("source", ["strategy3", "parallel"])
+def test_compile_with_workers_writes_the_same_bytes(source, tmp_path):
     runner = CliRunner()
+    path = MISSION
+    if source == "parallel":
+        path = tmp_path / "beside.yaml"
+        path.write_text(PARALLEL, encoding="utf-8")
     for n in ("1", "2"):
-        r = runner.invoke(app, ["compile", str(MISSION), "-o", str(tmp_path / n), "--workers", n])
+        r = runner.invoke(app, ["compile", str(path), "-o", str(tmp_path / n), "--workers", n])
         assert r.exit_code == 0, r.output
     names = sorted(p.name for p in (tmp_path / "1").iterdir())
     assert len(names) == 5 and names == sorted(p.name for p in (tmp_path / "2").iterdir())

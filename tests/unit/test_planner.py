@@ -195,3 +195,21 @@ def test_rewrite_sees_every_motion_leg_once_and_plans_what_it_returns():
         ("translate", ("legs", 0), 4), ("hold", ("legs", 1, "legs", 0), 1),
         ("hold", ("legs", 1, "legs", 0), 2), ("hold", ("legs", 1, "legs", 1), 5)]
     assert p.duration_s == 12.0
+
+
+def test_a_plan_with_integrated_kinematics_pickles_and_evaluates_the_same():
+    """A parallel of an earth-frame move and a rotation has no closed form: its states come
+    from the integrated kinematics (flows.integrate_kinematics). The plan must pickle (the
+    shooting fit's jobs carry it to --workers processes; a closure there made every such
+    mission exit 2 with --workers 2) and give the same states, bit for bit, when unpickled."""
+    import pickle
+
+    plan = plan_mission(mission_record(mission([{"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 10}]}])))
+    leg = plan.legs[0]
+    assert leg._numeric is not None  # the case under test: no closed form
+    copy = pickle.loads(pickle.dumps(plan))
+    t = np.linspace(leg.t0_s, leg.t1_s, 7)
+    for a, b in zip(leg.state(t), copy.legs[0].state(t)):
+        assert np.array_equal(a, b)

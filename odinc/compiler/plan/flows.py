@@ -337,17 +337,33 @@ def integrate_kinematics(flows, r0: np.ndarray, p0: np.ndarray, t0: float, t1: f
         pieces.append((a, b, sol.sol))
         y = sol.y[:, -1]
 
-    starts = np.array([p[0] for p in pieces])
+    return _Pieces(np.array([p[0] for p in pieces]), tuple(p[2] for p in pieces))
 
-    def evaluate(t: np.ndarray) -> np.ndarray:
-        idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(pieces) - 1)
+
+class _Pieces:
+    """t → (7, N) of :func:`integrate_kinematics`: each piece's dense output from its start
+    on. A module-level class, not a closure, so that a plan holding it pickles: the shooting
+    fit's jobs carry the plan to ``--workers`` processes."""
+
+    __slots__ = ("solutions", "starts_s")
+
+    def __init__(self, starts_s: np.ndarray, solutions: tuple) -> None:
+        self.starts_s, self.solutions = starts_s, solutions
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        idx = np.clip(np.searchsorted(self.starts_s, t, side="right") - 1, 0,
+                      len(self.solutions) - 1)
         out = np.empty((7, t.size))
         for k in sorted_unique(idx):
             sel = idx == k
-            out[:, sel] = pieces[k][2](t[sel])
+            out[:, sel] = self.solutions[k](t[sel])
         return out
 
-    return evaluate
+    def __getstate__(self) -> tuple:
+        return self.starts_s, self.solutions
+
+    def __setstate__(self, state: tuple) -> None:
+        self.starts_s, self.solutions = state
 
 
 # --- from mission legs to planned legs ------------------------------------------------------
