@@ -277,3 +277,39 @@ def test_the_limit_is_validated(tmp_path, value, message):
     assert r.exit_code == 2
     assert unwrapped(r.stderr).startswith("m.yaml:5:36: discretise.max_path_deviation_m: "), r.stderr
     assert message in unwrapped(r.stderr)
+
+
+def _tumbling(roll_deg, pitch_deg, yaw_deg, delta_m, move_s, back_s) -> str:
+    """A move from a start rolled far over, then the roll taken back: found by an independent
+    sweep (2 of 20 such random missions). Near inverted, the open-loop vehicle is an
+    unstable pendulum, so a far trial of the fit tumbles."""
+    return (f"odinc: 1\nvehicle: odin\nstart: {{position_m: [0, 0, 3], attitude_deg: "
+            f"[{roll_deg}, {pitch_deg}, {yaw_deg}]}}\nlegs:\n"
+            f"  - {{kind: translate, name: mv, delta_m: {list(delta_m)}, frame: earth, "
+            f"duration_s: {move_s}}}\n"
+            f"  - {{kind: rotate, name: back, axis: roll, angle_deg: {-roll_deg}, "
+            f"duration_s: {back_s}}}\ndiscretise: {{max_path_deviation_m: 10}}\n")
+
+
+@pytest.mark.parametrize("text, code", [
+    # Its tracked second solve flew a trial whose variational equations overflowed: a NaN
+    # Jacobian, then "SVD did not converge" (exit 3) with numpy's warnings on stderr.
+    (_tumbling(129.25, 8.57, 42.11, [0.91, -0.91, 0.28], 9.73, 24.38), 0),
+    # Derivatives near the floats' range: the step's scaled Jacobian overflowed (exit 3).
+    (_tumbling(174.31, -19.2, 11.58, [-0.13, -0.48, -0.2], 5.11, 18.3), 1),
+], ids=["overflowed-derivatives", "huge-jacobian"])
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # numpy's would reach the user's stderr
+def test_a_tumbling_trial_is_a_failed_flight_not_a_crash(tmp_path, text, code):
+    """A flight whose derivatives leave the floats' range is one that cannot be linearised
+    (a failed trial, as one that cannot be integrated), and a step the floats cannot hold is
+    no step (the solve stalls and names the leg). Either way the command ends as the
+    contract says: the first mission compiles, the second cannot be flown as asked (exit 1,
+    its leg named), every stderr line odinc's own."""
+    path = tmp_path / "tumble.yaml"
+    path.write_text(text, encoding="utf-8")
+    r = CliRunner().invoke(app, ["check", str(path), "--allow-saturation"])
+    err = r.stderr if hasattr(r, "stderr") else r.output
+    assert r.exit_code == code, r.output
+    assert "internal error" not in err, err
+    if code == 1:
+        assert "back (legs[1])" in unwrapped(err), err

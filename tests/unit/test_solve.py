@@ -246,6 +246,28 @@ def test_a_zero_jacobian_gives_no_step():
     assert step.shape == (6, 3) and not step.any()
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("scale", [1e150, 1e300, np.inf])
+def test_a_jacobian_past_the_floats_range_gives_no_step_and_no_warning(scale):
+    """Derivatives of a tumbling flight: the scaled Jacobian, or its singular values
+    squared, leave the floats' range. No step (not a NaN one, nor SVD's LinAlgError)."""
+    lt_inv = np.linalg.inv(np.kron(FACTOR, np.diag(np.sqrt(METRIC))))
+    jacobian, _ = problem(3)
+    step = solve._step(scale * jacobian[:, 6:], lt_inv, WEIGHT, np.ones(12), 1e-4)
+    assert step.shape == (6, 3) and not step.any()
+
+
+def test_a_solve_with_no_step_stalls_at_once_with_no_flight(monkeypatch):
+    """Where the linear model gives no step (a zero Jacobian), the solve stalls where it is:
+    no trial is flown, and no Broyden update divides by the step's zero length."""
+    _, values = problem(4)
+    flown = linear(monkeypatch, np.zeros((12, 24)), values, 1e-3 * np.ones(12))
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], 1e-3 * np.ones(12),
+                       np.zeros((12, 24)), FACTOR, 30)
+    assert solved.stalled and (solved.iterations, solved.flights, len(flown)) == (0, 0, 0)
+    assert np.isfinite(solved.jacobian).all()
+
+
 def test_the_first_step_is_the_solves_first_iteration_and_none_within_the_aim(monkeypatch):
     """first_step (the fit's start takes it in the pool) from a flown residual 1 m off: the
     minimum-norm step of the given Jacobian (the oracle), flown with its variational

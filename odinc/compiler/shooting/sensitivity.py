@@ -193,7 +193,31 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
     # In blocks of at most NODE_BLOCK intervals (a 4 h leg has 72 000): what a block holds
     # is bounded, whatever the leg's length.
     blocks = [(k0, min(h.size, k0 + NODE_BLOCK)) for k0 in range(0, h.size, NODE_BLOCK)]
-    if at.size == 1 and at[0] == h.size:
+    # A flight that tumbles (a tilted start rolled back by a far trial) can carry derivatives
+    # past the floats' range: that is a flight that cannot be linearised, as one that cannot
+    # be integrated (RuntimeError below), not a NaN Jacobian for the steps, nor a warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _propagated(block, blocks, at, h.size, columns)
+    if not np.isfinite(out).all():
+        raise RuntimeError("the flight's variational equations overflowed")
+    sens = np.moveaxis(out, 0, 1)  # (12, S, n)
+    at_node = 2 * at  # the samples' rows of the flight (nodes and middles interleaved)
+    states = np.concatenate([run.position_m[:, at_node], run.quaternion[:, at_node],
+                             run.velocity[:, at_node]])
+    qs = q[:, at_node]
+    turn = sens[3:6]
+    dq = np.empty((4,) + turn.shape[1:])
+    dq[0] = -0.5 * np.einsum("is,isn->sn", qs[1:], turn)
+    dq[1:] = 0.5 * (qs[0][None, :, None] * turn + np.cross(qs[1:].T[:, None, :],
+                                                           np.moveaxis(turn, 0, -1)).transpose(2, 0, 1))
+    return states, np.concatenate([sens[0:3], dq, sens[6:12]])
+
+
+def _propagated(block, blocks: list, at: np.ndarray, intervals: int, columns: int) -> np.ndarray:
+    """The state derivatives (S, 12, 6 columns) at the samples' nodes ``at`` (S,), from the
+    step matrices and forcings of :func:`flown_sensitivities`'s ``block`` over ``blocks``
+    of the ``intervals`` intervals."""
+    if at.size == 1 and at[0] == intervals:
         # The end alone (the solves' and the start's Jacobians): backwards, the adjoint
         # Ψ_k = Ψ_{k+1} M_k from Ψ_N = I carries a 12 × 12 matrix whatever the number of
         # values, and S_N = Σ_k Ψ_{k+1} G_k.
@@ -227,17 +251,7 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                 while k_sample < at.size and at[k_sample] == k + 1:
                     out[k_sample] = s[:, :6 * columns]
                     k_sample += 1
-    sens = np.moveaxis(out, 0, 1)  # (12, S, n)
-    at_node = 2 * at  # the samples' rows of the flight (nodes and middles interleaved)
-    states = np.concatenate([run.position_m[:, at_node], run.quaternion[:, at_node],
-                             run.velocity[:, at_node]])
-    qs = q[:, at_node]
-    turn = sens[3:6]
-    dq = np.empty((4,) + turn.shape[1:])
-    dq[0] = -0.5 * np.einsum("is,isn->sn", qs[1:], turn)
-    dq[1:] = 0.5 * (qs[0][None, :, None] * turn + np.cross(qs[1:].T[:, None, :],
-                                                           np.moveaxis(turn, 0, -1)).transpose(2, 0, 1))
-    return states, np.concatenate([sens[0:3], dq, sens[6:12]])
+    return out
 
 
 #: How far along a column of first-order changes :func:`residual_jacobian` and

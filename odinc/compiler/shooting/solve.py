@@ -160,6 +160,9 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         dx = _step(jac, lt_inv, weight, residual, mu)
         if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
             dx = projector @ dx
+        if not dx.any():  # no step the linear model can give: no descent from here
+            stalled = True
+            break
         before = float(np.linalg.norm(weight * residual))
         if before > LINEARISE_ABOVE_M / aim.position_m:
             trial, trial_jac = fly_linearised(x + dx, coarse)
@@ -270,6 +273,8 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
     dx = _step(jac, lt_inv, weight, residual, 0.0)
     if settings.projector is not None:
         dx = settings.projector @ dx
+    if not dx.any():  # no step (solve_leg stalls there)
+        return FirstStep(x, residual, jacobian, 0)
     trial, trial_jac = _LegFlights(settings, layout, leg, values.copy()).linearised_full(x + dx)
     if float(np.linalg.norm(weight * trial)) < float(np.linalg.norm(weight * residual)):
         return FirstStep(x + dx, trial, trial_jac, 1)
@@ -339,11 +344,19 @@ def _step(jac: np.ndarray, lt_inv: np.ndarray, weight: np.ndarray, residual: np.
     pseudo-inverse's 1/s becomes s/(s² + (μ s₁)²), which shortens the step and keeps it out
     of the directions the leg barely controls.
     """
-    a = weight[:, None] * (jac @ lt_inv.T)
-    u_, s, vt = np.linalg.svd(a, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
-        return np.zeros((6, jac.shape[1] // 6))
-    keep = s > RCOND * s[0]
-    gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
-    u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
-    return (lt_inv.T @ u).reshape(-1, 6).T
+    none = np.zeros((6, jac.shape[1] // 6))
+    # A leg that tumbles can have derivatives near the floats' range: where the scaled
+    # Jacobian or the step leaves it, there is no step (the solve stalls there and names the
+    # leg) rather than a NaN for the SVD or for the next Broyden update.
+    with np.errstate(over="ignore", invalid="ignore"):
+        a = weight[:, None] * (jac @ lt_inv.T)
+        if not np.isfinite(a).all():
+            return none
+        u_, s, vt = np.linalg.svd(a, full_matrices=False)
+        if s.size == 0 or s[0] == 0.0:
+            return none
+        keep = s > RCOND * s[0]
+        gain = np.where(keep, s / (s * s + (mu * s[0]) ** 2 + ~keep), 0.0)
+        u = -(vt.T @ (gain * (u_.T @ (weight * residual))))
+        step = (lt_inv.T @ u).reshape(-1, 6).T
+    return step if np.isfinite(step).all() else none
