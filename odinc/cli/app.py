@@ -142,9 +142,12 @@ BROKEN_PIPE_EXIT = 0
 
 def _internal_error(exc: Exception) -> typer.Exit:
     """Say in one line that ``exc`` is a bug in odinc; the exit to raise (3). With
-    ODINC_DEBUG set, ``exc`` itself is raised again, for its traceback."""
+    ODINC_DEBUG set, its traceback is printed on stderr first (the exit is still 3: a
+    re-raised exception would end the process with Python's 1, "cannot be flown")."""
     if os.environ.get("ODINC_DEBUG"):
-        raise exc
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
     text = " ".join(str(exc).split())  # one line, whatever the message holds
     typer.echo(f"odinc: internal error: {type(exc).__name__}: {text[:300]} "
                "(set ODINC_DEBUG=1 for a traceback, and please report it)", err=True)

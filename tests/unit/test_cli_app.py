@@ -130,15 +130,18 @@ def test_the_boundary_turns_each_error_into_its_exit_code_and_one_message(capsys
 def test_a_bug_is_one_line_exit_3_and_a_traceback_with_odinc_debug(capsys, monkeypatch, exc):
     """Any other exception is odinc's bug: one line naming its type and message (on one
     line, whatever the message holds), exit 3 (never 1, "cannot be flown"); with
-    ODINC_DEBUG set, the exception itself, for its traceback."""
+    ODINC_DEBUG set, its traceback before that line, and still exit 3."""
     code, err = _guarded_exit(capsys, exc)
     text = " ".join(str(exc).split())
+    line = (f"odinc: internal error: {type(exc).__name__}: {text} (set ODINC_DEBUG=1 for "
+            "a traceback, and please report it)\n")
     assert code == INTERNAL_ERROR_EXIT
-    assert err == (f"odinc: internal error: {type(exc).__name__}: {text} (set ODINC_DEBUG=1 for "
-                   "a traceback, and please report it)\n")
+    assert err == line
     monkeypatch.setenv("ODINC_DEBUG", "1")
-    with pytest.raises(type(exc)):
-        cli_app._guarded(_raising(exc))()
+    code, err = _guarded_exit(capsys, exc)
+    assert code == INTERNAL_ERROR_EXIT
+    assert err.startswith("Traceback (most recent call last):") and err.endswith(line)
+    assert f"{type(exc).__name__}: " in err.removesuffix(line)
 
 
 def test_a_bugs_message_is_cut_at_300_characters(capsys):
