@@ -135,10 +135,8 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     stalled = False
     # (L ⊗ W^½)⁻¹ of the minimum-norm steps, the same for all of them.
     lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(metric))))
-
     flights_of = _LegFlights(settings, layout, leg, vals)
     fly, fly_linearised = flights_of.plain, flights_of.linearised
-
     # Far from the end (a residual above COARSE_ABOVE), trial flights are coarse: their
     # error is a few 1e-5 of the residual. Below it, the point is flown again at the
     # flights' tolerance and every later flight is.
