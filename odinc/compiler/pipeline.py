@@ -7,10 +7,12 @@ intermediate product in a :class:`CompiledMission`; the CLI writes and prints th
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from contextlib import nullcontext
-from typing import TYPE_CHECKING
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -319,41 +321,33 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
 
         spec, auto_durations = resolve_auto_durations(spec, model, layout)
     auto_durations += replaced_autos
-    plan = plan_mission(spec, rewrite=replan.rewrite() if replan and replan.replaced else None)
+    rewrite = replan.rewrite() if replan and replan.replaced else None
     d = spec.discretise
     rate = d.sample_rate_hz
-    _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
-    _check_flow_samples(plan, rate)
-    if d.method == "shooting":
-        _check_fit_length(plan)
-    survey, nearest = None, None
-    if spec.survey_problem is not None:
-        raise MissionError(spec.survey_problem)
-    if spec.survey is not None:  # clearance is validation: before any flight (coverage after)
-        from odinc.compiler.survey.clearance import check_clearance, survey_report  # surveys only
-
-        nearest = check_clearance(spec.survey, plan)
-    impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
-    _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
-    check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
-    schedule, shooting, flown = impulse, None, None
+    survey, flown = None, None
     from odinc.integrate.executors import IN_PROCESS, JobPool
 
     fitted = d.method == "shooting"
     with JobPool(workers, dask_address) if fitted else nullcontext(IN_PROCESS) as pool:
-        if fitted:
-            from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
+        for refits in itertools.count():
+            plan, nearest, impulse, shooting = _planned(spec, model, layout, rewrite, pool,
+                                                        progress)
+            if shooting is None or not auto_durations:
+                break
+            # `auto` legs judged on the fitted plateaus: lengthened (and all fitted again)
+            # where those leave the margin the search kept on Eq. 18's.
+            from odinc.compiler.auto.duration import MAX_AUTO_REFITS, lengthened_for_the_fit
+            from odinc.compiler.auto.duration import with_durations as with_record_durations
 
-            # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
-            span = None if layout.rank == 6 else _span_basis(layout)
-            shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                       track=d.track_path,
-                                       max_path_deviation_m=d.max_path_deviation_m, span=span,
-                                       progress=progress, pool=pool)
-            schedule = shooting.schedule
-            check_reachable(layout, plan, schedule)  # and what the fit asks of them
-            # shooting's splits add ramps
-            _check_size(plan.duration_s, rate, schedule.duration_s - plan.duration_s)
+            auto_durations, longer = lengthened_for_the_fit(
+                auto_durations, plan, np.stack([p.wrench for p in shooting.schedule.plateaus], axis=1),
+                shooting.plateau_leg, layout, spec.margin, spec.allocation)
+            if not longer or refits == MAX_AUTO_REFITS:
+                break
+            spec = with_record_durations(spec, longer)
+            auto_durations = tuple(replace(c, duration_s=longer[c.path]) if c.path in longer
+                                   else c for c in auto_durations)
+        schedule = impulse if shooting is None else shooting.schedule
         thrusts, summary = _allocated(spec, layout, schedule, rate, allocate, samples)
         # The nominal flight goes to the pool (with --workers, a worker flies it while this
         # process measures the coverage: 0.29 s and 0.25 s on the full survey); not for a
@@ -365,6 +359,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         nominal = (pool.submit(_nominal_job, (model, schedule, plan, rate))
                    if reference and not refused else None)
         if spec.survey is not None and coverage:
+            from odinc.compiler.survey.clearance import survey_report  # surveys only
+
             survey = survey_report(spec.survey, plan, nearest)
         if nominal is not None:
             flown = pool.result(nominal)
@@ -375,6 +371,45 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                            impulse_schedule=None if shooting is None else impulse,
                            shooting=shooting, thrust_summary=summary, replan=replan,
                            reference=flown)
+
+
+def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
+             rewrite: Callable | None, pool: Any,
+             progress: Callable[[float, int, int], None] | None) -> tuple:
+    """The plan of ``spec`` (its size, flow samples and clearance checked), its Eq. 18
+    schedule, and with ``discretise.method: shooting`` its fit (:func:`compile_mission`'s
+    steps 2–5, before any allocation): (plan, nearest approach to the bulb or None,
+    impulse schedule, ShootingResult or None)."""
+    plan = plan_mission(spec, rewrite=rewrite)
+    d = spec.discretise
+    rate = d.sample_rate_hz
+    _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
+    _check_flow_samples(plan, rate)
+    if d.method == "shooting":
+        _check_fit_length(plan)
+    if spec.survey_problem is not None:
+        raise MissionError(spec.survey_problem)
+    nearest = None
+    if spec.survey is not None:  # clearance is validation: before any flight (coverage after)
+        from odinc.compiler.survey.clearance import check_clearance  # surveys only
+
+        nearest = check_clearance(spec.survey, plan)
+    impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
+    _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
+    check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
+    if d.method != "shooting":
+        return plan, nearest, impulse, None
+    from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
+
+    # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
+    span = None if layout.rank == 6 else _span_basis(layout)
+    shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                               track=d.track_path, max_path_deviation_m=d.max_path_deviation_m,
+                               span=span, progress=progress, pool=pool)
+    check_reachable(layout, plan, shooting.schedule)  # and what the fit asks of them
+    # shooting's splits add ramps
+    _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
+    return plan, nearest, impulse, shooting
 
 
 def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionRecord) -> Mission:

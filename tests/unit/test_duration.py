@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from odinc.compiler.auto import duration as auto_duration
 from odinc.compiler.build import mission_record, thruster_layout, vehicle_model
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.thrusts.allocation import allocate_bounded, wrench_residual
+from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv, wrench_residual
 from odinc.errors import InfeasibleError, MissionError
 from odinc.model.thrusters import ThrusterCurve, odin8_layout
 
@@ -296,3 +296,67 @@ def test_the_chosen_durations_as_json_and_as_lines():
         head + "the fastest the schema allows for this leg; " + load)
     assert auto_duration.chosen_duration_line(dict(entry, limited_by="shooting")) == (
         head + "long enough for the shooting fit in the working thrusters' span; " + load)
+
+
+# --------------------------------------------------------------------------------------
+# Under the shooting fit
+# --------------------------------------------------------------------------------------
+
+
+def fitted_plateau_load(compiled) -> float:
+    """Largest pinv thrust / its limit in that direction over the fitted schedule's
+    plateaus (the criterion's thrusts), from the compiled schedule itself."""
+    layout = compiled.layout
+    thrust = allocate_pinv(layout, np.stack([p.wrench for p in compiled.schedule.plateaus], axis=1))
+    hi, lo = layout.thrust_max_n[:, None], layout.thrust_min_n[:, None]
+    return float(np.max(np.where(thrust > 0, thrust / hi, np.where(thrust < 0, thrust / lo, 0.0))))
+
+
+def test_under_the_shooting_fit_an_auto_leg_keeps_the_margin_on_the_fitted_plateaus():
+    """docs/thrusters.md's 5 m surge at its Eq. 18 ``auto`` duration (9.382 s): the fit
+    splits its 7.8 s plateau into pieces that follow the Eq. 15 control's rise and fall,
+    the largest at 111 % of H1's reverse range, and the compile was refused for saturation.
+    Under the fit the leg is lengthened until the fitted plateaus keep the margin
+    (``limited_by: "fit"``), and nothing saturates; the Eq. 18 duration stays the floor."""
+    eq18 = compile_mission(surge("auto"))
+    fitted = compile_mission(surge("auto", discretise={"method": "shooting"}))
+    (c,), (e,) = fitted.auto_durations, eq18.auto_durations
+    assert e.limited_by == "thrusters" and e.duration_s == 9.382
+    assert c.limited_by == "fit" and c.duration_s > e.duration_s
+    assert fitted.plan.legs[0].duration_s == c.duration_s == fitted.mission.legs[0].duration_s
+    load = fitted_plateau_load(fitted)
+    assert load <= 0.9 + 1e-12 and math.isclose(c.load, load, rel_tol=1e-12)
+    assert len(fitted.thrusts.saturation) == 0 and load_fraction(fitted) <= 0.9 + 1e-12
+    at_eq18 = compile_mission(surge(e.duration_s, discretise={"method": "shooting"}))
+    assert fitted_plateau_load(at_eq18) > 1.0  # the case under test: the fit broke the margin
+    line = auto_duration.chosen_duration_line(auto_duration.chosen_durations_json((c,))[0])
+    assert "lengthened until the shooting fit's plateaus keep thrusters.margin 0.1" in line
+
+
+def test_lengthened_for_the_fit_scales_each_leg_by_the_load_it_asks_for():
+    """On given plateaus: a leg whose fitted plateaus load H1 to 1.2 (over 0.9) gets
+    T √(1.2 / 0.9) rounded up to four digits, and its record says ``fit`` with that load; a
+    leg within the margin is left as it is; one already lengthened keeps ``fit`` with its
+    new load and asks for nothing."""
+    from types import SimpleNamespace
+
+    layout = odin8_layout()
+    unit = allocate_pinv(layout, np.array([[1.0], [0], [0], [0], [0], [0]]))[:, 0]
+    reverse = np.max(np.where(unit < 0, unit / layout.thrust_min_n, 0.0))  # load per N of X
+
+    def x_for(load):  # the surge force that loads the reverse-thrusting units to ``load``
+        return load / reverse
+
+    plan = SimpleNamespace(legs=[SimpleNamespace(path=("legs", 0)), SimpleNamespace(path=("legs", 1)),
+                                 SimpleNamespace(path=("legs", 2))])
+    wrench = np.zeros((6, 3))
+    wrench[0] = [x_for(1.2), x_for(0.5), x_for(0.8)]
+    base = auto_duration.ChosenDuration(("legs", 0), "a", 10.0, 0.1, "thrusters", "H1", 0.9)
+    chosen = (base, replace(base, path=("legs", 1), label="b"),
+              replace(base, path=("legs", 2), label="c", limited_by="fit"))
+    records, longer = auto_duration.lengthened_for_the_fit(
+        chosen, plan, wrench, np.array([0, 1, 2]), layout, 0.1, "pinv")
+    assert longer == {("legs", 0): auto_duration._round_up(10.0 * math.sqrt(1.2 / 0.9))}
+    assert records[0].limited_by == "fit" and math.isclose(records[0].load, 1.2, rel_tol=1e-9)
+    assert records[1] == chosen[1]
+    assert records[2].limited_by == "fit" and math.isclose(records[2].load, 0.8, rel_tol=1e-9)

@@ -55,19 +55,21 @@ class ChosenDuration(ValueRecord):
     duration_s : float
     margin : float
         ``thrusters.margin``: no thruster may exceed (1 − margin) of its range.
-    limited_by : {"thrusters", "speed", "shooting"}
+    limited_by : {"thrusters", "speed", "shooting", "fit"}
         ``thrusters``: shorter would exceed the margin (0.99 of the duration does);
         ``speed``: the leg is already at the fastest the schema allows (its minimum
         duration, 10 m/s or 360°/s on average), with thrust to spare; ``shooting``: a
         piece inserted by ``lost_dof: replan``, lengthened to what the shooting fit needs
-        in the working thrusters' span (:func:`odinc.compiler.failures.replan.fit_floor_s`).
+        in the working thrusters' span (:func:`odinc.compiler.failures.replan.fit_floor_s`);
+        ``fit``: the shooting fit's plateaus at the duration the search chose left the margin,
+        and the leg was lengthened until they keep it (:func:`lengthened_for_the_fit`).
     thruster : str
         The thruster nearest its limit at that duration.
     load : float
         Its thrust as a fraction of its limit in that direction (≤ 1 − margin), for the
         thrusts the criterion uses: pinv's, or under ``bounded`` the least-norm thrusts
         within the shrunken ranges (the compiled bounded thrusts, least-norm within the
-        full ranges, may use more of the margin).
+        full ranges, may use more of the margin); with ``fit``, of the fitted plateaus.
     """
 
     path: tuple
@@ -303,6 +305,48 @@ def _shortest_duration(mission: MissionRecord, model: VehicleModel, layout: Thru
     return ChosenDuration(path, start.label, duration, margin, limited_by, layout.names[i], load)
 
 
+#: Fits again at most of a shooting mission whose fitted schedule takes an ``auto`` leg past
+#: its margin (:func:`lengthened_for_the_fit`): each lengthens those legs by the factor
+#: their fitted plateaus ask for.
+MAX_AUTO_REFITS = 4
+
+
+def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
+                           plateau_leg: np.ndarray, layout: ThrusterLayout, margin: float,
+                           method: str) -> tuple[tuple, dict]:
+    """The ``auto`` legs (``chosen``) judged on the shooting fit's plateaus instead of Eq. 18's.
+
+    The fit reshapes a leg's plateaus to reach its end and follow its path: split into
+    pieces of at most ``max_plateau_s``, they follow the Eq. 15 control's rise and fall, so
+    the largest of them can exceed the Eq. 18 means that the search used. A 5 m surge at
+    its ``auto`` 9.382 s, for example, reaches 111 % of H1's reverse range, not 90 %. The
+    criterion is the search's (:func:`_shortest_duration`), on the fitted plateaus
+    ``plateau_wrench`` (6, P) of the legs of the plan whose path is the ``auto`` leg's
+    (``plateau_leg`` (P,)).
+
+    Returns the records, those of the legs already lengthened (``limited_by: "fit"``) with
+    the thruster and load of their fitted plateaus, and the durations the legs that still
+    break the criterion get next, by path. A leg's next duration is T √(load / (1 − margin))
+    rounded up, as if its whole thrust scaled as 1/T² (the hold part does not, so a leg
+    may take more than one lengthening), and at least 1 % longer."""
+    box = _shrunk(layout, margin)
+    records, longer = [], {}
+    for c in chosen:
+        legs = [k for k, leg in enumerate(plan.legs) if leg.path == c.path]
+        wrench = plateau_wrench[:, np.isin(plateau_leg, legs)]
+        thrust = allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+        load, i = _load(layout, thrust)
+        fits = (load <= 1.0 - margin + 1e-12 if method == "pinv" else
+                not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE))
+        if c.limited_by == "fit" or not fits:
+            c = replace(c, limited_by="fit", thruster=layout.names[i], load=load)
+        if not fits:
+            grow = math.sqrt(load / (1.0 - margin)) if method == "pinv" and margin < 1.0 else 1.0
+            longer[c.path] = _round_up(c.duration_s * max(grow, 1.01))
+        records.append(c)
+    return tuple(records), longer
+
+
 def chosen_durations_json(chosen) -> list[dict]:
     """The ``auto`` durations for plan.json, ``odinc plan`` and the compile summary."""
     return [{"field": format_path(c.path + ("duration_s",)), "label": c.label,
@@ -317,5 +361,15 @@ def chosen_duration_line(entry: dict) -> str:
     why = (f"{load} (thrusters.margin {entry['margin']:g})" if entry["limited_by"] == "thrusters"
            else f"long enough for the shooting fit in the working thrusters' span; {load}"
            if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.failures.replan)
+           else _fit_text(entry, load) if entry["limited_by"] == "fit"
            else f"the fastest the schema allows for this leg; {load}")
     return f"{entry['field']}: auto = {entry['duration_s']:g} s ({entry['label']}): {why}"
+
+
+def _fit_text(entry: dict, load: str) -> str:
+    """Why a ``limited_by: "fit"`` leg lasts what it does (:func:`lengthened_for_the_fit`)."""
+    if entry["load"] <= 1.0 - entry["margin"] + 1e-9:
+        return (f"lengthened until the shooting fit's plateaus keep thrusters.margin "
+                f"{entry['margin']:g}; {load}")
+    return (f"lengthened {MAX_AUTO_REFITS} times for the shooting fit, whose plateaus still "
+            f"leave thrusters.margin {entry['margin']:g}: {load}")
