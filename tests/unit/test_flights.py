@@ -146,8 +146,9 @@ def test_the_refusal_names_each_leg_that_misses_with_its_residual():
     error = fit_failure(legs, {1: "the 30 Gauss–Newton steps ran out"}, {1: r})
     assert str(error).startswith(
         "shooting: the schedule cannot be made to reach the end of rotate (legs[1]) at rest "
-        "(within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by default); lengthen the leg, or fly the "
-        "Eq. 18 schedule with discretise.method: impulse (--method impulse)")
+        "(within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by default); lengthen a short leg or split "
+        "a long one (open loop, a long leg drifts), or fly the Eq. 18 schedule with "
+        "discretise.method: impulse (--method impulse)")
     (detail,) = error.details
     assert detail.path == ("legs", 1)
     assert detail.message == ("rotate (legs[1]): the 30 Gauss–Newton steps ran out; leg end off "

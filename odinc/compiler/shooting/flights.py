@@ -210,5 +210,6 @@ def fit_failure(legs, reasons: dict, residuals: dict) -> InfeasibleError:
     names = ", ".join(legs[i].label for i in reasons)
     return InfeasibleError(f"shooting: the schedule cannot be made to reach the end of "
                            f"{names} at rest (within 1 mm, 0.05 deg, 1 mm/s, 0.05 deg/s by "
-                           f"default); lengthen the leg, or fly the Eq. 18 schedule with "
+                           f"default); lengthen a short leg or split a long one (open loop, "
+                           f"a long leg drifts), or fly the Eq. 18 schedule with "
                            f"discretise.method: impulse (--method impulse)", details)
