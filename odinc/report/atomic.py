@@ -137,25 +137,32 @@ def _create(target: Path) -> tuple[int, str]:
 
 @contextlib.contextmanager
 def _directory_locks(directories: list[Path]) -> Iterator[None]:
-    """Hold an exclusive ``flock`` on each directory (sorted: two writers never deadlock),
-    so that two odinc runs writing into one directory write their sets one after the other
-    and each set is renamed into place whole. A file system without locks on directories
-    (some network ones) is written without."""
+    """Hold an exclusive ``flock`` on each directory (each once, however it is spelled:
+    ``out`` and ``/abs/out``, ``sub/..`` or a symlink to it are one directory, whose second
+    lock would wait for the first for ever; in the order of their device and inode, so that
+    two writers never deadlock), so that two odinc runs writing into one directory write
+    their sets one after the other and each set is renamed into place whole. A file system
+    without locks on directories (some network ones) is written without."""
     import fcntl
 
-    fds = []
+    fds: dict[tuple[int, int], int] = {}  # (device, inode) -> descriptor
     try:
-        for directory in sorted(set(directories), key=str):
+        for directory in directories:
             try:
                 fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
             except OSError:
                 continue
-            fds.append(fd)
+            st = os.fstat(fd)
+            if (st.st_dev, st.st_ino) in fds:
+                os.close(fd)
+            else:
+                fds[st.st_dev, st.st_ino] = fd
+        for key in sorted(fds):
             with contextlib.suppress(OSError):  # a waiting second run: SIGTERM still ends it
-                fcntl.flock(fd, fcntl.LOCK_EX)
+                fcntl.flock(fds[key], fcntl.LOCK_EX)
         yield
     finally:
-        for fd in fds:
+        for fd in fds.values():
             os.close(fd)  # releases the lock
 
 

@@ -285,3 +285,22 @@ def test_a_sigterm_during_the_renames_arrives_after_the_last(tmp_path, monkeypat
     finally:
         signal.signal(signal.SIGTERM, previous)
     assert sent == [tmp_path / "f0"] and seen == [["new 0\n", "new 1\n", "new 2\n"]]
+
+
+def test_one_directory_spelled_several_ways_is_locked_once(tmp_path, monkeypatch):
+    """``out`` and ``/abs/out``, ``sub/../out`` and a symlink to it are one directory: locked
+    once, or the second flock waits for the first, held by the same process, for ever (a
+    CLI's outputs given as ``--csv a.csv --plot $PWD/b.png`` hung with no message)."""
+    out = tmp_path / "out"
+    (tmp_path / "sub").mkdir()
+    out.mkdir()
+    (tmp_path / "link").symlink_to(out)
+    monkeypatch.chdir(tmp_path)
+    files = {Path("out/a.txt"): "a", out / "b.txt": "b", Path("sub/../out/c.txt"): "c",
+             Path("link/d.txt"): "d"}
+    done = threading.Event()
+    writer = threading.Thread(target=lambda: (write_atomically(files), done.set()), daemon=True)
+    writer.start()
+    writer.join(timeout=30)  # a hung writer stays blocked in its daemon thread
+    assert done.is_set(), "write_atomically waited on its own lock"
+    assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt", "c.txt", "d.txt"]
