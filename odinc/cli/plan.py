@@ -49,6 +49,10 @@ def plan(
     plot = png_path("--plot", plot, mission)
     workers, address = parallel_options(workers, executor)
     png_option("--coverage-plot", coverage_plot)  # before any work
+    if plot is not None and coverage_plot is not None and plot.resolve() == coverage_plot.resolve():
+        from odinc.cli.usage import OptionError
+
+        raise OptionError("--coverage-plot", f"{coverage_plot} is also given to --plot")
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof, fit=fit,
                                         workers=workers, dask_address=address)
     declared = method.value if method is not None else loaded.mission.discretise.method

@@ -97,6 +97,13 @@ def test_coverage_plot_refusals(tmp_path):
     assert (r.exit_code, r.stdout) == (2, "")
     assert r.stderr == (f"{blocked}: --coverage-plot: cannot write the plot there: "
                         f"{tmp_path / 'file'} is not a directory\n")
+    # One file for both plots, however spelled: one of them would be lost without a word.
+    spelled = tmp_path / "sub" / ".." / "p.png"
+    r = runner.invoke(app, ["plan", _file(tmp_path, BULB), "--plot", str(tmp_path / "p.png"),
+                            "--coverage-plot", str(spelled)])
+    assert (r.exit_code, r.stdout) == (2, "")
+    assert r.stderr == f"odinc: --coverage-plot: {spelled} is also given to --plot\n"
+    assert not (tmp_path / "p.png").exists()
 
 
 @pytest.fixture
