@@ -383,7 +383,16 @@ def read_regular(name: str, *, dir_fd: int | None = None, max_bytes: int,
         now = os.fstat(fd)
         if not stat.S_ISREG(now.st_mode) or (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
             raise Refused("changed while it was opened: refused, not read")
-        data = fh.read(max_bytes + 1)
+        # In pieces: read(max_bytes + 1) allocates that much at once, and max_bytes is a
+        # manifest's recorded size, which an edited manifest can make a petabyte.
+        pieces, size = [], 0
+        while size <= max_bytes:
+            piece = fh.read(min(max_bytes + 1 - size, 1 << 20))
+            if not piece:
+                break
+            pieces.append(piece)
+            size += len(piece)
+        data = b"".join(pieces)
     if len(data) > max_bytes:
         raise Refused(f"grew past the {max_bytes} bytes expected while it was read: refused")
     return data

@@ -202,6 +202,17 @@ def test_names_from_a_file_are_shown_on_one_line():
 
 
 # --- reading a file that must be a regular file ------------------------------------------------
+def test_read_regular_allocates_what_it_reads_not_its_cap(tmp_path):
+    """The cap is a manifest's recorded size, which an edited manifest can make a petabyte:
+    read(cap + 1) allocated that at once (MemoryError: verify said exit 4, out of memory).
+    A small file under a huge cap is read as it is."""
+    (tmp_path / "m.json").write_bytes(b"12345")
+    assert read_regular(str(tmp_path / "m.json"), max_bytes=10**15) == b"12345"
+    big = bytes(range(256)) * 9000  # over one piece of 1 MiB
+    (tmp_path / "big").write_bytes(big)
+    assert read_regular(str(tmp_path / "big"), max_bytes=10**15) == big
+
+
 def test_read_regular_reads_a_regular_file_up_to_its_cap(tmp_path):
     (tmp_path / "m.json").write_bytes(b"12345")
     assert read_regular(str(tmp_path / "m.json"), max_bytes=5) == b"12345"
