@@ -20,6 +20,8 @@ from odinc.errors import EnvironmentFailure, WorkerError
 
 #: The scheme of a Dask scheduler address: ``dask://HOST:PORT``.
 DASK_SCHEME = "dask://"
+#: How long a command waits for the Dask scheduler of ``--executor`` to have a worker, s.
+DASK_WORKER_WAIT_S = 30.0
 #: How much lower than the command's process a :class:`JobPool`'s local workers run
 #: (``os.nice``). The shooting fit's solves leg by leg stay in the command's process, in
 #: order, while the workers fly the tracking of the legs solved before: with as many
@@ -42,9 +44,26 @@ def parse_executor(text: str | None) -> str | None:
     if not text.startswith(DASK_SCHEME):
         raise ValueError(f"expected 'local' or {DASK_SCHEME}HOST:PORT, got {text!r}")
     host, sep, port = text[len(DASK_SCHEME):].rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"expected {DASK_SCHEME}HOST:PORT with a port in 1..65535, got {text!r}")
+    if (not sep or not _is_host(host) or not (port.isascii() and port.isdigit())
+            or not 0 < int(port) < 65536):
+        raise ValueError(f"expected {DASK_SCHEME}HOST:PORT with a host name, an IPv4 address or "
+                         f"[an IPv6 one] and a port in 1..65535, got {text!r}")
     return f"tcp://{host}:{port}"
+
+
+def _is_host(host: str) -> bool:
+    """Whether ``host`` is a DNS name (ASCII letters, digits, ``-`` and ``.``), an IPv4
+    address or a bracketed IPv6 one: what distributed can connect to, so that a slip such as
+    ``dask://tcp://h:1`` is a bad option at once, not an internal error after a minute."""
+    import ipaddress
+    import re
+
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            return isinstance(ipaddress.ip_address(host[1:-1]), ipaddress.IPv6Address)
+        except ValueError:
+            return False
+    return re.fullmatch(r"[A-Za-z0-9](?:[A-Za-z0-9.-]{0,251}[A-Za-z0-9])?", host) is not None
 
 
 def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int = 1,
@@ -108,7 +127,14 @@ def _client(address: str):
         from distributed import Client
     except ImportError as exc:
         raise ImportError("--executor dask://: needs the optional extra: pip install 'odinc[dask]'") from exc
-    return Client(address, set_as_default=False)
+    client = Client(address, set_as_default=False)
+    try:
+        # A scheduler with no workers takes the jobs and never runs them: a hang, not a fit.
+        client.wait_for_workers(1, timeout=DASK_WORKER_WAIT_S)
+    except (TimeoutError, OSError) as exc:
+        client.close()
+        raise OSError(f"it has no workers (none came in {DASK_WORKER_WAIT_S:g} s)") from exc
+    return client
 
 
 def _dask_jobs(fn, jobs, address: str) -> Iterator[Any]:

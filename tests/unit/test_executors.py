@@ -205,6 +205,21 @@ def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):
         _same(one, _fit(monkeypatch, dask_address=cluster.scheduler_address))
 
 
+def test_a_dask_scheduler_with_no_workers_is_refused_not_waited_on(monkeypatch):
+    """A scheduler with no workers takes the jobs and never runs them: the command hung.
+    It is refused once none has come in DASK_WORKER_WAIT_S (here 0.5 s), as one that cannot
+    be reached (exit 2 on the command line)."""
+    distributed = pytest.importorskip("distributed")
+    from odinc.integrate import executors
+
+    monkeypatch.setattr(executors, "DASK_WORKER_WAIT_S", 0.5)
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None,
+                                  protocol="tcp://", host="127.0.0.1") as cluster:
+        with JobPool(2, cluster.scheduler_address) as pool, pytest.raises(
+                OSError, match="it has no workers"):
+            pool.map(_square, [1, 2, 3])
+
+
 #: A parallel leg whose states have no closed form (an earth-frame move beside a yaw): its
 #: plan holds the integrated kinematics, which the jobs carry to the workers.
 PARALLEL = """odinc: 1

@@ -25,7 +25,14 @@ def test_executor_addresses():
 
     assert parse_executor(None) is None and parse_executor("local") is None
     assert parse_executor("dask://10.0.0.2:8786") == "tcp://10.0.0.2:8786"
-    for bad in ("dask://host", "tcp://h:1", "dask://:8786", "dask://h:99999"):
+    assert parse_executor("dask://sched-1.lab.example:8786") == "tcp://sched-1.lab.example:8786"
+    assert parse_executor("dask://[::1]:8786") == "tcp://[::1]:8786"
+    # Dask prints its addresses as tcp://...: pasted after dask:// it is a bad option at once
+    # (it was an internal error after a minute), as are a broken IPv6 address, a path and
+    # digits that are not ASCII.
+    for bad in ("dask://host", "tcp://h:1", "dask://:8786", "dask://h:99999",
+                "dask://tcp://x:1", "dask://[::1:1", "dask://[1.2.3.4]:1", "dask://a/b:1",
+                "dask://h:\uff18\uff17", "dask://h:\u0663", "dask://-h:1"):
         with pytest.raises(ValueError, match="dask://HOST:PORT"):
             parse_executor(bad)
 
