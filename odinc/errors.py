@@ -50,6 +50,13 @@ def format_path(path: FieldPath) -> str:
     return out or "(root)"
 
 
+def printable(text: str) -> str:
+    """``text`` with its unprintable characters escaped (``\\n``, ``\\x1b``): a file name in
+    the head of an error line, which must stay one line whatever the name holds."""
+    return text if text.isprintable() else "".join(
+        c if c.isprintable() else _escape(c) for c in text)
+
+
 def _escape(char: str) -> str:
     code = ord(char)
     return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
@@ -81,7 +88,7 @@ class Problem(ValueRecord):
         return replace(self, file=file, line=line, column=column)
 
     def __str__(self) -> str:
-        where = self.file or "<mission>"
+        where = printable(self.file) if self.file else "<mission>"
         if self.line is not None:
             where += f":{self.line}:{self.column or 1}"
         if not self.path:  # the whole file: no field to name
@@ -136,7 +143,8 @@ class InfeasibleError(OdincError, RuntimeError):
         details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d
                    for d in self.details]
         _, line, col = locate(path)
-        return InfeasibleError(f"{file}:{line or 1}:{col or 1}: {format_path(path)}: {self}", details)
+        return InfeasibleError(f"{printable(file)}:{line or 1}:{col or 1}: {format_path(path)}: "
+                               f"{self}", details)
 
 
 class WorkerError(OdincError, ValueError):

@@ -87,3 +87,14 @@ def test_exit_codes_of_each_family():
     assert ENVIRONMENT_EXIT == 4
     assert issubclass(WorkerError, ValueError) and issubclass(TooLargeError, ValueError)
     assert not issubclass(EnvironmentFailure, (ValueError, RuntimeError))
+
+
+def test_a_file_name_with_a_line_break_stays_on_its_line():
+    """A mission file named ``new<LF>line.yaml`` (or with an escape sequence): its name
+    heads each error line escaped, so one problem stays one located line (a raw line break
+    split it, and let a file name print lines of its own)."""
+    p = Problem(("legs",), "must be a list, got 5", "new\nline\x1b[2J.yaml", 3, 7)
+    assert str(p) == "new\\x0aline\\x1b[2J.yaml:3:7: legs: must be a list, got 5"
+    e = InfeasibleError("saturates").located("a\nb.yaml", lambda path: ("a\nb.yaml", 4, 3))
+    assert str(e) == "a\\x0ab.yaml:4:3: legs: saturates"
+    assert str(Problem((), "x", "plain name.yaml", 1, 1)) == "plain name.yaml:1:1: x"
