@@ -213,11 +213,11 @@ def test_a_dask_scheduler_with_no_workers_is_refused_not_waited_on(monkeypatch):
     from odinc.integrate import executors
 
     monkeypatch.setattr(executors, "DASK_WORKER_WAIT_S", 0.5)
-    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None,
-                                  protocol="tcp://", host="127.0.0.1") as cluster:
-        with JobPool(2, cluster.scheduler_address) as pool, pytest.raises(
-                OSError, match="it has no workers"):
-            pool.map(_square, [1, 2, 3])
+    cluster = distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None,
+                                       protocol="tcp://", host="127.0.0.1")
+    with cluster, JobPool(2, cluster.scheduler_address) as pool, pytest.raises(
+            OSError, match="it has no workers"):
+        pool.map(_square, [1, 2, 3])
 
 
 #: A parallel leg whose states have no closed form (an earth-frame move beside a yaw): its
