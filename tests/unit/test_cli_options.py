@@ -69,8 +69,8 @@ def test_parallel_options_refuse_workers_out_of_range(workers):
 
 @pytest.mark.parametrize("text, message", [
     ("tcp://h:1", "--executor: expected 'local' or dask://HOST:PORT, got 'tcp://h:1'"),
-    *((bad, "--executor: expected dask://HOST:PORT with a host name, an IPv4 address or [an IPv6 "
-            f"one] and a port in 1..65535, got {bad!r}")
+    *((bad, ("--executor: expected dask://HOST:PORT with a host name, an IPv4 address or "
+             f"[an IPv6 one] and a port in 1..65535, got {bad!r}"))
       for bad in ("dask://h", "dask://h:0", "dask://tcp://h:8786")),
 ])
 def test_parallel_options_refuse_a_bad_executor(text, message):
