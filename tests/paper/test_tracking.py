@@ -291,25 +291,34 @@ def _tumbling(roll_deg, pitch_deg, yaw_deg, delta_m, move_s, back_s) -> str:
             f"duration_s: {back_s}}}\ndiscretise: {{max_path_deviation_m: 10}}\n")
 
 
-@pytest.mark.parametrize("text, code", [
+@pytest.mark.parametrize("text", [
     # Its tracked second solve flew a trial whose variational equations overflowed: a NaN
     # Jacobian, then "SVD did not converge" (exit 3) with numpy's warnings on stderr.
-    (_tumbling(129.25, 8.57, 42.11, [0.91, -0.91, 0.28], 9.73, 24.38), 0),
-    # Derivatives near the floats' range: the step's scaled Jacobian overflowed (exit 3).
-    (_tumbling(174.31, -19.2, 11.58, [-0.13, -0.48, -0.2], 5.11, 18.3), 1),
-], ids=["overflowed-derivatives", "huge-jacobian"])
+    _tumbling(129.25, 8.57, 42.11, [0.91, -0.91, 0.28], 9.73, 24.38),
+    # Derivatives near the floats' range: the step's scaled Jacobian overflowed (exit 3);
+    # once that was no step, the solve after the tracking pass stalled on "back" (exit 1),
+    # which its first solve had reached: the fit is made again with both legs untracked.
+    _tumbling(174.31, -19.2, 11.58, [-0.13, -0.48, -0.2], 5.11, 18.3),
+], ids=["overflowed-derivatives", "lost-to-tracking"])
 @pytest.mark.filterwarnings("error::RuntimeWarning")  # numpy's would reach the user's stderr
-def test_a_tumbling_trial_is_a_failed_flight_not_a_crash(tmp_path, text, code):
+def test_a_tumbling_trial_is_a_failed_flight_and_a_leg_lost_to_tracking_is_fitted_untracked(
+        tmp_path, text):
     """A flight whose derivatives leave the floats' range is one that cannot be linearised
     (a failed trial, as one that cannot be integrated), and a step the floats cannot hold is
-    no step (the solve stalls and names the leg). Either way the command ends as the
-    contract says: the first mission compiles, the second cannot be flown as asked (exit 1,
-    its leg named), every stderr line odinc's own."""
+    no step. A leg whose first solve reached its end and whose solve after the tracking pass
+    does not is fitted again untracked, with the leg before it. Both missions compile, every
+    leg end within the required bounds, and the same bits with --workers 2."""
     path = tmp_path / "tumble.yaml"
     path.write_text(text, encoding="utf-8")
-    r = CliRunner().invoke(app, ["check", str(path), "--allow-saturation"])
-    err = r.stderr if hasattr(r, "stderr") else r.output
-    assert r.exit_code == code, r.output
-    assert "internal error" not in err, err
-    if code == 1:
-        assert "back (legs[1])" in unwrapped(err), err
+    outputs = []
+    for workers in ("1", "2"):
+        out = tmp_path / workers
+        r = CliRunner().invoke(app, ["compile", str(path), "-o", str(out), "--allow-saturation",
+                                     "--workers", workers])
+        assert r.exit_code == 0, r.output
+        outputs.append({p.name: p.read_bytes() for p in out.iterdir()})
+    assert outputs[0] == outputs[1]
+    ends = json.loads(outputs[0]["tumble.plan.json"])["shooting"]["leg_ends"]
+    assert len(ends) == 2
+    for end in ends:
+        assert end["position_error_m"] <= END_M and end["attitude_error_deg"] <= END_DEG, end

@@ -277,6 +277,21 @@ def refine_schedule(
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
     fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool, max_iterations)
     solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
+    while track and fit.lost:
+        # Legs whose first solve reached their end and whose solve after the tracking pass
+        # did not: the pass moved them (or their entry, the leg before's last plateau) where
+        # no step gets back. The fit again, from its start, with those legs and the legs
+        # before them left untracked (at most every leg once: the set only grows).
+        untracked = fit.untracked | {j for i in fit.lost for j in (i - 1, i) if j >= 0}
+        if untracked == fit.untracked:
+            break
+        spent = counters
+        fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
+                                       max_iterations)
+        fit.untracked = frozenset(untracked)
+        counters.absorb(spent)  # the tally counts the fit that was undone too
+        solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track,
+                   pool)
     initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
     from odinc.compiler.shooting.deviation import leg_deviations
@@ -312,6 +327,13 @@ class _Counters:
         self.flights += solved.flights
         self.batch_runs += solved.batch_runs
 
+    def absorb(self, other: _Counters) -> None:
+        """Count ``other``'s tally too (a fit that was undone)."""
+        self.iterations += other.iterations
+        self.jacobians += other.jacobians
+        self.flights += other.flights
+        self.batch_runs += other.batch_runs
+
 
 class _Fit:
     """The fit as it goes (one fit's, so mutable): the layout (split where legs need it),
@@ -320,7 +342,7 @@ class _Fit:
     did not)."""
 
     __slots__ = ("again", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
-                 "legs", "long_s", "plan", "retried", "values", "why")
+                 "legs", "long_s", "lost", "plan", "retried", "untracked", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
@@ -337,6 +359,11 @@ class _Fit:
         #: chunk by chunk (``chunks``: lists of consecutive leg indices).
         self.deviation: np.ndarray | None = None
         self.chunks: list[list[int]] | None = None
+        #: The legs the tracking pass leaves alone (refine_schedule: those it lost once).
+        self.untracked: frozenset[int] = frozenset()
+        #: The legs whose first solve reached its aim and whose solve after the tracking
+        #: pass missed the required bounds (odinc.compiler.shooting.order._solve_again).
+        self.lost: set[int] = set()
 
     def split(self, layout: PlateauLayout, k: int) -> None:
         """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its

@@ -197,7 +197,8 @@ def _track_job_of(fit: _Fit, settings: LegSettings, chunk: list) -> tuple:
     """The tracking of the chunk's legs whose end was reached (``settings.aim``: that of the
     first solves), with a copy of the values."""
     aim = settings.aim
-    reached = [fit.legs[i] for i in chunk if aim.scaled(fit.final[:, i])[0] <= 1.0]
+    reached = [fit.legs[i] for i in chunk
+               if i not in fit.untracked and aim.scaled(fit.final[:, i])[0] <= 1.0]
     return (settings.model, fit.plan, fit.layout, reached, fit.values.copy(),
             settings.jacobian_tolerance, settings.projector)
 
@@ -331,6 +332,8 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
         if fit.legs[i].plateaus.size != plateaus:  # split: the repair pass starts from it
             fit.end_jacobians[i] = redo.jacobian
     fit.final[:, i] = redo.residual
+    if required is not None and reached and required.scaled(redo.residual)[0] > 1.0:
+        fit.lost.add(i)  # refine_schedule fits again with it untracked
     if aim.scaled(redo.residual)[0] > 1.0 and reached:
         fit.why[i] = why or ("in its solve after the tracking pass, " + (
             "the residual stops falling" if redo.stalled else
