@@ -126,6 +126,10 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     """
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
+    wide = _wide_text(raw)
+    if wide is not None:  # its NULs are half of every ASCII character: not binary, and fixable
+        raise MissionError(Problem((), f"{wide} text (its byte order mark says so): a mission is "
+                                   "UTF-8 YAML; save it as UTF-8", display, 1, 1))
     if b"\x00" in raw:
         raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission",
                                    display, *position(raw, raw.index(b"\x00"))))
@@ -164,6 +168,18 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
         raise MissionError(source.problem((), f"the file name {show(stem)} cannot name the "
                                           "outputs; set 'name:' (letters, digits, '.', '_', '-')"))
     return LoadedMission(mission, name, source, raw)
+
+
+def _wide_text(raw: bytes) -> str | None:
+    """``"UTF-16"`` or ``"UTF-32"`` when ``raw`` starts with that encoding's byte order mark
+    (what a Windows editor's "Unicode" saves), else None."""
+    import codecs
+
+    if raw.startswith((codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE)):
+        return "UTF-32"
+    if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        return "UTF-16"
+    return None
 
 
 def load_mission(path: str | Path) -> LoadedMission:

@@ -123,6 +123,19 @@ def test_nul_and_non_utf8_bytes_are_located_in_characters():
         "m.yaml:2:15: not UTF-8 text (byte 24): a mission is a YAML text file; save it as UTF-8")
 
 
+@pytest.mark.parametrize("encoding, name", [("utf-16", "UTF-16"), ("utf-16-be", "UTF-16"),
+                                            ("utf-32", "UTF-32")])
+def test_utf16_and_utf32_text_is_named_not_called_binary(encoding, name):
+    """What a Windows editor saves as "Unicode": its NULs are half of each ASCII character,
+    and "a binary file" would send a tired user looking for the wrong thing."""
+    raw = GOOD.encode(encoding)
+    if encoding == "utf-16-be":
+        raw = b"\xfe\xff" + raw
+    assert _parse_problem(raw) == (
+        f"m.yaml:1:1: {name} text (its byte order mark says so): a mission is UTF-8 YAML; save "
+        "it as UTF-8")
+
+
 def test_a_byte_order_mark_is_not_part_of_the_text():
     """A UTF-8 byte order mark is no character of the first line (editors do not show it):
     neither the first key nor the columns of line 1 count it."""
