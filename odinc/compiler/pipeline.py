@@ -328,6 +328,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     from odinc.integrate.executors import IN_PROCESS, JobPool
 
     fitted = d.method == "shooting"
+    undone = (0, 0)  # flights and batch runs of the fits an `auto` leg's lengthening redid
     with JobPool(workers, dask_address) if fitted else nullcontext(IN_PROCESS) as pool:
         for refits in itertools.count():
             plan, nearest, impulse, shooting = _planned(spec, model, layout, rewrite, pool,
@@ -343,7 +344,10 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                 auto_durations, plan, np.stack([p.wrench for p in shooting.schedule.plateaus], axis=1),
                 shooting.plateau_leg, layout, spec.margin, spec.allocation)
             if not longer or refits == MAX_AUTO_REFITS:
+                shooting = replace(shooting, flights=shooting.flights + undone[0],
+                                   batch_runs=shooting.batch_runs + undone[1])
                 break
+            undone = (undone[0] + shooting.flights, undone[1] + shooting.batch_runs)
             spec = with_record_durations(spec, longer)
             auto_durations = tuple(replace(c, duration_s=longer[c.path]) if c.path in longer
                                    else c for c in auto_durations)

@@ -335,9 +335,12 @@ def test_under_the_shooting_fit_an_auto_leg_keeps_the_margin_on_the_fitted_plate
 
 def test_lengthened_for_the_fit_scales_each_leg_by_the_load_it_asks_for():
     """On given plateaus: a leg whose fitted plateaus load H1 to 1.2 (over 0.9) gets
-    T √(1.2 / 0.9) rounded up to four digits, and its record says ``fit`` with that load; a
-    leg within the margin is left as it is; one already lengthened keeps ``fit`` with its
-    new load and asks for nothing."""
+    T √(1.2 / 0.9) rounded up to four digits, and its record says ``fit`` with that load,
+    not within the margin; a leg within the margin is left as it is; one already lengthened
+    keeps ``fit`` with its new load and asks for nothing. Under ``bounded`` the growth is
+    pinv's load's too (thrusts within the margin cannot say how far off a wrench is). Left
+    alone: pieces that share a path (``lost_dof: replan``'s, which the duration does not
+    reach), and a load no duration lowers (a thruster with no thrust that way)."""
     from types import SimpleNamespace
 
     layout = odin8_layout()
@@ -347,16 +350,42 @@ def test_lengthened_for_the_fit_scales_each_leg_by_the_load_it_asks_for():
     def x_for(load):  # the surge force that loads the reverse-thrusting units to ``load``
         return load / reverse
 
-    plan = SimpleNamespace(legs=[SimpleNamespace(path=("legs", 0)), SimpleNamespace(path=("legs", 1)),
-                                 SimpleNamespace(path=("legs", 2))])
-    wrench = np.zeros((6, 3))
-    wrench[0] = [x_for(1.2), x_for(0.5), x_for(0.8)]
+    paths = [("legs", 0), ("legs", 1), ("legs", 2), ("legs", 3), ("legs", 3)]
+    plan = SimpleNamespace(legs=[SimpleNamespace(path=p, duration_s=10.0) for p in paths])
+    wrench = np.zeros((6, 5))
+    wrench[0] = [x_for(1.2), x_for(0.5), x_for(0.8), x_for(1.5), x_for(1.5)]
     base = auto_duration.ChosenDuration(("legs", 0), "a", 10.0, 0.1, "thrusters", "H1", 0.9)
     chosen = (base, replace(base, path=("legs", 1), label="b"),
-              replace(base, path=("legs", 2), label="c", limited_by="fit"))
+              replace(base, path=("legs", 2), label="c", limited_by="fit"),
+              replace(base, path=("legs", 3), label="pieces"))
+    longer_s = auto_duration._round_up(10.0 * math.sqrt(1.2 / 0.9))
+    for method in ("pinv", "bounded"):
+        records, longer = auto_duration.lengthened_for_the_fit(
+            chosen, plan, wrench, np.arange(5), layout, 0.1, method)
+        assert longer == {("legs", 0): longer_s}, method
+        assert records[0].limited_by == "fit" and not records[0].within_margin
+        assert math.isclose(records[0].load, 1.2, rel_tol=1e-9), method
+        assert records[1] == chosen[1] and records[3] == chosen[3]
+        assert records[2].limited_by == "fit" and records[2].within_margin
+        assert math.isclose(records[2].load, 0.8, rel_tol=1e-9) or method == "bounded"
+    one_way = replace(layout, curves=tuple(ThrusterCurve(c.voltage_v, np.maximum(c.thrust_n, 0.0))
+                                           for c in layout.curves))
     records, longer = auto_duration.lengthened_for_the_fit(
-        chosen, plan, wrench, np.array([0, 1, 2]), layout, 0.1, "pinv")
-    assert longer == {("legs", 0): auto_duration._round_up(10.0 * math.sqrt(1.2 / 0.9))}
-    assert records[0].limited_by == "fit" and math.isclose(records[0].load, 1.2, rel_tol=1e-9)
-    assert records[1] == chosen[1]
-    assert records[2].limited_by == "fit" and math.isclose(records[2].load, 0.8, rel_tol=1e-9)
+        chosen[:1], plan, wrench, np.arange(5), one_way, 0.1, "pinv")
+    assert longer == {} and records[0].load == math.inf and not records[0].within_margin
+    entry = auto_duration.chosen_durations_json(records)[0]
+    assert entry["within_margin"] is False
+    assert "whose plateaus still leave thrusters.margin 0.1" in auto_duration.chosen_duration_line(entry)
+
+
+def test_under_the_shooting_fit_a_bounded_auto_leg_is_lengthened_until_realisable():
+    """The same surge under ``allocation: bounded``: at its Eq. 18 ``auto`` duration its
+    fitted plateaus cannot be realised within the margin (refused for saturation); judged
+    on them and lengthened by pinv's load, it compiles, within the margin, none saturating."""
+    bounded = {"preset": "odin8", "allocation": "bounded"}
+    c = compile_mission(surge("auto", discretise={"method": "shooting"}, thrusters=bounded))
+    (eq18,) = compile_mission(surge("auto", thrusters=bounded)).auto_durations
+    (chosen,) = c.auto_durations
+    assert eq18.limited_by == "thrusters" and chosen.limited_by == "fit" and chosen.within_margin
+    assert chosen.duration_s > 1.05 * eq18.duration_s  # more than four 1 % steps
+    assert len(c.thrusts.saturation) == 0 and fits_within(c, 1.0)

@@ -70,6 +70,10 @@ class ChosenDuration(ValueRecord):
         thrusts the criterion uses: pinv's, or under ``bounded`` the least-norm thrusts
         within the shrunken ranges (the compiled bounded thrusts, least-norm within the
         full ranges, may use more of the margin); with ``fit``, of the fitted plateaus.
+    within_margin : bool
+        With ``fit``: whether the last fit's plateaus keep the margin (False when the
+        lengthenings ran out, or a thruster is asked for thrust it has not in that direction;
+        under ``bounded`` the load is then pinv's, which says how far off they are).
     """
 
     path: tuple
@@ -79,6 +83,7 @@ class ChosenDuration(ValueRecord):
     limited_by: str
     thruster: str
     load: float
+    within_margin: bool = True
 
 
 def with_durations(mission: MissionRecord, durations: dict) -> MissionRecord:
@@ -321,27 +326,41 @@ def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
     the largest of them can exceed the Eq. 18 means that the search used. A 5 m surge at
     its ``auto`` 9.382 s, for example, reaches 111 % of H1's reverse range, not 90 %. The
     criterion is the search's (:func:`_shortest_duration`), on the fitted plateaus
-    ``plateau_wrench`` (6, P) of the legs of the plan whose path is the ``auto`` leg's
-    (``plateau_leg`` (P,)).
+    ``plateau_wrench`` (6, P) of the plan's leg whose path is the ``auto`` leg's
+    (``plateau_leg`` (P,)). A leg not planned as itself (the pieces ``lost_dof: replan``
+    puts in its place, which share its path and which its duration does not reach) is left
+    as it is.
 
-    Returns the records, those of the legs already lengthened (``limited_by: "fit"``) with
-    the thruster and load of their fitted plateaus, and the durations the legs that still
-    break the criterion get next, by path. A leg's next duration is T √(load / (1 − margin))
-    rounded up, as if its whole thrust scaled as 1/T² (the hold part does not, so a leg
-    may take more than one lengthening), and at least 1 % longer."""
+    Returns the records, those of the legs judged again (``limited_by: "fit"``) with the
+    thruster and load of their fitted plateaus and whether those keep the margin, and the
+    durations the legs that break the criterion get next, by path. A leg's next duration is
+    T √(load / (1 − margin)) rounded up, the load its pinv thrusts' (under ``bounded`` too,
+    whose thrusts within the margin cannot tell how far off a wrench is), as if its whole
+    thrust scaled as 1/T² (the hold part does not, so a leg may take more than one
+    lengthening; a neighbour's entry ramp can make it take more than it needs), at least
+    1 % longer. A load that no duration lowers (a thruster asked for thrust it has not in
+    that direction) lengthens nothing."""
     box = _shrunk(layout, margin)
     records, longer = [], {}
     for c in chosen:
         legs = [k for k, leg in enumerate(plan.legs) if leg.path == c.path]
-        wrench = plateau_wrench[:, np.isin(plateau_leg, legs)]
-        thrust = allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
-        load, i = _load(layout, thrust)
-        fits = (load <= 1.0 - margin + 1e-12 if method == "pinv" else
-                not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE))
+        if len(legs) != 1 or plan.legs[legs[0]].duration_s != c.duration_s:
+            records.append(c)
+            continue
+        wrench = plateau_wrench[:, plateau_leg == legs[0]]
+        pinv_load, pinv_i = _load(layout, allocate_pinv(layout, wrench))
+        if method == "pinv":
+            load, i, fits = pinv_load, pinv_i, pinv_load <= 1.0 - margin + 1e-12
+        else:
+            thrust = allocate_bounded(box, wrench)
+            fits = not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+            # Thrusts within the margin say nothing of how far off a wrench they miss is.
+            load, i = _load(layout, thrust) if fits else (pinv_load, pinv_i)
         if c.limited_by == "fit" or not fits:
-            c = replace(c, limited_by="fit", thruster=layout.names[i], load=load)
-        if not fits:
-            grow = math.sqrt(load / (1.0 - margin)) if method == "pinv" and margin < 1.0 else 1.0
+            c = replace(c, limited_by="fit", thruster=layout.names[i], load=load,
+                        within_margin=bool(fits))
+        grow = math.sqrt(pinv_load / (1.0 - margin)) if margin < 1.0 else math.inf
+        if not fits and math.isfinite(grow):
             longer[c.path] = _round_up(c.duration_s * max(grow, 1.01))
         records.append(c)
     return tuple(records), longer
@@ -351,7 +370,9 @@ def chosen_durations_json(chosen) -> list[dict]:
     """The ``auto`` durations for plan.json, ``odinc plan`` and the compile summary."""
     return [{"field": format_path(c.path + ("duration_s",)), "label": c.label,
              "duration_s": c.duration_s, "margin": c.margin, "limited_by": c.limited_by,
-             "thruster": c.thruster, "load": round(c.load, 6)} for c in chosen]
+             "thruster": c.thruster, "load": round(c.load, 6),
+             **({"within_margin": c.within_margin} if c.limited_by == "fit" else {})}
+            for c in chosen]
 
 
 def chosen_duration_line(entry: dict) -> str:
@@ -368,8 +389,8 @@ def chosen_duration_line(entry: dict) -> str:
 
 def _fit_text(entry: dict, load: str) -> str:
     """Why a ``limited_by: "fit"`` leg lasts what it does (:func:`lengthened_for_the_fit`)."""
-    if entry["load"] <= 1.0 - entry["margin"] + 1e-9:
+    if entry.get("within_margin", True):
         return (f"lengthened until the shooting fit's plateaus keep thrusters.margin "
                 f"{entry['margin']:g}; {load}")
-    return (f"lengthened {MAX_AUTO_REFITS} times for the shooting fit, whose plateaus still "
-            f"leave thrusters.margin {entry['margin']:g}: {load}")
+    return (f"lengthened for the shooting fit, whose plateaus still leave thrusters.margin "
+            f"{entry['margin']:g}: {load}")
