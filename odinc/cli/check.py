@@ -23,7 +23,7 @@ from odinc.cli.refusals import (
     saturation_warnings,
 )
 from odinc.cli.text import echo, echo_errors, plural, schedule_note
-from odinc.errors import InfeasibleError, MissionError
+from odinc.errors import InfeasibleError, MissionError, printable
 
 
 def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
@@ -43,6 +43,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
     text = format is ReportFormat.text
     workers, address = parallel_options(workers, executor)
     for path in missions:
+        shown = printable(str(path))  # the head of its lines: one line whatever the name holds
         motions = _motions(path, lost_dof)
         try:
             # Only the thrust summary: a one-day leg's per-sample arrays take over 300 MB (#12).
@@ -59,7 +60,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
             entries.append({"file": str(path), "status": "cannot be flown",
                             "problems": infeasible_lines(exc), **_motions_json(motions)})
             if text and motions is not None:
-                echo(f"{path}: cannot be flown")
+                echo(f"{shown}: cannot be flown")
                 _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
@@ -69,7 +70,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         if text:
             # The file and its verdict first (one grep-able line), the facts indented below:
             # every line fits 100 columns.
-            echo(f"{path}: {status}: {loaded.name}", status=True)
+            echo(f"{shown}: {status}: {loaded.name}", status=True)
             echo(f"  {plural(len(plan.legs), 'leg')}, plan {plan.duration_s:g} s, "
                        f"schedule {sched.duration_s:g} s in {plural(sched.t_s.size, 'knot')}")
             note = schedule_note(compiled).removeprefix("; ")
@@ -89,7 +90,7 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
                 for line in replan_view_lines(entries[-1]["replanned"]):
                     echo(f"  {line}")
         for w in compiled.warnings + tuple(deviation_warnings(compiled) if allow_deviation else ()):
-            echo(f"{path}: warning: {w}", err=True)
+            echo(f"{shown}: warning: {w}", err=True)
     if not text:
         from odinc.report.json_output import to_json
 
@@ -136,7 +137,7 @@ def _check_thrusters(path, compiled, allow_saturation: bool, text: bool = True) 
             echo(f"  {chosen_duration_line(entry)}")
     if allow_saturation:
         for w in saturation_warnings(compiled):
-            echo(f"{path}: warning: {w}", err=True)
+            echo(f"{printable(str(path))}: warning: {w}", err=True)
 
 
 

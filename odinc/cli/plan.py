@@ -2,6 +2,7 @@
 path in 3-D with ``--plot``."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -49,7 +50,7 @@ def plan(
     plot = png_path("--plot", plot, mission)
     workers, address = parallel_options(workers, executor)
     png_option("--coverage-plot", coverage_plot)  # before any work
-    if plot is not None and coverage_plot is not None and plot.resolve() == coverage_plot.resolve():
+    if plot is not None and coverage_plot is not None and _same_file(plot, coverage_plot):
         from odinc.cli.usage import OptionError
 
         raise OptionError("--coverage-plot", f"{coverage_plot} is also given to --plot")
@@ -89,6 +90,15 @@ def plan(
 #: ``odinc plan``'s line for a shooting mission previewed without the fit (issue #23).
 PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and simulate fit it "
                 "(plan --fit fits it here)")
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether two output paths name one file, however spelled (a path that cannot be
+    resolved, through a symlink loop, is judged by the write that refuses it)."""
+    try:
+        return a.resolve() == b.resolve()
+    except (OSError, RuntimeError):  # RuntimeError: a symlink loop (Python < 3.13)
+        return False
 
 
 def plan_plot(compiled, name: str) -> bytes:

@@ -52,7 +52,7 @@ def parse_executor(text: str | None) -> str | None:
 
 
 def _is_host(host: str) -> bool:
-    """Whether ``host`` is a DNS name (ASCII letters, digits, ``-`` and ``.``), an IPv4
+    """Whether ``host`` is a DNS name (ASCII letters, digits, ``_``, ``-`` and ``.``), an IPv4
     address or a bracketed IPv6 one: what distributed can connect to, so that a slip such as
     ``dask://tcp://h:1`` is a bad option at once, not an internal error after a minute."""
     import ipaddress
@@ -63,7 +63,8 @@ def _is_host(host: str) -> bool:
             return isinstance(ipaddress.ip_address(host[1:-1]), ipaddress.IPv6Address)
         except ValueError:
             return False
-    return re.fullmatch(r"[A-Za-z0-9](?:[A-Za-z0-9.-]{0,251}[A-Za-z0-9])?", host) is not None
+    # Underscores too (docker-compose service names resolve with them), and a final dot.
+    return re.fullmatch(r"[A-Za-z0-9_](?:[A-Za-z0-9_.-]{0,252}[A-Za-z0-9_.])?", host) is not None
 
 
 def run_jobs(fn: Callable[[Any], Any], jobs: Sequence[Any], *, workers: int = 1,

@@ -161,3 +161,14 @@ def test_a_shooting_fit_says_how_close_it_came(tmp_path):
     assert 0 <= entry["shooting"]["attitude_error_deg"] < 1e-3
     text = _run(["check", path]).stdout.splitlines()
     assert text[2].startswith("  shooting: leg ends within ") and text[2].endswith(" deg")
+
+
+def test_a_file_name_with_a_line_break_heads_one_status_line(tmp_path):
+    """The file name heads check's status line escaped, as it heads the error lines: a name
+    with a line break must not split a line, nor print one of its own."""
+    path = tmp_path / "a\nb.yaml"
+    path.write_text("odinc: 1\nname: x\nvehicle: odin\nlegs:\n  - {kind: hold, duration_s: 2}\n",
+                    encoding="utf-8")
+    r = logical.invoke(app, ["check", str(path), "--method", "impulse"])
+    assert r.exit_code == 0, r.output
+    assert r.stdout.splitlines()[0] == f"{tmp_path}/a\\x0ab.yaml: ok: x"

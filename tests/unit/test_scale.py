@@ -27,6 +27,8 @@ def test_executor_addresses():
     assert parse_executor("dask://10.0.0.2:8786") == "tcp://10.0.0.2:8786"
     assert parse_executor("dask://sched-1.lab.example:8786") == "tcp://sched-1.lab.example:8786"
     assert parse_executor("dask://[::1]:8786") == "tcp://[::1]:8786"
+    assert parse_executor("dask://dask_scheduler:8786") == "tcp://dask_scheduler:8786"
+    assert parse_executor("dask://sched.example.com.:8786") == "tcp://sched.example.com.:8786"
     # Dask prints its addresses as tcp://...: pasted after dask:// it is a bad option at once
     # (it was an internal error after a minute), as are a broken IPv6 address, a path and
     # digits that are not ASCII.
