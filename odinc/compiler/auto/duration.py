@@ -244,6 +244,22 @@ def resolve_auto_durations(mission: MissionRecord, model: VehicleModel,
     return with_durations(mission, {c.path: c.duration_s for c in chosen}), tuple(chosen)
 
 
+def _criterion_thrusts(layout: ThrusterLayout, box: ThrusterLayout, method: str,
+                       wrench: np.ndarray) -> np.ndarray:
+    """The thrusts ``auto`` judges the plateau wrenches (6, P) by: pinv's, or under
+    ``bounded`` the least-norm ones within ``box`` (the ranges shrunk by the margin)."""
+    return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+
+
+def _keeps_margin(layout: ThrusterLayout, box: ThrusterLayout, method: str, margin: float,
+                  wrench: np.ndarray, thrust: np.ndarray) -> bool:
+    """Whether the criterion's ``thrust`` for ``wrench`` keep every thruster within
+    (1 − margin) of its range: pinv's by their load, bounded ones by realising the wrench."""
+    if method == "pinv":
+        return _load(layout, thrust)[0] <= 1.0 - margin + 1e-12
+    return not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+
+
 def _shortest_duration(mission: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
                        box: ThrusterLayout, leg, start) -> ChosenDuration:
     """The ChosenDuration of one ``auto`` leg; ``start`` is its PlannedLeg in a plan of
@@ -263,13 +279,10 @@ def _shortest_duration(mission: MissionRecord, model: VehicleModel, layout: Thru
         return planned_at[duration_s]
 
     def thrusts(wrench: np.ndarray) -> np.ndarray:
-        return allocate_pinv(layout, wrench) if method == "pinv" else allocate_bounded(box, wrench)
+        return _criterion_thrusts(layout, box, method, wrench)
 
     def fits_wrench(wrench: np.ndarray) -> bool:
-        thrust = thrusts(wrench)
-        if method == "pinv":
-            return _load(layout, thrust)[0] <= 1.0 - margin + 1e-12
-        return not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
+        return _keeps_margin(layout, box, method, margin, wrench, thrusts(wrench))
 
     def fits(duration_s: float) -> bool:
         return fits_wrench(plateaus(duration_s))
@@ -348,14 +361,12 @@ def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
             records.append(c)
             continue
         wrench = plateau_wrench[:, plateau_leg == legs[0]]
-        pinv_load, pinv_i = _load(layout, allocate_pinv(layout, wrench))
-        if method == "pinv":
-            load, i, fits = pinv_load, pinv_i, pinv_load <= 1.0 - margin + 1e-12
-        else:
-            thrust = allocate_bounded(box, wrench)
-            fits = not np.any(np.abs(wrench_residual(box, thrust, wrench)) > REACH_TOLERANCE)
-            # Thrusts within the margin say nothing of how far off a wrench they miss is.
-            load, i = _load(layout, thrust) if fits else (pinv_load, pinv_i)
+        pinv = allocate_pinv(layout, wrench)
+        pinv_load, pinv_i = _load(layout, pinv)
+        thrust = pinv if method == "pinv" else _criterion_thrusts(layout, box, method, wrench)
+        fits = _keeps_margin(layout, box, method, margin, wrench, thrust)
+        # Bounded thrusts within the margin say nothing of how far off a wrench they miss is.
+        load, i = _load(layout, thrust) if fits else (pinv_load, pinv_i)
         if c.limited_by == "fit" or not fits:
             c = replace(c, limited_by="fit", thruster=layout.names[i], load=load,
                         within_margin=bool(fits))
