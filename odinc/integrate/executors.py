@@ -20,6 +20,9 @@ from odinc.errors import EnvironmentFailure, WorkerError
 
 #: The scheme of a Dask scheduler address: ``dask://HOST:PORT``.
 DASK_SCHEME = "dask://"
+#: How long a command waits for the Dask scheduler of ``--executor`` to answer, s (more than
+#: distributed's own 30 s connection timeout, whose message is the more telling).
+DASK_CONNECT_WAIT_S = 45.0
 #: How long a command waits for the Dask scheduler of ``--executor`` to have a worker, s.
 DASK_WORKER_WAIT_S = 30.0
 #: How much lower than the command's process a :class:`JobPool`'s local workers run
@@ -128,7 +131,7 @@ def _client(address: str):
         from distributed import Client
     except ImportError as exc:
         raise ImportError("--executor dask://: needs the optional extra: pip install 'odinc[dask]'") from exc
-    client = Client(address, set_as_default=False)
+    client = _connected(Client, address)
     try:
         # A scheduler with no workers takes the jobs and never runs them: a hang, not a fit.
         client.wait_for_workers(1, timeout=DASK_WORKER_WAIT_S)
@@ -136,6 +139,35 @@ def _client(address: str):
         client.close()
         raise OSError(f"it has no workers (none came in {DASK_WORKER_WAIT_S:g} s)") from exc
     return client
+
+
+def _connected(client_class, address: str):
+    """``client_class(address)``, in a thread of its own that is given up after
+    :data:`DASK_CONNECT_WAIT_S`: distributed's own timeout bounds the connection, not the
+    handshake, and a peer that accepts and never answers (a silent port, an HTTP server
+    such as the dashboard's) kept the command waiting for ever. A peer whose reply cannot
+    be read as a scheduler's (a frame length read from other bytes, a MemoryError) is no
+    Dask scheduler either: OSError, exit 2, like an unreachable one."""
+    import threading
+
+    box: dict = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = client_class(address, set_as_default=False)
+        except MemoryError:
+            box["error"] = OSError("its reply is not a Dask scheduler's")
+        except BaseException as exc:  # noqa: BLE001 -- raised again in the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="odinc-dask-connect", daemon=True)
+    thread.start()
+    thread.join(DASK_CONNECT_WAIT_S)
+    if thread.is_alive():  # abandoned: a daemon thread does not keep the process alive
+        raise OSError(f"no answer from a Dask scheduler in {DASK_CONNECT_WAIT_S:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["client"]
 
 
 def _dask_jobs(fn, jobs, address: str) -> Iterator[Any]:

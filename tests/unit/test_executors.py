@@ -220,6 +220,31 @@ def test_a_dask_scheduler_with_no_workers_is_refused_not_waited_on(monkeypatch):
         pool.map(_square, [1, 2, 3])
 
 
+def test_a_peer_that_never_answers_is_given_up_not_waited_on(monkeypatch):
+    """A port that accepts and never answers (a silent service, or an HTTP server such as
+    Dask's dashboard) kept distributed's Client waiting for ever, whatever its timeout:
+    the connection is given up after DASK_CONNECT_WAIT_S (here 1 s), an OSError as for a
+    scheduler that cannot be reached (exit 2 on the command line)."""
+    pytest.importorskip("distributed")
+    import socket
+    import time
+
+    from odinc.integrate import executors
+
+    monkeypatch.setattr(executors, "DASK_CONNECT_WAIT_S", 1.0)
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)  # the kernel accepts the connections; nobody ever answers
+    try:
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        start = time.monotonic()
+        with JobPool(2, address) as pool, pytest.raises(OSError, match="no answer"):
+            pool.map(_square, [1, 2, 3])
+        assert time.monotonic() - start < 20
+    finally:
+        server.close()
+
+
 #: A parallel leg whose states have no closed form (an earth-frame move beside a yaw): its
 #: plan holds the integrated kinematics, which the jobs carry to the workers.
 PARALLEL = """odinc: 1
