@@ -257,15 +257,33 @@ def test_a_jacobian_past_the_floats_range_gives_no_step_and_no_warning(scale):
     assert step.shape == (6, 3) and not step.any()
 
 
-def test_a_solve_with_no_step_stalls_at_once_with_no_flight(monkeypatch):
-    """Where the linear model gives no step (a zero Jacobian), the solve stalls where it is:
-    no trial is flown, and no Broyden update divides by the step's zero length."""
+def test_a_solve_with_no_step_takes_a_fresh_jacobian_then_stalls_with_no_flight(monkeypatch):
+    """Where the linear model gives no step (a zero Jacobian), the solve takes a fresh
+    Jacobian once; where that gives none either, it stalls where it is: no trial is flown,
+    and no Broyden update divides by the step's zero length."""
     _, values = problem(4)
     flown = linear(monkeypatch, np.zeros((12, 24)), values, 1e-3 * np.ones(12))
+    monkeypatch.setattr(solve, "leg_jacobian", lambda *a: np.zeros((12, 24)))
     solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], 1e-3 * np.ones(12),
                        np.zeros((12, 24)), FACTOR, 30)
     assert solved.stalled and (solved.iterations, solved.flights, len(flown)) == (0, 0, 0)
+    assert (solved.jacobians, solved.batch_runs) == (1, 1)
     assert np.isfinite(solved.jacobian).all()
+
+
+def test_a_jacobian_past_the_floats_range_is_refreshed_not_the_end(monkeypatch):
+    """A Jacobian whose step the floats cannot hold (a stale one grown past their range)
+    gives no step; the fresh one the solve then takes is the leg's own, and a linear leg
+    is solved in one step from it."""
+    jacobian, values = problem(7)
+    r0 = 1e-2 * np.ones(12)
+    linear(monkeypatch, jacobian, values, r0)
+    monkeypatch.setattr(solve, "leg_jacobian", lambda *a: jacobian)
+    solved = solve_leg(settings_with(), None, LEG, values, values[:, 0], r0, 1e300 * jacobian,
+                       FACTOR, 30)
+    assert not solved.stalled and solved.jacobians == 1 and solved.iterations == 1
+    assert AIM.scaled(solved.residual)[0] <= 1.0
+
 
 
 def test_the_first_step_is_the_solves_first_iteration_and_none_within_the_aim(monkeypatch):

@@ -158,44 +158,44 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
         dx = _step(jac, lt_inv, weight, residual, mu)
         if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
             dx = projector @ dx
-        if not dx.any():  # no step the linear model can give: no descent from here
-            stalled = True
-            break
-        before = float(np.linalg.norm(weight * residual))
-        if before > LINEARISE_ABOVE_M / aim.position_m:
-            trial, trial_jac = fly_linearised(x + dx, coarse)
-        else:
-            trial, trial_jac = fly(x + dx, coarse), None
-        flights += 1
-        iterations += 1
-        dr = trial - residual
-        dz = dx.T.ravel()
-        # Broyden's (good) rank-one secant update; not from a predicted residual, whose
-        # error (that of the entry's effect) is no part of this step.
-        if known and np.all(np.isfinite(dr)):
-            jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
-        after = float(np.linalg.norm(weight * trial))
-        if after < before:
-            slow = after > PROGRESS * before
-            x, residual, known, flown_coarse = x + dx, trial, True, coarse
-            if trial_jac is not None:
-                if slow and after > PROGRESS * at_linearisation:
-                    stalled = True  # a step from a fresh Jacobian was slow: no better one
-                    break
-                # The next step has the exact Jacobian at x: nothing to re-linearise.
-                jac, slow, at_linearisation = trial_jac, False, after
-            mu = mu / MU_FACTOR if mu > MU_START else 0.0
-            if coarse and after <= COARSE_ABOVE / aim.position_m:
-                coarse, slow, flown_coarse = False, False, False
-                residual = fly(x)
-                flights += 1
-        else:
-            slow = False
-            mu = max(MU_START, mu * MU_FACTOR)
-            if not known:  # the prediction was wrong: fly the point itself
-                residual, known, flown_coarse = fly(x, coarse), True, coarse
-                flights += 1
-        if (slow or mu > MU_RELINEARISE) and iterations < max_iterations:
+        # No step the linear model can give: a fresh Jacobian, or a stall where it is fresh.
+        zero = not dx.any()
+        if not zero:
+            before = float(np.linalg.norm(weight * residual))
+            if before > LINEARISE_ABOVE_M / aim.position_m:
+                trial, trial_jac = fly_linearised(x + dx, coarse)
+            else:
+                trial, trial_jac = fly(x + dx, coarse), None
+            flights += 1
+            iterations += 1
+            dr = trial - residual
+            dz = dx.T.ravel()
+            # Broyden's (good) rank-one secant update; not from a predicted residual, whose
+            # error (that of the entry's effect) is no part of this step.
+            if known and np.all(np.isfinite(dr)):
+                jac = jac + np.outer(dr - jac @ dz, dz) / (dz @ dz)
+            after = float(np.linalg.norm(weight * trial))
+            if after < before:
+                slow = after > PROGRESS * before
+                x, residual, known, flown_coarse = x + dx, trial, True, coarse
+                if trial_jac is not None:
+                    if slow and after > PROGRESS * at_linearisation:
+                        stalled = True  # a step from a fresh Jacobian was slow: no better one
+                        break
+                    # The next step has the exact Jacobian at x: nothing to re-linearise.
+                    jac, slow, at_linearisation = trial_jac, False, after
+                mu = mu / MU_FACTOR if mu > MU_START else 0.0
+                if coarse and after <= COARSE_ABOVE / aim.position_m:
+                    coarse, slow, flown_coarse = False, False, False
+                    residual = fly(x)
+                    flights += 1
+            else:
+                slow = False
+                mu = max(MU_START, mu * MU_FACTOR)
+                if not known:  # the prediction was wrong: fly the point itself
+                    residual, known, flown_coarse = fly(x, coarse), True, coarse
+                    flights += 1
+        if (zero or slow or mu > MU_RELINEARISE) and iterations < max_iterations:
             now = float(np.linalg.norm(weight * residual))
             if now > PROGRESS * at_linearisation:
                 stalled = True  # a fresh Jacobian did not help either
