@@ -354,6 +354,11 @@ def main() -> None:
     handle_termination_signals()
     _fit_address_space_limit()
     argv = sys.argv[1:]
+    if sys.stdout is None:  # fd 1 closed (`odinc table m.yaml >&-`): Python gives no stream
+        try:
+            _environment_failed("stdout is closed: nothing could be printed")
+        except typer.Exit as done:
+            sys.exit(done.exit_code)
     try:
         build_app((argv[0],) if argv and argv[0] in COMMANDS else tuple(COMMANDS))()
     except Terminated as exc:  # outside a command (while parsing the options)

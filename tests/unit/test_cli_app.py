@@ -360,3 +360,17 @@ def test_too_little_address_space_to_start_is_exit_4_at_once(monkeypatch, capsys
     monkeypatch.setattr(resource, "getrlimit", lambda _: (used() + 4 * START_ADDRESS_SPACE_B,) * 2)
     cli_app._fit_address_space_limit()  # room enough: returns
     assert os.environ["OPENBLAS_NUM_THREADS"] == "4" and capsys.readouterr().err == ""
+
+
+def test_a_closed_stdout_is_a_failing_environment_not_a_silent_success():
+    """With file descriptor 1 closed (``odinc --version >&-``) Python gives no sys.stdout
+    and every echo was dropped: exit 0 with nothing printed. It is exit 4, in one line on
+    stderr, before any work."""
+    import subprocess
+
+    env = {k: v for k, v in os.environ.items() if k != "ODINC_DEBUG"}
+    done = subprocess.run(["sh", "-c", f'"{sys.executable}" -m odinc --version >&-'],
+                          capture_output=False, stderr=subprocess.PIPE, text=True, env=env,
+                          timeout=60, check=False)
+    assert done.returncode == 4, done.stderr
+    assert done.stderr == "odinc: the environment failed: stdout is closed: nothing could be printed\n"
