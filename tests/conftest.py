@@ -252,21 +252,94 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     collector's reach: otherwise every full collection during the tests walks them all
     again, and the tests that make many small objects (the YAML of the fuzz tests' mutants)
     spent about half their time there. Then the lane starts (:func:`_beside_job`, one job
-    at a time on the other core) with what the collected tests ask for, in the order they
-    read it: the full survey's fits (:func:`lane_fit`), mypy (:func:`mypy_run`) and the
-    subprocess cases of ``beside`` (those tests run last:
-    :func:`pytest_collection_modifyitems`)."""
+    at a time) with what the collected tests ask for, in the order they read it: the full
+    survey's fits (:func:`lane_fit`), mypy (:func:`mypy_run`) and, in a run without
+    workers, the subprocess cases of ``beside`` (those tests run last:
+    :func:`pytest_collection_modifyitems`).
+
+    With pytest-xdist's workers (pyproject.toml's ``-n auto``, the default), every worker
+    collects every test, so the lane's shared jobs (the fits, mypy) are started by one of
+    them, :data:`LANE_OWNER`, into the run's shared directory (:func:`_shared_lane`), where
+    the others read them; a ``beside`` case runs in the worker that runs its test, when
+    it does (the other workers keep the other cores busy)."""
     gc.collect()
     gc.freeze()
     if session.config.option.collectonly:
         return
-    if any(item.get_closest_marker("shipped_fits") for item in session.items):
+    shared = _shared_lane(session.config)
+    wants_fits = any(item.get_closest_marker("shipped_fits") for item in session.items)
+    wants_mypy = any("mypy_run" in getattr(item, "fixturenames", ()) for item in session.items)
+    if shared is not None:
+        owner, directory = shared
+        if owner and wants_fits:
+            _beside_job(_lane_fits, directory / "fits")
+        if owner and wants_mypy:
+            _beside_job(_shared_mypy_job, directory / "mypy")
+        return
+    if wants_fits:
         _beside_job(_lane_fits)
-    if any("mypy_run" in getattr(item, "fixturenames", ()) for item in session.items):
+    if wants_mypy:
         _beside_job(_mypy_job)
     for item in session.items:
         for mark in item.iter_markers("beside"):
             _beside_job(mark.kwargs["job"])
+
+
+#: The pytest-xdist worker that runs the lane's shared jobs for all workers (the first
+#: worker is there in every run with workers).
+LANE_OWNER = "gw0"
+#: The controller's key of the run's shared directory (:func:`pytest_configure_node`).
+_LANE_DIR = pytest.StashKey[str]()
+
+
+def _shared_lane(config: pytest.Config) -> tuple[bool, Path] | None:
+    """In a pytest-xdist worker: (whether it is :data:`LANE_OWNER`, the run's shared
+    directory, which the controller made and removes when the run ends). None in a run
+    without workers."""
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is None or "odinc_lane_dir" not in workerinput:
+        return None
+    return workerinput["workerid"] == LANE_OWNER, Path(workerinput["odinc_lane_dir"])
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:
+    """(pytest-xdist's controller, for each worker it starts.) The run's shared lane
+    directory, made for the first worker, is given to each (:func:`_shared_lane`)."""
+    stash = node.config.stash
+    if _LANE_DIR not in stash:
+        import tempfile
+
+        stash[_LANE_DIR] = tempfile.mkdtemp(prefix="odinc-lane-")
+    node.workerinput["odinc_lane_dir"] = stash[_LANE_DIR]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """(The controller, after every worker ended.) The shared lane directory is removed."""
+    if _LANE_DIR in config.stash:
+        import shutil
+
+        shutil.rmtree(config.stash[_LANE_DIR], ignore_errors=True)
+
+
+def _wait_for_file(target: Path, ended, what: str):
+    """``target``'s bytes once a lane job (this process's or the owner's) has written it,
+    or None with a warning when ``ended()`` says (a reason) that it ended without it, or
+    after :data:`LANE_WAIT_S`."""
+    import time
+    import warnings
+
+    deadline = time.monotonic() + LANE_WAIT_S
+    while not target.exists():
+        reason = ended()
+        if reason is not None and not target.exists():
+            warnings.warn(f"{what}: {reason}", stacklevel=3)
+            return None
+        if time.monotonic() > deadline:
+            warnings.warn(f"{what}: nothing in {LANE_WAIT_S:g} s", stacklevel=3)
+            return None
+        time.sleep(0.02)
+    return target.read_bytes()
 
 
 #: The mypy process of :func:`_mypy_job`, once started.
@@ -289,62 +362,111 @@ def _mypy_job(directory: Path) -> tuple[int, str] | None:
     return proc.returncode, out
 
 
+def _shared_mypy_job(directory: Path) -> tuple[int, str] | None:
+    """:func:`_mypy_job` for every worker: its result (or the exception that stopped it)
+    also written to ``directory``/result.json, whole, for :func:`mypy_run` in the others."""
+    import json
+
+    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        result = _mypy_job(directory)
+        record = {"result": result}
+    except BaseException as exc:
+        record = {"error": f"{type(exc).__name__}: {exc}"}
+        raise
+    finally:
+        part = directory / "result.part"
+        part.write_text(json.dumps(record), encoding="utf-8")
+        os.replace(part, directory / "result.json")
+    return result
+
+
 @pytest.fixture(scope="session")
-def mypy_run() -> tuple[int, str]:
+def mypy_run(request: pytest.FixtureRequest) -> tuple[int, str]:
     """(exit status, output) of mypy on the package (tests/system/test_layout.py), run in the
     lane from the end of collection when a collected test asks for this fixture: its 8 s
-    (20 s without a cache) go on beside the other tests rather than after them. Skips when
-    mypy is not installed."""
-    result = _beside_job(_mypy_job).result()
+    (20 s without a cache) go on beside the other tests rather than after them (with
+    workers, in :data:`LANE_OWNER`'s lane; a worker whose owner gave nothing runs it
+    itself). Skips when mypy is not installed."""
+    import json
+
+    shared = _shared_lane(request.config)
+    if shared is None or shared[0]:
+        result = _beside_job(_mypy_job if shared is None else _shared_mypy_job,
+                             None if shared is None else shared[1] / "mypy").result()
+    else:
+        raw = _wait_for_file(shared[1] / "mypy" / "result.json", lambda: None,
+                             f"the lane of worker {LANE_OWNER} (mypy)")
+        record = {"error": "no result"} if raw is None else json.loads(raw)
+        if "error" in record:  # the owner could not: this worker runs it
+            result = _mypy_job(shared[1])
+        else:
+            result = None if record["result"] is None else tuple(record["result"])
     if result is None:
         pytest.skip("mypy is not installed")
     return result
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    _CONFIG[:] = [config]
     config.addinivalue_line(
         "markers", "shipped_fits: the test reads the fits of tests/lane_fits.py (the full "
         "survey's), which are then computed beside the tests from the end of collection "
         "(tests/conftest.py, lane_fit)")
     config.addinivalue_line(
         "markers", "beside(job=JOB): the test's slow subprocess case, job(directory), runs beside "
-        "the other tests from the end of collection; the test gets its result from the "
-        "fixture beside (tests/conftest.py)")
+        "the other tests from the end of collection (with workers: in its test's worker); the "
+        "test gets its result from the fixture beside (tests/conftest.py)")
 
 
-#: The jobs of ``@pytest.mark.beside(job=JOB)``: their futures by job, their directories, the
-#: lane (one thread).
+#: The jobs of ``@pytest.mark.beside(job=JOB)``: their futures by job, their directories by
+#: job (and whether the lane made it), the lane (one thread).
 _BESIDE: dict = {}
-_BESIDE_DIRS: list[Path] = []
+_BESIDE_DIRS: dict = {}
 _BESIDE_LANE: list = []
-#: The process of :func:`_lane_fits`, its directory and what it printed on stderr (once it
-#: ended), once started.
+#: The session's config, once configured (:func:`lane_fit` is called without one).
+_CONFIG: list = []
+#: The process of :func:`_lane_fits` and its directory, once started.
 _FITS: list = []
 #: How long :func:`lane_fit` waits for one fit at most, s (a hung process must not hang the
 #: session: the fits take some 12 s of CPU, and a loaded machine five times that).
 LANE_WAIT_S = 600.0
+#: What :func:`_lane_fits` writes into its directory when its process has ended (exit
+#: status and stderr, JSON): :func:`lane_fit` of every worker reads it.
+_FITS_ENDED = "ended.json"
 
 
 def _lane_fits(directory: Path) -> int:
     """The lane's first job when a collected test is marked ``shipped_fits``: the fits of
     tests/lane_fits.py (the full survey's, some 12 s of CPU) computed in a process of their
-    own, on the other core, each written to ``directory`` as it is done; the tests read
-    them with :func:`lane_fit`. Its exit status."""
+    own, on the other core, each written to ``directory`` as it is done, and then
+    :data:`_FITS_ENDED`; the tests read them with :func:`lane_fit`. Its exit status."""
+    import json
     import subprocess
 
     import odinc
 
-    # The odinc this process imported (a clone's tree before an installed copy), and numpy
-    # with the OpenBLAS threads this process has (one unless the user set it: above).
-    here = os.path.dirname(os.path.dirname(os.path.abspath(odinc.__file__)))
-    env = dict(os.environ, OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
-               PYTHONPATH=os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])]))
-    proc = subprocess.Popen([sys.executable, os.fspath(ROOT / "tests" / "lane_fits.py"),
-                             os.fspath(directory)], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _FITS.append([proc, directory, ""])
-    _, err = proc.communicate()
-    _FITS[0][2] = err.decode(errors="replace")
+    directory.mkdir(parents=True, exist_ok=True)
+    ended = {"returncode": None, "stderr": ""}
+    try:
+        # The odinc this process imported (a clone's tree before an installed copy), and
+        # numpy with the OpenBLAS threads this process has (one unless the user set it).
+        here = os.path.dirname(os.path.dirname(os.path.abspath(odinc.__file__)))
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=os.environ.get("OPENBLAS_NUM_THREADS", "1"),
+                   PYTHONPATH=os.pathsep.join([here, *filter(None, [os.environ.get("PYTHONPATH")])]))
+        proc = subprocess.Popen([sys.executable, os.fspath(ROOT / "tests" / "lane_fits.py"),
+                                 os.fspath(directory)], cwd=ROOT, env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _FITS.append((proc, directory))
+        _, err = proc.communicate()
+        ended = {"returncode": proc.returncode, "stderr": err.decode(errors="replace")}
+    except BaseException as exc:
+        ended["stderr"] = f"it did not start: {type(exc).__name__}: {exc}"
+        raise
+    finally:
+        part = directory / (_FITS_ENDED + ".part")
+        part.write_text(json.dumps(ended), encoding="utf-8")
+        os.replace(part, directory / _FITS_ENDED)
     return proc.returncode
 
 
@@ -353,48 +475,47 @@ def lane_fit(key: tuple):
     waiting for it (at most :data:`LANE_WAIT_S`); None when that process was not started (no
     collected test is marked ``shipped_fits``), ``key`` is not one of its fits, or it ended
     or hung without it (with a warning that says why; the caller then computes the fit
-    itself: the same function, tests/lane_fits.py's ``compute``).
+    itself: the same function, tests/lane_fits.py's ``compute``). With workers the process
+    is :data:`LANE_OWNER`'s, and every worker reads its files.
 
     The tests that read the full survey's fits (test_shooting, test_tracking,
     test_thruster_chain, ...) are marked, so that its 12 s of CPU run on the other core
     while the tests before them run here (issue #23, item 6)."""
+    import json
     import pickle
-    import time
-    import warnings
 
     from lane_fits import LANE_FITS, file_of
 
     if key not in LANE_FITS:
         return None
-    started = _BESIDE.get(_lane_fits)
-    if started is None:
+    shared = _shared_lane(_CONFIG[0]) if _CONFIG else None
+    if shared is not None:
+        directory = shared[1] / "fits"
+    elif _lane_fits in _BESIDE:
+        directory = _BESIDE_DIRS[_lane_fits][0]
+    else:
         return None
-    while not _FITS:  # submitted: the lane thread is starting it
-        if started.done():  # it could not
-            warnings.warn(f"tests/lane_fits.py did not start ({started.exception()}); "
-                          "the fits are computed in the test process", stacklevel=2)
+
+    def ended() -> str | None:
+        status = directory / _FITS_ENDED
+        if not status.exists():
             return None
-        time.sleep(0.01)
-    proc, directory, _ = _FITS[0]
-    target = file_of(directory, key)
-    deadline = time.monotonic() + LANE_WAIT_S
-    while not target.exists():
-        if proc.poll() is not None and not target.exists():
-            started.result()  # the lane thread has read its stderr
-            warnings.warn(f"tests/lane_fits.py exited {proc.returncode} without {key}; it is "
-                          f"computed in the test process:\n{_FITS[0][2]}", stacklevel=2)
-            return None
-        if time.monotonic() > deadline:
-            proc.kill()
-            warnings.warn(f"tests/lane_fits.py wrote no {key} in {LANE_WAIT_S:g} s and was "
-                          "stopped; it is computed in the test process", stacklevel=2)
-            return None
-        time.sleep(0.02)
-    return pickle.loads(target.read_bytes())
+        record = json.loads(status.read_text(encoding="utf-8"))
+        return (f"it exited {record['returncode']} without {key}; it is computed in the test "
+                f"process:\n{record['stderr']}")
+
+    raw = _wait_for_file(file_of(directory, key), ended, "tests/lane_fits.py")
+    if raw is None:
+        for proc, _ in _FITS:  # this process's, hung: stopped
+            if proc.poll() is None:
+                proc.kill()
+        return None
+    return pickle.loads(raw)
 
 
-def _beside_job(job):
-    """``job(directory)`` submitted to the lane (once), in a new temporary directory.
+def _beside_job(job, directory: Path | None = None):
+    """``job(directory)`` submitted to the lane (once), in ``directory`` or a new temporary
+    directory.
 
     The lane is one thread, so the jobs run one at a time, in the order they were submitted
     (:func:`pytest_collection_finish`: the full survey's fits, mypy, then the ``beside``
@@ -408,8 +529,10 @@ def _beside_job(job):
 
         if not _BESIDE_LANE:
             _BESIDE_LANE.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="beside"))
-        directory = Path(tempfile.mkdtemp(prefix="odinc-beside-"))
-        _BESIDE_DIRS.append(directory)
+        made = directory is None
+        if made:
+            directory = Path(tempfile.mkdtemp(prefix="odinc-beside-"))
+        _BESIDE_DIRS[job] = directory, made
         _BESIDE[job] = _BESIDE_LANE[0].submit(job, directory)
     return _BESIDE[job]
 
@@ -418,10 +541,10 @@ def _beside_job(job):
 def beside(request: pytest.FixtureRequest):
     """What the test's ``@pytest.mark.beside(job=JOB)`` job returned, waiting for it to end.
 
-    The job was submitted when collection ended: its subprocess ran on the other core
-    while the tests before this one ran in this process. A job's exception is raised here.
-    The job writes its files into its own temporary directory, removed when the session
-    ends."""
+    Without workers the job was submitted when collection ended: its subprocess ran on the
+    other core while the tests before this one ran in this process; with workers it runs
+    now, in this worker's lane. A job's exception is raised here. The job writes its files
+    into its own temporary directory, removed when the session ends."""
     return _beside_job(request.node.get_closest_marker("beside").kwargs["job"]).result()
 
 
@@ -429,7 +552,15 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     """A mypy run and a fits process (:func:`lane_fit`) that no test waited for (a run
     stopped early, or a selection that needed only some fits) end with the session; so do
     the lane's jobs not yet started (a running one ends within its own CPU limit: the
-    interpreter waits for it), and the jobs' directories are removed."""
+    interpreter waits for it), and the jobs' directories are removed. :data:`LANE_OWNER`
+    first waits for its shared jobs (at most :data:`LANE_WAIT_S`): the other workers may
+    still read them."""
+    shared = _shared_lane(session.config)
+    if shared is not None and shared[0]:
+        from concurrent.futures import wait
+
+        wait([_BESIDE[job] for job in (_lane_fits, _shared_mypy_job) if job in _BESIDE],
+             timeout=LANE_WAIT_S)
     if _BESIDE_LANE:  # first: a job not yet started must not start once the fits end
         _BESIDE_LANE[0].shutdown(wait=False, cancel_futures=True)
     for proc in [*_MYPY, *(entry[0] for entry in _FITS)]:
@@ -439,8 +570,9 @@ def pytest_sessionfinish(session: pytest.Session) -> None:
     if _BESIDE_LANE:
         import shutil
 
-        for directory in _BESIDE_DIRS:
-            shutil.rmtree(directory, ignore_errors=True)
+        for directory, made in _BESIDE_DIRS.values():
+            if made:
+                shutil.rmtree(directory, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
