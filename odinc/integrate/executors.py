@@ -126,12 +126,26 @@ def _process_jobs(fn, jobs, workers: int) -> Iterator[Any]:
             yield pending.popleft().result()
 
 
-def _client(address: str):
+def _client_class():
+    """distributed's ``Client``, except that an instance whose constructor raised (a peer
+    that is no scheduler: its reply unreadable) is not closed when it is collected:
+    ``Client.__del__`` would wait 60 s on a loop that never connected and print a traceback
+    ("Exception ignored in: Client.__del__") after odinc's own one-line error."""
     try:
         from distributed import Client
     except ImportError as exc:
         raise ImportError("--executor dask://: needs the optional extra: pip install 'odinc[dask]'") from exc
-    client = _connected(Client, address)
+
+    class _Client(Client):
+        def __del__(self) -> None:
+            if getattr(self, "status", None) == "running":  # made, and not closed yet
+                super().__del__()
+
+    return _Client
+
+
+def _client(address: str):
+    client = _connected(_client_class(), address)
     try:
         # A scheduler with no workers takes the jobs and never runs them: a hang, not a fit.
         client.wait_for_workers(1, timeout=DASK_WORKER_WAIT_S)

@@ -245,6 +245,50 @@ def test_a_peer_that_never_answers_is_given_up_not_waited_on(monkeypatch):
         server.close()
 
 
+def test_a_peer_that_answers_garbage_is_one_line_of_exit_2_and_no_wait_at_exit(tmp_path):
+    """A peer whose reply is no Dask scheduler's (an HTTP answer, then bytes that read as a
+    huge frame length) is exit 2 in one line. distributed's half-made Client, collected at
+    exit, used to wait 60 s on a loop that never connected and then print "Exception
+    ignored in: Client.__del__" with a traceback after that line: the command (its own
+    process, so that the exit is what is checked) must end within the bound and print the
+    one line only."""
+    pytest.importorskip("distributed")
+    import socket
+    import subprocess
+    import sys
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    held: list = []
+
+    def answer() -> None:
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:  # closed: the test is over
+                return
+            conn.sendall(b"HTTP/1.1 200 OK\r\n\r\n" + b"\xff" * 1000)
+            held.append(conn)
+
+    threading.Thread(target=answer, daemon=True).start()
+    try:
+        address = f"dask://127.0.0.1:{server.getsockname()[1]}"
+        done = subprocess.run(
+            [sys.executable, "-m", "odinc", "check", str(MISSION), "--method", "shooting",
+             "--executor", address], check=False, capture_output=True, text=True, timeout=45,
+            cwd=tmp_path)
+    finally:
+        server.close()
+        for conn in held:
+            conn.close()
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
+    assert done.stderr.startswith("odinc: --executor: cannot reach the Dask scheduler at tcp://")
+    assert "not a Dask scheduler's" in " ".join(done.stderr.split()), done.stderr
+
+
 #: A parallel leg whose states have no closed form (an earth-frame move beside a yaw): its
 #: plan holds the integrated kinematics, which the jobs carry to the workers.
 PARALLEL = """odinc: 1
