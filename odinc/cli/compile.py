@@ -136,7 +136,13 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
     them), and its summary."""
     from odinc.report.atomic import FileContent
     from odinc.report.json_output import json_writer
-    from odinc.report.manifest import OutputDigest, digesting, manifest_writer, resolved_inputs
+    from odinc.report.manifest import (
+        OutputDigest,
+        digesting,
+        manifest_writer,
+        mission_from_directory,
+        resolved_inputs,
+    )
     from odinc.report.numtext import num
     from odinc.report.plan_views import plan_json
     from odinc.report.tables import schedule_rows
@@ -159,7 +165,8 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
         files[path] = digesting(outputs[path], digest)
     files[out_dir / f"{loaded.name}.manifest.json"] = manifest_writer(
         compiled, loaded.name, str(loaded.source.file), loaded.sha256, digests,
-        mission_bytes=len(loaded.raw))
+        mission_bytes=len(loaded.raw),
+        mission_from_manifest=mission_from_directory(str(loaded.source.file), str(out_dir)))
     return {
         "mission": loaded.name,
         "file": str(loaded.source.file),

@@ -82,7 +82,7 @@ def verify(
                 bad.append(problem)
     finally:
         os.close(dir_fd)
-    warnings, mission_note = _check_mission(m, mission, bad, MAX_FILE_BYTES)
+    warnings, mission_note = _check_mission(m, mission, bad, MAX_FILE_BYTES, directory)
     mission_note = mission_note or "mission not checked (see the warning)"
     if bad:
         for line in bad:
@@ -124,14 +124,25 @@ def _output_problem(directory: Path, name: str, digest: str, size: int, dir_fd: 
     return None
 
 
-def _check_mission(m, mission: Path | None, bad: list[str], max_file_bytes: int):
-    """Re-hash the mission file (``--mission`` or the manifest's ``mission_file``): a
-    difference goes to ``bad``; ``(warnings, note for the ok line)``."""
+def _check_mission(m, mission: Path | None, bad: list[str], max_file_bytes: int,
+                   directory: Path):
+    """Re-hash the mission file (``--mission``, else the manifest's
+    ``mission_file_from_manifest`` from the manifest's ``directory`` when that file is there,
+    else its ``mission_file`` from here): a difference goes to ``bad``; ``(warnings, note
+    for the ok line)``."""
     import hashlib
+    import os
 
     from odinc.report.manifest import Refused, read_regular, shown
 
     path = mission if mission is not None else Path(m.mission_file)
+    beside = m.mission_file_from_manifest
+    if mission is None and beside is not None:
+        # The compile's own file wherever verify runs (mission_file is relative to the
+        # directory the compile ran in); a tree moved without it falls back to mission_file.
+        found = os.path.join(directory, *beside.split("/"))
+        if os.path.exists(found) and not (os.path.exists(path) and os.path.samefile(found, path)):
+            path = Path(found)  # not the file mission_file names from here
     cap = m.mission_bytes if m.mission_bytes is not None else max_file_bytes
     try:
         # The mission lives outside the manifest's directory (it is the user's source, a

@@ -136,9 +136,14 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
 
 
 def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
-                  outputs: dict[str, OutputDigest], mission_bytes: int | None = None) -> dict:
+                  outputs: dict[str, OutputDigest], mission_bytes: int | None = None,
+                  mission_from_manifest: str | None = None) -> dict:
     """The manifest of one compiled mission: ``outputs`` maps each output's name (a file in
     the manifest's directory) to the digest of the exact bytes written there.
+    ``mission_file`` is the mission's path as the command was given it (relative to the
+    directory it ran in); ``mission_from_manifest`` the same file's path relative to the
+    manifest's directory (:func:`mission_from_directory`), which ``odinc verify`` looks at
+    first, wherever it runs.
 
     The last key, ``manifest_sha256``, is the SHA-256 of the manifest's own canonical
     content (:func:`canonical_sha256`): an edit by hand is found by ``odinc verify``.
@@ -148,6 +153,7 @@ def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha25
         "manifest_version": MANIFEST_VERSION,
         **written_by(name),
         "mission_file": mission_file,
+        **({} if mission_from_manifest is None else {"mission_file_from_manifest": mission_from_manifest}),
         "mission_sha256": sha256,
         **({} if mission_bytes is None else {"mission_bytes": mission_bytes}),
         "duration_s": num(float(sched.duration_s)),
@@ -163,14 +169,33 @@ def manifest_json(compiled: CompiledMission, name: str, mission_file: str, sha25
     return data
 
 
+def mission_from_directory(mission_file: str, directory: str) -> str | None:
+    """The path of ``mission_file`` relative to ``directory``, with ``/`` between its
+    parts; None when there is none (another drive). Both are made absolute as written,
+    links kept (resolved, the path would name the clone's place on this machine wherever a
+    link such as ``missions -> /somewhere/missions`` leads, and the manifest's bytes would
+    depend on it); ``odinc verify`` checks the SHA-256 of whatever file it finds there.
+
+    >>> mission_from_directory("/a/missions/m.yaml", "/a/build")
+    '../missions/m.yaml'
+    """
+    import os
+
+    try:
+        rel = os.path.relpath(os.path.abspath(mission_file), os.path.abspath(directory))
+    except ValueError:  # Windows: another drive
+        return None
+    return rel.replace(os.sep, "/")
+
+
 def manifest_writer(compiled: CompiledMission, name: str, mission_file: str, sha256: str,
-                    outputs: dict[str, OutputDigest],
-                    mission_bytes: int | None = None) -> Callable[[TextIO], None]:
+                    outputs: dict[str, OutputDigest], mission_bytes: int | None = None,
+                    mission_from_manifest: str | None = None) -> Callable[[TextIO], None]:
     """The manifest as :func:`odinc.report.atomic.write_atomically` content, to be written
     after the outputs (``outputs``' digests are complete only once they are written)."""
     def write(fh: TextIO) -> None:
         fh.write(to_json(manifest_json(compiled, name, mission_file, sha256, outputs,
-                                       mission_bytes)))
+                                       mission_bytes, mission_from_manifest)))
 
     return write
 
@@ -192,7 +217,8 @@ class ManifestError(ValueError):
 class Manifest:
     """A manifest read back and checked, field by field, by :func:`read_manifest`.
 
-    Attributes: ``data`` (the parsed JSON), ``name``, ``mission_file``, ``mission_sha256``,
+    Attributes: ``data`` (the parsed JSON), ``name``, ``mission_file``,
+    ``mission_file_from_manifest`` (None in a manifest of odinc before 0.2), ``mission_sha256``,
     ``mission_bytes`` (None in a manifest of odinc before 0.2), ``outputs``
     (``{file name: (sha256, bytes)}``), ``self_sha256`` (None when the manifest has none).
     """
@@ -201,6 +227,7 @@ class Manifest:
         self.data = data
         self.name: str = data["mission"]
         self.mission_file: str = data["mission_file"]
+        self.mission_file_from_manifest: str | None = data.get("mission_file_from_manifest")
         self.mission_sha256: str = data["mission_sha256"]
         self.mission_bytes: int | None = data.get("mission_bytes")
         self.outputs = outputs
@@ -304,7 +331,9 @@ def parse_manifest(raw: bytes) -> Manifest:
     if not isinstance(data, dict) or data.get("manifest_version") != MANIFEST_VERSION \
             or isinstance(data.get("manifest_version"), bool):
         raise ManifestError(f"not an odinc manifest (expected \"manifest_version\": {MANIFEST_VERSION})")
-    for key in ("mission", "mission_file"):
+    for key in ("mission", "mission_file", "mission_file_from_manifest"):
+        if key == "mission_file_from_manifest" and key not in data:
+            continue
         if not isinstance(data.get(key), str) or not data[key] or "\0" in data[key]:
             raise ManifestError(f"{key}: expected a non-empty string without NUL")
     if not _is_hex64(data.get("mission_sha256")):

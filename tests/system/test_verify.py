@@ -142,6 +142,50 @@ def test_a_changed_mission_is_exit_1_naming_it_and_a_missing_one_a_warning(out, 
     assert r.exit_code == 1 and "--mission: no such file" in r.stderr
 
 
+def test_a_relative_mission_file_is_found_from_the_manifest_wherever_verify_runs(tmp_path,
+                                                                                 monkeypatch):
+    """``compile missions/m.yaml -o build`` run in a directory records ``mission_file``
+    relative to it, which ``verify`` run elsewhere (in build/, say) resolved against its own
+    directory: "not there", or another file of that name compared (a false "changed"). The
+    manifest now also records the mission's path from its own directory
+    (``mission_file_from_manifest``), looked at first; a manifest without it, or a tree
+    moved without its mission, falls back to ``mission_file``."""
+    work = tmp_path / "work"
+    (work / "missions").mkdir(parents=True)
+    (work / "missions" / "m.yaml").write_bytes(EX1.read_bytes())
+    monkeypatch.chdir(work)
+    r = runner.invoke(app, ["compile", "missions/m.yaml", "-o", "build"])
+    assert r.exit_code == 0, r.output
+    data = json.loads((work / "build" / f"{NAME}.manifest.json").read_text())
+    assert data["mission_file"] == "missions/m.yaml"
+    assert data["mission_file_from_manifest"] == "../missions/m.yaml"
+    # From the compile's directory: mission_file names the same file, and is shown.
+    r = _verify("build/" + NAME + ".manifest.json")
+    assert r.exit_code == 0 and r.stderr == "" and "  mission: missions/m.yaml\n" in r.stdout
+    # From the output directory, with an unrelated missions/m.yaml there.
+    monkeypatch.chdir(work / "build")
+    (work / "build" / "missions").mkdir()
+    (work / "build" / "missions" / "m.yaml").write_text("odinc: 1\n", encoding="utf-8")
+    r = _verify(f"{NAME}.manifest.json")
+    assert r.exit_code == 0 and r.stderr == "", r.stderr
+    assert "  mission: ../missions/m.yaml\n" in r.stdout
+    # From elsewhere altogether.
+    monkeypatch.chdir(tmp_path)
+    r = _verify(work / "build" / f"{NAME}.manifest.json")
+    assert r.exit_code == 0 and r.stderr == "", r.stderr
+    # The tree moved without its mission: mission_file from here, as before the key.
+    moved = tmp_path / "elsewhere" / "build"
+    moved.parent.mkdir()
+    os.rename(work / "build", moved)
+    monkeypatch.chdir(work)
+    r = _verify(moved / f"{NAME}.manifest.json")
+    assert r.exit_code == 0 and r.stderr == "" and "  mission: missions/m.yaml\n" in r.stdout
+    monkeypatch.chdir(tmp_path)
+    r = _verify(moved / f"{NAME}.manifest.json")
+    assert r.exit_code == 0 and "mission not checked" in r.stdout
+    assert r.stderr.startswith("missions/m.yaml: warning: the mission file is not there")
+
+
 @pytest.mark.parametrize("target", ["/etc/passwd", "copy"])
 def test_an_output_replaced_by_a_symlink_is_refused_not_followed(out, target):
     """Even when the manifest's hash, size and own SHA-256 are edited to match the target

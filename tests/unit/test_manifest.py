@@ -90,6 +90,11 @@ def test_the_manifest_hashes_itself_as_verify_reads_it(example1):
     assert (read.name, read.mission_file, read.mission_sha256, read.mission_bytes) == (
         "example1-surge", "m.yaml", HEX, 42)
     assert "mission_bytes" not in manifest_json(example1, "x", "m.yaml", HEX, {})
+    assert "mission_file_from_manifest" not in manifest_json(example1, "x", "m.yaml", HEX, {})
+    data = manifest_json(example1, "x", "m.yaml", HEX, {"m.upload.csv": digest},
+                         mission_from_manifest="../m.yaml")
+    assert parse_manifest(to_json(data).encode()).mission_file_from_manifest == "../m.yaml"
+    assert list(data).index("mission_file_from_manifest") == list(data).index("mission_file") + 1
 
 
 def test_the_resolved_inputs_are_the_model_in_si(example1):
@@ -145,6 +150,10 @@ def test_a_manifest_odinc_writes_is_read():
     ([1], 'not an odinc manifest (expected "manifest_version": 1)'),
     (_manifest(mission=""), "mission: expected a non-empty string without NUL"),
     (_manifest(mission_file="m\0.yaml"), "mission_file: expected a non-empty string without NUL"),
+    (_manifest(mission_file_from_manifest=3),
+     "mission_file_from_manifest: expected a non-empty string without NUL"),
+    (_manifest(mission_file_from_manifest=""),
+     "mission_file_from_manifest: expected a non-empty string without NUL"),
     (_manifest(mission_sha256=HEX.upper()), "mission_sha256: expected 64 lower-case hex digits"),
     (_manifest(mission_sha256=HEX[:-1]), "mission_sha256: expected 64 lower-case hex digits"),
     (_manifest(mission_bytes=-1), "mission_bytes: expected a whole number of bytes"),
