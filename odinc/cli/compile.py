@@ -53,7 +53,7 @@ def compile_command(
     """Compile missions: write NAME.upload.csv, NAME.thrusters.csv, NAME.reference.csv (the
     nominal flight the on-board loops track), NAME.plan.json and NAME.manifest.json (the
     SHA-256 of each; odinc verify checks them) per mission."""
-    from odinc.report.atomic import FileContent, write_atomically
+    from odinc.report.atomic import FileContent, resolved, write_atomically
     from odinc.report.json_output import to_json
 
     png_option("--coverage-plot", coverage_plot)  # before any work
@@ -94,10 +94,10 @@ def compile_command(
     plot_files = list(files)
     summaries = [_mission_outputs(loaded, compiled, out_dir, files, plot_files)
                  for loaded, compiled in results]
-    inputs = {p.resolve() for p in missions}
+    inputs = {resolved(p) for p in missions}
     for loaded, _ in results:
         for path in files:
-            if path.resolve() in inputs and path.name.startswith(loaded.name + "."):
+            if resolved(path) in inputs and path.name.startswith(loaded.name + "."):
                 problems.append(Problem(
                     ("name",), f"output {path} would overwrite a mission file of this command; "
                     "set another 'name:' or -o DIR").located(*loaded.source.locate(("name",))))
@@ -192,10 +192,12 @@ def _file_in_the_way(out_dir: Path) -> str | None:
 
 def _plot_inside(files: dict, out_dir: Path) -> dict:
     """The --coverage-plot file when it is inside ``out_dir`` (then the manifest lists it)."""
+    from odinc.report.atomic import resolved
+
     inside = {}
     for path, content in files.items():
         try:
-            path.resolve().relative_to(out_dir.resolve())
+            resolved(path).relative_to(resolved(out_dir))
         except ValueError:
             continue
         inside[path] = content

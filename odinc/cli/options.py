@@ -149,12 +149,12 @@ def png_path(option: str, path: Path | None, mission: Path) -> Path | None:
         return None
     if path.suffix.lower() != ".png":
         raise OptionError(option, f"expected a file name ending in .png, got {str(path)!r}")
-    from odinc.report.atomic import not_regular
+    from odinc.report.atomic import not_regular, resolved
 
     why = not_regular(path)
     if why is not None:
         raise OptionError(option, f"{path} {why}")
-    if path.resolve() == mission.resolve():
+    if resolved(path) == resolved(mission):
         raise OptionError(option, f"{path} is the mission file; choose another name")
     return path
 

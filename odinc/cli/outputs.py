@@ -54,12 +54,28 @@ def write_failure(exc: OSError, option: str, fallback) -> typer.Exit:
         echo(f"{where}: {option}: {exc.strerror}", err=True)
         return typer.Exit(2)
     if exc.errno in _PATH_ERRNOS:
-        typer.echo(f"{where}: {option}: cannot write the outputs there: {exc.strerror or exc}",
-                   err=True)
+        why = exc.strerror or str(exc)
+        link = _link_to_nowhere(where)
+        if link is not None:  # mkdir says "File exists" of a link it cannot follow
+            why = f"{link} is a symbolic link that leads nowhere (a loop or a missing target)"
+        typer.echo(f"{where}: {option}: cannot write the outputs there: {why}", err=True)
         return typer.Exit(2)
     typer.echo(f"{where}: the environment failed: cannot write it: {exc.strerror or exc}",
                err=True)
     return typer.Exit(ENVIRONMENT_EXIT)
+
+
+def _link_to_nowhere(where) -> str | None:
+    """The first directory on the way to ``where`` that is a symbolic link which cannot be
+    followed (a loop, a missing target), as spelled there, or None."""
+    import os
+
+    parts = os.path.normpath(os.fspath(where)).split(os.sep)
+    for n in range(1, len(parts)):
+        head = os.sep.join(parts[:n]) or os.sep
+        if os.path.islink(head) and not os.path.exists(head):
+            return head
+    return None
 
 
 def refuse_not_regular(option: str, path) -> None:

@@ -94,11 +94,10 @@ PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and si
 
 def _same_file(a: Path, b: Path) -> bool:
     """Whether two output paths name one file, however spelled (a path that cannot be
-    resolved, through a symlink loop, is judged by the write that refuses it)."""
-    try:
-        return a.resolve() == b.resolve()
-    except (OSError, RuntimeError):  # RuntimeError: a symlink loop (Python < 3.13)
-        return False
+    resolved, through a symlink loop, by its absolute spelling: ``atomic.resolved``)."""
+    from odinc.report.atomic import resolved
+
+    return resolved(a) == resolved(b)
 
 
 def plan_plot(compiled, name: str) -> bytes:

@@ -186,7 +186,7 @@ def _check_yaw_pd_gains(gains, model) -> None:
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
     """Refuse output files that are the mission, not a regular file (a directory, a device, a
     FIFO, a socket), or given twice."""
-    from odinc.report.atomic import not_regular
+    from odinc.report.atomic import not_regular, resolved
 
     plot = outputs["--plot"]
     if plot is not None and plot.suffix.lower() != ".png":
@@ -195,8 +195,8 @@ def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
     for option, path in outputs.items():
         if path is None:
             continue
-        key = path.resolve()
-        if key == mission.resolve():
+        key = resolved(path)
+        if key == resolved(mission):
             raise OptionError(option, f"{path} is the mission file; choose another name")
         if key in seen:
             raise OptionError(option, f"{path} is also given to {seen[key]}")

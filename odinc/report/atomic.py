@@ -71,6 +71,21 @@ def not_regular(path: Path) -> str | None:
     return None if kind is None else f"is {kind}, not a regular file; odinc replaces only regular files"
 
 
+def resolved(path: Path) -> Path:
+    """``path`` resolved (links followed, ``..`` taken), as the commands compare outputs
+    with each other and with the mission; a path that cannot be resolved (a symlink loop:
+    RuntimeError before Python 3.13; a directory that cannot be searched) is its absolute
+    spelling, and the write itself then says what is wrong with it. Never raises.
+
+    >>> resolved(Path("/a/b/../c")) == Path("/a/c")
+    True
+    """
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError):
+        return Path(os.path.abspath(path))
+
+
 def check_regular(path: Path) -> None:
     """Raise :class:`NotRegularFileError` naming ``path`` when :func:`not_regular` says why."""
     why = not_regular(path)

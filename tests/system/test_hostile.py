@@ -200,6 +200,54 @@ _KILLED_WHILE_WRITING = textwrap.dedent("""
 """)
 
 
+BULB = str(ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml")
+
+
+@pytest.mark.parametrize("args", [
+    ["table", EX1, "--method", "impulse", "--plot", "loop.png"],
+    ["plan", EX1, "--plot", "loop.png"],
+    ["plan", BULB, "--plot", "loop.png", "--coverage-plot", "other.png"],
+    ["compile", BULB, "--method", "impulse", "--coverage-plot", "loop.png", "-o", "out"],
+    ["simulate", EX1, "--csv", "loop.png"],
+    ["simulate", EX1, "--plot", "loop.png", "--csv", "other.png"],
+])
+def test_an_output_that_is_a_symlink_loop_is_replaced_not_a_crash(tmp_path, monkeypatch, args):
+    """An output named by a symbolic link in a loop (``loop.png -> other.png -> loop.png``)
+    was exit 3 in the checks that compare outputs with each other and with the mission
+    (``Path.resolve`` raises RuntimeError on a loop before Python 3.13). Such a path is
+    compared by its spelling (``atomic.resolved``), and the output replaces the link as
+    it replaces any link (not followed)."""
+    monkeypatch.chdir(tmp_path)
+    os.symlink("other.png", "loop.png")
+    os.symlink("loop.png", "other.png")
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app, args)
+    assert r.exit_code == 0, (r.stdout, r.stderr)
+    assert not os.path.islink("loop.png") and os.path.getsize("loop.png") > 0
+
+
+@pytest.mark.parametrize("args, option", [
+    (["compile", EX1, "-o", "dir"], "-o"),
+    (["compile", EX1, "-o", "dir/sub"], "-o"),
+    (["compile", BULB, "--method", "impulse", "--coverage-plot", "dir/x.png", "-o", "out"],
+     "--coverage-plot"),
+    (["simulate", EX1, "--plot", "dir/x.png"], "--plot"),
+])
+def test_an_output_directory_that_is_a_symlink_loop_is_exit_2_naming_it(tmp_path, monkeypatch,
+                                                                         args, option):
+    """A directory on the way to an output that is a symbolic link in a loop was exit 3
+    (above), then "File exists" (what mkdir says of a link it cannot follow): now exit 2
+    on one line naming the link. Nothing is written."""
+    monkeypatch.chdir(tmp_path)
+    os.symlink("dir2", "dir")
+    os.symlink("dir", "dir2")
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app, args)
+    assert r.exit_code == 2, (r.stdout, r.stderr)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and f": {option}: cannot write the outputs there: dir is a symbolic " \
+        "link that leads nowhere (a loop or a missing target)" in lines[0], r.stderr
+    assert sorted(os.listdir(tmp_path)) == ["dir", "dir2"]
+
+
 def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(tmp_path):
     """SIGTERM arrives while thrusters.csv is half written (the other files are complete
     temporaries by then): exit 128 + 15, one stderr line, nothing in -o DIR."""
