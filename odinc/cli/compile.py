@@ -20,6 +20,7 @@ from odinc.cli.options import (
     ReportFormat,
     WorkersOpt,
     parallel_options,
+    png_path,
 )
 from odinc.cli.outputs import coverage_plot_file, png_option, refuse_not_regular, write_failure
 from odinc.cli.refusals import allowed_warnings, infeasible_lines, refused_lines
@@ -57,6 +58,8 @@ def compile_command(
     from odinc.report.json_output import to_json
 
     png_option("--coverage-plot", coverage_plot)  # before any work
+    for mission in missions:  # the plot must not replace a mission of this command
+        png_path("--coverage-plot", coverage_plot, mission)
     workers, address = parallel_options(workers, executor)
     results, problems, infeasible = [], [], []
     for path in missions:

@@ -21,7 +21,7 @@ from odinc.cli.options import (
     parallel_options,
     png_path,
 )
-from odinc.cli.outputs import coverage_plot_file, png_option, write_files
+from odinc.cli.outputs import coverage_plot_file, write_files
 from odinc.cli.text import echo, wrote_line
 
 
@@ -49,7 +49,7 @@ def plan(
 
     plot = png_path("--plot", plot, mission)
     workers, address = parallel_options(workers, executor)
-    png_option("--coverage-plot", coverage_plot)  # before any work
+    coverage_plot = png_path("--coverage-plot", coverage_plot, mission)  # before any work
     if plot is not None and coverage_plot is not None and _same_file(plot, coverage_plot):
         from odinc.cli.usage import OptionError
 

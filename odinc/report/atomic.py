@@ -61,13 +61,25 @@ def _kind_of(mode: int) -> str | None:
 
 def not_regular(path: Path) -> str | None:
     """Why ``path`` must not be replaced by an output ("is a FIFO, not a regular file"), or
-    None when it does not exist, is a regular file, or is a symlink (replaced, not followed).
-    Never opens ``path``: a FIFO or a device is only ``lstat``-ed."""
+    None when it does not exist, is a regular file, or is a symlink to a regular file or
+    to nowhere (a missing target, a loop): the link is replaced, not followed. A symlink to
+    anything else is refused like its target: ``--csv /dev/stdout`` (a link to
+    /proc/self/fd/1, a pipe or a terminal) would have replaced the system's /dev/stdout
+    with a file. Never opens ``path``: a FIFO or a device is only ``stat``-ed."""
     try:
         info = os.lstat(path)
     except OSError:
         return None
     kind = _kind_of(info.st_mode)
+    if kind is None and stat.S_ISLNK(info.st_mode):
+        try:
+            target = os.stat(path)
+        except OSError:  # a link to nowhere: replaced
+            return None
+        kind = _kind_of(target.st_mode)
+        if kind is not None:
+            return (f"is a symbolic link to {kind}, not to a regular file; odinc replaces only "
+                    "regular files (and links to them)")
     return None if kind is None else f"is {kind}, not a regular file; odinc replaces only regular files"
 
 

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 from conftest import PAPER, ROOT
@@ -180,6 +181,55 @@ def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
     assert (out / "example1-surge.upload.csv").read_text().startswith("t_s,X_n")
     assert elsewhere.read_text() == "precious\n" and not stale.exists()
     assert users.read_text() == "a user's file"
+
+
+@pytest.mark.parametrize("target", ["fifo", "dir", "/dev/null"])
+@pytest.mark.parametrize("args", [
+    ["simulate", EX1, "--csv", "link.csv"],
+    ["simulate", EX1, "--plot", "link.png"],
+    ["table", EX1, "--plot", "link.png"],
+    ["compile", EX1, "--method", "impulse", "-o", "out"],
+])
+def test_an_output_link_to_what_is_not_a_regular_file_is_refused_not_replaced(
+        tmp_path, monkeypatch, args, target):
+    """An output path that is a symbolic link to a FIFO, a directory or a device was
+    replaced by a file like any link: ``simulate --csv /dev/stdout`` (a link to
+    /proc/self/fd/1, a pipe or a terminal), run as root, replaced the system's /dev/stdout.
+    Now it is refused like its target (exit 2, one line), and the link stays."""
+    monkeypatch.chdir(tmp_path)
+    if target == "fifo":
+        os.mkfifo("fifo")
+    elif target == "dir":
+        os.mkdir("dir")
+    name = "out/example1-surge.upload.csv" if args[0] == "compile" else args[-1]
+    os.makedirs(os.path.dirname(name) or ".", exist_ok=True)
+    os.symlink(os.path.abspath(target), name)
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app, args)
+    assert r.exit_code == 2, (r.stdout, r.stderr)
+    assert len(r.stderr.splitlines()) == 1 and "is a symbolic link to a" in r.stderr, r.stderr
+    assert "not to a regular file" in r.stderr
+    assert os.path.islink(name) and os.readlink(name) == os.path.abspath(target)
+    if args[0] == "compile":
+        assert os.listdir("out") == ["example1-surge.upload.csv"]
+
+
+@pytest.mark.parametrize("command", ["plan", "compile"])
+def test_the_coverage_plot_cannot_replace_the_mission(tmp_path, monkeypatch, command):
+    """``--coverage-plot`` naming the mission file itself (a mission may have any name,
+    m.png too) replaced the mission with the PNG, where ``--plot`` and the outputs of ``-o``
+    refuse that. Now it is refused before any work (exit 2), however spelled."""
+    monkeypatch.chdir(tmp_path)
+    original = (ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml").read_bytes()
+    (tmp_path / "m.png").write_bytes(original)
+    extra = ["--method", "impulse", "-o", "out"] if command == "compile" else []
+    for spelled in ("m.png", "./m.png", str(tmp_path / "m.png")):
+        r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                          [command, "m.png", *extra, "--coverage-plot", spelled])
+        assert r.exit_code == 2, (r.stdout, r.stderr)
+        assert r.stderr == f"odinc: --coverage-plot: {Path(spelled)} is the mission file; choose " \
+            "another name\n", r.stderr
+        assert (tmp_path / "m.png").read_bytes() == original
+    assert sorted(os.listdir(tmp_path)) == ["m.png"]
 
 
 _KILLED_WHILE_WRITING = textwrap.dedent("""
