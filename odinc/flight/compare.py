@@ -195,6 +195,12 @@ def path_deviation(planned_m: np.ndarray, flown_m: np.ndarray) -> tuple[np.ndarr
 
     p = np.asarray(planned_m, dtype=float).T  # (N, 3)
     f = np.asarray(flown_m, dtype=float).T  # (S, 3)
+    # Repeated vertices (a hold, a turn on the spot: the same point at every sample) add
+    # only zero-length chords, and a k-d tree of thousands of equal points answers in
+    # quadratic time (a 2 h hold took minutes in one uninterruptible call): one is kept.
+    repeated = np.zeros(p.shape[0], dtype=bool)
+    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
+    p = p[~repeated]
     if p.shape[0] == 1:
         return np.linalg.norm(f - p[0], axis=1), 0.0
     a, b = p[:-1], p[1:]  # chords (N − 1, 3)

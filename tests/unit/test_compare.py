@@ -201,6 +201,43 @@ def test_a_path_of_one_point_is_that_point():
     assert resolution == 0.0
 
 
+#: A hang guard, not a performance figure: the call below takes well under a second; with a
+#: k-d tree of the 200 000 equal points it took many minutes in one uninterruptible call.
+HOLD_BOUND_S = 60.0
+
+
+def test_a_long_hold_repeats_one_vertex_and_is_answered_at_once(tmp_path):
+    """A 2 h hold (or a turn on the spot) plans the same point at every sample: a k-d tree
+    of thousands of equal points answers its queries in quadratic time, so ``odinc
+    simulate`` of a valid 2 h hold ran for minutes inside one call that SIGTERM could not
+    interrupt (found by an attack). Repeated vertices add only zero-length chords: the
+    distances are those to the path without them (the brute force), and the call returns
+    within the guard (in a process of its own, so that a regression fails here instead
+    of hanging the suite)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "hold.py"
+    script.write_text(
+        "import numpy as np\n"
+        "from odinc.flight.compare import path_deviation\n"
+        "hold = np.repeat([[1.0], [2.0], [3.0]], 200_000, axis=1)\n"
+        "path = np.hstack([np.zeros((3, 1)), hold, [[4.0], [2.0], [3.0]]])\n"
+        "points = hold + np.random.default_rng(5).normal(0.0, 0.01, hold.shape)\n"
+        "d, resolution = path_deviation(path, points)\n"
+        "np.save(sys.argv[1], np.append(d[:50], resolution))\n".replace(
+            "import numpy", "import sys\nimport numpy"), encoding="utf-8")
+    out = tmp_path / "d.npy"
+    subprocess.run([sys.executable, str(script), str(out)], check=True, timeout=HOLD_BOUND_S)
+    got = np.load(out)
+    hold_points = np.random.default_rng(5).normal(0.0, 0.01, (3, 200_000))[:, :50] \
+        + np.array([[1.0], [2.0], [3.0]])
+    short = np.array([[0.0, 1.0, 4.0], [0.0, 2.0, 2.0], [0.0, 3.0, 3.0]])
+    np.testing.assert_allclose(got[:50], brute_force_distance(short, hold_points), rtol=0,
+                               atol=1e-12 * M)
+    assert got[50] == pytest.approx(0.5 * math.sqrt(1 + 4 + 9))
+
+
 # --- the flown survey ---------------------------------------------------------------------
 
 
