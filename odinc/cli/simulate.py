@@ -464,6 +464,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
     import secrets
 
     from odinc.flight.montecarlo import fly_monte_carlo
+    from odinc.integrate.executors import MissingExtraError
 
     assert opts.runs is not None
     seed = opts.seed if opts.seed is not None else secrets.randbits(32)
@@ -482,10 +483,12 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
         echo(f"odinc: --workers: the {kind} control of this mission cannot be sent to "
                    "worker processes; use --workers 1", err=True)
         raise typer.Exit(2) from None
-    except ImportError as exc:  # --executor dask:// without the extra
+    except MissingExtraError as exc:  # --executor dask:// without the extra
         echo(f"odinc: {exc}", err=True)
         raise typer.Exit(2) from None
     except OSError as exc:  # the Dask scheduler cannot be reached (distributed raises OSError)
+        if opts.executor is None:  # not Dask's: the command's boundary names the resource
+            raise
         echo(f"odinc: --executor: cannot reach the Dask scheduler at {opts.executor}: {exc}",
                    err=True)
         raise typer.Exit(2) from None

@@ -115,15 +115,24 @@ def _check_picklable(job: Any) -> None:
 def _process_jobs(fn, jobs, workers: int) -> Iterator[Any]:
     from collections import deque
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     with ProcessPoolExecutor(max_workers=min(workers, max(1, len(jobs)))) as pool:
         pending: deque = deque()
-        for job in jobs:
-            pending.append(pool.submit(fn, job))
-            if len(pending) >= 2 * workers:
+        try:
+            for job in jobs:
+                pending.append(pool.submit(fn, job))
+                if len(pending) >= 2 * workers:
+                    yield pending.popleft().result()
+            while pending:
                 yield pending.popleft().result()
-        while pending:
-            yield pending.popleft().result()
+        except BrokenProcessPool:  # a RuntimeError: it must not read as a failed flight
+            raise _died() from None
+
+
+class MissingExtraError(ImportError):
+    """``--executor dask://`` without the optional extra ``odinc[dask]`` (exit 2); any other
+    ImportError on the way (a library that cannot be mapped under ``ulimit -v``) is not this."""
 
 
 def _client_class():
@@ -134,7 +143,10 @@ def _client_class():
     try:
         from distributed import Client
     except ImportError as exc:
-        raise ImportError("--executor dask://: needs the optional extra: pip install 'odinc[dask]'") from exc
+        if exc.name not in ("distributed", "dask"):  # installed, but it could not be loaded
+            raise
+        raise MissingExtraError("--executor dask://: needs the optional extra: pip install "
+                                "'odinc[dask]'") from exc
 
     class _Client(Client):
         def __del__(self) -> None:

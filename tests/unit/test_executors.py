@@ -15,7 +15,7 @@ from conftest import OdincRunner as CliRunner
 from odinc.cli.app import app
 from odinc.compiler.pipeline import compile_mission
 from odinc.errors import EnvironmentFailure, WorkerError
-from odinc.integrate.executors import IN_PROCESS, JobPool
+from odinc.integrate.executors import IN_PROCESS, JobPool, run_jobs
 from odinc.mission.load import load_mission
 
 #: Several legs, tracked ones among them; a fit of under a second.
@@ -138,6 +138,32 @@ def test_a_job_that_does_not_pickle_and_a_dead_worker_are_named():
         pool.map(_square, [lambda: 1, lambda: 2])
     with JobPool(2) as pool, pytest.raises(EnvironmentFailure, match="worker process died"):
         pool.map(_die, range(4))
+    # run_jobs (the Monte Carlo's chunks) alike: BrokenProcessPool is a RuntimeError, which
+    # the Monte Carlo read as a flight that could not be integrated (exit 1, not 4).
+    with pytest.raises(EnvironmentFailure, match="worker process died"):
+        list(run_jobs(_die, list(range(4)), workers=2))
+
+
+@pytest.mark.parametrize("raised, code", [
+    (ImportError("libscipy_openblas.so: failed to map segment from shared object"), 4),
+    (OSError(28, "No space left on device"), 4),
+])
+def test_a_monte_carlo_whose_environment_fails_is_exit_4_not_a_dask_error(monkeypatch, raised,
+                                                                          code):
+    """Under ``ulimit -v`` a library loaded by the Monte Carlo cannot be mapped (ImportError):
+    that was reported as the missing Dask extra (exit 2), and any OSError as "cannot reach
+    the Dask scheduler at None" (exit 2) without any --executor. Both are the environment's
+    failure now (exit 4, the command's boundary naming it)."""
+    from odinc.flight import montecarlo
+
+    def failing(*args, **kwargs):
+        raise raised
+
+    monkeypatch.setattr(montecarlo, "fly_monte_carlo", failing)
+    r = CliRunner().invoke(app, ["simulate", str(ROOT / "missions" / "paper" / "example1-surge.yaml"),
+                                 "--monte-carlo", "2", "--seed", "1"])
+    assert r.exit_code == code, (r.stdout, r.stderr)
+    assert "Dask" not in r.stderr and "the environment failed" in r.stderr, r.stderr
 
 
 def _fit(monkeypatch, limit_m: float | None = None, **where):
