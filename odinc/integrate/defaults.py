@@ -20,7 +20,8 @@ DEFAULT_TOLERANCE = 3e-8
 #: (period 2π √(J/(B·BG)) ≈ 5 s): at rest nothing limits the step otherwise, and rounding
 #: noise would grow to the tolerance through an unstable step.
 DEFAULT_MAX_STEP_S = 1.0
-#: Default guard against runaway integrations (accepted steps).
+#: Default guard against runaway integrations: accepted steps beyond 4 × those the span
+#: forces (one per segment of the schedule, one per DEFAULT_MAX_STEP_S; dop853.integrate).
 DEFAULT_MAX_STEPS = 100_000
 
 #: Rate of a flight's comparison samples, Hz (knots and leg ends are added).

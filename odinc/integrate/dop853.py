@@ -420,6 +420,10 @@ def integrate(
     f = None
     prev_sigma_end = np.zeros(0)  # σ at the end of the previous segment (none before the first)
     steps = rejected = 0
+    # The guard counts the steps beyond those the schedule forces (one per segment, one per
+    # max_step_s at rest): a legitimate 20 h survey of 25 000 knots needs some 100 000.
+    forced = bounds.size - 1 + math.ceil(t_end_s / max_step_s)
+    limit = max_steps + 4 * forced
 
     for lo, hi in pairwise(bounds.tolist()):
         sig = on_segment(lo, hi)
@@ -461,10 +465,11 @@ def integrate(
                 control.reject(h_try, err, theta)
                 continue
             steps += 1
-            if steps > max_steps:
+            if steps > limit:
                 raise RuntimeError(
-                    f"simulate: more than {max_steps} steps before t = {t:.9g} s of "
-                    f"{t_end_s} s; loosen rtol/atol or raise max_steps"
+                    f"more than {limit} integration steps before t = {t:.9g} s of "
+                    f"{t_end_s} s (the schedule's {bounds.size - 1} segments need about "
+                    f"{forced}): the dynamics are stiff or not finite there"
                 )
             control.accept(h_try, err, lands)
             t_new = hi if last else t + h_try

@@ -334,7 +334,8 @@ def simulate(
     max_step_s : float
         Largest step (:data:`DEFAULT_MAX_STEP_S`).
     max_steps : int
-        Guard against runaway integrations.
+        Guard against runaway integrations: steps beyond 4 × those the span forces
+        (:data:`DEFAULT_MAX_STEPS`).
 
     Returns
     -------

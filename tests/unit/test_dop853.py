@@ -320,11 +320,27 @@ def test_a_blow_up_at_a_loose_tolerance_is_an_error_not_a_nan(power):
 
 
 def test_more_steps_than_allowed_is_an_error_naming_the_limit():
-    with pytest.raises(RuntimeError, match=r"more than 5 steps before t = .* s of 10\.0 s; "
-                       "loosen rtol/atol or raise max_steps"):
+    """The guard is max_steps beyond 4 × the steps the span forces (here one segment and
+    one largest step: 5 + 4 × 2 = 13); a harmonic oscillator at 1e-10 over 10 s needs more."""
+    with pytest.raises(RuntimeError, match=r"more than 13 integration steps before t = .* s "
+                       r"of 10\.0 s \(the schedule's 1 segments need about 2\): the dynamics "
+                       "are stiff or not finite there"):
         dop853.integrate(Generic(lambda y, s: np.array([y[1], -y[0]]), 2),
                          lambda lo, hi: cosine, np.zeros(0), np.array([[1.0], [0.0]]), 10.0,
                          np.array([10.0]), rtol=1e-10, atol=1e-10, max_step_s=10.0, max_steps=5)
+
+
+def test_a_long_span_of_many_segments_is_not_a_runaway():
+    """A 1000 s span at a largest step of 1 s under 500 restarts needs some 1500 steps,
+    whatever max_steps says: the guard counts only the steps beyond those (a legitimate 20 h
+    survey of 25 000 knots needed over 100 000 and its compile was refused, found by an
+    attack). ẏ = 0: every step is accepted at the largest size."""
+    restarts = np.linspace(1.0, 999.0, 500)
+    result = dop853.integrate(Generic(lambda y, s: np.zeros_like(y), 1), lambda lo, hi: cosine,
+                              restarts, np.ones((1, 1)), 1000.0, np.array([1000.0]), rtol=1e-8,
+                              atol=1e-8, max_step_s=1.0, max_steps=100)
+    assert result.stats.steps >= 1000
+    np.testing.assert_array_equal(result.final, [[1.0]])
 
 
 @pytest.mark.parametrize("bad", [math.inf, math.nan])
