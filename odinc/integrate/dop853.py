@@ -468,7 +468,7 @@ def integrate(
             if steps > limit:
                 raise RuntimeError(
                     f"more than {limit} integration steps before t = {t:.9g} s of "
-                    f"{t_end_s} s (the schedule's {bounds.size - 1} segments need about "
+                    f"{t_end_s:.9g} s (the schedule's {bounds.size - 1} segments need about "
                     f"{forced}): the dynamics are stiff or not finite there"
                 )
             control.accept(h_try, err, lands)

@@ -255,11 +255,15 @@ def _run(batch: _Batch, progress: Callable[[float], None] | None = None) -> Batc
         rhs = PerRunRightHandSide(model, flow, yaw_pd, runs)
     else:
         rhs = BatchRightHandSide(model, flow, yaw_pd, runs)
-    done = dop853.integrate(
-        rhs, control.on_segment, restarts, y0, t_end_s, samples, rtol=rtol,
-        atol=atol, max_step_s=max_step_s, max_steps=int(batch.max_steps), progress=progress,
-        loops=loops,
-    )
+    # A trial step that overflows gives a non-finite error estimate, which the integrator
+    # rejects (and it ends in its own error if the steps cannot go on): numpy's warnings of
+    # the same, printed with odinc's source lines, would only be noise on stderr.
+    with np.errstate(over="ignore", invalid="ignore"):
+        done = dop853.integrate(
+            rhs, control.on_segment, restarts, y0, t_end_s, samples, rtol=rtol,
+            atol=atol, max_step_s=max_step_s, max_steps=int(batch.max_steps), progress=progress,
+            loops=loops,
+        )
     states, final = done.states, done.final
 
     # Outputs: unit quaternions, Euler angles, the control actually applied.

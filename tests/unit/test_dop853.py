@@ -323,7 +323,7 @@ def test_more_steps_than_allowed_is_an_error_naming_the_limit():
     """The guard is max_steps beyond 4 × the steps the span forces (here one segment and
     one largest step: 5 + 4 × 2 = 13); a harmonic oscillator at 1e-10 over 10 s needs more."""
     with pytest.raises(RuntimeError, match=r"more than 13 integration steps before t = .* s "
-                       r"of 10\.0 s \(the schedule's 1 segments need about 2\): the dynamics "
+                       r"of 10 s \(the schedule's 1 segments need about 2\): the dynamics "
                        "are stiff or not finite there"):
         dop853.integrate(Generic(lambda y, s: np.array([y[1], -y[0]]), 2),
                          lambda lo, hi: cosine, np.zeros(0), np.array([[1.0], [0.0]]), 10.0,

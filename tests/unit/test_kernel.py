@@ -602,3 +602,32 @@ def test_samples_between_steps_come_from_the_dense_output():
 def test_bad_arguments_fail_loudly(call, message):
     with pytest.raises(ValueError, match=message):
         call(odin(), constant(np.zeros(6), 5.0))
+
+
+def test_a_stiff_vehicle_ends_in_the_integrators_error_without_numpy_warnings():
+    """A vehicle in the allowed ranges but stiff for an explicit method (inertia 0.001 kg m²
+    against rotational drag 1000: a time constant of a microsecond) flying its 90° yaw's
+    Eq. 18 schedule: trial steps overflow, their non-finite error estimates are rejected,
+    and the integration ends in its own error. numpy's RuntimeWarnings of the overflow
+    ("invalid value encountered in dot", with odinc's source lines) reached stderr before
+    that (found by an attack on `odinc compile`)."""
+    import warnings
+
+    from conftest import mission
+
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.flight.fly import mission_controls
+
+    stiff = mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 90, "duration_s": 10}],
+                    vehicle={"preset": "odin", "inertia_kg_m2": [0.001, 0.001, 0.001],
+                             "drag": [231, 231, 231, 1000, 1000, 1000]},
+                    discretise={"method": "impulse"})
+    compiled = compile_mission(stiff, coverage=False, allocate=False)
+    control, duration_s = mission_controls(compiled, "pwc")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(RuntimeError, match="integration steps|step size underflow"):
+            simulate(compiled.model, control, duration_s, [0, 0, 0], [0, 0, 0],
+                     np.array([duration_s]), max_steps=100)
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], \
+        [str(w.message) for w in caught]
