@@ -186,8 +186,8 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
 def _file_in_the_way(out_dir: Path) -> str | None:
     """Why the outputs cannot go to ``out_dir`` when a file stands where a directory must
     (not "File exists"), or None."""
-    for part in (out_dir, *out_dir.parents):
-        if part.exists() and not part.is_dir():
+    for part in (out_dir, *out_dir.parents):  # os.path: a name too long is no error here
+        if os.path.exists(part) and not os.path.isdir(part):
             where = "" if part == out_dir else f" (in the way of {out_dir})"
             return f"{part} is a file, not a directory{where}; give a directory"
     return None

@@ -264,11 +264,35 @@ def write_atomically(files: Mapping[Path, FileContent]) -> None:
     for path in files:  # before any directory is created or any byte drawn
         check_regular(path)
     directories = list(dict.fromkeys(path.parent for path in files))
-    for path in files:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:  # name the target, not a directory above it
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+    made = _missing_directories(directories)
+    try:
+        for path in files:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:  # name the target, not a directory above it
+                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        _write_in(files, directories)
+    except BaseException:  # a failed write leaves no directory it made either
+        for directory in made:
+            with contextlib.suppress(OSError):
+                os.rmdir(directory)
+        raise
+
+
+def _missing_directories(directories: list[Path]) -> list[Path]:
+    """The directories that creating ``directories`` would make (those not there yet, and
+    their missing parents), deepest first: what a failed write removes again (only if
+    still empty: a concurrent writer's files keep theirs)."""
+    missing: set[Path] = set()
+    for directory in directories:
+        while not os.path.lexists(directory) and directory != directory.parent:
+            missing.add(directory)
+            directory = directory.parent
+    return sorted(missing, key=lambda d: len(d.parts), reverse=True)
+
+
+def _write_in(files: Mapping[Path, FileContent], directories: list[Path]) -> None:
+    """:func:`write_atomically` once the directories are there."""
     staged: list[tuple[str, Path]] = []
     backups: list[tuple[str, Path]] = []
     # The temporary files are created 0600; give the outputs the mode a plain open() would

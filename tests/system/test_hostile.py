@@ -183,6 +183,23 @@ def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
     assert users.read_text() == "a user's file"
 
 
+@pytest.mark.parametrize("out", ["LONG", "x/LONG/y"])
+def test_an_output_directory_name_too_long_is_exit_2_and_leaves_nothing(tmp_path, monkeypatch,
+                                                                         out):
+    """``-o`` with a 300-character name was exit 4 ("the environment failed": the check for
+    a file in the way of the directory raised on the name itself), and ``-o x/LONG/y`` left
+    ``x`` behind. The name is the user's: exit 2 in one line, as ``--csv`` gives, and no
+    directory is left."""
+    monkeypatch.chdir(tmp_path)
+    out = out.replace("LONG", "d" * 300)
+    r = runner.invoke(__import__("odinc.cli.app", fromlist=["app"]).app,
+                      ["compile", EX1, "--method", "impulse", "-o", out])
+    assert r.exit_code == 2, (r.stdout, r.stderr)
+    assert len(r.stderr.splitlines()) == 1 and r.stderr.rstrip().endswith(
+        ": -o: cannot write the outputs there: File name too long"), r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("target", ["fifo", "dir", "/dev/null"])
 @pytest.mark.parametrize("args", [
     ["simulate", EX1, "--csv", "link.csv"],
@@ -300,14 +317,15 @@ def test_an_output_directory_that_is_a_symlink_loop_is_exit_2_naming_it(tmp_path
 
 def test_sigterm_while_writing_removes_the_temporaries_and_exits_143(tmp_path):
     """SIGTERM arrives while thrusters.csv is half written (the other files are complete
-    temporaries by then): exit 128 + 15, one stderr line, nothing in -o DIR."""
+    temporaries by then): exit 128 + 15, one stderr line, nothing written: not even -o DIR,
+    which the write had made."""
     out = tmp_path / "out"
     r = subprocess.run([sys.executable, "-c", _KILLED_WHILE_WRITING, "compile", EX1, "-o", str(out),
                         "--method", "impulse"], capture_output=True, text=True, timeout=60, check=False,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 128 + signal.SIGTERM, r.stderr
     assert r.stderr == "odinc: terminated by SIGTERM\n"
-    assert list(out.iterdir()) == []
+    assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
 def test_concurrent_compiles_each_leave_a_complete_set_and_outputs_are_deterministic(tmp_path):

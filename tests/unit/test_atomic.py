@@ -214,6 +214,42 @@ def test_a_directory_that_cannot_be_made_is_reported_at_the_target(tmp_path):
     assert (tmp_path / "sub").read_text() == "a file"
 
 
+def test_a_failed_write_removes_the_directories_it_made_and_only_those(tmp_path, monkeypatch):
+    """A write that fails after its directories were made (a full disk: ENOSPC while a file
+    is written; a name too long three levels down) left them behind, empty: "a failed
+    command writes nothing" (found by an attack). The directories it made are removed, the
+    ones that were there stay, and a directory another writer filled meanwhile stays."""
+    from odinc.report import atomic
+
+    (tmp_path / "there").mkdir()
+    (tmp_path / "there" / "kept.txt").write_text("kept")
+
+    def full(fd, content):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(atomic, "_write_one", full)
+    with pytest.raises(OSError, match="No space left"):
+        write_atomically({tmp_path / "there" / "a" / "b" / "m.csv": "x\n",
+                          tmp_path / "c" / "m.json": "{}\n"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["there"]
+    assert [p.name for p in (tmp_path / "there").iterdir()] == ["kept.txt"]
+    monkeypatch.undo()
+    long_name = "d" * 300
+    with pytest.raises(OSError) as info:
+        write_atomically({tmp_path / "x" / long_name / "y" / "m.csv": "x\n"})
+    assert info.value.errno == errno.ENAMETOOLONG
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["there"]
+
+    def another_writer(fd, content):  # a concurrent odinc's file lands in a made directory
+        (tmp_path / "shared" / "theirs.csv").write_text("theirs")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(atomic, "_write_one", another_writer)
+    with pytest.raises(OSError):
+        write_atomically({tmp_path / "shared" / "m.csv": "x\n"})
+    assert [p.name for p in (tmp_path / "shared").iterdir()] == ["theirs.csv"]
+
+
 # --- the files written -------------------------------------------------------------------------
 def test_temporary_names_carry_the_marker_pid_and_a_fresh_token(tmp_path):
     target = tmp_path / "m.upload.csv"
