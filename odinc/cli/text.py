@@ -97,8 +97,11 @@ def echo_errors(lines: list[str], unshown: int = 0) -> None:
 
 
 def wrote_line(path) -> str:
-    """How every command announces a file it wrote (stdout, text output only)."""
-    return f"  wrote {path}"
+    """How every command announces a file it wrote (stdout, text output only), on one line
+    whatever the name holds (``errors.printable``)."""
+    from odinc.errors import printable
+
+    return f"  wrote {printable(str(path))}"
 
 
 def schedule_note(compiled) -> str:

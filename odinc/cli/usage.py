@@ -27,7 +27,9 @@ class OptionError(Exception):
     (:func:`odinc.cli.app._guarded`) as ``odinc: --option: message``, exit 2."""
 
     def __init__(self, option: str, message: str):
-        super().__init__(f"{option}: {message}")
+        from odinc.errors import printable  # a path in it with a line break stays on one line
+
+        super().__init__(printable(f"{option}: {message}"))
 
 
 def _argument_name(param) -> str:

@@ -36,6 +36,7 @@ def verify(
     writes."""
     import os
 
+    from odinc.errors import printable
     from odinc.mission.load import MAX_FILE_BYTES
     from odinc.report.manifest import (
         MANIFEST_MAX_BYTES,
@@ -46,8 +47,10 @@ def verify(
         shown,
     )
 
+    head = printable(str(manifest))  # the lines' head: one line whatever the name holds
+
     def refuse(message: str) -> NoReturn:
-        echo(f"{manifest}: {message}", err=True)
+        echo(f"{head}: {message}", err=True)
         raise typer.Exit(2)
 
     try:
@@ -65,10 +68,10 @@ def verify(
         refuse(str(exc))
     bad: list[str] = []
     if m.self_sha256 is None:
-        bad.append(f"{manifest}: has no manifest_sha256 (written by odinc before 0.2, or the "
+        bad.append(f"{head}: has no manifest_sha256 (written by odinc before 0.2, or the "
                    "key was removed): its content cannot be checked; compile again")
     elif not m.content_matches():
-        bad.append(f"{manifest}: edited after odinc wrote it: its content's SHA-256 differs "
+        bad.append(f"{head}: edited after odinc wrote it: its content's SHA-256 differs "
                    f"from its manifest_sha256 {m.self_sha256[:16]}…")
     directory = manifest.parent
     try:
@@ -90,7 +93,7 @@ def verify(
         raise typer.Exit(1)
     # The verdict on one line a script can grep, the facts indented below it.
     own = m.self_sha256 or ""  # not None here: a manifest without one is in `bad`
-    echo(f"{manifest}: ok: {shown(m.name)}", status=True)
+    echo(f"{head}: ok: {shown(m.name)}", status=True)
     echo(f"  {plural(len(m.outputs), 'output')} match their SHA-256; the manifest's own "
          f"SHA-256 {own[:16]}… matches")
     echo(f"  {mission_note}")

@@ -183,6 +183,26 @@ def test_an_output_symlink_is_replaced_and_stale_temporaries_go(tmp_path):
     assert users.read_text() == "a user's file"
 
 
+def test_an_output_directory_with_a_line_break_is_announced_on_one_line(tmp_path, monkeypatch):
+    """``-o $'nl\\ndir'``: each "wrote" line, verify's status line and an option's error
+    line were split in two by the name; the name's unprintable characters are escaped
+    there (``errors.printable``), as in the lines that name a mission file."""
+    from typer.testing import CliRunner as PlainRunner
+
+    app = __import__("odinc.cli.app", fromlist=["app"]).app
+    monkeypatch.chdir(tmp_path)
+    r = PlainRunner().invoke(app, ["compile", EX1, "--method", "impulse", "-o", "nl\ndir"])
+    assert r.exit_code == 0, r.output
+    wrote = [line for line in r.stdout.splitlines() if line.startswith("  wrote ")]
+    assert wrote and all(line.startswith("  wrote nl\\x0adir/") for line in wrote), r.stdout
+    assert not any(line.startswith("dir/") for line in r.stdout.splitlines())
+    r = PlainRunner().invoke(app, ["verify", "nl\ndir/example1-surge.manifest.json"])
+    assert r.exit_code == 0 and r.stdout.startswith(
+        "nl\\x0adir/example1-surge.manifest.json: ok: example1-surge\n"), r.stdout
+    r = PlainRunner().invoke(app, ["simulate", EX1, "--plot", "nl\ndir/x.yaml"])
+    assert r.exit_code == 2 and len(r.stderr.splitlines()) == 1, r.stderr
+
+
 @pytest.mark.parametrize("out", ["LONG", "x/LONG/y"])
 def test_an_output_directory_name_too_long_is_exit_2_and_leaves_nothing(tmp_path, monkeypatch,
                                                                          out):
