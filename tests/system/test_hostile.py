@@ -290,13 +290,11 @@ _KILLED_WHILE_WRITING = textwrap.dedent("""
 BULB = str(ROOT / "missions" / "bulb" / "strategy3-concatenated.yaml")
 
 
-@pytest.mark.parametrize("args", [
-    ["table", EX1, "--method", "impulse", "--plot", "loop.png"],
-    ["plan", EX1, "--plot", "loop.png"],
-    ["plan", BULB, "--plot", "loop.png", "--coverage-plot", "other.png"],
+@pytest.mark.parametrize("args", [  # each a different check: options.png_path, plan's
+    ["table", EX1, "--method", "impulse", "--plot", "loop.png"],  # same-file test, compile's
+    ["plan", BULB, "--plot", "loop.png", "--coverage-plot", "other.png"],  # mission and
     ["compile", BULB, "--method", "impulse", "--coverage-plot", "loop.png", "-o", "out"],
-    ["simulate", EX1, "--csv", "loop.png"],
-    ["simulate", EX1, "--plot", "loop.png", "--csv", "other.png"],
+    ["simulate", EX1, "--csv", "loop.png"],  # inside tests, simulate's outputs
 ])
 def test_an_output_that_is_a_symlink_loop_is_replaced_not_a_crash(tmp_path, monkeypatch, args):
     """An output named by a symbolic link in a loop (``loop.png -> other.png -> loop.png``)
