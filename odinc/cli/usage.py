@@ -40,9 +40,63 @@ def _argument_name(param) -> str:
     return name
 
 
+#: The parameters (by their Python names, in every command) whose value is a path: an empty
+#: one is refused (:meth:`OdincCommand.parse_args`) before Typer turns it into ``.``.
+PATH_PARAMETERS = frozenset({"mission", "missions", "manifest", "out_dir", "plot", "coverage_plot",
+                             "csv_file", "mc_csv"})
+
+
+def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
+    """The first path parameter given an empty value in the command line ``args``, and how
+    it was spelled (``-o``, ``--csv``, ``MISSION``), or None.
+
+    Typer makes ``Path("")`` of an empty value, which is ``.``: ``-o "$OUT"`` with ``OUT``
+    unset would write into the current directory, ``--csv ''`` would name it. The scan
+    follows click's parsing: an option that takes a value consumes the next word unless
+    given as ``--opt=VALUE`` (or ``-oVALUE``); every other word is an argument, every word
+    after ``--`` too."""
+    takes_value, arguments = {}, [p for p in params if p.param_type_name == "argument"]
+    for param in params:
+        if param.param_type_name == "option" and not getattr(param, "is_flag", False):
+            for opt in (*param.opts, *param.secondary_opts):
+                takes_value[opt] = param
+    words, i, options_end = list(args), 0, False
+    while i < len(words):
+        word = words[i]
+        if not options_end and word == "--":
+            options_end = True
+        elif not options_end and word.startswith("-") and len(word) > 1:
+            name, eq, value = word.partition("=")
+            param = takes_value.get(name)
+            if param is None and not word.startswith("--") and word[:2] in takes_value:
+                param, name, eq, value = takes_value[word[:2]], word[:2], "=", word[2:]
+            if param is not None:
+                if not eq:
+                    i += 1
+                    value = words[i] if i < len(words) else None
+                if value == "" and param.name in PATH_PARAMETERS:
+                    return param, name
+        elif word == "" and arguments and arguments[0].name in PATH_PARAMETERS:
+            return arguments[0], _argument_name(arguments[0])
+        i += 1
+    return None
+
+
 class OdincCommand(TyperCommand):
     """A command whose help names arguments by their metavar alone, without Typer's type
-    labels (``{mission}``, ``<list[Path]>``)."""
+    labels (``{mission}``, ``<list[Path]>``), and that refuses an empty path
+    (:func:`empty_path`)."""
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        found = empty_path(self.get_params(ctx), args)
+        if found is not None:
+            param, spelled = found
+            what = "directory" if param.name == "out_dir" else "file name"
+            raise click_exceptions.BadParameter(
+                f"an empty {what} (an unset variable?); give one, or . for the current directory"
+                if param.name == "out_dir" else f"an empty {what} (an unset variable?)",
+                ctx=ctx, param=param, param_hint=spelled)
+        return super().parse_args(ctx, args)
 
     def collect_usage_pieces(self, ctx: Any) -> list[str]:
         pieces = [self.options_metavar] if self.options_metavar else []

@@ -157,3 +157,58 @@ def test_outside_standalone_mode_the_group_returns_the_exit_code(capsys):
     with pytest.raises(SystemExit) as info:
         group.main(["tabel"], prog_name="odinc")
     assert info.value.code == USAGE_EXIT
+
+
+_EMPTY_DIR = ("an empty directory (an unset variable?); give one, or . for the current "
+              "directory")
+_EMPTY_FILE = "an empty file name (an unset variable?)"
+
+
+@pytest.mark.parametrize("args, line", [
+    (["compile", EX1, "-o", ""], f"odinc: --out-dir: {_EMPTY_DIR}"),
+    (["compile", EX1, "--out-dir="], f"odinc: --out-dir: {_EMPTY_DIR}"),
+    (["compile", EX1, "--format", "json", "--out-dir", ""], f"odinc: --out-dir: {_EMPTY_DIR}"),
+    (["compile", "", EX1], f"odinc: MISSION...: {_EMPTY_FILE}"),
+    (["check", EX1, "--", ""], f"odinc: MISSION...: {_EMPTY_FILE}"),
+    (["table", ""], f"odinc: MISSION: {_EMPTY_FILE}"),
+    (["simulate", EX1, "--csv", ""], f"odinc: --csv: {_EMPTY_FILE}"),
+    (["simulate", EX1, "--plot="], f"odinc: --plot: {_EMPTY_FILE}"),
+    (["simulate", EX1, "--monte-carlo", "2", "--mc-csv", ""], f"odinc: --mc-csv: {_EMPTY_FILE}"),
+    (["plan", EX1, "--coverage-plot", ""], f"odinc: --coverage-plot: {_EMPTY_FILE}"),
+    (["verify", ""], f"odinc: MANIFEST: {_EMPTY_FILE}"),
+    (["verify", "x.manifest.json", "--mission", ""], f"odinc: --mission: {_EMPTY_FILE}"),
+])
+def test_an_empty_path_is_refused_not_taken_for_the_current_directory(args, line, tmp_path,
+                                                                     monkeypatch):
+    """Typer turns an empty value into ``Path("")``, which is ``.``: ``-o "$OUT"`` with OUT
+    unset wrote every output into the current directory, ``--csv ''`` called it "a
+    directory, not a regular file", ``check ''`` ".: is a directory". Each is a usage
+    error naming the option, and nothing is written (found by an attack)."""
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, args)
+    assert (r.exit_code, r.stderr, r.stdout) == (USAGE_EXIT, line + "\n", "")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args", [
+    ["check", EX1, "--executor", ""],  # an empty executor is the local one (documented)
+    ["check", EX1, "--workers=1", "--lost-dof", "refuse"],
+])
+def test_an_empty_value_of_an_option_that_is_no_path_is_that_options_business(args):
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.stderr
+
+
+def test_the_scan_follows_clicks_parsing():
+    """A value that looks empty only to a naive scan: the value of a non-path option, a word
+    after an option's ``=``, an option's value that starts with a dash."""
+    from typer.main import get_command
+
+    from odinc.cli.usage import empty_path
+
+    params = get_command(app).commands["simulate"].params  # type: ignore[attr-defined]
+    assert empty_path(params, [EX1, "--yaw-offset-deg", "-5", "--executor", ""]) is None
+    assert empty_path(params, [EX1, "--csv=a.csv", "--plot", "b.png"]) is None
+    found = empty_path(params, [EX1, "--yaw-offset-deg", "-5", "--csv", ""])
+    assert found is not None and found[1] == "--csv"
+    assert empty_path(params, [EX1, "--csv"]) is None  # click says "requires an argument"
