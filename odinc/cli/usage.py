@@ -73,7 +73,7 @@ def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
             if param is not None:
                 if not eq:
                     i += 1
-                    value = words[i] if i < len(words) else None
+                    value = words[i] if i < len(words) else "-"  # missing: click's to say
                 if value == "" and param.name in PATH_PARAMETERS:
                     return param, name
         elif word == "" and arguments and arguments[0].name in PATH_PARAMETERS:
