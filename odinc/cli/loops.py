@@ -80,6 +80,24 @@ def feedback_of(names: tuple[str, ...], spec: Any, vehicle: dict, model: Any, la
     return Feedback(tuple(loops))
 
 
+def unpushable_loop(names: tuple[str, ...], layout: Any) -> str | None:
+    """Why one of the loops ``names`` cannot act, or None: its axis is one that no working
+    thruster can push along (:func:`odinc.integrate.feedback.axis_capacity` is 0), so its
+    wrench would be lost whole in the allocation while it reported itself on."""
+    if not names or layout is None:
+        return None
+    from odinc.integrate.feedback import axis_capacity
+
+    failed = ", ".join(n for n, f in zip(layout.names, layout.failed) if f)
+    for name in names:
+        if axis_capacity(layout, name) == 0.0:
+            axis = "surge and sway" if name == "position" else {
+                "depth": "heave", "roll": "roll", "pitch": "pitch", "yaw": "yaw"}[name]
+            return (f"the {name} loop cannot act: no working thruster pushes in {axis} "
+                    f"(failed: {failed}); leave it out")
+    return None
+
+
 def feedback_json(feedback: "Feedback | None") -> dict:
     """The loops as used, for the JSON report (SI; attitude noise in degrees)."""
     if feedback is None:

@@ -14,7 +14,7 @@ import typer
 
 from odinc._record import ValueRecord, record
 from odinc.cli.loading import load_and_compile
-from odinc.cli.loops import feedback_json, feedback_of, parse_loops
+from odinc.cli.loops import feedback_json, feedback_of, parse_loops, unpushable_loop
 from odinc.cli.options import (
     ControlKind,
     LostDofOpt,
@@ -30,7 +30,7 @@ from odinc.cli.options import (
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
 from odinc.cli.usage import OptionError
-from odinc.errors import WorkerError
+from odinc.errors import MissionError, Problem, WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
     MAX_CURRENT_M_S,
@@ -383,6 +383,12 @@ def simulate_command(
     spec = loaded.mission.feedback
     if feedback is None:
         loops = parse_loops(None, [] if spec is None else list(spec.loops))
+    why = unpushable_loop(loops, compiled.layout)
+    if why is not None:
+        if feedback is not None:
+            raise OptionError("--feedback", why)
+        raise MissionError([Problem(("feedback", "loops"), why).located(
+            *loaded.source.locate(("feedback", "loops")))])
     on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
                            compiled.layout, position_fix_hz)
     if on_board is not None:

@@ -144,3 +144,62 @@ def test_the_json_is_si_with_the_attitude_loops_noise_in_degrees():
     assert out["yaw"] == pytest.approx({"kp_n_m_per_rad": 3.0, "kd_n_m_s_per_rad": 4.0,
                                         "rate_hz": 4.0, "noise_deg": 0.5,
                                         "rate_noise_deg_s": 0.25}, rel=1e-15)
+
+
+def _without(layout, names: set[str]):
+    """``layout`` with the thrusters ``names`` failed."""
+    import dataclasses
+
+    import numpy as np
+
+    failed = np.array([n in names for n in layout.names])
+    return dataclasses.replace(layout, failed=failed)
+
+
+def test_a_loop_on_an_axis_no_working_thruster_pushes_is_refused_not_reported_on(odin):
+    """With V1–V4 failed, ODIN's horizontal thrusters (in the plane of its centre) give no
+    heave, roll or pitch: the allocation's projection B B⁺ e_z is zero. The capacity was
+    the minimum over the pseudo-inverse's column of hi/ζ, a column of zeros, so every
+    quotient was inf and the depth loop was designed at the rate cap (kp 212.5 N/m, above
+    the intact vehicle's 160), reported on, and lost whole in the allocation: the same final
+    depth with and without it (found by an attack). It is 0 now, and the loop is refused;
+    the loops the horizontal thrusters serve are not."""
+    from odinc.cli.loops import unpushable_loop
+    from odinc.integrate.feedback import axis_capacity
+
+    _, _, layout = odin
+    no_vertical = _without(layout, {"V1", "V2", "V3", "V4"})
+    for name in ("depth", "roll", "pitch"):
+        assert axis_capacity(no_vertical, name) == 0.0
+        assert axis_capacity(layout, name) > 0.0  # the intact layout's, as before
+    for name in ("yaw", "position"):
+        assert 0.0 < axis_capacity(no_vertical, name) < math.inf
+    why = unpushable_loop(("depth", "yaw"), no_vertical)
+    assert why == ("the depth loop cannot act: no working thruster pushes in heave "
+                   "(failed: V1, V2, V3, V4); leave it out")
+    assert unpushable_loop(("yaw", "position"), no_vertical) is None
+    assert unpushable_loop(LOOP_NAMES, layout) is None
+    everything = _without(layout, set(layout.names))
+    assert axis_capacity(everything, "yaw") == 0.0
+    assert "no working thruster pushes in yaw" in unpushable_loop(("yaw",), everything)
+
+
+def test_simulate_refuses_such_a_loop_from_the_option_or_the_mission(tmp_path):
+    from conftest import OdincRunner
+
+    from odinc.cli.app import app
+
+    path = tmp_path / "m.yaml"
+    path.write_text(
+        "odinc: 1\nname: nov\nvehicle: odin\nrestoring: ignore\n"
+        "thrusters: {preset: odin8, failed: [V1, V2, V3, V4]}\n"
+        "feedback:\n  loops: [yaw, depth]\n"
+        "legs:\n  - {kind: translate, delta_m: [1, 0, 0], duration_s: 10}\n", encoding="utf-8")
+    runner = OdincRunner()
+    r = runner.invoke(app, ["simulate", str(path)])
+    assert r.exit_code == 2 and r.stdout == ""
+    assert r.stderr.startswith(f"{path}:7:10: feedback.loops: the depth loop cannot act: ")
+    r = runner.invoke(app, ["simulate", str(path), "--feedback", "pitch"])
+    assert r.exit_code == 2 and r.stderr.startswith("odinc: --feedback: the pitch loop cannot act")
+    r = runner.invoke(app, ["simulate", str(path), "--feedback", "yaw"])
+    assert r.exit_code == 0, r.stderr
