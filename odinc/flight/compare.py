@@ -20,7 +20,7 @@ from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.schedule.plateaus import Schedule, plan_clock
-from odinc.model.kinematics import euler_from_rotation, rotation_from_euler, rotation_log
+from odinc.model.kinematics import rotation_from_euler, rotation_log
 
 #: Time step (s) of the planned path that the path deviation measures against; the
 #: deviation is exact to half the longest chord (reported as ``path_resolution_m``).
@@ -97,9 +97,11 @@ class Release(Record):
     duration_s : float
         From the last leg end to the end of the flight.
     position_drift_m : (3,)
-        Final position minus the planned end position, earth frame, m.
+        Final position minus the flown position at the last leg end, earth frame, m: what
+        the release moves the vehicle (the error against the planned end is the final
+        error's; an Eq. 18 schedule misses the end by far more than the release moves it).
     attitude_change_deg : (3,)
-        Final roll, pitch, yaw minus the planned end's, wrapped, degrees.
+        Final roll, pitch, yaw minus the flown ones at the last leg end, wrapped, degrees.
     velocity : (6,)
         Final body twist, m/s and rad/s.
     """
@@ -244,14 +246,12 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
         mapped_attitude_error_deg=float(att_err[i_att]), mapped_attitude_t_s=float(t[i_att]),
     )
 
-    last = plan.legs[-1]
-    rot, pos = last.end_pose()
-    end_att = euler_from_rotation(rot)
+    i_end = _sample_index(t, float(ends[-1]))  # the samples hold every leg end
     release = Release(
         t_s=float(ends[-1]),
         duration_s=float(t[-1] - ends[-1]),
-        position_drift_m=readonly(simulated[:3, -1] - pos),
-        attitude_change_deg=readonly(np.degrees(wrap_angle(simulated[3:, -1] - end_att))),
+        position_drift_m=readonly(simulated[:3, -1] - simulated[:3, i_end]),
+        attitude_change_deg=readonly(np.degrees(wrap_angle(simulated[3:, -1] - simulated[3:, i_end]))),
         velocity=readonly(velocity[:, -1]),
     )
     return Comparison(tuple(legs), tracking, release, readonly(tau), readonly(eta))

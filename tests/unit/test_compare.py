@@ -101,8 +101,8 @@ def test_offsets_of_a_flight_are_its_errors_in_closed_form(compiled):
     (0, 0, 2) to (2, 0, 2) and the yaw adds no point to it, so every flown position is
     5 cm from it: the path deviation, the mapped error and each leg end's error are 5 cm,
     the attitude errors 2° (the angle of R_endᵀ R is the yaw offset), the leg ends' speeds
-    0.1 m/s and 1.146°/s; the release (none: the flight ends with the plan) drifts by
-    the offset. The deviation is exact to half the longest chord of the path sampled every
+    0.1 m/s and 1.146°/s; the release (none: the flight ends with the plan) moves it by
+    nothing. The deviation is exact to half the longest chord of the path sampled every
     10 ms: 0.3 m/s · 10 ms / 2 = 1.5 mm."""
     ends = leg_end_times(None, compiled.plan)
     t = _times(compiled.plan.duration_s, ends)
@@ -123,8 +123,8 @@ def test_offsets_of_a_flight_are_its_errors_in_closed_form(compiled):
         assert end.angular_speed_deg_s == pytest.approx(math.degrees(0.02))
     release = got.release
     assert release.t_s == 16.0 and release.duration_s == 0.0
-    np.testing.assert_allclose(release.position_drift_m, [0.0, 0.05, 0.0], atol=1e-12 * M)
-    np.testing.assert_allclose(release.attitude_change_deg, [0.0, 0.0, 2.0], atol=1e-9 * DEG)
+    np.testing.assert_array_equal(release.position_drift_m, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(release.attitude_change_deg, [0.0, 0.0, 0.0])
     np.testing.assert_array_equal(release.velocity, twist[:, -1])
     assert release.speed_m_s == pytest.approx(0.1)
     assert release.angular_speed_deg_s == pytest.approx(math.degrees(0.02))
@@ -280,3 +280,29 @@ def test_a_gap_of_exactly_the_margin_is_no_contact():
 
     assert not survey(0.1).contact
     assert survey(0.1 - 1 * MM).contact
+
+
+def test_the_release_is_what_the_vehicle_does_after_the_last_leg_end(compiled):
+    """The Eq. 18 schedule's flight: the last leg ends where its last plateau ends, and
+    the final ramp to zero (0.9 s) follows. A flight 5 cm to starboard and 2° off in yaw of
+    the plan on the schedule's clock up to there, that then moves 1 cm ahead and turns 0.5°
+    more over the ramp, drifts 1 cm and turns 0.5° in its release, whatever its error at the
+    leg end (that is the final error's). The release said the error against the planned
+    end (5.1 cm, 2.5°): an Eq. 18 schedule misses the end by far more than the ramp moves
+    it, and "drifts 0.383 m" was Strategy Two's final error, not the 19 mm it drifted
+    (found by an attack)."""
+    schedule = compiled.eq18_schedule
+    ends = leg_end_times(schedule, compiled.plan)
+    t = _times(float(schedule.t_s[-1]), ends)
+    assert float(t[-1] - ends[-1]) == pytest.approx(0.9)
+    tau = plan_clock(schedule, compiled.plan.duration_s, t)
+    flown = compiled.plan.sample(tau)[0].copy()
+    flown[1] += 0.05
+    flown[5] += math.radians(2.0)
+    after = np.clip((t - ends[-1]) / 0.9, 0.0, 1.0)
+    flown[0] += 0.01 * after
+    flown[5] += math.radians(0.5) * after
+    got = compare(compiled.plan, schedule, t, flown, np.zeros((6, t.size))).release
+    assert got.t_s == pytest.approx(float(ends[-1])) and got.duration_s == pytest.approx(0.9)
+    np.testing.assert_allclose(got.position_drift_m, [0.01, 0.0, 0.0], atol=1e-12 * M)
+    np.testing.assert_allclose(got.attitude_change_deg, [0.0, 0.0, 0.5], atol=1e-9 * DEG)

@@ -42,7 +42,9 @@ class ReleaseState(Record):
     duration_s : float
         The ramp, schedule end minus the last leg end.
     position_drift_m : (3,)
-        Position at the schedule's end minus the planned end position, earth frame.
+        Position at the schedule's end minus the planned end position, earth frame: the
+        fit reaches the last leg end (to its aim, 10⁻⁷ m), so this is what the release
+        moves the vehicle, as ``odinc simulate`` measures it from the flown leg end.
     attitude_change_rad : (3,)
         Roll, pitch, yaw at the schedule's end minus the planned end's, wrapped.
     velocity : (6,)
