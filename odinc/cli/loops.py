@@ -98,16 +98,21 @@ def unpushable_loop(names: tuple[str, ...], layout: Any) -> str | None:
     return None
 
 
-def feedback_json(feedback: "Feedback | None") -> dict:
-    """The loops as used, for the JSON report (SI; attitude noise in degrees)."""
+def feedback_json(feedback: "Feedback | None", sensor_noise: bool) -> dict:
+    """The loops as used, for the JSON report (SI; attitude noise in degrees):
+    ``sensor_noise`` says whether the flights drew their sensors' noise (a Monte Carlo
+    whose uncertainty keeps it); without it every noise is reported as the 0 it was, the
+    single flight's and ``--uncertainty none``'s (the declared values are the mission's)."""
     if feedback is None:
         return {"loops": []}
-    out: dict[str, Any] = {"loops": list(feedback.names)}
+    out: dict[str, Any] = {"loops": list(feedback.names), "sensor_noise": sensor_noise}
+    used = 1.0 if sensor_noise else 0.0
     for name, loop in feedback.loops:
         angular = name in ("roll", "pitch", "yaw")
+        noise, rate_noise = used * loop.noise, used * loop.rate_noise
         out[name] = ({"kp_n_m_per_rad": loop.kp, "kd_n_m_s_per_rad": loop.kd,
-                      "rate_hz": loop.rate_hz, "noise_deg": math.degrees(loop.noise),
-                      "rate_noise_deg_s": math.degrees(loop.rate_noise)} if angular else
+                      "rate_hz": loop.rate_hz, "noise_deg": math.degrees(noise),
+                      "rate_noise_deg_s": math.degrees(rate_noise)} if angular else
                      {"kp_n_per_m": loop.kp, "kd_n_s_per_m": loop.kd, "rate_hz": loop.rate_hz,
-                      "noise_m": loop.noise, "rate_noise_m_s": loop.rate_noise})
+                      "noise_m": noise, "rate_noise_m_s": rate_noise})
     return out

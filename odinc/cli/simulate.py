@@ -538,13 +538,16 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
     p = opts.perturbation
     data["start"] = ("at rest over the ground" if p.start_over_ground
                      else "at rest relative to the water")
-    data["feedback"] = feedback_json(p.feedback)
+    data["feedback"] = feedback_json(p.feedback, sensor_noise=False)  # the nominal flight
     if flight.saturated_fraction is not None:
         data["feedback"]["saturated_fraction"] = flight.saturated_fraction
     if mc is not None:
+        from odinc.integrate.defaults import UNCERTAINTY_PRESETS
+
         data["monte_carlo"] = monte_carlo_json(mc, MONTE_CARLO_TOLERANCE)
         data["monte_carlo"]["uncertainty"] = opts.uncertainty
-        data["monte_carlo"]["feedback"] = feedback_json(p.feedback)
+        data["monte_carlo"]["feedback"] = feedback_json(
+            p.feedback, sensor_noise=UNCERTAINTY_PRESETS[opts.uncertainty].sensor_noise)
         if opts.max_contact_probability is not None:
             data["monte_carlo"]["max_contact_probability"] = opts.max_contact_probability
     if opts.tolerance_m is not None or opts.tolerance_deg is not None:

@@ -61,7 +61,7 @@ def test_parse_loops_refuses_what_is_not_a_set_of_loops(text, message):
 
 def test_no_loop_is_no_feedback_and_the_json_says_none():
     assert feedback_of((), None, {}, None, None, None) is None
-    assert feedback_json(None) == {"loops": []}
+    assert feedback_json(None, sensor_noise=True) == {"loops": []}
 
 
 def test_the_loops_without_gains_get_the_provisional_design_and_default_sensors(odin):
@@ -137,13 +137,46 @@ def test_gains_unstable_at_the_rate_flown_are_refused_naming_the_loop(odin):
 def test_the_json_is_si_with_the_attitude_loops_noise_in_degrees():
     feedback = Feedback((("depth", Loop(1.0, 2.0, 2.0, 0.01, 0.02)),
                          ("yaw", Loop(3.0, 4.0, 4.0, math.radians(0.5), math.radians(0.25)))))
-    out = feedback_json(feedback)
-    assert out["loops"] == ["depth", "yaw"]
+    out = feedback_json(feedback, sensor_noise=True)
+    assert out["loops"] == ["depth", "yaw"] and out["sensor_noise"] is True
     assert out["depth"] == {"kp_n_per_m": 1.0, "kd_n_s_per_m": 2.0, "rate_hz": 2.0,
                             "noise_m": 0.01, "rate_noise_m_s": 0.02}
     assert out["yaw"] == pytest.approx({"kp_n_m_per_rad": 3.0, "kd_n_m_s_per_rad": 4.0,
                                         "rate_hz": 4.0, "noise_deg": 0.5,
                                         "rate_noise_deg_s": 0.25}, rel=1e-15)
+
+
+def test_the_json_reports_the_noise_as_used():
+    """A flight without sensor noise (the single flight, a Monte Carlo with ``--uncertainty
+    none``) reports every noise as 0: it said the declared 0.01 m where every run came out
+    the same (found by an attack); the gains and rates are as used either way."""
+    feedback = Feedback((("depth", Loop(1.0, 2.0, 2.0, 0.01, 0.02)),
+                         ("yaw", Loop(3.0, 4.0, 4.0, math.radians(0.5), math.radians(0.25)))))
+    out = feedback_json(feedback, sensor_noise=False)
+    assert out["sensor_noise"] is False
+    assert out["depth"] == {"kp_n_per_m": 1.0, "kd_n_s_per_m": 2.0, "rate_hz": 2.0,
+                            "noise_m": 0.0, "rate_noise_m_s": 0.0}
+    assert out["yaw"] == {"kp_n_m_per_rad": 3.0, "kd_n_m_s_per_rad": 4.0, "rate_hz": 4.0,
+                          "noise_deg": 0.0, "rate_noise_deg_s": 0.0}
+
+
+@pytest.mark.parametrize("uncertainty, noisy", [("none", False), ("pool", True)])
+def test_simulate_json_says_which_flights_drew_the_noise(uncertainty, noisy):
+    import json
+
+    from conftest import OdincRunner
+
+    from odinc.cli.app import app
+
+    r = OdincRunner().invoke(app, ["simulate", str(EX1), "--feedback", "depth", "-f", "json",
+                                   "--monte-carlo", "2", "--uncertainty", uncertainty])
+    assert r.exit_code in (0, 1), r.stderr
+    data = json.loads(r.stdout)
+    assert data["feedback"]["sensor_noise"] is False
+    assert data["feedback"]["depth"]["noise_m"] == 0.0
+    mc = data["monte_carlo"]["feedback"]
+    assert mc["sensor_noise"] is noisy
+    assert mc["depth"]["noise_m"] == (DEFAULT_NOISE["depth"][0] if noisy else 0.0)
 
 
 def _without(layout, names: set[str]):
