@@ -134,11 +134,12 @@ def _perturbation(drag_scale: str, added_mass_scale: str, yaw_offset_deg: float,
 
 def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_csv: Path | None,
                          spreads: dict[str, float | None], executor: str | None = None,
-                         uncertainty: str = "pool") -> "MonteCarloSpread | None":
+                         uncertainty: str | None = None) -> "MonteCarloSpread | None":
     """The spread of a Monte Carlo (None without ``--monte-carlo``), its options checked:
-    the ``--uncertainty`` preset's, each ``--mc-*`` given (not None) overriding its value."""
+    the ``--uncertainty`` preset's (None: pool), each ``--mc-*`` given (not None) overriding
+    its value."""
     if runs is None:
-        alone = {"--seed": seed, "--mc-csv": mc_csv}
+        alone = {"--seed": seed, "--mc-csv": mc_csv, "--uncertainty": uncertainty}
         for option, given in alone.items():
             if given is not None:
                 raise OptionError(option, "only with --monte-carlo N")
@@ -155,7 +156,7 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
         raise OptionError("--seed", f"expected a whole number in [0, 2**63), got {seed}")
     from odinc.integrate.defaults import UNCERTAINTY_PRESETS
 
-    preset = UNCERTAINTY_PRESETS[uncertainty]
+    preset = UNCERTAINTY_PRESETS[uncertainty or "pool"]
     values = {}
     for name, value in spreads.items():
         if value is None:  # the preset's
@@ -211,7 +212,7 @@ def simulate_options(
     tolerance_m: float | None, tolerance_deg: float | None, drag_scale: str,
     added_mass_scale: str, yaw_offset_deg: float, current_m_s: str | None, yaw_pd: str | None,
     monte_carlo: int | None, seed: int | None, spreads: dict[str, float | None],
-    mc_csv: Path | None, workers: int, executor: str | None = None, uncertainty: str = "pool",
+    mc_csv: Path | None, workers: int, executor: str | None = None, uncertainty: str | None = None,
     start_over_ground: bool = False, max_contact_probability: float | None = None,
 ) -> SimulateOptions:
     """The options of ``odinc simulate``, checked in the order they are reported.
@@ -246,7 +247,7 @@ def simulate_options(
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
                            seed=seed, spread=spread, workers=workers, executor=address, plot=plot,
                            csv_file=csv_file, mc_csv=mc_csv, tolerance_m=tolerance_m,
-                           tolerance_deg=tolerance_deg, uncertainty=uncertainty,
+                           tolerance_deg=tolerance_deg, uncertainty=uncertainty or "pool",
                            max_contact_probability=max_contact_probability)
 
 
@@ -317,10 +318,11 @@ def simulate_command(
     seed: Annotated[int | None, typer.Option(
         "--seed", metavar="S", help="Seed of the Monte-Carlo draws (default: a fresh one, printed).",
         show_default=False)] = None,
-    uncertainty: Annotated[Uncertainty, typer.Option(
+    uncertainty: Annotated[Uncertainty | None, typer.Option(
         "--uncertainty", help="Every Monte-Carlo distribution at once: pool (the paper's diving "
         "well), harbour (a sheltered harbour's tidal current), none; docs/uncertainty.md gives "
-        "each value and its reason. The --mc-* options override one at a time.")] = Uncertainty.pool,
+        "each value and its reason. The --mc-* options override one at a time. Default: pool.",
+        show_default=False)] = None,
     mc_drag_sd: Annotated[float | None, _spread_option("drag_log_sd", "SD", "the log of each drag factor")] = None,
     mc_added_mass_sd: Annotated[float | None, _spread_option("added_mass_sd", "SD", "each added-mass factor")] = None,
     mc_yaw_sd_deg: Annotated[float | None, _spread_option("yaw_sd_rad", "DEG", "the initial yaw, deg")] = None,
@@ -364,7 +366,7 @@ def simulate_command(
         current_m_s=current_m_s, yaw_pd=yaw_pd, monte_carlo=monte_carlo, seed=seed,
         spreads={"drag_log_sd": mc_drag_sd, "added_mass_sd": mc_added_mass_sd,
                  "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
-        mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=uncertainty.value,
+        mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=None if uncertainty is None else uncertainty.value,
         start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
     )
     loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
@@ -383,6 +385,10 @@ def simulate_command(
     spec = loaded.mission.feedback
     if feedback is None:
         loops = parse_loops(None, [] if spec is None else list(spec.loops))
+    if yaw_pd is not None and "yaw" in loops:  # one holds the start yaw, one the reference's
+        raise OptionError("--yaw-pd", "not with the yaw loop on ("
+                          + ("--feedback" if feedback is not None else "the mission's feedback.loops")
+                          + "): the two would fight over the yaw of a turning mission; use one")
     why = unpushable_loop(loops, compiled.layout)
     if why is not None:
         if feedback is not None:

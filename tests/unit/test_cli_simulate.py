@@ -60,6 +60,14 @@ def _mission(tmp_path: Path, feedback: str) -> Path:
     (["--feedback", "position", "--position-fix-hz", "nan"], "--position-fix-hz: expected a finite"),
     (["--uncertainty", "lagoon"], "--uncertainty: 'lagoon' is not one of pool, harbour, none"),
     (["--max-contact-probability", "0.1"], "only with --monte-carlo N"),
+    # The preset sets only the Monte Carlo's draws: a single flight was byte for byte the
+    # same with it (found by an attack).
+    (["--uncertainty", "harbour"], "--uncertainty: only with --monte-carlo N"),
+    (["--uncertainty", "pool"], "--uncertainty: only with --monte-carlo N"),
+    # --yaw-pd holds the start yaw, the yaw loop tracks the reference's: on a 45° turn they
+    # fought and the leg ended 35° off, exit 0 (found by an attack).
+    (["--feedback", "yaw,depth", "--yaw-pd", "20,20"],
+     "--yaw-pd: not with the yaw loop on (--feedback): the two would fight"),
     (["--monte-carlo", "2", "--max-contact-probability", "1.5"], "--max-contact-probability"),
 ])
 def test_bad_options_exit_2_and_write_nothing(tmp_path, args, message):
@@ -342,3 +350,12 @@ def test_a_bad_feedback_section_is_located(tmp_path, section, where, message):
     line = unwrapped(r.output).strip().splitlines()[0]
     assert line.startswith(f"{path}:") and f": {where}: " in line and message in line, line
     assert not csv.exists()
+
+
+def test_the_yaw_pd_is_refused_beside_the_missions_yaw_loop_too(tmp_path):
+    path = _mission(tmp_path, "  loops: [yaw]\n")
+    r = invoke(path, "--yaw-pd", "2,2")
+    assert r.exit_code == 2
+    assert ("--yaw-pd: not with the yaw loop on (the mission's feedback.loops)"
+            in unwrapped(r.output))
+    assert invoke(path, "--yaw-pd", "2,2", "--feedback", "none").exit_code == 0
