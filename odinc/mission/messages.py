@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import re
+import typing
 from typing import Any
 
 from pydantic import BaseModel, ValidationError
@@ -18,15 +19,7 @@ from odinc.errors import FieldPath, Problem
 from odinc.mission.legs import LEG_KINDS, leg_model
 from odinc.mission.quoting import show, yaml11_hint
 from odinc.mission.schema import (
-    BulbSpec,
-    CameraSpec,
-    CurveSpec,
-    Discretise,
     Mission,
-    Start,
-    ThrustersSpec,
-    ThrusterUnit,
-    VehicleSpec,
 )
 from odinc.mission.yaml12 import SourceMap
 
@@ -102,25 +95,44 @@ def pydantic_problems(exc: ValidationError, data: Any, source: SourceMap) -> lis
     return problems
 
 
-#: The model of the mapping under each key (for "did you mean" hints on its keys).
-_MODEL_BY_KEY: dict[str | int, type[BaseModel]] = {
-    "vehicle": VehicleSpec, "thrusters": ThrustersSpec, "start": Start,
-    "discretise": Discretise, "curve": CurveSpec, "bulb": BulbSpec, "camera": CameraSpec,
-}
+def _one_model(annotation: Any) -> type[BaseModel] | None:
+    """The one model an annotation holds (``X | None``, ``list[X]``, ``Annotated[X, …]``),
+    or None for none or several (the union of the leg kinds)."""
+    found: list[type[BaseModel]] = []
+
+    def walk(a: Any) -> None:
+        if isinstance(a, type) and issubclass(a, BaseModel):
+            found.append(a)
+        for arg in typing.get_args(a):
+            walk(arg)
+
+    walk(annotation)
+    return found[0] if len(set(found)) == 1 else None
+
+
+def _model_at(path: FieldPath) -> type[BaseModel] | None:
+    """The model of the mapping at ``path``, followed from :class:`Mission` through the
+    fields' annotations (a list's items are its item model), or None where the path leaves
+    the models or passes a leg (whose model its kind gives)."""
+    model: type[BaseModel] | None = Mission
+    for part in path:
+        if isinstance(part, int):
+            continue  # an item: the list field's annotation named its model
+        if model is None:
+            return None
+        fields = {f.alias or name: f for name, f in model.model_fields.items()}
+        if part not in fields:
+            return None
+        model = _one_model(fields[part].annotation)
+    return model
 
 
 def allowed_keys(parent_path: FieldPath, parent: Any) -> list[str]:
-    """The keys the mapping at ``parent_path`` may have, for "did you mean" hints."""
-    model: type[BaseModel] = Mission
-    if parent_path:
-        last = parent_path[-1]
-        leg = leg_model(parent.get("kind")) if isinstance(parent, dict) else None
-        if leg is not None:
-            model = leg
-        elif isinstance(last, int) and len(parent_path) >= 2 and parent_path[-2] == "units":
-            model = ThrusterUnit
-        else:
-            model = _MODEL_BY_KEY.get(last, model)
+    """The keys the mapping at ``parent_path`` may have, for "did you mean" hints: a leg's
+    by its kind, any other mapping's by the model its path leads to (``feedback.depth``:
+    the depth loop's keys, not the mission's); the mission's where the path leads nowhere."""
+    leg = leg_model(parent.get("kind")) if isinstance(parent, dict) else None
+    model = leg or _model_at(parent_path) or Mission
     return [f.alias or name for name, f in model.model_fields.items()]
 
 

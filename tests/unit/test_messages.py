@@ -106,10 +106,17 @@ def test_error_paths_leave_out_union_tags_and_model_names():
     (("thrusters", "units", 2), {}, ["name", "position_m", "direction", "curve", "failed"]),
     (("thrusters", "units", 2, "curve"), {}, ["voltage_v", "thrust_n"]),
     (("discretise",), {}, ["ramp_s", "ramp_mode", "sample_rate_hz", "method"]),
+    # Any depth: the loops of feedback: listed the mission's keys, with no "did you mean"
+    # (found by an attack).
+    (("feedback",), {}, ["loops", "depth", "roll", "pitch", "yaw", "position"]),
+    (("feedback", "depth"), {}, ["kp_n_per_m", "kd_n_s_per_m", "rate_hz", "noise_m"]),
+    (("feedback", "yaw"), {}, ["kp_n_m_per_rad", "kd_n_m_s_per_rad", "rate_hz", "noise_deg"]),
+    (("nowhere", "at", 3), {}, ["odinc", "name", "description", "vehicle"]),
 ])
 def test_the_keys_allowed_where_a_key_is_unknown(parent_path, parent, first):
-    """By the leg's kind for a leg (a member of a group too), by the key above for a
-    section, the thruster unit for an item of ``units``."""
+    """By the leg's kind for a leg (a member of a group too), else by the model the path
+    leads to through the fields' annotations (a section, the thruster unit for an item of
+    ``units``, a loop of ``feedback``); the mission's where it leads nowhere."""
     keys = allowed_keys(parent_path, parent)
     assert keys[:len(first)] == first and len(set(keys)) == len(keys)
 
