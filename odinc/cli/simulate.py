@@ -464,9 +464,14 @@ def _monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> 
     assert bound is not None
     if limit is not None and bound <= limit:
         return None
-    what = (f"the 95 % upper bound {bound:.4g} on the contact probability exceeds "
-            f"--max-contact-probability {limit:g}" if limit is not None else
-            f"upper 95 % bound on the contact probability {bound:.4g}")
+    if limit is not None:
+        from odinc.report.numtext import over
+
+        shown, given = over(bound, limit)
+        what = (f"the 95 % upper bound {shown} on the contact probability exceeds "
+                f"--max-contact-probability {given}")
+    else:
+        what = f"upper 95 % bound on the contact probability {bound:.4g}"
     return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb than "
             f"clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
 
@@ -577,10 +582,14 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
         pos = float(percentiles(mc.final_position_error_m)[2])
         att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
         what = "95th percentile of the final"
+    from odinc.report.numtext import over
+
     out = []
     if tolerance_m is not None and pos > tolerance_m:
-        out.append(f"{what} position error {pos:.6g} m exceeds --tolerance-m {tolerance_m:g}")
+        shown, given = over(pos, tolerance_m, 6)
+        out.append(f"{what} position error {shown} m exceeds --tolerance-m {given}")
     if tolerance_deg is not None and att > tolerance_deg:
-        out.append(f"{what} attitude error {att:.6g} deg exceeds --tolerance-deg {tolerance_deg:g}")
+        shown, given = over(att, tolerance_deg, 6)
+        out.append(f"{what} attitude error {shown} deg exceeds --tolerance-deg {given}")
     return out
 

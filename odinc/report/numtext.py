@@ -190,6 +190,27 @@ def _cell_rows(v: np.ndarray, kinds: Sequence[str], slow: Sequence[Callable[[flo
 
 # --- JSON numbers (plan.json) ----------------------------------------------------------
 
+def over(value: float, limit: float, digits: int = 4) -> tuple[str, str]:
+    """``value`` and ``limit`` as a message that says the one exceeds the other prints them:
+    the limit as given (the shortest text that reads back as it), the value with at least
+    ``digits`` significant digits and as many more as it takes to print above the limit
+    (``0.2097`` was said to exceed ``0.2097``).
+
+    >>> over(0.20974201, 0.2097)
+    ('0.20974', '0.2097')
+    >>> over(3.25, 1.0)
+    ('3.25', '1')
+    >>> over(0.1 + 0.2, 0.3)  # 0.30000000000000004
+    ('0.30000000000000004', '0.3')
+    """
+    given = f"{limit:g}" if float(f"{limit:g}") == limit else repr(float(limit))
+    for n in range(digits, 18):
+        text = f"{value:.{n}g}"
+        if float(text) > limit:
+            return text, given
+    return repr(float(value)), given
+
+
 def num(x: float, digits: int = 9) -> float:
     """A float for JSON: rounded to ``digits`` significant digits, −0 as 0."""
     x = float(x)

@@ -359,3 +359,17 @@ def test_the_yaw_pd_is_refused_beside_the_missions_yaw_loop_too(tmp_path):
     assert ("--yaw-pd: not with the yaw loop on (the mission's feedback.loops)"
             in unwrapped(r.output))
     assert invoke(path, "--yaw-pd", "2,2", "--feedback", "none").exit_code == 0
+
+
+def test_a_refusal_prints_the_figure_above_the_limit_it_exceeds():
+    """The bound 0.209742… was said to exceed --max-contact-probability 0.2097 as
+    "0.2097 … exceeds … 0.2097" (found by an attack): the figure gets the digits it takes."""
+    mc = SimpleNamespace(contact_runs=3, runs=300, clearance_margin_m=0.1,
+                         contact_probability_upper95=0.20974201)
+    line = _monte_carlo_contact(mc, 0.2097)
+    assert line is not None and line.endswith(
+        "the 95 % upper bound 0.20974 on the contact probability exceeds "
+        "--max-contact-probability 0.2097")
+    flight = SimpleNamespace(final_position_error_m=0.30000004, final_attitude_error_rad=0.0)
+    assert _tolerance_failures(flight, None, 0.3, None) == [
+        "final position error 0.30000004 m exceeds --tolerance-m 0.3"]
