@@ -434,22 +434,55 @@ def flight_csv(flight: Flight) -> str:
 
 
 def monte_carlo_csv(mc: MonteCarloFlight) -> str:
-    """One row per run: its draws and its errors."""
+    """One row per run: its draws and its errors, every per-run figure the report's
+    percentiles and contact count are taken from: the final errors (where the last leg
+    ends; depth and horizontal too), the path deviation, the largest errors on the plan's
+    clock; with a bulb the smallest clearance, the leg it falls in and whether the run is a
+    contact (the report's ``contact_runs`` counts the 1s); with the loops the fraction of the
+    flight with a thruster clipped."""
     header = (["run"] + [f"drag_scale_{i}" for i in range(1, 7)]
               + [f"added_mass_scale_{n}" for n in ("u", "v", "w", "p", "q", "r")]
               + ["yaw_offset_deg", "current_x_m_s", "current_y_m_s", "current_z_m_s",
                  "final_position_error_m", "final_attitude_error_deg",
-                 "max_position_error_m", "max_attitude_error_deg"])
-    columns = np.vstack([
+                 "max_position_error_m", "max_attitude_error_deg",
+                 "final_depth_error_m", "final_horizontal_error_m", "path_deviation_m"])
+    rows = [
         mc.drag_factor, mc.added_mass_factor, np.degrees(mc.yaw_offset_rad)[None, :],
         mc.current_earth_m_s, mc.final_position_error_m[None, :],
         np.degrees(mc.final_attitude_error_rad)[None, :], mc.max_position_error_m[None, :],
-        np.degrees(mc.max_attitude_error_rad)[None, :],
-    ])
+        np.degrees(mc.max_attitude_error_rad)[None, :], mc.final_depth_error_m[None, :],
+        mc.final_horizontal_error_m[None, :], mc.path_deviation_m[None, :],
+    ]
+    labels: list[str] | None = None
+    contact = None
+    if mc.clearance_min_m is not None and mc.clearance_margin_m is not None:
+        header += ["clearance_min_m"]
+        rows.append(mc.clearance_min_m[None, :])
+        contact = mc.clearance_min_m < mc.clearance_margin_m - 1e-12  # as contact_runs counts
+        if mc.clearance_leg is not None and mc.leg_labels:
+            labels = [mc.leg_labels[int(i)] for i in mc.clearance_leg]
+    if mc.saturated_fraction is not None:
+        header += ["saturated_fraction"]
+        rows.append(mc.saturated_fraction[None, :])
+    header += (["closest_leg"] if labels is not None else []) + (["contact"] if contact is not None else [])
+    columns = np.vstack(rows)
     lines = [",".join(header)]
     for k in range(mc.runs):
-        lines.append(",".join([str(k)] + [_csv_number(v) for v in columns[:, k]]))
+        cells = [str(k)] + [_csv_number(v) for v in columns[:, k]]
+        if labels is not None:
+            cells.append(_csv_text(labels[k]))
+        if contact is not None:
+            cells.append("1" if contact[k] else "0")
+        lines.append(",".join(cells))
     return "\n".join(lines) + "\n"
+
+
+def _csv_text(text: str) -> str:
+    """A text cell of a CSV (RFC 4180): quoted, with quotes doubled, where it holds a comma,
+    a quote or a line break (a leg's name is the mission's)."""
+    if any(c in text for c in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def _csv_number(v: float) -> str:

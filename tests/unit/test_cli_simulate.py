@@ -93,14 +93,33 @@ def test_the_mission_section_turns_its_loops_on_and_the_option_overrides_it(tmp_
                                                             abs=1e-5)
 
 
-def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed():
+def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed(tmp_path):
+    """... and ``--mc-csv`` holds every run's figures that the report's percentiles and
+    contact count come from (it had the draws and four errors only, so neither the count nor
+    the clearances could be traced to a run; found by an attack)."""
     args = [BULB3, "--monte-carlo", "40", "--seed", "7", "--format", "json"]
     r = invoke(*args)
     assert r.exit_code == 1
     assert "Monte-Carlo runs fly closer to the bulb than clearance_margin_m" in r.output
-    allowed = invoke(*args, "--allow-contact")
+    allowed = invoke(*args, "--allow-contact", "--mc-csv", tmp_path / "runs.csv")
     assert allowed.exit_code == 0, allowed.output
     mc = json.loads(allowed.output)["monte_carlo"]
+    import csv
+
+    runs = list(csv.DictReader((tmp_path / "runs.csv").open(encoding="utf-8", newline="")))
+    assert len(runs) == 40
+    assert sum(int(row["contact"]) for row in runs) == mc["contact_runs"]
+    for row in runs:
+        assert (float(row["clearance_min_m"]) < mc["clearance_margin_m"]) == (row["contact"] == "1")
+    for key, column in (("clearance_min_m", "clearance_min_m"),
+                        ("path_deviation_m", "path_deviation_m")):
+        values = np.array([float(row[column]) for row in runs])
+        low, _, high = mc[key]
+        assert values.min() - 1e-9 <= low <= high <= values.max() + 1e-9
+    depth = np.array([float(row["final_depth_error_m"]) for row in runs])
+    assert mc["final_error"]["depth_m"][1] == pytest.approx(np.median(depth), rel=1e-6)
+    closest = mc["closest_approach_leg"]
+    assert sum(row["closest_leg"] == closest["leg"] for row in runs) == closest["runs"]
     assert mc["uncertainty"] == "pool" and mc["feedback"] == {"loops": []}
     assert mc["contact_runs"] > 0
     assert 0.0 < mc["contact_probability_upper95"] < 1.0
