@@ -98,6 +98,34 @@ def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
     return notes
 
 
+#: How far above the free surface (m) the centre may rise before a note says so: a mission
+#: starts there by default (z = 0), where an open-loop flight's pitch and heave stray by
+#: millimetres; a sign slip in a climb is metres.
+SURFACE_TOLERANCE_M = 0.01
+
+#: The most samples of the plan :func:`surface_warnings` looks at (every 0.1 s, and every
+#: leg's ends and middle, up to a mission of this many tenths of a second).
+SURFACE_SAMPLES = 20_000
+
+
+def surface_warnings(plan) -> list[str]:
+    """A note when the planned centre of gravity rises above the free surface (z < 0, by more
+    than :data:`SURFACE_TOLERANCE_M`: the earth frame's origin is on it, z down, spec 1): the model (buoyancy, added mass, drag)
+    holds only under water, and a climb out of it is most often a sign slip in a ``delta_m``
+    meant to go down. The plan is sampled every 0.1 s (coarser beyond
+    :data:`SURFACE_SAMPLES`) and at every leg's ends and middle."""
+    ends = np.array([[leg.t0_s, 0.5 * (leg.t0_s + leg.t1_s), leg.t1_s] for leg in plan.legs])
+    step = max(0.1, plan.duration_s / SURFACE_SAMPLES)
+    t = np.union1d(np.arange(0.0, plan.duration_s, step), ends.ravel())
+    z = plan.sample(t)[0][2]
+    i = int(np.argmin(z))
+    if z[i] >= -SURFACE_TOLERANCE_M:
+        return []
+    note = (f"the plan rises {-z[i]:.3g} m above the free surface (z = {z[i]:.3g} m at t = "
+            f"{t[i]:.4g} s; z is down from the surface): the model holds only under water")
+    return [note]
+
+
 #: A ``camera:`` without a ``bulb:``: there would be nothing to see.
 _CAMERA_WITHOUT_BULB = Problem(("camera",), "a camera is given but no 'bulb:': coverage is "
                                "measured on a bulb; add a bulb or remove the camera")

@@ -20,6 +20,7 @@ from odinc._record import Record, record
 from odinc.compiler.build import (
     mission_record,
     model_warnings,
+    surface_warnings,
     thruster_layout,
     vehicle_model,
     with_durations,
@@ -369,7 +370,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         if nominal is not None:
             flown = pool.result(nominal)
     return CompiledMission(_as_compiled(mission, written, spec), model, plan, schedule,
-                           tuple(model_warnings(mission, model)),
+                           tuple(model_warnings(mission, model) + surface_warnings(plan)),
                            survey=survey, layout=layout, thrusts=thrusts,
                            auto_durations=auto_durations,
                            impulse_schedule=None if shooting is None else impulse,

@@ -316,6 +316,21 @@ def start_velocity(attitude_rad: np.ndarray, current_earth_m_s: np.ndarray,
     return out[:, 0] if att.ndim == 1 and c.ndim == 1 else out
 
 
+def _surface_note(t_s: np.ndarray, z_m: np.ndarray) -> tuple:
+    """A note when the flown centre of gravity rises above the free surface (z < 0, by more
+    than :data:`~odinc.compiler.build.SURFACE_TOLERANCE_M`; the
+    plan's own climb is a warning of the compile, :func:`odinc.compiler.build.surface_warnings`):
+    the model flew it as if under water."""
+    from odinc.compiler.build import SURFACE_TOLERANCE_M
+
+    i = int(np.argmin(z_m))
+    if z_m[i] >= -SURFACE_TOLERANCE_M:
+        return ()
+    note = (f"the flight rises {-z_m[i]:.3g} m above the free surface (z = {z_m[i]:.3g} m at "
+            f"t = {t_s[i]:.4g} s): the model flew it as if under water")
+    return (note,)
+
+
 def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: str = "pwc") -> tuple:
     notes = []
     th, layout = compiled.thrusts, compiled.layout
@@ -488,7 +503,7 @@ def fly(
         position_error_m=readonly(np.linalg.norm(simulated[:3] - planned[:3], axis=0)),
         attitude_error_rad=readonly(wrap_angle(simulated[3:] - planned[3:])),
         stats=run.stats,
-        notes=_notes(compiled, p, control_kind),
+        notes=_notes(compiled, p, control_kind) + _surface_note(t, simulated[2]),
         method=compiled.method,
         comparison=comparison,
         flown_survey=flown,

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import mission
+from conftest import MM, mission
 
 import odinc.compiler.survey
 from odinc.compiler.build import (
@@ -171,3 +171,50 @@ def test_durations_written_back_into_the_mission():
     assert out.legs[0].duration_s == 3.0 and out.legs[1].legs[1].duration_s == 4.5
     assert out.legs[1].legs[0] == m.legs[1].legs[0]
     assert m.legs[0].duration_s == "auto" and m.legs[1].legs[1].duration_s == "auto"  # a copy
+
+
+def test_a_plan_that_rises_above_the_free_surface_is_noted():
+    """The earth frame's origin is on the free surface, z down (spec 1). A 3 m climb from
+    1 m down (a sign slip for "3 m down") passed check, compile and simulate without a word
+    (found by an attack): the plan's centre ends at z = 1 − 3 = −2 m, 2 m out of the water,
+    where the model (buoyancy, added mass, drag) does not hold. A plan that stays at the
+    surface (z = 0, the default start), goes down, or rises to within 1 cm of it says
+    nothing."""
+    from odinc.compiler.build import SURFACE_TOLERANCE_M, surface_warnings
+    from odinc.compiler.pipeline import compile_mission
+
+    up = [{"kind": "translate", "delta_m": [0, 0, -3], "duration_s": 20}]
+    compiled = compile_mission(mission(up, start={"position_m": [0, 0, 1]}))
+    assert surface_warnings(compiled.plan) == [
+        "the plan rises 2 m above the free surface (z = -2 m at t = 20 s; z is down from the "
+        "surface): the model holds only under water"]
+    assert compiled.warnings[-1] == surface_warnings(compiled.plan)[0]
+    assert SURFACE_TOLERANCE_M == 0.01
+    for start_z, delta_z in ((1.0, -1.005), (0.0, 0.0), (0.0, 2.0)):
+        legs = [{"kind": "translate", "delta_m": [1, 0, delta_z], "duration_s": 20}]
+        plan = compile_mission(mission(legs, start={"position_m": [0, 0, start_z]})).plan
+        assert surface_warnings(plan) == []
+
+
+def test_a_flight_that_rises_above_the_free_surface_is_noted():
+    """A hold 2 m down in an upward current of 0.5 m/s, started at rest in the water: the
+    current is a moving frame, so the flight over the ground is the still-water flight
+    carried up with it, z(t) = z_still(t) − 0.5 t, and leaves the water after about 4 s;
+    the note names the highest flown point (the flight's end). In still water (the hold's
+    open-loop schedule strays a few cm from 2 m down) it says nothing."""
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.flight.fly import Perturbation, fly
+
+    compiled = compile_mission(mission([{"kind": "hold", "duration_s": 20}],
+                                       start={"position_m": [0, 0, 2]}))
+    still = fly(compiled, "pwc", Perturbation())
+    assert not any("free surface" in n for n in still.notes)
+    carried = fly(compiled, "pwc", Perturbation(current_earth_m_s=(0.0, 0.0, -0.5)))
+    (note,) = [n for n in carried.notes if "free surface" in n]
+    i = int(np.argmin(carried.simulated[2]))
+    z_min, t_min = float(carried.simulated[2, i]), float(carried.t_s[i])
+    assert t_min == carried.t_s[-1]
+    np.testing.assert_allclose(carried.simulated[2], still.simulated[2] - 0.5 * still.t_s,
+                               atol=1e-6 * MM)
+    assert note == (f"the flight rises {-z_min:.3g} m above the free surface (z = {z_min:.3g} m "
+                    f"at t = {t_min:.4g} s): the model flew it as if under water")
