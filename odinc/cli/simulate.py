@@ -563,15 +563,16 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
             data["monte_carlo"]["max_contact_probability"] = opts.max_contact_probability
     if opts.tolerance_m is not None or opts.tolerance_deg is not None:
         data["tolerance"] = {"position_m": opts.tolerance_m, "attitude_deg": opts.tolerance_deg,
-                             "applies_to": "final error" if mc is None
-                             else "95th percentile of the final error",
+                             "applies_to": "final error (after the release)" if mc is None
+                             else "95th percentile of the final error (at the last leg end)",
                              "passed": not failures}
     return data
 
 
 def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
-    """One line per exceeded ``--tolerance-*`` (final error; with a Monte Carlo, its 95th
-    percentile)."""
+    """One line per exceeded ``--tolerance-*`` (final error, after the release; with a Monte
+    Carlo, the 95th percentile of its final errors, which are taken at the last leg end: the
+    two judge different instants, and the lines say which)."""
     import math
 
     from odinc.flight.montecarlo import percentiles
@@ -581,7 +582,7 @@ def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
     else:
         pos = float(percentiles(mc.final_position_error_m)[2])
         att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
-        what = "95th percentile of the final"
+        what = "95th percentile (at the last leg end) of the final"
     from odinc.report.numtext import over
 
     out = []

@@ -185,9 +185,9 @@ def test_a_plan_that_rises_above_the_free_surface_is_noted():
 
     up = [{"kind": "translate", "delta_m": [0, 0, -3], "duration_s": 20}]
     compiled = compile_mission(mission(up, start={"position_m": [0, 0, 1]}))
-    assert surface_warnings(compiled.plan) == [
-        "the plan rises 2 m above the free surface (z = -2 m at t = 20 s; z is down from the "
-        "surface): the model holds only under water"]
+    expected = ("the plan rises 2 m above the free surface (z = -2 m at t = 20 s; z is down "
+                "from the surface): the model holds only under water")
+    assert surface_warnings(compiled.plan) == [expected]
     assert compiled.warnings[-1] == surface_warnings(compiled.plan)[0]
     assert SURFACE_TOLERANCE_M == 0.01
     for start_z, delta_z in ((1.0, -1.005), (0.0, 0.0), (0.0, 2.0)):

@@ -315,7 +315,8 @@ def test_the_tolerances_apply_to_the_final_error_or_the_monte_carlos_95th_percen
     runs = np.linspace(0.0, 1.0, 101)
     mc = SimpleNamespace(final_position_error_m=runs, final_attitude_error_rad=np.radians(runs))
     (line,) = _tolerance_failures(flight, mc, 0.9, 0.96)
-    assert line == "95th percentile of the final position error 0.95 m exceeds --tolerance-m 0.9"
+    assert line == ("95th percentile (at the last leg end) of the final position error 0.95 m "
+                    "exceeds --tolerance-m 0.9")
 
 
 def test_a_tolerance_exceeded_is_exit_1_after_the_report_and_in_the_json(tmp_path):
@@ -332,7 +333,7 @@ def test_a_tolerance_exceeded_is_exit_1_after_the_report_and_in_the_json(tmp_pat
                              "json").stdout)
     assert data["final_error"]["position_m"] == pytest.approx(0.3528, abs=0.1 * MM)
     assert data["tolerance"] == {"position_m": 1.0, "attitude_deg": 0.0,
-                                 "applies_to": "final error", "passed": True}
+                                 "applies_to": "final error (after the release)", "passed": True}
     failed = invoke(EX1, "--tolerance-m", "0.1", "-f", "json")
     assert failed.exit_code == 1 and json.loads(failed.stdout)["tolerance"]["passed"] is False
     assert "monte_carlo" not in data and "tolerance" not in json.loads(
