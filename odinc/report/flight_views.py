@@ -369,7 +369,10 @@ def _aligned(lines: list[str]) -> list[str]:
 
 
 def length_text(metres: float) -> str:
-    """A distance readable from metres down to the integrator's nanometres."""
+    """A distance readable from metres down to the integrator's nanometres (a zero as 0 m:
+    the release of a flight that ends with its last leg moves it by nothing)."""
+    if metres == 0.0:
+        return "0 m"
     if metres >= 0.1:
         return f"{metres:.3f} m"
     if metres >= 1e-4:

@@ -220,7 +220,7 @@ def test_the_monte_carlo_json_is_the_percentiles_of_the_runs(monte_carlo):
 def test_the_monte_carlo_csv_has_a_row_per_run(monte_carlo):
     mc = monte_carlo
     rows = list(csv.reader(io.StringIO(monte_carlo_csv(mc))))
-    assert len(rows[0]) == 1 + 6 + 6 + 1 + 3 + 4 and [r[0] for r in rows[1:]] == ["0", "1", "2", "3"]
+    assert len(rows[0]) == 1 + 6 + 6 + 1 + 3 + 4 + 3 and [r[0] for r in rows[1:]] == ["0", "1", "2", "3"]
     column = dict(zip(rows[0], zip(*rows[1:])))
     assert [float(v) for v in column["drag_scale_2"]] == pytest.approx(mc.drag_factor[1], rel=1e-9)
     assert [float(v) for v in column["yaw_offset_deg"]] == pytest.approx(np.degrees(mc.yaw_offset_rad), rel=1e-9)
