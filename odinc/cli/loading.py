@@ -37,6 +37,7 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
         mission = mission.with_lost_dof(lost_dof.value)
     if not fit and mission.discretise.method == "shooting":
         mission = mission.with_discretise(method="impulse")
+    _refuse_loops_that_cannot_act(mission, loaded)
     from odinc.cli.progress import progress_for
 
     bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
@@ -59,3 +60,24 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
         if bar is not None:
             bar.close()
     return loaded, compiled
+
+
+def _refuse_loops_that_cannot_act(mission, loaded) -> None:
+    """The mission's ``feedback.loops`` (on for ``simulate``) checked against its thrusters
+    by every command that loads it, before any work: a loop on an axis no working thruster
+    pushes along is invalid input at ``feedback.loops`` (:func:`odinc.cli.loops.unpushable_loop`),
+    so that ``check`` says so, not only ``simulate``."""
+    if mission.feedback is None or not mission.feedback.loops:
+        return
+    from odinc.cli.loops import unpushable_loop
+    from odinc.compiler.build import thruster_layout
+    from odinc.errors import Problem
+
+    try:
+        layout = thruster_layout(mission)
+    except MissionError as exc:
+        raise exc.located(loaded.source.locate) from None
+    why = unpushable_loop(tuple(mission.feedback.loops), layout)
+    if why is not None:
+        raise MissionError([Problem(("feedback", "loops"), why).located(
+            *loaded.source.locate(("feedback", "loops")))])

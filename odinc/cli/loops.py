@@ -91,10 +91,11 @@ def unpushable_loop(names: tuple[str, ...], layout: Any) -> str | None:
     failed = ", ".join(n for n, f in zip(layout.names, layout.failed) if f)
     for name in names:
         if axis_capacity(layout, name) == 0.0:
-            axis = "surge and sway" if name == "position" else {
+            axis = "surge or sway" if name == "position" else {
                 "depth": "heave", "roll": "roll", "pitch": "pitch", "yaw": "yaw"}[name]
-            return (f"the {name} loop cannot act: no working thruster pushes in {axis} "
-                    f"(failed: {failed}); leave it out")
+            why = f" (failed: {failed})" if failed else " (the layout's thrusters)"
+            return (f"the {name} loop cannot act: no working thruster pushes in {axis}{why}; "
+                    "leave it out")
     return None
 
 

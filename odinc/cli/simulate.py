@@ -30,7 +30,7 @@ from odinc.cli.options import (
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
 from odinc.cli.usage import OptionError
-from odinc.errors import MissionError, Problem, WorkerError
+from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
     MAX_CURRENT_M_S,
@@ -165,6 +165,15 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
         check_range(SPREAD_OPTIONS[name], value, 0.0, SPREADS[name].maximum)
         values[name] = math.radians(value) if SPREADS[name].degrees else value
     return MonteCarloSpread(**values)
+
+
+def _refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) -> None:
+    """``--yaw-pd`` holds the start yaw, the yaw loop (from ``source``) tracks the
+    reference's: together they fight over a turning mission's yaw (a 45° turn ended 35° off
+    with exit 0). An OptionError, before the compile when ``--feedback`` asks for the loop."""
+    if yaw_pd is not None and "yaw" in loops:
+        raise OptionError("--yaw-pd", f"not with the yaw loop on ({source}): the two would fight "
+                          "over the yaw of a turning mission; use one")
 
 
 def _check_yaw_pd_gains(gains, model) -> None:
@@ -370,10 +379,7 @@ def simulate_command(
         start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
     )
     loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
-    if yaw_pd is not None:
-        echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
-                   "--feedback yaw tracks the reference with the mission's feedback.yaw gains",
-                   err=True)
+    _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback")
     from odinc.flight.fly import fly
     from odinc.report.flight_views import flight_text, monte_carlo_text, monte_carlo_verdict
     from odinc.report.json_output import to_json
@@ -385,16 +391,14 @@ def simulate_command(
     spec = loaded.mission.feedback
     if feedback is None:
         loops = parse_loops(None, [] if spec is None else list(spec.loops))
-    if yaw_pd is not None and "yaw" in loops:  # one holds the start yaw, one the reference's
-        raise OptionError("--yaw-pd", "not with the yaw loop on ("
-                          + ("--feedback" if feedback is not None else "the mission's feedback.loops")
-                          + "): the two would fight over the yaw of a turning mission; use one")
-    why = unpushable_loop(loops, compiled.layout)
+    _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback" if feedback is not None
+                                   else "the mission's feedback.loops")
+    if yaw_pd is not None:
+        echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
+             "--feedback yaw tracks the reference with the mission's feedback.yaw gains", err=True)
+    why = unpushable_loop(loops, compiled.layout)  # the mission's own: load_and_compile's
     if why is not None:
-        if feedback is not None:
-            raise OptionError("--feedback", why)
-        raise MissionError([Problem(("feedback", "loops"), why).located(
-            *loaded.source.locate(("feedback", "loops")))])
+        raise OptionError("--feedback", why)
     on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
                            compiled.layout, position_fix_hz)
     if on_board is not None:

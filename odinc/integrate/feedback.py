@@ -117,28 +117,36 @@ def axis_inertia(model, name: str) -> tuple[float, float]:
 #: Below this share of a unit wrench along a loop's axis, the working thrusters cannot push
 #: along it at all (the allocation's projection B B⁺ e of the axis e; 1 for a full rank).
 UNPUSHABLE_SHARE = 1e-9
+#: Singular values of the working thrusters' matrix below this fraction of the largest count
+#: as zero, as ``check``'s analysis counts them (odinc.compiler.failures.capability.RANK_RTOL).
+RANK_RTOL = 1e-9
 
 
 def axis_capacity(layout, name: str) -> float:
     """The largest force or moment along the loop's axis (both signs) that the working
     thrusters give under the minimum-norm allocation within their curves' ranges, N or
-    N·m (for position the smaller of surge and sway); inf without a layout, 0 where the
-    working thrusters cannot push along the axis at all (their wrenches span none of it:
-    the pseudo-inverse's column is zero, and its quotients would read as no limit)."""
+    N·m; inf without a layout. For position, the smaller of surge's and sway's among those
+    the thrusters can push along (a vehicle without sway still holds its place through
+    surge as it turns: the loop's earth force goes through the allocation in the body
+    frame). 0 where the working thrusters cannot push along the axis at all (for position,
+    along neither): their wrenches span none of it, the pseudo-inverse's column is zero, and
+    its quotients would read as no limit."""
     if layout is None:
         return math.inf
     working = ~np.asarray(layout.failed, dtype=bool)
     if not working.any():
         return 0.0
     matrix = layout.thrust_matrix[:, working]
-    pinv = np.linalg.pinv(matrix)
+    pinv = np.linalg.pinv(matrix, rcond=RANK_RTOL)
+    reach = np.diag(matrix @ pinv)  # eᵀ B B⁺ e = |B B⁺ e|² per axis
     lo = np.array([c.thrust_min_n for c, w in zip(layout.curves, working) if w])
     hi = np.array([c.thrust_max_n for c, w in zip(layout.curves, working) if w])
-    axes = (0, 1) if name == "position" else (_AXIS[name],)
+    axes = [a for a in ((0, 1) if name == "position" else (_AXIS[name],))
+            if float(reach[a]) >= UNPUSHABLE_SHARE]
+    if not axes:
+        return 0.0
     best = math.inf
     for axis in axes:
-        if float((matrix @ pinv)[axis, axis]) < UNPUSHABLE_SHARE:  # eᵀ B B⁺ e = |B B⁺ e|²
-            return 0.0
         for sign in (1.0, -1.0):
             zeta = sign * pinv[:, axis]
             with np.errstate(divide="ignore"):

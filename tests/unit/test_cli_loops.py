@@ -229,10 +229,53 @@ def test_simulate_refuses_such_a_loop_from_the_option_or_the_mission(tmp_path):
         "feedback:\n  loops: [yaw, depth]\n"
         "legs:\n  - {kind: translate, delta_m: [1, 0, 0], duration_s: 10}\n", encoding="utf-8")
     runner = OdincRunner()
-    r = runner.invoke(app, ["simulate", str(path)])
-    assert r.exit_code == 2 and r.stdout == ""
-    assert r.stderr.startswith(f"{path}:7:10: feedback.loops: the depth loop cannot act: ")
-    r = runner.invoke(app, ["simulate", str(path), "--feedback", "pitch"])
+    for command in ("simulate", "check", "compile"):  # check passed it (found by a review)
+        r = runner.invoke(app, [command, str(path), *(["-o", str(tmp_path / "o")]
+                                                     if command == "compile" else [])])
+        assert r.exit_code == 2 and r.stdout == "", (command, r.stdout)
+        assert r.stderr.startswith(f"{path}:7:10: feedback.loops: the depth loop cannot act: ")
+    assert not (tmp_path / "o").exists()
+    # The mission's loops are the mission's: --feedback does not make it valid. Without them:
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(path.read_text(encoding="utf-8").replace("feedback:\n  loops: [yaw, depth]\n", ""),
+                     encoding="utf-8")
+    assert runner.invoke(app, ["check", str(plain)]).exit_code == 0
+    r = runner.invoke(app, ["simulate", str(plain), "--feedback", "pitch"])
     assert r.exit_code == 2 and r.stderr.startswith("odinc: --feedback: the pitch loop cannot act")
-    r = runner.invoke(app, ["simulate", str(path), "--feedback", "yaw"])
+    r = runner.invoke(app, ["simulate", str(plain), "--feedback", "yaw"])
     assert r.exit_code == 0, r.stderr
+
+
+def test_a_position_loop_acts_through_whichever_of_surge_and_sway_can_be_pushed(odin):
+    """A layout whose horizontal thrusters all push fore and aft has no sway, but its
+    position loop still acts (its earth force goes through the allocation in the body frame:
+    surge carries it as the vehicle turns; a review measured, on a torpedo-like layout
+    without sway in a current, 1.60 m of final error open loop and 1.14 m with the loop).
+    Its capacity is surge's, and the loop is not refused; it was. Closed form: H1–H4 sit
+    symmetrically at (±0.283, ±0.283, 0) m, so the minimum-norm allocation of a unit surge
+    is a quarter on each; each thruster gives −40 … 55 N, so 4 · min(40, 55) = 160 N. A layout that pushes along neither refuses it,
+    and with no thruster failed the message says so without an empty "failed:" list."""
+    import dataclasses
+
+    import numpy as np
+
+    from odinc.cli.loops import unpushable_loop
+    from odinc.integrate.feedback import axis_capacity
+
+    _, _, layout = odin
+    direction = np.array(layout.direction, dtype=float)
+    horizontal = [i for i, n in enumerate(layout.names) if n.startswith("H")]
+    surge_only = direction.copy()
+    for i in horizontal:
+        surge_only[:, i] = [1.0, 0.0, 0.0]
+    no_sway = dataclasses.replace(layout, direction=surge_only)
+    surge = axis_capacity(no_sway, "position")
+    assert surge == pytest.approx(4 * 40.0, rel=1e-12)
+    assert unpushable_loop(("position",), no_sway) is None
+    vertical_only = direction.copy()
+    vertical_only[:, horizontal] = [[0.0], [0.0], [1.0]]
+    no_horizontal = dataclasses.replace(layout, direction=vertical_only)
+    assert axis_capacity(no_horizontal, "position") == 0.0
+    assert unpushable_loop(("depth", "position"), no_horizontal) == (
+        "the position loop cannot act: no working thruster pushes in surge or sway (the "
+        "layout's thrusters); leave it out")

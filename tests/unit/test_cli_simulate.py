@@ -372,6 +372,12 @@ def test_a_bad_feedback_section_is_located(tmp_path, section, where, message):
     assert not csv.exists()
 
 
+def test_the_yaw_pd_beside_the_yaw_loop_is_one_line_before_any_work():
+    r = invoke(SURGE, "--feedback", "yaw", "--yaw-pd", "2,2")
+    assert r.exit_code == 2 and r.stdout == ""
+    assert len(unwrapped(r.stderr).splitlines()) == 1 and "--yaw-pd: not with the yaw loop on" in r.stderr
+
+
 def test_the_yaw_pd_is_refused_beside_the_missions_yaw_loop_too(tmp_path):
     path = _mission(tmp_path, "  loops: [yaw]\n")
     r = invoke(path, "--yaw-pd", "2,2")
