@@ -88,7 +88,8 @@ class OdincCommand(TyperCommand):
     (:func:`empty_path`)."""
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
-        found = empty_path(self.get_params(ctx), args)
+        before_dashes = args[:args.index("--")] if "--" in args else args
+        found = None if "--help" in before_dashes else empty_path(self.get_params(ctx), args)
         if found is not None:
             param, spelled = found
             what = "directory" if param.name == "out_dir" else "file name"

@@ -212,3 +212,12 @@ def test_the_scan_follows_clicks_parsing():
     found = empty_path(params, [EX1, "--yaw-offset-deg", "-5", "--csv", ""])
     assert found is not None and found[1] == "--csv"
     assert empty_path(params, [EX1, "--csv"]) is None  # click says "requires an argument"
+
+
+def test_help_wins_over_an_empty_path():
+    """``compile -o '' --help`` shows the help, as click does for any other bad value
+    (found by a review); after ``--`` a ``--help`` is a file name."""
+    r = runner.invoke(app, ["compile", "-o", "", "--help"])
+    assert r.exit_code == 0 and r.stdout.startswith("Usage: ")
+    r = runner.invoke(app, ["check", "--", "", "--help"])
+    assert (r.exit_code, r.stderr) == (USAGE_EXIT, f"odinc: MISSION...: {_EMPTY_FILE}\n")
