@@ -131,7 +131,8 @@ def allowed_keys(parent_path: FieldPath, parent: Any) -> list[str]:
     """The keys the mapping at ``parent_path`` may have, for "did you mean" hints: a leg's
     by its kind, any other mapping's by the model its path leads to (``feedback.depth``:
     the depth loop's keys, not the mission's); the mission's where the path leads nowhere."""
-    leg = leg_model(parent.get("kind")) if isinstance(parent, dict) else None
+    in_legs = len(parent_path) >= 2 and parent_path[-2] == "legs" and isinstance(parent_path[-1], int)
+    leg = leg_model(parent.get("kind")) if in_legs and isinstance(parent, dict) else None
     model = leg or _model_at(parent_path) or Mission
     return [f.alias or name for name, f in model.model_fields.items()]
 

@@ -112,6 +112,8 @@ def test_error_paths_leave_out_union_tags_and_model_names():
     (("feedback", "depth"), {}, ["kp_n_per_m", "kd_n_s_per_m", "rate_hz", "noise_m"]),
     (("feedback", "yaw"), {}, ["kp_n_m_per_rad", "kd_n_m_s_per_rad", "rate_hz", "noise_deg"]),
     (("nowhere", "at", 3), {}, ["odinc", "name", "description", "vehicle"]),
+    # A 'kind' outside the legs names no leg: start's keys, not a hold's (found by a review).
+    (("start",), {"kind": "hold"}, ["position_m", "attitude_deg"]),
 ])
 def test_the_keys_allowed_where_a_key_is_unknown(parent_path, parent, first):
     """By the leg's kind for a leg (a member of a group too), else by the model the path
