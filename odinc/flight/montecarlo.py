@@ -163,11 +163,18 @@ class MonteCarloFlight(Record):
     uncertainty: str = "custom"
 
     @property
-    def contact_runs(self) -> int | None:
-        """Runs whose flown clearance falls below the margin (None without a bulb)."""
+    def contacts(self) -> np.ndarray | None:
+        """(K,) bool: the runs whose flown clearance falls below the margin (None without a
+        bulb); the one rule of :attr:`contact_runs` and ``--mc-csv``'s ``contact``."""
         if self.clearance_min_m is None or self.clearance_margin_m is None:
             return None
-        return int(np.sum(self.clearance_min_m < self.clearance_margin_m - 1e-12))
+        return self.clearance_min_m < self.clearance_margin_m - 1e-12
+
+    @property
+    def contact_runs(self) -> int | None:
+        """Runs whose flown clearance falls below the margin (None without a bulb)."""
+        contacts = self.contacts
+        return None if contacts is None else int(np.sum(contacts))
 
     @property
     def contact_probability_upper95(self) -> float | None:

@@ -457,11 +457,10 @@ def monte_carlo_csv(mc: MonteCarloFlight) -> str:
         mc.final_horizontal_error_m[None, :], mc.path_deviation_m[None, :],
     ]
     labels: list[str] | None = None
-    contact = None
-    if mc.clearance_min_m is not None and mc.clearance_margin_m is not None:
+    contact = mc.contacts
+    if mc.clearance_min_m is not None and contact is not None:
         header += ["clearance_min_m"]
         rows.append(mc.clearance_min_m[None, :])
-        contact = mc.clearance_min_m < mc.clearance_margin_m - 1e-12  # as contact_runs counts
         if mc.clearance_leg is not None and mc.leg_labels:
             labels = [mc.leg_labels[int(i)] for i in mc.clearance_leg]
     if mc.saturated_fraction is not None:
