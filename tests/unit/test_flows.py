@@ -257,3 +257,25 @@ def test_a_turn_then_a_surge_is_integrated_and_moves_along_the_new_bow():
     rot_mid, pos_mid, _, _ = leg.state(np.array([2.0]))
     np.testing.assert_allclose(rot_mid[:, :, 0], r_half[:, :, 0], atol=1e-10)
     np.testing.assert_allclose(pos_mid[:, 0], p_half[:, 0], atol=UM)
+
+
+def test_unsorted_samples_are_each_their_legs_state_in_their_own_order():
+    """The samples go to their legs grouped by a stable sort (a mask per leg cost legs ×
+    samples: 5 s for 12 000 legs; found by a review); each sample is its leg's state at its
+    time, bit for bit what the leg gives for it alone, wherever it stands in the array."""
+    surge = _leg([Flow(0.0, 10.0, "cubic", np.array([2.0, 0, 0, 0, 0, 0]), "body", ("legs", 0))],
+                 10.0)
+    yaw = PlannedLeg(index=1, path=("legs", 1), kind="rotate", label="yaw", t0_s=10.0,
+                     duration_s=5.0, start_rotation=np.eye(3),
+                     start_position_m=np.array([2.0, 0, 0]),
+                     flows=(Flow(10.0, 5.0, "cubic", np.array([0, 0, 0, 0, 0, math.pi / 2]), "body",
+                                 ("legs", 1)),))
+    plan = Plan((surge, yaw), 15.0)
+    t = np.array([12.5, 3.0, 30.0, 10.0, 0.0, 14.0, 7.5, 11.0, -1.0])
+    eta, vel, acc = plan.sample(t)
+    for i, ti in enumerate(t):
+        leg = surge if ti <= 10.0 else yaw
+        rot, pos, v, a = leg.state(np.array([ti]))
+        assert np.array_equal(eta[:3, i], pos[:, 0])
+        assert np.array_equal(eta[3:, i], euler_from_rotation(rot)[:, 0])
+        assert np.array_equal(vel[:, i], v[:, 0]) and np.array_equal(acc[:, i], a[:, 0])

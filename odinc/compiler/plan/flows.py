@@ -398,8 +398,13 @@ class Plan(Record):
         acc = np.empty((6, t.size))
         ends = np.array([leg.t1_s for leg in self.legs])
         idx = np.minimum(np.searchsorted(ends, t, side="left"), len(self.legs) - 1)
-        for k in sorted_unique(idx):
-            sel = idx == k
+        # Each leg's samples in their given order (a stable sort by leg): a mask per leg
+        # (idx == k) cost legs × samples, 5 s for 12 000 legs sampled 56 000 times.
+        order = np.argsort(idx, kind="stable")
+        legs = sorted_unique(idx)
+        bounds = np.searchsorted(idx[order], legs, side="left").tolist() + [t.size]
+        for k, lo, hi in zip(legs.tolist(), bounds[:-1], bounds[1:]):
+            sel = order[lo:hi]
             rot, pos, v, a = self.legs[k].state(t[sel])
             eta[:3, sel] = pos
             eta[3:, sel] = euler_from_rotation(rot)
