@@ -125,7 +125,7 @@ def test_the_perturbation_in_json_is_in_degrees():
 
 @pytest.mark.parametrize("metres, text", [
     (12.3456, "12.346 m"), (0.1, "0.100 m"), (0.0999, "99.900 mm"), (1e-4, "0.100 mm"),
-    (9.9e-5, "9.90e-05 m"), (3.2e-9, "3.20e-09 m"), (0.0, "0.00e+00 m"),
+    (9.9e-5, "9.90e-05 m"), (3.2e-9, "3.20e-09 m"), (0.0, "0 m"),
 ])
 def test_a_length_from_metres_down_to_nanometres(metres, text):
     assert length_text(metres) == text
