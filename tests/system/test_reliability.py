@@ -502,8 +502,7 @@ def test_a_stiff_yaw_pd_is_refused_at_the_ceiling_the_inertia_allows(tmp_path):
     for gains, pattern in (("0,100000", r"kd 100000 is over 337.5 N m s/rad"),
                            ("100000,10", r"kp 100000 is over 1.991e\+04 N m/rad")):
         r = _invoke("simulate", path, "--yaw-pd", gains, "--yaw-offset-deg", "20")
-        notice, *refusal = unwrapped(r.stderr).splitlines()  # the option's deprecation first
-        assert notice.startswith("odinc: --yaw-pd is deprecated"), r.stderr
+        refusal = unwrapped(r.stderr).splitlines()  # one line: no deprecation notice before it
         assert r.exit_code == 2 and len(refusal) == 1, r.stderr
         assert re.fullmatch(rf"odinc: --yaw-pd: {pattern}, the ceiling for a yaw inertia of "
                             r"5.72 kg m2", refusal[0]), r.stderr
