@@ -56,10 +56,13 @@ def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
     given as ``--opt=VALUE`` (or ``-oVALUE``); every other word is an argument, every word
     after ``--`` too."""
     takes_value, arguments = {}, [p for p in params if p.param_type_name == "argument"]
+    known = {"--help"}
     for param in params:
-        if param.param_type_name == "option" and not getattr(param, "is_flag", False):
-            for opt in (*param.opts, *param.secondary_opts):
-                takes_value[opt] = param
+        if param.param_type_name == "option":
+            known.update((*param.opts, *param.secondary_opts))
+            if not getattr(param, "is_flag", False):
+                for opt in (*param.opts, *param.secondary_opts):
+                    takes_value[opt] = param
     words, i, options_end = list(args), 0, False
     while i < len(words):
         word = words[i]
@@ -70,6 +73,8 @@ def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
             param = takes_value.get(name)
             if param is None and not word.startswith("--") and word[:2] in takes_value:
                 param, name, eq, value = takes_value[word[:2]], word[:2], "=", word[2:]
+            if param is None and name not in known and word[:2] not in known:
+                return None  # an unknown option: click names it (it may take the next word)
             if param is not None:
                 if not eq:
                     i += 1

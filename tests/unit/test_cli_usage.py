@@ -212,6 +212,9 @@ def test_the_scan_follows_clicks_parsing():
     found = empty_path(params, [EX1, "--yaw-offset-deg", "-5", "--csv", ""])
     assert found is not None and found[1] == "--csv"
     assert empty_path(params, [EX1, "--csv"]) is None  # click says "requires an argument"
+    assert empty_path(params, [EX1, "--bogus", ""]) is None  # click says "no such option"
+    r = runner.invoke(app, ["check", EX1, "--bogus", ""])
+    assert r.exit_code == USAGE_EXIT and r.stderr.startswith("odinc: --bogus: no such option")
 
 
 def test_help_wins_over_an_empty_path():
