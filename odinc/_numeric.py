@@ -14,6 +14,11 @@ from odinc._record import Record
 #: Two times closer than this (s) are the same instant: knots, restarts, breakpoints and
 #: sample grids are merged at this tolerance everywhere.
 SAME_INSTANT_S = 1e-9
+#: The output files print times to 6 decimals (odinc.report.tables): a regular sample
+#: closer than this (s) to a knot or a leg end gives way to it, so that no two rows of
+#: NAME.thrusters.csv, NAME.reference.csv or ``simulate --csv`` print the same time (a knot
+#: 0.3 µs after a 10 Hz sample printed twice as 25.900000).
+CSV_TIME_RESOLUTION_S = 1e-6
 
 
 def sorted_unique(a) -> np.ndarray:

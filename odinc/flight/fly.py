@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from odinc._numeric import (
+    CSV_TIME_RESOLUTION_S,
     merged_times,
     off_event_samples,
     readonly,
@@ -273,9 +274,11 @@ def sample_times(compiled: CompiledMission, duration_s: float, rate_hz: float = 
     events = np.concatenate([compiled.schedule.t_s, [leg.t0_s for leg in compiled.plan.legs],
                              [leg.t1_s for leg in compiled.plan.legs], [duration_s]])
     events = sorted_unique(events[(events >= 0.0) & (events <= duration_s)])
-    # A grid time within SAME_INSTANT_S of an event gives way to the event's exact value
-    # (a knot is a restart of the integration, where the state is exact).
-    return merged_times(off_event_samples(grid[grid <= duration_s], events), events)
+    # A grid time within CSV_TIME_RESOLUTION_S of an event gives way to the event's exact
+    # value (a knot is a restart of the integration, where the state is exact), so that no
+    # two rows of the files print the same time.
+    return merged_times(off_event_samples(grid[grid <= duration_s], events, CSV_TIME_RESOLUTION_S),
+                        events)
 
 
 def planned_pose(compiled: CompiledMission, t_s: np.ndarray) -> np.ndarray:

@@ -43,6 +43,8 @@ from odinc.model.thrusters import ThrusterCurve, ThrusterLayout, odin8_layout, v
 VOLT = 1.0
 JOULE = 1.0
 TIME_TOL_S = 1e-9 * SECOND
+#: The files' time resolution (6 decimals): a step that close to a knot is the knot.
+CSV_TIME_TOL_S = 1e-6 * SECOND
 ODIN8 = odin8_layout()
 #: Ideal actuator-disk power of 1 N with the default disk and water, W: P(ζ) = K |ζ|^{3/2}.
 K_POWER = 1.0 / math.sqrt(2.0 * SEAWATER_DENSITY_KG_M3 * math.pi
@@ -94,30 +96,35 @@ def test_sample_times_are_the_knots_and_every_step_of_a_made_up_schedule():
     assert is_knot.tolist() == [True, True, False, False, True, False, True]
 
 
-def test_a_step_within_a_nanosecond_of_a_knot_is_the_knot():
-    """At 10 Hz a knot 0.5 ns after the 0.5 s step stands for it (its own time, one row);
-    a knot 2 ns after the 0.7 s step does not, and both rows stay."""
-    knots = [0.0, 0.5 + 5e-10, 0.7 + 2e-9, 1.0]
+def test_a_step_within_a_microsecond_of_a_knot_is_the_knot():
+    """The files print times to 6 decimals. At 10 Hz a knot 0.3 µs after the 0.5 s step
+    stands for it (its own time, one row): both printed as 0.500000, two rows with one time
+    (found by an attack, at 25.9 s). A knot 2 µs after the 0.7 s step does not, both rows
+    stay, and they print apart (0.700000, 0.700002)."""
+    knots = [0.0, 0.5 + 3e-7, 0.7 + 2e-6, 1.0]
     t, is_knot = sample_times(made_up(knots, np.zeros((6, 4))), 10.0)
-    expected = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5 + 5e-10, 0.6, 0.7, 0.7 + 2e-9, 0.8, 0.9, 1.0]
+    expected = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5 + 3e-7, 0.6, 0.7, 0.7 + 2e-6, 0.8, 0.9, 1.0]
     assert t.tolist() == expected
     assert t[is_knot].tolist() == knots
+    printed = [f"{v:.6f}" for v in t]
+    assert len(set(printed)) == len(printed)
 
 
 @settings(max_examples=30, deadline=None)
 @given(gaps=st.lists(st.floats(0.01, 3.0), min_size=1, max_size=6),
        rate=st.sampled_from([1.0, 3.0, 7.3, 10.0]))
 def test_sample_times_property_every_knot_and_every_step_once(gaps, rate):
-    """Random knots: the times increase strictly, the knots are among them exactly, every
-    other time is a step k/rate (the same quotient), and every step is one of the times
-    to 1 ns."""
+    """Random knots: the times increase strictly and print apart at 6 decimals, the knots
+    are among them exactly, every other time is a step k/rate (the same quotient), and every
+    step is one of the times to 1 µs (a knot that close stands for it)."""
     knots = np.concatenate([[0.0], np.cumsum(gaps)])
     t, is_knot = sample_times(made_up(knots, np.zeros((6, knots.size))), rate)
     assert np.all(np.diff(t) > 0.0)
     np.testing.assert_array_equal(t[is_knot], knots)
     steps = np.arange(math.floor(knots[-1] * rate + 1e-9) + 1) / rate
     assert np.all(np.isin(t[~is_knot], steps))
-    assert np.all(np.min(np.abs(t[:, None] - steps[None, :]), axis=0) <= TIME_TOL_S)
+    assert np.all(np.min(np.abs(t[:, None] - steps[None, :]), axis=0) <= CSV_TIME_TOL_S)
+    assert len({f"{v:.6f}" for v in t}) == t.size
 
 
 @pytest.mark.parametrize("rate", [10.0, 3.0, 7.3])
@@ -127,9 +134,9 @@ def test_samples_are_the_knots_and_every_step(rate):
     assert np.all(np.diff(t) > TIME_TOL_S)
     assert np.array_equal(t[is_knot], c.schedule.t_s)
     steps = np.arange(0, math.floor(c.schedule.duration_s * rate + 1e-9) + 1) / rate
-    # each step is a sample, or within 1 ns of a knot (then the knot stands for it)
+    # each step is a sample, or within 1 µs of a knot (then the knot stands for it)
     nearest = np.min(np.abs(t[:, None] - steps[None, :]), axis=0)
-    assert np.all(nearest <= TIME_TOL_S)
+    assert np.all(nearest <= CSV_TIME_TOL_S)
     assert np.sum(~is_knot) <= steps.size and t[0] == 0.0 and t[-1] == c.schedule.duration_s
 
 

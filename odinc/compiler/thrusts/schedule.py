@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from odinc._numeric import NamedRows, frozen, off_event_samples
+from odinc._numeric import CSV_TIME_RESOLUTION_S, NamedRows, frozen, off_event_samples
 from odinc._record import Record, record
 from odinc.compiler.schedule.plateaus import Schedule
 from odinc.compiler.thrusts.allocation import (
@@ -36,7 +36,8 @@ def sample_times(schedule: Schedule, rate_hz: float) -> tuple[np.ndarray, np.nda
 
     Spec 5: "at every knot and every sample (1/sample_rate_hz)". The samples are
     k / ``rate_hz`` for k = 0, 1, … up to the schedule's duration; a sample within
-    :data:`~odinc._numeric.SAME_INSTANT_S` of a knot is that knot (one row, the knot's time).
+    :data:`~odinc._numeric.CSV_TIME_RESOLUTION_S` of a knot is that knot (one row, the knot's
+    time: no two rows print the same time).
 
     Parameters
     ----------
@@ -52,7 +53,7 @@ def sample_times(schedule: Schedule, rate_hz: float) -> tuple[np.ndarray, np.nda
     """
     knots = np.asarray(schedule.t_s, dtype=float)
     count = math.floor(schedule.duration_s * rate_hz + 1e-9) + 1
-    samples = off_event_samples(np.arange(count) / rate_hz, knots)
+    samples = off_event_samples(np.arange(count) / rate_hz, knots, CSV_TIME_RESOLUTION_S)
     t = np.concatenate([knots, samples])
     is_knot = np.concatenate([np.ones(knots.size, bool), np.zeros(samples.size, bool)])
     order = np.argsort(t, kind="stable")
@@ -84,7 +85,7 @@ def sample_blocks(schedule: Schedule, rate_hz: float, block_samples: int):
     for k0 in range(0, count, block_samples):
         k1 = min(k0 + block_samples, count)
         high = knots.size if k1 == count else int(np.searchsorted(knots, k1 / rate_hz, side="left"))
-        samples = off_event_samples(np.arange(k0, k1) / rate_hz, knots)
+        samples = off_event_samples(np.arange(k0, k1) / rate_hz, knots, CSV_TIME_RESOLUTION_S)
         t = np.concatenate([knots[low:high], samples])
         is_knot = np.concatenate([np.ones(high - low, bool), np.zeros(samples.size, bool)])
         order = np.argsort(t, kind="stable")
