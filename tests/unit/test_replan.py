@@ -209,3 +209,36 @@ def test_replan_reaches_the_end_or_names_a_truly_lost_dof(failed, leg, restoring
     if span.rank == 6:
         assert not replan.replaced
     event("replanned" if replan.replaced else "flown as written")
+
+
+def _refused_line(text: str) -> str:
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.errors import InfeasibleError
+
+    mission = parse_mission_text(text.encode(), "m.yaml", "m").mission
+    with pytest.raises((ReplanError, InfeasibleError)) as info:
+        compile_mission(mission)
+    exc = info.value
+    return " ".join([str(exc), *(getattr(d, "message", str(d)) for d in getattr(exc, "details", []))])
+
+
+def test_a_refusal_names_the_reason_after_its_colon_and_no_empty_failed_list():
+    """Found by an attack. Every thruster failed: the tried surge's reason ended in
+    "duration_s: auto cannot help:" with the why (its details) dropped; it now says what
+    the leg needs. Three thrusters at the centre, none failed: "with  failed (" and a
+    pose of "-0.0" deg; it now says "with every thruster working" and 0.0."""
+    everything = ("odinc: 1\nvehicle: odin\nrestoring: ignore\nlost_dof: replan\n"
+                  "thrusters: {preset: odin8, failed: [H1, H2, H3, H4, V1, V2, V3, V4]}\n"
+                  "legs:\n  - {kind: translate, name: surge, delta_m: [1, 0, 0], duration_s: 10}\n")
+    line = _refused_line(everything)
+    assert "duration_s: auto cannot help: surge-straight (legs[0]): it needs X up to " in line
+    assert "(at 0.1 s, and at any duration)" in line
+    curve = "curve: {voltage_v: [-5, 5], thrust_n: [-40, 40]}"
+    centred = ("odinc: 1\nvehicle: odin\nlost_dof: replan\nthrusters:\n  units:\n" + "".join(
+        f"    - {{name: {n}, position_m: [0, 0, 0], direction: {d}, {curve}}}\n"
+        for n, d in (("X1", "[1, 0, 0]"), ("Y1", "[0, 1, 0]"), ("Z1", "[0, 0, 1]")))
+        + "legs:\n  - {kind: rotate, axis: yaw, angle_deg: 90, duration_s: 10}\n")
+    line = _refused_line(centred)
+    assert ("end pose (0.000, 0.000, 0.000) m, (0.0, 0.0, 90.0) deg with every thruster "
+            "working (lost K (roll), M (pitch), N (yaw)") in line
+    assert "with  failed" not in line and "-0.0" not in line

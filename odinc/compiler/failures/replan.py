@@ -75,7 +75,7 @@ from odinc.compiler.legs import (
 )
 from odinc.compiler.plan.flows import PlannedLeg
 from odinc.compiler.plan.planner import plan_leg, plan_mission
-from odinc.errors import FieldPath, InfeasibleError, Locate, format_path
+from odinc.errors import FieldPath, InfeasibleError, Locate, Problem, format_path
 from odinc.mission.limits import AUTO, auto_legs, unit_axis
 from odinc.model.dynamics import VehicleModel
 from odinc.model.kinematics import euler_from_rotation, rotation_log
@@ -389,6 +389,16 @@ def _lost_text(span: WrenchSpan) -> str:
     return f"lost {lost}: every wrench of the working thrusters has {constraint_text(span.constraints)}"
 
 
+def _one_line(exc: InfeasibleError) -> str:
+    """An infeasibility in one line: its message, and where that ends with a colon (its
+    details say why: ``duration_s: auto cannot help:``), its first detail's text."""
+    head = str(exc).splitlines()[0]
+    if not head.endswith(":") or not exc.details:
+        return head
+    first = exc.details[0]
+    return f"{head} {first.message if isinstance(first, Problem) else first}"
+
+
 def _best_replacement(ctx: _Context, original, planned: PlannedLeg, path: tuple):
     """The shortest candidate that replaces a leg (the first that keeps its path, when one
     does): ``(total_s, how, legs, chosen, same_path)`` or None, and why each other failed."""
@@ -404,7 +414,7 @@ def _best_replacement(ctx: _Context, original, planned: PlannedLeg, path: tuple)
             reasons.append(f"{how}: {exc}")
             continue
         except InfeasibleError as exc:
-            reasons.append(f"{how}: {str(exc).splitlines()[0]}")
+            reasons.append(f"{how}: {_one_line(exc)}")
             continue
         r_end, p_end = pieces_planned[-1].end_pose()
         r1, p1 = planned.end_pose()
@@ -499,15 +509,19 @@ def replan_mission(mission: MissionRecord, model: VehicleModel,
         best, reasons = _best_replacement(ctx, original, planned, path)
         if best is None:
             r1, p1 = planned.end_pose()
-            end = (f"({', '.join(f'{x:.3f}' for x in p1)}) m, "
-                   f"({', '.join(f'{math.degrees(a):.1f}' for a in euler_from_rotation(r1[:, :, None])[:, 0])}) deg")
+            # round(...) + 0.0: a rounded −0 prints as 0
+            position = ", ".join(f"{round(x, 3) + 0.0:.3f}" for x in p1)
+            attitude = ", ".join(f"{round(math.degrees(a), 1) + 0.0:.1f}"
+                                 for a in euler_from_rotation(r1[:, :, None])[:, 0])
+            end = f"({position}) m, ({attitude}) deg"
             held = [r for r in reasons if "cannot be held" in r]
             fallback = ("no rotation about the axes that remain turns the needed motion into "
                         "one that remains")
             reason = (held or reasons or [fallback])[0]
             raise ReplanError(path, (
-                f"{planned.label}: no motion that remains reaches its end pose {end} with {who} "
-                f"failed ({_lost_text(span)}; the leg needs {why}); what remains: "
+                f"{planned.label}: no motion that remains reaches its end pose {end} "
+                f"{f'with {who} failed' if who else 'with every thruster working'} "
+                f"({_lost_text(span)}; the leg needs {why}); what remains: "
                 f"{family_text(ctx.translations)}; {family_text(ctx.rotations)}; tried "
                 f"{len(reasons)} sequences, e.g. {reason}"))
         total, how, legs, chosen, _ = best
