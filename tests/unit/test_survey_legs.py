@@ -399,3 +399,19 @@ def test_pool_bulb_preset_is_unchanged_by_the_schema():
     a, b = m.bulb.resolved(), pool_scale_bulb()
     assert (a.radius_m, a.length_m, a.heading_rad) == (b.radius_m, b.length_m, b.heading_rad)
     np.testing.assert_array_equal(a.nose_m, b.nose_m)
+
+
+def test_a_pass_above_the_least_depth_names_where_that_depth_comes_from(tmp_path):
+    """A margin of 10 m makes the least depth ODIN's radius + 10 m = 10.32 m, below the
+    pool bulb's top pass at 1.5 m: the refusal named bulb.min_depth_m, a key the file does
+    not have, and said only "move the bulb deeper" (found by an attack). It now says the
+    depth is the radius plus the margin, and that a smaller margin helps too."""
+    path = tmp_path / "m.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nstart:\n  position_m: [0, 0, 1.5]\nbulb:\n"
+                    "  preset: pool_scale\n  clearance_margin_m: 10\nlegs:\n  - kind: top-pass\n",
+                    encoding="utf-8")
+    r = CliRunner().invoke(app, ["check", str(path)])
+    assert r.exit_code == 2
+    assert (f"shallower than bulb.min_depth_m = {ODIN_RADIUS_M + 10:g} m = ODIN's radius "
+            f"{ODIN_RADIUS_M:g} m + bulb.clearance_margin_m 10 m") in r.stderr
+    assert r.stderr.rstrip().endswith("move the bulb deeper or make bulb.clearance_margin_m smaller")

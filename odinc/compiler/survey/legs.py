@@ -376,10 +376,17 @@ def _pass(b: _Builder, f: BulbFrame, path: tuple, *, top: bool, standoff_m: floa
         hint = (f"use |azimuth_deg| >= {math.degrees(math.acos(shallowest / rho)):.1f} (the pass moves "
                 "over a shoulder) or a smaller standoff_m" if 0.0 < shallowest < rho
                 else "move the bulb deeper")
+        from odinc.model.bulb import ODIN_RADIUS_M
+
+        margin = f.setup.clearance_margin_m
+        why = (f" = ODIN's radius {ODIN_RADIUS_M:g} m + bulb.clearance_margin_m {margin:g} m"
+               if abs(f.setup.min_depth_m - (ODIN_RADIUS_M + margin)) < 1e-12 else "")
+        if why and hint == "move the bulb deeper":
+            hint = "move the bulb deeper or make bulb.clearance_margin_m smaller"
         raise MissionError(Problem(path + ("azimuth_deg",), (
             f"the pass would run at depth {depth:.3f} m, shallower than bulb.min_depth_m = "
-            f"{f.setup.min_depth_m:g} m (the bulb's top is {float(f.bulb.nose_m[2]) - f.r:g} m deep; "
-            f"the pass is r + R + standoff_m = {rho:.3g} m from the axis): {hint}")))
+            f"{f.setup.min_depth_m:g} m{why} (the bulb's top is {float(f.bulb.nose_m[2]) - f.r:g} m "
+            f"deep; the pass is r + R + standoff_m = {rho:.3g} m from the axis): {hint}")))
     _check_station(f, path + (from_key,), from_m)
     _check_station(f, path + (to_key,), to_m)
     tilt = _auto_tilt(f, path, radial, rho) if tilt_deg == "auto" else math.radians(tilt_deg)
