@@ -60,8 +60,12 @@ def command_lines(missions: list[str], quick: bool) -> list[list[str]]:
 
 
 def run(tree: Path, args: list[str], python: str) -> dict:
-    """Run ``odinc ARGS`` with ``tree``'s package from ``tree``; everything it produced."""
-    with tempfile.TemporaryDirectory() as out:
+    """Run ``odinc ARGS`` with ``tree``'s package from ``tree``; everything it produced.
+
+    The output folder is made inside the tree, so that what the outputs record of the way
+    from them to the mission (the manifest's ``mission_file_from_manifest``) is the same
+    relative path for both trees."""
+    with tempfile.TemporaryDirectory(dir=tree, prefix=".outputs-identical-") as out:
         argv = [a.replace("OUT", out) for a in args]
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         env["PYTHONPATH"] = str(tree)
