@@ -76,7 +76,8 @@ class FeedbackSpec(StrictModel):
     """ODIN's on-board PD loops (the paper, Sec. 4.2): which are on, and each one's gains,
     measurement rate and sensor noise."""
 
-    loops: list[LoopName] = Field(default_factory=lambda: [], max_length=5)  # noqa: PIE807
+    loops: list[LoopName] = Field(default_factory=lambda: [], max_length=5,  # noqa: PIE807
+                                  json_schema_extra={"uniqueItems": True})
     depth: LinearLoopSpec | None = None
     roll: AngularLoopSpec | None = None
     pitch: AngularLoopSpec | None = None

@@ -509,3 +509,25 @@ class Mission(StrictModel):
             path, message = problem
             raise PydanticCustomError("mission_size", "{message}", {"message": message, "at": path})
         return self
+
+
+def mission_json_schema() -> dict[str, Any]:
+    """The JSON Schema of the mission format (``odinc schema``): :class:`Mission`'s, with what
+    its ``mode="before"`` validators accept and pydantic cannot see. ``vehicle: odin``,
+    ``thrusters: odin8`` and ``bulb: pool_scale`` (a preset's name for ``{preset: NAME}``) are
+    allowed beside the mapping, and a vehicle or bulb mapping without ``preset`` must give
+    every field (:func:`_check_complete`); the loader's other checks (a loop listed twice, the
+    sizes, the geometry) stay the loader's."""
+    schema = Mission.model_json_schema()
+    defs = schema["$defs"]
+    for name, presets, fields in (("VehicleSpec", VEHICLE_PRESETS, VEHICLE_FIELDS),
+                                  ("ThrustersSpec", THRUSTER_PRESETS, None),
+                                  ("BulbSpec", BULB_PRESETS, BULB_FIELDS)):
+        mapping = dict(defs[name])
+        if fields is not None:
+            mapping["anyOf"] = [{"required": ["preset"]}, {"required": list(fields)}]
+        defs[name] = {"anyOf": [{"type": "string", "enum": list(presets),
+                                 "description": "a preset's name: {preset: NAME}"},
+                                mapping],
+                      "title": mapping.get("title", name)}
+    return schema

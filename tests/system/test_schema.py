@@ -151,3 +151,79 @@ def test_leg_kind_errors_and_json_schema_through_the_api():
 
     assert Mission.model_json_schema(schema_generator=Interrupting) == expected
     assert inner == [expected]
+
+
+def _errors(schema: dict, node: dict, value, path: str = "$") -> list[str]:
+    """A JSON Schema (2020-12) check of what odinc's schema uses: $ref, anyOf, type, enum,
+    const, required, properties, additionalProperties, items, prefixItems, minItems,
+    maxItems, uniqueItems and the numeric bounds. No validator is a dependency."""
+    if "$ref" in node:
+        return _errors(schema, schema["$defs"][node["$ref"].split("/")[-1]], value, path)
+    out: list[str] = []
+    if "anyOf" in node and all(_errors(schema, n, value, path) for n in node["anyOf"]):
+        out.append(f"{path}: none of anyOf")
+    kinds = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}
+    types = node.get("type")
+    if types is not None:
+        types = types if isinstance(types, list) else [types]
+        ok = any(isinstance(value, kinds[t]) if t in kinds else
+                 (isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and (t == "number" or float(value).is_integer())) for t in types)
+        if not ok:
+            return out + [f"{path}: not {types}"]
+    if "enum" in node and value not in node["enum"]:
+        out.append(f"{path}: not in enum")
+    if "const" in node and value != node["const"]:
+        out.append(f"{path}: not the const")
+    if isinstance(value, dict):
+        out += [f"{path}: {k} required" for k in node.get("required", []) if k not in value]
+        props = node.get("properties", {})
+        for k, v in value.items():
+            if k in props:
+                out += _errors(schema, props[k], v, f"{path}.{k}")
+            elif node.get("additionalProperties") is False:
+                out.append(f"{path}: {k} not allowed")
+    if isinstance(value, list):
+        if "minItems" in node and len(value) < node["minItems"]:
+            out.append(f"{path}: too short")
+        if "maxItems" in node and len(value) > node["maxItems"]:
+            out.append(f"{path}: too long")
+        if node.get("uniqueItems") and len({repr(v) for v in value}) < len(value):
+            out.append(f"{path}: items repeat")
+        for i, v in enumerate(value):
+            prefix = node.get("prefixItems", [])
+            item = prefix[i] if i < len(prefix) else node.get("items")
+            if isinstance(item, dict):
+                out += _errors(schema, item, v, f"{path}[{i}]")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        for key, bad in (("minimum", value < node.get("minimum", -float("inf"))),
+                         ("maximum", value > node.get("maximum", float("inf"))),
+                         ("exclusiveMinimum", value <= node.get("exclusiveMinimum", -float("inf"))),
+                         ("exclusiveMaximum", value >= node.get("exclusiveMaximum", float("inf")))):
+            if bad:
+                out.append(f"{path}: {key}")
+    return out
+
+
+def test_the_schema_admits_every_shipped_mission_and_what_the_loader_admits():
+    """The preset shorthands (``vehicle: odin``, ``thrusters: odin8``, ``bulb: pool_scale``)
+    are rewritten by validators the JSON Schema did not show: it refused 7 of the 8 shipped
+    missions, which check accepts (found by an audit). A vehicle without preset must give
+    every field, and a loop is listed once, in the schema as in the loader."""
+    import json
+
+    import yaml
+
+    schema = json.loads(SNAPSHOT.read_text(encoding="utf-8"))
+    for path in sorted((ROOT / "missions").rglob("*.yaml")):
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        assert _errors(schema, schema, data) == [], path
+    legs = [{"kind": "hold", "duration_s": 1.0}]
+    assert _errors(schema, schema, {"odinc": 1, "vehicle": "odin", "bulb": "pool_scale",
+                                    "thrusters": "odin8", "legs": legs}) == []
+    for bad in ({"vehicle": {}}, {"vehicle": "odni"}, {"bulb": {"radius_m": 0.3}},
+                {"vehicle": "odin", "feedback": {"loops": ["depth", "depth"]}}):
+        data = {"odinc": 1, "vehicle": "odin", "legs": legs, **bad}
+        assert _errors(schema, schema, data), bad
+        with pytest.raises(ValidationError):
+            Mission.model_validate(data)
