@@ -214,11 +214,8 @@ def test_a_twist_commutes_with_its_multiples_and_screws_about_its_own_axis(xi, k
     assert closed_form([_body(*xi), _body(*(k * np.array(xi)))])
 
 
-def test_the_plan_is_sampled_leg_by_leg_with_euler_angles():
-    """Two legs: a 2 m surge on [0, 10] s, then a 90° yaw on [10, 15] s. At 10 s (the boundary)
-    the plan is at the surge's end, braking (s̈ = −6/T², −0.12 m/s² for the 2 m) and not yet
-    turning; at 12.5 s the yaw is half done (cubic: s = 1/2); past its
-    end the plan holds the last instant (the state is clipped to the leg)."""
+def _surge_then_yaw() -> Plan:
+    """A 2 m surge on [0, 10] s, then a 90° yaw on [10, 15] s."""
     surge = _leg([Flow(0.0, 10.0, "cubic", np.array([2.0, 0, 0, 0, 0, 0]), "body", ("legs", 0))],
                  10.0)
     yaw = PlannedLeg(index=1, path=("legs", 1), kind="rotate", label="yaw", t0_s=10.0,
@@ -226,7 +223,15 @@ def test_the_plan_is_sampled_leg_by_leg_with_euler_angles():
                      start_position_m=np.array([2.0, 0, 0]),
                      flows=(Flow(10.0, 5.0, "cubic", np.array([0, 0, 0, 0, 0, math.pi / 2]), "body",
                                  ("legs", 1)),))
-    plan = Plan((surge, yaw), 15.0)
+    return Plan((surge, yaw), 15.0)
+
+
+def test_the_plan_is_sampled_leg_by_leg_with_euler_angles():
+    """Two legs: a 2 m surge on [0, 10] s, then a 90° yaw on [10, 15] s. At 10 s (the boundary)
+    the plan is at the surge's end, braking (s̈ = −6/T², −0.12 m/s² for the 2 m) and not yet
+    turning; at 12.5 s the yaw is half done (cubic: s = 1/2); past its
+    end the plan holds the last instant (the state is clipped to the leg)."""
+    plan = _surge_then_yaw()
     eta, vel, acc = plan.sample(np.array([5.0, 10.0, 12.5, 30.0]))
     np.testing.assert_allclose(eta[:3].T, [[1.0, 0, 0], [2.0, 0, 0], [2.0, 0, 0], [2.0, 0, 0]],
                                atol=1e-12 * MM)
@@ -263,14 +268,8 @@ def test_unsorted_samples_are_each_their_legs_state_in_their_own_order():
     """The samples go to their legs grouped by a stable sort (a mask per leg cost legs ×
     samples: 5 s for 12 000 legs; found by a review); each sample is its leg's state at its
     time, bit for bit what the leg gives for it alone, wherever it stands in the array."""
-    surge = _leg([Flow(0.0, 10.0, "cubic", np.array([2.0, 0, 0, 0, 0, 0]), "body", ("legs", 0))],
-                 10.0)
-    yaw = PlannedLeg(index=1, path=("legs", 1), kind="rotate", label="yaw", t0_s=10.0,
-                     duration_s=5.0, start_rotation=np.eye(3),
-                     start_position_m=np.array([2.0, 0, 0]),
-                     flows=(Flow(10.0, 5.0, "cubic", np.array([0, 0, 0, 0, 0, math.pi / 2]), "body",
-                                 ("legs", 1)),))
-    plan = Plan((surge, yaw), 15.0)
+    plan = _surge_then_yaw()
+    surge, yaw = plan.legs
     t = np.array([12.5, 3.0, 30.0, 10.0, 0.0, 14.0, 7.5, 11.0, -1.0])
     eta, vel, acc = plan.sample(t)
     for i, ti in enumerate(t):
