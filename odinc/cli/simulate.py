@@ -396,8 +396,8 @@ def simulate_command(
     if yaw_pd is not None:
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
              "--feedback yaw tracks the reference with the mission's feedback.yaw gains", err=True)
-    why = unpushable_loop(loops, compiled.layout)  # the mission's own: load_and_compile's
-    if why is not None:
+    why = None if feedback is None else unpushable_loop(loops, compiled.layout)
+    if why is not None:  # --feedback's loops (load_and_compile refused the mission's own)
         raise OptionError("--feedback", why)
     on_board = feedback_of(loops, spec, loaded.mission.vehicle.resolved(), compiled.model,
                            compiled.layout, position_fix_hz)
