@@ -97,11 +97,10 @@ class OdincCommand(TyperCommand):
         found = None if "--help" in before_dashes else empty_path(self.get_params(ctx), args)
         if found is not None:
             param, spelled = found
-            what = "directory" if param.name == "out_dir" else "file name"
-            raise click_exceptions.BadParameter(
-                f"an empty {what} (an unset variable?); give one, or . for the current directory"
-                if param.name == "out_dir" else f"an empty {what} (an unset variable?)",
-                ctx=ctx, param=param, param_hint=spelled)
+            message = ("an empty directory (an unset variable?); give one, or . for the current "
+                       "directory" if param.name == "out_dir" else
+                       "an empty file name (an unset variable?)")
+            raise click_exceptions.BadParameter(message, ctx=ctx, param=param, param_hint=spelled)
         return super().parse_args(ctx, args)
 
     def collect_usage_pieces(self, ctx: Any) -> list[str]:
