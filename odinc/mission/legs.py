@@ -24,7 +24,7 @@ from odinc.mission.fields import (
     Duration,
     DurationOrAuto,
     Profile,
-    Real,
+    StrictFloat,
     no_auto,
 )
 from odinc.mission.leg_base import _Leg
@@ -40,9 +40,13 @@ class TranslateLeg(_Leg):
     profile: Profile | None = None
 
 
+_AxisComponent = Annotated[float, StrictFloat(-1e6, 1e6)]
+
+
 class RotateLeg(_Leg):
     kind: Literal["rotate"]
-    axis: Literal["roll", "pitch", "yaw"] | tuple[Real, Real, Real]
+    # The vector's components bounded as its length is (the validator below; the schema says it).
+    axis: Literal["roll", "pitch", "yaw"] | tuple[_AxisComponent, _AxisComponent, _AxisComponent]
     angle_deg: AngleDeg
     duration_s: DurationOrAuto
     profile: Profile | None = None
@@ -50,7 +54,8 @@ class RotateLeg(_Leg):
     @field_validator("axis", mode="before")
     @classmethod
     def _axis(cls, a: Any) -> Any:
-        allowed = "roll, pitch, yaw or a non-zero body vector [ax, ay, az]"
+        allowed = ("roll, pitch, yaw or a non-zero body vector [ax, ay, az] (of length 1e-9 to "
+                   "1e6: it is scaled to unit length)")
         if isinstance(a, str):
             if a in AXES:
                 return a

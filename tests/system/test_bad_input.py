@@ -178,6 +178,9 @@ PARSE_CASES = [
         r"did you mean 'yaw'\? allowed: roll, pitch, yaw or a non-zero body vector"),
     Bad("zero-axis", _leg("kind: rotate, axis: @@[0, 0, 0], angle_deg: 9, duration_s: 5"), "legs[0].axis",
         r"roll, pitch, yaw or a non-zero body vector"),
+    # A huge axis was refused as "a non-zero body vector", which it is (found by an audit).
+    Bad("huge-axis", _leg("kind: rotate, axis: @@[1.0e+300, 0, 0], angle_deg: 9, duration_s: 5"),
+        "legs[0].axis", r"body vector \[ax, ay, az\] \(of length 1e-9 to 1e6: it is scaled to unit length\)"),
     Bad("unknown-allocation", GOOD + "thrusters: {allocation: @@pnv}\n", "thrusters.allocation",
         r"did you mean 'pinv'\? expected 'pinv' or 'bounded'"),
     Bad("restoring-off", GOOD + "restoring: @@off\n", "restoring", r"'off' is not allowed: expected 'compensate' or 'ignore'"),
