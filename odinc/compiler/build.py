@@ -108,21 +108,32 @@ SURFACE_TOLERANCE_M = 0.01
 SURFACE_SAMPLES = 20_000
 
 
+def out_of_the_water(t_s: np.ndarray, z_m: np.ndarray) -> tuple[float, float] | None:
+    """The time and depth (s, m) of the highest of the centre's depths ``z_m`` (at times
+    ``t_s``) when it is more than :data:`SURFACE_TOLERANCE_M` above the free surface (the
+    earth frame's origin is on it, z down: spec 1), else None. The plan's warning
+    (:func:`surface_warnings`) and the flight's note (odinc.flight.fly) both ask it."""
+    i = int(np.argmin(z_m))
+    if z_m[i] >= -SURFACE_TOLERANCE_M:
+        return None
+    return float(t_s[i]), float(z_m[i])
+
+
 def surface_warnings(plan) -> list[str]:
-    """A note when the planned centre of gravity rises above the free surface (z < 0, by more
-    than :data:`SURFACE_TOLERANCE_M`: the earth frame's origin is on it, z down, spec 1): the model (buoyancy, added mass, drag)
-    holds only under water, and a climb out of it is most often a sign slip in a ``delta_m``
-    meant to go down. The plan is sampled every 0.1 s (coarser beyond
-    :data:`SURFACE_SAMPLES`) and at every leg's ends and middle."""
+    """A note when the planned centre of gravity rises above the free surface
+    (:func:`out_of_the_water`): the model (buoyancy, added mass, drag) holds only under
+    water, and a climb out of it is most often a sign slip in a ``delta_m`` meant to go
+    down. The plan is sampled every 0.1 s (coarser beyond :data:`SURFACE_SAMPLES`) and at
+    every leg's ends and middle."""
     ends = np.array([[leg.t0_s, 0.5 * (leg.t0_s + leg.t1_s), leg.t1_s] for leg in plan.legs])
     step = max(0.1, plan.duration_s / SURFACE_SAMPLES)
     t = np.union1d(np.arange(0.0, plan.duration_s, step), ends.ravel())
-    z = plan.sample(t)[0][2]
-    i = int(np.argmin(z))
-    if z[i] >= -SURFACE_TOLERANCE_M:
+    found = out_of_the_water(t, plan.sample(t)[0][2])
+    if found is None:
         return []
-    note = (f"the plan rises {-z[i]:.3g} m above the free surface (z = {z[i]:.3g} m at t = "
-            f"{t[i]:.4g} s; z is down from the surface): the model holds only under water")
+    t_s, z_m = found
+    note = (f"the plan rises {-z_m:.3g} m above the free surface (z = {z_m:.3g} m at t = "
+            f"{t_s:.4g} s; z is down from the surface): the model holds only under water")
     return [note]
 
 

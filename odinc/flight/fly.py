@@ -320,17 +320,17 @@ def start_velocity(attitude_rad: np.ndarray, current_earth_m_s: np.ndarray,
 
 
 def _surface_note(t_s: np.ndarray, z_m: np.ndarray) -> tuple:
-    """A note when the flown centre of gravity rises above the free surface (z < 0, by more
-    than :data:`~odinc.compiler.build.SURFACE_TOLERANCE_M`; the
-    plan's own climb is a warning of the compile, :func:`odinc.compiler.build.surface_warnings`):
-    the model flew it as if under water."""
-    from odinc.compiler.build import SURFACE_TOLERANCE_M
+    """A note when the flown centre of gravity rises above the free surface
+    (:func:`odinc.compiler.build.out_of_the_water`; the plan's own climb is a warning of the
+    compile): the model flew it as if under water."""
+    from odinc.compiler.build import out_of_the_water
 
-    i = int(np.argmin(z_m))
-    if z_m[i] >= -SURFACE_TOLERANCE_M:
+    found = out_of_the_water(t_s, z_m)
+    if found is None:
         return ()
-    note = (f"the flight rises {-z_m[i]:.3g} m above the free surface (z = {z_m[i]:.3g} m at "
-            f"t = {t_s[i]:.4g} s): the model flew it as if under water")
+    t, z = found
+    note = (f"the flight rises {-z:.3g} m above the free surface (z = {z:.3g} m at t = "
+            f"{t:.4g} s): the model flew it as if under water")
     return (note,)
 
 
