@@ -389,10 +389,9 @@ def simulate_command(
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback
-    if feedback is None:
+    if feedback is None:  # --feedback's were checked before the compile
         loops = parse_loops(None, [] if spec is None else list(spec.loops))
-    _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback" if feedback is not None
-                                   else "the mission's feedback.loops")
+        _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "the mission's feedback.loops")
     if yaw_pd is not None:
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
              "--feedback yaw tracks the reference with the mission's feedback.yaw gains", err=True)
