@@ -90,11 +90,13 @@ def test_the_cost_is_the_l4_norm_of_the_checkpoint_errors():
 
 
 def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypatch):
-    """TRACKING_STALL: a leg whose accepted step lowered its cost by less than 2 % is left
-    there. Without the rule (0) the pass takes more steps on this twist and translation
-    (more runs) and gains 1.2 mm of the first leg's 12.7 mm of path deviation with them
-    (measured with the Jacobians of the variational equations; under 0.2 mm with the former
-    forward differences); the leg ends are reached either way."""
+    """TRACKING_STALL: a leg whose accepted step lowered its cost by less than 2 %, or whose
+    next step the linear model says would (tracking._screened), is left there. Without the
+    rule (0) the pass takes more steps on this twist and translation (14 runs instead of 5)
+    and gains 1.7 mm of the first leg's 13.4 mm of path deviation with them (1.2 mm of
+    12.7 mm before the screen, which stops the leg where the model under-rates the damped
+    steps; under 0.2 mm with the former forward differences); the leg ends are reached
+    either way."""
     from conftest import two_legs_compiled
 
     from odinc.compiler.shooting.fit import refine_schedule
@@ -104,7 +106,7 @@ def test_a_leg_stops_where_its_step_gains_less_than_the_stall_fraction(monkeypat
     monkeypatch.setattr(tracking, "TRACKING_STALL", 0.0)
     every = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert stalled.batch_runs < every.batch_runs
-    assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 1.5 * MM)
+    assert np.all(stalled.path_deviation_m <= every.path_deviation_m + 2 * MM)
     assert np.all(stalled.path_deviation_m < 15 * MM)
     assert max(stalled.position_error_m.max(), every.position_error_m.max()) < 1e-6
 
@@ -146,3 +148,74 @@ def test_the_first_order_columns_step_each_value_by_its_own_delta(monkeypatch):
     # The end Jacobian has the entry's columns too: a surge of 7 m per N is 7 in x's row.
     assert end_jacobian.shape == (12, 6 + n)
     np.testing.assert_allclose(end_jacobian[0, :6], 7.0, rtol=1e-9)
+
+
+def _steps_of(errors: np.ndarray, jacobian: np.ndarray, steps: dict) -> tracking._Steps:
+    """A :class:`tracking._Steps` whose step of each damping is ``steps[damping]`` (6, P)."""
+    return tracking._Steps(lambda damping: steps[damping], errors, jacobian)
+
+
+def test_the_predicted_cost_is_the_l4_norm_of_the_linear_model():
+    """_Steps.predicted: the checkpoint errors e + J δx (6 C,: component-major, as the
+    reweighted rows), δx the step flattened plateau-major, in the L⁴ norm over checkpoints.
+    Two checkpoints, one plateau: e = (3 mm, 0 | 0, 4 mm) in x, J moves checkpoint 1's x by
+    the step's surge and checkpoint 2's y by its sway; the step (−3, −2) mm leaves errors 0
+    and 2 mm: cost 2 mm. The zero step predicts the cost itself, (3⁴ + 4⁴)^¼ mm."""
+    errors = np.zeros(12)
+    errors[0] = 3 * MM  # x of checkpoint 1 (component-major: x1, x2, y1, y2, ...)
+    errors[3] = 4 * MM  # y of checkpoint 2
+    jacobian = np.zeros((12, 6))
+    jacobian[0, 0] = 1.0  # checkpoint 1's x moves with the surge
+    jacobian[3, 1] = 1.0  # checkpoint 2's y with the sway
+    step = np.zeros((6, 1))
+    step[0, 0], step[1, 0] = -3 * MM, -2 * MM
+    steps = _steps_of(errors, jacobian, {1.0: step, 0.0: np.zeros((6, 1))})
+    assert abs(steps.predicted(1.0) - 2 * MM) < 1e-12
+    assert abs(steps.predicted(0.0) - (3.0**4 + 4.0**4) ** 0.25 * MM) < 1e-12
+
+
+def test_the_step_flown_is_the_one_the_model_prefers_and_none_under_the_stall_gain():
+    """_screened: of TRACKING_DAMPING and TRUST_DAMPING the damping whose predicted cost is
+    least; None when even that one is predicted to gain under TRACKING_STALL (2 %) of the
+    cost. One checkpoint off by 10 mm in x; the dampings' steps remove 1, 3, 5, 4 and 0 mm
+    of it: the third (10⁻²) is flown from a cost of 10 mm, none from a cost of 5.05 mm
+    (5 mm left is a gain of 1 %)."""
+    errors = np.zeros(6)
+    errors[0] = 10 * MM
+    jacobian = np.zeros((6, 6))
+    jacobian[0, 0] = 1.0
+    dampings = (tracking.TRACKING_DAMPING, *tracking.TRUST_DAMPING)
+    removed = dict(zip(dampings, (1, 3, 5, 4, 0)))
+    steps = {d: np.array([[-removed[d] * MM], [0], [0], [0], [0], [0]]) for d in dampings}
+    model = _steps_of(errors, jacobian, steps)
+    assert tracking._screened(model, 10 * MM) == tracking.TRUST_DAMPING[1]
+    assert tracking._screened(model, 5.05 * MM) is None
+
+
+def test_the_linear_model_predicts_the_flown_cost_of_a_short_step():
+    """An oracle for the model the screen trusts: on TWO_LEGS's second leg, linearised at its
+    Eq. 18 values (one flight with its variational equations), the step of the largest
+    damping, flown, has the tracking cost the model predicted to 0.1 mm (the step moves the
+    cost by millimetres; the model is first order in the step and the flights are at
+    1e-5)."""
+    from conftest import two_legs_compiled
+
+    from odinc.compiler.shooting.flights import shooting_legs
+    from odinc.compiler.shooting.layout import plateau_layout
+
+    c = two_legs_compiled()
+    layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
+    leg = shooting_legs(c.plan, layout)[1]
+    lp = tracking._leg_path(c.plan, layout, leg)
+    x = layout.value[:, leg.plateaus]
+    ((states, delta, _),) = tracking._fly_linearised(c.model, layout, layout.value, [(lp, x)],
+                                                     1e-5)
+    matched = tracking._match(lp, states[:, :-1, 0])
+    cost = tracking._tracking_cost(lp, states[:, :-1, 0], matched)
+    steps = tracking._step(lp, states, delta, matched, enough_m=0.0)
+    damping = tracking.TRUST_DAMPING[-1]
+    ((flown,),) = [s.transpose(2, 0, 1) for s in tracking._fly(
+        c.model, layout, layout.value, [(lp, [x + steps.step(damping)])], 1e-5)]
+    after = tracking._tracking_cost(lp, flown[:, :-1])
+    assert abs(after - cost) > 1 * MM  # the step does move the cost
+    assert abs(steps.predicted(damping) - after) < 0.1 * MM

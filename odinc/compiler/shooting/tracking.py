@@ -3,8 +3,9 @@ the leg's remaining freedom in its plateau values moves the flight towards the p
 path at checkpoints along the leg (the held plateaus' middles and ends). Gauss–Newton on
 the checkpoint errors in the null space of the end conditions' Jacobian, the Jacobians from
 the variational equations along each candidate's flight (one flight a leg and round:
-:mod:`odinc.compiler.shooting.sensitivity`); the trust region's shorter steps of many legs
-share batches (docs/design/shooting.md, *Tracking*)."""
+:mod:`odinc.compiler.shooting.sensitivity`), the step's damping chosen on the linear model
+of the checkpoint errors; the trust region's shorter steps of many legs share batches
+(docs/design/shooting.md, *Tracking*)."""
 
 from __future__ import annotations
 
@@ -27,15 +28,19 @@ from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler, 
 TRACKING_STEPS = 6
 #: A leg whose checkpoints are all within this of the planned path (m) is left as it is.
 TRACKING_ENOUGH_M = 0.01
-#: The trust region of a tracking step that raises the tracking cost: the step again with
-#: these Levenberg–Marquardt dampings (relative to the largest singular value squared of
-#: the reduced Jacobian), all in one batch; each is shorter than the last and turns towards
-#: the cost's steepest descent, and the best that lowers the cost is taken.
+#: The trust region's Levenberg–Marquardt dampings (relative to the largest singular value
+#: squared of the reduced Jacobian): each step is shorter than the last and turns towards
+#: the cost's steepest descent. The step flown is the one of these and
+#: :data:`TRACKING_DAMPING` that the linear model says lowers the cost most; if the flight
+#: raises it, the more damped ones are flown in one batch and the best that lowers the cost
+#: is taken.
 TRUST_DAMPING = (1e-3, 1e-2, 1e-1, 1.0)
 #: A leg whose accepted step lowered its tracking cost by less than this fraction stops
-#: there (a heuristic, not a bound on what more steps could gain: the full survey's side
-#: transects gained 0.4 mm of their 55 mm, under 1 %, over their last four steps, the legs
-#: beside them nothing after the first), since each further step flies its Jacobians again.
+#: there, and so does a leg whose next step the linear model says would lower it by less
+#: (:func:`_screened`): a heuristic, not a bound on what more steps could gain (the full
+#: survey's side transects gained 0.4 mm of their 55 mm, under 1 %, over their last four
+#: steps, the legs beside them nothing after the first), since each further step flies its
+#: Jacobians again.
 TRACKING_STALL = 0.02
 #: Vertices of a leg's sampled planned path at most (every 0.01 s up to this many).
 PATH_VERTICES = 4000
@@ -366,11 +371,28 @@ def leg_path(plan: Plan, t0_s: float, t1_s: float):
     return path, rot, np.concatenate([velocity, ATTITUDE_WEIGHT_M * omega], axis=0)
 
 
+class _Steps:
+    """One linearisation's tracking steps (:func:`_step`): ``step(damping)`` (6, P) for a
+    damping relative to the largest singular value squared, and ``predicted(damping)``, the
+    tracking cost the linear model gives the step: the projected errors at the same matched
+    vertices, e_c + J_c δx, in the :data:`TRACKING_NORM` norm (not reweighted)."""
+
+    __slots__ = ("_errors", "_jacobian", "step")
+
+    def __init__(self, step, errors: np.ndarray, jacobian: np.ndarray) -> None:
+        self.step, self._errors, self._jacobian = step, errors, jacobian
+
+    def predicted(self, damping: float) -> float:
+        e = self._errors + self._jacobian @ self.step(damping).T.ravel()
+        return float(np.sum(np.linalg.norm(e.reshape(6, -1), axis=0) ** TRACKING_NORM)
+                     ** (1.0 / TRACKING_NORM))
+
+
 def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndarray,
-          projector=None, enough_m: float = TRACKING_ENOUGH_M):
+          projector=None, enough_m: float = TRACKING_ENOUGH_M) -> _Steps | None:
     """From the states of x and of its perturbations by ``perturbation`` (n,) in each
     component (13, S, 1 + n; :func:`_fly_linearised`'s first-order ones): the tracking
-    step as a function of the trust region's damping (relative; (6, P)), or None when x is
+    steps as a function of the trust region's damping (:class:`_Steps`), or None when x is
     close enough already (or the end conditions leave no freedom). ``projector`` (6, 6):
     the step stays in its range (the working thrusters' span, issue #27); ``k`` (C,): the
     matched vertices of x's states (:func:`_match`)."""
@@ -386,6 +408,11 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndar
     j_e = restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= enough_m:
         return None
+    # The linear model of the projected errors themselves (6 C,) and (6 C, n), row-major
+    # in (component, checkpoint) as the reweighted ones below: what predicts a step's cost.
+    model_errors = track[:, :, 0].ravel()
+    model_jacobian = restricted((track[:, :, 1:] - track[:, :, :1]).reshape(-1, n)
+                                / perturbation, projector)
     # Iteratively reweighted: each checkpoint's rows by (|e_c| / max |e|)^((p-2)/2), so that
     # the least-squares step is the Gauss–Newton step of Σ |e_c|^p (TRACKING_NORM).
     e = np.linalg.norm(track[:, :, 0], axis=0)
@@ -411,7 +438,20 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndar
         dx = (dx_e + null @ z).reshape(-1, 6).T
         return dx if projector is None else projector @ dx
 
-    return step
+    return _Steps(step, model_errors, model_jacobian)
+
+
+def _screened(steps: _Steps, cost: float) -> float | None:
+    """The damping whose step the linear model says lowers the tracking cost most (of
+    :data:`TRACKING_DAMPING` and :data:`TRUST_DAMPING`), or None when even that one would
+    gain under :data:`TRACKING_STALL` of ``cost``: such a step is not flown. Near a leg's
+    best the model is close (the full survey's transects: 55.23 mm predicted 96.32 and flew
+    94.90 undamped, their transits 15.74 and 15.73), and flying the step would cost a flight
+    with its variational equations and the trust region's batch to find what it said."""
+    dampings = (TRACKING_DAMPING, *TRUST_DAMPING)
+    predicted = [steps.predicted(d) for d in dampings]
+    best = int(np.argmin(predicted))
+    return None if predicted[best] > (1.0 - TRACKING_STALL) * cost else dampings[best]
 
 
 def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
@@ -448,10 +488,12 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             runs[i] += 1
             if np.max(_distance(active[i][0].path, states[0:3, :-1, 0])) <= enough_m:
                 del active[i]
-    # Rounds: each flies every active leg's candidate (its values plus the pending step)
-    # with its variational equations for its Jacobians. A candidate that lowers the
-    # tracking cost is taken, and its Jacobians give the next step; one that does not is
-    # backtracked (a batch of the shorter steps) and the leg stops there.
+    # Rounds: each flies every active leg's candidate (its values plus the pending step, the
+    # damping the linear model prefers) with its variational equations for its Jacobians. A
+    # candidate that lowers the tracking cost is taken, and its Jacobians give the next
+    # step; one that does not is backtracked (a batch of the more damped steps) and the leg
+    # stops there. A leg whose best step the model says gains under TRACKING_STALL stops
+    # without flying it.
     pending: dict = {}  # leg → (step (6, P), the cost it must beat, the step's damping function)
     at: dict = {}  # leg → (values (6, P), end Jacobian there, end residual there)
     for round_ in range(TRACKING_STEPS + 1):
@@ -474,9 +516,9 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             cost = _tracking_cost(lp, states[:, :-1, 0], matched)
             stalled = False
             if i in pending:
-                dx, before, steps = pending.pop(i)
+                dx, before, steps, damping = pending.pop(i)
                 if not cost < before:
-                    retry[i] = (steps, before)
+                    retry[i] = (steps, before, damping)
                     continue
                 x = x + dx
                 active[i] = (lp, x)
@@ -494,17 +536,20 @@ def track_legs(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: lis
             assert delta is not None  # flown with its variational equations (not the last round)
             steps = _step(lp, states, delta, matched, projector, enough_m)
             at[i] = (x, end_jacobian, r_e)
-            if steps is None or stalled:  # stalled: its step gained under TRACKING_STALL
+            damping = None if steps is None or stalled else _screened(steps, cost)
+            if damping is None:  # stalled: its step gained (or would gain) under TRACKING_STALL
                 del active[i]
             else:
-                pending[i] = (steps(TRACKING_DAMPING), cost, steps)
+                pending[i] = (steps.step(damping), cost, steps, damping)
         # The trust region: the step is linear, the flight is not. A step that raised the
         # cost is shrunk (more damping), not dropped; the best shrunk step that lowers the
         # cost is taken and the leg goes on from there with a fresh Jacobian.
-        shrunk = {i: [active[i][1] + steps(d) for d in TRUST_DAMPING]
-                  for i, (steps, _) in retry.items()}
+        shrunk = {i: [active[i][1] + steps.step(d) for d in TRUST_DAMPING if d > damping]
+                  for i, (steps, _, damping) in retry.items()}
+        for i in [i for i, columns in shrunk.items() if not columns]:
+            del active[i], shrunk[i], retry[i]  # the most damped step failed: nothing shorter
         trials = _fly(model, layout, values, [(active[i][0], shrunk[i]) for i in retry], rtol, pool)
-        for (i, (_, before)), states in zip(retry.items(), trials):
+        for (i, (_, before, _)), states in zip(retry.items(), trials):
             lp, x = active[i]
             runs[i] += states.shape[2]
             after = [_tracking_cost(lp, states[:, :-1, k]) for k in range(states.shape[2])]
