@@ -134,9 +134,11 @@ INTERNAL_ERROR_EXIT = 3
 
 _Command = TypeVar("_Command", bound=Callable[..., None])
 
-#: Exit code of a broken pipe on stdout (the reader, `head`, has what it wanted): the
-#: command ends quietly, with no message, and exit status 0, since nothing failed that the
-#: user asked for; output files are written all or nothing before anything is printed.
+#: Exit code of a broken pipe that reaches the error boundary: the command ends quietly,
+#: with no message, and exit status 0, since nothing failed that the user asked for; output
+#: files are written all or nothing before anything is printed. The command line's own
+#: streams never raise it (:func:`_outlive_readers`: the command goes on without the stream
+#: and keeps its exit code); a stream odinc did not replace (a caller's) can.
 BROKEN_PIPE_EXIT = 0
 
 
@@ -347,6 +349,21 @@ def _fit_address_space_limit() -> None:
             sys.exit(done.exit_code)
 
 
+def _outlive_readers() -> None:
+    """stdout and stderr replaced by streams on the same descriptors that drop what is
+    written after their reader left (odinc.cli.streams): the command goes on and exits as
+    it would have. The interpreter's streams are kept (:data:`_REPLACED_STREAMS`)."""
+    from odinc.cli.streams import outliving
+
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        if stream is None:
+            continue
+        stream.flush()
+        _REPLACED_STREAMS.append(stream)
+        setattr(sys, name, outliving(stream))
+
+
 def main() -> None:
     """Console-script entry point: the app with only the command named first on the
     command line when there is one (the same parsing, help and messages for it), else
@@ -359,6 +376,7 @@ def main() -> None:
             _environment_failed("stdout is closed: nothing could be printed")
         except typer.Exit as done:
             sys.exit(done.exit_code)
+    _outlive_readers()
     try:
         build_app((argv[0],) if argv and argv[0] in COMMANDS else tuple(COMMANDS))()
     except Terminated as exc:  # outside a command (while parsing the options)

@@ -394,6 +394,45 @@ def test_a_broken_pipe_on_stdout_ends_quietly_with_exit_0(tmp_path):
     assert proc.returncode == 0 and err == b"", err.decode()
 
 
+#: A 3 m surge in 3 s: ODIN's thrusters saturate (exit 1 with --method impulse).
+SATURATING = ("odinc: 1\nvehicle: odin\nstart: {position_m: [0, 0, 2]}\n"
+              "legs:\n  - {kind: translate, delta_m: [3, 0, 0], duration_s: 3}\n")
+
+
+def _with_a_reader_gone(stream: str, *args, cwd: Path) -> int:
+    """The exit status of ``odinc ARGS`` whose ``stream`` ("stdout" or "stderr") is a pipe
+    that nobody reads any more (its reading end closed before the start: the first write
+    finds it broken, as after `| head -1` or `2>&1 | true`); the other stream discarded."""
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        streams = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, stream: write}
+        code = ("import sys\nsys.argv = ['odinc'] + " + repr([str(a) for a in args])
+                + "\nfrom odinc.cli.app import main\nmain()\n")
+        return subprocess.run([sys.executable, "-c", code], cwd=cwd, stdin=subprocess.DEVNULL,
+                              timeout=120, check=False, **streams).returncode
+    finally:
+        os.close(write)
+
+
+def test_a_reader_that_left_never_changes_the_exit_code(tmp_path):
+    """A broken pipe on stderr or stdout was caught as stdout's and ended with exit 0: a
+    refused compile whose errors went to a closed pipe (`2>&1 | true`) read as a success,
+    with nothing written; an invalid mission's check likewise; and `check ... | head -1`
+    lost the verdict of the missions after the first line. The command now goes on without
+    the stream and exits as it would have (docs/reliability.md)."""
+    (tmp_path / "sat.yaml").write_text(SATURATING)
+    (tmp_path / "bad.yaml").write_text("odinc: 1\nvehicle: odin\nlegs: []\n")
+    assert _with_a_reader_gone("stderr", "compile", "sat.yaml", "--method", "impulse", "-o",
+                               "out", cwd=tmp_path) == 1
+    assert not (tmp_path / "out").exists()
+    assert _with_a_reader_gone("stderr", "check", "bad.yaml", cwd=tmp_path) == 2
+    assert _with_a_reader_gone("stdout", "check", "sat.yaml", EX1, "--method", "impulse",
+                               cwd=tmp_path) == 1
+    assert _with_a_reader_gone("stdout", "check", EX1, "bad.yaml", cwd=tmp_path) == 2
+    assert _with_a_reader_gone("stdout", "check", EX1, cwd=tmp_path) == 0
+
+
 @pytest.mark.parametrize("limit_mb", [100, 150, 170, 200])
 def test_an_address_space_limit_is_exit_4_never_interrupted_nor_3(tmp_path, limit_mb):
     """`ulimit -v 200000`: exit 3 MemoryError "please report it"; `ulimit -v 150000`: exit
