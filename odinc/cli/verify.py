@@ -48,6 +48,8 @@ def verify(
     )
 
     head = printable(str(manifest))  # the lines' head: one line whatever the name holds
+    if mission is not None:
+        _readable_mission_option(mission)
 
     def refuse(message: str) -> NoReturn:
         echo(f"{head}: {message}", err=True)
@@ -101,6 +103,30 @@ def verify(
         echo(w, err=True)
 
 
+def _readable_mission_option(mission: Path) -> None:
+    """Exit 2 before any work (an OptionError), as ``check`` does for a mission argument,
+    when ``--mission`` is no file, a directory or not a regular file, or cannot be read:
+    a bad option, not a difference from the manifest (spec Section 6)."""
+    import os
+    import stat
+
+    from odinc.cli.usage import OptionError
+
+    try:
+        mode = os.stat(mission).st_mode
+    except FileNotFoundError:
+        raise OptionError("--mission", f"{mission}: no such file") from None
+    except OSError as exc:
+        raise OptionError("--mission", f"{mission}: cannot read it: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(mode):
+        raise OptionError("--mission", f"{mission}: is a directory, not a mission file")
+    if not stat.S_ISREG(mode):
+        raise OptionError("--mission", f"{mission}: is not a regular file (a FIFO, a device or "
+                          "a socket): a mission is a YAML file")
+    if not os.access(mission, os.R_OK):
+        raise OptionError("--mission", f"{mission}: cannot read it: permission denied")
+
+
 def _output_problem(directory: Path, name: str, digest: str, size: int, dir_fd: int,
                     listed_in: str) -> str | None:
     """What is wrong with one output the manifest ``listed_in`` records (``name`` in its
@@ -152,8 +178,8 @@ def _check_mission(m, mission: Path | None, bad: list[str], max_file_bytes: int,
         # link to it is followed), but only a regular file is read, at most its size.
         data = read_regular(str(path), max_bytes=cap, follow_symlinks=True)
     except FileNotFoundError:
-        if mission is not None:
-            bad.append(f"{mission}: --mission: no such file")
+        if mission is not None:  # removed since the start (_readable_mission_option)
+            bad.append(f"{shown(str(mission))}: --mission: no such file")
             return [], ""
         return [(f"{shown(str(path))}: warning: the mission file is not there, so it was not "
                  "checked; give a copy with --mission PATH")], ""

@@ -138,8 +138,22 @@ def test_a_changed_mission_is_exit_1_naming_it_and_a_missing_one_a_warning(out, 
     assert r.exit_code == 0 and "mission not checked" in r.stdout
     assert r.stderr == (f"{mission}: warning: the mission file is not there, so it was not "
                         "checked; give a copy with --mission PATH\n")
-    r = _verify(manifest, "--mission", tmp_path / "nope.yaml")
-    assert r.exit_code == 1 and "--mission: no such file" in r.stderr
+
+
+@pytest.mark.parametrize("kind", ["missing", "directory", "device"])
+def test_a_mission_option_that_is_no_readable_file_is_a_bad_option(out, tmp_path, kind):
+    """``--mission`` naming no file, a directory or a device was exit 1, a difference from
+    the manifest; it is a bad option (spec Section 6: exit 2), as the same paths are for
+    ``check``: one line naming the option, before any work."""
+    _, manifest, _ = out
+    path = {"missing": tmp_path / "nope.yaml", "directory": tmp_path,
+            "device": "/dev/null"}[kind]
+    r = _verify(manifest, "--mission", path)
+    what = {"missing": "no such file", "directory": "is a directory, not a mission file",
+            "device": "is not a regular file"}[kind]
+    assert r.exit_code == 2 and r.stdout == ""
+    assert unwrapped(r.stderr).startswith(f"odinc: --mission: {path}: {what}")
+    assert len(unwrapped(r.stderr).splitlines()) == 1
 
 
 def test_a_relative_mission_file_is_found_from_the_manifest_wherever_verify_runs(tmp_path,
