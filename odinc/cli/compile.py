@@ -22,7 +22,13 @@ from odinc.cli.options import (
     parallel_options,
     png_path,
 )
-from odinc.cli.outputs import coverage_plot_file, png_option, refuse_not_regular, write_failure
+from odinc.cli.outputs import (
+    coverage_plot_file,
+    coverage_plot_needs_a_bulb,
+    png_option,
+    refuse_not_regular,
+    write_failure,
+)
 from odinc.cli.refusals import allowed_warnings, infeasible_lines, refused_lines
 from odinc.cli.text import echo, echo_errors, plural, wrote_line
 from odinc.errors import MAX_ERROR_LINES, InfeasibleError, MissionError, Problem
@@ -60,12 +66,19 @@ def compile_command(
     png_option("--coverage-plot", coverage_plot)  # before any work
     for mission in missions:  # the plot must not replace a mission of this command
         png_path("--coverage-plot", coverage_plot, mission)
+    if coverage_plot is not None and len(missions) != 1:
+        echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(missions)}", err=True)
+        raise typer.Exit(2)
+
+    def before(loaded) -> None:  # between loading and compiling: the bad options first
+        _refuse_outputs(out_dir, loaded)
+        coverage_plot_needs_a_bulb(coverage_plot, loaded)
     workers, address = parallel_options(workers, executor)
     results, problems, infeasible = [], [], []
     for path in missions:
         try:
             results.append(load_and_compile(path, method=method, lost_dof=lost_dof,
-                                            before=lambda loaded: _refuse_outputs(out_dir, loaded),
+                                            before=before,
                                             workers=workers, dask_address=address,
                                             reference=True))
         except MissionError as exc:

@@ -11,6 +11,15 @@ from odinc.cli.text import echo, wrote_line
 from odinc.errors import MissionError, Problem
 
 
+def coverage_plot_needs_a_bulb(plot: Path | None, loaded) -> None:
+    """With ``--coverage-plot``, a mission without a ``bulb:`` section refused (exit 2) as
+    soon as it is loaded, before its compile: a bad option is not hidden behind a mission
+    that cannot be flown (exit 1), nor found after the work."""
+    if plot is not None and loaded.mission.bulb is None:
+        raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
+                                   "there is no coverage to plot").located(*loaded.source.locate(())))
+
+
 def coverage_plot_file(plot: Path | None, results: list) -> dict:
     """``{plot: PNG bytes}`` for the one compiled mission, or {} without ``--coverage-plot``."""
     if plot is None:
@@ -20,7 +29,7 @@ def coverage_plot_file(plot: Path | None, results: list) -> dict:
         echo(f"odinc: --coverage-plot: takes exactly one mission, got {len(results)}", err=True)
         raise typer.Exit(2)
     loaded, compiled = results[0]
-    if compiled.survey is None:
+    if compiled.survey is None:  # the commands refuse it before compiling too
         raise MissionError(Problem((), "--coverage-plot: the mission has no 'bulb:' section, so "
                                    "there is no coverage to plot").located(*loaded.source.locate(())))
     existing = next(p for p in (plot.parent, *plot.parent.parents) if p.exists())

@@ -21,7 +21,7 @@ from odinc.cli.options import (
     parallel_options,
     png_path,
 )
-from odinc.cli.outputs import coverage_plot_file, write_files
+from odinc.cli.outputs import coverage_plot_file, coverage_plot_needs_a_bulb, write_files
 from odinc.cli.text import echo, wrote_line
 
 
@@ -54,8 +54,10 @@ def plan(
         from odinc.cli.usage import OptionError
 
         raise OptionError("--coverage-plot", f"{coverage_plot} is also given to --plot")
-    loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof, fit=fit,
-                                        workers=workers, dask_address=address)
+    loaded, compiled = load_and_compile(
+        mission, method=method, lost_dof=lost_dof, fit=fit, workers=workers,
+        dask_address=address,
+        before=lambda loaded: coverage_plot_needs_a_bulb(coverage_plot, loaded))
     declared = method.value if method is not None else loaded.mission.discretise.method
     unfitted = declared == "shooting" and not fit
     try:  # its directory cannot be: refused before drawing

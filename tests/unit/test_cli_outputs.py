@@ -154,3 +154,27 @@ def test_the_coverage_plot_is_of_one_mission_with_a_bulb(tmp_path, capsys, monke
     monkeypatch.setattr(plots, "coverage_plot_png", lambda s, name: drawn.append((s, name)) or b"P")
     assert coverage_plot_file(plot, [(loaded, SimpleNamespace(survey=survey))]) == {plot: b"P"}
     assert drawn == [(survey, "example1-surge")]
+
+
+def test_a_coverage_plot_without_a_bulb_is_refused_before_the_compile(tmp_path):
+    """`compile SATURATING.yaml --coverage-plot c.png` printed only the saturation (exit 1):
+    the bad option, found after the compile, was hidden behind the mission that cannot be
+    flown. Refused as the mission is loaded (exit 2, at the file), for compile and plan
+    alike, and so are two missions for one plot; nothing is written."""
+    from conftest import invoke_app
+
+    sat = tmp_path / "sat.yaml"
+    sat.write_text("odinc: 1\nvehicle: odin\nstart: {position_m: [0, 0, 2]}\n"
+                   "discretise: {method: impulse}\n"
+                   "legs:\n  - {kind: translate, delta_m: [3, 0, 0], duration_s: 3}\n")
+    plot, out = tmp_path / "c.png", tmp_path / "out"
+    message = "--coverage-plot: the mission has no 'bulb:' section, so there is no coverage to plot"
+    for args in (["compile", sat, "--coverage-plot", plot, "-o", out],
+                 ["plan", sat, "--coverage-plot", plot]):
+        r = invoke_app(args)
+        assert r.exit_code == 2, r.output
+        assert unwrapped(r.stderr).splitlines() == [f"{sat}:1:1: {message}"]
+    r = invoke_app(["compile", sat, PAPER / "example1-surge.yaml", "--coverage-plot", plot,
+                    "-o", out])
+    assert r.exit_code == 2 and r.stderr == "odinc: --coverage-plot: takes exactly one mission, got 2\n"
+    assert not plot.exists() and not out.exists()
