@@ -166,7 +166,8 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     name = mission.name or stem
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}", name):
         raise MissionError(source.problem((), f"the file name {show(stem)} cannot name the "
-                                          "outputs; set 'name:' (letters, digits, '.', '_', '-')"))
+                                          "outputs; set 'name:' (letters, digits, '.', '_', "
+                                          "'-', starting with a letter or digit, at most 64)"))
     return LoadedMission(mission, name, source, raw)
 
 

@@ -177,7 +177,8 @@ def error_message(err: ErrorDetails) -> str:
     if t == "string_type":
         return f"must be a string, got {shown}"
     if t == "string_pattern_mismatch":
-        return f"{shown} is not a valid name: letters, digits, '.', '_', '-' (at most 64, no spaces)"
+        return (f"{shown} is not a valid name: letters, digits, '.', '_', '-', starting with a "
+                "letter or digit (at most 64, no spaces)")
     if t == "bool_type":
         return f"must be true or false, got {shown}"
     if t == "string_too_long":

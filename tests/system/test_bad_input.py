@@ -580,7 +580,7 @@ def test_end_to_end_compile(e2e):
     assert "Traceback" not in err and "internal error" not in err
     assert err.splitlines() == [
         "short.yaml:6:14: legs[0].delta_m: has 2 items; expected 3",
-        ("escape.yaml:2:7: name: '../../x' is not a valid name: letters, digits, '.', '_', '-' "
-         "(at most 64, no spaces)"),
+        ("escape.yaml:2:7: name: '../../x' is not a valid name: letters, digits, '.', '_', '-', "
+         "starting with a letter or digit (at most 64, no spaces)"),
     ]
     assert _files(cwd) == files and not (cwd.parent / "x.upload.csv").exists()

@@ -152,7 +152,7 @@ def test_the_name_is_the_files_unless_the_mission_sets_one(tmp_path):
     assert load_mission(_write(tmp_path, "other.yaml", GOOD)).name == "probe"
     assert _parse_problem(unnamed.encode(), stem="my mission") == (
         "m.yaml:1:1: the file name 'my mission' cannot name the outputs; set 'name:' "
-        "(letters, digits, '.', '_', '-')")
+        "(letters, digits, '.', '_', '-', starting with a letter or digit, at most 64)")
 
 
 def test_a_loaded_mission_keeps_the_bytes_it_was_read_from(tmp_path):
