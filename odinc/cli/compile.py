@@ -164,6 +164,9 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
     from odinc.report.tables import schedule_rows
 
     sched = compiled.schedule
+    # What stderr says: the plan's warnings, then those of what --allow-saturation and
+    # --allow-deviation let through; plan.json records the same.
+    warnings = list(compiled.warnings) + allowed_warnings(compiled)
     # Streamed into the temporary files (report.atomic.write_atomically): no whole text
     # of a long mission is ever held in memory. Each output is hashed as it is written,
     # and the manifest, written after them, lists the digests of the exact bytes.
@@ -172,7 +175,8 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
         out_dir / f"{loaded.name}.thrusters.csv": _thrusters_rows(compiled),
         out_dir / f"{loaded.name}.reference.csv": _reference_rows(loaded, compiled),
         out_dir / f"{loaded.name}.plan.json": json_writer(plan_json(
-            compiled, loaded.name, loaded.sha256, {"inputs": resolved_inputs(compiled)})),
+            compiled, loaded.name, loaded.sha256,
+            {"inputs": resolved_inputs(compiled), "warnings": warnings})),
     }
     outputs.update(_plot_inside({p: files[p] for p in plot_files}, out_dir))
     digests = {os.path.relpath(path, out_dir).replace(os.sep, "/"): OutputDigest()
@@ -190,7 +194,7 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
         "knots": int(sched.t_s.size),
         "plateaus": len(sched.plateaus),
         "outputs": [str(out_dir / f"{loaded.name}.{ext}") for ext in OUTPUTS],
-        "warnings": list(compiled.warnings) + allowed_warnings(compiled),
+        "warnings": warnings,
         **_survey_summary(compiled),
         **_thruster_summary(compiled),
     }

@@ -256,6 +256,7 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
     assert shooting["max_path_deviation_m"] == 0.002
     devs = [leg["path_deviation_m"] for leg in shooting["leg_ends"]]
     assert len(devs) == 2 and min(devs) > 0.002
+    assert [w[:27] for w in doc["warnings"]] == ["deviation allowed: 2 of 2 l"]  # as on stderr
     r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
     assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)

@@ -145,6 +145,9 @@ def test_one_mission_that_cannot_be_flown_writes_no_mission(tmp_path):
                                     "-f", "json").stdout)["missions"]
     assert [s["warnings"] for s in summaries] == [[], [warning]]
     assert json.loads((out / "fast.plan.json").read_text())["saturation"]
+    # plan.json records the warnings stderr gave (it had only the plan's own, none here).
+    assert json.loads((out / "fast.plan.json").read_text())["warnings"] == [warning]
+    assert json.loads((out / "good.plan.json").read_text())["warnings"] == []
 
 
 def test_invalid_input_is_exit_2_after_the_other_missions_refusals(tmp_path):

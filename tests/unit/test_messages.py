@@ -163,8 +163,8 @@ def test_pydantics_messages_say_what_is_allowed(annotation, value, message):
     ({"type": "too_long", "input": [1] * 201, "ctx": {"field_type": "List", "max_length": 200, "actual_length": 201}},
      "has 201 items; expected at most 200"),
     ({"type": "string_pattern_mismatch", "input": "../x", "ctx": {"pattern": "..."}},
-     "'../x' is not a valid name: letters, digits, '.', '_', '-', starting with a letter or "
-     "digit (at most 64, no spaces)"),
+     ("'../x' is not a valid name: letters, digits, '.', '_', '-', starting with a letter or "
+      "digit (at most 64, no spaces)")),
     ({"type": "string_too_long", "input": "x" * 65, "ctx": {"max_length": 64}}, "is too long: at most 64 characters"),
     ({"type": "model_attributes_type", "input": None}, "must be a mapping of keys, got null"),
     ({"type": "value_error", "input": 1, "msg": "Value error, its own words"}, "Value error, its own words"),
