@@ -100,6 +100,13 @@ class VehicleSpec(StrictModel):
     cg_m: _BodyPoint | None = None
     cb_m: _BodyPoint | None = None
 
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, data: Any) -> Any:
+        # `vehicle: odin` means {preset: odin}: the field's own validator, so that an
+        # unknown name is one problem among the file's others, located at the field.
+        return _preset_shorthand(data, tuple(VEHICLE_PRESETS), "vehicle")
+
     @model_validator(mode="after")
     def _complete(self) -> "VehicleSpec":
         _check_complete(self, "vehicle", VEHICLE_FIELDS, VEHICLE_PRESETS)
@@ -189,6 +196,9 @@ class ThrustersSpec(StrictModel):
     def _default_preset(cls, data: Any) -> Any:
         # spec 3.2: the preset is optional and odin8 is the default layout, so a mapping that
         # only sets `allocation`, `failed` or `margin` starts from odin8.
+        # `thrusters: odin8` means {preset: odin8}: the field's own validator, so that an
+        # unknown name is one problem among the file's others, located at the field.
+        data = _preset_shorthand(data, tuple(THRUSTER_PRESETS), "thrusters")
         if isinstance(data, dict) and "preset" not in data and "units" not in data:
             return {**data, "preset": DEFAULT_THRUSTER_PRESET}
         return data
@@ -462,17 +472,6 @@ class Mission(StrictModel):
         """This mission with fields of ``discretise`` replaced, e.g. ``method="impulse"`` as
         ``--method`` does. Not validated again: the values must be ones the schema admits."""
         return self.model_copy(update={"discretise": self.discretise.model_copy(update=changes)})
-
-    @model_validator(mode="before")
-    @classmethod
-    def _preset_shorthands(cls, data: Any) -> Any:
-        # `vehicle: odin` and `thrusters: odin8` mean {preset: odin} / {preset: odin8}.
-        if isinstance(data, dict):
-            data = dict(data)
-            for key, presets in (("vehicle", tuple(VEHICLE_PRESETS)), ("thrusters", tuple(THRUSTER_PRESETS))):
-                if key in data:
-                    data[key] = _preset_shorthand(data[key], presets, key, at=key)
-        return data
 
     @model_validator(mode="after")
     def _start_in_water(self) -> "Mission":

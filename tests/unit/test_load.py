@@ -200,3 +200,25 @@ def test_validation_runs_with_the_plugins_off(monkeypatch):
     monkeypatch.setattr(load.Mission, "model_validate", spy)
     parse_mission_text(GOOD.encode(), "m.yaml", "m")
     assert seen == ["__all__"] and "PYDANTIC_DISABLE_PLUGINS" not in os.environ
+
+
+def test_an_unknown_preset_is_one_problem_among_the_files_others():
+    """`vehicle: odinx` (or `thrusters: odin9`) was the only problem reported: the shorthand
+    was expanded before the mission's own validation, and its error stopped it. Each preset
+    is now its section's own validator: every problem of the file, located."""
+    raw = (b"odinc: 1\nvehicle: odinx\nthrusters: odin9\nlegs:\n  - kind: translate\n"
+           b"    delta_m: [1, 0, 0]\n    duration_s: -10\n    frmae: body\n")
+    with pytest.raises(MissionError) as info:
+        parse_mission_text(raw, "m.yaml", "m")
+    lines = [str(p) for p in info.value.problems]
+    assert [line.split(": ")[0] for line in lines] == [
+        "m.yaml:2:10", "m.yaml:3:12", "m.yaml:7:17", "m.yaml:8:5"]
+    assert lines[0].startswith("m.yaml:2:10: vehicle: unknown vehicle preset 'odinx': did you "
+                               "mean 'odin'?")
+    assert lines[1].startswith("m.yaml:3:12: thrusters: unknown thrusters preset 'odin9': did "
+                               "you mean 'odin8'?")
+    assert "legs[0].duration_s" in lines[2] and "legs[0].frmae" in lines[3]
+    # The shorthands themselves still mean their presets.
+    loaded = parse_mission_text(GOOD.replace("vehicle: odin\n", "vehicle: odin\nthrusters: odin8\n")
+                                .encode(), "m.yaml", "m")
+    assert loaded.mission.vehicle.preset == "odin" and loaded.mission.thrusters.preset == "odin8"
