@@ -318,6 +318,46 @@ RUN_RECORDS = ("final_position_error_m", "final_attitude_error_rad", "final_dept
                "path_deviation_m", "clearance_min_m", "clearance_leg", "saturated_fraction")
 
 
+#: Points at which :func:`flown_clearance` evaluates each interval's cubic between two
+#: samples (0.5 s at 2 Hz: every 16 ms, where a gap's minimum is flat to some µm).
+CLEARANCE_POINTS = 32
+
+
+def flown_clearance(bulb, t_s: np.ndarray, position_m: np.ndarray, velocity_m_s: np.ndarray,
+                    vehicle_radius_m: float, margin_m: float) -> tuple[float, float]:
+    """A run's smallest clearance (m) and when (s), between its samples too: the gap at the
+    samples (t_s (S,), centres (3, S), earth-frame velocities ṗ = R ν (3, S)), and, on every
+    interval where the gap could dip below the margin between its two samples (the gap is
+    1-Lipschitz in the centre, so by at most max |ṗ| h / 2 below the smaller of the two),
+    the gap of the interval's cubic Hermite interpolant of the centre (its error
+    h⁴ |p⁗| / 384, micrometres at 2 Hz) at :data:`CLEARANCE_POINTS` points. The 2 Hz
+    samples alone missed a run's closest approach by up to 1.4 mm (0.0994 m flown, 0.1001 m
+    sampled: a contact not counted; found by an audit)."""
+    from odinc.model.bulb import clearance
+
+    gap = clearance(bulb, position_m, vehicle_radius_m)
+    best, when = gap.min_m, float(t_s[gap.argmin])
+    h = np.diff(t_s)
+    speed = np.linalg.norm(velocity_m_s, axis=0)
+    low = np.minimum(gap.clearance_m[:-1], gap.clearance_m[1:])
+    dip = 0.5 * h * np.maximum(speed[:-1], speed[1:])
+    near = np.flatnonzero((h > 0) & (low - dip < max(margin_m, best)))
+    if near.size == 0:
+        return best, when
+    u = np.linspace(0.0, 1.0, CLEARANCE_POINTS + 2)[1:-1]  # (U,), inside each interval
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    p0, p1 = position_m[:, near, None], position_m[:, near + 1, None]  # (3, I, 1)
+    v0, v1 = velocity_m_s[:, near, None], velocity_m_s[:, near + 1, None]
+    hh = h[near][None, :, None]
+    points = p0 * h00 + hh * v0 * h10 + p1 * h01 + hh * v1 * h11  # (3, I, U)
+    between = clearance(bulb, points.reshape(3, -1), vehicle_radius_m)
+    if between.min_m < best:
+        i, j = divmod(between.argmin, u.size)
+        best, when = between.min_m, float(t_s[near[i]] + u[j] * h[near[i]])
+    return best, when
+
+
 def _fly_chunk(job: _Chunk) -> _ChunkResult:
     """Draw and fly one chunk's runs as one batch, reduced to per-run records
     (:data:`RUN_RECORDS`) and the samples of its first ``keep`` runs."""
@@ -366,13 +406,15 @@ def _fly_chunk(job: _Chunk) -> _ChunkResult:
             dev, _ = path_deviation(job.path, batch.position_m[:, :, k])
             out["path_deviation_m"][k] = dev.max()
     if job.survey is not None:
-        from odinc.model.bulb import clearance
-
         setup = job.survey.setup
+        rotation = quaternion_to_rotation(batch.quaternion.reshape(4, -1)).reshape(
+            3, 3, *batch.quaternion.shape[1:])
+        velocity = np.einsum("ijsk,jsk->isk", rotation, batch.velocity[:3])  # ṗ = R ν
         for k in range(runs):
-            gap = clearance(setup.bulb, batch.position_m[:, :, k], setup.vehicle_radius_m)
-            out["clearance_min_m"][k] = gap.min_m
-            t_min = job.t_s[gap.argmin]
+            gap, t_min = flown_clearance(setup.bulb, job.t_s, batch.position_m[:, :, k],
+                                         velocity[:, :, k], setup.vehicle_radius_m,
+                                         setup.clearance_margin_m)
+            out["clearance_min_m"][k] = gap
             out["clearance_leg"][k] = min(int(np.searchsorted(job.leg_ends_s, t_min - 1e-9)),
                                           len(job.leg_ends_s) - 1)
     if loops is not None:

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import MM, PAPER, compiled_shipped, mission
+from conftest import MM, PAPER, SECOND, compiled_shipped, mission
 
 from odinc.compiler.pipeline import compile_mission
 from odinc.errors import TooLargeError
@@ -295,3 +295,31 @@ def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeyp
         address = cluster.scheduler_address
         remote = fly_monte_carlo(example1, runs=5, seed=21, executor=address)
     _same(local, remote)
+
+
+def test_the_flown_clearance_is_found_between_the_samples():
+    """A run's clearance between its 2 Hz samples (montecarlo.flown_clearance): a straight
+    pass at 0.4 m/s across the pool bulb's axis, 1 m ahead of its nose centre (nose radius
+    0.5 m, ODIN 0.32 m), sampled 0.25 s either side of the closest approach. Closed form:
+    the centre is sqrt(1 + y²) from the nose centre, so the gap is sqrt(1 + y²) − 0.82 m:
+    0.18 m at y = 0, and sqrt(1.01) − 0.82 = 0.18499 m at the samples (y = ±0.1 m). The
+    samples alone say 0.18499 m, above a margin of 0.18 + 2 mm; the flown gap is 0.18 m (the
+    cubic Hermite interpolant of a straight line at its speed is the line itself), to the
+    16 ms spacing of the points evaluated (5 µm), at t = 0."""
+    from odinc.flight.montecarlo import flown_clearance
+    from odinc.model.bulb import ODIN_RADIUS_M, pool_scale_bulb
+
+    t = np.array([-0.75, -0.25, 0.25, 0.75])
+    speed = 0.4
+    position = np.stack([np.full(4, -5.0), speed * t, np.full(4, 2.75)])
+    velocity = np.repeat([[0.0], [speed], [0.0]], 4, axis=1)
+    sampled = np.sqrt(1.0 + (speed * 0.25) ** 2) - 0.5 - ODIN_RADIUS_M
+    gap, when = flown_clearance(pool_scale_bulb(), t, position, velocity, ODIN_RADIUS_M, 0.182)
+    assert sampled > 0.182 + 2 * MM  # the samples clear the margin...
+    assert abs(gap - (1.0 - 0.5 - ODIN_RADIUS_M)) < 0.005 * MM  # ...the flight does not
+    assert abs(when) < 0.01 * SECOND
+    # Far from the margin, the run's own smallest clearance is found between its samples
+    # too (the percentiles are of flown clearances): 6 − 0.82 m, 5 m further ahead.
+    far = position + np.array([[-5.0], [0.0], [0.0]])
+    gap, _ = flown_clearance(pool_scale_bulb(), t, far, velocity, ODIN_RADIUS_M, 0.1)
+    assert abs(gap - (6.0 - 0.5 - ODIN_RADIUS_M)) < 0.005 * MM
