@@ -129,8 +129,9 @@ def compile_command(
             echo(f"odinc: -o: {blocked}", err=True)
             raise typer.Exit(2) from None
         raise write_failure(exc, option, out_dir) from None
-    if format is ReportFormat.json:
-        typer.echo(to_json({"missions": summaries}), nl=False)
+    if format is ReportFormat.json:  # "wrote": the text output's `wrote` lines, plots too
+        typer.echo(to_json({"missions": summaries, "wrote": [
+            *(out for s in summaries for out in s["outputs"]), *map(str, plot_files)]}), nl=False)
     else:
         for s in summaries:
             echo(f"{s['mission']}: {s['duration_s']:g} s, {plural(s['knots'], 'knot')}, "

@@ -76,6 +76,8 @@ def plan(
     write_files(files, announce=False,  # before the view: a failed write prints no table
                 options={str(coverage_plot): "--coverage-plot"})
     if not text:
+        if files:  # the text output's `wrote` lines
+            view["wrote"] = [str(path) for path in files]
         typer.echo(to_json(view), nl=False)
         return
     summary = (survey_summary_text(compiled.survey, compiled.plan)

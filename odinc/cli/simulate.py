@@ -426,7 +426,10 @@ def simulate_command(
     files = _write_outputs(opts, flight, mc, name, bulb, compiled.survey)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
-        typer.echo(to_json(_report_json(opts, flight, mc, name, failures)), nl=False)
+        report = _report_json(opts, flight, mc, name, failures)
+        if files:  # the text output's `wrote` lines
+            report["wrote"] = [str(path) for path in files]
+        typer.echo(to_json(report), nl=False)
     else:
         echo(flight_text(flight, name), nl=False, status=True)
         if mc is not None:

@@ -50,8 +50,9 @@ def table(
     if plot is not None:  # written first: a failed write prints no table
         write_files({plot: table_plot(compiled, loaded.name, thrusters or voltages)},
                     announce=False)
+    wrote = [] if plot is None else [str(plot)]  # --format json lists it, csv says it on stderr
     if thrusters or voltages:
-        _thruster_table(loaded, compiled, format, thrusters, voltages)
+        _thruster_table(loaded, compiled, format, thrusters, voltages, wrote)
     elif format is TableFormat.text:
         echo(f"{loaded.name}: {sched.duration_s:g} s, {sched.t_s.size} knots "
                    f"({sched.mode} ramps of {sched.ramp_s:g} s{schedule_note(compiled)})")
@@ -64,12 +65,20 @@ def table(
         from odinc.report.plan_views import knots_json  # plan.json's writer: only for --format json
 
         typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
-                            "knots": knots_json(sched.t_s, sched.wrench)}), nl=False)
-    if plot is not None and format is TableFormat.text:  # after the table it draws
-        echo(wrote_line(plot))
+                            "knots": knots_json(sched.t_s, sched.wrench), **_wrote(wrote)}),
+                   nl=False)
+    if plot is not None and format is not TableFormat.json:  # after the table it draws
+        echo(wrote_line(plot), err=format is TableFormat.csv)
 
 
-def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> None:
+def _wrote(paths: list[str]) -> dict:
+    """The ``wrote`` key of a ``--format json`` document: the files the command wrote (the
+    text output's ``wrote`` lines), when it wrote any."""
+    return {"wrote": paths} if paths else {}
+
+
+def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool,
+                    wrote: list[str]) -> None:
     """``odinc table --thrusters/--voltages``: per-thruster values at the knots."""
     from odinc.report.json_output import to_json
     from odinc.report.numtext import num
@@ -99,7 +108,8 @@ def _thruster_table(loaded, compiled, format, thrusts: bool, volts: bool) -> Non
             if volt is not None:
                 entry["voltage_v"] = [num(v) for v in volt[:, k]]
         typer.echo(to_json({"mission": loaded.name, "duration_s": num(sched.duration_s),
-                            "thrusters": list(th.names), "knots": knots}), nl=False)
+                            "thrusters": list(th.names), "knots": knots, **_wrote(wrote)}),
+                   nl=False)
     saturated = th.saturated[knot]
     if saturated.any():
         times = ", ".join(f"{x:g}" for x in t[saturated])

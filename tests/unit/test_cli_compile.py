@@ -113,8 +113,9 @@ def test_the_json_summary_lists_each_missions_outputs_and_facts(tmp_path):
     bulb.write_text(BULB)
     out = tmp_path / "out"
     r = _compile(auto, bulb, "-o", out, "-f", "json")
-    assert r.exit_code == 0 and "wrote" not in r.stdout
+    assert r.exit_code == 0 and "  wrote " not in r.stdout  # no text line: the document's key
     first, second = json.loads(r.stdout)["missions"]
+    assert json.loads(r.stdout)["wrote"] == first["outputs"] + second["outputs"]
     assert (first["mission"], first["file"], first["knots"], first["plateaus"]) == (
         "auto", str(auto), 6, 2)
     assert first["outputs"] == [str(out / f"auto.{ext}") for ext in OUTPUTS]

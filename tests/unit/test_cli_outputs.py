@@ -178,3 +178,31 @@ def test_a_coverage_plot_without_a_bulb_is_refused_before_the_compile(tmp_path):
                     "-o", out])
     assert r.exit_code == 2 and r.stderr == "odinc: --coverage-plot: takes exactly one mission, got 2\n"
     assert not plot.exists() and not out.exists()
+
+
+def test_every_file_written_is_announced_in_every_format(tmp_path):
+    """README: every file a command writes is announced. With --format json the document's
+    `wrote` lists them (stdout is the document alone), with `table -f csv` stderr says
+    `  wrote FILE`; before, neither said anything of the files."""
+    import json
+
+    from conftest import invoke_app
+
+    m = PAPER / "example1-surge.yaml"
+    png, csv = tmp_path / "t.png", tmp_path / "s.csv"
+    r = invoke_app(["table", m, "-f", "json", "--plot", png])
+    assert r.exit_code == 0 and json.loads(r.stdout)["wrote"] == [str(png)]
+    r = invoke_app(["table", m, "-f", "csv", "--plot", png])
+    assert r.exit_code == 0 and r.stderr == f"  wrote {png}\n" and "wrote" not in r.stdout
+    r = invoke_app(["table", m, "-f", "json"])
+    assert "wrote" not in json.loads(r.stdout)  # nothing written, no key
+    r = invoke_app(["simulate", m, "-f", "json", "--csv", csv, "--plot", png])
+    assert r.exit_code == 0 and json.loads(r.stdout)["wrote"] == [str(csv), str(png)]
+    r = invoke_app(["plan", m, "-f", "json", "--plot", png])
+    assert r.exit_code == 0 and json.loads(r.stdout)["wrote"] == [str(png)]
+    out = tmp_path / "out"
+    r = invoke_app(["compile", m, "-o", out, "-f", "json"])
+    assert r.exit_code == 0 and json.loads(r.stdout)["wrote"] == [
+        str(out / f"example1-surge.{ext}") for ext in
+        ("upload.csv", "thrusters.csv", "reference.csv", "plan.json", "manifest.json")]
+    assert all(os.path.exists(p) for p in json.loads(r.stdout)["wrote"])

@@ -115,11 +115,11 @@ def drawn(monkeypatch):
     return calls
 
 
-def test_the_plot_is_written_before_the_view_and_announced_only_in_text(tmp_path, drawn):
+def test_the_plot_is_written_before_the_view_and_announced_in_its_format(tmp_path, drawn):
     png = tmp_path / "p.png"
     r = runner.invoke(app, ["plan", EX1, "--plot", str(png), "-f", "json"])
-    assert r.exit_code == 0 and png.read_bytes() == b"PNG" and "wrote" not in r.stdout
-    json.loads(r.stdout)
+    assert r.exit_code == 0 and png.read_bytes() == b"PNG" and "  wrote " not in r.stdout
+    assert json.loads(r.stdout)["wrote"] == [str(png)]  # the document's, not a text line
     (tmp_path / "file").write_text("")
     blocked = tmp_path / "file" / "p.png"
     r = runner.invoke(app, ["plan", EX1, "--plot", str(blocked)])
