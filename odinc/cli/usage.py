@@ -151,6 +151,26 @@ def _tidy(message: str) -> str:
     return re.sub(r"is not one of ((?:'[^']*'(?:, )?)+)", lambda m: "is not one of " + unquote(m), message)
 
 
+def _got(exc: Exception) -> str:
+    """", got VALUE" for a value Typer could not convert ("expected a whole number, got
+    '1e3'"), when the conversion's error says what it was given (Typer's coercion raises
+    from a pydantic error carrying the input), else "" (the message names it already)."""
+    from odinc.errors import printable
+
+    cause = exc.__cause__ or exc.__context__
+    errors = getattr(cause, "errors", None)
+    if not callable(errors):
+        return ""
+    try:
+        given = [e["input"] for e in errors() if isinstance(e.get("input"), str)]
+    except (TypeError, KeyError, AttributeError):
+        return ""
+    if not given or (given[0] and given[0] in exc.message):
+        return ""
+    shown = given[0] if len(given[0]) <= 60 else given[0][:57] + "..."
+    return f", got {printable(repr(shown))}"
+
+
 def usage_line(exc: Exception, command: str | None) -> str:
     """One line for a usage error: ``odinc: --option: message``."""
     ctx = getattr(exc, "ctx", None)
@@ -160,7 +180,7 @@ def usage_line(exc: Exception, command: str | None) -> str:
         kind = "argument" if exc.param.param_type_name == "argument" else "option"
         return f"odinc: {_option_name(exc.param)}: missing {kind}{see}"
     if isinstance(exc, click_exceptions.BadParameter) and exc.param is not None:
-        return f"odinc: {_option_name(exc.param)}: {_tidy(exc.message)}"
+        return f"odinc: {_option_name(exc.param)}: {_tidy(exc.message)}{_got(exc)}"
     if isinstance(exc, click_exceptions.NoSuchOption):
         hint = ""
         if exc.possibilities:

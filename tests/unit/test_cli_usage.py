@@ -67,9 +67,9 @@ def test_the_arguments_come_first_by_their_metavar_then_the_options():
     (["table", EX1, "extra", "more"], ("odinc: extra more: unexpected extra argument; "
      "see odinc table --help")),
     (["schema", "x"], "odinc: x: unexpected extra argument; see odinc schema --help"),
-    (["simulate", EX1, "--monte-carlo", "x"], "odinc: --monte-carlo: expected a whole number"),
-    (["table", EX1, "--workers", "1.5"], "odinc: --workers: expected a whole number"),
-    (["simulate", EX1, "--tolerance-m", "abc"], "odinc: --tolerance-m: expected a number"),
+    (["simulate", EX1, "--monte-carlo", "x"], "odinc: --monte-carlo: expected a whole number, got 'x'"),
+    (["table", EX1, "--workers", "1.5"], "odinc: --workers: expected a whole number, got '1.5'"),
+    (["simulate", EX1, "--tolerance-m", "abc"], "odinc: --tolerance-m: expected a number, got 'abc'"),
 ])
 def test_a_usage_error_is_one_line_naming_the_option_exit_2(args, line):
     """Each kind of click usage error as odinc says it: the option or argument first, no
