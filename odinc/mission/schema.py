@@ -209,9 +209,11 @@ class ThrustersSpec(StrictModel):
             known = [u.name for u in self.units]
             dup = sorted({n for n in known if known.count(n) > 1})
             if dup:
+                # Located at the first repeat: the unit whose name is taken already.
+                again = next(i for i, n in enumerate(known) if n in known[:i])
                 raise PydanticCustomError(
                     "duplicate_name", "thruster names must be unique; repeated: {dup}",
-                    {"dup": ", ".join(dup)},
+                    {"dup": ", ".join(dup), "at": ("units", again, "name")},
                 )
         elif self.preset is not None:
             known = list(THRUSTER_PRESETS[self.preset].unit_names)
@@ -293,11 +295,14 @@ class BulbSpec(StrictModel):
         _check_complete(self, "bulb", BULB_FIELDS, BULB_PRESETS)
         bulb = self.resolved()
         if bulb.nose_m[2] < bulb.radius_m:
+            # At the field the file gives that makes it so: nose_m's depth, else radius_m.
+            given = "nose_m" if self.nose_m is not None else "radius_m" if self.radius_m is not None else None
             raise PydanticCustomError(
                 "bulb_above_surface",
                 "the bulb's top would be {top} m above the free surface (nose_m depth {z} m < "
                 "radius_m {r} m): the bulb to survey must be under water",
-                {"top": round(bulb.radius_m - bulb.nose_m[2], 9), "z": bulb.nose_m[2], "r": bulb.radius_m},
+                {"top": round(bulb.radius_m - bulb.nose_m[2], 9), "z": bulb.nose_m[2], "r": bulb.radius_m,
+                 **({"at": (given, 2) if given == "nose_m" else (given,)} if given else {})},
             )
         spacing = self.spacing_or_default(bulb)
         count = bulb.surface_area_m2 / spacing**2

@@ -284,9 +284,16 @@ PARSE_CASES = [
         "thrusters.units[0].curve", r"must include zero thrust"),
     Bad("direction-zero", GOOD + "thrusters:\n  units:\n    - {name: A, position_m: [0, 0, 0], direction: @@[0, 0, 0], "
         "curve: {voltage_v: [-1, 1], thrust_n: [-1, 1]}}\n", "thrusters.units[0].direction", r"non-zero vector"),
-    Bad("unit-names-repeated", GOOD + "thrusters:\n  @@units:\n" + "".join(
-        "    - {name: A, position_m: [0, 0, 0], direction: [1, 0, 0], curve: {voltage_v: [-1, 1], "
-        "thrust_n: [-1, 1]}}\n" for _ in range(2)), "thrusters", r"thruster names must be unique; repeated: A"),
+    # At the repeat (the second unit's name), not at the section (found by an audit).
+    Bad("unit-names-repeated", GOOD + "thrusters:\n  units:\n" + "".join(
+        "    - {name: " + mark + "A, position_m: [0, 0, 0], direction: [1, 0, 0], curve: "
+        "{voltage_v: [-1, 1], thrust_n: [-1, 1]}}\n" for mark in ("", "@@")),
+        "thrusters.units[1].name", r"thruster names must be unique; repeated: A"),
+    # At the depth that puts the bulb's top out of the water, not at `preset:`.
+    Bad("bulb-above-surface", GOOD + "bulb:\n  preset: pool_scale\n  nose_m: [-4, 0, @@0.2]\n",
+        "bulb.nose_m[2]", r"the bulb's top would be 0.3 m above the free surface"),
+    Bad("bulb-radius-above-surface", GOOD + "bulb:\n  preset: pool_scale\n  radius_m: @@3\n",
+        "bulb.radius_m", r"must be under water"),
 ]
 
 
