@@ -130,21 +130,25 @@ class InfeasibleError(OdincError, RuntimeError):
 
     exit_code: ClassVar[int] = 1
 
-    def __init__(self, message: str, details: list[str | Problem] | None = None):
+    def __init__(self, message: str, details: list[str | Problem] | None = None,
+                 mission: str | None = None):
         # A detail is a line of text, or a Problem when it is about a place in the file (a
         # leg), so that it can be located like a MissionError's problems.
         self.details: list[str | Problem] = list(details or [])
+        #: The name of the mission that cannot be flown, once known (``located``).
+        self.mission = mission
         super().__init__(message)
 
-    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",)) -> InfeasibleError:
+    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",),
+                mission: str | None = None) -> InfeasibleError:
         """A copy whose message is located at ``path`` in ``file`` (``FILE:LINE:COL: legs:
         ...``, like every error line) and whose Problem details carry positions from
-        ``locate(path) -> (file, line, col)``."""
+        ``locate(path) -> (file, line, col)``; ``mission``: the mission's name."""
         details = [d.located(*locate(d.path)) if isinstance(d, Problem) and not d.file else d
                    for d in self.details]
         _, line, col = locate(path)
         return InfeasibleError(f"{printable(file)}:{line or 1}:{col or 1}: {format_path(path)}: "
-                               f"{self}", details)
+                               f"{self}", details, mission or self.mission)
 
 
 class WorkerError(OdincError, ValueError):

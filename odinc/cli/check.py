@@ -58,9 +58,11 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
         except InfeasibleError as exc:
             infeasible += infeasible_lines(exc)
             entries.append({"file": str(path), "status": "cannot be flown",
+                            **({"mission": exc.mission} if exc.mission else {}),
                             "problems": infeasible_lines(exc), **_motions_json(motions)})
             if text and motions is not None:
-                echo(f"{shown}: cannot be flown")
+                echo(f"{shown}: cannot be flown" + (f": {exc.mission}" if exc.mission else ""),
+                     status=True)
                 _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule

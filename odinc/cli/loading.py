@@ -48,7 +48,8 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)
-        raise exc.located(str(loaded.source.file), loaded.source.locate) from None
+        raise exc.located(str(loaded.source.file), loaded.source.locate,
+                          mission=loaded.name) from None
     except OSError as exc:
         if dask_address is None:
             raise

@@ -56,6 +56,10 @@ def test_refuse_is_the_default_and_the_option_overrides_it(tmp_path):
     path.write_text(FAILED_SURGE.format(failed="H1, H3", extra=""))
     r = invoke_app(["check", path])
     assert r.exit_code == 1
+    # The status line names the mission, as every status line does (it had no ": NAME").
+    assert r.stdout.splitlines()[0] == f"{path}: cannot be flown: m"
+    assert json.loads(invoke_app(["check", "-f", "json", path]).stdout)["missions"][0][
+        "mission"] == "m"
     assert "motions with H1, H3 failed: rank 5 of 6" in r.stdout
     assert "wrenches: X = Y (5-dim span)" in r.stdout
     assert all(len(line) <= 100 for line in r.stdout.splitlines())

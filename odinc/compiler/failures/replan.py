@@ -96,8 +96,9 @@ class ReplanError(InfeasibleError):
         super().__init__(message)
         self.path = path
 
-    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",)) -> InfeasibleError:
-        return super().located(file, locate, self.path)
+    def located(self, file: str, locate: Locate, path: FieldPath = ("legs",),
+                mission: str | None = None) -> InfeasibleError:
+        return super().located(file, locate, self.path, mission)
 
 
 @record
