@@ -127,10 +127,13 @@ def compose(text: str, file: str) -> list[yaml.Node]:
     """
     text, restore = _without_yaml11_breaks(text)
     try:
-        _scan_events(text, file)
+        aliases = _scan_events(text, file)
         nodes = list(yaml.compose_all(text, Loader=_LOADER))
         if restore:
             _restore_characters(nodes, restore)
+        for node, marks in zip(nodes, aliases):
+            if node is not None:  # where each alias is written: to_data locates values there
+                node.odinc_alias_marks = marks
         return nodes
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -213,12 +216,15 @@ def text_position(text: str, index: int) -> Mark:
     return lines + 1, index - start + 1
 
 
-def _scan_events(text: str, file: str) -> None:
+def _scan_events(text: str, file: str) -> list[dict[FieldPath, Mark]]:
     """Reject, before composing, what would exhaust the composer: nesting deeper than
     :data:`MAX_DEPTH` (the composer recurses), more than :data:`MAX_NODES` nodes, and
     an alias used inside its own anchor (a recursive structure). Stops at the first,
-    naming its field path."""
+    naming its field path. Returns, per document, the position of each alias written as a
+    value, by its field path: the composed alias is its anchor's node, whose position is the
+    anchor's, and a problem with the value is to be shown where the alias is."""
     count = 0
+    aliases: list[dict[FieldPath, Mark]] = []
     # One frame per open collection: [anchor, is_mapping, next index or key, awaiting key]
     frames: list[list[Any]] = []
 
@@ -230,6 +236,9 @@ def _scan_events(text: str, file: str) -> None:
         raise MissionError(Problem(path, message, file, m.line + 1, m.column + 1))
 
     for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.DocumentStartEvent):
+            aliases.append({})
+            continue
         if isinstance(event, yaml.CollectionEndEvent):
             frames.pop()
             if frames:
@@ -243,12 +252,18 @@ def _scan_events(text: str, file: str) -> None:
         if isinstance(event, yaml.AliasEvent) and any(f[0] == event.anchor for f in frames):
             fail(event, f"recursive alias '*{clip(event.anchor)}': it is used inside the "
                  "value it names, which would be infinite")
+        if isinstance(event, yaml.AliasEvent) and aliases and frames and not (
+                frames[-1][1] and frames[-1][3]):  # a value (an alias as a key is refused later)
+            m = event.start_mark
+            aliases[-1].setdefault(tuple(_frame_part(f) for f in frames),
+                                   (m.line + 1, m.column + 1))
         if isinstance(event, yaml.CollectionStartEvent):
             if len(frames) >= MAX_DEPTH:
                 fail(event, f"nesting deeper than {MAX_DEPTH} levels: a mission is far flatter")
             frames.append([event.anchor, isinstance(event, yaml.MappingStartEvent), 0, True])
         elif frames:
             _advance(frames[-1], event.value if isinstance(event, yaml.ScalarEvent) else None)
+    return aliases
 
 
 def _frame_part(frame: list[Any]) -> str | int:
@@ -277,7 +292,8 @@ def to_data(root: yaml.Node, file: str) -> Document:
     MissionError
         At the first value that is not plain data (see the module docstring).
     """
-    values: dict[FieldPath, Mark] = {}
+    # An alias's value is located where the alias is written (walk keeps the first mark).
+    values: dict[FieldPath, Mark] = dict(getattr(root, "odinc_alias_marks", {}))
     keys: dict[FieldPath, Mark] = {}
     count = 0
 

@@ -177,6 +177,19 @@ def test_the_node_and_depth_limits_count_what_the_file_expands_to(monkeypatch):
         "f.yaml:1:4: [0][0][0]: nesting deeper than 3 levels: a mission is far flatter")
 
 
+def test_an_alias_value_is_located_where_the_alias_is_written():
+    """`duration_s: *a`, *a a leg's mapping: its problem was located at the anchor (the
+    composed alias is the anchor's node); it is where the alias is written, and a whole leg
+    given as an alias is located at its own line too. What lies inside the aliased value
+    stays where it is written: at the anchor (found by an audit)."""
+    source = _document("legs:\n  - &a {kind: hold, duration_s: 1}\n  - *a\n"
+                       "  - {kind: hold, duration_s: *a}\n").source
+    assert source.values[("legs", 2, "duration_s")] == (4, 30)
+    assert source.values[("legs", 1)] == (3, 5)
+    assert source.values[("legs", 1, "duration_s")] == (2, 33)  # inside: at the anchor's
+    assert source.values[("legs", 0)] == (2, 5)
+
+
 def test_malformed_yaml_is_one_line_at_its_mark():
     problem = _refusal("a: [1, 2\nb: 3\n")
     assert problem.startswith("f.yaml:2:2: malformed YAML: while parsing a flow sequence")
