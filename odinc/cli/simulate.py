@@ -426,10 +426,7 @@ def simulate_command(
     files = _write_outputs(opts, flight, mc, name, bulb, compiled.survey)
     failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
-        report = _report_json(opts, flight, mc, name, failures)
-        if files:  # the text output's `wrote` lines
-            report["wrote"] = [str(path) for path in files]
-        typer.echo(to_json(report), nl=False)
+        typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
     else:
         echo(flight_text(flight, name), nl=False, status=True)
         if mc is not None:
@@ -547,8 +544,8 @@ def _write_outputs(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFligh
 
 
 def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
-                 name: str, failures: list[str]) -> dict:
-    """The ``--format json`` report: the flight, the Monte Carlo, the tolerance check."""
+                 name: str, failures: list[str], wrote=()) -> dict:
+    """The ``--format json`` report: the flight, the Monte Carlo, the tolerance, the files."""
     from odinc.report.flight_views import flight_json, monte_carlo_json
 
     data = flight_json(flight, name, DEFAULT_TOLERANCE)
@@ -572,6 +569,7 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
                              "applies_to": "final error (after the release)" if mc is None
                              else "95th percentile of the final error (at the last leg end)",
                              "passed": not failures}
+    data.update({"wrote": [str(path) for path in wrote]} if wrote else {})  # `wrote` lines
     return data
 
 

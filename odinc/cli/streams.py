@@ -32,7 +32,7 @@ class _DroppingWriter(io.RawIOBase):
     def isatty(self) -> bool:
         return os.isatty(self._fd)
 
-    def write(self, data) -> int:  # type: ignore[override]  # RawIOBase's is looser
+    def write(self, data) -> int:
         size = len(memoryview(data).cast("B"))
         if self.broken:
             return size

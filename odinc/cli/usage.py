@@ -165,7 +165,7 @@ def _got(exc: Exception) -> str:
         given = [e["input"] for e in errors() if isinstance(e.get("input"), str)]
     except (TypeError, KeyError, AttributeError):
         return ""
-    if not given or (given[0] and given[0] in exc.message):
+    if not given or (given[0] and given[0] in str(getattr(exc, "message", ""))):
         return ""
     shown = given[0] if len(given[0]) <= 60 else given[0][:57] + "..."
     return f", got {printable(repr(shown))}"
