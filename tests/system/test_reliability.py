@@ -415,6 +415,22 @@ def _with_a_reader_gone(stream: str, *args, cwd: Path) -> int:
         os.close(write)
 
 
+@pytest.mark.parametrize("unbuffered", [False, True])
+def test_stderr_on_a_full_device_is_exit_4(tmp_path, unbuffered):
+    """`odinc table nope.yaml 2>/dev/full` ended with 120 (the error line left in stderr's
+    buffer failed again at the interpreter's exit); with PYTHONUNBUFFERED the replaced
+    stderr once swallowed the failure (exit 2). The environment failed: exit 4."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
+    code = "import sys\nsys.argv = ['odinc', 'table', 'nope.yaml']\nfrom odinc.cli.app import main\nmain()\n"
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=full, env=env, timeout=60,
+                              check=False)
+    assert proc.returncode == 4
+
+
 def test_a_reader_that_left_never_changes_the_exit_code(tmp_path):
     """A broken pipe on stderr or stdout was caught as stdout's and ended with exit 0: a
     refused compile whose errors went to a closed pipe (`2>&1 | true`) read as a success,

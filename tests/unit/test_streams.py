@@ -68,3 +68,37 @@ def test_the_replacement_keeps_the_streams_encoding_and_errors_and_its_descripto
     finally:
         os.close(read)
         os.close(write)
+
+
+def test_an_unbuffered_stream_stays_unbuffered_and_a_line_buffered_one_line_buffered():
+    """python -u / PYTHONUNBUFFERED (common in containers): the interpreter's streams write
+    through to the descriptor; the replacement did not, and stderr held its lines until the
+    exit (found by a review). Each keeps the original's write-through and line buffering."""
+    read, write = os.pipe()
+    try:
+        unbuffered = io.TextIOWrapper(io.FileIO(write, "w", closefd=False), encoding="utf-8",
+                                      write_through=True)
+        stream = outliving(unbuffered)
+        assert stream.write_through and not isinstance(stream.buffer, io.BufferedWriter)
+        stream.write("no newline")
+        assert os.read(read, 100) == b"no newline"  # at once, as the original would
+        lined = io.TextIOWrapper(io.BufferedWriter(io.FileIO(write, "w", closefd=False)),
+                                 encoding="utf-8", line_buffering=True)
+        stream = outliving(lined)
+        stream.write("a line\n")
+        assert stream.line_buffering and os.read(read, 100) == b"a line\n"
+    finally:
+        os.close(read)
+        os.close(write)
+
+
+def test_a_full_device_is_raised_once_and_then_dropped_and_an_empty_write_is_nothing():
+    """After ENOSPC, later writes are dropped: the bytes left in a buffer would fail again
+    at the interpreter's exit and make the exit code 120 (`2>/dev/full`; found by a
+    review). An empty write (click probes streams with one) writes nothing and is no failure."""
+    with open("/dev/full", "wb", buffering=0) as full:
+        raw = _DroppingWriter(full.fileno())
+        assert raw.write(b"") == 0 and not raw.failed
+        with pytest.raises(OSError):
+            raw.write(b"x")
+        assert raw.failed and raw.write(b"later") == 5
