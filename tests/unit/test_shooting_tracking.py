@@ -219,3 +219,30 @@ def test_the_linear_model_predicts_the_flown_cost_of_a_short_step():
     after = tracking._tracking_cost(lp, flown[:, :-1])
     assert abs(after - cost) > 1 * MM  # the step does move the cost
     assert abs(steps.predicted(damping) - after) < 0.1 * MM
+
+
+def test_no_step_along_null_directions_the_checkpoints_cannot_see():
+    """With failed thrusters the plateaus keep to the working span (a projector Π): the end
+    conditions' null space then holds the directions Π removes, which the checkpoints'
+    Jacobian J_t (I ⊗ Π) cannot see, with singular values of rounding's size. TWO_LEGS's
+    second leg (3 plateaus) under a rank-4 Π leaves 12 values for 12 end conditions: no
+    freedom, so no step (before, a step of ~10¹⁶ times rounding noise, up to 93 N, was
+    predicted to gain and flown; found by a review)."""
+    from conftest import two_legs_compiled
+
+    from odinc.compiler.shooting.flights import shooting_legs
+    from odinc.compiler.shooting.layout import plateau_layout
+
+    c = two_legs_compiled()
+    layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
+    leg = shooting_legs(c.plan, layout)[1]
+    assert leg.plateaus.size == 3
+    lp = tracking._leg_path(c.plan, layout, leg)
+    x = layout.value[:, leg.plateaus]
+    ((states, delta, _),) = tracking._fly_linearised(c.model, layout, layout.value, [(lp, x)],
+                                                     1e-8)
+    matched = tracking._match(lp, states[:, :-1, 0])
+    q, _ = np.linalg.qr(np.random.default_rng(0).standard_normal((6, 6)))
+    projector = q[:, :4] @ q[:, :4].T
+    assert tracking._step(lp, states, delta, matched, projector, enough_m=0.0) is None
+    assert tracking._step(lp, states, delta, matched, None, enough_m=0.0) is not None

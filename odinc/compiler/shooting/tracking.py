@@ -50,6 +50,9 @@ MIN_PATH_M = 0.05
 MATCH_PAIRS = 1 << 16
 #: Metres of path deviation that one radian of attitude error weighs as much as.
 ATTITUDE_WEIGHT_M = 0.3
+#: Singular values of the reduced tracking Jacobian at most this fraction of the tracking
+#: Jacobian's (Frobenius) norm are null directions the checkpoints cannot see (:func:`_step`).
+NULL_RCOND = 1e-9
 #: Tikhonov weight of a tracking step, relative to the largest singular value squared.
 TRACKING_DAMPING = 1e-6
 #: Runs per shared batch at most, and Jacobian columns per job of the linearised flights
@@ -430,7 +433,15 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndar
     a = j_t @ null
     b = -(r_t + j_t @ dx_e)
     u, sa, wt = np.linalg.svd(a, full_matrices=False)
-    top = sa[0] ** 2 if sa.size and sa[0] > 0 else 1.0
+    # Null directions the checkpoints cannot see (with failed thrusters, those the projector
+    # takes out of every plateau: J_t (I ⊗ Π) is blind to them) have singular values of
+    # rounding's size: no step along them (a step of them is noise, found by a review), and
+    # no step at all when they are all there is.
+    keep = sa > NULL_RCOND * np.linalg.norm(j_t)
+    if not keep.any():
+        return None
+    u, sa, wt = u[:, keep], sa[keep], wt[keep]
+    top = sa[0] ** 2
     ub = u.T @ b
 
     def step(damping: float) -> np.ndarray:
