@@ -190,6 +190,14 @@ def test_an_alias_value_is_located_where_the_alias_is_written():
     assert source.values[("legs", 0)] == (2, 5)
 
 
+def test_only_the_first_aliases_keep_their_own_position(monkeypatch):
+    """MAX_ALIAS_MARKS: past it, a value given by an alias is located at its anchor (each
+    kept position costs a path of the nesting's depth: a hostile file's 99 000 aliases)."""
+    monkeypatch.setattr(yaml12, "MAX_ALIAS_MARKS", 1)
+    source = _document("a: &x 1\nb: *x\nc: *x\n").source
+    assert source.values[("b",)] == (2, 4) and source.values[("c",)] == (1, 4)  # at &x
+
+
 def test_malformed_yaml_is_one_line_at_its_mark():
     problem = _refusal("a: [1, 2\nb: 3\n")
     assert problem.startswith("f.yaml:2:2: malformed YAML: while parsing a flow sequence")
