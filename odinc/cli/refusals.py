@@ -27,8 +27,9 @@ def deviation_lines(loaded, compiled) -> list[str]:
         return []
     from odinc.compiler.shooting.deviation import deviation_error
 
-    exc = deviation_error(compiled.shooting, compiled.plan,
-                          compiled.mission.discretise.max_path_deviation_m)
+    d = compiled.mission.discretise
+    exc = deviation_error(compiled.shooting, compiled.plan, d.max_path_deviation_m,
+                          d.max_attitude_deviation_deg)
     if exc is None:
         return []
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
@@ -55,14 +56,24 @@ def allowed_warnings(compiled) -> list[str]:
 def deviation_warnings(compiled) -> list[str]:
     """A warning for a mission compiled with --allow-deviation although it strays."""
     r = compiled.shooting
-    limit = compiled.mission.discretise.max_path_deviation_m
-    if r is None or not (r.path_deviation_m > limit).any():
+    if r is None:
         return []
-    over = int((r.path_deviation_m > limit).sum())
-    return [(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
-            f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
-            f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
-            "(shooting.leg_ends[].path_deviation_m)")]
+    limit = compiled.mission.discretise.max_path_deviation_m
+    limit_deg = compiled.mission.discretise.max_attitude_deviation_deg
+    out = []
+    if (r.path_deviation_m > limit).any():
+        over = int((r.path_deviation_m > limit).sum())
+        out.append(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
+                   f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
+                   f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
+                   "(shooting.leg_ends[].path_deviation_m)")
+    if (r.attitude_deviation_deg > limit_deg).any():
+        turned = int((r.attitude_deviation_deg > limit_deg).sum())
+        out.append(f"deviation allowed: {turned} of {len(r.attitude_deviation_deg)} legs turn "
+                   f"up to {float(r.attitude_deviation_deg.max()):.3g} deg from their planned "
+                   f"attitudes (discretise.max_attitude_deviation_deg {limit_deg:g} deg); each "
+                   "leg's in plan.json (shooting.leg_ends[].attitude_deviation_deg)")
+    return out
 
 
 def saturation_warnings(compiled) -> list[str]:

@@ -206,6 +206,8 @@ class Discretisation(Record):
     max_path_deviation_m : float
         The farthest a leg's fitted flight may stray from its planned path, m; the fit's
         repair pass tracks the legs over it once more.
+    max_attitude_deviation_deg : float
+        The largest angle a leg's fitted flight may turn from its planned attitudes, deg.
     """
 
     method: str
@@ -215,6 +217,7 @@ class Discretisation(Record):
     max_plateau_s: float | None
     track_path: bool
     max_path_deviation_m: float
+    max_attitude_deviation_deg: float = 30.0
 
 
 @record

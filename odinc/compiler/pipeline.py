@@ -359,8 +359,9 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         # schedule the command refuses unless told (saturation, deviation: exit 1), whose
         # outputs are seldom written (reference_flight flies it then).
         refused = (summary is not None and len(summary.saturation) > 0) or (
-            shooting is not None and bool(np.any(shooting.path_deviation_m
-                                                 > d.max_path_deviation_m)))
+            shooting is not None and bool(
+                np.any(shooting.path_deviation_m > d.max_path_deviation_m)
+                or np.any(shooting.attitude_deviation_deg > d.max_attitude_deviation_deg)))
         nominal = (pool.submit(_nominal_job, (model, schedule, plan, rate))
                    if reference and not refused else None)
         if spec.survey is not None and coverage:

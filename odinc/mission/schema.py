@@ -425,6 +425,13 @@ class Discretise(StrictModel):
     #: it cannot be flown as asked: check and compile exit 1 naming it (--allow-deviation
     #: writes the outputs anyway). From 1 mm (the leg ends' own tolerance) to 10 m.
     max_path_deviation_m: Annotated[float, StrictFloat(ge=0.001, le=10.0)] = 0.05
+    #: Shooting only: the largest angle (deg) between any leg's flown attitude and the
+    #: nearest of its planned attitudes (odinc.compiler.shooting.deviation.
+    #: leg_attitude_deviations); over it, as over max_path_deviation_m, exit 1 unless
+    #: --allow-deviation. The leg ends hold the end pose only modulo a full turn: a hold
+    #: started at 80° pitch was fitted as a somersault, 178° off. 30° leaves the shipped
+    #: missions' 10.4° (Strategy Two's settle, which only approaches its attitude) a margin.
+    max_attitude_deviation_deg: Annotated[float, StrictFloat(ge=0.1, le=180.0)] = 30.0
 
 
 class Mission(StrictModel):

@@ -122,6 +122,8 @@ def shooting_json(compiled: CompiledMission) -> dict:
         "shooting": {
             "algorithm": r.method,
             "max_path_deviation_m": num(compiled.mission.discretise.max_path_deviation_m),
+            "max_attitude_deviation_deg": num(
+                compiled.mission.discretise.max_attitude_deviation_deg),
             "max_plateau_s": (None if compiled.mission.discretise.max_plateau_s is None
                               else num(compiled.mission.discretise.max_plateau_s)),
             "flights": r.flights,
@@ -137,6 +139,7 @@ def shooting_json(compiled: CompiledMission) -> dict:
                     "speed_m_s": num(r.speed_m_s[i]),
                     "angular_speed_deg_s": num(r.angular_speed_deg_s[i]),
                     "path_deviation_m": num(r.path_deviation_m[i]),
+                    "attitude_deviation_deg": num(r.attitude_deviation_deg[i]),
                     "eq18": {
                         "position_error_m": num(r.initial_position_error_m[i]),
                         "attitude_error_deg": num(r.initial_attitude_error_deg[i]),

@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import MM, compiled_shipped, independent_rhs, mission, unwrapped
+from conftest import DEG, MM, compiled_shipped, independent_rhs, mission, unwrapped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -139,6 +139,8 @@ def test_every_shipped_mission_is_tracked_within_its_limit():
         assert_leg_ends(compiled)
         limit = compiled.mission.discretise.max_path_deviation_m
         assert compiled.shooting.path_deviation_m.max() <= limit, path.name
+        # And every leg keeps near its planned attitudes (at most 10.4°: Strategy Two's settle).
+        assert compiled.shooting.attitude_deviation_deg.max() <= 11 * DEG, path.name
         assert limit <= DEVIATION_M
 
 
@@ -217,6 +219,40 @@ legs:
 """
 
 
+SOMERSAULT = """\
+odinc: 1
+name: somersault
+vehicle: odin
+start: {position_m: [0, 0, 2], attitude_deg: [0, 80, 0]}
+legs:
+  - {kind: hold, duration_s: 10}
+"""
+
+
+def test_a_fit_that_turns_the_vehicle_over_cannot_be_flown_unless_allowed(tmp_path):
+    """A hold started at 80° pitch: the schedule starts from no wrench, ODIN falls over in its
+    first ramp, and the fit reached the end pose a full loop later (the leg ends hold it
+    modulo a turn; the position strays 24 mm): accepted, exit 0 (found by an attack). Its
+    attitude deviation, the largest angle between the flown attitude and the leg's planned
+    one, is near 180°: check and compile exit 1 naming the leg; --allow-deviation writes,
+    and plan.json records it and the limit."""
+    (tmp_path / "m.yaml").write_text(SOMERSAULT)
+    for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
+        r = run(cmd, tmp_path)
+        assert r.exit_code == 1, r.stderr
+        lines = unwrapped(r.stderr).splitlines()
+        assert lines[0].startswith("m.yaml:6:3: legs: shooting: 1 of 1 legs turn further than "
+                                   "discretise.max_attitude_deviation_deg = 30 deg"), r.stderr
+        assert lines[1].startswith("m.yaml:6:5: legs[0]: hold (legs[0]): the fitted schedule "
+                                   "turns the vehicle 1")  # 170-odd degrees
+    assert not (tmp_path / "out").exists()
+    r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
+    assert r.exit_code == 0, r.stderr
+    shooting = json.loads((tmp_path / "out" / "somersault.plan.json").read_text())["shooting"]
+    assert shooting["max_attitude_deviation_deg"] == 30
+    assert shooting["leg_ends"][0]["attitude_deviation_deg"] > 150
+
+
 def run(args, cwd):
     """``odinc ARGS`` run in ``cwd``, in this process through the Typer app: its exit code and
     its stderr as printed (a subprocess added only the interpreter's start-up). An exception
@@ -283,13 +319,17 @@ def test_the_limit_is_validated(tmp_path, value, message):
 def _tumbling(roll_deg, pitch_deg, yaw_deg, delta_m, move_s, back_s) -> str:
     """A move from a start rolled far over, then the roll taken back: found by an independent
     sweep (2 of 20 such random missions). Near inverted, the open-loop vehicle is an
-    unstable pendulum, so a far trial of the fit tumbles."""
+    unstable pendulum, so a far trial of the fit tumbles. The fitted legs turn up to 177°
+    from their planned attitudes (the roll taken back the other way round): refused by the
+    default max_attitude_deviation_deg; the limits are lifted here, where the fit's own
+    robustness is tested."""
     return (f"odinc: 1\nvehicle: odin\nstart: {{position_m: [0, 0, 3], attitude_deg: "
             f"[{roll_deg}, {pitch_deg}, {yaw_deg}]}}\nlegs:\n"
             f"  - {{kind: translate, name: mv, delta_m: {list(delta_m)}, frame: earth, "
             f"duration_s: {move_s}}}\n"
             f"  - {{kind: rotate, name: back, axis: roll, angle_deg: {-roll_deg}, "
-            f"duration_s: {back_s}}}\ndiscretise: {{max_path_deviation_m: 10}}\n")
+            f"duration_s: {back_s}}}\ndiscretise: {{max_path_deviation_m: 10, "
+            f"max_attitude_deviation_deg: 180}}\n")
 
 
 @pytest.mark.parametrize("text", [

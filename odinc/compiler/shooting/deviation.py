@@ -79,19 +79,84 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
                      for path, states in zip(paths, flown)])
 
 
-def deviation_error(result: ShootingResult, plan: Plan, limit_m: float) -> InfeasibleError | None:
+#: Planned attitudes of a leg its flown attitudes are compared with, at most (evenly in
+#: time, repeated ones once: a hold's are one).
+ATTITUDE_VERTICES = 2000
+#: Flown samples whose nearest planned attitude is sought at once, at most.
+ATTITUDE_BLOCK = 2000
+
+
+def leg_attitude_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
+                            values: np.ndarray, rtol: float,
+                            pool: JobPool = IN_PROCESS) -> np.ndarray:
+    """Each leg's attitude deviation (L,), degrees: the largest angle, over the leg flown
+    alone from its planned start with ``values`` (every :data:`DEVIATION_STEP_S`), between
+    the flown attitude and the nearest of the leg's planned attitudes (no clock, as the
+    path deviation: the angle of R_kᵀ R, minimised over the planned R_k). The leg-end
+    conditions hold the end pose only modulo a full turn, and the path deviation measures
+    the position: a hold that starts pitched 80° was fitted as a somersault, 176° from its
+    planned attitude, and accepted (found by an attack)."""
+    from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler
+
+    jobs, planned = [], []
+    for leg in legs:
+        lg = plan.legs[leg.index]
+        tau = np.linspace(lg.t0_s, lg.t1_s,
+                          min(ATTITUDE_VERTICES, max(2, int(lg.duration_s / 0.01) + 1)))
+        rot = rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1)  # (9, M)
+        planned.append(np.unique(rot.T, axis=0).T)  # repeated attitudes once
+        duration = leg.t1_s - leg.t0_s
+        samples = np.append(np.arange(0.0, duration, DEVIATION_STEP_S), duration)
+        lp = _LegPath(leg, samples, np.zeros((3, 1)), np.zeros((3, 3, 1)), np.zeros((6, 1)))
+        jobs.append((lp, [values[:, leg.plateaus]]))
+    flown = _fly(model, layout, values, jobs, rtol, pool)
+    out = np.empty(len(legs))
+    for i, (rot, states) in enumerate(zip(planned, flown)):
+        q = states[3:7, :, 0] / np.linalg.norm(states[3:7, :, 0], axis=0)
+        flown_rot = quaternion_to_rotation(q).reshape(9, -1)  # (9, S)
+        worst = 0.0
+        for a in range(0, flown_rot.shape[1], ATTITUDE_BLOCK):
+            trace = rot.T @ flown_rot[:, a:a + ATTITUDE_BLOCK]  # (M, B): tr(R_kᵀ R_s)
+            cos = np.clip((trace.max(axis=0) - 1.0) / 2.0, -1.0, 1.0)
+            worst = max(worst, float(np.degrees(np.arccos(cos)).max()))
+        out[i] = worst
+    return out
+
+
+def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
+                    limit_deg: float = 180.0) -> InfeasibleError | None:
     """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
-    (``discretise.max_path_deviation_m``), one Problem each at the leg's path, or None: a
-    fitted schedule that reaches every leg end but strays from the planned path between
-    them further than allowed cannot be flown as asked (exit 1; ``--allow-deviation``
-    writes it anyway)."""
+    (``discretise.max_path_deviation_m``) or whose attitude deviation is over ``limit_deg``
+    (``discretise.max_attitude_deviation_deg``), one Problem each at the leg's path, or
+    None: a fitted schedule that reaches every leg end but strays from the planned path or
+    turns away from the planned attitudes between them further than allowed cannot be
+    flown as asked (exit 1; ``--allow-deviation`` writes it anyway)."""
+    turned = np.flatnonzero(result.attitude_deviation_deg > limit_deg)
     over = np.flatnonzero(result.path_deviation_m > limit_m)
-    if over.size == 0:
+    if over.size == 0 and turned.size == 0:
         return None
-    details: list[str | Problem] = [Problem(plan.legs[i].path, (
+    if over.size == 0:
+        details: list[str | Problem] = [Problem(plan.legs[i].path, (
+            f"{plan.legs[i].label}: the fitted schedule turns the vehicle "
+            f"{result.attitude_deviation_deg[i]:.3g} deg from every planned attitude of the "
+            f"leg; discretise.max_attitude_deviation_deg is {limit_deg:g} deg"))
+            for i in turned]
+        worst = int(turned[np.argmax(result.attitude_deviation_deg[turned])])
+        return InfeasibleError(
+            f"shooting: {turned.size} of {len(plan.legs)} legs turn further than "
+            f"discretise.max_attitude_deviation_deg = {limit_deg:g} deg from their planned "
+            f"attitudes (worst {plan.legs[worst].label}, "
+            f"{result.attitude_deviation_deg[worst]:.3g} deg: the schedule cannot hold the "
+            f"attitude, e.g. from a start far from level); lengthen the legs, raise the "
+            f"limit, or pass --allow-deviation to write the schedule anyway", details)
+    details = [Problem(plan.legs[i].path, (
         f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
         f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
         for i in over]
+    details += [Problem(plan.legs[i].path, (
+        f"{plan.legs[i].label}: the fitted schedule turns the vehicle "
+        f"{result.attitude_deviation_deg[i]:.3g} deg from every planned attitude of the leg; "
+        f"discretise.max_attitude_deviation_deg is {limit_deg:g} deg")) for i in turned]
     worst = int(over[np.argmax(result.path_deviation_m[over])])
     return InfeasibleError(
         f"shooting: {over.size} of {len(plan.legs)} legs stray further than "

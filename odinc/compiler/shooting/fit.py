@@ -138,6 +138,10 @@ class ShootingResult(Record):
     path_deviation_m : (L,)
         Each leg's path deviation: the largest distance from its planned path of the leg
         flown alone with the refined schedule (:func:`odinc.compiler.shooting.deviation.leg_deviations`).
+    attitude_deviation_deg : (L,)
+        Each leg's attitude deviation: the largest angle between its flown attitude and the
+        nearest of its planned ones, the leg flown alone with the refined schedule
+        (:func:`odinc.compiler.shooting.deviation.leg_attitude_deviations`).
     release : ReleaseState
     flights : int
         Single-run leg flights of the start and the solves (with their variational
@@ -165,6 +169,7 @@ class ShootingResult(Record):
     flights: int
     batch_runs: int
     path_deviation_m: np.ndarray
+    attitude_deviation_deg: np.ndarray
 
 
 def _conditioning(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray) -> float:
@@ -305,7 +310,7 @@ def refine_schedule(
     if track and max_path_deviation_m is not None:
         deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
                                       max_iterations, required, pool)
-    return _result(fit, counters, settings, schedule, initial, deviation)
+    return _result(fit, counters, settings, schedule, initial, deviation, pool)
 
 
 class _Counters:
@@ -533,8 +538,10 @@ def _check_ends(fit: _Fit, required: Tolerance) -> None:
 
 
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
-            initial: np.ndarray, deviation: np.ndarray) -> ShootingResult:
-    """The last phase: the release and the result, with the legs' path deviations."""
+            initial: np.ndarray, deviation: np.ndarray, pool: JobPool) -> ShootingResult:
+    """The last phase: the release and the result, with the legs' path deviations and
+    their attitude deviations (flown here, in ``pool``)."""
+
     layout, values, final, n = fit.layout, fit.values, fit.final, len(fit.legs)
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
                       for i in range(n)]) * 2
@@ -563,4 +570,15 @@ def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Sch
         flights=counters.flights,
         batch_runs=counters.batch_runs,
         path_deviation_m=readonly(deviation),
+        attitude_deviation_deg=readonly(_attitude_deviations(fit, settings, pool)),
     )
+
+
+def _attitude_deviations(fit: _Fit, settings: LegSettings, pool: JobPool) -> np.ndarray:
+    """Every leg's attitude deviation (L,), deg; a flight that cannot be integrated: an
+    InfeasibleError, as a leg end that cannot be reached."""
+    from odinc.compiler.shooting.deviation import leg_attitude_deviations
+
+    with _flown_or_infeasible():
+        return leg_attitude_deviations(settings.model, fit.plan, fit.layout, fit.legs,
+                                       fit.values, settings.jacobian_tolerance, pool)
