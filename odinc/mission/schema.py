@@ -265,6 +265,15 @@ def _preset_shorthand(value: Any, presets: Sequence[str], key: str, *, at: str |
 
 BULB_FIELDS = ("radius_m", "length_m", "nose_m", "heading_deg")
 
+
+def _rounded_up(value: float, digits: int = 3) -> str:
+    """``value`` (> 0) rounded *up* to ``digits`` significant digits, as text: a least value
+    to suggest that the check accepts (0.009291 rounded to nearest was 0.00929, refused;
+    found by an attack)."""
+    scale = 10.0 ** (math.floor(math.log10(value)) - digits + 1)
+    up = math.ceil(value / scale - 1e-9) * scale
+    return f"{up:.{digits}g}" if float(f"{up:.{digits}g}") >= value else f"{value:.{digits + 1}g}"
+
 # At most this many surface samples for coverage (a compile stays within seconds).
 MAX_SURFACE_SAMPLES = 200_000
 
@@ -313,7 +322,7 @@ class BulbSpec(StrictModel):
                 "{a} m²: at most {limit}; use sample_spacing_m >= {least} m",
                 {"s": spacing, "n": f"{count:.3g}", "a": f"{bulb.surface_area_m2:.4g}",
                  "limit": MAX_SURFACE_SAMPLES,
-                 "least": f"{math.sqrt(bulb.surface_area_m2 / MAX_SURFACE_SAMPLES):.3g}"},
+                 "least": _rounded_up(math.sqrt(bulb.surface_area_m2 / MAX_SURFACE_SAMPLES))},
             )
         return self
 

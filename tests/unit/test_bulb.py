@@ -356,3 +356,20 @@ def test_clearance_closed_form():
     assert inside.min_m == pytest.approx(-0.5, abs=UM)
     with pytest.raises(ValueError, match="position_m"):
         clearance(bulb, np.zeros((3, 0)))
+
+
+def test_the_least_sample_spacing_suggested_is_accepted():
+    """The refusal of a too fine sample_spacing_m suggested the least spacing rounded to
+    nearest: 0.00929 m, itself refused (found by an attack). It is rounded up: 0.0093 m,
+    which loads."""
+    from odinc.errors import MissionError
+    from odinc.mission.load import parse_mission_text
+
+    text = ("odinc: 1\nvehicle: odin\nbulb: {{preset: pool_scale, sample_spacing_m: {}}}\n"
+            "legs:\n  - {{kind: hold, duration_s: 5}}\n")
+    with pytest.raises(MissionError) as info:
+        parse_mission_text(text.format(0.00929).encode(), "m.yaml", "m")
+    (problem,) = info.value.problems
+    suggested = problem.message.rsplit("use sample_spacing_m >= ", 1)[1].split()[0]
+    assert suggested == "0.0093"
+    assert parse_mission_text(text.format(suggested).encode(), "m.yaml", "m").mission.bulb
