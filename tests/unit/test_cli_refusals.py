@@ -39,6 +39,7 @@ def _straying(compiled, deviations_m, limit_m=0.002):
     planned path, with ``discretise.max_path_deviation_m = limit_m``."""
     n = len(deviations_m)
     fit = SimpleNamespace(path_deviation_m=np.array(deviations_m, dtype=float),
+                          attitude_deviation_deg=np.zeros(n),  # within its limit
                           position_error_m=np.zeros(n), attitude_error_deg=np.zeros(n))
     return dataclasses.replace(compiled, shooting=fit, mission=compiled.mission.with_discretise(
         max_path_deviation_m=limit_m))
