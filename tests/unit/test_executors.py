@@ -226,7 +226,7 @@ def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):
     distributed = pytest.importorskip("distributed")
     one = _fit(monkeypatch)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None, protocol="tcp://",
+                                  dashboard_address=":0", protocol="tcp://",
                                   host="127.0.0.1") as cluster:
         _same(one, _fit(monkeypatch, dask_address=cluster.scheduler_address))
 
@@ -239,7 +239,7 @@ def test_a_dask_scheduler_with_no_workers_is_refused_not_waited_on(monkeypatch):
     from odinc.integrate import executors
 
     monkeypatch.setattr(executors, "DASK_WORKER_WAIT_S", 0.5)
-    cluster = distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None,
+    cluster = distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=":0",
                                        protocol="tcp://", host="127.0.0.1")
     with cluster, JobPool(2, cluster.scheduler_address) as pool, pytest.raises(
             OSError, match="it has no workers"):

@@ -291,7 +291,7 @@ def test_monte_carlo_on_a_dask_cluster_is_bit_identical_to_the_local_run(monkeyp
     monkeypatch.setattr(mc, "CHUNK_RUNS", 2)
     local = fly_monte_carlo(example1, runs=5, seed=21)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                                  dashboard_address=None, protocol="tcp://", host="127.0.0.1") as cluster:
+                                  dashboard_address=":0", protocol="tcp://", host="127.0.0.1") as cluster:
         address = cluster.scheduler_address
         remote = fly_monte_carlo(example1, runs=5, seed=21, executor=address)
     _same(local, remote)
