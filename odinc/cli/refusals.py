@@ -58,21 +58,17 @@ def deviation_warnings(compiled) -> list[str]:
     r = compiled.shooting
     if r is None:
         return []
-    limit = compiled.mission.discretise.max_path_deviation_m
-    limit_deg = compiled.mission.discretise.max_attitude_deviation_deg
+    d = compiled.mission.discretise
     out = []
-    if (r.path_deviation_m > limit).any():
-        over = int((r.path_deviation_m > limit).sum())
-        out.append(f"deviation allowed: {over} of {len(r.path_deviation_m)} legs stray up to "
-                   f"{float(r.path_deviation_m.max()):.3g} m from the planned path "
-                   f"(discretise.max_path_deviation_m {limit:g} m); each leg's in plan.json "
-                   "(shooting.leg_ends[].path_deviation_m)")
-    if (r.attitude_deviation_deg > limit_deg).any():
-        turned = int((r.attitude_deviation_deg > limit_deg).sum())
-        out.append(f"deviation allowed: {turned} of {len(r.attitude_deviation_deg)} legs turn "
-                   f"up to {float(r.attitude_deviation_deg.max()):.3g} deg from their planned "
-                   f"attitudes (discretise.max_attitude_deviation_deg {limit_deg:g} deg); each "
-                   "leg's in plan.json (shooting.leg_ends[].attitude_deviation_deg)")
+    for values, limit, what, unit, key in (
+            (r.path_deviation_m, d.max_path_deviation_m, "stray up to {} m from the planned path",
+             "m", "path_deviation_m"),
+            (r.attitude_deviation_deg, d.max_attitude_deviation_deg,
+             "turn up to {} deg from their planned attitudes", "deg", "attitude_deviation_deg")):
+        if (values > limit).any():
+            out.append(f"deviation allowed: {int((values > limit).sum())} of {len(values)} legs "
+                       f"{what.format(f'{float(values.max()):.3g}')} (discretise.max_{key} "
+                       f"{limit:g} {unit}); each leg's in plan.json (shooting.leg_ends[].{key})")
     return out
 
 

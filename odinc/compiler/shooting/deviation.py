@@ -135,12 +135,11 @@ def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
     over = np.flatnonzero(result.path_deviation_m > limit_m)
     if over.size == 0 and turned.size == 0:
         return None
+    turns: list[str | Problem] = [Problem(plan.legs[i].path, (
+        f"{plan.legs[i].label}: the fitted schedule turns the vehicle "
+        f"{result.attitude_deviation_deg[i]:.3g} deg from every planned attitude of the leg; "
+        f"discretise.max_attitude_deviation_deg is {limit_deg:g} deg")) for i in turned]
     if over.size == 0:
-        details: list[str | Problem] = [Problem(plan.legs[i].path, (
-            f"{plan.legs[i].label}: the fitted schedule turns the vehicle "
-            f"{result.attitude_deviation_deg[i]:.3g} deg from every planned attitude of the "
-            f"leg; discretise.max_attitude_deviation_deg is {limit_deg:g} deg"))
-            for i in turned]
         worst = int(turned[np.argmax(result.attitude_deviation_deg[turned])])
         return InfeasibleError(
             f"shooting: {turned.size} of {len(plan.legs)} legs turn further than "
@@ -148,15 +147,11 @@ def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
             f"attitudes (worst {plan.legs[worst].label}, "
             f"{result.attitude_deviation_deg[worst]:.3g} deg: the schedule cannot hold the "
             f"attitude, e.g. from a start far from level); lengthen the legs, raise the "
-            f"limit, or pass --allow-deviation to write the schedule anyway", details)
-    details = [Problem(plan.legs[i].path, (
+            f"limit, or pass --allow-deviation to write the schedule anyway", turns)
+    details: list[str | Problem] = [Problem(plan.legs[i].path, (
         f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
         f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
-        for i in over]
-    details += [Problem(plan.legs[i].path, (
-        f"{plan.legs[i].label}: the fitted schedule turns the vehicle "
-        f"{result.attitude_deviation_deg[i]:.3g} deg from every planned attitude of the leg; "
-        f"discretise.max_attitude_deviation_deg is {limit_deg:g} deg")) for i in turned]
+        for i in over] + turns
     worst = int(over[np.argmax(result.path_deviation_m[over])])
     return InfeasibleError(
         f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
