@@ -163,8 +163,8 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     # Every flight of the pass: with their variational equations, and plain.
     monkeypatch.setattr(tracking, "_linearised_group", fail)
     monkeypatch.setattr(tracking, "_fly_group", fail)
-    monkeypatch.setattr(deviation, "leg_deviations", lambda *a, **k: np.zeros(2))
-    monkeypatch.setattr(deviation, "leg_attitude_deviations", lambda *a, **k: np.zeros(2))
+    monkeypatch.setattr(deviation, "leg_deviations", lambda *a, attitude=False, **k: (
+        (np.zeros(2), np.zeros(2)) if attitude else np.zeros(2)))
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert result.plateau_change.shape == untracked.plateau_change.shape
     np.testing.assert_allclose(result.plateau_change, untracked.plateau_change,

@@ -55,10 +55,13 @@ def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-                   values: np.ndarray, rtol: float, pool: JobPool = IN_PROCESS) -> np.ndarray:
+                   values: np.ndarray, rtol: float, pool: JobPool = IN_PROCESS,
+                   attitude: bool = False):
     """Each leg's path deviation (L,), m: the largest distance from its planned path of the
     leg flown alone from its planned start with ``values`` (from its entry knot to its end,
     every :data:`DEVIATION_STEP_S`), the flights of consecutive legs in shared batches.
+    With ``attitude``, ``(path deviations, attitude deviations)``: the second (L,), deg,
+    from the same flights (:func:`attitude_deviation`).
 
     The measure of ``odinc simulate``'s path deviation (odinc.flight.compare), leg by leg and
     against the leg's own path: a leg's flight starts where its predecessor's planned end
@@ -75,8 +78,12 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
         jobs.append((lp, [values[:, leg.plateaus]]))
         paths.append(path)
     flown = _fly(model, layout, values, jobs, rtol, pool)
-    return np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
-                     for path, states in zip(paths, flown)])
+    position = np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
+                         for path, states in zip(paths, flown)])
+    if not attitude:
+        return position
+    return position, np.array([attitude_deviation(plan, leg, states[3:7, :, 0])
+                               for leg, states in zip(legs, flown)])
 
 
 #: Planned attitudes of a leg its flown attitudes are compared with, at most (evenly in
@@ -86,41 +93,27 @@ ATTITUDE_VERTICES = 2000
 ATTITUDE_BLOCK = 2000
 
 
-def leg_attitude_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
-                            values: np.ndarray, rtol: float,
-                            pool: JobPool = IN_PROCESS) -> np.ndarray:
-    """Each leg's attitude deviation (L,), degrees: the largest angle, over the leg flown
-    alone from its planned start with ``values`` (every :data:`DEVIATION_STEP_S`), between
-    the flown attitude and the nearest of the leg's planned attitudes (no clock, as the
-    path deviation: the angle of R_kᵀ R, minimised over the planned R_k). The leg-end
-    conditions hold the end pose only modulo a full turn, and the path deviation measures
-    the position: a hold that starts pitched 80° was fitted as a somersault, 176° from its
+def attitude_deviation(plan: Plan, leg, quaternions: np.ndarray) -> float:
+    """A leg's attitude deviation, degrees: the largest angle, over its flown attitudes
+    (quaternions (4, S), :func:`leg_deviations`' flight of the leg alone), between the flown
+    attitude and the nearest of the leg's planned attitudes (no clock, as the path
+    deviation: the angle of R_kᵀ R, minimised over the planned R_k). The leg-end conditions
+    hold the end pose only modulo a full turn, and the path deviation measures the
+    position: a hold that starts pitched 80° was fitted as a somersault, 178° from its
     planned attitude, and accepted (found by an attack)."""
     from odinc.model.kinematics import quaternion_to_rotation, rotation_from_euler
 
-    jobs, planned = [], []
-    for leg in legs:
-        lg = plan.legs[leg.index]
-        tau = np.linspace(lg.t0_s, lg.t1_s,
-                          min(ATTITUDE_VERTICES, max(2, int(lg.duration_s / 0.01) + 1)))
-        rot = rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1)  # (9, M)
-        planned.append(np.unique(rot.T, axis=0).T)  # repeated attitudes once
-        duration = leg.t1_s - leg.t0_s
-        samples = np.append(np.arange(0.0, duration, DEVIATION_STEP_S), duration)
-        lp = _LegPath(leg, samples, np.zeros((3, 1)), np.zeros((3, 3, 1)), np.zeros((6, 1)))
-        jobs.append((lp, [values[:, leg.plateaus]]))
-    flown = _fly(model, layout, values, jobs, rtol, pool)
-    out = np.empty(len(legs))
-    for i, (rot, states) in enumerate(zip(planned, flown)):
-        q = states[3:7, :, 0] / np.linalg.norm(states[3:7, :, 0], axis=0)
-        flown_rot = quaternion_to_rotation(q).reshape(9, -1)  # (9, S)
-        worst = 0.0
-        for a in range(0, flown_rot.shape[1], ATTITUDE_BLOCK):
-            trace = rot.T @ flown_rot[:, a:a + ATTITUDE_BLOCK]  # (M, B): tr(R_kᵀ R_s)
-            cos = np.clip((trace.max(axis=0) - 1.0) / 2.0, -1.0, 1.0)
-            worst = max(worst, float(np.degrees(np.arccos(cos)).max()))
-        out[i] = worst
-    return out
+    lg = plan.legs[leg.index]
+    tau = np.linspace(lg.t0_s, lg.t1_s, min(ATTITUDE_VERTICES, max(2, int(lg.duration_s / 0.01) + 1)))
+    planned = np.unique(rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1).T, axis=0).T
+    q = quaternions / np.linalg.norm(quaternions, axis=0)
+    flown = quaternion_to_rotation(q).reshape(9, -1)  # (9, S)
+    worst = 0.0
+    for a in range(0, flown.shape[1], ATTITUDE_BLOCK):
+        trace = planned.T @ flown[:, a:a + ATTITUDE_BLOCK]  # (M, B): tr(R_kᵀ R_s)
+        cos = np.clip((trace.max(axis=0) - 1.0) / 2.0, -1.0, 1.0)
+        worst = max(worst, float(np.degrees(np.arccos(cos)).max()))
+    return worst
 
 
 def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,

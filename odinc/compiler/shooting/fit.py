@@ -299,18 +299,20 @@ def refine_schedule(
                    pool)
     initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
-    from odinc.compiler.shooting.deviation import leg_deviations
+    from odinc.compiler.shooting import deviation as measure
 
-    # With tracking, solve_legs measured them chunk by chunk as the chunks' legs were final.
+    # With tracking, solve_legs measured them chunk by chunk as the chunks' legs were final
+    # (their attitude deviations too, from the same flights: fit.attitude).
     deviation = fit.deviation
     if deviation is None:  # all at once (and so does the repair pass)
         fit.chunks = None
-        deviation = leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
-                                   settings.jacobian_tolerance, pool)
+        deviation, fit.attitude = measure.leg_deviations(
+            settings.model, fit.plan, fit.layout, fit.legs, fit.values,
+            settings.jacobian_tolerance, pool, attitude=True)
     if track and max_path_deviation_m is not None:
         deviation = repair_deviations(fit, counters, settings, deviation, max_path_deviation_m,
                                       max_iterations, required, pool)
-    return _result(fit, counters, settings, schedule, initial, deviation, pool)
+    return _result(fit, counters, settings, schedule, initial, deviation)
 
 
 class _Counters:
@@ -346,7 +348,7 @@ class _Fit:
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    __slots__ = ("again", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
+    __slots__ = ("again", "attitude", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
                  "legs", "long_s", "lost", "plan", "retried", "untracked", "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
@@ -363,6 +365,8 @@ class _Fit:
         #: Each leg's path deviation (L,), m, once solve_legs measured it (with tracking),
         #: chunk by chunk (``chunks``: lists of consecutive leg indices).
         self.deviation: np.ndarray | None = None
+        #: Each leg's attitude deviation (L,), deg, measured with ``deviation``.
+        self.attitude: np.ndarray | None = None
         self.chunks: list[list[int]] | None = None
         #: The legs the tracking pass leaves alone (refine_schedule: those it lost once).
         self.untracked: frozenset[int] = frozenset()
@@ -538,9 +542,9 @@ def _check_ends(fit: _Fit, required: Tolerance) -> None:
 
 
 def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
-            initial: np.ndarray, deviation: np.ndarray, pool: JobPool) -> ShootingResult:
+            initial: np.ndarray, deviation: np.ndarray) -> ShootingResult:
     """The last phase: the release and the result, with the legs' path deviations and
-    their attitude deviations (flown here, in ``pool``)."""
+    attitude deviations (``fit.attitude``)."""
 
     layout, values, final, n = fit.layout, fit.values, fit.final, len(fit.legs)
     extra = np.array([np.sum(layout.leg == i) - sum(p.leg_index == i for p in schedule.plateaus)
@@ -570,15 +574,5 @@ def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Sch
         flights=counters.flights,
         batch_runs=counters.batch_runs,
         path_deviation_m=readonly(deviation),
-        attitude_deviation_deg=readonly(_attitude_deviations(fit, settings, pool)),
+        attitude_deviation_deg=readonly(fit.attitude),
     )
-
-
-def _attitude_deviations(fit: _Fit, settings: LegSettings, pool: JobPool) -> np.ndarray:
-    """Every leg's attitude deviation (L,), deg; a flight that cannot be integrated: an
-    InfeasibleError, as a leg end that cannot be reached."""
-    from odinc.compiler.shooting.deviation import leg_attitude_deviations
-
-    with _flown_or_infeasible():
-        return leg_attitude_deviations(settings.model, fit.plan, fit.layout, fit.legs,
-                                       fit.values, settings.jacobian_tolerance, pool)

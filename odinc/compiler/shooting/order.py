@@ -110,7 +110,11 @@ def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
         flown = [pool.result(future) for _, future in measured]
         # A flight that could not be integrated: measured again after the leg ends are
         # judged (refine_schedule), so that a leg that missed its end is named first.
-        fit.deviation = None if any(d is None for d in flown) else np.concatenate(flown)
+        if all(d is not None for d in flown):
+            fit.deviation = np.concatenate([d[0] for d in flown])
+            fit.attitude = np.concatenate([d[1] for d in flown])
+        else:
+            fit.deviation = None
 
 
 def _first_aim(aim: Tolerance, required: Tolerance) -> Tolerance:
@@ -130,29 +134,31 @@ def _deviation_job_of(fit: _Fit, settings: LegSettings, chunk: list, values: np.
             settings.jacobian_tolerance)
 
 
-def _deviation_job(job: tuple) -> np.ndarray | None:
-    """:func:`odinc.compiler.shooting.deviation.leg_deviations` of one chunk's legs, (L_c,) m,
-    or None when a flight could not be integrated (module level: pickled)."""
-    from odinc.compiler.shooting.deviation import leg_deviations
+def _deviation_job(job: tuple) -> tuple | None:
+    """:func:`odinc.compiler.shooting.deviation.leg_deviations` of one chunk's legs, their
+    path (L_c,), m, and attitude deviations (L_c,), deg, or None when a flight could not be
+    integrated (module level: pickled)."""
+    from odinc.compiler.shooting import deviation
 
     model, plan, layout, legs, values, rtol = job
     try:
-        return leg_deviations(model, plan, layout, legs, values, rtol)
+        return deviation.leg_deviations(model, plan, layout, legs, values, rtol, attitude=True)
     except RuntimeError:
         return None
 
 
-def chunk_deviations(fit: _Fit, settings: LegSettings, pool: JobPool) -> np.ndarray:
-    """Every leg's path deviation (L,), m, with ``fit.values``, measured chunk by chunk as
-    :func:`solve_legs` measured them (the same batches: figures that are compared must not
-    differ by how their flights were grouped), in ``pool``."""
+def chunk_deviations(fit: _Fit, settings: LegSettings, pool: JobPool) -> tuple:
+    """Every leg's path deviation (L,), m, and attitude deviation (L,), deg, with
+    ``fit.values``, measured chunk by chunk as :func:`solve_legs` measured them (the same
+    batches: figures that are compared must not differ by how their flights were grouped),
+    in ``pool``."""
     if fit.chunks is None:
         raise RuntimeError("shooting.order: the fit's chunks are not set up")
     flown = pool.map(_deviation_job, [_deviation_job_of(fit, settings, chunk, fit.values)
                                       for chunk in fit.chunks])
     if any(d is None for d in flown):
         raise RuntimeError("a path deviation flight could not be integrated")
-    return np.concatenate(flown)
+    return np.concatenate([d[0] for d in flown]), np.concatenate([d[1] for d in flown])
 
 
 def _again(fit: _Fit) -> np.ndarray:
@@ -350,10 +356,11 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     (:data:`REPAIR_RUNS`), until they are within half the limit at every checkpoint (or
     1 cm, the first pass's aim, if that is nearer), and every leg from the first of them on
     reached again in order. Kept only if the largest deviation falls and no leg within the
-    limit goes over it; ``fit.values`` and ``fit.final`` are then the repaired ones.
+    limit goes over it; ``fit.values``, ``fit.final`` and ``fit.attitude`` are then the
+    repaired ones.
     Returns the deviations (L,) of the values kept. A fit whose legs are all within the
     limit is not touched (no flight)."""
-    from odinc.compiler.shooting.deviation import leg_deviations
+    from odinc.compiler.shooting import deviation as measure
     from odinc.compiler.shooting.tracking import TRACKING_ENOUGH_M, track_legs
 
     over = np.flatnonzero(deviation > limit_m)
@@ -376,12 +383,14 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     fit.values, fit.again = _again(fit), None
     # Measured as the deviations it is compared with were: by the same function on the
     # same chunks when solve_legs measured them, otherwise all at once.
-    repaired = (chunk_deviations(fit, settings, pool) if fit.chunks is not None else
-                leg_deviations(settings.model, fit.plan, fit.layout, fit.legs, fit.values,
-                               settings.jacobian_tolerance, pool))
+    repaired, turned = (chunk_deviations(fit, settings, pool) if fit.chunks is not None else
+                        measure.leg_deviations(settings.model, fit.plan, fit.layout, fit.legs,
+                                               fit.values, settings.jacobian_tolerance, pool,
+                                               attitude=True))
     within = deviation <= limit_m
     reached = all(required.scaled(fit.final[:, i])[0] <= 1.0 for i in range(len(fit.legs)))
     if reached and repaired.max() < deviation.max() and np.all(repaired[within] <= limit_m):
+        fit.attitude = turned
         return repaired
     fit.values, fit.final, fit.why = values, final, why
     return deviation
