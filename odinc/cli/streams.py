@@ -51,10 +51,6 @@ class _DroppingWriter(io.RawIOBase):
             self.failed = True
             raise
 
-    def close(self) -> None:
-        """Leaves the descriptor open (the interpreter's own stream owns it)."""
-        super().close()
-
 
 def outliving(stream):
     """``stream`` (sys.stdout or sys.stderr of the process) as a text stream on the same

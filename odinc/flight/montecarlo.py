@@ -331,8 +331,8 @@ def flown_clearance(bulb, t_s: np.ndarray, position_m: np.ndarray, velocity_m_s:
     1-Lipschitz in the centre, so by at most max |ṗ| h / 2 below the smaller of the two),
     the gap of the interval's cubic Hermite interpolant of the centre (its error
     h⁴ |p⁗| / 384, micrometres at 2 Hz) at :data:`CLEARANCE_POINTS` points. The 2 Hz
-    samples alone missed a run's closest approach by up to 1.4 mm (0.0994 m flown, 0.1001 m
-    sampled: a contact not counted; found by an audit)."""
+    samples alone missed runs' closest approaches by up to 14 mm, and one run flown 0.0994 m
+    from the bulb was sampled at 0.1001 m: a contact not counted (found by an audit)."""
     from odinc.model.bulb import clearance
 
     gap = clearance(bulb, position_m, vehicle_radius_m)
