@@ -148,6 +148,32 @@ def wrap_angle(a):
     return np.remainder(np.asarray(a, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
 
 
+def euler_difference(a, b) -> np.ndarray:
+    """Roll, pitch, yaw ``a`` minus ``b`` (rad, arrays of shape (3, ...)), each wrapped to
+    [−π, π), in whichever of ``a``'s two Euler triples is nearer ``b`` in its largest
+    component: (φ, θ, ψ) and (φ + π, π − θ, ψ + π) are one rotation (Eq. 1's ZYX angles).
+
+    The difference of the triples as the integrator's quaternions give them (|θ| ≤ π/2)
+    and the plan's (which may pitch past ±90°) read 180° where the two rotations are a few
+    degrees apart: a pitch of 91° against a flown 66.5° is (180°, 22.5°, 180°) off, and
+    (0°, 24.5°, 0°) in the other triple. Where the plain difference is under 90° in every
+    component it is returned unchanged (the other triple's roll and yaw differences are then
+    over 90°).
+
+    Examples
+    --------
+    >>> a = np.radians([[0.0], [66.5], [0.0]]); b = np.radians([[180.0], [89.0], [180.0]])
+    >>> np.round(np.degrees(euler_difference(a, b)).ravel(), 6).tolist()
+    [0.0, 24.5, 0.0]
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    plain = wrap_angle(a - b)
+    other = wrap_angle(np.stack([a[0] + np.pi, np.pi - a[1], a[2] + np.pi]) - b)
+    nearer = np.max(np.abs(other), axis=0) < np.max(np.abs(plain), axis=0)
+    return np.where(nearer, other, plain)
+
+
 def wrap_angle_float(angle_rad: float) -> float:
     """One angle (rad) wrapped to (−π, π] in plain float arithmetic.
 

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from odinc._numeric import SAME_INSTANT_S, readonly, wrap_angle
+from odinc._numeric import SAME_INSTANT_S, euler_difference, readonly
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.schedule.plateaus import Schedule, plan_clock
@@ -234,7 +234,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
 
     eta, _, _ = plan.sample(tau)
     pos_err = np.linalg.norm(simulated[:3] - eta[:3], axis=0)
-    att_err = np.degrees(np.max(np.abs(wrap_angle(simulated[3:] - eta[3:])), axis=0))
+    att_err = np.degrees(np.max(np.abs(euler_difference(simulated[3:], eta[3:])), axis=0))
     n_path = max(2, math.ceil(plan.duration_s / PATH_STEP_S) + 1)
     path, _, _ = plan.sample(np.linspace(0.0, plan.duration_s, n_path))
     dev, resolution = path_deviation(path[:3], simulated[:3])
@@ -251,7 +251,7 @@ def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: n
         t_s=float(ends[-1]),
         duration_s=float(t[-1] - ends[-1]),
         position_drift_m=readonly(simulated[:3, -1] - simulated[:3, i_end]),
-        attitude_change_deg=readonly(np.degrees(wrap_angle(simulated[3:, -1] - simulated[3:, i_end]))),
+        attitude_change_deg=readonly(np.degrees(euler_difference(simulated[3:, -1], simulated[3:, i_end]))),
         velocity=readonly(velocity[:, -1]),
     )
     return Comparison(tuple(legs), tracking, release, readonly(tau), readonly(eta))

@@ -18,11 +18,11 @@ import numpy as np
 
 from odinc._numeric import (
     CSV_TIME_RESOLUTION_S,
+    euler_difference,
     merged_times,
     off_event_samples,
     readonly,
     sorted_unique,
-    wrap_angle,
 )
 from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission, nominal_flight
@@ -504,7 +504,7 @@ def fly(
         velocity=readonly(velocity),
         control=readonly(run.control[:, keep]),
         position_error_m=readonly(np.linalg.norm(simulated[:3] - planned[:3], axis=0)),
-        attitude_error_rad=readonly(wrap_angle(simulated[3:] - planned[3:])),
+        attitude_error_rad=readonly(euler_difference(simulated[3:], planned[3:])),
         stats=run.stats,
         notes=_notes(compiled, p, control_kind) + _surface_note(t, simulated[2]),
         method=compiled.method,

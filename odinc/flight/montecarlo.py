@@ -12,7 +12,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
-from odinc._numeric import readonly, wrap_angle
+from odinc._numeric import euler_difference, readonly, wrap_angle
 from odinc._record import Record, record
 from odinc.compiler.pipeline import CompiledMission
 from odinc.errors import TooLargeError
@@ -386,7 +386,7 @@ def _fly_chunk(job: _Chunk) -> _ChunkResult:
     planned = job.planned
     simulated = np.concatenate([batch.position_m, batch.attitude_rad])  # (6, S, K)
     pos_err = np.linalg.norm(simulated[:3] - planned[:3, :, None], axis=0)
-    att_err = np.max(np.abs(wrap_angle(simulated[3:] - planned[3:, :, None])), axis=0)
+    att_err = np.max(np.abs(euler_difference(simulated[3:], planned[3:, :, None])), axis=0)
     out = {name: np.full(runs, np.nan) for name in RUN_RECORDS}
     # The final error where the last leg ends (as one flight's leg ends; the release after
     # it is the nominal flight's to show).

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from odinc._numeric import wrap_angle
+from odinc._numeric import euler_difference, wrap_angle
 
 if TYPE_CHECKING:  # the flight views load the simulator; a coverage plot needs neither
     from odinc.compiler.survey.clearance import SurveyReport
@@ -234,7 +234,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
     planned_deg = _angles_deg(planned)
     # Attitudes as the plan plus each run's wrapped deviation: percentiles are then free of
     # the ±180° cut.
-    deviation = wrap_angle(mc.simulated[3:] - planned[3:, :, None])
+    deviation = euler_difference(mc.simulated[3:], planned[3:, :, None])
     angles = planned_deg[:, :, None] + np.degrees(deviation)
     band_pos = np.percentile(mc.simulated[:3], PERCENTILES, axis=2)  # (3 pct, 3, S)
     band_att = np.percentile(angles, PERCENTILES, axis=2)

@@ -399,3 +399,28 @@ def test_a_refusal_prints_the_figure_above_the_limit_it_exceeds():
     flight = SimpleNamespace(final_position_error_m=0.30000004, final_attitude_error_rad=0.0)
     assert _tolerance_failures(flight, None, 0.3, None) == [
         "final position error 0.30000004 m exceeds --tolerance-m 0.3"]
+
+
+def test_a_pitch_past_90_deg_reads_its_true_final_attitude_error(tmp_path):
+    """A rotate from pitch 89° to 91°: the plan's end is written (180°, 89°, 180°), the flown
+    final attitude (the release drops the pitch) has |θ| ≤ 90° from the quaternion. The final
+    error is the Euler difference in the equivalent triple, which for this pure pitch is the
+    rotation angle between the two attitudes (the oracle, from their matrices), about 24°;
+    the plain wrapped difference read 180° and failed ``--tolerance-deg 30``. The release's
+    turn is the same angle (the leg end is reached to 1e-6°)."""
+    from odinc.model.kinematics import rotation_from_euler
+
+    path = tmp_path / "pitch.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nstart:\n  position_m: [0, 0, 2]\n"
+                    "  attitude_deg: [0, 89, 0]\nlegs:\n  - kind: rotate\n    axis: pitch\n"
+                    "    angle_deg: 2\n    duration_s: 10\n", encoding="utf-8")
+    r = invoke(path, "--format", "json", "--tolerance-deg", 30)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.stdout)
+    planned = rotation_from_euler(np.radians(out["planned_final"]["attitude_deg"]))
+    flown = rotation_from_euler(np.radians(out["simulated_final"]["attitude_deg"]))
+    angle_deg = math.degrees(math.acos(min(1.0, (np.trace(planned.T @ flown) - 1.0) / 2.0)))
+    assert 10 < angle_deg < 30
+    assert out["final_error"]["attitude_deg"] == pytest.approx(angle_deg, abs=0.01 * DEG)
+    assert max(map(abs, out["release"]["attitude_change_deg"])) == pytest.approx(
+        angle_deg, abs=0.01 * DEG)

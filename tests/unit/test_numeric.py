@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from odinc._numeric import (
+    euler_difference,
     SAME_INSTANT_S,
     NamedRows,
     frozen,
@@ -122,6 +123,36 @@ def test_the_ends_of_the_wrapped_ranges():
     assert float(wrap_angle(math.pi)) == -math.pi and float(wrap_angle(-math.pi)) == -math.pi
     assert wrap_angle_float(-math.pi) == math.pi and wrap_angle_float(math.pi) == math.pi
     assert wrap_angle_float(3 * math.pi) == math.pi and float(wrap_angle(3 * math.pi)) == -math.pi
+
+
+angles = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
+
+
+@settings(max_examples=200)
+@given(st.tuples(angles, angles, angles), st.tuples(angles, angles, angles))
+def test_the_euler_difference_is_of_one_rotation_and_never_larger_than_the_plain_one(a, b):
+    """b + euler_difference(a, b) is a's rotation (R(φ, θ, ψ) = R(φ + π, π − θ, ψ + π), Eq. 1's
+    ZYX angles); its largest component is never larger than the plain wrapped difference's,
+    and is that one where that is under 90° in every component."""
+    from odinc.model.kinematics import rotation_from_euler
+
+    a, b = np.array(a), np.array(b)
+    d = euler_difference(a, b)
+    plain = wrap_angle(a - b)
+    assert np.abs(d).max() <= np.abs(plain).max() and np.all(np.abs(d) <= math.pi)
+    np.testing.assert_allclose(rotation_from_euler(b + d), rotation_from_euler(a), atol=1e-9)
+    if np.abs(plain).max() < 0.5 * math.pi:
+        assert np.array_equal(d, plain)
+
+
+def test_a_pitch_past_90_deg_is_compared_in_the_equivalent_triple():
+    """The integrator's angles keep |θ| ≤ 90°: a flown pitch of 66.5° against a planned 91°,
+    written (180°, 89°, 180°), is 24.5° off in pitch, not 180° in roll and yaw; element-wise
+    on (3, N) arrays, each column in its own triple."""
+    flown = np.radians([[0.0, 0.0], [66.5, 10.0], [0.0, 0.0]])
+    planned = np.radians([[180.0, 0.0], [89.0, 20.0], [180.0, 0.0]])
+    d = np.degrees(euler_difference(flown, planned))
+    np.testing.assert_allclose(d, [[0.0, 0.0], [24.5, -10.0], [0.0, 0.0]], atol=1e-9)
 
 
 def _merged_brute_force(grids, tol):

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from odinc._numeric import readonly, wrap_angle
+from odinc._numeric import euler_difference, readonly
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots
@@ -186,11 +186,10 @@ def release_state(model, layout, values, plan_end_position, plan_end_rotation, r
     w = np.stack([values[:, -1], np.zeros(6)], axis=1)
     run = simulate(model, PiecewiseLinearControl(t, w), r, plan_end_position, start,
                    np.array([r]), rtol=rtol, atol=atol)
-    d_att = run.attitude_rad[:, -1] - start
     return ReleaseState(
         duration_s=float(r),
         position_drift_m=readonly(run.position_m[:, -1] - plan_end_position),
-        attitude_change_rad=readonly(wrap_angle(d_att)),
+        attitude_change_rad=readonly(euler_difference(run.attitude_rad[:, -1], start)),
         velocity=readonly(run.velocity[:, -1]),
     )
 
