@@ -16,9 +16,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from odinc._numeric import (
-    euler_difference,
     SAME_INSTANT_S,
     NamedRows,
+    euler_difference,
     frozen,
     merged_times,
     off_event_samples,
