@@ -384,8 +384,15 @@ def simulate_command(
     from odinc.report.flight_views import flight_text, monte_carlo_text, monte_carlo_verdict
     from odinc.report.json_output import to_json
 
+    # The continuous control flies no upload schedule: its shooting fit would be work for
+    # nothing (three quarters of the full survey's command) and a fit that fails would
+    # refuse a flight that does not need it. The Eq. 18 schedule is compiled instead (its
+    # knots are comparison samples, as every schedule's are).
+    continuous = control is ControlKind.continuous
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof,
-                                        workers=opts.workers, dask_address=opts.executor)
+                                        workers=opts.workers, dask_address=opts.executor,
+                                        fit=not continuous)
+    declared = method.value if method is not None else loaded.mission.discretise.method
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback
@@ -407,6 +414,10 @@ def simulate_command(
             opts.perturbation, feedback=on_board))
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
+    if continuous and declared == "shooting":
+        import dataclasses
+
+        flight = dataclasses.replace(flight, notes=flight.notes + (UNFITTED_NOTE,))
     contact = _contact_line(flight)
     if contact is not None and not allow_contact:
         echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
@@ -443,6 +454,11 @@ def simulate_command(
         for line in failures:
             echo(f"{name}: {line}", err=True)
         raise typer.Exit(1)
+
+
+#: The note of a continuous flight of a mission whose method is shooting.
+UNFITTED_NOTE = ("the continuous control flies no upload schedule: the shooting fit is not run "
+                 "(-c pwc and -c thrusters fly the fitted schedule)")
 
 
 def _contact_line(flight: "Flight") -> str | None:

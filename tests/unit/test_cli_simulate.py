@@ -424,3 +424,28 @@ def test_a_pitch_past_90_deg_reads_its_true_final_attitude_error(tmp_path):
     assert out["final_error"]["attitude_deg"] == pytest.approx(angle_deg, abs=0.01 * DEG)
     assert max(map(abs, out["release"]["attitude_change_deg"])) == pytest.approx(
         angle_deg, abs=0.01 * DEG)
+
+
+def test_the_continuous_control_is_flown_without_a_shooting_fit(tmp_path):
+    """``-c continuous`` flies the Eq. 15 control, no upload schedule: the mission's shooting
+    fit is not run, so a mission whose fit fails (a settle to roll −180° from level: the
+    hold wrench there has no roll moment, and near inverted the open-loop vehicle is an
+    unstable pendulum; ``compile`` and ``-c pwc`` refuse it) is flown, with a note saying so,
+    and the report is that of ``--method impulse`` (whose Eq. 18 knots are comparison
+    samples, as the compiled schedule's are) but for that note."""
+    from odinc.cli.simulate import UNFITTED_NOTE
+
+    path = tmp_path / "roll.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nstart: {position_m: [0, 0, 2]}\nlegs:\n"
+                    "  - kind: settle\n    attitude_deg: [-180, 0, 0]\n    duration_s: 10\n",
+                    encoding="utf-8")
+    r = invoke(path, "-c", "continuous", "-f", "json")
+    assert r.exit_code == 0, r.output
+    shot = json.loads(r.stdout)
+    assert shot["notes"][-1] == UNFITTED_NOTE
+    impulse = json.loads(invoke(path, "-c", "continuous", "-f", "json", "--method",
+                                "impulse").stdout)
+    assert UNFITTED_NOTE not in impulse["notes"]
+    shot["notes"] = shot["notes"][:-1]
+    assert shot == impulse
+    assert invoke(path, "-c", "pwc").exit_code == 1  # the fit fails: the schedule is refused
