@@ -6,6 +6,7 @@ so that an upload file can be tied to its mission and checked before a dive
 from __future__ import annotations
 
 import hashlib
+import math
 from collections.abc import Callable
 from typing import TextIO, cast
 
@@ -295,12 +296,17 @@ def _depth_ok(raw: bytes, limit: int) -> bool:
     return True
 
 
+#: Digits of an integer in a manifest at most (its counts and byte sizes have under 20).
+MANIFEST_MAX_DIGITS = 100
+
+
 def parse_manifest(raw: bytes) -> Manifest:
     """The manifest in the bytes ``raw``, checked; :class:`ManifestError` (one line, the
     field path first) when it is not one odinc writes.
 
     Refused: text that is not UTF-8 JSON, nesting deeper than :data:`MANIFEST_MAX_DEPTH`,
-    a key given twice, NaN or Infinity, a wrong ``manifest_version``, a field of the wrong
+    a key given twice, NaN or Infinity, a number beyond a float's range (``1e999``) or an
+    integer of more than :data:`MANIFEST_MAX_DIGITS` digits, a wrong ``manifest_version``, a field of the wrong
     type, a SHA-256 that is not 64 lower-case hex digits, and an output name that is not a
     plain file name of the manifest's directory (``/``, ``..``, NUL, a control character).
     """
@@ -319,9 +325,22 @@ def parse_manifest(raw: bytes) -> Manifest:
     def constant(name):
         raise ManifestError(f"{name}: not a number JSON allows")
 
+    def number(text):  # 1e999 is valid JSON, and inf as a float: refused as NaN is
+        value = float(text)
+        if not math.isfinite(value):
+            head = text if len(text) <= 24 else text[:24] + "..."
+            raise ManifestError(f"{head}: beyond the range of a float")
+        return value
+
+    def integer(text):  # Python refuses over 4300 digits with a ValueError of its own
+        if len(text) > MANIFEST_MAX_DIGITS:
+            raise ManifestError(f"an integer of {len(text)} digits (at most {MANIFEST_MAX_DIGITS})")
+        return int(text)
+
     try:
         text = raw.decode("utf-8")
-        data = json.loads(text, object_pairs_hook=pairs, parse_constant=constant)
+        data = json.loads(text, object_pairs_hook=pairs, parse_constant=constant,
+                          parse_float=number, parse_int=integer)
     except UnicodeDecodeError as exc:
         raise ManifestError(f"not UTF-8 text (byte {exc.start})") from None
     except RecursionError:  # not reached after _depth_ok; kept for safety of the parser
