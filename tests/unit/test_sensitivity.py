@@ -214,3 +214,76 @@ def test_the_end_alone_comes_backwards_and_agrees_with_the_forward_pass():
     assert np.abs(backwards[:, 0, :6]).max() > 0  # the entry's columns too
     np.testing.assert_allclose(backwards[:, 0], forwards[:, 1],
                                atol=1e-9 * np.abs(forwards[:, 1]).max())
+
+
+def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flights(monkeypatch):
+    """A 30 t vehicle with ODIN's inertia, centre of gravity and buoyancy scaled to its weight
+    (found by an attack): its roll/pitch pendulum is stiff, ω = √(W z_G / J) ≈ 20 rad/s
+    against ODIN's 1.3, so on the 0.2 s nodes h ω ≈ 3.9, past the classical Runge–Kutta
+    step's stability (2.8), and the derivatives of a 200 s leg overflowed ("cannot be
+    flown", exit 1). The nodes are made finer until h √‖A_m A_0‖∞ is
+    :data:`sensitivity.NODE_RATE`, and the leg is flown again for them (two flights). The
+    derivatives of a 20 s move's end state in its first plateau's pitch moment (the swing,
+    64 periods later) and surge (the move) are then those of central differences of flights
+    at 1e-11: the step's phase error is about (h ω)⁴ per period, measured 2.3e-3 of the
+    column's largest entry at 0.1 (and 1.3e-2 at 0.15, 0.21 at 0.3: fourth order); the
+    oracle's step is 0.01 N·m, whose own error at 1e-3 N·m was 5e-4."""
+    vehicle = {"preset": "odin", "mass_kg": 30000, "weight_n": 294300.0,
+               "buoyancy_n": 294301.3}
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 20}],
+                                vehicle=vehicle, start={"position_m": [0, 0, 3]}),
+                        coverage=False, allocate=False)
+    layout = plateau_layout(c.schedule, 2, 2.0)
+    leg = shooting_legs(c.plan, layout)[0]
+    values = layout.value.copy()
+    t, w = leg_knots(layout, leg, values)
+    duration = leg.t1_s - leg.t0_s
+    samples = np.array([duration])
+    columns = 1 + leg.plateaus.size
+    steps_s = []
+    real = sensitivity._flown_sensitivities
+    monkeypatch.setattr(sensitivity, "_flown_sensitivities",
+                        lambda *a: steps_s.append(a[-2]) or real(*a))
+    _states, d = flown_sensitivities(c.model, t, w, knot_owners(layout, leg), columns,
+                                     leg.start_position_m, leg.start_attitude_rad, samples,
+                                     TIGHT, 1.0)
+    assert steps_s[0] == sensitivity.NODE_STEP_S and len(steps_s) == 2
+    assert steps_s[1] < sensitivity.NODE_STEP_S / 30
+    step = 10 * STEP
+    for component, column in ((4, 10), (0, 6)):
+        flown = []
+        for sign in (1.0, -1.0):
+            moved = values.copy()
+            moved[component, int(leg.plateaus[0])] += sign * step
+            tm, wm = leg_knots(layout, leg, moved)
+            run = simulate(c.model, PiecewiseLinearControl(tm, wm), duration, leg.start_position_m,
+                           leg.start_attitude_rad, samples, rtol=TIGHT, atol=TIGHT)
+            flown.append(np.concatenate([run.position_m, run.quaternion, run.velocity]))
+        expected = (flown[0] - flown[1]) / (2.0 * step)
+        assert np.abs(expected).max() > 1e-8
+        np.testing.assert_allclose(d[:, :, column], expected,
+                                   atol=5e-3 * np.abs(expected).max() + 1e-12,
+                                   err_msg=str(column))
+
+
+def test_odins_legs_keep_their_nodes(monkeypatch):
+    """ODIN's fastest motions stay under :data:`sensitivity.STIFF_NODE_RATE` on the default
+    nodes (0.30 on the full survey and the paper's missions): a fast surge (1.5 m in 4 s)
+    and a 90° yaw in 4 s from a start tilted 10° and −15° are linearised on that grid, each
+    leg flown once."""
+    c = compile_mission(mission([{"kind": "translate", "delta_m": [1.5, 0, 0], "duration_s": 4},
+                                 {"kind": "rotate", "axis": "yaw", "angle_deg": 90,
+                                  "duration_s": 4}],
+                                start={"position_m": [0, 0, 2], "attitude_deg": [10, -15, 0]}),
+                        coverage=False, allocate=False)
+    layout = plateau_layout(c.schedule, 2, 2.0)
+    steps_s = []
+    real = sensitivity._flown_sensitivities
+    monkeypatch.setattr(sensitivity, "_flown_sensitivities",
+                        lambda *a: steps_s.append(a[-2]) or real(*a))
+    for leg in shooting_legs(c.plan, layout):
+        t, w = leg_knots(layout, leg, layout.value)
+        flown_sensitivities(c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
+                            leg.start_position_m, leg.start_attitude_rad,
+                            np.array([leg.t1_s - leg.t0_s]), TIGHT, 1.0)
+    assert steps_s == [sensitivity.NODE_STEP_S] * 2

@@ -36,6 +36,24 @@ from odinc.model.kinematics import quaternion_to_rotation, skew
 #: (median 2.5·10⁻⁵) of those on nodes 0.02 s apart, and 1·10⁻⁵ at 0.1 s; a Jacobian's
 #: own error (the flight's tolerance, the linearisation) is larger.
 NODE_STEP_S = 0.2
+#: The largest h √‖A_m A_0‖∞ (h an interval, A at its middle and start: a bound of h ρ(A),
+#: ρ the fastest rate of the linearised motion, 1/s) on the nodes of :data:`NODE_STEP_S`
+#: before the variational equations are stepped on finer nodes. ODIN's legs reach 0.30 (its
+#: roll/pitch pendulum; the full survey, the paper's missions); the classical Runge–Kutta
+#: step is unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity
+#: swings at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg
+#: (found by an attack).
+STIFF_NODE_RATE = 0.4
+#: What h √‖A_m A_0‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per
+#: period, and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move
+#: (64 periods) has derivatives within 2.3·10⁻³ of central differences of flights at 0.1,
+#: 1.3·10⁻² at 0.15 and 0.21 at 0.3 (tests/unit/test_sensitivity.py).
+NODE_RATE = 0.1
+#: Times a leg's nodes are made finer at most (the node spacing divided by up to
+#: :data:`MAX_NODE_REFINEMENT` in all; past that the derivatives are what they are, and a
+#: flight whose variational equations still overflow cannot be linearised).
+NODE_REFINEMENTS = 2
+MAX_NODE_REFINEMENT = 64
 #: Central-difference step of the dynamics' partial derivatives (its truncation error is
 #: nil: f is quadratic in the twist but for |v|v's second derivative at v = 0).
 PARTIAL_STEP = 1e-6
@@ -44,12 +62,13 @@ PARTIAL_STEP = 1e-6
 NODE_BLOCK = 2048
 
 
-def _nodes(knots_s: np.ndarray, samples_s: np.ndarray, duration_s: float) -> np.ndarray:
+def _nodes(knots_s: np.ndarray, samples_s: np.ndarray, duration_s: float,
+           step_s: float = NODE_STEP_S) -> np.ndarray:
     """Every knot and sample in [0, duration_s], with nodes between them at most
-    :data:`NODE_STEP_S` apart (N + 1,)."""
+    ``step_s`` apart (N + 1,)."""
     marks = sorted_unique(np.clip(np.concatenate([[0.0, duration_s], knots_s, samples_s]),
                                   0.0, duration_s))
-    counts = np.maximum(1, np.ceil(np.diff(marks) / NODE_STEP_S).astype(int))
+    counts = np.maximum(1, np.ceil(np.diff(marks) / step_s).astype(int))
     starts = np.repeat(marks[:-1], counts)
     widths = np.repeat(np.diff(marks) / counts, counts)
     steps = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
@@ -104,7 +123,10 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     """The classical Runge–Kutta step of Ṡ = A S + [0; B] u on each interval as matrices:
     with A at the interval's start, middle and end (a[0::2], a[1::2], a[2::2] of
     (2N + 1, 12, 12)) and u at those points, S' = M S + N₀ u₀ + N_m u_m + N₁ u₁. Returns
-    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6).
+    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6), and √‖A_m A_0‖∞ (N,), 1/s: a bound of the
+    fastest rate of the motion on each interval (ρ(A)² = ρ(A²) ≤ ‖A²‖; exact for an
+    undamped oscillator's A = [[0, 1], [−ω², 0]]), which the step's stability asks to be
+    small against 1/h.
 
     The stages k_j = A_j (S + c_j k_{j−1}) + [0; B] u_j, written out for each part: with
     F = [0; B] (12, 6), k₁ = (A₀, F, 0, 0) in (S, u₀, u_m, u₁), and so on."""
@@ -114,7 +136,8 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     force = np.zeros((12, 6))
     force[6:] = b
     am_f = am[:, :, 6:] @ b  # A_m F
-    k2s = am + half * (am @ a0)
+    square = am @ a0
+    k2s = am + half * square
     k2u0 = half * am_f
     k3s = am + half * (am @ k2s)
     k3u0 = half * (am @ k2u0)
@@ -127,7 +150,7 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     n0 = sixth * (force + 2.0 * k2u0 + 2.0 * k3u0 + k4u0)
     nm = sixth * (2.0 * force + 2.0 * k3um + k4um)
     n1 = sixth * force
-    return m, n0, nm, n1
+    return m, n0, nm, n1, np.sqrt(np.abs(square).sum(axis=2).max(axis=1))
 
 
 def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.ndarray,
@@ -136,6 +159,10 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                         max_step_s: float, atol: float | None = None):
     """The flight under the piecewise linear control (``knots_s`` (K,), ``wrench_n`` (6, K),
     from rest at the start pose) and its derivatives in the control's values.
+
+    The variational equations are stepped on nodes :data:`NODE_STEP_S` apart, or, where
+    the motion is faster than those resolve (h √‖A_m A_0‖∞ over :data:`STIFF_NODE_RATE`:
+    a heavy vehicle's stiff pendulum), on finer ones, the leg flown again for them.
 
     Parameters
     ----------
@@ -154,10 +181,36 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         Their first-order change per unit change of each value's component: positions and
         twists directly, the quaternion as ½ q ⊗ (0, δθ).
     """
+    step = NODE_STEP_S
+    for refinement in range(NODE_REFINEMENTS + 1):
+        try:
+            return _flown_sensitivities(model, knots_s, wrench_n, owners, columns,
+                                        start_position_m, start_attitude_rad, samples_s, rtol,
+                                        max_step_s, atol, step, refinement < NODE_REFINEMENTS)
+        except _TooStiff as exc:  # flown again, on nodes as fine as its motion asks
+            step = max(NODE_STEP_S / MAX_NODE_REFINEMENT, step * NODE_RATE / exc.rate)
+    raise AssertionError("unreachable: the last refinement does not check the nodes")
+
+
+class _TooStiff(Exception):
+    """The nodes are too far apart for the motion: the largest h √‖A_m A_0‖∞ (``rate``)
+    is over :data:`STIFF_NODE_RATE`."""
+
+    def __init__(self, rate: float):
+        super().__init__(rate)
+        self.rate = rate
+
+
+def _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
+                         start_attitude_rad, samples_s, rtol, max_step_s, atol, step_s: float,
+                         check: bool):
+    """:func:`flown_sensitivities` on nodes at most ``step_s`` apart; with ``check``,
+    :class:`_TooStiff` where they are too far apart for the motion (before any is stepped
+    when a block's first intervals show it; at worst in the last block)."""
     from odinc.integrate.kernel import simulate
 
     duration = float(samples_s[-1])
-    nodes = _nodes(knots_s, samples_s, duration)
+    nodes = _nodes(knots_s, samples_s, duration, step_s)
     h = np.diff(nodes)
     times = np.empty(2 * nodes.size - 1)
     times[0::2] = nodes
@@ -178,7 +231,11 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         control = np.stack([np.interp(times[points], knots_s, w, left=0.0, right=0.0)
                             for w in wrench_n])
         a, b = _system(model, rotation, run.velocity[:, points], control)
-        m, n0, nm, n1 = _steps(a, h[k0:k1], b)
+        m, n0, nm, n1, rate = _steps(a, h[k0:k1], b)
+        if check:
+            worst = float((h[k0:k1] * rate).max())
+            if worst > STIFF_NODE_RATE:
+                raise _TooStiff(worst)
         phi = _basis(knots_s, owners, columns, times[points])  # (2 B + 1, C)
         live = (phi[0:-1:2] + phi[1::2] + phi[2::2]) > 0  # (B, C)
         lo = np.where(live.any(axis=1), np.argmax(live, axis=1), columns)
