@@ -16,9 +16,10 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     the mission's ``lost_dof`` (``--lost-dof``); ``coverage``, ``samples`` and ``allocate`` are
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
     summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
-    mission whose method is ``shooting`` is compiled with ``impulse`` (the Eq. 18 schedule
-    the fit starts from: ``odinc plan``'s preview). ``before(loaded)``, when given, runs
-    between the two (compile refuses its outputs that are not regular files there).
+    mission whose method is ``shooting`` is planned as for the fit and given the Eq. 18
+    schedule the fit starts from (``odinc plan``'s preview; ``compile_mission``'s ``fit``).
+    ``before(loaded)``, when given, runs between the two (compile refuses its outputs that
+    are not regular files there).
     ``workers`` and ``dask_address`` (``--workers``, ``--executor``, checked by
     :func:`odinc.cli.options.parallel_options`) are where the shooting fit's flights go;
     ``reference`` flies NAME.reference.csv's nominal flight there too (``compile``)."""
@@ -35,16 +36,15 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
         mission = mission.with_discretise(method=method.value)
     if lost_dof is not None:
         mission = mission.with_lost_dof(lost_dof.value)
-    if not fit and mission.discretise.method == "shooting":
-        mission = mission.with_discretise(method="impulse")
     _refuse_loops_that_cannot_act(mission, loaded)
     from odinc.cli.progress import progress_for
 
-    bar = progress_for(f"{path.name}: shooting fit") if mission.discretise.method == "shooting" else None
+    fitted = fit and mission.discretise.method == "shooting"
+    bar = progress_for(f"{path.name}: shooting fit") if fitted else None
     try:
         compiled = compile_mission(mission, coverage=coverage, samples=samples, allocate=allocate,
                                    progress=bar, workers=workers, dask_address=dask_address,
-                                   reference=reference)
+                                   reference=reference, fit=fit)
     except MissionError as exc:
         raise exc.located(loaded.source.locate) from None
     except InfeasibleError as exc:  # rank lost, or no `auto` duration fits (issue #3)

@@ -255,7 +255,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                     allocate: bool = True,
                     progress: Callable[[float, int, int], None] | None = None,
                     workers: int = 1, dask_address: str | None = None,
-                    reference: bool = False) -> CompiledMission:
+                    reference: bool = False, fit: bool = True) -> CompiledMission:
     """Plan, control, discretise and allocate a validated mission (Algorithm 1, steps 2–8).
 
     ``duration_s: auto`` legs get their durations first; the returned ``mission`` holds
@@ -302,6 +302,13 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         Fly the final schedule's nominal flight too (``reference``, NAME.reference.csv:
         ``odinc compile``). With ``--workers`` it flies in a worker while this process
         measures the coverage.
+    fit : bool
+        With ``method: shooting``, fit the schedule. Without, the mission is planned as for
+        the fit (the pieces ``lost_dof: replan`` inserts are as long as the fit needs,
+        :func:`odinc.compiler.failures.replan.fit_floor_s`) and its schedule is the Eq. 18
+        one the fit would start from (``shooting`` None): ``odinc plan``'s preview, and
+        ``simulate -c continuous``, which flies no schedule. What only the fit decides (an
+        ``auto`` leg lengthened for the fitted plateaus, the fit's own size limits) is not.
     """
     spec = mission_record(mission)
     if spec.survey is not None:  # geometric legs: their size before any is built (issue #13)
@@ -328,12 +335,12 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     survey, flown = None, None
     from odinc.integrate.executors import IN_PROCESS, JobPool
 
-    fitted = d.method == "shooting"
+    fitted = d.method == "shooting" and fit
     undone = (0, 0)  # flights and batch runs of the fits an `auto` leg's lengthening redid
     with JobPool(workers, dask_address) if fitted else nullcontext(IN_PROCESS) as pool:
         for refits in itertools.count():
             plan, nearest, impulse, shooting = _planned(spec, model, layout, rewrite, pool,
-                                                        progress)
+                                                        progress, fitted)
             if shooting is None or not auto_durations:
                 break
             # `auto` legs judged on the fitted plateaus: lengthened (and all fitted again)
@@ -381,17 +388,17 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
 
 def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
              rewrite: Callable | None, pool: Any,
-             progress: Callable[[float, int, int], None] | None) -> tuple:
+             progress: Callable[[float, int, int], None] | None, fitted: bool) -> tuple:
     """The plan of ``spec`` (its size, flow samples and clearance checked), its Eq. 18
-    schedule, and with ``discretise.method: shooting`` its fit (:func:`compile_mission`'s
-    steps 2–5, before any allocation): (plan, nearest approach to the bulb or None,
-    impulse schedule, ShootingResult or None)."""
+    schedule, and when ``fitted`` (``discretise.method: shooting``, not a preview) its fit
+    (:func:`compile_mission`'s steps 2–5, before any allocation): (plan, nearest approach
+    to the bulb or None, impulse schedule, ShootingResult or None)."""
     plan = plan_mission(spec, rewrite=rewrite)
     d = spec.discretise
     rate = d.sample_rate_hz
     _check_size(plan.duration_s, rate, ramps_lower_bound_s(len(plan.legs), d))  # geometric, auto legs
     _check_flow_samples(plan, rate)
-    if d.method == "shooting":
+    if fitted:
         _check_fit_length(plan)
     if spec.survey_problem is not None:
         raise MissionError(spec.survey_problem)
@@ -403,7 +410,7 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
     _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
-    if d.method != "shooting":
+    if not fitted:
         return plan, nearest, impulse, None
     from odinc.compiler.shooting.fit import refine_schedule  # flies the model: only here
 

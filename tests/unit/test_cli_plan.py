@@ -150,3 +150,39 @@ def test_plan_plot_draws_the_sampled_poses_with_the_bulb_if_any(tmp_path, monkey
     _, with_bulb = load_and_compile(Path(_file(tmp_path, BULB, "b.yaml")))
     plan_module.plan_plot(with_bulb, "b")
     assert seen[-1][4] is with_bulb.survey.setup.bulb and seen[-1][4] is not None
+
+
+def test_the_preview_plans_the_legs_the_fit_flies(tmp_path):
+    """With H1 and H3 failed and ``lost_dof: replan``, a diagonal move is flown turned, the
+    turns in and out inserted with ``auto`` durations; for the shooting fit each must be as
+    long as the fit needs in the working thrusters' span of rank r (:func:`fit_floor_s`:
+    p = ⌈⌈12 / r⌉ / 2⌉ parts of each of its two Eq. 18 plateaus, longer than
+    2 (p − 1) max_plateau_s, plus two ramps; r = 5 here, p = 2: 2 × 2 s + 2 × 0.9 s = 5.8 s,
+    max_plateau_s and ramp_s the defaults). The preview (no fit) showed the
+    Eq. 18 durations (0.44 s, a plan of 30.9 s) while compile, table and simulate fly 5.8 s
+    (41.6 s; found by an attack); ``--method impulse`` still plans the short turns."""
+    from odinc.compiler.build import thruster_layout
+    from odinc.compiler.failures.replan import fit_floor_s
+    from odinc.compiler.pipeline import mission_record
+    from odinc.mission.load import load_mission
+
+    path = tmp_path / "f.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nthrusters: {failed: [H1, H3]}\nlost_dof: replan\n"
+                    "start: {position_m: [0, 0, 2]}\nlegs:\n"
+                    "  - {kind: translate, delta_m: [2, 1, 0.5], duration_s: 20}\n"
+                    "  - {kind: rotate, axis: yaw, angle_deg: 45, duration_s: 10}\n",
+                    encoding="utf-8")
+    view = json.loads(runner.invoke(app, ["plan", str(path), "-f", "json"]).stdout)
+    assert view["fitted"] is False and view["method"] == "impulse"
+    turns = [leg["duration_s"] for leg in view["legs"] if leg["origin"] == "translate"
+             and leg["kind"] == "rotate"]
+    m = load_mission(path).mission
+    rank = thruster_layout(m).rank
+    floor = fit_floor_s(mission_record(m), rank)
+    assert rank == 5
+    assert floor == pytest.approx(5.8) and turns == [pytest.approx(floor)] * 2
+    assert view["plan_duration_s"] == pytest.approx(20 + 10 + 2 * floor)
+    impulse = json.loads(runner.invoke(app, ["plan", str(path), "-f", "json", "--method",
+                                             "impulse"]).stdout)
+    assert all(leg["duration_s"] < 1.0 for leg in impulse["legs"] if leg["kind"] == "rotate"
+               and leg["origin"] == "translate")
