@@ -30,7 +30,7 @@ from odinc.compiler.plan.flows import Plan
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule.plateaus import Schedule, discretise
 from odinc.compiler.thrusts.feasibility import check_reachable
-from odinc.errors import MissionError, Problem
+from odinc.errors import InfeasibleError, MissionError, Problem
 from odinc.mission.limits import auto_legs, ramps_lower_bound_s, size_problem
 from odinc.model.dynamics import VehicleModel
 from odinc.model.thrusters import ThrusterLayout
@@ -416,13 +416,38 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
 
     # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
     span = None if layout.rank == 6 else _span_basis(layout)
-    shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                               track=d.track_path, max_path_deviation_m=d.max_path_deviation_m,
-                               span=span, progress=progress, pool=pool)
+    try:
+        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                                   track=d.track_path,
+                                   max_path_deviation_m=d.max_path_deviation_m,
+                                   span=span, progress=progress, pool=pool)
+    except InfeasibleError as exc:
+        raise _with_saturation(exc, spec, layout, impulse) from None
     check_reachable(layout, plan, shooting.schedule)  # and what the fit asks of them
     # shooting's splits add ramps
     _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
     return plan, nearest, impulse, shooting
+
+
+def _with_saturation(exc: InfeasibleError, spec: MissionRecord, layout: ThrusterLayout,
+                     impulse: Schedule) -> InfeasibleError:
+    """A failed fit's error, with a line saying so when the Eq. 18 schedule it started from
+    already saturates thrusters: then what the legs ask of the thrusters (a hold against an
+    offset centre of gravity, a fast leg) is the likelier cause, which no fit and no
+    lengthening of the leg that failed may cure (found by an attack: a 0.5 m offset's
+    600 N·m, a fit "off by 170 deg" with the advice to lengthen the leg)."""
+    from odinc.compiler.thrusts.summary import thrust_summary
+
+    summary = thrust_summary(layout, impulse, spec.discretise.sample_rate_hz, spec.allocation)
+    if not len(summary.saturation):
+        return exc
+    names = list(dict.fromkeys(summary.saturation.thruster_name))
+    line = (f"the Eq. 18 schedule the fit starts from already saturates {len(names)} "
+            f"thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) at "
+            f"{summary.saturated_sample_count} of {summary.sample_count} samples: the legs may "
+            "ask more of the thrusters than they give, which no fit changes; "
+            "--method impulse shows where (check, table --thrusters)")
+    return InfeasibleError(str(exc), [*exc.details, Problem(("legs",), line)], exc.mission)
 
 
 def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionRecord) -> Mission:

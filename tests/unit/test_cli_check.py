@@ -176,3 +176,28 @@ def test_a_file_name_with_a_line_break_heads_one_status_line(tmp_path):
     r = logical.invoke(app, ["check", str(path), "--method", "impulse"])
     assert r.exit_code == 0, r.output
     assert r.stdout.splitlines()[0] == f"{tmp_path}/a\\x0ab.yaml: ok: x"
+
+
+def test_a_fit_that_fails_on_a_saturating_schedule_says_so(tmp_path):
+    """A hold with the centre of gravity 0.5 m forward: the restoring moment W x_G ≈ 600 N·m
+    that holding level asks is far beyond ODIN's vertical thrusters (peak 536 N each against
+    −40 to 55 N), so the fit fails (the vehicle pitches away, "off by 170 deg"), and its
+    advice (lengthen a leg) cannot help: a located line says that the Eq. 18 schedule it
+    starts from already saturates, and where to look (found by an attack). A fit failure
+    whose Eq. 18 schedule keeps the ranges keeps its lines as they were."""
+    from odinc.compiler.pipeline import _with_saturation, compile_mission, mission_record
+    from odinc.errors import InfeasibleError
+    from odinc.mission.load import load_mission
+
+    path = tmp_path / "cg.yaml"
+    path.write_text("odinc: 1\nvehicle: {preset: odin, cg_m: [0.5, 0, 0]}\n"
+                    "start: {position_m: [0, 0, 3]}\nlegs:\n  - {kind: hold, duration_s: 4}\n",
+                    encoding="utf-8")
+    r = OdincRunner().invoke(app, ["check", str(path)])
+    assert r.exit_code == 1
+    last = unwrapped(r.stderr).splitlines()[-1]
+    assert last.startswith(f"{path}:5:3: legs: the Eq. 18 schedule the fit starts from already "
+                           "saturates 4 thrusters (V1, V2, V3, V4)"), r.stderr
+    c = compile_mission(load_mission(PAPER / "example1-surge.yaml").mission, coverage=False)
+    failed = InfeasibleError("shooting: why", ["a leg"])
+    assert _with_saturation(failed, mission_record(c.mission), c.layout, c.schedule) is failed
