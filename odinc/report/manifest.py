@@ -72,9 +72,10 @@ def digesting(content: FileContent, digest: OutputDigest) -> FileContent:
 
 
 def resolved_inputs(compiled: CompiledMission) -> dict:
-    """The vehicle, thrusters, start, bulb and camera and the discretisation that a mission
-    resolved to (presets with overrides applied), in SI units: m, kg, N, s, rad; the start's
-    attitude in degrees under the mission's key ``attitude_deg``.
+    """The vehicle, thrusters (with ``margin``), start, profile, ``lost_dof``, bulb and camera
+    and the discretisation (every key of ``discretise:``) that a mission resolved to
+    (presets with overrides applied), in SI units: m, kg, N, s, rad; the start's attitude
+    and ``max_attitude_deviation_deg`` in degrees under the mission's keys.
 
     ``bulb`` and ``camera`` are None without a ``bulb:`` section.
     """
@@ -92,7 +93,8 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
         "restoring": mission.restoring,
     }
     thrusters: dict = {"preset": mission.thrusters.preset if mission.thrusters.units is None else None,
-                       "allocation": mission.thrusters.allocation, "units": []}
+                       "allocation": mission.thrusters.allocation,
+                       "margin": num(mission.thrusters.margin), "units": []}
     layout = compiled.layout
     if layout is not None:
         thrusters["units"] = [
@@ -110,11 +112,13 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
         "start": {"position_m": _vec(start.position_m),
                   "attitude_deg": _vec(start.attitude_deg)},
         "profile": mission.profile,
+        "lost_dof": mission.lost_dof,
         "discretise": {"method": d.method, "ramp_s": num(d.ramp_s), "ramp_mode": d.ramp_mode,
                        "sample_rate_hz": num(d.sample_rate_hz),
                        "max_plateau_s": None if d.max_plateau_s is None else num(d.max_plateau_s),
                        "track_path": d.track_path,
-                       "max_path_deviation_m": num(d.max_path_deviation_m)},
+                       "max_path_deviation_m": num(d.max_path_deviation_m),
+                       "max_attitude_deviation_deg": num(d.max_attitude_deviation_deg)},
         "bulb": None,
         "camera": None,
     }

@@ -109,6 +109,18 @@ def test_the_resolved_inputs_are_the_model_in_si(example1):
     assert inputs["discretise"]["method"] == "impulse" and inputs["start"]["attitude_deg"] == [0.0, 0.0, 0.0]
 
 
+def test_every_key_that_changes_the_outputs_is_resolved(example1):
+    """Every ``discretise:`` key, the thrusters' ``allocation`` and ``margin`` (which sets
+    ``auto`` durations), and ``lost_dof`` (which re-plans legs): the margin, the attitude
+    deviation limit and ``lost_dof`` were missing (found by an attack)."""
+    inputs = resolved_inputs(example1)
+    d = example1.mission.discretise
+    assert set(inputs["discretise"]) == set(type(d).model_fields)
+    assert inputs["discretise"]["max_attitude_deviation_deg"] == d.max_attitude_deviation_deg == 30
+    assert inputs["thrusters"]["margin"] == example1.mission.thrusters.margin == 0.1
+    assert inputs["lost_dof"] == "refuse"
+
+
 def test_the_resolved_bulb_and_camera():
     c = compile_mission(mission([{"kind": "hold", "duration_s": 1}], bulb="pool_scale",
                                 start={"position_m": [-6, 0, 1.5]}))
