@@ -146,6 +146,25 @@ def _get(data: Any, path: FieldPath) -> Any:
     return data
 
 
+def bound_text(bound: Any, lower: bool) -> str:
+    """A limit as a message shows it: as written when short (``0.01``, ``180``), else to six
+    significant digits rounded away from the allowed side's inside, so that the value shown
+    is allowed itself (a lower bound of 1/60 Hz: ``0.0166667``, not 0.016666666666666666).
+
+    >>> bound_text(1 / 60, True), bound_text(1 / 60, False), bound_text(0.01, True)
+    ('0.0166667', '0.0166666', '0.01')
+    """
+    text = str(bound)
+    if len(text) <= 12 or not isinstance(bound, float):
+        return text
+    from decimal import ROUND_CEILING, ROUND_FLOOR, Decimal
+
+    exact = Decimal(bound)
+    step = Decimal(1).scaleb(exact.adjusted() - 5)  # the sixth significant digit
+    rounded = exact.quantize(step, rounding=ROUND_CEILING if lower else ROUND_FLOOR)
+    return f"{float(rounded):.6g}"
+
+
 def error_message(err: ErrorDetails) -> str:
     """Pydantic's message for one error, rephrased to say what is allowed."""
     t, ctx, got = err["type"], err.get("ctx") or {}, err.get("input")
@@ -157,9 +176,9 @@ def error_message(err: ErrorDetails) -> str:
     if t == "finite_number":
         return f"must be a finite number, got {shown}"
     if t in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        lo_hi = {"greater_than": "> {gt}", "greater_than_equal": ">= {ge}",
-                 "less_than": "< {lt}", "less_than_equal": "<= {le}"}[t].format(**ctx)
-        return f"{shown} is out of range: must be {lo_hi}"
+        key, sign = {"greater_than": ("gt", ">"), "greater_than_equal": ("ge", ">="),
+                     "less_than": ("lt", "<"), "less_than_equal": ("le", "<=")}[t]
+        return f"{shown} is out of range: must be {sign} {bound_text(ctx[key], key in ('gt', 'ge'))}"
     if t == "literal_error":
         expected = str(ctx.get("expected"))
         close = difflib.get_close_matches(str(got), re.findall(r"'([^']*)'", expected), n=1)

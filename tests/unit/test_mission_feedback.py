@@ -241,3 +241,19 @@ HALF = "give both gains or neither (only {} is given; neither: the provisional d
 def test_feedback_problem_names_the_first_loop_whose_given_gains_may_be_unstable(section,
                                                                                   problem):
     assert feedback_problem(FeedbackSpec.model_validate(section), VEHICLE) == problem
+
+
+def test_the_least_rate_is_shown_as_a_value_that_is_allowed():
+    """A loop's rate below 1/60 Hz: the message shows the bound to six digits, rounded up
+    (it printed 0.016666666666666666, found by an attack), and that value is accepted."""
+    from odinc.errors import MissionError
+    from odinc.mission.load import parse_mission_text
+
+    text = ("odinc: 1\nvehicle: odin\nfeedback:\n  loops: [depth]\n  depth: {rate_hz: %s}\n"
+            "legs:\n  - {kind: hold, duration_s: 4}\n")
+    with pytest.raises(MissionError) as info:
+        parse_mission_text((text % "0.001").encode(), "f.yaml", "f")
+    assert str(info.value) == ("f.yaml:5:20: feedback.depth.rate_hz: 0.001 is out of range: "
+                               "must be >= 0.0166667")
+    assert parse_mission_text((text % "0.0166667").encode(), "f.yaml", "f").mission.feedback.depth.rate_hz \
+        == 0.0166667
