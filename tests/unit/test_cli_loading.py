@@ -47,27 +47,28 @@ def calls(monkeypatch):
 def test_the_preview_and_method_impulse_compile_a_shooting_file_with_eq_18(tmp_path):
     """A file that asks for the fit (shooting, the default), compiled: with ``fit=False``
     (plan's preview) or ``--method impulse``, the Eq. 18 schedule, the loaded mission
-    unchanged."""
+    unchanged; the preview's mission keeps its method (it is planned as for the fit)."""
     shooting = _file(tmp_path)
     loaded, compiled = load_and_compile(shooting, coverage=False, fit=False)
     assert loaded.mission.discretise.method == "shooting" and compiled.method == "impulse"
-    assert compiled.shooting is None and compiled.mission.discretise.method == "impulse"
+    assert compiled.shooting is None and compiled.mission.discretise.method == "shooting"
     assert load_and_compile(shooting, coverage=False, method=Method.impulse)[1].method == "impulse"
 
 
 @pytest.mark.parametrize("extra, method, fit, compiled", [
-    ("", None, True, "shooting"), ("", None, False, "impulse"),
-    ("", Method.impulse, True, "impulse"), ("", Method.shooting, False, "impulse"),
+    ("", None, True, "shooting"), ("", None, False, "shooting"),
+    ("", Method.impulse, True, "impulse"), ("", Method.shooting, False, "shooting"),
     (IMPULSE, None, True, "impulse"), (IMPULSE, Method.shooting, True, "shooting"),
-    (IMPULSE, Method.shooting, False, "impulse"), (IMPULSE, None, False, "impulse"),
+    (IMPULSE, Method.shooting, False, "shooting"), (IMPULSE, None, False, "impulse"),
 ])
 def test_the_method_compiled_is_the_option_else_the_files_and_never_a_fit_in_a_preview(
         tmp_path, calls, extra, method, fit, compiled):
     """``--method`` replaces the file's ``discretise.method``; without ``fit`` (plan's
-    preview) a shooting method is compiled as impulse, whoever asked for it."""
+    preview) compile_mission is told not to fit (``fit=False``: it plans as for the method,
+    and gives the Eq. 18 schedule), whoever asked for the method."""
     load_and_compile(_file(tmp_path, extra), method=method, fit=fit)
-    ((mission, _),) = calls
-    assert mission.discretise.method == compiled
+    ((mission, kwargs),) = calls
+    assert mission.discretise.method == compiled and kwargs["fit"] is fit
 
 
 def test_a_refusal_of_the_compiler_is_located_at_the_legs(tmp_path):
@@ -110,7 +111,7 @@ def test_the_hook_runs_after_loading_and_before_compiling(tmp_path, calls):
     assert seen == [("surge", 0)] and compiled == "compiled" and loaded.name == "surge"
     ((_, kwargs),) = calls
     assert kwargs == {"coverage": False, "samples": False, "allocate": True, "progress": None,
-                      "workers": 3, "dask_address": "tcp://h:1", "reference": True}
+                      "workers": 3, "dask_address": "tcp://h:1", "reference": True, "fit": True}
 
     def refuse(loaded):
         raise MissionError("no")
