@@ -30,6 +30,7 @@ from odinc.cli.options import (
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
 from odinc.cli.usage import OptionError
+from odinc.cli.verdicts import contact_line, monte_carlo_contact, tolerance_failures
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
@@ -418,13 +419,13 @@ def simulate_command(
         import dataclasses
 
         flight = dataclasses.replace(flight, notes=flight.notes + (UNFITTED_NOTE,))
-    contact = _contact_line(flight)
+    contact = contact_line(flight)
     if contact is not None and not allow_contact:
         echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
         raise typer.Exit(1)
     verdict = None if mc is None else monte_carlo_verdict(mc)
-    mc_contact = _monte_carlo_contact(mc, opts.max_contact_probability)
+    mc_contact = monte_carlo_contact(mc, opts.max_contact_probability)
     if mc is not None and mc_contact is not None and not allow_contact:
         echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
                    "report anyway", err=True)
@@ -435,7 +436,7 @@ def simulate_command(
         raise typer.Exit(1)
     bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
     files = _write_outputs(opts, flight, mc, name, bulb, compiled.survey)
-    failures = _tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
+    failures = tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
     if format is ReportFormat.json:
         typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
     else:
@@ -459,40 +460,6 @@ def simulate_command(
 #: The note of a continuous flight of a mission whose method is shooting.
 UNFITTED_NOTE = ("the continuous control flies no upload schedule: the shooting fit is not run "
                  "(-c pwc and -c thrusters fly the fitted schedule)")
-
-
-def _contact_line(flight: "Flight") -> str | None:
-    """The flown path closer to the bulb than its margin, said with the time and the gap;
-    None when it keeps the margin (or there is no bulb)."""
-    fs = flight.flown_survey
-    if fs is None or not fs.contact:
-        return None
-    what = (f"overlaps the bulb by {-fs.clearance_min_m:.3f} m" if fs.clearance_min_m < 0.0
-            else f"comes within {fs.clearance_min_m:.3f} m of the bulb")
-    centre = ", ".join(f"{x:.3f}" for x in fs.clearance_position_m)
-    return (f"the flown ({flight.control_kind}) path {what} at t = {fs.clearance_t_s:g} s "
-            f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
-
-
-def _monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> str | None:
-    """Why the Monte Carlo's contacts fail the command (None when they do not): any run
-    closer than the margin, unless ``--max-contact-probability`` P bounds them."""
-    if mc is None or not mc.contact_runs:
-        return None
-    bound = mc.contact_probability_upper95
-    assert bound is not None
-    if limit is not None and bound <= limit:
-        return None
-    if limit is not None:
-        from odinc.report.numtext import over
-
-        shown, given = over(bound, limit)
-        what = (f"the 95 % upper bound {shown} on the contact probability exceeds "
-                f"--max-contact-probability {given}")
-    else:
-        what = f"upper 95 % bound on the contact probability {bound:.4g}"
-    return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb than "
-            f"clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
 
 
 def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "MonteCarloFlight":
@@ -587,30 +554,3 @@ def _report_json(opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight 
                              "passed": not failures}
     data.update({"wrote": [str(path) for path in wrote]} if wrote else {})  # `wrote` lines
     return data
-
-
-def _tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
-    """One line per exceeded ``--tolerance-*`` (final error, after the release; with a Monte
-    Carlo, the 95th percentile of its final errors, which are taken at the last leg end: the
-    two judge different instants, and the lines say which)."""
-    import math
-
-    from odinc.flight.montecarlo import percentiles
-
-    if mc is None:
-        pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"
-    else:
-        pos = float(percentiles(mc.final_position_error_m)[2])
-        att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
-        what = "95th percentile (at the last leg end) of the final"
-    from odinc.report.numtext import over
-
-    out = []
-    if tolerance_m is not None and pos > tolerance_m:
-        shown, given = over(pos, tolerance_m, 6)
-        out.append(f"{what} position error {shown} m exceeds --tolerance-m {given}")
-    if tolerance_deg is not None and att > tolerance_deg:
-        shown, given = over(att, tolerance_deg, 6)
-        out.append(f"{what} attitude error {shown} deg exceeds --tolerance-deg {given}")
-    return out
-

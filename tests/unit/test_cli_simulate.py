@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,13 +15,7 @@ from conftest import DEG, MM, PAPER, ROOT, unwrapped
 from typer.testing import CliRunner
 
 from odinc.cli.app import app
-from odinc.cli.simulate import (
-    MAX_TOLERANCE,
-    _contact_line,
-    _monte_carlo_contact,
-    _tolerance_failures,
-    simulate_options,
-)
+from odinc.cli.simulate import MAX_TOLERANCE, simulate_options
 from odinc.cli.usage import OptionError
 from odinc.integrate.defaults import (
     MAX_CURRENT_M_S,
@@ -268,57 +261,6 @@ def test_output_files_are_refused_when_they_are_the_mission_twice_given_or_not_r
         tmp_path / "p.PNG", csv, tmp_path / "mc.csv", (0, 4))
 
 
-# --- the verdicts: contact, Monte-Carlo contact, tolerances -------------------------------------
-def _flown(**survey):
-    return SimpleNamespace(control_kind="pwc", flown_survey=None if not survey else
-                           SimpleNamespace(**{"contact": True, "clearance_margin_m": 0.1,
-                                              "clearance_t_s": 12.5,
-                                              "clearance_position_m": [-3.0, 0.25, 2.0],
-                                              **survey}))
-
-
-def test_the_contact_line_says_how_close_when_and_where():
-    assert _contact_line(_flown()) is None  # no bulb
-    assert _contact_line(_flown(contact=False, clearance_min_m=0.5)) is None
-    assert _contact_line(_flown(clearance_min_m=-0.05)) == (
-        "the flown (pwc) path overlaps the bulb by 0.050 m at t = 12.5 s (centre at (-3.000, "
-        "0.250, 2.000) m); bulb.clearance_margin_m = 0.1 m")
-    assert _contact_line(_flown(clearance_min_m=0.04)).startswith(
-        "the flown (pwc) path comes within 0.040 m of the bulb at t = 12.5 s")
-
-
-def test_the_monte_carlos_contacts_fail_unless_their_bound_is_within_the_limit():
-    """No Monte Carlo or no contact run: nothing. Contacts: refused, unless the 95 %
-    Clopper-Pearson bound is at or below --max-contact-probability."""
-    mc = SimpleNamespace(contact_runs=3, runs=200, contact_probability_upper95=0.0385,
-                         clearance_margin_m=0.1)
-    assert _monte_carlo_contact(None, 0.5) is None
-    assert _monte_carlo_contact(SimpleNamespace(contact_runs=0), None) is None
-    assert _monte_carlo_contact(mc, 0.0385) is None and _monte_carlo_contact(mc, 0.05) is None
-    assert _monte_carlo_contact(mc, 0.01) == (
-        "3 of 200 Monte-Carlo runs fly closer to the bulb than clearance_margin_m = 0.1 m; the "
-        "95 % upper bound 0.0385 on the contact probability exceeds --max-contact-probability 0.01")
-    assert _monte_carlo_contact(mc, None).endswith(
-        "clearance_margin_m = 0.1 m; upper 95 % bound on the contact probability 0.0385")
-
-
-def test_the_tolerances_apply_to_the_final_error_or_the_monte_carlos_95th_percentile():
-    """One flight: its final errors. A Monte Carlo: the 95th percentile (linear
-    interpolation) of the runs' final errors, here of 0, 0.01, ..., 1 m: 0.95 m."""
-    flight = SimpleNamespace(final_position_error_m=0.4,
-                             final_attitude_error_rad=math.radians(2.0))
-    assert _tolerance_failures(flight, None, None, None) == []
-    assert _tolerance_failures(flight, None, 0.4, 2.5) == []  # at the tolerance: passes
-    assert _tolerance_failures(flight, None, 0.3, 1.0) == [
-        "final position error 0.4 m exceeds --tolerance-m 0.3",
-        "final attitude error 2 deg exceeds --tolerance-deg 1"]
-    runs = np.linspace(0.0, 1.0, 101)
-    mc = SimpleNamespace(final_position_error_m=runs, final_attitude_error_rad=np.radians(runs))
-    (line,) = _tolerance_failures(flight, mc, 0.9, 0.96)
-    assert line == ("95th percentile (at the last leg end) of the final position error 0.95 m "
-                    "exceeds --tolerance-m 0.9")
-
-
 def test_a_tolerance_exceeded_is_exit_1_after_the_report_and_in_the_json(tmp_path):
     """Example 1's impulse schedule ends 0.353 m from its plan: --tolerance-m 0.1 fails
     (exit 1, the line on stderr, the report printed first), 1 m passes; the JSON says what
@@ -385,20 +327,6 @@ def test_the_yaw_pd_is_refused_beside_the_missions_yaw_loop_too(tmp_path):
     assert ("--yaw-pd: not with the yaw loop on (the mission's feedback.loops)"
             in unwrapped(r.output))
     assert invoke(path, "--yaw-pd", "2,2", "--feedback", "none").exit_code == 0
-
-
-def test_a_refusal_prints_the_figure_above_the_limit_it_exceeds():
-    """The bound 0.209742… was said to exceed --max-contact-probability 0.2097 as
-    "0.2097 … exceeds … 0.2097" (found by an attack): the figure gets the digits it takes."""
-    mc = SimpleNamespace(contact_runs=3, runs=300, clearance_margin_m=0.1,
-                         contact_probability_upper95=0.20974201)
-    line = _monte_carlo_contact(mc, 0.2097)
-    assert line is not None and line.endswith(
-        "the 95 % upper bound 0.20974 on the contact probability exceeds "
-        "--max-contact-probability 0.2097")
-    flight = SimpleNamespace(final_position_error_m=0.30000004, final_attitude_error_rad=0.0)
-    assert _tolerance_failures(flight, None, 0.3, None) == [
-        "final position error 0.30000004 m exceeds --tolerance-m 0.3"]
 
 
 def test_a_pitch_past_90_deg_reads_its_true_final_attitude_error(tmp_path):

@@ -1,0 +1,71 @@
+"""A flight's verdicts on the command line (``odinc simulate``): a flown contact with the
+bulb, the Monte Carlo's contacts against ``--max-contact-probability``, and the
+``--tolerance-*`` it exceeds; each a line for stderr, or None / [] when it passes."""
+
+# No ``from __future__ import annotations``: see odinc/cli/options.py.
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from odinc.flight.fly import Flight
+    from odinc.flight.montecarlo import MonteCarloFlight
+
+
+def contact_line(flight: "Flight") -> str | None:
+    """The flown path closer to the bulb than its margin, said with the time and the gap;
+    None when it keeps the margin (or there is no bulb)."""
+    fs = flight.flown_survey
+    if fs is None or not fs.contact:
+        return None
+    what = (f"overlaps the bulb by {-fs.clearance_min_m:.3f} m" if fs.clearance_min_m < 0.0
+            else f"comes within {fs.clearance_min_m:.3f} m of the bulb")
+    centre = ", ".join(f"{x:.3f}" for x in fs.clearance_position_m)
+    return (f"the flown ({flight.control_kind}) path {what} at t = {fs.clearance_t_s:g} s "
+            f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
+
+
+def monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> str | None:
+    """Why the Monte Carlo's contacts fail the command (None when they do not): any run
+    closer than the margin, unless ``--max-contact-probability`` P bounds them."""
+    if mc is None or not mc.contact_runs:
+        return None
+    bound = mc.contact_probability_upper95
+    assert bound is not None
+    if limit is not None and bound <= limit:
+        return None
+    if limit is not None:
+        from odinc.report.numtext import over
+
+        shown, given = over(bound, limit)
+        what = (f"the 95 % upper bound {shown} on the contact probability exceeds "
+                f"--max-contact-probability {given}")
+    else:
+        what = f"upper 95 % bound on the contact probability {bound:.4g}"
+    return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb than "
+            f"clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
+
+
+def tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
+    """One line per exceeded ``--tolerance-*`` (final error, after the release; with a Monte
+    Carlo, the 95th percentile of its final errors, which are taken at the last leg end: the
+    two judge different instants, and the lines say which)."""
+    import math
+
+    from odinc.flight.montecarlo import percentiles
+
+    if mc is None:
+        pos, att, what = flight.final_position_error_m, math.degrees(flight.final_attitude_error_rad), "final"
+    else:
+        pos = float(percentiles(mc.final_position_error_m)[2])
+        att = math.degrees(float(percentiles(mc.final_attitude_error_rad)[2]))
+        what = "95th percentile (at the last leg end) of the final"
+    from odinc.report.numtext import over
+
+    out = []
+    if tolerance_m is not None and pos > tolerance_m:
+        shown, given = over(pos, tolerance_m, 6)
+        out.append(f"{what} position error {shown} m exceeds --tolerance-m {given}")
+    if tolerance_deg is not None and att > tolerance_deg:
+        shown, given = over(att, tolerance_deg, 6)
+        out.append(f"{what} attitude error {shown} deg exceeds --tolerance-deg {given}")
+    return out
+
