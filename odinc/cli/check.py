@@ -66,7 +66,8 @@ def check(missions: MissionsArg, allow_saturation: AllowSaturationOpt = False,
                 _echo_motions(motions)
             continue
         plan, sched = compiled.plan, compiled.schedule
-        refused = refused_lines([(loaded, compiled)], allow_saturation, allow_deviation)
+        refused = refused_lines([(loaded, compiled)], allow_saturation, allow_deviation,
+                                check=True)
         infeasible += refused
         status = "cannot be flown" if refused else "ok"
         if text:

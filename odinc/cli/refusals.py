@@ -10,40 +10,46 @@ def infeasible_lines(exc: InfeasibleError) -> list[str]:
     return str(exc).splitlines() + [str(d) for d in exc.details]
 
 
-def saturation_lines(loaded, compiled) -> list[str]:
-    """The saturation error of a compiled mission as stderr lines ([] when none)."""
+def saturation_lines(loaded, compiled, check: bool = False) -> list[str]:
+    """The saturation error of a compiled mission as stderr lines ([] when none); ``check``:
+    as ``odinc check`` says it (it writes nothing either way)."""
     from odinc.compiler.thrusts.feasibility import saturation_error
 
-    exc = saturation_error(compiled.thrust_summary, compiled.plan, compiled.schedule)
+    exc = saturation_error(compiled.thrust_summary, compiled.plan, compiled.schedule,
+                           check=check)
     if exc is None:
         return []
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
 
 
-def deviation_lines(loaded, compiled) -> list[str]:
+def deviation_lines(loaded, compiled, check: bool = False) -> list[str]:
     """The path-deviation error of a shooting fit as stderr lines ([] when every leg is
-    within discretise.max_path_deviation_m, or without a fit)."""
+    within discretise.max_path_deviation_m, or without a fit); ``check``: as ``odinc
+    check`` says it."""
     if compiled.shooting is None:
         return []
     from odinc.compiler.shooting.deviation import deviation_error
 
     d = compiled.mission.discretise
     exc = deviation_error(compiled.shooting, compiled.plan, d.max_path_deviation_m,
-                          d.max_attitude_deviation_deg)
+                          d.max_attitude_deviation_deg,
+                          allowing="pass the check" if check else "write the schedule anyway")
     if exc is None:
         return []
     return infeasible_lines(exc.located(str(loaded.source.file), loaded.source.locate))
 
 
-def refused_lines(results: list, allow_saturation: bool, allow_deviation: bool) -> list[str]:
+def refused_lines(results: list, allow_saturation: bool, allow_deviation: bool,
+                  check: bool = False) -> list[str]:
     """The stderr lines refusing compiled missions, ``results`` their ``(loaded, compiled)``
     pairs: every mission's saturation unless ``allow_saturation`` (--allow-saturation), then
     every mission's path deviation unless ``allow_deviation`` (--allow-deviation); [] when
-    nothing is refused."""
+    nothing is refused. ``check``: as ``odinc check`` says them."""
     lines = [] if allow_saturation else [line for loaded, compiled in results
-                                         for line in saturation_lines(loaded, compiled)]
+                                         for line in saturation_lines(loaded, compiled, check)]
     if not allow_deviation:
-        lines += [line for loaded, compiled in results for line in deviation_lines(loaded, compiled)]
+        lines += [line for loaded, compiled in results
+                  for line in deviation_lines(loaded, compiled, check)]
     return lines
 
 

@@ -103,6 +103,15 @@ def test_saturation_cannot_be_flown_unless_allowed_then_a_warning(tmp_path):
     errors = r.stderr.splitlines()
     assert errors[0].startswith(f"{path}:6:3: legs: saturation: 4 thrusters (H1, H2, H3, H4)")
     assert len(errors) == 9 and all(e.startswith(f"{path}:6:5: legs[0]: H") for e in errors[1:])
+    # check writes nothing either way: its advice is to pass the check, not to write the
+    # outputs (it said "nothing written ... to write the outputs", found by an attack)
+    assert errors[0].endswith("or pass --allow-saturation to pass the check (compile then "
+                              "writes the outputs with the saturated samples marked)")
+    assert "nothing written" not in errors[0]
+    compiled = _run(["compile", path, "-o", str(tmp_path / "out")])
+    assert compiled.exit_code == 1 and compiled.stderr.splitlines()[0].endswith(
+        "nothing written: make the legs below longer (or give them duration_s: auto), or pass "
+        "--allow-saturation to write the outputs with the saturated samples marked")
     ok = _run(["check", path, "--allow-saturation"])
     assert ok.exit_code == 0 and ok.stdout.splitlines()[0] == f"{path}: ok: sat"
     assert ok.stderr == (f"{path}: warning: saturation allowed: 53 of 60 samples saturate (H1, H2, "

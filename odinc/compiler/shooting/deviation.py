@@ -117,13 +117,15 @@ def attitude_deviation(plan: Plan, leg, quaternions: np.ndarray) -> float:
 
 
 def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
-                    limit_deg: float = 180.0) -> InfeasibleError | None:
+                    limit_deg: float = 180.0, *,
+                    allowing: str = "write the schedule anyway") -> InfeasibleError | None:
     """The legs whose path deviation (``result.path_deviation_m``) is over ``limit_m``
     (``discretise.max_path_deviation_m``) or whose attitude deviation is over ``limit_deg``
     (``discretise.max_attitude_deviation_deg``), one Problem each at the leg's path, or
     None: a fitted schedule that reaches every leg end but strays from the planned path or
     turns away from the planned attitudes between them further than allowed cannot be
-    flown as asked (exit 1; ``--allow-deviation`` writes it anyway)."""
+    flown as asked (exit 1; ``--allow-deviation`` writes it anyway: ``allowing`` says what
+    it does, ``check``'s passes)."""
     turned = np.flatnonzero(result.attitude_deviation_deg > limit_deg)
     over = np.flatnonzero(result.path_deviation_m > limit_m)
     if over.size == 0 and turned.size == 0:
@@ -138,9 +140,9 @@ def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
             f"shooting: {turned.size} of {len(plan.legs)} legs turn further than "
             f"discretise.max_attitude_deviation_deg = {limit_deg:g} deg from their planned "
             f"attitudes (worst {plan.legs[worst].label}, "
-            f"{result.attitude_deviation_deg[worst]:.3g} deg: the schedule cannot hold the "
-            f"attitude, e.g. from a start far from level); lengthen the legs, raise the "
-            f"limit, or pass --allow-deviation to write the schedule anyway", turns)
+            f"{result.attitude_deviation_deg[worst]:.3g} deg: open loop, the vehicle swings "
+            f"or tumbles away between the leg ends); lengthen the legs, raise the limit, or "
+            f"pass --allow-deviation to {allowing}", turns)
     details: list[str | Problem] = [Problem(plan.legs[i].path, (
         f"{plan.legs[i].label}: the fitted schedule strays {result.path_deviation_m[i]:.3g} m "
         f"from the planned path; discretise.max_path_deviation_m is {limit_m:g} m"))
@@ -150,5 +152,4 @@ def deviation_error(result: ShootingResult, plan: Plan, limit_m: float,
         f"shooting: {over.size} of {len(plan.legs)} legs stray further than "
         f"discretise.max_path_deviation_m = {limit_m:g} m from the planned path (worst "
         f"{plan.legs[worst].label}, {result.path_deviation_m[worst]:.3g} m); lengthen the "
-        f"legs, raise the limit, or pass --allow-deviation to write the schedule anyway",
-        details)
+        f"legs, raise the limit, or pass --allow-deviation to {allowing}", details)

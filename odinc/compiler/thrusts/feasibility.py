@@ -139,8 +139,11 @@ def _leg_at(plan: Plan, schedule: Schedule, t_s: np.ndarray) -> np.ndarray:
 MAX_LEGS_NAMED = 3
 
 
-def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> InfeasibleError | None:
-    """The error ``compile`` raises when thrusters saturate, or None when none does.
+def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule, *,
+                     check: bool = False) -> InfeasibleError | None:
+    """The error ``compile`` raises when thrusters saturate, or None when none does; with
+    ``check``, ``odinc check``'s (which writes nothing either way: --allow-saturation passes
+    it).
 
     One detail per thruster and run of consecutive saturated samples: the time span, the
     number of samples, the first and the peak requested thrust (peak: farthest outside the
@@ -188,8 +191,10 @@ def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule) -> 
     return InfeasibleError(
         f"saturation: {len(names)} thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) "
         f"{what} at {summary.saturated_sample_count} of {summary.sample_count} samples under "
-        f"'{summary.method}' allocation; nothing "
-        "written: make the legs below longer (or give them duration_s: auto), or pass "
-        "--allow-saturation to write the outputs with the saturated samples marked",
+        f"'{summary.method}' allocation; " + ("" if check else "nothing written: ")
+        + "make the legs below longer (or give them duration_s: auto), or pass "
+        "--allow-saturation to " + ("pass the check (compile then writes the outputs with "
+                                    "the saturated samples marked)" if check else
+                                    "write the outputs with the saturated samples marked"),
         details,
     )
