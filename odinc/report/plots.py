@@ -41,11 +41,36 @@ def png_bytes(fig, *, software_metadata: bool, dpi: float | None = None) -> byte
     return buf.getvalue()
 
 
+def _agg():
+    """matplotlib's Agg canvas and Figure classes, matplotlib imported (once) so that the
+    environment of a matplotlib user cannot fail a plot that needs none of it: the Agg
+    canvas is used directly, so ``MPLBACKEND`` (``garbage`` ended in an internal error,
+    exit 3, at the import's validation) is left out of the import, and the warnings of
+    an unusable ``MPLCONFIGDIR`` (a temporary cache directory made instead) are not
+    printed as unlocated stderr lines (found by an attack)."""
+    import sys
+
+    if "matplotlib" not in sys.modules:
+        import logging
+        import os
+
+        logging.getLogger("matplotlib").setLevel(logging.ERROR)
+        backend = os.environ.pop("MPLBACKEND", None)
+        try:
+            import matplotlib  # noqa: F401
+        finally:
+            if backend is not None:
+                os.environ["MPLBACKEND"] = backend
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    return FigureCanvasAgg, Figure
+
+
 def _figure(rows: int, scene: bool = False):
     """The Figs. 9-11 grid (rows x 3, shared time axis) and, with ``scene``, a 3-D axes to
     its right spanning every row (else None)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    FigureCanvasAgg, Figure = _agg()
 
     fig = Figure(figsize=(13 + (5.5 if scene else 0.0), 2.6 * rows + 0.9), dpi=100)
     FigureCanvasAgg(fig)
@@ -282,8 +307,7 @@ def coverage_plot_figure(report: SurveyReport, title: str):
     """A figure: the bulb's samples coloured seen/unseen with the planned path (3-D view), and
     the surface unrolled (station along the waterline outline × azimuth about the axis).
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    FigureCanvasAgg, Figure = _agg()
 
     from odinc.compiler.survey.clearance import unrolled_surface
 
@@ -436,8 +460,7 @@ def plan_plot_figure(t_s: np.ndarray, rotation: np.ndarray, position_m: np.ndarr
     position_m : (3, K)
     bulb : odinc.model.bulb.Bulb, optional
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    FigureCanvasAgg, Figure = _agg()
     from matplotlib.lines import Line2D
 
     fig = Figure(figsize=(7.5, 6.5), dpi=100)
@@ -493,8 +516,7 @@ def plan_plot_png(*args, **kwargs) -> bytes:
 def schedule_plot_figure(t_s: np.ndarray, wrench: np.ndarray, name: str, note: str = ""):
     """The upload schedule (6-D, ODIN interpolates linearly between knots): one panel per
     component of σ, the knots marked. Returns the Figure."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    FigureCanvasAgg, Figure = _agg()
 
     from odinc.report.flight_views import CONTROL_NAMES, CONTROL_UNITS
 
@@ -531,8 +553,7 @@ def thrusters_plot_figure(names, t_s: np.ndarray, thrust_n: np.ndarray, voltage_
         Each curve's ends.
     failed : (n,) bool
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    FigureCanvasAgg, Figure = _agg()
 
     n = len(names)
     fig = Figure(figsize=(11, 1.35 * n + 1.0), dpi=100)

@@ -12,7 +12,7 @@ import zlib
 
 import numpy as np
 import pytest
-from conftest import ROOT, compiled_shipped, mission
+from conftest import PAPER, ROOT, compiled_shipped, mission
 
 from odinc.report import plots
 from odinc.report.plots import MAX_TRIADS, _triad_marks, _wrap_title
@@ -222,3 +222,23 @@ def test_the_png_names_matplotlib_only_when_asked_and_takes_the_dpi():
     assert b"Software" not in _text_chunks(plain)
     assert (int.from_bytes(plain[16:20], "big"), int.from_bytes(plain[20:24], "big")) == (40, 20)
     assert plots.figure_png(fig) == plots.png_bytes(fig, software_metadata=False)
+
+
+def test_a_matplotlib_users_environment_cannot_fail_a_plot(tmp_path):
+    """The plots draw on the Agg canvas directly: ``MPLBACKEND=garbage`` (matplotlib's import
+    refuses it: exit 3 before) and an unusable ``MPLCONFIGDIR`` (matplotlib's own warnings
+    on stderr before) give the same plot, exit 0, nothing on stderr (found by an attack).
+    In a process of its own: this one has imported matplotlib already."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MPLBACKEND="garbage", MPLCONFIGDIR="/proc/odinc-no-such-dir")
+    plots = []
+    for name, extra in (("bad.png", env), ("good.png", dict(os.environ))):
+        r = subprocess.run([sys.executable, "-m", "odinc", "table",
+                            str(PAPER / "example1-surge.yaml"), "--plot", str(tmp_path / name)],
+                           env=extra, capture_output=True, text=True, timeout=120, check=False)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+        plots.append((tmp_path / name).read_bytes())
+    assert plots[0] == plots[1]
