@@ -107,6 +107,11 @@ def handle_termination_signals() -> None:
     def interrupt(signum: int, frame: FrameType | None) -> None:
         global _interrupted
         _interrupted = True
+        # The first Ctrl-C ends the command; a second one (a terminal's user presses twice)
+        # must not cut its way out short: the workers' ending, the temporary files'
+        # removal. It killed the process by SIGINT after "interrupted" (found by an attack).
+        with contextlib.suppress(ValueError):
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.default_int_handler(signum, frame)
 
     with contextlib.suppress(ValueError):  # not the main thread

@@ -117,17 +117,23 @@ def _process_jobs(fn, jobs, workers: int) -> Iterator[Any]:
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    with ProcessPoolExecutor(max_workers=min(workers, max(1, len(jobs)))) as pool:
-        pending: deque = deque()
-        try:
-            for job in jobs:
-                pending.append(pool.submit(fn, job))
-                if len(pending) >= 2 * workers:
-                    yield pending.popleft().result()
-            while pending:
+    pool = ProcessPoolExecutor(max_workers=min(workers, max(1, len(jobs))),
+                               initializer=_ignore_interrupts)
+    pending: deque = deque()
+    try:
+        for job in jobs:
+            pending.append(pool.submit(fn, job))
+            if len(pending) >= 2 * workers:
                 yield pending.popleft().result()
-        except BrokenProcessPool:  # a RuntimeError: it must not read as a failed flight
-            raise _died() from None
+        while pending:
+            yield pending.popleft().result()
+    except BrokenProcessPool:  # a RuntimeError: it must not read as a failed flight
+        _end_workers(pool)
+        raise _died() from None
+    except BaseException:  # an interrupt, a signal, an error, or the consumer closed us
+        _end_workers(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 class MissingExtraError(ImportError):
@@ -321,14 +327,19 @@ class JobPool:
             self._pool.submit(int)
         return self._pool
 
-    def close(self) -> None:
-        """Shut the worker processes or the Dask client down (jobs not taken are dropped)."""
+    def close(self, interrupted: bool = False) -> None:
+        """Shut the worker processes or the Dask client down (jobs not taken are dropped);
+        ``interrupted`` (the computation ends on an exception, Ctrl-C or a signal among
+        them): the local workers are ended at once, not waited for."""
         if self._queue is not None:
             self._queue.close()
             self._queue = None
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+            pool, self._pool = self._pool, None
+            if interrupted:
+                _end_workers(pool)
+            else:
+                pool.shutdown(wait=True, cancel_futures=True)
         if self._client is not None:
             self._client.close()
             self._client = None
@@ -336,8 +347,8 @@ class JobPool:
     def __enter__(self) -> JobPool:  # noqa: PYI034 -- typing.Self is 3.11+, odinc runs on 3.10
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        self.close(interrupted=kind is not None)
 
 
 class _Queued:
@@ -470,16 +481,46 @@ class _Done:
         return self.value
 
 
+def _ignore_interrupts() -> None:
+    """A worker's initializer: SIGINT ignored.
+
+    A terminal's Ctrl-C reaches the whole foreground process group: a worker that took it
+    raised KeyboardInterrupt from its job (its traceback printed by multiprocessing) while
+    the command's process, interrupted too, waited at exit for that worker's pool, and a
+    second Ctrl-C left it waiting for ever (found by an attack). The command's process
+    alone answers it, and ends the workers (:func:`_end_workers`)."""
+    import contextlib
+    import signal
+
+    with contextlib.suppress(ValueError, OSError):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _yield_to_caller() -> None:
-    """A worker's initializer: :data:`WORKER_NICENESS` below the command's priority."""
+    """A fit's worker's initializer: SIGINT ignored (:func:`_ignore_interrupts`), and
+    :data:`WORKER_NICENESS` below the command's priority."""
     import contextlib
     import os
 
+    _ignore_interrupts()
     # POSIX only; where it is missing or refused (a sandbox), the workers keep the
     # command's priority.
     if hasattr(os, "nice"):
         with contextlib.suppress(OSError):
             os.nice(WORKER_NICENESS)
+
+
+def _end_workers(pool: Any) -> None:
+    """The worker processes of a ProcessPoolExecutor ended at once, and the pool shut down
+    without waiting: what an interrupted or terminated command does (its jobs' results are
+    no longer wanted; waiting for a running job, or for a worker that an interrupt left
+    without its pool, held the command's exit, at worst for ever)."""
+    import contextlib
+
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, AttributeError):
+            process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _died() -> EnvironmentFailure:

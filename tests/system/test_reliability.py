@@ -715,3 +715,46 @@ def test_yaml_11_line_breaks_are_not_line_breaks(tmp_path, char, quoted):
     from odinc.mission.load import load_mission
 
     assert load_mission(path).mission.description == text
+
+
+def _children(pid: int) -> list[int]:
+    """The child processes of ``pid`` (Linux's /proc), [] where that cannot be read."""
+    try:
+        text = Path(f"/proc/{pid}/task/{pid}/children").read_text()
+    except OSError:
+        return []
+    return [int(p) for p in text.split()]
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux's /proc")
+def test_ctrl_c_twice_with_workers_ends_the_command_and_its_workers(tmp_path):
+    """A terminal's Ctrl-C goes to the whole foreground process group, workers included.
+    Twice, 0.05 s apart, during a Monte Carlo on two workers: 3 times in 4 the command's
+    process was still waiting for its workers 14 s later, for ever (and a fit's worker could
+    print its KeyboardInterrupt's traceback; found by an attack), or the second Ctrl-C
+    killed it by SIGINT after "interrupted". The workers ignore SIGINT, the command ends
+    them, and a second Ctrl-C does not cut that short: exit 130, no traceback, no worker
+    left (fails without the fix 2 runs in 3: the hang is a race)."""
+    proc = subprocess.Popen([sys.executable, "-m", "odinc", "simulate",
+                             str(PAPER / "strategy3-concatenated.yaml"), "--monte-carlo", "20000",
+                             "--workers", "2"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(_children(proc.pid)) < 2 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        workers = _children(proc.pid)
+        assert len(workers) >= 2, "the workers did not start"
+        time.sleep(0.5)  # the workers are in their chunks
+        os.killpg(proc.pid, signal.SIGINT)
+        time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    time.sleep(0.2)
+    assert not [p for p in workers if Path(f"/proc/{p}").exists()
+                and "zombie" not in Path(f"/proc/{p}/status").read_text()]
