@@ -249,6 +249,13 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
                                      TIGHT, 1.0)
     assert steps_s[0] == sensitivity.NODE_STEP_S and len(steps_s) == 2
     assert steps_s[1] < sensitivity.NODE_STEP_S / 30
+    # At most MAX_SENSITIVITY_NODES nodes a leg: the refinement stops at duration / that
+    # (here 1000 nodes, 0.02 s), the derivatives taken there without another check.
+    monkeypatch.setattr(sensitivity, "MAX_SENSITIVITY_NODES", 1000)
+    steps_s.clear()
+    flown_sensitivities(c.model, t, w, knot_owners(layout, leg), columns, leg.start_position_m,
+                        leg.start_attitude_rad, samples, TIGHT, 1.0)
+    assert steps_s == [sensitivity.NODE_STEP_S, pytest.approx(duration / 1000)]
     step = 10 * STEP
     for component, column in ((4, 10), (0, 6)):
         flown = []
@@ -267,21 +274,23 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
 
 
 def test_odins_legs_keep_their_nodes(monkeypatch):
-    """ODIN's fastest motions stay under :data:`sensitivity.STIFF_NODE_RATE` on the default
-    nodes (0.30 on the full survey and the paper's missions): a fast surge (1.5 m in 4 s)
-    and a 90° yaw in 4 s from a start tilted 10° and −15° are linearised on that grid, each
-    leg flown once."""
-    c = compile_mission(mission([{"kind": "translate", "delta_m": [1.5, 0, 0], "duration_s": 4},
-                                 {"kind": "rotate", "axis": "yaw", "angle_deg": 90,
-                                  "duration_s": 4}],
-                                start={"position_m": [0, 0, 2], "attitude_deg": [10, -15, 0]}),
-                        coverage=False, allocate=False)
-    layout = plateau_layout(c.schedule, 2, 2.0)
+    """ODIN's fast motions stay under :data:`sensitivity.STIFF_NODE_RATE` on the default
+    nodes, so their derivatives are what they were: the shipped missions reach 0.30, a 180°
+    yaw in 3.3 s 0.41 and a pitch through 90° (89° to 91° in 10 s) 0.55; each leg is
+    linearised on one grid, flown once."""
     steps_s = []
     real = sensitivity._flown_sensitivities
     monkeypatch.setattr(sensitivity, "_flown_sensitivities",
                         lambda *a: steps_s.append(a[-2]) or real(*a))
-    for leg in shooting_legs(c.plan, layout):
+    for legs, attitude in (([{"kind": "rotate", "axis": "yaw", "angle_deg": 180,
+                              "duration_s": 3.3}], [0, 0, 0]),
+                           ([{"kind": "rotate", "axis": "pitch", "angle_deg": 2,
+                              "duration_s": 10}], [0, 89, 0])):
+        c = compile_mission(mission(legs, start={"position_m": [0, 0, 2],
+                                                 "attitude_deg": attitude}),
+                            coverage=False, allocate=False)
+        layout = plateau_layout(c.schedule, 2, 2.0)
+        (leg,) = shooting_legs(c.plan, layout)
         t, w = leg_knots(layout, leg, layout.value)
         flown_sensitivities(c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
                             leg.start_position_m, leg.start_attitude_rad,

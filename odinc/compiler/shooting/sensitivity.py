@@ -38,22 +38,26 @@ from odinc.model.kinematics import quaternion_to_rotation, skew
 NODE_STEP_S = 0.2
 #: The largest h √‖A_m A_0‖∞ (h an interval, A at its middle and start: a bound of h ρ(A),
 #: ρ the fastest rate of the linearised motion, 1/s) on the nodes of :data:`NODE_STEP_S`
-#: before the variational equations are stepped on finer nodes. ODIN's legs reach 0.30 (its
-#: roll/pitch pendulum; the full survey, the paper's missions); the classical Runge–Kutta
+#: before the variational equations are stepped on finer nodes. The classical Runge–Kutta
 #: step is unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity
 #: swings at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg
-#: (found by an attack).
-STIFF_NODE_RATE = 0.4
+#: (found by an attack). ODIN's legs stay below: the shipped missions reach 0.30 (its
+#: roll/pitch pendulum), a 180° yaw in 3.3 s 0.41, a pitch through 90° 0.55; their
+#: derivatives are what they were, bit for bit, below this.
+STIFF_NODE_RATE = 1.0
 #: What h √‖A_m A_0‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per
 #: period, and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move
 #: (64 periods) has derivatives within 2.3·10⁻³ of central differences of flights at 0.1,
 #: 1.3·10⁻² at 0.15 and 0.21 at 0.3 (tests/unit/test_sensitivity.py).
 NODE_RATE = 0.1
-#: Times a leg's nodes are made finer at most (the node spacing divided by up to
-#: :data:`MAX_NODE_REFINEMENT` in all; past that the derivatives are what they are, and a
-#: flight whose variational equations still overflow cannot be linearised).
+#: Times a leg's nodes are made finer at most, and the finest spacing: the node spacing
+#: divided by up to :data:`MAX_NODE_REFINEMENT` in all, on at most
+#: :data:`MAX_SENSITIVITY_NODES` nodes a leg (its flight's states at the nodes and their
+#: middles, 26 floats a node: 83 MB); past those the derivatives are what the nodes give,
+#: and a flight whose variational equations still overflow cannot be linearised.
 NODE_REFINEMENTS = 2
 MAX_NODE_REFINEMENT = 64
+MAX_SENSITIVITY_NODES = 400_000
 #: Central-difference step of the dynamics' partial derivatives (its truncation error is
 #: nil: f is quadratic in the twist but for |v|v's second derivative at v = 0).
 PARTIAL_STEP = 1e-6
@@ -182,23 +186,26 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         twists directly, the quaternion as ½ q ⊗ (0, δθ).
     """
     step = NODE_STEP_S
-    for refinement in range(NODE_REFINEMENTS + 1):
+    finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, float(samples_s[-1]) / MAX_SENSITIVITY_NODES)
+    refinements = 0
+    while True:
+        check = refinements < NODE_REFINEMENTS and step > finest
         try:
             return _flown_sensitivities(model, knots_s, wrench_n, owners, columns,
                                         start_position_m, start_attitude_rad, samples_s, rtol,
-                                        max_step_s, atol, step, refinement < NODE_REFINEMENTS)
+                                        max_step_s, atol, step, check)
         except _TooStiff as exc:  # flown again, on nodes as fine as its motion asks
-            step = max(NODE_STEP_S / MAX_NODE_REFINEMENT, step * NODE_RATE / exc.rate)
-    raise AssertionError("unreachable: the last refinement does not check the nodes")
+            step = max(finest, step * NODE_RATE / exc.node_rate)
+            refinements += 1
 
 
 class _TooStiff(Exception):
-    """The nodes are too far apart for the motion: the largest h √‖A_m A_0‖∞ (``rate``)
-    is over :data:`STIFF_NODE_RATE`."""
+    """The nodes are too far apart for the motion: the largest h √‖A_m A_0‖∞ (``node_rate``,
+    dimensionless) is over :data:`STIFF_NODE_RATE`."""
 
-    def __init__(self, rate: float):
-        super().__init__(rate)
-        self.rate = rate
+    def __init__(self, node_rate: float):
+        super().__init__(node_rate)
+        self.node_rate = node_rate
 
 
 def _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
