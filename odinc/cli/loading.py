@@ -7,7 +7,7 @@ from odinc.errors import InfeasibleError, MissionError
 
 
 def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples: bool = True,
-                     allocate: bool = True, lost_dof=None, fit: bool = True, before=None,
+                     allocate: bool = True, lost_dof=None, fit: bool | None = True, before=None,
                      workers: int = 1, dask_address: str | None = None, reference: bool = False):
     """Load, validate and compile one mission; errors come back located in the file.
 
@@ -17,7 +17,9 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     :func:`odinc.compiler.pipeline.compile_mission`'s (without ``samples``, only the thrust
     summary: ``compiled.thrusts`` is None; without ``allocate``, neither). Without ``fit``, a
     mission whose method is ``shooting`` is planned as for the fit and given the Eq. 18
-    schedule the fit starts from (``odinc plan``'s preview; ``compile_mission``'s ``fit``).
+    schedule the fit starts from (``odinc plan``'s preview; ``compile_mission``'s ``fit``);
+    ``fit=None``: fitted only where the plan depends on the fit (``simulate -c continuous``,
+    :func:`odinc.compiler.pipeline.plan_depends_on_fit`).
     ``before(loaded)``, when given, runs between the two (compile refuses its outputs that
     are not regular files there).
     ``workers`` and ``dask_address`` (``--workers``, ``--executor``, checked by
@@ -37,6 +39,10 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     if lost_dof is not None:
         mission = mission.with_lost_dof(lost_dof.value)
     _refuse_loops_that_cannot_act(mission, loaded)
+    if fit is None:
+        from odinc.compiler.pipeline import plan_depends_on_fit
+
+        fit = plan_depends_on_fit(mission)
     from odinc.cli.progress import progress_for
 
     fitted = fit and mission.discretise.method == "shooting"

@@ -388,11 +388,12 @@ def simulate_command(
     # The continuous control flies no upload schedule: its shooting fit would be work for
     # nothing (three quarters of the full survey's command) and a fit that fails would
     # refuse a flight that does not need it. The Eq. 18 schedule is compiled instead (its
-    # knots are comparison samples, as every schedule's are).
+    # knots are comparison samples, as every schedule's are), unless the plan itself
+    # depends on the fit (`auto` legs, lost_dof: replan), so that every control flies one plan.
     continuous = control is ControlKind.continuous
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof,
                                         workers=opts.workers, dask_address=opts.executor,
-                                        fit=not continuous)
+                                        fit=None if continuous else True)
     declared = method.value if method is not None else loaded.mission.discretise.method
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
@@ -415,7 +416,7 @@ def simulate_command(
             opts.perturbation, feedback=on_board))
     mc = None if opts.runs is None else _monte_carlo(compiled, control.value, opts, name)
     flight = fly(compiled, control.value, opts.perturbation) if mc is None else mc.nominal
-    if continuous and declared == "shooting":
+    if continuous and declared == "shooting" and compiled.shooting is None:
         import dataclasses
 
         flight = dataclasses.replace(flight, notes=flight.notes + (UNFITTED_NOTE,))

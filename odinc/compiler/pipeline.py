@@ -459,6 +459,18 @@ def _as_compiled(mission: Mission, written: MissionRecord, compiled: MissionReco
     return with_durations(mission, {path: leg_at(compiled, path).duration_s for path in paths})
 
 
+def plan_depends_on_fit(mission: Mission) -> bool:
+    """Whether the plan of a validated mission depends on its shooting fit, so that
+    :func:`compile_mission` without ``fit`` would plan other legs than with it: a shooting
+    mission with an ``auto`` leg (lengthened where the fitted plateaus leave the margin) or
+    with ``lost_dof: replan`` and a failed thruster (its inserted pieces are ``auto``)."""
+    spec = mission_record(mission)
+    if spec.discretise.method != "shooting":
+        return False
+    return any(auto_legs(spec.legs)) or (spec.lost_dof == "replan"
+                                         and thruster_layout(mission).rank < 6)
+
+
 def mission_motions(mission: Mission) -> MotionsReport | None:
     """What the working thrusters of a validated mission can still do along its legs as
     planned (:func:`odinc.compiler.failures.capability.legs_motions`, ``odinc check``'s

@@ -347,7 +347,11 @@ def _notes(compiled: CompiledMission, perturbation: Perturbation, control_kind: 
                          f"voltage rows ({names}); the flight has the thrust the curves give")
     elif th is not None and len(th.saturation):
         names = ", ".join(dict.fromkeys(th.saturation.thruster_name))
-        notes.append(f"the schedule saturates thrusters ({names}), which this {control_kind} "
+        # A shooting mission compiled without its fit (a continuous flight) has the Eq. 18
+        # schedule's allocation: said so, since the fitted one may saturate otherwise.
+        which = ("the Eq. 18 schedule (not fitted)" if compiled.shooting is None
+                 and compiled.mission.discretise.method == "shooting" else "the schedule")
+        notes.append(f"{which} saturates thrusters ({names}), which this {control_kind} "
                      "flight ignores; --control thrusters flies what they can give")
     if perturbation.yaw_pd is not None:
         t = np.linspace(0.0, compiled.plan.duration_s, 201)

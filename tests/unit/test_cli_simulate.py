@@ -377,3 +377,28 @@ def test_the_continuous_control_is_flown_without_a_shooting_fit(tmp_path):
     shot["notes"] = shot["notes"][:-1]
     assert shot == impulse
     assert invoke(path, "-c", "pwc").exit_code == 1  # the fit fails: the schedule is refused
+    # A note about the schedule's saturation names the one compiled: Eq. 18's, not fitted
+    fast = tmp_path / "fast.yaml"
+    fast.write_text("odinc: 1\nvehicle: odin\nstart: {position_m: [0, 0, 2]}\nlegs:\n"
+                    "  - {kind: translate, delta_m: [5, 0, 0], duration_s: 7}\n", encoding="utf-8")
+    notes = json.loads(invoke(fast, "-c", "continuous", "-f", "json").stdout)["notes"]
+    assert any(n.startswith("the Eq. 18 schedule (not fitted) saturates thrusters (H1, H2, H3, "
+                            "H4)") for n in notes), notes
+
+
+def test_a_continuous_flight_flies_the_plan_of_the_fit_where_the_plan_depends_on_it(tmp_path):
+    """An ``auto`` leg of a shooting mission is lengthened where the fitted plateaus leave
+    the thrusters' margin (5 m of surge: 9.38 s on Eq. 18's plateaus, 10.52 s on the fit's),
+    so ``-c continuous`` fits it, and flies the plan that ``-c pwc`` and ``compile`` fly,
+    without the note (found by a review: it flew the 9.38 s plan)."""
+    from odinc.cli.simulate import UNFITTED_NOTE
+
+    path = tmp_path / "auto.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nstart: {position_m: [0, 0, 2]}\nlegs:\n"
+                    "  - {kind: translate, delta_m: [5, 0, 0], duration_s: auto}\n",
+                    encoding="utf-8")
+    continuous = json.loads(invoke(path, "-c", "continuous", "-f", "json").stdout)
+    fitted = json.loads(invoke(path, "-c", "pwc", "-f", "json").stdout)
+    assert continuous["plan_duration_s"] == fitted["plan_duration_s"] == pytest.approx(10.52,
+                                                                                     abs=0.01)
+    assert UNFITTED_NOTE not in continuous["notes"]
