@@ -69,9 +69,17 @@ def plan(
     if plot is not None:
         files[plot] = plan_plot(compiled, loaded.name)
     view = plan_view_json(compiled, loaded.name)
+    notes = [PREVIEW_NOTE]
     if unfitted:  # "method" stays that of the schedule shown (impulse: Eq. 18)
+        from odinc.compiler.pipeline import plan_depends_on_fit
+
+        asked = loaded.mission.with_discretise(method=declared)  # as compiled, `auto` kept
+        if lost_dof is not None:
+            asked = asked.with_lost_dof(lost_dof.value)
+        if plan_depends_on_fit(asked):
+            notes.append(PREVIEW_AUTO_NOTE)
         view["fitted"] = False
-        view["note"] = PREVIEW_NOTE
+        view["note"] = " ".join(notes)
     text = format is ReportFormat.text
     write_files(files, announce=False,  # before the view: a failed write prints no table
                 options={str(coverage_plot): "--coverage-plot"})
@@ -85,7 +93,7 @@ def plan(
     body = plan_view_text(view, summary)
     if unfitted:
         head, rest = body.split("\n", 1)
-        body = f"{head}\n{PREVIEW_NOTE}\n{rest}"
+        body = "\n".join([head, *notes, rest])
     echo(body, nl=False)
     for path in files:
         echo(wrote_line(path))
@@ -94,6 +102,10 @@ def plan(
 #: ``odinc plan``'s line for a shooting mission previewed without the fit (issue #23).
 PREVIEW_NOTE = ("not fitted: the Eq. 18 schedule is shown; compile, table and simulate fit it "
                 "(plan --fit fits it here)")
+#: The preview's second line where the plan itself depends on the fit
+#: (:func:`odinc.compiler.pipeline.plan_depends_on_fit`).
+PREVIEW_AUTO_NOTE = ("the auto durations are those of the Eq. 18 plateaus: the fit lengthens "
+                     "a leg whose fitted plateaus leave the thrusters' margin (plan --fit)")
 
 
 def _same_file(a: Path, b: Path) -> bool:

@@ -174,6 +174,8 @@ def test_the_preview_plans_the_legs_the_fit_flies(tmp_path):
                     encoding="utf-8")
     view = json.loads(runner.invoke(app, ["plan", str(path), "-f", "json"]).stdout)
     assert view["fitted"] is False and view["method"] == "impulse"
+    # The inserted pieces are `auto`: the fit may lengthen them further, and the note says so
+    assert view["note"] == f"{plan_module.PREVIEW_NOTE} {plan_module.PREVIEW_AUTO_NOTE}"
     turns = [leg["duration_s"] for leg in view["legs"] if leg["origin"] == "translate"
              and leg["kind"] == "rotate"]
     m = load_mission(path).mission
