@@ -337,8 +337,9 @@ def parse_manifest(raw: bytes) -> Manifest:
         return value
 
     def integer(text):  # Python refuses over 4300 digits with a ValueError of its own
-        if len(text) > MANIFEST_MAX_DIGITS:
-            raise ManifestError(f"an integer of {len(text)} digits (at most {MANIFEST_MAX_DIGITS})")
+        digits = len(text.lstrip("-"))
+        if digits > MANIFEST_MAX_DIGITS:
+            raise ManifestError(f"an integer of {digits} digits (at most {MANIFEST_MAX_DIGITS})")
         return int(text)
 
     try:

@@ -283,6 +283,9 @@ def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
                                    "schedule strays ")
         assert lines[2].startswith("m.yaml:8:5: legs[1]: rotate (legs[1]): the fitted ")
         assert all(line.endswith("discretise.max_path_deviation_m is 0.002 m") for line in lines[1:])
+        # what the option does: check writes nothing either way
+        assert lines[0].endswith("or pass --allow-deviation to " + (
+            "pass the check" if cmd[0] == "check" else "write the schedule anyway")), lines[0]
     assert not (tmp_path / "out").exists()
     r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr

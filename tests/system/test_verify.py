@@ -276,8 +276,8 @@ GOOD = {"sha256": "0" * 64, "bytes": 1}
     ("[" * 100_000 + "]" * 100_000, "nested deeper than 16 levels: not an odinc manifest"),
     ('{"a": 1, "a": 2}', "a: given twice"),
     ('{"manifest_version": NaN}', "NaN: not a number JSON allows"),
-    ('{"manifest_version": 1e999}', "1e999: beyond the range of a float"),  # exit 3 before
-    ('{"a": -1e400}', "-1e400: beyond the range of a float"),
+    ('{"manifest_version": 1e999}', "1e999: beyond the range of a float"),
+    ('{"a": -1e400}', "-1e400: beyond the range of a float"),  # exit 3 in a field, before
     ('{"a": ' + "9" * 5000 + "}", "an integer of 5000 digits (at most 100)"),  # Python's limit
     (b"\xff\xfe{}", "not UTF-8 text (byte 0)"),
     (_manifest_text({"../x": GOOD}), "outputs.../x: expected a path inside the manifest's directory"),

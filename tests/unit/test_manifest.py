@@ -193,6 +193,7 @@ def test_malformed_text_is_refused_with_its_place():
     assert _refusal(b'{"a": 1' + b"0" * 400 + b'.5}') == "1" + "0" * 23 + "...: beyond the range of a float"
     assert _refusal(b'{"a": ' + b"7" * 101 + b"}") == "an integer of 101 digits (at most 100)"
     assert _refusal(b'{"a": ' + b"7" * 100 + b"}").startswith("not an odinc manifest")  # read
+    assert _refusal(b'{"a": -' + b"7" * 100 + b"}").startswith("not an odinc manifest")  # its sign
     assert _refusal(b'{"a": \xff}') == "not UTF-8 text (byte 6)"
     assert _refusal(b'{"a": 1,\n  }') == "line 2 column 3: Expecting property name enclosed in double quotes"
     deep = b"[" * (MANIFEST_MAX_DEPTH + 1) + b"]" * (MANIFEST_MAX_DEPTH + 1)

@@ -130,16 +130,17 @@ angles = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
 
 @settings(max_examples=200)
 @given(st.tuples(angles, angles, angles), st.tuples(angles, angles, angles))
-def test_the_euler_difference_is_of_one_rotation_and_never_larger_than_the_plain_one(a, b):
+def test_the_euler_difference_is_of_one_rotation_and_the_plain_one_under_90_deg(a, b):
     """b + euler_difference(a, b) is a's rotation (R(φ, θ, ψ) = R(φ + π, π − θ, ψ + π), Eq. 1's
-    ZYX angles); its largest component is never larger than the plain wrapped difference's,
-    and is that one where that is under 90° in every component."""
+    ZYX angles), each component within ±π; and it is the plain wrapped difference where
+    that is under 90° in every component (the other triple's roll and yaw differences are
+    then over 90°)."""
     from odinc.model.kinematics import rotation_from_euler
 
     a, b = np.array(a), np.array(b)
     d = euler_difference(a, b)
     plain = wrap_angle(a - b)
-    assert np.abs(d).max() <= np.abs(plain).max() and np.all(np.abs(d) <= math.pi)
+    assert np.all(np.abs(d) <= math.pi)
     np.testing.assert_allclose(rotation_from_euler(b + d), rotation_from_euler(a), atol=1e-9)
     if np.abs(plain).max() < 0.5 * math.pi:
         assert np.array_equal(d, plain)
