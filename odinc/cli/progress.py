@@ -20,8 +20,14 @@ class Progress:
 
     def __init__(self, label: str, unit: str = "legs", stream=None,
                  clock: Callable[[], float] | None = None, total: int | None = None) -> None:
-        self.label, self.unit, self.total = label, unit, total
+        from odinc.errors import printable
+
+        # One line whatever the file's name holds (a line break, an escape sequence), and
+        # no wider than the terminal, or 100 columns: a longer one wraps, and the carriage
+        # return that redraws it leaves the wrapped part behind (found by an attack).
+        self.label, self.unit, self.total = printable(label), unit, total
         self.stream = sys.stderr if stream is None else stream
+        self.width = _width(self.stream)
         self.clock = time.monotonic if clock is None else clock
         self.started = self.clock()
         self.drawn = False
@@ -43,8 +49,8 @@ class Progress:
             eta = "ETA -:--"
         rate = f"{done / elapsed:.1f} {self.unit}/s"
         bar = "#" * (pct // 4)
-        self.stream.write(f"\r{self.label} [{bar:<25}] {pct:3d} % {done}/{total} "
-                          f"{self.unit} {rate} {eta}\033[K")
+        tail = f" [{bar:<25}] {pct:3d} % {done}/{total} {self.unit} {rate} {eta}"
+        self.stream.write(f"\r{_fitted(self.label, self.width - len(tail))}{tail}\033[K")
         self.stream.flush()
         self.drawn = True
 
@@ -53,6 +59,33 @@ class Progress:
             self.stream.write("\r\033[K")
             self.stream.flush()
             self.drawn = False
+
+
+def _width(stream) -> int:
+    """Columns the bar may take: the terminal's less one (a line as wide as the terminal
+    wraps on some), at most :data:`odinc.cli.text.TEXT_WIDTH`."""
+    import os
+
+    from odinc.cli.text import TEXT_WIDTH
+
+    try:
+        columns = os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        columns = 0
+    if columns <= 0:  # unknown (a pseudo-terminal without a size says 0)
+        columns = TEXT_WIDTH + 1
+    return max(40, min(TEXT_WIDTH, columns - 1))
+
+
+def _fitted(label: str, room: int) -> str:
+    """``label`` in at most ``room`` columns: its first third and last two thirds kept
+    around an ellipsis (the end says what the work is: ``NAME.yaml: shooting fit``)."""
+    if len(label) <= room:
+        return label
+    if room < 5:
+        return label[:max(0, room)]
+    keep = room - 1
+    return label[:keep // 3] + "…" + label[len(label) - (keep - keep // 3):]
 
 
 def progress_for(label: str, unit: str = "legs", stream=None,

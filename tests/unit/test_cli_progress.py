@@ -110,3 +110,26 @@ def test_the_default_stream_is_stderr_and_the_default_clock_monotonic(monkeypatc
     monkeypatch.setattr("sys.stderr", term)
     bar = progress_for("m")
     assert bar is not None and bar.stream is term and bar.clock is progress.time.monotonic
+
+
+def test_the_bar_is_one_line_of_at_most_100_columns_whatever_the_name():
+    """A file name with a line break or an escape sequence, and one of 200 characters: the
+    bar's line is one line (the name escaped, as in error lines) and at most 100 columns,
+    the name shortened around an ellipsis; a longer line wrapped on the terminal and the
+    carriage return that redraws it left the wrapped part behind (found by an attack)."""
+    def drawn(name, *progress):
+        clock = [0.0]
+        term = Terminal()
+        bar = Progress(name, "legs", term, lambda: clock[0])
+        clock[0] = 5.0
+        bar(*progress)
+        return term
+
+    for name, shown in (("big\nnl.yaml: shooting fit", "big\\x0anl.yaml: shooting fit"),
+                        ("e\x1b[2Jx.yaml: shooting fit", "e\\x1b[2Jx.yaml: shooting fit")):
+        term = drawn(name, 0.5, 1, 2)
+        assert _last(term).startswith(shown + " [") and "\n" not in term.getvalue()
+    term = drawn("a" * 200 + ".yaml: shooting fit", 0.5, 15, 30)
+    line = _last(term).removesuffix("\033[K")
+    assert len(line) == 100 and "…" in line and line.endswith("% 15/30 legs 3.0 legs/s ETA 0:05")
+    assert line.split(" [")[0].endswith(".yaml: shooting fit")
