@@ -108,10 +108,26 @@ def check_regular(path: Path) -> None:
 
 
 def temporary_name(target: Path) -> Path:
-    """A new temporary name of odinc's marker for ``target``, in its directory."""
+    """A new temporary name of odinc's marker for ``target``, in its directory; the target's
+    name in it shortened where the whole would pass the directory's longest name (255
+    bytes: the marker's 36 or so refused valid names of 220 to 255 bytes as "File name too
+    long", found by an attack)."""
     import secrets
 
-    return target.parent / f".{target.name}.odinc-{os.getpid()}-{secrets.token_hex(8)}.tmp"
+    mark = f".odinc-{os.getpid()}-{secrets.token_hex(8)}.tmp"
+    name = os.fsencode(target.name)
+    room = _name_max(target.parent) - 1 - len(mark)
+    if len(name) > room:
+        name = name[:max(1, room)]
+    return target.parent / f".{os.fsdecode(name)}{mark}"
+
+
+def _name_max(directory: Path) -> int:
+    """The longest file name ``directory`` takes, bytes (255 where it cannot be asked)."""
+    try:
+        return int(os.pathconf(directory, "PC_NAME_MAX"))
+    except (OSError, ValueError, TypeError):
+        return 255
 
 
 def _process_runs(pid: int) -> bool:

@@ -340,3 +340,17 @@ def test_one_directory_spelled_several_ways_is_locked_once(tmp_path, monkeypatch
     writer.join(timeout=30)  # a hung writer stays blocked in its daemon thread
     assert done.is_set(), "write_atomically waited on its own lock"
     assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt", "c.txt", "d.txt"]
+
+
+@pytest.mark.parametrize("name", ["p" * 251 + ".png", "é" * 125 + ".csv", "x" * 200 + ".csv"])
+def test_a_name_as_long_as_the_directory_takes_is_written(tmp_path, name):
+    """A target name of up to the directory's 255 bytes: the temporary file's name (the
+    target's, a dot, and the marker's 36 bytes) was too long for names past 219 bytes, and
+    a valid output was refused "File name too long" (found by an attack). The target's name
+    is shortened in the temporary one, which keeps odinc's marker (the stale cleanup still
+    knows it) and the directory's limit."""
+    target = tmp_path / name
+    tmp = temporary_name(target)
+    assert len(os.fsencode(tmp.name)) <= 255 and re.fullmatch(_TEMPORARY, tmp.name)
+    write_atomically({target: b"data"})
+    assert target.read_bytes() == b"data" and _temporaries(tmp_path) == []
