@@ -511,16 +511,19 @@ def _yield_to_caller() -> None:
 
 
 def _end_workers(pool: Any) -> None:
-    """The worker processes of a ProcessPoolExecutor ended at once, and the pool shut down
-    without waiting: what an interrupted or terminated command does (its jobs' results are
-    no longer wanted; waiting for a running job, or for a worker that an interrupt left
-    without its pool, held the command's exit, at worst for ever)."""
+    """The worker processes of a ProcessPoolExecutor ended at once (SIGKILL: a worker holds
+    nothing to clean up, its results go to this process), then the pool shut down: what an
+    interrupted or terminated command does (its jobs' results are no longer wanted; waiting
+    for a running job, or for a worker that an interrupt left without its pool, held the
+    command's exit, at worst for ever). The shutdown waits for the pool's manager thread,
+    which ends as soon as it sees its workers gone: left running, it raced the
+    interpreter's exit, which printed an OSError of its closed pipe."""
     import contextlib
 
     for process in list((getattr(pool, "_processes", None) or {}).values()):
         with contextlib.suppress(OSError, AttributeError):
-            process.terminate()
-    pool.shutdown(wait=False, cancel_futures=True)
+            process.kill()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _died() -> EnvironmentFailure:
