@@ -101,6 +101,12 @@ def _init_of(cls: type):
                 raise TypeError(_missing(qualname, missing))
             values = {name: values[name] if name in values else defaults[name] if name in defaults
                       else factories[name]() for name in order}
+        for name, value in values.items():  # arrays read-only, as records promise
+            flags = getattr(value, "flags", None)
+            if flags is not None and getattr(flags, "writeable", False) and hasattr(value, "view"):
+                value = value.view()
+                value.flags.writeable = False
+                values[name] = value
         self.__dict__.update(values)
         if post_init is not None:
             post_init(self)
@@ -131,7 +137,9 @@ class Record:
     Every field is set by ``__init__`` (``__post_init__`` sets derived fields with
     ``object.__setattr__``, as in a frozen dataclass); no field can be assigned after that,
     no attribute added and none deleted: :class:`dataclasses.FrozenInstanceError`, as for
-    ``frozen=True``. Equality is identity (``eq=False``): records hold arrays, which compare
+    ``frozen=True``. A writeable numpy array given to a field is held as a read-only view
+    (the caller's array stays as it was): a plan leg's start position changed in place
+    changed the next flight (found by an attack). Equality is identity (``eq=False``): records hold arrays, which compare
     element by element.
     """
 

@@ -139,7 +139,7 @@ def test_a_leg_without_flows_stays_at_its_start_and_a_settle_ends_at_its_target(
     settle = _leg([turn], 4.0, r0, settle_rotation=target)
     flown, _, _, _ = settle.state(np.array([4.0]))
     assert math.degrees(np.linalg.norm(rotation_log(flown[:, :, 0].T @ target))) < 1e-9 * DEG
-    assert settle.end_pose()[0] is target
+    assert np.array_equal(settle.end_pose()[0], target)  # exactly (a read-only view of it)
 
 
 def test_the_state_is_clipped_to_the_leg():

@@ -244,3 +244,33 @@ def test_record_checks_what_dataclass_checks():
         @record
         class Plain:
             a: int
+
+
+def test_an_array_field_is_held_read_only_and_the_callers_stays_as_it_was():
+    """A writeable array given to a field is held as a read-only view of it (no copy): the
+    record's cannot be changed in place; the caller's array is not frozen behind its back.
+    A read-only one is held as given."""
+    given = np.arange(3.0)
+    r = Rec(given)
+    assert not r.a.flags.writeable and np.shares_memory(r.a, given) and given.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        r.a[0] = 9.0
+    frozen = np.zeros(2)
+    frozen.flags.writeable = False
+    assert Rec(frozen).a is frozen
+
+
+def test_a_compiled_missions_arrays_cannot_be_changed_in_place():
+    """Through odinc.api, a compiled plan's leg start, its flows' vectors and the schedule's
+    plateaus were writeable: setting a start position to 100 m changed the next flight's
+    final error from 0.0765 m to 1.0765 m (found by an attack)."""
+    from conftest import PAPER
+
+    from odinc import api
+
+    c = api.compile_mission(api.load_mission(PAPER / "example1-surge.yaml").mission)
+    leg = c.plan.legs[0]
+    for array in (leg.start_position_m, leg.start_rotation, leg.flows[0].vector,
+                  c.schedule.plateaus[0].wrench, c.schedule.t_s):
+        with pytest.raises(ValueError, match="read-only"):
+            array[...] = 100.0
