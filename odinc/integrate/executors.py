@@ -23,8 +23,11 @@ DASK_SCHEME = "dask://"
 #: How long a command waits for the Dask scheduler of ``--executor`` to answer, s (more than
 #: distributed's own 30 s connection timeout, whose message is the more telling).
 DASK_CONNECT_WAIT_S = 45.0
-#: How long a command waits for the Dask scheduler of ``--executor`` to have a worker, s.
+#: How long a command waits for the Dask scheduler of ``--executor`` to have a worker, s:
+#: at the start, and whenever the cluster has lost them all while jobs are out.
 DASK_WORKER_WAIT_S = 30.0
+#: How often a command waiting for a Dask job asks whether the cluster still has workers, s.
+DASK_POLL_S = 1.0
 #: How much lower than the command's process a :class:`JobPool`'s local workers run
 #: (``os.nice``). The shooting fit's solves leg by leg stay in the command's process, in
 #: order, while the workers fly the tracking of the legs solved before: with as many
@@ -211,9 +214,37 @@ def _dask_jobs(fn, jobs, address: str) -> Iterator[Any]:
         for job in jobs:
             pending.append(client.submit(fn, job, pure=False))
             if len(pending) >= window:
-                yield pending.popleft().result()
+                yield _dask_result(client, pending.popleft())
         while pending:
-            yield pending.popleft().result()
+            yield _dask_result(client, pending.popleft())
+
+
+def _dask_result(client: Any, future: Any) -> Any:
+    """A Dask job's result, waited for while the cluster has workers: a cluster that lost
+    them all (killed, out of memory) keeps the job and never runs it, and the command
+    waited for ever (found by an attack). Without a worker for :data:`DASK_WORKER_WAIT_S`,
+    or when the job killed the workers that took it (distributed's ``KilledWorker``), the
+    environment failed (exit 4)."""
+    import asyncio
+
+    from distributed import KilledWorker
+
+    alone_s = 0.0
+    while True:
+        try:
+            return future.result(timeout=DASK_POLL_S)
+        except (TimeoutError, asyncio.TimeoutError):
+            if client.nthreads():
+                alone_s = 0.0
+                continue
+            alone_s += DASK_POLL_S
+            if alone_s >= DASK_WORKER_WAIT_S:
+                raise EnvironmentFailure(
+                    "odinc: the environment failed: the Dask cluster lost its workers (none "
+                    f"for {DASK_WORKER_WAIT_S:g} s) with jobs out") from None
+        except KilledWorker:
+            raise EnvironmentFailure("odinc: the environment failed: the Dask workers that "
+                                     "took a job died (killed, or out of memory)") from None
 
 
 class JobPool:
@@ -263,7 +294,7 @@ class JobPool:
         _check_picklable(jobs[0])
         if self.dask_address is not None:
             client = self._dask()
-            return client.gather(client.map(fn, jobs, pure=False))
+            return [_dask_result(client, f) for f in client.map(fn, jobs, pure=False)]
         from concurrent.futures.process import BrokenProcessPool
 
         try:
@@ -303,6 +334,8 @@ class JobPool:
         try:
             if isinstance(future, _Queued):
                 return future.wait()
+            if self._client is not None:
+                return _dask_result(self._client, future)
             return future.result()
         except BrokenProcessPool:
             raise _died() from None

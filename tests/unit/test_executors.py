@@ -354,3 +354,35 @@ def test_bad_workers_and_executor_are_exit_2_before_any_work(command, tmp_path):
         r = runner.invoke(app, [command, str(MISSION), option, value, *extra])
         assert r.exit_code == 2 and message in r.output, r.output
     assert not (tmp_path / "out").exists()
+
+
+def _sleep_then_square(x):
+    import time
+
+    time.sleep(0.5)
+    return x * x
+
+
+def test_a_dask_cluster_that_loses_its_workers_is_given_up_not_waited_on(monkeypatch):
+    """The only worker of a cluster retired while a job is out: the scheduler keeps the job
+    for a worker that never comes, and the command waited for ever (found by an attack:
+    a worker killed mid-fit). Without a worker for DASK_WORKER_WAIT_S (here 1 s, polled every
+    0.1 s) the environment failed: EnvironmentFailure, exit 4 on the command line."""
+    distributed = pytest.importorskip("distributed")
+    import time
+
+    from odinc.integrate import executors
+
+    monkeypatch.setattr(executors, "DASK_WORKER_WAIT_S", 1.0)
+    monkeypatch.setattr(executors, "DASK_POLL_S", 0.1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=":0", protocol="tcp://",
+                                  host="127.0.0.1") as cluster, \
+            JobPool(2, cluster.scheduler_address) as pool:
+        assert pool.map(_square, [1, 2]) == [1, 4]  # connected, one worker
+        future = pool.submit(_sleep_then_square, 3)
+        cluster.scale(0)
+        started = time.monotonic()
+        with pytest.raises(EnvironmentFailure, match="lost its workers"):
+            pool.result(future)
+        assert time.monotonic() - started < 30
