@@ -149,7 +149,8 @@ _HOME = {
 
 def defaults(prefix: str = "") -> Defaults:
     """The defaults of every layer whose name starts with ``prefix``: the mission file's
-    keys and limits (``mission.``), the integrator's (``integrate.``), the schedule's and the
+    section keys and limits (``mission.``; not the legs' own keys, which
+    docs/mission-format.md and ``odinc schema`` give), the integrator's (``integrate.``), the schedule's and the
     shooting fit's constants (``compiler.``). Each is a :class:`~odinc._defaults.Default`
     (name, value, reason); ``print`` the result for the readable table. The values are
     the ones the code uses: each is read from the module that uses it."""

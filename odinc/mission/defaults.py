@@ -1,6 +1,9 @@
-"""The mission layer's table of defaults: every key of the mission file that has a default,
-with it, and the physical limits every value is checked against (odinc.mission.limits),
-each with the reason its comment in the source gives (``odinc.api.defaults()`` shows them).
+"""The mission layer's table of defaults: every key of the mission file's sections (the
+top level, ``vehicle``, ``thrusters``, ``start``, ``discretise``, ``bulb``, ``feedback``...)
+that has a default, with it, and the physical limits every value is checked against
+(odinc.mission.limits), each with the reason its comment in the source gives
+(``odinc.api.defaults()`` shows them). The legs' own keys are not in it: each kind's
+defaults are in docs/mission-format.md and ``odinc schema``.
 
 Examples
 --------
