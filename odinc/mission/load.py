@@ -93,13 +93,13 @@ def _without_pydantic_plugins() -> Iterator[None]:
             os.environ["PYDANTIC_DISABLE_PLUGINS"] = saved
 
 
-def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
+def parse_mission_text(raw: bytes | str, display: str, stem: str) -> LoadedMission:
     r"""Validate the bytes of a mission file.
 
     Parameters
     ----------
-    raw : bytes
-        The file's contents (UTF-8 YAML).
+    raw : bytes or str
+        The file's contents (UTF-8 YAML; a str is taken as its UTF-8 encoding).
     display : str
         The file as shown in error messages.
     stem : str
@@ -124,6 +124,8 @@ def parse_mission_text(raw: bytes, display: str, stem: str) -> LoadedMission:
     ...
     odinc.errors.MissionError: hover.yaml:4:30: legs[0].duration_s: -1 is out of range: must be >= 0.01
     """
+    if isinstance(raw, str):  # the text of a file, from odinc.api: its UTF-8 bytes
+        raw = raw.encode("utf-8", "surrogateescape")
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
     wide = _wide_text(raw)
@@ -199,6 +201,11 @@ def load_mission(path: str | Path) -> LoadedMission:
     ...
     odinc.errors.MissionError: no-such-mission.yaml: no such file
     """
+    if os.fspath(path) == "":  # Path("") is the current directory
+        raise MissionError(Problem((), "an empty file name: not a mission file", "''"))
+    if "\0" in os.fspath(path):  # open() raises ValueError for it, no OSError
+        raise MissionError(Problem((), "a file name with a NUL byte: not a mission file",
+                                   repr(os.fspath(path))))
     p = Path(path)
     display, raw = _read(p)
     return parse_mission_text(raw, display, p.stem)

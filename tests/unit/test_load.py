@@ -222,3 +222,17 @@ def test_an_unknown_preset_is_one_problem_among_the_files_others():
     loaded = parse_mission_text(GOOD.replace("vehicle: odin\n", "vehicle: odin\nthrusters: odin8\n")
                                 .encode(), "m.yaml", "m")
     assert loaded.mission.vehicle.preset == "odin" and loaded.mission.thrusters.preset == "odin8"
+
+
+def test_the_api_is_told_what_is_wrong_with_a_name_or_given_text():
+    """Through odinc.api (found by an attack): an empty name read the current directory
+    ("is a directory"), a NUL in a name raised open()'s bare ValueError, and a str given to
+    parse_mission_text a TypeError of its BOM check; the first two are MissionErrors that
+    say so, and a str is read as its UTF-8 bytes."""
+    from odinc.mission.load import load_mission, parse_mission_text
+
+    for name, message in (("", "'': an empty file name"), ("m\0.yaml", "a NUL byte")):
+        with pytest.raises(MissionError, match=message):
+            load_mission(name)
+    text = "odinc: 1\nvehicle: odin\nlegs:\n  - {kind: hold, duration_s: 2.5}\n"
+    assert parse_mission_text(text, "h.yaml", "h").mission.legs[0].duration_s == 2.5
