@@ -267,6 +267,8 @@ class JobPool:
     """
 
     def __init__(self, workers: int = 1, dask_address: str | None = None) -> None:
+        if int(workers) < 1:  # as fly_monte_carlo's (the command line says so, exit 2)
+            raise ValueError(f"workers: at least 1, got {workers}")
         self.workers, self.dask_address = int(workers), dask_address
         self._pool: Any = None
         self._client: Any = None

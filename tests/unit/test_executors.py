@@ -386,3 +386,12 @@ def test_a_dask_cluster_that_loses_its_workers_is_given_up_not_waited_on(monkeyp
         with pytest.raises(EnvironmentFailure, match="lost its workers"):
             pool.result(future)
         assert time.monotonic() - started < 30
+
+
+@pytest.mark.parametrize("workers", [0, -1])
+def test_no_workers_is_refused_as_the_monte_carlo_refuses_it(workers):
+    """``compile_mission(workers=0)`` ran in this process as if 1 were asked, while
+    ``fly_monte_carlo(workers=0)`` raised (found by an attack): a pool of fewer than one
+    worker is a ValueError (the command line refuses it first, exit 2)."""
+    with pytest.raises(ValueError, match="workers: at least 1"):
+        JobPool(workers)
