@@ -221,8 +221,8 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
     (found by an attack): its roll/pitch pendulum is stiff, ω = √(W z_G / J) ≈ 20 rad/s
     against ODIN's 1.3, so on the 0.2 s nodes h ω ≈ 3.9, past the classical Runge–Kutta
     step's stability (2.8), and the derivatives of a 200 s leg overflowed ("cannot be
-    flown", exit 1). The nodes are made finer until h √‖A_m A_0‖∞ is
-    :data:`sensitivity.NODE_RATE`, and the leg is flown again for them (two flights). The
+    flown", exit 1). Its nodes are made finer, h √‖A²‖∞ at its start (at rest) brought to
+    :data:`sensitivity.NODE_RATE`, the leg flown once on them. The
     derivatives of a 20 s move's end state in its first plateau's pitch moment (the swing,
     64 periods later) and surge (the move) are then those of central differences of flights
     at 1e-11: the step's phase error is about (h ω)⁴ per period, measured 2.3e-3 of the
@@ -243,19 +243,18 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
     steps_s = []
     real = sensitivity._flown_sensitivities
     monkeypatch.setattr(sensitivity, "_flown_sensitivities",
-                        lambda *a: steps_s.append(a[-2]) or real(*a))
+                        lambda *a: steps_s.append(a[-1]) or real(*a))
     _states, d = flown_sensitivities(c.model, t, w, knot_owners(layout, leg), columns,
                                      leg.start_position_m, leg.start_attitude_rad, samples,
                                      TIGHT, 1.0)
-    assert steps_s[0] == sensitivity.NODE_STEP_S and len(steps_s) == 2
-    assert steps_s[1] < sensitivity.NODE_STEP_S / 30
+    assert len(steps_s) == 1 and steps_s[0] < sensitivity.NODE_STEP_S / 30
     # At most MAX_SENSITIVITY_NODES nodes a leg: the refinement stops at duration / that
-    # (here 1000 nodes, 0.02 s), the derivatives taken there without another check.
+    # (here 1000 nodes, 0.02 s).
     monkeypatch.setattr(sensitivity, "MAX_SENSITIVITY_NODES", 1000)
     steps_s.clear()
     flown_sensitivities(c.model, t, w, knot_owners(layout, leg), columns, leg.start_position_m,
                         leg.start_attitude_rad, samples, TIGHT, 1.0)
-    assert steps_s == [sensitivity.NODE_STEP_S, pytest.approx(duration / 1000)]
+    assert steps_s == [pytest.approx(duration / 1000)]
     step = 10 * STEP
     for component, column in ((4, 10), (0, 6)):
         flown = []
@@ -274,14 +273,14 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
 
 
 def test_odins_legs_keep_their_nodes(monkeypatch):
-    """ODIN's fast motions stay under :data:`sensitivity.STIFF_NODE_RATE` on the default
-    nodes, so their derivatives are what they were: the shipped missions reach 0.30, a 180°
-    yaw in 3.3 s 0.41 and a pitch through 90° (89° to 91° in 10 s) 0.55; each leg is
-    linearised on one grid, flown once."""
+    """ODIN at rest stays under :data:`sensitivity.STIFF_NODE_RATE` on the default nodes
+    (0.25 level, 0.29 at −60° pitch), so its legs keep them, and their derivatives are what
+    they were: a 180° yaw in 3.3 s (0.41 along its flight) and a pitch through 90° (89° to
+    91° in 10 s; 0.55) are linearised on 0.2 s nodes, each flown once."""
     steps_s = []
     real = sensitivity._flown_sensitivities
     monkeypatch.setattr(sensitivity, "_flown_sensitivities",
-                        lambda *a: steps_s.append(a[-2]) or real(*a))
+                        lambda *a: steps_s.append(a[-1]) or real(*a))
     for legs, attitude in (([{"kind": "rotate", "axis": "yaw", "angle_deg": 180,
                               "duration_s": 3.3}], [0, 0, 0]),
                            ([{"kind": "rotate", "axis": "pitch", "angle_deg": 2,

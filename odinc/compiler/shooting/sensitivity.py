@@ -36,26 +36,23 @@ from odinc.model.kinematics import quaternion_to_rotation, skew
 #: (median 2.5·10⁻⁵) of those on nodes 0.02 s apart, and 1·10⁻⁵ at 0.1 s; a Jacobian's
 #: own error (the flight's tolerance, the linearisation) is larger.
 NODE_STEP_S = 0.2
-#: The largest h √‖A_m A_0‖∞ (h an interval, A at its middle and start: a bound of h ρ(A),
-#: ρ the fastest rate of the linearised motion, 1/s) on the nodes of :data:`NODE_STEP_S`
-#: before the variational equations are stepped on finer nodes. The classical Runge–Kutta
-#: step is unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity
-#: swings at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg
-#: (found by an attack). ODIN's legs stay below: the shipped missions reach 0.30 (its
-#: roll/pitch pendulum), a 180° yaw in 3.3 s 0.41, a pitch through 90° 0.55; their
-#: derivatives are what they were, bit for bit, below this.
+#: The largest h √‖A²‖∞ (A at the leg's start: ρ(A)² = ρ(A²) ≤ ‖A²‖, a bound of the
+#: fastest rate of the vehicle's linearised motion there, 1/s, exact for an undamped
+#: pendulum's A = [[0, 1], [−ω², 0]]) on the nodes of :data:`NODE_STEP_S` before the
+#: variational equations are stepped on finer nodes. The classical Runge–Kutta step is
+#: unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity swings at
+#: 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg (found by
+#: an attack). ODIN at rest: 0.25 level to 0.29 pitched 60° (its roll/pitch pendulum).
 STIFF_NODE_RATE = 1.0
-#: What h √‖A_m A_0‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per
-#: period, and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move
-#: (64 periods) has derivatives within 2.3·10⁻³ of central differences of flights at 0.1,
+#: What h √‖A²‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per period,
+#: and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move (64
+#: periods) has derivatives within 2.3·10⁻³ of central differences of flights at 0.1,
 #: 1.3·10⁻² at 0.15 and 0.21 at 0.3 (tests/unit/test_sensitivity.py).
 NODE_RATE = 0.1
-#: Times a leg's nodes are made finer at most, and the finest spacing: the node spacing
-#: divided by up to :data:`MAX_NODE_REFINEMENT` in all, on at most
-#: :data:`MAX_SENSITIVITY_NODES` nodes a leg (its flight's states at the nodes and their
+#: The finest spacing: the node spacing divided by up to :data:`MAX_NODE_REFINEMENT`, on at
+#: most :data:`MAX_SENSITIVITY_NODES` nodes a leg (its flight's states at the nodes and their
 #: middles, 26 floats a node: 83 MB); past those the derivatives are what the nodes give,
 #: and a flight whose variational equations still overflow cannot be linearised.
-NODE_REFINEMENTS = 2
 MAX_NODE_REFINEMENT = 64
 MAX_SENSITIVITY_NODES = 400_000
 #: Central-difference step of the dynamics' partial derivatives (its truncation error is
@@ -127,10 +124,7 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     """The classical Runge–Kutta step of Ṡ = A S + [0; B] u on each interval as matrices:
     with A at the interval's start, middle and end (a[0::2], a[1::2], a[2::2] of
     (2N + 1, 12, 12)) and u at those points, S' = M S + N₀ u₀ + N_m u_m + N₁ u₁. Returns
-    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6), and √‖A_m A_0‖∞ (N,), 1/s: a bound of the
-    fastest rate of the motion on each interval (ρ(A)² = ρ(A²) ≤ ‖A²‖; exact for an
-    undamped oscillator's A = [[0, 1], [−ω², 0]]), which the step's stability asks to be
-    small against 1/h.
+    M (N, 12, 12) and N₀, N_m, N₁ (N, 12, 6).
 
     The stages k_j = A_j (S + c_j k_{j−1}) + [0; B] u_j, written out for each part: with
     F = [0; B] (12, 6), k₁ = (A₀, F, 0, 0) in (S, u₀, u_m, u₁), and so on."""
@@ -140,8 +134,7 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     force = np.zeros((12, 6))
     force[6:] = b
     am_f = am[:, :, 6:] @ b  # A_m F
-    square = am @ a0
-    k2s = am + half * square
+    k2s = am + half * (am @ a0)
     k2u0 = half * am_f
     k3s = am + half * (am @ k2s)
     k3u0 = half * (am @ k2u0)
@@ -154,7 +147,7 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
     n0 = sixth * (force + 2.0 * k2u0 + 2.0 * k3u0 + k4u0)
     nm = sixth * (2.0 * force + 2.0 * k3um + k4um)
     n1 = sixth * force
-    return m, n0, nm, n1, np.sqrt(np.abs(square).sum(axis=2).max(axis=1))
+    return m, n0, nm, n1
 
 
 def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.ndarray,
@@ -165,8 +158,9 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
     from rest at the start pose) and its derivatives in the control's values.
 
     The variational equations are stepped on nodes :data:`NODE_STEP_S` apart, or, where
-    the motion is faster than those resolve (h √‖A_m A_0‖∞ over :data:`STIFF_NODE_RATE`:
-    a heavy vehicle's stiff pendulum), on finer ones, the leg flown again for them.
+    the vehicle's motion at the leg's start is faster than those resolve (h √‖A²‖∞ over
+    :data:`STIFF_NODE_RATE`: a heavy vehicle's stiff pendulum), on finer ones
+    (:func:`_node_step_s`).
 
     Parameters
     ----------
@@ -185,35 +179,34 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         Their first-order change per unit change of each value's component: positions and
         twists directly, the quaternion as ½ q ⊗ (0, δθ).
     """
-    step = NODE_STEP_S
-    finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, float(samples_s[-1]) / MAX_SENSITIVITY_NODES)
-    refinements = 0
-    while True:
-        check = refinements < NODE_REFINEMENTS and step > finest
-        try:
-            return _flown_sensitivities(model, knots_s, wrench_n, owners, columns,
-                                        start_position_m, start_attitude_rad, samples_s, rtol,
-                                        max_step_s, atol, step, check)
-        except _TooStiff as exc:  # flown again, on nodes as fine as its motion asks
-            step = max(finest, step * NODE_RATE / exc.node_rate)
-            refinements += 1
+    step = _node_step_s(model, start_attitude_rad, wrench_n[:, 0], float(samples_s[-1]))
+    return _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
+                                start_attitude_rad, samples_s, rtol, max_step_s, atol, step)
 
 
-class _TooStiff(Exception):
-    """The nodes are too far apart for the motion: the largest h √‖A_m A_0‖∞ (``node_rate``,
-    dimensionless) is over :data:`STIFF_NODE_RATE`."""
+def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
+                 duration_s: float) -> float:
+    """The nodes' spacing for a leg, s: :data:`NODE_STEP_S`, or less where the vehicle's own
+    motion at the leg's start (at rest: its roll/pitch pendulum) is faster than those
+    nodes resolve (h √‖A²‖∞ over :data:`STIFF_NODE_RATE`), then as fine as
+    :data:`NODE_RATE` asks, within :data:`MAX_NODE_REFINEMENT` and
+    :data:`MAX_SENSITIVITY_NODES`. Judged at the start, not along the flight: a far trial
+    that tumbles is fast too, and refining for it made a failed trial cost ten times more
+    (its derivatives are not wanted)."""
+    from odinc.model.kinematics import rotation_from_euler
 
-    def __init__(self, node_rate: float):
-        super().__init__(node_rate)
-        self.node_rate = node_rate
+    rotation = rotation_from_euler(np.asarray(attitude_rad, dtype=float))[:, :, None]
+    a, _ = _system(model, rotation, np.zeros((6, 1)), np.asarray(wrench_n, dtype=float)[:, None])
+    rate = float(np.sqrt(np.abs(a[0] @ a[0]).sum(axis=1).max()))
+    if NODE_STEP_S * rate <= STIFF_NODE_RATE:
+        return NODE_STEP_S
+    finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, duration_s / MAX_SENSITIVITY_NODES)
+    return max(finest, NODE_RATE / rate)
 
 
 def _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
-                         start_attitude_rad, samples_s, rtol, max_step_s, atol, step_s: float,
-                         check: bool):
-    """:func:`flown_sensitivities` on nodes at most ``step_s`` apart; with ``check``,
-    :class:`_TooStiff` where they are too far apart for the motion (before any is stepped
-    when a block's first intervals show it; at worst in the last block)."""
+                         start_attitude_rad, samples_s, rtol, max_step_s, atol, step_s: float):
+    """:func:`flown_sensitivities` on nodes at most ``step_s`` apart."""
     from odinc.integrate.kernel import simulate
 
     duration = float(samples_s[-1])
@@ -238,11 +231,7 @@ def _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_positi
         control = np.stack([np.interp(times[points], knots_s, w, left=0.0, right=0.0)
                             for w in wrench_n])
         a, b = _system(model, rotation, run.velocity[:, points], control)
-        m, n0, nm, n1, rate = _steps(a, h[k0:k1], b)
-        if check:
-            worst = float((h[k0:k1] * rate).max())
-            if worst > STIFF_NODE_RATE:
-                raise _TooStiff(worst)
+        m, n0, nm, n1 = _steps(a, h[k0:k1], b)
         phi = _basis(knots_s, owners, columns, times[points])  # (2 B + 1, C)
         live = (phi[0:-1:2] + phi[1::2] + phi[2::2]) > 0  # (B, C)
         lo = np.where(live.any(axis=1), np.argmax(live, axis=1), columns)
