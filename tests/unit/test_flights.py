@@ -42,7 +42,7 @@ def surge_then_yaw():
         {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 8}],
         start={"position_m": [0, 0, 2]}), coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, len(c.plan.legs), None)
-    return c, layout, shooting_legs(c.plan, layout)
+    return c, layout, shooting_legs(c.model, c.plan, layout)
 
 
 def test_each_legs_problem_runs_from_its_entry_knot_to_where_its_last_plateau_ends():
@@ -62,7 +62,7 @@ def test_each_legs_problem_runs_from_its_entry_knot_to_where_its_last_plateau_en
     assert not surge.plateaus.flags.writeable and not yaw.end_position_m.flags.writeable
     orphan = dataclasses.replace(layout, leg=np.zeros_like(layout.leg))
     with pytest.raises(ValueError, match=r"rotate \(legs\[1\]\) has no plateau in the schedule"):
-        shooting_legs(c.plan, orphan)
+        shooting_legs(c.model, c.plan, orphan)
 
 
 def test_the_end_residual_is_the_position_attitude_and_twist_errors():
@@ -88,7 +88,7 @@ def test_a_leg_at_rest_under_no_wrench_stays_exactly_where_it_is():
     c = compile_mission(mission([{"kind": "hold", "duration_s": 4}], restoring="ignore"),
                         coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 1, None)
-    (hold,) = shooting_legs(c.plan, layout)
+    (hold,) = shooting_legs(c.model, c.plan, layout)
     assert not layout.value.any()
     assert not fly_leg(c.model, layout, hold, layout.value, 1e-9, 1e-9).any()
 

@@ -77,7 +77,7 @@ def test_the_derivatives_along_a_turning_leg_are_the_central_differences_of_flig
         {"kind": "twist", "linear_m": [2, 1, 0.5], "angular_deg": [0, 20, 40], "duration_s": 10}],
         start={"position_m": [0, 0, 3]}), coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 2, 2.0)
-    leg = shooting_legs(c.plan, layout)[1]
+    leg = shooting_legs(c.model, c.plan, layout)[1]
     values = layout.value.copy()
     t, w = leg_knots(layout, leg, values)
     duration = leg.t1_s - leg.t0_s
@@ -116,7 +116,7 @@ def test_the_residual_jacobian_of_a_leg_is_that_of_its_flights():
         {"kind": "rotate", "axis": "yaw", "angle_deg": 30, "duration_s": 8}],
         start={"position_m": [0, 0, 2]}), coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 2, None)
-    surge, yaw = shooting_legs(c.plan, layout)
+    surge, yaw = shooting_legs(c.model, c.plan, layout)
     r, jac = fly_leg_linearised(c.model, layout, surge, layout.value, TIGHT, TIGHT)
     assert jac.shape == (12, 6 + 6 * surge.plateaus.size) and not jac[:, :6].any()
     np.testing.assert_allclose(r, fly_leg(c.model, layout, surge, layout.value, TIGHT, TIGHT),
@@ -186,7 +186,7 @@ def test_blocks_of_intervals_give_the_derivatives_of_the_whole(monkeypatch):
                                   "duration_s": 12}], start={"position_m": [0, 0, 3]}),
                         coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 1, 2.0)
-    (leg,) = shooting_legs(c.plan, layout)
+    (leg,) = shooting_legs(c.model, c.plan, layout)
     whole = fly_leg_linearised(c.model, layout, leg, layout.value, 1e-9, 1e-9)
     monkeypatch.setattr(sensitivity, "NODE_BLOCK", 7)
     blocks = fly_leg_linearised(c.model, layout, leg, layout.value, 1e-9, 1e-9)
@@ -204,7 +204,7 @@ def test_the_end_alone_comes_backwards_and_agrees_with_the_forward_pass():
                                   "duration_s": 9}], start={"position_m": [0, 0, 3]}),
                         coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 2, 2.0)
-    leg = shooting_legs(c.plan, layout)[1]
+    leg = shooting_legs(c.model, c.plan, layout)[1]
     t, w = leg_knots(layout, leg, layout.value)
     duration = leg.t1_s - leg.t0_s
     args = (c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
@@ -234,7 +234,7 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
                                 vehicle=vehicle, start={"position_m": [0, 0, 3]}),
                         coverage=False, allocate=False)
     layout = plateau_layout(c.schedule, 2, 2.0)
-    leg = shooting_legs(c.plan, layout)[0]
+    leg = shooting_legs(c.model, c.plan, layout)[0]
     values = layout.value.copy()
     t, w = leg_knots(layout, leg, values)
     duration = leg.t1_s - leg.t0_s
@@ -289,9 +289,47 @@ def test_odins_legs_keep_their_nodes(monkeypatch):
                                                  "attitude_deg": attitude}),
                             coverage=False, allocate=False)
         layout = plateau_layout(c.schedule, 2, 2.0)
-        (leg,) = shooting_legs(c.plan, layout)
+        (leg,) = shooting_legs(c.model, c.plan, layout)
         t, w = leg_knots(layout, leg, layout.value)
         flown_sensitivities(c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
                             leg.start_position_m, leg.start_attitude_rad,
                             np.array([leg.t1_s - leg.t0_s]), TIGHT, 1.0)
     assert steps_s == [sensitivity.NODE_STEP_S] * 2
+
+
+#: A 20 kg vehicle with ODIN's drag, 0.2 kg·m² of inertia and its centre of buoyancy at its
+#: centre of gravity (found by a review): nothing restores it at rest, but its yaw drag at
+#: speed is stiff.
+LIGHT = {"preset": "odin", "mass_kg": 20, "added_mass_kg": [10, 10, 10], "weight_n": 196.2,
+         "buoyancy_n": 196.4, "inertia_kg_m2": [0.2, 0.2, 0.2], "cb_m": [0, 0, 0]}
+
+
+def test_a_vehicle_fast_only_in_motion_is_judged_on_its_plan(monkeypatch):
+    """The light vehicle's 180° yaw in 4 s: at rest its linearised motion is slow (h √‖A²‖∞
+    under :data:`sensitivity.STIFF_NODE_RATE` on the 0.2 s nodes: no restoring moment), but
+    at the turn's peak rate the quadratic yaw drag damps r at 2 N_r |r| / J per second, over
+    30/s (h √‖A²‖∞ ≈ 7, past the Runge–Kutta step's stability of 2.8). Judged at the start
+    alone, its derivatives were wrong and the fit refused the valid mission (its end off by
+    16 mm and 71°); judged on its plan (:func:`sensitivity.planned_rate_1_s`), its nodes are
+    made finer and the fit reaches the end. The same fit with the plan's rate taken away
+    must fail, or this test shows nothing."""
+    from odinc.compiler.shooting.fit import REQUIRED
+    from odinc.errors import InfeasibleError
+    from odinc.model.kinematics import rotation_from_euler
+
+    m = mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 180, "duration_s": 4}],
+                vehicle=LIGHT, start={"position_m": [0, 0, 3]},
+                discretise={"method": "shooting"})
+    c = compile_mission(m, coverage=False, allocate=False)
+    (leg,) = c.plan.legs
+    at_rest, _ = sensitivity._system(c.model, rotation_from_euler(np.zeros(3))[:, :, None],
+                                     np.zeros((6, 1)), np.zeros((6, 1)))
+    h = sensitivity.NODE_STEP_S
+    assert h * sensitivity._rate_1_s(at_rest) < sensitivity.STIFF_NODE_RATE
+    assert h * sensitivity.planned_rate_1_s(c.model, leg) > 2.8
+    fit = c.shooting
+    assert fit.position_error_m.max() < REQUIRED.position_m
+    assert np.radians(fit.attitude_error_deg.max()) < REQUIRED.attitude_rad
+    monkeypatch.setattr(sensitivity, "planned_rate_1_s", lambda model, leg: 0.0)
+    with pytest.raises(InfeasibleError, match="rotate"):
+        compile_mission(m, coverage=False, allocate=False)

@@ -124,7 +124,7 @@ def test_the_first_order_columns_step_each_value_by_its_own_delta(monkeypatch):
 
     c = two_legs_compiled()
     layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
-    leg = shooting_legs(c.plan, layout)[1]
+    leg = shooting_legs(c.model, c.plan, layout)[1]
     n = 6 * leg.plateaus.size
     samples = np.array([1.0, leg.t1_s - leg.t0_s])
     state = np.concatenate([[0.0, 0.0, 3.0], [1.0, 0.0, 0.0, 0.0], np.zeros(6)])
@@ -205,7 +205,7 @@ def test_the_linear_model_predicts_the_flown_cost_of_a_short_step():
 
     c = two_legs_compiled()
     layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
-    leg = shooting_legs(c.plan, layout)[1]
+    leg = shooting_legs(c.model, c.plan, layout)[1]
     lp = tracking._leg_path(c.plan, layout, leg)
     x = layout.value[:, leg.plateaus]
     ((states, delta, _),) = tracking._fly_linearised(c.model, layout, layout.value, [(lp, x)],
@@ -235,7 +235,7 @@ def test_no_step_along_null_directions_the_checkpoints_cannot_see():
 
     c = two_legs_compiled()
     layout = plateau_layout(c.schedule, len(c.plan.legs), 4.0)
-    leg = shooting_legs(c.plan, layout)[1]
+    leg = shooting_legs(c.model, c.plan, layout)[1]
     assert leg.plateaus.size == 3
     lp = tracking._leg_path(c.plan, layout, leg)
     x = layout.value[:, leg.plateaus]

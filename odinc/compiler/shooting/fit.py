@@ -406,7 +406,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     # The fit's size before any flight: over the limits, one located line (issue #25).
     long_s = None if max_plateau_s is None else 2.0 * max_plateau_s
     check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
-    legs = shooting_legs(plan, layout)
+    legs = shooting_legs(model, plan, layout)
     n = len(legs)
     # The start's Jacobian flights fly every leg with its last plateau split in two (equal
     # values either side of the new ramp: the same control). A leg whose end conditions its
@@ -418,7 +418,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         candidate = split_plateau(trial_layout, i, last=True) or split_plateau(trial_layout, i)
         if candidate is not None:
             trial_layout, split_at[i] = candidate
-    trial_legs = shooting_legs(plan, trial_layout)
+    trial_legs = [relaid_leg(lg, trial_layout) for lg in legs]
     fit = _Fit(plan=plan, long_s=long_s, layout=layout, legs=legs,
                factors=[_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
                final=np.empty((12, n)))

@@ -73,10 +73,17 @@ class ShootingLeg(Record):
     end_rotation: np.ndarray
     path: tuple
     label: str
+    #: The fastest rate of the linearised motion along the leg's plan, 1/s
+    #: (:func:`odinc.compiler.shooting.sensitivity.planned_rate_1_s`): how fine the nodes
+    #: of its variational equations are.
+    planned_rate_1_s: float
 
 
-def shooting_legs(plan: Plan, layout: PlateauLayout) -> list:
-    """Every plan leg's shooting problem on ``layout``, in the order of the legs."""
+def shooting_legs(model, plan: Plan, layout: PlateauLayout) -> list:
+    """Every plan leg's shooting problem on ``layout``, in the order of the legs (``model``:
+    the vehicle the fit flies, for each leg's :attr:`ShootingLeg.planned_rate_1_s`)."""
+    from odinc.compiler.shooting.sensitivity import planned_rate_1_s
+
     out = []
     for leg in plan.legs:
         idx = np.flatnonzero(layout.leg == leg.index)
@@ -89,7 +96,7 @@ def shooting_legs(plan: Plan, layout: PlateauLayout) -> list:
             start_position_m=readonly(leg.start_position_m),
             start_attitude_rad=readonly(euler_from_rotation(leg.start_rotation)),
             end_position_m=readonly(pos), end_rotation=readonly(rot), path=leg.path,
-            label=leg.label,
+            label=leg.label, planned_rate_1_s=planned_rate_1_s(model, leg),
         ))
     return out
 
@@ -143,7 +150,8 @@ def fly_leg_linearised(model, layout, leg, values, rtol, atol, max_step_s=DEFAUL
     duration = leg.t1_s - leg.t0_s
     states, derivatives = flown_sensitivities(
         model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size, leg.start_position_m,
-        leg.start_attitude_rad, np.array([duration]), rtol, max_step_s, atol)
+        leg.start_attitude_rad, np.array([duration]), rtol, max_step_s, atol,
+        leg.planned_rate_1_s)
     end = states[:, -1]
     return (end_residual(leg, end)[:, 0],
             residual_jacobian(lambda y: end_residual(leg, y), end, derivatives[:, -1]))

@@ -27,7 +27,7 @@ import numpy as np
 
 from odinc._numeric import sorted_unique
 from odinc.integrate.controls import PiecewiseLinearControl
-from odinc.model.dynamics import VehicleModel, forward_dynamics
+from odinc.model.dynamics import VehicleModel, forward_dynamics, inverse_dynamics
 from odinc.model.kinematics import quaternion_to_rotation, skew
 
 #: Largest spacing (s) of the nodes the variational equations are stepped on (|h ω| ≈ 0.26
@@ -36,13 +36,17 @@ from odinc.model.kinematics import quaternion_to_rotation, skew
 #: (median 2.5·10⁻⁵) of those on nodes 0.02 s apart, and 1·10⁻⁵ at 0.1 s; a Jacobian's
 #: own error (the flight's tolerance, the linearisation) is larger.
 NODE_STEP_S = 0.2
-#: The largest h √‖A²‖∞ (A at the leg's start: ρ(A)² = ρ(A²) ≤ ‖A²‖, a bound of the
-#: fastest rate of the vehicle's linearised motion there, 1/s, exact for an undamped
-#: pendulum's A = [[0, 1], [−ω², 0]]) on the nodes of :data:`NODE_STEP_S` before the
-#: variational equations are stepped on finer nodes. The classical Runge–Kutta step is
-#: unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity swings at
-#: 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg (found by
-#: an attack). ODIN at rest: 0.25 level to 0.29 pitched 60° (its roll/pitch pendulum).
+#: Planned states of a leg, evenly in time from its start to its end, at which
+#: :func:`planned_rate_1_s` judges how fast its linearised motion is.
+RATE_SAMPLES = 33
+#: The largest h √‖A²‖∞ (A at the leg's start or along its planned motion: ρ(A)² = ρ(A²)
+#: ≤ ‖A²‖, a bound of the fastest rate of the vehicle's linearised motion there, 1/s, exact
+#: for an undamped pendulum's A = [[0, 1], [−ω², 0]]) on the nodes of :data:`NODE_STEP_S`
+#: before the variational equations are stepped on finer nodes. The classical Runge–Kutta
+#: step is unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity
+#: swings at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg
+#: (found by an attack). ODIN at rest: 0.25 level to 0.29 pitched 60° (its roll/pitch
+#: pendulum); along the shipped missions' plans at most 0.31.
 STIFF_NODE_RATE = 1.0
 #: What h √‖A²‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per period,
 #: and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move (64
@@ -153,14 +157,16 @@ def _steps(a: np.ndarray, h: np.ndarray, b: np.ndarray):
 def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.ndarray,
                         owners: np.ndarray, columns: int, start_position_m: np.ndarray,
                         start_attitude_rad: np.ndarray, samples_s: np.ndarray, rtol: float,
-                        max_step_s: float, atol: float | None = None):
+                        max_step_s: float, atol: float | None = None,
+                        planned_rate_1_s: float = 0.0):
     """The flight under the piecewise linear control (``knots_s`` (K,), ``wrench_n`` (6, K),
     from rest at the start pose) and its derivatives in the control's values.
 
     The variational equations are stepped on nodes :data:`NODE_STEP_S` apart, or, where
-    the vehicle's motion at the leg's start is faster than those resolve (h √‖A²‖∞ over
-    :data:`STIFF_NODE_RATE`: a heavy vehicle's stiff pendulum), on finer ones
-    (:func:`_node_step_s`).
+    the vehicle's motion at the leg's start, or along its planned motion
+    (``planned_rate_1_s``, :func:`planned_rate_1_s`), is faster than those resolve
+    (h √‖A²‖∞ over :data:`STIFF_NODE_RATE`: a heavy vehicle's stiff pendulum, a light one's
+    drag at speed), on finer ones (:func:`_node_step_s`).
 
     Parameters
     ----------
@@ -169,6 +175,9 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         the derivatives have 6 ``columns`` columns, value-major.
     samples_s : (S,)
         Non-decreasing times in [0, knots_s[-1]].
+    planned_rate_1_s : float
+        The fastest rate of the linearised motion along the leg's plan, 1/s
+        (:func:`planned_rate_1_s`; 0: judged at the start alone).
 
     Returns
     -------
@@ -179,25 +188,47 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         Their first-order change per unit change of each value's component: positions and
         twists directly, the quaternion as ½ q ⊗ (0, δθ).
     """
-    step = _node_step_s(model, start_attitude_rad, wrench_n[:, 0], float(samples_s[-1]))
+    step = _node_step_s(model, start_attitude_rad, wrench_n[:, 0], float(samples_s[-1]),
+                        planned_rate_1_s)
     return _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
                                 start_attitude_rad, samples_s, rtol, max_step_s, atol, step)
 
 
+def _rate_1_s(a: np.ndarray) -> float:
+    """√‖A²‖∞ over variational matrices a (M, 12, 12): a bound of the fastest rate of the
+    linearised motion, 1/s (ρ(A)² = ρ(A²) ≤ ‖A²‖)."""
+    return float(np.sqrt(np.abs(a @ a).sum(axis=2).max()))
+
+
+def planned_rate_1_s(model: VehicleModel, leg) -> float:
+    """The fastest rate of the linearised motion along a planned leg (a
+    :class:`~odinc.compiler.plan.flows.PlannedLeg`), 1/s: √‖A²‖∞ with A the variational
+    matrix at :data:`RATE_SAMPLES` of its planned states (pose, twist and the Eq. 15
+    wrench that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`). What the
+    fit aims its flights at: a trial that tumbles far from it is not judged (its
+    derivatives are not wanted)."""
+    rotation, _, velocity, acceleration = leg.state(
+        np.linspace(leg.t0_s, leg.t1_s, RATE_SAMPLES))
+    a, _ = _system(model, rotation, velocity,
+                   inverse_dynamics(model, rotation, velocity, acceleration))
+    return _rate_1_s(a)
+
+
 def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
-                 duration_s: float) -> float:
+                 duration_s: float, planned_rate_1_s: float = 0.0) -> float:
     """The nodes' spacing for a leg, s: :data:`NODE_STEP_S`, or less where the vehicle's own
-    motion at the leg's start (at rest: its roll/pitch pendulum) is faster than those
+    motion at the leg's start (at rest: its roll/pitch pendulum) or along its planned
+    motion (``planned_rate_1_s``: a light vehicle's drag at speed) is faster than those
     nodes resolve (h √‖A²‖∞ over :data:`STIFF_NODE_RATE`), then as fine as
     :data:`NODE_RATE` asks, within :data:`MAX_NODE_REFINEMENT` and
-    :data:`MAX_SENSITIVITY_NODES`. Judged at the start, not along the flight: a far trial
-    that tumbles is fast too, and refining for it made a failed trial cost ten times more
-    (its derivatives are not wanted)."""
+    :data:`MAX_SENSITIVITY_NODES`. Judged at the start and on the plan, not along the
+    flight: a far trial that tumbles is fast too, and refining for it made a failed trial
+    cost ten times more (its derivatives are not wanted)."""
     from odinc.model.kinematics import rotation_from_euler
 
     rotation = rotation_from_euler(np.asarray(attitude_rad, dtype=float))[:, :, None]
     a, _ = _system(model, rotation, np.zeros((6, 1)), np.asarray(wrench_n, dtype=float)[:, None])
-    rate = float(np.sqrt(np.abs(a[0] @ a[0]).sum(axis=1).max()))
+    rate = max(_rate_1_s(a), float(planned_rate_1_s))
     if NODE_STEP_S * rate <= STIFF_NODE_RATE:
         return NODE_STEP_S
     finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, duration_s / MAX_SENSITIVITY_NODES)
