@@ -157,6 +157,13 @@ def _client_class():
         raise MissingExtraError("--executor dask://: needs the optional extra: pip install "
                                 "'odinc[dask]'") from exc
 
+    import logging
+
+    # distributed logs its own failures with tracebacks on stderr (a lost scheduler printed
+    # 30 lines before odinc's own one-line error); odinc says what failed, exit 4.
+    for name in ("distributed", "distributed.client"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
     class _Client(Client):
         def __del__(self) -> None:
             if getattr(self, "status", None) == "running":  # made, and not closed yet
@@ -223,9 +230,12 @@ def _dask_result(client: Any, future: Any) -> Any:
     """A Dask job's result, waited for while the cluster has workers: a cluster that lost
     them all (killed, out of memory) keeps the job and never runs it, and the command
     waited for ever (found by an attack). Without a worker for :data:`DASK_WORKER_WAIT_S`,
-    or when the job killed the workers that took it (distributed's ``KilledWorker``), the
-    environment failed (exit 4)."""
+    when the job killed the workers that took it (distributed's ``KilledWorker``), or when
+    the scheduler is lost (the job cancelled, the connection closed: it was an internal
+    error with distributed's traceback, found by a review), the environment failed (exit 4).
+    An exception of the job's own (one that is a ``TimeoutError`` too) is raised as it is."""
     import asyncio
+    from concurrent.futures import CancelledError
 
     from distributed import KilledWorker
 
@@ -233,18 +243,33 @@ def _dask_result(client: Any, future: Any) -> Any:
     while True:
         try:
             return future.result(timeout=DASK_POLL_S)
-        except (TimeoutError, asyncio.TimeoutError):
-            if client.nthreads():
-                alone_s = 0.0
-                continue
-            alone_s += DASK_POLL_S
-            if alone_s >= DASK_WORKER_WAIT_S:
-                raise EnvironmentFailure(
-                    "odinc: the environment failed: the Dask cluster lost its workers (none "
-                    f"for {DASK_WORKER_WAIT_S:g} s) with jobs out") from None
         except KilledWorker:
             raise EnvironmentFailure("odinc: the environment failed: the Dask workers that "
                                      "took a job died (killed, or out of memory)") from None
+        except (TimeoutError, asyncio.TimeoutError, CancelledError, OSError):
+            if future.status == "error":  # the job's own exception
+                raise
+            if future.status == "finished":
+                return future.result()
+            if future.status == "cancelled" or client.status != "running":
+                raise _lost_scheduler() from None
+        try:
+            workers = client.nthreads()
+        except (OSError, CancelledError, TimeoutError, asyncio.TimeoutError):
+            raise _lost_scheduler() from None
+        if workers:
+            alone_s = 0.0
+            continue
+        alone_s += DASK_POLL_S
+        if alone_s >= DASK_WORKER_WAIT_S:
+            raise EnvironmentFailure(
+                "odinc: the environment failed: the Dask cluster lost its workers (none "
+                f"for {DASK_WORKER_WAIT_S:g} s) with jobs out") from None
+
+
+def _lost_scheduler() -> EnvironmentFailure:
+    return EnvironmentFailure("odinc: the environment failed: the connection to the Dask "
+                              "scheduler was lost with jobs out")
 
 
 class JobPool:

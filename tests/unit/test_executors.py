@@ -384,8 +384,74 @@ def test_a_dask_cluster_that_loses_its_workers_is_given_up_not_waited_on(monkeyp
         cluster.scale(0)
         started = time.monotonic()
         with pytest.raises(EnvironmentFailure, match="lost its workers"):
-            pool.result(future)
+            _within(30.0, lambda: pool.result(future))
         assert time.monotonic() - started < 30
+
+
+def _within(seconds: float, call):
+    """``call()``'s result or exception, or a failure after ``seconds``: a test of a wait
+    that must end fails rather than hangs the suite when it does not."""
+    import threading
+
+    box: dict = {}
+
+    def run() -> None:
+        try:
+            box["result"] = call()
+        except BaseException as exc:  # noqa: BLE001 -- raised again below
+            box["error"] = exc
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert not thread.is_alive(), f"still waiting after {seconds:g} s"
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
+
+
+def _times_out(x: int) -> int:
+    raise TimeoutError(f"the job's own timeout ({x})")
+
+
+def test_a_dask_jobs_own_timeout_error_is_raised_not_taken_for_the_poll():
+    """A job that raises TimeoutError (a socket's timeout, say) was taken for the poll's own
+    timeout, and the wait went on for ever while the cluster had workers (found by a
+    review): it is the job's exception, raised as it is."""
+    distributed = pytest.importorskip("distributed")
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=":0", protocol="tcp://",
+                                  host="127.0.0.1") as cluster, \
+            JobPool(2, cluster.scheduler_address) as pool:
+        future = pool.submit(_times_out, 7)
+        with pytest.raises(TimeoutError, match=r"the job's own timeout \(7\)"):
+            _within(20.0, lambda: pool.result(future))
+
+
+def test_a_lost_dask_scheduler_is_an_environment_failure():
+    """The scheduler killed while a job is out (found by a review: an internal error, exit
+    3, after distributed's 30 lines of traceback): the jobs it held are gone with it, so the
+    environment failed (EnvironmentFailure, exit 4), at once, and distributed's own log
+    lines are not printed."""
+    distributed = pytest.importorskip("distributed")
+    import logging
+
+    import dask
+
+    # The cluster's worker tries to reach its lost scheduler again for distributed's
+    # connection timeout (30 s) before the cluster closes: 1 s here.
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), \
+            distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                     dashboard_address=":0", protocol="tcp://",
+                                     host="127.0.0.1") as cluster, \
+            JobPool(2, cluster.scheduler_address) as pool:
+        assert pool.map(_square, [1, 2]) == [1, 4]
+        assert logging.getLogger("distributed.client").getEffectiveLevel() == logging.CRITICAL
+        future = pool.submit(_sleep_then_square, 3)
+        cluster.sync(cluster.scheduler.close)
+        with pytest.raises(EnvironmentFailure, match="connection to the Dask scheduler"):
+            _within(20.0, lambda: pool.result(future))
 
 
 @pytest.mark.parametrize("workers", [0, -1])
