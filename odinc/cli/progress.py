@@ -48,9 +48,9 @@ class Progress:
         else:
             eta = "ETA -:--"
         rate = f"{done / elapsed:.1f} {self.unit}/s"
-        bar = "#" * (pct // 4)
-        tail = f" [{bar:<25}] {pct:3d} % {done}/{total} {self.unit} {rate} {eta}"
-        self.stream.write(f"\r{_fitted(self.label, self.width - len(tail))}{tail}\033[K")
+        line = _line(self.label, self.width, pct, f"{pct:3d} % {done}/{total} {self.unit}",
+                     rate, eta)
+        self.stream.write(f"\r{line}\033[K")
         self.stream.flush()
         self.drawn = True
 
@@ -59,6 +59,28 @@ class Progress:
             self.stream.write("\r\033[K")
             self.stream.flush()
             self.drawn = False
+
+
+#: The columns a name keeps before the bar and then the rate make room for it.
+MIN_LABEL = 16
+#: The bar's layouts, widest first: the bar's columns (0: none) and whether the rate and
+#: the time left are shown (the count, ``45 % 12/89 legs``, always is).
+LAYOUTS = ((25, True, True), (10, True, True), (10, False, True), (0, False, True),
+           (0, False, False))
+
+
+def _line(label: str, width: int, pct: int, count: str, rate: str, eta: str) -> str:
+    """The bar's line in at most ``width`` columns: the first of :data:`LAYOUTS` that leaves
+    the name :data:`MIN_LABEL` columns (or all it needs), the name shortened to what is
+    left; on a terminal narrower still, the line cut to its width (found by a review: on
+    60 columns the line took 65 to 78 and wrapped)."""
+    for bar_cols, with_rate, with_eta in LAYOUTS:
+        parts = [f"[{'#' * (pct * bar_cols // 100):<{bar_cols}}]"] if bar_cols else []
+        parts += [count] + [rate] * with_rate + [eta] * with_eta
+        tail = " " + " ".join(parts)
+        if width - _columns(tail) >= min(_columns(label), MIN_LABEL):
+            break
+    return _cut(_fitted(label, max(0, width - _columns(tail))) + tail, width)
 
 
 def _width(stream) -> int:
@@ -74,18 +96,48 @@ def _width(stream) -> int:
         columns = 0
     if columns <= 0:  # unknown (a pseudo-terminal without a size says 0)
         columns = TEXT_WIDTH + 1
-    return max(40, min(TEXT_WIDTH, columns - 1))
+    return max(1, min(TEXT_WIDTH, columns - 1))
+
+
+def _char_columns(char: str) -> int:
+    """Columns a character takes on a terminal: two for East Asian wide and full-width
+    ones, none for combining marks, one for the others."""
+    import unicodedata
+
+    if unicodedata.combining(char):
+        return 0
+    return 2 if unicodedata.east_asian_width(char) in ("W", "F") else 1
+
+
+def _columns(text: str) -> int:
+    """Columns ``text`` takes on a terminal."""
+    return text.__len__() if text.isascii() else sum(map(_char_columns, text))
+
+
+def _cut(text: str, room: int, from_end: bool = False) -> str:
+    """The longest start (or end) of ``text`` in at most ``room`` columns."""
+    if _columns(text) <= room:
+        return text
+    chars = reversed(text) if from_end else iter(text)
+    kept, used = [], 0
+    for char in chars:
+        used += _char_columns(char)
+        if used > room:
+            break
+        kept.append(char)
+    return "".join(reversed(kept)) if from_end else "".join(kept)
 
 
 def _fitted(label: str, room: int) -> str:
     """``label`` in at most ``room`` columns: its first third and last two thirds kept
-    around an ellipsis (the end says what the work is: ``NAME.yaml: shooting fit``)."""
-    if len(label) <= room:
+    around an ellipsis (the end says what the work is: ``NAME.yaml: shooting fit``); in
+    under 5 columns its end alone."""
+    if _columns(label) <= room:
         return label
     if room < 5:
-        return label[:max(0, room)]
+        return _cut(label, room, from_end=True)
     keep = room - 1
-    return label[:keep // 3] + "…" + label[len(label) - (keep - keep // 3):]
+    return _cut(label, keep // 3) + "…" + _cut(label, keep - keep // 3, from_end=True)
 
 
 def progress_for(label: str, unit: str = "legs", stream=None,

@@ -4,6 +4,7 @@ cleared when the work ends."""
 from __future__ import annotations
 
 import io
+import os
 
 import pytest
 
@@ -133,3 +134,36 @@ def test_the_bar_is_one_line_of_at_most_100_columns_whatever_the_name():
     line = _last(term).removesuffix("\033[K")
     assert len(line) == 100 and "…" in line and line.endswith("% 15/30 legs 3.0 legs/s ETA 0:05")
     assert line.split(" [")[0].endswith(".yaml: shooting fit")
+
+
+@pytest.mark.parametrize("columns", [120, 80, 60, 40, 12])
+def test_the_bar_fits_a_narrow_terminal_and_keeps_the_names_end(monkeypatch, columns):
+    """On 60 columns the line took 65 to 78 (the bar, the rate and the time left alone took
+    65) and wrapped, and on 80 the Monte Carlo's name was cut to its first letter (found by
+    a review). Now the bar narrows and the rate, the time left and the bar are dropped, in
+    that order, before the name goes under 16 columns; the line is at most the terminal's
+    width less one, and the name keeps its end (what the work is). A name of wide (CJK)
+    characters counts two columns each."""
+    monkeypatch.setattr("os.get_terminal_size",
+                        lambda fd: os.terminal_size((columns, 24)))
+
+    class Sized(Terminal):
+        def fileno(self):
+            return 2
+
+    for name, done, total in (("full-survey.yaml: shooting fit", 15, 30),
+                              ("strategy3-concatenated.yaml: Monte Carlo", 123456, 1000000),
+                              ("船体調査の任務.yaml: shooting fit", 15, 30)):
+        clock = [0.0]
+        term = Sized()
+        bar = Progress(name, "legs", term, lambda: clock[0])
+        clock[0] = 5.0
+        bar(done / total, done, total)
+        line = _last(term).removesuffix("\033[K")
+        assert progress._columns(line) <= min(100, columns - 1), (columns, line)
+        label = line.split(" [")[0].split(f" {int(100 * done / total):3d} %")[0]
+        if columns >= 40:
+            assert f"{done}/{total} legs" in line
+            assert label.endswith(name[-6:]) and progress._columns(label) >= min(
+                progress._columns(name), 12), (columns, line)
+    assert progress._columns("船体") == 4 and progress._cut("船体調査", 5) == "船体"
