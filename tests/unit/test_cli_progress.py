@@ -156,7 +156,7 @@ def test_the_bar_fits_a_narrow_terminal_and_keeps_the_names_end(monkeypatch, col
                               ("船体調査の任務.yaml: shooting fit", 15, 30)):
         clock = [0.0]
         term = Sized()
-        bar = Progress(name, "legs", term, lambda: clock[0])
+        bar = Progress(name, "legs", term, lambda clock=clock: clock[0])
         clock[0] = 5.0
         bar(done / total, done, total)
         line = _last(term).removesuffix("\033[K")
