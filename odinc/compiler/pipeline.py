@@ -294,7 +294,8 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         ``progress(fraction, legs_done, legs)`` during the shooting fit
         (:func:`odinc.compiler.shooting.fit.refine_schedule`); not called with ``impulse``.
     workers : int
-        Local worker processes for the shooting fit's independent flights (``--workers``).
+        Local worker processes for the shooting fit's independent flights (``--workers``):
+        a whole number ≥ 1, or ValueError.
     dask_address : str, optional
         ``tcp://HOST:PORT`` of a Dask scheduler for them instead (``--executor``). Either
         way the result is the same, bit for bit (:class:`odinc.integrate.executors.JobPool`).
@@ -310,6 +311,9 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
         ``simulate -c continuous``, which flies no schedule. What only the fit decides (an
         ``auto`` leg lengthened for the fitted plateaus, the fit's own size limits) is not.
     """
+    from odinc.integrate.executors import checked_workers
+
+    workers = checked_workers(workers)  # before any work, whatever the method
     spec = mission_record(mission)
     if spec.survey is not None:  # geometric legs: their size before any is built (issue #13)
         from odinc.compiler.survey.size import check_expansion_size

@@ -42,6 +42,7 @@ from odinc.integrate.defaults import MONTE_CARLO_CHUNK_RUNS as CHUNK_RUNS
 from odinc.integrate.defaults import MONTE_CARLO_ENVELOPE_RUNS as ENVELOPE_RUNS
 from odinc.integrate.defaults import MONTE_CARLO_ENVELOPE_VALUES as ENVELOPE_VALUES
 from odinc.integrate.dop853 import IntegrationStats
+from odinc.integrate.executors import checked_workers
 from odinc.integrate.feedback import Feedback, LoopController, NoiseSource, Reference
 from odinc.integrate.kernel import simulate_batch
 from odinc.model.dynamics import VehicleModel
@@ -497,8 +498,7 @@ def fly_monte_carlo(
     s = MonteCarloSpread() if spread is None else spread
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or not 1 <= runs <= MAX_MONTE_CARLO_RUNS:
         raise ValueError(f"runs: expected a whole number in [1, {MAX_MONTE_CARLO_RUNS}], got {runs!r}")
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers: expected a whole number of processes ≥ 1, got {workers!r}")
+    workers = checked_workers(workers)
     runs = int(runs)
     control, duration = mission_controls(compiled, control_kind)
     position, attitude = start_pose(compiled, Perturbation())

@@ -272,6 +272,18 @@ def _lost_scheduler() -> EnvironmentFailure:
                               "scheduler was lost with jobs out")
 
 
+def checked_workers(workers: Any) -> int:
+    """``workers`` as a number of processes, or ValueError: a whole number ≥ 1 (not a bool,
+    a fraction or a string), for every computation that takes one (the pool, the fit's
+    ``compile_mission``, the Monte Carlo; the command line refuses it first, exit 2)."""
+    import numbers
+
+    if (isinstance(workers, bool) or not isinstance(workers, numbers.Integral)
+            or workers < 1):
+        raise ValueError(f"workers: expected a whole number of processes ≥ 1, got {workers!r}")
+    return int(workers)
+
+
 class JobPool:
     """A place for the independent jobs of one computation, kept open while it runs (its
     worker processes or its Dask client are started once, on the first :meth:`map` that
@@ -292,9 +304,7 @@ class JobPool:
     """
 
     def __init__(self, workers: int = 1, dask_address: str | None = None) -> None:
-        if int(workers) < 1:  # as fly_monte_carlo's (the command line says so, exit 2)
-            raise ValueError(f"workers: at least 1, got {workers}")
-        self.workers, self.dask_address = int(workers), dask_address
+        self.workers, self.dask_address = checked_workers(workers), dask_address
         self._pool: Any = None
         self._client: Any = None
         self._queue: _Queue | None = None

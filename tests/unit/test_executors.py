@@ -454,10 +454,27 @@ def test_a_lost_dask_scheduler_is_an_environment_failure():
             _within(20.0, lambda: pool.result(future))
 
 
-@pytest.mark.parametrize("workers", [0, -1])
+@pytest.mark.parametrize("workers", [0, -1, 1.5, "2", True, 0.9])
 def test_no_workers_is_refused_as_the_monte_carlo_refuses_it(workers):
     """``compile_mission(workers=0)`` ran in this process as if 1 were asked, while
-    ``fly_monte_carlo(workers=0)`` raised (found by an attack): a pool of fewer than one
-    worker is a ValueError (the command line refuses it first, exit 2)."""
-    with pytest.raises(ValueError, match="workers: at least 1"):
+    ``fly_monte_carlo(workers=0)`` raised (found by an attack); then an Eq. 18 mission
+    still took 0 and a shooting one was refused only when its pool was made, after the
+    replanning and the ``auto`` durations, and 1.5, "2" and True were a pool's workers
+    (found by a review). Every one of them, the pool, compile_mission (before any work,
+    whatever the method) and the Monte Carlo, refuses what is not a whole number ≥ 1
+    (ValueError; the command line refuses it first, exit 2)."""
+    from conftest import mission
+
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.flight.montecarlo import fly_monte_carlo
+
+    legs = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10}]
+    message = r"workers: expected a whole number of processes ≥ 1, got "
+    with pytest.raises(ValueError, match=message):
         JobPool(workers)
+    for method in ("impulse", "shooting"):
+        with pytest.raises(ValueError, match=message):
+            compile_mission(mission(legs, discretise={"method": method}), workers=workers)
+    compiled = compile_mission(mission(legs), coverage=False, allocate=False)
+    with pytest.raises(ValueError, match=message):
+        fly_monte_carlo(compiled, runs=2, seed=1, workers=workers)
