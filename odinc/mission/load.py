@@ -125,7 +125,10 @@ def parse_mission_text(raw: bytes | str, display: str, stem: str) -> LoadedMissi
     odinc.errors.MissionError: hover.yaml:4:30: legs[0].duration_s: -1 is out of range: must be >= 0.01
     """
     if isinstance(raw, str):  # the text of a file, from odinc.api: its UTF-8 bytes
-        raw = raw.encode("utf-8", "surrogateescape")
+        try:  # the bytes a file read with surrogateescape held
+            raw = raw.encode("utf-8", "surrogateescape")
+        except UnicodeEncodeError:  # another lone surrogate: bytes that are not UTF-8 either
+            raw = raw.encode("utf-8", "surrogatepass")
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
     wide = _wide_text(raw)
@@ -185,7 +188,7 @@ def _wide_text(raw: bytes) -> str | None:
     return None
 
 
-def load_mission(path: str | Path) -> LoadedMission:
+def load_mission(path: str | bytes | Path) -> LoadedMission:
     """Read, safe-parse and validate a mission file (:func:`parse_mission_text`).
 
     Raises
@@ -201,6 +204,8 @@ def load_mission(path: str | Path) -> LoadedMission:
     ...
     odinc.errors.MissionError: no-such-mission.yaml: no such file
     """
+    if isinstance(path, bytes):  # a name as the file system gives it
+        path = os.fsdecode(path)
     if os.fspath(path) == "":  # Path("") is the current directory
         raise MissionError(Problem((), "an empty file name: not a mission file", "''"))
     if "\0" in os.fspath(path):  # open() raises ValueError for it, no OSError

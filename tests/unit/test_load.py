@@ -236,3 +236,19 @@ def test_the_api_is_told_what_is_wrong_with_a_name_or_given_text():
             load_mission(name)
     text = "odinc: 1\nvehicle: odin\nlegs:\n  - {kind: hold, duration_s: 2.5}\n"
     assert parse_mission_text(text, "h.yaml", "h").mission.legs[0].duration_s == 2.5
+
+
+def test_text_with_a_lone_surrogate_and_a_name_in_bytes(tmp_path):
+    """A str holding a lone surrogate (U+D800, which no UTF-8 file can hold) raised
+    UnicodeEncodeError, and a name in bytes a TypeError (found by a review): the text is
+    refused as a file of the same bytes is, at the surrogate's line and column, and a
+    surrogate-escaped byte (U+DCFF, what a file read with surrogateescape holds) as that
+    byte; the name in bytes is the file's."""
+    from odinc.mission.load import load_mission, parse_mission_text
+
+    head = "odinc: 1\nvehicle: odin\nlegs: [{kind: hold, duration_s: 2}]\n"
+    for text, where in ((head + "# \ud800\n", "h.yaml:4:3: "), (head + "# \udcff\n", "h.yaml:4:3: ")):
+        with pytest.raises(MissionError, match=f"^{where}not UTF-8 text"):
+            parse_mission_text(text, "h.yaml", "h")
+    (tmp_path / "h.yaml").write_text(head, encoding="utf-8")
+    assert load_mission(os.fsencode(tmp_path / "h.yaml")).mission.legs[0].duration_s == 2
