@@ -149,9 +149,11 @@ _HOME = {
 
 def defaults(prefix: str = "") -> Defaults:
     """The defaults of every layer whose name starts with ``prefix``: the mission file's
-    section keys and limits (``mission.``; not the legs' own keys, which
-    docs/mission-format.md and ``odinc schema`` give), the integrator's (``integrate.``), the schedule's and the
-    shooting fit's constants (``compiler.``). Each is a :class:`~odinc._defaults.Default`
+    section keys with a fixed default and its limits (``mission.``; not the legs' own keys,
+    which docs/mission-format.md and ``odinc schema`` give, nor the values of a vehicle
+    preset or those derived from other keys: :mod:`odinc.mission.defaults`), the
+    integrator's (``integrate.``), the schedule's and the shooting fit's constants
+    (``compiler.``). Each is a :class:`~odinc._defaults.Default`
     (name, value, reason); ``print`` the result for the readable table. The values are
     the ones the code uses: each is read from the module that uses it."""
     from odinc._defaults import Defaults

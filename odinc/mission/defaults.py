@@ -1,9 +1,11 @@
-"""The mission layer's table of defaults: every key of the mission file's sections (the
-top level, ``vehicle``, ``thrusters``, ``start``, ``discretise``, ``bulb``, ``feedback``...)
-that has a default, with it, and the physical limits every value is checked against
+"""The mission layer's table of defaults: the keys of the mission file's sections (the top
+level, ``vehicle``, ``thrusters``, ``start``, ``discretise``, ``bulb``, ``feedback``) that
+have a fixed default, with it, and the physical limits every value is checked against
 (odinc.mission.limits), each with the reason its comment in the source gives
-(``odinc.api.defaults()`` shows them). The legs' own keys are not in it: each kind's
-defaults are in docs/mission-format.md and ``odinc schema``.
+(``odinc.api.defaults()`` shows them). Not in it: the legs' own keys (each kind's defaults
+are in docs/mission-format.md and ``odinc schema``), the vehicle's values, which its preset
+gives (``odinc.mission.presets``), and what is derived from other keys (the loops' gains
+from the vehicle and the rate, docs/uncertainty.md; a leg's ``auto`` duration).
 
 Examples
 --------
@@ -78,12 +80,38 @@ def _keys(model: type, prefix: str, depth: int) -> list[Default]:
     return out
 
 
+def _given_in_code() -> list[Default]:
+    """The section keys whose defaults the code gives rather than the field (a preset, a
+    table by loop), named by their key path, each with its constant's reason: the thruster
+    preset and the on-board loops' measurement rates and sensor noise, in the file's units."""
+    import math
+
+    from odinc.mission import feedback, presets
+
+    reasons = {d.name.split(".")[-1].split("[")[0]: d.reason
+               for module, names in ((presets, ("DEFAULT_THRUSTER_PRESET",)),
+                                     (feedback, ("DEFAULT_RATE_HZ", "DEFAULT_NOISE")))
+               for d in constants(module, "", names).values()}
+    out = [Default("mission.thrusters.preset", presets.DEFAULT_THRUSTER_PRESET,
+                   reasons["DEFAULT_THRUSTER_PRESET"])]
+    for loop, rate in feedback.DEFAULT_RATE_HZ.items():
+        out.append(Default(f"mission.feedback.{loop}.rate_hz", rate, reasons["DEFAULT_RATE_HZ"]))
+    for loop, (noise, rate_noise) in feedback.DEFAULT_NOISE.items():
+        if loop in ("depth", "position"):
+            keys = (("noise_m", noise), ("rate_noise_m_s", rate_noise))
+        else:
+            keys = (("noise_deg", math.degrees(noise)), ("rate_noise_deg_s", math.degrees(rate_noise)))
+        out += [Default(f"mission.feedback.{loop}.{key}", round(value, 12),
+                        reasons["DEFAULT_NOISE"]) for key, value in keys]
+    return out
+
+
 def mission_defaults() -> dict[str, Default]:
     """The mission file's defaults (``mission.<key path>``) and its limits
     (``mission.<module>.<NAME>``)."""
     from odinc.mission import limits, schema
 
-    table = {d.name: d for d in _keys(schema.Mission, "mission", 2)}
+    table = {d.name: d for d in _keys(schema.Mission, "mission", 2) + _given_in_code()}
     for module in (limits, schema):
         name = module.__name__.rsplit(".", 1)[1]
         table.update(constants(module, f"mission.{name}", LIMITS[name]))

@@ -45,3 +45,31 @@ E = 5
                                        "C": "A section: both below", "D": "A section: both below",
                                        "E": ""}
     assert str(Default("x.Y", 2, "")) == "x.Y = 2"
+
+
+def test_the_defaults_the_code_gives_are_in_the_table_in_the_files_units():
+    """The thruster preset and the loops' rates and noise have no field default (a preset,
+    a table by loop) and were missing from the table (found by a review). They are listed
+    under their key paths, in the file's units: a mission that writes the table's values
+    gets the same loops, bit for bit, as one that leaves them out."""
+    from conftest import mission
+
+    from odinc.cli.loops import feedback_of
+    from odinc.compiler.build import vehicle_model
+
+    table = defaults("mission.")
+    names = ("depth", "roll", "pitch", "yaw")
+    plain = mission([{"kind": "hold", "duration_s": 2}], feedback={"loops": list(names)})
+    assert table["mission.thrusters.preset"].value == plain.thrusters.preset == "odin8"
+    written = {}
+    for name in names:
+        keys = ("noise_m", "rate_noise_m_s") if name == "depth" else ("noise_deg", "rate_noise_deg_s")
+        written[name] = {k: table[f"mission.feedback.{name}.{k}"].value
+                         for k in ("rate_hz", *keys)}
+    spelled = mission([{"kind": "hold", "duration_s": 2}],
+                      feedback={"loops": list(names), **written})
+    loops = [feedback_of(names, m.feedback, m.vehicle.resolved(), vehicle_model(m), None, None)
+             for m in (plain, spelled)]
+    assert repr(loops[0]) == repr(loops[1])  # floats to their last bit (Loop is no value record)
+    assert table["mission.feedback.position.noise_m"].value == 0.1
+    assert "mission.feedback.position.rate_hz" not in table  # no default: ODIN has no fix
