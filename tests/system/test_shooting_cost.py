@@ -66,30 +66,32 @@ def test_a_1200_s_hold_compiles_in_bounded_memory(beside):
     assert (directory / "out" / "hold.upload.csv").is_file()
 
 
-def _compile_a_12_h_hold(directory: Path):
-    """The 12 h hold compiled as the file says (shooting) into ``out``, then with
+def _compile_a_5_h_hold(directory: Path):
+    """The 5 h hold compiled as the file says (shooting) into ``out``, then with
     ``--method impulse`` into ``impulse``."""
-    (directory / "hold.yaml").write_text(hold_text(43200))
+    (directory / "hold.yaml").write_text(hold_text(18000))
     refused = run_limited(["compile", "hold.yaml", "-o", "out"], directory)
-    # Impulse writes 12 h of samples (180 MB of files, streamed) and flies the schedule for
-    # NAME.reference.csv (12 h at 10 Hz: 41 MB of poses and twists): measured 362 MB of
-    # peak RSS, so 1 GB of address space here, not the fit's 400 MB.
+    # Impulse writes 5 h of samples (75 MB of files, streamed) and flies the schedule for
+    # NAME.reference.csv (5 h at 10 Hz): 12 h measured 362 MB of peak RSS, so 1 GB of
+    # address space here, not the fit's 400 MB.
     impulse = run_limited(["compile", "hold.yaml", "-o", "impulse", "--method", "impulse"],
                           directory, limit_b=1000 * 1000 * 1000)
     return refused, impulse, directory
 
 
-@pytest.mark.beside(job=_compile_a_12_h_hold)  # 6 s of CPU: beside the other tests
-def test_a_12_h_hold_is_refused_before_work(beside):
+@pytest.mark.beside(job=_compile_a_5_h_hold)  # 3 s of CPU: beside the other tests
+def test_a_5_h_hold_is_refused_before_work(beside):
     """Over the fit's documented limit on a leg's length (4 h): exit 2, one located line at
     discretise.method naming the leg and the limit, nothing written, within the
-    subprocess's memory; impulse compiles it."""
+    subprocess's memory; impulse compiles it, as the line says (tests/system/
+    test_reliability.py refuses a 12 h hold alike; 5 h here, so that the impulse compile
+    writes 5 h of samples, not 12)."""
     r, impulse, directory = beside
     assert r.returncode == 2, r.stderr
     lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1, r.stderr
     assert lines[0].startswith("hold.yaml:1:1: discretise.method: shooting: ")
-    assert "hold (legs[0]) lasts 43200 s;" in lines[0]
+    assert "hold (legs[0]) lasts 18000 s;" in lines[0]
     assert f"may last at most {MAX_FIT_LEG_S:g} s" in lines[0]
     assert "discretise.method: impulse" in lines[0]
     assert not (directory / "out").exists() or not any((directory / "out").iterdir())
