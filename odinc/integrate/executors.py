@@ -159,9 +159,8 @@ def _client_class():
 
     import logging
 
-    # distributed logs its own failures with tracebacks on stderr (a lost scheduler printed
-    # 30 lines before odinc's own one-line error); odinc says what failed, exit 4.
-    for name in ("distributed", "distributed.client"):
+    # distributed logs its failures with tracebacks on stderr (30 lines for a lost scheduler)
+    for name in ("distributed", "distributed.client"):  # odinc says what failed, exit 4
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
     class _Client(Client):
@@ -226,6 +225,10 @@ def _dask_jobs(fn, jobs, address: str) -> Iterator[Any]:
             yield _dask_result(client, pending.popleft())
 
 
+_LOST_SCHEDULER = ("odinc: the environment failed: the connection to the Dask scheduler was "
+                   "lost with jobs out")
+
+
 def _dask_result(client: Any, future: Any) -> Any:
     """A Dask job's result, waited for while the cluster has workers: a cluster that lost
     them all (killed, out of memory) keeps the job and never runs it, and the command
@@ -247,16 +250,14 @@ def _dask_result(client: Any, future: Any) -> Any:
             raise EnvironmentFailure("odinc: the environment failed: the Dask workers that "
                                      "took a job died (killed, or out of memory)") from None
         except (TimeoutError, asyncio.TimeoutError, CancelledError, OSError):
-            if future.status == "error":  # the job's own exception
-                raise
-            if future.status == "finished":
+            if future.status in ("error", "finished"):  # done: the job's exception raised
                 return future.result()
             if future.status == "cancelled" or client.status != "running":
-                raise _lost_scheduler() from None
+                raise EnvironmentFailure(_LOST_SCHEDULER) from None
         try:
             workers = client.nthreads()
         except (OSError, CancelledError, TimeoutError, asyncio.TimeoutError):
-            raise _lost_scheduler() from None
+            raise EnvironmentFailure(_LOST_SCHEDULER) from None
         if workers:
             alone_s = 0.0
             continue
@@ -267,19 +268,13 @@ def _dask_result(client: Any, future: Any) -> Any:
                 f"for {DASK_WORKER_WAIT_S:g} s) with jobs out") from None
 
 
-def _lost_scheduler() -> EnvironmentFailure:
-    return EnvironmentFailure("odinc: the environment failed: the connection to the Dask "
-                              "scheduler was lost with jobs out")
-
-
 def checked_workers(workers: Any) -> int:
     """``workers`` as a number of processes, or ValueError: a whole number ≥ 1 (not a bool,
     a fraction or a string), for every computation that takes one (the pool, the fit's
     ``compile_mission``, the Monte Carlo; the command line refuses it first, exit 2)."""
     import numbers
 
-    if (isinstance(workers, bool) or not isinstance(workers, numbers.Integral)
-            or workers < 1):
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ValueError(f"workers: expected a whole number of processes ≥ 1, got {workers!r}")
     return int(workers)
 

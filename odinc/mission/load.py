@@ -125,10 +125,11 @@ def parse_mission_text(raw: bytes | str, display: str, stem: str) -> LoadedMissi
     odinc.errors.MissionError: hover.yaml:4:30: legs[0].duration_s: -1 is out of range: must be >= 0.01
     """
     if isinstance(raw, str):  # the text of a file, from odinc.api: its UTF-8 bytes
+        text = raw
         try:  # the bytes a file read with surrogateescape held
-            raw = raw.encode("utf-8", "surrogateescape")
+            raw = text.encode("utf-8", "surrogateescape")
         except UnicodeEncodeError:  # another lone surrogate: bytes that are not UTF-8 either
-            raw = raw.encode("utf-8", "surrogatepass")
+            raw = text.encode("utf-8", "surrogatepass")
     if len(raw) > MAX_FILE_BYTES:
         raise MissionError(Problem((), f"larger than {MAX_FILE_BYTES} bytes: not a mission file", display))
     wide = _wide_text(raw)
