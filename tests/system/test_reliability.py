@@ -679,22 +679,23 @@ def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(besi
     assert r.peak_mb < 800
 
 
-def _compile_500_saturating_tiny_legs(directory: Path) -> tuple[Ran, Path]:
+def _compile_200_saturating_tiny_legs(directory: Path) -> tuple[Ran, Path]:
     out = directory / "out"
-    return _odinc("compile", _saturating_tiny_legs(directory, 500), "-o", out,
+    return _odinc("compile", _saturating_tiny_legs(directory, 200), "-o", out,
                   "--allow-saturation", cpu_s=120), out
 
 
-@pytest.mark.beside(job=_compile_500_saturating_tiny_legs)  # 9 s of CPU: beside the other tests
+@pytest.mark.beside(job=_compile_200_saturating_tiny_legs)  # 4 s of CPU: beside the other tests
 def test_saturating_tiny_legs_with_allow_saturation_compile_in_bounded_memory(beside):
     """5000 saturating legs of 0.01 s at 100 Hz with --allow-saturation passed 3.3 GB; 500
-    took 1.07 GB (plan.json's saturation list, one dict per thruster and sample). The rows
-    are streamed now: 500 legs (366 356 saturated entries) under 400 MB of peak."""
+    took 1.07 GB (plan.json's saturation list, one dict per thruster and sample: about 2.9 KB
+    a saturated entry, so some 430 MB for the 146 756 of 200 legs). The rows are streamed
+    now: 200 legs under 250 MB of peak (measured 104 MB; 500 legs 158 MB)."""
     r, out = beside
     assert r.exit_code == 0, r.stderr
-    assert r.peak_mb < 400, r.peak_mb
+    assert r.peak_mb < 250, r.peak_mb
     plan = json.loads((out / "m.plan.json").read_text())
-    assert len(plan["saturation"]) == 366_356
+    assert len(plan["saturation"]) == 146_756
     _whole_set(out, "m")
 
 
