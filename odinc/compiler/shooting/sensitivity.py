@@ -158,7 +158,7 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                         owners: np.ndarray, columns: int, start_position_m: np.ndarray,
                         start_attitude_rad: np.ndarray, samples_s: np.ndarray, rtol: float,
                         max_step_s: float, atol: float | None = None,
-                        planned_rate_1_s: float = 0.0):
+                        planned_rate_1_s: float | None = None):
     """The flight under the piecewise linear control (``knots_s`` (K,), ``wrench_n`` (6, K),
     from rest at the start pose) and its derivatives in the control's values.
 
@@ -175,9 +175,10 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         the derivatives have 6 ``columns`` columns, value-major.
     samples_s : (S,)
         Non-decreasing times in [0, knots_s[-1]].
-    planned_rate_1_s : float
+    planned_rate_1_s : float, optional
         The fastest rate of the linearised motion along the leg's plan, 1/s
-        (:func:`planned_rate_1_s`; 0: judged at the start alone).
+        (:func:`planned_rate_1_s`, whose first state is the start at rest); None: judged
+        at the start alone, from ``start_attitude_rad``.
 
     Returns
     -------
@@ -215,7 +216,7 @@ def planned_rate_1_s(model: VehicleModel, leg) -> float:
 
 
 def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
-                 duration_s: float, planned_rate_1_s: float = 0.0) -> float:
+                 duration_s: float, planned_rate_1_s: float | None = None) -> float:
     """The nodes' spacing for a leg, s: :data:`NODE_STEP_S`, or less where the vehicle's own
     motion at the leg's start (at rest: its roll/pitch pendulum) or along its planned
     motion (``planned_rate_1_s``: a light vehicle's drag at speed) is faster than those
@@ -224,11 +225,15 @@ def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.nda
     :data:`MAX_SENSITIVITY_NODES`. Judged at the start and on the plan, not along the
     flight: a far trial that tumbles is fast too, and refining for it made a failed trial
     cost ten times more (its derivatives are not wanted)."""
-    from odinc.model.kinematics import rotation_from_euler
+    if planned_rate_1_s is None:  # at the start alone, at rest
+        from odinc.model.kinematics import rotation_from_euler
 
-    rotation = rotation_from_euler(np.asarray(attitude_rad, dtype=float))[:, :, None]
-    a, _ = _system(model, rotation, np.zeros((6, 1)), np.asarray(wrench_n, dtype=float)[:, None])
-    rate = max(_rate_1_s(a), float(planned_rate_1_s))
+        rotation = rotation_from_euler(np.asarray(attitude_rad, dtype=float))[:, :, None]
+        a, _ = _system(model, rotation, np.zeros((6, 1)),
+                       np.asarray(wrench_n, dtype=float)[:, None])
+        rate = _rate_1_s(a)
+    else:  # the plan's first state is the start at rest (its wrench does not enter A)
+        rate = float(planned_rate_1_s)
     if NODE_STEP_S * rate <= STIFF_NODE_RATE:
         return NODE_STEP_S
     finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, duration_s / MAX_SENSITIVITY_NODES)
