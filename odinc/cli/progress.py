@@ -111,7 +111,7 @@ def _char_columns(char: str) -> int:
 
 def _columns(text: str) -> int:
     """Columns ``text`` takes on a terminal."""
-    return text.__len__() if text.isascii() else sum(map(_char_columns, text))
+    return len(text) if text.isascii() else sum(map(_char_columns, text))
 
 
 def _cut(text: str, room: int, from_end: bool = False) -> str:
