@@ -116,3 +116,40 @@ def test_many_tiny_legs_are_refused_before_work(beside):
     lines = unwrapped(r.stderr).strip().splitlines()
     assert len(lines) == 1 and "fitting 5000 legs" in lines[0], r.stderr
     assert f"at most {MAX_FIT_ESTIMATE_S:g} s are allowed" in lines[0]
+
+
+def test_the_estimate_counts_the_finer_nodes_of_fast_legs():
+    """A 30 t vehicle with ODIN's inertia swings at 20 rad/s, so its legs' variational
+    equations are stepped on nodes 0.005 s apart instead of 0.2 s
+    (:func:`odinc.compiler.shooting.sensitivity.node_step_s`): its 1800 s move took 45.5 s
+    where ODIN's took 11.7 s, and the estimate said 10.4 s for both (found by a review: a
+    mission admitted at 290 s could run for half an hour). The extra nodes are counted now
+    (:data:`odinc.compiler.shooting.cost.REFINED_NODE_S`), so six such moves are refused
+    before any flight (MissionError at discretise.method, exit 2 on the command line),
+    while ODIN's six are estimated as before."""
+    import numpy as np
+    from conftest import mission
+
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting.cost import fit_cost
+    from odinc.compiler.shooting.layout import plateau_layout
+    from odinc.compiler.shooting.sensitivity import planned_rates_1_s
+    from odinc.errors import MissionError
+
+    heavy = {"preset": "odin", "mass_kg": 30000, "weight_n": 294300.0, "buoyancy_n": 294301.3}
+    legs = [{"kind": "translate", "delta_m": [100, 0, 0], "duration_s": 1800}] * 6
+    top = {"start": {"position_m": [0, 0, 3]}, "discretise": {"method": "shooting"}}
+    with pytest.raises(MissionError, match=r"discretise\.method: shooting: fitting 6 legs .* "
+                                           r"estimated at \d+ s of work"):
+        compile_mission(mission(legs, vehicle=heavy, **top), coverage=False, allocate=False)
+    estimates = []
+    for vehicle in (heavy, "odin"):
+        c = compile_mission(mission(legs, vehicle=vehicle, **top), coverage=False,
+                            allocate=False, fit=False)
+        layout = plateau_layout(c.schedule, 6, 2.0)
+        rates = np.array([planned_rates_1_s(c.model, leg) for leg in c.plan.legs])
+        plain = fit_cost(layout, 6, 4.0)
+        estimates.append((plain.estimate_s, fit_cost(layout, 6, 4.0, rates).estimate_s))
+    (heavy_plain, heavy_counted), (odin_plain, odin_counted) = estimates
+    assert heavy_counted > MAX_FIT_ESTIMATE_S > 3 * heavy_plain
+    assert odin_counted == odin_plain < MAX_FIT_ESTIMATE_S

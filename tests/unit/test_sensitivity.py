@@ -272,15 +272,22 @@ def test_a_stiff_pendulum_gets_nodes_fine_enough_and_the_derivatives_of_its_flig
                                    err_msg=str(column))
 
 
-def test_odins_legs_keep_their_nodes(monkeypatch):
-    """ODIN at rest stays under :data:`sensitivity.STIFF_NODE_RATE` on the default nodes
-    (0.25 level, 0.29 at −60° pitch), so its legs keep them, and their derivatives are what
-    they were: a 180° yaw in 3.3 s (0.41 along its flight) and a pitch through 90° (89° to
-    91° in 10 s; 0.55) are linearised on 0.2 s nodes, each flown once."""
-    steps_s = []
+def _spacings(monkeypatch) -> list:
+    """The node spacing of every flight with variational equations from now on."""
+    steps_s: list = []
     real = sensitivity._flown_sensitivities
     monkeypatch.setattr(sensitivity, "_flown_sensitivities",
                         lambda *a: steps_s.append(a[-1]) or real(*a))
+    return steps_s
+
+
+def test_odins_legs_keep_their_nodes(monkeypatch):
+    """ODIN at rest and along these plans stays under :data:`sensitivity.STIFF_NODE_RATE`
+    on the default nodes (h ρ 0.25 level, 0.29 at −60° pitch), so its legs keep them, and
+    their derivatives are what they were: a 180° yaw in 3.3 s and a pitch through 90° (89°
+    to 91° in 10 s) are linearised on 0.2 s nodes, each flown once, judged on their plans
+    as the fit judges them."""
+    steps_s = _spacings(monkeypatch)
     for legs, attitude in (([{"kind": "rotate", "axis": "yaw", "angle_deg": 180,
                               "duration_s": 3.3}], [0, 0, 0]),
                            ([{"kind": "rotate", "axis": "pitch", "angle_deg": 2,
@@ -290,10 +297,12 @@ def test_odins_legs_keep_their_nodes(monkeypatch):
                             coverage=False, allocate=False)
         layout = plateau_layout(c.schedule, 2, 2.0)
         (leg,) = shooting_legs(c.model, c.plan, layout)
+        assert sensitivity.NODE_STEP_S * leg.planned_rates_1_s[0] < sensitivity.STIFF_NODE_RATE
         t, w = leg_knots(layout, leg, layout.value)
         flown_sensitivities(c.model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size,
                             leg.start_position_m, leg.start_attitude_rad,
-                            np.array([leg.t1_s - leg.t0_s]), TIGHT, 1.0)
+                            np.array([leg.t1_s - leg.t0_s]), TIGHT, 1.0,
+                            planned_rates_1_s=leg.planned_rates_1_s)
     assert steps_s == [sensitivity.NODE_STEP_S] * 2
 
 
@@ -302,34 +311,44 @@ def test_odins_legs_keep_their_nodes(monkeypatch):
 #: speed is stiff.
 LIGHT = {"preset": "odin", "mass_kg": 20, "added_mass_kg": [10, 10, 10], "weight_n": 196.2,
          "buoyancy_n": 196.4, "inertia_kg_m2": [0.2, 0.2, 0.2], "cb_m": [0, 0, 0]}
+#: Its 180° yaw in 4 s, alone and as the short member of a parallel leg of 204 s.
+LIGHT_YAW = {"kind": "rotate", "axis": "yaw", "angle_deg": 180, "duration_s": 4}
 
 
-def test_a_vehicle_fast_only_in_motion_is_judged_on_its_plan(monkeypatch):
-    """The light vehicle's 180° yaw in 4 s: at rest its linearised motion is slow (h √‖A²‖∞
+@pytest.mark.parametrize("legs", [[LIGHT_YAW], [{"kind": "parallel", "legs": [
+    LIGHT_YAW, {"kind": "hold", "duration_s": 204}]}]], ids=["alone", "parallel-member"])
+def test_a_vehicle_fast_only_in_motion_is_judged_on_its_plan(monkeypatch, legs):
+    """The light vehicle's 180° yaw in 4 s: at rest its linearised motion is slow (h ρ
     under :data:`sensitivity.STIFF_NODE_RATE` on the 0.2 s nodes: no restoring moment), but
     at the turn's peak rate the quadratic yaw drag damps r at 2 N_r |r| / J per second, over
-    30/s (h √‖A²‖∞ ≈ 7, past the Runge–Kutta step's stability of 2.8). Judged at the start
+    30/s (h ρ ≈ 7, past the Runge–Kutta step's stability of 2.8). Judged at the start
     alone, its derivatives were wrong and the fit refused the valid mission (its end off by
-    16 mm and 71°); judged on its plan (:func:`sensitivity.planned_rate_1_s`), its nodes are
-    made finer and the fit reaches the end. The same fit with the plan's rate taken away
-    must fail, or this test shows nothing."""
+    16 mm and 71°); judged on its plan (:func:`sensitivity.planned_rates_1_s`), its nodes
+    are made finer and the fit reaches the end. As the 4 s member of a 204 s parallel leg
+    the turn fell between the leg's 33 evenly spaced states (found by a review): each flow
+    is sampled too. The rate is a damping (no oscillation), so the nodes bring h ρ to 1, not
+    to :data:`sensitivity.NODE_RATE`. The same fit with the plan's rates taken away must
+    fail, or this test shows nothing."""
     from odinc.compiler.shooting.fit import REQUIRED
     from odinc.errors import InfeasibleError
     from odinc.model.kinematics import rotation_from_euler
 
-    m = mission([{"kind": "rotate", "axis": "yaw", "angle_deg": 180, "duration_s": 4}],
-                vehicle=LIGHT, start={"position_m": [0, 0, 3]},
+    m = mission(legs, vehicle=LIGHT, start={"position_m": [0, 0, 3]},
                 discretise={"method": "shooting"})
+    steps_s = _spacings(monkeypatch)
     c = compile_mission(m, coverage=False, allocate=False)
     (leg,) = c.plan.legs
     at_rest, _ = sensitivity._system(c.model, rotation_from_euler(np.zeros(3))[:, :, None],
                                      np.zeros((6, 1)), np.zeros((6, 1)))
     h = sensitivity.NODE_STEP_S
-    assert h * sensitivity._rate_1_s(at_rest) < sensitivity.STIFF_NODE_RATE
-    assert h * sensitivity.planned_rate_1_s(c.model, leg) > 2.8
+    assert h * sensitivity._rates_1_s(at_rest)[0] < sensitivity.STIFF_NODE_RATE
+    rho, omega = sensitivity.planned_rates_1_s(c.model, leg)
+    assert h * rho > 2.8 and h * omega < sensitivity.STIFF_NODE_RATE
+    assert steps_s and all(step == pytest.approx(sensitivity.STIFF_NODE_RATE / rho)
+                           for step in steps_s)
     fit = c.shooting
     assert fit.position_error_m.max() < REQUIRED.position_m
     assert np.radians(fit.attitude_error_deg.max()) < REQUIRED.attitude_rad
-    monkeypatch.setattr(sensitivity, "planned_rate_1_s", lambda model, leg: 0.0)
-    with pytest.raises(InfeasibleError, match="rotate"):
+    monkeypatch.setattr(sensitivity, "planned_rates_1_s", lambda model, leg: (0.0, 0.0))
+    with pytest.raises(InfeasibleError, match="parallel|rotate"):
         compile_mission(m, coverage=False, allocate=False)

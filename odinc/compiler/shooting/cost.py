@@ -9,7 +9,9 @@ they came from one flight's variational equations (:mod:`odinc.compiler.shooting
 issue #23): 12 runs per plateau value where it now flies one run a leg. It is kept as the
 bound it was (it bounds what the fit flies now from above: on the full survey it estimates
 17.9 s of work for a fit that takes 6–7 s in one process here), so that the limits refuse
-no mission they used to accept.
+no mission they used to accept. What it did not count is added: the finer nodes of the
+variational equations of legs whose linearised motion is fast (a heavy vehicle's pendulum,
+:data:`REFINED_NODE_S`).
 
 The limits are limits of the tool, like the one-day and sample-count limits of
 :func:`odinc.mission.limits.size_problem`: the mission is refused as input (exit 2) at
@@ -54,6 +56,17 @@ BATCHES_PER_LEG = 8
 #: factor 1 + (the leg's longest held plateau) / LONG_PLATEAU_S (measured on holds: 7 steps
 #: and one Jacobian with 55 s parts, 27 steps and 6 Jacobians with 225 s parts).
 LONG_PLATEAU_S = 60.0
+#: Legs whose linearised motion is fast get finer nodes for their variational equations
+#: (:func:`odinc.compiler.shooting.sensitivity.node_step_s`: a heavy vehicle's stiff
+#: pendulum, a light one's drag at speed): each node past those of the default spacing
+#: costs this, s, in each of a leg's flights with variational equations, of which a fit
+#: flies about this many (the full survey's: 530 for 89 legs), and holds this many bytes
+#: (its states, the step matrices of its block). Measured: a 30 t vehicle's 1800 s move
+#: (nodes 0.005 s apart, 346 000 more) flew 4 such flights in 45.5 s instead of 11.7 s for
+#: ODIN's, at 453 MB of peak instead of 173 MB.
+REFINED_NODE_S = 2.5e-5
+SENSITIVITY_FLIGHTS_PER_LEG = 6
+BYTES_PER_REFINED_NODE = 1000
 #: Bytes held per run and knot of a batch's control (its times and six wrench values, with
 #: the copies made while it is built and evaluated), and per run and sample of its states.
 BYTES_PER_RUN_KNOT = 8 * 7 * 3
@@ -102,9 +115,12 @@ class FitCost(ValueRecord):
     estimate_s: float
 
 
-def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None) -> FitCost:
+def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None,
+             rates_1_s: np.ndarray | None = None) -> FitCost:
     """The counts and estimates of fitting ``layout`` (``leg_count`` legs), from its arrays
-    alone (O(P) work, no flight).
+    alone (O(P) work, no flight), and, with ``rates_1_s`` (L, 2) (each leg's fastest rate
+    and oscillation, :func:`odinc.compiler.shooting.sensitivity.planned_rates_1_s`), the
+    cost and memory of the finer nodes fast legs get (:data:`REFINED_NODE_S`).
 
     The bound's model (the module docstring: what the fit flew until issue #23's variational
     equations, a bound from above of what it flies now): each leg's first Jacobian batch
@@ -159,6 +175,14 @@ def fit_cost(layout: PlateauLayout, leg_count: int, long_s: float | None = None)
     single_steps = duration / 1.0 + knots  # DEFAULT_MAX_STEP_S = 1 s, and every knot
     estimate += (float(np.sum(FLIGHTS_PER_LEG * harder * single_steps * SINGLE_STEP_S))
                  + LEG_OVERHEAD_S * leg_count)
+    if rates_1_s is not None:
+        from odinc.compiler.shooting.sensitivity import NODE_STEP_S, node_step_s
+
+        nodes = np.array([d / node_step_s(tuple(r), float(d))
+                          for d, r in zip(duration, np.asarray(rates_1_s, dtype=float))])
+        extra = np.maximum(nodes - duration / NODE_STEP_S, 0.0)
+        estimate += float(np.sum(extra)) * REFINED_NODE_S * SENSITIVITY_FLIGHTS_PER_LEG
+        memory = max(memory, int(np.max(extra)) * BYTES_PER_REFINED_NODE)
     big = int(np.argmax(counts))
     return FitCost(
         legs=leg_count, plateaus=int(layout.leg.size), knots=int(2 * layout.leg.size + 2),
@@ -200,9 +224,9 @@ def cost_problem(cost: FitCost, label_of) -> Problem | None:
 
 
 def check_fit_cost(layout: PlateauLayout, leg_count: int, label_of,
-                   long_s: float | None = None) -> FitCost:
+                   long_s: float | None = None, rates_1_s: np.ndarray | None = None) -> FitCost:
     """:func:`fit_cost`, raising :class:`~odinc.errors.MissionError` over the limits."""
-    cost = fit_cost(layout, leg_count, long_s)
+    cost = fit_cost(layout, leg_count, long_s, rates_1_s)
     problem = cost_problem(cost, label_of)
     if problem is not None:
         raise MissionError(problem)

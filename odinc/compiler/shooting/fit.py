@@ -405,8 +405,11 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     layout = plateau_layout(schedule, len(plan.legs), max_plateau_s, means)
     # The fit's size before any flight: over the limits, one located line (issue #25).
     long_s = None if max_plateau_s is None else 2.0 * max_plateau_s
-    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s)
-    legs = shooting_legs(model, plan, layout)
+    from odinc.compiler.shooting.sensitivity import planned_rates_1_s
+
+    rates = np.array([planned_rates_1_s(model, leg) for leg in plan.legs])
+    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s, rates)
+    legs = shooting_legs(model, plan, layout, rates)
     n = len(legs)
     # The start's Jacobian flights fly every leg with its last plateau split in two (equal
     # values either side of the new ramp: the same control). A leg whose end conditions its

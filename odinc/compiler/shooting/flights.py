@@ -73,19 +73,22 @@ class ShootingLeg(Record):
     end_rotation: np.ndarray
     path: tuple
     label: str
-    #: The fastest rate of the linearised motion along the leg's plan, 1/s
-    #: (:func:`odinc.compiler.shooting.sensitivity.planned_rate_1_s`): how fine the nodes
+    #: The fastest rate and oscillation of the linearised motion along the leg's plan, 1/s
+    #: (:func:`odinc.compiler.shooting.sensitivity.planned_rates_1_s`): how fine the nodes
     #: of its variational equations are.
-    planned_rate_1_s: float
+    planned_rates_1_s: tuple
 
 
-def shooting_legs(model, plan: Plan, layout: PlateauLayout) -> list:
+def shooting_legs(model, plan: Plan, layout: PlateauLayout, rates_1_s=None) -> list:
     """Every plan leg's shooting problem on ``layout``, in the order of the legs (``model``:
-    the vehicle the fit flies, for each leg's :attr:`ShootingLeg.planned_rate_1_s`)."""
-    from odinc.compiler.shooting.sensitivity import planned_rate_1_s
+    the vehicle the fit flies, for each leg's :attr:`ShootingLeg.planned_rates_1_s`, or
+    ``rates_1_s`` (L, 2) when they were computed already)."""
+    from odinc.compiler.shooting.sensitivity import planned_rates_1_s
 
+    if rates_1_s is None:
+        rates_1_s = [planned_rates_1_s(model, leg) for leg in plan.legs]
     out = []
-    for leg in plan.legs:
+    for leg, rates in zip(plan.legs, rates_1_s):
         idx = np.flatnonzero(layout.leg == leg.index)
         if idx.size == 0:
             raise ValueError(f"refine_schedule: {leg.label} has no plateau in the schedule")
@@ -96,7 +99,7 @@ def shooting_legs(model, plan: Plan, layout: PlateauLayout) -> list:
             start_position_m=readonly(leg.start_position_m),
             start_attitude_rad=readonly(euler_from_rotation(leg.start_rotation)),
             end_position_m=readonly(pos), end_rotation=readonly(rot), path=leg.path,
-            label=leg.label, planned_rate_1_s=planned_rate_1_s(model, leg),
+            label=leg.label, planned_rates_1_s=(float(rates[0]), float(rates[1])),
         ))
     return out
 
@@ -151,7 +154,7 @@ def fly_leg_linearised(model, layout, leg, values, rtol, atol, max_step_s=DEFAUL
     states, derivatives = flown_sensitivities(
         model, t, w, knot_owners(layout, leg), 1 + leg.plateaus.size, leg.start_position_m,
         leg.start_attitude_rad, np.array([duration]), rtol, max_step_s, atol,
-        leg.planned_rate_1_s)
+        leg.planned_rates_1_s)
     end = states[:, -1]
     return (end_residual(leg, end)[:, 0],
             residual_jacobian(lambda y: end_residual(leg, y), end, derivatives[:, -1]))

@@ -36,22 +36,30 @@ from odinc.model.kinematics import quaternion_to_rotation, skew
 #: (median 2.5·10⁻⁵) of those on nodes 0.02 s apart, and 1·10⁻⁵ at 0.1 s; a Jacobian's
 #: own error (the flight's tolerance, the linearisation) is larger.
 NODE_STEP_S = 0.2
-#: Planned states of a leg, evenly in time from its start to its end, at which
-#: :func:`planned_rate_1_s` judges how fast its linearised motion is.
+#: Planned states of a leg at which :func:`planned_rates_1_s` judges how fast its linearised
+#: motion is: this many evenly in time from its start to its end, and
+#: :data:`FLOW_RATE_SAMPLES` over each of its flows (a short fast member of a ``parallel``
+#: leg falls between the leg's own), at most :data:`MAX_RATE_SAMPLES` in all.
 RATE_SAMPLES = 33
-#: The largest h √‖A²‖∞ (A at the leg's start or along its planned motion: ρ(A)² = ρ(A²)
-#: ≤ ‖A²‖, a bound of the fastest rate of the vehicle's linearised motion there, 1/s, exact
-#: for an undamped pendulum's A = [[0, 1], [−ω², 0]]) on the nodes of :data:`NODE_STEP_S`
-#: before the variational equations are stepped on finer nodes. The classical Runge–Kutta
-#: step is unstable past 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity
-#: swings at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg
-#: (found by an attack). ODIN at rest: 0.25 level to 0.29 pitched 60° (its roll/pitch
-#: pendulum); along the shipped missions' plans at most 0.31.
+FLOW_RATE_SAMPLES = 9
+MAX_RATE_SAMPLES = 4096
+#: The largest h ρ (ρ the spectral radius of A, the variational matrix, at the leg's start
+#: at rest or along its planned motion: the fastest rate of the vehicle's linearised motion
+#: there, 1/s) on the nodes of :data:`NODE_STEP_S` before the variational equations are
+#: stepped on finer nodes, which bring h ρ to this. The classical Runge–Kutta step is
+#: unstable past h ρ = 2.8: a 30 t vehicle with ODIN's inertia and centre of gravity swings
+#: at 20 rad/s, 3.9 on 0.2 s nodes, and its derivatives overflowed over a 200 s leg (found
+#: by an attack); a light vehicle's yaw drag at a fast turn's peak damps at 35/s (7.1).
+#: ODIN at rest: 0.25 level to 0.29 pitched 60° (its roll/pitch pendulum); along the
+#: shipped missions' plans at most 0.31. A damped mode needs no finer nodes than stability
+#: asks: the step's error decays with it.
 STIFF_NODE_RATE = 1.0
-#: What h √‖A²‖∞ finer nodes are given. The step's phase error grows as (h ω)⁴ per period,
-#: and a stiff pendulum swings many periods in a leg: the 30 t vehicle's 20 s move (64
-#: periods) has derivatives within 2.3·10⁻³ of central differences of flights at 0.1,
-#: 1.3·10⁻² at 0.15 and 0.21 at 0.3 (tests/unit/test_sensitivity.py).
+#: What h ω finer nodes are given where the motion's fastest oscillation ω (the largest
+#: imaginary part of A's eigenvalues) is itself over :data:`STIFF_NODE_RATE` on the
+#: default nodes. The step's phase error grows as (h ω)⁴ per period, and a stiff pendulum
+#: swings many periods in a leg: the 30 t vehicle's 20 s move (64 periods) has derivatives
+#: within 2.3·10⁻³ of central differences of flights at 0.1, 1.3·10⁻² at 0.15 and 0.21 at
+#: 0.3 (tests/unit/test_sensitivity.py).
 NODE_RATE = 0.1
 #: The finest spacing: the node spacing divided by up to :data:`MAX_NODE_REFINEMENT`, on at
 #: most :data:`MAX_SENSITIVITY_NODES` nodes a leg (its flight's states at the nodes and their
@@ -158,15 +166,15 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
                         owners: np.ndarray, columns: int, start_position_m: np.ndarray,
                         start_attitude_rad: np.ndarray, samples_s: np.ndarray, rtol: float,
                         max_step_s: float, atol: float | None = None,
-                        planned_rate_1_s: float | None = None):
+                        planned_rates_1_s: tuple[float, float] | None = None):
     """The flight under the piecewise linear control (``knots_s`` (K,), ``wrench_n`` (6, K),
     from rest at the start pose) and its derivatives in the control's values.
 
     The variational equations are stepped on nodes :data:`NODE_STEP_S` apart, or, where
     the vehicle's motion at the leg's start, or along its planned motion
-    (``planned_rate_1_s``, :func:`planned_rate_1_s`), is faster than those resolve
-    (h √‖A²‖∞ over :data:`STIFF_NODE_RATE`: a heavy vehicle's stiff pendulum, a light one's
-    drag at speed), on finer ones (:func:`_node_step_s`).
+    (``planned_rates_1_s``, :func:`planned_rates_1_s`), is faster than those resolve
+    (h ρ over :data:`STIFF_NODE_RATE`: a heavy vehicle's stiff pendulum, a light one's drag
+    at speed), on finer ones (:func:`_node_step_s`).
 
     Parameters
     ----------
@@ -175,10 +183,10 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         the derivatives have 6 ``columns`` columns, value-major.
     samples_s : (S,)
         Non-decreasing times in [0, knots_s[-1]].
-    planned_rate_1_s : float, optional
-        The fastest rate of the linearised motion along the leg's plan, 1/s
-        (:func:`planned_rate_1_s`, whose first state is the start at rest); None: judged
-        at the start alone, from ``start_attitude_rad``.
+    planned_rates_1_s : (float, float), optional
+        The fastest rate and the fastest oscillation of the linearised motion along the
+        leg's plan, 1/s (:func:`planned_rates_1_s`, whose first state is the start at
+        rest); None: judged at the start alone, from ``start_attitude_rad``.
 
     Returns
     -------
@@ -190,54 +198,81 @@ def flown_sensitivities(model: VehicleModel, knots_s: np.ndarray, wrench_n: np.n
         twists directly, the quaternion as ½ q ⊗ (0, δθ).
     """
     step = _node_step_s(model, start_attitude_rad, wrench_n[:, 0], float(samples_s[-1]),
-                        planned_rate_1_s)
+                        planned_rates_1_s)
     return _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,
                                 start_attitude_rad, samples_s, rtol, max_step_s, atol, step)
 
 
-def _rate_1_s(a: np.ndarray) -> float:
-    """√‖A²‖∞ over variational matrices a (M, 12, 12): a bound of the fastest rate of the
-    linearised motion, 1/s (ρ(A)² = ρ(A²) ≤ ‖A²‖)."""
-    return float(np.sqrt(np.abs(a @ a).sum(axis=2).max()))
+def _rates_1_s(a: np.ndarray) -> tuple[float, float]:
+    """(ρ, ω) over variational matrices a (M, 12, 12), 1/s: the largest modulus and the
+    largest imaginary part of their eigenvalues (the fastest rate of the linearised motion,
+    and its fastest oscillation); matrices with a non-finite entry are left out."""
+    a = a[np.isfinite(a).all(axis=(1, 2))]
+    if a.shape[0] == 0:
+        return 0.0, 0.0
+    eigenvalues = np.linalg.eigvals(a)
+    return float(np.abs(eigenvalues).max()), float(np.abs(eigenvalues.imag).max())
 
 
-def planned_rate_1_s(model: VehicleModel, leg) -> float:
-    """The fastest rate of the linearised motion along a planned leg (a
-    :class:`~odinc.compiler.plan.flows.PlannedLeg`), 1/s: √‖A²‖∞ with A the variational
-    matrix at :data:`RATE_SAMPLES` of its planned states (pose, twist and the Eq. 15
-    wrench that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`). What the
-    fit aims its flights at: a trial that tumbles far from it is not judged (its
-    derivatives are not wanted)."""
-    rotation, _, velocity, acceleration = leg.state(
-        np.linspace(leg.t0_s, leg.t1_s, RATE_SAMPLES))
+def _rate_times_s(leg) -> np.ndarray:
+    """The times of a planned leg's states that :func:`planned_rates_1_s` judges."""
+    times = [np.linspace(leg.t0_s, leg.t1_s, RATE_SAMPLES)]
+    times += [np.linspace(f.t0_s, f.t1_s, FLOW_RATE_SAMPLES) for f in leg.flows]
+    out = np.unique(np.concatenate(times))
+    if out.size > MAX_RATE_SAMPLES:  # thousands of flows: evenly among their samples
+        out = out[np.linspace(0, out.size - 1, MAX_RATE_SAMPLES).round().astype(int)]
+    return out
+
+
+def planned_rates_1_s(model: VehicleModel, leg) -> tuple[float, float]:
+    """The fastest rate and the fastest oscillation of the linearised motion along a
+    planned leg (a :class:`~odinc.compiler.plan.flows.PlannedLeg`), 1/s (:func:`_rates_1_s`),
+    with A the variational matrix at its planned states (pose, twist and the Eq. 15 wrench
+    that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`): evenly over the
+    leg and over each of its flows (:data:`RATE_SAMPLES`, :data:`FLOW_RATE_SAMPLES`), the
+    first the start at rest. What the fit aims its flights at: a trial that tumbles far
+    from it is not judged (its derivatives are not wanted)."""
+    rotation, _, velocity, acceleration = leg.state(_rate_times_s(leg))
     a, _ = _system(model, rotation, velocity,
                    inverse_dynamics(model, rotation, velocity, acceleration))
-    return _rate_1_s(a)
+    return _rates_1_s(a)
 
 
 def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
-                 duration_s: float, planned_rate_1_s: float | None = None) -> float:
+                 duration_s: float, planned_rates_1_s: tuple[float, float] | None = None) -> float:
     """The nodes' spacing for a leg, s: :data:`NODE_STEP_S`, or less where the vehicle's own
     motion at the leg's start (at rest: its roll/pitch pendulum) or along its planned
-    motion (``planned_rate_1_s``: a light vehicle's drag at speed) is faster than those
-    nodes resolve (h √‖A²‖∞ over :data:`STIFF_NODE_RATE`), then as fine as
-    :data:`NODE_RATE` asks, within :data:`MAX_NODE_REFINEMENT` and
+    motion (``planned_rates_1_s``: a light vehicle's drag at speed) is faster than those
+    nodes resolve (h ρ over :data:`STIFF_NODE_RATE`): then fine enough for h ρ to be
+    :data:`STIFF_NODE_RATE`, and for h ω to be :data:`NODE_RATE` where the fastest
+    oscillation ω is itself over it, within :data:`MAX_NODE_REFINEMENT` and
     :data:`MAX_SENSITIVITY_NODES`. Judged at the start and on the plan, not along the
     flight: a far trial that tumbles is fast too, and refining for it made a failed trial
     cost ten times more (its derivatives are not wanted)."""
-    if planned_rate_1_s is None:  # at the start alone, at rest
+    if planned_rates_1_s is None:  # at the start alone, at rest
         from odinc.model.kinematics import rotation_from_euler
 
         rotation = rotation_from_euler(np.asarray(attitude_rad, dtype=float))[:, :, None]
         a, _ = _system(model, rotation, np.zeros((6, 1)),
                        np.asarray(wrench_n, dtype=float)[:, None])
-        rate = _rate_1_s(a)
+        rho, omega = _rates_1_s(a)
     else:  # the plan's first state is the start at rest (its wrench does not enter A)
-        rate = float(planned_rate_1_s)
-    if NODE_STEP_S * rate <= STIFF_NODE_RATE:
+        rho, omega = planned_rates_1_s
+    return node_step_s((rho, omega), duration_s)
+
+
+def node_step_s(rates_1_s: tuple[float, float], duration_s: float) -> float:
+    """The nodes' spacing of a leg of ``duration_s`` whose linearised motion's fastest rate
+    and oscillation are ``rates_1_s`` (ρ, ω), s (:func:`_node_step_s`'s rule; the fit's
+    cost estimate counts the nodes too, :func:`odinc.compiler.shooting.cost.fit_cost`)."""
+    rho, omega = rates_1_s
+    if NODE_STEP_S * rho <= STIFF_NODE_RATE:
         return NODE_STEP_S
+    step = STIFF_NODE_RATE / rho
+    if NODE_STEP_S * omega > STIFF_NODE_RATE:
+        step = min(step, NODE_RATE / omega)
     finest = max(NODE_STEP_S / MAX_NODE_REFINEMENT, duration_s / MAX_SENSITIVITY_NODES)
-    return max(finest, NODE_RATE / rate)
+    return max(finest, step)
 
 
 def _flown_sensitivities(model, knots_s, wrench_n, owners, columns, start_position_m,

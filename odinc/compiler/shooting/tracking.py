@@ -256,7 +256,7 @@ def _linearised_group(model, layout, values, jobs, rtol) -> list:
         states, derivatives = flown_sensitivities(
             model, t, w, knot_owners(layout, leg), 1 + p.size, leg.start_position_m,
             leg.start_attitude_rad, lp.samples_s, rtol, JACOBIAN_MAX_STEP_S,
-            planned_rate_1_s=leg.planned_rate_1_s)
+            planned_rates_1_s=leg.planned_rates_1_s)
         # The entry's columns (the first six) only for the end Jacobian the re-solve after
         # the pass starts from: the pass moves the entries too.
         end = residual_jacobian(lambda y, leg=leg: end_residual(leg, y), states[:, -1],
