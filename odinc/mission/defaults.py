@@ -71,12 +71,16 @@ def _keys(model: type, prefix: str, depth: int) -> list[Default]:
         if section is not None and depth > 0 and not field.is_required():
             out.extend(_keys(section, name, depth - 1))  # a section: its keys' defaults
             continue
-        if field.is_required() or field.default_factory is not None:
+        if field.is_required():
             continue
-        if field.default is PydanticUndefined or field.default is None or isinstance(
-                field.default, list | dict):
+        default = field.default
+        if field.default_factory is not None:  # a fresh list a mission (``failed: []``)
+            default = field.default_factory()  # type: ignore[call-arg]
+            if not isinstance(default, list):
+                continue
+        if default is PydanticUndefined or default is None or isinstance(default, dict):
             continue  # None: derived from other keys (its reason is in the format's text)
-        out.append(Default(name, field.default, reasons.get(key, "")))
+        out.append(Default(name, default, reasons.get(key, "")))
     return out
 
 

@@ -76,6 +76,8 @@ class FeedbackSpec(StrictModel):
     """ODIN's on-board PD loops (the paper, Sec. 4.2): which are on, and each one's gains,
     measurement rate and sensor noise."""
 
+    #: The loops on in ``simulate``: none unless the mission (or ``--feedback``) turns them
+    #: on (the designed controls fly open loop).
     loops: list[LoopName] = Field(default_factory=lambda: [], max_length=5,  # noqa: PIE807
                                   json_schema_extra={"uniqueItems": True})
     depth: LinearLoopSpec | None = None

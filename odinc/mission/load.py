@@ -141,10 +141,11 @@ def parse_mission_text(raw: bytes | str, display: str, stem: str) -> LoadedMissi
                                    display, *position(raw, raw.index(b"\x00"))))
     try:
         text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise MissionError(Problem((), f"not UTF-8 text (byte {exc.start}): a mission is a YAML "
+    except UnicodeDecodeError as exc:  # its offset is past the BOM, which the decoder drops
+        at = exc.start + (3 if raw.startswith(b"\xef\xbb\xbf") else 0)
+        raise MissionError(Problem((), f"not UTF-8 text (byte {at}): a mission is a YAML "
                                    "text file; save it as UTF-8", display,
-                                   *position(raw, exc.start))) from None
+                                   *position(raw, at))) from None
     nodes = compose(text, display)
     if len(nodes) != 1 or nodes[0] is None:
         msg = ("the file is empty" if not nodes or nodes[0] is None

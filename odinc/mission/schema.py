@@ -185,6 +185,7 @@ class ThrustersSpec(StrictModel):
     allocation: Literal["pinv", "bounded"] = "pinv"
     # A Python factory, not the builtin `list`: pydantic inspects the factory's signature,
     # and a builtin's is parsed from text (compiling tokenize's regex, in every process).
+    #: The thrusters that have failed, by name: none unless the mission says so.
     failed: list[Name] = Field(default_factory=lambda: [], max_length=64)  # noqa: PIE807
     #: `duration_s: auto` keeps every thruster within (1 - margin) of its thrust range
     #: (the paper's Remark 2: the speed along a curve is chosen from the thrusters' limits).

@@ -140,7 +140,7 @@ def test_the_bar_is_one_line_of_at_most_100_columns_whatever_the_name():
 def test_the_bar_fits_a_narrow_terminal_and_keeps_the_names_end(monkeypatch, columns):
     """On 60 columns the line took 65 to 78 (the bar, the rate and the time left alone took
     65) and wrapped, and on 80 the Monte Carlo's name was cut to its first letter (found by
-    a review). Now the bar narrows and the rate, the time left and the bar are dropped, in
+    a review). Now the bar narrows and the rate, the bar and the time left are dropped, in
     that order, before the name goes under 16 columns; the line is at most the terminal's
     width less one, and the name keeps its end (what the work is). A name of wide (CJK)
     characters counts two columns each."""

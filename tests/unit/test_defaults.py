@@ -48,8 +48,9 @@ E = 5
 
 
 def test_the_defaults_the_code_gives_are_in_the_table_in_the_files_units():
-    """The thruster preset and the loops' rates and noise have no field default (a preset,
-    a table by loop) and were missing from the table (found by a review). They are listed
+    """The thruster preset, the loops' rates and noise and the empty lists (no failed
+    thruster, no loop) have no plain field default (a preset, a table by loop, a factory)
+    and were missing from the table (found by reviews). They are listed
     under their key paths, in the file's units: a mission that writes the table's values
     gets the same loops, bit for bit, as one that leaves them out."""
     from conftest import mission
@@ -61,6 +62,9 @@ def test_the_defaults_the_code_gives_are_in_the_table_in_the_files_units():
     names = ("depth", "roll", "pitch", "yaw")
     plain = mission([{"kind": "hold", "duration_s": 2}], feedback={"loops": list(names)})
     assert table["mission.thrusters.preset"].value == plain.thrusters.preset == "odin8"
+    none = mission([{"kind": "hold", "duration_s": 2}])  # the lists a mission gets (a review)
+    assert table["mission.thrusters.failed"].value == none.thrusters.failed == []
+    assert "mission.feedback.loops" in table and table["mission.feedback.loops"].value == []
     written = {}
     for name in names:
         keys = ("noise_m", "rate_noise_m_s") if name == "depth" else ("noise_deg", "rate_noise_deg_s")

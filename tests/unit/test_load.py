@@ -252,3 +252,15 @@ def test_text_with_a_lone_surrogate_and_a_name_in_bytes(tmp_path):
             parse_mission_text(text, "h.yaml", "h")
     (tmp_path / "h.yaml").write_text(head, encoding="utf-8")
     assert load_mission(os.fsencode(tmp_path / "h.yaml")).mission.legs[0].duration_s == 2
+
+
+def test_a_bad_byte_after_a_bom_is_located_where_it_is():
+    """The decoder's offset of a bad byte counts from after the byte order mark, so a file
+    with a BOM was refused one line early (3:35 for a byte at 4:2; found by a review): the
+    line, the column and the byte count the BOM's three bytes."""
+    from odinc.mission.load import parse_mission_text
+
+    body = b"odinc: 1\nvehicle: odin\nlegs: [{kind: hold, duration_s: 2}]\n#\xff\n"
+    for raw, byte in ((body, len(body) - 2), (b"\xef\xbb\xbf" + body, len(body) + 1)):
+        with pytest.raises(MissionError, match=rf"^m.yaml:4:2: not UTF-8 text \(byte {byte}\)"):
+            parse_mission_text(raw, "m.yaml", "m")
