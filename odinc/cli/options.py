@@ -140,7 +140,23 @@ def parallel_options(workers: int, executor: str | None) -> tuple[int, str | Non
 
         if importlib.util.find_spec("distributed") is None:
             raise OptionError("--executor", "needs the optional extra: pip install 'odinc[dask]'")
+        _quiet_dask_logs()
     return workers, address
+
+
+def _quiet_dask_logs() -> None:
+    """distributed logs its own failures on stderr with their tracebacks (30 lines for a lost
+    scheduler, found by a review), where the command says what failed in one line (exit 4):
+    its loggers at CRITICAL for the command (after its import, which sets their levels).
+    The command's alone: odinc.api leaves a program's logging as it is."""
+    import logging
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:  # installed but not loadable: said when the pool connects
+        return
+    for name in ("distributed", "distributed.client"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def png_path(option: str, path: Path | None, mission: Path) -> Path | None:

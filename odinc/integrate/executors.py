@@ -157,12 +157,6 @@ def _client_class():
         raise MissingExtraError("--executor dask://: needs the optional extra: pip install "
                                 "'odinc[dask]'") from exc
 
-    import logging
-
-    # distributed logs its failures with tracebacks on stderr (30 lines for a lost scheduler)
-    for name in ("distributed", "distributed.client"):  # odinc says what failed, exit 4
-        logging.getLogger(name).setLevel(logging.CRITICAL)
-
     class _Client(Client):
         def __del__(self) -> None:
             if getattr(self, "status", None) == "running":  # made, and not closed yet

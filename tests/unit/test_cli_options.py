@@ -166,3 +166,28 @@ def test_check_range_says_the_interval_and_the_unit():
         "--tolerance-m: expected a finite value in [0, 1e+06] m, got -1")
     assert _refused(check_range, "--rate", 0.0, 0.0, 20.0, " Hz", lo_open=True) == (
         "--rate: expected a finite value in (0, 20] Hz, got 0")
+
+
+def test_a_dask_executor_quiets_distributed_logs_for_the_command_only():
+    """distributed logs a lost scheduler with 30 lines of traceback before odinc's own
+    one-line error (found by a review): the command line sets its loggers to CRITICAL when
+    ``--executor dask://`` is given; the library (a JobPool on a cluster, odinc.api) no
+    longer changes a program's logging (a review found it set them for good)."""
+    pytest.importorskip("distributed")
+    import logging
+    import subprocess
+    import sys
+
+    code = ("import logging, distributed\n"
+            "from odinc.integrate.executors import JobPool\n"
+            "before = logging.getLogger('distributed.client').level\n"
+            "with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=':0')"
+            " as cluster, JobPool(2, cluster.scheduler_address) as pool:\n"
+            "    assert pool.map(abs, [-1, -2]) == [1, 2]\n"
+            "print(before == logging.getLogger('distributed.client').level)\n"
+            "from odinc.cli.options import parallel_options\n"
+            "parallel_options(1, 'dask://127.0.0.1:8786')\n"
+            "print([logging.getLogger(n).level for n in ('distributed', 'distributed.client')])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout.split()
+    assert out == ["True", f"[{logging.CRITICAL},", f"{logging.CRITICAL}]"]

@@ -432,11 +432,9 @@ def test_a_dask_jobs_own_timeout_error_is_raised_not_taken_for_the_poll():
 def test_a_lost_dask_scheduler_is_an_environment_failure():
     """The scheduler killed while a job is out (found by a review: an internal error, exit
     3, after distributed's 30 lines of traceback): the jobs it held are gone with it, so the
-    environment failed (EnvironmentFailure, exit 4), at once, and distributed's own log
-    lines are not printed."""
+    environment failed (EnvironmentFailure, exit 4), at once. (The command line silences
+    distributed's own log lines: tests/unit/test_cli_options.py.)"""
     distributed = pytest.importorskip("distributed")
-    import logging
-
     import dask
 
     # The cluster's worker tries to reach its lost scheduler again for distributed's
@@ -447,7 +445,6 @@ def test_a_lost_dask_scheduler_is_an_environment_failure():
                                      host="127.0.0.1") as cluster, \
             JobPool(2, cluster.scheduler_address) as pool:
         assert pool.map(_square, [1, 2]) == [1, 4]
-        assert logging.getLogger("distributed.client").getEffectiveLevel() == logging.CRITICAL
         future = pool.submit(_sleep_then_square, 3)
         cluster.sync(cluster.scheduler.close)
         with pytest.raises(EnvironmentFailure, match="connection to the Dask scheduler"):
