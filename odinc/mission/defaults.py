@@ -75,7 +75,7 @@ def _keys(model: type, prefix: str, depth: int) -> list[Default]:
             continue
         default = field.default
         if field.default_factory is not None:  # a fresh list a mission (``failed: []``)
-            default = field.default_factory()  # type: ignore[call-arg]
+            default = field.default_factory()
             if not isinstance(default, list):
                 continue
         if default is PydanticUndefined or default is None or isinstance(default, dict):

@@ -190,7 +190,7 @@ def _wide_text(raw: bytes) -> str | None:
     return None
 
 
-def load_mission(path: str | bytes | Path) -> LoadedMission:
+def load_mission(path: str | bytes | os.PathLike) -> LoadedMission:
     """Read, safe-parse and validate a mission file (:func:`parse_mission_text`).
 
     Raises
@@ -206,8 +206,9 @@ def load_mission(path: str | bytes | Path) -> LoadedMission:
     ...
     odinc.errors.MissionError: no-such-mission.yaml: no such file
     """
-    if isinstance(path, bytes):  # a name as the file system gives it
-        path = os.fsdecode(path)
+    # A name as the file system gives it (bytes, a bytes path-like) is read as its text.
+    name = bytes(path) if isinstance(path, bytearray) else os.fspath(path)
+    path = os.fsdecode(name) if isinstance(name, bytes) else name
     if os.fspath(path) == "":  # Path("") is the current directory
         raise MissionError(Problem((), "an empty file name: not a mission file", "''"))
     if "\0" in os.fspath(path):  # open() raises ValueError for it, no OSError

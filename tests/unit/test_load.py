@@ -251,7 +251,14 @@ def test_text_with_a_lone_surrogate_and_a_name_in_bytes(tmp_path):
         with pytest.raises(MissionError, match=f"^{where}not UTF-8 text"):
             parse_mission_text(text, "h.yaml", "h")
     (tmp_path / "h.yaml").write_text(head, encoding="utf-8")
-    assert load_mission(os.fsencode(tmp_path / "h.yaml")).mission.legs[0].duration_s == 2
+    name = os.fsencode(tmp_path / "h.yaml")
+
+    class BytesPath:
+        def __fspath__(self):
+            return name
+
+    for given in (name, bytearray(name), BytesPath()):
+        assert load_mission(given).mission.legs[0].duration_s == 2
 
 
 def test_a_bad_byte_after_a_bom_is_located_where_it_is():
