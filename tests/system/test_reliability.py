@@ -661,22 +661,23 @@ def _saturating_tiny_legs(directory: Path, count: int) -> Path:
     return path
 
 
-def _check_5000_saturating_tiny_legs(directory: Path) -> Ran:
-    return _odinc("check", _saturating_tiny_legs(directory, 5000), cpu_s=60)
+def _check_1500_saturating_tiny_legs(directory: Path) -> Ran:
+    return _odinc("check", _saturating_tiny_legs(directory, 1500), cpu_s=60)
 
 
-@pytest.mark.beside(job=_check_5000_saturating_tiny_legs)  # 4 s of CPU: beside the other tests
-def test_5000_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(beside):
-    """The same `check` printed 40 001 stderr lines, one of them naming all 5000 legs. Its
-    memory is linear in the saturated entries (3.66 million here, about 150 bytes each at
-    the peak, measured 629 MB): bounded by the sample limit, not constant."""
+@pytest.mark.beside(job=_check_1500_saturating_tiny_legs)  # 2 s of CPU: beside the other tests
+def test_1500_saturating_tiny_legs_are_reported_in_at_most_50_bounded_lines(beside):
+    """The same `check` of 5000 such legs printed 40 001 stderr lines, one of them naming
+    all 5000 legs (1500 here). Its memory is linear in the saturated
+    entries (about 150 bytes each at the peak: 5000 legs, 3.66 million entries, measured
+    629 and 647 MB; 1500 legs 235 MB): bounded by the sample limit, not constant."""
     r = beside
     lines = r.stderr.splitlines()
     assert r.exit_code == 1 and 1 < len(lines) <= 50, r.stderr[-3000:]
     assert all(LOCATED.match(line) and len(line) < 400
                for line in unwrapped(r.stderr).splitlines()), r.stderr[-3000:]
-    assert "4997 more legs" in unwrapped(r.stderr)
-    assert r.peak_mb < 800
+    assert "1497 more legs" in unwrapped(r.stderr)
+    assert r.peak_mb < 400
 
 
 def _compile_200_saturating_tiny_legs(directory: Path) -> tuple[Ran, Path]:
