@@ -372,8 +372,49 @@ def to_data(root: yaml.Node, file: str) -> Document:
                  "numbers, booleans and null (quote the value if it is text)")
         return scalar(node, path)
 
+    over = _past_the_node_limit(root)
+    if over is not None:  # found without expanding (a billion laughs took 0.5 s to reach it)
+        fail(over[0], over[1], f"the document expands to more than {MAX_NODES} values "
+             "(aliases repeated too often?); a mission is far smaller")
     data = walk(root, (), 0)
     return Document(data, SourceMap(file, values, keys))
+
+
+def _past_the_node_limit(root: yaml.Node) -> tuple[yaml.Node, FieldPath] | None:
+    """The value that :func:`to_data`'s walk would count as its ``MAX_NODES + 1``-th (a
+    value in pre-order, each alias expanded again; mapping keys are not values) and its
+    field path, or None when the document expands to no more than :data:`MAX_NODES`. From
+    each node's expanded size, computed once per node (aliases share nodes), so that a file
+    whose aliases double thirty times is refused at once: the walk would expand 100 000 of
+    its values first. A problem the walk would have met before that value (a tag, a
+    duplicate key) is then not the one reported: the file is refused either way."""
+    sizes: dict[int, int] = {}
+
+    def children(node: yaml.Node) -> list[tuple[str | int, yaml.Node]]:
+        if isinstance(node, yaml.MappingNode):
+            return [(k.value if isinstance(k, yaml.ScalarNode) else "?", v)
+                    for k, v in node.value]
+        if isinstance(node, yaml.SequenceNode):
+            return list(enumerate(node.value))
+        return []
+
+    def size(node: yaml.Node) -> int:  # the composer's depth limit bounds the recursion
+        key = id(node)
+        if key not in sizes:
+            sizes[key] = 1 + sum(size(child) for _, child in children(node))
+        return sizes[key]
+
+    left = size(root) - 1 - MAX_NODES  # values after the root up to the one over the limit
+    if left < 0:
+        return None
+    node, path, left = root, (), MAX_NODES  # visit the MAX_NODES + 1-th: MAX_NODES after root
+    while left > 0:
+        for key, child in children(node):
+            if left <= sizes[id(child)]:
+                node, path, left = child, path + (key,), left - 1
+                break
+            left -= sizes[id(child)]
+    return node, path
 
 
 def position(raw: bytes, index: int) -> Mark:

@@ -258,3 +258,47 @@ def test_text_position_clamps_the_index_and_position_counts_characters_not_bytes
     raw = "é\r\nüx".encode()  # é and ü are two bytes each
     assert position(raw, raw.index(b"x")) == (2, 2)
     assert position(b"ab\xffcd", 3) == (1, 4)  # an invalid byte is one character
+
+
+#: Documents whose aliases expand: lists and mappings of aliases of aliases, values of
+#: every kind, for the expansion limit below.
+_EXPANDING = [
+    "a: &a [1, 2, {x: 3, y: [4, 5]}]\nb: &b [*a, *a, q]\nc: [*b, {k: *b}, *a, 7]\nd: *b\n",
+    "- &x {p: 1, q: [2, 3]}\n- &y [*x, *x, *x]\n- [*y, *y]\n- z\n- {w: *y}\n",
+    "".join(f"e{k}: &e{k} [*e{k - 1}, *e{k - 1}]\n" if k else "e0: &e0 [1, 2]\n"
+            for k in range(6)) + "tail: [*e5, 3]\n",
+]
+
+
+@pytest.mark.parametrize("text", _EXPANDING)
+def test_the_expansion_limit_is_found_without_expanding_where_the_walk_finds_it(
+        monkeypatch, text):
+    """A file whose aliases double thirty times was refused only once the walk had expanded
+    100 000 of its values (0.5 s for 2.6 KB, found while timing the fuzz tests): the value
+    past the limit is now found from each node's expanded size, computed once per node.
+    For every limit from 1 to past the document's size, it is the value (and field path)
+    the walk reaches past the limit, the message and position the same; with no limit
+    crossed, the document is read as before."""
+    (root,) = compose(text, "f.yaml")
+    size = None
+    monkeypatch.setattr(yaml12, "MAX_NODES", 10**9)
+    whole = to_data(root, "f.yaml").data
+    for limit in range(1, 400):
+        monkeypatch.setattr(yaml12, "MAX_NODES", limit)
+        fast = _refusal_or_data(root)
+        with monkeypatch.context() as walking:
+            walking.setattr(yaml12, "_past_the_node_limit", lambda node: None)
+            assert _refusal_or_data(root) == fast, limit
+        if fast == whole:
+            size = limit
+            break
+        assert "expands to more than" in fast
+        assert yaml12._past_the_node_limit(root) is not None  # found by the sizes
+    assert size is not None and size > 20  # every limit below the size was crossed
+
+
+def _refusal_or_data(root):
+    try:
+        return to_data(root, "f.yaml").data
+    except MissionError as exc:
+        return str(exc)
