@@ -407,7 +407,8 @@ def _past_the_node_limit(root: yaml.Node) -> tuple[yaml.Node, FieldPath] | None:
     left = size(root) - 1 - MAX_NODES  # values after the root up to the one over the limit
     if left < 0:
         return None
-    node, path, left = root, (), MAX_NODES  # visit the MAX_NODES + 1-th: MAX_NODES after root
+    path: FieldPath = ()
+    node, left = root, MAX_NODES  # visit the MAX_NODES + 1-th: MAX_NODES after the root
     while left > 0:
         for key, child in children(node):
             if left <= sizes[id(child)]:
