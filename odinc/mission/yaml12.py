@@ -383,13 +383,14 @@ def to_data(root: yaml.Node, file: str) -> Document:
 def _past_the_node_limit(root: yaml.Node) -> tuple[yaml.Node, FieldPath] | None:
     """The value that :func:`to_data`'s walk would count as its ``MAX_NODES + 1``-th (a
     value in pre-order, each alias expanded again; mapping keys are not values) and its
-    field path, or None when the document expands to no more than :data:`MAX_NODES`. From
-    each node's expanded size, computed once per node (aliases share nodes), so that a file
-    whose aliases double thirty times is refused at once: the walk would expand 100 000 of
-    its values first. A problem the walk would have met before that value (a tag, a
-    duplicate key) is then not the one reported: the file is refused either way."""
-    sizes: dict[int, int] = {}
-
+    field path, or None when the document expands to no more than :data:`MAX_NODES`, or
+    when the walk would stop at a value nested deeper than :data:`MAX_DEPTH` before it
+    (it then says that, as before). From each node's expanded size and height, computed
+    once per node (aliases share nodes), without recursion (a chain of anchors in mapping
+    keys is as long as the file), so that a file whose aliases double thirty times is
+    refused at once: the walk would expand 100 000 of its values first. Another problem
+    the walk would have met before that value (a tag, a duplicate key) is then not the one
+    reported: the file is refused either way."""
     def children(node: yaml.Node) -> list[tuple[str | int, yaml.Node]]:
         if isinstance(node, yaml.MappingNode):
             return [(k.value if isinstance(k, yaml.ScalarNode) else "?", v)
@@ -398,23 +399,34 @@ def _past_the_node_limit(root: yaml.Node) -> tuple[yaml.Node, FieldPath] | None:
             return list(enumerate(node.value))
         return []
 
-    def size(node: yaml.Node) -> int:  # the composer's depth limit bounds the recursion
-        key = id(node)
-        if key not in sizes:
-            sizes[key] = 1 + sum(size(child) for _, child in children(node))
-        return sizes[key]
-
-    left = size(root) - 1 - MAX_NODES  # values after the root up to the one over the limit
-    if left < 0:
+    measured: dict[int, tuple[int, int]] = {}  # id → (values it expands to, its height)
+    stack = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in measured:
+            continue
+        kids = [child for _, child in children(node)]
+        if not ready:  # its children first
+            stack.append((node, True))
+            stack.extend((child, False) for child in kids if id(child) not in measured)
+            continue
+        measured[id(node)] = (1 + sum(measured[id(child)][0] for child in kids),
+                              1 + max((measured[id(child)][1] for child in kids), default=-1))
+    if measured[id(root)][0] <= MAX_NODES:
         return None
     path: FieldPath = ()
-    node, left = root, MAX_NODES  # visit the MAX_NODES + 1-th: MAX_NODES after the root
+    node, depth, left = root, 0, MAX_NODES  # the MAX_NODES + 1-th: MAX_NODES after the root
     while left > 0:
         for key, child in children(node):
-            if left <= sizes[id(child)]:
-                node, path, left = child, path + (key,), left - 1
+            values, height = measured[id(child)]
+            if left <= values:
+                node, path, depth, left = child, path + (key,), depth + 1, left - 1
+                if left > 0 and depth > MAX_DEPTH:
+                    return None  # the walk stops at this value, too deep
                 break
-            left -= sizes[id(child)]
+            if depth + 1 + height > MAX_DEPTH:
+                return None  # a value before it is too deep: the walk stops there
+            left -= values
     return node, path
 
 

@@ -302,3 +302,18 @@ def _refusal_or_data(root):
         return to_data(root, "f.yaml").data
     except MissionError as exc:
         return str(exc)
+
+
+def test_the_expansion_search_needs_no_recursion_and_leaves_depth_to_the_walk():
+    """Found by a review of the search above: 1500 anchors in mapping keys, each a list
+    holding an alias of the one before, then a value aliasing the last, made the sizes'
+    recursion follow the whole chain (RecursionError, an internal error where the file was
+    refused before); a chain of anchors in values, each nesting the one before (expanded
+    600 levels deep), was refused as over the value limit, not as nested too deep. Now the
+    sizes are computed without recursion, and a file the walk refuses for its depth first
+    is left to the walk, which says so."""
+    keys = "".join(f"? &k{i} [{'*k' + str(i - 1) if i else '1'}]\n: {i}\n"
+                   for i in range(1500)) + "v: *k1499\n"
+    assert "mapping keys must be plain strings" in _refusal(keys)
+    chain = "".join(f"a{i}: &a{i} [{'*a' + str(i - 1) if i else '1'}]\n" for i in range(600))
+    assert "nesting deeper than 64 levels" in _refusal(chain)
