@@ -138,14 +138,14 @@ def parse_mission_text(raw: bytes | str, display: str, stem: str) -> LoadedMissi
                                    "UTF-8 YAML; save it as UTF-8", display, 1, 1))
     if b"\x00" in raw:
         raise MissionError(Problem((), "contains NUL bytes: a binary file, not a YAML mission",
-                                   display, *position(raw, raw.index(b"\x00"))))
+                                   display, *_position(raw, raw.index(b"\x00"))))
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:  # its offset is past the BOM, which the decoder drops
         at = exc.start + (3 if raw.startswith(b"\xef\xbb\xbf") else 0)
         raise MissionError(Problem((), f"not UTF-8 text (byte {at}): a mission is a YAML "
                                    "text file; save it as UTF-8", display,
-                                   *position(raw, at))) from None
+                                   *_position(raw, at))) from None
     nodes = compose(text, display)
     if len(nodes) != 1 or nodes[0] is None:
         msg = ("the file is empty" if not nodes or nodes[0] is None
@@ -188,6 +188,15 @@ def _wide_text(raw: bytes) -> str | None:
     if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
         return "UTF-16"
     return None
+
+
+def _position(raw: bytes, index: int):
+    """Line and column of byte ``index`` as an editor shows them: a byte order mark is not a
+    column (found by a review: a file with one was located a column to the right)."""
+    bom = b"\xef\xbb\xbf"
+    if raw.startswith(bom) and index >= len(bom):
+        return position(raw[len(bom):], index - len(bom))
+    return position(raw, index)
 
 
 def load_mission(path: str | bytes | os.PathLike) -> LoadedMission:

@@ -127,7 +127,6 @@ def test_the_estimate_counts_the_finer_nodes_of_fast_legs():
     (:data:`odinc.compiler.shooting.cost.REFINED_NODE_S`), so six such moves are refused
     before any flight (MissionError at discretise.method, exit 2 on the command line),
     while ODIN's six are estimated as before."""
-    import numpy as np
     from conftest import mission
 
     from odinc.compiler.pipeline import compile_mission
@@ -147,9 +146,30 @@ def test_the_estimate_counts_the_finer_nodes_of_fast_legs():
         c = compile_mission(mission(legs, vehicle=vehicle, **top), coverage=False,
                             allocate=False, fit=False)
         layout = plateau_layout(c.schedule, 6, 2.0)
-        rates = np.array([planned_rates_1_s(c.model, leg) for leg in c.plan.legs])
+        rates = planned_rates_1_s(c.model, c.plan.legs)
         plain = fit_cost(layout, 6, 4.0)
         estimates.append((plain.estimate_s, fit_cost(layout, 6, 4.0, rates).estimate_s))
     (heavy_plain, heavy_counted), (odin_plain, odin_counted) = estimates
     assert heavy_counted > MAX_FIT_ESTIMATE_S > 3 * heavy_plain
     assert odin_counted == odin_plain < MAX_FIT_ESTIMATE_S
+
+
+def test_a_fit_over_the_limits_is_refused_before_the_legs_rates_are_computed(monkeypatch):
+    """The legs' rates (the finer nodes' cost) were computed before the estimate could
+    refuse anything: 20 000 tiny holds took 15.5 s to refuse instead of 3.4 s (found by a
+    review). The estimate without them refuses first; the rates come only for a fit that
+    passes it (and are then counted: the test above)."""
+    from conftest import mission
+
+    from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting import sensitivity
+    from odinc.errors import MissionError
+
+    def not_now(model, legs):
+        raise AssertionError("the rates were computed before the refusal")
+
+    monkeypatch.setattr(sensitivity, "planned_rates_1_s", not_now)
+    legs = [{"kind": "hold", "duration_s": 0.01}] * 5000
+    with pytest.raises(MissionError, match="fitting 5000 legs"):
+        compile_mission(mission(legs, discretise={"method": "shooting"}), coverage=False,
+                        allocate=False)

@@ -271,3 +271,8 @@ def test_a_bad_byte_after_a_bom_is_located_where_it_is():
     for raw, byte in ((body, len(body) - 2), (b"\xef\xbb\xbf" + body, len(body) + 1)):
         with pytest.raises(MissionError, match=rf"^m.yaml:4:2: not UTF-8 text \(byte {byte}\)"):
             parse_mission_text(raw, "m.yaml", "m")
+    # On the first line the BOM is no column either (a review), for a bad byte or a NUL.
+    for bad, message in ((b"\xff", "not UTF-8 text"), (b"\x00", "contains NUL bytes")):
+        for head in (b"", b"\xef\xbb\xbf"):
+            with pytest.raises(MissionError, match=rf"^m.yaml:1:5: {message}"):
+                parse_mission_text(head + b"ab: " + bad + b"\n", "m.yaml", "m")

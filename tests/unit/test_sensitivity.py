@@ -342,13 +342,13 @@ def test_a_vehicle_fast_only_in_motion_is_judged_on_its_plan(monkeypatch, legs):
                                      np.zeros((6, 1)), np.zeros((6, 1)))
     h = sensitivity.NODE_STEP_S
     assert h * sensitivity._rates_1_s(at_rest)[0] < sensitivity.STIFF_NODE_RATE
-    rho, omega = sensitivity.planned_rates_1_s(c.model, leg)
+    ((rho, omega),) = sensitivity.planned_rates_1_s(c.model, [leg])
     assert h * rho > 2.8 and h * omega < sensitivity.STIFF_NODE_RATE
     assert steps_s and all(step == pytest.approx(sensitivity.STIFF_NODE_RATE / rho)
                            for step in steps_s)
     fit = c.shooting
     assert fit.position_error_m.max() < REQUIRED.position_m
     assert np.radians(fit.attitude_error_deg.max()) < REQUIRED.attitude_rad
-    monkeypatch.setattr(sensitivity, "planned_rates_1_s", lambda model, leg: (0.0, 0.0))
+    monkeypatch.setattr(sensitivity, "planned_rates_1_s", lambda model, legs: np.zeros((len(legs), 2)))
     with pytest.raises(InfeasibleError, match="parallel|rotate"):
         compile_mission(m, coverage=False, allocate=False)

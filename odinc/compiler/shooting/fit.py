@@ -407,8 +407,12 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     long_s = None if max_plateau_s is None else 2.0 * max_plateau_s
     from odinc.compiler.shooting.sensitivity import planned_rates_1_s
 
-    rates = np.array([planned_rates_1_s(model, leg) for leg in plan.legs])
-    check_fit_cost(layout, len(plan.legs), lambda i: plan.legs[i].label, long_s, rates)
+    def label(i: int) -> str:
+        return plan.legs[i].label
+
+    check_fit_cost(layout, len(plan.legs), label, long_s)  # at once, before the rates
+    rates = planned_rates_1_s(model, plan.legs)
+    check_fit_cost(layout, len(plan.legs), label, long_s, rates)  # their finer nodes too
     legs = shooting_legs(model, plan, layout, rates)
     n = len(legs)
     # The start's Jacobian flights fly every leg with its last plateau split in two (equal

@@ -86,7 +86,7 @@ def shooting_legs(model, plan: Plan, layout: PlateauLayout, rates_1_s=None) -> l
     from odinc.compiler.shooting.sensitivity import planned_rates_1_s
 
     if rates_1_s is None:
-        rates_1_s = [planned_rates_1_s(model, leg) for leg in plan.legs]
+        rates_1_s = planned_rates_1_s(model, plan.legs)
     out = []
     for leg, rates in zip(plan.legs, rates_1_s):
         idx = np.flatnonzero(layout.leg == leg.index)

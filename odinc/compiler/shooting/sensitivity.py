@@ -207,11 +207,19 @@ def _rates_1_s(a: np.ndarray) -> tuple[float, float]:
     """(ρ, ω) over variational matrices a (M, 12, 12), 1/s: the largest modulus and the
     largest imaginary part of their eigenvalues (the fastest rate of the linearised motion,
     and its fastest oscillation); matrices with a non-finite entry are left out."""
-    a = a[np.isfinite(a).all(axis=(1, 2))]
-    if a.shape[0] == 0:
-        return 0.0, 0.0
-    eigenvalues = np.linalg.eigvals(a)
-    return float(np.abs(eigenvalues).max()), float(np.abs(eigenvalues.imag).max())
+    (rates,) = _rates_by_group(a, np.zeros(a.shape[0], dtype=int), 1)
+    return float(rates[0]), float(rates[1])
+
+
+def _rates_by_group(a: np.ndarray, group: np.ndarray, groups: int) -> np.ndarray:
+    """:func:`_rates_1_s` of each group of the matrices a (M, 12, 12) (``group`` (M,) its
+    index in 0 … groups − 1), (groups, 2)."""
+    finite = np.isfinite(a).all(axis=(1, 2))
+    eigenvalues = np.linalg.eigvals(a[finite])
+    out = np.zeros((groups, 2))
+    np.maximum.at(out[:, 0], group[finite], np.abs(eigenvalues).max(axis=1, initial=0.0))
+    np.maximum.at(out[:, 1], group[finite], np.abs(eigenvalues.imag).max(axis=1, initial=0.0))
+    return out
 
 
 def _rate_times_s(leg) -> np.ndarray:
@@ -224,18 +232,27 @@ def _rate_times_s(leg) -> np.ndarray:
     return out
 
 
-def planned_rates_1_s(model: VehicleModel, leg) -> tuple[float, float]:
-    """The fastest rate and the fastest oscillation of the linearised motion along a
-    planned leg (a :class:`~odinc.compiler.plan.flows.PlannedLeg`), 1/s (:func:`_rates_1_s`),
-    with A the variational matrix at its planned states (pose, twist and the Eq. 15 wrench
-    that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`): evenly over the
-    leg and over each of its flows (:data:`RATE_SAMPLES`, :data:`FLOW_RATE_SAMPLES`), the
-    first the start at rest. What the fit aims its flights at: a trial that tumbles far
-    from it is not judged (its derivatives are not wanted)."""
-    rotation, _, velocity, acceleration = leg.state(_rate_times_s(leg))
+def planned_rates_1_s(model: VehicleModel, legs) -> np.ndarray:
+    """The fastest rate and the fastest oscillation of the linearised motion along each
+    planned leg (:class:`~odinc.compiler.plan.flows.PlannedLeg`), 1/s, (L, 2)
+    (:func:`_rates_1_s`), with A the variational matrix at its planned states (pose, twist
+    and the Eq. 15 wrench that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`):
+    evenly over the leg and over each of its flows (:data:`RATE_SAMPLES`,
+    :data:`FLOW_RATE_SAMPLES`), the first the start at rest; all legs' states at once (a
+    mission of thousands of legs: one evaluation, not one a leg). What the fit aims its
+    flights at: a trial that tumbles far from it is not judged (its derivatives are not
+    wanted)."""
+    legs = list(legs)
+    if not legs:
+        return np.zeros((0, 2))
+    states = [leg.state(_rate_times_s(leg)) for leg in legs]
+    rotation = np.concatenate([st[0] for st in states], axis=2)
+    velocity = np.concatenate([st[2] for st in states], axis=1)
+    acceleration = np.concatenate([st[3] for st in states], axis=1)
+    group = np.repeat(np.arange(len(legs)), [st[2].shape[1] for st in states])
     a, _ = _system(model, rotation, velocity,
                    inverse_dynamics(model, rotation, velocity, acceleration))
-    return _rates_1_s(a)
+    return _rates_by_group(a, group, len(legs))
 
 
 def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
