@@ -466,3 +466,18 @@ def test_restricted_applies_the_projector_to_each_plateaus_six_columns():
     assert np.array_equal(copy, jacobian) and not np.shares_memory(copy, jacobian)
     counts = np.arange(12 * 18).reshape(12, 18)
     assert restricted(counts, None).dtype == float
+
+
+def test_a_leg_over_the_plateau_limit_by_its_own_short_plateaus_is_not_split():
+    """A leg with more than MAX_LEG_PLATEAUS Eq. 18 plateaus of its own, none long enough to
+    split (a parallel leg of one sequence of 100 short translates, found by a review): the
+    share of the room was 0 / 0, a negative part count, and ``split_held`` an internal error
+    (exit 3). Nothing is split; the cost check then refuses the leg if it is over the limit
+    (exit 2), and fits it if not."""
+    from odinc.compiler.shooting.layout import MAX_LEG_PLATEAUS, _split_counts
+
+    n = MAX_LEG_PLATEAUS + 50
+    starts = np.arange(n) * 1.4
+    times = np.stack([starts, starts + 0.5], axis=1)  # each held 0.5 s: under 2 s, no split
+    counts = _split_counts(times, [0] * n, 2.0, 0.9)
+    assert counts.tolist() == [1] * n

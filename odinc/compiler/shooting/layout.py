@@ -156,8 +156,8 @@ def _split_counts(times: np.ndarray, legs: list, max_plateau_s: float | None,
         mine = np.flatnonzero(legs_arr == leg)
         extra = counts[mine] - 1
         room = MAX_LEG_PLATEAUS - mine.size  # parts beyond the leg's own Eq. 18 plateaus
-        if extra.sum() <= room:
-            continue
+        if extra.sum() <= room or extra.sum() == 0:  # nothing to split, or room for it all:
+            continue  # a leg over the limit by its own plateaus is refused by the cost check
         # Each long plateau keeps its share of the room (none when the leg's Eq. 18
         # plateaus fill it already).
         share = np.floor(extra * max(room, 0) / extra.sum()).astype(int)

@@ -43,6 +43,8 @@ NODE_STEP_S = 0.2
 RATE_SAMPLES = 33
 FLOW_RATE_SAMPLES = 9
 MAX_RATE_SAMPLES = 4096
+#: Planned states evaluated at once, about (legs in blocks: 2000 legs at once held 350 MB).
+RATE_BLOCK = 4096
 #: The largest h ρ (ρ the spectral radius of A, the variational matrix, at the leg's start
 #: at rest or along its planned motion: the fastest rate of the vehicle's linearised motion
 #: there, 1/s) on the nodes of :data:`NODE_STEP_S` before the variational equations are
@@ -238,21 +240,30 @@ def planned_rates_1_s(model: VehicleModel, legs) -> np.ndarray:
     (:func:`_rates_1_s`), with A the variational matrix at its planned states (pose, twist
     and the Eq. 15 wrench that realises them, :func:`~odinc.model.dynamics.inverse_dynamics`):
     evenly over the leg and over each of its flows (:data:`RATE_SAMPLES`,
-    :data:`FLOW_RATE_SAMPLES`), the first the start at rest; all legs' states at once (a
-    mission of thousands of legs: one evaluation, not one a leg). What the fit aims its
+    :data:`FLOW_RATE_SAMPLES`), the first the start at rest; the legs' states in blocks of
+    about :data:`RATE_BLOCK` (a mission of thousands of legs: a few evaluations, not one a
+    leg, in bounded memory). What the fit aims its
     flights at: a trial that tumbles far from it is not judged (its derivatives are not
     wanted)."""
     legs = list(legs)
-    if not legs:
-        return np.zeros((0, 2))
-    states = [leg.state(_rate_times_s(leg)) for leg in legs]
-    rotation = np.concatenate([st[0] for st in states], axis=2)
-    velocity = np.concatenate([st[2] for st in states], axis=1)
-    acceleration = np.concatenate([st[3] for st in states], axis=1)
-    group = np.repeat(np.arange(len(legs)), [st[2].shape[1] for st in states])
-    a, _ = _system(model, rotation, velocity,
-                   inverse_dynamics(model, rotation, velocity, acceleration))
-    return _rates_by_group(a, group, len(legs))
+    out = np.zeros((len(legs), 2))
+    first = 0
+    while first < len(legs):  # legs in blocks of about RATE_BLOCK states (memory bounded)
+        states: list[tuple[np.ndarray, ...]] = []
+        count = 0
+        while first + len(states) < len(legs) and (not states or count < RATE_BLOCK):
+            leg = legs[first + len(states)]
+            states.append(leg.state(_rate_times_s(leg)))
+            count += states[-1][2].shape[1]
+        rotation = np.concatenate([st[0] for st in states], axis=2)
+        velocity = np.concatenate([st[2] for st in states], axis=1)
+        acceleration = np.concatenate([st[3] for st in states], axis=1)
+        group = np.repeat(np.arange(len(states)), [st[2].shape[1] for st in states])
+        a, _ = _system(model, rotation, velocity,
+                       inverse_dynamics(model, rotation, velocity, acceleration))
+        out[first:first + len(states)] = _rates_by_group(a, group, len(states))
+        first += len(states)
+    return out
 
 
 def _node_step_s(model: VehicleModel, attitude_rad: np.ndarray, wrench_n: np.ndarray,
