@@ -370,24 +370,25 @@ def _predicted_crossing(drag_per_mass: list, c: np.ndarray, y_old: list, h: floa
         if drag_per_mass[i] <= 0.0:
             continue
         a = y0 + c1  # the interpolant at x = 1: the step's end
-        lo, hi, x = 1.0, end, end
-        b = None
-        for _ in range(31):  # the value at the horizon, then bisection to 2⁻³⁰ of it
+        u = 1.0 - end
+        b = y0 + end * (c1 + u * (c2 + end * (c3 + u * (c4 + end * (c5 + u * (c6 + end * c7))))))
+        if a * b >= 0.0:  # the value at the horizon: no sign change before it
+            continue
+        slope = abs(b - a) / horizon
+        # δ ≤ horizon/2 wherever the crossing is (as in _kink_fraction): one below the
+        # cut-off even there is skipped without bisecting.
+        if drag_per_mass[i] * slope**2 * (0.5 * horizon)**3 <= _KINK_NEGLIGIBLE * atol:
+            continue
+        lo, hi = 1.0, end
+        for _ in range(30):  # bisection to 2⁻³⁰ of the horizon
+            x = 0.5 * (lo + hi)
             u = 1.0 - x
             p = y0 + x * (c1 + u * (c2 + x * (c3 + u * (c4 + x * (c5 + u * (c6 + x * c7))))))
-            if b is None:
-                b = p
-                if a * b >= 0.0:
-                    break
-            elif p * a > 0.0:
+            if p * a > 0.0:
                 lo = x
             else:
                 hi = x
-            x = 0.5 * (lo + hi)
-        if a * b >= 0.0:
-            continue
         tau = (hi - 1.0) * h
-        slope = abs(b - a) / horizon
         delta = min(tau, horizon - tau)
         if drag_per_mass[i] * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
             earliest = tau if earliest is None else min(earliest, tau)
@@ -415,6 +416,12 @@ def _kink_fraction(v0: list, v1: list, dv0: list, dv1: list, drag_per_mass: list
     for a, b, da, db, dpm in zip(v0, v1, dv0, dv1, drag_per_mass):
         if a * b >= 0.0 or dpm <= 0.0:
             continue
+        slope = abs(b - a) / h  # |v̇| at the crossing, to first order
+        # δ ≤ h/2 wherever the crossing is, and the rounded products are monotone: a sign
+        # change below the cut-off even at δ = h/2 is below it where the bisection would put
+        # it (rounding noise at rest, most of them), and is skipped without bisecting.
+        if dpm * slope**2 * (0.5 * h)**3 <= _KINK_NEGLIGIBLE * atol:
+            continue
         da, db = h * da, h * db
         lo, hi = 0.0, 1.0
         for _ in range(30):  # bisection on the cubic Hermite interpolant of v_i
@@ -427,7 +434,6 @@ def _kink_fraction(v0: list, v1: list, dv0: list, dv1: list, drag_per_mass: list
                 lo = x
             else:
                 hi = x
-        slope = abs(b - a) / h  # |v̇| at the crossing, to first order
         delta = min(hi, 1.0 - hi) * h
         if dpm * slope**2 * delta**3 > _KINK_NEGLIGIBLE * atol:
             earliest = hi if earliest is None else min(earliest, hi)

@@ -87,7 +87,7 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
 
 
 #: Planned attitudes of a leg its flown attitudes are compared with, at most (evenly in
-#: time, repeated ones once: a hold's are one).
+#: time, a run of one attitude once: a hold's are one).
 ATTITUDE_VERTICES = 2000
 #: Flown samples whose nearest planned attitude is sought at once, at most.
 ATTITUDE_BLOCK = 2000
@@ -105,7 +105,12 @@ def attitude_deviation(plan: Plan, leg, quaternions: np.ndarray) -> float:
 
     lg = plan.legs[leg.index]
     tau = np.linspace(lg.t0_s, lg.t1_s, min(ATTITUDE_VERTICES, max(2, int(lg.duration_s / 0.01) + 1)))
-    planned = np.unique(rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1).T, axis=0).T
+    planned = rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1)
+    # Runs of one attitude once (a translation's 2000 are one): the largest trace over the
+    # rest is the same float, and dropping neighbours costs no sort (np.unique's rows did).
+    kept = np.ones(planned.shape[1], dtype=bool)
+    kept[1:] = np.any(planned[:, 1:] != planned[:, :-1], axis=0)
+    planned = planned[:, kept]
     q = quaternions / np.linalg.norm(quaternions, axis=0)
     flown = quaternion_to_rotation(q).reshape(9, -1)  # (9, S)
     worst = 0.0
