@@ -225,3 +225,51 @@ def off_event_samples(grid_s: np.ndarray, events_s: np.ndarray,
     i = np.clip(np.searchsorted(events_s, grid_s), 1, events_s.size - 1)
     gap = np.minimum(np.abs(grid_s - events_s[i - 1]), np.abs(events_s[i] - grid_s))
     return grid_s[gap > tol_s]
+
+
+def polyline_distance(path_m: np.ndarray, points_m: np.ndarray,
+                      neighbours: int = 8) -> tuple[np.ndarray, float]:
+    """The distance of every point to a polyline, (S,), and the resolution (half the
+    longest chord, m) to which it is exact: the nearest point of the chords that touch the
+    ``neighbours`` vertices nearest to the point (a nearer chord would have a nearer
+    vertex, up to the chord length).
+
+    Parameters
+    ----------
+    path_m : (3, N)
+        The polyline's vertices, in order (N ≥ 1; a densely sampled planned path).
+    points_m : (3, S)
+    neighbours : int
+        How many nearest vertices' chords are searched.
+
+    Examples
+    --------
+    >>> path = np.array([[0.0, 1.0, 2.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    >>> d, _ = polyline_distance(path, np.array([[0.5, 3.0], [0.2, 0.0], [0.0, 0.0]]))
+    >>> d.round(9).tolist()
+    [0.2, 1.0]
+    """
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(path_m, dtype=float).T  # (N, 3)
+    f = np.asarray(points_m, dtype=float).T  # (S, 3)
+    # Repeated vertices (a hold, a turn on the spot: the same point at every sample) add
+    # only zero-length chords, whose nearest point the neighbouring chord has too; left in,
+    # a k-d tree of thousands of equal points answers in quadratic time (a 2 h hold took
+    # minutes in one uninterruptible call) and they filled the nearest k with one vertex.
+    repeated = np.zeros(p.shape[0], dtype=bool)
+    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
+    p = p[~repeated]
+    if p.shape[0] == 1:
+        return np.linalg.norm(f - p[0], axis=1), 0.0
+    a, ab = p[:-1], p[1:] - p[:-1]  # chords (N − 1, 3)
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    k = min(neighbours, p.shape[0])
+    _, near = cKDTree(p).query(f, k=k)  # (S, k) nearest vertices
+    near = np.atleast_2d(near).reshape(f.shape[0], k)
+    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)  # (S, 2k)
+    u = np.einsum("skj,skj->sk", f[:, None, :] - a[chords], ab[chords]) / np.where(
+        length2[chords] > 0, length2[chords], 1.0)
+    closest = a[chords] + np.clip(u, 0.0, 1.0)[:, :, None] * ab[chords]
+    d = np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
+    return d, 0.5 * float(np.sqrt(length2.max()))

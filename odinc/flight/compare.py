@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from odinc._numeric import SAME_INSTANT_S, euler_difference, readonly
+from odinc._numeric import SAME_INSTANT_S, euler_difference, polyline_distance, readonly
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.schedule.plateaus import Schedule, plan_clock
@@ -178,7 +178,8 @@ def leg_ends(plan: Plan, end_times_s: np.ndarray, t_s: np.ndarray, simulated: np
 
 def path_deviation(planned_m: np.ndarray, flown_m: np.ndarray) -> tuple[np.ndarray, float]:
     """The distance of every flown position to the planned path (a polyline), (S,), and
-    the resolution (half the longest chord, m) to which it is exact.
+    the resolution (half the longest chord, m) to which it is exact: the nearest point of
+    the chords that touch the 8 nearest vertices (:func:`odinc._numeric.polyline_distance`).
 
     Parameters
     ----------
@@ -193,33 +194,7 @@ def path_deviation(planned_m: np.ndarray, flown_m: np.ndarray) -> tuple[np.ndarr
     >>> d.round(9).tolist()
     [0.2, 1.0]
     """
-    from scipy.spatial import cKDTree
-
-    p = np.asarray(planned_m, dtype=float).T  # (N, 3)
-    f = np.asarray(flown_m, dtype=float).T  # (S, 3)
-    # Repeated vertices (a hold, a turn on the spot: the same point at every sample) add
-    # only zero-length chords, and a k-d tree of thousands of equal points answers in
-    # quadratic time (a 2 h hold took minutes in one uninterruptible call): one is kept.
-    repeated = np.zeros(p.shape[0], dtype=bool)
-    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
-    p = p[~repeated]
-    if p.shape[0] == 1:
-        return np.linalg.norm(f - p[0], axis=1), 0.0
-    a, b = p[:-1], p[1:]  # chords (N − 1, 3)
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    k = min(8, p.shape[0])
-    _, near = cKDTree(p).query(f, k=k)  # (S, k) nearest vertices
-    near = np.atleast_2d(near).reshape(f.shape[0], k)
-    # The chords that touch a near vertex: the closest point of the path lies on one of
-    # them, up to the chord length (a nearer chord would have a nearer vertex).
-    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)  # (S, 2k)
-    ap = f[:, None, :] - a[chords]
-    u = np.einsum("skj,skj->sk", ap, ab[chords]) / np.where(length2[chords] > 0, length2[chords], 1.0)
-    u = np.clip(u, 0.0, 1.0)
-    closest = a[chords] + u[:, :, None] * ab[chords]
-    d = np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
-    return d, 0.5 * float(np.sqrt(length2.max()))
+    return polyline_distance(planned_m, flown_m, neighbours=8)
 
 
 def compare(plan: Plan, schedule: Schedule | None, t_s: np.ndarray, simulated: np.ndarray,

@@ -1,12 +1,19 @@
-"""odinc/compiler/shooting/deviation.py: the distance of flown points to a planned polyline
-(the shooting fit's path deviation, polyline_distance) against a brute-force oracle: the
-distance to every chord, min over them (closest point a + clip(u, 0, 1) (b - a))."""
+"""odinc._numeric.polyline_distance, as the shooting fit's path deviation searches it
+(odinc/compiler/shooting/deviation.py): the distance of flown points to a planned polyline
+against a brute-force oracle, the distance to every chord, min over them (closest point
+a + clip(u, 0, 1) (b - a))."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from odinc.compiler.shooting.deviation import polyline_distance
+from odinc._numeric import polyline_distance as _polyline_distance
+from odinc.compiler.shooting.deviation import DEVIATION_NEIGHBOURS
+
+
+def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The distances as the fit's path deviation searches them."""
+    return _polyline_distance(path, points, DEVIATION_NEIGHBOURS)[0]
 
 
 def _brute(path: np.ndarray, points: np.ndarray) -> np.ndarray:

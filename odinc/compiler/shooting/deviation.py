@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from odinc._numeric import polyline_distance
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.shooting.layout import PlateauLayout
 from odinc.compiler.shooting.tracking import _fly, _LegPath
@@ -25,33 +26,9 @@ DEVIATION_STEP_S = 0.05
 #: Vertices of a leg's planned path for its deviation at most (every 0.01 s up to this many,
 #: as odinc.flight.compare samples the plan).
 DEVIATION_VERTICES = 200_000
-
-
-def polyline_distance(path: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Distance (S,) of points (3, S) to the polyline through ``path`` (3, M): to the
-    nearest point of the chords that touch the nearest few vertices (a nearer chord would
-    have a nearer vertex, up to the chord length)."""
-    from scipy.spatial import cKDTree
-
-    p, f = path.T, points.T
-    # Repeated vertices (a hold's path is one point 200 000 times) add only zero-length
-    # chords, whose nearest point the neighbouring chord has too; left in, they made the
-    # k-d tree degenerate (20 s for a 1 h hold) and filled the nearest k with one vertex.
-    repeated = np.zeros(p.shape[0], dtype=bool)
-    repeated[1:] = np.all(p[1:] == p[:-1], axis=1)
-    p = p[~repeated]
-    if p.shape[0] == 1:
-        return np.linalg.norm(f - p[0], axis=1)
-    a, ab = p[:-1], np.diff(p, axis=0)
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    k = min(6, p.shape[0])
-    _, near = cKDTree(p).query(f, k=k)
-    near = np.asarray(near).reshape(f.shape[0], k)
-    chords = np.concatenate([near - 1, near], axis=1).clip(0, a.shape[0] - 1)
-    u = np.einsum("skj,skj->sk", f[:, None, :] - a[chords], ab[chords]) / np.where(
-        length2[chords] > 0, length2[chords], 1.0)
-    closest = a[chords] + np.clip(u, 0.0, 1.0)[:, :, None] * ab[chords]
-    return np.linalg.norm(f[:, None, :] - closest, axis=2).min(axis=1)
+#: Nearest vertices whose chords are searched for each flown sample's distance to the path
+#: (:func:`odinc._numeric.polyline_distance`; simulate's comparison searches 8).
+DEVIATION_NEIGHBOURS = 6
 
 
 def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs: list,
@@ -78,8 +55,9 @@ def leg_deviations(model: VehicleModel, plan: Plan, layout: PlateauLayout, legs:
         jobs.append((lp, [values[:, leg.plateaus]]))
         paths.append(path)
     flown = _fly(model, layout, values, jobs, rtol, pool)
-    position = np.array([float(polyline_distance(path, states[0:3, :, 0]).max())
-                         for path, states in zip(paths, flown)])
+    position = np.array([
+        float(polyline_distance(path, states[0:3, :, 0], DEVIATION_NEIGHBOURS)[0].max())
+        for path, states in zip(paths, flown)])
     if not attitude:
         return position
     return position, np.array([attitude_deviation(plan, leg, states[3:7, :, 0])
