@@ -12,8 +12,9 @@ statements a module runs when it is imported.
 from __future__ import annotations
 
 import ast
+import functools
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 from conftest import ROOT
@@ -29,8 +30,31 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+class _Lazy(Mapping):
+    """A mapping made on first use: every xdist worker collects this module, and only the
+    one that runs its tests needs the parsed package (about 1.5 s of collection)."""
+
+    def __init__(self, make: Callable[[], dict]) -> None:
+        self._make, self._data = make, None
+
+    def _made(self) -> dict:
+        if self._data is None:
+            self._data = self._make()
+        return self._data
+
+    def __getitem__(self, key):
+        return self._made()[key]
+
+    def __iter__(self):
+        return iter(self._made())
+
+    def __len__(self) -> int:
+        return len(self._made())
+
+
 MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
-TREES = {name: ast.parse(path.read_text(encoding="utf-8"), str(path)) for name, path in MODULES.items()}
+TREES = _Lazy(lambda: {name: ast.parse(path.read_text(encoding="utf-8"), str(path))
+                       for name, path in MODULES.items()})
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -97,8 +121,8 @@ def _named_by_string(tree: ast.Module) -> set[str]:
 
 
 #: The modules each module's import statements name, anywhere but ``if TYPE_CHECKING:``.
-IMPORTED = {name: {m for node in _runnable(tree) for m in _imported(node)}
-            for name, tree in TREES.items()}
+IMPORTED = _Lazy(lambda: {name: {m for node in _runnable(tree) for m in _imported(node)}
+                          for name, tree in TREES.items()})
 
 
 def _internal_imports(name: str) -> set[str]:
@@ -107,7 +131,7 @@ def _internal_imports(name: str) -> set[str]:
     return {m for m in out if m in MODULES and m != name}
 
 
-GRAPH = {name: _internal_imports(name) for name in MODULES}
+GRAPH = _Lazy(lambda: {name: _internal_imports(name) for name in MODULES})
 
 
 def test_the_graph_counts_imports_inside_functions():
@@ -245,7 +269,8 @@ def _imports_pydantic(name: str) -> bool:
     return any(m.split(".")[0] in ("pydantic", "pydantic_core") for m in IMPORTED[name])
 
 
-def _reaching_pydantic() -> set[str]:
+@functools.cache
+def _reaching_pydantic() -> frozenset[str]:
     """The modules that can import pydantic when they run: themselves, or through any
     odinc module they import (the closure of :data:`GRAPH`)."""
     reached = {m for m in MODULES if _imports_pydantic(m)}
@@ -254,10 +279,9 @@ def _reaching_pydantic() -> set[str]:
         more = {m for m, deps in GRAPH.items() if m not in reached and deps & reached}
         reached |= more
         grown = bool(more)
-    return reached
+    return frozenset(reached)
 
 
-REACHING_PYDANTIC = _reaching_pydantic()
 #: The file boundary of the compiler (docs/design/layout.md): build.py turns a Mission into
 #: records, and the pipeline, whose compile_mission takes a Mission, hands it to build.py.
 BUILD, PIPELINE = "odinc.compiler.build", "odinc.compiler.pipeline"
@@ -274,12 +298,13 @@ def test_only_build_reads_the_mission_models():
       of imports.
     """
     compiler = {m for m in MODULES if _layer(m) == "compiler"}
-    assert BUILD in REACHING_PYDANTIC and "odinc.mission.schema" in REACHING_PYDANTIC  # not vacuous
-    assert "odinc.mission.limits" not in REACHING_PYDANTIC
+    reaching = _reaching_pydantic()
+    assert BUILD in reaching and "odinc.mission.schema" in reaching  # not vacuous
+    assert "odinc.mission.limits" not in reaching
     assert {(m, d) for m in compiler for d in GRAPH[m]
-            if _layer(d) == "mission" and d in REACHING_PYDANTIC} <= {(BUILD, d) for d in GRAPH[BUILD]}
+            if _layer(d) == "mission" and d in reaching} <= {(BUILD, d) for d in GRAPH[BUILD]}
     assert {m for m in MODULES if BUILD in GRAPH[m] and _layer(m) == "compiler"} == {PIPELINE}
-    assert sorted(compiler & REACHING_PYDANTIC) == [BUILD, PIPELINE]
+    assert sorted(compiler & reaching) == [BUILD, PIPELINE]
 
 
 def test_the_integrator_works_without_a_mission():
