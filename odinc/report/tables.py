@@ -30,6 +30,25 @@ def _csv_time(v: float) -> str:
     return f"{v:.6f}"
 
 
+#: Decimals of ODIN's upload file (:func:`_csv_upload`): its values are what the vehicle
+#: flies, and the fit reaches the leg ends to 1e-7 m with them as computed. Six decimals
+#: (the other files' precision) left ±5e-7 N·m on a fitted yaw moment of 1e-4 N·m, which
+#: ODIN, with no restoring moment in yaw, integrates for a whole leg: a 600 s translation
+#: flown from the file ended 73 mm and 0.27° off its end (found by an attack). With twelve,
+#: ±5e-13 moves a leg end by under 0.1 µm at 600 s (the miss grows as the square of the
+#: leg's length).
+UPLOAD_DECIMALS = 12
+
+
+def _csv_upload(v: float) -> str:
+    """A value of ODIN's upload file: :data:`UPLOAD_DECIMALS` decimals, the trailing zeros
+    beyond six dropped (so that round values read as in the other files), and no sign on a
+    value that rounds to zero."""
+    whole, _, frac = f"{v:.{UPLOAD_DECIMALS}f}".partition(".")
+    text = f"{whole}.{frac.rstrip('0'):0<6}"
+    return "0.000000" if text == "-0.000000" else text
+
+
 def write_csv(fh: TextIO, header: Sequence[str], rows,
               formats: Sequence[Callable[[float], str]] | None = None) -> None:
     """Stream a CSV of named columns into ``fh``, in blocks of rows.
@@ -85,10 +104,11 @@ def _text(write: Callable[[TextIO], None]) -> str:
 
 
 def schedule_rows(t_s: np.ndarray, wrench: np.ndarray) -> Callable[[TextIO], None]:
-    """The writer of ODIN's upload file (:func:`schedule_csv`) into an open file."""
+    """The writer of ODIN's upload file (:func:`schedule_csv`) into an open file, every
+    value to :data:`UPLOAD_DECIMALS` decimals (:func:`_csv_upload`)."""
     return lambda fh: write_csv(fh, ["t_s", *WRENCH_COLUMNS],
                                 np.vstack([np.asarray(t_s, dtype=float)[None, :], wrench]),
-                                [_csv_time] + [_csv_num] * len(WRENCH_COLUMNS))
+                                [_csv_upload] * (1 + len(WRENCH_COLUMNS)))
 
 
 #: Spec 6.1's header of ``NAME.reference.csv``.

@@ -62,12 +62,14 @@ def test_thrusters_csv_is_read_by_the_layouts_names(compiled_out, name):
     plan = json.loads((out / f"{name}.plan.json").read_text())
     samples = plan["thrusters"]["samples"]
     assert [float(r["t_s"]) for r in rows] == pytest.approx(samples["t_s"], abs=1e-6)
-    # the knot rows are the upload file's rows, at its times
+    # the knot rows are the upload file's rows, at its times (to the thrusters file's six
+    # decimals; the upload file has twelve)
     with open(out / f"{name}.upload.csv", newline="") as fh:
         upload = list(csv.DictReader(fh))
     knots = [r for r in rows if r["knot"] == "1"]
     assert {r["knot"] for r in rows} == {"0", "1"}
-    assert [r["t_s"] for r in knots] == [r["t_s"] for r in upload]
+    assert [float(r["t_s"]) for r in knots] == pytest.approx([float(r["t_s"]) for r in upload],
+                                                             abs=5e-7)
     # H1's voltage is H1's: the column named H1_v holds thruster H1's row of the samples
     k = plan["thrusters"]["names"].index("H1")
     assert [float(r["H1_v"]) for r in rows] == pytest.approx(samples["voltage_v"][k], abs=1e-6)

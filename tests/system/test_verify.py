@@ -314,9 +314,10 @@ def test_a_missing_output_and_a_size_mismatch_are_named(out):
     out, manifest, _ = out
     (out / f"{NAME}.plan.json").unlink()
     upload = out / f"{NAME}.upload.csv"
+    size = upload.stat().st_size
     upload.write_bytes(upload.read_bytes()[:-1])
     r = _verify(manifest)
     assert r.exit_code == 1
     assert r.stderr.splitlines() == [
-        f"{upload}: 417 bytes, the manifest says 418",
+        f"{upload}: {size - 1} bytes, the manifest says {size}",
         f"{out / (NAME + '.plan.json')}: missing (listed in {manifest.name})"]

@@ -8,7 +8,6 @@ import errno
 import json
 import os
 
-import numpy as np
 import pytest
 from conftest import NEWTON, PAPER, SECOND
 from conftest import OdincRunner as CliRunner
@@ -38,7 +37,9 @@ def test_table_csv_is_the_upload_format():
     r = runner.invoke(app, ["table", EX1, "--format", "csv"])
     rows = list(csv.reader(r.output.splitlines()))
     assert rows[0] == ["t_s", "X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m"]
-    assert len(rows) == 7 and float(rows[2][1]) == np.float64(9.979464)
+    # Table 2's 9.98 N, to the upload file's twelve decimals at most
+    assert len(rows) == 7 and float(rows[2][1]) == pytest.approx(9.979464, abs=5e-7)
+    assert max(len(v.partition(".")[2]) for row in rows[1:] for v in row) <= 12
 
 
 def test_the_text_table_is_table_2_under_a_line_saying_how_it_was_made():

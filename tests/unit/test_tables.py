@@ -35,25 +35,34 @@ def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monke
     assert tables.thrusters_csv(("A",), rows[0], knot, rows[1:2], rows[2:3]) == "t_s,knot,A_n,A_v\n" + "".join(
         f"{rows[0, k]:.6f},{int(knot[k])},{num(rows[1, k], 12):.6f},{num(rows[2, k], 12):.6f}\n"
         for k in range(40))
-    old_upload = "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m\n" + "".join(
-        ",".join([f"{rows[0, k]:.6f}"] + [f"{num(v, 12):.6f}" for v in rows[:6, k]]) + "\n"
+    upload = "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m\n" + "".join(
+        ",".join(_upload_value(v) for v in [rows[0, k], *rows[:6, k]]) + "\n"
         for k in range(rows.shape[1]))
-    assert tables.schedule_csv(rows[0], rows[:6]) == old_upload
+    assert tables.schedule_csv(rows[0], rows[:6]) == upload
 
 
-def test_the_upload_times_are_fixed_point_and_the_wrenches_rounded_to_12_digits_first():
-    """A time is written as it is to six decimals; a wrench value is rounded to 12
-    significant digits first (num), then to six decimals: 2.00000049999999 N is
-    2.00000050000 to 12 digits, whose double is above the tie, so 2.000001 (six decimals
-    of the value itself would say 2.000000, as the time column, of the same value, does);
-    −0 is 0."""
+def _upload_value(v: float) -> str:
+    """The upload file's value, written out (the oracle): twelve decimals, the zeros beyond
+    six dropped, no sign on a zero."""
+    text = f"{v:.12f}".rstrip("0")
+    text += "0" * (6 - len(text.split(".")[1]))
+    return "0.000000" if float(text) == 0.0 else text
+
+
+def test_the_upload_file_writes_twelve_decimals_and_six_at_least():
+    """ODIN's upload file is what the vehicle flies (tests/paper/test_upload_file.py): each
+    value, time or wrench, to twelve decimals, the trailing zeros beyond six dropped (0.1 +
+    0.2 is 0.300000, 1/3 0.333333333333, 2.00000049999999 2.0000005); a value that rounds to
+    zero is 0.000000 (−0 and −1e-14 too)."""
     t = np.array([0.0, 1e-7, 2.00000049999999])
-    wrench = np.array([[1e-7, 1 / 3, -0.0], [0.1 + 0.2, -2.0, 2.00000049999999]] + [[0.0, 0.0, 0.0]] * 4)
+    wrench = np.array([[1e-7, 1 / 3, -0.0], [0.1 + 0.2, -2.0, 2.00000049999999],
+                       [-1e-14, 1e-4 + 3e-13, 12.9]] + [[0.0, 0.0, 0.0]] * 3)
     lines = tables.schedule_csv(t, wrench).splitlines()
     assert lines[0] == "t_s," + ",".join(tables.WRENCH_COLUMNS) == "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m"
-    assert [line.split(",")[:3] for line in lines[1:]] == [
-        ["0.000000", "0.000000", "0.300000"], ["0.000000", "0.333333", "-2.000000"],
-        ["2.000000", "0.000000", "2.000001"]]
+    assert [line.split(",")[:4] for line in lines[1:]] == [
+        ["0.000000", "0.0000001", "0.300000", "0.000000"],
+        ["0.0000001", "0.333333333333", "-2.000000", "0.000100"],
+        ["2.0000005", "0.000000", "2.0000005", "12.900000"]]
 
 
 def test_the_reference_csv_writes_its_angles_and_rates_in_degrees():
