@@ -177,6 +177,20 @@ def _refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) 
                           "over the yaw of a turning mission; use one")
 
 
+def _refuse_contact_options_without_a_bulb(loaded, allow_contact: bool,
+                                           max_contact_probability: float | None) -> None:
+    """``--allow-contact`` and ``--max-contact-probability`` judge contacts with the bulb: a
+    mission without one has none, and the options would be accepted and do nothing (an
+    OptionError, exit 2, before the compile; found by an attack)."""
+    if loaded.mission.bulb is not None:
+        return
+    for option, given in (("--allow-contact", allow_contact),
+                          ("--max-contact-probability", max_contact_probability is not None)):
+        if given:
+            raise OptionError(option, f"only for a mission with a bulb: {loaded.name} has "
+                              "none, so no flight can come near one")
+
+
 def _check_yaw_pd_gains(gains, model) -> None:
     """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
     inertia allows (:func:`odinc.integrate.controls.yaw_pd_gain_ceilings`: the loop stays slower
@@ -391,9 +405,12 @@ def simulate_command(
     # knots are comparison samples, as every schedule's are), unless the plan itself
     # depends on the fit (`auto` legs, lost_dof: replan), so that every control flies one plan.
     continuous = control is ControlKind.continuous
+    def before(loaded) -> None:  # the file is read, nothing compiled yet
+        _refuse_contact_options_without_a_bulb(loaded, allow_contact, max_contact_probability)
+
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof,
                                         workers=opts.workers, dask_address=opts.executor,
-                                        fit=None if continuous else True)
+                                        fit=None if continuous else True, before=before)
     declared = method.value if method is not None else loaded.mission.discretise.method
     _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
@@ -427,20 +444,14 @@ def simulate_command(
         raise typer.Exit(1)
     verdict = None if mc is None else monte_carlo_verdict(mc)
     mc_contact = monte_carlo_contact(mc, opts.max_contact_probability)
-    if mc is not None and mc_contact is not None and not allow_contact:
-        echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
-                   "report anyway", err=True)
-        if format is ReportFormat.json:
-            typer.echo(to_json(_report_json(opts, flight, mc, name, [])), nl=False)
-        else:
-            echo(monte_carlo_text(mc), nl=False)
-        raise typer.Exit(1)
-    bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
-    files = _write_outputs(opts, flight, mc, name, bulb, compiled.survey)
     failures = tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
-    if format is ReportFormat.json:
-        typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
-    else:
+
+    def report(files) -> None:
+        """The report on stdout (``files``: the paths written), its tolerance verdict from
+        ``failures``."""
+        if format is ReportFormat.json:
+            typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
+            return
         echo(flight_text(flight, name), nl=False, status=True)
         if mc is not None:
             echo(monte_carlo_text(mc), nl=False)
@@ -448,6 +459,18 @@ def simulate_command(
             echo(verdict + "\n", nl=False)
         for path in files:
             echo(wrote_line(path))
+
+    if mc is not None and mc_contact is not None and not allow_contact:
+        # The report is printed (its contacts are what it is for), the files are not
+        # written; the tolerance is judged as always (the JSON said "passed" here).
+        echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
+                   "report anyway", err=True)
+        report([])
+        for line in failures:
+            echo(f"{name}: {line}", err=True)
+        raise typer.Exit(1)
+    bulb = compiled.survey.setup.bulb if compiled.survey is not None else None
+    report(_write_outputs(opts, flight, mc, name, bulb, compiled.survey))
     for w in compiled.warnings:
         echo(f"{name}: warning: {w}", err=True)
     if contact is not None:

@@ -62,6 +62,11 @@ def _mission(tmp_path: Path, feedback: str) -> Path:
     (["--feedback", "yaw,depth", "--yaw-pd", "20,20"],
      "--yaw-pd: not with the yaw loop on (--feedback): the two would fight"),
     (["--monte-carlo", "2", "--max-contact-probability", "1.5"], "--max-contact-probability"),
+    # Contacts are with the bulb: without one both were accepted and did nothing (found by
+    # an attack).
+    (["--allow-contact"], "--allow-contact: only for a mission with a bulb: example1-surge has none"),
+    (["--monte-carlo", "2", "--max-contact-probability", "0.1"],
+     "--max-contact-probability: only for a mission with a bulb"),
 ])
 def test_bad_options_exit_2_and_write_nothing(tmp_path, args, message):
     csv = tmp_path / "out.csv"
@@ -122,6 +127,25 @@ def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed(tmp_path):
     bound = mc["contact_probability_upper95"]
     assert invoke(*args, "--max-contact-probability", str(bound)).exit_code == 0
     assert invoke(*args, "--max-contact-probability", str(bound * 0.9)).exit_code == 1
+
+
+def test_a_monte_carlo_refused_for_its_contacts_reports_whole_and_judges_the_tolerance():
+    """Refused for its contacts (exit 1, no file written), the Monte Carlo's report is the
+    whole one in both formats: the JSON said ``"tolerance": {"passed": true}`` with a 95th
+    percentile 100 times over ``--tolerance-m``, and the text had the percentiles without
+    the flight or the verdict (found by an attack)."""
+    args = [BULB3, "--monte-carlo", "20", "--seed", "1", "--tolerance-m", "0.01"]
+    r = invoke(*args, "--format", "json")
+    assert r.exit_code == 1
+    data = json.loads(r.stdout)
+    assert data["monte_carlo"]["contact_runs"] > 0
+    assert data["monte_carlo"]["final_error"]["position_m"][2] > 0.01
+    assert data["tolerance"]["passed"] is False
+    assert "exceeds --tolerance-m 0.01" in unwrapped(r.stderr)
+    text = invoke(*args)
+    assert text.exit_code == 1
+    assert text.stdout.startswith("bulb-strategy3-concatenated: pwc control")
+    assert "monte carlo" in text.stdout and "verdict: CONTACT" in unwrapped(text.stdout)
 
 
 def test_presets_set_the_spreads_and_options_override_one():
