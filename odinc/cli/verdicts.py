@@ -16,8 +16,9 @@ def contact_line(flight: "Flight") -> str | None:
     fs = flight.flown_survey
     if fs is None or not fs.contact:
         return None
-    what = (f"overlaps the bulb by {-fs.clearance_min_m:.3f} m" if fs.clearance_min_m < 0.0
-            else f"comes within {fs.clearance_min_m:.3f} m of the bulb")
+    surface = "the ship's hull" if fs.clearance_to_hull else "the bulb"
+    what = (f"overlaps {surface} by {-fs.clearance_min_m:.3f} m" if fs.clearance_min_m < 0.0
+            else f"comes within {fs.clearance_min_m:.3f} m of {surface}")
     centre = ", ".join(f"{x:.3f}" for x in fs.clearance_position_m)
     return (f"the flown ({flight.control_kind}) path {what} at t = {fs.clearance_t_s:g} s "
             f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
@@ -40,8 +41,8 @@ def monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> s
                 f"--max-contact-probability {given}")
     else:
         what = f"upper 95 % bound on the contact probability {bound:.4g}"
-    return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb than "
-            f"clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
+    return (f"{mc.contact_runs} of {mc.runs} Monte-Carlo runs fly closer to the bulb or the "
+            f"ship's hull than clearance_margin_m = {mc.clearance_margin_m:g} m; {what}")
 
 
 def tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:

@@ -244,8 +244,9 @@ class FlownSurvey(Record):
     Attributes
     ----------
     clearance_min_m : float
-        Smallest gap between ODIN's hull and the bulb along the flight (sampled at most
-        :data:`CLEARANCE_STEP_S` apart), m; negative: an overlap.
+        Smallest gap between ODIN's hull and the ship (the bulb, or the hull plane where
+        that is nearer) along the flight (sampled at most :data:`CLEARANCE_STEP_S` apart),
+        m; negative: an overlap.
     clearance_t_s : float
         Flight time of that gap.
     clearance_position_m : (3,)
@@ -255,6 +256,8 @@ class FlownSurvey(Record):
     coverage : float
         Fraction of the bulb's sampled surface the camera saw from the flown poses (the
         comparison samples).
+    clearance_to_hull : bool
+        Whether the smallest gap is to the hull plane, not the bulb.
     """
 
     clearance_min_m: float
@@ -262,6 +265,7 @@ class FlownSurvey(Record):
     clearance_position_m: np.ndarray
     clearance_margin_m: float
     coverage: float
+    clearance_to_hull: bool = False
 
     @property
     def contact(self) -> bool:
@@ -286,4 +290,5 @@ def flown_survey(report, dense_t_s: np.ndarray, dense_position_m: np.ndarray,
         clearance_min_m=gap.min_m, clearance_t_s=float(dense_t_s[k]),
         clearance_position_m=readonly(dense_position_m[:, k]),
         clearance_margin_m=float(setup.clearance_margin_m), coverage=float(seen.fraction),
+        clearance_to_hull=gap.to_hull,
     )

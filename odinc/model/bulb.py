@@ -10,6 +10,7 @@ derivation is in docs/design/model.md). The camera that surveys it is in
 
 from __future__ import annotations
 
+import math
 from types import MappingProxyType
 
 import numpy as np
@@ -157,6 +158,38 @@ class Bulb(Record):
         () or (N,)
         """
         return self._apply(points, 0)
+
+    def hull_distance_m(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance from each point to the hull plane, the plane ⟂ the axis where the
+        cylinder joins the ship's hull (L behind the nose centre), m: positive ahead of it,
+        in the water; negative aft of it, inside the ship.
+
+        Parameters
+        ----------
+        points : (3,) or (3, N)
+            Earth frame, m.
+
+        Returns
+        -------
+        () or (N,)
+        """
+        p = np.asarray(points, dtype=float)
+        out = self.axis @ (p.reshape(3, -1) - self.nose_m[:, None]) + self.length_m
+        return out.reshape(p.shape[1:])
+
+    def ray_distance_m(self, origin: np.ndarray, direction: np.ndarray, far_m: float) -> float:
+        """Distance along a ray (``origin`` (3,), unit ``direction`` (3,)) to the bulb, by
+        sphere tracing (exact for the signed distance), m; inf when it misses within
+        ``far_m``."""
+        t = 0.0
+        for _ in range(2000):
+            d = float(self.signed_distance_m(origin + t * direction))
+            if d < 1e-9:
+                return t
+            t += d
+            if t > far_m:
+                return math.inf
+        return t
 
     def closest_point(self, points: np.ndarray) -> np.ndarray:
         """Nearest point of the bulb's boundary (junction disk included), earth frame, m.
@@ -370,22 +403,27 @@ def sample_surface(bulb: Bulb, spacing_m: float) -> SurfaceSamples:
 
 @record
 class Clearance(Record):
-    """Gap between a spherical vehicle and the bulb along a sequence of positions.
+    """Gap between a spherical vehicle and the ship along a sequence of positions: the bulb,
+    and the hull it joins, modelled as the hull plane (:meth:`Bulb.hull_distance_m`).
 
     Attributes
     ----------
     clearance_m : (N,)
-        Signed distance from the vehicle's centre to the bulb minus the vehicle's radius,
-        m; negative means the vehicle overlaps the bulb.
+        The smaller of the signed distances from the vehicle's centre to the bulb and to the
+        hull plane, minus the vehicle's radius, m; negative means the vehicle overlaps the
+        ship.
     min_m : float
         Smallest clearance, m.
     argmin : int
         Index of the first position with the smallest clearance.
+    to_hull : bool
+        Whether that smallest gap is to the hull plane (nearer than the bulb there).
     """
 
     clearance_m: np.ndarray
     min_m: float
     argmin: int
+    to_hull: bool = False
 
     def __post_init__(self) -> None:
         n = np.shape(self.clearance_m)[0]
@@ -393,16 +431,22 @@ class Clearance(Record):
         object.__setattr__(self, "clearance_m", gap)
         object.__setattr__(self, "min_m", float(self.min_m))
         object.__setattr__(self, "argmin", int(self.argmin))
+        object.__setattr__(self, "to_hull", bool(self.to_hull))
 
 
 def clearance(
     bulb: Bulb, position_m: np.ndarray, vehicle_radius_m: float = ODIN_RADIUS_M
 ) -> Clearance:
-    """Clearance between a spherical vehicle and the bulb at each position.
+    """Clearance between a spherical vehicle and the ship at each position: the bulb and
+    the hull it joins.
 
     For a ball of radius R about b outside the bulb, the nearest point of the bulb is
     d(b) from b (d: :meth:`Bulb.signed_distance_m`), so the gap between ball and bulb is
-    exactly d(b) − R; a negative value is an overlap.
+    exactly d(b) − R; a negative value is an overlap. The ship's hull is the half-space aft
+    of the hull plane, h(b) from b (:meth:`Bulb.hull_distance_m`), and the gap to the ship
+    is min(d(b), h(b)) − R: a vehicle carried past the bulb into the ship (a current setting
+    towards it) is a contact too, as the plan's own rule has it (the survey legs keep ODIN's
+    hull the margin ahead of that plane).
 
     Parameters
     ----------
@@ -423,11 +467,21 @@ def clearance(
     >>> gap = clearance(pool_scale_bulb(), np.array([[-5.5], [0.0], [2.75]]))
     >>> round(gap.min_m, 6)
     0.68
+
+    Beside the cylinder 0.5 m ahead of the hull plane (x = 1 m), 2 m to starboard of it:
+    the hull is the nearer, 0.5 − 0.32 m away.
+
+    >>> gap = clearance(pool_scale_bulb(), np.array([[0.5], [2.0], [2.75]]))
+    >>> round(gap.min_m, 6), gap.to_hull
+    (0.18, True)
     """
     pos = np.asarray(position_m, dtype=float)
     if pos.ndim != 2 or pos.shape[0] != 3 or pos.shape[1] == 0:
         raise ValueError(f"position_m: expected shape (3, N) with N >= 1, got {pos.shape}")
     radius = _finite_float(vehicle_radius_m, "vehicle_radius_m", 0.0, strict=False)
-    gap = bulb.signed_distance_m(pos) - radius
+    to_bulb = bulb.signed_distance_m(pos) - radius
+    to_hull = bulb.hull_distance_m(pos) - radius
+    gap = np.minimum(to_bulb, to_hull)
     k = int(np.argmin(gap))
-    return Clearance(clearance_m=gap, min_m=float(gap[k]), argmin=k)
+    return Clearance(clearance_m=gap, min_m=float(gap[k]), argmin=k,
+                     to_hull=bool(to_hull[k] < to_bulb[k]))

@@ -148,6 +148,7 @@ def comparison_json(flight: Flight) -> dict:
         data["flown_clearance_min_m"] = num(fs.clearance_min_m)
         data["flown_clearance_t_s"] = num(fs.clearance_t_s)
         data["flown_clearance_position_m"] = _vec(fs.clearance_position_m)
+        data["flown_clearance_to"] = "hull" if fs.clearance_to_hull else "bulb"
         data["flown_coverage"] = num(fs.coverage)
     return data
 
@@ -178,7 +179,8 @@ def comparison_text(flight: Flight) -> list[str]:
     ]
     fs = flight.flown_survey
     if fs is not None:
-        lines.append(f"  flown       clearance min {fs.clearance_min_m:.3f} m at t = "
+        to = " to the ship's hull" if fs.clearance_to_hull else ""
+        lines.append(f"  flown       clearance min {fs.clearance_min_m:.3f} m{to} at t = "
                      f"{fs.clearance_t_s:g} s (margin {fs.clearance_margin_m:g} m); coverage "
                      f"{100.0 * fs.coverage:.1f} %")
     return lines

@@ -76,6 +76,10 @@ def test_aft_of_the_hull_plane_is_x_minus_one_metre():
                     "is clear of the bulb")),  # on the axis, r inside
     ((-3, 0, 2.15), ("(-3, 0, 2.15) m is so close that ODIN's hull (radius 0.32 m) overlaps the bulb by "
                     "0.220 m; allowed: a start where ODIN's hull is clear of the bulb")),  # 0.1 m − R
+    # The centre 0.2 m ahead of the plane at x = 1 m, beside the cylinder: the hull 0.12 m in.
+    ((0.8, 3, 2.75), ("(0.8, 3, 2.75) m is 0.200 m ahead of the hull plane, so that ODIN's hull "
+                      f"(radius 0.32 m) overlaps the ship's hull by 0.120 m; allowed: a start where "
+                      f"ODIN's hull is clear of the ship {HULL_PLANE}")),
 ])
 def test_a_start_in_the_ship_or_the_bulb_is_refused_at_the_start(start, message):
     problems = start_problems(*_planned(HOLD, start))
@@ -128,6 +132,27 @@ def test_a_pose_aft_of_the_hull_plane_is_refused_at_its_leg():
         check_clearance(setup, plan)
     assert info.value.problems[0].message.startswith(
         "arc: at plan time t = 4.00 s ODIN's centre (1.137, 0.637, 1.500) m is 0.137 m aft of the hull plane")
+
+
+def test_the_margin_holds_from_the_ships_hull_too():
+    """The bulb's margin holds for the hull it joins (the survey legs keep ODIN's hull the
+    margin ahead of the hull plane; the plan refused only a centre past it). A 0.4 m surge
+    beside the cylinder from x = 0.2 m ends with the centre 0.4 m ahead of the plane at
+    x = 1 m: the hull 0.08 m from it, under the 0.1 m margin, at t = 6 s; the cylinder is
+    2.5 m to port."""
+    setup, plan = _planned([{"kind": "translate", "name": "near", "frame": "earth",
+                             "delta_m": [0.4, 0, 0], "duration_s": 6}], start=(0.2, 3, 2.75))
+    with pytest.raises(MissionError) as info:
+        check_clearance(setup, plan)
+    (problem,) = info.value.problems
+    assert problem.message.startswith(
+        "near: at plan time t = 6.00 s ODIN's hull comes within 0.080 m of the ship's hull (its "
+        "centre at (0.600, 3.000, 2.750) m, 0.400 m ahead of the hull plane); allowed: a gap of "
+        "at least bulb.clearance_margin_m = 0.1 m")
+    setup, plan = _planned([{"kind": "translate", "frame": "earth", "delta_m": [0.3, 0, 0],
+                             "duration_s": 6}], start=(0.2, 3, 2.75))
+    nearest = check_clearance(setup, plan)  # 0.5 m ahead: 0.18 m, the hull the nearer
+    assert nearest.gap_m == pytest.approx(0.18, abs=1e-9) and nearest.t_s == pytest.approx(6.0)
 
 
 def test_poses_at_most_a_step_apart_and_at_every_legs_ends():

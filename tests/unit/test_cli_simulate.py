@@ -98,7 +98,7 @@ def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed(tmp_path):
     args = [BULB3, "--monte-carlo", "40", "--seed", "7", "--format", "json"]
     r = invoke(*args)
     assert r.exit_code == 1
-    assert "Monte-Carlo runs fly closer to the bulb than clearance_margin_m" in r.output
+    assert "Monte-Carlo runs fly closer to the bulb or the ship's hull than clearance_margin_m" in r.output
     allowed = invoke(*args, "--allow-contact", "--mc-csv", tmp_path / "runs.csv")
     assert allowed.exit_code == 0, allowed.output
     mc = json.loads(allowed.output)["monte_carlo"]
@@ -146,6 +146,28 @@ def test_a_monte_carlo_refused_for_its_contacts_reports_whole_and_judges_the_tol
     assert text.exit_code == 1
     assert text.stdout.startswith("bulb-strategy3-concatenated: pwc control")
     assert "monte carlo" in text.stdout and "verdict: CONTACT" in unwrapped(text.stdout)
+
+
+def test_a_current_that_carries_the_vehicle_into_the_ship_is_a_contact(tmp_path):
+    """The flown clearance is to the ship: the bulb and the hull it joins. A hold 1 m ahead
+    of the pool bulb's hull plane (x = 1 m) in 0.05 m/s towards it drifts c·T over the
+    flight's T s (the vehicle starts at rest in the water): the hull's gap ends at
+    1 − 0.05 T − 0.32 m, 2 m into the ship for a 60 s hold. It was reported clear at the
+    bulb's 0.430 m, and a Monte Carlo of such runs counted no contact (found by an attack)."""
+    path = tmp_path / "hull.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nbulb: pool_scale\nstart: {position_m: [0, 0, 1.5]}\n"
+                    "discretise: {method: impulse}\nlegs:\n  - {kind: hold, duration_s: 60}\n")
+    current = ["--current-m-s", "0.05,0,0"]
+    r = invoke(path, *current)
+    assert r.exit_code == 1
+    assert "overlaps the ship's hull by" in unwrapped(r.stderr)
+    data = json.loads(invoke(path, *current, "--allow-contact", "--format", "json").stdout)
+    assert data["flown_clearance_to"] == "hull"
+    assert data["flown_clearance_min_m"] == pytest.approx(1 - 0.05 * data["duration_s"] - 0.32,
+                                                          abs=1 * MM)
+    mc = json.loads(invoke(path, *current, "--monte-carlo", "8", "--seed", "1", "--uncertainty",
+                           "none", "--allow-contact", "--format", "json").stdout)["monte_carlo"]
+    assert mc["contact_runs"] == 8
 
 
 def test_presets_set_the_spreads_and_options_override_one():

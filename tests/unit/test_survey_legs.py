@@ -222,16 +222,18 @@ def test_shoulder_pass_when_the_top_is_too_shallow(tmp_path):
 
 
 def test_stations_stop_short_of_the_hull(tmp_path):
-    """The last station is r + L - R - margin = 0.5 + 5 - 0.32 - 0.1 = 5.08 m aft of the
-    tip; beyond it the error points at the key; by default the top pass starts there."""
+    """The last station is r + L - R - margin - max_path_deviation_m = 0.5 + 5 - 0.32 - 0.1
+    - 0.05 = 5.03 m aft of the tip (room for the fitted path to stray, so that the flown
+    hull keeps the margin from the ship's hull too); beyond it the error points at the key;
+    by default the top pass starts there."""
     r = runner.invoke(app, ["check", str(_write(tmp_path, "aft", _pool([{"kind": "top-pass", "from_m": 5.2}])))])
-    assert r.exit_code == 2 and "legs[0].from_m" in r.output and "5.08" in r.output
+    assert r.exit_code == 2 and "legs[0].from_m" in r.output and "5.03" in r.output
     r = runner.invoke(app, ["check", str(_write(tmp_path, "st", _pool([{"kind": "side-transects",
                                                                          "stations_m": [1, 6]}])))])
     assert r.exit_code == 2 and "legs[0].stations_m[1]" in r.output
     c = _compile(_pool([{"kind": "top-pass"}]))
     passing = c.plan.legs[-1]
-    np.testing.assert_allclose(passing.start_position_m, [-4.0 - (0.5 - 5.08), 0, 1.5], atol=1e-9)
+    np.testing.assert_allclose(passing.start_position_m, [-4.0 - (0.5 - 5.03), 0, 1.5], atol=1e-9)
 
 
 def test_front_arc_keeps_or_sets_the_pitch():

@@ -172,15 +172,15 @@ def _no_planning(monkeypatch):
     # twelve surveys (1080 legs): the transit back to the top of each after the first runs
     # through the bulb (found by the clearance check after planning; 7.2 s for 71 of them)
     ([{"kind": "bulb-survey"}] * 12, {}, ("legs", 1),
-     (r"bulb-survey: on its straight transit from \(9.580, 1.976, 0.420\) to \(-3.000, -1.976, "
-      r"0.420\) m, ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.290, 0.000, "
+     (r"bulb-survey: on its straight transit from \(9.530, 1.976, 0.420\) to \(-3.000, -1.976, "
+      r"0.420\) m, ODIN's hull would overlap the bulb by 0.240 m \(its centre at \(3.265, 0.000, "
       r"0.420\) m\); allowed: a gap of at least bulb.clearance_margin_m = 0.1 m")),
     # 72 surveys: 81 714 s planned, 87 546 s with the ramps (impulse); was refused after planning
     ([{"kind": "bulb-survey"}] * 72, {"discretise": {"method": "impulse"}}, ("legs",),
      r"last at least \d+(\.\d+)? s by legs\[71\]"),
     # one survey at 1000 Hz: 1093 s and 81 s of ramps, 1 174 077 samples (was: bound 770 s)
     ([{"kind": "bulb-survey"}], {"discretise": {"sample_rate_hz": 1000}}, ("discretise", "sample_rate_hz"),
-     r"1000 Hz over at least 1093.08 s by legs\[0\] and at least 81 s of ramps"),
+     r"1000 Hz over at least 1092.08 s by legs\[0\] and at least 81 s of ramps"),
     # side transects 2 cm apart: 22 000 s, at 50 Hz 1.2 million samples
     ([{"kind": "side-transects", "spacing_m": 0.02}], {"discretise": {"sample_rate_hz": 50}},
      ("discretise", "sample_rate_hz"), r"50 Hz over at least"),
@@ -196,7 +196,7 @@ def test_a_small_mission_through_the_bulb_is_left_to_the_plans_check():
     """Two surveys (179 legs): the plan's clearance check names the transit and its time."""
     mission = _mission([{"kind": "bulb-survey"}] * 2)
     check_expansion_size(mission_record(mission))
-    with pytest.raises(MissionError, match=r"bulb-survey/top/transit: at plan time t = 1129.45 s ODIN's "
+    with pytest.raises(MissionError, match=r"bulb-survey/top/transit: at plan time t = 1128.34 s ODIN's "
                        "hull overlaps the bulb by 0.240 m"):
         check_clearance(survey_setup(mission), plan_mission(mission_record(mission)))
 

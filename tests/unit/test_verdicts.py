@@ -15,7 +15,7 @@ from odinc.cli.verdicts import contact_line, monte_carlo_contact, tolerance_fail
 def _flown(**survey):
     return SimpleNamespace(control_kind="pwc", flown_survey=None if not survey else
                            SimpleNamespace(**{"contact": True, "clearance_margin_m": 0.1,
-                                              "clearance_t_s": 12.5,
+                                              "clearance_t_s": 12.5, "clearance_to_hull": False,
                                               "clearance_position_m": [-3.0, 0.25, 2.0],
                                               **survey}))
 
@@ -28,6 +28,9 @@ def test_the_contact_line_says_how_close_when_and_where():
         "0.250, 2.000) m); bulb.clearance_margin_m = 0.1 m")
     assert contact_line(_flown(clearance_min_m=0.04)).startswith(
         "the flown (pwc) path comes within 0.040 m of the bulb at t = 12.5 s")
+    # Carried past the bulb towards the ship (found by an attack: a current did it unseen).
+    assert contact_line(_flown(clearance_min_m=-2.0, clearance_to_hull=True)).startswith(
+        "the flown (pwc) path overlaps the ship's hull by 2.000 m at t = 12.5 s")
 
 
 def test_the_monte_carlos_contacts_fail_unless_their_bound_is_within_the_limit():
@@ -39,7 +42,8 @@ def test_the_monte_carlos_contacts_fail_unless_their_bound_is_within_the_limit()
     assert monte_carlo_contact(SimpleNamespace(contact_runs=0), None) is None
     assert monte_carlo_contact(mc, 0.0385) is None and monte_carlo_contact(mc, 0.05) is None
     assert monte_carlo_contact(mc, 0.01) == (
-        "3 of 200 Monte-Carlo runs fly closer to the bulb than clearance_margin_m = 0.1 m; the "
+        "3 of 200 Monte-Carlo runs fly closer to the bulb or the ship's hull than "
+        "clearance_margin_m = 0.1 m; the "
         "95 % upper bound 0.0385 on the contact probability exceeds --max-contact-probability 0.01")
     assert monte_carlo_contact(mc, None).endswith(
         "clearance_margin_m = 0.1 m; upper 95 % bound on the contact probability 0.0385")

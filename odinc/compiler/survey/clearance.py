@@ -56,14 +56,16 @@ def sample_poses(plan, step_s: float = POSE_STEP_S):
 
 
 def _leg_clearance(bulb: Bulb, leg, radius_m: float):
-    """(gap (N,), t (N,), position (3, N)) along one leg at most CLEARANCE_STEP_M apart."""
+    """(gap to the bulb (N,), gap to the hull plane (N,), t (N,), position (3, N)) along one
+    leg at most CLEARANCE_STEP_M apart (the gap to the ship is the smaller:
+    :func:`odinc.model.bulb.clearance`)."""
     t = _leg_times(leg, POSE_STEP_S)
     pos = leg.state(t)[1]
     step = float(np.max(np.linalg.norm(np.diff(pos, axis=1), axis=0))) if t.size > 1 else 0.0
     if step > CLEARANCE_STEP_M:
         t = _leg_times(leg, POSE_STEP_S / math.ceil(step / CLEARANCE_STEP_M))
         pos = leg.state(t)[1]
-    return bulb.signed_distance_m(pos) - radius_m, t, pos
+    return bulb.signed_distance_m(pos) - radius_m, bulb.hull_distance_m(pos) - radius_m, t, pos
 
 
 @record
@@ -82,7 +84,8 @@ class SurveyReport(Record):
     rotation : (3, 3, K)
     position_m : (3, K)
     clearance_min_m : float
-        Smallest gap between ODIN's hull and the bulb along the path, m.
+        Smallest gap between ODIN's hull and the ship (the bulb, or the hull plane where
+        that is nearer) along the path, m.
     clearance_t_s : float
         When it happens (plan time, s).
     clearance_leg : int
@@ -105,7 +108,7 @@ class SurveyReport(Record):
 
 @record
 class ClearanceMinimum(Record):
-    """The smallest gap between ODIN's hull and the bulb along a plan.
+    """The smallest gap between ODIN's hull and the ship (the bulb or the hull plane) along a plan.
 
     Attributes
     ----------
@@ -141,7 +144,7 @@ def aft_of_hull_m(bulb: Bulb, points_m: np.ndarray) -> np.ndarray:
     -------
     (N,)
     """
-    return -(bulb.axis @ (points_m - bulb.nose_m[:, None])) - bulb.length_m
+    return -bulb.hull_distance_m(points_m)
 
 
 def _hull_plane_text(bulb: Bulb) -> str:
@@ -154,7 +157,8 @@ def _hull_plane_text(bulb: Bulb) -> str:
 
 def start_problems(setup: SurveySetup, plan) -> list[Problem]:
     """A start that is physically impossible around the bulb: ODIN's hull inside the bulb
-    or its centre aft of the hull plane (inside the ship). At ``start.position_m``."""
+    or the ship's hull (its centre aft of the hull plane, or near enough ahead of it that
+    the hull overlaps). At ``start.position_m``."""
     if not plan.legs:
         return []
     bulb, radius = setup.bulb, setup.vehicle_radius_m
@@ -166,6 +170,11 @@ def start_problems(setup: SurveySetup, plan) -> list[Problem]:
         return [Problem(where, (
             f"({shown}) m is {aft:.3f} m aft of the hull plane, inside the ship; allowed: a start "
             f"ahead of the plane where the bulb joins the hull ({_hull_plane_text(bulb)})"))]
+    if -aft < radius:  # the centre ahead of the plane, the hull into the ship's
+        return [Problem(where, (
+            f"({shown}) m is {-aft:.3f} m ahead of the hull plane, so that ODIN's hull "
+            f"(radius {radius:g} m) overlaps the ship's hull by {radius + aft:.3f} m; allowed: "
+            f"a start where ODIN's hull is clear of the ship ({_hull_plane_text(bulb)})"))]
     gap = float(bulb.signed_distance_m(start)[0]) - radius
     if gap < 0.0:
         inside = float(bulb.signed_distance_m(start)[0])
@@ -177,12 +186,14 @@ def start_problems(setup: SurveySetup, plan) -> list[Problem]:
 
 
 def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
-    """Gap between ODIN's hull and the bulb along the plan; raises on a violation.
+    """Gap between ODIN's hull and the ship along the plan; raises on a violation.
 
     Every planned leg is sampled at most CLEARANCE_STEP_M apart along its path (and at
-    least every POSE_STEP_S); the gap is the exact signed distance from the vehicle's
-    centre to the bulb minus R (as :func:`odinc.model.bulb.clearance`). It must be at least
-    ``clearance_margin_m`` everywhere.
+    least every POSE_STEP_S); the gap is the smaller of the exact signed distances from the
+    vehicle's centre to the bulb and to the hull plane, minus R (as
+    :func:`odinc.model.bulb.clearance`). It must be at least ``clearance_margin_m``
+    everywhere: the bulb's margin holds for the hull it joins too, as the survey legs have
+    it (they keep ODIN's hull the margin ahead of the hull plane).
 
     The start must be in the water (:func:`start_problems`), and every planned pose ahead
     of the hull plane (:func:`aft_of_hull_m`).
@@ -198,8 +209,8 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
     problems = start_problems(setup, plan)
     best = None
     for index, leg in enumerate(plan.legs):
-        gap, t, pos = _leg_clearance(bulb, leg, radius)
-        aft = aft_of_hull_m(bulb, pos)
+        to_bulb, to_hull, t, pos = _leg_clearance(bulb, leg, radius)
+        aft = -(to_hull + radius)
         j = int(np.argmax(aft))
         if aft[j] > 0.0:
             centre = ", ".join(f"{x:.3f}" for x in pos[:, j])
@@ -208,16 +219,22 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
                 f"{aft[j]:.3f} m aft of the hull plane, inside the ship; allowed: poses ahead "
                 f"of the plane where the bulb joins the hull ({_hull_plane_text(bulb)})")))
             continue
+        gap = np.minimum(to_bulb, to_hull)
         k = int(np.argmin(gap))
         if best is None or gap[k] < best.gap_m:
             best = ClearanceMinimum(float(gap[k]), float(t[k]), index, readonly(pos[:, k]))
         if gap[k] < margin - 1e-12:
             centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
-            what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
-                    else f"ODIN's hull comes within {gap[k]:.3f} m of the bulb")
-            depth = gap[k] + radius
-            inside = (f"{depth:.3f} m from the surface" if depth >= 0.0
-                      else f"{-depth:.3f} m inside the bulb")
+            if to_hull[k] < to_bulb[k]:  # the hull plane, ahead of which the centre is
+                what = (f"ODIN's hull overlaps the ship's hull by {-gap[k]:.3f} m" if gap[k] < 0.0
+                        else f"ODIN's hull comes within {gap[k]:.3f} m of the ship's hull")
+                inside = f"{gap[k] + radius:.3f} m ahead of the hull plane"
+            else:
+                what = (f"ODIN's hull overlaps the bulb by {-gap[k]:.3f} m" if gap[k] < 0.0
+                        else f"ODIN's hull comes within {gap[k]:.3f} m of the bulb")
+                depth = gap[k] + radius
+                inside = (f"{depth:.3f} m from the surface" if depth >= 0.0
+                          else f"{-depth:.3f} m inside the bulb")
             problems.append(Problem(leg.path, (
                 f"{_leg_name(leg)}: at plan time t = {t[k]:.2f} s {what} (its centre at ({centre}) m, "
                 f"{inside}); allowed: a gap of at least bulb.clearance_margin_m = {margin:g} m")))

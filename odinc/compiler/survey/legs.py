@@ -5,10 +5,9 @@ Strategy One), the pitched pass along the top (Fig. 7, Strategy Two), their conc
 (Fig. 8, Strategy Three) and the side transects (Fig. 6) — are legs a mission states in
 terms of the bulb; each is expanded here into primitive leg records of
 :mod:`odinc.compiler.legs` (``translate``, ``rotate``, ``settle``, ``parallel``,
-``sequence``), so that planning, controls and the schedule see only primitive legs; each is
-checked against the mission format's bounds as it is made. The
-bulb frame, stations, transits and timing are described in docs/design/compiler.md; the
-clearance and coverage along the plan are measured in :mod:`odinc.compiler.survey.clearance`.
+``sequence``), each checked against the format's bounds as it is made. The bulb frame,
+stations, transits and timing: docs/design/compiler.md; the clearance and coverage along
+the plan: :mod:`odinc.compiler.survey.clearance`.
 """
 
 from __future__ import annotations
@@ -74,6 +73,9 @@ class SurveySetup(Record):
         Surface sample size for coverage, m.
     vehicle_radius_m : float
         ODIN's hull radius (Table 1: diameter 0.64 m).
+    hull_allowance_m : float
+        Room left beyond the margin from the hull plane: ``discretise.max_path_deviation_m``,
+        for the fitted path to stray (at the margin alone the full survey flew 1.7 mm in).
     """
 
     bulb: Bulb
@@ -82,6 +84,7 @@ class SurveySetup(Record):
     min_depth_m: float
     sample_spacing_m: float
     vehicle_radius_m: float = ODIN_RADIUS_M
+    hull_allowance_m: float = 0.0
 
 
 # --- geometry of the bulb frame ------------------------------------------------------------
@@ -120,8 +123,9 @@ class BulbFrame(Record):
 
     @property
     def s_max(self) -> float:
-        """Last station a vehicle may occupy: its hull the margin ahead of the hull plane."""
-        return self.r + self.bulb.length_m - self.R - self.setup.clearance_margin_m
+        """Last station a vehicle may occupy: its hull margin + allowance ahead of the hull."""
+        return (self.r + self.bulb.length_m - self.R - self.setup.clearance_margin_m
+                - self.setup.hull_allowance_m)
 
     @property
     def h_limit(self) -> float:
@@ -285,23 +289,9 @@ def _check_station(f: BulbFrame, where: tuple, station_m: float) -> None:
     """Raise at field path ``where`` when a station is aft of the last allowed one."""
     if station_m > f.s_max + 1e-12:
         raise MissionError(Problem(where, (
-            f"station {station_m:g} m aft of the tip is too far aft: at most r + L − R − margin = "
-            f"{f.r:g} + {f.bulb.length_m:g} − {f.R:g} − {f.setup.clearance_margin_m:g} = "
-            f"{f.s_max:.4g} m, so that ODIN's hull stays the clearance margin ahead of the hull")))
-
-
-def _ray_hit_m(bulb: Bulb, origin: np.ndarray, direction: np.ndarray, far_m: float) -> float:
-    """Distance along a ray to the bulb by sphere tracing (exact for the signed distance);
-    inf when it misses within ``far_m``."""
-    t = 0.0
-    for _ in range(2000):
-        d = float(bulb.signed_distance_m(origin + t * direction))
-        if d < 1e-9:
-            return t
-        t += d
-        if t > far_m:
-            return math.inf
-    return t
+            f"station {station_m:g} m aft of the tip is too far aft: at most r + L − R − margin − "
+            f"max_path_deviation_m = {f.r:g} + {f.bulb.length_m:g} − {f.R:g} − "
+            f"{f.setup.clearance_margin_m:g} − {f.setup.hull_allowance_m:g} = {f.s_max:.4g} m")))
 
 
 def _auto_tilt(f: BulbFrame, path: tuple, radial: np.ndarray, rho: float) -> float:
@@ -320,7 +310,7 @@ def _auto_tilt(f: BulbFrame, path: tuple, radial: np.ndarray, rho: float) -> flo
         look = -math.cos(tilt) * f.axis + math.sin(tilt) * inward
         pitch, yaw = _attitude_looking(look)
         rot = rotation_from_euler(np.array([0.0, pitch, yaw]))
-        return _ray_hit_m(bulb, centre + rot @ camera.position_body_m, rot @ camera.direction_body,
+        return bulb.ray_distance_m(centre + rot @ camera.position_body_m, rot @ camera.direction_body,
                           100.0 * (bulb.radius_m + bulb.length_m + target))
 
     lo, hi = math.radians(0.5), math.radians(60.0)
