@@ -113,6 +113,16 @@ def test_strategy_three_sees_a_minority_of_the_bulb():
 # --- the complete survey --------------------------------------------------------------------
 
 
+def test_every_expanded_leg_has_a_label_of_its_own(full_survey):
+    """A refusal names the expanded leg it means: the full survey's 26 transits were all
+    ``survey/sides/transit (legs[0])``, and a fit refusing three of them printed three lines
+    alike (found by an attack); the second use of a name is ``transit-2``, and so on."""
+    labels = [leg.label for leg in full_survey.plan.legs]
+    assert len(set(labels)) == len(labels) == 89
+    assert labels[6:9] == ["survey/sides/transit (legs[0])", "survey/sides/starboard-1 (legs[0])",
+                           "survey/sides/transit-2 (legs[0])"]
+
+
 def test_full_survey_sees_95_percent_with_clearance_kept(full_survey):
     """The full-size bulb (Fig. 4): at least 95 % of the hemisphere and cylinder side seen,
     every gap above the margin, speeds ODIN-like, always under water by min_depth_m."""

@@ -167,6 +167,7 @@ class _Builder:
         self.rate = math.radians(leg.turn_rate_deg_s)
         self.profile = leg.profile or profile
         self.legs: list = []
+        self.names: dict[tuple[str, str], int] = {}  # uses of each name, for name()
         self.position = np.array(position, dtype=float)
         self.attitude = euler_from_rotation(np.asarray(rotation, dtype=float))
 
@@ -179,8 +180,11 @@ class _Builder:
         self.legs.append(leg)
 
     def name(self, what: str) -> str:
-        keep = 63 - len(what)
-        return f"{self.prefix[:keep]}/{what}"
+        """NAME/what, numbered from its second use in the expansion (what-2, ...): the
+        reports and refusals tell the legs apart (the full survey had 26 alike transits)."""
+        count = self.names[self.prefix, what] = self.names.get((self.prefix, what), 0) + 1
+        what = what if count == 1 else f"{what}-{count}"
+        return f"{self.prefix[:63 - len(what)]}/{what}"
 
     def _turn_time(self, angle_rad: float) -> float:
         return max(self.turn_s, abs(angle_rad) / self.rate, MIN_MOTION_S)
