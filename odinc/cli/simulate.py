@@ -379,7 +379,7 @@ def simulate_command(
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
-        "bulb than its clearance_margin_m (exit 1 otherwise).")] = False,
+        "ship (the bulb or its hull) than the bulb's clearance_margin_m (exit 1 otherwise).")] = False,
     lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
@@ -438,7 +438,7 @@ def simulate_command(
 
         flight = dataclasses.replace(flight, notes=flight.notes + (UNFITTED_NOTE,))
     contact = contact_line(flight)
-    if contact is not None and not allow_contact:
+    if contact is not None and not allow_contact and mc is None:
         echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
                    "report anyway", err=True)
         raise typer.Exit(1)
@@ -460,11 +460,14 @@ def simulate_command(
         for path in files:
             echo(wrote_line(path))
 
-    if mc is not None and mc_contact is not None and not allow_contact:
+    if mc is not None and (mc_contact is not None or contact is not None) and not allow_contact:
         # The report is printed (its contacts are what it is for), the files are not
-        # written; the tolerance is judged as always (the JSON said "passed" here).
-        echo(f"{loaded.source.file}: {name}: {mc_contact}; --allow-contact writes the "
-                   "report anyway", err=True)
+        # written; the tolerance is judged as always (the JSON said "passed" here). A
+        # nominal flight in contact refuses it too, after its runs.
+        for line in (contact, mc_contact):
+            if line is not None:
+                echo(f"{loaded.source.file}: {name}: {line}; --allow-contact writes the "
+                     "report anyway", err=True)
         report([])
         for line in failures:
             echo(f"{name}: {line}", err=True)

@@ -11,8 +11,8 @@ if TYPE_CHECKING:
 
 
 def contact_line(flight: "Flight") -> str | None:
-    """The flown path closer to the bulb than its margin, said with the time and the gap;
-    None when it keeps the margin (or there is no bulb)."""
+    """The flown path closer to the ship (the bulb or its hull) than the margin, said with the
+    time, the gap and the surface; None when it keeps the margin (or there is no bulb)."""
     fs = flight.flown_survey
     if fs is None or not fs.contact:
         return None

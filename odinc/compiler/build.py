@@ -167,7 +167,9 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
         clearance_margin_m=margin,
         min_depth_m=spec.min_depth_m if spec.min_depth_m is not None else ODIN_RADIUS_M + margin,
         sample_spacing_m=spec.spacing_or_default(bulb),
-        hull_allowance_m=mission.discretise.max_path_deviation_m,
+        # Room for the fitted path (the shooting fit's limit; an impulse schedule has none).
+        hull_allowance_m=(mission.discretise.max_path_deviation_m
+                          if mission.discretise.method == "shooting" else 0.0),
     )
 
 

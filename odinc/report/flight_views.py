@@ -248,7 +248,8 @@ def _bulb_json(mc: MonteCarloFlight) -> dict:
 
 
 def monte_carlo_verdict(mc: MonteCarloFlight) -> str:
-    """One line: does the survey keep clear of the bulb, and how close does it get."""
+    """One line: does the survey keep clear of the ship (the bulb and its hull), and how close
+    does it get."""
     dev = percentiles(mc.path_deviation_m)[2]
     if mc.clearance_min_m is None:
         return (f"verdict: 95 % of the {mc.runs} runs keep within {dev:.3f} m of the planned path "

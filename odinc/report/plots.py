@@ -288,7 +288,7 @@ def envelope_plot_png(mc: MonteCarloFlight, name: str, controls: tuple[int, ...]
         ax.plot(t, band[1], color="tab:blue", lw=1.2)
         ax.axhline(setup.clearance_margin_m, color="tab:red", lw=1.0, ls="--", label="margin")
         ax.axhline(0.0, color="black", lw=0.8)
-        ax.set_ylabel("Clearance to the bulb (m)")
+        ax.set_ylabel("Clearance to the ship (m)")
         ax.legend(loc="best", fontsize=8)
     _surface_line(axes[2, 1])
     _legend_above(axes[0, 1])

@@ -42,6 +42,7 @@ def survey_json(report: SurveyReport, plan) -> dict:
             "field": format_path(leg.path),
             "label": leg.label,
             "position_m": [num(x) for x in report.clearance_position_m],
+            "to": "hull" if report.clearance_to_hull else "bulb",
             "margin_m": num(report.setup.clearance_margin_m),
             "vehicle_radius_m": num(report.setup.vehicle_radius_m),
         },
@@ -53,12 +54,17 @@ def survey_summary_text(report: SurveyReport, plan) -> str:
     return coverage_line(survey_json(report, plan))
 
 
+#: What the smallest gap is to, as the summary says it ("bulb" is said by the numbers).
+_TO = {"bulb": "", "hull": " to the ship's hull"}
+
+
 def coverage_line(data: dict) -> str:
     """The one-line summary of :func:`survey_json`'s output."""
     cov, gap = data["coverage"], data["clearance"]
     return (f"coverage {100.0 * cov['fraction']:.1f} % of {cov['surface_area_m2']:.4g} m² "
             f"({cov['sampled_points']} samples at {cov['spacing_m']:g} m, {cov['poses']} poses); "
-            f"clearance min {gap['min_m']:.3f} m at t = {gap['t_s']:.2f} s in {gap['label']} "
+            f"clearance min {gap['min_m']:.3f} m{_TO[gap.get('to', 'bulb')]} at t = "
+            f"{gap['t_s']:.2f} s in {gap['label']} "
             f"(margin {gap['margin_m']:g} m)")
 
 

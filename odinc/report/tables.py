@@ -5,6 +5,7 @@ the text schedules of the paper's Tables 2–5.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Callable, Sequence
 from typing import TextIO
 
@@ -44,6 +45,8 @@ def _csv_upload(v: float) -> str:
     """A value of ODIN's upload file: :data:`UPLOAD_DECIMALS` decimals, the trailing zeros
     beyond six dropped (so that round values read as in the other files), and no sign on a
     value that rounds to zero."""
+    if not math.isfinite(v):  # as the other files write it (a schedule is finite)
+        return f"{v:.6f}"
     whole, _, frac = f"{v:.{UPLOAD_DECIMALS}f}".partition(".")
     text = f"{whole}.{frac.rstrip('0'):0<6}"
     return "0.000000" if text == "-0.000000" else text

@@ -57,9 +57,9 @@ REFUSED = [  # (id, mission text, exit code, pattern of the message)
     ("side-transects-spacing-1e-9", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 1e-9}]\n",
      2, r"m.yaml:6:42: legs\[0\].spacing_m: 1e-09 is out of range: must be >= 0.001"),
     ("side-transects-spacing-1mm", HEAD + BULB + "legs: [{kind: side-transects, spacing_m: 0.001}]\n",
-     2, r"m.yaml:6:7: legs: the expanded legs last at least 604589 s by legs\[0\].*\(one day\)"),
+     2, r"m.yaml:6:7: legs: the expanded legs last at least 606689 s by legs\[0\].*\(one day\)"),
     ("1000-bulb-surveys", HEAD + BULB + "legs:\n" + "  - {kind: bulb-survey}\n" * 1000,
-     2, (r"m.yaml:7:3: legs: the expanded legs last at least 80516 s by legs\[70\], 87103.1 s with "
+     2, (r"m.yaml:7:3: legs: the expanded legs last at least 80600.3 s by legs\[70\], 87187.4 s with "
          "the schedule's ramps")),
     ("failed-listed-twice", HEAD + "thrusters: {failed: [H1, H1]}\nlegs: [{kind: hold, duration_s: 2}]\n",
      2, r"m.yaml:4:26: thrusters.failed\[1\]: 'H1' is listed twice"),

@@ -168,6 +168,14 @@ def test_a_current_that_carries_the_vehicle_into_the_ship_is_a_contact(tmp_path)
     mc = json.loads(invoke(path, *current, "--monte-carlo", "8", "--seed", "1", "--uncertainty",
                            "none", "--allow-contact", "--format", "json").stdout)["monte_carlo"]
     assert mc["contact_runs"] == 8
+    # Refused, the Monte Carlo whose nominal flight is in contact still reports whole and
+    # judges the tolerance (its runs were flown and thrown away, stdout empty: a review).
+    refused = invoke(path, *current, "--monte-carlo", "8", "--seed", "1", "--uncertainty", "none",
+                     "--tolerance-m", "0.001", "--format", "json")
+    assert refused.exit_code == 1
+    data = json.loads(refused.stdout)
+    assert data["monte_carlo"]["contact_runs"] == 8 and data["tolerance"]["passed"] is False
+    assert "overlaps the ship's hull" in unwrapped(refused.stderr)
 
 
 def test_presets_set_the_spreads_and_options_override_one():

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from conftest import DEG, MM, PAPER, ROOT, SECOND
+from conftest import DEG, MM, PAPER, ROOT, SECOND, unwrapped
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli.app import app
@@ -129,7 +129,7 @@ def test_full_survey_sees_95_percent_with_clearance_kept(full_survey):
     s = full_survey.survey
     assert s.coverage.fraction >= 0.95
     assert s.samples.count == 3188 and s.setup.sample_spacing_m == pytest.approx(0.25)
-    assert s.clearance_min_m >= s.setup.clearance_margin_m
+    assert s.clearance_min_m >= s.setup.clearance_margin_m - 1e-12  # the hull's, at the margin
     t = np.arange(0.0, full_survey.plan.duration_s, 0.05)
     eta, nu, _ = full_survey.plan.sample(t)
     assert np.linalg.norm(nu[:3], axis=0).max() <= 0.5  # m/s: 0.25 mean, cubic peak 0.375
@@ -232,18 +232,29 @@ def test_shoulder_pass_when_the_top_is_too_shallow(tmp_path):
 
 
 def test_stations_stop_short_of_the_hull(tmp_path):
-    """The last station is r + L - R - margin - max_path_deviation_m = 0.5 + 5 - 0.32 - 0.1
-    - 0.05 = 5.03 m aft of the tip (room for the fitted path to stray, so that the flown
-    hull keeps the margin from the ship's hull too); beyond it the error points at the key;
-    by default the top pass starts there."""
+    """With the shooting fit (the default) the last station is r + L - R - margin -
+    max_path_deviation_m = 0.5 + 5 - 0.32 - 0.1 - 0.05 = 5.03 m aft of the tip (room for
+    the fitted path to stray, so that the flown hull keeps the margin from the ship's hull
+    too); beyond it the error points at the key."""
     r = runner.invoke(app, ["check", str(_write(tmp_path, "aft", _pool([{"kind": "top-pass", "from_m": 5.2}])))])
     assert r.exit_code == 2 and "legs[0].from_m" in r.output and "5.03" in r.output
     r = runner.invoke(app, ["check", str(_write(tmp_path, "st", _pool([{"kind": "side-transects",
                                                                          "stations_m": [1, 6]}])))])
     assert r.exit_code == 2 and "legs[0].stations_m[1]" in r.output
-    c = _compile(_pool([{"kind": "top-pass"}]))
-    passing = c.plan.legs[-1]
-    np.testing.assert_allclose(passing.start_position_m, [-4.0 - (0.5 - 5.03), 0, 1.5], atol=1e-9)
+
+
+def test_the_room_for_the_fitted_path_is_the_fits_and_said_where_it_is_too_much(tmp_path):
+    """The stations keep ``discretise.max_path_deviation_m`` from the hull for the shooting
+    fit only (an impulse schedule has no such bound: its stations stay r + L − R − margin =
+    5.08 m aft of the tip); a limit that leaves no station is refused at its own key, not at
+    a ``from_m`` the leg does not have (a review found both)."""
+    impulse = _compile(_pool([{"kind": "top-pass"}]))  # _compile asks for impulse
+    np.testing.assert_allclose(impulse.plan.legs[-1].start_position_m, [-4.0 - (0.5 - 5.08), 0, 1.5],
+                               atol=1e-9)
+    r = runner.invoke(app, ["check", str(_write(tmp_path, "far", _pool(
+        [{"kind": "bulb-survey"}], discretise={"max_path_deviation_m": 6})))])
+    assert r.exit_code == 2
+    assert "discretise.max_path_deviation_m: 6 m leaves no station for bulb-survey" in unwrapped(r.output)
 
 
 def test_front_arc_keeps_or_sets_the_pitch():

@@ -192,6 +192,22 @@ def test_over_the_limits_is_refused_before_planning(monkeypatch, legs, top, wher
     assert info.value.problems[0].path == where
 
 
+def test_a_transit_into_the_ship_is_a_collision_before_planning():
+    """The pre-planning check measures the ship as the plan's does: a straight transit from
+    (0, 3, 2.75) to (3, 3, 2.75) m beside the pool cylinder ends 2 m aft of the hull plane
+    at x = 1 m, a gap of −2 − 0.32 m to the ship's hull; the bulb is 2.5 m away (a review
+    found the transit judged against the bulb alone)."""
+    import numpy as np
+
+    from odinc.compiler.survey.size import _collision, _collision_problem
+
+    f = BulbFrame(survey_setup(_mission([{"kind": "hold", "duration_s": 1}], bulb="pool_scale")))
+    worst = _collision(f, [(np.array([0.0, 3.0, 2.75]), np.array([3.0, 3.0, 2.75]))])
+    assert worst is not None and worst[0] == pytest.approx(-2.32, abs=1e-9) and worst[4]
+    assert "would overlap the ship's hull by 2.320 m" in _collision_problem(
+        ("legs", 0), "bulb-survey", f, worst).message
+
+
 def test_a_small_mission_through_the_bulb_is_left_to_the_plans_check():
     """Two surveys (179 legs): the plan's clearance check names the transit and its time."""
     mission = _mission([{"kind": "bulb-survey"}] * 2)

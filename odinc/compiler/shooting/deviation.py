@@ -84,11 +84,13 @@ def attitude_deviation(plan: Plan, leg, quaternions: np.ndarray) -> float:
     lg = plan.legs[leg.index]
     tau = np.linspace(lg.t0_s, lg.t1_s, min(ATTITUDE_VERTICES, max(2, int(lg.duration_s / 0.01) + 1)))
     planned = rotation_from_euler(plan.sample(tau)[0][3:]).reshape(9, -1)
-    # Runs of one attitude once (a translation's 2000 are one): the largest trace over the
-    # rest is the same float, and dropping neighbours costs no sort (np.unique's rows did).
+    # Runs of one attitude dropped first (a translation's 2000 are one), then the distinct
+    # ones sorted as np.unique sorts them: the same rows in the same order as np.unique of
+    # them all (the BLAS rounds a row's trace by its place: a reviewer found the last digit
+    # moved in 1 of 480 trials in time order), at the cost of sorting the distinct ones.
     kept = np.ones(planned.shape[1], dtype=bool)
     kept[1:] = np.any(planned[:, 1:] != planned[:, :-1], axis=0)
-    planned = planned[:, kept]
+    planned = np.unique(planned[:, kept].T, axis=0).T
     q = quaternions / np.linalg.norm(quaternions, axis=0)
     flown = quaternion_to_rotation(q).reshape(9, -1)  # (9, S)
     worst = 0.0

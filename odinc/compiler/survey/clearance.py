@@ -92,6 +92,8 @@ class SurveyReport(Record):
         Index of the planned leg where it happens.
     clearance_position_m : (3,)
         Where the vehicle's centre is then.
+    clearance_to_hull : bool
+        Whether the smallest gap is to the hull plane, not the bulb.
     """
 
     setup: SurveySetup
@@ -104,6 +106,7 @@ class SurveyReport(Record):
     clearance_t_s: float
     clearance_leg: int
     clearance_position_m: np.ndarray
+    clearance_to_hull: bool = False
 
 
 @record
@@ -119,12 +122,15 @@ class ClearanceMinimum(Record):
         Index of the planned leg.
     position_m : (3,)
         The vehicle's centre then, earth frame.
+    to_hull : bool
+        Whether the gap is to the hull plane, not the bulb.
     """
 
     gap_m: float
     t_s: float
     leg: int
     position_m: np.ndarray
+    to_hull: bool = False
 
 
 def _leg_name(leg) -> str:
@@ -222,7 +228,8 @@ def check_clearance(setup: SurveySetup, plan) -> ClearanceMinimum:
         gap = np.minimum(to_bulb, to_hull)
         k = int(np.argmin(gap))
         if best is None or gap[k] < best.gap_m:
-            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, readonly(pos[:, k]))
+            best = ClearanceMinimum(float(gap[k]), float(t[k]), index, readonly(pos[:, k]),
+                                    bool(to_hull[k] < to_bulb[k]))
         if gap[k] < margin - 1e-12:
             centre = ", ".join(f"{x:.3f}" for x in pos[:, k])
             if to_hull[k] < to_bulb[k]:  # the hull plane, ahead of which the centre is
@@ -275,6 +282,7 @@ def survey_report(setup: SurveySetup | None, plan,
         setup=setup, samples=samples, coverage=seen, t_s=t_s, rotation=rotation,
         position_m=position, clearance_min_m=nearest.gap_m, clearance_t_s=nearest.t_s,
         clearance_leg=nearest.leg, clearance_position_m=nearest.position_m,
+        clearance_to_hull=nearest.to_hull,
     )
 
 

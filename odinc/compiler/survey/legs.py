@@ -74,8 +74,8 @@ class SurveySetup(Record):
     vehicle_radius_m : float
         ODIN's hull radius (Table 1: diameter 0.64 m).
     hull_allowance_m : float
-        Room left beyond the margin from the hull plane: ``discretise.max_path_deviation_m``,
-        for the fitted path to stray (at the margin alone the full survey flew 1.7 mm in).
+        Room left beyond the margin from the hull plane: with the shooting fit, its
+        ``discretise.max_path_deviation_m`` (at the margin alone the full survey flew 1.7 mm in).
     """
 
     bulb: Bulb
@@ -567,6 +567,12 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
         A primitive leg out of the format's bounds (the first made).
     """
     f = BulbFrame(setup)
+    if f.s_max < 0.0 <= f.s_max + setup.hull_allowance_m:  # the allowance leaves no station
+        raise MissionError(Problem(("discretise", "max_path_deviation_m"), (
+            f"{setup.hull_allowance_m:g} m leaves no station for {leg.kind}: its legs keep "
+            f"ODIN's hull the margin and this ahead of the hull plane, and the last station would "
+            f"be {-f.s_max:.3g} m ahead of the tip; allowed: at most "
+            f"{f.s_max + setup.hull_allowance_m:.4g} m with this bulb")))
     b = _Builder(leg.name or leg.kind, leg, profile, rotation, position_m, check)
     if isinstance(leg, FrontArcLeg):
         _front_arc(b, f, path, standoff_m=leg.standoff_m, ahead_m=leg.ahead_m, surge_m=leg.surge_m,

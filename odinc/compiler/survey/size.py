@@ -319,7 +319,8 @@ _SEGMENT_POINTS = 20_000
 
 
 def _collision(f: BulbFrame, segments: list) -> tuple | None:
-    """The transit that comes closest to the bulb, if it surely breaks the margin.
+    """The transit that comes closest to the ship (the bulb or the hull plane it joins, as
+    :func:`odinc.model.bulb.clearance`), if it surely breaks the margin.
 
     The clearance check on the plan samples each leg at most 1 cm apart, and the distance
     is 1-Lipschitz, so its minimum is within 5 mm of the segment's own; sampled here at
@@ -332,22 +333,25 @@ def _collision(f: BulbFrame, segments: list) -> tuple | None:
         length = float(np.linalg.norm(b - a))
         n = min(math.ceil(length / _SEGMENT_STEP_M), _SEGMENT_POINTS) + 1
         points = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, n)
-        gap = f.bulb.signed_distance_m(points) - radius
+        to_bulb = f.bulb.signed_distance_m(points) - radius
+        to_hull = f.bulb.hull_distance_m(points) - radius
+        gap = np.minimum(to_bulb, to_hull)
         k = int(np.argmin(gap))
         sure = margin - 0.005 - 0.5 * length / (n - 1) - 1e-6
         if gap[k] < sure and (worst is None or gap[k] < worst[0]):
-            worst = (float(gap[k]), points[:, k], a, b)
+            worst = (float(gap[k]), points[:, k], a, b, bool(to_hull[k] < to_bulb[k]))
     return worst
 
 
 def _collision_problem(path: FieldPath, kind: str, f: BulbFrame, collision: tuple) -> Problem:
-    gap, centre, a, b = collision
+    gap, centre, a, b, hull = collision
 
     def text(v: np.ndarray) -> str:
         return ", ".join(f"{round(float(x), 3) + 0.0:.3f}" for x in v)
 
-    what = (f"ODIN's hull would overlap the bulb by {-gap:.3f} m" if gap < 0.0
-            else f"ODIN's hull would come within {gap:.3f} m of the bulb")
+    surface = "the ship's hull" if hull else "the bulb"
+    what = (f"ODIN's hull would overlap {surface} by {-gap:.3f} m" if gap < 0.0
+            else f"ODIN's hull would come within {gap:.3f} m of {surface}")
     return Problem(path, (
         f"{kind}: on its straight transit from ({text(a)}) to ({text(b)}) m, {what} (its "
         f"centre at ({text(centre)}) m); allowed: a gap of at least bulb.clearance_margin_m = "
