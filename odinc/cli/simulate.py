@@ -179,9 +179,9 @@ def _refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) 
 
 def _refuse_contact_options_without_a_bulb(loaded, allow_contact: bool,
                                            max_contact_probability: float | None) -> None:
-    """``--allow-contact`` and ``--max-contact-probability`` judge contacts with the bulb: a
-    mission without one has none, and the options would be accepted and do nothing (an
-    OptionError, exit 2, before the compile; found by an attack)."""
+    """``--allow-contact`` and ``--max-contact-probability`` judge contacts with the ship
+    around a bulb: a mission without one has none, and the options would be accepted and do
+    nothing (an OptionError, exit 2, before the compile; found by an attack)."""
     if loaded.mission.bulb is not None:
         return
     for option, given in (("--allow-contact", allow_contact),
@@ -379,7 +379,8 @@ def simulate_command(
     method: MethodOpt = None,
     allow_contact: Annotated[bool, typer.Option(
         "--allow-contact", help="Write the report although the flown path comes closer to the "
-        "ship (the bulb or its hull) than the bulb's clearance_margin_m (exit 1 otherwise).")] = False,
+        "ship (the bulb or its hull) than the bulb's clearance_margin_m (exit 1 otherwise).",
+    )] = False,
     lost_dof: LostDofOpt = None,
 ) -> None:
     """Fly the mission in a 6-DOF simulation of the one model and compare with the plan."""
@@ -405,6 +406,7 @@ def simulate_command(
     # knots are comparison samples, as every schedule's are), unless the plan itself
     # depends on the fit (`auto` legs, lost_dof: replan), so that every control flies one plan.
     continuous = control is ControlKind.continuous
+
     def before(loaded) -> None:  # the file is read, nothing compiled yet
         _refuse_contact_options_without_a_bulb(loaded, allow_contact, max_contact_probability)
 
