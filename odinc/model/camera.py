@@ -162,7 +162,9 @@ def coverage(
     hull aft of the junction plane and the free surface are not modelled as occluders.
 
     Vectorised over samples × poses in chunks of poses (about 2¹⁵ pairs each): the camera
-    coordinates of every sample at every pose of a chunk are one matrix product.
+    coordinates of every sample at every pose of a chunk are one matrix product. A run of
+    equal consecutive poses (a hold: a one-day hold is 864 000 of them) is judged once and
+    counted as many times as it repeats, with the index of its first pose.
 
     Parameters
     ----------
@@ -195,6 +197,14 @@ def coverage(
     normals = samples.normals
     n_dot_p = np.einsum("im,im->m", normals, p)
 
+    # Runs of one pose once: ``index`` the first pose of each run, ``repeats`` its length.
+    same = np.zeros(n, dtype=bool)
+    if n > 1:
+        same[1:] = (np.all(pos[:, 1:] == pos[:, :-1], axis=0)
+                    & np.all(rot[:, :, 1:] == rot[:, :, :-1], axis=(0, 1)))
+    index = np.flatnonzero(~same)
+    repeats = np.diff(np.append(index, n))
+    rot, pos, n = rot[:, :, index], pos[:, index], index.size
     rot_t = np.moveaxis(rot, -1, 0)  # (N, 3, 3)
     origin = pos.T - centroid + rot_t @ camera.position_body_m  # (N, 3)
     # Rows: optical axis, image right, image up, in the earth frame; orthonormal, so the
@@ -224,9 +234,9 @@ def coverage(
         visible &= dist_sq <= r_max_sq
         hit = visible.any(axis=0)
         new = hit & ~seen
-        first[new] = start + np.argmax(visible[:, new], axis=0)
+        first[new] = index[start + np.argmax(visible[:, new], axis=0)]
         seen |= hit
-        count += visible.sum(axis=0)
+        count += repeats[sl] @ visible
 
     area = float(samples.area_m2[seen].sum())
     total = float(samples.area_m2.sum())

@@ -188,6 +188,21 @@ def test_first_seen_index_and_view_count():
     assert np.all(cov.view_count == 2 * cov.seen)
 
 
+def test_runs_of_one_pose_count_as_often_as_they_repeat():
+    """A run of equal poses is judged once (a one-day hold of a fuzz mutant was 864 000
+    poses, 14 s of the coverage) and counted as often as it repeats, from its first pose:
+    at the nose, away twice, at the nose twice, is first seen at pose 0 and seen 3 times,
+    as the same five poses judged one by one."""
+    camera = Camera()
+    bulb, samples, rotation, position = _away_then_at_the_nose(camera)
+    order = [3, 0, 1, 4, 3]
+    cov = coverage(bulb, camera, samples, rotation[:, :, order], position[:, order])
+    alone = [coverage(bulb, camera, samples, rotation[:, :, [k]], position[:, [k]]) for k in order]
+    assert cov.seen.any()
+    np.testing.assert_array_equal(cov.view_count, sum(c.view_count for c in alone))
+    np.testing.assert_array_equal(cov.first_seen_index, np.where(cov.seen, 0, -1))
+
+
 def test_the_poses_chunks_do_not_change_the_coverage(monkeypatch):
     """The poses are taken in chunks of about 2¹⁵ (pose, sample) pairs: with one pose per
     chunk the first index, the counts and the area are the same as with all five in one."""
