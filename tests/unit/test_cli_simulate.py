@@ -98,7 +98,8 @@ def test_the_monte_carlo_counts_contacts_and_exits_1_unless_allowed(tmp_path):
     args = [BULB3, "--monte-carlo", "40", "--seed", "7", "--format", "json"]
     r = invoke(*args)
     assert r.exit_code == 1
-    assert "Monte-Carlo runs fly closer to the bulb or the ship's hull than clearance_margin_m" in r.output
+    assert "Monte-Carlo runs fly closer to the bulb or the ship's hull than clearance_margin_m" in unwrapped(
+        r.output)
     allowed = invoke(*args, "--allow-contact", "--mc-csv", tmp_path / "runs.csv")
     assert allowed.exit_code == 0, allowed.output
     mc = json.loads(allowed.output)["monte_carlo"]
