@@ -290,7 +290,8 @@ class BulbSpec(StrictModel):
     length_m: Annotated[float, StrictFloat(0.0, 500.0)] | None = None
     nose_m: tuple[Distance, Distance, Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)]] | None = None
     heading_deg: Annotated[float, StrictFloat(-360.0, 360.0)] | None = None
-    #: The smallest allowed gap between ODIN's hull and the bulb, m.
+    #: The smallest allowed gap between ODIN's hull and the ship (the bulb and the hull plane it
+    #: joins), m.
     clearance_margin_m: Annotated[float, StrictFloat(0.0, 10.0)] = 0.1
     min_depth_m: Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)] | None = None
     sample_spacing_m: Annotated[float, StrictFloat(0.001, 10.0)] | None = None

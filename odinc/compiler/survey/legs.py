@@ -66,7 +66,7 @@ class SurveySetup(Record):
     bulb : Bulb
     camera : Camera
     clearance_margin_m : float
-        Smallest allowed gap between ODIN's hull and the bulb, m.
+        Smallest allowed gap between ODIN's hull and the ship (the bulb and its hull plane), m.
     min_depth_m : float
         Shallowest depth of the vehicle's centre that geometric legs plan, m.
     sample_spacing_m : float
