@@ -242,3 +242,24 @@ def test_a_refusal_names_the_reason_after_its_colon_and_no_empty_failed_list():
     assert ("end pose (0.000, 0.000, 0.000) m, (0.0, 0.0, 90.0) deg with every thruster "
             "working (lost K (roll), M (pitch), N (yaw)") in line
     assert "with  failed" not in line and "-0.0" not in line
+
+
+def test_a_replanned_pieces_auto_duration_names_no_key_of_the_file():
+    """The turns ``lost_dof: replan`` inserts have ``auto`` durations of their own, which
+    are no key of the file: the line said ``legs[0].duration_s: auto = 5.8 s`` of a leg whose
+    file gives 20 s (found by an attack); it names the leg and says it was re-planned."""
+    from odinc.compiler.auto.duration import (
+        ChosenDuration,
+        chosen_duration_line,
+        chosen_durations_json,
+    )
+
+    piece = ChosenDuration(("legs", 0), "translate-turn-in (legs[0])", 5.8, 0.1, "shooting",
+                           "V1", 0.006, replanned=True)
+    own = ChosenDuration(("legs", 1), "surge (legs[1])", 9.4, 0.1, "thrusters", "H2", 0.9)
+    replanned, mine = chosen_durations_json([piece, own])
+    assert replanned["field"] == "legs[0]" and replanned["replanned"] is True
+    assert mine["field"] == "legs[1].duration_s" and "replanned" not in mine
+    assert chosen_duration_line(replanned).startswith(
+        "legs[0]: auto = 5.8 s (translate-turn-in (legs[0]), re-planned): long enough")
+    assert chosen_duration_line(mine).startswith("legs[1].duration_s: auto = 9.4 s (surge (legs[1])): H2")

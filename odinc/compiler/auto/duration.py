@@ -74,6 +74,9 @@ class ChosenDuration(ValueRecord):
         With ``fit``: whether the last fit's plateaus keep the margin (False when the
         lengthenings ran out, or a thruster is asked for thrust it has not in that direction;
         under ``bounded`` the load is then pinv's, which says how far off they are).
+    replanned : bool
+        A piece ``lost_dof: replan`` made of the leg at ``path`` (a turn it inserted, or the
+        leg flown turned): its duration is no key of the file.
     """
 
     path: tuple
@@ -84,6 +87,7 @@ class ChosenDuration(ValueRecord):
     thruster: str
     load: float
     within_margin: bool = True
+    replanned: bool = False
 
 
 def with_durations(mission: MissionRecord, durations: dict) -> MissionRecord:
@@ -379,10 +383,12 @@ def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
 
 def chosen_durations_json(chosen) -> list[dict]:
     """The ``auto`` durations for plan.json, ``odinc plan`` and the compile summary."""
-    return [{"field": format_path(c.path + ("duration_s",)), "label": c.label,
+    return [{"field": format_path(c.path + (() if c.replanned else ("duration_s",))),
+             "label": c.label,
              "duration_s": c.duration_s, "margin": c.margin, "limited_by": c.limited_by,
              "thruster": c.thruster, "load": round(c.load, 6),
-             **({"within_margin": c.within_margin} if c.limited_by == "fit" else {})}
+             **({"within_margin": c.within_margin} if c.limited_by == "fit" else {}),
+             **({"replanned": True} if c.replanned else {})}
             for c in chosen]
 
 
@@ -395,7 +401,8 @@ def chosen_duration_line(entry: dict) -> str:
            if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.failures.replan)
            else _fit_text(entry, load) if entry["limited_by"] == "fit"
            else f"the fastest the schema allows for this leg; {load}")
-    return f"{entry['field']}: auto = {entry['duration_s']:g} s ({entry['label']}): {why}"
+    what = f"{entry['label']}, re-planned" if entry.get("replanned") else entry["label"]
+    return f"{entry['field']}: auto = {entry['duration_s']:g} s ({what}): {why}"
 
 
 def _fit_text(entry: dict, load: str) -> str:

@@ -277,7 +277,7 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
             if found.duration_s < ctx.floor_s:
                 found = _at_floor(ctx, leg, trial, found)
             leg = replace(leg, duration_s=found.duration_s)
-            chosen.append((leg, found))
+            chosen.append((leg, replace(found, replanned=True)))
         elif leg.kind == "translate":
             # The leg's own duration, unless the motion flown turned needs longer to stay
             # within the thrusters' margin (two horizontal thrusters make every horizontal
@@ -289,7 +289,7 @@ def _plan_pieces(ctx: _Context, pieces: list, path: tuple, rot: np.ndarray, pos:
                 found = _at_floor(ctx, leg, trial, found)
             if found.duration_s > leg.duration_s:
                 leg = replace(leg, duration_s=found.duration_s)
-                chosen.append((leg, found))
+                chosen.append((leg, replace(found, replanned=True)))
         p = plan_leg(leg, path, 0, t, rot, pos, profile)
         out.append(leg)
         planned.append(p)
