@@ -32,8 +32,15 @@ CONFIGS = (("open loop", ["--feedback", "none"]),
            ("depth, roll, pitch, yaw", ["--feedback", "depth,roll,pitch,yaw"]),
            ("+ position fix 2 Hz", ["--feedback", "depth,roll,pitch,yaw,position",
                                     "--position-fix-hz", "2"]))
-CASES = ((STRATEGY3, ["--uncertainty", "pool", "--monte-carlo", "300", "--seed", "7"]),
-         (FULL, ["--uncertainty", "harbour", "--monte-carlo", "200", "--seed", "3"]))
+HARBOUR = ["--uncertainty", "harbour", "--monte-carlo", "200", "--seed", "3"]
+#: (mission, options, top-level keys replaced in a copy of the mission or None, label).
+CASES = ((STRATEGY3, ["--uncertainty", "pool", "--monte-carlo", "300", "--seed", "7"], None,
+          "strategy3-concatenated.yaml"),
+         (FULL, HARBOUR, None, "full-survey.yaml"),
+         # The same survey kept 0.4 m from the ship's hull (bulb.hull_standoff_m), for water
+         # with a current: the legs nearest the hull otherwise pass 0.15 m from it.
+         (FULL, HARBOUR, {"bulb": {"preset": "full_scale", "hull_standoff_m": 0.4}},
+          "full-survey.yaml, bulb.hull_standoff_m 0.4"))
 
 
 def _header() -> None:
@@ -52,23 +59,44 @@ def _odinc(args: list[str]) -> tuple[dict, int]:
     return json.loads(done.stdout), done.returncode
 
 
+def _variant(mission: str, keys: dict | None, where: str) -> str:
+    """The mission, or a copy of it with the top-level ``keys`` replaced, written in ``where``."""
+    if keys is None:
+        return mission
+    import yaml
+
+    data = {**yaml.safe_load((ROOT / mission).read_text()), **keys}
+    path = os.path.join(where, os.path.basename(mission))
+    with open(path, "w") as fh:
+        yaml.safe_dump(data, fh, sort_keys=False)
+    return path
+
+
 def table(missions: list[str]) -> None:
+    """``missions``: the cases whose mission or label is among them (all if empty)."""
+    import tempfile
+
     _header()
     print("| mission | loops | depth 95 % (m) | horizontal 95 % (m) | attitude 95 % (deg) "
           "| path deviation 95 % (m) | contact runs | contact p, 95 % upper |")
     print("|---|---|---|---|---|---|---|---|")
-    for mission, base in CASES:
-        if missions and mission not in missions:
+    for mission, base, keys, name in CASES:
+        if missions and mission not in missions and name not in missions:
             continue
-        for label, extra in CONFIGS:
-            data, _ = _odinc([mission, *base, *extra])
-            mc = data["monte_carlo"]
-            fe = mc["final_error"]
-            print(f"| {mission.split('/')[-1]} ({' '.join(base)}) | {label} "
-                  f"| {fe['depth_m'][2]:.4f} | {fe['horizontal_m'][2]:.4f} "
-                  f"| {fe['attitude_deg'][2]:.3f} | {mc['path_deviation_m'][2]:.4f} "
-                  f"| {mc.get('contact_runs', '-')} of {mc['runs']} "
-                  f"| {mc.get('contact_probability_upper95', float('nan')):.4f} |", flush=True)
+        with tempfile.TemporaryDirectory() as where:
+            path = _variant(mission, keys, where)
+            for label, extra in CONFIGS:
+                _row(name, base, label, _odinc([path, *base, *extra])[0])
+
+
+def _row(name: str, base: list[str], label: str, data: dict) -> None:
+    mc = data["monte_carlo"]
+    fe = mc["final_error"]
+    print(f"| {name} ({' '.join(base)}) | {label} "
+          f"| {fe['depth_m'][2]:.4f} | {fe['horizontal_m'][2]:.4f} "
+          f"| {fe['attitude_deg'][2]:.3f} | {mc['path_deviation_m'][2]:.4f} "
+          f"| {mc.get('contact_runs', '-')} of {mc['runs']} "
+          f"| {mc.get('contact_probability_upper95', float('nan')):.4f} |", flush=True)
 
 
 _CHILD = """

@@ -161,16 +161,33 @@ def survey_setup(mission: Mission) -> SurveySetup | None:
     spec = mission.bulb
     bulb = spec.resolved()
     margin = spec.clearance_margin_m
+    # Room for the fitted path (the shooting fit's limit; an impulse schedule has none).
+    allowance = (mission.discretise.max_path_deviation_m
+                 if mission.discretise.method == "shooting" else 0.0)
+    standoff = spec.hull_standoff_m
+    if standoff is not None:
+        if standoff < margin + allowance - 1e-12:
+            raise MissionError(_hull_standoff_problem(standoff, margin, allowance))
+        allowance = standoff - margin
     return SurveySetup(
         bulb=bulb,
         camera=mission.camera.resolved() if mission.camera is not None else Camera(),
         clearance_margin_m=margin,
         min_depth_m=spec.min_depth_m if spec.min_depth_m is not None else ODIN_RADIUS_M + margin,
         sample_spacing_m=spec.spacing_or_default(bulb),
-        # Room for the fitted path (the shooting fit's limit; an impulse schedule has none).
-        hull_allowance_m=(mission.discretise.max_path_deviation_m
-                          if mission.discretise.method == "shooting" else 0.0),
+        hull_allowance_m=allowance,
+        hull_standoff_given=standoff is not None,
     )
+
+
+def _hull_standoff_problem(standoff_m: float, margin_m: float, allowance_m: float) -> Problem:
+    """``bulb.hull_standoff_m`` nearer the hull than the margin and the fit's room allow."""
+    least = margin_m + allowance_m
+    why = (f"clearance_margin_m + discretise.max_path_deviation_m = {margin_m:g} + "
+           f"{allowance_m:g} = {least:g} m (the fitted path may stray that far from the plan)"
+           if allowance_m > 0.0 else f"clearance_margin_m = {margin_m:g} m")
+    return Problem(("bulb", "hull_standoff_m"), (
+        f"{standoff_m:g} m is nearer the ship's hull than {why}; allowed: {least:g} .. 10 m"))
 
 
 #: The fields of each leg record, by class, as they are first needed.

@@ -293,6 +293,11 @@ class BulbSpec(StrictModel):
     #: The smallest allowed gap between ODIN's hull and the ship (the bulb and the hull plane it
     #: joins), m.
     clearance_margin_m: Annotated[float, StrictFloat(0.0, 10.0)] = 0.1
+    #: The gap the survey legs plan between ODIN's hull and the hull plane at their aft-most
+    #: station, m; default the margin plus ``discretise.max_path_deviation_m`` (shooting),
+    #: the least allowed (:func:`odinc.compiler.build.survey_setup`). More keeps a survey
+    #: flown in a current clear of the ship (docs/uncertainty.md, section 6).
+    hull_standoff_m: Annotated[float, StrictFloat(0.0, 10.0)] | None = None
     min_depth_m: Annotated[float, StrictFloat(0.0, MAX_DEPTH_M)] | None = None
     sample_spacing_m: Annotated[float, StrictFloat(0.001, 10.0)] | None = None
 

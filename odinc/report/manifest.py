@@ -131,6 +131,8 @@ def resolved_inputs(compiled: CompiledMission) -> dict:
             data["bulb"] = {"radius_m": num(b.radius_m), "length_m": num(b.length_m),
                             "nose_m": _vec(b.nose_m), "heading_rad": num(b.heading_rad),
                             "clearance_margin_m": num(setup.clearance_margin_m),
+                            "hull_standoff_m": num(setup.clearance_margin_m
+                                                   + setup.hull_allowance_m),
                             "min_depth_m": num(setup.min_depth_m),
                             "sample_spacing_m": num(setup.sample_spacing_m),
                             "vehicle_radius_m": num(setup.vehicle_radius_m)}

@@ -63,6 +63,7 @@ OPTIONAL_KEYS: dict[str, list[str]] = {
             "ahead_m", "surge_m", "tilt_deg", "pitch_deg", "azimuth_deg", "from_m", "to_m"],
     "discretise": ["ramp_s", "sample_rate_hz", "max_plateau_s", "max_path_deviation_m"],
     "bulb": ["sample_spacing_m", "radius_m", "length_m", "clearance_margin_m", "min_depth_m",
+             "hull_standoff_m",
              "heading_deg"],
     "camera": ["fov_deg", "range_m"],
     "vehicle": ["mass_kg", "weight_n", "buoyancy_n", "inertia_kg_m2", "drag"],

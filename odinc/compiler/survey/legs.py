@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING, Literal, TypedDict
 import numpy as np
 
 from odinc._numeric import wrap_angle_float
-from odinc._record import Record, record
 from odinc.compiler.legs import (
     OutOfBounds,
     ParallelLeg,
@@ -27,10 +26,16 @@ from odinc.compiler.legs import (
     SettleLeg,
     TranslateLeg,
 )
+from odinc.compiler.survey.frame import (
+    EARTH_UP,
+    BulbFrame,
+    SurveySetup,
+    check_station,
+    no_station_problem,
+    snap,
+)
 from odinc.compiler.survey.geometric import BulbSurveyLeg, FrontArcLeg, PassLeg, SideTransectsLeg
 from odinc.errors import MissionError, Problem
-from odinc.model.bulb import ODIN_RADIUS_M, Bulb
-from odinc.model.camera import Camera
 from odinc.model.kinematics import euler_from_rotation, rotation_from_euler
 
 if TYPE_CHECKING:
@@ -46,96 +51,6 @@ MIN_MOTION_S = 1.0
 
 _AT_STATION_M = 1e-6
 _AT_ATTITUDE_RAD = 1e-9
-#: Earth up, û = (0, 0, −1) (earth z is down).
-EARTH_UP = np.array([0.0, 0.0, -1.0])
-
-
-def _snap(v: np.ndarray, tol: float = 1e-12) -> np.ndarray:
-    """``v`` with components smaller than ``tol`` set to zero (rounding of cos/sin)."""
-    v = np.array(v, dtype=float)
-    v[np.abs(v) < tol] = 0.0
-    return v
-
-
-@record
-class SurveySetup(Record):
-    """The resolved ``bulb:`` and ``camera:`` sections of a mission (SI units).
-
-    Attributes
-    ----------
-    bulb : Bulb
-    camera : Camera
-    clearance_margin_m : float
-        Smallest allowed gap between ODIN's hull and the ship (the bulb and its hull plane), m.
-    min_depth_m : float
-        Shallowest depth of the vehicle's centre that geometric legs plan, m.
-    sample_spacing_m : float
-        Surface sample size for coverage, m.
-    vehicle_radius_m : float
-        ODIN's hull radius (Table 1: diameter 0.64 m).
-    hull_allowance_m : float
-        Room left beyond the margin from the hull plane: with the shooting fit, its
-        ``discretise.max_path_deviation_m`` (at the margin alone the full survey flew 1.7 mm in).
-    """
-
-    bulb: Bulb
-    camera: Camera
-    clearance_margin_m: float
-    min_depth_m: float
-    sample_spacing_m: float
-    vehicle_radius_m: float = ODIN_RADIUS_M
-    hull_allowance_m: float = 0.0
-
-
-# --- geometry of the bulb frame ------------------------------------------------------------
-@record
-class BulbFrame(Record):
-    """Stations, heights and limits of one bulb (see docs/design/compiler.md)."""
-
-    setup: SurveySetup
-
-    @property
-    def bulb(self) -> Bulb:
-        return self.setup.bulb
-
-    @property
-    def r(self) -> float:
-        return self.bulb.radius_m
-
-    @property
-    def R(self) -> float:  # ODIN's radius: the textbook symbol
-        return self.setup.vehicle_radius_m
-
-    @property
-    def axis(self) -> np.ndarray:
-        """â with rounding noise (cos π/2 ≈ 6e-17) snapped to zero, (3,)."""
-        return _snap(self.bulb.axis)
-
-    @property
-    def side(self) -> np.ndarray:
-        """v̂ = â × û, the ship's starboard, (3,)."""
-        return _snap(np.cross(self.bulb.axis, EARTH_UP))
-
-    @property
-    def face_yaw(self) -> float:
-        """The yaw at which body x points along −â, at the bulb from ahead of it."""
-        return wrap_angle_float(self.bulb.heading_rad + math.pi)
-
-    @property
-    def s_max(self) -> float:
-        """Last station a vehicle may occupy: its hull margin + allowance ahead of the hull."""
-        return (self.r + self.bulb.length_m - self.R - self.setup.clearance_margin_m
-                - self.setup.hull_allowance_m)
-
-    @property
-    def h_limit(self) -> float:
-        """Highest height above the axis allowed by ``min_depth_m``, m."""
-        return float(self.bulb.nose_m[2]) - self.setup.min_depth_m
-
-    def at(self, station_m: float, height_m: float, starboard_m: float = 0.0) -> np.ndarray:
-        """Earth point c + (r − s) â + h û + y v̂, (3,)."""
-        return (self.bulb.nose_m + (self.r - station_m) * self.axis + height_m * EARTH_UP
-                + starboard_m * self.side)
 
 
 def _vector(v: np.ndarray) -> tuple[float, float, float]:
@@ -216,7 +131,7 @@ class _Builder:
         self.attitude = np.array([0.0, 0.0, wrap_angle_float(self.attitude[2] + delta)])
 
     def move(self, target: np.ndarray, what: str, duration_s: float | None = None) -> None:
-        delta = _snap(np.asarray(target, dtype=float) - self.position)
+        delta = snap(np.asarray(target, dtype=float) - self.position)
         length = float(np.linalg.norm(delta))
         if length <= _AT_STATION_M:
             return
@@ -287,15 +202,6 @@ def _front_arc(b: _Builder, f: BulbFrame, path: tuple, *, standoff_m: float, ahe
     heave = (end_h - start_h) * EARTH_UP
     duration = duration_s if duration_s is not None else max(abs(end_h - start_h) / b.speed, MIN_MOTION_S)
     b.arc(heave, surge_m * f.axis, duration, "arc")
-
-
-def _check_station(f: BulbFrame, where: tuple, station_m: float) -> None:
-    """Raise at field path ``where`` when a station is aft of the last allowed one."""
-    if station_m > f.s_max + 1e-12:
-        raise MissionError(Problem(where, (
-            f"station {station_m:g} m aft of the tip is too far aft: at most r + L − R − margin − "
-            f"max_path_deviation_m = {f.r:g} + {f.bulb.length_m:g} − {f.R:g} − "
-            f"{f.setup.clearance_margin_m:g} − {f.setup.hull_allowance_m:g} = {f.s_max:.4g} m")))
 
 
 def _auto_tilt(f: BulbFrame, path: tuple, radial: np.ndarray, rho: float) -> float:
@@ -381,8 +287,8 @@ def _pass(b: _Builder, f: BulbFrame, path: tuple, *, top: bool, standoff_m: floa
             f"the pass would run at depth {depth:.3f} m, shallower than bulb.min_depth_m = "
             f"{f.setup.min_depth_m:g} m{why} (the bulb's top is {float(f.bulb.nose_m[2]) - f.r:g} m "
             f"deep; the pass is r + R + standoff_m = {rho:.3g} m from the axis): {hint}")))
-    _check_station(f, path + (from_key,), from_m)
-    _check_station(f, path + (to_key,), to_m)
+    check_station(f, path + (from_key,), from_m)
+    check_station(f, path + (to_key,), to_m)
     tilt = _auto_tilt(f, path, radial, rho) if tilt_deg == "auto" else math.radians(tilt_deg)
     look = -math.cos(tilt) * f.axis - math.sin(tilt) * radial
     pitch, yaw = _attitude_looking(look)
@@ -465,7 +371,7 @@ def _side_transects(b: _Builder, f: BulbFrame, path: tuple, leg: SideTransectsLe
     to the tip, around the front of the nose, then port from the tip to the hull."""
     if leg.stations_m is not None:
         for i, station in enumerate(leg.stations_m):
-            _check_station(f, path + ("stations_m", i), station)
+            check_station(f, path + ("stations_m", i), station)
         stations = sorted(leg.stations_m)
     else:
         stations = _auto_stations(f, path, leg.standoff_m, leg.spacing_m)
@@ -567,12 +473,9 @@ def expand_survey_leg(leg, path: tuple, setup: SurveySetup, profile: str,
         A primitive leg out of the format's bounds (the first made).
     """
     f = BulbFrame(setup)
-    if f.s_max < 0.0 <= f.s_max + setup.hull_allowance_m:  # the allowance leaves no station
-        raise MissionError(Problem(("discretise", "max_path_deviation_m"), (
-            f"{setup.hull_allowance_m:g} m leaves no station for {leg.kind}: its legs keep "
-            f"ODIN's hull the margin and this ahead of the hull plane, and the last station would "
-            f"be {-f.s_max:.3g} m ahead of the tip; allowed: at most "
-            f"{f.s_max + setup.hull_allowance_m:.4g} m with this bulb")))
+    problem = no_station_problem(f, leg.kind)
+    if problem is not None:
+        raise MissionError(problem)
     b = _Builder(leg.name or leg.kind, leg, profile, rotation, position_m, check)
     if isinstance(leg, FrontArcLeg):
         _front_arc(b, f, path, standoff_m=leg.standoff_m, ahead_m=leg.ahead_m, surge_m=leg.surge_m,
