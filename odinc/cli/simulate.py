@@ -30,7 +30,12 @@ from odinc.cli.options import (
 from odinc.cli.outputs import write_failure
 from odinc.cli.text import echo, wrote_line
 from odinc.cli.usage import OptionError
-from odinc.cli.verdicts import contact_line, monte_carlo_contact, tolerance_failures
+from odinc.cli.verdicts import (
+    accepted_line,
+    contact_line,
+    monte_carlo_contact,
+    tolerance_failures,
+)
 from odinc.errors import WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
@@ -168,6 +173,20 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
     return MonteCarloSpread(**values)
 
 
+def _check_still_water_start(perturbation: "Perturbation", spread) -> None:
+    """``--start-over-ground`` needs a current: in still water at rest in the water is at rest
+    over the ground, and the option would be accepted and change nothing (found by an
+    attack). A current is ``--current-m-s`` or a Monte Carlo's drawn one."""
+    if not perturbation.start_over_ground:
+        return
+    drawn = spread is not None and spread.current_sd_m_s > 0.0
+    if drawn or bool(perturbation.current_earth_m_s.any()):
+        return
+    raise OptionError("--start-over-ground", "only in a current (--current-m-s, or a Monte "
+                      "Carlo whose --uncertainty or --mc-current-sd-m-s draws one): in still "
+                      "water the vehicle at rest in the water is at rest over the ground")
+
+
 def _refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) -> None:
     """``--yaw-pd`` holds the start yaw, the yaw loop (from ``source``) tracks the
     reference's: together they fight over a turning mission's yaw (a 45° turn ended 35° off
@@ -199,6 +218,10 @@ def _check_yaw_pd_gains(gains, model) -> None:
         return
     from odinc.integrate.controls import yaw_pd_gain_ceilings
 
+    if not any(gains):  # the loop would do nothing while the report said it was on
+        echo("odinc: --yaw-pd: kp = kd = 0 holds nothing; give a gain, or leave the option out",
+             err=True)
+        raise typer.Exit(2)
     inertia = float(model.inertia_kg_m2[2])
     for name, gain, ceiling, unit in zip(("kp", "kd"), gains, yaw_pd_gain_ceilings(inertia),
                                          ("N m/rad", "N m s/rad")):
@@ -238,6 +261,7 @@ def simulate_options(
     monte_carlo: int | None, seed: int | None, spreads: dict[str, float | None],
     mc_csv: Path | None, workers: int, executor: str | None = None, uncertainty: str | None = None,
     start_over_ground: bool = False, max_contact_probability: float | None = None,
+    allow_contact: bool = False,
 ) -> SimulateOptions:
     """The options of ``odinc simulate``, checked in the order they are reported.
 
@@ -266,6 +290,14 @@ def simulate_options(
         check_range("--max-contact-probability", max_contact_probability, 0.0, 1.0)
         if monte_carlo is None:
             raise OptionError("--max-contact-probability", "only with --monte-carlo N")
+        if max_contact_probability == 0.0:
+            raise OptionError("--max-contact-probability", "expected P above 0: no number of "
+                              "runs bounds the contact probability at 0 (without the option "
+                              "every contact run is refused)")
+        if allow_contact:
+            raise OptionError("--max-contact-probability", "not with --allow-contact, which "
+                              "accepts every contact: give one of them")
+    _check_still_water_start(perturbation, spread)
     workers, address = parallel_options(workers, executor)
     _check_outputs(mission, {"--plot": plot, "--csv": csv_file, "--mc-csv": mc_csv})
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
@@ -393,6 +425,7 @@ def simulate_command(
                  "yaw_sd_rad": mc_yaw_sd_deg, "current_sd_m_s": mc_current_sd_m_s},
         mc_csv=mc_csv, workers=workers, executor=executor, uncertainty=None if uncertainty is None else uncertainty.value,
         start_over_ground=start_over_ground, max_contact_probability=max_contact_probability,
+        allow_contact=allow_contact,
     )
     loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
     _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback")
@@ -440,12 +473,9 @@ def simulate_command(
 
         flight = dataclasses.replace(flight, notes=flight.notes + (UNFITTED_NOTE,))
     contact = contact_line(flight)
-    if contact is not None and not allow_contact and mc is None:
-        echo(f"{loaded.source.file}: {name}: {contact}; --allow-contact writes the "
-                   "report anyway", err=True)
-        raise typer.Exit(1)
     verdict = None if mc is None else monte_carlo_verdict(mc)
     mc_contact = monte_carlo_contact(mc, opts.max_contact_probability)
+    accepted = accepted_line(mc, opts.max_contact_probability) if mc_contact is None else None
     failures = tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
 
     def report(files) -> None:
@@ -459,17 +489,21 @@ def simulate_command(
             echo(monte_carlo_text(mc), nl=False)
         if verdict is not None:
             echo(verdict + "\n", nl=False)
+        if accepted is not None and contact is None:
+            echo(accepted + "\n", nl=False)
         for path in files:
             echo(wrote_line(path))
 
-    if mc is not None and (mc_contact is not None or contact is not None) and not allow_contact:
+    if (mc_contact is not None or contact is not None) and not allow_contact:
         # The report is printed (its contacts are what it is for), the files are not
         # written; the tolerance is judged as always (the JSON said "passed" here). A
-        # nominal flight in contact refuses it too, after its runs.
+        # nominal flight in contact refuses it too, after its runs; a single flight alike.
+        # --allow-contact is not for a Monte Carlo judged by --max-contact-probability.
+        allow = "" if opts.max_contact_probability is not None else \
+            "; --allow-contact writes the report anyway"
         for line in (contact, mc_contact):
             if line is not None:
-                echo(f"{loaded.source.file}: {name}: {line}; --allow-contact writes the "
-                     "report anyway", err=True)
+                echo(f"{loaded.source.file}: {name}: {line}{allow}", err=True)
         report([])
         for line in failures:
             echo(f"{name}: {line}", err=True)

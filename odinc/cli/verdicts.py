@@ -24,13 +24,44 @@ def contact_line(flight: "Flight") -> str | None:
             f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
 
 
+def runs_without_contact(limit: float, confidence: float = 0.95) -> int:
+    """The fewest runs that, all without contact, bound the contact probability at ``limit``
+    (0 < limit ≤ 1): the one-sided Clopper–Pearson bound of 0 in N is 1 − (1 − c)^(1/N), at
+    most P from N ≥ ln(1 − c) / ln(1 − P)."""
+    import math
+
+    if limit >= 1.0:
+        return 1
+    n = math.ceil(math.log(1.0 - confidence) / math.log1p(-limit))
+    from odinc.flight.montecarlo import clopper_pearson_upper
+
+    while n > 1 and clopper_pearson_upper(0, n - 1) <= limit:  # the float rounding either way
+        n -= 1
+    while clopper_pearson_upper(0, n) > limit:
+        n += 1
+    return n
+
+
 def monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> str | None:
     """Why the Monte Carlo's contacts fail the command (None when they do not): any run
-    closer than the margin, unless ``--max-contact-probability`` P bounds them."""
-    if mc is None or not mc.contact_runs:
+    closer than the margin, unless ``--max-contact-probability`` P bounds them; and with P,
+    a bound above P even without a contact run (too few runs to show P: found by an attack,
+    the command said clear with a bound 139 times the P asked for)."""
+    if mc is None or mc.contact_runs is None or (not mc.contact_runs and limit is None):
         return None
     bound = mc.contact_probability_upper95
     assert bound is not None
+    if not mc.contact_runs:
+        assert limit is not None  # no contact and no limit returned above
+        if bound <= limit:
+            return None
+        from odinc.report.numtext import over
+
+        shown, given = over(bound, limit)
+        return (f"no Monte-Carlo run of {mc.runs} flies closer to the bulb or the ship's hull "
+                f"than clearance_margin_m = {mc.clearance_margin_m:g} m, but the 95 % upper "
+                f"bound {shown} on the contact probability exceeds --max-contact-probability "
+                f"{given}: {runs_without_contact(limit)} runs without contact would show it")
     if limit is not None and bound <= limit:
         return None
     if limit is not None:
@@ -70,3 +101,11 @@ def tolerance_failures(flight, mc, tolerance_m, tolerance_deg) -> list[str]:
         out.append(f"{what} attitude error {shown} deg exceeds --tolerance-deg {given}")
     return out
 
+
+def accepted_line(mc: "MonteCarloFlight | None", limit: float | None) -> str | None:
+    """The line that says ``--max-contact-probability`` P accepted the Monte Carlo (its bound
+    at most P; only called when :func:`monte_carlo_contact` passes), or None without P."""
+    if mc is None or limit is None or mc.contact_probability_upper95 is None:
+        return None
+    return (f"accepted: the 95 % upper bound {mc.contact_probability_upper95:.4g} on the "
+            f"contact probability is within --max-contact-probability {limit:g}")

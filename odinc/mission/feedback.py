@@ -107,7 +107,11 @@ def stability_problem(kp: float, kd: float, rate_hz: float, rigid: float) -> str
     b = k_d T/m the characteristic polynomial is λ² − (2 − a/2 − b) λ + (1 − b + a/2), and
     Jury's conditions give stability iff a/2 < b < 2 (for a > 0), i.e. k_p T/2 < k_d < 2m/T.
     m is the rigid mass or inertia alone (the Monte Carlo may draw the added mass down to
-    nothing), so the added mass is the margin."""
+    nothing), so the added mass is the margin. Both gains 0 is refused too: the loop would
+    add nothing while the report said it was on (found by an attack)."""
+    if kp == 0.0 and kd == 0.0:
+        return ("kp = kd = 0: the loop would add nothing while it is reported on; give its "
+                "gains (or neither, for the provisional design), or leave it out of the loops")
     t = 1.0 / rate_hz
     if kd * t >= 2.0 * rigid:
         return (f"kd = {kd:g} with a measurement every {t:g} s makes the sampled loop unstable: "

@@ -67,6 +67,16 @@ def _mission(tmp_path: Path, feedback: str) -> Path:
     (["--allow-contact"], "--allow-contact: only for a mission with a bulb: example1-surge has none"),
     (["--monte-carlo", "2", "--max-contact-probability", "0.1"],
      "--max-contact-probability: only for a mission with a bulb"),
+    # Accepted and doing nothing (found by an attack): P = 0 no runs can show, P beside
+    # --allow-contact (which accepts every contact), the start over the ground in still water.
+    (["--monte-carlo", "2", "--max-contact-probability", "0"],
+     "--max-contact-probability: expected P above 0"),
+    (["--monte-carlo", "2", "--max-contact-probability", "0.1", "--allow-contact"],
+     "--max-contact-probability: not with --allow-contact"),
+    (["--start-over-ground"], "--start-over-ground: only in a current"),
+    (["--start-over-ground", "--monte-carlo", "2", "--mc-current-sd-m-s", "0"],
+     "--start-over-ground: only in a current"),
+    (["--yaw-pd", "0,0"], "--yaw-pd: kp = kd = 0 holds nothing"),
 ])
 def test_bad_options_exit_2_and_write_nothing(tmp_path, args, message):
     csv = tmp_path / "out.csv"
@@ -457,3 +467,20 @@ def test_a_continuous_flight_flies_the_plan_of_the_fit_where_the_plan_depends_on
     assert continuous["plan_duration_s"] == fitted["plan_duration_s"] == pytest.approx(10.52,
                                                                                      abs=0.01)
     assert UNFITTED_NOTE not in continuous["notes"]
+
+
+def test_a_loop_with_both_gains_zero_is_refused_at_its_key(tmp_path):
+    """kp = kd = 0 adds nothing while the report says the loop is on (found by an attack:
+    the depth loop's final error was the open loop's, 2.179 m)."""
+    path = _mission(tmp_path, "  loops: [depth]\n  depth: {kp_n_per_m: 0, kd_n_s_per_m: 0}\n")
+    r = invoke(path)
+    assert r.exit_code == 2
+    assert "feedback.depth: kp = kd = 0: the loop would add nothing" in unwrapped(r.output)
+
+
+def test_the_start_over_the_ground_is_taken_in_a_current_or_a_drawn_one(tmp_path):
+    """In a current (given, or drawn by a Monte Carlo's preset) the option is accepted."""
+    for extra in (["--current-m-s", "0.1,0,0"], ["--monte-carlo", "2", "--seed", "1"]):
+        r = invoke(SURGE, "--start-over-ground", *extra, "--format", "json")
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.output)["start"] == "at rest over the ground"

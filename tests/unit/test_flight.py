@@ -312,8 +312,10 @@ legs:
 def test_flown_contact_with_the_bulb_is_exit_1_unless_allowed(tmp_path):
     """Example 1's surge aimed at the pool bulb: the plan ends 0.18 m from it (margin
     0.1 m), but the Eq. 18 schedule, flown, overshoots by 0.35 m (Table 2's drift) and the
-    hull overlaps the bulb. simulate says when and by how much, exit 1, writes nothing;
-    --allow-contact writes the report and warns. The shooting schedule keeps the margin."""
+    hull overlaps the bulb. simulate says when and by how much, exit 1, writes nothing but
+    the report on stdout (as a Monte Carlo refused for its contacts does; it printed nothing,
+    found by an attack); --allow-contact writes the report and warns. The shooting schedule
+    keeps the margin."""
     path = tmp_path / "c.yaml"
     path.write_text(CONTACT)
     csv_file = tmp_path / "flight.csv"
@@ -321,6 +323,9 @@ def test_flown_contact_with_the_bulb_is_exit_1_unless_allowed(tmp_path):
     assert bad.exit_code == 1
     assert "the flown (pwc) path overlaps the bulb by 0.169 m at t = 32.7 s" in bad.stderr
     assert not csv_file.exists()
+    assert "final error" in bad.stdout and "wrote" not in bad.stdout
+    refused = json.loads(invoke(path, "--format", "json").stdout)
+    assert refused["flown_clearance_min_m"] == pytest.approx(-0.169, abs=1 * MM)
     allowed = invoke(path, "--allow-contact", "--csv", csv_file, "--format", "json")
     assert allowed.exit_code == 0 and csv_file.exists()
     data = json.loads(allowed.stdout)

@@ -8,8 +8,16 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
-from odinc.cli.verdicts import contact_line, monte_carlo_contact, tolerance_failures
+from odinc.cli.verdicts import (
+    accepted_line,
+    contact_line,
+    monte_carlo_contact,
+    runs_without_contact,
+    tolerance_failures,
+)
+from odinc.flight.montecarlo import clopper_pearson_upper
 
 
 def _flown(**survey):
@@ -78,3 +86,27 @@ def test_a_refusal_prints_the_figure_above_the_limit_it_exceeds():
     flight = SimpleNamespace(final_position_error_m=0.30000004, final_attitude_error_rad=0.0)
     assert tolerance_failures(flight, None, 0.3, None) == [
         "final position error 0.30000004 m exceeds --tolerance-m 0.3"]
+
+
+def test_a_limit_the_runs_cannot_show_fails_without_a_contact_run():
+    """With --max-contact-probability P and no contact run, the bound of 0 in N runs is
+    1 − 0.05^(1/N) (0.1391 for 20): above P the command fails, naming the runs that would
+    show P, ln 0.05 / ln(1 − P) rounded up (2995 for 0.001; found by an attack: 20 runs said
+    clear against P = 0.001). Accepted, the line says so."""
+    mc = SimpleNamespace(contact_runs=0, runs=20, clearance_margin_m=0.1,
+                         contact_probability_upper95=clopper_pearson_upper(0, 20))
+    assert mc.contact_probability_upper95 == pytest.approx(1.0 - 0.05 ** (1 / 20), abs=1e-12)
+    assert monte_carlo_contact(mc, 0.2) is None
+    assert accepted_line(mc, 0.2) == ("accepted: the 95 % upper bound 0.1391 on the contact "
+                                      "probability is within --max-contact-probability 0.2")
+    assert accepted_line(mc, None) is None
+    line = monte_carlo_contact(mc, 0.001)
+    assert line == ("no Monte-Carlo run of 20 flies closer to the bulb or the ship's hull than "
+                    "clearance_margin_m = 0.1 m, but the 95 % upper bound 0.1391 on the contact "
+                    "probability exceeds --max-contact-probability 0.001: 2995 runs without "
+                    "contact would show it")
+    for p in (0.001, 0.0149, 0.05, 0.5, 0.9, 1e-6):
+        n = runs_without_contact(p)
+        assert n == math.ceil(math.log(0.05) / math.log(1 - p))
+        assert clopper_pearson_upper(0, n) <= p < clopper_pearson_upper(0, n - 1)
+    assert runs_without_contact(1.0) == 1
