@@ -207,6 +207,29 @@ def test_settles_that_strayed_are_brought_within_the_limit_by_the_repair_pass(at
     assert abs(dev.max() - recorded.max()) <= 2 * MM + resolution
 
 
+def test_a_two_minute_hold_that_strayed_is_brought_within_the_limit_by_the_repair_pass():
+    """A 120 s hold at 3 m: the ramp into it leaves ODIN (1.3 N of net buoyancy) rising at
+    about 3 mm/s, which the quadratic drag barely damps at rest, and the fit that reaches
+    the end alone let it rise 55.7 mm and come back (an attack found the mission refused;
+    the repair pass then took legs of at most 24 plateaus). Repaired, it is within the
+    5 cm limit (4.3 mm when measured), its end within 1 mm, 0.05°, 1 mm/s, and scipy's
+    independent flight agrees with the recorded deviation."""
+    hold = {"odinc": 1, "vehicle": "odin", "start": {"position_m": [0, 0, 3]},
+            "discretise": {"method": "shooting", "max_path_deviation_m": 1.0},
+            "legs": [{"kind": "hold", "duration_s": 120}]}
+    unrepaired = _compiled(hold).shooting.path_deviation_m
+    assert unrepaired.max() > DEVIATION_M
+    hold["discretise"]["max_path_deviation_m"] = DEVIATION_M
+    compiled = _compiled(hold)
+    assert_leg_ends(compiled)
+    recorded = compiled.shooting.path_deviation_m
+    assert recorded.max() <= DEVIATION_M / 2
+    _, flown = scipy_positions(compiled)
+    dev, resolution = path_deviation(planned_path(compiled.plan), flown)
+    assert dev.max() <= DEVIATION_M
+    assert abs(dev.max() - recorded.max()) <= 2 * MM + resolution
+
+
 STRAYING = """\
 odinc: 1
 name: straying

@@ -57,10 +57,10 @@ def _compile_a_1200_s_hold(directory: Path):
 @pytest.mark.beside(job=_compile_a_1200_s_hold)  # 3 s of CPU: beside the other tests
 def test_a_1200_s_hold_compiles_in_bounded_memory(beside):
     """Compiled in a subprocess limited to 400 MB of address space (949 MB of RSS before
-    the fix); the leg ends are met, as for every fit. The hold strays more than 5 cm
-    from its point mid-leg (the entry ramp's kick, barely damped at rest: holds are not
-    tracked, and one of more than 24 plateaus not even by the repair pass), hence
-    --allow-deviation; docs/design/shooting.md says so."""
+    the fix); the leg ends are met, as for every fit. The hold strayed more than 5 cm
+    from its point mid-leg (the entry ramp's kick, barely damped at rest) until the repair
+    pass took holds this long (tests/paper/test_tracking.py); --allow-deviation, so that
+    the memory is what is tested here."""
     r, directory = beside
     assert r.returncode == 0, r.stderr
     assert (directory / "out" / "hold.upload.csv").is_file()

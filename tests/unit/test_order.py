@@ -387,3 +387,18 @@ def _spy_fit(monkeypatch) -> dict:
         solve_legs(fit, *args, **kwargs)
     monkeypatch.setattr(fit_module, "solve_legs", spy)
     return seen
+
+
+def test_the_repair_takes_legs_up_to_a_20_min_holds_work():
+    """The repair pass tracks a leg whose duration times its 6 P + 1 columns is at most a
+    20 min hold's with 64 plateaus (1200 s × 385): a 2 min hold of 60 plateaus (120 × 361)
+    and the 20 min hold itself are taken, a 1 h hold of 64 plateaus (3600 × 385) is not."""
+    from odinc.compiler.shooting.order import REPAIR_WORK_S, repair_work_s
+
+    def leg(duration_s: float, plateaus: int) -> SimpleNamespace:
+        return SimpleNamespace(t0_s=10.0, t1_s=10.0 + duration_s, plateaus=np.arange(plateaus))
+
+    assert repair_work_s(leg(120.0, 60)) == 120.0 * 361
+    assert repair_work_s(leg(120.0, 60)) <= REPAIR_WORK_S
+    assert repair_work_s(leg(1200.0, 64)) <= REPAIR_WORK_S
+    assert repair_work_s(leg(3600.0, 64)) > REPAIR_WORK_S

@@ -45,12 +45,17 @@ MAX_RETRY_SPLITS = 2
 FIRST_AIM_M = 1e-3
 #: Runs of a chunk's first tracking round at most (a chunk is one job of the pool).
 CHUNK_RUNS = 600
-#: The repair pass takes a leg over the deviation limit whose tracking Jacobian flies at most
-#: this many runs (6 P + 1: 24 plateaus, legs up to about a minute). Beyond it a round costs
-#: more than a short mission's whole fit, and the long legs over the limit are holds whose
-#: entry ramp kicks them, barely damped at rest: a 20 min hold compiled in 10.7 s instead of
-#: 3.0 s and strayed 118 mm instead of 128 mm.
-REPAIR_RUNS = 150
+#: The repair pass takes a leg over the deviation limit whose tracking carries at most this
+#: much (column-seconds: the leg's duration times its 6 P + 1 columns of the variational
+#: equations): a 20 min hold's, 1200 s with 64 plateaus (`MAX_LEG_PLATEAUS`). The long legs
+#: over the limit are holds whose entry ramp kicks them, barely damped at rest: an attack
+#: found a two-minute hold refused (55.7 mm) when the bound was 150 columns (24 plateaus),
+#: set when the tracking flew forward differences. Repaired (CPU of the compile, before →
+#: after): 120 s 55.7 → 4.3 mm (0.40 → 0.86 s), 300 s 107 → 9.8 mm (0.61 → 1.56 s), 600 s
+#: 124 → 8.7 mm (0.88 → 4.0 s), 1200 s 140 → 7.7 mm (1.8 → 4.9 s). A 1 h hold is left
+#: alone: its repair took 13.9 s for 134 → 126 mm in the pass's six steps (20 s and 9.4 mm
+#: with 14), past issue #25's 10 s for it.
+REPAIR_WORK_S = 1200.0 * (6 * 64 + 1)
 
 
 def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
@@ -346,6 +351,12 @@ def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, 
             f"the {max_iterations} Gauss–Newton steps ran out"))
 
 
+def repair_work_s(leg) -> float:
+    """What the repair's tracking of ``leg`` carries, column-seconds: its duration times the
+    6 P + 1 columns of its variational equations (:data:`REPAIR_WORK_S`)."""
+    return float(leg.t1_s - leg.t0_s) * (6 * leg.plateaus.size + 1)
+
+
 def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
                       deviation: np.ndarray, limit_m: float, max_iterations: int,
                       required: Tolerance, pool: JobPool) -> np.ndarray:
@@ -353,7 +364,7 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
     (``discretise.max_path_deviation_m``) tracked once more, turns on the spot, holds and
     settles among them (the first pass leaves those alone: their ends hold the pose, and a
     tracked last plateau pushes the next leg), if their tracking is small
-    (:data:`REPAIR_RUNS`), until they are within half the limit at every checkpoint (or
+    (:data:`REPAIR_WORK_S`), until they are within half the limit at every checkpoint (or
     1 cm, the first pass's aim, if that is nearer), and every leg from the first of them on
     reached again in order. Kept only if the largest deviation falls and no leg within the
     limit goes over it; ``fit.values``, ``fit.final`` and ``fit.attitude`` are then the
@@ -368,7 +379,7 @@ def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
         return deviation
     aim = settings.aim
     legs = [fit.legs[i] for i in over if aim.scaled(fit.final[:, i])[0] <= 1.0
-            and 6 * fit.legs[i].plateaus.size + 1 <= REPAIR_RUNS]
+            and repair_work_s(fit.legs[i]) <= REPAIR_WORK_S]
     if not legs:
         return deviation
     tracked = track_legs(settings.model, fit.plan, fit.layout, legs, fit.values,
