@@ -46,23 +46,18 @@ PATH_PARAMETERS = frozenset({"mission", "missions", "manifest", "out_dir", "plot
                              "csv_file", "mc_csv"})
 
 
-def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
-    """The first path parameter given an empty value in the command line ``args``, and how
-    it was spelled (``-o``, ``--csv``, ``MISSION``), or None.
-
-    Typer makes ``Path("")`` of an empty value, which is ``.``: ``-o "$OUT"`` with ``OUT``
-    unset would write into the current directory, ``--csv ''`` would name it. The scan
-    follows click's parsing: an option that takes a value consumes the next word unless
-    given as ``--opt=VALUE`` (or ``-oVALUE``); every other word is an argument, every word
-    after ``--`` too."""
-    takes_value, arguments = {}, [p for p in params if p.param_type_name == "argument"]
-    known = {"--help"}
+def _scanned(params: list, args: list[str]):
+    """The command line ``args`` as click parses it: ``(param, spelled, value)`` for each
+    option given (``value`` None for a flag, "-" for a value missing at the end), ``(None,
+    "", word)`` for each argument word; stops at an unknown option (click names it, and it
+    may take the next word). An option that takes a value consumes the next word unless
+    given as ``--opt=VALUE`` (or ``-oVALUE``); every word after ``--`` is an argument."""
+    takes_value: dict[str, Any] = {}
+    flags: dict[str, Any] = {}
     for param in params:
         if param.param_type_name == "option":
-            known.update((*param.opts, *param.secondary_opts))
-            if not getattr(param, "is_flag", False):
-                for opt in (*param.opts, *param.secondary_opts):
-                    takes_value[opt] = param
+            for opt in (*param.opts, *param.secondary_opts):
+                (flags if getattr(param, "is_flag", False) else takes_value)[opt] = param
     words, i, options_end = list(args), 0, False
     while i < len(words):
         word = words[i]
@@ -73,17 +68,51 @@ def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
             param = takes_value.get(name)
             if param is None and not word.startswith("--") and word[:2] in takes_value:
                 param, name, eq, value = takes_value[word[:2]], word[:2], "=", word[2:]
-            if param is None and name not in known and word[:2] not in known:
-                return None  # an unknown option: click names it (it may take the next word)
-            if param is not None:
+            if param is None:
+                flag = flags.get(name)
+                if flag is None:
+                    return  # --help, or an unknown option
+                yield flag, name, None
+            else:
                 if not eq:
                     i += 1
                     value = words[i] if i < len(words) else "-"  # missing: click's to say
-                if value == "" and param.name in PATH_PARAMETERS:
-                    return param, name
-        elif word == "" and arguments and arguments[0].name in PATH_PARAMETERS:
-            return arguments[0], _argument_name(arguments[0])
+                yield param, name, value
+        else:
+            yield None, "", word
         i += 1
+
+
+def empty_path(params: list, args: list[str]) -> tuple[Any, str] | None:
+    """The first path parameter given an empty value in the command line ``args``, and how
+    it was spelled (``-o``, ``--csv``, ``MISSION``), or None.
+
+    Typer makes ``Path("")`` of an empty value, which is ``.``: ``-o "$OUT"`` with ``OUT``
+    unset would write into the current directory, ``--csv ''`` would name it
+    (:func:`_scanned` follows click's parsing)."""
+    arguments = [p for p in params if p.param_type_name == "argument"]
+    for param, spelled, value in _scanned(params, args):
+        if param is None:
+            if value == "" and arguments and arguments[0].name in PATH_PARAMETERS:
+                return arguments[0], _argument_name(arguments[0])
+        elif value == "" and param.name in PATH_PARAMETERS:
+            return param, spelled
+    return None
+
+
+def repeated_option(params: list, args: list[str]) -> tuple[Any, str, str, str] | None:
+    """The first option that takes one value and is given twice in ``args`` (click keeps the
+    last and drops the first silently: ``--csv a.csv --csv b.csv`` wrote b.csv alone, and
+    ``--feedback depth --feedback yaw`` flew the yaw loop alone; found by an attack), as
+    ``(param, spelled, first value, second value)``, or None. A repeated flag says the same
+    thing twice and is let be."""
+    seen: dict[str, str] = {}
+    for param, spelled, value in _scanned(params, args):
+        if param is None or value is None or getattr(param, "multiple", False):
+            continue
+        if param.name in seen:
+            return param, spelled, seen[param.name], value
+        seen[param.name] = value
     return None
 
 
@@ -101,6 +130,14 @@ class OdincCommand(TyperCommand):
                        "directory" if param.name == "out_dir" else
                        "an empty file name (an unset variable?)")
             raise click_exceptions.BadParameter(message, ctx=ctx, param=param, param_hint=spelled)
+        repeated = None if "--help" in before_dashes else repeated_option(self.get_params(ctx), args)
+        if repeated is not None:
+            param, spelled, first, second = repeated
+            from odinc.errors import printable
+
+            raise click_exceptions.BadParameter(
+                f"given twice ({printable(repr(first))}, then {printable(repr(second))}); give "
+                "it once", ctx=ctx, param=param, param_hint=spelled)
         return super().parse_args(ctx, args)
 
     def collect_usage_pieces(self, ctx: Any) -> list[str]:

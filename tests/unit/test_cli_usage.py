@@ -224,3 +224,29 @@ def test_help_wins_over_an_empty_path():
     assert r.exit_code == 0 and r.stdout.startswith("Usage: ")
     r = runner.invoke(app, ["check", "--", "", "--help"])
     assert (r.exit_code, r.stderr) == (USAGE_EXIT, f"odinc: MISSION...: {_EMPTY_FILE}\n")
+
+
+@pytest.mark.parametrize("args, line", [
+    (["simulate", EX1, "--feedback", "depth", "--feedback", "yaw"],
+     "odinc: --feedback: given twice ('depth', then 'yaw'); give it once"),
+    (["simulate", EX1, "--csv", "a1.csv", "--csv=a2.csv"],
+     "odinc: --csv: given twice ('a1.csv', then 'a2.csv'); give it once"),
+    (["simulate", EX1, "--current-m-s", "0.1,0,0", "--current-m-s", "0.2,0,0"],
+     "odinc: --current-m-s: given twice ('0.1,0,0', then '0.2,0,0'); give it once"),
+    (["compile", EX1, "-o", "d1", "-o", "d2"],
+     "odinc: --out-dir: given twice ('d1', then 'd2'); give it once"),
+    (["table", EX1, "--format", "csv", "--format", "json"],
+     "odinc: --format: given twice ('csv', then 'json'); give it once"),
+])
+def test_an_option_given_twice_is_refused_not_the_first_value_dropped(args, line, tmp_path,
+                                                                     monkeypatch):
+    """click keeps an option's last value and drops the earlier ones silently: ``--csv
+    a1.csv --csv a2.csv`` wrote a2.csv alone, ``--feedback depth --feedback yaw`` flew the
+    yaw loop alone (found by an attack). A usage error naming both values, nothing
+    written; a repeated flag says the same thing twice and is accepted."""
+    monkeypatch.chdir(tmp_path)
+    r = runner.invoke(app, args)
+    assert (r.exit_code, r.stderr, r.stdout) == (USAGE_EXIT, line + "\n", "")
+    assert list(tmp_path.iterdir()) == []
+    r = runner.invoke(app, ["check", EX1, "--allow-deviation", "--allow-deviation"])
+    assert r.exit_code == 0, r.stderr
