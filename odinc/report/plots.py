@@ -101,7 +101,11 @@ def _surface_line(ax) -> None:
     a path near it shows how near)."""
     lo, hi = ax.get_ylim()
     ax.axhline(0.0, color="tab:cyan", lw=1.0, ls="--", label="surface z = 0", zorder=1)
-    ax.set_ylim(max(lo, hi, 0.0) + 0.05 * abs(hi - lo), min(lo, hi, 0.0) - 0.05 * abs(hi - lo))
+    # The margin is of the span shown, surface included: of the data's alone, a hold at 1.5 m
+    # (a span of millimetres) sat on the frame (found by an attack).
+    top, bottom = min(lo, hi, 0.0), max(lo, hi, 0.0)
+    pad = 0.05 * (bottom - top)
+    ax.set_ylim(bottom + pad, top - pad)
 
 
 def _legend_above(ax) -> None:

@@ -242,3 +242,19 @@ def test_a_matplotlib_users_environment_cannot_fail_a_plot(tmp_path):
         assert r.returncode == 0 and r.stderr == "", r.stderr
         plots.append((tmp_path / name).read_bytes())
     assert plots[0] == plots[1]
+
+
+def test_the_depth_panel_shows_the_surface_and_a_hold_off_the_frame():
+    """A hold at 1.5 m spans millimetres: the panel, widened to show the surface at 0, pads
+    5 % of what it shows (0 .. 1.5 m: 0.075 m), so the trace is off the frame (the pad was
+    5 % of the data's span and the trace sat on the edge; found by an attack)."""
+    from matplotlib.figure import Figure
+
+    ax = Figure().add_subplot()
+    ax.plot([0.0, 10.0], [1.5, 1.5001])
+    ax.invert_yaxis()
+    plots._surface_line(ax)
+    bottom, top = ax.get_ylim()
+    assert top < 0.0 < 1.5001 < bottom
+    assert bottom - 1.5001 >= 0.05 * 1.5 - 1e-3
+    assert -top >= 0.05 * 1.5 - 1e-3
