@@ -1,12 +1,17 @@
 """The on-board loops and the uncertainty of one ``odinc simulate``: ``--feedback``,
 ``--position-fix-hz``, the mission's ``feedback:`` section, ``--uncertainty`` and the
-``--mc-*`` overrides, checked and turned into the simulator's records."""
+``--mc-*`` overrides, checked and turned into the simulator's records; and the refusals of
+the options that would be accepted and do nothing or fight (``--yaw-pd``, the contact
+options without a bulb, ``--start-over-ground`` in still water)."""
 
 # No ``from __future__ import annotations``: see odinc/cli/options.py.
 import math
 from typing import TYPE_CHECKING, Any
 
+import typer
+
 from odinc.cli.options import check_range
+from odinc.cli.text import echo
 from odinc.cli.usage import OptionError
 from odinc.mission.feedback import (
     DEFAULT_NOISE,
@@ -21,6 +26,7 @@ from odinc.mission.feedback import (
 )
 
 if TYPE_CHECKING:
+    from odinc.flight.fly import Perturbation
     from odinc.integrate.feedback import Feedback
 
 
@@ -117,3 +123,60 @@ def feedback_json(feedback: "Feedback | None", sensor_noise: bool) -> dict:
                      {"kp_n_per_m": loop.kp, "kd_n_s_per_m": loop.kd, "rate_hz": loop.rate_hz,
                       "noise_m": noise, "rate_noise_m_s": rate_noise})
     return out
+
+
+def check_still_water_start(perturbation: "Perturbation", spread) -> None:
+    """``--start-over-ground`` needs a current: in still water at rest in the water is at rest
+    over the ground, and the option would be accepted and change nothing (found by an
+    attack). A current is ``--current-m-s`` or a Monte Carlo's drawn one."""
+    if not perturbation.start_over_ground:
+        return
+    drawn = spread is not None and spread.current_sd_m_s > 0.0
+    if drawn or bool(perturbation.current_earth_m_s.any()):
+        return
+    raise OptionError("--start-over-ground", "only in a current (--current-m-s, or a Monte "
+                      "Carlo whose --uncertainty or --mc-current-sd-m-s draws one): in still "
+                      "water the vehicle at rest in the water is at rest over the ground")
+
+
+def refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) -> None:
+    """``--yaw-pd`` holds the start yaw, the yaw loop (from ``source``) tracks the
+    reference's: together they fight over a turning mission's yaw (a 45° turn ended 35° off
+    with exit 0). An OptionError, before the compile when ``--feedback`` asks for the loop."""
+    if yaw_pd is not None and "yaw" in loops:
+        raise OptionError("--yaw-pd", f"not with the yaw loop on ({source}): the two would fight "
+                          "over the yaw of a turning mission; use one")
+
+
+def refuse_contact_options_without_a_bulb(loaded, allow_contact: bool,
+                                           max_contact_probability: float | None) -> None:
+    """``--allow-contact`` and ``--max-contact-probability`` judge contacts with the ship
+    around a bulb: a mission without one has none, and the options would be accepted and do
+    nothing (an OptionError, exit 2, before the compile; found by an attack)."""
+    if loaded.mission.bulb is not None:
+        return
+    for option, given in (("--allow-contact", allow_contact),
+                          ("--max-contact-probability", max_contact_probability is not None)):
+        if given:
+            raise OptionError(option, f"only for a mission with a bulb: {loaded.name} has "
+                              "none, so no flight can come near one")
+
+
+def check_yaw_pd_gains(gains, model) -> None:
+    """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
+    inertia allows (:func:`odinc.integrate.controls.yaw_pd_gain_ceilings`: the loop stays slower
+    than the integrator's stable step at ODIN's 10 Hz control period, 0.1 s)."""
+    if gains is None:
+        return
+    from odinc.integrate.controls import yaw_pd_gain_ceilings
+
+    if not any(gains):  # the loop would do nothing while the report said it was on
+        raise OptionError("--yaw-pd", "kp = kd = 0 holds nothing; give a gain, or leave the "
+                          "option out")
+    inertia = float(model.inertia_kg_m2[2])
+    for name, gain, ceiling, unit in zip(("kp", "kd"), gains, yaw_pd_gain_ceilings(inertia),
+                                         ("N m/rad", "N m s/rad")):
+        if gain > ceiling:  # at most 100 columns: odinc: --yaw-pd: kd 100000 is over 337.5 ...
+            echo(f"odinc: --yaw-pd: {name} {gain:g} is over {ceiling:.4g} {unit}, the ceiling "
+                 f"for a yaw inertia of {inertia:g} kg m2", err=True)
+            raise typer.Exit(2)

@@ -14,7 +14,16 @@ import typer
 
 from odinc._record import ValueRecord, record
 from odinc.cli.loading import load_and_compile
-from odinc.cli.loops import feedback_json, feedback_of, parse_loops, unpushable_loop
+from odinc.cli.loops import (
+    check_still_water_start,
+    check_yaw_pd_gains,
+    feedback_json,
+    feedback_of,
+    parse_loops,
+    refuse_contact_options_without_a_bulb,
+    refuse_yaw_pd_beside_the_loop,
+    unpushable_loop,
+)
 from odinc.cli.options import (
     ControlKind,
     LostDofOpt,
@@ -173,64 +182,6 @@ def _monte_carlo_options(runs: int | None, seed: int | None, workers: int, mc_cs
     return MonteCarloSpread(**values)
 
 
-def _check_still_water_start(perturbation: "Perturbation", spread) -> None:
-    """``--start-over-ground`` needs a current: in still water at rest in the water is at rest
-    over the ground, and the option would be accepted and change nothing (found by an
-    attack). A current is ``--current-m-s`` or a Monte Carlo's drawn one."""
-    if not perturbation.start_over_ground:
-        return
-    drawn = spread is not None and spread.current_sd_m_s > 0.0
-    if drawn or bool(perturbation.current_earth_m_s.any()):
-        return
-    raise OptionError("--start-over-ground", "only in a current (--current-m-s, or a Monte "
-                      "Carlo whose --uncertainty or --mc-current-sd-m-s draws one): in still "
-                      "water the vehicle at rest in the water is at rest over the ground")
-
-
-def _refuse_yaw_pd_beside_the_loop(yaw_pd, loops: tuple[str, ...], source: str) -> None:
-    """``--yaw-pd`` holds the start yaw, the yaw loop (from ``source``) tracks the
-    reference's: together they fight over a turning mission's yaw (a 45° turn ended 35° off
-    with exit 0). An OptionError, before the compile when ``--feedback`` asks for the loop."""
-    if yaw_pd is not None and "yaw" in loops:
-        raise OptionError("--yaw-pd", f"not with the yaw loop on ({source}): the two would fight "
-                          "over the yaw of a turning mission; use one")
-
-
-def _refuse_contact_options_without_a_bulb(loaded, allow_contact: bool,
-                                           max_contact_probability: float | None) -> None:
-    """``--allow-contact`` and ``--max-contact-probability`` judge contacts with the ship
-    around a bulb: a mission without one has none, and the options would be accepted and do
-    nothing (an OptionError, exit 2, before the compile; found by an attack)."""
-    if loaded.mission.bulb is not None:
-        return
-    for option, given in (("--allow-contact", allow_contact),
-                          ("--max-contact-probability", max_contact_probability is not None)):
-        if given:
-            raise OptionError(option, f"only for a mission with a bulb: {loaded.name} has "
-                              "none, so no flight can come near one")
-
-
-def _check_yaw_pd_gains(gains, model) -> None:
-    """Exit 2, one line, when a ``--yaw-pd`` gain is over the ceiling the vehicle's yaw
-    inertia allows (:func:`odinc.integrate.controls.yaw_pd_gain_ceilings`: the loop stays slower
-    than the integrator's stable step at ODIN's 10 Hz control period, 0.1 s)."""
-    if gains is None:
-        return
-    from odinc.integrate.controls import yaw_pd_gain_ceilings
-
-    if not any(gains):  # the loop would do nothing while the report said it was on
-        echo("odinc: --yaw-pd: kp = kd = 0 holds nothing; give a gain, or leave the option out",
-             err=True)
-        raise typer.Exit(2)
-    inertia = float(model.inertia_kg_m2[2])
-    for name, gain, ceiling, unit in zip(("kp", "kd"), gains, yaw_pd_gain_ceilings(inertia),
-                                         ("N m/rad", "N m s/rad")):
-        if gain > ceiling:  # at most 100 columns: odinc: --yaw-pd: kd 100000 is over 337.5 ...
-            echo(f"odinc: --yaw-pd: {name} {gain:g} is over {ceiling:.4g} {unit}, the ceiling "
-                 f"for a yaw inertia of {inertia:g} kg m2", err=True)
-            raise typer.Exit(2)
-
-
 def _check_outputs(mission: Path, outputs: dict[str, Path | None]) -> None:
     """Refuse output files that are the mission, not a regular file (a directory, a device, a
     FIFO, a socket), or given twice."""
@@ -297,7 +248,7 @@ def simulate_options(
         if allow_contact:
             raise OptionError("--max-contact-probability", "not with --allow-contact, which "
                               "accepts every contact: give one of them")
-    _check_still_water_start(perturbation, spread)
+    check_still_water_start(perturbation, spread)
     workers, address = parallel_options(workers, executor)
     _check_outputs(mission, {"--plot": plot, "--csv": csv_file, "--mc-csv": mc_csv})
     return SimulateOptions(perturbation=perturbation, plot_controls=chosen, runs=monte_carlo,
@@ -428,10 +379,9 @@ def simulate_command(
         allow_contact=allow_contact,
     )
     loops = parse_loops(feedback, [])  # checked before compiling; the mission's list below
-    _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback")
+    refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "--feedback")
     from odinc.flight.fly import fly
-    from odinc.report.flight_views import flight_text, monte_carlo_text, monte_carlo_verdict
-    from odinc.report.json_output import to_json
+    from odinc.report.flight_views import monte_carlo_verdict
 
     # The continuous control flies no upload schedule: its shooting fit would be work for
     # nothing (three quarters of the full survey's command) and a fit that fails would
@@ -441,18 +391,18 @@ def simulate_command(
     continuous = control is ControlKind.continuous
 
     def before(loaded) -> None:  # the file is read, nothing compiled yet
-        _refuse_contact_options_without_a_bulb(loaded, allow_contact, max_contact_probability)
+        refuse_contact_options_without_a_bulb(loaded, allow_contact, max_contact_probability)
 
     loaded, compiled = load_and_compile(mission, method=method, lost_dof=lost_dof,
                                         workers=opts.workers, dask_address=opts.executor,
                                         fit=None if continuous else True, before=before)
     declared = method.value if method is not None else loaded.mission.discretise.method
-    _check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
+    check_yaw_pd_gains(opts.perturbation.yaw_pd, compiled.model)
     name = loaded.name
     spec = loaded.mission.feedback
     if feedback is None:  # --feedback's were checked before the compile
         loops = parse_loops(None, [] if spec is None else list(spec.loops))
-        _refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "the mission's feedback.loops")
+        refuse_yaw_pd_beside_the_loop(yaw_pd, loops, "the mission's feedback.loops")
     if yaw_pd is not None:
         echo("odinc: --yaw-pd is deprecated: it holds the start yaw continuously; "
              "--feedback yaw tracks the reference with the mission's feedback.yaw gains", err=True)
@@ -478,21 +428,10 @@ def simulate_command(
     accepted = accepted_line(mc, opts.max_contact_probability) if mc_contact is None else None
     failures = tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
 
+    lines = [line for line in (verdict, accepted if contact is None else None) if line is not None]
+
     def report(files) -> None:
-        """The report on stdout (``files``: the paths written), its tolerance verdict from
-        ``failures``."""
-        if format is ReportFormat.json:
-            typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
-            return
-        echo(flight_text(flight, name), nl=False, status=True)
-        if mc is not None:
-            echo(monte_carlo_text(mc), nl=False)
-        if verdict is not None:
-            echo(verdict + "\n", nl=False)
-        if accepted is not None and contact is None:
-            echo(accepted + "\n", nl=False)
-        for path in files:
-            echo(wrote_line(path))
+        _report(format, opts, flight, mc, name, failures, lines, files)
 
     if (mc_contact is not None or contact is not None) and not allow_contact:
         # The report is printed (its contacts are what it is for), the files are not
@@ -518,6 +457,27 @@ def simulate_command(
         for line in failures:
             echo(f"{name}: {line}", err=True)
         raise typer.Exit(1)
+
+
+def _report(fmt, opts: SimulateOptions, flight: "Flight", mc: "MonteCarloFlight | None",
+            name: str, failures: list[str], lines: list[str], files) -> None:
+    """The report on stdout in format ``fmt``: the flight, the Monte Carlo's, the verdict
+    ``lines`` (text only) and the paths written (``files``); the JSON's tolerance verdict from
+    ``failures``."""
+    if fmt is ReportFormat.json:
+        from odinc.report.json_output import to_json
+
+        typer.echo(to_json(_report_json(opts, flight, mc, name, failures, files)), nl=False)
+        return
+    from odinc.report.flight_views import flight_text, monte_carlo_text
+
+    echo(flight_text(flight, name), nl=False, status=True)
+    if mc is not None:
+        echo(monte_carlo_text(mc), nl=False)
+    for line in lines:
+        echo(line + "\n", nl=False)
+    for path in files:
+        echo(wrote_line(path))
 
 
 #: The note of a continuous flight of a mission whose method is shooting.
