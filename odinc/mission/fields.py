@@ -8,10 +8,12 @@ physically sensible range; ``duration_s`` is seconds or ``auto``; names are one 
 # No ``from __future__ import annotations`` in the modules that define mission models: with
 # it, pydantic compiles and evaluates every field's annotation string when the models are
 # created, a cost every run pays. The few forward references are quoted instead.
+import re
 from collections.abc import Callable
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -63,6 +65,31 @@ DirectionVec = tuple[Annotated[float, StrictFloat(ge=-1e3, le=1e3)],
                      Annotated[float, StrictFloat(ge=-1e3, le=1e3)]]
 Profile = Literal["cubic", "quintic"]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")]
+
+#: Characters a label printed in odinc's messages may not hold: the controls (a newline let
+#: a leg name fake a located error line of its own, ESC and BEL reached the terminal; found
+#: by an attack), the line and paragraph separators, and the bidirectional marks and
+#: overrides (U+202E reverses what follows it on the screen).
+_UNPRINTABLE = re.compile("[\u0000-\u001f\u007f-\u009f\u061c\u200e\u200f\u2028-\u202e"
+                          "\u2066-\u2069]")
+
+
+def _printable(text: str) -> str:
+    found = _UNPRINTABLE.search(text)
+    if found is not None:
+        raise PydanticCustomError(
+            "unprintable_label",
+            "{code} at character {place}: a name may not hold control, line-separator or "
+            "text-direction characters (it is printed in messages); allowed: up to 64 "
+            "printable characters", {"code": f"U+{ord(found.group()):04X}",
+                                     "place": found.start() + 1})
+    return text
+
+
+#: A leg's ``name``: free text (spaces and any script), up to 64 printable characters.
+Label = Annotated[str, Field(max_length=64, json_schema_extra={
+    "pattern": "^[^\u0000-\u001f\u007f-\u009f\u061c\u200e\u200f\u2028-\u202e"
+               "\u2066-\u2069]*$"}), AfterValidator(_printable)]
 
 
 

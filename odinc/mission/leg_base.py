@@ -9,17 +9,17 @@ geometric models up, is imported by neither in turn: the imports point one way.
 
 # No ``from __future__ import annotations`` (see odinc.mission.fields); forward references
 # are quoted.
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING
 
-from pydantic import Field, model_validator
+from pydantic import model_validator
 from pydantic_core import PydanticCustomError
 
-from odinc.mission.fields import StrictModel
+from odinc.mission.fields import Label, StrictModel
 from odinc.mission.limits import AUTO, MeanRate, least_duration_s, leg_rates
 
 
 class _Leg(StrictModel):
-    name: Annotated[str, Field(max_length=64)] | None = None
+    name: Label | None = None
     if TYPE_CHECKING:  # every kind's model has its own Literal ``kind`` field
         kind: str
 

@@ -18,6 +18,7 @@ from pydantic import (
 
 from odinc.mission.fields import (
     DurationOrAuto,
+    Label,
     Name,
     OnItsOwn,
     StrictFloat,
@@ -171,3 +172,27 @@ class _ScaledHolder(StrictModel):
 def test_a_section_on_its_own_gets_the_validation_context():
     assert _ScaledHolder.model_validate({"section": {"gain": 2.0}}, context={"scale": 10.0}).section.gain == 20.0
     assert _ScaledHolder.model_validate({"section": {"gain": 2.0}}).section.gain == 2.0
+
+
+@pytest.mark.parametrize("text, code, place", [
+    ("evil\nfake.yaml:9:9: injected", "U+000A", 5),  # a located error line of its own
+    ("evil\x1b[31mRED", "U+001B", 5), ("ding\x07", "U+0007", 5), ("\x00x", "U+0000", 1),
+    ("a\rb", "U+000D", 2), ("a\tb", "U+0009", 2), ("\u202egnp.exe", "U+202E", 1),
+    ("x\u2066y", "U+2066", 2), ("line\u2028two", "U+2028", 5), ("del\x7f", "U+007F", 4),
+    ("c1\x85", "U+0085", 3),
+])
+def test_a_label_refuses_what_would_break_or_fake_a_message_line(text, code, place):
+    """A leg's name is printed in messages, one line per problem: a newline in it printed a
+    second, fake located line; ESC and BEL reached the terminal; U+202E reverses the text
+    after it (found by an attack). Refused with the character and its place."""
+    with pytest.raises(ValidationError) as info:
+        TypeAdapter(Label).validate_python(text)
+    message = info.value.errors()[0]["msg"]
+    assert message.startswith(f"{code} at character {place}: a name may not hold control")
+
+
+def test_a_label_is_free_text_of_any_script_up_to_64_characters():
+    for text in ("top pass", "Überfahrt ✓", "переход-2", "横断 1", "x" * 64):
+        assert TypeAdapter(Label).validate_python(text) == text
+    with pytest.raises(ValidationError):
+        TypeAdapter(Label).validate_python("x" * 65)
