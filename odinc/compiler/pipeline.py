@@ -411,6 +411,8 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
         from odinc.compiler.survey.clearance import check_clearance  # surveys only
 
         nearest = check_clearance(spec.survey, plan)
+    if d.method == "impulse":  # the fit would turn it with moments of its own
+        _check_settles_turn(model, plan)
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
     _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
     check_reachable(layout, plan, impulse)  # what the plan itself needs of the thrusters
@@ -431,6 +433,27 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
     # shooting's splits add ramps
     _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
     return plan, nearest, impulse, shooting
+
+
+def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:
+    """Refuse the Eq. 18 schedule of ``settle`` legs that it cannot turn
+    (:func:`odinc.compiler.schedule.continuous.unturned_settles`): exit 1, one line a leg."""
+    from odinc.compiler.schedule.continuous import unturned_settles
+
+    unturned = unturned_settles(model, plan)
+    if not unturned:
+        return
+    why = ("restoring: ignore" if not model.restoring else
+           "the weight's and the buoyancy's moments cancel, W r_G = B r_B")
+    raise InfeasibleError(
+        f"settle: {len(unturned)} settle leg{'s' if len(unturned) > 1 else ''} cannot turn the "
+        f"vehicle with discretise.method: impulse ({why}: no restoring moment)",
+        [Problem(leg.path, (
+            f"{leg.label}: a settle turns the vehicle by its restoring moment alone (its control "
+            f"is the hold wrench of its attitude), and there is none here ({why}): its Eq. 18 "
+            f"schedule leaves the vehicle {math.degrees(angle):.3g} deg from the attitude; use a "
+            "'rotate', or discretise.method: shooting (whose fit turns it)"))
+         for leg, angle in unturned])
 
 
 def _with_saturation(exc: InfeasibleError, spec: MissionRecord, layout: ThrusterLayout,

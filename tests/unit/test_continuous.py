@@ -16,6 +16,7 @@ from odinc.compiler.schedule.continuous import (
     legs_control_and_hold,
     legs_sigma_hold,
     mission_control,
+    unturned_settles,
 )
 from odinc.model.dynamics import forward_dynamics, hold_wrench
 from odinc.model.kinematics import rotation_from_euler
@@ -105,3 +106,40 @@ def test_the_mission_control_takes_the_starting_leg_at_a_boundary_and_holds_the_
     assert abs(u[0, 1]) < 1e-9 * NEWTON and u[5, 1] > 0.0
     np.testing.assert_array_equal(u[:, 3], leg_control(model, yaw, np.array([15.0]))[:, 0])
     np.testing.assert_array_equal(u[:, 2], u[:, 3])
+
+
+def test_a_settle_with_no_restoring_moment_is_found_and_its_impulse_schedule_refused():
+    """A settle's control is the hold wrench of its attitude: at rest at the start the moment
+    is m_r(R_start) − m_r(R_target), zero with ``restoring: ignore`` or W r_G = B r_B (ODIN's
+    CB moved onto its CG), so the vehicle never turns (found by an attack: an all-zero upload
+    for a 20° pitch, exit 0). ODIN as it is (CB 7 mm above the CG) turns: not found. With
+    impulse, check refuses it (exit 1) at the leg; with shooting the fit turns it."""
+
+
+    settle = [{"kind": "settle", "attitude_deg": [0, -20, 0], "duration_s": 5}]
+    start = {"position_m": [0, 0, 2]}
+    for top in ({"restoring": "ignore"}, {"vehicle": {"preset": "odin", "cb_m": [0, 0, 0]}}):
+        model, plan = compiled(settle, start=start, **top)
+        ((leg, angle),) = unturned_settles(model, plan)
+        assert leg.kind == "settle" and np.degrees(angle) == pytest.approx(20.0, abs=1e-9)
+    model, plan = compiled(settle, start=start)
+    assert unturned_settles(model, plan) == []
+    level = [{"kind": "settle", "attitude_deg": [0, 0, 0], "duration_s": 5}]
+    assert unturned_settles(*compiled(level, start=start, restoring="ignore")) == []
+
+
+def test_check_refuses_the_unturned_settle_with_impulse_only(tmp_path):
+    from conftest import unwrapped
+    from typer.testing import CliRunner
+
+    from odinc.cli.app import app
+
+    path = tmp_path / "s.yaml"
+    path.write_text("odinc: 1\nvehicle: odin\nrestoring: ignore\nstart: {position_m: [0, 0, 2]}\n"
+                    "legs: [{kind: settle, attitude_deg: [0, -20, 0], duration_s: 5}]\n")
+    r = CliRunner().invoke(app, ["check", str(path), "--method", "impulse"])
+    assert r.exit_code == 1
+    assert ("legs[0]: settle (legs[0]): a settle turns the vehicle by its restoring moment alone"
+            in unwrapped(r.output))
+    assert "leaves the vehicle 20 deg from the attitude" in unwrapped(r.output)
+    assert CliRunner().invoke(app, ["check", str(path)]).exit_code == 0  # shooting

@@ -123,3 +123,35 @@ def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndar
         sel = idx == k
         out[:, sel] = leg_control(model, plan.legs[k], t[sel])
     return out
+
+
+#: Below this restoring moment (N·m) at a settle's start, under its control, nothing turns
+#: the vehicle: its start is an equilibrium of its own control.
+SETTLE_MOMENT_N_M = 1e-9
+
+
+def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, float]]:
+    """The ``settle`` legs that change the attitude but whose control cannot start the turn,
+    each with the angle it would leave undone (rad).
+
+    A settle's control is the constant hold wrench of its target attitude: at the start, at
+    rest, the moment on the vehicle is m_r(R_start) − m_r(R_target), the restoring moments
+    (:func:`odinc.model.dynamics.restoring_wrench`) there. Where it is zero (``restoring:
+    ignore``, or the centre of buoyancy at the centre of gravity) the start is an
+    equilibrium: the vehicle at rest stays there (its attitude never changes while it has no
+    rotation and no moment), and the settle's end is never reached by the continuous
+    control nor by its Eq. 18 schedule (found by an attack: an all-zero upload file for a
+    20° pitch, and no word)."""
+    from odinc.model.dynamics import restoring_wrench
+    from odinc.model.kinematics import rotation_log
+
+    out = []
+    for leg in plan.legs:
+        if leg.settle_rotation is None or not leg.flows:
+            continue
+        both = np.stack([leg.start_rotation, leg.settle_rotation], axis=2)
+        moment = restoring_wrench(model, both)[3:]
+        if float(np.max(np.abs(moment[:, 0] - moment[:, 1]))) <= SETTLE_MOMENT_N_M:
+            angle = float(np.linalg.norm(rotation_log(leg.start_rotation.T @ leg.settle_rotation)))
+            out.append((leg, angle))
+    return out
