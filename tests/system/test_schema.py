@@ -154,14 +154,23 @@ def test_leg_kind_errors_and_json_schema_through_the_api():
 
 
 def _errors(schema: dict, node: dict, value, path: str = "$") -> list[str]:
-    """A JSON Schema (2020-12) check of what odinc's schema uses: $ref, anyOf, type, enum,
-    const, required, properties, additionalProperties, items, prefixItems, minItems,
-    maxItems, uniqueItems and the numeric bounds. No validator is a dependency."""
+    """A JSON Schema (2020-12) check of what odinc's schema uses: $ref, anyOf, allOf,
+    if/then, type, enum, const, required, properties, additionalProperties, items,
+    prefixItems, minItems, maxItems, uniqueItems, pattern and the numeric bounds. No
+    validator is a dependency."""
+    import re
+
     if "$ref" in node:
         return _errors(schema, schema["$defs"][node["$ref"].split("/")[-1]], value, path)
     out: list[str] = []
     if "anyOf" in node and all(_errors(schema, n, value, path) for n in node["anyOf"]):
         out.append(f"{path}: none of anyOf")
+    for n in node.get("allOf", []):
+        out += _errors(schema, n, value, path)
+    if "if" in node and not _errors(schema, node["if"], value, path) and "then" in node:
+        out += _errors(schema, node["then"], value, path)
+    if isinstance(value, str) and "pattern" in node and not re.search(node["pattern"], value):
+        out.append(f"{path}: does not match its pattern")
     kinds = {"object": dict, "array": list, "string": str, "boolean": bool, "null": type(None)}
     types = node.get("type")
     if types is not None:
@@ -227,3 +236,49 @@ def test_the_schema_admits_every_shipped_mission_and_what_the_loader_admits():
         assert _errors(schema, schema, data), bad
         with pytest.raises(ValidationError):
             Mission.model_validate(data)
+
+
+def test_the_schema_switches_on_kind_and_refuses_what_the_loader_refuses(tmp_path):
+    """The legs' unions are a switch on ``kind``: a validator goes into one branch a level,
+    so 60 nested sequences are checked in linear time (pydantic's ``oneOf`` made jsonschema
+    try every branch at every level: depth 14 took 12.9 s; found by an attack). What the
+    loader refuses and a JSON Schema can say, the schema refuses too: a settle or a
+    geometric leg in a parallel, a thruster failed twice, ``preset: null``, ``units:
+    null``, an unknown kind, a leg name with a newline; and it names its dialect."""
+    import json
+    import time
+
+    import yaml
+
+    schema = json.loads(SNAPSHOT.read_text(encoding="utf-8"))
+    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    leg: dict = {"kind": "hold", "duration_s": 1.0}
+    for _ in range(60):
+        leg = {"kind": "sequence", "legs": [leg]}
+    start = time.process_time()
+    assert _errors(schema, schema, {"odinc": 1, "vehicle": "odin", "legs": [leg]}) == []
+    assert time.process_time() - start < 5.0  # exponential would not end
+    hold = {"kind": "hold", "duration_s": 1.0}
+    settle = {"kind": "settle", "attitude_deg": [0, 10, 0], "duration_s": 5.0}
+    bad = [{"legs": [{"kind": "parallel", "legs": [hold, settle]}]},
+           {"legs": [{"kind": "parallel", "legs": [hold, {"kind": "top-pass"}]}], "bulb": "pool_scale"},
+           {"thrusters": {"failed": ["H1", "H1"]}}, {"thrusters": {"preset": None}},
+           {"thrusters": {"units": None}}, {"vehicle": {"preset": None}},
+           {"legs": [{"kind": "hover", "duration_s": 1.0}]},
+           {"legs": [{"kind": "hold", "duration_s": 1.0, "name": "a\nb"}]},
+           {"legs": [{"kind": "hold", "duration_s": -1.0}]}]
+    from typer.testing import CliRunner
+
+    from odinc.cli.app import app
+
+    path = tmp_path / "m.yaml"
+    for case in bad:
+        data = {"odinc": 1, "vehicle": "odin", "legs": [hold], **case}
+        assert _errors(schema, schema, data), case
+        path.write_text(yaml.safe_dump(data))
+        assert CliRunner().invoke(app, ["check", str(path), "--method", "impulse"]).exit_code == 2, case
+    ok = {"odinc": 1, "vehicle": "odin", "legs": [{"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10.0},
+        {"kind": "rotate", "axis": [0, 0, 1], "angle_deg": 30, "duration_s": 10.0}]}]}
+    assert _errors(schema, schema, ok) == []
+    Mission.model_validate(ok)
