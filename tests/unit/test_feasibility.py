@@ -170,3 +170,17 @@ def test_saturation_error_one_line_per_thruster_and_run():
         saturation_error(bounded.thrust_summary, bounded.plan, bounded.schedule))
     healthy = compile_mission(_holds())
     assert saturation_error(healthy.thrust_summary, healthy.plan, healthy.schedule) is None
+
+
+def test_one_saturating_thruster_is_said_in_the_singular():
+    """A hold asks each vertical thruster for a quarter of ODIN's 1.3 N of net buoyancy
+    (0.325 N under pinv); with V1 alone limited to ±0.2 N it alone saturates, and the line
+    reads "1 thruster (V1) leaves its thrust range" ("leave their thrust ranges" before;
+    found by an attack)."""
+    units = _weak_units(100.0)
+    units[[u["name"] for u in units].index("V1")]["curve"] = {"voltage_v": [-5, 5],
+                                                              "thrust_n": [-0.2, 0.2]}
+    c = compile_mission(mission([{"kind": "hold", "duration_s": 1}], thrusters={"units": units}))
+    error = saturation_error(c.thrust_summary, c.plan, c.schedule)
+    assert error is not None
+    assert str(error).startswith("saturation: 1 thruster (V1) leaves its thrust range at ")

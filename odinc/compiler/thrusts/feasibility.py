@@ -185,9 +185,11 @@ def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule, *,
             f"{t[0]:.2f} s, peak {requested[peak]:.1f} N at {t[peak]:.2f} s; "
             f"available {low:g} to {high:g} N")))
     names = list(dict.fromkeys(report.thruster_name))
-    what = ("leave their thrust ranges" if summary.method == "pinv"
-            else "cannot realise the wrench within their thrust ranges (requested: the "
-                 "minimum-norm thrusts it needs)")
+    one = len(names) == 1  # "1 thruster (H1) leave their" read wrong (found by an attack)
+    what = ((f"leave{'s its' if one else ' their'} thrust range{'' if one else 's'}")
+            if summary.method == "pinv" else
+            (f"cannot realise the wrench within {'its' if one else 'their'} thrust "
+             f"range{'' if one else 's'} (requested: the minimum-norm thrusts it needs)"))
     return InfeasibleError(
         f"saturation: {len(names)} thruster{'s' if len(names) > 1 else ''} ({', '.join(names)}) "
         f"{what} at {summary.saturated_sample_count} of {summary.sample_count} samples under "
