@@ -59,10 +59,11 @@ def load_and_compile(path: Path, *, coverage: bool = True, method=None, samples:
     except OSError as exc:
         if dask_address is None:
             raise
-        from odinc.errors import WorkerError  # distributed raises OSError: exit 2, like simulate
+        # distributed raises OSError: the cluster is the environment (exit 4), as in simulate.
+        from odinc.errors import EnvironmentFailure
 
-        raise WorkerError(f"odinc: --executor: cannot reach the Dask scheduler at {dask_address}: "
-                          f"{exc}") from None
+        raise EnvironmentFailure(f"odinc: --executor: cannot reach the Dask scheduler at "
+                                 f"{dask_address}: {exc}") from None
     finally:
         if bar is not None:
             bar.close()

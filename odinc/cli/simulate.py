@@ -45,7 +45,7 @@ from odinc.cli.verdicts import (
     monte_carlo_contact,
     tolerance_failures,
 )
-from odinc.errors import WorkerError
+from odinc.errors import ENVIRONMENT_EXIT, WorkerError
 from odinc.integrate.defaults import (
     DEFAULT_TOLERANCE,
     MAX_CURRENT_M_S,
@@ -517,7 +517,7 @@ def _monte_carlo(compiled, kind: str, opts: SimulateOptions, name: str) -> "Mont
             raise
         echo(f"odinc: --executor: cannot reach the Dask scheduler at {opts.executor}: {exc}",
                    err=True)
-        raise typer.Exit(2) from None
+        raise typer.Exit(ENVIRONMENT_EXIT) from None  # the cluster is the environment
     finally:
         if bar is not None:
             bar.close()

@@ -234,7 +234,7 @@ def test_the_fit_on_a_dask_cluster_is_bit_identical(monkeypatch):
 def test_a_dask_scheduler_with_no_workers_is_refused_not_waited_on(monkeypatch):
     """A scheduler with no workers takes the jobs and never runs them: the command hung.
     It is refused once none has come in DASK_WORKER_WAIT_S (here 0.5 s), as one that cannot
-    be reached (exit 2 on the command line)."""
+    be reached (exit 4 on the command line)."""
     distributed = pytest.importorskip("distributed")
     from odinc.integrate import executors
 
@@ -250,7 +250,8 @@ def test_a_peer_that_never_answers_is_given_up_not_waited_on(monkeypatch):
     """A port that accepts and never answers (a silent service, or an HTTP server such as
     Dask's dashboard) kept distributed's Client waiting for ever, whatever its timeout:
     the connection is given up after DASK_CONNECT_WAIT_S (here 1 s), an OSError as for a
-    scheduler that cannot be reached (exit 2 on the command line)."""
+    scheduler that cannot be reached (exit 4 on the command line: the cluster is the
+    environment)."""
     pytest.importorskip("distributed")
     import socket
     import time
@@ -271,9 +272,10 @@ def test_a_peer_that_never_answers_is_given_up_not_waited_on(monkeypatch):
         server.close()
 
 
-def test_a_peer_that_answers_garbage_is_one_line_of_exit_2_and_no_wait_at_exit(tmp_path):
+def test_a_peer_that_answers_garbage_is_one_line_of_exit_4_and_no_wait_at_exit(tmp_path):
     """A peer whose reply is no Dask scheduler's (an HTTP answer, then bytes that read as a
-    huge frame length) is exit 2 in one line. distributed's half-made Client, collected at
+    huge frame length) is exit 4 in one line (a well-formed address whose cluster fails is
+    the environment's failure, not bad input: two attacks expected 4; it was 2). distributed's half-made Client, collected at
     exit, used to wait 60 s on a loop that never connected and then print "Exception
     ignored in: Client.__del__" with a traceback after that line: the command (its own
     process, so that the exit is what is checked) must end within the bound and print the
@@ -309,7 +311,7 @@ def test_a_peer_that_answers_garbage_is_one_line_of_exit_2_and_no_wait_at_exit(t
         server.close()
         for conn in held:
             conn.close()
-    assert done.returncode == 2, done.stderr
+    assert done.returncode == 4, done.stderr
     assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
     assert done.stderr.startswith("odinc: --executor: cannot reach the Dask scheduler at tcp://")
     assert "not a Dask scheduler's" in " ".join(done.stderr.split()), done.stderr
