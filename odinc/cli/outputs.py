@@ -49,6 +49,16 @@ _PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EISDIR, errno.ENAMETOOLONG, errno
                           errno.EINVAL, errno.EEXIST})
 
 
+def _file_in_the_way(path) -> str | None:
+    """The nearest parent of ``path`` that exists and is not a directory, or None."""
+    import os
+
+    for parent in Path(path).parents:
+        if os.path.lexists(parent):
+            return None if parent.is_dir() else str(parent)
+    return None
+
+
 def write_failure(exc: OSError, option: str, fallback) -> typer.Exit:
     """Report a failed write of an output (``option`` the option that named it, ``fallback``
     the path when the error names none) in one line, and the exit to raise: 2 for an output
@@ -67,6 +77,10 @@ def write_failure(exc: OSError, option: str, fallback) -> typer.Exit:
         link = _link_to_nowhere(where)
         if link is not None:  # mkdir says "File exists" of a link it cannot follow
             why = f"{link} is a symbolic link that leads nowhere (a loop or a missing target)"
+        else:
+            blocked = _file_in_the_way(where)
+            if blocked is not None:  # mkdir says "File exists" of a file where a directory goes
+                why = f"{blocked} is a file, not a directory"
         typer.echo(f"{where}: {option}: cannot write the outputs there: {why}", err=True)
         return typer.Exit(2)
     typer.echo(f"{where}: the environment failed: cannot write it: {exc.strerror or exc}",

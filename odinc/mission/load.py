@@ -64,7 +64,9 @@ def _read(path: Path) -> tuple[str, bytes]:
     except MissionError:
         raise
     except FileNotFoundError:
-        raise MissionError(Problem((), "no such file", display)) from None
+        why = ("no such file (a mission is read from its file, not from standard input)"
+               if str(path) == "-" else "no such file")
+        raise MissionError(Problem((), why, display)) from None
     except OSError as exc:
         raise MissionError(Problem((), f"cannot read: {exc.strerror or exc}", display)) from None
     return display, raw

@@ -206,3 +206,16 @@ def test_every_file_written_is_announced_in_every_format(tmp_path):
         str(out / f"example1-surge.{ext}") for ext in
         ("upload.csv", "thrusters.csv", "reference.csv", "plan.json", "manifest.json")]
     assert all(os.path.exists(p) for p in json.loads(r.stdout)["wrote"])
+
+
+def test_a_file_where_a_directory_goes_is_named(tmp_path, capsys):
+    """``--plot afile/x.png`` with ``afile`` a regular file: mkdir's "File exists" read as
+    if x.png existed (found by an attack); the line names the file in the way."""
+    (tmp_path / "afile").write_text("")
+    target = tmp_path / "afile" / "sub" / "x.png"
+    exit_ = write_failure(OSError(errno.EEXIST, os.strerror(errno.EEXIST), str(target)),
+                          "--plot", target)
+    assert exit_.exit_code == 2
+    assert unwrapped(capsys.readouterr().err) == (
+        f"{target}: --plot: cannot write the outputs there: {tmp_path / 'afile'} is a file, "
+        "not a directory\n")

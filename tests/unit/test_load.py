@@ -50,8 +50,13 @@ def test_paper_missions_still_load():
 
 
 # --- files that are not mission files ---------------------------------------------------------------
-def test_missing_file(tmp_path):
+def test_missing_file(tmp_path, monkeypatch):
     assert _load_problem(tmp_path / "nope.yaml") == f"{tmp_path / 'nope.yaml'}: no such file"
+    # "-" is no file here: a user who meant standard input is told it is not read (found by
+    # an attack: "-: no such file" alone).
+    monkeypatch.chdir(tmp_path)
+    assert _load_problem("-") == ("-: no such file (a mission is read from its file, not from "
+                                  "standard input)")
 
 
 def test_directory_instead_of_file(tmp_path):
