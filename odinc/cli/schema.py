@@ -8,7 +8,7 @@ def schema() -> None:
     """Print the JSON Schema of the mission format."""
     import json
 
-    from odinc.mission.schema import mission_json_schema
+    from odinc.mission.json_schema import mission_json_schema
 
     typer.echo(json.dumps(mission_json_schema(), indent=2))
 

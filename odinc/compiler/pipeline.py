@@ -344,7 +344,7 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
     with JobPool(workers, dask_address) if fitted else nullcontext(IN_PROCESS) as pool:
         for refits in itertools.count():
             plan, nearest, impulse, shooting = _planned(spec, model, layout, rewrite, pool,
-                                                        progress, fitted)
+                                                        progress, fitted, uploaded=fit)
             if shooting is None or not auto_durations:
                 break
             # `auto` legs judged on the fitted plateaus: lengthened (and all fitted again)
@@ -392,11 +392,14 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
 
 def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
              rewrite: Callable | None, pool: Any,
-             progress: Callable[[float, int, int], None] | None, fitted: bool) -> tuple:
+             progress: Callable[[float, int, int], None] | None, fitted: bool,
+             uploaded: bool = True) -> tuple:
     """The plan of ``spec`` (its size, flow samples and clearance checked), its Eq. 18
     schedule, and when ``fitted`` (``discretise.method: shooting``, not a preview) its fit
     (:func:`compile_mission`'s steps 2–5, before any allocation): (plan, nearest approach
-    to the bulb or None, impulse schedule, ShootingResult or None)."""
+    to the bulb or None, impulse schedule, ShootingResult or None). ``uploaded``: the
+    schedule is what the command makes (not ``plan``'s preview, nor the continuous control
+    ``simulate -c continuous`` flies), so an Eq. 18 one that cannot turn a settle is refused."""
     plan = plan_mission(spec, rewrite=rewrite)
     d = spec.discretise
     rate = d.sample_rate_hz
@@ -411,7 +414,7 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
         from odinc.compiler.survey.clearance import check_clearance  # surveys only
 
         nearest = check_clearance(spec.survey, plan)
-    if d.method == "impulse":  # the fit would turn it with moments of its own
+    if d.method == "impulse" and uploaded:  # the fit would turn it with moments of its own
         _check_settles_turn(model, plan)
     impulse = discretise(model, plan, d.ramp_s, d.ramp_mode)
     _check_size(plan.duration_s, rate, impulse.duration_s - plan.duration_s)  # before any sample
@@ -443,14 +446,18 @@ def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:
     unturned = unturned_settles(model, plan)
     if not unturned:
         return
-    why = ("restoring: ignore" if not model.restoring else
-           "the weight's and the buoyancy's moments cancel, W r_G = B r_B")
+    arm = (np.asarray(model.weight_n, float) * np.asarray(model.cg_m, float)
+           - np.asarray(model.buoyancy_n, float) * np.asarray(model.cb_m, float))
+    why = ("restoring: ignore: no restoring moment" if not model.restoring else
+           "W r_G = B r_B: no restoring moment" if not np.any(arm) else
+           "the restoring moment is zero at its start and at its attitude, both equilibria, "
+           "e.g. level and upside down")
     raise InfeasibleError(
         f"settle: {len(unturned)} settle leg{'s' if len(unturned) > 1 else ''} cannot turn the "
-        f"vehicle with discretise.method: impulse ({why}: no restoring moment)",
+        f"vehicle with discretise.method: impulse",
         [Problem(leg.path, (
             f"{leg.label}: a settle turns the vehicle by its restoring moment alone (its control "
-            f"is the hold wrench of its attitude), and there is none here ({why}): its Eq. 18 "
+            f"is the hold wrench of its attitude), and nothing turns it here ({why}): its Eq. 18 "
             f"schedule leaves the vehicle {math.degrees(angle):.3g} deg from the attitude; use a "
             "'rotate', or discretise.method: shooting (whose fit turns it)"))
          for leg, angle in unturned])

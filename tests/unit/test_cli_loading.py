@@ -12,7 +12,7 @@ from odinc.cli import progress
 from odinc.cli.loading import load_and_compile
 from odinc.cli.options import LostDof, Method
 from odinc.compiler import pipeline
-from odinc.errors import InfeasibleError, MissionError, Problem, WorkerError
+from odinc.errors import EnvironmentFailure, InfeasibleError, MissionError, Problem
 
 #: One surge leg, the file's default method (shooting) unless ``{method}`` says otherwise.
 SURGE = ("odinc: 1\nname: surge\nvehicle: odin\n{extra}"
@@ -134,24 +134,26 @@ def test_a_compilers_mission_error_is_located_at_its_field(tmp_path, calls):
                                                      f"{path}:1:1: whole"]
 
 
-def test_an_unreachable_dask_scheduler_is_a_worker_error_and_a_local_oserror_is_not(tmp_path,
-                                                                                   calls):
+def test_an_unreachable_dask_scheduler_is_the_environments_failure_naming_the_address(
+        tmp_path, calls):
     """distributed raises OSError when it cannot connect: with --executor that is the
-    option's error (exit 2, naming the address); without, the OSError goes on (the
-    environment's, exit 4 at the boundary)."""
+    cluster failing, the environment's (exit 4, naming the address; it was exit 2 until two
+    attacks expected 4); without, the OSError goes on (exit 4 at the boundary, naming the
+    resource)."""
     path = _file(tmp_path, IMPULSE)
 
     def fail(mission, kwargs):
         raise OSError("Timed out trying to connect")
 
     calls.effect = fail
-    with pytest.raises(WorkerError) as info:
+    with pytest.raises(EnvironmentFailure) as info:
         load_and_compile(path, dask_address="tcp://sched:8786")
+    assert info.value.exit_code == 4
     assert str(info.value) == ("odinc: --executor: cannot reach the Dask scheduler at "
                                "tcp://sched:8786: Timed out trying to connect")
     with pytest.raises(OSError, match="Timed out") as local:
         load_and_compile(path)
-    assert not isinstance(local.value, WorkerError)
+    assert not isinstance(local.value, EnvironmentFailure)
 
 
 class _Terminal(io.StringIO):

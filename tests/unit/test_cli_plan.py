@@ -4,13 +4,11 @@ coverage and clearance, a preview of the Eq. 18 schedule unless --fit, and the f
 
 from __future__ import annotations
 
-import errno
 import json
-import os
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, unwrapped
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli import plan as plan_module
@@ -124,8 +122,9 @@ def test_the_plot_is_written_before_the_view_and_announced_in_its_format(tmp_pat
     blocked = tmp_path / "file" / "p.png"
     r = runner.invoke(app, ["plan", EX1, "--plot", str(blocked)])
     assert (r.exit_code, r.stdout) == (2, "")  # the view is not printed
-    assert r.stderr == (f"{blocked}: --plot: cannot write the outputs there: "
-                        f"{os.strerror(errno.EEXIST)}\n")
+    # mkdir's "File exists" named the file in the way (found by an attack).
+    assert unwrapped(r.stderr) == (f"{blocked}: --plot: cannot write the outputs there: "
+                                   f"{tmp_path / 'file'} is a file, not a directory\n")
     assert drawn == ["example1-surge", "example1-surge"]
 
 

@@ -4,12 +4,10 @@ CSV, JSON), per thruster with --thrusters and --voltages, and its --plot."""
 from __future__ import annotations
 
 import csv
-import errno
 import json
-import os
 
 import pytest
-from conftest import NEWTON, PAPER, SECOND
+from conftest import NEWTON, PAPER, SECOND, unwrapped
 from conftest import OdincRunner as CliRunner
 
 from odinc.cli import table as table_module
@@ -155,8 +153,9 @@ def test_a_plot_that_cannot_be_written_prints_no_table(tmp_path, drawn):
     png = tmp_path / "file" / "t.png"
     r = runner.invoke(app, ["table", EX1, "--plot", str(png)])
     assert r.exit_code == 2 and r.stdout == ""
-    assert r.stderr == (f"{png}: --plot: cannot write the outputs there: "
-                        f"{os.strerror(errno.EEXIST)}\n")
+    # mkdir's "File exists" named the file in the way (found by an attack).
+    assert unwrapped(r.stderr) == (f"{png}: --plot: cannot write the outputs there: "
+                                   f"{tmp_path / 'file'} is a file, not a directory\n")
 
 
 def test_table_plot_draws_the_schedule_or_each_thruster_against_its_range(monkeypatch):

@@ -126,6 +126,13 @@ def test_a_settle_with_no_restoring_moment_is_found_and_its_impulse_schedule_ref
     assert unturned_settles(model, plan) == []
     level = [{"kind": "settle", "attitude_deg": [0, 0, 0], "duration_s": 5}]
     assert unturned_settles(*compiled(level, start=start, restoring="ignore")) == []
+    # Within the leg ends' 0.05°, unturned is reached (a random test drew a 1e-154° pitch).
+    tiny = [{"kind": "settle", "attitude_deg": [0, 0.04, 0], "duration_s": 5}]
+    assert unturned_settles(*compiled(tiny, start=start, restoring="ignore")) == []
+    # ODIN level, to upside down: both equilibria of the restoring moment, none turns it.
+    flip = [{"kind": "settle", "attitude_deg": [-180, 0, 0], "duration_s": 10}]
+    ((leg, angle),) = unturned_settles(*compiled(flip, start=start))
+    assert np.degrees(angle) == pytest.approx(180.0, abs=1e-9)
 
 
 def test_check_refuses_the_unturned_settle_with_impulse_only(tmp_path):

@@ -255,6 +255,6 @@ def test_the_depth_panel_shows_the_surface_and_a_hold_off_the_frame():
     ax.invert_yaxis()
     plots._surface_line(ax)
     bottom, top = ax.get_ylim()
-    assert top < 0.0 < 1.5001 < bottom
+    assert top < 0.0 and bottom > 1.5001
     assert bottom - 1.5001 >= 0.05 * 1.5 - 1e-3
     assert -top >= 0.05 * 1.5 - 1e-3

@@ -10,6 +10,8 @@ wrench of its target attitude (the paper's pitch phase of Strategy Two).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from odinc._numeric import sorted_unique
@@ -128,6 +130,9 @@ def mission_control(model: VehicleModel, plan: Plan, t_s: np.ndarray) -> np.ndar
 #: Below this restoring moment (N·m) at a settle's start, under its control, nothing turns
 #: the vehicle: its start is an equilibrium of its own control.
 SETTLE_MOMENT_N_M = 1e-9
+#: A settle that turns by at most this (rad: the leg ends' required 0.05°) ends within it
+#: unturned: not refused (a random test's pitch of 1e-154° made no moment worth the name).
+SETTLE_NEGLIGIBLE_RAD = math.radians(0.05)
 
 
 def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, float]]:
@@ -151,7 +156,8 @@ def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, 
             continue
         both = np.stack([leg.start_rotation, leg.settle_rotation], axis=2)
         moment = restoring_wrench(model, both)[3:]
-        if float(np.max(np.abs(moment[:, 0] - moment[:, 1]))) <= SETTLE_MOMENT_N_M:
-            angle = float(np.linalg.norm(rotation_log(leg.start_rotation.T @ leg.settle_rotation)))
+        angle = float(np.linalg.norm(rotation_log(leg.start_rotation.T @ leg.settle_rotation)))
+        if (angle > SETTLE_NEGLIGIBLE_RAD
+                and float(np.max(np.abs(moment[:, 0] - moment[:, 1]))) <= SETTLE_MOMENT_N_M):
             out.append((leg, angle))
     return out
