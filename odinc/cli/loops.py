@@ -19,6 +19,7 @@ from odinc.mission.feedback import (
     MAX_RATE_HZ,
     MIN_RATE_HZ,
     gains_of,
+    idle_loop_problem,
     loop_rate_hz,
     noise_of,
     rigid_inertia,
@@ -74,7 +75,8 @@ def feedback_of(names: tuple[str, ...], spec: Any, vehicle: dict, model: Any, la
         kp, kd = gains_of(given) if given is not None else (None, None)
         if kp is None or kd is None:
             kp, kd = design_gains(model, name, rate, layout)
-        problem = stability_problem(kp, kd, rate, rigid_inertia(vehicle, name))
+        problem = (stability_problem(kp, kd, rate, rigid_inertia(vehicle, name))
+                   or idle_loop_problem(kp, kd))  # every loop here is on
         if problem is not None:
             raise OptionError("--position-fix-hz" if name == "position" else "--feedback",
                               f"{name}: {problem}")

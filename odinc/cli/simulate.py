@@ -347,9 +347,10 @@ def simulate_command(
         "--start-over-ground", help="In a current, start at rest over the ground instead of at "
         "rest in the water (the default: the vehicle has been waiting in it).")] = False,
     max_contact_probability: Annotated[float | None, typer.Option(
-        "--max-contact-probability", metavar="P", help="With --monte-carlo and a bulb: accept "
-        "contact runs while the one-sided 95 % Clopper-Pearson bound on the contact probability "
-        "stays at or below P (exit 1 otherwise).", show_default=False)] = None,
+        "--max-contact-probability", metavar="P", help="With --monte-carlo and a bulb: pass "
+        "while the one-sided 95 % Clopper-Pearson bound on the contact probability is at or "
+        "below P, contact runs or not (exit 1 otherwise: too few runs cannot show a small P).",
+        show_default=False)] = None,
     mc_csv: Annotated[Path | None, typer.Option(
         "--mc-csv", metavar="FILE.csv", help="Write one row per Monte-Carlo run: its draws and errors.", show_default=False)] = None,
     workers: Annotated[int, typer.Option(
@@ -428,7 +429,12 @@ def simulate_command(
     accepted = accepted_line(mc, opts.max_contact_probability) if mc_contact is None else None
     failures = tolerance_failures(flight, mc, opts.tolerance_m, opts.tolerance_deg)
 
-    lines = [line for line in (verdict, accepted if contact is None else None) if line is not None]
+    # With --max-contact-probability and no contact run the verdict says "clear" of the
+    # runs; a bound above P fails the command all the same, and the report says so too.
+    refused = (f"refused: {mc_contact}" if mc is not None and mc_contact is not None
+               and not mc.contact_runs else None)
+    lines = [line for line in (verdict, accepted if contact is None else None, refused)
+             if line is not None]
 
     def report(files) -> None:
         _report(format, opts, flight, mc, name, failures, lines, files)

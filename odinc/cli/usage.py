@@ -46,11 +46,15 @@ PATH_PARAMETERS = frozenset({"mission", "missions", "manifest", "out_dir", "plot
                              "csv_file", "mc_csv"})
 
 
+#: What :func:`_scanned` gives for an option's value missing at the end of the line.
+MISSING = "\x00missing"
+
+
 def _scanned(params: list, args: list[str]):
     """The command line ``args`` as click parses it: ``(param, spelled, value)`` for each
-    option given (``value`` None for a flag, "-" for a value missing at the end), ``(None,
-    "", word)`` for each argument word; stops at an unknown option (click names it, and it
-    may take the next word). An option that takes a value consumes the next word unless
+    option given (``value`` None for a flag, :data:`MISSING` for a value missing at the
+    end), ``(None, "", word)`` for each argument word; stops at an unknown option (click
+    names it, and it may take the next word; the help options are flags of the command). An option that takes a value consumes the next word unless
     given as ``--opt=VALUE`` (or ``-oVALUE``); every word after ``--`` is an argument."""
     takes_value: dict[str, Any] = {}
     flags: dict[str, Any] = {}
@@ -76,7 +80,7 @@ def _scanned(params: list, args: list[str]):
             else:
                 if not eq:
                     i += 1
-                    value = words[i] if i < len(words) else "-"  # missing: click's to say
+                    value = words[i] if i < len(words) else MISSING  # click's to say
                 yield param, name, value
         else:
             yield None, "", word
@@ -110,6 +114,8 @@ def repeated_option(params: list, args: list[str]) -> tuple[Any, str, str, str] 
     for param, spelled, value in _scanned(params, args):
         if param is None or value is None or getattr(param, "multiple", False):
             continue
+        if value == MISSING:  # click says "requires an argument"
+            return None
         if param.name in seen:
             return param, spelled, seen[param.name], value
         seen[param.name] = value
@@ -123,14 +129,16 @@ class OdincCommand(TyperCommand):
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         before_dashes = args[:args.index("--")] if "--" in args else args
-        found = None if "--help" in before_dashes else empty_path(self.get_params(ctx), args)
+        # Help wins over a bad value, as click has it, by any of its names (-h too: a review).
+        helping = any(word in ctx.help_option_names for word in before_dashes)
+        found = None if helping else empty_path(self.get_params(ctx), args)
         if found is not None:
             param, spelled = found
             message = ("an empty directory (an unset variable?); give one, or . for the current "
                        "directory" if param.name == "out_dir" else
                        "an empty file name (an unset variable?)")
             raise click_exceptions.BadParameter(message, ctx=ctx, param=param, param_hint=spelled)
-        repeated = None if "--help" in before_dashes else repeated_option(self.get_params(ctx), args)
+        repeated = None if helping else repeated_option(self.get_params(ctx), args)
         if repeated is not None:
             param, spelled, first, second = repeated
             from odinc.errors import printable

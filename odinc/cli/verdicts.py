@@ -24,21 +24,31 @@ def contact_line(flight: "Flight") -> str | None:
             f"(centre at ({centre}) m); bulb.clearance_margin_m = {fs.clearance_margin_m:g} m")
 
 
-def runs_without_contact(limit: float, confidence: float = 0.95) -> int:
+def runs_without_contact(limit: float, confidence: float = 0.95) -> float:
     """The fewest runs that, all without contact, bound the contact probability at ``limit``
     (0 < limit ≤ 1): the one-sided Clopper–Pearson bound of 0 in N is 1 − (1 − c)^(1/N), at
-    most P from N ≥ ln(1 − c) / ln(1 − P)."""
+    most P from N ≥ ln(1 − c) / ln(1 − P); inf where that is past a float's range (P below
+    about 1e-308; a review found P = 1e-30 ended in an internal error when scipy was asked
+    the bound at 3e30 runs)."""
     import math
 
     if limit >= 1.0:
         return 1
-    n = math.ceil(math.log(1.0 - confidence) / math.log1p(-limit))
-    from odinc.flight.montecarlo import clopper_pearson_upper
+    exact = math.log(1.0 - confidence) / math.log1p(-limit)
+    if not math.isfinite(exact):
+        return math.inf
+    n = math.ceil(exact)
 
-    while n > 1 and clopper_pearson_upper(0, n - 1) <= limit:  # the float rounding either way
-        n -= 1
-    while clopper_pearson_upper(0, n) > limit:
-        n += 1
+    def bound(runs: int) -> float:  # the closed form, in floats at any N
+        return -math.expm1(math.log(1.0 - confidence) / runs)
+
+    if n > 2**52:  # past the float's integers: 1 run more or less is no longer told apart
+        return float(n)
+    for _ in range(3):  # the float rounding, either way, is a run at most
+        if n > 1 and bound(n - 1) <= limit:
+            n -= 1
+        elif bound(n) > limit:
+            n += 1
     return n
 
 
@@ -58,10 +68,19 @@ def monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> s
         from odinc.report.numtext import over
 
         shown, given = over(bound, limit)
+        import math
+
+        from odinc.integrate.defaults import MAX_MONTE_CARLO_RUNS
+
+        needed = runs_without_contact(limit)
+        show = (f"{needed} runs without contact would show it" if needed <= MAX_MONTE_CARLO_RUNS
+                else f"it takes {needed:.3g} runs without contact, more than --monte-carlo "
+                     f"allows ({MAX_MONTE_CARLO_RUNS})" if math.isfinite(needed)
+                else "no number of runs shows a P this small")
         return (f"no Monte-Carlo run of {mc.runs} flies closer to the bulb or the ship's hull "
                 f"than clearance_margin_m = {mc.clearance_margin_m:g} m, but the 95 % upper "
                 f"bound {shown} on the contact probability exceeds --max-contact-probability "
-                f"{given}: {runs_without_contact(limit)} runs without contact would show it")
+                f"{given}: {show}")
     if limit is not None and bound <= limit:
         return None
     if limit is not None:

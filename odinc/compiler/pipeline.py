@@ -439,7 +439,7 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
 
 
 def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:
-    """Refuse the Eq. 18 schedule of ``settle`` legs that it cannot turn
+    """Refuse the Eq. 18 schedule of ``settle`` legs that it cannot bring to their attitude
     (:func:`odinc.compiler.schedule.continuous.unturned_settles`): exit 1, one line a leg."""
     from odinc.compiler.schedule.continuous import unturned_settles
 
@@ -448,19 +448,27 @@ def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:
         return
     arm = (np.asarray(model.weight_n, float) * np.asarray(model.cg_m, float)
            - np.asarray(model.buoyancy_n, float) * np.asarray(model.cb_m, float))
-    why = ("restoring: ignore: no restoring moment" if not model.restoring else
-           "W r_G = B r_B: no restoring moment" if not np.any(arm) else
-           "the restoring moment is zero at its start and at its attitude, both equilibria, "
-           "e.g. level and upside down")
+    none = ("restoring: ignore: no restoring moment" if not model.restoring else
+            "W r_G = B r_B: no restoring moment" if not np.any(arm) else None)
+
+    def why(reason: str) -> str:
+        if none is not None:
+            return f"nothing turns it here ({none})"
+        if reason == "start":
+            return ("nothing turns it from its start, an equilibrium of that control too "
+                    "(the restoring moment is the same there as at the attitude)")
+        return ("its attitude is no stable equilibrium of that control: the restoring moment "
+                "turns the vehicle away from it (past 90 deg of tilt it rights itself instead)")
+
     raise InfeasibleError(
-        f"settle: {len(unturned)} settle leg{'s' if len(unturned) > 1 else ''} cannot turn the "
-        f"vehicle with discretise.method: impulse",
+        f"settle: {len(unturned)} settle leg{'s' if len(unturned) > 1 else ''} cannot be flown "
+        f"to its attitude with discretise.method: impulse",
         [Problem(leg.path, (
             f"{leg.label}: a settle turns the vehicle by its restoring moment alone (its control "
-            f"is the hold wrench of its attitude), and nothing turns it here ({why}): its Eq. 18 "
-            f"schedule leaves the vehicle {math.degrees(angle):.3g} deg from the attitude; use a "
+            f"is the hold wrench of its attitude), and {why(reason)}: its Eq. 18 schedule does "
+            f"not bring the vehicle the {math.degrees(angle):.3g} deg to the attitude; use a "
             "'rotate', or discretise.method: shooting (whose fit turns it)"))
-         for leg, angle in unturned])
+         for leg, angle, reason in unturned])
 
 
 def _with_saturation(exc: InfeasibleError, spec: MissionRecord, layout: ThrusterLayout,

@@ -107,11 +107,8 @@ def stability_problem(kp: float, kd: float, rate_hz: float, rigid: float) -> str
     b = k_d T/m the characteristic polynomial is λ² − (2 − a/2 − b) λ + (1 − b + a/2), and
     Jury's conditions give stability iff a/2 < b < 2 (for a > 0), i.e. k_p T/2 < k_d < 2m/T.
     m is the rigid mass or inertia alone (the Monte Carlo may draw the added mass down to
-    nothing), so the added mass is the margin. Both gains 0 is refused too: the loop would
-    add nothing while the report said it was on (found by an attack)."""
-    if kp == 0.0 and kd == 0.0:
-        return ("kp = kd = 0: the loop would add nothing while it is reported on; give its "
-                "gains (or neither, for the provisional design), or leave it out of the loops")
+    nothing), so the added mass is the margin. (Both gains 0 is stable: it holds nothing;
+    :func:`idle_loop_problem` refuses it for a loop that is on.)"""
     t = 1.0 / rate_hz
     if kd * t >= 2.0 * rigid:
         return (f"kd = {kd:g} with a measurement every {t:g} s makes the sampled loop unstable: "
@@ -120,6 +117,15 @@ def stability_problem(kp: float, kd: float, rate_hz: float, rigid: float) -> str
     if kp > 0.0 and kp * t / 2.0 >= kd:
         return (f"kp = {kp:g} needs kd above kp T / 2 = {kp * t / 2.0:g} (T = {t:g} s) for the "
                 "sampled loop to be stable")
+    return None
+
+
+def idle_loop_problem(kp: float, kd: float) -> str | None:
+    """Why a loop that is on does nothing (both gains 0: it was reported on and added
+    nothing; found by an attack), or None. A loop that is off may say so: it is not flown."""
+    if kp == 0.0 and kd == 0.0:
+        return ("kp = kd = 0: the loop is on and would add nothing; give its gains (or "
+                "neither, for the provisional design), or leave it out of the loops")
     return None
 
 
@@ -172,6 +178,8 @@ def feedback_problem(spec: "FeedbackSpec", vehicle: dict[str, Any]):
             return (name,), (f"give both gains or neither (only {given} is given; neither: the "
                              "provisional design)")
         problem = stability_problem(kp, kd, rate, rigid_inertia(vehicle, name))
+        if problem is None and name in spec.loops:
+            problem = idle_loop_problem(kp, kd)
         if problem is not None:
             return (name,), problem
     return None

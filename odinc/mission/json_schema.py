@@ -1,6 +1,6 @@
 """The JSON Schema of the mission format (``odinc schema``): :class:`~odinc.mission.schema.Mission`'s
 as pydantic writes it, with what the loader accepts and refuses that pydantic cannot see
-(the preset shorthands, ``preset: null``), and the legs' unions as a switch on ``kind``."""
+(the preset shorthands), and the legs' unions as a switch on ``kind``."""
 
 # No ``from __future__ import annotations`` (see odinc.mission.fields).
 from typing import Any
@@ -62,14 +62,6 @@ def mission_json_schema() -> dict[str, Any]:
                                   ("ThrustersSpec", THRUSTER_PRESETS, None),
                                   ("BulbSpec", BULB_PRESETS, BULB_FIELDS)):
         mapping = dict(defs[name])
-        # ``preset: null`` and ``units: null`` are refused ("give a preset or a list of
-        # units"), where leaving them out is not: the schema allowed the null.
-        props = mapping["properties"] = dict(mapping["properties"])
-        for key in ("preset", "units"):
-            if key in props and "anyOf" in props[key]:
-                kept = [n for n in props[key]["anyOf"] if n != {"type": "null"}]
-                props[key] = {k: v for k, v in props[key].items() if k not in ("anyOf", "default")}
-                props[key].update(kept[0] if len(kept) == 1 else {"anyOf": kept})
         if fields is not None:
             mapping["anyOf"] = [{"required": ["preset"]}, {"required": list(fields)}]
         defs[name] = {"anyOf": [{"type": "string", "enum": list(presets),

@@ -243,8 +243,8 @@ def test_the_schema_switches_on_kind_and_refuses_what_the_loader_refuses(tmp_pat
     so 60 nested sequences are checked in linear time (pydantic's ``oneOf`` made jsonschema
     try every branch at every level: depth 14 took 12.9 s; found by an attack). What the
     loader refuses and a JSON Schema can say, the schema refuses too: a settle or a
-    geometric leg in a parallel, a thruster failed twice, ``preset: null``, ``units:
-    null``, an unknown kind, a leg name with a newline; and it names its dialect."""
+    geometric leg directly in a parallel, a thruster failed twice, an unknown kind, a leg
+    name with a newline; and it names its dialect."""
     import json
     import time
 
@@ -262,8 +262,7 @@ def test_the_schema_switches_on_kind_and_refuses_what_the_loader_refuses(tmp_pat
     settle = {"kind": "settle", "attitude_deg": [0, 10, 0], "duration_s": 5.0}
     bad = [{"legs": [{"kind": "parallel", "legs": [hold, settle]}]},
            {"legs": [{"kind": "parallel", "legs": [hold, {"kind": "top-pass"}]}], "bulb": "pool_scale"},
-           {"thrusters": {"failed": ["H1", "H1"]}}, {"thrusters": {"preset": None}},
-           {"thrusters": {"units": None}}, {"vehicle": {"preset": None}},
+           {"thrusters": {"failed": ["H1", "H1"]}},
            {"legs": [{"kind": "hover", "duration_s": 1.0}]},
            {"legs": [{"kind": "hold", "duration_s": 1.0, "name": "a\nb"}]},
            {"legs": [{"kind": "hold", "duration_s": -1.0}]}]

@@ -50,20 +50,24 @@ def run_limited(args: list[str], cwd: Path, limit_b: int = LIMIT_B) -> subproces
 
 def _compile_a_1200_s_hold(directory: Path):
     (directory / "hold.yaml").write_text(hold_text(1200))
-    r = run_limited(["compile", "hold.yaml", "-o", "out", "--allow-deviation"], directory)
+    r = run_limited(["compile", "hold.yaml", "-o", "out", "-f", "json"], directory)
     return r, directory
 
 
 @pytest.mark.beside(job=_compile_a_1200_s_hold)  # 3 s of CPU: beside the other tests
 def test_a_1200_s_hold_compiles_in_bounded_memory(beside):
     """Compiled in a subprocess limited to 400 MB of address space (949 MB of RSS before
-    the fix); the leg ends are met, as for every fit. The hold strayed more than 5 cm
-    from its point mid-leg (the entry ramp's kick, barely damped at rest) until the repair
-    pass took holds this long (tests/paper/test_tracking.py); --allow-deviation, so that
-    the memory is what is tested here."""
+    the fix); the leg ends are met, as for every fit. The hold strayed 140 mm from its
+    point mid-leg (the entry ramp's kick, barely damped at rest) and needed
+    --allow-deviation until the repair pass took holds this long: now within the 5 cm
+    limit (7.7 mm when measured), so compiled as it is."""
+    import json
+
     r, directory = beside
     assert r.returncode == 0, r.stderr
     assert (directory / "out" / "hold.upload.csv").is_file()
+    plan = json.loads((directory / "out" / "hold.plan.json").read_text())
+    assert max(end["path_deviation_m"] for end in plan["shooting"]["leg_ends"]) <= 0.05
 
 
 def _compile_a_5_h_hold(directory: Path):

@@ -469,13 +469,19 @@ def test_a_continuous_flight_flies_the_plan_of_the_fit_where_the_plan_depends_on
     assert UNFITTED_NOTE not in continuous["notes"]
 
 
-def test_a_loop_with_both_gains_zero_is_refused_at_its_key(tmp_path):
+def test_a_loop_with_both_gains_zero_is_refused_at_its_key_when_on(tmp_path):
     """kp = kd = 0 adds nothing while the report says the loop is on (found by an attack:
-    the depth loop's final error was the open loop's, 2.179 m)."""
+    the depth loop's final error was the open loop's, 2.179 m): refused when the mission's
+    loops or --feedback turn it on, not when it is off (a review found it refused off)."""
     path = _mission(tmp_path, "  loops: [depth]\n  depth: {kp_n_per_m: 0, kd_n_s_per_m: 0}\n")
     r = invoke(path)
     assert r.exit_code == 2
-    assert "feedback.depth: kp = kd = 0: the loop would add nothing" in unwrapped(r.output)
+    assert "feedback.depth: kp = kd = 0: the loop is on and would add nothing" in unwrapped(r.output)
+    off = _mission(tmp_path, "  loops: []\n  depth: {kp_n_per_m: 0, kd_n_s_per_m: 0}\n")
+    assert invoke(off).exit_code == 0
+    assert invoke(off, "--feedback", "yaw").exit_code == 0
+    r = invoke(off, "--feedback", "depth")
+    assert r.exit_code == 2 and "depth: kp = kd = 0: the loop is on" in unwrapped(r.output)
 
 
 def test_the_start_over_the_ground_is_taken_in_a_current_or_a_drawn_one(tmp_path):
@@ -484,3 +490,21 @@ def test_the_start_over_the_ground_is_taken_in_a_current_or_a_drawn_one(tmp_path
         r = invoke(SURGE, "--start-over-ground", *extra, "--format", "json")
         assert r.exit_code == 0, r.output
         assert json.loads(r.output)["start"] == "at rest over the ground"
+
+
+def test_a_bound_above_p_without_a_contact_run_fails_and_the_report_says_so(tmp_path):
+    """20 runs of a hold clear of the pool bulb: 0 contacts, a bound of 1 − 0.05^(1/20) =
+    0.139. Against P = 0.001 the command fails (exit 1) and the text report, whose verdict
+    says clear of the runs, says why in a line of its own (found by a review: it ended
+    "verdict: clear" on a failing run); against P = 0.2 it passes and says it was accepted."""
+    path = tmp_path / "bh.yaml"
+    path.write_text("odinc: 1\nname: bh\nvehicle: odin\nbulb: pool_scale\n"
+                    "start: {position_m: [0, 0, 1.2]}\nlegs:\n  - {kind: hold, duration_s: 30}\n")
+    r = invoke(path, "--monte-carlo", "20", "--seed", "1", "--max-contact-probability", "0.001")
+    assert r.exit_code == 1
+    assert "refused: no Monte-Carlo run of 20 flies closer" in unwrapped(r.stdout)
+    assert "2995 runs without contact would show it" in unwrapped(r.stderr)
+    ok = invoke(path, "--monte-carlo", "20", "--seed", "1", "--max-contact-probability", "0.2")
+    assert ok.exit_code == 0
+    assert ("accepted: the 95 % upper bound 0.1391 on the contact probability is within "
+            "--max-contact-probability 0.2") in unwrapped(ok.stdout)

@@ -250,3 +250,15 @@ def test_an_option_given_twice_is_refused_not_the_first_value_dropped(args, line
     assert list(tmp_path.iterdir()) == []
     r = runner.invoke(app, ["check", EX1, "--allow-deviation", "--allow-deviation"])
     assert r.exit_code == 0, r.stderr
+
+
+def test_help_by_either_name_wins_and_a_missing_value_is_clicks_to_say():
+    """``-h`` is a help option as ``--help`` is: it wins over a repeated option and an empty
+    path (only ``--help`` did); a value missing at the end is "requires an argument", not a
+    repetition of a placeholder (found by a review)."""
+    for args in (["table", EX1, "-f", "text", "-f", "json", "-h"],
+                 ["simulate", EX1, "--csv", "", "-h"]):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 0 and r.stdout.startswith("Usage: "), r.stderr
+    r = runner.invoke(app, ["table", EX1, "-f", "json", "-f"])
+    assert r.exit_code == USAGE_EXIT and r.stderr == "odinc: -f: requires an argument\n"

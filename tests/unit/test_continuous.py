@@ -120,8 +120,9 @@ def test_a_settle_with_no_restoring_moment_is_found_and_its_impulse_schedule_ref
     start = {"position_m": [0, 0, 2]}
     for top in ({"restoring": "ignore"}, {"vehicle": {"preset": "odin", "cb_m": [0, 0, 0]}}):
         model, plan = compiled(settle, start=start, **top)
-        ((leg, angle),) = unturned_settles(model, plan)
+        ((leg, angle, reason),) = unturned_settles(model, plan)
         assert leg.kind == "settle" and np.degrees(angle) == pytest.approx(20.0, abs=1e-9)
+        assert reason == "start"
     model, plan = compiled(settle, start=start)
     assert unturned_settles(model, plan) == []
     level = [{"kind": "settle", "attitude_deg": [0, 0, 0], "duration_s": 5}]
@@ -131,8 +132,19 @@ def test_a_settle_with_no_restoring_moment_is_found_and_its_impulse_schedule_ref
     assert unturned_settles(*compiled(tiny, start=start, restoring="ignore")) == []
     # ODIN level, to upside down: both equilibria of the restoring moment, none turns it.
     flip = [{"kind": "settle", "attitude_deg": [-180, 0, 0], "duration_s": 10}]
-    ((leg, angle),) = unturned_settles(*compiled(flip, start=start))
-    assert np.degrees(angle) == pytest.approx(180.0, abs=1e-9)
+    ((leg, angle, reason),) = unturned_settles(*compiled(flip, start=start))
+    assert np.degrees(angle) == pytest.approx(180.0, abs=1e-9) and reason == "start"
+    # A roll past 90° is no stable equilibrium of its hold wrench (stiffness B r cos φ < 0):
+    # flown, ODIN rights itself instead (a review found 30° → 149.99° ending at 25.8°);
+    # within 90° of tilt it is one, to ±89° of pitch.
+    for to, found in ((149.99, True), (100.0, True), (80.0, False), (-89.0, False)):
+        tilt = {"position_m": [0, 0, 2], "attitude_deg": [30, 0, 0]}
+        legs = [{"kind": "settle", "attitude_deg": [to, 0, 0], "duration_s": 20}]
+        result = unturned_settles(*compiled(legs, start=tilt))
+        assert [r[2] for r in result] == (["unstable"] if found else []), to
+    for pitch in (89.0, -89.0, 45.0):
+        legs = [{"kind": "settle", "attitude_deg": [0, pitch, 0], "duration_s": 20}]
+        assert unturned_settles(*compiled(legs, start=start)) == []
 
 
 def test_check_refuses_the_unturned_settle_with_impulse_only(tmp_path):
@@ -148,5 +160,5 @@ def test_check_refuses_the_unturned_settle_with_impulse_only(tmp_path):
     assert r.exit_code == 1
     assert ("legs[0]: settle (legs[0]): a settle turns the vehicle by its restoring moment alone"
             in unwrapped(r.output))
-    assert "leaves the vehicle 20 deg from the attitude" in unwrapped(r.output)
+    assert "does not bring the vehicle the 20 deg to the attitude" in unwrapped(r.output)
     assert CliRunner().invoke(app, ["check", str(path)]).exit_code == 0  # shooting

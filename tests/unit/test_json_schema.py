@@ -1,7 +1,8 @@
 """odinc/mission/json_schema.py: the JSON Schema of the mission format as ``odinc schema``
 prints it (tests/system/test_schema.py checks it against the loader and every shipped
 mission): its dialect, the legs' unions as a switch on ``kind``, a parallel's members, and
-no ``null`` where the loader refuses one."""
+a thruster failed once. (``preset: null`` and ``units: null`` stay: the loader takes them
+beside the fields or the preset; a review found the schema refusing such valid files.)"""
 
 from __future__ import annotations
 
@@ -36,14 +37,7 @@ def test_the_legs_are_a_switch_on_kind_with_every_kind_once():
     assert sorted(parallel) == sorted(MOTION)  # no settle, no geometric leg
 
 
-def test_no_null_where_the_loader_refuses_one():
+def test_a_thruster_failed_twice_is_refused():
     defs = mission_json_schema()["$defs"]
-    for name in ("VehicleSpec", "ThrustersSpec", "BulbSpec"):
-        mapping = next(n for n in defs[name]["anyOf"] if n.get("type") == "object")
-        for key in ("preset", "units"):
-            node = mapping["properties"].get(key)
-            if node is not None:
-                assert {"type": "null"} not in node.get("anyOf", []), (name, key)
-                assert node.get("type") != "null"
     failed = next(n for n in defs["ThrustersSpec"]["anyOf"] if n.get("type") == "object")
     assert failed["properties"]["failed"]["uniqueItems"] is True

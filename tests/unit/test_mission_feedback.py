@@ -142,7 +142,7 @@ def test_a_loop_listed_twice_is_refused_naming_the_list():
 def test_the_stability_limits_are_kd_below_2m_over_t_and_above_kp_t_over_2():
     """m = 100 kg at 2 Hz: kd T < 2 m is kd < 400 N s/m, and kp T / 2 < kd is kd > kp / 4;
     each edge itself is unstable (Jury's conditions are strict); kp = 0 with kd = 0 holds
-    nothing (|λ| = 1) and is refused: reported on, it added nothing (found by an attack)."""
+    nothing but grows nothing either (idle_loop_problem refuses it for a loop that is on)."""
     assert stability_problem(100.0, 399.0, 2.0, 100.0) is None
     assert stability_problem(100.0, 400.0, 2.0, 100.0) == (
         "kd = 400 with a measurement every 0.5 s makes the sampled loop unstable: kd must stay "
@@ -150,7 +150,7 @@ def test_the_stability_limits_are_kd_below_2m_over_t_and_above_kp_t_over_2():
     assert stability_problem(100.0, 26.0, 2.0, 100.0) is None
     assert stability_problem(100.0, 25.0, 2.0, 100.0) == (
         "kp = 100 needs kd above kp T / 2 = 25 (T = 0.5 s) for the sampled loop to be stable")
-    assert stability_problem(0.0, 0.0, 2.0, 100.0).startswith("kp = kd = 0: the loop would add nothing")
+    assert stability_problem(0.0, 0.0, 2.0, 100.0) is None
     assert stability_problem(0.0, 399.0, 2.0, 100.0) is None
     # Both limits broken: the kd ceiling is reported.
     assert stability_problem(1e5, 500.0, 2.0, 100.0).startswith("kd = 500 ")

@@ -391,8 +391,10 @@ def _spy_fit(monkeypatch) -> dict:
 
 def test_the_repair_takes_legs_up_to_a_20_min_holds_work():
     """The repair pass tracks a leg whose duration times its 6 P + 1 columns is at most a
-    20 min hold's with 64 plateaus (1200 s × 385): a 2 min hold of 60 plateaus (120 × 361)
-    and the 20 min hold itself are taken, a 1 h hold of 64 plateaus (3600 × 385) is not."""
+    20 min hold's: 1200.9 s with its entry ramp, 65 plateaus (1200.9 × 391; a review found
+    the bound first set from 1200 s and 64 plateaus, which left the hold itself out): a 2 min
+    hold of 60 plateaus (120 × 361) and the 20 min hold are taken, a 1 h hold of 65 plateaus
+    (3600.9 × 391) is not; a compiled 20 min hold: tests/system/test_shooting_cost.py."""
     from odinc.compiler.shooting.order import REPAIR_WORK_S, repair_work_s
 
     def leg(duration_s: float, plateaus: int) -> SimpleNamespace:
@@ -400,5 +402,5 @@ def test_the_repair_takes_legs_up_to_a_20_min_holds_work():
 
     assert repair_work_s(leg(120.0, 60)) == 120.0 * 361
     assert repair_work_s(leg(120.0, 60)) <= REPAIR_WORK_S
-    assert repair_work_s(leg(1200.0, 64)) <= REPAIR_WORK_S
-    assert repair_work_s(leg(3600.0, 64)) > REPAIR_WORK_S
+    assert repair_work_s(leg(1200.9, 65)) <= REPAIR_WORK_S
+    assert repair_work_s(leg(3600.9, 65)) > REPAIR_WORK_S

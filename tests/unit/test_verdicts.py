@@ -110,3 +110,10 @@ def test_a_limit_the_runs_cannot_show_fails_without_a_contact_run():
         assert n == math.ceil(math.log(0.05) / math.log(1 - p))
         assert clopper_pearson_upper(0, n) <= p < clopper_pearson_upper(0, n - 1)
     assert runs_without_contact(1.0) == 1
+    # A P no Monte Carlo here can show: said, not an internal error (a review found P =
+    # 1e-30 crashed in scipy, 1e-320 in math.ceil of inf).
+    assert runs_without_contact(1e-30) == pytest.approx(2.9957e30, rel=1e-4)
+    assert runs_without_contact(1e-320) == math.inf
+    assert monte_carlo_contact(mc, 1e-30).endswith(
+        "it takes 3e+30 runs without contact, more than --monte-carlo allows (1000000)")
+    assert monte_carlo_contact(mc, 1e-320).endswith("no number of runs shows a P this small")

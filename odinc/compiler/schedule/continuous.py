@@ -135,29 +135,50 @@ SETTLE_MOMENT_N_M = 1e-9
 SETTLE_NEGLIGIBLE_RAD = math.radians(0.05)
 
 
-def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, float]]:
-    """The ``settle`` legs that change the attitude but whose control cannot start the turn,
-    each with the angle it would leave undone (rad).
+#: Restoring stiffness (N·m/rad) at or below which a settle's attitude is no stable
+#: equilibrium of its control.
+SETTLE_STIFFNESS_N_M_RAD = 1e-9
+#: The small rotation (rad) of the central differences that give that stiffness.
+_STIFFNESS_STEP_RAD = 1e-4
 
-    A settle's control is the constant hold wrench of its target attitude: at the start, at
-    rest, the moment on the vehicle is m_r(R_start) − m_r(R_target), the restoring moments
-    (:func:`odinc.model.dynamics.restoring_wrench`) there. Where it is zero (``restoring:
-    ignore``, or the centre of buoyancy at the centre of gravity) the start is an
-    equilibrium: the vehicle at rest stays there (its attitude never changes while it has no
-    rotation and no moment), and the settle's end is never reached by the continuous
-    control nor by its Eq. 18 schedule (found by an attack: an all-zero upload file for a
-    20° pitch, and no word)."""
+
+def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, float, str]]:
+    """The ``settle`` legs that change the attitude (by more than
+    :data:`SETTLE_NEGLIGIBLE_RAD`) but whose control cannot bring the vehicle there, each
+    with the angle it would leave undone (rad) and why: ``"start"`` or ``"unstable"``.
+
+    A settle's control is the constant hold wrench of its target attitude, under which the
+    vehicle at rest feels the moment m_r(R) − m_r(R_target) (the restoring moments,
+    :func:`odinc.model.dynamics.restoring_wrench`): the target is an equilibrium, and the
+    vehicle swings about it (lightly damped: the paper's pitch phase only approaches it) if
+    it is a stable one. ``"start"``: the moment is zero at the start too, so the vehicle at
+    rest stays there (``restoring: ignore``, W r_G = B r_B, or from level to upside down;
+    found by an attack: an all-zero upload file for a 20° pitch, and no word).
+    ``"unstable"``: the restoring stiffness at the target, K = −∂m/∂δ about the body's x and
+    y axes (central differences, δ = 1e-4 rad), is not positive definite, so the control
+    turns the vehicle away from its attitude (a roll to 150°, whose sine the stable 30°
+    shares: a review found it flown to 25.8° and accepted)."""
     from odinc.model.dynamics import restoring_wrench
-    from odinc.model.kinematics import rotation_log
+    from odinc.model.kinematics import rotation_exp, rotation_log
 
+    h = _STIFFNESS_STEP_RAD
     out = []
     for leg in plan.legs:
         if leg.settle_rotation is None or not leg.flows:
             continue
-        both = np.stack([leg.start_rotation, leg.settle_rotation], axis=2)
-        moment = restoring_wrench(model, both)[3:]
         angle = float(np.linalg.norm(rotation_log(leg.start_rotation.T @ leg.settle_rotation)))
-        if (angle > SETTLE_NEGLIGIBLE_RAD
-                and float(np.max(np.abs(moment[:, 0] - moment[:, 1]))) <= SETTLE_MOMENT_N_M):
-            out.append((leg, angle))
+        if angle <= SETTLE_NEGLIGIBLE_RAD:
+            continue
+        target = leg.settle_rotation
+        turned = [target @ rotation_exp(sign * h * np.eye(3)[axis])
+                  for axis in (0, 1) for sign in (1.0, -1.0)]
+        rotations = np.stack([leg.start_rotation, target, *turned], axis=2)
+        moment = restoring_wrench(model, rotations)[3:]
+        if float(np.max(np.abs(moment[:, 0] - moment[:, 1]))) <= SETTLE_MOMENT_N_M:
+            out.append((leg, angle, "start"))
+            continue
+        stiffness = -np.stack([(moment[:2, 2] - moment[:2, 3]), (moment[:2, 4] - moment[:2, 5])],
+                              axis=1) / (2.0 * h)
+        if float(np.min(np.linalg.eigvalsh(0.5 * (stiffness + stiffness.T)))) <= SETTLE_STIFFNESS_N_M_RAD:
+            out.append((leg, angle, "unstable"))
     return out

@@ -47,7 +47,10 @@ FIRST_AIM_M = 1e-3
 CHUNK_RUNS = 600
 #: The repair pass takes a leg over the deviation limit whose tracking carries at most this
 #: much (column-seconds: the leg's duration times its 6 P + 1 columns of the variational
-#: equations): a 20 min hold's, 1200 s with 64 plateaus (`MAX_LEG_PLATEAUS`). The long legs
+#: equations): a 20 min hold's, 1200.9 s with its entry ramp and 65 plateaus (the 64 of
+#: `MAX_LEG_PLATEAUS` and its last split once more at the start), with 1 % to spare (the bound
+#: first assumed 1200 s and 64 plateaus, and the 20 min hold itself fell outside it: a
+#: review found it). The long legs
 #: over the limit are holds whose entry ramp kicks them, barely damped at rest: an attack
 #: found a two-minute hold refused (55.7 mm) when the bound was 150 columns (24 plateaus),
 #: set when the tracking flew forward differences. Repaired (CPU of the compile, before →
@@ -55,7 +58,7 @@ CHUNK_RUNS = 600
 #: 124 → 8.7 mm (0.88 → 4.0 s), 1200 s 140 → 7.7 mm (1.8 → 4.9 s). A 1 h hold is left
 #: alone: its repair took 13.9 s for 134 → 126 mm in the pass's six steps (20 s and 9.4 mm
 #: with 14), past issue #25's 10 s for it.
-REPAIR_WORK_S = 1200.0 * (6 * 64 + 1)
+REPAIR_WORK_S = 1.01 * 1200.9 * (6 * 65 + 1)
 
 
 def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
