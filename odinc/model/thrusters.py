@@ -269,8 +269,12 @@ def factorise(matrix: np.ndarray) -> Factorisation:
     rank = int(np.sum(s > threshold))
     pinv = (vt[:rank].T / s[:rank]) @ u[:, :rank].T
     # Entries this small are the SVD's rounding noise on structural zeros (a vertical
-    # thruster's share of a surge); zeroing them gives exactly 0 N instead of ±1e-33 N.
-    pinv[np.abs(pinv) < 1e-13 * np.abs(pinv).max(initial=0.0)] = 0.0
+    # thruster's share of a surge); zeroing them gives exactly 0 N instead of ±1e-33 N. The
+    # scale is 1 / s_max, the size of the best-conditioned direction's entries: it was the
+    # largest entry, which a nearly singular layout makes 1 / s_min (a 5e-14 m moment arm:
+    # 2.8e13), and every other entry was zeroed with it, so a heave got no thrust at all
+    # (found by hypothesis beside an attack).
+    pinv[np.abs(pinv) < 1e-13 / s.max(initial=1.0)] = 0.0
     return Factorisation(pinv, rank, vt[rank:].T, u[:, rank:])
 
 

@@ -412,3 +412,20 @@ def test_bounded_of_one_wrench_and_an_all_zero_range_layout():
     zero = allocate(layout, np.array([[30.0, 0, 0, 0, 0, 0], [0, 0, 5.0, 0, 0, 0]]).T, "bounded",
                     first_sample=7)
     np.testing.assert_array_equal(zero, np.zeros((8, 2)))
+
+
+def test_bounded_rounding_on_a_zero_thrust_is_zero_thrust_and_zero_volts():
+    """odin8 with V2 failed, surges past the horizontal thrusters' range (bounded solves
+    these samples): V4's thrust is exactly 0 (V1 = V3 carry the heave), but the solvers
+    left 7e-14 N and 1.7e-14 N there, which commanded the dead band's edge, 0.4 V (found
+    by an attack: ±0.4 V flipping sign between samples). Zero thrust is 0 N and 0 V."""
+    from odinc.model.thrusters import voltages
+
+    layout = ODIN8.with_failed(("V2",))
+    sigma = np.array([[200.0, 0.0, -1.3, 0.0, 0.0, 0.0], [150.0, 20.0, -1.3, 0.0, 0.0, 3.0]]).T
+    thrust = allocate_bounded(layout, sigma)
+    pinv = allocate_pinv(layout, sigma)
+    assert np.any(pinv < layout.thrust_min_n[:, None]) or np.any(pinv > layout.thrust_max_n[:, None])
+    v4 = layout.names.index("V4")
+    assert np.all(thrust[v4] == 0.0)
+    assert np.all(voltages(layout, thrust)[v4] == 0.0)

@@ -69,11 +69,12 @@ def test_rank_lost_vertical_bank_and_the_constraint_text():
     assert ok.layout.rank == 3 and np.all(ok.thrusts.thrust_n[4:] == 0.0)
 
 
+# A coefficient's product is marked: "X = 1.77 N" read as newtons (found by an attack).
 @pytest.mark.parametrize("failed, expected", [
-    (("H1", "H2"), ["X = 1.77 N"]),  # N = 0.4√2 X: X = N / 0.566
+    (("H1", "H2"), ["X = 1.77·N"]),  # N = 0.4√2 X: X = N / 0.566
     (("H2", "H4"), ["X = −Y"]),
-    (("V1", "V2"), ["Z = −3.54 K"]),  # K = −0.2√2 Z: Z = −K / 0.283
-    (("H1", "H2", "H3"), ["X = 1.77 N", "Y = 1.77 N"]),  # H4 alone: (s, s, 0.4) in (X, Y, N)
+    (("V1", "V2"), ["Z = −3.54·K"]),  # K = −0.2√2 Z: Z = −K / 0.283
+    (("H1", "H2", "H3"), ["X = 1.77·N", "Y = 1.77·N"]),  # H4 alone: (s, s, 0.4) in (X, Y, N)
 ])
 def test_constraints_in_reduced_row_echelon_form(failed, expected):
     assert reach_constraints(odin8_layout().with_failed(failed)) == expected

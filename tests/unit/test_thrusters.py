@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from odinc.model.thrusters import (
     ThrusterCurve,
     ThrusterLayout,
+    factorise,
     lost_dofs,
     odin8_layout,
     unreachable_wrenches,
@@ -381,3 +382,22 @@ def test_voltages_per_thruster():
     np.testing.assert_allclose(volt[7], [5.0, -5.0, 5.0], atol=1e-12)
     np.testing.assert_array_equal(volt[1:7], 0.0)
     assert voltages(ODIN8, thrust[:, 0]).shape == (8,)
+
+
+def test_a_nearly_singular_layout_keeps_its_well_conditioned_thrusts():
+    """T0 and T1 heave, T2 and T3 sway, T3 5e-14 m below the CG (a roll arm of 5e-14 m):
+    singular values √2, √2, 3.5e-14. A heave of 1 N is 0.5 N each of T0 and T1 (T ζ = σ).
+    The clean-up of the pseudo-inverse's rounding zeroed entries below 1e-13 of its largest
+    (2.8e13 here): every other entry went, and the heave got 0 N (hypothesis found it)."""
+    position = np.zeros((3, 4))
+    position[2, 3] = 5e-14
+    direction = np.array([[0.0, 0, 0, 0], [0, 0, 1, 1], [1, 1, 0, 0]])
+    curve = ThrusterCurve(voltage_v=np.array([-5.0, 5.0]), thrust_n=np.array([-1.0, 1.0]))
+    layout = ThrusterLayout(names=("T0", "T1", "T2", "T3"), position_m=position,
+                            direction=direction, curves=(curve,) * 4)
+    pinv = factorise(layout.thrust_matrix).pinv
+    np.testing.assert_allclose(pinv @ np.array([0, 0, 1.0, 0, 0, 0]), [0.5, 0.5, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(pinv @ np.array([0, 1.0, 0, 0, 0, 0]), [0, 0, 0.5, 0.5], atol=1e-12)
+    # ODIN's structural zeros stay exact (a vertical thruster's share of a surge).
+    odin = factorise(odin8_layout().thrust_matrix).pinv
+    assert np.all(odin[4:, 0] == 0.0) and np.all(odin[:4, 2] == 0.0)

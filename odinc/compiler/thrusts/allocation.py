@@ -115,9 +115,16 @@ def allocate_bounded(layout: ThrusterLayout, wrench, *, first_sample: int = 0) -
         for k in outside:
             thrust[:, k] = 0.0
             if matrix.shape[1]:
-                thrust[active, k] = _bounded_column(
+                column = _bounded_column(
                     matrix, null, low_a, high_a, sigma[:, k], first_sample + int(k)
                 )
+                # The solvers' rounding (±1e-13 N where the thrust is 0) is no thrust: it
+                # commanded the dead band's edge, ±0.4 V, flipping sign from sample to
+                # sample (found by an attack). Within the tolerance they are trusted to,
+                # and where 0 N is in the range, it is 0.
+                tiny = (np.abs(column) <= _CLIP_TOLERANCE_N) & (low_a <= 0.0) & (high_a >= 0.0)
+                column[tiny] = 0.0
+                thrust[active, k] = column
     return restore_columns(thrust, single)
 
 

@@ -30,8 +30,9 @@ def reach_constraints(layout: ThrusterLayout) -> list[str]:
     """The linear constraints every wrench of the working thrusters obeys, as text.
 
     The rows of the reduced row echelon form of Bᵀ (B from
-    :func:`odinc.model.thrusters.unreachable_wrenches`), each solved for its first component:
-    ``["X = Y"]`` for ``odin8`` with H1 and H3 failed, ``["Z = 0", "K = 0", "M = 0"]`` with
+    :func:`odinc.model.thrusters.unreachable_wrenches`), each solved for its first component,
+    a coefficient's product marked (``X = 1.77·N``): ``["X = Y"]`` for ``odin8`` with H1 and
+    H3 failed, ``["Z = 0", "K = 0", "M = 0"]`` with
     the four vertical thrusters failed. Empty at full rank.
     """
     rows = unreachable_wrenches(layout).T.copy()  # (c, 6)
@@ -57,7 +58,8 @@ def reach_constraints(layout: ThrusterLayout) -> list[str]:
             c = -rows[r, k]
             if k == col or abs(c) < 1e-9:
                 continue
-            size = "" if abs(abs(c) - 1.0) < 1e-9 else f"{abs(c):.3g} "
+            # The product marked (1.77·N): "1.77 N" read as newtons (found by an attack).
+            size = "" if abs(abs(c) - 1.0) < 1e-9 else f"{abs(c):.3g}·"
             terms.append(("− " if c < 0 else "+ ") + size + WRENCH_COMPONENTS[k])
         right = " ".join(terms).removeprefix("+ ") if terms else "0"
         if right.startswith("− "):
