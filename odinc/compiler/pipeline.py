@@ -349,12 +349,20 @@ def compile_mission(mission: Mission, *, coverage: bool = True, samples: bool = 
                 break
             # `auto` legs judged on the fitted plateaus: lengthened (and all fitted again)
             # where those leave the margin the search kept on Eq. 18's.
-            from odinc.compiler.auto.duration import MAX_AUTO_REFITS, lengthened_for_the_fit
+            from odinc.compiler.auto.duration import (
+                MAX_AUTO_REFITS,
+                lengthened_for_the_deviation,
+                lengthened_for_the_fit,
+            )
             from odinc.compiler.auto.duration import with_durations as with_record_durations
 
             auto_durations, longer = lengthened_for_the_fit(
                 auto_durations, plan, np.stack([p.wrench for p in shooting.schedule.plateaus], axis=1),
                 shooting.plateau_leg, layout, spec.margin, spec.allocation)
+            # ... and where the fitted schedule strays over the deviation limits.
+            auto_durations, longer = lengthened_for_the_deviation(
+                auto_durations, plan, shooting.path_deviation_m, shooting.attitude_deviation_deg,
+                d.max_path_deviation_m, d.max_attitude_deviation_deg, longer)
             if not longer or refits == MAX_AUTO_REFITS:
                 shooting = replace(shooting, flights=shooting.flights + undone[0],
                                    batch_runs=shooting.batch_runs + undone[1])

@@ -389,3 +389,20 @@ def test_under_the_shooting_fit_a_bounded_auto_leg_is_lengthened_until_realisabl
     assert eq18.limited_by == "thrusters" and chosen.limited_by == "fit" and chosen.within_margin
     assert chosen.duration_s > 1.05 * eq18.duration_s  # more than four 1 % steps
     assert len(c.thrusts.saturation) == 0 and fits_within(c, 1.0)
+
+
+@pytest.mark.parametrize("angle_deg", [90.0, 180.0])
+def test_an_auto_leg_whose_fit_strays_is_lengthened_until_it_keeps_the_limits(angle_deg):
+    """A yaw at its thrust-bound duration (0.8422 s for 90°) was fitted as a 133° swing
+    (180°: 88°) and refused by the attitude limit, with the advice to lengthen a leg the
+    user had left to ``auto`` (found by an attack). The deviation now lengthens it too, by
+    DEVIATION_LENGTHENING a refit: compiled, within both limits, said so in its record."""
+    m = mission([{"kind": "rotate", "axis": "yaw", "angle_deg": angle_deg, "duration_s": "auto"}],
+                discretise={"method": "shooting"})
+    c = compile_mission(m)
+    (chosen,) = c.auto_durations
+    assert chosen.limited_by == "deviation"
+    assert c.shooting.attitude_deviation_deg.max() <= m.discretise.max_attitude_deviation_deg
+    assert c.shooting.path_deviation_m.max() <= m.discretise.max_path_deviation_m
+    line = auto_duration.chosen_duration_line(auto_duration.chosen_durations_json(c.auto_durations)[0])
+    assert "lengthened until the shooting fit's schedule keeps to the planned path" in line

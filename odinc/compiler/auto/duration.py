@@ -55,14 +55,16 @@ class ChosenDuration(ValueRecord):
     duration_s : float
     margin : float
         ``thrusters.margin``: no thruster may exceed (1 − margin) of its range.
-    limited_by : {"thrusters", "speed", "shooting", "fit"}
+    limited_by : {"thrusters", "speed", "shooting", "fit", "deviation"}
         ``thrusters``: shorter would exceed the margin (0.99 of the duration does);
         ``speed``: the leg is already at the fastest the schema allows (its minimum
         duration, 10 m/s or 360°/s on average), with thrust to spare; ``shooting``: a
         piece inserted by ``lost_dof: replan``, lengthened to what the shooting fit needs
         in the working thrusters' span (:func:`odinc.compiler.failures.replan.fit_floor_s`);
         ``fit``: the shooting fit's plateaus at the duration the search chose left the margin,
-        and the leg was lengthened until they keep it (:func:`lengthened_for_the_fit`).
+        and the leg was lengthened until they keep it (:func:`lengthened_for_the_fit`);
+        ``deviation``: the fitted schedule strayed over the deviation limits, and the leg was
+        lengthened (:func:`lengthened_for_the_deviation`).
     thruster : str
         The thruster nearest its limit at that duration.
     load : float
@@ -381,6 +383,39 @@ def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
     return tuple(records), longer
 
 
+#: An ``auto`` leg whose fitted schedule strays from its path or turns from its attitudes
+#: further than ``discretise.max_path_deviation_m`` / ``max_attitude_deviation_deg`` is
+#: this much longer when it is fitted again (at most :data:`MAX_AUTO_REFITS` times): a 90°
+#: yaw at its thrust-bound 0.8422 s was fitted as a 133° swing and refused, where 0.9 s
+#: compiles (found by an attack).
+DEVIATION_LENGTHENING = 1.25
+
+
+def lengthened_for_the_deviation(chosen: tuple, plan, path_deviation_m: np.ndarray,
+                                 attitude_deviation_deg: np.ndarray, limit_m: float,
+                                 limit_deg: float, longer: dict) -> tuple[tuple, dict]:
+    """The ``auto`` legs (``chosen``) whose fitted schedule strays over the deviation limits
+    (each plan leg's ``path_deviation_m`` and ``attitude_deviation_deg``, the fit's), with
+    ``limited_by: "deviation"``, and ``longer`` with their next durations
+    (:data:`DEVIATION_LENGTHENING` times theirs, rounded up, or
+    :func:`lengthened_for_the_fit`'s if that is longer: its steps for the thrusters alone
+    can be 1 %, and the refits ran out before the yaw above strayed no more). Legs not
+    planned as themselves are left."""
+    records, longer = [], dict(longer)
+    for c in chosen:
+        legs = [k for k, leg in enumerate(plan.legs) if leg.path == c.path]
+        if len(legs) != 1 or plan.legs[legs[0]].duration_s != c.duration_s:
+            records.append(c)
+            continue
+        k = legs[0]
+        if path_deviation_m[k] > limit_m or attitude_deviation_deg[k] > limit_deg:
+            longer[c.path] = max(longer.get(c.path, 0.0),
+                                 _round_up(c.duration_s * DEVIATION_LENGTHENING))
+            c = replace(c, limited_by="deviation")
+        records.append(c)
+    return tuple(records), longer
+
+
 def chosen_durations_json(chosen) -> list[dict]:
     """The ``auto`` durations for plan.json, ``odinc plan`` and the compile summary."""
     return [{"field": format_path(c.path + (() if c.replanned else ("duration_s",))),
@@ -400,6 +435,9 @@ def chosen_duration_line(entry: dict) -> str:
            else f"long enough for the shooting fit in the working thrusters' span; {load}"
            if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.failures.replan)
            else _fit_text(entry, load) if entry["limited_by"] == "fit"
+           else ("lengthened until the shooting fit's schedule keeps to the planned path and "
+                 f"attitudes (discretise.max_path_deviation_m, max_attitude_deviation_deg); {load}")
+           if entry["limited_by"] == "deviation"
            else f"the fastest the schema allows for this leg; {load}")
     what = f"{entry['label']}, re-planned" if entry.get("replanned") else entry["label"]
     return f"{entry['field']}: auto = {entry['duration_s']:g} s ({what}): {why}"
