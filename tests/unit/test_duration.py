@@ -406,3 +406,23 @@ def test_an_auto_leg_whose_fit_strays_is_lengthened_until_it_keeps_the_limits(an
     assert c.shooting.path_deviation_m.max() <= m.discretise.max_path_deviation_m
     line = auto_duration.chosen_duration_line(auto_duration.chosen_durations_json(c.auto_durations)[0])
     assert "lengthened until the shooting fit's schedule keeps to the planned path" in line
+
+
+def test_auto_says_a_thruster_lacks_the_direction_pinv_asks_of_it():
+    """H1 without reverse thrust (0 to 10 N) under pinv: every duration asks it for some,
+    and the message said "H1 needs inf% of its range: the hold wrench ... is too much"
+    (found by an attack); it now names the missing direction and bounded, which compiles
+    the same leg."""
+    layout = odin8_layout()
+    curve = {"voltage_v": [-5, -0.4, 0.4, 5], "thrust_n": [-40, 0, 0, 55]}
+    units = [{"name": n, "position_m": layout.position_m[:, i].tolist(),
+              "direction": layout.direction[:, i].tolist(), "curve": curve}
+             for i, n in enumerate(layout.names)]
+    units[0] = {**units[0], "curve": {"voltage_v": [-5, 0, 5], "thrust_n": [0, 0, 10]}}
+    leg = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": "auto"}]
+    with pytest.raises(InfeasibleError) as info:
+        compile_mission(mission(leg, thrusters={"allocation": "pinv", "units": units}))
+    (detail,) = info.value.details
+    assert "H1 has no reverse thrust (its curve gives 0 to 10 N)" in detail.message
+    assert "allocation: bounded" in detail.message and "inf" not in detail.message
+    compile_mission(mission(leg, thrusters={"allocation": "bounded", "units": units}))

@@ -303,14 +303,26 @@ def _shortest_duration(mission: MissionRecord, model: VehicleModel, layout: Thru
     if fits_wrench(ends[lo]):
         duration, limited_by = lo, "speed"
     elif not fits_wrench(ends[hi]):
-        load, i = _load(layout, thrusts(ends[hi]))
+        asked = thrusts(ends[hi])
+        load, i = _load(layout, asked)
+        if math.isinf(load):
+            # A thrust the thruster has not in that direction (a curve without reverse
+            # thrust under pinv): no duration, margin or trim helps; "inf %" of its range
+            # and "the hold wrench" misled (found by an attack: bounded compiles it).
+            sign = "reverse" if float(np.min(asked[i])) < 0.0 else "forward"
+            why = (f"{layout.names[i]} has no {sign} thrust (its curve gives "
+                   f"{layout.thrust_min_n[i]:g} to {layout.thrust_max_n[i]:g} N), and "
+                   f"'{method}' allocation asks it for some at every duration; "
+                   + ("allocation: bounded keeps each thruster within its range"
+                      if method == "pinv" else "give the leg a duration"))
+        else:
+            why = (f"{layout.names[i]} needs {load:.1%} of its range: the hold wrench at "
+                   "this pose alone is too much; lower thrusters.margin or change the "
+                   "vehicle's trim")
         raise InfeasibleError(
             f"duration_s: auto: no duration up to {MAX_DURATION_S:g} s keeps the thrusters "
             f"within {1 - margin:.0%} of their ranges (thrusters.margin = {margin:g})",
-            [Problem(path + ("duration_s",), (
-                f"{start.label}: even at {hi:g} s, {layout.names[i]} needs {load:.1%} of its "
-                "range: the hold wrench at this pose alone is too much; lower "
-                "thrusters.margin or change the vehicle's trim"))])
+            [Problem(path + ("duration_s",), f"{start.label}: even at {hi:g} s, {why}")])
     else:
         duration, limited_by = None, "thrusters"
         if ends[lo].shape == ends[hi].shape:
