@@ -95,6 +95,33 @@ def model_warnings(mission: Mission, model: VehicleModel) -> list[str]:
     net = float(model.buoyancy_n - model.weight_n)
     if abs(net) > 0.05 * float(model.weight_n):
         notes.append(f"net buoyancy {net:+.1f} N is over 5 % of the weight: check weight_n/buoyancy_n")
+    return notes + idle_key_warnings(mission)
+
+
+#: The keys of ``discretise:`` that only the shooting fit reads.
+SHOOTING_KEYS = ("max_plateau_s", "track_path", "max_path_deviation_m", "max_attitude_deviation_deg")
+
+
+def idle_key_warnings(mission: Mission) -> list[str]:
+    """Keys the mission gives that nothing reads in it (found by an attack: accepted without
+    a word): the shooting fit's under ``method: impulse`` (``--method shooting`` would read
+    them: a note, not an error), and ``thrusters.margin`` without a ``duration_s: auto`` leg,
+    the only thing it bounds (nor ``lost_dof: replan`` with a failed thruster, whose
+    inserted pieces are ``auto``)."""
+    from odinc.mission.limits import auto_legs
+
+    notes = []
+    d = mission.discretise
+    given = [k for k in SHOOTING_KEYS if k in d.model_fields_set]
+    if d.method == "impulse" and given:
+        keys = ", ".join(f"discretise.{k}" for k in given)
+        notes.append(f"{keys}: read by the shooting fit only; with method impulse "
+                     f"{'they do' if len(given) > 1 else 'it does'} nothing")
+    replans = mission.lost_dof == "replan" and bool(mission.thrusters.failed)  # auto pieces
+    if ("margin" in mission.thrusters.model_fields_set and not replans
+            and not list(auto_legs(mission.legs))):
+        notes.append("thrusters.margin bounds the durations of duration_s: auto legs only, and "
+                     "this mission has none: it does nothing")
     return notes
 
 

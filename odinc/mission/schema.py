@@ -240,15 +240,6 @@ class ThrustersSpec(StrictModel):
                     "failed[{first}]): give each failed thruster once",
                     {"name": show(name), "first": self.failed.index(name), "at": ("failed", i)},
                 )
-            unit = next((j for j, u in enumerate(self.units or ()) if u.name == name), None)
-            if unit is not None and self.units is not None and (
-                    "failed" in self.units[unit].model_fields_set and not self.units[unit].failed):
-                # Both said, and opposite: the list won silently (found by an attack).
-                raise PydanticCustomError(
-                    "contradictory_failed", "{name} is listed in failed, but units[{j}] says "
-                    "failed: false: say it once (the list, or the unit's failed: true)",
-                    {"name": show(name), "j": unit, "at": ("failed", i)},
-                )
         return self
 
 

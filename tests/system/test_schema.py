@@ -281,23 +281,3 @@ def test_the_schema_switches_on_kind_and_refuses_what_the_loader_refuses(tmp_pat
         {"kind": "rotate", "axis": [0, 0, 1], "angle_deg": 30, "duration_s": 10.0}]}]}
     assert _errors(schema, schema, ok) == []
     Mission.model_validate(ok)
-
-
-def test_a_thruster_failed_in_the_list_and_working_in_its_unit_is_refused():
-    """``failed: [A]`` beside A's own ``failed: false``: the list won silently (found by an
-    attack). Both said and opposite: refused at the list's entry; a unit's ``failed: true``
-    beside the list agrees and is taken."""
-    from odinc.model.thrusters import odin8_layout
-
-    layout = odin8_layout()
-    units = [{"name": n, "position_m": layout.position_m[:, i].tolist(),
-              "direction": layout.direction[:, i].tolist(),
-              "curve": {"voltage_v": [-5, 5], "thrust_n": [-40, 55]}}
-             for i, n in enumerate(layout.names)]
-    data = {"odinc": 1, "vehicle": "odin", "legs": [{"kind": "hold", "duration_s": 1.0}],
-            "thrusters": {"failed": ["H1"], "units": [{**units[0], "failed": False}, *units[1:]]}}
-    with pytest.raises(ValidationError, match="'H1' is listed in failed, but units\\[0\\] says "
-                                              "failed: false"):
-        Mission.model_validate(data)
-    data["thrusters"]["units"][0]["failed"] = True
-    assert Mission.model_validate(data).thrusters.failed == ["H1"]

@@ -218,3 +218,26 @@ def test_a_flight_that_rises_above_the_free_surface_is_noted():
                                atol=1e-6 * MM)
     assert note == (f"the flight rises {-z_min:.3g} m above the free surface (z = {z_min:.3g} m "
                     f"at t = {t_min:.4g} s): the model flew it as if under water")
+
+
+def test_keys_that_nothing_reads_get_a_warning():
+    """The shooting fit's keys under ``method: impulse`` and ``thrusters.margin`` without an
+    ``auto`` leg were accepted without a word (found by an attack): a warning each, naming
+    the keys; the defaults (not given) and keys that are read get none."""
+    from odinc.compiler.build import idle_key_warnings
+
+    leg = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10}]
+    idle = mission(leg, discretise={"max_plateau_s": 0.5, "track_path": False},
+                   thrusters={"preset": "odin8", "margin": 0.5})
+    assert idle_key_warnings(idle) == [
+        ("discretise.max_plateau_s, discretise.track_path: read by the shooting fit only; with "
+        "method impulse they do nothing"),
+        ("thrusters.margin bounds the durations of duration_s: auto legs only, and this "
+        "mission has none: it does nothing")]
+    assert idle_key_warnings(mission(leg)) == []  # impulse, nothing given
+    read = mission([{**leg[0], "duration_s": "auto"}], thrusters={"preset": "odin8", "margin": 0.5},
+                   discretise={"method": "shooting", "max_plateau_s": 0.5})
+    assert idle_key_warnings(read) == []
+    replan = mission(leg, thrusters={"preset": "odin8", "margin": 0.5, "failed": ["H1"]},
+                     lost_dof="replan")
+    assert idle_key_warnings(replan) == []
