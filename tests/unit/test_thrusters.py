@@ -386,7 +386,8 @@ def test_voltages_per_thruster():
 
 def test_a_nearly_singular_layout_keeps_its_well_conditioned_thrusts():
     """T0 and T1 heave, T2 and T3 sway, T3 5e-14 m below the CG (a roll arm of 5e-14 m):
-    singular values √2, √2, 3.5e-14. A heave of 1 N is 0.5 N each of T0 and T1 (T ζ = σ).
+    singular values √2, √2, 3.5e-14. A heave of 1 N is 0.5 N each of T0 and T1 (T ζ = σ,
+    least norm); a sway of 1 N is T2's alone, since T3's roll arm must give no roll.
     The clean-up of the pseudo-inverse's rounding zeroed entries below 1e-13 of its largest
     (2.8e13 here): every other entry went, and the heave got 0 N (hypothesis found it)."""
     position = np.zeros((3, 4))
@@ -397,7 +398,8 @@ def test_a_nearly_singular_layout_keeps_its_well_conditioned_thrusts():
                             direction=direction, curves=(curve,) * 4)
     pinv = factorise(layout.thrust_matrix).pinv
     np.testing.assert_allclose(pinv @ np.array([0, 0, 1.0, 0, 0, 0]), [0.5, 0.5, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(pinv @ np.array([0, 1.0, 0, 0, 0, 0]), [0, 0, 0.5, 0.5], atol=1e-12)
+    # A sway with no roll: T3's 5e-14 m arm, kept in the rank, must give no roll: T3 = 0.
+    np.testing.assert_allclose(pinv @ np.array([0, 1.0, 0, 0, 0, 0]), [0, 0, 1.0, 0], atol=1e-12)
     # ODIN's structural zeros stay exact (a vertical thruster's share of a surge).
     odin = factorise(odin8_layout().thrust_matrix).pinv
     assert np.all(odin[4:, 0] == 0.0) and np.all(odin[:4, 2] == 0.0)
