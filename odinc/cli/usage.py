@@ -54,8 +54,9 @@ def _scanned(params: list, args: list[str]):
     """The command line ``args`` as click parses it: ``(param, spelled, value)`` for each
     option given (``value`` None for a flag, :data:`MISSING` for a value missing at the
     end), ``(None, "", word)`` for each argument word; stops at an unknown option (click
-    names it, and it may take the next word; the help options are flags of the command). An option that takes a value consumes the next word unless
-    given as ``--opt=VALUE`` (or ``-oVALUE``); every word after ``--`` is an argument."""
+    names it, and it may take the next word; the help options are flags of the command).
+    An option that takes a value consumes the next word unless given as ``--opt=VALUE``
+    (or ``-oVALUE``); every word after ``--`` is an argument."""
     takes_value: dict[str, Any] = {}
     flags: dict[str, Any] = {}
     for param in params:

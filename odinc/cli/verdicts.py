@@ -65,13 +65,12 @@ def monte_carlo_contact(mc: "MonteCarloFlight | None", limit: float | None) -> s
         assert limit is not None  # no contact and no limit returned above
         if bound <= limit:
             return None
-        from odinc.report.numtext import over
-
-        shown, given = over(bound, limit)
         import math
 
         from odinc.integrate.defaults import MAX_MONTE_CARLO_RUNS
+        from odinc.report.numtext import over
 
+        shown, given = over(bound, limit)
         needed = runs_without_contact(limit)
         show = (f"{needed} runs without contact would show it" if needed <= MAX_MONTE_CARLO_RUNS
                 else f"it takes {needed:.3g} runs without contact, more than --monte-carlo "
