@@ -471,3 +471,20 @@ def test_energy_validation(t, thrust, message):
 def test_power_validation():
     with pytest.raises(ValueError, match="disk_diameter_m must be > 0"):
         actuator_disk_power_w(1.0, disk_diameter_m=0.0)
+
+
+def test_a_curve_with_flat_ends_has_no_margin_when_saturated():
+    """A curve flat from 4 V to 5 V (30 N, then no more): a thruster saturated at 30 N is
+    commanded 4 V, the least voltage giving its end thrust. Its margin was measured from 5 V
+    and read 1 V while it was saturated (found by an attack); it is 0 V, and a thruster at
+    15 N (2 V) has 2 V of margin, a fraction 0.5 of the 4 V branch."""
+    flat = ThrusterCurve(np.array([-5.0, -4.0, 0.0, 4.0, 5.0]), np.array([-30.0, -30.0, 0.0, 30.0, 30.0]))
+    layout = replace(odin8_layout(), curves=(flat,) * 8)
+    thrust = np.zeros((8, 2))
+    thrust[0] = (40.0, 15.0)  # H1 past its range (saturated), then half of it
+    thrust[1] = (15.0, -15.0)
+    usage = thruster_usage(layout, thrust)
+    assert usage.margin_v[0] == 0.0 and usage.margin_fraction[0] == 0.0
+    assert usage.margin_v[1] == pytest.approx(2.0, abs=1e-12)
+    assert usage.margin_fraction[1] == pytest.approx(0.5, abs=1e-12)
+    assert usage.margin_v[2] == pytest.approx(4.0, abs=1e-12)  # idle

@@ -219,10 +219,11 @@ class ThrusterUsage(NamedRows):
     peak_voltage_v : (n,)
         The commanded voltage farthest from the idle voltage v0 = V(0 N), signed, V.
     margin_v : (n,)
-        Distance of the commanded voltages from the nearer end of the curve's voltage
-        range, V: min(voltage_max_v − max_k V_ik, min_k V_ik − voltage_min_v) over the
-        branches the curve has (a branch exists when its end voltage differs from v0).
-        0 where a thruster was driven to a limit (saturated or exactly at it).
+        Distance of the commanded voltages from the nearer end of the curve's branches, V:
+        min(V_max − max_k V_ik, min_k V_ik − V_min) over the branches the curve has (a
+        branch exists when its end voltage differs from v0), V_max and V_min the voltages
+        commanded for the end thrusts (the range's end voltages, or where a flat end
+        starts). 0 where a thruster was driven to a limit (saturated or exactly at it).
     margin_fraction : (n,)
         The same per branch as a fraction of that branch's range, (voltage_max_v −
         max_k V_ik)/(voltage_max_v − v0) and (min_k V_ik − voltage_min_v)/(v0 −
@@ -301,14 +302,19 @@ def usage_from_extremes(layout: ThrusterLayout, extremes: np.ndarray) -> Thruste
     for i, curve in enumerate(layout.curves):
         idle = curve.idle_voltage_v
         margins, fractions = [], []
-        if curve.voltage_max_v > idle:
+        # A branch ends where its thrust does: at the end of the range, or where a flat end
+        # starts (the voltage commanded there; beyond it nothing more comes). The range's
+        # own end voltage left a saturated thruster 1 V of "margin" on a curve flat from
+        # 4 V to 5 V (found by an attack).
+        high_v, low_v = curve.voltage_from_thrust([curve.thrust_max_n, curve.thrust_min_n])
+        if high_v > idle:
             top = max(float(extremes[1, i]), idle)
-            margins.append(curve.voltage_max_v - top)
-            fractions.append((curve.voltage_max_v - top) / (curve.voltage_max_v - idle))
-        if curve.voltage_min_v < idle:
+            margins.append(float(high_v) - top)
+            fractions.append((float(high_v) - top) / (float(high_v) - idle))
+        if low_v < idle:
             bottom = min(float(extremes[2, i]), idle)
-            margins.append(bottom - curve.voltage_min_v)
-            fractions.append((bottom - curve.voltage_min_v) / (idle - curve.voltage_min_v))
+            margins.append(bottom - float(low_v))
+            fractions.append((bottom - float(low_v)) / (idle - float(low_v)))
         margin_v[i] = min(margins) if margins else 0.0
         fraction[i] = min(fractions) if fractions else 0.0
     return ThrusterUsage(
