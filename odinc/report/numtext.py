@@ -32,7 +32,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-#: Column kinds of :func:`csv_block`: ``num12`` is ``f"{num(x, 12):.6f}"`` (±0 → 0),
+#: Column kinds of :func:`csv_block`: ``num12`` is ``f"{num(x, 12):.6f}"`` with no sign
+#: on a value that rounds to zero (tables._csv_num),
 #: ``fixed6`` is ``f"{x:.6f}"`` and ``flag`` is ``"1"`` for a non-zero value, else ``"0"``.
 KINDS = ("num12", "fixed6", "flag")
 
@@ -77,8 +78,9 @@ def _cells(v: np.ndarray, kind: str, slow: Callable[[float], str]) -> np.ndarray
     distance = np.abs(y - np.floor(y) - 0.5)
     near = np.flatnonzero(distance <= 0.11)
     undecided = near[distance[near] <= _margin(a[near], y[near], kind == "num12")]
-    # The sign: num() writes −0 as 0 (num12); f"{x:.6f}" keeps it (fixed6).
-    negative = v < 0.0 if kind == "num12" else np.signbit(v)
+    # The sign: num12 writes no sign on a value that rounds to zero (−1e-9 as 0.000000, not
+    # −0.000000: two attacks found them in reference.csv); f"{x:.6f}" keeps it (fixed6).
+    negative = (v < 0.0) & (r > 0) if kind == "num12" else np.signbit(v)
     # One row per character place (contiguous rows), transposed at the end: the sign's
     # room at 0, six integer digits at 1–6, the point at 7 and six decimals at 8–13.
     chars = np.zeros((_CELL, n), dtype=np.uint8)

@@ -19,12 +19,16 @@ WRENCH_COLUMNS = ("X_n", "Y_n", "Z_n", "K_n_m", "M_n_m", "N_n_m")
 
 
 def _csv_num(v: float) -> str:
-    return f"{num(v, 12):.6f}"
+    """Six decimals of the value rounded to 12 digits, and no sign on one that rounds to
+    zero (``-0.000000`` was written for −1e-9 in reference.csv: found by attacks)."""
+    text = f"{num(v, 12):.6f}"
+    return "0.000000" if text == "-0.000000" else text
 
 
 def _csv_nums(values: list[float]) -> list[str]:
     """:func:`_csv_num` of each value (``num`` inlined: 0 for ±0, else 12 digits)."""
-    return ["0.000000" if v == 0.0 else f"{float(f'{v:.12g}'):.6f}" for v in values]
+    texts = ["0.000000" if v == 0.0 else f"{float(f'{v:.12g}'):.6f}" for v in values]
+    return ["0.000000" if t == "-0.000000" else t for t in texts]
 
 
 def _csv_time(v: float) -> str:

@@ -84,7 +84,9 @@ def test_the_fast_number_texts_are_json_num_and_the_csv_format_exactly():
                              [5e-324, 2.2250738585072014e-308, 999999999.7, 1e16, 0.0001, 0.00009999999999]])
     plain = values.tolist()
     assert numtext.json_nums(plain) == [numtext.json_num(v) for v in plain]
-    assert tables._csv_nums(plain) == [f"{num(v, 12):.6f}" for v in plain]
+    six = [f"{num(v, 12):.6f}" for v in plain]  # and no sign on a value that rounds to 0
+    assert tables._csv_nums(plain) == ["0.000000" if t == "-0.000000" else t for t in six]
+    assert "0.000000" in tables._csv_nums([-1e-9, -4e-7]) and "-0.000001" in tables._csv_nums([-6e-7])
     with pytest.raises(ValueError, match="not JSON compliant"):
         numtext.json_nums([math.nan])
 

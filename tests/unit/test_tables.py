@@ -14,11 +14,19 @@ from odinc.report import tables
 from odinc.report.numtext import num
 
 
+def _six(v: float) -> str:
+    """A value as the CSV files write it, one at a time (the oracle): 12 digits, then six
+    decimals, and no sign on one that rounds to zero."""
+    text = f"{num(v, 12):.6f}"
+    return "0.000000" if text == "-0.000000" else text
+
+
 def _old_csv(header, rows):
-    """The CSV as odinc wrote it before issue #12: value by value (the oracle)."""
+    """The CSV as odinc wrote it before issue #12: value by value (the oracle; with the
+    sign of a value that rounds to zero dropped since)."""
     lines = [",".join(header)]
     for k in range(rows.shape[1]):
-        lines.append(",".join(f"{num(v, 12):.6f}" for v in rows[:, k]))
+        lines.append(",".join(_six(v) for v in rows[:, k]))
     return "\n".join(lines) + "\n"
 
 
@@ -33,7 +41,7 @@ def test_streamed_csv_is_the_old_csv_byte_for_byte_across_block_boundaries(monke
     assert tables.table_csv(header, list(rows)) == _old_csv(header, rows)
     knot = rng.random(40) < 0.3
     assert tables.thrusters_csv(("A",), rows[0], knot, rows[1:2], rows[2:3]) == "t_s,knot,A_n,A_v\n" + "".join(
-        f"{rows[0, k]:.6f},{int(knot[k])},{num(rows[1, k], 12):.6f},{num(rows[2, k], 12):.6f}\n"
+        f"{rows[0, k]:.6f},{int(knot[k])},{_six(rows[1, k])},{_six(rows[2, k])}\n"
         for k in range(40))
     upload = "t_s,X_n,Y_n,Z_n,K_n_m,M_n_m,N_n_m\n" + "".join(
         ",".join(_upload_value(v) for v in [rows[0, k], *rows[:6, k]]) + "\n"
