@@ -124,8 +124,8 @@ def idle_loop_problem(kp: float, kd: float) -> str | None:
     """Why a loop that is on does nothing (both gains 0: it was reported on and added
     nothing; found by an attack), or None. A loop that is off may say so: it is not flown."""
     if kp == 0.0 and kd == 0.0:
-        return ("kp = kd = 0: the loop is on and would add nothing; give its gains (or "
-                "neither, for the provisional design), or leave it out of the loops")
+        return ("kp = kd = 0: the loop is listed on and would add nothing; give its gains "
+                "(or neither, for the provisional design), or leave it out of the loops")
     return None
 
 

@@ -48,6 +48,11 @@ def restore_columns(a: np.ndarray, single: bool) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
+#: Thrusts this small (N) are zero thrust for the voltage they command
+#: (:meth:`ThrusterCurve.voltage_from_thrust`): rounding, a millionth of a micronewton.
+ZERO_THRUST_N = 1e-9
+
+
 @record
 class ThrusterCurve(Record):
     """A thruster's steady-state thrust as a piecewise-linear function of its voltage.
@@ -198,8 +203,12 @@ class ThrusterCurve(Record):
         f_in = np.asarray(thrust_n, dtype=float)
         v, t = self.voltage_v, self.thrust_n
         finite = bool(np.isfinite(f_in).all())  # the usual case: nothing to replace
-        # Clipping keeps both searches below within [0, P − 1].
+        # Clipping keeps both searches below within [0, P − 1]. A thrust within
+        # ZERO_THRUST_N of zero is rounding (a fitted schedule's 1e-21 N of sway) and is
+        # zero thrust: it commanded the dead band's edge, ±0.4 V, its sign flipping from
+        # sample to sample (found by attacks).
         f = np.clip(f_in if finite else np.nan_to_num(f_in), t[0], t[-1])
+        f = np.where(np.abs(f) <= ZERO_THRUST_N, 0.0, f)
         # v_lo: the first breakpoint with t ≥ f, or interpolation on the rising segment
         # just before it.
         i = np.searchsorted(t, f, side="left")

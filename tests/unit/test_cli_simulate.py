@@ -476,12 +476,12 @@ def test_a_loop_with_both_gains_zero_is_refused_at_its_key_when_on(tmp_path):
     path = _mission(tmp_path, "  loops: [depth]\n  depth: {kp_n_per_m: 0, kd_n_s_per_m: 0}\n")
     r = invoke(path)
     assert r.exit_code == 2
-    assert "feedback.depth: kp = kd = 0: the loop is on and would add nothing" in unwrapped(r.output)
+    assert "feedback.depth: kp = kd = 0: the loop is listed on and would add nothing" in unwrapped(r.output)
     off = _mission(tmp_path, "  loops: []\n  depth: {kp_n_per_m: 0, kd_n_s_per_m: 0}\n")
     assert invoke(off).exit_code == 0
     assert invoke(off, "--feedback", "yaw").exit_code == 0
     r = invoke(off, "--feedback", "depth")
-    assert r.exit_code == 2 and "depth: kp = kd = 0: the loop is on" in unwrapped(r.output)
+    assert r.exit_code == 2 and "depth: kp = kd = 0: the loop is listed on" in unwrapped(r.output)
 
 
 def test_the_start_over_the_ground_is_taken_in_a_current_or_a_drawn_one(tmp_path):

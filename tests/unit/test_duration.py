@@ -405,7 +405,7 @@ def test_an_auto_leg_whose_fit_strays_is_lengthened_until_it_keeps_the_limits(an
     assert c.shooting.attitude_deviation_deg.max() <= m.discretise.max_attitude_deviation_deg
     assert c.shooting.path_deviation_m.max() <= m.discretise.max_path_deviation_m
     line = auto_duration.chosen_duration_line(auto_duration.chosen_durations_json(c.auto_durations)[0])
-    assert "lengthened until the shooting fit's schedule keeps to the planned path" in line
+    assert "lengthened for the shooting fit's path and attitude limits" in line
 
 
 def test_auto_says_a_thruster_lacks_the_direction_pinv_asks_of_it():

@@ -403,3 +403,13 @@ def test_a_nearly_singular_layout_keeps_its_well_conditioned_thrusts():
     # ODIN's structural zeros stay exact (a vertical thruster's share of a surge).
     odin = factorise(odin8_layout().thrust_matrix).pinv
     assert np.all(odin[4:, 0] == 0.0) and np.all(odin[:4, 2] == 0.0)
+
+
+def test_a_rounding_thrust_commands_zero_volts():
+    """A fitted schedule's 1e-21 N of sway, allocated, is a thrust of about 1e-21 N: the
+    curve's exact inverse gave the dead band's edge, ±0.4 V, flipping sign between samples
+    (found by attacks). Within ZERO_THRUST_N of zero it is 0 V; 1 µN is not rounding."""
+    curve = odin8_layout().curves[0]
+    volts = curve.voltage_from_thrust([1e-21, -1e-13, 1e-9, 0.0, -0.0, 1e-6])
+    assert volts[:5].tolist() == [0.0] * 5
+    assert volts[5] > 0.4

@@ -385,7 +385,11 @@ def lengthened_for_the_fit(chosen: tuple, plan, plateau_wrench: np.ndarray,
         fits = _keeps_margin(layout, box, method, margin, wrench, thrust)
         # Bounded thrusts within the margin say nothing of how far off a wrench they miss is.
         load, i = _load(layout, thrust) if fits else (pinv_load, pinv_i)
-        if c.limited_by == "fit" or not fits:
+        if c.limited_by == "deviation" and fits:
+            # Its load is that of the duration it has now (a review found the shorter
+            # duration's 105.8 % kept for the yaw lengthened to 1.086 s, at 4.5 N).
+            c = replace(c, thruster=layout.names[i], load=load)
+        elif c.limited_by in ("fit", "deviation") or not fits:
             c = replace(c, limited_by="fit", thruster=layout.names[i], load=load,
                         within_margin=bool(fits))
         grow = math.sqrt(pinv_load / (1.0 - margin)) if margin < 1.0 else math.inf
@@ -412,7 +416,11 @@ def lengthened_for_the_deviation(chosen: tuple, plan, path_deviation_m: np.ndarr
     (:data:`DEVIATION_LENGTHENING` times theirs, rounded up, or
     :func:`lengthened_for_the_fit`'s if that is longer: its steps for the thrusters alone
     can be 1 %, and the refits ran out before the yaw above strayed no more). Legs not
-    planned as themselves are left."""
+    planned as themselves are left. The refits are bounded (:data:`MAX_AUTO_REFITS`), not
+    the gain of each: the yaw above strayed 128°, then 133°, then kept its attitudes at
+    1.086 s; a 3 m surge under a 2 mm limit went from 6.0 s to 14.7 s for 2.55 → 2.48 mm
+    and is refused (a limit no duration reaches: the refusal says so, its record says
+    what was tried)."""
     records, longer = [], dict(longer)
     for c in chosen:
         legs = [k for k, leg in enumerate(plan.legs) if leg.path == c.path]
@@ -447,8 +455,8 @@ def chosen_duration_line(entry: dict) -> str:
            else f"long enough for the shooting fit in the working thrusters' span; {load}"
            if entry["limited_by"] == "shooting"  # lost_dof: replan (odinc.compiler.failures.replan)
            else _fit_text(entry, load) if entry["limited_by"] == "fit"
-           else ("lengthened until the shooting fit's schedule keeps to the planned path and "
-                 f"attitudes (discretise.max_path_deviation_m, max_attitude_deviation_deg); {load}")
+           else ("lengthened for the shooting fit's path and attitude limits "
+                 f"(discretise.max_path_deviation_m, max_attitude_deviation_deg); {load}")
            if entry["limited_by"] == "deviation"
            else f"the fastest the schema allows for this leg; {load}")
     what = f"{entry['label']}, re-planned" if entry.get("replanned") else entry["label"]

@@ -157,7 +157,10 @@ def unturned_settles(model: VehicleModel, plan: Plan) -> list[tuple[PlannedLeg, 
     ``"unstable"``: the restoring stiffness at the target, K = −∂m/∂δ about the body's x and
     y axes (central differences, δ = 1e-4 rad), is not positive definite, so the control
     turns the vehicle away from its attitude (a roll to 150°, whose sine the stable 30°
-    shares: a review found it flown to 25.8° and accepted)."""
+    shares: a review found it flown to 25.8° and accepted). Not caught: a stable attitude
+    whose swing from the start carries the vehicle past 90° of tilt (level to a roll of
+    75° ended at 114°, to 89° at 157°: an attack), which only a flight tells; ``simulate``
+    shows it, as it shows every Eq. 18 schedule's miss."""
     from odinc.model.dynamics import restoring_wrench
     from odinc.model.kinematics import rotation_exp, rotation_log
 
