@@ -23,7 +23,7 @@ from odinc.compiler.thrusts.allocation import allocate_bounded, allocate_pinv
 from odinc.flight.fly import fly, thruster_control
 from odinc.flight.thruster_chain import onboard_wrench, produced_thrust
 from odinc.integrate.controls import PiecewiseLinearControl
-from odinc.model.thrusters import odin8_layout
+from odinc.model.thrusters import ZERO_THRUST_N, odin8_layout
 
 #: The module reads the full survey's shooting fit: it is computed beside the tests
 #: (tests/conftest.py, lane_fit).
@@ -51,7 +51,9 @@ def surge(allocation="pinv", **top):
 def test_the_curve_round_trip_is_the_thrust_clipped_to_the_range():
     """odin8's curve (−5, −0.4, 0.4, 5) V → (−40, 0, 0, 55) N. 0 N commands 0 V (inside
     the band); 1 mN commands 0.4 + 0.001·4.6/55 V, −1 mN −0.4 − 0.001·4.6/40 V, just past
-    the band's edges; the curve gives each thrust back. Beyond the range: the end."""
+    the band's edges; the curve gives each thrust back. Beyond the range: the end. Within
+    ZERO_THRUST_N (1e-9 N) of zero a thrust is rounding and commands 0 V, so it comes back
+    as 0 N (it commanded the band's edge, ±0.4 V: found by attacks)."""
     layout = odin8_layout()
     curve = layout.curves[0]
     assert curve.voltage_from_thrust(0.0) == 0.0
@@ -59,7 +61,9 @@ def test_the_curve_round_trip_is_the_thrust_clipped_to_the_range():
     assert curve.voltage_from_thrust(-1e-3) == pytest.approx(-0.4 - 1e-3 * 4.6 / 40, abs=1e-15)
     zeta = np.array([0.0, 1e-9, -1e-9, 1e-3, -1e-3, 12.5, -39.9, 55.0, -40.0, 60.0, -45.0])
     produced = produced_thrust(layout, np.tile(zeta, (8, 1)))
-    np.testing.assert_allclose(produced[0], np.clip(zeta, -40.0, 55.0), rtol=0, atol=1e-13 * NEWTON)
+    expected = np.where(np.abs(zeta) <= ZERO_THRUST_N, 0.0, np.clip(zeta, -40.0, 55.0))
+    np.testing.assert_allclose(produced[0], expected, rtol=0, atol=1e-13 * NEWTON)
+    assert curve.voltage_from_thrust(2e-9) > 0.4  # past the rounding: the band's edge
     # A failed thruster produces nothing whatever it is sent.
     failed = layout.with_failed("V2")
     assert np.all(produced_thrust(failed, np.full((8, 3), 7.0))[5] == 0.0)

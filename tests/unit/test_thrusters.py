@@ -17,6 +17,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from odinc.model.thrusters import (
+    ZERO_THRUST_N,
     ThrusterCurve,
     ThrusterLayout,
     factorise,
@@ -219,7 +220,8 @@ def test_curve_inverse_picks_the_smallest_magnitude_voltage(curve, data):
             st.floats(curve.thrust_min_n, curve.thrust_max_n),
         )
     )
-    expected = preimage_nearest_zero(curve, f)
+    # Within ZERO_THRUST_N of zero a thrust is rounding: the voltage of 0 N (test below).
+    expected = preimage_nearest_zero(curve, 0.0 if abs(f) <= ZERO_THRUST_N else f)
     assert abs(curve.voltage_from_thrust(f) - expected) <= 1e-9 * VOLT
 
 
@@ -231,8 +233,9 @@ def test_curve_inverse_round_trips_voltage_on_rising_segments(curve, data):
     u = data.draw(st.floats(0.0, 1.0))
     v = curve.voltage_v[i] + u * (curve.voltage_v[i + 1] - curve.voltage_v[i])
     f = curve.thrust_from_voltage(v)
-    # the preimage of f is the single point v unless f is a flat part's level
-    assume(f not in set(curve.thrust_n.tolist()))
+    # the preimage of f is the single point v unless f is a flat part's level; within
+    # ZERO_THRUST_N of zero f is rounding, commanded as 0 N
+    assume(f not in set(curve.thrust_n.tolist()) and abs(f) > ZERO_THRUST_N)
     assert abs(curve.voltage_from_thrust(f) - v) <= 1e-9 * VOLT
 
 
