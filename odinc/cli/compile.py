@@ -25,6 +25,7 @@ from odinc.cli.options import (
 from odinc.cli.outputs import (
     coverage_plot_file,
     coverage_plot_needs_a_bulb,
+    file_in_the_way,
     png_option,
     refuse_not_regular,
     write_failure,
@@ -204,11 +205,11 @@ def _mission_outputs(loaded, compiled, out_dir: Path, files: dict, plot_files: l
 def _file_in_the_way(out_dir: Path) -> str | None:
     """Why the outputs cannot go to ``out_dir`` when a file stands where a directory must
     (not "File exists"), or None."""
-    for part in (out_dir, *out_dir.parents):  # os.path: a name too long is no error here
-        if os.path.exists(part) and not os.path.isdir(part):
-            where = "" if part == out_dir else f" (in the way of {out_dir})"
-            return f"{part} is a file, not a directory{where}; give a directory"
-    return None
+    part = file_in_the_way(out_dir, itself=True)
+    if part is None:
+        return None
+    where = "" if part == out_dir else f" (in the way of {out_dir})"
+    return f"{part} is a file, not a directory{where}; give a directory"
 
 
 def _plot_inside(files: dict, out_dir: Path) -> dict:

@@ -49,13 +49,16 @@ _PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EISDIR, errno.ENAMETOOLONG, errno
                           errno.EINVAL, errno.EEXIST})
 
 
-def _file_in_the_way(path) -> str | None:
-    """The nearest parent of ``path`` that exists and is not a directory, or None."""
+def file_in_the_way(path, itself: bool = False) -> Path | None:
+    """The file that stands where a directory on the way to ``path`` must be (``path``
+    itself too with ``itself``: an output directory), or None; mkdir says only "File
+    exists" of it."""
     import os
 
-    for parent in Path(path).parents:
-        if os.path.lexists(parent):
-            return None if parent.is_dir() else str(parent)
+    path = Path(path)
+    for part in ((path,) if itself else ()) + tuple(path.parents):
+        if os.path.exists(part) and not os.path.isdir(part):  # os.path: a name too long is no error
+            return part
     return None
 
 
@@ -78,7 +81,7 @@ def write_failure(exc: OSError, option: str, fallback) -> typer.Exit:
         if link is not None:  # mkdir says "File exists" of a link it cannot follow
             why = f"{link} is a symbolic link that leads nowhere (a loop or a missing target)"
         else:
-            blocked = _file_in_the_way(where)
+            blocked = file_in_the_way(where)
             if blocked is not None:  # mkdir says "File exists" of a file where a directory goes
                 why = f"{blocked} is a file, not a directory"
         typer.echo(f"{where}: {option}: cannot write the outputs there: {why}", err=True)
