@@ -438,12 +438,54 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
                                    track=d.track_path,
                                    max_path_deviation_m=d.max_path_deviation_m,
                                    span=span, progress=progress, pool=pool)
+        # A held end (a leg ending on its hold wrench) brakes a ramp earlier, harder: where
+        # that asks more than the thrusters have, those legs are fitted to their ends alone.
+        over = _saturating_held_legs(layout, spec.allocation, shooting)
+        if over:
+            first = shooting
+            shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                                       track=d.track_path,
+                                       max_path_deviation_m=d.max_path_deviation_m,
+                                       span=span, progress=progress, pool=pool, unheld=over)
+            shooting = replace(shooting, flights=shooting.flights + first.flights,
+                               batch_runs=shooting.batch_runs + first.batch_runs)
     except InfeasibleError as exc:
         raise _with_saturation(exc, spec, layout, impulse) from None
     check_reachable(layout, plan, shooting.schedule)  # and what the fit asks of them
     # shooting's splits add ramps
     _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
     return plan, nearest, impulse, shooting
+
+
+def _saturating_held_legs(layout: ThrusterLayout, allocation: str,
+                          shooting: ShootingResult) -> frozenset:
+    """The legs held at rest (``shooting.held_end``) whose fitted plateaus leave a thruster's
+    range under ``allocation``: pinv's thrusts past a curve's range, or a wrench that
+    ``bounded`` cannot produce within the ranges. The plateaus are the schedule's knots and
+    the thrusts (the wrenches producible within the ranges) are linear (convex) between
+    them, so a leg whose plateaus are within range is within range throughout."""
+    from odinc.compiler.thrusts.allocation import (
+        REACH_TOLERANCE,
+        allocate_bounded,
+        allocate_pinv,
+        wrench_residual,
+    )
+
+    leg_of = np.array([p.leg_index for p in shooting.schedule.plateaus])
+    wrench = np.stack([p.wrench for p in shooting.schedule.plateaus], axis=1)
+    over = []
+    for i in np.flatnonzero(shooting.held_end).tolist():
+        w = wrench[:, leg_of == i]
+        if allocation == "pinv":
+            thrust = allocate_pinv(layout, w)
+            bad = np.any((thrust > layout.thrust_max_n[:, None] + REACH_TOLERANCE)
+                         | (thrust < layout.thrust_min_n[:, None] - REACH_TOLERANCE))
+        else:
+            bad = np.any(np.abs(wrench_residual(layout, allocate_bounded(layout, w), w))
+                         > REACH_TOLERANCE)
+        if bad:
+            over.append(i)
+    return frozenset(over)
 
 
 def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:

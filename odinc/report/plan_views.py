@@ -134,6 +134,7 @@ def shooting_json(compiled: CompiledMission) -> dict:
                     "iterations": int(r.iterations[i]),
                     "jacobians": int(r.jacobians[i]),
                     "extra_knots": int(r.extra_knots[i]),
+                    "held_end": bool(r.held_end[i]),
                     "position_error_m": num(r.position_error_m[i]),
                     "attitude_error_deg": num(r.attitude_error_deg[i]),
                     "speed_m_s": num(r.speed_m_s[i]),

@@ -129,8 +129,9 @@ def test_legs_that_strayed_now_track_their_path(name):
 def test_every_shipped_mission_is_tracked_within_its_limit():
     """Every leg of every shipped mission, fitted by shooting: ends within 1 mm, 0.05°,
     1 mm/s and the path within the mission's discretise.max_path_deviation_m, at most the
-    issue's 5 cm (the full survey's side transects stray most, 48 mm; they strayed 51–54 mm
-    and the file allowed 6 cm before the L⁴ cost, docs/design/shooting.md, *Tracking*)."""
+    issue's 5 cm (the full survey's side transects strayed most, 48 mm, while the transits
+    before them ended braking; each leg ends on its hold now and the survey's worst leg
+    strays 4.6 mm: docs/design/shooting.md, *Held ends*)."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2]
@@ -139,8 +140,9 @@ def test_every_shipped_mission_is_tracked_within_its_limit():
         assert_leg_ends(compiled)
         limit = compiled.mission.discretise.max_path_deviation_m
         assert compiled.shooting.path_deviation_m.max() <= limit, path.name
-        # And every leg keeps near its planned attitudes (at most 10.4°: Strategy Two's settle).
-        assert compiled.shooting.attitude_deviation_deg.max() <= 11 * DEG, path.name
+        # And every leg keeps near its planned attitudes (at most 11.3°: the full survey's
+        # bottom settle, which only approaches its attitude).
+        assert compiled.shooting.attitude_deviation_deg.max() <= 12 * DEG, path.name
         assert limit <= DEVIATION_M
 
 
@@ -291,42 +293,43 @@ def run(args, cwd):
 
 
 def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
-    """A 2 mm limit that neither leg's fit meets (the surge strays a few mm, the turn on the
-    spot drifts 17 mm: nothing to track there): check and compile exit 1 naming each leg
-    and its deviation, nothing written; --allow-deviation passes and writes, with a warning,
-    and plan.json records every leg's deviation and the limit."""
+    """A 2 mm limit that the surge's fit does not meet (it strays 2.4 mm): check and compile
+    exit 1 naming the leg and its deviation, and not the turn on the spot after it (which
+    drifted 17 mm when the surge ended braking; it starts from the surge's hold now and
+    strays 0.3 mm: flights.held_end_values), nothing written; --allow-deviation passes and
+    writes, with a warning, and plan.json records every leg's deviation and the limit."""
     (tmp_path / "m.yaml").write_text(STRAYING)
     for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
         r = run(cmd, tmp_path)
         assert r.exit_code == 1, r.stderr
         lines = unwrapped(r.stderr).splitlines()
-        assert lines[0].startswith("m.yaml:7:3: legs: shooting: 2 of 2 legs stray further than "
+        assert lines[0].startswith("m.yaml:7:3: legs: shooting: 1 of 2 legs stray further than "
                                    "discretise.max_path_deviation_m = 0.002 m"), r.stderr
         assert lines[1].startswith("m.yaml:7:5: legs[0]: translate (legs[0]): the fitted "
                                    "schedule strays ")
-        assert lines[2].startswith("m.yaml:8:5: legs[1]: rotate (legs[1]): the fitted ")
-        assert all(line.endswith("discretise.max_path_deviation_m is 0.002 m") for line in lines[1:])
+        assert len(lines) == 2, r.stderr
+        assert lines[1].endswith("discretise.max_path_deviation_m is 0.002 m")
         # what the option does: check writes nothing either way
         assert lines[0].endswith("or pass --allow-deviation to " + (
             "pass the check" if cmd[0] == "check" else "write the schedule anyway")), lines[0]
     assert not (tmp_path / "out").exists()
     r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
-    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
+    assert "warning: deviation allowed: 1 of 2 legs" in unwrapped(r.stderr)
     doc = json.loads((tmp_path / "out" / "straying.plan.json").read_text())
     shooting = doc["shooting"]
     assert shooting["max_path_deviation_m"] == 0.002
     devs = [leg["path_deviation_m"] for leg in shooting["leg_ends"]]
-    assert len(devs) == 2 and min(devs) > 0.002
-    assert [w[:27] for w in doc["warnings"]] == ["deviation allowed: 2 of 2 l"]  # as on stderr
+    assert len(devs) == 2 and devs[0] > 0.002 and devs[1] < 0.5 * MM
+    assert [w[:27] for w in doc["warnings"]] == ["deviation allowed: 1 of 2 l"]  # as on stderr
     r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
-    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
+    assert "warning: deviation allowed: 1 of 2 legs" in unwrapped(r.stderr)
     # The JSON report lists the warning that stderr shows, as it does saturation's.
     r = run(["check", "m.yaml", "--allow-deviation", "-f", "json"], tmp_path)
     assert r.exit_code == 0, r.stderr
     (entry,) = json.loads(r.stdout)["missions"]
-    assert [w for w in entry["warnings"] if w.startswith("deviation allowed: 2 of 2 legs")]
+    assert [w for w in entry["warnings"] if w.startswith("deviation allowed: 1 of 2 legs")]
 
 
 @pytest.mark.parametrize("value, message", [
@@ -389,3 +392,31 @@ def test_a_tumbling_trial_is_a_failed_flight_and_a_leg_lost_to_tracking_is_fitte
     assert len(ends) == 2
     for end in ends:
         assert end["position_error_m"] <= END_M and end["attitude_error_deg"] <= END_DEG, end
+
+
+def test_a_leg_after_a_braking_transit_starts_from_rest_and_keeps_its_line(monkeypatch):
+    """The full survey's transit then side transect (ODIN yawed 90°, 0.866 m along −x in
+    3.465 s, then 5 m up in 20 s). Fitted to its end pose at rest alone, the transit ends on
+    its braking plateau (−27.7 N of sway, the cubic law's strongest deceleration), and the
+    transect's entry ramp starts from it: the vehicle, 193.8 kg with added mass, is pushed
+    across the transect's line for most of a ramp, some 27.7 N · (0.9 s)² / (3 · 193.8 kg)
+    ≈ 3.9 cm over the ramp alone, and no plateau of the transect undoes it (48.8 mm). Held
+    at rest (flights.held_end_values), the transit ends on ODIN's hold wrench (1.3 N of
+    heave) and the transect strays under 1 mm."""
+    from odinc.compiler.shooting import fit as fit_module
+
+    m = mission([{"kind": "translate", "delta_m": [-0.866, 0, 0], "frame": "earth",
+                  "duration_s": 3.465},
+                 {"kind": "translate", "delta_m": [0, 0, -5], "frame": "earth", "duration_s": 20}],
+                start={"position_m": [0, 0, 5.5], "attitude_deg": [0, 0, 90]},
+                discretise={"method": "shooting"})
+    held = compile_mission(m, coverage=False, allocate=False)
+    assert held.shooting.held_end.tolist() == [True, False]
+    assert held.shooting.path_deviation_m[1] <= 1 * MM
+    last = [p for p in held.schedule.plateaus if p.leg_index == 0][-1]
+    np.testing.assert_allclose(last.wrench, [0, 0, 1.3, 0, 0, 0], atol=1e-9)
+    monkeypatch.setattr(fit_module, "held_end_values",
+                        lambda model, layout, legs, span, last=-1: (np.array(layout.value), legs))
+    braking = compile_mission(m, coverage=False, allocate=False)
+    assert not braking.shooting.held_end.any()
+    assert braking.shooting.path_deviation_m[1] >= 40 * MM

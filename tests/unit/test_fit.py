@@ -12,8 +12,8 @@ import pytest
 from conftest import MM, ROOT, compiled_shipped, mission
 
 from odinc.compiler.pipeline import compile_mission
-from odinc.compiler.shooting import fit
 from odinc.compiler.shooting.fit import AIM, REQUIRED, Tolerance, refine_schedule
+from odinc.compiler.shooting.layout import conditioning
 from odinc.errors import InfeasibleError
 from odinc.mission.load import load_mission
 
@@ -47,14 +47,15 @@ def test_the_change_is_small_where_the_miss_is_small():
 
 
 def test_a_single_plateau_too_short_to_split_cannot_reach_rest():
-    """A 0.5 s hold after a surge: its one plateau (6 values for 12 conditions) is shorter
-    than a ramp, so it cannot be split; the solver says so instead of returning a miss."""
-    legs = [{"kind": "translate", "delta_m": [1, 0, 0], "duration_s": 10},
-            {"kind": "hold", "duration_s": 0.5}]
-    c = compile_mission(mission(legs, restoring="ignore"))
+    """A 0.5 s hold from the start: the schedule's first ramp rises from zero to the hold
+    wrench, so the vehicle (1.3 N heavier than it floats) sinks, and the hold's one plateau
+    (6 values for 12 conditions) is shorter than a ramp, so it cannot be split; the solver
+    says so instead of returning a miss. (The same hold after a surge arrives now: the surge
+    ends on its own hold, flights.held_end_values.)"""
+    c = compile_mission(mission([{"kind": "hold", "duration_s": 0.5}]))
     with pytest.raises(InfeasibleError) as info:
         refine_schedule(c.model, c.plan, c.schedule)
-    assert [d.path for d in info.value.details] == [("legs", 1)]
+    assert [d.path for d in info.value.details] == [("legs", 0)]
     assert "too short to split" in str(info.value.details[0])
 
 
@@ -111,9 +112,9 @@ def test_the_conditioning_is_the_weighted_jacobians_singular_value_ratio():
     jac = np.zeros((12, 6))
     jac[0, 0], jac[1, 1] = 3.0, 0.03
     jac[2:6, 2:6] = np.eye(4) * 1.0
-    assert fit._conditioning(jac, np.eye(1), np.ones(6)) == pytest.approx(0.01)
+    assert conditioning(jac, np.eye(1), np.ones(6)) == pytest.approx(0.01)
     metric = np.array([1.0, 1e-4, 1.0, 1.0, 1.0, 1.0])
-    assert fit._conditioning(jac, np.eye(1), metric) == pytest.approx(1 / 3)
+    assert conditioning(jac, np.eye(1), metric) == pytest.approx(1 / 3)
 
 
 def test_the_wrench_weight_moves_the_change_to_the_cheaper_components():

@@ -155,3 +155,51 @@ def test_the_refusal_names_each_leg_that_misses_with_its_residual():
                               "by 0.002 m, 0.5 deg, 0.25 m/s, 3 deg/s")
     (plain,) = fit_failure(legs, {0: "why"}, {}).details
     assert plain.message == "translate (legs[0]): why"
+
+
+def test_a_held_end_is_its_poses_hold_and_the_piece_before_keeps_the_impulse():
+    """flights.held_end_values on surge_then_yaw's layout with the surge's last plateau
+    split (three pieces): its last piece is σ_hold = −(f_r, m_r) at the surge's end pose
+    (ODIN level: heave W − B = 1.3 N, no moment), and the impulse of the leg's pieces is
+    what it was: each plateau's trapezoid has the area of its held time h plus one ramp r,
+    so Σ_p x_p (h_p + r) is unchanged (the piece before takes x + (x − σ_hold)(h_k + r) /
+    (h_{k−1} + r)). The yaw, the mission's last leg, keeps its plateaus fitted; a leg of
+    two plateaus (12 values for 12 conditions) is not held; nor is one whose hold is outside
+    the working thrusters' span."""
+    from odinc.compiler.shooting.layout import split_plateau
+    from odinc.model.dynamics import hold_wrench
+
+    c, layout, legs = surge_then_yaw()
+    split, _ = split_plateau(layout, 0, last=True)
+    legs = [flights.relaid_leg(lg, split) for lg in legs]
+    value, held = flights.held_end_values(c.model, split, legs, last=1)
+    assert [lg.held_end for lg in held] == [True, False]
+    hold = hold_wrench(c.model, legs[0].end_rotation[:, :, None])[:, 0]
+    np.testing.assert_allclose(hold, [0, 0, 1.3, 0, 0, 0], atol=1e-12)
+    k = legs[0].plateaus
+    assert np.array_equal(value[:, k[-1]], hold)
+    area = split.end_s[k] - split.start_s[k] + split.ramp_s
+    np.testing.assert_allclose(value[:, k] @ area, split.value[:, k] @ area, atol=1e-12)
+    assert np.array_equal(value[:, legs[1].plateaus], split.value[:, legs[1].plateaus])
+    # Two plateaus: not held; a span without heave (the hold's 1.3 N is outside it): not held.
+    assert not flights.held_end_values(c.model, layout, surge_then_yaw()[2], last=1)[1][0].held_end
+    no_heave = np.diag([1.0, 1, 0, 1, 1, 1])
+    value, held = flights.held_end_values(c.model, split, legs, no_heave, last=1)
+    assert not held[0].held_end and np.array_equal(value, split.value)
+
+
+def test_a_held_plateau_is_left_out_of_the_jacobian_and_the_step():
+    """fitted_columns zeroes a held last plateau's six columns and fitted_step its values:
+    the step so kept has the same effect on the linear model, J_f δ = J_f δ_kept; a leg that
+    is not held is left as it is."""
+    held = SimpleNamespace(plateaus=np.arange(3), held_end=True)
+    free = SimpleNamespace(plateaus=np.arange(3), held_end=False)
+    jac = np.random.default_rng(1).normal(size=(12, 18))
+    step = np.random.default_rng(2).normal(size=(6, 3))
+    j_f = flights.fitted_columns(held, jac)
+    assert not j_f[:, 12:].any() and np.array_equal(j_f[:, :12], jac[:, :12])
+    kept = flights.fitted_step(held, step)
+    assert not kept[:, 2].any() and np.array_equal(kept[:, :2], step[:, :2])
+    np.testing.assert_allclose(j_f @ kept.T.ravel(), j_f @ step.T.ravel(), atol=1e-12)
+    assert np.array_equal(flights.fitted_columns(free, jac), jac)
+    assert flights.fitted_step(free, step) is step

@@ -173,12 +173,25 @@ def test_a_tracking_flight_that_cannot_be_integrated_leaves_the_chunk_as_first_s
     assert np.all(np.radians(result.attitude_error_deg) <= AIM.attitude_rad)
 
 
+def _nothing_held(monkeypatch) -> None:
+    """Every leg fitted to its end as before held ends (flights.held_end_values holds none):
+    the paths a leg takes where it is not held (too few plateaus, a hold outside the working
+    thrusters' span, or a held fit that missed)."""
+    from odinc.compiler.shooting import fit as fit_module
+
+    monkeypatch.setattr(fit_module, "held_end_values",
+                        lambda model, layout, legs, span, last=-1: (np.array(layout.value), legs))
+
+
 def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
     """A first step that failed in the start's job (solve.first_step: the values kept, μ at
     MU_START) hands that μ to the leg's solve in order, as a solve's own failed first
-    iteration would leave it; a step taken hands 0."""
+    iteration would leave it; a step taken hands 0 (here with no leg held at its end: with
+    held ends, TWO_LEGS's second first step fails too)."""
     from odinc.compiler.shooting import fit as fit_module
     from odinc.compiler.shooting import solve
+
+    _nothing_held(monkeypatch)
 
     real_first, real_solve = fit_module.first_step, order.solve_leg
     calls = []
@@ -333,8 +346,11 @@ def test_the_solve_after_the_pass_predicts_the_moved_entry_with_the_pass_s_own_c
     survey's transects); the re-solve after it starts from the end Jacobian of the pass's
     last flight of the leg, its entry columns included (TrackedLeg.end_jacobian, 12 × (6 +
     6 P)), not the first solve's, whose entry columns come from the start's linearisation.
-    Here TWO_LEGS's second leg: tracked, its entry moved."""
+    Here TWO_LEGS's second leg: tracked, its entry moved (no leg held at its end: a held
+    entry never moves)."""
     from odinc.compiler.shooting import tracking
+
+    _nothing_held(monkeypatch)
 
     c = two_legs_compiled()
     passed, seen = {}, []

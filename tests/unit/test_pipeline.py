@@ -523,3 +523,48 @@ def test_check_prints_rank_and_null_space(tmp_path):
     lines = r.physical.output.splitlines()
     assert f"{EX1}: ok: example1-surge" in lines and f"{tmp_path / 'v2.yaml'}: ok: v2" in lines
     assert max(len(line) for line in lines if ": ok: " not in line) <= 100
+
+
+#: Five legs found by a sweep of random missions: the fourth, a 2.52 s parallel leg (0.97 m
+#: and 29.3° of yaw), held at rest brakes a ramp earlier and asks H4 for −43.5 N of its
+#: −40 N; fitted to its end alone (as before held ends) it stays within range.
+HARD_BRAKING = [
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [1.47, -0.62, 0], "duration_s": 10.14, "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": -3.6, "duration_s": 6.0}]},
+    {"kind": "twist", "linear_m": [0.43, 0.18, -0.13], "angular_deg": [0, 0, -57.9],
+     "duration_s": 12.33},
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [-0.67, -1.06, 0], "duration_s": 12.12, "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": -3.5, "duration_s": 12.08}]},
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [-0.85, 0.46, 0], "duration_s": 2.52, "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": -29.3, "duration_s": 2.45}]},
+    {"kind": "translate", "delta_m": [-0.21, -0.99, 0.24], "duration_s": 10.29}]
+
+
+def test_a_held_end_that_saturates_is_fitted_to_its_end_alone(monkeypatch):
+    """pipeline._saturating_held_legs: the legs held at rest whose fitted plateaus leave a
+    thruster's range are fitted again with their last plateau free: HARD_BRAKING compiles
+    within every range with its fourth leg unheld (the others held, the last leg never),
+    and the fit's tally counts the fit that was undone. Without the second fit the same
+    mission saturates (the check would refuse it)."""
+    from odinc.compiler import pipeline
+
+    m = mission(HARD_BRAKING, start={"position_m": [0, 0, 4]}, discretise={"method": "shooting"})
+    c = compile_mission(m, coverage=False)
+    assert c.shooting.held_end.tolist() == [True, True, True, False, False]
+    assert not c.thrust_summary.saturation
+    first_only = []
+    real = pipeline._saturating_held_legs
+
+    def once(*args):
+        first_only.append(real(*args))
+        return frozenset()
+
+    monkeypatch.setattr(pipeline, "_saturating_held_legs", once)
+    saturated = compile_mission(m, coverage=False)
+    assert first_only == [frozenset({3})]
+    assert saturated.shooting.held_end.tolist() == [True, True, True, True, False]
+    assert saturated.thrust_summary.saturation
+    assert c.shooting.flights > saturated.shooting.flights

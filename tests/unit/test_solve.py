@@ -19,7 +19,7 @@ from odinc.compiler.shooting.layout import gram_factor
 from odinc.compiler.shooting.solve import LegSettings, solve_leg
 
 #: A leg of three plateaus (18 values for 12 end conditions) entered from plateau 0.
-LEG = SimpleNamespace(plateaus=np.array([1, 2, 3]), entry=0)
+LEG = SimpleNamespace(plateaus=np.array([1, 2, 3]), entry=0, held_end=False)
 FACTOR = gram_factor(np.array([2.0, 3.5, 1.5]), 0.9)
 METRIC = np.array([1.0, 2.0, 0.5, 4.0, 3.0, 1.5])
 WEIGHT = np.repeat([1 / AIM.position_m, 1 / AIM.attitude_rad, 1 / AIM.speed_m_s,

@@ -3,7 +3,8 @@
 whose plateau values are fitted so that, flown through the one model (Eqs. 11–12) from the
 planned start, it reaches every leg's planned end pose at rest. Starts from the Eq. 18
 impulse means and changes them as little as the targets allow (minimum-norm Gauss–Newton
-steps, a Jacobian from the variational equations along a flight, Broyden updates). Design: docs/design/shooting.md.
+steps, a Jacobian from the variational equations along a flight, Broyden updates); each leg
+but the last ends held at rest (flights.held_end_values). Design: docs/design/shooting.md.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from contextlib import contextmanager
+from dataclasses import replace
 
 import numpy as np
 
@@ -24,6 +26,7 @@ from odinc.compiler.shooting.flights import (
     ShootingLeg,
     fit_failure,
     fly_leg_linearised,
+    held_end_values,
     jacobian_groups,
     relaid_leg,
     release_state,
@@ -31,14 +34,15 @@ from odinc.compiler.shooting.flights import (
 )
 from odinc.compiler.shooting.layout import (
     PlateauLayout,
+    conditioning,
     doubled,
     gram_factor,
     layout_schedule,
     plateau_layout,
     split_plateau,
 )
-from odinc.compiler.shooting.order import repair_deviations, solve_legs
-from odinc.compiler.shooting.solve import FirstStep, LegSettings, Solved, first_step
+from odinc.compiler.shooting.order import Counters, repair_deviations, solve_legs
+from odinc.compiler.shooting.solve import FirstStep, LegSettings, first_step
 from odinc.errors import InfeasibleError
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.integrate.executors import IN_PROCESS, JobPool
@@ -46,7 +50,8 @@ from odinc.model.dynamics import VehicleModel
 
 METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-weighted "
           "L2-minimum-norm steps; Jacobian from the variational equations along a flight, "
-          "then Broyden updates with Levenberg-Marquardt backtracking")
+          "then Broyden updates with Levenberg-Marquardt backtracking; each leg but the last "
+          "ends on a plateau held at its end pose's hold wrench")
 #: The tolerance of the flights whose variational equations give the re-linearisations'
 #: and the tracking pass's Jacobians (odinc.compiler.shooting.sensitivity; the start's and
 #: the solves' trials fly at the fit's own tolerance and give theirs): a Jacobian is a
@@ -142,6 +147,8 @@ class ShootingResult(Record):
         Each leg's attitude deviation: the largest angle between its flown attitude and the
         nearest of its planned ones, the leg flown alone with the refined schedule
         (:func:`odinc.compiler.shooting.deviation.leg_attitude_deviations`).
+    held_end : (L,) bool
+        Whether each leg ends held at rest (:func:`~odinc.compiler.shooting.flights.held_end_values`).
     release : ReleaseState
     flights : int
         Single-run leg flights of the start and the solves (with their variational
@@ -170,14 +177,7 @@ class ShootingResult(Record):
     batch_runs: int
     path_deviation_m: np.ndarray
     attitude_deviation_deg: np.ndarray
-
-
-def _conditioning(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray) -> float:
-    """Smallest over largest singular value of a leg's weighted Jacobian J (L ⊗ W^½)⁻ᵀ."""
-    lt = np.kron(factor, np.diag(np.sqrt(metric)))
-    sv = np.linalg.svd(np.linalg.solve(lt, jac.T).T, compute_uv=False)
-    return float(sv[-1] / sv[0]) if sv[0] > 0.0 else 0.0
-
+    held_end: np.ndarray
 
 
 def refine_schedule(
@@ -198,6 +198,7 @@ def refine_schedule(
     span: np.ndarray | None = None,
     progress: Callable[[float, int, int], None] | None = None,
     pool: JobPool = IN_PROCESS,
+    unheld: frozenset = frozenset(),
 ) -> ShootingResult:
     """Plateau values such that the schedule reaches every leg's planned end at rest.
 
@@ -207,7 +208,9 @@ def refine_schedule(
     ends) leg by leg, by Gauss–Newton with L²-minimum-norm steps, a Jacobian from the
     variational equations along one flight and Broyden updates (docs/design/shooting.md). The flights are those of the ``pwc``
     control: the model of :func:`odinc.model.dynamics.forward_dynamics` (Eqs. 11–12, whose
-    inverse is the Eq. 15 control the plateaus average), odinc's DOP853 integrator.
+    inverse is the Eq. 15 control the plateaus average), odinc's DOP853 integrator. Each
+    leg but the last ends on a plateau held at its end pose's hold wrench, not fitted
+    (:func:`~odinc.compiler.shooting.flights.held_end_values`), where that reaches the ends.
 
     Parameters
     ----------
@@ -254,6 +257,8 @@ def refine_schedule(
         (issue #27) the span of the working ones. The Eq. 18 values lie in it, and every
         step is restricted to it (the Jacobians act on the span only, each step projected
         onto it), so the fitted schedule stays producible. None: all of R⁶.
+    unheld : frozenset of int
+        Legs whose last plateau is fitted, not held at rest (held ones that saturate).
     pool : JobPool
         Where the fit's independent flights go (``--workers``, ``--executor``): every leg's
         first flight and Jacobian, the tracking pass's flights and the deviation flights. Each batch is the same whoever flies it, so the result is the same, bit for
@@ -280,23 +285,19 @@ def refine_schedule(
         aim=aim, jacobian_tolerance=jacobian_tolerance,
         rtol=rtol, atol=atol,
         projector=None if span is None else np.asarray(span, float) @ np.asarray(span, float).T)
-    fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool, max_iterations)
-    solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
-    while track and fit.lost:
-        # Legs whose first solve reached their end and whose solve after the tracking pass
-        # did not: the pass moved them (or their entry, the leg before's last plateau) where
-        # no step gets back. The fit again, from its start, with those legs and the legs
-        # before them left untracked (at most every leg once: the set only grows).
-        untracked = fit.untracked | {j for i in fit.lost for j in (i - 1, i) if j >= 0}
-        if untracked == fit.untracked:
+    phases = (settings, plan, schedule, max_plateau_s, pool, max_iterations, required, progress,
+              track)
+    fit, counters, starts = _fitted(*phases, unheld)
+    while True:
+        # A held leg (flights.held_end_values) that misses its end, or whose successor does:
+        # the fit again with those fitted as before (the set only grows).
+        missed = [i for i in range(len(fit.legs)) if required.scaled(fit.final[:, i])[0] > 1.0]
+        more = unheld | {j for i in missed for j in (i - 1, i) if j >= 0 and fit.legs[j].held_end}
+        if more == unheld:
             break
-        spent = counters
-        fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
-                                       max_iterations)
-        fit.untracked = frozenset(untracked)
+        spent, unheld = counters, frozenset(more)
+        fit, counters, starts = _fitted(*phases, unheld)
         counters.absorb(spent)  # the tally counts the fit that was undone too
-        solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track,
-                   pool)
     initial = np.stack(starts.residuals, axis=1)
     _check_ends(fit, required)
     from odinc.compiler.shooting import deviation as measure
@@ -315,31 +316,32 @@ def refine_schedule(
     return _result(fit, counters, settings, schedule, initial, deviation)
 
 
-class _Counters:
-    """The fit's tally, shared by its phases (one fit's, so mutable, like survey_size's
-    accumulator): Gauss–Newton steps and Jacobians per leg, (L,) int each; single-run
-    flights and batch runs in all."""
-
-    __slots__ = ("batch_runs", "flights", "iterations", "jacobians")
-
-    def __init__(self, iterations: np.ndarray, jacobians: np.ndarray, flights: int,
-                 batch_runs: int) -> None:
-        self.iterations, self.jacobians = iterations, jacobians
-        self.flights, self.batch_runs = flights, batch_runs
-
-    def add(self, i: int, solved: Solved) -> None:
-        """Count leg ``i``'s solve."""
-        self.iterations[i] += solved.iterations
-        self.jacobians[i] += solved.jacobians
-        self.flights += solved.flights
-        self.batch_runs += solved.batch_runs
-
-    def absorb(self, other: _Counters) -> None:
-        """Count ``other``'s tally too (a fit that was undone)."""
-        self.iterations += other.iterations
-        self.jacobians += other.jacobians
-        self.flights += other.flights
-        self.batch_runs += other.batch_runs
+def _fitted(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
+            pool: JobPool, max_iterations: int, required: Tolerance,
+            progress: Callable[[float, int, int], None] | None, track: bool,
+            unheld: frozenset) -> tuple:
+    """The fit from its start (:func:`_start`, the legs of ``unheld`` not held at rest) to
+    every leg solved (:func:`solve_legs`), again untracked where tracking lost a leg: the
+    fit, its counters and its starts."""
+    fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
+                                   max_iterations, unheld)
+    solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
+    while track and fit.lost:
+        # Legs whose first solve reached their end and whose solve after the tracking pass
+        # did not: the pass moved them (or their entry, the leg before's last plateau) where
+        # no step gets back. The fit again, from its start, with those legs and the legs
+        # before them left untracked (at most every leg once: the set only grows).
+        untracked = fit.untracked | {j for i in fit.lost for j in (i - 1, i) if j >= 0}
+        if untracked == fit.untracked:
+            break
+        spent = counters
+        fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
+                                       max_iterations, unheld)
+        fit.untracked = frozenset(untracked)
+        counters.absorb(spent)  # the tally counts the fit that was undone too
+        solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track,
+                   pool)
+    return fit, counters, starts
 
 
 class _Fit:
@@ -393,7 +395,7 @@ def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.n
 
 
 def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
-           pool: JobPool, max_iterations: int):
+           pool: JobPool, max_iterations: int, unheld: frozenset = frozenset()):
     """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
     ends and every leg's Jacobian there, sent to ``pool`` group by group (the fit, its
     counters, and the :class:`_Starts` that gives them leg by leg)."""
@@ -426,11 +428,22 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         if candidate is not None:
             trial_layout, split_at[i] = candidate
     trial_legs = [relaid_leg(lg, trial_layout) for lg in legs]
+    # Each split leg's last piece held at rest (flights.held_end_values): those legs keep
+    # their split, and the next leg's entry is that hold, known before any solve.
+    # Not the last leg: nothing follows it but the release, and its end is the fit's
+    # as before.
+    value, held = held_end_values(model, trial_layout,
+                                  [trial_legs[i] for i in split_at if i not in unheld],
+                                  settings.projector, last=n - 1)
+    trial_layout = replace(trial_layout, value=readonly(value))
+    for i, tg in zip([i for i in split_at if i not in unheld], held):  # (in the legs' order)
+        trial_legs[i] = relaid_leg(tg, trial_layout)
+        legs[i] = replace(legs[i], held_end=tg.held_end)
     fit = _Fit(plan=plan, long_s=long_s, layout=layout, legs=legs,
                factors=[_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
                final=np.empty((12, n)))
-    counters = _Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
-                         flights=n, batch_runs=0)
+    counters = Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
+                        flights=n, batch_runs=0)
     groups = jacobian_groups(trial_legs)
     pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
     futures = []
@@ -474,8 +487,8 @@ def _start_job(job: tuple) -> list:
             c = 6 + 6 * piece
             merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
                                      jac[:, c + 12:]], axis=1)
-            split = _conditioning(merged[:, 6:], _gram(layout, lg, long_s),
-                                  settings.metric) < SPLIT_CONDITION
+            split = lg.held_end or conditioning(merged[:, 6:], _gram(layout, lg, long_s),
+                                                 settings.metric) < SPLIT_CONDITION
             if not split:
                 jac = merged
         on, leg = (trial_layout, tg) if split else (layout, lg)
@@ -504,7 +517,7 @@ class _Starts:
     __slots__ = ("counters", "firsts", "fit", "futures", "group_of", "pool", "residuals",
                  "settled", "taken")
 
-    def __init__(self, fit: _Fit, counters: _Counters, pool: JobPool,
+    def __init__(self, fit: _Fit, counters: Counters, pool: JobPool,
                  groups: list[list[int]], futures: list) -> None:
         self.fit, self.counters, self.pool, self.futures = fit, counters, pool, futures
         self.group_of = [g for g, legs in enumerate(groups) for _ in legs]
@@ -548,7 +561,7 @@ def _check_ends(fit: _Fit, required: Tolerance) -> None:
                           {i: fit.final[:, i] for i in bad})
 
 
-def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Schedule,
+def _result(fit: _Fit, counters: Counters, settings: LegSettings, schedule: Schedule,
             initial: np.ndarray, deviation: np.ndarray) -> ShootingResult:
     """The last phase: the release and the result, with the legs' path deviations and
     attitude deviations (``fit.attitude``)."""
@@ -582,4 +595,5 @@ def _result(fit: _Fit, counters: _Counters, settings: LegSettings, schedule: Sch
         batch_runs=counters.batch_runs,
         path_deviation_m=readonly(deviation),
         attitude_deviation_deg=readonly(fit.attitude),
+        held_end=readonly(np.array([lg.held_end for lg in fit.legs], dtype=bool), bool),
     )

@@ -77,6 +77,10 @@ class ShootingLeg(Record):
     #: (:func:`odinc.compiler.shooting.sensitivity.planned_rates_1_s`): how fine the nodes
     #: of its variational equations are.
     planned_rates_1_s: tuple
+    #: Whether the leg's last plateau is held at the hold wrench of its end pose instead of
+    #: fitted (:func:`held_end_values`): the leg ends at rest under the thrust that keeps it
+    #: there, so the next leg's entry ramp starts from rest and kicks it nowhere.
+    held_end: bool = False
 
 
 def shooting_legs(model, plan: Plan, layout: PlateauLayout, rates_1_s=None) -> list:
@@ -112,6 +116,70 @@ def relaid_leg(leg: ShootingLeg, layout: PlateauLayout) -> ShootingLeg:
     return replace(leg, plateaus=readonly(idx, int), entry=int(idx[0]) - 1,
                    t0_s=float(layout.start_s[idx[0]] - layout.ramp_s),
                    t1_s=float(layout.end_s[idx[-1]]))
+
+
+def fitted_columns(leg: ShootingLeg, jacobian: np.ndarray) -> np.ndarray:
+    """A Jacobian (m, 6 P_i) in the leg's plateau values acting on the fitted ones only: the
+    columns of a held last plateau (:attr:`ShootingLeg.held_end`) zero (a copy either way).
+    A step computed from it, with :func:`fitted_step`, solves the same linear model."""
+    out = np.array(jacobian, dtype=float)
+    if leg.held_end:
+        out[:, 6 * (leg.plateaus.size - 1):] = 0.0
+    return out
+
+
+def fitted_step(leg: ShootingLeg, step: np.ndarray) -> np.ndarray:
+    """A step (6, P_i) of the leg's plateau values with a held last plateau left where it is
+    (the Jacobians it was computed from are :func:`fitted_columns`, blind to that plateau:
+    the step's predicted effect is the same)."""
+    if not leg.held_end:
+        return step
+    out = np.array(step, dtype=float)
+    out[:, -1] = 0.0
+    return out
+
+
+def held_end_values(model, layout: PlateauLayout, legs: list, span_projector=None,
+                    last: int = -1):
+    """The start values (6, P) of ``layout`` with each leg's last plateau held at the hold
+    wrench of its planned end pose (:func:`odinc.model.dynamics.hold_wrench`), and the legs
+    so marked (:attr:`ShootingLeg.held_end`).
+
+    With 0.9 s ramps a leg that ends braking (its last plateau's Eq. 18 mean, the cubic
+    law's strongest deceleration) pushes the next leg, which starts at rest, for the whole
+    entry ramp: a transit braking at 27.7 N kicked the side transect after it about 5 cm
+    across its path (some 27.7 N × ramp² / (3 × 194 kg) of it over the ramp alone), a
+    deviation that no plateau of the transect could undo. Held at rest, a leg's end is an
+    equilibrium of its own last plateau, and every entry ramp starts from it. The plateau
+    before keeps the two plateaus' impulse (each plateau's trapezoid has the area of its
+    held time plus one ramp), so the Eq. 18 start stays as close to the leg end as before.
+
+    A leg is held only where it is not the mission's last (index ``last``: the release
+    follows it, not a leg), where it has at least three plateaus (two fitted ones and more for
+    its 12 end conditions) and, with failed thrusters (``span_projector``, the projector on
+    the working thrusters' span), where the hold wrench is in that span (else it is fitted
+    as before)."""
+    from odinc.model.dynamics import hold_wrench
+
+    value = np.array(layout.value, dtype=float)
+    held_time = layout.end_s - layout.start_s
+    r = layout.ramp_s
+    out = []
+    for leg in legs:
+        p = leg.plateaus
+        if p.size < 3 or leg.index == last:
+            out.append(leg)
+            continue
+        hold = hold_wrench(model, np.asarray(leg.end_rotation, float)[:, :, None])[:, 0]
+        if span_projector is not None and np.linalg.norm(span_projector @ hold - hold) > (
+                1e-9 * max(1.0, float(np.linalg.norm(hold)))):
+            out.append(leg)
+            continue
+        k = int(p[-1])
+        value[:, k - 1] += (value[:, k] - hold) * (held_time[k] + r) / (held_time[k - 1] + r)
+        value[:, k] = hold
+        out.append(replace(leg, held_end=True))
+    return value, out
 
 
 def end_residual(leg: ShootingLeg, y: np.ndarray) -> np.ndarray:

@@ -251,6 +251,14 @@ def gram_factor(held_s: np.ndarray, ramp_s: float, long_s: float | None = None) 
     return np.linalg.cholesky(g)
 
 
+def conditioning(jac: np.ndarray, factor: np.ndarray, metric: np.ndarray) -> float:
+    """Smallest over largest singular value of a leg's weighted Jacobian J (L ⊗ W^½)⁻ᵀ
+    (``factor`` L its :func:`gram_factor`, ``metric`` W the wrench weight (6,))."""
+    lt = np.kron(factor, np.diag(np.sqrt(metric)))
+    sv = np.linalg.svd(np.linalg.solve(lt, jac.T).T, compute_uv=False)
+    return float(sv[-1] / sv[0]) if sv[0] > 0.0 else 0.0
+
+
 def restricted(jacobian: np.ndarray, projector: np.ndarray | None) -> np.ndarray:
     """A Jacobian (m, 6P) of plateau values (plateau-major, six components each) acting on
     the range of ``projector`` (6, 6) only: J (I_P ⊗ Π); a copy of J when None."""

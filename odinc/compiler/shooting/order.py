@@ -28,7 +28,7 @@ from odinc.compiler.shooting.solve import FirstStep, LegSettings, Solved, solve_
 from odinc.integrate.executors import JobPool
 
 if TYPE_CHECKING:
-    from odinc.compiler.shooting.fit import Tolerance, _Counters, _Fit
+    from odinc.compiler.shooting.fit import Tolerance, _Fit
 
 #: Extra splits of a leg that cannot reach its end with the plateaus it has.
 MAX_RETRY_SPLITS = 2
@@ -61,7 +61,34 @@ CHUNK_RUNS = 600
 REPAIR_WORK_S = 1.01 * 1200.9 * (6 * 65 + 1)
 
 
-def solve_legs(fit: _Fit, counters: _Counters, settings: LegSettings,
+class Counters:
+    """The fit's tally, shared by its phases (one fit's, so mutable, like survey_size's
+    accumulator): Gauss–Newton steps and Jacobians per leg, (L,) int each; single-run
+    flights and batch runs in all."""
+
+    __slots__ = ("batch_runs", "flights", "iterations", "jacobians")
+
+    def __init__(self, iterations: np.ndarray, jacobians: np.ndarray, flights: int,
+                 batch_runs: int) -> None:
+        self.iterations, self.jacobians = iterations, jacobians
+        self.flights, self.batch_runs = flights, batch_runs
+
+    def add(self, i: int, solved: Solved) -> None:
+        """Count leg ``i``'s solve."""
+        self.iterations[i] += solved.iterations
+        self.jacobians[i] += solved.jacobians
+        self.flights += solved.flights
+        self.batch_runs += solved.batch_runs
+
+    def absorb(self, other: Counters) -> None:
+        """Count ``other``'s tally too (a fit that was undone)."""
+        self.iterations += other.iterations
+        self.jacobians += other.jacobians
+        self.flights += other.flights
+        self.batch_runs += other.batch_runs
+
+
+def solve_legs(fit: _Fit, counters: Counters, settings: LegSettings,
                starts: Callable[[int], FirstStep], max_iterations: int,
                required: Tolerance, progress: Callable[[float, int, int], None] | None,
                track: bool, pool: JobPool) -> None:
@@ -231,14 +258,17 @@ def _track_job(job: tuple) -> dict:
         return {}
 
 
-def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
+def _solve_first(fit: _Fit, counters: Counters, settings: LegSettings, i: int,
                  first: FirstStep, max_iterations: int, required: Tolerance) -> None:
     """Leg ``i``'s end reached (``settings.aim``) from its first step from the Eq. 18
     values, taken with the Eq. 18 entry (its entry is final now: its predecessor is solved;
     the entry's effect is predicted from the step's Jacobian); a leg that cannot get there
     with its plateaus is split (:func:`_split_until_reached`)."""
     lg = fit.legs[i]
-    entry0 = fit.layout.value[:, lg.entry] if lg.entry >= 0 else np.zeros(6)
+    # The entry its first step was flown with: the Eq. 18 value, or a held predecessor's
+    # hold (which no solve changes).
+    entry0 = (np.zeros(6) if lg.entry < 0 else fit.values[:, lg.entry] if i > 0 and
+              fit.legs[i - 1].held_end else fit.layout.value[:, lg.entry])
     fit.values[:, lg.plateaus] = first.values
     budget = max_iterations - first.steps
     solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, first.residual,
@@ -256,7 +286,7 @@ def _solve_first(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
         f"the {max_iterations} Gauss–Newton steps ran out")
 
 
-def _split_until_reached(fit: _Fit, counters: _Counters, settings: LegSettings, i: int,
+def _split_until_reached(fit: _Fit, counters: Counters, settings: LegSettings, i: int,
                          values_of: Callable[[], np.ndarray], solved: Solved, budget: int,
                          max_iterations: int, required: Tolerance) -> tuple[Solved, str | None]:
     """Leg ``i`` as ``solved`` (its values in ``values_of()``, the array the solve writes),
@@ -302,7 +332,7 @@ def _split_until_reached(fit: _Fit, counters: _Counters, settings: LegSettings, 
     return solved, None
 
 
-def _solve_again(fit: _Fit, counters: _Counters, settings: LegSettings, i: int, tracked: dict,
+def _solve_again(fit: _Fit, counters: Counters, settings: LegSettings, i: int, tracked: dict,
                  max_iterations: int, first_aim: Tolerance | None = None,
                  required: Tolerance | None = None) -> None:
     """Leg ``i``'s end reached again after the tracking pass, in ``fit.again``: from its
@@ -360,7 +390,7 @@ def repair_work_s(leg) -> float:
     return float(leg.t1_s - leg.t0_s) * (6 * leg.plateaus.size + 1)
 
 
-def repair_deviations(fit: _Fit, counters: _Counters, settings: LegSettings,
+def repair_deviations(fit: _Fit, counters: Counters, settings: LegSettings,
                       deviation: np.ndarray, limit_m: float, max_iterations: int,
                       required: Tolerance, pool: JobPool) -> np.ndarray:
     """The legs whose path deviation (``deviation`` (L,), m) is over ``limit_m``

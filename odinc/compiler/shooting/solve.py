@@ -15,6 +15,8 @@ import numpy as np
 from odinc._record import Record, record
 from odinc.compiler.shooting.flights import (
     ShootingLeg,
+    fitted_columns,
+    fitted_step,
     fly_leg,
     fly_leg_linearised,
     leg_jacobian,
@@ -123,7 +125,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     vals = values.copy()
     x = vals[:, p].copy()
     entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-    jac = restricted(jacobian[:, 6:], projector)
+    jac = fitted_columns(leg, restricted(jacobian[:, 6:], projector))
     residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
     # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
     # nor when the caller says ``residual0`` is itself a prediction.
@@ -156,8 +158,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             flights += 1
             continue
         dx = _step(jac, lt_inv, weight, residual, mu)
-        if projector is not None:  # J Π δ = J_Π δ: the projected step solves the same model
-            dx = projector @ dx
+        dx = _kept(projector, leg, dx)
         # No step the linear model can give: a fresh Jacobian, or a stall where it is fresh.
         zero = not dx.any()
         if not zero:
@@ -206,7 +207,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
                 full = leg_jacobian(model, layout, leg, vals, settings.jacobian_tolerance)
             except RuntimeError:
                 break
-            jac = restricted(full[:, 6:], projector)
+            jac = fitted_columns(leg, restricted(full[:, 6:], projector))
             relinearised += 1
             batch_runs += 1
             mu = min(mu, MU_START)
@@ -266,11 +267,10 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
     x = values[:, p].copy()
     if float(aim.scaled(residual)[0]) <= 1.0 or max_iterations < 1:
         return FirstStep(x, residual, jacobian, 0)
-    jac = restricted(jacobian[:, 6:], settings.projector)
+    jac = fitted_columns(leg, restricted(jacobian[:, 6:], settings.projector))
     lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(settings.metric))))
     dx = _step(jac, lt_inv, weight, residual, 0.0)
-    if settings.projector is not None:
-        dx = settings.projector @ dx
+    dx = _kept(settings.projector, leg, dx)
     if not dx.any():  # no step (solve_leg stalls there)
         return FirstStep(x, residual, jacobian, 0)
     trial, trial_jac = _LegFlights(settings, layout, leg, values.copy()).linearised_full(x + dx)
@@ -312,7 +312,8 @@ class _LegFlights:
         # A Newton step from the trial, where Broyden's secants would take several to learn
         # its Jacobian.
         r, full = self.linearised_full(x, coarse)
-        return r, None if full is None else restricted(full[:, 6:], self.settings.projector)
+        return r, None if full is None else fitted_columns(
+            self.leg, restricted(full[:, 6:], self.settings.projector))
 
     def linearised_full(self, x: np.ndarray, coarse: bool = False):
         """The residual and the whole Jacobian (12, 6 + 6 P_i), the entry's columns too."""
@@ -322,6 +323,15 @@ class _LegFlights:
                                       *self._options(coarse))
         except RuntimeError:
             return np.full(12, np.inf), None
+
+
+def _kept(projector: np.ndarray | None, leg: ShootingLeg, dx: np.ndarray) -> np.ndarray:
+    """A step (6, P_i) from the restricted Jacobians, projected on the working thrusters'
+    span (J Π δ = J_Π δ: the projected step solves the same model) and with a held last
+    plateau left where it is (its columns are zero: :func:`fitted_step`)."""
+    if projector is not None:
+        dx = projector @ dx
+    return fitted_step(leg, dx)
 
 
 def _weight(aim: Tolerance) -> np.ndarray:
