@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from odinc._numeric import readonly
 from odinc._record import Record, record
 from odinc.compiler.build import (
     mission_record,
@@ -439,16 +440,23 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
                                    max_path_deviation_m=d.max_path_deviation_m,
                                    span=span, progress=progress, pool=pool)
         # A held end (a leg ending on its hold wrench) brakes a ramp earlier, harder: where
-        # that asks more than the thrusters have, those legs are fitted to their ends alone.
+        # that asks more than the thrusters have, those legs are fitted to their ends alone,
+        # with the legs the fit did not hold (until no held leg saturates: freed, a leg's
+        # braking is its successor's entry, which may then saturate in turn).
         over = _saturating_held_legs(layout, spec.allocation, shooting)
-        if over:
-            first = shooting
+        while over:
+            undone = shooting
+            unheld = over | frozenset(np.flatnonzero(~undone.held_end).tolist())
             shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
                                        track=d.track_path,
                                        max_path_deviation_m=d.max_path_deviation_m,
-                                       span=span, progress=progress, pool=pool, unheld=over)
-            shooting = replace(shooting, flights=shooting.flights + first.flights,
-                               batch_runs=shooting.batch_runs + first.batch_runs)
+                                       span=span, progress=progress, pool=pool, unheld=unheld)
+            shooting = replace(  # the tally counts the fit that was undone too
+                shooting, flights=shooting.flights + undone.flights,
+                batch_runs=shooting.batch_runs + undone.batch_runs,
+                iterations=readonly(shooting.iterations + undone.iterations, int),
+                jacobians=readonly(shooting.jacobians + undone.jacobians, int))
+            over = _saturating_held_legs(layout, spec.allocation, shooting)
     except InfeasibleError as exc:
         raise _with_saturation(exc, spec, layout, impulse) from None
     check_reachable(layout, plan, shooting.schedule)  # and what the fit asks of them
@@ -468,6 +476,7 @@ def _saturating_held_legs(layout: ThrusterLayout, allocation: str,
         REACH_TOLERANCE,
         allocate_bounded,
         allocate_pinv,
+        saturation,
         wrench_residual,
     )
 
@@ -476,13 +485,11 @@ def _saturating_held_legs(layout: ThrusterLayout, allocation: str,
     over = []
     for i in np.flatnonzero(shooting.held_end).tolist():
         w = wrench[:, leg_of == i]
-        if allocation == "pinv":
-            thrust = allocate_pinv(layout, w)
-            bad = np.any((thrust > layout.thrust_max_n[:, None] + REACH_TOLERANCE)
-                         | (thrust < layout.thrust_min_n[:, None] - REACH_TOLERANCE))
-        else:
-            bad = np.any(np.abs(wrench_residual(layout, allocate_bounded(layout, w), w))
-                         > REACH_TOLERANCE)
+        if allocation == "pinv":  # as the samples are judged (allocation.saturation)
+            bad = saturation(layout, allocate_pinv(layout, w)).thruster_index.size > 0
+        else:  # as bounded_shortfall judges them
+            bad = bool(np.any(np.abs(wrench_residual(layout, allocate_bounded(layout, w), w))
+                              > REACH_TOLERANCE))
         if bad:
             over.append(i)
     return frozenset(over)

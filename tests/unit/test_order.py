@@ -135,12 +135,12 @@ def test_a_start_flight_that_cannot_be_integrated_makes_the_mission_infeasible(m
     """The Eq. 18 flights go to the pool group by group and are read as the solves reach
     their legs: one that fails is the same InfeasibleError whether it failed before any
     solve (in process) or when its leg's turn came (the late pool), not a RuntimeError."""
-    from odinc.compiler.shooting import fit as fit_module
+    from odinc.compiler.shooting import start
     from odinc.errors import InfeasibleError
 
     def fail(*args, **kwargs):
         raise RuntimeError("step size underflow")
-    monkeypatch.setattr(fit_module, "fly_leg_linearised", fail)
+    monkeypatch.setattr(start, "fly_leg_linearised", fail)
     c = two_legs_compiled()
     with pytest.raises(InfeasibleError, match="the Eq. 18 schedule could not be flown: step size"):
         refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, pool=pool)
@@ -187,13 +187,13 @@ def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
     """A first step that failed in the start's job (solve.first_step: the values kept, μ at
     MU_START) hands that μ to the leg's solve in order, as a solve's own failed first
     iteration would leave it; a step taken hands 0 (here with no leg held at its end: with
-    held ends, TWO_LEGS's second first step fails too)."""
-    from odinc.compiler.shooting import fit as fit_module
-    from odinc.compiler.shooting import solve
+    held ends, TWO_LEGS's second first step fails too). The first leg's solve goes with its
+    start (its entry, the zero start, is known: start.start_job), the second's in order."""
+    from odinc.compiler.shooting import solve, start
 
     _nothing_held(monkeypatch)
 
-    real_first, real_solve = fit_module.first_step, order.solve_leg
+    real_first, real_solve = start.first_step, order.solve_leg
     calls = []
 
     def failed_first(*args, **kwargs):
@@ -208,7 +208,8 @@ def test_a_failed_first_step_passes_its_mu_to_the_solve_in_order(monkeypatch):
         calls.append(kwargs.get("mu", 0.0))
         return real_solve(*args, **kwargs)
 
-    monkeypatch.setattr(fit_module, "first_step", failed_first)
+    monkeypatch.setattr(start, "first_step", failed_first)
+    monkeypatch.setattr(start, "solve_leg", recorded)
     monkeypatch.setattr(order, "solve_leg", recorded)
     c = two_legs_compiled()
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0, track=False)
@@ -235,6 +236,8 @@ def test_with_tracking_the_first_solves_stop_at_the_first_aim_and_the_second_rea
     moves the plateaus by centimetres anyway); a leg the pass leaves alone, its entry
     unmoved, goes on from where its first solve stopped to the aim. The turn's first solve
     stops some 13 µm off (128 times the aim), its second takes one flight to the aim."""
+    from odinc.compiler.shooting import start
+
     calls = []
     real = order.solve_leg
 
@@ -243,6 +246,7 @@ def test_with_tracking_the_first_solves_stop_at_the_first_aim_and_the_second_rea
         calls.append((settings.aim, float(AIM.scaled(out.residual)[0])))
         return out
     monkeypatch.setattr(order, "solve_leg", spy)
+    monkeypatch.setattr(start, "solve_leg", spy)  # the first solve goes with its start
     c = _turn_compiled()
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     first = order._first_aim(AIM, REQUIRED)
@@ -313,10 +317,12 @@ def test_a_split_whose_jacobian_flight_fails_is_not_made(monkeypatch):
 
 def test_a_leg_that_missed_its_first_aim_keeps_the_reason(monkeypatch):
     """A leg whose first solve fails (here a translate after a turn, every solve of it
-    stalled where it starts) is solved again when its entry moves (the turn's second solve
-    goes on to the aim), and fails again; it is named with the reason its first solve
-    found, not one about a tracking pass that its predecessor never had."""
+    stalled where it starts) fails again in every fit (the held one, and the one with it and
+    the turn fitted to their ends alone, where its entry moves as the turn's second solve
+    goes on to the aim); it is named with the reason its first solve found, not one about
+    a tracking pass that its predecessor never had."""
     from odinc.compiler.pipeline import compile_mission
+    from odinc.compiler.shooting import start
     from odinc.compiler.shooting.solve import Solved
     from odinc.errors import InfeasibleError
 
@@ -333,6 +339,7 @@ def test_a_leg_that_missed_its_first_aim_keeps_the_reason(monkeypatch):
                           jacobian)
         return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
     monkeypatch.setattr(order, "solve_leg", stall)
+    monkeypatch.setattr(start, "solve_leg", stall)
     with pytest.raises(InfeasibleError) as info:
         refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     (detail,) = info.value.details

@@ -568,3 +568,52 @@ def test_a_held_end_that_saturates_is_fitted_to_its_end_alone(monkeypatch):
     assert saturated.shooting.held_end.tolist() == [True, True, True, True, False]
     assert saturated.thrust_summary.saturation
     assert c.shooting.flights > saturated.shooting.flights
+
+
+#: Found by a review: the first fit frees the first leg, whose braking is then the second
+#: leg's entry, and the second leg (still held) saturates H2 and H4 in its turn.
+CHAINED_BRAKING = [
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [0.7745, -0.7293, 0], "duration_s": 2.4834,
+         "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 3.07, "duration_s": 2.4134}]},
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [-0.9217, -0.8536, 0], "duration_s": 3.0305,
+         "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 21.97, "duration_s": 2.9605}]},
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [0.657, -0.3182, 0], "duration_s": 3.0255,
+         "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": 6.91, "duration_s": 2.9555}]},
+    {"kind": "parallel", "legs": [
+        {"kind": "translate", "delta_m": [-0.2439, 0.1416, 0], "duration_s": 2.4654,
+         "frame": "earth"},
+        {"kind": "rotate", "axis": "yaw", "angle_deg": -16.58, "duration_s": 2.3954}]},
+    {"kind": "translate", "delta_m": [0.3, 0.2, 0.1], "duration_s": 8}]
+
+
+def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit(monkeypatch):
+    """pipeline._planned frees saturating held legs until none is left: CHAINED_BRAKING's
+    first leg, then its second (whose entry the freed first leg's braking now is), and the
+    mission compiles within every range; the per-leg iterations of the fits undone are
+    counted too (each fit's own, summed)."""
+    from odinc.compiler import pipeline
+    from odinc.compiler.shooting import fit
+
+    m = mission(CHAINED_BRAKING, start={"position_m": [0, 0, 4]},
+                discretise={"method": "shooting", "max_path_deviation_m": 0.06})
+    fits = []
+    real = fit.refine_schedule
+
+    def counted(*args, **kwargs):
+        fits.append(real(*args, **kwargs))
+        return fits[-1]
+    monkeypatch.setattr(fit, "refine_schedule", counted)
+    c = compile_mission(m, coverage=False)
+    assert c.shooting.held_end.tolist() == [False, False, True, True, False]
+    assert not c.thrust_summary.saturation
+    assert len(fits) == 3
+    assert [pipeline._saturating_held_legs(c.layout, "pinv", f) for f in fits] == [
+        frozenset({0}), frozenset({1}), frozenset()]
+    assert c.shooting.iterations.tolist() == sum(f.iterations for f in fits).tolist()
+    assert c.shooting.flights == sum(f.flights for f in fits)

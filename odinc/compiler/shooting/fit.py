@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -23,9 +22,7 @@ from odinc.compiler.schedule.plateaus import Schedule, interval_means
 from odinc.compiler.shooting.cost import check_fit_cost
 from odinc.compiler.shooting.flights import (
     ReleaseState,
-    ShootingLeg,
     fit_failure,
-    fly_leg_linearised,
     held_end_values,
     jacobian_groups,
     relaid_leg,
@@ -34,16 +31,14 @@ from odinc.compiler.shooting.flights import (
 )
 from odinc.compiler.shooting.layout import (
     PlateauLayout,
-    conditioning,
     doubled,
-    gram_factor,
     layout_schedule,
     plateau_layout,
     split_plateau,
 )
-from odinc.compiler.shooting.order import Counters, repair_deviations, solve_legs
-from odinc.compiler.shooting.solve import FirstStep, LegSettings, first_step
-from odinc.errors import InfeasibleError
+from odinc.compiler.shooting.order import Counters, first_settings, repair_deviations, solve_legs
+from odinc.compiler.shooting.solve import LegSettings
+from odinc.compiler.shooting.start import Starts, flown_or_infeasible, leg_gram, start_job
 from odinc.integrate.defaults import DEFAULT_TOLERANCE
 from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
@@ -60,10 +55,6 @@ METHOD = ("gauss-newton shooting on plateau values, leg by leg, acceleration-wei
 #: leg-end Jacobians to a median 3e-4 of those from central differences of batches
 #: (tests/unit/test_sensitivity.py pins the agreement on a small mission).
 JACOBIAN_TOLERANCE = 1e-5
-#: A leg whose weighted Jacobian has σ_min/σ_max below this gets its last plateau split:
-#: ODIN's 30–50 s pitched translations are near 1e-5, the other legs of the shipped
-#: missions above 3e-3.
-SPLIT_CONDITION = 1e-3
 
 
 @record
@@ -323,8 +314,9 @@ def _fitted(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s
     """The fit from its start (:func:`_start`, the legs of ``unheld`` not held at rest) to
     every leg solved (:func:`solve_legs`), again untracked where tracking lost a leg: the
     fit, its counters and its starts."""
+    first = first_settings(settings, required, track)
     fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
-                                   max_iterations, unheld)
+                                   max_iterations, unheld, first)
     solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track, pool)
     while track and fit.lost:
         # Legs whose first solve reached their end and whose solve after the tracking pass
@@ -336,7 +328,7 @@ def _fitted(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s
             break
         spent = counters
         fit, counters, starts = _start(settings, plan, schedule, max_plateau_s, pool,
-                                       max_iterations, unheld)
+                                       max_iterations, unheld, first)
         fit.untracked = frozenset(untracked)
         counters.absorb(spent)  # the tally counts the fit that was undone too
         solve_legs(fit, counters, settings, starts, max_iterations, required, progress, track,
@@ -386,19 +378,17 @@ class _Fit:
         i = int(layout.leg[k])
         self.layout = layout
         self.legs = self.legs[:i] + [relaid_leg(lg, layout) for lg in self.legs[i:]]
-        self.factors[i] = _gram(layout, self.legs[i], self.long_s)
-
-
-def _gram(layout: PlateauLayout, leg: ShootingLeg, long_s: float | None) -> np.ndarray:
-    return gram_factor(layout.end_s[leg.plateaus] - layout.start_s[leg.plateaus], layout.ramp_s,
-                       long_s)
+        self.factors[i] = leg_gram(layout, self.legs[i], self.long_s)
 
 
 def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s: float | None,
-           pool: JobPool, max_iterations: int, unheld: frozenset = frozenset()):
+           pool: JobPool, max_iterations: int, unheld: frozenset = frozenset(),
+           solve_settings: LegSettings | None = None):
     """The first phase: the plateau layout, its cost checked; the Eq. 18 schedule's leg
     ends and every leg's Jacobian there, sent to ``pool`` group by group (the fit, its
-    counters, and the :class:`_Starts` that gives them leg by leg)."""
+    counters, and the :class:`~odinc.compiler.shooting.start.Starts` that gives them leg by
+    leg); with ``solve_settings``, the first solves of the legs whose entry is known then
+    (the first's, a held predecessor's) go with their starts."""
     model = settings.model
 
     def means(p: int, cuts: np.ndarray) -> np.ndarray:
@@ -421,7 +411,7 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
     # values either side of the new ramp: the same control). A leg whose end conditions its
     # plateaus barely control unsplit (the lightly damped pitch and roll pendulum under long
     # plateaus) keeps the split; the others get their unsplit Jacobian by adding the two
-    # pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x): _start_job.
+    # pieces' columns (∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x): start.start_job.
     trial_layout, split_at = layout, {}
     for i in range(n):
         candidate = split_plateau(trial_layout, i, last=True) or split_plateau(trial_layout, i)
@@ -440,117 +430,20 @@ def _start(settings: LegSettings, plan: Plan, schedule: Schedule, max_plateau_s:
         trial_legs[i] = relaid_leg(tg, trial_layout)
         legs[i] = replace(legs[i], held_end=tg.held_end)
     fit = _Fit(plan=plan, long_s=long_s, layout=layout, legs=legs,
-               factors=[_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
+               factors=[leg_gram(layout, lg, long_s) for lg in legs], values=layout.value.copy(),
                final=np.empty((12, n)))
     counters = Counters(iterations=np.zeros(n, dtype=int), jacobians=np.ones(n, dtype=int),
                         flights=n, batch_runs=0)
     groups = jacobian_groups(trial_legs)
     pieces = {i: k - int(trial_legs[i].plateaus[0]) for i, k in split_at.items()}
     futures = []
-    with _flown_or_infeasible():
+    with flown_or_infeasible():
         for g in groups:  # in the order of the legs: the solves need them in that order
-            futures.append(pool.submit(_start_job, (
+            futures.append(pool.submit(start_job, (
                 settings, layout, [legs[i] for i in g], trial_layout, [trial_legs[i] for i in g],
-                [pieces.get(i) for i in g], long_s, max_iterations)))
-    return fit, counters, _Starts(fit, counters, pool, groups, futures)
-
-
-@record
-class _Start(Record):
-    """One leg's start (:func:`_start_job`): its Eq. 18 end residual ``initial`` (12,),
-    whether its last plateau stays split, and its first step (a :class:`FirstStep`) on the
-    layout so settled."""
-
-    initial: np.ndarray
-    split: bool
-    first: FirstStep
-
-
-def _start_job(job: tuple) -> list:
-    """One group of legs' start (module level: pickled), a :class:`_Start` each: the leg
-    flown alone with the Eq. 18 values on the trial layout (the same control), at the
-    flights' tolerance, and its Jacobian from that flight's variational equations
-    (:func:`odinc.compiler.shooting.flights.fly_leg_linearised`); its
-    last plateau kept split if the unsplit one's conditioning is below
-    :data:`SPLIT_CONDITION` (the unsplit Jacobian is the sum of the two pieces' columns:
-    ∂r/∂x = ∂r/∂x₁ + ∂r/∂x₂ at x₁ = x₂ = x); and its first step from there
-    (:func:`odinc.compiler.shooting.solve.first_step`, with the Eq. 18 entry), so that the
-    solves in order start one step on. The same whoever computes it."""
-    settings, layout, legs, trial_layout, trial_legs, pieces, long_s, max_iterations = job
-    out = []
-    for lg, tg, piece in zip(legs, trial_legs, pieces):
-        # One flight at the flights' tolerance gives the Eq. 18 residual and the Jacobian.
-        r, jac = fly_leg_linearised(settings.model, trial_layout, tg, trial_layout.value,
-                                    settings.rtol, settings.atol)
-        split = False
-        if piece is not None:
-            c = 6 + 6 * piece
-            merged = np.concatenate([jac[:, :c], jac[:, c:c + 6] + jac[:, c + 6:c + 12],
-                                     jac[:, c + 12:]], axis=1)
-            split = lg.held_end or conditioning(merged[:, 6:], _gram(layout, lg, long_s),
-                                                 settings.metric) < SPLIT_CONDITION
-            if not split:
-                jac = merged
-        on, leg = (trial_layout, tg) if split else (layout, lg)
-        first = first_step(settings, on, leg, on.value, r, jac, _gram(on, leg, long_s),
-                           max_iterations)
-        out.append(_Start(r, split, first))
-    return out
-
-
-@contextmanager
-def _flown_or_infeasible():
-    """A start flight that cannot be integrated: the mission cannot be fitted (exit 1)."""
-    try:
-        yield
-    except RuntimeError as exc:
-        raise InfeasibleError(f"shooting: the Eq. 18 schedule could not be flown: {exc}") from None
-
-
-class _Starts:
-    """Every leg's start (a :class:`_Start`), as the pool gives them group by group, with
-    the leg's layout settled (its last plateau kept split or not) in the fit's layout in the
-    order of the legs, and its first step counted. ``starts(i)`` settles the legs up to
-    ``i`` (waiting for their groups) and gives leg ``i``'s first step: so the first legs are
-    solved while the later groups fly (one fit's, so mutable)."""
-
-    __slots__ = ("counters", "firsts", "fit", "futures", "group_of", "pool", "residuals",
-                 "settled", "taken")
-
-    def __init__(self, fit: _Fit, counters: Counters, pool: JobPool,
-                 groups: list[list[int]], futures: list) -> None:
-        self.fit, self.counters, self.pool, self.futures = fit, counters, pool, futures
-        self.group_of = [g for g, legs in enumerate(groups) for _ in legs]
-        #: Each leg's Eq. 18 end residual (12,), the fit's ``initial`` record.
-        self.residuals: list[np.ndarray] = []
-        self.firsts: list[FirstStep] = []
-        self.taken: list[_Start] = []
-        self.settled = 0
-
-    def __call__(self, i: int) -> FirstStep:
-        while self.settled <= i:
-            self.settle(self.settled)
-            self.settled += 1
-        return self.firsts[i]
-
-    def settle(self, i: int) -> None:
-        """Leg ``i``'s start taken (legs before it are settled)."""
-        g = self.group_of[i]
-        if len(self.taken) == i:  # its group not taken yet (they come whole, in order)
-            with _flown_or_infeasible():
-                self.taken += self.pool.result(self.futures[g])
-            self.futures[g] = None  # its arrays are taken
-        start = self.taken[i]
-        self.residuals.append(start.initial)
-        self.firsts.append(start.first)
-        # The Eq. 18 flight (counted with the fit's first flights) gave the Jacobian too;
-        # one flight more for the first step's trial if it took one.
-        self.counters.flights += start.first.steps
-        self.counters.iterations[i] += start.first.steps
-        if start.split:
-            split = split_plateau(self.fit.layout, i, last=True) or split_plateau(self.fit.layout, i)
-            if split is not None:  # always: the trial layout split this leg alike
-                self.fit.split(*split)
+                [pieces.get(i) for i in g], long_s, max_iterations, solve_settings,
+                [i == 0 or legs[i - 1].held_end for i in g])))
+    return fit, counters, Starts(fit, counters, pool, groups, futures)
 
 
 def _check_ends(fit: _Fit, required: Tolerance) -> None:

@@ -99,7 +99,7 @@ def solve_legs(fit: _Fit, counters: Counters, settings: LegSettings,
     n = len(fit.legs)
     chunks = _Chunks(fit, starts)
     # With tracking, the first solves aim at FIRST_AIM_M only; the second ones at the aim.
-    first_settings = settings.with_aim(_first_aim(settings.aim, required)) if track else settings
+    first_aimed = first_settings(settings, required, track)
     if track:
         fit.again = fit.values.copy()
     pending: deque = deque()  # (chunk, future of its tracking), in the order of the legs
@@ -115,7 +115,7 @@ def solve_legs(fit: _Fit, counters: Counters, settings: LegSettings,
         tracked = pool.result(future)
         for i in chunk:
             _solve_again(fit, counters, settings, i, tracked, max_iterations,
-                         first_settings.aim, required)
+                         first_aimed.aim, required)
             count[1] += 1
         report()
         # The chunk's legs are final now (so is the entry of its first: the chunk before
@@ -126,14 +126,14 @@ def solve_legs(fit: _Fit, counters: Counters, settings: LegSettings,
     for i in range(n):
         first = starts(i)
         closed = chunks.closed_by(i) if track else None  # before leg i's own splits
-        _solve_first(fit, counters, first_settings, i, first, max_iterations, required)
+        _solve_first(fit, counters, first_aimed, i, first, max_iterations, required)
         count[0] += 1
         if track:
             p = fit.legs[i].plateaus
             _again(fit)[:, p] = fit.values[:, p]
             if closed is not None:
                 pending.append((closed, pool.submit(_track_job, _track_job_of(
-                    fit, first_settings, closed))))
+                    fit, first_aimed, closed))))
             while pending and pending[0][1].done():
                 again(*pending.popleft())
         report()
@@ -150,6 +150,11 @@ def solve_legs(fit: _Fit, counters: Counters, settings: LegSettings,
             fit.attitude = np.concatenate([d[1] for d in flown])
         else:
             fit.deviation = None
+
+
+def first_settings(settings: LegSettings, required: Tolerance, track: bool) -> LegSettings:
+    """The first solves' settings: with ``track``, their aim is :func:`_first_aim`'s."""
+    return settings.with_aim(_first_aim(settings.aim, required)) if track else settings
 
 
 def _first_aim(aim: Tolerance, required: Tolerance) -> Tolerance:
@@ -271,8 +276,10 @@ def _solve_first(fit: _Fit, counters: Counters, settings: LegSettings, i: int,
               fit.legs[i - 1].held_end else fit.layout.value[:, lg.entry])
     fit.values[:, lg.plateaus] = first.values
     budget = max_iterations - first.steps
-    solved = solve_leg(settings, fit.layout, lg, fit.values, entry0, first.residual,
-                       first.jacobian, fit.factors[i], budget, mu=first.mu)
+    # Solved with its start in the pool where its entry was known then (start.start_job).
+    solved = first.solved if first.solved is not None else solve_leg(
+        settings, fit.layout, lg, fit.values, entry0, first.residual, first.jacobian,
+        fit.factors[i], budget, mu=first.mu)
     fit.values[:, lg.plateaus] = solved.values
     counters.add(i, solved)
     solved, why = _split_until_reached(fit, counters, settings, i, lambda: fit.values, solved,

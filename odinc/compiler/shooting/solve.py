@@ -240,6 +240,9 @@ class FirstStep(Record):
     mu : float
         The Levenberg–Marquardt parameter the solve goes on with: MU_START after a failed
         step, as in :func:`solve_leg`, else 0.
+    solved : Solved or None
+        The leg's solve from here (:func:`solve_leg`), where the fit's start could take it
+        (its entry known: odinc.compiler.shooting.start.start_job); None otherwise.
     """
 
     values: np.ndarray
@@ -247,6 +250,7 @@ class FirstStep(Record):
     jacobian: np.ndarray
     steps: int
     mu: float = 0.0
+    solved: Solved | None = None
 
 
 def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
