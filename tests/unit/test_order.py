@@ -262,7 +262,9 @@ def test_a_leg_that_stalls_in_its_second_solve_is_split_as_in_its_first(monkeypa
     """A leg whose solve after the tracking pass finds no descent short of the aim gets its
     last plateau split and goes on with the split layout's Jacobian, as in its first solve
     (order._split_until_reached), instead of missing its end. The stall is injected: the
-    second solve's first call returns at once, stalled, where it started."""
+    second solve's first call returns at once, stalled, where it started (the leg's first
+    solve went on to the aim in its start job: start.start_job, FirstStep.continued)."""
+    from odinc.compiler.shooting import start
     from odinc.compiler.shooting.solve import Solved
 
     c = _turn_compiled()
@@ -276,6 +278,7 @@ def test_a_leg_that_stalls_in_its_second_solve_is_split_as_in_its_first(monkeypa
             return Solved(values[:, leg.plateaus].copy(), residual0, 1, 0, 1, 0, True, jacobian)
         return real(settings, layout, leg, values, entry0, residual0, jacobian, *args, **kwargs)
     monkeypatch.setattr(order, "solve_leg", stall)
+    monkeypatch.setattr(start, "solve_leg", stall)  # the second solve goes with its start
     fit = _spy_fit(monkeypatch)
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)
     assert stalled == [0]
@@ -291,6 +294,7 @@ def test_a_split_whose_jacobian_flight_fails_is_not_made(monkeypatch):
     values and Jacobians of its own width (it was split first, and the repair pass then
     failed on the Jacobian of the unsplit leg), and says why; here its end is within 1 mm
     (the stall is injected where the first solve stopped), so the fit goes on."""
+    from odinc.compiler.shooting import start
     from odinc.compiler.shooting.solve import Solved
 
     c = _turn_compiled()
@@ -305,6 +309,7 @@ def test_a_split_whose_jacobian_flight_fails_is_not_made(monkeypatch):
     def fail(*args, **kwargs):
         raise RuntimeError("step size underflow")
     monkeypatch.setattr(order, "solve_leg", stall)
+    monkeypatch.setattr(start, "solve_leg", stall)
     monkeypatch.setattr(order, "leg_jacobian", fail)
     fit = _spy_fit(monkeypatch)
     result = refine_schedule(c.model, c.plan, c.schedule, max_plateau_s=4.0)

@@ -342,8 +342,9 @@ class _Fit:
     ``final`` (12, L), its end Jacobian and why it did not get there (read only when it
     did not)."""
 
-    __slots__ = ("again", "attitude", "chunks", "deviation", "end_jacobians", "factors", "final", "layout",
-                 "legs", "long_s", "lost", "plan", "retried", "untracked", "values", "why")
+    __slots__ = ("again", "attitude", "chunks", "continued", "deviation", "end_jacobians", "factors",
+                 "final", "layout", "legs", "long_s", "lost", "plan", "retried", "untracked",
+                 "values", "why")
 
     def __init__(self, plan: Plan, long_s: float | None, layout: PlateauLayout, legs: list,
                  factors: list, values: np.ndarray, final: np.ndarray) -> None:
@@ -367,6 +368,9 @@ class _Fit:
         #: The legs whose first solve reached its aim and whose solve after the tracking
         #: pass missed the required bounds (odinc.compiler.shooting.order._solve_again).
         self.lost: set[int] = set()
+        #: Per leg, its first solve gone on to the aim in its start job (FirstStep.continued),
+        #: for the solve after the tracking pass if the pass leaves the leg alone.
+        self.continued: dict = {}
 
     def split(self, layout: PlateauLayout, k: int) -> None:
         """Take ``layout``, in which plateau ``k`` is split in two (both pieces keep its

@@ -282,8 +282,11 @@ def _solve_first(fit: _Fit, counters: Counters, settings: LegSettings, i: int,
         fit.factors[i], budget, mu=first.mu)
     fit.values[:, lg.plateaus] = solved.values
     counters.add(i, solved)
+    plateaus = lg.plateaus.size
     solved, why = _split_until_reached(fit, counters, settings, i, lambda: fit.values, solved,
                                        budget - solved.iterations, max_iterations, required)
+    if first.continued is not None and fit.legs[i].plateaus.size == plateaus:
+        fit.continued[i] = first.continued  # (not split since: the same inputs)
     fit.final[:, i] = solved.residual
     fit.end_jacobians[i] = solved.jacobian
     fit.why[i] = why or (
@@ -368,8 +371,11 @@ def _solve_again(fit: _Fit, counters: Counters, settings: LegSettings, i: int, t
     starts.append((first[:, lg.plateaus], fit.final[:, i], jac))
     for x0, r0, j0 in starts:
         values[:, lg.plateaus] = x0
-        redo = solve_leg(settings, fit.layout, lg, values, entry0, r0, j0, fit.factors[i],
-                         max_iterations, predicted=True)
+        # A leg left alone: its first solve gone on to the aim in its start job (the same
+        # inputs: the values, entry, residual and Jacobian it stopped at), or here.
+        redo = fit.continued[i] if len(starts) == 1 and i in fit.continued else solve_leg(
+            settings, fit.layout, lg, values, entry0, r0, j0, fit.factors[i], max_iterations,
+            predicted=True)
         counters.add(i, redo)
         if aim.scaled(redo.residual)[0] <= 1.0:
             break

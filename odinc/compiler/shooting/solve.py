@@ -243,6 +243,10 @@ class FirstStep(Record):
     solved : Solved or None
         The leg's solve from here (:func:`solve_leg`), where the fit's start could take it
         (its entry known: odinc.compiler.shooting.start.start_job); None otherwise.
+    continued : Solved or None
+        With tracking, that solve (stopped at the first solves' aim) gone on to the fit's
+        aim, as the solve after the tracking pass takes a leg the pass leaves alone; None
+        where it reached the aim or needs a split first.
     """
 
     values: np.ndarray
@@ -251,6 +255,7 @@ class FirstStep(Record):
     steps: int
     mu: float = 0.0
     solved: Solved | None = None
+    continued: Solved | None = None
 
 
 def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,

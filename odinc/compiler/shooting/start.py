@@ -66,6 +66,7 @@ def start_job(job: tuple) -> list:
     it."""
     (settings, layout, legs, trial_layout, trial_legs, pieces, long_s, max_iterations,
      solve_settings, known) = job
+    aim = settings.aim
     out = []
     for lg, tg, piece, entry_known in zip(legs, trial_legs, pieces, known):
         # One flight at the flights' tolerance gives the Eq. 18 residual and the Jacobian.
@@ -91,9 +92,17 @@ def start_job(job: tuple) -> list:
         if entry_known and solve_settings is not None:
             values[:, leg.plateaus] = first.values
             entry = values[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-            first = replace(first, solved=solve_leg(
-                solve_settings, on, leg, values, entry, first.residual, first.jacobian, factor,
-                max_iterations - first.steps, mu=first.mu))
+            solved = solve_leg(solve_settings, on, leg, values, entry, first.residual,
+                               first.jacobian, factor, max_iterations - first.steps, mu=first.mu)
+            continued = None
+            if (solve_settings.aim != aim and solve_settings.aim.scaled(solved.residual)[0] <= 1.0
+                    and aim.scaled(solved.residual)[0] > 1.0):
+                # Short of the aim (the first solves' looser one): gone on to it as the solve
+                # after the tracking pass takes a leg the pass leaves alone (order._solve_again).
+                values[:, leg.plateaus] = solved.values
+                continued = solve_leg(settings, on, leg, values, entry, solved.residual,
+                                      solved.jacobian, factor, max_iterations, predicted=True)
+            first = replace(first, solved=solved, continued=continued)
         out.append(Start(r, split, first))
     return out
 
