@@ -30,7 +30,7 @@ from odinc.compiler.legs import leg_at
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.plan.planner import plan_mission
 from odinc.compiler.schedule.plateaus import Schedule, discretise
-from odinc.compiler.thrusts.feasibility import check_reachable
+from odinc.compiler.thrusts.feasibility import check_reachable, saturating_legs
 from odinc.errors import InfeasibleError, MissionError, Problem
 from odinc.mission.limits import auto_legs, ramps_lower_bound_s, size_problem
 from odinc.model.dynamics import VehicleModel
@@ -434,65 +434,62 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
 
     # With failed thrusters (rank < 6) the fit stays in their span (issue #27).
     span = None if layout.rank == 6 else _span_basis(layout)
+
+    def fit_with(unheld: frozenset, undone: ShootingResult | None) -> ShootingResult:
+        out = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
+                              track=d.track_path, max_path_deviation_m=d.max_path_deviation_m,
+                              span=span, progress=progress, pool=pool, unheld=unheld)
+        return out if undone is None else replace(  # the tally counts the fit undone too
+            out, flights=out.flights + undone.flights,
+            batch_runs=out.batch_runs + undone.batch_runs,
+            iterations=readonly(out.iterations + undone.iterations, int),
+            jacobians=readonly(out.jacobians + undone.jacobians, int))
+
+    def saturating(fit: ShootingResult, held_only: bool) -> frozenset:
+        legs = np.flatnonzero(fit.held_end) if held_only else np.arange(len(plan.legs))
+        return saturating_legs(layout, spec.allocation, fit.schedule, legs.tolist())
+
+    failure: InfeasibleError | None = None
+    shooting: ShootingResult | None = None
     try:
-        shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                   track=d.track_path,
-                                   max_path_deviation_m=d.max_path_deviation_m,
-                                   span=span, progress=progress, pool=pool)
+        shooting = fit_with(frozenset(), None)
         # A held end (a leg ending on its hold wrench) brakes a ramp earlier, harder: where
         # that asks more than the thrusters have, those legs are fitted to their ends alone,
         # with the legs the fit did not hold (until no held leg saturates: freed, a leg's
         # braking is its successor's entry, which may then saturate in turn).
-        over = _saturating_held_legs(layout, spec.allocation, shooting)
+        over = saturating(shooting, True)
         while over:
-            undone = shooting
-            unheld = over | frozenset(np.flatnonzero(~undone.held_end).tolist())
-            shooting = refine_schedule(model, plan, impulse, max_plateau_s=d.max_plateau_s,
-                                       track=d.track_path,
-                                       max_path_deviation_m=d.max_path_deviation_m,
-                                       span=span, progress=progress, pool=pool, unheld=unheld)
-            shooting = replace(  # the tally counts the fit that was undone too
-                shooting, flights=shooting.flights + undone.flights,
-                batch_runs=shooting.batch_runs + undone.batch_runs,
-                iterations=readonly(shooting.iterations + undone.iterations, int),
-                jacobians=readonly(shooting.jacobians + undone.jacobians, int))
-            over = _saturating_held_legs(layout, spec.allocation, shooting)
+            shooting = fit_with(over | frozenset(np.flatnonzero(~shooting.held_end).tolist()),
+                                shooting)
+            over = saturating(shooting, True)
     except InfeasibleError as exc:
-        raise _with_saturation(exc, spec, layout, impulse) from None
+        failure = exc
+    # Held ends are kept where they fly as asked; where they do not (a leg end missed, a
+    # limit passed, saturation), the fit is the one without them, every leg fitted to its
+    # end alone (as before held ends, so that `auto` legs are lengthened and the mission is
+    # judged as it was), unless that one cannot reach the leg ends either.
+    if len(plan.legs) > 1 and (shooting is None or failure is not None or (
+            shooting.held_end.any() and not _flies(shooting, d, saturating))):
+        try:
+            shooting, failure = fit_with(frozenset(range(len(plan.legs))), shooting), None
+        except InfeasibleError:
+            pass
+    if failure is not None:
+        raise _with_saturation(failure, spec, layout, impulse) from None
+    assert shooting is not None  # (a fit that raised left its failure)
     check_reachable(layout, plan, shooting.schedule)  # and what the fit asks of them
     # shooting's splits add ramps
     _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
     return plan, nearest, impulse, shooting
 
 
-def _saturating_held_legs(layout: ThrusterLayout, allocation: str,
-                          shooting: ShootingResult) -> frozenset:
-    """The legs held at rest (``shooting.held_end``) whose fitted plateaus leave a thruster's
-    range under ``allocation``: pinv's thrusts past a curve's range, or a wrench that
-    ``bounded`` cannot produce within the ranges. The plateaus are the schedule's knots and
-    the thrusts (the wrenches producible within the ranges) are linear (convex) between
-    them, so a leg whose plateaus are within range is within range throughout."""
-    from odinc.compiler.thrusts.allocation import (
-        REACH_TOLERANCE,
-        allocate_bounded,
-        allocate_pinv,
-        saturation,
-        wrench_residual,
-    )
-
-    leg_of = np.array([p.leg_index for p in shooting.schedule.plateaus])
-    wrench = np.stack([p.wrench for p in shooting.schedule.plateaus], axis=1)
-    over = []
-    for i in np.flatnonzero(shooting.held_end).tolist():
-        w = wrench[:, leg_of == i]
-        if allocation == "pinv":  # as the samples are judged (allocation.saturation)
-            bad = saturation(layout, allocate_pinv(layout, w)).thruster_index.size > 0
-        else:  # as bounded_shortfall judges them
-            bad = bool(np.any(np.abs(wrench_residual(layout, allocate_bounded(layout, w), w))
-                              > REACH_TOLERANCE))
-        if bad:
-            over.append(i)
-    return frozenset(over)
+def _flies(shooting: ShootingResult, d, saturating: Callable) -> bool:
+    """Whether the fit flies as asked: every leg within discretise's path and attitude
+    deviation limits, and no leg's plateaus past a thruster's range (``saturating(fit,
+    False)``, every leg's)."""
+    return not (np.any(shooting.path_deviation_m > d.max_path_deviation_m)
+                or np.any(shooting.attitude_deviation_deg > d.max_attitude_deviation_deg)
+                or saturating(shooting, False))
 
 
 def _check_settles_turn(model: VehicleModel, plan: Plan) -> None:

@@ -293,43 +293,45 @@ def run(args, cwd):
 
 
 def test_a_leg_over_the_limit_cannot_be_flown_unless_allowed(tmp_path):
-    """A 2 mm limit that the surge's fit does not meet (it strays 2.4 mm): check and compile
-    exit 1 naming the leg and its deviation, and not the turn on the spot after it (which
-    drifted 17 mm when the surge ended braking; it starts from the surge's hold now and
-    strays 0.3 mm: flights.held_end_values), nothing written; --allow-deviation passes and
-    writes, with a warning, and plan.json records every leg's deviation and the limit."""
+    """A 2 mm limit that neither leg's fit meets (the surge strays a few mm, the turn on the
+    spot drifts 17 mm: nothing to track there). Held at rest, the surge strays 2.4 mm and
+    the turn 0.3 mm; held ends that do not fly as asked give way to the fit without them
+    (pipeline._planned), so the mission is judged as it was: check and compile exit 1 naming
+    each leg and its deviation, nothing written; --allow-deviation passes and writes, with a
+    warning, and plan.json records every leg's deviation and the limit."""
     (tmp_path / "m.yaml").write_text(STRAYING)
     for cmd in (["check", "m.yaml"], ["compile", "m.yaml", "-o", "out"]):
         r = run(cmd, tmp_path)
         assert r.exit_code == 1, r.stderr
         lines = unwrapped(r.stderr).splitlines()
-        assert lines[0].startswith("m.yaml:7:3: legs: shooting: 1 of 2 legs stray further than "
+        assert lines[0].startswith("m.yaml:7:3: legs: shooting: 2 of 2 legs stray further than "
                                    "discretise.max_path_deviation_m = 0.002 m"), r.stderr
         assert lines[1].startswith("m.yaml:7:5: legs[0]: translate (legs[0]): the fitted "
                                    "schedule strays ")
-        assert len(lines) == 2, r.stderr
-        assert lines[1].endswith("discretise.max_path_deviation_m is 0.002 m")
+        assert lines[2].startswith("m.yaml:8:5: legs[1]: rotate (legs[1]): the fitted ")
+        assert all(line.endswith("discretise.max_path_deviation_m is 0.002 m") for line in lines[1:])
         # what the option does: check writes nothing either way
         assert lines[0].endswith("or pass --allow-deviation to " + (
             "pass the check" if cmd[0] == "check" else "write the schedule anyway")), lines[0]
     assert not (tmp_path / "out").exists()
     r = run(["compile", "m.yaml", "-o", "out", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
-    assert "warning: deviation allowed: 1 of 2 legs" in unwrapped(r.stderr)
+    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
     doc = json.loads((tmp_path / "out" / "straying.plan.json").read_text())
     shooting = doc["shooting"]
     assert shooting["max_path_deviation_m"] == 0.002
     devs = [leg["path_deviation_m"] for leg in shooting["leg_ends"]]
-    assert len(devs) == 2 and devs[0] > 0.002 and devs[1] < 0.5 * MM
-    assert [w[:27] for w in doc["warnings"]] == ["deviation allowed: 1 of 2 l"]  # as on stderr
+    assert len(devs) == 2 and min(devs) > 0.002
+    assert not any(leg["held_end"] for leg in shooting["leg_ends"])
+    assert [w[:27] for w in doc["warnings"]] == ["deviation allowed: 2 of 2 l"]  # as on stderr
     r = run(["check", "m.yaml", "--allow-deviation"], tmp_path)
     assert r.exit_code == 0, r.stderr
-    assert "warning: deviation allowed: 1 of 2 legs" in unwrapped(r.stderr)
+    assert "warning: deviation allowed: 2 of 2 legs" in unwrapped(r.stderr)
     # The JSON report lists the warning that stderr shows, as it does saturation's.
     r = run(["check", "m.yaml", "--allow-deviation", "-f", "json"], tmp_path)
     assert r.exit_code == 0, r.stderr
     (entry,) = json.loads(r.stdout)["missions"]
-    assert [w for w in entry["warnings"] if w.startswith("deviation allowed: 1 of 2 legs")]
+    assert [w for w in entry["warnings"] if w.startswith("deviation allowed: 2 of 2 legs")]
 
 
 @pytest.mark.parametrize("value, message", [

@@ -544,27 +544,28 @@ HARD_BRAKING = [
 
 
 def test_a_held_end_that_saturates_is_fitted_to_its_end_alone(monkeypatch):
-    """pipeline._saturating_held_legs: the legs held at rest whose fitted plateaus leave a
-    thruster's range are fitted again with their last plateau free: HARD_BRAKING compiles
-    within every range with its fourth leg unheld (the others held, the last leg never),
-    and the fit's tally counts the fit that was undone. Without the second fit the same
-    mission saturates (the check would refuse it)."""
+    """The legs held at rest whose fitted plateaus leave a thruster's range
+    (thrusts.feasibility.saturating_legs) are fitted again with their last plateau free:
+    HARD_BRAKING compiles within every range with its fourth leg unheld (the others held,
+    the last leg never), and the fit's tally counts the fit that was undone. With the check
+    blinded (no leg ever seen to saturate) the same mission keeps the held fourth leg and
+    saturates."""
     from odinc.compiler import pipeline
 
     m = mission(HARD_BRAKING, start={"position_m": [0, 0, 4]}, discretise={"method": "shooting"})
     c = compile_mission(m, coverage=False)
     assert c.shooting.held_end.tolist() == [True, True, True, False, False]
     assert not c.thrust_summary.saturation
-    first_only = []
-    real = pipeline._saturating_held_legs
+    seen = []
+    real = pipeline.saturating_legs
 
-    def once(*args):
-        first_only.append(real(*args))
+    def blind(*args):
+        seen.append(real(*args))
         return frozenset()
 
-    monkeypatch.setattr(pipeline, "_saturating_held_legs", once)
+    monkeypatch.setattr(pipeline, "saturating_legs", blind)
     saturated = compile_mission(m, coverage=False)
-    assert first_only == [frozenset({3})]
+    assert seen[0] == frozenset({3})  # the held legs' check of the first fit
     assert saturated.shooting.held_end.tolist() == [True, True, True, True, False]
     assert saturated.thrust_summary.saturation
     assert c.shooting.flights > saturated.shooting.flights
@@ -593,12 +594,12 @@ CHAINED_BRAKING = [
 
 
 def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit(monkeypatch):
-    """pipeline._planned frees saturating held legs until none is left: CHAINED_BRAKING's
+    """The compile frees saturating held legs until none is left: CHAINED_BRAKING's
     first leg, then its second (whose entry the freed first leg's braking now is), and the
     mission compiles within every range; the per-leg iterations of the fits undone are
     counted too (each fit's own, summed)."""
-    from odinc.compiler import pipeline
     from odinc.compiler.shooting import fit
+    from odinc.compiler.thrusts.feasibility import saturating_legs
 
     m = mission(CHAINED_BRAKING, start={"position_m": [0, 0, 4]},
                 discretise={"method": "shooting", "max_path_deviation_m": 0.06})
@@ -613,7 +614,41 @@ def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit
     assert c.shooting.held_end.tolist() == [False, False, True, True, False]
     assert not c.thrust_summary.saturation
     assert len(fits) == 3
-    assert [pipeline._saturating_held_legs(c.layout, "pinv", f) for f in fits] == [
-        frozenset({0}), frozenset({1}), frozenset()]
+    assert [saturating_legs(c.layout, "pinv", f.schedule, np.flatnonzero(f.held_end).tolist())
+            for f in fits] == [frozenset({0}), frozenset({1}), frozenset()]
     assert c.shooting.iterations.tolist() == sum(f.iterations for f in fits).tolist()
     assert c.shooting.flights == sum(f.flights for f in fits)
+
+
+#: Found by an attack: a settle from a 13.3° roll to (5°, −4.3°, 0) with V1 failed and the
+#: centre of buoyancy 3.6 cm above the centre of gravity, then a hold. Held at rest, the
+#: settle's fit swings the vehicle 36° from its planned attitudes (the limit is 30°).
+SWINGING_SETTLE = [{"kind": "settle", "attitude_deg": [5.0, -4.3, 0], "duration_s": 11.46},
+                   {"kind": "hold", "duration_s": 3.01}]
+
+
+def test_held_ends_that_do_not_fly_as_asked_give_way_to_the_fit_without_them(monkeypatch):
+    """Where the fit with held ends (and its freed legs) misses a leg end, passes a limit or
+    saturates, the mission is fitted with every leg fitted to its end alone, as before held
+    ends, and that fit is the result (it flies here: within 30°); the tally counts both."""
+    from odinc.compiler.shooting import fit
+
+    m = mission(SWINGING_SETTLE, start={"position_m": [0, 0, 4], "attitude_deg": [-13.3, 0, 0]},
+                vehicle={"preset": "odin", "cb_m": [0, 0, -0.036],
+                         "inertia_kg_m2": [10.08, 7.72, 8.55]},
+                thrusters={"preset": "odin8", "failed": ["V1"]},
+                discretise={"method": "shooting"})
+    fits = []
+    real = fit.refine_schedule
+
+    def counted(*args, **kwargs):
+        fits.append(real(*args, **kwargs))
+        return fits[-1]
+    monkeypatch.setattr(fit, "refine_schedule", counted)
+    c = compile_mission(m, coverage=False)
+    assert len(fits) == 2
+    assert fits[0].held_end.tolist() == [True, False]
+    assert fits[0].attitude_deviation_deg.max() > 30.0
+    assert not c.shooting.held_end.any()
+    assert c.shooting.attitude_deviation_deg.max() <= 30.0
+    assert c.shooting.flights == fits[0].flights + fits[1].flights

@@ -202,3 +202,34 @@ def saturation_error(summary: ThrustSummary, plan: Plan, schedule: Schedule, *,
                                     "write the outputs with the saturated samples marked"),
         details,
     )
+
+
+def saturating_legs(layout: ThrusterLayout, allocation: str, schedule: Schedule,
+                    legs) -> frozenset:
+    """The legs of ``legs`` (indices) whose plateaus in ``schedule`` leave a thruster's
+    range under ``allocation``: pinv's thrusts past a curve's range (as the samples are
+    judged, :func:`odinc.compiler.thrusts.allocation.saturation`), or a wrench that
+    ``bounded`` cannot produce within the ranges (as its shortfall is judged). The plateaus
+    are the schedule's knots, and the thrusts (the wrenches producible within the ranges)
+    are linear (convex) between them, so a leg whose plateaus are within range is within
+    range throughout (its entry ramp's start is its predecessor's last plateau)."""
+    from odinc.compiler.thrusts.allocation import (
+        allocate_bounded,
+        allocate_pinv,
+        saturation,
+        wrench_residual,
+    )
+
+    leg_of = np.array([p.leg_index for p in schedule.plateaus])
+    wrench = np.stack([p.wrench for p in schedule.plateaus], axis=1)
+    over = []
+    for i in legs:
+        w = wrench[:, leg_of == i]
+        if allocation == "pinv":
+            bad = saturation(layout, allocate_pinv(layout, w)).thruster_index.size > 0
+        else:
+            bad = bool(np.any(np.abs(wrench_residual(layout, allocate_bounded(layout, w), w))
+                              > REACH_TOLERANCE))
+        if bad:
+            over.append(int(i))
+    return frozenset(over)
