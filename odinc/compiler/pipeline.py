@@ -458,7 +458,9 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
         # with the legs the fit did not hold (until no held leg saturates: freed, a leg's
         # braking is its successor's entry, which may then saturate in turn).
         over = saturating(shooting, True)
-        while over:
+        for _ in range(HELD_SATURATION_REFITS):
+            if not over:
+                break
             shooting = fit_with(over | frozenset(np.flatnonzero(~shooting.held_end).tolist()),
                                 shooting)
             over = saturating(shooting, True)
@@ -481,6 +483,13 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
     # shooting's splits add ramps
     _check_size(plan.duration_s, rate, shooting.schedule.duration_s - plan.duration_s)
     return plan, nearest, impulse, shooting
+
+
+#: Fits again at most with saturating held legs freed before the fit without held ends is
+#: the result (a freed leg's braking is its successor's entry, and a review found a chain
+#: of two; each refit is a whole fit, and a mission refused either way paid for them all:
+#: an attack's took 17.4 s instead of 3.5 s).
+HELD_SATURATION_REFITS = 2
 
 
 def _flies(shooting: ShootingResult, d, saturating: Callable) -> bool:
