@@ -473,9 +473,11 @@ def _planned(spec: MissionRecord, model: VehicleModel, layout: ThrusterLayout,
     if len(plan.legs) > 1 and (shooting is None or failure is not None or (
             shooting.held_end.any() and not _flies(shooting, d, saturating))):
         try:
-            shooting, failure = fit_with(frozenset(range(len(plan.legs))), shooting), None
+            alone: ShootingResult | None = fit_with(frozenset(range(len(plan.legs))), shooting)
         except InfeasibleError:
-            pass
+            alone = None  # it reaches no more leg ends: the held fit and its failure stand
+        if alone is not None:
+            shooting, failure = alone, None
     if failure is not None:
         raise _with_saturation(failure, spec, layout, impulse) from None
     assert shooting is not None  # (a fit that raised left its failure)

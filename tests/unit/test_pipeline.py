@@ -593,16 +593,10 @@ CHAINED_BRAKING = [
     {"kind": "translate", "delta_m": [0.3, 0.2, 0.1], "duration_s": 8}]
 
 
-def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit(monkeypatch):
-    """The compile frees saturating held legs until none is left: CHAINED_BRAKING's
-    first leg, then its second (whose entry the freed first leg's braking now is), and the
-    mission compiles within every range; the per-leg iterations of the fits undone are
-    counted too (each fit's own, summed)."""
+def _counted_fits(monkeypatch) -> list:
+    """The ShootingResult of every refine_schedule the compile calls, in order."""
     from odinc.compiler.shooting import fit
-    from odinc.compiler.thrusts.feasibility import saturating_legs
 
-    m = mission(CHAINED_BRAKING, start={"position_m": [0, 0, 4]},
-                discretise={"method": "shooting", "max_path_deviation_m": 0.06})
     fits = []
     real = fit.refine_schedule
 
@@ -610,6 +604,19 @@ def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit
         fits.append(real(*args, **kwargs))
         return fits[-1]
     monkeypatch.setattr(fit, "refine_schedule", counted)
+    return fits
+
+
+def test_held_legs_are_freed_until_none_saturates_and_the_tally_counts_every_fit(monkeypatch):
+    """The compile frees saturating held legs until none is left: CHAINED_BRAKING's
+    first leg, then its second (whose entry the freed first leg's braking now is), and the
+    mission compiles within every range; the per-leg iterations of the fits undone are
+    counted too (each fit's own, summed)."""
+    from odinc.compiler.thrusts.feasibility import saturating_legs
+
+    m = mission(CHAINED_BRAKING, start={"position_m": [0, 0, 4]},
+                discretise={"method": "shooting", "max_path_deviation_m": 0.06})
+    fits = _counted_fits(monkeypatch)
     c = compile_mission(m, coverage=False)
     assert c.shooting.held_end.tolist() == [False, False, True, True, False]
     assert not c.thrust_summary.saturation
@@ -631,20 +638,12 @@ def test_held_ends_that_do_not_fly_as_asked_give_way_to_the_fit_without_them(mon
     """Where the fit with held ends (and its freed legs) misses a leg end, passes a limit or
     saturates, the mission is fitted with every leg fitted to its end alone, as before held
     ends, and that fit is the result (it flies here: within 30°); the tally counts both."""
-    from odinc.compiler.shooting import fit
-
     m = mission(SWINGING_SETTLE, start={"position_m": [0, 0, 4], "attitude_deg": [-13.3, 0, 0]},
                 vehicle={"preset": "odin", "cb_m": [0, 0, -0.036],
                          "inertia_kg_m2": [10.08, 7.72, 8.55]},
                 thrusters={"preset": "odin8", "failed": ["V1"]},
                 discretise={"method": "shooting"})
-    fits = []
-    real = fit.refine_schedule
-
-    def counted(*args, **kwargs):
-        fits.append(real(*args, **kwargs))
-        return fits[-1]
-    monkeypatch.setattr(fit, "refine_schedule", counted)
+    fits = _counted_fits(monkeypatch)
     c = compile_mission(m, coverage=False)
     assert len(fits) == 2
     assert fits[0].held_end.tolist() == [True, False]
