@@ -12,7 +12,7 @@ import numpy as np
 from odinc._numeric import euler_difference, readonly
 from odinc._record import Record, record
 from odinc.compiler.plan.flows import Plan
-from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots
+from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots, restricted
 from odinc.errors import InfeasibleError, Problem
 from odinc.integrate.controls import PiecewiseLinearControl
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
@@ -118,20 +118,27 @@ def relaid_leg(leg: ShootingLeg, layout: PlateauLayout) -> ShootingLeg:
                    t1_s=float(layout.end_s[idx[-1]]))
 
 
-def fitted_columns(leg: ShootingLeg, jacobian: np.ndarray) -> np.ndarray:
-    """A Jacobian (m, 6 P_i) in the leg's plateau values acting on the fitted ones only: the
-    columns of a held last plateau (:attr:`ShootingLeg.held_end`) zero (a copy either way).
-    A step computed from it, with :func:`fitted_step`, solves the same linear model."""
-    out = np.array(jacobian, dtype=float)
+def fitted_columns(leg: ShootingLeg, jacobian: np.ndarray,
+                   projector: np.ndarray | None = None) -> np.ndarray:
+    """A Jacobian (m, 6 P_i) in the leg's plateau values acting on the fitted ones only:
+    restricted to the range of ``projector`` (the working thrusters' span:
+    :func:`~odinc.compiler.shooting.layout.restricted`), and the columns of a held last
+    plateau (:attr:`ShootingLeg.held_end`) zero (a copy either way). A step computed from
+    it, with :func:`fitted_step`, solves the same linear model."""
+    out = restricted(jacobian, projector)
     if leg.held_end:
         out[:, 6 * (leg.plateaus.size - 1):] = 0.0
     return out
 
 
-def fitted_step(leg: ShootingLeg, step: np.ndarray) -> np.ndarray:
-    """A step (6, P_i) of the leg's plateau values with a held last plateau left where it is
-    (the Jacobians it was computed from are :func:`fitted_columns`, blind to that plateau:
-    the step's predicted effect is the same)."""
+def fitted_step(leg: ShootingLeg, step: np.ndarray,
+                projector: np.ndarray | None = None) -> np.ndarray:
+    """A step (6, P_i) of the leg's plateau values computed from :func:`fitted_columns`,
+    projected on the range of ``projector`` (J Π δ = J_Π δ: the projected step solves the
+    same model) and with a held last plateau left where it is (the Jacobians are blind to
+    it: the step's predicted effect is the same)."""
+    if projector is not None:
+        step = projector @ step
     if not leg.held_end:
         return step
     out = np.array(step, dtype=float)

@@ -21,7 +21,7 @@ from odinc.compiler.shooting.flights import (
     fly_leg_linearised,
     leg_jacobian,
 )
-from odinc.compiler.shooting.layout import PlateauLayout, restricted
+from odinc.compiler.shooting.layout import PlateauLayout
 from odinc.integrate.defaults import DEFAULT_MAX_STEP_S
 from odinc.model.dynamics import VehicleModel
 
@@ -117,7 +117,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     the end, Broyden's rank-one updates of that Jacobian. A step that does not lower the
     residual is undone and shortened (its secant information is kept), and a leg that keeps
     failing, or progresses too slowly, is re-linearised on its own. ``settings.projector`` (6, 6):
-    the steps stay in its range (:func:`restricted`); ``factor``: the leg's Gram factor.
+    the steps stay in its range (:func:`~odinc.compiler.shooting.flights.fitted_columns`); ``factor``: the leg's Gram factor.
     """
     model, metric, aim, projector = settings.model, settings.metric, settings.aim, settings.projector
     weight = _weight(aim)
@@ -125,7 +125,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
     vals = values.copy()
     x = vals[:, p].copy()
     entry = vals[:, leg.entry] if leg.entry >= 0 else np.zeros(6)
-    jac = fitted_columns(leg, restricted(jacobian[:, 6:], projector))
+    jac = fitted_columns(leg, jacobian[:, 6:], projector)
     residual = residual0 + jacobian[:, :6] @ (entry - entry0)  # predicted
     # Whether ``residual`` was flown (at the flights' tolerance): not when the entry moved,
     # nor when the caller says ``residual0`` is itself a prediction.
@@ -158,7 +158,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
             flights += 1
             continue
         dx = _step(jac, lt_inv, weight, residual, mu)
-        dx = _kept(projector, leg, dx)
+        dx = fitted_step(leg, dx, projector)
         # No step the linear model can give: a fresh Jacobian, or a stall where it is fresh.
         zero = not dx.any()
         if not zero:
@@ -207,7 +207,7 @@ def solve_leg(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg, va
                 full = leg_jacobian(model, layout, leg, vals, settings.jacobian_tolerance)
             except RuntimeError:
                 break
-            jac = fitted_columns(leg, restricted(full[:, 6:], projector))
+            jac = fitted_columns(leg, full[:, 6:], projector)
             relinearised += 1
             batch_runs += 1
             mu = min(mu, MU_START)
@@ -276,10 +276,10 @@ def first_step(settings: LegSettings, layout: PlateauLayout, leg: ShootingLeg,
     x = values[:, p].copy()
     if float(aim.scaled(residual)[0]) <= 1.0 or max_iterations < 1:
         return FirstStep(x, residual, jacobian, 0)
-    jac = fitted_columns(leg, restricted(jacobian[:, 6:], settings.projector))
+    jac = fitted_columns(leg, jacobian[:, 6:], settings.projector)
     lt_inv = np.linalg.inv(np.kron(factor, np.diag(np.sqrt(settings.metric))))
     dx = _step(jac, lt_inv, weight, residual, 0.0)
-    dx = _kept(settings.projector, leg, dx)
+    dx = fitted_step(leg, dx, settings.projector)
     if not dx.any():  # no step (solve_leg stalls there)
         return FirstStep(x, residual, jacobian, 0)
     trial, trial_jac = _LegFlights(settings, layout, leg, values.copy()).linearised_full(x + dx)
@@ -322,7 +322,7 @@ class _LegFlights:
         # its Jacobian.
         r, full = self.linearised_full(x, coarse)
         return r, None if full is None else fitted_columns(
-            self.leg, restricted(full[:, 6:], self.settings.projector))
+            self.leg, full[:, 6:], self.settings.projector)
 
     def linearised_full(self, x: np.ndarray, coarse: bool = False):
         """The residual and the whole Jacobian (12, 6 + 6 P_i), the entry's columns too."""
@@ -332,15 +332,6 @@ class _LegFlights:
                                       *self._options(coarse))
         except RuntimeError:
             return np.full(12, np.inf), None
-
-
-def _kept(projector: np.ndarray | None, leg: ShootingLeg, dx: np.ndarray) -> np.ndarray:
-    """A step (6, P_i) from the restricted Jacobians, projected on the working thrusters'
-    span (J Π δ = J_Π δ: the projected step solves the same model) and with a held last
-    plateau left where it is (its columns are zero: :func:`fitted_step`)."""
-    if projector is not None:
-        dx = projector @ dx
-    return fitted_step(leg, dx)
 
 
 def _weight(aim: Tolerance) -> np.ndarray:

@@ -21,7 +21,7 @@ from odinc.compiler.shooting.flights import (
     fitted_columns,
     fitted_step,
 )
-from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots, restricted
+from odinc.compiler.shooting.layout import PlateauLayout, knot_owners, ramp_knots
 from odinc.integrate.controls import PerRunPiecewiseLinearControl, PiecewiseLinearControl
 from odinc.integrate.executors import IN_PROCESS, JobPool
 from odinc.model.dynamics import VehicleModel
@@ -415,21 +415,21 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndar
     track = np.einsum("ijc,jck->ick", proj, errors)  # (6, C, K)
     ends = end_residual(lp.leg, states[:, -1, :])  # (12, K)
     r_e = ends[:, 0]
-    j_e = fitted_columns(lp.leg, restricted((ends[:, 1:] - ends[:, :1]) / perturbation, projector))
+    j_e = fitted_columns(lp.leg, (ends[:, 1:] - ends[:, :1]) / perturbation, projector)
     if np.max(np.linalg.norm(track[:, :, 0], axis=0)) <= enough_m:
         return None
     # The linear model of the projected errors themselves (6 C,) and (6 C, n), row-major
     # in (component, checkpoint) as the reweighted ones below: what predicts a step's cost.
     model_errors = track[:, :, 0].ravel()
-    model_jacobian = fitted_columns(lp.leg, restricted(
-        (track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector))
+    model_jacobian = fitted_columns(
+        lp.leg, (track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector)
     # Iteratively reweighted: each checkpoint's rows by (|e_c| / max |e|)^((p-2)/2), so that
     # the least-squares step is the Gauss–Newton step of Σ |e_c|^p (TRACKING_NORM).
     e = np.linalg.norm(track[:, :, 0], axis=0)
     track = track * ((e / np.max(e)) ** ((TRACKING_NORM - 2.0) / 2.0))[None, :, None]
     r_t = track[:, :, 0].ravel()
-    j_t = fitted_columns(lp.leg, restricted(
-        (track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector))
+    j_t = fitted_columns(
+        lp.leg, (track[:, :, 1:] - track[:, :, :1]).reshape(-1, n) / perturbation, projector)
     # Null-space step: the least change that removes the end residual to first order,
     # then, along the directions that keep it, the damped least-squares tracking step.
     _, s, vt = np.linalg.svd(j_e)
@@ -455,7 +455,7 @@ def _step(lp: _LegPath, states: np.ndarray, perturbation: np.ndarray, k: np.ndar
     def step(damping: float) -> np.ndarray:
         z = wt.T @ (sa * ub / (sa * sa + damping * top))
         dx = (dx_e + null @ z).reshape(-1, 6).T
-        return fitted_step(lp.leg, dx if projector is None else projector @ dx)
+        return fitted_step(lp.leg, dx, projector)
 
     return _Steps(step, model_errors, model_jacobian)
 

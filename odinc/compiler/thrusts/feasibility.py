@@ -15,7 +15,14 @@ import numpy as np
 
 from odinc.compiler.plan.flows import Plan
 from odinc.compiler.schedule.plateaus import Schedule
-from odinc.compiler.thrusts.allocation import REACH_TOLERANCE, unrealisable
+from odinc.compiler.thrusts.allocation import (
+    REACH_TOLERANCE,
+    allocate_bounded,
+    allocate_pinv,
+    saturation,
+    unrealisable,
+    wrench_residual,
+)
 from odinc.errors import InfeasibleError, Problem
 from odinc.model.thrusters import WRENCH_COMPONENTS, ThrusterLayout, lost_dofs, unreachable_wrenches
 
@@ -213,13 +220,6 @@ def saturating_legs(layout: ThrusterLayout, allocation: str, schedule: Schedule,
     are the schedule's knots, and the thrusts (the wrenches producible within the ranges)
     are linear (convex) between them, so a leg whose plateaus are within range is within
     range throughout (its entry ramp's start is its predecessor's last plateau)."""
-    from odinc.compiler.thrusts.allocation import (
-        allocate_bounded,
-        allocate_pinv,
-        saturation,
-        wrench_residual,
-    )
-
     leg_of = np.array([p.leg_index for p in schedule.plateaus])
     wrench = np.stack([p.wrench for p in schedule.plateaus], axis=1)
     over = []
